@@ -1,0 +1,1 @@
+//! KeyCorridor (DESIGN §9.2).

@@ -1,0 +1,51 @@
+//! The located error of a task file.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// One problem in a task file, at a 1-based line and column.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TaskFileError {
+    /// The file, as given by the user (or `<memory>` for text parsed from a string).
+    pub file: PathBuf,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column (1 when the problem is the whole line or section).
+    pub column: usize,
+    /// What is wrong, in words a user can act on.
+    pub reason: String,
+}
+
+impl fmt::Display for TaskFileError {
+    /// `file:line:column: reason`, the form compilers use, so editors can jump to it.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}:{}:{}: {}",
+            self.file.display(),
+            self.line,
+            self.column,
+            self.reason
+        )
+    }
+}
+
+impl std::error::Error for TaskFileError {}
+
+/// Every error found in one file (a parser reports all of them, not only the first).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TaskFileErrors(pub Vec<TaskFileError>);
+
+impl fmt::Display for TaskFileErrors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, error) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{error}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for TaskFileErrors {}

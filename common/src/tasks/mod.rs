@@ -1,0 +1,12 @@
+//! Task files: the human-editable formats of the shipped task sets, their parsers (errors located
+//! by file, line and column), and the breadth-first solver behind `cursus tasks check`.
+//!
+//! - [`error`]: the located parse error shared by every task-file format.
+//! - [`blockdude_file`]: Block Dude map files (`tasks/blockdude-maps.txt`).
+//! - [`keycorridor_file`]: KeyCorridor task-set files (`tasks/keycorridor.txt`).
+//! - [`solver`]: minimum solution length by breadth-first search over the full state.
+
+pub mod blockdude_file;
+pub mod error;
+pub mod keycorridor_file;
+pub mod solver;
