@@ -1,5 +1,55 @@
-//! `cursus`: the command-line entry point (subcommands are added as the crates grow).
+//! `cursus`: the command-line entry point. Thin by design: parse flags, set up logging, call the
+//! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
 
-fn main() {
-    println!("cursus {}", env!("CARGO_PKG_VERSION"));
+mod logging;
+mod run_command;
+mod tasks_command;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Budgeted curriculum generation for reinforcement learning.
+#[derive(Debug, Parser)]
+#[command(name = "cursus", version, about)]
+struct Cli {
+    /// Log format: text (human) or json (one object per line).
+    #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"])]
+    log_format: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Search for the best curriculum under a budget (local workers, sled cache). With no options:
+    /// Block Dude 9 sources / pit, SourceTaskUtilityLazyDFS, default budget, all cores.
+    Run(run_command::RunArgs),
+    /// Work with task files.
+    Tasks {
+        #[command(subcommand)]
+        command: TasksCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum TasksCommand {
+    /// Parse task files; report every error with file, line and column; print each valid task's
+    /// name, size and minimum solution length.
+    Check {
+        /// Task files (Block Dude maps, KeyCorridor task sets, synthetic sets).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => run_command::run(args, &cli.log_format),
+        Command::Tasks {
+            command: TasksCommand::Check { files },
+        } => tasks_command::check(&files),
+    }
 }

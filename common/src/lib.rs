@@ -4,11 +4,21 @@
 //! - [`rng`]: the seeded generator behind every random choice.
 //! - [`curriculum`]: curricula (search-tree nodes) and per-node seed derivation.
 //! - [`env`]: the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
-//! - [`tasks`]: task files (parsing with located errors), the task-set model and the breadth-first solver.
+//! - [`tasks`]: task files (parsing with located errors) and the breadth-first solver.
 //! - [`agent`]: tile coding, SARSA(λ), Q-learning and the policy codec.
+//! - [`convergence`]: the "trained to convergence" rule (DESIGN §9.4).
+//! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
+//! - [`synthetic`]: the synthetic domain (DESIGN §9.3).
+//! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
+//! - [`evaluation`]: node evaluation (DESIGN §3) and the test phase (DESIGN §8).
 
 pub mod agent;
+pub mod convergence;
 pub mod curriculum;
 pub mod env;
+pub mod evaluation;
 pub mod rng;
+pub mod settings;
+pub mod synthetic;
+pub mod task_set;
 pub mod tasks;

@@ -1,6 +1,23 @@
 //! Cursus coordinator: runs the curriculum search under a budget.
 //!
-//! Layout:
-//! - [`search`]: the search tree, heuristics and traversals — pure, synchronous code (DESIGN §2, §4, §5).
+//! Layout (data flows CLI → driver → evaluator → worker → back to the driver, which commits):
+//! - [`search`]: the search tree, heuristics, traversals and anytime trace — pure, synchronous code
+//!   (DESIGN §2, §4, §5).
+//! - [`node_record`]: a node's result numbers, its encoded child policy, and the budget unit.
+//! - [`cache`]: the sled policy cache (DESIGN §7).
+//! - [`evaluator`]: the interface the driver dispatches node evaluations through.
+//! - [`local_evaluator`]: evaluations on local threads.
+//! - [`driver`]: commit order, budget and the anytime trace (DESIGN §5 "Result", §6).
+//! - [`run_config`]: flags + file → one validated run configuration.
+//! - [`results`]: the JSON results file.
+//! - [`run`]: `cursus run`, the main job.
 
+pub mod cache;
+pub mod driver;
+pub mod evaluator;
+pub mod local_evaluator;
+pub mod node_record;
+pub mod results;
+pub mod run;
+pub mod run_config;
 pub mod search;

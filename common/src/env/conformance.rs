@@ -26,7 +26,7 @@ where
     );
     assert!(env.action_count() > 0, "no actions");
 
-    let mut action_rng = Rng::new(seed ^ 0xC0FF_EE);
+    let mut action_rng = Rng::new(seed ^ 0x00C0_FFEE);
     for episode in 0..episodes {
         let first = env.reset(seed);
         assert_eq!(first, start, "reset({seed}) is not reproducible (episode {episode})");

@@ -1,0 +1,431 @@
+//! Node evaluation (DESIGN §3) and the test phase (DESIGN §8).
+//!
+//! Evaluating node n = parent p + appended task m, with node seed s:
+//! 1. copy p's child policy and train it on each configuration of m, in order, until the convergence
+//!    rule fires (or its episode cap); the result is n's child policy; source steps are counted;
+//! 2. score: for each target training task, from a fresh copy of the child policy, run E learning
+//!    episodes and sum their returns; the score is the mean of these sums; target steps are counted;
+//! 3. the step cost is source + target steps; the child policy is the one after step 1.
+//!
+//! The root (no appended task) skips step 1. Every random draw comes from generators seeded by
+//! `mix_seed(s, ·)`, so the result is a pure function of (task set, settings, parent policy, s).
+
+use rustc_hash::FxHashSet;
+
+use crate::agent::codec::Policy;
+use crate::agent::q_learning::{QLearning, QTable};
+use crate::agent::sarsa_lambda::{SarsaLambda, TileWeights};
+use crate::agent::EpisodeOutcome;
+use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::env::blockdude::BlockDude;
+use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use crate::rng::{mix_seed, Rng};
+use crate::settings::EvaluationSettings;
+use crate::synthetic::MissingRow;
+use crate::task_set::{DomainTasks, TaskSet};
+
+/// The result of one node evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeEvaluation {
+    /// Mean over target training tasks of the summed returns of E learning episodes.
+    pub score: f64,
+    /// Environment steps spent training on the appended task.
+    pub source_steps: u64,
+    /// Episodes spent training on the appended task.
+    pub source_episodes: u64,
+    /// Environment steps spent scoring on the target training tasks.
+    pub target_steps: u64,
+    /// Episodes spent scoring.
+    pub target_episodes: u64,
+    /// Fraction of the states visited while training whose greedy action differs between the parent's
+    /// and the child's policy (0 for the root).
+    pub policy_change: f64,
+    /// Configurations whose training stopped at the episode cap instead of converging.
+    pub capped_configurations: u32,
+    /// The policy after training on the appended task (the parent's, unchanged, for the root).
+    pub child_policy: Policy,
+}
+
+impl NodeEvaluation {
+    /// κ of this node in steps: source plus target steps.
+    pub fn step_cost(&self) -> u64 {
+        self.source_steps + self.target_steps
+    }
+
+    /// κ of this node in episodes.
+    pub fn episode_cost(&self) -> u64 {
+        self.source_episodes + self.target_episodes
+    }
+}
+
+/// Why a node could not be evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EvaluationError {
+    /// The parent policy is of another kind than the domain's learner.
+    #[error("the parent policy is a {found} policy, but the {domain} domain needs a {expected} policy")]
+    PolicyKind {
+        /// The domain.
+        domain: &'static str,
+        /// What the domain's learner uses.
+        expected: &'static str,
+        /// What was given.
+        found: &'static str,
+    },
+    /// The appended task is not in the task set.
+    #[error("task index {task} is out of range: the task set has {count} sources")]
+    UnknownTask {
+        /// The index.
+        task: TaskIndex,
+        /// How many sources there are.
+        count: usize,
+    },
+    /// The settings do not fit the domain.
+    #[error("{0}")]
+    Settings(#[from] crate::settings::SettingsError),
+    /// A synthetic table lacks the node.
+    #[error("{0}")]
+    MissingRow(#[from] MissingRow),
+}
+
+/// The freshly initialised agent of the task set's domain (the root's policy).
+pub fn fresh_policy(task_set: &TaskSet) -> Policy {
+    match &task_set.tasks {
+        DomainTasks::BlockDude { .. } => Policy::TileWeights(TileWeights::new()),
+        DomainTasks::KeyCorridor(_) => Policy::QTable(QTable::new()),
+        DomainTasks::Synthetic(_) => Policy::Opaque(Vec::new()),
+    }
+}
+
+/// Evaluates `node` (DESIGN §3) from its parent's child policy `parent`, with node seed `seed`.
+pub fn evaluate_node(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    node: &Curriculum,
+    parent: &Policy,
+    seed: u64,
+) -> Result<NodeEvaluation, EvaluationError> {
+    settings.validate(task_set.kind)?;
+    if let Some(task) = node.last() {
+        if task as usize >= task_set.source_count() {
+            return Err(EvaluationError::UnknownTask {
+                task,
+                count: task_set.source_count(),
+            });
+        }
+    }
+    match &task_set.tasks {
+        DomainTasks::BlockDude { sources, target } => {
+            let parent = tile_weights(parent)?;
+            let learner = BlockDudeLearner {
+                sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
+            };
+            let step_cap = settings.episode_step_cap;
+            let task = |map: &std::sync::Arc<_>| BlockDudeTask { map: map.clone(), step_cap };
+            let source = node.last().map(|index| vec![task(&sources[index as usize])]);
+            let targets = vec![task(target)];
+            Ok(evaluate_with(learner, settings, parent, source.as_deref(), &targets, seed))
+        }
+        DomainTasks::KeyCorridor(set) => {
+            let parent = q_table(parent)?;
+            let learner = KeyCorridorLearner {
+                q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
+            };
+            let step_cap = settings.episode_step_cap;
+            let source = node.last().map(|task| {
+                let source = &set.sources[task as usize];
+                layouts(source.room_size, source.num_rows, &source.layout_seeds, step_cap)
+            });
+            let targets = layouts(set.target_room_size, set.target_num_rows, &set.target_training_seeds, step_cap);
+            Ok(evaluate_with(learner, settings, parent, source.as_deref(), &targets, seed))
+        }
+        DomainTasks::Synthetic(set) => {
+            let row = set.row(node, seed)?;
+            Ok(NodeEvaluation {
+                score: row.score,
+                source_steps: row.source_steps,
+                source_episodes: u64::from(!node.is_empty()),
+                target_steps: row.target_steps,
+                target_episodes: 1,
+                policy_change: row.policy_change,
+                capped_configurations: 0,
+                child_policy: Policy::Opaque(set.policy(seed)),
+            })
+        }
+    }
+}
+
+/// The test phase (DESIGN §8) of a trained policy: for each target *test* task, from a fresh copy,
+/// E_test learning episodes; returns the mean summed return and the per-episode learning curve
+/// (mean return of episode i over the test tasks).
+pub fn test_policy(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    policy: &Policy,
+    seed: u64,
+) -> Result<TestOutcome, EvaluationError> {
+    settings.validate(task_set.kind)?;
+    let episodes = settings.test_episodes;
+    match &task_set.tasks {
+        DomainTasks::BlockDude { target, .. } => {
+            let mut learner = BlockDudeLearner {
+                sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
+            };
+            let targets = vec![BlockDudeTask {
+                map: target.clone(),
+                step_cap: settings.episode_step_cap,
+            }];
+            Ok(learning_curves(&mut learner, tile_weights(policy)?, &targets, episodes, seed))
+        }
+        DomainTasks::KeyCorridor(set) => {
+            let mut learner = KeyCorridorLearner {
+                q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
+            };
+            let targets = layouts(set.target_room_size, set.target_num_rows, &set.target_test_seeds, settings.episode_step_cap);
+            Ok(learning_curves(&mut learner, q_table(policy)?, &targets, episodes, seed))
+        }
+        DomainTasks::Synthetic(_) => Err(EvaluationError::PolicyKind {
+            domain: "synthetic",
+            expected: "learned",
+            found: "opaque",
+        }),
+    }
+}
+
+/// The test-phase result of one policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TestOutcome {
+    /// Mean over test tasks of the summed returns.
+    pub score: f64,
+    /// Mean return of each learning episode over the test tasks.
+    pub curve: Vec<f64>,
+    /// Steps spent.
+    pub steps: u64,
+}
+
+/// One configuration of a task: something the learner can build an environment for.
+trait Configuration {
+    type Env;
+    /// A fresh environment and the seed to pass to `reset` every episode.
+    fn environment(&self) -> (Self::Env, u64);
+}
+
+/// A domain's learner, seen by the generic protocol below.
+trait Learner {
+    type Table: Clone;
+    type Config: Configuration;
+    type Visited: Default;
+    fn episode(
+        &mut self,
+        env: &mut <Self::Config as Configuration>::Env,
+        reset_seed: u64,
+        table: &mut Self::Table,
+        rng: &mut Rng,
+        visited: Option<&mut Self::Visited>,
+    ) -> EpisodeOutcome;
+    fn policy_change(parent: &Self::Table, child: &Self::Table, visited: &Self::Visited) -> f64;
+    fn into_policy(table: Self::Table) -> Policy;
+}
+
+/// DESIGN §3 for any learner: train on the source configurations, score on the targets.
+fn evaluate_with<L: Learner>(
+    mut learner: L,
+    settings: &EvaluationSettings,
+    parent: &L::Table,
+    source: Option<&[L::Config]>,
+    targets: &[L::Config],
+    seed: u64,
+) -> NodeEvaluation {
+    let mut child = parent.clone();
+    let mut visited = L::Visited::default();
+    let (mut source_steps, mut source_episodes, mut capped) = (0u64, 0u64, 0u32);
+    let rule = settings.convergence.rule();
+    for (index, configuration) in source.unwrap_or_default().iter().enumerate() {
+        let mut rng = Rng::new(mix_seed(seed, 1 + index as u64));
+        let (mut env, reset_seed) = configuration.environment();
+        let mut tracker = ConvergenceTracker::new(rule);
+        loop {
+            let outcome = learner.episode(&mut env, reset_seed, &mut child, &mut rng, Some(&mut visited));
+            source_steps += outcome.steps;
+            source_episodes += 1;
+            match tracker.record(outcome.total_return) {
+                ConvergenceStatus::Continue => {}
+                ConvergenceStatus::Converged => break,
+                ConvergenceStatus::CapReached => {
+                    capped += 1;
+                    break;
+                }
+            }
+        }
+    }
+    let policy_change = if source.is_some() {
+        L::policy_change(parent, &child, &visited)
+    } else {
+        0.0
+    };
+    let scoring = learning_curves(&mut learner, &child, targets, settings.target_episodes, mix_seed(seed, 1000));
+    NodeEvaluation {
+        score: scoring.score,
+        source_steps,
+        source_episodes,
+        target_steps: scoring.steps,
+        target_episodes: settings.target_episodes * targets.len() as u64,
+        policy_change,
+        capped_configurations: capped,
+        child_policy: L::into_policy(child),
+    }
+}
+
+/// For each target, from a fresh copy of `policy`, `episodes` learning episodes; mean summed return.
+fn learning_curves<L: Learner>(
+    learner: &mut L,
+    policy: &L::Table,
+    targets: &[L::Config],
+    episodes: u64,
+    seed: u64,
+) -> TestOutcome {
+    let mut curve = vec![0.0; episodes as usize];
+    let (mut total, mut steps) = (0.0, 0u64);
+    for (index, configuration) in targets.iter().enumerate() {
+        let mut table = policy.clone();
+        let mut rng = Rng::new(mix_seed(seed, index as u64));
+        let (mut env, reset_seed) = configuration.environment();
+        for point in curve.iter_mut() {
+            let outcome = learner.episode(&mut env, reset_seed, &mut table, &mut rng, None);
+            total += outcome.total_return;
+            *point += outcome.total_return / targets.len() as f64;
+            steps += outcome.steps;
+        }
+    }
+    TestOutcome {
+        score: total / targets.len().max(1) as f64,
+        curve,
+        steps,
+    }
+}
+
+/// A Block Dude map with the episode step cap (Block Dude has one configuration per task).
+struct BlockDudeTask {
+    map: std::sync::Arc<crate::env::blockdude::BlockDudeMap>,
+    step_cap: usize,
+}
+
+impl Configuration for BlockDudeTask {
+    type Env = BlockDude;
+    fn environment(&self) -> (BlockDude, u64) {
+        (BlockDude::new(self.map.clone(), self.step_cap), 0)
+    }
+}
+
+struct BlockDudeLearner {
+    sarsa: SarsaLambda,
+}
+
+impl Learner for BlockDudeLearner {
+    type Table = TileWeights;
+    type Config = BlockDudeTask;
+    type Visited = FxHashSet<[u32; 8]>;
+    fn episode(&mut self, env: &mut BlockDude, reset_seed: u64, table: &mut TileWeights, rng: &mut Rng, visited: Option<&mut Self::Visited>) -> EpisodeOutcome {
+        self.sarsa.run_episode(env, reset_seed, table, rng, visited)
+    }
+    fn policy_change(parent: &TileWeights, child: &TileWeights, visited: &Self::Visited) -> f64 {
+        changed_fraction(visited.iter().map(|bits| bits.map(f32::from_bits)), |features| {
+            parent.greedy_action(features) != child.greedy_action(features)
+        })
+    }
+    fn into_policy(table: TileWeights) -> Policy {
+        Policy::TileWeights(table)
+    }
+}
+
+/// A KeyCorridor layout: size and seed.
+struct KeyCorridorLayout {
+    config: KeyCorridorConfig,
+    seed: u64,
+}
+
+impl Configuration for KeyCorridorLayout {
+    type Env = KeyCorridor;
+    fn environment(&self) -> (KeyCorridor, u64) {
+        (KeyCorridor::new(self.config.clone()), self.seed)
+    }
+}
+
+fn layouts(room_size: usize, num_rows: usize, seeds: &[u64], max_steps: usize) -> Vec<KeyCorridorLayout> {
+    seeds
+        .iter()
+        .map(|&seed| KeyCorridorLayout {
+            config: KeyCorridorConfig {
+                room_size,
+                num_rows,
+                max_steps,
+            },
+            seed,
+        })
+        .collect()
+}
+
+struct KeyCorridorLearner {
+    q_learning: QLearning,
+}
+
+impl Learner for KeyCorridorLearner {
+    type Table = QTable;
+    type Config = KeyCorridorLayout;
+    type Visited = FxHashSet<u128>;
+    fn episode(&mut self, env: &mut KeyCorridor, reset_seed: u64, table: &mut QTable, rng: &mut Rng, visited: Option<&mut Self::Visited>) -> EpisodeOutcome {
+        self.q_learning.run_episode(env, reset_seed, table, rng, visited)
+    }
+    fn policy_change(parent: &QTable, child: &QTable, visited: &Self::Visited) -> f64 {
+        changed_fraction(visited.iter().copied(), |&observation| {
+            parent.greedy_action(observation) != child.greedy_action(observation)
+        })
+    }
+    fn into_policy(table: QTable) -> Policy {
+        Policy::QTable(table)
+    }
+}
+
+/// Fraction of `states` for which `changed` holds (0 for no states).
+fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S) -> bool) -> f64 {
+    let (mut total, mut differing) = (0usize, 0usize);
+    for state in states {
+        total += 1;
+        differing += usize::from(changed(&state));
+    }
+    if total == 0 {
+        0.0
+    } else {
+        differing as f64 / total as f64
+    }
+}
+
+fn tile_weights(policy: &Policy) -> Result<&TileWeights, EvaluationError> {
+    match policy {
+        Policy::TileWeights(weights) => Ok(weights),
+        other => Err(EvaluationError::PolicyKind {
+            domain: "blockdude",
+            expected: "tile-weights",
+            found: policy_kind_name(other),
+        }),
+    }
+}
+
+fn q_table(policy: &Policy) -> Result<&QTable, EvaluationError> {
+    match policy {
+        Policy::QTable(table) => Ok(table),
+        other => Err(EvaluationError::PolicyKind {
+            domain: "keycorridor",
+            expected: "q-table",
+            found: policy_kind_name(other),
+        }),
+    }
+}
+
+fn policy_kind_name(policy: &Policy) -> &'static str {
+    match policy {
+        Policy::TileWeights(_) => "tile-weights",
+        Policy::QTable(_) => "q-table",
+        Policy::Opaque(_) => "opaque",
+    }
+}

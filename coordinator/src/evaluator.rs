@@ -1,0 +1,58 @@
+//! The evaluator interface: how the driver gets nodes evaluated, wherever that happens (local
+//! threads here, gRPC workers in `grpc`). The search never sees which one it talks to.
+
+use std::future::Future;
+use std::sync::Arc;
+
+use cursus_common::curriculum::Curriculum;
+
+use crate::node_record::NodeRecord;
+
+/// One node evaluation to run: the node, its seed and its parent's encoded child policy.
+#[derive(Debug, Clone)]
+pub struct EvaluationJob {
+    /// The node (its last task is the appended one; the root appends none).
+    pub node: Curriculum,
+    /// The node seed (DESIGN §3.5).
+    pub seed: u64,
+    /// The parent's child policy, encoded (for the root: the fresh policy).
+    pub parent_policy: Arc<Vec<u8>>,
+}
+
+/// Why an evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluatorError {
+    /// The parent policy bytes do not decode.
+    #[error("node {node}: the parent policy does not decode: {source}")]
+    PolicyDecode {
+        /// The node.
+        node: Curriculum,
+        /// The codec's error.
+        source: cursus_common::agent::codec::PolicyCodecError,
+    },
+    /// The domain refused the evaluation.
+    #[error("node {node}: {source}")]
+    Evaluation {
+        /// The node.
+        node: Curriculum,
+        /// What went wrong.
+        source: cursus_common::evaluation::EvaluationError,
+    },
+    /// No worker became available within the grace period.
+    #[error("no live worker for {waited_seconds} s (grace period): start workers with `cursus worker --coordinator ADDRESS`")]
+    NoWorkers {
+        /// How long the run waited.
+        waited_seconds: u64,
+    },
+    /// The evaluator was shut down.
+    #[error("the evaluator was shut down")]
+    Shutdown,
+}
+
+/// Runs node evaluations. Results come back in the order of `jobs`.
+pub trait Evaluator: Send + Sync {
+    /// Evaluates every job (possibly in parallel).
+    fn evaluate(&self, jobs: Vec<EvaluationJob>) -> impl Future<Output = Result<Vec<NodeRecord>, EvaluatorError>> + Send;
+    /// How many evaluations can run at once (for logs and speculation).
+    fn parallelism(&self) -> usize;
+}

@@ -1,0 +1,11 @@
+//! The wire contract of Cursus, package `cursus.v1` (generated from `proto/cursus/v1/cursus.proto`),
+//! and the one place where wire messages and domain types convert into each other ([`convert`]).
+
+/// Generated messages, client and server of `cursus.v1`.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod v1 {
+    tonic::include_proto!("cursus.v1");
+}
+
+/// The protocol version this build speaks (`ProtocolVersion::Current`).
+pub const PROTOCOL_VERSION: u32 = v1::ProtocolVersion::Current as u32;
