@@ -1,0 +1,579 @@
+//! Block Dude map files (`tasks/blockdude-maps.txt`): the format and its parser.
+//!
+//! A file is a list of maps. Each map is a header line followed by its rows, top row first:
+//!
+//! ```text
+//! [pit]  role=target  width=10 height=9
+//! ..........
+//! #B..<....#
+//! ```
+//!
+//! - Header: `[name]` at column 1, then whitespace-separated fields in any order: `width=W` and
+//!   `height=H` (required, 1..=255), and optionally `role=source N` (source task number N) or
+//!   `role=target`. A map without a role is a spare task (`Unassigned`). Names are unique and
+//!   contain no whitespace.
+//! - Rows: exactly `height` rows of exactly `width` symbols: `#` brick, `B` movable block, `E` exit,
+//!   `<` / `>` the agent facing west / east, `.` empty. The bottom row is y = 0, the left column
+//!   x = 0. Exactly one agent (never holding at the start) and one exit. A map's rows end at the
+//!   first blank line, the next header or the end of the file. Trailing whitespace is ignored.
+//!   Blocks and the agent may float in the air: BURLAP applies no gravity until the agent moves.
+//! - Comments: a line starting with `#` followed by a space or tab is a comment anywhere (map rows
+//!   never contain whitespace). Outside a map's rows a line that is just `#` is a comment too;
+//!   inside them it is a one-cell row.
+//! - Across the file: source numbers are 0..n−1 for n sources, each used once; at most one target.
+//!
+//! The parser reports every problem it finds, each with file, line, column and reason.
+
+use super::error::{TaskFileError, TaskFileErrors};
+use crate::env::blockdude::{BlockDudeMap, BlockDudeState, MAX_MAP_SIDE};
+use rustc_hash::FxHashMap;
+use std::path::{Path, PathBuf};
+
+/// The shipped task set: the 9 sources and the target `pit` of DESIGN §9.1, plus spare maps.
+pub const SHIPPED_BLOCKDUDE_MAPS: &str = include_str!("../../tasks/blockdude-maps.txt");
+
+/// The part a map plays in the task set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BlockDudeRole {
+    /// Source task number N (`role=source N`).
+    Source(usize),
+    /// The target task (`role=target`).
+    Target,
+    /// No role: a spare map.
+    Unassigned,
+}
+
+/// One map of a file with its name and role.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BlockDudeTask {
+    /// The name in the header's brackets.
+    pub name: String,
+    /// The role given in the header.
+    pub role: BlockDudeRole,
+    /// The map (its name is `name`).
+    pub map: BlockDudeMap,
+    /// 1-based line of the header.
+    pub line: usize,
+}
+
+/// Reads and parses the file at `path`. An unreadable file is one error at line 1, column 1.
+pub fn load_blockdude_file(path: &Path) -> Result<Vec<BlockDudeTask>, TaskFileErrors> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => parse_blockdude_file(&text, path),
+        Err(error) => Err(TaskFileErrors(vec![TaskFileError {
+            file: path.to_path_buf(),
+            line: 1,
+            column: 1,
+            reason: format!("cannot read the file: {error}"),
+        }])),
+    }
+}
+
+/// Parses a map file; `file` names it in the errors. Returns every map in file order, or every
+/// error found, sorted by line and column.
+pub fn parse_blockdude_file(text: &str, file: &Path) -> Result<Vec<BlockDudeTask>, TaskFileErrors> {
+    let mut parser = Parser {
+        file: file.to_path_buf(),
+        errors: Vec::new(),
+    };
+    let mut sections: Vec<Section> = Vec::new();
+    let mut open_section: Option<Section> = None;
+    for (index, raw_line) in text.lines().enumerate() {
+        let line_number = index + 1;
+        let line = raw_line.trim_end();
+        if line.is_empty() {
+            sections.extend(open_section.take());
+        } else if line.starts_with("# ") || line.starts_with("#\t") {
+            // A comment, also between the rows of a map.
+        } else if line.starts_with('[') {
+            sections.extend(open_section.take());
+            open_section = Some(parser.header(line_number, line));
+        } else if let Some(section) = open_section.as_mut() {
+            section.rows.push((line_number, line));
+        } else if line != "#" {
+            parser.error(
+                line_number,
+                1,
+                "text outside a map: a map starts with a header like '[name] width=W height=H', \
+                 and comments start with '# '"
+                    .to_string(),
+            );
+        }
+    }
+    sections.extend(open_section);
+
+    let tasks: Vec<Option<BlockDudeTask>> = sections.iter().map(|s| parser.map(s)).collect();
+    parser.check_names(&sections);
+    parser.check_roles(&sections);
+    if !parser.errors.is_empty() {
+        parser
+            .errors
+            .sort_by_key(|error| (error.line, error.column));
+        return Err(TaskFileErrors(parser.errors));
+    }
+    Ok(tasks.into_iter().flatten().collect())
+}
+
+/// The sources of `tasks` in source-number order.
+pub fn sources(tasks: &[BlockDudeTask]) -> Vec<&BlockDudeTask> {
+    let mut sources: Vec<(usize, &BlockDudeTask)> = tasks
+        .iter()
+        .filter_map(|task| match task.role {
+            BlockDudeRole::Source(number) => Some((number, task)),
+            _ => None,
+        })
+        .collect();
+    sources.sort_by_key(|&(number, _)| number);
+    sources.into_iter().map(|(_, task)| task).collect()
+}
+
+/// The target of `tasks`, if one has the target role.
+pub fn target(tasks: &[BlockDudeTask]) -> Option<&BlockDudeTask> {
+    tasks.iter().find(|task| task.role == BlockDudeRole::Target)
+}
+
+/// A value read from the header, with the 1-based column it was written at.
+#[derive(Debug, Clone, Copy)]
+struct Located<T> {
+    value: T,
+    column: usize,
+}
+
+/// One map as written: the header fields that could be read and the raw rows.
+struct Section<'a> {
+    line: usize,
+    name: Option<Located<String>>,
+    role: Option<Located<BlockDudeRole>>,
+    width: Option<Located<usize>>,
+    height: Option<Located<usize>>,
+    rows: Vec<(usize, &'a str)>,
+}
+
+impl Section<'_> {
+    fn display_name(&self) -> &str {
+        self.name.as_ref().map_or("?", |name| name.value.as_str())
+    }
+}
+
+/// Collects the errors while the file is read.
+struct Parser {
+    file: PathBuf,
+    errors: Vec<TaskFileError>,
+}
+
+impl Parser {
+    fn error(&mut self, line: usize, column: usize, reason: String) {
+        self.errors.push(TaskFileError {
+            file: self.file.clone(),
+            line,
+            column,
+            reason,
+        });
+    }
+
+    /// Reads a header line (it starts with '[').
+    fn header<'a>(&mut self, line_number: usize, line: &str) -> Section<'a> {
+        let mut section = Section {
+            line: line_number,
+            name: None,
+            role: None,
+            width: None,
+            height: None,
+            rows: Vec::new(),
+        };
+        let Some(close) = line.find(']') else {
+            let column = line.chars().count() + 1;
+            self.error(
+                line_number,
+                column,
+                "the header needs ']' after the map's name".into(),
+            );
+            return section;
+        };
+        let name = &line[1..close];
+        if name.is_empty() {
+            self.error(
+                line_number,
+                2,
+                "the map's name between '[' and ']' is empty".into(),
+            );
+        } else if let Some(offset) = name.chars().position(char::is_whitespace) {
+            self.error(
+                line_number,
+                offset + 2,
+                format!("the map name '{name}' contains whitespace"),
+            );
+        } else {
+            section.name = Some(Located {
+                value: name.to_string(),
+                column: 2,
+            });
+        }
+        let fields_column = line[..=close].chars().count() + 1;
+        let tokens = tokens(&line[close + 1..], fields_column);
+        let mut tokens = tokens.into_iter().peekable();
+        let mut mentioned: Vec<&str> = Vec::new();
+        while let Some((column, token)) = tokens.next() {
+            let Some((key, value)) = token.split_once('=') else {
+                self.error(
+                    line_number,
+                    column,
+                    format!("unexpected '{token}' in the header: fields are written key=value"),
+                );
+                continue;
+            };
+            let value_column = column + key.chars().count() + 1;
+            mentioned.push(key);
+            match key {
+                "width" | "height" => {
+                    let Some(side) = self.side(line_number, value_column, key, value) else {
+                        continue;
+                    };
+                    let slot = if key == "width" {
+                        &mut section.width
+                    } else {
+                        &mut section.height
+                    };
+                    if let Some(first) = slot {
+                        let first_column = first.column;
+                        self.duplicate_field(line_number, column, key, first_column);
+                    } else {
+                        *slot = Some(Located {
+                            value: side,
+                            column,
+                        });
+                    }
+                }
+                "role" => {
+                    let role = match value {
+                        "target" => Some(BlockDudeRole::Target),
+                        "source" => self.source_number(line_number, column, &mut tokens),
+                        _ => {
+                            self.error(
+                                line_number,
+                                value_column,
+                                format!("unknown role '{value}': write 'role=source N' or 'role=target'"),
+                            );
+                            None
+                        }
+                    };
+                    let Some(role) = role else { continue };
+                    if let Some(first) = section.role {
+                        self.duplicate_field(line_number, column, key, first.column);
+                    } else {
+                        section.role = Some(Located {
+                            value: role,
+                            column,
+                        });
+                    }
+                }
+                _ => self.error(
+                    line_number,
+                    column,
+                    format!("unknown header field '{key}': the fields are role, width and height"),
+                ),
+            }
+        }
+        let end_column = line.chars().count() + 1;
+        for key in ["width", "height"] {
+            // A field written with a bad value has its own error already.
+            if !mentioned.contains(&key) {
+                let example = key.to_uppercase();
+                self.error(
+                    line_number,
+                    end_column,
+                    format!("the header has no {key}={example}"),
+                );
+            }
+        }
+        section
+    }
+
+    fn side(&mut self, line: usize, column: usize, key: &str, value: &str) -> Option<usize> {
+        match value.parse::<usize>() {
+            Ok(side) if (1..=MAX_MAP_SIDE).contains(&side) => Some(side),
+            _ => {
+                self.error(
+                    line,
+                    column,
+                    format!(
+                        "the {key} must be a whole number from 1 to {MAX_MAP_SIDE}, not '{value}'"
+                    ),
+                );
+                None
+            }
+        }
+    }
+
+    /// Reads the N of `role=source N` (the token after `role=source`).
+    fn source_number<'t>(
+        &mut self,
+        line: usize,
+        role_column: usize,
+        tokens: &mut std::iter::Peekable<std::vec::IntoIter<(usize, &'t str)>>,
+    ) -> Option<BlockDudeRole> {
+        match tokens.peek() {
+            Some(&(column, token)) if !token.contains('=') => {
+                tokens.next();
+                match token.parse::<usize>() {
+                    Ok(number) => Some(BlockDudeRole::Source(number)),
+                    Err(_) => {
+                        self.error(
+                            line,
+                            column,
+                            format!("the source number must be a whole number 0, 1, 2, ..., not '{token}'"),
+                        );
+                        None
+                    }
+                }
+            }
+            _ => {
+                self.error(
+                    line,
+                    role_column,
+                    "role=source needs its number after a space, e.g. 'role=source 0'".into(),
+                );
+                None
+            }
+        }
+    }
+
+    fn duplicate_field(&mut self, line: usize, column: usize, key: &str, first_column: usize) {
+        self.error(
+            line,
+            column,
+            format!("the {key} field is given twice (first at column {first_column})"),
+        );
+    }
+
+    /// Checks a section's rows and builds its map if the section has no errors.
+    fn map(&mut self, section: &Section) -> Option<BlockDudeTask> {
+        let errors_before = self.errors.len();
+        let name = section.display_name().to_string();
+        let width = section.width.map(|width| width.value);
+        let mut agents: Vec<(usize, usize, (usize, usize), bool)> = Vec::new();
+        let mut exits: Vec<(usize, usize, (usize, usize))> = Vec::new();
+        let mut blocks = Vec::new();
+        let mut brick_positions = Vec::new();
+        let row_count = section.rows.len();
+        for (row_index, &(line, row)) in section.rows.iter().enumerate() {
+            let y = row_count - 1 - row_index;
+            let mut length = 0;
+            for (offset, symbol) in row.chars().enumerate() {
+                length += 1;
+                let (column, position) = (offset + 1, (offset, y));
+                match symbol {
+                    '.' => {}
+                    '#' => brick_positions.push(position),
+                    'B' => blocks.push(position),
+                    'E' => exits.push((line, column, position)),
+                    '<' | '>' => agents.push((line, column, position, symbol == '>')),
+                    _ => self.error(
+                        line,
+                        column,
+                        format!("unknown map symbol '{symbol}': the symbols are # B E < > and ."),
+                    ),
+                }
+            }
+            if let Some(width) = width.filter(|&width| width != length) {
+                self.error(
+                    line,
+                    length.min(width) + 1,
+                    format!("this row of map '{name}' has {length} cells but the header says width={width}"),
+                );
+            }
+        }
+        if let Some(height) = section.height {
+            let height_value = height.value;
+            if row_count < height_value {
+                self.error(
+                    section.line,
+                    height.column,
+                    format!("map '{name}' has {row_count} rows but its header says height={height_value}"),
+                );
+            } else if row_count > height_value {
+                let (line, _) = section.rows[height_value];
+                self.error(
+                    line,
+                    1,
+                    format!(
+                        "map '{name}' has {row_count} rows but its header says height={height_value} \
+                         (a blank line ends a map)"
+                    ),
+                );
+            }
+        }
+        let agent_positions: Vec<(usize, usize)> = agents.iter().map(|a| (a.0, a.1)).collect();
+        let exit_positions: Vec<(usize, usize)> = exits.iter().map(|e| (e.0, e.1)).collect();
+        self.exactly_one(section, "agent", "'<' or '>'", &agent_positions);
+        self.exactly_one(section, "exit", "'E'", &exit_positions);
+        if self.errors.len() > errors_before {
+            return None;
+        }
+        let (Some(width), Some(height), Some(role_name)) =
+            (width, section.height, section.name.as_ref())
+        else {
+            return None;
+        };
+        let height = height.value;
+        let mut bricks = vec![false; width * height];
+        for (x, y) in brick_positions {
+            bricks[x * height + y] = true;
+        }
+        let (_, _, agent, facing_east) = agents[0];
+        let initial_state = BlockDudeState::new(agent, facing_east, false, blocks);
+        match BlockDudeMap::new(
+            role_name.value.clone(),
+            width,
+            height,
+            bricks,
+            exits[0].2,
+            initial_state,
+        ) {
+            Ok(map) => Some(BlockDudeTask {
+                name: role_name.value.clone(),
+                role: section
+                    .role
+                    .map_or(BlockDudeRole::Unassigned, |role| role.value),
+                map,
+                line: section.line,
+            }),
+            Err(error) => {
+                self.error(section.line, 1, format!("map '{name}': {error}"));
+                None
+            }
+        }
+    }
+
+    /// Reports a missing `what` at the header, or each one after the first where it is written.
+    fn exactly_one(
+        &mut self,
+        section: &Section,
+        what: &str,
+        symbols: &str,
+        positions: &[(usize, usize)],
+    ) {
+        let name = section.display_name().to_string();
+        let Some(&(first_line, first_column)) = positions.first() else {
+            self.error(
+                section.line,
+                1,
+                format!("map '{name}' has no {what}: draw one with {symbols}"),
+            );
+            return;
+        };
+        for &(line, column) in &positions[1..] {
+            self.error(
+                line,
+                column,
+                format!(
+                    "map '{name}' has a second {what} here; the first is at line {first_line}, \
+                     column {first_column} (a map has exactly one)"
+                ),
+            );
+        }
+    }
+
+    fn check_names(&mut self, sections: &[Section]) {
+        let mut first_line: FxHashMap<&str, usize> = FxHashMap::default();
+        for section in sections {
+            let Some(name) = &section.name else { continue };
+            if let Some(&line) = first_line.get(name.value.as_str()) {
+                self.error(
+                    section.line,
+                    name.column,
+                    format!(
+                        "the name '{}' is already used by the map at line {line}",
+                        name.value
+                    ),
+                );
+            } else {
+                first_line.insert(&name.value, section.line);
+            }
+        }
+    }
+
+    fn check_roles(&mut self, sections: &[Section]) {
+        let mut source_lines: FxHashMap<usize, usize> = FxHashMap::default();
+        let mut sources: Vec<(usize, usize, usize)> = Vec::new();
+        let mut first_target: Option<(usize, String)> = None;
+        for section in sections {
+            let Some(role) = section.role else { continue };
+            match role.value {
+                BlockDudeRole::Source(number) => {
+                    sources.push((number, section.line, role.column));
+                    if let Some(&line) = source_lines.get(&number) {
+                        self.error(
+                            section.line,
+                            role.column,
+                            format!(
+                                "source number {number} is already used by the map at line {line}"
+                            ),
+                        );
+                    } else {
+                        source_lines.insert(number, section.line);
+                    }
+                }
+                BlockDudeRole::Target => {
+                    if let Some((line, name)) = &first_target {
+                        let reason = format!(
+                            "a second target: '{name}' at line {line} is the target (a file has at most one)"
+                        );
+                        self.error(section.line, role.column, reason);
+                    } else {
+                        first_target = Some((section.line, section.display_name().to_string()));
+                    }
+                }
+                BlockDudeRole::Unassigned => {}
+            }
+        }
+        let count = sources.len();
+        for &(number, line, column) in &sources {
+            if number >= count {
+                self.error(
+                    line,
+                    column,
+                    format!(
+                        "source number {number} is out of range: the file has {count} sources, \
+                         numbered 0 to {}",
+                        count - 1
+                    ),
+                );
+            }
+        }
+        let Some(&(_, last_line, last_column)) = sources.last() else {
+            return;
+        };
+        for number in (0..count).filter(|number| !source_lines.contains_key(number)) {
+            self.error(
+                last_line,
+                last_column,
+                format!(
+                    "no map is source {number}: the {count} sources must be numbered 0 to {} once each",
+                    count - 1
+                ),
+            );
+        }
+    }
+}
+
+/// The whitespace-separated tokens of `text` with their 1-based columns (`text` starts at
+/// `first_column`).
+fn tokens(text: &str, first_column: usize) -> Vec<(usize, &str)> {
+    let mut tokens = Vec::new();
+    let mut start: Option<(usize, usize)> = None;
+    for (char_index, (byte_index, character)) in text.char_indices().enumerate() {
+        match (character.is_whitespace(), start) {
+            (true, Some((start_byte, start_column))) => {
+                tokens.push((start_column, &text[start_byte..byte_index]));
+                start = None;
+            }
+            (false, None) => start = Some((byte_index, first_column + char_index)),
+            _ => {}
+        }
+    }
+    if let Some((start_byte, start_column)) = start {
+        tokens.push((start_column, &text[start_byte..]));
+    }
+    tokens
+}
