@@ -622,3 +622,376 @@ impl Environment for BlockDude {
         (self.agent_x, self.agent_y) == self.exit
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::conformance;
+    use crate::rng::Rng;
+    use crate::tasks::blockdude_file::{parse_blockdude_file, SHIPPED_BLOCKDUDE_MAPS};
+    use std::path::Path;
+
+    /// An environment on a map drawn top row first (the file's symbols).
+    fn world(rows: &[&str]) -> BlockDude {
+        let text = format!(
+            "[test] width={} height={}\n{}\n",
+            rows[0].len(),
+            rows.len(),
+            rows.join("\n")
+        );
+        let tasks = parse_blockdude_file(&text, Path::new("<memory>")).expect("test map parses");
+        BlockDude::new(Arc::new(tasks[0].map.clone()), DEFAULT_MAX_STEPS)
+    }
+
+    fn shipped(name: &str) -> Arc<BlockDudeMap> {
+        let tasks = parse_blockdude_file(SHIPPED_BLOCKDUDE_MAPS, Path::new("shipped")).unwrap();
+        let task = tasks.into_iter().find(|task| task.name == name).unwrap();
+        Arc::new(task.map)
+    }
+
+    /// (x, y, facing east, holding) of the agent.
+    fn agent(env: &BlockDude) -> (usize, usize, bool, bool) {
+        let state = env.state();
+        let (x, y) = state.agent();
+        (x, y, state.facing_east(), state.holding())
+    }
+
+    fn blocks(env: &BlockDude) -> Vec<(usize, usize)> {
+        env.state().blocks().collect()
+    }
+
+    fn run(env: &mut BlockDude, actions: &[usize]) {
+        for &action in actions {
+            env.step(action);
+        }
+    }
+
+    #[test]
+    fn facing_is_set_even_when_the_move_is_blocked() {
+        let mut env = world(&["......", "..#>.E", "######"]);
+        env.step(WEST);
+        assert_eq!(agent(&env), (3, 1, false, false), "turned west, did not move into the brick");
+        env.step(EAST);
+        assert_eq!(agent(&env), (4, 1, true, false));
+    }
+
+    #[test]
+    fn moving_out_of_the_map_is_a_no_op_that_still_turns() {
+        let mut env = world(&[">....E", "######"]);
+        env.step(WEST);
+        assert_eq!(agent(&env), (0, 1, false, false));
+        let mut env = world(&["E....<", "######"]);
+        env.step(EAST);
+        assert_eq!(agent(&env), (5, 1, true, false));
+    }
+
+    #[test]
+    fn a_column_as_high_as_the_agent_blocks_sideways_moves() {
+        // A brick or a block at the agent's level: height(nx, y) = y >= y.
+        let mut env = world(&["......", "B<#..E", "######"]);
+        env.step(EAST);
+        assert_eq!(agent(&env), (1, 1, true, false));
+        env.step(WEST);
+        assert_eq!(agent(&env), (1, 1, false, false));
+    }
+
+    #[test]
+    fn stepping_across_falls_any_distance() {
+        let mut env = world(&["......", "......", ".>....", ".#....", ".#...E", "######"]);
+        env.step(EAST);
+        assert_eq!(agent(&env), (2, 1, true, false), "fell from y = 3 onto the floor");
+        // Over a column without any brick the agent stands at y = 1 (height is 0).
+        let mut env = world(&[">..E", "#..#"]);
+        env.step(EAST);
+        assert_eq!(agent(&env), (1, 1, true, false));
+    }
+
+    #[test]
+    fn a_held_block_falls_along_to_two_above_the_landing() {
+        let mut env = world(&[
+            "......", "......", "B<....", "##....", "##...E", "######",
+        ]);
+        env.step(PICKUP);
+        assert_eq!(blocks(&env), vec![(1, 4)]);
+        env.step(EAST);
+        assert_eq!(agent(&env), (2, 1, true, true));
+        assert_eq!(blocks(&env), vec![(2, 2)], "held block at (nx, h + 2)");
+    }
+
+    #[test]
+    fn a_held_block_is_not_checked_for_room_when_moving_sideways() {
+        // BURLAP quirk: walking under an overhang pushes the held block into the brick.
+        let mut env = world(&["......", "...#..", ".>B..E", "######"]);
+        env.step(PICKUP);
+        env.step(EAST);
+        assert_eq!(agent(&env), (2, 1, true, true));
+        env.step(EAST);
+        assert_eq!(agent(&env), (3, 1, true, true));
+        assert_eq!(blocks(&env), vec![(3, 2)]);
+        assert!(env.map().is_brick(3, 2), "the held block shares the brick's cell");
+        env.step(EAST);
+        assert_eq!(blocks(&env), vec![(4, 2)], "and comes out again; the brick stays");
+        assert!(env.map().is_brick(3, 2));
+        env.step(PUTDOWN);
+        assert_eq!(blocks(&env), vec![(5, 1)]);
+    }
+
+    #[test]
+    fn up_needs_a_column_exactly_one_higher() {
+        let mut env = world(&["......", "......", ".>#..E", "######"]);
+        env.step(UP);
+        assert_eq!(agent(&env), (2, 2, true, false), "climbed onto the brick");
+        // Two high: no.
+        let mut env = world(&["......", "..#...", ".>#..E", "######"]);
+        env.step(UP);
+        assert_eq!(agent(&env), (1, 1, true, false));
+        // Level ground in front (height 0 < y): no, that is what east is for.
+        let mut env = world(&["......", "......", ".>...E", "######"]);
+        env.step(UP);
+        assert_eq!(agent(&env), (1, 1, true, false));
+    }
+
+    #[test]
+    fn up_onto_a_block_works_like_onto_a_brick() {
+        let mut env = world(&["......", ".>B..E", "######"]);
+        env.step(UP);
+        assert_eq!(agent(&env), (2, 2, true, false));
+    }
+
+    #[test]
+    fn up_while_holding_needs_two_clear_cells_and_carries_the_block() {
+        let mut env = world(&["......", "......", "......", "B<#..E", "######"]);
+        run(&mut env, &[PICKUP, EAST]);
+        assert_eq!(agent(&env), (1, 1, true, true), "east turned without moving");
+        env.step(UP);
+        assert_eq!(agent(&env), (2, 2, true, true));
+        assert_eq!(blocks(&env), vec![(2, 3)]);
+
+        let mut env = world(&["......", "..#...", "......", "B<#..E", "######"]);
+        run(&mut env, &[PICKUP, EAST, UP]);
+        assert_eq!(agent(&env), (1, 1, true, true), "no room for the held block");
+        // Without a block the one free cell is enough.
+        let mut env = world(&["......", "..#...", "......", ".>#..E", "######"]);
+        env.step(UP);
+        assert_eq!(agent(&env), (2, 2, true, false));
+    }
+
+    #[test]
+    fn pickup_takes_a_clear_block_in_front_at_the_agents_level() {
+        let mut env = world(&["......", "......", ".>B..E", "######"]);
+        env.step(PICKUP);
+        assert_eq!(agent(&env), (1, 1, true, true));
+        assert_eq!(blocks(&env), vec![(1, 2)]);
+    }
+
+    #[test]
+    fn pickup_refuses_covered_lower_missing_or_second_blocks() {
+        let refused = |rows: &[&str], actions: &[usize]| {
+            let mut env = world(rows);
+            run(&mut env, actions);
+            let before = env.state();
+            env.step(PICKUP);
+            assert_eq!(env.state(), before, "pickup changed {rows:?}");
+        };
+        refused(&["......", "..B...", ".>B..E", "######"], &[]); // block on top
+        refused(&["......", "..#...", ".>B..E", "######"], &[]); // brick on top
+        refused(&["......", ".>....", ".#B..E", "######"], &[]); // block below the agent's level
+        refused(&["......", "......", ".>#..E", "######"], &[]); // a brick is not a block
+        refused(&["......", "......", "B>B..E", "######"], &[PICKUP, WEST]); // already holding
+    }
+
+    #[test]
+    fn pickup_does_not_check_room_above_the_agent() {
+        // BURLAP quirk: the block goes to (x, y + 1) even into a brick.
+        let mut env = world(&[".#....", ".>B..E", "######"]);
+        env.step(PICKUP);
+        assert_eq!(agent(&env), (1, 1, true, true));
+        assert_eq!(blocks(&env), vec![(1, 2)]);
+    }
+
+    #[test]
+    fn putdown_is_blocked_by_a_column_higher_than_the_agent() {
+        let mut env = world(&["......", "......", "..#...", "B<#..E", "######"]);
+        run(&mut env, &[PICKUP, EAST, PUTDOWN]);
+        assert_eq!(agent(&env), (1, 1, true, true), "still holding");
+        assert_eq!(blocks(&env), vec![(1, 2)]);
+    }
+
+    #[test]
+    fn putdown_drops_the_block_onto_the_column_in_front() {
+        // Onto a one-high wall: h = y is allowed, the block lands at y + 1.
+        let mut env = world(&["......", "......", "B<#..E", "######"]);
+        run(&mut env, &[PICKUP, EAST, PUTDOWN]);
+        assert_eq!(agent(&env), (1, 1, true, false));
+        assert_eq!(blocks(&env), vec![(2, 2)]);
+        // Into a pit: it falls to the bottom (a floating block may be picked up, too).
+        let mut env = world(&["......", ".>B...", "##....", "##...E", "######"]);
+        run(&mut env, &[PICKUP, PUTDOWN]);
+        assert_eq!(blocks(&env), vec![(2, 1)]);
+    }
+
+    #[test]
+    fn actions_reaching_outside_the_map_are_no_ops() {
+        // Up from the top row would need row 3 of a 3-row map.
+        let mut env = world(&[".>#..E", ".#....", "######"]);
+        let before = env.state();
+        env.step(UP);
+        assert_eq!(env.state(), before);
+        // Up facing the map's edge.
+        let mut env = world(&["......", "E....>", "######"]);
+        let before = env.state();
+        env.step(UP);
+        assert_eq!(env.state(), before);
+        // Pickup from the top row would put the block on row 2 of a 2-row map.
+        let mut env = world(&[".>B..E", "######"]);
+        let before = env.state();
+        env.step(PICKUP);
+        assert_eq!(env.state(), before);
+        // Putdown facing the map's edge.
+        let mut env = world(&["......", ">B...E", "######"]);
+        run(&mut env, &[PICKUP, WEST]);
+        let before = env.state();
+        env.step(PUTDOWN);
+        assert_eq!(env.state(), before);
+        assert!(before.holding());
+    }
+
+    #[test]
+    fn reward_is_minus_one_per_step_and_fifty_on_reaching_the_exit() {
+        let mut env = world(&[">.E", "###"]);
+        let first = env.step(EAST);
+        assert_eq!((first.reward, first.terminated, first.truncated), (-1.0, false, false));
+        assert!(!env.is_terminal());
+        let second = env.step(EAST);
+        assert_eq!((second.reward, second.terminated, second.truncated), (50.0, true, false));
+        assert!(env.is_terminal());
+        assert_eq!(second.observation, env.features());
+    }
+
+    #[test]
+    fn episodes_are_truncated_at_the_step_cap() {
+        let map = world(&["....", ">..E", "####"]).map().clone();
+        let mut env = BlockDude::new(map.clone(), 3);
+        let truncated: Vec<bool> = (0..3).map(|_| env.step(WEST).truncated).collect();
+        assert_eq!(truncated, vec![false, false, true]);
+        env.reset(0);
+        assert_eq!(env.steps_taken(), 0);
+        // Reaching the exit on the capped step is termination, not truncation.
+        let last = (0..3).map(|_| env.step(EAST)).last().unwrap();
+        assert!(last.terminated && !last.truncated);
+    }
+
+    #[test]
+    fn out_of_range_action_panics() {
+        let mut env = world(&[">.E", "###"]);
+        let result = std::panic::catch_unwind(move || env.step(5));
+        assert!(result.is_err());
+    }
+
+    #[test]
+    fn features_of_hand_made_states() {
+        // 7 x 5, so distances are divided by 7 + 5 - 2 = 10; the exit is at (6, 1).
+        let mut env = world(&[
+            ".......", ".......", "...#...", ".B>#B.E", "#######",
+        ]);
+        // Facing a two-high wall; blocks at distance 5 and 2 from the exit.
+        assert_eq!(env.features(), [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.4, 0.35]);
+        let blocks = vec![(1, 1), (4, 1)];
+        let mut set = |agent, east, holding, blocks: Vec<(usize, usize)>| {
+            env.set_state(&BlockDudeState::new(agent, east, holding, blocks));
+            env.features()
+        };
+        // Facing a climbable block.
+        assert_eq!(
+            set((2, 1), false, false, blocks.clone()),
+            [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.4, 0.35]
+        );
+        // On the block at (4, 1), facing the one-high wall top at (3, 2).
+        assert_eq!(
+            set((4, 2), false, false, blocks.clone()),
+            [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.3, 0.35]
+        );
+        // Holding: the block at (4, 3) counts in the mean ((5 + 2 + 4) / 3 / 10); room for both.
+        let holding = vec![(1, 1), (4, 1), (4, 3)];
+        let features = set((4, 2), false, true, holding);
+        assert_eq!(features[..7], [0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.3]);
+        assert!((features[7] - 11.0 / 30.0).abs() < 1e-6);
+        // Holding under a floating block at (3, 4): no room for the held block, cannot climb.
+        let features = set((4, 2), false, true, vec![(1, 1), (3, 4), (4, 1), (4, 3)]);
+        assert_eq!(features[..6], [0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+        // At the map's edge facing out: the edge is not a wall.
+        assert_eq!(set((0, 1), false, false, blocks)[..6], [0.0; 6]);
+    }
+
+    #[test]
+    fn mean_block_distance_is_zero_without_blocks() {
+        let env = world(&["<..E", "####"]);
+        assert_eq!(env.features(), [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.75, 0.0]);
+    }
+
+    #[test]
+    fn states_are_canonical_and_checked_against_the_map() {
+        let a = BlockDudeState::new((1, 1), true, false, vec![(4, 1), (1, 3), (2, 2)]);
+        let b = BlockDudeState::new((1, 1), true, false, vec![(2, 2), (4, 1), (1, 3)]);
+        assert_eq!(a, b);
+        let env = world(&["......", ".>B..E", "######"]);
+        let map = env.map();
+        let on_brick = BlockDudeState::new((1, 0), true, false, vec![]);
+        assert!(matches!(map.check_state(&on_brick), Err(BlockDudeMapError::Overlap { .. })));
+        let outside = BlockDudeState::new((1, 1), true, false, vec![(9, 1)]);
+        assert!(matches!(map.check_state(&outside), Err(BlockDudeMapError::Outside { .. })));
+        let empty_handed = BlockDudeState::new((1, 1), true, true, vec![(2, 1)]);
+        assert_eq!(
+            map.check_state(&empty_handed),
+            Err(BlockDudeMapError::NoHeldBlock { x: 1, y: 2 })
+        );
+    }
+
+    #[test]
+    fn every_shipped_map_passes_the_conformance_suite_with_features_in_range() {
+        let tasks = parse_blockdude_file(SHIPPED_BLOCKDUDE_MAPS, Path::new("shipped")).unwrap();
+        assert_eq!(tasks.len(), 36);
+        for task in tasks {
+            let mut env = BlockDude::new(Arc::new(task.map), DEFAULT_MAX_STEPS);
+            conformance::check(&mut env, 7, 5, DEFAULT_MAX_STEPS);
+            let mut rng = Rng::new(11);
+            env.reset(0);
+            for _ in 0..2_000 {
+                let step = env.step(rng.below(ACTION_NAMES.len()));
+                assert!(
+                    step.observation.iter().all(|f| (0.0..=1.0).contains(f)),
+                    "{}: {:?}",
+                    task.name,
+                    step.observation
+                );
+                if step.terminated || step.truncated {
+                    env.reset(0);
+                }
+            }
+        }
+    }
+
+    /// Speed of step (which computes the features) on `pit`, random actions. Run with
+    /// `cargo test --release -p cursus-common step_speed -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn step_speed_on_pit() {
+        let mut env = BlockDude::new(shipped("pit"), DEFAULT_MAX_STEPS);
+        let mut rng = Rng::new(3);
+        let actions: Vec<usize> = (0..1 << 16).map(|_| rng.below(5)).collect();
+        let steps = 20_000_000;
+        let mut checksum = 0.0f32;
+        let start = std::time::Instant::now();
+        for i in 0..steps {
+            let step = env.step(actions[i & 0xFFFF]);
+            checksum += step.observation[6];
+            if step.terminated || step.truncated {
+                env.reset(0);
+            }
+        }
+        let elapsed = start.elapsed();
+        let nanos = elapsed.as_nanos() as f64 / steps as f64;
+        println!("step + features on pit: {nanos:.1} ns per step (checksum {checksum})");
+        assert!(checksum > 0.0);
+    }
+}
