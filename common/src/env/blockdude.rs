@@ -346,7 +346,6 @@ impl BlockDude {
         let width = map.width();
         let height = map.height();
         let diameter = (width + height).saturating_sub(2).max(1) as f32;
-        let initial_state = map.initial_state().clone();
         let mut environment = Self {
             cells: map.brick_cells.clone(),
             exit: map.exit(),
@@ -363,7 +362,7 @@ impl BlockDude {
             distance_scale: 1.0 / diameter,
             mean_block_distance_scale: 0.0,
         };
-        environment.set_state(&initial_state);
+        environment.reset(0);
         environment
     }
 
@@ -547,8 +546,8 @@ impl Environment for BlockDude {
     type State = BlockDudeState;
 
     fn reset(&mut self, _seed: u64) -> Features {
-        let initial_state = self.map.initial_state().clone();
-        self.set_state(&initial_state);
+        let map = Arc::clone(&self.map);
+        self.set_state(map.initial_state());
         self.features()
     }
 

@@ -577,3 +577,232 @@ fn tokens(text: &str, first_column: usize) -> Vec<(usize, &str)> {
     }
     tokens
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Vec<BlockDudeTask>, TaskFileErrors> {
+        parse_blockdude_file(text, Path::new("maps.txt"))
+    }
+
+    /// The (line, column, reason) of every error of `text`.
+    fn errors(text: &str) -> Vec<(usize, usize, String)> {
+        let errors = parse(text).expect_err("the text has errors");
+        for error in &errors.0 {
+            assert_eq!(error.file, Path::new("maps.txt"));
+        }
+        errors
+            .0
+            .into_iter()
+            .map(|error| (error.line, error.column, error.reason))
+            .collect()
+    }
+
+    /// The one error of `text`, with its reason checked to contain `words`.
+    fn only_error(text: &str, words: &str) -> (usize, usize) {
+        let errors = errors(text);
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        let (line, column, reason) = &errors[0];
+        assert!(reason.contains(words), "'{reason}' lacks '{words}'");
+        (*line, *column)
+    }
+
+    /// A file of 3 x 2 maps (header lines 1, 5, 9, ...) with the given headers.
+    fn small_maps(headers: &[&str]) -> String {
+        headers
+            .iter()
+            .map(|header| format!("{header}\n<.E\n###\n"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn shipped_file_is_the_design_task_set() {
+        let tasks = parse(SHIPPED_BLOCKDUDE_MAPS).unwrap();
+        assert_eq!(tasks.len(), 36);
+        let source_names: Vec<&str> = sources(&tasks).iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(
+            source_names,
+            ["1_L", "2_L2", "3_min", "4", "pit_min", "reverse_min", "step_min", "step", "useless_bc"]
+        );
+        let pit = target(&tasks).unwrap();
+        assert_eq!(pit.name, "pit");
+        assert_eq!(pit.map.name(), "pit");
+        assert_eq!((pit.map.width(), pit.map.height(), pit.map.exit()), (10, 9, (8, 3)));
+        let start = pit.map.initial_state();
+        assert_eq!((start.agent(), start.facing_east(), start.holding()), ((4, 4), false, false));
+        assert_eq!(start.blocks().collect::<Vec<_>>(), [(1, 4)]);
+        assert!(pit.map.is_brick(0, 4) && pit.map.is_brick(4, 0) && !pit.map.is_brick(5, 2));
+        let spare = tasks.iter().filter(|t| t.role == BlockDudeRole::Unassigned).count();
+        assert_eq!(spare, 26);
+    }
+
+    #[test]
+    fn shipped_maps_render_back_to_their_rows() {
+        let lines: Vec<&str> = SHIPPED_BLOCKDUDE_MAPS.lines().collect();
+        for task in parse(SHIPPED_BLOCKDUDE_MAPS).unwrap() {
+            let rows = lines[task.line..task.line + task.map.height()].join("\n") + "\n";
+            assert_eq!(task.map.render(task.map.initial_state()), rows, "{}", task.name);
+        }
+    }
+
+    #[test]
+    fn load_reads_a_file_and_reports_an_unreadable_one() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/blockdude-maps.txt");
+        assert_eq!(load_blockdude_file(&path).unwrap(), parse(SHIPPED_BLOCKDUDE_MAPS).unwrap());
+        let missing = Path::new("/nonexistent/maps.txt");
+        let errors = load_blockdude_file(missing).unwrap_err().0;
+        assert_eq!(errors.len(), 1);
+        assert_eq!((errors[0].file.as_path(), errors[0].line, errors[0].column), (missing, 1, 1));
+        assert!(errors[0].reason.starts_with("cannot read the file"));
+    }
+
+    #[test]
+    fn comments_blank_lines_and_line_endings() {
+        let text = "# A comment.\n#\n\n[a] width=3 height=3 role=target\n...\n# between rows\n<.E  \n###\n\n#\n\
+                    # A one-column map: inside a map a lone '#' is a row.\n[w] width=1 height=3\n<\nE\n#\n";
+        let tasks = parse(text).unwrap();
+        assert_eq!(tasks.len(), 2);
+        assert_eq!((tasks[0].line, tasks[0].role), (4, BlockDudeRole::Target));
+        assert_eq!(tasks[0].map.initial_state().agent(), (0, 1));
+        assert_eq!(tasks[1].role, BlockDudeRole::Unassigned);
+        assert!(tasks[1].map.is_brick(0, 0));
+        assert_eq!(tasks[1].map.exit(), (0, 1));
+        let windows = parse("[a] width=3 height=2\r\n<.E\r\n###\r\n").unwrap();
+        assert_eq!(windows[0].map.exit(), (2, 1));
+    }
+
+    #[test]
+    fn floating_agents_and_blocks_are_legal() {
+        let tasks = parse("[a] width=3 height=3\n<.B\n...\n#.E\n").unwrap();
+        let start = tasks[0].map.initial_state();
+        assert_eq!((start.agent(), start.blocks().collect::<Vec<_>>()), ((0, 2), vec![(2, 2)]));
+    }
+
+    #[test]
+    fn unknown_symbol_at_its_column() {
+        let at = only_error("[a] width=4 height=2\n<xE.\n####\n", "unknown map symbol 'x'");
+        assert_eq!(at, (2, 2));
+    }
+
+    #[test]
+    fn missing_agent_or_exit_at_the_header() {
+        assert_eq!(only_error("[a] width=3 height=2\n..E\n###\n", "has no agent"), (1, 1));
+        assert_eq!(only_error("[a] width=3 height=2\n<..\n###\n", "has no exit"), (1, 1));
+    }
+
+    #[test]
+    fn second_agent_or_exit_names_both_positions() {
+        let text = "[a] width=4 height=2\n<.>E\n####\n";
+        assert_eq!(only_error(text, "second agent here; the first is at line 2, column 1"), (2, 3));
+        let text = "[a] width=4 height=2\n<E.E\n####\n";
+        assert_eq!(only_error(text, "second exit here; the first is at line 2, column 2"), (2, 4));
+    }
+
+    #[test]
+    fn ragged_rows_at_the_first_cell_that_does_not_fit() {
+        let errors = errors("[a] width=4 height=3\n<..E.\n###\n####\n");
+        let positions: Vec<(usize, usize)> = errors.iter().map(|e| (e.0, e.1)).collect();
+        assert_eq!(positions, [(2, 5), (3, 4)]);
+        assert!(errors[0].2.contains("has 5 cells but the header says width=4"));
+        assert!(errors[1].2.contains("has 3 cells"));
+    }
+
+    #[test]
+    fn row_count_differing_from_height() {
+        let text = "[a] width=3 height=3\n<.E\n###\n";
+        assert_eq!(only_error(text, "has 2 rows but its header says height=3"), (1, 13));
+        let text = "[a] width=3 height=1\n<.E\n###\n";
+        assert_eq!(only_error(text, "has 2 rows but its header says height=1"), (3, 1));
+    }
+
+    #[test]
+    fn malformed_headers() {
+        let map = "\n<.E\n###\n";
+        let cases: [(&str, &str, usize); 12] = [
+            ("[a width=3 height=2", "needs ']'", 20),
+            ("[] width=3 height=2", "name between '[' and ']' is empty", 2),
+            ("[a b] width=3 height=2", "contains whitespace", 3),
+            ("[a] width=3 height=2 colour=red", "unknown header field 'colour'", 22),
+            ("[a] width=3 height=2 big", "unexpected 'big'", 22),
+            ("[a] width=x height=2", "width must be a whole number from 1 to 255, not 'x'", 11),
+            ("[a] width=3 height=0", "height must be a whole number", 20),
+            ("[a] width=3", "the header has no height=HEIGHT", 12),
+            ("[a] role=source width=3 height=2", "role=source needs its number", 5),
+            ("[a] role=source x width=3 height=2", "source number must be a whole number", 17),
+            ("[a] role=boss width=3 height=2", "unknown role 'boss'", 10),
+            ("[a] width=3 width=3 height=2", "width field is given twice (first at column 5)", 13),
+        ];
+        for (header, words, column) in cases {
+            assert_eq!(only_error(&format!("{header}{map}"), words), (1, column), "{header}");
+        }
+    }
+
+    #[test]
+    fn duplicate_names() {
+        let text = small_maps(&["[a] width=3 height=2", "[a] width=3 height=2"]);
+        assert_eq!(only_error(&text, "'a' is already used by the map at line 1"), (5, 2));
+    }
+
+    #[test]
+    fn source_numbers_are_zero_to_n_minus_one_once_each() {
+        let text = small_maps(&[
+            "[b] role=source 1 width=3 height=2",
+            "[a] role=source 0 width=3 height=2",
+        ]);
+        let tasks = parse(&text).unwrap();
+        let names: Vec<&str> = sources(&tasks).iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(names, ["a", "b"]);
+
+        let text = small_maps(&[
+            "[a] role=source 0 width=3 height=2",
+            "[b] role=source 0 width=3 height=2",
+        ]);
+        let found = errors(&text);
+        assert_eq!(found.len(), 2, "{found:?}");
+        assert_eq!((found[0].0, found[0].1), (5, 5));
+        assert!(found[0].2.contains("source number 0 is already used by the map at line 1"));
+        assert_eq!((found[1].0, found[1].1), (5, 5));
+        assert!(found[1].2.contains("no map is source 1"));
+
+        let text = small_maps(&[
+            "[a] role=source 0 width=3 height=2",
+            "[b] role=source 2 width=3 height=2",
+        ]);
+        let reasons: Vec<String> = errors(&text).into_iter().map(|e| e.2).collect();
+        assert_eq!(reasons.len(), 2);
+        assert!(reasons[0].contains("source number 2 is out of range: the file has 2 sources"));
+        assert!(reasons[1].contains("no map is source 1"));
+    }
+
+    #[test]
+    fn at_most_one_target() {
+        let text = small_maps(&[
+            "[a] role=target width=3 height=2",
+            "[b] width=3 height=2",
+            "[c] width=3 height=2 role=target",
+        ]);
+        assert_eq!(only_error(&text, "second target: 'a' at line 1"), (9, 22));
+    }
+
+    #[test]
+    fn text_outside_a_map() {
+        let text = "# comment\n#\n<.E\n";
+        assert_eq!(only_error(text, "text outside a map"), (3, 1));
+        // A blank line inside a map ends it: the rest is outside.
+        let text = "[a] width=3 height=2\n<.E\n\n###\n";
+        let positions: Vec<(usize, usize)> = errors(text).iter().map(|e| (e.0, e.1)).collect();
+        assert_eq!(positions, [(1, 13), (4, 1)]);
+    }
+
+    #[test]
+    fn every_error_is_reported_in_file_order() {
+        let text = "[a] width=3 height=2\n<.>\n#x#\n\n[b] width=3 hieght=2\n<.E\n###\n\n\
+                    [a] width=3 height=2\n<.E\n###\n";
+        let found = errors(text);
+        let positions: Vec<(usize, usize)> = found.iter().map(|e| (e.0, e.1)).collect();
+        // a: second agent, unknown symbol, no exit; b: unknown field, no height; second a: name.
+        assert_eq!(positions, [(1, 1), (2, 3), (3, 2), (5, 13), (5, 21), (9, 2)], "{found:?}");
+    }
+}
