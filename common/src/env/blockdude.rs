@@ -669,7 +669,11 @@ mod tests {
     fn facing_is_set_even_when_the_move_is_blocked() {
         let mut env = world(&["......", "..#>.E", "######"]);
         env.step(WEST);
-        assert_eq!(agent(&env), (3, 1, false, false), "turned west, did not move into the brick");
+        assert_eq!(
+            agent(&env),
+            (3, 1, false, false),
+            "turned west, did not move into the brick"
+        );
         env.step(EAST);
         assert_eq!(agent(&env), (4, 1, true, false));
     }
@@ -698,7 +702,11 @@ mod tests {
     fn stepping_across_falls_any_distance() {
         let mut env = world(&["......", "......", ".>....", ".#....", ".#...E", "######"]);
         env.step(EAST);
-        assert_eq!(agent(&env), (2, 1, true, false), "fell from y = 3 onto the floor");
+        assert_eq!(
+            agent(&env),
+            (2, 1, true, false),
+            "fell from y = 3 onto the floor"
+        );
         // Over a column without any brick the agent stands at y = 1 (height is 0).
         let mut env = world(&[">..E", "#..#"]);
         env.step(EAST);
@@ -707,9 +715,7 @@ mod tests {
 
     #[test]
     fn a_held_block_falls_along_to_two_above_the_landing() {
-        let mut env = world(&[
-            "......", "......", "B<....", "##....", "##...E", "######",
-        ]);
+        let mut env = world(&["......", "......", "B<....", "##....", "##...E", "######"]);
         env.step(PICKUP);
         assert_eq!(blocks(&env), vec![(1, 4)]);
         env.step(EAST);
@@ -727,9 +733,16 @@ mod tests {
         env.step(EAST);
         assert_eq!(agent(&env), (3, 1, true, true));
         assert_eq!(blocks(&env), vec![(3, 2)]);
-        assert!(env.map().is_brick(3, 2), "the held block shares the brick's cell");
+        assert!(
+            env.map().is_brick(3, 2),
+            "the held block shares the brick's cell"
+        );
         env.step(EAST);
-        assert_eq!(blocks(&env), vec![(4, 2)], "and comes out again; the brick stays");
+        assert_eq!(
+            blocks(&env),
+            vec![(4, 2)],
+            "and comes out again; the brick stays"
+        );
         assert!(env.map().is_brick(3, 2));
         env.step(PUTDOWN);
         assert_eq!(blocks(&env), vec![(5, 1)]);
@@ -761,14 +774,22 @@ mod tests {
     fn up_while_holding_needs_two_clear_cells_and_carries_the_block() {
         let mut env = world(&["......", "......", "......", "B<#..E", "######"]);
         run(&mut env, &[PICKUP, EAST]);
-        assert_eq!(agent(&env), (1, 1, true, true), "east turned without moving");
+        assert_eq!(
+            agent(&env),
+            (1, 1, true, true),
+            "east turned without moving"
+        );
         env.step(UP);
         assert_eq!(agent(&env), (2, 2, true, true));
         assert_eq!(blocks(&env), vec![(2, 3)]);
 
         let mut env = world(&["......", "..#...", "......", "B<#..E", "######"]);
         run(&mut env, &[PICKUP, EAST, UP]);
-        assert_eq!(agent(&env), (1, 1, true, true), "no room for the held block");
+        assert_eq!(
+            agent(&env),
+            (1, 1, true, true),
+            "no room for the held block"
+        );
         // Without a block the one free cell is enough.
         let mut env = world(&["......", "..#...", "......", ".>#..E", "######"]);
         env.step(UP);
@@ -859,10 +880,16 @@ mod tests {
     fn reward_is_minus_one_per_step_and_fifty_on_reaching_the_exit() {
         let mut env = world(&[">.E", "###"]);
         let first = env.step(EAST);
-        assert_eq!((first.reward, first.terminated, first.truncated), (-1.0, false, false));
+        assert_eq!(
+            (first.reward, first.terminated, first.truncated),
+            (-1.0, false, false)
+        );
         assert!(!env.is_terminal());
         let second = env.step(EAST);
-        assert_eq!((second.reward, second.terminated, second.truncated), (50.0, true, false));
+        assert_eq!(
+            (second.reward, second.terminated, second.truncated),
+            (50.0, true, false)
+        );
         assert!(env.is_terminal());
         assert_eq!(second.observation, env.features());
     }
@@ -890,9 +917,7 @@ mod tests {
     #[test]
     fn features_of_hand_made_states() {
         // 7 x 5, so distances are divided by 7 + 5 - 2 = 10; the exit is at (6, 1).
-        let mut env = world(&[
-            ".......", ".......", "...#...", ".B>#B.E", "#######",
-        ]);
+        let mut env = world(&[".......", ".......", "...#...", ".B>#B.E", "#######"]);
         // Facing a two-high wall; blocks at distance 5 and 2 from the exit.
         assert_eq!(env.features(), [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.4, 0.35]);
         let blocks = vec![(1, 1), (4, 1)];
@@ -936,9 +961,15 @@ mod tests {
         let env = world(&["......", ".>B..E", "######"]);
         let map = env.map();
         let on_brick = BlockDudeState::new((1, 0), true, false, vec![]);
-        assert!(matches!(map.check_state(&on_brick), Err(BlockDudeMapError::Overlap { .. })));
+        assert!(matches!(
+            map.check_state(&on_brick),
+            Err(BlockDudeMapError::Overlap { .. })
+        ));
         let outside = BlockDudeState::new((1, 1), true, false, vec![(9, 1)]);
-        assert!(matches!(map.check_state(&outside), Err(BlockDudeMapError::Outside { .. })));
+        assert!(matches!(
+            map.check_state(&outside),
+            Err(BlockDudeMapError::Outside { .. })
+        ));
         let empty_handed = BlockDudeState::new((1, 1), true, true, vec![(2, 1)]);
         assert_eq!(
             map.check_state(&empty_handed),

@@ -306,11 +306,11 @@ impl Parser {
     }
 
     /// Reads the N of `role=source N` (the token after `role=source`).
-    fn source_number<'t>(
+    fn source_number(
         &mut self,
         line: usize,
         role_column: usize,
-        tokens: &mut std::iter::Peekable<std::vec::IntoIter<(usize, &'t str)>>,
+        tokens: &mut std::iter::Peekable<std::vec::IntoIter<(usize, &str)>>,
     ) -> Option<BlockDudeRole> {
         match tokens.peek() {
             Some(&(column, token)) if !token.contains('=') => {
@@ -624,17 +624,36 @@ mod tests {
         let source_names: Vec<&str> = sources(&tasks).iter().map(|t| t.name.as_str()).collect();
         assert_eq!(
             source_names,
-            ["1_L", "2_L2", "3_min", "4", "pit_min", "reverse_min", "step_min", "step", "useless_bc"]
+            [
+                "1_L",
+                "2_L2",
+                "3_min",
+                "4",
+                "pit_min",
+                "reverse_min",
+                "step_min",
+                "step",
+                "useless_bc"
+            ]
         );
         let pit = target(&tasks).unwrap();
         assert_eq!(pit.name, "pit");
         assert_eq!(pit.map.name(), "pit");
-        assert_eq!((pit.map.width(), pit.map.height(), pit.map.exit()), (10, 9, (8, 3)));
+        assert_eq!(
+            (pit.map.width(), pit.map.height(), pit.map.exit()),
+            (10, 9, (8, 3))
+        );
         let start = pit.map.initial_state();
-        assert_eq!((start.agent(), start.facing_east(), start.holding()), ((4, 4), false, false));
+        assert_eq!(
+            (start.agent(), start.facing_east(), start.holding()),
+            ((4, 4), false, false)
+        );
         assert_eq!(start.blocks().collect::<Vec<_>>(), [(1, 4)]);
         assert!(pit.map.is_brick(0, 4) && pit.map.is_brick(4, 0) && !pit.map.is_brick(5, 2));
-        let spare = tasks.iter().filter(|t| t.role == BlockDudeRole::Unassigned).count();
+        let spare = tasks
+            .iter()
+            .filter(|t| t.role == BlockDudeRole::Unassigned)
+            .count();
         assert_eq!(spare, 26);
     }
 
@@ -643,18 +662,29 @@ mod tests {
         let lines: Vec<&str> = SHIPPED_BLOCKDUDE_MAPS.lines().collect();
         for task in parse(SHIPPED_BLOCKDUDE_MAPS).unwrap() {
             let rows = lines[task.line..task.line + task.map.height()].join("\n") + "\n";
-            assert_eq!(task.map.render(task.map.initial_state()), rows, "{}", task.name);
+            assert_eq!(
+                task.map.render(task.map.initial_state()),
+                rows,
+                "{}",
+                task.name
+            );
         }
     }
 
     #[test]
     fn load_reads_a_file_and_reports_an_unreadable_one() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/blockdude-maps.txt");
-        assert_eq!(load_blockdude_file(&path).unwrap(), parse(SHIPPED_BLOCKDUDE_MAPS).unwrap());
+        assert_eq!(
+            load_blockdude_file(&path).unwrap(),
+            parse(SHIPPED_BLOCKDUDE_MAPS).unwrap()
+        );
         let missing = Path::new("/nonexistent/maps.txt");
         let errors = load_blockdude_file(missing).unwrap_err().0;
         assert_eq!(errors.len(), 1);
-        assert_eq!((errors[0].file.as_path(), errors[0].line, errors[0].column), (missing, 1, 1));
+        assert_eq!(
+            (errors[0].file.as_path(), errors[0].line, errors[0].column),
+            (missing, 1, 1)
+        );
         assert!(errors[0].reason.starts_with("cannot read the file"));
     }
 
@@ -677,27 +707,45 @@ mod tests {
     fn floating_agents_and_blocks_are_legal() {
         let tasks = parse("[a] width=3 height=3\n<.B\n...\n#.E\n").unwrap();
         let start = tasks[0].map.initial_state();
-        assert_eq!((start.agent(), start.blocks().collect::<Vec<_>>()), ((0, 2), vec![(2, 2)]));
+        assert_eq!(
+            (start.agent(), start.blocks().collect::<Vec<_>>()),
+            ((0, 2), vec![(2, 2)])
+        );
     }
 
     #[test]
     fn unknown_symbol_at_its_column() {
-        let at = only_error("[a] width=4 height=2\n<xE.\n####\n", "unknown map symbol 'x'");
+        let at = only_error(
+            "[a] width=4 height=2\n<xE.\n####\n",
+            "unknown map symbol 'x'",
+        );
         assert_eq!(at, (2, 2));
     }
 
     #[test]
     fn missing_agent_or_exit_at_the_header() {
-        assert_eq!(only_error("[a] width=3 height=2\n..E\n###\n", "has no agent"), (1, 1));
-        assert_eq!(only_error("[a] width=3 height=2\n<..\n###\n", "has no exit"), (1, 1));
+        assert_eq!(
+            only_error("[a] width=3 height=2\n..E\n###\n", "has no agent"),
+            (1, 1)
+        );
+        assert_eq!(
+            only_error("[a] width=3 height=2\n<..\n###\n", "has no exit"),
+            (1, 1)
+        );
     }
 
     #[test]
     fn second_agent_or_exit_names_both_positions() {
         let text = "[a] width=4 height=2\n<.>E\n####\n";
-        assert_eq!(only_error(text, "second agent here; the first is at line 2, column 1"), (2, 3));
+        assert_eq!(
+            only_error(text, "second agent here; the first is at line 2, column 1"),
+            (2, 3)
+        );
         let text = "[a] width=4 height=2\n<E.E\n####\n";
-        assert_eq!(only_error(text, "second exit here; the first is at line 2, column 2"), (2, 4));
+        assert_eq!(
+            only_error(text, "second exit here; the first is at line 2, column 2"),
+            (2, 4)
+        );
     }
 
     #[test]
@@ -705,16 +753,24 @@ mod tests {
         let errors = errors("[a] width=4 height=3\n<..E.\n###\n####\n");
         let positions: Vec<(usize, usize)> = errors.iter().map(|e| (e.0, e.1)).collect();
         assert_eq!(positions, [(2, 5), (3, 4)]);
-        assert!(errors[0].2.contains("has 5 cells but the header says width=4"));
+        assert!(errors[0]
+            .2
+            .contains("has 5 cells but the header says width=4"));
         assert!(errors[1].2.contains("has 3 cells"));
     }
 
     #[test]
     fn row_count_differing_from_height() {
         let text = "[a] width=3 height=3\n<.E\n###\n";
-        assert_eq!(only_error(text, "has 2 rows but its header says height=3"), (1, 13));
+        assert_eq!(
+            only_error(text, "has 2 rows but its header says height=3"),
+            (1, 13)
+        );
         let text = "[a] width=3 height=1\n<.E\n###\n";
-        assert_eq!(only_error(text, "has 2 rows but its header says height=1"), (3, 1));
+        assert_eq!(
+            only_error(text, "has 2 rows but its header says height=1"),
+            (3, 1)
+        );
     }
 
     #[test]
@@ -722,27 +778,58 @@ mod tests {
         let map = "\n<.E\n###\n";
         let cases: [(&str, &str, usize); 12] = [
             ("[a width=3 height=2", "needs ']'", 20),
-            ("[] width=3 height=2", "name between '[' and ']' is empty", 2),
+            (
+                "[] width=3 height=2",
+                "name between '[' and ']' is empty",
+                2,
+            ),
             ("[a b] width=3 height=2", "contains whitespace", 3),
-            ("[a] width=3 height=2 colour=red", "unknown header field 'colour'", 22),
+            (
+                "[a] width=3 height=2 colour=red",
+                "unknown header field 'colour'",
+                22,
+            ),
             ("[a] width=3 height=2 big", "unexpected 'big'", 22),
-            ("[a] width=x height=2", "width must be a whole number from 1 to 255, not 'x'", 11),
+            (
+                "[a] width=x height=2",
+                "width must be a whole number from 1 to 255, not 'x'",
+                11,
+            ),
             ("[a] width=3 height=0", "height must be a whole number", 20),
             ("[a] width=3", "the header has no height=HEIGHT", 12),
-            ("[a] role=source width=3 height=2", "role=source needs its number", 5),
-            ("[a] role=source x width=3 height=2", "source number must be a whole number", 17),
+            (
+                "[a] role=source width=3 height=2",
+                "role=source needs its number",
+                5,
+            ),
+            (
+                "[a] role=source x width=3 height=2",
+                "source number must be a whole number",
+                17,
+            ),
             ("[a] role=boss width=3 height=2", "unknown role 'boss'", 10),
-            ("[a] width=3 width=3 height=2", "width field is given twice (first at column 5)", 13),
+            (
+                "[a] width=3 width=3 height=2",
+                "width field is given twice (first at column 5)",
+                13,
+            ),
         ];
         for (header, words, column) in cases {
-            assert_eq!(only_error(&format!("{header}{map}"), words), (1, column), "{header}");
+            assert_eq!(
+                only_error(&format!("{header}{map}"), words),
+                (1, column),
+                "{header}"
+            );
         }
     }
 
     #[test]
     fn duplicate_names() {
         let text = small_maps(&["[a] width=3 height=2", "[a] width=3 height=2"]);
-        assert_eq!(only_error(&text, "'a' is already used by the map at line 1"), (5, 2));
+        assert_eq!(
+            only_error(&text, "'a' is already used by the map at line 1"),
+            (5, 2)
+        );
     }
 
     #[test]
@@ -762,7 +849,9 @@ mod tests {
         let found = errors(&text);
         assert_eq!(found.len(), 2, "{found:?}");
         assert_eq!((found[0].0, found[0].1), (5, 5));
-        assert!(found[0].2.contains("source number 0 is already used by the map at line 1"));
+        assert!(found[0]
+            .2
+            .contains("source number 0 is already used by the map at line 1"));
         assert_eq!((found[1].0, found[1].1), (5, 5));
         assert!(found[1].2.contains("no map is source 1"));
 
@@ -803,6 +892,10 @@ mod tests {
         let found = errors(text);
         let positions: Vec<(usize, usize)> = found.iter().map(|e| (e.0, e.1)).collect();
         // a: second agent, unknown symbol, no exit; b: unknown field, no height; second a: name.
-        assert_eq!(positions, [(1, 1), (2, 3), (3, 2), (5, 13), (5, 21), (9, 2)], "{found:?}");
+        assert_eq!(
+            positions,
+            [(1, 1), (2, 3), (3, 2), (5, 13), (5, 21), (9, 2)],
+            "{found:?}"
+        );
     }
 }
