@@ -429,3 +429,29 @@ fn policy_kind_name(policy: &Policy) -> &'static str {
         Policy::Opaque(_) => "opaque",
     }
 }
+
+/// A node evaluation on encoded policies, as coordinators and workers exchange them: decodes the
+/// parent, evaluates, and returns the evaluation with the child policy encoded.
+pub fn evaluate_encoded(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    node: &Curriculum,
+    parent_policy: &[u8],
+    seed: u64,
+) -> Result<(NodeEvaluation, Vec<u8>), EncodedEvaluationError> {
+    let parent = crate::agent::codec::decode_policy(parent_policy)?;
+    let evaluation = evaluate_node(task_set, settings, node, &parent, seed)?;
+    let child = crate::agent::codec::encode_policy(&evaluation.child_policy);
+    Ok((evaluation, child))
+}
+
+/// Why an evaluation on encoded policies failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EncodedEvaluationError {
+    /// The parent policy bytes do not decode.
+    #[error("the parent policy does not decode: {0}")]
+    PolicyDecode(#[from] crate::agent::codec::PolicyCodecError),
+    /// The evaluation itself failed.
+    #[error(transparent)]
+    Evaluation(#[from] EvaluationError),
+}

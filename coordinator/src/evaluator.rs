@@ -22,21 +22,26 @@ pub struct EvaluationJob {
 /// Why an evaluation failed.
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluatorError {
-    /// The parent policy bytes do not decode.
-    #[error("node {node}: the parent policy does not decode: {source}")]
-    PolicyDecode {
-        /// The node.
-        node: Curriculum,
-        /// The codec's error.
-        source: cursus_common::agent::codec::PolicyCodecError,
-    },
-    /// The domain refused the evaluation.
+    /// The evaluation failed (bad parent policy, or the domain refused it).
     #[error("node {node}: {source}")]
     Evaluation {
         /// The node.
         node: Curriculum,
         /// What went wrong.
-        source: cursus_common::evaluation::EvaluationError,
+        source: cursus_common::evaluation::EncodedEvaluationError,
+    },
+    /// An evaluation thread panicked (a bug: the message says where).
+    #[error("an evaluation panicked: {0}")]
+    Panicked(String),
+    /// A worker reported that the evaluation failed.
+    #[error("node {node}: worker {worker} reports: {message}")]
+    Remote {
+        /// The node.
+        node: Curriculum,
+        /// The worker's name.
+        worker: String,
+        /// Its message.
+        message: String,
     },
     /// No worker became available within the grace period.
     #[error("no live worker for {waited_seconds} s (grace period): start workers with `cursus worker --coordinator ADDRESS`")]

@@ -2,8 +2,7 @@
 
 use std::sync::Arc;
 
-use cursus_common::agent::codec::{decode_policy, encode_policy};
-use cursus_common::evaluation::evaluate_node;
+use cursus_common::evaluation::evaluate_encoded;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use tokio::sync::Semaphore;
@@ -32,21 +31,13 @@ impl LocalEvaluator {
     }
 }
 
-/// Decodes the parent, evaluates, encodes the child: one job, synchronously. Shared with the worker.
+/// Runs one job synchronously (decode parent, evaluate, encode child).
 pub fn run_job(task_set: &TaskSet, settings: &EvaluationSettings, job: &EvaluationJob) -> Result<NodeRecord, EvaluatorError> {
-    let parent = decode_policy(&job.parent_policy).map_err(|source| EvaluatorError::PolicyDecode {
-        node: job.node.clone(),
-        source,
-    })?;
-    let evaluation = evaluate_node(task_set, settings, &job.node, &parent, job.seed).map_err(|source| {
-        EvaluatorError::Evaluation {
-            node: job.node.clone(),
-            source,
-        }
-    })?;
+    let (evaluation, child) = evaluate_encoded(task_set, settings, &job.node, &job.parent_policy, job.seed)
+        .map_err(|source| EvaluatorError::Evaluation { node: job.node.clone(), source })?;
     Ok(NodeRecord {
         result: NodeResult::of(&evaluation),
-        policy: Arc::new(encode_policy(&evaluation.child_policy)),
+        policy: Arc::new(child),
     })
 }
 
@@ -64,7 +55,8 @@ impl Evaluator for LocalEvaluator {
         }
         let mut records = Vec::with_capacity(handles.len());
         for handle in handles {
-            records.push(handle.await.map_err(|_| EvaluatorError::Shutdown)??);
+            let record = handle.await.map_err(|error| EvaluatorError::Panicked(error.to_string()))??;
+            records.push(record);
         }
         Ok(records)
     }

@@ -4,9 +4,11 @@
 //! - [`error`]: the located parse error shared by every task-file format.
 //! - [`blockdude_file`]: Block Dude map files (`tasks/blockdude-maps.txt`).
 //! - [`keycorridor_file`]: KeyCorridor task-set files (`tasks/keycorridor.txt`).
+//! - [`check`]: `cursus tasks check` (detect the format, collect errors, solve each task).
 //! - [`solver`]: minimum solution length by breadth-first search over the full state.
 
 pub mod blockdude_file;
 pub mod error;
 pub mod keycorridor_file;
+pub mod check;
 pub mod solver;
