@@ -1,1 +1,477 @@
-//! KeyCorridor (DESIGN §9.2).
+//! KeyCorridor (DESIGN §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`.
+//!
+//! - **Layout**: 3 columns × `num_rows` rows of rooms of side `room_size`, generated from the
+//!   seed given to `reset` by MiniGrid's rules ([`layout`]): a corridor in the middle column, a
+//!   locked door into one right-hand room, a key of its colour in a left-hand room, the exit
+//!   in the locked room, closed doors until every room is reachable.
+//! - **Observation**: MiniGrid's egocentric 5×5×3 image (`agent_view_size = 5`, occlusion by
+//!   walls and closed doors, the carried key in the agent's cell), packed losslessly into a
+//!   `u128` ([`observation`] documents the indexing and the packing; [`KeyCorridor::view`]
+//!   gives the unpacked image).
+//! - **Actions** ([`ACTION_NAMES`]): 0 forward, 1 left, 2 right, 3 pickup, 4 toggle, with
+//!   MiniGrid's `step` semantics — forward moves onto an empty cell, an open door or the exit
+//!   (not onto a wall, a closed door or the key); left/right turn; pickup takes the key in
+//!   front if nothing is carried; toggle opens or closes the door in front, and opens a locked
+//!   door only when the carried key has its colour (it then stays unlocked).
+//! - **Reward**: −1 per step; the step onto the exit gives +50 instead (the dissertation:
+//!   "a reward of 50 for reaching the exit state and a reward of −1 for every other action").
+//! - **Termination**: `terminated` on reaching the exit; `truncated` when the episode's step
+//!   count reaches `max_steps` (400) without reaching it.
+//!
+//! Speed: observations are cached per (grid variant, cell, direction). The grid changes only
+//! on pickup and door toggles; a variant is the set of open doors, locked doors and whether the
+//! key is carried. A step is a few array reads unless the view was never computed.
+
+pub mod grid;
+pub mod layout;
+pub mod minigrid;
+pub mod observation;
+
+use super::{Environment, Step};
+use grid::{door_triple, key_triple, Colour, DoorState, Triple, EMPTY, EXIT, WALL};
+use layout::{Cell, Layout, Position, DIRECTION_VECTORS};
+use observation::{compute_view, pack, unpack, View, WorldCells};
+use rustc_hash::FxHashMap;
+
+pub use minigrid::{from_minigrid_encoding, to_minigrid_encoding, KeyCorridorExchangeError};
+
+/// The actions, by index.
+pub const ACTION_NAMES: [&str; 5] = ["forward", "left", "right", "pickup", "toggle"];
+/// Index of "forward".
+pub const FORWARD: usize = 0;
+/// Index of "left".
+pub const LEFT: usize = 1;
+/// Index of "right".
+pub const RIGHT: usize = 2;
+/// Index of "pickup".
+pub const PICKUP: usize = 3;
+/// Index of "toggle".
+pub const TOGGLE: usize = 4;
+
+/// Reward of every step that does not reach the exit.
+pub const STEP_REWARD: f64 = -1.0;
+/// Reward of the step that reaches the exit.
+pub const EXIT_REWARD: f64 = 50.0;
+
+/// Most grid variants whose observations are cached before the cache is emptied.
+const MAX_CACHED_VARIANTS: usize = 4096;
+
+/// The task class: room size, rows of rooms and step cap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct KeyCorridorConfig {
+    /// Side of a room in cells, walls included (MiniGrid's `room_size`, the S in S4R3); ≥ 3.
+    pub room_size: usize,
+    /// Rows of rooms (MiniGrid's `num_rows`, the R in S4R3); 1..=8.
+    pub num_rows: usize,
+    /// Episode step cap (the dissertation's 400).
+    pub max_steps: usize,
+}
+
+impl Default for KeyCorridorConfig {
+    /// The dissertation's target class S4R3 with the 400-step cap.
+    fn default() -> Self {
+        Self {
+            room_size: 4,
+            num_rows: 3,
+            max_steps: 400,
+        }
+    }
+}
+
+/// The full MDP state (the layout itself is fixed between resets).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct KeyCorridorState {
+    /// Agent cell `(x, y)`, MiniGrid's coordinates.
+    pub agent: Position,
+    /// MiniGrid's direction: 0 right, 1 down, 2 left, 3 up.
+    pub direction: u8,
+    /// The agent holds the key.
+    pub carrying_key: bool,
+    /// Bit `d` set: door `d` of [`Layout::doors`] is open.
+    pub open_doors: u32,
+    /// Bit `d` set: door `d` is locked.
+    pub locked_doors: u32,
+}
+
+/// A cell as the dynamics read it.
+const KIND_EMPTY: u8 = 0;
+const KIND_WALL: u8 = 1;
+const KIND_EXIT: u8 = 2;
+const KIND_KEY: u8 = 3;
+/// `KIND_DOOR + d` is door `d`.
+const KIND_DOOR: u8 = 4;
+
+/// Where layouts come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LayoutSource {
+    /// Generated from the seed given to `reset`; the last seed's layout is kept.
+    Generated { seed: u64 },
+    /// Imported (e.g. from MiniGrid): `reset` restores it whatever the seed.
+    Fixed,
+}
+
+/// The KeyCorridor environment.
+#[derive(Debug, Clone)]
+pub struct KeyCorridor {
+    config: KeyCorridorConfig,
+    source: LayoutSource,
+    layout: Layout,
+    start: KeyCorridorState,
+    state: KeyCorridorState,
+    steps: usize,
+    /// `kinds[y * width + x]`: the cell for the dynamics (`KIND_*`).
+    kinds: Vec<u8>,
+    /// Per-direction offset of the cell in front, in `kinds` indices.
+    front_offsets: [isize; 4],
+    observation: u128,
+    cache: ObservationCache,
+    /// Index of the current grid variant in `cache`.
+    variant: usize,
+}
+
+impl KeyCorridor {
+    /// An environment of the given class, holding the layout of seed 0 until the first `reset`.
+    pub fn new(config: KeyCorridorConfig) -> Self {
+        let layout = layout::generate_layout(config.room_size, config.num_rows, 0);
+        Self::with_layout(config, LayoutSource::Generated { seed: 0 }, layout)
+    }
+
+    /// An environment over one fixed layout: `reset` restores its start whatever the seed.
+    /// `config.max_steps` is the cap; room size and rows are not used.
+    pub fn from_layout(config: KeyCorridorConfig, layout: Layout) -> Self {
+        Self::with_layout(config, LayoutSource::Fixed, layout)
+    }
+
+    fn with_layout(config: KeyCorridorConfig, source: LayoutSource, layout: Layout) -> Self {
+        let start = start_state(&layout);
+        let mut env = Self {
+            config,
+            source,
+            kinds: Vec::new(),
+            front_offsets: [0; 4],
+            layout,
+            start,
+            state: start,
+            steps: 0,
+            observation: 0,
+            cache: ObservationCache::default(),
+            variant: 0,
+        };
+        env.index_layout();
+        env.restart();
+        env
+    }
+
+    /// Rebuilds the dynamics tables and empties the cache after the layout changed.
+    fn index_layout(&mut self) {
+        let layout = &self.layout;
+        self.kinds = layout
+            .cells
+            .iter()
+            .map(|cell| match cell {
+                Cell::Empty => KIND_EMPTY,
+                Cell::Wall => KIND_WALL,
+                Cell::Exit => KIND_EXIT,
+                Cell::Door(index) => KIND_DOOR + index,
+            })
+            .collect();
+        if let Some(position) = layout.key.and_then(|key| key.position) {
+            self.kinds[position.1 * layout.width + position.0] = KIND_KEY;
+        }
+        let width = layout.width as isize;
+        self.front_offsets = [1, width, -1, -width];
+        self.cache = ObservationCache::new(layout.width * layout.height * 4);
+    }
+
+    /// Back to the start of the current layout.
+    fn restart(&mut self) {
+        self.steps = 0;
+        self.state = self.start;
+        self.variant = self.cache.variant_index(&self.state);
+        self.observation = self.cached_observation();
+    }
+
+    /// The task class.
+    pub fn config(&self) -> KeyCorridorConfig {
+        self.config
+    }
+
+    /// The current layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The current state (same as [`Environment::state`]).
+    pub fn current(&self) -> &KeyCorridorState {
+        &self.state
+    }
+
+    /// The colour of the carried key, if the agent carries it.
+    pub fn carried_key(&self) -> Option<Colour> {
+        self.layout
+            .key
+            .filter(|_| self.state.carrying_key)
+            .map(|key| key.colour)
+    }
+
+    /// Steps taken in the current episode.
+    pub fn episode_steps(&self) -> usize {
+        self.steps
+    }
+
+    /// MiniGrid's `obs['image']` for `agent_view_size = 5`: `view()[i][j]` is view column `i`
+    /// (left to right as the agent sees it) and view row `j` (0 farthest ahead, 4 the agent's
+    /// row); the agent is at `[2][4]`. See [`observation`].
+    pub fn view(&self) -> View {
+        unpack(self.observation)
+    }
+
+    /// The state of door `index` in the current state.
+    pub fn door_state(&self, index: usize) -> DoorState {
+        door_state_of(&self.state, index)
+    }
+
+    fn agent_index(&self) -> usize {
+        self.state.agent.1 * self.layout.width + self.state.agent.0
+    }
+
+    fn cached_observation(&mut self) -> u128 {
+        let slot = self.agent_index() * 4 + self.state.direction as usize;
+        let cached = self.cache.variants[self.variant][slot];
+        if cached != 0 {
+            return cached;
+        }
+        let computed = self.compute_observation();
+        self.cache.variants[self.variant][slot] = computed;
+        computed
+    }
+
+    fn compute_observation(&self) -> u128 {
+        let carried = self.carried_key().map(key_triple);
+        let world = CurrentWorld {
+            layout: &self.layout,
+            state: &self.state,
+        };
+        pack(&compute_view(
+            &world,
+            self.state.agent,
+            self.state.direction,
+            carried,
+        ))
+    }
+
+    /// Called after a pickup or toggle changed the grid.
+    fn grid_changed(&mut self) {
+        self.variant = self.cache.variant_index(&self.state);
+    }
+
+    fn toggle(&mut self, door: usize) {
+        let bit = 1u32 << door;
+        if self.state.locked_doors & bit != 0 {
+            let colour = self.layout.doors[door].colour;
+            if self.carried_key() == Some(colour) {
+                self.state.locked_doors &= !bit;
+                self.state.open_doors |= bit;
+                self.grid_changed();
+            }
+            return;
+        }
+        self.state.open_doors ^= bit;
+        self.grid_changed();
+    }
+}
+
+/// The state at the start of `layout`.
+fn start_state(layout: &Layout) -> KeyCorridorState {
+    let mut open_doors = 0;
+    let mut locked_doors = 0;
+    for (index, door) in layout.doors.iter().enumerate() {
+        match door.initial_state {
+            DoorState::Open => open_doors |= 1 << index,
+            DoorState::Locked => locked_doors |= 1 << index,
+            DoorState::Closed => {}
+        }
+    }
+    KeyCorridorState {
+        agent: layout.agent_start,
+        direction: layout.agent_start_direction,
+        carrying_key: layout.key.is_some_and(|key| key.position.is_none()),
+        open_doors,
+        locked_doors,
+    }
+}
+
+fn door_state_of(state: &KeyCorridorState, index: usize) -> DoorState {
+    if state.locked_doors & (1 << index) != 0 {
+        DoorState::Locked
+    } else if state.open_doors & (1 << index) != 0 {
+        DoorState::Open
+    } else {
+        DoorState::Closed
+    }
+}
+
+/// The world as the observation sees it: the layout under a state.
+struct CurrentWorld<'a> {
+    layout: &'a Layout,
+    state: &'a KeyCorridorState,
+}
+
+impl CurrentWorld<'_> {
+    fn triple_at_cell(&self, x: isize, y: isize) -> Triple {
+        match self.layout.cell(x, y) {
+            Cell::Wall => WALL,
+            Cell::Exit => EXIT,
+            Cell::Door(index) => door_triple(
+                self.layout.doors[index as usize].colour,
+                door_state_of(self.state, index as usize),
+            ),
+            Cell::Empty => match self.layout.key {
+                Some(key)
+                    if !self.state.carrying_key
+                        && key.position == Some((x as usize, y as usize)) =>
+                {
+                    key_triple(key.colour)
+                }
+                _ => EMPTY,
+            },
+        }
+    }
+}
+
+impl WorldCells for CurrentWorld<'_> {
+    fn triple_at(&self, x: isize, y: isize) -> Triple {
+        self.triple_at_cell(x, y)
+    }
+}
+
+/// Packed observations per grid variant, indexed `cell * 4 + direction`; 0 = not computed.
+#[derive(Debug, Clone, Default)]
+struct ObservationCache {
+    slots_per_variant: usize,
+    index_of: FxHashMap<(u32, u32, bool), usize>,
+    variants: Vec<Box<[u128]>>,
+}
+
+impl ObservationCache {
+    fn new(slots_per_variant: usize) -> Self {
+        Self {
+            slots_per_variant,
+            ..Self::default()
+        }
+    }
+
+    /// The index of the variant of `state`'s grid, adding it if new.
+    fn variant_index(&mut self, state: &KeyCorridorState) -> usize {
+        let key = (state.open_doors, state.locked_doors, state.carrying_key);
+        if let Some(&index) = self.index_of.get(&key) {
+            return index;
+        }
+        if self.variants.len() >= MAX_CACHED_VARIANTS {
+            self.index_of.clear();
+            self.variants.clear();
+        }
+        let index = self.variants.len();
+        self.variants
+            .push(vec![0u128; self.slots_per_variant].into_boxed_slice());
+        self.index_of.insert(key, index);
+        index
+    }
+}
+
+impl Environment for KeyCorridor {
+    type Observation = u128;
+    type State = KeyCorridorState;
+
+    /// Generates the layout of `seed` (or restores it, if it was the last one generated) and
+    /// starts an episode. A fixed (imported) layout ignores `seed`.
+    fn reset(&mut self, seed: u64) -> u128 {
+        if let LayoutSource::Generated { seed: current } = self.source {
+            if current != seed {
+                self.layout =
+                    layout::generate_layout(self.config.room_size, self.config.num_rows, seed);
+                self.source = LayoutSource::Generated { seed };
+                self.start = start_state(&self.layout);
+                self.index_layout();
+            }
+        }
+        self.restart();
+        self.observation
+    }
+
+    fn step(&mut self, action: usize) -> Step<u128> {
+        self.steps += 1;
+        let mut terminated = false;
+        let direction = self.state.direction as usize;
+        let front = (self.agent_index() as isize + self.front_offsets[direction]) as usize;
+        let front_kind = self.kinds.get(front).copied().unwrap_or(KIND_WALL);
+        match action {
+            FORWARD => {
+                let passable = match front_kind {
+                    KIND_EMPTY => true,
+                    KIND_WALL => false,
+                    KIND_EXIT => {
+                        terminated = true;
+                        true
+                    }
+                    KIND_KEY => self.state.carrying_key,
+                    door => self.state.open_doors & (1 << (door - KIND_DOOR)) != 0,
+                };
+                if passable {
+                    let (dx, dy) = DIRECTION_VECTORS[direction];
+                    self.state.agent = (
+                        (self.state.agent.0 as isize + dx) as usize,
+                        (self.state.agent.1 as isize + dy) as usize,
+                    );
+                }
+            }
+            LEFT => self.state.direction = (self.state.direction + 3) % 4,
+            RIGHT => self.state.direction = (self.state.direction + 1) % 4,
+            PICKUP => {
+                if front_kind == KIND_KEY && !self.state.carrying_key {
+                    self.state.carrying_key = true;
+                    self.grid_changed();
+                }
+            }
+            TOGGLE => {
+                if front_kind >= KIND_DOOR {
+                    self.toggle((front_kind - KIND_DOOR) as usize);
+                }
+            }
+            _ => panic!("action {action} is not below {}", ACTION_NAMES.len()),
+        }
+        self.observation = self.cached_observation();
+        Step {
+            observation: self.observation,
+            reward: if terminated { EXIT_REWARD } else { STEP_REWARD },
+            terminated,
+            truncated: !terminated && self.steps >= self.config.max_steps,
+        }
+    }
+
+    fn action_count(&self) -> usize {
+        ACTION_NAMES.len()
+    }
+
+    fn state(&self) -> KeyCorridorState {
+        self.state
+    }
+
+    fn set_state(&mut self, state: &KeyCorridorState) {
+        self.state = *state;
+        self.steps = 0;
+        self.variant = self.cache.variant_index(&self.state);
+        self.observation = self.cached_observation();
+    }
+
+    fn observe(&self) -> u128 {
+        self.observation
+    }
+
+    fn is_terminal(&self) -> bool {
+        self.kinds[self.agent_index()] == KIND_EXIT
+    }
+}
+
+#[cfg(test)]
+mod tests;
