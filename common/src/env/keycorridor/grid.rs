@@ -167,7 +167,7 @@ mod tests {
             seen[code as usize] = true;
             assert_eq!(code_triple(code), triple);
         }
-        assert!(CODE_COUNT <= 32, "codes must fit in 5 bits");
+        const { assert!(CODE_COUNT <= 32, "codes must fit in 5 bits") };
     }
 
     #[test]

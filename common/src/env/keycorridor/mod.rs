@@ -101,71 +101,28 @@ const KIND_KEY: u8 = 3;
 /// `KIND_DOOR + d` is door `d`.
 const KIND_DOOR: u8 = 4;
 
-/// Where layouts come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum LayoutSource {
-    /// Generated from the seed given to `reset`; the last seed's layout is kept.
-    Generated { seed: u64 },
-    /// Imported (e.g. from MiniGrid): `reset` restores it whatever the seed.
-    Fixed,
-}
+/// Most generated layouts kept (with their observation caches) besides the current one, so
+/// that alternating between the layouts of a task set does not regenerate them.
+const MAX_KEPT_LAYOUTS: usize = 40;
 
-/// The KeyCorridor environment.
+/// A layout with everything derived from it: the start state, the dynamics table, the cache.
 #[derive(Debug, Clone)]
-pub struct KeyCorridor {
-    config: KeyCorridorConfig,
-    source: LayoutSource,
+struct LoadedLayout {
+    /// The seed it was generated from; `None` for a fixed (imported) layout, which `reset`
+    /// restores whatever the seed.
+    seed: Option<u64>,
     layout: Layout,
     start: KeyCorridorState,
-    state: KeyCorridorState,
-    steps: usize,
     /// `kinds[y * width + x]`: the cell for the dynamics (`KIND_*`).
     kinds: Vec<u8>,
     /// Per-direction offset of the cell in front, in `kinds` indices.
     front_offsets: [isize; 4],
-    observation: u128,
     cache: ObservationCache,
-    /// Index of the current grid variant in `cache`.
-    variant: usize,
 }
 
-impl KeyCorridor {
-    /// An environment of the given class, holding the layout of seed 0 until the first `reset`.
-    pub fn new(config: KeyCorridorConfig) -> Self {
-        let layout = layout::generate_layout(config.room_size, config.num_rows, 0);
-        Self::with_layout(config, LayoutSource::Generated { seed: 0 }, layout)
-    }
-
-    /// An environment over one fixed layout: `reset` restores its start whatever the seed.
-    /// `config.max_steps` is the cap; room size and rows are not used.
-    pub fn from_layout(config: KeyCorridorConfig, layout: Layout) -> Self {
-        Self::with_layout(config, LayoutSource::Fixed, layout)
-    }
-
-    fn with_layout(config: KeyCorridorConfig, source: LayoutSource, layout: Layout) -> Self {
-        let start = start_state(&layout);
-        let mut env = Self {
-            config,
-            source,
-            kinds: Vec::new(),
-            front_offsets: [0; 4],
-            layout,
-            start,
-            state: start,
-            steps: 0,
-            observation: 0,
-            cache: ObservationCache::default(),
-            variant: 0,
-        };
-        env.index_layout();
-        env.restart();
-        env
-    }
-
-    /// Rebuilds the dynamics tables and empties the cache after the layout changed.
-    fn index_layout(&mut self) {
-        let layout = &self.layout;
-        self.kinds = layout
+impl LoadedLayout {
+    fn new(seed: Option<u64>, layout: Layout) -> Self {
+        let mut kinds: Vec<u8> = layout
             .cells
             .iter()
             .map(|cell| match cell {
@@ -176,18 +133,83 @@ impl KeyCorridor {
             })
             .collect();
         if let Some(position) = layout.key.and_then(|key| key.position) {
-            self.kinds[position.1 * layout.width + position.0] = KIND_KEY;
+            kinds[position.1 * layout.width + position.0] = KIND_KEY;
         }
         let width = layout.width as isize;
-        self.front_offsets = [1, width, -1, -width];
-        self.cache = ObservationCache::new(layout.width * layout.height * 4);
+        Self {
+            seed,
+            start: start_state(&layout),
+            front_offsets: [1, width, -1, -width],
+            cache: ObservationCache::new(layout.width * layout.height * 4),
+            kinds,
+            layout,
+        }
+    }
+}
+
+/// The KeyCorridor environment.
+#[derive(Debug, Clone)]
+pub struct KeyCorridor {
+    config: KeyCorridorConfig,
+    loaded: LoadedLayout,
+    /// Recently used generated layouts, oldest first.
+    kept: Vec<LoadedLayout>,
+    state: KeyCorridorState,
+    steps: usize,
+    observation: u128,
+    /// Index of the current grid variant in `loaded.cache`.
+    variant: usize,
+}
+
+impl KeyCorridor {
+    /// An environment of the given class, holding the layout of seed 0 until the first `reset`.
+    pub fn new(config: KeyCorridorConfig) -> Self {
+        let layout = layout::generate_layout(config.room_size, config.num_rows, 0);
+        Self::with_layout(config, LoadedLayout::new(Some(0), layout))
+    }
+
+    /// An environment over one fixed layout: `reset` restores its start whatever the seed.
+    /// `config.max_steps` is the cap; room size and rows are not used.
+    pub fn from_layout(config: KeyCorridorConfig, layout: Layout) -> Self {
+        Self::with_layout(config, LoadedLayout::new(None, layout))
+    }
+
+    fn with_layout(config: KeyCorridorConfig, loaded: LoadedLayout) -> Self {
+        let mut env = Self {
+            config,
+            state: loaded.start,
+            loaded,
+            kept: Vec::new(),
+            steps: 0,
+            observation: 0,
+            variant: 0,
+        };
+        env.restart();
+        env
+    }
+
+    /// Makes the layout of `seed` current: the kept one if there is one, else a new one.
+    fn load_generated(&mut self, seed: u64) {
+        let loaded = match self.kept.iter().position(|kept| kept.seed == Some(seed)) {
+            Some(index) => self.kept.remove(index),
+            None => {
+                let layout =
+                    layout::generate_layout(self.config.room_size, self.config.num_rows, seed);
+                LoadedLayout::new(Some(seed), layout)
+            }
+        };
+        let previous = std::mem::replace(&mut self.loaded, loaded);
+        if self.kept.len() >= MAX_KEPT_LAYOUTS {
+            self.kept.remove(0);
+        }
+        self.kept.push(previous);
     }
 
     /// Back to the start of the current layout.
     fn restart(&mut self) {
         self.steps = 0;
-        self.state = self.start;
-        self.variant = self.cache.variant_index(&self.state);
+        self.state = self.loaded.start;
+        self.variant = self.loaded.cache.variant_index(&self.state);
         self.observation = self.cached_observation();
     }
 
@@ -198,7 +220,7 @@ impl KeyCorridor {
 
     /// The current layout.
     pub fn layout(&self) -> &Layout {
-        &self.layout
+        &self.loaded.layout
     }
 
     /// The current state (same as [`Environment::state`]).
@@ -208,7 +230,8 @@ impl KeyCorridor {
 
     /// The colour of the carried key, if the agent carries it.
     pub fn carried_key(&self) -> Option<Colour> {
-        self.layout
+        self.loaded
+            .layout
             .key
             .filter(|_| self.state.carrying_key)
             .map(|key| key.colour)
@@ -232,24 +255,24 @@ impl KeyCorridor {
     }
 
     fn agent_index(&self) -> usize {
-        self.state.agent.1 * self.layout.width + self.state.agent.0
+        self.state.agent.1 * self.loaded.layout.width + self.state.agent.0
     }
 
     fn cached_observation(&mut self) -> u128 {
         let slot = self.agent_index() * 4 + self.state.direction as usize;
-        let cached = self.cache.variants[self.variant][slot];
+        let cached = self.loaded.cache.variants[self.variant][slot];
         if cached != 0 {
             return cached;
         }
         let computed = self.compute_observation();
-        self.cache.variants[self.variant][slot] = computed;
+        self.loaded.cache.variants[self.variant][slot] = computed;
         computed
     }
 
     fn compute_observation(&self) -> u128 {
         let carried = self.carried_key().map(key_triple);
         let world = CurrentWorld {
-            layout: &self.layout,
+            layout: &self.loaded.layout,
             state: &self.state,
         };
         pack(&compute_view(
@@ -262,13 +285,13 @@ impl KeyCorridor {
 
     /// Called after a pickup or toggle changed the grid.
     fn grid_changed(&mut self) {
-        self.variant = self.cache.variant_index(&self.state);
+        self.variant = self.loaded.cache.variant_index(&self.state);
     }
 
     fn toggle(&mut self, door: usize) {
         let bit = 1u32 << door;
         if self.state.locked_doors & bit != 0 {
-            let colour = self.layout.doors[door].colour;
+            let colour = self.loaded.layout.doors[door].colour;
             if self.carried_key() == Some(colour) {
                 self.state.locked_doors &= !bit;
                 self.state.open_doors |= bit;
@@ -383,17 +406,11 @@ impl Environment for KeyCorridor {
     type Observation = u128;
     type State = KeyCorridorState;
 
-    /// Generates the layout of `seed` (or restores it, if it was the last one generated) and
+    /// Generates the layout of `seed` (or takes it from the recently used ones, cheaply) and
     /// starts an episode. A fixed (imported) layout ignores `seed`.
     fn reset(&mut self, seed: u64) -> u128 {
-        if let LayoutSource::Generated { seed: current } = self.source {
-            if current != seed {
-                self.layout =
-                    layout::generate_layout(self.config.room_size, self.config.num_rows, seed);
-                self.source = LayoutSource::Generated { seed };
-                self.start = start_state(&self.layout);
-                self.index_layout();
-            }
+        if self.loaded.seed.is_some_and(|current| current != seed) {
+            self.load_generated(seed);
         }
         self.restart();
         self.observation
@@ -403,8 +420,8 @@ impl Environment for KeyCorridor {
         self.steps += 1;
         let mut terminated = false;
         let direction = self.state.direction as usize;
-        let front = (self.agent_index() as isize + self.front_offsets[direction]) as usize;
-        let front_kind = self.kinds.get(front).copied().unwrap_or(KIND_WALL);
+        let front = (self.agent_index() as isize + self.loaded.front_offsets[direction]) as usize;
+        let front_kind = self.loaded.kinds.get(front).copied().unwrap_or(KIND_WALL);
         match action {
             FORWARD => {
                 let passable = match front_kind {
@@ -460,7 +477,7 @@ impl Environment for KeyCorridor {
     fn set_state(&mut self, state: &KeyCorridorState) {
         self.state = *state;
         self.steps = 0;
-        self.variant = self.cache.variant_index(&self.state);
+        self.variant = self.loaded.cache.variant_index(&self.state);
         self.observation = self.cached_observation();
     }
 
@@ -469,7 +486,7 @@ impl Environment for KeyCorridor {
     }
 
     fn is_terminal(&self) -> bool {
-        self.kinds[self.agent_index()] == KIND_EXIT
+        self.loaded.kinds[self.agent_index()] == KIND_EXIT
     }
 }
 

@@ -377,3 +377,105 @@ fn the_start_view_shows_the_agent_facing_no_object_in_generated_layouts() {
         }
     }
 }
+
+/// Step throughput with random actions, and with a tabular Q-learner on top (DESIGN §9.2's
+/// agent: α = 0.1, γ = 0.99, ε = 0.1). Run in release:
+/// `cargo test --release -p cursus-common keycorridor_step_throughput -- --ignored --nocapture`.
+#[test]
+#[ignore = "a measurement; run in release with --ignored --nocapture"]
+fn keycorridor_step_throughput() {
+    use rustc_hash::FxHashMap;
+    use std::time::Instant;
+    const STEPS: usize = 20_000_000;
+    let mut env = KeyCorridor::new(KeyCorridorConfig::default());
+    let mut rng = Rng::new(3);
+    let seeds = [2001u64, 2002, 2003, 2004, 2005];
+    let mut episodes = 0;
+    env.reset(seeds[0]);
+    let started = Instant::now();
+    let mut checksum = 0u128;
+    for _ in 0..STEPS {
+        let step = env.step(rng.below(5));
+        checksum ^= step.observation;
+        if step.terminated || step.truncated {
+            episodes += 1;
+            env.reset(seeds[episodes % seeds.len()]);
+        }
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    println!(
+        "random actions: {STEPS} steps in {seconds:.3} s = {:.1} M steps/s ({:.1} ns/step), {episodes} episodes, checksum {}",
+        STEPS as f64 / seconds / 1e6,
+        seconds * 1e9 / STEPS as f64,
+        checksum % 1000
+    );
+    assert!(episodes > 0);
+
+    // One layout per learner, as the evaluation trains on one task at a time.
+    let mut q: FxHashMap<u128, [f64; 5]> = FxHashMap::default();
+    let (alpha, gamma, epsilon) = (0.1, 0.99, 0.1);
+    let mut observation = env.reset(seeds[0]);
+    let mut returns = Vec::new();
+    let mut episode_return = 0.0;
+    let started = Instant::now();
+    for _ in 0..STEPS {
+        let values = *q.entry(observation).or_insert([0.0; 5]);
+        let action = if rng.next_f64() < epsilon {
+            rng.below(5)
+        } else {
+            (0..5).fold(0, |best, a| if values[a] > values[best] { a } else { best })
+        };
+        let step = env.step(action);
+        episode_return += step.reward;
+        let next_best = if step.terminated {
+            0.0
+        } else {
+            q.get(&step.observation)
+                .map_or(0.0, |next| next.iter().copied().fold(f64::MIN, f64::max))
+        };
+        let entry = q.get_mut(&observation).expect("inserted above");
+        entry[action] += alpha * (step.reward + gamma * next_best - entry[action]);
+        observation = step.observation;
+        if step.terminated || step.truncated {
+            returns.push(episode_return);
+            episode_return = 0.0;
+            observation = env.reset(seeds[0]);
+        }
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    let recent: Vec<f64> = returns.iter().rev().take(100).copied().collect();
+    println!(
+        "Q-learning: {STEPS} steps in {seconds:.3} s = {:.1} M steps/s, {} episodes, {} table entries, mean return of the last 100 episodes {:.1}",
+        STEPS as f64 / seconds / 1e6,
+        returns.len(),
+        q.len(),
+        recent.iter().sum::<f64>() / recent.len() as f64
+    );
+    assert!(!returns.is_empty());
+}
+
+#[test]
+fn alternating_seeds_reuse_kept_layouts_and_the_kept_set_is_bounded() {
+    let mut env = KeyCorridor::new(config(400));
+    let first = env.reset(1);
+    env.step(FORWARD);
+    env.reset(2);
+    assert_eq!(env.kept.len(), 2, "seeds 0 (from new) and 1 are kept");
+    assert_eq!(env.reset(1), first);
+    assert_eq!(env.kept.len(), 2, "seeds 0 and 2 are kept, 1 is current again");
+    assert_eq!(env.layout(), &generate_layout(4, 3, 1));
+    for seed in 100..200 {
+        env.reset(seed);
+        assert!(env.kept.len() <= MAX_KEPT_LAYOUTS);
+    }
+    assert_eq!(
+        env.reset(1),
+        first,
+        "an evicted layout is regenerated identically"
+    );
+    let mut fixed = KeyCorridor::from_layout(config(400), generate_layout(3, 2, 4));
+    let start = fixed.observe();
+    fixed.step(LEFT);
+    assert_eq!(fixed.reset(99), start, "a fixed layout ignores the seed");
+    assert!(fixed.kept.is_empty());
+}
