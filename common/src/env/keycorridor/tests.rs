@@ -411,7 +411,7 @@ fn keycorridor_step_throughput() {
     );
     assert!(episodes > 0);
 
-    // One layout per learner, as the evaluation trains on one task at a time.
+    // Episodes cycle over the layouts, as bench/minigrid_peer.py does.
     let mut q: FxHashMap<u128, [f64; 5]> = FxHashMap::default();
     let (alpha, gamma, epsilon) = (0.1, 0.99, 0.1);
     let mut observation = env.reset(seeds[0]);
@@ -439,7 +439,7 @@ fn keycorridor_step_throughput() {
         if step.terminated || step.truncated {
             returns.push(episode_return);
             episode_return = 0.0;
-            observation = env.reset(seeds[0]);
+            observation = env.reset(seeds[returns.len() % seeds.len()]);
         }
     }
     let seconds = started.elapsed().as_secs_f64();
