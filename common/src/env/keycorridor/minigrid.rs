@@ -88,6 +88,10 @@ pub fn from_minigrid_encoding(
             height,
         });
     }
+    let door_count = grid.chunks(3).filter(|cell| cell[0] == OBJECT_DOOR).count();
+    if door_count > MAX_DOORS {
+        return Err(KeyCorridorExchangeError::TooManyDoors { count: door_count });
+    }
     let mut cells = vec![Cell::Empty; width * height];
     let mut doors = Vec::new();
     let mut keys: Vec<Key> = carrying
@@ -115,7 +119,7 @@ pub fn from_minigrid_encoding(
                     position: Some((x, y)),
                 }),
                 [OBJECT_DOOR, colour, state] if Colour::from_id(colour).is_some() && state <= 2 => {
-                    *cell = Cell::Door(doors.len().min(u8::MAX as usize) as u8);
+                    *cell = Cell::Door(doors.len() as u8);
                     doors.push(Door {
                         position: (x, y),
                         colour: Colour::from_id(colour).expect("checked"),
@@ -137,9 +141,6 @@ pub fn from_minigrid_encoding(
     }
     if keys.len() > 1 {
         return Err(KeyCorridorExchangeError::KeyCount { count: keys.len() });
-    }
-    if doors.len() > MAX_DOORS {
-        return Err(KeyCorridorExchangeError::TooManyDoors { count: doors.len() });
     }
     let agent_offset = (agent_x * height + agent_y) * 3;
     let under_agent: Triple = [
