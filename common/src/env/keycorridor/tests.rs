@@ -462,7 +462,11 @@ fn alternating_seeds_reuse_kept_layouts_and_the_kept_set_is_bounded() {
     env.reset(2);
     assert_eq!(env.kept.len(), 2, "seeds 0 (from new) and 1 are kept");
     assert_eq!(env.reset(1), first);
-    assert_eq!(env.kept.len(), 2, "seeds 0 and 2 are kept, 1 is current again");
+    assert_eq!(
+        env.kept.len(),
+        2,
+        "seeds 0 and 2 are kept, 1 is current again"
+    );
     assert_eq!(env.layout(), &generate_layout(4, 3, 1));
     for seed in 100..200 {
         env.reset(seed);
