@@ -1,0 +1,216 @@
+//! A curriculum generator = a heuristic (DESIGN §4) × a traversal (DESIGN §5): 25 generators,
+//! named HeuristicTraversal, e.g. `SourceTaskUtilityLazyDFS` (the dissertation's pick),
+//! `PolicyChangeLazyDFS` (after Narvekar et al. 2017) and `RegretBeamSearch` (after Foglino et al.
+//! 2019b). Names are matched exactly (case-sensitive). Serialised as the name.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use super::heuristic::HeuristicKind;
+
+/// The five traversals of DESIGN §5.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TraversalKind {
+    Dfs,
+    LazyDfs,
+    Bfs,
+    BeamSearch,
+    AStar,
+}
+
+impl TraversalKind {
+    /// Every traversal, in the order of DESIGN §5.
+    pub const ALL: [TraversalKind; 5] = [
+        TraversalKind::Dfs,
+        TraversalKind::LazyDfs,
+        TraversalKind::Bfs,
+        TraversalKind::BeamSearch,
+        TraversalKind::AStar,
+    ];
+
+    /// The name used in generator names (`DFS`, `LazyDFS`, `BFS`, `BeamSearch`, `AStar`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TraversalKind::Dfs => "DFS",
+            TraversalKind::LazyDfs => "LazyDFS",
+            TraversalKind::Bfs => "BFS",
+            TraversalKind::BeamSearch => "BeamSearch",
+            TraversalKind::AStar => "AStar",
+        }
+    }
+}
+
+impl fmt::Display for TraversalKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A curriculum generator: which heuristic ranks candidates and which traversal picks them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Generator {
+    pub heuristic: HeuristicKind,
+    pub traversal: TraversalKind,
+}
+
+impl Generator {
+    /// All 25 generators: heuristics in DESIGN §4's order, each with the traversals in §5's order.
+    pub fn all() -> Vec<Generator> {
+        HeuristicKind::ALL
+            .iter()
+            .flat_map(|&heuristic| {
+                TraversalKind::ALL.iter().map(move |&traversal| Generator {
+                    heuristic,
+                    traversal,
+                })
+            })
+            .collect()
+    }
+}
+
+impl fmt::Display for Generator {
+    /// `SourceTaskUtilityLazyDFS`: the heuristic's name, then the traversal's.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}{}", self.heuristic, self.traversal)
+    }
+}
+
+/// A generator name that is none of the 25.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum GeneratorNameError {
+    #[error(
+        "unknown curriculum generator `{name}`; valid names are: {}",
+        valid_names()
+    )]
+    Unknown { name: String },
+}
+
+/// The 25 names, comma-separated, in [`Generator::all`] order.
+fn valid_names() -> String {
+    Generator::all()
+        .iter()
+        .map(Generator::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl FromStr for Generator {
+    type Err = GeneratorNameError;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        Generator::all()
+            .into_iter()
+            .find(|generator| generator.to_string() == name)
+            .ok_or_else(|| GeneratorNameError::Unknown {
+                name: name.to_string(),
+            })
+    }
+}
+
+impl Serialize for Generator {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Generator {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn there_are_25_distinct_generators() {
+        let all = Generator::all();
+        assert_eq!(all.len(), 25);
+        let names: std::collections::BTreeSet<String> =
+            all.iter().map(Generator::to_string).collect();
+        assert_eq!(names.len(), 25);
+        assert_eq!(all[0].to_string(), "RegretDFS");
+        assert_eq!(all[24].to_string(), "CurriculumUtilityAStar");
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for generator in Generator::all() {
+            let name = generator.to_string();
+            assert_eq!(name.parse::<Generator>(), Ok(generator), "{name}");
+        }
+        let named = |heuristic, traversal| Generator {
+            heuristic,
+            traversal,
+        };
+        assert_eq!(
+            "SourceTaskUtilityLazyDFS".parse(),
+            Ok(named(
+                HeuristicKind::SourceTaskUtility,
+                TraversalKind::LazyDfs
+            ))
+        );
+        assert_eq!(
+            "PolicyChangeDFS".parse(),
+            Ok(named(HeuristicKind::PolicyChange, TraversalKind::Dfs))
+        );
+        assert_eq!(
+            "RegretBeamSearch".parse(),
+            Ok(named(HeuristicKind::Regret, TraversalKind::BeamSearch))
+        );
+        assert_eq!(
+            "CurriculumUtilityAStar".parse(),
+            Ok(named(
+                HeuristicKind::CurriculumUtility,
+                TraversalKind::AStar
+            ))
+        );
+        assert_eq!(
+            "RegretBFS".parse(),
+            Ok(named(HeuristicKind::Regret, TraversalKind::Bfs))
+        );
+        assert_eq!(
+            "RegretChangeBFS".parse(),
+            Ok(named(HeuristicKind::RegretChange, TraversalKind::Bfs))
+        );
+    }
+
+    #[test]
+    fn unknown_names_list_the_valid_ones() {
+        for bad in [
+            "",
+            "Regret",
+            "regretdfs",
+            "RegretDFS ",
+            "RegretDfs",
+            "SourceTaskUtilityA*",
+        ] {
+            let error = bad.parse::<Generator>().unwrap_err();
+            assert_eq!(
+                error,
+                GeneratorNameError::Unknown {
+                    name: bad.to_string()
+                }
+            );
+            let message = error.to_string();
+            assert!(message.contains(&format!("`{bad}`")), "{message}");
+            for generator in Generator::all() {
+                assert!(message.contains(&generator.to_string()), "{message}");
+            }
+        }
+    }
+
+    #[test]
+    fn serialises_as_its_name() {
+        let generator: Generator = "PolicyChangeLazyDFS".parse().unwrap();
+        let json = serde_json::to_string(&generator).unwrap();
+        assert_eq!(json, "\"PolicyChangeLazyDFS\"");
+        assert_eq!(serde_json::from_str::<Generator>(&json).unwrap(), generator);
+        let error = serde_json::from_str::<Generator>("\"Nope\"").unwrap_err();
+        assert!(error.to_string().contains("RegretDFS"), "{error}");
+    }
+}
