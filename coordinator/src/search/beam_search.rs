@@ -78,24 +78,10 @@ mod tests {
     /// rest, [1,2], [1,0], [2,1]. Then d falls to −1. With 3 sources this equals BFS.
     #[test]
     fn regret_beam_search() {
-        let expected = nodes(&[
-            &[],
-            &[0],
-            &[1],
-            &[2],
-            &[1, 0],
-            &[1, 2],
-            &[0, 1],
-            &[0, 2],
-            &[2, 1],
-            &[2, 0],
-            &[0, 1, 2],
-            &[2, 0, 1],
-            &[0, 2, 1],
-            &[1, 2, 0],
-            &[1, 0, 2],
-            &[2, 1, 0],
-        ]);
+        let expected = nodes(
+            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+             [2,1] [2,0] [0,1,2] [2,0,1] [0,2,1] [1,2,0] [1,0,2] [2,1,0]",
+        );
         assert_eq!(table_order("RegretBeamSearch"), expected);
     }
 
@@ -105,24 +91,10 @@ mod tests {
     /// [0,1]; back at d = 2 (U0 = 4.875, U1 = 4.625, U2 = 3.625): [2,1], [0,2], [1,2].
     #[test]
     fn source_task_utility_beam_search() {
-        let expected = nodes(&[
-            &[],
-            &[0],
-            &[1],
-            &[2],
-            &[1, 0],
-            &[1, 2],
-            &[0, 1],
-            &[0, 2],
-            &[2, 1],
-            &[2, 0],
-            &[1, 0, 2],
-            &[2, 0, 1],
-            &[0, 1, 2],
-            &[2, 1, 0],
-            &[0, 2, 1],
-            &[1, 2, 0],
-        ]);
+        let expected = nodes(
+            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+             [2,1] [2,0] [1,0,2] [2,0,1] [0,1,2] [2,1,0] [0,2,1] [1,2,0]",
+        );
         assert_eq!(table_order("SourceTaskUtilityBeamSearch"), expected);
     }
 
@@ -133,24 +105,10 @@ mod tests {
     /// [2,0,1], [2,1,0]; then d falls to −1.
     #[test]
     fn regret_beam_of_two() {
-        let expected = nodes(&[
-            &[],
-            &[0],
-            &[1],
-            &[2],
-            &[1, 0],
-            &[1, 2],
-            &[0, 1],
-            &[0, 2],
-            &[0, 1, 2],
-            &[0, 2, 1],
-            &[1, 2, 0],
-            &[1, 0, 2],
-            &[2, 1],
-            &[2, 0],
-            &[2, 0, 1],
-            &[2, 1, 0],
-        ]);
+        let expected = nodes(
+            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+             [0,1,2] [0,2,1] [1,2,0] [1,0,2] [2,1] [2,0] [2,0,1] [2,1,0]",
+        );
         assert_eq!(table_order_with_beam_width("RegretBeamSearch", 2), expected);
     }
 }

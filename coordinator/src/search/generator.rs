@@ -44,7 +44,7 @@ impl TraversalKind {
 
 impl fmt::Display for TraversalKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        f.pad(self.name())
     }
 }
 
@@ -71,9 +71,13 @@ impl Generator {
 }
 
 impl fmt::Display for Generator {
-    /// `SourceTaskUtilityLazyDFS`: the heuristic's name, then the traversal's.
+    /// `SourceTaskUtilityLazyDFS`: the heuristic's name, then the traversal's (honours width flags).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}{}", self.heuristic, self.traversal)
+        f.pad(&format!(
+            "{}{}",
+            self.heuristic.name(),
+            self.traversal.name()
+        ))
     }
 }
 
@@ -135,6 +139,7 @@ mod tests {
         assert_eq!(names.len(), 25);
         assert_eq!(all[0].to_string(), "RegretDFS");
         assert_eq!(all[24].to_string(), "CurriculumUtilityAStar");
+        assert_eq!(format!("{:<12}|", all[0]), "RegretDFS   |");
     }
 
     #[test]

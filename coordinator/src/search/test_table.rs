@@ -85,10 +85,23 @@ pub fn table_order_with_beam_width(name: &str, beam_width: usize) -> Vec<Curricu
     evaluation_order(search, table_value)
 }
 
-/// Curricula from task lists: `nodes(&[&[], &[0], &[0, 1]])`.
-pub fn nodes(tasks: &[&[u16]]) -> Vec<Curriculum> {
-    tasks
-        .iter()
-        .map(|tasks| Curriculum::from_tasks(tasks.to_vec()).expect("distinct tasks"))
+/// Curricula written as they display, space-separated: `nodes("[] [0] [0,1]")`.
+pub fn nodes(written: &str) -> Vec<Curriculum> {
+    written
+        .split_whitespace()
+        .map(|node| {
+            let inner = node
+                .strip_prefix('[')
+                .and_then(|rest| rest.strip_suffix(']'));
+            let inner = inner.unwrap_or_else(|| panic!("{node} is not written as [a,b,..]"));
+            let tasks = inner
+                .split(',')
+                .filter(|task| !task.is_empty())
+                .map(|task| task.parse().expect("a task index"))
+                .collect();
+            let curriculum = Curriculum::from_tasks(tasks).expect("distinct tasks");
+            assert_eq!(curriculum.to_string(), node, "written as it displays");
+            curriculum
+        })
         .collect()
 }
