@@ -1,0 +1,1 @@
+//! The policy byte format (placeholder while the learners are tested).

@@ -1,0 +1,121 @@
+//! Choosing an action from the 5 action values: greedy (deterministic) and ε-greedy (seeded).
+//!
+//! ε-greedy draws from the [`Rng`] in a fixed order, which is part of the reproducibility contract:
+//! 1. one `next_f64()`; if it is below ε the action is `below(ACTION_COUNT)` (uniform over all actions,
+//!    the greedy ones included, as BURLAP's `EpsilonGreedy`);
+//! 2. otherwise the greedy actions are the indices whose value equals the maximum; if there are
+//!    several, one more draw `below(count)` picks among them in index order.
+
+use super::ACTION_COUNT;
+use crate::rng::Rng;
+
+/// The ε-greedy action: uniform with probability `epsilon`, else greedy with ties broken uniformly at random.
+pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng) -> usize {
+    if rng.next_f64() < epsilon {
+        return rng.below(ACTION_COUNT);
+    }
+    let best = max_value(values);
+    let tie_count = values.iter().filter(|&&value| value == best).count();
+    if tie_count <= 1 {
+        return greedy(values);
+    }
+    let chosen_tie = rng.below(tie_count);
+    values
+        .iter()
+        .enumerate()
+        .filter(|&(_, &value)| value == best)
+        .nth(chosen_tie)
+        .map_or(0, |(action, _)| action)
+}
+
+/// The greedy action, deterministically: the lowest index among the maximal values.
+pub fn greedy(values: &[f32; ACTION_COUNT]) -> usize {
+    let mut best_action = 0;
+    for action in 1..ACTION_COUNT {
+        if values[action] > values[best_action] {
+            best_action = action;
+        }
+    }
+    best_action
+}
+
+/// The largest value (NaN entries are never the maximum unless all are NaN).
+fn max_value(values: &[f32; ACTION_COUNT]) -> f32 {
+    values[greedy(values)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn greedy_takes_the_lowest_index_among_ties() {
+        assert_eq!(greedy(&[0.0, 2.0, 1.0, 2.0, -1.0]), 1);
+        assert_eq!(greedy(&[0.0; 5]), 0);
+        assert_eq!(greedy(&[-3.0, -2.0, -5.0, -1.5, -1.5]), 3);
+    }
+
+    #[test]
+    fn ties_among_greedy_actions_are_broken_uniformly() {
+        let values = [1.0, 3.0, 3.0, 0.0, 3.0];
+        let mut rng = Rng::new(11);
+        let mut counts = [0usize; ACTION_COUNT];
+        let draws = 90_000;
+        for _ in 0..draws {
+            counts[epsilon_greedy(&values, 0.0, &mut rng)] += 1;
+        }
+        assert_eq!(counts[0], 0, "{counts:?}");
+        assert_eq!(counts[3], 0, "{counts:?}");
+        for tied in [1, 2, 4] {
+            assert!((29_000..31_000).contains(&counts[tied]), "{counts:?}");
+        }
+    }
+
+    #[test]
+    fn exploration_is_uniform_over_all_actions() {
+        // P(non-greedy a) = ε/5; P(greedy a) = ε/5 + (1 − ε)/ties.
+        let values = [1.0, 3.0, 3.0, 0.0, 3.0];
+        let epsilon = 0.3;
+        let mut rng = Rng::new(5);
+        let mut counts = [0usize; ACTION_COUNT];
+        let draws = 200_000;
+        for _ in 0..draws {
+            counts[epsilon_greedy(&values, epsilon, &mut rng)] += 1;
+        }
+        let expected_non_greedy = epsilon / 5.0;
+        let expected_greedy = epsilon / 5.0 + (1.0 - epsilon) / 3.0;
+        for (action, &count) in counts.iter().enumerate() {
+            let expected = if [1, 2, 4].contains(&action) {
+                expected_greedy
+            } else {
+                expected_non_greedy
+            };
+            let frequency = count as f64 / draws as f64;
+            assert!(
+                (frequency - expected).abs() < 0.005,
+                "action {action}: {frequency} vs {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_unique_maximum_is_taken_without_exploration() {
+        let mut rng = Rng::new(3);
+        for _ in 0..1000 {
+            assert_eq!(epsilon_greedy(&[0.0, 0.0, 0.0, 0.5, 0.0], 0.0, &mut rng), 3);
+        }
+    }
+
+    #[test]
+    fn same_seed_same_choices() {
+        let values = [0.0; ACTION_COUNT];
+        let mut first = Rng::new(9);
+        let mut second = Rng::new(9);
+        for _ in 0..1000 {
+            assert_eq!(
+                epsilon_greedy(&values, 0.1, &mut first),
+                epsilon_greedy(&values, 0.1, &mut second)
+            );
+        }
+    }
+}
