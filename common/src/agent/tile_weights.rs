@@ -71,11 +71,6 @@ impl TileWeights {
         entries
     }
 
-    /// The dense index of a tile, if stored.
-    pub(crate) fn index_of(&self, key: u64) -> Option<u32> {
-        self.index_of_tile.get(&key).copied()
-    }
-
     /// The dense index of a tile, inserting a zero row if needed. There are at most
     /// 6 · 16⁸ < 2³² distinct keys (see the tile-key layout), so the index fits a `u32`.
     pub(crate) fn index_or_insert(&mut self, key: u64) -> u32 {
