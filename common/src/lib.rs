@@ -6,8 +6,10 @@
 //! - [`env`]: the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
 //! - [`tasks`]: task files (parsing with located errors), the task-set model and the breadth-first solver.
 //! - [`agent`]: tile coding, SARSA(λ), Q-learning and the policy codec.
+//! - [`convergence`]: the "trained to convergence" rule (windows of mean return, patience, episode cap).
 
 pub mod agent;
+pub mod convergence;
 pub mod curriculum;
 pub mod env;
 pub mod rng;
