@@ -14,10 +14,11 @@ pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng)
     if rng.next_f64() < epsilon {
         return rng.below(ACTION_COUNT);
     }
-    let best = max_value(values);
+    let best_action = greedy(values);
+    let best = values[best_action];
     let tie_count = values.iter().filter(|&&value| value == best).count();
     if tie_count <= 1 {
-        return greedy(values);
+        return best_action;
     }
     let chosen_tie = rng.below(tie_count);
     values
@@ -25,7 +26,7 @@ pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng)
         .enumerate()
         .filter(|&(_, &value)| value == best)
         .nth(chosen_tie)
-        .map_or(0, |(action, _)| action)
+        .map_or(best_action, |(action, _)| action)
 }
 
 /// The greedy action, deterministically: the lowest index among the maximal values.
@@ -37,11 +38,6 @@ pub fn greedy(values: &[f32; ACTION_COUNT]) -> usize {
         }
     }
     best_action
-}
-
-/// The largest value (NaN entries are never the maximum unless all are NaN).
-fn max_value(values: &[f32; ACTION_COUNT]) -> f32 {
-    values[greedy(values)]
 }
 
 #[cfg(test)]

@@ -633,6 +633,41 @@ mod tests {
     }
 
     #[test]
+    fn corruptions_never_yield_another_policy() {
+        let policy = Policy::QTable(sample_q_table());
+        let bytes = encode_policy(&policy);
+        // Bits that carry no content may flip harmlessly: the zlib header's FLEVEL hint
+        // (78 9C → 78 01 is another valid header for the same stream) and the padding bits after
+        // the final deflate block. Every other flip is an error.
+        assert_eq!(&bytes[20..22], &[0x78, 0x9C]);
+        let mut relevelled = bytes.clone();
+        relevelled[21] = 0x01;
+        assert_eq!(decode_policy(&relevelled), Ok(policy.clone()));
+        let mut harmless = 0;
+        for position in 0..bytes.len() {
+            for flip in [0x01u8, 0x10, 0x80, 0xFF] {
+                let mut corrupt = bytes.clone();
+                corrupt[position] ^= flip;
+                match decode_policy(&corrupt) {
+                    Err(_) => {}
+                    Ok(decoded) => {
+                        assert_eq!(decoded, policy, "byte {position} ^ {flip:#x}");
+                        harmless += 1;
+                    }
+                }
+                let header_or_checksums = position < 22 || position >= bytes.len() - 4;
+                if header_or_checksums && position != 21 {
+                    assert!(
+                        decode_policy(&corrupt).is_err(),
+                        "byte {position} ^ {flip:#x}"
+                    );
+                }
+            }
+        }
+        assert!(harmless <= 8, "{harmless} harmless flips");
+    }
+
+    #[test]
     fn every_truncation_of_a_valid_encoding_is_refused() {
         for policy in sample_policies() {
             let bytes = encode_policy(&policy);
@@ -696,7 +731,7 @@ mod tests {
         }
 
         #[test]
-        fn single_byte_corruptions_are_detected(
+        fn single_byte_corruptions_never_yield_another_policy(
             policy in arbitrary_policy(),
             position in any::<prop::sample::Index>(),
             flip in 1u8..=255,
@@ -704,7 +739,11 @@ mod tests {
             let mut bytes = encode_policy(&policy);
             let position = position.index(bytes.len());
             bytes[position] ^= flip;
-            prop_assert!(decode_policy(&bytes).is_err(), "corruption at {} undetected", position);
+            // Either an error, or (only where the byte carries no content, e.g. the zlib
+            // header's compression-level hint) exactly the original policy.
+            if let Ok(decoded) = decode_policy(&bytes) {
+                prop_assert_eq!(decoded, policy, "corruption at {} changed the policy", position);
+            }
         }
     }
 }

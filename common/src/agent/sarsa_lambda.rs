@@ -188,24 +188,24 @@ impl SarsaLambda {
             self.traces[*slot as usize].eligibility += 1.0;
         }
 
+        // Update every weight, decay its trace and compact the kept traces in place (creation order
+        // is preserved, so the oldest, smallest traces stay at the front).
         let step_size = self.config.alpha * delta;
         let decay = self.config.lambda * self.config.gamma;
-        let mut position = 0;
-        while position < self.traces.len() {
-            let trace = &mut self.traces[position];
+        let threshold = self.config.trace_threshold;
+        let mut kept = 0;
+        for position in 0..self.traces.len() {
+            let mut trace = self.traces[position];
             let weight = weights.weight_mut(trace.tile_index, trace.action as usize);
             *weight = (f64::from(*weight) + step_size * trace.eligibility) as f32;
             trace.eligibility *= decay;
-            if trace.eligibility >= self.config.trace_threshold {
-                position += 1;
-                continue;
-            }
-            let dropped = self.traces.swap_remove(position);
-            self.trace_slot_of_weight[dropped.weight_id()] = NO_TRACE;
-            if let Some(moved) = self.traces.get(position) {
-                self.trace_slot_of_weight[moved.weight_id()] = position as u32;
-            }
+            let keep = trace.eligibility >= threshold;
+            self.traces[kept] = trace;
+            self.trace_slot_of_weight[trace.weight_id()] =
+                if keep { kept as u32 } else { NO_TRACE };
+            kept += usize::from(keep);
         }
+        self.traces.truncate(kept);
     }
 
     /// Drops every trace (end of episode), restoring the all-[`NO_TRACE`] invariant.

@@ -46,21 +46,23 @@ impl TileCoding {
 
     /// The key of the one active tile in each tiling, tiling 0 first.
     pub fn active_tiles(&self, features: &[f32; FEATURE_COUNT]) -> [u64; TILING_COUNT] {
-        let mut keys = [0u64; TILING_COUNT];
-        for (tiling, key) in keys.iter_mut().enumerate() {
+        let scaled = features.map(|value| f64::from(value) * TILES_PER_UNIT);
+        std::array::from_fn(|tiling| {
             let shift = (TILING_COUNT - tiling) as f64 / TILING_COUNT as f64;
-            let coordinates = features.map(|value| coordinate(value, shift));
-            *key = pack_key(tiling, &coordinates);
-        }
-        keys
+            let mut key = (tiling as u64) << (4 * FEATURE_COUNT);
+            for (dimension, &value) in scaled.iter().enumerate() {
+                key |= coordinate(value + shift) << (4 * dimension);
+            }
+            key
+        })
     }
 }
 
-/// `floor(10·x + shift)` clamped to `0..=MAX_COORDINATE`. The sum is ≥ 0 whenever it is in range,
-/// and for non-negative values truncation (`as u64`) is floor; negative values and NaN give 0.
-fn coordinate(value: f32, shift: f64) -> u64 {
-    let scaled = f64::from(value) * TILES_PER_UNIT + shift;
-    (scaled as u64).min(MAX_COORDINATE)
+/// `floor(scaled)` clamped to `0..=MAX_COORDINATE`: the value is clamped to `[0, 15]` first (NaN
+/// becomes 0), and on that range truncation is floor.
+fn coordinate(scaled: f64) -> u64 {
+    let clamped = scaled.max(0.0).min(MAX_COORDINATE as f64);
+    u64::from(clamped as u32)
 }
 
 /// Packs a tiling and 8 coordinates (each ≤ [`MAX_COORDINATE`]) into a tile key.
