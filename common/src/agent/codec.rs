@@ -693,14 +693,13 @@ mod tests {
         let values = proptest::array::uniform5(any::<f32>());
         let tile_key =
             (0u64..6, any::<u32>()).prop_map(|(tiling, low)| tiling << 32 | u64::from(low));
-        let tiles =
-            proptest::collection::vec((tile_key, values.clone()), 0..40).prop_map(|entries| {
-                let mut weights = TileWeights::new();
-                for (key, row) in entries {
-                    *weights.tile_values_mut(key) = row;
-                }
-                Policy::TileWeights(weights)
-            });
+        let tiles = proptest::collection::vec((tile_key, values), 0..40).prop_map(|entries| {
+            let mut weights = TileWeights::new();
+            for (key, row) in entries {
+                *weights.tile_values_mut(key) = row;
+            }
+            Policy::TileWeights(weights)
+        });
         let rows = proptest::collection::vec((any::<u128>(), values), 0..40).prop_map(|entries| {
             let mut table = QTable::new();
             for (observation, row) in entries {
