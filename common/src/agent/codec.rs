@@ -132,7 +132,8 @@ pub fn policy_format_tag(policy: &Policy) -> &'static str {
     }
 }
 
-/// Encodes a policy (deterministic: equal policies give equal bytes).
+/// Encodes a policy (deterministic: equal policies give equal bytes). Decoders refuse payloads
+/// above [`MAX_PAYLOAD_LENGTH`] (256 MiB, about 7 M Q-table or 9 M tile entries).
 pub fn encode_policy(policy: &Policy) -> Vec<u8> {
     let (kind, payload) = match policy {
         Policy::TileWeights(weights) => (KIND_TILE_WEIGHTS, tile_weights_payload(weights)),

@@ -31,7 +31,9 @@ pub const ACTION_COUNT: usize = 5;
 
 pub use action_selection::{epsilon_greedy, greedy};
 
-pub use codec::{decode_policy, encode_policy, policy_format_tag, Policy, PolicyCodecError};
+pub use codec::{
+    decode_policy, decode_tagged_policy, encode_policy, policy_format_tag, Policy, PolicyCodecError,
+};
 pub use episode::EpisodeOutcome;
 pub use q_learning::{QLearning, QLearningConfig};
 pub use q_table::QTable;
