@@ -121,7 +121,7 @@ pub fn evaluate_node(
                 sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
             };
             let step_cap = settings.episode_step_cap;
-            let task = |map: &std::sync::Arc<_>| BlockDudeTask { map: map.clone(), step_cap };
+            let task = |map: &std::sync::Arc<crate::env::blockdude::BlockDudeMap>| BlockDudeTask { map: map.clone(), step_cap };
             let source = node.last().map(|index| vec![task(&sources[index as usize])]);
             let targets = vec![task(target)];
             Ok(evaluate_with(learner, settings, parent, source.as_deref(), &targets, seed))
@@ -248,7 +248,7 @@ fn evaluate_with<L: Learner>(
             let outcome = learner.episode(&mut env, reset_seed, &mut child, &mut rng, Some(&mut visited));
             source_steps += outcome.steps;
             source_episodes += 1;
-            match tracker.record(outcome.total_return) {
+            match tracker.record_outcome(&outcome) {
                 ConvergenceStatus::Continue => {}
                 ConvergenceStatus::Converged => break,
                 ConvergenceStatus::CapReached => {

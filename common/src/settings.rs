@@ -69,6 +69,17 @@ impl ConvergenceSettings {
     }
 }
 
+impl From<ConvergenceRule> for ConvergenceSettings {
+    fn from(rule: ConvergenceRule) -> Self {
+        ConvergenceSettings {
+            window: rule.window,
+            tolerance: rule.tolerance,
+            patience: rule.patience,
+            max_episodes: rule.max_episodes,
+        }
+    }
+}
+
 /// The agent and its hyperparameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
@@ -163,12 +174,7 @@ impl EvaluationSettings {
                     target_episodes: 400,
                     test_episodes: 1400,
                     episode_step_cap: 100,
-                    convergence: ConvergenceSettings {
-                        window: 20,
-                        tolerance: 1.0,
-                        patience: 3,
-                        max_episodes: 2_000,
-                    },
+                    convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
                     agent: AgentSettings::SarsaLambda {
                         lambda: sarsa.lambda,
                         alpha: sarsa.alpha,
@@ -184,12 +190,7 @@ impl EvaluationSettings {
                     target_episodes: 5_000,
                     test_episodes: 15_000,
                     episode_step_cap: 400,
-                    convergence: ConvergenceSettings {
-                        window: 100,
-                        tolerance: 2.0,
-                        patience: 3,
-                        max_episodes: 20_000,
-                    },
+                    convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
                     agent: AgentSettings::QLearning {
                         alpha: q.alpha,
                         gamma: q.gamma,
