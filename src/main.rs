@@ -25,7 +25,7 @@ struct Cli {
 enum Command {
     /// Search for the best curriculum under a budget (local workers, sled cache). With no options:
     /// Block Dude 9 sources / pit, SourceTaskUtilityLazyDFS, default budget, all cores.
-    Run(run_command::RunArgs),
+    Run(Box<run_command::RunArgs>),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -47,7 +47,7 @@ enum TasksCommand {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run(args) => run_command::run(args, &cli.log_format),
+        Command::Run(args) => run_command::run(*args, &cli.log_format),
         Command::Tasks {
             command: TasksCommand::Check { files },
         } => tasks_command::check(&files),

@@ -91,8 +91,16 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
     let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
     let result = runtime.block_on(run_local(&config, |progress| {
         if let Some(bar) = &bar {
-            bar.set_position(progress.node.cumulative_cost.min(progress.budget.unwrap_or(u64::MAX)));
-            bar.set_message(format!("{} evaluations, best {:.2}", progress.evaluations, progress.best_score));
+            bar.set_position(
+                progress
+                    .node
+                    .cumulative_cost
+                    .min(progress.budget.unwrap_or(u64::MAX)),
+            );
+            bar.set_message(format!(
+                "{} evaluations, best {:.2}",
+                progress.evaluations, progress.best_score
+            ));
         }
     }));
     if let Some(bar) = &bar {
@@ -117,8 +125,16 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
         }
         None => println!("best curriculum: none (the budget does not cover evaluating the root)"),
     }
-    let budget = config.budget.map_or("unlimited".to_string(), |b| b.to_string());
-    println!("spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache)", outcome.spent(), outcome.committed.len(), outcome.trained, outcome.cache_hits);
+    let budget = config
+        .budget
+        .map_or("unlimited".to_string(), |b| b.to_string());
+    println!(
+        "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache)",
+        outcome.spent(),
+        outcome.committed.len(),
+        outcome.trained,
+        outcome.cache_hits
+    );
     println!("results:         {}", report.results_path.display());
     ExitCode::SUCCESS
 }
@@ -130,7 +146,11 @@ fn progress_bar(budget: Option<u64>) -> ProgressBar {
     } else {
         "{elapsed_precise} {pos} spent  {msg}"
     };
-    bar.set_style(ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template(template)
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
     bar
 }
 

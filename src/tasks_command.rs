@@ -25,7 +25,10 @@ pub fn check(files: &[PathBuf]) -> ExitCode {
                 for task in &tasks {
                     let solution = match &task.solution {
                         None => "no environment (synthetic)".to_string(),
-                        Some(SolveOutcome::Solved { steps, states_explored }) => {
+                        Some(SolveOutcome::Solved {
+                            steps,
+                            states_explored,
+                        }) => {
                             format!("solvable in {steps} steps ({states_explored} states explored)")
                         }
                         Some(SolveOutcome::Unsolvable { states_explored }) => {
@@ -35,7 +38,10 @@ pub fn check(files: &[PathBuf]) -> ExitCode {
                             format!("unknown: gave up after {states_explored} states (limit {SOLVER_STATE_LIMIT})")
                         }
                     };
-                    println!("  {:width$}  {:16}  {:>7}  {solution}", task.name, task.role, task.size);
+                    println!(
+                        "  {:width$}  {:16}  {:>7}  {solution}",
+                        task.name, task.role, task.size
+                    );
                 }
             }
         }

@@ -63,7 +63,9 @@ impl NodeEvaluation {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EvaluationError {
     /// The parent policy is of another kind than the domain's learner.
-    #[error("the parent policy is a {found} policy, but the {domain} domain needs a {expected} policy")]
+    #[error(
+        "the parent policy is a {found} policy, but the {domain} domain needs a {expected} policy"
+    )]
     PolicyKind {
         /// The domain.
         domain: &'static str,
@@ -121,10 +123,22 @@ pub fn evaluate_node(
                 sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
             };
             let step_cap = settings.episode_step_cap;
-            let task = |map: &std::sync::Arc<crate::env::blockdude::BlockDudeMap>| BlockDudeTask { map: map.clone(), step_cap };
-            let source = node.last().map(|index| vec![task(&sources[index as usize])]);
+            let task = |map: &std::sync::Arc<crate::env::blockdude::BlockDudeMap>| BlockDudeTask {
+                map: map.clone(),
+                step_cap,
+            };
+            let source = node
+                .last()
+                .map(|index| vec![task(&sources[index as usize])]);
             let targets = vec![task(target)];
-            Ok(evaluate_with(learner, settings, parent, source.as_deref(), &targets, seed))
+            Ok(evaluate_with(
+                learner,
+                settings,
+                parent,
+                source.as_deref(),
+                &targets,
+                seed,
+            ))
         }
         DomainTasks::KeyCorridor(set) => {
             let parent = q_table(parent)?;
@@ -134,10 +148,27 @@ pub fn evaluate_node(
             let step_cap = settings.episode_step_cap;
             let source = node.last().map(|task| {
                 let source = &set.sources[task as usize];
-                layouts(source.room_size, source.num_rows, &source.layout_seeds, step_cap)
+                layouts(
+                    source.room_size,
+                    source.num_rows,
+                    &source.layout_seeds,
+                    step_cap,
+                )
             });
-            let targets = layouts(set.target_room_size, set.target_num_rows, &set.target_training_seeds, step_cap);
-            Ok(evaluate_with(learner, settings, parent, source.as_deref(), &targets, seed))
+            let targets = layouts(
+                set.target_room_size,
+                set.target_num_rows,
+                &set.target_training_seeds,
+                step_cap,
+            );
+            Ok(evaluate_with(
+                learner,
+                settings,
+                parent,
+                source.as_deref(),
+                &targets,
+                seed,
+            ))
         }
         DomainTasks::Synthetic(set) => {
             let row = set.row(node, seed)?;
@@ -175,14 +206,31 @@ pub fn test_policy(
                 map: target.clone(),
                 step_cap: settings.episode_step_cap,
             }];
-            Ok(learning_curves(&mut learner, tile_weights(policy)?, &targets, episodes, seed))
+            Ok(learning_curves(
+                &mut learner,
+                tile_weights(policy)?,
+                &targets,
+                episodes,
+                seed,
+            ))
         }
         DomainTasks::KeyCorridor(set) => {
             let mut learner = KeyCorridorLearner {
                 q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
             };
-            let targets = layouts(set.target_room_size, set.target_num_rows, &set.target_test_seeds, settings.episode_step_cap);
-            Ok(learning_curves(&mut learner, q_table(policy)?, &targets, episodes, seed))
+            let targets = layouts(
+                set.target_room_size,
+                set.target_num_rows,
+                &set.target_test_seeds,
+                settings.episode_step_cap,
+            );
+            Ok(learning_curves(
+                &mut learner,
+                q_table(policy)?,
+                &targets,
+                episodes,
+                seed,
+            ))
         }
         DomainTasks::Synthetic(_) => Err(EvaluationError::PolicyKind {
             domain: "synthetic",
@@ -245,7 +293,13 @@ fn evaluate_with<L: Learner>(
         let (mut env, reset_seed) = configuration.environment();
         let mut tracker = ConvergenceTracker::new(rule);
         loop {
-            let outcome = learner.episode(&mut env, reset_seed, &mut child, &mut rng, Some(&mut visited));
+            let outcome = learner.episode(
+                &mut env,
+                reset_seed,
+                &mut child,
+                &mut rng,
+                Some(&mut visited),
+            );
             source_steps += outcome.steps;
             source_episodes += 1;
             match tracker.record_outcome(&outcome) {
@@ -263,7 +317,13 @@ fn evaluate_with<L: Learner>(
     } else {
         0.0
     };
-    let scoring = learning_curves(&mut learner, &child, targets, settings.target_episodes, mix_seed(seed, 1000));
+    let scoring = learning_curves(
+        &mut learner,
+        &child,
+        targets,
+        settings.target_episodes,
+        mix_seed(seed, 1000),
+    );
     NodeEvaluation {
         score: scoring.score,
         source_steps,
@@ -325,13 +385,21 @@ impl Learner for BlockDudeLearner {
     type Table = TileWeights;
     type Config = BlockDudeTask;
     type Visited = FxHashSet<[u32; 8]>;
-    fn episode(&mut self, env: &mut BlockDude, reset_seed: u64, table: &mut TileWeights, rng: &mut Rng, visited: Option<&mut Self::Visited>) -> EpisodeOutcome {
+    fn episode(
+        &mut self,
+        env: &mut BlockDude,
+        reset_seed: u64,
+        table: &mut TileWeights,
+        rng: &mut Rng,
+        visited: Option<&mut Self::Visited>,
+    ) -> EpisodeOutcome {
         self.sarsa.run_episode(env, reset_seed, table, rng, visited)
     }
     fn policy_change(parent: &TileWeights, child: &TileWeights, visited: &Self::Visited) -> f64 {
-        changed_fraction(visited.iter().map(|bits| bits.map(f32::from_bits)), |features| {
-            parent.greedy_action(features) != child.greedy_action(features)
-        })
+        changed_fraction(
+            visited.iter().map(|bits| bits.map(f32::from_bits)),
+            |features| parent.greedy_action(features) != child.greedy_action(features),
+        )
     }
     fn into_policy(table: TileWeights) -> Policy {
         Policy::TileWeights(table)
@@ -347,11 +415,16 @@ struct KeyCorridorLayout {
 impl Configuration for KeyCorridorLayout {
     type Env = KeyCorridor;
     fn environment(&self) -> (KeyCorridor, u64) {
-        (KeyCorridor::new(self.config.clone()), self.seed)
+        (KeyCorridor::new(self.config), self.seed)
     }
 }
 
-fn layouts(room_size: usize, num_rows: usize, seeds: &[u64], max_steps: usize) -> Vec<KeyCorridorLayout> {
+fn layouts(
+    room_size: usize,
+    num_rows: usize,
+    seeds: &[u64],
+    max_steps: usize,
+) -> Vec<KeyCorridorLayout> {
     seeds
         .iter()
         .map(|&seed| KeyCorridorLayout {
@@ -373,8 +446,16 @@ impl Learner for KeyCorridorLearner {
     type Table = QTable;
     type Config = KeyCorridorLayout;
     type Visited = FxHashSet<u128>;
-    fn episode(&mut self, env: &mut KeyCorridor, reset_seed: u64, table: &mut QTable, rng: &mut Rng, visited: Option<&mut Self::Visited>) -> EpisodeOutcome {
-        self.q_learning.run_episode(env, reset_seed, table, rng, visited)
+    fn episode(
+        &mut self,
+        env: &mut KeyCorridor,
+        reset_seed: u64,
+        table: &mut QTable,
+        rng: &mut Rng,
+        visited: Option<&mut Self::Visited>,
+    ) -> EpisodeOutcome {
+        self.q_learning
+            .run_episode(env, reset_seed, table, rng, visited)
     }
     fn policy_change(parent: &QTable, child: &QTable, visited: &Self::Visited) -> f64 {
         changed_fraction(visited.iter().copied(), |&observation| {

@@ -265,7 +265,10 @@ impl EvaluationSettings {
             AgentSettings::None => true,
         };
         if !rates {
-            return invalid("agent", "rates (λ, α, γ, ε, trace threshold) must lie in [0, 1]");
+            return invalid(
+                "agent",
+                "rates (λ, α, γ, ε, trace threshold) must lie in [0, 1]",
+            );
         }
         Ok(())
     }

@@ -80,7 +80,10 @@ impl SyntheticTaskSet {
     /// The result of node `node` with node seed `seed`.
     pub fn row(&self, node: &Curriculum, seed: u64) -> Result<SyntheticRow, MissingRow> {
         match &self.model {
-            SyntheticModel::Table(rows) => rows.get(node).copied().ok_or_else(|| MissingRow(node.clone())),
+            SyntheticModel::Table(rows) => rows
+                .get(node)
+                .copied()
+                .ok_or_else(|| MissingRow(node.clone())),
             SyntheticModel::Formula {
                 utilities,
                 source_steps,
@@ -108,9 +111,19 @@ impl SyntheticTaskSet {
     /// The set with only the sources at `indices` (in that order; they become 0..). Table rows of
     /// curricula using other sources are dropped.
     pub fn restricted_to(&self, indices: &[usize]) -> SyntheticTaskSet {
-        let new_index = |old: TaskIndex| indices.iter().position(|&i| i == old as usize).map(|i| i as TaskIndex);
+        let new_index = |old: TaskIndex| {
+            indices
+                .iter()
+                .position(|&i| i == old as usize)
+                .map(|i| i as TaskIndex)
+        };
         let model = match &self.model {
-            SyntheticModel::Formula { utilities, source_steps, target_steps, noise } => SyntheticModel::Formula {
+            SyntheticModel::Formula {
+                utilities,
+                source_steps,
+                target_steps,
+                noise,
+            } => SyntheticModel::Formula {
                 utilities: indices.iter().map(|&i| utilities[i]).collect(),
                 source_steps: *source_steps,
                 target_steps: *target_steps,
@@ -119,7 +132,8 @@ impl SyntheticTaskSet {
             SyntheticModel::Table(rows) => SyntheticModel::Table(
                 rows.iter()
                     .filter_map(|(curriculum, row)| {
-                        let tasks: Option<Vec<TaskIndex>> = curriculum.tasks().iter().map(|&t| new_index(t)).collect();
+                        let tasks: Option<Vec<TaskIndex>> =
+                            curriculum.tasks().iter().map(|&t| new_index(t)).collect();
                         Some((Curriculum::from_tasks(tasks?)?, *row))
                     })
                     .collect(),
@@ -172,7 +186,11 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
         };
         let arguments = &tokens[1..];
         if directive != "sources" && sources.is_none() {
-            error(line_number, directive_column, "the first directive must be `sources NAME...`".into());
+            error(
+                line_number,
+                directive_column,
+                "the first directive must be `sources NAME...`".into(),
+            );
             continue;
         }
         match directive {
@@ -257,7 +275,12 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
     let model = if rows.is_empty() {
         let utilities = sources
             .iter()
-            .map(|name| utilities.get(name).copied().unwrap_or_else(|| name_utility(name)))
+            .map(|name| {
+                utilities
+                    .get(name)
+                    .copied()
+                    .unwrap_or_else(|| name_utility(name))
+            })
             .collect();
         SyntheticModel::Formula {
             utilities,
@@ -303,7 +326,10 @@ fn tokens_with_columns(content: &str) -> Vec<(usize, &str)> {
     tokens
 }
 
-fn single_argument<T: std::str::FromStr>(arguments: &[(usize, &str)], directive_column: usize) -> Result<T, (usize, String)> {
+fn single_argument<T: std::str::FromStr>(
+    arguments: &[(usize, &str)],
+    directive_column: usize,
+) -> Result<T, (usize, String)> {
     match arguments {
         [(column, value)] => value
             .parse::<T>()
@@ -313,21 +339,37 @@ fn single_argument<T: std::str::FromStr>(arguments: &[(usize, &str)], directive_
 }
 
 /// `node a,b score=.. source-steps=.. target-steps=.. policy-change=..`
-fn parse_node_row(arguments: &[(usize, &str)], sources: &[String]) -> Result<(Curriculum, SyntheticRow), (usize, String)> {
+fn parse_node_row(
+    arguments: &[(usize, &str)],
+    sources: &[String],
+) -> Result<(Curriculum, SyntheticRow), (usize, String)> {
     let Some(&(curriculum_column, curriculum_text)) = arguments.first() else {
-        return Err((1, "expected `node CURRICULUM score=.. source-steps=.. target-steps=.. policy-change=..`".into()));
+        return Err((
+            1,
+            "expected `node CURRICULUM score=.. source-steps=.. target-steps=.. policy-change=..`"
+                .into(),
+        ));
     };
     let mut tasks: Vec<TaskIndex> = Vec::new();
     if curriculum_text != "-" {
         for name in curriculum_text.split(',') {
             match sources.iter().position(|s| s == name) {
                 Some(index) => tasks.push(index as TaskIndex),
-                None => return Err((curriculum_column, format!("unknown source `{name}` in curriculum `{curriculum_text}`"))),
+                None => {
+                    return Err((
+                        curriculum_column,
+                        format!("unknown source `{name}` in curriculum `{curriculum_text}`"),
+                    ))
+                }
             }
         }
     }
-    let curriculum = Curriculum::from_tasks(tasks)
-        .ok_or_else(|| (curriculum_column, format!("curriculum `{curriculum_text}` repeats a task")))?;
+    let curriculum = Curriculum::from_tasks(tasks).ok_or_else(|| {
+        (
+            curriculum_column,
+            format!("curriculum `{curriculum_text}` repeats a task"),
+        )
+    })?;
     let mut row = SyntheticRow {
         score: f64::NAN,
         source_steps: 0,
@@ -338,8 +380,26 @@ fn parse_node_row(arguments: &[(usize, &str)], sources: &[String]) -> Result<(Cu
         let Some((key, value)) = field.split_once('=') else {
             return Err((column, format!("expected KEY=VALUE, found `{field}`")));
         };
-        let number = |what: &str| value.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| (column + key.len() + 1, format!("{what}: `{value}` is not a finite number")));
-        let count = |what: &str| value.parse::<u64>().map_err(|_| (column + key.len() + 1, format!("{what}: `{value}` is not a whole number >= 0")));
+        let number = |what: &str| {
+            value
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    (
+                        column + key.len() + 1,
+                        format!("{what}: `{value}` is not a finite number"),
+                    )
+                })
+        };
+        let count = |what: &str| {
+            value.parse::<u64>().map_err(|_| {
+                (
+                    column + key.len() + 1,
+                    format!("{what}: `{value}` is not a whole number >= 0"),
+                )
+            })
+        };
         match key {
             "score" => row.score = number("score")?,
             "policy-change" => row.policy_change = number("policy-change")?,
@@ -349,7 +409,10 @@ fn parse_node_row(arguments: &[(usize, &str)], sources: &[String]) -> Result<(Cu
         }
     }
     if row.score.is_nan() {
-        return Err((curriculum_column, format!("curriculum `{curriculum_text}` has no score=")));
+        return Err((
+            curriculum_column,
+            format!("curriculum `{curriculum_text}` has no score="),
+        ));
     }
     Ok((curriculum, row))
 }
@@ -383,7 +446,12 @@ mod tests {
         let ba = Curriculum::from_tasks(vec![1, 0]).unwrap();
         assert_eq!(
             set.row(&ba, 0).unwrap(),
-            SyntheticRow { score: 2.5, source_steps: 3, target_steps: 5, policy_change: 0.5 }
+            SyntheticRow {
+                score: 2.5,
+                source_steps: 3,
+                target_steps: 5,
+                policy_change: 0.5
+            }
         );
         assert_eq!(set.row(&Curriculum::root(), 0).unwrap().score, -1.0);
         let a = Curriculum::from_tasks(vec![0]).unwrap();
@@ -392,9 +460,16 @@ mod tests {
 
     #[test]
     fn errors_are_located() {
-        let errors = parse("sources a a\nnoise x\nnode a,c score=1\nbogus 1\nnode a score=1 colour=red\n").unwrap_err().0;
+        let errors =
+            parse("sources a a\nnoise x\nnode a,c score=1\nbogus 1\nnode a score=1 colour=red\n")
+                .unwrap_err()
+                .0;
         let located: Vec<(usize, usize)> = errors.iter().map(|e| (e.line, e.column)).collect();
-        assert_eq!(located, vec![(1, 11), (2, 7), (3, 6), (4, 1), (5, 16)], "{errors:?}");
+        assert_eq!(
+            located,
+            vec![(1, 11), (2, 7), (3, 6), (4, 1), (5, 16)],
+            "{errors:?}"
+        );
         assert!(errors[0].reason.contains("listed twice"));
         assert!(errors[2].reason.contains("unknown source `c`"));
         assert!(errors[3].reason.contains("unknown directive"));

@@ -13,7 +13,9 @@ use crate::settings::DomainKind;
 use crate::synthetic::{parse_synthetic_file, SyntheticTaskSet};
 use crate::tasks::blockdude_file::{parse_blockdude_file, BlockDudeRole, SHIPPED_BLOCKDUDE_MAPS};
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::keycorridor_file::{parse_keycorridor_file, KeyCorridorTaskSet, SHIPPED_KEYCORRIDOR_TASKS};
+use crate::tasks::keycorridor_file::{
+    parse_keycorridor_file, KeyCorridorTaskSet, SHIPPED_KEYCORRIDOR_TASKS,
+};
 
 /// The synthetic task set shipped as the example of its format.
 pub const SHIPPED_SYNTHETIC_TASKS: &str = include_str!("../tasks/synthetic-example.txt");
@@ -100,7 +102,8 @@ impl TaskSet {
             DomainKind::Synthetic => SHIPPED_SYNTHETIC_TASKS,
         };
         let origin = format!("shipped:{}", kind.name());
-        Self::parse(kind, &origin, content.to_string()).expect("the shipped task sets are valid (tested)")
+        Self::parse(kind, &origin, content.to_string())
+            .expect("the shipped task sets are valid (tested)")
     }
 
     /// Reads and parses a task file of domain `kind`.
@@ -129,23 +132,40 @@ impl TaskSet {
                 }
                 sources.sort_by_key(|(index, _)| *index);
                 if sources.is_empty() {
-                    return Err(TaskSetError::NoSources { origin: origin.to_string() });
+                    return Err(TaskSetError::NoSources {
+                        origin: origin.to_string(),
+                    });
                 }
-                let target = target.ok_or_else(|| TaskSetError::NoTarget { origin: origin.to_string() })?;
-                let sources: Vec<Arc<BlockDudeMap>> = sources.into_iter().map(|(_, map)| map).collect();
+                let target = target.ok_or_else(|| TaskSetError::NoTarget {
+                    origin: origin.to_string(),
+                })?;
+                let sources: Vec<Arc<BlockDudeMap>> =
+                    sources.into_iter().map(|(_, map)| map).collect();
                 let names = sources.iter().map(|map| map.name().to_string()).collect();
                 let target_name = target.name().to_string();
-                (names, target_name, DomainTasks::BlockDude { sources, target })
+                (
+                    names,
+                    target_name,
+                    DomainTasks::BlockDude { sources, target },
+                )
             }
             DomainKind::KeyCorridor => {
                 let set = parse_keycorridor_file(&content, path).map_err(TaskSetError::File)?;
-                let names = set.sources.iter().map(|source| source.name.clone()).collect();
+                let names = set
+                    .sources
+                    .iter()
+                    .map(|source| source.name.clone())
+                    .collect();
                 let target_name = set.target_name.clone();
                 (names, target_name, DomainTasks::KeyCorridor(set))
             }
             DomainKind::Synthetic => {
                 let set = parse_synthetic_file(&content, path).map_err(TaskSetError::File)?;
-                (set.sources.clone(), "synthetic-target".to_string(), DomainTasks::Synthetic(set))
+                (
+                    set.sources.clone(),
+                    "synthetic-target".to_string(),
+                    DomainTasks::Synthetic(set),
+                )
             }
         };
         let digest = content_digest(kind, &content);
@@ -200,7 +220,12 @@ impl TaskSet {
     }
 
     /// Parses content received from a coordinator and checks it against the announced digest.
-    pub fn parse_verified(kind: DomainKind, origin: &str, content: String, digest: &str) -> Result<Self, TaskSetError> {
+    pub fn parse_verified(
+        kind: DomainKind,
+        origin: &str,
+        content: String,
+        digest: &str,
+    ) -> Result<Self, TaskSetError> {
         let found = content_digest(kind, &content);
         if found != digest {
             return Err(TaskSetError::DigestMismatch {
@@ -218,7 +243,10 @@ impl TaskSet {
 
     /// The index of the source named `name`.
     pub fn source_index(&self, name: &str) -> Option<TaskIndex> {
-        self.source_names.iter().position(|n| n == name).map(|i| i as TaskIndex)
+        self.source_names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| i as TaskIndex)
     }
 
     /// The task names of a curriculum, in training order.
@@ -254,14 +282,35 @@ mod tests {
         let blockdude = TaskSet::shipped(DomainKind::BlockDude);
         assert_eq!(
             blockdude.source_names,
-            ["1_L", "2_L2", "3_min", "4", "pit_min", "reverse_min", "step_min", "step", "useless_bc"]
+            [
+                "1_L",
+                "2_L2",
+                "3_min",
+                "4",
+                "pit_min",
+                "reverse_min",
+                "step_min",
+                "step",
+                "useless_bc"
+            ]
         );
         assert_eq!(blockdude.target_name, "pit");
         let keycorridor = TaskSet::shipped(DomainKind::KeyCorridor);
-        assert_eq!(keycorridor.source_names, ["S3R1", "S3R2", "S3R3", "S4R1", "S4R2"]);
-        let DomainTasks::KeyCorridor(set) = &keycorridor.tasks else { unreachable!() };
-        assert!(set.sources.iter().all(|source| source.layout_seeds.len() == 3));
-        assert_eq!((set.target_training_seeds.len(), set.target_test_seeds.len()), (5, 15));
+        assert_eq!(
+            keycorridor.source_names,
+            ["S3R1", "S3R2", "S3R3", "S4R1", "S4R2"]
+        );
+        let DomainTasks::KeyCorridor(set) = &keycorridor.tasks else {
+            unreachable!()
+        };
+        assert!(set
+            .sources
+            .iter()
+            .all(|source| source.layout_seeds.len() == 3));
+        assert_eq!(
+            (set.target_training_seeds.len(), set.target_test_seeds.len()),
+            (5, 15)
+        );
         let synthetic = TaskSet::shipped(DomainKind::Synthetic);
         assert!(synthetic.source_count() >= 3);
     }
@@ -269,7 +318,9 @@ mod tests {
     #[test]
     fn digest_detects_other_content() {
         let set = TaskSet::shipped(DomainKind::Synthetic);
-        let same = TaskSet::parse_verified(DomainKind::Synthetic, "x", set.content.clone(), &set.digest).unwrap();
+        let same =
+            TaskSet::parse_verified(DomainKind::Synthetic, "x", set.content.clone(), &set.digest)
+                .unwrap();
         assert_eq!(same.digest, set.digest);
         let other = format!("{}\n# changed\n", set.content);
         assert!(matches!(
@@ -281,7 +332,11 @@ mod tests {
     #[test]
     fn block_dude_file_without_roles_is_rejected() {
         let text = "[only]  width=3 height=2\n<.E\n###\n";
-        let error = TaskSet::parse(DomainKind::BlockDude, "mine.txt", text.to_string()).unwrap_err();
-        assert!(error.to_string().contains("no map has role=source"), "{error}");
+        let error =
+            TaskSet::parse(DomainKind::BlockDude, "mine.txt", text.to_string()).unwrap_err();
+        assert!(
+            error.to_string().contains("no map has role=source"),
+            "{error}"
+        );
     }
 }

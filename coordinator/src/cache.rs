@@ -151,7 +151,10 @@ impl PolicyCache {
         let value = self
             .nodes
             .get(key(namespace, node))
-            .map_err(|source| CacheError::Store { operation: "read", source })?;
+            .map_err(|source| CacheError::Store {
+                operation: "read",
+                source,
+            })?;
         Ok(match value {
             None => Lookup::Miss,
             Some(bytes) => match decode_entry(&bytes) {
@@ -163,10 +166,18 @@ impl PolicyCache {
 
     /// Stores `record` for `node` unless a valid entry exists (first writer wins); an invalid
     /// entry is replaced.
-    pub fn put(&self, namespace: Namespace, node: &Curriculum, record: &NodeRecord) -> Result<WriteOutcome, CacheError> {
+    pub fn put(
+        &self,
+        namespace: Namespace,
+        node: &Curriculum,
+        record: &NodeRecord,
+    ) -> Result<WriteOutcome, CacheError> {
         let key = key(namespace, node);
         let value = encode_entry(record);
-        let store_error = |source| CacheError::Store { operation: "write", source };
+        let store_error = |source| CacheError::Store {
+            operation: "write",
+            source,
+        };
         let mut expected: Option<sled::IVec> = None;
         loop {
             match self
@@ -176,7 +187,9 @@ impl PolicyCache {
             {
                 Ok(()) => return Ok(WriteOutcome::Written),
                 Err(conflict) => match conflict.current {
-                    Some(current) if decode_entry(&current).is_ok() => return Ok(WriteOutcome::AlreadyPresent),
+                    Some(current) if decode_entry(&current).is_ok() => {
+                        return Ok(WriteOutcome::AlreadyPresent)
+                    }
                     current => expected = current,
                 },
             }
@@ -189,7 +202,10 @@ impl PolicyCache {
             .flush_async()
             .await
             .map(|_| ())
-            .map_err(|source| CacheError::Store { operation: "flush", source })
+            .map_err(|source| CacheError::Store {
+                operation: "flush",
+                source,
+            })
     }
 
     /// Entry count, policy bytes and disk size.
@@ -197,14 +213,17 @@ impl PolicyCache {
         let mut entries = 0;
         let mut policy_bytes = 0;
         for item in self.nodes.iter() {
-            let (_, value) = item.map_err(|source| CacheError::Store { operation: "scan", source })?;
+            let (_, value) = item.map_err(|source| CacheError::Store {
+                operation: "scan",
+                source,
+            })?;
             entries += 1;
             policy_bytes += value.len().saturating_sub(HEADER_BYTES + RESULT_BYTES) as u64;
         }
-        let disk_bytes = self
-            .db
-            .size_on_disk()
-            .map_err(|source| CacheError::Store { operation: "size", source })?;
+        let disk_bytes = self.db.size_on_disk().map_err(|source| CacheError::Store {
+            operation: "size",
+            source,
+        })?;
         Ok(CacheStats {
             entries,
             policy_bytes,
@@ -214,11 +233,19 @@ impl PolicyCache {
 
     /// Overwrites the raw bytes of an entry (tests use it to simulate corruption on disk).
     #[doc(hidden)]
-    pub fn overwrite_raw(&self, namespace: Namespace, node: &Curriculum, bytes: &[u8]) -> Result<(), CacheError> {
+    pub fn overwrite_raw(
+        &self,
+        namespace: Namespace,
+        node: &Curriculum,
+        bytes: &[u8],
+    ) -> Result<(), CacheError> {
         self.nodes
             .insert(key(namespace, node), bytes)
             .map(|_| ())
-            .map_err(|source| CacheError::Store { operation: "write", source })
+            .map_err(|source| CacheError::Store {
+                operation: "write",
+                source,
+            })
     }
 }
 
@@ -263,8 +290,10 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, &'static str> {
     if crc32fast::hash(body) != checksum {
         return Err("entry checksum does not match");
     }
-    let f64_at = |offset: usize| f64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
-    let u64_at = |offset: usize| u64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
+    let f64_at =
+        |offset: usize| f64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
+    let u64_at =
+        |offset: usize| u64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
     let result = NodeResult {
         score: f64_at(0),
         policy_change: f64_at(8),
@@ -311,8 +340,14 @@ mod tests {
         let ns = Namespace([1; 16]);
         let node = Curriculum::from_tasks(vec![2, 0]).unwrap();
         assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Miss);
-        assert_eq!(cache.put(ns, &node, &record(1.5)).unwrap(), WriteOutcome::Written);
-        assert_eq!(cache.put(ns, &node, &record(9.0)).unwrap(), WriteOutcome::AlreadyPresent);
+        assert_eq!(
+            cache.put(ns, &node, &record(1.5)).unwrap(),
+            WriteOutcome::Written
+        );
+        assert_eq!(
+            cache.put(ns, &node, &record(9.0)).unwrap(),
+            WriteOutcome::AlreadyPresent
+        );
         assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(1.5)));
         assert_eq!(cache.get(Namespace([2; 16]), &node).unwrap(), Lookup::Miss);
         let stats = cache.stats().unwrap();
@@ -330,10 +365,19 @@ mod tests {
         let last = bytes.len() - 1;
         bytes[last] ^= 0xff;
         cache.overwrite_raw(ns, &node, &bytes).unwrap();
-        assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Invalid("entry checksum does not match"));
+        assert_eq!(
+            cache.get(ns, &node).unwrap(),
+            Lookup::Invalid("entry checksum does not match")
+        );
         cache.overwrite_raw(ns, &node, b"CRSN").unwrap();
-        assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Invalid("entry is truncated"));
-        assert_eq!(cache.put(ns, &node, &record(3.0)).unwrap(), WriteOutcome::Written);
+        assert_eq!(
+            cache.get(ns, &node).unwrap(),
+            Lookup::Invalid("entry is truncated")
+        );
+        assert_eq!(
+            cache.put(ns, &node, &record(3.0)).unwrap(),
+            WriteOutcome::Written
+        );
         assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(3.0)));
     }
 }

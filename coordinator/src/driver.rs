@@ -125,7 +125,11 @@ pub async fn run_search<E: Evaluator>(
     mut on_commit: impl FnMut(Progress<'_>),
 ) -> Result<SearchOutcome, DriverError> {
     let namespace = Namespace::of(context.task_set, context.settings, spec.run_seed);
-    let mut search = Search::new(spec.generator, context.task_set.source_count(), spec.max_length);
+    let mut search = Search::new(
+        spec.generator,
+        context.task_set.source_count(),
+        spec.max_length,
+    );
     let mut outcome = SearchOutcome {
         committed: Vec::new(),
         trace: AnytimeTrace::new(),
@@ -135,7 +139,8 @@ pub async fn run_search<E: Evaluator>(
     };
     let budget = spec.budget.unwrap_or(u64::MAX);
     'search: while let Some(batch) = search.next_batch() {
-        let records = resolve_batch(context, namespace, spec.run_seed, &batch, &mut outcome).await?;
+        let records =
+            resolve_batch(context, namespace, spec.run_seed, &batch, &mut outcome).await?;
         for (node, (record, from_cache)) in batch.iter().zip(records) {
             let cost = record.result.cost(spec.unit);
             let cumulative_cost = outcome.spent().saturating_add(cost);
@@ -144,8 +149,16 @@ pub async fn run_search<E: Evaluator>(
                 info!(run = context.run_id, node = %names(context.task_set, node), cost, budget, "budget spent: node left out");
                 break 'search;
             }
-            search.commit(node, NodeValue { score: record.result.score, policy_change: record.result.policy_change });
-            let point = outcome.trace.record(node.clone(), record.result.score, cost);
+            search.commit(
+                node,
+                NodeValue {
+                    score: record.result.score,
+                    policy_change: record.result.policy_change,
+                },
+            );
+            let point = outcome
+                .trace
+                .record(node.clone(), record.result.score, cost);
             let best_score = point.best_score;
             info!(
                 run = context.run_id,
@@ -221,7 +234,12 @@ async fn resolve_batch<E: Evaluator>(
         records.into_iter()
     };
     if job_count > 0 {
-        tracing::debug!(run = context.run_id, evaluations = job_count, seconds = started.elapsed().as_secs_f64(), "batch evaluated");
+        tracing::debug!(
+            run = context.run_id,
+            evaluations = job_count,
+            seconds = started.elapsed().as_secs_f64(),
+            "batch evaluated"
+        );
     }
     Ok(found
         .into_iter()
@@ -233,7 +251,11 @@ async fn resolve_batch<E: Evaluator>(
 }
 
 /// The encoded policy a node starts from: its parent's child policy, or the fresh agent for the root.
-fn parent_policy<E>(context: &SearchContext<'_, E>, namespace: Namespace, node: &Curriculum) -> Result<Arc<Vec<u8>>, DriverError> {
+fn parent_policy<E>(
+    context: &SearchContext<'_, E>,
+    namespace: Namespace,
+    node: &Curriculum,
+) -> Result<Arc<Vec<u8>>, DriverError> {
     let Some(parent) = node.parent() else {
         return Ok(Arc::new(encode_policy(&fresh_policy(context.task_set))));
     };
@@ -248,10 +270,16 @@ pub fn names(task_set: &TaskSet, node: &Curriculum) -> String {
     format!("[{}]", task_set.names_of(node).join(","))
 }
 
-pub(crate) fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(value: &T, serializer: S) -> Result<S::Ok, S::Error> {
+pub(crate) fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(
+    value: &T,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
     serializer.collect_str(value)
 }
 
-pub(crate) fn serialize_tasks<S: serde::Serializer>(node: &Curriculum, serializer: S) -> Result<S::Ok, S::Error> {
+pub(crate) fn serialize_tasks<S: serde::Serializer>(
+    node: &Curriculum,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
     serializer.collect_seq(node.tasks())
 }

@@ -57,7 +57,10 @@ pub enum EvaluatorError {
 /// Runs node evaluations. Results come back in the order of `jobs`.
 pub trait Evaluator: Send + Sync {
     /// Evaluates every job (possibly in parallel).
-    fn evaluate(&self, jobs: Vec<EvaluationJob>) -> impl Future<Output = Result<Vec<NodeRecord>, EvaluatorError>> + Send;
+    fn evaluate(
+        &self,
+        jobs: Vec<EvaluationJob>,
+    ) -> impl Future<Output = Result<Vec<NodeRecord>, EvaluatorError>> + Send;
     /// How many evaluations can run at once (for logs and speculation).
     fn parallelism(&self) -> usize;
 }

@@ -32,9 +32,18 @@ impl LocalEvaluator {
 }
 
 /// Runs one job synchronously (decode parent, evaluate, encode child).
-pub fn run_job(task_set: &TaskSet, settings: &EvaluationSettings, job: &EvaluationJob) -> Result<NodeRecord, EvaluatorError> {
-    let (evaluation, child) = evaluate_encoded(task_set, settings, &job.node, &job.parent_policy, job.seed)
-        .map_err(|source| EvaluatorError::Evaluation { node: job.node.clone(), source })?;
+pub fn run_job(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    job: &EvaluationJob,
+) -> Result<NodeRecord, EvaluatorError> {
+    let (evaluation, child) =
+        evaluate_encoded(task_set, settings, &job.node, &job.parent_policy, job.seed).map_err(
+            |source| EvaluatorError::Evaluation {
+                node: job.node.clone(),
+                source,
+            },
+        )?;
     Ok(NodeRecord {
         result: NodeResult::of(&evaluation),
         policy: Arc::new(child),
@@ -45,7 +54,12 @@ impl Evaluator for LocalEvaluator {
     async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
         let mut handles = Vec::with_capacity(jobs.len());
         for job in jobs {
-            let permit = self.permits.clone().acquire_owned().await.map_err(|_| EvaluatorError::Shutdown)?;
+            let permit = self
+                .permits
+                .clone()
+                .acquire_owned()
+                .await
+                .map_err(|_| EvaluatorError::Shutdown)?;
             let task_set = self.task_set.clone();
             let settings = self.settings;
             handles.push(tokio::task::spawn_blocking(move || {
@@ -55,7 +69,9 @@ impl Evaluator for LocalEvaluator {
         }
         let mut records = Vec::with_capacity(handles.len());
         for handle in handles {
-            let record = handle.await.map_err(|error| EvaluatorError::Panicked(error.to_string()))??;
+            let record = handle
+                .await
+                .map_err(|error| EvaluatorError::Panicked(error.to_string()))??;
             records.push(record);
         }
         Ok(records)

@@ -65,7 +65,10 @@ pub fn run_id(config: &RunConfig) -> String {
 }
 
 /// Runs the configured search on local threads; `on_commit` sees each committed node.
-pub async fn run_local(config: &RunConfig, on_commit: impl FnMut(Progress<'_>)) -> Result<RunReport, RunError> {
+pub async fn run_local(
+    config: &RunConfig,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, RunError> {
     let run_id = run_id(config);
     let spec = search_spec(config);
     info!(
@@ -98,7 +101,14 @@ pub async fn run_local(config: &RunConfig, on_commit: impl FnMut(Progress<'_>)) 
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!(".cursus/results/{run_id}.json")));
-    let file = results_file(&run_id, &task_set, &spec, &config.settings, config.workers, &outcome);
+    let file = results_file(
+        &run_id,
+        &task_set,
+        &spec,
+        &config.settings,
+        config.workers,
+        &outcome,
+    );
     write_results(&results_path, &file).map_err(|source| RunError::Results {
         path: results_path.clone(),
         source,

@@ -53,15 +53,19 @@ impl RunOptions {
             path: path.to_path_buf(),
             source,
         })?;
-        let options: RunOptions = toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
-            path: path.to_path_buf(),
-            message: source.to_string(),
-        })?;
+        let options: RunOptions =
+            toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
+                path: path.to_path_buf(),
+                message: source.to_string(),
+            })?;
         match options.version {
             Some(CONFIG_FILE_VERSION) => Ok(options),
             found => Err(ConfigError::Invalid {
                 field: "version",
-                reason: format!("{}: version must be {CONFIG_FILE_VERSION}, found {found:?}", path.display()),
+                reason: format!(
+                    "{}: version must be {CONFIG_FILE_VERSION}, found {found:?}",
+                    path.display()
+                ),
             }),
         }
     }
@@ -158,7 +162,12 @@ impl RunConfig {
         let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
         let domain_name = options.domain.as_deref().unwrap_or("blockdude");
         let domain = DomainKind::from_name(domain_name).ok_or_else(|| {
-            invalid("domain", format!("unknown domain `{domain_name}` (expected blockdude, keycorridor or synthetic)"))
+            invalid(
+                "domain",
+                format!(
+                    "unknown domain `{domain_name}` (expected blockdude, keycorridor or synthetic)"
+                ),
+            )
         })?;
         let mut task_set = match &options.tasks {
             Some(path) => TaskSet::load(domain, path)?,
@@ -168,18 +177,30 @@ impl RunConfig {
             task_set = task_set.restricted_to(names).map_err(|unknown| {
                 invalid(
                     "sources",
-                    format!("unknown source task `{unknown}` (the task set has: {})", task_set.source_names.join(", ")),
+                    format!(
+                        "unknown source task `{unknown}` (the task set has: {})",
+                        task_set.source_names.join(", ")
+                    ),
                 )
             })?;
         }
         let generator: Generator = match &options.generator {
-            Some(name) => name.parse().map_err(|error| invalid("generator", format!("{error}")))?,
-            None => "SourceTaskUtilityLazyDFS".parse().expect("a valid generator name"),
+            Some(name) => name
+                .parse()
+                .map_err(|error| invalid("generator", format!("{error}")))?,
+            None => "SourceTaskUtilityLazyDFS"
+                .parse()
+                .expect("a valid generator name"),
         };
         let unit = match options.budget_unit.as_deref() {
             None | Some("steps") => BudgetUnit::Steps,
             Some("episodes") => BudgetUnit::Episodes,
-            Some(other) => return Err(invalid("budget-unit", format!("unknown unit `{other}` (expected steps or episodes)"))),
+            Some(other) => {
+                return Err(invalid(
+                    "budget-unit",
+                    format!("unknown unit `{other}` (expected steps or episodes)"),
+                ))
+            }
         };
         let budget = match options.budget.as_deref() {
             None => Some(default_budget(domain)),
@@ -189,7 +210,10 @@ impl RunConfig {
         if max_length == 0 || max_length > task_set.source_count() {
             return Err(invalid(
                 "max-length",
-                format!("L = {max_length} must be between 1 and the number of sources ({})", task_set.source_count()),
+                format!(
+                    "L = {max_length} must be between 1 and the number of sources ({})",
+                    task_set.source_count()
+                ),
             ));
         }
         let workers = options
@@ -198,7 +222,9 @@ impl RunConfig {
         if workers == 0 {
             return Err(invalid("workers", "must be at least 1".into()));
         }
-        let settings = options.evaluation.unwrap_or_else(|| EvaluationSettings::default_for(domain));
+        let settings = options
+            .evaluation
+            .unwrap_or_else(|| EvaluationSettings::default_for(domain));
         settings
             .validate(domain)
             .map_err(|error| invalid("evaluation", error.to_string()))?;
@@ -211,7 +237,9 @@ impl RunConfig {
             max_length,
             seed: options.seed.unwrap_or(1),
             workers,
-            cache_dir: options.cache_dir.unwrap_or_else(|| PathBuf::from(".cursus/cache")),
+            cache_dir: options
+                .cache_dir
+                .unwrap_or_else(|| PathBuf::from(".cursus/cache")),
             output: options.output,
         })
     }
@@ -265,17 +293,50 @@ mod tests {
 
     #[test]
     fn bad_options_fail_with_one_clear_message() {
-        let error = resolve(RunOptions { generator: Some("FooDFS".into()), ..Default::default() }).unwrap_err();
-        assert!(error.starts_with("generator:") && error.contains("SourceTaskUtilityLazyDFS"), "{error}");
-        let error = resolve(RunOptions { budget: Some("-3".into()), ..Default::default() }).unwrap_err();
+        let error = resolve(RunOptions {
+            generator: Some("FooDFS".into()),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(
+            error.starts_with("generator:") && error.contains("SourceTaskUtilityLazyDFS"),
+            "{error}"
+        );
+        let error = resolve(RunOptions {
+            budget: Some("-3".into()),
+            ..Default::default()
+        })
+        .unwrap_err();
         assert!(error.starts_with("budget:"), "{error}");
-        let error = resolve(RunOptions { max_length: Some(10), ..Default::default() }).unwrap_err();
-        assert!(error.contains("between 1 and the number of sources (9)"), "{error}");
-        let error = resolve(RunOptions { sources: Some(vec!["4".into(), "nope".into()]), ..Default::default() }).unwrap_err();
+        let error = resolve(RunOptions {
+            max_length: Some(10),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(
+            error.contains("between 1 and the number of sources (9)"),
+            "{error}"
+        );
+        let error = resolve(RunOptions {
+            sources: Some(vec!["4".into(), "nope".into()]),
+            ..Default::default()
+        })
+        .unwrap_err();
         assert!(error.contains("unknown source task `nope`"), "{error}");
-        let error = resolve(RunOptions { tasks: Some("/no/such/file.txt".into()), ..Default::default() }).unwrap_err();
-        assert!(error.contains("cannot read task file /no/such/file.txt"), "{error}");
-        let error = resolve(RunOptions { domain: Some("chess".into()), ..Default::default() }).unwrap_err();
+        let error = resolve(RunOptions {
+            tasks: Some("/no/such/file.txt".into()),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(
+            error.contains("cannot read task file /no/such/file.txt"),
+            "{error}"
+        );
+        let error = resolve(RunOptions {
+            domain: Some("chess".into()),
+            ..Default::default()
+        })
+        .unwrap_err();
         assert!(error.contains("unknown domain `chess`"), "{error}");
     }
 
@@ -287,9 +348,20 @@ mod tests {
         let error = RunOptions::from_file(&path).unwrap_err().to_string();
         assert!(error.contains("generater"), "{error}");
         std::fs::write(&path, "version = 2\n").unwrap();
-        assert!(RunOptions::from_file(&path).unwrap_err().to_string().contains("version must be 1"));
+        assert!(RunOptions::from_file(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("version must be 1"));
         std::fs::write(&path, "version = 1\ngenerator = \"RegretBFS\"\nseed = 4\n").unwrap();
-        let merged = RunOptions::from_file(&path).unwrap().overridden_by(RunOptions { seed: Some(9), ..Default::default() });
-        assert_eq!((merged.generator.as_deref(), merged.seed), (Some("RegretBFS"), Some(9)));
+        let merged = RunOptions::from_file(&path)
+            .unwrap()
+            .overridden_by(RunOptions {
+                seed: Some(9),
+                ..Default::default()
+            });
+        assert_eq!(
+            (merged.generator.as_deref(), merged.seed),
+            (Some("RegretBFS"), Some(9))
+        );
     }
 }

@@ -29,16 +29,29 @@ where
     let mut action_rng = Rng::new(seed ^ 0x00C0_FFEE);
     for episode in 0..episodes {
         let first = env.reset(seed);
-        assert_eq!(first, start, "reset({seed}) is not reproducible (episode {episode})");
-        assert_eq!(env.state(), start_state, "reset state differs (episode {episode})");
+        assert_eq!(
+            first, start,
+            "reset({seed}) is not reproducible (episode {episode})"
+        );
+        assert_eq!(
+            env.state(),
+            start_state,
+            "reset state differs (episode {episode})"
+        );
         let actions: Vec<usize> = (0..max_steps)
             .map(|_| action_rng.below(env.action_count()))
             .collect();
         let trajectory = run(env, seed, &actions);
         let again = run(env, seed, &actions);
-        assert_eq!(trajectory, again, "same seed and actions gave another trajectory");
+        assert_eq!(
+            trajectory, again,
+            "same seed and actions gave another trajectory"
+        );
         for (i, (_, reward, terminated, truncated)) in trajectory.iter().enumerate() {
-            assert!(reward.is_finite(), "reward {reward} at step {i} is not finite");
+            assert!(
+                reward.is_finite(),
+                "reward {reward} at step {i} is not finite"
+            );
             assert!(
                 !(*terminated && *truncated),
                 "step {i} is both terminated and truncated"
@@ -56,15 +69,27 @@ where
         let observation = env.observe();
         env.reset(seed);
         env.set_state(&middle);
-        assert_eq!(env.state(), middle, "set_state(state()) is not the identity");
-        assert_eq!(env.observe(), observation, "observation differs after set_state");
+        assert_eq!(
+            env.state(),
+            middle,
+            "set_state(state()) is not the identity"
+        );
+        assert_eq!(
+            env.observe(),
+            observation,
+            "observation differs after set_state"
+        );
     }
 }
 
 type Transition<O> = (O, f64, bool, bool);
 
 /// Runs `actions` from `reset(seed)` until the episode ends; returns the transitions.
-fn run<E: Environment>(env: &mut E, seed: u64, actions: &[usize]) -> Vec<Transition<E::Observation>> {
+fn run<E: Environment>(
+    env: &mut E,
+    seed: u64,
+    actions: &[usize],
+) -> Vec<Transition<E::Observation>> {
     env.reset(seed);
     let mut transitions = Vec::new();
     for &action in actions {
@@ -73,7 +98,12 @@ fn run<E: Environment>(env: &mut E, seed: u64, actions: &[usize]) -> Vec<Transit
         if step.terminated {
             assert!(env.is_terminal(), "terminated but is_terminal() is false");
         }
-        transitions.push((step.observation, step.reward, step.terminated, step.truncated));
+        transitions.push((
+            step.observation,
+            step.reward,
+            step.terminated,
+            step.truncated,
+        ));
         if done {
             break;
         }

@@ -38,7 +38,9 @@ impl TaskFileKind {
         match word {
             _ if first.starts_with('[') => Some(TaskFileKind::BlockDude),
             "sources" => Some(TaskFileKind::Synthetic),
-            "source" | "target" | "target_training_seeds" | "target_test_seeds" => Some(TaskFileKind::KeyCorridor),
+            "source" | "target" | "target_training_seeds" | "target_test_seeds" => {
+                Some(TaskFileKind::KeyCorridor)
+            }
             _ => None,
         }
     }
@@ -67,7 +69,8 @@ pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskF
             reason,
         }])
     };
-    let text = std::fs::read_to_string(path).map_err(|error| located(format!("cannot read the file: {error}")))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|error| located(format!("cannot read the file: {error}")))?;
     let kind = TaskFileKind::detect(&text).ok_or_else(|| {
         located("unknown task-file format: expected a Block Dude map header `[name] ...`, a KeyCorridor `source`/`target` statement, or a synthetic `sources` line".into())
     })?;
@@ -92,32 +95,51 @@ pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskF
         TaskFileKind::KeyCorridor => {
             let set = parse_keycorridor_file(&text, path)?;
             let mut tasks = Vec::new();
-            let mut layout = |name: &str, role: &str, room_size: usize, num_rows: usize, seed: u64| {
-                let config = KeyCorridorConfig {
-                    room_size,
-                    num_rows,
-                    max_steps: 400,
+            let mut layout =
+                |name: &str, role: &str, room_size: usize, num_rows: usize, seed: u64| {
+                    let config = KeyCorridorConfig {
+                        room_size,
+                        num_rows,
+                        max_steps: 400,
+                    };
+                    let mut env = KeyCorridor::new(config);
+                    env.reset(seed);
+                    let (width, height) = ((room_size - 1) * 3 + 1, (room_size - 1) * num_rows + 1);
+                    tasks.push(CheckedTask {
+                        name: format!("{name} seed {seed}"),
+                        role: role.to_string(),
+                        size: format!("{width}x{height}"),
+                        solution: Some(minimum_steps(&mut env, seed, SOLVER_STATE_LIMIT)),
+                    });
                 };
-                let mut env = KeyCorridor::new(config);
-                env.reset(seed);
-                let (width, height) = ((room_size - 1) * 3 + 1, (room_size - 1) * num_rows + 1);
-                tasks.push(CheckedTask {
-                    name: format!("{name} seed {seed}"),
-                    role: role.to_string(),
-                    size: format!("{width}x{height}"),
-                    solution: Some(minimum_steps(&mut env, seed, SOLVER_STATE_LIMIT)),
-                });
-            };
             for (index, source) in set.sources.iter().enumerate() {
                 for &seed in &source.layout_seeds {
-                    layout(&source.name, &format!("source {index}"), source.room_size, source.num_rows, seed);
+                    layout(
+                        &source.name,
+                        &format!("source {index}"),
+                        source.room_size,
+                        source.num_rows,
+                        seed,
+                    );
                 }
             }
             for &seed in &set.target_training_seeds {
-                layout(&set.target_name, "target training", set.target_room_size, set.target_num_rows, seed);
+                layout(
+                    &set.target_name,
+                    "target training",
+                    set.target_room_size,
+                    set.target_num_rows,
+                    seed,
+                );
             }
             for &seed in &set.target_test_seeds {
-                layout(&set.target_name, "target test", set.target_room_size, set.target_num_rows, seed);
+                layout(
+                    &set.target_name,
+                    "target test",
+                    set.target_room_size,
+                    set.target_num_rows,
+                    seed,
+                );
             }
             tasks
         }
@@ -142,9 +164,18 @@ mod tests {
 
     #[test]
     fn formats_are_detected() {
-        assert_eq!(TaskFileKind::detect("# c\n\n[pit] width=1 height=1\n"), Some(TaskFileKind::BlockDude));
-        assert_eq!(TaskFileKind::detect("sources a b\n"), Some(TaskFileKind::Synthetic));
-        assert_eq!(TaskFileKind::detect("source S3R1 room_size 3\n"), Some(TaskFileKind::KeyCorridor));
+        assert_eq!(
+            TaskFileKind::detect("# c\n\n[pit] width=1 height=1\n"),
+            Some(TaskFileKind::BlockDude)
+        );
+        assert_eq!(
+            TaskFileKind::detect("sources a b\n"),
+            Some(TaskFileKind::Synthetic)
+        );
+        assert_eq!(
+            TaskFileKind::detect("source S3R1 room_size 3\n"),
+            Some(TaskFileKind::KeyCorridor)
+        );
         assert_eq!(TaskFileKind::detect("hello\n"), None);
     }
 
@@ -154,19 +185,34 @@ mod tests {
         let (kind, tasks) = check_file(&root.join("blockdude-maps.txt")).unwrap();
         assert_eq!((kind, tasks.len()), (TaskFileKind::BlockDude, 36));
         let pit = tasks.iter().find(|task| task.name == "pit").unwrap();
-        assert_eq!(pit.solution.as_ref().and_then(SolveOutcome::steps), Some(10));
+        assert_eq!(
+            pit.solution.as_ref().and_then(SolveOutcome::steps),
+            Some(10)
+        );
         let (kind, tasks) = check_file(&root.join("keycorridor.txt")).unwrap();
-        assert_eq!((kind, tasks.len()), (TaskFileKind::KeyCorridor, 15 + 5 + 15));
-        assert!(tasks.iter().all(|task| task.solution.as_ref().and_then(SolveOutcome::steps).is_some()));
+        assert_eq!(
+            (kind, tasks.len()),
+            (TaskFileKind::KeyCorridor, 15 + 5 + 15)
+        );
+        assert!(tasks.iter().all(|task| task
+            .solution
+            .as_ref()
+            .and_then(SolveOutcome::steps)
+            .is_some()));
     }
 
     #[test]
     fn unreadable_and_unknown_files_are_located_errors() {
         let errors = check_file(Path::new("/no/such/file")).unwrap_err();
-        assert!(errors.to_string().starts_with("/no/such/file:1:1: cannot read the file"));
+        assert!(errors
+            .to_string()
+            .starts_with("/no/such/file:1:1: cannot read the file"));
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("x.txt");
         std::fs::write(&path, "bogus\n").unwrap();
-        assert!(check_file(&path).unwrap_err().to_string().contains("unknown task-file format"));
+        assert!(check_file(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("unknown task-file format"));
     }
 }

@@ -8,7 +8,7 @@
 //! - [`solver`]: minimum solution length by breadth-first search over the full state.
 
 pub mod blockdude_file;
+pub mod check;
 pub mod error;
 pub mod keycorridor_file;
-pub mod check;
 pub mod solver;
