@@ -9,6 +9,7 @@ use tracing::info;
 
 use crate::cache::{CacheError, Namespace, PolicyCache};
 use crate::driver::{run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec};
+use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
 use crate::results::{results_file, write_results};
 use crate::run_config::RunConfig;
@@ -69,6 +70,18 @@ pub async fn run_local(
     config: &RunConfig,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
+    let task_set = Arc::new(config.task_set.clone());
+    let evaluator = LocalEvaluator::new(task_set, config.settings, config.workers);
+    run_with_evaluator(config, &evaluator, on_commit).await
+}
+
+/// Runs the configured search with any evaluator (local threads, gRPC workers): opens the cache,
+/// searches, flushes, writes the results file.
+pub async fn run_with_evaluator<E: Evaluator>(
+    config: &RunConfig,
+    evaluator: &E,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, RunError> {
     let run_id = run_id(config);
     let spec = search_spec(config);
     info!(
@@ -80,19 +93,18 @@ pub async fn run_local(
         unit = config.unit.name(),
         max_length = config.max_length,
         seed = config.seed,
-        workers = config.workers,
+        parallelism = evaluator.parallelism(),
         cache = %config.cache_dir.display(),
         settings = %serde_json::to_string(&config.settings).expect("plain data"),
         "run started"
     );
     let cache = PolicyCache::open(&config.cache_dir)?;
-    let task_set = Arc::new(config.task_set.clone());
-    let evaluator = LocalEvaluator::new(task_set.clone(), config.settings, config.workers);
+    let task_set = &config.task_set;
     let context = SearchContext {
-        task_set: &task_set,
+        task_set,
         settings: &config.settings,
         cache: &cache,
-        evaluator: &evaluator,
+        evaluator,
         run_id: &run_id,
     };
     let outcome = run_search(&context, &spec, on_commit).await?;
