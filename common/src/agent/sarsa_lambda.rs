@@ -148,14 +148,13 @@ impl SarsaLambda {
             let delta = step.reward + gamma * f64::from(next_value) - current_value;
             self.update_traces_and_weights(weights, &tiles, action, delta);
 
-            if step.terminated || step.truncated {
+            // `next` is set exactly when the episode goes on.
+            let Some((next_tiles, next_action)) = next else {
                 outcome.terminated = step.terminated;
                 break;
-            }
-            if let Some((next_tiles, next_action)) = next {
-                tiles = next_tiles;
-                action = next_action;
-            }
+            };
+            tiles = next_tiles;
+            action = next_action;
             features = step.observation;
         }
         self.clear_traces();
