@@ -1,5 +1,7 @@
 //! Logging set-up: tracing-subscriber with text or JSON lines on stderr. `RUST_LOG` overrides the
-//! default level (read here, in the binary, and nowhere deeper).
+//! default level (read here, in the binary, and nowhere deeper). Colours only on a terminal.
+
+use std::io::IsTerminal;
 
 use tracing_subscriber::EnvFilter;
 
@@ -9,6 +11,7 @@ pub fn init(format: &str, default_level: &str) {
         EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_level));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr);
     if format == "json" {
         builder.json().flatten_event(true).init();

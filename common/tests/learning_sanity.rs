@@ -1,0 +1,133 @@
+//! Learning sanity (issue 2, item 9): after training, the greedy policy solves `pit` (Block Dude,
+//! SARSA(λ) over tile codes) and an S3R1 layout (KeyCorridor, tabular Q-learning). Also: node
+//! evaluation is deterministic for a given seed, and training on a good curriculum transfers.
+
+use std::sync::Arc;
+
+use cursus_common::agent::codec::Policy;
+use cursus_common::agent::q_learning::{QLearning, QLearningConfig, QTable};
+use cursus_common::agent::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
+use cursus_common::curriculum::Curriculum;
+use cursus_common::env::blockdude::BlockDude;
+use cursus_common::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::env::Environment;
+use cursus_common::evaluation::{evaluate_node, fresh_policy};
+use cursus_common::rng::Rng;
+use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::task_set::{DomainTasks, TaskSet};
+
+/// Follows `choose` from reset until the episode ends; returns the steps if it reached the goal.
+fn greedy_rollout<E: Environment>(
+    env: &mut E,
+    seed: u64,
+    mut choose: impl FnMut(&E::Observation) -> usize,
+) -> Option<usize> {
+    let mut observation = env.reset(seed);
+    for step in 1.. {
+        let outcome = env.step(choose(&observation));
+        if outcome.terminated {
+            return Some(step);
+        }
+        if outcome.truncated {
+            return None;
+        }
+        observation = outcome.observation;
+    }
+    unreachable!()
+}
+
+#[test]
+fn sarsa_lambda_learns_to_solve_pit() {
+    let task_set = TaskSet::shipped(DomainKind::BlockDude);
+    let DomainTasks::BlockDude { target, .. } = &task_set.tasks else {
+        unreachable!()
+    };
+    let mut env = BlockDude::new(Arc::clone(target), 100);
+    let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
+    let mut weights = TileWeights::new();
+    let mut rng = Rng::new(11);
+    let untrained = greedy_rollout(&mut env, 0, |features| weights.greedy_action(features));
+    assert_eq!(untrained, None, "an untrained agent should not solve pit");
+    for _ in 0..1500 {
+        learner.run_episode(&mut env, 0, &mut weights, &mut rng, None);
+    }
+    let steps = greedy_rollout(&mut env, 0, |features| weights.greedy_action(features))
+        .expect("the greedy policy solves pit after training");
+    assert!(
+        (10..=20).contains(&steps),
+        "pit solved in {steps} steps; the optimum is 10"
+    );
+}
+
+#[test]
+fn q_learning_learns_to_solve_an_s3r1_layout() {
+    let config = KeyCorridorConfig {
+        room_size: 3,
+        num_rows: 1,
+        max_steps: 400,
+    };
+    let layout_seed = 1101;
+    let mut env = KeyCorridor::new(config);
+    let mut learner = QLearning::new(QLearningConfig::default());
+    let mut table = QTable::new();
+    let mut rng = Rng::new(5);
+    for _ in 0..3000 {
+        learner.run_episode(&mut env, layout_seed, &mut table, &mut rng, None);
+    }
+    let steps = greedy_rollout(&mut env, layout_seed, |&observation| {
+        table.greedy_action(observation)
+    })
+    .expect("the greedy policy solves the S3R1 layout after training");
+    assert!(
+        steps <= 20,
+        "S3R1 layout solved in {steps} steps; the optimum is 9"
+    );
+}
+
+#[test]
+fn node_evaluation_is_deterministic_for_a_seed_and_changes_with_it() {
+    let task_set = TaskSet::shipped(DomainKind::BlockDude);
+    let settings = EvaluationSettings::default_for(DomainKind::BlockDude);
+    let root = fresh_policy(&task_set);
+    let node = Curriculum::from_tasks(vec![3]).unwrap();
+    let first = evaluate_node(&task_set, &settings, &node, &root, 42).unwrap();
+    let again = evaluate_node(&task_set, &settings, &node, &root, 42).unwrap();
+    assert_eq!(first, again);
+    let other = evaluate_node(&task_set, &settings, &node, &root, 43).unwrap();
+    assert_ne!(first.score, other.score);
+    assert!(first.source_steps > 0 && first.target_steps > 0);
+    assert_eq!(first.target_episodes, 400);
+    assert!((0.0..=1.0).contains(&first.policy_change) && first.policy_change > 0.0);
+    // Its child extends to a grandchild from the stored policy.
+    let child = Curriculum::from_tasks(vec![3, 4]).unwrap();
+    let grandchild = evaluate_node(&task_set, &settings, &child, &first.child_policy, 7).unwrap();
+    assert!(matches!(grandchild.child_policy, Policy::TileWeights(_)));
+}
+
+#[test]
+fn root_evaluation_trains_nothing_and_keeps_the_fresh_policy() {
+    let task_set = TaskSet::shipped(DomainKind::KeyCorridor);
+    let mut settings = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+    settings.target_episodes = 50;
+    let root = fresh_policy(&task_set);
+    let evaluation = evaluate_node(&task_set, &settings, &Curriculum::root(), &root, 1).unwrap();
+    assert_eq!(
+        (evaluation.source_steps, evaluation.source_episodes),
+        (0, 0)
+    );
+    assert_eq!(evaluation.target_episodes, 5 * 50);
+    assert_eq!(evaluation.child_policy, root);
+    assert_eq!(evaluation.policy_change, 0.0);
+}
+
+#[test]
+fn wrong_policy_kind_is_a_typed_error() {
+    let task_set = TaskSet::shipped(DomainKind::BlockDude);
+    let settings = EvaluationSettings::default_for(DomainKind::BlockDude);
+    let wrong = Policy::QTable(QTable::new());
+    let error = evaluate_node(&task_set, &settings, &Curriculum::root(), &wrong, 1).unwrap_err();
+    assert!(
+        error.to_string().contains("needs a tile-weights policy"),
+        "{error}"
+    );
+}
