@@ -1,6 +1,7 @@
 //! `cursus`: the command-line entry point. Thin by design: parse flags, set up logging, call the
 //! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
 
+mod bench_command;
 mod logging;
 mod run_command;
 mod tasks_command;
@@ -26,6 +27,9 @@ enum Command {
     /// Search for the best curriculum under a budget (local workers, sled cache). With no options:
     /// Block Dude 9 sources / pit, SourceTaskUtilityLazyDFS, default budget, all cores.
     Run(Box<run_command::RunArgs>),
+    /// Measure the speed targets: learning steps/s, the Python MiniGrid peer, search overhead per
+    /// node, the full Block Dude tree with 1 and 2 workers, cache size (docs/benchmarks.md).
+    Bench(bench_command::BenchArgs),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -48,6 +52,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
+        Command::Bench(args) => bench_command::bench(args, &cli.log_format),
         Command::Tasks {
             command: TasksCommand::Check { files },
         } => tasks_command::check(&files),

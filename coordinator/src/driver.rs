@@ -190,8 +190,9 @@ pub async fn run_search<E: Evaluator>(
 }
 
 /// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
-/// once); stores and flushes new results before returning them in batch order.
-async fn resolve_batch<E: Evaluator>(
+/// once); stores and flushes new results before returning them in batch order. Also used by
+/// [`crate::tree_evaluation`], which evaluates whole tree levels as one batch.
+pub(crate) async fn resolve_batch<E: Evaluator>(
     context: &SearchContext<'_, E>,
     namespace: Namespace,
     run_seed: u64,

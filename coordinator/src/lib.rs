@@ -11,7 +11,10 @@
 //! - [`run_config`]: flags + file → one validated run configuration.
 //! - [`results`]: the JSON results file.
 //! - [`run`]: `cursus run`, the main job.
+//! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for experiments.
+//! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`).
 
+pub mod bench;
 pub mod cache;
 pub mod driver;
 pub mod evaluator;
@@ -21,3 +24,4 @@ pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod search;
+pub mod tree_evaluation;

@@ -1,0 +1,68 @@
+//! The two clocks of the benchmarks: wall time, and the CPU time of the calling thread
+//! (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`), which is the fairer figure on a shared, noisy
+//! machine because it leaves out the time the thread spent waiting for a core.
+
+use std::time::{Duration, Instant};
+
+/// CPU time the calling thread has used so far; `None` if the OS refuses the clock.
+pub fn thread_cpu_time() -> Option<Duration> {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `now` is a valid, writable timespec; the call only writes to it.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    (status == 0).then(|| Duration::new(now.tv_sec as u64, now.tv_nsec as u32))
+}
+
+/// Wall and thread CPU time elapsed since [`Stopwatch::start`].
+#[derive(Debug, Clone, Copy)]
+pub struct Stopwatch {
+    wall_start: Instant,
+    cpu_start: Option<Duration>,
+}
+
+impl Stopwatch {
+    /// Starts both clocks.
+    pub fn start() -> Self {
+        Self {
+            cpu_start: thread_cpu_time(),
+            wall_start: Instant::now(),
+        }
+    }
+
+    /// Wall time since the start.
+    pub fn wall(&self) -> Duration {
+        self.wall_start.elapsed()
+    }
+
+    /// Thread CPU time since the start (`None` if the clock is unavailable).
+    pub fn cpu(&self) -> Option<Duration> {
+        Some(thread_cpu_time()?.saturating_sub(self.cpu_start?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_cpu_time_advances_with_work_but_not_with_sleep() {
+        let stopwatch = Stopwatch::start();
+        let mut accumulator = 0u64;
+        while stopwatch.wall() < Duration::from_millis(30) {
+            accumulator = accumulator
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1);
+        }
+        std::hint::black_box(accumulator);
+        let busy = stopwatch.cpu().expect("Linux has CLOCK_THREAD_CPUTIME_ID");
+        assert!(busy >= Duration::from_millis(5), "{busy:?}");
+
+        let sleeping = Stopwatch::start();
+        std::thread::sleep(Duration::from_millis(30));
+        let slept = sleeping.cpu().unwrap();
+        assert!(slept < Duration::from_millis(10), "{slept:?}");
+        assert!(sleeping.wall() >= Duration::from_millis(30));
+    }
+}

@@ -1,0 +1,204 @@
+//! Section 1: learning throughput on one thread ("per core"), learning included (agent updates
+//! and environment), over a fixed wall time per measurement.
+//!
+//! - KeyCorridor: tabular Q-learning (`QLearning::run_episode`, no visited set) on the shipped
+//!   S4R3 target training layouts, KeyCorridorConfig { room_size 4, num_rows 3, max_steps 400 };
+//!   one environment per layout and one Q-table shared by all, episodes cycling over the layouts
+//!   (as the Python peer does).
+//! - Block Dude: SARSA(λ) (`SarsaLambda::run_episode`) on the shipped target `pit`, 100-step cap,
+//!   one set of tile weights learning throughout.
+//!
+//! Both use the domains' default hyperparameters. Rates are given per wall second and per second
+//! of the thread's CPU time.
+
+use std::time::Duration;
+
+use cursus_common::agent::TileWeights;
+use cursus_common::agent::{QLearning, QLearningConfig, QTable, SarsaLambda, SarsaLambdaConfig};
+use cursus_common::env::blockdude::BlockDude;
+use cursus_common::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::rng::Rng;
+use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::task_set::{DomainTasks, TaskSet};
+use serde::Serialize;
+
+use super::clock::Stopwatch;
+
+/// KeyCorridor target: Q-learning steps per second per core.
+pub const KEY_CORRIDOR_TARGET_STEPS_PER_SECOND: f64 = 10e6;
+/// Block Dude target: SARSA(λ) steps per second per core.
+pub const BLOCK_DUDE_TARGET_STEPS_PER_SECOND: f64 = 3.5e6;
+
+/// One fixed-duration throughput measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Throughput {
+    /// Learning steps taken.
+    pub steps: u64,
+    /// Episodes run.
+    pub episodes: u64,
+    /// Wall seconds.
+    pub wall_seconds: f64,
+    /// CPU seconds of the measuring thread (equal to `wall_seconds` if that clock is unavailable).
+    pub cpu_seconds: f64,
+    /// Steps per wall second.
+    pub steps_per_wall_second: f64,
+    /// Steps per CPU second.
+    pub steps_per_cpu_second: f64,
+}
+
+impl Throughput {
+    /// Runs `episode` (given the episode number, it returns the episode's step count) until
+    /// `duration` of wall time has passed (at least one episode).
+    pub fn measure(duration: Duration, mut episode: impl FnMut(u64) -> u64) -> Self {
+        let stopwatch = Stopwatch::start();
+        let (mut steps, mut episodes) = (0u64, 0u64);
+        loop {
+            steps += episode(episodes);
+            episodes += 1;
+            if stopwatch.wall() >= duration {
+                break;
+            }
+        }
+        let wall_seconds = stopwatch.wall().as_secs_f64();
+        let cpu_seconds = stopwatch
+            .cpu()
+            .map_or(wall_seconds, |cpu| cpu.as_secs_f64());
+        Self {
+            steps,
+            episodes,
+            wall_seconds,
+            cpu_seconds,
+            steps_per_wall_second: steps as f64 / wall_seconds,
+            steps_per_cpu_second: steps as f64 / cpu_seconds.max(1e-9),
+        }
+    }
+}
+
+/// One learner on one domain, beside its target.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LearningFigure {
+    /// What was measured.
+    pub name: String,
+    /// The measurement.
+    pub throughput: Throughput,
+    /// The target, steps per second per core.
+    pub target_steps_per_second: f64,
+    /// Table size at the end (Q-table states or stored tiles): shows learning happened.
+    pub table_entries: usize,
+}
+
+impl LearningFigure {
+    /// True if the CPU-time rate reaches the target.
+    pub fn meets_target(&self) -> bool {
+        self.throughput.steps_per_cpu_second >= self.target_steps_per_second
+    }
+}
+
+/// Section 1's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LearningReport {
+    /// KeyCorridor S4R3 Q-learning.
+    pub key_corridor: LearningFigure,
+    /// Block Dude `pit` SARSA(λ).
+    pub block_dude: LearningFigure,
+}
+
+/// Measures both learners for `duration` each.
+pub fn measure_learning(duration: Duration) -> LearningReport {
+    LearningReport {
+        key_corridor: measure_key_corridor(duration),
+        block_dude: measure_block_dude(duration),
+    }
+}
+
+/// Q-learning on the shipped KeyCorridor S4R3 target training layouts.
+pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
+    let task_set = TaskSet::shipped(DomainKind::KeyCorridor);
+    let DomainTasks::KeyCorridor(set) = &task_set.tasks else {
+        unreachable!("the shipped KeyCorridor set is a KeyCorridor set")
+    };
+    let config = KeyCorridorConfig {
+        room_size: 4,
+        num_rows: 3,
+        max_steps: 400,
+    };
+    let mut layouts: Vec<(KeyCorridor, u64)> = set
+        .target_training_seeds
+        .iter()
+        .map(|&seed| (KeyCorridor::new(config), seed))
+        .collect();
+    let mut learner = QLearning::new(QLearningConfig::default());
+    let mut table = QTable::new();
+    let mut rng = Rng::new(1);
+    let layout_count = layouts.len() as u64;
+    let throughput = Throughput::measure(duration, |episode| {
+        let (env, seed) = &mut layouts[(episode % layout_count) as usize];
+        learner
+            .run_episode(env, *seed, &mut table, &mut rng, None)
+            .steps
+    });
+    LearningFigure {
+        name: format!(
+            "KeyCorridor S4R3 Q-learning ({} layouts)",
+            set.target_training_seeds.len()
+        ),
+        throughput,
+        target_steps_per_second: KEY_CORRIDOR_TARGET_STEPS_PER_SECOND,
+        table_entries: table.state_count(),
+    }
+}
+
+/// SARSA(λ) on the shipped Block Dude target `pit`.
+pub fn measure_block_dude(duration: Duration) -> LearningFigure {
+    let task_set = TaskSet::shipped(DomainKind::BlockDude);
+    let DomainTasks::BlockDude { target, .. } = &task_set.tasks else {
+        unreachable!("the shipped Block Dude set is a Block Dude set")
+    };
+    let step_cap = EvaluationSettings::default_for(DomainKind::BlockDude).episode_step_cap;
+    let mut env = BlockDude::new(target.clone(), step_cap);
+    let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
+    let mut weights = TileWeights::new();
+    let mut rng = Rng::new(1);
+    let throughput = Throughput::measure(duration, |_| {
+        learner
+            .run_episode(&mut env, 0, &mut weights, &mut rng, None)
+            .steps
+    });
+    LearningFigure {
+        name: format!("Block Dude {} SARSA(λ)", target.name()),
+        throughput,
+        target_steps_per_second: BLOCK_DUDE_TARGET_STEPS_PER_SECOND,
+        table_entries: weights.tile_count(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn short_measurements_learn_and_count_steps() {
+        let report = measure_learning(Duration::from_millis(50));
+        for figure in [&report.key_corridor, &report.block_dude] {
+            let throughput = figure.throughput;
+            assert!(throughput.episodes >= 1, "{figure:?}");
+            assert!(throughput.steps >= throughput.episodes, "{figure:?}");
+            assert!(throughput.wall_seconds >= 0.05, "{figure:?}");
+            assert!(throughput.cpu_seconds > 0.0, "{figure:?}");
+            assert!(throughput.steps_per_wall_second > 0.0, "{figure:?}");
+            assert!(figure.table_entries > 0, "{figure:?}");
+        }
+        assert_eq!(report.block_dude.name, "Block Dude pit SARSA(λ)");
+        assert_eq!(
+            report.key_corridor.target_steps_per_second,
+            KEY_CORRIDOR_TARGET_STEPS_PER_SECOND
+        );
+    }
+
+    #[test]
+    fn a_measurement_runs_for_its_duration() {
+        let throughput = Throughput::measure(Duration::from_millis(20), |_| 3);
+        assert!(throughput.wall_seconds >= 0.02);
+        assert_eq!(throughput.steps, 3 * throughput.episodes);
+    }
+}

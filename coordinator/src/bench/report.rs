@@ -1,0 +1,291 @@
+//! The text form of a [`BenchReport`]: one block per section, each figure beside its target and a
+//! verdict ("meets" / "BELOW"). The JSON form is the report's `Serialize`.
+
+use std::fmt::{self, Display, Formatter};
+
+use super::cache_size::CacheSizeReport;
+use super::learning::{LearningFigure, LearningReport};
+use super::python_peer::PythonPeerReport;
+use super::search_overhead::{PerNode, SearchOverheadReport};
+use super::tree::TreeReport;
+use super::BenchReport;
+
+impl Display for BenchReport {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let machine = &self.machine;
+        writeln!(
+            f,
+            "cursus bench — {} ({} cores), {}, load {}; {:.1} s per timed measurement",
+            machine.cpu,
+            machine.cores,
+            machine.os,
+            machine.load_average.as_deref().unwrap_or("unknown"),
+            self.seconds_per_measurement
+        )?;
+        if let Some(learning) = &self.learning {
+            write_learning(f, learning)?;
+        }
+        if let Some(peer) = &self.python_peer {
+            write_python_peer(f, peer)?;
+        }
+        if let Some(search) = &self.search_overhead {
+            write_search_overhead(f, search)?;
+        }
+        if let Some(tree) = &self.tree {
+            write_tree(f, tree)?;
+        }
+        if let Some(cache) = &self.cache_size {
+            write_cache_size(f, cache)?;
+        }
+        Ok(())
+    }
+}
+
+fn verdict(meets: bool) -> &'static str {
+    if meets {
+        "meets"
+    } else {
+        "BELOW"
+    }
+}
+
+fn millions(rate: f64) -> String {
+    format!("{:.2} M", rate / 1e6)
+}
+
+fn write_learning(f: &mut Formatter<'_>, learning: &LearningReport) -> fmt::Result {
+    writeln!(
+        f,
+        "\n1. Learning throughput, one thread (steps/s, learning included)"
+    )?;
+    writeln!(
+        f,
+        "   {:<42} {:>10} {:>10} {:>9}  {:<7} {:>11} {:>9}",
+        "", "wall", "CPU time", "target", "", "steps", "table"
+    )?;
+    for figure in [&learning.key_corridor, &learning.block_dude] {
+        write_learning_figure(f, figure)?;
+    }
+    writeln!(
+        f,
+        "   (verdict on the CPU-time rate; table = Q-table states or stored tiles at the end)"
+    )
+}
+
+fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt::Result {
+    let throughput = &figure.throughput;
+    writeln!(
+        f,
+        "   {:<42} {:>10} {:>10} {:>9}  {:<7} {:>11} {:>9}",
+        figure.name,
+        millions(throughput.steps_per_wall_second),
+        millions(throughput.steps_per_cpu_second),
+        format!("≥ {}", millions(figure.target_steps_per_second)),
+        verdict(figure.meets_target()),
+        throughput.steps,
+        figure.table_entries
+    )
+}
+
+fn write_python_peer(f: &mut Formatter<'_>, peer: &PythonPeerReport) -> fmt::Result {
+    writeln!(
+        f,
+        "\n2. Python MiniGrid peer (KeyCorridor S4R3, dict Q-learner, view 5)"
+    )?;
+    match peer {
+        PythonPeerReport::Measured {
+            peer,
+            rust_steps_per_second,
+            ratio,
+            target_ratio,
+            python,
+        } => {
+            writeln!(
+                f,
+                "   Python: {:.0} steps/s ({} steps in {:.1} s, {} episodes, {} states; {})",
+                peer.steps_per_second,
+                peer.steps,
+                peer.seconds,
+                peer.episodes,
+                peer.table_entries,
+                python.display()
+            )?;
+            writeln!(
+                f,
+                "   Rust/Python: {ratio:.0}× (Rust {} steps/s CPU time)   target ≥ {target_ratio:.0}×  {}",
+                millions(*rust_steps_per_second),
+                verdict(ratio >= target_ratio)
+            )
+        }
+        PythonPeerReport::Skipped { reason } => {
+            writeln!(f, "   skipped, no ratio: {reason}")
+        }
+    }
+}
+
+fn write_search_overhead(f: &mut Formatter<'_>, search: &SearchOverheadReport) -> fmt::Result {
+    writeln!(
+        f,
+        "\n3. Search overhead per node (synthetic, {} sources, L = {}, {} generators, unlimited)",
+        search.sources, search.max_length, search.generators
+    )?;
+    let row = |f: &mut Formatter<'_>, name: &str, figure: &PerNode, target: Option<f64>| {
+        let target = target.map_or(String::new(), |target| {
+            format!(
+                "target ≤ {target:.0} µs  {}",
+                verdict(figure.microseconds_per_node <= target)
+            )
+        });
+        writeln!(
+            f,
+            "   {name:<42} {:>9.2} µs/node  ({} nodes, {:.3} s)  {target}",
+            figure.microseconds_per_node, figure.nodes, figure.seconds
+        )
+    };
+    row(
+        f,
+        "driver + LocalEvaluator, fresh sled cache",
+        &search.driver_fresh_cache,
+        Some(search.target_microseconds_per_node),
+    )?;
+    row(
+        f,
+        "driver, warm cache (all hits)",
+        &search.driver_warm_cache,
+        None,
+    )?;
+    row(
+        f,
+        "Search alone (next_batch/commit)",
+        &search.search_alone,
+        None,
+    )
+}
+
+fn write_tree(f: &mut Formatter<'_>, tree: &TreeReport) -> fmt::Result {
+    writeln!(
+        f,
+        "\n4. Full Block Dude tree (9 sources / pit, L = 3), fresh cache each run"
+    )?;
+    for run in &tree.runs {
+        writeln!(
+            f,
+            "   {:<42} {} worker{} {:>8.2} s  {} nodes  speed-up {:.2}×  efficiency {:.0}%",
+            run.method.label(),
+            run.workers,
+            if run.workers == 1 { " " } else { "s" },
+            run.seconds,
+            run.nodes,
+            run.speedup,
+            run.parallel_efficiency * 100.0
+        )?;
+    }
+    Ok(())
+}
+
+fn write_cache_size(f: &mut Formatter<'_>, cache: &CacheSizeReport) -> fmt::Result {
+    writeln!(f, "\n5. Cache size after the full Block Dude tree")?;
+    writeln!(
+        f,
+        "   {} entries: raw policies {}, encoded {} ({:.1}× smaller), sled on disk {} ({:.2}× raw)",
+        cache.entries,
+        bytes(cache.raw_policy_bytes),
+        bytes(cache.encoded_policy_bytes),
+        cache.compression_ratio(),
+        bytes(cache.disk_bytes),
+        cache.disk_over_raw()
+    )
+}
+
+/// `12.3 MiB`, `456.0 KiB`, `789 B`.
+fn bytes(count: u64) -> String {
+    match count {
+        0..1024 => format!("{count} B"),
+        1024..1_048_576 => format!("{:.1} KiB", count as f64 / 1024.0),
+        _ => format!("{:.1} MiB", count as f64 / 1_048_576.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::learning::Throughput;
+    use super::super::tree::{TreeMethod, TreeRun};
+    use super::super::MachineInfo;
+    use super::*;
+
+    fn report() -> BenchReport {
+        let throughput = Throughput {
+            steps: 50_000_000,
+            episodes: 200_000,
+            wall_seconds: 5.0,
+            cpu_seconds: 4.0,
+            steps_per_wall_second: 10e6,
+            steps_per_cpu_second: 12.5e6,
+        };
+        let figure = |name: &str, target: f64| LearningFigure {
+            name: name.to_string(),
+            throughput,
+            target_steps_per_second: target,
+            table_entries: 1234,
+        };
+        BenchReport {
+            machine: MachineInfo {
+                cpu: "Test CPU".to_string(),
+                cores: 2,
+                os: "linux 6.1".to_string(),
+                load_average: Some("1.00 0.50 0.25".to_string()),
+            },
+            seconds_per_measurement: 5.0,
+            learning: Some(LearningReport {
+                key_corridor: figure("KeyCorridor", 10e6),
+                block_dude: figure("Block Dude", 20e6),
+            }),
+            python_peer: Some(PythonPeerReport::Skipped {
+                reason: "cannot start `python3`".to_string(),
+            }),
+            search_overhead: None,
+            tree: Some(TreeReport {
+                runs: vec![TreeRun {
+                    method: TreeMethod::ByDepth,
+                    workers: 2,
+                    nodes: 586,
+                    seconds: 3.5,
+                    speedup: 1.9,
+                    parallel_efficiency: 0.95,
+                }],
+            }),
+            cache_size: Some(CacheSizeReport {
+                entries: 586,
+                raw_policy_bytes: 3 * 1_048_576,
+                encoded_policy_bytes: 1_048_576,
+                disk_bytes: 6 * 1_048_576,
+            }),
+        }
+    }
+
+    #[test]
+    fn each_figure_is_printed_beside_its_target_and_verdict() {
+        let text = report().to_string();
+        assert!(
+            text.starts_with("cursus bench — Test CPU (2 cores)"),
+            "{text}"
+        );
+        let lines: Vec<&str> = text.lines().collect();
+        let key_corridor = lines.iter().find(|l| l.contains("KeyCorridor")).unwrap();
+        assert!(key_corridor.contains("10.00 M") && key_corridor.contains("12.50 M"));
+        assert!(key_corridor.contains("≥ 10.00 M") && key_corridor.contains("meets"));
+        let block_dude = lines.iter().find(|l| l.contains("Block Dude ")).unwrap();
+        assert!(block_dude.contains("BELOW"), "{block_dude}");
+        assert!(text.contains("skipped, no ratio: cannot start `python3`"));
+        assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));
+        assert!(text.contains("raw policies 3.0 MiB, encoded 1.0 MiB (3.0× smaller), sled on disk 6.0 MiB (2.00× raw)"));
+        assert!(!text.contains("3. Search overhead"));
+    }
+
+    #[test]
+    fn byte_counts_are_readable() {
+        assert_eq!(bytes(789), "789 B");
+        assert_eq!(bytes(2048), "2.0 KiB");
+        assert_eq!(bytes(5 * 1_048_576 / 2), "2.5 MiB");
+    }
+}

@@ -1,0 +1,63 @@
+//! `cursus bench`: flags → `cursus_coordinator::bench::run_bench` → the report, as text or one
+//! JSON object on stdout. Progress goes to stderr as each section starts.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use cursus_coordinator::bench::{run_bench, BenchOptions, BenchSection};
+
+use crate::logging;
+
+/// Options of `cursus bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Run one section only: learning, python, search, tree or cache.
+    #[arg(long)]
+    only: Option<BenchSection>,
+    /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work.
+    #[arg(long, default_value_t = 5.0)]
+    seconds: f64,
+    /// Virtualenv of the Python peer (created with `python3 -m venv` if absent).
+    #[arg(long, default_value = ".cursus/bench-venv")]
+    venv: PathBuf,
+    /// Directory holding minigrid_peer.py and requirements.txt [default: ./bench, or bench/ beside an
+    /// ancestor of the current directory or of the executable, or the checkout built from].
+    #[arg(long)]
+    bench_dir: Option<PathBuf>,
+    /// Worker counts of the tree section, comma separated (the first is the speed-up base).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    tree_workers: Vec<usize>,
+}
+
+/// Runs `cursus bench`.
+pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
+    logging::init(log_format, "warn");
+    let options = BenchOptions {
+        seconds: args.seconds,
+        only: args.only,
+        venv_dir: args.venv,
+        bench_dir: args.bench_dir,
+        tree_workers: args.tree_workers,
+    };
+    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    match runtime.block_on(run_bench(&options, |section| {
+        eprintln!("cursus bench: {} …", section.name())
+    })) {
+        Ok(report) if args.json => {
+            println!("{}", serde_json::to_string(&report).expect("plain data"));
+            ExitCode::SUCCESS
+        }
+        Ok(report) => {
+            print!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(error) => {
+            eprintln!("error: {error}");
+            ExitCode::from(2)
+        }
+    }
+}
