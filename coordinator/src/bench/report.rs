@@ -60,7 +60,7 @@ fn write_learning(f: &mut Formatter<'_>, learning: &LearningReport) -> fmt::Resu
     )?;
     writeln!(
         f,
-        "   {:<42} {:>10} {:>10} {:>9}  {:<7} {:>11} {:>9}",
+        "   {:<42} {:>10} {:>10} {:>11}  {:<7} {:>11} {:>9}",
         "", "wall", "CPU time", "target", "", "steps", "table"
     )?;
     for figure in [&learning.key_corridor, &learning.block_dude] {
@@ -76,7 +76,7 @@ fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt:
     let throughput = &figure.throughput;
     writeln!(
         f,
-        "   {:<42} {:>10} {:>10} {:>9}  {:<7} {:>11} {:>9}",
+        "   {:<42} {:>10} {:>10} {:>11}  {:<7} {:>11} {:>9}",
         figure.name,
         millions(throughput.steps_per_wall_second),
         millions(throughput.steps_per_cpu_second),
@@ -136,11 +136,11 @@ fn write_search_overhead(f: &mut Formatter<'_>, search: &SearchOverheadReport) -
                 verdict(figure.microseconds_per_node <= target)
             )
         });
-        writeln!(
-            f,
+        let line = format!(
             "   {name:<42} {:>9.2} µs/node  ({} nodes, {:.3} s)  {target}",
             figure.microseconds_per_node, figure.nodes, figure.seconds
-        )
+        );
+        writeln!(f, "{}", line.trim_end())
     };
     row(
         f,
