@@ -115,7 +115,7 @@ pub async fn run_with_evaluator<E: Evaluator>(
         .unwrap_or_else(|| PathBuf::from(format!(".cursus/results/{run_id}.json")));
     let file = results_file(
         &run_id,
-        &task_set,
+        task_set,
         &spec,
         &config.settings,
         config.workers,

@@ -29,9 +29,8 @@ use super::tile_coding::{FEATURE_COUNT, TILING_COUNT};
 use super::tile_weights::TileWeights;
 use super::ACTION_COUNT;
 use flate2::bufread::ZlibDecoder;
-use flate2::write::ZlibEncoder;
 use flate2::Compression;
-use std::io::{Read, Write};
+use std::io::Read;
 
 /// The first four bytes of every encoded policy.
 pub const POLICY_MAGIC: [u8; 4] = *b"CRSP";
@@ -148,13 +147,38 @@ pub fn encode_policy(policy: &Policy) -> Vec<u8> {
     header.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     let checksum = checksum(&header, &payload);
     header.extend_from_slice(&checksum.to_le_bytes());
-    let mut encoder = ZlibEncoder::new(header, Compression::default());
-    encoder
-        .write_all(&payload)
-        .expect("compressing into a Vec cannot fail");
-    encoder
-        .finish()
-        .expect("compressing into a Vec cannot fail")
+    compress_into(header, &payload)
+}
+
+thread_local! {
+    /// One zlib compressor per thread, reset between policies: creating one allocates and clears
+    /// several hundred KiB, which cost more than compressing a small policy.
+    static COMPRESSOR: std::cell::RefCell<flate2::Compress> =
+        std::cell::RefCell::new(flate2::Compress::new(Compression::default(), true));
+}
+
+/// Appends the zlib stream of `payload` to `output`.
+fn compress_into(mut output: Vec<u8>, payload: &[u8]) -> Vec<u8> {
+    COMPRESSOR.with(|compressor| {
+        let mut compressor = compressor.borrow_mut();
+        compressor.reset();
+        let mut consumed = 0;
+        loop {
+            output.reserve(payload.len() / 2 + 64);
+            let before = compressor.total_in();
+            let status = compressor
+                .compress_vec(
+                    &payload[consumed..],
+                    &mut output,
+                    flate2::FlushCompress::Finish,
+                )
+                .expect("compressing into a Vec cannot fail");
+            consumed += (compressor.total_in() - before) as usize;
+            if status == flate2::Status::StreamEnd {
+                return output;
+            }
+        }
+    })
 }
 
 /// Decodes bytes written by [`encode_policy`] (or by any implementation of the format).
@@ -380,7 +404,9 @@ fn parse_q_table(payload: &[u8]) -> Result<QTable, PolicyCodecError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use flate2::write::ZlibEncoder;
     use proptest::prelude::*;
+    use std::io::Write;
 
     /// Bytes assembled by hand from the documented layout (independent of [`encode_policy`]),
     /// with a correct checksum over whatever header and payload are given.
