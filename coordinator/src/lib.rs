@@ -11,10 +11,12 @@
 //! - [`run_config`]: flags + file → one validated run configuration.
 //! - [`results`]: the JSON results file.
 //! - [`run`]: `cursus run`, the main job.
+//! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
 
 pub mod cache;
 pub mod driver;
 pub mod evaluator;
+pub mod grpc;
 pub mod local_evaluator;
 pub mod node_record;
 pub mod results;

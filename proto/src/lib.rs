@@ -9,3 +9,8 @@ pub mod v1 {
 
 /// The protocol version this build speaks (`ProtocolVersion::Current`).
 pub const PROTOCOL_VERSION: u32 = v1::ProtocolVersion::Current as u32;
+
+pub mod convert;
+
+/// The largest policy chunk either side sends in one message (1 MiB).
+pub const POLICY_CHUNK_BYTES: usize = 1 << 20;

@@ -1,0 +1,1 @@
+//! Benchmarks of the distributed layer (filled in below).

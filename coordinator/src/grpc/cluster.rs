@@ -1,0 +1,502 @@
+//! The cluster state: live workers, the job queue, heartbeats and reassignment. [`ClusterState`]
+//! is pure and synchronous (time is passed in); [`Cluster`] wraps it in a mutex and adds the long
+//! poll. Both the gRPC service and the [`GrpcEvaluator`](super::evaluator::GrpcEvaluator) talk to
+//! it, and tests drive it directly under `tokio::time::pause()`.
+//!
+//! Rules: a job goes to the first polling worker; a worker not heard from (any call) for the
+//! timeout is dead and its jobs go back to the front of the queue; the first result for a job wins
+//! and later duplicates are dropped; a leaving worker's unfinished jobs are requeued at once.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use cursus_common::curriculum::Curriculum;
+use rustc_hash::{FxHashMap, FxHashSet};
+use tokio::sync::{oneshot, Notify};
+use tokio::time::Instant;
+
+use crate::evaluator::EvaluatorError;
+use crate::node_record::NodeRecord;
+
+/// A worker's id, unique across coordinator restarts (it starts with the incarnation).
+pub type WorkerId = String;
+/// A job's id.
+pub type JobId = String;
+
+/// What a worker needs to run one node evaluation.
+#[derive(Debug)]
+pub struct JobSpec {
+    /// The node.
+    pub node: Curriculum,
+    /// Its names joined with `-` (for logs; `root` for the root).
+    pub label: String,
+    /// The node seed.
+    pub seed: u64,
+    /// The parent policy's bytes.
+    pub parent_policy: Arc<Vec<u8>>,
+    /// Their digest (hex SHA-256).
+    pub parent_digest: String,
+}
+
+/// The end of a job: the node's record, or why it failed.
+pub type JobOutcome = Result<NodeRecord, EvaluatorError>;
+
+/// What a poll returns.
+#[derive(Debug)]
+pub enum Poll {
+    /// A job for the worker.
+    Job(JobId, Arc<JobSpec>),
+    /// Nothing to do now.
+    Empty,
+    /// The worker is not registered (the coordinator restarted, or declared it dead).
+    UnknownWorker,
+    /// The run is over.
+    Finished,
+}
+
+/// What happened to a submitted result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Completion {
+    /// The first result for the job: it goes to the evaluator.
+    Accepted,
+    /// The job is done already (or unknown): dropped.
+    Dropped,
+}
+
+/// A worker declared dead by [`ClusterState::expire`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LostWorker {
+    /// Its id.
+    pub id: WorkerId,
+    /// Its name.
+    pub name: String,
+    /// Labels of the jobs it held, now requeued.
+    pub requeued: Vec<String>,
+}
+
+/// Counts for the status line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ClusterCounts {
+    /// Registered, live workers.
+    pub workers_alive: usize,
+    /// Jobs waiting for a worker.
+    pub queued: usize,
+    /// Jobs running on a worker.
+    pub running: usize,
+    /// Jobs completed since start.
+    pub completed: u64,
+}
+
+#[derive(Debug)]
+struct WorkerEntry {
+    name: String,
+    last_seen: Instant,
+    running: FxHashSet<JobId>,
+}
+
+#[derive(Debug)]
+struct JobEntry {
+    spec: Arc<JobSpec>,
+    assigned: Option<(WorkerId, Instant)>,
+    reply: oneshot::Sender<JobOutcome>,
+}
+
+/// The pure cluster state.
+#[derive(Debug)]
+pub struct ClusterState {
+    incarnation: String,
+    timeout: Duration,
+    next_worker: u64,
+    next_job: u64,
+    workers: FxHashMap<WorkerId, WorkerEntry>,
+    jobs: FxHashMap<JobId, JobEntry>,
+    queue: VecDeque<JobId>,
+    policies: FxHashMap<String, (Arc<Vec<u8>>, usize)>,
+    finished: bool,
+    completed: u64,
+}
+
+impl ClusterState {
+    /// An empty cluster; workers silent for `timeout` are dead. `incarnation` prefixes ids.
+    pub fn new(incarnation: String, timeout: Duration) -> Self {
+        ClusterState {
+            incarnation,
+            timeout,
+            next_worker: 0,
+            next_job: 0,
+            workers: FxHashMap::default(),
+            jobs: FxHashMap::default(),
+            queue: VecDeque::new(),
+            policies: FxHashMap::default(),
+            finished: false,
+            completed: 0,
+        }
+    }
+
+    /// Registers a worker; returns its id.
+    pub fn register(&mut self, name: &str, now: Instant) -> WorkerId {
+        self.next_worker += 1;
+        let id = format!("{}-w{}", self.incarnation, self.next_worker);
+        self.workers.insert(
+            id.clone(),
+            WorkerEntry {
+                name: name.to_string(),
+                last_seen: now,
+                running: FxHashSet::default(),
+            },
+        );
+        id
+    }
+
+    /// Records that a worker was heard from; false if it is unknown.
+    pub fn touch(&mut self, worker: &str, now: Instant) -> bool {
+        match self.workers.get_mut(worker) {
+            Some(entry) => {
+                entry.last_seen = now;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// A worker's name (for logs), if known.
+    pub fn worker_name(&self, worker: &str) -> Option<&str> {
+        self.workers.get(worker).map(|entry| entry.name.as_str())
+    }
+
+    /// Queues a job; the receiver gets its outcome.
+    pub fn submit(&mut self, spec: JobSpec) -> (JobId, oneshot::Receiver<JobOutcome>) {
+        self.next_job += 1;
+        let id = format!("{}-j{}", self.incarnation, self.next_job);
+        let (reply, receiver) = oneshot::channel();
+        self.policies
+            .entry(spec.parent_digest.clone())
+            .or_insert_with(|| (spec.parent_policy.clone(), 0))
+            .1 += 1;
+        self.jobs.insert(
+            id.clone(),
+            JobEntry {
+                spec: Arc::new(spec),
+                assigned: None,
+                reply,
+            },
+        );
+        self.queue.push_back(id.clone());
+        (id, receiver)
+    }
+
+    /// The next job for `worker`, if any.
+    pub fn poll(&mut self, worker: &str, now: Instant) -> Poll {
+        if self.finished {
+            return Poll::Finished;
+        }
+        if !self.touch(worker, now) {
+            return Poll::UnknownWorker;
+        }
+        while let Some(job_id) = self.queue.pop_front() {
+            let Some(job) = self.jobs.get_mut(&job_id) else {
+                continue;
+            };
+            job.assigned = Some((worker.to_string(), now));
+            let spec = job.spec.clone();
+            self.workers
+                .get_mut(worker)
+                .expect("touched above")
+                .running
+                .insert(job_id.clone());
+            return Poll::Job(job_id, spec);
+        }
+        Poll::Empty
+    }
+
+    /// A policy a pending job needs, by digest.
+    pub fn policy(&self, digest: &str) -> Option<Arc<Vec<u8>>> {
+        self.policies.get(digest).map(|(bytes, _)| bytes.clone())
+    }
+
+    /// The job's spec and how long it has run on its current worker, if it is pending.
+    pub fn job(&self, job: &str, now: Instant) -> Option<(Arc<JobSpec>, Duration)> {
+        self.jobs.get(job).map(|entry| {
+            let elapsed = entry
+                .assigned
+                .as_ref()
+                .map_or(Duration::ZERO, |(_, since)| now - *since);
+            (entry.spec.clone(), elapsed)
+        })
+    }
+
+    /// Delivers a job's outcome (from any worker: results are deterministic). First one wins.
+    pub fn complete(&mut self, worker: &str, job_id: &str, outcome: JobOutcome) -> Completion {
+        if let Some(entry) = self.workers.get_mut(worker) {
+            entry.running.remove(job_id);
+        }
+        let Some(job) = self.jobs.remove(job_id) else {
+            return Completion::Dropped;
+        };
+        if let Some((holder, _)) = &job.assigned {
+            if let Some(entry) = self.workers.get_mut(holder) {
+                entry.running.remove(job_id);
+            }
+        }
+        self.queue.retain(|queued| queued != job_id);
+        self.release_policy(&job.spec.parent_digest);
+        self.completed += 1;
+        // The evaluator may have given up on the job (run failed): nothing to deliver then.
+        let _ = job.reply.send(outcome);
+        Completion::Accepted
+    }
+
+    /// A worker hands back jobs and leaves: every job it still holds is requeued at once.
+    pub fn leave(&mut self, worker: &str) -> Vec<String> {
+        match self.workers.remove(worker) {
+            Some(entry) => self.requeue(entry.running),
+            None => Vec::new(),
+        }
+    }
+
+    /// Declares workers silent for the timeout dead and requeues their jobs.
+    pub fn expire(&mut self, now: Instant) -> Vec<LostWorker> {
+        let timeout = self.timeout;
+        let dead: Vec<WorkerId> = self
+            .workers
+            .iter()
+            .filter(|(_, entry)| now.saturating_duration_since(entry.last_seen) > timeout)
+            .map(|(id, _)| id.clone())
+            .collect();
+        let mut lost = Vec::with_capacity(dead.len());
+        for id in dead {
+            let entry = self.workers.remove(&id).expect("listed above");
+            let requeued = self.requeue(entry.running);
+            lost.push(LostWorker {
+                id,
+                name: entry.name,
+                requeued,
+            });
+        }
+        lost
+    }
+
+    fn requeue(&mut self, running: FxHashSet<JobId>) -> Vec<String> {
+        let mut ids: Vec<JobId> = running
+            .into_iter()
+            .filter(|id| self.jobs.contains_key(id))
+            .collect();
+        // Job ids grow with submission order: the earliest job goes first again.
+        ids.sort_by_key(|id| job_number(id));
+        let mut labels = Vec::with_capacity(ids.len());
+        for id in ids.into_iter().rev() {
+            let job = self.jobs.get_mut(&id).expect("filtered above");
+            job.assigned = None;
+            labels.push(job.spec.label.clone());
+            self.queue.push_front(id);
+        }
+        labels.reverse();
+        labels
+    }
+
+    /// Drops every pending job (the evaluator gave up).
+    pub fn abandon_all(&mut self) {
+        for (_, job) in self.jobs.drain() {
+            drop(job);
+        }
+        self.queue.clear();
+        self.policies.clear();
+        for entry in self.workers.values_mut() {
+            entry.running.clear();
+        }
+    }
+
+    fn release_policy(&mut self, digest: &str) {
+        if let Some((_, count)) = self.policies.get_mut(digest) {
+            *count -= 1;
+            if *count == 0 {
+                self.policies.remove(digest);
+            }
+        }
+    }
+
+    /// Marks the run over: polls answer [`Poll::Finished`] from now on.
+    pub fn finish(&mut self) {
+        self.finished = true;
+    }
+
+    /// True once [`ClusterState::finish`] was called.
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Counts for the status line.
+    pub fn counts(&self) -> ClusterCounts {
+        let running = self.jobs.values().filter(|job| job.assigned.is_some()).count();
+        ClusterCounts {
+            workers_alive: self.workers.len(),
+            queued: self.jobs.len() - running,
+            running,
+            completed: self.completed,
+        }
+    }
+}
+
+fn job_number(id: &str) -> u64 {
+    id.rsplit("-j")
+        .next()
+        .and_then(|number| number.parse().ok())
+        .unwrap_or(u64::MAX)
+}
+
+/// The shared cluster: [`ClusterState`] behind a mutex, plus a wake-up for long polls.
+#[derive(Debug)]
+pub struct Cluster {
+    state: Mutex<ClusterState>,
+    work_available: Notify,
+}
+
+impl Cluster {
+    /// A new, empty cluster.
+    pub fn new(incarnation: String, timeout: Duration) -> Arc<Self> {
+        Arc::new(Cluster {
+            state: Mutex::new(ClusterState::new(incarnation, timeout)),
+            work_available: Notify::new(),
+        })
+    }
+
+    /// Runs `f` on the state; wakes pollers afterwards if `f` may have queued work.
+    pub fn with<T>(&self, f: impl FnOnce(&mut ClusterState) -> T) -> T {
+        let mut state = self.state.lock().expect("cluster lock poisoned");
+        let queued_before = state.queue.len();
+        let was_finished = state.finished;
+        let value = f(&mut state);
+        let wake = state.queue.len() > queued_before || state.finished != was_finished;
+        drop(state);
+        if wake {
+            self.work_available.notify_waiters();
+        }
+        value
+    }
+
+    /// Waits up to `wait` for a job for `worker`.
+    pub async fn poll(&self, worker: &str, wait: Duration) -> Poll {
+        let deadline = Instant::now() + wait;
+        loop {
+            let notified = self.work_available.notified();
+            tokio::pin!(notified);
+            notified.as_mut().enable();
+            match self.with(|state| state.poll(worker, Instant::now())) {
+                Poll::Empty => {}
+                other => return other,
+            }
+            if tokio::time::timeout_at(deadline, notified).await.is_err() {
+                return Poll::Empty;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node_record::NodeResult;
+
+    fn spec(label: &str) -> JobSpec {
+        JobSpec {
+            node: Curriculum::root(),
+            label: label.to_string(),
+            seed: 7,
+            parent_policy: Arc::new(vec![1, 2, 3]),
+            parent_digest: "p".to_string(),
+        }
+    }
+
+    fn record(score: f64) -> NodeRecord {
+        NodeRecord {
+            result: NodeResult {
+                score,
+                policy_change: 0.0,
+                source_steps: 1,
+                source_episodes: 1,
+                target_steps: 1,
+                target_episodes: 1,
+                capped_configurations: 0,
+            },
+            policy: Arc::new(vec![9]),
+        }
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_silent_worker_loses_its_job_after_the_timeout() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(3));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let (job, _receiver) = cluster.with(|state| state.submit(spec("x")));
+        assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        tokio::time::advance(Duration::from_secs(2)).await;
+        cluster.with(|state| state.touch(&b, Instant::now()));
+        assert!(cluster.with(|state| state.expire(Instant::now())).is_empty());
+        tokio::time::advance(Duration::from_millis(1500)).await;
+        cluster.with(|state| state.touch(&b, Instant::now()));
+        let lost = cluster.with(|state| state.expire(Instant::now()));
+        assert_eq!(lost.len(), 1);
+        assert_eq!((lost[0].name.as_str(), lost[0].requeued.clone()), ("a", vec!["x".to_string()]));
+        assert!(matches!(cluster.poll(&b, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::UnknownWorker));
+        assert_eq!(cluster.with(|state| state.counts()).workers_alive, 1);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_first_result_wins_and_duplicates_are_dropped() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(3));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let (job, receiver) = cluster.with(|state| state.submit(spec("x")));
+        assert!(cluster.with(|state| state.policy("p")).is_some());
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        let first = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
+        let second = cluster.with(|state| state.complete(&a, &job, Ok(record(2.0))));
+        assert_eq!((first, second), (Completion::Accepted, Completion::Dropped));
+        assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+        assert!(cluster.with(|state| state.policy("p")).is_none(), "released with its last job");
+        assert_eq!(cluster.with(|state| state.counts()).completed, 1);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_long_poll_wakes_on_new_work_and_times_out_without() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(30));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let started = Instant::now();
+        assert!(matches!(cluster.poll(&a, Duration::from_secs(5)).await, Poll::Empty));
+        assert_eq!(started.elapsed(), Duration::from_secs(5));
+        let poller = {
+            let cluster = cluster.clone();
+            let a = a.clone();
+            tokio::spawn(async move { cluster.poll(&a, Duration::from_secs(5)).await })
+        };
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        cluster.with(|state| state.submit(spec("y")));
+        assert!(matches!(poller.await.unwrap(), Poll::Job(..)));
+        cluster.with(|state| state.finish());
+        assert!(matches!(cluster.poll(&a, Duration::from_secs(5)).await, Poll::Finished));
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_leaving_worker_hands_back_its_jobs_in_order() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(30));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        for label in ["first", "second", "third"] {
+            cluster.with(|state| state.submit(spec(label)));
+        }
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        assert_eq!(cluster.with(|state| state.counts()).running, 2);
+        let returned = cluster.with(|state| state.leave(&a));
+        assert_eq!(returned, vec!["first".to_string(), "second".to_string()]);
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let order: Vec<String> = [(); 3]
+            .iter()
+            .map(|_| match cluster.with(|state| state.poll(&b, Instant::now())) {
+                Poll::Job(_, spec) => spec.label.clone(),
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert_eq!(order, ["first", "second", "third"]);
+    }
+}

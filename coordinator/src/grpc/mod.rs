@@ -1,0 +1,21 @@
+//! Distributed evaluation over gRPC (DESIGN §6, §10): workers pull node evaluations from the
+//! coordinator. A thin adapter over the driver's [`Evaluator`](crate::evaluator::Evaluator):
+//! - [`cluster`]: workers, job queue, heartbeats, reassignment — pure state, unit-tested.
+//! - [`evaluator`]: [`GrpcEvaluator`](evaluator::GrpcEvaluator), jobs through the cluster.
+//! - [`service`]: the `cursus.v1.Coordinator` gRPC service over the cluster.
+//! - [`status`]: service errors and their one mapping to gRPC status codes.
+//! - [`auth`]: the shared-token interceptor.
+//! - [`tls`]: server TLS from PEM files.
+//! - [`config`]: server flags + file → validated [`ServerConfig`](config::ServerConfig).
+//! - [`server`]: `serve(listener, config, shutdown)` and `run_coordinator`, the whole process.
+//! - [`bench`]: overhead and parallel-efficiency measurements.
+
+pub mod auth;
+pub mod bench;
+pub mod cluster;
+pub mod config;
+pub mod evaluator;
+pub mod server;
+pub mod service;
+pub mod status;
+pub mod tls;

@@ -1,0 +1,189 @@
+//! The coordinator process's library side (mini-redis style): [`serve`] runs the gRPC server
+//! (coordinator service behind the token check, plus the gRPC health service) on a bound listener
+//! until `shutdown`; [`run_coordinator`] runs one whole search with a [`GrpcEvaluator`], the server
+//! and a periodic status line, then tells workers the run is over.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use cursus_proto::v1::coordinator_server::CoordinatorServer;
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+use tokio_util::sync::CancellationToken;
+use tonic::service::interceptor::InterceptedService;
+use tracing::{info, warn};
+
+use super::auth::TokenCheck;
+use super::cluster::Cluster;
+use super::config::ServerConfig;
+use super::evaluator::{GrpcEvaluator, WaitPolicy};
+use super::service::{CoordinatorService, RunDescription, ServiceLimits};
+use super::tls::TlsError;
+use crate::driver::Progress;
+use crate::run::{run_id, run_with_evaluator, RunError, RunReport};
+use crate::run_config::RunConfig;
+
+/// The largest child policy a worker may return (the policy codec's payload limit).
+pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
+/// How long finished polls are still answered after the run, so that workers learn it is over.
+const FINISH_LINGER: Duration = Duration::from_millis(500);
+
+/// Why the coordinator failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CoordinatorError {
+    /// The TLS files cannot be read.
+    #[error(transparent)]
+    Tls(#[from] TlsError),
+    /// The gRPC server failed.
+    #[error("gRPC server: {0}")]
+    Transport(#[from] tonic::transport::Error),
+    /// The run failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+/// Serves the coordinator service and the health service on `listener` until `shutdown`.
+pub async fn serve(
+    listener: TcpListener,
+    service: CoordinatorService,
+    config: &ServerConfig,
+    shutdown: CancellationToken,
+) -> Result<(), CoordinatorError> {
+    let (health_reporter, health_service) = tonic_health::server::health_reporter();
+    health_reporter
+        .set_serving::<CoordinatorServer<CoordinatorService>>()
+        .await;
+    let coordinator = CoordinatorServer::new(service)
+        .max_decoding_message_size(config.max_message_bytes)
+        .max_encoding_message_size(config.max_message_bytes);
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(tls) = &config.tls {
+        builder = builder.tls_config(tls.server_config()?)?;
+    }
+    builder
+        .add_service(health_service)
+        .add_service(InterceptedService::new(
+            coordinator,
+            TokenCheck::new(&config.token),
+        ))
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown.cancelled())
+        .await?;
+    Ok(())
+}
+
+/// The best score and spend so far, as the status line shows them.
+#[derive(Debug, Clone, Copy, Default)]
+struct Standing {
+    evaluations: usize,
+    spent: u64,
+    best: Option<f64>,
+}
+
+/// Runs the configured search on the workers that join `listener`: the same result as
+/// `cursus run` with the same settings. Workers are told the run is over before this returns.
+pub async fn run_coordinator(
+    run: &RunConfig,
+    config: &ServerConfig,
+    listener: TcpListener,
+    shutdown: CancellationToken,
+    mut on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, CoordinatorError> {
+    let run_id = run_id(run);
+    let incarnation = incarnation();
+    let cluster = Cluster::new(incarnation.clone(), config.worker_timeout);
+    let task_set = Arc::new(run.task_set.clone());
+    let service = CoordinatorService::new(
+        cluster.clone(),
+        RunDescription {
+            run_id: run_id.clone(),
+            task_set: task_set.clone(),
+            settings: run.settings,
+        },
+        ServiceLimits {
+            heartbeat_interval: config.heartbeat_interval(),
+            max_poll_wait: Duration::from_secs(5),
+            max_policy_bytes: MAX_POLICY_BYTES,
+        },
+    );
+    let server_stop = CancellationToken::new();
+    let server = {
+        let config = config.clone();
+        let server_stop = server_stop.clone();
+        tokio::spawn(async move { serve(listener, service, &config, server_stop).await })
+    };
+    info!(run = %run_id, coordinator = %incarnation, worker_timeout = config.worker_timeout.as_secs_f64(), "coordinator started");
+    let standing = Arc::new(Mutex::new(Standing::default()));
+    let status = tokio::spawn(status_line(
+        cluster.clone(),
+        standing.clone(),
+        run_id.clone(),
+        run.budget,
+        config.status_interval,
+    ));
+    let evaluator = GrpcEvaluator::new(
+        cluster.clone(),
+        task_set,
+        run_id.clone(),
+        WaitPolicy {
+            no_worker_grace: config.no_worker_grace,
+            check_interval: (config.worker_timeout / 4).clamp(Duration::from_millis(20), Duration::from_secs(1)),
+        },
+        shutdown,
+    );
+    let result = run_with_evaluator(run, &evaluator, |progress| {
+        {
+            let mut standing = standing.lock().expect("standing lock");
+            standing.evaluations = progress.evaluations;
+            standing.spent = progress.node.cumulative_cost;
+            standing.best = Some(progress.best_score);
+        }
+        on_commit(progress);
+    })
+    .await;
+    status.abort();
+    cluster.with(|state| state.finish());
+    tokio::time::sleep(FINISH_LINGER).await;
+    server_stop.cancel();
+    match server.await {
+        Ok(Ok(())) => {}
+        Ok(Err(error)) => warn!(run = %run_id, %error, "gRPC server ended with an error"),
+        Err(error) => warn!(run = %run_id, %error, "gRPC server task failed"),
+    }
+    Ok(result?)
+}
+
+async fn status_line(
+    cluster: Arc<Cluster>,
+    standing: Arc<Mutex<Standing>>,
+    run_id: String,
+    budget: Option<u64>,
+    interval: Duration,
+) {
+    let mut ticker = tokio::time::interval(interval);
+    ticker.tick().await;
+    loop {
+        ticker.tick().await;
+        let counts = cluster.with(|state| state.counts());
+        let standing = *standing.lock().expect("standing lock");
+        info!(
+            run = %run_id,
+            evaluations = standing.evaluations,
+            completed = counts.completed,
+            in_flight = counts.running,
+            queued = counts.queued,
+            workers_alive = counts.workers_alive,
+            spent = standing.spent,
+            budget_left = budget.map(|budget| budget.saturating_sub(standing.spent)),
+            best = standing.best,
+            "status"
+        );
+    }
+}
+
+/// An id prefix that differs between coordinator processes (time and pid).
+fn incarnation() -> String {
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |elapsed| elapsed.as_nanos() as u64);
+    format!("{:x}", nanos ^ (u64::from(std::process::id()) << 40))
+}

@@ -1,0 +1,311 @@
+//! The `cursus.v1.Coordinator` service: a thin adapter from gRPC calls to the [`Cluster`]. Wire
+//! conversions are in `cursus_proto::convert`, status codes in [`super::status`].
+
+use std::pin::Pin;
+use std::sync::Arc;
+use std::time::Duration;
+
+use cursus_common::settings::EvaluationSettings;
+use cursus_common::task_set::TaskSet;
+use cursus_proto::convert::{
+    curriculum_to_wire, policy_digest, policy_ref, settings_to_wire, task_set_content,
+    task_set_ref, EvaluationNumbers,
+};
+use cursus_proto::v1::coordinator_server::Coordinator;
+use cursus_proto::v1::{self, result_chunk::Part};
+use cursus_proto::{POLICY_CHUNK_BYTES, PROTOCOL_VERSION};
+use tokio::time::Instant;
+use tokio_stream::{Stream, StreamExt};
+use tonic::{Request, Response, Status, Streaming};
+use tracing::{info, warn};
+
+use super::cluster::{Cluster, Completion, Poll};
+use super::status::ServiceError;
+use crate::evaluator::EvaluatorError;
+use crate::node_record::{NodeRecord, NodeResult};
+
+/// What the service tells workers about the run, fixed for its lifetime.
+#[derive(Debug, Clone)]
+pub struct RunDescription {
+    /// The run id (in assignments and logs).
+    pub run_id: String,
+    /// The run's task set.
+    pub task_set: Arc<TaskSet>,
+    /// The evaluation settings.
+    pub settings: EvaluationSettings,
+}
+
+/// Service limits and timings.
+#[derive(Debug, Clone, Copy)]
+pub struct ServiceLimits {
+    /// How often workers must heartbeat.
+    pub heartbeat_interval: Duration,
+    /// The longest a poll is held.
+    pub max_poll_wait: Duration,
+    /// The largest child policy accepted.
+    pub max_policy_bytes: u64,
+}
+
+/// The service implementation.
+pub struct CoordinatorService {
+    cluster: Arc<Cluster>,
+    run: RunDescription,
+    wire_task_set: v1::TaskSetRef,
+    wire_settings: v1::EvaluationSettings,
+    limits: ServiceLimits,
+}
+
+impl CoordinatorService {
+    /// A service over `cluster` for `run`.
+    pub fn new(cluster: Arc<Cluster>, run: RunDescription, limits: ServiceLimits) -> Self {
+        CoordinatorService {
+            wire_task_set: task_set_ref(&run.task_set),
+            wire_settings: settings_to_wire(&run.settings),
+            cluster,
+            run,
+            limits,
+        }
+    }
+
+    fn known(&self, worker: &str) -> Result<(), ServiceError> {
+        if self.cluster.with(|state| state.touch(worker, Instant::now())) {
+            Ok(())
+        } else {
+            Err(ServiceError::UnknownWorker(worker.to_string()))
+        }
+    }
+
+    fn worker_name(&self, worker: &str) -> String {
+        self.cluster
+            .with(|state| state.worker_name(worker).map(str::to_string))
+            .unwrap_or_else(|| worker.to_string())
+    }
+
+    fn assignment(&self, job_id: String, spec: &super::cluster::JobSpec) -> v1::Assignment {
+        let mut parent = policy_ref(&spec.parent_policy);
+        parent.digest.clone_from(&spec.parent_digest);
+        v1::Assignment {
+            job_id,
+            run_id: self.run.run_id.clone(),
+            evaluation: Some(v1::Evaluation {
+                domain: self.run.task_set.kind.name().to_string(),
+                task_set: Some(self.wire_task_set.clone()),
+                curriculum: curriculum_to_wire(&self.run.task_set, &spec.node),
+                settings: Some(self.wire_settings.clone()),
+                seed: spec.seed,
+                parent_policy: Some(parent),
+            }),
+        }
+    }
+
+    /// Reads a result stream: the header, then exactly the declared policy bytes.
+    async fn read_result(
+        &self,
+        mut stream: Streaming<v1::ResultChunk>,
+    ) -> Result<(v1::ResultHeader, Vec<u8>), ServiceError> {
+        let header = match stream.next().await {
+            Some(chunk) => match chunk?.part {
+                Some(Part::Header(header)) => header,
+                _ => return Err(ServiceError::Malformed("a result must start with its header".into())),
+            },
+            None => return Err(ServiceError::Malformed("empty result stream".into())),
+        };
+        if !header.error.is_empty() {
+            return Ok((header, Vec::new()));
+        }
+        let child = header
+            .child_policy
+            .clone()
+            .ok_or(cursus_proto::convert::ConvertError::Missing("child_policy"))?;
+        if child.size_bytes > self.limits.max_policy_bytes {
+            return Err(ServiceError::PolicyTooLarge {
+                declared: child.size_bytes,
+                limit: self.limits.max_policy_bytes,
+            });
+        }
+        let mut bytes = Vec::with_capacity(child.size_bytes as usize);
+        while let Some(chunk) = stream.next().await {
+            match chunk?.part {
+                Some(Part::PolicyData(data)) => {
+                    if (bytes.len() + data.len()) as u64 > child.size_bytes {
+                        return Err(ServiceError::PolicyMismatch("more bytes than declared".into()));
+                    }
+                    bytes.extend_from_slice(&data);
+                }
+                _ => return Err(ServiceError::Malformed("a second result header".into())),
+            }
+        }
+        if bytes.len() as u64 != child.size_bytes {
+            return Err(ServiceError::PolicyMismatch(format!(
+                "{} bytes received, {} declared",
+                bytes.len(),
+                child.size_bytes
+            )));
+        }
+        if policy_digest(&bytes) != child.digest {
+            return Err(ServiceError::PolicyMismatch("digest differs".into()));
+        }
+        Ok((header, bytes))
+    }
+}
+
+type PolicyStream = Pin<Box<dyn Stream<Item = Result<v1::PolicyChunk, Status>> + Send>>;
+
+#[tonic::async_trait]
+impl Coordinator for CoordinatorService {
+    async fn register(
+        &self,
+        request: Request<v1::RegisterRequest>,
+    ) -> Result<Response<v1::RegisterReply>, Status> {
+        let request = request.into_inner();
+        if request.protocol_version != PROTOCOL_VERSION {
+            warn!(worker = %request.worker_name, worker_version = request.protocol_version, version = PROTOCOL_VERSION, "worker refused: protocol version mismatch");
+            return Err(ServiceError::ProtocolVersion {
+                worker: request.protocol_version,
+                coordinator: PROTOCOL_VERSION,
+            }
+            .into());
+        }
+        if request.worker_name.is_empty() || request.worker_name.len() > 256 {
+            return Err(ServiceError::Malformed("worker_name must have 1 to 256 bytes".into()).into());
+        }
+        let worker_id = self
+            .cluster
+            .with(|state| state.register(&request.worker_name, Instant::now()));
+        info!(run = %self.run.run_id, worker = %request.worker_name, worker_id = %worker_id, slots = request.slots, "worker joined");
+        Ok(Response::new(v1::RegisterReply {
+            worker_id,
+            protocol_version: PROTOCOL_VERSION,
+            heartbeat_interval_ms: self.limits.heartbeat_interval.as_millis() as u32,
+        }))
+    }
+
+    async fn heartbeat(
+        &self,
+        request: Request<v1::HeartbeatRequest>,
+    ) -> Result<Response<v1::HeartbeatReply>, Status> {
+        let request = request.into_inner();
+        let known = self
+            .cluster
+            .with(|state| state.touch(&request.worker_id, Instant::now()));
+        Ok(Response::new(v1::HeartbeatReply { known }))
+    }
+
+    async fn poll_work(
+        &self,
+        request: Request<v1::PollWorkRequest>,
+    ) -> Result<Response<v1::PollWorkReply>, Status> {
+        let request = request.into_inner();
+        let wait = Duration::from_millis(u64::from(request.wait_ms)).min(self.limits.max_poll_wait);
+        let reply = match self.cluster.poll(&request.worker_id, wait).await {
+            Poll::Job(job_id, spec) => {
+                info!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(&request.worker_id), job = %job_id, "job assigned");
+                v1::PollWorkReply {
+                    assignment: Some(self.assignment(job_id, &spec)),
+                    run_finished: false,
+                }
+            }
+            Poll::Empty => v1::PollWorkReply::default(),
+            Poll::Finished => v1::PollWorkReply {
+                assignment: None,
+                run_finished: true,
+            },
+            Poll::UnknownWorker => return Err(ServiceError::UnknownWorker(request.worker_id).into()),
+        };
+        Ok(Response::new(reply))
+    }
+
+    async fn fetch_task_set(
+        &self,
+        request: Request<v1::FetchTaskSetRequest>,
+    ) -> Result<Response<v1::TaskSetContent>, Status> {
+        let request = request.into_inner();
+        self.known(&request.worker_id)?;
+        if request.content_digest != self.wire_task_set.content_digest {
+            return Err(ServiceError::UnknownTaskSet(request.content_digest).into());
+        }
+        Ok(Response::new(task_set_content(&self.run.task_set)))
+    }
+
+    type FetchPolicyStream = PolicyStream;
+
+    async fn fetch_policy(
+        &self,
+        request: Request<v1::FetchPolicyRequest>,
+    ) -> Result<Response<Self::FetchPolicyStream>, Status> {
+        let request = request.into_inner();
+        self.known(&request.worker_id)?;
+        let bytes = self
+            .cluster
+            .with(|state| state.policy(&request.digest))
+            .ok_or(ServiceError::UnknownPolicy(request.digest))?;
+        let chunk_count = bytes.len().div_ceil(POLICY_CHUNK_BYTES).max(1);
+        let chunks = (0..chunk_count).map(move |index| {
+            let start = index * POLICY_CHUNK_BYTES;
+            let end = (start + POLICY_CHUNK_BYTES).min(bytes.len());
+            Ok(v1::PolicyChunk {
+                data: bytes[start..end].to_vec(),
+            })
+        });
+        Ok(Response::new(Box::pin(tokio_stream::iter(chunks))))
+    }
+
+    async fn submit_result(
+        &self,
+        request: Request<Streaming<v1::ResultChunk>>,
+    ) -> Result<Response<v1::SubmitResultReply>, Status> {
+        let (header, policy) = self.read_result(request.into_inner()).await?;
+        let worker = self.worker_name(&header.worker_id);
+        self.cluster
+            .with(|state| state.touch(&header.worker_id, Instant::now()));
+        let job = self.cluster.with(|state| state.job(&header.job_id, Instant::now()));
+        let outcome = if header.error.is_empty() {
+            let numbers = EvaluationNumbers::from_header(&header);
+            Ok(NodeRecord {
+                result: node_result(numbers),
+                policy: Arc::new(policy),
+            })
+        } else {
+            Err(EvaluatorError::Remote {
+                node: job.as_ref().map(|(spec, _)| spec.node.clone()).unwrap_or_default(),
+                worker: worker.clone(),
+                message: header.error.clone(),
+            })
+        };
+        let completion = self
+            .cluster
+            .with(|state| state.complete(&header.worker_id, &header.job_id, outcome));
+        match (&completion, job) {
+            (Completion::Accepted, Some((spec, elapsed))) => {
+                info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps + header.target_steps, seconds = elapsed.as_secs_f64(), error = %header.error, "node evaluated");
+            }
+            _ => info!(run = %self.run.run_id, worker = %worker, job = %header.job_id, "duplicate or unknown result dropped"),
+        }
+        Ok(Response::new(v1::SubmitResultReply {
+            accepted: completion == Completion::Accepted,
+        }))
+    }
+
+    async fn leave(
+        &self,
+        request: Request<v1::LeaveRequest>,
+    ) -> Result<Response<v1::LeaveReply>, Status> {
+        let request = request.into_inner();
+        let worker = self.worker_name(&request.worker_id);
+        let returned = self.cluster.with(|state| state.leave(&request.worker_id));
+        info!(run = %self.run.run_id, worker = %worker, returned = ?returned, "worker left");
+        Ok(Response::new(v1::LeaveReply {}))
+    }
+}
+
+fn node_result(numbers: EvaluationNumbers) -> NodeResult {
+    NodeResult {
+        score: numbers.score,
+        policy_change: numbers.policy_change,
+        source_steps: numbers.source_steps,
+        source_episodes: numbers.source_episodes,
+        target_steps: numbers.target_steps,
+        target_episodes: numbers.target_episodes,
+        capped_configurations: numbers.capped_configurations,
+    }
+}
