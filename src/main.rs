@@ -1,9 +1,12 @@
 //! `cursus`: the command-line entry point. Thin by design: parse flags, set up logging, call the
 //! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
 
+mod coordinator_command;
 mod logging;
 mod run_command;
+mod shutdown_signal;
 mod tasks_command;
+mod worker_command;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,6 +29,10 @@ enum Command {
     /// Search for the best curriculum under a budget (local workers, sled cache). With no options:
     /// Block Dude 9 sources / pit, SourceTaskUtilityLazyDFS, default budget, all cores.
     Run(Box<run_command::RunArgs>),
+    /// Run the same search as `run`, with the evaluations on `cursus worker` processes over gRPC.
+    Coordinator(Box<coordinator_command::CoordinatorArgs>),
+    /// Evaluate nodes for a coordinator (join by its address; leave at any time).
+    Worker(Box<worker_command::WorkerArgs>),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -48,6 +55,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
+        Command::Coordinator(args) => coordinator_command::run(*args, &cli.log_format),
+        Command::Worker(args) => worker_command::run(*args, &cli.log_format),
         Command::Tasks {
             command: TasksCommand::Check { files },
         } => tasks_command::check(&files),

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_coordinator::run::run_local;
-use cursus_coordinator::run_config::{RunConfig, RunOptions};
+use cursus_coordinator::run::{run_local, RunReport};
+use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
@@ -53,6 +53,15 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
+    /// The validated run configuration of these flags over `--config` (also used by `cursus coordinator`).
+    pub(crate) fn run_config(&self) -> Result<RunConfig, ConfigError> {
+        let options = match &self.config {
+            Some(path) => RunOptions::from_file(path)?.overridden_by(self.options()),
+            None => self.options(),
+        };
+        RunConfig::resolve(options)
+    }
+
     fn options(&self) -> RunOptions {
         RunOptions {
             version: None,
@@ -76,14 +85,7 @@ impl RunArgs {
 pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
     let interactive = std::io::stderr().is_terminal() && log_format == "text";
     logging::init(log_format, if interactive { "warn" } else { "info" });
-    let options = match &args.config {
-        Some(path) => match RunOptions::from_file(path) {
-            Ok(file) => file.overridden_by(args.options()),
-            Err(error) => return fail(&error),
-        },
-        None => args.options(),
-    };
-    let config = match RunConfig::resolve(options) {
+    let config = match args.run_config() {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
@@ -106,10 +108,17 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    let report = match result {
-        Ok(report) => report,
-        Err(error) => return fail(&error),
-    };
+    match result {
+        Ok(report) => {
+            print_summary(&config, &report);
+            ExitCode::SUCCESS
+        }
+        Err(error) => fail(&error),
+    }
+}
+
+/// Prints the end-of-run summary (best curriculum, score, spend, results file) on stdout.
+pub(crate) fn print_summary(config: &RunConfig, report: &RunReport) {
     let outcome = &report.outcome;
     let unit = config.unit.name();
     match outcome.trace.best_within(u64::MAX) {
@@ -136,7 +145,6 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
         outcome.cache_hits
     );
     println!("results:         {}", report.results_path.display());
-    ExitCode::SUCCESS
 }
 
 fn progress_bar(budget: Option<u64>) -> ProgressBar {
@@ -154,7 +162,7 @@ fn progress_bar(budget: Option<u64>) -> ProgressBar {
     bar
 }
 
-fn fail(error: &dyn std::fmt::Display) -> ExitCode {
+pub(crate) fn fail(error: &dyn std::fmt::Display) -> ExitCode {
     eprintln!("error: {error}");
     ExitCode::from(2)
 }

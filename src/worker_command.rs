@@ -1,0 +1,97 @@
+//! `cursus worker`: joins a coordinator and evaluates nodes until the run finishes (or, with
+//! `--stay`, until stopped). SIGTERM drains: running jobs finish or are handed back within the
+//! grace period, then the worker leaves.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use cursus_worker::config::{WorkerConfig, WorkerOptions};
+use cursus_worker::run_worker;
+
+use crate::run_command::fail;
+use crate::{logging, shutdown_signal};
+
+/// Options of `cursus worker`.
+#[derive(Debug, Args)]
+pub struct WorkerArgs {
+    /// TOML file with the worker settings (fields as these flags, plus `version = 1`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The coordinator's URL, e.g. http://127.0.0.1:50051 (https:// with TLS).
+    #[arg(long)]
+    coordinator: Option<String>,
+    /// The shared token.
+    #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// File holding the shared token.
+    #[arg(long)]
+    token_file: Option<PathBuf>,
+    /// PEM CA certificate to trust (TLS).
+    #[arg(long)]
+    tls_ca: Option<PathBuf>,
+    /// Name to expect in the coordinator's certificate [default: the URL's host].
+    #[arg(long)]
+    tls_domain: Option<String>,
+    /// Evaluations run at once [default: 1].
+    #[arg(long)]
+    slots: Option<usize>,
+    /// Name shown in the coordinator's logs [default: worker-<pid>].
+    #[arg(long)]
+    name: Option<String>,
+    /// Bytes of recently used policies kept [default: 536870912].
+    #[arg(long)]
+    policy_cache_bytes: Option<u64>,
+    /// Seconds a draining worker may finish its jobs before handing them back [default: 30].
+    #[arg(long)]
+    drain_grace: Option<f64>,
+    /// Keep serving after a run ends.
+    #[arg(long)]
+    stay: bool,
+    /// Largest gRPC message in bytes [default: 4194304].
+    #[arg(long)]
+    max_message_bytes: Option<usize>,
+}
+
+impl WorkerArgs {
+    fn worker_config(&self) -> Result<WorkerConfig, cursus_worker::config::WorkerConfigError> {
+        let flags = WorkerOptions {
+            version: None,
+            coordinator: self.coordinator.clone(),
+            token_file: self.token_file.clone(),
+            tls_ca: self.tls_ca.clone(),
+            tls_domain: self.tls_domain.clone(),
+            slots: self.slots,
+            name: self.name.clone(),
+            policy_cache_bytes: self.policy_cache_bytes,
+            drain_grace: self.drain_grace,
+            stay: self.stay.then_some(true),
+            max_message_bytes: self.max_message_bytes,
+        };
+        let options = match &self.config {
+            Some(path) => WorkerOptions::from_file(path)?.overridden_by(flags),
+            None => flags,
+        };
+        WorkerConfig::resolve(options, self.token.clone())
+    }
+}
+
+/// Runs `cursus worker`.
+pub fn run(args: WorkerArgs, log_format: &str) -> ExitCode {
+    logging::init(log_format, "info");
+    let config = match args.worker_config() {
+        Ok(config) => config,
+        Err(error) => return fail(&error),
+    };
+    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let result = runtime.block_on(async {
+        let shutdown = shutdown_signal::on_termination();
+        run_worker(config, shutdown).await
+    });
+    // Evaluations handed back may still run on blocking threads: do not wait for them.
+    runtime.shutdown_timeout(std::time::Duration::from_millis(100));
+    match result {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(error) => fail(&error),
+    }
+}

@@ -1,0 +1,379 @@
+//! The worker's main loop: `slots` loops of poll → fetch what is missing → evaluate on a blocking
+//! thread → stream the result back, one heartbeat loop, and the drain. On `shutdown` (SIGTERM) the
+//! slots stop polling, finish their jobs within the drain grace or hand them back, and the worker
+//! leaves; on `run_finished` it exits (or, with `stay`, waits for the next run).
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use cursus_common::evaluation::evaluate_encoded;
+use cursus_common::task_set::TaskSet;
+use cursus_proto::convert::{
+    curriculum_from_wire, failure_header, policy_digest, policy_ref, settings_from_wire,
+    task_set_from_wire, ConvertError, EvaluationNumbers,
+};
+use cursus_proto::v1::{self, result_chunk::Part};
+use cursus_proto::POLICY_CHUNK_BYTES;
+use rustc_hash::FxHashSet;
+use tokio::task::JoinSet;
+use tokio_stream::StreamExt;
+use tokio_util::sync::CancellationToken;
+use tonic::{Code, Status};
+use tracing::{info, warn};
+
+use crate::config::WorkerConfig;
+use crate::connection::{connect, CoordinatorClient};
+use crate::error::WorkerError;
+use crate::policy_store::PolicyStore;
+use crate::session::Session;
+use crate::task_set_store::{TaskSetKey, TaskSetStore};
+
+/// The largest policy a worker accepts from the coordinator (the codec's payload limit).
+const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
+
+/// How a worker ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkerExit {
+    /// The coordinator said the run is over.
+    RunFinished,
+    /// Shut down (SIGTERM): jobs finished or handed back, then left.
+    Drained {
+        /// Jobs handed back unfinished.
+        handed_back: usize,
+    },
+}
+
+struct Shared {
+    config: WorkerConfig,
+    client: CoordinatorClient,
+    session: Session,
+    policies: Mutex<PolicyStore>,
+    task_sets: Mutex<TaskSetStore>,
+    running: Mutex<FxHashSet<String>>,
+    shutdown: CancellationToken,
+    finished: CancellationToken,
+}
+
+/// Runs the worker until the run finishes or `shutdown` fires (then drains).
+pub async fn run_worker(
+    config: WorkerConfig,
+    shutdown: CancellationToken,
+) -> Result<WorkerExit, WorkerError> {
+    let client = connect(&config)?;
+    let shared = Arc::new(Shared {
+        session: Session::new(client.clone(), config.name.clone(), config.slots as u32),
+        policies: Mutex::new(PolicyStore::new(config.policy_cache_bytes)),
+        task_sets: Mutex::new(TaskSetStore::default()),
+        running: Mutex::new(FxHashSet::default()),
+        client,
+        config,
+        shutdown: shutdown.clone(),
+        finished: CancellationToken::new(),
+    });
+    if shared.session.registration(&shutdown).await?.is_none() {
+        return Ok(WorkerExit::Drained { handed_back: 0 });
+    }
+    let heartbeat = tokio::spawn(heartbeat_loop(shared.clone()));
+    let mut slots = JoinSet::new();
+    for slot in 0..shared.config.slots {
+        slots.spawn(slot_loop(shared.clone(), slot));
+    }
+    let mut handed_back = Vec::new();
+    let mut refusal = None;
+    while let Some(joined) = slots.join_next().await {
+        match joined.expect("a slot loop panicked") {
+            Ok(returned) => handed_back.extend(returned),
+            Err(error) => {
+                refusal.get_or_insert(error);
+                shared.finished.cancel();
+            }
+        }
+    }
+    heartbeat.abort();
+    if let Some(error) = refusal {
+        return Err(error);
+    }
+    if shared.finished.is_cancelled() && !shutdown.is_cancelled() {
+        info!(worker = %shared.config.name, "run finished: exiting");
+        return Ok(WorkerExit::RunFinished);
+    }
+    if let Some(registration) = shared.session.current() {
+        let mut client = shared.client.clone();
+        let leave = client.leave(v1::LeaveRequest {
+            worker_id: registration.worker_id,
+            returned_jobs: handed_back.clone(),
+        });
+        if let Err(error) = tokio::time::timeout(Duration::from_secs(2), leave).await {
+            warn!(worker = %shared.config.name, %error, "could not tell the coordinator that this worker leaves");
+        }
+    }
+    info!(worker = %shared.config.name, handed_back = handed_back.len(), "drained: left the coordinator");
+    Ok(WorkerExit::Drained {
+        handed_back: handed_back.len(),
+    })
+}
+
+async fn heartbeat_loop(shared: Arc<Shared>) {
+    loop {
+        let interval = shared
+            .session
+            .current()
+            .map_or(Duration::from_millis(200), |r| r.heartbeat_interval);
+        tokio::time::sleep(interval).await;
+        let Some(registration) = shared.session.current() else {
+            continue;
+        };
+        let running: Vec<String> = shared.running.lock().expect("running lock").iter().cloned().collect();
+        let request = v1::HeartbeatRequest {
+            worker_id: registration.worker_id.clone(),
+            running_jobs: running,
+        };
+        if let Ok(reply) = shared.client.clone().heartbeat(request).await {
+            if !reply.into_inner().known {
+                info!(worker = %shared.config.name, "the coordinator does not know this worker: registering again");
+                shared.session.invalidate(registration.generation);
+            }
+        }
+    }
+}
+
+/// One slot: returns the jobs it handed back.
+async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, WorkerError> {
+    let mut handed_back = Vec::new();
+    let mut backoff = Duration::from_millis(50);
+    loop {
+        if shared.shutdown.is_cancelled() || shared.finished.is_cancelled() {
+            return Ok(handed_back);
+        }
+        let Some(registration) = shared.session.registration(&shared.shutdown).await? else {
+            return Ok(handed_back);
+        };
+        let request = v1::PollWorkRequest {
+            worker_id: registration.worker_id.clone(),
+            wait_ms: shared.config.poll_wait.as_millis() as u32,
+        };
+        let mut client = shared.client.clone();
+        let reply = tokio::select! {
+            reply = client.poll_work(request) => reply,
+            () = shared.shutdown.cancelled() => return Ok(handed_back),
+            () = shared.finished.cancelled() => return Ok(handed_back),
+        };
+        match reply {
+            Ok(reply) => {
+                backoff = Duration::from_millis(50);
+                let reply = reply.into_inner();
+                if reply.run_finished {
+                    if !shared.config.stay {
+                        shared.finished.cancel();
+                        return Ok(handed_back);
+                    }
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                    continue;
+                }
+                if let Some(assignment) = reply.assignment {
+                    if let Some(job) = run_assignment(&shared, &registration.worker_id, assignment).await {
+                        handed_back.push(job);
+                    }
+                }
+            }
+            Err(status) if status.code() == Code::NotFound => {
+                shared.session.invalidate(registration.generation);
+            }
+            Err(status) => {
+                if backoff == Duration::from_millis(50) {
+                    warn!(worker = %shared.config.name, slot, error = %status.message(), "poll failed: retrying");
+                }
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(Duration::from_secs(1));
+            }
+        }
+    }
+}
+
+/// What a job needs locally, prepared from an assignment.
+struct PreparedJob {
+    task_set: Arc<TaskSet>,
+    settings: cursus_common::settings::EvaluationSettings,
+    node: cursus_common::curriculum::Curriculum,
+    label: String,
+    seed: u64,
+    parent: Arc<Vec<u8>>,
+}
+
+/// Why a job could not be prepared.
+enum PrepareError {
+    /// The assignment is malformed: reported as a failed evaluation.
+    Convert(ConvertError),
+    /// A fetch failed (the coordinator went away, or the job is gone).
+    Fetch(Status),
+}
+
+impl From<ConvertError> for PrepareError {
+    fn from(error: ConvertError) -> Self {
+        PrepareError::Convert(error)
+    }
+}
+
+impl From<Status> for PrepareError {
+    fn from(status: Status) -> Self {
+        PrepareError::Fetch(status)
+    }
+}
+
+/// Runs one assignment to its end; returns its job id if it was handed back (drain grace over).
+async fn run_assignment(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignment) -> Option<String> {
+    let job_id = assignment.job_id.clone();
+    let run_id = assignment.run_id.clone();
+    let prepared = match prepare(shared, worker_id, assignment).await {
+        Ok(prepared) => prepared,
+        Err(PrepareError::Convert(error)) => {
+            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, %error, "malformed assignment");
+            submit(shared, failure_header(worker_id, &job_id, error.to_string()), None).await;
+            return None;
+        }
+        Err(PrepareError::Fetch(status)) => {
+            // The job is gone or the coordinator is away; a restarted coordinator reassigns it.
+            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, error = %status.message(), "cannot fetch what the job needs: dropped");
+            return None;
+        }
+    };
+    shared.running.lock().expect("running lock").insert(job_id.clone());
+    let started = Instant::now();
+    let evaluation = {
+        let prepared = Arc::new(prepared);
+        let inputs = prepared.clone();
+        let task = tokio::task::spawn_blocking(move || {
+            evaluate_encoded(&inputs.task_set, &inputs.settings, &inputs.node, &inputs.parent, inputs.seed)
+        });
+        let drain_over = async {
+            shared.shutdown.cancelled().await;
+            tokio::time::sleep(shared.config.drain_grace).await;
+        };
+        tokio::select! {
+            joined = task => Some((joined, prepared)),
+            () = drain_over => None,
+        }
+    };
+    shared.running.lock().expect("running lock").remove(&job_id);
+    let Some((joined, prepared)) = evaluation else {
+        info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
+        return Some(job_id);
+    };
+    let seconds = started.elapsed().as_secs_f64();
+    match joined {
+        Ok(Ok((evaluation, child))) => {
+            let numbers = EvaluationNumbers::of(&evaluation);
+            let child = Arc::new(child);
+            let reference = policy_ref(&child);
+            shared.policies.lock().expect("policy lock").insert(reference.digest.clone(), child.clone());
+            info!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
+            submit(shared, numbers.to_header(worker_id, &job_id, reference), Some(child)).await;
+        }
+        Ok(Err(error)) => {
+            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
+            submit(shared, failure_header(worker_id, &job_id, error.to_string()), None).await;
+        }
+        Err(panic) => {
+            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, error = %panic, "evaluation panicked");
+            submit(shared, failure_header(worker_id, &job_id, format!("the evaluation panicked: {panic}")), None).await;
+        }
+    }
+    None
+}
+
+async fn prepare(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignment) -> Result<PreparedJob, PrepareError> {
+    let evaluation = assignment.evaluation.ok_or(ConvertError::Missing("evaluation"))?;
+    let reference = evaluation.task_set.ok_or(ConvertError::Missing("evaluation.task_set"))?;
+    let task_set = task_set(shared, worker_id, &reference).await?;
+    if task_set.kind.name() != evaluation.domain {
+        return Err(ConvertError::Invalid { field: "domain", reason: format!("`{}` differs from the task set's", evaluation.domain) }.into());
+    }
+    let settings = settings_from_wire(
+        evaluation.settings.as_ref().ok_or(ConvertError::Missing("evaluation.settings"))?,
+        task_set.kind,
+    )?;
+    let node = curriculum_from_wire(&task_set, &evaluation.curriculum)?;
+    let parent_ref = evaluation.parent_policy.ok_or(ConvertError::Missing("evaluation.parent_policy"))?;
+    let parent = policy(shared, worker_id, &parent_ref).await?;
+    let label = if node.is_empty() { "root".to_string() } else { evaluation.curriculum.join("-") };
+    Ok(PreparedJob {
+        task_set,
+        settings,
+        node,
+        label,
+        seed: evaluation.seed,
+        parent,
+    })
+}
+
+async fn task_set(shared: &Arc<Shared>, worker_id: &str, reference: &v1::TaskSetRef) -> Result<Arc<TaskSet>, PrepareError> {
+    let key: TaskSetKey = (
+        reference.content_digest.clone(),
+        reference.has_selection.then(|| reference.selected_sources.clone()),
+    );
+    if let Some(set) = shared.task_sets.lock().expect("task set lock").get(&key) {
+        return Ok(set);
+    }
+    let content = shared
+        .client
+        .clone()
+        .fetch_task_set(v1::FetchTaskSetRequest {
+            worker_id: worker_id.to_string(),
+            content_digest: reference.content_digest.clone(),
+        })
+        .await?
+        .into_inner();
+    let set = Arc::new(task_set_from_wire(content, reference)?);
+    shared.task_sets.lock().expect("task set lock").insert(key, set.clone());
+    Ok(set)
+}
+
+async fn policy(shared: &Arc<Shared>, worker_id: &str, reference: &v1::PolicyRef) -> Result<Arc<Vec<u8>>, PrepareError> {
+    if let Some(bytes) = shared.policies.lock().expect("policy lock").get(&reference.digest) {
+        return Ok(bytes);
+    }
+    if reference.size_bytes > MAX_POLICY_BYTES {
+        return Err(ConvertError::Invalid { field: "parent_policy.size_bytes", reason: format!("{} exceeds {MAX_POLICY_BYTES}", reference.size_bytes) }.into());
+    }
+    let mut stream = shared
+        .client
+        .clone()
+        .fetch_policy(v1::FetchPolicyRequest {
+            worker_id: worker_id.to_string(),
+            digest: reference.digest.clone(),
+        })
+        .await?
+        .into_inner();
+    let mut bytes = Vec::with_capacity(reference.size_bytes as usize);
+    while let Some(chunk) = stream.next().await {
+        let chunk = chunk?;
+        if (bytes.len() + chunk.data.len()) as u64 > reference.size_bytes {
+            return Err(ConvertError::Invalid { field: "parent_policy", reason: "more bytes than declared".into() }.into());
+        }
+        bytes.extend_from_slice(&chunk.data);
+    }
+    if bytes.len() as u64 != reference.size_bytes || policy_digest(&bytes) != reference.digest {
+        return Err(ConvertError::Invalid { field: "parent_policy", reason: "bytes do not match the digest and size".into() }.into());
+    }
+    let bytes = Arc::new(bytes);
+    shared.policies.lock().expect("policy lock").insert(reference.digest.clone(), bytes.clone());
+    Ok(bytes)
+}
+
+/// Streams a result: the header, then the child policy in chunks of at most 1 MiB.
+async fn submit(shared: &Arc<Shared>, header: v1::ResultHeader, child: Option<Arc<Vec<u8>>>) {
+    let job_id = header.job_id.clone();
+    let mut chunks = vec![v1::ResultChunk { part: Some(Part::Header(header)) }];
+    if let Some(child) = child {
+        chunks.extend(child.chunks(POLICY_CHUNK_BYTES).map(|data| v1::ResultChunk {
+            part: Some(Part::PolicyData(data.to_vec())),
+        }));
+    }
+    match shared.client.clone().submit_result(tokio_stream::iter(chunks)).await {
+        Ok(reply) if !reply.get_ref().accepted => {
+            info!(worker = %shared.config.name, job = %job_id, "result not needed: the job was done elsewhere");
+        }
+        Ok(_) => {}
+        Err(status) => warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "result not delivered"),
+    }
+}

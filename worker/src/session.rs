@@ -1,0 +1,123 @@
+//! The worker's registration: registers with backoff until the coordinator answers, and again
+//! after the coordinator says it does not know the worker (it restarted, or declared it dead).
+//! Each registration has a generation so that concurrent slots re-register only once.
+
+use std::sync::Mutex;
+use std::time::Duration;
+
+use cursus_proto::v1;
+use cursus_proto::PROTOCOL_VERSION;
+use tokio_util::sync::CancellationToken;
+use tonic::Code;
+use tracing::{info, warn};
+
+use crate::connection::CoordinatorClient;
+use crate::error::WorkerError;
+
+/// One registration.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Registration {
+    /// The id the coordinator gave.
+    pub worker_id: String,
+    /// Counts registrations of this process.
+    pub generation: u64,
+    /// How often to heartbeat.
+    pub heartbeat_interval: Duration,
+}
+
+/// The current registration, shared by the slots and the heartbeat.
+pub struct Session {
+    client: CoordinatorClient,
+    name: String,
+    slots: u32,
+    current: Mutex<Option<Registration>>,
+    registering: tokio::sync::Mutex<u64>,
+}
+
+impl Session {
+    /// A session not yet registered.
+    pub fn new(client: CoordinatorClient, name: String, slots: u32) -> Self {
+        Session {
+            client,
+            name,
+            slots,
+            current: Mutex::new(None),
+            registering: tokio::sync::Mutex::new(0),
+        }
+    }
+
+    /// The current registration, if any (without registering).
+    pub fn current(&self) -> Option<Registration> {
+        self.current.lock().expect("session lock").clone()
+    }
+
+    /// Forgets registration `generation` (the next call to [`Session::registration`] registers again).
+    pub fn invalidate(&self, generation: u64) {
+        let mut current = self.current.lock().expect("session lock");
+        if current.as_ref().is_some_and(|r| r.generation == generation) {
+            *current = None;
+        }
+    }
+
+    /// The current registration, registering (with backoff) if there is none. `None` if
+    /// `stop` fires first; an error if the coordinator refuses the worker for good.
+    pub async fn registration(
+        &self,
+        stop: &CancellationToken,
+    ) -> Result<Option<Registration>, WorkerError> {
+        if let Some(registration) = self.current() {
+            return Ok(Some(registration));
+        }
+        let mut generation = self.registering.lock().await;
+        if let Some(registration) = self.current() {
+            return Ok(Some(registration));
+        }
+        let mut backoff = Duration::from_millis(50);
+        let mut warned = false;
+        loop {
+            let request = v1::RegisterRequest {
+                protocol_version: PROTOCOL_VERSION,
+                worker_name: self.name.clone(),
+                slots: self.slots,
+            };
+            let mut client = self.client.clone();
+            let reply = tokio::select! {
+                reply = client.register(request) => reply,
+                () = stop.cancelled() => return Ok(None),
+            };
+            match reply {
+                Ok(reply) => {
+                    let reply = reply.into_inner();
+                    *generation += 1;
+                    let registration = Registration {
+                        worker_id: reply.worker_id,
+                        generation: *generation,
+                        heartbeat_interval: Duration::from_millis(u64::from(reply.heartbeat_interval_ms.max(10))),
+                    };
+                    info!(worker = %self.name, worker_id = %registration.worker_id, "registered with the coordinator");
+                    *self.current.lock().expect("session lock") = Some(registration.clone());
+                    return Ok(Some(registration));
+                }
+                Err(status)
+                    if matches!(
+                        status.code(),
+                        Code::Unauthenticated | Code::FailedPrecondition | Code::InvalidArgument | Code::PermissionDenied
+                    ) =>
+                {
+                    return Err(WorkerError::Refused(status.message().to_string()));
+                }
+                Err(status) => {
+                    if !warned {
+                        warn!(worker = %self.name, error = %status.message(), "coordinator not reachable: retrying");
+                        warned = true;
+                    }
+                    tokio::select! {
+                        () = tokio::time::sleep(backoff) => {}
+                        () = stop.cancelled() => return Ok(None),
+                    }
+                    backoff = (backoff * 2).min(Duration::from_secs(1));
+                }
+            }
+        }
+    }
+}
