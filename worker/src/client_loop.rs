@@ -295,7 +295,7 @@ async fn prepare(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignme
     let node = curriculum_from_wire(&task_set, &evaluation.curriculum)?;
     let parent_ref = evaluation.parent_policy.ok_or(ConvertError::Missing("evaluation.parent_policy"))?;
     let parent = policy(shared, worker_id, &parent_ref).await?;
-    let label = if node.is_empty() { "root".to_string() } else { evaluation.curriculum.join("-") };
+    let label = format!("[{}]", evaluation.curriculum.join(","));
     Ok(PreparedJob {
         task_set,
         settings,

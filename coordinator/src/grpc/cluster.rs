@@ -29,7 +29,7 @@ pub type JobId = String;
 pub struct JobSpec {
     /// The node.
     pub node: Curriculum,
-    /// Its names joined with `-` (for logs; `root` for the root).
+    /// The node as log lines name it, `[a,b]`.
     pub label: String,
     /// The node seed.
     pub seed: u64,

@@ -66,12 +66,9 @@ impl GrpcEvaluator {
     }
 }
 
-/// A node's task names joined with `-`; `root` for the root.
+/// A node as the driver's log lines name it: `[a,b]` (`[]` for the root).
 pub fn node_label(task_set: &TaskSet, node: &cursus_common::curriculum::Curriculum) -> String {
-    if node.is_empty() {
-        return "root".to_string();
-    }
-    task_set.names_of(node).join("-")
+    crate::driver::names(task_set, node)
 }
 
 impl Evaluator for GrpcEvaluator {

@@ -1,0 +1,180 @@
+//! Distributed runs with real `cursus coordinator` and `cursus worker` processes: the result equals
+//! `cursus run`'s with the same settings — with two workers, with a worker joining mid-run, with
+//! policies over 16 MiB, over TLS, and with a worker drained by SIGTERM; and a run without workers
+//! fails with a clear error after the grace period.
+
+mod distributed_support;
+
+use std::time::Duration;
+
+use distributed_support::{coordinator, evaluations, local_run, worker, Process, TOKEN};
+
+const MINUTE: Duration = Duration::from_secs(60);
+
+fn coordinator_args<'a>(dir: &'a std::path::Path, run: &[&'a str]) -> Vec<String> {
+    let mut args: Vec<String> = run.iter().map(|s| s.to_string()).collect();
+    args.extend(
+        [
+            "--cache-dir",
+            dir.join("cache").to_str().unwrap(),
+            "--output",
+            dir.join("distributed.json").to_str().unwrap(),
+            "--worker-timeout",
+            "2",
+            "--status-interval",
+            "1",
+        ]
+        .map(String::from),
+    );
+    args
+}
+
+fn as_strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+#[test]
+fn two_workers_give_the_local_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = ["--budget", "1M"];
+    let args = coordinator_args(dir.path(), &run);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let a = worker(dir.path(), port, "a", &[]);
+    let b = worker(dir.path(), port, "b", &["--slots", "2"]);
+    let (status, stdout, log) = coordinator.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    assert!(stdout.contains("best curriculum:") && stdout.contains("spent:"), "{stdout}");
+    assert!(log.iter().any(|line| line.contains("status") && line.contains("workers_alive=")));
+    for worker in [a, b] {
+        let name = worker.name.clone();
+        let (status, _, log) = worker.wait_exit(Duration::from_secs(10));
+        assert!(status.success(), "worker {name} exits 0 on run_finished");
+        assert!(log.iter().any(|line| line.contains("evaluation finished")), "worker {name} did work");
+    }
+    let local = local_run(dir.path(), &run);
+    let distributed = evaluations(&dir.path().join("distributed.json"));
+    assert!(distributed.len() > 30);
+    assert_eq!(distributed, evaluations(&local));
+}
+
+#[test]
+fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = ["--budget", "unlimited"];
+    let args = coordinator_args(dir.path(), &run);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let _first = worker(dir.path(), port, "first", &[]);
+    coordinator.wait_for(&["node committed"], 40, MINUTE);
+    let late = worker(dir.path(), port, "late", &[]);
+    let (status, _, log) = coordinator.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    let (_, _, late_log) = late.wait_exit(Duration::from_secs(10));
+    assert!(late_log.iter().any(|line| line.contains("evaluation finished")), "the late worker did work");
+    let local = local_run(dir.path(), &run);
+    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+}
+
+#[test]
+fn policies_over_16_mib_cross_the_wire() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = dir.path().join("big.txt");
+    std::fs::write(
+        &tasks,
+        "sources a b c\npolicy-bytes 17000000\nsource-steps 1000\ntarget-steps 4000\nutility a 1\nutility b 2\nutility c -1\n",
+    )
+    .unwrap();
+    let tasks = tasks.to_str().unwrap().to_string();
+    let run = ["--domain", "synthetic", "--tasks", &tasks, "--budget", "25k", "--max-length", "2"];
+    let args = coordinator_args(dir.path(), &run);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let _a = worker(dir.path(), port, "a", &[]);
+    let _b = worker(dir.path(), port, "b", &[]);
+    let (status, _, log) = coordinator.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    let local = local_run(dir.path(), &run);
+    let distributed = evaluations(&dir.path().join("distributed.json"));
+    assert!(distributed.len() >= 4);
+    assert_eq!(distributed, evaluations(&local));
+    let cache_bytes: u64 = walk_size(&dir.path().join("cache"));
+    assert!(cache_bytes > 16 << 20, "the cache holds the >16 MiB policies ({cache_bytes} bytes)");
+}
+
+fn walk_size(path: &std::path::Path) -> u64 {
+    std::fs::read_dir(path)
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|entry| {
+                    let meta = entry.metadata().unwrap();
+                    if meta.is_dir() {
+                        walk_size(&entry.path())
+                    } else {
+                        meta.len()
+                    }
+                })
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn without_workers_the_run_fails_clearly_after_the_grace_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = coordinator_args(dir.path(), &["--budget", "1M"]);
+    args.extend(["--no-worker-grace", "1"].map(String::from));
+    let (coordinator, _) = coordinator(dir.path(), &as_strs(&args));
+    let (status, _, log) = coordinator.wait_exit(Duration::from_secs(20));
+    assert!(!status.success());
+    let log = log.join("\n");
+    assert!(log.contains("no live worker: waiting"), "{log}");
+    assert!(log.contains("no live worker for 1 s (grace period)"), "{log}");
+}
+
+#[test]
+fn a_tls_run_gives_the_local_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let certified = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let cert = dir.path().join("cert.pem");
+    let key = dir.path().join("key.pem");
+    std::fs::write(&cert, certified.cert.pem()).unwrap();
+    std::fs::write(&key, certified.signing_key.serialize_pem()).unwrap();
+    let run = ["--budget", "300k"];
+    let mut args = coordinator_args(dir.path(), &run);
+    args.extend(["--tls-cert", cert.to_str().unwrap(), "--tls-key", key.to_str().unwrap()].map(String::from));
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let url = format!("https://localhost:{port}");
+    let _worker = Process::spawn(
+        "tls-worker",
+        dir.path(),
+        &["worker", "--coordinator", &url, "--tls-ca", cert.to_str().unwrap(), "--name", "tls"],
+    );
+    let plain = worker(dir.path(), port, "plain", &[]);
+    let (status, _, log) = coordinator.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    assert!(log.iter().any(|line| line.contains("worker joined") && line.contains("worker=tls")));
+    assert!(!log.iter().any(|line| line.contains("worker joined") && line.contains("worker=plain")), "a plain-text worker cannot join a TLS coordinator");
+    drop(plain);
+    let local = local_run(dir.path(), &run);
+    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+    let _ = TOKEN;
+}
+
+#[test]
+fn sigterm_drains_a_worker_and_the_run_still_completes() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = ["--budget", "unlimited"];
+    let args = coordinator_args(dir.path(), &run);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let leaving = worker(dir.path(), port, "leaving", &["--drain-grace", "5"]);
+    let _staying = worker(dir.path(), port, "staying", &[]);
+    coordinator.wait_for(&["node committed"], 60, MINUTE);
+    leaving.signal(libc::SIGTERM);
+    let (status, _, leaving_log) = leaving.wait_exit(Duration::from_secs(10));
+    assert!(status.success(), "a drained worker exits 0");
+    assert!(leaving_log.iter().any(|line| line.contains("drained")), "{}", leaving_log.join("\n"));
+    coordinator.wait_for(&["worker left", "worker=leaving"], 1, Duration::from_secs(5));
+    let (status, _, log) = coordinator.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    let local = local_run(dir.path(), &run);
+    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+}

@@ -1,0 +1,213 @@
+//! Helpers of the distributed integration tests: real `cursus` processes with their logs captured,
+//! waits bounded in time, and results-file comparison.
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+pub const TOKEN: &str = "test-token-7f3a";
+
+/// A running `cursus` process whose stderr (the log) is collected line by line.
+pub struct Process {
+    pub name: String,
+    child: Child,
+    log: Arc<(Mutex<Vec<String>>, Condvar)>,
+}
+
+impl Process {
+    pub fn spawn(name: &str, dir: &Path, args: &[&str]) -> Process {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_cursus"))
+            .args(args)
+            .current_dir(dir)
+            .env("CURSUS_TOKEN", TOKEN)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("cursus starts");
+        let log = Arc::new((Mutex::new(Vec::new()), Condvar::new()));
+        let stderr = child.stderr.take().expect("piped");
+        let sink = log.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let (lines, changed) = &*sink;
+                lines.lock().unwrap().push(line);
+                changed.notify_all();
+            }
+        });
+        Process {
+            name: name.to_string(),
+            child,
+            log,
+        }
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+
+    /// Lines of the log so far.
+    pub fn lines(&self) -> Vec<String> {
+        self.log.0.lock().unwrap().clone()
+    }
+
+    /// How many log lines contain every one of `needles`.
+    pub fn count(&self, needles: &[&str]) -> usize {
+        self.lines()
+            .iter()
+            .filter(|line| needles.iter().all(|needle| line.contains(needle)))
+            .count()
+    }
+
+    /// Waits until `count` log lines contain every one of `needles`; returns the last such line.
+    pub fn wait_for(&self, needles: &[&str], count: usize, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        let (lines, changed) = &*self.log;
+        let mut guard = lines.lock().unwrap();
+        loop {
+            let matching: Vec<&String> = guard
+                .iter()
+                .filter(|line| needles.iter().all(|needle| line.contains(needle)))
+                .collect();
+            if matching.len() >= count {
+                return matching[count - 1].clone();
+            }
+            let now = Instant::now();
+            assert!(
+                now < deadline,
+                "{}: no {count} log lines with {needles:?} within {timeout:?}; log:\n{}",
+                self.name,
+                guard.join("\n")
+            );
+            guard = changed.wait_timeout(guard, deadline - now).unwrap().0;
+        }
+    }
+
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: sending a signal to our own child process.
+        let result = unsafe { libc::kill(self.pid(), signal) };
+        assert_eq!(result, 0, "kill({}, {signal})", self.pid());
+    }
+
+    /// Waits for the process to exit; returns its status and stdout.
+    pub fn wait_exit(mut self, timeout: Duration) -> (ExitStatus, String, Vec<String>) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                let mut stdout = String::new();
+                if let Some(mut out) = self.child.stdout.take() {
+                    std::io::Read::read_to_string(&mut out, &mut stdout).unwrap();
+                }
+                std::thread::sleep(Duration::from_millis(50));
+                let lines = self.lines();
+                return (status, stdout, lines);
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!(
+                    "{} did not exit within {timeout:?}; log:\n{}",
+                    self.name,
+                    self.lines().join("\n")
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts a coordinator on a free port; returns it and its port.
+pub fn coordinator(dir: &Path, args: &[&str]) -> (Process, u16) {
+    let mut all = vec!["coordinator", "--listen", "127.0.0.1:0"];
+    all.extend_from_slice(args);
+    coordinator_at(dir, &all)
+}
+
+/// Starts a coordinator with exactly `args` (which include `coordinator` and `--listen`).
+pub fn coordinator_at(dir: &Path, args: &[&str]) -> (Process, u16) {
+    let process = Process::spawn("coordinator", dir, args);
+    let line = process.wait_for(&["listening", "address="], 1, Duration::from_secs(20));
+    let port = line
+        .split("address=")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|address| address.rsplit(':').next())
+        .and_then(|port| port.parse().ok())
+        .unwrap_or_else(|| panic!("no port in {line}"));
+    (process, port)
+}
+
+/// Starts a worker named `name` for the coordinator on `port`.
+pub fn worker(dir: &Path, port: u16, name: &str, extra: &[&str]) -> Process {
+    let url = format!("http://127.0.0.1:{port}");
+    let mut args = vec!["worker", "--coordinator", &url, "--name", name];
+    args.extend_from_slice(extra);
+    Process::spawn(name, dir, &args)
+}
+
+/// A port that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The evaluations of a results file without the fields that may differ between runs with the
+/// same settings (`from_cache`).
+pub fn evaluations(path: &Path) -> Vec<serde_json::Value> {
+    let file = results(path);
+    file["evaluations"]
+        .as_array()
+        .expect("evaluations")
+        .iter()
+        .map(|evaluation| {
+            let mut evaluation = evaluation.clone();
+            evaluation.as_object_mut().unwrap().remove("from_cache");
+            evaluation
+        })
+        .collect()
+}
+
+pub fn results(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|error| panic!("results file {}: {error}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// Runs `cursus run` with `args` (plus a fresh cache and output in `dir`); returns the results path.
+pub fn local_run(dir: &Path, args: &[&str]) -> PathBuf {
+    let output = dir.join("local.json");
+    let cache = dir.join("local-cache");
+    let mut all = vec!["run", "--cache-dir", cache.to_str().unwrap(), "--output", output.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let status = Command::new(env!("CARGO_BIN_EXE_cursus"))
+        .args(&all)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success(), "cursus run {all:?}");
+    output
+}
+
+/// The `node=[...]` field of a log line.
+pub fn node_of(line: &str) -> String {
+    line.split("node=")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .unwrap_or_default()
+        .trim_matches('"')
+        .to_string()
+}
