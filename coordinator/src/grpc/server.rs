@@ -27,6 +27,8 @@ use crate::run_config::RunConfig;
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
 /// How long finished polls are still answered after the run, so that workers learn it is over.
 const FINISH_LINGER: Duration = Duration::from_millis(500);
+/// How long the server may take to close its connections after the run.
+const SERVER_STOP_GRACE: Duration = Duration::from_secs(2);
 
 /// Why the coordinator failed.
 #[derive(Debug, thiserror::Error)]
@@ -144,10 +146,12 @@ pub async fn run_coordinator(
     cluster.with(|state| state.finish());
     tokio::time::sleep(FINISH_LINGER).await;
     server_stop.cancel();
-    match server.await {
-        Ok(Ok(())) => {}
-        Ok(Err(error)) => warn!(run = %run_id, %error, "gRPC server ended with an error"),
-        Err(error) => warn!(run = %run_id, %error, "gRPC server task failed"),
+    // A connection whose peer stopped responding never closes gracefully: wait a bounded time.
+    match tokio::time::timeout(SERVER_STOP_GRACE, server).await {
+        Ok(Ok(Ok(()))) => {}
+        Ok(Ok(Err(error))) => warn!(run = %run_id, %error, "gRPC server ended with an error"),
+        Ok(Err(error)) => warn!(run = %run_id, %error, "gRPC server task failed"),
+        Err(_) => warn!(run = %run_id, "connections still open after the run: closing them"),
     }
     Ok(result?)
 }
