@@ -1,0 +1,176 @@
+//! Security and bad input against a real coordinator process, with raw gRPC clients: calls without
+//! the right token are refused (and a worker with a wrong token exits with a clear error), a worker
+//! of another protocol version is refused with both versions named, malformed and oversized
+//! messages are rejected while the server keeps serving, and the gRPC health service answers.
+
+mod distributed_support;
+
+use std::time::Duration;
+
+use bytes::{Buf, BufMut};
+use cursus_proto::v1::coordinator_client::CoordinatorClient;
+use cursus_proto::v1::{self, result_chunk::Part};
+use distributed_support::{coordinator, worker, TOKEN};
+use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
+use tonic::transport::Channel;
+use tonic::{Code, Request, Status};
+
+/// Sends and receives raw bytes: lets a test put any bytes on the wire.
+#[derive(Default)]
+struct RawCodec;
+struct RawEncoder;
+struct RawDecoder;
+
+impl Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawEncoder;
+    type Decoder = RawDecoder;
+    fn encoder(&mut self) -> RawEncoder {
+        RawEncoder
+    }
+    fn decoder(&mut self) -> RawDecoder {
+        RawDecoder
+    }
+}
+
+impl Encoder for RawEncoder {
+    type Item = Vec<u8>;
+    type Error = Status;
+    fn encode(&mut self, item: Vec<u8>, dst: &mut EncodeBuf<'_>) -> Result<(), Status> {
+        dst.put_slice(&item);
+        Ok(())
+    }
+}
+
+impl Decoder for RawDecoder {
+    type Item = Vec<u8>;
+    type Error = Status;
+    fn decode(&mut self, src: &mut DecodeBuf<'_>) -> Result<Option<Vec<u8>>, Status> {
+        let length = src.remaining();
+        Ok(Some(src.copy_to_bytes(length).to_vec()))
+    }
+}
+
+fn with_token<T>(message: T, token: Option<&str>) -> Request<T> {
+    let mut request = Request::new(message);
+    if let Some(token) = token {
+        request
+            .metadata_mut()
+            .insert("authorization", format!("Bearer {token}").parse().unwrap());
+    }
+    request
+}
+
+fn register(version: u32, name: &str) -> v1::RegisterRequest {
+    v1::RegisterRequest {
+        protocol_version: version,
+        worker_name: name.to_string(),
+        slots: 1,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let (coordinator, port) = coordinator(
+        dir.path(),
+        &[
+            "--budget", "1M", "--cache-dir", cache.to_str().unwrap(), "--worker-timeout", "60",
+            "--no-worker-grace", "120", "--max-message-bytes", "2097152",
+        ],
+    );
+    let channel = Channel::from_shared(format!("http://127.0.0.1:{port}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut client = CoordinatorClient::new(channel.clone()).max_encoding_message_size(64 << 20);
+
+    // Tokens.
+    for token in [None, Some("wrong"), Some("test-token-7f3")] {
+        let status = client.register(with_token(register(1, "intruder"), token)).await.unwrap_err();
+        assert_eq!(status.code(), Code::Unauthenticated, "{token:?}: {status:?}");
+    }
+    let reply = client.register(with_token(register(1, "good"), Some(TOKEN))).await.unwrap();
+    assert!(!reply.get_ref().worker_id.is_empty());
+
+    // Protocol version.
+    let status = client.register(with_token(register(2, "future"), Some(TOKEN))).await.unwrap_err();
+    assert_eq!(status.code(), Code::FailedPrecondition);
+    assert!(
+        status.message().contains("cursus.v2") && status.message().contains("cursus.v1"),
+        "{}",
+        status.message()
+    );
+
+    // Malformed bytes: a length-delimited field claiming far more bytes than there are.
+    let mut raw = tonic::client::Grpc::new(channel.clone());
+    raw.ready().await.unwrap();
+    let path = tonic::codegen::http::uri::PathAndQuery::from_static("/cursus.v1.Coordinator/Register");
+    let status = raw
+        .unary(with_token(vec![0x12, 0xff, 0xff, 0xff, 0x0f, b'x'], Some(TOKEN)), path, RawCodec)
+        .await
+        .unwrap_err();
+    assert_ne!(status.code(), Code::Ok);
+    assert!(status.message().to_lowercase().contains("decode"), "{status:?}");
+
+    // Oversized: a 3 MiB message against a 2 MiB limit.
+    let status = client
+        .register(with_token(register(1, &"n".repeat(3 << 20)), Some(TOKEN)))
+        .await
+        .unwrap_err();
+    assert!(matches!(status.code(), Code::OutOfRange | Code::ResourceExhausted), "{status:?}");
+
+    // A result declaring a policy beyond the limit, and one whose bytes do not match.
+    let worker_id = reply.get_ref().worker_id.clone();
+    let header = |size: u64| v1::ResultChunk {
+        part: Some(Part::Header(v1::ResultHeader {
+            worker_id: worker_id.clone(),
+            job_id: "nope".into(),
+            child_policy: Some(v1::PolicyRef { digest: "00".into(), format: "x".into(), size_bytes: size }),
+            ..Default::default()
+        })),
+    };
+    let status = client
+        .submit_result(with_token(tokio_stream::iter(vec![header(1 << 40)]), Some(TOKEN)))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::ResourceExhausted, "{status:?}");
+    let chunks = vec![header(3), v1::ResultChunk { part: Some(Part::PolicyData(vec![1, 2, 3])) }];
+    let status = client
+        .submit_result(with_token(tokio_stream::iter(chunks), Some(TOKEN)))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::DataLoss, "{status:?}");
+    let status = client
+        .submit_result(with_token(tokio_stream::iter(Vec::<v1::ResultChunk>::new()), Some(TOKEN)))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+
+    // Still serving: a valid call works and health says SERVING, overall and for the service.
+    let reply = client.register(with_token(register(1, "after"), Some(TOKEN))).await.unwrap();
+    assert!(!reply.get_ref().worker_id.is_empty());
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel.clone());
+    for service in ["", "cursus.v1.Coordinator"] {
+        let status = health
+            .check(tonic_health::pb::HealthCheckRequest { service: service.into() })
+            .await
+            .unwrap()
+            .into_inner()
+            .status;
+        assert_eq!(status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32, "{service:?}");
+    }
+
+    // A worker process with the wrong token gives up with a clear message.
+    let intruder = worker(dir.path(), port, "intruder", &["--token", "wrong"]);
+    let (status, _, log) = tokio::task::spawn_blocking(move || intruder.wait_exit(Duration::from_secs(10)))
+        .await
+        .unwrap();
+    assert!(!status.success());
+    assert!(log.iter().any(|line| line.contains("refused") && line.contains("token")), "{}", log.join("\n"));
+    assert_eq!(coordinator.count(&["worker joined", "worker=intruder"]), 0);
+    drop(coordinator);
+}
