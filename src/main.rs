@@ -2,9 +2,12 @@
 //! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
 
 mod bench_command;
+mod coordinator_command;
 mod logging;
 mod run_command;
+mod shutdown_signal;
 mod tasks_command;
+mod worker_command;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,6 +33,10 @@ enum Command {
     /// Measure the speed targets: learning steps/s, the Python MiniGrid peer, search overhead per
     /// node, the full Block Dude tree with 1 and 2 workers, cache size (docs/benchmarks.md).
     Bench(bench_command::BenchArgs),
+    /// Run the same search as `run`, with the evaluations on `cursus worker` processes over gRPC.
+    Coordinator(Box<coordinator_command::CoordinatorArgs>),
+    /// Evaluate nodes for a coordinator (join by its address; leave at any time).
+    Worker(Box<worker_command::WorkerArgs>),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -53,6 +60,8 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
         Command::Bench(args) => bench_command::bench(args, &cli.log_format),
+        Command::Coordinator(args) => coordinator_command::run(*args, &cli.log_format),
+        Command::Worker(args) => worker_command::run(*args, &cli.log_format),
         Command::Tasks {
             command: TasksCommand::Check { files },
         } => tasks_command::check(&files),

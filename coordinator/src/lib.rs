@@ -13,11 +13,13 @@
 //! - [`run`]: `cursus run`, the main job.
 //! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for experiments.
 //! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`).
+//! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
 
 pub mod bench;
 pub mod cache;
 pub mod driver;
 pub mod evaluator;
+pub mod grpc;
 pub mod local_evaluator;
 pub mod node_record;
 pub mod results;
