@@ -12,12 +12,14 @@
 //! - [`results`]: the JSON results file.
 //! - [`run`]: `cursus run`, the main job.
 //! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for experiments.
+//! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (DESIGN §8).
 //! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`).
 
 pub mod bench;
 pub mod cache;
 pub mod driver;
 pub mod evaluator;
+pub mod experiment;
 pub mod local_evaluator;
 pub mod node_record;
 pub mod results;

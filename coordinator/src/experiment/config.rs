@@ -1,0 +1,331 @@
+//! The configuration of `cursus experiment`: the run settings it shares with `cursus run`
+//! ([`RunOptions`]: domain, tasks, sources, max length, workers, cache, evaluation settings) plus
+//! its own [`ExperimentOptions`] (seeds, generators, budget grid, fixed budget, output directory),
+//! resolved into one validated [`ExperimentConfig`].
+//!
+//! Defaults (DESIGN §8): seeds 1-5; all 25 generators; the budget unit is episodes for Block Dude
+//! (its fixed budget, 200 000, is in episodes, DESIGN §1) and steps otherwise; the grid is 20 points
+//! evenly spaced up to the full tree's cost (the largest over seeds), plus the fixed budget.
+
+use std::path::PathBuf;
+
+use cursus_common::settings::DomainKind;
+use cursus_common::task_set::hex;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+use crate::node_record::BudgetUnit;
+use crate::run_config::{default_budget, parse_budget, ConfigError, RunConfig, RunOptions};
+use crate::search::Generator;
+
+/// Points of the default budget grid (evenly spaced up to the full tree's cost).
+pub const DEFAULT_GRID_POINTS: usize = 20;
+
+/// The generators compared in figures 6.5–6.8 and Table 6.1 unless `--compare` says otherwise:
+/// the dissertation's pick and its two baselines as Table 6.1 names them.
+pub const DEFAULT_COMPARED_GENERATORS: [&str; 3] = [
+    "SourceTaskUtilityLazyDFS",
+    "RegretBeamSearch",
+    "PolicyChangeDFS",
+];
+
+/// The experiment's own options, as given; `None` = default.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ExperimentOptions {
+    /// Run seeds: `1-10`, `1,2,3` or a mix (`1-3,7`); default `1-5`.
+    pub seeds: Option<String>,
+    /// `all` or comma-separated generator names; default all 25.
+    pub generators: Option<String>,
+    /// Comma-separated budget grid (suffix k/M/G allowed); default: 20 points up to the tree's cost.
+    pub budgets: Option<String>,
+    /// The fixed budget of figures 6.6/6.8; default Block Dude 200 000, KeyCorridor 80 M.
+    pub fixed_budget: Option<String>,
+    /// The generators of figures 6.5–6.8 and Table 6.1; default the three of Table 6.1.
+    pub compare: Option<String>,
+    /// Output directory; default `.cursus/experiments/<domain>-<id>`.
+    pub output: Option<PathBuf>,
+}
+
+/// The budget grid: given, or derived from the evaluated trees.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BudgetGrid {
+    /// Exactly these budgets.
+    Given(Vec<u64>),
+    /// `points` budgets evenly spaced up to the largest full-tree cost over the seeds.
+    EvenlySpaced {
+        /// How many.
+        points: usize,
+    },
+}
+
+impl BudgetGrid {
+    /// The grid's budgets once the largest full-tree cost is known: k·cost/points for k = 1..points
+    /// (rounded up), or the given list; sorted, without duplicates.
+    pub fn budgets(&self, largest_tree_cost: u64) -> Vec<u64> {
+        let mut budgets = match self {
+            BudgetGrid::Given(budgets) => budgets.clone(),
+            BudgetGrid::EvenlySpaced { points } => (1..=*points as u64)
+                .map(|k| (largest_tree_cost as u128 * k as u128).div_ceil(*points as u128) as u64)
+                .collect(),
+        };
+        budgets.sort_unstable();
+        budgets.dedup();
+        budgets
+    }
+}
+
+/// A validated experiment configuration.
+#[derive(Debug, Clone)]
+pub struct ExperimentConfig {
+    /// Task set, settings, budget unit, max length, workers, cache directory (its generator,
+    /// budget, seed and output are not used).
+    pub run: RunConfig,
+    /// The run seeds, in the order given, without duplicates.
+    pub seeds: Vec<u64>,
+    /// Every generator replayed (the requested ones plus the compared ones), in `Generator::all()` order.
+    pub generators: Vec<Generator>,
+    /// The generators of figures 6.5–6.8 and Table 6.1, in the order given.
+    pub compared: Vec<Generator>,
+    /// The budget grid of the utility-vs-budget figures (the fixed budget is added to it).
+    pub grid: BudgetGrid,
+    /// The fixed budget of the learning-curve figures.
+    pub fixed_budget: u64,
+    /// The output directory.
+    pub output_dir: PathBuf,
+    /// A reproducible id of the experiment's settings.
+    pub id: String,
+}
+
+impl ExperimentConfig {
+    /// Applies the defaults and validates. `run` may leave the budget unit unset: the default is
+    /// episodes for Block Dude and steps otherwise.
+    pub fn resolve(run: RunOptions, options: ExperimentOptions) -> Result<Self, ConfigError> {
+        let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+        let domain_name = run.domain.clone().unwrap_or_else(|| "blockdude".into());
+        let budget_unit = run.budget_unit.clone().or_else(|| {
+            (DomainKind::from_name(&domain_name) == Some(DomainKind::BlockDude))
+                .then(|| "episodes".to_string())
+        });
+        let run = RunConfig::resolve(RunOptions {
+            budget_unit,
+            budget: Some("unlimited".into()),
+            ..run
+        })?;
+        let seeds = parse_seeds(options.seeds.as_deref().unwrap_or("1-5"))
+            .map_err(|reason| invalid("seeds", reason))?;
+        let requested = parse_generators(options.generators.as_deref().unwrap_or("all"))
+            .map_err(|reason| invalid("generators", reason))?;
+        let compared = match options.compare.as_deref() {
+            Some(text) => parse_generators(text),
+            None => parse_generators(&DEFAULT_COMPARED_GENERATORS.join(",")),
+        }
+        .map_err(|reason| invalid("compare", reason))?;
+        let generators: Vec<Generator> = Generator::all()
+            .into_iter()
+            .filter(|generator| requested.contains(generator) || compared.contains(generator))
+            .collect();
+        let grid = match options.budgets.as_deref() {
+            None => BudgetGrid::EvenlySpaced {
+                points: DEFAULT_GRID_POINTS,
+            },
+            Some(text) => BudgetGrid::Given(
+                parse_budget_list(text).map_err(|reason| invalid("budgets", reason))?,
+            ),
+        };
+        let fixed_budget = match options.fixed_budget.as_deref() {
+            None => default_fixed_budget(run.task_set.kind),
+            Some(text) => parse_budget(text)
+                .map_err(|reason| invalid("fixed-budget", reason))?
+                .ok_or_else(|| invalid("fixed-budget", "must be a number, not `unlimited`".into()))?,
+        };
+        let id = experiment_id(&run, &seeds, &generators, &compared, &grid, fixed_budget);
+        let output_dir = options.output.unwrap_or_else(|| {
+            PathBuf::from(format!(".cursus/experiments/{}-{id}", run.task_set.kind.name()))
+        });
+        Ok(ExperimentConfig {
+            run,
+            seeds,
+            generators,
+            compared,
+            grid,
+            fixed_budget,
+            output_dir,
+            id,
+        })
+    }
+
+    /// The budget unit.
+    pub fn unit(&self) -> BudgetUnit {
+        self.run.unit
+    }
+}
+
+/// DESIGN §8's fixed budget of figures 6.6/6.8: Block Dude 200 000 (episodes by default),
+/// KeyCorridor 80 000 000 (steps); the synthetic domain uses `cursus run`'s default budget. The number
+/// is read in whatever unit is chosen.
+pub fn default_fixed_budget(domain: DomainKind) -> u64 {
+    match domain {
+        DomainKind::BlockDude => 200_000,
+        DomainKind::KeyCorridor => 80_000_000,
+        DomainKind::Synthetic => default_budget(DomainKind::Synthetic),
+    }
+}
+
+/// `1-5`, `1,2,3`, `1-3,7`: distinct seeds in the order given.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim) {
+        let number = |digits: &str| {
+            digits
+                .trim()
+                .parse::<u64>()
+                .map_err(|_| format!("`{part}` is not a seed or a range of seeds like 1-10"))
+        };
+        let range = match part.split_once('-') {
+            Some((first, last)) => {
+                let (first, last) = (number(first)?, number(last)?);
+                if first > last {
+                    return Err(format!("the range `{part}` is empty"));
+                }
+                if last - first >= 100_000 {
+                    return Err(format!("the range `{part}` has more than 100000 seeds"));
+                }
+                first..=last
+            }
+            None => {
+                let seed = number(part)?;
+                seed..=seed
+            }
+        };
+        for seed in range {
+            if !seeds.contains(&seed) {
+                seeds.push(seed);
+            }
+        }
+    }
+    Ok(seeds)
+}
+
+/// `all` or comma-separated generator names, without duplicates, in the order given.
+pub fn parse_generators(text: &str) -> Result<Vec<Generator>, String> {
+    if text.trim() == "all" {
+        return Ok(Generator::all());
+    }
+    let mut generators = Vec::new();
+    for name in text.split(',').map(str::trim) {
+        let generator: Generator = name.parse().map_err(|error| format!("{error}"))?;
+        if !generators.contains(&generator) {
+            generators.push(generator);
+        }
+    }
+    Ok(generators)
+}
+
+/// `50k,100k,200000`: a list of whole budgets.
+pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
+    text.split(',')
+        .map(|part| parse_budget(part)?.ok_or_else(|| "`unlimited` is not a grid point".to_string()))
+        .collect()
+}
+
+/// Hash of everything that changes the experiment's results.
+fn experiment_id(
+    run: &RunConfig,
+    seeds: &[u64],
+    generators: &[Generator],
+    compared: &[Generator],
+    grid: &BudgetGrid,
+    fixed_budget: u64,
+) -> String {
+    #[derive(Serialize)]
+    struct Identity<'a> {
+        domain: &'static str,
+        task_set_digest: &'a str,
+        sources: &'a [String],
+        settings: &'a cursus_common::settings::EvaluationSettings,
+        unit: BudgetUnit,
+        max_length: usize,
+        seeds: &'a [u64],
+        generators: Vec<String>,
+        compared: Vec<String>,
+        grid: &'a BudgetGrid,
+        fixed_budget: u64,
+    }
+    let names = |list: &[Generator]| list.iter().map(|g| g.to_string()).collect();
+    let identity = Identity {
+        domain: run.task_set.kind.name(),
+        task_set_digest: &run.task_set.digest,
+        sources: &run.task_set.source_names,
+        settings: &run.settings,
+        unit: run.unit,
+        max_length: run.max_length,
+        seeds,
+        generators: names(generators),
+        compared: names(compared),
+        grid,
+        fixed_budget,
+    };
+    let json = serde_json::to_vec(&identity).expect("plain data");
+    hex(&Sha256::digest(&json)[..6])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_parse_as_ranges_and_lists() {
+        assert_eq!(parse_seeds("1-5"), Ok(vec![1, 2, 3, 4, 5]));
+        assert_eq!(parse_seeds("3,1,2"), Ok(vec![3, 1, 2]));
+        assert_eq!(parse_seeds("1-3, 2, 9"), Ok(vec![1, 2, 3, 9]));
+        assert!(parse_seeds("5-1").unwrap_err().contains("empty"));
+        assert!(parse_seeds("a").unwrap_err().contains("not a seed"));
+    }
+
+    #[test]
+    fn generators_parse_and_all_is_25() {
+        assert_eq!(parse_generators("all").unwrap().len(), 25);
+        let two = parse_generators("RegretBFS, RegretBFS,PolicyChangeDFS").unwrap();
+        assert_eq!(two.len(), 2);
+        assert!(parse_generators("FooDFS").is_err());
+    }
+
+    #[test]
+    fn the_even_grid_reaches_the_tree_cost() {
+        let grid = BudgetGrid::EvenlySpaced { points: 4 };
+        assert_eq!(grid.budgets(10), vec![3, 5, 8, 10]);
+        assert_eq!(BudgetGrid::Given(vec![5, 1, 5]).budgets(99), vec![1, 5]);
+    }
+
+    #[test]
+    fn block_dude_defaults_to_episodes_and_the_compared_generators_are_replayed() {
+        let config =
+            ExperimentConfig::resolve(RunOptions::default(), ExperimentOptions::default()).unwrap();
+        assert_eq!(config.unit(), BudgetUnit::Episodes);
+        assert_eq!(config.seeds, vec![1, 2, 3, 4, 5]);
+        assert_eq!(config.generators.len(), 25);
+        assert_eq!(config.fixed_budget, 200_000);
+        let config = ExperimentConfig::resolve(
+            RunOptions {
+                domain: Some("synthetic".into()),
+                ..Default::default()
+            },
+            ExperimentOptions {
+                generators: Some("RegretBFS".into()),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(config.unit(), BudgetUnit::Steps);
+        let names: Vec<String> = config.generators.iter().map(|g| g.to_string()).collect();
+        assert_eq!(
+            names,
+            ["RegretBFS", "RegretBeamSearch", "PolicyChangeDFS", "SourceTaskUtilityLazyDFS"]
+        );
+        assert!(config
+            .output_dir
+            .to_string_lossy()
+            .starts_with(".cursus/experiments/synthetic-"));
+    }
+}

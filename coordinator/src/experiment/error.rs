@@ -1,0 +1,73 @@
+//! Why an experiment failed.
+
+use std::path::PathBuf;
+
+use cursus_common::agent::codec::PolicyCodecError;
+use cursus_common::curriculum::Curriculum;
+use cursus_common::evaluation::EvaluationError;
+
+use crate::cache::CacheError;
+use crate::driver::DriverError;
+
+/// An experiment failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The policy cache failed.
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    /// Evaluating the tree or replaying a generator failed.
+    #[error(transparent)]
+    Driver(#[from] DriverError),
+    /// A node evaluated by the full-tree pass is not in the cache any more.
+    #[error("seed {seed}: node {node} is not in the policy cache after the tree was evaluated")]
+    NodeMissing {
+        /// The run seed.
+        seed: u64,
+        /// The node.
+        node: Curriculum,
+    },
+    /// A cached child policy cannot be decoded.
+    #[error("seed {seed}: the cached policy of node {node} cannot be decoded: {source}")]
+    PolicyDecode {
+        /// The run seed.
+        seed: u64,
+        /// The node.
+        node: Curriculum,
+        /// The codec's reason.
+        source: PolicyCodecError,
+    },
+    /// The test phase of a node failed.
+    #[error("seed {seed}: the test phase of node {node} failed: {source}")]
+    TestPhase {
+        /// The run seed.
+        seed: u64,
+        /// The node.
+        node: Curriculum,
+        /// Why.
+        source: EvaluationError,
+    },
+    /// A test-phase thread panicked.
+    #[error("seed {seed}: a test-phase thread panicked")]
+    TestThreadPanicked {
+        /// The run seed.
+        seed: u64,
+    },
+    /// A replayed generator trained a node although the whole tree was in the cache.
+    #[error("seed {seed}: {generator} trained {trained} nodes while replaying against a full cache")]
+    ReplayTrained {
+        /// The run seed.
+        seed: u64,
+        /// The generator.
+        generator: String,
+        /// How many nodes it trained.
+        trained: usize,
+    },
+    /// An output file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Output {
+        /// The file or directory.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}

@@ -1,0 +1,147 @@
+//! `cursus experiment`: the dissertation's chapter-6 experiments as DESIGN §8 fixes them.
+//!
+//! For each run seed: evaluate the whole tree once (cached in sled, so a rerun or a resumed run
+//! trains nothing), replay every generator against the cache with an unlimited budget (its anytime
+//! trace answers every budget, DESIGN §5 "Result"), and run the test phase of every node once.
+//! Then read the figures' numbers off each seed at every budget of the grid and aggregate them over
+//! seeds (mean ± std). The output directory holds one JSON file with everything and one CSV per
+//! figure or table (`docs/experiments.md` documents the columns).
+//!
+//! Layout:
+//! - [`config`]: options, defaults and validation.
+//! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase.
+//! - [`seed_report`]: one seed's numbers per budget, references, source utility, curves.
+//! - [`aggregate`]: over seeds; [`statistics`]: mean ± std.
+//! - [`dissertation`]: the dissertation's Table 6.1.
+//! - [`output`]: the JSON and CSV files; [`summary`]: the printed summary.
+
+pub mod aggregate;
+pub mod config;
+pub mod dissertation;
+pub mod error;
+pub mod output;
+pub mod seed_report;
+pub mod seed_run;
+pub mod statistics;
+pub mod summary;
+pub mod test_phase;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use cursus_common::curriculum::tree_size;
+use tracing::info;
+
+pub use aggregate::Aggregates;
+pub use config::{ExperimentConfig, ExperimentOptions};
+pub use error::ExperimentError;
+pub use seed_report::SeedReport;
+
+use crate::cache::PolicyCache;
+use crate::driver::SearchContext;
+use crate::local_evaluator::LocalEvaluator;
+use aggregate::{aggregate, AggregationInput};
+use seed_report::seed_report;
+use seed_run::{run_seed, SeedPlan};
+use test_phase::has_test_phase;
+
+/// A finished experiment.
+#[derive(Debug, Clone)]
+pub struct ExperimentReport {
+    /// The configuration.
+    pub config: ExperimentConfig,
+    /// Each seed's numbers.
+    pub seeds: Vec<SeedReport>,
+    /// Over seeds.
+    pub aggregates: Aggregates,
+    /// Wall time of the whole experiment, seconds.
+    pub seconds: f64,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+}
+
+impl ExperimentReport {
+    /// Nodes trained by this run over all seeds (0 when every tree was cached).
+    pub fn trained(&self) -> usize {
+        self.seeds.iter().map(|seed| seed.trained).sum()
+    }
+}
+
+/// Runs the experiment on local threads and writes the output directory.
+pub async fn run_experiment(config: &ExperimentConfig) -> Result<ExperimentReport, ExperimentError> {
+    let started = Instant::now();
+    let run = &config.run;
+    let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
+    let cache = PolicyCache::open(&run.cache_dir)?;
+    let run_id = format!("experiment-{}", config.id);
+    let context = SearchContext {
+        task_set: &run.task_set,
+        settings: &run.settings,
+        cache: &cache,
+        evaluator: &evaluator,
+        run_id: &run_id,
+    };
+    info!(
+        experiment = %config.id,
+        domain = run.task_set.kind.name(),
+        sources = run.task_set.source_count(),
+        seeds = config.seeds.len(),
+        generators = config.generators.len(),
+        unit = run.unit.name(),
+        workers = run.workers,
+        test_phase = has_test_phase(run.task_set.kind),
+        cache = %run.cache_dir.display(),
+        "experiment started"
+    );
+    let mut runs = Vec::with_capacity(config.seeds.len());
+    for &seed in &config.seeds {
+        let plan = SeedPlan {
+            seed,
+            max_length: run.max_length,
+            unit: run.unit,
+            generators: &config.generators,
+            compared: &config.compared,
+            fixed_budget: config.fixed_budget,
+            test_threads: run.workers,
+        };
+        let seed_run = run_seed(&context, &plan).await?;
+        info!(seed, tree_cost = seed_run.total_cost(), trained = seed_run.trained, "seed done");
+        runs.push(seed_run);
+    }
+    let largest_tree_cost = runs.iter().map(|run| run.total_cost()).max().unwrap_or(0);
+    let grid_budgets = config.grid.budgets(largest_tree_cost);
+    let mut budgets = grid_budgets.clone();
+    budgets.push(config.fixed_budget);
+    budgets.sort_unstable();
+    budgets.dedup();
+    let source_count = run.task_set.source_count();
+    let seeds: Vec<SeedReport> = runs
+        .iter()
+        .map(|seed_run| {
+            seed_report(seed_run, &budgets, &config.compared, config.fixed_budget, source_count)
+        })
+        .collect();
+    let aggregates = aggregate(
+        &seeds,
+        &AggregationInput {
+            domain: run.task_set.kind,
+            source_names: &run.task_set.source_names,
+            grid_budgets: &grid_budgets,
+            fixed_budget: config.fixed_budget,
+            generators: &config.generators,
+            compared: &config.compared,
+            tree_size: tree_size(source_count, run.max_length),
+        },
+    );
+    let mut report = ExperimentReport {
+        config: config.clone(),
+        seeds,
+        aggregates,
+        seconds: started.elapsed().as_secs_f64(),
+        files: Vec::new(),
+    };
+    report.files = output::write_output(&report)?;
+    info!(experiment = %config.id, seconds = report.seconds, output = %config.output_dir.display(), "experiment finished");
+    Ok(report)
+}

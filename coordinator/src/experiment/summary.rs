@@ -1,0 +1,131 @@
+//! The short text summary `cursus experiment` prints: Table 6.1 beside the dissertation's values,
+//! the top-3 generators, and the compared generators and the references at the fixed budget.
+
+use std::fmt;
+
+use super::aggregate::TOP_GENERATORS;
+use super::seed_report::Phase;
+use super::statistics::MeanStd;
+use super::ExperimentReport;
+
+fn pm(stats: &MeanStd) -> String {
+    if stats.count == 0 {
+        "—".into()
+    } else {
+        format!("{:.2} ± {:.2}", stats.mean, stats.std)
+    }
+}
+
+impl fmt::Display for ExperimentReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let config = &self.config;
+        let run = &config.run;
+        let aggregates = &self.aggregates;
+        writeln!(
+            f,
+            "experiment {}: {} ({} sources, L = {}), {} seeds, {} generators, budget unit {}",
+            config.id,
+            run.task_set.kind.name(),
+            run.task_set.source_count(),
+            run.max_length,
+            self.seeds.len(),
+            config.generators.len(),
+            run.unit.name()
+        )?;
+        writeln!(
+            f,
+            "tree: {} nodes; {} trained in this run, {} from the cache; wall time {:.1} s",
+            aggregates.tree_size,
+            self.trained(),
+            self.seeds.iter().map(|s| s.cache_hits).sum::<usize>(),
+            self.seconds
+        )?;
+        writeln!(f)?;
+        writeln!(f, "Table 6.1: evaluations until the estimated best was found")?;
+        writeln!(
+            f,
+            "  {:<28} {:>18} {:>8}   {:>18}",
+            "generator", "ours (mean ± std)", "% tree", "dissertation"
+        )?;
+        for row in aggregates.table_6_1.iter().take(config.compared.len()) {
+            let dissertation = match (row.dissertation_count, row.dissertation_percent) {
+                (Some(count), Some(percent)) => format!("{count:.2} ({percent:.2}%)"),
+                _ => "—".into(),
+            };
+            writeln!(
+                f,
+                "  {:<28} {:>18} {:>7.2}%   {:>18}",
+                row.generator,
+                pm(&row.evaluations),
+                row.percent_of_tree,
+                dissertation
+            )?;
+        }
+        writeln!(f)?;
+        writeln!(
+            f,
+            "top {TOP_GENERATORS} generators (mean train utility over the budget grid):"
+        )?;
+        for ranked in aggregates.ranking.iter().take(TOP_GENERATORS) {
+            writeln!(
+                f,
+                "  {}. {:<28} train area {:.3}, final train {:.3}, final test {}",
+                ranked.rank,
+                ranked.generator,
+                ranked.train_area,
+                ranked.train_final,
+                if ranked.test_final.is_nan() {
+                    "—".into()
+                } else {
+                    format!("{:.3}", ranked.test_final)
+                }
+            )?;
+        }
+        writeln!(f)?;
+        writeln!(
+            f,
+            "at the fixed budget {} {}:",
+            config.fixed_budget,
+            run.unit.name()
+        )?;
+        writeln!(f, "  {:<28} {:>20} {:>20}", "", "train", "test")?;
+        for result in &aggregates.fixed_budget_results {
+            writeln!(
+                f,
+                "  {:<28} {:>20} {:>20}",
+                result.generator,
+                pm(&result.train),
+                pm(&result.test)
+            )?;
+        }
+        for reference in ["best", "worst", "empty"] {
+            let of = |phase| {
+                aggregates
+                    .references
+                    .iter()
+                    .find(|line| line.phase == phase && line.reference == reference)
+                    .map_or("—".to_string(), |line| pm(&line.score))
+            };
+            writeln!(
+                f,
+                "  {:<28} {:>20} {:>20}",
+                format!("({reference} curriculum)"),
+                of(Phase::Train),
+                of(Phase::Test)
+            )?;
+        }
+        if !aggregates
+            .references
+            .iter()
+            .any(|line| line.phase == Phase::Test)
+        {
+            writeln!(
+                f,
+                "  note: the {} domain has no target test tasks: the test phase was skipped",
+                run.task_set.kind.name()
+            )?;
+        }
+        writeln!(f)?;
+        writeln!(f, "output: {}", config.output_dir.display())
+    }
+}
