@@ -2,6 +2,7 @@
 //! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
 
 mod bench_command;
+mod experiment_command;
 mod logging;
 mod run_command;
 mod tasks_command;
@@ -30,6 +31,10 @@ enum Command {
     /// Measure the speed targets: learning steps/s, the Python MiniGrid peer, search overhead per
     /// node, the full Block Dude tree with 1 and 2 workers, cache size (docs/benchmarks.md).
     Bench(bench_command::BenchArgs),
+    /// The dissertation's chapter-6 experiments: every seed's whole tree evaluated once (cached),
+    /// every generator replayed against it, the test phase of every node; figures 6.3-6.8 and
+    /// Table 6.1 as JSON + CSV (docs/experiments.md).
+    Experiment(Box<experiment_command::ExperimentArgs>),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -52,6 +57,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
+        Command::Experiment(args) => experiment_command::experiment(*args, &cli.log_format),
         Command::Bench(args) => bench_command::bench(args, &cli.log_format),
         Command::Tasks {
             command: TasksCommand::Check { files },

@@ -1,0 +1,114 @@
+//! `cursus experiment`: flags → `cursus_coordinator::experiment::run_experiment` → the summary on
+//! stdout. Progress logs (per seed and phase) go to stderr at info level; the driver's per-node lines
+//! are kept at warn.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use cursus_coordinator::experiment::{run_experiment, ExperimentConfig, ExperimentOptions};
+use cursus_coordinator::run_config::RunOptions;
+
+use crate::logging;
+
+/// Options of `cursus experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// TOML configuration file of the run settings (as `cursus run --config`).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Domain: blockdude, keycorridor or synthetic [default: blockdude].
+    #[arg(long)]
+    domain: Option<String>,
+    /// Task file [default: the task set shipped for the domain].
+    #[arg(long)]
+    tasks: Option<PathBuf>,
+    /// Use only these source tasks, comma separated, in this order [default: all].
+    #[arg(long, value_delimiter = ',')]
+    sources: Option<Vec<String>>,
+    /// L, the longest curriculum [default: 3].
+    #[arg(long)]
+    max_length: Option<usize>,
+    /// Run seeds: `1-10`, `1,2,3` or a mix [default: 1-5].
+    #[arg(long)]
+    seeds: Option<String>,
+    /// `all` or comma-separated generator names [default: all].
+    #[arg(long)]
+    generators: Option<String>,
+    /// Generators of figures 6.5–6.8 and Table 6.1 [default: SourceTaskUtilityLazyDFS,RegretBeamSearch,PolicyChangeDFS].
+    #[arg(long)]
+    compare: Option<String>,
+    /// Budget unit: steps or episodes [default: episodes for Block Dude, steps otherwise].
+    #[arg(long)]
+    budget_unit: Option<String>,
+    /// Budget grid, comma separated (suffix k, M, G allowed) [default: 20 points up to the tree's cost].
+    #[arg(long)]
+    budgets: Option<String>,
+    /// Fixed budget of the learning curves [default: Block Dude 200k, KeyCorridor 80M].
+    #[arg(long)]
+    fixed_budget: Option<String>,
+    /// Local evaluation threads (tree and test phase) [default: all cores].
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Policy cache directory [default: .cursus/cache].
+    #[arg(long)]
+    cache_dir: Option<PathBuf>,
+    /// Output directory [default: .cursus/experiments/<domain>-<id>].
+    #[arg(long)]
+    output: Option<PathBuf>,
+}
+
+impl ExperimentArgs {
+    fn run_options(&self) -> RunOptions {
+        RunOptions {
+            domain: self.domain.clone(),
+            tasks: self.tasks.clone(),
+            sources: self.sources.clone(),
+            budget_unit: self.budget_unit.clone(),
+            max_length: self.max_length,
+            workers: self.workers,
+            cache_dir: self.cache_dir.clone(),
+            ..Default::default()
+        }
+    }
+
+    fn experiment_options(&self) -> ExperimentOptions {
+        ExperimentOptions {
+            seeds: self.seeds.clone(),
+            generators: self.generators.clone(),
+            budgets: self.budgets.clone(),
+            fixed_budget: self.fixed_budget.clone(),
+            compare: self.compare.clone(),
+            output: self.output.clone(),
+        }
+    }
+}
+
+/// Runs `cursus experiment`.
+pub fn experiment(args: ExperimentArgs, log_format: &str) -> ExitCode {
+    logging::init(log_format, "warn,cursus_coordinator::experiment=info");
+    let run_options = match &args.config {
+        Some(path) => match RunOptions::from_file(path) {
+            Ok(file) => file.overridden_by(args.run_options()),
+            Err(error) => return fail(&error),
+        },
+        None => args.run_options(),
+    };
+    let config = match ExperimentConfig::resolve(run_options, args.experiment_options()) {
+        Ok(config) => config,
+        Err(error) => return fail(&error),
+    };
+    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    match runtime.block_on(run_experiment(&config)) {
+        Ok(report) => {
+            print!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(error) => fail(&error),
+    }
+}
+
+fn fail(error: &dyn std::fmt::Display) -> ExitCode {
+    eprintln!("error: {error}");
+    ExitCode::from(2)
+}
