@@ -1,0 +1,317 @@
+//! `cursus experiment` end to end: on the synthetic domain (no test phase) and on Block Dude with
+//! three sources (a 16-node tree, short test phase): every generator's trace covers the whole tree;
+//! evaluations-until-best is the position of the tree's best node in the trace; every returned
+//! curriculum fits its budget and is the best within it; aggregates equal hand-computed means; a
+//! second run trains nothing; the CSV files are written with their headers.
+
+use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_coordinator::experiment::statistics::MeanStd;
+use cursus_coordinator::experiment::{
+    run_experiment, ExperimentConfig, ExperimentOptions, ExperimentReport,
+};
+use cursus_coordinator::run_config::RunOptions;
+use serde_json::Value;
+
+fn config(run: RunOptions, options: ExperimentOptions) -> ExperimentConfig {
+    ExperimentConfig::resolve(run, options).unwrap()
+}
+
+fn run(config: &ExperimentConfig) -> ExperimentReport {
+    tokio::runtime::Runtime::new()
+        .unwrap()
+        .block_on(run_experiment(config))
+        .unwrap()
+}
+
+fn synthetic(dir: &std::path::Path, seeds: &str) -> ExperimentConfig {
+    config(
+        RunOptions {
+            domain: Some("synthetic".into()),
+            workers: Some(2),
+            cache_dir: Some(dir.join("cache")),
+            ..Default::default()
+        },
+        ExperimentOptions {
+            seeds: Some(seeds.into()),
+            output: Some(dir.join("out")),
+            ..Default::default()
+        },
+    )
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn synthetic_traces_cover_the_tree_and_results_respect_budgets() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = synthetic(dir.path(), "1-3");
+    let report = run(&config);
+    let tree_size = report.aggregates.tree_size;
+    assert_eq!(tree_size, 86);
+    assert_eq!(report.trained(), 3 * 86);
+    assert_eq!(report.aggregates.grid_budgets.len(), 20);
+    for seed in &report.seeds {
+        assert_eq!(seed.nodes.len(), tree_size);
+        assert_eq!(seed.generators.len(), 25);
+        let best_score = seed
+            .nodes
+            .iter()
+            .map(|node| node.train_score)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let node_score = |tasks: &[u16]| {
+            seed.nodes
+                .iter()
+                .find(|node| node.curriculum == tasks)
+                .unwrap()
+                .train_score
+        };
+        assert_eq!(node_score(&seed.estimated_best), best_score);
+        for result in &seed.generators {
+            // The trace ends with the whole tree, at the tree's total cost.
+            assert_eq!(result.evaluations, tree_size, "{}", result.generator);
+            assert_eq!(result.total_cost, seed.tree_cost);
+            assert!(result.evaluations_until_best >= 1);
+            for at in &result.at_budgets {
+                let Some(curriculum) = &at.curriculum else {
+                    continue;
+                };
+                // Budget respected and best within it: replay the committed order from nodes.csv data.
+                assert!(at.evaluations >= 1 && at.evaluations <= tree_size);
+                assert_eq!(at.train_score, Some(node_score(curriculum)));
+                assert!(at.train_score.unwrap() <= best_score);
+            }
+            // At the largest grid budget (≥ the tree's cost) the generator returns the tree's best.
+            let last = result.at_budgets.iter().max_by_key(|at| at.budget).unwrap();
+            if last.budget >= seed.tree_cost {
+                assert_eq!(last.train_score, Some(best_score));
+                assert_eq!(last.evaluations, tree_size);
+            }
+        }
+    }
+    // No test phase on the synthetic domain: no test references, a note in the summary.
+    assert!(report
+        .aggregates
+        .references
+        .iter()
+        .all(|line| line.phase.name() == "train"));
+    assert!(report.to_string().contains("no target test tasks"));
+}
+
+#[test]
+fn evaluations_until_best_and_budgets_match_a_direct_replay() {
+    use cursus_common::task_set::TaskSet;
+    use cursus_coordinator::cache::PolicyCache;
+    use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+    use cursus_coordinator::local_evaluator::LocalEvaluator;
+    use cursus_coordinator::node_record::BudgetUnit;
+
+    let dir = tempfile::tempdir().unwrap();
+    let config = synthetic(dir.path(), "4");
+    let report = run(&config);
+    let seed = &report.seeds[0];
+    // Replay two generators directly against the same cache and check the experiment's numbers.
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let task_set = TaskSet::shipped(DomainKind::Synthetic);
+    let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
+    let cache = PolicyCache::open(&dir.path().join("cache")).unwrap();
+    let evaluator = LocalEvaluator::new(std::sync::Arc::new(task_set.clone()), settings, 1);
+    let context = SearchContext {
+        task_set: &task_set,
+        settings: &settings,
+        cache: &cache,
+        evaluator: &evaluator,
+        run_id: "test",
+    };
+    for name in ["SourceTaskUtilityLazyDFS", "RegretBeamSearch", "PolicyChangeDFS"] {
+        let spec = SearchSpec {
+            generator: name.parse().unwrap(),
+            max_length: 3,
+            budget: None,
+            unit: BudgetUnit::Steps,
+            run_seed: 4,
+        };
+        let outcome = runtime.block_on(run_search(&context, &spec, |_| {})).unwrap();
+        assert_eq!(outcome.trained, 0, "the replay trains nothing");
+        let best_tasks = &seed.estimated_best;
+        let position = outcome
+            .committed
+            .iter()
+            .position(|node| node.node.tasks() == best_tasks.as_slice())
+            .unwrap()
+            + 1;
+        let result = seed
+            .generators
+            .iter()
+            .find(|result| result.generator.to_string() == name)
+            .unwrap();
+        assert_eq!(result.evaluations_until_best, position, "{name}");
+        for at in &result.at_budgets {
+            let within: Vec<&cursus_coordinator::driver::CommittedNode> = outcome
+                .committed
+                .iter()
+                .take_while(|node| node.cumulative_cost <= at.budget)
+                .collect();
+            assert_eq!(at.evaluations, within.len());
+            // The best of the prefix, ties to the earlier evaluation.
+            let best = within.iter().fold(None, |best: Option<&cursus_coordinator::driver::CommittedNode>, node| match best {
+                Some(b) if b.result.score >= node.result.score => Some(b),
+                _ => Some(*node),
+            });
+            assert_eq!(
+                at.curriculum.as_deref(),
+                best.map(|node| node.node.tasks()),
+                "{name} at {}",
+                at.budget
+            );
+            if let Some(best) = best {
+                assert!(best.cumulative_cost <= at.budget);
+            }
+        }
+    }
+}
+
+#[test]
+fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = synthetic(dir.path(), "1,2");
+    let first = run(&config);
+    assert_eq!(first.trained(), 2 * 86);
+    let second = run(&config);
+    assert_eq!(second.trained(), 0, "the trees come from the cache");
+    assert_eq!(second.seeds, first.seeds.iter().map(|seed| {
+        let mut seed = seed.clone();
+        seed.trained = 0;
+        seed.cache_hits = 86;
+        seed.seconds = second.seeds.iter().find(|s| s.seed == seed.seed).unwrap().seconds;
+        seed
+    }).collect::<Vec<_>>());
+
+    let [a, b] = [&first.seeds[0], &first.seeds[1]];
+    let row = first
+        .aggregates
+        .table_6_1
+        .iter()
+        .find(|row| row.generator == "RegretBeamSearch")
+        .unwrap();
+    let until = |seed: &cursus_coordinator::experiment::SeedReport| {
+        seed.generators
+            .iter()
+            .find(|g| g.generator.to_string() == "RegretBeamSearch")
+            .unwrap()
+            .evaluations_until_best as f64
+    };
+    let (x, y) = (until(a), until(b));
+    assert!(close(row.evaluations.mean, (x + y) / 2.0));
+    assert!(close(row.evaluations.std, (x - y).abs() / 2f64.sqrt()));
+    assert!(close(row.percent_of_tree, 100.0 * (x + y) / 2.0 / 86.0));
+
+    let best = |seed: &cursus_coordinator::experiment::SeedReport| seed.references[0].best.score;
+    let line = first
+        .aggregates
+        .references
+        .iter()
+        .find(|line| line.reference == "best")
+        .unwrap();
+    assert_eq!(line.score, MeanStd::of([best(a), best(b)]));
+    assert!(close(line.score.mean, (best(a) + best(b)) / 2.0));
+
+    // Figure 6.3, "all" category: mean over seeds of the mean score of curricula containing source 0.
+    let utility = |seed: &cursus_coordinator::experiment::SeedReport| {
+        let scores: Vec<f64> = seed
+            .nodes
+            .iter()
+            .filter(|node| node.curriculum.contains(&0))
+            .map(|node| node.train_score)
+            .collect();
+        scores.iter().sum::<f64>() / scores.len() as f64
+    };
+    let bar = first
+        .aggregates
+        .source_utility
+        .iter()
+        .find(|bar| bar.category == "all" && bar.source == 0)
+        .unwrap();
+    assert!(close(bar.utility.mean, (utility(a) + utility(b)) / 2.0));
+    // 5 sources, L = 3: 1 + 4 + 4·3 = 17... curricula of length 1..3 containing a given task.
+    assert_eq!(bar.curricula.mean, (1 + 2 * 4 + 3 * 4 * 3) as f64);
+
+    // The ranking is sorted by the documented rule.
+    let areas: Vec<f64> = first.aggregates.ranking.iter().map(|r| r.train_area).collect();
+    assert!(areas.windows(2).all(|pair| pair[0] >= pair[1]), "{areas:?}");
+
+    // Files: the JSON and every CSV with its header.
+    let out = dir.path().join("out");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("experiment.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["settings"]["seeds"], serde_json::json!([1, 2]));
+    assert_eq!(json["seeds"].as_array().unwrap().len(), 2);
+    let table = std::fs::read_to_string(out.join("table_6_1.csv")).unwrap();
+    assert!(table.starts_with("generator,evaluations_mean,"));
+    assert_eq!(table.lines().count(), 1 + 25);
+    let top = std::fs::read_to_string(out.join("figure_6_4_top3.csv")).unwrap();
+    assert_eq!(top.lines().count(), 1 + 3 * 21, "3 generators × (20 grid + fixed budget)");
+}
+
+#[test]
+fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut evaluation = EvaluationSettings::default_for(DomainKind::BlockDude);
+    evaluation.test_episodes = 50;
+    evaluation.target_episodes = 40;
+    let config = config(
+        RunOptions {
+            sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
+            workers: Some(2),
+            cache_dir: Some(dir.path().join("cache")),
+            evaluation: Some(evaluation),
+            ..Default::default()
+        },
+        ExperimentOptions {
+            seeds: Some("1-2".into()),
+            fixed_budget: Some("2k".into()),
+            output: Some(dir.path().join("out")),
+            ..Default::default()
+        },
+    );
+    let report = run(&config);
+    assert_eq!(report.aggregates.tree_size, 16);
+    for seed in &report.seeds {
+        assert!(seed.nodes.iter().all(|node| node.test_score.is_some()));
+        let series: Vec<&str> = seed.learning_curves.iter().map(|c| c.series.as_str()).collect();
+        assert!(series.contains(&"untrained") && series.contains(&"worst"), "{series:?}");
+        assert!(seed.learning_curves.iter().all(|curve| curve.curve.len() == 50));
+        let untrained = seed
+            .learning_curves
+            .iter()
+            .find(|curve| curve.series == "untrained")
+            .unwrap();
+        assert!(untrained.curriculum.is_empty());
+        // A returned curriculum's test score is that node's test score.
+        for result in &seed.generators {
+            for at in &result.at_budgets {
+                if let Some(curriculum) = &at.curriculum {
+                    let node = seed.nodes.iter().find(|n| &n.curriculum == curriculum).unwrap();
+                    assert_eq!(at.test_score, node.test_score);
+                }
+            }
+        }
+    }
+    let test_lines: Vec<_> = report
+        .aggregates
+        .references
+        .iter()
+        .filter(|line| line.phase.name() == "test")
+        .collect();
+    assert_eq!(test_lines.len(), 4);
+    let curves = &report.aggregates.learning_curves;
+    assert!(curves.iter().any(|curve| curve.series == "untrained" && curve.episodes.len() == 50));
+    let summary = report.to_string();
+    assert!(summary.contains("Table 6.1") && summary.contains("387.64 (66.15%)"), "{summary}");
+    let csv = std::fs::read_to_string(dir.path().join("out/figure_6_6_6_8_learning_curves.csv"))
+        .unwrap();
+    assert!(csv.starts_with("series,episode,return_mean,return_std,seeds\n"));
+    assert!(csv.contains("\nuntrained,1,"));
+}
