@@ -124,7 +124,11 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
         evaluator: &evaluator,
         run_id: "test",
     };
-    for name in ["SourceTaskUtilityLazyDFS", "RegretBeamSearch", "PolicyChangeDFS"] {
+    for name in [
+        "SourceTaskUtilityLazyDFS",
+        "RegretBeamSearch",
+        "PolicyChangeDFS",
+    ] {
         let spec = SearchSpec {
             generator: name.parse().unwrap(),
             max_length: 3,
@@ -132,7 +136,9 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
             unit: BudgetUnit::Steps,
             run_seed: 4,
         };
-        let outcome = runtime.block_on(run_search(&context, &spec, |_| {})).unwrap();
+        let outcome = runtime
+            .block_on(run_search(&context, &spec, |_| {}))
+            .unwrap();
         assert_eq!(outcome.trained, 0, "the replay trains nothing");
         let best_tasks = &seed.estimated_best;
         let position = outcome
@@ -155,10 +161,13 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
                 .collect();
             assert_eq!(at.evaluations, within.len());
             // The best of the prefix, ties to the earlier evaluation.
-            let best = within.iter().fold(None, |best: Option<&cursus_coordinator::driver::CommittedNode>, node| match best {
-                Some(b) if b.result.score >= node.result.score => Some(b),
-                _ => Some(*node),
-            });
+            let best = within.iter().fold(
+                None,
+                |best: Option<&cursus_coordinator::driver::CommittedNode>, node| match best {
+                    Some(b) if b.result.score >= node.result.score => Some(b),
+                    _ => Some(*node),
+                },
+            );
             assert_eq!(
                 at.curriculum.as_deref(),
                 best.map(|node| node.node.tasks()),
@@ -180,13 +189,25 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
     assert_eq!(first.trained(), 2 * 86);
     let second = run(&config);
     assert_eq!(second.trained(), 0, "the trees come from the cache");
-    assert_eq!(second.seeds, first.seeds.iter().map(|seed| {
-        let mut seed = seed.clone();
-        seed.trained = 0;
-        seed.cache_hits = 86;
-        seed.seconds = second.seeds.iter().find(|s| s.seed == seed.seed).unwrap().seconds;
-        seed
-    }).collect::<Vec<_>>());
+    assert_eq!(
+        second.seeds,
+        first
+            .seeds
+            .iter()
+            .map(|seed| {
+                let mut seed = seed.clone();
+                seed.trained = 0;
+                seed.cache_hits = 86;
+                seed.seconds = second
+                    .seeds
+                    .iter()
+                    .find(|s| s.seed == seed.seed)
+                    .unwrap()
+                    .seconds;
+                seed
+            })
+            .collect::<Vec<_>>()
+    );
 
     let [a, b] = [&first.seeds[0], &first.seeds[1]];
     let row = first
@@ -238,7 +259,12 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
     assert_eq!(bar.curricula.mean, (1 + 2 * 4 + 3 * 4 * 3) as f64);
 
     // The ranking is sorted by the documented rule.
-    let areas: Vec<f64> = first.aggregates.ranking.iter().map(|r| r.train_area).collect();
+    let areas: Vec<f64> = first
+        .aggregates
+        .ranking
+        .iter()
+        .map(|r| r.train_area)
+        .collect();
     assert!(areas.windows(2).all(|pair| pair[0] >= pair[1]), "{areas:?}");
 
     // Files: the JSON and every CSV with its header.
@@ -252,7 +278,11 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
     assert!(table.starts_with("generator,evaluations_mean,"));
     assert_eq!(table.lines().count(), 1 + 25);
     let top = std::fs::read_to_string(out.join("figure_6_4_top3.csv")).unwrap();
-    assert_eq!(top.lines().count(), 1 + 3 * 21, "3 generators × (20 grid + fixed budget)");
+    assert_eq!(
+        top.lines().count(),
+        1 + 3 * 21,
+        "3 generators × (20 grid + fixed budget)"
+    );
 }
 
 #[test]
@@ -280,9 +310,19 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
     assert_eq!(report.aggregates.tree_size, 16);
     for seed in &report.seeds {
         assert!(seed.nodes.iter().all(|node| node.test_score.is_some()));
-        let series: Vec<&str> = seed.learning_curves.iter().map(|c| c.series.as_str()).collect();
-        assert!(series.contains(&"untrained") && series.contains(&"worst"), "{series:?}");
-        assert!(seed.learning_curves.iter().all(|curve| curve.curve.len() == 50));
+        let series: Vec<&str> = seed
+            .learning_curves
+            .iter()
+            .map(|c| c.series.as_str())
+            .collect();
+        assert!(
+            series.contains(&"untrained") && series.contains(&"worst"),
+            "{series:?}"
+        );
+        assert!(seed
+            .learning_curves
+            .iter()
+            .all(|curve| curve.curve.len() == 50));
         let untrained = seed
             .learning_curves
             .iter()
@@ -293,7 +333,11 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
         for result in &seed.generators {
             for at in &result.at_budgets {
                 if let Some(curriculum) = &at.curriculum {
-                    let node = seed.nodes.iter().find(|n| &n.curriculum == curriculum).unwrap();
+                    let node = seed
+                        .nodes
+                        .iter()
+                        .find(|n| &n.curriculum == curriculum)
+                        .unwrap();
                     assert_eq!(at.test_score, node.test_score);
                 }
             }
@@ -307,11 +351,16 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
         .collect();
     assert_eq!(test_lines.len(), 4);
     let curves = &report.aggregates.learning_curves;
-    assert!(curves.iter().any(|curve| curve.series == "untrained" && curve.episodes.len() == 50));
+    assert!(curves
+        .iter()
+        .any(|curve| curve.series == "untrained" && curve.episodes.len() == 50));
     let summary = report.to_string();
-    assert!(summary.contains("Table 6.1") && summary.contains("387.64 (66.15%)"), "{summary}");
-    let csv = std::fs::read_to_string(dir.path().join("out/figure_6_6_6_8_learning_curves.csv"))
-        .unwrap();
+    assert!(
+        summary.contains("Table 6.1") && summary.contains("387.64 (66.15%)"),
+        "{summary}"
+    );
+    let csv =
+        std::fs::read_to_string(dir.path().join("out/figure_6_6_6_8_learning_curves.csv")).unwrap();
     assert!(csv.starts_with("series,episode,return_mean,return_std,seeds\n"));
     assert!(csv.contains("\nuntrained,1,"));
 }

@@ -266,7 +266,13 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
         })
         .collect();
     // Stable sort keeps Generator::all() order for full ties; NaN (no result) goes last.
-    let key = |value: f64| if value.is_nan() { f64::NEG_INFINITY } else { value };
+    let key = |value: f64| {
+        if value.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            value
+        }
+    };
     ranking.sort_by(|a, b| {
         key(b.train_area)
             .total_cmp(&key(a.train_area))
@@ -312,7 +318,12 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
     }
 
     let mut table_order: Vec<Generator> = input.compared.to_vec();
-    table_order.extend(input.generators.iter().filter(|g| !input.compared.contains(g)));
+    table_order.extend(
+        input
+            .generators
+            .iter()
+            .filter(|g| !input.compared.contains(g)),
+    );
     let table_6_1 = table_order
         .iter()
         .map(|generator| {
@@ -363,7 +374,9 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
                     reports.iter().map(|r| matching(r).and_then(|m| m.utility)),
                 ),
                 curricula: MeanStd::of_present(
-                    reports.iter().map(|r| matching(r).map(|m| m.curricula as f64)),
+                    reports
+                        .iter()
+                        .map(|r| matching(r).map(|m| m.curricula as f64)),
                 ),
             });
         }

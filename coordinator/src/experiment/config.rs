@@ -137,11 +137,16 @@ impl ExperimentConfig {
             None => default_fixed_budget(run.task_set.kind),
             Some(text) => parse_budget(text)
                 .map_err(|reason| invalid("fixed-budget", reason))?
-                .ok_or_else(|| invalid("fixed-budget", "must be a number, not `unlimited`".into()))?,
+                .ok_or_else(|| {
+                    invalid("fixed-budget", "must be a number, not `unlimited`".into())
+                })?,
         };
         let id = experiment_id(&run, &seeds, &generators, &compared, &grid, fixed_budget);
         let output_dir = options.output.unwrap_or_else(|| {
-            PathBuf::from(format!(".cursus/experiments/{}-{id}", run.task_set.kind.name()))
+            PathBuf::from(format!(
+                ".cursus/experiments/{}-{id}",
+                run.task_set.kind.name()
+            ))
         });
         Ok(ExperimentConfig {
             run,
@@ -225,7 +230,9 @@ pub fn parse_generators(text: &str) -> Result<Vec<Generator>, String> {
 /// `50k,100k,200000`: a list of whole budgets.
 pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
     text.split(',')
-        .map(|part| parse_budget(part)?.ok_or_else(|| "`unlimited` is not a grid point".to_string()))
+        .map(|part| {
+            parse_budget(part)?.ok_or_else(|| "`unlimited` is not a grid point".to_string())
+        })
         .collect()
 }
 
@@ -321,7 +328,12 @@ mod tests {
         let names: Vec<String> = config.generators.iter().map(|g| g.to_string()).collect();
         assert_eq!(
             names,
-            ["RegretBFS", "RegretBeamSearch", "PolicyChangeDFS", "SourceTaskUtilityLazyDFS"]
+            [
+                "RegretBFS",
+                "RegretBeamSearch",
+                "PolicyChangeDFS",
+                "SourceTaskUtilityLazyDFS"
+            ]
         );
         assert!(config
             .output_dir

@@ -18,7 +18,12 @@ pub struct DissertationRow {
 
 /// Table 6.1 of the domain (Block Dude, Mini Grid = KeyCorridor); empty for the synthetic domain.
 pub fn table_6_1(domain: DomainKind) -> &'static [DissertationRow] {
-    const fn row(generator: &'static str, count: f64, percent: f64, tree_size: usize) -> DissertationRow {
+    const fn row(
+        generator: &'static str,
+        count: f64,
+        percent: f64,
+        tree_size: usize,
+    ) -> DissertationRow {
         DissertationRow {
             generator,
             count,

@@ -53,7 +53,9 @@ pub enum ExperimentError {
         seed: u64,
     },
     /// A replayed generator trained a node although the whole tree was in the cache.
-    #[error("seed {seed}: {generator} trained {trained} nodes while replaying against a full cache")]
+    #[error(
+        "seed {seed}: {generator} trained {trained} nodes while replaying against a full cache"
+    )]
     ReplayTrained {
         /// The run seed.
         seed: u64,

@@ -69,7 +69,9 @@ impl ExperimentReport {
 }
 
 /// Runs the experiment on local threads and writes the output directory.
-pub async fn run_experiment(config: &ExperimentConfig) -> Result<ExperimentReport, ExperimentError> {
+pub async fn run_experiment(
+    config: &ExperimentConfig,
+) -> Result<ExperimentReport, ExperimentError> {
     let started = Instant::now();
     let run = &config.run;
     let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
@@ -106,7 +108,12 @@ pub async fn run_experiment(config: &ExperimentConfig) -> Result<ExperimentRepor
             test_threads: run.workers,
         };
         let seed_run = run_seed(&context, &plan).await?;
-        info!(seed, tree_cost = seed_run.total_cost(), trained = seed_run.trained, "seed done");
+        info!(
+            seed,
+            tree_cost = seed_run.total_cost(),
+            trained = seed_run.trained,
+            "seed done"
+        );
         runs.push(seed_run);
     }
     let largest_tree_cost = runs.iter().map(|run| run.total_cost()).max().unwrap_or(0);
@@ -119,7 +126,13 @@ pub async fn run_experiment(config: &ExperimentConfig) -> Result<ExperimentRepor
     let seeds: Vec<SeedReport> = runs
         .iter()
         .map(|seed_run| {
-            seed_report(seed_run, &budgets, &config.compared, config.fixed_budget, source_count)
+            seed_report(
+                seed_run,
+                &budgets,
+                &config.compared,
+                config.fixed_budget,
+                source_count,
+            )
         })
         .collect();
     let aggregates = aggregate(

@@ -99,7 +99,12 @@ fn optional(value: Option<f64>) -> String {
 }
 
 fn stats(stats: &MeanStd) -> String {
-    format!("{},{},{}", number(stats.mean), number(stats.std), stats.count)
+    format!(
+        "{},{},{}",
+        number(stats.mean),
+        number(stats.std),
+        stats.count
+    )
 }
 
 /// One CSV file's text.
@@ -159,7 +164,8 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         ]);
     }
 
-    let mut utility = Csv::new("phase,category,source,source_name,utility_mean,utility_std,seeds,curricula_mean");
+    let mut utility =
+        Csv::new("phase,category,source,source_name,utility_mean,utility_std,seeds,curricula_mean");
     for bar in &aggregates.source_utility {
         utility.row(&[
             bar.phase.name().into(),
@@ -171,7 +177,8 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         ]);
     }
 
-    let budget_header = "generator,phase,budget,on_grid,score_mean,score_std,seeds,evaluations_mean";
+    let budget_header =
+        "generator,phase,budget,on_grid,score_mean,score_std,seeds,evaluations_mean";
     let mut all = Csv::new(budget_header);
     let mut top_csv = Csv::new(&format!("rank,{budget_header}"));
     let mut compared_csv = Csv::new(budget_header);
@@ -199,7 +206,11 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
 
     let mut references = Csv::new("phase,reference,score_mean,score_std,seeds");
     for line in &aggregates.references {
-        references.row(&[line.phase.name().into(), line.reference.into(), stats(&line.score)]);
+        references.row(&[
+            line.phase.name().into(),
+            line.reference.into(),
+            stats(&line.score),
+        ]);
     }
 
     let mut ranking = Csv::new("rank,generator,train_area,train_final,test_area,test_final");
@@ -217,11 +228,16 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
     let mut curves = Csv::new("series,episode,return_mean,return_std,seeds");
     for curve in &aggregates.learning_curves {
         for (episode, value) in curve.episodes.iter().enumerate() {
-            curves.row(&[curve.series.clone(), (episode + 1).to_string(), stats(value)]);
+            curves.row(&[
+                curve.series.clone(),
+                (episode + 1).to_string(),
+                stats(value),
+            ]);
         }
     }
 
-    let mut per_seed = Csv::new("seed,generator,budget,evaluations,curriculum,train_score,test_score");
+    let mut per_seed =
+        Csv::new("seed,generator,budget,evaluations,curriculum,train_score,test_score");
     for seed in &report.seeds {
         for result in &seed.generators {
             for at in &result.at_budgets {

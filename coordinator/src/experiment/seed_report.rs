@@ -280,7 +280,10 @@ pub fn seed_report(
             GeneratorSeedResult {
                 generator: *generator,
                 evaluations: trace.points().len(),
-                total_cost: trace.points().last().map_or(0, |point| point.cumulative_cost),
+                total_cost: trace
+                    .points()
+                    .last()
+                    .map_or(0, |point| point.cumulative_cost),
                 evaluations_until_best,
                 at_budgets: budgets
                     .iter()
@@ -348,5 +351,107 @@ pub fn seed_report(
                 episodes: node.result.source_episodes + node.result.target_episodes,
             })
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rustc_hash::FxHashMap;
+
+    use super::*;
+    use crate::node_record::NodeResult;
+    use crate::search::AnytimeTrace;
+
+    fn tree_node(tasks: &[TaskIndex], train: f64, test: f64) -> TreeNode {
+        TreeNode {
+            node: Curriculum::from_tasks(tasks.to_vec()).unwrap(),
+            result: NodeResult {
+                score: train,
+                policy_change: 0.0,
+                source_steps: 1,
+                source_episodes: 1,
+                target_steps: 1,
+                target_episodes: 1,
+                capped_configurations: 0,
+            },
+            cost: 10,
+            test_score: Some(test),
+            test_steps: 0,
+        }
+    }
+
+    /// root 0/5, [0] 3/1, [1] 1/4, [0,1] 2/2, [1,0] 4/0 (train/test).
+    fn run() -> SeedRun {
+        let nodes = vec![
+            tree_node(&[], 0.0, 5.0),
+            tree_node(&[0], 3.0, 1.0),
+            tree_node(&[1], 1.0, 4.0),
+            tree_node(&[0, 1], 2.0, 2.0),
+            tree_node(&[1, 0], 4.0, 0.0),
+        ];
+        let mut trace = AnytimeTrace::new();
+        for node in &nodes {
+            trace.record(node.node.clone(), node.result.score, node.cost);
+        }
+        SeedRun {
+            seed: 1,
+            namespace: "n".into(),
+            nodes,
+            trained: 0,
+            cache_hits: 5,
+            traces: vec![("RegretBFS".parse().unwrap(), trace)],
+            curves: FxHashMap::default(),
+            seconds: PhaseSeconds {
+                tree: 0.0,
+                replay: 0.0,
+                test: 0.0,
+            },
+        }
+    }
+
+    #[test]
+    fn source_utility_averages_the_curricula_containing_each_source() {
+        let rows = source_utility(&run(), Phase::Train, 2);
+        let value = |category: &str, source: TaskIndex| {
+            rows.iter()
+                .find(|row| row.category == category && row.source == source)
+                .map(|row| (row.curricula, row.utility))
+                .unwrap()
+        };
+        // Source 0 is in [0], [0,1], [1,0]: (3 + 2 + 4) / 3; the root is not a candidate.
+        assert_eq!(value("all", 0), (3, Some(3.0)));
+        assert_eq!(value("all", 1), (3, Some(7.0 / 3.0)));
+        // Four candidates: top30 and bottom90 hold all of them.
+        assert_eq!(value("top30", 0), value("all", 0));
+        assert_eq!(value("bottom90", 1), value("all", 1));
+    }
+
+    #[test]
+    fn references_and_budget_results_follow_the_result_rule() {
+        let report = seed_report(&run(), &[25, 50], &[], 50, 2);
+        assert_eq!(report.estimated_best, vec![1, 0]);
+        assert_eq!(report.estimated_best_test_score, Some(0.0));
+        let test = report
+            .references
+            .iter()
+            .find(|r| r.phase == Phase::Test)
+            .unwrap();
+        assert_eq!(
+            (test.best.score, test.worst.score, test.empty.score),
+            (5.0, 0.0, 5.0)
+        );
+        let generator = &report.generators[0];
+        assert_eq!(generator.evaluations_until_best, 5);
+        // δ = 25 covers two evaluations (root, [0]): [0] is returned.
+        let at_25 = &generator.at_budgets[0];
+        assert_eq!(
+            (
+                at_25.evaluations,
+                at_25.curriculum.clone(),
+                at_25.test_score
+            ),
+            (2, Some(vec![0]), Some(1.0))
+        );
+        assert_eq!(generator.at_budgets[1].curriculum, Some(vec![1, 0]));
     }
 }

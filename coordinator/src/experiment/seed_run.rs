@@ -122,7 +122,14 @@ pub async fn run_seed<E: Evaluator>(
     let tree = evaluate_tree_by_depth(context, plan.max_length, seed).await?;
     context.cache.flush().await?;
     let tree_seconds = started.elapsed().as_secs_f64();
-    info!(seed, nodes = tree.nodes.len(), trained = tree.trained, cache_hits = tree.cache_hits, seconds = tree_seconds, "tree evaluated");
+    info!(
+        seed,
+        nodes = tree.nodes.len(),
+        trained = tree.trained,
+        cache_hits = tree.cache_hits,
+        seconds = tree_seconds,
+        "tree evaluated"
+    );
 
     let started = Instant::now();
     let mut traces = Vec::with_capacity(plan.generators.len());
@@ -145,7 +152,12 @@ pub async fn run_seed<E: Evaluator>(
         traces.push((generator, outcome.trace));
     }
     let replay_seconds = started.elapsed().as_secs_f64();
-    info!(seed, generators = traces.len(), seconds = replay_seconds, "generators replayed");
+    info!(
+        seed,
+        generators = traces.len(),
+        seconds = replay_seconds,
+        "generators replayed"
+    );
 
     let started = Instant::now();
     let tests = if has_test_phase(context.task_set.kind) {
@@ -171,12 +183,22 @@ pub async fn run_seed<E: Evaluator>(
         .map_err(|_| ExperimentError::TestThreadPanicked { seed })??;
         Some(tests)
     } else {
-        info!(seed, domain = context.task_set.kind.name(), "no test phase: the domain has no target test tasks");
+        info!(
+            seed,
+            domain = context.task_set.kind.name(),
+            "no test phase: the domain has no target test tasks"
+        );
         None
     };
     let test_seconds = started.elapsed().as_secs_f64();
     if tests.is_some() {
-        info!(seed, nodes = tree.nodes.len(), threads = plan.test_threads, seconds = test_seconds, "test phase done");
+        info!(
+            seed,
+            nodes = tree.nodes.len(),
+            threads = plan.test_threads,
+            seconds = test_seconds,
+            "test phase done"
+        );
     }
 
     let mut tests: Vec<Option<NodeTest>> = match tests {
@@ -213,7 +235,11 @@ pub async fn run_seed<E: Evaluator>(
     wanted.extend(run.worst_test_node().map(|node| node.node.clone()));
     for (generator, trace) in &run.traces {
         if plan.compared.contains(generator) {
-            wanted.extend(trace.best_within(plan.fixed_budget).map(|point| point.node.clone()));
+            wanted.extend(
+                trace
+                    .best_within(plan.fixed_budget)
+                    .map(|point| point.node.clone()),
+            );
         }
     }
     for (index, (node, _)) in tree.nodes.iter().enumerate() {

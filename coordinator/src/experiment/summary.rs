@@ -41,7 +41,10 @@ impl fmt::Display for ExperimentReport {
             self.seconds
         )?;
         writeln!(f)?;
-        writeln!(f, "Table 6.1: evaluations until the estimated best was found")?;
+        writeln!(
+            f,
+            "Table 6.1: evaluations until the estimated best was found"
+        )?;
         writeln!(
             f,
             "  {:<28} {:>18} {:>8}   {:>18}",

@@ -60,12 +60,13 @@ pub fn test_nodes(
             node: node.clone(),
             source,
         })?;
-        let outcome = test_policy(task_set, settings, &policy, test_seed(node, run_seed))
-            .map_err(|source| ExperimentError::TestPhase {
+        let outcome = test_policy(task_set, settings, &policy, test_seed(node, run_seed)).map_err(
+            |source| ExperimentError::TestPhase {
                 seed: run_seed,
                 node: node.clone(),
                 source,
-            })?;
+            },
+        )?;
         Ok(NodeTest {
             score: outcome.score,
             curve: outcome.curve,
@@ -93,8 +94,10 @@ pub fn test_nodes(
             .collect();
         handles
             .into_iter()
+            // Join every thread before looking at the results (no short-circuit).
             .map(|handle| handle.join().is_err())
-            .fold(false, |any, this| any || this)
+            .collect::<Vec<bool>>()
+            .contains(&true)
     });
     if panicked {
         return Err(ExperimentError::TestThreadPanicked { seed: run_seed });
@@ -146,10 +149,16 @@ mod tests {
             &synthetic,
             &EvaluationSettings::default_for(DomainKind::Synthetic),
             5,
-            &[(Curriculum::root(), Arc::new(encode_policy(&fresh_policy(&synthetic))))],
+            &[(
+                Curriculum::root(),
+                Arc::new(encode_policy(&fresh_policy(&synthetic))),
+            )],
             2,
         )
         .unwrap_err();
-        assert!(matches!(error, ExperimentError::TestPhase { .. }), "{error}");
+        assert!(
+            matches!(error, ExperimentError::TestPhase { .. }),
+            "{error}"
+        );
     }
 }
