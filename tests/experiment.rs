@@ -255,7 +255,7 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
         .find(|bar| bar.category == "all" && bar.source == 0)
         .unwrap();
     assert!(close(bar.utility.mean, (utility(a) + utility(b)) / 2.0));
-    // 5 sources, L = 3: 1 + 4 + 4·3 = 17... curricula of length 1..3 containing a given task.
+    // 5 sources, L = 3: curricula containing task 0 = 1 (length 1) + 2·4 (length 2) + 3·4·3 (length 3).
     assert_eq!(bar.curricula.mean, (1 + 2 * 4 + 3 * 4 * 3) as f64);
 
     // The ranking is sorted by the documented rule.
