@@ -3,6 +3,7 @@
 
 mod bench_command;
 mod coordinator_command;
+mod experiment_command;
 mod logging;
 mod run_command;
 mod shutdown_signal;
@@ -37,6 +38,10 @@ enum Command {
     Coordinator(Box<coordinator_command::CoordinatorArgs>),
     /// Evaluate nodes for a coordinator (join by its address; leave at any time).
     Worker(Box<worker_command::WorkerArgs>),
+    /// The dissertation's chapter-6 experiments: every seed's whole tree evaluated once (cached),
+    /// every generator replayed against it, the test phase of every node; figures 6.3-6.8 and
+    /// Table 6.1 as JSON + CSV (docs/experiments.md).
+    Experiment(Box<experiment_command::ExperimentArgs>),
     /// Work with task files.
     Tasks {
         #[command(subcommand)]
@@ -59,6 +64,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
+        Command::Experiment(args) => experiment_command::experiment(*args, &cli.log_format),
         Command::Bench(args) => bench_command::bench(args, &cli.log_format),
         Command::Coordinator(args) => coordinator_command::run(*args, &cli.log_format),
         Command::Worker(args) => worker_command::run(*args, &cli.log_format),
