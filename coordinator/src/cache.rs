@@ -6,10 +6,9 @@
 //! - Entries are validated on read (magic, format version, CRC-32); an invalid entry is reported as
 //!   such and replaced by the recomputed one, never trusted.
 //! - Policies are compressed by the policy codec before they get here.
-//! - [`PolicyCache::flush`] makes writes durable. The driver calls [`PolicyCache::flush_if_due`]
-//!   after each batch, which flushes at most once per [`FLUSH_INTERVAL`] (a flush per node would
-//!   dominate the cost of fast evaluations), and the run flushes at its end. A crash therefore loses
-//!   at most the last interval's results; they are recomputed, identically, on resume.
+//! - [`PolicyCache::flush`] makes writes durable; the driver flushes a batch's new results before
+//!   committing any of them, so a committed node survives a crash (an fsync, ~0.1 ms here: the
+//!   largest part of the driver's cost per node when evaluations are instant).
 //!
 //! Entry layout (little endian): `b"CRSN"`, u16 format version, u32 CRC-32 of everything after it,
 //! f64 score, f64 policy change, u64 source steps, u64 source episodes, u64 target steps,
@@ -27,8 +26,6 @@ use sha2::{Digest, Sha256};
 use crate::node_record::{NodeRecord, NodeResult};
 
 const MAGIC: &[u8; 4] = b"CRSN";
-/// Longest time between the driver's flushes.
-pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
 /// Version of the entry layout; part of every namespace.
 pub const CACHE_FORMAT_VERSION: u16 = 1;
 const HEADER_BYTES: usize = 4 + 2 + 4;
@@ -128,7 +125,6 @@ pub struct PolicyCache {
     db: sled::Db,
     nodes: sled::Tree,
     path: PathBuf,
-    last_flush: Arc<std::sync::Mutex<std::time::Instant>>,
 }
 
 impl PolicyCache {
@@ -144,7 +140,6 @@ impl PolicyCache {
             db,
             nodes,
             path: path.to_path_buf(),
-            last_flush: Arc::new(std::sync::Mutex::new(std::time::Instant::now())),
         })
     }
 
@@ -213,22 +208,6 @@ impl PolicyCache {
                 operation: "flush",
                 source,
             })
-    }
-
-    /// Flushes if the last flush is older than [`FLUSH_INTERVAL`].
-    pub async fn flush_if_due(&self) -> Result<(), CacheError> {
-        let due = {
-            let mut last = self.last_flush.lock().expect("not poisoned");
-            let due = last.elapsed() >= FLUSH_INTERVAL;
-            if due {
-                *last = std::time::Instant::now();
-            }
-            due
-        };
-        if due {
-            self.flush().await?;
-        }
-        Ok(())
     }
 
     /// Entry count, policy bytes and disk size.

@@ -190,8 +190,7 @@ pub async fn run_search<E: Evaluator>(
 }
 
 /// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
-/// once); stores new results (flushing at most once per second, see `cache`) before returning
-/// them in batch order. Also used by
+/// once); stores and flushes new results before returning them in batch order. Also used by
 /// [`crate::tree_evaluation`], which evaluates whole tree levels as one batch.
 pub(crate) async fn resolve_batch<E: Evaluator>(
     context: &SearchContext<'_, E>,
@@ -232,7 +231,7 @@ pub(crate) async fn resolve_batch<E: Evaluator>(
         for (node, record) in nodes.iter().zip(&records) {
             context.cache.put(namespace, node, record)?;
         }
-        context.cache.flush_if_due().await?;
+        context.cache.flush().await?;
         records.into_iter()
     };
     if job_count > 0 {
