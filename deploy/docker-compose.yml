@@ -2,8 +2,10 @@
 #
 #   deploy/docker/build-image.sh                      # builds cursus:local from this checkout
 #   export CURSUS_TOKEN=$(head -c 16 /dev/urandom | od -An -tx1 | tr -d ' \n')
-#   docker-compose -f deploy/docker-compose.yml up --scale worker=2 \
-#       --abort-on-container-exit --exit-code-from coordinator
+#   docker-compose -f deploy/docker-compose.yml up --scale worker=2
+#
+# (Not --abort-on-container-exit: workers exit when the run is over, a moment before the
+# coordinator has written its results. deploy/docker/compose-smoke.sh runs exactly this as a test.)
 #
 # The coordinator runs the search given in `command` (the same options as `cursus run`), writes the
 # results to the `cursus-data` volume and exits; workers exit when the run is over. Logs are JSON

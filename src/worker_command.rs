@@ -36,7 +36,7 @@ pub struct WorkerArgs {
     /// Evaluations run at once [default: 1].
     #[arg(long)]
     slots: Option<usize>,
-    /// Name shown in the coordinator's logs [default: worker-<pid>].
+    /// Name shown in the coordinator's logs [default: <host name>-<pid>].
     #[arg(long)]
     name: Option<String>,
     /// Bytes of recently used policies kept [default: 536870912].

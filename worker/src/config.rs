@@ -25,7 +25,7 @@ pub struct WorkerOptions {
     pub tls_domain: Option<String>,
     /// Evaluations run at once; default 1.
     pub slots: Option<usize>,
-    /// Name shown in the coordinator's logs; default `worker-<pid>`.
+    /// Name shown in the coordinator's logs; default `<host name>-<pid>`.
     pub name: Option<String>,
     /// Bytes of recently used policies kept; default 512 MiB.
     pub policy_cache_bytes: Option<u64>,
@@ -208,9 +208,7 @@ impl WorkerConfig {
             coordinator,
             token,
             slots,
-            name: options
-                .name
-                .unwrap_or_else(|| format!("worker-{}", std::process::id())),
+            name: options.name.unwrap_or_else(default_worker_name),
             policy_cache_bytes: options.policy_cache_bytes.unwrap_or(512 << 20),
             drain_grace: Duration::from_secs_f64(drain_grace),
             stay: options.stay.unwrap_or(false),
@@ -218,6 +216,20 @@ impl WorkerConfig {
             poll_wait: Duration::from_secs(2),
         })
     }
+}
+
+/// `<host name>-<pid>`: unique across containers and nodes (where every worker may be pid 1).
+fn default_worker_name() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| std::fs::read_to_string("/etc/hostname"))
+        .map(|name| name.trim().to_string())
+        .unwrap_or_default();
+    let host = if host.is_empty() {
+        "worker".to_string()
+    } else {
+        host
+    };
+    format!("{host}-{}", std::process::id())
 }
 
 #[cfg(test)]
