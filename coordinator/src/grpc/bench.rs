@@ -1,1 +1,281 @@
-//! Benchmarks of the distributed layer (filled in below).
+//! Benchmarks of the distributed layer, as library functions returning figures (the CLI prints
+//! them): the per-evaluation overhead of gRPC with the synthetic domain (evaluations are instant,
+//! so the time is the layer's), and the parallel efficiency of a full Block Dude tree on 2 workers
+//! against 1. Everything runs in this process on loopback: a coordinator server on 127.0.0.1:0 and
+//! in-process workers (the same `cursus_worker::run_worker` as `cursus worker`, each evaluating on
+//! its own blocking thread). Times run from the first to the last committed node, so start-up
+//! and the end-of-run linger are left out.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::task_set::TaskSet;
+use cursus_worker::{run_worker, WorkerConfig};
+use tokio_util::sync::CancellationToken;
+
+use super::config::{ServerConfig, DEFAULT_MAX_MESSAGE_BYTES};
+use super::server::{run_coordinator, CoordinatorError};
+use crate::node_record::BudgetUnit;
+use crate::run::run_local;
+use crate::run_config::RunConfig;
+
+/// One timed run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunTiming {
+    /// Nodes committed.
+    pub evaluations: usize,
+    /// Seconds from the first to the last commit.
+    pub seconds: f64,
+}
+
+impl RunTiming {
+    /// Microseconds per evaluation (between the first and the last commit).
+    pub fn micros_per_evaluation(&self) -> f64 {
+        self.seconds * 1e6 / (self.evaluations.saturating_sub(1).max(1)) as f64
+    }
+
+    /// Evaluations per second.
+    pub fn evaluations_per_second(&self) -> f64 {
+        (self.evaluations.saturating_sub(1)) as f64 / self.seconds.max(1e-9)
+    }
+}
+
+/// The gRPC overhead figures of the synthetic domain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OverheadFigures {
+    /// The same tree on one local thread (no gRPC).
+    pub local: RunTiming,
+    /// Over gRPC with one worker.
+    pub one_worker: RunTiming,
+    /// Over gRPC with two workers.
+    pub two_workers: RunTiming,
+}
+
+impl OverheadFigures {
+    /// gRPC's extra time per node with one worker, in microseconds.
+    pub fn overhead_micros_per_evaluation(&self) -> f64 {
+        self.one_worker.micros_per_evaluation() - self.local.micros_per_evaluation()
+    }
+}
+
+/// Parallel efficiency of a full Block Dude tree.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EfficiencyFigures {
+    /// One worker.
+    pub one_worker: RunTiming,
+    /// Two workers.
+    pub two_workers: RunTiming,
+}
+
+impl EfficiencyFigures {
+    /// t(1) / (2 · t(2)).
+    pub fn parallel_efficiency(&self) -> f64 {
+        self.one_worker.seconds / (2.0 * self.two_workers.seconds)
+    }
+}
+
+/// A benchmark that could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The coordinator failed.
+    #[error(transparent)]
+    Coordinator(#[from] CoordinatorError),
+    /// The local run failed.
+    #[error(transparent)]
+    Run(#[from] crate::run::RunError),
+    /// The bench could not bind a loopback port or use its scratch directory.
+    #[error("bench set-up: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// A synthetic task set with `sources` sources (a tree of `tree_size(sources, max_length)` nodes).
+pub fn synthetic_task_set(sources: usize) -> TaskSet {
+    let names: Vec<String> = (0..sources).map(|i| format!("s{i}")).collect();
+    let mut content = format!("sources {}\npolicy-bytes 256\n", names.join(" "));
+    for (index, name) in names.iter().enumerate() {
+        content.push_str(&format!("utility {name} {}\n", (index as f64 * 0.37).sin()));
+    }
+    TaskSet::parse(DomainKind::Synthetic, "bench:synthetic", content)
+        .expect("the generated synthetic set is valid")
+}
+
+fn scratch_dir(label: &str) -> PathBuf {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |elapsed| elapsed.as_nanos());
+    std::env::temp_dir().join(format!("cursus-bench-{label}-{}-{nanos}", std::process::id()))
+}
+
+fn unlimited_run(task_set: TaskSet, max_length: usize, scratch: &std::path::Path) -> RunConfig {
+    let settings = EvaluationSettings::default_for(task_set.kind);
+    RunConfig {
+        task_set,
+        settings,
+        generator: "SourceTaskUtilityLazyDFS".parse().expect("a valid generator name"),
+        budget: None,
+        unit: BudgetUnit::Steps,
+        max_length,
+        seed: 1,
+        workers: 1,
+        cache_dir: scratch.join("cache"),
+        output: Some(scratch.join("results.json")),
+    }
+}
+
+/// Records the time of the first and the last commit.
+#[derive(Default)]
+struct CommitClock {
+    first: Option<Instant>,
+    last: Option<Instant>,
+    count: usize,
+}
+
+impl CommitClock {
+    fn tick(&mut self) {
+        let now = Instant::now();
+        self.first.get_or_insert(now);
+        self.last = Some(now);
+        self.count += 1;
+    }
+
+    fn timing(&self) -> RunTiming {
+        let seconds = match (self.first, self.last) {
+            (Some(first), Some(last)) => (last - first).as_secs_f64(),
+            _ => 0.0,
+        };
+        RunTiming {
+            evaluations: self.count,
+            seconds,
+        }
+    }
+}
+
+/// Times `run` on one local thread.
+pub async fn time_local(run: &RunConfig) -> Result<RunTiming, BenchError> {
+    let clock = Mutex::new(CommitClock::default());
+    run_local(run, |_| clock.lock().expect("clock").tick()).await?;
+    let timing = clock.lock().expect("clock").timing();
+    Ok(timing)
+}
+
+/// Times `run` over gRPC on loopback with `workers` in-process workers of one slot each.
+pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, BenchError> {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let address = listener.local_addr()?;
+    let token = "bench".to_string();
+    let server = ServerConfig {
+        listen: address,
+        token: token.clone(),
+        tls: None,
+        worker_timeout: Duration::from_secs(10),
+        no_worker_grace: Duration::from_secs(30),
+        status_interval: Duration::from_secs(3600),
+        max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+    };
+    let stop_workers = CancellationToken::new();
+    let mut handles = Vec::with_capacity(workers);
+    for index in 0..workers {
+        let config = WorkerConfig {
+            coordinator: format!("http://{address}"),
+            token: token.clone(),
+            tls: None,
+            slots: 1,
+            name: format!("bench-{index}"),
+            policy_cache_bytes: 256 << 20,
+            drain_grace: Duration::from_secs(1),
+            stay: false,
+            max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+            poll_wait: Duration::from_secs(2),
+        };
+        handles.push(tokio::spawn(run_worker(config, stop_workers.clone())));
+    }
+    let clock = Arc::new(Mutex::new(CommitClock::default()));
+    let result = {
+        let clock = clock.clone();
+        run_coordinator(run, &server, listener, CancellationToken::new(), move |_| {
+            clock.lock().expect("clock").tick()
+        })
+        .await
+    };
+    stop_workers.cancel();
+    for handle in handles {
+        let _ = handle.await;
+    }
+    result?;
+    let timing = clock.lock().expect("clock").timing();
+    Ok(timing)
+}
+
+/// The synthetic overhead bench: a full tree of `sources` sources and depth `max_length`, locally
+/// and over gRPC with 1 and 2 workers.
+pub async fn synthetic_overhead(sources: usize, max_length: usize) -> Result<OverheadFigures, BenchError> {
+    let mut timings = Vec::with_capacity(3);
+    for workers in [0, 1, 2] {
+        let scratch = scratch_dir("synthetic");
+        let run = unlimited_run(synthetic_task_set(sources), max_length, &scratch);
+        let timing = if workers == 0 {
+            time_local(&run).await
+        } else {
+            time_grpc(&run, workers).await
+        };
+        let _ = std::fs::remove_dir_all(&scratch);
+        timings.push(timing?);
+    }
+    Ok(OverheadFigures {
+        local: timings[0],
+        one_worker: timings[1],
+        two_workers: timings[2],
+    })
+}
+
+/// The Block Dude efficiency bench: the full shipped tree (586 nodes) on 1 and on 2 workers.
+pub async fn block_dude_efficiency() -> Result<EfficiencyFigures, BenchError> {
+    let mut timings = Vec::with_capacity(2);
+    for workers in [1, 2] {
+        let scratch = scratch_dir("blockdude");
+        let run = unlimited_run(TaskSet::shipped(DomainKind::BlockDude), 3, &scratch);
+        let timing = time_grpc(&run, workers).await;
+        let _ = std::fs::remove_dir_all(&scratch);
+        timings.push(timing?);
+    }
+    Ok(EfficiencyFigures {
+        one_worker: timings[0],
+        two_workers: timings[1],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn the_overhead_bench_measures_whole_trees() {
+        let figures = synthetic_overhead(4, 2).await.unwrap();
+        let tree = cursus_common::curriculum::tree_size(4, 2);
+        for timing in [figures.local, figures.one_worker, figures.two_workers] {
+            assert_eq!(timing.evaluations, tree);
+            assert!(timing.seconds > 0.0 && timing.micros_per_evaluation() > 0.0);
+        }
+    }
+
+    /// The figures of the report: `cargo test --release -p cursus-coordinator print_bench_figures -- --ignored --nocapture`.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+    #[ignore = "a measurement, not a check: run it in release"]
+    async fn print_bench_figures() {
+        let overhead = synthetic_overhead(8, 4).await.unwrap();
+        println!("synthetic tree of {} nodes:", overhead.local.evaluations);
+        for (label, timing) in [("local, 1 thread", overhead.local), ("grpc, 1 worker", overhead.one_worker), ("grpc, 2 workers", overhead.two_workers)] {
+            println!("  {label:16} {:8.1} us/evaluation {:8.0} evaluations/s", timing.micros_per_evaluation(), timing.evaluations_per_second());
+        }
+        println!("  grpc overhead per evaluation (1 worker): {:.1} us", overhead.overhead_micros_per_evaluation());
+        let efficiency = block_dude_efficiency().await.unwrap();
+        println!(
+            "block dude full tree: 1 worker {:.3} s, 2 workers {:.3} s, parallel efficiency {:.2}",
+            efficiency.one_worker.seconds,
+            efficiency.two_workers.seconds,
+            efficiency.parallel_efficiency()
+        );
+    }
+}
