@@ -8,8 +8,9 @@ pub fn on_termination() -> CancellationToken {
     let token = CancellationToken::new();
     let cancel = token.clone();
     tokio::spawn(async move {
-        let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .expect("a SIGTERM handler");
+        let mut terminate =
+            tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                .expect("a SIGTERM handler");
         tokio::select! {
             _ = terminate.recv() => info!(signal = "SIGTERM", "shutting down"),
             _ = tokio::signal::ctrl_c() => info!(signal = "SIGINT", "shutting down"),

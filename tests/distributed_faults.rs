@@ -28,25 +28,44 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
     let dir = tempfile::tempdir().unwrap();
     let (cache, output) = paths(dir.path());
     let mut args = KEY_CORRIDOR.to_vec();
-    args.extend(["--cache-dir", &cache, "--output", &output, "--worker-timeout", "1"]);
+    args.extend([
+        "--cache-dir",
+        &cache,
+        "--output",
+        &output,
+        "--worker-timeout",
+        "1",
+    ]);
     let (coordinator, port) = coordinator(dir.path(), &args);
     let doomed = worker(dir.path(), port, "a", &[]);
     coordinator.wait_for(&["job assigned", "worker=a"], 1, Duration::from_secs(30));
     doomed.signal(libc::SIGKILL);
     let _ = doomed.wait_exit(Duration::from_secs(5));
     let restarted = worker(dir.path(), port, "a", &[]);
-    restarted.wait_for(&["registered with the coordinator"], 1, Duration::from_secs(10));
+    restarted.wait_for(
+        &["registered with the coordinator"],
+        1,
+        Duration::from_secs(10),
+    );
     let lost = coordinator.wait_for(&["worker lost", "worker=a"], 1, Duration::from_secs(10));
-    assert!(lost.contains("requeued=[\"["), "the in-flight job was requeued: {lost}");
+    assert!(
+        lost.contains("requeued=[\"["),
+        "the in-flight job was requeued: {lost}"
+    );
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
     assert_eq!(
-        log.iter().filter(|line| line.contains("worker joined") && line.contains("worker=a")).count(),
+        log.iter()
+            .filter(|line| line.contains("worker joined") && line.contains("worker=a"))
+            .count(),
         2,
         "the restarted worker joined again"
     );
     let local = local_run(dir.path(), &KEY_CORRIDOR);
-    assert_eq!(evaluations(std::path::Path::new(&output)), evaluations(&local));
+    assert_eq!(
+        evaluations(std::path::Path::new(&output)),
+        evaluations(&local)
+    );
 }
 
 #[test]
@@ -54,20 +73,41 @@ fn an_unresponsive_worker_is_treated_as_dead() {
     let dir = tempfile::tempdir().unwrap();
     let (cache, output) = paths(dir.path());
     let mut args = KEY_CORRIDOR.to_vec();
-    args.extend(["--cache-dir", &cache, "--output", &output, "--worker-timeout", "1"]);
+    args.extend([
+        "--cache-dir",
+        &cache,
+        "--output",
+        &output,
+        "--worker-timeout",
+        "1",
+    ]);
     let (coordinator, port) = coordinator(dir.path(), &args);
     let frozen = worker(dir.path(), port, "frozen", &[]);
-    coordinator.wait_for(&["job assigned", "worker=frozen"], 1, Duration::from_secs(30));
+    coordinator.wait_for(
+        &["job assigned", "worker=frozen"],
+        1,
+        Duration::from_secs(30),
+    );
     frozen.signal(libc::SIGSTOP);
     let _healthy = worker(dir.path(), port, "healthy", &[]);
-    let lost = coordinator.wait_for(&["worker lost", "worker=frozen"], 1, Duration::from_secs(10));
-    assert!(lost.contains("requeued=[\"["), "the frozen worker's job was requeued: {lost}");
+    let lost = coordinator.wait_for(
+        &["worker lost", "worker=frozen"],
+        1,
+        Duration::from_secs(10),
+    );
+    assert!(
+        lost.contains("requeued=[\"["),
+        "the frozen worker's job was requeued: {lost}"
+    );
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
     frozen.signal(libc::SIGCONT);
     drop(frozen);
     let local = local_run(dir.path(), &KEY_CORRIDOR);
-    assert_eq!(evaluations(std::path::Path::new(&output)), evaluations(&local));
+    assert_eq!(
+        evaluations(std::path::Path::new(&output)),
+        evaluations(&local)
+    );
 }
 
 #[test]
@@ -76,8 +116,17 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
     let (cache, output) = paths(dir.path());
     let listen = format!("127.0.0.1:{}", free_port());
     let args = [
-        "coordinator", "--listen", &listen, "--budget", "unlimited", "--cache-dir", &cache,
-        "--output", &output, "--worker-timeout", "2",
+        "coordinator",
+        "--listen",
+        &listen,
+        "--budget",
+        "unlimited",
+        "--cache-dir",
+        &cache,
+        "--output",
+        &output,
+        "--worker-timeout",
+        "2",
     ];
     let (first, port) = coordinator_at(dir.path(), &args);
     let _worker = worker(dir.path(), port, "steady", &["--slots", "2"]);
@@ -99,11 +148,26 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
         .map(|line| node_of(line))
         .filter(|node| committed_before.contains(node))
         .collect();
-    assert!(retrained.is_empty(), "stored nodes trained again: {retrained:?}");
+    assert!(
+        retrained.is_empty(),
+        "stored nodes trained again: {retrained:?}"
+    );
     let file = results(std::path::Path::new(&output));
     let cache_hits = file["cache_hits"].as_u64().unwrap() as usize;
-    assert!(cache_hits >= committed_before.len(), "{cache_hits} cache hits, {} stored before", committed_before.len());
-    assert!(second_log.iter().any(|line| line.contains("worker joined") && line.contains("worker=steady")), "the worker rejoined the new coordinator");
+    assert!(
+        cache_hits >= committed_before.len(),
+        "{cache_hits} cache hits, {} stored before",
+        committed_before.len()
+    );
+    assert!(
+        second_log
+            .iter()
+            .any(|line| line.contains("worker joined") && line.contains("worker=steady")),
+        "the worker rejoined the new coordinator"
+    );
     let local = local_run(dir.path(), &["--budget", "unlimited"]);
-    assert_eq!(evaluations(std::path::Path::new(&output)), evaluations(&local));
+    assert_eq!(
+        evaluations(std::path::Path::new(&output)),
+        evaluations(&local)
+    );
 }

@@ -43,13 +43,21 @@ fn two_workers_give_the_local_result() {
     let b = worker(dir.path(), port, "b", &["--slots", "2"]);
     let (status, stdout, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
-    assert!(stdout.contains("best curriculum:") && stdout.contains("spent:"), "{stdout}");
-    assert!(log.iter().any(|line| line.contains("status") && line.contains("workers_alive=")));
+    assert!(
+        stdout.contains("best curriculum:") && stdout.contains("spent:"),
+        "{stdout}"
+    );
+    assert!(log
+        .iter()
+        .any(|line| line.contains("status") && line.contains("workers_alive=")));
     for worker in [a, b] {
         let name = worker.name.clone();
         let (status, _, log) = worker.wait_exit(Duration::from_secs(10));
         assert!(status.success(), "worker {name} exits 0 on run_finished");
-        assert!(log.iter().any(|line| line.contains("evaluation finished")), "worker {name} did work");
+        assert!(
+            log.iter().any(|line| line.contains("evaluation finished")),
+            "worker {name} did work"
+        );
     }
     let local = local_run(dir.path(), &run);
     let distributed = evaluations(&dir.path().join("distributed.json"));
@@ -69,9 +77,17 @@ fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
     let (_, _, late_log) = late.wait_exit(Duration::from_secs(10));
-    assert!(late_log.iter().any(|line| line.contains("evaluation finished")), "the late worker did work");
+    assert!(
+        late_log
+            .iter()
+            .any(|line| line.contains("evaluation finished")),
+        "the late worker did work"
+    );
     let local = local_run(dir.path(), &run);
-    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+    assert_eq!(
+        evaluations(&dir.path().join("distributed.json")),
+        evaluations(&local)
+    );
 }
 
 #[test]
@@ -84,7 +100,16 @@ fn policies_over_16_mib_cross_the_wire() {
     )
     .unwrap();
     let tasks = tasks.to_str().unwrap().to_string();
-    let run = ["--domain", "synthetic", "--tasks", &tasks, "--budget", "25k", "--max-length", "2"];
+    let run = [
+        "--domain",
+        "synthetic",
+        "--tasks",
+        &tasks,
+        "--budget",
+        "25k",
+        "--max-length",
+        "2",
+    ];
     let args = coordinator_args(dir.path(), &run);
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let _a = worker(dir.path(), port, "a", &[]);
@@ -96,7 +121,10 @@ fn policies_over_16_mib_cross_the_wire() {
     assert!(distributed.len() >= 4);
     assert_eq!(distributed, evaluations(&local));
     let cache_bytes: u64 = walk_size(&dir.path().join("cache"));
-    assert!(cache_bytes > 16 << 20, "the cache holds the >16 MiB policies ({cache_bytes} bytes)");
+    assert!(
+        cache_bytes > 16 << 20,
+        "the cache holds the >16 MiB policies ({cache_bytes} bytes)"
+    );
 }
 
 fn walk_size(path: &std::path::Path) -> u64 {
@@ -127,7 +155,10 @@ fn without_workers_the_run_fails_clearly_after_the_grace_period() {
     assert!(!status.success());
     let log = log.join("\n");
     assert!(log.contains("no live worker: waiting"), "{log}");
-    assert!(log.contains("no live worker for 1 s (grace period)"), "{log}");
+    assert!(
+        log.contains("no live worker for 1 s (grace period)"),
+        "{log}"
+    );
 }
 
 #[test]
@@ -140,22 +171,47 @@ fn a_tls_run_gives_the_local_result() {
     std::fs::write(&key, certified.signing_key.serialize_pem()).unwrap();
     let run = ["--budget", "300k"];
     let mut args = coordinator_args(dir.path(), &run);
-    args.extend(["--tls-cert", cert.to_str().unwrap(), "--tls-key", key.to_str().unwrap()].map(String::from));
+    args.extend(
+        [
+            "--tls-cert",
+            cert.to_str().unwrap(),
+            "--tls-key",
+            key.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let url = format!("https://localhost:{port}");
     let _worker = Process::spawn(
         "tls-worker",
         dir.path(),
-        &["worker", "--coordinator", &url, "--tls-ca", cert.to_str().unwrap(), "--name", "tls"],
+        &[
+            "worker",
+            "--coordinator",
+            &url,
+            "--tls-ca",
+            cert.to_str().unwrap(),
+            "--name",
+            "tls",
+        ],
     );
     let plain = worker(dir.path(), port, "plain", &[]);
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
-    assert!(log.iter().any(|line| line.contains("worker joined") && line.contains("worker=tls")));
-    assert!(!log.iter().any(|line| line.contains("worker joined") && line.contains("worker=plain")), "a plain-text worker cannot join a TLS coordinator");
+    assert!(log
+        .iter()
+        .any(|line| line.contains("worker joined") && line.contains("worker=tls")));
+    assert!(
+        !log.iter()
+            .any(|line| line.contains("worker joined") && line.contains("worker=plain")),
+        "a plain-text worker cannot join a TLS coordinator"
+    );
     drop(plain);
     let local = local_run(dir.path(), &run);
-    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+    assert_eq!(
+        evaluations(&dir.path().join("distributed.json")),
+        evaluations(&local)
+    );
     let _ = TOKEN;
 }
 
@@ -171,10 +227,21 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
     leaving.signal(libc::SIGTERM);
     let (status, _, leaving_log) = leaving.wait_exit(Duration::from_secs(10));
     assert!(status.success(), "a drained worker exits 0");
-    assert!(leaving_log.iter().any(|line| line.contains("drained")), "{}", leaving_log.join("\n"));
-    coordinator.wait_for(&["worker left", "worker=leaving"], 1, Duration::from_secs(5));
+    assert!(
+        leaving_log.iter().any(|line| line.contains("drained")),
+        "{}",
+        leaving_log.join("\n")
+    );
+    coordinator.wait_for(
+        &["worker left", "worker=leaving"],
+        1,
+        Duration::from_secs(5),
+    );
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(status.success(), "{}", log.join("\n"));
     let local = local_run(dir.path(), &run);
-    assert_eq!(evaluations(&dir.path().join("distributed.json")), evaluations(&local));
+    assert_eq!(
+        evaluations(&dir.path().join("distributed.json")),
+        evaluations(&local)
+    );
 }

@@ -77,8 +77,16 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     let (coordinator, port) = coordinator(
         dir.path(),
         &[
-            "--budget", "1M", "--cache-dir", cache.to_str().unwrap(), "--worker-timeout", "60",
-            "--no-worker-grace", "120", "--max-message-bytes", "2097152",
+            "--budget",
+            "1M",
+            "--cache-dir",
+            cache.to_str().unwrap(),
+            "--worker-timeout",
+            "60",
+            "--no-worker-grace",
+            "120",
+            "--max-message-bytes",
+            "2097152",
         ],
     );
     let channel = Channel::from_shared(format!("http://127.0.0.1:{port}"))
@@ -90,14 +98,27 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
 
     // Tokens.
     for token in [None, Some("wrong"), Some("test-token-7f3")] {
-        let status = client.register(with_token(register(1, "intruder"), token)).await.unwrap_err();
-        assert_eq!(status.code(), Code::Unauthenticated, "{token:?}: {status:?}");
+        let status = client
+            .register(with_token(register(1, "intruder"), token))
+            .await
+            .unwrap_err();
+        assert_eq!(
+            status.code(),
+            Code::Unauthenticated,
+            "{token:?}: {status:?}"
+        );
     }
-    let reply = client.register(with_token(register(1, "good"), Some(TOKEN))).await.unwrap();
+    let reply = client
+        .register(with_token(register(1, "good"), Some(TOKEN)))
+        .await
+        .unwrap();
     assert!(!reply.get_ref().worker_id.is_empty());
 
     // Protocol version.
-    let status = client.register(with_token(register(2, "future"), Some(TOKEN))).await.unwrap_err();
+    let status = client
+        .register(with_token(register(2, "future"), Some(TOKEN)))
+        .await
+        .unwrap_err();
     assert_eq!(status.code(), Code::FailedPrecondition);
     assert!(
         status.message().contains("cursus.v2") && status.message().contains("cursus.v1"),
@@ -108,20 +129,31 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     // Malformed bytes: a length-delimited field claiming far more bytes than there are.
     let mut raw = tonic::client::Grpc::new(channel.clone());
     raw.ready().await.unwrap();
-    let path = tonic::codegen::http::uri::PathAndQuery::from_static("/cursus.v1.Coordinator/Register");
+    let path =
+        tonic::codegen::http::uri::PathAndQuery::from_static("/cursus.v1.Coordinator/Register");
     let status = raw
-        .unary(with_token(vec![0x12, 0xff, 0xff, 0xff, 0x0f, b'x'], Some(TOKEN)), path, RawCodec)
+        .unary(
+            with_token(vec![0x12, 0xff, 0xff, 0xff, 0x0f, b'x'], Some(TOKEN)),
+            path,
+            RawCodec,
+        )
         .await
         .unwrap_err();
     assert_ne!(status.code(), Code::Ok);
-    assert!(status.message().to_lowercase().contains("decode"), "{status:?}");
+    assert!(
+        status.message().to_lowercase().contains("decode"),
+        "{status:?}"
+    );
 
     // Oversized: a 3 MiB message against a 2 MiB limit.
     let status = client
         .register(with_token(register(1, &"n".repeat(3 << 20)), Some(TOKEN)))
         .await
         .unwrap_err();
-    assert!(matches!(status.code(), Code::OutOfRange | Code::ResourceExhausted), "{status:?}");
+    assert!(
+        matches!(status.code(), Code::OutOfRange | Code::ResourceExhausted),
+        "{status:?}"
+    );
 
     // A result declaring a policy beyond the limit, and one whose bytes do not match.
     let worker_id = reply.get_ref().worker_id.clone();
@@ -129,48 +161,78 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
         part: Some(Part::Header(v1::ResultHeader {
             worker_id: worker_id.clone(),
             job_id: "nope".into(),
-            child_policy: Some(v1::PolicyRef { digest: "00".into(), format: "x".into(), size_bytes: size }),
+            child_policy: Some(v1::PolicyRef {
+                digest: "00".into(),
+                format: "x".into(),
+                size_bytes: size,
+            }),
             ..Default::default()
         })),
     };
     let status = client
-        .submit_result(with_token(tokio_stream::iter(vec![header(1 << 40)]), Some(TOKEN)))
+        .submit_result(with_token(
+            tokio_stream::iter(vec![header(1 << 40)]),
+            Some(TOKEN),
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), Code::ResourceExhausted, "{status:?}");
-    let chunks = vec![header(3), v1::ResultChunk { part: Some(Part::PolicyData(vec![1, 2, 3])) }];
+    let chunks = vec![
+        header(3),
+        v1::ResultChunk {
+            part: Some(Part::PolicyData(vec![1, 2, 3])),
+        },
+    ];
     let status = client
         .submit_result(with_token(tokio_stream::iter(chunks), Some(TOKEN)))
         .await
         .unwrap_err();
     assert_eq!(status.code(), Code::DataLoss, "{status:?}");
     let status = client
-        .submit_result(with_token(tokio_stream::iter(Vec::<v1::ResultChunk>::new()), Some(TOKEN)))
+        .submit_result(with_token(
+            tokio_stream::iter(Vec::<v1::ResultChunk>::new()),
+            Some(TOKEN),
+        ))
         .await
         .unwrap_err();
     assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
 
     // Still serving: a valid call works and health says SERVING, overall and for the service.
-    let reply = client.register(with_token(register(1, "after"), Some(TOKEN))).await.unwrap();
+    let reply = client
+        .register(with_token(register(1, "after"), Some(TOKEN)))
+        .await
+        .unwrap();
     assert!(!reply.get_ref().worker_id.is_empty());
     let mut health = tonic_health::pb::health_client::HealthClient::new(channel.clone());
     for service in ["", "cursus.v1.Coordinator"] {
         let status = health
-            .check(tonic_health::pb::HealthCheckRequest { service: service.into() })
+            .check(tonic_health::pb::HealthCheckRequest {
+                service: service.into(),
+            })
             .await
             .unwrap()
             .into_inner()
             .status;
-        assert_eq!(status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32, "{service:?}");
+        assert_eq!(
+            status,
+            tonic_health::pb::health_check_response::ServingStatus::Serving as i32,
+            "{service:?}"
+        );
     }
 
     // A worker process with the wrong token gives up with a clear message.
     let intruder = worker(dir.path(), port, "intruder", &["--token", "wrong"]);
-    let (status, _, log) = tokio::task::spawn_blocking(move || intruder.wait_exit(Duration::from_secs(10)))
-        .await
-        .unwrap();
+    let (status, _, log) =
+        tokio::task::spawn_blocking(move || intruder.wait_exit(Duration::from_secs(10)))
+            .await
+            .unwrap();
     assert!(!status.success());
-    assert!(log.iter().any(|line| line.contains("refused") && line.contains("token")), "{}", log.join("\n"));
+    assert!(
+        log.iter()
+            .any(|line| line.contains("refused") && line.contains("token")),
+        "{}",
+        log.join("\n")
+    );
     assert_eq!(coordinator.count(&["worker joined", "worker=intruder"]), 0);
     drop(coordinator);
 }

@@ -3,9 +3,7 @@
 //! checked and fail with a [`ConvertError`] naming the field.
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::settings::{
-    AgentSettings, ConvergenceSettings, DomainKind, EvaluationSettings,
-};
+use cursus_common::settings::{AgentSettings, ConvergenceSettings, DomainKind, EvaluationSettings};
 use cursus_common::task_set::{content_digest, hex, TaskSet};
 use sha2::{Digest, Sha256};
 
@@ -94,7 +92,11 @@ pub fn settings_from_wire(
         .convergence
         .as_ref()
         .ok_or(ConvertError::Missing("settings.convergence"))?;
-    let agent = match wire.agent.as_ref().ok_or(ConvertError::Missing("settings.agent"))? {
+    let agent = match wire
+        .agent
+        .as_ref()
+        .ok_or(ConvertError::Missing("settings.agent"))?
+    {
         v1::evaluation_settings::Agent::SarsaLambda(sarsa) => AgentSettings::SarsaLambda {
             lambda: sarsa.lambda,
             alpha: sarsa.alpha,
@@ -178,7 +180,12 @@ pub fn task_set_from_wire(
     }
     task_set
         .restricted_to(&reference.selected_sources)
-        .map_err(|unknown| invalid("task_set.selected_sources", format!("unknown source `{unknown}`")))
+        .map_err(|unknown| {
+            invalid(
+                "task_set.selected_sources",
+                format!("unknown source `{unknown}`"),
+            )
+        })
 }
 
 /// Hex SHA-256 of policy bytes: the key workers keep policies under.
@@ -218,7 +225,10 @@ pub fn curriculum_to_wire(task_set: &TaskSet, node: &Curriculum) -> Vec<String> 
 }
 
 /// A curriculum from source-task names.
-pub fn curriculum_from_wire(task_set: &TaskSet, names: &[String]) -> Result<Curriculum, ConvertError> {
+pub fn curriculum_from_wire(
+    task_set: &TaskSet,
+    names: &[String],
+) -> Result<Curriculum, ConvertError> {
     let mut tasks = Vec::with_capacity(names.len());
     for name in names {
         let index = task_set
@@ -263,7 +273,12 @@ impl EvaluationNumbers {
     }
 
     /// A successful result header.
-    pub fn to_header(&self, worker_id: &str, job_id: &str, child: v1::PolicyRef) -> v1::ResultHeader {
+    pub fn to_header(
+        &self,
+        worker_id: &str,
+        job_id: &str,
+        child: v1::PolicyRef,
+    ) -> v1::ResultHeader {
         v1::ResultHeader {
             worker_id: worker_id.to_string(),
             job_id: job_id.to_string(),

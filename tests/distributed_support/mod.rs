@@ -190,7 +190,13 @@ pub fn results(path: &Path) -> serde_json::Value {
 pub fn local_run(dir: &Path, args: &[&str]) -> PathBuf {
     let output = dir.join("local.json");
     let cache = dir.join("local-cache");
-    let mut all = vec!["run", "--cache-dir", cache.to_str().unwrap(), "--output", output.to_str().unwrap()];
+    let mut all = vec![
+        "run",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--output",
+        output.to_str().unwrap(),
+    ];
     all.extend_from_slice(args);
     let status = Command::new(env!("CARGO_BIN_EXE_cursus"))
         .args(&all)

@@ -123,7 +123,13 @@ async fn heartbeat_loop(shared: Arc<Shared>) {
         let Some(registration) = shared.session.current() else {
             continue;
         };
-        let running: Vec<String> = shared.running.lock().expect("running lock").iter().cloned().collect();
+        let running: Vec<String> = shared
+            .running
+            .lock()
+            .expect("running lock")
+            .iter()
+            .cloned()
+            .collect();
         let request = v1::HeartbeatRequest {
             worker_id: registration.worker_id.clone(),
             running_jobs: running,
@@ -171,7 +177,9 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
                     continue;
                 }
                 if let Some(assignment) = reply.assignment {
-                    if let Some(job) = run_assignment(&shared, &registration.worker_id, assignment).await {
+                    if let Some(job) =
+                        run_assignment(&shared, &registration.worker_id, assignment).await
+                    {
                         handed_back.push(job);
                     }
                 }
@@ -221,14 +229,23 @@ impl From<Status> for PrepareError {
 }
 
 /// Runs one assignment to its end; returns its job id if it was handed back (drain grace over).
-async fn run_assignment(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignment) -> Option<String> {
+async fn run_assignment(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    assignment: v1::Assignment,
+) -> Option<String> {
     let job_id = assignment.job_id.clone();
     let run_id = assignment.run_id.clone();
     let prepared = match prepare(shared, worker_id, assignment).await {
         Ok(prepared) => prepared,
         Err(PrepareError::Convert(error)) => {
             warn!(run = %run_id, worker = %shared.config.name, job = %job_id, %error, "malformed assignment");
-            submit(shared, failure_header(worker_id, &job_id, error.to_string()), None).await;
+            submit(
+                shared,
+                failure_header(worker_id, &job_id, error.to_string()),
+                None,
+            )
+            .await;
             return None;
         }
         Err(PrepareError::Fetch(status)) => {
@@ -237,13 +254,23 @@ async fn run_assignment(shared: &Arc<Shared>, worker_id: &str, assignment: v1::A
             return None;
         }
     };
-    shared.running.lock().expect("running lock").insert(job_id.clone());
+    shared
+        .running
+        .lock()
+        .expect("running lock")
+        .insert(job_id.clone());
     let started = Instant::now();
     let evaluation = {
         let prepared = Arc::new(prepared);
         let inputs = prepared.clone();
         let task = tokio::task::spawn_blocking(move || {
-            evaluate_encoded(&inputs.task_set, &inputs.settings, &inputs.node, &inputs.parent, inputs.seed)
+            evaluate_encoded(
+                &inputs.task_set,
+                &inputs.settings,
+                &inputs.node,
+                &inputs.parent,
+                inputs.seed,
+            )
         });
         let drain_over = async {
             shared.shutdown.cancelled().await;
@@ -265,35 +292,75 @@ async fn run_assignment(shared: &Arc<Shared>, worker_id: &str, assignment: v1::A
             let numbers = EvaluationNumbers::of(&evaluation);
             let child = Arc::new(child);
             let reference = policy_ref(&child);
-            shared.policies.lock().expect("policy lock").insert(reference.digest.clone(), child.clone());
+            shared
+                .policies
+                .lock()
+                .expect("policy lock")
+                .insert(reference.digest.clone(), child.clone());
             info!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
-            submit(shared, numbers.to_header(worker_id, &job_id, reference), Some(child)).await;
+            submit(
+                shared,
+                numbers.to_header(worker_id, &job_id, reference),
+                Some(child),
+            )
+            .await;
         }
         Ok(Err(error)) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
-            submit(shared, failure_header(worker_id, &job_id, error.to_string()), None).await;
+            submit(
+                shared,
+                failure_header(worker_id, &job_id, error.to_string()),
+                None,
+            )
+            .await;
         }
         Err(panic) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, error = %panic, "evaluation panicked");
-            submit(shared, failure_header(worker_id, &job_id, format!("the evaluation panicked: {panic}")), None).await;
+            submit(
+                shared,
+                failure_header(
+                    worker_id,
+                    &job_id,
+                    format!("the evaluation panicked: {panic}"),
+                ),
+                None,
+            )
+            .await;
         }
     }
     None
 }
 
-async fn prepare(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignment) -> Result<PreparedJob, PrepareError> {
-    let evaluation = assignment.evaluation.ok_or(ConvertError::Missing("evaluation"))?;
-    let reference = evaluation.task_set.ok_or(ConvertError::Missing("evaluation.task_set"))?;
+async fn prepare(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    assignment: v1::Assignment,
+) -> Result<PreparedJob, PrepareError> {
+    let evaluation = assignment
+        .evaluation
+        .ok_or(ConvertError::Missing("evaluation"))?;
+    let reference = evaluation
+        .task_set
+        .ok_or(ConvertError::Missing("evaluation.task_set"))?;
     let task_set = task_set(shared, worker_id, &reference).await?;
     if task_set.kind.name() != evaluation.domain {
-        return Err(ConvertError::Invalid { field: "domain", reason: format!("`{}` differs from the task set's", evaluation.domain) }.into());
+        return Err(ConvertError::Invalid {
+            field: "domain",
+            reason: format!("`{}` differs from the task set's", evaluation.domain),
+        }
+        .into());
     }
     let settings = settings_from_wire(
-        evaluation.settings.as_ref().ok_or(ConvertError::Missing("evaluation.settings"))?,
+        evaluation
+            .settings
+            .as_ref()
+            .ok_or(ConvertError::Missing("evaluation.settings"))?,
         task_set.kind,
     )?;
     let node = curriculum_from_wire(&task_set, &evaluation.curriculum)?;
-    let parent_ref = evaluation.parent_policy.ok_or(ConvertError::Missing("evaluation.parent_policy"))?;
+    let parent_ref = evaluation
+        .parent_policy
+        .ok_or(ConvertError::Missing("evaluation.parent_policy"))?;
     let parent = policy(shared, worker_id, &parent_ref).await?;
     let label = format!("[{}]", evaluation.curriculum.join(","));
     Ok(PreparedJob {
@@ -306,10 +373,16 @@ async fn prepare(shared: &Arc<Shared>, worker_id: &str, assignment: v1::Assignme
     })
 }
 
-async fn task_set(shared: &Arc<Shared>, worker_id: &str, reference: &v1::TaskSetRef) -> Result<Arc<TaskSet>, PrepareError> {
+async fn task_set(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    reference: &v1::TaskSetRef,
+) -> Result<Arc<TaskSet>, PrepareError> {
     let key: TaskSetKey = (
         reference.content_digest.clone(),
-        reference.has_selection.then(|| reference.selected_sources.clone()),
+        reference
+            .has_selection
+            .then(|| reference.selected_sources.clone()),
     );
     if let Some(set) = shared.task_sets.lock().expect("task set lock").get(&key) {
         return Ok(set);
@@ -324,16 +397,33 @@ async fn task_set(shared: &Arc<Shared>, worker_id: &str, reference: &v1::TaskSet
         .await?
         .into_inner();
     let set = Arc::new(task_set_from_wire(content, reference)?);
-    shared.task_sets.lock().expect("task set lock").insert(key, set.clone());
+    shared
+        .task_sets
+        .lock()
+        .expect("task set lock")
+        .insert(key, set.clone());
     Ok(set)
 }
 
-async fn policy(shared: &Arc<Shared>, worker_id: &str, reference: &v1::PolicyRef) -> Result<Arc<Vec<u8>>, PrepareError> {
-    if let Some(bytes) = shared.policies.lock().expect("policy lock").get(&reference.digest) {
+async fn policy(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    reference: &v1::PolicyRef,
+) -> Result<Arc<Vec<u8>>, PrepareError> {
+    if let Some(bytes) = shared
+        .policies
+        .lock()
+        .expect("policy lock")
+        .get(&reference.digest)
+    {
         return Ok(bytes);
     }
     if reference.size_bytes > MAX_POLICY_BYTES {
-        return Err(ConvertError::Invalid { field: "parent_policy.size_bytes", reason: format!("{} exceeds {MAX_POLICY_BYTES}", reference.size_bytes) }.into());
+        return Err(ConvertError::Invalid {
+            field: "parent_policy.size_bytes",
+            reason: format!("{} exceeds {MAX_POLICY_BYTES}", reference.size_bytes),
+        }
+        .into());
     }
     let mut stream = shared
         .client
@@ -348,32 +438,57 @@ async fn policy(shared: &Arc<Shared>, worker_id: &str, reference: &v1::PolicyRef
     while let Some(chunk) = stream.next().await {
         let chunk = chunk?;
         if (bytes.len() + chunk.data.len()) as u64 > reference.size_bytes {
-            return Err(ConvertError::Invalid { field: "parent_policy", reason: "more bytes than declared".into() }.into());
+            return Err(ConvertError::Invalid {
+                field: "parent_policy",
+                reason: "more bytes than declared".into(),
+            }
+            .into());
         }
         bytes.extend_from_slice(&chunk.data);
     }
     if bytes.len() as u64 != reference.size_bytes || policy_digest(&bytes) != reference.digest {
-        return Err(ConvertError::Invalid { field: "parent_policy", reason: "bytes do not match the digest and size".into() }.into());
+        return Err(ConvertError::Invalid {
+            field: "parent_policy",
+            reason: "bytes do not match the digest and size".into(),
+        }
+        .into());
     }
     let bytes = Arc::new(bytes);
-    shared.policies.lock().expect("policy lock").insert(reference.digest.clone(), bytes.clone());
+    shared
+        .policies
+        .lock()
+        .expect("policy lock")
+        .insert(reference.digest.clone(), bytes.clone());
     Ok(bytes)
 }
 
 /// Streams a result: the header, then the child policy in chunks of at most 1 MiB.
 async fn submit(shared: &Arc<Shared>, header: v1::ResultHeader, child: Option<Arc<Vec<u8>>>) {
     let job_id = header.job_id.clone();
-    let mut chunks = vec![v1::ResultChunk { part: Some(Part::Header(header)) }];
+    let mut chunks = vec![v1::ResultChunk {
+        part: Some(Part::Header(header)),
+    }];
     if let Some(child) = child {
-        chunks.extend(child.chunks(POLICY_CHUNK_BYTES).map(|data| v1::ResultChunk {
-            part: Some(Part::PolicyData(data.to_vec())),
-        }));
+        chunks.extend(
+            child
+                .chunks(POLICY_CHUNK_BYTES)
+                .map(|data| v1::ResultChunk {
+                    part: Some(Part::PolicyData(data.to_vec())),
+                }),
+        );
     }
-    match shared.client.clone().submit_result(tokio_stream::iter(chunks)).await {
+    match shared
+        .client
+        .clone()
+        .submit_result(tokio_stream::iter(chunks))
+        .await
+    {
         Ok(reply) if !reply.get_ref().accepted => {
             info!(worker = %shared.config.name, job = %job_id, "result not needed: the job was done elsewhere");
         }
         Ok(_) => {}
-        Err(status) => warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "result not delivered"),
+        Err(status) => {
+            warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "result not delivered")
+        }
     }
 }

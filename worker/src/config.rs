@@ -145,35 +145,60 @@ pub struct WorkerConfig {
 
 impl WorkerConfig {
     /// Applies defaults and validates; `token` is the flag or environment value, if any.
-    pub fn resolve(options: WorkerOptions, token: Option<String>) -> Result<Self, WorkerConfigError> {
-        let invalid = |field: &'static str, reason: String| WorkerConfigError::Invalid { field, reason };
-        let coordinator = options
-            .coordinator
-            .ok_or_else(|| invalid("coordinator", "the coordinator's URL is required, e.g. http://127.0.0.1:50051".into()))?;
+    pub fn resolve(
+        options: WorkerOptions,
+        token: Option<String>,
+    ) -> Result<Self, WorkerConfigError> {
+        let invalid =
+            |field: &'static str, reason: String| WorkerConfigError::Invalid { field, reason };
+        let coordinator = options.coordinator.ok_or_else(|| {
+            invalid(
+                "coordinator",
+                "the coordinator's URL is required, e.g. http://127.0.0.1:50051".into(),
+            )
+        })?;
         if !(coordinator.starts_with("http://") || coordinator.starts_with("https://")) {
-            return Err(invalid("coordinator", format!("`{coordinator}` must start with http:// or https://")));
+            return Err(invalid(
+                "coordinator",
+                format!("`{coordinator}` must start with http:// or https://"),
+            ));
         }
         let token = match (token, &options.token_file) {
             (Some(token), _) => token,
             (None, Some(path)) => std::fs::read_to_string(path)
-                .map_err(|source| WorkerConfigError::Read { path: path.clone(), source })?
+                .map_err(|source| WorkerConfigError::Read {
+                    path: path.clone(),
+                    source,
+                })?
                 .trim()
                 .to_string(),
             (None, None) => {
-                return Err(invalid("token", "a shared token is required: --token, CURSUS_TOKEN or --token-file".into()))
+                return Err(invalid(
+                    "token",
+                    "a shared token is required: --token, CURSUS_TOKEN or --token-file".into(),
+                ))
             }
         };
         let slots = options.slots.unwrap_or(1);
         if slots == 0 || slots > 1024 {
-            return Err(invalid("slots", format!("{slots} must be between 1 and 1024")));
+            return Err(invalid(
+                "slots",
+                format!("{slots} must be between 1 and 1024"),
+            ));
         }
         let drain_grace = options.drain_grace.unwrap_or(30.0);
         if !(drain_grace.is_finite() && drain_grace >= 0.0) {
-            return Err(invalid("drain-grace", format!("{drain_grace} must be a number of seconds >= 0")));
+            return Err(invalid(
+                "drain-grace",
+                format!("{drain_grace} must be a number of seconds >= 0"),
+            ));
         }
         let max_message_bytes = options.max_message_bytes.unwrap_or(4 << 20);
         if max_message_bytes < 2 << 20 {
-            return Err(invalid("max-message-bytes", format!("{max_message_bytes} is below the minimum of 2 MiB")));
+            return Err(invalid(
+                "max-message-bytes",
+                format!("{max_message_bytes} is below the minimum of 2 MiB"),
+            ));
         }
         Ok(WorkerConfig {
             tls: options.tls_ca.map(|ca_certificate| ClientTls {
@@ -207,17 +232,25 @@ mod tests {
         };
         let config = WorkerConfig::resolve(options.clone(), Some("t".into())).unwrap();
         assert_eq!((config.slots, config.stay), (1, false));
-        let error = WorkerConfig::resolve(options.clone(), None).unwrap_err().to_string();
+        let error = WorkerConfig::resolve(options.clone(), None)
+            .unwrap_err()
+            .to_string();
         assert!(error.starts_with("token:"), "{error}");
         let error = WorkerConfig::resolve(
-            WorkerOptions { slots: Some(0), ..options.clone() },
+            WorkerOptions {
+                slots: Some(0),
+                ..options.clone()
+            },
             Some("t".into()),
         )
         .unwrap_err()
         .to_string();
         assert!(error.starts_with("slots:"), "{error}");
         let error = WorkerConfig::resolve(
-            WorkerOptions { coordinator: Some("127.0.0.1:1".into()), ..options },
+            WorkerOptions {
+                coordinator: Some("127.0.0.1:1".into()),
+                ..options
+            },
             Some("t".into()),
         )
         .unwrap_err()
@@ -230,12 +263,17 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("worker.toml");
         std::fs::write(&path, "version = 1\nslots = 3\nname = \"a\"\n").unwrap();
-        let merged = WorkerOptions::from_file(&path).unwrap().overridden_by(WorkerOptions {
-            name: Some("b".into()),
-            ..Default::default()
-        });
+        let merged = WorkerOptions::from_file(&path)
+            .unwrap()
+            .overridden_by(WorkerOptions {
+                name: Some("b".into()),
+                ..Default::default()
+            });
         assert_eq!((merged.slots, merged.name.as_deref()), (Some(3), Some("b")));
         std::fs::write(&path, "version = 1\nslot = 3\n").unwrap();
-        assert!(WorkerOptions::from_file(&path).unwrap_err().to_string().contains("slot"));
+        assert!(WorkerOptions::from_file(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("slot"));
     }
 }

@@ -19,7 +19,10 @@ pub type CoordinatorClient =
 pub struct BearerToken(MetadataValue<Ascii>);
 
 impl Interceptor for BearerToken {
-    fn call(&mut self, mut request: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+    fn call(
+        &mut self,
+        mut request: tonic::Request<()>,
+    ) -> Result<tonic::Request<()>, tonic::Status> {
         request
             .metadata_mut()
             .insert("authorization", self.0.clone());
@@ -46,12 +49,10 @@ pub fn connect(config: &WorkerConfig) -> Result<CoordinatorClient, WorkerError> 
     let token: MetadataValue<Ascii> = format!("Bearer {}", config.token)
         .parse()
         .map_err(|_| WorkerError::Refused("the token must be printable ASCII".into()))?;
-    Ok(
-        coordinator_client::CoordinatorClient::with_interceptor(
-            endpoint.connect_lazy(),
-            BearerToken(token),
-        )
-        .max_decoding_message_size(config.max_message_bytes)
-        .max_encoding_message_size(config.max_message_bytes),
+    Ok(coordinator_client::CoordinatorClient::with_interceptor(
+        endpoint.connect_lazy(),
+        BearerToken(token),
     )
+    .max_decoding_message_size(config.max_message_bytes)
+    .max_encoding_message_size(config.max_message_bytes))
 }

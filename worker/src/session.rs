@@ -92,7 +92,9 @@ impl Session {
                     let registration = Registration {
                         worker_id: reply.worker_id,
                         generation: *generation,
-                        heartbeat_interval: Duration::from_millis(u64::from(reply.heartbeat_interval_ms.max(10))),
+                        heartbeat_interval: Duration::from_millis(u64::from(
+                            reply.heartbeat_interval_ms.max(10),
+                        )),
                     };
                     info!(worker = %self.name, worker_id = %registration.worker_id, "registered with the coordinator");
                     *self.current.lock().expect("session lock") = Some(registration.clone());
@@ -101,7 +103,10 @@ impl Session {
                 Err(status)
                     if matches!(
                         status.code(),
-                        Code::Unauthenticated | Code::FailedPrecondition | Code::InvalidArgument | Code::PermissionDenied
+                        Code::Unauthenticated
+                            | Code::FailedPrecondition
+                            | Code::InvalidArgument
+                            | Code::PermissionDenied
                     ) =>
                 {
                     return Err(WorkerError::Refused(status.message().to_string()));

@@ -60,7 +60,12 @@ mod tests {
     fn only_the_right_token_passes() {
         let mut check = TokenCheck::new("s3cret");
         assert!(check.call(request(Some("Bearer s3cret"))).is_ok());
-        for wrong in [None, Some("Bearer s3cre"), Some("Bearer s3cret2"), Some("s3cret")] {
+        for wrong in [
+            None,
+            Some("Bearer s3cre"),
+            Some("Bearer s3cret2"),
+            Some("s3cret"),
+        ] {
             let status = check.call(request(wrong)).unwrap_err();
             assert_eq!(status.code(), tonic::Code::Unauthenticated, "{wrong:?}");
         }

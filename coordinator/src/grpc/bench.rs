@@ -105,7 +105,10 @@ fn scratch_dir(label: &str) -> PathBuf {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |elapsed| elapsed.as_nanos());
-    std::env::temp_dir().join(format!("cursus-bench-{label}-{}-{nanos}", std::process::id()))
+    std::env::temp_dir().join(format!(
+        "cursus-bench-{label}-{}-{nanos}",
+        std::process::id()
+    ))
 }
 
 fn unlimited_run(task_set: TaskSet, max_length: usize, scratch: &std::path::Path) -> RunConfig {
@@ -113,7 +116,9 @@ fn unlimited_run(task_set: TaskSet, max_length: usize, scratch: &std::path::Path
     RunConfig {
         task_set,
         settings,
-        generator: "SourceTaskUtilityLazyDFS".parse().expect("a valid generator name"),
+        generator: "SourceTaskUtilityLazyDFS"
+            .parse()
+            .expect("a valid generator name"),
         budget: None,
         unit: BudgetUnit::Steps,
         max_length,
@@ -194,9 +199,13 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Ben
     let clock = Arc::new(Mutex::new(CommitClock::default()));
     let result = {
         let clock = clock.clone();
-        run_coordinator(run, &server, listener, CancellationToken::new(), move |_| {
-            clock.lock().expect("clock").tick()
-        })
+        run_coordinator(
+            run,
+            &server,
+            listener,
+            CancellationToken::new(),
+            move |_| clock.lock().expect("clock").tick(),
+        )
         .await
     };
     stop_workers.cancel();
@@ -210,7 +219,10 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Ben
 
 /// The synthetic overhead bench: a full tree of `sources` sources and depth `max_length`, locally
 /// and over gRPC with 1 and 2 workers.
-pub async fn synthetic_overhead(sources: usize, max_length: usize) -> Result<OverheadFigures, BenchError> {
+pub async fn synthetic_overhead(
+    sources: usize,
+    max_length: usize,
+) -> Result<OverheadFigures, BenchError> {
     let mut timings = Vec::with_capacity(3);
     for workers in [0, 1, 2] {
         let scratch = scratch_dir("synthetic");
@@ -266,10 +278,21 @@ mod tests {
     async fn print_bench_figures() {
         let overhead = synthetic_overhead(8, 4).await.unwrap();
         println!("synthetic tree of {} nodes:", overhead.local.evaluations);
-        for (label, timing) in [("local, 1 thread", overhead.local), ("grpc, 1 worker", overhead.one_worker), ("grpc, 2 workers", overhead.two_workers)] {
-            println!("  {label:16} {:8.1} us/evaluation {:8.0} evaluations/s", timing.micros_per_evaluation(), timing.evaluations_per_second());
+        for (label, timing) in [
+            ("local, 1 thread", overhead.local),
+            ("grpc, 1 worker", overhead.one_worker),
+            ("grpc, 2 workers", overhead.two_workers),
+        ] {
+            println!(
+                "  {label:16} {:8.1} us/evaluation {:8.0} evaluations/s",
+                timing.micros_per_evaluation(),
+                timing.evaluations_per_second()
+            );
         }
-        println!("  grpc overhead per evaluation (1 worker): {:.1} us", overhead.overhead_micros_per_evaluation());
+        println!(
+            "  grpc overhead per evaluation (1 worker): {:.1} us",
+            overhead.overhead_micros_per_evaluation()
+        );
         let efficiency = block_dude_efficiency().await.unwrap();
         println!(
             "block dude full tree: 1 worker {:.3} s, 2 workers {:.3} s, parallel efficiency {:.2}",

@@ -328,7 +328,11 @@ impl ClusterState {
 
     /// Counts for the status line.
     pub fn counts(&self) -> ClusterCounts {
-        let running = self.jobs.values().filter(|job| job.assigned.is_some()).count();
+        let running = self
+            .jobs
+            .values()
+            .filter(|job| job.assigned.is_some())
+            .count();
         ClusterCounts {
             workers_alive: self.workers.len(),
             queued: self.jobs.len() - running,
@@ -432,14 +436,22 @@ mod tests {
         assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::Job(id, _) if id == job));
         tokio::time::advance(Duration::from_secs(2)).await;
         cluster.with(|state| state.touch(&b, Instant::now()));
-        assert!(cluster.with(|state| state.expire(Instant::now())).is_empty());
+        assert!(cluster
+            .with(|state| state.expire(Instant::now()))
+            .is_empty());
         tokio::time::advance(Duration::from_millis(1500)).await;
         cluster.with(|state| state.touch(&b, Instant::now()));
         let lost = cluster.with(|state| state.expire(Instant::now()));
         assert_eq!(lost.len(), 1);
-        assert_eq!((lost[0].name.as_str(), lost[0].requeued.clone()), ("a", vec!["x".to_string()]));
+        assert_eq!(
+            (lost[0].name.as_str(), lost[0].requeued.clone()),
+            ("a", vec!["x".to_string()])
+        );
         assert!(matches!(cluster.poll(&b, Duration::ZERO).await, Poll::Job(id, _) if id == job));
-        assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::UnknownWorker));
+        assert!(matches!(
+            cluster.poll(&a, Duration::ZERO).await,
+            Poll::UnknownWorker
+        ));
         assert_eq!(cluster.with(|state| state.counts()).workers_alive, 1);
     }
 
@@ -454,7 +466,10 @@ mod tests {
         let second = cluster.with(|state| state.complete(&a, &job, Ok(record(2.0))));
         assert_eq!((first, second), (Completion::Accepted, Completion::Dropped));
         assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
-        assert!(cluster.with(|state| state.policy("p")).is_none(), "released with its last job");
+        assert!(
+            cluster.with(|state| state.policy("p")).is_none(),
+            "released with its last job"
+        );
         assert_eq!(cluster.with(|state| state.counts()).completed, 1);
     }
 
@@ -463,7 +478,10 @@ mod tests {
         let cluster = Cluster::new("c".into(), Duration::from_secs(30));
         let a = cluster.with(|state| state.register("a", Instant::now()));
         let started = Instant::now();
-        assert!(matches!(cluster.poll(&a, Duration::from_secs(5)).await, Poll::Empty));
+        assert!(matches!(
+            cluster.poll(&a, Duration::from_secs(5)).await,
+            Poll::Empty
+        ));
         assert_eq!(started.elapsed(), Duration::from_secs(5));
         let poller = {
             let cluster = cluster.clone();
@@ -474,7 +492,10 @@ mod tests {
         cluster.with(|state| state.submit(spec("y")));
         assert!(matches!(poller.await.unwrap(), Poll::Job(..)));
         cluster.with(|state| state.finish());
-        assert!(matches!(cluster.poll(&a, Duration::from_secs(5)).await, Poll::Finished));
+        assert!(matches!(
+            cluster.poll(&a, Duration::from_secs(5)).await,
+            Poll::Finished
+        ));
     }
 
     #[tokio::test(start_paused = true)]
@@ -492,10 +513,12 @@ mod tests {
         let b = cluster.with(|state| state.register("b", Instant::now()));
         let order: Vec<String> = [(); 3]
             .iter()
-            .map(|_| match cluster.with(|state| state.poll(&b, Instant::now())) {
-                Poll::Job(_, spec) => spec.label.clone(),
-                other => panic!("{other:?}"),
-            })
+            .map(
+                |_| match cluster.with(|state| state.poll(&b, Instant::now())) {
+                    Poll::Job(_, spec) => spec.label.clone(),
+                    other => panic!("{other:?}"),
+                },
+            )
             .collect();
         assert_eq!(order, ["first", "second", "third"]);
     }

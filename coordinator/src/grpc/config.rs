@@ -118,7 +118,10 @@ impl ServerConfig {
             }
         };
         if token.is_empty() || token.contains(char::is_whitespace) {
-            return Err(invalid("token", "must be non-empty and without white space".into()));
+            return Err(invalid(
+                "token",
+                "must be non-empty and without white space".into(),
+            ));
         }
         let tls = match (options.tls_cert, options.tls_key) {
             (Some(certificate), Some(key)) => Some(TlsFiles { certificate, key }),
@@ -130,10 +133,15 @@ impl ServerConfig {
             if value.is_finite() && value > 0.0 {
                 Ok(Duration::from_secs_f64(value))
             } else {
-                Err(invalid(field, format!("{value} must be a positive number of seconds")))
+                Err(invalid(
+                    field,
+                    format!("{value} must be a positive number of seconds"),
+                ))
             }
         };
-        let max_message_bytes = options.max_message_bytes.unwrap_or(DEFAULT_MAX_MESSAGE_BYTES);
+        let max_message_bytes = options
+            .max_message_bytes
+            .unwrap_or(DEFAULT_MAX_MESSAGE_BYTES);
         if max_message_bytes < 2 << 20 {
             return Err(invalid(
                 "max-message-bytes",
@@ -169,11 +177,17 @@ mod tests {
         assert!(error.to_string().contains("token"), "{error}");
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("coordinator.toml");
-        std::fs::write(&path, "version = 1\nworker_timeout = 3\nlisten = \"127.0.0.1:0\"\n").unwrap();
-        let options = ServerOptions::from_file(&path).unwrap().overridden_by(ServerOptions {
-            worker_timeout: Some(2.0),
-            ..Default::default()
-        });
+        std::fs::write(
+            &path,
+            "version = 1\nworker_timeout = 3\nlisten = \"127.0.0.1:0\"\n",
+        )
+        .unwrap();
+        let options = ServerOptions::from_file(&path)
+            .unwrap()
+            .overridden_by(ServerOptions {
+                worker_timeout: Some(2.0),
+                ..Default::default()
+            });
         let config = ServerConfig::resolve(options, Some("t".into())).unwrap();
         assert_eq!(config.worker_timeout, Duration::from_secs(2));
         assert_eq!(config.listen.port(), 0);
@@ -187,15 +201,27 @@ mod tests {
                 .unwrap_err()
                 .to_string()
         };
-        assert!(with(ServerOptions { worker_timeout: Some(0.0), ..Default::default() })
-            .starts_with("worker-timeout:"));
-        assert!(with(ServerOptions { max_message_bytes: Some(1000), ..Default::default() })
-            .starts_with("max-message-bytes:"));
-        assert!(with(ServerOptions { tls_cert: Some("c.pem".into()), ..Default::default() })
-            .starts_with("tls:"));
+        assert!(with(ServerOptions {
+            worker_timeout: Some(0.0),
+            ..Default::default()
+        })
+        .starts_with("worker-timeout:"));
+        assert!(with(ServerOptions {
+            max_message_bytes: Some(1000),
+            ..Default::default()
+        })
+        .starts_with("max-message-bytes:"));
+        assert!(with(ServerOptions {
+            tls_cert: Some("c.pem".into()),
+            ..Default::default()
+        })
+        .starts_with("tls:"));
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.toml");
         std::fs::write(&path, "version = 1\nworker_timout = 3\n").unwrap();
-        assert!(ServerOptions::from_file(&path).unwrap_err().to_string().contains("worker_timout"));
+        assert!(ServerOptions::from_file(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("worker_timout"));
     }
 }

@@ -127,7 +127,9 @@ impl Evaluator for GrpcEvaluator {
     }
 
     fn parallelism(&self) -> usize {
-        self.cluster.with(|state| state.counts().workers_alive).max(1)
+        self.cluster
+            .with(|state| state.counts().workers_alive)
+            .max(1)
     }
 }
 
@@ -205,7 +207,10 @@ mod tests {
             .evaluate(vec![job(0)])
             .await
             .unwrap_err();
-        assert!(matches!(error, EvaluatorError::NoWorkers { waited_seconds: 10 }), "{error}");
+        assert!(
+            matches!(error, EvaluatorError::NoWorkers { waited_seconds: 10 }),
+            "{error}"
+        );
         assert!(started.elapsed() >= Duration::from_secs(10));
         assert!(started.elapsed() < Duration::from_secs(11));
     }
@@ -223,7 +228,10 @@ mod tests {
             })
         };
         tokio::time::sleep(Duration::from_millis(10)).await;
-        assert!(matches!(cluster.poll(&silent, Duration::ZERO).await, Poll::Job(..)));
+        assert!(matches!(
+            cluster.poll(&silent, Duration::ZERO).await,
+            Poll::Job(..)
+        ));
         tokio::time::sleep(Duration::from_secs(3)).await;
         let late = cluster.with(|state| state.register("late", Instant::now()));
         tokio::spawn(serve_jobs(cluster.clone(), late, 1));

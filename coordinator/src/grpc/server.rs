@@ -131,7 +131,8 @@ pub async fn run_coordinator(
         run_id.clone(),
         WaitPolicy {
             no_worker_grace: config.no_worker_grace,
-            check_interval: (config.worker_timeout / 4).clamp(Duration::from_millis(20), Duration::from_secs(1)),
+            check_interval: (config.worker_timeout / 4)
+                .clamp(Duration::from_millis(20), Duration::from_secs(1)),
         },
         shutdown,
     );

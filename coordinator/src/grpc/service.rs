@@ -68,7 +68,10 @@ impl CoordinatorService {
     }
 
     fn known(&self, worker: &str) -> Result<(), ServiceError> {
-        if self.cluster.with(|state| state.touch(worker, Instant::now())) {
+        if self
+            .cluster
+            .with(|state| state.touch(worker, Instant::now()))
+        {
             Ok(())
         } else {
             Err(ServiceError::UnknownWorker(worker.to_string()))
@@ -91,7 +94,7 @@ impl CoordinatorService {
                 domain: self.run.task_set.kind.name().to_string(),
                 task_set: Some(self.wire_task_set.clone()),
                 curriculum: curriculum_to_wire(&self.run.task_set, &spec.node),
-                settings: Some(self.wire_settings.clone()),
+                settings: Some(self.wire_settings),
                 seed: spec.seed,
                 parent_policy: Some(parent),
             }),
@@ -106,7 +109,11 @@ impl CoordinatorService {
         let header = match stream.next().await {
             Some(chunk) => match chunk?.part {
                 Some(Part::Header(header)) => header,
-                _ => return Err(ServiceError::Malformed("a result must start with its header".into())),
+                _ => {
+                    return Err(ServiceError::Malformed(
+                        "a result must start with its header".into(),
+                    ))
+                }
             },
             None => return Err(ServiceError::Malformed("empty result stream".into())),
         };
@@ -128,7 +135,9 @@ impl CoordinatorService {
             match chunk?.part {
                 Some(Part::PolicyData(data)) => {
                     if (bytes.len() + data.len()) as u64 > child.size_bytes {
-                        return Err(ServiceError::PolicyMismatch("more bytes than declared".into()));
+                        return Err(ServiceError::PolicyMismatch(
+                            "more bytes than declared".into(),
+                        ));
                     }
                     bytes.extend_from_slice(&data);
                 }
@@ -167,7 +176,9 @@ impl Coordinator for CoordinatorService {
             .into());
         }
         if request.worker_name.is_empty() || request.worker_name.len() > 256 {
-            return Err(ServiceError::Malformed("worker_name must have 1 to 256 bytes".into()).into());
+            return Err(
+                ServiceError::Malformed("worker_name must have 1 to 256 bytes".into()).into(),
+            );
         }
         let worker_id = self
             .cluster
@@ -210,7 +221,9 @@ impl Coordinator for CoordinatorService {
                 assignment: None,
                 run_finished: true,
             },
-            Poll::UnknownWorker => return Err(ServiceError::UnknownWorker(request.worker_id).into()),
+            Poll::UnknownWorker => {
+                return Err(ServiceError::UnknownWorker(request.worker_id).into())
+            }
         };
         Ok(Response::new(reply))
     }
@@ -258,7 +271,9 @@ impl Coordinator for CoordinatorService {
         let worker = self.worker_name(&header.worker_id);
         self.cluster
             .with(|state| state.touch(&header.worker_id, Instant::now()));
-        let job = self.cluster.with(|state| state.job(&header.job_id, Instant::now()));
+        let job = self
+            .cluster
+            .with(|state| state.job(&header.job_id, Instant::now()));
         let outcome = if header.error.is_empty() {
             let numbers = EvaluationNumbers::from_header(&header);
             Ok(NodeRecord {
@@ -267,7 +282,10 @@ impl Coordinator for CoordinatorService {
             })
         } else {
             Err(EvaluatorError::Remote {
-                node: job.as_ref().map(|(spec, _)| spec.node.clone()).unwrap_or_default(),
+                node: job
+                    .as_ref()
+                    .map(|(spec, _)| spec.node.clone())
+                    .unwrap_or_default(),
                 worker: worker.clone(),
                 message: header.error.clone(),
             })
@@ -279,7 +297,9 @@ impl Coordinator for CoordinatorService {
             (Completion::Accepted, Some((spec, elapsed))) => {
                 info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps + header.target_steps, seconds = elapsed.as_secs_f64(), error = %header.error, "node evaluated");
             }
-            _ => info!(run = %self.run.run_id, worker = %worker, job = %header.job_id, "duplicate or unknown result dropped"),
+            _ => {
+                info!(run = %self.run.run_id, worker = %worker, job = %header.job_id, "duplicate or unknown result dropped")
+            }
         }
         Ok(Response::new(v1::SubmitResultReply {
             accepted: completion == Completion::Accepted,
