@@ -22,7 +22,7 @@ fn coordinator_args<'a>(dir: &'a std::path::Path, run: &[&'a str]) -> Vec<String
             "--worker-timeout",
             "2",
             "--status-interval",
-            "1",
+            "0.2",
         ]
         .map(String::from),
     );
@@ -36,7 +36,7 @@ fn as_strs(args: &[String]) -> Vec<&str> {
 #[test]
 fn two_workers_give_the_local_result() {
     let dir = tempfile::tempdir().unwrap();
-    let run = ["--budget", "1M"];
+    let run = ["--budget", "3M"];
     let args = coordinator_args(dir.path(), &run);
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let a = worker(dir.path(), port, "a", &[]);

@@ -252,6 +252,7 @@ impl Coordinator for CoordinatorService {
             .cluster
             .with(|state| state.policy(&request.digest))
             .ok_or(ServiceError::UnknownPolicy(request.digest))?;
+        info!(run = %self.run.run_id, worker = %self.worker_name(&request.worker_id), bytes = bytes.len(), "policy sent");
         let chunk_count = bytes.len().div_ceil(POLICY_CHUNK_BYTES).max(1);
         let chunks = (0..chunk_count).map(move |index| {
             let start = index * POLICY_CHUNK_BYTES;
