@@ -6,8 +6,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
+use cursus_coordinator::driver::DriverError;
+use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
-use cursus_coordinator::grpc::server::run_coordinator;
+use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
+use cursus_coordinator::run::RunError;
 use tracing::info;
 
 use crate::run_command::{fail, print_summary, RunArgs};
@@ -94,7 +97,15 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         let shutdown = shutdown_signal::on_termination();
         run_coordinator(&run_config, &server_config, listener, shutdown, |_| {})
             .await
-            .map_err(|error| error.to_string())
+            .map_err(|error| match error {
+                CoordinatorError::Run(RunError::Driver(DriverError::Evaluator(
+                    EvaluatorError::Shutdown,
+                ))) => format!(
+                    "interrupted: every result so far is stored in {}; run the same command again to resume",
+                    run_config.cache_dir.display()
+                ),
+                other => other.to_string(),
+            })
     });
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     match result {

@@ -245,3 +245,36 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
         evaluations(&local)
     );
 }
+
+#[test]
+fn sigterm_stops_the_coordinator_with_its_results_stored() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = coordinator_args(dir.path(), &["--budget", "unlimited"]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let worker = worker(dir.path(), port, "w", &[]);
+    coordinator.wait_for(&["node committed"], 50, MINUTE);
+    coordinator.signal(libc::SIGTERM);
+    let (status, _, log) = coordinator.wait_exit(Duration::from_secs(10));
+    assert!(!status.success());
+    assert!(
+        log.iter()
+            .any(|line| line.contains("interrupted: every result so far is stored")),
+        "{}",
+        log.join("\n")
+    );
+    let committed = log
+        .iter()
+        .filter(|line| line.contains("node committed"))
+        .count();
+    let (worker_status, _, _) = worker.wait_exit(Duration::from_secs(10));
+    assert!(worker_status.success(), "workers are told the run is over");
+    let (resumed, port) = distributed_support::coordinator(dir.path(), &as_strs(&args));
+    let _worker = distributed_support::worker(dir.path(), port, "w", &[]);
+    let (status, _, log) = resumed.wait_exit(MINUTE);
+    assert!(status.success(), "{}", log.join("\n"));
+    let file = distributed_support::results(&dir.path().join("distributed.json"));
+    assert!(
+        file["cache_hits"].as_u64().unwrap() as usize >= committed,
+        "{committed} committed before SIGTERM"
+    );
+}
