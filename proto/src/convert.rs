@@ -291,6 +291,8 @@ impl EvaluationNumbers {
             capped_configurations: self.capped_configurations,
             child_policy: Some(child),
             error: String::new(),
+            want_next: false,
+            next_wait_ms: 0,
         }
     }
 

@@ -147,9 +147,24 @@ async fn heartbeat_loop(shared: Arc<Shared>) {
 async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, WorkerError> {
     let mut handed_back = Vec::new();
     let mut backoff = Duration::from_millis(50);
+    let mut pending: Option<(String, v1::Assignment)> = None;
     loop {
         if shared.shutdown.is_cancelled() || shared.finished.is_cancelled() {
+            // A job received with the last result is handed back by Leave.
             return Ok(handed_back);
+        }
+        if let Some((worker_id, assignment)) = pending.take() {
+            match run_assignment(&shared, &worker_id, assignment).await {
+                AssignmentEnd::Done { next, run_finished } => {
+                    if run_finished && !shared.config.stay {
+                        shared.finished.cancel();
+                        return Ok(handed_back);
+                    }
+                    pending = next.map(|assignment| (worker_id, assignment));
+                }
+                AssignmentEnd::HandedBack(job) => handed_back.push(job),
+            }
+            continue;
         }
         let Some(registration) = shared.session.registration(&shared.shutdown).await? else {
             return Ok(handed_back);
@@ -176,13 +191,9 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
                     tokio::time::sleep(Duration::from_millis(500)).await;
                     continue;
                 }
-                if let Some(assignment) = reply.assignment {
-                    if let Some(job) =
-                        run_assignment(&shared, &registration.worker_id, assignment).await
-                    {
-                        handed_back.push(job);
-                    }
-                }
+                pending = reply
+                    .assignment
+                    .map(|assignment| (registration.worker_id.clone(), assignment));
             }
             Err(status) if status.code() == Code::NotFound => {
                 shared.session.invalidate(registration.generation);
@@ -228,12 +239,30 @@ impl From<Status> for PrepareError {
     }
 }
 
-/// Runs one assignment to its end; returns its job id if it was handed back (drain grace over).
+/// How one assignment ended.
+enum AssignmentEnd {
+    /// Finished (or dropped); the coordinator's reply may carry the next job.
+    Done {
+        /// The next job, sent with the reply to the result.
+        next: Option<v1::Assignment>,
+        /// The run is over.
+        run_finished: bool,
+    },
+    /// The drain grace ran out: the job (by id) is handed back.
+    HandedBack(String),
+}
+
+const NOTHING_NEXT: AssignmentEnd = AssignmentEnd::Done {
+    next: None,
+    run_finished: false,
+};
+
+/// Runs one assignment to its end.
 async fn run_assignment(
     shared: &Arc<Shared>,
     worker_id: &str,
     assignment: v1::Assignment,
-) -> Option<String> {
+) -> AssignmentEnd {
     let job_id = assignment.job_id.clone();
     let run_id = assignment.run_id.clone();
     let prepared = match prepare(shared, worker_id, assignment).await {
@@ -246,12 +275,12 @@ async fn run_assignment(
                 None,
             )
             .await;
-            return None;
+            return NOTHING_NEXT;
         }
         Err(PrepareError::Fetch(status)) => {
             // The job is gone or the coordinator is away; a restarted coordinator reassigns it.
             warn!(run = %run_id, worker = %shared.config.name, job = %job_id, error = %status.message(), "cannot fetch what the job needs: dropped");
-            return None;
+            return NOTHING_NEXT;
         }
     };
     shared
@@ -284,7 +313,7 @@ async fn run_assignment(
     shared.running.lock().expect("running lock").remove(&job_id);
     let Some((joined, prepared)) = evaluation else {
         info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
-        return Some(job_id);
+        return AssignmentEnd::HandedBack(job_id);
     };
     let seconds = started.elapsed().as_secs_f64();
     match joined {
@@ -298,12 +327,17 @@ async fn run_assignment(
                 .expect("policy lock")
                 .insert(reference.digest.clone(), child.clone());
             info!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
-            submit(
-                shared,
-                numbers.to_header(worker_id, &job_id, reference),
-                Some(child),
-            )
-            .await;
+            let mut header = numbers.to_header(worker_id, &job_id, reference);
+            if !shared.shutdown.is_cancelled() {
+                header.want_next = true;
+                header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+            }
+            if let Some(reply) = submit(shared, header, Some(child)).await {
+                return AssignmentEnd::Done {
+                    next: reply.next_assignment,
+                    run_finished: reply.run_finished,
+                };
+            }
         }
         Ok(Err(error)) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
@@ -328,7 +362,7 @@ async fn run_assignment(
             .await;
         }
     }
-    None
+    NOTHING_NEXT
 }
 
 async fn prepare(
@@ -462,8 +496,13 @@ async fn policy(
     Ok(bytes)
 }
 
-/// Streams a result: the header, then the child policy in chunks of at most 1 MiB.
-async fn submit(shared: &Arc<Shared>, header: v1::ResultHeader, child: Option<Arc<Vec<u8>>>) {
+/// Streams a result: the header, then the child policy in chunks of at most 1 MiB. Returns the
+/// coordinator's reply if it was delivered.
+async fn submit(
+    shared: &Arc<Shared>,
+    header: v1::ResultHeader,
+    child: Option<Arc<Vec<u8>>>,
+) -> Option<v1::SubmitResultReply> {
     let job_id = header.job_id.clone();
     let mut chunks = vec![v1::ResultChunk {
         part: Some(Part::Header(header)),
@@ -477,18 +516,24 @@ async fn submit(shared: &Arc<Shared>, header: v1::ResultHeader, child: Option<Ar
                 }),
         );
     }
+    // With `want_next` the reply waits up to one poll for the next job; a job that arrives while
+    // draining goes back to the coordinator with Leave.
     match shared
         .client
         .clone()
         .submit_result(tokio_stream::iter(chunks))
         .await
     {
-        Ok(reply) if !reply.get_ref().accepted => {
-            info!(worker = %shared.config.name, job = %job_id, "result not needed: the job was done elsewhere");
+        Ok(reply) => {
+            let reply = reply.into_inner();
+            if !reply.accepted {
+                info!(worker = %shared.config.name, job = %job_id, "result not needed: the job was done elsewhere");
+            }
+            Some(reply)
         }
-        Ok(_) => {}
         Err(status) => {
-            warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "result not delivered")
+            warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "result not delivered");
+            None
         }
     }
 }

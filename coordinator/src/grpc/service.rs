@@ -158,6 +158,31 @@ impl CoordinatorService {
     }
 }
 
+impl CoordinatorService {
+    /// A long poll for `worker`'s next job (PollWork, or SubmitResult with `want_next`).
+    async fn next_job(
+        &self,
+        worker: &str,
+        wait: Duration,
+    ) -> Result<v1::PollWorkReply, ServiceError> {
+        Ok(match self.cluster.poll(worker, wait).await {
+            Poll::Job(job_id, spec) => {
+                info!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, "job assigned");
+                v1::PollWorkReply {
+                    assignment: Some(self.assignment(job_id, &spec)),
+                    run_finished: false,
+                }
+            }
+            Poll::Empty => v1::PollWorkReply::default(),
+            Poll::Finished => v1::PollWorkReply {
+                assignment: None,
+                run_finished: true,
+            },
+            Poll::UnknownWorker => return Err(ServiceError::UnknownWorker(worker.to_string())),
+        })
+    }
+}
+
 type PolicyStream = Pin<Box<dyn Stream<Item = Result<v1::PolicyChunk, Status>> + Send>>;
 
 #[tonic::async_trait]
@@ -208,23 +233,7 @@ impl Coordinator for CoordinatorService {
     ) -> Result<Response<v1::PollWorkReply>, Status> {
         let request = request.into_inner();
         let wait = Duration::from_millis(u64::from(request.wait_ms)).min(self.limits.max_poll_wait);
-        let reply = match self.cluster.poll(&request.worker_id, wait).await {
-            Poll::Job(job_id, spec) => {
-                info!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(&request.worker_id), job = %job_id, "job assigned");
-                v1::PollWorkReply {
-                    assignment: Some(self.assignment(job_id, &spec)),
-                    run_finished: false,
-                }
-            }
-            Poll::Empty => v1::PollWorkReply::default(),
-            Poll::Finished => v1::PollWorkReply {
-                assignment: None,
-                run_finished: true,
-            },
-            Poll::UnknownWorker => {
-                return Err(ServiceError::UnknownWorker(request.worker_id).into())
-            }
-        };
+        let reply = self.next_job(&request.worker_id, wait).await?;
         Ok(Response::new(reply))
     }
 
@@ -302,8 +311,24 @@ impl Coordinator for CoordinatorService {
                 info!(run = %self.run.run_id, worker = %worker, job = %header.job_id, "duplicate or unknown result dropped")
             }
         }
+        let accepted = completion == Completion::Accepted;
+        if !header.want_next {
+            return Ok(Response::new(v1::SubmitResultReply {
+                accepted,
+                ..Default::default()
+            }));
+        }
+        let wait =
+            Duration::from_millis(u64::from(header.next_wait_ms)).min(self.limits.max_poll_wait);
+        // An unknown worker learns it at its next poll; the result itself was taken.
+        let next = self
+            .next_job(&header.worker_id, wait)
+            .await
+            .unwrap_or_default();
         Ok(Response::new(v1::SubmitResultReply {
-            accepted: completion == Completion::Accepted,
+            accepted,
+            next_assignment: next.assignment,
+            run_finished: next.run_finished,
         }))
     }
 
