@@ -160,7 +160,7 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
                         shared.finished.cancel();
                         return Ok(handed_back);
                     }
-                    pending = next.map(|assignment| (worker_id, assignment));
+                    pending = next.map(|assignment| (worker_id, *assignment));
                 }
                 AssignmentEnd::HandedBack(job) => handed_back.push(job),
             }
@@ -244,7 +244,7 @@ enum AssignmentEnd {
     /// Finished (or dropped); the coordinator's reply may carry the next job.
     Done {
         /// The next job, sent with the reply to the result.
-        next: Option<v1::Assignment>,
+        next: Option<Box<v1::Assignment>>,
         /// The run is over.
         run_finished: bool,
     },
@@ -334,7 +334,7 @@ async fn run_assignment(
             }
             if let Some(reply) = submit(shared, header, Some(child)).await {
                 return AssignmentEnd::Done {
-                    next: reply.next_assignment,
+                    next: reply.next_assignment.map(Box::new),
                     run_finished: reply.run_finished,
                 };
             }
