@@ -88,6 +88,12 @@ impl Session {
             match reply {
                 Ok(reply) => {
                     let reply = reply.into_inner();
+                    if reply.protocol_version != PROTOCOL_VERSION {
+                        return Err(WorkerError::Refused(format!(
+                            "protocol version mismatch: the coordinator speaks cursus.v{}, this worker speaks cursus.v{PROTOCOL_VERSION}",
+                            reply.protocol_version
+                        )));
+                    }
                     *generation += 1;
                     let registration = Registration {
                         worker_id: reply.worker_id,
