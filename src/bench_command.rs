@@ -42,6 +42,7 @@ pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
         venv_dir: args.venv,
         bench_dir: args.bench_dir,
         tree_workers: args.tree_workers,
+        cursus_binary: std::env::current_exe().ok(),
     };
     let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
     match runtime.block_on(run_bench(&options, |section| {

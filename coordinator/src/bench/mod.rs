@@ -48,16 +48,19 @@ pub enum BenchSection {
     Tree,
     /// Cache size.
     Cache,
+    /// The distributed layer: gRPC overhead and worker processes.
+    Grpc,
 }
 
 impl BenchSection {
     /// Every section, in run order.
-    pub const ALL: [BenchSection; 5] = [
+    pub const ALL: [BenchSection; 6] = [
         BenchSection::Learning,
         BenchSection::Python,
         BenchSection::Search,
         BenchSection::Tree,
         BenchSection::Cache,
+        BenchSection::Grpc,
     ];
 
     /// The name used by `--only`.
@@ -68,13 +71,14 @@ impl BenchSection {
             BenchSection::Search => "search",
             BenchSection::Tree => "tree",
             BenchSection::Cache => "cache",
+            BenchSection::Grpc => "grpc",
         }
     }
 }
 
 /// `--only` names no section.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown bench section {0:?}: expected learning, python, search, tree or cache")]
+#[error("unknown bench section {0:?}: expected learning, python, search, tree, cache or grpc")]
 pub struct UnknownSection(pub String);
 
 impl FromStr for BenchSection {
@@ -101,6 +105,9 @@ pub struct BenchOptions {
     pub bench_dir: Option<PathBuf>,
     /// Worker counts of the tree section; the first is the speed-up base.
     pub tree_workers: Vec<usize>,
+    /// The `cursus` executable, to start worker processes in the grpc section (`None`: that part
+    /// is skipped).
+    pub cursus_binary: Option<PathBuf>,
 }
 
 impl Default for BenchOptions {
@@ -111,6 +118,7 @@ impl Default for BenchOptions {
             venv_dir: PathBuf::from(".cursus/bench-venv"),
             bench_dir: None,
             tree_workers: vec![1, 2],
+            cursus_binary: None,
         }
     }
 }
@@ -183,6 +191,19 @@ pub struct BenchReport {
     pub tree: Option<TreeReport>,
     /// Section 5.
     pub cache_size: Option<CacheSizeReport>,
+    /// Section 6.
+    pub grpc: Option<GrpcBenchReport>,
+}
+
+/// Section 6: the distributed layer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GrpcBenchReport {
+    /// A synthetic tree (instant evaluations) locally and over gRPC with 1 and 2 in-process workers.
+    pub synthetic_sources: usize,
+    /// Its figures.
+    pub overhead: crate::grpc::bench::OverheadFigures,
+    /// The full Block Dude tree, depth by depth, on 1 and 2 `cursus worker` processes.
+    pub block_dude_processes: Option<crate::grpc::bench::EfficiencyFigures>,
 }
 
 /// Why the benchmark could not finish.
@@ -206,6 +227,9 @@ pub enum BenchError {
     /// A node of the tree is missing from its cache.
     #[error("node {0} is not in the tree's cache")]
     NodeNotCached(Curriculum),
+    /// The distributed benchmark failed.
+    #[error(transparent)]
+    Grpc(#[from] crate::grpc::bench::BenchError),
     /// The tree section was given no worker counts.
     #[error("the tree section needs at least one worker count")]
     NoWorkerCounts,
@@ -226,6 +250,7 @@ pub async fn run_bench(
         search_overhead: None,
         tree: None,
         cache_size: None,
+        grpc: None,
     };
     if options.runs(BenchSection::Learning) {
         on_section(BenchSection::Learning);
@@ -285,6 +310,22 @@ pub async fn run_bench(
             tree::RUN_SEED,
             &nodes,
         )?);
+    }
+    if options.runs(BenchSection::Grpc) {
+        on_section(BenchSection::Grpc);
+        let synthetic_sources = 5;
+        let overhead = crate::grpc::bench::synthetic_overhead(synthetic_sources, 3).await?;
+        let block_dude_processes = match &options.cursus_binary {
+            Some(binary) => {
+                Some(crate::grpc::bench::block_dude_tree_on_worker_processes(binary).await?)
+            }
+            None => None,
+        };
+        report.grpc = Some(GrpcBenchReport {
+            synthetic_sources,
+            overhead,
+            block_dude_processes,
+        });
     }
     Ok(report)
 }

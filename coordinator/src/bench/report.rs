@@ -8,7 +8,7 @@ use super::learning::{LearningFigure, LearningReport};
 use super::python_peer::PythonPeerReport;
 use super::search_overhead::{PerNode, SearchOverheadReport};
 use super::tree::TreeReport;
-use super::BenchReport;
+use super::{BenchReport, GrpcBenchReport};
 
 impl Display for BenchReport {
     fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
@@ -36,6 +36,9 @@ impl Display for BenchReport {
         }
         if let Some(cache) = &self.cache_size {
             write_cache_size(f, cache)?;
+        }
+        if let Some(grpc) = &self.grpc {
+            write_grpc(f, grpc)?;
         }
         Ok(())
     }
@@ -288,4 +291,64 @@ mod tests {
         assert_eq!(bytes(2048), "2.0 KiB");
         assert_eq!(bytes(5 * 1_048_576 / 2), "2.5 MiB");
     }
+}
+
+/// Targets of the distributed layer (issue 4).
+const GRPC_OVERHEAD_TARGET_MICROS: f64 = 200.0;
+const GRPC_THROUGHPUT_TARGET: f64 = 5000.0;
+const PARALLEL_EFFICIENCY_TARGET: f64 = 0.9;
+
+fn write_grpc(f: &mut Formatter<'_>, grpc: &GrpcBenchReport) -> fmt::Result {
+    let overhead = &grpc.overhead;
+    writeln!(f)?;
+    writeln!(f, "6. Distributed evaluation over gRPC (loopback)")?;
+    writeln!(
+        f,
+        "   synthetic tree, {} sources, L = 3 ({} nodes, instant evaluations, SourceTaskUtilityLazyDFS):",
+        grpc.synthetic_sources, overhead.local.evaluations
+    )?;
+    for (label, timing) in [
+        ("local, 1 thread", overhead.local),
+        ("gRPC, 1 in-process worker", overhead.one_worker),
+        ("gRPC, 2 in-process workers", overhead.two_workers),
+    ] {
+        writeln!(
+            f,
+            "     {label:28} {:8.1} µs/node  {:7.0} evaluations/s",
+            timing.micros_per_evaluation(),
+            timing.evaluations_per_second()
+        )?;
+    }
+    let extra = overhead.overhead_micros_per_evaluation();
+    writeln!(
+        f,
+        "     gRPC overhead per node (1 worker − local)  {extra:8.1} µs   target ≤ {GRPC_OVERHEAD_TARGET_MICROS:.0} µs  {}",
+        verdict(extra <= GRPC_OVERHEAD_TARGET_MICROS)
+    )?;
+    let rate = overhead.two_workers.evaluations_per_second();
+    writeln!(
+        f,
+        "     evaluations/s with 2 workers              {rate:8.0}      target ≥ {GRPC_THROUGHPUT_TARGET:.0}     {}",
+        verdict(rate >= GRPC_THROUGHPUT_TARGET)
+    )?;
+    match &grpc.block_dude_processes {
+        Some(tree) => {
+            let efficiency = tree.parallel_efficiency();
+            writeln!(
+                f,
+                "   full Block Dude tree by depth on `cursus worker` processes: 1 worker {:.2} s, 2 workers {:.2} s",
+                tree.one_worker.seconds, tree.two_workers.seconds
+            )?;
+            writeln!(
+                f,
+                "     parallel efficiency  {efficiency:.2}   target ≥ {PARALLEL_EFFICIENCY_TARGET}  {}",
+                verdict(efficiency >= PARALLEL_EFFICIENCY_TARGET)
+            )?;
+        }
+        None => writeln!(
+            f,
+            "   worker processes: skipped (no cursus executable given)"
+        )?,
+    }
+    Ok(())
 }

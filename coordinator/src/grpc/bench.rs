@@ -22,7 +22,7 @@ use crate::run::run_local;
 use crate::run_config::RunConfig;
 
 /// One timed run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RunTiming {
     /// Nodes committed.
     pub evaluations: usize,
@@ -43,7 +43,7 @@ impl RunTiming {
 }
 
 /// The gRPC overhead figures of the synthetic domain.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct OverheadFigures {
     /// The same tree on one local thread (no gRPC).
     pub local: RunTiming,
@@ -61,7 +61,7 @@ impl OverheadFigures {
 }
 
 /// Parallel efficiency of a full Block Dude tree.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct EfficiencyFigures {
     /// One worker.
     pub one_worker: RunTiming,
@@ -88,6 +88,20 @@ pub enum BenchError {
     /// The bench could not bind a loopback port or use its scratch directory.
     #[error("bench set-up: {0}")]
     Io(#[from] std::io::Error),
+    /// The tree evaluation failed.
+    #[error(transparent)]
+    Driver(#[from] crate::driver::DriverError),
+    /// The policy cache could not be opened.
+    #[error(transparent)]
+    Cache(#[from] crate::cache::CacheError),
+    /// The worker processes did not all register in time.
+    #[error("only {alive} of {expected} worker processes registered within 20 s")]
+    WorkersMissing {
+        /// Registered workers.
+        alive: usize,
+        /// Started workers.
+        expected: usize,
+    },
 }
 
 /// A synthetic task set with `sources` sources (a tree of `tree_size(sources, max_length)` nodes).
@@ -240,6 +254,118 @@ pub async fn synthetic_overhead(
         one_worker: timings[1],
         two_workers: timings[2],
     })
+}
+
+/// The full shipped Block Dude tree (586 nodes), evaluated depth by depth (one batch per depth, as
+/// the experiments do) over gRPC by 1 and by 2 `cursus worker` *processes* started from
+/// `cursus_binary`, one slot each. Timed from the moment every worker has registered to the last
+/// result stored; the coordinator runs in this process on loopback.
+pub async fn block_dude_tree_on_worker_processes(
+    cursus_binary: &std::path::Path,
+) -> Result<EfficiencyFigures, BenchError> {
+    let mut timings = Vec::with_capacity(2);
+    for workers in [1usize, 2] {
+        let scratch = scratch_dir("blockdude-processes");
+        let run = unlimited_run(TaskSet::shipped(DomainKind::BlockDude), 3, &scratch);
+        let timing = tree_on_worker_processes(cursus_binary, &run, workers).await;
+        let _ = std::fs::remove_dir_all(&scratch);
+        timings.push(timing?);
+    }
+    Ok(EfficiencyFigures {
+        one_worker: timings[0],
+        two_workers: timings[1],
+    })
+}
+
+async fn tree_on_worker_processes(
+    cursus_binary: &std::path::Path,
+    run: &RunConfig,
+    workers: usize,
+) -> Result<RunTiming, BenchError> {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let address = listener.local_addr()?;
+    let server = ServerConfig {
+        listen: address,
+        token: "bench".to_string(),
+        tls: None,
+        worker_timeout: Duration::from_secs(10),
+        no_worker_grace: Duration::from_secs(30),
+        status_interval: Duration::from_secs(3600),
+        max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+    };
+    let runtime = super::server::ClusterRuntime::start(
+        run,
+        "bench-tree",
+        &server,
+        listener,
+        CancellationToken::new(),
+    );
+    let mut children = Vec::with_capacity(workers);
+    for index in 0..workers {
+        children.push(
+            std::process::Command::new(cursus_binary)
+                .args([
+                    "worker",
+                    "--coordinator",
+                    &format!("http://{address}"),
+                    "--slots",
+                    "1",
+                ])
+                .args(["--name", &format!("bench-process-{index}")])
+                .env("CURSUS_TOKEN", "bench")
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()?,
+        );
+    }
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let alive = loop {
+        let alive = runtime.cluster.with(|state| state.counts().workers_alive);
+        if alive >= workers || Instant::now() > deadline {
+            break alive;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let result = if alive < workers {
+        Err(BenchError::WorkersMissing {
+            alive,
+            expected: workers,
+        })
+    } else {
+        let cache = crate::cache::PolicyCache::open(&run.cache_dir)?;
+        let context = crate::driver::SearchContext {
+            task_set: &run.task_set,
+            settings: &run.settings,
+            cache: &cache,
+            evaluator: &runtime.evaluator,
+            run_id: "bench-tree",
+        };
+        let started = Instant::now();
+        let tree =
+            crate::tree_evaluation::evaluate_tree_by_depth(&context, run.max_length, run.seed)
+                .await;
+        let seconds = started.elapsed().as_secs_f64();
+        tree.map(|tree| RunTiming {
+            evaluations: tree.nodes.len(),
+            seconds,
+        })
+        .map_err(BenchError::from)
+    };
+    runtime.finish().await;
+    for mut child in children {
+        if tokio::time::timeout(Duration::from_secs(5), async {
+            while child.try_wait().ok().flatten().is_none() {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+        })
+        .await
+        .is_err()
+        {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+    result
 }
 
 /// The Block Dude efficiency bench: the full shipped tree (586 nodes) on 1 and on 2 workers.

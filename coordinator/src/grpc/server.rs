@@ -84,8 +84,89 @@ struct Standing {
     best: Option<f64>,
 }
 
-/// Runs the configured search on the workers that join `listener`: the same result as
-/// `cursus run` with the same settings. Workers are told the run is over before this returns.
+/// A running coordinator service: the cluster state, the gRPC server on its listener, and the
+/// evaluator that dispatches jobs to the workers that join. [`ClusterRuntime::finish`] tells the
+/// workers the run is over and stops the server.
+pub struct ClusterRuntime {
+    /// Worker registry and job queue.
+    pub cluster: Arc<Cluster>,
+    /// The evaluator the driver (or the tree evaluation) dispatches through.
+    pub evaluator: GrpcEvaluator,
+    run_id: String,
+    server_stop: CancellationToken,
+    server: tokio::task::JoinHandle<Result<(), CoordinatorError>>,
+}
+
+impl ClusterRuntime {
+    /// Starts serving `run`'s task set and settings on `listener`.
+    pub fn start(
+        run: &RunConfig,
+        run_id: &str,
+        config: &ServerConfig,
+        listener: TcpListener,
+        shutdown: CancellationToken,
+    ) -> Self {
+        let incarnation = incarnation();
+        let cluster = Cluster::new(incarnation.clone(), config.worker_timeout);
+        let task_set = Arc::new(run.task_set.clone());
+        let service = CoordinatorService::new(
+            cluster.clone(),
+            RunDescription {
+                run_id: run_id.to_string(),
+                task_set: task_set.clone(),
+                settings: run.settings,
+            },
+            ServiceLimits {
+                heartbeat_interval: config.heartbeat_interval(),
+                max_poll_wait: Duration::from_secs(5),
+                max_policy_bytes: MAX_POLICY_BYTES,
+            },
+        );
+        let server_stop = CancellationToken::new();
+        let server = {
+            let config = config.clone();
+            let server_stop = server_stop.clone();
+            tokio::spawn(async move { serve(listener, service, &config, server_stop).await })
+        };
+        info!(run = %run_id, coordinator = %incarnation, worker_timeout = config.worker_timeout.as_secs_f64(), "coordinator started");
+        let evaluator = GrpcEvaluator::new(
+            cluster.clone(),
+            task_set,
+            run_id.to_string(),
+            WaitPolicy {
+                no_worker_grace: config.no_worker_grace,
+                check_interval: (config.worker_timeout / 4)
+                    .clamp(Duration::from_millis(20), Duration::from_secs(1)),
+            },
+            shutdown,
+        );
+        Self {
+            cluster,
+            evaluator,
+            run_id: run_id.to_string(),
+            server_stop,
+            server,
+        }
+    }
+
+    /// Tells polling workers the run is over, then stops the server (bounded wait).
+    pub async fn finish(self) {
+        self.cluster.with(|state| state.finish());
+        tokio::time::sleep(FINISH_LINGER).await;
+        self.server_stop.cancel();
+        let run_id = self.run_id;
+        // A connection whose peer stopped responding never closes gracefully: wait a bounded time.
+        match tokio::time::timeout(SERVER_STOP_GRACE, self.server).await {
+            Ok(Ok(Ok(()))) => {}
+            Ok(Ok(Err(error))) => warn!(run = %run_id, %error, "gRPC server ended with an error"),
+            Ok(Err(error)) => warn!(run = %run_id, %error, "gRPC server task failed"),
+            Err(_) => warn!(run = %run_id, "connections still open after the run: closing them"),
+        }
+    }
+}
+
+/// Runs the configured search with its evaluations on the workers that join `listener`, logging a
+/// status line every `config.status_interval`; tells workers when the run is over.
 pub async fn run_coordinator(
     run: &RunConfig,
     config: &ServerConfig,
@@ -94,49 +175,16 @@ pub async fn run_coordinator(
     mut on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, CoordinatorError> {
     let run_id = run_id(run);
-    let incarnation = incarnation();
-    let cluster = Cluster::new(incarnation.clone(), config.worker_timeout);
-    let task_set = Arc::new(run.task_set.clone());
-    let service = CoordinatorService::new(
-        cluster.clone(),
-        RunDescription {
-            run_id: run_id.clone(),
-            task_set: task_set.clone(),
-            settings: run.settings,
-        },
-        ServiceLimits {
-            heartbeat_interval: config.heartbeat_interval(),
-            max_poll_wait: Duration::from_secs(5),
-            max_policy_bytes: MAX_POLICY_BYTES,
-        },
-    );
-    let server_stop = CancellationToken::new();
-    let server = {
-        let config = config.clone();
-        let server_stop = server_stop.clone();
-        tokio::spawn(async move { serve(listener, service, &config, server_stop).await })
-    };
-    info!(run = %run_id, coordinator = %incarnation, worker_timeout = config.worker_timeout.as_secs_f64(), "coordinator started");
+    let runtime = ClusterRuntime::start(run, &run_id, config, listener, shutdown);
     let standing = Arc::new(Mutex::new(Standing::default()));
     let status = tokio::spawn(status_line(
-        cluster.clone(),
+        runtime.cluster.clone(),
         standing.clone(),
         run_id.clone(),
         run.budget,
         config.status_interval,
     ));
-    let evaluator = GrpcEvaluator::new(
-        cluster.clone(),
-        task_set,
-        run_id.clone(),
-        WaitPolicy {
-            no_worker_grace: config.no_worker_grace,
-            check_interval: (config.worker_timeout / 4)
-                .clamp(Duration::from_millis(20), Duration::from_secs(1)),
-        },
-        shutdown,
-    );
-    let result = run_with_evaluator(run, &evaluator, |progress| {
+    let result = run_with_evaluator(run, &runtime.evaluator, |progress| {
         {
             let mut standing = standing.lock().expect("standing lock");
             standing.evaluations = progress.evaluations;
@@ -147,16 +195,7 @@ pub async fn run_coordinator(
     })
     .await;
     status.abort();
-    cluster.with(|state| state.finish());
-    tokio::time::sleep(FINISH_LINGER).await;
-    server_stop.cancel();
-    // A connection whose peer stopped responding never closes gracefully: wait a bounded time.
-    match tokio::time::timeout(SERVER_STOP_GRACE, server).await {
-        Ok(Ok(Ok(()))) => {}
-        Ok(Ok(Err(error))) => warn!(run = %run_id, %error, "gRPC server ended with an error"),
-        Ok(Err(error)) => warn!(run = %run_id, %error, "gRPC server task failed"),
-        Err(_) => warn!(run = %run_id, "connections still open after the run: closing them"),
-    }
+    runtime.finish().await;
     Ok(result?)
 }
 
