@@ -209,90 +209,6 @@ fn bytes(count: u64) -> String {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::super::learning::Throughput;
-    use super::super::tree::{TreeMethod, TreeRun};
-    use super::super::MachineInfo;
-    use super::*;
-
-    fn report() -> BenchReport {
-        let throughput = Throughput {
-            steps: 50_000_000,
-            episodes: 200_000,
-            wall_seconds: 5.0,
-            cpu_seconds: 4.0,
-            steps_per_wall_second: 10e6,
-            steps_per_cpu_second: 12.5e6,
-        };
-        let figure = |name: &str, target: f64| LearningFigure {
-            name: name.to_string(),
-            throughput,
-            target_steps_per_second: target,
-            table_entries: 1234,
-        };
-        BenchReport {
-            machine: MachineInfo {
-                cpu: "Test CPU".to_string(),
-                cores: 2,
-                os: "linux 6.1".to_string(),
-                load_average: Some("1.00 0.50 0.25".to_string()),
-            },
-            seconds_per_measurement: 5.0,
-            learning: Some(LearningReport {
-                key_corridor: figure("KeyCorridor", 10e6),
-                block_dude: figure("Block Dude", 20e6),
-            }),
-            python_peer: Some(PythonPeerReport::Skipped {
-                reason: "cannot start `python3`".to_string(),
-            }),
-            search_overhead: None,
-            tree: Some(TreeReport {
-                runs: vec![TreeRun {
-                    method: TreeMethod::ByDepth,
-                    workers: 2,
-                    nodes: 586,
-                    seconds: 3.5,
-                    speedup: 1.9,
-                    parallel_efficiency: 0.95,
-                }],
-            }),
-            cache_size: Some(CacheSizeReport {
-                entries: 586,
-                raw_policy_bytes: 3 * 1_048_576,
-                encoded_policy_bytes: 1_048_576,
-                disk_bytes: 6 * 1_048_576,
-            }),
-        }
-    }
-
-    #[test]
-    fn each_figure_is_printed_beside_its_target_and_verdict() {
-        let text = report().to_string();
-        assert!(
-            text.starts_with("cursus bench — Test CPU (2 cores)"),
-            "{text}"
-        );
-        let lines: Vec<&str> = text.lines().collect();
-        let key_corridor = lines.iter().find(|l| l.contains("KeyCorridor")).unwrap();
-        assert!(key_corridor.contains("10.00 M") && key_corridor.contains("12.50 M"));
-        assert!(key_corridor.contains("≥ 10.00 M") && key_corridor.contains("meets"));
-        let block_dude = lines.iter().find(|l| l.contains("Block Dude ")).unwrap();
-        assert!(block_dude.contains("BELOW"), "{block_dude}");
-        assert!(text.contains("skipped, no ratio: cannot start `python3`"));
-        assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));
-        assert!(text.contains("raw policies 3.0 MiB, encoded 1.0 MiB (3.0× smaller), sled on disk 6.0 MiB (2.00× raw)"));
-        assert!(!text.contains("3. Search overhead"));
-    }
-
-    #[test]
-    fn byte_counts_are_readable() {
-        assert_eq!(bytes(789), "789 B");
-        assert_eq!(bytes(2048), "2.0 KiB");
-        assert_eq!(bytes(5 * 1_048_576 / 2), "2.5 MiB");
-    }
-}
-
 /// Targets of the distributed layer (issue 4).
 const GRPC_OVERHEAD_TARGET_MICROS: f64 = 200.0;
 const GRPC_THROUGHPUT_TARGET: f64 = 5000.0;
@@ -351,4 +267,124 @@ fn write_grpc(f: &mut Formatter<'_>, grpc: &GrpcBenchReport) -> fmt::Result {
         )?,
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::learning::Throughput;
+    use super::super::tree::{TreeMethod, TreeRun};
+    use super::super::MachineInfo;
+    use super::*;
+
+    fn report() -> BenchReport {
+        let throughput = Throughput {
+            steps: 50_000_000,
+            episodes: 200_000,
+            wall_seconds: 5.0,
+            cpu_seconds: 4.0,
+            steps_per_wall_second: 10e6,
+            steps_per_cpu_second: 12.5e6,
+        };
+        let figure = |name: &str, target: f64| LearningFigure {
+            name: name.to_string(),
+            throughput,
+            target_steps_per_second: target,
+            table_entries: 1234,
+        };
+        BenchReport {
+            machine: MachineInfo {
+                cpu: "Test CPU".to_string(),
+                cores: 2,
+                os: "linux 6.1".to_string(),
+                load_average: Some("1.00 0.50 0.25".to_string()),
+            },
+            seconds_per_measurement: 5.0,
+            learning: Some(LearningReport {
+                key_corridor: figure("KeyCorridor", 10e6),
+                block_dude: figure("Block Dude", 20e6),
+            }),
+            python_peer: Some(PythonPeerReport::Skipped {
+                reason: "cannot start `python3`".to_string(),
+            }),
+            search_overhead: None,
+            tree: Some(TreeReport {
+                runs: vec![TreeRun {
+                    method: TreeMethod::ByDepth,
+                    workers: 2,
+                    nodes: 586,
+                    seconds: 3.5,
+                    speedup: 1.9,
+                    parallel_efficiency: 0.95,
+                }],
+            }),
+            cache_size: Some(CacheSizeReport {
+                entries: 586,
+                raw_policy_bytes: 3 * 1_048_576,
+                encoded_policy_bytes: 1_048_576,
+                disk_bytes: 6 * 1_048_576,
+            }),
+            grpc: None,
+        }
+    }
+
+    #[test]
+    fn each_figure_is_printed_beside_its_target_and_verdict() {
+        let text = report().to_string();
+        assert!(
+            text.starts_with("cursus bench — Test CPU (2 cores)"),
+            "{text}"
+        );
+        let lines: Vec<&str> = text.lines().collect();
+        let key_corridor = lines.iter().find(|l| l.contains("KeyCorridor")).unwrap();
+        assert!(key_corridor.contains("10.00 M") && key_corridor.contains("12.50 M"));
+        assert!(key_corridor.contains("≥ 10.00 M") && key_corridor.contains("meets"));
+        let block_dude = lines.iter().find(|l| l.contains("Block Dude ")).unwrap();
+        assert!(block_dude.contains("BELOW"), "{block_dude}");
+        assert!(text.contains("skipped, no ratio: cannot start `python3`"));
+        assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));
+        assert!(text.contains("raw policies 3.0 MiB, encoded 1.0 MiB (3.0× smaller), sled on disk 6.0 MiB (2.00× raw)"));
+        assert!(!text.contains("3. Search overhead"));
+    }
+
+    #[test]
+    fn byte_counts_are_readable() {
+        assert_eq!(bytes(789), "789 B");
+        assert_eq!(bytes(2048), "2.0 KiB");
+        assert_eq!(bytes(5 * 1_048_576 / 2), "2.5 MiB");
+    }
+
+    #[test]
+    fn the_grpc_section_prints_each_target_and_verdict() {
+        use crate::grpc::bench::{EfficiencyFigures, OverheadFigures, RunTiming};
+        let timing = |seconds| RunTiming {
+            evaluations: 87,
+            seconds,
+        };
+        let mut full = report();
+        full.grpc = Some(GrpcBenchReport {
+            synthetic_sources: 5,
+            overhead: OverheadFigures {
+                local: timing(0.0172),
+                one_worker: timing(0.0258),
+                two_workers: timing(0.0129),
+            },
+            block_dude_processes: Some(EfficiencyFigures {
+                one_worker: timing(2.0),
+                two_workers: timing(1.25),
+            }),
+        });
+        let text = full.to_string();
+        assert!(
+            text.contains("6. Distributed evaluation over gRPC"),
+            "{text}"
+        );
+        // (0.0258 − 0.0172) s over 86 intervals = 100 µs: meets ≤ 200 µs; 86 / 0.0129 s = 6667/s: meets.
+        assert!(text.contains("100.0 µs   target ≤ 200 µs  meets"), "{text}");
+        assert!(text.contains("6667      target ≥ 5000     meets"), "{text}");
+        // 2.0 / (2 × 1.25) = 0.80: below 0.9.
+        assert!(
+            text.contains("parallel efficiency  0.80   target ≥ 0.9  BELOW"),
+            "{text}"
+        );
+    }
 }
