@@ -49,25 +49,7 @@ pub struct RunOptions {
 impl RunOptions {
     /// Reads a TOML configuration file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::ReadFile {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let options: RunOptions =
-            toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
-                path: path.to_path_buf(),
-                message: source.to_string(),
-            })?;
-        match options.version {
-            Some(CONFIG_FILE_VERSION) => Ok(options),
-            found => Err(ConfigError::Invalid {
-                field: "version",
-                reason: format!(
-                    "{}: version must be {CONFIG_FILE_VERSION}, found {found:?}",
-                    path.display()
-                ),
-            }),
-        }
+        read_config_file(path, |options: &RunOptions| options.version)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -87,6 +69,32 @@ impl RunOptions {
             output: over.output.or(self.output),
             evaluation: over.evaluation.or(self.evaluation),
         }
+    }
+}
+
+/// Reads a TOML file of shape `T` whose `version` field (read by `version_of`) must be
+/// [`CONFIG_FILE_VERSION`]; errors name the file and the field.
+pub fn read_config_file<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    version_of: impl Fn(&T) -> Option<u32>,
+) -> Result<T, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::ReadFile {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let options: T = toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
+        path: path.to_path_buf(),
+        message: source.to_string(),
+    })?;
+    match version_of(&options) {
+        Some(CONFIG_FILE_VERSION) => Ok(options),
+        found => Err(ConfigError::Invalid {
+            field: "version",
+            reason: format!(
+                "{}: version must be {CONFIG_FILE_VERSION}, found {found:?}",
+                path.display()
+            ),
+        }),
     }
 }
 

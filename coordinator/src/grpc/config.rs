@@ -9,7 +9,7 @@ use std::time::Duration;
 use serde::Deserialize;
 
 use super::tls::TlsFiles;
-use crate::run_config::{ConfigError, CONFIG_FILE_VERSION};
+use crate::run_config::{read_config_file, ConfigError};
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -41,25 +41,7 @@ pub struct ServerOptions {
 impl ServerOptions {
     /// Reads a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::ReadFile {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let options: ServerOptions =
-            toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
-                path: path.to_path_buf(),
-                message: source.to_string(),
-            })?;
-        match options.version {
-            Some(CONFIG_FILE_VERSION) => Ok(options),
-            found => Err(ConfigError::Invalid {
-                field: "version",
-                reason: format!(
-                    "{}: version must be {CONFIG_FILE_VERSION}, found {found:?}",
-                    path.display()
-                ),
-            }),
-        }
+        read_config_file(path, |options: &ServerOptions| options.version)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
