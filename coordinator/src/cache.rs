@@ -87,9 +87,18 @@ pub enum WriteOutcome {
     AlreadyPresent,
 }
 
+/// How long [`PolicyCache::open`] waits for a locked cache.
+pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// A cache failure.
 #[derive(Debug, thiserror::Error)]
 pub enum CacheError {
+    /// Another process (or a handle not yet released) holds the cache.
+    #[error("the policy cache at {path} is in use by another process (waited 5 s): stop it, or use another --cache-dir")]
+    InUse {
+        /// The directory.
+        path: PathBuf,
+    },
     /// sled could not open the directory.
     #[error("cannot open the policy cache at {path}: {source}")]
     Open {
@@ -129,12 +138,35 @@ pub struct PolicyCache {
 
 impl PolicyCache {
     /// Opens (or creates) the cache in directory `path`.
+    ///
+    /// sled locks its directory; a handle dropped a moment ago (even in this process: sled's
+    /// flusher thread lets go up to half a second later) still holds the lock, so a locked cache is
+    /// retried for up to [`LOCK_WAIT`] before the error says it is in use.
     pub fn open(path: &Path) -> Result<Self, CacheError> {
         let open_error = |source| CacheError::Open {
             path: path.to_path_buf(),
             source,
         };
-        let db = sled::Config::new().path(path).open().map_err(open_error)?;
+        let deadline = std::time::Instant::now() + LOCK_WAIT;
+        let db = loop {
+            match sled::Config::new().path(path).open() {
+                Ok(db) => break db,
+                Err(sled::Error::Io(error))
+                    if error.to_string().contains("could not acquire lock")
+                        && std::time::Instant::now() < deadline =>
+                {
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+                Err(sled::Error::Io(error))
+                    if error.to_string().contains("could not acquire lock") =>
+                {
+                    return Err(CacheError::InUse {
+                        path: path.to_path_buf(),
+                    })
+                }
+                Err(error) => return Err(open_error(error)),
+            }
+        };
         let nodes = db.open_tree("nodes").map_err(open_error)?;
         Ok(Self {
             db,
@@ -381,5 +413,24 @@ mod tests {
             WriteOutcome::Written
         );
         assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(3.0)));
+    }
+
+    #[test]
+    fn a_cache_released_a_moment_later_is_opened_after_waiting() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = PolicyCache::open(dir.path()).unwrap();
+        first
+            .put(Namespace([4; 16]), &Curriculum::root(), &record(1.0))
+            .unwrap();
+        let releaser = std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+            drop(first);
+        });
+        let second = PolicyCache::open(dir.path()).expect("opened once the first handle let go");
+        releaser.join().unwrap();
+        assert_eq!(
+            second.get(Namespace([4; 16]), &Curriculum::root()).unwrap(),
+            Lookup::Hit(record(1.0))
+        );
     }
 }
