@@ -1,5 +1,6 @@
 //! The wire contract of Cursus, package `cursus.v1` (generated from `proto/cursus/v1/cursus.proto`),
-//! and the one place where wire messages and domain types convert into each other ([`convert`]).
+//! the one place where wire messages and domain types convert into each other ([`convert`]), and
+//! where the shared token comes from ([`token`]).
 
 /// Generated messages, client and server of `cursus.v1`.
 #[allow(missing_docs, clippy::all, clippy::pedantic)]
@@ -11,6 +12,7 @@ pub mod v1 {
 pub const PROTOCOL_VERSION: u32 = v1::ProtocolVersion::Current as u32;
 
 pub mod convert;
+pub mod token;
 
 /// The largest policy chunk either side sends in one message (1 MiB).
 pub const POLICY_CHUNK_BYTES: usize = 1 << 20;

@@ -163,21 +163,12 @@ impl WorkerConfig {
                 format!("`{coordinator}` must start with http:// or https://"),
             ));
         }
-        let token = match (token, &options.token_file) {
-            (Some(token), _) => token,
-            (None, Some(path)) => std::fs::read_to_string(path)
-                .map_err(|source| WorkerConfigError::Read {
-                    path: path.clone(),
-                    source,
-                })?
-                .trim()
-                .to_string(),
-            (None, None) => {
-                return Err(invalid(
-                    "token",
-                    "a shared token is required: --token, CURSUS_TOKEN or --token-file".into(),
-                ))
+        let token = match cursus_proto::token::resolve_token(token, options.token_file.as_deref()) {
+            Ok(token) => token,
+            Err(cursus_proto::token::TokenError::Read { path, source }) => {
+                return Err(WorkerConfigError::Read { path, source })
             }
+            Err(missing) => return Err(invalid("token", missing.to_string())),
         };
         let slots = options.slots.unwrap_or(1);
         if slots == 0 || slots > 1024 {

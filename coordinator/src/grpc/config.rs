@@ -83,21 +83,12 @@ impl ServerConfig {
     /// Applies defaults and validates; `token` is the flag or environment value, if any.
     pub fn resolve(options: ServerOptions, token: Option<String>) -> Result<Self, ConfigError> {
         let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
-        let token = match (token, &options.token_file) {
-            (Some(token), _) => token,
-            (None, Some(path)) => std::fs::read_to_string(path)
-                .map_err(|source| ConfigError::ReadFile {
-                    path: path.clone(),
-                    source,
-                })?
-                .trim()
-                .to_string(),
-            (None, None) => {
-                return Err(invalid(
-                    "token",
-                    "a shared token is required: --token, CURSUS_TOKEN or --token-file".into(),
-                ))
+        let token = match cursus_proto::token::resolve_token(token, options.token_file.as_deref()) {
+            Ok(token) => token,
+            Err(cursus_proto::token::TokenError::Read { path, source }) => {
+                return Err(ConfigError::ReadFile { path, source })
             }
+            Err(missing) => return Err(invalid("token", missing.to_string())),
         };
         if token.is_empty() || token.contains(char::is_whitespace) {
             return Err(invalid(
