@@ -119,9 +119,7 @@ pub fn evaluate_node(
     match &task_set.tasks {
         DomainTasks::BlockDude { sources, target } => {
             let parent = tile_weights(parent)?;
-            let learner = BlockDudeLearner {
-                sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
-            };
+            let learner = BlockDudeLearner::new(settings);
             let step_cap = settings.episode_step_cap;
             let task = |map: &std::sync::Arc<crate::env::blockdude::BlockDudeMap>| BlockDudeTask {
                 map: map.clone(),
@@ -142,9 +140,7 @@ pub fn evaluate_node(
         }
         DomainTasks::KeyCorridor(set) => {
             let parent = q_table(parent)?;
-            let learner = KeyCorridorLearner {
-                q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
-            };
+            let learner = KeyCorridorLearner::new(settings);
             let step_cap = settings.episode_step_cap;
             let source = node.last().map(|task| {
                 let source = &set.sources[task as usize];
@@ -199,9 +195,7 @@ pub fn test_policy(
     let episodes = settings.test_episodes;
     match &task_set.tasks {
         DomainTasks::BlockDude { target, .. } => {
-            let mut learner = BlockDudeLearner {
-                sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
-            };
+            let mut learner = BlockDudeLearner::new(settings);
             let targets = vec![BlockDudeTask {
                 map: target.clone(),
                 step_cap: settings.episode_step_cap,
@@ -215,9 +209,7 @@ pub fn test_policy(
             ))
         }
         DomainTasks::KeyCorridor(set) => {
-            let mut learner = KeyCorridorLearner {
-                q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
-            };
+            let mut learner = KeyCorridorLearner::new(settings);
             let targets = layouts(
                 set.target_room_size,
                 set.target_num_rows,
@@ -381,6 +373,15 @@ struct BlockDudeLearner {
     sarsa: SarsaLambda,
 }
 
+impl BlockDudeLearner {
+    /// The SARSA(λ) learner of validated Block Dude settings.
+    fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
+        }
+    }
+}
+
 impl Learner for BlockDudeLearner {
     type Table = TileWeights;
     type Config = BlockDudeTask;
@@ -440,6 +441,15 @@ fn layouts(
 
 struct KeyCorridorLearner {
     q_learning: QLearning,
+}
+
+impl KeyCorridorLearner {
+    /// The Q-learner of validated KeyCorridor settings.
+    fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
+        }
+    }
 }
 
 impl Learner for KeyCorridorLearner {
