@@ -23,19 +23,26 @@ fn paths(dir: &std::path::Path) -> (String, String) {
 
 const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
 
+/// The coordinator options of the worker-fault tests: KeyCorridor (evaluations long enough to be
+/// caught in flight), this cache and results file, and a 1 s worker timeout.
+fn fault_run_args<'a>(cache: &'a str, output: &'a str) -> Vec<&'a str> {
+    let mut args = KEY_CORRIDOR.to_vec();
+    args.extend([
+        "--cache-dir",
+        cache,
+        "--output",
+        output,
+        "--worker-timeout",
+        "1",
+    ]);
+    args
+}
+
 #[test]
 fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
     let dir = tempfile::tempdir().unwrap();
     let (cache, output) = paths(dir.path());
-    let mut args = KEY_CORRIDOR.to_vec();
-    args.extend([
-        "--cache-dir",
-        &cache,
-        "--output",
-        &output,
-        "--worker-timeout",
-        "1",
-    ]);
+    let args = fault_run_args(&cache, &output);
     let (coordinator, port) = coordinator(dir.path(), &args);
     let doomed = worker(dir.path(), port, "a", &[]);
     coordinator.wait_for(&["job assigned", "worker=a"], 1, Duration::from_secs(30));
@@ -72,15 +79,7 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
 fn an_unresponsive_worker_is_treated_as_dead() {
     let dir = tempfile::tempdir().unwrap();
     let (cache, output) = paths(dir.path());
-    let mut args = KEY_CORRIDOR.to_vec();
-    args.extend([
-        "--cache-dir",
-        &cache,
-        "--output",
-        &output,
-        "--worker-timeout",
-        "1",
-    ]);
+    let args = fault_run_args(&cache, &output);
     let (coordinator, port) = coordinator(dir.path(), &args);
     let frozen = worker(dir.path(), port, "frozen", &[]);
     coordinator.wait_for(
