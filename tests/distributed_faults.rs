@@ -132,12 +132,17 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
     first.wait_for(&["node committed"], 150, MINUTE);
     first.signal(libc::SIGKILL);
     let (_, _, first_log) = first.wait_exit(Duration::from_secs(5));
-    let committed_before: HashSet<String> = first_log
+    // Group commit: the nodes committed before the last "cache flushed" line are on disk.
+    let last_flush = first_log
+        .iter()
+        .rposition(|line| line.contains("cache flushed"))
+        .expect("the cache was flushed at least once before the kill");
+    let committed_before: HashSet<String> = first_log[..last_flush]
         .iter()
         .filter(|line| line.contains("node committed"))
         .map(|line| node_of(line))
         .collect();
-    assert!(committed_before.len() >= 150);
+    assert!(committed_before.len() >= 50, "{}", committed_before.len());
     let (second, _) = coordinator_at(dir.path(), &args);
     let (status, _, second_log) = second.wait_exit(MINUTE);
     assert!(status.success(), "{}", second_log.join("\n"));
@@ -155,7 +160,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
     let cache_hits = file["cache_hits"].as_u64().unwrap() as usize;
     assert!(
         cache_hits >= committed_before.len(),
-        "{cache_hits} cache hits, {} stored before",
+        "{cache_hits} cache hits, {} durable before",
         committed_before.len()
     );
     assert!(

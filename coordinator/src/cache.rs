@@ -6,9 +6,12 @@
 //! - Entries are validated on read (magic, format version, CRC-32); an invalid entry is reported as
 //!   such and replaced by the recomputed one, never trusted.
 //! - Policies are compressed by the policy codec before they get here.
-//! - [`PolicyCache::flush`] makes writes durable; the driver flushes a batch's new results before
-//!   committing any of them, so a committed node survives a crash (an fsync, ~0.1 ms here: the
-//!   largest part of the driver's cost per node when evaluations are instant).
+//! - Writes become durable by group commit: [`PolicyCache::flush_if_due`] flushes (one fsync,
+//!   ~0.1 ms here) when the last flush is [`FLUSH_INTERVAL`] old, so one fsync covers every result
+//!   stored in that window; [`PolicyCache::flush`] flushes now (end of a search, shutdown). A
+//!   crash loses at most the results of the last window, which a resumed run recomputes —
+//!   identically, since results are deterministic (DESIGN §6). Flushing every batch instead cost
+//!   ~0.1 ms per node of a depth-first search, more than everything else the driver does.
 //!
 //! Entry layout (little endian): `b"CRSN"`, u16 format version, u32 CRC-32 of everything after it,
 //! f64 score, f64 policy change, u64 source steps, u64 source episodes, u64 target steps,
@@ -87,6 +90,9 @@ pub enum WriteOutcome {
     AlreadyPresent,
 }
 
+/// The longest a stored result waits for the flush that makes it durable (group commit).
+pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// How long [`PolicyCache::open`] waits for a locked cache.
 pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
 
@@ -134,6 +140,8 @@ pub struct PolicyCache {
     db: sled::Db,
     nodes: sled::Tree,
     path: PathBuf,
+    /// When the last flush started (shared by clones).
+    last_flush: Arc<std::sync::Mutex<std::time::Instant>>,
 }
 
 impl PolicyCache {
@@ -172,6 +180,7 @@ impl PolicyCache {
             db,
             nodes,
             path: path.to_path_buf(),
+            last_flush: Arc::new(std::sync::Mutex::new(std::time::Instant::now())),
         })
     }
 
@@ -230,8 +239,19 @@ impl PolicyCache {
         }
     }
 
-    /// Makes every write so far durable.
+    /// Makes every write so far durable if the last flush is [`FLUSH_INTERVAL`] old; returns
+    /// whether it flushed.
+    pub async fn flush_if_due(&self) -> Result<bool, CacheError> {
+        let due = self.last_flush.lock().expect("flush clock").elapsed() >= FLUSH_INTERVAL;
+        if due {
+            self.flush().await?;
+        }
+        Ok(due)
+    }
+
+    /// Makes every write so far durable, now.
     pub async fn flush(&self) -> Result<(), CacheError> {
+        *self.last_flush.lock().expect("flush clock") = std::time::Instant::now();
         self.db
             .flush_async()
             .await

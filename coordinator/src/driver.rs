@@ -6,6 +6,13 @@
 //! node whose cost would take the cumulative cost past the budget ends the search and is not
 //! committed; its result stays in the cache. So result, cost and anytime trace are the same for any
 //! number of workers, and after a crash and resume.
+//!
+//! Durability is by group commit (see [`crate::cache`]): stored results are flushed at most
+//! [`FLUSH_INTERVAL`](crate::cache::FLUSH_INTERVAL) after they are stored, and at the end of the
+//! search. Each flush is logged ("cache flushed"); every node committed before that line is on
+//! disk, so a coordinator killed after it does not train those nodes again. This deviates from
+//! DESIGN §7's "flush before acknowledging" for results no one outside the process has been told
+//! about: losing them costs recomputation, never a different result.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -186,11 +193,19 @@ pub async fn run_search<E: Evaluator>(
             });
         }
     }
+    context.cache.flush().await?;
+    log_flush(context.run_id, outcome.committed.len());
     Ok(outcome)
 }
 
+/// The line that says every node committed so far is on disk.
+fn log_flush(run_id: &str, committed: usize) {
+    info!(run = run_id, committed, "cache flushed");
+}
+
 /// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
-/// once); stores and flushes new results before returning them in batch order. Also used by
+/// once); stores new results (flushing them when a flush is due) before returning them in batch
+/// order. Also used by
 /// [`crate::tree_evaluation`], which evaluates whole tree levels as one batch.
 pub(crate) async fn resolve_batch<E: Evaluator>(
     context: &SearchContext<'_, E>,
@@ -231,7 +246,9 @@ pub(crate) async fn resolve_batch<E: Evaluator>(
         for (node, record) in nodes.iter().zip(&records) {
             context.cache.put(namespace, node, record)?;
         }
-        context.cache.flush().await?;
+        if context.cache.flush_if_due().await? {
+            log_flush(context.run_id, outcome.committed.len());
+        }
         records.into_iter()
     };
     if job_count > 0 {

@@ -57,19 +57,33 @@ fn serve(
     task_set: &TaskSet,
     settings: &EvaluationSettings,
 ) {
-    loop {
-        let next = receiver
-            .lock()
-            .expect("no thread panics holding the queue")
-            .recv();
-        let Ok(Work { job, reply }) = next else {
-            return;
-        };
+    while let Some(Work { job, reply }) = next_work(receiver) {
         let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             run_job(task_set, settings, &job)
         }))
         .unwrap_or_else(|panic| Err(EvaluatorError::Panicked(panic_message(&panic))));
         let _ = reply.send(result);
+    }
+}
+
+/// How long an idle pool thread polls the queue before it sleeps.
+const SPIN: std::time::Duration = std::time::Duration::from_micros(50);
+
+/// The next job, `None` once the queue is closed. Polls for [`SPIN`] first: waking a sleeping
+/// thread costs tens of microseconds here, more than an instant evaluation.
+fn next_work(receiver: &Mutex<mpsc::Receiver<Work>>) -> Option<Work> {
+    let queue = || receiver.lock().expect("no thread panics holding the queue");
+    let spin_until = std::time::Instant::now() + SPIN;
+    loop {
+        let polled = queue().try_recv();
+        match polled {
+            Ok(work) => return Some(work),
+            Err(mpsc::TryRecvError::Disconnected) => return None,
+            Err(mpsc::TryRecvError::Empty) if std::time::Instant::now() < spin_until => {
+                std::hint::spin_loop();
+            }
+            Err(mpsc::TryRecvError::Empty) => return queue().recv().ok(),
+        }
     }
 }
 

@@ -108,7 +108,6 @@ pub async fn run_with_evaluator<E: Evaluator>(
         run_id: &run_id,
     };
     let outcome = run_search(&context, &spec, on_commit).await?;
-    cache.flush().await?;
     let results_path = config
         .output
         .clone()

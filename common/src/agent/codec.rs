@@ -157,8 +157,15 @@ thread_local! {
         std::cell::RefCell::new(flate2::Compress::new(Compression::default(), true));
 }
 
+/// Payloads shorter than this are stored, not compressed: resetting the compressor (clearing its
+/// tables) costs more than a small payload could save.
+const STORED_BELOW: usize = 512;
+
 /// Appends the zlib stream of `payload` to `output`.
 fn compress_into(mut output: Vec<u8>, payload: &[u8]) -> Vec<u8> {
+    if payload.len() < STORED_BELOW {
+        return store_into(output, payload);
+    }
     COMPRESSOR.with(|compressor| {
         let mut compressor = compressor.borrow_mut();
         compressor.reset();
@@ -179,6 +186,30 @@ fn compress_into(mut output: Vec<u8>, payload: &[u8]) -> Vec<u8> {
             }
         }
     })
+}
+
+/// Appends `payload` (shorter than 64 KiB) as a zlib stream of one stored deflate block
+/// (RFC 1950 header, RFC 1951 §3.2.4 block, Adler-32 trailer).
+fn store_into(mut output: Vec<u8>, payload: &[u8]) -> Vec<u8> {
+    let length = u16::try_from(payload.len()).expect("a stored payload is below 64 KiB");
+    output.extend_from_slice(&[0x78, 0x01]); // deflate, 32 KiB window, fastest; check bits
+    output.push(0x01); // final block, stored
+    output.extend_from_slice(&length.to_le_bytes());
+    output.extend_from_slice(&(!length).to_le_bytes());
+    output.extend_from_slice(payload);
+    output.extend_from_slice(&adler32(payload).to_be_bytes());
+    output
+}
+
+/// zlib's Adler-32 checksum.
+fn adler32(bytes: &[u8]) -> u32 {
+    const MODULUS: u32 = 65521;
+    let (mut a, mut b) = (1u32, 0u32);
+    for &byte in bytes {
+        a = (a + u32::from(byte)) % MODULUS;
+        b = (b + a) % MODULUS;
+    }
+    (b << 16) | a
 }
 
 /// Decodes bytes written by [`encode_policy`] (or by any implementation of the format).
@@ -464,6 +495,28 @@ mod tests {
     }
 
     #[test]
+    fn small_payloads_are_stored_and_large_ones_compressed_as_standard_zlib() {
+        use std::io::Read;
+        for length in [0, 1, 64, STORED_BELOW - 1, STORED_BELOW, 4096] {
+            let payload: Vec<u8> = (0..length).map(|i| (i % 7) as u8).collect();
+            let bytes = encode_policy(&Policy::Opaque(payload.clone()));
+            let body = &bytes[HEADER_LENGTH..];
+            let mut inflated = Vec::new();
+            flate2::read::ZlibDecoder::new(body)
+                .read_to_end(&mut inflated)
+                .unwrap();
+            assert_eq!(inflated, payload, "length {length}");
+            let stored = body.len() == payload.len() + 2 + 5 + 4;
+            assert_eq!(stored, length < STORED_BELOW, "length {length}");
+            assert_eq!(
+                decode_policy(&bytes),
+                Ok(Policy::Opaque(payload)),
+                "length {length}"
+            );
+        }
+    }
+
+    #[test]
     fn the_header_follows_the_documented_layout() {
         let weights = sample_tile_weights();
         let bytes = encode_policy(&Policy::TileWeights(weights.clone()));
@@ -661,37 +714,51 @@ mod tests {
 
     #[test]
     fn corruptions_never_yield_another_policy() {
-        let policy = Policy::QTable(sample_q_table());
-        let bytes = encode_policy(&policy);
-        // Bits that carry no content may flip harmlessly: the zlib header's FLEVEL hint
-        // (78 9C → 78 01 is another valid header for the same stream) and the padding bits after
-        // the final deflate block. Every other flip is an error.
-        assert_eq!(&bytes[20..22], &[0x78, 0x9C]);
-        let mut relevelled = bytes.clone();
-        relevelled[21] = 0x01;
-        assert_eq!(decode_policy(&relevelled), Ok(policy.clone()));
-        let mut harmless = 0;
-        for position in 0..bytes.len() {
-            for flip in [0x01u8, 0x10, 0x80, 0xFF] {
-                let mut corrupt = bytes.clone();
-                corrupt[position] ^= flip;
-                match decode_policy(&corrupt) {
-                    Err(_) => {}
-                    Ok(decoded) => {
-                        assert_eq!(decoded, policy, "byte {position} ^ {flip:#x}");
-                        harmless += 1;
+        let mut large = sample_q_table();
+        for key in 0..40u128 {
+            large.action_values_mut(key * 7919)[(key % 5) as usize] = key as f32 * 0.25;
+        }
+        // A compressed body (level 6, header 78 9C) and a stored one (header 78 01).
+        for (policy, level_byte) in [
+            (Policy::QTable(large), 0x9C),
+            (Policy::QTable(sample_q_table()), 0x01),
+        ] {
+            let bytes = encode_policy(&policy);
+            // Bits that carry no content may flip harmlessly: the zlib header's FLEVEL hint
+            // (78 9C and 78 01 are both valid headers for the same stream) and padding bits
+            // (after the final compressed block, or in a stored block's header byte). Every other
+            // flip is an error.
+            assert_eq!(&bytes[20..22], &[0x78, level_byte]);
+            let mut relevelled = bytes.clone();
+            relevelled[21] = 0x9C ^ 0x01 ^ level_byte;
+            assert_eq!(decode_policy(&relevelled), Ok(policy.clone()));
+            let mut harmless = 0;
+            for position in 0..bytes.len() {
+                for flip in [0x01u8, 0x10, 0x80, 0xFF] {
+                    let mut corrupt = bytes.clone();
+                    corrupt[position] ^= flip;
+                    match decode_policy(&corrupt) {
+                        Err(_) => {}
+                        Ok(decoded) => {
+                            assert_eq!(decoded, policy, "byte {position} ^ {flip:#x}");
+                            harmless += 1;
+                        }
+                    }
+                    let header_or_checksums = position < 22 || position >= bytes.len() - 4;
+                    if header_or_checksums && position != 21 {
+                        assert!(
+                            decode_policy(&corrupt).is_err(),
+                            "byte {position} ^ {flip:#x}"
+                        );
                     }
                 }
-                let header_or_checksums = position < 22 || position >= bytes.len() - 4;
-                if header_or_checksums && position != 21 {
-                    assert!(
-                        decode_policy(&corrupt).is_err(),
-                        "byte {position} ^ {flip:#x}"
-                    );
-                }
+            }
+            // A larger compressed stream has more bits without content (code lengths of unused
+            // symbols); the payload CRC makes sure none of them yields another policy.
+            if level_byte == 0x01 {
+                assert!(harmless <= 8, "{harmless} harmless flips");
             }
         }
-        assert!(harmless <= 8, "{harmless} harmless flips");
     }
 
     #[test]
