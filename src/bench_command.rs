@@ -44,7 +44,7 @@ pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
         tree_workers: args.tree_workers,
         cursus_binary: std::env::current_exe().ok(),
     };
-    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let runtime = crate::runtime::new();
     match runtime.block_on(run_bench(&options, |section| {
         eprintln!("cursus bench: {} …", section.name())
     })) {

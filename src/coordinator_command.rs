@@ -85,7 +85,7 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
-    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let runtime = crate::runtime::new();
     let result = runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind(server_config.listen)
             .await

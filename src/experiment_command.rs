@@ -98,7 +98,7 @@ pub fn experiment(args: ExperimentArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
-    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let runtime = crate::runtime::new();
     match runtime.block_on(run_experiment(&config)) {
         Ok(report) => {
             print!("{report}");

@@ -6,6 +6,7 @@ mod coordinator_command;
 mod experiment_command;
 mod logging;
 mod run_command;
+mod runtime;
 mod shutdown_signal;
 mod tasks_command;
 mod worker_command;

@@ -90,7 +90,7 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
         Err(error) => return fail(&error),
     };
     let bar = interactive.then(|| progress_bar(config.budget));
-    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let runtime = crate::runtime::new();
     let result = runtime.block_on(run_local(&config, |progress| {
         if let Some(bar) = &bar {
             bar.set_position(

@@ -83,7 +83,7 @@ pub fn run(args: WorkerArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
-    let runtime = tokio::runtime::Runtime::new().expect("a tokio runtime");
+    let runtime = crate::runtime::new();
     let result = runtime.block_on(async {
         let shutdown = shutdown_signal::on_termination();
         run_worker(config, shutdown).await

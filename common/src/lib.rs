@@ -11,12 +11,14 @@
 //! - [`synthetic`]: the synthetic domain (DESIGN §9.3).
 //! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
 //! - [`evaluation`]: node evaluation (DESIGN §3) and the test phase (DESIGN §8).
+//! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
 
 pub mod agent;
 pub mod convergence;
 pub mod curriculum;
 pub mod env;
 pub mod evaluation;
+pub mod evaluation_threads;
 pub mod rng;
 pub mod settings;
 pub mod synthetic;

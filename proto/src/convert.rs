@@ -212,8 +212,13 @@ pub fn policy_format_of(bytes: &[u8]) -> Option<&'static str> {
 
 /// The reference to encoded policy bytes (digest, format tag, size).
 pub fn policy_ref(bytes: &[u8]) -> v1::PolicyRef {
+    policy_ref_with_digest(bytes, policy_digest(bytes))
+}
+
+/// [`policy_ref`] with a digest computed before (hashing a large policy for every job costs).
+pub fn policy_ref_with_digest(bytes: &[u8], digest: String) -> v1::PolicyRef {
     v1::PolicyRef {
-        digest: policy_digest(bytes),
+        digest,
         format: policy_format_of(bytes).unwrap_or_default().to_string(),
         size_bytes: bytes.len() as u64,
     }

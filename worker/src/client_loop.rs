@@ -1,5 +1,5 @@
-//! The worker's main loop: `slots` loops of poll → fetch what is missing → evaluate on a blocking
-//! thread → stream the result back, one heartbeat loop, and the drain. On `shutdown` (SIGTERM) the
+//! The worker's main loop: `slots` loops of poll → fetch what is missing → evaluate on one of
+//! `slots` dedicated threads → stream the result back, one heartbeat loop, and the drain. On `shutdown` (SIGTERM) the
 //! slots stop polling, finish their jobs within the drain grace or hand them back, and the worker
 //! leaves; on `run_finished` it exits (or, with `stay`, waits for the next run).
 
@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use cursus_common::evaluation::evaluate_encoded;
+use cursus_common::evaluation_threads::EvaluationThreads;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
     curriculum_from_wire, failure_header, policy_digest, policy_ref, settings_from_wire,
@@ -50,6 +51,7 @@ struct Shared {
     policies: Mutex<PolicyStore>,
     task_sets: Mutex<TaskSetStore>,
     running: Mutex<FxHashSet<String>>,
+    evaluations: EvaluationThreads,
     shutdown: CancellationToken,
     finished: CancellationToken,
 }
@@ -65,6 +67,7 @@ pub async fn run_worker(
         policies: Mutex::new(PolicyStore::new(config.policy_cache_bytes)),
         task_sets: Mutex::new(TaskSetStore::default()),
         running: Mutex::new(FxHashSet::default()),
+        evaluations: EvaluationThreads::new(config.slots, "cursus-worker-evaluation"),
         client,
         config,
         shutdown: shutdown.clone(),
@@ -292,7 +295,7 @@ async fn run_assignment(
     let evaluation = {
         let prepared = Arc::new(prepared);
         let inputs = prepared.clone();
-        let task = tokio::task::spawn_blocking(move || {
+        let task = shared.evaluations.submit(move || {
             evaluate_encoded(
                 &inputs.task_set,
                 &inputs.settings,
@@ -348,15 +351,11 @@ async fn run_assignment(
             )
             .await;
         }
-        Err(panic) => {
-            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, error = %panic, "evaluation panicked");
+        Err(error) => {
+            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation did not run to its end");
             submit(
                 shared,
-                failure_header(
-                    worker_id,
-                    &job_id,
-                    format!("the evaluation panicked: {panic}"),
-                ),
+                failure_header(worker_id, &job_id, error.to_string()),
                 None,
             )
             .await;

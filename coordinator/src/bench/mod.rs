@@ -198,8 +198,11 @@ pub struct BenchReport {
 /// Section 6: the distributed layer.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GrpcBenchReport {
-    /// A synthetic tree (instant evaluations) locally and over gRPC with 1 and 2 in-process workers.
+    /// A synthetic tree (instant evaluations) locally and over gRPC with 1 and 2 in-process
+    /// workers: its sources…
     pub synthetic_sources: usize,
+    /// …and its L.
+    pub synthetic_max_length: usize,
     /// Its figures.
     pub overhead: crate::grpc::bench::OverheadFigures,
     /// The full Block Dude tree, depth by depth, on 1 and 2 `cursus worker` processes.
@@ -313,8 +316,10 @@ pub async fn run_bench(
     }
     if options.runs(BenchSection::Grpc) {
         on_section(BenchSection::Grpc);
-        let synthetic_sources = 5;
-        let overhead = crate::grpc::bench::synthetic_overhead(synthetic_sources, 3).await?;
+        // 1100 nodes: long enough to time, short enough to repeat.
+        let (synthetic_sources, synthetic_max_length) = (7, 4);
+        let overhead =
+            crate::grpc::bench::synthetic_overhead(synthetic_sources, synthetic_max_length).await?;
         let block_dude_processes = match &options.cursus_binary {
             Some(binary) => {
                 Some(crate::grpc::bench::block_dude_tree_on_worker_processes(binary).await?)
@@ -323,6 +328,7 @@ pub async fn run_bench(
         };
         report.grpc = Some(GrpcBenchReport {
             synthetic_sources,
+            synthetic_max_length,
             overhead,
             block_dude_processes,
         });

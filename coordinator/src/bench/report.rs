@@ -220,8 +220,8 @@ fn write_grpc(f: &mut Formatter<'_>, grpc: &GrpcBenchReport) -> fmt::Result {
     writeln!(f, "6. Distributed evaluation over gRPC (loopback)")?;
     writeln!(
         f,
-        "   synthetic tree, {} sources, L = 3 ({} nodes, instant evaluations, SourceTaskUtilityLazyDFS):",
-        grpc.synthetic_sources, overhead.local.evaluations
+        "   synthetic tree, {} sources, L = {} ({} nodes, instant evaluations, SourceTaskUtilityLazyDFS):",
+        grpc.synthetic_sources, grpc.synthetic_max_length, overhead.local.evaluations
     )?;
     for (label, timing) in [
         ("local, 1 thread", overhead.local),
@@ -363,6 +363,7 @@ mod tests {
         let mut full = report();
         full.grpc = Some(GrpcBenchReport {
             synthetic_sources: 5,
+            synthetic_max_length: 3,
             overhead: OverheadFigures {
                 local: timing(0.0172),
                 one_worker: timing(0.0258),

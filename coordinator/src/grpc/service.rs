@@ -8,7 +8,7 @@ use std::time::Duration;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
-    curriculum_to_wire, policy_digest, policy_ref, settings_to_wire, task_set_content,
+    curriculum_to_wire, policy_digest, policy_ref_with_digest, settings_to_wire, task_set_content,
     task_set_ref, EvaluationNumbers,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
@@ -85,8 +85,7 @@ impl CoordinatorService {
     }
 
     fn assignment(&self, job_id: String, spec: &super::cluster::JobSpec) -> v1::Assignment {
-        let mut parent = policy_ref(&spec.parent_policy);
-        parent.digest.clone_from(&spec.parent_digest);
+        let parent = policy_ref_with_digest(&spec.parent_policy, spec.parent_digest.clone());
         v1::Assignment {
             job_id,
             run_id: self.run.run_id.clone(),
