@@ -1,7 +1,8 @@
 //! Faults with real processes: a worker killed with SIGKILL mid-evaluation (its job is reassigned
 //! after the timeout; the restarted worker rejoins), a worker that stops responding (SIGSTOP), and
 //! a coordinator killed with SIGKILL and restarted on the same cache (no stored node is trained
-//! again). Each run's result equals an uninterrupted local run's.
+//! again), and a job handed back by a worker that cannot run it (another worker runs it). Each
+//! run's result equals an uninterrupted local run's.
 
 mod distributed_support;
 
@@ -174,4 +175,85 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
         evaluations(std::path::Path::new(&output)),
         evaluations(&local)
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_handed_back_is_run_by_another_worker() {
+    use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
+    let dir = tempfile::tempdir().unwrap();
+    let (cache, output) = paths(dir.path());
+    let run = ["--budget", "300k"];
+    let mut args = vec!["--cache-dir", &cache, "--output", &output];
+    args.extend(run);
+    let (coordinator, port) = coordinator(dir.path(), &args);
+    let channel = tonic::transport::Channel::from_shared(format!("http://127.0.0.1:{port}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut client = CoordinatorClient::new(channel);
+    let register = |name: &str| {
+        let request = v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: name.to_string(),
+            slots: 1,
+        };
+        let mut client = client.clone();
+        async move {
+            let reply = client.register(authorized(request)).await.unwrap();
+            reply.into_inner().worker_id
+        }
+    };
+    let (taker, bystander) = (register("taker").await, register("bystander").await);
+    let poll = v1::PollWorkRequest {
+        worker_id: taker.clone(),
+        wait_ms: 5000,
+    };
+    let reply = client
+        .poll_work(authorized(poll))
+        .await
+        .unwrap()
+        .into_inner();
+    let job_id = reply.assignment.expect("the root job").job_id;
+    let hand_back = |worker_id: &str| v1::HandBackRequest {
+        worker_id: worker_id.to_string(),
+        job_id: job_id.clone(),
+        reason: "test: cannot fetch".to_string(),
+    };
+    // Only the worker holding the job can hand it back.
+    let ignored = client.hand_back(authorized(hand_back(&bystander))).await;
+    assert!(!ignored.unwrap().into_inner().requeued);
+    let requeued = client.hand_back(authorized(hand_back(&taker))).await;
+    assert!(requeued.unwrap().into_inner().requeued);
+
+    let _worker = worker(dir.path(), port, "steady", &[]);
+    let (status, _, log) = tokio::task::spawn_blocking(move || coordinator.wait_exit(MINUTE))
+        .await
+        .unwrap();
+    assert!(status.success(), "{}", log.join("\n"));
+    assert!(
+        log.iter()
+            .any(|line| line.contains("job handed back") && line.contains("node=[]")),
+        "{}",
+        log.join("\n")
+    );
+    let local = tokio::task::spawn_blocking({
+        let dir = dir.path().to_path_buf();
+        move || local_run(&dir, &run)
+    })
+    .await
+    .unwrap();
+    assert_eq!(
+        evaluations(std::path::Path::new(&output)),
+        evaluations(&local)
+    );
+}
+
+fn authorized<T>(message: T) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    let value = format!("Bearer {}", distributed_support::TOKEN);
+    request
+        .metadata_mut()
+        .insert("authorization", value.parse().unwrap());
+    request
 }

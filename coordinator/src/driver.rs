@@ -147,7 +147,15 @@ pub async fn run_search<E: Evaluator>(
     let budget = spec.budget.unwrap_or(u64::MAX);
     'search: while let Some(batch) = search.next_batch() {
         let records =
-            resolve_batch(context, namespace, spec.run_seed, &batch, &mut outcome).await?;
+            match resolve_batch(context, namespace, spec.run_seed, &batch, &mut outcome).await {
+                Ok(records) => records,
+                Err(error) => {
+                    // A shutdown or a failed evaluation: what was stored stays stored.
+                    context.cache.flush().await?;
+                    log_flush(context.run_id, outcome.committed.len());
+                    return Err(error);
+                }
+            };
         for (node, (record, from_cache)) in batch.iter().zip(records) {
             let cost = record.result.cost(spec.unit);
             let cumulative_cost = outcome.spent().saturating_add(cost);

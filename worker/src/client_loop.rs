@@ -281,8 +281,8 @@ async fn run_assignment(
             return NOTHING_NEXT;
         }
         Err(PrepareError::Fetch(status)) => {
-            // The job is gone or the coordinator is away; a restarted coordinator reassigns it.
-            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, error = %status.message(), "cannot fetch what the job needs: dropped");
+            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, error = %status.message(), "cannot fetch what the job needs: handing it back");
+            hand_back(shared, worker_id, &job_id, status.message()).await;
             return NOTHING_NEXT;
         }
     };
@@ -493,6 +493,26 @@ async fn policy(
         .expect("policy lock")
         .insert(reference.digest.clone(), bytes.clone());
     Ok(bytes)
+}
+
+/// Gives a job this worker cannot run back to the coordinator, which queues it again. If the
+/// coordinator cannot be reached it has gone away, and a restarted one does not know the job.
+async fn hand_back(shared: &Arc<Shared>, worker_id: &str, job_id: &str, reason: &str) {
+    let request = v1::HandBackRequest {
+        worker_id: worker_id.to_string(),
+        job_id: job_id.to_string(),
+        reason: reason.to_string(),
+    };
+    let mut client = shared.client.clone();
+    match tokio::time::timeout(Duration::from_secs(2), client.hand_back(request)).await {
+        Ok(Ok(_)) => {}
+        Ok(Err(status)) => {
+            warn!(worker = %shared.config.name, job = %job_id, error = %status.message(), "could not hand the job back")
+        }
+        Err(_) => {
+            warn!(worker = %shared.config.name, job = %job_id, "could not hand the job back: no answer within 2 s")
+        }
+    }
 }
 
 /// Streams a result: the header, then the child policy in chunks of at most 1 MiB. Returns the

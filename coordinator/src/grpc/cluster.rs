@@ -247,6 +247,14 @@ impl ClusterState {
         Completion::Accepted
     }
 
+    /// A worker hands back one job it cannot run: requeued at the front, for any worker. Returns
+    /// the job's label, or `None` if the job is not (or no longer) assigned to that worker.
+    pub fn hand_back(&mut self, worker: &str, job: &str) -> Option<String> {
+        let entry = self.workers.get_mut(worker)?;
+        let job = entry.running.take(job)?;
+        self.requeue(FxHashSet::from_iter([job])).pop()
+    }
+
     /// A worker hands back jobs and leaves: every job it still holds is requeued at once.
     pub fn leave(&mut self, worker: &str) -> Vec<String> {
         match self.workers.remove(worker) {
@@ -499,6 +507,32 @@ mod tests {
     }
 
     #[tokio::test(start_paused = true)]
+    async fn a_handed_back_job_goes_to_the_next_poll_and_only_its_holder_can_return_it() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(30));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        for label in ["first", "second"] {
+            cluster.with(|state| state.submit(spec(label)));
+        }
+        let Poll::Job(job, _) = cluster.poll(&a, Duration::ZERO).await else {
+            panic!("a job for a")
+        };
+        assert_eq!(cluster.with(|state| state.hand_back(&b, &job)), None);
+        assert_eq!(
+            cluster.with(|state| state.hand_back(&a, &job)),
+            Some("first".to_string())
+        );
+        assert_eq!(cluster.with(|state| state.hand_back(&a, &job)), None);
+        assert_eq!(cluster.with(|state| state.counts()).running, 0);
+        match cluster.poll(&b, Duration::ZERO).await {
+            Poll::Job(again, spec) => {
+                assert_eq!((again, spec.label.as_str()), (job, "first"));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[tokio::test]
     async fn a_leaving_worker_hands_back_its_jobs_in_order() {
         let cluster = Cluster::new("c".into(), Duration::from_secs(30));
         let a = cluster.with(|state| state.register("a", Instant::now()));

@@ -331,6 +331,29 @@ impl Coordinator for CoordinatorService {
         }))
     }
 
+    async fn hand_back(
+        &self,
+        request: Request<v1::HandBackRequest>,
+    ) -> Result<Response<v1::HandBackReply>, Status> {
+        let request = request.into_inner();
+        self.known(&request.worker_id)?;
+        let worker = self.worker_name(&request.worker_id);
+        let requeued = self
+            .cluster
+            .with(|state| state.hand_back(&request.worker_id, &request.job_id));
+        match &requeued {
+            Some(label) => {
+                warn!(run = %self.run.run_id, node = %label, worker = %worker, job = %request.job_id, reason = %request.reason, "job handed back: queued again")
+            }
+            None => {
+                info!(run = %self.run.run_id, worker = %worker, job = %request.job_id, "hand-back of a job not held by this worker ignored")
+            }
+        }
+        Ok(Response::new(v1::HandBackReply {
+            requeued: requeued.is_some(),
+        }))
+    }
+
     async fn leave(
         &self,
         request: Request<v1::LeaveRequest>,
