@@ -142,6 +142,9 @@ pub struct PolicyCache {
     path: PathBuf,
     /// When the last flush started (shared by clones).
     last_flush: Arc<std::sync::Mutex<std::time::Instant>>,
+    /// True once a write is not yet covered by a flush (a flush with nothing to write still
+    /// costs an fsync).
+    unflushed: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl PolicyCache {
@@ -181,6 +184,7 @@ impl PolicyCache {
             nodes,
             path: path.to_path_buf(),
             last_flush: Arc::new(std::sync::Mutex::new(std::time::Instant::now())),
+            unflushed: Arc::new(std::sync::atomic::AtomicBool::new(false)),
         })
     }
 
@@ -228,7 +232,11 @@ impl PolicyCache {
                 .compare_and_swap(&key, expected.clone(), Some(value.as_slice()))
                 .map_err(store_error)?
             {
-                Ok(()) => return Ok(WriteOutcome::Written),
+                Ok(()) => {
+                    self.unflushed
+                        .store(true, std::sync::atomic::Ordering::Release);
+                    return Ok(WriteOutcome::Written);
+                }
                 Err(conflict) => match conflict.current {
                     Some(current) if decode_entry(&current).is_ok() => {
                         return Ok(WriteOutcome::AlreadyPresent)
@@ -249,9 +257,17 @@ impl PolicyCache {
         Ok(due)
     }
 
-    /// Makes every write so far durable, now.
+    /// Makes every write so far durable, now (nothing to do if no write happened since the last
+    /// flush).
     pub async fn flush(&self) -> Result<(), CacheError> {
         *self.last_flush.lock().expect("flush clock") = std::time::Instant::now();
+        // Cleared before flushing: a write racing with this flush sets it again.
+        if !self
+            .unflushed
+            .swap(false, std::sync::atomic::Ordering::AcqRel)
+        {
+            return Ok(());
+        }
         self.db
             .flush_async()
             .await
@@ -293,6 +309,8 @@ impl PolicyCache {
         node: &Curriculum,
         bytes: &[u8],
     ) -> Result<(), CacheError> {
+        self.unflushed
+            .store(true, std::sync::atomic::Ordering::Release);
         self.nodes
             .insert(key(namespace, node), bytes)
             .map(|_| ())
