@@ -16,3 +16,6 @@ pub mod token;
 
 /// The largest policy chunk either side sends in one message (1 MiB).
 pub const POLICY_CHUNK_BYTES: usize = 1 << 20;
+
+/// Parent policies up to this size travel inside the assignment (`parent_policy_bytes`).
+pub const INLINE_POLICY_BYTES: usize = 64 << 10;

@@ -394,7 +394,13 @@ async fn prepare(
     let parent_ref = evaluation
         .parent_policy
         .ok_or(ConvertError::Missing("evaluation.parent_policy"))?;
-    let parent = policy(shared, worker_id, &parent_ref).await?;
+    let parent = policy(
+        shared,
+        worker_id,
+        &parent_ref,
+        evaluation.parent_policy_bytes,
+    )
+    .await?;
     let label = format!("[{}]", evaluation.curriculum.join(","));
     Ok(PreparedJob {
         task_set,
@@ -438,10 +444,13 @@ async fn task_set(
     Ok(set)
 }
 
+/// The parent policy: the copy this worker holds, else the bytes sent with the assignment (small
+/// policies), else fetched by digest; what is received is checked against the reference and kept.
 async fn policy(
     shared: &Arc<Shared>,
     worker_id: &str,
     reference: &v1::PolicyRef,
+    sent: Vec<u8>,
 ) -> Result<Arc<Vec<u8>>, PrepareError> {
     if let Some(bytes) = shared
         .policies
@@ -458,6 +467,33 @@ async fn policy(
         }
         .into());
     }
+    let bytes = if sent.is_empty() {
+        fetch_policy(shared, worker_id, reference).await?
+    } else {
+        sent
+    };
+    if bytes.len() as u64 != reference.size_bytes || policy_digest(&bytes) != reference.digest {
+        return Err(ConvertError::Invalid {
+            field: "parent_policy",
+            reason: "bytes do not match the digest and size".into(),
+        }
+        .into());
+    }
+    let bytes = Arc::new(bytes);
+    shared
+        .policies
+        .lock()
+        .expect("policy lock")
+        .insert(reference.digest.clone(), bytes.clone());
+    Ok(bytes)
+}
+
+/// Streams a policy's bytes from the coordinator (at most the declared size).
+async fn fetch_policy(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    reference: &v1::PolicyRef,
+) -> Result<Vec<u8>, PrepareError> {
     let mut stream = shared
         .client
         .clone()
@@ -479,19 +515,6 @@ async fn policy(
         }
         bytes.extend_from_slice(&chunk.data);
     }
-    if bytes.len() as u64 != reference.size_bytes || policy_digest(&bytes) != reference.digest {
-        return Err(ConvertError::Invalid {
-            field: "parent_policy",
-            reason: "bytes do not match the digest and size".into(),
-        }
-        .into());
-    }
-    let bytes = Arc::new(bytes);
-    shared
-        .policies
-        .lock()
-        .expect("policy lock")
-        .insert(reference.digest.clone(), bytes.clone());
     Ok(bytes)
 }
 

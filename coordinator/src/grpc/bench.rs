@@ -231,29 +231,43 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Ben
     Ok(timing)
 }
 
+/// Runs of each configuration of the synthetic overhead bench; the median is reported (single
+/// runs of a fraction of a second moved by ±50 % on the shared development machine).
+pub const SYNTHETIC_REPEATS: usize = 3;
+
 /// The synthetic overhead bench: a full tree of `sources` sources and depth `max_length`, locally
-/// and over gRPC with 1 and 2 workers.
+/// and over gRPC with 1 and 2 workers; each the median of [`SYNTHETIC_REPEATS`] runs, the
+/// configurations interleaved so that a slow moment of the machine does not hit one alone.
 pub async fn synthetic_overhead(
     sources: usize,
     max_length: usize,
 ) -> Result<OverheadFigures, BenchError> {
-    let mut timings = Vec::with_capacity(3);
-    for workers in [0, 1, 2] {
-        let scratch = scratch_dir("synthetic");
-        let run = unlimited_run(synthetic_task_set(sources), max_length, &scratch);
-        let timing = if workers == 0 {
-            time_local(&run).await
-        } else {
-            time_grpc(&run, workers).await
-        };
-        let _ = std::fs::remove_dir_all(&scratch);
-        timings.push(timing?);
+    let mut timings: [Vec<RunTiming>; 3] = Default::default();
+    for _ in 0..SYNTHETIC_REPEATS {
+        for (workers, runs) in timings.iter_mut().enumerate() {
+            let scratch = scratch_dir("synthetic");
+            let run = unlimited_run(synthetic_task_set(sources), max_length, &scratch);
+            let timing = if workers == 0 {
+                time_local(&run).await
+            } else {
+                time_grpc(&run, workers).await
+            };
+            let _ = std::fs::remove_dir_all(&scratch);
+            runs.push(timing?);
+        }
     }
+    let [local, one_worker, two_workers] = timings.map(median);
     Ok(OverheadFigures {
-        local: timings[0],
-        one_worker: timings[1],
-        two_workers: timings[2],
+        local,
+        one_worker,
+        two_workers,
     })
+}
+
+/// The run of median time.
+fn median(mut runs: Vec<RunTiming>) -> RunTiming {
+    runs.sort_by(|a, b| a.seconds.total_cmp(&b.seconds));
+    runs[runs.len() / 2]
 }
 
 /// The full shipped Block Dude tree (586 nodes), evaluated depth by depth (one batch per depth, as

@@ -13,7 +13,7 @@ use cursus_proto::convert::{
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
-use cursus_proto::{POLICY_CHUNK_BYTES, PROTOCOL_VERSION};
+use cursus_proto::{INLINE_POLICY_BYTES, POLICY_CHUNK_BYTES, PROTOCOL_VERSION};
 use tokio::time::Instant;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
@@ -96,6 +96,11 @@ impl CoordinatorService {
                 settings: Some(self.wire_settings),
                 seed: spec.seed,
                 parent_policy: Some(parent),
+                parent_policy_bytes: if spec.parent_policy.len() <= INLINE_POLICY_BYTES {
+                    spec.parent_policy.to_vec()
+                } else {
+                    Vec::new()
+                },
             }),
         }
     }
