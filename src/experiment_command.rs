@@ -10,6 +10,7 @@ use cursus_coordinator::experiment::{run_experiment, ExperimentConfig, Experimen
 use cursus_coordinator::run_config::RunOptions;
 
 use crate::logging;
+use crate::task_args::TaskArgs;
 
 /// Options of `cursus experiment`.
 #[derive(Debug, Args)]
@@ -17,18 +18,8 @@ pub struct ExperimentArgs {
     /// TOML configuration file of the run settings (as `cursus run --config`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Domain: blockdude, keycorridor or synthetic [default: blockdude].
-    #[arg(long)]
-    domain: Option<String>,
-    /// Task file [default: the task set shipped for the domain].
-    #[arg(long)]
-    tasks: Option<PathBuf>,
-    /// Use only these source tasks, comma separated, in this order [default: all].
-    #[arg(long, value_delimiter = ',')]
-    sources: Option<Vec<String>>,
-    /// L, the longest curriculum [default: 3].
-    #[arg(long)]
-    max_length: Option<usize>,
+    #[command(flatten)]
+    problem: TaskArgs,
     /// Run seeds: `1-10`, `1,2,3` or a mix [default: 1-5].
     #[arg(long)]
     seeds: Option<String>,
@@ -61,11 +52,11 @@ pub struct ExperimentArgs {
 impl ExperimentArgs {
     fn run_options(&self) -> RunOptions {
         RunOptions {
-            domain: self.domain.clone(),
-            tasks: self.tasks.clone(),
-            sources: self.sources.clone(),
+            domain: self.problem.domain.clone(),
+            tasks: self.problem.tasks.clone(),
+            sources: self.problem.sources.clone(),
             budget_unit: self.budget_unit.clone(),
-            max_length: self.max_length,
+            max_length: self.problem.max_length,
             workers: self.workers,
             cache_dir: self.cache_dir.clone(),
             ..Default::default()

@@ -8,6 +8,7 @@ mod logging;
 mod run_command;
 mod runtime;
 mod shutdown_signal;
+mod task_args;
 mod tasks_command;
 mod worker_command;
 

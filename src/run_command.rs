@@ -10,6 +10,7 @@ use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
+use crate::task_args::TaskArgs;
 
 /// Options of `cursus run` (each overrides the same field of `--config`).
 #[derive(Debug, Args)]
@@ -17,15 +18,8 @@ pub struct RunArgs {
     /// TOML configuration file (fields as the flags, plus `version = 1` and `[evaluation]`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Domain: blockdude, keycorridor or synthetic [default: blockdude].
-    #[arg(long)]
-    domain: Option<String>,
-    /// Task file [default: the task set shipped for the domain].
-    #[arg(long)]
-    tasks: Option<PathBuf>,
-    /// Use only these source tasks, comma separated, in this order [default: all].
-    #[arg(long, value_delimiter = ',')]
-    sources: Option<Vec<String>>,
+    #[command(flatten)]
+    problem: TaskArgs,
     /// Generator, e.g. SourceTaskUtilityLazyDFS, RegretBeamSearch, PolicyChangeDFS [default: SourceTaskUtilityLazyDFS].
     #[arg(long)]
     generator: Option<String>,
@@ -35,9 +29,6 @@ pub struct RunArgs {
     /// Budget unit: steps or episodes [default: steps].
     #[arg(long)]
     budget_unit: Option<String>,
-    /// L, the longest curriculum [default: 3].
-    #[arg(long)]
-    max_length: Option<usize>,
     /// Run seed [default: 1].
     #[arg(long)]
     seed: Option<u64>,
@@ -65,13 +56,13 @@ impl RunArgs {
     fn options(&self) -> RunOptions {
         RunOptions {
             version: None,
-            domain: self.domain.clone(),
-            tasks: self.tasks.clone(),
-            sources: self.sources.clone(),
+            domain: self.problem.domain.clone(),
+            tasks: self.problem.tasks.clone(),
+            sources: self.problem.sources.clone(),
             generator: self.generator.clone(),
             budget: self.budget.clone(),
             budget_unit: self.budget_unit.clone(),
-            max_length: self.max_length,
+            max_length: self.problem.max_length,
             seed: self.seed,
             workers: self.workers,
             cache_dir: self.cache_dir.clone(),

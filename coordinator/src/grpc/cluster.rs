@@ -16,6 +16,7 @@ use rustc_hash::{FxHashMap, FxHashSet};
 use tokio::sync::{oneshot, Notify};
 use tokio::time::Instant;
 
+use super::held_policies::HeldPolicies;
 use crate::evaluator::EvaluatorError;
 use crate::node_record::NodeRecord;
 
@@ -93,6 +94,7 @@ struct WorkerEntry {
     name: String,
     last_seen: Instant,
     running: FxHashSet<JobId>,
+    holds: HeldPolicies,
 }
 
 #[derive(Debug)]
@@ -144,6 +146,7 @@ impl ClusterState {
                 name: name.to_string(),
                 last_seen: now,
                 running: FxHashSet::default(),
+                holds: HeldPolicies::default(),
             },
         );
         id
@@ -208,6 +211,24 @@ impl ClusterState {
             return Poll::Job(job_id, spec);
         }
         Poll::Empty
+    }
+
+    /// Whether `worker` must be sent the policy `digest` (it is not believed to hold it); from
+    /// now on it is believed to hold it. Unknown workers need everything.
+    pub fn needs_policy(&mut self, worker: &str, digest: &str) -> bool {
+        let Some(entry) = self.workers.get_mut(worker) else {
+            return true;
+        };
+        let needs = !entry.holds.contains(digest);
+        entry.holds.insert(digest);
+        needs
+    }
+
+    /// Records that `worker` holds the policy `digest` (it produced it).
+    pub fn note_held(&mut self, worker: &str, digest: &str) {
+        if let Some(entry) = self.workers.get_mut(worker) {
+            entry.holds.insert(digest);
+        }
     }
 
     /// A policy a pending job needs, by digest.
@@ -530,6 +551,19 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_policy_is_sent_to_a_worker_once() {
+        let mut state = ClusterState::new("c".into(), Duration::from_secs(30));
+        let a = state.register("a", Instant::now());
+        let b = state.register("b", Instant::now());
+        // `a` produced the policy (it submitted the result whose child it is).
+        state.note_held(&a, "child");
+        assert!(!state.needs_policy(&a, "child"));
+        assert!(state.needs_policy(&b, "child"));
+        assert!(!state.needs_policy(&b, "child"));
+        assert!(state.needs_policy("unknown", "child"));
     }
 
     #[tokio::test]

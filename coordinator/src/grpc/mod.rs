@@ -1,6 +1,7 @@
 //! Distributed evaluation over gRPC (DESIGN §6, §10): workers pull node evaluations from the
 //! coordinator. A thin adapter over the driver's [`Evaluator`](crate::evaluator::Evaluator):
 //! - [`cluster`]: workers, job queue, heartbeats, reassignment — pure state, unit-tested.
+//! - [`held_policies`]: which policies the coordinator believes a worker holds.
 //! - [`evaluator`]: [`GrpcEvaluator`](evaluator::GrpcEvaluator), jobs through the cluster.
 //! - [`service`]: the `cursus.v1.Coordinator` gRPC service over the cluster.
 //! - [`status`]: service errors and their one mapping to gRPC status codes.
@@ -15,6 +16,7 @@ pub mod bench;
 pub mod cluster;
 pub mod config;
 pub mod evaluator;
+pub mod held_policies;
 pub mod server;
 pub mod service;
 pub mod status;

@@ -84,7 +84,14 @@ impl CoordinatorService {
             .unwrap_or_else(|| worker.to_string())
     }
 
-    fn assignment(&self, job_id: String, spec: &super::cluster::JobSpec) -> v1::Assignment {
+    /// The assignment of job `job_id`; the parent policy's bytes go with it when they are small
+    /// and `send_policy` (the worker is not believed to hold them).
+    fn assignment(
+        &self,
+        job_id: String,
+        spec: &super::cluster::JobSpec,
+        send_policy: bool,
+    ) -> v1::Assignment {
         let parent = policy_ref_with_digest(&spec.parent_policy, spec.parent_digest.clone());
         v1::Assignment {
             job_id,
@@ -96,7 +103,9 @@ impl CoordinatorService {
                 settings: Some(self.wire_settings),
                 seed: spec.seed,
                 parent_policy: Some(parent),
-                parent_policy_bytes: if spec.parent_policy.len() <= INLINE_POLICY_BYTES {
+                parent_policy_bytes: if send_policy
+                    && spec.parent_policy.len() <= INLINE_POLICY_BYTES
+                {
                     spec.parent_policy.to_vec()
                 } else {
                     Vec::new()
@@ -172,8 +181,11 @@ impl CoordinatorService {
         Ok(match self.cluster.poll(worker, wait).await {
             Poll::Job(job_id, spec) => {
                 info!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, "job assigned");
+                let send_policy = self
+                    .cluster
+                    .with(|state| state.needs_policy(worker, &spec.parent_digest));
                 v1::PollWorkReply {
-                    assignment: Some(self.assignment(job_id, &spec)),
+                    assignment: Some(self.assignment(job_id, &spec, send_policy)),
                     run_finished: false,
                 }
             }
@@ -307,6 +319,11 @@ impl Coordinator for CoordinatorService {
         let completion = self
             .cluster
             .with(|state| state.complete(&header.worker_id, &header.job_id, outcome));
+        if let (Completion::Accepted, Some(child)) = (&completion, &header.child_policy) {
+            // The worker keeps the child it produced.
+            self.cluster
+                .with(|state| state.note_held(&header.worker_id, &child.digest));
+        }
         match (&completion, job) {
             (Completion::Accepted, Some((spec, elapsed))) => {
                 info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps + header.target_steps, seconds = elapsed.as_secs_f64(), error = %header.error, "node evaluated");

@@ -1,0 +1,23 @@
+//! The flags that choose the problem — domain, task file, sources, L — shared by `cursus run`
+//! (and so `cursus coordinator`) and `cursus experiment`.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+/// Which tree is searched.
+#[derive(Debug, Args)]
+pub struct TaskArgs {
+    /// Domain: blockdude, keycorridor or synthetic [default: blockdude].
+    #[arg(long)]
+    pub domain: Option<String>,
+    /// Task file [default: the task set shipped for the domain].
+    #[arg(long)]
+    pub tasks: Option<PathBuf>,
+    /// Use only these source tasks, comma separated, in this order [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub sources: Option<Vec<String>>,
+    /// L, the longest curriculum [default: 3].
+    #[arg(long)]
+    pub max_length: Option<usize>,
+}
