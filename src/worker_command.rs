@@ -88,7 +88,8 @@ pub fn run(args: WorkerArgs, log_format: &str) -> ExitCode {
         let shutdown = shutdown_signal::on_termination();
         run_worker(config, shutdown).await
     });
-    // Evaluations handed back may still run on blocking threads: do not wait for them.
+    // An evaluation handed back may still run on its (detached) evaluation thread, and a call may
+    // still be in flight: exit without waiting for either.
     runtime.shutdown_timeout(std::time::Duration::from_millis(100));
     match result {
         Ok(_) => ExitCode::SUCCESS,

@@ -151,8 +151,7 @@ pub async fn run_search<E: Evaluator>(
                 Ok(records) => records,
                 Err(error) => {
                     // A shutdown or a failed evaluation: what was stored stays stored.
-                    context.cache.flush().await?;
-                    log_flush(context.run_id, outcome.committed.len());
+                    flush(context, outcome.committed.len()).await?;
                     return Err(error);
                 }
             };
@@ -201,9 +200,15 @@ pub async fn run_search<E: Evaluator>(
             });
         }
     }
-    context.cache.flush().await?;
-    log_flush(context.run_id, outcome.committed.len());
+    flush(context, outcome.committed.len()).await?;
     Ok(outcome)
+}
+
+/// Flushes the cache now, and logs the line that says the `committed` nodes so far are on disk.
+async fn flush<E>(context: &SearchContext<'_, E>, committed: usize) -> Result<(), DriverError> {
+    context.cache.flush().await?;
+    log_flush(context.run_id, committed);
+    Ok(())
 }
 
 /// The line that says every node committed so far is on disk.

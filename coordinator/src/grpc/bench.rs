@@ -3,7 +3,7 @@
 //! so the time is the layer's), and the parallel efficiency of a full Block Dude tree on 2 workers
 //! against 1. Everything runs in this process on loopback: a coordinator server on 127.0.0.1:0 and
 //! in-process workers (the same `cursus_worker::run_worker` as `cursus worker`, each evaluating on
-//! its own blocking thread). Times run from the first to the last committed node, so start-up
+//! its own evaluation thread). Times run from the first to the last committed node, so start-up
 //! and the end-of-run linger are left out.
 
 use std::path::PathBuf;

@@ -216,12 +216,9 @@ impl ClusterState {
     /// Whether `worker` must be sent the policy `digest` (it is not believed to hold it); from
     /// now on it is believed to hold it. Unknown workers need everything.
     pub fn needs_policy(&mut self, worker: &str, digest: &str) -> bool {
-        let Some(entry) = self.workers.get_mut(worker) else {
-            return true;
-        };
-        let needs = !entry.holds.contains(digest);
-        entry.holds.insert(digest);
-        needs
+        self.workers
+            .get_mut(worker)
+            .is_none_or(|entry| entry.holds.insert(digest))
     }
 
     /// Records that `worker` holds the policy `digest` (it produced it).

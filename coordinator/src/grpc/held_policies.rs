@@ -24,16 +24,18 @@ impl HeldPolicies {
         self.digests.contains(digest)
     }
 
-    /// Records that `digest` is held (evicting the oldest beyond [`HELD_POLICIES`]).
-    pub fn insert(&mut self, digest: &str) {
+    /// Records that `digest` is held (evicting the oldest beyond [`HELD_POLICIES`]); false if it
+    /// was held already.
+    pub fn insert(&mut self, digest: &str) -> bool {
         if !self.digests.insert(digest.to_string()) {
-            return;
+            return false;
         }
         self.order.push_back(digest.to_string());
         if self.order.len() > HELD_POLICIES {
             let oldest = self.order.pop_front().expect("longer than the bound");
             self.digests.remove(&oldest);
         }
+        true
     }
 }
 
