@@ -1,7 +1,8 @@
 //! The worker's main loop: `slots` loops of poll → fetch what is missing → evaluate on one of
-//! `slots` dedicated threads → stream the result back, one heartbeat loop, and the drain. On `shutdown` (SIGTERM) the
-//! slots stop polling, finish their jobs within the drain grace or hand them back, and the worker
-//! leaves; on `run_finished` it exits (or, with `stay`, waits for the next run).
+//! `slots` dedicated threads → stream the result back, one heartbeat loop, and the drain. On
+//! `shutdown` (SIGTERM) the slots stop polling, finish their jobs within the drain grace or hand
+//! them back, and the worker leaves; on `run_finished` it exits (or, with `stay`, waits for the
+//! next run).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
