@@ -2,14 +2,34 @@
 #
 #   deploy/docker/build-image.sh                      # builds cursus:local from this checkout
 #   export CURSUS_TOKEN=$(head -c 16 /dev/urandom | od -An -tx1 | tr -d ' \n')
-#   docker-compose -f deploy/docker-compose.yml up --scale worker=2
+#   docker compose -f deploy/docker-compose.yml up --scale worker=2 --exit-code-from coordinator
+#   docker compose -f deploy/docker-compose.yml down  # removes the containers (-v: the volume too)
 #
-# (Not --abort-on-container-exit: workers exit when the run is over, a moment before the
-# coordinator has written its results. deploy/docker/compose-smoke.sh runs exactly this as a test.)
+# (`docker-compose`, the older standalone command, takes the same arguments.) `up --exit-code-from
+# coordinator` returns by itself when the coordinator exits, with its exit status: it implies
+# --abort-on-container-exit, which stops the other containers as soon as one exits. That is safe:
+# the coordinator writes its results file before it tells the workers the run is over, so the
+# first worker to exit (status 0: the run is over) never cuts the results short; a worker that
+# joins after the run is over (the run finished from the cache) is stopped instead of retrying a
+# coordinator that is gone. Without it, plain `up` waits for every container and may never return.
+# A worker that exits with an error (a wrong token, say) stops the run too, and `up` returns the
+# coordinator's status then (non-zero: interrupted, resumable from the cache).
 #
-# The coordinator runs the search given in `command` (the same options as `cursus run`), writes the
-# results to the `cursus-data` volume and exits; workers exit when the run is over. Logs are JSON
-# lines (`docker-compose logs -f coordinator`). Re-running reuses the cached policies.
+# Settings by environment (defaults in brackets): CURSUS_TOKEN (required by the binaries: an
+# empty token is refused with a message naming it; `ps`, `logs`, `config` and `down` work without
+# it), CURSUS_DOMAIN [blockdude], CURSUS_TASKS, the task file inside the container
+# [/tasks/blockdude-maps.txt; /tasks/keycorridor.txt for CURSUS_DOMAIN=keycorridor], CURSUS_TASKS_DIR,
+# the host directory mounted read-only at /tasks [this checkout's common/tasks: point it at your
+# own task files], CURSUS_SEED [1], CURSUS_BUDGET [2000000], CURSUS_GENERATOR
+# [SourceTaskUtilityLazyDFS], CURSUS_WORKER_SLOTS, evaluations per worker container [1],
+# CURSUS_IMAGE [cursus:local].
+#
+# The coordinator runs in /data on the `cursus-data` volume with the layout of `cursus run`:
+# policies cached in /data/.cursus/cache (a re-run reuses them), results in
+# /data/.cursus/results/<run id>.json, named per run by its settings (the run id is logged and
+# printed: `results: .cursus/results/…`), so runs with other settings never replace each other's
+# results. Logs are JSON lines (`docker compose logs -f coordinator`).
+# deploy/docker/compose-smoke.sh runs exactly this as a test (CI does).
 version: "3.8"
 
 services:
@@ -19,15 +39,18 @@ services:
       - --log-format=json
       - coordinator
       - --listen=0.0.0.0:50051
-      - --cache-dir=/data/cache
-      - --output=/data/results/compose.json
+      - --domain=${CURSUS_DOMAIN:-blockdude}
+      - --tasks=${CURSUS_TASKS:-/tasks/blockdude-maps.txt}
+      - --seed=${CURSUS_SEED:-1}
       - --budget=${CURSUS_BUDGET:-2000000}
       - --generator=${CURSUS_GENERATOR:-SourceTaskUtilityLazyDFS}
       - --worker-timeout=10
     environment:
-      CURSUS_TOKEN: ${CURSUS_TOKEN:?set CURSUS_TOKEN to a shared secret}
+      CURSUS_TOKEN: ${CURSUS_TOKEN:-}
+    working_dir: /data
     volumes:
       - cursus-data:/data
+      - ${CURSUS_TASKS_DIR:-../common/tasks}:/tasks:ro
     user: "0"
 
   worker:
@@ -36,9 +59,9 @@ services:
       - --log-format=json
       - worker
       - --coordinator=http://coordinator:50051
-      - --slots=1
+      - --slots=${CURSUS_WORKER_SLOTS:-1}
     environment:
-      CURSUS_TOKEN: ${CURSUS_TOKEN:?set CURSUS_TOKEN to a shared secret}
+      CURSUS_TOKEN: ${CURSUS_TOKEN:-}
     depends_on:
       - coordinator
 

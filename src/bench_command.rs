@@ -18,8 +18,8 @@ pub struct BenchArgs {
     /// Run one section only: learning, python, search, tree or cache.
     #[arg(long)]
     only: Option<BenchSection>,
-    /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work.
-    #[arg(long, default_value_t = 5.0)]
+    /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work [range: 0.001..=3600].
+    #[arg(long, default_value_t = 5.0, value_parser = measurement_seconds)]
     seconds: f64,
     /// Virtualenv of the Python peer (created with `python3 -m venv` if absent).
     #[arg(long, default_value = ".cursus/bench-venv")]
@@ -28,9 +28,37 @@ pub struct BenchArgs {
     /// ancestor of the current directory or of the executable, or the checkout built from].
     #[arg(long)]
     bench_dir: Option<PathBuf>,
-    /// Worker counts of the tree section, comma separated (the first is the speed-up base).
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    /// Worker counts of the tree section, comma separated (the first is the speed-up base) [range: 1..=256 each].
+    #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = tree_worker_count)]
     tree_workers: Vec<usize>,
+}
+
+/// Longest accepted `--seconds`: one hour.
+const MAX_MEASUREMENT_SECONDS: f64 = 3600.0;
+
+/// `--seconds`: a number of seconds in 0.001..=3600.
+fn measurement_seconds(text: &str) -> Result<f64, String> {
+    let seconds: f64 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number of seconds"))?;
+    if (0.001..=MAX_MEASUREMENT_SECONDS).contains(&seconds) {
+        Ok(seconds)
+    } else {
+        Err(format!(
+            "{seconds} is out of range: expected seconds in 0.001..={MAX_MEASUREMENT_SECONDS}"
+        ))
+    }
+}
+
+/// One `--tree-workers` count: a whole number in 1..=256.
+fn tree_worker_count(text: &str) -> Result<usize, String> {
+    let max = cursus_common::evaluation_threads::MAX_THREADS;
+    match text.trim().parse::<usize>() {
+        Ok(count) if (1..=max).contains(&count) => Ok(count),
+        _ => Err(format!(
+            "`{text}` is out of range: expected a whole number in 1..={max}"
+        )),
+    }
 }
 
 /// Runs `cursus bench`.

@@ -38,7 +38,7 @@ pub struct ExperimentArgs {
     /// Fixed budget of the learning curves [default: Block Dude 200k, KeyCorridor 80M].
     #[arg(long)]
     fixed_budget: Option<String>,
-    /// Local evaluation threads (tree and test phase) [default: all cores].
+    /// Local evaluation threads (tree and test phase) [default: all cores, at most 256] [range: 1..=256].
     #[arg(long)]
     workers: Option<usize>,
     /// Policy cache directory [default: .cursus/cache].
@@ -47,6 +47,9 @@ pub struct ExperimentArgs {
     /// Output directory [default: .cursus/experiments/<domain>-<id>].
     #[arg(long)]
     output: Option<PathBuf>,
+    /// N of the jumpstart metric (mean return of the first N test episodes) [default: 10].
+    #[arg(long)]
+    jumpstart_episodes: Option<u32>,
 }
 
 impl ExperimentArgs {
@@ -71,6 +74,7 @@ impl ExperimentArgs {
             fixed_budget: self.fixed_budget.clone(),
             compare: self.compare.clone(),
             output: self.output.clone(),
+            jumpstart_episodes: self.jumpstart_episodes,
         }
     }
 }

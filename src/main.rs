@@ -12,7 +12,6 @@ mod task_args;
 mod tasks_command;
 mod worker_command;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -55,11 +54,7 @@ enum Command {
 enum TasksCommand {
     /// Parse task files; report every error with file, line and column; print each valid task's
     /// name, size and minimum solution length.
-    Check {
-        /// Task files (Block Dude maps, KeyCorridor task sets, synthetic sets).
-        #[arg(required = true)]
-        files: Vec<PathBuf>,
-    },
+    Check(tasks_command::CheckArgs),
 }
 
 fn main() -> ExitCode {
@@ -71,7 +66,7 @@ fn main() -> ExitCode {
         Command::Coordinator(args) => coordinator_command::run(*args, &cli.log_format),
         Command::Worker(args) => worker_command::run(*args, &cli.log_format),
         Command::Tasks {
-            command: TasksCommand::Check { files },
-        } => tasks_command::check(&files),
+            command: TasksCommand::Check(args),
+        } => tasks_command::check(&args),
     }
 }

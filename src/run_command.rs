@@ -23,16 +23,16 @@ pub struct RunArgs {
     /// Generator, e.g. SourceTaskUtilityLazyDFS, RegretBeamSearch, PolicyChangeDFS [default: SourceTaskUtilityLazyDFS].
     #[arg(long)]
     generator: Option<String>,
-    /// Budget δ: a whole number (suffix k, M, G allowed) or `unlimited` [default: per domain, 2M steps for Block Dude].
+    /// Budget δ: a whole number (suffix k, M, G allowed) or `unlimited` [default: per domain, 2M steps for Block Dude] [range: 0..=18446744073709551615].
     #[arg(long, allow_hyphen_values = true)]
     budget: Option<String>,
     /// Budget unit: steps or episodes [default: steps].
     #[arg(long)]
     budget_unit: Option<String>,
-    /// Run seed [default: 1].
+    /// Run seed [default: 1] [range: 0..=18446744073709551615].
     #[arg(long)]
     seed: Option<u64>,
-    /// Local evaluation threads [default: all cores].
+    /// Local evaluation threads; results do not depend on them [default: all cores, at most 256] [range: 1..=256].
     #[arg(long)]
     workers: Option<usize>,
     /// Policy cache directory [default: .cursus/cache].

@@ -17,7 +17,7 @@ pub struct TaskArgs {
     /// Use only these source tasks, comma separated, in this order [default: all].
     #[arg(long, value_delimiter = ',')]
     pub sources: Option<Vec<String>>,
-    /// L, the longest curriculum [default: 3].
+    /// L, the longest curriculum [default: 3, or the number of sources if fewer] [range: 1..=number of sources].
     #[arg(long)]
     pub max_length: Option<usize>,
 }

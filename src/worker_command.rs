@@ -1,6 +1,7 @@
 //! `cursus worker`: joins a coordinator and evaluates nodes until the run finishes (or, with
 //! `--stay`, until stopped). SIGTERM drains: running jobs finish or are handed back within the
-//! grace period, then the worker leaves.
+//! grace period, then the worker leaves. The exit codes are the worker contract of
+//! `cursus_worker` (crate docs), repeated in `--help`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,6 +15,16 @@ use crate::{logging, shutdown_signal};
 
 /// Options of `cursus worker`.
 #[derive(Debug, Args)]
+#[command(after_help = "\
+Exit codes:
+  0  the coordinator said the run is finished, or the worker drained after SIGTERM/SIGINT
+  2  bad usage or configuration (a flag or file field out of range, no token, a bad --tls-ca file)
+  3  no coordinator answered for --give-up-after seconds (the clock restarts at every answer)
+  4  refused for good: wrong token, other protocol version, or a TLS handshake that cannot succeed
+     (certificate not trusted, http:// against a TLS coordinator or https:// against plain text)
+
+A coordinator stopping before its run is over (SIGTERM) does not end the worker: it keeps its
+results and reconnects, and serves the restarted coordinator.")]
 pub struct WorkerArgs {
     /// TOML file with the worker settings (fields as these flags, plus `version = 1`).
     #[arg(long)]
@@ -33,22 +44,25 @@ pub struct WorkerArgs {
     /// Name to expect in the coordinator's certificate [default: the URL's host].
     #[arg(long)]
     tls_domain: Option<String>,
-    /// Evaluations run at once [default: 1].
+    /// Evaluations run at once, 1 to 256 [default: 1].
     #[arg(long)]
     slots: Option<usize>,
     /// Name shown in the coordinator's logs [default: <host name>-<pid>].
     #[arg(long)]
     name: Option<String>,
-    /// Bytes of recently used policies kept [default: 536870912].
+    /// Bytes of recently used policies kept, 1 MiB to 1 TiB [default: 536870912].
     #[arg(long)]
     policy_cache_bytes: Option<u64>,
-    /// Seconds a draining worker may finish its jobs before handing them back [default: 30].
+    /// Seconds a draining worker may finish its jobs before handing them back, 0 to 86400 [default: 30].
     #[arg(long)]
     drain_grace: Option<f64>,
-    /// Keep serving after a run ends.
+    /// Seconds without an answer from any coordinator before giving up with exit code 3, 0.1 to 604800 [default: 300].
+    #[arg(long)]
+    give_up_after: Option<f64>,
+    /// Keep serving after a run ends (wait for the next coordinator, within --give-up-after).
     #[arg(long)]
     stay: bool,
-    /// Largest gRPC message in bytes [default: 4194304].
+    /// Largest gRPC message in bytes, 2 MiB to 1 GiB [default: 4194304].
     #[arg(long)]
     max_message_bytes: Option<usize>,
 }
@@ -65,6 +79,7 @@ impl WorkerArgs {
             name: self.name.clone(),
             policy_cache_bytes: self.policy_cache_bytes,
             drain_grace: self.drain_grace,
+            give_up_after: self.give_up_after,
             stay: self.stay.then_some(true),
             max_message_bytes: self.max_message_bytes,
         };
@@ -93,6 +108,9 @@ pub fn run(args: WorkerArgs, log_format: &str) -> ExitCode {
     runtime.shutdown_timeout(std::time::Duration::from_millis(100));
     match result {
         Ok(_) => ExitCode::SUCCESS,
-        Err(error) => fail(&error),
+        Err(error) => {
+            eprintln!("error: {error}");
+            ExitCode::from(error.exit_code())
+        }
     }
 }

@@ -146,3 +146,205 @@ fn tasks_check_reports_located_errors_and_solutions() {
         "ragged row located: {stderr}"
     );
 }
+
+fn cursus_with_token(arguments: &[&str], directory: &std::path::Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cursus"))
+        .args(arguments)
+        .current_dir(directory)
+        .env("CURSUS_TOKEN", "cli-test-token")
+        .output()
+        .expect("cursus runs")
+}
+
+#[test]
+fn out_of_range_numbers_fail_at_start_with_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    for (arguments, expected) in [
+        (
+            vec!["run", "--workers", "20000"],
+            "workers: 20000 is out of range: expected a whole number in 1..=256",
+        ),
+        (
+            vec!["run", "--workers", "0"],
+            "workers: 0 is out of range: expected a whole number in 1..=256",
+        ),
+        (
+            vec!["experiment", "--workers", "20000"],
+            "workers: 20000 is out of range: expected a whole number in 1..=256",
+        ),
+        (
+            vec!["coordinator", "--worker-timeout", "1e20"],
+            "worker-timeout: 100000000000000000000 is out of range: expected seconds in 0.001..=86400",
+        ),
+        (
+            vec!["coordinator", "--no-worker-grace", "1e20"],
+            "no-worker-grace: 100000000000000000000 is out of range: expected seconds in 0.001..=604800",
+        ),
+        (
+            vec!["coordinator", "--status-interval", "1e20"],
+            "status-interval: 100000000000000000000 is out of range: expected seconds in 0.001..=86400",
+        ),
+        (
+            vec!["coordinator", "--status-interval", "NaN"],
+            "status-interval: NaN is out of range",
+        ),
+        (
+            vec!["coordinator", "--max-message-bytes", "18446744073709551615"],
+            "max-message-bytes: 18446744073709551615 is out of range",
+        ),
+    ] {
+        let output = cursus_with_token(&arguments, dir.path());
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
+        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{arguments:?}: one line: {stderr}");
+    }
+    // Bench flags are checked by the flag parser (exit 2, its usual usage hint after the line).
+    for (arguments, expected) in [
+        (
+            vec!["bench", "--seconds", "1e20"],
+            "100000000000000000000 is out of range: expected seconds in 0.001..=3600",
+        ),
+        (
+            vec!["bench", "--tree-workers", "1,0"],
+            "`0` is out of range: expected a whole number in 1..=256",
+        ),
+    ] {
+        let output = cursus(&arguments, dir.path());
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
+        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+    }
+}
+
+#[test]
+fn messages_name_the_problem_plainly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("v2.toml"), "version = 2\n").unwrap();
+    for (arguments, expected) in [
+        (
+            vec!["run", "--sources", "4,4"],
+            "sources: source task `4` is listed twice",
+        ),
+        (
+            vec!["run", "--config", "v2.toml"],
+            "version: v2.toml: version must be 1, found 2",
+        ),
+    ] {
+        let output = cursus(&arguments, dir.path());
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
+        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+    }
+    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
+        .args(["coordinator", "--token-file", "no-such-token"])
+        .current_dir(dir.path())
+        .env_remove("CURSUS_TOKEN")
+        .output()
+        .unwrap();
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("cannot read token file no-such-token:")
+            && !stderr.contains("configuration"),
+        "{stderr}"
+    );
+}
+
+/// The results file a finished `cursus run` names on stdout, as bytes.
+fn results_bytes(output: &Output, directory: &std::path::Path) -> Vec<u8> {
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let stdout = text(&output.stdout);
+    let path = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix("results:"))
+        .unwrap_or_else(|| panic!("no results line: {stdout}"))
+        .trim()
+        .to_string();
+    std::fs::read(directory.join(path)).unwrap()
+}
+
+#[test]
+fn a_config_file_may_set_one_evaluation_field_and_an_integer_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("run.toml"),
+        "version = 1\ndomain = \"synthetic\"\nbudget = 50000\n[evaluation]\ntest_episodes = 3\n[evaluation.convergence]\npatience = 2\n",
+    )
+    .unwrap();
+    let output = cursus(&["run", "--config", "run.toml"], dir.path());
+    let results: serde_json::Value =
+        serde_json::from_slice(&results_bytes(&output, dir.path())).unwrap();
+    assert!(text(&output.stdout).contains("of 50000 steps in"));
+    let evaluation = &results["settings"]["evaluation"];
+    // The two fields set, and the synthetic defaults for the rest (target_episodes 1, window 1).
+    assert_eq!(evaluation["test_episodes"], 3);
+    assert_eq!(evaluation["convergence"]["patience"], 2);
+    assert_eq!(evaluation["target_episodes"], 1);
+    assert_eq!(evaluation["convergence"]["window"], 1);
+}
+
+#[test]
+fn results_files_are_byte_identical_for_any_number_of_workers() {
+    let (one, two) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let arguments = |workers| vec!["run", "--budget", "150k", "--workers", workers];
+    let first = results_bytes(&cursus(&arguments("1"), one.path()), one.path());
+    let second = results_bytes(&cursus(&arguments("2"), two.path()), two.path());
+    assert!(first == second, "the results files differ");
+}
+
+#[test]
+fn an_unwritable_output_fails_before_the_search_and_leaves_no_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("blocker"), "a file, not a directory").unwrap();
+    std::fs::create_dir(dir.path().join("a-directory")).unwrap();
+    for output_path in ["blocker/results.json", "a-directory"] {
+        let output = cursus(
+            &["run", "--domain", "synthetic", "--output", output_path],
+            dir.path(),
+        );
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{output_path}: {stderr}");
+        assert!(
+            stderr.contains(&format!("cannot write the results file {output_path}")),
+            "{output_path}: {stderr}"
+        );
+        assert!(
+            !stderr.contains("node committed"),
+            "failed before the search: {stderr}"
+        );
+    }
+    let mut left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|entry| entry.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["a-directory", "blocker"], "nothing else written");
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("a-directory"))
+            .unwrap()
+            .count(),
+        0
+    );
+}
+
+#[test]
+fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = cursus(
+        &["run", "--sources", "4,step", "--budget", "100k"],
+        dir.path(),
+    );
+    let stderr = text(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("default max length exceeds the number of sources")
+            && stderr.contains("default=3")
+            && stderr.contains("sources=2"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("max_length=2"),
+        "the run uses L = 2: {stderr}"
+    );
+}

@@ -266,8 +266,10 @@ fn sigterm_stops_the_coordinator_with_its_results_stored() {
         .iter()
         .filter(|line| line.contains("node committed"))
         .count();
-    let (worker_status, _, _) = worker.wait_exit(Duration::from_secs(10));
-    assert!(worker_status.success(), "workers are told the run is over");
+    // The worker is told that this coordinator is stopping, not that the run is over: it stays
+    // and reconnects (tests/distributed_lifecycle.rs follows it to the resumed coordinator).
+    worker.wait_for(&["the coordinator is stopping"], 1, Duration::from_secs(10));
+    drop(worker);
     let (resumed, port) = distributed_support::coordinator(dir.path(), &as_strs(&args));
     let _worker = distributed_support::worker(dir.path(), port, "w", &[]);
     let (status, _, log) = resumed.wait_exit(MINUTE);

@@ -296,7 +296,7 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
             sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
             workers: Some(2),
             cache_dir: Some(dir.path().join("cache")),
-            evaluation: Some(evaluation),
+            evaluation: Some(evaluation.into()),
             ..Default::default()
         },
         ExperimentOptions {
@@ -363,4 +363,117 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
         std::fs::read_to_string(dir.path().join("out/figure_6_6_6_8_learning_curves.csv")).unwrap();
     assert!(csv.starts_with("series,episode,return_mean,return_std,seeds\n"));
     assert!(csv.contains("\nuntrained,1,"));
+}
+
+/// The quick profile (Block Dude, 3 sources, 5 seeds, short phases, small grid): every figure is an
+/// SVG drawn by plotters, `report.md` embeds them and carries Table 6.1 with the dissertation's
+/// numbers, the claims with verdicts, the paired comparisons and the capped trainings; a rerun
+/// reads every test phase from the store (0 tested) and reproduces the report byte for byte but
+/// for the wall times.
+#[test]
+fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_test_phase() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut evaluation = EvaluationSettings::default_for(DomainKind::BlockDude);
+    evaluation.test_episodes = 40;
+    evaluation.target_episodes = 30;
+    let config = config(
+        RunOptions {
+            sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
+            workers: Some(2),
+            cache_dir: Some(dir.path().join("cache")),
+            evaluation: Some(evaluation.into()),
+            ..Default::default()
+        },
+        ExperimentOptions {
+            seeds: Some("1-5".into()),
+            budgets: Some("500,1000,2000,4000".into()),
+            fixed_budget: Some("2k".into()),
+            output: Some(dir.path().join("out")),
+            ..Default::default()
+        },
+    );
+    let first = run(&config);
+    let tree = first.aggregates.tree_size;
+    assert_eq!(tree, 16);
+    assert!(first
+        .seeds
+        .iter()
+        .all(|seed| seed.tested == tree && seed.test_hits == 0));
+    let out = dir.path().join("out");
+    let report_md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    // Block Dude's figures are 6.3, 6.4, 6.5 and 6.6 (6.7/6.8 are KeyCorridor's).
+    for file in [
+        "figure_6_3_source_utility.svg",
+        "figure_6_4_top3.svg",
+        "figure_6_5_compared.svg",
+        "figure_6_6_learning_curves.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join(file)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{file}"
+        );
+        assert!(svg.contains("<text"), "{file} has axis labels");
+        assert!(
+            report_md.contains(&format!("]({file})")),
+            "report embeds {file}"
+        );
+    }
+    let utility = std::fs::read_to_string(out.join("figure_6_5_compared.svg")).unwrap();
+    for label in [
+        "training budget (episodes)",
+        "SourceTaskUtilityLazyDFS",
+        "PolicyChangeLazyDFS",
+        "best curriculum",
+        "worst curriculum",
+        "empty curriculum",
+    ] {
+        assert!(utility.contains(label), "figure 6.5 shows {label}");
+    }
+    assert!(report_md.starts_with("# Chapter 6 reproduction: blockdude, 5 seeds"));
+    let summary = first.to_string();
+    assert!(
+        report_md.contains(&summary),
+        "the summary is the report's first section"
+    );
+    for needle in [
+        "| SourceTaskUtilityLazyDFS |",
+        "387.64 (66.15 %)",
+        "“our algorithm requires the smallest training budget",
+        "## 5. Paired comparisons",
+        "## 6. All generators ranked, ties stated",
+        "## 8. Source trainings that hit the episode cap",
+        "jumpstart",
+    ] {
+        assert!(report_md.contains(needle), "report has {needle}");
+    }
+    let verdicts = [
+        "**reproduced**",
+        "**not reproduced**",
+        "**not testable here**",
+    ];
+    assert!(verdicts.iter().any(|verdict| report_md.contains(verdict)));
+    let paired = std::fs::read_to_string(out.join("paired_comparisons.csv")).unwrap();
+    // 4 compared generators: 6 pairs × 7 quantities.
+    assert_eq!(paired.lines().count(), 1 + 6 * 7);
+    let capped = std::fs::read_to_string(out.join("capped_trainings.csv")).unwrap();
+    assert_eq!(capped.lines().count(), 1 + 5);
+    // 15 non-root nodes, one configuration each.
+    assert!(capped.lines().nth(1).unwrap().starts_with("1,15,"));
+
+    let second = run(&config);
+    assert_eq!(second.trained(), 0);
+    assert!(second
+        .seeds
+        .iter()
+        .all(|seed| seed.tested == 0 && seed.test_hits == tree));
+    for (a, b) in first.seeds.iter().zip(&second.seeds) {
+        assert_eq!(a.nodes, b.nodes, "stored test phases equal computed ones");
+        assert_eq!(a.learning_curves, b.learning_curves);
+    }
+    // Compared as JSON: NaN (a missing value) is written as null and compares equal.
+    assert_eq!(
+        serde_json::to_string(&first.aggregates).unwrap(),
+        serde_json::to_string(&second.aggregates).unwrap()
+    );
 }

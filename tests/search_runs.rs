@@ -62,7 +62,10 @@ async fn result_cost_and_trace_are_identical_for_1_2_and_8_workers() {
                 report.outcome.budget_exhausted,
                 "{domain}: the budget should bind"
             );
-            assert_eq!(results["settings"]["workers"], workers);
+            assert!(
+                results["settings"].get("workers").is_none(),
+                "not part of the search"
+            );
             let trace = comparable(&results);
             match &reference {
                 None => reference = Some(trace),

@@ -18,6 +18,10 @@ use tokio::sync::oneshot;
 /// How long an idle thread polls the queue before it sleeps.
 pub const SPIN: Duration = Duration::from_micros(200);
 
+/// The most threads a local run accepts (`cursus run --workers`): far more than any machine's
+/// cores, and few enough to start anywhere (each thread reserves its stack, 2 MiB by default).
+pub const MAX_THREADS: usize = 256;
+
 /// A job: runs on a pool thread.
 type Job = Box<dyn FnOnce() + Send>;
 
@@ -177,6 +181,27 @@ mod tests {
         let panicked = block_on(pool.submit(|| -> u8 { panic!("boom {}", 7) }));
         assert_eq!(panicked, Err(JobError::Panicked("boom 7".into())));
         assert_eq!(block_on(pool.submit(|| 3)), Ok(3));
+    }
+
+    #[test]
+    fn the_largest_accepted_pool_starts_and_runs_a_job_on_every_thread() {
+        let pool = Arc::new(EvaluationThreads::new(MAX_THREADS, "test-eval"));
+        let barrier = Arc::new(std::sync::Barrier::new(MAX_THREADS));
+        let jobs: Vec<_> = (0..MAX_THREADS)
+            .map(|_| {
+                let barrier = barrier.clone();
+                pool.submit(move || barrier.wait().is_leader())
+            })
+            .collect();
+        // All MAX_THREADS jobs meet at the barrier, so each ran on its own thread at once.
+        let leaders = block_on(async {
+            let mut leaders = 0;
+            for job in jobs {
+                leaders += usize::from(job.await.unwrap());
+            }
+            leaders
+        });
+        assert_eq!(leaders, 1);
     }
 
     #[test]

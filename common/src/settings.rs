@@ -1,6 +1,22 @@
 //! The evaluation settings: everything about the protocol and the agent that changes a node's result
 //! (DESIGN §3, §9). They are serialisable (they go into the cache namespace and onto the wire) and each
-//! domain has documented defaults.
+//! domain has documented defaults. A configuration file's `[evaluation]` table is read as
+//! [`EvaluationOverrides`]: every field optional, each one given replaces the domain's default.
+//!
+//! Ranges (checked by [`EvaluationSettings::validate`], inclusive):
+//!
+//! | field | range | Block Dude | KeyCorridor |
+//! |---|---|---|---|
+//! | `target_episodes` | 1..=1000000 | 400 | 5000 |
+//! | `test_episodes` | 1..=1000000 | 1400 | 15000 |
+//! | `episode_step_cap` | 1..=1000000 | 100 | 400 |
+//! | `convergence.window` | 1..=100000 | 10 | 50 |
+//! | `convergence.tolerance` | 0..=1000000000 (finite) | 2.0 | 2.0 |
+//! | `convergence.patience` | 1..=10000 | 3 | 3 |
+//! | `convergence.max_episodes` | 1..=10000000 | 1000 | 5000 |
+//! | `agent.kind` | the domain's: `sarsa-lambda`, `q-learning`, `none` (synthetic) | `sarsa-lambda` | `q-learning` |
+//! | `agent.lambda`, `agent.trace_threshold` (SARSA(λ) only) | 0..=1 | 0.5, 0.01 | — |
+//! | `agent.alpha`, `agent.gamma`, `agent.epsilon` | 0..=1 | 0.02, 1.0, 0.1 | 0.1, 0.99, 0.1 |
 
 use serde::{Deserialize, Serialize};
 
@@ -213,76 +229,463 @@ impl EvaluationSettings {
         }
     }
 
-    /// Checks the settings against the domain; the error names the field and the reason.
+    /// Checks the settings against the domain and the ranges of the module header; the error
+    /// names the field, the value and the range.
     pub fn validate(&self, domain: DomainKind) -> Result<(), SettingsError> {
-        let invalid = |field: &'static str, reason: &str| {
-            Err(SettingsError::Invalid {
-                field,
-                reason: reason.to_string(),
-            })
-        };
-        if self.target_episodes == 0 {
-            return invalid("target_episodes", "must be at least 1");
-        }
-        if self.test_episodes == 0 {
-            return invalid("test_episodes", "must be at least 1");
-        }
-        if self.episode_step_cap == 0 {
-            return invalid("episode_step_cap", "must be at least 1");
-        }
+        check_count("target_episodes", self.target_episodes, MAX_EPISODES)?;
+        check_count("test_episodes", self.test_episodes, MAX_EPISODES)?;
+        check_count(
+            "episode_step_cap",
+            self.episode_step_cap as u64,
+            MAX_EPISODE_STEP_CAP,
+        )?;
         let convergence = &self.convergence;
-        if convergence.window == 0 || convergence.patience == 0 || convergence.max_episodes == 0 {
-            return invalid(
-                "convergence",
-                "window, patience and max_episodes must be at least 1",
-            );
+        check_count(
+            "convergence.window",
+            convergence.window as u64,
+            MAX_CONVERGENCE_WINDOW,
+        )?;
+        check_count(
+            "convergence.patience",
+            convergence.patience as u64,
+            MAX_CONVERGENCE_PATIENCE,
+        )?;
+        check_count(
+            "convergence.max_episodes",
+            convergence.max_episodes as u64,
+            MAX_EPISODE_CAP,
+        )?;
+        if !(0.0..=MAX_TOLERANCE).contains(&convergence.tolerance) {
+            return Err(SettingsError::Invalid {
+                field: "convergence.tolerance",
+                reason: format!(
+                    "{} is out of range: expected a number in 0..={MAX_TOLERANCE}",
+                    convergence.tolerance
+                ),
+            });
         }
-        if !(convergence.tolerance >= 0.0 && convergence.tolerance.is_finite()) {
-            return invalid("convergence.tolerance", "must be a finite number >= 0");
+        let expected = AgentKind::of_domain(domain);
+        if self.agent.kind() != expected {
+            return Err(SettingsError::Invalid {
+                field: "agent.kind",
+                reason: format!(
+                    "`{}` does not fit the {} domain, whose agent is `{}`",
+                    self.agent.kind().name(),
+                    domain.name(),
+                    expected.name()
+                ),
+            });
         }
-        let expected = match domain {
-            DomainKind::BlockDude => matches!(self.agent, AgentSettings::SarsaLambda { .. }),
-            DomainKind::KeyCorridor => matches!(self.agent, AgentSettings::QLearning { .. }),
-            DomainKind::Synthetic => matches!(self.agent, AgentSettings::None),
-        };
-        if !expected {
-            return invalid("agent", "this agent kind does not fit the domain");
+        for (field, value) in self.agent.rates() {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(SettingsError::Invalid {
+                    field,
+                    reason: format!("{value} is out of range: expected a number in 0..=1"),
+                });
+            }
         }
-        let rates_ok = |values: &[f64]| values.iter().all(|v| (0.0..=1.0).contains(v));
-        let rates = match self.agent {
+        Ok(())
+    }
+}
+
+/// Largest `target_episodes` and `test_episodes`.
+pub const MAX_EPISODES: u64 = 1_000_000;
+/// Largest `episode_step_cap`.
+pub const MAX_EPISODE_STEP_CAP: u64 = 1_000_000;
+/// Largest `convergence.window`.
+pub const MAX_CONVERGENCE_WINDOW: u64 = 100_000;
+/// Largest `convergence.patience`.
+pub const MAX_CONVERGENCE_PATIENCE: u64 = 10_000;
+/// Largest `convergence.max_episodes`.
+pub const MAX_EPISODE_CAP: u64 = 10_000_000;
+/// Largest `convergence.tolerance`.
+pub const MAX_TOLERANCE: f64 = 1e9;
+
+/// `value` must lie in `1..=max`.
+fn check_count(field: &'static str, value: u64, max: u64) -> Result<(), SettingsError> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(SettingsError::Invalid {
+            field,
+            reason: format!("{value} is out of range: expected a whole number in 1..={max}"),
+        })
+    }
+}
+
+/// The kind of an [`AgentSettings`], as written in `agent.kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AgentKind {
+    /// [`AgentSettings::SarsaLambda`].
+    SarsaLambda,
+    /// [`AgentSettings::QLearning`].
+    QLearning,
+    /// [`AgentSettings::None`].
+    None,
+}
+
+impl AgentKind {
+    /// The name written in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentKind::SarsaLambda => "sarsa-lambda",
+            AgentKind::QLearning => "q-learning",
+            AgentKind::None => "none",
+        }
+    }
+
+    /// The agent kind of `domain`.
+    pub fn of_domain(domain: DomainKind) -> Self {
+        match domain {
+            DomainKind::BlockDude => AgentKind::SarsaLambda,
+            DomainKind::KeyCorridor => AgentKind::QLearning,
+            DomainKind::Synthetic => AgentKind::None,
+        }
+    }
+}
+
+impl AgentSettings {
+    /// Its kind.
+    pub fn kind(&self) -> AgentKind {
+        match self {
+            AgentSettings::SarsaLambda { .. } => AgentKind::SarsaLambda,
+            AgentSettings::QLearning { .. } => AgentKind::QLearning,
+            AgentSettings::None => AgentKind::None,
+        }
+    }
+
+    /// Its rates (each in 0..=1), named as the file fields.
+    fn rates(&self) -> Vec<(&'static str, f64)> {
+        match *self {
             AgentSettings::SarsaLambda {
                 lambda,
                 alpha,
                 gamma,
                 epsilon,
                 trace_threshold,
-            } => rates_ok(&[lambda, alpha, gamma, epsilon, trace_threshold]),
+            } => vec![
+                ("agent.lambda", lambda),
+                ("agent.alpha", alpha),
+                ("agent.gamma", gamma),
+                ("agent.epsilon", epsilon),
+                ("agent.trace_threshold", trace_threshold),
+            ],
             AgentSettings::QLearning {
                 alpha,
                 gamma,
                 epsilon,
-            } => rates_ok(&[alpha, gamma, epsilon]),
-            AgentSettings::None => true,
-        };
-        if !rates {
-            return invalid(
-                "agent",
-                "rates (λ, α, γ, ε, trace threshold) must lie in [0, 1]",
-            );
+            } => vec![
+                ("agent.alpha", alpha),
+                ("agent.gamma", gamma),
+                ("agent.epsilon", epsilon),
+            ],
+            AgentSettings::None => Vec::new(),
         }
-        Ok(())
+    }
+}
+
+/// A configuration file's `[evaluation]` table: every field optional; each one given replaces
+/// the domain's default ([`EvaluationOverrides::over`]), nested tables field by field too.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluationOverrides {
+    /// E: learning episodes per target training task.
+    pub target_episodes: Option<u64>,
+    /// E_test: learning episodes per target test task.
+    pub test_episodes: Option<u64>,
+    /// Step cap of one episode.
+    pub episode_step_cap: Option<usize>,
+    /// `[evaluation.convergence]`.
+    pub convergence: Option<ConvergenceOverrides>,
+    /// `[evaluation.agent]`.
+    pub agent: Option<AgentOverrides>,
+}
+
+/// `[evaluation.convergence]`: every field optional.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConvergenceOverrides {
+    /// Episodes per window.
+    pub window: Option<usize>,
+    /// Largest change of the window mean still counted as stable.
+    pub tolerance: Option<f64>,
+    /// Stable windows in a row needed.
+    pub patience: Option<usize>,
+    /// Episode cap per configuration.
+    pub max_episodes: Option<usize>,
+}
+
+/// `[evaluation.agent]`: every field optional; `kind`, if given, must be the domain's agent, and
+/// only that agent's fields may be set.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentOverrides {
+    /// The agent kind (`sarsa-lambda`, `q-learning` or `none`).
+    pub kind: Option<AgentKind>,
+    /// Trace decay λ (SARSA(λ)).
+    pub lambda: Option<f64>,
+    /// Learning rate α.
+    pub alpha: Option<f64>,
+    /// Discount γ.
+    pub gamma: Option<f64>,
+    /// Exploration rate ε.
+    pub epsilon: Option<f64>,
+    /// Traces below this are dropped (SARSA(λ)).
+    pub trace_threshold: Option<f64>,
+}
+
+impl From<EvaluationSettings> for EvaluationOverrides {
+    /// Overrides that set every field to `settings`'.
+    fn from(settings: EvaluationSettings) -> Self {
+        let mut agent = AgentOverrides {
+            kind: Some(settings.agent.kind()),
+            ..Default::default()
+        };
+        match settings.agent {
+            AgentSettings::SarsaLambda {
+                lambda,
+                alpha,
+                gamma,
+                epsilon,
+                trace_threshold,
+            } => {
+                agent.lambda = Some(lambda);
+                agent.alpha = Some(alpha);
+                agent.gamma = Some(gamma);
+                agent.epsilon = Some(epsilon);
+                agent.trace_threshold = Some(trace_threshold);
+            }
+            AgentSettings::QLearning {
+                alpha,
+                gamma,
+                epsilon,
+            } => {
+                agent.alpha = Some(alpha);
+                agent.gamma = Some(gamma);
+                agent.epsilon = Some(epsilon);
+            }
+            AgentSettings::None => {}
+        }
+        let convergence = settings.convergence;
+        EvaluationOverrides {
+            target_episodes: Some(settings.target_episodes),
+            test_episodes: Some(settings.test_episodes),
+            episode_step_cap: Some(settings.episode_step_cap),
+            convergence: Some(ConvergenceOverrides {
+                window: Some(convergence.window),
+                tolerance: Some(convergence.tolerance),
+                patience: Some(convergence.patience),
+                max_episodes: Some(convergence.max_episodes),
+            }),
+            agent: Some(agent),
+        }
+    }
+}
+
+impl EvaluationOverrides {
+    /// `base` with every field set here replaced. Fails if `agent.kind` is not `base`'s agent or
+    /// a field of another agent is set; the result is not validated (see
+    /// [`EvaluationSettings::validate`]).
+    pub fn over(&self, base: EvaluationSettings) -> Result<EvaluationSettings, SettingsError> {
+        let mut settings = base;
+        settings.target_episodes = self.target_episodes.unwrap_or(base.target_episodes);
+        settings.test_episodes = self.test_episodes.unwrap_or(base.test_episodes);
+        settings.episode_step_cap = self.episode_step_cap.unwrap_or(base.episode_step_cap);
+        if let Some(over) = self.convergence {
+            let c = &mut settings.convergence;
+            c.window = over.window.unwrap_or(c.window);
+            c.tolerance = over.tolerance.unwrap_or(c.tolerance);
+            c.patience = over.patience.unwrap_or(c.patience);
+            c.max_episodes = over.max_episodes.unwrap_or(c.max_episodes);
+        }
+        if let Some(over) = self.agent {
+            settings.agent = over.over(base.agent)?;
+        }
+        Ok(settings)
+    }
+}
+
+impl AgentOverrides {
+    fn over(&self, base: AgentSettings) -> Result<AgentSettings, SettingsError> {
+        if let Some(kind) = self.kind.filter(|&kind| kind != base.kind()) {
+            return Err(SettingsError::Invalid {
+                field: "agent.kind",
+                reason: format!(
+                    "`{}` does not fit the domain, whose agent is `{}`",
+                    kind.name(),
+                    base.kind().name()
+                ),
+            });
+        }
+        let foreign = |field: &'static str| SettingsError::Invalid {
+            field,
+            reason: format!("the `{}` agent has no such setting", base.kind().name()),
+        };
+        Ok(match base {
+            AgentSettings::SarsaLambda {
+                lambda,
+                alpha,
+                gamma,
+                epsilon,
+                trace_threshold,
+            } => AgentSettings::SarsaLambda {
+                lambda: self.lambda.unwrap_or(lambda),
+                alpha: self.alpha.unwrap_or(alpha),
+                gamma: self.gamma.unwrap_or(gamma),
+                epsilon: self.epsilon.unwrap_or(epsilon),
+                trace_threshold: self.trace_threshold.unwrap_or(trace_threshold),
+            },
+            AgentSettings::QLearning {
+                alpha,
+                gamma,
+                epsilon,
+            } => {
+                if self.lambda.is_some() {
+                    return Err(foreign("agent.lambda"));
+                }
+                if self.trace_threshold.is_some() {
+                    return Err(foreign("agent.trace_threshold"));
+                }
+                AgentSettings::QLearning {
+                    alpha: self.alpha.unwrap_or(alpha),
+                    gamma: self.gamma.unwrap_or(gamma),
+                    epsilon: self.epsilon.unwrap_or(epsilon),
+                }
+            }
+            AgentSettings::None => {
+                let set = [
+                    ("agent.lambda", self.lambda),
+                    ("agent.alpha", self.alpha),
+                    ("agent.gamma", self.gamma),
+                    ("agent.epsilon", self.epsilon),
+                    ("agent.trace_threshold", self.trace_threshold),
+                ];
+                if let Some((field, _)) = set.iter().find(|(_, value)| value.is_some()) {
+                    return Err(foreign(field));
+                }
+                AgentSettings::None
+            }
+        })
     }
 }
 
 /// A setting that cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SettingsError {
-    /// `field` is out of range.
-    #[error("setting {field}: {reason}")]
+    /// `field` (of the `[evaluation]` table) is out of range.
+    #[error("evaluation.{field}: {reason}")]
     Invalid {
         /// The offending field.
         field: &'static str,
         /// Why it is rejected.
         reason: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_domain_default_is_valid() {
+        for domain in DomainKind::ALL {
+            assert_eq!(
+                EvaluationSettings::default_for(domain).validate(domain),
+                Ok(())
+            );
+        }
+    }
+
+    #[test]
+    fn one_overridden_field_keeps_every_other_default() {
+        let base = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+        let overrides = EvaluationOverrides {
+            target_episodes: Some(7),
+            convergence: Some(ConvergenceOverrides {
+                patience: Some(5),
+                ..Default::default()
+            }),
+            agent: Some(AgentOverrides {
+                epsilon: Some(0.3),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        let mut expected = base;
+        expected.target_episodes = 7;
+        expected.convergence.patience = 5;
+        expected.agent = AgentSettings::QLearning {
+            alpha: 0.1,
+            gamma: 0.99,
+            epsilon: 0.3,
+        };
+        assert_eq!(overrides.over(base), Ok(expected));
+        // All fields set: the overrides are the settings themselves.
+        let full = EvaluationOverrides::from(expected);
+        assert_eq!(
+            full.over(EvaluationSettings::default_for(DomainKind::KeyCorridor)),
+            Ok(expected)
+        );
+    }
+
+    #[test]
+    fn another_agent_or_its_fields_are_refused_by_name() {
+        let base = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+        let lambda = EvaluationOverrides {
+            agent: Some(AgentOverrides {
+                lambda: Some(0.5),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        assert_eq!(
+            lambda.over(base).unwrap_err().to_string(),
+            "evaluation.agent.lambda: the `q-learning` agent has no such setting"
+        );
+        let kind = EvaluationOverrides {
+            agent: Some(AgentOverrides {
+                kind: Some(AgentKind::SarsaLambda),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        assert!(kind
+            .over(base)
+            .unwrap_err()
+            .to_string()
+            .starts_with("evaluation.agent.kind: `sarsa-lambda` does not fit"));
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_field_and_the_range() {
+        let domain = DomainKind::BlockDude;
+        let error = |change: fn(&mut EvaluationSettings)| {
+            let mut settings = EvaluationSettings::default_for(domain);
+            change(&mut settings);
+            settings.validate(domain).unwrap_err().to_string()
+        };
+        assert_eq!(
+            error(|s| s.test_episodes = u64::MAX),
+            "evaluation.test_episodes: 18446744073709551615 is out of range: expected a whole number in 1..=1000000"
+        );
+        assert_eq!(
+            error(|s| s.convergence.window = 0),
+            "evaluation.convergence.window: 0 is out of range: expected a whole number in 1..=100000"
+        );
+        assert!(error(|s| s.convergence.tolerance = f64::INFINITY)
+            .starts_with("evaluation.convergence.tolerance: inf is out of range"));
+        assert!(error(|s| s.agent = AgentSettings::QLearning {
+            alpha: 0.1,
+            gamma: 0.9,
+            epsilon: 0.1
+        })
+        .starts_with("evaluation.agent.kind: `q-learning` does not fit the blockdude domain"));
+        assert!(error(|s| {
+            if let AgentSettings::SarsaLambda { alpha, .. } = &mut s.agent {
+                *alpha = f64::NAN;
+            }
+        })
+        .starts_with("evaluation.agent.alpha: NaN is out of range"));
+    }
 }

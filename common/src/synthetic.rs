@@ -6,7 +6,7 @@
 //!
 //! ```text
 //! sources a b c d e          # required, first: the source task names, in index order
-//! policy-bytes 64            # size of the opaque child policy each node returns (default 64)
+//! policy-bytes 64            # size of the opaque child policy each node returns (default 64, at most 64 MiB)
 //! source-steps 1000          # formula: steps charged per appended source task (default 1000)
 //! target-steps 4000          # formula: steps charged for scoring every node (default 4000)
 //! noise 1.0                  # formula: amplitude of the per-node noise, drawn from the node seed (default 1)
@@ -28,6 +28,10 @@ use rustc_hash::FxHashMap;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::rng::{mix_seed, Rng};
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
+
+/// The largest `policy-bytes` accepted (64 MiB): every node's policy is that big, in memory, in
+/// the cache and on the wire (whose limit is the policy codec's 256 MiB payload).
+pub const MAX_POLICY_BYTES: u64 = 64 << 20;
 
 /// One row of a synthetic table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -179,8 +183,7 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
 
     for (index, raw_line) in text.lines().enumerate() {
         let line_number = index + 1;
-        let content = raw_line.split('#').next().unwrap_or("");
-        let tokens: Vec<(usize, &str)> = tokens_with_columns(content);
+        let tokens = directive_tokens(raw_line);
         let Some(&(directive_column, directive)) = tokens.first() else {
             continue;
         };
@@ -216,6 +219,11 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
             }
             "policy-bytes" | "source-steps" | "target-steps" => {
                 match single_argument::<u64>(arguments, directive_column) {
+                    Ok(value) if directive == "policy-bytes" && value > MAX_POLICY_BYTES => error(
+                        line_number,
+                        arguments[0].0,
+                        format!("policy-bytes {value} is above the limit {MAX_POLICY_BYTES} (64 MiB)"),
+                    ),
                     Ok(value) => match directive {
                         "policy-bytes" => policy_bytes = value as usize,
                         "source-steps" => source_steps = value,
@@ -265,13 +273,14 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
             ),
         }
     }
-    let Some(sources) = sources else {
+    if sources.is_none() {
         error(1, 1, "no `sources` line".into());
-        return Err(TaskFileErrors(errors));
-    };
+    }
     if !errors.is_empty() {
+        errors.sort_by_key(|error| (error.line, error.column));
         return Err(TaskFileErrors(errors));
     }
+    let sources = sources.expect("a missing `sources` line is an error");
     let model = if rows.is_empty() {
         let utilities = sources
             .iter()
@@ -298,6 +307,19 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
     })
 }
 
+/// True if the first directive of `text` (comments and blank lines skipped by the parser's own
+/// rule) is `sources`: how `tasks check` recognises the format.
+pub fn opens_as_synthetic_file(text: &str) -> bool {
+    text.lines()
+        .find_map(|line| directive_tokens(line).first().map(|&(_, word)| word))
+        == Some("sources")
+}
+
+/// The tokens of one line, with their columns, before any `#`.
+fn directive_tokens(line: &str) -> Vec<(usize, &str)> {
+    tokens_with_columns(line.split('#').next().unwrap_or(""))
+}
+
 /// A default utility in [-1, 1] derived from a source's name (stable across runs and machines).
 fn name_utility(name: &str) -> f64 {
     let seed = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |hash, byte| {
@@ -306,22 +328,22 @@ fn name_utility(name: &str) -> f64 {
     2.0 * Rng::new(seed).next_f64() - 1.0
 }
 
-/// White-space separated tokens with their 1-based columns.
+/// White-space separated tokens with their 1-based columns (in characters).
 fn tokens_with_columns(content: &str) -> Vec<(usize, &str)> {
     let mut tokens = Vec::new();
     let mut start = None;
-    for (i, c) in content.char_indices() {
+    for (column, (i, c)) in content.char_indices().enumerate() {
         match (c.is_whitespace(), start) {
-            (false, None) => start = Some(i),
-            (true, Some(s)) => {
-                tokens.push((s + 1, &content[s..i]));
+            (false, None) => start = Some((i, column + 1)),
+            (true, Some((s, start_column))) => {
+                tokens.push((start_column, &content[s..i]));
                 start = None;
             }
             _ => {}
         }
     }
-    if let Some(s) = start {
-        tokens.push((s + 1, &content[s..]));
+    if let Some((s, start_column)) = start {
+        tokens.push((start_column, &content[s..]));
     }
     tokens
 }
@@ -475,5 +497,144 @@ mod tests {
         assert!(errors[3].reason.contains("unknown directive"));
         let missing = parse("noise 1\n").unwrap_err().0;
         assert!(missing[0].reason.contains("first directive"));
+    }
+
+    #[test]
+    fn errors_are_sorted_and_columns_count_characters() {
+        let located = |text: &str| -> Vec<(usize, usize)> {
+            let errors = parse(text).unwrap_err().0;
+            errors.iter().map(|e| (e.line, e.column)).collect()
+        };
+        // Two directives before any `sources`, and no `sources` line at all (reported at 1:1).
+        assert_eq!(located("noise 1\nnoise 2\n"), vec![(1, 1), (1, 1), (2, 1)]);
+        // `a` listed twice at character 13 (byte 14: `é` takes two).
+        assert_eq!(located("sources é a a\n"), vec![(1, 13)]);
+    }
+
+    #[test]
+    fn policy_bytes_above_the_limit_are_refused() {
+        let errors = parse("sources a\npolicy-bytes 1099511627776\n")
+            .unwrap_err()
+            .0;
+        assert_eq!((errors[0].line, errors[0].column), (2, 14), "{errors:?}");
+        assert!(errors[0].reason.contains("above the limit"), "{errors:?}");
+        assert_eq!(
+            parse(&format!("sources a\npolicy-bytes {MAX_POLICY_BYTES}\n"))
+                .unwrap()
+                .policy_bytes as u64,
+            MAX_POLICY_BYTES
+        );
+    }
+
+    mod fuzz {
+        //! Property tests: random and mutated synthetic files never make the parser panic; it
+        //! returns task sets whose every row is usable, or errors located inside the text.
+
+        use super::*;
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use proptest::prelude::*;
+
+        fn check(text: &str) {
+            let file = Path::new("fuzz.txt");
+            let set = match parse_synthetic_file(text, file) {
+                Err(errors) => return assert_located_in(&errors, text, file),
+                Ok(set) => set,
+            };
+            assert!(!set.sources.is_empty());
+            let mut names = set.sources.clone();
+            names.sort_unstable();
+            names.dedup();
+            assert_eq!(names.len(), set.sources.len(), "names are unique");
+            assert!(set
+                .sources
+                .iter()
+                .all(|name| name != "-" && !name.contains(',')));
+            assert!(set.policy_bytes as u64 <= MAX_POLICY_BYTES);
+            if set.policy_bytes <= 4096 {
+                assert_eq!(set.policy(7).len(), set.policy_bytes);
+            }
+            match &set.model {
+                SyntheticModel::Formula {
+                    utilities, noise, ..
+                } => {
+                    assert_eq!(utilities.len(), set.sources.len());
+                    assert!(noise.is_finite() && *noise >= 0.0);
+                    let every_source: Vec<TaskIndex> =
+                        (0..set.sources.len() as TaskIndex).collect();
+                    for node in [
+                        Curriculum::root(),
+                        Curriculum::from_tasks(every_source).unwrap(),
+                    ] {
+                        let row = set.row(&node, 11).unwrap();
+                        assert!(row.score.is_finite() && row.policy_change.is_finite());
+                    }
+                }
+                SyntheticModel::Table(rows) => {
+                    assert!(!rows.is_empty());
+                    for (curriculum, row) in rows {
+                        assert!(curriculum
+                            .tasks()
+                            .iter()
+                            .all(|&task| (task as usize) < set.sources.len()));
+                        assert!(row.score.is_finite() && row.policy_change.is_finite());
+                        assert_eq!(set.row(curriculum, 0), Ok(*row));
+                    }
+                }
+            }
+        }
+
+        fn token() -> impl Strategy<Value = String> {
+            prop_oneof![
+                4 => prop::sample::select(vec![
+                    "sources", "policy-bytes", "source-steps", "target-steps", "noise", "utility",
+                    "node", "a", "b", "c", "-", "a,b", "b,a", "a,a", "a,z", ",", "1", "-1", "0.5",
+                    "NaN", "inf", "1e400", "18446744073709551615", "18446744073709551616",
+                    "67108864", "67108865", "score=1", "score=NaN", "source-steps=3",
+                    "target-steps=-1", "policy-change=0.5", "colour=red", "=", "score=", "#",
+                    "é", "x#y",
+                ])
+                .prop_map(str::to_string),
+                1 => "[ -~]{1,5}",
+            ]
+        }
+
+        fn line() -> impl Strategy<Value = String> {
+            prop_oneof![
+                6 => prop::collection::vec(token(), 0..8).prop_map(|tokens| tokens.join(" ")),
+                1 => "[ \t]{0,3}#[ -~]{0,8}",
+                1 => any::<String>(),
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(fuzz_config(256))]
+
+            #[test]
+            fn random_lines_give_task_sets_or_located_errors(
+                lines in prop::collection::vec(line(), 0..12),
+                sources_first in any::<bool>(),
+            ) {
+                let mut text = if sources_first { "sources a b c\n".to_string() } else { String::new() };
+                text.push_str(&lines.join("\n"));
+                check(&text);
+            }
+
+            #[test]
+            fn mutated_valid_files_give_task_sets_or_located_errors(
+                table in any::<bool>(),
+                position in any::<prop::sample::Index>(),
+                replacement in prop::sample::select(vec!["", "#", "\n", " ", "9", "x", "é", ",", "="]),
+            ) {
+                let valid = if table {
+                    "sources a b\nnode - score=-1 target-steps=5\nnode b,a score=2.5 source-steps=3 target-steps=5 policy-change=0.5\n"
+                } else {
+                    "sources a b c\npolicy-bytes 16\nsource-steps 10\ntarget-steps 40\nnoise 0.5\nutility b 5\n"
+                };
+                let mut characters: Vec<char> = valid.chars().collect();
+                let at = position.index(characters.len());
+                characters.splice(at..=at, replacement.chars());
+                check(&characters.into_iter().collect::<String>());
+            }
+        }
     }
 }

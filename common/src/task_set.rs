@@ -93,6 +93,22 @@ pub enum TaskSetError {
     },
 }
 
+/// Why a selection of sources ([`TaskSet::restricted_to`]) cannot be made.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SourceSelectionError {
+    /// No source has this name.
+    #[error("unknown source task `{name}` (the task set has: {known})")]
+    Unknown {
+        /// The name given.
+        name: String,
+        /// The task set's source names, comma separated.
+        known: String,
+    },
+    /// The name appears twice in the selection.
+    #[error("source task `{0}` is listed twice")]
+    ListedTwice(String),
+}
+
 impl TaskSet {
     /// The task set shipped with Cursus for `kind` (Block Dude: the 9-source / `pit` set).
     pub fn shipped(kind: DomainKind) -> Self {
@@ -182,14 +198,19 @@ impl TaskSet {
     }
 
     /// The task set with only the sources `names`, in that order (their indices become 0..). The
-    /// digest covers the selection. Returns the first unknown name as the error.
-    pub fn restricted_to(&self, names: &[String]) -> Result<TaskSet, String> {
+    /// digest covers the selection. Fails on the first name that is unknown or listed twice.
+    pub fn restricted_to(&self, names: &[String]) -> Result<TaskSet, SourceSelectionError> {
         let mut indices = Vec::with_capacity(names.len());
         for name in names {
             match self.source_index(name) {
                 Some(index) if !indices.contains(&(index as usize)) => indices.push(index as usize),
-                Some(_) => return Err(format!("{name} (listed twice)")),
-                None => return Err(name.clone()),
+                Some(_) => return Err(SourceSelectionError::ListedTwice(name.clone())),
+                None => {
+                    return Err(SourceSelectionError::Unknown {
+                        name: name.clone(),
+                        known: self.source_names.join(", "),
+                    })
+                }
             }
         }
         let tasks = match &self.tasks {
@@ -327,6 +348,26 @@ mod tests {
             TaskSet::parse_verified(DomainKind::Synthetic, "x", other, &set.digest),
             Err(TaskSetError::DigestMismatch { .. })
         ));
+    }
+
+    #[test]
+    fn a_selection_names_an_unknown_or_repeated_source() {
+        let set = TaskSet::shipped(DomainKind::Synthetic);
+        let first = set.source_names[0].clone();
+        assert_eq!(
+            set.restricted_to(&[first.clone(), first.clone()])
+                .unwrap_err()
+                .to_string(),
+            format!("source task `{first}` is listed twice")
+        );
+        let error = set.restricted_to(&["nope".into()]).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            format!(
+                "unknown source task `nope` (the task set has: {})",
+                set.source_names.join(", ")
+            )
+        );
     }
 
     #[test]

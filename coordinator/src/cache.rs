@@ -3,8 +3,16 @@
 //!
 //! - The namespace is a hash of everything that changes a node's result (see [`Namespace::of`]).
 //! - Entries are written once: the first writer wins (`compare_and_swap` against "absent").
-//! - Entries are validated on read (magic, format version, CRC-32); an invalid entry is reported as
-//!   such and replaced by the recomputed one, never trusted.
+//! - Entries are validated on read (magic, format version, CRC-32, policy length, and the numbers
+//!   against the bounds every result must meet, [`NodeResult::validate`]); an invalid entry is
+//!   reported as such ([`InvalidEntry`]) and replaced by the recomputed one, never trusted. A read
+//!   that sled fails (an error or a panic) is an invalid entry too.
+//! - A damaged store is set aside, not fatal: [`PolicyCache::open`] opens sled and reads every
+//!   entry once; if sled reports corruption or panics (sled 0.34 panics on some damaged files),
+//!   the directory is renamed to `<dir>.damaged-<unix seconds>` (kept for inspection), one WARN
+//!   line says what was found and where the copy went, and the run continues on a fresh cache —
+//!   with the same results, since every entry is a pure function of the run's settings. sled's
+//!   panics inside the cache's calls are caught and reported as values, not printed.
 //! - Policies are compressed by the policy codec before they get here.
 //! - Writes become durable by group commit: [`PolicyCache::flush_if_due`] flushes (one fsync,
 //!   ~0.1 ms here) when the last flush is [`FLUSH_INTERVAL`] old, so one fsync covers every result
@@ -17,6 +25,8 @@
 //! f64 score, f64 policy change, u64 source steps, u64 source episodes, u64 target steps,
 //! u64 target episodes, u32 capped configurations, u64 policy length, policy bytes.
 
+use std::cell::Cell;
+use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -25,6 +35,7 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::{hex, TaskSet};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use tracing::{debug, warn};
 
 use crate::node_record::{NodeRecord, NodeResult};
 
@@ -78,7 +89,36 @@ pub enum Lookup {
     /// No entry.
     Miss,
     /// An entry that failed validation; it will be recomputed.
-    Invalid(&'static str),
+    Invalid(InvalidEntry),
+}
+
+/// Why a stored entry is not trusted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InvalidEntry {
+    /// Shorter than the fixed part of the layout.
+    #[error("entry is truncated")]
+    Truncated,
+    /// Not our magic bytes.
+    #[error("entry has a wrong format tag")]
+    WrongTag,
+    /// Another layout version.
+    #[error("entry has another format version")]
+    OtherVersion,
+    /// The CRC-32 differs.
+    #[error("entry checksum does not match")]
+    Checksum,
+    /// The declared policy length differs from the bytes stored.
+    #[error("entry policy length does not match")]
+    PolicyLength,
+    /// The numbers are out of bounds (e.g. a NaN score stored by an older version).
+    #[error("entry holds an invalid result: {0}")]
+    Numbers(cursus_proto::convert::ConvertError),
+    /// sled returned an error reading the entry (a damaged store).
+    #[error("the store failed to read the entry")]
+    StoreRead,
+    /// sled panicked reading the entry (sled 0.34 panics on some damaged files).
+    #[error("the store panicked reading the entry")]
+    StorePanicked,
 }
 
 /// What a write did.
@@ -121,6 +161,66 @@ pub enum CacheError {
         /// sled's error.
         source: sled::Error,
     },
+    /// sled panicked during a write, flush or scan.
+    #[error("policy cache {operation} failed: the store panicked: {message}")]
+    Panicked {
+        /// What was being done.
+        operation: &'static str,
+        /// The panic's message.
+        message: String,
+    },
+    /// A damaged cache could not be moved out of the way.
+    #[error("the policy cache at {path} is damaged ({found}), and moving it to {aside} failed: {source}; delete or move it by hand")]
+    SetAside {
+        /// The directory.
+        path: PathBuf,
+        /// What was wrong with it.
+        found: String,
+        /// Where it was to go.
+        aside: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A fresh cache, opened where a damaged one was set aside, failed too.
+    #[error("the policy cache at {path} was damaged and set aside, but a fresh cache there fails too: {found}")]
+    FreshCacheFailed {
+        /// The directory.
+        path: PathBuf,
+        /// What the fresh cache reported.
+        found: String,
+    },
+}
+
+/// What made a cache directory unusable: sled's corruption error, or its panic.
+#[derive(Debug)]
+enum Damage {
+    /// sled returned an error that means its files are damaged.
+    Error {
+        /// What was being done.
+        operation: &'static str,
+        /// sled's error.
+        source: sled::Error,
+    },
+    /// sled panicked.
+    Panic {
+        /// What was being done.
+        operation: &'static str,
+        /// The panic's message.
+        message: String,
+    },
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Damage::Error { operation, source } => {
+                write!(f, "sled failed while {operation}: {source}")
+            }
+            Damage::Panic { operation, message } => {
+                write!(f, "sled panicked while {operation}: {message}")
+            }
+        }
+    }
 }
 
 /// Size figures of the cache.
@@ -148,44 +248,116 @@ pub struct PolicyCache {
 }
 
 impl PolicyCache {
-    /// Opens (or creates) the cache in directory `path`.
+    /// Opens (or creates) the cache in directory `path`, and reads every entry once.
     ///
     /// sled locks its directory; a handle dropped a moment ago (even in this process: sled's
     /// flusher thread lets go up to half a second later) still holds the lock, so a locked cache is
     /// retried for up to [`LOCK_WAIT`] before the error says it is in use.
+    ///
+    /// A damaged cache (sled reports corruption, or panics, while opening or reading it) is moved
+    /// to `<path>.damaged-<unix seconds>` once its handle is released, reported in one WARN line,
+    /// and replaced by a fresh, empty cache.
     pub fn open(path: &Path) -> Result<Self, CacheError> {
+        let damage = match Self::open_and_scan(path)? {
+            Ok(cache) => return Ok(cache),
+            Err(damage) => damage,
+        };
+        let found = damage.to_string();
+        let aside = set_aside(path).map_err(|(aside, source)| CacheError::SetAside {
+            path: path.to_path_buf(),
+            found: found.clone(),
+            aside,
+            source,
+        })?;
+        warn!(
+            cache = %path.display(),
+            found = %found,
+            damaged_copy = %aside.display(),
+            "damaged policy cache moved aside: continuing with a fresh cache"
+        );
+        Self::open_and_scan(path)?.map_err(|damage| CacheError::FreshCacheFailed {
+            path: path.to_path_buf(),
+            found: damage.to_string(),
+        })
+    }
+
+    /// Opens sled at `path` and reads every tree through; `Ok(Err(..))` if the files are damaged.
+    /// The handle of a damaged cache is released (or, if sled hangs, abandoned) before returning.
+    fn open_and_scan(path: &Path) -> Result<Result<Self, Damage>, CacheError> {
         let open_error = |source| CacheError::Open {
             path: path.to_path_buf(),
             source,
         };
         let deadline = std::time::Instant::now() + LOCK_WAIT;
-        let db = loop {
-            match sled::Config::new().path(path).open() {
-                Ok(db) => break db,
-                Err(sled::Error::Io(error))
+        let opened = loop {
+            match guarded(|| sled::Config::new().path(path).open()) {
+                Err(message) => {
+                    break Err(Damage::Panic {
+                        operation: "opening",
+                        message,
+                    })
+                }
+                Ok(Ok(db)) => break Ok(db),
+                Ok(Err(sled::Error::Io(error)))
                     if error.to_string().contains("could not acquire lock")
                         && std::time::Instant::now() < deadline =>
                 {
                     std::thread::sleep(std::time::Duration::from_millis(50));
                 }
-                Err(sled::Error::Io(error))
+                Ok(Err(sled::Error::Io(error)))
                     if error.to_string().contains("could not acquire lock") =>
                 {
                     return Err(CacheError::InUse {
                         path: path.to_path_buf(),
                     })
                 }
-                Err(error) => return Err(open_error(error)),
+                Ok(Err(error)) if is_damage(&error) => {
+                    break Err(Damage::Error {
+                        operation: "opening",
+                        source: error,
+                    })
+                }
+                Ok(Err(error)) => return Err(open_error(error)),
             }
         };
-        let nodes = db.open_tree("nodes").map_err(open_error)?;
-        Ok(Self {
-            db,
-            nodes,
-            path: path.to_path_buf(),
-            last_flush: Arc::new(std::sync::Mutex::new(std::time::Instant::now())),
-            unflushed: Arc::new(std::sync::atomic::AtomicBool::new(false)),
-        })
+        let db = match opened {
+            Ok(db) => db,
+            Err(damage) => {
+                wait_for_release(path);
+                return Ok(Err(damage));
+            }
+        };
+        let scanned = guarded(|| -> Result<sled::Tree, sled::Error> {
+            for name in db.tree_names() {
+                for item in db.open_tree(name)?.iter() {
+                    item?;
+                }
+            }
+            db.open_tree("nodes")
+        });
+        let damage = match scanned {
+            Ok(Ok(nodes)) => {
+                return Ok(Ok(Self {
+                    db,
+                    nodes,
+                    path: path.to_path_buf(),
+                    last_flush: Arc::new(std::sync::Mutex::new(std::time::Instant::now())),
+                    unflushed: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+                }))
+            }
+            Ok(Err(error)) if is_damage(&error) => Damage::Error {
+                operation: "reading every entry",
+                source: error,
+            },
+            Ok(Err(error)) => return Err(open_error(error)),
+            Err(message) => Damage::Panic {
+                operation: "reading every entry",
+                message,
+            },
+        };
+        release(db);
+        wait_for_release(path);
+        Ok(Err(damage))
     }
 
     /// The cache directory.
@@ -194,14 +366,21 @@ impl PolicyCache {
     }
 
     /// Reads and validates the entry of `node`.
+    ///
+    /// An entry that sled fails to read (an error, or a panic) is [`Lookup::Invalid`]: it is
+    /// recomputed like any other invalid entry.
     pub fn get(&self, namespace: Namespace, node: &Curriculum) -> Result<Lookup, CacheError> {
-        let value = self
-            .nodes
-            .get(key(namespace, node))
-            .map_err(|source| CacheError::Store {
-                operation: "read",
-                source,
-            })?;
+        let value = match guarded(|| self.nodes.get(key(namespace, node))) {
+            Ok(Ok(value)) => value,
+            Ok(Err(error)) => {
+                debug!(cache = %self.path.display(), %error, "cache entry read failed");
+                return Ok(Lookup::Invalid(InvalidEntry::StoreRead));
+            }
+            Err(message) => {
+                debug!(cache = %self.path.display(), message, "cache entry read panicked");
+                return Ok(Lookup::Invalid(InvalidEntry::StorePanicked));
+            }
+        };
         Ok(match value {
             None => Lookup::Miss,
             Some(bytes) => match decode_entry(&bytes) {
@@ -227,11 +406,15 @@ impl PolicyCache {
         };
         let mut expected: Option<sled::IVec> = None;
         loop {
-            match self
-                .nodes
-                .compare_and_swap(&key, expected.clone(), Some(value.as_slice()))
-                .map_err(store_error)?
-            {
+            let swapped = guarded(|| {
+                self.nodes
+                    .compare_and_swap(&key, expected.clone(), Some(value.as_slice()))
+            })
+            .map_err(|message| CacheError::Panicked {
+                operation: "write",
+                message,
+            })?;
+            match swapped.map_err(store_error)? {
                 Ok(()) => {
                     self.unflushed
                         .store(true, std::sync::atomic::Ordering::Release);
@@ -321,6 +504,118 @@ impl PolicyCache {
     }
 }
 
+thread_local! {
+    /// True while this thread runs a [`guarded`] sled call: the panic hook stays quiet.
+    static IN_GUARDED_CALL: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs a sled call, turning a panic into `Err(message)`. The panic is not printed: the caller
+/// reports it (once, as a value or a log line). The process's panic hook is wrapped once, so
+/// that it stays quiet on this thread during the call and prints every other panic as before.
+fn guarded<T>(call: impl FnOnce() -> T) -> Result<T, String> {
+    static QUIET_HOOK: std::sync::Once = std::sync::Once::new();
+    QUIET_HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_GUARDED_CALL.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let outer = IN_GUARDED_CALL.with(|flag| flag.replace(true));
+    let result = std::panic::catch_unwind(AssertUnwindSafe(call));
+    IN_GUARDED_CALL.with(|flag| flag.set(outer));
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|message| message.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".to_string())
+    })
+}
+
+/// True if sled's error means its files are damaged (rather than, say, unreadable for lack of
+/// permission, which moving them aside would not cure).
+fn is_damage(error: &sled::Error) -> bool {
+    use std::io::ErrorKind;
+    match error {
+        sled::Error::Corruption { .. }
+        | sled::Error::ReportableBug(_)
+        | sled::Error::Unsupported(_) => true,
+        sled::Error::Io(error) => matches!(
+            error.kind(),
+            ErrorKind::UnexpectedEof | ErrorKind::InvalidData | ErrorKind::NotFound
+        ),
+        sled::Error::CollectionNotFound(_) => false,
+    }
+}
+
+/// Drops the handle of a damaged cache, on a thread of its own: sled's drop flushes and joins its
+/// flusher thread, which may panic (caught) or, on damaged state, never end (then the handle is
+/// abandoned after [`LOCK_WAIT`]; it writes only into the directory about to be moved aside).
+fn release(db: sled::Db) {
+    let (done, finished) = std::sync::mpsc::channel();
+    let dropper = std::thread::Builder::new()
+        .name("damaged cache release".into())
+        .spawn(move || {
+            let _ = guarded(move || drop(db));
+            let _ = done.send(());
+        });
+    if dropper.is_ok() {
+        let _ = finished.recv_timeout(LOCK_WAIT);
+    }
+}
+
+/// Waits (at most [`LOCK_WAIT`]) until no handle holds sled's lock on `path`, so that a damaged
+/// cache is moved only once nothing writes into it any more.
+fn wait_for_release(path: &Path) {
+    use std::os::fd::AsRawFd;
+    let Ok(file) = std::fs::File::open(path.join("db")) else {
+        return;
+    };
+    let deadline = std::time::Instant::now() + LOCK_WAIT;
+    loop {
+        // SAFETY: flock on a file descriptor this function owns; no memory is shared.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+            // Closing the file below releases this probe's lock.
+            return;
+        }
+        if std::time::Instant::now() >= deadline {
+            debug!(cache = %path.display(), "damaged policy cache still locked by its old handle: moving it anyway");
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Renames the cache directory to `<name>.damaged-<unix seconds>` (with `-2`, `-3`, ... if that
+/// exists) beside it; returns the new path, or the path it tried and the OS error.
+fn set_aside(path: &Path) -> Result<PathBuf, (PathBuf, std::io::Error)> {
+    let seconds = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |elapsed| elapsed.as_secs());
+    let name = path.file_name().map_or_else(
+        || "cache".into(),
+        |name| name.to_string_lossy().into_owned(),
+    );
+    let mut attempt = 1;
+    loop {
+        let suffix = if attempt == 1 {
+            String::new()
+        } else {
+            format!("-{attempt}")
+        };
+        let aside = path.with_file_name(format!("{name}.damaged-{seconds}{suffix}"));
+        if aside.exists() {
+            attempt += 1;
+            continue;
+        }
+        return std::fs::rename(path, &aside)
+            .map(|()| aside.clone())
+            .map_err(|error| (aside, error));
+    }
+}
+
 fn key(namespace: Namespace, node: &Curriculum) -> Vec<u8> {
     let mut key = namespace.0.to_vec();
     key.extend_from_slice(&node.key_bytes());
@@ -347,20 +642,20 @@ fn encode_entry(record: &NodeRecord) -> Vec<u8> {
     entry
 }
 
-fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, &'static str> {
+fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
     if bytes.len() < HEADER_BYTES + RESULT_BYTES {
-        return Err("entry is truncated");
+        return Err(InvalidEntry::Truncated);
     }
     if &bytes[..4] != MAGIC {
-        return Err("entry has a wrong format tag");
+        return Err(InvalidEntry::WrongTag);
     }
     if u16::from_le_bytes([bytes[4], bytes[5]]) != CACHE_FORMAT_VERSION {
-        return Err("entry has another format version");
+        return Err(InvalidEntry::OtherVersion);
     }
     let checksum = u32::from_le_bytes(bytes[6..10].try_into().expect("4 bytes"));
     let body = &bytes[HEADER_BYTES..];
     if crc32fast::hash(body) != checksum {
-        return Err("entry checksum does not match");
+        return Err(InvalidEntry::Checksum);
     }
     let f64_at =
         |offset: usize| f64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
@@ -378,8 +673,9 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, &'static str> {
     let policy_length = u64_at(52);
     let policy = &body[RESULT_BYTES..];
     if policy.len() as u64 != policy_length {
-        return Err("entry policy length does not match");
+        return Err(InvalidEntry::PolicyLength);
     }
+    result.validate().map_err(InvalidEntry::Numbers)?;
     Ok(NodeRecord {
         result,
         policy: Arc::new(policy.to_vec()),
@@ -439,18 +735,139 @@ mod tests {
         cache.overwrite_raw(ns, &node, &bytes).unwrap();
         assert_eq!(
             cache.get(ns, &node).unwrap(),
-            Lookup::Invalid("entry checksum does not match")
+            Lookup::Invalid(InvalidEntry::Checksum)
         );
         cache.overwrite_raw(ns, &node, b"CRSN").unwrap();
         assert_eq!(
             cache.get(ns, &node).unwrap(),
-            Lookup::Invalid("entry is truncated")
+            Lookup::Invalid(InvalidEntry::Truncated)
         );
         assert_eq!(
             cache.put(ns, &node, &record(3.0)).unwrap(),
             WriteOutcome::Written
         );
         assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(3.0)));
+    }
+
+    #[test]
+    fn a_stored_record_with_invalid_numbers_is_recomputed_not_trusted() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = PolicyCache::open(dir.path()).unwrap();
+        let ns = Namespace([5; 16]);
+        let node = Curriculum::from_tasks(vec![1]).unwrap();
+        // Written with the cache API, as a version without validation stored a worker's NaN.
+        for poison in [
+            record(f64::NAN),
+            record(f64::INFINITY),
+            NodeRecord {
+                result: NodeResult {
+                    target_steps: u64::MAX,
+                    ..record(1.0).result
+                },
+                ..record(1.0)
+            },
+        ] {
+            cache
+                .overwrite_raw(ns, &node, &encode_entry(&poison))
+                .unwrap();
+            let lookup = cache.get(ns, &node).unwrap();
+            assert!(matches!(lookup, Lookup::Invalid(_)), "{lookup:?}");
+            // The recomputed record replaces it (an invalid entry is no first writer).
+            assert_eq!(
+                cache.put(ns, &node, &record(4.0)).unwrap(),
+                WriteOutcome::Written
+            );
+            assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(4.0)));
+        }
+    }
+
+    #[test]
+    fn the_invalid_numbers_of_an_entry_are_named() {
+        let lookup = decode_entry(&encode_entry(&record(f64::NAN))).unwrap_err();
+        assert!(lookup.to_string().contains("`score`"), "{lookup}");
+    }
+
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, RngSeed};
+
+        fn config() -> Config {
+            Config {
+                cases: 256,
+                rng_seed: RngSeed::Fixed(0x0c5e_ed01),
+                failure_persistence: None,
+                ..Config::default()
+            }
+        }
+
+        fn number() -> impl Strategy<Value = f64> {
+            prop_oneof![any::<f64>(), -1e6..1e6f64, 0.0..=1.0f64]
+        }
+
+        fn count() -> impl Strategy<Value = u64> {
+            prop_oneof![any::<u64>(), 0..100_000u64]
+        }
+
+        prop_compose! {
+            fn any_record()(
+                score in number(),
+                policy_change in number(),
+                counts in [count(), count(), count(), count()],
+                capped_configurations in prop_oneof![any::<u32>(), 0..3u32],
+                policy in proptest::collection::vec(any::<u8>(), 0..64),
+            ) -> NodeRecord {
+                NodeRecord {
+                    result: NodeResult {
+                        score,
+                        policy_change,
+                        source_steps: counts[0],
+                        source_episodes: counts[1],
+                        target_steps: counts[2],
+                        target_episodes: counts[3],
+                        capped_configurations,
+                    },
+                    policy: Arc::new(policy),
+                }
+            }
+        }
+
+        proptest! {
+            #![proptest_config(config())]
+
+            /// Any bytes: no panic, and whatever decodes is a valid record.
+            #[test]
+            fn arbitrary_bytes_decode_to_a_valid_record_or_a_typed_error(
+                bytes in proptest::collection::vec(any::<u8>(), 0..160),
+            ) {
+                if let Ok(record) = decode_entry(&bytes) {
+                    prop_assert_eq!(record.result.validate(), Ok(()));
+                }
+            }
+
+            /// Any record, stored and maybe damaged in one byte: it comes back unchanged if its
+            /// numbers are valid and it is intact, and is refused otherwise.
+            #[test]
+            fn stored_records_come_back_exactly_or_are_refused(
+                record in any_record(),
+                damage in proptest::option::of((any::<proptest::sample::Index>(), 1..=255u8)),
+            ) {
+                let mut bytes = encode_entry(&record);
+                if let Some((at, mask)) = damage {
+                    let at = at.index(bytes.len());
+                    bytes[at] ^= mask;
+                }
+                match (decode_entry(&bytes), damage) {
+                    (Ok(decoded), None) => prop_assert_eq!(decoded, record),
+                    (Ok(decoded), Some(_)) => prop_assert_eq!(decoded.result.validate(), Ok(())),
+                    (Err(InvalidEntry::Numbers(_)), None) => {
+                        prop_assert!(record.result.validate().is_err());
+                    }
+                    (Err(error), None) => prop_assert!(false, "intact entry refused: {error}"),
+                    (Err(_), Some(_)) => {}
+                }
+            }
+        }
     }
 
     #[test]

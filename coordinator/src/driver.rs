@@ -27,7 +27,7 @@ use tracing::{info, warn};
 
 use crate::cache::{CacheError, Lookup, Namespace, PolicyCache};
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::{BudgetUnit, NodeRecord, NodeResult};
+use crate::node_record::{BudgetUnit, CostOverflow, NodeRecord, NodeResult};
 use crate::search::{AnytimeTrace, Generator, NodeValue, Search};
 
 /// What one search is asked to do.
@@ -123,6 +123,18 @@ pub enum DriverError {
     /// A parent was not in the cache when its child was dispatched (a bug, or the cache was changed under the run).
     #[error("the parent of node {0} is not in the policy cache")]
     ParentMissing(Curriculum),
+    /// An evaluator returned numbers out of bounds (e.g. a synthetic table row with a policy
+    /// change above 1); nothing was stored.
+    #[error("node {node}: the evaluation returned an invalid result: {source}")]
+    InvalidResult {
+        /// The node.
+        node: Curriculum,
+        /// The field and why.
+        source: cursus_proto::convert::ConvertError,
+    },
+    /// A node's cost, or the cumulative cost, does not fit in 64 bits.
+    #[error(transparent)]
+    CostOverflow(#[from] CostOverflow),
 }
 
 /// Runs the search of `spec` to its end; `on_commit` sees every commit (for progress display).
@@ -156,8 +168,8 @@ pub async fn run_search<E: Evaluator>(
                 }
             };
         for (node, (record, from_cache)) in batch.iter().zip(records) {
-            let cost = record.result.cost(spec.unit);
-            let cumulative_cost = outcome.spent().saturating_add(cost);
+            let cost = record.result.cost(spec.unit)?;
+            let cumulative_cost = spec.unit.add(outcome.spent(), cost)?;
             if cumulative_cost > budget {
                 outcome.budget_exhausted = true;
                 info!(run = context.run_id, node = %names(context.task_set, node), cost, budget, "budget spent: node left out");
@@ -237,7 +249,7 @@ pub(crate) async fn resolve_batch<E: Evaluator>(
             }
             Lookup::Miss => {}
             Lookup::Invalid(reason) => {
-                warn!(run = context.run_id, node = %names(context.task_set, node), reason, "invalid cache entry: recomputing")
+                warn!(run = context.run_id, node = %names(context.task_set, node), %reason, "invalid cache entry: recomputing")
             }
         }
         found.push(None);
@@ -256,6 +268,16 @@ pub(crate) async fn resolve_batch<E: Evaluator>(
     } else {
         let nodes: Vec<Curriculum> = jobs.iter().map(|job| job.node.clone()).collect();
         let records = context.evaluator.evaluate(jobs).await?;
+        // Checked before anything is stored (the gRPC evaluator's records passed this already).
+        for (node, record) in nodes.iter().zip(&records) {
+            record
+                .result
+                .validate()
+                .map_err(|source| DriverError::InvalidResult {
+                    node: node.clone(),
+                    source,
+                })?;
+        }
         for (node, record) in nodes.iter().zip(&records) {
             context.cache.put(namespace, node, record)?;
         }

@@ -1,8 +1,15 @@
 //! What the coordinator keeps of one evaluated node: its result and its child policy's bytes.
+//!
+//! A result is validated ([`NodeResult::validate`], the wire's rule in
+//! `cursus_proto::convert::EvaluationNumbers::validate`: finite scores with |score| ≤ 2^53, policy
+//! change in [0, 1], counts ≤ 2^53) wherever it comes from outside the process: a worker's
+//! reply and a record read back from the cache. Costs are summed with checked arithmetic
+//! ([`CostOverflow`]).
 
 use std::sync::Arc;
 
 use cursus_common::evaluation::NodeEvaluation;
+use cursus_proto::convert::{ConvertError, EvaluationNumbers};
 use serde::{Deserialize, Serialize};
 
 /// The unit budgets and costs are counted in (DESIGN §1: steps by default; episodes allowed).
@@ -45,12 +52,68 @@ pub struct NodeResult {
     pub capped_configurations: u32,
 }
 
+/// A sum of costs that does not fit in u64 (only possible for results that were not validated, or
+/// for the sum of very many nodes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("a cost sum overflows: {left} + {right} {unit} does not fit in 64 bits", unit = .unit.name())]
+pub struct CostOverflow {
+    /// The sum so far.
+    pub left: u64,
+    /// What was added to it.
+    pub right: u64,
+    /// The unit.
+    pub unit: BudgetUnit,
+}
+
+impl BudgetUnit {
+    /// `left + right`, or the typed error instead of wrapping.
+    pub fn add(self, left: u64, right: u64) -> Result<u64, CostOverflow> {
+        left.checked_add(right).ok_or(CostOverflow {
+            left,
+            right,
+            unit: self,
+        })
+    }
+}
+
 impl NodeResult {
-    /// The node's cost κ in `unit`.
-    pub fn cost(&self, unit: BudgetUnit) -> u64 {
+    /// The node's cost κ in `unit` (checked: a result with counts beyond the validated bounds
+    /// could overflow).
+    pub fn cost(&self, unit: BudgetUnit) -> Result<u64, CostOverflow> {
         match unit {
-            BudgetUnit::Steps => self.source_steps + self.target_steps,
-            BudgetUnit::Episodes => self.source_episodes + self.target_episodes,
+            BudgetUnit::Steps => unit.add(self.source_steps, self.target_steps),
+            BudgetUnit::Episodes => unit.add(self.source_episodes, self.target_episodes),
+        }
+    }
+
+    /// Checks the numbers against the bounds every result must meet (the error names the field).
+    pub fn validate(&self) -> Result<(), ConvertError> {
+        self.numbers().validate()
+    }
+
+    /// The same numbers in their wire form.
+    pub fn numbers(&self) -> EvaluationNumbers {
+        EvaluationNumbers {
+            score: self.score,
+            policy_change: self.policy_change,
+            source_steps: self.source_steps,
+            source_episodes: self.source_episodes,
+            target_steps: self.target_steps,
+            target_episodes: self.target_episodes,
+            capped_configurations: self.capped_configurations,
+        }
+    }
+
+    /// The numbers of a wire result (validate them first: [`EvaluationNumbers::from_header`]).
+    pub fn from_numbers(numbers: EvaluationNumbers) -> Self {
+        NodeResult {
+            score: numbers.score,
+            policy_change: numbers.policy_change,
+            source_steps: numbers.source_steps,
+            source_episodes: numbers.source_episodes,
+            target_steps: numbers.target_steps,
+            target_episodes: numbers.target_episodes,
+            capped_configurations: numbers.capped_configurations,
         }
     }
 
@@ -75,4 +138,104 @@ pub struct NodeRecord {
     pub result: NodeResult,
     /// The child policy, encoded by `cursus_common::agent::codec`.
     pub policy: Arc<Vec<u8>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result() -> NodeResult {
+        NodeResult {
+            score: -12.5,
+            policy_change: 0.25,
+            source_steps: 10,
+            source_episodes: 2,
+            target_steps: 30,
+            target_episodes: 4,
+            capped_configurations: 1,
+        }
+    }
+
+    #[test]
+    fn costs_are_checked_sums() {
+        assert_eq!(result().cost(BudgetUnit::Steps), Ok(40));
+        assert_eq!(result().cost(BudgetUnit::Episodes), Ok(6));
+        let huge = NodeResult {
+            source_steps: u64::MAX,
+            ..result()
+        };
+        let error = huge.cost(BudgetUnit::Steps).unwrap_err();
+        assert_eq!((error.left, error.right), (u64::MAX, 30));
+        assert!(error.to_string().contains("steps"), "{error}");
+    }
+
+    #[test]
+    fn invalid_numbers_are_refused_naming_the_field() {
+        assert_eq!(result().validate(), Ok(()));
+        let cases = [
+            (
+                NodeResult {
+                    score: f64::NAN,
+                    ..result()
+                },
+                "score",
+            ),
+            (
+                NodeResult {
+                    score: f64::INFINITY,
+                    ..result()
+                },
+                "score",
+            ),
+            (
+                NodeResult {
+                    score: -1e300,
+                    ..result()
+                },
+                "score",
+            ),
+            (
+                NodeResult {
+                    policy_change: 1.5,
+                    ..result()
+                },
+                "policy_change",
+            ),
+            (
+                NodeResult {
+                    policy_change: f64::NAN,
+                    ..result()
+                },
+                "policy_change",
+            ),
+            (
+                NodeResult {
+                    target_steps: (1 << 53) + 1,
+                    ..result()
+                },
+                "target_steps",
+            ),
+            (
+                NodeResult {
+                    source_episodes: u64::MAX,
+                    ..result()
+                },
+                "source_episodes",
+            ),
+            (
+                NodeResult {
+                    capped_configurations: 3,
+                    ..result()
+                },
+                "capped_configurations",
+            ),
+        ];
+        for (result, field) in cases {
+            let error = result.validate().unwrap_err();
+            assert!(
+                matches!(&error, ConvertError::Invalid { field: named, .. } if *named == field),
+                "{result:?}: {error}"
+            );
+        }
+    }
 }

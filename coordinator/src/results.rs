@@ -1,5 +1,10 @@
 //! The results file of a run: settings, the best curriculum, and every committed node in commit
-//! order with its score, step cost and cumulative cost (the anytime trace), as JSON.
+//! order with its score, step cost and cumulative cost (the anytime trace), as JSON. It records
+//! only what the search depends on, so it is byte for byte the same for any number of workers,
+//! local or remote (the worker count is in the `run started` log line instead).
+//!
+//! The target is checked before the search ([`check_writable`]) and written atomically through
+//! `<file>.tmp`, which is removed again if the write fails.
 
 use std::path::{Path, PathBuf};
 
@@ -26,8 +31,6 @@ pub struct RunSettingsRecord<'a> {
     pub search: &'a SearchSpec,
     /// Evaluation settings.
     pub evaluation: &'a EvaluationSettings,
-    /// Parallel evaluations.
-    pub workers: usize,
 }
 
 /// One evaluation line of the results file.
@@ -101,7 +104,6 @@ pub fn results_file<'a>(
     task_set: &'a TaskSet,
     spec: &'a SearchSpec,
     settings: &'a EvaluationSettings,
-    workers: usize,
     outcome: &SearchOutcome,
 ) -> ResultsFile<'a> {
     let points = outcome.trace.points();
@@ -142,7 +144,6 @@ pub fn results_file<'a>(
             target: &task_set.target_name,
             search: spec,
             evaluation: settings,
-            workers,
         },
         best,
         spent: outcome.spent(),
@@ -153,14 +154,75 @@ pub fn results_file<'a>(
     }
 }
 
-/// Writes the file (creating its directory), atomically via a temporary file and a rename.
+/// The temporary file a results file is written through: `<file>.tmp`, beside it.
+fn temporary_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Checks, before a search, that [`write_results`] will be able to write `path`: creates its
+/// directory, then creates and removes its temporary file, and refuses a directory as the target.
+pub fn check_writable(path: &Path) -> std::io::Result<()> {
+    if path.file_name().is_none() || path.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::IsADirectory,
+            "the path is a directory, not a file",
+        ));
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    let temporary = temporary_path(path);
+    std::fs::write(&temporary, b"")?;
+    std::fs::remove_file(&temporary)
+}
+
+/// Writes the file (creating its directory), atomically via a temporary file and a rename; on
+/// failure the temporary file is removed.
 pub fn write_results(path: &Path, file: &ResultsFile<'_>) -> std::io::Result<PathBuf> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
-    let temporary = path.with_extension("json.tmp");
+    let temporary = temporary_path(path);
     let json = serde_json::to_vec_pretty(file).map_err(std::io::Error::other)?;
-    std::fs::write(&temporary, json)?;
-    std::fs::rename(&temporary, path)?;
-    Ok(path.to_path_buf())
+    let written = std::fs::write(&temporary, json).and_then(|()| std::fs::rename(&temporary, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    written.map(|()| path.to_path_buf())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unwritable_target_is_refused_and_leaves_nothing_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        let blocker = dir.path().join("blocker");
+        std::fs::write(&blocker, "a file, not a directory").unwrap();
+        assert!(check_writable(&blocker.join("results.json")).is_err());
+        let directory = dir.path().join("a-directory");
+        std::fs::create_dir(&directory).unwrap();
+        let error = check_writable(&directory).unwrap_err();
+        assert!(error.to_string().contains("is a directory"), "{error}");
+        let fine = dir.path().join("new/sub/results.json");
+        check_writable(&fine).unwrap();
+        let mut left: Vec<_> = std::fs::read_dir(dir.path().join("new/sub"))
+            .unwrap()
+            .map(|entry| entry.unwrap().file_name())
+            .collect();
+        left.extend(
+            std::fs::read_dir(dir.path())
+                .unwrap()
+                .map(|e| e.unwrap().file_name()),
+        );
+        left.sort();
+        assert_eq!(
+            left,
+            ["a-directory", "blocker", "new"],
+            "no probe file is left"
+        );
+    }
 }

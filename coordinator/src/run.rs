@@ -11,7 +11,7 @@ use crate::cache::{CacheError, Namespace, PolicyCache};
 use crate::driver::{run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec};
 use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
-use crate::results::{results_file, write_results};
+use crate::results::{check_writable, results_file, write_results};
 use crate::run_config::RunConfig;
 
 /// What a finished run reports.
@@ -75,8 +75,8 @@ pub async fn run_local(
     run_with_evaluator(config, &evaluator, on_commit).await
 }
 
-/// Runs the configured search with any evaluator (local threads, gRPC workers): opens the cache,
-/// searches, flushes, writes the results file.
+/// Runs the configured search with any evaluator (local threads, gRPC workers): checks that the
+/// results file can be written, opens the cache, searches, flushes, writes the results file.
 pub async fn run_with_evaluator<E: Evaluator>(
     config: &RunConfig,
     evaluator: &E,
@@ -84,6 +84,14 @@ pub async fn run_with_evaluator<E: Evaluator>(
 ) -> Result<RunReport, RunError> {
     let run_id = run_id(config);
     let spec = search_spec(config);
+    let results_path = config
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!(".cursus/results/{run_id}.json")));
+    check_writable(&results_path).map_err(|source| RunError::Results {
+        path: results_path.clone(),
+        source,
+    })?;
     info!(
         run = %run_id,
         domain = config.task_set.kind.name(),
@@ -108,18 +116,7 @@ pub async fn run_with_evaluator<E: Evaluator>(
         run_id: &run_id,
     };
     let outcome = run_search(&context, &spec, on_commit).await?;
-    let results_path = config
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!(".cursus/results/{run_id}.json")));
-    let file = results_file(
-        &run_id,
-        task_set,
-        &spec,
-        &config.settings,
-        config.workers,
-        &outcome,
-    );
+    let file = results_file(&run_id, task_set, &spec, &config.settings, &outcome);
     write_results(&results_path, &file).map_err(|source| RunError::Results {
         path: results_path.clone(),
         source,

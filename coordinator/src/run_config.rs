@@ -1,18 +1,24 @@
 //! The configuration of `cursus run` (and of the coordinator): command-line flags merged over an
 //! optional TOML file into one validated [`RunConfig`]. Bad values fail at start-up with the flag or
-//! file field and the reason.
+//! file field, the value and the accepted range; `[evaluation]` is a partial table over the
+//! domain's defaults ([`EvaluationOverrides`]). `docs/configuration.md` lists every field.
 
 use std::path::{Path, PathBuf};
 
-use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::evaluation_threads::MAX_THREADS;
+use cursus_common::settings::{DomainKind, EvaluationOverrides, EvaluationSettings, SettingsError};
 use cursus_common::task_set::{TaskSet, TaskSetError};
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
+use tracing::warn;
 
 use crate::node_record::BudgetUnit;
 use crate::search::Generator;
 
 /// The version of the configuration file format this build reads.
 pub const CONFIG_FILE_VERSION: u32 = 1;
+
+/// L when none is given (lowered to the number of sources if there are fewer).
+pub const DEFAULT_MAX_LENGTH: usize = 3;
 
 /// The run settings as given (flags or file); every field optional, defaults applied in [`RunConfig::resolve`].
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -28,28 +34,38 @@ pub struct RunOptions {
     pub sources: Option<Vec<String>>,
     /// Generator name, e.g. SourceTaskUtilityLazyDFS (default).
     pub generator: Option<String>,
-    /// Budget δ: a whole number with optional k/M/G suffix, or "unlimited"; default per domain.
+    /// Budget δ: a whole number in 0..=18446744073709551615, in a file either an integer or a
+    /// string with optional k/M/G suffix (`"200k"`), or `"unlimited"`; default per domain.
+    #[serde(default, deserialize_with = "budget_text")]
     pub budget: Option<String>,
     /// Budget unit: steps (default) or episodes.
     pub budget_unit: Option<String>,
-    /// L, the longest curriculum; default 3.
+    /// L, the longest curriculum, in 1..=number of sources; default 3, lowered (with a warning)
+    /// to the number of sources if there are fewer.
     pub max_length: Option<usize>,
-    /// Run seed; default 1.
+    /// Run seed, any u64 (in a file 0..=9223372036854775807, TOML's integer range); default 1.
     pub seed: Option<u64>,
-    /// Local evaluation threads; default: all cores.
+    /// Local evaluation threads, in 1..=256; default: all cores (at most 256). Not part of the
+    /// search: results are the same for any number.
     pub workers: Option<usize>,
     /// Policy cache directory; default `.cursus/cache`.
     pub cache_dir: Option<PathBuf>,
     /// Results file; default `.cursus/results/<run id>.json`.
     pub output: Option<PathBuf>,
-    /// Evaluation settings overriding the domain's defaults (files only).
-    pub evaluation: Option<EvaluationSettings>,
+    /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
+    /// `cursus_common::settings`).
+    pub evaluation: Option<EvaluationOverrides>,
 }
 
 impl RunOptions {
     /// Reads a TOML configuration file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         read_config_file(path, |options: &RunOptions| options.version)
+    }
+
+    /// Parses the text of a TOML configuration file; `path` names it in errors.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
+        parse_config_text(path, text, |options: &RunOptions| options.version)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -82,20 +98,50 @@ pub fn read_config_file<T: serde::de::DeserializeOwned>(
         path: path.to_path_buf(),
         source,
     })?;
-    let options: T = toml::from_str(&text).map_err(|source| ConfigError::ParseFile {
+    parse_config_text(path, &text, version_of)
+}
+
+/// Parses TOML `text` (of the file `path`) as [`read_config_file`] does.
+pub fn parse_config_text<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    text: &str,
+    version_of: impl Fn(&T) -> Option<u32>,
+) -> Result<T, ConfigError> {
+    let options: T = toml::from_str(text).map_err(|source| ConfigError::ParseFile {
         path: path.to_path_buf(),
         message: source.to_string(),
     })?;
-    match version_of(&options) {
-        Some(CONFIG_FILE_VERSION) => Ok(options),
-        found => Err(ConfigError::Invalid {
-            field: "version",
-            reason: format!(
-                "{}: version must be {CONFIG_FILE_VERSION}, found {found:?}",
-                path.display()
-            ),
-        }),
+    let reason = match version_of(&options) {
+        Some(CONFIG_FILE_VERSION) => return Ok(options),
+        Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
+        None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
+    };
+    Err(ConfigError::Invalid {
+        field: "version",
+        reason: format!("{}: {reason}", path.display()),
+    })
+}
+
+/// Reads `budget` as given in a file: an integer or a string (parsed by [`parse_budget`]).
+fn budget_text<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Option<String>, D::Error> {
+    struct BudgetVisitor;
+    impl serde::de::Visitor<'_> for BudgetVisitor {
+        type Value = Option<String>;
+        fn expecting(&self, formatter: &mut std::fmt::Formatter) -> std::fmt::Result {
+            formatter
+                .write_str("a budget: a whole number, a string such as \"200k\", or \"unlimited\"")
+        }
+        fn visit_str<E: serde::de::Error>(self, text: &str) -> Result<Self::Value, E> {
+            Ok(Some(text.to_string()))
+        }
+        fn visit_i64<E: serde::de::Error>(self, value: i64) -> Result<Self::Value, E> {
+            Ok(Some(value.to_string()))
+        }
+        fn visit_u64<E: serde::de::Error>(self, value: u64) -> Result<Self::Value, E> {
+            Ok(Some(value.to_string()))
+        }
     }
+    deserializer.deserialize_any(BudgetVisitor)
 }
 
 /// A validated run configuration.
@@ -150,6 +196,12 @@ pub enum ConfigError {
         /// Why.
         reason: String,
     },
+    /// An `[evaluation]` setting is out of range (names `evaluation.<field>`).
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The token file cannot be read.
+    #[error(transparent)]
+    Token(#[from] cursus_proto::token::TokenError),
     /// The task set cannot be loaded.
     #[error("{0}")]
     TaskSet(#[from] TaskSetError),
@@ -182,15 +234,9 @@ impl RunConfig {
             None => TaskSet::shipped(domain),
         };
         if let Some(names) = &options.sources {
-            task_set = task_set.restricted_to(names).map_err(|unknown| {
-                invalid(
-                    "sources",
-                    format!(
-                        "unknown source task `{unknown}` (the task set has: {})",
-                        task_set.source_names.join(", ")
-                    ),
-                )
-            })?;
+            task_set = task_set
+                .restricted_to(names)
+                .map_err(|error| invalid("sources", error.to_string()))?;
         }
         let generator: Generator = match &options.generator {
             Some(name) => name
@@ -214,28 +260,42 @@ impl RunConfig {
             None => Some(default_budget(domain)),
             Some(text) => parse_budget(text).map_err(|reason| invalid("budget", reason))?,
         };
-        let max_length = options.max_length.unwrap_or(3);
-        if max_length == 0 || max_length > task_set.source_count() {
+        let sources = task_set.source_count();
+        let max_length = match options.max_length {
+            Some(max_length) => max_length,
+            None if DEFAULT_MAX_LENGTH > sources => {
+                warn!(
+                    default = DEFAULT_MAX_LENGTH,
+                    sources,
+                    max_length = sources,
+                    "default max length exceeds the number of sources: using the number of sources"
+                );
+                sources
+            }
+            None => DEFAULT_MAX_LENGTH,
+        };
+        if max_length == 0 || max_length > sources {
             return Err(invalid(
                 "max-length",
-                format!(
-                    "L = {max_length} must be between 1 and the number of sources ({})",
-                    task_set.source_count()
-                ),
+                format!("L = {max_length} must be between 1 and the number of sources ({sources})"),
             ));
         }
-        let workers = options
-            .workers
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        if workers == 0 {
-            return Err(invalid("workers", "must be at least 1".into()));
+        let workers = match options.workers {
+            Some(workers) => workers,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get().min(MAX_THREADS)),
+        };
+        if !(1..=MAX_THREADS).contains(&workers) {
+            return Err(invalid(
+                "workers",
+                format!("{workers} is out of range: expected a whole number in 1..={MAX_THREADS}"),
+            ));
         }
-        let settings = options
-            .evaluation
-            .unwrap_or_else(|| EvaluationSettings::default_for(domain));
-        settings
-            .validate(domain)
-            .map_err(|error| invalid("evaluation", error.to_string()))?;
+        let defaults = EvaluationSettings::default_for(domain);
+        let settings = match &options.evaluation {
+            Some(overrides) => overrides.over(defaults)?,
+            None => defaults,
+        };
+        settings.validate(domain)?;
         Ok(RunConfig {
             task_set,
             settings,
@@ -265,13 +325,18 @@ pub fn parse_budget(text: &str) -> Result<Option<u64>, String> {
         Some((i, 'G')) => (&trimmed[..i], 1_000_000_000),
         _ => (trimmed, 1),
     };
-    let value: u64 = digits
-        .parse()
-        .map_err(|_| format!("`{text}` is not a budget: expected a whole number >= 0 (suffix k, M or G allowed) or `unlimited`"))?;
+    let too_large = || format!("`{text}` is too large: a budget is at most {}", u64::MAX);
+    let value: u64 = digits.parse().map_err(|_| {
+        if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
+            too_large()
+        } else {
+            format!("`{text}` is not a budget: expected a whole number >= 0 (suffix k, M or G allowed) or `unlimited`")
+        }
+    })?;
     value
         .checked_mul(multiplier)
         .map(Some)
-        .ok_or_else(|| format!("`{text}` is too large"))
+        .ok_or_else(too_large)
 }
 
 #[cfg(test)]
@@ -288,6 +353,12 @@ mod tests {
         assert_eq!(parse_budget("80M"), Ok(Some(80_000_000)));
         assert_eq!(parse_budget("unlimited"), Ok(None));
         assert!(parse_budget("-5").unwrap_err().contains("whole number"));
+        assert!(parse_budget("99999999999999999999")
+            .unwrap_err()
+            .contains("too large: a budget is at most 18446744073709551615"));
+        assert!(parse_budget("20000000000G")
+            .unwrap_err()
+            .contains("too large"));
     }
 
     #[test]
@@ -348,6 +419,110 @@ mod tests {
         assert!(error.contains("unknown domain `chess`"), "{error}");
     }
 
+    fn from_toml(text: &str) -> Result<RunOptions, String> {
+        RunOptions::from_toml(Path::new("run.toml"), text).map_err(|error| error.to_string())
+    }
+
+    #[test]
+    fn a_partial_evaluation_table_overrides_the_defaults_field_by_field() {
+        let options = from_toml(
+            "version = 1\ndomain = \"keycorridor\"\n[evaluation]\ntarget_episodes = 7\n\
+             [evaluation.convergence]\npatience = 5\n[evaluation.agent]\nepsilon = 0.25\n",
+        )
+        .unwrap();
+        let config = RunConfig::resolve(options).unwrap();
+        let mut expected = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+        expected.target_episodes = 7;
+        expected.convergence.patience = 5;
+        expected.agent = cursus_common::settings::AgentSettings::QLearning {
+            alpha: 0.1,
+            gamma: 0.99,
+            epsilon: 0.25,
+        };
+        assert_eq!(config.settings, expected);
+        // Unknown fields are still refused, also in nested tables.
+        let error = from_toml("version = 1\n[evaluation.convergence]\npatient = 5\n").unwrap_err();
+        assert!(error.contains("patient"), "{error}");
+        let error = resolve(from_toml("version = 1\n[evaluation]\ntest_episodes = 0\n").unwrap())
+            .unwrap_err();
+        assert_eq!(
+            error,
+            "evaluation.test_episodes: 0 is out of range: expected a whole number in 1..=1000000"
+        );
+    }
+
+    #[test]
+    fn a_budget_is_an_integer_or_a_string_in_a_file() {
+        let budget = |text: &str| from_toml(text).map(|options| options.budget);
+        assert_eq!(
+            budget("version = 1\nbudget = 1000000\n"),
+            Ok(Some("1000000".into()))
+        );
+        assert_eq!(
+            budget("version = 1\nbudget = \"200k\"\n"),
+            Ok(Some("200k".into()))
+        );
+        assert_eq!(budget("version = 1\n"), Ok(None));
+        let config = RunConfig::resolve(from_toml("version = 1\nbudget = 1000000\n").unwrap());
+        assert_eq!(config.unwrap().budget, Some(1_000_000));
+        let negative = resolve(from_toml("version = 1\nbudget = -5\n").unwrap()).unwrap_err();
+        assert!(
+            negative.starts_with("budget: `-5` is not a budget"),
+            "{negative}"
+        );
+        let float = budget("version = 1\nbudget = 1e6\n").unwrap_err();
+        assert!(float.contains("expected a budget"), "{float}");
+    }
+
+    #[test]
+    fn workers_have_a_range() {
+        for workers in [0, MAX_THREADS + 1, 20_000] {
+            let error = resolve(RunOptions {
+                workers: Some(workers),
+                ..Default::default()
+            })
+            .unwrap_err();
+            assert_eq!(
+                error,
+                format!("workers: {workers} is out of range: expected a whole number in 1..=256")
+            );
+        }
+        let config = RunConfig::resolve(RunOptions {
+            workers: Some(MAX_THREADS),
+            ..Default::default()
+        });
+        assert_eq!(config.unwrap().workers, MAX_THREADS);
+    }
+
+    #[test]
+    fn the_default_max_length_is_lowered_to_the_number_of_sources() {
+        let two = RunOptions {
+            sources: Some(vec!["4".into(), "step".into()]),
+            ..Default::default()
+        };
+        assert_eq!(RunConfig::resolve(two.clone()).unwrap().max_length, 2);
+        // Asked for explicitly, L = 3 over 2 sources is an error.
+        let error = resolve(RunOptions {
+            max_length: Some(3),
+            ..two
+        })
+        .unwrap_err();
+        assert!(
+            error.contains("between 1 and the number of sources (2)"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_source_listed_twice_says_so() {
+        let error = resolve(RunOptions {
+            sources: Some(vec!["4".into(), "4".into()]),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert_eq!(error, "sources: source task `4` is listed twice");
+    }
+
     #[test]
     fn file_fields_are_checked() {
         let dir = tempfile::tempdir().unwrap();
@@ -356,10 +531,15 @@ mod tests {
         let error = RunOptions::from_file(&path).unwrap_err().to_string();
         assert!(error.contains("generater"), "{error}");
         std::fs::write(&path, "version = 2\n").unwrap();
-        assert!(RunOptions::from_file(&path)
-            .unwrap_err()
-            .to_string()
-            .contains("version must be 1"));
+        assert_eq!(
+            RunOptions::from_file(&path).unwrap_err().to_string(),
+            format!("version: {}: version must be 1, found 2", path.display())
+        );
+        std::fs::write(&path, "seed = 2\n").unwrap();
+        assert_eq!(
+            RunOptions::from_file(&path).unwrap_err().to_string(),
+            format!("version: {}: `version = 1` is missing", path.display())
+        );
         std::fs::write(&path, "version = 1\ngenerator = \"RegretBFS\"\nseed = 4\n").unwrap();
         let merged = RunOptions::from_file(&path)
             .unwrap()
@@ -371,5 +551,180 @@ mod tests {
             (merged.generator.as_deref(), merged.seed),
             (Some("RegretBFS"), Some(9))
         );
+    }
+
+    /// Property tests over generated TOML configuration files (bounded and seeded): reading and
+    /// resolving any of them never panics and gives either a valid configuration or a typed error
+    /// that names a field.
+    mod fuzz {
+        use super::*;
+        use cursus_common::settings::SettingsError;
+        use proptest::prelude::*;
+        use proptest::sample::select;
+        use proptest::test_runner::{Config, RngSeed};
+
+        /// A quoted TOML string: a plausible value or an arbitrary short one.
+        fn string() -> BoxedStrategy<String> {
+            prop_oneof![
+                select(vec![
+                    "blockdude",
+                    "keycorridor",
+                    "synthetic",
+                    "chess",
+                    "SourceTaskUtilityLazyDFS",
+                    "RegretBFS",
+                    "FooDFS",
+                    "200k",
+                    "80M",
+                    "1G",
+                    "unlimited",
+                    "-5",
+                    "steps",
+                    "episodes",
+                    "99999999999999999999G",
+                    "",
+                    "4",
+                    "step",
+                    "pit",
+                    "sarsa-lambda",
+                    "q-learning",
+                    "none",
+                    "/no/such/file.txt",
+                ])
+                .prop_map(String::from),
+                "[a-zA-Z0-9_ .-]{0,12}",
+            ]
+            .prop_map(|text| format!("\"{text}\""))
+            .boxed()
+        }
+
+        /// Any TOML value, biased towards the edges of the documented ranges.
+        fn value() -> BoxedStrategy<String> {
+            prop_oneof![
+                4 => (0i64..400).prop_map(|v| v.to_string()),
+                2 => any::<i64>().prop_map(|v| v.to_string()),
+                2 => select(vec![
+                    "0", "1", "-1", "256", "257", "1000000", "1000001", "9223372036854775807",
+                    "0.0", "0.5", "1.0", "1.5", "-0.1", "1e20", "nan", "inf", "-inf", "true",
+                ])
+                .prop_map(String::from),
+                3 => string(),
+                1 => prop::collection::vec(string(), 0..4).prop_map(|items| format!("[{}]", items.join(", "))),
+            ]
+            .boxed()
+        }
+
+        /// `key = value` lines of a table from `keys`, each key at most once.
+        fn lines(keys: &'static [&'static str]) -> BoxedStrategy<String> {
+            prop::collection::vec((select(keys.to_vec()), value()), 0..keys.len().min(6))
+                .prop_map(|pairs| {
+                    let mut seen = Vec::new();
+                    let mut text = String::new();
+                    for (key, value) in pairs {
+                        if !seen.contains(&key) {
+                            seen.push(key);
+                            text.push_str(&format!("{key} = {value}\n"));
+                        }
+                    }
+                    text
+                })
+                .boxed()
+        }
+
+        const TOP: &[&str] = &[
+            "domain",
+            "tasks",
+            "sources",
+            "generator",
+            "budget",
+            "budget_unit",
+            "max_length",
+            "seed",
+            "workers",
+            "cache_dir",
+            "output",
+            "generater",
+        ];
+        const EVALUATION: &[&str] = &[
+            "target_episodes",
+            "test_episodes",
+            "episode_step_cap",
+            "episodes",
+        ];
+        const CONVERGENCE: &[&str] = &["window", "tolerance", "patience", "max_episodes"];
+        const AGENT: &[&str] = &[
+            "kind",
+            "lambda",
+            "alpha",
+            "gamma",
+            "epsilon",
+            "trace_threshold",
+            "beta",
+        ];
+
+        /// A configuration file: mostly well-formed (version 1, known fields, random values),
+        /// sometimes with another version, an unknown field or arbitrary text.
+        fn document() -> BoxedStrategy<String> {
+            let version = prop_oneof![8 => Just("version = 1\n".to_string()), 1 => Just(String::new()), 1 => value().prop_map(|v| format!("version = {v}\n"))];
+            let table = |name: &'static str, keys: &'static [&'static str]| {
+                prop::option::of(lines(keys)).prop_map(move |body| {
+                    body.map_or(String::new(), |body| format!("[{name}]\n{body}"))
+                })
+            };
+            let structured = (
+                version,
+                lines(TOP),
+                table("evaluation", EVALUATION),
+                table("evaluation.convergence", CONVERGENCE),
+                table("evaluation.agent", AGENT),
+            )
+                .prop_map(|(version, top, evaluation, convergence, agent)| {
+                    format!("{version}{top}{evaluation}{convergence}{agent}")
+                });
+            prop_oneof![9 => structured, 1 => ".{0,80}"].boxed()
+        }
+
+        fn config() -> Config {
+            Config {
+                cases: 256,
+                rng_seed: RngSeed::Fixed(0x6375_7273_7573),
+                failure_persistence: None,
+                ..Config::default()
+            }
+        }
+
+        proptest! {
+            #![proptest_config(config())]
+
+            #[test]
+            fn any_run_file_gives_a_valid_configuration_or_a_named_error(text in document()) {
+                let path = Path::new("fuzz.toml");
+                let resolved = RunOptions::from_toml(path, &text).and_then(RunConfig::resolve);
+                match resolved {
+                    Ok(config) => {
+                        let domain = config.task_set.kind;
+                        prop_assert!((1..=MAX_THREADS).contains(&config.workers), "{text}");
+                        prop_assert!((1..=config.task_set.source_count()).contains(&config.max_length), "{text}");
+                        prop_assert_eq!(config.settings.validate(domain), Ok(()));
+                    }
+                    Err(ConfigError::ParseFile { path: file, message }) => {
+                        prop_assert_eq!(file.as_path(), path);
+                        prop_assert!(!message.is_empty());
+                    }
+                    Err(ConfigError::Invalid { field, reason }) => {
+                        let fields = ["version", "domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers"];
+                        prop_assert!(fields.contains(&field), "{field}: {reason}");
+                        prop_assert!(!reason.is_empty());
+                    }
+                    Err(ConfigError::Settings(SettingsError::Invalid { field, reason })) => {
+                        prop_assert!(!field.is_empty() && !reason.is_empty());
+                    }
+                    Err(ConfigError::TaskSet(error)) => {
+                        prop_assert!(!error.to_string().is_empty());
+                    }
+                    Err(other) => prop_assert!(false, "unexpected error kind: {other}"),
+                }
+            }
+        }
     }
 }

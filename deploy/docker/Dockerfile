@@ -4,7 +4,7 @@
 FROM rust:1-bookworm AS build
 WORKDIR /src
 COPY . .
-RUN cargo build --release --bin cursus
+RUN cargo build --release --bin cursus && strip --strip-all target/release/cursus
 
 FROM debian:bookworm-slim
 RUN useradd --uid 1000 --home-dir /data --create-home cursus

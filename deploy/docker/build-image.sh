@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Builds the container image `cursus:local` (or $IMAGE) from this checkout alone, without pulling a
 # base image: the release `cursus` binary and the shared libraries it links (glibc, libgcc_s, libm,
-# the loader) are laid out as a root filesystem and imported with `docker import`.
+# the loader) are laid out as a root filesystem and imported with `docker import`. The binary is
+# stripped on the way in (the release profile keeps line tables for backtraces: ~48 MB unstripped,
+# ~9 MB stripped). Prints the build time and the image size.
 #
 #   deploy/docker/build-image.sh            # builds target/release/cursus first
 #   IMAGE=registry.example/cursus:1 deploy/docker/build-image.sh
@@ -11,14 +13,16 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 image="${IMAGE:-cursus:local}"
 
+start=$SECONDS
 cargo build --release --manifest-path "$root/Cargo.toml" --bin cursus
+built=$SECONDS
 binary="$root/target/release/cursus"
 
 rootfs="$(mktemp -d)"
 trap 'rm -rf "$rootfs"' EXIT
 mkdir -p "$rootfs/bin" "$rootfs/etc" "$rootfs/data" "$rootfs/tmp"
 chmod 1777 "$rootfs/tmp"
-cp "$binary" "$rootfs/bin/cursus"
+strip --strip-all -o "$rootfs/bin/cursus" "$binary"
 # Every library the binary needs, at the path the loader looks for it.
 for library in $(ldd "$binary" | awk '/=>/ { print $3 } $1 ~ /ld-linux/ { print $1 }'); do
   mkdir -p "$rootfs$(dirname "$library")"
@@ -32,4 +36,7 @@ tar -C "$rootfs" --numeric-owner -c . | docker import \
   --change 'WORKDIR /data' \
   --change 'ENV RUST_LOG=info' \
   - "$image" >/dev/null
-echo "built image $image ($(docker image inspect --format '{{.Size}}' "$image") bytes)"
+mib() { awk -v bytes="$1" 'BEGIN { printf "%.1f MiB", bytes / 1048576 }'; }
+size="$(docker image inspect --format '{{.Size}}' "$image")"
+echo "built image $image: $(mib "$size") ($size bytes; binary $(mib "$(stat -c %s "$rootfs/bin/cursus")") stripped," \
+  "from $(mib "$(stat -c %s "$binary")")) in $((SECONDS - start)) s (cargo build $((built - start)) s)"

@@ -1,6 +1,14 @@
 //! The one place where wire messages and domain types convert into each other: settings, task-set
 //! and policy references, curricula by name, and evaluation numbers. Conversions from the wire are
 //! checked and fail with a [`ConvertError`] naming the field.
+//!
+//! The numbers of a node evaluation ([`EvaluationNumbers::validate`]) must be: score finite with
+//! |score| ≤ [`MAX_ABS_SCORE`] (2^53); policy change finite and in [0, 1]; every step and episode
+//! count ≤ [`MAX_COUNT`] (2^53: each is exact as an f64, as JSON readers parse it, and a sum of
+//! two cannot overflow u64; longer sums are checked);
+//! capped configurations ≤ source episodes (each capped configuration ran at least one episode).
+//! The coordinator applies the same rule to results from workers and to records read back from
+//! its cache.
 
 use cursus_common::curriculum::Curriculum;
 use cursus_common::settings::{AgentSettings, ConvergenceSettings, DomainKind, EvaluationSettings};
@@ -180,12 +188,7 @@ pub fn task_set_from_wire(
     }
     task_set
         .restricted_to(&reference.selected_sources)
-        .map_err(|unknown| {
-            invalid(
-                "task_set.selected_sources",
-                format!("unknown source `{unknown}`"),
-            )
-        })
+        .map_err(|error| invalid("task_set.selected_sources", error.to_string()))
 }
 
 /// Hex SHA-256 of policy bytes: the key workers keep policies under.
@@ -244,6 +247,50 @@ pub fn curriculum_from_wire(
     Curriculum::from_tasks(tasks).ok_or_else(|| invalid("curriculum", "a source task repeats"))
 }
 
+/// The longest worker name accepted at registration, in characters.
+pub const MAX_WORKER_NAME_CHARS: usize = 128;
+
+/// The characters a worker name may have besides ASCII letters and digits.
+pub const WORKER_NAME_PUNCTUATION: &str = "-_.:@+";
+
+/// A worker name from the wire: 1 to [`MAX_WORKER_NAME_CHARS`] characters, each an ASCII letter,
+/// a digit or one of [`WORKER_NAME_PUNCTUATION`] (host and pod names, `<host>-<pid>`), since it is
+/// written into log lines, where a newline, an escape sequence or a space could forge one.
+pub fn worker_name_from_wire(name: &str) -> Result<&str, ConvertError> {
+    let rule = format!(
+        "a name has 1 to {MAX_WORKER_NAME_CHARS} characters, each an ASCII letter, a digit or one of `{WORKER_NAME_PUNCTUATION}`"
+    );
+    if name.is_empty() {
+        return Err(invalid("worker_name", format!("empty ({rule})")));
+    }
+    let length = name.chars().count();
+    if length > MAX_WORKER_NAME_CHARS {
+        return Err(invalid(
+            "worker_name",
+            format!("{length} characters ({rule})"),
+        ));
+    }
+    if let Some((position, bad)) = name
+        .chars()
+        .enumerate()
+        .find(|(_, c)| !c.is_ascii_alphanumeric() && !WORKER_NAME_PUNCTUATION.contains(*c))
+    {
+        return Err(invalid(
+            "worker_name",
+            format!("character {:?} at position {} ({rule})", bad, position + 1),
+        ));
+    }
+    Ok(name)
+}
+
+/// The largest step or episode count a node evaluation may report: 2^53, the largest integer up
+/// to which every integer is exact in an f64 (JSON readers parse numbers as f64).
+pub const MAX_COUNT: u64 = 1 << 53;
+
+/// The largest |score| a node evaluation may report: 2^53 (a score is a mean of summed returns;
+/// no shipped domain comes near it).
+pub const MAX_ABS_SCORE: f64 = MAX_COUNT as f64;
+
 /// The numbers of one node evaluation, as they cross the wire (everything but the policy).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvaluationNumbers {
@@ -301,9 +348,9 @@ impl EvaluationNumbers {
         }
     }
 
-    /// The numbers of a successful result header.
-    pub fn from_header(header: &v1::ResultHeader) -> Self {
-        EvaluationNumbers {
+    /// The numbers of a successful result header, validated ([`EvaluationNumbers::validate`]).
+    pub fn from_header(header: &v1::ResultHeader) -> Result<Self, ConvertError> {
+        let numbers = EvaluationNumbers {
             score: header.score,
             policy_change: header.policy_change,
             source_steps: header.source_steps,
@@ -311,7 +358,51 @@ impl EvaluationNumbers {
             target_steps: header.target_steps,
             target_episodes: header.target_episodes,
             capped_configurations: header.capped_configurations,
+        };
+        numbers.validate()?;
+        Ok(numbers)
+    }
+
+    /// Checks the bounds of the module header: an error names the first field out of them.
+    pub fn validate(&self) -> Result<(), ConvertError> {
+        if !self.score.is_finite() {
+            return Err(invalid(
+                "score",
+                format!("{} is not a finite number", self.score),
+            ));
         }
+        if self.score.abs() > MAX_ABS_SCORE {
+            return Err(invalid(
+                "score",
+                format!("|{}| exceeds the bound 2^53", self.score),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.policy_change) {
+            return Err(invalid(
+                "policy_change",
+                format!("{} is not a fraction in [0, 1]", self.policy_change),
+            ));
+        }
+        for (field, value) in [
+            ("source_steps", self.source_steps),
+            ("source_episodes", self.source_episodes),
+            ("target_steps", self.target_steps),
+            ("target_episodes", self.target_episodes),
+        ] {
+            if value > MAX_COUNT {
+                return Err(invalid(field, format!("{value} exceeds the bound 2^53")));
+            }
+        }
+        if u64::from(self.capped_configurations) > self.source_episodes {
+            return Err(invalid(
+                "capped_configurations",
+                format!(
+                    "{} configurations hit the episode cap in only {} source episodes",
+                    self.capped_configurations, self.source_episodes
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -375,6 +466,106 @@ mod tests {
     }
 
     #[test]
+    fn worker_names_are_restricted() {
+        let longest = "x".repeat(128);
+        let too_long = "x".repeat(129);
+        for good in [
+            "a",
+            "node-3.cluster.local-4194304",
+            "gpu_1:slot@rack+2",
+            &longest,
+        ] {
+            assert_eq!(worker_name_from_wire(good), Ok(good));
+        }
+        for (bad, expected) in [
+            ("", "empty"),
+            ("evil\nINFO fake line", "'\\n' at position 5"),
+            ("\u{1b}[31mred", "'\\u{1b}' at position 1"),
+            ("two words", "' ' at position 4"),
+            ("key=value", "'=' at position 4"),
+            (too_long.as_str(), "129 characters"),
+        ] {
+            let error = worker_name_from_wire(bad).unwrap_err();
+            assert!(
+                matches!(&error, ConvertError::Invalid { field: "worker_name", reason } if reason.contains(expected)),
+                "{bad:?}: {error}"
+            );
+        }
+    }
+
+    #[test]
+    fn result_numbers_from_the_wire_are_validated() {
+        let numbers = EvaluationNumbers {
+            score: -3.5,
+            policy_change: 1.0,
+            source_steps: MAX_COUNT,
+            source_episodes: 2,
+            target_steps: 0,
+            target_episodes: 4,
+            capped_configurations: 2,
+        };
+        let header = numbers.to_header("w", "j", policy_ref(b"x"));
+        assert_eq!(EvaluationNumbers::from_header(&header), Ok(numbers));
+        for (header, field) in [
+            (
+                v1::ResultHeader {
+                    score: f64::NAN,
+                    ..header.clone()
+                },
+                "score",
+            ),
+            (
+                v1::ResultHeader {
+                    score: f64::NEG_INFINITY,
+                    ..header.clone()
+                },
+                "score",
+            ),
+            (
+                v1::ResultHeader {
+                    score: 1e16,
+                    ..header.clone()
+                },
+                "score",
+            ),
+            (
+                v1::ResultHeader {
+                    policy_change: -0.1,
+                    ..header.clone()
+                },
+                "policy_change",
+            ),
+            (
+                v1::ResultHeader {
+                    source_steps: MAX_COUNT + 1,
+                    ..header.clone()
+                },
+                "source_steps",
+            ),
+            (
+                v1::ResultHeader {
+                    target_episodes: u64::MAX,
+                    ..header.clone()
+                },
+                "target_episodes",
+            ),
+            (
+                v1::ResultHeader {
+                    capped_configurations: 3,
+                    ..header.clone()
+                },
+                "capped_configurations",
+            ),
+        ] {
+            let error = EvaluationNumbers::from_header(&header).unwrap_err();
+            assert!(
+                matches!(&error, ConvertError::Invalid { field: named, .. } if *named == field),
+                "{field}: {error}"
+            );
+        }
+    }
+
+    #[test]
     fn policy_refs_name_the_format() {
         use cursus_common::agent::codec::{encode_policy, Policy, OPAQUE_FORMAT_TAG};
         let bytes = encode_policy(&Policy::Opaque(vec![1, 2, 3]));
@@ -383,5 +574,222 @@ mod tests {
         assert_eq!(reference.size_bytes, bytes.len() as u64);
         assert_eq!(reference.digest.len(), 64);
         assert_eq!(policy_format_of(b"not a policy"), None);
+    }
+
+    /// Property tests of the conversions from the wire: bounded (256 cases each), seeded, and each
+    /// asserts that no input panics and that what converts is a valid value.
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+        use proptest::test_runner::{Config, RngSeed};
+
+        fn config() -> Config {
+            Config {
+                cases: 256,
+                rng_seed: RngSeed::Fixed(0xc0de_2026),
+                failure_persistence: None,
+                ..Config::default()
+            }
+        }
+
+        fn count() -> impl Strategy<Value = u64> {
+            prop_oneof![
+                any::<u64>(),
+                0..2000u64,
+                Just(MAX_COUNT),
+                Just(MAX_COUNT + 1)
+            ]
+        }
+
+        fn number() -> impl Strategy<Value = f64> {
+            prop_oneof![any::<f64>(), 0.0..=1.0f64, -1e17..1e17f64]
+        }
+
+        prop_compose! {
+            fn wire_settings()(
+                target_episodes in count(),
+                test_episodes in count(),
+                episode_step_cap in count(),
+                convergence in proptest::option::of((count(), number(), count(), count())),
+                rates in [number(), number(), number(), number(), number()],
+                agent in proptest::option::of(0..3u8),
+            ) -> v1::EvaluationSettings {
+                v1::EvaluationSettings {
+                    target_episodes,
+                    test_episodes,
+                    episode_step_cap,
+                    convergence: convergence.map(|(window, tolerance, patience, max_episodes)| {
+                        v1::ConvergenceSettings { window, tolerance, patience, max_episodes }
+                    }),
+                    agent: agent.map(|kind| match kind {
+                        0 => v1::evaluation_settings::Agent::SarsaLambda(v1::SarsaLambdaSettings {
+                            lambda: rates[0],
+                            alpha: rates[1],
+                            gamma: rates[2],
+                            epsilon: rates[3],
+                            trace_threshold: rates[4],
+                        }),
+                        1 => v1::evaluation_settings::Agent::QLearning(v1::QLearningSettings {
+                            alpha: rates[0],
+                            gamma: rates[1],
+                            epsilon: rates[2],
+                        }),
+                        _ => v1::evaluation_settings::Agent::NoAgent(v1::NoAgent {}),
+                    }),
+                }
+            }
+        }
+
+        proptest! {
+            #![proptest_config(config())]
+
+            #[test]
+            fn settings_convert_to_valid_settings_that_round_trip_or_fail_typed(
+                wire in wire_settings(),
+            ) {
+                for domain in DomainKind::ALL {
+                    match settings_from_wire(&wire, domain) {
+                        Ok(settings) => {
+                            prop_assert!(settings.validate(domain).is_ok());
+                            prop_assert_eq!(settings_to_wire(&settings), wire);
+                        }
+                        Err(ConvertError::Missing(field)) => {
+                            prop_assert!(field.starts_with("settings."));
+                        }
+                        Err(ConvertError::Invalid { field, .. }) => {
+                            prop_assert!(field.starts_with("settings"));
+                        }
+                    }
+                }
+            }
+
+            #[test]
+            fn result_numbers_convert_to_valid_numbers_or_name_the_field(
+                score in number(),
+                policy_change in number(),
+                counts in [count(), count(), count(), count()],
+                capped_configurations in prop_oneof![any::<u32>(), 0..4u32],
+            ) {
+                let header = v1::ResultHeader {
+                    score,
+                    policy_change,
+                    source_steps: counts[0],
+                    source_episodes: counts[1],
+                    target_steps: counts[2],
+                    target_episodes: counts[3],
+                    capped_configurations,
+                    ..Default::default()
+                };
+                match EvaluationNumbers::from_header(&header) {
+                    Ok(numbers) => {
+                        prop_assert!(numbers.score.is_finite() && numbers.score.abs() <= MAX_ABS_SCORE);
+                        prop_assert!((0.0..=1.0).contains(&numbers.policy_change));
+                        prop_assert!(counts.iter().all(|&count| count <= MAX_COUNT));
+                        // Each count is exact as an f64 (JSON), and a sum of two fits in u64.
+                        for count in counts {
+                            prop_assert_eq!(count as f64 as u64, count);
+                        }
+                        prop_assert!(numbers.source_steps.checked_add(numbers.target_steps).is_some());
+                        let back = numbers.to_header("w", "j", policy_ref(b""));
+                        prop_assert_eq!(EvaluationNumbers::from_header(&back), Ok(numbers));
+                    }
+                    Err(ConvertError::Invalid { field, .. }) => prop_assert!([
+                        "score",
+                        "policy_change",
+                        "source_steps",
+                        "source_episodes",
+                        "target_steps",
+                        "target_episodes",
+                        "capped_configurations",
+                    ]
+                    .contains(&field)),
+                    Err(other) => prop_assert!(false, "unexpected {other}"),
+                }
+            }
+
+            #[test]
+            fn curricula_by_name_convert_to_their_names_or_fail_typed(
+                names in proptest::collection::vec(
+                    prop_oneof![
+                        proptest::sample::select(vec!["a", "b", "c", "d", "e"]).prop_map(String::from),
+                        any::<String>(),
+                    ],
+                    0..6,
+                ),
+            ) {
+                let set = TaskSet::shipped(DomainKind::Synthetic);
+                match curriculum_from_wire(&set, &names) {
+                    Ok(node) => prop_assert_eq!(curriculum_to_wire(&set, &node), names),
+                    Err(error) => {
+                        let typed = matches!(error, ConvertError::Invalid { field: "curriculum", .. });
+                        prop_assert!(typed, "{}", error);
+                    }
+                }
+            }
+
+            #[test]
+            fn task_set_content_converts_to_a_matching_set_or_fails_typed(
+                extra in "[ -~\n]{0,40}",
+                domain in proptest::sample::select(vec!["synthetic", "blockdude", "nonsense"]),
+                honest_digest in any::<bool>(),
+                selection in proptest::option::of(proptest::collection::vec(
+                    proptest::sample::select(vec!["a", "b", "zz"]).prop_map(String::from),
+                    0..3,
+                )),
+            ) {
+                let set = TaskSet::shipped(DomainKind::Synthetic);
+                let content = format!("{}{extra}", set.content);
+                let digest = match (DomainKind::from_name(domain), honest_digest) {
+                    (Some(kind), true) => content_digest(kind, &content),
+                    _ => content_digest(DomainKind::Synthetic, &set.content),
+                };
+                let reference = v1::TaskSetRef {
+                    origin: set.origin.clone(),
+                    content_digest: digest.clone(),
+                    selected_sources: selection.clone().unwrap_or_default(),
+                    has_selection: selection.is_some(),
+                };
+                let wire = v1::TaskSetContent {
+                    domain: domain.to_string(),
+                    origin: set.origin.clone(),
+                    content,
+                    content_digest: digest,
+                };
+                match task_set_from_wire(wire, &reference) {
+                    Ok(rebuilt) => {
+                        prop_assert_eq!(rebuilt.kind.name(), domain);
+                        prop_assert_eq!(rebuilt.selection, selection);
+                    }
+                    Err(error) => {
+                        let typed = matches!(error, ConvertError::Invalid { .. });
+                        prop_assert!(typed, "{}", error);
+                    }
+                }
+            }
+
+            #[test]
+            fn any_bytes_have_a_known_policy_format_or_none(
+                bytes in proptest::collection::vec(any::<u8>(), 0..16),
+            ) {
+                if let Some(format) = policy_format_of(&bytes) {
+                    prop_assert!(bytes.len() >= 8);
+                    prop_assert_eq!(&policy_ref(&bytes).format, format);
+                }
+            }
+
+            #[test]
+            fn worker_names_convert_to_themselves_or_name_the_rule(name in any::<String>()) {
+                match worker_name_from_wire(&name) {
+                    Ok(same) => {
+                        prop_assert_eq!(same, name.as_str());
+                        prop_assert!(name.bytes().all(|b| b.is_ascii_graphic() && b != b'='));
+                    }
+                    Err(error) => {
+                        let typed = matches!(error, ConvertError::Invalid { field: "worker_name", .. });
+                        prop_assert!(typed, "{}", error);
+                    }
+                }
+            }
+        }
     }
 }

@@ -9,7 +9,7 @@ pub enum TokenError {
     #[error("a shared token is required: --token, CURSUS_TOKEN or --token-file")]
     Missing,
     /// The token file cannot be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read token file {path}: {source}")]
     Read {
         /// The file.
         path: PathBuf,
@@ -46,10 +46,14 @@ mod tests {
         );
         assert_eq!(resolve_token(None, Some(&dir)).unwrap(), "secret");
         std::fs::remove_file(&dir).unwrap();
-        assert!(matches!(
-            resolve_token(None, Some(&dir)),
-            Err(TokenError::Read { .. })
-        ));
+        let error = resolve_token(None, Some(&dir)).unwrap_err();
+        assert!(matches!(error, TokenError::Read { .. }));
+        assert!(
+            error
+                .to_string()
+                .starts_with(&format!("cannot read token file {}: ", dir.display())),
+            "{error}"
+        );
         assert!(matches!(
             resolve_token(None, None),
             Err(TokenError::Missing)

@@ -2,7 +2,10 @@
 //! `slots` dedicated threads → stream the result back, one heartbeat loop, and the drain. On
 //! `shutdown` (SIGTERM) the slots stop polling, finish their jobs within the drain grace or hand
 //! them back, and the worker leaves; on `run_finished` it exits (or, with `stay`, waits for the
-//! next run).
+//! next run). When the coordinator says it is stopping (or stops answering), running evaluations
+//! go on, their results are kept if they cannot be delivered ([`crate::kept_results`]), and the
+//! slots keep reconnecting — a restarted coordinator gets this worker back — until the give-up
+//! time passes without an answer ([`crate::contact`]).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -25,7 +28,9 @@ use tracing::{info, warn};
 
 use crate::config::WorkerConfig;
 use crate::connection::{connect, CoordinatorClient};
+use crate::contact::{error_chain, Contact};
 use crate::error::WorkerError;
+use crate::kept_results::{EvaluationKey, KeptResult, KeptResults};
 use crate::policy_store::PolicyStore;
 use crate::session::Session;
 use crate::task_set_store::{TaskSetKey, TaskSetStore};
@@ -49,13 +54,19 @@ struct Shared {
     config: WorkerConfig,
     client: CoordinatorClient,
     session: Session,
+    contact: Arc<Contact>,
+    kept: Mutex<KeptResults>,
     policies: Mutex<PolicyStore>,
     task_sets: Mutex<TaskSetStore>,
     running: Mutex<FxHashSet<String>>,
     evaluations: EvaluationThreads,
     shutdown: CancellationToken,
+    /// The run is over, or the worker failed: every slot stops at once.
     finished: CancellationToken,
 }
+
+/// How long a slot waits before polling again a coordinator that said it is stopping.
+const STOPPING_RETRY: Duration = Duration::from_millis(500);
 
 /// Runs the worker until the run finishes or `shutdown` fires (then drains).
 pub async fn run_worker(
@@ -63,8 +74,19 @@ pub async fn run_worker(
     shutdown: CancellationToken,
 ) -> Result<WorkerExit, WorkerError> {
     let client = connect(&config)?;
+    let contact = Arc::new(Contact::new(
+        config.coordinator.clone(),
+        config.give_up_after,
+    ));
     let shared = Arc::new(Shared {
-        session: Session::new(client.clone(), config.name.clone(), config.slots as u32),
+        session: Session::new(
+            client.clone(),
+            contact.clone(),
+            config.name.clone(),
+            config.slots as u32,
+        ),
+        contact,
+        kept: Mutex::new(KeptResults::new(2 * config.slots)),
         policies: Mutex::new(PolicyStore::new(config.policy_cache_bytes)),
         task_sets: Mutex::new(TaskSetStore::default()),
         running: Mutex::new(FxHashSet::default()),
@@ -139,7 +161,11 @@ async fn heartbeat_loop(shared: Arc<Shared>) {
             running_jobs: running,
         };
         if let Ok(reply) = shared.client.clone().heartbeat(request).await {
-            if !reply.into_inner().known {
+            let reply = reply.into_inner();
+            if !reply.coordinator_stopping {
+                shared.contact.answered();
+            }
+            if !reply.known {
                 info!(worker = %shared.config.name, "the coordinator does not know this worker: registering again");
                 shared.session.invalidate(registration.generation);
             }
@@ -159,10 +185,17 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
         }
         if let Some((worker_id, assignment)) = pending.take() {
             match run_assignment(&shared, &worker_id, assignment).await {
-                AssignmentEnd::Done { next, run_finished } => {
+                AssignmentEnd::Done {
+                    next,
+                    run_finished,
+                    stopping,
+                } => {
                     if run_finished && !shared.config.stay {
-                        shared.finished.cancel();
+                        run_over(&shared);
                         return Ok(handed_back);
+                    }
+                    if stopping {
+                        coordinator_stopping(&shared, slot).await?;
                     }
                     pending = next.map(|assignment| (worker_id, *assignment));
                 }
@@ -187,9 +220,14 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
             Ok(reply) => {
                 backoff = Duration::from_millis(50);
                 let reply = reply.into_inner();
+                if reply.coordinator_stopping {
+                    coordinator_stopping(&shared, slot).await?;
+                    continue;
+                }
+                shared.contact.answered();
                 if reply.run_finished {
                     if !shared.config.stay {
-                        shared.finished.cancel();
+                        run_over(&shared);
                         return Ok(handed_back);
                     }
                     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -200,17 +238,45 @@ async fn slot_loop(shared: Arc<Shared>, slot: usize) -> Result<Vec<String>, Work
                     .map(|assignment| (registration.worker_id.clone(), assignment));
             }
             Err(status) if status.code() == Code::NotFound => {
+                shared.contact.answered();
                 shared.session.invalidate(registration.generation);
             }
             Err(status) => {
+                shared.contact.failed(&status)?;
                 if backoff == Duration::from_millis(50) {
-                    warn!(worker = %shared.config.name, slot, error = %status.message(), "poll failed: retrying");
+                    warn!(worker = %shared.config.name, slot, error = %error_chain(&status), "poll failed: retrying");
                 }
                 tokio::time::sleep(backoff).await;
                 backoff = (backoff * 2).min(Duration::from_secs(1));
             }
         }
     }
+}
+
+/// The run is over: every slot stops (a job still running is not needed any more).
+fn run_over(shared: &Shared) {
+    if !shared.finished.is_cancelled() {
+        info!(worker = %shared.config.name, "the coordinator says the run is finished");
+    }
+    shared.finished.cancel();
+}
+
+/// The coordinator said it is going away before the run is over: wait a little before polling
+/// again (a restarted coordinator answers NOT_FOUND, and the worker registers with it), unless no
+/// coordinator has answered for the give-up time.
+async fn coordinator_stopping(shared: &Shared, slot: usize) -> Result<(), WorkerError> {
+    if slot == 0 {
+        info!(worker = %shared.config.name, kept_results = shared.kept.lock().expect("kept lock").len(), "the coordinator is stopping before the run is over: reconnecting");
+    }
+    shared
+        .contact
+        .check("the coordinator said it is stopping")?;
+    tokio::select! {
+        () = tokio::time::sleep(STOPPING_RETRY) => {}
+        () = shared.shutdown.cancelled() => {}
+        () = shared.finished.cancelled() => {}
+    }
+    Ok(())
 }
 
 /// What a job needs locally, prepared from an assignment.
@@ -251,6 +317,8 @@ enum AssignmentEnd {
         next: Option<Box<v1::Assignment>>,
         /// The run is over.
         run_finished: bool,
+        /// The coordinator is going away before the run is over.
+        stopping: bool,
     },
     /// The drain grace ran out: the job (by id) is handed back.
     HandedBack(String),
@@ -259,6 +327,7 @@ enum AssignmentEnd {
 const NOTHING_NEXT: AssignmentEnd = AssignmentEnd::Done {
     next: None,
     run_finished: false,
+    stopping: false,
 };
 
 /// Runs one assignment to its end.
@@ -269,6 +338,14 @@ async fn run_assignment(
 ) -> AssignmentEnd {
     let job_id = assignment.job_id.clone();
     let run_id = assignment.run_id.clone();
+    let key = EvaluationKey::of(&assignment);
+    let kept = key
+        .as_ref()
+        .and_then(|key| shared.kept.lock().expect("kept lock").take(key));
+    if let (Some(key), Some(kept)) = (key.clone(), kept) {
+        info!(run = %run_id, worker = %shared.config.name, job = %job_id, score = kept.numbers.score, "result kept from an earlier coordinator: sent without evaluating again");
+        return deliver(shared, worker_id, &job_id, key, kept).await;
+    }
     let prepared = match prepare(shared, worker_id, assignment).await {
         Ok(prepared) => prepared,
         Err(PrepareError::Convert(error)) => {
@@ -312,11 +389,14 @@ async fn run_assignment(
         tokio::select! {
             joined = task => Some((joined, prepared)),
             () = drain_over => None,
+            () = shared.finished.cancelled() => None,
         }
     };
     shared.running.lock().expect("running lock").remove(&job_id);
     let Some((joined, prepared)) = evaluation else {
-        info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
+        if !shared.finished.is_cancelled() {
+            info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
+        }
         return AssignmentEnd::HandedBack(job_id);
     };
     let seconds = started.elapsed().as_secs_f64();
@@ -331,17 +411,12 @@ async fn run_assignment(
                 .expect("policy lock")
                 .insert(reference.digest.clone(), child.clone());
             info!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
-            let mut header = numbers.to_header(worker_id, &job_id, reference);
-            if !shared.shutdown.is_cancelled() {
-                header.want_next = true;
-                header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+            let kept = KeptResult { numbers, child };
+            if let Some(key) = key {
+                return deliver(shared, worker_id, &job_id, key, kept).await;
             }
-            if let Some(reply) = submit(shared, header, Some(child)).await {
-                return AssignmentEnd::Done {
-                    next: reply.next_assignment.map(Box::new),
-                    run_finished: reply.run_finished,
-                };
-            }
+            let header = numbers.to_header(worker_id, &job_id, reference);
+            submit(shared, header, Some(kept.child)).await;
         }
         Ok(Err(error)) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
@@ -363,6 +438,43 @@ async fn run_assignment(
         }
     }
     NOTHING_NEXT
+}
+
+/// Sends a finished result (asking for the next job unless draining). If it cannot be delivered,
+/// or the coordinator took it while stopping (its run ended without it), the result is kept for
+/// the coordinator that resumes the run.
+async fn deliver(
+    shared: &Arc<Shared>,
+    worker_id: &str,
+    job_id: &str,
+    key: EvaluationKey,
+    kept: KeptResult,
+) -> AssignmentEnd {
+    let mut header = kept
+        .numbers
+        .to_header(worker_id, job_id, policy_ref(&kept.child));
+    if !shared.shutdown.is_cancelled() {
+        header.want_next = true;
+        header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+    }
+    let reply = submit(shared, header, Some(kept.child.clone())).await;
+    let stopping = reply
+        .as_ref()
+        .is_none_or(|reply| reply.coordinator_stopping);
+    if stopping {
+        info!(worker = %shared.config.name, job = %job_id, "result kept for the coordinator that resumes the run");
+        shared.kept.lock().expect("kept lock").keep(key, kept);
+    } else {
+        shared.contact.answered();
+    }
+    match reply {
+        Some(reply) => AssignmentEnd::Done {
+            next: reply.next_assignment.map(Box::new),
+            run_finished: reply.run_finished,
+            stopping,
+        },
+        None => NOTHING_NEXT,
+    }
 }
 
 async fn prepare(

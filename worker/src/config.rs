@@ -1,5 +1,6 @@
 //! The worker's configuration: flags merged over an optional TOML file (`deny_unknown_fields`,
-//! `version = 1`) into one validated [`WorkerConfig`].
+//! `version = 1`) into one validated [`WorkerConfig`]. Every number is range-checked here, and an
+//! error names the flag (or file field) and the range.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -23,17 +24,21 @@ pub struct WorkerOptions {
     pub tls_ca: Option<PathBuf>,
     /// Server name to check in the coordinator's certificate; default: the URL's host.
     pub tls_domain: Option<String>,
-    /// Evaluations run at once; default 1.
+    /// Evaluations run at once; default 1, at most 256.
     pub slots: Option<usize>,
     /// Name shown in the coordinator's logs; default `<host name>-<pid>`.
     pub name: Option<String>,
-    /// Bytes of recently used policies kept; default 512 MiB.
+    /// Bytes of recently used policies kept; default 512 MiB, from 1 MiB to 1 TiB.
     pub policy_cache_bytes: Option<u64>,
-    /// Seconds a draining worker may finish its jobs before handing them back; default 30.
+    /// Seconds a draining worker may finish its jobs before handing them back; default 30, at
+    /// most 86400.
     pub drain_grace: Option<f64>,
+    /// Seconds without an answer from any coordinator after which the worker gives up (exit 3);
+    /// the clock restarts whenever a coordinator answers. Default 300, from 0.1 to 604800.
+    pub give_up_after: Option<f64>,
     /// Keep serving after a run ends (wait for the next coordinator run); default false.
     pub stay: Option<bool>,
-    /// Largest gRPC message in bytes; default 4 MiB.
+    /// Largest gRPC message in bytes; default 4 MiB, from 2 MiB to 1 GiB.
     pub max_message_bytes: Option<usize>,
 }
 
@@ -103,6 +108,7 @@ impl WorkerOptions {
             name: over.name.or(self.name),
             policy_cache_bytes: over.policy_cache_bytes.or(self.policy_cache_bytes),
             drain_grace: over.drain_grace.or(self.drain_grace),
+            give_up_after: over.give_up_after.or(self.give_up_after),
             stay: over.stay.or(self.stay),
             max_message_bytes: over.max_message_bytes.or(self.max_message_bytes),
         }
@@ -135,6 +141,8 @@ pub struct WorkerConfig {
     pub policy_cache_bytes: u64,
     /// Drain grace period.
     pub drain_grace: Duration,
+    /// How long the worker keeps trying when no coordinator answers.
+    pub give_up_after: Duration,
     /// Keep serving after a run ends.
     pub stay: bool,
     /// Largest gRPC message.
@@ -170,25 +178,41 @@ impl WorkerConfig {
             }
             Err(missing) => return Err(invalid("token", missing.to_string())),
         };
-        let slots = options.slots.unwrap_or(1);
-        if slots == 0 || slots > 1024 {
+        if token.is_empty() || !token.bytes().all(|byte| byte.is_ascii_graphic()) {
             return Err(invalid(
-                "slots",
-                format!("{slots} must be between 1 and 1024"),
+                "token",
+                "must be printable ASCII without white space".into(),
             ));
         }
-        let drain_grace = options.drain_grace.unwrap_or(30.0);
-        if !(drain_grace.is_finite() && drain_grace >= 0.0) {
+        let slots = options.slots.unwrap_or(1);
+        if !(1..=MAX_SLOTS).contains(&slots) {
             return Err(invalid(
-                "drain-grace",
-                format!("{drain_grace} must be a number of seconds >= 0"),
+                "slots",
+                format!("{slots} must be between 1 and {MAX_SLOTS}"),
+            ));
+        }
+        let drain_grace = seconds("drain-grace", options.drain_grace, 30.0, 0.0, 86_400.0)?;
+        let give_up_after = seconds(
+            "give-up-after",
+            options.give_up_after,
+            300.0,
+            0.1,
+            604_800.0,
+        )?;
+        let policy_cache_bytes = options.policy_cache_bytes.unwrap_or(512 << 20);
+        if !(1 << 20..=1 << 40).contains(&policy_cache_bytes) {
+            return Err(invalid(
+                "policy-cache-bytes",
+                format!("{policy_cache_bytes} must be between 1 MiB (1048576) and 1 TiB (1099511627776)"),
             ));
         }
         let max_message_bytes = options.max_message_bytes.unwrap_or(4 << 20);
-        if max_message_bytes < 2 << 20 {
+        if !(2 << 20..=1 << 30).contains(&max_message_bytes) {
             return Err(invalid(
                 "max-message-bytes",
-                format!("{max_message_bytes} is below the minimum of 2 MiB"),
+                format!(
+                    "{max_message_bytes} must be between 2 MiB (2097152) and 1 GiB (1073741824)"
+                ),
             ));
         }
         Ok(WorkerConfig {
@@ -200,11 +224,34 @@ impl WorkerConfig {
             token,
             slots,
             name: options.name.unwrap_or_else(default_worker_name),
-            policy_cache_bytes: options.policy_cache_bytes.unwrap_or(512 << 20),
-            drain_grace: Duration::from_secs_f64(drain_grace),
+            policy_cache_bytes,
+            drain_grace,
+            give_up_after,
             stay: options.stay.unwrap_or(false),
             max_message_bytes,
             poll_wait: Duration::from_secs(2),
+        })
+    }
+}
+
+/// The most evaluation slots (threads) one worker runs.
+pub const MAX_SLOTS: usize = 256;
+
+/// A number of seconds from `value` (or `default`), checked to lie in `min..=max`.
+fn seconds(
+    field: &'static str,
+    value: Option<f64>,
+    default: f64,
+    min: f64,
+    max: f64,
+) -> Result<Duration, WorkerConfigError> {
+    let value = value.unwrap_or(default);
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(WorkerConfigError::Invalid {
+            field,
+            reason: format!("{value} must be a number of seconds from {min} to {max}"),
         })
     }
 }
@@ -262,10 +309,93 @@ mod tests {
     }
 
     #[test]
+    fn every_number_is_range_checked_with_the_field_named() {
+        let base = WorkerOptions {
+            coordinator: Some("http://127.0.0.1:1".into()),
+            ..Default::default()
+        };
+        let error = |options: WorkerOptions| {
+            WorkerConfig::resolve(options, Some("t".into()))
+                .unwrap_err()
+                .to_string()
+        };
+        // 1e20 s used to reach `Duration::from_secs_f64` and panic.
+        for (options, field) in [
+            (
+                WorkerOptions {
+                    drain_grace: Some(1e20),
+                    ..base.clone()
+                },
+                "drain-grace:",
+            ),
+            (
+                WorkerOptions {
+                    drain_grace: Some(-1.0),
+                    ..base.clone()
+                },
+                "drain-grace:",
+            ),
+            (
+                WorkerOptions {
+                    give_up_after: Some(f64::NAN),
+                    ..base.clone()
+                },
+                "give-up-after:",
+            ),
+            (
+                WorkerOptions {
+                    give_up_after: Some(0.0),
+                    ..base.clone()
+                },
+                "give-up-after:",
+            ),
+            (
+                WorkerOptions {
+                    slots: Some(257),
+                    ..base.clone()
+                },
+                "slots:",
+            ),
+            (
+                WorkerOptions {
+                    policy_cache_bytes: Some(1000),
+                    ..base.clone()
+                },
+                "policy-cache-bytes:",
+            ),
+            (
+                WorkerOptions {
+                    max_message_bytes: Some(usize::MAX),
+                    ..base.clone()
+                },
+                "max-message-bytes:",
+            ),
+        ] {
+            let message = error(options);
+            assert!(message.starts_with(field), "{message}");
+        }
+        let config = WorkerConfig::resolve(
+            WorkerOptions {
+                give_up_after: Some(2.5),
+                slots: Some(256),
+                ..base
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert_eq!(config.give_up_after, Duration::from_millis(2500));
+        assert_eq!(config.slots, 256);
+    }
+
+    #[test]
     fn the_file_is_checked_and_flags_win() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("worker.toml");
-        std::fs::write(&path, "version = 1\nslots = 3\nname = \"a\"\n").unwrap();
+        std::fs::write(
+            &path,
+            "version = 1\nslots = 3\nname = \"a\"\ngive_up_after = 7\n",
+        )
+        .unwrap();
         let merged = WorkerOptions::from_file(&path)
             .unwrap()
             .overridden_by(WorkerOptions {
@@ -273,6 +403,7 @@ mod tests {
                 ..Default::default()
             });
         assert_eq!((merged.slots, merged.name.as_deref()), (Some(3), Some("b")));
+        assert_eq!(merged.give_up_after, Some(7.0));
         std::fs::write(&path, "version = 1\nslot = 3\n").unwrap();
         assert!(WorkerOptions::from_file(&path)
             .unwrap_err()

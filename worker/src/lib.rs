@@ -2,21 +2,49 @@
 //! them with `cursus_common::evaluation::evaluate_encoded` on dedicated evaluation threads, and streams the
 //! results back (DESIGN §6, §10).
 //!
+//! # Lifecycle and exit codes
+//!
+//! The worker contract that deployment files rely on (`cursus worker --help` says the same):
+//! - **0**: the coordinator said the run is finished (`run_finished`), or the worker drained
+//!   after SIGTERM/SIGINT (running jobs finished within `--drain-grace` or handed back, then
+//!   left). A worker that arrives while a finished coordinator still lingers learns it too.
+//! - **2**: bad usage or configuration, found at start: a flag or file field out of range, no
+//!   token, an unreadable or unusable `--tls-ca` file.
+//! - **3**: no coordinator could be reached, or none answered, for `--give-up-after` seconds
+//!   (default 300); the clock restarts whenever a coordinator answers. The message names the URL
+//!   and how long the worker tried.
+//! - **4**: refused for good: wrong token, another protocol version, or a TLS handshake that can
+//!   never succeed (the coordinator's certificate is not trusted or not valid for the name, or
+//!   the URL's scheme is not what the coordinator serves: http:// against TLS, https:// against
+//!   plain text).
+//!
+//! A coordinator going away before the run is over (SIGTERM, or its run failed) says
+//! `coordinator_stopping` instead of `run_finished`; a coordinator that simply stops answering
+//! means the same. The worker then keeps running its evaluations, keeps the results it cannot
+//! deliver, keeps reconnecting (within `--give-up-after`), registers with the restarted
+//! coordinator and hands it the kept results when it asks for the same evaluations.
+//!
 //! Layout:
 //! - [`config`]: flags + file → one validated [`WorkerConfig`](config::WorkerConfig).
-//! - [`connection`]: the channel (TLS, message limits) and the token on every call.
+//! - [`connection`]: the channel (TLS, message limits, keep-alive), the CA file check, and the
+//!   token on every call.
+//! - [`contact`]: when a coordinator last answered (the give-up clock), and which failures are
+//!   permanent.
 //! - [`policy_store`]: recently used policies by digest, bounded in bytes (LRU), so a parent the
 //!   worker holds (often its own last child) is not sent again.
 //! - [`task_set_store`]: task sets by digest and selection, fetched once.
+//! - [`kept_results`]: finished results a stopping coordinator could not take, for the next one.
 //! - [`session`]: registration with backoff, re-registration after a coordinator restart.
 //! - [`client_loop`]: the slots' poll → fetch → evaluate → submit loops, the heartbeat, and the
 //!   drain on shutdown (finish or hand back, then leave).
-//! - [`error`]: the worker's error type.
+//! - [`error`]: the worker's error type and its exit codes.
 
 pub mod client_loop;
 pub mod config;
 pub mod connection;
+pub mod contact;
 pub mod error;
+pub mod kept_results;
 pub mod policy_store;
 pub mod session;
 pub mod task_set_store;

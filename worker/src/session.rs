@@ -1,8 +1,9 @@
-//! The worker's registration: registers with backoff until the coordinator answers, and again
-//! after the coordinator says it does not know the worker (it restarted, or declared it dead).
-//! Each registration has a generation so that concurrent slots re-register only once.
+//! The worker's registration: registers with backoff until a coordinator answers (giving up
+//! after the contact's give-up time, or at once on a permanent failure), and again after the
+//! coordinator says it does not know the worker (it restarted, or declared it dead). Each
+//! registration has a generation so that concurrent slots re-register only once.
 
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use cursus_proto::v1;
@@ -12,6 +13,7 @@ use tonic::Code;
 use tracing::{info, warn};
 
 use crate::connection::CoordinatorClient;
+use crate::contact::{error_chain, Contact};
 use crate::error::WorkerError;
 
 /// One registration.
@@ -28,6 +30,7 @@ pub struct Registration {
 /// The current registration, shared by the slots and the heartbeat.
 pub struct Session {
     client: CoordinatorClient,
+    contact: Arc<Contact>,
     name: String,
     slots: u32,
     current: Mutex<Option<Registration>>,
@@ -35,10 +38,11 @@ pub struct Session {
 }
 
 impl Session {
-    /// A session not yet registered.
-    pub fn new(client: CoordinatorClient, name: String, slots: u32) -> Self {
+    /// A session not yet registered; `contact` learns of every answer and failure.
+    pub fn new(client: CoordinatorClient, contact: Arc<Contact>, name: String, slots: u32) -> Self {
         Session {
             client,
+            contact,
             name,
             slots,
             current: Mutex::new(None),
@@ -60,7 +64,8 @@ impl Session {
     }
 
     /// The current registration, registering (with backoff) if there is none. `None` if
-    /// `stop` fires first; an error if the coordinator refuses the worker for good.
+    /// `stop` fires first; an error if the coordinator refuses the worker for good, the
+    /// connection can never succeed, or no coordinator answered for the give-up time.
     pub async fn registration(
         &self,
         stop: &CancellationToken,
@@ -87,6 +92,7 @@ impl Session {
             };
             match reply {
                 Ok(reply) => {
+                    self.contact.answered();
                     let reply = reply.into_inner();
                     if reply.protocol_version != PROTOCOL_VERSION {
                         return Err(WorkerError::Refused(format!(
@@ -118,8 +124,9 @@ impl Session {
                     return Err(WorkerError::Refused(status.message().to_string()));
                 }
                 Err(status) => {
+                    self.contact.failed(&status)?;
                     if !warned {
-                        warn!(worker = %self.name, error = %status.message(), "coordinator not reachable: retrying");
+                        warn!(worker = %self.name, error = %error_chain(&status), "coordinator not reachable: retrying");
                         warned = true;
                     }
                     tokio::select! {

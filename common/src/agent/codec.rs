@@ -805,7 +805,74 @@ mod tests {
         prop_oneof![tiles, rows, opaque]
     }
 
+    /// The payload inside valid encoded bytes.
+    fn payload_of(bytes: &[u8]) -> Vec<u8> {
+        let mut payload = Vec::new();
+        ZlibDecoder::new(&bytes[HEADER_LENGTH..])
+            .read_to_end(&mut payload)
+            .unwrap();
+        payload
+    }
+
+    /// What a decoder may return for any bytes: a typed error that says something, or a policy
+    /// that is the exact content of the bytes (re-encoding it gives the same payload).
+    fn assert_error_or_faithful(bytes: &[u8], decoded: Result<Policy, PolicyCodecError>) {
+        match decoded {
+            Err(error) => assert!(!error.to_string().is_empty()),
+            Ok(policy) => {
+                let again = encode_policy(&policy);
+                assert_eq!(payload_of(&again), payload_of(bytes));
+                assert_eq!(&again[..HEADER_LENGTH], &bytes[..HEADER_LENGTH]);
+            }
+        }
+    }
+
+    /// A payload of `kind` made of random entries: mostly well formed (sorted keys in range),
+    /// sometimes not, so that both the accepting and the refusing paths run.
+    fn arbitrary_payload() -> impl Strategy<Value = (u8, Vec<u8>)> {
+        let entry_length = prop_oneof![Just(TILE_ENTRY_LENGTH), Just(Q_ENTRY_LENGTH)];
+        (
+            1u8..=3,
+            entry_length,
+            0usize..12,
+            any::<bool>(),
+            any::<u32>(),
+            any::<u64>(),
+        )
+            .prop_flat_map(
+                |(kind, entry_length, count, sorted, count_noise, key_offset)| {
+                    proptest::collection::vec(any::<u8>(), count * entry_length).prop_map(
+                        move |mut body| {
+                            if sorted {
+                                // Strictly increasing keys (tile keys within tiling 0).
+                                for (index, entry) in
+                                    body.chunks_exact_mut(entry_length).enumerate()
+                                {
+                                    let key = index as u64 * 977 + (key_offset & 0xff);
+                                    entry[..8].copy_from_slice(&key.to_le_bytes());
+                                    if entry_length == Q_ENTRY_LENGTH {
+                                        entry[8..16].fill(0);
+                                    }
+                                }
+                            }
+                            let declared = if count_noise % 4 == 0 {
+                                count_noise
+                            } else {
+                                count as u32
+                            };
+                            let mut payload = declared.to_le_bytes().to_vec();
+                            payload.extend_from_slice(&(ACTION_COUNT as u32).to_le_bytes());
+                            payload.extend_from_slice(&body);
+                            (kind, payload)
+                        },
+                    )
+                },
+            )
+    }
+
     proptest! {
+        #![proptest_config(crate::tasks::fuzzing::fuzz_config(256))]
+
         #[test]
         fn random_policies_round_trip_bit_for_bit(policy in arbitrary_policy()) {
             let bytes = encode_policy(&policy);
@@ -815,12 +882,34 @@ mod tests {
         }
 
         #[test]
-        fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
-            let _ = decode_policy(&bytes);
+        fn random_bytes_give_a_typed_error_or_their_exact_policy(
+            bytes in proptest::collection::vec(any::<u8>(), 0..400),
+            tag in prop::sample::select(vec![TILE_WEIGHTS_FORMAT_TAG, Q_TABLE_FORMAT_TAG, OPAQUE_FORMAT_TAG, "", "cursus.other.v9"]),
+        ) {
+            assert_error_or_faithful(&bytes, decode_policy(&bytes));
             // The same bytes behind a valid-looking header get past the header checks.
             let mut framed = b"CRSP\x01\x00\x02\x00".to_vec();
             framed.extend_from_slice(&bytes);
-            let _ = decode_policy(&framed);
+            assert_error_or_faithful(&framed, decode_policy(&framed));
+            if let Ok(policy) = decode_tagged_policy(tag, &framed) {
+                prop_assert_eq!(policy_format_tag(&policy), tag);
+            }
+        }
+
+        #[test]
+        fn checksummed_random_payloads_give_a_typed_error_or_their_exact_policy(
+            (kind, payload) in arbitrary_payload(),
+            understate in any::<bool>(),
+        ) {
+            // A correct header and checksum around random content reach the payload rules.
+            let declared = payload.len() as u64 - u64::from(understate && !payload.is_empty());
+            let bytes = assemble(kind, declared, &payload);
+            let decoded = decode_policy(&bytes);
+            if understate && !payload.is_empty() {
+                prop_assert!(decoded.is_err());
+            } else {
+                assert_error_or_faithful(&bytes, decoded);
+            }
         }
 
         #[test]

@@ -81,23 +81,26 @@ pub fn parse_blockdude_file(text: &str, file: &Path) -> Result<Vec<BlockDudeTask
     for (index, raw_line) in text.lines().enumerate() {
         let line_number = index + 1;
         let line = raw_line.trim_end();
-        if line.is_empty() {
-            sections.extend(open_section.take());
-        } else if line.starts_with("# ") || line.starts_with("#\t") {
+        match (LineKind::of(line), open_section.as_mut()) {
+            (LineKind::Blank, _) => sections.extend(open_section.take()),
             // A comment, also between the rows of a map.
-        } else if line.starts_with('[') {
-            sections.extend(open_section.take());
-            open_section = Some(parser.header(line_number, line));
-        } else if let Some(section) = open_section.as_mut() {
-            section.rows.push((line_number, line));
-        } else if line != "#" {
-            parser.error(
+            (LineKind::Comment, _) => {}
+            (LineKind::Header, _) => {
+                sections.extend(open_section.take());
+                open_section = Some(parser.header(line_number, line));
+            }
+            (LineKind::BareHash | LineKind::Text, Some(section)) => {
+                section.rows.push((line_number, line))
+            }
+            // Outside a map's rows, a lone '#' is a comment.
+            (LineKind::BareHash, None) => {}
+            (LineKind::Text, None) => parser.error(
                 line_number,
                 1,
                 "text outside a map: a map starts with a header like '[name] width=W height=H', \
                  and comments start with '# '"
                     .to_string(),
-            );
+            ),
         }
     }
     sections.extend(open_section);
@@ -112,6 +115,57 @@ pub fn parse_blockdude_file(text: &str, file: &Path) -> Result<Vec<BlockDudeTask
         return Err(TaskFileErrors(parser.errors));
     }
     Ok(tasks.into_iter().flatten().collect())
+}
+
+/// What a line is to the parser (trailing whitespace already removed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LineKind {
+    /// Nothing: ends a map's rows.
+    Blank,
+    /// `#` followed by a space or tab: a comment anywhere.
+    Comment,
+    /// Just `#`: a comment outside a map's rows, a one-cell row inside them.
+    BareHash,
+    /// `[` at column 1: a map header.
+    Header,
+    /// Anything else: a row inside a map, an error outside.
+    Text,
+}
+
+impl LineKind {
+    fn of(line: &str) -> Self {
+        if line.is_empty() {
+            LineKind::Blank
+        } else if line.starts_with("# ") || line.starts_with("#\t") {
+            LineKind::Comment
+        } else if line == "#" {
+            LineKind::BareHash
+        } else if line.starts_with('[') {
+            LineKind::Header
+        } else {
+            LineKind::Text
+        }
+    }
+}
+
+/// The first line of `text` that this parser does not skip as blank or a comment (by its own
+/// rule), with its 1-based number, trailing whitespace removed.
+pub fn first_statement(text: &str) -> Option<(usize, &str)> {
+    text.lines()
+        .map(str::trim_end)
+        .enumerate()
+        .find(|(_, line)| {
+            !matches!(
+                LineKind::of(line),
+                LineKind::Blank | LineKind::Comment | LineKind::BareHash
+            )
+        })
+        .map(|(index, line)| (index + 1, line))
+}
+
+/// True if [`first_statement`] is a map header: how `tasks check` recognises the format.
+pub fn opens_as_blockdude_file(text: &str) -> bool {
+    first_statement(text).is_some_and(|(_, line)| LineKind::of(line) == LineKind::Header)
 }
 
 /// The sources of `tasks` in source-number order.
@@ -897,5 +951,177 @@ mod tests {
             [(1, 1), (2, 3), (3, 2), (5, 13), (5, 21), (9, 2)],
             "{found:?}"
         );
+    }
+
+    mod fuzz {
+        //! Property tests: random and mutated map files never make the parser panic; it returns
+        //! maps that keep the format's rules, or errors located inside the text.
+
+        use super::*;
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use proptest::prelude::*;
+
+        /// Checks one parse of `text`: a located error report, or maps that obey the format.
+        fn check(text: &str) {
+            let file = Path::new("fuzz.txt");
+            match parse_blockdude_file(text, file) {
+                Err(errors) => assert_located_in(&errors, text, file),
+                Ok(tasks) => {
+                    let mut names: Vec<&str> =
+                        tasks.iter().map(|task| task.name.as_str()).collect();
+                    names.sort_unstable();
+                    names.dedup();
+                    assert_eq!(names.len(), tasks.len(), "names are unique");
+                    let mut numbers: Vec<usize> = tasks
+                        .iter()
+                        .filter_map(|task| match task.role {
+                            BlockDudeRole::Source(number) => Some(number),
+                            _ => None,
+                        })
+                        .collect();
+                    numbers.sort_unstable();
+                    assert!(numbers.iter().copied().eq(0..numbers.len()), "{numbers:?}");
+                    let targets = tasks.iter().filter(|t| t.role == BlockDudeRole::Target);
+                    assert!(targets.count() <= 1);
+                    for task in &tasks {
+                        let map = &task.map;
+                        assert!(!task.name.is_empty() && !task.name.contains(char::is_whitespace));
+                        assert_eq!(map.name(), task.name);
+                        assert!((1..=MAX_MAP_SIDE).contains(&map.width()));
+                        assert!((1..=MAX_MAP_SIDE).contains(&map.height()));
+                        assert_eq!(map.check_state(map.initial_state()), Ok(()));
+                        let rendered = map.render(map.initial_state());
+                        assert_eq!(rendered.lines().count(), map.height());
+                        assert!(rendered
+                            .lines()
+                            .all(|row| row.chars().count() == map.width()));
+                    }
+                }
+            }
+        }
+
+        /// One line of a would-be map file: headers, rows, comments, blanks and noise.
+        fn line() -> impl Strategy<Value = String> {
+            let name = prop_oneof![
+                Just("a".to_string()),
+                Just("b".to_string()),
+                "[a-z_0-9]{0,4}",
+                Just("x y".to_string()),
+            ];
+            let side = prop_oneof![1usize..6, Just(0), Just(255), Just(256), Just(usize::MAX)]
+                .prop_map(|side| side.to_string());
+            let field = prop_oneof![
+                side.clone().prop_map(|w| format!("width={w}")),
+                side.prop_map(|h| format!("height={h}")),
+                (0usize..4).prop_map(|n| format!("role=source {n}")),
+                Just("role=target".to_string()),
+                Just("role=source".to_string()),
+                Just("role=boss".to_string()),
+                Just("colour=red".to_string()),
+                Just("width=".to_string()),
+                "[a-z=0-9]{1,6}",
+            ];
+            let header = (name, prop::collection::vec(field, 0..5), any::<bool>()).prop_map(
+                |(name, fields, closed)| {
+                    let close = if closed { "]" } else { "" };
+                    format!("[{name}{close} {}", fields.join(" "))
+                },
+            );
+            prop_oneof![
+                4 => header,
+                8 => "[.#BE<>]{0,6}",
+                1 => "[.#BEX<>é]{0,6}",
+                1 => Just(String::new()),
+                1 => Just("#".to_string()),
+                1 => "# [ -~]{0,8}",
+                1 => "#\t[ -~]{0,8}",
+                1 => "#[ -~]{0,8}",
+                1 => "[ \t]{1,3}",
+                1 => any::<String>(),
+            ]
+        }
+
+        /// A valid map file of up to three maps, each `width` × `height` with one agent and one
+        /// exit at different cells and random bricks, blocks and empty cells elsewhere.
+        fn valid_file() -> impl Strategy<Value = String> {
+            let sides = (1usize..7, 1usize..5).prop_filter("two cells", |(w, h)| w * h >= 2);
+            let map = sides.prop_flat_map(|(width, height)| {
+                let cells = width * height;
+                (
+                    Just((width, height)),
+                    prop::collection::vec(prop::sample::select(vec!['.', '#', 'B']), cells),
+                    0..cells,
+                    0..cells,
+                    any::<bool>(),
+                )
+                    .prop_filter("agent and exit differ", |(_, _, agent, exit, _)| {
+                        agent != exit
+                    })
+            });
+            prop::collection::vec(map, 1..4).prop_map(|maps| {
+                let mut text = String::new();
+                for (index, ((width, height), mut symbols, agent, exit, east)) in
+                    maps.into_iter().enumerate()
+                {
+                    symbols[agent] = if east { '>' } else { '<' };
+                    symbols[exit] = 'E';
+                    let role = if index == 0 { "role=target" } else { "" };
+                    text.push_str(&format!(
+                        "[m{index}] width={width} height={height} {role}\n"
+                    ));
+                    for row in symbols.chunks(width) {
+                        text.extend(row);
+                        text.push('\n');
+                    }
+                    text.push('\n');
+                }
+                text
+            })
+        }
+
+        proptest! {
+            #![proptest_config(fuzz_config(256))]
+
+            #[test]
+            fn random_lines_give_maps_or_located_errors(
+                lines in prop::collection::vec(line(), 0..24),
+                crlf in any::<bool>(),
+            ) {
+                check(&lines.join(if crlf { "\r\n" } else { "\n" }));
+            }
+
+            #[test]
+            fn valid_files_parse_and_render_back(text in valid_file()) {
+                let tasks = parse_blockdude_file(&text, Path::new("fuzz.txt"));
+                let tasks = tasks.unwrap_or_else(|errors| panic!("{errors}\n{text}"));
+                let rendered: String = tasks
+                    .iter()
+                    .map(|task| {
+                        let map = &task.map;
+                        let role = if task.role == BlockDudeRole::Target { "role=target" } else { "" };
+                        format!(
+                            "[{}] width={} height={} {role}\n{}\n",
+                            task.name,
+                            map.width(),
+                            map.height(),
+                            map.render(map.initial_state())
+                        )
+                    })
+                    .collect();
+                prop_assert_eq!(rendered, text);
+            }
+
+            #[test]
+            fn mutated_valid_files_give_maps_or_located_errors(
+                text in valid_file(),
+                position in any::<prop::sample::Index>(),
+                replacement in prop::sample::select(vec!["", "X", "#", "\n", " ", "]", "B", "<", "9", "é"]),
+            ) {
+                let mut characters: Vec<char> = text.chars().collect();
+                let at = position.index(characters.len());
+                characters.splice(at..=at, replacement.chars());
+                check(&characters.into_iter().collect::<String>());
+            }
+        }
     }
 }

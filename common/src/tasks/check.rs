@@ -7,14 +7,13 @@ use std::sync::Arc;
 use crate::env::blockdude::{BlockDude, DEFAULT_MAX_STEPS};
 use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
 use crate::env::Environment;
-use crate::synthetic::parse_synthetic_file;
-use crate::tasks::blockdude_file::{parse_blockdude_file, BlockDudeRole};
+use crate::synthetic::{opens_as_synthetic_file, parse_synthetic_file};
+use crate::tasks::blockdude_file::{
+    self, opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole,
+};
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
-use crate::tasks::keycorridor_file::parse_keycorridor_file;
-use crate::tasks::solver::{minimum_steps, SolveOutcome};
-
-/// The most states the solver explores per task before giving up.
-pub const SOLVER_STATE_LIMIT: usize = 20_000_000;
+use crate::tasks::keycorridor_file::{self, opens_as_keycorridor_file, parse_keycorridor_file};
+use crate::tasks::solver::{minimum_steps, SolveOutcome, SolverLimits};
 
 /// The formats `tasks check` understands, told apart by their first statement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,20 +27,18 @@ pub enum TaskFileKind {
 }
 
 impl TaskFileKind {
-    /// The format of `text`, from its first line that is neither blank nor a comment.
+    /// The format of `text`: the one whose parser, skipping blank lines and comments by its own
+    /// rule, finds its opening statement first (a `[name]` header, a KeyCorridor statement, or
+    /// `sources`). The formats' openings differ, so at most one matches.
     pub fn detect(text: &str) -> Option<Self> {
-        let first = text
-            .lines()
-            .map(str::trim)
-            .find(|line| !line.is_empty() && !line.starts_with("# ") && *line != "#")?;
-        let word = first.split_whitespace().next()?;
-        match word {
-            _ if first.starts_with('[') => Some(TaskFileKind::BlockDude),
-            "sources" => Some(TaskFileKind::Synthetic),
-            "source" | "target" | "target_training_seeds" | "target_test_seeds" => {
-                Some(TaskFileKind::KeyCorridor)
-            }
-            _ => None,
+        if opens_as_blockdude_file(text) {
+            Some(TaskFileKind::BlockDude)
+        } else if opens_as_keycorridor_file(text) {
+            Some(TaskFileKind::KeyCorridor)
+        } else if opens_as_synthetic_file(text) {
+            Some(TaskFileKind::Synthetic)
+        } else {
+            None
         }
     }
 }
@@ -59,21 +56,21 @@ pub struct CheckedTask {
     pub solution: Option<SolveOutcome>,
 }
 
-/// Parses and solves every task of one file; every parse error is returned, located.
-pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskFileErrors> {
-    let located = |reason: String| {
+/// Parses and solves every task of one file, each search within `limits`; every parse error is
+/// returned, located.
+pub fn check_file(
+    path: &Path,
+    limits: SolverLimits,
+) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskFileErrors> {
+    let text = std::fs::read_to_string(path).map_err(|error| {
         TaskFileErrors(vec![TaskFileError {
             file: path.to_path_buf(),
             line: 1,
             column: 1,
-            reason,
+            reason: format!("cannot read the file: {error}"),
         }])
-    };
-    let text = std::fs::read_to_string(path)
-        .map_err(|error| located(format!("cannot read the file: {error}")))?;
-    let kind = TaskFileKind::detect(&text).ok_or_else(|| {
-        located("unknown task-file format: expected a Block Dude map header `[name] ...`, a KeyCorridor `source`/`target` statement, or a synthetic `sources` line".into())
     })?;
+    let kind = TaskFileKind::detect(&text).ok_or_else(|| unknown_format(path, &text))?;
     let tasks = match kind {
         TaskFileKind::BlockDude => parse_blockdude_file(&text, path)?
             .into_iter()
@@ -88,7 +85,7 @@ pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskF
                         BlockDudeRole::Unassigned => "spare".into(),
                     },
                     size: format!("{}x{}", map.width(), map.height()),
-                    solution: Some(minimum_steps(&mut env, 0, SOLVER_STATE_LIMIT)),
+                    solution: Some(minimum_steps(&mut env, 0, limits)),
                 }
             })
             .collect(),
@@ -109,7 +106,7 @@ pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskF
                         name: format!("{name} seed {seed}"),
                         role: role.to_string(),
                         size: format!("{width}x{height}"),
-                        solution: Some(minimum_steps(&mut env, seed, SOLVER_STATE_LIMIT)),
+                        solution: Some(minimum_steps(&mut env, seed, limits)),
                     });
                 };
             for (index, source) in set.sources.iter().enumerate() {
@@ -158,9 +155,69 @@ pub fn check_file(path: &Path) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskF
     Ok((kind, tasks))
 }
 
+/// The error of a file no format recognises: what each parser finds first, located at the
+/// earlier of the two.
+fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
+    let shorten = |line: &str| -> String {
+        let mut short: String = line.chars().take(40).collect();
+        if short.len() < line.len() {
+            short.push('…');
+        }
+        short
+    };
+    // Block Dude comments are `# `, `#<TAB>` and `#`; the other two formats skip anything after
+    // a `#`, so they share one first word.
+    let blockdude = blockdude_file::first_statement(text);
+    let keyword = keycorridor_file::first_word(text);
+    let (line, column) = match (blockdude, keyword) {
+        (Some((line, _)), Some((word_line, column, _))) if word_line <= line => (word_line, column),
+        (Some((line, _)), _) => (line, 1),
+        (None, Some((line, column, _))) => (line, column),
+        (None, None) => (1, 1),
+    };
+    let reason = match (blockdude, keyword) {
+        (None, None) => "unknown task-file format: the file has only blank lines and comments; \
+                         expected a Block Dude map header `[name] width=W height=H`, a KeyCorridor \
+                         `source`/`target` statement, or a synthetic `sources` line"
+            .to_string(),
+        _ => {
+            let as_blockdude = match blockdude {
+                Some((line, text)) => format!(
+                    "as Block Dude maps, line {line} `{}` is not a map header `[name] ...` at column 1",
+                    shorten(text)
+                ),
+                None => "as Block Dude maps, it has no map header".to_string(),
+            };
+            let as_others = match keyword {
+                Some((line, _, word)) => format!(
+                    "as a KeyCorridor or synthetic task set, its first word `{}` (line {line}) is \
+                     neither a KeyCorridor statement ({}) nor `sources`",
+                    shorten(word),
+                    keycorridor_file::STATEMENT_KEYWORDS.join(", ")
+                ),
+                None => "as a KeyCorridor or synthetic task set, it has no statement".to_string(),
+            };
+            format!("unknown task-file format: {as_blockdude}; {as_others}")
+        }
+    };
+    TaskFileErrors(vec![TaskFileError {
+        file: path.to_path_buf(),
+        line,
+        column,
+        reason,
+    }])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tasks::solver::SolverLimit;
+
+    fn check_file_with_defaults(
+        path: &Path,
+    ) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskFileErrors> {
+        check_file(path, SolverLimits::default())
+    }
 
     #[test]
     fn formats_are_detected() {
@@ -180,16 +237,168 @@ mod tests {
     }
 
     #[test]
+    fn detection_skips_comments_as_each_parser_does() {
+        // KeyCorridor and synthetic files: `#` starts a comment anywhere, `#x` included.
+        let keycorridor = "#x comment\n  # indented\nsource S3R1 room_size 3 num_rows 1 seeds 1\n";
+        assert_eq!(
+            TaskFileKind::detect(keycorridor),
+            Some(TaskFileKind::KeyCorridor)
+        );
+        assert_eq!(
+            TaskFileKind::detect("#!synthetic\nsources a b\n"),
+            Some(TaskFileKind::Synthetic)
+        );
+        // Block Dude: `# `, `#<TAB>` and a lone `#` are comments; the header is at column 1.
+        assert_eq!(
+            TaskFileKind::detect("#\tmaps\n#\n[pit] width=1 height=1\n"),
+            Some(TaskFileKind::BlockDude)
+        );
+        // `#x` is not a Block Dude comment (the parser reports it as text outside a map), and an
+        // indented header is not a header.
+        assert_eq!(TaskFileKind::detect("#x\n[pit] width=1 height=1\n"), None);
+        assert_eq!(TaskFileKind::detect("  [pit] width=1 height=1\n"), None);
+    }
+
+    #[test]
+    fn an_unknown_format_is_located_at_what_each_parser_reads_first() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.txt");
+        std::fs::write(&path, "# maps\n#x\n[pit] width=2 height=1\n<E\n").unwrap();
+        let errors = check_file_with_defaults(&path).unwrap_err().0;
+        assert_eq!((errors.len(), errors[0].line, errors[0].column), (1, 2, 1));
+        assert!(
+            errors[0].reason.contains("line 2 `#x` is not a map header")
+                && errors[0].reason.contains("first word `[pit]` (line 3)"),
+            "{}",
+            errors[0].reason
+        );
+        std::fs::write(&path, "# only a comment\n\n").unwrap();
+        let errors = check_file_with_defaults(&path).unwrap_err().0;
+        assert!(errors[0].reason.contains("only blank lines and comments"));
+    }
+
+    #[test]
+    fn the_solver_limits_reach_every_task() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks");
+        let limits = SolverLimits {
+            max_states: 3,
+            max_memory: usize::MAX,
+        };
+        let (_, tasks) = check_file(&root.join("blockdude-maps.txt"), limits).unwrap();
+        let pit = tasks.iter().find(|task| task.name == "pit").unwrap();
+        assert!(
+            matches!(
+                pit.solution,
+                Some(SolveOutcome::LimitReached {
+                    states_explored: 3,
+                    limit: SolverLimit::States,
+                    ..
+                })
+            ),
+            "{:?}",
+            pit.solution
+        );
+    }
+
+    mod fuzz {
+        //! Detection and the parsers agree: a file is detected as a format exactly when that
+        //! format's parser accepts how the file opens.
+
+        use super::*;
+        use crate::tasks::fuzzing::fuzz_config;
+        use proptest::prelude::*;
+
+        /// True if `kind`'s parser reads the file's first statement as its own opening: it
+        /// reports no "this is not how the format starts" error there.
+        fn parser_accepts_opening(kind: TaskFileKind, text: &str) -> bool {
+            let file = Path::new("fuzz.txt");
+            let (errors, opening_error) = match kind {
+                TaskFileKind::BlockDude => {
+                    (parse_blockdude_file(text, file).err(), "text outside a map")
+                }
+                TaskFileKind::KeyCorridor => (
+                    parse_keycorridor_file(text, file).err(),
+                    "unknown statement",
+                ),
+                TaskFileKind::Synthetic => (
+                    parse_synthetic_file(text, file).err(),
+                    "the first directive must be",
+                ),
+            };
+            let has_statement = match kind {
+                TaskFileKind::BlockDude => blockdude_file::first_statement(text).is_some(),
+                _ => keycorridor_file::first_word(text).is_some(),
+            };
+            let first_line = match kind {
+                TaskFileKind::BlockDude => blockdude_file::first_statement(text).map(|(l, _)| l),
+                _ => keycorridor_file::first_word(text).map(|(l, _, _)| l),
+            };
+            has_statement
+                && !errors.is_some_and(|errors| {
+                    errors.0.iter().any(|error| {
+                        Some(error.line) == first_line && error.reason.starts_with(opening_error)
+                    })
+                })
+        }
+
+        fn line() -> impl Strategy<Value = String> {
+            prop::sample::select(vec![
+                "",
+                "   ",
+                "#",
+                "# comment",
+                "#\tcomment",
+                "#x",
+                "  # indented",
+                "\t#",
+                "#[a]",
+                "[a] width=1 height=1",
+                " [a] width=1 height=1",
+                "[b] width=2 height=1",
+                "<E",
+                "source S3R1 room_size 3 num_rows 1 seeds 1",
+                "target S4R3 room_size 4 num_rows 3",
+                "target_test_seeds 5",
+                "sources a b",
+                "  sources a",
+                "sources",
+                "bogus",
+                "noise 1",
+            ])
+            .prop_map(str::to_string)
+        }
+
+        proptest! {
+            #![proptest_config(fuzz_config(512))]
+
+            #[test]
+            fn a_file_is_detected_as_the_format_whose_parser_accepts_its_opening(
+                lines in prop::collection::vec(line(), 0..6),
+            ) {
+                let text = lines.join("\n");
+                let detected = TaskFileKind::detect(&text);
+                for kind in [TaskFileKind::BlockDude, TaskFileKind::KeyCorridor, TaskFileKind::Synthetic] {
+                    prop_assert_eq!(
+                        parser_accepts_opening(kind, &text),
+                        detected == Some(kind),
+                        "{:?} on {:?}", kind, text
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn shipped_files_check_and_solve() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks");
-        let (kind, tasks) = check_file(&root.join("blockdude-maps.txt")).unwrap();
+        let (kind, tasks) = check_file_with_defaults(&root.join("blockdude-maps.txt")).unwrap();
         assert_eq!((kind, tasks.len()), (TaskFileKind::BlockDude, 36));
         let pit = tasks.iter().find(|task| task.name == "pit").unwrap();
         assert_eq!(
             pit.solution.as_ref().and_then(SolveOutcome::steps),
             Some(10)
         );
-        let (kind, tasks) = check_file(&root.join("keycorridor.txt")).unwrap();
+        let (kind, tasks) = check_file_with_defaults(&root.join("keycorridor.txt")).unwrap();
         assert_eq!(
             (kind, tasks.len()),
             (TaskFileKind::KeyCorridor, 15 + 5 + 15)
@@ -203,14 +412,14 @@ mod tests {
 
     #[test]
     fn unreadable_and_unknown_files_are_located_errors() {
-        let errors = check_file(Path::new("/no/such/file")).unwrap_err();
+        let errors = check_file_with_defaults(Path::new("/no/such/file")).unwrap_err();
         assert!(errors
             .to_string()
             .starts_with("/no/such/file:1:1: cannot read the file"));
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("x.txt");
         std::fs::write(&path, "bogus\n").unwrap();
-        assert!(check_file(&path)
+        assert!(check_file_with_defaults(&path)
             .unwrap_err()
             .to_string()
             .contains("unknown task-file format"));

@@ -87,6 +87,29 @@ pub fn parse_keycorridor_file(
     parser.finish(line_count.max(1))
 }
 
+/// The statements of the format, by their first word.
+pub const STATEMENT_KEYWORDS: [&str; 4] = [
+    "source",
+    "target",
+    "target_training_seeds",
+    "target_test_seeds",
+];
+
+/// The first word of `text` outside comments (by the parser's own tokenizer), with its 1-based
+/// line and column.
+pub fn first_word(text: &str) -> Option<(usize, usize, &str)> {
+    text.lines().enumerate().find_map(|(index, line)| {
+        tokenize(line)
+            .first()
+            .map(|token| (index + 1, token.column, token.text))
+    })
+}
+
+/// True if [`first_word`] is a statement keyword of this format: how `tasks check` recognises it.
+pub fn opens_as_keycorridor_file(text: &str) -> bool {
+    first_word(text).is_some_and(|(_, _, word)| STATEMENT_KEYWORDS.contains(&word))
+}
+
 /// A whitespace-separated word with its 1-based column.
 #[derive(Debug, Clone, Copy)]
 struct Token<'a> {
@@ -606,5 +629,126 @@ target_training_seeds
                 .len(),
             5
         );
+    }
+
+    mod fuzz {
+        //! Property tests: random and mutated task-set files never make the parser panic; it
+        //! returns task sets that keep the format's rules, or errors located inside the text.
+        //! The layouts of every size the parser accepts generate without panicking.
+
+        use super::*;
+        use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+        use crate::env::Environment;
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use proptest::prelude::*;
+
+        fn distinct(seeds: &[u64]) -> bool {
+            let mut sorted = seeds.to_vec();
+            sorted.sort_unstable();
+            sorted.dedup();
+            sorted.len() == seeds.len()
+        }
+
+        fn check(text: &str) {
+            let file = Path::new("fuzz.txt");
+            match parse_keycorridor_file(text, file) {
+                Err(errors) => assert_located_in(&errors, text, file),
+                Ok(set) => {
+                    assert!(!set.sources.is_empty());
+                    let classes = set
+                        .sources
+                        .iter()
+                        .map(|source| (source.room_size, source.num_rows, &source.layout_seeds))
+                        .chain(std::iter::once((
+                            set.target_room_size,
+                            set.target_num_rows,
+                            &set.target_training_seeds,
+                        )));
+                    for (room_size, num_rows, seeds) in classes {
+                        assert!((MIN_ROOM_SIZE..=MAX_ROOM_SIZE).contains(&room_size));
+                        assert!((1..=MAX_NUM_ROWS).contains(&num_rows));
+                        assert!(!seeds.is_empty() && distinct(seeds), "{seeds:?}");
+                    }
+                    assert!(!set.target_test_seeds.is_empty() && distinct(&set.target_test_seeds));
+                    assert!(set
+                        .target_test_seeds
+                        .iter()
+                        .all(|seed| !set.target_training_seeds.contains(seed)));
+                    let mut names: Vec<&str> = set
+                        .sources
+                        .iter()
+                        .map(|source| source.name.as_str())
+                        .collect();
+                    names.push(&set.target_name);
+                    names.sort_unstable();
+                    names.dedup();
+                    assert_eq!(names.len(), set.sources.len() + 1, "names are unique");
+                }
+            }
+        }
+
+        fn token() -> impl Strategy<Value = String> {
+            prop_oneof![
+                4 => prop::sample::select(vec![
+                    "source", "target", "target_training_seeds", "target_test_seeds",
+                    "room_size", "num_rows", "seeds", "S3R1", "S4R3", "#", "#x", "-1", "0", "3",
+                    "4", "32", "33", "8", "9", "18446744073709551615", "18446744073709551616",
+                    "1e3", "é",
+                ])
+                .prop_map(str::to_string),
+                1 => (0u64..20).prop_map(|seed| seed.to_string()),
+                1 => "[ -~]{1,5}",
+            ]
+        }
+
+        fn line() -> impl Strategy<Value = String> {
+            prop_oneof![
+                6 => prop::collection::vec(token(), 0..10).prop_map(|tokens| tokens.join(" ")),
+                1 => (MIN_ROOM_SIZE..=MAX_ROOM_SIZE + 1, 0..=MAX_NUM_ROWS + 1, 0u64..5)
+                    .prop_map(|(size, rows, seed)| {
+                        format!("source S{size}R{rows} room_size {size} num_rows {rows} seeds {seed}")
+                    }),
+                1 => "[ \t]{0,3}#[ -~]{0,8}",
+                1 => any::<String>(),
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(fuzz_config(256))]
+
+            #[test]
+            fn random_lines_give_task_sets_or_located_errors(
+                lines in prop::collection::vec(line(), 0..12),
+                crlf in any::<bool>(),
+            ) {
+                check(&lines.join(if crlf { "\r\n" } else { "\n" }));
+            }
+
+            #[test]
+            fn mutated_valid_files_give_task_sets_or_located_errors(
+                position in any::<prop::sample::Index>(),
+                replacement in prop::sample::select(vec!["", "#", "\n", " ", "9", "x", "é", "-"]),
+            ) {
+                let mut characters: Vec<char> = VALID.chars().collect();
+                let at = position.index(characters.len());
+                characters.splice(at..=at, replacement.chars());
+                check(&characters.into_iter().collect::<String>());
+            }
+        }
+
+        proptest! {
+            #![proptest_config(fuzz_config(32))]
+
+            #[test]
+            fn every_accepted_size_generates_its_layouts(
+                room_size in MIN_ROOM_SIZE..=MAX_ROOM_SIZE,
+                num_rows in 1..=MAX_NUM_ROWS,
+                seed in any::<u64>(),
+            ) {
+                let mut env = KeyCorridor::new(KeyCorridorConfig { room_size, num_rows, max_steps: 400 });
+                env.reset(seed);
+                prop_assert!(!env.is_terminal(), "the start is not the exit");
+            }
+        }
     }
 }

@@ -5,7 +5,14 @@
 //! states are not expanded. The environment's step cap plays no part (restoring a state restarts
 //! the episode's step counter), so a minimum larger than the cap means the task cannot be solved
 //! within one episode — callers compare the two. Works for any deterministic [`Environment`].
+//!
+//! The search is bounded ([`SolverLimits`]): it stops after discovering `max_states` distinct
+//! states, or when its estimate of the memory the discovered states take reaches `max_memory`
+//! bytes (see [`state_footprint`]), whichever comes first. A 255 × 255 Block Dude map with thousands of
+//! blocks has states of tens of KiB, so the memory bound is the one that stops it.
 
+use crate::env::blockdude::BlockDudeState;
+use crate::env::keycorridor::KeyCorridorState;
 use crate::env::Environment;
 use rustc_hash::FxHashSet;
 
@@ -19,8 +26,48 @@ pub enum SolveOutcome {
     },
     /// Every reachable state was visited and none is terminal.
     Unsolvable { states_explored: usize },
-    /// The search stopped after discovering `state_limit` distinct states.
-    LimitReached { states_explored: usize },
+    /// The search stopped at one of its [`SolverLimits`] after discovering `states_explored`
+    /// distinct states, taking about `memory_bytes`.
+    LimitReached {
+        states_explored: usize,
+        memory_bytes: usize,
+        limit: SolverLimit,
+    },
+}
+
+/// Which bound stopped a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolverLimit {
+    /// [`SolverLimits::max_states`].
+    States,
+    /// [`SolverLimits::max_memory`].
+    Memory,
+}
+
+/// The bounds of one search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolverLimits {
+    /// The most distinct states discovered (the start included).
+    pub max_states: usize,
+    /// The most bytes the discovered states may take, as estimated by [`state_footprint`].
+    pub max_memory: usize,
+}
+
+impl SolverLimits {
+    /// 20 M states.
+    pub const DEFAULT_MAX_STATES: usize = 20_000_000;
+    /// 512 MiB.
+    pub const DEFAULT_MAX_MEMORY: usize = 512 << 20;
+}
+
+impl Default for SolverLimits {
+    /// [`SolverLimits::DEFAULT_MAX_STATES`] and [`SolverLimits::DEFAULT_MAX_MEMORY`].
+    fn default() -> Self {
+        Self {
+            max_states: Self::DEFAULT_MAX_STATES,
+            max_memory: Self::DEFAULT_MAX_MEMORY,
+        }
+    }
 }
 
 impl SolveOutcome {
@@ -39,14 +86,52 @@ impl SolveOutcome {
                 states_explored, ..
             }
             | SolveOutcome::Unsolvable { states_explored }
-            | SolveOutcome::LimitReached { states_explored } => states_explored,
+            | SolveOutcome::LimitReached {
+                states_explored, ..
+            } => states_explored,
         }
     }
 }
 
-/// Breadth-first search for the fewest steps from `reset(seed)` to a terminal state, discovering
-/// at most `state_limit` distinct states. Leaves `env` in an arbitrary state; reset it afterwards.
-pub fn minimum_steps<E: Environment>(env: &mut E, seed: u64, state_limit: usize) -> SolveOutcome {
+/// The heap bytes a state owns besides its inline size (what the memory bound counts).
+pub trait HeapSize {
+    /// Bytes owned on the heap.
+    fn heap_bytes(&self) -> usize;
+}
+
+impl HeapSize for BlockDudeState {
+    /// The block list: two bytes per block.
+    fn heap_bytes(&self) -> usize {
+        2 * self.blocks().len()
+    }
+}
+
+impl HeapSize for KeyCorridorState {
+    fn heap_bytes(&self) -> usize {
+        0
+    }
+}
+
+impl HeapSize for usize {
+    fn heap_bytes(&self) -> usize {
+        0
+    }
+}
+
+/// The bytes one discovered state is charged: three times its inline and heap size — one copy in
+/// the seen set, one in a frontier layer, and the slack of both (the hash set's free slots, the
+/// frontier copy's spare capacity, up to its size again).
+pub fn state_footprint<S: HeapSize>(state: &S) -> usize {
+    3 * (std::mem::size_of::<S>() + state.heap_bytes())
+}
+
+/// Breadth-first search for the fewest steps from `reset(seed)` to a terminal state, within
+/// `limits`. Leaves `env` in an arbitrary state; reset it afterwards.
+pub fn minimum_steps<E>(env: &mut E, seed: u64, limits: SolverLimits) -> SolveOutcome
+where
+    E: Environment,
+    E::State: HeapSize,
+{
     env.reset(seed);
     if env.is_terminal() {
         return SolveOutcome::Solved {
@@ -55,6 +140,7 @@ pub fn minimum_steps<E: Environment>(env: &mut E, seed: u64, state_limit: usize)
         };
     }
     let start = env.state();
+    let mut memory = state_footprint(&start);
     let mut seen: FxHashSet<E::State> = FxHashSet::default();
     seen.insert(start.clone());
     let mut layer = vec![start];
@@ -70,11 +156,22 @@ pub fn minimum_steps<E: Environment>(env: &mut E, seed: u64, state_limit: usize)
                 if seen.contains(&successor) {
                     continue;
                 }
-                if seen.len() >= state_limit {
+                let footprint = state_footprint(&successor);
+                let limit = if seen.len() >= limits.max_states {
+                    Some(SolverLimit::States)
+                } else if memory.saturating_add(footprint) > limits.max_memory {
+                    Some(SolverLimit::Memory)
+                } else {
+                    None
+                };
+                if let Some(limit) = limit {
                     return SolveOutcome::LimitReached {
                         states_explored: seen.len(),
+                        memory_bytes: memory,
+                        limit,
                     };
                 }
+                memory += footprint;
                 let terminal = env.is_terminal();
                 seen.insert(successor.clone());
                 if terminal {
@@ -106,7 +203,11 @@ mod tests {
 
     fn solve(task: BlockDudeTask, state_limit: usize) -> SolveOutcome {
         let mut env = BlockDude::new(Arc::new(task.map), DEFAULT_MAX_STEPS);
-        minimum_steps(&mut env, 0, state_limit)
+        let limits = SolverLimits {
+            max_states: state_limit,
+            max_memory: usize::MAX,
+        };
+        minimum_steps(&mut env, 0, limits)
     }
 
     fn shipped(name: &str) -> BlockDudeTask {
@@ -163,17 +264,92 @@ mod tests {
 
     #[test]
     fn the_search_stops_at_the_state_limit() {
-        assert_eq!(
-            solve(shipped("pit"), 10),
-            SolveOutcome::LimitReached {
-                states_explored: 10
-            }
-        );
+        let SolveOutcome::LimitReached {
+            states_explored,
+            memory_bytes,
+            limit,
+        } = solve(shipped("pit"), 10)
+        else {
+            panic!("pit needs more than 10 states");
+        };
+        assert_eq!((states_explored, limit), (10, SolverLimit::States));
+        // pit has one block: every state has the same footprint.
+        let footprint = state_footprint(shipped("pit").map.initial_state());
+        assert_eq!(memory_bytes, 10 * footprint);
         assert_eq!(
             solve(shipped("pit"), 55).steps(),
             Some(10),
             "pit needs 55 states"
         );
+    }
+
+    #[test]
+    fn the_search_stops_at_the_memory_limit() {
+        // A usize state owns nothing on the heap: 3 × 8 = 24 bytes each. From 2 (24 bytes), depth
+        // 1 discovers 1, 3 and 0 (96 bytes); depth 2 finds 4 next, which would make 120 > 96.
+        let mut corridor = Corridor {
+            start: 2,
+            goal: 7,
+            position: 0,
+        };
+        assert_eq!(state_footprint(&0usize), 24);
+        let limits = SolverLimits {
+            max_states: 1_000,
+            max_memory: 96,
+        };
+        assert_eq!(
+            minimum_steps(&mut corridor, 0, limits),
+            SolveOutcome::LimitReached {
+                states_explored: 4,
+                memory_bytes: 96,
+                limit: SolverLimit::Memory
+            }
+        );
+    }
+
+    #[test]
+    fn a_huge_map_with_thousands_of_blocks_stops_at_the_memory_limit_quickly() {
+        // 255 × 255, a brick floor, 16 000 blocks in the air above it, the agent far from the
+        // exit: every state holds 16 000 block positions (32 000 heap bytes), so 8 MiB hold
+        // fewer than 100 states.
+        let mut text = String::from("[huge] width=255 height=255\n");
+        let mut blocks = 0;
+        for row in 0..255 {
+            let line: String = (0..255)
+                .map(|x| match (row, x) {
+                    (254, _) => '#',
+                    (253, 0) => '>',
+                    (253, 254) => 'E',
+                    (r, _) if r < 253 && blocks < 16_000 && (r * 255 + x) % 4 == 0 => {
+                        blocks += 1;
+                        'B'
+                    }
+                    _ => '.',
+                })
+                .collect();
+            text.push_str(&line);
+            text.push('\n');
+        }
+        assert_eq!(blocks, 16_000);
+        let task = parse_blockdude_file(&text, Path::new("<memory>"))
+            .unwrap()
+            .remove(0);
+        let mut env = BlockDude::new(Arc::new(task.map), DEFAULT_MAX_STEPS);
+        let limits = SolverLimits {
+            max_states: SolverLimits::DEFAULT_MAX_STATES,
+            max_memory: 8 << 20,
+        };
+        let outcome = minimum_steps(&mut env, 0, limits);
+        let SolveOutcome::LimitReached {
+            states_explored,
+            memory_bytes,
+            limit: SolverLimit::Memory,
+        } = outcome
+        else {
+            panic!("{outcome:?}");
+        };
+        assert!(memory_bytes <= 8 << 20);
+        assert!((1..100).contains(&states_explored), "{states_explored}");
     }
 
     /// A corridor of cells 0..=goal: action 0 goes left, 1 right, 2 jumps back to 0.
@@ -228,7 +404,11 @@ mod tests {
             position: 0,
         };
         // From 2: cells 0..=7 are discovered in BFS order, 7 last.
-        let outcome = minimum_steps(&mut corridor, 0, 100);
+        let limits = SolverLimits {
+            max_states: 100,
+            max_memory: usize::MAX,
+        };
+        let outcome = minimum_steps(&mut corridor, 0, limits);
         assert_eq!(
             outcome,
             SolveOutcome::Solved {
@@ -237,7 +417,7 @@ mod tests {
             }
         );
         corridor.start = 7;
-        let outcome = minimum_steps(&mut corridor, 0, 100);
+        let outcome = minimum_steps(&mut corridor, 0, limits);
         assert_eq!(
             outcome,
             SolveOutcome::Solved {

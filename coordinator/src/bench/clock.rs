@@ -48,15 +48,23 @@ mod tests {
 
     #[test]
     fn thread_cpu_time_advances_with_work_but_not_with_sleep() {
+        // Busy until the thread has run 5 ms, however loaded the machine is (a fixed wall-clock
+        // loop got < 5 ms of CPU at a load average of 14); a clock that never advances fails
+        // after 20 s of wall time.
         let stopwatch = Stopwatch::start();
         let mut accumulator = 0u64;
-        while stopwatch.wall() < Duration::from_millis(30) {
-            accumulator = accumulator
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1);
-        }
+        let busy = loop {
+            for _ in 0..10_000 {
+                accumulator = accumulator
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1);
+            }
+            let busy = stopwatch.cpu().expect("Linux has CLOCK_THREAD_CPUTIME_ID");
+            if busy >= Duration::from_millis(5) || stopwatch.wall() > Duration::from_secs(20) {
+                break busy;
+            }
+        };
         std::hint::black_box(accumulator);
-        let busy = stopwatch.cpu().expect("Linux has CLOCK_THREAD_CPUTIME_ID");
         assert!(busy >= Duration::from_millis(5), "{busy:?}");
 
         let sleeping = Stopwatch::start();

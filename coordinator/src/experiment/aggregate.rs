@@ -9,13 +9,17 @@
 //! - reference lines: best, worst, empty (and the estimated best's test score) per phase;
 //! - Table 6.1: evaluations until the estimated best, count and % of the tree;
 //! - figure 6.3: source-task utility per phase and category;
-//! - figures 6.6/6.8: per-episode learning curves, per series.
+//! - figures 6.6/6.8: per-episode learning curves, per series;
+//! - the ranking with its ties stated ([`TiedRank`]: generators whose per-seed train areas are
+//!   identical share a rank) and paired comparisons of every two compared generators
+//!   ([`PairedRow`], `paired_statistics`), so a difference is called only when it is not noise.
 
 use cursus_common::curriculum::TaskIndex;
 use cursus_common::settings::DomainKind;
 use serde::Serialize;
 
 use super::dissertation::dissertation_row;
+use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference};
 use super::seed_report::{Phase, SeedReport};
 use super::statistics::MeanStd;
 use crate::search::Generator;
@@ -60,6 +64,34 @@ pub struct RankedGenerator {
     pub test_area: f64,
     /// Seed-mean test score at the largest grid budget.
     pub test_final: f64,
+}
+
+/// A generator's rank with ties stated: generators with identical per-seed train areas share it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TiedRank {
+    /// Competition rank (1, 1, 3, ...).
+    pub rank: usize,
+    /// The generator.
+    pub generator: String,
+    /// Mean over seeds of the per-seed train area.
+    pub train_area: f64,
+    /// The other generators whose per-seed train areas equal this one's on every seed.
+    pub identical_to: Vec<String>,
+}
+
+/// A paired comparison of two generators on one per-seed quantity.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedRow {
+    /// The quantity (`evaluations_until_best`, `train_area`, `test_at_fixed_budget`, ...).
+    pub quantity: &'static str,
+    /// Whether higher or lower values are better.
+    pub better: &'static str,
+    /// The first generator (the difference is first − second).
+    pub first: String,
+    /// The second generator.
+    pub second: String,
+    /// Mean difference, interval and verdict.
+    pub difference: PairedDifference,
 }
 
 /// A reference line.
@@ -125,6 +157,8 @@ pub struct FixedBudgetResult {
     pub train: MeanStd,
     /// Test score of its curriculum.
     pub test: MeanStd,
+    /// Test-phase jumpstart (Eq. 3.2) of its curriculum.
+    pub jumpstart: MeanStd,
 }
 
 /// Every aggregate of the experiment.
@@ -150,6 +184,12 @@ pub struct Aggregates {
     pub learning_curves: Vec<CurveAggregate>,
     /// The compared generators at the fixed budget.
     pub fixed_budget_results: Vec<FixedBudgetResult>,
+    /// Test-phase jumpstart of the best, worst and empty curriculum of the test phase.
+    pub jumpstart_references: Vec<(String, MeanStd)>,
+    /// Every generator ranked by per-seed train area, ties stated.
+    pub ranking_ties: Vec<TiedRank>,
+    /// Paired comparisons of every two compared generators.
+    pub paired: Vec<PairedRow>,
 }
 
 /// What the aggregation needs besides the seed reports.
@@ -169,6 +209,102 @@ pub struct AggregationInput<'a> {
     pub compared: &'a [Generator],
     /// Nodes in the tree.
     pub tree_size: usize,
+}
+
+/// A per-seed quantity of the paired comparisons.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeedQuantity {
+    /// Table 6.1: evaluations until the estimated best (lower is better).
+    EvaluationsUntilBest,
+    /// Budget spent until the estimated best (lower is better).
+    CostUntilBest,
+    /// Mean over the grid of the train score of the returned curriculum.
+    Area(Phase),
+    /// Score of the returned curriculum at the fixed budget.
+    AtFixedBudget(Phase),
+    /// Test-phase jumpstart of the curriculum returned at the fixed budget.
+    JumpstartAtFixedBudget,
+}
+
+impl SeedQuantity {
+    /// Every quantity compared.
+    pub const ALL: [SeedQuantity; 7] = [
+        SeedQuantity::EvaluationsUntilBest,
+        SeedQuantity::CostUntilBest,
+        SeedQuantity::Area(Phase::Train),
+        SeedQuantity::Area(Phase::Test),
+        SeedQuantity::AtFixedBudget(Phase::Train),
+        SeedQuantity::AtFixedBudget(Phase::Test),
+        SeedQuantity::JumpstartAtFixedBudget,
+    ];
+
+    /// Its name in the outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            SeedQuantity::EvaluationsUntilBest => "evaluations_until_best",
+            SeedQuantity::CostUntilBest => "cost_until_best",
+            SeedQuantity::Area(Phase::Train) => "train_area",
+            SeedQuantity::Area(Phase::Test) => "test_area",
+            SeedQuantity::AtFixedBudget(Phase::Train) => "train_at_fixed_budget",
+            SeedQuantity::AtFixedBudget(Phase::Test) => "test_at_fixed_budget",
+            SeedQuantity::JumpstartAtFixedBudget => "jumpstart_at_fixed_budget",
+        }
+    }
+
+    /// `higher` or `lower`: which is better.
+    pub fn better(self) -> &'static str {
+        match self {
+            SeedQuantity::EvaluationsUntilBest | SeedQuantity::CostUntilBest => "lower",
+            _ => "higher",
+        }
+    }
+}
+
+/// The value of `quantity` for `generator` in one seed.
+pub fn seed_value(
+    report: &SeedReport,
+    generator: &str,
+    quantity: SeedQuantity,
+    grid_budgets: &[u64],
+    fixed_budget: u64,
+) -> Option<f64> {
+    let result = report
+        .generators
+        .iter()
+        .find(|result| result.generator.to_string() == generator)?;
+    match quantity {
+        SeedQuantity::EvaluationsUntilBest => Some(result.evaluations_until_best as f64),
+        SeedQuantity::CostUntilBest => Some(result.cost_until_best as f64),
+        SeedQuantity::Area(phase) => {
+            let values: Vec<f64> = grid_budgets
+                .iter()
+                .filter_map(|&budget| score_at(report, generator, budget, phase))
+                .collect();
+            (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+        }
+        SeedQuantity::AtFixedBudget(phase) => score_at(report, generator, fixed_budget, phase),
+        SeedQuantity::JumpstartAtFixedBudget => {
+            result
+                .at_budgets
+                .iter()
+                .find(|at| at.budget == fixed_budget)?
+                .test_jumpstart
+        }
+    }
+}
+
+/// The per-seed values of `quantity` for `generator`, in seed order.
+pub fn seed_values(
+    reports: &[SeedReport],
+    generator: &str,
+    quantity: SeedQuantity,
+    grid_budgets: &[u64],
+    fixed_budget: u64,
+) -> Vec<Option<f64>> {
+    reports
+        .iter()
+        .map(|report| seed_value(report, generator, quantity, grid_budgets, fixed_budget))
+        .collect()
 }
 
 fn score_at(report: &SeedReport, generator: &str, budget: u64, phase: Phase) -> Option<f64> {
@@ -420,13 +556,114 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
                         .map(|r| score_at(r, &name, input.fixed_budget, phase)),
                 )
             };
+            let jumpstart = MeanStd::of_present(seed_values(
+                reports,
+                &name,
+                SeedQuantity::JumpstartAtFixedBudget,
+                input.grid_budgets,
+                input.fixed_budget,
+            ));
             FixedBudgetResult {
                 train: of(Phase::Train),
                 test: of(Phase::Test),
+                jumpstart,
                 generator: name,
             }
         })
         .collect();
+
+    let jumpstart_of = |report: &SeedReport, curriculum: &[TaskIndex]| {
+        report
+            .nodes
+            .iter()
+            .find(|node| node.curriculum == curriculum)
+            .and_then(|node| node.test_jumpstart)
+    };
+    let jumpstart_references = if has_test {
+        ["best", "worst", "empty"]
+            .iter()
+            .map(|&name| {
+                let values = reports.iter().map(|report| {
+                    let references = report.references.iter().find(|r| r.phase == Phase::Test)?;
+                    let point = match name {
+                        "best" => &references.best,
+                        "worst" => &references.worst,
+                        _ => &references.empty,
+                    };
+                    jumpstart_of(report, &point.curriculum)
+                });
+                (name.to_string(), MeanStd::of_present(values))
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+
+    let areas: Vec<Vec<Option<f64>>> = input
+        .generators
+        .iter()
+        .map(|generator| {
+            seed_values(
+                reports,
+                &generator.to_string(),
+                SeedQuantity::Area(Phase::Train),
+                input.grid_budgets,
+                input.fixed_budget,
+            )
+        })
+        .collect();
+    let ranking_ties = rank_with_ties(&areas)
+        .into_iter()
+        .map(|(rank, index)| {
+            let present: Vec<f64> = areas[index].iter().flatten().copied().collect();
+            TiedRank {
+                rank,
+                generator: input.generators[index].to_string(),
+                train_area: if present.is_empty() {
+                    f64::NAN
+                } else {
+                    present.iter().sum::<f64>() / present.len() as f64
+                },
+                identical_to: (0..areas.len())
+                    .filter(|&other| other != index && areas[other] == areas[index])
+                    .map(|other| input.generators[other].to_string())
+                    .collect(),
+            }
+        })
+        .collect();
+
+    let mut paired = Vec::new();
+    for quantity in SeedQuantity::ALL {
+        let test_quantity = matches!(
+            quantity,
+            SeedQuantity::Area(Phase::Test)
+                | SeedQuantity::AtFixedBudget(Phase::Test)
+                | SeedQuantity::JumpstartAtFixedBudget
+        );
+        if test_quantity && !has_test {
+            continue;
+        }
+        for (position, first) in input.compared.iter().enumerate() {
+            for second in &input.compared[position + 1..] {
+                let values = |generator: &Generator| {
+                    seed_values(
+                        reports,
+                        &generator.to_string(),
+                        quantity,
+                        input.grid_budgets,
+                        input.fixed_budget,
+                    )
+                };
+                paired.push(PairedRow {
+                    quantity: quantity.name(),
+                    better: quantity.better(),
+                    first: first.to_string(),
+                    second: second.to_string(),
+                    difference: compare_paired(&values(first), &values(second)),
+                });
+            }
+        }
+    }
 
     Aggregates {
         grid_budgets: input.grid_budgets.to_vec(),
@@ -439,5 +676,8 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
         source_utility,
         learning_curves,
         fixed_budget_results,
+        jumpstart_references,
+        ranking_ties,
+        paired,
     }
 }

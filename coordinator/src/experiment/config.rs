@@ -22,12 +22,18 @@ use crate::search::Generator;
 pub const DEFAULT_GRID_POINTS: usize = 20;
 
 /// The generators compared in figures 6.5–6.8 and Table 6.1 unless `--compare` says otherwise:
-/// the dissertation's pick and its two baselines as Table 6.1 names them.
-pub const DEFAULT_COMPARED_GENERATORS: [&str; 3] = [
+/// the dissertation's pick and its two baselines as Table 6.1 names them, then the Narvekar
+/// baseline as the chapter-6 text names it (`PolicyChangeLazyDFS`, §6.5.1).
+pub const DEFAULT_COMPARED_GENERATORS: [&str; 4] = [
     "SourceTaskUtilityLazyDFS",
     "RegretBeamSearch",
     "PolicyChangeDFS",
+    "PolicyChangeLazyDFS",
 ];
+
+/// N of the jumpstart metric (Eq. 3.2: the mean return of the first N target episodes) unless
+/// `--jumpstart-episodes` says otherwise; the dissertation does not state its N.
+pub const DEFAULT_JUMPSTART_EPISODES: u32 = 10;
 
 /// The experiment's own options, as given; `None` = default.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -44,6 +50,8 @@ pub struct ExperimentOptions {
     pub compare: Option<String>,
     /// Output directory; default `.cursus/experiments/<domain>-<id>`.
     pub output: Option<PathBuf>,
+    /// N of the jumpstart metric; default [`DEFAULT_JUMPSTART_EPISODES`].
+    pub jumpstart_episodes: Option<u32>,
 }
 
 /// The budget grid: given, or derived from the evaluated trees.
@@ -93,6 +101,8 @@ pub struct ExperimentConfig {
     pub fixed_budget: u64,
     /// The output directory.
     pub output_dir: PathBuf,
+    /// N of the jumpstart metric (first N test episodes).
+    pub jumpstart_episodes: u32,
     /// A reproducible id of the experiment's settings.
     pub id: String,
 }
@@ -141,7 +151,25 @@ impl ExperimentConfig {
                     invalid("fixed-budget", "must be a number, not `unlimited`".into())
                 })?,
         };
-        let id = experiment_id(&run, &seeds, &generators, &compared, &grid, fixed_budget);
+        let jumpstart_episodes = options
+            .jumpstart_episodes
+            .unwrap_or(DEFAULT_JUMPSTART_EPISODES);
+        if jumpstart_episodes == 0 {
+            return Err(invalid(
+                "jumpstart-episodes",
+                "must be at least 1 (the jumpstart is the mean return of the first N episodes)"
+                    .into(),
+            ));
+        }
+        let id = experiment_id(
+            &run,
+            &seeds,
+            &generators,
+            &compared,
+            &grid,
+            fixed_budget,
+            jumpstart_episodes,
+        );
         let output_dir = options.output.unwrap_or_else(|| {
             PathBuf::from(format!(
                 ".cursus/experiments/{}-{id}",
@@ -156,6 +184,7 @@ impl ExperimentConfig {
             grid,
             fixed_budget,
             output_dir,
+            jumpstart_episodes,
             id,
         })
     }
@@ -244,6 +273,7 @@ fn experiment_id(
     compared: &[Generator],
     grid: &BudgetGrid,
     fixed_budget: u64,
+    jumpstart_episodes: u32,
 ) -> String {
     #[derive(Serialize)]
     struct Identity<'a> {
@@ -258,6 +288,7 @@ fn experiment_id(
         compared: Vec<String>,
         grid: &'a BudgetGrid,
         fixed_budget: u64,
+        jumpstart_episodes: u32,
     }
     let names = |list: &[Generator]| list.iter().map(|g| g.to_string()).collect();
     let identity = Identity {
@@ -272,6 +303,7 @@ fn experiment_id(
         compared: names(compared),
         grid,
         fixed_budget,
+        jumpstart_episodes,
     };
     let json = serde_json::to_vec(&identity).expect("plain data");
     hex(&Sha256::digest(&json)[..6])
@@ -313,6 +345,8 @@ mod tests {
         assert_eq!(config.seeds, vec![1, 2, 3, 4, 5]);
         assert_eq!(config.generators.len(), 25);
         assert_eq!(config.fixed_budget, 200_000);
+        assert_eq!(config.compared.len(), 4);
+        assert_eq!(config.jumpstart_episodes, DEFAULT_JUMPSTART_EPISODES);
         let config = ExperimentConfig::resolve(
             RunOptions {
                 domain: Some("synthetic".into()),
@@ -332,6 +366,7 @@ mod tests {
                 "RegretBFS",
                 "RegretBeamSearch",
                 "PolicyChangeDFS",
+                "PolicyChangeLazyDFS",
                 "SourceTaskUtilityLazyDFS"
             ]
         );

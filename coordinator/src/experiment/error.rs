@@ -6,6 +6,7 @@ use cursus_common::agent::codec::PolicyCodecError;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::evaluation::EvaluationError;
 
+use super::test_store::TestStoreError;
 use crate::cache::CacheError;
 use crate::driver::DriverError;
 
@@ -46,6 +47,17 @@ pub enum ExperimentError {
         /// Why.
         source: EvaluationError,
     },
+    /// The test-phase store failed.
+    #[error("seed {seed}: {source}")]
+    TestStore {
+        /// The run seed.
+        seed: u64,
+        /// The store's reason.
+        source: TestStoreError,
+    },
+    /// The test-phase store could not be opened.
+    #[error(transparent)]
+    TestStoreOpen(TestStoreError),
     /// A test-phase thread panicked.
     #[error("seed {seed}: a test-phase thread panicked")]
     TestThreadPanicked {
@@ -63,6 +75,14 @@ pub enum ExperimentError {
         generator: String,
         /// How many nodes it trained.
         trained: usize,
+    },
+    /// A figure could not be drawn.
+    #[error("cannot draw figure {figure}: {source}")]
+    Figure {
+        /// The dissertation's figure number.
+        figure: &'static str,
+        /// The plotting library's reason.
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// An output file could not be written.
     #[error("cannot write {path}: {source}")]

@@ -4,33 +4,43 @@
 //! trains nothing), replay every generator against the cache with an unlimited budget (its anytime
 //! trace answers every budget, DESIGN §5 "Result"), and run the test phase of every node once.
 //! Then read the figures' numbers off each seed at every budget of the grid and aggregate them over
-//! seeds (mean ± std). The output directory holds one JSON file with everything and one CSV per
-//! figure or table (`docs/experiments.md` documents the columns).
+//! seeds (mean ± std), with paired comparisons that tell a difference from noise. The output
+//! directory holds one JSON file with everything, one CSV per figure or table
+//! (`docs/experiments.md` documents the columns), the figures as SVG and `report.md`.
 //!
 //! Layout:
 //! - [`config`]: options, defaults and validation.
-//! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase.
+//! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
+//!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
 //! - [`seed_report`]: one seed's numbers per budget, references, source utility, curves.
-//! - [`aggregate`]: over seeds; [`statistics`]: mean ± std.
-//! - [`dissertation`]: the dissertation's Table 6.1.
-//! - [`output`]: the JSON and CSV files; [`summary`]: the printed summary.
+//! - [`aggregate`]: over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
+//!   bootstrap comparisons and rankings with ties.
+//! - [`dissertation`]: the dissertation's Table 6.1; [`claims`]: its chapter-6 claims and verdicts.
+//! - [`output`]: the JSON and CSV files; [`figures`]: the SVG figures; [`report`]: `report.md`;
+//!   [`summary`]: the printed summary (the report's first section).
 
 pub mod aggregate;
+pub mod claims;
 pub mod config;
 pub mod dissertation;
 pub mod error;
+pub mod figures;
 pub mod output;
+pub mod paired_statistics;
+pub mod report;
 pub mod seed_report;
 pub mod seed_run;
 pub mod statistics;
 pub mod summary;
 pub mod test_phase;
+pub mod test_store;
 
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::tree_size;
+use cursus_common::task_set::DomainTasks;
 use tracing::info;
 
 pub use aggregate::Aggregates;
@@ -45,6 +55,7 @@ use aggregate::{aggregate, AggregationInput};
 use seed_report::seed_report;
 use seed_run::{run_seed, SeedPlan};
 use test_phase::has_test_phase;
+use test_store::TestStore;
 
 /// A finished experiment.
 #[derive(Debug, Clone)]
@@ -76,6 +87,7 @@ pub async fn run_experiment(
     let run = &config.run;
     let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
     let cache = PolicyCache::open(&run.cache_dir)?;
+    let test_store = TestStore::open(&run.cache_dir).map_err(ExperimentError::TestStoreOpen)?;
     let run_id = format!("experiment-{}", config.id);
     let context = SearchContext {
         task_set: &run.task_set,
@@ -106,12 +118,15 @@ pub async fn run_experiment(
             compared: &config.compared,
             fixed_budget: config.fixed_budget,
             test_threads: run.workers,
+            test_store: &test_store,
+            jumpstart_episodes: config.jumpstart_episodes,
         };
         let seed_run = run_seed(&context, &plan).await?;
         info!(
             seed,
             tree_cost = seed_run.total_cost(),
             trained = seed_run.trained,
+            tested = seed_run.tested,
             "seed done"
         );
         runs.push(seed_run);
@@ -123,6 +138,15 @@ pub async fn run_experiment(
     budgets.sort_unstable();
     budgets.dedup();
     let source_count = run.task_set.source_count();
+    let configurations_of = |node: &cursus_common::curriculum::Curriculum| {
+        node.last().map_or(0, |task| match &run.task_set.tasks {
+            DomainTasks::KeyCorridor(set) => set
+                .sources
+                .get(task as usize)
+                .map_or(0, |source| source.layout_seeds.len() as u64),
+            DomainTasks::BlockDude { .. } | DomainTasks::Synthetic(_) => 1,
+        })
+    };
     let seeds: Vec<SeedReport> = runs
         .iter()
         .map(|seed_run| {
@@ -132,6 +156,7 @@ pub async fn run_experiment(
                 &config.compared,
                 config.fixed_budget,
                 source_count,
+                &configurations_of,
             )
         })
         .collect();

@@ -1,7 +1,8 @@
 //! The output directory: `experiment.json` (settings, per-seed data, aggregates) and one CSV per
 //! figure or table, with a header row, comma separated, `.`-decimal numbers, empty fields for
 //! missing values (NaN / none), curricula as task names joined by `>` (empty = no curriculum).
-//! `docs/experiments.md` lists the columns.
+//! `docs/experiments.md` lists the columns. Besides the data: the figures as SVG
+//! ([`super::figures`]) and `report.md` ([`super::report`]).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -11,6 +12,9 @@ use serde::Serialize;
 use super::aggregate::TOP_GENERATORS;
 use super::config::{BudgetGrid, ExperimentConfig};
 use super::error::ExperimentError;
+use super::figures::write_figures;
+use super::paired_statistics::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS};
+use super::report::render_report;
 use super::seed_report::{SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
@@ -42,6 +46,8 @@ struct SettingsRecord<'a> {
     top_curricula: usize,
     bottom_curricula: usize,
     ranking_rule: &'static str,
+    jumpstart_episodes: u32,
+    bootstrap: String,
 }
 
 /// `experiment.json`.
@@ -82,6 +88,10 @@ fn settings_record(config: &ExperimentConfig) -> SettingsRecord<'_> {
         top_curricula: TOP_CURRICULA,
         bottom_curricula: BOTTOM_CURRICULA,
         ranking_rule: "mean over the grid budgets of the seed-mean train score, highest first; ties by the train score at the largest grid budget",
+        jumpstart_episodes: config.jumpstart_episodes,
+        bootstrap: format!(
+            "paired by seed, 95% percentile bootstrap of the mean difference, {BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED:#018x}, no claim below {MIN_PAIRED_SEEDS} seeds"
+        ),
     }
 }
 
@@ -272,6 +282,65 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         }
     }
 
+    let mut paired =
+        Csv::new("quantity,better,first,second,mean_difference,ci_low,ci_high,seeds,verdict");
+    for row in &aggregates.paired {
+        paired.row(&[
+            row.quantity.into(),
+            row.better.into(),
+            row.first.clone(),
+            row.second.clone(),
+            number(row.difference.mean),
+            number(row.difference.low),
+            number(row.difference.high),
+            row.difference.seeds.to_string(),
+            row.difference.verdict.phrase().into(),
+        ]);
+    }
+
+    let mut ties = Csv::new("rank,generator,train_area,identical_to");
+    for tied in &aggregates.ranking_ties {
+        ties.row(&[
+            tied.rank.to_string(),
+            tied.generator.clone(),
+            number(tied.train_area),
+            tied.identical_to.join(" "),
+        ]);
+    }
+
+    let mut capped = Csv::new(
+        "seed,source_trainings,capped_trainings,nodes_with_capped_training,nodes,tested,test_from_store",
+    );
+    for seed in &report.seeds {
+        capped.row(&[
+            seed.seed.to_string(),
+            seed.source_trainings.to_string(),
+            seed.capped_trainings.to_string(),
+            seed.nodes_with_capped_training.to_string(),
+            seed.nodes.len().to_string(),
+            seed.tested.to_string(),
+            seed.test_hits.to_string(),
+        ]);
+    }
+
+    let mut jumpstart = Csv::new("series,jumpstart_mean,jumpstart_std,seeds,episodes");
+    for result in &aggregates.fixed_budget_results {
+        if result.jumpstart.count > 0 {
+            jumpstart.row(&[
+                result.generator.clone(),
+                stats(&result.jumpstart),
+                report.config.jumpstart_episodes.to_string(),
+            ]);
+        }
+    }
+    for (name, value) in &aggregates.jumpstart_references {
+        jumpstart.row(&[
+            format!("({name} curriculum)"),
+            stats(value),
+            report.config.jumpstart_episodes.to_string(),
+        ]);
+    }
+
     vec![
         ("table_6_1.csv", table.text),
         ("figure_6_3_source_utility.csv", utility.text),
@@ -283,6 +352,10 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         ("utility_vs_budget.csv", all.text),
         ("per_seed_results.csv", per_seed.text),
         ("nodes.csv", nodes.text),
+        ("paired_comparisons.csv", paired.text),
+        ("ranking_with_ties.csv", ties.text),
+        ("capped_trainings.csv", capped.text),
+        ("jumpstart.csv", jumpstart.text),
     ]
 }
 
@@ -318,5 +391,10 @@ pub fn write_output(report: &ExperimentReport) -> Result<Vec<PathBuf>, Experimen
         write(&path, text.as_bytes())?;
         paths.push(path);
     }
+    let figures = write_figures(report, directory)?;
+    paths.extend(figures.iter().map(|figure| directory.join(&figure.file)));
+    let report_path = directory.join("report.md");
+    write(&report_path, render_report(report, &figures).as_bytes())?;
+    paths.push(report_path);
     Ok(paths)
 }

@@ -8,7 +8,9 @@
 //! - source-task utility (figure 6.3) in each phase: for source t and a category of curricula, the
 //!   mean score of the curricula of the category that contain t. Curricula = the non-empty nodes;
 //!   categories: all, the top 30 and the bottom 90 by that phase's score (ties in tree order;
-//!   fewer if the tree is smaller). The dissertation uses the test phase (1400 episodes).
+//!   fewer if the tree is smaller). The dissertation uses the test phase (1400 episodes);
+//! - the jumpstart (Eq. 3.2) of each returned curriculum's test phase, beside its test score;
+//! - how many source trainings (configurations) of the tree hit the episode cap.
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
 use serde::Serialize;
@@ -56,6 +58,10 @@ pub struct NodeRow {
     pub steps: u64,
     /// Source + target episodes of the evaluation.
     pub episodes: u64,
+    /// Test-phase jumpstart (mean return of the first N test episodes).
+    pub test_jumpstart: Option<f64>,
+    /// Configurations of the appended task whose training hit the episode cap.
+    pub capped_configurations: u32,
 }
 
 /// A reference curriculum and its score.
@@ -93,6 +99,8 @@ pub struct BudgetResult {
     pub train_score: Option<f64>,
     /// Its test score.
     pub test_score: Option<f64>,
+    /// Its test-phase jumpstart.
+    pub test_jumpstart: Option<f64>,
 }
 
 /// One generator in one seed.
@@ -107,6 +115,8 @@ pub struct GeneratorSeedResult {
     pub total_cost: u64,
     /// 1-based position in the trace where the tree's best train score was first reached.
     pub evaluations_until_best: usize,
+    /// Cumulative cost (budget unit) when the tree's best train score was first reached.
+    pub cost_until_best: u64,
     /// The result at each budget of the grid (fixed budget included).
     pub at_budgets: Vec<BudgetResult>,
 }
@@ -148,6 +158,17 @@ pub struct SeedReport {
     pub trained: usize,
     /// Nodes read from the cache.
     pub cache_hits: usize,
+    /// Nodes whose test phase this run computed.
+    pub tested: usize,
+    /// Nodes whose test phase was read from the test-phase store.
+    pub test_hits: usize,
+    /// Source trainings (one per configuration of each node's appended task) that hit the
+    /// episode cap, over the whole tree.
+    pub capped_trainings: u64,
+    /// Source trainings over the whole tree (configurations trained).
+    pub source_trainings: u64,
+    /// Nodes with at least one capped training.
+    pub nodes_with_capped_training: usize,
     /// The tree's total cost.
     pub tree_cost: u64,
     /// Wall times.
@@ -167,6 +188,9 @@ pub struct SeedReport {
     /// Every node.
     pub nodes: Vec<NodeRow>,
 }
+
+/// How many configurations training on `node`'s appended task means (0 for the root).
+pub type ConfigurationsOf<'a> = &'a dyn Fn(&Curriculum) -> u64;
 
 fn score_in(node: &TreeNode, phase: Phase) -> Option<f64> {
     match phase {
@@ -254,6 +278,7 @@ pub fn seed_report(
     compared: &[Generator],
     fixed_budget: u64,
     source_count: usize,
+    configurations_of: ConfigurationsOf<'_>,
 ) -> SeedReport {
     let phases = phases(run);
     let estimated_best = extreme(run, Phase::Train, true).expect("the tree has a root");
@@ -267,16 +292,19 @@ pub fn seed_report(
         })
         .collect();
     let test_of = |node: &Curriculum| run.node(node).and_then(|node| node.test_score);
+    let jumpstart_of = |node: &Curriculum| run.node(node).and_then(|node| node.test_jumpstart);
     let generators = run
         .traces
         .iter()
         .map(|(generator, trace)| {
             let best_score = estimated_best.result.score;
-            let evaluations_until_best = trace
+            let best_index = trace
                 .points()
                 .iter()
-                .position(|point| point.score >= best_score)
-                .map_or(0, |index| index + 1);
+                .position(|point| point.score >= best_score);
+            let evaluations_until_best = best_index.map_or(0, |index| index + 1);
+            let cost_until_best =
+                best_index.map_or(0, |index| trace.points()[index].cumulative_cost);
             GeneratorSeedResult {
                 generator: *generator,
                 evaluations: trace.points().len(),
@@ -285,6 +313,7 @@ pub fn seed_report(
                     .last()
                     .map_or(0, |point| point.cumulative_cost),
                 evaluations_until_best,
+                cost_until_best,
                 at_budgets: budgets
                     .iter()
                     .map(|&budget| {
@@ -295,6 +324,7 @@ pub fn seed_report(
                             curriculum: best.map(|point| point.node.tasks().to_vec()),
                             train_score: best.map(|point| point.score),
                             test_score: best.and_then(|point| test_of(&point.node)),
+                            test_jumpstart: best.and_then(|point| jumpstart_of(&point.node)),
                         }
                     })
                     .collect(),
@@ -331,6 +361,23 @@ pub fn seed_report(
         namespace: run.namespace.clone(),
         trained: run.trained,
         cache_hits: run.cache_hits,
+        tested: run.tested,
+        test_hits: run.test_hits,
+        capped_trainings: run
+            .nodes
+            .iter()
+            .map(|node| u64::from(node.result.capped_configurations))
+            .sum(),
+        source_trainings: run
+            .nodes
+            .iter()
+            .map(|node| configurations_of(&node.node))
+            .sum(),
+        nodes_with_capped_training: run
+            .nodes
+            .iter()
+            .filter(|node| node.result.capped_configurations > 0)
+            .count(),
         tree_cost: run.total_cost(),
         seconds: run.seconds,
         estimated_best: estimated_best.node.tasks().to_vec(),
@@ -349,6 +396,8 @@ pub fn seed_report(
                 cost: node.cost,
                 steps: node.result.source_steps + node.result.target_steps,
                 episodes: node.result.source_episodes + node.result.target_episodes,
+                test_jumpstart: node.test_jumpstart,
+                capped_configurations: node.result.capped_configurations,
             })
             .collect(),
     }
@@ -377,6 +426,7 @@ mod tests {
             cost: 10,
             test_score: Some(test),
             test_steps: 0,
+            test_jumpstart: Some(test / 10.0),
         }
     }
 
@@ -399,6 +449,8 @@ mod tests {
             nodes,
             trained: 0,
             cache_hits: 5,
+            tested: 5,
+            test_hits: 0,
             traces: vec![("RegretBFS".parse().unwrap(), trace)],
             curves: FxHashMap::default(),
             seconds: PhaseSeconds {
@@ -428,7 +480,11 @@ mod tests {
 
     #[test]
     fn references_and_budget_results_follow_the_result_rule() {
-        let report = seed_report(&run(), &[25, 50], &[], 50, 2);
+        let report = seed_report(&run(), &[25, 50], &[], 50, 2, &|node: &Curriculum| {
+            node.len().min(1) as u64
+        });
+        assert_eq!(report.source_trainings, 4);
+        assert_eq!(report.capped_trainings, 0);
         assert_eq!(report.estimated_best, vec![1, 0]);
         assert_eq!(report.estimated_best_test_score, Some(0.0));
         let test = report
@@ -442,6 +498,8 @@ mod tests {
         );
         let generator = &report.generators[0];
         assert_eq!(generator.evaluations_until_best, 5);
+        // Five nodes of cost 10 each: the best ([1, 0]) is the fifth.
+        assert_eq!(generator.cost_until_best, 50);
         // δ = 25 covers two evaluations (root, [0]): [0] is returned.
         let at_25 = &generator.at_budgets[0];
         assert_eq!(

@@ -3,19 +3,21 @@
 //! unlimited budget, giving its anytime trace (it is charged only the nodes it asked for); (3) the
 //! test phase of every node, shared by all generators. Learning curves are kept only for the nodes
 //! the figures 6.6/6.8 need (the empty curriculum, the worst test-phase curriculum, and each
-//! compared generator's result at the fixed budget).
+//! compared generator's result at the fixed budget). The test phase is kept in the test-phase store
+//! ([`super::test_store`]): a node tested before (same tree namespace) is read, not recomputed.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::Curriculum;
 use rustc_hash::FxHashMap;
-use tracing::info;
+use tracing::{info, warn};
 
 use super::error::ExperimentError;
-use super::test_phase::{has_test_phase, test_nodes, NodeTest};
+use super::test_phase::{has_test_phase, jumpstart, test_nodes};
+use super::test_store::{StoredTest, TestLookup, TestStore};
 use crate::cache::{Lookup, Namespace};
-use crate::driver::{run_search, SearchContext, SearchSpec};
+use crate::driver::{run_search, DriverError, SearchContext, SearchSpec};
 use crate::evaluator::Evaluator;
 use crate::node_record::{BudgetUnit, NodeResult};
 use crate::search::{AnytimeTrace, Generator};
@@ -34,6 +36,8 @@ pub struct TreeNode {
     pub test_score: Option<f64>,
     /// Steps of the test phase (0 without one).
     pub test_steps: u64,
+    /// The test phase's jumpstart (mean return of its first N episodes, Eq. 3.2).
+    pub test_jumpstart: Option<f64>,
 }
 
 /// Wall time of each phase of one seed.
@@ -60,6 +64,11 @@ pub struct SeedRun {
     pub trained: usize,
     /// Nodes taken from the cache by the full-tree pass.
     pub cache_hits: usize,
+    /// Nodes whose test phase was computed by this run (0 on a warm test-phase store, except
+    /// learning curves not stored before).
+    pub tested: usize,
+    /// Nodes whose test phase was read from the test-phase store.
+    pub test_hits: usize,
     /// Each replayed generator's anytime trace (unlimited budget).
     pub traces: Vec<(Generator, AnytimeTrace)>,
     /// Test-phase learning curves of the nodes the figures need.
@@ -69,7 +78,8 @@ pub struct SeedRun {
 }
 
 impl SeedRun {
-    /// The sum of every node's cost: what each generator has spent when its trace ends.
+    /// The sum of every node's cost: what each generator has spent when its trace ends (checked
+    /// not to overflow when the run was made).
     pub fn total_cost(&self) -> u64 {
         self.nodes.iter().map(|node| node.cost).sum()
     }
@@ -108,6 +118,10 @@ pub struct SeedPlan<'a> {
     pub fixed_budget: u64,
     /// Threads of the test phase.
     pub test_threads: usize,
+    /// The test-phase store.
+    pub test_store: &'a TestStore,
+    /// N of the jumpstart metric (first N test episodes).
+    pub jumpstart_episodes: u32,
 }
 
 /// Runs one seed: tree, replays, test phase.
@@ -160,77 +174,80 @@ pub async fn run_seed<E: Evaluator>(
     );
 
     let started = Instant::now();
-    let tests = if has_test_phase(context.task_set.kind) {
-        let mut policies = Vec::with_capacity(tree.nodes.len());
-        for (node, _) in &tree.nodes {
-            match context.cache.get(namespace, node)? {
-                Lookup::Hit(record) => policies.push((node.clone(), record.policy)),
-                _ => {
-                    return Err(ExperimentError::NodeMissing {
-                        seed,
-                        node: node.clone(),
-                    })
-                }
-            }
-        }
-        let task_set = Arc::new(context.task_set.clone());
-        let settings = *context.settings;
-        let threads = plan.test_threads;
-        let tests = tokio::task::spawn_blocking(move || {
-            test_nodes(&task_set, &settings, seed, &policies, threads)
-        })
-        .await
-        .map_err(|_| ExperimentError::TestThreadPanicked { seed })??;
-        Some(tests)
-    } else {
-        info!(
-            seed,
-            domain = context.task_set.kind.name(),
-            "no test phase: the domain has no target test tasks"
-        );
-        None
-    };
-    let test_seconds = started.elapsed().as_secs_f64();
-    if tests.is_some() {
-        info!(
-            seed,
-            nodes = tree.nodes.len(),
-            threads = plan.test_threads,
-            seconds = test_seconds,
-            "test phase done"
-        );
-    }
-
-    let mut tests: Vec<Option<NodeTest>> = match tests {
-        Some(tests) => tests.into_iter().map(Some).collect(),
-        None => vec![None; tree.nodes.len()],
-    };
+    let namespace_hex = namespace.to_string();
     let nodes: Vec<TreeNode> = tree
         .nodes
         .iter()
-        .zip(&tests)
-        .map(|((node, result), test)| TreeNode {
-            node: node.clone(),
-            result: *result,
-            cost: result.cost(plan.unit),
-            test_score: test.as_ref().map(|test| test.score),
-            test_steps: test.as_ref().map_or(0, |test| test.steps),
+        .map(|(node, result)| {
+            Ok(TreeNode {
+                node: node.clone(),
+                result: *result,
+                cost: result.cost(plan.unit).map_err(DriverError::from)?,
+                test_score: None,
+                test_steps: 0,
+                test_jumpstart: None,
+            })
         })
-        .collect();
+        .collect::<Result<_, ExperimentError>>()?;
+    // Checked once here, so that `total_cost` and every trace over these nodes cannot overflow.
+    nodes.iter().try_fold(0u64, |sum, node| {
+        plan.unit.add(sum, node.cost).map_err(DriverError::from)
+    })?;
     let mut run = SeedRun {
         seed,
-        namespace: namespace.to_string(),
+        namespace: namespace_hex,
         nodes,
         trained: tree.trained,
         cache_hits: tree.cache_hits,
+        tested: 0,
+        test_hits: 0,
         traces,
         curves: FxHashMap::default(),
         seconds: PhaseSeconds {
             tree: tree_seconds,
             replay: replay_seconds,
-            test: test_seconds,
+            test: 0.0,
         },
     };
+    if !has_test_phase(context.task_set.kind) {
+        info!(
+            seed,
+            domain = context.task_set.kind.name(),
+            "no test phase: the domain has no target test tasks"
+        );
+        return Ok(run);
+    }
+    let store = plan.test_store;
+    let window = plan.jumpstart_episodes;
+    let mut tests: Vec<Option<StoredTest>> = Vec::with_capacity(run.nodes.len());
+    for tree_node in &run.nodes {
+        tests.push(
+            match store.get(namespace, window, &tree_node.node).map_err(
+                |source| ExperimentError::TestStore { seed, source },
+            )? {
+                TestLookup::Hit(test) => Some(test),
+                TestLookup::Miss => None,
+                TestLookup::Invalid(reason) => {
+                    warn!(seed, node = %tree_node.node, reason, "invalid test-phase entry recomputed");
+                    None
+                }
+            },
+        );
+    }
+    run.test_hits = tests.iter().filter(|test| test.is_some()).count();
+    let missing: Vec<usize> = (0..tests.len()).filter(|&i| tests[i].is_none()).collect();
+    let computed = test_indices(context, plan, namespace, &run.nodes, &missing).await?;
+    let mut fresh = vec![false; tests.len()];
+    for (index, test) in missing.iter().zip(computed) {
+        fresh[*index] = true;
+        tests[*index] = Some(test);
+    }
+    for (tree_node, test) in run.nodes.iter_mut().zip(&tests) {
+        let test = test.as_ref().expect("every node tested");
+        tree_node.test_score = Some(test.score);
+        tree_node.test_steps = test.steps;
+        tree_node.test_jumpstart = Some(test.jumpstart);
+    }
     let mut wanted = vec![Curriculum::root()];
     wanted.extend(run.worst_test_node().map(|node| node.node.clone()));
     for (generator, trace) in &run.traces {
@@ -242,12 +259,100 @@ pub async fn run_seed<E: Evaluator>(
             );
         }
     }
-    for (index, (node, _)) in tree.nodes.iter().enumerate() {
-        if wanted.contains(node) {
-            if let Some(test) = tests[index].take() {
-                run.curves.insert(node.clone(), test.curve);
+    let wanted_flags: Vec<bool> = run
+        .nodes
+        .iter()
+        .map(|tree_node| wanted.contains(&tree_node.node))
+        .collect();
+    let is_wanted = |index: usize| wanted_flags[index];
+    // Stored without its curve, but a figure needs it now: test it again (same numbers).
+    let curveless: Vec<usize> = (0..tests.len())
+        .filter(|&i| is_wanted(i) && tests[i].as_ref().is_some_and(|t| t.curve.is_none()))
+        .collect();
+    let retested = test_indices(context, plan, namespace, &run.nodes, &curveless).await?;
+    for (index, test) in curveless.iter().zip(retested) {
+        fresh[*index] = true;
+        tests[*index] = Some(test);
+    }
+    run.tested = fresh.iter().filter(|&&fresh| fresh).count();
+    for index in 0..tests.len() {
+        let test = tests[index].as_mut().expect("every node tested");
+        if fresh[index] {
+            let stored = StoredTest {
+                curve: if is_wanted(index) {
+                    test.curve.clone()
+                } else {
+                    None
+                },
+                ..test.clone()
+            };
+            store
+                .put(namespace, window, &run.nodes[index].node, &stored)
+                .map_err(|source| ExperimentError::TestStore { seed, source })?;
+        }
+        if is_wanted(index) {
+            if let Some(curve) = test.curve.take() {
+                run.curves.insert(run.nodes[index].node.clone(), curve);
             }
         }
     }
+    store
+        .flush()
+        .map_err(|source| ExperimentError::TestStore { seed, source })?;
+    run.seconds.test = started.elapsed().as_secs_f64();
+    info!(
+        seed,
+        nodes = run.nodes.len(),
+        tested = run.tested,
+        from_store = run.test_hits,
+        threads = plan.test_threads,
+        seconds = run.seconds.test,
+        "test phase done"
+    );
     Ok(run)
+}
+
+/// Runs the test phase of the nodes at `indices` (their policies from the cache), in that order.
+async fn test_indices<E: Evaluator>(
+    context: &SearchContext<'_, E>,
+    plan: &SeedPlan<'_>,
+    namespace: Namespace,
+    nodes: &[TreeNode],
+    indices: &[usize],
+) -> Result<Vec<StoredTest>, ExperimentError> {
+    if indices.is_empty() {
+        return Ok(Vec::new());
+    }
+    let seed = plan.seed;
+    let mut policies = Vec::with_capacity(indices.len());
+    for &index in indices {
+        let node = &nodes[index].node;
+        match context.cache.get(namespace, node)? {
+            Lookup::Hit(record) => policies.push((node.clone(), record.policy)),
+            _ => {
+                return Err(ExperimentError::NodeMissing {
+                    seed,
+                    node: node.clone(),
+                })
+            }
+        }
+    }
+    let task_set = Arc::new(context.task_set.clone());
+    let settings = *context.settings;
+    let threads = plan.test_threads;
+    let window = plan.jumpstart_episodes as usize;
+    let tests = tokio::task::spawn_blocking(move || {
+        test_nodes(&task_set, &settings, seed, &policies, threads)
+    })
+    .await
+    .map_err(|_| ExperimentError::TestThreadPanicked { seed })??;
+    Ok(tests
+        .into_iter()
+        .map(|test| StoredTest {
+            score: test.score,
+            steps: test.steps,
+            jumpstart: jumpstart(&test.curve, window),
+            curve: Some(test.curve),
+        })
+        .collect())
 }

@@ -1,5 +1,7 @@
 //! The short text summary `cursus experiment` prints: Table 6.1 beside the dissertation's values,
-//! the top-3 generators, and the compared generators and the references at the fixed budget.
+//! the top-3 generators (with their ties), the compared generators and the references at the fixed
+//! budget (test score and jumpstart), and the count of capped source trainings. It is also the first
+//! section of `report.md`.
 
 use std::fmt;
 
@@ -39,6 +41,14 @@ impl fmt::Display for ExperimentReport {
             self.trained(),
             self.seeds.iter().map(|s| s.cache_hits).sum::<usize>(),
             self.seconds
+        )?;
+        writeln!(
+            f,
+            "test phase: {} nodes tested in this run, {} from the test-phase store; source trainings that hit the episode cap: {} of {}",
+            self.seeds.iter().map(|s| s.tested).sum::<usize>(),
+            self.seeds.iter().map(|s| s.test_hits).sum::<usize>(),
+            self.seeds.iter().map(|s| s.capped_trainings).sum::<u64>(),
+            self.seeds.iter().map(|s| s.source_trainings).sum::<u64>()
         )?;
         writeln!(f)?;
         writeln!(
@@ -84,6 +94,19 @@ impl fmt::Display for ExperimentReport {
                 }
             )?;
         }
+        let top_ties: Vec<String> = aggregates
+            .ranking_ties
+            .iter()
+            .filter(|tied| tied.rank <= TOP_GENERATORS && !tied.identical_to.is_empty())
+            .map(|tied| format!("{} = {}", tied.generator, tied.identical_to.join(" = ")))
+            .collect();
+        if !top_ties.is_empty() {
+            writeln!(
+                f,
+                "  ties (identical on every seed; list order breaks them above): {}",
+                top_ties.join("; ")
+            )?;
+        }
         writeln!(f)?;
         writeln!(
             f,
@@ -91,14 +114,22 @@ impl fmt::Display for ExperimentReport {
             config.fixed_budget,
             run.unit.name()
         )?;
-        writeln!(f, "  {:<28} {:>20} {:>20}", "", "train", "test")?;
+        writeln!(
+            f,
+            "  {:<28} {:>20} {:>20} {:>18}",
+            "",
+            "train",
+            "test",
+            format!("jumpstart ({})", config.jumpstart_episodes)
+        )?;
         for result in &aggregates.fixed_budget_results {
             writeln!(
                 f,
-                "  {:<28} {:>20} {:>20}",
+                "  {:<28} {:>20} {:>20} {:>18}",
                 result.generator,
                 pm(&result.train),
-                pm(&result.test)
+                pm(&result.test),
+                pm(&result.jumpstart)
             )?;
         }
         for reference in ["best", "worst", "empty"] {
@@ -109,12 +140,18 @@ impl fmt::Display for ExperimentReport {
                     .find(|line| line.phase == phase && line.reference == reference)
                     .map_or("—".to_string(), |line| pm(&line.score))
             };
+            let jumpstart = aggregates
+                .jumpstart_references
+                .iter()
+                .find(|(name, _)| name.as_str() == reference)
+                .map_or("—".to_string(), |(_, value)| pm(value));
             writeln!(
                 f,
-                "  {:<28} {:>20} {:>20}",
+                "  {:<28} {:>20} {:>20} {:>18}",
                 format!("({reference} curriculum)"),
                 of(Phase::Train),
-                of(Phase::Test)
+                of(Phase::Test),
+                jumpstart
             )?;
         }
         if !aggregates

@@ -27,6 +27,13 @@ pub fn test_seed(node: &Curriculum, run_seed: u64) -> u64 {
     mix_seed(node.node_seed(run_seed), TEST_SEED_SALT)
 }
 
+/// The jumpstart metric (dissertation Eq. 3.2) of a learning curve: the mean return of its first
+/// `episodes` episodes (all of them if the curve is shorter; NaN for an empty curve).
+pub fn jumpstart(curve: &[f64], episodes: usize) -> f64 {
+    let first = &curve[..episodes.min(curve.len())];
+    first.iter().sum::<f64>() / first.len() as f64
+}
+
 /// Whether the domain has target test tasks (the synthetic domain has none).
 pub fn has_test_phase(domain: DomainKind) -> bool {
     domain != DomainKind::Synthetic
@@ -129,6 +136,13 @@ mod tests {
         assert_ne!(test_seed(&node, 1), test_seed(&Curriculum::root(), 1));
         assert_ne!(test_seed(&node, 1), node.node_seed(1));
         assert!(!has_test_phase(DomainKind::Synthetic));
+    }
+
+    #[test]
+    fn jumpstart_is_the_mean_of_the_first_episodes() {
+        assert_eq!(jumpstart(&[1.0, 3.0, 100.0], 2), 2.0);
+        assert_eq!(jumpstart(&[1.0, 3.0], 10), 2.0);
+        assert!(jumpstart(&[], 10).is_nan());
     }
 
     #[test]

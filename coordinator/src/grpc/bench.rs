@@ -15,7 +15,7 @@ use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};
 use tokio_util::sync::CancellationToken;
 
-use super::config::{ServerConfig, DEFAULT_MAX_MESSAGE_BYTES};
+use super::config::{ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES};
 use super::server::{run_coordinator, CoordinatorError};
 use crate::node_record::BudgetUnit;
 use crate::run::run_local;
@@ -192,6 +192,7 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Ben
         no_worker_grace: Duration::from_secs(30),
         status_interval: Duration::from_secs(3600),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+        connections: ConnectionSettings::default(),
     };
     let stop_workers = CancellationToken::new();
     let mut handles = Vec::with_capacity(workers);
@@ -204,6 +205,7 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Ben
             name: format!("bench-{index}"),
             policy_cache_bytes: 256 << 20,
             drain_grace: Duration::from_secs(1),
+            give_up_after: Duration::from_secs(60),
             stay: false,
             max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             poll_wait: Duration::from_secs(2),
@@ -306,6 +308,7 @@ async fn tree_on_worker_processes(
         no_worker_grace: Duration::from_secs(30),
         status_interval: Duration::from_secs(3600),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+        connections: ConnectionSettings::default(),
     };
     let runtime = super::server::ClusterRuntime::start(
         run,

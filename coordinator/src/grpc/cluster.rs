@@ -4,10 +4,23 @@
 //! it, and tests drive it directly under `tokio::time::pause()`.
 //!
 //! Rules: a job goes to the first polling worker; a worker not heard from (any call) for the
-//! timeout is dead and its jobs go back to the front of the queue; the first result for a job wins
-//! and later duplicates are dropped; a leaving worker's unfinished jobs are requeued at once.
+//! timeout is dead and its jobs go back to the front of the queue; a leaving worker's unfinished
+//! jobs are requeued at once.
+//!
+//! Results: only a worker the job was assigned to (its holder, or a former holder whose job was
+//! reassigned) can complete it; any other worker is refused ([`CompleteError::NotHolder`]), and a
+//! job id never issued is [`CompleteError::UnknownJob`]. The first result wins; a later one from a
+//! (former) holder is a duplicate, dropped ([`Completion::Dropped`]). A result whose numbers are
+//! invalid is refused ([`ClusterState::refuse`]): its job goes back to the front of the queue, for
+//! another worker first (the refused worker gets it again only when nothing else is queued), and a
+//! worker refused [`MAX_INVALID_RESULTS`] times is dropped like a dead one.
+//!
+//! Ids are not guessable: worker and job ids carry 128 bits of SipHash (std's `RandomState`,
+//! keyed from the OS's randomness once per cluster) of a counter, so a token holder cannot name
+//! another worker's job. Jobs keep their submission number separately, for requeue order.
 
 use std::collections::VecDeque;
+use std::hash::{BuildHasher, RandomState};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -20,10 +33,19 @@ use super::held_policies::HeldPolicies;
 use crate::evaluator::EvaluatorError;
 use crate::node_record::NodeRecord;
 
-/// A worker's id, unique across coordinator restarts (it starts with the incarnation).
+/// A worker's id, unique across coordinator restarts (it starts with the incarnation), with 128
+/// random bits.
 pub type WorkerId = String;
-/// A job's id.
+/// A job's id: 128 random bits in hex.
 pub type JobId = String;
+
+/// Invalid results after which a worker is dropped (its jobs requeued; its next call is refused
+/// as from an unknown worker).
+pub const MAX_INVALID_RESULTS: u32 = 3;
+
+/// How many completed jobs are remembered (with their holders) to tell a late duplicate from a
+/// result for a job the sender never held.
+const REMEMBERED_COMPLETIONS: usize = 1 << 16;
 
 /// What a worker needs to run one node evaluation.
 #[derive(Debug)]
@@ -61,8 +83,42 @@ pub enum Poll {
 pub enum Completion {
     /// The first result for the job: it goes to the evaluator.
     Accepted,
-    /// The job is done already (or unknown): dropped.
+    /// The job was completed already (the sender held it before it was reassigned): dropped.
     Dropped,
+}
+
+/// Why a worker may not complete (or report on) a job.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CompleteError {
+    /// The worker is not registered (restarted coordinator, declared dead, or dropped).
+    #[error("unknown worker")]
+    UnknownWorker,
+    /// No such job was ever issued (or it was abandoned, or completed long ago).
+    #[error("unknown job")]
+    UnknownJob,
+    /// The job exists but was never assigned to this worker.
+    #[error("the job is not assigned to this worker")]
+    NotHolder,
+}
+
+/// Where a job stands for the worker that reports on it ([`ClusterState::holding`]).
+#[derive(Debug)]
+pub enum Holding {
+    /// Pending and held (now or before) by the worker: its spec and how long it has run.
+    Pending(Arc<JobSpec>, Duration),
+    /// Completed already, and the worker held it: its result would be a duplicate.
+    Done,
+}
+
+/// What refusing an invalid result did ([`ClusterState::refuse`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Refused {
+    /// The job's label, if it was requeued (it was pending and held by the worker).
+    pub requeued: Option<String>,
+    /// Invalid results from this worker so far.
+    pub strikes: u32,
+    /// Set when the worker was dropped for it: the labels of its other jobs, requeued.
+    pub dropped: Option<Vec<String>>,
 }
 
 /// A worker declared dead by [`ClusterState::expire`].
@@ -95,13 +151,43 @@ struct WorkerEntry {
     last_seen: Instant,
     running: FxHashSet<JobId>,
     holds: HeldPolicies,
+    invalid_results: u32,
 }
 
 #[derive(Debug)]
 struct JobEntry {
     spec: Arc<JobSpec>,
+    /// Submission number: requeued jobs go back in this order.
+    number: u64,
     assigned: Option<(WorkerId, Instant)>,
+    /// Every worker the job was assigned to, the current holder included.
+    holders: Vec<WorkerId>,
+    /// Workers whose result for this job was refused as invalid.
+    refused: Vec<WorkerId>,
     reply: oneshot::Sender<JobOutcome>,
+}
+
+/// 128-bit ids from SipHash keyed by the OS's randomness (see the module header).
+#[derive(Debug)]
+struct IdSource {
+    key: RandomState,
+    counter: u64,
+}
+
+impl IdSource {
+    fn new() -> Self {
+        IdSource {
+            key: RandomState::new(),
+            counter: 0,
+        }
+    }
+
+    fn next(&mut self, kind: u8) -> String {
+        self.counter += 1;
+        let high = self.key.hash_one((kind, self.counter, 0u8));
+        let low = self.key.hash_one((kind, self.counter, 1u8));
+        format!("{high:016x}{low:016x}")
+    }
 }
 
 /// The pure cluster state.
@@ -109,11 +195,14 @@ struct JobEntry {
 pub struct ClusterState {
     incarnation: String,
     timeout: Duration,
-    next_worker: u64,
+    ids: IdSource,
     next_job: u64,
     workers: FxHashMap<WorkerId, WorkerEntry>,
     jobs: FxHashMap<JobId, JobEntry>,
     queue: VecDeque<JobId>,
+    /// Completed jobs and their holders, oldest first in `done_order`.
+    done: FxHashMap<JobId, Vec<WorkerId>>,
+    done_order: VecDeque<JobId>,
     policies: FxHashMap<String, (Arc<Vec<u8>>, usize)>,
     finished: bool,
     completed: u64,
@@ -125,11 +214,13 @@ impl ClusterState {
         ClusterState {
             incarnation,
             timeout,
-            next_worker: 0,
+            ids: IdSource::new(),
             next_job: 0,
             workers: FxHashMap::default(),
             jobs: FxHashMap::default(),
             queue: VecDeque::new(),
+            done: FxHashMap::default(),
+            done_order: VecDeque::new(),
             policies: FxHashMap::default(),
             finished: false,
             completed: 0,
@@ -138,8 +229,7 @@ impl ClusterState {
 
     /// Registers a worker; returns its id.
     pub fn register(&mut self, name: &str, now: Instant) -> WorkerId {
-        self.next_worker += 1;
-        let id = format!("{}-w{}", self.incarnation, self.next_worker);
+        let id = format!("{}-w{}", self.incarnation, self.ids.next(b'w'));
         self.workers.insert(
             id.clone(),
             WorkerEntry {
@@ -147,6 +237,7 @@ impl ClusterState {
                 last_seen: now,
                 running: FxHashSet::default(),
                 holds: HeldPolicies::default(),
+                invalid_results: 0,
             },
         );
         id
@@ -171,7 +262,7 @@ impl ClusterState {
     /// Queues a job; the receiver gets its outcome.
     pub fn submit(&mut self, spec: JobSpec) -> (JobId, oneshot::Receiver<JobOutcome>) {
         self.next_job += 1;
-        let id = format!("{}-j{}", self.incarnation, self.next_job);
+        let id = self.ids.next(b'j');
         let (reply, receiver) = oneshot::channel();
         self.policies
             .entry(spec.parent_digest.clone())
@@ -181,7 +272,10 @@ impl ClusterState {
             id.clone(),
             JobEntry {
                 spec: Arc::new(spec),
+                number: self.next_job,
                 assigned: None,
+                holders: Vec::new(),
+                refused: Vec::new(),
                 reply,
             },
         );
@@ -189,7 +283,8 @@ impl ClusterState {
         (id, receiver)
     }
 
-    /// The next job for `worker`, if any.
+    /// The next job for `worker`, if any: the first queued job whose result from this worker was
+    /// not refused before, else the first queued job.
     pub fn poll(&mut self, worker: &str, now: Instant) -> Poll {
         if self.finished {
             return Poll::Finished;
@@ -197,20 +292,28 @@ impl ClusterState {
         if !self.touch(worker, now) {
             return Poll::UnknownWorker;
         }
-        while let Some(job_id) = self.queue.pop_front() {
-            let Some(job) = self.jobs.get_mut(&job_id) else {
-                continue;
-            };
-            job.assigned = Some((worker.to_string(), now));
-            let spec = job.spec.clone();
-            self.workers
-                .get_mut(worker)
-                .expect("touched above")
-                .running
-                .insert(job_id.clone());
-            return Poll::Job(job_id, spec);
+        let jobs = &self.jobs;
+        self.queue.retain(|id| jobs.contains_key(id));
+        let position = self
+            .queue
+            .iter()
+            .position(|id| !jobs[id].refused.iter().any(|refused| refused == worker))
+            .unwrap_or(0);
+        let Some(job_id) = self.queue.remove(position) else {
+            return Poll::Empty;
+        };
+        let job = self.jobs.get_mut(&job_id).expect("kept above");
+        job.assigned = Some((worker.to_string(), now));
+        if !job.holders.iter().any(|holder| holder == worker) {
+            job.holders.push(worker.to_string());
         }
-        Poll::Empty
+        let spec = job.spec.clone();
+        self.workers
+            .get_mut(worker)
+            .expect("touched above")
+            .running
+            .insert(job_id.clone());
+        Poll::Job(job_id, spec)
     }
 
     /// Whether `worker` must be sent the policy `digest` (it is not believed to hold it); from
@@ -233,36 +336,116 @@ impl ClusterState {
         self.policies.get(digest).map(|(bytes, _)| bytes.clone())
     }
 
-    /// The job's spec and how long it has run on its current worker, if it is pending.
-    pub fn job(&self, job: &str, now: Instant) -> Option<(Arc<JobSpec>, Duration)> {
-        self.jobs.get(job).map(|entry| {
-            let elapsed = entry
-                .assigned
-                .as_ref()
-                .map_or(Duration::ZERO, |(_, since)| now - *since);
-            (entry.spec.clone(), elapsed)
+    /// Where job `job` stands for `worker`, which reports on it: an error unless the worker is
+    /// registered and the job was assigned to it (now or before).
+    pub fn holding(&self, worker: &str, job: &str, now: Instant) -> Result<Holding, CompleteError> {
+        Ok(match self.pending_for(worker, job)? {
+            Some(entry) => {
+                let elapsed = entry
+                    .assigned
+                    .as_ref()
+                    .map_or(Duration::ZERO, |(_, since)| {
+                        now.saturating_duration_since(*since)
+                    });
+                Holding::Pending(entry.spec.clone(), elapsed)
+            }
+            None => Holding::Done,
         })
     }
 
-    /// Delivers a job's outcome (from any worker: results are deterministic). First one wins.
-    pub fn complete(&mut self, worker: &str, job_id: &str, outcome: JobOutcome) -> Completion {
-        if let Some(entry) = self.workers.get_mut(worker) {
-            entry.running.remove(job_id);
+    /// The pending job `job` if `worker` holds or held it, `None` if it held it and the job is
+    /// done, or why `worker` may not report on it.
+    fn pending_for(&self, worker: &str, job: &str) -> Result<Option<&JobEntry>, CompleteError> {
+        if !self.workers.contains_key(worker) {
+            return Err(CompleteError::UnknownWorker);
         }
-        let Some(job) = self.jobs.remove(job_id) else {
-            return Completion::Dropped;
-        };
-        if let Some((holder, _)) = &job.assigned {
+        let held_by = |holders: &[WorkerId]| holders.iter().any(|holder| holder == worker);
+        if let Some(entry) = self.jobs.get(job) {
+            return if held_by(&entry.holders) {
+                Ok(Some(entry))
+            } else {
+                Err(CompleteError::NotHolder)
+            };
+        }
+        match self.done.get(job) {
+            Some(holders) if held_by(holders) => Ok(None),
+            Some(_) => Err(CompleteError::NotHolder),
+            None => Err(CompleteError::UnknownJob),
+        }
+    }
+
+    /// Delivers a job's outcome from `worker`, which must hold or have held the job
+    /// ([`ClusterState::holding`]). The first result wins; later ones are dropped.
+    pub fn complete(
+        &mut self,
+        worker: &str,
+        job_id: &str,
+        outcome: JobOutcome,
+    ) -> Result<Completion, CompleteError> {
+        if self.pending_for(worker, job_id)?.is_none() {
+            return Ok(Completion::Dropped);
+        }
+        let (job_id, job) = self
+            .jobs
+            .remove_entry(job_id)
+            .expect("pending, checked above");
+        for holder in &job.holders {
             if let Some(entry) = self.workers.get_mut(holder) {
-                entry.running.remove(job_id);
+                entry.running.remove(&job_id);
             }
         }
-        self.queue.retain(|queued| queued != job_id);
+        self.queue.retain(|queued| *queued != job_id);
         self.release_policy(&job.spec.parent_digest);
         self.completed += 1;
+        self.remember_done(job_id, job.holders);
         // The evaluator may have given up on the job (run failed): nothing to deliver then.
         let _ = job.reply.send(outcome);
-        Completion::Accepted
+        Ok(Completion::Accepted)
+    }
+
+    fn remember_done(&mut self, job_id: JobId, holders: Vec<WorkerId>) {
+        if self.done_order.len() == REMEMBERED_COMPLETIONS {
+            if let Some(oldest) = self.done_order.pop_front() {
+                self.done.remove(&oldest);
+            }
+        }
+        self.done_order.push_back(job_id.clone());
+        self.done.insert(job_id, holders);
+    }
+
+    /// Refuses `worker`'s invalid result for `job_id`: if the worker holds the job it is requeued
+    /// at the front (for another worker first), and the worker earns a strike; at
+    /// [`MAX_INVALID_RESULTS`] it is dropped and its other jobs are requeued. Call it only for a
+    /// job the worker holds or held ([`ClusterState::holding`]).
+    pub fn refuse(&mut self, worker: &str, job_id: &str) -> Refused {
+        let mut requeued = None;
+        if let Some(job) = self.jobs.get_mut(job_id) {
+            if !job.refused.iter().any(|refused| refused == worker) {
+                job.refused.push(worker.to_string());
+            }
+            let held = self
+                .workers
+                .get_mut(worker)
+                .and_then(|entry| entry.running.take(job_id));
+            if let Some(held) = held {
+                requeued = self.requeue(FxHashSet::from_iter([held])).pop();
+            }
+        }
+        let Some(entry) = self.workers.get_mut(worker) else {
+            return Refused {
+                requeued,
+                strikes: 0,
+                dropped: None,
+            };
+        };
+        entry.invalid_results += 1;
+        let strikes = entry.invalid_results;
+        let dropped = (strikes >= MAX_INVALID_RESULTS).then(|| self.leave(worker));
+        Refused {
+            requeued,
+            strikes,
+            dropped,
+        }
     }
 
     /// A worker hands back one job it cannot run: requeued at the front, for any worker. Returns
@@ -308,8 +491,8 @@ impl ClusterState {
             .into_iter()
             .filter(|id| self.jobs.contains_key(id))
             .collect();
-        // Job ids grow with submission order: the earliest job goes first again.
-        ids.sort_by_key(|id| job_number(id));
+        // The earliest submitted job goes first again.
+        ids.sort_by_key(|id| self.jobs[id].number);
         let mut labels = Vec::with_capacity(ids.len());
         for id in ids.into_iter().rev() {
             let job = self.jobs.get_mut(&id).expect("filtered above");
@@ -366,13 +549,6 @@ impl ClusterState {
             completed: self.completed,
         }
     }
-}
-
-fn job_number(id: &str) -> u64 {
-    id.rsplit("-j")
-        .next()
-        .and_then(|number| number.parse().ok())
-        .unwrap_or(u64::MAX)
 }
 
 /// The shared cluster: [`ClusterState`] behind a mutex, plus a wake-up for long polls.
@@ -490,13 +666,124 @@ mod tests {
         let _ = cluster.poll(&a, Duration::ZERO).await;
         let first = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
         let second = cluster.with(|state| state.complete(&a, &job, Ok(record(2.0))));
-        assert_eq!((first, second), (Completion::Accepted, Completion::Dropped));
+        assert_eq!(
+            (first, second),
+            (Ok(Completion::Accepted), Ok(Completion::Dropped))
+        );
         assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
         assert!(
             cluster.with(|state| state.policy("p")).is_none(),
             "released with its last job"
         );
         assert_eq!(cluster.with(|state| state.counts()).completed, 1);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn only_a_holder_completes_a_job_and_a_late_duplicate_is_dropped() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(30));
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let intruder = cluster.with(|state| state.register("intruder", Instant::now()));
+        let (job, receiver) = cluster.with(|state| state.submit(spec("x")));
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        let refused = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9))));
+        assert_eq!(refused, Err(CompleteError::NotHolder));
+        let unknown = cluster.with(|state| state.complete(&intruder, "nope", Ok(record(1e9))));
+        assert_eq!(unknown, Err(CompleteError::UnknownJob));
+        let stranger = cluster.with(|state| state.complete("ghost", &job, Ok(record(1e9))));
+        assert_eq!(stranger, Err(CompleteError::UnknownWorker));
+        // `a` hands the job back, `b` completes it; `a`'s late result is a clean duplicate, and the
+        // intruder is still refused for the completed job.
+        assert!(cluster.with(|state| state.hand_back(&a, &job)).is_some());
+        let _ = cluster.poll(&b, Duration::ZERO).await;
+        let first = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0))));
+        let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
+        assert_eq!(
+            (first, late),
+            (Ok(Completion::Accepted), Ok(Completion::Dropped))
+        );
+        let after = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9))));
+        assert_eq!(after, Err(CompleteError::NotHolder));
+        assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_refused_job_goes_to_another_worker_and_three_strikes_drop_a_worker() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(30));
+        let bad = cluster.with(|state| state.register("bad", Instant::now()));
+        let (first, _r1) = cluster.with(|state| state.submit(spec("first")));
+        let (second, _r2) = cluster.with(|state| state.submit(spec("second")));
+        assert!(
+            matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == first)
+        );
+        let refused = cluster.with(|state| state.refuse(&bad, &first));
+        assert_eq!(
+            refused,
+            Refused {
+                requeued: Some("first".into()),
+                strikes: 1,
+                dropped: None
+            }
+        );
+        // Requeued at the front, but `bad` is given the other job first.
+        assert!(
+            matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == second)
+        );
+        let good = cluster.with(|state| state.register("good", Instant::now()));
+        assert!(
+            matches!(cluster.poll(&good, Duration::ZERO).await, Poll::Job(id, _) if id == first)
+        );
+        assert_eq!(cluster.with(|state| state.refuse(&bad, &first)).strikes, 2);
+        // With nothing else queued, `bad` gets its refused job again.
+        assert!(cluster
+            .with(|state| state.hand_back(&good, &first))
+            .is_some());
+        assert!(
+            matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == first)
+        );
+        let third = cluster.with(|state| state.refuse(&bad, &first));
+        assert_eq!(third.strikes, MAX_INVALID_RESULTS);
+        // Dropped: its other job is requeued, and it is unknown from now on.
+        assert_eq!(third.dropped, Some(vec!["second".to_string()]));
+        assert!(matches!(
+            cluster.poll(&bad, Duration::ZERO).await,
+            Poll::UnknownWorker
+        ));
+        assert_eq!(
+            cluster.with(|state| state.complete(&bad, &second, Ok(record(1.0)))),
+            Err(CompleteError::UnknownWorker)
+        );
+        let counts = cluster.with(|state| state.counts());
+        assert_eq!((counts.workers_alive, counts.queued), (1, 2));
+    }
+
+    #[test]
+    fn ids_are_random_and_requeues_keep_submission_order() {
+        let mut state = ClusterState::new("c".into(), Duration::from_secs(30));
+        let a = state.register("a", Instant::now());
+        let ids: Vec<JobId> = (0..3)
+            .map(|n| state.submit(spec(&n.to_string())).0)
+            .collect();
+        for id in &ids {
+            assert!(
+                id.len() == 32 && id.bytes().all(|b| b.is_ascii_hexdigit()),
+                "{id}"
+            );
+        }
+        let numbers: Vec<u128> = ids
+            .iter()
+            .map(|id| u128::from_str_radix(id, 16).unwrap())
+            .collect();
+        assert!(numbers.windows(2).all(|pair| pair[0].abs_diff(pair[1]) > 1));
+        let other = ClusterState::new("c".into(), Duration::from_secs(30))
+            .ids
+            .next(b'j');
+        assert!(!ids.contains(&other), "another cluster draws other ids");
+        assert!(a.starts_with("c-w") && a.len() == 3 + 32, "{a}");
+        for _ in 0..3 {
+            let _ = state.poll(&a, Instant::now());
+        }
+        assert_eq!(state.leave(&a), vec!["0", "1", "2"]);
     }
 
     #[tokio::test(start_paused = true)]

@@ -1,6 +1,10 @@
 //! The coordinator's server settings: flags merged over an optional TOML file
 //! (`deny_unknown_fields`, `version = 1`) into one validated [`ServerConfig`]. The run itself is
-//! configured by [`RunOptions`](crate::run_config::RunOptions) as for `cursus run`.
+//! configured by [`RunOptions`](crate::run_config::RunOptions) as for `cursus run`. TLS files are
+//! read and checked here ([`TlsFiles::load`]), so that a bad file fails at start. Every number
+//! has a range (the field docs, `docs/configuration.md`; [`ConnectionSettings`] for the connection
+//! limits); one out of it fails with the field, the value and the range, so no conversion to a
+//! `Duration` can overflow.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -8,11 +12,26 @@ use std::time::Duration;
 
 use serde::Deserialize;
 
-use super::tls::TlsFiles;
-use crate::run_config::{read_config_file, ConfigError};
+use super::tls::{ServerTls, TlsFiles};
+use crate::run_config::{parse_config_text, read_config_file, ConfigError};
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
+
+/// The smallest accepted largest gRPC message: 2 MiB (a 1 MiB policy chunk and its frame).
+pub const MIN_MAX_MESSAGE_BYTES: usize = 2 << 20;
+
+/// The largest accepted largest gRPC message: 1 GiB.
+pub const MAX_MAX_MESSAGE_BYTES: usize = 1 << 30;
+
+/// Shortest accepted period, in seconds (worker timeout, grace, status interval): 1 ms.
+pub const MIN_SECONDS: f64 = 0.001;
+
+/// Longest accepted worker timeout and status interval, in seconds: one day.
+pub const MAX_INTERVAL_SECONDS: f64 = 86_400.0;
+
+/// Longest accepted no-worker grace, in seconds: one week.
+pub const MAX_GRACE_SECONDS: f64 = 604_800.0;
 
 /// Server settings as given; every field optional.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -28,20 +47,44 @@ pub struct ServerOptions {
     pub tls_cert: Option<PathBuf>,
     /// PEM private key for TLS.
     pub tls_key: Option<PathBuf>,
-    /// Seconds without a call after which a worker is dead and its jobs reassigned; default 10.
+    /// Seconds without a call after which a worker is dead and its jobs reassigned, in
+    /// 0.001..=86400; default 10.
     pub worker_timeout: Option<f64>,
-    /// Seconds the run waits with no live worker before failing; default 60.
+    /// Seconds the run waits with no live worker before failing, in 0.001..=604800; default 60.
     pub no_worker_grace: Option<f64>,
-    /// Seconds between status lines; default 10.
+    /// Seconds between status lines, in 0.001..=86400; default 10.
     pub status_interval: Option<f64>,
-    /// Largest gRPC message in bytes, either direction; default 4 MiB, at least 2 MiB.
+    /// Largest gRPC message in bytes, either direction, in 2097152..=1073741824 (2 MiB to 1 GiB);
+    /// default 4 MiB.
     pub max_message_bytes: Option<usize>,
+    /// Connections served at once; more wait in the listen queue. Default 1024, 1 to 65536.
+    pub max_connections: Option<usize>,
+    /// Seconds a connection may send nothing before it is closed; default 60, 1 to 86400, more
+    /// than `keepalive_interval` (live clients answer the keep-alive pings).
+    pub idle_timeout: Option<f64>,
+    /// Seconds from accepting a connection to its first bytes and its TLS handshake; default 10,
+    /// 0.1 to 300.
+    pub handshake_timeout: Option<f64>,
+    /// Seconds of silence after which the server pings a connection (HTTP/2 keep-alive); default
+    /// 20, 0.1 to 3600.
+    pub keepalive_interval: Option<f64>,
+    /// Seconds a keep-alive ping may go unanswered before the connection is closed; default 10,
+    /// 0.1 to 3600.
+    pub keepalive_timeout: Option<f64>,
+    /// Seconds of idleness before TCP keep-alive probes start (dead peers on silent networks);
+    /// default 60, 1 to 7200.
+    pub tcp_keepalive: Option<f64>,
 }
 
 impl ServerOptions {
     /// Reads a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
         read_config_file(path, |options: &ServerOptions| options.version)
+    }
+
+    /// Parses the text of a TOML file; `path` names it in errors.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
+        parse_config_text(path, text, |options: &ServerOptions| options.version)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -56,6 +99,42 @@ impl ServerOptions {
             no_worker_grace: over.no_worker_grace.or(self.no_worker_grace),
             status_interval: over.status_interval.or(self.status_interval),
             max_message_bytes: over.max_message_bytes.or(self.max_message_bytes),
+            max_connections: over.max_connections.or(self.max_connections),
+            idle_timeout: over.idle_timeout.or(self.idle_timeout),
+            handshake_timeout: over.handshake_timeout.or(self.handshake_timeout),
+            keepalive_interval: over.keepalive_interval.or(self.keepalive_interval),
+            keepalive_timeout: over.keepalive_timeout.or(self.keepalive_timeout),
+            tcp_keepalive: over.tcp_keepalive.or(self.tcp_keepalive),
+        }
+    }
+}
+
+/// How the server treats connections (validated; [`ServerOptions`] documents each field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConnectionSettings {
+    /// Connections served at once.
+    pub max_connections: usize,
+    /// A connection that sends nothing for this long is closed.
+    pub idle_timeout: Duration,
+    /// The first bytes (and the TLS handshake) must come within this.
+    pub handshake_timeout: Duration,
+    /// HTTP/2 keep-alive ping interval.
+    pub keepalive_interval: Duration,
+    /// HTTP/2 keep-alive ping timeout.
+    pub keepalive_timeout: Duration,
+    /// TCP keep-alive idle time.
+    pub tcp_keepalive: Duration,
+}
+
+impl Default for ConnectionSettings {
+    fn default() -> Self {
+        ConnectionSettings {
+            max_connections: 1024,
+            idle_timeout: Duration::from_secs(60),
+            handshake_timeout: Duration::from_secs(10),
+            keepalive_interval: Duration::from_secs(20),
+            keepalive_timeout: Duration::from_secs(10),
+            tcp_keepalive: Duration::from_secs(60),
         }
     }
 }
@@ -67,8 +146,8 @@ pub struct ServerConfig {
     pub listen: SocketAddr,
     /// The shared token.
     pub token: String,
-    /// TLS, if configured.
-    pub tls: Option<TlsFiles>,
+    /// TLS, if configured: the files, read and checked.
+    pub tls: Option<ServerTls>,
     /// Worker timeout.
     pub worker_timeout: Duration,
     /// Grace period with no live worker.
@@ -77,18 +156,21 @@ pub struct ServerConfig {
     pub status_interval: Duration,
     /// Largest gRPC message.
     pub max_message_bytes: usize,
+    /// Connection limits and timeouts.
+    pub connections: ConnectionSettings,
 }
 
 impl ServerConfig {
-    /// Applies defaults and validates; `token` is the flag or environment value, if any.
+    /// Applies defaults and validates (reading and checking the TLS files); `token` is the flag or
+    /// environment value, if any.
     pub fn resolve(options: ServerOptions, token: Option<String>) -> Result<Self, ConfigError> {
         let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
         let token = match cursus_proto::token::resolve_token(token, options.token_file.as_deref()) {
             Ok(token) => token,
-            Err(cursus_proto::token::TokenError::Read { path, source }) => {
-                return Err(ConfigError::ReadFile { path, source })
+            Err(missing @ cursus_proto::token::TokenError::Missing) => {
+                return Err(invalid("token", missing.to_string()))
             }
-            Err(missing) => return Err(invalid("token", missing.to_string())),
+            Err(unreadable) => return Err(ConfigError::Token(unreadable)),
         };
         if token.is_empty() || token.contains(char::is_whitespace) {
             return Err(invalid(
@@ -96,29 +178,37 @@ impl ServerConfig {
                 "must be non-empty and without white space".into(),
             ));
         }
+        let connections = connection_settings(&options)?;
         let tls = match (options.tls_cert, options.tls_key) {
-            (Some(certificate), Some(key)) => Some(TlsFiles { certificate, key }),
+            (Some(certificate), Some(key)) => {
+                let files = TlsFiles { certificate, key };
+                Some(
+                    files
+                        .load()
+                        .map_err(|error| invalid("tls", error.to_string()))?,
+                )
+            }
             (None, None) => None,
             _ => return Err(invalid("tls", "give both --tls-cert and --tls-key".into())),
         };
-        let seconds = |field: &'static str, value: Option<f64>, default: f64| {
+        let seconds = |field: &'static str, value: Option<f64>, default: f64, max: f64| {
             let value = value.unwrap_or(default);
-            if value.is_finite() && value > 0.0 {
+            if (MIN_SECONDS..=max).contains(&value) {
                 Ok(Duration::from_secs_f64(value))
             } else {
                 Err(invalid(
                     field,
-                    format!("{value} must be a positive number of seconds"),
+                    format!("{value} is out of range: expected seconds in {MIN_SECONDS}..={max}"),
                 ))
             }
         };
         let max_message_bytes = options
             .max_message_bytes
             .unwrap_or(DEFAULT_MAX_MESSAGE_BYTES);
-        if max_message_bytes < 2 << 20 {
+        if !(MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&max_message_bytes) {
             return Err(invalid(
                 "max-message-bytes",
-                format!("{max_message_bytes} is below the minimum of 2 MiB (policies travel in 1 MiB chunks)"),
+                format!("{max_message_bytes} is out of range: expected bytes in {MIN_MAX_MESSAGE_BYTES}..={MAX_MAX_MESSAGE_BYTES} (2 MiB, as policies travel in 1 MiB chunks, to 1 GiB)"),
             ));
         }
         Ok(ServerConfig {
@@ -127,10 +217,26 @@ impl ServerConfig {
                 .unwrap_or_else(|| "127.0.0.1:50051".parse().expect("a valid address")),
             token,
             tls,
-            worker_timeout: seconds("worker-timeout", options.worker_timeout, 10.0)?,
-            no_worker_grace: seconds("no-worker-grace", options.no_worker_grace, 60.0)?,
-            status_interval: seconds("status-interval", options.status_interval, 10.0)?,
+            worker_timeout: seconds(
+                "worker-timeout",
+                options.worker_timeout,
+                10.0,
+                MAX_INTERVAL_SECONDS,
+            )?,
+            no_worker_grace: seconds(
+                "no-worker-grace",
+                options.no_worker_grace,
+                60.0,
+                MAX_GRACE_SECONDS,
+            )?,
+            status_interval: seconds(
+                "status-interval",
+                options.status_interval,
+                10.0,
+                MAX_INTERVAL_SECONDS,
+            )?,
             max_message_bytes,
+            connections,
         })
     }
 
@@ -138,6 +244,87 @@ impl ServerConfig {
     pub fn heartbeat_interval(&self) -> Duration {
         (self.worker_timeout / 3).max(Duration::from_millis(10))
     }
+}
+
+/// Seconds from `value` (or `default`), checked to lie in `min..=max`.
+fn bounded_seconds(
+    field: &'static str,
+    value: Option<f64>,
+    default: Duration,
+    min: f64,
+    max: f64,
+) -> Result<Duration, ConfigError> {
+    let Some(value) = value else {
+        return Ok(default);
+    };
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(ConfigError::Invalid {
+            field,
+            reason: format!("{value} must be a number of seconds from {min} to {max}"),
+        })
+    }
+}
+
+fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, ConfigError> {
+    let defaults = ConnectionSettings::default();
+    let max_connections = options.max_connections.unwrap_or(defaults.max_connections);
+    if !(1..=65_536).contains(&max_connections) {
+        return Err(ConfigError::Invalid {
+            field: "max-connections",
+            reason: format!("{max_connections} must be between 1 and 65536"),
+        });
+    }
+    let settings = ConnectionSettings {
+        max_connections,
+        idle_timeout: bounded_seconds(
+            "idle-timeout",
+            options.idle_timeout,
+            defaults.idle_timeout,
+            1.0,
+            86_400.0,
+        )?,
+        handshake_timeout: bounded_seconds(
+            "handshake-timeout",
+            options.handshake_timeout,
+            defaults.handshake_timeout,
+            0.1,
+            300.0,
+        )?,
+        keepalive_interval: bounded_seconds(
+            "keepalive-interval",
+            options.keepalive_interval,
+            defaults.keepalive_interval,
+            0.1,
+            3600.0,
+        )?,
+        keepalive_timeout: bounded_seconds(
+            "keepalive-timeout",
+            options.keepalive_timeout,
+            defaults.keepalive_timeout,
+            0.1,
+            3600.0,
+        )?,
+        tcp_keepalive: bounded_seconds(
+            "tcp-keepalive",
+            options.tcp_keepalive,
+            defaults.tcp_keepalive,
+            1.0,
+            7200.0,
+        )?,
+    };
+    if settings.idle_timeout <= settings.keepalive_interval {
+        return Err(ConfigError::Invalid {
+            field: "idle-timeout",
+            reason: format!(
+                "{} s must be more than --keepalive-interval ({} s): an idle client shows it is alive by answering the keep-alive pings",
+                settings.idle_timeout.as_secs_f64(),
+                settings.keepalive_interval.as_secs_f64()
+            ),
+        });
+    }
+    Ok(settings)
 }
 
 #[cfg(test)]
@@ -189,6 +376,22 @@ mod tests {
             ..Default::default()
         })
         .starts_with("tls:"));
+        assert!(with(ServerOptions {
+            max_connections: Some(0),
+            ..Default::default()
+        })
+        .starts_with("max-connections:"));
+        assert!(with(ServerOptions {
+            handshake_timeout: Some(1e20),
+            ..Default::default()
+        })
+        .starts_with("handshake-timeout:"));
+        assert!(with(ServerOptions {
+            idle_timeout: Some(5.0),
+            keepalive_interval: Some(5.0),
+            ..Default::default()
+        })
+        .starts_with("idle-timeout:"));
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.toml");
         std::fs::write(&path, "version = 1\nworker_timout = 3\n").unwrap();
@@ -196,5 +399,158 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("worker_timout"));
+    }
+
+    #[test]
+    fn seconds_and_sizes_have_ranges() {
+        let with = |options: ServerOptions| {
+            ServerConfig::resolve(options, Some("t".into()))
+                .unwrap_err()
+                .to_string()
+        };
+        assert_eq!(
+            with(ServerOptions {
+                worker_timeout: Some(1e20),
+                ..Default::default()
+            }),
+            "worker-timeout: 100000000000000000000 is out of range: expected seconds in 0.001..=86400"
+        );
+        assert_eq!(
+            with(ServerOptions {
+                no_worker_grace: Some(f64::NAN),
+                ..Default::default()
+            }),
+            "no-worker-grace: NaN is out of range: expected seconds in 0.001..=604800"
+        );
+        assert!(with(ServerOptions {
+            status_interval: Some(-1.0),
+            ..Default::default()
+        })
+        .starts_with("status-interval: -1 is out of range"));
+        assert!(with(ServerOptions {
+            max_message_bytes: Some(usize::MAX),
+            ..Default::default()
+        })
+        .starts_with("max-message-bytes: 18446744073709551615 is out of range"));
+        let largest = ServerConfig::resolve(
+            ServerOptions {
+                worker_timeout: Some(MAX_INTERVAL_SECONDS),
+                no_worker_grace: Some(MAX_GRACE_SECONDS),
+                status_interval: Some(MAX_INTERVAL_SECONDS),
+                max_message_bytes: Some(MAX_MAX_MESSAGE_BYTES),
+                ..Default::default()
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert_eq!(largest.no_worker_grace, Duration::from_secs(604_800));
+    }
+
+    #[test]
+    fn an_unreadable_token_file_is_called_a_token_file() {
+        let error = ServerConfig::resolve(
+            ServerOptions {
+                token_file: Some("/no/such/token".into()),
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.starts_with("cannot read token file /no/such/token: "),
+            "{error}"
+        );
+    }
+
+    /// Property test over generated server files (bounded, seeded): never a panic; a valid
+    /// configuration whose periods lie in their ranges, or a typed error naming a field.
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+        use proptest::sample::select;
+        use proptest::test_runner::{Config, RngSeed};
+
+        fn value() -> BoxedStrategy<String> {
+            prop_oneof![
+                3 => (0u32..100_000).prop_map(|v| (f64::from(v) / 100.0).to_string()),
+                2 => any::<i64>().prop_map(|v| v.to_string()),
+                2 => any::<f64>().prop_map(|v| format!("{v:?}")),
+                2 => select(vec![
+                    "0", "0.001", "0.0009", "86400", "86400.5", "604800", "604801", "1e20",
+                    "-1.0", "nan", "inf", "2097152", "2097151", "1073741824", "1073741825",
+                    "true", "\"10\"", "\"127.0.0.1:0\"", "\"0.0.0.0:50051\"", "\"localhost\"",
+                    "\"/no/such/file\"", "\"\"",
+                ])
+                .prop_map(String::from),
+            ]
+            .boxed()
+        }
+
+        fn document() -> BoxedStrategy<String> {
+            const KEYS: &[&str] = &[
+                "listen",
+                "token_file",
+                "tls_cert",
+                "tls_key",
+                "worker_timeout",
+                "no_worker_grace",
+                "status_interval",
+                "max_message_bytes",
+                "worker_timout",
+            ];
+            prop::collection::vec((select(KEYS.to_vec()), value()), 0..6)
+                .prop_map(|pairs| {
+                    let mut seen = Vec::new();
+                    let mut text = String::from("version = 1\n");
+                    for (key, value) in pairs {
+                        if !seen.contains(&key) {
+                            seen.push(key);
+                            text.push_str(&format!("{key} = {value}\n"));
+                        }
+                    }
+                    text
+                })
+                .boxed()
+        }
+
+        fn config() -> Config {
+            Config {
+                cases: 256,
+                rng_seed: RngSeed::Fixed(0x7365_7276_6572),
+                failure_persistence: None,
+                ..Config::default()
+            }
+        }
+
+        proptest! {
+            #![proptest_config(config())]
+
+            #[test]
+            fn any_server_file_gives_a_valid_configuration_or_a_named_error(text in document()) {
+                let path = Path::new("fuzz.toml");
+                let resolved = ServerOptions::from_toml(path, &text)
+                    .and_then(|options| ServerConfig::resolve(options, Some("t".into())));
+                match resolved {
+                    Ok(config) => {
+                        let (min, day) = (Duration::from_millis(1), Duration::from_secs(86_400));
+                        prop_assert!((min..=day).contains(&config.worker_timeout), "{text}");
+                        prop_assert!((min..=day).contains(&config.status_interval), "{text}");
+                        prop_assert!((min..=day * 7).contains(&config.no_worker_grace), "{text}");
+                        prop_assert!((MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&config.max_message_bytes));
+                        prop_assert!(config.heartbeat_interval() <= config.worker_timeout.max(Duration::from_millis(10)));
+                    }
+                    Err(ConfigError::ParseFile { path: file, message }) => {
+                        prop_assert_eq!(file.as_path(), path);
+                        prop_assert!(!message.is_empty());
+                    }
+                    Err(ConfigError::Invalid { field, reason }) => {
+                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes"];
+                        prop_assert!(fields.contains(&field), "{field}: {reason}");
+                    }
+                    Err(other) => prop_assert!(false, "unexpected error kind: {other}"),
+                }
+            }
+        }
     }
 }

@@ -136,7 +136,7 @@ impl Evaluator for GrpcEvaluator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grpc::cluster::Poll;
+    use crate::grpc::cluster::{Completion, Poll};
     use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
     use cursus_common::settings::DomainKind;
@@ -179,7 +179,8 @@ mod tests {
                         },
                         policy: Arc::new(vec![]),
                     };
-                    cluster.with(|state| state.complete(&worker, &id, Ok(record)));
+                    let completion = cluster.with(|state| state.complete(&worker, &id, Ok(record)));
+                    assert_eq!(completion, Ok(Completion::Accepted));
                 }
                 other => panic!("{other:?}"),
             }

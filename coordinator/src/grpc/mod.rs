@@ -8,6 +8,7 @@
 //! - [`auth`]: the shared-token interceptor.
 //! - [`tls`]: server TLS from PEM files.
 //! - [`config`]: server flags + file → validated [`ServerConfig`](config::ServerConfig).
+//! - [`incoming`]: the accept loop: connection bound, handshake and idle timeouts, EMFILE back-off.
 //! - [`server`]: `serve(listener, config, shutdown)` and `run_coordinator`, the whole process.
 //! - [`bench`]: overhead and parallel-efficiency measurements.
 
@@ -17,6 +18,7 @@ pub mod cluster;
 pub mod config;
 pub mod evaluator;
 pub mod held_policies;
+pub mod incoming;
 pub mod server;
 pub mod service;
 pub mod status;

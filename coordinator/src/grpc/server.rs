@@ -1,7 +1,10 @@
 //! The coordinator process's library side (mini-redis style): [`serve`] runs the gRPC server
 //! (coordinator service behind the token check, plus the gRPC health service) on a bound listener
-//! until `shutdown`; [`run_coordinator`] runs one whole search with a [`GrpcEvaluator`], the server
-//! and a periodic status line, then tells workers the run is over.
+//! until `shutdown`, with HTTP/2 keep-alive and the connection limits of
+//! [`incoming`](super::incoming); [`run_coordinator`] runs one whole search with a
+//! [`GrpcEvaluator`], the server and a periodic status line, then tells workers either that the
+//! run is finished (it completed) or that this coordinator is stopping (SIGTERM, or the run
+//! failed: a restarted coordinator resumes it, so workers stay).
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -10,22 +13,22 @@ use cursus_proto::v1::coordinator_server::CoordinatorServer;
 use tokio::net::TcpListener;
 use tokio_util::sync::CancellationToken;
 use tonic::service::interceptor::InterceptedService;
-use tonic::transport::server::TcpIncoming;
 use tracing::{info, warn};
 
 use super::auth::TokenCheck;
 use super::cluster::Cluster;
 use super::config::ServerConfig;
 use super::evaluator::{GrpcEvaluator, WaitPolicy};
+use super::incoming::accept_loop;
 use super::service::{CoordinatorService, RunDescription, ServiceLimits};
-use super::tls::TlsError;
 use crate::driver::Progress;
 use crate::run::{run_id, run_with_evaluator, RunError, RunReport};
 use crate::run_config::RunConfig;
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
-/// How long finished polls are still answered after the run, so that workers learn it is over.
+/// How long finished (or stopping) polls are still answered after the run, so that workers learn
+/// it is over (or that this coordinator goes away).
 const FINISH_LINGER: Duration = Duration::from_millis(500);
 /// How long the server may take to close its connections after the run.
 const SERVER_STOP_GRACE: Duration = Duration::from_secs(2);
@@ -33,9 +36,6 @@ const SERVER_STOP_GRACE: Duration = Duration::from_secs(2);
 /// Why the coordinator failed.
 #[derive(Debug, thiserror::Error)]
 pub enum CoordinatorError {
-    /// The TLS files cannot be read.
-    #[error(transparent)]
-    Tls(#[from] TlsError),
     /// The gRPC server failed.
     #[error("gRPC server: {0}")]
     Transport(#[from] tonic::transport::Error),
@@ -58,21 +58,25 @@ pub async fn serve(
     let coordinator = CoordinatorServer::new(service)
         .max_decoding_message_size(config.max_message_bytes)
         .max_encoding_message_size(config.max_message_bytes);
-    let mut builder = tonic::transport::Server::builder();
+    let connections = config.connections;
+    let mut builder = tonic::transport::Server::builder()
+        .http2_keepalive_interval(Some(connections.keepalive_interval))
+        .http2_keepalive_timeout(Some(connections.keepalive_timeout));
     if let Some(tls) = &config.tls {
-        builder = builder.tls_config(tls.server_config()?)?;
+        builder = builder.tls_config(tls.server_config(connections.handshake_timeout))?;
     }
-    builder
+    let stop_accepting = shutdown.child_token();
+    let incoming = accept_loop(listener, connections, stop_accepting.clone());
+    let served = builder
         .add_service(health_service)
         .add_service(InterceptedService::new(
             coordinator,
             TokenCheck::new(&config.token),
         ))
-        .serve_with_incoming_shutdown(
-            TcpIncoming::from(listener).with_nodelay(Some(true)),
-            shutdown.cancelled(),
-        )
-        .await?;
+        .serve_with_incoming_shutdown(incoming, shutdown.cancelled())
+        .await;
+    stop_accepting.cancel();
+    served?;
     Ok(())
 }
 
@@ -93,6 +97,7 @@ pub struct ClusterRuntime {
     /// The evaluator the driver (or the tree evaluation) dispatches through.
     pub evaluator: GrpcEvaluator,
     run_id: String,
+    stopping: CancellationToken,
     server_stop: CancellationToken,
     server: tokio::task::JoinHandle<Result<(), CoordinatorError>>,
 }
@@ -109,6 +114,7 @@ impl ClusterRuntime {
         let incarnation = incarnation();
         let cluster = Cluster::new(incarnation.clone(), config.worker_timeout);
         let task_set = Arc::new(run.task_set.clone());
+        let stopping = CancellationToken::new();
         let service = CoordinatorService::new(
             cluster.clone(),
             RunDescription {
@@ -121,7 +127,8 @@ impl ClusterRuntime {
                 max_poll_wait: Duration::from_secs(5),
                 max_policy_bytes: MAX_POLICY_BYTES,
             },
-        );
+        )
+        .stopping_on(stopping.clone());
         let server_stop = CancellationToken::new();
         let server = {
             let config = config.clone();
@@ -144,9 +151,18 @@ impl ClusterRuntime {
             cluster,
             evaluator,
             run_id: run_id.to_string(),
+            stopping,
             server_stop,
             server,
         }
+    }
+
+    /// Tells polling workers that this coordinator goes away before the run is over (they keep
+    /// their results and reconnect), then stops the server (bounded wait).
+    pub async fn stop(self) {
+        info!(run = %self.run_id, "telling workers that this coordinator is stopping");
+        self.stopping.cancel();
+        self.finish().await;
     }
 
     /// Tells polling workers the run is over, then stops the server (bounded wait).
@@ -195,7 +211,12 @@ pub async fn run_coordinator(
     })
     .await;
     status.abort();
-    runtime.finish().await;
+    // Only a completed run is over for the workers; after SIGTERM or a failure the same command
+    // resumes it from the cache, and the workers should still be there.
+    match &result {
+        Ok(_) => runtime.finish().await,
+        Err(_) => runtime.stop().await,
+    }
     Ok(result?)
 }
 

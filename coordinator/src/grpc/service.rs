@@ -1,5 +1,13 @@
 //! The `cursus.v1.Coordinator` service: a thin adapter from gRPC calls to the [`Cluster`]. Wire
 //! conversions are in `cursus_proto::convert`, status codes in [`super::status`].
+//!
+//! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` (it goes into
+//! log lines); a result is taken only from a worker the job was assigned to (others get
+//! `NOT_FOUND` for an unknown job or worker, `FAILED_PRECONDITION` for a job held by another), and
+//! only if its numbers pass `EvaluationNumbers::validate` — an invalid one is refused with
+//! `INVALID_ARGUMENT`, logged with the worker's name, never stored, and its job queued again
+//! (see [`Cluster`] for the strikes after which the worker is dropped). Free text from workers
+//! (error messages, hand-back reasons, unknown ids) is logged escaped.
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -9,17 +17,18 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
     curriculum_to_wire, policy_digest, policy_ref_with_digest, settings_to_wire, task_set_content,
-    task_set_ref, EvaluationNumbers,
+    task_set_ref, worker_name_from_wire, EvaluationNumbers,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
 use cursus_proto::{INLINE_POLICY_BYTES, POLICY_CHUNK_BYTES, PROTOCOL_VERSION};
 use tokio::time::Instant;
 use tokio_stream::{Stream, StreamExt};
+use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::{info, warn};
 
-use super::cluster::{Cluster, Completion, Poll};
+use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll};
 use super::status::ServiceError;
 use crate::evaluator::EvaluatorError;
 use crate::node_record::{NodeRecord, NodeResult};
@@ -53,6 +62,7 @@ pub struct CoordinatorService {
     wire_task_set: v1::TaskSetRef,
     wire_settings: v1::EvaluationSettings,
     limits: ServiceLimits,
+    stopping: CancellationToken,
 }
 
 impl CoordinatorService {
@@ -64,7 +74,15 @@ impl CoordinatorService {
             cluster,
             run,
             limits,
+            stopping: CancellationToken::new(),
         }
+    }
+
+    /// This service with `stopping`: once it is cancelled, replies say that this coordinator is
+    /// going away before the run is over (`coordinator_stopping`), not that the run is finished.
+    pub fn stopping_on(mut self, stopping: CancellationToken) -> Self {
+        self.stopping = stopping;
+        self
     }
 
     fn known(&self, worker: &str) -> Result<(), ServiceError> {
@@ -78,10 +96,11 @@ impl CoordinatorService {
         }
     }
 
+    /// The worker's registered name, or the id it presented, escaped (it is the caller's text).
     fn worker_name(&self, worker: &str) -> String {
         self.cluster
             .with(|state| state.worker_name(worker).map(str::to_string))
-            .unwrap_or_else(|| worker.to_string())
+            .unwrap_or_else(|| escaped(worker))
     }
 
     /// The assignment of job `job_id`; the parent policy's bytes go with it when they are small
@@ -187,16 +206,77 @@ impl CoordinatorService {
                 v1::PollWorkReply {
                     assignment: Some(self.assignment(job_id, &spec, send_policy)),
                     run_finished: false,
+                    coordinator_stopping: false,
                 }
             }
             Poll::Empty => v1::PollWorkReply::default(),
+            Poll::Finished if self.stopping.is_cancelled() => v1::PollWorkReply {
+                coordinator_stopping: true,
+                ..Default::default()
+            },
             Poll::Finished => v1::PollWorkReply {
                 assignment: None,
                 run_finished: true,
+                coordinator_stopping: false,
             },
             Poll::UnknownWorker => return Err(ServiceError::UnknownWorker(worker.to_string())),
         })
     }
+}
+
+impl CoordinatorService {
+    /// The reply to a taken result, with the worker's next job if it asked for one.
+    async fn result_reply(
+        &self,
+        accepted: bool,
+        header: &v1::ResultHeader,
+    ) -> Result<Response<v1::SubmitResultReply>, Status> {
+        if !header.want_next {
+            return Ok(Response::new(v1::SubmitResultReply {
+                accepted,
+                coordinator_stopping: self.stopping.is_cancelled(),
+                ..Default::default()
+            }));
+        }
+        let wait =
+            Duration::from_millis(u64::from(header.next_wait_ms)).min(self.limits.max_poll_wait);
+        // An unknown worker learns it at its next poll; the result itself was taken.
+        let next = self
+            .next_job(&header.worker_id, wait)
+            .await
+            .unwrap_or_default();
+        Ok(Response::new(v1::SubmitResultReply {
+            accepted,
+            next_assignment: next.assignment,
+            run_finished: next.run_finished,
+            coordinator_stopping: next.coordinator_stopping,
+        }))
+    }
+
+    /// Logs and maps a result refused because of who sent it.
+    fn refuse_caller(&self, worker: &str, job_id: &str, error: CompleteError) -> ServiceError {
+        warn!(run = %self.run.run_id, worker = %worker, job = %escaped(job_id), reason = %error, "result refused");
+        match error {
+            CompleteError::UnknownWorker => ServiceError::UnknownWorker(worker.to_string()),
+            CompleteError::UnknownJob => ServiceError::UnknownJob(job_id.to_string()),
+            CompleteError::NotHolder => ServiceError::NotHolder(job_id.to_string()),
+        }
+    }
+}
+
+/// Text a client sent, fit for a log line: control characters (newlines, escape sequences) and
+/// quotes escaped, at most 256 characters kept.
+pub(crate) fn escaped(text: &str) -> String {
+    const KEPT: usize = 256;
+    let mut out: String = text
+        .chars()
+        .take(KEPT)
+        .flat_map(char::escape_debug)
+        .collect();
+    if text.chars().nth(KEPT).is_some() {
+        out.push_str("...");
+    }
+    out
 }
 
 type PolicyStream = Pin<Box<dyn Stream<Item = Result<v1::PolicyChunk, Status>> + Send>>;
@@ -209,17 +289,16 @@ impl Coordinator for CoordinatorService {
     ) -> Result<Response<v1::RegisterReply>, Status> {
         let request = request.into_inner();
         if request.protocol_version != PROTOCOL_VERSION {
-            warn!(worker = %request.worker_name, worker_version = request.protocol_version, version = PROTOCOL_VERSION, "worker refused: protocol version mismatch");
+            warn!(worker = %escaped(&request.worker_name), worker_version = request.protocol_version, version = PROTOCOL_VERSION, "worker refused: protocol version mismatch");
             return Err(ServiceError::ProtocolVersion {
                 worker: request.protocol_version,
                 coordinator: PROTOCOL_VERSION,
             }
             .into());
         }
-        if request.worker_name.is_empty() || request.worker_name.len() > 256 {
-            return Err(
-                ServiceError::Malformed("worker_name must have 1 to 256 bytes".into()).into(),
-            );
+        if let Err(error) = worker_name_from_wire(&request.worker_name) {
+            warn!(worker = %escaped(&request.worker_name), %error, "worker refused: invalid name");
+            return Err(ServiceError::from(error).into());
         }
         let worker_id = self
             .cluster
@@ -240,7 +319,10 @@ impl Coordinator for CoordinatorService {
         let known = self
             .cluster
             .with(|state| state.touch(&request.worker_id, Instant::now()));
-        Ok(Response::new(v1::HeartbeatReply { known }))
+        Ok(Response::new(v1::HeartbeatReply {
+            known,
+            coordinator_stopping: self.stopping.is_cancelled(),
+        }))
     }
 
     async fn poll_work(
@@ -294,63 +376,64 @@ impl Coordinator for CoordinatorService {
         request: Request<Streaming<v1::ResultChunk>>,
     ) -> Result<Response<v1::SubmitResultReply>, Status> {
         let (header, policy) = self.read_result(request.into_inner()).await?;
-        let worker = self.worker_name(&header.worker_id);
-        self.cluster
-            .with(|state| state.touch(&header.worker_id, Instant::now()));
-        let job = self
-            .cluster
-            .with(|state| state.job(&header.job_id, Instant::now()));
+        let worker_id = header.worker_id.as_str();
+        let job_id = header.job_id.as_str();
+        let worker = self.worker_name(worker_id);
+        let holding = self.cluster.with(|state| {
+            state.touch(worker_id, Instant::now());
+            state.holding(worker_id, job_id, Instant::now())
+        });
+        let (spec, elapsed) = match holding {
+            Ok(Holding::Pending(spec, elapsed)) => (spec, elapsed),
+            Ok(Holding::Done) => {
+                info!(run = %self.run.run_id, worker = %worker, job = %job_id, "duplicate result dropped: the job was done already");
+                return self.result_reply(false, &header).await;
+            }
+            Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
+        };
         let outcome = if header.error.is_empty() {
-            let numbers = EvaluationNumbers::from_header(&header);
-            Ok(NodeRecord {
-                result: node_result(numbers),
-                policy: Arc::new(policy),
-            })
+            match EvaluationNumbers::from_header(&header) {
+                Ok(numbers) => Ok(NodeRecord {
+                    result: NodeResult::from_numbers(numbers),
+                    policy: Arc::new(policy),
+                }),
+                Err(error) => {
+                    let refused = self.cluster.with(|state| state.refuse(worker_id, job_id));
+                    warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, %error, strikes = refused.strikes, requeued = refused.requeued.is_some(), "invalid result refused: the job is queued again");
+                    if let Some(requeued) = refused.dropped {
+                        warn!(run = %self.run.run_id, worker = %worker, strikes = refused.strikes, requeued = ?requeued, "worker dropped: too many invalid results");
+                    }
+                    return Err(ServiceError::InvalidResult(error).into());
+                }
+            }
         } else {
             Err(EvaluatorError::Remote {
-                node: job
-                    .as_ref()
-                    .map(|(spec, _)| spec.node.clone())
-                    .unwrap_or_default(),
+                node: spec.node.clone(),
                 worker: worker.clone(),
-                message: header.error.clone(),
+                message: escaped(&header.error),
             })
         };
         let completion = self
             .cluster
-            .with(|state| state.complete(&header.worker_id, &header.job_id, outcome));
-        if let (Completion::Accepted, Some(child)) = (&completion, &header.child_policy) {
-            // The worker keeps the child it produced.
-            self.cluster
-                .with(|state| state.note_held(&header.worker_id, &child.digest));
-        }
-        match (&completion, job) {
-            (Completion::Accepted, Some((spec, elapsed))) => {
-                info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps + header.target_steps, seconds = elapsed.as_secs_f64(), error = %header.error, "node evaluated");
+            .with(|state| state.complete(worker_id, job_id, outcome));
+        let accepted = match completion {
+            Ok(Completion::Accepted) => {
+                if let Some(child) = &header.child_policy {
+                    // The worker keeps the child it produced.
+                    self.cluster
+                        .with(|state| state.note_held(worker_id, &child.digest));
+                }
+                info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps.checked_add(header.target_steps), seconds = elapsed.as_secs_f64(), error = %escaped(&header.error), "node evaluated");
+                true
             }
-            _ => {
-                info!(run = %self.run.run_id, worker = %worker, job = %header.job_id, "duplicate or unknown result dropped")
+            Ok(Completion::Dropped) => {
+                info!(run = %self.run.run_id, worker = %worker, job = %job_id, "duplicate result dropped: the job was done already");
+                false
             }
-        }
-        let accepted = completion == Completion::Accepted;
-        if !header.want_next {
-            return Ok(Response::new(v1::SubmitResultReply {
-                accepted,
-                ..Default::default()
-            }));
-        }
-        let wait =
-            Duration::from_millis(u64::from(header.next_wait_ms)).min(self.limits.max_poll_wait);
-        // An unknown worker learns it at its next poll; the result itself was taken.
-        let next = self
-            .next_job(&header.worker_id, wait)
-            .await
-            .unwrap_or_default();
-        Ok(Response::new(v1::SubmitResultReply {
-            accepted,
-            next_assignment: next.assignment,
-            run_finished: next.run_finished,
-        }))
+            // The worker was dropped or declared dead meanwhile.
+            Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
+        };
+        self.result_reply(accepted, &header).await
     }
 
     async fn hand_back(
@@ -365,10 +448,10 @@ impl Coordinator for CoordinatorService {
             .with(|state| state.hand_back(&request.worker_id, &request.job_id));
         match &requeued {
             Some(label) => {
-                warn!(run = %self.run.run_id, node = %label, worker = %worker, job = %request.job_id, reason = %request.reason, "job handed back: queued again")
+                warn!(run = %self.run.run_id, node = %label, worker = %worker, job = %request.job_id, reason = %escaped(&request.reason), "job handed back: queued again")
             }
             None => {
-                info!(run = %self.run.run_id, worker = %worker, job = %request.job_id, "hand-back of a job not held by this worker ignored")
+                info!(run = %self.run.run_id, worker = %worker, job = %escaped(&request.job_id), "hand-back of a job not held by this worker ignored")
             }
         }
         Ok(Response::new(v1::HandBackReply {
@@ -385,17 +468,5 @@ impl Coordinator for CoordinatorService {
         let returned = self.cluster.with(|state| state.leave(&request.worker_id));
         info!(run = %self.run.run_id, worker = %worker, returned = ?returned, "worker left");
         Ok(Response::new(v1::LeaveReply {}))
-    }
-}
-
-fn node_result(numbers: EvaluationNumbers) -> NodeResult {
-    NodeResult {
-        score: numbers.score,
-        policy_change: numbers.policy_change,
-        source_steps: numbers.source_steps,
-        source_episodes: numbers.source_episodes,
-        target_steps: numbers.target_steps,
-        target_episodes: numbers.target_episodes,
-        capped_configurations: numbers.capped_configurations,
     }
 }

@@ -44,6 +44,15 @@ pub enum ServiceError {
     /// The policy bytes received do not match their declared digest or size.
     #[error("policy bytes do not match their reference: {0}")]
     PolicyMismatch(String),
+    /// The job id was never issued by this coordinator (or the job was abandoned).
+    #[error("unknown job {0:?}")]
+    UnknownJob(String),
+    /// The job exists but is not (and was never) assigned to the calling worker.
+    #[error("job {0:?} is not assigned to this worker")]
+    NotHolder(String),
+    /// A result's numbers are out of bounds (NaN or infinite scores, counts beyond 2^53, ...).
+    #[error("invalid result: {0}")]
+    InvalidResult(ConvertError),
     /// A client stream failed.
     #[error("stream error: {0}")]
     Stream(#[from] Status),
@@ -55,8 +64,13 @@ pub fn to_status(error: ServiceError) -> Status {
         ServiceError::Unauthenticated => Code::Unauthenticated,
         ServiceError::ProtocolVersion { .. } => Code::FailedPrecondition,
         ServiceError::UnknownWorker(_) => Code::NotFound,
-        ServiceError::UnknownTaskSet(_) | ServiceError::UnknownPolicy(_) => Code::NotFound,
-        ServiceError::Malformed(_) | ServiceError::Convert(_) => Code::InvalidArgument,
+        ServiceError::UnknownTaskSet(_)
+        | ServiceError::UnknownPolicy(_)
+        | ServiceError::UnknownJob(_) => Code::NotFound,
+        ServiceError::NotHolder(_) => Code::FailedPrecondition,
+        ServiceError::Malformed(_) | ServiceError::Convert(_) | ServiceError::InvalidResult(_) => {
+            Code::InvalidArgument
+        }
         ServiceError::PolicyTooLarge { .. } => Code::ResourceExhausted,
         ServiceError::PolicyMismatch(_) => Code::DataLoss,
         ServiceError::Stream(status) => return status.clone(),

@@ -1,0 +1,711 @@
+//! The dissertation's chapter-6 claims, each quoted in one line, set against what this experiment
+//! measured, with a verdict: reproduced, not reproduced, or not testable here. A claim that one
+//! generator beats another is judged by the paired comparison of `paired_statistics` (95 %
+//! bootstrap interval of the per-seed difference excluding 0), never by the means alone.
+//! Claims about one domain are listed only in that domain's report.
+//!
+//! "Our algorithm" is `SourceTaskUtilityLazyDFS`; the baselines are the other compared generators
+//! (by default RegretBeamSearch, PolicyChangeDFS and PolicyChangeLazyDFS).
+
+use cursus_common::curriculum::TaskIndex;
+use cursus_common::settings::DomainKind;
+use serde::Serialize;
+
+use super::aggregate::{seed_values, SeedQuantity};
+use super::dissertation::table_6_1;
+use super::paired_statistics::{bootstrap_interval, compare_paired, PairedDifference, Verdict};
+use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::ExperimentReport;
+
+/// The dissertation's generator.
+pub const OURS: &str = "SourceTaskUtilityLazyDFS";
+
+/// A claim's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClaimVerdict {
+    /// The measurement supports the claim.
+    Reproduced,
+    /// It does not.
+    NotReproduced,
+    /// This experiment cannot decide it (and why is in `measured`).
+    NotTestable,
+}
+
+impl ClaimVerdict {
+    /// `reproduced`, `not reproduced`, `not testable here`.
+    pub fn phrase(self) -> &'static str {
+        match self {
+            ClaimVerdict::Reproduced => "reproduced",
+            ClaimVerdict::NotReproduced => "not reproduced",
+            ClaimVerdict::NotTestable => "not testable here",
+        }
+    }
+}
+
+/// One claim.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Claim {
+    /// Where the dissertation makes it (section or figure).
+    pub source: &'static str,
+    /// The claim, quoted (shortened with "…").
+    pub quote: &'static str,
+    /// What was measured here.
+    pub measured: String,
+    /// The verdict.
+    pub verdict: ClaimVerdict,
+}
+
+fn verdict_of(supported: bool) -> ClaimVerdict {
+    if supported {
+        ClaimVerdict::Reproduced
+    } else {
+        ClaimVerdict::NotReproduced
+    }
+}
+
+/// `+12.3 [4.5, 20.1]` with the seeds count.
+pub fn interval_text(difference: &PairedDifference) -> String {
+    format!(
+        "{:+.2} [{:.2}, {:.2}], {} seeds",
+        difference.mean, difference.low, difference.high, difference.seeds
+    )
+}
+
+struct Context<'a> {
+    report: &'a ExperimentReport,
+    seeds: &'a [SeedReport],
+    grid: &'a [u64],
+    fixed: u64,
+    has_test: bool,
+    compared: Vec<String>,
+}
+
+impl Context<'_> {
+    fn values(&self, generator: &str, quantity: SeedQuantity) -> Vec<Option<f64>> {
+        seed_values(self.seeds, generator, quantity, self.grid, self.fixed)
+    }
+
+    fn compare(&self, first: &str, second: &str, quantity: SeedQuantity) -> PairedDifference {
+        compare_paired(
+            &self.values(first, quantity),
+            &self.values(second, quantity),
+        )
+    }
+
+    fn at_budget(&self, generator: &str, budget: u64) -> Vec<Option<f64>> {
+        self.seeds
+            .iter()
+            .map(|seed| {
+                let result = seed
+                    .generators
+                    .iter()
+                    .find(|result| result.generator.to_string() == generator)?;
+                result
+                    .at_budgets
+                    .iter()
+                    .find(|at| at.budget == budget)?
+                    .train_score
+            })
+            .collect()
+    }
+
+    fn baselines(&self) -> Vec<String> {
+        self.compared
+            .iter()
+            .filter(|name| name.as_str() != OURS)
+            .cloned()
+            .collect()
+    }
+
+    fn unit(&self) -> &'static str {
+        self.report.config.run.unit.name()
+    }
+
+    /// "vs A: +1 [..] (first higher); vs B: …" and whether every comparison satisfied `ok`.
+    fn against_baselines(
+        &self,
+        quantity: SeedQuantity,
+        ok: impl Fn(Verdict) -> bool,
+    ) -> (String, bool) {
+        let mut parts = Vec::new();
+        let mut all = true;
+        for baseline in self.baselines() {
+            let difference = self.compare(OURS, &baseline, quantity);
+            all &= ok(difference.verdict);
+            parts.push(format!(
+                "vs {baseline}: {} ({})",
+                interval_text(&difference),
+                difference.verdict.phrase()
+            ));
+        }
+        (parts.join("; "), all)
+    }
+}
+
+/// The two sources the dissertation's §6.3 names ("source tasks 4 and 8"), read as the task
+/// file's source indices (DESIGN §9.1 numbers the sources 0..8 the same way).
+pub const CLAIMED_SOURCES: [TaskIndex; 2] = [4, 8];
+
+/// Per seed: the share of the `top` best (or the `bottom` worst) test-phase curricula containing
+/// a claimed source.
+fn share_containing(seed: &SeedReport, top: bool, sources: &[TaskIndex]) -> Option<f64> {
+    let mut ranked: Vec<(&Vec<TaskIndex>, f64)> = seed
+        .nodes
+        .iter()
+        .filter(|node| !node.curriculum.is_empty())
+        .filter_map(|node| Some((&node.curriculum, node.test_score?)))
+        .collect();
+    if ranked.is_empty() {
+        return None;
+    }
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let members: &[(&Vec<TaskIndex>, f64)] = if top {
+        &ranked[..ranked.len().min(TOP_CURRICULA)]
+    } else {
+        &ranked[ranked.len().saturating_sub(BOTTOM_CURRICULA)..]
+    };
+    let containing = members
+        .iter()
+        .filter(|(curriculum, _)| curriculum.iter().any(|task| sources.contains(task)))
+        .count();
+    Some(containing as f64 / members.len() as f64)
+}
+
+fn mean_of(values: &[Option<f64>]) -> f64 {
+    let present: Vec<f64> = values.iter().flatten().copied().collect();
+    present.iter().sum::<f64>() / present.len() as f64
+}
+
+/// Every claim that applies to the report's domain, in the dissertation's order.
+pub fn claims(report: &ExperimentReport) -> Vec<Claim> {
+    let aggregates = &report.aggregates;
+    let domain = report.config.run.task_set.kind;
+    let context = Context {
+        report,
+        seeds: &report.seeds,
+        grid: &aggregates.grid_budgets,
+        fixed: aggregates.fixed_budget,
+        has_test: aggregates
+            .references
+            .iter()
+            .any(|line| line.phase == Phase::Test),
+        compared: report
+            .config
+            .compared
+            .iter()
+            .map(|g| g.to_string())
+            .collect(),
+    };
+    let ours_present = context.compared.iter().any(|name| name == OURS);
+    let mut claims = Vec::new();
+    if domain == DomainKind::BlockDude {
+        source_claims(&context, &mut claims);
+    }
+    phase_claims(&context, &mut claims);
+    if !ours_present {
+        claims.push(Claim {
+            source: "§6.4–6.5",
+            quote: "SourceTaskUtilityLazyDFS … generates superior curricula",
+            measured: format!("{OURS} is not among the compared generators (--compare)"),
+            verdict: ClaimVerdict::NotTestable,
+        });
+        return claims;
+    }
+    generator_claims(&context, domain, &mut claims);
+    table_claims(&context, domain, &mut claims);
+    claims
+}
+
+fn source_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
+    let names = &context.report.config.run.task_set.source_names;
+    let claimed: Vec<String> = CLAIMED_SOURCES
+        .iter()
+        .map(|&task| names.get(task as usize).cloned().unwrap_or_default())
+        .collect();
+    let phase = if context.has_test {
+        Phase::Test
+    } else {
+        Phase::Train
+    };
+    let mut bars: Vec<_> = context
+        .report
+        .aggregates
+        .source_utility
+        .iter()
+        .filter(|bar| bar.phase == phase && bar.category == "all" && bar.utility.count > 0)
+        .collect();
+    bars.sort_by(|a, b| b.utility.mean.total_cmp(&a.utility.mean));
+    let top: Vec<String> = bars
+        .iter()
+        .take(3)
+        .map(|bar| format!("{} ({:.0})", bar.source_name, bar.utility.mean))
+        .collect();
+    let top_two: Vec<&str> = bars
+        .iter()
+        .take(2)
+        .map(|bar| bar.source_name.as_str())
+        .collect();
+    let supported = claimed.iter().all(|name| top_two.contains(&name.as_str()));
+    claims.push(Claim {
+        source: "§6.3, fig. 6.3a",
+        quote: "candidate curricula containing source tasks 4 and 8 … on average, perform better than the other candidate curricula",
+        measured: format!(
+            "sources 4 and 8 of the task file = {}; highest mean {} utility over all curricula: {}",
+            claimed.join(", "),
+            phase.name(),
+            top.join(", ")
+        ),
+        verdict: if bars.is_empty() {
+            ClaimVerdict::NotTestable
+        } else {
+            verdict_of(supported)
+        },
+    });
+    if !context.has_test {
+        return;
+    }
+    for (top, source, quote) in [
+        (
+            true,
+            "§6.3, fig. 6.3b",
+            "the top 30 performing curricula comprise mostly of these tasks",
+        ),
+        (
+            false,
+            "§6.3, fig. 6.3c",
+            "the bottom 90 candidate curricula mostly do not comprise of these tasks",
+        ),
+    ] {
+        let shares: Vec<Option<f64>> = context
+            .seeds
+            .iter()
+            .map(|seed| share_containing(seed, top, &CLAIMED_SOURCES))
+            .collect();
+        let mean = mean_of(&shares);
+        let supported = if top { mean > 0.5 } else { mean < 0.5 };
+        claims.push(Claim {
+            source,
+            quote,
+            measured: format!(
+                "{:.0} % of the {} test-phase curricula contain {} or {} (seed mean)",
+                100.0 * mean,
+                if top { "top 30" } else { "bottom 90" },
+                claimed[0],
+                claimed[1]
+            ),
+            verdict: verdict_of(supported),
+        });
+    }
+}
+
+fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
+    let aggregates = &context.report.aggregates;
+    let best_train = aggregates
+        .references
+        .iter()
+        .find(|line| line.phase == Phase::Train && line.reference == "best")
+        .map_or(f64::NAN, |line| line.score.mean);
+    let last = context.grid.last().copied();
+    let converged = aggregates
+        .utility_vs_budget
+        .iter()
+        .filter(|curve| curve.phase == Phase::Train)
+        .filter(|curve| {
+            curve
+                .points
+                .iter()
+                .find(|point| Some(point.budget) == last)
+                .is_some_and(|point| point.score.mean == best_train)
+        })
+        .count();
+    let total = context.report.config.generators.len();
+    claims.push(Claim {
+        source: "§6.4.3, figs. 6.4a/c",
+        quote: "during the training phase … each permutation generates curricula of steadily increasing utility until they all converge to the curriculum with optimal utility",
+        measured: format!(
+            "{converged} of {total} generators return the best train-phase curriculum at the largest grid budget (the full tree's cost: this holds by construction, and the best-so-far curve cannot decrease)"
+        ),
+        verdict: verdict_of(converged == total),
+    });
+    if !context.has_test {
+        claims.push(Claim {
+            source: "§6.4.3, figs. 6.4b/d",
+            quote:
+                "during the testing phase … each permutation converges to a sub-optimal curriculum",
+            measured: "the domain has no target test tasks".into(),
+            verdict: ClaimVerdict::NotTestable,
+        });
+        return;
+    }
+    let best: Vec<Option<f64>> = context
+        .seeds
+        .iter()
+        .map(|seed| {
+            seed.references
+                .iter()
+                .find(|r| r.phase == Phase::Test)
+                .map(|r| r.best.score)
+        })
+        .collect();
+    let estimated: Vec<Option<f64>> = context
+        .seeds
+        .iter()
+        .map(|seed| seed.estimated_best_test_score)
+        .collect();
+    let difference = compare_paired(&best, &estimated);
+    claims.push(Claim {
+        source: "§6.4.3, figs. 6.4b/d",
+        quote: "during the testing phase … each permutation converges to a sub-optimal curriculum",
+        measured: format!(
+            "best test-phase curriculum − the train phase's best (where every generator ends), test score: {} ({})",
+            interval_text(&difference),
+            difference.verdict.phrase()
+        ),
+        verdict: verdict_of(difference.verdict == Verdict::FirstHigher),
+    });
+}
+
+fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<Claim>) {
+    let aggregates = &context.report.aggregates;
+    // Figure 6.4: is ours among the top 3 by train area (ties stated)?
+    if let Some(tied) = aggregates
+        .ranking_ties
+        .iter()
+        .find(|tied| tied.generator == OURS)
+    {
+        let top: Vec<String> = aggregates
+            .ranking_ties
+            .iter()
+            .filter(|other| other.rank <= 3)
+            .map(|other| format!("{}={}", other.rank, other.generator))
+            .collect();
+        claims.push(Claim {
+            source: "§6.4.3, fig. 6.4",
+            quote: "the SourceTaskUtility heuristic function and LazyDFS traversal strategy is the best performing pair",
+            measured: format!(
+                "{OURS} ranks {} of {} by train-phase utility area (ties share a rank); ranks 1–3: {}",
+                tied.rank,
+                aggregates.ranking_ties.len(),
+                top.join(", ")
+            ),
+            verdict: verdict_of(tied.rank == 1),
+        });
+    }
+    if context.has_test {
+        let (mut higher, mut lower, mut same) = (Vec::new(), Vec::new(), 0usize);
+        for generator in &context.report.config.generators {
+            let name = generator.to_string();
+            if name == OURS {
+                continue;
+            }
+            let difference = context.compare(OURS, &name, SeedQuantity::Area(Phase::Test));
+            match difference.verdict {
+                Verdict::FirstHigher => higher.push(name),
+                Verdict::SecondHigher => lower.push(name),
+                _ => same += 1,
+            }
+        }
+        let others = context.report.config.generators.len() - 1;
+        claims.push(Claim {
+            source: "§6.4.3, figs. 6.4b/d",
+            quote: "The top performing permutation, SourceTaskUtilityLazyDFS, generates superior curricula during the testing phase in both domains",
+            measured: format!(
+                "test-phase utility area, paired by seed, against the {others} other generators: higher than {}, lower than {}{}, no detectable difference from {same}",
+                higher.len(),
+                lower.len(),
+                if lower.is_empty() { String::new() } else { format!(" ({})", lower.join(", ")) }
+            ),
+            verdict: verdict_of(higher.len() == others),
+        });
+    }
+    let (measured, all) = context.against_baselines(SeedQuantity::CostUntilBest, |verdict| {
+        verdict == Verdict::SecondHigher
+    });
+    claims.push(Claim {
+        source: if domain == DomainKind::KeyCorridor {
+            "§6.5.3, fig. 6.7a"
+        } else {
+            "§6.5.2, fig. 6.5a"
+        },
+        quote: "our algorithm requires the smallest training budget to generate the curriculum with (estimated) maximum utility",
+        measured: format!(
+            "budget spent until the best train-phase curriculum ({}), ours − baseline: {measured}",
+            context.unit()
+        ),
+        verdict: verdict_of(all),
+    });
+    if domain == DomainKind::BlockDude {
+        block_dude_claims(context, claims);
+    }
+    if domain == DomainKind::KeyCorridor {
+        keycorridor_claims(context, claims);
+    }
+    consistency_claim(context, claims);
+    if context.has_test {
+        let (measured, all) = context.against_baselines(SeedQuantity::Area(Phase::Test), |v| {
+            v != Verdict::SecondHigher
+        });
+        claims.push(Claim {
+            source: "§6.5.4",
+            quote: "our algorithm generates superior or at least equivalent curricula during the testing phase in both domains",
+            measured: format!("test-phase utility area, ours − baseline: {measured}"),
+            verdict: verdict_of(all),
+        });
+    }
+    let policy_change = "PolicyChangeLazyDFS";
+    if context.compared.iter().any(|name| name == policy_change) {
+        let quarter = context.grid.len().div_ceil(4).max(1);
+        let early = &context.grid[..quarter.min(context.grid.len())];
+        let area = |name: &str| -> Vec<Option<f64>> {
+            let per_budget: Vec<Vec<Option<f64>>> = early
+                .iter()
+                .map(|&budget| context.at_budget(name, budget))
+                .collect();
+            (0..context.seeds.len())
+                .map(|seed| {
+                    let values: Vec<f64> = per_budget
+                        .iter()
+                        .filter_map(|values| values[seed])
+                        .collect();
+                    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+                })
+                .collect()
+        };
+        let difference = compare_paired(&area(policy_change), &area(OURS));
+        claims.push(Claim {
+            source: "§6.5.4, figs. 6.5/6.7",
+            quote: "the PolicyChangeLazyDFS baseline is biased to initially explore and evaluate sub-optimal candidates",
+            measured: format!(
+                "mean train score over the first {} grid budgets, PolicyChangeLazyDFS − {OURS}: {} ({})",
+                early.len(),
+                interval_text(&difference),
+                difference.verdict.phrase()
+            ),
+            verdict: verdict_of(difference.verdict == Verdict::SecondHigher),
+        });
+    }
+    claims.push(Claim {
+        source: "§3.2",
+        quote: "We utilize the regret (Equation 3.1) and jumpstart (Equation 3.2) metrics to evaluate methods in Chapter 6",
+        measured: {
+            let (measured, _) = context
+                .against_baselines(SeedQuantity::JumpstartAtFixedBudget, |_| true);
+            if context.has_test {
+                format!(
+                    "the dissertation reports no jumpstart value to compare with; ours (first {} test episodes, fixed budget), ours − baseline: {measured}",
+                    context.report.config.jumpstart_episodes
+                )
+            } else {
+                "the domain has no test phase to take a jumpstart from".into()
+            }
+        },
+        verdict: ClaimVerdict::NotTestable,
+    });
+}
+
+fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
+    let mut worse_anywhere = Vec::new();
+    for baseline in context.baselines() {
+        for &budget in context.grid {
+            let difference = compare_paired(
+                &context.at_budget(OURS, budget),
+                &context.at_budget(&baseline, budget),
+            );
+            if difference.verdict == Verdict::SecondHigher {
+                worse_anywhere.push(format!("{baseline} at {budget}"));
+            }
+        }
+    }
+    claims.push(Claim {
+        source: "§6.5.2, fig. 6.5a",
+        quote: "our algorithm always performs at least as well as the next best baseline",
+        measured: if worse_anywhere.is_empty() {
+            format!(
+                "no baseline has a higher train score than {OURS} at any of the {} grid budgets (paired, 95 %)",
+                context.grid.len()
+            )
+        } else {
+            format!("a baseline is higher at: {}", worse_anywhere.join(", "))
+        },
+        verdict: verdict_of(worse_anywhere.is_empty()),
+    });
+    let in_range: Vec<u64> = context
+        .grid
+        .iter()
+        .copied()
+        .filter(|&budget| (100_000..=200_000).contains(&budget))
+        .collect();
+    // The next best baseline: the highest train area among the baselines.
+    let next_best = context.baselines().into_iter().max_by(|a, b| {
+        mean_of(&context.values(a, SeedQuantity::Area(Phase::Train))).total_cmp(&mean_of(
+            &context.values(b, SeedQuantity::Area(Phase::Train)),
+        ))
+    });
+    let quote =
+        "and outperforms it within a training budget range of around 100 000 and 200 000 steps";
+    match next_best {
+        Some(next_best) if !in_range.is_empty() => {
+            let higher = in_range
+                .iter()
+                .filter(|&&budget| {
+                    compare_paired(
+                        &context.at_budget(OURS, budget),
+                        &context.at_budget(&next_best, budget),
+                    )
+                    .verdict
+                        == Verdict::FirstHigher
+                })
+                .count();
+            claims.push(Claim {
+                source: "§6.5.2, fig. 6.5a",
+                quote,
+                measured: format!(
+                    "train score higher than the next best baseline ({next_best}) at {higher} of the {} grid budgets in 100 000–200 000 {}",
+                    in_range.len(),
+                    context.unit()
+                ),
+                verdict: verdict_of(2 * higher > in_range.len()),
+            });
+        }
+        _ => claims.push(Claim {
+            source: "§6.5.2, fig. 6.5a",
+            quote,
+            measured: format!("no grid budget lies in 100 000–200 000 {}", context.unit()),
+            verdict: ClaimVerdict::NotTestable,
+        }),
+    }
+    if context.has_test {
+        let mut parts = Vec::new();
+        let mut supported = true;
+        for baseline in context.baselines() {
+            let difference =
+                context.compare(OURS, &baseline, SeedQuantity::AtFixedBudget(Phase::Test));
+            supported &= if baseline == "RegretBeamSearch" {
+                difference.verdict != Verdict::SecondHigher
+            } else {
+                difference.verdict == Verdict::FirstHigher
+            };
+            parts.push(format!(
+                "vs {baseline}: {} ({})",
+                interval_text(&difference),
+                difference.verdict.phrase()
+            ));
+        }
+        claims.push(Claim {
+            source: "§6.5.2, fig. 6.6",
+            quote: "a marginal improvement … as compared to the next best baseline, RegretBeamSearch, and significant improvement … compared to the other baselines",
+            measured: format!(
+                "test score at the fixed budget {} {}, ours − baseline: {}",
+                context.fixed,
+                context.unit(),
+                parts.join("; ")
+            ),
+            verdict: verdict_of(supported),
+        });
+    }
+}
+
+fn keycorridor_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
+    if context.has_test {
+        let (measured, all) = context
+            .against_baselines(SeedQuantity::AtFixedBudget(Phase::Test), |v| {
+                v == Verdict::FirstHigher
+            });
+        claims.push(Claim {
+            source: "§6.5.3, fig. 6.8",
+            quote: "a marginal improvement of the agent training curve when trained with our algorithm's curriculum as compared to the other baseline methods",
+            measured: format!(
+                "test score at the fixed budget {} {}, ours − baseline: {measured}",
+                context.fixed,
+                context.unit()
+            ),
+            verdict: verdict_of(all),
+        });
+    }
+}
+
+fn consistency_claim(context: &Context<'_>, claims: &mut Vec<Claim>) {
+    let aggregates = &context.report.aggregates;
+    let mean_std = |name: &str, phase: Phase| {
+        aggregates
+            .utility_vs_budget
+            .iter()
+            .find(|curve| curve.generator == name && curve.phase == phase)
+            .map_or(f64::NAN, |curve| {
+                let values: Vec<f64> = curve
+                    .points
+                    .iter()
+                    .filter(|point| context.grid.contains(&point.budget) && point.score.count > 1)
+                    .map(|point| point.score.std)
+                    .collect();
+                values.iter().sum::<f64>() / values.len() as f64
+            })
+    };
+    let phases: Vec<Phase> = if context.has_test {
+        vec![Phase::Train, Phase::Test]
+    } else {
+        vec![Phase::Train]
+    };
+    let mut parts = Vec::new();
+    let mut smallest_everywhere = true;
+    for phase in phases {
+        let ours = mean_std(OURS, phase);
+        let mut texts = vec![format!("{OURS} {ours:.1}")];
+        for baseline in context.baselines() {
+            let theirs = mean_std(&baseline, phase);
+            smallest_everywhere &= ours < theirs;
+            texts.push(format!("{baseline} {theirs:.1}"));
+        }
+        parts.push(format!("{}: {}", phase.name(), texts.join(", ")));
+    }
+    claims.push(Claim {
+        source: "§6.5.3–6.5.4",
+        quote: "our algorithm is the most consistent with the smallest error bars in both training and testing phases",
+        measured: format!(
+            "mean over the grid of the std over seeds — {} (descriptive: no test of variances)",
+            parts.join("; ")
+        ),
+        verdict: if context.seeds.len() < 2 {
+            ClaimVerdict::NotTestable
+        } else {
+            verdict_of(smallest_everywhere)
+        },
+    });
+}
+
+fn table_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<Claim>) {
+    for row in table_6_1(domain) {
+        let values: Vec<f64> = context
+            .values(row.generator, SeedQuantity::EvaluationsUntilBest)
+            .into_iter()
+            .flatten()
+            .collect();
+        if values.is_empty() {
+            continue;
+        }
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let (low, high) = bootstrap_interval(&values);
+        let inside = (low..=high).contains(&row.count);
+        claims.push(Claim {
+            source: "Table 6.1",
+            quote: match row.generator {
+                "SourceTaskUtilityLazyDFS" => "SourceTaskUtilityLazyDFS: evaluations until the estimated best was found",
+                "RegretBeamSearch" => "RegretBeamSearch: evaluations until the estimated best was found",
+                _ => "PolicyChangeDFS: evaluations until the estimated best was found",
+            },
+            measured: format!(
+                "ours {mean:.1} (95 % interval of the mean [{low:.1}, {high:.1}], {} seeds) against the dissertation's {:.2} ({:.2} % of {})",
+                values.len(),
+                row.count,
+                row.percent,
+                row.tree_size
+            ),
+            verdict: if values.len() < super::paired_statistics::MIN_PAIRED_SEEDS {
+                ClaimVerdict::NotTestable
+            } else {
+                verdict_of(inside)
+            },
+        });
+    }
+}

@@ -1,0 +1,178 @@
+//! The chapter-6 figures as SVG files, drawn with `plotters` (SVG backend, its built-in font
+//! metrics: no font files or system libraries). Laid out like the dissertation's:
+//! - figure 6.3 ([`source_utility`]): source-task utility bars (all curricula, top 30, bottom 90),
+//!   mean ± std over seeds, the top 3 of each category in green;
+//! - figures 6.4 (top 3 of the 25 generators), 6.5 (Block Dude) / 6.7 (KeyCorridor) (the compared
+//!   generators) ([`budget_curves`]): utility vs budget in the training and the test phase, mean ±
+//!   std error bars over seeds, with the best, worst and empty curriculum as dashed lines;
+//! - figures 6.6 (Block Dude) / 6.8 (KeyCorridor) ([`learning_curves`]): the test-phase learning
+//!   curves at the fixed budget, mean ± std band over seeds, untrained and worst as references.
+//!
+//! One file per figure (both phases side by side in one file). The synthetic domain has no test
+//! phase: its figures have the training panel only and there is no learning-curve figure.
+
+pub mod budget_curves;
+pub mod learning_curves;
+pub mod source_utility;
+
+use std::path::Path;
+
+use cursus_common::settings::DomainKind;
+use plotters::style::RGBColor;
+
+use super::error::ExperimentError;
+use super::ExperimentReport;
+
+/// Width of a two-panel figure, pixels.
+pub const WIDTH: u32 = 1400;
+/// Height of a figure, pixels.
+pub const HEIGHT: u32 = 560;
+
+/// Series colours, in order (colour-blind safe, Okabe–Ito).
+pub const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(120, 120, 120),
+];
+
+/// Reference-line colours: best, worst, empty.
+pub const REFERENCE_COLOURS: [RGBColor; 3] = [
+    RGBColor(0, 130, 0),
+    RGBColor(200, 0, 0),
+    RGBColor(60, 60, 60),
+];
+
+/// A figure written to the output directory.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Figure {
+    /// The dissertation's figure number, e.g. `6.5`.
+    pub number: &'static str,
+    /// The file name in the output directory.
+    pub file: String,
+    /// One-line caption.
+    pub caption: String,
+}
+
+/// The unit of a budget axis.
+pub fn budget_axis(report: &ExperimentReport) -> String {
+    format!("training budget ({})", report.config.run.unit.name())
+}
+
+/// A short number for tick labels: 1.2M, 350k, 12.
+pub fn short_number(value: f64) -> String {
+    let magnitude = value.abs();
+    if magnitude >= 1e9 {
+        format!("{:.3}G", value / 1e9)
+    } else if magnitude >= 1e6 {
+        format!("{:.2}M", value / 1e6)
+    } else if magnitude >= 1e4 {
+        format!("{:.0}k", value / 1e3)
+    } else if magnitude >= 100.0 {
+        format!("{value:.0}")
+    } else {
+        format!("{value:.1}")
+    }
+}
+
+/// A y range covering `values` with 5 % padding (a unit range around a single value).
+pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for value in values.into_iter().filter(|value| value.is_finite()) {
+        low = low.min(value);
+        high = high.max(value);
+    }
+    if !low.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = if high > low {
+        (high - low) * 0.05
+    } else {
+        low.abs().max(1.0) * 0.05
+    };
+    (low - pad, high + pad)
+}
+
+/// The dissertation's numbers of the utility-vs-budget and learning-curve figures for the domain.
+fn compared_numbers(domain: DomainKind) -> (&'static str, &'static str) {
+    match domain {
+        DomainKind::KeyCorridor => ("6.7", "6.8"),
+        DomainKind::BlockDude | DomainKind::Synthetic => ("6.5", "6.6"),
+    }
+}
+
+fn write_svg(directory: &Path, file: &str, svg: &str) -> Result<(), ExperimentError> {
+    let path = directory.join(file);
+    std::fs::write(&path, svg).map_err(|source| ExperimentError::Output { path, source })
+}
+
+/// Draws every figure of the report into `directory`.
+pub fn write_figures(
+    report: &ExperimentReport,
+    directory: &Path,
+) -> Result<Vec<Figure>, ExperimentError> {
+    let domain = report.config.run.task_set.kind;
+    let (compared_number, curves_number) = compared_numbers(domain);
+    let mut figures = Vec::new();
+    let mut add = |number: &'static str, file: String, caption: String, svg: String| {
+        write_svg(directory, &file, &svg)?;
+        figures.push(Figure {
+            number,
+            file,
+            caption,
+        });
+        Ok::<(), ExperimentError>(())
+    };
+    let (svg, caption) = source_utility::draw(report)?;
+    add("6.3", "figure_6_3_source_utility.svg".into(), caption, svg)?;
+    let (svg, caption) = budget_curves::draw_top3(report)?;
+    add("6.4", "figure_6_4_top3.svg".into(), caption, svg)?;
+    let (svg, caption) = budget_curves::draw_compared(report, compared_number)?;
+    add(
+        compared_number,
+        format!("figure_{}_compared.svg", compared_number.replace('.', "_")),
+        caption,
+        svg,
+    )?;
+    if let Some((svg, caption)) = learning_curves::draw(report, curves_number)? {
+        add(
+            curves_number,
+            format!(
+                "figure_{}_learning_curves.svg",
+                curves_number.replace('.', "_")
+            ),
+            caption,
+            svg,
+        )?;
+    }
+    Ok(figures)
+}
+
+/// Maps a plotters drawing error of figure `number` to the experiment's error.
+pub fn drawing_error<E: std::error::Error + Send + Sync + 'static>(
+    number: &'static str,
+) -> impl Fn(E) -> ExperimentError {
+    move |error| ExperimentError::Figure {
+        figure: number,
+        source: Box::new(error),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_are_short_and_ranges_padded() {
+        assert_eq!(short_number(2_000_000.0), "2.00M");
+        assert_eq!(short_number(350_000.0), "350k");
+        assert_eq!(short_number(12.0), "12.0");
+        assert_eq!(padded_range([0.0, 100.0]), (-5.0, 105.0));
+        assert_eq!(padded_range([f64::NAN]), (0.0, 1.0));
+        let (low, high) = padded_range([10.0]);
+        assert!(low < 10.0 && high > 10.0);
+    }
+}

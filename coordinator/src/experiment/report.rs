@@ -1,0 +1,393 @@
+//! `report.md`: what a reviewer reads. Its first section is the summary `cursus experiment` prints;
+//! then the verdict on each of the dissertation's chapter-6 claims ([`super::claims`]), Table 6.1
+//! beside the dissertation's numbers, every figure embedded (relative links to the SVG files beside
+//! it, so it reads in a browser and in a markdown viewer), the paired comparisons, the ranking with
+//! its ties, the jumpstart, the capped source trainings per seed, the settings and the run time.
+
+use std::fmt::Write as _;
+
+use super::claims::{claims, interval_text};
+use super::figures::Figure;
+use super::paired_statistics::{
+    bootstrap_interval, Verdict, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS,
+};
+use super::seed_report::{BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::statistics::MeanStd;
+use super::test_phase::TEST_SEED_SALT;
+use super::ExperimentReport;
+
+fn pm(stats: &MeanStd) -> String {
+    if stats.count == 0 {
+        "—".into()
+    } else {
+        format!("{:.2} ± {:.2}", stats.mean, stats.std)
+    }
+}
+
+/// `1-50` for consecutive seeds, else the list.
+pub fn seed_list(seeds: &[u64]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut index = 0;
+    while index < seeds.len() {
+        let start = index;
+        while index + 1 < seeds.len() && seeds[index + 1] == seeds[index] + 1 {
+            index += 1;
+        }
+        parts.push(if index > start {
+            format!("{}-{}", seeds[start], seeds[index])
+        } else {
+            seeds[start].to_string()
+        });
+        index += 1;
+    }
+    parts.join(",")
+}
+
+fn verdict_words(first: &str, second: &str, better: &str, verdict: Verdict) -> String {
+    let (higher, lower) = match verdict {
+        Verdict::FirstHigher => (first, second),
+        Verdict::SecondHigher => (second, first),
+        _ => return verdict.phrase().to_string(),
+    };
+    if better == "higher" {
+        format!("**{higher} better**")
+    } else {
+        format!("**{lower} better** (lower)")
+    }
+}
+
+/// The report's markdown.
+pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
+    let config = &report.config;
+    let run = &config.run;
+    let aggregates = &report.aggregates;
+    let domain = run.task_set.kind.name();
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Chapter 6 reproduction: {domain}, {} seeds\n",
+        report.seeds.len()
+    );
+    let _ = writeln!(
+        md,
+        "Experiment `{}`, written by `cursus experiment`. Dissertation: Dunn (2021), *Efficient Curriculum Generation*, chapter 6; protocol: DESIGN §8 (`docs/experiments.md`).\n",
+        config.id
+    );
+
+    let _ = writeln!(md, "## 1. Summary\n\n```text\n{report}```\n");
+
+    let _ = writeln!(md, "## 2. The dissertation's claims\n");
+    let _ = writeln!(
+        md,
+        "A claim that one generator beats another counts as reproduced only when the 95 % bootstrap interval of the per-seed difference (paired by seed: every generator of a seed replays the same tree) excludes 0; with fewer than {MIN_PAIRED_SEEDS} seeds no difference is called.\n"
+    );
+    let _ = writeln!(md, "| where | claim | measured here | verdict |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    let all_claims = claims(report);
+    for claim in &all_claims {
+        let _ = writeln!(
+            md,
+            "| {} | “{}” | {} | **{}** |",
+            claim.source,
+            claim.quote,
+            claim.measured.replace('|', "\\|"),
+            claim.verdict.phrase()
+        );
+    }
+    let count = |phrase: &str| {
+        all_claims
+            .iter()
+            .filter(|claim| claim.verdict.phrase() == phrase)
+            .count()
+    };
+    let _ = writeln!(
+        md,
+        "\n{} reproduced, {} not reproduced, {} not testable here.\n",
+        count("reproduced"),
+        count("not reproduced"),
+        count("not testable here")
+    );
+
+    let _ = writeln!(
+        md,
+        "## 3. Table 6.1: evaluations until the estimated best was found\n"
+    );
+    let _ = writeln!(
+        md,
+        "| generator | ours: mean ± std | 95 % interval of the mean | % of {} | dissertation | budget until best ({}) |",
+        aggregates.tree_size,
+        run.unit.name()
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for row in &aggregates.table_6_1 {
+        let values: Vec<f64> = report
+            .seeds
+            .iter()
+            .filter_map(|seed| {
+                seed.generators
+                    .iter()
+                    .find(|result| result.generator.to_string() == row.generator)
+                    .map(|result| result.evaluations_until_best as f64)
+            })
+            .collect();
+        let interval = if values.is_empty() {
+            "—".to_string()
+        } else {
+            let (low, high) = bootstrap_interval(&values);
+            format!("[{low:.1}, {high:.1}]")
+        };
+        let cost = MeanStd::of(report.seeds.iter().filter_map(|seed| {
+            seed.generators
+                .iter()
+                .find(|result| result.generator.to_string() == row.generator)
+                .map(|result| result.cost_until_best as f64)
+        }));
+        let dissertation = match (row.dissertation_count, row.dissertation_percent) {
+            (Some(count), Some(percent)) => format!("{count:.2} ({percent:.2} %)"),
+            _ => "—".into(),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {interval} | {:.1} % | {dissertation} | {} |",
+            row.generator,
+            pm(&row.evaluations),
+            row.percent_of_tree,
+            pm(&cost)
+        );
+    }
+    let _ = writeln!(md);
+
+    let _ = writeln!(md, "## 4. Figures\n");
+    for figure in figures {
+        let _ = writeln!(
+            md,
+            "### Figure {}\n\n![{}]({})\n\n{}\n",
+            figure.number, figure.caption, figure.file, figure.caption
+        );
+    }
+
+    let _ = writeln!(md, "## 5. Paired comparisons of the compared generators\n");
+    let _ = writeln!(
+        md,
+        "Difference = first − second per seed; mean and 95 % percentile bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED:#018x}). Areas are the mean over the grid budgets of the returned curriculum's score.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| quantity | first | second | mean difference [95 % interval] | verdict |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for row in &aggregates.paired {
+        let _ = writeln!(
+            md,
+            "| {} ({} is better) | {} | {} | {} | {} |",
+            row.quantity,
+            row.better,
+            row.first,
+            row.second,
+            interval_text(&row.difference),
+            verdict_words(&row.first, &row.second, row.better, row.difference.verdict)
+        );
+    }
+    let _ = writeln!(md);
+
+    let _ = writeln!(md, "## 6. All generators ranked, ties stated\n");
+    let _ = writeln!(
+        md,
+        "By the per-seed train-phase utility area (mean over the grid budgets), highest first. Generators whose per-seed areas are identical on every seed share a rank: they are tied, and the order within a tie means nothing (figure 6.4's top 3 and `generator_ranking.csv` break such ties by `Generator::all()` order).\n"
+    );
+    let _ = writeln!(md, "| rank | generator | train area | identical to |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for tied in &aggregates.ranking_ties {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {} |",
+            tied.rank,
+            tied.generator,
+            tied.train_area,
+            tied.identical_to.join(", ")
+        );
+    }
+    let _ = writeln!(md);
+
+    if !aggregates.jumpstart_references.is_empty() {
+        let _ = writeln!(
+            md,
+            "## 7. Jumpstart (Eq. 3.2), beside regret\n\nMean return of the first {} test episodes, of the curriculum returned at the fixed budget {} {}; the test score (regret metric, g = 0) beside it.\n",
+            config.jumpstart_episodes,
+            config.fixed_budget,
+            run.unit.name()
+        );
+        let _ = writeln!(md, "| curriculum | jumpstart | test score |");
+        let _ = writeln!(md, "|---|---|---|");
+        for result in &aggregates.fixed_budget_results {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} |",
+                result.generator,
+                pm(&result.jumpstart),
+                pm(&result.test)
+            );
+        }
+        for (name, value) in &aggregates.jumpstart_references {
+            let test = aggregates
+                .references
+                .iter()
+                .find(|line| {
+                    line.phase == super::seed_report::Phase::Test && line.reference == name.as_str()
+                })
+                .map_or("—".to_string(), |line| pm(&line.score));
+            let _ = writeln!(
+                md,
+                "| ({name} test-phase curriculum) | {} | {test} |",
+                pm(value)
+            );
+        }
+        let _ = writeln!(md);
+    }
+
+    let _ = writeln!(
+        md,
+        "## 8. Source trainings that hit the episode cap\n\nOne source training = one configuration of a node's appended task trained to convergence (DESIGN §9.4); capped = it reached the episode cap ({} episodes) before converging.\n",
+        run.settings.convergence.max_episodes
+    );
+    let _ = writeln!(
+        md,
+        "| seed | source trainings | capped | nodes with a capped training |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for seed in &report.seeds {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} of {} |",
+            seed.seed,
+            seed.source_trainings,
+            seed.capped_trainings,
+            seed.nodes_with_capped_training,
+            seed.nodes.len()
+        );
+    }
+    let _ = writeln!(md);
+
+    let _ = writeln!(md, "## 9. Settings and run time\n");
+    let _ = writeln!(md, "| setting | value |");
+    let _ = writeln!(md, "|---|---|");
+    let rows: Vec<(&str, String)> = vec![
+        ("domain", domain.to_string()),
+        (
+            "task set",
+            format!("{} (digest {})", run.task_set.origin, run.task_set.digest),
+        ),
+        ("sources", run.task_set.source_names.join(", ")),
+        ("max curriculum length L", run.max_length.to_string()),
+        ("tree size", aggregates.tree_size.to_string()),
+        ("seeds", format!("{} ({})", seed_list(&config.seeds), config.seeds.len())),
+        ("generators", config.generators.len().to_string()),
+        (
+            "compared",
+            config
+                .compared
+                .iter()
+                .map(|g| g.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        ("budget unit", run.unit.name().to_string()),
+        (
+            "budget grid",
+            aggregates
+                .grid_budgets
+                .iter()
+                .map(|b| b.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        (
+            "fixed budget (figs. 6.6/6.8)",
+            format!("{} {}", config.fixed_budget, run.unit.name()),
+        ),
+        (
+            "E (train-phase episodes per target training task)",
+            run.settings.target_episodes.to_string(),
+        ),
+        (
+            "E_test (test-phase episodes per target test task)",
+            run.settings.test_episodes.to_string(),
+        ),
+        ("jumpstart N", config.jumpstart_episodes.to_string()),
+        (
+            "test seed",
+            format!("mix_seed(node_seed(run_seed, prefix), {TEST_SEED_SALT:#018x})"),
+        ),
+        (
+            "figure 6.3 categories",
+            format!("all, top {TOP_CURRICULA}, bottom {BOTTOM_CURRICULA}"),
+        ),
+        (
+            "statistics",
+            format!("mean ± sample std (n − 1); paired 95 % bootstrap, {BOOTSTRAP_RESAMPLES} resamples; no claim below {MIN_PAIRED_SEEDS} seeds"),
+        ),
+        ("workers", run.workers.to_string()),
+        (
+            "nodes trained / from the cache",
+            format!(
+                "{} / {}",
+                report.trained(),
+                report.seeds.iter().map(|s| s.cache_hits).sum::<usize>()
+            ),
+        ),
+        (
+            "test phases computed / from the test-phase store",
+            format!(
+                "{} / {}",
+                report.seeds.iter().map(|s| s.tested).sum::<usize>(),
+                report.seeds.iter().map(|s| s.test_hits).sum::<usize>()
+            ),
+        ),
+        (
+            "wall time",
+            format!(
+                "{:.1} s (tree {:.1} s, replays {:.1} s, test phase {:.1} s, summed over seeds)",
+                report.seconds,
+                report.seeds.iter().map(|s| s.seconds.tree).sum::<f64>(),
+                report.seeds.iter().map(|s| s.seconds.replay).sum::<f64>(),
+                report.seeds.iter().map(|s| s.seconds.test).sum::<f64>()
+            ),
+        ),
+    ];
+    for (name, value) in rows {
+        let _ = writeln!(md, "| {name} | {value} |");
+    }
+    let _ = writeln!(
+        md,
+        "\nThe data behind every number: `experiment.json` and the CSV files beside this report (`docs/experiments.md` lists their columns)."
+    );
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_lists_are_compact() {
+        assert_eq!(seed_list(&[1, 2, 3, 7, 9, 10]), "1-3,7,9-10");
+        assert_eq!(seed_list(&[5]), "5");
+        assert_eq!(seed_list(&[]), "");
+    }
+
+    #[test]
+    fn verdicts_name_the_better_generator() {
+        assert_eq!(
+            verdict_words("A", "B", "lower", Verdict::FirstHigher),
+            "**B better** (lower)"
+        );
+        assert_eq!(
+            verdict_words("A", "B", "higher", Verdict::FirstHigher),
+            "**A better**"
+        );
+        assert_eq!(
+            verdict_words("A", "B", "higher", Verdict::Identical),
+            "identical on every seed"
+        );
+    }
+}

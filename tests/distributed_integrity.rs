@@ -1,0 +1,429 @@
+//! Integrity of a distributed run against a real `cursus coordinator` process, with raw gRPC
+//! clients playing broken or hostile workers: invalid numbers (NaN, infinite, huge step counts) are
+//! refused with INVALID_ARGUMENT, never stored, and the job is done by a real worker; a token holder
+//! cannot complete another worker's job, and job ids are not sequential; a cache record poisoned
+//! with a NaN score is recomputed; worker names that could forge log lines are refused; and calls
+//! with a wrong token are logged with the peer's address. Every run ends with the result of a clean
+//! `cursus run`.
+
+mod distributed_support;
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use cursus_coordinator::cache::{Namespace, PolicyCache};
+use cursus_coordinator::node_record::{NodeRecord, NodeResult};
+use cursus_coordinator::run_config::{RunConfig, RunOptions};
+use cursus_proto::convert::{policy_ref, EvaluationNumbers};
+use cursus_proto::v1::coordinator_client::CoordinatorClient;
+use cursus_proto::v1::{self, result_chunk::Part};
+use distributed_support::{coordinator, evaluations, local_run, worker, Process, TOKEN};
+use tonic::transport::Channel;
+use tonic::{Code, Request, Status};
+
+const MINUTE: Duration = Duration::from_secs(60);
+
+/// The run every test makes: the synthetic domain, curricula of length ≤ 2 (31 nodes).
+const RUN: [&str; 4] = ["--domain", "synthetic", "--max-length", "2"];
+
+fn coordinator_args(dir: &Path) -> Vec<String> {
+    let mut args: Vec<String> = RUN.iter().map(|s| s.to_string()).collect();
+    args.extend(
+        [
+            "--cache-dir",
+            dir.join("cache").to_str().unwrap(),
+            "--output",
+            dir.join("distributed.json").to_str().unwrap(),
+            "--worker-timeout",
+            "60",
+            "--no-worker-grace",
+            "120",
+        ]
+        .map(String::from),
+    );
+    args
+}
+
+fn start_coordinator(dir: &Path) -> (Process, u16) {
+    let args = coordinator_args(dir);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    coordinator(dir, &args)
+}
+
+/// Waits (off the async threads) for the coordinator to end the run, checks it succeeded and
+/// that its results equal a clean local run's; returns its log.
+async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<String> {
+    let (status, _, log) = tokio::task::spawn_blocking(move || coordinator.wait_exit(MINUTE))
+        .await
+        .unwrap();
+    assert!(status.success(), "{}", log.join("\n"));
+    let local = local_run(dir, &RUN);
+    assert_eq!(
+        evaluations(&dir.join("distributed.json")),
+        evaluations(&local),
+        "the distributed run equals a clean local one"
+    );
+    log
+}
+
+fn authed<T>(message: T) -> Request<T> {
+    let mut request = Request::new(message);
+    request
+        .metadata_mut()
+        .insert("authorization", format!("Bearer {TOKEN}").parse().unwrap());
+    request
+}
+
+async fn client(port: u16) -> CoordinatorClient<Channel> {
+    let channel = Channel::from_shared(format!("http://127.0.0.1:{port}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    CoordinatorClient::new(channel)
+}
+
+async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result<String, Status> {
+    let reply = client
+        .register(authed(v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: name.to_string(),
+            slots: 1,
+        }))
+        .await?;
+    Ok(reply.into_inner().worker_id)
+}
+
+/// Polls until a job comes (bounded).
+async fn next_job(
+    client: &mut CoordinatorClient<Channel>,
+    worker_id: &str,
+) -> Result<v1::Assignment, Status> {
+    let deadline = Instant::now() + MINUTE;
+    loop {
+        let reply = client
+            .poll_work(authed(v1::PollWorkRequest {
+                worker_id: worker_id.to_string(),
+                wait_ms: 2000,
+            }))
+            .await?
+            .into_inner();
+        if let Some(assignment) = reply.assignment {
+            return Ok(assignment);
+        }
+        assert!(Instant::now() < deadline, "no job within a minute");
+    }
+}
+
+fn numbers(score: f64) -> EvaluationNumbers {
+    EvaluationNumbers {
+        score,
+        policy_change: 0.5,
+        source_steps: 1000,
+        source_episodes: 0,
+        target_steps: 4000,
+        target_episodes: 0,
+        capped_configurations: 0,
+    }
+}
+
+/// Submits `numbers` (with a small, well-formed child policy) as `worker_id`'s result for `job_id`.
+async fn submit(
+    client: &mut CoordinatorClient<Channel>,
+    worker_id: &str,
+    job_id: &str,
+    numbers: EvaluationNumbers,
+) -> Result<v1::SubmitResultReply, Status> {
+    let policy = vec![7u8; 3];
+    let header = numbers.to_header(worker_id, job_id, policy_ref(&policy));
+    let chunks = vec![
+        v1::ResultChunk {
+            part: Some(Part::Header(header)),
+        },
+        v1::ResultChunk {
+            part: Some(Part::PolicyData(policy)),
+        },
+    ];
+    Ok(client
+        .submit_result(authed(tokio_stream::iter(chunks)))
+        .await?
+        .into_inner())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn invalid_numbers_are_refused_and_a_real_worker_finishes_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_coordinator(dir.path());
+    let mut forger = client(port).await;
+    let id = register(&mut forger, "forger").await.unwrap();
+    let poisons = [
+        (numbers(f64::NAN), "`score`"),
+        (numbers(f64::INFINITY), "`score`"),
+        (
+            EvaluationNumbers {
+                target_steps: u64::MAX,
+                ..numbers(1.0)
+            },
+            "`target_steps`",
+        ),
+    ];
+    let mut root_job = None;
+    for (poison, field) in poisons {
+        let job = next_job(&mut forger, &id).await.unwrap();
+        // Only the root is queued, so the refused job comes back to the forger each time.
+        assert_eq!(
+            root_job.get_or_insert_with(|| job.job_id.clone()),
+            &job.job_id
+        );
+        let status = submit(&mut forger, &id, &job.job_id, poison)
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+        assert!(status.message().contains(field), "{}", status.message());
+    }
+    // Three invalid results: the forger is dropped.
+    let status = next_job(&mut forger, &id).await.unwrap_err();
+    assert_eq!(status.code(), Code::NotFound, "{status:?}");
+
+    let _honest = worker(dir.path(), port, "honest", &[]);
+    let log = ends_with_the_clean_result(coordinator, dir.path()).await;
+    let count = |needles: &[&str]| {
+        log.iter()
+            .filter(|line| needles.iter().all(|needle| line.contains(needle)))
+            .count()
+    };
+    assert_eq!(
+        count(&["WARN", "invalid result refused", "worker=forger"]),
+        3
+    );
+    assert_eq!(count(&["worker dropped", "worker=forger"]), 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_worker_holding_a_job_can_complete_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_coordinator(dir.path());
+    let mut holder = client(port).await;
+    let holder_id = register(&mut holder, "holder").await.unwrap();
+    let job = next_job(&mut holder, &holder_id).await.unwrap();
+
+    // Another token holder tries to complete it: with a fake best score, and with an error that
+    // would fail the run.
+    let mut intruder = client(port).await;
+    let intruder_id = register(&mut intruder, "intruder").await.unwrap();
+    let status = submit(&mut intruder, &intruder_id, &job.job_id, numbers(1e9))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::FailedPrecondition, "{status:?}");
+    let error_header = v1::ResultHeader {
+        worker_id: intruder_id.clone(),
+        job_id: job.job_id.clone(),
+        error: "forged failure".into(),
+        ..Default::default()
+    };
+    let status = intruder
+        .submit_result(authed(tokio_stream::iter(vec![v1::ResultChunk {
+            part: Some(Part::Header(error_header)),
+        }])))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::FailedPrecondition, "{status:?}");
+    // A job id that was never issued, and the holder's job claimed under a made-up worker id.
+    let status = submit(&mut intruder, &intruder_id, "1", numbers(1e9))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::NotFound, "{status:?}");
+    let status = submit(&mut intruder, "w1", &job.job_id, numbers(1e9))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::NotFound, "{status:?}");
+
+    // The holder gives the job back; a real worker does the whole run.
+    let handed = holder
+        .hand_back(authed(v1::HandBackRequest {
+            worker_id: holder_id.clone(),
+            job_id: job.job_id.clone(),
+            reason: "test".into(),
+        }))
+        .await
+        .unwrap();
+    assert!(handed.into_inner().requeued);
+    let _honest = worker(dir.path(), port, "honest", &[]);
+    let log = ends_with_the_clean_result(coordinator, dir.path()).await;
+
+    // Job ids are 128 random bits: no order, nothing to guess from one's neighbours.
+    let ids: Vec<String> = log
+        .iter()
+        .filter(|line| line.contains("job assigned"))
+        .filter_map(|line| line.split(" job=").nth(1))
+        .map(|rest| rest.split_whitespace().next().unwrap().to_string())
+        .collect();
+    assert!(ids.len() >= 10, "{ids:?}");
+    let numbers: Vec<u128> = ids
+        .iter()
+        .map(|id| {
+            assert!(
+                id.len() == 32 && id.bytes().all(|b| b.is_ascii_hexdigit()),
+                "{id}"
+            );
+            u128::from_str_radix(id, 16).unwrap()
+        })
+        .collect();
+    // The root's job is assigned twice (holder, then honest); every other id is new.
+    let distinct: std::collections::BTreeSet<u128> = numbers.iter().copied().collect();
+    assert_eq!(distinct.len(), numbers.len() - 1, "{ids:?}");
+    for pair in numbers.windows(2) {
+        assert!(
+            pair[0].abs_diff(pair[1]) > 1 << 64 || pair[0] == pair[1],
+            "{ids:?}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = RunConfig::resolve(RunOptions {
+        domain: Some("synthetic".into()),
+        max_length: Some(2),
+        cache_dir: Some(dir.path().join("cache")),
+        ..Default::default()
+    })
+    .unwrap();
+    let namespace = Namespace::of(&config.task_set, &config.settings, config.seed);
+    {
+        // What a coordinator without validation stored from a worker sending NaN.
+        let cache = PolicyCache::open(&config.cache_dir).unwrap();
+        let poisoned = NodeRecord {
+            result: NodeResult {
+                score: f64::NAN,
+                policy_change: 0.0,
+                source_steps: 0,
+                source_episodes: 0,
+                target_steps: 4000,
+                target_episodes: 0,
+                capped_configurations: 0,
+            },
+            policy: Arc::new(vec![0; 64]),
+        };
+        cache
+            .put(
+                namespace,
+                &cursus_common::curriculum::Curriculum::root(),
+                &poisoned,
+            )
+            .unwrap();
+        cache.flush().await.unwrap();
+    }
+    let (coordinator, port) = start_coordinator(dir.path());
+    let _honest = worker(dir.path(), port, "honest", &[]);
+    let log = ends_with_the_clean_result(coordinator, dir.path()).await;
+    assert!(
+        log.iter()
+            .any(|line| line.contains("invalid cache entry: recomputing")
+                && line.contains("node=[]")
+                && line.contains("score")),
+        "{}",
+        log.join("\n")
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn names_that_forge_log_lines_are_refused_and_bad_tokens_are_logged() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_coordinator(dir.path());
+    let mut client = client(port).await;
+    for name in [
+        "evil\nINFO fake: worker joined worker=admin",
+        "\u{1b}[2K\u{1b}[1Gred",
+        "two words",
+    ] {
+        let status = register(&mut client, name).await.unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{name:?}: {status:?}");
+        assert!(
+            status.message().contains("worker_name"),
+            "{}",
+            status.message()
+        );
+    }
+
+    // Wrong tokens: one line with the peer's address, then at most one per second.
+    let started = Instant::now();
+    for _ in 0..20 {
+        let mut request = Request::new(v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: "guess".into(),
+            slots: 1,
+        });
+        request
+            .metadata_mut()
+            .insert("authorization", "Bearer guess".parse().unwrap());
+        let status = client.register(request).await.unwrap_err();
+        assert_eq!(status.code(), Code::Unauthenticated);
+    }
+    let burst_seconds = started.elapsed().as_secs();
+    let first = coordinator.wait_for(&["call refused", "peer=127.0.0.1:"], 1, MINUTE);
+    assert!(first.contains("WARN"), "{first}");
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    let status = client
+        .register(Request::new(v1::RegisterRequest::default()))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::Unauthenticated);
+    // Every refusal is either a line or counted in the next line's `suppressed`: 21 in all.
+    let deadline = Instant::now() + MINUTE;
+    let (lines, accounted) = loop {
+        let lines: Vec<String> = coordinator
+            .lines()
+            .into_iter()
+            .filter(|line| line.contains("call refused"))
+            .collect();
+        let accounted: u64 = lines
+            .iter()
+            .map(|line| {
+                assert!(line.contains("peer=127.0.0.1:"), "{line}");
+                let suppressed = line.split("suppressed=").nth(1).expect("a count");
+                1 + suppressed
+                    .split_whitespace()
+                    .next()
+                    .unwrap()
+                    .parse::<u64>()
+                    .unwrap()
+            })
+            .sum();
+        if accounted >= 21 || Instant::now() > deadline {
+            break (lines, accounted);
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert_eq!(accounted, 21, "{lines:?}");
+    assert!(
+        (2..=burst_seconds as usize + 3).contains(&lines.len()),
+        "{} lines for 21 refusals in {burst_seconds} s + 1.1 s: {lines:?}",
+        lines.len()
+    );
+
+    // A worker with the default name (`<host>-<pid>`) joins and does the run.
+    let url = format!("http://127.0.0.1:{port}");
+    let default_worker = Process::spawn(
+        "default-name",
+        dir.path(),
+        &["worker", "--coordinator", &url],
+    );
+    let log = ends_with_the_clean_result(coordinator, dir.path()).await;
+    let suffix = format!("-{}", default_worker.pid());
+    assert!(
+        log.iter()
+            .any(|line| line.contains("worker joined") && line.contains(&suffix)),
+        "{}",
+        log.join("\n")
+    );
+    // Nothing the refused names carried reached the log raw.
+    assert!(
+        log.iter()
+            .all(|line| !line.starts_with("INFO fake") && !line.contains('\u{1b}')),
+        "{}",
+        log.join("\n")
+    );
+}
