@@ -135,7 +135,13 @@ enum Damage {
     MissingBlob,
     /// Flip one bit of one blob file.
     DamagedBlob,
+    /// Flip one bit in the first bytes of the second log segment (sled's default segment is
+    /// 512 KiB): on 72510fb sled panicked while opening ("tried to serialize Uninitialized").
+    SegmentHeader,
 }
+
+/// sled's default log segment size, in bytes.
+const SEGMENT_SIZE: usize = 512 * 1024;
 
 /// Applies `damage` with offsets drawn from `rng`; returns what it did, for messages.
 fn damage(cache: &Path, damage: Damage, rng: &mut Rng) -> String {
@@ -208,6 +214,21 @@ fn damage(cache: &Path, damage: Damage, rng: &mut Rng) -> String {
             std::fs::remove_file(&blob).unwrap();
             format!("{} deleted", blob.display())
         }
+        Damage::SegmentHeader => {
+            let mut bytes = std::fs::read(&db).unwrap();
+            assert!(
+                bytes.len() > 2 * SEGMENT_SIZE,
+                "the filled cache spans several segments: {} bytes",
+                bytes.len()
+            );
+            // Bytes 0, 4, 8 or 12 of the header (its checksum, kind and sequence number), bit 3:
+            // each made sled 0.34 panic while opening a cache written by 72510fb.
+            let at = SEGMENT_SIZE + 4 * rng.below(4);
+            let bit = 3;
+            bytes[at] ^= 1 << bit;
+            std::fs::write(&db, bytes).unwrap();
+            format!("bit {bit} of byte {at} (the second segment's header) of db flipped")
+        }
         Damage::DamagedBlob => {
             let (blob, size) = pick_blob(rng);
             let at = rng.next_u64() % size;
@@ -236,8 +257,10 @@ fn check_damages(problem: &Problem, damages: &[Damage], seed: u64) -> usize {
         let what = damage(&problem.cache(), kind, &mut rng);
         let run = problem.run(&format!("damaged-{index}"));
         assert_eq!(run.result, clean.result, "{kind:?}: {what}\n{}", run.stderr);
+        // A panic that reaches the user prints `thread '…' panicked at`; the report's `found=`
+        // may say "sled panicked while opening", which is the caught panic, named.
         assert!(
-            !run.stderr.contains("panicked"),
+            !run.stderr.contains("' panicked at"),
             "{kind:?}: {what}: a panic reached the user\n{}",
             run.stderr
         );
@@ -298,6 +321,20 @@ fn a_damaged_block_dude_cache_is_set_aside_and_the_result_is_unchanged() {
     ]);
     let reported = check_damages(&problem, &damages, DAMAGE_SEED);
     assert!(reported >= 1, "the damaged conf file is noticed");
+}
+
+#[test]
+fn a_damaged_segment_header_is_set_aside_and_the_result_is_unchanged() {
+    // The default Block Dude run fills about 1.8 MB: four segments.
+    let dir = tempfile::tempdir().unwrap();
+    let problem = Problem::new(dir.path(), &["--workers", "2"]);
+    let damages = [Damage::SegmentHeader; 3];
+    let reported = check_damages(&problem, &damages, DAMAGE_SEED + 2);
+    assert_eq!(
+        reported,
+        damages.len(),
+        "sled notices a damaged segment header"
+    );
 }
 
 #[test]
