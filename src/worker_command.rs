@@ -17,11 +17,13 @@ use crate::{logging, shutdown_signal};
 #[derive(Debug, Args)]
 #[command(after_help = "\
 Exit codes:
-  0  the coordinator said the run is finished, or the worker drained after SIGTERM/SIGINT
+  0  the coordinator said the run is finished
   2  bad usage or configuration (a flag or file field out of range, no token, a bad --tls-ca file)
   3  no coordinator answered for --give-up-after seconds (the clock restarts at every answer)
   4  refused for good: wrong token, other protocol version, or a TLS handshake that cannot succeed
      (certificate not trusted, http:// against a TLS coordinator or https:// against plain text)
+  5  drained: stopped by SIGTERM/SIGINT before the run was finished (jobs finished within
+     --drain-grace or handed back, then left)
 
 A coordinator stopping before its run is over (SIGTERM) does not end the worker: it keeps its
 results and reconnects, and serves the restarted coordinator.")]
@@ -107,7 +109,7 @@ pub fn run(args: WorkerArgs, log_format: &str) -> ExitCode {
     // still be in flight: exit without waiting for either.
     runtime.shutdown_timeout(std::time::Duration::from_millis(100));
     match result {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(exit) => ExitCode::from(exit.exit_code()),
         Err(error) => {
             eprintln!("error: {error}");
             ExitCode::from(error.exit_code())

@@ -161,8 +161,8 @@ fn the_worker_job_has_no_completions_cap_and_ends_when_the_run_is_over() {
     let resources = kubernetes_resources();
     let workers = job_running(&resources, "worker");
     let spec = at(workers, &["spec"]).expect("spec");
-    // With `completions`, parallelism patches above it are ignored and a drained worker's exit 0
-    // uses up a completion; without it the Job is complete once a worker exited 0 and none runs.
+    // With `completions`, parallelism patches above it are ignored; without it the Job is complete
+    // once a worker exited 0 (only a worker whose run is over does) and none runs.
     assert!(
         spec.get("completions").is_none(),
         "{}: `completions` caps parallelism",
@@ -193,6 +193,20 @@ fn the_worker_job_has_no_completions_cap_and_ends_when_the_run_is_over() {
         fail_job_codes,
         BTreeSet::from([2, 4]),
         "{}: podFailurePolicy must fail the Job on exit 2 and 4 only",
+        name(workers)
+    );
+    // Exit 5 (drained by SIGTERM before the run was over: node drain, eviction, scale-down) is
+    // ignored: the pod is replaced without counting against backoffLimit.
+    let ignored_codes: BTreeSet<u64> = rules
+        .iter()
+        .filter(|rule| text(rule, &["action"]) == "Ignore")
+        .flat_map(|rule| items(rule, &["onExitCodes", "values"]))
+        .filter_map(Value::as_u64)
+        .collect();
+    assert_eq!(
+        ignored_codes,
+        BTreeSet::from([5]),
+        "{}: podFailurePolicy must replace a drained worker (exit 5) without counting",
         name(workers)
     );
     assert_eq!(

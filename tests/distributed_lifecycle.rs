@@ -348,7 +348,15 @@ fn the_worker_help_lists_the_exit_codes() {
         .output()
         .unwrap();
     let help = String::from_utf8(output.stdout).unwrap();
-    for needle in ["Exit codes:", "--give-up-after", "  3  ", "  4  "] {
+    for needle in [
+        "Exit codes:",
+        "--give-up-after",
+        "  0  ",
+        "  2  ",
+        "  3  ",
+        "  4  ",
+        "  5  ",
+    ] {
         assert!(help.contains(needle), "{needle:?} in {help}");
     }
 }

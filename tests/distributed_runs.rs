@@ -226,7 +226,11 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
     coordinator.wait_for(&["node committed"], 60, MINUTE);
     leaving.signal(libc::SIGTERM);
     let (status, _, leaving_log) = leaving.wait_exit(Duration::from_secs(10));
-    assert!(status.success(), "a drained worker exits 0");
+    assert_eq!(
+        status.code(),
+        Some(5),
+        "a worker drained before the run is over exits 5"
+    );
     assert!(
         leaving_log.iter().any(|line| line.contains("drained")),
         "{}",

@@ -24,16 +24,15 @@
 #   kubectl cp cursus-results-reader:/data/.cursus/results ./results
 #   kubectl delete -f deploy/k8s/tools/results-reader.yaml
 #
-# Workers' exit statuses (`cursus worker`): 0 = the run is over, or drained after SIGTERM;
+# Workers' exit statuses (`cursus worker`): 0 = the run is over; 5 = drained (SIGTERM before the
+# run was over: a node drain, an eviction, a scale-down): replaced without counting (Ignore);
 # 2 = bad configuration and 4 = refused for good (wrong token, protocol version, TLS): the Job
 # fails at once (podFailurePolicy), since a new pod would fail the same way; 3 = no coordinator
 # answered for the worker's --give-up-after (default 300 s, longer than a coordinator restart):
 # counted against backoffLimit, the pod is replaced while the run is on. A pod that fails because
-# it was evicted or preempted (DisruptionTarget) is replaced without counting. Kubernetes cannot
-# tell a drained worker's exit 0 from a finished one's: in a Job without completions, a worker
-# drained (node drain, eviction) before any worker has exited 0 is replaced as soon as it starts
-# terminating, but once one has exited 0 the Job creates no new pods; to add workers after that,
-# apply a second worker Job (kustomize `nameSuffix`, or copy this one under another name).
+# it was evicted or preempted (DisruptionTarget) is replaced without counting. Only a worker whose
+# run is over exits 0, so only the run's end completes the Job (a Job without completions creates
+# no new pods once one has exited 0).
 apiVersion: v1
 kind: PersistentVolumeClaim
 metadata:
@@ -124,6 +123,8 @@ spec:
     rules:
       - action: FailJob # bad configuration, or refused for good: a new pod would fail the same way
         onExitCodes: { containerName: worker, operator: In, values: [2, 4] }
+      - action: Ignore # drained before the run was over (exit 5): replace it without counting
+        onExitCodes: { containerName: worker, operator: In, values: [5] }
       - action: Ignore # evicted or preempted: replace it without counting
         onPodConditions:
           - { type: DisruptionTarget, status: "True" }

@@ -50,6 +50,17 @@ pub enum WorkerExit {
     },
 }
 
+impl WorkerExit {
+    /// The process exit code of this ending: 0 when the run is over,
+    /// [`EXIT_DRAINED`](crate::error::EXIT_DRAINED) when stopped before that.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            WorkerExit::RunFinished => 0,
+            WorkerExit::Drained { .. } => crate::error::EXIT_DRAINED,
+        }
+    }
+}
+
 struct Shared {
     config: WorkerConfig,
     client: CoordinatorClient,

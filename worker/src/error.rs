@@ -1,6 +1,6 @@
 //! Why a worker stops with an error, and the exit code each reason gives (the worker contract,
 //! documented in the crate root): 2 bad configuration, 3 no coordinator answered for the
-//! give-up time, 4 refused for good.
+//! give-up time, 4 refused for good, 5 drained before the run was over.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -11,6 +11,10 @@ pub const EXIT_CONFIGURATION: u8 = 2;
 pub const EXIT_UNREACHABLE: u8 = 3;
 /// The process exit code when the coordinator refused the worker for good.
 pub const EXIT_REFUSED: u8 = 4;
+/// The process exit code of a worker stopped (SIGTERM/SIGINT) before its coordinator said the run
+/// is finished: it drained (jobs finished or handed back) and left. Not 0, so that a scheduler
+/// (a Kubernetes Job) tells it from a worker whose run is over and replaces it.
+pub const EXIT_DRAINED: u8 = 5;
 
 /// A worker failure that ends the process.
 #[derive(Debug, thiserror::Error)]

@@ -5,9 +5,8 @@
 //! # Lifecycle and exit codes
 //!
 //! The worker contract that deployment files rely on (`cursus worker --help` says the same):
-//! - **0**: the coordinator said the run is finished (`run_finished`), or the worker drained
-//!   after SIGTERM/SIGINT (running jobs finished within `--drain-grace` or handed back, then
-//!   left). A worker that arrives while a finished coordinator still lingers learns it too.
+//! - **0**: the coordinator said the run is finished (`run_finished`). A worker that arrives
+//!   while a finished coordinator still lingers learns it too.
 //! - **2**: bad usage or configuration, found at start: a flag or file field out of range, no
 //!   token, an unreadable or unusable `--tls-ca` file.
 //! - **3**: no coordinator could be reached, or none answered, for `--give-up-after` seconds
@@ -17,6 +16,10 @@
 //!   never succeed (the coordinator's certificate is not trusted or not valid for the name, or
 //!   the URL's scheme is not what the coordinator serves: http:// against TLS, https:// against
 //!   plain text).
+//! - **5**: drained: stopped by SIGTERM/SIGINT before the coordinator said the run is finished
+//!   (running jobs finished within `--drain-grace` or handed back, then the worker left). Not 0,
+//!   so that a scheduler can tell a stopped worker from one whose run is over (a Kubernetes Job
+//!   replaces it; one exiting 0 would count as complete).
 //!
 //! A coordinator going away before the run is over (SIGTERM, or its run failed) says
 //! `coordinator_stopping` instead of `run_finished`; a coordinator that simply stops answering
