@@ -1,11 +1,11 @@
-//! `cursus bench`: flags → `cursus_coordinator::bench::run_bench` → the report, as text or one
+//! `cursus bench`: flags → `cursus_lab::bench::run_bench` → the report, as text or one
 //! JSON object on stdout. Progress goes to stderr as each section starts.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_coordinator::bench::{run_bench, BenchOptions, BenchSection};
+use cursus_lab::bench::{run_bench, BenchOptions, BenchSection};
 
 use crate::logging;
 
@@ -15,7 +15,7 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-    /// Run one section only: learning, python, search, tree or cache.
+    /// Run one section only: learning, python, search, tree, cache or grpc.
     #[arg(long)]
     only: Option<BenchSection>,
     /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work [range: 0.001..=3600].

@@ -1,4 +1,4 @@
-//! `cursus experiment`: flags → `cursus_coordinator::experiment::run_experiment` → the summary on
+//! `cursus experiment`: flags → `cursus_lab::experiment::run_experiment` → the summary on
 //! stdout. Progress logs (per seed and phase) go to stderr at info level; the driver's per-node lines
 //! are kept at warn.
 
@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_coordinator::experiment::{run_experiment, ExperimentConfig, ExperimentOptions};
 use cursus_coordinator::run_config::RunOptions;
+use cursus_lab::experiment::{run_experiment, ExperimentConfig, ExperimentOptions};
 
 use crate::logging;
 use crate::task_args::TaskArgs;
@@ -81,7 +81,7 @@ impl ExperimentArgs {
 
 /// Runs `cursus experiment`.
 pub fn experiment(args: ExperimentArgs, log_format: &str) -> ExitCode {
-    logging::init(log_format, "warn,cursus_coordinator::experiment=info");
+    logging::init(log_format, "warn,cursus_lab::experiment=info");
     let run_options = match &args.config {
         Some(path) => match RunOptions::from_file(path) {
             Ok(file) => file.overridden_by(args.run_options()),

@@ -5,11 +5,11 @@
 //! second run trains nothing; the CSV files are written with their headers.
 
 use cursus_common::settings::{DomainKind, EvaluationSettings};
-use cursus_coordinator::experiment::statistics::MeanStd;
-use cursus_coordinator::experiment::{
+use cursus_coordinator::run_config::RunOptions;
+use cursus_lab::experiment::statistics::MeanStd;
+use cursus_lab::experiment::{
     run_experiment, ExperimentConfig, ExperimentOptions, ExperimentReport,
 };
-use cursus_coordinator::run_config::RunOptions;
 use serde_json::Value;
 
 fn config(run: RunOptions, options: ExperimentOptions) -> ExperimentConfig {
@@ -216,7 +216,7 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
         .iter()
         .find(|row| row.generator == "RegretBeamSearch")
         .unwrap();
-    let until = |seed: &cursus_coordinator::experiment::SeedReport| {
+    let until = |seed: &cursus_lab::experiment::SeedReport| {
         seed.generators
             .iter()
             .find(|g| g.generator.to_string() == "RegretBeamSearch")
@@ -228,7 +228,7 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
     assert!(close(row.evaluations.std, (x - y).abs() / 2f64.sqrt()));
     assert!(close(row.percent_of_tree, 100.0 * (x + y) / 2.0 / 86.0));
 
-    let best = |seed: &cursus_coordinator::experiment::SeedReport| seed.references[0].best.score;
+    let best = |seed: &cursus_lab::experiment::SeedReport| seed.references[0].best.score;
     let line = first
         .aggregates
         .references
@@ -239,7 +239,7 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
     assert!(close(line.score.mean, (best(a) + best(b)) / 2.0));
 
     // Figure 6.3, "all" category: mean over seeds of the mean score of curricula containing source 0.
-    let utility = |seed: &cursus_coordinator::experiment::SeedReport| {
+    let utility = |seed: &cursus_lab::experiment::SeedReport| {
         let scores: Vec<f64> = seed
             .nodes
             .iter()

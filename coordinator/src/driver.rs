@@ -230,9 +230,9 @@ fn log_flush(run_id: &str, committed: usize) {
 
 /// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
 /// once); stores new results (flushing them when a flush is due) before returning them in batch
-/// order. Also used by
-/// [`crate::tree_evaluation`], which evaluates whole tree levels as one batch.
-pub(crate) async fn resolve_batch<E: Evaluator>(
+/// order. Public for the lab's full-tree evaluation (`cursus_lab::tree_evaluation`), which
+/// evaluates whole tree levels as one batch.
+pub async fn resolve_batch<E: Evaluator>(
     context: &SearchContext<'_, E>,
     namespace: Namespace,
     run_seed: u64,
@@ -323,7 +323,9 @@ pub fn names(task_set: &TaskSet, node: &Curriculum) -> String {
     format!("[{}]", task_set.names_of(node).join(","))
 }
 
-pub(crate) fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(
+/// Serialises a value by its `Display` form (for `#[serde(serialize_with)]`; generators are named
+/// this way in the results file and in the lab's reports).
+pub fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(
     value: &T,
     serializer: S,
 ) -> Result<S::Ok, S::Error> {

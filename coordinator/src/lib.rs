@@ -11,16 +11,14 @@
 //! - [`run_config`]: flags + file → one validated run configuration.
 //! - [`results`]: the JSON results file.
 //! - [`run`]: `cursus run`, the main job.
-//! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for experiments.
-//! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (DESIGN §8).
-//! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`).
 //! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
+//!
+//! Benchmarks, experiments and full-tree evaluation live in the `cursus-lab` crate, on top of this
+//! one; this crate does not depend on the worker crate.
 
-pub mod bench;
 pub mod cache;
 pub mod driver;
 pub mod evaluator;
-pub mod experiment;
 pub mod grpc;
 pub mod local_evaluator;
 pub mod node_record;
@@ -28,4 +26,3 @@ pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod search;
-pub mod tree_evaluation;

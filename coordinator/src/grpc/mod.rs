@@ -10,10 +10,8 @@
 //! - [`config`]: server flags + file → validated [`ServerConfig`](config::ServerConfig).
 //! - [`incoming`]: the accept loop: connection bound, handshake and idle timeouts, EMFILE back-off.
 //! - [`server`]: `serve(listener, config, shutdown)` and `run_coordinator`, the whole process.
-//! - [`bench`]: overhead and parallel-efficiency measurements.
 
 pub mod auth;
-pub mod bench;
 pub mod cluster;
 pub mod config;
 pub mod evaluator;

@@ -6,12 +6,14 @@
 //! 2. [`python_peer`]: the Python MiniGrid peer in its own virtualenv, and the Rust/Python ratio;
 //! 3. [`search_overhead`]: the driver's cost per node on the instant synthetic domain;
 //! 4. [`tree`]: the full Block Dude tree with 1 and 2 workers, by LazyDFS and depth by depth;
-//! 5. [`cache_size`]: that tree's cache on disk against its raw and encoded policy bytes.
+//! 5. [`cache_size`]: that tree's cache on disk against its raw and encoded policy bytes;
+//! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency.
 //!
 //! [`clock`] holds the wall and thread-CPU clocks; [`report`] the text rendering.
 
 pub mod cache_size;
 pub mod clock;
+pub mod grpc;
 pub mod learning;
 pub mod python_peer;
 pub mod report;
@@ -25,10 +27,10 @@ use std::time::Duration;
 use cursus_common::curriculum::Curriculum;
 use serde::Serialize;
 
-use crate::cache::CacheError;
-use crate::driver::DriverError;
-use crate::search::Generator;
 use cache_size::CacheSizeReport;
+use cursus_coordinator::cache::CacheError;
+use cursus_coordinator::driver::DriverError;
+use cursus_coordinator::search::Generator;
 use learning::LearningReport;
 use python_peer::{PythonPeerOptions, PythonPeerReport};
 use search_overhead::SearchOverheadReport;
@@ -204,9 +206,9 @@ pub struct GrpcBenchReport {
     /// …and its L.
     pub synthetic_max_length: usize,
     /// Its figures.
-    pub overhead: crate::grpc::bench::OverheadFigures,
+    pub overhead: grpc::OverheadFigures,
     /// The full Block Dude tree, depth by depth, on 1 and 2 `cursus worker` processes.
-    pub block_dude_processes: Option<crate::grpc::bench::EfficiencyFigures>,
+    pub block_dude_processes: Option<grpc::EfficiencyFigures>,
 }
 
 /// Why the benchmark could not finish.
@@ -232,7 +234,7 @@ pub enum BenchError {
     NodeNotCached(Curriculum),
     /// The distributed benchmark failed.
     #[error(transparent)]
-    Grpc(#[from] crate::grpc::bench::BenchError),
+    Grpc(#[from] grpc::GrpcBenchError),
     /// The tree section was given no worker counts.
     #[error("the tree section needs at least one worker count")]
     NoWorkerCounts,
@@ -318,12 +320,9 @@ pub async fn run_bench(
         on_section(BenchSection::Grpc);
         // 1100 nodes: long enough to time, short enough to repeat.
         let (synthetic_sources, synthetic_max_length) = (7, 4);
-        let overhead =
-            crate::grpc::bench::synthetic_overhead(synthetic_sources, synthetic_max_length).await?;
+        let overhead = grpc::synthetic_overhead(synthetic_sources, synthetic_max_length).await?;
         let block_dude_processes = match &options.cursus_binary {
-            Some(binary) => {
-                Some(crate::grpc::bench::block_dude_tree_on_worker_processes(binary).await?)
-            }
+            Some(binary) => Some(grpc::block_dude_tree_on_worker_processes(binary).await?),
             None => None,
         };
         report.grpc = Some(GrpcBenchReport {

@@ -21,12 +21,12 @@ use rustc_hash::FxHashMap;
 use serde::Serialize;
 
 use super::BenchError;
-use crate::cache::PolicyCache;
-use crate::driver::{run_search, SearchContext, SearchSpec};
-use crate::local_evaluator::LocalEvaluator;
-use crate::node_record::BudgetUnit;
-use crate::search::{Generator, NodeValue, Search};
 use crate::tree_evaluation::nodes_at_depth;
+use cursus_coordinator::cache::PolicyCache;
+use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::node_record::BudgetUnit;
+use cursus_coordinator::search::{Generator, NodeValue, Search};
 
 /// Target: driver overhead per node, microseconds.
 pub const TARGET_MICROSECONDS_PER_NODE: f64 = 50.0;

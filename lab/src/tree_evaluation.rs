@@ -10,11 +10,11 @@
 
 use cursus_common::curriculum::Curriculum;
 
-use crate::cache::Namespace;
-use crate::driver::{resolve_batch, DriverError, SearchContext, SearchOutcome};
-use crate::evaluator::Evaluator;
-use crate::node_record::NodeResult;
-use crate::search::AnytimeTrace;
+use cursus_coordinator::cache::Namespace;
+use cursus_coordinator::driver::{resolve_batch, DriverError, SearchContext, SearchOutcome};
+use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::node_record::NodeResult;
+use cursus_coordinator::search::AnytimeTrace;
 
 /// What a full-tree evaluation did.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,10 +89,10 @@ mod tests {
     use rustc_hash::FxHashMap;
 
     use super::*;
-    use crate::cache::PolicyCache;
-    use crate::driver::{run_search, SearchSpec};
-    use crate::local_evaluator::LocalEvaluator;
-    use crate::node_record::BudgetUnit;
+    use cursus_coordinator::cache::PolicyCache;
+    use cursus_coordinator::driver::{run_search, SearchSpec};
+    use cursus_coordinator::local_evaluator::LocalEvaluator;
+    use cursus_coordinator::node_record::BudgetUnit;
 
     #[test]
     fn depth_levels_are_the_permutations_of_distinct_tasks() {

@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn the_grpc_section_prints_each_target_and_verdict() {
-        use crate::grpc::bench::{EfficiencyFigures, OverheadFigures, RunTiming};
+        use super::super::grpc::{EfficiencyFigures, OverheadFigures, RunTiming};
         let timing = |seconds| RunTiming {
             evaluations: 87,
             seconds,

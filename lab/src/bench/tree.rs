@@ -20,11 +20,11 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::BenchError;
-use crate::cache::PolicyCache;
-use crate::driver::{run_search, SearchContext, SearchSpec};
-use crate::local_evaluator::LocalEvaluator;
-use crate::node_record::BudgetUnit;
 use crate::tree_evaluation::evaluate_tree_by_depth;
+use cursus_coordinator::cache::PolicyCache;
+use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::node_record::BudgetUnit;
 
 /// L of the tree.
 pub const MAX_LENGTH: usize = 3;

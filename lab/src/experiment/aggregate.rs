@@ -22,7 +22,7 @@ use super::dissertation::dissertation_row;
 use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference};
 use super::seed_report::{Phase, SeedReport};
 use super::statistics::MeanStd;
-use crate::search::Generator;
+use cursus_coordinator::search::Generator;
 
 /// How many generators figure 6.4 shows.
 pub const TOP_GENERATORS: usize = 3;

@@ -14,9 +14,11 @@ use cursus_common::task_set::hex;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use crate::node_record::BudgetUnit;
-use crate::run_config::{default_budget, parse_budget, ConfigError, RunConfig, RunOptions};
-use crate::search::Generator;
+use cursus_coordinator::node_record::BudgetUnit;
+use cursus_coordinator::run_config::{
+    default_budget, parse_budget, ConfigError, RunConfig, RunOptions,
+};
+use cursus_coordinator::search::Generator;
 
 /// Points of the default budget grid (evenly spaced up to the full tree's cost).
 pub const DEFAULT_GRID_POINTS: usize = 20;

@@ -16,7 +16,7 @@ use cursus_common::curriculum::{Curriculum, TaskIndex};
 use serde::Serialize;
 
 use super::seed_run::{PhaseSeconds, SeedRun, TreeNode};
-use crate::search::Generator;
+use cursus_coordinator::search::Generator;
 
 /// Size of figure 6.3's "top" category.
 pub const TOP_CURRICULA: usize = 30;
@@ -107,7 +107,7 @@ pub struct BudgetResult {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GeneratorSeedResult {
     /// The generator.
-    #[serde(serialize_with = "crate::driver::serialize_display")]
+    #[serde(serialize_with = "cursus_coordinator::driver::serialize_display")]
     pub generator: Generator,
     /// Evaluations of the unlimited replay (the tree's size when every node is reachable).
     pub evaluations: usize,
@@ -408,8 +408,8 @@ mod tests {
     use rustc_hash::FxHashMap;
 
     use super::*;
-    use crate::node_record::NodeResult;
-    use crate::search::AnytimeTrace;
+    use cursus_coordinator::node_record::NodeResult;
+    use cursus_coordinator::search::AnytimeTrace;
 
     fn tree_node(tasks: &[TaskIndex], train: f64, test: f64) -> TreeNode {
         TreeNode {

@@ -16,12 +16,12 @@ use tracing::{info, warn};
 use super::error::ExperimentError;
 use super::test_phase::{has_test_phase, jumpstart, test_nodes};
 use super::test_store::{StoredTest, TestLookup, TestStore};
-use crate::cache::{Lookup, Namespace};
-use crate::driver::{run_search, DriverError, SearchContext, SearchSpec};
-use crate::evaluator::Evaluator;
-use crate::node_record::{BudgetUnit, NodeResult};
-use crate::search::{AnytimeTrace, Generator};
 use crate::tree_evaluation::evaluate_tree_by_depth;
+use cursus_coordinator::cache::{Lookup, Namespace};
+use cursus_coordinator::driver::{run_search, DriverError, SearchContext, SearchSpec};
+use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::node_record::{BudgetUnit, NodeResult};
+use cursus_coordinator::search::{AnytimeTrace, Generator};
 
 /// One node of the tree with its train and test results.
 #[derive(Debug, Clone, PartialEq)]

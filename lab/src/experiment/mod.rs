@@ -48,10 +48,10 @@ pub use config::{ExperimentConfig, ExperimentOptions};
 pub use error::ExperimentError;
 pub use seed_report::SeedReport;
 
-use crate::cache::PolicyCache;
-use crate::driver::SearchContext;
-use crate::local_evaluator::LocalEvaluator;
 use aggregate::{aggregate, AggregationInput};
+use cursus_coordinator::cache::PolicyCache;
+use cursus_coordinator::driver::SearchContext;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
 use seed_report::seed_report;
 use seed_run::{run_seed, SeedPlan};
 use test_phase::has_test_phase;

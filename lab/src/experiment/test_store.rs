@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use cursus_common::curriculum::Curriculum;
 
-use crate::cache::Namespace;
+use cursus_coordinator::cache::Namespace;
 
 const MAGIC: &[u8; 4] = b"CTST";
 /// Version of the entry layout.

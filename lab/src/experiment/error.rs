@@ -7,8 +7,8 @@ use cursus_common::curriculum::Curriculum;
 use cursus_common::evaluation::EvaluationError;
 
 use super::test_store::TestStoreError;
-use crate::cache::CacheError;
-use crate::driver::DriverError;
+use cursus_coordinator::cache::CacheError;
+use cursus_coordinator::driver::DriverError;
 
 /// An experiment failure.
 #[derive(Debug, thiserror::Error)]

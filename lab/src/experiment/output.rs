@@ -19,7 +19,7 @@ use super::seed_report::{SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
 use super::{Aggregates, ExperimentReport};
-use crate::search::Generator;
+use cursus_coordinator::search::Generator;
 
 /// Version of the `experiment.json` layout.
 pub const EXPERIMENT_FILE_VERSION: u32 = 1;

@@ -1,10 +1,12 @@
-//! Benchmarks of the distributed layer, as library functions returning figures (the CLI prints
-//! them): the per-evaluation overhead of gRPC with the synthetic domain (evaluations are instant,
-//! so the time is the layer's), and the parallel efficiency of a full Block Dude tree on 2 workers
-//! against 1. Everything runs in this process on loopback: a coordinator server on 127.0.0.1:0 and
-//! in-process workers (the same `cursus_worker::run_worker` as `cursus worker`, each evaluating on
-//! its own evaluation thread). Times run from the first to the last committed node, so start-up
-//! and the end-of-run linger are left out.
+//! Section 6 of `cursus bench`, the distributed layer, as library functions returning figures (the
+//! report prints them):
+//! - the per-evaluation overhead of gRPC on the synthetic domain (evaluations are instant, so the
+//!   time is the layer's): a coordinator server on 127.0.0.1:0 in this process and in-process
+//!   workers (the same `cursus_worker::run_worker` as `cursus worker`, each evaluating on its own
+//!   evaluation thread), timed from the first to the last committed node, so start-up and the
+//!   end-of-run linger are left out;
+//! - the parallel efficiency of the full Block Dude tree, depth by depth, on 2 `cursus worker`
+//!   processes against 1, timed from the moment every worker has registered.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -15,11 +17,13 @@ use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};
 use tokio_util::sync::CancellationToken;
 
-use super::config::{ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES};
-use super::server::{run_coordinator, CoordinatorError};
-use crate::node_record::BudgetUnit;
-use crate::run::run_local;
-use crate::run_config::RunConfig;
+use cursus_coordinator::grpc::config::{
+    ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES,
+};
+use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
+use cursus_coordinator::node_record::BudgetUnit;
+use cursus_coordinator::run::run_local;
+use cursus_coordinator::run_config::RunConfig;
 
 /// One timed run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -78,22 +82,22 @@ impl EfficiencyFigures {
 
 /// A benchmark that could not run.
 #[derive(Debug, thiserror::Error)]
-pub enum BenchError {
+pub enum GrpcBenchError {
     /// The coordinator failed.
     #[error(transparent)]
     Coordinator(#[from] CoordinatorError),
     /// The local run failed.
     #[error(transparent)]
-    Run(#[from] crate::run::RunError),
+    Run(#[from] cursus_coordinator::run::RunError),
     /// The bench could not bind a loopback port or use its scratch directory.
     #[error("bench set-up: {0}")]
     Io(#[from] std::io::Error),
     /// The tree evaluation failed.
     #[error(transparent)]
-    Driver(#[from] crate::driver::DriverError),
+    Driver(#[from] cursus_coordinator::driver::DriverError),
     /// The policy cache could not be opened.
     #[error(transparent)]
-    Cache(#[from] crate::cache::CacheError),
+    Cache(#[from] cursus_coordinator::cache::CacheError),
     /// The worker processes did not all register in time.
     #[error("only {alive} of {expected} worker processes registered within 20 s")]
     WorkersMissing {
@@ -172,7 +176,7 @@ impl CommitClock {
 }
 
 /// Times `run` on one local thread.
-pub async fn time_local(run: &RunConfig) -> Result<RunTiming, BenchError> {
+pub async fn time_local(run: &RunConfig) -> Result<RunTiming, GrpcBenchError> {
     let clock = Mutex::new(CommitClock::default());
     run_local(run, |_| clock.lock().expect("clock").tick()).await?;
     let timing = clock.lock().expect("clock").timing();
@@ -180,7 +184,7 @@ pub async fn time_local(run: &RunConfig) -> Result<RunTiming, BenchError> {
 }
 
 /// Times `run` over gRPC on loopback with `workers` in-process workers of one slot each.
-pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, BenchError> {
+pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, GrpcBenchError> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let address = listener.local_addr()?;
     let token = "bench".to_string();
@@ -243,7 +247,7 @@ pub const SYNTHETIC_REPEATS: usize = 3;
 pub async fn synthetic_overhead(
     sources: usize,
     max_length: usize,
-) -> Result<OverheadFigures, BenchError> {
+) -> Result<OverheadFigures, GrpcBenchError> {
     let mut timings: [Vec<RunTiming>; 3] = Default::default();
     for _ in 0..SYNTHETIC_REPEATS {
         for (workers, runs) in timings.iter_mut().enumerate() {
@@ -278,7 +282,7 @@ fn median(mut runs: Vec<RunTiming>) -> RunTiming {
 /// result stored; the coordinator runs in this process on loopback.
 pub async fn block_dude_tree_on_worker_processes(
     cursus_binary: &std::path::Path,
-) -> Result<EfficiencyFigures, BenchError> {
+) -> Result<EfficiencyFigures, GrpcBenchError> {
     let mut timings = Vec::with_capacity(2);
     for workers in [1usize, 2] {
         let scratch = scratch_dir("blockdude-processes");
@@ -297,7 +301,7 @@ async fn tree_on_worker_processes(
     cursus_binary: &std::path::Path,
     run: &RunConfig,
     workers: usize,
-) -> Result<RunTiming, BenchError> {
+) -> Result<RunTiming, GrpcBenchError> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let address = listener.local_addr()?;
     let server = ServerConfig {
@@ -310,7 +314,7 @@ async fn tree_on_worker_processes(
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         connections: ConnectionSettings::default(),
     };
-    let runtime = super::server::ClusterRuntime::start(
+    let runtime = cursus_coordinator::grpc::server::ClusterRuntime::start(
         run,
         "bench-tree",
         &server,
@@ -344,13 +348,13 @@ async fn tree_on_worker_processes(
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
     let result = if alive < workers {
-        Err(BenchError::WorkersMissing {
+        Err(GrpcBenchError::WorkersMissing {
             alive,
             expected: workers,
         })
     } else {
-        let cache = crate::cache::PolicyCache::open(&run.cache_dir)?;
-        let context = crate::driver::SearchContext {
+        let cache = cursus_coordinator::cache::PolicyCache::open(&run.cache_dir)?;
+        let context = cursus_coordinator::driver::SearchContext {
             task_set: &run.task_set,
             settings: &run.settings,
             cache: &cache,
@@ -366,7 +370,7 @@ async fn tree_on_worker_processes(
             evaluations: tree.nodes.len(),
             seconds,
         })
-        .map_err(BenchError::from)
+        .map_err(GrpcBenchError::from)
     };
     runtime.finish().await;
     for mut child in children {
@@ -385,22 +389,6 @@ async fn tree_on_worker_processes(
     result
 }
 
-/// The Block Dude efficiency bench: the full shipped tree (586 nodes) on 1 and on 2 workers.
-pub async fn block_dude_efficiency() -> Result<EfficiencyFigures, BenchError> {
-    let mut timings = Vec::with_capacity(2);
-    for workers in [1, 2] {
-        let scratch = scratch_dir("blockdude");
-        let run = unlimited_run(TaskSet::shipped(DomainKind::BlockDude), 3, &scratch);
-        let timing = time_grpc(&run, workers).await;
-        let _ = std::fs::remove_dir_all(&scratch);
-        timings.push(timing?);
-    }
-    Ok(EfficiencyFigures {
-        one_worker: timings[0],
-        two_workers: timings[1],
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -413,35 +401,5 @@ mod tests {
             assert_eq!(timing.evaluations, tree);
             assert!(timing.seconds > 0.0 && timing.micros_per_evaluation() > 0.0);
         }
-    }
-
-    /// The figures of the report: `cargo test --release -p cursus-coordinator print_bench_figures -- --ignored --nocapture`.
-    #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-    #[ignore = "a measurement, not a check: run it in release"]
-    async fn print_bench_figures() {
-        let overhead = synthetic_overhead(8, 4).await.unwrap();
-        println!("synthetic tree of {} nodes:", overhead.local.evaluations);
-        for (label, timing) in [
-            ("local, 1 thread", overhead.local),
-            ("grpc, 1 worker", overhead.one_worker),
-            ("grpc, 2 workers", overhead.two_workers),
-        ] {
-            println!(
-                "  {label:16} {:8.1} us/evaluation {:8.0} evaluations/s",
-                timing.micros_per_evaluation(),
-                timing.evaluations_per_second()
-            );
-        }
-        println!(
-            "  grpc overhead per evaluation (1 worker): {:.1} us",
-            overhead.overhead_micros_per_evaluation()
-        );
-        let efficiency = block_dude_efficiency().await.unwrap();
-        println!(
-            "block dude full tree: 1 worker {:.3} s, 2 workers {:.3} s, parallel efficiency {:.2}",
-            efficiency.one_worker.seconds,
-            efficiency.two_workers.seconds,
-            efficiency.parallel_efficiency()
-        );
     }
 }

@@ -1,0 +1,12 @@
+//! Cursus lab: what measures and studies the search rather than runs it. It sits on top of the
+//! coordinator (and, for the in-process gRPC bench, the worker); neither depends on it.
+//!
+//! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for
+//!   experiments and benchmarks.
+//! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (DESIGN §8).
+//! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`),
+//!   the distributed layer's included ([`bench::grpc`]).
+
+pub mod bench;
+pub mod experiment;
+pub mod tree_evaluation;
