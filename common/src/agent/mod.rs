@@ -21,8 +21,6 @@ pub mod q_table;
 pub mod sarsa_lambda;
 #[cfg(test)]
 mod test_environments;
-#[cfg(test)]
-mod throughput;
 pub mod tile_coding;
 pub mod tile_weights;
 

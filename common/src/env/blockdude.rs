@@ -642,12 +642,6 @@ mod tests {
         BlockDude::new(Arc::new(tasks[0].map.clone()), DEFAULT_MAX_STEPS)
     }
 
-    fn shipped(name: &str) -> Arc<BlockDudeMap> {
-        let tasks = parse_blockdude_file(SHIPPED_BLOCKDUDE_MAPS, Path::new("shipped")).unwrap();
-        let task = tasks.into_iter().find(|task| task.name == name).unwrap();
-        Arc::new(task.map)
-    }
-
     /// (x, y, facing east, holding) of the agent.
     fn agent(env: &BlockDude) -> (usize, usize, bool, bool) {
         let state = env.state();
@@ -999,29 +993,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    /// Speed of step (which computes the features) on `pit`, random actions. Run with
-    /// `cargo test --release -p cursus-common step_speed -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn step_speed_on_pit() {
-        let mut env = BlockDude::new(shipped("pit"), DEFAULT_MAX_STEPS);
-        let mut rng = Rng::new(3);
-        let actions: Vec<usize> = (0..1 << 16).map(|_| rng.below(5)).collect();
-        let steps = 20_000_000;
-        let mut checksum = 0.0f32;
-        let start = std::time::Instant::now();
-        for i in 0..steps {
-            let step = env.step(actions[i & 0xFFFF]);
-            checksum += step.observation[6];
-            if step.terminated || step.truncated {
-                env.reset(0);
-            }
-        }
-        let elapsed = start.elapsed();
-        let nanos = elapsed.as_nanos() as f64 / steps as f64;
-        println!("step + features on pit: {nanos:.1} ns per step (checksum {checksum})");
-        assert!(checksum > 0.0);
     }
 }

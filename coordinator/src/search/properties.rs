@@ -163,36 +163,3 @@ proptest! {
         }
     }
 }
-
-/// Search overhead per node: every generator over full 586-node trees, in process, with a trivial
-/// domain. Run with `cargo test --release -p cursus-coordinator -- --ignored --nocapture search_overhead`.
-#[test]
-#[ignore]
-fn search_overhead_per_node() {
-    let repetitions = 20;
-    let mut total_nodes = 0usize;
-    let started = std::time::Instant::now();
-    let mut slowest = (0.0f64, String::new());
-    for generator in Generator::all() {
-        let generator_started = std::time::Instant::now();
-        let mut generator_nodes = 0;
-        for repetition in 0..repetitions {
-            let order = evaluation_order(Search::new(generator, 9, 3), |node| {
-                random_value(repetition, 0, node)
-            });
-            generator_nodes += order.len();
-        }
-        let per_node = generator_started.elapsed().as_secs_f64() * 1e6 / generator_nodes as f64;
-        println!("{generator:<30} {per_node:7.2} µs/node");
-        if per_node > slowest.0 {
-            slowest = (per_node, generator.to_string());
-        }
-        total_nodes += generator_nodes;
-    }
-    let per_node = started.elapsed().as_secs_f64() * 1e6 / total_nodes as f64;
-    println!(
-        "all generators: {per_node:.2} µs/node; slowest {} at {:.2} µs/node",
-        slowest.1, slowest.0
-    );
-    assert!(slowest.0 < 50.0, "search overhead above 50 µs per node");
-}

@@ -10,6 +10,10 @@
 //!
 //! Both use the domains' default hyperparameters. Rates are given per wall second and per second
 //! of the thread's CPU time.
+//!
+//! Beside each learner, its environment alone: the same environments stepped with uniformly random
+//! actions and no learner, for 2/5 of the measurement time, so that a learning step's cost splits
+//! into the environment's share and the learner's.
 
 use std::time::Duration;
 
@@ -17,6 +21,7 @@ use cursus_common::agent::TileWeights;
 use cursus_common::agent::{QLearning, QLearningConfig, QTable, SarsaLambda, SarsaLambdaConfig};
 use cursus_common::env::blockdude::BlockDude;
 use cursus_common::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::env::Environment;
 use cursus_common::rng::Rng;
 use cursus_common::settings::{DomainKind, EvaluationSettings};
 use cursus_common::task_set::{DomainTasks, TaskSet};
@@ -85,12 +90,43 @@ pub struct LearningFigure {
     pub target_steps_per_second: f64,
     /// Table size at the end (Q-table states or stored tiles): shows learning happened.
     pub table_entries: usize,
+    /// The same environments stepped with random actions and no learner.
+    pub environment_alone: Throughput,
 }
 
 impl LearningFigure {
     /// True if the CPU-time rate reaches the target.
     pub fn meets_target(&self) -> bool {
         self.throughput.steps_per_cpu_second >= self.target_steps_per_second
+    }
+
+    /// CPU nanoseconds per learning step, environment included.
+    pub fn learning_nanoseconds_per_step(&self) -> f64 {
+        1e9 / self.throughput.steps_per_cpu_second.max(1e-9)
+    }
+
+    /// CPU nanoseconds per step of the environment alone.
+    pub fn environment_nanoseconds_per_step(&self) -> f64 {
+        1e9 / self.environment_alone.steps_per_cpu_second.max(1e-9)
+    }
+}
+
+/// Share of the measurement time given to each environment alone.
+const ENVIRONMENT_ALONE_SHARE: f64 = 0.4;
+
+/// One episode of uniformly random actions from `reset(seed)` until it terminates or is truncated;
+/// returns its step count.
+fn random_episode<E: Environment>(env: &mut E, seed: u64, rng: &mut Rng) -> u64 {
+    std::hint::black_box(env.reset(seed));
+    let mut steps = 0;
+    loop {
+        let step = env.step(rng.below(env.action_count()));
+        steps += 1;
+        let ended = step.terminated || step.truncated;
+        std::hint::black_box(step);
+        if ended {
+            return steps;
+        }
     }
 }
 
@@ -137,6 +173,11 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
             .run_episode(env, *seed, &mut table, &mut rng, None)
             .steps
     });
+    let environment_alone =
+        Throughput::measure(duration.mul_f64(ENVIRONMENT_ALONE_SHARE), |episode| {
+            let (env, seed) = &mut layouts[(episode % layout_count) as usize];
+            random_episode(env, *seed, &mut rng)
+        });
     LearningFigure {
         name: format!(
             "KeyCorridor S4R3 Q-learning ({} layouts)",
@@ -145,6 +186,7 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
         throughput,
         target_steps_per_second: KEY_CORRIDOR_TARGET_STEPS_PER_SECOND,
         table_entries: table.state_count(),
+        environment_alone,
     }
 }
 
@@ -164,11 +206,15 @@ pub fn measure_block_dude(duration: Duration) -> LearningFigure {
             .run_episode(&mut env, 0, &mut weights, &mut rng, None)
             .steps
     });
+    let environment_alone = Throughput::measure(duration.mul_f64(ENVIRONMENT_ALONE_SHARE), |_| {
+        random_episode(&mut env, 0, &mut rng)
+    });
     LearningFigure {
         name: format!("Block Dude {} SARSA(λ)", target.name()),
         throughput,
         target_steps_per_second: BLOCK_DUDE_TARGET_STEPS_PER_SECOND,
         table_entries: weights.tile_count(),
+        environment_alone,
     }
 }
 
@@ -189,10 +235,22 @@ mod tests {
             assert!(figure.table_entries > 0, "{figure:?}");
         }
         assert_eq!(report.block_dude.name, "Block Dude pit SARSA(λ)");
-        assert_eq!(
-            report.key_corridor.target_steps_per_second,
-            KEY_CORRIDOR_TARGET_STEPS_PER_SECOND
-        );
+        // Random actions rarely reach an exit, so the episodes end mostly by their caps (400 steps
+        // on KeyCorridor S4R3, the Block Dude protocol's 100): never more steps than that.
+        let block_dude_cap =
+            EvaluationSettings::default_for(DomainKind::BlockDude).episode_step_cap;
+        for (figure, cap) in [
+            (&report.key_corridor, 400),
+            (&report.block_dude, block_dude_cap as u64),
+        ] {
+            let alone = figure.environment_alone;
+            assert!(alone.episodes >= 1, "{figure:?}");
+            assert!(alone.steps >= alone.episodes, "{figure:?}");
+            assert!(alone.steps <= alone.episodes * cap, "{figure:?}");
+            let share = Duration::from_millis(50).mul_f64(ENVIRONMENT_ALONE_SHARE);
+            assert!(alone.wall_seconds >= share.as_secs_f64(), "{figure:?}");
+            assert!(alone.cpu_seconds > 0.0, "{figure:?}");
+        }
     }
 
     #[test]

@@ -371,6 +371,10 @@ mod tests {
         assert!(report.machine.cores >= 1);
         let json = serde_json::to_value(&report).unwrap();
         assert!(json["learning"]["block_dude"]["throughput"]["steps_per_cpu_second"].is_number());
+        assert!(
+            json["learning"]["key_corridor"]["environment_alone"]["steps_per_cpu_second"]
+                .is_number()
+        );
         assert!(json["tree"].is_null());
     }
 }

@@ -71,7 +71,11 @@ fn write_learning(f: &mut Formatter<'_>, learning: &LearningReport) -> fmt::Resu
     }
     writeln!(
         f,
-        "   (verdict on the CPU-time rate; table = Q-table states or stored tiles at the end)"
+        "   (verdict on the CPU-time rate; table = Q-table states or stored tiles at the end;"
+    )?;
+    writeln!(
+        f,
+        "   environment alone = the same environments, random actions, no learner)"
     )
 }
 
@@ -87,6 +91,16 @@ fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt:
         verdict(figure.meets_target()),
         throughput.steps,
         figure.table_entries
+    )?;
+    let alone = &figure.environment_alone;
+    writeln!(
+        f,
+        "     {:<40} {:>10} {:>10}   {:.1} of the {:.1} ns of a learning step (CPU time)",
+        "environment alone",
+        millions(alone.steps_per_wall_second),
+        millions(alone.steps_per_cpu_second),
+        figure.environment_nanoseconds_per_step(),
+        figure.learning_nanoseconds_per_step()
     )
 }
 
@@ -290,6 +304,14 @@ mod tests {
             throughput,
             target_steps_per_second: target,
             table_entries: 1234,
+            environment_alone: Throughput {
+                steps: 100_000_000,
+                episodes: 250_000,
+                wall_seconds: 2.0,
+                cpu_seconds: 2.0,
+                steps_per_wall_second: 50e6,
+                steps_per_cpu_second: 50e6,
+            },
         };
         BenchReport {
             machine: MachineInfo {
@@ -340,6 +362,16 @@ mod tests {
         assert!(key_corridor.contains("≥ 10.00 M") && key_corridor.contains("meets"));
         let block_dude = lines.iter().find(|l| l.contains("Block Dude ")).unwrap();
         assert!(block_dude.contains("BELOW"), "{block_dude}");
+        // 50 M random steps/s = 20 ns per step; 12.5 M learning steps/s = 80 ns per step.
+        let alone = lines
+            .iter()
+            .find(|l| l.contains("environment alone "))
+            .unwrap();
+        assert!(alone.contains("50.00 M"), "{alone}");
+        assert!(
+            alone.contains("20.0 of the 80.0 ns of a learning step"),
+            "{alone}"
+        );
         assert!(text.contains("skipped, no ratio: cannot start `python3`"));
         assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));
         assert!(text.contains("raw policies 3.0 MiB, encoded 1.0 MiB (3.0× smaller), sled on disk 6.0 MiB (2.00× raw)"));
