@@ -568,6 +568,7 @@ fn release(db: sled::Db) {
 
 /// Waits (at most [`LOCK_WAIT`]) until no handle holds sled's lock on `path`, so that a damaged
 /// cache is moved only once nothing writes into it any more.
+#[allow(unsafe_code)] // one libc call (flock), SAFETY note inside
 fn wait_for_release(path: &Path) {
     use std::os::fd::AsRawFd;
     let Ok(file) = std::fs::File::open(path.join("db")) else {

@@ -87,6 +87,7 @@ impl Process {
         }
     }
 
+    #[allow(unsafe_code)] // one libc call, SAFETY note inside
     pub fn signal(&self, signal: i32) {
         // SAFETY: sending a signal to our own child process.
         let result = unsafe { libc::kill(self.pid(), signal) };
