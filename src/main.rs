@@ -3,6 +3,8 @@
 
 // The binary is where results are printed (the workspace lints deny printing elsewhere).
 #![allow(clippy::print_stdout, clippy::print_stderr)]
+// Flag docs are clap's help text, where `<placeholder>` is the convention, not HTML.
+#![allow(rustdoc::invalid_html_tags)]
 
 mod bench_command;
 mod coordinator_command;

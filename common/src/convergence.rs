@@ -1,4 +1,4 @@
-//! "Trained to convergence" (DESIGN §9.4): when training on one task configuration stops.
+//! "Trained to convergence" (design.md §9.4): when training on one task configuration stops.
 //!
 //! The rule: episodes are grouped into consecutive, non-overlapping windows of `window` episodes.
 //! When a window completes, its mean return is compared with the previous window's; the window is
@@ -18,7 +18,7 @@
 //!
 //! Defaults ([`ConvergenceRule::block_dude`], also [`Default`]): window 10, tolerance 2.0, patience 3,
 //! cap 1000 — at least 40 episodes, in line with the dissertation's ≈ 116 source episodes per Block
-//! Dude evaluation (DESIGN §1). KeyCorridor ([`ConvergenceRule::key_corridor`]): window 50,
+//! Dude evaluation (design.md §1). KeyCorridor ([`ConvergenceRule::key_corridor`]): window 50,
 //! tolerance 2.0, patience 3, cap 5000 — its episodes are longer and noisier (returns −400..+50).
 
 /// The convergence rule (see the module header); every field is configurable.
@@ -103,7 +103,7 @@ pub enum ConvergenceStatus {
     Continue,
     /// The rule is met; stop.
     Converged,
-    /// The episode cap was reached first; stop (count it: DESIGN §9.4 reports these).
+    /// The episode cap was reached first; stop (count it: design.md §9.4 reports these).
     CapReached,
 }
 

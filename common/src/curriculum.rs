@@ -1,4 +1,4 @@
-//! Curricula (the nodes of the search tree) and the per-node seed derivation of DESIGN §3.5.
+//! Curricula (the nodes of the search tree) and the per-node seed derivation of design.md §3.5.
 
 use std::fmt;
 

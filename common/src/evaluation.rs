@@ -1,4 +1,4 @@
-//! Node evaluation (DESIGN §3) and the test phase (DESIGN §8).
+//! Node evaluation (design.md §3) and the test phase (design.md §8).
 //!
 //! Evaluating node n = parent p + appended task m, with node seed s:
 //! 1. copy p's child policy and train it on each configuration of m, in order, until the convergence
@@ -99,7 +99,7 @@ pub fn fresh_policy(task_set: &TaskSet) -> Policy {
     }
 }
 
-/// Evaluates `node` (DESIGN §3) from its parent's child policy `parent`, with node seed `seed`.
+/// Evaluates `node` (design.md §3) from its parent's child policy `parent`, with node seed `seed`.
 pub fn evaluate_node(
     task_set: &TaskSet,
     settings: &EvaluationSettings,
@@ -182,7 +182,7 @@ pub fn evaluate_node(
     }
 }
 
-/// The test phase (DESIGN §8) of a trained policy: for each target *test* task, from a fresh copy,
+/// The test phase (design.md §8) of a trained policy: for each target *test* task, from a fresh copy,
 /// E_test learning episodes; returns the mean summed return and the per-episode learning curve
 /// (mean return of episode i over the test tasks).
 pub fn test_policy(
@@ -267,7 +267,7 @@ trait Learner {
     fn into_policy(table: Self::Table) -> Policy;
 }
 
-/// DESIGN §3 for any learner: train on the source configurations, score on the targets.
+/// design.md §3 for any learner: train on the source configurations, score on the targets.
 fn evaluate_with<L: Learner>(
     mut learner: L,
     settings: &EvaluationSettings,

@@ -3,14 +3,14 @@
 //! Layout:
 //! - [`rng`]: the seeded generator behind every random choice.
 //! - [`curriculum`]: curricula (search-tree nodes) and per-node seed derivation.
-//! - [`env`]: the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
+//! - [`env`](mod@env): the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
 //! - [`tasks`]: task files (parsing with located errors) and the breadth-first solver.
 //! - [`agent`]: tile coding, SARSA(λ), Q-learning and the policy codec.
-//! - [`convergence`]: the "trained to convergence" rule (DESIGN §9.4).
+//! - [`convergence`]: the "trained to convergence" rule (design.md §9.4).
 //! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
-//! - [`synthetic`]: the synthetic domain (DESIGN §9.3).
+//! - [`synthetic`]: the synthetic domain (design.md §9.3).
 //! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
-//! - [`evaluation`]: node evaluation (DESIGN §3) and the test phase (DESIGN §8).
+//! - [`evaluation`]: node evaluation (design.md §3) and the test phase (design.md §8).
 //! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
 
 pub mod agent;

@@ -1,5 +1,5 @@
 //! The evaluation settings: everything about the protocol and the agent that changes a node's result
-//! (DESIGN §3, §9). They are serialisable (they go into the cache namespace and onto the wire) and each
+//! (design.md §3, §9). They are serialisable (they go into the cache namespace and onto the wire) and each
 //! domain has documented defaults. A configuration file's `[evaluation]` table is read as
 //! [`EvaluationOverrides`]: every field optional, each one given replaces the domain's default.
 //!
@@ -28,11 +28,11 @@ use crate::convergence::ConvergenceRule;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DomainKind {
-    /// Block Dude (DESIGN §9.1), SARSA(λ) over tile-coded features.
+    /// Block Dude (design.md §9.1), SARSA(λ) over tile-coded features.
     BlockDude,
-    /// KeyCorridor (DESIGN §9.2), tabular Q-learning.
+    /// KeyCorridor (design.md §9.2), tabular Q-learning.
     KeyCorridor,
-    /// Scores from a formula or a table, no RL (DESIGN §9.3).
+    /// Scores from a formula or a table, no RL (design.md §9.3).
     Synthetic,
 }
 
@@ -59,7 +59,7 @@ impl DomainKind {
     }
 }
 
-/// The convergence rule of DESIGN §9.4, applied to every configuration of every source task.
+/// The convergence rule of design.md §9.4, applied to every configuration of every source task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConvergenceSettings {
@@ -168,9 +168,9 @@ impl AgentSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvaluationSettings {
-    /// E: learning episodes per target training task when scoring a node (DESIGN §3.2).
+    /// E: learning episodes per target training task when scoring a node (design.md §3.2).
     pub target_episodes: u64,
-    /// E_test: learning episodes per target test task in the test phase (DESIGN §8).
+    /// E_test: learning episodes per target test task in the test phase (design.md §8).
     pub test_episodes: u64,
     /// Step cap of one episode (Block Dude 100, KeyCorridor 400); a capped episode is truncated.
     pub episode_step_cap: usize,
@@ -181,7 +181,7 @@ pub struct EvaluationSettings {
 }
 
 impl EvaluationSettings {
-    /// The documented defaults of each domain (DESIGN §3, §9).
+    /// The documented defaults of each domain (design.md §3, §9).
     pub fn default_for(domain: DomainKind) -> Self {
         match domain {
             DomainKind::BlockDude => {

@@ -1,4 +1,4 @@
-//! The synthetic domain (DESIGN §9.3): node scores, step costs and policy-change values come from a
+//! The synthetic domain (design.md §9.3): node scores, step costs and policy-change values come from a
 //! formula or from a table, with no RL. It tests the search and the distributed layer fast, replays
 //! recorded trees, and lets users study generators on their own recorded results.
 //!

@@ -1,6 +1,6 @@
 //! The task set of a run: its source tasks (each with one or more configurations), its target
-//! training set and its target test set (DESIGN §1), for any of the three domains, with a digest of
-//! its content so that coordinator and workers can check they agree on it (DESIGN §10).
+//! training set and its target test set (design.md §1), for any of the three domains, with a digest of
+//! its content so that coordinator and workers can check they agree on it (design.md §10).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -1,4 +1,4 @@
-//! The sled policy cache (DESIGN §7): one entry per (run namespace, curriculum prefix), holding the
+//! The sled policy cache (design.md §7): one entry per (run namespace, curriculum prefix), holding the
 //! node's result and its encoded child policy.
 //!
 //! - The namespace is a hash of everything that changes a node's result (see [`Namespace::of`]).
@@ -18,7 +18,7 @@
 //!   ~0.1 ms here) when the last flush is [`FLUSH_INTERVAL`] old, so one fsync covers every result
 //!   stored in that window; [`PolicyCache::flush`] flushes now (end of a search, shutdown). A
 //!   crash loses at most the results of the last window, which a resumed run recomputes —
-//!   identically, since results are deterministic (DESIGN §6). Flushing every batch instead cost
+//!   identically, since results are deterministic (design.md §6). Flushing every batch instead cost
 //!   ~0.1 ms per node of a depth-first search, more than everything else the driver does.
 //!
 //! Entry layout (little endian): `b"CRSN"`, u16 format version, u32 CRC-32 of everything after it,

@@ -1,4 +1,4 @@
-//! The driver: runs one generator's search against an evaluator (DESIGN §5 "Result", §6).
+//! The driver: runs one generator's search against an evaluator (design.md §5 "Result", §6).
 //!
 //! It asks the pure [`Search`] for batches, gets each node from the policy cache or the evaluator
 //! (all of a batch at once, so workers run in parallel), then commits the results to the search in
@@ -11,7 +11,7 @@
 //! [`FLUSH_INTERVAL`](crate::cache::FLUSH_INTERVAL) after they are stored, and at the end of the
 //! search. Each flush is logged ("cache flushed"); every node committed before that line is on
 //! disk, so a coordinator killed after it does not train those nodes again. This deviates from
-//! DESIGN §7's "flush before acknowledging" for results no one outside the process has been told
+//! design.md §7's "flush before acknowledging" for results no one outside the process has been told
 //! about: losing them costs recomputation, never a different result.
 
 use std::sync::Arc;

@@ -13,7 +13,7 @@ use crate::node_record::NodeRecord;
 pub struct EvaluationJob {
     /// The node (its last task is the appended one; the root appends none).
     pub node: Curriculum,
-    /// The node seed (DESIGN §3.5).
+    /// The node seed (design.md §3.5).
     pub seed: u64,
     /// The parent's child policy, encoded (for the root: the fresh policy).
     pub parent_policy: Arc<Vec<u8>>,

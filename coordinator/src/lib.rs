@@ -2,12 +2,12 @@
 //!
 //! Layout (data flows CLI → driver → evaluator → worker → back to the driver, which commits):
 //! - [`search`]: the search tree, heuristics, traversals and anytime trace — pure, synchronous code
-//!   (DESIGN §2, §4, §5).
+//!   (design.md §2, §4, §5).
 //! - [`node_record`]: a node's result numbers, its encoded child policy, and the budget unit.
-//! - [`cache`]: the sled policy cache (DESIGN §7).
+//! - [`cache`]: the sled policy cache (design.md §7).
 //! - [`evaluator`]: the interface the driver dispatches node evaluations through.
 //! - [`local_evaluator`]: evaluations on local threads.
-//! - [`driver`]: commit order, budget and the anytime trace (DESIGN §5 "Result", §6).
+//! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
 //! - [`run_config`]: flags + file → one validated run configuration.
 //! - [`results`]: the JSON results file.
 //! - [`run`]: `cursus run`, the main job.

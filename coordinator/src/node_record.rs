@@ -12,7 +12,7 @@ use cursus_common::evaluation::NodeEvaluation;
 use cursus_proto::convert::{ConvertError, EvaluationNumbers};
 use serde::{Deserialize, Serialize};
 
-/// The unit budgets and costs are counted in (DESIGN §1: steps by default; episodes allowed).
+/// The unit budgets and costs are counted in (design.md §1: steps by default; episodes allowed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum BudgetUnit {
@@ -36,7 +36,7 @@ impl BudgetUnit {
 /// The numbers of one node evaluation (everything but the policy).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NodeResult {
-    /// The node score (DESIGN §3.2).
+    /// The node score (design.md §3.2).
     pub score: f64,
     /// PolicyChange heuristic value.
     pub policy_change: f64,

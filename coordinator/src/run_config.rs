@@ -127,7 +127,7 @@ fn budget_text<'de, D: Deserializer<'de>>(deserializer: D) -> Result<Option<Stri
     struct BudgetVisitor;
     impl serde::de::Visitor<'_> for BudgetVisitor {
         type Value = Option<String>;
-        fn expecting(&self, formatter: &mut std::fmt::Formatter) -> std::fmt::Result {
+        fn expecting(&self, formatter: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
             formatter
                 .write_str("a budget: a whole number, a string such as \"200k\", or \"unlimited\"")
         }

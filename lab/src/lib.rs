@@ -3,8 +3,8 @@
 //!
 //! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for
 //!   experiments and benchmarks.
-//! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (DESIGN §8).
-//! - [`bench`]: `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`),
+//! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (design.md §8).
+//! - [`bench`](mod@bench): `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`),
 //!   the distributed layer's included ([`bench::grpc`]).
 
 pub mod bench;

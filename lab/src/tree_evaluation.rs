@@ -1,7 +1,7 @@
 //! Full-tree evaluation, depth by depth: every node of the tree (curricula of length ≤ L) is
 //! evaluated at most once, all nodes of one depth in ONE batch through the evaluator, cached and
 //! flushed exactly as the driver does. This is how the experiments fill the cache before replaying
-//! every generator against it (DESIGN §8: "evaluate each node at most once per seed and replay every
+//! every generator against it (design.md §8: "evaluate each node at most once per seed and replay every
 //! generator against the cache"); unlike a traversal's one-batch-per-expansion, a whole level keeps
 //! every worker busy.
 //!

@@ -1,7 +1,7 @@
 //! Results this worker finished but could not hand to a coordinator that keeps them: the
 //! coordinator went away (it said `coordinator_stopping`, or stopped answering) while the
 //! evaluation ran. A restarted coordinator resumes the run and assigns the same evaluation again
-//! (same run, node, seed and parent policy; results are deterministic, DESIGN §3), which is then
+//! (same run, node, seed and parent policy; results are deterministic, design.md §3), which is then
 //! answered from here instead of being evaluated again. Bounded by count, oldest first out.
 
 use std::collections::VecDeque;

@@ -1,6 +1,6 @@
 //! The Cursus worker: joins a coordinator by its address, pulls node evaluations over gRPC, runs
 //! them with `cursus_common::evaluation::evaluate_encoded` on dedicated evaluation threads, and streams the
-//! results back (DESIGN §6, §10).
+//! results back (design.md §6, §10).
 //!
 //! # Lifecycle and exit codes
 //!
@@ -28,7 +28,7 @@
 //! coordinator and hands it the kept results when it asks for the same evaluations.
 //!
 //! Layout:
-//! - [`config`]: flags + file → one validated [`WorkerConfig`](config::WorkerConfig).
+//! - [`config`]: flags + file → one validated [`WorkerConfig`].
 //! - [`connection`]: the channel (TLS, message limits, keep-alive), the CA file check, and the
 //!   token on every call.
 //! - [`contact`]: when a coordinator last answered (the give-up clock), and which failures are

@@ -1,5 +1,5 @@
 //! The policy byte format: one self-describing, checksummed, compressed encoding for every domain's
-//! policy, used by the policy cache and on the wire (DESIGN §7, §10). The format is specified in
+//! policy, used by the policy cache and on the wire (design.md §7, §10). The format is specified in
 //! `docs/policy-format.md`; this file implements it.
 //!
 //! ```text

@@ -1,4 +1,4 @@
-//! Tabular Q-learning: the KeyCorridor learner (DESIGN §9.2).
+//! Tabular Q-learning: the KeyCorridor learner (design.md §9.2).
 //!
 //! One step from observation `s`: choose `a` ε-greedily from `Q(s, ·)`, step to `s'` with reward `r`,
 //! then `Q(s, a) += α·(r + γ·max Q(s', ·) − Q(s, a))` where the bootstrap term is dropped when the

@@ -1,4 +1,4 @@
-//! Gradient-descent SARSA(λ), linear in tile features: the Block Dude learner (DESIGN §9.1).
+//! Gradient-descent SARSA(λ), linear in tile features: the Block Dude learner (design.md §9.1).
 //!
 //! Semantics follow BURLAP 3's `GradientDescentSarsaLam` with accumulating traces. One step from
 //! state `s` with action `a` (chosen ε-greedily when `s` was entered):

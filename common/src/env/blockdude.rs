@@ -1,4 +1,4 @@
-//! Block Dude with BURLAP 3 dynamics (DESIGN §9.1).
+//! Block Dude with BURLAP 3 dynamics (design.md §9.1).
 //!
 //! The world is a grid `map[x][y]` with y pointing up: bricks (fixed), movable blocks, one exit and
 //! the agent, which faces west or east and may hold one block (carried on the cell above it).
@@ -44,7 +44,7 @@ pub const PUTDOWN: usize = 4;
 
 /// Number of features in an observation.
 pub const FEATURE_COUNT: usize = 8;
-/// The observation: the features of DESIGN §9.1, each in [0, 1], in [`FEATURE_NAMES`] order.
+/// The observation: the features of design.md §9.1, each in [0, 1], in [`FEATURE_NAMES`] order.
 pub type Features = [f32; FEATURE_COUNT];
 /// What each feature measures, in observation order.
 pub const FEATURE_NAMES: [&str; FEATURE_COUNT] = [
@@ -381,7 +381,7 @@ impl BlockDude {
         self.max_steps
     }
 
-    /// The 8 features of DESIGN §9.1, each in [0, 1]:
+    /// The 8 features of design.md §9.1, each in [0, 1]:
     /// 0. facing east (1) or west (0);
     /// 1. holding a block;
     /// 2. next to and facing a wall: a brick at (x + facing, y) (the map's edge is not a brick);

@@ -1,7 +1,7 @@
 //! The environment interface (the Gymnasium contract) and the environments that implement it.
 //!
-//! - [`blockdude`]: Block Dude with BURLAP 3 dynamics (DESIGN §9.1).
-//! - [`keycorridor`]: the dissertation's KeyCorridor variant of MiniGrid (DESIGN §9.2).
+//! - [`blockdude`]: Block Dude with BURLAP 3 dynamics (design.md §9.1).
+//! - [`keycorridor`]: the dissertation's KeyCorridor variant of MiniGrid (design.md §9.2).
 //! - [`conformance`]: the suite every shipped task must pass.
 
 pub mod blockdude;

@@ -29,7 +29,7 @@ use crate::env::blockdude::{BlockDudeMap, BlockDudeState, MAX_MAP_SIDE};
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
-/// The shipped task set: the 9 sources and the target `pit` of DESIGN §9.1, plus spare maps.
+/// The shipped task set: the 9 sources and the target `pit` of design.md §9.1, plus spare maps.
 pub const SHIPPED_BLOCKDUDE_MAPS: &str = include_str!("../../tasks/blockdude-maps.txt");
 
 /// The part a map plays in the task set.
@@ -76,8 +76,8 @@ pub fn parse_blockdude_file(text: &str, file: &Path) -> Result<Vec<BlockDudeTask
         file: file.to_path_buf(),
         errors: Vec::new(),
     };
-    let mut sections: Vec<Section> = Vec::new();
-    let mut open_section: Option<Section> = None;
+    let mut sections: Vec<Section<'_>> = Vec::new();
+    let mut open_section: Option<Section<'_>> = None;
     for (index, raw_line) in text.lines().enumerate() {
         let line_number = index + 1;
         let line = raw_line.trim_end();
@@ -401,7 +401,7 @@ impl Parser {
     }
 
     /// Checks a section's rows and builds its map if the section has no errors.
-    fn map(&mut self, section: &Section) -> Option<BlockDudeTask> {
+    fn map(&mut self, section: &Section<'_>) -> Option<BlockDudeTask> {
         let errors_before = self.errors.len();
         let name = section.display_name().to_string();
         let width = section.width.map(|width| width.value);
@@ -502,7 +502,7 @@ impl Parser {
     /// Reports a missing `what` at the header, or each one after the first where it is written.
     fn exactly_one(
         &mut self,
-        section: &Section,
+        section: &Section<'_>,
         what: &str,
         symbols: &str,
         positions: &[(usize, usize)],
@@ -528,7 +528,7 @@ impl Parser {
         }
     }
 
-    fn check_names(&mut self, sections: &[Section]) {
+    fn check_names(&mut self, sections: &[Section<'_>]) {
         let mut first_line: FxHashMap<&str, usize> = FxHashMap::default();
         for section in sections {
             let Some(name) = &section.name else { continue };
@@ -547,7 +547,7 @@ impl Parser {
         }
     }
 
-    fn check_roles(&mut self, sections: &[Section]) {
+    fn check_roles(&mut self, sections: &[Section<'_>]) {
         let mut source_lines: FxHashMap<usize, usize> = FxHashMap::default();
         let mut sources: Vec<(usize, usize, usize)> = Vec::new();
         let mut first_target: Option<(usize, String)> = None;

@@ -17,7 +17,7 @@ use super::error::{TaskFileError, TaskFileErrors};
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
-/// The shipped task set (DESIGN §9.2).
+/// The shipped task set (design.md §9.2).
 pub const SHIPPED_KEYCORRIDOR_TASKS: &str = include_str!("../../tasks/keycorridor.txt");
 
 /// Smallest room size (MiniGrid's `RoomGrid` asserts `room_size >= 3`).
@@ -178,7 +178,7 @@ impl Parser {
         });
     }
 
-    fn statement(&mut self, line: usize, text: &str, keyword: &Token, tokens: &[Token]) {
+    fn statement(&mut self, line: usize, text: &str, keyword: &Token<'_>, tokens: &[Token<'_>]) {
         let end_column = text
             .split('#')
             .next()
@@ -232,7 +232,7 @@ impl Parser {
         &mut self,
         line: usize,
         end_column: usize,
-        tokens: &[Token],
+        tokens: &[Token<'_>],
     ) -> Option<(String, usize, usize)> {
         let Some(name) = tokens.get(1) else {
             self.error(
@@ -271,7 +271,7 @@ impl Parser {
         &mut self,
         line: usize,
         end_column: usize,
-        tokens: &[Token],
+        tokens: &[Token<'_>],
         at: usize,
         keyword: &str,
         low: usize,
@@ -321,7 +321,7 @@ impl Parser {
         }
     }
 
-    fn source(&mut self, line: usize, end_column: usize, tokens: &[Token]) {
+    fn source(&mut self, line: usize, end_column: usize, tokens: &[Token<'_>]) {
         let Some((name, room_size, num_rows)) = self.class(line, end_column, tokens) else {
             return;
         };
@@ -353,7 +353,7 @@ impl Parser {
         });
     }
 
-    fn target(&mut self, line: usize, end_column: usize, tokens: &[Token]) {
+    fn target(&mut self, line: usize, end_column: usize, tokens: &[Token<'_>]) {
         if let Some(first) = &self.target {
             let first = first.line;
             self.error(
@@ -389,7 +389,7 @@ impl Parser {
         &mut self,
         line: usize,
         end_column: usize,
-        tokens: &[Token],
+        tokens: &[Token<'_>],
         what: &str,
     ) -> Vec<(u64, usize)> {
         if tokens.is_empty() {

@@ -1,4 +1,4 @@
-//! Distributed evaluation over gRPC (DESIGN §6, §10): workers pull node evaluations from the
+//! Distributed evaluation over gRPC (design.md §6, §10): workers pull node evaluations from the
 //! coordinator. A thin adapter over the driver's [`Evaluator`](crate::evaluator::Evaluator):
 //! - [`cluster`]: workers, job queue, heartbeats, reassignment — pure state, unit-tested.
 //! - [`held_policies`]: which policies the coordinator believes a worker holds.

@@ -1,4 +1,4 @@
-//! A* — DESIGN §5:
+//! A* — design.md §5:
 //!
 //! > **A\***: repeatedly expand the best-ranked of all evaluated, unexpanded nodes with depth < L.
 //!

@@ -1,4 +1,4 @@
-//! BeamSearch(w) — DESIGN §5:
+//! BeamSearch(w) — design.md §5:
 //!
 //! > **BeamSearch(w)**, w = number of sources: start at d = 0. While d ≥ 0: if d < L and some
 //! > evaluated node of depth d is not expanded, expand the w best-ranked of them and set d = d + 1;

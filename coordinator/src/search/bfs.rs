@@ -1,9 +1,9 @@
-//! BFS — DESIGN §5:
+//! BFS — design.md §5:
 //!
 //! > **BFS**: for each depth d = 0 .. L−1, expand every node of depth d, taking them in ranking order.
 //!
 //! "In ranking order" is read as: the next node to expand is the best-ranked unexpanded node of depth
-//! d, ranked from the current history each time (DESIGN §4: values are recomputed each time a ranking
+//! d, ranked from the current history each time (design.md §4: values are recomputed each time a ranking
 //! is made). For Regret, RegretChange and PolicyChange the values of evaluated nodes never change, so
 //! this equals one ranking per depth; SourceTaskUtility and CurriculumUtility can reorder.
 

@@ -1,4 +1,4 @@
-//! DFS, the dissertation's Algorithm 3 — DESIGN §5:
+//! DFS, the dissertation's Algorithm 3 — design.md §5:
 //!
 //! > **DFS**: keep a stack, starting with the root. If the top node has unevaluated children (and
 //! > depth < L), evaluate the best-ranked one and push it; otherwise pop.

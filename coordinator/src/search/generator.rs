@@ -1,4 +1,4 @@
-//! A curriculum generator = a heuristic (DESIGN §4) × a traversal (DESIGN §5): 25 generators,
+//! A curriculum generator = a heuristic (design.md §4) × a traversal (design.md §5): 25 generators,
 //! named HeuristicTraversal, e.g. `SourceTaskUtilityLazyDFS` (the dissertation's pick),
 //! `PolicyChangeLazyDFS` (after Narvekar et al. 2017) and `RegretBeamSearch` (after Foglino et al.
 //! 2019b). Names are matched exactly (case-sensitive). Serialised as the name.
@@ -10,7 +10,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::heuristic::HeuristicKind;
 
-/// The five traversals of DESIGN §5.
+/// The five traversals of design.md §5.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TraversalKind {
     Dfs,
@@ -21,7 +21,7 @@ pub enum TraversalKind {
 }
 
 impl TraversalKind {
-    /// Every traversal, in the order of DESIGN §5.
+    /// Every traversal, in the order of design.md §5.
     pub const ALL: [TraversalKind; 5] = [
         TraversalKind::Dfs,
         TraversalKind::LazyDfs,
@@ -56,7 +56,7 @@ pub struct Generator {
 }
 
 impl Generator {
-    /// All 25 generators: heuristics in DESIGN §4's order, each with the traversals in §5's order.
+    /// All 25 generators: heuristics in design.md §4's order, each with the traversals in §5's order.
     pub fn all() -> Vec<Generator> {
         HeuristicKind::ALL
             .iter()

@@ -1,4 +1,4 @@
-//! The five heuristics of DESIGN §4, the estimate for nodes not yet evaluated, and the ranking.
+//! The five heuristics of design.md §4, the estimate for nodes not yet evaluated, and the ranking.
 //!
 //! | name              | value of node n = parent p + last task m                                    |
 //! |-------------------|-----------------------------------------------------------------------------|
@@ -35,13 +35,13 @@ use super::tree::SearchTree;
 /// What the heuristics need from one node evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeValue {
-    /// The node score of DESIGN §3 (mean summed return over the target training set; higher is better).
+    /// The node score of design.md §3 (mean summed return over the target training set; higher is better).
     pub score: f64,
     /// Fraction of states visited while training the node whose greedy action changed (ignored for the root).
     pub policy_change: f64,
 }
 
-/// The five heuristics of DESIGN §4.
+/// The five heuristics of design.md §4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum HeuristicKind {
     Regret,
@@ -52,7 +52,7 @@ pub enum HeuristicKind {
 }
 
 impl HeuristicKind {
-    /// Every heuristic, in the order of DESIGN §4's table.
+    /// Every heuristic, in the order of design.md §4's table.
     pub const ALL: [HeuristicKind; 5] = [
         HeuristicKind::Regret,
         HeuristicKind::RegretChange,

@@ -1,4 +1,4 @@
-//! LazyDFS — DESIGN §5:
+//! LazyDFS — design.md §5:
 //!
 //! > **LazyDFS**: keep a stack, starting with the root. If the top node is not expanded, expand it.
 //! > Then, among its children that are not expanded and have depth < L, push the best-ranked; if

@@ -1,4 +1,4 @@
-//! The curriculum search of DESIGN §2, §4 and §5 as pure, synchronous code: no IO, no async, no
+//! The curriculum search of design.md §2, §4 and §5 as pure, synchronous code: no IO, no async, no
 //! threads. The driver owns a [`Search`], evaluates the batches it hands out, and commits the results
 //! back in batch order; the anytime trace turns the evaluations into a result for every budget.
 //!
@@ -8,7 +8,7 @@
 //! - [`generator`]: generator = heuristic × traversal, and the 25 names.
 //! - `traversal`: the five traversals behind one interface, one file each — `dfs` (Algorithm 3),
 //!   `lazy_dfs`, `bfs`, `beam_search`, `a_star`.
-//! - [`trace`]: the anytime trace and the result rule (DESIGN §5 "Result").
+//! - [`trace`]: the anytime trace and the result rule (design.md §5 "Result").
 //!
 //! The driver's loop:
 //! ```text
@@ -85,7 +85,7 @@ impl Search {
         self.generator
     }
 
-    /// The next nodes to evaluate, in commit order. The first batch is [root]. An expansion returns
+    /// The next nodes to evaluate, in commit order. The first batch is `[root]`. An expansion returns
     /// all unevaluated children of the expanded node in the ranking made once at the start of the
     /// expansion; DFS returns one node. `None` when the traversal has finished (and from then on).
     /// Must only be called once every node of the previous batch is committed.

@@ -1,4 +1,4 @@
-//! Property tests of every one of the 25 generators over random synthetic domains (DESIGN §9.3):
+//! Property tests of every one of the 25 generators over random synthetic domains (design.md §9.3):
 //! scores and policy changes are pseudo-random functions of the node (often quantised, so that ties
 //! are common). With unlimited budget each search must evaluate exactly the whole tree, each node
 //! once, parents before children, the root first, and hand out only valid batches.

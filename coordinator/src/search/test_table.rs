@@ -1,4 +1,4 @@
-//! Test support: a small hand-made synthetic domain (DESIGN §9.3) and a driver that runs a search
+//! Test support: a small hand-made synthetic domain (design.md §9.3) and a driver that runs a search
 //! with unlimited budget and returns its evaluation order.
 //!
 //! The table: 3 sources, L = 3 (16 nodes). Scores were chosen so that the five traversals give
@@ -18,7 +18,7 @@
 //! | [2,0]   | 6     | 0.7           |   |         |       |
 //! | [2,1]   | 1     | 0.8           |   |         |       |
 //!
-//! Depth-3 nodes have policy change 0.5. The root's 0.99 is never read (DESIGN-silent choice: 0).
+//! Depth-3 nodes have policy change 0.5. The root's 0.99 is never read (a choice design.md leaves open: 0).
 
 use cursus_common::curriculum::Curriculum;
 

@@ -1,4 +1,4 @@
-//! The anytime trace and the result rule — DESIGN §5:
+//! The anytime trace and the result rule — design.md §5:
 //!
 //! > **Result**: the evaluated node with the highest score among those whose evaluation finished
 //! > within the budget (cumulative cost ≤ δ); ties go to the earlier evaluation. Because the order of
@@ -84,7 +84,7 @@ impl AnytimeTrace {
     }
 
     /// How many evaluations the search made until it found the result for δ (the best's position
-    /// in commit order, 1-based; DESIGN §8's "evaluations until the estimated best was found").
+    /// in commit order, 1-based; design.md §8's "evaluations until the estimated best was found").
     pub fn evaluations_until_best(&self, budget: u64) -> Option<usize> {
         let last_within = self.evaluations_within(budget).checked_sub(1)?;
         Some(self.best_index[last_within] + 1)

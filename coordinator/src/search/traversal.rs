@@ -1,4 +1,4 @@
-//! The five traversals of DESIGN §5 behind one interface: a state machine that yields the next batch
+//! The five traversals of design.md §5 behind one interface: a state machine that yields the next batch
 //! of nodes to evaluate (one node for DFS, one expansion for the others), or `None` when done.
 //! Every traversal first evaluates the root; [`super::Search`] hands out that first batch, so a
 //! traversal starts with the root evaluated.

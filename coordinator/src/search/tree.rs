@@ -1,4 +1,4 @@
-//! The search tree of DESIGN §2 as the traversals see it: which nodes are evaluated (the history H,
+//! The search tree of design.md §2 as the traversals see it: which nodes are evaluated (the history H,
 //! with their values) and which are expanded.
 //!
 //! - Node = curriculum; root = the empty curriculum; a child appends one source task not already in

@@ -5,6 +5,7 @@
 use std::time::{Duration, Instant};
 
 /// CPU time the calling thread has used so far; `None` if the OS refuses the clock.
+#[allow(unsafe_code)] // one libc call, SAFETY note inside
 pub fn thread_cpu_time() -> Option<Duration> {
     let mut now = libc::timespec {
         tv_sec: 0,

@@ -144,7 +144,7 @@ impl Context<'_> {
 }
 
 /// The two sources the dissertation's §6.3 names ("source tasks 4 and 8"), read as the task
-/// file's source indices (DESIGN §9.1 numbers the sources 0..8 the same way).
+/// file's source indices (design.md §9.1 numbers the sources 0..8 the same way).
 pub const CLAIMED_SOURCES: [TaskIndex; 2] = [4, 8];
 
 /// Per seed: the share of the `top` best (or the `bottom` worst) test-phase curricula containing

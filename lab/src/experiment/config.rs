@@ -3,8 +3,8 @@
 //! its own [`ExperimentOptions`] (seeds, generators, budget grid, fixed budget, output directory),
 //! resolved into one validated [`ExperimentConfig`].
 //!
-//! Defaults (DESIGN §8): seeds 1-5; all 25 generators; the budget unit is episodes for Block Dude
-//! (its fixed budget, 200 000, is in episodes, DESIGN §1) and steps otherwise; the grid is 20 points
+//! Defaults (design.md §8): seeds 1-5; all 25 generators; the budget unit is episodes for Block Dude
+//! (its fixed budget, 200 000, is in episodes, design.md §1) and steps otherwise; the grid is 20 points
 //! evenly spaced up to the full tree's cost (the largest over seeds), plus the fixed budget.
 
 use std::path::PathBuf;
@@ -197,7 +197,7 @@ impl ExperimentConfig {
     }
 }
 
-/// DESIGN §8's fixed budget of figures 6.6/6.8: Block Dude 200 000 (episodes by default),
+/// design.md §8's fixed budget of figures 6.6/6.8: Block Dude 200 000 (episodes by default),
 /// KeyCorridor 80 000 000 (steps); the synthetic domain uses `cursus run`'s default budget. The number
 /// is read in whatever unit is chosen.
 pub fn default_fixed_budget(domain: DomainKind) -> u64 {

@@ -1,4 +1,4 @@
-//! The dissertation's numbers set beside ours (DESIGN §8): Table 6.1, evaluations until the
+//! The dissertation's numbers set beside ours (design.md §8): Table 6.1, evaluations until the
 //! estimated best was found, mean over 50 runs.
 
 use cursus_common::settings::DomainKind;

@@ -1,8 +1,8 @@
-//! `cursus experiment`: the dissertation's chapter-6 experiments as DESIGN §8 fixes them.
+//! `cursus experiment`: the dissertation's chapter-6 experiments as design.md §8 fixes them.
 //!
 //! For each run seed: evaluate the whole tree once (cached in sled, so a rerun or a resumed run
 //! trains nothing), replay every generator against the cache with an unlimited budget (its anytime
-//! trace answers every budget, DESIGN §5 "Result"), and run the test phase of every node once.
+//! trace answers every budget, design.md §5 "Result"), and run the test phase of every node once.
 //! Then read the figures' numbers off each seed at every budget of the grid and aggregate them over
 //! seeds (mean ± std), with paired comparisons that tell a difference from noise. The output
 //! directory holds one JSON file with everything, one CSV per figure or table
@@ -12,8 +12,8 @@
 //! - [`config`]: options, defaults and validation.
 //! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
-//! - [`seed_report`]: one seed's numbers per budget, references, source utility, curves.
-//! - [`aggregate`]: over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
+//! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
+//! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
 //!   bootstrap comparisons and rankings with ties.
 //! - [`dissertation`]: the dissertation's Table 6.1; [`claims`]: its chapter-6 claims and verdicts.
 //! - [`output`]: the JSON and CSV files; [`figures`]: the SVG figures; [`report`]: `report.md`;

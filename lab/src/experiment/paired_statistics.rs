@@ -1,6 +1,6 @@
 //! Paired comparisons over run seeds: is a difference between two generators real or noise?
 //!
-//! All generators of one run seed replay one shared tree (DESIGN §8), so their results are paired by
+//! All generators of one run seed replay one shared tree (design.md §8), so their results are paired by
 //! seed. For a pair (A, B) and a per-seed quantity x, the differences d_s = x_A(s) − x_B(s) are
 //! summarised by their mean and a 95 % percentile bootstrap confidence interval of that mean:
 //! [`BOOTSTRAP_RESAMPLES`] resamples of the seeds with replacement, drawn from the project's

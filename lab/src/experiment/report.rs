@@ -70,7 +70,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
     );
     let _ = writeln!(
         md,
-        "Experiment `{}`, written by `cursus experiment`. Dissertation: Dunn (2021), *Efficient Curriculum Generation*, chapter 6; protocol: DESIGN §8 (`docs/experiments.md`).\n",
+        "Experiment `{}`, written by `cursus experiment`. Dissertation: Dunn (2021), *Efficient Curriculum Generation*, chapter 6; protocol: design.md §8 (`docs/experiments.md`).\n",
         config.id
     );
 
@@ -247,7 +247,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
 
     let _ = writeln!(
         md,
-        "## 8. Source trainings that hit the episode cap\n\nOne source training = one configuration of a node's appended task trained to convergence (DESIGN §9.4); capped = it reached the episode cap ({} episodes) before converging.\n",
+        "## 8. Source trainings that hit the episode cap\n\nOne source training = one configuration of a node's appended task trained to convergence (design.md §9.4); capped = it reached the episode cap ({} episodes) before converging.\n",
         run.settings.convergence.max_episodes
     );
     let _ = writeln!(

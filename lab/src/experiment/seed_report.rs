@@ -1,6 +1,6 @@
 //! The per-seed numbers of the figures, read off one [`SeedRun`]:
 //! - for each generator and each budget δ of the grid: the returned curriculum (the best train
-//!   score among the evaluations finished within δ, DESIGN §5 "Result"), its train and test score;
+//!   score among the evaluations finished within δ, design.md §5 "Result"), its train and test score;
 //!   and the evaluations until the tree's best train-score node was found (Table 6.1);
 //! - the reference points of each phase: best, worst and empty curriculum over the whole tree
 //!   (best/worst over every node, the empty curriculum included; ties to the first in tree order),

@@ -1,4 +1,4 @@
-//! The test phase of every node of one seed's tree (DESIGN §8): decode the node's cached child
+//! The test phase of every node of one seed's tree (design.md §8): decode the node's cached child
 //! policy, then `test_policy` — for each target *test* task, from a fresh copy, E_test learning
 //! episodes. Computed once per (run seed, node) and shared by every generator, on a bounded number
 //! of threads pulling nodes from a shared counter.

@@ -439,7 +439,7 @@ mod tests {
                 // On the left wall of a right-hand room, i.e. the wall x = 2·(s−1).
                 assert_eq!(door.position.0, 2 * step);
                 assert!(
-                    door.position.1 % step != 0,
+                    !door.position.1.is_multiple_of(step),
                     "a door is never in a wall corner"
                 );
                 let locked_row = door.position.1 / step;

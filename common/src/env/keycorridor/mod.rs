@@ -1,4 +1,4 @@
-//! KeyCorridor (DESIGN §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`.
+//! KeyCorridor (design.md §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`.
 //!
 //! - **Layout**: 3 columns × `num_rows` rows of rooms of side `room_size`, generated from the
 //!   seed given to `reset` by MiniGrid's rules ([`layout`]): a corridor in the middle column, a
