@@ -22,6 +22,8 @@
 # the host directory mounted read-only at /tasks [this checkout's common/tasks: point it at your
 # own task files], CURSUS_SEED [1], CURSUS_BUDGET [2000000], CURSUS_GENERATOR
 # [SourceTaskUtilityLazyDFS], CURSUS_WORKER_SLOTS, evaluations per worker container [1],
+# CURSUS_LOG, the coordinator's RUST_LOG filter [info; per-node lines such as `node evaluated`
+# are DEBUG: `info,cursus_coordinator::grpc::service=debug` shows which worker ran each node],
 # CURSUS_IMAGE [cursus:local].
 #
 # The coordinator runs in /data on the `cursus-data` volume with the layout of `cursus run`:
@@ -47,6 +49,7 @@ services:
       - --worker-timeout=10
     environment:
       CURSUS_TOKEN: ${CURSUS_TOKEN:-}
+      RUST_LOG: ${CURSUS_LOG:-info}
     working_dir: /data
     volumes:
       - cursus-data:/data

@@ -1,14 +1,69 @@
-//! Logging set-up: tracing-subscriber with text or JSON lines on stderr. `RUST_LOG` overrides the
-//! default level (read here, in the binary, and nowhere deeper). Colours only on a terminal.
+//! Logging set-up: tracing-subscriber with text or JSON lines on stderr, colours only on a
+//! terminal. The level: `RUST_LOG` when set (it wins over everything), else `--verbose` (DEBUG for
+//! cursus's own crates, INFO for the libraries), `--quiet` (WARN), or the command's default. Read
+//! here, in the binary, and nowhere deeper. In JSON mode the binary's own error messages are JSON
+//! objects on stderr too ([`print_error`]).
 
 use std::io::IsTerminal;
+use std::sync::OnceLock;
 
 use tracing_subscriber::EnvFilter;
 
-/// Installs the global subscriber. `default_level` applies when `RUST_LOG` is unset.
+/// The global `--verbose` / `--quiet` choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verbosity {
+    /// `--quiet`: warnings and errors only.
+    Quiet,
+    /// Neither flag: the command's default level.
+    Normal,
+    /// `--verbose`: DEBUG for cursus's crates (per-node and per-batch lines).
+    Verbose,
+}
+
+/// The crates whose DEBUG lines `--verbose` shows.
+const OWN_CRATES: [&str; 5] = [
+    "cursus",
+    "cursus_common",
+    "cursus_coordinator",
+    "cursus_proto",
+    "cursus_worker",
+];
+
+static VERBOSITY: OnceLock<Verbosity> = OnceLock::new();
+static JSON: OnceLock<bool> = OnceLock::new();
+
+/// Records the global flags once, before a command starts.
+pub fn configure(format: &str, verbosity: Verbosity) {
+    let _ = VERBOSITY.set(verbosity);
+    let _ = JSON.set(format == "json");
+}
+
+/// True if `--log-format json` was given: every line the process writes is a JSON object.
+pub fn is_json() -> bool {
+    JSON.get().copied().unwrap_or(false)
+}
+
+/// The filter directives for a command whose default level is `default_level`.
+pub fn directives(default_level: &str, verbosity: Verbosity) -> String {
+    match verbosity {
+        Verbosity::Quiet => "warn".to_string(),
+        Verbosity::Normal => default_level.to_string(),
+        Verbosity::Verbose => {
+            let own: Vec<String> = OWN_CRATES
+                .iter()
+                .map(|name| format!("{name}=debug"))
+                .collect();
+            format!("info,{}", own.join(","))
+        }
+    }
+}
+
+/// Installs the global subscriber. `default_level` applies when `RUST_LOG` is unset and neither
+/// `--verbose` nor `--quiet` was given.
 pub fn init(format: &str, default_level: &str) {
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_level));
+    let verbosity = VERBOSITY.get().copied().unwrap_or(Verbosity::Normal);
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new(directives(default_level, verbosity)));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::stderr().is_terminal())
@@ -17,5 +72,38 @@ pub fn init(format: &str, default_level: &str) {
         builder.json().flatten_event(true).init();
     } else {
         builder.init();
+    }
+}
+
+/// Prints a command's failure on stderr: `error: ...` as text, or one JSON object
+/// (`{"level":"ERROR","message":"command failed","error":"..."}`) in JSON mode.
+pub fn print_error(error: &dyn std::fmt::Display) {
+    if is_json() {
+        let line = serde_json::json!({
+            "level": "ERROR",
+            "message": "command failed",
+            "error": error.to_string(),
+        });
+        eprintln!("{line}");
+    } else {
+        eprintln!("error: {error}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn verbose_shows_debug_of_cursus_only_and_quiet_warnings() {
+        assert_eq!(directives("info", Verbosity::Normal), "info");
+        assert_eq!(directives("warn", Verbosity::Normal), "warn");
+        assert_eq!(directives("info", Verbosity::Quiet), "warn");
+        let verbose = directives("warn", Verbosity::Verbose);
+        assert!(verbose.starts_with("info,"), "{verbose}");
+        assert!(
+            verbose.contains("cursus_coordinator=debug") && verbose.contains("cursus_worker=debug")
+        );
+        assert!(EnvFilter::try_new(&verbose).is_ok(), "{verbose}");
     }
 }

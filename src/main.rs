@@ -20,9 +20,16 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "cursus", version, about)]
 struct Cli {
-    /// Log format: text (human) or json (one object per line).
+    /// Log format: text (human) or json (one object per line; `run` and `coordinator` then print
+    /// their summary on stdout as one JSON object too).
     #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"])]
     log_format: String,
+    /// Log DEBUG lines of cursus (per node, per batch); RUST_LOG, when set, wins.
+    #[arg(long, short, global = true, conflicts_with = "quiet")]
+    verbose: bool,
+    /// Log warnings and errors only; RUST_LOG, when set, wins.
+    #[arg(long, short, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -31,7 +38,7 @@ struct Cli {
 enum Command {
     /// Search for the best curriculum under a budget (local workers, sled cache). With no options:
     /// Block Dude 9 sources / pit, SourceTaskUtilityLazyDFS, default budget, all cores.
-    Run(Box<run_command::RunArgs>),
+    Run(Box<run_command::RunCommandArgs>),
     /// Measure the speed targets: learning steps/s, the Python MiniGrid peer, search overhead per
     /// node, the full Block Dude tree with 1 and 2 workers, cache size (docs/benchmarks.md).
     Bench(bench_command::BenchArgs),
@@ -59,6 +66,12 @@ enum TasksCommand {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let verbosity = match (cli.verbose, cli.quiet) {
+        (true, _) => logging::Verbosity::Verbose,
+        (false, true) => logging::Verbosity::Quiet,
+        (false, false) => logging::Verbosity::Normal,
+    };
+    logging::configure(&cli.log_format, verbosity);
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
         Command::Experiment(args) => experiment_command::experiment(*args, &cli.log_format),

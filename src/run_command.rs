@@ -1,16 +1,43 @@
-//! `cursus run`: flags, progress display and the final summary around `cursus_coordinator::run`.
+//! `cursus run`: flags, progress display (a bar on a terminal, a periodic `status` log line
+//! otherwise) and the final summary around `cursus_coordinator::run`. The summary goes to stdout:
+//! four text lines, or one JSON object with `--log-format json` (logs always go to stderr).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use clap::Args;
-use cursus_coordinator::run::{run_local, RunReport};
+use cursus_coordinator::run::{run_id, run_local_waiting, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
+use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
 use crate::task_args::TaskArgs;
+
+/// Default seconds between status lines.
+const DEFAULT_STATUS_INTERVAL: f64 = 10.0;
+/// Default seconds to wait for a policy cache another process holds.
+const DEFAULT_CACHE_WAIT: f64 = 5.0;
+/// The longest status interval (a day).
+const MAX_STATUS_INTERVAL: f64 = 86_400.0;
+/// The longest cache wait (a week).
+const MAX_CACHE_WAIT: f64 = 604_800.0;
+
+/// Options of `cursus run`: the run's (shared with `cursus coordinator`) and the local display's.
+#[derive(Debug, Args)]
+pub struct RunCommandArgs {
+    #[command(flatten)]
+    run: RunArgs,
+    /// Seconds between status lines when stderr is not a terminal [default: 10] [range: 0.001..=86400].
+    #[arg(long)]
+    status_interval: Option<f64>,
+    /// Seconds to wait for a policy cache another run holds, taking turns (the wait is logged) [default: 5] [range: 5..=604800].
+    #[arg(long)]
+    cache_wait: Option<f64>,
+}
 
 /// Options of `cursus run` (each overrides the same field of `--config`).
 #[derive(Debug, Args)]
@@ -72,30 +99,87 @@ impl RunArgs {
     }
 }
 
+/// Seconds from `value` (or `default`), checked to lie in `min..=max`; the error names `field`.
+fn seconds(
+    field: &'static str,
+    value: Option<f64>,
+    default: f64,
+    min: f64,
+    max: f64,
+) -> Result<Duration, ConfigError> {
+    let value = value.unwrap_or(default);
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(ConfigError::Invalid {
+            field,
+            reason: format!("{value} is out of range: expected seconds in {min}..={max}"),
+        })
+    }
+}
+
 /// Runs `cursus run`.
-pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
+pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
     let interactive = std::io::stderr().is_terminal() && log_format == "text";
     logging::init(log_format, if interactive { "warn" } else { "info" });
-    let config = match args.run_config() {
+    let config = match args.run.run_config() {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
+    let interval = seconds(
+        "status-interval",
+        args.status_interval,
+        DEFAULT_STATUS_INTERVAL,
+        0.001,
+        MAX_STATUS_INTERVAL,
+    );
+    let cache_wait = seconds(
+        "cache-wait",
+        args.cache_wait,
+        DEFAULT_CACHE_WAIT,
+        DEFAULT_CACHE_WAIT,
+        MAX_CACHE_WAIT,
+    );
+    let (interval, cache_wait) = match (interval, cache_wait) {
+        (Ok(interval), Ok(cache_wait)) => (interval, cache_wait),
+        (Err(error), _) | (_, Err(error)) => return fail(&error),
+    };
     let bar = interactive.then(|| progress_bar(config.budget));
+    let status = Arc::new(Mutex::new(RunStatus::new(config.budget)));
     let runtime = crate::runtime::new();
-    let result = runtime.block_on(run_local(&config, |progress| {
-        if let Some(bar) = &bar {
-            bar.set_position(
-                progress
-                    .node
-                    .cumulative_cost
-                    .min(progress.budget.unwrap_or(u64::MAX)),
-            );
-            bar.set_message(format!(
-                "{} evaluations, best {:.2}",
-                progress.evaluations, progress.best_score
-            ));
+    let result = runtime.block_on(async {
+        // Off a terminal the bar is replaced by a periodic status line.
+        let ticker = (!interactive).then(|| {
+            let run_id = run_id(&config);
+            let unit = config.unit.name();
+            tokio::spawn(report_every(interval, status.clone(), move |reading| {
+                log_status(&run_id, unit, reading)
+            }))
+        });
+        let result = run_local_waiting(&config, cache_wait, |progress| {
+            status
+                .lock()
+                .expect("status lock")
+                .record(&progress, &config.task_set);
+            if let Some(bar) = &bar {
+                bar.set_position(
+                    progress
+                        .node
+                        .cumulative_cost
+                        .min(progress.budget.unwrap_or(u64::MAX)),
+                );
+                bar.set_message(format!(
+                    "{} evaluations, best {:.2}",
+                    progress.evaluations, progress.best_score
+                ));
+            }
+        })
+        .await;
+        if let Some(ticker) = ticker {
+            ticker.abort();
         }
-    }));
+        result
+    });
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
@@ -108,8 +192,40 @@ pub fn run(args: RunArgs, log_format: &str) -> ExitCode {
     }
 }
 
-/// Prints the end-of-run summary (best curriculum, score, spend, results file) on stdout.
+/// Prints the end-of-run summary (best curriculum, score, spend, results files) on stdout: four
+/// text lines, or one JSON object in JSON mode.
 pub(crate) fn print_summary(config: &RunConfig, report: &RunReport) {
+    if logging::is_json() {
+        println!("{}", summary_json(config, report));
+    } else {
+        print_summary_text(config, report);
+    }
+}
+
+/// The summary as one JSON object: `best_curriculum` (task names) and `score` are null when not
+/// even the root fitted the budget, `budget` is null when unlimited.
+fn summary_json(config: &RunConfig, report: &RunReport) -> serde_json::Value {
+    let outcome = &report.outcome;
+    let best = outcome.trace.best_within(u64::MAX);
+    serde_json::json!({
+        "message": "summary",
+        "run": report.run_id,
+        "best_curriculum": best.map(|point| config.task_set.names_of(&point.best_node)),
+        "score": best.map(|point| point.best_score),
+        "spent": outcome.spent(),
+        "budget": config.budget,
+        "unit": config.unit.name(),
+        "evaluations": outcome.committed.len(),
+        "trained": outcome.trained,
+        "cache_hits": outcome.cache_hits,
+        "results": report.results_path.display().to_string(),
+        "csv": report.csv_path.display().to_string(),
+        "figure": report.figure_path.display().to_string(),
+    })
+}
+
+/// The four-line text summary.
+fn print_summary_text(config: &RunConfig, report: &RunReport) {
     let outcome = &report.outcome;
     let unit = config.unit.name();
     match outcome.trace.best_within(u64::MAX) {
@@ -141,7 +257,7 @@ pub(crate) fn print_summary(config: &RunConfig, report: &RunReport) {
 fn progress_bar(budget: Option<u64>) -> ProgressBar {
     let bar = ProgressBar::new(budget.unwrap_or(0));
     let template = if budget.is_some() {
-        "{elapsed_precise} [{bar:30}] {pos}/{len} spent  {msg}"
+        "{elapsed_precise} [{bar:30}] {pos}/{len} spent, eta {eta}  {msg}"
     } else {
         "{elapsed_precise} {pos} spent  {msg}"
     };
@@ -153,7 +269,8 @@ fn progress_bar(budget: Option<u64>) -> ProgressBar {
     bar
 }
 
+/// Reports `error` ([`logging::print_error`]) and returns exit code 2.
 pub(crate) fn fail(error: &dyn std::fmt::Display) -> ExitCode {
-    eprintln!("error: {error}");
+    logging::print_error(error);
     ExitCode::from(2)
 }

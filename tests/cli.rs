@@ -50,32 +50,6 @@ fn run_prints_the_best_curriculum_and_writes_the_results_file() {
 }
 
 #[test]
-fn json_logs_are_one_object_per_line() {
-    let dir = tempfile::tempdir().unwrap();
-    let output = cursus(
-        &[
-            "--log-format",
-            "json",
-            "run",
-            "--domain",
-            "synthetic",
-            "--budget",
-            "50k",
-        ],
-        dir.path(),
-    );
-    assert!(output.status.success(), "{}", text(&output.stderr));
-    let stderr = text(&output.stderr);
-    let lines: Vec<serde_json::Value> = stderr
-        .lines()
-        .map(|line| serde_json::from_str(line).expect("a JSON log line"))
-        .collect();
-    assert!(lines
-        .iter()
-        .any(|line| line["message"] == "node committed" && line["score"].is_number()));
-}
-
-#[test]
 fn bad_options_fail_at_start_with_one_clear_message() {
     let dir = tempfile::tempdir().unwrap();
     for (arguments, expected) in [

@@ -35,7 +35,7 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::{hex, TaskSet};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
-use tracing::{debug, warn};
+use tracing::{debug, info, warn};
 
 use crate::node_record::{NodeRecord, NodeResult};
 
@@ -136,14 +136,20 @@ pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_millis
 /// How long [`PolicyCache::open`] waits for a locked cache.
 pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
 
+/// How long a locked cache is retried before [`PolicyCache::open_waiting`] says, once, that it
+/// waits for another process (shorter waits are this process's own handles letting go).
+const WAITING_NOTICE_AFTER: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// A cache failure.
 #[derive(Debug, thiserror::Error)]
 pub enum CacheError {
     /// Another process (or a handle not yet released) holds the cache.
-    #[error("the policy cache at {path} is in use by another process (waited 5 s): stop it, or use another --cache-dir")]
+    #[error("the policy cache at {path} is in use by another process (waited {waited_seconds} s): stop it, wait longer (--cache-wait), or use another --cache-dir")]
     InUse {
         /// The directory.
         path: PathBuf,
+        /// How long it was retried.
+        waited_seconds: f64,
     },
     /// sled could not open the directory.
     #[error("cannot open the policy cache at {path}: {source}")]
@@ -258,7 +264,15 @@ impl PolicyCache {
     /// to `<path>.damaged-<unix seconds>` once its handle is released, reported in one WARN line,
     /// and replaced by a fresh, empty cache.
     pub fn open(path: &Path) -> Result<Self, CacheError> {
-        let damage = match Self::open_and_scan(path)? {
+        Self::open_waiting(path, LOCK_WAIT)
+    }
+
+    /// As [`PolicyCache::open`], but retries a locked cache for up to `lock_wait` (at least
+    /// [`LOCK_WAIT`]), so that runs sharing one cache take turns: once the cache has been locked
+    /// for a second, one INFO line (`policy cache in use by another process: waiting`) says so.
+    pub fn open_waiting(path: &Path, lock_wait: std::time::Duration) -> Result<Self, CacheError> {
+        let lock_wait = lock_wait.max(LOCK_WAIT);
+        let damage = match Self::open_and_scan(path, lock_wait)? {
             Ok(cache) => return Ok(cache),
             Err(damage) => damage,
         };
@@ -275,7 +289,7 @@ impl PolicyCache {
             damaged_copy = %aside.display(),
             "damaged policy cache moved aside: continuing with a fresh cache"
         );
-        Self::open_and_scan(path)?.map_err(|damage| CacheError::FreshCacheFailed {
+        Self::open_and_scan(path, lock_wait)?.map_err(|damage| CacheError::FreshCacheFailed {
             path: path.to_path_buf(),
             found: damage.to_string(),
         })
@@ -283,12 +297,17 @@ impl PolicyCache {
 
     /// Opens sled at `path` and reads every tree through; `Ok(Err(..))` if the files are damaged.
     /// The handle of a damaged cache is released (or, if sled hangs, abandoned) before returning.
-    fn open_and_scan(path: &Path) -> Result<Result<Self, Damage>, CacheError> {
+    fn open_and_scan(
+        path: &Path,
+        lock_wait: std::time::Duration,
+    ) -> Result<Result<Self, Damage>, CacheError> {
         let open_error = |source| CacheError::Open {
             path: path.to_path_buf(),
             source,
         };
-        let deadline = std::time::Instant::now() + LOCK_WAIT;
+        let started = std::time::Instant::now();
+        let deadline = started + lock_wait;
+        let mut noticed = false;
         let opened = loop {
             match guarded(|| sled::Config::new().path(path).open()) {
                 Err(message) => {
@@ -302,6 +321,14 @@ impl PolicyCache {
                     if error.to_string().contains("could not acquire lock")
                         && std::time::Instant::now() < deadline =>
                 {
+                    if !noticed && started.elapsed() >= WAITING_NOTICE_AFTER {
+                        noticed = true;
+                        info!(
+                            cache = %path.display(),
+                            wait_seconds = lock_wait.as_secs_f64(),
+                            "policy cache in use by another process: waiting"
+                        );
+                    }
                     std::thread::sleep(std::time::Duration::from_millis(50));
                 }
                 Ok(Err(sled::Error::Io(error)))
@@ -309,6 +336,7 @@ impl PolicyCache {
                 {
                     return Err(CacheError::InUse {
                         path: path.to_path_buf(),
+                        waited_seconds: lock_wait.as_secs_f64(),
                     })
                 }
                 Ok(Err(error)) if is_damage(&error) => {

@@ -109,6 +109,8 @@ pub struct Progress<'a> {
     pub budget: Option<u64>,
     /// The best score so far.
     pub best_score: f64,
+    /// The node that scored it.
+    pub best_node: &'a Curriculum,
 }
 
 /// Why a search failed.
@@ -172,7 +174,7 @@ pub async fn run_search<E: Evaluator>(
             let cumulative_cost = spec.unit.add(outcome.spent(), cost)?;
             if cumulative_cost > budget {
                 outcome.budget_exhausted = true;
-                info!(run = context.run_id, node = %names(context.task_set, node), cost, budget, "budget spent: node left out");
+                info!(run = context.run_id, node = %names(context.task_set, node), cost, budget, spent = outcome.spent(), "budget spent: node left out");
                 break 'search;
             }
             search.commit(
@@ -186,13 +188,14 @@ pub async fn run_search<E: Evaluator>(
                 .trace
                 .record(node.clone(), record.result.score, cost);
             let best_score = point.best_score;
+            let best_node = point.best_node.clone();
             info!(
                 run = context.run_id,
                 node = %names(context.task_set, node),
                 score = record.result.score,
                 cost,
                 spent = cumulative_cost,
-                budget_left = budget.saturating_sub(cumulative_cost),
+                budget_left = spec.budget.map(|budget| budget.saturating_sub(cumulative_cost)),
                 best = best_score,
                 from_cache,
                 "node committed"
@@ -209,6 +212,7 @@ pub async fn run_search<E: Evaluator>(
                 evaluations: outcome.committed.len(),
                 budget: spec.budget,
                 best_score,
+                best_node: &best_node,
             });
         }
     }
@@ -318,9 +322,10 @@ fn parent_policy<E>(
     }
 }
 
-/// `[4,pit_min]`: a curriculum by task names, for logs.
+/// `["4","pit_min"]`: a curriculum by task names as a JSON list, for logs (one text field in
+/// both log formats, which `jq '.node | fromjson'` turns into a list).
 pub fn names(task_set: &TaskSet, node: &Curriculum) -> String {
-    format!("[{}]", task_set.names_of(node).join(","))
+    serde_json::to_string(&task_set.names_of(node)).expect("a list of strings")
 }
 
 pub(crate) fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(

@@ -3,8 +3,10 @@
 //! only what the search depends on, so it is byte for byte the same for any number of workers,
 //! local or remote (the worker count is in the `run started` log line instead).
 //!
-//! The target is checked before the search ([`check_writable`]) and written atomically through
-//! `<file>.tmp`, which is removed again if the write fails.
+//! Beside it go the evaluations as CSV ([`csv_path`], [`crate::evaluations_csv`]) and the anytime
+//! trace as SVG ([`figure_path`], [`crate::trace_figure`]). The target is checked before the
+//! search ([`check_writable`]); each file is written atomically through `<file>.tmp`, which is
+//! removed again if the write fails.
 
 use std::path::{Path, PathBuf};
 
@@ -181,21 +183,53 @@ pub fn check_writable(path: &Path) -> std::io::Result<()> {
 /// Writes the file (creating its directory), atomically via a temporary file and a rename; on
 /// failure the temporary file is removed.
 pub fn write_results(path: &Path, file: &ResultsFile<'_>) -> std::io::Result<PathBuf> {
+    let json = serde_json::to_vec_pretty(file).map_err(std::io::Error::other)?;
+    write_atomically(path, &json)?;
+    Ok(path.to_path_buf())
+}
+
+/// The CSV file of the evaluations beside results file `path`: `<stem>.evaluations.csv`.
+pub fn csv_path(path: &Path) -> PathBuf {
+    path.with_extension("evaluations.csv")
+}
+
+/// The SVG figure of the anytime trace beside results file `path`: `<stem>.trace.svg`.
+pub fn figure_path(path: &Path) -> PathBuf {
+    path.with_extension("trace.svg")
+}
+
+/// Writes `bytes` to `path` (creating its directory) through `<path>.tmp` and a rename; on failure
+/// the temporary file is removed.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
     let temporary = temporary_path(path);
-    let json = serde_json::to_vec_pretty(file).map_err(std::io::Error::other)?;
-    let written = std::fs::write(&temporary, json).and_then(|()| std::fs::rename(&temporary, path));
+    let written =
+        std::fs::write(&temporary, bytes).and_then(|()| std::fs::rename(&temporary, path));
     if written.is_err() {
         let _ = std::fs::remove_file(&temporary);
     }
-    written.map(|()| path.to_path_buf())
+    written
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_csv_and_the_figure_sit_beside_the_results_file() {
+        let results = Path::new(".cursus/results/767337e6b363.json");
+        assert_eq!(
+            csv_path(results),
+            Path::new(".cursus/results/767337e6b363.evaluations.csv")
+        );
+        assert_eq!(
+            figure_path(results),
+            Path::new(".cursus/results/767337e6b363.trace.svg")
+        );
+        assert_eq!(csv_path(Path::new("out")), Path::new("out.evaluations.csv"));
+    }
 
     #[test]
     fn an_unwritable_target_is_refused_and_leaves_nothing_behind() {

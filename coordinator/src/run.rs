@@ -1,18 +1,26 @@
-//! `cursus run`: one search on local worker threads, with the sled cache, ending in a results file.
+//! `cursus run`: one search on local worker threads, with the sled cache, ending in a results file
+//! with the evaluations as CSV and the anytime trace as SVG beside it.
 
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
 use tracing::info;
 
-use crate::cache::{CacheError, Namespace, PolicyCache};
-use crate::driver::{run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec};
+use crate::cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
+use crate::driver::{
+    names, run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec,
+};
+use crate::evaluations_csv::evaluations_csv;
 use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
-use crate::results::{check_writable, results_file, write_results};
+use crate::results::{
+    check_writable, csv_path, figure_path, results_file, write_atomically, write_results,
+};
 use crate::run_config::RunConfig;
+use crate::trace_figure::{trace_figure, FigureError};
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]
@@ -25,6 +33,10 @@ pub struct RunReport {
     pub outcome: SearchOutcome,
     /// Where the results file was written.
     pub results_path: PathBuf,
+    /// Where the evaluations were written as CSV.
+    pub csv_path: PathBuf,
+    /// Where the anytime trace figure was written.
+    pub figure_path: PathBuf,
 }
 
 /// Why a run failed.
@@ -36,7 +48,7 @@ pub enum RunError {
     /// The search failed.
     #[error(transparent)]
     Driver(#[from] DriverError),
-    /// The results file could not be written.
+    /// The results file (or its CSV or SVG companion) could not be written.
     #[error("cannot write the results file {path}: {source}")]
     Results {
         /// The file.
@@ -44,6 +56,9 @@ pub enum RunError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The anytime trace figure could not be drawn.
+    #[error(transparent)]
+    Figure(#[from] FigureError),
 }
 
 /// The search spec of a configuration.
@@ -70,18 +85,40 @@ pub async fn run_local(
     config: &RunConfig,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
+    run_local_waiting(config, LOCK_WAIT, on_commit).await
+}
+
+/// As [`run_local`], waiting up to `cache_wait` for a policy cache another process holds
+/// ([`PolicyCache::open_waiting`]): runs that share a cache take turns.
+pub async fn run_local_waiting(
+    config: &RunConfig,
+    cache_wait: Duration,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, RunError> {
     let task_set = Arc::new(config.task_set.clone());
     let evaluator = LocalEvaluator::new(task_set, config.settings, config.workers);
-    run_with_evaluator(config, &evaluator, on_commit).await
+    run_with_evaluator_waiting(config, &evaluator, cache_wait, on_commit).await
 }
 
 /// Runs the configured search with any evaluator (local threads, gRPC workers): checks that the
-/// results file can be written, opens the cache, searches, flushes, writes the results file.
+/// results file can be written, opens the cache, searches, flushes, writes the results file and,
+/// beside it, the evaluations as CSV and the anytime trace as SVG.
 pub async fn run_with_evaluator<E: Evaluator>(
     config: &RunConfig,
     evaluator: &E,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
+    run_with_evaluator_waiting(config, evaluator, LOCK_WAIT, on_commit).await
+}
+
+/// [`run_with_evaluator`] waiting up to `cache_wait` for a locked cache.
+async fn run_with_evaluator_waiting<E: Evaluator>(
+    config: &RunConfig,
+    evaluator: &E,
+    cache_wait: Duration,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, RunError> {
+    let started = Instant::now();
     let run_id = run_id(config);
     let spec = search_spec(config);
     let results_path = config
@@ -97,7 +134,7 @@ pub async fn run_with_evaluator<E: Evaluator>(
         domain = config.task_set.kind.name(),
         tasks = %config.task_set.origin,
         generator = %config.generator,
-        budget = ?config.budget,
+        budget = config.budget,
         unit = config.unit.name(),
         max_length = config.max_length,
         seed = config.seed,
@@ -106,7 +143,7 @@ pub async fn run_with_evaluator<E: Evaluator>(
         settings = %serde_json::to_string(&config.settings).expect("plain data"),
         "run started"
     );
-    let cache = PolicyCache::open(&config.cache_dir)?;
+    let cache = PolicyCache::open_waiting(&config.cache_dir, cache_wait)?;
     let task_set = &config.task_set;
     let context = SearchContext {
         task_set,
@@ -117,15 +154,46 @@ pub async fn run_with_evaluator<E: Evaluator>(
     };
     let outcome = run_search(&context, &spec, on_commit).await?;
     let file = results_file(&run_id, task_set, &spec, &config.settings, &outcome);
-    write_results(&results_path, &file).map_err(|source| RunError::Results {
-        path: results_path.clone(),
-        source,
-    })?;
-    info!(run = %run_id, evaluations = outcome.committed.len(), spent = outcome.spent(), trained = outcome.trained, cache_hits = outcome.cache_hits, results = %results_path.display(), "run finished");
+    let write_error = |path: &PathBuf| {
+        let path = path.clone();
+        move |source| RunError::Results { path, source }
+    };
+    write_results(&results_path, &file).map_err(write_error(&results_path))?;
+    let csv_path = csv_path(&results_path);
+    write_atomically(&csv_path, evaluations_csv(&file.evaluations).as_bytes())
+        .map_err(write_error(&csv_path))?;
+    let figure_path = figure_path(&results_path);
+    let title = format!(
+        "{}: {} (run {run_id})",
+        task_set.kind.name(),
+        config.generator
+    );
+    let figure = trace_figure(&title, config.unit.name(), &file.evaluations)?;
+    write_atomically(&figure_path, figure.as_bytes()).map_err(write_error(&figure_path))?;
+    let best = outcome.trace.best_within(u64::MAX);
+    let best_curriculum = best.map(|point| names(task_set, &point.best_node));
+    info!(
+        run = %run_id,
+        evaluations = outcome.committed.len(),
+        spent = outcome.spent(),
+        budget = config.budget,
+        unit = config.unit.name(),
+        trained = outcome.trained,
+        cache_hits = outcome.cache_hits,
+        best_curriculum = best_curriculum.as_deref(),
+        best_score = best.map(|point| point.best_score),
+        seconds = started.elapsed().as_secs_f64(),
+        results = %results_path.display(),
+        csv = %csv_path.display(),
+        figure = %figure_path.display(),
+        "run finished"
+    );
     Ok(RunReport {
         run_id,
         spec,
         outcome,
         results_path,
+        csv_path,
+        figure_path,
     })
 }

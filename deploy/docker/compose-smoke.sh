@@ -62,10 +62,11 @@ logged() {
   }
 }
 
-# Runs `up` attached, under the time limit; prints its exit status (the coordinator's).
+# Runs `up` attached, under the time limit; prints its exit status (the coordinator's). The
+# coordinator logs its per-node `node evaluated` lines (DEBUG), which check-results.py counts.
 up() {
   local name="$1" status=0
-  timeout "$limit" "${compose[@]}" up --scale worker=2 --exit-code-from coordinator \
+  CURSUS_LOG="info,cursus_coordinator::grpc::service=debug" timeout "$limit" "${compose[@]}" up --scale worker=2 --exit-code-from coordinator \
     >"$work/$name.log" 2>&1 || status=$?
   if [ "$status" = 124 ]; then
     tail -40 "$work/$name.log" >&2

@@ -55,10 +55,12 @@ EOF
 chmod +x "$work/late-cursus"
 
 # Submits cursus.sbatch (coordinator + 2 workers) with binary $1 and coordinator options $2...
+# RUST_LOG (passed on by --export=ALL) turns on the coordinator's per-node `node evaluated` lines
+# (DEBUG), which check-results.py counts.
 submit() {
   local binary="$1"
   shift
-  sbatch --parsable --ntasks=3 --overcommit --time=5 --chdir="$work" --job-name=cursus-test \
+  RUST_LOG="info,cursus_coordinator::grpc::service=debug" sbatch --parsable --ntasks=3 --overcommit --time=5 --chdir="$work" --job-name=cursus-test \
     --export="ALL,CURSUS_BIN=$binary,CURSUS_DIR=$work/state,CURSUS_PORT=$port,CURSUS_WORKER_GRACE=10" \
     "$sbatch_file" "$@" | tee -a "$work/submitted"
 }

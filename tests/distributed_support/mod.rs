@@ -23,7 +23,11 @@ impl Process {
             .args(args)
             .current_dir(dir)
             .env("CURSUS_TOKEN", TOKEN)
-            .env("RUST_LOG", "info")
+            // The per-node lines the tests wait for (job assigned, evaluation finished) are DEBUG.
+            .env(
+                "RUST_LOG",
+                "info,cursus_coordinator::grpc::service=debug,cursus_worker=debug",
+            )
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

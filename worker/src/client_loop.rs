@@ -24,7 +24,7 @@ use tokio::task::JoinSet;
 use tokio_stream::StreamExt;
 use tokio_util::sync::CancellationToken;
 use tonic::{Code, Status};
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 
 use crate::config::WorkerConfig;
 use crate::connection::{connect, CoordinatorClient};
@@ -410,7 +410,7 @@ async fn run_assignment(
                 .lock()
                 .expect("policy lock")
                 .insert(reference.digest.clone(), child.clone());
-            info!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
+            debug!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
             let kept = KeptResult { numbers, child };
             if let Some(key) = key {
                 return deliver(shared, worker_id, &job_id, key, kept).await;

@@ -24,6 +24,7 @@ use super::service::{CoordinatorService, RunDescription, ServiceLimits};
 use crate::driver::Progress;
 use crate::run::{run_id, run_with_evaluator, RunError, RunReport};
 use crate::run_config::RunConfig;
+use crate::run_status::{report_every, RunStatus, StatusReading};
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
@@ -78,14 +79,6 @@ pub async fn serve(
     stop_accepting.cancel();
     served?;
     Ok(())
-}
-
-/// The best score and spend so far, as the status line shows them.
-#[derive(Debug, Clone, Copy, Default)]
-struct Standing {
-    evaluations: usize,
-    spent: u64,
-    best: Option<f64>,
 }
 
 /// A running coordinator service: the cluster state, the gRPC server on its listener, and the
@@ -192,21 +185,22 @@ pub async fn run_coordinator(
 ) -> Result<RunReport, CoordinatorError> {
     let run_id = run_id(run);
     let runtime = ClusterRuntime::start(run, &run_id, config, listener, shutdown);
-    let standing = Arc::new(Mutex::new(Standing::default()));
-    let status = tokio::spawn(status_line(
-        runtime.cluster.clone(),
-        standing.clone(),
-        run_id.clone(),
-        run.budget,
-        config.status_interval,
-    ));
+    let standing = Arc::new(Mutex::new(RunStatus::new(run.budget)));
+    let status = {
+        let cluster = runtime.cluster.clone();
+        let run_id = run_id.clone();
+        let unit = run.unit.name();
+        tokio::spawn(report_every(
+            config.status_interval,
+            standing.clone(),
+            move |reading| status_line(&cluster, &run_id, unit, reading),
+        ))
+    };
     let result = run_with_evaluator(run, &runtime.evaluator, |progress| {
-        {
-            let mut standing = standing.lock().expect("standing lock");
-            standing.evaluations = progress.evaluations;
-            standing.spent = progress.node.cumulative_cost;
-            standing.best = Some(progress.best_score);
-        }
+        standing
+            .lock()
+            .expect("status lock")
+            .record(&progress, &run.task_set);
         on_commit(progress);
     })
     .await;
@@ -220,32 +214,25 @@ pub async fn run_coordinator(
     Ok(result?)
 }
 
-async fn status_line(
-    cluster: Arc<Cluster>,
-    standing: Arc<Mutex<Standing>>,
-    run_id: String,
-    budget: Option<u64>,
-    interval: Duration,
-) {
-    let mut ticker = tokio::time::interval(interval);
-    ticker.tick().await;
-    loop {
-        ticker.tick().await;
-        let counts = cluster.with(|state| state.counts());
-        let standing = *standing.lock().expect("standing lock");
-        info!(
-            run = %run_id,
-            evaluations = standing.evaluations,
-            completed = counts.completed,
-            in_flight = counts.running,
-            queued = counts.queued,
-            workers_alive = counts.workers_alive,
-            spent = standing.spent,
-            budget_left = budget.map(|budget| budget.saturating_sub(standing.spent)),
-            best = standing.best,
-            "status"
-        );
-    }
+/// The coordinator's `status` line: the run's standing and the cluster's counts.
+fn status_line(cluster: &Cluster, run_id: &str, unit: &str, reading: &StatusReading) {
+    let counts = cluster.with(|state| state.counts());
+    info!(
+        run = %run_id,
+        evaluations = reading.evaluations,
+        completed = counts.completed,
+        in_flight = counts.running,
+        queued = counts.queued,
+        workers_alive = counts.workers_alive,
+        spent = reading.spent,
+        budget_left = reading.budget_left,
+        unit,
+        rate = reading.rate,
+        eta_seconds = reading.eta_seconds,
+        best_curriculum = reading.best_curriculum.as_deref(),
+        best_score = reading.best_score,
+        "status"
+    );
 }
 
 /// An id prefix that differs between coordinator processes (time and pid).

@@ -26,7 +26,7 @@ use tokio::time::Instant;
 use tokio_stream::{Stream, StreamExt};
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 
 use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll};
 use super::status::ServiceError;
@@ -199,7 +199,7 @@ impl CoordinatorService {
     ) -> Result<v1::PollWorkReply, ServiceError> {
         Ok(match self.cluster.poll(worker, wait).await {
             Poll::Job(job_id, spec) => {
-                info!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, "job assigned");
+                debug!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, "job assigned");
                 let send_policy = self
                     .cluster
                     .with(|state| state.needs_policy(worker, &spec.parent_digest));
@@ -359,7 +359,7 @@ impl Coordinator for CoordinatorService {
             .cluster
             .with(|state| state.policy(&request.digest))
             .ok_or(ServiceError::UnknownPolicy(request.digest))?;
-        info!(run = %self.run.run_id, worker = %self.worker_name(&request.worker_id), bytes = bytes.len(), "policy sent");
+        debug!(run = %self.run.run_id, worker = %self.worker_name(&request.worker_id), bytes = bytes.len(), "policy sent");
         let chunk_count = bytes.len().div_ceil(POLICY_CHUNK_BYTES).max(1);
         let chunks = (0..chunk_count).map(move |index| {
             let start = index * POLICY_CHUNK_BYTES;
@@ -423,7 +423,7 @@ impl Coordinator for CoordinatorService {
                     self.cluster
                         .with(|state| state.note_held(worker_id, &child.digest));
                 }
-                info!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps.checked_add(header.target_steps), seconds = elapsed.as_secs_f64(), error = %escaped(&header.error), "node evaluated");
+                debug!(run = %self.run.run_id, node = %spec.label, worker = %worker, score = header.score, steps = header.source_steps.checked_add(header.target_steps), seconds = elapsed.as_secs_f64(), error = %escaped(&header.error), "node evaluated");
                 true
             }
             Ok(Completion::Dropped) => {

@@ -1,0 +1,116 @@
+//! The evaluations of a results file as CSV (RFC 4180, one header line, one row per committed
+//! node in commit order), written beside the JSON as `<results stem>.evaluations.csv` so that
+//! `pandas.read_csv` loads it. Columns, one per field of
+//! [`EvaluationRecord`] (`docs/results.md` documents each):
+//!
+//! `index, curriculum, length, score, policy_change, source_steps, source_episodes, target_steps,
+//! target_episodes, capped_configurations, cost, cumulative_cost, best_score_so_far, from_cache`
+//!
+//! `curriculum` is the task names in training order separated by single spaces (task names have
+//! no spaces), empty for the root; `length` is their number. Numbers are written as Rust prints
+//! them (the shortest text that reads back to the same `f64`), booleans as `true`/`false`.
+
+use std::fmt::Write as _;
+
+use crate::results::EvaluationRecord;
+
+/// The header line's column names, in order.
+pub const COLUMNS: [&str; 14] = [
+    "index",
+    "curriculum",
+    "length",
+    "score",
+    "policy_change",
+    "source_steps",
+    "source_episodes",
+    "target_steps",
+    "target_episodes",
+    "capped_configurations",
+    "cost",
+    "cumulative_cost",
+    "best_score_so_far",
+    "from_cache",
+];
+
+/// The CSV text of `evaluations`, header included.
+pub fn evaluations_csv(evaluations: &[EvaluationRecord]) -> String {
+    let mut text = COLUMNS.join(",");
+    text.push('\n');
+    for record in evaluations {
+        writeln!(
+            text,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            record.index,
+            quoted(&record.curriculum.join(" ")),
+            record.curriculum.len(),
+            record.score,
+            record.policy_change,
+            record.source_steps,
+            record.source_episodes,
+            record.target_steps,
+            record.target_episodes,
+            record.capped_configurations,
+            record.cost,
+            record.cumulative_cost,
+            record.best_score_so_far,
+            record.from_cache,
+        )
+        .expect("writing to a String");
+    }
+    text
+}
+
+/// A field as CSV: as is, or in double quotes (inner quotes doubled) if it holds a comma, a quote
+/// or a line break.
+fn quoted(field: &str) -> String {
+    if field.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", field.replace('"', "\"\""))
+    } else {
+        field.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(index: usize, curriculum: &[&str], score: f64) -> EvaluationRecord {
+        EvaluationRecord {
+            index,
+            curriculum: curriculum.iter().map(|name| name.to_string()).collect(),
+            score,
+            policy_change: 0.25,
+            source_steps: 10,
+            source_episodes: 2,
+            target_steps: 30,
+            target_episodes: 4,
+            capped_configurations: 1,
+            cost: 40,
+            cumulative_cost: 40 * (index as u64 + 1),
+            best_score_so_far: score.max(1.5),
+            from_cache: index == 1,
+        }
+    }
+
+    #[test]
+    fn one_row_per_evaluation_with_every_field_in_its_column() {
+        let text = evaluations_csv(&[
+            record(0, &[], 1.5),
+            record(1, &["4", "pit_min"], -0.125),
+            record(2, &["odd,name"], 2.0),
+        ]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], COLUMNS.join(","));
+        assert_eq!(lines[1], "0,,0,1.5,0.25,10,2,30,4,1,40,40,1.5,false");
+        assert_eq!(
+            lines[2],
+            "1,4 pit_min,2,-0.125,0.25,10,2,30,4,1,40,80,1.5,true"
+        );
+        assert_eq!(
+            lines[3],
+            "2,\"odd,name\",1,2,0.25,10,2,30,4,1,40,120,2,false"
+        );
+        assert_eq!(lines.len(), 4);
+        assert!(text.ends_with('\n'));
+    }
+}

@@ -1,0 +1,202 @@
+//! The standing of a running search, as the periodic `status` log line shows it (on `cursus run`
+//! off a terminal, and on the coordinator): evaluations, budget spent and left, the rate of spend,
+//! the estimated time to the budget's end, and the best curriculum and score so far.
+//!
+//! The rate is the budget spent per second of wall time since the run started (cached nodes count
+//! as spent at once, so a warm start runs ahead of the rate of training). The ETA is the budget
+//! left at that rate; an unlimited budget, or nothing spent yet, has none.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use cursus_common::task_set::TaskSet;
+use tracing::info;
+
+use crate::driver::{names, Progress};
+
+/// What the search has done so far.
+#[derive(Debug, Clone)]
+pub struct RunStatus {
+    started: Instant,
+    budget: Option<u64>,
+    evaluations: usize,
+    spent: u64,
+    best: Option<(String, f64)>,
+}
+
+/// One reading of a [`RunStatus`], with the derived rate and ETA.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusReading {
+    /// Evaluations committed.
+    pub evaluations: usize,
+    /// Budget spent (cumulative cost of the committed nodes).
+    pub spent: u64,
+    /// Budget left; `None` when unlimited.
+    pub budget_left: Option<u64>,
+    /// Seconds since the run started.
+    pub elapsed_seconds: f64,
+    /// Budget units spent per second.
+    pub rate: f64,
+    /// Seconds until the budget is spent at `rate`; `None` when unlimited or nothing is spent yet.
+    pub eta_seconds: Option<f64>,
+    /// The best curriculum so far as a JSON list of task names ([`names`]).
+    pub best_curriculum: Option<String>,
+    /// Its score.
+    pub best_score: Option<f64>,
+}
+
+impl RunStatus {
+    /// A run with `budget` (`None` = unlimited) starting now.
+    pub fn new(budget: Option<u64>) -> Self {
+        Self::started_at(budget, Instant::now())
+    }
+
+    /// A run with `budget` that started at `started`.
+    pub fn started_at(budget: Option<u64>, started: Instant) -> Self {
+        Self {
+            started,
+            budget,
+            evaluations: 0,
+            spent: 0,
+            best: None,
+        }
+    }
+
+    /// Takes in one commit.
+    pub fn record(&mut self, progress: &Progress<'_>, task_set: &TaskSet) {
+        self.evaluations = progress.evaluations;
+        self.spent = progress.node.cumulative_cost;
+        let best_changed = self
+            .best
+            .as_ref()
+            .is_none_or(|(_, score)| *score != progress.best_score);
+        if best_changed {
+            self.best = Some((names(task_set, progress.best_node), progress.best_score));
+        }
+    }
+
+    /// The standing at `now`.
+    pub fn reading(&self, now: Instant) -> StatusReading {
+        let elapsed_seconds = now.saturating_duration_since(self.started).as_secs_f64();
+        let rate = if elapsed_seconds > 0.0 {
+            self.spent as f64 / elapsed_seconds
+        } else {
+            0.0
+        };
+        let budget_left = self.budget.map(|budget| budget.saturating_sub(self.spent));
+        let eta_seconds = budget_left
+            .filter(|_| rate > 0.0)
+            .map(|left| left as f64 / rate);
+        StatusReading {
+            evaluations: self.evaluations,
+            spent: self.spent,
+            budget_left,
+            elapsed_seconds,
+            rate,
+            eta_seconds,
+            best_curriculum: self.best.as_ref().map(|(names, _)| names.clone()),
+            best_score: self.best.as_ref().map(|(_, score)| *score),
+        }
+    }
+}
+
+/// Logs the `status` line of a local run (`cursus run`).
+pub fn log_status(run_id: &str, unit: &str, reading: &StatusReading) {
+    info!(
+        run = %run_id,
+        evaluations = reading.evaluations,
+        spent = reading.spent,
+        budget_left = reading.budget_left,
+        unit,
+        rate = reading.rate,
+        eta_seconds = reading.eta_seconds,
+        best_curriculum = reading.best_curriculum.as_deref(),
+        best_score = reading.best_score,
+        "status"
+    );
+}
+
+/// Calls `report` with a reading of `status` every `interval` (the first one interval after the
+/// start), until the task is aborted.
+pub async fn report_every(
+    interval: Duration,
+    status: Arc<Mutex<RunStatus>>,
+    mut report: impl FnMut(&StatusReading),
+) {
+    let mut ticker = tokio::time::interval(interval);
+    ticker.tick().await;
+    loop {
+        ticker.tick().await;
+        let reading = status.lock().expect("status lock").reading(Instant::now());
+        report(&reading);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::driver::CommittedNode;
+    use crate::node_record::NodeResult;
+    use cursus_common::curriculum::Curriculum;
+    use cursus_common::settings::DomainKind;
+
+    fn commit(cumulative_cost: u64) -> CommittedNode {
+        CommittedNode {
+            node: Curriculum::root(),
+            result: NodeResult {
+                score: 1.0,
+                policy_change: 0.0,
+                source_steps: 0,
+                source_episodes: 0,
+                target_steps: 0,
+                target_episodes: 0,
+                capped_configurations: 0,
+            },
+            cost: cumulative_cost,
+            cumulative_cost,
+            from_cache: false,
+        }
+    }
+
+    #[test]
+    fn rate_and_eta_follow_from_the_spend_and_the_budget() {
+        let task_set = TaskSet::shipped(DomainKind::Synthetic);
+        let started = Instant::now();
+        let mut status = RunStatus::started_at(Some(1_000), started);
+        let before = status.reading(started);
+        assert_eq!(before.eta_seconds, None, "nothing spent: no rate, no ETA");
+        assert_eq!(before.best_curriculum, None);
+        let best = Curriculum::root().child(1).unwrap();
+        status.record(
+            &Progress {
+                node: &commit(250),
+                evaluations: 3,
+                budget: Some(1_000),
+                best_score: 2.5,
+                best_node: &best,
+            },
+            &task_set,
+        );
+        // 250 spent in 5 s: 50 per second; the 750 left take 15 s.
+        let reading = status.reading(started + Duration::from_secs(5));
+        assert_eq!(reading.evaluations, 3);
+        assert_eq!(reading.budget_left, Some(750));
+        assert!((reading.rate - 50.0).abs() < 1e-9, "{reading:?}");
+        assert!((reading.eta_seconds.unwrap() - 15.0).abs() < 1e-9);
+        assert_eq!(reading.best_curriculum.as_deref(), Some("[\"b\"]"));
+        assert_eq!(reading.best_score, Some(2.5));
+        let mut unlimited = RunStatus::started_at(None, started);
+        unlimited.record(
+            &Progress {
+                node: &commit(250),
+                evaluations: 1,
+                budget: None,
+                best_score: 2.5,
+                best_node: &best,
+            },
+            &task_set,
+        );
+        let reading = unlimited.reading(started + Duration::from_secs(5));
+        assert_eq!((reading.budget_left, reading.eta_seconds), (None, None));
+    }
+}

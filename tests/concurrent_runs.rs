@@ -1,0 +1,105 @@
+//! Two `cursus run` processes started side by side on one cache directory (a seed or problem
+//! sweep): sled lets one process hold the cache at a time, so with `--cache-wait` the second one
+//! waits its turn, says so in one log line, and both end with exactly the results each gets alone
+//! (the golden results files of `tests/data/golden/`).
+
+use std::io::BufRead;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use serde_json::Value;
+
+/// The fields of a results file that are part of the search (as in `tests/golden_results.rs`).
+fn search_part(text: &str) -> Value {
+    let mut results: Value = serde_json::from_str(text).expect("a results file is JSON");
+    let top = results.as_object_mut().unwrap();
+    for field in ["cursus_version", "trained", "cache_hits"] {
+        top.remove(field);
+    }
+    for evaluation in top["evaluations"].as_array_mut().unwrap() {
+        evaluation.as_object_mut().unwrap().remove("from_cache");
+    }
+    results
+}
+
+fn golden(name: &str) -> Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/golden")
+        .join(name);
+    search_part(&std::fs::read_to_string(path).unwrap())
+}
+
+fn start(directory: &Path, arguments: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_cursus"))
+        .arg("run")
+        .args(arguments)
+        .args(["--cache-dir", "shared-cache", "--cache-wait", "300"])
+        .current_dir(directory)
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cursus starts")
+}
+
+#[test]
+fn two_runs_on_one_cache_take_turns_and_both_get_their_results() {
+    let dir = tempfile::tempdir().unwrap();
+    // The default Block Dude run on one thread takes seconds; the second run starts once the
+    // first has committed a node, so holds the cache.
+    let mut first = start(dir.path(), &["--workers", "1", "--output", "first.json"]);
+    let first_log = first.stderr.take().unwrap();
+    let (lines, received) = mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut log = String::new();
+        for line in std::io::BufReader::new(first_log).lines() {
+            let line = line.unwrap();
+            if line.contains("node committed") {
+                let _ = lines.send(());
+            }
+            log.push_str(&line);
+            log.push('\n');
+        }
+        log
+    });
+    received
+        .recv_timeout(Duration::from_secs(60))
+        .expect("the first run commits a node");
+    let second = start(
+        dir.path(),
+        &[
+            "--domain",
+            "keycorridor",
+            "--sources",
+            "S3R1,S3R2",
+            "--max-length",
+            "2",
+            "--budget",
+            "unlimited",
+            "--output",
+            "second.json",
+        ],
+    );
+    let first_status = first.wait().unwrap();
+    let first_log = reader.join().unwrap();
+    let second = second.wait_with_output().unwrap();
+    let second_log = String::from_utf8_lossy(&second.stderr);
+    assert!(first_status.success(), "{first_log}");
+    assert!(second.status.success(), "{second_log}");
+    // The second run waited for the first (seconds more of Block Dude), and said so once.
+    assert_eq!(
+        second_log
+            .matches("policy cache in use by another process: waiting")
+            .count(),
+        1,
+        "{second_log}"
+    );
+    let read = |name: &str| search_part(&std::fs::read_to_string(dir.path().join(name)).unwrap());
+    assert_eq!(read("first.json"), golden("blockdude-default.json"));
+    assert_eq!(
+        read("second.json"),
+        golden("keycorridor-sources-S3R1-S3R2-L2.json")
+    );
+}
