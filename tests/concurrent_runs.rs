@@ -18,6 +18,10 @@ fn search_part(text: &str) -> Value {
     for field in ["cursus_version", "trained", "cache_hits"] {
         top.remove(field);
     }
+    // The golden files were recorded while results still held the worker count.
+    if let Some(settings) = top.get_mut("settings").and_then(Value::as_object_mut) {
+        settings.remove("workers");
+    }
     for evaluation in top["evaluations"].as_array_mut().unwrap() {
         evaluation.as_object_mut().unwrap().remove("from_cache");
     }

@@ -197,9 +197,10 @@ fn in_json_mode_an_error_is_a_json_object_too() {
 
 #[test]
 fn verbose_and_quiet_set_the_level_and_rust_log_wins() {
-    let dir = tempfile::tempdir().unwrap();
     let run = ["run", "--domain", "synthetic", "--budget", "50k"];
+    // A fresh directory each time, so that every run trains (and logs `batch evaluated`).
     let stderr = |global: &[&str], rust_log: Option<&str>| {
+        let dir = tempfile::tempdir().unwrap();
         let arguments: Vec<&str> = global.iter().chain(&run).copied().collect();
         let output = cursus(&arguments, dir.path(), rust_log);
         assert!(output.status.success(), "{}", text(&output.stderr));
@@ -217,6 +218,7 @@ fn verbose_and_quiet_set_the_level_and_rust_log_wins() {
     );
     let overridden = stderr(&["--verbose"], Some("warn"));
     assert!(!overridden.contains("batch evaluated") && !overridden.contains("node committed"));
+    let dir = tempfile::tempdir().unwrap();
     let output = cursus(&["--verbose", "--quiet", "run"], dir.path(), None);
     assert_eq!(output.status.code(), Some(2), "the two flags conflict");
 }
@@ -253,9 +255,15 @@ fn the_evaluations_csv_and_the_trace_figure_sit_beside_the_results() {
         assert_eq!(row[0], evaluation["index"].to_string());
         assert_eq!(row[1], curriculum.join(" "));
         assert_eq!(row[2], curriculum.len().to_string());
-        let number = |index: usize| row[index].parse::<f64>().unwrap();
-        assert_eq!(number(3), evaluation["score"].as_f64().unwrap());
-        assert_eq!(number(4), evaluation["policy_change"].as_f64().unwrap());
+        // serde_json's default float parser may land one ULP away from the written value.
+        let same = |index: usize, field: &str| {
+            let csv = row[index].parse::<f64>().unwrap();
+            let json = evaluation[field].as_f64().unwrap();
+            let ulps = (csv - json).abs() / (f64::EPSILON * json.abs().max(1.0));
+            assert!(ulps <= 2.0, "{field}: {csv} in the CSV, {json} in the JSON");
+        };
+        same(3, "score");
+        same(4, "policy_change");
         for (index, field) in [
             (5, "source_steps"),
             (6, "source_episodes"),
@@ -267,10 +275,7 @@ fn the_evaluations_csv_and_the_trace_figure_sit_beside_the_results() {
         ] {
             assert_eq!(row[index], evaluation[field].to_string(), "{field}");
         }
-        assert_eq!(
-            number(12),
-            evaluation["best_score_so_far"].as_f64().unwrap()
-        );
+        same(12, "best_score_so_far");
         assert_eq!(row[13], evaluation["from_cache"].to_string());
     }
     let svg = std::fs::read_to_string(dir.path().join("out/run.trace.svg")).unwrap();
