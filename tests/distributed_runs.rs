@@ -47,9 +47,15 @@ fn two_workers_give_the_local_result() {
         stdout.contains("best curriculum:") && stdout.contains("spent:"),
         "{stdout}"
     );
-    assert!(log
-        .iter()
-        .any(|line| line.contains("status") && line.contains("workers_alive=")));
+    // The periodic status line: cluster counts, rate and ETA, best so far (once a node is in).
+    assert!(log.iter().any(|line| line.contains("status")
+        && line.contains("workers_alive=")
+        && line.contains("rate=")
+        && line.contains("eta_seconds=")
+        && line.contains("best_curriculum=")));
+    assert!(log.iter().any(|line| line.contains("run finished")
+        && line.contains("best_curriculum=")
+        && line.contains("best_score=")));
     for worker in [a, b] {
         let name = worker.name.clone();
         let (status, _, log) = worker.wait_exit(Duration::from_secs(10));
