@@ -1,7 +1,7 @@
 //! Two `cursus run` processes started side by side on one cache directory (a seed or problem
 //! sweep): sled lets one process hold the cache at a time, so with `--cache-wait` the second one
-//! waits its turn, says so in one log line, and both end with exactly the results each gets alone
-//! (the golden results files of `tests/data/golden/`).
+//! waits its turn, and both end with exactly the results each gets alone (the golden results
+//! files of `tests/data/golden/`).
 
 use std::io::BufRead;
 use std::path::Path;
@@ -33,6 +33,15 @@ fn golden(name: &str) -> Value {
         .join("tests/data/golden")
         .join(name);
     search_part(&std::fs::read_to_string(path).unwrap())
+}
+
+/// The timestamp (RFC 3339, so ordered as text) of the first text log line holding `message`.
+fn timestamp<'a>(log: &'a str, message: &str) -> &'a str {
+    let line = log
+        .lines()
+        .find(|line| line.contains(message))
+        .unwrap_or_else(|| panic!("no `{message}` line in\n{log}"));
+    line.split_whitespace().next().expect("a timestamp")
 }
 
 fn start(directory: &Path, arguments: &[&str]) -> std::process::Child {
@@ -92,13 +101,16 @@ fn two_runs_on_one_cache_take_turns_and_both_get_their_results() {
     let second_log = String::from_utf8_lossy(&second.stderr);
     assert!(first_status.success(), "{first_log}");
     assert!(second.status.success(), "{second_log}");
-    // The second run waited for the first (seconds more of Block Dude), and said so once.
-    assert_eq!(
-        second_log
-            .matches("policy cache in use by another process: waiting")
-            .count(),
-        1,
-        "{second_log}"
+    // They ran side by side: the second started before the first finished, and searched only
+    // once the first had let go of the cache (after its `run finished` line). A wait longer than
+    // a second is also logged (`policy cache in use by another process: waiting`).
+    let second_started = timestamp(&second_log, "run started");
+    let first_finished = timestamp(&first_log, "run finished");
+    let second_searched = timestamp(&second_log, "node committed");
+    assert!(second_started < first_finished, "{first_log}\n{second_log}");
+    assert!(
+        first_finished <= second_searched,
+        "{first_log}\n{second_log}"
     );
     let read = |name: &str| search_part(&std::fs::read_to_string(dir.path().join(name)).unwrap());
     assert_eq!(read("first.json"), golden("blockdude-default.json"));
