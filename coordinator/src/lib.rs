@@ -9,7 +9,9 @@
 //! - [`local_evaluator`]: evaluations on local threads.
 //! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
 //! - [`run_config`]: flags + file → one validated run configuration.
-//! - [`results`]: the JSON results file.
+//! - [`results`]: the JSON results file, and beside it the evaluations as CSV ([`evaluations_csv`])
+//!   and the anytime trace as SVG ([`trace_figure`]).
+//! - [`run_status`]: the periodic `status` line (spend, rate, ETA, best so far).
 //! - [`run`]: `cursus run`, the main job.
 //! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
 //!
@@ -18,6 +20,7 @@
 
 pub mod cache;
 pub mod driver;
+pub mod evaluations_csv;
 pub mod evaluator;
 pub mod grpc;
 pub mod local_evaluator;
@@ -25,4 +28,6 @@ pub mod node_record;
 pub mod results;
 pub mod run;
 pub mod run_config;
+pub mod run_status;
 pub mod search;
+pub mod trace_figure;
