@@ -1,5 +1,5 @@
 //! `cursus`: the command-line entry point. Thin by design: parse flags, set up logging, call the
-//! library (`cursus-coordinator`, `cursus-worker`, `cursus-common`) and print what it returns.
+//! libraries (`cursus-coordinator`, `cursus-worker`, `cursus-lab`, `cursus-common`) and print what it returns.
 
 // The binary is where results are printed (the workspace lints deny printing elsewhere).
 #![allow(clippy::print_stdout, clippy::print_stderr)]
@@ -9,6 +9,7 @@
 mod bench_command;
 mod coordinator_command;
 mod experiment_command;
+mod json_log;
 mod logging;
 mod run_command;
 mod runtime;

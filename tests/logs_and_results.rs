@@ -43,12 +43,18 @@ fn with_message<'a>(lines: &'a [Value], message: &str) -> Vec<&'a Value> {
         .collect()
 }
 
-/// A field holding a curriculum as JSON text (`["4","pit_min"]`), read back as a list of names.
+/// A field holding a curriculum: a JSON list of task names (`["4","pit_min"]`).
 fn names(field: &Value) -> Vec<String> {
-    let text = field
-        .as_str()
-        .unwrap_or_else(|| panic!("not text: {field}"));
-    serde_json::from_str(text).unwrap_or_else(|_| panic!("not a JSON list: {text}"))
+    field
+        .as_array()
+        .unwrap_or_else(|| panic!("not a list: {field}"))
+        .iter()
+        .map(|name| {
+            name.as_str()
+                .unwrap_or_else(|| panic!("not a name: {name}"))
+                .to_string()
+        })
+        .collect()
 }
 
 #[test]
@@ -93,6 +99,11 @@ fn json_mode_writes_only_json_objects_with_typed_fields_and_a_status_line() {
     assert_eq!(started.len(), 1);
     assert_eq!(started[0]["budget"], 300_000, "{}", started[0]);
     assert_eq!(started[0]["seed"], 1);
+    assert!(
+        started[0]["settings"]["target_episodes"].is_u64(),
+        "the settings are an object: {}",
+        started[0]
+    );
     let committed = with_message(&logs, "node committed");
     assert_eq!(
         committed.len(),
