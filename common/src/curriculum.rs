@@ -107,6 +107,13 @@ impl fmt::Display for Curriculum {
     }
 }
 
+/// How logs name a curriculum, on the coordinator and the workers alike: its task names as a JSON
+/// list, `["4","pit_min"]` (the root is `[]`). The JSON log format writes it as a list.
+pub fn label<S: AsRef<str>>(task_names: &[S]) -> String {
+    let names: Vec<&str> = task_names.iter().map(AsRef::as_ref).collect();
+    serde_json::to_string(&names).expect("a list of strings")
+}
+
 /// Number of nodes of the tree over `source_count` sources with curricula up to `max_length`:
 /// Σ_{k=0..L} n!/(n−k)!.
 pub fn tree_size(source_count: usize, max_length: usize) -> usize {
@@ -124,6 +131,13 @@ pub fn tree_size(source_count: usize, max_length: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_label_is_the_json_list_of_the_names() {
+        assert_eq!(label::<&str>(&[]), "[]");
+        assert_eq!(label(&["4", "pit_min"]), r#"["4","pit_min"]"#);
+        assert_eq!(label(&[String::from("a\"b")]), r#"["a\"b"]"#);
+    }
 
     #[test]
     fn tree_sizes_match_design() {

@@ -270,6 +270,12 @@ impl TaskSet {
             .map(|i| i as TaskIndex)
     }
 
+    /// How logs name `curriculum`: its task names as a JSON list, `["4","pit_min"]`
+    /// ([`crate::curriculum::label`], which the worker uses on the names it receives).
+    pub fn label(&self, curriculum: &Curriculum) -> String {
+        crate::curriculum::label(&self.names_of(curriculum))
+    }
+
     /// The task names of a curriculum, in training order.
     pub fn names_of(&self, curriculum: &Curriculum) -> Vec<String> {
         curriculum

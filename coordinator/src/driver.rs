@@ -174,7 +174,7 @@ pub async fn run_search<E: Evaluator>(
             let cumulative_cost = spec.unit.add(outcome.spent(), cost)?;
             if cumulative_cost > budget {
                 outcome.budget_exhausted = true;
-                info!(run = context.run_id, node = %names(context.task_set, node), cost, budget, spent = outcome.spent(), "budget spent: node left out");
+                info!(run = context.run_id, node = %context.task_set.label(node), cost, budget, spent = outcome.spent(), "budget spent: node left out");
                 break 'search;
             }
             search.commit(
@@ -191,7 +191,7 @@ pub async fn run_search<E: Evaluator>(
             let best_node = point.best_node.clone();
             info!(
                 run = context.run_id,
-                node = %names(context.task_set, node),
+                node = %context.task_set.label(node),
                 score = record.result.score,
                 cost,
                 spent = cumulative_cost,
@@ -253,7 +253,7 @@ pub async fn resolve_batch<E: Evaluator>(
             }
             Lookup::Miss => {}
             Lookup::Invalid(reason) => {
-                warn!(run = context.run_id, node = %names(context.task_set, node), %reason, "invalid cache entry: recomputing")
+                warn!(run = context.run_id, node = %context.task_set.label(node), %reason, "invalid cache entry: recomputing")
             }
         }
         found.push(None);
@@ -320,12 +320,6 @@ fn parent_policy<E>(
         Lookup::Hit(record) => Ok(record.policy),
         _ => Err(DriverError::ParentMissing(node.clone())),
     }
-}
-
-/// `["4","pit_min"]`: a curriculum by task names as a JSON list, for logs (one text field in
-/// both log formats, which `jq '.node | fromjson'` turns into a list).
-pub fn names(task_set: &TaskSet, node: &Curriculum) -> String {
-    serde_json::to_string(&task_set.names_of(node)).expect("a list of strings")
 }
 
 /// Serialises a value by its `Display` form (for `#[serde(serialize_with)]`; generators are named

@@ -10,9 +10,7 @@ use sha2::{Digest, Sha256};
 use tracing::info;
 
 use crate::cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
-use crate::driver::{
-    names, run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec,
-};
+use crate::driver::{run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec};
 use crate::evaluations_csv::evaluations_csv;
 use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
@@ -171,7 +169,7 @@ async fn run_with_evaluator_waiting<E: Evaluator>(
     let figure = trace_figure(&title, config.unit.name(), &file.evaluations)?;
     write_atomically(&figure_path, figure.as_bytes()).map_err(write_error(&figure_path))?;
     let best = outcome.trace.best_within(u64::MAX);
-    let best_curriculum = best.map(|point| names(task_set, &point.best_node));
+    let best_curriculum = best.map(|point| task_set.label(&point.best_node));
     info!(
         run = %run_id,
         evaluations = outcome.committed.len(),

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use cursus_common::task_set::TaskSet;
 use tracing::info;
 
-use crate::driver::{names, Progress};
+use crate::driver::Progress;
 
 /// What the search has done so far.
 #[derive(Debug, Clone)]
@@ -71,7 +71,7 @@ impl RunStatus {
             .as_ref()
             .is_none_or(|(_, score)| *score != progress.best_score);
         if best_changed {
-            self.best = Some((names(task_set, progress.best_node), progress.best_score));
+            self.best = Some((task_set.label(progress.best_node), progress.best_score));
         }
     }
 

@@ -525,7 +525,7 @@ async fn prepare(
         evaluation.parent_policy_bytes,
     )
     .await?;
-    let label = format!("[{}]", evaluation.curriculum.join(","));
+    let label = cursus_common::curriculum::label(&evaluation.curriculum);
     Ok(PreparedJob {
         task_set,
         settings,

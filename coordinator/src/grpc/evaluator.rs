@@ -53,7 +53,7 @@ impl GrpcEvaluator {
     }
 
     fn label(&self, job: &EvaluationJob) -> String {
-        node_label(&self.task_set, &job.node)
+        self.task_set.label(&job.node)
     }
 
     /// Declares silent workers dead (logging each) and returns how many are alive.
@@ -64,11 +64,6 @@ impl GrpcEvaluator {
         }
         self.cluster.with(|state| state.counts().workers_alive)
     }
-}
-
-/// A node as the driver's log lines name it: `[a,b]` (`[]` for the root).
-pub fn node_label(task_set: &TaskSet, node: &cursus_common::curriculum::Curriculum) -> String {
-    crate::driver::names(task_set, node)
 }
 
 impl Evaluator for GrpcEvaluator {
