@@ -25,7 +25,8 @@ impl AStar {
     ) -> Option<Vec<Curriculum>> {
         loop {
             let best = heuristic.best(tree, tree.expandable())?.clone();
-            let batch = tree.expand(&best, heuristic);
+            let children = tree.expand(&best);
+            let batch = heuristic.rank(tree, children);
             if !batch.is_empty() {
                 return Some(batch);
             }

@@ -43,7 +43,8 @@ impl BeamSearch {
     ) -> Option<Vec<Curriculum>> {
         loop {
             if let Some(node) = self.beam.pop_front() {
-                let batch = tree.expand(&node, heuristic);
+                let children = tree.expand(&node);
+                let batch = heuristic.rank(tree, children);
                 if !batch.is_empty() {
                     return Some(batch);
                 }

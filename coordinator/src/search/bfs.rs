@@ -33,7 +33,8 @@ impl BreadthFirstSearch {
                 continue;
             };
             let best = best.clone();
-            let batch = tree.expand(&best, heuristic);
+            let children = tree.expand(&best);
+            let batch = heuristic.rank(tree, children);
             if !batch.is_empty() {
                 return Some(batch);
             }

@@ -21,25 +21,16 @@
 //! estimate (it has no last task), and every traversal ranks it only alone (the first expansion), so
 //! these choices never decide an order.
 //!
-//! H is kept as incremental aggregates, updated once per evaluation ([`HistoryStatistics::record`]):
-//! per task t, the sum and count of scores of nodes containing t (for U); per (last task, depth), the
-//! sums of the three measured values and their count (for the estimates). A value is then O(L).
+//! H itself (the measured values and the aggregates the estimates and U are read from) lives in
+//! [`super::history`].
 
 use std::cmp::Ordering;
 use std::fmt;
 
-use cursus_common::curriculum::{Curriculum, TaskIndex};
+use cursus_common::curriculum::Curriculum;
 
+use super::history::Measure;
 use super::tree::SearchTree;
-
-/// What the heuristics need from one node evaluation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NodeValue {
-    /// The node score of design.md §3 (mean summed return over the target training set; higher is better).
-    pub score: f64,
-    /// Fraction of states visited while training the node whose greedy action changed (ignored for the root).
-    pub policy_change: f64,
-}
 
 /// The five heuristics of design.md §4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -72,14 +63,26 @@ impl HeuristicKind {
         }
     }
 
+    /// The measure behind a measured heuristic (Regret, RegretChange, PolicyChange); `None` for
+    /// the two utilities, which are computed from H directly.
+    pub fn measure(self) -> Option<Measure> {
+        match self {
+            HeuristicKind::Regret => Some(Measure::Regret),
+            HeuristicKind::RegretChange => Some(Measure::RegretChange),
+            HeuristicKind::PolicyChange => Some(Measure::PolicyChange),
+            HeuristicKind::SourceTaskUtility | HeuristicKind::CurriculumUtility => None,
+        }
+    }
+
     /// The value of `node` from the current history of `tree`.
     pub fn value(self, tree: &SearchTree, node: &Curriculum) -> f64 {
         let statistics = tree.statistics();
         match self {
             HeuristicKind::Regret | HeuristicKind::RegretChange | HeuristicKind::PolicyChange => {
+                let measure = self.measure().expect("a measured heuristic");
                 match tree.measured(node) {
-                    Some(measured) => measured.of(self),
-                    None => statistics.estimate(self, node),
+                    Some(measured) => measured.of(measure),
+                    None => statistics.estimate(measure, node),
                 }
             }
             HeuristicKind::SourceTaskUtility => match node.last() {
@@ -146,137 +149,11 @@ fn ranking_order(value_a: f64, a: &Curriculum, value_b: f64, b: &Curriculum) -> 
         .then_with(|| a.tasks().cmp(b.tasks()))
 }
 
-/// The three measured heuristic values of one evaluated node, fixed at its evaluation (its parent
-/// is always evaluated before it).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeasuredValues {
-    pub regret: f64,
-    pub regret_change: f64,
-    pub policy_change: f64,
-}
-
-impl MeasuredValues {
-    /// The measured values of `node` evaluated to `value`; `parent_score` is `None` for the root.
-    pub fn of_evaluation(value: NodeValue, parent_score: Option<f64>) -> Self {
-        match parent_score {
-            None => MeasuredValues {
-                regret: value.score,
-                regret_change: 0.0,
-                policy_change: 0.0,
-            },
-            Some(parent_score) => MeasuredValues {
-                regret: value.score,
-                regret_change: (value.score - parent_score) / parent_score.abs().max(1.0),
-                policy_change: value.policy_change,
-            },
-        }
-    }
-
-    /// The value for a measured heuristic (Regret, RegretChange or PolicyChange).
-    fn of(&self, heuristic: HeuristicKind) -> f64 {
-        match heuristic {
-            HeuristicKind::Regret => self.regret,
-            HeuristicKind::RegretChange => self.regret_change,
-            HeuristicKind::PolicyChange => self.policy_change,
-            HeuristicKind::SourceTaskUtility | HeuristicKind::CurriculumUtility => {
-                unreachable!("{heuristic} is not a measured heuristic")
-            }
-        }
-    }
-}
-
-/// A running sum and count.
-#[derive(Debug, Clone, Copy, Default)]
-struct Total {
-    sum: f64,
-    count: u32,
-}
-
-impl Total {
-    fn add(&mut self, value: f64) {
-        self.sum += value;
-        self.count += 1;
-    }
-
-    fn mean(&self) -> Option<f64> {
-        (self.count > 0).then(|| self.sum / self.count as f64)
-    }
-}
-
-/// Sums of the measured values of the evaluated nodes with one (last task, depth).
-#[derive(Debug, Clone, Copy, Default)]
-struct MeasuredTotals {
-    regret: Total,
-    regret_change: Total,
-    policy_change: Total,
-}
-
-/// The history H, reduced to what the heuristics read.
-#[derive(Debug, Clone)]
-pub struct HistoryStatistics {
-    /// Indexed by task t: scores of the evaluated nodes whose curriculum contains t.
-    scores_containing_task: Vec<Total>,
-    /// Indexed by [last task m][depth − 1]: measured values of the evaluated nodes ending in m.
-    measured_by_last_task_and_depth: Vec<Vec<MeasuredTotals>>,
-}
-
-impl HistoryStatistics {
-    pub fn new(source_count: usize, max_length: usize) -> Self {
-        HistoryStatistics {
-            scores_containing_task: vec![Total::default(); source_count],
-            measured_by_last_task_and_depth: vec![
-                vec![MeasuredTotals::default(); max_length];
-                source_count
-            ],
-        }
-    }
-
-    /// Adds one evaluated node to H.
-    pub fn record(&mut self, node: &Curriculum, score: f64, measured: MeasuredValues) {
-        for &task in node.tasks() {
-            self.scores_containing_task[task as usize].add(score);
-        }
-        let Some(last_task) = node.last() else {
-            return;
-        };
-        let totals = &mut self.measured_by_last_task_and_depth[last_task as usize][node.len() - 1];
-        totals.regret.add(measured.regret);
-        totals.regret_change.add(measured.regret_change);
-        totals.policy_change.add(measured.policy_change);
-    }
-
-    /// U(t): the mean score of the evaluated nodes containing `task`; `None` if there is none.
-    pub fn task_utility(&self, task: TaskIndex) -> Option<f64> {
-        self.scores_containing_task[task as usize].mean()
-    }
-
-    /// The estimate of a measured heuristic for an unevaluated `node`: the mean over the shallowest
-    /// evaluated nodes with the same last task; +∞ if there is none.
-    fn estimate(&self, heuristic: HeuristicKind, node: &Curriculum) -> f64 {
-        let Some(last_task) = node.last() else {
-            return f64::INFINITY;
-        };
-        let shallowest = self.measured_by_last_task_and_depth[last_task as usize]
-            .iter()
-            .find(|totals| totals.regret.count > 0);
-        let Some(totals) = shallowest else {
-            return f64::INFINITY;
-        };
-        let total = match heuristic {
-            HeuristicKind::Regret => totals.regret,
-            HeuristicKind::RegretChange => totals.regret_change,
-            HeuristicKind::PolicyChange => totals.policy_change,
-            HeuristicKind::SourceTaskUtility | HeuristicKind::CurriculumUtility => {
-                unreachable!("{heuristic} has no estimate: it is computed from H directly")
-            }
-        };
-        total.mean().expect("the shallowest depth has a node")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::search::history::NodeValue;
+    use cursus_common::curriculum::TaskIndex;
 
     fn node(tasks: &[TaskIndex]) -> Curriculum {
         Curriculum::from_tasks(tasks.to_vec()).unwrap()

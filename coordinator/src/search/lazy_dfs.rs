@@ -32,7 +32,8 @@ impl LazyDepthFirstSearch {
         loop {
             let top = self.stack.last()?.clone();
             if tree.is_expandable(&top) {
-                let batch = tree.expand(&top, heuristic);
+                let children = tree.expand(&top);
+                let batch = heuristic.rank(tree, children);
                 if !batch.is_empty() {
                     return Some(batch);
                 }

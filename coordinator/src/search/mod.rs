@@ -4,6 +4,8 @@
 //!
 //! Layout:
 //! - [`tree`]: which nodes are evaluated (the history H) and expanded; the invariant checks.
+//! - [`history`]: the history H — each evaluated node's measured values, and the aggregates the
+//!   estimates and utilities are read from.
 //! - [`heuristic`]: the five heuristics, the estimate for unevaluated nodes, the ranking.
 //! - [`generator`]: generator = heuristic × traversal, and the 25 names.
 //! - `traversal`: the five traversals behind one interface, one file each — `dfs` (Algorithm 3),
@@ -26,6 +28,7 @@ mod bfs;
 mod dfs;
 pub mod generator;
 pub mod heuristic;
+pub mod history;
 mod lazy_dfs;
 pub mod trace;
 mod traversal;
@@ -39,7 +42,8 @@ mod test_table;
 use cursus_common::curriculum::Curriculum;
 
 pub use generator::{Generator, GeneratorNameError, TraversalKind};
-pub use heuristic::{HeuristicKind, NodeValue};
+pub use heuristic::HeuristicKind;
+pub use history::NodeValue;
 pub use trace::{AnytimeTrace, TracePoint};
 
 use traversal::Traversal;

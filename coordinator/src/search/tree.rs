@@ -4,7 +4,8 @@
 //! - Node = curriculum; root = the empty curriculum; a child appends one source task not already in
 //!   the node. Nodes at depth L have no children here (they are never expanded).
 //! - "Expand n" = evaluate all of n's unevaluated children, in the ranking made once at the start of
-//!   the expansion: [`SearchTree::expand`] marks n expanded and returns that ranking.
+//!   the expansion: [`SearchTree::expand`] marks n expanded and returns those children; the
+//!   traversal ranks them (`HeuristicKind::rank`) before they are evaluated.
 //!
 //! Invariants (checked with `assert!`): a node is evaluated at most once, only after its parent, at
 //! depth ≤ L, over tasks < the source count, with no repeated task; a node is expanded at most once,
@@ -15,7 +16,7 @@ use std::collections::BTreeSet;
 use cursus_common::curriculum::Curriculum;
 use rustc_hash::FxHashMap;
 
-use super::heuristic::{HeuristicKind, HistoryStatistics, MeasuredValues, NodeValue};
+use super::history::{HistoryStatistics, MeasuredValues, NodeValue};
 
 /// What is known about one evaluated node.
 #[derive(Debug, Clone)]
@@ -97,8 +98,9 @@ impl SearchTree {
         self.evaluated.insert(node, evaluated);
     }
 
-    /// Marks the evaluated `node` expanded and returns its unevaluated children, best-ranked first.
-    pub fn expand(&mut self, node: &Curriculum, heuristic: HeuristicKind) -> Vec<Curriculum> {
+    /// Marks the evaluated `node` expanded and returns its unevaluated children, in task-index
+    /// order (the traversal ranks them).
+    pub fn expand(&mut self, node: &Curriculum) -> Vec<Curriculum> {
         assert!(
             node.len() < self.max_length,
             "node {node} at depth L is never expanded"
@@ -109,8 +111,7 @@ impl SearchTree {
         assert!(!evaluated.expanded, "node {node} is expanded twice");
         evaluated.expanded = true;
         self.unexpanded_by_depth[node.len()].remove(node);
-        let children: Vec<Curriculum> = self.unevaluated_children(node).collect();
-        heuristic.rank(self, children)
+        self.unevaluated_children(node).collect()
     }
 
     /// The children of `node` in task-index order; none at depth ≥ L.
@@ -198,7 +199,7 @@ mod tests {
         let mut tree = SearchTree::new(3, 2);
         tree.record_evaluation(Curriculum::root(), VALUE);
         assert!(tree.is_expandable(&Curriculum::root()));
-        let children = tree.expand(&Curriculum::root(), HeuristicKind::Regret);
+        let children = tree.expand(&Curriculum::root());
         assert_eq!(children, vec![node(&[0]), node(&[1]), node(&[2])]);
         assert!(!tree.is_expandable(&Curriculum::root()));
         tree.record_evaluation(node(&[1]), VALUE);
@@ -255,7 +256,7 @@ mod tests {
     fn a_node_is_expanded_once() {
         let mut tree = SearchTree::new(3, 2);
         tree.record_evaluation(Curriculum::root(), VALUE);
-        tree.expand(&Curriculum::root(), HeuristicKind::Regret);
-        tree.expand(&Curriculum::root(), HeuristicKind::Regret);
+        tree.expand(&Curriculum::root());
+        tree.expand(&Curriculum::root());
     }
 }
