@@ -6,6 +6,7 @@
 //! - [`env`](mod@env): the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
 //! - [`tasks`]: task files (parsing with located errors) and the breadth-first solver.
 //! - [`agent`]: tile coding, SARSA(λ), Q-learning and the policy codec.
+//! - [`config_file`]: the versioned TOML configuration files of every command, one reader.
 //! - [`convergence`]: the "trained to convergence" rule (design.md §9.4).
 //! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
 //! - [`synthetic`]: the synthetic domain (design.md §9.3).
@@ -14,6 +15,7 @@
 //! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
 
 pub mod agent;
+pub mod config_file;
 pub mod convergence;
 pub mod curriculum;
 pub mod env;

@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use cursus_common::config_file::{self, ConfigFileError};
 use cursus_common::evaluation_threads::MAX_THREADS;
 use cursus_common::settings::{DomainKind, EvaluationOverrides, EvaluationSettings, SettingsError};
 use cursus_common::task_set::{TaskSet, TaskSetError};
@@ -13,9 +14,6 @@ use tracing::warn;
 
 use crate::node_record::BudgetUnit;
 use crate::search::Generator;
-
-/// The version of the configuration file format this build reads.
-pub const CONFIG_FILE_VERSION: u32 = 1;
 
 /// L when none is given (lowered to the number of sources if there are fewer).
 pub const DEFAULT_MAX_LENGTH: usize = 3;
@@ -60,12 +58,16 @@ pub struct RunOptions {
 impl RunOptions {
     /// Reads a TOML configuration file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        read_config_file(path, |options: &RunOptions| options.version)
+        Ok(config_file::read(path, |options: &RunOptions| {
+            options.version
+        })?)
     }
 
     /// Parses the text of a TOML configuration file; `path` names it in errors.
     pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
-        parse_config_text(path, text, |options: &RunOptions| options.version)
+        Ok(config_file::parse(path, text, |options: &RunOptions| {
+            options.version
+        })?)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -86,40 +88,6 @@ impl RunOptions {
             evaluation: over.evaluation.or(self.evaluation),
         }
     }
-}
-
-/// Reads a TOML file of shape `T` whose `version` field (read by `version_of`) must be
-/// [`CONFIG_FILE_VERSION`]; errors name the file and the field.
-pub fn read_config_file<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    version_of: impl Fn(&T) -> Option<u32>,
-) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::ReadFile {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse_config_text(path, &text, version_of)
-}
-
-/// Parses TOML `text` (of the file `path`) as [`read_config_file`] does.
-pub fn parse_config_text<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    text: &str,
-    version_of: impl Fn(&T) -> Option<u32>,
-) -> Result<T, ConfigError> {
-    let options: T = toml::from_str(text).map_err(|source| ConfigError::ParseFile {
-        path: path.to_path_buf(),
-        message: source.to_string(),
-    })?;
-    let reason = match version_of(&options) {
-        Some(CONFIG_FILE_VERSION) => return Ok(options),
-        Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
-        None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
-    };
-    Err(ConfigError::Invalid {
-        field: "version",
-        reason: format!("{}: {reason}", path.display()),
-    })
 }
 
 /// Reads `budget` as given in a file: an integer or a string (parsed by [`parse_budget`]).
@@ -172,22 +140,10 @@ pub struct RunConfig {
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The configuration file could not be read.
-    #[error("cannot read configuration file {path}: {source}")]
-    ReadFile {
-        /// The file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The configuration file is not valid TOML of the expected shape.
-    #[error("configuration file {path}: {message}")]
-    ParseFile {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message (names the field).
-        message: String,
-    },
+    /// The configuration file cannot be read, is not valid TOML of the expected shape, or is not
+    /// version 1.
+    #[error(transparent)]
+    File(#[from] ConfigFileError),
     /// A value is out of range.
     #[error("{field}: {reason}")]
     Invalid {
@@ -707,12 +663,16 @@ mod tests {
                         prop_assert!((1..=config.task_set.source_count()).contains(&config.max_length), "{text}");
                         prop_assert_eq!(config.settings.validate(domain), Ok(()));
                     }
-                    Err(ConfigError::ParseFile { path: file, message }) => {
+                    Err(ConfigError::File(ConfigFileError::Parse { path: file, message })) => {
                         prop_assert_eq!(file.as_path(), path);
                         prop_assert!(!message.is_empty());
                     }
+                    Err(ConfigError::File(ConfigFileError::Version { path: file, reason })) => {
+                        prop_assert_eq!(file.as_path(), path);
+                        prop_assert!(!reason.is_empty());
+                    }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["version", "domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers"];
+                        let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                         prop_assert!(!reason.is_empty());
                     }

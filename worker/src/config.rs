@@ -5,10 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use cursus_common::config_file::{self, ConfigFileError};
 use serde::Deserialize;
-
-/// The configuration file version this build reads.
-pub const WORKER_CONFIG_VERSION: u32 = 1;
 
 /// Worker settings as given; every field optional.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -45,7 +43,7 @@ pub struct WorkerOptions {
 /// Why the worker configuration is unusable.
 #[derive(Debug, thiserror::Error)]
 pub enum WorkerConfigError {
-    /// A file cannot be read.
+    /// The token file cannot be read.
     #[error("cannot read {path}: {source}")]
     Read {
         /// The file.
@@ -53,14 +51,10 @@ pub enum WorkerConfigError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// The file is not valid.
-    #[error("configuration file {path}: {message}")]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
+    /// The configuration file cannot be read, is not valid TOML of the expected shape, or is not
+    /// version 1.
+    #[error(transparent)]
+    File(#[from] ConfigFileError),
     /// A value is out of range.
     #[error("{field}: {reason}")]
     Invalid {
@@ -74,26 +68,9 @@ pub enum WorkerConfigError {
 impl WorkerOptions {
     /// Reads a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, WorkerConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WorkerConfigError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let options: WorkerOptions =
-            toml::from_str(&text).map_err(|error| WorkerConfigError::Parse {
-                path: path.to_path_buf(),
-                message: error.to_string(),
-            })?;
-        if options.version != Some(WORKER_CONFIG_VERSION) {
-            return Err(WorkerConfigError::Invalid {
-                field: "version",
-                reason: format!(
-                    "{}: version must be {WORKER_CONFIG_VERSION}, found {:?}",
-                    path.display(),
-                    options.version
-                ),
-            });
-        }
-        Ok(options)
+        Ok(config_file::read(path, |options: &WorkerOptions| {
+            options.version
+        })?)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -409,5 +386,11 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("slot"));
+        // The same reader and message as every other command (it said `found Some(2)`).
+        std::fs::write(&path, "version = 2\n").unwrap();
+        assert_eq!(
+            WorkerOptions::from_file(&path).unwrap_err().to_string(),
+            format!("version: {}: version must be 1, found 2", path.display())
+        );
     }
 }

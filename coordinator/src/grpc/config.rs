@@ -13,7 +13,8 @@ use std::time::Duration;
 use serde::Deserialize;
 
 use super::tls::{ServerTls, TlsFiles};
-use crate::run_config::{parse_config_text, read_config_file, ConfigError};
+use crate::run_config::ConfigError;
+use cursus_common::config_file;
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -79,12 +80,18 @@ pub struct ServerOptions {
 impl ServerOptions {
     /// Reads a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        read_config_file(path, |options: &ServerOptions| options.version)
+        Ok(config_file::read(path, |options: &ServerOptions| {
+            options.version
+        })?)
     }
 
     /// Parses the text of a TOML file; `path` names it in errors.
     pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
-        parse_config_text(path, text, |options: &ServerOptions| options.version)
+        Ok(config_file::parse(
+            path,
+            text,
+            |options: &ServerOptions| options.version,
+        )?)
     }
 
     /// `self` with every field that `over` sets replaced (flags over file).
@@ -540,7 +547,7 @@ mod tests {
                         prop_assert!((MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&config.max_message_bytes));
                         prop_assert!(config.heartbeat_interval() <= config.worker_timeout.max(Duration::from_millis(10)));
                     }
-                    Err(ConfigError::ParseFile { path: file, message }) => {
+                    Err(ConfigError::File(cursus_common::config_file::ConfigFileError::Parse { path: file, message })) => {
                         prop_assert_eq!(file.as_path(), path);
                         prop_assert!(!message.is_empty());
                     }

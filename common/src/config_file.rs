@@ -1,0 +1,109 @@
+//! The configuration files of every command (`cursus run`, `coordinator`, `worker`, …): TOML with
+//! `deny_unknown_fields` shapes and a `version = 1` line, read by one function with one error type,
+//! so that every command reports a bad file the same way (the file, then what is wrong).
+
+use std::path::{Path, PathBuf};
+
+/// The version of the configuration file format this build reads.
+pub const CONFIG_FILE_VERSION: u32 = 1;
+
+/// Why a configuration file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigFileError {
+    /// The file cannot be read.
+    #[error("cannot read configuration file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML of the expected shape.
+    #[error("configuration file {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (names the field and its line).
+        message: String,
+    },
+    /// The `version` line is missing or names another version.
+    #[error("version: {path}: {reason}")]
+    Version {
+        /// The file.
+        path: PathBuf,
+        /// What was found instead of `version = 1`.
+        reason: String,
+    },
+}
+
+/// Reads the TOML file `path` as a `T` whose `version` field (read by `version_of`) must be
+/// [`CONFIG_FILE_VERSION`].
+pub fn read<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    version_of: impl Fn(&T) -> Option<u32>,
+) -> Result<T, ConfigFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(path, &text, version_of)
+}
+
+/// Parses TOML `text` (of the file `path`) as [`read`] does.
+pub fn parse<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    text: &str,
+    version_of: impl Fn(&T) -> Option<u32>,
+) -> Result<T, ConfigFileError> {
+    let options: T = toml::from_str(text).map_err(|source| ConfigFileError::Parse {
+        path: path.to_path_buf(),
+        message: source.to_string(),
+    })?;
+    let reason = match version_of(&options) {
+        Some(CONFIG_FILE_VERSION) => return Ok(options),
+        Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
+        None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
+    };
+    Err(ConfigFileError::Version {
+        path: path.to_path_buf(),
+        reason,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Shape {
+        version: Option<u32>,
+        slots: Option<u32>,
+    }
+
+    fn parsed(text: &str) -> Result<Shape, ConfigFileError> {
+        parse(Path::new("w.toml"), text, |shape: &Shape| shape.version)
+    }
+
+    #[test]
+    fn a_file_needs_version_1_and_known_fields() {
+        assert_eq!(parsed("version = 1\nslots = 2\n").unwrap().slots, Some(2));
+        assert_eq!(
+            parsed("version = 2\n").unwrap_err().to_string(),
+            "version: w.toml: version must be 1, found 2"
+        );
+        assert_eq!(
+            parsed("slots = 2\n").unwrap_err().to_string(),
+            "version: w.toml: `version = 1` is missing"
+        );
+        let unknown = parsed("version = 1\nslot = 2\n").unwrap_err().to_string();
+        assert!(
+            unknown.starts_with("configuration file w.toml: ") && unknown.contains("slot"),
+            "{unknown}"
+        );
+        let missing = read(Path::new("/nonexistent/w.toml"), |shape: &Shape| {
+            shape.version
+        });
+        assert!(matches!(missing, Err(ConfigFileError::Read { .. })));
+    }
+}
