@@ -39,7 +39,7 @@ pub struct StatusReading {
     pub rate: f64,
     /// Seconds until the budget is spent at `rate`; `None` when unlimited or nothing is spent yet.
     pub eta_seconds: Option<f64>,
-    /// The best curriculum so far as a JSON list of task names ([`names`]).
+    /// The best curriculum so far as a JSON list of task names ([`TaskSet::label`](cursus_common::task_set::TaskSet::label)).
     pub best_curriculum: Option<String>,
     /// Its score.
     pub best_score: Option<f64>,
