@@ -43,6 +43,16 @@ pub fn is_json() -> bool {
     JSON.get().copied().unwrap_or(false)
 }
 
+/// True if the raw command line asks for JSON logs (`--log-format json` or `--log-format=json`),
+/// read before the flags are parsed, for the parse error itself.
+pub fn json_requested(args: impl IntoIterator<Item = String>) -> bool {
+    let args: Vec<String> = args.into_iter().collect();
+    args.iter().any(|arg| arg == "--log-format=json")
+        || args
+            .windows(2)
+            .any(|pair| pair[0] == "--log-format" && pair[1] == "json")
+}
+
 /// The filter directives for a command whose default level is `default_level`.
 pub fn directives(default_level: &str, verbosity: Verbosity) -> String {
     match verbosity {
@@ -93,6 +103,15 @@ pub fn print_error(error: &dyn std::fmt::Display) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn json_is_requested_in_either_flag_spelling_only() {
+        let args = |line: &str| line.split(' ').map(String::from).collect::<Vec<_>>();
+        assert!(json_requested(args("cursus --log-format json run --bad")));
+        assert!(json_requested(args("cursus run --log-format=json --bad")));
+        assert!(!json_requested(args("cursus --log-format text run")));
+        assert!(!json_requested(args("cursus run --tasks json")));
+    }
 
     #[test]
     fn verbose_shows_debug_of_cursus_only_and_quiet_warnings() {

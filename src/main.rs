@@ -71,7 +71,10 @@ enum TasksCommand {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(error) => return usage_error(error),
+    };
     let verbosity = match (cli.verbose, cli.quiet) {
         (true, _) => logging::Verbosity::Verbose,
         (false, true) => logging::Verbosity::Quiet,
@@ -88,4 +91,23 @@ fn main() -> ExitCode {
             command: TasksCommand::Check(args),
         } => tasks_command::check(&args),
     }
+}
+
+/// A command line clap refused (or `--help`/`--version`). Help and version print as clap prints
+/// them; a usage error is clap's text, or with `--log-format json` anywhere on the line one JSON
+/// error object on stderr, so that every line of a JSON-mode process parses. Exit code 2.
+fn usage_error(error: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    let informational = matches!(
+        error.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    );
+    if informational || !logging::json_requested(std::env::args()) {
+        error.exit();
+    }
+    logging::configure("json", logging::Verbosity::Normal);
+    logging::print_error(&error.render().to_string().trim_end());
+    ExitCode::from(2)
 }

@@ -204,6 +204,26 @@ fn in_json_mode_an_error_is_a_json_object_too() {
         "{}",
         lines[0]
     );
+    // A flag clap refuses is a JSON object too, exit 2; `--help` stays text.
+    let output = cursus(
+        &["--log-format", "json", "run", "--no-such-flag"],
+        dir.path(),
+        None,
+    );
+    assert_eq!(output.status.code(), Some(2));
+    let lines = json_lines(&output.stderr);
+    assert_eq!(lines.len(), 1, "{}", text(&output.stderr));
+    assert!(
+        lines[0]["error"]
+            .as_str()
+            .unwrap()
+            .contains("--no-such-flag"),
+        "{}",
+        lines[0]
+    );
+    let help = cursus(&["--log-format", "json", "run", "--help"], dir.path(), None);
+    assert!(help.status.success());
+    assert!(text(&help.stdout).contains("Usage:"));
 }
 
 #[test]
