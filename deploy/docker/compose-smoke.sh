@@ -128,6 +128,8 @@ echo "== compose smoke 4: up with an empty CURSUS_TOKEN"
 export CURSUS_TOKEN=""
 status="$(up empty-token)"
 [ "$status" = 2 ] || { tail -40 "$work/empty-token.log" >&2; fail "up with an empty token: returned $status, expected 2"; }
-grep -q "error: token" "$work/empty-token.log" || { tail -20 "$work/empty-token.log" >&2; fail "up with an empty token: no message naming the token"; }
-echo "compose smoke: an empty token is refused: $(grep -o 'error: token[^"]*' "$work/empty-token.log" | head -n 1)"
+# The message names the token, as text (`error: token: …`) or as the
+# JSON error object (`"error":"token: …"`) in the compose file's --log-format=json.
+grep -qE 'error: token|"error":"token' "$work/empty-token.log" || { tail -20 "$work/empty-token.log" >&2; fail "up with an empty token: no message naming the token"; }
+echo "compose smoke: an empty token is refused: $(grep -oE 'error: token[^"]*|"error":"token[^"]*' "$work/empty-token.log" | head -n 1)"
 echo "compose smoke: ok"
