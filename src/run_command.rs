@@ -107,15 +107,8 @@ fn seconds(
     min: f64,
     max: f64,
 ) -> Result<Duration, ConfigError> {
-    let value = value.unwrap_or(default);
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(Duration::from_secs_f64(value))
-    } else {
-        Err(ConfigError::Invalid {
-            field,
-            reason: format!("{value} is out of range: expected seconds in {min}..={max}"),
-        })
-    }
+    cursus_common::config_file::seconds_in(value.unwrap_or(default), min, max)
+        .map_err(|reason| ConfigError::Invalid { field, reason })
 }
 
 /// Runs `cursus run`.

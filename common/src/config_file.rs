@@ -3,6 +3,7 @@
 //! so that every command reports a bad file the same way (the file, then what is wrong).
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// The version of the configuration file format this build reads.
 pub const CONFIG_FILE_VERSION: u32 = 1;
@@ -70,6 +71,19 @@ pub fn parse<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// A number of seconds given by a flag or file field, checked to be finite and in `min..=max`;
+/// the error is the reason every command reports after the field's name:
+/// `{value} is out of range: expected seconds in {min}..={max}`.
+pub fn seconds_in(value: f64, min: f64, max: f64) -> Result<Duration, String> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(format!(
+            "{value} is out of range: expected seconds in {min}..={max}"
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,5 +119,13 @@ mod tests {
             shape.version
         });
         assert!(matches!(missing, Err(ConfigFileError::Read { .. })));
+        assert_eq!(seconds_in(1.5, 0.1, 2.0), Ok(Duration::from_millis(1500)));
+        for bad in [0.05, 2.5, f64::NAN, 1e20] {
+            assert!(seconds_in(bad, 0.1, 2.0).is_err(), "{bad}");
+        }
+        assert_eq!(
+            seconds_in(1e20, 0.001, 86400.0).unwrap_err(),
+            "100000000000000000000 is out of range: expected seconds in 0.001..=86400"
+        );
     }
 }

@@ -222,15 +222,8 @@ fn seconds(
     min: f64,
     max: f64,
 ) -> Result<Duration, WorkerConfigError> {
-    let value = value.unwrap_or(default);
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(Duration::from_secs_f64(value))
-    } else {
-        Err(WorkerConfigError::Invalid {
-            field,
-            reason: format!("{value} must be a number of seconds from {min} to {max}"),
-        })
-    }
+    config_file::seconds_in(value.unwrap_or(default), min, max)
+        .map_err(|reason| WorkerConfigError::Invalid { field, reason })
 }
 
 /// `<host name>-<pid>`: unique across containers and nodes (where every worker may be pid 1).

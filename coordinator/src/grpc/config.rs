@@ -199,15 +199,8 @@ impl ServerConfig {
             _ => return Err(invalid("tls", "give both --tls-cert and --tls-key".into())),
         };
         let seconds = |field: &'static str, value: Option<f64>, default: f64, max: f64| {
-            let value = value.unwrap_or(default);
-            if (MIN_SECONDS..=max).contains(&value) {
-                Ok(Duration::from_secs_f64(value))
-            } else {
-                Err(invalid(
-                    field,
-                    format!("{value} is out of range: expected seconds in {MIN_SECONDS}..={max}"),
-                ))
-            }
+            config_file::seconds_in(value.unwrap_or(default), MIN_SECONDS, max)
+                .map_err(|reason| invalid(field, reason))
         };
         let max_message_bytes = options
             .max_message_bytes
@@ -264,14 +257,8 @@ fn bounded_seconds(
     let Some(value) = value else {
         return Ok(default);
     };
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(Duration::from_secs_f64(value))
-    } else {
-        Err(ConfigError::Invalid {
-            field,
-            reason: format!("{value} must be a number of seconds from {min} to {max}"),
-        })
-    }
+    config_file::seconds_in(value, min, max)
+        .map_err(|reason| ConfigError::Invalid { field, reason })
 }
 
 fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, ConfigError> {
