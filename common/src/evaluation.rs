@@ -9,21 +9,18 @@
 //!
 //! The root (no appended task) skips step 1. Every random draw comes from generators seeded by
 //! `mix_seed(s, ·)`, so the result is a pure function of (task set, settings, parent policy, s).
-
-use rustc_hash::FxHashSet;
+//!
+//! The protocol is written once, [`evaluate_with`], over any [`Learner`]; each domain in
+//! [`crate::domain`] supplies its learner and its configurations and calls it.
 
 use crate::agent::codec::Policy;
-use crate::agent::q_learning::{QLearning, QTable};
-use crate::agent::sarsa_lambda::{SarsaLambda, TileWeights};
 use crate::agent::EpisodeOutcome;
 use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::env::blockdude::BlockDude;
-use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use crate::domain::synthetic::task_file::MissingRow;
 use crate::rng::{mix_seed, Rng};
 use crate::settings::EvaluationSettings;
-use crate::synthetic::MissingRow;
-use crate::task_set::{DomainTasks, TaskSet};
+use crate::task_set::TaskSet;
 
 /// The result of one node evaluation.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,14 +89,12 @@ pub enum EvaluationError {
 
 /// The freshly initialised agent of the task set's domain (the root's policy).
 pub fn fresh_policy(task_set: &TaskSet) -> Policy {
-    match &task_set.tasks {
-        DomainTasks::BlockDude { .. } => Policy::TileWeights(TileWeights::new()),
-        DomainTasks::KeyCorridor(_) => Policy::QTable(QTable::new()),
-        DomainTasks::Synthetic(_) => Policy::Opaque(Vec::new()),
-    }
+    task_set.tasks.fresh_policy()
 }
 
-/// Evaluates `node` (design.md §3) from its parent's child policy `parent`, with node seed `seed`.
+/// Evaluates `node` (design.md §3) from its parent's child policy `parent`, with node seed `seed`:
+/// checks the settings against the domain and the appended task against the task set, then runs
+/// the domain's evaluation.
 pub fn evaluate_node(
     task_set: &TaskSet,
     settings: &EvaluationSettings,
@@ -116,70 +111,7 @@ pub fn evaluate_node(
             });
         }
     }
-    match &task_set.tasks {
-        DomainTasks::BlockDude { sources, target } => {
-            let parent = tile_weights(parent)?;
-            let learner = BlockDudeLearner::new(settings);
-            let step_cap = settings.episode_step_cap;
-            let task = |map: &std::sync::Arc<crate::env::blockdude::BlockDudeMap>| BlockDudeTask {
-                map: map.clone(),
-                step_cap,
-            };
-            let source = node
-                .last()
-                .map(|index| vec![task(&sources[index as usize])]);
-            let targets = vec![task(target)];
-            Ok(evaluate_with(
-                learner,
-                settings,
-                parent,
-                source.as_deref(),
-                &targets,
-                seed,
-            ))
-        }
-        DomainTasks::KeyCorridor(set) => {
-            let parent = q_table(parent)?;
-            let learner = KeyCorridorLearner::new(settings);
-            let step_cap = settings.episode_step_cap;
-            let source = node.last().map(|task| {
-                let source = &set.sources[task as usize];
-                layouts(
-                    source.room_size,
-                    source.num_rows,
-                    &source.layout_seeds,
-                    step_cap,
-                )
-            });
-            let targets = layouts(
-                set.target_room_size,
-                set.target_num_rows,
-                &set.target_training_seeds,
-                step_cap,
-            );
-            Ok(evaluate_with(
-                learner,
-                settings,
-                parent,
-                source.as_deref(),
-                &targets,
-                seed,
-            ))
-        }
-        DomainTasks::Synthetic(set) => {
-            let row = set.row(node, seed)?;
-            Ok(NodeEvaluation {
-                score: row.score,
-                source_steps: row.source_steps,
-                source_episodes: u64::from(!node.is_empty()),
-                target_steps: row.target_steps,
-                target_episodes: 1,
-                policy_change: row.policy_change,
-                capped_configurations: 0,
-                child_policy: Policy::Opaque(set.policy(seed)),
-            })
-        }
-    }
+    task_set.tasks.evaluate(settings, node, parent, seed)
 }
 
 /// The test phase (design.md §8) of a trained policy: for each target *test* task, from a fresh copy,
@@ -192,44 +124,7 @@ pub fn test_policy(
     seed: u64,
 ) -> Result<TestOutcome, EvaluationError> {
     settings.validate(task_set.kind)?;
-    let episodes = settings.test_episodes;
-    match &task_set.tasks {
-        DomainTasks::BlockDude { target, .. } => {
-            let mut learner = BlockDudeLearner::new(settings);
-            let targets = vec![BlockDudeTask {
-                map: target.clone(),
-                step_cap: settings.episode_step_cap,
-            }];
-            Ok(learning_curves(
-                &mut learner,
-                tile_weights(policy)?,
-                &targets,
-                episodes,
-                seed,
-            ))
-        }
-        DomainTasks::KeyCorridor(set) => {
-            let mut learner = KeyCorridorLearner::new(settings);
-            let targets = layouts(
-                set.target_room_size,
-                set.target_num_rows,
-                &set.target_test_seeds,
-                settings.episode_step_cap,
-            );
-            Ok(learning_curves(
-                &mut learner,
-                q_table(policy)?,
-                &targets,
-                episodes,
-                seed,
-            ))
-        }
-        DomainTasks::Synthetic(_) => Err(EvaluationError::PolicyKind {
-            domain: "synthetic",
-            expected: "learned",
-            found: "opaque",
-        }),
-    }
+    task_set.tasks.test(settings, policy, seed)
 }
 
 /// The test-phase result of one policy.
@@ -244,17 +139,22 @@ pub struct TestOutcome {
 }
 
 /// One configuration of a task: something the learner can build an environment for.
-trait Configuration {
+pub trait Configuration {
+    /// The environment.
     type Env;
     /// A fresh environment and the seed to pass to `reset` every episode.
     fn environment(&self) -> (Self::Env, u64);
 }
 
 /// A domain's learner, seen by the generic protocol below.
-trait Learner {
+pub trait Learner {
+    /// The policy it learns (a table of action values).
     type Table: Clone;
+    /// One configuration of a task.
     type Config: Configuration;
+    /// The states visited while training, for the policy change.
     type Visited: Default;
+    /// One learning episode from `reset_seed`, updating `table`; records visited states if asked.
     fn episode(
         &mut self,
         env: &mut <Self::Config as Configuration>::Env,
@@ -263,12 +163,14 @@ trait Learner {
         rng: &mut Rng,
         visited: Option<&mut Self::Visited>,
     ) -> EpisodeOutcome;
+    /// Fraction of the `visited` states whose greedy action differs between the two tables.
     fn policy_change(parent: &Self::Table, child: &Self::Table, visited: &Self::Visited) -> f64;
+    /// The table as a policy.
     fn into_policy(table: Self::Table) -> Policy;
 }
 
 /// design.md §3 for any learner: train on the source configurations, score on the targets.
-fn evaluate_with<L: Learner>(
+pub fn evaluate_with<L: Learner>(
     mut learner: L,
     settings: &EvaluationSettings,
     parent: &L::Table,
@@ -329,7 +231,7 @@ fn evaluate_with<L: Learner>(
 }
 
 /// For each target, from a fresh copy of `policy`, `episodes` learning episodes; mean summed return.
-fn learning_curves<L: Learner>(
+pub fn learning_curves<L: Learner>(
     learner: &mut L,
     policy: &L::Table,
     targets: &[L::Config],
@@ -356,129 +258,8 @@ fn learning_curves<L: Learner>(
     }
 }
 
-/// A Block Dude map with the episode step cap (Block Dude has one configuration per task).
-struct BlockDudeTask {
-    map: std::sync::Arc<crate::env::blockdude::BlockDudeMap>,
-    step_cap: usize,
-}
-
-impl Configuration for BlockDudeTask {
-    type Env = BlockDude;
-    fn environment(&self) -> (BlockDude, u64) {
-        (BlockDude::new(self.map.clone(), self.step_cap), 0)
-    }
-}
-
-struct BlockDudeLearner {
-    sarsa: SarsaLambda,
-}
-
-impl BlockDudeLearner {
-    /// The SARSA(λ) learner of validated Block Dude settings.
-    fn new(settings: &EvaluationSettings) -> Self {
-        Self {
-            sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
-        }
-    }
-}
-
-impl Learner for BlockDudeLearner {
-    type Table = TileWeights;
-    type Config = BlockDudeTask;
-    type Visited = FxHashSet<[u32; 8]>;
-    fn episode(
-        &mut self,
-        env: &mut BlockDude,
-        reset_seed: u64,
-        table: &mut TileWeights,
-        rng: &mut Rng,
-        visited: Option<&mut Self::Visited>,
-    ) -> EpisodeOutcome {
-        self.sarsa.run_episode(env, reset_seed, table, rng, visited)
-    }
-    fn policy_change(parent: &TileWeights, child: &TileWeights, visited: &Self::Visited) -> f64 {
-        changed_fraction(
-            visited.iter().map(|bits| bits.map(f32::from_bits)),
-            |features| parent.greedy_action(features) != child.greedy_action(features),
-        )
-    }
-    fn into_policy(table: TileWeights) -> Policy {
-        Policy::TileWeights(table)
-    }
-}
-
-/// A KeyCorridor layout: size and seed.
-struct KeyCorridorLayout {
-    config: KeyCorridorConfig,
-    seed: u64,
-}
-
-impl Configuration for KeyCorridorLayout {
-    type Env = KeyCorridor;
-    fn environment(&self) -> (KeyCorridor, u64) {
-        (KeyCorridor::new(self.config), self.seed)
-    }
-}
-
-fn layouts(
-    room_size: usize,
-    num_rows: usize,
-    seeds: &[u64],
-    max_steps: usize,
-) -> Vec<KeyCorridorLayout> {
-    seeds
-        .iter()
-        .map(|&seed| KeyCorridorLayout {
-            config: KeyCorridorConfig {
-                room_size,
-                num_rows,
-                max_steps,
-            },
-            seed,
-        })
-        .collect()
-}
-
-struct KeyCorridorLearner {
-    q_learning: QLearning,
-}
-
-impl KeyCorridorLearner {
-    /// The Q-learner of validated KeyCorridor settings.
-    fn new(settings: &EvaluationSettings) -> Self {
-        Self {
-            q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
-        }
-    }
-}
-
-impl Learner for KeyCorridorLearner {
-    type Table = QTable;
-    type Config = KeyCorridorLayout;
-    type Visited = FxHashSet<u128>;
-    fn episode(
-        &mut self,
-        env: &mut KeyCorridor,
-        reset_seed: u64,
-        table: &mut QTable,
-        rng: &mut Rng,
-        visited: Option<&mut Self::Visited>,
-    ) -> EpisodeOutcome {
-        self.q_learning
-            .run_episode(env, reset_seed, table, rng, visited)
-    }
-    fn policy_change(parent: &QTable, child: &QTable, visited: &Self::Visited) -> f64 {
-        changed_fraction(visited.iter().copied(), |&observation| {
-            parent.greedy_action(observation) != child.greedy_action(observation)
-        })
-    }
-    fn into_policy(table: QTable) -> Policy {
-        Policy::QTable(table)
-    }
-}
-
 /// Fraction of `states` for which `changed` holds (0 for no states).
-fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S) -> bool) -> f64 {
+pub fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S) -> bool) -> f64 {
     let (mut total, mut differing) = (0usize, 0usize);
     for state in states {
         total += 1;
@@ -491,25 +272,16 @@ fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S) -> 
     }
 }
 
-fn tile_weights(policy: &Policy) -> Result<&TileWeights, EvaluationError> {
-    match policy {
-        Policy::TileWeights(weights) => Ok(weights),
-        other => Err(EvaluationError::PolicyKind {
-            domain: "blockdude",
-            expected: "tile-weights",
-            found: policy_kind_name(other),
-        }),
-    }
-}
-
-fn q_table(policy: &Policy) -> Result<&QTable, EvaluationError> {
-    match policy {
-        Policy::QTable(table) => Ok(table),
-        other => Err(EvaluationError::PolicyKind {
-            domain: "keycorridor",
-            expected: "q-table",
-            found: policy_kind_name(other),
-        }),
+/// The error of a parent policy of another kind than the domain's learner uses.
+pub fn wrong_policy(
+    domain: &'static str,
+    expected: &'static str,
+    found: &Policy,
+) -> EvaluationError {
+    EvaluationError::PolicyKind {
+        domain,
+        expected,
+        found: policy_kind_name(found),
     }
 }
 

@@ -3,13 +3,14 @@
 //! Layout:
 //! - [`rng`]: the seeded generator behind every random choice.
 //! - [`curriculum`]: curricula (search-tree nodes) and per-node seed derivation.
-//! - [`env`](mod@env): the Gymnasium-style environment trait, Block Dude, KeyCorridor, the conformance suite.
-//! - [`tasks`]: task files (parsing with located errors) and the breadth-first solver.
-//! - [`agent`]: tile coding, SARSA(λ), Q-learning and the policy codec.
+//! - [`domain`]: the registry of domains, one folder each (Block Dude, KeyCorridor, synthetic):
+//!   environment, task-file format, learner and defaults behind the `Domain` trait.
+//! - [`env`](mod@env): the Gymnasium-style environment trait and its conformance suite.
+//! - [`tasks`]: what every task-file format shares (located errors, `tasks check`, the solver).
+//! - [`agent`]: what every learner shares (action selection, episodes) and the policy codec.
 //! - [`config_file`]: the versioned TOML configuration files of every command, one reader.
 //! - [`convergence`]: the "trained to convergence" rule (design.md §9.4).
 //! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
-//! - [`synthetic`]: the synthetic domain (design.md §9.3).
 //! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
 //! - [`evaluation`]: node evaluation (design.md §3) and the test phase (design.md §8).
 //! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
@@ -18,11 +19,11 @@ pub mod agent;
 pub mod config_file;
 pub mod convergence;
 pub mod curriculum;
+pub mod domain;
 pub mod env;
 pub mod evaluation;
 pub mod evaluation_threads;
 pub mod rng;
 pub mod settings;
-pub mod synthetic;
 pub mod task_set;
 pub mod tasks;

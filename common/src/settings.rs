@@ -20,44 +20,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::agent::q_learning::QLearningConfig;
-use crate::agent::sarsa_lambda::SarsaLambdaConfig;
 use crate::convergence::ConvergenceRule;
-
-/// Which domain a task set belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DomainKind {
-    /// Block Dude (design.md §9.1), SARSA(λ) over tile-coded features.
-    BlockDude,
-    /// KeyCorridor (design.md §9.2), tabular Q-learning.
-    KeyCorridor,
-    /// Scores from a formula or a table, no RL (design.md §9.3).
-    Synthetic,
-}
-
-impl DomainKind {
-    /// Every domain, in a fixed order.
-    pub const ALL: [DomainKind; 3] = [
-        DomainKind::BlockDude,
-        DomainKind::KeyCorridor,
-        DomainKind::Synthetic,
-    ];
-
-    /// The name used on the command line, in files and on the wire.
-    pub fn name(self) -> &'static str {
-        match self {
-            DomainKind::BlockDude => "blockdude",
-            DomainKind::KeyCorridor => "keycorridor",
-            DomainKind::Synthetic => "synthetic",
-        }
-    }
-
-    /// Parses a name written by [`DomainKind::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|kind| kind.name() == name)
-    }
-}
+use crate::domain::blockdude::SarsaLambdaConfig;
+use crate::domain::keycorridor::QLearningConfig;
+use crate::domain::DomainKind;
 
 /// The convergence rule of design.md §9.4, applied to every configuration of every source task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -181,52 +147,9 @@ pub struct EvaluationSettings {
 }
 
 impl EvaluationSettings {
-    /// The documented defaults of each domain (design.md §3, §9).
+    /// The documented defaults of each domain (design.md §3, §9), kept with the domain.
     pub fn default_for(domain: DomainKind) -> Self {
-        match domain {
-            DomainKind::BlockDude => {
-                let sarsa = SarsaLambdaConfig::default();
-                EvaluationSettings {
-                    target_episodes: 400,
-                    test_episodes: 1400,
-                    episode_step_cap: 100,
-                    convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
-                    agent: AgentSettings::SarsaLambda {
-                        lambda: sarsa.lambda,
-                        alpha: sarsa.alpha,
-                        gamma: sarsa.gamma,
-                        epsilon: sarsa.epsilon,
-                        trace_threshold: sarsa.trace_threshold,
-                    },
-                }
-            }
-            DomainKind::KeyCorridor => {
-                let q = QLearningConfig::default();
-                EvaluationSettings {
-                    target_episodes: 5_000,
-                    test_episodes: 15_000,
-                    episode_step_cap: 400,
-                    convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
-                    agent: AgentSettings::QLearning {
-                        alpha: q.alpha,
-                        gamma: q.gamma,
-                        epsilon: q.epsilon,
-                    },
-                }
-            }
-            DomainKind::Synthetic => EvaluationSettings {
-                target_episodes: 1,
-                test_episodes: 1,
-                episode_step_cap: 1,
-                convergence: ConvergenceSettings {
-                    window: 1,
-                    tolerance: 0.0,
-                    patience: 1,
-                    max_episodes: 1,
-                },
-                agent: AgentSettings::None,
-            },
-        }
+        domain.domain().default_settings()
     }
 
     /// Checks the settings against the domain and the ranges of the module header; the error
@@ -337,11 +260,7 @@ impl AgentKind {
 
     /// The agent kind of `domain`.
     pub fn of_domain(domain: DomainKind) -> Self {
-        match domain {
-            DomainKind::BlockDude => AgentKind::SarsaLambda,
-            DomainKind::KeyCorridor => AgentKind::QLearning,
-            DomainKind::Synthetic => AgentKind::None,
-        }
+        domain.domain().agent_kind()
     }
 }
 
@@ -589,7 +508,7 @@ mod tests {
 
     #[test]
     fn every_domain_default_is_valid() {
-        for domain in DomainKind::ALL {
+        for &domain in DomainKind::ALL {
             assert_eq!(
                 EvaluationSettings::default_for(domain).validate(domain),
                 Ok(())

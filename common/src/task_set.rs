@@ -8,33 +8,8 @@ use std::sync::Arc;
 use sha2::{Digest, Sha256};
 
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::env::blockdude::BlockDudeMap;
-use crate::settings::DomainKind;
-use crate::synthetic::{parse_synthetic_file, SyntheticTaskSet};
-use crate::tasks::blockdude_file::{parse_blockdude_file, BlockDudeRole, SHIPPED_BLOCKDUDE_MAPS};
+use crate::domain::{DomainKind, Tasks};
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::keycorridor_file::{
-    parse_keycorridor_file, KeyCorridorTaskSet, SHIPPED_KEYCORRIDOR_TASKS,
-};
-
-/// The synthetic task set shipped as the example of its format.
-pub const SHIPPED_SYNTHETIC_TASKS: &str = include_str!("../tasks/synthetic-example.txt");
-
-/// The domain-specific content of a task set.
-#[derive(Debug, Clone)]
-pub enum DomainTasks {
-    /// Block Dude: each source is one map; the single target map is both training and test set.
-    BlockDude {
-        /// Source maps in index order.
-        sources: Vec<Arc<BlockDudeMap>>,
-        /// The target map.
-        target: Arc<BlockDudeMap>,
-    },
-    /// KeyCorridor: sizes and fixed layout seeds.
-    KeyCorridor(KeyCorridorTaskSet),
-    /// Synthetic: formula or table.
-    Synthetic(SyntheticTaskSet),
-}
 
 /// A parsed, validated task set.
 #[derive(Debug, Clone)]
@@ -51,8 +26,8 @@ pub struct TaskSet {
     pub source_names: Vec<String>,
     /// The target class's name.
     pub target_name: String,
-    /// The domain-specific tasks.
-    pub tasks: DomainTasks,
+    /// The domain's own tasks (what evaluation runs on).
+    pub tasks: Arc<dyn Tasks>,
     /// The sources chosen from the file (`None`: all, in file order).
     pub selection: Option<Vec<String>>,
 }
@@ -112,11 +87,7 @@ pub enum SourceSelectionError {
 impl TaskSet {
     /// The task set shipped with Cursus for `kind` (Block Dude: the 9-source / `pit` set).
     pub fn shipped(kind: DomainKind) -> Self {
-        let content = match kind {
-            DomainKind::BlockDude => SHIPPED_BLOCKDUDE_MAPS,
-            DomainKind::KeyCorridor => SHIPPED_KEYCORRIDOR_TASKS,
-            DomainKind::Synthetic => SHIPPED_SYNTHETIC_TASKS,
-        };
+        let content = kind.domain().shipped_tasks();
         let origin = format!("shipped:{}", kind.name());
         Self::parse(kind, &origin, content.to_string())
             .expect("the shipped task sets are valid (tested)")
@@ -133,66 +104,16 @@ impl TaskSet {
 
     /// Parses task-file text of domain `kind`; `origin` names it in errors.
     pub fn parse(kind: DomainKind, origin: &str, content: String) -> Result<Self, TaskSetError> {
-        let path = Path::new(origin);
-        let (source_names, target_name, tasks) = match kind {
-            DomainKind::BlockDude => {
-                let maps = parse_blockdude_file(&content, path).map_err(TaskSetError::File)?;
-                let mut sources: Vec<(usize, Arc<BlockDudeMap>)> = Vec::new();
-                let mut target = None;
-                for task in maps {
-                    match task.role {
-                        BlockDudeRole::Source(index) => sources.push((index, Arc::new(task.map))),
-                        BlockDudeRole::Target => target = Some(Arc::new(task.map)),
-                        BlockDudeRole::Unassigned => {}
-                    }
-                }
-                sources.sort_by_key(|(index, _)| *index);
-                if sources.is_empty() {
-                    return Err(TaskSetError::NoSources {
-                        origin: origin.to_string(),
-                    });
-                }
-                let target = target.ok_or_else(|| TaskSetError::NoTarget {
-                    origin: origin.to_string(),
-                })?;
-                let sources: Vec<Arc<BlockDudeMap>> =
-                    sources.into_iter().map(|(_, map)| map).collect();
-                let names = sources.iter().map(|map| map.name().to_string()).collect();
-                let target_name = target.name().to_string();
-                (
-                    names,
-                    target_name,
-                    DomainTasks::BlockDude { sources, target },
-                )
-            }
-            DomainKind::KeyCorridor => {
-                let set = parse_keycorridor_file(&content, path).map_err(TaskSetError::File)?;
-                let names = set
-                    .sources
-                    .iter()
-                    .map(|source| source.name.clone())
-                    .collect();
-                let target_name = set.target_name.clone();
-                (names, target_name, DomainTasks::KeyCorridor(set))
-            }
-            DomainKind::Synthetic => {
-                let set = parse_synthetic_file(&content, path).map_err(TaskSetError::File)?;
-                (
-                    set.sources.clone(),
-                    "synthetic-target".to_string(),
-                    DomainTasks::Synthetic(set),
-                )
-            }
-        };
+        let parsed = kind.domain().parse_tasks(&content, Path::new(origin))?;
         let digest = content_digest(kind, &content);
         Ok(TaskSet {
             kind,
             origin: origin.to_string(),
             content,
             digest,
-            source_names,
-            target_name,
-            tasks,
+            source_names: parsed.source_names,
+            target_name: parsed.target_name,
+            tasks: parsed.tasks,
             selection: None,
         })
     }
@@ -213,18 +134,7 @@ impl TaskSet {
                 }
             }
         }
-        let tasks = match &self.tasks {
-            DomainTasks::BlockDude { sources, target } => DomainTasks::BlockDude {
-                sources: indices.iter().map(|&i| sources[i].clone()).collect(),
-                target: target.clone(),
-            },
-            DomainTasks::KeyCorridor(set) => {
-                let mut set = set.clone();
-                set.sources = indices.iter().map(|&i| set.sources[i].clone()).collect();
-                DomainTasks::KeyCorridor(set)
-            }
-            DomainTasks::Synthetic(set) => DomainTasks::Synthetic(set.restricted_to(&indices)),
-        };
+        let tasks = self.tasks.restricted_to(&indices);
         let mut digest_input = self.content.clone();
         digest_input.push_str("\0sources:");
         digest_input.push_str(&names.join(","));
@@ -255,6 +165,12 @@ impl TaskSet {
             });
         }
         Self::parse(kind, origin, content)
+    }
+
+    /// The domain's own tasks as their concrete type `T`, for a domain's own code (the lab's
+    /// domain-specific measurements); `None` if they are another domain's.
+    pub fn tasks_as<T: 'static>(&self) -> Option<&T> {
+        self.tasks.as_any().downcast_ref::<T>()
     }
 
     /// Number of source tasks.
@@ -303,6 +219,7 @@ pub fn hex(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
 
     #[test]
     fn shipped_sets_parse_with_the_designed_sizes() {
@@ -327,9 +244,7 @@ mod tests {
             keycorridor.source_names,
             ["S3R1", "S3R2", "S3R3", "S4R1", "S4R2"]
         );
-        let DomainTasks::KeyCorridor(set) = &keycorridor.tasks else {
-            unreachable!()
-        };
+        let set: &KeyCorridorTaskSet = keycorridor.tasks_as().expect("a KeyCorridor task set");
         assert!(set
             .sources
             .iter()

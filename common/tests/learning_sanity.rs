@@ -5,16 +5,18 @@
 use std::sync::Arc;
 
 use cursus_common::agent::codec::Policy;
-use cursus_common::agent::q_learning::{QLearning, QLearningConfig, QTable};
-use cursus_common::agent::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
 use cursus_common::curriculum::Curriculum;
-use cursus_common::env::blockdude::BlockDude;
-use cursus_common::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::blockdude::env::BlockDude;
+use cursus_common::domain::blockdude::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
+use cursus_common::domain::blockdude::BlockDudeTasks;
+use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::keycorridor::q_learning::{QLearning, QLearningConfig, QTable};
+use cursus_common::domain::DomainKind;
 use cursus_common::env::Environment;
 use cursus_common::evaluation::{evaluate_node, fresh_policy};
 use cursus_common::rng::Rng;
-use cursus_common::settings::{DomainKind, EvaluationSettings};
-use cursus_common::task_set::{DomainTasks, TaskSet};
+use cursus_common::settings::EvaluationSettings;
+use cursus_common::task_set::TaskSet;
 
 /// Follows `choose` from reset until the episode ends; returns the steps if it reached the goal.
 fn greedy_rollout<E: Environment>(
@@ -39,9 +41,7 @@ fn greedy_rollout<E: Environment>(
 #[test]
 fn sarsa_lambda_learns_to_solve_pit() {
     let task_set = TaskSet::shipped(DomainKind::BlockDude);
-    let DomainTasks::BlockDude { target, .. } = &task_set.tasks else {
-        unreachable!()
-    };
+    let BlockDudeTasks { target, .. } = task_set.tasks_as().expect("a Block Dude set");
     let mut env = BlockDude::new(Arc::clone(target), 100);
     let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
     let mut weights = TileWeights::new();

@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use cursus_common::config_file::{self, ConfigFileError};
+use cursus_common::domain::DomainKind;
 use cursus_common::evaluation_threads::MAX_THREADS;
-use cursus_common::settings::{DomainKind, EvaluationOverrides, EvaluationSettings, SettingsError};
+use cursus_common::settings::{EvaluationOverrides, EvaluationSettings, SettingsError};
 use cursus_common::task_set::{TaskSet, TaskSetError};
 use serde::{Deserialize, Deserializer};
 use tracing::warn;
@@ -163,13 +164,9 @@ pub enum ConfigError {
     TaskSet(#[from] TaskSetError),
 }
 
-/// The default budget of each domain (in steps): a run of about a minute on two cores.
+/// The default budget of each domain, in steps ([`cursus_common::domain::Domain::default_budget`]).
 pub fn default_budget(domain: DomainKind) -> u64 {
-    match domain {
-        DomainKind::BlockDude => 2_000_000,
-        DomainKind::KeyCorridor => 80_000_000,
-        DomainKind::Synthetic => 100_000,
-    }
+    domain.domain().default_budget()
 }
 
 impl RunConfig {
@@ -181,7 +178,8 @@ impl RunConfig {
             invalid(
                 "domain",
                 format!(
-                    "unknown domain `{domain_name}` (expected blockdude, keycorridor or synthetic)"
+                    "unknown domain `{domain_name}` (expected {})",
+                    DomainKind::names().join(", ")
                 ),
             )
         })?;

@@ -138,7 +138,7 @@ mod tests {
     use crate::driver::CommittedNode;
     use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::settings::DomainKind;
+    use cursus_common::domain::DomainKind;
 
     fn commit(cumulative_cost: u64) -> CommittedNode {
         CommittedNode {

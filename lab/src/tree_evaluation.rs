@@ -84,7 +84,8 @@ mod tests {
     use std::sync::Arc;
 
     use cursus_common::curriculum::tree_size;
-    use cursus_common::settings::{DomainKind, EvaluationSettings};
+    use cursus_common::domain::DomainKind;
+    use cursus_common::settings::EvaluationSettings;
     use cursus_common::task_set::TaskSet;
     use rustc_hash::FxHashMap;
 

@@ -11,7 +11,8 @@
 //! its cache.
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::settings::{AgentSettings, ConvergenceSettings, DomainKind, EvaluationSettings};
+use cursus_common::domain::DomainKind;
+use cursus_common::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use cursus_common::task_set::{content_digest, hex, TaskSet};
 use sha2::{Digest, Sha256};
 
@@ -422,7 +423,7 @@ mod tests {
 
     #[test]
     fn settings_round_trip_for_every_domain() {
-        for domain in DomainKind::ALL {
+        for &domain in DomainKind::ALL {
             let settings = EvaluationSettings::default_for(domain);
             let back = settings_from_wire(&settings_to_wire(&settings), domain).unwrap();
             assert_eq!(back, settings);
@@ -647,7 +648,7 @@ mod tests {
             fn settings_convert_to_valid_settings_that_round_trip_or_fail_typed(
                 wire in wire_settings(),
             ) {
-                for domain in DomainKind::ALL {
+                for &domain in DomainKind::ALL {
                     match settings_from_wire(&wire, domain) {
                         Ok(settings) => {
                             prop_assert!(settings.validate(domain).is_ok());

@@ -24,10 +24,10 @@
 //! produce: the declared length is capped ([`MAX_PAYLOAD_LENGTH`], and what deflate can expand the
 //! body to), decompression stops one byte past the declared length, and every error is typed.
 
-use super::q_table::QTable;
-use super::tile_coding::{FEATURE_COUNT, TILING_COUNT};
-use super::tile_weights::TileWeights;
 use super::ACTION_COUNT;
+use crate::domain::blockdude::tile_coding::{FEATURE_COUNT, TILING_COUNT};
+use crate::domain::blockdude::TileWeights;
+use crate::domain::keycorridor::QTable;
 use flate2::bufread::ZlibDecoder;
 use flate2::Compression;
 use std::io::Read;
@@ -457,7 +457,7 @@ mod tests {
 
     fn sample_tile_weights() -> TileWeights {
         let mut weights = TileWeights::new();
-        let coding = crate::agent::TileCoding::new();
+        let coding = crate::domain::blockdude::TileCoding::new();
         for (i, key) in coding.active_tiles(&[0.3; 8]).into_iter().enumerate() {
             *weights.tile_values_mut(key) = [i as f32, -0.5, 1e-7, f32::MAX, -0.0];
         }

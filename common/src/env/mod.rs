@@ -1,12 +1,9 @@
-//! The environment interface (the Gymnasium contract) and the environments that implement it.
+//! The environment interface (the Gymnasium contract); the environments live with their domains
+//! ([`crate::domain`]).
 //!
-//! - [`blockdude`]: Block Dude with BURLAP 3 dynamics (design.md §9.1).
-//! - [`keycorridor`]: the dissertation's KeyCorridor variant of MiniGrid (design.md §9.2).
-//! - [`conformance`]: the suite every shipped task must pass.
+//! - [`conformance`]: the suite every environment of every shipped task must pass.
 
-pub mod blockdude;
 pub mod conformance;
-pub mod keycorridor;
 
 /// What one call of [`Environment::step`] returns, as in Gymnasium's `step`.
 #[derive(Debug, Clone, PartialEq)]

@@ -2,45 +2,20 @@
 //! each valid task by breadth-first search over its full state.
 
 use std::path::Path;
-use std::sync::Arc;
 
-use crate::env::blockdude::{BlockDude, DEFAULT_MAX_STEPS};
-use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
-use crate::env::Environment;
-use crate::synthetic::{opens_as_synthetic_file, parse_synthetic_file};
-use crate::tasks::blockdude_file::{
-    self, opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole,
-};
+use crate::domain::blockdude::task_file as blockdude_file;
+use crate::domain::keycorridor::task_file as keycorridor_file;
+use crate::domain::DomainKind;
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
-use crate::tasks::keycorridor_file::{self, opens_as_keycorridor_file, parse_keycorridor_file};
-use crate::tasks::solver::{minimum_steps, SolveOutcome, SolverLimits};
+use crate::tasks::solver::{SolveOutcome, SolverLimits};
 
-/// The formats `tasks check` understands, told apart by their first statement.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TaskFileKind {
-    /// `[name] width=.. height=..` sections.
-    BlockDude,
-    /// `source NAME room_size ..` statements.
-    KeyCorridor,
-    /// `sources A B ..` first.
-    Synthetic,
-}
-
-impl TaskFileKind {
-    /// The format of `text`: the one whose parser, skipping blank lines and comments by its own
-    /// rule, finds its opening statement first (a `[name]` header, a KeyCorridor statement, or
-    /// `sources`). The formats' openings differ, so at most one matches.
-    pub fn detect(text: &str) -> Option<Self> {
-        if opens_as_blockdude_file(text) {
-            Some(TaskFileKind::BlockDude)
-        } else if opens_as_keycorridor_file(text) {
-            Some(TaskFileKind::KeyCorridor)
-        } else if opens_as_synthetic_file(text) {
-            Some(TaskFileKind::Synthetic)
-        } else {
-            None
-        }
-    }
+/// The domain whose task-file format `text` is: the one that recognises its opening statement
+/// ([`crate::domain::Domain::recognises`]; the formats' openings differ, so at most one does).
+pub fn detect(text: &str) -> Option<DomainKind> {
+    DomainKind::ALL
+        .iter()
+        .copied()
+        .find(|kind| kind.domain().recognises(text))
 }
 
 /// One checked task (a map, or one KeyCorridor layout).
@@ -61,7 +36,7 @@ pub struct CheckedTask {
 pub fn check_file(
     path: &Path,
     limits: SolverLimits,
-) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskFileErrors> {
+) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
     let text = std::fs::read_to_string(path).map_err(|error| {
         TaskFileErrors(vec![TaskFileError {
             file: path.to_path_buf(),
@@ -70,88 +45,8 @@ pub fn check_file(
             reason: format!("cannot read the file: {error}"),
         }])
     })?;
-    let kind = TaskFileKind::detect(&text).ok_or_else(|| unknown_format(path, &text))?;
-    let tasks = match kind {
-        TaskFileKind::BlockDude => parse_blockdude_file(&text, path)?
-            .into_iter()
-            .map(|task| {
-                let map = Arc::new(task.map);
-                let mut env = BlockDude::new(map.clone(), DEFAULT_MAX_STEPS);
-                CheckedTask {
-                    name: map.name().to_string(),
-                    role: match task.role {
-                        BlockDudeRole::Source(index) => format!("source {index}"),
-                        BlockDudeRole::Target => "target".into(),
-                        BlockDudeRole::Unassigned => "spare".into(),
-                    },
-                    size: format!("{}x{}", map.width(), map.height()),
-                    solution: Some(minimum_steps(&mut env, 0, limits)),
-                }
-            })
-            .collect(),
-        TaskFileKind::KeyCorridor => {
-            let set = parse_keycorridor_file(&text, path)?;
-            let mut tasks = Vec::new();
-            let mut layout =
-                |name: &str, role: &str, room_size: usize, num_rows: usize, seed: u64| {
-                    let config = KeyCorridorConfig {
-                        room_size,
-                        num_rows,
-                        max_steps: 400,
-                    };
-                    let mut env = KeyCorridor::new(config);
-                    env.reset(seed);
-                    let (width, height) = ((room_size - 1) * 3 + 1, (room_size - 1) * num_rows + 1);
-                    tasks.push(CheckedTask {
-                        name: format!("{name} seed {seed}"),
-                        role: role.to_string(),
-                        size: format!("{width}x{height}"),
-                        solution: Some(minimum_steps(&mut env, seed, limits)),
-                    });
-                };
-            for (index, source) in set.sources.iter().enumerate() {
-                for &seed in &source.layout_seeds {
-                    layout(
-                        &source.name,
-                        &format!("source {index}"),
-                        source.room_size,
-                        source.num_rows,
-                        seed,
-                    );
-                }
-            }
-            for &seed in &set.target_training_seeds {
-                layout(
-                    &set.target_name,
-                    "target training",
-                    set.target_room_size,
-                    set.target_num_rows,
-                    seed,
-                );
-            }
-            for &seed in &set.target_test_seeds {
-                layout(
-                    &set.target_name,
-                    "target test",
-                    set.target_room_size,
-                    set.target_num_rows,
-                    seed,
-                );
-            }
-            tasks
-        }
-        TaskFileKind::Synthetic => parse_synthetic_file(&text, path)?
-            .sources
-            .into_iter()
-            .enumerate()
-            .map(|(index, name)| CheckedTask {
-                name,
-                role: format!("source {index}"),
-                size: "-".into(),
-                solution: None,
-            })
-            .collect(),
-    };
+    let kind = detect(&text).ok_or_else(|| unknown_format(path, &text))?;
+    let tasks = kind.domain().check_tasks(&text, path, limits)?;
     Ok((kind, tasks))
 }
 
@@ -215,48 +110,42 @@ mod tests {
 
     fn check_file_with_defaults(
         path: &Path,
-    ) -> Result<(TaskFileKind, Vec<CheckedTask>), TaskFileErrors> {
+    ) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
         check_file(path, SolverLimits::default())
     }
 
     #[test]
     fn formats_are_detected() {
         assert_eq!(
-            TaskFileKind::detect("# c\n\n[pit] width=1 height=1\n"),
-            Some(TaskFileKind::BlockDude)
+            detect("# c\n\n[pit] width=1 height=1\n"),
+            Some(DomainKind::BlockDude)
         );
+        assert_eq!(detect("sources a b\n"), Some(DomainKind::Synthetic));
         assert_eq!(
-            TaskFileKind::detect("sources a b\n"),
-            Some(TaskFileKind::Synthetic)
+            detect("source S3R1 room_size 3\n"),
+            Some(DomainKind::KeyCorridor)
         );
-        assert_eq!(
-            TaskFileKind::detect("source S3R1 room_size 3\n"),
-            Some(TaskFileKind::KeyCorridor)
-        );
-        assert_eq!(TaskFileKind::detect("hello\n"), None);
+        assert_eq!(detect("hello\n"), None);
     }
 
     #[test]
     fn detection_skips_comments_as_each_parser_does() {
         // KeyCorridor and synthetic files: `#` starts a comment anywhere, `#x` included.
         let keycorridor = "#x comment\n  # indented\nsource S3R1 room_size 3 num_rows 1 seeds 1\n";
+        assert_eq!(detect(keycorridor), Some(DomainKind::KeyCorridor));
         assert_eq!(
-            TaskFileKind::detect(keycorridor),
-            Some(TaskFileKind::KeyCorridor)
-        );
-        assert_eq!(
-            TaskFileKind::detect("#!synthetic\nsources a b\n"),
-            Some(TaskFileKind::Synthetic)
+            detect("#!synthetic\nsources a b\n"),
+            Some(DomainKind::Synthetic)
         );
         // Block Dude: `# `, `#<TAB>` and a lone `#` are comments; the header is at column 1.
         assert_eq!(
-            TaskFileKind::detect("#\tmaps\n#\n[pit] width=1 height=1\n"),
-            Some(TaskFileKind::BlockDude)
+            detect("#\tmaps\n#\n[pit] width=1 height=1\n"),
+            Some(DomainKind::BlockDude)
         );
         // `#x` is not a Block Dude comment (the parser reports it as text outside a map), and an
         // indented header is not a header.
-        assert_eq!(TaskFileKind::detect("#x\n[pit] width=1 height=1\n"), None);
-        assert_eq!(TaskFileKind::detect("  [pit] width=1 height=1\n"), None);
+        assert_eq!(detect("#x\n[pit] width=1 height=1\n"), None);
+        assert_eq!(detect("  [pit] width=1 height=1\n"), None);
     }
 
     #[test]
@@ -305,32 +194,37 @@ mod tests {
         //! format's parser accepts how the file opens.
 
         use super::*;
+        use crate::domain::blockdude::task_file::parse_blockdude_file;
+        use crate::domain::chain::task_file::parse_chain_file;
+        use crate::domain::keycorridor::task_file::parse_keycorridor_file;
+        use crate::domain::synthetic::task_file::parse_synthetic_file;
         use crate::tasks::fuzzing::fuzz_config;
         use proptest::prelude::*;
 
         /// True if `kind`'s parser reads the file's first statement as its own opening: it
         /// reports no "this is not how the format starts" error there.
-        fn parser_accepts_opening(kind: TaskFileKind, text: &str) -> bool {
+        fn parser_accepts_opening(kind: DomainKind, text: &str) -> bool {
             let file = Path::new("fuzz.txt");
             let (errors, opening_error) = match kind {
-                TaskFileKind::BlockDude => {
+                DomainKind::BlockDude => {
                     (parse_blockdude_file(text, file).err(), "text outside a map")
                 }
-                TaskFileKind::KeyCorridor => (
+                DomainKind::KeyCorridor => (
                     parse_keycorridor_file(text, file).err(),
                     "unknown statement",
                 ),
-                TaskFileKind::Synthetic => (
+                DomainKind::Synthetic => (
                     parse_synthetic_file(text, file).err(),
                     "the first directive must be",
                 ),
+                DomainKind::Chain => (parse_chain_file(text, file).err(), "unknown statement"),
             };
             let has_statement = match kind {
-                TaskFileKind::BlockDude => blockdude_file::first_statement(text).is_some(),
+                DomainKind::BlockDude => blockdude_file::first_statement(text).is_some(),
                 _ => keycorridor_file::first_word(text).is_some(),
             };
             let first_line = match kind {
-                TaskFileKind::BlockDude => blockdude_file::first_statement(text).map(|(l, _)| l),
+                DomainKind::BlockDude => blockdude_file::first_statement(text).map(|(l, _)| l),
                 _ => keycorridor_file::first_word(text).map(|(l, _, _)| l),
             };
             has_statement
@@ -364,6 +258,8 @@ mod tests {
                 "sources",
                 "bogus",
                 "noise 1",
+                "chain-source a 3",
+                "chain-target t 5",
             ])
             .prop_map(str::to_string)
         }
@@ -376,8 +272,8 @@ mod tests {
                 lines in prop::collection::vec(line(), 0..6),
             ) {
                 let text = lines.join("\n");
-                let detected = TaskFileKind::detect(&text);
-                for kind in [TaskFileKind::BlockDude, TaskFileKind::KeyCorridor, TaskFileKind::Synthetic] {
+                let detected = detect(&text);
+                for &kind in DomainKind::ALL {
                     prop_assert_eq!(
                         parser_accepts_opening(kind, &text),
                         detected == Some(kind),
@@ -392,17 +288,14 @@ mod tests {
     fn shipped_files_check_and_solve() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks");
         let (kind, tasks) = check_file_with_defaults(&root.join("blockdude-maps.txt")).unwrap();
-        assert_eq!((kind, tasks.len()), (TaskFileKind::BlockDude, 36));
+        assert_eq!((kind, tasks.len()), (DomainKind::BlockDude, 36));
         let pit = tasks.iter().find(|task| task.name == "pit").unwrap();
         assert_eq!(
             pit.solution.as_ref().and_then(SolveOutcome::steps),
             Some(10)
         );
         let (kind, tasks) = check_file_with_defaults(&root.join("keycorridor.txt")).unwrap();
-        assert_eq!(
-            (kind, tasks.len()),
-            (TaskFileKind::KeyCorridor, 15 + 5 + 15)
-        );
+        assert_eq!((kind, tasks.len()), (DomainKind::KeyCorridor, 15 + 5 + 15));
         assert!(tasks.iter().all(|task| task
             .solution
             .as_ref()

@@ -11,8 +11,8 @@
 //! bytes (see [`state_footprint`]), whichever comes first. A 255 × 255 Block Dude map with thousands of
 //! blocks has states of tens of KiB, so the memory bound is the one that stops it.
 
-use crate::env::blockdude::BlockDudeState;
-use crate::env::keycorridor::KeyCorridorState;
+use crate::domain::blockdude::env::BlockDudeState;
+use crate::domain::keycorridor::env::KeyCorridorState;
 use crate::env::Environment;
 use rustc_hash::FxHashSet;
 
@@ -193,11 +193,11 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::blockdude::{BlockDude, DEFAULT_MAX_STEPS};
-    use crate::env::Step;
-    use crate::tasks::blockdude_file::{
+    use crate::domain::blockdude::env::{BlockDude, DEFAULT_MAX_STEPS};
+    use crate::domain::blockdude::task_file::{
         parse_blockdude_file, BlockDudeTask, SHIPPED_BLOCKDUDE_MAPS,
     };
+    use crate::env::Step;
     use std::path::Path;
     use std::sync::Arc;
 

@@ -134,7 +134,7 @@ mod tests {
     use crate::grpc::cluster::{Completion, Poll};
     use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::settings::DomainKind;
+    use cursus_common::domain::DomainKind;
 
     fn evaluator(cluster: &Arc<Cluster>, grace: Duration) -> GrpcEvaluator {
         GrpcEvaluator::new(

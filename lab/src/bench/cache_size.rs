@@ -87,7 +87,7 @@ fn payload_length(encoded: &[u8]) -> u64 {
 mod tests {
     use super::*;
     use cursus_common::agent::codec::{encode_policy, Policy};
-    use cursus_common::agent::TileWeights;
+    use cursus_common::domain::blockdude::TileWeights;
 
     #[test]
     fn the_header_payload_length_is_the_raw_tile_table_size() {

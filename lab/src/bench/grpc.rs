@@ -12,7 +12,8 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::domain::DomainKind;
+use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};
 use tokio_util::sync::CancellationToken;

@@ -17,14 +17,18 @@
 
 use std::time::Duration;
 
-use cursus_common::agent::TileWeights;
-use cursus_common::agent::{QLearning, QLearningConfig, QTable, SarsaLambda, SarsaLambdaConfig};
-use cursus_common::env::blockdude::BlockDude;
-use cursus_common::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::blockdude::env::BlockDude;
+use cursus_common::domain::blockdude::BlockDudeTasks;
+use cursus_common::domain::blockdude::TileWeights;
+use cursus_common::domain::blockdude::{SarsaLambda, SarsaLambdaConfig};
+use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::keycorridor::task_file::KeyCorridorTaskSet;
+use cursus_common::domain::keycorridor::{QLearning, QLearningConfig, QTable};
+use cursus_common::domain::DomainKind;
 use cursus_common::env::Environment;
 use cursus_common::rng::Rng;
-use cursus_common::settings::{DomainKind, EvaluationSettings};
-use cursus_common::task_set::{DomainTasks, TaskSet};
+use cursus_common::settings::EvaluationSettings;
+use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::clock::Stopwatch;
@@ -150,9 +154,9 @@ pub fn measure_learning(duration: Duration) -> LearningReport {
 /// Q-learning on the shipped KeyCorridor S4R3 target training layouts.
 pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
     let task_set = TaskSet::shipped(DomainKind::KeyCorridor);
-    let DomainTasks::KeyCorridor(set) = &task_set.tasks else {
-        unreachable!("the shipped KeyCorridor set is a KeyCorridor set")
-    };
+    let set: &KeyCorridorTaskSet = task_set
+        .tasks_as()
+        .expect("the shipped KeyCorridor set is a KeyCorridor set");
     let config = KeyCorridorConfig {
         room_size: 4,
         num_rows: 3,
@@ -193,9 +197,9 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
 /// SARSA(λ) on the shipped Block Dude target `pit`.
 pub fn measure_block_dude(duration: Duration) -> LearningFigure {
     let task_set = TaskSet::shipped(DomainKind::BlockDude);
-    let DomainTasks::BlockDude { target, .. } = &task_set.tasks else {
-        unreachable!("the shipped Block Dude set is a Block Dude set")
-    };
+    let BlockDudeTasks { target, .. } = task_set
+        .tasks_as()
+        .expect("the shipped Block Dude set is a Block Dude set");
     let step_cap = EvaluationSettings::default_for(DomainKind::BlockDude).episode_step_cap;
     let mut env = BlockDude::new(target.clone(), step_cap);
     let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());

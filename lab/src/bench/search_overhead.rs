@@ -14,8 +14,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::DomainKind;
 use cursus_common::evaluation::{evaluate_node, fresh_policy};
-use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use rustc_hash::FxHashMap;
 use serde::Serialize;

@@ -15,7 +15,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::domain::DomainKind;
+use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 

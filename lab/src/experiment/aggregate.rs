@@ -15,7 +15,7 @@
 //!   ([`PairedRow`], `paired_statistics`), so a difference is called only when it is not noise.
 
 use cursus_common::curriculum::TaskIndex;
-use cursus_common::settings::DomainKind;
+use cursus_common::domain::DomainKind;
 use serde::Serialize;
 
 use super::dissertation::dissertation_row;

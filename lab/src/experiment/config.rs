@@ -9,7 +9,7 @@
 
 use std::path::PathBuf;
 
-use cursus_common::settings::DomainKind;
+use cursus_common::domain::DomainKind;
 use cursus_common::task_set::hex;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -198,13 +198,13 @@ impl ExperimentConfig {
 }
 
 /// design.md §8's fixed budget of figures 6.6/6.8: Block Dude 200 000 (episodes by default),
-/// KeyCorridor 80 000 000 (steps); the synthetic domain uses `cursus run`'s default budget. The number
+/// KeyCorridor 80 000 000 (steps); every other domain uses `cursus run`'s default budget. The number
 /// is read in whatever unit is chosen.
 pub fn default_fixed_budget(domain: DomainKind) -> u64 {
     match domain {
         DomainKind::BlockDude => 200_000,
         DomainKind::KeyCorridor => 80_000_000,
-        DomainKind::Synthetic => default_budget(DomainKind::Synthetic),
+        other => default_budget(other),
     }
 }
 

@@ -1,7 +1,7 @@
 //! The dissertation's numbers set beside ours (design.md §8): Table 6.1, evaluations until the
 //! estimated best was found, mean over 50 runs.
 
-use cursus_common::settings::DomainKind;
+use cursus_common::domain::DomainKind;
 
 /// One row of the dissertation's Table 6.1.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,7 +44,7 @@ pub fn table_6_1(domain: DomainKind) -> &'static [DissertationRow] {
     match domain {
         DomainKind::BlockDude => &BLOCK_DUDE,
         DomainKind::KeyCorridor => &MINI_GRID,
-        DomainKind::Synthetic => &[],
+        _ => &[],
     }
 }
 

@@ -40,7 +40,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::tree_size;
-use cursus_common::task_set::DomainTasks;
 use tracing::info;
 
 pub use aggregate::Aggregates;
@@ -139,13 +138,8 @@ pub async fn run_experiment(
     budgets.dedup();
     let source_count = run.task_set.source_count();
     let configurations_of = |node: &cursus_common::curriculum::Curriculum| {
-        node.last().map_or(0, |task| match &run.task_set.tasks {
-            DomainTasks::KeyCorridor(set) => set
-                .sources
-                .get(task as usize)
-                .map_or(0, |source| source.layout_seeds.len() as u64),
-            DomainTasks::BlockDude { .. } | DomainTasks::Synthetic(_) => 1,
-        })
+        node.last()
+            .map_or(0, |task| run.task_set.tasks.configuration_count(task))
     };
     let seeds: Vec<SeedReport> = runs
         .iter()

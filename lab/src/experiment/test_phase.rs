@@ -12,9 +12,10 @@ use std::sync::Mutex;
 
 use cursus_common::agent::codec::decode_policy;
 use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::DomainKind;
 use cursus_common::evaluation::test_policy;
 use cursus_common::rng::mix_seed;
-use cursus_common::settings::{DomainKind, EvaluationSettings};
+use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 
 use super::error::ExperimentError;

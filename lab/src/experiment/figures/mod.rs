@@ -17,7 +17,7 @@ pub mod source_utility;
 
 use std::path::Path;
 
-use cursus_common::settings::DomainKind;
+use cursus_common::domain::DomainKind;
 use plotters::style::RGBColor;
 
 use super::error::ExperimentError;
@@ -100,7 +100,7 @@ pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
 fn compared_numbers(domain: DomainKind) -> (&'static str, &'static str) {
     match domain {
         DomainKind::KeyCorridor => ("6.7", "6.8"),
-        DomainKind::BlockDude | DomainKind::Synthetic => ("6.5", "6.6"),
+        _ => ("6.5", "6.6"),
     }
 }
 

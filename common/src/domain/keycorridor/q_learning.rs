@@ -9,9 +9,9 @@
 
 pub use super::q_table::QTable;
 
-use super::action_selection::epsilon_greedy;
-use super::episode::EpisodeOutcome;
-use super::ACTION_COUNT;
+use crate::agent::action_selection::epsilon_greedy;
+use crate::agent::episode::EpisodeOutcome;
+use crate::agent::ACTION_COUNT;
 use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;

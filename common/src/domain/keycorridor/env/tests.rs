@@ -3,9 +3,9 @@
 use super::grid::{OBJECT_DOOR, OBJECT_KEY};
 use super::layout::generate_layout;
 use super::*;
+use crate::domain::keycorridor::task_file::{parse_keycorridor_file, SHIPPED_KEYCORRIDOR_TASKS};
 use crate::env::conformance;
 use crate::rng::Rng;
-use crate::tasks::keycorridor_file::{parse_keycorridor_file, SHIPPED_KEYCORRIDOR_TASKS};
 use std::collections::{HashSet, VecDeque};
 
 /// A layout from a picture: `#` wall, `.` empty, `G` exit, `k` red key, `b` blue key,

@@ -26,7 +26,7 @@
 //!   reaches `max_steps` steps without that (default [`DEFAULT_MAX_STEPS`] = 100, Foglino et al.).
 //!   Block Dude is deterministic: the seed of `reset` is not used.
 
-use super::{Environment, Step};
+use crate::env::{Environment, Step};
 use std::sync::Arc;
 
 /// The action names; an action's index is its position.
@@ -625,9 +625,9 @@ impl Environment for BlockDude {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::blockdude::task_file::{parse_blockdude_file, SHIPPED_BLOCKDUDE_MAPS};
     use crate::env::conformance;
     use crate::rng::Rng;
-    use crate::tasks::blockdude_file::{parse_blockdude_file, SHIPPED_BLOCKDUDE_MAPS};
     use std::path::Path;
 
     /// An environment on a map drawn top row first (the file's symbols).

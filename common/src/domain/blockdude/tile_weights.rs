@@ -6,9 +6,9 @@
 //! tile key to a dense index into a vector of weight rows, so the learner can hold indices across a
 //! step and touch each weight without hashing twice.
 
-use super::action_selection::greedy;
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
-use super::ACTION_COUNT;
+use crate::agent::action_selection::greedy;
+use crate::agent::ACTION_COUNT;
 use rustc_hash::FxHashMap;
 
 /// Tile key → the 5 action weights of that tile.

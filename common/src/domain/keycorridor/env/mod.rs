@@ -27,7 +27,7 @@ pub mod layout;
 pub mod minigrid;
 pub mod observation;
 
-use super::{Environment, Step};
+use crate::env::{Environment, Step};
 use grid::{door_triple, key_triple, Colour, DoorState, Triple, EMPTY, EXIT, WALL};
 use layout::{Cell, Layout, Position, DIRECTION_VECTORS};
 use observation::{compute_view, pack, unpack, View, WorldCells};

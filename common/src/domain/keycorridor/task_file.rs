@@ -13,12 +13,12 @@
 //!
 //! The parser reports every error it finds, each at its line and column.
 
-use super::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::error::{TaskFileError, TaskFileErrors};
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
 /// The shipped task set (design.md §9.2).
-pub const SHIPPED_KEYCORRIDOR_TASKS: &str = include_str!("../../tasks/keycorridor.txt");
+pub const SHIPPED_KEYCORRIDOR_TASKS: &str = include_str!("../../../tasks/keycorridor.txt");
 
 /// Smallest room size (MiniGrid's `RoomGrid` asserts `room_size >= 3`).
 pub const MIN_ROOM_SIZE: usize = 3;
@@ -637,7 +637,7 @@ target_training_seeds
         //! The layouts of every size the parser accepts generate without panicking.
 
         use super::*;
-        use crate::env::keycorridor::{KeyCorridor, KeyCorridorConfig};
+        use crate::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
         use crate::env::Environment;
         use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
         use proptest::prelude::*;

@@ -20,10 +20,10 @@
 
 pub use super::tile_weights::TileWeights;
 
-use super::action_selection::epsilon_greedy;
-use super::episode::EpisodeOutcome;
 use super::tile_coding::{FEATURE_COUNT, TILING_COUNT};
-use super::ACTION_COUNT;
+use crate::agent::action_selection::epsilon_greedy;
+use crate::agent::episode::EpisodeOutcome;
+use crate::agent::ACTION_COUNT;
 use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;
@@ -300,7 +300,7 @@ mod tests {
         // Step 2: Q(A,2) re-evaluated = 3; δ = 4 − 3 = 1; e = 0.5 + 1 = 1.5 → weights 1.25 (Q = 7.5).
         let mut env = Scripted::new(vec![STATE_A, STATE_A, END], vec![-1.0, 4.0], true);
         let mut weights = TileWeights::new();
-        for key in crate::agent::TileCoding::new().active_tiles(&STATE_A) {
+        for key in crate::domain::blockdude::TileCoding::new().active_tiles(&STATE_A) {
             weights.tile_values_mut(key)[2] = 1.0;
         }
         SarsaLambda::new(exact_config()).run_episode(
@@ -320,7 +320,7 @@ mod tests {
         for (terminal, expected) in [(false, 15.0), (true, -3.0)] {
             let mut env = Scripted::new(vec![STATE_A, STATE_B], vec![-1.0], terminal);
             let mut weights = TileWeights::new();
-            for key in crate::agent::TileCoding::new().active_tiles(&STATE_B) {
+            for key in crate::domain::blockdude::TileCoding::new().active_tiles(&STATE_B) {
                 weights.tile_values_mut(key)[4] = 1.0;
             }
             let outcome = SarsaLambda::new(exact_config()).run_episode(

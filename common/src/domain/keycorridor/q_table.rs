@@ -4,8 +4,8 @@
 //! Layout: a map from observation to a dense index into a vector of rows, so the learner looks
 //! each observation up once per step and keeps its index.
 
-use super::action_selection::greedy;
-use super::ACTION_COUNT;
+use crate::agent::action_selection::greedy;
+use crate::agent::ACTION_COUNT;
 use rustc_hash::FxHashMap;
 
 /// Observation → the 5 action values.

@@ -24,13 +24,13 @@
 //!
 //! The parser reports every problem it finds, each with file, line, column and reason.
 
-use super::error::{TaskFileError, TaskFileErrors};
-use crate::env::blockdude::{BlockDudeMap, BlockDudeState, MAX_MAP_SIDE};
+use crate::domain::blockdude::env::{BlockDudeMap, BlockDudeState, MAX_MAP_SIDE};
+use crate::tasks::error::{TaskFileError, TaskFileErrors};
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
 /// The shipped task set: the 9 sources and the target `pit` of design.md §9.1, plus spare maps.
-pub const SHIPPED_BLOCKDUDE_MAPS: &str = include_str!("../../tasks/blockdude-maps.txt");
+pub const SHIPPED_BLOCKDUDE_MAPS: &str = include_str!("../../../tasks/blockdude-maps.txt");
 
 /// The part a map plays in the task set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

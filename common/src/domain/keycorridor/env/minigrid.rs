@@ -186,8 +186,9 @@ pub fn to_minigrid_encoding(env: &KeyCorridor) -> (Vec<u8>, (usize, usize), u8) 
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Environment, ACTION_NAMES};
+    use super::super::ACTION_NAMES;
     use super::*;
+    use crate::env::Environment;
     use serde::Deserialize;
     use std::path::PathBuf;
 

@@ -1,0 +1,229 @@
+//! Block Dude (design.md §9.1): the environment with BURLAP 3 dynamics, its map files, and its
+//! learner, gradient-descent SARSA(λ) over tile-coded features.
+//!
+//! - [`env`]: the environment and its maps.
+//! - [`task_file`]: the map-file format (`tasks/blockdude-maps.txt`) and its parser.
+//! - [`tile_coding`], [`tile_weights`], [`sarsa_lambda`]: the learner and its policy.
+//! - [`learner`]: the learner as design.md §3's protocol sees it.
+//!
+//! A task set is nine source maps and one target map, which is both the target training and the
+//! target test set; each map is one configuration.
+
+pub mod env;
+pub mod learner;
+pub mod sarsa_lambda;
+pub mod task_file;
+pub mod tile_coding;
+pub mod tile_weights;
+
+use std::any::Any;
+use std::path::Path;
+use std::sync::Arc;
+
+pub use sarsa_lambda::{SarsaLambda, SarsaLambdaConfig};
+pub use tile_coding::TileCoding;
+pub use tile_weights::TileWeights;
+
+use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
+use self::learner::{tile_weights, BlockDudeLearner, BlockDudeTask};
+use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
+use super::{Domain, ParsedTasks, Tasks};
+use crate::agent::codec::Policy;
+use crate::convergence::ConvergenceRule;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::env::Environment;
+use crate::evaluation::{
+    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
+};
+use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::{minimum_steps, SolverLimits};
+
+/// The Block Dude domain.
+#[derive(Debug, Clone, Copy)]
+pub struct BlockDudeDomain;
+
+/// A Block Dude task set: source maps in index order and the target map.
+#[derive(Debug, Clone)]
+pub struct BlockDudeTasks {
+    /// Source maps in index order.
+    pub sources: Vec<Arc<BlockDudeMap>>,
+    /// The target map.
+    pub target: Arc<BlockDudeMap>,
+}
+
+impl Domain for BlockDudeDomain {
+    fn name(&self) -> &'static str {
+        "blockdude"
+    }
+
+    fn action_count(&self) -> usize {
+        env::ACTION_NAMES.len()
+    }
+
+    fn default_budget(&self) -> u64 {
+        2_000_000
+    }
+
+    fn agent_kind(&self) -> AgentKind {
+        AgentKind::SarsaLambda
+    }
+
+    fn default_settings(&self) -> EvaluationSettings {
+        let sarsa = SarsaLambdaConfig::default();
+        EvaluationSettings {
+            target_episodes: 400,
+            test_episodes: 1400,
+            episode_step_cap: DEFAULT_MAX_STEPS,
+            convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
+            agent: AgentSettings::SarsaLambda {
+                lambda: sarsa.lambda,
+                alpha: sarsa.alpha,
+                gamma: sarsa.gamma,
+                epsilon: sarsa.epsilon,
+                trace_threshold: sarsa.trace_threshold,
+            },
+        }
+    }
+
+    fn shipped_tasks(&self) -> &'static str {
+        task_file::SHIPPED_BLOCKDUDE_MAPS
+    }
+
+    fn recognises(&self, text: &str) -> bool {
+        opens_as_blockdude_file(text)
+    }
+
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
+        let origin = || file.display().to_string();
+        let maps = parse_blockdude_file(text, file).map_err(TaskSetError::File)?;
+        let mut sources: Vec<(usize, Arc<BlockDudeMap>)> = Vec::new();
+        let mut target = None;
+        for task in maps {
+            match task.role {
+                BlockDudeRole::Source(index) => sources.push((index, Arc::new(task.map))),
+                BlockDudeRole::Target => target = Some(Arc::new(task.map)),
+                BlockDudeRole::Unassigned => {}
+            }
+        }
+        sources.sort_by_key(|(index, _)| *index);
+        if sources.is_empty() {
+            return Err(TaskSetError::NoSources { origin: origin() });
+        }
+        let target = target.ok_or_else(|| TaskSetError::NoTarget { origin: origin() })?;
+        let sources: Vec<Arc<BlockDudeMap>> = sources.into_iter().map(|(_, map)| map).collect();
+        Ok(ParsedTasks {
+            source_names: sources.iter().map(|map| map.name().to_string()).collect(),
+            target_name: target.name().to_string(),
+            tasks: Arc::new(BlockDudeTasks { sources, target }),
+        })
+    }
+
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
+        Ok(parse_blockdude_file(text, file)?
+            .into_iter()
+            .map(|task| {
+                let map = Arc::new(task.map);
+                let mut env = BlockDude::new(map.clone(), DEFAULT_MAX_STEPS);
+                CheckedTask {
+                    name: map.name().to_string(),
+                    role: match task.role {
+                        BlockDudeRole::Source(index) => format!("source {index}"),
+                        BlockDudeRole::Target => "target".into(),
+                        BlockDudeRole::Unassigned => "spare".into(),
+                    },
+                    size: format!("{}x{}", map.width(), map.height()),
+                    solution: Some(minimum_steps(&mut env, 0, limits)),
+                }
+            })
+            .collect())
+    }
+}
+
+impl BlockDudeTasks {
+    /// Each map as a learner configuration with the settings' step cap.
+    fn configuration(map: &Arc<BlockDudeMap>, settings: &EvaluationSettings) -> BlockDudeTask {
+        BlockDudeTask {
+            map: map.clone(),
+            step_cap: settings.episode_step_cap,
+        }
+    }
+}
+
+impl Tasks for BlockDudeTasks {
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
+        Arc::new(BlockDudeTasks {
+            sources: indices.iter().map(|&i| self.sources[i].clone()).collect(),
+            target: self.target.clone(),
+        })
+    }
+
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
+
+    fn fresh_policy(&self) -> Policy {
+        Policy::TileWeights(TileWeights::new())
+    }
+
+    fn evaluate(
+        &self,
+        settings: &EvaluationSettings,
+        node: &Curriculum,
+        parent: &Policy,
+        seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError> {
+        let parent = tile_weights(parent)?;
+        let source = node
+            .last()
+            .map(|index| vec![Self::configuration(&self.sources[index as usize], settings)]);
+        let targets = vec![Self::configuration(&self.target, settings)];
+        Ok(evaluate_with(
+            BlockDudeLearner::new(settings),
+            settings,
+            parent,
+            source.as_deref(),
+            &targets,
+            seed,
+        ))
+    }
+
+    fn test(
+        &self,
+        settings: &EvaluationSettings,
+        policy: &Policy,
+        seed: u64,
+    ) -> Result<TestOutcome, EvaluationError> {
+        let targets = vec![Self::configuration(&self.target, settings)];
+        Ok(learning_curves(
+            &mut BlockDudeLearner::new(settings),
+            tile_weights(policy)?,
+            &targets,
+            settings.test_episodes,
+            seed,
+        ))
+    }
+
+    fn check_environments(&self) -> Vec<usize> {
+        self.sources
+            .iter()
+            .chain([&self.target])
+            .map(|map| {
+                let mut env = BlockDude::new(map.clone(), DEFAULT_MAX_STEPS);
+                crate::env::conformance::check(&mut env, 7, 3, DEFAULT_MAX_STEPS);
+                env.action_count()
+            })
+            .collect()
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}

@@ -1,0 +1,192 @@
+//! The chain: the smallest learning domain, and the worked example of `docs/adding-a-domain.md`.
+//! Walk right along a line to its exit; sources are shorter lines, the target a longer one;
+//! tabular Q-learning over positions, with the domain's own two actions. It runs a whole search
+//! in milliseconds, which makes it the fast real-learning domain of the tests.
+//!
+//! - [`env`]: the environment.
+//! - [`task_file`]: the task-file format (`tasks/chain.txt`) and its parser.
+//! - [`learner`]: the learner, its table and its policy payload.
+
+pub mod env;
+pub mod learner;
+pub mod task_file;
+
+use std::any::Any;
+use std::path::Path;
+use std::sync::Arc;
+
+use self::env::{Chain, ACTION_NAMES};
+use self::learner::{chain_table, ChainConfiguration, ChainLearner, ChainTable};
+use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
+use super::{Domain, ParsedTasks, Tasks};
+use crate::agent::codec::Policy;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::env::Environment;
+use crate::evaluation::{
+    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
+};
+use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::{minimum_steps, SolverLimits};
+
+/// The chain domain.
+#[derive(Debug, Clone, Copy)]
+pub struct ChainDomain;
+
+impl Domain for ChainDomain {
+    fn name(&self) -> &'static str {
+        "chain"
+    }
+
+    fn action_count(&self) -> usize {
+        ACTION_NAMES.len()
+    }
+
+    fn default_budget(&self) -> u64 {
+        20_000
+    }
+
+    fn agent_kind(&self) -> AgentKind {
+        AgentKind::QLearning
+    }
+
+    fn default_settings(&self) -> EvaluationSettings {
+        EvaluationSettings {
+            target_episodes: 20,
+            test_episodes: 50,
+            episode_step_cap: 60,
+            convergence: ConvergenceSettings {
+                window: 5,
+                tolerance: 1.0,
+                patience: 2,
+                max_episodes: 200,
+            },
+            agent: AgentSettings::QLearning {
+                alpha: 0.5,
+                gamma: 0.95,
+                epsilon: 0.1,
+            },
+        }
+    }
+
+    fn shipped_tasks(&self) -> &'static str {
+        task_file::SHIPPED_CHAIN_TASKS
+    }
+
+    fn recognises(&self, text: &str) -> bool {
+        opens_as_chain_file(text)
+    }
+
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_chain_file(text, file).map_err(TaskSetError::File)?;
+        Ok(ParsedTasks {
+            source_names: set.sources.iter().map(|task| task.name.clone()).collect(),
+            target_name: set.target.name.clone(),
+            tasks: Arc::new(set),
+        })
+    }
+
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
+        let set = parse_chain_file(text, file)?;
+        let sources = set.sources.iter().enumerate();
+        let roles = sources.map(|(index, task)| (format!("source {index}"), task));
+        Ok(roles
+            .chain([("target".to_string(), &set.target)])
+            .map(|(role, task)| CheckedTask {
+                name: task.name.clone(),
+                role,
+                size: format!("{}x1", task.length),
+                solution: Some(minimum_steps(
+                    &mut Chain::new(task.length, task.length * 4),
+                    0,
+                    limits,
+                )),
+            })
+            .collect())
+    }
+}
+
+/// A task as a learner configuration with the settings' step cap.
+fn configuration(task: &ChainTask, settings: &EvaluationSettings) -> ChainConfiguration {
+    ChainConfiguration {
+        length: task.length,
+        step_cap: settings.episode_step_cap,
+    }
+}
+
+impl Tasks for ChainTaskSet {
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
+        Arc::new(ChainTaskSet {
+            sources: indices.iter().map(|&i| self.sources[i].clone()).collect(),
+            target: self.target.clone(),
+        })
+    }
+
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
+
+    fn fresh_policy(&self) -> Policy {
+        Policy::Opaque(ChainTable::default().to_bytes())
+    }
+
+    fn evaluate(
+        &self,
+        settings: &EvaluationSettings,
+        node: &Curriculum,
+        parent: &Policy,
+        seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError> {
+        let parent = chain_table(parent)?;
+        let source = node
+            .last()
+            .map(|task| vec![configuration(&self.sources[task as usize], settings)]);
+        let targets = [configuration(&self.target, settings)];
+        Ok(evaluate_with(
+            ChainLearner::new(settings),
+            settings,
+            &parent,
+            source.as_deref(),
+            &targets,
+            seed,
+        ))
+    }
+
+    fn test(
+        &self,
+        settings: &EvaluationSettings,
+        policy: &Policy,
+        seed: u64,
+    ) -> Result<TestOutcome, EvaluationError> {
+        Ok(learning_curves(
+            &mut ChainLearner::new(settings),
+            &chain_table(policy)?,
+            &[configuration(&self.target, settings)],
+            settings.test_episodes,
+            seed,
+        ))
+    }
+
+    fn check_environments(&self) -> Vec<usize> {
+        self.sources
+            .iter()
+            .chain([&self.target])
+            .map(|task| {
+                let mut env = Chain::new(task.length, task.length * 4);
+                crate::env::conformance::check(&mut env, 0, 3, task.length * 4);
+                env.action_count()
+            })
+            .collect()
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}

@@ -1,0 +1,111 @@
+//! The checks every registered domain passes (as Farama Minigrid tests every registered
+//! environment): its name round-trips through the registry, its defaults are valid, its shipped
+//! task file is recognised by it alone and parses, every environment passes the environment suite
+//! ([`crate::env::conformance`]) with the domain's action count, and node evaluation from the fresh
+//! policy is a pure function of its inputs. The test at the bottom runs it over
+//! [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
+
+use super::DomainKind;
+use crate::agent::codec::{decode_policy, encode_policy};
+use crate::curriculum::Curriculum;
+use crate::evaluation::evaluate_node;
+use crate::task_set::TaskSet;
+
+/// Runs every check on `kind`; panics with a message naming the domain and the failed check.
+pub fn check(kind: DomainKind) {
+    let domain = kind.domain();
+    let name = domain.name();
+    assert_eq!(
+        DomainKind::from_name(name),
+        Some(kind),
+        "{name}: the name does not find the domain in the registry"
+    );
+    let defaults = domain.default_settings();
+    if let Err(error) = defaults.validate(kind) {
+        panic!("{name}: the default settings are invalid: {error}");
+    }
+    assert_eq!(
+        defaults.agent.kind(),
+        domain.agent_kind(),
+        "{name}: the default agent is not the domain's agent"
+    );
+    let recognising: Vec<&str> = DomainKind::ALL
+        .iter()
+        .filter(|other| other.domain().recognises(domain.shipped_tasks()))
+        .map(|other| other.name())
+        .collect();
+    assert_eq!(
+        recognising,
+        [name],
+        "{name}: the shipped task file must be recognised by this domain alone"
+    );
+    let task_set = TaskSet::shipped(kind);
+    assert!(task_set.source_count() > 0, "{name}: no source tasks");
+    for count in task_set.tasks.check_environments() {
+        assert_eq!(
+            count,
+            domain.action_count(),
+            "{name}: an environment has {count} actions, the domain declares {}",
+            domain.action_count()
+        );
+    }
+    let one_source = task_set
+        .restricted_to(&task_set.source_names[..1])
+        .expect("the first source exists");
+    assert_eq!(one_source.source_count(), 1, "{name}: restriction");
+
+    // Small settings keep the evaluation quick; purity does not depend on their size.
+    let mut settings = defaults;
+    settings.target_episodes = settings.target_episodes.min(3);
+    settings.convergence.max_episodes = settings.convergence.max_episodes.min(20);
+    let fresh = task_set.tasks.fresh_policy();
+    let decoded = decode_policy(&encode_policy(&fresh))
+        .unwrap_or_else(|error| panic!("{name}: the fresh policy does not round-trip: {error}"));
+    assert_eq!(
+        decoded, fresh,
+        "{name}: the fresh policy does not round-trip"
+    );
+    let root = Curriculum::root();
+    let evaluate = |node: &Curriculum, parent| {
+        evaluate_node(&task_set, &settings, node, parent, 11)
+            .unwrap_or_else(|error| panic!("{name}: evaluating {node} failed: {error}"))
+    };
+    let root_result = evaluate(&root, &fresh);
+    assert_eq!(
+        root_result.source_steps, 0,
+        "{name}: the root trains on no source"
+    );
+    assert_eq!(
+        root_result,
+        evaluate(&root, &fresh),
+        "{name}: the root's evaluation is not a pure function of its inputs"
+    );
+    assert!(
+        root_result.score.is_finite(),
+        "{name}: the root's score is not finite"
+    );
+    let child = root.child(0).expect("the root has a child");
+    let child_result = evaluate(&child, &root_result.child_policy);
+    assert_eq!(
+        child_result,
+        evaluate(&child, &root_result.child_policy),
+        "{name}: a child's evaluation is not a pure function of its inputs"
+    );
+    assert!(
+        (0.0..=1.0).contains(&child_result.policy_change),
+        "{name}: policy change {} is outside 0..=1",
+        child_result.policy_change
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_registered_domain_conforms() {
+        for &kind in DomainKind::ALL {
+            check(kind);
+        }
+    }
+}

@@ -1,0 +1,93 @@
+//! Tabular Q-learning on KeyCorridor layouts as design.md §3's protocol sees it: a layout (size
+//! and seed) is one configuration, the policy is a [`QTable`], and the policy change counts the
+//! visited observations whose greedy action differs.
+
+use rustc_hash::FxHashSet;
+
+use super::env::{KeyCorridor, KeyCorridorConfig};
+use super::{QLearning, QTable};
+use crate::agent::codec::Policy;
+use crate::agent::EpisodeOutcome;
+use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
+use crate::rng::Rng;
+use crate::settings::EvaluationSettings;
+
+/// A KeyCorridor layout: size and seed.
+pub struct KeyCorridorLayout {
+    config: KeyCorridorConfig,
+    seed: u64,
+}
+
+impl Configuration for KeyCorridorLayout {
+    type Env = KeyCorridor;
+    fn environment(&self) -> (KeyCorridor, u64) {
+        (KeyCorridor::new(self.config), self.seed)
+    }
+}
+
+/// The layouts of one size, one per seed.
+pub fn layouts(
+    room_size: usize,
+    num_rows: usize,
+    seeds: &[u64],
+    max_steps: usize,
+) -> Vec<KeyCorridorLayout> {
+    seeds
+        .iter()
+        .map(|&seed| KeyCorridorLayout {
+            config: KeyCorridorConfig {
+                room_size,
+                num_rows,
+                max_steps,
+            },
+            seed,
+        })
+        .collect()
+}
+
+/// The Q-learner of the settings.
+pub struct KeyCorridorLearner {
+    q_learning: QLearning,
+}
+
+impl KeyCorridorLearner {
+    /// The Q-learner of validated KeyCorridor settings.
+    pub fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
+        }
+    }
+}
+
+impl Learner for KeyCorridorLearner {
+    type Table = QTable;
+    type Config = KeyCorridorLayout;
+    type Visited = FxHashSet<u128>;
+    fn episode(
+        &mut self,
+        env: &mut KeyCorridor,
+        reset_seed: u64,
+        table: &mut QTable,
+        rng: &mut Rng,
+        visited: Option<&mut Self::Visited>,
+    ) -> EpisodeOutcome {
+        self.q_learning
+            .run_episode(env, reset_seed, table, rng, visited)
+    }
+    fn policy_change(parent: &QTable, child: &QTable, visited: &Self::Visited) -> f64 {
+        changed_fraction(visited.iter().copied(), |&observation| {
+            parent.greedy_action(observation) != child.greedy_action(observation)
+        })
+    }
+    fn into_policy(table: QTable) -> Policy {
+        Policy::QTable(table)
+    }
+}
+
+/// The parent's Q-table, or the error naming the policy kind that came instead.
+pub fn q_table(policy: &Policy) -> Result<&QTable, EvaluationError> {
+    match policy {
+        Policy::QTable(table) => Ok(table),
+        other => Err(wrong_policy("keycorridor", "q-table", other)),
+    }
+}

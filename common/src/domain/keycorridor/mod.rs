@@ -1,0 +1,253 @@
+//! KeyCorridor (design.md §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`, its
+//! task-set files, and its learner, tabular Q-learning over the egocentric view.
+//!
+//! - [`env`]: the environment, exact to MiniGrid's rules.
+//! - [`task_file`]: the task-set format (`tasks/keycorridor.txt`) and its parser.
+//! - [`q_table`], [`q_learning`]: the learner and its policy.
+//! - [`learner`]: the learner as design.md §3's protocol sees it.
+//!
+//! A source task is a room size and row count with fixed layout seeds, one configuration per
+//! seed; the target class has its own training and test seeds.
+
+pub mod env;
+pub mod learner;
+pub mod q_learning;
+pub mod q_table;
+pub mod task_file;
+
+use std::any::Any;
+use std::path::Path;
+use std::sync::Arc;
+
+pub use q_learning::{QLearning, QLearningConfig};
+pub use q_table::QTable;
+
+use self::env::{KeyCorridor, KeyCorridorConfig};
+use self::learner::{layouts, q_table, KeyCorridorLearner};
+use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
+use super::{Domain, ParsedTasks, Tasks};
+use crate::agent::codec::Policy;
+use crate::convergence::ConvergenceRule;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::env::Environment;
+use crate::evaluation::{
+    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
+};
+use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::{minimum_steps, SolverLimits};
+
+/// The episode step cap of the dissertation's KeyCorridor (MiniGrid's `max_steps`).
+pub const DEFAULT_MAX_STEPS: usize = 400;
+
+/// The KeyCorridor domain.
+#[derive(Debug, Clone, Copy)]
+pub struct KeyCorridorDomain;
+
+impl Domain for KeyCorridorDomain {
+    fn name(&self) -> &'static str {
+        "keycorridor"
+    }
+
+    fn action_count(&self) -> usize {
+        env::ACTION_NAMES.len()
+    }
+
+    fn default_budget(&self) -> u64 {
+        80_000_000
+    }
+
+    fn agent_kind(&self) -> AgentKind {
+        AgentKind::QLearning
+    }
+
+    fn default_settings(&self) -> EvaluationSettings {
+        let q = QLearningConfig::default();
+        EvaluationSettings {
+            target_episodes: 5_000,
+            test_episodes: 15_000,
+            episode_step_cap: DEFAULT_MAX_STEPS,
+            convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
+            agent: AgentSettings::QLearning {
+                alpha: q.alpha,
+                gamma: q.gamma,
+                epsilon: q.epsilon,
+            },
+        }
+    }
+
+    fn shipped_tasks(&self) -> &'static str {
+        task_file::SHIPPED_KEYCORRIDOR_TASKS
+    }
+
+    fn recognises(&self, text: &str) -> bool {
+        opens_as_keycorridor_file(text)
+    }
+
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_keycorridor_file(text, file).map_err(TaskSetError::File)?;
+        Ok(ParsedTasks {
+            source_names: set
+                .sources
+                .iter()
+                .map(|source| source.name.clone())
+                .collect(),
+            target_name: set.target_name.clone(),
+            tasks: Arc::new(set),
+        })
+    }
+
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
+        let set = parse_keycorridor_file(text, file)?;
+        let mut tasks = Vec::new();
+        let mut layout = |name: &str, role: &str, room_size: usize, num_rows: usize, seed: u64| {
+            let config = KeyCorridorConfig {
+                room_size,
+                num_rows,
+                max_steps: DEFAULT_MAX_STEPS,
+            };
+            let mut env = KeyCorridor::new(config);
+            env.reset(seed);
+            let (width, height) = ((room_size - 1) * 3 + 1, (room_size - 1) * num_rows + 1);
+            tasks.push(CheckedTask {
+                name: format!("{name} seed {seed}"),
+                role: role.to_string(),
+                size: format!("{width}x{height}"),
+                solution: Some(minimum_steps(&mut env, seed, limits)),
+            });
+        };
+        for (index, source) in set.sources.iter().enumerate() {
+            for &seed in &source.layout_seeds {
+                layout(
+                    &source.name,
+                    &format!("source {index}"),
+                    source.room_size,
+                    source.num_rows,
+                    seed,
+                );
+            }
+        }
+        for (role, seeds) in [
+            ("target training", &set.target_training_seeds),
+            ("target test", &set.target_test_seeds),
+        ] {
+            for &seed in seeds {
+                layout(
+                    &set.target_name,
+                    role,
+                    set.target_room_size,
+                    set.target_num_rows,
+                    seed,
+                );
+            }
+        }
+        Ok(tasks)
+    }
+}
+
+impl Tasks for KeyCorridorTaskSet {
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
+        let mut set = self.clone();
+        set.sources = indices.iter().map(|&i| self.sources[i].clone()).collect();
+        Arc::new(set)
+    }
+
+    fn configuration_count(&self, task: TaskIndex) -> u64 {
+        self.sources[task as usize].layout_seeds.len() as u64
+    }
+
+    fn fresh_policy(&self) -> Policy {
+        Policy::QTable(QTable::new())
+    }
+
+    fn evaluate(
+        &self,
+        settings: &EvaluationSettings,
+        node: &Curriculum,
+        parent: &Policy,
+        seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError> {
+        let parent = q_table(parent)?;
+        let step_cap = settings.episode_step_cap;
+        let source = node.last().map(|task| {
+            let source = &self.sources[task as usize];
+            layouts(
+                source.room_size,
+                source.num_rows,
+                &source.layout_seeds,
+                step_cap,
+            )
+        });
+        let targets = layouts(
+            self.target_room_size,
+            self.target_num_rows,
+            &self.target_training_seeds,
+            step_cap,
+        );
+        Ok(evaluate_with(
+            KeyCorridorLearner::new(settings),
+            settings,
+            parent,
+            source.as_deref(),
+            &targets,
+            seed,
+        ))
+    }
+
+    fn test(
+        &self,
+        settings: &EvaluationSettings,
+        policy: &Policy,
+        seed: u64,
+    ) -> Result<TestOutcome, EvaluationError> {
+        let targets = layouts(
+            self.target_room_size,
+            self.target_num_rows,
+            &self.target_test_seeds,
+            settings.episode_step_cap,
+        );
+        Ok(learning_curves(
+            &mut KeyCorridorLearner::new(settings),
+            q_table(policy)?,
+            &targets,
+            settings.test_episodes,
+            seed,
+        ))
+    }
+
+    fn check_environments(&self) -> Vec<usize> {
+        let mut classes: Vec<(usize, usize, u64)> = self
+            .sources
+            .iter()
+            .map(|source| (source.room_size, source.num_rows, source.layout_seeds[0]))
+            .collect();
+        classes.push((
+            self.target_room_size,
+            self.target_num_rows,
+            self.target_training_seeds[0],
+        ));
+        classes
+            .into_iter()
+            .map(|(room_size, num_rows, seed)| {
+                let mut env = KeyCorridor::new(KeyCorridorConfig {
+                    room_size,
+                    num_rows,
+                    max_steps: DEFAULT_MAX_STEPS,
+                });
+                crate::env::conformance::check(&mut env, seed, 2, DEFAULT_MAX_STEPS);
+                env.action_count()
+            })
+            .collect()
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}

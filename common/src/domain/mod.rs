@@ -1,0 +1,183 @@
+//! Domains: each one a folder holding its environment, its task-file format, its learner and its
+//! defaults, seen by the rest of Cursus only through the [`Domain`] and [`Tasks`] traits and found
+//! through one registry, [`DomainKind`].
+//!
+//! - [`blockdude`]: Block Dude with BURLAP 3 dynamics and SARSA(λ) over tile coding (design.md §9.1).
+//! - [`keycorridor`]: the dissertation's KeyCorridor variant of MiniGrid with tabular Q-learning
+//!   (design.md §9.2).
+//! - [`synthetic`]: scores from a formula or a table, no RL (design.md §9.3).
+//! - [`chain`]: a walk along a line, the smallest learning domain and the worked example of
+//!   `docs/adding-a-domain.md`.
+//!
+//! The node evaluation protocol of design.md §3 is written once, in [`crate::evaluation`], against
+//! the [`Learner`](crate::evaluation::Learner) trait each learning domain implements. Adding a
+//! domain is one new folder and one registry entry below; `docs/adding-a-domain.md` walks through
+//! it, and [`conformance`]'s test runs every registered domain through the same checks.
+//!
+//! The [`DomainKind`] of a domain names it in files, on the wire and in cache namespaces; its
+//! serialised form (`block-dude`, …) and [`Domain::name`] (`blockdude`, …) are both fixed
+//! for compatibility with existing caches and results.
+
+pub mod blockdude;
+pub mod chain;
+pub mod conformance;
+pub mod keycorridor;
+pub mod synthetic;
+
+use std::any::Any;
+use std::fmt::Debug;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::codec::Policy;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
+use crate::settings::{AgentKind, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::SolverLimits;
+
+/// Declares [`DomainKind`] from the registry list below: the enum, [`DomainKind::ALL`] and
+/// [`DomainKind::domain`] all come from the one line of each domain.
+macro_rules! registry {
+    ($($(#[$doc:meta])* $variant:ident => $domain:expr,)*) => {
+        /// A registered domain (the registry below lists them).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[serde(rename_all = "kebab-case")]
+        pub enum DomainKind {
+            $($(#[$doc])* $variant,)*
+        }
+
+        impl DomainKind {
+            /// Every domain, in registry order.
+            pub const ALL: &'static [DomainKind] = &[$(DomainKind::$variant,)*];
+
+            /// The domain itself.
+            pub fn domain(self) -> &'static dyn Domain {
+                match self {
+                    $(DomainKind::$variant => &$domain,)*
+                }
+            }
+        }
+    };
+}
+
+// The registry: every domain Cursus knows, one line each.
+registry! {
+    /// Block Dude (design.md §9.1), SARSA(λ) over tile-coded features.
+    BlockDude => blockdude::BlockDudeDomain,
+    /// KeyCorridor (design.md §9.2), tabular Q-learning.
+    KeyCorridor => keycorridor::KeyCorridorDomain,
+    /// Scores from a formula or a table, no RL (design.md §9.3).
+    Synthetic => synthetic::SyntheticDomain,
+    /// A walk along a line, tabular Q-learning with two actions (docs/adding-a-domain.md).
+    Chain => chain::ChainDomain,
+}
+
+impl DomainKind {
+    /// The name used on the command line, in files, in digests and on the wire.
+    pub fn name(self) -> &'static str {
+        self.domain().name()
+    }
+
+    /// Every domain's name, in registry order.
+    pub fn names() -> Vec<&'static str> {
+        Self::ALL.iter().map(|kind| kind.name()).collect()
+    }
+
+    /// Parses a name written by [`DomainKind::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|kind| kind.name() == name)
+    }
+}
+
+/// What a domain provides: its name, its actions, its agent and defaults, and its task files.
+pub trait Domain: Sync {
+    /// The name used on the command line, in files, in digests and on the wire (never changes:
+    /// it is part of every cache namespace).
+    fn name(&self) -> &'static str;
+
+    /// How many discrete actions its environments have (0 for a domain without environments).
+    /// The conformance test checks every environment of the shipped tasks against it.
+    fn action_count(&self) -> usize;
+
+    /// The default budget of a run, in steps: about a minute on two cores.
+    fn default_budget(&self) -> u64;
+
+    /// The agent its learner is: the `agent.kind` its settings must name.
+    fn agent_kind(&self) -> AgentKind;
+
+    /// Its documented default evaluation settings (design.md §3, §9).
+    fn default_settings(&self) -> EvaluationSettings;
+
+    /// The text of the task file shipped with Cursus.
+    fn shipped_tasks(&self) -> &'static str;
+
+    /// True if `text` opens like this domain's task-file format (its first statement is the
+    /// format's); the formats' openings differ, so at most one domain recognises a file.
+    fn recognises(&self, text: &str) -> bool;
+
+    /// Parses a task file (errors located by `file`, line and column).
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError>;
+
+    /// `cursus tasks check`: every task of the file, each solved by breadth-first search within
+    /// `limits` where the domain has an environment.
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors>;
+}
+
+/// A parsed task file: the names the search uses and the domain's own tasks.
+#[derive(Debug, Clone)]
+pub struct ParsedTasks {
+    /// Source task names in index order.
+    pub source_names: Vec<String>,
+    /// The target class's name.
+    pub target_name: String,
+    /// The domain's tasks.
+    pub tasks: Arc<dyn Tasks>,
+}
+
+/// A domain's parsed tasks: what node evaluation and the test phase run on.
+pub trait Tasks: Debug + Send + Sync + Any {
+    /// The tasks with only the sources at `indices`, in that order (they become 0..).
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks>;
+
+    /// How many configurations source `task` has (design.md §3 trains on each in turn).
+    fn configuration_count(&self, task: TaskIndex) -> u64;
+
+    /// The freshly initialised agent (the root's parent policy).
+    fn fresh_policy(&self) -> Policy;
+
+    /// Evaluates `node` (design.md §3) from `parent` with node seed `seed`. The caller has
+    /// checked the settings against the domain and the node's tasks against the source count.
+    fn evaluate(
+        &self,
+        settings: &EvaluationSettings,
+        node: &Curriculum,
+        parent: &Policy,
+        seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError>;
+
+    /// The test phase (design.md §8) of `policy` on the target test tasks.
+    fn test(
+        &self,
+        settings: &EvaluationSettings,
+        policy: &Policy,
+        seed: u64,
+    ) -> Result<TestOutcome, EvaluationError>;
+
+    /// Runs [`crate::env::conformance::check`] on an environment of every task (panicking with
+    /// the property that failed) and returns the action count of each environment checked.
+    fn check_environments(&self) -> Vec<usize>;
+
+    /// For a domain's own code (the lab's domain-specific measurements) to get its concrete type
+    /// back ([`crate::task_set::TaskSet::tasks_as`]).
+    fn as_any(&self) -> &dyn Any;
+}

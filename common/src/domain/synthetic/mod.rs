@@ -1,0 +1,151 @@
+//! The synthetic domain (design.md §9.3): node scores, step costs and policy-change values come
+//! from a formula or a table ([`task_file`] documents the format), with no environment and no
+//! learner. It tests the search and the distributed layer fast and replays recorded trees.
+
+pub mod task_file;
+
+use std::any::Any;
+use std::path::Path;
+use std::sync::Arc;
+
+use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
+use super::{Domain, ParsedTasks, Tasks};
+use crate::agent::codec::Policy;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
+use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::SolverLimits;
+
+/// The synthetic task set shipped as the example of its format.
+pub const SHIPPED_SYNTHETIC_TASKS: &str = include_str!("../../../tasks/synthetic-example.txt");
+
+/// The synthetic domain.
+#[derive(Debug, Clone, Copy)]
+pub struct SyntheticDomain;
+
+impl Domain for SyntheticDomain {
+    fn name(&self) -> &'static str {
+        "synthetic"
+    }
+
+    fn action_count(&self) -> usize {
+        0
+    }
+
+    fn default_budget(&self) -> u64 {
+        100_000
+    }
+
+    fn agent_kind(&self) -> AgentKind {
+        AgentKind::None
+    }
+
+    fn default_settings(&self) -> EvaluationSettings {
+        EvaluationSettings {
+            target_episodes: 1,
+            test_episodes: 1,
+            episode_step_cap: 1,
+            convergence: ConvergenceSettings {
+                window: 1,
+                tolerance: 0.0,
+                patience: 1,
+                max_episodes: 1,
+            },
+            agent: AgentSettings::None,
+        }
+    }
+
+    fn shipped_tasks(&self) -> &'static str {
+        SHIPPED_SYNTHETIC_TASKS
+    }
+
+    fn recognises(&self, text: &str) -> bool {
+        opens_as_synthetic_file(text)
+    }
+
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_synthetic_file(text, file).map_err(TaskSetError::File)?;
+        Ok(ParsedTasks {
+            source_names: set.sources.clone(),
+            target_name: "synthetic-target".to_string(),
+            tasks: Arc::new(set),
+        })
+    }
+
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        _limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
+        Ok(parse_synthetic_file(text, file)?
+            .sources
+            .into_iter()
+            .enumerate()
+            .map(|(index, name)| CheckedTask {
+                name,
+                role: format!("source {index}"),
+                size: "-".into(),
+                solution: None,
+            })
+            .collect())
+    }
+}
+
+impl Tasks for SyntheticTaskSet {
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
+        Arc::new(SyntheticTaskSet::restricted_to(self, indices))
+    }
+
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
+
+    fn fresh_policy(&self) -> Policy {
+        Policy::Opaque(Vec::new())
+    }
+
+    fn evaluate(
+        &self,
+        _settings: &EvaluationSettings,
+        node: &Curriculum,
+        _parent: &Policy,
+        seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError> {
+        let row = self.row(node, seed)?;
+        Ok(NodeEvaluation {
+            score: row.score,
+            source_steps: row.source_steps,
+            source_episodes: u64::from(!node.is_empty()),
+            target_steps: row.target_steps,
+            target_episodes: 1,
+            policy_change: row.policy_change,
+            capped_configurations: 0,
+            child_policy: Policy::Opaque(self.policy(seed)),
+        })
+    }
+
+    fn test(
+        &self,
+        _settings: &EvaluationSettings,
+        _policy: &Policy,
+        _seed: u64,
+    ) -> Result<TestOutcome, EvaluationError> {
+        Err(EvaluationError::PolicyKind {
+            domain: "synthetic",
+            expected: "learned",
+            found: "opaque",
+        })
+    }
+
+    fn check_environments(&self) -> Vec<usize> {
+        Vec::new()
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
