@@ -8,7 +8,7 @@ use clap::Args;
 /// Which tree is searched.
 #[derive(Debug, Args)]
 pub struct TaskArgs {
-    /// Domain: blockdude, keycorridor or synthetic [default: blockdude].
+    /// Domain: blockdude, keycorridor, synthetic or chain [default: blockdude].
     #[arg(long)]
     pub domain: Option<String>,
     /// Task file [default: the task set shipped for the domain].

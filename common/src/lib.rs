@@ -27,3 +27,8 @@ pub mod rng;
 pub mod settings;
 pub mod task_set;
 pub mod tasks;
+
+/// `docs/adding-a-domain.md`, whose Rust example is compiled and run as a doc-test.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/adding-a-domain.md")]
+pub struct AddingADomainGuide;

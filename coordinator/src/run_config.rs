@@ -25,7 +25,7 @@ pub const DEFAULT_MAX_LENGTH: usize = 3;
 pub struct RunOptions {
     /// File format version; must be 1 (files only).
     pub version: Option<u32>,
-    /// Domain: blockdude (default), keycorridor or synthetic.
+    /// Domain: blockdude (default), keycorridor, synthetic or chain (the registry, `cursus_common::domain`).
     pub domain: Option<String>,
     /// Task file; default: the task set shipped for the domain.
     pub tasks: Option<PathBuf>,

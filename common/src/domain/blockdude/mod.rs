@@ -1,9 +1,9 @@
 //! Block Dude (design.md §9.1): the environment with BURLAP 3 dynamics, its map files, and its
 //! learner, gradient-descent SARSA(λ) over tile-coded features.
 //!
-//! - [`env`]: the environment and its maps.
+//! - [`env`](mod@env): the environment and its maps.
 //! - [`task_file`]: the map-file format (`tasks/blockdude-maps.txt`) and its parser.
-//! - [`tile_coding`], [`tile_weights`], [`sarsa_lambda`]: the learner and its policy.
+//! - [`tile_coding`], [`tile_weights`](mod@tile_weights), [`sarsa_lambda`]: the learner and its policy.
 //! - [`learner`]: the learner as design.md §3's protocol sees it.
 //!
 //! A task set is nine source maps and one target map, which is both the target training and the

@@ -3,7 +3,7 @@
 //! tabular Q-learning over positions, with the domain's own two actions. It runs a whole search
 //! in milliseconds, which makes it the fast real-learning domain of the tests.
 //!
-//! - [`env`]: the environment.
+//! - [`env`](mod@env): the environment.
 //! - [`task_file`]: the task-file format (`tasks/chain.txt`) and its parser.
 //! - [`learner`]: the learner, its table and its policy payload.
 

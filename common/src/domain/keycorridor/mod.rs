@@ -1,9 +1,9 @@
 //! KeyCorridor (design.md §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`, its
 //! task-set files, and its learner, tabular Q-learning over the egocentric view.
 //!
-//! - [`env`]: the environment, exact to MiniGrid's rules.
+//! - [`env`](mod@env): the environment, exact to MiniGrid's rules.
 //! - [`task_file`]: the task-set format (`tasks/keycorridor.txt`) and its parser.
-//! - [`q_table`], [`q_learning`]: the learner and its policy.
+//! - [`q_table`](mod@q_table), [`q_learning`]: the learner and its policy.
 //! - [`learner`]: the learner as design.md §3's protocol sees it.
 //!
 //! A source task is a room size and row count with fixed layout seeds, one configuration per
