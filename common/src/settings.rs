@@ -62,32 +62,15 @@ impl From<ConvergenceRule> for ConvergenceSettings {
     }
 }
 
-/// The agent and its hyperparameters.
+/// The agent and its hyperparameters: each learner's own configuration struct, tagged by `kind`
+/// (`kind = "sarsa-lambda"` and the [`SarsaLambdaConfig`] fields, and so on).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum AgentSettings {
     /// Gradient-descent SARSA(λ) over tile-coded features (Block Dude).
-    SarsaLambda {
-        /// Trace decay λ.
-        lambda: f64,
-        /// Learning rate α.
-        alpha: f64,
-        /// Discount γ.
-        gamma: f64,
-        /// Exploration rate ε (fixed).
-        epsilon: f64,
-        /// Traces below this are dropped.
-        trace_threshold: f64,
-    },
-    /// Tabular Q-learning over the egocentric view (KeyCorridor).
-    QLearning {
-        /// Learning rate α.
-        alpha: f64,
-        /// Discount γ.
-        gamma: f64,
-        /// Exploration rate ε (fixed).
-        epsilon: f64,
-    },
+    SarsaLambda(SarsaLambdaConfig),
+    /// Tabular Q-learning (KeyCorridor, chain).
+    QLearning(QLearningConfig),
     /// No learner (synthetic domain).
     None,
 }
@@ -96,19 +79,7 @@ impl AgentSettings {
     /// SARSA(λ) configuration, if this is a SARSA(λ) agent.
     pub fn sarsa_lambda(&self) -> Option<SarsaLambdaConfig> {
         match *self {
-            AgentSettings::SarsaLambda {
-                lambda,
-                alpha,
-                gamma,
-                epsilon,
-                trace_threshold,
-            } => Some(SarsaLambdaConfig {
-                lambda,
-                alpha,
-                gamma,
-                epsilon,
-                trace_threshold,
-            }),
+            AgentSettings::SarsaLambda(config) => Some(config),
             _ => None,
         }
     }
@@ -116,15 +87,7 @@ impl AgentSettings {
     /// Q-learning configuration, if this is a Q-learning agent.
     pub fn q_learning(&self) -> Option<QLearningConfig> {
         match *self {
-            AgentSettings::QLearning {
-                alpha,
-                gamma,
-                epsilon,
-            } => Some(QLearningConfig {
-                alpha,
-                gamma,
-                epsilon,
-            }),
+            AgentSettings::QLearning(config) => Some(config),
             _ => None,
         }
     }
@@ -268,8 +231,8 @@ impl AgentSettings {
     /// Its kind.
     pub fn kind(&self) -> AgentKind {
         match self {
-            AgentSettings::SarsaLambda { .. } => AgentKind::SarsaLambda,
-            AgentSettings::QLearning { .. } => AgentKind::QLearning,
+            AgentSettings::SarsaLambda(_) => AgentKind::SarsaLambda,
+            AgentSettings::QLearning(_) => AgentKind::QLearning,
             AgentSettings::None => AgentKind::None,
         }
     }
@@ -277,24 +240,24 @@ impl AgentSettings {
     /// Its rates (each in 0..=1), named as the file fields.
     fn rates(&self) -> Vec<(&'static str, f64)> {
         match *self {
-            AgentSettings::SarsaLambda {
+            AgentSettings::SarsaLambda(SarsaLambdaConfig {
                 lambda,
                 alpha,
                 gamma,
                 epsilon,
                 trace_threshold,
-            } => vec![
+            }) => vec![
                 ("agent.lambda", lambda),
                 ("agent.alpha", alpha),
                 ("agent.gamma", gamma),
                 ("agent.epsilon", epsilon),
                 ("agent.trace_threshold", trace_threshold),
             ],
-            AgentSettings::QLearning {
+            AgentSettings::QLearning(QLearningConfig {
                 alpha,
                 gamma,
                 epsilon,
-            } => vec![
+            }) => vec![
                 ("agent.alpha", alpha),
                 ("agent.gamma", gamma),
                 ("agent.epsilon", epsilon),
@@ -362,24 +325,24 @@ impl From<EvaluationSettings> for EvaluationOverrides {
             ..Default::default()
         };
         match settings.agent {
-            AgentSettings::SarsaLambda {
+            AgentSettings::SarsaLambda(SarsaLambdaConfig {
                 lambda,
                 alpha,
                 gamma,
                 epsilon,
                 trace_threshold,
-            } => {
+            }) => {
                 agent.lambda = Some(lambda);
                 agent.alpha = Some(alpha);
                 agent.gamma = Some(gamma);
                 agent.epsilon = Some(epsilon);
                 agent.trace_threshold = Some(trace_threshold);
             }
-            AgentSettings::QLearning {
+            AgentSettings::QLearning(QLearningConfig {
                 alpha,
                 gamma,
                 epsilon,
-            } => {
+            }) => {
                 agent.alpha = Some(alpha);
                 agent.gamma = Some(gamma);
                 agent.epsilon = Some(epsilon);
@@ -442,35 +405,25 @@ impl AgentOverrides {
             reason: format!("the `{}` agent has no such setting", base.kind().name()),
         };
         Ok(match base {
-            AgentSettings::SarsaLambda {
-                lambda,
-                alpha,
-                gamma,
-                epsilon,
-                trace_threshold,
-            } => AgentSettings::SarsaLambda {
-                lambda: self.lambda.unwrap_or(lambda),
-                alpha: self.alpha.unwrap_or(alpha),
-                gamma: self.gamma.unwrap_or(gamma),
-                epsilon: self.epsilon.unwrap_or(epsilon),
-                trace_threshold: self.trace_threshold.unwrap_or(trace_threshold),
-            },
-            AgentSettings::QLearning {
-                alpha,
-                gamma,
-                epsilon,
-            } => {
+            AgentSettings::SarsaLambda(config) => AgentSettings::SarsaLambda(SarsaLambdaConfig {
+                lambda: self.lambda.unwrap_or(config.lambda),
+                alpha: self.alpha.unwrap_or(config.alpha),
+                gamma: self.gamma.unwrap_or(config.gamma),
+                epsilon: self.epsilon.unwrap_or(config.epsilon),
+                trace_threshold: self.trace_threshold.unwrap_or(config.trace_threshold),
+            }),
+            AgentSettings::QLearning(config) => {
                 if self.lambda.is_some() {
                     return Err(foreign("agent.lambda"));
                 }
                 if self.trace_threshold.is_some() {
                     return Err(foreign("agent.trace_threshold"));
                 }
-                AgentSettings::QLearning {
-                    alpha: self.alpha.unwrap_or(alpha),
-                    gamma: self.gamma.unwrap_or(gamma),
-                    epsilon: self.epsilon.unwrap_or(epsilon),
-                }
+                AgentSettings::QLearning(QLearningConfig {
+                    alpha: self.alpha.unwrap_or(config.alpha),
+                    gamma: self.gamma.unwrap_or(config.gamma),
+                    epsilon: self.epsilon.unwrap_or(config.epsilon),
+                })
             }
             AgentSettings::None => {
                 let set = [
@@ -534,11 +487,11 @@ mod tests {
         let mut expected = base;
         expected.target_episodes = 7;
         expected.convergence.patience = 5;
-        expected.agent = AgentSettings::QLearning {
+        expected.agent = AgentSettings::QLearning(QLearningConfig {
             alpha: 0.1,
             gamma: 0.99,
             epsilon: 0.3,
-        };
+        });
         assert_eq!(overrides.over(base), Ok(expected));
         // All fields set: the overrides are the settings themselves.
         let full = EvaluationOverrides::from(expected);
@@ -594,15 +547,17 @@ mod tests {
         );
         assert!(error(|s| s.convergence.tolerance = f64::INFINITY)
             .starts_with("evaluation.convergence.tolerance: inf is out of range"));
-        assert!(error(|s| s.agent = AgentSettings::QLearning {
-            alpha: 0.1,
-            gamma: 0.9,
-            epsilon: 0.1
-        })
-        .starts_with("evaluation.agent.kind: `q-learning` does not fit the blockdude domain"));
+        assert!(
+            error(|s| s.agent = AgentSettings::QLearning(QLearningConfig {
+                alpha: 0.1,
+                gamma: 0.9,
+                epsilon: 0.1
+            }))
+            .starts_with("evaluation.agent.kind: `q-learning` does not fit the blockdude domain")
+        );
         assert!(error(|s| {
-            if let AgentSettings::SarsaLambda { alpha, .. } = &mut s.agent {
-                *alpha = f64::NAN;
+            if let AgentSettings::SarsaLambda(config) = &mut s.agent {
+                config.alpha = f64::NAN;
             }
         })
         .starts_with("evaluation.agent.alpha: NaN is out of range"));

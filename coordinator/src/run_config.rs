@@ -388,11 +388,13 @@ mod tests {
         let mut expected = EvaluationSettings::default_for(DomainKind::KeyCorridor);
         expected.target_episodes = 7;
         expected.convergence.patience = 5;
-        expected.agent = cursus_common::settings::AgentSettings::QLearning {
-            alpha: 0.1,
-            gamma: 0.99,
-            epsilon: 0.25,
-        };
+        expected.agent = cursus_common::settings::AgentSettings::QLearning(
+            cursus_common::domain::keycorridor::QLearningConfig {
+                alpha: 0.1,
+                gamma: 0.99,
+                epsilon: 0.25,
+            },
+        );
         assert_eq!(config.settings, expected);
         // Unknown fields are still refused, also in nested tables.
         let error = from_toml("version = 1\n[evaluation.convergence]\npatient = 5\n").unwrap_err();

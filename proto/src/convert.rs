@@ -11,6 +11,8 @@
 //! its cache.
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::blockdude::SarsaLambdaConfig;
+use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::domain::DomainKind;
 use cursus_common::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use cursus_common::task_set::{content_digest, hex, TaskSet};
@@ -49,24 +51,24 @@ pub fn domain_from_wire(name: &str) -> Result<DomainKind, ConvertError> {
 /// Evaluation settings to the wire.
 pub fn settings_to_wire(settings: &EvaluationSettings) -> v1::EvaluationSettings {
     let agent = match settings.agent {
-        AgentSettings::SarsaLambda {
+        AgentSettings::SarsaLambda(SarsaLambdaConfig {
             lambda,
             alpha,
             gamma,
             epsilon,
             trace_threshold,
-        } => v1::evaluation_settings::Agent::SarsaLambda(v1::SarsaLambdaSettings {
+        }) => v1::evaluation_settings::Agent::SarsaLambda(v1::SarsaLambdaSettings {
             lambda,
             alpha,
             gamma,
             epsilon,
             trace_threshold,
         }),
-        AgentSettings::QLearning {
+        AgentSettings::QLearning(QLearningConfig {
             alpha,
             gamma,
             epsilon,
-        } => v1::evaluation_settings::Agent::QLearning(v1::QLearningSettings {
+        }) => v1::evaluation_settings::Agent::QLearning(v1::QLearningSettings {
             alpha,
             gamma,
             epsilon,
@@ -106,18 +108,20 @@ pub fn settings_from_wire(
         .as_ref()
         .ok_or(ConvertError::Missing("settings.agent"))?
     {
-        v1::evaluation_settings::Agent::SarsaLambda(sarsa) => AgentSettings::SarsaLambda {
-            lambda: sarsa.lambda,
-            alpha: sarsa.alpha,
-            gamma: sarsa.gamma,
-            epsilon: sarsa.epsilon,
-            trace_threshold: sarsa.trace_threshold,
-        },
-        v1::evaluation_settings::Agent::QLearning(q) => AgentSettings::QLearning {
+        v1::evaluation_settings::Agent::SarsaLambda(sarsa) => {
+            AgentSettings::SarsaLambda(SarsaLambdaConfig {
+                lambda: sarsa.lambda,
+                alpha: sarsa.alpha,
+                gamma: sarsa.gamma,
+                epsilon: sarsa.epsilon,
+                trace_threshold: sarsa.trace_threshold,
+            })
+        }
+        v1::evaluation_settings::Agent::QLearning(q) => AgentSettings::QLearning(QLearningConfig {
             alpha: q.alpha,
             gamma: q.gamma,
             epsilon: q.epsilon,
-        },
+        }),
         v1::evaluation_settings::Agent::NoAgent(_) => AgentSettings::None,
     };
     let settings = EvaluationSettings {

@@ -72,19 +72,12 @@ impl Domain for BlockDudeDomain {
     }
 
     fn default_settings(&self) -> EvaluationSettings {
-        let sarsa = SarsaLambdaConfig::default();
         EvaluationSettings {
             target_episodes: 400,
             test_episodes: 1400,
             episode_step_cap: DEFAULT_MAX_STEPS,
             convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
-            agent: AgentSettings::SarsaLambda {
-                lambda: sarsa.lambda,
-                alpha: sarsa.alpha,
-                gamma: sarsa.gamma,
-                epsilon: sarsa.epsilon,
-                trace_threshold: sarsa.trace_threshold,
-            },
+            agent: AgentSettings::SarsaLambda(SarsaLambdaConfig::default()),
         }
     }
 

@@ -28,8 +28,10 @@ use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;
 
-/// Hyperparameters of SARSA(λ); the defaults are the dissertation's Block Dude settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Hyperparameters of SARSA(λ); the defaults are the dissertation's Block Dude settings. Written
+/// in files and the cache namespace as `agent.*` (`crate::settings::AgentSettings`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SarsaLambdaConfig {
     /// Trace decay λ. Default 0.5.
     pub lambda: f64,

@@ -21,6 +21,7 @@ use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTas
 use super::{Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
+use crate::domain::keycorridor::QLearningConfig;
 use crate::env::Environment;
 use crate::evaluation::{
     evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
@@ -63,11 +64,11 @@ impl Domain for ChainDomain {
                 patience: 2,
                 max_episodes: 200,
             },
-            agent: AgentSettings::QLearning {
+            agent: AgentSettings::QLearning(QLearningConfig {
                 alpha: 0.5,
                 gamma: 0.95,
                 epsilon: 0.1,
-            },
+            }),
         }
     }
 

@@ -64,17 +64,12 @@ impl Domain for KeyCorridorDomain {
     }
 
     fn default_settings(&self) -> EvaluationSettings {
-        let q = QLearningConfig::default();
         EvaluationSettings {
             target_episodes: 5_000,
             test_episodes: 15_000,
             episode_step_cap: DEFAULT_MAX_STEPS,
             convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
-            agent: AgentSettings::QLearning {
-                alpha: q.alpha,
-                gamma: q.gamma,
-                epsilon: q.epsilon,
-            },
+            agent: AgentSettings::QLearning(QLearningConfig::default()),
         }
     }
 

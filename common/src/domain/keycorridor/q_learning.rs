@@ -16,8 +16,10 @@ use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;
 
-/// Hyperparameters of Q-learning; the defaults are the dissertation's KeyCorridor settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Hyperparameters of Q-learning; the defaults are the dissertation's KeyCorridor settings. Written
+/// in files and the cache namespace as `agent.*` (`crate::settings::AgentSettings`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct QLearningConfig {
     /// Learning rate α. Default 0.1.
     pub alpha: f64,
