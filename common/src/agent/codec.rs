@@ -13,19 +13,20 @@
 //!     20    … the payload as one zlib stream (RFC 1950), nothing after it
 //! ```
 //!
-//! Payloads are little-endian and sorted by key, so equal policies encode to equal bytes:
+//! This file is the envelope; each policy kind writes and reads its own payload next to its table
+//! (`TileWeights::to_payload`, `QTable::to_payload`, their shared layout in
+//! [`table_payload`](super::table_payload)). Payloads are little-endian and sorted by key, so equal
+//! policies encode to equal bytes:
 //! - tile weights: `u32` entry count, `u32` action count (5), then per entry a `u64` tile key and
 //!   5 `f32` weights;
 //! - Q-table: `u32` entry count, `u32` action count (5), then per entry a `u128` observation and
 //!   5 `f32` values;
-//! - opaque: the bytes themselves.
+//! - opaque: the bytes themselves (a domain with its own table puts its payload here).
 //!
 //! Decoding checks everything before trusting it and never allocates more than the bytes can
 //! produce: the declared length is capped ([`MAX_PAYLOAD_LENGTH`], and what deflate can expand the
 //! body to), decompression stops one byte past the declared length, and every error is typed.
 
-use super::ACTION_COUNT;
-use crate::domain::blockdude::tile_coding::{FEATURE_COUNT, TILING_COUNT};
 use crate::domain::blockdude::TileWeights;
 use crate::domain::keycorridor::QTable;
 use flate2::bufread::ZlibDecoder;
@@ -44,12 +45,6 @@ const CHECKSUMMED_HEADER_LENGTH: usize = 16;
 pub const MAX_PAYLOAD_LENGTH: u64 = 1 << 28;
 /// Deflate expands at most ~1032:1; a declared length beyond this times the body is impossible.
 const MAX_DEFLATE_EXPANSION: u64 = 1032;
-/// Size of the entry count and action count that open the tile-weight and Q-table payloads.
-const TABLE_PREFIX_LENGTH: usize = 8;
-/// Bytes per tile-weight entry: `u64` key and 5 `f32`.
-const TILE_ENTRY_LENGTH: usize = 8 + 4 * ACTION_COUNT;
-/// Bytes per Q-table entry: `u128` observation and 5 `f32`.
-const Q_ENTRY_LENGTH: usize = 16 + 4 * ACTION_COUNT;
 
 /// The kind byte of each policy variant.
 const KIND_TILE_WEIGHTS: u8 = 1;
@@ -135,8 +130,8 @@ pub fn policy_format_tag(policy: &Policy) -> &'static str {
 /// above [`MAX_PAYLOAD_LENGTH`] (256 MiB, about 7 M Q-table or 9 M tile entries).
 pub fn encode_policy(policy: &Policy) -> Vec<u8> {
     let (kind, payload) = match policy {
-        Policy::TileWeights(weights) => (KIND_TILE_WEIGHTS, tile_weights_payload(weights)),
-        Policy::QTable(table) => (KIND_Q_TABLE, q_table_payload(table)),
+        Policy::TileWeights(weights) => (KIND_TILE_WEIGHTS, weights.to_payload()),
+        Policy::QTable(table) => (KIND_Q_TABLE, table.to_payload()),
         Policy::Opaque(bytes) => (KIND_OPAQUE, bytes.clone()),
     };
     let mut header = Vec::with_capacity(HEADER_LENGTH + payload.len() / 2);
@@ -225,8 +220,8 @@ pub fn decode_policy(bytes: &[u8]) -> Result<Policy, PolicyCodecError> {
         });
     }
     match header.kind {
-        KIND_TILE_WEIGHTS => parse_tile_weights(&payload).map(Policy::TileWeights),
-        KIND_Q_TABLE => parse_q_table(&payload).map(Policy::QTable),
+        KIND_TILE_WEIGHTS => TileWeights::from_payload(&payload).map(Policy::TileWeights),
+        KIND_Q_TABLE => QTable::from_payload(&payload).map(Policy::QTable),
         _ => Ok(Policy::Opaque(payload)),
     }
 }
@@ -325,116 +320,12 @@ fn checksum(header_fields: &[u8], payload: &[u8]) -> u32 {
     hasher.finalize()
 }
 
-fn tile_weights_payload(weights: &TileWeights) -> Vec<u8> {
-    let entries = weights.sorted_entries();
-    let mut payload = table_prefix(entries.len(), entries.len() * TILE_ENTRY_LENGTH);
-    for (key, values) in entries {
-        payload.extend_from_slice(&key.to_le_bytes());
-        extend_with_values(&mut payload, &values);
-    }
-    payload
-}
-
-fn q_table_payload(table: &QTable) -> Vec<u8> {
-    let entries = table.sorted_entries();
-    let mut payload = table_prefix(entries.len(), entries.len() * Q_ENTRY_LENGTH);
-    for (observation, values) in entries {
-        payload.extend_from_slice(&observation.to_le_bytes());
-        extend_with_values(&mut payload, &values);
-    }
-    payload
-}
-
-/// A payload buffer opened with the entry count and the action count.
-fn table_prefix(entry_count: usize, entries_length: usize) -> Vec<u8> {
-    let entry_count = u32::try_from(entry_count).expect("fewer than 2^32 policy entries");
-    let mut payload = Vec::with_capacity(TABLE_PREFIX_LENGTH + entries_length);
-    payload.extend_from_slice(&entry_count.to_le_bytes());
-    payload.extend_from_slice(&(ACTION_COUNT as u32).to_le_bytes());
-    payload
-}
-
-fn extend_with_values(payload: &mut Vec<u8>, values: &[f32; ACTION_COUNT]) {
-    for value in values {
-        payload.extend_from_slice(&value.to_le_bytes());
-    }
-}
-
-/// The entries of a tile-weight or Q-table payload (`entry_length` bytes each), after checking the
-/// prefix and that the length matches the count exactly.
-fn table_entries(payload: &[u8], entry_length: usize) -> Result<&[u8], PolicyCodecError> {
-    let Some((prefix, entries)) = payload.split_first_chunk::<TABLE_PREFIX_LENGTH>() else {
-        return Err(PolicyCodecError::Malformed {
-            what: "payload shorter than its entry count and action count",
-        });
-    };
-    let entry_count = u32::from_le_bytes(prefix[0..4].try_into().expect("4 bytes")) as usize;
-    let action_count = u32::from_le_bytes(prefix[4..8].try_into().expect("4 bytes"));
-    if action_count != ACTION_COUNT as u32 {
-        return Err(PolicyCodecError::Malformed {
-            what: "action count is not 5",
-        });
-    }
-    if entries.len() / entry_length != entry_count || entries.len() % entry_length != 0 {
-        return Err(PolicyCodecError::Malformed {
-            what: "payload length does not match the entry count",
-        });
-    }
-    Ok(entries)
-}
-
-fn read_values(bytes: &[u8]) -> [f32; ACTION_COUNT] {
-    std::array::from_fn(|action| {
-        f32::from_le_bytes(
-            bytes[4 * action..4 * action + 4]
-                .try_into()
-                .expect("4 bytes"),
-        )
-    })
-}
-
-fn parse_tile_weights(payload: &[u8]) -> Result<TileWeights, PolicyCodecError> {
-    let entries = table_entries(payload, TILE_ENTRY_LENGTH)?;
-    let mut weights = TileWeights::new();
-    let mut previous_key = None;
-    for entry in entries.chunks_exact(TILE_ENTRY_LENGTH) {
-        let key = u64::from_le_bytes(entry[..8].try_into().expect("8 bytes"));
-        if (key >> (4 * FEATURE_COUNT)) >= TILING_COUNT as u64 {
-            return Err(PolicyCodecError::Malformed {
-                what: "tile key names a tiling outside 0..6",
-            });
-        }
-        if previous_key.is_some_and(|previous| previous >= key) {
-            return Err(PolicyCodecError::Malformed {
-                what: "tile keys are not strictly increasing",
-            });
-        }
-        previous_key = Some(key);
-        *weights.tile_values_mut(key) = read_values(&entry[8..]);
-    }
-    Ok(weights)
-}
-
-fn parse_q_table(payload: &[u8]) -> Result<QTable, PolicyCodecError> {
-    let entries = table_entries(payload, Q_ENTRY_LENGTH)?;
-    let mut table = QTable::new();
-    let mut previous_observation = None;
-    for entry in entries.chunks_exact(Q_ENTRY_LENGTH) {
-        let observation = u128::from_le_bytes(entry[..16].try_into().expect("16 bytes"));
-        if previous_observation.is_some_and(|previous| previous >= observation) {
-            return Err(PolicyCodecError::Malformed {
-                what: "observations are not strictly increasing",
-            });
-        }
-        previous_observation = Some(observation);
-        *table.action_values_mut(observation) = read_values(&entry[16..]);
-    }
-    Ok(table)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::agent::ACTION_COUNT;
+    use crate::domain::blockdude::tile_weights::TILE_ENTRY_LENGTH;
+    use crate::domain::keycorridor::q_table::Q_ENTRY_LENGTH;
     use flate2::write::ZlibEncoder;
     use proptest::prelude::*;
     use std::io::Write;

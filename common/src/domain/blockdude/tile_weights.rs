@@ -8,6 +8,8 @@
 
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
 use crate::agent::action_selection::greedy;
+use crate::agent::codec::PolicyCodecError;
+use crate::agent::table_payload::{extend_with_values, read_values, table_entries, table_prefix};
 use crate::agent::ACTION_COUNT;
 use rustc_hash::FxHashMap;
 
@@ -114,6 +116,45 @@ impl PartialEq for TileWeights {
 }
 
 impl Eq for TileWeights {}
+
+/// Bytes per payload entry: `u64` tile key and 5 `f32`.
+pub const TILE_ENTRY_LENGTH: usize = 8 + 4 * ACTION_COUNT;
+
+impl TileWeights {
+    /// The policy-codec payload: entries sorted by tile key (`docs/policy-format.md`).
+    pub fn to_payload(&self) -> Vec<u8> {
+        let entries = self.sorted_entries();
+        let mut payload = table_prefix(entries.len(), entries.len() * TILE_ENTRY_LENGTH);
+        for (key, values) in entries {
+            payload.extend_from_slice(&key.to_le_bytes());
+            extend_with_values(&mut payload, &values);
+        }
+        payload
+    }
+
+    /// Reads [`TileWeights::to_payload`], checking every entry.
+    pub fn from_payload(payload: &[u8]) -> Result<Self, PolicyCodecError> {
+        let entries = table_entries(payload, TILE_ENTRY_LENGTH)?;
+        let mut weights = TileWeights::new();
+        let mut previous_key = None;
+        for entry in entries.chunks_exact(TILE_ENTRY_LENGTH) {
+            let key = u64::from_le_bytes(entry[..8].try_into().expect("8 bytes"));
+            if (key >> (4 * FEATURE_COUNT)) >= TILING_COUNT as u64 {
+                return Err(PolicyCodecError::Malformed {
+                    what: "tile key names a tiling outside 0..6",
+                });
+            }
+            if previous_key.is_some_and(|previous| previous >= key) {
+                return Err(PolicyCodecError::Malformed {
+                    what: "tile keys are not strictly increasing",
+                });
+            }
+            previous_key = Some(key);
+            *weights.tile_values_mut(key) = read_values(&entry[8..]);
+        }
+        Ok(weights)
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -5,6 +5,8 @@
 //! each observation up once per step and keeps its index.
 
 use crate::agent::action_selection::greedy;
+use crate::agent::codec::PolicyCodecError;
+use crate::agent::table_payload::{extend_with_values, read_values, table_entries, table_prefix};
 use crate::agent::ACTION_COUNT;
 use rustc_hash::FxHashMap;
 
@@ -101,6 +103,40 @@ impl PartialEq for QTable {
 }
 
 impl Eq for QTable {}
+
+/// Bytes per payload entry: `u128` observation and 5 `f32`.
+pub const Q_ENTRY_LENGTH: usize = 16 + 4 * ACTION_COUNT;
+
+impl QTable {
+    /// The policy-codec payload: entries sorted by observation (`docs/policy-format.md`).
+    pub fn to_payload(&self) -> Vec<u8> {
+        let entries = self.sorted_entries();
+        let mut payload = table_prefix(entries.len(), entries.len() * Q_ENTRY_LENGTH);
+        for (observation, values) in entries {
+            payload.extend_from_slice(&observation.to_le_bytes());
+            extend_with_values(&mut payload, &values);
+        }
+        payload
+    }
+
+    /// Reads [`QTable::to_payload`], checking every entry.
+    pub fn from_payload(payload: &[u8]) -> Result<Self, PolicyCodecError> {
+        let entries = table_entries(payload, Q_ENTRY_LENGTH)?;
+        let mut table = QTable::new();
+        let mut previous_observation = None;
+        for entry in entries.chunks_exact(Q_ENTRY_LENGTH) {
+            let observation = u128::from_le_bytes(entry[..16].try_into().expect("16 bytes"));
+            if previous_observation.is_some_and(|previous| previous >= observation) {
+                return Err(PolicyCodecError::Malformed {
+                    what: "observations are not strictly increasing",
+                });
+            }
+            previous_observation = Some(observation);
+            *table.action_values_mut(observation) = read_values(&entry[16..]);
+        }
+        Ok(table)
+    }
+}
 
 #[cfg(test)]
 mod tests {
