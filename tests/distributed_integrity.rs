@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use cursus_coordinator::cache::{Namespace, PolicyCache};
 use cursus_coordinator::node_record::{NodeRecord, NodeResult};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
-use cursus_proto::convert::{policy_ref, EvaluationNumbers};
+use cursus_proto::convert::{policy_ref, result_header};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
 use distributed_support::{coordinator, evaluations, local_run, worker, Process, TOKEN};
@@ -116,8 +116,8 @@ async fn next_job(
     }
 }
 
-fn numbers(score: f64) -> EvaluationNumbers {
-    EvaluationNumbers {
+fn numbers(score: f64) -> NodeResult {
+    NodeResult {
         score,
         policy_change: 0.5,
         source_steps: 1000,
@@ -133,10 +133,10 @@ async fn submit(
     client: &mut CoordinatorClient<Channel>,
     worker_id: &str,
     job_id: &str,
-    numbers: EvaluationNumbers,
+    numbers: NodeResult,
 ) -> Result<v1::SubmitResultReply, Status> {
     let policy = vec![7u8; 3];
-    let header = numbers.to_header(worker_id, job_id, policy_ref(&policy));
+    let header = result_header(&numbers, worker_id, job_id, policy_ref(&policy));
     let chunks = vec![
         v1::ResultChunk {
             part: Some(Part::Header(header)),
@@ -161,7 +161,7 @@ async fn invalid_numbers_are_refused_and_a_real_worker_finishes_the_run() {
         (numbers(f64::NAN), "`score`"),
         (numbers(f64::INFINITY), "`score`"),
         (
-            EvaluationNumbers {
+            NodeResult {
                 target_steps: u64::MAX,
                 ..numbers(1.0)
             },

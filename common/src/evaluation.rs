@@ -18,42 +18,18 @@ use crate::agent::EpisodeOutcome;
 use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::domain::synthetic::task_file::MissingRow;
+use crate::node_result::NodeResult;
 use crate::rng::{mix_seed, Rng};
 use crate::settings::EvaluationSettings;
 use crate::task_set::TaskSet;
 
-/// The result of one node evaluation.
+/// The result of one node evaluation: its numbers and the child policy.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeEvaluation {
-    /// Mean over target training tasks of the summed returns of E learning episodes.
-    pub score: f64,
-    /// Environment steps spent training on the appended task.
-    pub source_steps: u64,
-    /// Episodes spent training on the appended task.
-    pub source_episodes: u64,
-    /// Environment steps spent scoring on the target training tasks.
-    pub target_steps: u64,
-    /// Episodes spent scoring.
-    pub target_episodes: u64,
-    /// Fraction of the states visited while training whose greedy action differs between the parent's
-    /// and the child's policy (0 for the root).
-    pub policy_change: f64,
-    /// Configurations whose training stopped at the episode cap instead of converging.
-    pub capped_configurations: u32,
+    /// Score, costs, policy change and capped configurations.
+    pub result: NodeResult,
     /// The policy after training on the appended task (the parent's, unchanged, for the root).
     pub child_policy: Policy,
-}
-
-impl NodeEvaluation {
-    /// κ of this node in steps: source plus target steps.
-    pub fn step_cost(&self) -> u64 {
-        self.source_steps + self.target_steps
-    }
-
-    /// κ of this node in episodes.
-    pub fn episode_cost(&self) -> u64 {
-        self.source_episodes + self.target_episodes
-    }
 }
 
 /// Why a node could not be evaluated.
@@ -219,13 +195,15 @@ pub fn evaluate_with<L: Learner>(
         mix_seed(seed, 1000),
     );
     NodeEvaluation {
-        score: scoring.score,
-        source_steps,
-        source_episodes,
-        target_steps: scoring.steps,
-        target_episodes: settings.target_episodes * targets.len() as u64,
-        policy_change,
-        capped_configurations: capped,
+        result: NodeResult {
+            score: scoring.score,
+            policy_change,
+            source_steps,
+            source_episodes,
+            target_steps: scoring.steps,
+            target_episodes: settings.target_episodes * targets.len() as u64,
+            capped_configurations: capped,
+        },
         child_policy: L::into_policy(child),
     }
 }

@@ -13,6 +13,8 @@
 //! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
 //! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
 //! - [`evaluation`]: node evaluation (design.md §3) and the test phase (design.md §8).
+//! - [`node_result`]: the numbers of one node evaluation (one struct for evaluation, cache, wire,
+//!   results), their bounds, and the budget unit.
 //! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
 
 pub mod agent;
@@ -23,6 +25,7 @@ pub mod domain;
 pub mod env;
 pub mod evaluation;
 pub mod evaluation_threads;
+pub mod node_result;
 pub mod rng;
 pub mod settings;
 pub mod task_set;

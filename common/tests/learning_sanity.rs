@@ -94,10 +94,10 @@ fn node_evaluation_is_deterministic_for_a_seed_and_changes_with_it() {
     let again = evaluate_node(&task_set, &settings, &node, &root, 42).unwrap();
     assert_eq!(first, again);
     let other = evaluate_node(&task_set, &settings, &node, &root, 43).unwrap();
-    assert_ne!(first.score, other.score);
-    assert!(first.source_steps > 0 && first.target_steps > 0);
-    assert_eq!(first.target_episodes, 400);
-    assert!((0.0..=1.0).contains(&first.policy_change) && first.policy_change > 0.0);
+    assert_ne!(first.result.score, other.result.score);
+    assert!(first.result.source_steps > 0 && first.result.target_steps > 0);
+    assert_eq!(first.result.target_episodes, 400);
+    assert!((0.0..=1.0).contains(&first.result.policy_change) && first.result.policy_change > 0.0);
     // Its child extends to a grandchild from the stored policy.
     let child = Curriculum::from_tasks(vec![3, 4]).unwrap();
     let grandchild = evaluate_node(&task_set, &settings, &child, &first.child_policy, 7).unwrap();
@@ -112,12 +112,15 @@ fn root_evaluation_trains_nothing_and_keeps_the_fresh_policy() {
     let root = fresh_policy(&task_set);
     let evaluation = evaluate_node(&task_set, &settings, &Curriculum::root(), &root, 1).unwrap();
     assert_eq!(
-        (evaluation.source_steps, evaluation.source_episodes),
+        (
+            evaluation.result.source_steps,
+            evaluation.result.source_episodes
+        ),
         (0, 0)
     );
-    assert_eq!(evaluation.target_episodes, 5 * 50);
+    assert_eq!(evaluation.result.target_episodes, 5 * 50);
     assert_eq!(evaluation.child_policy, root);
-    assert_eq!(evaluation.policy_change, 0.0);
+    assert_eq!(evaluation.result.policy_change, 0.0);
 }
 
 #[test]

@@ -112,7 +112,7 @@ pub enum InvalidEntry {
     PolicyLength,
     /// The numbers are out of bounds (e.g. a NaN score stored by an older version).
     #[error("entry holds an invalid result: {0}")]
-    Numbers(cursus_proto::convert::ConvertError),
+    Numbers(cursus_common::node_result::InvalidResult),
     /// sled returned an error reading the entry (a damaged store).
     #[error("the store failed to read the entry")]
     StoreRead,

@@ -132,7 +132,7 @@ pub enum DriverError {
         /// The node.
         node: Curriculum,
         /// The field and why.
-        source: cursus_proto::convert::ConvertError,
+        source: cursus_common::node_result::InvalidResult,
     },
     /// A node's cost, or the cumulative cost, does not fit in 64 bits.
     #[error(transparent)]

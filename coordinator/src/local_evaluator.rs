@@ -9,7 +9,7 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::{NodeRecord, NodeResult};
+use crate::node_record::NodeRecord;
 
 /// Evaluates nodes on `workers` dedicated threads.
 pub struct LocalEvaluator {
@@ -43,7 +43,7 @@ pub fn run_job(
             },
         )?;
     Ok(NodeRecord {
-        result: NodeResult::of(&evaluation),
+        result: evaluation.result,
         policy: Arc::new(child),
     })
 }

@@ -2,18 +2,15 @@
 //! and policy references, curricula by name, and evaluation numbers. Conversions from the wire are
 //! checked and fail with a [`ConvertError`] naming the field.
 //!
-//! The numbers of a node evaluation ([`EvaluationNumbers::validate`]) must be: score finite with
-//! |score| ≤ [`MAX_ABS_SCORE`] (2^53); policy change finite and in [0, 1]; every step and episode
-//! count ≤ [`MAX_COUNT`] (2^53: each is exact as an f64, as JSON readers parse it, and a sum of
-//! two cannot overflow u64; longer sums are checked);
-//! capped configurations ≤ source episodes (each capped configuration ran at least one episode).
-//! The coordinator applies the same rule to results from workers and to records read back from
-//! its cache.
+//! The numbers of a node evaluation from the wire are checked by [`NodeResult::validate`] (the
+//! bounds are in `cursus_common::node_result`), the rule the coordinator also applies to records
+//! read back from its cache.
 
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::SarsaLambdaConfig;
 use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::domain::DomainKind;
+use cursus_common::node_result::{InvalidResult, NodeResult};
 use cursus_common::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use cursus_common::task_set::{content_digest, hex, TaskSet};
 use sha2::{Digest, Sha256};
@@ -288,127 +285,52 @@ pub fn worker_name_from_wire(name: &str) -> Result<&str, ConvertError> {
     Ok(name)
 }
 
-/// The largest step or episode count a node evaluation may report: 2^53, the largest integer up
-/// to which every integer is exact in an f64 (JSON readers parse numbers as f64).
-pub const MAX_COUNT: u64 = 1 << 53;
-
-/// The largest |score| a node evaluation may report: 2^53 (a score is a mean of summed returns;
-/// no shipped domain comes near it).
-pub const MAX_ABS_SCORE: f64 = MAX_COUNT as f64;
-
-/// The numbers of one node evaluation, as they cross the wire (everything but the policy).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EvaluationNumbers {
-    /// The node score.
-    pub score: f64,
-    /// PolicyChange heuristic value.
-    pub policy_change: f64,
-    /// Steps training on the appended task.
-    pub source_steps: u64,
-    /// Episodes training on the appended task.
-    pub source_episodes: u64,
-    /// Steps scoring on the target training set.
-    pub target_steps: u64,
-    /// Episodes scoring on the target training set.
-    pub target_episodes: u64,
-    /// Configurations whose training hit the episode cap.
-    pub capped_configurations: u32,
+impl From<InvalidResult> for ConvertError {
+    fn from(error: InvalidResult) -> Self {
+        ConvertError::Invalid {
+            field: error.field,
+            reason: error.reason,
+        }
+    }
 }
 
-impl EvaluationNumbers {
-    /// The numbers of a finished evaluation.
-    pub fn of(evaluation: &cursus_common::evaluation::NodeEvaluation) -> Self {
-        EvaluationNumbers {
-            score: evaluation.score,
-            policy_change: evaluation.policy_change,
-            source_steps: evaluation.source_steps,
-            source_episodes: evaluation.source_episodes,
-            target_steps: evaluation.target_steps,
-            target_episodes: evaluation.target_episodes,
-            capped_configurations: evaluation.capped_configurations,
-        }
+/// A successful result header carrying `result`.
+pub fn result_header(
+    result: &NodeResult,
+    worker_id: &str,
+    job_id: &str,
+    child: v1::PolicyRef,
+) -> v1::ResultHeader {
+    v1::ResultHeader {
+        worker_id: worker_id.to_string(),
+        job_id: job_id.to_string(),
+        score: result.score,
+        policy_change: result.policy_change,
+        source_steps: result.source_steps,
+        source_episodes: result.source_episodes,
+        target_steps: result.target_steps,
+        target_episodes: result.target_episodes,
+        capped_configurations: result.capped_configurations,
+        child_policy: Some(child),
+        error: String::new(),
+        want_next: false,
+        next_wait_ms: 0,
     }
+}
 
-    /// A successful result header.
-    pub fn to_header(
-        &self,
-        worker_id: &str,
-        job_id: &str,
-        child: v1::PolicyRef,
-    ) -> v1::ResultHeader {
-        v1::ResultHeader {
-            worker_id: worker_id.to_string(),
-            job_id: job_id.to_string(),
-            score: self.score,
-            policy_change: self.policy_change,
-            source_steps: self.source_steps,
-            source_episodes: self.source_episodes,
-            target_steps: self.target_steps,
-            target_episodes: self.target_episodes,
-            capped_configurations: self.capped_configurations,
-            child_policy: Some(child),
-            error: String::new(),
-            want_next: false,
-            next_wait_ms: 0,
-        }
-    }
-
-    /// The numbers of a successful result header, validated ([`EvaluationNumbers::validate`]).
-    pub fn from_header(header: &v1::ResultHeader) -> Result<Self, ConvertError> {
-        let numbers = EvaluationNumbers {
-            score: header.score,
-            policy_change: header.policy_change,
-            source_steps: header.source_steps,
-            source_episodes: header.source_episodes,
-            target_steps: header.target_steps,
-            target_episodes: header.target_episodes,
-            capped_configurations: header.capped_configurations,
-        };
-        numbers.validate()?;
-        Ok(numbers)
-    }
-
-    /// Checks the bounds of the module header: an error names the first field out of them.
-    pub fn validate(&self) -> Result<(), ConvertError> {
-        if !self.score.is_finite() {
-            return Err(invalid(
-                "score",
-                format!("{} is not a finite number", self.score),
-            ));
-        }
-        if self.score.abs() > MAX_ABS_SCORE {
-            return Err(invalid(
-                "score",
-                format!("|{}| exceeds the bound 2^53", self.score),
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.policy_change) {
-            return Err(invalid(
-                "policy_change",
-                format!("{} is not a fraction in [0, 1]", self.policy_change),
-            ));
-        }
-        for (field, value) in [
-            ("source_steps", self.source_steps),
-            ("source_episodes", self.source_episodes),
-            ("target_steps", self.target_steps),
-            ("target_episodes", self.target_episodes),
-        ] {
-            if value > MAX_COUNT {
-                return Err(invalid(field, format!("{value} exceeds the bound 2^53")));
-            }
-        }
-        if u64::from(self.capped_configurations) > self.source_episodes {
-            return Err(invalid(
-                "capped_configurations",
-                format!(
-                    "{} configurations hit the episode cap in only {} source episodes",
-                    self.capped_configurations, self.source_episodes
-                ),
-            ));
-        }
-        Ok(())
-    }
+/// The numbers of a successful result header, validated ([`NodeResult::validate`]).
+pub fn result_from_header(header: &v1::ResultHeader) -> Result<NodeResult, ConvertError> {
+    let result = NodeResult {
+        score: header.score,
+        policy_change: header.policy_change,
+        source_steps: header.source_steps,
+        source_episodes: header.source_episodes,
+        target_steps: header.target_steps,
+        target_episodes: header.target_episodes,
+        capped_configurations: header.capped_configurations,
+    };
+    result.validate()?;
+    Ok(result)
 }
 
 /// A header reporting a failed evaluation.
@@ -424,6 +346,7 @@ pub fn failure_header(worker_id: &str, job_id: &str, message: String) -> v1::Res
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::node_result::{MAX_ABS_SCORE, MAX_COUNT};
 
     #[test]
     fn settings_round_trip_for_every_domain() {
@@ -500,7 +423,7 @@ mod tests {
 
     #[test]
     fn result_numbers_from_the_wire_are_validated() {
-        let numbers = EvaluationNumbers {
+        let numbers = NodeResult {
             score: -3.5,
             policy_change: 1.0,
             source_steps: MAX_COUNT,
@@ -509,8 +432,8 @@ mod tests {
             target_episodes: 4,
             capped_configurations: 2,
         };
-        let header = numbers.to_header("w", "j", policy_ref(b"x"));
-        assert_eq!(EvaluationNumbers::from_header(&header), Ok(numbers));
+        let header = result_header(&numbers, "w", "j", policy_ref(b"x"));
+        assert_eq!(result_from_header(&header), Ok(numbers));
         for (header, field) in [
             (
                 v1::ResultHeader {
@@ -562,7 +485,7 @@ mod tests {
                 "capped_configurations",
             ),
         ] {
-            let error = EvaluationNumbers::from_header(&header).unwrap_err();
+            let error = result_from_header(&header).unwrap_err();
             assert!(
                 matches!(&error, ConvertError::Invalid { field: named, .. } if *named == field),
                 "{field}: {error}"
@@ -685,7 +608,7 @@ mod tests {
                     capped_configurations,
                     ..Default::default()
                 };
-                match EvaluationNumbers::from_header(&header) {
+                match result_from_header(&header) {
                     Ok(numbers) => {
                         prop_assert!(numbers.score.is_finite() && numbers.score.abs() <= MAX_ABS_SCORE);
                         prop_assert!((0.0..=1.0).contains(&numbers.policy_change));
@@ -695,8 +618,8 @@ mod tests {
                             prop_assert_eq!(count as f64 as u64, count);
                         }
                         prop_assert!(numbers.source_steps.checked_add(numbers.target_steps).is_some());
-                        let back = numbers.to_header("w", "j", policy_ref(b""));
-                        prop_assert_eq!(EvaluationNumbers::from_header(&back), Ok(numbers));
+                        let back = result_header(&numbers, "w", "j", policy_ref(b""));
+                        prop_assert_eq!(result_from_header(&back), Ok(numbers));
                     }
                     Err(ConvertError::Invalid { field, .. }) => prop_assert!([
                         "score",

@@ -14,8 +14,8 @@ use cursus_common::evaluation::evaluate_encoded;
 use cursus_common::evaluation_threads::EvaluationThreads;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
-    curriculum_from_wire, failure_header, policy_digest, policy_ref, settings_from_wire,
-    task_set_from_wire, ConvertError, EvaluationNumbers,
+    curriculum_from_wire, failure_header, policy_digest, policy_ref, result_header,
+    settings_from_wire, task_set_from_wire, ConvertError,
 };
 use cursus_proto::v1::{self, result_chunk::Part};
 use cursus_proto::POLICY_CHUNK_BYTES;
@@ -413,7 +413,7 @@ async fn run_assignment(
     let seconds = started.elapsed().as_secs_f64();
     match joined {
         Ok(Ok((evaluation, child))) => {
-            let numbers = EvaluationNumbers::of(&evaluation);
+            let numbers = evaluation.result;
             let child = Arc::new(child);
             let reference = policy_ref(&child);
             shared
@@ -426,7 +426,7 @@ async fn run_assignment(
             if let Some(key) = key {
                 return deliver(shared, worker_id, &job_id, key, kept).await;
             }
-            let header = numbers.to_header(worker_id, &job_id, reference);
+            let header = result_header(&numbers, worker_id, &job_id, reference);
             submit(shared, header, Some(kept.child)).await;
         }
         Ok(Err(error)) => {
@@ -461,9 +461,7 @@ async fn deliver(
     key: EvaluationKey,
     kept: KeptResult,
 ) -> AssignmentEnd {
-    let mut header = kept
-        .numbers
-        .to_header(worker_id, job_id, policy_ref(&kept.child));
+    let mut header = result_header(&kept.numbers, worker_id, job_id, policy_ref(&kept.child));
     if !shared.shutdown.is_cancelled() {
         header.want_next = true;
         header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;

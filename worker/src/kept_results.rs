@@ -7,7 +7,7 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use cursus_proto::convert::EvaluationNumbers;
+use cursus_common::node_result::NodeResult;
 use cursus_proto::v1;
 
 /// What identifies an evaluation across coordinator restarts (job ids do not survive them).
@@ -36,7 +36,7 @@ impl EvaluationKey {
 #[derive(Debug, Clone)]
 pub struct KeptResult {
     /// Score, steps, episodes, policy change.
-    pub numbers: EvaluationNumbers,
+    pub numbers: NodeResult,
     /// The encoded child policy.
     pub child: Arc<Vec<u8>>,
 }
@@ -98,7 +98,7 @@ mod tests {
 
     fn result(score: f64) -> KeptResult {
         KeptResult {
-            numbers: EvaluationNumbers {
+            numbers: NodeResult {
                 score,
                 policy_change: 0.0,
                 source_steps: 1,

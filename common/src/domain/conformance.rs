@@ -72,7 +72,7 @@ pub fn check(kind: DomainKind) {
     };
     let root_result = evaluate(&root, &fresh);
     assert_eq!(
-        root_result.source_steps, 0,
+        root_result.result.source_steps, 0,
         "{name}: the root trains on no source"
     );
     assert_eq!(
@@ -81,7 +81,7 @@ pub fn check(kind: DomainKind) {
         "{name}: the root's evaluation is not a pure function of its inputs"
     );
     assert!(
-        root_result.score.is_finite(),
+        root_result.result.score.is_finite(),
         "{name}: the root's score is not finite"
     );
     let child = root.child(0).expect("the root has a child");
@@ -92,9 +92,9 @@ pub fn check(kind: DomainKind) {
         "{name}: a child's evaluation is not a pure function of its inputs"
     );
     assert!(
-        (0.0..=1.0).contains(&child_result.policy_change),
+        (0.0..=1.0).contains(&child_result.result.policy_change),
         "{name}: policy change {} is outside 0..=1",
-        child_result.policy_change
+        child_result.result.policy_change
     );
 }
 

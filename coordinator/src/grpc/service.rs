@@ -4,7 +4,7 @@
 //! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` (it goes into
 //! log lines); a result is taken only from a worker the job was assigned to (others get
 //! `NOT_FOUND` for an unknown job or worker, `FAILED_PRECONDITION` for a job held by another), and
-//! only if its numbers pass `EvaluationNumbers::validate` — an invalid one is refused with
+//! only if its numbers pass `NodeResult::validate` — an invalid one is refused with
 //! `INVALID_ARGUMENT`, logged with the worker's name, never stored, and its job queued again
 //! (see [`Cluster`] for the strikes after which the worker is dropped). Free text from workers
 //! (error messages, hand-back reasons, unknown ids) is logged escaped.
@@ -16,8 +16,8 @@ use std::time::Duration;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
-    curriculum_to_wire, policy_digest, policy_ref_with_digest, settings_to_wire, task_set_content,
-    task_set_ref, worker_name_from_wire, EvaluationNumbers,
+    curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header,
+    settings_to_wire, task_set_content, task_set_ref, worker_name_from_wire,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
@@ -31,7 +31,7 @@ use tracing::{debug, info, warn};
 use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll};
 use super::status::ServiceError;
 use crate::evaluator::EvaluatorError;
-use crate::node_record::{NodeRecord, NodeResult};
+use crate::node_record::NodeRecord;
 
 /// What the service tells workers about the run, fixed for its lifetime.
 #[derive(Debug, Clone)]
@@ -392,9 +392,9 @@ impl Coordinator for CoordinatorService {
             Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
         };
         let outcome = if header.error.is_empty() {
-            match EvaluationNumbers::from_header(&header) {
-                Ok(numbers) => Ok(NodeRecord {
-                    result: NodeResult::from_numbers(numbers),
+            match result_from_header(&header) {
+                Ok(result) => Ok(NodeRecord {
+                    result,
                     policy: Arc::new(policy),
                 }),
                 Err(error) => {

@@ -148,8 +148,8 @@ fn synthetic_values(
             let evaluation =
                 evaluate_node(task_set, settings, &node, &parent, node.node_seed(RUN_SEED))?;
             let value = NodeValue {
-                score: evaluation.score,
-                policy_change: evaluation.policy_change,
+                score: evaluation.result.score,
+                policy_change: evaluation.result.policy_change,
             };
             values.insert(node, value);
         }

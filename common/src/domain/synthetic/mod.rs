@@ -13,6 +13,7 @@ use super::{Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
+use crate::node_result::NodeResult;
 use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -117,13 +118,15 @@ impl Tasks for SyntheticTaskSet {
     ) -> Result<NodeEvaluation, EvaluationError> {
         let row = self.row(node, seed)?;
         Ok(NodeEvaluation {
-            score: row.score,
-            source_steps: row.source_steps,
-            source_episodes: u64::from(!node.is_empty()),
-            target_steps: row.target_steps,
-            target_episodes: 1,
-            policy_change: row.policy_change,
-            capped_configurations: 0,
+            result: NodeResult {
+                score: row.score,
+                policy_change: row.policy_change,
+                source_steps: row.source_steps,
+                source_episodes: u64::from(!node.is_empty()),
+                target_steps: row.target_steps,
+                target_episodes: 1,
+                capped_configurations: 0,
+            },
             child_policy: Policy::Opaque(self.policy(seed)),
         })
     }
