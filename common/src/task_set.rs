@@ -170,7 +170,8 @@ impl TaskSet {
     /// The domain's own tasks as their concrete type `T`, for a domain's own code (the lab's
     /// domain-specific measurements); `None` if they are another domain's.
     pub fn tasks_as<T: 'static>(&self) -> Option<&T> {
-        self.tasks.as_any().downcast_ref::<T>()
+        // Through the `dyn Tasks` (not the `Arc`, which is `Any` itself).
+        self.tasks.as_ref().as_any().downcast_ref::<T>()
     }
 
     /// Number of source tasks.

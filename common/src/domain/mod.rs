@@ -145,7 +145,7 @@ pub struct ParsedTasks {
 }
 
 /// A domain's parsed tasks: what node evaluation and the test phase run on.
-pub trait Tasks: Debug + Send + Sync + Any {
+pub trait Tasks: Debug + Send + Sync + AsAny {
     /// The tasks with only the sources at `indices`, in that order (they become 0..).
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks>;
 
@@ -176,8 +176,22 @@ pub trait Tasks: Debug + Send + Sync + Any {
     /// Runs [`crate::env::conformance::check`] on an environment of every task (panicking with
     /// the property that failed) and returns the action count of each environment checked.
     fn check_environments(&self) -> Vec<usize>;
+}
 
-    /// For a domain's own code (the lab's domain-specific measurements) to get its concrete type
-    /// back ([`crate::task_set::TaskSet::tasks_as`]).
+/// The concrete type behind a `dyn Tasks`, for a domain's own code (the lab's domain-specific
+/// measurements; [`crate::task_set::TaskSet::tasks_as`]). Every type has it.
+pub trait AsAny {
+    /// `self` as `Any`.
     fn as_any(&self) -> &dyn Any;
+}
+
+impl<T: Any> AsAny for T {
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+/// The items at `indices`, in that order (for [`Tasks::restricted_to`]).
+pub fn pick<T: Clone>(items: &[T], indices: &[usize]) -> Vec<T> {
+    indices.iter().map(|&index| items[index].clone()).collect()
 }

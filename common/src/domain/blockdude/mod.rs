@@ -16,7 +16,6 @@ pub mod task_file;
 pub mod tile_coding;
 pub mod tile_weights;
 
-use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -27,7 +26,7 @@ pub use tile_weights::TileWeights;
 use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
 use self::learner::{tile_weights, BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
-use super::{Domain, ParsedTasks, Tasks};
+use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
 use crate::curriculum::{Curriculum, TaskIndex};
@@ -153,7 +152,7 @@ impl BlockDudeTasks {
 impl Tasks for BlockDudeTasks {
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
         Arc::new(BlockDudeTasks {
-            sources: indices.iter().map(|&i| self.sources[i].clone()).collect(),
+            sources: pick(&self.sources, indices),
             target: self.target.clone(),
         })
     }
@@ -214,9 +213,5 @@ impl Tasks for BlockDudeTasks {
                 env.action_count()
             })
             .collect()
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }

@@ -11,14 +11,13 @@ pub mod env;
 pub mod learner;
 pub mod task_file;
 
-use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
 use self::env::{Chain, ACTION_NAMES};
 use self::learner::{chain_table, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
-use super::{Domain, ParsedTasks, Tasks};
+use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::domain::keycorridor::QLearningConfig;
@@ -125,7 +124,7 @@ fn configuration(task: &ChainTask, settings: &EvaluationSettings) -> ChainConfig
 impl Tasks for ChainTaskSet {
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
         Arc::new(ChainTaskSet {
-            sources: indices.iter().map(|&i| self.sources[i].clone()).collect(),
+            sources: pick(&self.sources, indices),
             target: self.target.clone(),
         })
     }
@@ -185,9 +184,5 @@ impl Tasks for ChainTaskSet {
                 env.action_count()
             })
             .collect()
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }

@@ -15,7 +15,6 @@ pub mod q_learning;
 pub mod q_table;
 pub mod task_file;
 
-use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -25,7 +24,7 @@ pub use q_table::QTable;
 use self::env::{KeyCorridor, KeyCorridorConfig};
 use self::learner::{layouts, q_table, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
-use super::{Domain, ParsedTasks, Tasks};
+use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
 use crate::curriculum::{Curriculum, TaskIndex};
@@ -150,7 +149,7 @@ impl Domain for KeyCorridorDomain {
 impl Tasks for KeyCorridorTaskSet {
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
         let mut set = self.clone();
-        set.sources = indices.iter().map(|&i| self.sources[i].clone()).collect();
+        set.sources = pick(&self.sources, indices);
         Arc::new(set)
     }
 
@@ -240,9 +239,5 @@ impl Tasks for KeyCorridorTaskSet {
                 env.action_count()
             })
             .collect()
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }

@@ -4,7 +4,6 @@
 
 pub mod task_file;
 
-use std::any::Any;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -146,9 +145,5 @@ impl Tasks for SyntheticTaskSet {
 
     fn check_environments(&self) -> Vec<usize> {
         Vec::new()
-    }
-
-    fn as_any(&self) -> &dyn Any {
-        self
     }
 }
