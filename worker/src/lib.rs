@@ -37,21 +37,35 @@
 //!   worker holds (often its own last child) is not sent again.
 //! - [`task_set_store`]: task sets by digest and selection, fetched once.
 //! - [`kept_results`]: finished results a stopping coordinator could not take, for the next one.
+//! - [`transport`]: the coordinator's calls as the worker makes them; gRPC implements them.
 //! - [`session`]: registration with backoff, re-registration after a coordinator restart.
-//! - [`client_loop`]: the slots' poll → fetch → evaluate → submit loops, the heartbeat, and the
-//!   drain on shutdown (finish or hand back, then leave).
+//! - [`lifecycle`]: the process from start to end: register, run the slots and the heartbeat,
+//!   end (run finished, drained and left, or failed).
+//! - `slot_loop`: one slot's poll → fetch → evaluate → submit loop, and its decisions on
+//!   shutdown (finish within the drain grace or hand back), a finished run, a stopping
+//!   coordinator and failed calls.
+//! - `fetch`: what a job needs (task set, parent policy), fetched and checked.
+//! - `submit`: results streamed back, jobs handed back.
+//! - `shared`: the state the slots and the heartbeat share.
 //! - [`error`]: the worker's error type and its exit codes.
 
-pub mod client_loop;
 pub mod config;
 pub mod connection;
 pub mod contact;
 pub mod error;
+mod fetch;
 pub mod kept_results;
+pub mod lifecycle;
 pub mod policy_store;
 pub mod session;
+mod shared;
+mod slot_loop;
+mod submit;
 pub mod task_set_store;
+#[cfg(test)]
+mod test_coordinator;
+pub mod transport;
 
-pub use client_loop::{run_worker, WorkerExit};
 pub use config::WorkerConfig;
 pub use error::WorkerError;
+pub use lifecycle::{run_worker, run_worker_on, WorkerExit};

@@ -12,9 +12,9 @@ use tokio_util::sync::CancellationToken;
 use tonic::Code;
 use tracing::{info, warn};
 
-use crate::connection::CoordinatorClient;
 use crate::contact::{error_chain, Contact};
 use crate::error::WorkerError;
+use crate::transport::Transport;
 
 /// One registration.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -28,8 +28,8 @@ pub struct Registration {
 }
 
 /// The current registration, shared by the slots and the heartbeat.
-pub struct Session {
-    client: CoordinatorClient,
+pub struct Session<T: Transport> {
+    coordinator: Arc<T>,
     contact: Arc<Contact>,
     name: String,
     slots: u32,
@@ -37,11 +37,11 @@ pub struct Session {
     registering: tokio::sync::Mutex<u64>,
 }
 
-impl Session {
+impl<T: Transport> Session<T> {
     /// A session not yet registered; `contact` learns of every answer and failure.
-    pub fn new(client: CoordinatorClient, contact: Arc<Contact>, name: String, slots: u32) -> Self {
+    pub fn new(coordinator: Arc<T>, contact: Arc<Contact>, name: String, slots: u32) -> Self {
         Session {
-            client,
+            coordinator,
             contact,
             name,
             slots,
@@ -85,15 +85,13 @@ impl Session {
                 worker_name: self.name.clone(),
                 slots: self.slots,
             };
-            let mut client = self.client.clone();
             let reply = tokio::select! {
-                reply = client.register(request) => reply,
+                reply = self.coordinator.register(request) => reply,
                 () = stop.cancelled() => return Ok(None),
             };
             match reply {
                 Ok(reply) => {
                     self.contact.answered();
-                    let reply = reply.into_inner();
                     if reply.protocol_version != PROTOCOL_VERSION {
                         return Err(WorkerError::Refused(format!(
                             "protocol version mismatch: the coordinator speaks cursus.v{}, this worker speaks cursus.v{PROTOCOL_VERSION}",

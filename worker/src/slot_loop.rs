@@ -1,0 +1,554 @@
+//! One slot of the worker: poll for a job → fetch what it needs ([`crate::fetch`]) → evaluate it
+//! on one of the worker's evaluation threads → send the result ([`crate::submit`]), whose reply
+//! may carry the next job; a worker with `slots` slots runs `slots` of these loops, so at most
+//! `slots` jobs at once.
+//!
+//! The decisions a slot makes:
+//! - **Shutdown** (SIGTERM): stop polling; a running evaluation has the drain grace to finish
+//!   (its result is sent), after that its job is handed back (with `Leave`, by the lifecycle).
+//! - **Run finished**: every slot stops (a running evaluation is not needed any more); with
+//!   `stay`, keep polling for the next run instead.
+//! - **Coordinator stopping** (it goes away before the run is over): keep evaluating, keep a
+//!   result it could not take ([`crate::kept_results`]), poll again after a pause; a restarted
+//!   coordinator answers NOT_FOUND, the slot registers again and later answers the same
+//!   evaluation from the kept result.
+//! - **A failed poll**: retry with backoff (50 ms doubling to 1 s) until the give-up time passes
+//!   without an answer ([`crate::contact`]), or at once stop on a permanent failure.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use cursus_common::evaluation::evaluate_encoded;
+use cursus_proto::convert::{failure_header, policy_ref, EvaluationNumbers};
+use cursus_proto::v1;
+use tonic::Code;
+use tracing::{debug, info, warn};
+
+use crate::contact::error_chain;
+use crate::error::WorkerError;
+use crate::fetch::{prepare, PrepareError};
+use crate::kept_results::{EvaluationKey, KeptResult};
+use crate::shared::Shared;
+use crate::submit::{hand_back, submit};
+use crate::transport::Transport;
+
+/// How long a slot waits before polling again a coordinator that said it is stopping.
+const STOPPING_RETRY: Duration = Duration::from_millis(500);
+
+/// One slot: returns the jobs it handed back.
+pub(crate) async fn slot_loop<T: Transport>(
+    shared: Arc<Shared<T>>,
+    slot: usize,
+) -> Result<Vec<String>, WorkerError> {
+    let mut handed_back = Vec::new();
+    let mut backoff = Duration::from_millis(50);
+    let mut pending: Option<(String, v1::Assignment)> = None;
+    loop {
+        if shared.shutdown.is_cancelled() || shared.finished.is_cancelled() {
+            // A job received with the last result is handed back by Leave.
+            return Ok(handed_back);
+        }
+        if let Some((worker_id, assignment)) = pending.take() {
+            match run_assignment(&shared, &worker_id, assignment).await {
+                AssignmentEnd::Done {
+                    next,
+                    run_finished,
+                    stopping,
+                } => {
+                    if run_finished && !shared.config.stay {
+                        run_over(&shared);
+                        return Ok(handed_back);
+                    }
+                    if stopping {
+                        coordinator_stopping(&shared, slot).await?;
+                    }
+                    pending = next.map(|assignment| (worker_id, *assignment));
+                }
+                AssignmentEnd::HandedBack(job) => handed_back.push(job),
+            }
+            continue;
+        }
+        let Some(registration) = shared.session.registration(&shared.shutdown).await? else {
+            return Ok(handed_back);
+        };
+        let request = v1::PollWorkRequest {
+            worker_id: registration.worker_id.clone(),
+            wait_ms: shared.config.poll_wait.as_millis() as u32,
+        };
+        let reply = tokio::select! {
+            reply = shared.coordinator.poll_work(request) => reply,
+            () = shared.shutdown.cancelled() => return Ok(handed_back),
+            () = shared.finished.cancelled() => return Ok(handed_back),
+        };
+        match reply {
+            Ok(reply) => {
+                backoff = Duration::from_millis(50);
+                if reply.coordinator_stopping {
+                    coordinator_stopping(&shared, slot).await?;
+                    continue;
+                }
+                shared.contact.answered();
+                if reply.run_finished {
+                    if !shared.config.stay {
+                        run_over(&shared);
+                        return Ok(handed_back);
+                    }
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                    continue;
+                }
+                pending = reply
+                    .assignment
+                    .map(|assignment| (registration.worker_id.clone(), assignment));
+            }
+            Err(status) if status.code() == Code::NotFound => {
+                shared.contact.answered();
+                shared.session.invalidate(registration.generation);
+            }
+            Err(status) => {
+                shared.contact.failed(&status)?;
+                if backoff == Duration::from_millis(50) {
+                    warn!(worker = %shared.config.name, slot, error = %error_chain(&status), "poll failed: retrying");
+                }
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(Duration::from_secs(1));
+            }
+        }
+    }
+}
+
+/// The run is over: every slot stops (a job still running is not needed any more).
+fn run_over<T: Transport>(shared: &Shared<T>) {
+    if !shared.finished.is_cancelled() {
+        info!(worker = %shared.config.name, "the coordinator says the run is finished");
+    }
+    shared.finished.cancel();
+}
+
+/// The coordinator said it is going away before the run is over: wait a little before polling
+/// again (a restarted coordinator answers NOT_FOUND, and the worker registers with it), unless no
+/// coordinator has answered for the give-up time.
+async fn coordinator_stopping<T: Transport>(
+    shared: &Shared<T>,
+    slot: usize,
+) -> Result<(), WorkerError> {
+    if slot == 0 {
+        info!(worker = %shared.config.name, kept_results = shared.kept.lock().expect("kept lock").len(), "the coordinator is stopping before the run is over: reconnecting");
+    }
+    shared
+        .contact
+        .check("the coordinator said it is stopping")?;
+    tokio::select! {
+        () = tokio::time::sleep(STOPPING_RETRY) => {}
+        () = shared.shutdown.cancelled() => {}
+        () = shared.finished.cancelled() => {}
+    }
+    Ok(())
+}
+
+/// How one assignment ended.
+enum AssignmentEnd {
+    /// Finished (or dropped); the coordinator's reply may carry the next job.
+    Done {
+        /// The next job, sent with the reply to the result.
+        next: Option<Box<v1::Assignment>>,
+        /// The run is over.
+        run_finished: bool,
+        /// The coordinator is going away before the run is over.
+        stopping: bool,
+    },
+    /// The drain grace ran out: the job (by id) is handed back.
+    HandedBack(String),
+}
+
+const NOTHING_NEXT: AssignmentEnd = AssignmentEnd::Done {
+    next: None,
+    run_finished: false,
+    stopping: false,
+};
+
+/// Runs one assignment to its end.
+async fn run_assignment<T: Transport>(
+    shared: &Arc<Shared<T>>,
+    worker_id: &str,
+    assignment: v1::Assignment,
+) -> AssignmentEnd {
+    let job_id = assignment.job_id.clone();
+    let run_id = assignment.run_id.clone();
+    let key = EvaluationKey::of(&assignment);
+    let kept = key
+        .as_ref()
+        .and_then(|key| shared.kept.lock().expect("kept lock").take(key));
+    if let (Some(key), Some(kept)) = (key.clone(), kept) {
+        info!(run = %run_id, worker = %shared.config.name, job = %job_id, score = kept.numbers.score, "result kept from an earlier coordinator: sent without evaluating again");
+        return deliver(shared, worker_id, &job_id, key, kept).await;
+    }
+    let prepared = match prepare(shared, worker_id, assignment).await {
+        Ok(prepared) => prepared,
+        Err(PrepareError::Convert(error)) => {
+            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, %error, "malformed assignment");
+            submit(
+                shared,
+                failure_header(worker_id, &job_id, error.to_string()),
+                None,
+            )
+            .await;
+            return NOTHING_NEXT;
+        }
+        Err(PrepareError::Fetch(status)) => {
+            warn!(run = %run_id, worker = %shared.config.name, job = %job_id, error = %status.message(), "cannot fetch what the job needs: handing it back");
+            hand_back(shared, worker_id, &job_id, status.message()).await;
+            return NOTHING_NEXT;
+        }
+    };
+    shared
+        .running
+        .lock()
+        .expect("running lock")
+        .insert(job_id.clone());
+    let started = Instant::now();
+    let evaluation = {
+        let prepared = Arc::new(prepared);
+        let inputs = prepared.clone();
+        let task = shared.evaluations.submit(move || {
+            evaluate_encoded(
+                &inputs.task_set,
+                &inputs.settings,
+                &inputs.node,
+                &inputs.parent,
+                inputs.seed,
+            )
+        });
+        let drain_over = async {
+            shared.shutdown.cancelled().await;
+            tokio::time::sleep(shared.config.drain_grace).await;
+        };
+        tokio::select! {
+            joined = task => Some((joined, prepared)),
+            () = drain_over => None,
+            () = shared.finished.cancelled() => None,
+        }
+    };
+    shared.running.lock().expect("running lock").remove(&job_id);
+    let Some((joined, prepared)) = evaluation else {
+        if !shared.finished.is_cancelled() {
+            info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
+        }
+        return AssignmentEnd::HandedBack(job_id);
+    };
+    let seconds = started.elapsed().as_secs_f64();
+    let failure = match joined {
+        Ok(Ok((evaluation, child))) => {
+            let numbers = EvaluationNumbers::of(&evaluation);
+            let child = Arc::new(child);
+            let reference = policy_ref(&child);
+            shared
+                .policies
+                .lock()
+                .expect("policy lock")
+                .insert(reference.digest.clone(), child.clone());
+            debug!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
+            let kept = KeptResult { numbers, child };
+            if let Some(key) = key {
+                return deliver(shared, worker_id, &job_id, key, kept).await;
+            }
+            let header = numbers.to_header(worker_id, &job_id, reference);
+            submit(shared, header, Some(kept.child)).await;
+            return NOTHING_NEXT;
+        }
+        Ok(Err(error)) => {
+            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
+            error.to_string()
+        }
+        Err(error) => {
+            warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation did not run to its end");
+            error.to_string()
+        }
+    };
+    submit(shared, failure_header(worker_id, &job_id, failure), None).await;
+    NOTHING_NEXT
+}
+
+/// Sends a finished result (asking for the next job unless draining). If it cannot be delivered,
+/// or the coordinator took it while stopping (its run ended without it), the result is kept for
+/// the coordinator that resumes the run.
+async fn deliver<T: Transport>(
+    shared: &Arc<Shared<T>>,
+    worker_id: &str,
+    job_id: &str,
+    key: EvaluationKey,
+    kept: KeptResult,
+) -> AssignmentEnd {
+    let mut header = kept
+        .numbers
+        .to_header(worker_id, job_id, policy_ref(&kept.child));
+    if !shared.shutdown.is_cancelled() {
+        header.want_next = true;
+        header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+    }
+    let reply = submit(shared, header, Some(kept.child.clone())).await;
+    let stopping = reply
+        .as_ref()
+        .is_none_or(|reply| reply.coordinator_stopping);
+    if stopping {
+        info!(worker = %shared.config.name, job = %job_id, "result kept for the coordinator that resumes the run");
+        shared.kept.lock().expect("kept lock").keep(key, kept);
+    } else {
+        shared.contact.answered();
+    }
+    match reply {
+        Some(reply) => AssignmentEnd::Done {
+            next: reply.next_assignment.map(Box::new),
+            run_finished: reply.run_finished,
+            stopping,
+        },
+        None => NOTHING_NEXT,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use tokio_util::sync::CancellationToken;
+
+    use crate::error::{EXIT_REFUSED, EXIT_UNREACHABLE};
+    use crate::lifecycle::{run_worker_on, WorkerExit};
+    use crate::test_coordinator::{config, TestCoordinator, TestJob};
+
+    const GRACE: Duration = Duration::from_secs(30);
+    const GIVE_UP: Duration = Duration::from_secs(30);
+
+    #[tokio::test]
+    async fn every_job_is_evaluated_once_and_no_slot_holds_two() {
+        let coordinator = TestCoordinator::default();
+        let jobs: Vec<TestJob> = (0..6)
+            .map(|i| TestJob::synthetic(&format!("job-{i}"), i % 3, 100 + i as u64))
+            .collect();
+        for job in &jobs {
+            coordinator.queue(job);
+        }
+        coordinator.state().finish_when_done = true;
+        let exit = run_worker_on(
+            coordinator.clone(),
+            config(2, GRACE, GIVE_UP),
+            CancellationToken::new(),
+        )
+        .await
+        .unwrap();
+        assert_eq!((exit, exit.exit_code()), (WorkerExit::RunFinished, 0));
+        let state = coordinator.state();
+        // Two slots: both poll at the start and each gets a job before either can answer
+        // (an evaluation runs on a thread), so two are out at once, and never three.
+        assert_eq!(state.most_out, 2);
+        assert_eq!(state.results.len(), 6);
+        for job in &jobs {
+            let received: Vec<_> = state
+                .results
+                .iter()
+                .filter(|result| result.header.job_id == job.job_id)
+                .collect();
+            assert_eq!(received.len(), 1, "{} answered once", job.job_id);
+            let (numbers, child) = job.expected();
+            assert_eq!(received[0].header.score, numbers.score);
+            assert_eq!(received[0].header.source_steps, numbers.source_steps);
+            assert_eq!(received[0].policy, child);
+            assert!(received[0].header.error.is_empty());
+            // Not draining: every result asks for the next job.
+            assert!(received[0].header.want_next);
+        }
+        // One task set and one parent policy for all six jobs: fetched once each, then held.
+        assert_eq!(state.fetches, 2);
+        assert!(state.leaves.is_empty(), "a finished run needs no Leave");
+    }
+
+    #[tokio::test]
+    async fn a_shutdown_lets_the_running_job_finish_within_the_grace_then_the_worker_leaves() {
+        let coordinator = TestCoordinator::default();
+        let shutdown = CancellationToken::new();
+        coordinator.queue(&TestJob::synthetic("job-1", 0, 1));
+        coordinator.queue(&TestJob::synthetic("job-2", 1, 2));
+        // SIGTERM arrives while job-1 is being prepared.
+        coordinator.state().shutdown_on_fetch = Some(shutdown.clone());
+        let exit = run_worker_on(coordinator.clone(), config(1, GRACE, GIVE_UP), shutdown)
+            .await
+            .unwrap();
+        assert_eq!(exit, WorkerExit::Drained { handed_back: 0 });
+        assert_eq!(exit.exit_code(), crate::error::EXIT_DRAINED);
+        let state = coordinator.state();
+        assert_eq!(state.results.len(), 1, "job-1 finished, job-2 never polled");
+        assert_eq!(state.results[0].header.job_id, "job-1");
+        assert!(
+            !state.results[0].header.want_next,
+            "a draining worker takes no more jobs"
+        );
+        assert_eq!(state.queue.len(), 1);
+        assert_eq!(state.leaves.len(), 1);
+        assert!(state.leaves[0].returned_jobs.is_empty());
+    }
+
+    #[tokio::test]
+    async fn a_job_that_outlasts_the_drain_grace_is_handed_back_with_leave() {
+        let coordinator = TestCoordinator::default();
+        let shutdown = CancellationToken::new();
+        coordinator.queue(&TestJob::slow("slow-job"));
+        coordinator.state().shutdown_on_fetch = Some(shutdown.clone());
+        let exit = run_worker_on(
+            coordinator.clone(),
+            config(1, Duration::ZERO, GIVE_UP),
+            shutdown,
+        )
+        .await
+        .unwrap();
+        assert_eq!(exit, WorkerExit::Drained { handed_back: 1 });
+        let state = coordinator.state();
+        assert!(state.results.is_empty());
+        assert_eq!(state.leaves.len(), 1);
+        assert_eq!(state.leaves[0].returned_jobs, ["slow-job"]);
+    }
+
+    #[tokio::test]
+    async fn a_result_a_stopping_coordinator_took_is_kept_and_given_to_the_restarted_one() {
+        let coordinator = TestCoordinator::default();
+        let job = TestJob::synthetic("job-1", 2, 7);
+        coordinator.queue(&job);
+        // The coordinator begins to stop (its run failed, say) as the result arrives: it takes
+        // the result but says it is stopping, and then answers every poll so.
+        coordinator.state().stop_at_result = true;
+        let worker = tokio::spawn(run_worker_on(
+            coordinator.clone(),
+            config(1, GRACE, GIVE_UP),
+            CancellationToken::new(),
+        ));
+        coordinator
+            .wait_until("the result", |state| state.results.len() == 1)
+            .await;
+        // The restarted coordinator resumes the run: the same evaluation, under a new job id.
+        coordinator.restart();
+        let mut again = job.assignment();
+        again.job_id = "job-1-again".into();
+        // Under a task set no coordinator serves: only the kept result can answer it.
+        let evaluation = again.evaluation.as_mut().unwrap();
+        evaluation.task_set.as_mut().unwrap().content_digest = "not served".into();
+        coordinator.state().queue.push_back(again);
+        coordinator.state().finish_when_done = true;
+        let exit = worker.await.unwrap().unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        let state = coordinator.state();
+        // NOT_FOUND from the restarted coordinator: the worker registered again.
+        assert_eq!(state.registrations, ["test-worker#1", "test-worker#2"]);
+        assert_eq!(state.results.len(), 2);
+        let (first, second) = (&state.results[0], &state.results[1]);
+        assert_eq!(second.header.job_id, "job-1-again");
+        assert_eq!(second.header.worker_id, "test-worker#2");
+        assert_eq!(
+            (second.header.score, &second.policy),
+            (first.header.score, &first.policy)
+        );
+        // Answered from the kept result: nothing fetched again, nothing handed back.
+        assert_eq!(state.fetches, 2);
+        assert!(state.handed_back.is_empty());
+    }
+
+    #[tokio::test]
+    async fn failed_polls_are_retried_until_the_give_up_time_passes_without_an_answer() {
+        let coordinator = TestCoordinator::default();
+        coordinator.queue(&TestJob::synthetic("job-1", 0, 1));
+        coordinator.state().finish_when_done = true;
+        coordinator.state().unavailable_polls = 3;
+        let exit = run_worker_on(
+            coordinator.clone(),
+            config(1, GRACE, Duration::from_secs(10)),
+            CancellationToken::new(),
+        )
+        .await
+        .unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        assert_eq!(coordinator.state().results.len(), 1);
+
+        // Registered, then the coordinator is gone: polls and heartbeats fail until the give-up
+        // time (300 ms) has passed since the last answer.
+        let gone = TestCoordinator::default();
+        let worker = tokio::spawn(run_worker_on(
+            gone.clone(),
+            config(1, GRACE, Duration::from_millis(300)),
+            CancellationToken::new(),
+        ));
+        gone.wait_until("the registration", |state| state.registrations.len() == 1)
+            .await;
+        gone.state().unreachable = true;
+        let error = worker.await.unwrap().unwrap_err();
+        assert_eq!(error.exit_code(), EXIT_UNREACHABLE);
+        assert!(error.to_string().contains("connection refused"), "{error}");
+    }
+
+    #[tokio::test]
+    async fn a_refused_registration_ends_the_worker_for_good() {
+        let coordinator = TestCoordinator::default();
+        coordinator.state().refuse_registration = Some(tonic::Status::unauthenticated("bad token"));
+        let error = run_worker_on(
+            coordinator,
+            config(1, GRACE, GIVE_UP),
+            CancellationToken::new(),
+        )
+        .await
+        .unwrap_err();
+        assert_eq!(error.exit_code(), EXIT_REFUSED);
+        assert!(error.to_string().contains("bad token"), "{error}");
+    }
+
+    #[tokio::test]
+    async fn a_job_that_cannot_be_fetched_is_handed_back_and_a_malformed_one_fails() {
+        let coordinator = TestCoordinator::default();
+        let mut unfetchable = TestJob::synthetic("unfetchable", 0, 1).assignment();
+        let evaluation = unfetchable.evaluation.as_mut().unwrap();
+        evaluation.task_set.as_mut().unwrap().content_digest = "not served".into();
+        let mut tampered = TestJob::synthetic("tampered", 1, 2).assignment();
+        let evaluation = tampered.evaluation.as_mut().unwrap();
+        evaluation.parent_policy_bytes =
+            vec![0; evaluation.parent_policy.as_ref().unwrap().size_bytes as usize];
+        let fine = TestJob::synthetic("fine", 2, 3);
+        coordinator.queue(&fine);
+        {
+            let mut state = coordinator.state();
+            let fine = state.queue.pop_back().unwrap();
+            state.queue.push_back(unfetchable);
+            state.queue.push_back(tampered);
+            state.queue.push_back(without_evaluation("empty"));
+            state.queue.push_back(fine);
+            state.finish_when_done = true;
+        }
+        let exit = run_worker_on(
+            coordinator.clone(),
+            config(1, GRACE, GIVE_UP),
+            CancellationToken::new(),
+        )
+        .await
+        .unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        let state = coordinator.state();
+        assert_eq!(state.handed_back.len(), 1);
+        assert_eq!(state.handed_back[0].job_id, "unfetchable");
+        let errors: Vec<(&str, &str)> = state
+            .results
+            .iter()
+            .map(|result| (result.header.job_id.as_str(), result.header.error.as_str()))
+            .collect();
+        assert_eq!(errors.len(), 3, "{errors:?}");
+        assert_eq!(errors[0].0, "tampered");
+        assert!(
+            errors[0].1.contains("do not match the digest"),
+            "{errors:?}"
+        );
+        assert_eq!(errors[1].0, "empty");
+        assert!(errors[1].1.contains("evaluation"), "{errors:?}");
+        assert_eq!(errors[2], ("fine", ""));
+    }
+
+    fn without_evaluation(job_id: &str) -> cursus_proto::v1::Assignment {
+        cursus_proto::v1::Assignment {
+            job_id: job_id.into(),
+            run_id: "test-run".into(),
+            evaluation: None,
+        }
+    }
+}
