@@ -4,13 +4,13 @@
 //! are served; and with file descriptors exhausted the accept loop neither spins a core nor stays
 //! silent (one rate-limited log line).
 
-mod distributed_support;
+mod support;
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use distributed_support::coordinator;
+use support::coordinator;
 use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
 

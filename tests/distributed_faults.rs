@@ -4,16 +4,15 @@
 //! again), and a job handed back by a worker that cannot run it (another worker runs it). Each
 //! run's result equals an uninterrupted local run's.
 
-mod distributed_support;
+mod support;
 
 use std::collections::HashSet;
 use std::time::Duration;
 
-use distributed_support::{
-    coordinator, coordinator_at, evaluations, free_port, local_run, node_of, results, worker,
+use support::{
+    as_strs, assert_same_as_local, coordinator, coordinator_at, evaluations, free_port, local_run,
+    node_of, restartable_coordinator_args, results, worker, MINUTE,
 };
-
-const MINUTE: Duration = Duration::from_secs(60);
 
 fn paths(dir: &std::path::Path) -> (String, String) {
     (
@@ -60,8 +59,7 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         lost.contains("requeued=[\"["),
         "the in-flight job was requeued: {lost}"
     );
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    let (_, log) = coordinator.wait_success(MINUTE);
     assert_eq!(
         log.iter()
             .filter(|line| line.contains("worker joined") && line.contains("worker=a"))
@@ -69,11 +67,7 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         2,
         "the restarted worker joined again"
     );
-    let local = local_run(dir.path(), &KEY_CORRIDOR);
-    assert_eq!(
-        evaluations(std::path::Path::new(&output)),
-        evaluations(&local)
-    );
+    assert_same_as_local(std::path::Path::new(&output), dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
@@ -99,35 +93,19 @@ fn an_unresponsive_worker_is_treated_as_dead() {
         lost.contains("requeued=[\"["),
         "the frozen worker's job was requeued: {lost}"
     );
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    coordinator.wait_success(MINUTE);
     frozen.signal(libc::SIGCONT);
     drop(frozen);
-    let local = local_run(dir.path(), &KEY_CORRIDOR);
-    assert_eq!(
-        evaluations(std::path::Path::new(&output)),
-        evaluations(&local)
-    );
+    assert_same_as_local(std::path::Path::new(&output), dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
 fn a_restarted_coordinator_resumes_from_its_cache() {
     let dir = tempfile::tempdir().unwrap();
-    let (cache, output) = paths(dir.path());
+    let output = dir.path().join("distributed.json");
     let listen = format!("127.0.0.1:{}", free_port());
-    let args = [
-        "coordinator",
-        "--listen",
-        &listen,
-        "--budget",
-        "unlimited",
-        "--cache-dir",
-        &cache,
-        "--output",
-        &output,
-        "--worker-timeout",
-        "2",
-    ];
+    let args = restartable_coordinator_args(dir.path(), &listen, &["--worker-timeout", "2"]);
+    let args = as_strs(&args);
     let (first, port) = coordinator_at(dir.path(), &args);
     let _worker = worker(dir.path(), port, "steady", &["--slots", "2"]);
     first.wait_for(&["node committed"], 150, MINUTE);
@@ -145,8 +123,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
         .collect();
     assert!(committed_before.len() >= 50, "{}", committed_before.len());
     let (second, _) = coordinator_at(dir.path(), &args);
-    let (status, _, second_log) = second.wait_exit(MINUTE);
-    assert!(status.success(), "{}", second_log.join("\n"));
+    let (_, second_log) = second.wait_success(MINUTE);
     let retrained: Vec<String> = second_log
         .iter()
         .filter(|line| line.contains("node evaluated"))
@@ -157,7 +134,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
         retrained.is_empty(),
         "stored nodes trained again: {retrained:?}"
     );
-    let file = results(std::path::Path::new(&output));
+    let file = results(&output);
     let cache_hits = file["cache_hits"].as_u64().unwrap() as usize;
     assert!(
         cache_hits >= committed_before.len(),
@@ -170,11 +147,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
             .any(|line| line.contains("worker joined") && line.contains("worker=steady")),
         "the worker rejoined the new coordinator"
     );
-    let local = local_run(dir.path(), &["--budget", "unlimited"]);
-    assert_eq!(
-        evaluations(std::path::Path::new(&output)),
-        evaluations(&local)
-    );
+    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -251,7 +224,7 @@ async fn a_job_handed_back_is_run_by_another_worker() {
 
 fn authorized<T>(message: T) -> tonic::Request<T> {
     let mut request = tonic::Request::new(message);
-    let value = format!("Bearer {}", distributed_support::TOKEN);
+    let value = format!("Bearer {}", support::TOKEN);
     request
         .metadata_mut()
         .insert("authorization", value.parse().unwrap());

@@ -6,7 +6,7 @@
 //! with a wrong token are logged with the peer's address. Every run ends with the result of a clean
 //! `cursus run`.
 
-mod distributed_support;
+mod support;
 
 use std::path::Path;
 use std::sync::Arc;
@@ -18,52 +18,28 @@ use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, EvaluationNumbers};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
-use distributed_support::{coordinator, evaluations, local_run, worker, Process, TOKEN};
+use support::{
+    as_strs, assert_same_as_local, coordinator, coordinator_args, worker, Process, MINUTE, TOKEN,
+};
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};
-
-const MINUTE: Duration = Duration::from_secs(60);
 
 /// The run every test makes: the synthetic domain, curricula of length ≤ 2 (31 nodes).
 const RUN: [&str; 4] = ["--domain", "synthetic", "--max-length", "2"];
 
-fn coordinator_args(dir: &Path) -> Vec<String> {
-    let mut args: Vec<String> = RUN.iter().map(|s| s.to_string()).collect();
-    args.extend(
-        [
-            "--cache-dir",
-            dir.join("cache").to_str().unwrap(),
-            "--output",
-            dir.join("distributed.json").to_str().unwrap(),
-            "--worker-timeout",
-            "60",
-            "--no-worker-grace",
-            "120",
-        ]
-        .map(String::from),
-    );
-    args
-}
-
 fn start_coordinator(dir: &Path) -> (Process, u16) {
-    let args = coordinator_args(dir);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    coordinator(dir, &args)
+    let extra = ["--worker-timeout", "60", "--no-worker-grace", "120"];
+    let args = coordinator_args(dir, &RUN, &extra);
+    coordinator(dir, &as_strs(&args))
 }
 
 /// Waits (off the async threads) for the coordinator to end the run, checks it succeeded and
 /// that its results equal a clean local run's; returns its log.
 async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<String> {
-    let (status, _, log) = tokio::task::spawn_blocking(move || coordinator.wait_exit(MINUTE))
+    let (_, log) = tokio::task::spawn_blocking(move || coordinator.wait_success(MINUTE))
         .await
         .unwrap();
-    assert!(status.success(), "{}", log.join("\n"));
-    let local = local_run(dir, &RUN);
-    assert_eq!(
-        evaluations(&dir.join("distributed.json")),
-        evaluations(&local),
-        "the distributed run equals a clean local one"
-    );
+    assert_same_as_local(&dir.join("distributed.json"), dir, &RUN);
     log
 }
 

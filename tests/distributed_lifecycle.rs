@@ -6,17 +6,16 @@
 //! way); bad TLS files and bad numbers are configuration errors found at start (exit 2), on the
 //! coordinator before it listens.
 
-mod distributed_support;
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use distributed_support::{
-    coordinator, coordinator_at, evaluations, free_port, local_run, node_of, worker, Process,
+use support::{
+    as_strs, assert_same_as_local, coordinator, coordinator_at, free_port, node_of,
+    restartable_coordinator_args, worker, Process, MINUTE,
 };
-
-const MINUTE: Duration = Duration::from_secs(60);
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
 fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String) {
@@ -28,20 +27,10 @@ fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String)
 #[test]
 fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let cache = dir.path().join("cache");
     let output = dir.path().join("distributed.json");
     let listen = format!("127.0.0.1:{}", free_port());
-    let args = [
-        "coordinator",
-        "--listen",
-        &listen,
-        "--budget",
-        "unlimited",
-        "--cache-dir",
-        cache.to_str().unwrap(),
-        "--output",
-        output.to_str().unwrap(),
-    ];
+    let args = restartable_coordinator_args(dir.path(), &listen, &[]);
+    let args = as_strs(&args);
     let (first, port) = coordinator_at(dir.path(), &args);
     let steady = worker(dir.path(), port, "steady", &["--slots", "2"]);
     first.wait_for(&["node committed"], 60, MINUTE);
@@ -67,8 +56,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     std::thread::sleep(Duration::from_secs(2));
     assert!(steady_alive(&steady), "{}", steady.lines().join("\n"));
     let (second, _) = coordinator_at(dir.path(), &args);
-    let (status, _, second_log) = second.wait_exit(MINUTE);
-    assert!(status.success(), "{}", second_log.join("\n"));
+    let (_, second_log) = second.wait_success(MINUTE);
     // The same worker process registered with the second coordinator and evaluated nodes there.
     assert_eq!(steady.count(&["registered with the coordinator"]), 2);
     let served: Vec<String> = second_log
@@ -84,8 +72,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
         "the run is finished now: {}",
         worker_log.join("\n")
     );
-    let local = local_run(dir.path(), &["--budget", "unlimited"]);
-    assert_eq!(evaluations(&output), evaluations(&local));
+    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
 }
 
 /// True while the process has not exited (signal 0 reaches a live process; the test's child is
@@ -137,11 +124,9 @@ fn a_worker_arriving_after_a_finished_run_exits_0_and_one_after_its_coordinator_
     // A first run fills the cache; the second finishes from the cache without any worker.
     let (first, port) = coordinator(dir.path(), &["--budget", "100k", "--cache-dir", cache]);
     let _worker = worker(dir.path(), port, "filler", &[]);
-    let (status, _, log) = first.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    first.wait_success(MINUTE);
     let (second, port) = coordinator(dir.path(), &["--budget", "100k", "--cache-dir", cache]);
-    let (status, _, log) = second.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    second.wait_success(MINUTE);
     let late = worker(dir.path(), port, "late", &["--give-up-after", "2"]);
     let (status, _, log) = late.wait_exit(Duration::from_secs(30));
     assert_eq!(status.code(), Some(3), "{}", log.join("\n"));
@@ -311,8 +296,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
             "good",
         ],
     );
-    let (status, _, log) = tls_coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    tls_coordinator.wait_success(MINUTE);
     drop(good);
     drop(plain_coordinator);
 }

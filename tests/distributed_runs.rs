@@ -3,34 +3,19 @@
 //! policies over 16 MiB, over TLS, and with a worker drained by SIGTERM; and a run without workers
 //! fails with a clear error after the grace period.
 
-mod distributed_support;
+mod support;
 
 use std::time::Duration;
 
-use distributed_support::{coordinator, evaluations, local_run, worker, Process, TOKEN};
+use support::{as_strs, assert_same_as_local, coordinator, worker, Process, MINUTE, TOKEN};
 
-const MINUTE: Duration = Duration::from_secs(60);
-
-fn coordinator_args<'a>(dir: &'a std::path::Path, run: &[&'a str]) -> Vec<String> {
-    let mut args: Vec<String> = run.iter().map(|s| s.to_string()).collect();
-    args.extend(
-        [
-            "--cache-dir",
-            dir.join("cache").to_str().unwrap(),
-            "--output",
-            dir.join("distributed.json").to_str().unwrap(),
-            "--worker-timeout",
-            "2",
-            "--status-interval",
-            "0.2",
-        ]
-        .map(String::from),
-    );
-    args
-}
-
-fn as_strs(args: &[String]) -> Vec<&str> {
-    args.iter().map(String::as_str).collect()
+/// A coordinator's options for `run`: a 2 s worker timeout and a status line every 0.2 s.
+fn coordinator_args(dir: &std::path::Path, run: &[&str]) -> Vec<String> {
+    support::coordinator_args(
+        dir,
+        run,
+        &["--worker-timeout", "2", "--status-interval", "0.2"],
+    )
 }
 
 #[test]
@@ -41,8 +26,7 @@ fn two_workers_give_the_local_result() {
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let a = worker(dir.path(), port, "a", &[]);
     let b = worker(dir.path(), port, "b", &["--slots", "2"]);
-    let (status, stdout, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    let (stdout, log) = coordinator.wait_success(MINUTE);
     assert!(
         stdout.contains("best curriculum:") && stdout.contains("spent:"),
         "{stdout}"
@@ -65,10 +49,8 @@ fn two_workers_give_the_local_result() {
             "worker {name} did work"
         );
     }
-    let local = local_run(dir.path(), &run);
-    let distributed = evaluations(&dir.path().join("distributed.json"));
+    let distributed = assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
     assert!(distributed.len() > 30);
-    assert_eq!(distributed, evaluations(&local));
 }
 
 #[test]
@@ -80,8 +62,7 @@ fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
     let _first = worker(dir.path(), port, "first", &[]);
     coordinator.wait_for(&["node committed"], 40, MINUTE);
     let late = worker(dir.path(), port, "late", &[]);
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    coordinator.wait_success(MINUTE);
     let (_, _, late_log) = late.wait_exit(Duration::from_secs(10));
     assert!(
         late_log
@@ -89,11 +70,7 @@ fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
             .any(|line| line.contains("evaluation finished")),
         "the late worker did work"
     );
-    let local = local_run(dir.path(), &run);
-    assert_eq!(
-        evaluations(&dir.path().join("distributed.json")),
-        evaluations(&local)
-    );
+    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
 }
 
 #[test]
@@ -120,12 +97,10 @@ fn policies_over_16_mib_cross_the_wire() {
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let _a = worker(dir.path(), port, "a", &[]);
     let _b = worker(dir.path(), port, "b", &[]);
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
-    let local = local_run(dir.path(), &run);
-    let distributed = evaluations(&dir.path().join("distributed.json"));
+    coordinator.wait_success(MINUTE);
+    let distributed = assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
     assert!(distributed.len() >= 4);
-    assert_eq!(distributed, evaluations(&local));
+
     let cache_bytes: u64 = walk_size(&dir.path().join("cache"));
     assert!(
         cache_bytes > 16 << 20,
@@ -202,8 +177,7 @@ fn a_tls_run_gives_the_local_result() {
         ],
     );
     let plain = worker(dir.path(), port, "plain", &[]);
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    let (_, log) = coordinator.wait_success(MINUTE);
     assert!(log
         .iter()
         .any(|line| line.contains("worker joined") && line.contains("worker=tls")));
@@ -213,11 +187,7 @@ fn a_tls_run_gives_the_local_result() {
         "a plain-text worker cannot join a TLS coordinator"
     );
     drop(plain);
-    let local = local_run(dir.path(), &run);
-    assert_eq!(
-        evaluations(&dir.path().join("distributed.json")),
-        evaluations(&local)
-    );
+    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
     let _ = TOKEN;
 }
 
@@ -247,13 +217,8 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
         1,
         Duration::from_secs(5),
     );
-    let (status, _, log) = coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
-    let local = local_run(dir.path(), &run);
-    assert_eq!(
-        evaluations(&dir.path().join("distributed.json")),
-        evaluations(&local)
-    );
+    coordinator.wait_success(MINUTE);
+    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
 }
 
 #[test]
@@ -280,11 +245,10 @@ fn sigterm_stops_the_coordinator_with_its_results_stored() {
     // and reconnects (tests/distributed_lifecycle.rs follows it to the resumed coordinator).
     worker.wait_for(&["the coordinator is stopping"], 1, Duration::from_secs(10));
     drop(worker);
-    let (resumed, port) = distributed_support::coordinator(dir.path(), &as_strs(&args));
-    let _worker = distributed_support::worker(dir.path(), port, "w", &[]);
-    let (status, _, log) = resumed.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
-    let file = distributed_support::results(&dir.path().join("distributed.json"));
+    let (resumed, port) = support::coordinator(dir.path(), &as_strs(&args));
+    let _worker = support::worker(dir.path(), port, "w", &[]);
+    resumed.wait_success(MINUTE);
+    let file = support::results(&dir.path().join("distributed.json"));
     assert!(
         file["cache_hits"].as_u64().unwrap() as usize >= committed,
         "{committed} committed before SIGTERM"

@@ -3,14 +3,14 @@
 //! of another protocol version is refused with both versions named, malformed and oversized
 //! messages are rejected while the server keeps serving, and the gRPC health service answers.
 
-mod distributed_support;
+mod support;
 
 use std::time::Duration;
 
 use bytes::{Buf, BufMut};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
-use distributed_support::{coordinator, worker, TOKEN};
+use support::{coordinator, worker, TOKEN};
 use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};

@@ -1,6 +1,9 @@
-//! Helpers of the distributed integration tests: real `cursus` processes with their logs captured,
-//! waits bounded in time, and results-file comparison.
+//! Helpers the integration tests share (each test file takes them with `mod support;`): real
+//! `cursus` processes with their logs captured, coordinators and workers on free ports, waits
+//! bounded in time, one-shot `cursus` commands, and results-file comparison.
 #![allow(dead_code)]
+
+pub mod golden;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -9,6 +12,9 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 pub const TOKEN: &str = "test-token-7f3a";
+
+/// How long a test waits for a run to end.
+pub const MINUTE: Duration = Duration::from_secs(60);
 
 /// A running `cursus` process whose stderr (the log) is collected line by line.
 pub struct Process {
@@ -124,6 +130,16 @@ impl Process {
     }
 }
 
+impl Process {
+    /// Waits for the process to exit and checks it succeeded (else panics with its log); returns
+    /// its stdout and log.
+    pub fn wait_success(self, timeout: Duration) -> (String, Vec<String>) {
+        let (status, stdout, log) = self.wait_exit(timeout);
+        assert!(status.success(), "{}", log.join("\n"));
+        (stdout, log)
+    }
+}
+
 impl Drop for Process {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -189,6 +205,55 @@ pub fn results(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|error| panic!("results file {}: {error}", path.display()));
     serde_json::from_str(&text).unwrap()
+}
+
+/// The options of a coordinator running `run` with its cache and results file in `dir`
+/// (`cache`, `distributed.json`), then `extra`.
+pub fn coordinator_args(dir: &Path, run: &[&str], extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = run.iter().map(|s| s.to_string()).collect();
+    for arg in [
+        "--cache-dir",
+        dir.join("cache").to_str().unwrap(),
+        "--output",
+        dir.join("distributed.json").to_str().unwrap(),
+    ]
+    .into_iter()
+    .chain(extra.iter().copied())
+    {
+        args.push(arg.to_string());
+    }
+    args
+}
+
+/// The arguments of a coordinator on the fixed address `listen` (so that one started again is
+/// found at the same place) evaluating the whole tree with its cache and results file in `dir`
+/// (as [`coordinator_args`]), then `extra`; for [`coordinator_at`].
+pub fn restartable_coordinator_args(dir: &Path, listen: &str, extra: &[&str]) -> Vec<String> {
+    let mut args = vec!["coordinator".to_string(), "--listen".into(), listen.into()];
+    args.extend(coordinator_args(dir, &["--budget", "unlimited"], extra));
+    args
+}
+
+/// `args` as `&str`s, for [`coordinator`].
+pub fn as_strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+/// Checks that the results file `distributed` holds the evaluations a local `cursus run` with
+/// `run` makes (run in `dir`); returns them.
+pub fn assert_same_as_local(
+    distributed: &Path,
+    dir: &Path,
+    run: &[&str],
+) -> Vec<serde_json::Value> {
+    let local = local_run(dir, run);
+    let got = evaluations(distributed);
+    assert_eq!(
+        got,
+        evaluations(&local),
+        "the distributed run equals a local one"
+    );
+    got
 }
 
 /// Runs `cursus run` with `args` (plus a fresh cache and output in `dir`); returns the results path.
