@@ -15,6 +15,15 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
+/// Checks that `cursus ARGUMENTS` failed at start (exit 2) with a message holding `expected`;
+/// returns stderr.
+fn assert_usage_error(output: &Output, arguments: &[&str], expected: &str) -> String {
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
+    assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+    stderr
+}
+
 #[test]
 fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     let dir = tempfile::tempdir().unwrap();
@@ -80,9 +89,7 @@ fn bad_options_fail_at_start_with_one_clear_message() {
         ),
     ] {
         let output = cursus(&arguments, dir.path());
-        assert_eq!(output.status.code(), Some(2), "{arguments:?}");
-        let stderr = text(&output.stderr);
-        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+        let stderr = assert_usage_error(&output, &arguments, expected);
         assert_eq!(
             stderr.lines().count(),
             1,
@@ -168,9 +175,7 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
         ),
     ] {
         let output = cursus_with_token(&arguments, dir.path());
-        let stderr = text(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
-        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+        let stderr = assert_usage_error(&output, &arguments, expected);
         assert_eq!(stderr.lines().count(), 1, "{arguments:?}: one line: {stderr}");
     }
     // Bench flags are checked by the flag parser (exit 2, its usual usage hint after the line).
@@ -184,10 +189,7 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
             "`0` is out of range: expected a whole number in 1..=256",
         ),
     ] {
-        let output = cursus(&arguments, dir.path());
-        let stderr = text(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
-        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+        assert_usage_error(&cursus(&arguments, dir.path()), &arguments, expected);
     }
 }
 
@@ -205,10 +207,7 @@ fn messages_name_the_problem_plainly() {
             "version: v2.toml: version must be 1, found 2",
         ),
     ] {
-        let output = cursus(&arguments, dir.path());
-        let stderr = text(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{arguments:?}: {stderr}");
-        assert!(stderr.contains(expected), "{arguments:?}: {stderr}");
+        assert_usage_error(&cursus(&arguments, dir.path()), &arguments, expected);
     }
     let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
         .args(["coordinator", "--token-file", "no-such-token"])

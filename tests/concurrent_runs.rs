@@ -3,37 +3,15 @@
 //! waits its turn, and both end with exactly the results each gets alone (the golden results
 //! files of `tests/data/golden/`).
 
+mod support;
+
 use std::io::BufRead;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use serde_json::Value;
-
-/// The fields of a results file that are part of the search (as in `tests/golden_results.rs`).
-fn search_part(text: &str) -> Value {
-    let mut results: Value = serde_json::from_str(text).expect("a results file is JSON");
-    let top = results.as_object_mut().unwrap();
-    for field in ["cursus_version", "trained", "cache_hits"] {
-        top.remove(field);
-    }
-    // The golden files were recorded while results still held the worker count.
-    if let Some(settings) = top.get_mut("settings").and_then(Value::as_object_mut) {
-        settings.remove("workers");
-    }
-    for evaluation in top["evaluations"].as_array_mut().unwrap() {
-        evaluation.as_object_mut().unwrap().remove("from_cache");
-    }
-    results
-}
-
-fn golden(name: &str) -> Value {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/golden")
-        .join(name);
-    search_part(&std::fs::read_to_string(path).unwrap())
-}
+use support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
 
 /// The timestamp (RFC 3339, so ordered as text) of the first text log line holding `message`.
 fn timestamp<'a>(log: &'a str, message: &str) -> &'a str {
@@ -80,21 +58,9 @@ fn two_runs_on_one_cache_take_turns_and_both_get_their_results() {
     received
         .recv_timeout(Duration::from_secs(60))
         .expect("the first run commits a node");
-    let second = start(
-        dir.path(),
-        &[
-            "--domain",
-            "keycorridor",
-            "--sources",
-            "S3R1,S3R2",
-            "--max-length",
-            "2",
-            "--budget",
-            "unlimited",
-            "--output",
-            "second.json",
-        ],
-    );
+    let mut second_arguments = KEYCORRIDOR_SUB_PROBLEM.to_vec();
+    second_arguments.extend(["--output", "second.json"]);
+    let second = start(dir.path(), &second_arguments);
     let first_status = first.wait().unwrap();
     let first_log = reader.join().unwrap();
     let second = second.wait_with_output().unwrap();
@@ -112,10 +78,14 @@ fn two_runs_on_one_cache_take_turns_and_both_get_their_results() {
         first_finished <= second_searched,
         "{first_log}\n{second_log}"
     );
-    let read = |name: &str| search_part(&std::fs::read_to_string(dir.path().join(name)).unwrap());
-    assert_eq!(read("first.json"), golden("blockdude-default.json"));
+    let read = |name: &str| {
+        let text = std::fs::read_to_string(dir.path().join(name)).unwrap();
+        search_part(serde_json::from_str(&text).expect("a results file is JSON"))
+    };
+    let want = |name: &str| search_part(golden(name));
+    assert_eq!(read("first.json"), want("blockdude-default.json"));
     assert_eq!(
         read("second.json"),
-        golden("keycorridor-sources-S3R1-S3R2-L2.json")
+        want("keycorridor-sources-S3R1-S3R2-L2.json")
     );
 }

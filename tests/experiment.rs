@@ -39,6 +39,34 @@ fn synthetic(dir: &std::path::Path, seeds: &str) -> ExperimentConfig {
     )
 }
 
+/// Block Dude with three sources (a 16-node tree), short learning and test phases of
+/// `target_episodes` and `test_episodes`, two workers, `seeds`, a fixed budget of 2k steps and
+/// `options` for the rest.
+fn block_dude_three_sources(
+    dir: &std::path::Path,
+    target_episodes: u64,
+    test_episodes: u64,
+    options: ExperimentOptions,
+) -> ExperimentConfig {
+    let mut evaluation = EvaluationSettings::default_for(DomainKind::BlockDude);
+    evaluation.test_episodes = test_episodes;
+    evaluation.target_episodes = target_episodes;
+    config(
+        RunOptions {
+            sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
+            workers: Some(2),
+            cache_dir: Some(dir.join("cache")),
+            evaluation: Some(evaluation.into()),
+            ..Default::default()
+        },
+        ExperimentOptions {
+            fixed_budget: Some("2k".into()),
+            output: Some(dir.join("out")),
+            ..options
+        },
+    )
+}
+
 fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
 }
@@ -288,24 +316,11 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
 #[test]
 fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
     let dir = tempfile::tempdir().unwrap();
-    let mut evaluation = EvaluationSettings::default_for(DomainKind::BlockDude);
-    evaluation.test_episodes = 50;
-    evaluation.target_episodes = 40;
-    let config = config(
-        RunOptions {
-            sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
-            workers: Some(2),
-            cache_dir: Some(dir.path().join("cache")),
-            evaluation: Some(evaluation.into()),
-            ..Default::default()
-        },
-        ExperimentOptions {
-            seeds: Some("1-2".into()),
-            fixed_budget: Some("2k".into()),
-            output: Some(dir.path().join("out")),
-            ..Default::default()
-        },
-    );
+    let options = ExperimentOptions {
+        seeds: Some("1-2".into()),
+        ..Default::default()
+    };
+    let config = block_dude_three_sources(dir.path(), 40, 50, options);
     let report = run(&config);
     assert_eq!(report.aggregates.tree_size, 16);
     for seed in &report.seeds {
@@ -373,25 +388,12 @@ fn block_dude_with_three_sources_has_a_test_phase_and_learning_curves() {
 #[test]
 fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_test_phase() {
     let dir = tempfile::tempdir().unwrap();
-    let mut evaluation = EvaluationSettings::default_for(DomainKind::BlockDude);
-    evaluation.test_episodes = 40;
-    evaluation.target_episodes = 30;
-    let config = config(
-        RunOptions {
-            sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
-            workers: Some(2),
-            cache_dir: Some(dir.path().join("cache")),
-            evaluation: Some(evaluation.into()),
-            ..Default::default()
-        },
-        ExperimentOptions {
-            seeds: Some("1-5".into()),
-            budgets: Some("500,1000,2000,4000".into()),
-            fixed_budget: Some("2k".into()),
-            output: Some(dir.path().join("out")),
-            ..Default::default()
-        },
-    );
+    let options = ExperimentOptions {
+        seeds: Some("1-5".into()),
+        budgets: Some("500,1000,2000,4000".into()),
+        ..Default::default()
+    };
+    let config = block_dude_three_sources(dir.path(), 30, 40, options);
     let first = run(&config);
     let tree = first.aggregates.tree_size;
     assert_eq!(tree, 16);

@@ -1,25 +1,16 @@
 //! Golden results: the results files of two runs, recorded at commit 72510fb and committed in
 //! `tests/data/golden/`, pin the search's behaviour across every later change. Each test runs the
 //! `cursus` binary as a user would and compares the new results file with the recorded one field by
-//! field. Only fields that are not part of the search may differ: the version, the worker count
-//! (`settings.workers`, which a later change may drop), and how each node was obtained
-//! (`trained`, `cache_hits`, `from_cache`).
+//! field. Only fields that are not part of the search may differ (`support::golden`): the version,
+//! the worker count (`settings.workers`, which a later change may drop), and how each node was
+//! obtained (`trained`, `cache_hits`, `from_cache`).
 
-use std::path::Path;
+mod support;
+
 use std::process::Command;
 
 use serde_json::Value;
-
-/// Fields that describe the process, not the search; everything else must be equal.
-const NOT_PART_OF_THE_SEARCH: [&str; 3] = ["cursus_version", "trained", "cache_hits"];
-
-fn golden(name: &str) -> Value {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/golden")
-        .join(name);
-    let text = std::fs::read_to_string(&path).expect("golden file exists");
-    serde_json::from_str(&text).expect("golden file is JSON")
-}
+use support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
 
 /// Runs `cursus run ARGS --output results.json` in a fresh directory and reads the results file.
 fn run(args: &[&str]) -> Value {
@@ -38,21 +29,6 @@ fn run(args: &[&str]) -> Value {
     );
     let text = std::fs::read_to_string(dir.path().join("results.json")).expect("results written");
     serde_json::from_str(&text).expect("results file is JSON")
-}
-
-/// Removes the fields that may differ, at the top level, in the settings and in every evaluation.
-fn search_part(mut results: Value) -> Value {
-    let top = results.as_object_mut().expect("results are an object");
-    for field in NOT_PART_OF_THE_SEARCH {
-        top.remove(field);
-    }
-    if let Some(settings) = top.get_mut("settings").and_then(Value::as_object_mut) {
-        settings.remove("workers");
-    }
-    for evaluation in top["evaluations"].as_array_mut().expect("evaluations") {
-        evaluation.as_object_mut().unwrap().remove("from_cache");
-    }
-    results
 }
 
 /// Compares field by field, so that a failure names the first field that differs.
@@ -91,16 +67,7 @@ fn the_default_block_dude_run_matches_its_golden_results() {
 #[test]
 fn a_keycorridor_sub_problem_matches_its_golden_results() {
     // 2 sources, L = 2: the whole 5-node tree (root, S3R1, S3R2, S3R1 -> S3R2, S3R2 -> S3R1).
-    let got = search_part(run(&[
-        "--domain",
-        "keycorridor",
-        "--sources",
-        "S3R1,S3R2",
-        "--max-length",
-        "2",
-        "--budget",
-        "unlimited",
-    ]));
+    let got = search_part(run(&KEYCORRIDOR_SUB_PROBLEM));
     let want = search_part(golden("keycorridor-sources-S3R1-S3R2-L2.json"));
     assert_eq!(want["evaluations"].as_array().unwrap().len(), 5);
     assert_same("results", &got, &want);
