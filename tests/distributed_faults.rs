@@ -7,43 +7,32 @@
 mod support;
 
 use std::collections::HashSet;
+use std::path::Path;
 use std::time::Duration;
 
 use support::{
-    as_strs, assert_same_as_local, coordinator, coordinator_at, evaluations, free_port, local_run,
-    node_of, restartable_coordinator_args, results, worker, MINUTE,
+    as_strs, assert_same_as_local, coordinator, coordinator_args, coordinator_at, node_of,
+    restartable_coordinator, results, worker, Process, MINUTE,
 };
-
-fn paths(dir: &std::path::Path) -> (String, String) {
-    (
-        dir.join("cache").to_str().unwrap().to_string(),
-        dir.join("distributed.json").to_str().unwrap().to_string(),
-    )
-}
 
 const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
 
-/// The coordinator options of the worker-fault tests: KeyCorridor (evaluations long enough to be
-/// caught in flight), this cache and results file, and a 1 s worker timeout.
-fn fault_run_args<'a>(cache: &'a str, output: &'a str) -> Vec<&'a str> {
-    let mut args = KEY_CORRIDOR.to_vec();
-    args.extend([
-        "--cache-dir",
-        cache,
-        "--output",
-        output,
-        "--worker-timeout",
-        "1",
-    ]);
-    args
+/// Starts the coordinator of the worker-fault tests: KeyCorridor (evaluations long enough to be
+/// caught in flight), its cache and results file in `dir`, and a 1 s worker timeout.
+fn start_fault_run(dir: &Path) -> (Process, u16) {
+    let args = coordinator_args(dir, &KEY_CORRIDOR, &["--worker-timeout", "1"]);
+    coordinator(dir, &as_strs(&args))
+}
+
+/// Checks that the fault run in `dir` ended with the evaluations of an undisturbed local run.
+fn assert_same_as_local_fault_run(dir: &Path) {
+    assert_same_as_local(&dir.join("distributed.json"), dir, &KEY_CORRIDOR);
 }
 
 #[test]
 fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
     let dir = tempfile::tempdir().unwrap();
-    let (cache, output) = paths(dir.path());
-    let args = fault_run_args(&cache, &output);
-    let (coordinator, port) = coordinator(dir.path(), &args);
+    let (coordinator, port) = start_fault_run(dir.path());
     let doomed = worker(dir.path(), port, "a", &[]);
     coordinator.wait_for(&["job assigned", "worker=a"], 1, Duration::from_secs(30));
     doomed.signal(libc::SIGKILL);
@@ -67,15 +56,13 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         2,
         "the restarted worker joined again"
     );
-    assert_same_as_local(std::path::Path::new(&output), dir.path(), &KEY_CORRIDOR);
+    assert_same_as_local_fault_run(dir.path());
 }
 
 #[test]
 fn an_unresponsive_worker_is_treated_as_dead() {
     let dir = tempfile::tempdir().unwrap();
-    let (cache, output) = paths(dir.path());
-    let args = fault_run_args(&cache, &output);
-    let (coordinator, port) = coordinator(dir.path(), &args);
+    let (coordinator, port) = start_fault_run(dir.path());
     let frozen = worker(dir.path(), port, "frozen", &[]);
     coordinator.wait_for(
         &["job assigned", "worker=frozen"],
@@ -96,17 +83,15 @@ fn an_unresponsive_worker_is_treated_as_dead() {
     coordinator.wait_success(MINUTE);
     frozen.signal(libc::SIGCONT);
     drop(frozen);
-    assert_same_as_local(std::path::Path::new(&output), dir.path(), &KEY_CORRIDOR);
+    assert_same_as_local_fault_run(dir.path());
 }
 
 #[test]
 fn a_restarted_coordinator_resumes_from_its_cache() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("distributed.json");
-    let listen = format!("127.0.0.1:{}", free_port());
-    let args = restartable_coordinator_args(dir.path(), &listen, &["--worker-timeout", "2"]);
+    let (first, port, args) = restartable_coordinator(dir.path(), &["--worker-timeout", "2"]);
     let args = as_strs(&args);
-    let (first, port) = coordinator_at(dir.path(), &args);
     let _worker = worker(dir.path(), port, "steady", &["--slots", "2"]);
     first.wait_for(&["node committed"], 150, MINUTE);
     first.signal(libc::SIGKILL);
@@ -154,11 +139,9 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
 async fn a_job_handed_back_is_run_by_another_worker() {
     use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
     let dir = tempfile::tempdir().unwrap();
-    let (cache, output) = paths(dir.path());
     let run = ["--budget", "300k"];
-    let mut args = vec!["--cache-dir", &cache, "--output", &output];
-    args.extend(run);
-    let (coordinator, port) = coordinator(dir.path(), &args);
+    let args = coordinator_args(dir.path(), &run, &[]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let channel = tonic::transport::Channel::from_shared(format!("http://127.0.0.1:{port}"))
         .unwrap()
         .connect()
@@ -200,26 +183,20 @@ async fn a_job_handed_back_is_run_by_another_worker() {
     assert!(requeued.unwrap().into_inner().requeued);
 
     let _worker = worker(dir.path(), port, "steady", &[]);
-    let (status, _, log) = tokio::task::spawn_blocking(move || coordinator.wait_exit(MINUTE))
+    let (_, log) = tokio::task::spawn_blocking(move || coordinator.wait_success(MINUTE))
         .await
         .unwrap();
-    assert!(status.success(), "{}", log.join("\n"));
     assert!(
         log.iter()
             .any(|line| line.contains("job handed back") && line.contains("node=[]")),
         "{}",
         log.join("\n")
     );
-    let local = tokio::task::spawn_blocking({
-        let dir = dir.path().to_path_buf();
-        move || local_run(&dir, &run)
+    tokio::task::spawn_blocking(move || {
+        assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run)
     })
     .await
     .unwrap();
-    assert_eq!(
-        evaluations(std::path::Path::new(&output)),
-        evaluations(&local)
-    );
 }
 
 fn authorized<T>(message: T) -> tonic::Request<T> {

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use support::{
     as_strs, assert_same_as_local, coordinator, coordinator_at, free_port, node_of,
-    restartable_coordinator_args, worker, Process, MINUTE,
+    restartable_coordinator, worker, Process, MINUTE,
 };
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
@@ -28,10 +28,8 @@ fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String)
 fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("distributed.json");
-    let listen = format!("127.0.0.1:{}", free_port());
-    let args = restartable_coordinator_args(dir.path(), &listen, &[]);
+    let (first, port, args) = restartable_coordinator(dir.path(), &[]);
     let args = as_strs(&args);
-    let (first, port) = coordinator_at(dir.path(), &args);
     let steady = worker(dir.path(), port, "steady", &["--slots", "2"]);
     first.wait_for(&["node committed"], 60, MINUTE);
     first.signal(libc::SIGTERM);

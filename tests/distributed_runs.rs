@@ -18,12 +18,16 @@ fn coordinator_args(dir: &std::path::Path, run: &[&str]) -> Vec<String> {
     )
 }
 
+/// Starts a coordinator for `run` with the options of [`coordinator_args`].
+fn start_coordinator(dir: &std::path::Path, run: &[&str]) -> (Process, u16) {
+    coordinator(dir, &as_strs(&coordinator_args(dir, run)))
+}
+
 #[test]
 fn two_workers_give_the_local_result() {
     let dir = tempfile::tempdir().unwrap();
     let run = ["--budget", "3M"];
-    let args = coordinator_args(dir.path(), &run);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (coordinator, port) = start_coordinator(dir.path(), &run);
     let a = worker(dir.path(), port, "a", &[]);
     let b = worker(dir.path(), port, "b", &["--slots", "2"]);
     let (stdout, log) = coordinator.wait_success(MINUTE);
@@ -57,8 +61,7 @@ fn two_workers_give_the_local_result() {
 fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
     let dir = tempfile::tempdir().unwrap();
     let run = ["--budget", "unlimited"];
-    let args = coordinator_args(dir.path(), &run);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (coordinator, port) = start_coordinator(dir.path(), &run);
     let _first = worker(dir.path(), port, "first", &[]);
     coordinator.wait_for(&["node committed"], 40, MINUTE);
     let late = worker(dir.path(), port, "late", &[]);
@@ -93,8 +96,7 @@ fn policies_over_16_mib_cross_the_wire() {
         "--max-length",
         "2",
     ];
-    let args = coordinator_args(dir.path(), &run);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (coordinator, port) = start_coordinator(dir.path(), &run);
     let _a = worker(dir.path(), port, "a", &[]);
     let _b = worker(dir.path(), port, "b", &[]);
     coordinator.wait_success(MINUTE);
@@ -195,8 +197,7 @@ fn a_tls_run_gives_the_local_result() {
 fn sigterm_drains_a_worker_and_the_run_still_completes() {
     let dir = tempfile::tempdir().unwrap();
     let run = ["--budget", "unlimited"];
-    let args = coordinator_args(dir.path(), &run);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (coordinator, port) = start_coordinator(dir.path(), &run);
     let leaving = worker(dir.path(), port, "leaving", &["--drain-grace", "5"]);
     let _staying = worker(dir.path(), port, "staying", &[]);
     coordinator.wait_for(&["node committed"], 60, MINUTE);
@@ -224,8 +225,7 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
 #[test]
 fn sigterm_stops_the_coordinator_with_its_results_stored() {
     let dir = tempfile::tempdir().unwrap();
-    let args = coordinator_args(dir.path(), &["--budget", "unlimited"]);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (coordinator, port) = start_coordinator(dir.path(), &["--budget", "unlimited"]);
     let worker = worker(dir.path(), port, "w", &[]);
     coordinator.wait_for(&["node committed"], 50, MINUTE);
     coordinator.signal(libc::SIGTERM);
@@ -245,7 +245,7 @@ fn sigterm_stops_the_coordinator_with_its_results_stored() {
     // and reconnects (tests/distributed_lifecycle.rs follows it to the resumed coordinator).
     worker.wait_for(&["the coordinator is stopping"], 1, Duration::from_secs(10));
     drop(worker);
-    let (resumed, port) = support::coordinator(dir.path(), &as_strs(&args));
+    let (resumed, port) = start_coordinator(dir.path(), &["--budget", "unlimited"]);
     let _worker = support::worker(dir.path(), port, "w", &[]);
     resumed.wait_success(MINUTE);
     let file = support::results(&dir.path().join("distributed.json"));

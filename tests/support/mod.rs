@@ -225,13 +225,16 @@ pub fn coordinator_args(dir: &Path, run: &[&str], extra: &[&str]) -> Vec<String>
     args
 }
 
-/// The arguments of a coordinator on the fixed address `listen` (so that one started again is
-/// found at the same place) evaluating the whole tree with its cache and results file in `dir`
-/// (as [`coordinator_args`]), then `extra`; for [`coordinator_at`].
-pub fn restartable_coordinator_args(dir: &Path, listen: &str, extra: &[&str]) -> Vec<String> {
-    let mut args = vec!["coordinator".to_string(), "--listen".into(), listen.into()];
+/// Starts a coordinator on a fixed free port (so that one started again with the same arguments,
+/// by [`coordinator_at`], is found at the same place) evaluating the whole tree with its cache and
+/// results file in `dir` (as [`coordinator_args`]), then `extra`; returns it, its port and its
+/// arguments.
+pub fn restartable_coordinator(dir: &Path, extra: &[&str]) -> (Process, u16, Vec<String>) {
+    let listen = format!("127.0.0.1:{}", free_port());
+    let mut args = vec!["coordinator".to_string(), "--listen".into(), listen];
     args.extend(coordinator_args(dir, &["--budget", "unlimited"], extra));
-    args
+    let (process, port) = coordinator_at(dir, &as_strs(&args));
+    (process, port, args)
 }
 
 /// `args` as `&str`s, for [`coordinator`].

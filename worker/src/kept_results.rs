@@ -97,16 +97,14 @@ mod tests {
     }
 
     fn result(score: f64) -> KeptResult {
+        let header = v1::ResultHeader {
+            score,
+            source_steps: 1,
+            target_steps: 1,
+            ..Default::default()
+        };
         KeptResult {
-            numbers: EvaluationNumbers {
-                score,
-                policy_change: 0.0,
-                source_steps: 1,
-                source_episodes: 1,
-                target_steps: 1,
-                target_episodes: 1,
-                capped_configurations: 0,
-            },
+            numbers: EvaluationNumbers::from_header(&header).unwrap(),
             child: Arc::new(vec![1, 2, 3]),
         }
     }

@@ -18,20 +18,20 @@ use crate::transport::Transport;
 
 /// The state of one worker process, shared by its slots and its heartbeat.
 pub(crate) struct Shared<T: Transport> {
-    pub config: WorkerConfig,
-    pub coordinator: Arc<T>,
-    pub session: Session<T>,
-    pub contact: Arc<Contact>,
-    pub kept: Mutex<KeptResults>,
-    pub policies: Mutex<PolicyStore>,
-    pub task_sets: Mutex<TaskSetStore>,
+    pub(crate) config: WorkerConfig,
+    pub(crate) coordinator: Arc<T>,
+    pub(crate) session: Session<T>,
+    pub(crate) contact: Arc<Contact>,
+    pub(crate) kept: Mutex<KeptResults>,
+    pub(crate) policies: Mutex<PolicyStore>,
+    pub(crate) task_sets: Mutex<TaskSetStore>,
     /// The jobs being evaluated now, by id (the heartbeat reports them).
-    pub running: Mutex<FxHashSet<String>>,
-    pub evaluations: EvaluationThreads,
+    pub(crate) running: Mutex<FxHashSet<String>>,
+    pub(crate) evaluations: EvaluationThreads,
     /// SIGTERM: stop polling, finish or hand back the running jobs, leave.
-    pub shutdown: CancellationToken,
+    pub(crate) shutdown: CancellationToken,
     /// The run is over, or the worker failed: every slot stops at once.
-    pub finished: CancellationToken,
+    pub(crate) finished: CancellationToken,
 }
 
 impl<T: Transport> Shared<T> {

@@ -311,12 +311,21 @@ mod tests {
 
     use tokio_util::sync::CancellationToken;
 
-    use crate::error::{EXIT_REFUSED, EXIT_UNREACHABLE};
+    use crate::config::WorkerConfig;
+    use crate::error::{WorkerError, EXIT_REFUSED, EXIT_UNREACHABLE};
     use crate::lifecycle::{run_worker_on, WorkerExit};
     use crate::test_coordinator::{config, TestCoordinator, TestJob};
 
     const GRACE: Duration = Duration::from_secs(30);
     const GIVE_UP: Duration = Duration::from_secs(30);
+
+    /// Runs a worker with `config` against `coordinator` to its end (no SIGTERM).
+    async fn run(
+        coordinator: &TestCoordinator,
+        config: WorkerConfig,
+    ) -> Result<WorkerExit, WorkerError> {
+        run_worker_on(coordinator.clone(), config, CancellationToken::new()).await
+    }
 
     #[tokio::test]
     async fn every_job_is_evaluated_once_and_no_slot_holds_two() {
@@ -328,13 +337,7 @@ mod tests {
             coordinator.queue(job);
         }
         coordinator.state().finish_when_done = true;
-        let exit = run_worker_on(
-            coordinator.clone(),
-            config(2, GRACE, GIVE_UP),
-            CancellationToken::new(),
-        )
-        .await
-        .unwrap();
+        let exit = run(&coordinator, config(2, GRACE, GIVE_UP)).await.unwrap();
         assert_eq!((exit, exit.exit_code()), (WorkerExit::RunFinished, 0));
         let state = coordinator.state();
         // Two slots: both poll at the start and each gets a job before either can answer
@@ -455,13 +458,9 @@ mod tests {
         coordinator.queue(&TestJob::synthetic("job-1", 0, 1));
         coordinator.state().finish_when_done = true;
         coordinator.state().unavailable_polls = 3;
-        let exit = run_worker_on(
-            coordinator.clone(),
-            config(1, GRACE, Duration::from_secs(10)),
-            CancellationToken::new(),
-        )
-        .await
-        .unwrap();
+        let exit = run(&coordinator, config(1, GRACE, Duration::from_secs(10)))
+            .await
+            .unwrap();
         assert_eq!(exit, WorkerExit::RunFinished);
         assert_eq!(coordinator.state().results.len(), 1);
 
@@ -485,13 +484,9 @@ mod tests {
     async fn a_refused_registration_ends_the_worker_for_good() {
         let coordinator = TestCoordinator::default();
         coordinator.state().refuse_registration = Some(tonic::Status::unauthenticated("bad token"));
-        let error = run_worker_on(
-            coordinator,
-            config(1, GRACE, GIVE_UP),
-            CancellationToken::new(),
-        )
-        .await
-        .unwrap_err();
+        let error = run(&coordinator, config(1, GRACE, GIVE_UP))
+            .await
+            .unwrap_err();
         assert_eq!(error.exit_code(), EXIT_REFUSED);
         assert!(error.to_string().contains("bad token"), "{error}");
     }
@@ -517,13 +512,7 @@ mod tests {
             state.queue.push_back(fine);
             state.finish_when_done = true;
         }
-        let exit = run_worker_on(
-            coordinator.clone(),
-            config(1, GRACE, GIVE_UP),
-            CancellationToken::new(),
-        )
-        .await
-        .unwrap();
+        let exit = run(&coordinator, config(1, GRACE, GIVE_UP)).await.unwrap();
         assert_eq!(exit, WorkerExit::RunFinished);
         let state = coordinator.state();
         assert_eq!(state.handed_back.len(), 1);

@@ -34,46 +34,46 @@ pub struct TestCoordinator {
 /// A result as the coordinator received it.
 #[derive(Debug, Clone)]
 pub struct Received {
-    pub header: v1::ResultHeader,
-    pub policy: Vec<u8>,
+    pub(crate) header: v1::ResultHeader,
+    pub(crate) policy: Vec<u8>,
 }
 
 /// What the coordinator serves, how it answers, and what it was sent.
 #[derive(Default)]
 pub struct State {
     /// Jobs to give out, in order, to polls and with the replies to results.
-    pub queue: VecDeque<v1::Assignment>,
+    pub(crate) queue: VecDeque<v1::Assignment>,
     /// Say `run_finished` once the queue is empty and no job is out.
-    pub finish_when_done: bool,
+    pub(crate) finish_when_done: bool,
     /// Answer polls, heartbeats and results with `coordinator_stopping` (going away).
-    pub stopping: bool,
+    pub(crate) stopping: bool,
     /// Begin stopping when a result arrives (and answer it so).
-    pub stop_at_result: bool,
+    pub(crate) stop_at_result: bool,
     /// Fail this many polls with UNAVAILABLE, as a client does when nothing listens.
-    pub unavailable_polls: usize,
+    pub(crate) unavailable_polls: usize,
     /// Fail every call with UNAVAILABLE: the coordinator is gone.
-    pub unreachable: bool,
+    pub(crate) unreachable: bool,
     /// Answer `Register` with this status.
-    pub refuse_registration: Option<Status>,
+    pub(crate) refuse_registration: Option<Status>,
     /// Cancel this token when the task set is fetched (a SIGTERM while a job is being prepared).
-    pub shutdown_on_fetch: Option<CancellationToken>,
+    pub(crate) shutdown_on_fetch: Option<CancellationToken>,
     /// Task sets served, by content digest.
-    pub task_sets: HashMap<String, v1::TaskSetContent>,
+    pub(crate) task_sets: HashMap<String, v1::TaskSetContent>,
     /// Policies served, by digest.
-    pub policies: HashMap<String, Vec<u8>>,
+    pub(crate) policies: HashMap<String, Vec<u8>>,
     /// The worker ids given out by this coordinator process (a restart forgets them).
-    pub known_workers: HashSet<String>,
+    pub(crate) known_workers: HashSet<String>,
     /// Every worker id given out, in order.
-    pub registrations: Vec<String>,
+    pub(crate) registrations: Vec<String>,
     /// Jobs given out and not yet answered (result or hand-back).
-    pub out: HashSet<String>,
+    pub(crate) out: HashSet<String>,
     /// The most jobs out at once.
-    pub most_out: usize,
+    pub(crate) most_out: usize,
     /// `FetchTaskSet` and `FetchPolicy` calls.
-    pub fetches: usize,
-    pub results: Vec<Received>,
-    pub handed_back: Vec<v1::HandBackRequest>,
-    pub leaves: Vec<v1::LeaveRequest>,
+    pub(crate) fetches: usize,
+    pub(crate) results: Vec<Received>,
+    pub(crate) handed_back: Vec<v1::HandBackRequest>,
+    pub(crate) leaves: Vec<v1::LeaveRequest>,
 }
 
 impl State {
@@ -136,6 +136,14 @@ impl TestCoordinator {
         state.out.clear();
         state.stopping = false;
         state.stop_at_result = false;
+    }
+
+    /// The state for a fetch call, counted.
+    fn fetch(&self) -> Result<MutexGuard<'_, State>, Status> {
+        let mut state = self.state();
+        state.reachable()?;
+        state.fetches += 1;
+        Ok(state)
     }
 
     /// Waits (up to 10 s) until `condition` holds of the state.
@@ -214,9 +222,7 @@ impl Transport for TestCoordinator {
         &self,
         request: v1::FetchTaskSetRequest,
     ) -> Result<v1::TaskSetContent, Status> {
-        let mut state = self.state();
-        state.reachable()?;
-        state.fetches += 1;
+        let state = self.fetch()?;
         if let Some(shutdown) = &state.shutdown_on_fetch {
             shutdown.cancel();
         }
@@ -231,9 +237,7 @@ impl Transport for TestCoordinator {
         &self,
         request: v1::FetchPolicyRequest,
     ) -> Result<Self::PolicyChunks, Status> {
-        let mut state = self.state();
-        state.reachable()?;
-        state.fetches += 1;
+        let state = self.fetch()?;
         let bytes = state
             .policies
             .get(&request.digest)
@@ -305,13 +309,13 @@ const SLOW_TARGET_EPISODES: u64 = 50_000;
 
 /// One evaluation to give a worker: a node of a shipped task set, its parent policy and seed.
 pub struct TestJob {
-    pub job_id: String,
-    pub task_set: TaskSet,
-    pub settings: EvaluationSettings,
+    pub(crate) job_id: String,
+    pub(crate) task_set: TaskSet,
+    pub(crate) settings: EvaluationSettings,
     /// Source task names, in training order.
-    pub curriculum: Vec<String>,
-    pub seed: u64,
-    pub parent: Vec<u8>,
+    pub(crate) curriculum: Vec<String>,
+    pub(crate) seed: u64,
+    pub(crate) parent: Vec<u8>,
 }
 
 impl TestJob {
