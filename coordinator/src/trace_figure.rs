@@ -3,6 +3,7 @@
 //! every evaluation's own score as a dot at its cumulative cost. Drawn with `plotters` (SVG backend,
 //! no font files needed).
 
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
 use crate::results::EvaluationRecord;
@@ -76,15 +77,23 @@ fn draw(
         ))?
         .label("best so far")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], LINE.stroke_width(2)));
+    draw_legend(&mut chart)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the legend of `chart` as every Cursus figure does (this one and the chapter-6 figures of
+/// `cursus experiment`): lower right, on a translucent white box with a grey border.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font(("sans-serif", 13))
-        .draw()?;
-    root.present()?;
-    Ok(())
+        .draw()
 }
 
 /// An axis label: whole numbers from 100 on, two decimals below.

@@ -24,6 +24,12 @@ fn pm(stats: &MeanStd) -> String {
     }
 }
 
+/// A markdown table's header row and separator row.
+fn table_header(md: &mut String, columns: &[&str]) {
+    let _ = writeln!(md, "| {} |", columns.join(" | "));
+    let _ = writeln!(md, "|{}", "---|".repeat(columns.len()));
+}
+
 /// `1-50` for consecutive seeds, else the list.
 pub fn seed_list(seeds: &[u64]) -> String {
     let mut parts: Vec<String> = Vec::new();
@@ -81,8 +87,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "A claim that one generator beats another counts as reproduced only when the 95 % bootstrap interval of the per-seed difference (paired by seed: every generator of a seed replays the same tree) excludes 0; with fewer than {MIN_PAIRED_SEEDS} seeds no difference is called.\n"
     );
-    let _ = writeln!(md, "| where | claim | measured here | verdict |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    table_header(&mut md, &["where", "claim", "measured here", "verdict"]);
     let all_claims = claims(report);
     for claim in &all_claims {
         let _ = writeln!(
@@ -112,13 +117,19 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "## 3. Table 6.1: evaluations until the estimated best was found\n"
     );
-    let _ = writeln!(
-        md,
-        "| generator | ours: mean ± std | 95 % interval of the mean | % of {} | dissertation | budget until best ({}) |",
-        aggregates.tree_size,
-        run.unit.name()
+    let share = format!("% of {}", aggregates.tree_size);
+    let budget = format!("budget until best ({})", run.unit.name());
+    table_header(
+        &mut md,
+        &[
+            "generator",
+            "ours: mean ± std",
+            "95 % interval of the mean",
+            &share,
+            "dissertation",
+            &budget,
+        ],
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|");
     for row in &aggregates.table_6_1 {
         let values: Vec<f64> = report
             .seeds
@@ -171,11 +182,16 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "Difference = first − second per seed; mean and 95 % percentile bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED:#018x}). Areas are the mean over the grid budgets of the returned curriculum's score.\n"
     );
-    let _ = writeln!(
-        md,
-        "| quantity | first | second | mean difference [95 % interval] | verdict |"
+    table_header(
+        &mut md,
+        &[
+            "quantity",
+            "first",
+            "second",
+            "mean difference [95 % interval]",
+            "verdict",
+        ],
     );
-    let _ = writeln!(md, "|---|---|---|---|---|");
     for row in &aggregates.paired {
         let _ = writeln!(
             md,
@@ -195,8 +211,10 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "By the per-seed train-phase utility area (mean over the grid budgets), highest first. Generators whose per-seed areas are identical on every seed share a rank: they are tied, and the order within a tie means nothing (figure 6.4's top 3 and `generator_ranking.csv` break such ties by `Generator::all()` order).\n"
     );
-    let _ = writeln!(md, "| rank | generator | train area | identical to |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    table_header(
+        &mut md,
+        &["rank", "generator", "train area", "identical to"],
+    );
     for tied in &aggregates.ranking_ties {
         let _ = writeln!(
             md,
@@ -217,8 +235,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             config.fixed_budget,
             run.unit.name()
         );
-        let _ = writeln!(md, "| curriculum | jumpstart | test score |");
-        let _ = writeln!(md, "|---|---|---|");
+        table_header(&mut md, &["curriculum", "jumpstart", "test score"]);
         for result in &aggregates.fixed_budget_results {
             let _ = writeln!(
                 md,
@@ -250,11 +267,15 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         "## 8. Source trainings that hit the episode cap\n\nOne source training = one configuration of a node's appended task trained to convergence (design.md §9.4); capped = it reached the episode cap ({} episodes) before converging.\n",
         run.settings.convergence.max_episodes
     );
-    let _ = writeln!(
-        md,
-        "| seed | source trainings | capped | nodes with a capped training |"
+    table_header(
+        &mut md,
+        &[
+            "seed",
+            "source trainings",
+            "capped",
+            "nodes with a capped training",
+        ],
     );
-    let _ = writeln!(md, "|---|---|---|---|");
     for seed in &report.seeds {
         let _ = writeln!(
             md,
@@ -269,8 +290,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
     let _ = writeln!(md);
 
     let _ = writeln!(md, "## 9. Settings and run time\n");
-    let _ = writeln!(md, "| setting | value |");
-    let _ = writeln!(md, "|---|---|");
+    table_header(&mut md, &["setting", "value"]);
     let rows: Vec<(&str, String)> = vec![
         ("domain", domain.to_string()),
         (

@@ -4,6 +4,7 @@
 //! y = the seed mean with ± one sample standard deviation error bars; dashed lines = the seed means
 //! of the best, worst and empty curriculum of the phase.
 
+use cursus_coordinator::trace_figure::draw_legend;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -124,13 +125,7 @@ fn panel(
             ErrorBar::new_vertical(x, mean - std, mean, mean + std, colour.stroke_width(1), 6)
         }))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font(("sans-serif", 13))
-        .draw()?;
+    draw_legend(&mut chart)?;
     Ok(())
 }
 

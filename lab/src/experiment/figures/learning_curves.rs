@@ -6,6 +6,7 @@
 //! drawn in at most [`MAX_POINTS`] bins, each the mean of its episodes' seed means and deviations;
 //! the CSV keeps every episode.
 
+use cursus_coordinator::trace_figure::draw_legend;
 use plotters::prelude::*;
 
 use super::{drawing_error, padded_range, short_number, HEIGHT, PALETTE, WIDTH};
@@ -141,14 +142,7 @@ pub fn draw(
                 .label(name.clone())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], style));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(drawing_error(number))?;
+        draw_legend(&mut chart).map_err(drawing_error(number))?;
         root.present().map_err(drawing_error(number))?;
     }
     Ok(Some((svg, caption)))
