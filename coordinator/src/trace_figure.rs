@@ -158,13 +158,18 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_best_line_steps_up_only_where_a_better_node_is_found() {
-        let trace = [
+    /// Scores 1, 0.5, 3 at cumulative costs 10, 25, 40.
+    fn three_evaluations() -> [EvaluationRecord; 3] {
+        [
             record(10, 1.0, 1.0),
             record(25, 0.5, 1.0),
             record(40, 3.0, 3.0),
-        ];
+        ]
+    }
+
+    #[test]
+    fn the_best_line_steps_up_only_where_a_better_node_is_found() {
+        let trace = three_evaluations();
         // (10, 1) starts it; at 25 the best stays 1; it holds 1 up to 40, then rises to 3.
         assert_eq!(
             best_steps(&trace),
@@ -174,11 +179,7 @@ mod tests {
 
     #[test]
     fn the_figure_is_an_svg_with_one_dot_per_evaluation() {
-        let trace = [
-            record(10, 1.0, 1.0),
-            record(25, 0.5, 1.0),
-            record(40, 3.0, 3.0),
-        ];
+        let trace = three_evaluations();
         let svg = trace_figure("run abc", "steps", &trace).unwrap();
         assert!(svg.starts_with("<svg"), "{}", &svg[..60]);
         assert!(svg.contains("budget spent (steps)") && svg.contains("best so far"));

@@ -84,6 +84,13 @@ pub fn draw(report: &ExperimentReport) -> Result<(String, String), ExperimentErr
             }));
             let names: Vec<String> = bars.iter().map(|bar| bar.source_name.clone()).collect();
             let count = bars.len().max(1);
+            // The bars with a measurement, by their position on the x axis.
+            let measured: Vec<(usize, &SourceUtilityBar)> = bars
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, bar)| bar.utility.count > 0)
+                .collect();
             let mut chart = ChartBuilder::on(area)
                 .caption(&title, ("sans-serif", 18))
                 .margin(10)
@@ -114,37 +121,27 @@ pub fn draw(report: &ExperimentReport) -> Result<(String, String), ExperimentErr
                 .draw()
                 .map_err(drawing_error("6.3"))?;
             chart
-                .draw_series(
-                    bars.iter()
-                        .enumerate()
-                        .filter(|(_, bar)| bar.utility.count > 0)
-                        .map(|(index, bar)| {
-                            let colour = if green.contains(&index) { GREEN } else { GREY };
-                            let x = index as f64;
-                            Rectangle::new(
-                                [(x - 0.35, low), (x + 0.35, bar.utility.mean)],
-                                colour.filled(),
-                            )
-                        }),
-                )
+                .draw_series(measured.iter().map(|&(index, bar)| {
+                    let colour = if green.contains(&index) { GREEN } else { GREY };
+                    let x = index as f64;
+                    Rectangle::new(
+                        [(x - 0.35, low), (x + 0.35, bar.utility.mean)],
+                        colour.filled(),
+                    )
+                }))
                 .map_err(drawing_error("6.3"))?;
             chart
-                .draw_series(
-                    bars.iter()
-                        .enumerate()
-                        .filter(|(_, bar)| bar.utility.count > 0)
-                        .map(|(index, bar)| {
-                            let (mean, std) = (bar.utility.mean, bar.utility.std);
-                            ErrorBar::new_vertical(
-                                index as f64,
-                                mean - std,
-                                mean,
-                                mean + std,
-                                BLACK.stroke_width(1),
-                                8,
-                            )
-                        }),
-                )
+                .draw_series(measured.iter().map(|&(index, bar)| {
+                    let (mean, std) = (bar.utility.mean, bar.utility.std);
+                    ErrorBar::new_vertical(
+                        index as f64,
+                        mean - std,
+                        mean,
+                        mean + std,
+                        BLACK.stroke_width(1),
+                        8,
+                    )
+                }))
                 .map_err(drawing_error("6.3"))?;
         }
         root.present().map_err(drawing_error("6.3"))?;
