@@ -37,6 +37,14 @@ fn closed_after(stream: &mut TcpStream, limit: Duration) -> Duration {
     }
 }
 
+/// Starts a coordinator with no worker for a while (a 100k-step run that waits 120 s for one)
+/// and the connection limits `limits`.
+fn idle_coordinator(dir: &std::path::Path, limits: &[&str]) -> (support::Process, u16) {
+    let mut args = vec!["--budget", "100k", "--no-worker-grace", "120"];
+    args.extend_from_slice(limits);
+    coordinator(dir, &args)
+}
+
 /// The HTTP/2 client preface and an empty SETTINGS frame: what a client sends first.
 const HTTP2_PREFACE: &[u8] =
     b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00";
@@ -44,13 +52,9 @@ const HTTP2_PREFACE: &[u8] =
 #[test]
 fn silent_connections_are_closed_after_the_handshake_and_idle_timeouts() {
     let dir = tempfile::tempdir().unwrap();
-    let (coordinator, port) = coordinator(
+    let (coordinator, port) = idle_coordinator(
         dir.path(),
         &[
-            "--budget",
-            "100k",
-            "--no-worker-grace",
-            "120",
             "--handshake-timeout",
             "1",
             "--idle-timeout",
@@ -92,13 +96,9 @@ async fn health_check(client: &mut HealthClient<tonic::transport::Channel>) -> b
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn connections_beyond_the_bound_wait_while_the_open_ones_are_served() {
     let dir = tempfile::tempdir().unwrap();
-    let (coordinator, port) = coordinator(
+    let (coordinator, port) = idle_coordinator(
         dir.path(),
         &[
-            "--budget",
-            "100k",
-            "--no-worker-grace",
-            "120",
             "--max-connections",
             "2",
             "--handshake-timeout",
@@ -163,10 +163,7 @@ fn ticks_per_second() -> u64 {
 #[test]
 fn exhausted_file_descriptors_neither_spin_nor_stay_silent() {
     let dir = tempfile::tempdir().unwrap();
-    let (coordinator, port) = coordinator(
-        dir.path(),
-        &["--budget", "100k", "--no-worker-grace", "120"],
-    );
+    let (coordinator, port) = idle_coordinator(dir.path(), &[]);
     let pid = coordinator.pid();
     // Leave the coordinator a handful of free descriptors, then open more connections than that.
     let open = std::fs::read_dir(format!("/proc/{pid}/fd"))

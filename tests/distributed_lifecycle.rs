@@ -177,13 +177,19 @@ fn signed_certificate(dir: &Path, prefix: &str) -> (PathBuf, PathBuf, PathBuf) {
     paths
 }
 
+/// A `.pem` file in `dir` that holds no certificate.
+fn garbage_pem(dir: &Path) -> PathBuf {
+    let garbage = dir.join("garbage.pem");
+    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    garbage
+}
+
 #[test]
 fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let (_, cert, key) = signed_certificate(dir.path(), "good");
     let (_, other_cert, _) = signed_certificate(dir.path(), "other");
-    let garbage = dir.path().join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    let garbage = garbage_pem(dir.path());
     let missing = dir.path().join("missing.pem");
     let path = |path: &PathBuf| path.to_str().unwrap().to_string();
     for (cert, key, expected) in [
@@ -238,8 +244,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let dir = tempfile::tempdir().unwrap();
     let (ca, cert, key) = signed_certificate(dir.path(), "served");
     let (stranger_ca, _, _) = signed_certificate(dir.path(), "stranger");
-    let garbage = dir.path().join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    let garbage = garbage_pem(dir.path());
     let (tls_coordinator, tls_port) = coordinator(
         dir.path(),
         &[
@@ -253,9 +258,17 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
             key.to_str().unwrap(),
         ],
     );
+    // Its own cache: the TLS coordinator holds the default one for as long as it runs.
     let (plain_coordinator, plain_port) = coordinator(
         dir.path(),
-        &["--budget", "100k", "--no-worker-grace", "120"],
+        &[
+            "--budget",
+            "100k",
+            "--no-worker-grace",
+            "120",
+            "--cache-dir",
+            "plain-cache",
+        ],
     );
     let https = format!("https://localhost:{tls_port}");
     let http_to_tls = format!("http://127.0.0.1:{tls_port}");

@@ -19,6 +19,16 @@ fn cursus(arguments: &[&str], directory: &Path, rust_log: Option<&str>) -> Outpu
     command.output().expect("cursus runs")
 }
 
+/// Runs `cursus --log-format json run ARGS` in `directory` (`RUST_LOG` unset) and checks it
+/// succeeded.
+fn json_run(arguments: &[&str], directory: &Path) -> Output {
+    let mut all = vec!["--log-format", "json", "run"];
+    all.extend_from_slice(arguments);
+    let output = cursus(&all, directory, None);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    output
+}
+
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -60,11 +70,8 @@ fn names(field: &Value) -> Vec<String> {
 #[test]
 fn json_mode_writes_only_json_objects_with_typed_fields_and_a_status_line() {
     let dir = tempfile::tempdir().unwrap();
-    let output = cursus(
+    let output = json_run(
         &[
-            "--log-format",
-            "json",
-            "run",
             "--budget",
             "300k",
             "--workers",
@@ -73,9 +80,7 @@ fn json_mode_writes_only_json_objects_with_typed_fields_and_a_status_line() {
             "0.02",
         ],
         dir.path(),
-        None,
     );
-    assert!(output.status.success(), "{}", text(&output.stderr));
     // stdout: the summary, one object.
     let stdout = json_lines(&output.stdout);
     assert_eq!(stdout.len(), 1, "{}", text(&output.stdout));
@@ -158,20 +163,10 @@ fn json_mode_writes_only_json_objects_with_typed_fields_and_a_status_line() {
 #[test]
 fn an_unlimited_budget_is_absent_from_the_logs_and_null_in_the_summary() {
     let dir = tempfile::tempdir().unwrap();
-    let output = cursus(
-        &[
-            "--log-format",
-            "json",
-            "run",
-            "--domain",
-            "synthetic",
-            "--budget",
-            "unlimited",
-        ],
+    let output = json_run(
+        &["--domain", "synthetic", "--budget", "unlimited"],
         dir.path(),
-        None,
     );
-    assert!(output.status.success(), "{}", text(&output.stderr));
     let summary = &json_lines(&output.stdout)[0];
     assert!(summary["budget"].is_null(), "{summary}");
     let logs = json_lines(&output.stderr);
