@@ -72,6 +72,13 @@ async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result
 }
 
 /// Polls until a job comes (bounded).
+/// A client of the coordinator on `port` registered as a worker named `name`, and its worker id.
+async fn registered(port: u16, name: &str) -> (CoordinatorClient<Channel>, String) {
+    let mut client = client(port).await;
+    let worker_id = register(&mut client, name).await.unwrap();
+    (client, worker_id)
+}
+
 async fn next_job(
     client: &mut CoordinatorClient<Channel>,
     worker_id: &str,
@@ -131,8 +138,7 @@ async fn submit(
 async fn invalid_numbers_are_refused_and_a_real_worker_finishes_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let (coordinator, port) = start_coordinator(dir.path());
-    let mut forger = client(port).await;
-    let id = register(&mut forger, "forger").await.unwrap();
+    let (mut forger, id) = registered(port, "forger").await;
     let poisons = [
         (numbers(f64::NAN), "`score`"),
         (numbers(f64::INFINITY), "`score`"),
@@ -180,14 +186,12 @@ async fn invalid_numbers_are_refused_and_a_real_worker_finishes_the_run() {
 async fn only_the_worker_holding_a_job_can_complete_it() {
     let dir = tempfile::tempdir().unwrap();
     let (coordinator, port) = start_coordinator(dir.path());
-    let mut holder = client(port).await;
-    let holder_id = register(&mut holder, "holder").await.unwrap();
+    let (mut holder, holder_id) = registered(port, "holder").await;
     let job = next_job(&mut holder, &holder_id).await.unwrap();
 
     // Another token holder tries to complete it: with a fake best score, and with an error that
     // would fail the run.
-    let mut intruder = client(port).await;
-    let intruder_id = register(&mut intruder, "intruder").await.unwrap();
+    let (mut intruder, intruder_id) = registered(port, "intruder").await;
     let status = submit(&mut intruder, &intruder_id, &job.job_id, numbers(1e9))
         .await
         .unwrap_err();
