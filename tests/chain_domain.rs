@@ -3,12 +3,12 @@
 //! searches it with the same result for any number of workers, and a real `cursus coordinator` with
 //! a `cursus worker` process gives that result too.
 
-mod distributed_support;
+mod support;
 
 use std::process::Command;
 use std::time::Duration;
 
-use distributed_support::{coordinator, evaluations, local_run, worker};
+use support::{coordinator, evaluations, local_run, worker};
 
 fn shipped_chain_file() -> String {
     format!("{}/common/tasks/chain.txt", env!("CARGO_MANIFEST_DIR"))

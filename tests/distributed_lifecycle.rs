@@ -6,17 +6,16 @@
 //! way); bad TLS files and bad numbers are configuration errors found at start (exit 2), on the
 //! coordinator before it listens.
 
-mod distributed_support;
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use distributed_support::{
-    coordinator, coordinator_at, evaluations, free_port, local_run, node_of, worker, Process,
+use support::{
+    as_strs, assert_same_as_local, coordinator, coordinator_at, free_port, node_of,
+    restartable_coordinator, worker, Process, MINUTE,
 };
-
-const MINUTE: Duration = Duration::from_secs(60);
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
 fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String) {
@@ -28,21 +27,9 @@ fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String)
 #[test]
 fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let cache = dir.path().join("cache");
     let output = dir.path().join("distributed.json");
-    let listen = format!("127.0.0.1:{}", free_port());
-    let args = [
-        "coordinator",
-        "--listen",
-        &listen,
-        "--budget",
-        "unlimited",
-        "--cache-dir",
-        cache.to_str().unwrap(),
-        "--output",
-        output.to_str().unwrap(),
-    ];
-    let (first, port) = coordinator_at(dir.path(), &args);
+    let (first, port, args) = restartable_coordinator(dir.path(), &[]);
+    let args = as_strs(&args);
     let steady = worker(dir.path(), port, "steady", &["--slots", "2"]);
     first.wait_for(&["node committed"], 60, MINUTE);
     first.signal(libc::SIGTERM);
@@ -67,8 +54,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     std::thread::sleep(Duration::from_secs(2));
     assert!(steady_alive(&steady), "{}", steady.lines().join("\n"));
     let (second, _) = coordinator_at(dir.path(), &args);
-    let (status, _, second_log) = second.wait_exit(MINUTE);
-    assert!(status.success(), "{}", second_log.join("\n"));
+    let (_, second_log) = second.wait_success(MINUTE);
     // The same worker process registered with the second coordinator and evaluated nodes there.
     assert_eq!(steady.count(&["registered with the coordinator"]), 2);
     let served: Vec<String> = second_log
@@ -84,8 +70,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
         "the run is finished now: {}",
         worker_log.join("\n")
     );
-    let local = local_run(dir.path(), &["--budget", "unlimited"]);
-    assert_eq!(evaluations(&output), evaluations(&local));
+    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
 }
 
 /// True while the process has not exited (signal 0 reaches a live process; the test's child is
@@ -137,11 +122,9 @@ fn a_worker_arriving_after_a_finished_run_exits_0_and_one_after_its_coordinator_
     // A first run fills the cache; the second finishes from the cache without any worker.
     let (first, port) = coordinator(dir.path(), &["--budget", "100k", "--cache-dir", cache]);
     let _worker = worker(dir.path(), port, "filler", &[]);
-    let (status, _, log) = first.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    first.wait_success(MINUTE);
     let (second, port) = coordinator(dir.path(), &["--budget", "100k", "--cache-dir", cache]);
-    let (status, _, log) = second.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    second.wait_success(MINUTE);
     let late = worker(dir.path(), port, "late", &["--give-up-after", "2"]);
     let (status, _, log) = late.wait_exit(Duration::from_secs(30));
     assert_eq!(status.code(), Some(3), "{}", log.join("\n"));
@@ -194,13 +177,19 @@ fn signed_certificate(dir: &Path, prefix: &str) -> (PathBuf, PathBuf, PathBuf) {
     paths
 }
 
+/// A `.pem` file in `dir` that holds no certificate.
+fn garbage_pem(dir: &Path) -> PathBuf {
+    let garbage = dir.join("garbage.pem");
+    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    garbage
+}
+
 #[test]
 fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let (_, cert, key) = signed_certificate(dir.path(), "good");
     let (_, other_cert, _) = signed_certificate(dir.path(), "other");
-    let garbage = dir.path().join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    let garbage = garbage_pem(dir.path());
     let missing = dir.path().join("missing.pem");
     let path = |path: &PathBuf| path.to_str().unwrap().to_string();
     for (cert, key, expected) in [
@@ -255,8 +244,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let dir = tempfile::tempdir().unwrap();
     let (ca, cert, key) = signed_certificate(dir.path(), "served");
     let (stranger_ca, _, _) = signed_certificate(dir.path(), "stranger");
-    let garbage = dir.path().join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+    let garbage = garbage_pem(dir.path());
     let (tls_coordinator, tls_port) = coordinator(
         dir.path(),
         &[
@@ -270,9 +258,17 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
             key.to_str().unwrap(),
         ],
     );
+    // Its own cache: the TLS coordinator holds the default one for as long as it runs.
     let (plain_coordinator, plain_port) = coordinator(
         dir.path(),
-        &["--budget", "100k", "--no-worker-grace", "120"],
+        &[
+            "--budget",
+            "100k",
+            "--no-worker-grace",
+            "120",
+            "--cache-dir",
+            "plain-cache",
+        ],
     );
     let https = format!("https://localhost:{tls_port}");
     let http_to_tls = format!("http://127.0.0.1:{tls_port}");
@@ -311,8 +307,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
             "good",
         ],
     );
-    let (status, _, log) = tls_coordinator.wait_exit(MINUTE);
-    assert!(status.success(), "{}", log.join("\n"));
+    tls_coordinator.wait_success(MINUTE);
     drop(good);
     drop(plain_coordinator);
 }

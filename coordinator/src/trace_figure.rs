@@ -3,6 +3,7 @@
 //! every evaluation's own score as a dot at its cumulative cost. Drawn with `plotters` (SVG backend,
 //! no font files needed).
 
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
 use crate::results::EvaluationRecord;
@@ -76,15 +77,23 @@ fn draw(
         ))?
         .label("best so far")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], LINE.stroke_width(2)));
+    draw_legend(&mut chart)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the legend of `chart` as every Cursus figure does (this one and the chapter-6 figures of
+/// `cursus experiment`): lower right, on a translucent white box with a grey border.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font(("sans-serif", 13))
-        .draw()?;
-    root.present()?;
-    Ok(())
+        .draw()
 }
 
 /// An axis label: whole numbers from 100 on, two decimals below.
@@ -149,13 +158,18 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_best_line_steps_up_only_where_a_better_node_is_found() {
-        let trace = [
+    /// Scores 1, 0.5, 3 at cumulative costs 10, 25, 40.
+    fn three_evaluations() -> [EvaluationRecord; 3] {
+        [
             record(10, 1.0, 1.0),
             record(25, 0.5, 1.0),
             record(40, 3.0, 3.0),
-        ];
+        ]
+    }
+
+    #[test]
+    fn the_best_line_steps_up_only_where_a_better_node_is_found() {
+        let trace = three_evaluations();
         // (10, 1) starts it; at 25 the best stays 1; it holds 1 up to 40, then rises to 3.
         assert_eq!(
             best_steps(&trace),
@@ -165,11 +179,7 @@ mod tests {
 
     #[test]
     fn the_figure_is_an_svg_with_one_dot_per_evaluation() {
-        let trace = [
-            record(10, 1.0, 1.0),
-            record(25, 0.5, 1.0),
-            record(40, 3.0, 3.0),
-        ];
+        let trace = three_evaluations();
         let svg = trace_figure("run abc", "steps", &trace).unwrap();
         assert!(svg.starts_with("<svg"), "{}", &svg[..60]);
         assert!(svg.contains("budget spent (steps)") && svg.contains("best so far"));
