@@ -15,7 +15,7 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-    /// Run one section only: learning, python, search, tree, cache or grpc.
+    /// Run one section only: learning, python, search, tree, cache, grpc or cluster.
     #[arg(long)]
     only: Option<BenchSection>,
     /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work [range: 0.001..=3600].
@@ -31,6 +31,9 @@ pub struct BenchArgs {
     /// Worker counts of the tree section, comma separated (the first is the speed-up base) [range: 1..=256 each].
     #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = tree_worker_count)]
     tree_workers: Vec<usize>,
+    /// Where the cluster section keeps the recorded Block Dude and KeyCorridor trees (evaluated once, then reused).
+    #[arg(long, default_value = ".cursus/bench")]
+    recorded_dir: PathBuf,
 }
 
 /// Longest accepted `--seconds`: one hour.
@@ -71,6 +74,7 @@ pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
         bench_dir: args.bench_dir,
         tree_workers: args.tree_workers,
         cursus_binary: std::env::current_exe().ok(),
+        recorded_dir: args.recorded_dir,
     };
     let runtime = crate::runtime::new();
     match runtime.block_on(run_bench(&options, |section| {

@@ -1,6 +1,6 @@
 //! `cursus run`: flags, progress display (a bar on a terminal, a periodic `status` log line
 //! otherwise) and the final summary around `cursus_coordinator::run`. The summary goes to stdout:
-//! four text lines, or one JSON object with `--log-format json` (logs always go to stderr).
+//! four text lines (five with speculation: its overhead), or one JSON object with `--log-format json` (logs always go to stderr).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -9,7 +9,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use clap::Args;
-use cursus_coordinator::run::{run_id, run_local_waiting, RunReport};
+use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
+use cursus_coordinator::run::{run_id, run_local_speculating, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -37,6 +38,37 @@ pub struct RunCommandArgs {
     /// Seconds to wait for a policy cache another run holds, taking turns (the wait is logged) [default: 5] [range: 5..=604800].
     #[arg(long)]
     cache_wait: Option<f64>,
+    #[command(flatten)]
+    speculation: SpeculationArgs,
+}
+
+/// The speculation flags (`cursus run`; results never depend on them).
+#[derive(Debug, Args)]
+pub struct SpeculationArgs {
+    /// Evaluate nodes the search will likely ask for next on otherwise idle workers: off, auto (every idle worker) or N (at most N at once); results do not depend on it, the compute spent beyond the budget does [default: off].
+    #[arg(long, value_parser = parse_speculation)]
+    speculation: Option<Speculation>,
+    /// Stop starting speculative evaluations once the cost trained but not committed reaches this share of the budget (e.g. 0.5) [default: no cap] [range: 0..=100].
+    #[arg(long, value_parser = parse_share)]
+    speculation_cap: Option<f64>,
+}
+
+impl SpeculationArgs {
+    /// The policy of these flags.
+    pub(crate) fn policy(&self) -> SpeculationPolicy {
+        SpeculationPolicy {
+            speculation: self.speculation.unwrap_or_default(),
+            cap: self.speculation_cap,
+        }
+    }
+}
+
+fn parse_speculation(text: &str) -> Result<Speculation, String> {
+    text.parse().map_err(|error| format!("{error}"))
+}
+
+fn parse_share(text: &str) -> Result<f64, String> {
+    parse_cap(text).map_err(|error| format!("{error}"))
 }
 
 /// Options of `cursus run` (each overrides the same field of `--config`).
@@ -149,7 +181,8 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
                 log_status(&run_id, unit, reading)
             }))
         });
-        let result = run_local_waiting(&config, cache_wait, |progress| {
+        let speculation = args.speculation.policy();
+        let result = run_local_speculating(&config, cache_wait, speculation, |progress| {
             status
                 .lock()
                 .expect("status lock")
@@ -211,6 +244,7 @@ fn summary_json(config: &RunConfig, report: &RunReport) -> serde_json::Value {
         "evaluations": outcome.committed.len(),
         "trained": outcome.trained,
         "cache_hits": outcome.cache_hits,
+        "speculative_overhead": report.speculation.overhead,
         "results": report.results_path.display().to_string(),
         "csv": report.csv_path.display().to_string(),
         "figure": report.figure_path.display().to_string(),
@@ -244,6 +278,16 @@ fn print_summary_text(config: &RunConfig, report: &RunReport) {
         outcome.trained,
         outcome.cache_hits
     );
+    let speculation = &report.speculation;
+    if speculation.policy.speculation != Speculation::Off {
+        println!(
+            "speculation:     {} {unit} trained but not committed ({} nodes; {} of {} speculative evaluations committed)",
+            speculation.overhead,
+            speculation.overhead_nodes,
+            speculation.speculative_committed,
+            speculation.speculative_starts
+        );
+    }
     println!("results:         {}", report.results_path.display());
 }
 

@@ -3,6 +3,12 @@
 //! only what the search depends on, so it is byte for byte the same for any number of workers,
 //! local or remote (the worker count is in the `run started` log line instead).
 //!
+//! With speculation on (`--speculation auto|N`), a `speculation` object says what it cost: the
+//! setting, the cost and count of the nodes trained but not committed (`overhead`,
+//! `overhead_nodes`), and how many evaluations were started speculatively and how many of those
+//! were committed later. With speculation off it is left out, so the file is what it was before
+//! speculation existed.
+//!
 //! Beside it go the evaluations as CSV ([`csv_path`], [`crate::evaluations_csv`]) and the anytime
 //! trace as SVG ([`figure_path`], [`crate::trace_figure`]). The target is checked before the
 //! search ([`check_writable`]); each file is written atomically through `<file>.tmp`, which is
@@ -14,7 +20,7 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
-use crate::driver::{SearchOutcome, SearchSpec};
+use crate::driver::{SearchOutcome, SearchSpec, Speculation, SpeculationReport};
 
 /// The settings block of a results file.
 #[derive(Debug, Serialize)]
@@ -96,8 +102,43 @@ pub struct ResultsFile<'a> {
     pub trained: usize,
     /// Nodes read from the cache.
     pub cache_hits: usize,
+    /// What speculation cost (absent with speculation off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speculation: Option<SpeculationRecord>,
     /// Every committed node, in commit order.
     pub evaluations: Vec<EvaluationRecord>,
+}
+
+/// The speculation block of a results file: what the compute beyond the budget bought.
+#[derive(Debug, Serialize)]
+pub struct SpeculationRecord {
+    /// `auto` or the most speculative evaluations at once.
+    pub setting: String,
+    /// The cap on the overhead as a share of the budget, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cap: Option<f64>,
+    /// Cost (budget unit) of the nodes trained in this run and not committed.
+    pub overhead: u64,
+    /// How many nodes that is.
+    pub overhead_nodes: usize,
+    /// Evaluations started before the search asked for their node.
+    pub speculative_starts: usize,
+    /// How many of those the search committed.
+    pub speculative_committed: usize,
+}
+
+impl SpeculationRecord {
+    /// The block for `report`, `None` with speculation off.
+    pub fn of(report: &SpeculationReport) -> Option<SpeculationRecord> {
+        (report.policy.speculation != Speculation::Off).then(|| SpeculationRecord {
+            setting: report.policy.speculation.to_string(),
+            cap: report.policy.cap,
+            overhead: report.overhead,
+            overhead_nodes: report.overhead_nodes,
+            speculative_starts: report.speculative_starts,
+            speculative_committed: report.speculative_committed,
+        })
+    }
 }
 
 /// Builds the results file contents.
@@ -107,6 +148,7 @@ pub fn results_file<'a>(
     spec: &'a SearchSpec,
     settings: &'a EvaluationSettings,
     outcome: &SearchOutcome,
+    speculation: &SpeculationReport,
 ) -> ResultsFile<'a> {
     let points = outcome.trace.points();
     let evaluations = outcome
@@ -152,6 +194,7 @@ pub fn results_file<'a>(
         budget_exhausted: outcome.budget_exhausted,
         trained: outcome.trained,
         cache_hits: outcome.cache_hits,
+        speculation: SpeculationRecord::of(speculation),
         evaluations,
     }
 }

@@ -10,7 +10,10 @@ use sha2::{Digest, Sha256};
 use tracing::info;
 
 use crate::cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
-use crate::driver::{run_search, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec};
+use crate::driver::{
+    run_search_with, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec,
+    SpeculationPolicy, SpeculationReport,
+};
 use crate::evaluations_csv::evaluations_csv;
 use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
@@ -29,6 +32,10 @@ pub struct RunReport {
     pub spec: SearchSpec,
     /// The search's end.
     pub outcome: SearchOutcome,
+    /// What speculation did and cost.
+    pub speculation: SpeculationReport,
+    /// Seconds from the start of the search until its result was known.
+    pub result_seconds: f64,
     /// Where the results file was written.
     pub results_path: PathBuf,
     /// Where the evaluations were written as CSV.
@@ -93,9 +100,20 @@ pub async fn run_local_waiting(
     cache_wait: Duration,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
+    run_local_speculating(config, cache_wait, SpeculationPolicy::OFF, on_commit).await
+}
+
+/// As [`run_local_waiting`], speculating on idle threads as `speculation` allows (the results are
+/// the same; only time and the overhead differ).
+pub async fn run_local_speculating(
+    config: &RunConfig,
+    cache_wait: Duration,
+    speculation: SpeculationPolicy,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, RunError> {
     let task_set = Arc::new(config.task_set.clone());
     let evaluator = LocalEvaluator::new(task_set, config.settings, config.workers);
-    run_with_evaluator_waiting(config, &evaluator, cache_wait, on_commit).await
+    run_with_evaluator_waiting(config, &evaluator, cache_wait, speculation, on_commit).await
 }
 
 /// Runs the configured search with any evaluator (local threads, gRPC workers): checks that the
@@ -106,14 +124,23 @@ pub async fn run_with_evaluator<E: Evaluator>(
     evaluator: &E,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
-    run_with_evaluator_waiting(config, evaluator, LOCK_WAIT, on_commit).await
+    run_with_evaluator_waiting(
+        config,
+        evaluator,
+        LOCK_WAIT,
+        SpeculationPolicy::OFF,
+        on_commit,
+    )
+    .await
 }
 
-/// [`run_with_evaluator`] waiting up to `cache_wait` for a locked cache.
-async fn run_with_evaluator_waiting<E: Evaluator>(
+/// [`run_with_evaluator`] waiting up to `cache_wait` for a locked cache, speculating as
+/// `speculation` allows.
+pub async fn run_with_evaluator_waiting<E: Evaluator>(
     config: &RunConfig,
     evaluator: &E,
     cache_wait: Duration,
+    speculation: SpeculationPolicy,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
     let started = Instant::now();
@@ -137,6 +164,8 @@ async fn run_with_evaluator_waiting<E: Evaluator>(
         max_length = config.max_length,
         seed = config.seed,
         parallelism = evaluator.parallelism(),
+        speculation = %speculation.speculation,
+        speculation_cap = speculation.cap,
         cache = %config.cache_dir.display(),
         settings = %serde_json::to_string(&config.settings).expect("plain data"),
         "run started"
@@ -150,8 +179,16 @@ async fn run_with_evaluator_waiting<E: Evaluator>(
         evaluator,
         run_id: &run_id,
     };
-    let outcome = run_search(&context, &spec, on_commit).await?;
-    let file = results_file(&run_id, task_set, &spec, &config.settings, &outcome);
+    let searched = run_search_with(&context, &spec, speculation, on_commit).await?;
+    let outcome = searched.outcome;
+    let file = results_file(
+        &run_id,
+        task_set,
+        &spec,
+        &config.settings,
+        &outcome,
+        &searched.speculation,
+    );
     let write_error = |path: &PathBuf| {
         let path = path.clone();
         move |source| RunError::Results { path, source }
@@ -178,6 +215,7 @@ async fn run_with_evaluator_waiting<E: Evaluator>(
         unit = config.unit.name(),
         trained = outcome.trained,
         cache_hits = outcome.cache_hits,
+        speculative_overhead = searched.speculation.overhead,
         best_curriculum = best_curriculum.as_deref(),
         best_score = best.map(|point| point.best_score),
         seconds = started.elapsed().as_secs_f64(),
@@ -190,6 +228,8 @@ async fn run_with_evaluator_waiting<E: Evaluator>(
         run_id,
         spec,
         outcome,
+        speculation: searched.speculation,
+        result_seconds: searched.result_seconds,
         results_path,
         csv_path,
         figure_path,

@@ -11,6 +11,8 @@
 //! - `traversal`: the five traversals behind one interface, one file each — `dfs` (Algorithm 3),
 //!   `lazy_dfs`, `bfs`, `beam_search`, `a_star`.
 //! - [`trace`]: the anytime trace and the result rule (design.md §5 "Result").
+//! - [`lookahead`]: the order a copy of the search, played forward on known and guessed values,
+//!   predicts it will ask for nodes (for the driver's speculation, design.md §6).
 //!
 //! The driver's loop:
 //! ```text
@@ -30,6 +32,7 @@ pub mod generator;
 pub mod heuristic;
 pub mod history;
 mod lazy_dfs;
+pub mod lookahead;
 pub mod trace;
 mod traversal;
 pub mod tree;
@@ -140,6 +143,12 @@ impl Search {
         );
         self.tree.record_evaluation(node.clone(), value);
         self.committed_in_batch += 1;
+    }
+
+    /// The nodes of the current batch not yet committed, in commit order (empty before the first
+    /// batch and once a batch is fully committed).
+    pub fn pending(&self) -> &[Curriculum] {
+        &self.batch[self.committed_in_batch..]
     }
 
     /// |H|: how many nodes are committed.

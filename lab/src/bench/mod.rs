@@ -7,17 +7,21 @@
 //! 3. [`search_overhead`]: the driver's cost per node on the instant synthetic domain;
 //! 4. [`tree`]: the full Block Dude tree with 1 and 2 workers, by LazyDFS and depth by depth;
 //! 5. [`cache_size`]: that tree's cache on disk against its raw and encoded policy bytes;
-//! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency.
+//! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency;
+//! 7. [`cluster`]: every generator on 1 to 256 simulated workers ([`simulated_cluster`], virtual
+//!    time) over the recorded Block Dude and KeyCorridor trees, with speculation.
 //!
 //! [`clock`] holds the wall and thread-CPU clocks; [`report`] the text rendering.
 
 pub mod cache_size;
 pub mod clock;
+pub mod cluster;
 pub mod grpc;
 pub mod learning;
 pub mod python_peer;
 pub mod report;
 pub mod search_overhead;
+pub mod simulated_cluster;
 pub mod tree;
 
 use std::path::PathBuf;
@@ -28,6 +32,7 @@ use cursus_common::curriculum::Curriculum;
 use serde::Serialize;
 
 use cache_size::CacheSizeReport;
+use cluster::ClusterReport;
 use cursus_coordinator::cache::CacheError;
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::search::Generator;
@@ -52,17 +57,20 @@ pub enum BenchSection {
     Cache,
     /// The distributed layer: gRPC overhead and worker processes.
     Grpc,
+    /// The cluster simulator.
+    Cluster,
 }
 
 impl BenchSection {
     /// Every section, in run order.
-    pub const ALL: [BenchSection; 6] = [
+    pub const ALL: [BenchSection; 7] = [
         BenchSection::Learning,
         BenchSection::Python,
         BenchSection::Search,
         BenchSection::Tree,
         BenchSection::Cache,
         BenchSection::Grpc,
+        BenchSection::Cluster,
     ];
 
     /// The name used by `--only`.
@@ -74,13 +82,14 @@ impl BenchSection {
             BenchSection::Tree => "tree",
             BenchSection::Cache => "cache",
             BenchSection::Grpc => "grpc",
+            BenchSection::Cluster => "cluster",
         }
     }
 }
 
 /// `--only` names no section.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown bench section {0:?}: expected learning, python, search, tree, cache or grpc")]
+#[error("unknown bench section {0:?}: expected learning, python, search, tree, cache, grpc or cluster")]
 pub struct UnknownSection(pub String);
 
 impl FromStr for BenchSection {
@@ -110,6 +119,8 @@ pub struct BenchOptions {
     /// The `cursus` executable, to start worker processes in the grpc section (`None`: that part
     /// is skipped).
     pub cursus_binary: Option<PathBuf>,
+    /// Where the cluster section keeps the recorded trees' caches (evaluated once, then reused).
+    pub recorded_dir: PathBuf,
 }
 
 impl Default for BenchOptions {
@@ -121,6 +132,7 @@ impl Default for BenchOptions {
             bench_dir: None,
             tree_workers: vec![1, 2],
             cursus_binary: None,
+            recorded_dir: PathBuf::from(".cursus/bench"),
         }
     }
 }
@@ -195,6 +207,8 @@ pub struct BenchReport {
     pub cache_size: Option<CacheSizeReport>,
     /// Section 6.
     pub grpc: Option<GrpcBenchReport>,
+    /// Section 7.
+    pub cluster: Option<ClusterReport>,
 }
 
 /// Section 6: the distributed layer.
@@ -256,6 +270,7 @@ pub async fn run_bench(
         tree: None,
         cache_size: None,
         grpc: None,
+        cluster: None,
     };
     if options.runs(BenchSection::Learning) {
         on_section(BenchSection::Learning);
@@ -332,8 +347,29 @@ pub async fn run_bench(
             block_dude_processes,
         });
     }
+    if options.runs(BenchSection::Cluster) {
+        on_section(BenchSection::Cluster);
+        let rates = match &report.learning {
+            Some(learning) => (
+                learning.block_dude.throughput.steps_per_cpu_second,
+                learning.key_corridor.throughput.steps_per_cpu_second,
+            ),
+            None => (
+                learning::measure_block_dude(RATE_MEASUREMENT)
+                    .throughput
+                    .steps_per_cpu_second,
+                learning::measure_key_corridor(RATE_MEASUREMENT)
+                    .throughput
+                    .steps_per_cpu_second,
+            ),
+        };
+        report.cluster = Some(cluster::simulate_clusters(rates, &options.recorded_dir).await?);
+    }
     Ok(report)
 }
+
+/// How long the cluster section measures each learner's rate when section 1 did not run.
+const RATE_MEASUREMENT: Duration = Duration::from_secs(1);
 
 #[cfg(test)]
 mod tests {
@@ -368,6 +404,7 @@ mod tests {
         assert!(report.python_peer.is_none());
         assert!(report.search_overhead.is_none());
         assert!(report.tree.is_none() && report.cache_size.is_none());
+        assert!(report.cluster.is_none());
         assert!(report.machine.cores >= 1);
         let json = serde_json::to_value(&report).unwrap();
         assert!(json["learning"]["block_dude"]["throughput"]["steps_per_cpu_second"].is_number());

@@ -4,6 +4,7 @@
 use std::fmt::{self, Display, Formatter};
 
 use super::cache_size::CacheSizeReport;
+use super::cluster::ClusterReport;
 use super::learning::{LearningFigure, LearningReport};
 use super::python_peer::PythonPeerReport;
 use super::search_overhead::{PerNode, SearchOverheadReport};
@@ -39,6 +40,9 @@ impl Display for BenchReport {
         }
         if let Some(grpc) = &self.grpc {
             write_grpc(f, grpc)?;
+        }
+        if let Some(cluster) = &self.cluster {
+            write_cluster(f, cluster)?;
         }
         Ok(())
     }
@@ -200,6 +204,61 @@ fn write_tree(f: &mut Formatter<'_>, tree: &TreeReport) -> fmt::Result {
     Ok(())
 }
 
+/// Section 7: per domain, one line per generator: its time at W = 1, its speed-up at each W, the
+/// critical-path bound as a speed-up, and at W = 64 the time over the bound and the compute per
+/// budget.
+fn write_cluster(f: &mut Formatter<'_>, cluster: &ClusterReport) -> fmt::Result {
+    writeln!(
+        f,
+        "\n7. Simulated cluster (virtual time, real driver, --speculation auto), default budgets"
+    )?;
+    for domain in &cluster.domains {
+        writeln!(
+            f,
+            "   {}: recorded tree of {} nodes, budget {} steps, durations at {} steps/s",
+            domain.domain,
+            domain.nodes,
+            domain.budget,
+            millions(domain.steps_per_second)
+        )?;
+        let counts: Vec<usize> = super::cluster::WORKER_COUNTS.to_vec();
+        let header: Vec<String> = counts.iter().map(|w| format!("W={w:<4}")).collect();
+        writeln!(
+            f,
+            "   {:<30} {:>9}  speed-up {}  bound   W=64/bound  compute/budget@64",
+            "generator",
+            "T(W=1) s",
+            header.join(" ")
+        )?;
+        let mut generators: Vec<_> = domain.runs.iter().map(|run| run.generator).collect();
+        generators.dedup();
+        for generator in generators {
+            let runs: Vec<_> = domain
+                .runs
+                .iter()
+                .filter(|run| run.generator == generator)
+                .collect();
+            let speedups: Vec<String> = runs
+                .iter()
+                .map(|run| format!("{:<6.2}", run.speedup))
+                .collect();
+            let base = runs[0];
+            let at_64 = runs.iter().find(|run| run.workers == 64).unwrap_or(&base);
+            writeln!(
+                f,
+                "   {:<30} {:>9.2}           {} {:>6.2}  {:>10.2}  {:>17.2}",
+                generator.to_string(),
+                base.seconds,
+                speedups.join(" "),
+                base.seconds / base.bound_seconds.max(f64::MIN_POSITIVE),
+                at_64.over_bound,
+                at_64.compute_per_budget
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn write_cache_size(f: &mut Formatter<'_>, cache: &CacheSizeReport) -> fmt::Result {
     writeln!(f, "\n5. Cache size after the full Block Dude tree")?;
     writeln!(
@@ -346,6 +405,7 @@ mod tests {
                 disk_bytes: 6 * 1_048_576,
             }),
             grpc: None,
+            cluster: None,
         }
     }
 

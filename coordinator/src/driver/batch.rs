@@ -1,0 +1,155 @@
+//! One batch of nodes resolved at once, from the cache or the evaluator: what the lab's full-tree
+//! evaluation (`cursus_lab::tree_evaluation`) does for each tree level. A search does not use it
+//! (it keeps evaluations in flight continuously, [`super::search_run`]); both share the cache
+//! access below.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use cursus_common::agent::codec::encode_policy;
+use cursus_common::curriculum::Curriculum;
+use cursus_common::evaluation::fresh_policy;
+use tracing::warn;
+
+use super::{DriverError, SearchContext, SearchOutcome};
+use crate::cache::{Lookup, Namespace};
+use crate::evaluator::{EvaluationJob, Evaluator};
+use crate::node_record::NodeRecord;
+
+/// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
+/// once); stores new results (flushing them when a flush is due) before returning them in batch
+/// order, each with whether it came from the cache.
+pub async fn resolve_batch<E: Evaluator>(
+    context: &SearchContext<'_, E>,
+    namespace: Namespace,
+    run_seed: u64,
+    batch: &[Curriculum],
+    outcome: &mut SearchOutcome,
+) -> Result<Vec<(NodeRecord, bool)>, DriverError> {
+    let mut found: Vec<Option<NodeRecord>> = Vec::with_capacity(batch.len());
+    let mut jobs = Vec::new();
+    for node in batch {
+        if let Some(record) = cached(context, namespace, node)? {
+            found.push(Some(record));
+            continue;
+        }
+        found.push(None);
+        jobs.push(job(context, namespace, run_seed, node)?);
+    }
+    outcome.cache_hits += found.iter().filter(|record| record.is_some()).count();
+    outcome.trained += jobs.len();
+    let started = Instant::now();
+    let job_count = jobs.len();
+    let mut evaluated = if jobs.is_empty() {
+        Vec::new().into_iter()
+    } else {
+        let nodes: Vec<Curriculum> = jobs.iter().map(|job| job.node.clone()).collect();
+        let records = context.evaluator.evaluate(jobs).await?;
+        for (node, record) in nodes.iter().zip(&records) {
+            check(node, record)?;
+        }
+        for (node, record) in nodes.iter().zip(&records) {
+            context.cache.put(namespace, node, record)?;
+        }
+        flush_if_due(context, outcome.committed.len()).await?;
+        records.into_iter()
+    };
+    if job_count > 0 {
+        tracing::debug!(
+            run = context.run_id,
+            evaluations = job_count,
+            seconds = started.elapsed().as_secs_f64(),
+            "batch evaluated"
+        );
+    }
+    Ok(found
+        .into_iter()
+        .map(|record| match record {
+            Some(record) => (record, true),
+            None => (evaluated.next().expect("one record per job"), false),
+        })
+        .collect())
+}
+
+/// The node's valid cache entry, if any (an invalid one is logged and treated as a miss).
+pub(super) fn cached<E>(
+    context: &SearchContext<'_, E>,
+    namespace: Namespace,
+    node: &Curriculum,
+) -> Result<Option<NodeRecord>, DriverError> {
+    match context.cache.get(namespace, node)? {
+        Lookup::Hit(record) => Ok(Some(record)),
+        Lookup::Miss => Ok(None),
+        Lookup::Invalid(reason) => {
+            warn!(run = context.run_id, node = %context.task_set.label(node), %reason, "invalid cache entry: recomputing");
+            Ok(None)
+        }
+    }
+}
+
+/// The evaluation job of `node`: its seed and its parent's child policy from the cache.
+pub(super) fn job<E>(
+    context: &SearchContext<'_, E>,
+    namespace: Namespace,
+    run_seed: u64,
+    node: &Curriculum,
+) -> Result<EvaluationJob, DriverError> {
+    Ok(EvaluationJob {
+        node: node.clone(),
+        seed: node.node_seed(run_seed),
+        parent_policy: parent_policy(context, namespace, node)?,
+    })
+}
+
+/// Checks an evaluator's record before anything is stored (the gRPC evaluator's records passed
+/// this already; a synthetic table row may not).
+pub(super) fn check(node: &Curriculum, record: &NodeRecord) -> Result<(), DriverError> {
+    record
+        .result
+        .validate()
+        .map_err(|source| DriverError::InvalidResult {
+            node: node.clone(),
+            source,
+        })
+}
+
+/// The encoded policy a node starts from: its parent's child policy, or the fresh agent for the root.
+fn parent_policy<E>(
+    context: &SearchContext<'_, E>,
+    namespace: Namespace,
+    node: &Curriculum,
+) -> Result<Arc<Vec<u8>>, DriverError> {
+    let Some(parent) = node.parent() else {
+        return Ok(Arc::new(encode_policy(&fresh_policy(context.task_set))));
+    };
+    match context.cache.get(namespace, &parent)? {
+        Lookup::Hit(record) => Ok(record.policy),
+        _ => Err(DriverError::ParentMissing(node.clone())),
+    }
+}
+
+/// Flushes the cache if a flush is due, logging it.
+pub(super) async fn flush_if_due<E>(
+    context: &SearchContext<'_, E>,
+    committed: usize,
+) -> Result<(), DriverError> {
+    if context.cache.flush_if_due().await? {
+        log_flush(context.run_id, committed);
+    }
+    Ok(())
+}
+
+/// Flushes the cache now, and logs the line that says the `committed` nodes so far are on disk.
+pub(super) async fn flush<E>(
+    context: &SearchContext<'_, E>,
+    committed: usize,
+) -> Result<(), DriverError> {
+    context.cache.flush().await?;
+    log_flush(context.run_id, committed);
+    Ok(())
+}
+
+/// The line that says every node committed so far is on disk.
+fn log_flush(run_id: &str, committed: usize) {
+    tracing::info!(run = run_id, committed, "cache flushed");
+}

@@ -1,0 +1,219 @@
+//! The driver: runs one generator's search against an evaluator (design.md §5 "Result", §6).
+//!
+//! It asks the pure [`Search`](crate::search::Search) for nodes, gets each from the policy cache
+//! or the evaluator, and commits the results to the search in the order it asked for them — the
+//! order a one-worker search uses — charging the budget in that order. Evaluations stay in flight
+//! continuously: a result is committed as soon as every node before it is, and idle workers may
+//! evaluate the nodes the search will likely ask for next ([`speculation`]). A node whose cost
+//! would take the cumulative cost past the budget ends the search and is not committed; its result
+//! stays in the cache, as do speculated ones. So result, cost and anytime trace are the same for
+//! any number of workers, any speculation, and after a crash and resume.
+//!
+//! Files: [`search_run`] the loop, [`in_flight`] the running evaluations, [`speculation`] the
+//! setting, [`batch`] the cache access (and whole batches for the lab's full-tree evaluation).
+//!
+//! Durability is by group commit (see [`crate::cache`]): stored results are flushed at most
+//! [`FLUSH_INTERVAL`](crate::cache::FLUSH_INTERVAL) after they are stored, and at the end of the
+//! search. Each flush is logged ("cache flushed"); every node committed before that line is on
+//! disk, so a coordinator killed after it does not train those nodes again. This deviates from
+//! design.md §7's "flush before acknowledging" for results no one outside the process has been told
+//! about: losing them costs recomputation, never a different result.
+
+mod batch;
+mod in_flight;
+mod search_run;
+pub mod speculation;
+
+use cursus_common::curriculum::Curriculum;
+use cursus_common::settings::EvaluationSettings;
+use cursus_common::task_set::TaskSet;
+use serde::Serialize;
+
+use crate::cache::{CacheError, PolicyCache};
+use crate::evaluator::{Evaluator, EvaluatorError};
+use crate::node_record::{BudgetUnit, CostOverflow, NodeResult};
+use crate::search::{AnytimeTrace, Generator};
+
+pub use batch::resolve_batch;
+pub use speculation::{Speculation, SpeculationPolicy};
+
+/// What one search is asked to do.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SearchSpec {
+    /// Heuristic × traversal.
+    #[serde(serialize_with = "crate::driver::serialize_display")]
+    pub generator: Generator,
+    /// L: the longest curriculum.
+    pub max_length: usize,
+    /// δ, in `unit`; `None` runs until every reachable node is evaluated.
+    pub budget: Option<u64>,
+    /// What the budget counts.
+    pub unit: BudgetUnit,
+    /// The run seed every node seed derives from.
+    pub run_seed: u64,
+}
+
+/// Everything the driver works with besides the spec.
+pub struct SearchContext<'a, E> {
+    /// The task set.
+    pub task_set: &'a TaskSet,
+    /// Protocol and agent settings.
+    pub settings: &'a EvaluationSettings,
+    /// The policy cache.
+    pub cache: &'a PolicyCache,
+    /// Runs the evaluations.
+    pub evaluator: &'a E,
+    /// A short id for log lines.
+    pub run_id: &'a str,
+}
+
+/// One committed node, in commit order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CommittedNode {
+    /// The curriculum.
+    #[serde(serialize_with = "crate::driver::serialize_tasks")]
+    pub node: Curriculum,
+    /// Its numbers.
+    pub result: NodeResult,
+    /// Its cost in the budget unit.
+    pub cost: u64,
+    /// Cost of all committed nodes so far, this one included.
+    pub cumulative_cost: u64,
+    /// True if it came from the cache rather than being trained in this run.
+    pub from_cache: bool,
+}
+
+/// The end of a search.
+#[derive(Debug, Clone)]
+pub struct SearchOutcome {
+    /// Committed nodes in commit order.
+    pub committed: Vec<CommittedNode>,
+    /// The anytime trace (cumulative cost, best so far) after each commit.
+    pub trace: AnytimeTrace,
+    /// True if the search stopped because the next node did not fit the budget.
+    pub budget_exhausted: bool,
+    /// Nodes trained in this run (cache misses), including ones evaluated past the budget.
+    pub trained: usize,
+    /// Nodes taken from the cache.
+    pub cache_hits: usize,
+}
+
+impl SearchOutcome {
+    /// Cumulative cost of the committed nodes.
+    pub fn spent(&self) -> u64 {
+        self.committed.last().map_or(0, |node| node.cumulative_cost)
+    }
+}
+
+/// A progress report after each commit.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress<'a> {
+    /// The node just committed.
+    pub node: &'a CommittedNode,
+    /// Evaluations committed so far.
+    pub evaluations: usize,
+    /// The budget, if any.
+    pub budget: Option<u64>,
+    /// The best score so far.
+    pub best_score: f64,
+    /// The node that scored it.
+    pub best_node: &'a Curriculum,
+    /// Cost (budget unit) of the nodes trained in this run that are not committed (yet): the
+    /// speculative overhead so far.
+    pub speculative_overhead: u64,
+}
+
+/// What speculation did in one search.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpeculationReport {
+    /// The policy it ran under.
+    pub policy: SpeculationPolicy,
+    /// Evaluations started before the search asked for their node.
+    pub speculative_starts: usize,
+    /// How many of those nodes the search committed later.
+    pub speculative_committed: usize,
+    /// Cost, in the budget unit, of the nodes trained in this run and not committed (speculated,
+    /// or evaluated with the last batch past the budget): the compute spent beyond the budget.
+    pub overhead: u64,
+    /// How many such nodes.
+    pub overhead_nodes: usize,
+    /// The node the budget left out (evaluated, not committed), if the budget ended the search.
+    pub left_out: Option<Curriculum>,
+}
+
+/// The end of a search, with what speculation cost.
+#[derive(Debug, Clone)]
+pub struct SearchReport {
+    /// The outcome: the same for every speculation policy and worker count.
+    pub outcome: SearchOutcome,
+    /// What speculation did.
+    pub speculation: SpeculationReport,
+    /// Seconds from the start until the result was known (before the evaluations still running
+    /// were waited for).
+    pub result_seconds: f64,
+}
+
+/// Why a search failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    /// The cache failed.
+    #[error(transparent)]
+    Cache(#[from] CacheError),
+    /// The evaluator failed.
+    #[error(transparent)]
+    Evaluator(#[from] EvaluatorError),
+    /// A parent was not in the cache when its child was dispatched (a bug, or the cache was changed under the run).
+    #[error("the parent of node {0} is not in the policy cache")]
+    ParentMissing(Curriculum),
+    /// An evaluator returned numbers out of bounds (e.g. a synthetic table row with a policy
+    /// change above 1); nothing was stored.
+    #[error("node {node}: the evaluation returned an invalid result: {source}")]
+    InvalidResult {
+        /// The node.
+        node: Curriculum,
+        /// The field and why.
+        source: cursus_proto::convert::ConvertError,
+    },
+    /// A node's cost, or the cumulative cost, does not fit in 64 bits.
+    #[error(transparent)]
+    CostOverflow(#[from] CostOverflow),
+}
+
+/// Runs the search of `spec` to its end without speculation; `on_commit` sees every commit (for
+/// progress display).
+pub async fn run_search<E: Evaluator>(
+    context: &SearchContext<'_, E>,
+    spec: &SearchSpec,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<SearchOutcome, DriverError> {
+    Ok(run_search_with(context, spec, SpeculationPolicy::OFF, on_commit)
+        .await?
+        .outcome)
+}
+
+/// Runs the search of `spec` to its end, speculating as `policy` allows; `on_commit` sees every
+/// commit. The outcome is the same for every policy; the report says what speculation cost.
+pub async fn run_search_with<E: Evaluator>(
+    context: &SearchContext<'_, E>,
+    spec: &SearchSpec,
+    policy: SpeculationPolicy,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<SearchReport, DriverError> {
+    search_run::run(context, spec, policy, on_commit).await
+}
+
+/// Serialises a value by its `Display` form (for `#[serde(serialize_with)]`; generators are named
+/// this way in the results file and in the lab's reports).
+pub fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(
+    value: &T,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    serializer.collect_str(value)
+}
+
+pub(crate) fn serialize_tasks<S: serde::Serializer>(
+    node: &Curriculum,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    serializer.collect_seq(node.tasks())
+}
