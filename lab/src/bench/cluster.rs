@@ -244,7 +244,9 @@ mod tests {
     /// 10·(a + 1) + b s; each node costs as many steps as its seconds (rate 1 step/s) and scores
     /// its last task (so every generator has a fixed order).
     fn tree() -> (TaskSet, Arc<FxHashMap<Curriculum, RecordedNode>>) {
-        let task_set = TaskSet::shipped(DomainKind::Synthetic).restricted_to(&[0, 1, 2]);
+        let task_set = TaskSet::shipped(DomainKind::Synthetic)
+            .restricted_to(&["a".to_string(), "b".to_string(), "c".to_string()])
+            .unwrap();
         let mut tree = FxHashMap::default();
         for depth in 0..=2 {
             for node in crate::tree_evaluation::nodes_at_depth(3, depth) {
