@@ -1,7 +1,9 @@
 //! [`GrpcEvaluator`]: the [`Evaluator`] whose jobs run on remote workers. It queues each job in
 //! the [`Cluster`], waits for the outcomes in job order, and meanwhile declares silent workers dead
 //! (their jobs are requeued) and gives up with [`EvaluatorError::NoWorkers`] when no worker has been
-//! alive for the grace period.
+//! alive for the grace period. The driver keeps one evaluation per node in flight; they share one
+//! record of when the last worker was lost, so the grace period and its log lines are the run's,
+//! not each evaluation's.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -32,6 +34,8 @@ pub struct GrpcEvaluator {
     run_id: String,
     wait: WaitPolicy,
     shutdown: CancellationToken,
+    /// Since when no worker has been alive, if none is.
+    alone_since: std::sync::Mutex<Option<Instant>>,
 }
 
 impl GrpcEvaluator {
@@ -49,6 +53,7 @@ impl GrpcEvaluator {
             run_id,
             wait,
             shutdown,
+            alone_since: std::sync::Mutex::new(None),
         }
     }
 
@@ -80,7 +85,6 @@ impl Evaluator for GrpcEvaluator {
             receivers.push(self.cluster.with(|state| state.submit(spec)).1);
         }
         let mut records = Vec::with_capacity(receivers.len());
-        let mut alone_since: Option<Instant> = None;
         for mut receiver in receivers {
             loop {
                 tokio::select! {
@@ -97,12 +101,12 @@ impl Evaluator for GrpcEvaluator {
                     }
                     () = tokio::time::sleep(self.wait.check_interval) => {
                         if self.check_workers() > 0 {
-                            if alone_since.take().is_some() {
+                            if self.alone_since.lock().expect("alone lock").take().is_some() {
                                 info!(run = %self.run_id, "workers available again");
                             }
                             continue;
                         }
-                        let since = *alone_since.get_or_insert_with(|| {
+                        let since = *self.alone_since.lock().expect("alone lock").get_or_insert_with(|| {
                             warn!(run = %self.run_id, grace_seconds = self.wait.no_worker_grace.as_secs_f64(), "no live worker: waiting for one to join");
                             Instant::now()
                         });

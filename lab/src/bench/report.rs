@@ -171,6 +171,12 @@ fn write_search_overhead(f: &mut Formatter<'_>, search: &SearchOverheadReport) -
     )?;
     row(
         f,
+        "the same, --speculation auto",
+        &search.driver_speculating,
+        Some(search.target_microseconds_per_node),
+    )?;
+    row(
+        f,
         "driver, warm cache (all hits)",
         &search.driver_warm_cache,
         None,

@@ -6,6 +6,8 @@
 //! - **fresh cache**: `run_search` with the `LocalEvaluator` (2 threads) and a new sled cache in a
 //!   temporary directory — every node is a miss, evaluated, stored and flushed;
 //! - **warm cache**: the same search again on that cache — every node is a hit;
+//! - **fresh cache, speculating**: as the first, with `--speculation auto` (the lookahead runs at
+//!   every completion while a thread is idle);
 //! - **search alone**: the pure [`Search`] (`next_batch` / `commit`) fed precomputed values.
 //!
 //! Each figure is total wall time / nodes.
@@ -23,7 +25,9 @@ use serde::Serialize;
 use super::BenchError;
 use crate::tree_evaluation::nodes_at_depth;
 use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_coordinator::driver::{
+    run_search, run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
+};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::node_record::BudgetUnit;
 use cursus_coordinator::search::{Generator, NodeValue, Search};
@@ -71,6 +75,8 @@ pub struct SearchOverheadReport {
     pub driver_fresh_cache: PerNode,
     /// The full driver, warm cache (all hits).
     pub driver_warm_cache: PerNode,
+    /// The full driver, fresh cache, `--speculation auto`.
+    pub driver_speculating: PerNode,
     /// The pure search, repeated until `pure_search` covers at least the requested time.
     pub search_alone: PerNode,
     /// The target, µs per node (for the fresh-cache figure).
@@ -88,6 +94,7 @@ pub async fn measure_search_overhead(
     let evaluator = LocalEvaluator::new(Arc::new(task_set.clone()), settings, WORKERS);
     let (mut fresh_nodes, mut fresh_time) = (0u64, Duration::ZERO);
     let (mut warm_nodes, mut warm_time) = (0u64, Duration::ZERO);
+    let (mut speculating_nodes, mut speculating_time) = (0u64, Duration::ZERO);
     for &generator in generators {
         let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
         let cache = PolicyCache::open(directory.path())?;
@@ -117,6 +124,20 @@ pub async fn measure_search_overhead(
                 (fresh_nodes, fresh_time) = (fresh_nodes + nodes, fresh_time + elapsed);
             }
         }
+        let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
+        let cache = PolicyCache::open(directory.path())?;
+        let context = SearchContext {
+            cache: &cache,
+            ..context
+        };
+        let auto = SpeculationPolicy {
+            speculation: Speculation::Auto,
+            cap: None,
+        };
+        let started = Instant::now();
+        let report = run_search_with(&context, &spec, auto, |_| {}).await?;
+        speculating_time += started.elapsed();
+        speculating_nodes += report.outcome.committed.len() as u64;
     }
     let values = synthetic_values(&task_set, &settings)?;
     Ok(SearchOverheadReport {
@@ -125,6 +146,7 @@ pub async fn measure_search_overhead(
         max_length: MAX_LENGTH,
         driver_fresh_cache: PerNode::of(fresh_nodes, fresh_time),
         driver_warm_cache: PerNode::of(warm_nodes, warm_time),
+        driver_speculating: PerNode::of(speculating_nodes, speculating_time),
         search_alone: time_search_alone(
             generators,
             task_set.source_count(),

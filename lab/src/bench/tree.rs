@@ -4,6 +4,9 @@
 //! - **LazyDFS**: the driver's `run_search` with SourceTaskUtilityLazyDFS and no budget. A
 //!   traversal hands out one batch per expansion (≤ 9 nodes here, and the root alone), so
 //!   workers idle at the end of each batch;
+//! - **LazyDFS, speculating**: the same search with `--speculation auto`: idle workers evaluate
+//!   the nodes the search will likely ask for next, so no batch barrier idles them (same nodes,
+//!   same order of commits);
 //! - **by depth**: [`evaluate_tree_by_depth`], all nodes of a depth in one batch (1, 9, 72, 504) —
 //!   what the experiments use to fill the cache before replaying every generator against it.
 //!
@@ -22,7 +25,9 @@ use serde::Serialize;
 use super::BenchError;
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_coordinator::driver::{
+    run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
+};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::node_record::BudgetUnit;
 
@@ -39,6 +44,8 @@ pub const LAZY_DFS_GENERATOR: &str = "SourceTaskUtilityLazyDFS";
 pub enum TreeMethod {
     /// `run_search` with SourceTaskUtilityLazyDFS, unlimited.
     LazyDfs,
+    /// The same with `--speculation auto`.
+    LazyDfsSpeculating,
     /// `evaluate_tree_by_depth`: one batch per depth.
     ByDepth,
 }
@@ -48,6 +55,7 @@ impl TreeMethod {
     pub fn label(self) -> &'static str {
         match self {
             TreeMethod::LazyDfs => "SourceTaskUtilityLazyDFS, unlimited",
+            TreeMethod::LazyDfsSpeculating => "the same, --speculation auto",
             TreeMethod::ByDepth => "depth by depth (one batch per depth)",
         }
     }
@@ -100,7 +108,11 @@ pub async fn measure_tree(worker_counts: &[usize]) -> Result<TreeSection, BenchE
     let (task_set, settings) = block_dude_setup();
     let mut runs = Vec::new();
     let mut full_cache = None;
-    for method in [TreeMethod::LazyDfs, TreeMethod::ByDepth] {
+    for method in [
+        TreeMethod::LazyDfs,
+        TreeMethod::LazyDfsSpeculating,
+        TreeMethod::ByDepth,
+    ] {
         let mut base_seconds = None;
         for &workers in worker_counts {
             let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
@@ -148,7 +160,7 @@ pub async fn walk_tree(
     };
     let started = Instant::now();
     let nodes = match method {
-        TreeMethod::LazyDfs => {
+        TreeMethod::LazyDfs | TreeMethod::LazyDfsSpeculating => {
             let spec = SearchSpec {
                 generator: LAZY_DFS_GENERATOR.parse().expect("a valid generator name"),
                 max_length: MAX_LENGTH,
@@ -156,8 +168,17 @@ pub async fn walk_tree(
                 unit: BudgetUnit::Steps,
                 run_seed: RUN_SEED,
             };
-            let outcome = run_search(&context, &spec, |_| {}).await?;
-            outcome
+            let speculation = match method {
+                TreeMethod::LazyDfsSpeculating => Speculation::Auto,
+                _ => Speculation::Off,
+            };
+            let policy = SpeculationPolicy {
+                speculation,
+                cap: None,
+            };
+            let report = run_search_with(&context, &spec, policy, |_| {}).await?;
+            report
+                .outcome
                 .committed
                 .into_iter()
                 .map(|node| node.node)
