@@ -36,6 +36,13 @@ use crate::node_record::NodeRecord;
 use crate::search::lookahead::{predicted_nodes, KnownNode, LookaheadLimits};
 use crate::search::{AnytimeTrace, NodeValue, Search};
 
+/// How far the lookahead plays the search forward: this many nodes per worker, plus
+/// [`LOOKAHEAD_BASE`]. Few workers need only the next few nodes, and share their cores with the
+/// driver; many workers need nodes further ahead, and the driver's cost per node matters less.
+const LOOKAHEAD_PER_WORKER: usize = 8;
+/// See [`LOOKAHEAD_PER_WORKER`].
+const LOOKAHEAD_BASE: usize = 16;
+
 /// A result known but not yet committed.
 struct Known {
     record: NodeRecord,
@@ -263,6 +270,7 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
             wanted,
             budget_left: budget.saturating_sub(self.outcome.spent()),
             guessed_cost: self.mean_cost(),
+            horizon: LOOKAHEAD_PER_WORKER * self.context.evaluator.parallelism() + LOOKAHEAD_BASE,
         };
         let (search, known, in_flight) = (&self.search, &self.known, &self.in_flight);
         let predicted = predicted_nodes(

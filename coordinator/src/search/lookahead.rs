@@ -10,7 +10,9 @@
 //! workers do, so a wrong guess costs compute, never a different result.
 //!
 //! The copy stops once its cumulative cost (known costs, and `guessed_cost` for the others) passes
-//! the budget left, since nodes past the budget are never committed.
+//! the budget left, since nodes past the budget are never committed, and after `horizon` nodes:
+//! the further ahead, the less a guess is worth, and each node played costs the driver's thread
+//! about a microsecond.
 
 use cursus_common::curriculum::Curriculum;
 
@@ -35,6 +37,8 @@ pub struct LookaheadLimits {
     pub budget_left: u64,
     /// The cost assumed for a node that is not known.
     pub guessed_cost: u64,
+    /// How many nodes to play forward at most.
+    pub horizon: usize,
 }
 
 /// Up to `limits.wanted` nodes that are not known and pass `eligible` (e.g. "not running yet and
@@ -52,7 +56,7 @@ pub fn predicted_nodes(
     }
     let mut copy = search.clone();
     let mut spent: u64 = 0;
-    loop {
+    for _ in 0..limits.horizon {
         let node = match copy.pending().first() {
             Some(node) => node.clone(),
             None => match copy.next_batch() {
@@ -76,6 +80,7 @@ pub fn predicted_nodes(
         }
         copy.commit(&node, value);
     }
+    predicted
 }
 
 /// The guessed value of a node not yet evaluated: its parent's value in the copy (the root, which
@@ -109,6 +114,7 @@ mod tests {
         wanted: 100,
         budget_left: u64::MAX,
         guessed_cost: 1,
+        horizon: 1000,
     };
 
     #[test]
@@ -168,5 +174,11 @@ mod tests {
         };
         let predicted = predicted_nodes(&search, |_| None, |_| true, limits);
         assert_eq!(predicted, [node(&[]), node(&[0]), node(&[0, 1])]);
+        let near = LookaheadLimits {
+            horizon: 2,
+            ..LIMITS
+        };
+        let predicted = predicted_nodes(&search, |_| None, |_| true, near);
+        assert_eq!(predicted, [node(&[]), node(&[0])], "two nodes played");
     }
 }
