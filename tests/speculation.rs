@@ -28,7 +28,12 @@ async fn run(options: RunOptions, speculation: SpeculationPolicy) -> (RunReport,
     )
 }
 
-fn synthetic(dir: &std::path::Path, generator: Generator, budget: &str, workers: usize) -> RunOptions {
+fn synthetic(
+    dir: &std::path::Path,
+    generator: Generator,
+    budget: &str,
+    workers: usize,
+) -> RunOptions {
     RunOptions {
         domain: Some("synthetic".into()),
         generator: Some(generator.to_string()),
@@ -99,8 +104,7 @@ async fn every_generator_gives_the_same_results_for_any_workers_and_speculation(
                     match &reference {
                         None => reference = Some(part),
                         Some(expected) => assert_eq!(
-                            &part,
-                            expected,
+                            &part, expected,
                             "{generator} {budget}: {workers} workers, speculation {} differ",
                             policy.speculation
                         ),
@@ -137,7 +141,8 @@ async fn a_run_resumed_on_a_cache_with_speculated_nodes_gets_the_same_results() 
     let shared = tempfile::tempdir().unwrap();
     let (first, _) = run(synthetic(shared.path(), generator, "60k", 8), AUTO).await;
     assert!(first.outcome.budget_exhausted);
-    let (resumed, resumed_results) = run(synthetic(shared.path(), generator, "150k", 8), AUTO).await;
+    let (resumed, resumed_results) =
+        run(synthetic(shared.path(), generator, "150k", 8), AUTO).await;
     let fresh_dir = tempfile::tempdir().unwrap();
     let (fresh, fresh_results) = run(
         synthetic(fresh_dir.path(), generator, "150k", 1),
@@ -169,7 +174,8 @@ async fn the_cap_bounds_the_speculative_overhead() {
     assert_eq!(report.speculation.speculative_starts, 0);
     assert_eq!(results["speculation"]["cap"], 0.0);
     let open = tempfile::tempdir().unwrap();
-    let (uncapped, uncapped_results) = run(synthetic(open.path(), generator, "150k", 8), AUTO).await;
+    let (uncapped, uncapped_results) =
+        run(synthetic(open.path(), generator, "150k", 8), AUTO).await;
     assert_eq!(search_part(&results), search_part(&uncapped_results));
     // DFS asks for one node at a time, so 8 workers speculate on 7 while it waits.
     assert!(uncapped.speculation.speculative_starts > 0);

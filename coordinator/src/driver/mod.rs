@@ -186,9 +186,11 @@ pub async fn run_search<E: Evaluator>(
     spec: &SearchSpec,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<SearchOutcome, DriverError> {
-    Ok(run_search_with(context, spec, SpeculationPolicy::OFF, on_commit)
-        .await?
-        .outcome)
+    Ok(
+        run_search_with(context, spec, SpeculationPolicy::OFF, on_commit)
+            .await?
+            .outcome,
+    )
 }
 
 /// Runs the search of `spec` to its end, speculating as `policy` allows; `on_commit` sees every

@@ -142,7 +142,10 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
     }
 
     /// Step 1: commits the known results the search waits for, in its order.
-    fn commit_known(&mut self, on_commit: &mut impl FnMut(Progress<'_>)) -> Result<(), DriverError> {
+    fn commit_known(
+        &mut self,
+        on_commit: &mut impl FnMut(Progress<'_>),
+    ) -> Result<(), DriverError> {
         let budget = self.spec.budget.unwrap_or(u64::MAX);
         loop {
             let Some(node) = self.search.pending().first().cloned() else {
@@ -374,7 +377,11 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
     fn finish(self, result_seconds: f64) -> SearchReport {
         let mut report = self.report;
         report.overhead = self.trained_uncommitted;
-        report.overhead_nodes = self.known.values().filter(|known| !known.from_cache).count();
+        report.overhead_nodes = self
+            .known
+            .values()
+            .filter(|known| !known.from_cache)
+            .count();
         report.left_out = self
             .outcome
             .budget_exhausted

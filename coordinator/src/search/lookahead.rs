@@ -125,7 +125,13 @@ mod tests {
         let predicted = predicted_nodes(&search, |_| None, |_| true, LIMITS);
         assert_eq!(
             predicted,
-            [node(&[]), node(&[0]), node(&[0, 1]), node(&[1]), node(&[1, 0])]
+            [
+                node(&[]),
+                node(&[0]),
+                node(&[0, 1]),
+                node(&[1]),
+                node(&[1, 0])
+            ]
         );
     }
 

@@ -298,7 +298,10 @@ mod tests {
             .await
             .unwrap();
         assert_eq!((many.seconds, many.bound_seconds), (35.0, 35.0));
-        assert_eq!(many.compute_per_budget, 1.0, "the whole tree: nothing is wasted");
+        assert_eq!(
+            many.compute_per_budget, 1.0,
+            "the whole tree: nothing is wasted"
+        );
         // A budget of 50 steps: root 1, then the children [2] 3, [1] 2, [0] 1 (scores 2, 1, 0:
         // expanded in that order), then [2]'s children ([2,1] 31, [2,0] 30): 1 + 6 + 31 = 38 fit,
         // [2,0] would make 68. One worker: the root, the 3 children and [2,1] and [2,0] in turn,

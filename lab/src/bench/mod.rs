@@ -89,7 +89,9 @@ impl BenchSection {
 
 /// `--only` names no section.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown bench section {0:?}: expected learning, python, search, tree, cache, grpc or cluster")]
+#[error(
+    "unknown bench section {0:?}: expected learning, python, search, tree, cache, grpc or cluster"
+)]
 pub struct UnknownSection(pub String);
 
 impl FromStr for BenchSection {

@@ -129,17 +129,13 @@ impl SimulatedCluster {
         if state.evaluations[index].done {
             return true;
         }
-        let first = state
-            .running
-            .iter()
-            .copied()
-            .min_by(|&a, &b| {
-                let (ta, tb) = (
-                    state.evaluations[a].finishes_at,
-                    state.evaluations[b].finishes_at,
-                );
-                ta.partial_cmp(&tb).expect("finite times").then(a.cmp(&b))
-            });
+        let first = state.running.iter().copied().min_by(|&a, &b| {
+            let (ta, tb) = (
+                state.evaluations[a].finishes_at,
+                state.evaluations[b].finishes_at,
+            );
+            ta.partial_cmp(&tb).expect("finite times").then(a.cmp(&b))
+        });
         if first != Some(index) {
             return false;
         }
