@@ -10,6 +10,7 @@
 //! source-steps 1000          # formula: steps charged per appended source task (default 1000)
 //! target-steps 4000          # formula: steps charged for scoring every node (default 4000)
 //! noise 1.0                  # formula: amplitude of the per-node noise, drawn from the node seed (default 1)
+//! duration-ms 50             # each evaluation takes this long (a sleep, no CPU; default 0, at most 600000)
 //! utility a 2.5              # formula: the utility of source `a` (default: derived from its name, in [-1, 1])
 //! node -   score=-10 source-steps=0 target-steps=400 policy-change=0      # table: the root
 //! node a,b score=3.5 source-steps=120 target-steps=400 policy-change=0.4  # table: curriculum a then b
@@ -73,7 +74,13 @@ pub struct SyntheticTaskSet {
     pub policy_bytes: usize,
     /// Where results come from.
     pub model: SyntheticModel,
+    /// How long each evaluation takes (a sleep in [`SyntheticTaskSet::row`]), to study parallel
+    /// evaluation with real per-node delays.
+    pub duration: std::time::Duration,
 }
+
+/// The largest `duration-ms` accepted (10 minutes).
+pub const MAX_DURATION_MS: u64 = 600_000;
 
 /// A curriculum the table has no row for.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -81,8 +88,11 @@ pub struct SyntheticTaskSet {
 pub struct MissingRow(pub Curriculum);
 
 impl SyntheticTaskSet {
-    /// The result of node `node` with node seed `seed`.
+    /// The result of node `node` with node seed `seed`, after [`SyntheticTaskSet::duration`].
     pub fn row(&self, node: &Curriculum, seed: u64) -> Result<SyntheticRow, MissingRow> {
+        if !self.duration.is_zero() {
+            std::thread::sleep(self.duration);
+        }
         match &self.model {
             SyntheticModel::Table(rows) => rows
                 .get(node)
@@ -147,6 +157,7 @@ impl SyntheticTaskSet {
             sources: indices.iter().map(|&i| self.sources[i].clone()).collect(),
             policy_bytes: self.policy_bytes,
             model,
+            duration: self.duration,
         }
     }
 
@@ -178,6 +189,7 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
     let mut source_steps = 1000u64;
     let mut target_steps = 4000u64;
     let mut noise = 1.0f64;
+    let mut duration_ms = 0u64;
     let mut utilities: FxHashMap<String, f64> = FxHashMap::default();
     let mut rows: FxHashMap<Curriculum, SyntheticRow> = FxHashMap::default();
 
@@ -232,6 +244,11 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
                     Err((column, reason)) => error(line_number, column, format!("{directive}: {reason}")),
                 }
             }
+            "duration-ms" => match single_argument::<u64>(arguments, directive_column) {
+                Ok(value) if value <= MAX_DURATION_MS => duration_ms = value,
+                Ok(_) => error(line_number, arguments[0].0, format!("duration-ms must be at most {MAX_DURATION_MS}")),
+                Err((column, reason)) => error(line_number, column, format!("duration-ms: {reason}")),
+            },
             "noise" => match single_argument::<f64>(arguments, directive_column) {
                 Ok(value) if value.is_finite() && value >= 0.0 => noise = value,
                 Ok(_) => error(line_number, arguments[0].0, "noise must be a finite number >= 0".into()),
@@ -269,7 +286,7 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
             other => error(
                 line_number,
                 directive_column,
-                format!("unknown directive `{other}` (expected sources, policy-bytes, source-steps, target-steps, noise, utility or node)"),
+                format!("unknown directive `{other}` (expected sources, policy-bytes, source-steps, target-steps, noise, duration-ms, utility or node)"),
             ),
         }
     }
@@ -304,6 +321,7 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
         sources,
         policy_bytes,
         model,
+        duration: std::time::Duration::from_millis(duration_ms),
     })
 }
 
@@ -445,6 +463,26 @@ mod tests {
 
     fn parse(text: &str) -> Result<SyntheticTaskSet, TaskFileErrors> {
         parse_synthetic_file(text, Path::new("test.txt"))
+    }
+
+    #[test]
+    fn a_duration_delays_every_evaluation() {
+        let set = parse("sources a b\nduration-ms 30\n").unwrap();
+        assert_eq!(set.duration, std::time::Duration::from_millis(30));
+        let started = std::time::Instant::now();
+        set.row(&Curriculum::root(), 1).unwrap();
+        assert!(
+            started.elapsed() >= set.duration,
+            "the row waits its duration"
+        );
+        assert!(parse("sources a\n").unwrap().duration.is_zero());
+        let error = parse("sources a\nduration-ms 600001\n").unwrap_err();
+        assert!(
+            error
+                .to_string()
+                .contains("duration-ms must be at most 600000"),
+            "{error}"
+        );
     }
 
     #[test]
