@@ -9,8 +9,8 @@
 //! stays in the cache, as do speculated ones. So result, cost and anytime trace are the same for
 //! any number of workers, any speculation, and after a crash and resume.
 //!
-//! Files: [`search_run`] the loop, [`in_flight`] the running evaluations, [`speculation`] the
-//! setting, [`batch`] the cache access (and whole batches for the lab's full-tree evaluation).
+//! Files: `search_run` the loop, `in_flight` the running evaluations, [`speculation`] the
+//! setting, `batch` the cache access (and whole batches for the lab's full-tree evaluation).
 //!
 //! Durability is by group commit (see [`crate::cache`]): stored results are flushed at most
 //! [`FLUSH_INTERVAL`](crate::cache::FLUSH_INTERVAL) after they are stored, and at the end of the
