@@ -67,6 +67,8 @@ struct SearchRun<'c, 'e, E> {
     trained_uncommitted: u64,
     report: SpeculationReport,
     finished: bool,
+    /// When the current batch was handed out, and its size (for the per-batch DEBUG line).
+    batch_started: (Instant, usize),
     /// When the result was known (the search ended), for [`SearchReport::result_seconds`].
     result_at: Option<Instant>,
 }
@@ -105,6 +107,7 @@ pub async fn run<E: Evaluator>(
             ..SpeculationReport::default()
         },
         finished: false,
+        batch_started: (Instant::now(), 0),
         result_at: None,
     };
     if let Err(error) = run.drive(&mut on_commit).await {
@@ -149,10 +152,12 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
         let budget = self.spec.budget.unwrap_or(u64::MAX);
         loop {
             let Some(node) = self.search.pending().first().cloned() else {
-                if self.search.next_batch().is_none() {
+                self.log_batch();
+                let Some(batch) = self.search.next_batch() else {
                     self.finished = true;
                     return Ok(());
-                }
+                };
+                self.batch_started = (Instant::now(), batch.len());
                 continue;
             };
             let Some(known) = self.known.get(&node) else {
@@ -168,6 +173,20 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
             }
             let known = self.known.remove(&node).expect("looked up above");
             self.commit(node, known, cumulative_cost, on_commit);
+        }
+    }
+
+    /// The DEBUG line of a fully committed batch: its size and the seconds from handing it out to
+    /// its last commit.
+    fn log_batch(&self) {
+        let (started, evaluations) = self.batch_started;
+        if evaluations > 0 {
+            debug!(
+                run = self.context.run_id,
+                evaluations,
+                seconds = started.elapsed().as_secs_f64(),
+                "batch evaluated"
+            );
         }
     }
 
