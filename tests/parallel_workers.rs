@@ -40,6 +40,8 @@ fn run(dir: &Path, task_file: &Path, workers: usize) -> (f64, Vec<serde_json::Va
     let (coordinator, port) = coordinator(
         dir,
         &[
+            "--domain",
+            "synthetic",
             "--tasks",
             task_file.to_str().unwrap(),
             "--generator",
