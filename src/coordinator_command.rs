@@ -14,7 +14,7 @@ use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
-use crate::run_command::{fail, print_summary, RunArgs};
+use crate::run_command::{fail, print_summary, RunArgs, SpeculationArgs};
 use crate::{logging, shutdown_signal};
 
 /// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
@@ -22,6 +22,8 @@ use crate::{logging, shutdown_signal};
 pub struct CoordinatorArgs {
     #[command(flatten)]
     run: RunArgs,
+    #[command(flatten)]
+    speculation: SpeculationArgs,
     /// TOML file with the server settings (fields as these flags, plus `version = 1`).
     #[arg(long)]
     server_config: Option<PathBuf>,
@@ -120,7 +122,8 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
             .map_err(|error| format!("cannot read the bound address: {error}"))?;
         info!(address = %address, tls = server_config.tls.is_some(), "listening");
         let shutdown = shutdown_signal::on_termination();
-        run_coordinator(&run_config, &server_config, listener, shutdown, |_| {})
+        let speculation = args.speculation.policy();
+        run_coordinator(&run_config, &server_config, speculation, listener, shutdown, |_| {})
             .await
             .map_err(|error| match error {
                 CoordinatorError::Run(RunError::Driver(DriverError::Evaluator(

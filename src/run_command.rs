@@ -42,7 +42,7 @@ pub struct RunCommandArgs {
     speculation: SpeculationArgs,
 }
 
-/// The speculation flags (`cursus run`; results never depend on them).
+/// The speculation flags (`cursus run` and `cursus coordinator`; results never depend on them).
 #[derive(Debug, Args)]
 pub struct SpeculationArgs {
     /// Evaluate nodes the search will likely ask for next on otherwise idle workers: off, auto (every idle worker) or N (at most N at once); results do not depend on it, the compute spent beyond the budget does [default: off].

@@ -1,6 +1,7 @@
 //! Distributed runs with real `cursus coordinator` and `cursus worker` processes: the result equals
 //! `cursus run`'s with the same settings — with two workers, with a worker joining mid-run, with
-//! policies over 16 MiB, over TLS, and with a worker drained by SIGTERM; and a run without workers
+//! policies over 16 MiB, over TLS, with a worker drained by SIGTERM, and with a speculating
+//! coordinator; and a run without workers
 //! fails with a clear error after the grace period.
 
 mod support;
@@ -55,6 +56,27 @@ fn two_workers_give_the_local_result() {
     }
     let distributed = assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
     assert!(distributed.len() > 30);
+}
+
+#[test]
+fn a_speculating_coordinator_gives_the_local_result_and_reports_its_overhead() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = ["--budget", "1M"];
+    let mut args = coordinator_args(dir.path(), &run);
+    args.extend(["--speculation", "auto"].map(String::from));
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let _a = worker(dir.path(), port, "a", &[]);
+    let _b = worker(dir.path(), port, "b", &[]);
+    let (stdout, log) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("speculation:"), "{stdout}");
+    assert!(
+        log.iter()
+            .any(|line| line.contains("status") && line.contains("speculative_overhead=")),
+        "{}",
+        log.join("\n")
+    );
+    // The local run does not speculate; the search's results are the same.
+    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
 }
 
 #[test]

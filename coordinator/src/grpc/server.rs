@@ -21,8 +21,10 @@ use super::config::ServerConfig;
 use super::evaluator::{GrpcEvaluator, WaitPolicy};
 use super::incoming::accept_loop;
 use super::service::{CoordinatorService, RunDescription, ServiceLimits};
+use crate::cache::LOCK_WAIT;
+use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
-use crate::run::{run_id, run_with_evaluator, RunError, RunReport};
+use crate::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{report_every, RunStatus, StatusReading};
 
@@ -179,6 +181,7 @@ impl ClusterRuntime {
 pub async fn run_coordinator(
     run: &RunConfig,
     config: &ServerConfig,
+    speculation: SpeculationPolicy,
     listener: TcpListener,
     shutdown: CancellationToken,
     mut on_commit: impl FnMut(Progress<'_>),
@@ -196,14 +199,16 @@ pub async fn run_coordinator(
             move |reading| status_line(&cluster, &run_id, unit, reading),
         ))
     };
-    let result = run_with_evaluator(run, &runtime.evaluator, |progress| {
+    let on_commit = |progress: Progress<'_>| {
         standing
             .lock()
             .expect("status lock")
             .record(&progress, &run.task_set);
         on_commit(progress);
-    })
-    .await;
+    };
+    let result =
+        run_with_evaluator_waiting(run, &runtime.evaluator, LOCK_WAIT, speculation, on_commit)
+            .await;
     status.abort();
     // Only a completed run is over for the workers; after SIGTERM or a failure the same command
     // resumes it from the cache, and the workers should still be there.
@@ -226,6 +231,7 @@ fn status_line(cluster: &Cluster, run_id: &str, unit: &str, reading: &StatusRead
         workers_alive = counts.workers_alive,
         spent = reading.spent,
         budget_left = reading.budget_left,
+        speculative_overhead = reading.speculative_overhead,
         unit,
         rate = reading.rate,
         eta_seconds = reading.eta_seconds,

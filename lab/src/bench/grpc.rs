@@ -18,6 +18,7 @@ use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};
 use tokio_util::sync::CancellationToken;
 
+use cursus_coordinator::driver::speculation::SpeculationPolicy;
 use cursus_coordinator::grpc::config::{
     ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES,
 };
@@ -223,6 +224,7 @@ pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, Grp
         run_coordinator(
             run,
             &server,
+            SpeculationPolicy::OFF,
             listener,
             CancellationToken::new(),
             move |_| clock.lock().expect("clock").tick(),
