@@ -1,8 +1,8 @@
 //! Faults with real processes: a worker killed with SIGKILL mid-evaluation (its job is reassigned
 //! after the timeout; the restarted worker rejoins), a worker that stops responding (SIGSTOP), and
 //! a coordinator killed with SIGKILL and restarted on the same cache (no stored node is trained
-//! again), and a job handed back by a worker that cannot run it (another worker runs it). Each
-//! run's result equals an uninterrupted local run's.
+//! again; also while speculating), and a job handed back by a worker that cannot run it (another
+//! worker runs it). Each run's result equals an uninterrupted local run's.
 
 mod support;
 
@@ -131,6 +131,30 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
             .iter()
             .any(|line| line.contains("worker joined") && line.contains("worker=steady")),
         "the worker rejoined the new coordinator"
+    );
+    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+}
+
+#[test]
+fn a_speculating_coordinator_killed_and_restarted_gives_the_local_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("distributed.json");
+    let speculating = ["--worker-timeout", "2", "--speculation", "auto"];
+    let (first, port, args) = restartable_coordinator(dir.path(), &speculating);
+    let args = as_strs(&args);
+    let _a = worker(dir.path(), port, "a", &[]);
+    let _b = worker(dir.path(), port, "b", &[]);
+    first.wait_for(&["node committed"], 100, MINUTE);
+    first.signal(libc::SIGKILL);
+    first.wait_exit(Duration::from_secs(5));
+    // The cache now holds committed and speculated nodes; the resumed run commits the same ones.
+    let (second, _) = coordinator_at(dir.path(), &args);
+    second.wait_success(MINUTE);
+    let file = results(&output);
+    assert_eq!(file["speculation"]["setting"], "auto");
+    assert!(
+        file["cache_hits"].as_u64() > Some(0),
+        "the second run resumed from the cache"
     );
     assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
 }
