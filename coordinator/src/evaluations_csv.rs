@@ -43,13 +43,13 @@ pub fn evaluations_csv(evaluations: &[EvaluationRecord]) -> String {
             record.index,
             quoted(&record.curriculum.join(" ")),
             record.curriculum.len(),
-            record.score,
-            record.policy_change,
-            record.source_steps,
-            record.source_episodes,
-            record.target_steps,
-            record.target_episodes,
-            record.capped_configurations,
+            record.result.score,
+            record.result.policy_change,
+            record.result.source_steps,
+            record.result.source_episodes,
+            record.result.target_steps,
+            record.result.target_episodes,
+            record.result.capped_configurations,
             record.cost,
             record.cumulative_cost,
             record.best_score_so_far,
@@ -73,18 +73,21 @@ fn quoted(field: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_record::NodeResult;
 
     fn record(index: usize, curriculum: &[&str], score: f64) -> EvaluationRecord {
         EvaluationRecord {
             index,
             curriculum: curriculum.iter().map(|name| name.to_string()).collect(),
-            score,
-            policy_change: 0.25,
-            source_steps: 10,
-            source_episodes: 2,
-            target_steps: 30,
-            target_episodes: 4,
-            capped_configurations: 1,
+            result: NodeResult {
+                score,
+                policy_change: 0.25,
+                source_steps: 10,
+                source_episodes: 2,
+                target_steps: 30,
+                target_episodes: 4,
+                capped_configurations: 1,
+            },
             cost: 40,
             cumulative_cost: 40 * (index as u64 + 1),
             best_score_so_far: score.max(1.5),

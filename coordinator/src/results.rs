@@ -21,6 +21,7 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use crate::driver::{SearchOutcome, SearchSpec, Speculation, SpeculationReport};
+use crate::node_record::NodeResult;
 
 /// The settings block of a results file.
 #[derive(Debug, Serialize)]
@@ -48,20 +49,10 @@ pub struct EvaluationRecord {
     pub index: usize,
     /// Task names in training order.
     pub curriculum: Vec<String>,
-    /// Node score.
-    pub score: f64,
-    /// PolicyChange value.
-    pub policy_change: f64,
-    /// Source steps.
-    pub source_steps: u64,
-    /// Source episodes.
-    pub source_episodes: u64,
-    /// Target steps.
-    pub target_steps: u64,
-    /// Target episodes.
-    pub target_episodes: u64,
-    /// Configurations that hit the episode cap.
-    pub capped_configurations: u32,
+    /// Score, policy change, steps and episodes, capped configurations (written as fields of the
+    /// line itself, in that order).
+    #[serde(flatten)]
+    pub result: NodeResult,
     /// Cost in the budget unit.
     pub cost: u64,
     /// Cumulative cost.
@@ -159,13 +150,7 @@ pub fn results_file<'a>(
         .map(|(index, (node, point))| EvaluationRecord {
             index,
             curriculum: task_set.names_of(&node.node),
-            score: node.result.score,
-            policy_change: node.result.policy_change,
-            source_steps: node.result.source_steps,
-            source_episodes: node.result.source_episodes,
-            target_steps: node.result.target_steps,
-            target_episodes: node.result.target_episodes,
-            capped_configurations: node.result.capped_configurations,
+            result: node.result,
             cost: node.cost,
             cumulative_cost: node.cumulative_cost,
             best_score_so_far: point.best_score,

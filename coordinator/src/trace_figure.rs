@@ -63,7 +63,7 @@ fn draw(
     chart
         .draw_series(evaluations.iter().map(|record| {
             Circle::new(
-                (record.cumulative_cost as f64, record.score),
+                (record.cumulative_cost as f64, record.result.score),
                 2,
                 DOTS.filled(),
             )
@@ -125,7 +125,7 @@ fn best_steps(evaluations: &[EvaluationRecord]) -> Vec<(f64, f64)> {
 fn score_range(evaluations: &[EvaluationRecord]) -> (f64, f64) {
     let (low, high) = evaluations
         .iter()
-        .map(|record| record.score)
+        .map(|record| record.result.score)
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(low, high), score| {
             (low.min(score), high.max(score))
         });
@@ -139,18 +139,21 @@ fn score_range(evaluations: &[EvaluationRecord]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_record::NodeResult;
 
     fn record(cumulative_cost: u64, score: f64, best_score_so_far: f64) -> EvaluationRecord {
         EvaluationRecord {
             index: 0,
             curriculum: Vec::new(),
-            score,
-            policy_change: 0.0,
-            source_steps: 0,
-            source_episodes: 0,
-            target_steps: 0,
-            target_episodes: 0,
-            capped_configurations: 0,
+            result: NodeResult {
+                score,
+                policy_change: 0.0,
+                source_steps: 0,
+                source_episodes: 0,
+                target_steps: 0,
+                target_episodes: 0,
+                capped_configurations: 0,
+            },
             cost: 0,
             cumulative_cost,
             best_score_so_far,
