@@ -177,6 +177,7 @@ async fn a_job_handed_back_is_run_by_another_worker() {
             protocol_version: cursus_proto::PROTOCOL_VERSION,
             worker_name: name.to_string(),
             slots: 1,
+            domains: Vec::new(),
         };
         let mut client = client.clone();
         async move {

@@ -66,6 +66,7 @@ async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result
             protocol_version: cursus_proto::PROTOCOL_VERSION,
             worker_name: name.to_string(),
             slots: 1,
+            domains: Vec::new(),
         }))
         .await?;
     Ok(reply.into_inner().worker_id)
@@ -335,6 +336,7 @@ async fn names_that_forge_log_lines_are_refused_and_bad_tokens_are_logged() {
             protocol_version: cursus_proto::PROTOCOL_VERSION,
             worker_name: "guess".into(),
             slots: 1,
+            domains: Vec::new(),
         });
         request
             .metadata_mut()

@@ -1,6 +1,7 @@
 //! Security and bad input against a real coordinator process, with raw gRPC clients: calls without
 //! the right token are refused (and a worker with a wrong token exits with a clear error), a worker
-//! of another protocol version is refused with both versions named, malformed and oversized
+//! of another protocol version, or serving the run's domain at another version, is refused with
+//! both versions named, one serving other domains only gets no job, malformed and oversized
 //! messages are rejected while the server keeps serving, and the gRPC health service answers.
 
 mod support;
@@ -67,6 +68,7 @@ fn register(version: u32, name: &str) -> v1::RegisterRequest {
         protocol_version: version,
         worker_name: name.to_string(),
         slots: 1,
+        domains: Vec::new(),
     }
 }
 
@@ -113,6 +115,7 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
         .await
         .unwrap();
     assert!(!reply.get_ref().worker_id.is_empty());
+    let good_id = reply.get_ref().worker_id.clone();
 
     // Protocol version.
     let status = client
@@ -124,6 +127,62 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
         status.message().contains("cursus.v2") && status.message().contains("cursus.v1"),
         "{}",
         status.message()
+    );
+
+    // Served domains. The run is Block Dude: a worker serving it at another version is refused
+    // with both versions named; one serving only other domains joins but gets no job; a worker
+    // that lists nothing (today's message shape, as above) gets one.
+    let serving = |name: &str, domains: &[(&str, u32)]| v1::RegisterRequest {
+        domains: domains
+            .iter()
+            .map(|&(name, version)| v1::ServedDomain {
+                name: name.to_string(),
+                version,
+            })
+            .collect(),
+        ..register(1, name)
+    };
+    let status = client
+        .register(with_token(
+            serving("old-dynamics", &[("blockdude", 7)]),
+            Some(TOKEN),
+        ))
+        .await
+        .unwrap_err();
+    assert_eq!(status.code(), Code::FailedPrecondition);
+    assert!(
+        status.message().contains("blockdude version 7")
+            && status.message().contains("blockdude version 1"),
+        "{}",
+        status.message()
+    );
+    let elsewhere = client
+        .register(with_token(
+            serving("frozenlake-only", &[("frozenlake", 1)]),
+            Some(TOKEN),
+        ))
+        .await
+        .unwrap()
+        .into_inner()
+        .worker_id;
+    let poll = |worker_id: String, wait_ms: u32| v1::PollWorkRequest { worker_id, wait_ms };
+    let idle = client
+        .poll_work(with_token(poll(elsewhere, 300), Some(TOKEN)))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(
+        idle.assignment.is_none(),
+        "a job for a worker that does not serve the run's domain"
+    );
+    let busy = client
+        .poll_work(with_token(poll(good_id.clone(), 10_000), Some(TOKEN)))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(
+        busy.assignment.is_some(),
+        "no job for today's worker message"
     );
 
     // Malformed bytes: a length-delimited field claiming far more bytes than there are.

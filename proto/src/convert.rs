@@ -45,6 +45,31 @@ pub fn domain_from_wire(name: &str) -> Result<DomainKind, ConvertError> {
     DomainKind::from_name(name).ok_or_else(|| invalid("domain", format!("unknown domain `{name}`")))
 }
 
+/// The domains this build serves, for a worker's registration: every registered domain at its
+/// version.
+pub fn served_domains_to_wire() -> Vec<v1::ServedDomain> {
+    DomainKind::ALL
+        .iter()
+        .map(|kind| v1::ServedDomain {
+            name: kind.name().to_string(),
+            version: kind.domain().version(),
+        })
+        .collect()
+}
+
+/// The version of `domain` a worker that registered with `served` serves, `None` if it does not
+/// serve it. An empty list is a worker from before the field: it serves every built-in domain at
+/// this build's version.
+pub fn served_version(served: &[v1::ServedDomain], domain: DomainKind) -> Option<u32> {
+    if served.is_empty() {
+        return Some(domain.domain().version());
+    }
+    served
+        .iter()
+        .find(|entry| entry.name == domain.name())
+        .map(|entry| entry.version)
+}
+
 /// Evaluation settings to the wire.
 pub fn settings_to_wire(settings: &EvaluationSettings) -> v1::EvaluationSettings {
     let agent = match settings.agent {
@@ -347,6 +372,27 @@ pub fn failure_header(worker_id: &str, job_id: &str, message: String) -> v1::Res
 mod tests {
     use super::*;
     use cursus_common::node_result::{MAX_ABS_SCORE, MAX_COUNT};
+
+    #[test]
+    fn a_worker_serves_the_domains_it_lists_and_an_old_one_the_built_ins() {
+        let listed = |entries: &[(&str, u32)]| -> Vec<v1::ServedDomain> {
+            entries
+                .iter()
+                .map(|&(name, version)| v1::ServedDomain {
+                    name: name.into(),
+                    version,
+                })
+                .collect()
+        };
+        assert_eq!(served_version(&[], DomainKind::KeyCorridor), Some(1));
+        let served = listed(&[("frozenlake", 3), ("blockdude", 2)]);
+        assert_eq!(served_version(&served, DomainKind::BlockDude), Some(2));
+        assert_eq!(served_version(&served, DomainKind::KeyCorridor), None);
+        let ours = served_domains_to_wire();
+        for &kind in DomainKind::ALL {
+            assert_eq!(served_version(&ours, kind), Some(kind.domain().version()));
+        }
+    }
 
     #[test]
     fn settings_round_trip_for_every_domain() {

@@ -6,6 +6,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use cursus_proto::convert::served_domains_to_wire;
 use cursus_proto::v1;
 use cursus_proto::PROTOCOL_VERSION;
 use tokio_util::sync::CancellationToken;
@@ -84,6 +85,7 @@ impl<T: Transport> Session<T> {
                 protocol_version: PROTOCOL_VERSION,
                 worker_name: self.name.clone(),
                 slots: self.slots,
+                domains: served_domains_to_wire(),
             };
             let reply = tokio::select! {
                 reply = self.coordinator.register(request) => reply,

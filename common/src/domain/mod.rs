@@ -100,6 +100,13 @@ pub trait Domain: Sync {
     /// it is part of every cache namespace).
     fn name(&self) -> &'static str;
 
+    /// The version of the domain's behaviour (environment, task format, learner): a worker
+    /// serving another version would give other results for the same node, so the coordinator
+    /// refuses it. Raise it with any change that changes a result.
+    fn version(&self) -> u32 {
+        1
+    }
+
     /// How many discrete actions its environments have (0 for a domain without environments).
     /// The conformance test checks every environment of the shipped tasks against it.
     fn action_count(&self) -> usize;

@@ -135,7 +135,7 @@ pub struct LostWorker {
 /// Counts for the status line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ClusterCounts {
-    /// Registered, live workers.
+    /// Registered, live workers that serve the run's domain.
     pub workers_alive: usize,
     /// Jobs waiting for a worker.
     pub queued: usize,
@@ -148,6 +148,9 @@ pub struct ClusterCounts {
 #[derive(Debug)]
 struct WorkerEntry {
     name: String,
+    /// False for a worker that does not serve the run's domain: it is kept (and may say so in
+    /// its log) but gets no jobs and does not count as alive for the run.
+    serves_run: bool,
     last_seen: Instant,
     running: FxHashSet<JobId>,
     holds: HeldPolicies,
@@ -227,13 +230,19 @@ impl ClusterState {
         }
     }
 
-    /// Registers a worker; returns its id.
+    /// Registers a worker that serves the run's domain; returns its id.
     pub fn register(&mut self, name: &str, now: Instant) -> WorkerId {
+        self.register_as(name, true, now)
+    }
+
+    /// Registers a worker, serving the run's domain or not ([`WorkerEntry::serves_run`]).
+    pub fn register_as(&mut self, name: &str, serves_run: bool, now: Instant) -> WorkerId {
         let id = format!("{}-w{}", self.incarnation, self.ids.next(b'w'));
         self.workers.insert(
             id.clone(),
             WorkerEntry {
                 name: name.to_string(),
+                serves_run,
                 last_seen: now,
                 running: FxHashSet::default(),
                 holds: HeldPolicies::default(),
@@ -291,6 +300,9 @@ impl ClusterState {
         }
         if !self.touch(worker, now) {
             return Poll::UnknownWorker;
+        }
+        if !self.workers[worker].serves_run {
+            return Poll::Empty;
         }
         let jobs = &self.jobs;
         self.queue.retain(|id| jobs.contains_key(id));
@@ -543,7 +555,7 @@ impl ClusterState {
             .filter(|job| job.assigned.is_some())
             .count();
         ClusterCounts {
-            workers_alive: self.workers.len(),
+            workers_alive: self.workers.values().filter(|w| w.serves_run).count(),
             queued: self.jobs.len() - running,
             running,
             completed: self.completed,
@@ -873,5 +885,20 @@ mod tests {
             )
             .collect();
         assert_eq!(order, ["first", "second", "third"]);
+    }
+
+    #[test]
+    fn a_worker_that_does_not_serve_the_run_gets_no_jobs_and_does_not_count() {
+        let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
+        let other = state.register_as("other-domain", false, Instant::now());
+        let (_id, _reply) = state.submit(spec("root"));
+        assert!(matches!(state.poll(&other, Instant::now()), Poll::Empty));
+        assert_eq!(state.counts().workers_alive, 0);
+        let serving = state.register("serving", Instant::now());
+        assert!(matches!(
+            state.poll(&serving, Instant::now()),
+            Poll::Job(..)
+        ));
+        assert_eq!(state.counts().workers_alive, 1);
     }
 }

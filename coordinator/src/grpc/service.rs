@@ -16,7 +16,7 @@ use std::time::Duration;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
-    curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header,
+    curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header, served_version,
     settings_to_wire, task_set_content, task_set_ref, worker_name_from_wire,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
@@ -300,10 +300,29 @@ impl Coordinator for CoordinatorService {
             warn!(worker = %escaped(&request.worker_name), %error, "worker refused: invalid name");
             return Err(ServiceError::from(error).into());
         }
+        let domain = self.run.task_set.kind;
+        let ours = domain.domain().version();
+        let serves_run = match served_version(&request.domains, domain) {
+            Some(version) if version != ours => {
+                warn!(worker = %request.worker_name, domain = domain.name(), worker_version = version, version = ours, "worker refused: domain version mismatch");
+                return Err(ServiceError::DomainVersion {
+                    domain: domain.name(),
+                    worker: version,
+                    coordinator: ours,
+                }
+                .into());
+            }
+            Some(_) => true,
+            None => {
+                let served: Vec<&str> = request.domains.iter().map(|d| d.name.as_str()).collect();
+                warn!(run = %self.run.run_id, worker = %request.worker_name, domain = domain.name(), served = ?served, "worker serves none of this run's domains: it gets no jobs");
+                false
+            }
+        };
         let worker_id = self
             .cluster
-            .with(|state| state.register(&request.worker_name, Instant::now()));
-        info!(run = %self.run.run_id, worker = %request.worker_name, worker_id = %worker_id, slots = request.slots, "worker joined");
+            .with(|state| state.register_as(&request.worker_name, serves_run, Instant::now()));
+        info!(run = %self.run.run_id, worker = %request.worker_name, worker_id = %worker_id, slots = request.slots, serves_run, "worker joined");
         Ok(Response::new(v1::RegisterReply {
             worker_id,
             protocol_version: PROTOCOL_VERSION,

@@ -18,6 +18,16 @@ pub enum ServiceError {
         /// Ours.
         coordinator: u32,
     },
+    /// The worker serves the run's domain at another version.
+    #[error("domain version mismatch: the worker serves {domain} version {worker}, this coordinator runs {domain} version {coordinator}")]
+    DomainVersion {
+        /// The run's domain.
+        domain: &'static str,
+        /// The worker's version of it.
+        worker: u32,
+        /// The coordinator's.
+        coordinator: u32,
+    },
     /// The worker id is not registered (coordinator restarted, or the worker was declared dead).
     #[error("unknown worker `{0}`: register again")]
     UnknownWorker(String),
@@ -62,7 +72,9 @@ pub enum ServiceError {
 pub fn to_status(error: ServiceError) -> Status {
     let code = match &error {
         ServiceError::Unauthenticated => Code::Unauthenticated,
-        ServiceError::ProtocolVersion { .. } => Code::FailedPrecondition,
+        ServiceError::ProtocolVersion { .. } | ServiceError::DomainVersion { .. } => {
+            Code::FailedPrecondition
+        }
         ServiceError::UnknownWorker(_) => Code::NotFound,
         ServiceError::UnknownTaskSet(_)
         | ServiceError::UnknownPolicy(_)
