@@ -235,7 +235,7 @@ impl ClusterState {
         self.register_as(name, true, now)
     }
 
-    /// Registers a worker, serving the run's domain or not ([`WorkerEntry::serves_run`]).
+    /// Registers a worker, serving the run's domain or not (one that does not gets no jobs).
     pub fn register_as(&mut self, name: &str, serves_run: bool, now: Instant) -> WorkerId {
         let id = format!("{}-w{}", self.incarnation, self.ids.next(b'w'));
         self.workers.insert(
