@@ -178,7 +178,7 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             let run_id = run_id(&config);
             let unit = config.unit.name();
             tokio::spawn(report_every(interval, status.clone(), move |reading| {
-                log_status(&run_id, unit, reading)
+                log_status(&run_id, unit, reading, None)
             }))
         });
         let speculation = args.speculation.policy();

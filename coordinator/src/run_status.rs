@@ -13,6 +13,7 @@ use cursus_common::task_set::TaskSet;
 use tracing::info;
 
 use crate::driver::Progress;
+use crate::grpc::cluster::ClusterCounts;
 
 /// What the search has done so far.
 #[derive(Debug, Clone)]
@@ -106,11 +107,21 @@ impl RunStatus {
     }
 }
 
-/// Logs the `status` line of a local run (`cursus run`).
-pub fn log_status(run_id: &str, unit: &str, reading: &StatusReading) {
+/// Logs the `status` line: the run's standing and, on the coordinator, the cluster's counts
+/// (`None` for a local run, whose line then has no cluster fields).
+pub fn log_status(
+    run_id: &str,
+    unit: &str,
+    reading: &StatusReading,
+    cluster: Option<ClusterCounts>,
+) {
     info!(
         run = %run_id,
         evaluations = reading.evaluations,
+        completed = cluster.map(|counts| counts.completed),
+        in_flight = cluster.map(|counts| counts.running),
+        queued = cluster.map(|counts| counts.queued),
+        workers_alive = cluster.map(|counts| counts.workers_alive),
         spent = reading.spent,
         budget_left = reading.budget_left,
         speculative_overhead = reading.speculative_overhead,

@@ -26,7 +26,7 @@ use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
 use crate::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
 use crate::run_config::RunConfig;
-use crate::run_status::{report_every, RunStatus, StatusReading};
+use crate::run_status::{log_status, report_every, RunStatus};
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
@@ -196,7 +196,10 @@ pub async fn run_coordinator(
         tokio::spawn(report_every(
             config.status_interval,
             standing.clone(),
-            move |reading| status_line(&cluster, &run_id, unit, reading),
+            move |reading| {
+                let counts = cluster.with(|state| state.counts());
+                log_status(&run_id, unit, reading, Some(counts))
+            },
         ))
     };
     let on_commit = |progress: Progress<'_>| {
@@ -217,28 +220,6 @@ pub async fn run_coordinator(
         Err(_) => runtime.stop().await,
     }
     Ok(result?)
-}
-
-/// The coordinator's `status` line: the run's standing and the cluster's counts.
-fn status_line(cluster: &Cluster, run_id: &str, unit: &str, reading: &StatusReading) {
-    let counts = cluster.with(|state| state.counts());
-    info!(
-        run = %run_id,
-        evaluations = reading.evaluations,
-        completed = counts.completed,
-        in_flight = counts.running,
-        queued = counts.queued,
-        workers_alive = counts.workers_alive,
-        spent = reading.spent,
-        budget_left = reading.budget_left,
-        speculative_overhead = reading.speculative_overhead,
-        unit,
-        rate = reading.rate,
-        eta_seconds = reading.eta_seconds,
-        best_curriculum = reading.best_curriculum.as_deref(),
-        best_score = reading.best_score,
-        "status"
-    );
 }
 
 /// An id prefix that differs between coordinator processes (time and pid).
