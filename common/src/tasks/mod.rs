@@ -2,6 +2,7 @@
 //! solver. Each format and its parser live with their domain (`domain::*::task_file`).
 //!
 //! - [`error`]: the located parse error shared by every task-file format.
+//! - [`words`]: the words of a line, with columns, for the word-based formats.
 //! - [`check`]: `cursus tasks check` (detect the format, collect errors, solve each task).
 //! - [`solver`]: minimum solution length by breadth-first search over the full state, bounded.
 //! - `fuzzing` (tests only): the seeded configuration and checks of the parsers' property tests.
@@ -11,3 +12,4 @@ pub mod error;
 #[cfg(test)]
 pub(crate) mod fuzzing;
 pub mod solver;
+pub mod words;

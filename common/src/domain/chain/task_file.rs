@@ -11,6 +11,7 @@
 use std::path::Path;
 
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::words::line_words;
 
 /// The shipped chain task set.
 pub const SHIPPED_CHAIN_TASKS: &str = include_str!("../../../tasks/chain.txt");
@@ -130,23 +131,12 @@ pub fn parse_chain_file(text: &str, file: &Path) -> Result<ChainTaskSet, TaskFil
     }
 }
 
-/// The non-empty lines outside comments: 1-based line number, and each word with its 1-based column.
+/// The non-empty lines outside comments: 1-based line number and the line's words.
 fn statements(text: &str) -> impl Iterator<Item = (usize, Vec<(usize, &str)>)> {
-    text.lines().enumerate().filter_map(|(index, line)| {
-        let content = line.split('#').next().unwrap_or("");
-        let mut words = Vec::new();
-        let mut rest = content;
-        while let Some(start) = rest.find(|c: char| !c.is_whitespace()) {
-            let word_and_after = &rest[start..];
-            let end = word_and_after
-                .find(char::is_whitespace)
-                .unwrap_or(word_and_after.len());
-            let column = content.len() - rest.len() + start + 1;
-            words.push((column, &word_and_after[..end]));
-            rest = &word_and_after[end..];
-        }
-        (!words.is_empty()).then_some((index + 1, words))
-    })
+    text.lines()
+        .enumerate()
+        .map(|(index, line)| (index + 1, line_words(line)))
+        .filter(|(_, words)| !words.is_empty())
 }
 
 #[cfg(test)]

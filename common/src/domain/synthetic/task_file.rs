@@ -29,6 +29,7 @@ use rustc_hash::FxHashMap;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::rng::{mix_seed, Rng};
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::words::line_words;
 
 /// The largest `policy-bytes` accepted (64 MiB): every node's policy is that big, in memory, in
 /// the cache and on the wire (whose limit is the policy codec's 256 MiB payload).
@@ -195,7 +196,7 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
 
     for (index, raw_line) in text.lines().enumerate() {
         let line_number = index + 1;
-        let tokens = directive_tokens(raw_line);
+        let tokens = line_words(raw_line);
         let Some(&(directive_column, directive)) = tokens.first() else {
             continue;
         };
@@ -329,13 +330,8 @@ pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet,
 /// rule) is `sources`: how `tasks check` recognises the format.
 pub fn opens_as_synthetic_file(text: &str) -> bool {
     text.lines()
-        .find_map(|line| directive_tokens(line).first().map(|&(_, word)| word))
+        .find_map(|line| line_words(line).first().map(|&(_, word)| word))
         == Some("sources")
-}
-
-/// The tokens of one line, with their columns, before any `#`.
-fn directive_tokens(line: &str) -> Vec<(usize, &str)> {
-    tokens_with_columns(line.split('#').next().unwrap_or(""))
 }
 
 /// A default utility in [-1, 1] derived from a source's name (stable across runs and machines).
@@ -344,26 +340,6 @@ fn name_utility(name: &str) -> f64 {
         (hash ^ byte as u64).wrapping_mul(0x100_0000_01b3)
     });
     2.0 * Rng::new(seed).next_f64() - 1.0
-}
-
-/// White-space separated tokens with their 1-based columns (in characters).
-fn tokens_with_columns(content: &str) -> Vec<(usize, &str)> {
-    let mut tokens = Vec::new();
-    let mut start = None;
-    for (column, (i, c)) in content.char_indices().enumerate() {
-        match (c.is_whitespace(), start) {
-            (false, None) => start = Some((i, column + 1)),
-            (true, Some((s, start_column))) => {
-                tokens.push((start_column, &content[s..i]));
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some((s, start_column)) = start {
-        tokens.push((start_column, &content[s..]));
-    }
-    tokens
 }
 
 fn single_argument<T: std::str::FromStr>(
