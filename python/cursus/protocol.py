@@ -1,0 +1,149 @@
+"""The node evaluation protocol (design.md §3) on top of a domain's hooks.
+
+Evaluating node n = parent p + appended task m, with node seed s:
+1. train a copy of p's child policy on m (`train(policy, m, mix_seed(s, 1))`, which trains until the
+   domain's convergence test); that is n's child policy; its steps and episodes are source costs;
+2. score: for each target training task j, from a fresh copy of the child,
+   `score(copy, task_j, mix_seed(mix_seed(s, 1000), j))`: the sum of the returns of the scoring
+   episodes; n's score is the mean over the target training tasks (higher is better);
+3. policy change: `policy_change(p, child)`, in [0, 1].
+The root (empty curriculum) skips steps 1 and 3: its child is `initial_policy()`, scored as above.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from . import seeds
+
+MAX_COUNT = 1 << 53
+
+
+@dataclasses.dataclass(frozen=True)
+class ConvergenceSettings:
+    """The coordinator's convergence rule (see `cursus.Convergence`)."""
+
+    window: int
+    tolerance: float
+    patience: int
+    max_episodes: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Protocol:
+    """The coordinator's evaluation settings for a job (`self.protocol` in the hooks)."""
+
+    target_episodes: int
+    test_episodes: int
+    episode_step_cap: int
+    convergence: ConvergenceSettings
+
+
+@dataclasses.dataclass
+class Trained:
+    """What `train` returns: the trained policy and what training cost."""
+
+    policy: Any
+    steps: int
+    episodes: int
+    capped: bool = False
+
+
+@dataclasses.dataclass
+class Scored:
+    """What `score` returns: the sum of the scoring episodes' returns and what they cost."""
+
+    total_return: float
+    steps: int
+    episodes: int
+
+
+@dataclasses.dataclass
+class Job:
+    """One node evaluation as the hooks see it."""
+
+    curriculum: tuple[str, ...]
+    seed: int
+    protocol: Protocol
+    targets: tuple[str, ...]
+    settings: dict
+    parent_payload: bytes
+
+    @property
+    def appended_task(self) -> str | None:
+        """The task this node adds (None for the root)."""
+        return self.curriculum[-1] if self.curriculum else None
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """A node's result: its numbers and its child policy (what `Domain.evaluate` returns)."""
+
+    score: float
+    policy_change: float
+    source_steps: int
+    source_episodes: int
+    target_steps: int
+    target_episodes: int
+    capped_configurations: int
+    child_policy: Any
+
+    def check(self) -> None:
+        """Raises ValueError naming the field if a number is outside what the coordinator takes
+        (common/src/node_result.rs)."""
+        if not isinstance(self.score, (int, float)) or not math.isfinite(self.score) or abs(self.score) > MAX_COUNT:
+            raise ValueError(f"score must be a finite number with |score| <= 2^53, got {self.score!r}")
+        change = self.policy_change
+        if not isinstance(change, (int, float)) or not 0.0 <= change <= 1.0:
+            raise ValueError(f"policy_change must be a number in [0, 1], got {change!r}")
+        for field in ("source_steps", "source_episodes", "target_steps", "target_episodes", "capped_configurations"):
+            value = getattr(self, field)
+            if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_COUNT:
+                raise ValueError(f"{field} must be an integer from 0 to 2^53, got {value!r}")
+        if self.capped_configurations > self.source_episodes:
+            raise ValueError(
+                f"capped_configurations ({self.capped_configurations}) exceeds source_episodes ({self.source_episodes})"
+            )
+
+
+def parent_policy(domain, job: Job) -> Any:
+    """A fresh copy of the parent policy: `initial_policy()` for an empty payload (the root)."""
+    if not job.parent_payload:
+        return domain.initial_policy()
+    return domain.deserialize(job.parent_payload)
+
+
+def evaluate(domain, job: Job) -> Evaluation:
+    """The protocol of the module header with `domain`'s hooks."""
+    policy = parent_policy(domain, job)
+    source_steps = source_episodes = capped = 0
+    change = 0.0
+    if job.appended_task is not None:
+        parent = parent_policy(domain, job)
+        trained = domain.train(policy, job.appended_task, seeds.configuration_seed(job.seed, 0))
+        if not isinstance(trained, Trained):
+            raise TypeError(f"train must return cursus.Trained(policy, steps, episodes, capped), got {trained!r}")
+        policy = trained.policy
+        source_steps, source_episodes, capped = trained.steps, trained.episodes, int(bool(trained.capped))
+        change = float(domain.policy_change(parent, policy))
+    child_payload = domain.serialize(policy)
+    total, target_steps, target_episodes = 0.0, 0, 0
+    for index, task in enumerate(job.targets):
+        copy = domain.deserialize(child_payload)
+        scored = domain.score(copy, task, seeds.target_seed(job.seed, index))
+        if not isinstance(scored, Scored):
+            raise TypeError(f"score must return cursus.Scored(total_return, steps, episodes), got {scored!r}")
+        total += scored.total_return
+        target_steps += scored.steps
+        target_episodes += scored.episodes
+    return Evaluation(
+        score=total / len(job.targets),
+        policy_change=change,
+        source_steps=source_steps,
+        source_episodes=source_episodes,
+        target_steps=target_steps,
+        target_episodes=target_episodes,
+        capped_configurations=capped,
+        child_policy=policy,
+    )
