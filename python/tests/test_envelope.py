@@ -1,0 +1,56 @@
+"""The opaque policy envelope: round trip, digest, and every decoding rule of docs/policy-format.md."""
+import hashlib
+import struct
+import unittest
+import zlib
+
+from cursus import envelope
+
+
+class EnvelopeTest(unittest.TestCase):
+    def test_round_trip_and_layout(self):
+        for payload in (b"", b"x", bytes(range(256)) * 40):
+            data = envelope.encode(payload)
+            self.assertEqual(envelope.decode(data), payload)
+            self.assertEqual(data[:8], b"CRSP\x01\x00\x03\x00")
+            self.assertEqual(struct.unpack_from("<Q", data, 8)[0], len(payload))
+            self.assertEqual(struct.unpack_from("<I", data, 16)[0], zlib.crc32(payload, zlib.crc32(data[:16])))
+
+    def test_digest_is_hex_sha256_of_the_envelope(self):
+        data = envelope.encode(b"policy")
+        self.assertEqual(envelope.digest(data), hashlib.sha256(data).hexdigest())
+
+    def test_a_rust_encoded_opaque_policy_decodes(self):
+        # The Rust encoder stores payloads under 512 bytes as one stored deflate block: zlib
+        # header 78 01, final stored block 01, LEN, NLEN, the bytes, Adler-32.
+        payload = b"abc"
+        header = b"CRSP" + struct.pack("<HBBQ", 1, 3, 0, 3)
+        checksum = struct.pack("<I", zlib.crc32(payload, zlib.crc32(header)))
+        stored = b"\x78\x01\x01\x03\x00\xfc\xff" + payload + struct.pack(">I", zlib.adler32(payload))
+        self.assertEqual(envelope.decode(header + checksum + stored), payload)
+
+    def test_every_violation_is_refused_with_its_reason(self):
+        good = envelope.encode(b"some payload bytes")
+        cases = {
+            "truncated": good[:19],
+            "bad magic": b"XRSP" + good[4:],
+            "unsupported version": good[:4] + b"\x02\x00" + good[6:],
+            "unknown kind": good[:6] + b"\x09" + good[7:],
+            "reserved byte": good[:7] + b"\x01" + good[8:],
+            "q-table policy": good[:6] + b"\x02" + good[7:],
+            "too large": good[:8] + struct.pack("<Q", 1 << 40) + good[16:],
+            "shorter than declared": good[:8] + struct.pack("<Q", 19) + good[16:],
+            "longer than declared": good[:8] + struct.pack("<Q", 17) + good[16:],
+            "bytes follow": good + b"\x00",
+            "checksum mismatch": good[:16] + bytes([good[16] ^ 1]) + good[17:],
+            "does not inflate": good[:20] + b"\xff\xff\xff",
+        }
+        for reason, data in cases.items():
+            with self.subTest(reason):
+                with self.assertRaises(envelope.EnvelopeError) as raised:
+                    envelope.decode(data)
+                self.assertIn(reason, str(raised.exception))
+
+
+if __name__ == "__main__":
+    unittest.main()

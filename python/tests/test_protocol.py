@@ -1,0 +1,115 @@
+"""The evaluation protocol over a small domain whose hooks record what they were given."""
+import pickle
+import unittest
+
+import cursus
+from cursus import protocol, seeds
+
+SETTINGS = cursus.Protocol(
+    target_episodes=3, test_episodes=5, episode_step_cap=10, convergence=cursus.ConvergenceSettings(2, 1.0, 1, 50)
+)
+
+
+class Recording(cursus.Domain):
+    """A policy is a list of the tasks trained on; a score is the policy's length plus the target index."""
+
+    name = "recording"
+
+    def __init__(self):
+        self.calls = []
+
+    def initial_policy(self):
+        return []
+
+    def train(self, policy, task, seed):
+        self.calls.append(("train", list(policy), task, seed))
+        policy.append(task)
+        return cursus.Trained(policy, steps=100, episodes=7, capped=True)
+
+    def score(self, policy, task, seed):
+        self.calls.append(("score", list(policy), task, seed))
+        policy.append("scored")  # must not leak into the child or the next target's copy
+        return cursus.Scored(total_return=10.0 * len(policy), steps=30, episodes=3)
+
+    def policy_change(self, old, new):
+        self.calls.append(("change", list(old), list(new)))
+        return 0.25
+
+
+def job(curriculum, parent, seed=42):
+    return cursus.Job(
+        curriculum=tuple(curriculum),
+        seed=seed,
+        protocol=SETTINGS,
+        targets=("t0", "t1"),
+        settings={},
+        parent_payload=parent,
+    )
+
+
+class ProtocolTest(unittest.TestCase):
+    def test_the_root_is_only_scored_from_the_initial_policy(self):
+        domain = Recording()
+        result = domain.evaluate(job([], b""))
+        self.assertEqual(
+            domain.calls,
+            [("score", [], "t0", seeds.target_seed(42, 0)), ("score", [], "t1", seeds.target_seed(42, 1))],
+        )
+        self.assertEqual((result.score, result.policy_change), (10.0, 0.0))
+        self.assertEqual((result.source_steps, result.source_episodes, result.capped_configurations), (0, 0, 0))
+        self.assertEqual((result.target_steps, result.target_episodes), (60, 6))
+        self.assertEqual(result.child_policy, [])
+
+    def test_a_node_trains_a_copy_then_scores_fresh_copies_of_the_child(self):
+        domain = Recording()
+        result = domain.evaluate(job(["a", "b"], pickle.dumps(["a"])))
+        self.assertEqual(
+            domain.calls,
+            [
+                ("train", ["a"], "b", seeds.configuration_seed(42, 0)),
+                ("change", ["a"], ["a", "b"]),
+                ("score", ["a", "b"], "t0", seeds.target_seed(42, 0)),
+                ("score", ["a", "b"], "t1", seeds.target_seed(42, 1)),
+            ],
+        )
+        # Each target's copy had 2 entries, then "scored": 30 each, the mean is 30.
+        self.assertEqual(result.score, 30.0)
+        self.assertEqual(result.child_policy, ["a", "b"])
+        self.assertEqual((result.source_steps, result.source_episodes, result.capped_configurations), (100, 7, 1))
+        self.assertEqual(result.policy_change, 0.25)
+        result.check()
+
+    def test_same_seed_same_result(self):
+        first = Recording().evaluate(job(["a"], pickle.dumps([]), seed=7))
+        second = Recording().evaluate(job(["a"], pickle.dumps([]), seed=7))
+        self.assertEqual(first, second)
+
+    def test_a_hook_returning_the_wrong_type_is_named(self):
+        class Sloppy(Recording):
+            def train(self, policy, task, seed):
+                return policy
+
+        with self.assertRaises(TypeError) as raised:
+            Sloppy().evaluate(job(["a"], pickle.dumps([])))
+        self.assertIn("train must return cursus.Trained", str(raised.exception))
+
+    def test_results_outside_the_coordinators_bounds_are_named(self):
+        good = protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None)
+        good.check()
+        for field, bad in (
+            ("score", float("nan")),
+            ("score", 2.0**60),
+            ("policy_change", 1.5),
+            ("source_steps", -1),
+            ("target_episodes", 2.5),
+            ("capped_configurations", 3),
+        ):
+            with self.subTest(field):
+                evaluation = protocol.Evaluation(**{**good.__dict__, field: bad})
+                with self.assertRaises(ValueError) as raised:
+                    evaluation.check()
+                self.assertIn(field, str(raised.exception))
+
+
+if __name__ == "__main__":
+    unittest.main()
