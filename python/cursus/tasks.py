@@ -11,9 +11,8 @@
     slippery = false
 
 The coordinator names a task set by `content_digest`: the hex SHA-256 of the domain name, one NUL
-byte and the file content; with a source selection (`--sources a,b`), the content is followed by
-"\\0sources:" and the selected names joined by ",", and the sources are exactly those, in that
-order.
+byte and the file content (docs/external-tasks.md). A source selection (`--sources a,b`) travels
+beside the digest, not in it; then the sources are exactly those, in that order.
 """
 from __future__ import annotations
 
@@ -25,7 +24,7 @@ from typing import Any, Sequence
 
 FORMAT = "cursus-external-tasks"
 FORMAT_VERSION = 1
-NAME = re.compile(r"^[A-Za-z0-9._-]+$")
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 KEYS = {"format", "version", "domain", "domain-version", "sources", "target-training", "target-test", "settings"}
 
 
@@ -46,16 +45,9 @@ class TaskSet:
     origin: str = ""
 
 
-def content_digest(domain: str, content: str, selection: Sequence[str] | None = None) -> str:
+def content_digest(domain: str, content: str) -> str:
     """The digest the coordinator names this task set by (module header)."""
-    hashed = hashlib.sha256()
-    hashed.update(domain.encode())
-    hashed.update(b"\0")
-    hashed.update(content.encode())
-    if selection is not None:
-        hashed.update(b"\0sources:")
-        hashed.update(",".join(selection).encode())
-    return hashed.hexdigest()
+    return hashlib.sha256(domain.encode() + b"\0" + content.encode()).hexdigest()
 
 
 def parse(content: str, origin: str = "<task file>") -> TaskSet:
@@ -79,10 +71,10 @@ def parse(content: str, origin: str = "<task file>") -> TaskSet:
         raise fail(f"version must be {FORMAT_VERSION}, found {data.get('version')!r}")
     domain = data.get("domain")
     if not isinstance(domain, str) or not NAME.match(domain):
-        raise fail(f"domain must be a name of letters, digits, '-', '_' or '.', found {domain!r}")
+        raise fail(f"domain must be 1 to 64 letters, digits, '-', '_' or '.', starting with a letter or digit, found {domain!r}")
     domain_version = data.get("domain-version")
-    if not isinstance(domain_version, int) or isinstance(domain_version, bool) or not 0 <= domain_version < 2**32:
-        raise fail(f"domain-version must be an integer from 0 to 4294967295, found {domain_version!r}")
+    if not isinstance(domain_version, int) or isinstance(domain_version, bool) or not 1 <= domain_version < 2**32:
+        raise fail(f"domain-version must be an integer from 1 to 4294967295, found {domain_version!r}")
     lists = {}
     for field in ("sources", "target-training", "target-test"):
         names = data.get(field)

@@ -452,7 +452,7 @@ class Worker:
             metadata=self.metadata,
             timeout=30,
         )
-        digest = tasks.content_digest(content.domain, content.content, selection)
+        digest = tasks.content_digest(content.domain, content.content)
         if digest != reference.content_digest:
             raise ValueError(
                 f"task set {content.origin}: its content's digest {digest} differs from the job's {reference.content_digest}"
@@ -617,5 +617,5 @@ def check_domain(domain) -> None:
             CONFIGURATION, f"{type(domain).__name__}.name must be the task file's domain name, found {domain.name!r}"
         )
     version = domain.version
-    if not isinstance(version, int) or isinstance(version, bool) or not 0 <= version < 2**32:
-        raise WorkerExit(CONFIGURATION, f"{type(domain).__name__}.version must be an integer from 0 to 4294967295")
+    if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version < 2**32:
+        raise WorkerExit(CONFIGURATION, f"{type(domain).__name__}.version must be an integer from 1 to 4294967295")

@@ -56,14 +56,11 @@ class TaskFileTest(unittest.TestCase):
                 self.assertTrue(message.startswith("lake.toml: "), message)
                 self.assertIn(reason, message)
 
-    def test_digest_with_and_without_a_selection(self):
+    def test_the_digest_hashes_the_domain_a_nul_and_the_content(self):
         self.assertEqual(
             tasks.content_digest("frozenlake", GOOD), hashlib.sha256(b"frozenlake\0" + GOOD.encode()).hexdigest()
         )
-        self.assertEqual(
-            tasks.content_digest("frozenlake", GOOD, ["holes-4x4", "open-4x4"]),
-            hashlib.sha256(b"frozenlake\0" + GOOD.encode() + b"\0sources:holes-4x4,open-4x4").hexdigest(),
-        )
+        self.assertNotEqual(tasks.content_digest("frozenlake", GOOD), tasks.content_digest("frozenlake", GOOD + " "))
 
     def test_a_selection_orders_the_sources_and_names_unknown_ones(self):
         task_set = tasks.parse(GOOD, "lake.toml")
