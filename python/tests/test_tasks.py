@@ -29,7 +29,7 @@ class TaskFileTest(unittest.TestCase):
         self.assertEqual(task_set.settings, {"anything": "you like"})
 
     def test_the_shipped_examples_parse(self):
-        files = sorted(EXAMPLES.glob("*/*.toml"))
+        files = sorted(EXAMPLES.glob("*/tasks*.toml"))
         self.assertGreaterEqual(len(files), 2)
         for path in files:
             with self.subTest(path.name):

@@ -1,0 +1,320 @@
+//! Python workers (the SDK in `python/`) with a real `cursus coordinator` on an external domain:
+//! one or two workers give the same results; a worker killed mid-run is replaced without changing
+//! them; a wrong token or another domain version is refused (exit 4), no coordinator is exit 3,
+//! SIGTERM drains (exit 5); an exception in the user's code reaches the coordinator's log as a
+//! traceback, is retried on the other worker and fails the run with it; Rust and Python workers
+//! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
+//! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass.
+//!
+//! The workers run in a virtualenv the tests make themselves (`support::python`).
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use support::python::{example, python_worker, run_python, sdk};
+use support::{as_strs, coordinator, free_port, Process, MINUTE};
+
+const FROZENLAKE: &str = "frozenlake_domain:FrozenLake";
+
+/// A coordinator's options for an external run of `example`'s `tasks` with its `config`, cache
+/// and results file in `dir`, then `extra`.
+fn external_args(dir: &Path, example_dir: &Path, tasks: &str, config: &str, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = [
+        "--domain",
+        "external",
+        "--tasks",
+        example_dir.join(tasks).to_str().unwrap(),
+        "--config",
+        example_dir.join(config).to_str().unwrap(),
+        "--worker-timeout",
+        "2",
+        "--status-interval",
+        "0.5",
+    ]
+    .map(String::from)
+    .to_vec();
+    args.extend(support::coordinator_args(dir, &[], extra));
+    args
+}
+
+/// Starts a coordinator on the FrozenLake example's whole tree (16 nodes), files in `dir`.
+fn frozenlake_coordinator(dir: &Path, extra: &[&str]) -> (Process, u16) {
+    let args = external_args(dir, &example("frozenlake"), "tasks.toml", "run.toml", extra);
+    coordinator(dir, &as_strs(&args))
+}
+
+/// A FrozenLake worker named `name` on `port`.
+fn frozenlake_worker(dir: &Path, port: u16, name: &str, extra: &[&str]) -> Process {
+    python_worker(dir, port, name, &[&example("frozenlake")], FROZENLAKE, extra, &[])
+}
+
+/// The results file without what may differ between equal runs: the cache counts and each
+/// evaluation's `from_cache`.
+fn comparable(path: &Path) -> serde_json::Value {
+    let mut results = support::results(path);
+    let object = results.as_object_mut().unwrap();
+    object.remove("trained");
+    object.remove("cache_hits");
+    for evaluation in object["evaluations"].as_array_mut().unwrap() {
+        evaluation.as_object_mut().unwrap().remove("from_cache");
+    }
+    results
+}
+
+/// Waits for `worker` to exit; returns its exit code and log.
+fn exit_code(worker: Process, timeout: Duration) -> (Option<i32>, Vec<String>) {
+    let (status, _, log) = worker.wait_exit(timeout);
+    (status.code(), log)
+}
+
+fn evaluations_of(log: &[String]) -> usize {
+    log.iter()
+        .filter(|line| line.contains("evaluation finished"))
+        .count()
+}
+
+/// One FrozenLake run with `workers` Python workers on a fresh cache in `dir`; the results path.
+fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
+    let (coordinator, port) = frozenlake_coordinator(dir, &[]);
+    let started: Vec<Process> = (0..workers)
+        .map(|index| frozenlake_worker(dir, port, &format!("py-{index}"), &[]))
+        .collect();
+    let (stdout, _) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    for worker in started {
+        let name = worker.name.clone();
+        let (code, log) = exit_code(worker, Duration::from_secs(15));
+        assert_eq!(code, Some(0), "worker {name} exits 0 when the run is finished:\n{}", log.join("\n"));
+        assert!(evaluations_of(&log) > 0, "worker {name} evaluated nodes:\n{}", log.join("\n"));
+    }
+    dir.join("distributed.json")
+}
+
+#[test]
+fn one_and_two_python_workers_give_the_same_results() {
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    let alone = comparable(&frozenlake_run(one.path(), 1));
+    let pair = comparable(&frozenlake_run(two.path(), 2));
+    assert_eq!(alone, pair, "the results do not depend on the number of workers");
+    // 3 sources, curricula of length <= 3: 1 + 3 + 6 + 6 nodes, all evaluated.
+    let evaluations = alone["evaluations"].as_array().unwrap();
+    assert_eq!(evaluations.len(), 16);
+    // The root is scored only; every other node trained on its appended task.
+    assert_eq!(evaluations[0]["curriculum"], serde_json::json!([]));
+    assert_eq!(evaluations[0]["source_steps"], 0);
+    assert!(evaluations[1..]
+        .iter()
+        .all(|evaluation| evaluation["source_steps"].as_u64().unwrap() > 0));
+    assert_eq!(alone["settings"]["domain"], "frozenlake");
+}
+
+#[test]
+fn a_python_worker_killed_mid_run_is_replaced_and_the_result_is_unchanged() {
+    let reference_dir = tempfile::tempdir().unwrap();
+    let reference = comparable(&frozenlake_run(reference_dir.path(), 1));
+
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let first = frozenlake_worker(dir.path(), port, "first", &[]);
+    first.wait_for(&["evaluation finished"], 3, MINUTE);
+    first.signal(libc::SIGKILL);
+    let (status, _, _) = first.wait_exit(Duration::from_secs(10));
+    assert_eq!(status.code(), None, "SIGKILL ends the worker without an exit code");
+    let second = frozenlake_worker(dir.path(), port, "second", &[]);
+    coordinator.wait_success(MINUTE);
+    let (code, log) = exit_code(second, Duration::from_secs(15));
+    assert_eq!(code, Some(0));
+    assert!(evaluations_of(&log) > 0, "the replacement did the rest");
+    assert_eq!(comparable(&dir.path().join("distributed.json")), reference);
+}
+
+#[test]
+fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let intruder = python_worker(
+        dir.path(),
+        port,
+        "intruder",
+        &[&example("frozenlake")],
+        FROZENLAKE,
+        &[],
+        &[("CURSUS_TOKEN", "not-the-token")],
+    );
+    let (code, log) = exit_code(intruder, Duration::from_secs(20));
+    assert_eq!(code, Some(4), "{}", log.join("\n"));
+    assert!(log.iter().any(|line| line.contains("refused")), "{}", log.join("\n"));
+
+    // The same class at domain version 2: the coordinator runs frozenlake version 1.
+    std::fs::write(
+        dir.path().join("frozenlake_v2.py"),
+        "from frozenlake_domain import FrozenLake\n\nclass FrozenLakeV2(FrozenLake):\n    version = 2\n",
+    )
+    .unwrap();
+    let newer = python_worker(
+        dir.path(),
+        port,
+        "newer",
+        &[dir.path(), &example("frozenlake")],
+        "frozenlake_v2:FrozenLakeV2",
+        &[],
+        &[],
+    );
+    let (code, log) = exit_code(newer, Duration::from_secs(20));
+    assert_eq!(code, Some(4), "{}", log.join("\n"));
+    let log = log.join("\n");
+    assert!(log.contains("version"), "the refusal names the versions: {log}");
+}
+
+#[test]
+fn without_a_coordinator_a_python_worker_gives_up_with_exit_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let worker = frozenlake_worker(dir.path(), free_port(), "alone", &["--give-up-after", "1"]);
+    let (code, log) = exit_code(worker, Duration::from_secs(20));
+    assert_eq!(code, Some(3), "{}", log.join("\n"));
+    assert!(
+        log.iter().any(|line| line.contains("--give-up-after")),
+        "{}",
+        log.join("\n")
+    );
+}
+
+#[test]
+fn sigterm_drains_a_python_worker_with_exit_5_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let leaving = frozenlake_worker(dir.path(), port, "leaving", &[]);
+    leaving.wait_for(&["evaluation finished"], 2, MINUTE);
+    leaving.signal(libc::SIGTERM);
+    let (code, log) = exit_code(leaving, Duration::from_secs(20));
+    assert_eq!(code, Some(5), "{}", log.join("\n"));
+    assert!(log.iter().any(|line| line.contains("drained: left the coordinator")));
+    let _staying = frozenlake_worker(dir.path(), port, "staying", &[]);
+    coordinator.wait_success(MINUTE);
+    assert_eq!(
+        support::results(&dir.path().join("distributed.json"))["evaluations"]
+            .as_array()
+            .unwrap()
+            .len(),
+        16
+    );
+}
+
+#[test]
+fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_traceback() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("cracking.py"),
+        "from frozenlake_domain import FrozenLake\n\n\
+         class Cracking(FrozenLake):\n    \
+             def train(self, policy, task, seed):\n        \
+                 raise RuntimeError(f\"the ice cracked under {task}\")\n",
+    )
+    .unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let path = [dir.path(), example("frozenlake").as_path()];
+    let a = python_worker(dir.path(), port, "a", &path, "cracking:Cracking", &[], &[]);
+    let b = python_worker(dir.path(), port, "b", &path, "cracking:Cracking", &[], &[]);
+    let (status, _, log) = coordinator.wait_exit(MINUTE);
+    assert!(!status.success(), "the run fails");
+    let log = log.join("\n");
+    // The root trains nothing and succeeds; the first node that trains raises in `train`.
+    assert!(log.contains("Traceback (most recent call last)"), "{log}");
+    assert!(log.contains("RuntimeError: the ice cracked under"), "{log}");
+    assert!(log.contains("in train"), "the traceback names the hook: {log}");
+    let failed = |worker: Process| {
+        worker.signal(libc::SIGTERM);
+        let (_, _, log) = worker.wait_exit(Duration::from_secs(20));
+        log.iter()
+            .filter(|line| line.contains("evaluation failed"))
+            .count()
+    };
+    let (failed_a, failed_b) = (failed(a), failed(b));
+    // The job went to both workers before the run failed (3 attempts: one worker twice).
+    assert!(failed_a >= 1 && failed_b >= 1, "a failed {failed_a}, b failed {failed_b}");
+}
+
+#[test]
+fn rust_and_python_workers_each_get_only_their_domains_jobs() {
+    // An external run: the Rust worker serves only the built-in domains and gets nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let rust = support::worker(dir.path(), port, "rust", &[]);
+    let python = frozenlake_worker(dir.path(), port, "python", &[]);
+    coordinator.wait_success(MINUTE);
+    let (code, log) = exit_code(python, Duration::from_secs(15));
+    assert_eq!(code, Some(0));
+    assert!(evaluations_of(&log) > 0);
+    rust.signal(libc::SIGTERM);
+    let (_, _, log) = rust.wait_exit(Duration::from_secs(15));
+    assert_eq!(evaluations_of(&log), 0, "{}", log.join("\n"));
+
+    // A synthetic run: the Python worker serves only frozenlake and gets nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let run = ["--domain", "synthetic", "--budget", "30k"];
+    let args = support::coordinator_args(dir.path(), &run, &["--worker-timeout", "2"]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let python = frozenlake_worker(dir.path(), port, "python", &[]);
+    let rust = support::worker(dir.path(), port, "rust", &[]);
+    coordinator.wait_success(MINUTE);
+    let (code, _, log) = rust.wait_exit(Duration::from_secs(15));
+    assert!(code.success());
+    assert!(evaluations_of(&log) > 0);
+    python.signal(libc::SIGTERM);
+    let (_, log) = exit_code(python, Duration::from_secs(15));
+    assert_eq!(evaluations_of(&log), 0, "{}", log.join("\n"));
+}
+
+#[test]
+fn the_minigrid_keycorridor_example_runs_a_tiny_sub_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let keycorridor = example("minigrid_keycorridor");
+    let args = external_args(dir.path(), &keycorridor, "tasks-ci.toml", "run-ci.toml", &[]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let worker = python_worker(
+        dir.path(),
+        port,
+        "minigrid",
+        &[&keycorridor],
+        "keycorridor_domain:KeyCorridor",
+        &[],
+        &[],
+    );
+    let (stdout, _) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    let (code, _) = exit_code(worker, Duration::from_secs(15));
+    assert_eq!(code, Some(0));
+    let results = support::results(&dir.path().join("distributed.json"));
+    let evaluations = results["evaluations"].as_array().unwrap();
+    // 2 sources, curricula of length <= 2: the root, S3R1, S3R2, and each followed by the other.
+    assert_eq!(evaluations.len(), 5);
+    for evaluation in &evaluations[1..] {
+        // Every trained node ran at least one convergence window (5 episodes) per layout.
+        assert!(evaluation["source_episodes"].as_u64().unwrap() >= 5, "{evaluation}");
+    }
+    // 20 scoring episodes of at most 100 steps on the one target layout.
+    assert!(evaluations
+        .iter()
+        .all(|evaluation| evaluation["target_episodes"] == 20));
+}
+
+#[test]
+fn the_committed_stubs_match_a_fresh_generation() {
+    let (ok, stdout, stderr) = run_python(&sdk(), &["tools/generate_stubs.py", "--check"]);
+    assert!(ok, "{stdout}{stderr}");
+    assert!(stdout.contains("stubs match a fresh generation"), "{stdout}");
+}
+
+#[test]
+fn the_sdks_unit_tests_pass() {
+    let (ok, stdout, stderr) = run_python(&sdk(), &["-m", "unittest", "discover", "-s", "tests"]);
+    assert!(ok, "{stdout}{stderr}");
+    let ran: usize = stderr
+        .lines()
+        .find_map(|line| line.strip_prefix("Ran ")?.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0);
+    assert!(ran >= 20, "{stderr}");
+}
