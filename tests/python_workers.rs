@@ -215,7 +215,8 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
     )
     .unwrap();
     let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
-    let path = [dir.path(), example("frozenlake").as_path()];
+    let frozenlake = example("frozenlake");
+    let path = [dir.path(), frozenlake.as_path()];
     let a = python_worker(dir.path(), port, "a", &path, "cracking:Cracking", &[], &[]);
     let b = python_worker(dir.path(), port, "b", &path, "cracking:Cracking", &[], &[]);
     let (status, _, log) = coordinator.wait_exit(MINUTE);
@@ -241,10 +242,10 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
 fn rust_and_python_workers_each_get_only_their_domains_jobs() {
     // An external run: the Rust worker serves only the built-in domains and gets nothing.
     let dir = tempfile::tempdir().unwrap();
-    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let (external, port) = frozenlake_coordinator(dir.path(), &[]);
     let rust = support::worker(dir.path(), port, "rust", &[]);
     let python = frozenlake_worker(dir.path(), port, "python", &[]);
-    coordinator.wait_success(MINUTE);
+    external.wait_success(MINUTE);
     let (code, log) = exit_code(python, Duration::from_secs(15));
     assert_eq!(code, Some(0));
     assert!(evaluations_of(&log) > 0);
@@ -256,10 +257,10 @@ fn rust_and_python_workers_each_get_only_their_domains_jobs() {
     let dir = tempfile::tempdir().unwrap();
     let run = ["--domain", "synthetic", "--budget", "30k"];
     let args = support::coordinator_args(dir.path(), &run, &["--worker-timeout", "2"]);
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let (synthetic, port) = coordinator(dir.path(), &as_strs(&args));
     let python = frozenlake_worker(dir.path(), port, "python", &[]);
     let rust = support::worker(dir.path(), port, "rust", &[]);
-    coordinator.wait_success(MINUTE);
+    synthetic.wait_success(MINUTE);
     let (code, _, log) = rust.wait_exit(Duration::from_secs(15));
     assert!(code.success());
     assert!(evaluations_of(&log) > 0);

@@ -134,7 +134,8 @@ class Worker:
         self.metadata = token_metadata(config.token)
         self.channel = open_channel(config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes)
         self.stub = pb_grpc.CoordinatorStub(self.channel)
-        self.shutdown = threading.Event()
+        self.shutdown = threading.Event()  # SIGTERM/SIGINT: drain
+        self.stopped = threading.Event()  # the worker is ending: heartbeats stop
         self.lock = threading.Lock()
         self.worker_id: str | None = None
         self.heartbeat_interval = 0.2
@@ -219,7 +220,7 @@ class Worker:
     def heartbeat_loop(self) -> None:
         """Every heartbeat interval, tells the coordinator which jobs run; on `known = false`,
         forgets the registration so that the main loop registers again."""
-        while not self.shutdown.wait(self.heartbeat_interval):
+        while not self.stopped.wait(self.heartbeat_interval):
             with self.lock:
                 worker_id, running = self.worker_id, sorted(self.running)
             if worker_id is None:
@@ -294,7 +295,6 @@ class Worker:
 
     def run_over(self) -> int:
         log.info("the coordinator says the run is finished: exiting worker=%s", self.name)
-        self.shutdown.set()
         return FINISHED
 
     def coordinator_stopping(self) -> None:
@@ -602,7 +602,7 @@ def serve(
         log.error("%s", exit_.message)
         return exit_.code
     finally:
-        worker.shutdown.set()
+        worker.stopped.set()
 
 
 def check_domain(domain) -> None:
