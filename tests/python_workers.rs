@@ -20,7 +20,13 @@ const FROZENLAKE: &str = "frozenlake_domain:FrozenLake";
 
 /// A coordinator's options for an external run of `example`'s `tasks` with its `config`, cache
 /// and results file in `dir`, then `extra`.
-fn external_args(dir: &Path, example_dir: &Path, tasks: &str, config: &str, extra: &[&str]) -> Vec<String> {
+fn external_args(
+    dir: &Path,
+    example_dir: &Path,
+    tasks: &str,
+    config: &str,
+    extra: &[&str],
+) -> Vec<String> {
     let mut args: Vec<String> = [
         "--domain",
         "external",
@@ -47,7 +53,15 @@ fn frozenlake_coordinator(dir: &Path, extra: &[&str]) -> (Process, u16) {
 
 /// A FrozenLake worker named `name` on `port`.
 fn frozenlake_worker(dir: &Path, port: u16, name: &str, extra: &[&str]) -> Process {
-    python_worker(dir, port, name, &[&example("frozenlake")], FROZENLAKE, extra, &[])
+    python_worker(
+        dir,
+        port,
+        name,
+        &[&example("frozenlake")],
+        FROZENLAKE,
+        extra,
+        &[],
+    )
 }
 
 /// The results file without what may differ between equal runs: the cache counts and each
@@ -86,8 +100,17 @@ fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
     for worker in started {
         let name = worker.name.clone();
         let (code, log) = exit_code(worker, Duration::from_secs(15));
-        assert_eq!(code, Some(0), "worker {name} exits 0 when the run is finished:\n{}", log.join("\n"));
-        assert!(evaluations_of(&log) > 0, "worker {name} evaluated nodes:\n{}", log.join("\n"));
+        assert_eq!(
+            code,
+            Some(0),
+            "worker {name} exits 0 when the run is finished:\n{}",
+            log.join("\n")
+        );
+        assert!(
+            evaluations_of(&log) > 0,
+            "worker {name} evaluated nodes:\n{}",
+            log.join("\n")
+        );
     }
     dir.join("distributed.json")
 }
@@ -98,7 +121,10 @@ fn one_and_two_python_workers_give_the_same_results() {
     let two = tempfile::tempdir().unwrap();
     let alone = comparable(&frozenlake_run(one.path(), 1));
     let pair = comparable(&frozenlake_run(two.path(), 2));
-    assert_eq!(alone, pair, "the results do not depend on the number of workers");
+    assert_eq!(
+        alone, pair,
+        "the results do not depend on the number of workers"
+    );
     // 3 sources, curricula of length <= 3: 1 + 3 + 6 + 6 nodes, all evaluated.
     let evaluations = alone["evaluations"].as_array().unwrap();
     assert_eq!(evaluations.len(), 16);
@@ -122,7 +148,11 @@ fn a_python_worker_killed_mid_run_is_replaced_and_the_result_is_unchanged() {
     first.wait_for(&["evaluation finished"], 3, MINUTE);
     first.signal(libc::SIGKILL);
     let (status, _, _) = first.wait_exit(Duration::from_secs(10));
-    assert_eq!(status.code(), None, "SIGKILL ends the worker without an exit code");
+    assert_eq!(
+        status.code(),
+        None,
+        "SIGKILL ends the worker without an exit code"
+    );
     let second = frozenlake_worker(dir.path(), port, "second", &[]);
     coordinator.wait_success(MINUTE);
     let (code, log) = exit_code(second, Duration::from_secs(15));
@@ -146,7 +176,11 @@ fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
     );
     let (code, log) = exit_code(intruder, Duration::from_secs(20));
     assert_eq!(code, Some(4), "{}", log.join("\n"));
-    assert!(log.iter().any(|line| line.contains("refused")), "{}", log.join("\n"));
+    assert!(
+        log.iter().any(|line| line.contains("refused")),
+        "{}",
+        log.join("\n")
+    );
 
     // The same class at domain version 2: the coordinator runs frozenlake version 1.
     std::fs::write(
@@ -166,7 +200,10 @@ fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
     let (code, log) = exit_code(newer, Duration::from_secs(20));
     assert_eq!(code, Some(4), "{}", log.join("\n"));
     let log = log.join("\n");
-    assert!(log.contains("version"), "the refusal names the versions: {log}");
+    assert!(
+        log.contains("version"),
+        "the refusal names the versions: {log}"
+    );
 }
 
 #[test]
@@ -191,7 +228,9 @@ fn sigterm_drains_a_python_worker_with_exit_5_and_the_run_goes_on() {
     leaving.signal(libc::SIGTERM);
     let (code, log) = exit_code(leaving, Duration::from_secs(20));
     assert_eq!(code, Some(5), "{}", log.join("\n"));
-    assert!(log.iter().any(|line| line.contains("drained: left the coordinator")));
+    assert!(log
+        .iter()
+        .any(|line| line.contains("drained: left the coordinator")));
     let _staying = frozenlake_worker(dir.path(), port, "staying", &[]);
     coordinator.wait_success(MINUTE);
     assert_eq!(
@@ -225,7 +264,10 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
     // The root trains nothing and succeeds; the first node that trains raises in `train`.
     assert!(log.contains("Traceback (most recent call last)"), "{log}");
     assert!(log.contains("RuntimeError: the ice cracked under"), "{log}");
-    assert!(log.contains("in train"), "the traceback names the hook: {log}");
+    assert!(
+        log.contains("in train"),
+        "the traceback names the hook: {log}"
+    );
     let failed = |worker: Process| {
         worker.signal(libc::SIGTERM);
         let (_, _, log) = worker.wait_exit(Duration::from_secs(20));
@@ -235,7 +277,10 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
     };
     let (failed_a, failed_b) = (failed(a), failed(b));
     // The job went to both workers before the run failed (3 attempts: one worker twice).
-    assert!(failed_a >= 1 && failed_b >= 1, "a failed {failed_a}, b failed {failed_b}");
+    assert!(
+        failed_a >= 1 && failed_b >= 1,
+        "a failed {failed_a}, b failed {failed_b}"
+    );
 }
 
 #[test]
@@ -273,7 +318,13 @@ fn rust_and_python_workers_each_get_only_their_domains_jobs() {
 fn the_minigrid_keycorridor_example_runs_a_tiny_sub_problem() {
     let dir = tempfile::tempdir().unwrap();
     let keycorridor = example("minigrid_keycorridor");
-    let args = external_args(dir.path(), &keycorridor, "tasks-ci.toml", "run-ci.toml", &[]);
+    let args = external_args(
+        dir.path(),
+        &keycorridor,
+        "tasks-ci.toml",
+        "run-ci.toml",
+        &[],
+    );
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let worker = python_worker(
         dir.path(),
@@ -294,7 +345,10 @@ fn the_minigrid_keycorridor_example_runs_a_tiny_sub_problem() {
     assert_eq!(evaluations.len(), 5);
     for evaluation in &evaluations[1..] {
         // Every trained node ran at least one convergence window (5 episodes) per layout.
-        assert!(evaluation["source_episodes"].as_u64().unwrap() >= 5, "{evaluation}");
+        assert!(
+            evaluation["source_episodes"].as_u64().unwrap() >= 5,
+            "{evaluation}"
+        );
     }
     // 20 scoring episodes of at most 100 steps on the one target layout.
     assert!(evaluations
@@ -306,7 +360,10 @@ fn the_minigrid_keycorridor_example_runs_a_tiny_sub_problem() {
 fn the_committed_stubs_match_a_fresh_generation() {
     let (ok, stdout, stderr) = run_python(&sdk(), &["tools/generate_stubs.py", "--check"]);
     assert!(ok, "{stdout}{stderr}");
-    assert!(stdout.contains("stubs match a fresh generation"), "{stdout}");
+    assert!(
+        stdout.contains("stubs match a fresh generation"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -315,7 +372,13 @@ fn the_sdks_unit_tests_pass() {
     assert!(ok, "{stdout}{stderr}");
     let ran: usize = stderr
         .lines()
-        .find_map(|line| line.strip_prefix("Ran ")?.split_whitespace().next()?.parse().ok())
+        .find_map(|line| {
+            line.strip_prefix("Ran ")?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
         .unwrap_or(0);
     assert!(ran >= 20, "{stderr}");
 }
