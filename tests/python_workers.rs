@@ -134,7 +134,11 @@ fn one_and_two_python_workers_give_the_same_results() {
     assert!(evaluations[1..]
         .iter()
         .all(|evaluation| evaluation["source_steps"].as_u64().unwrap() > 0));
-    assert_eq!(alone["settings"]["domain"], "frozenlake");
+    assert_eq!(alone["settings"]["domain"], "external");
+    assert_eq!(
+        alone["settings"]["external_domain"],
+        serde_json::json!({"name": "frozenlake", "version": 1})
+    );
 }
 
 #[test]
@@ -154,6 +158,8 @@ fn a_python_worker_killed_mid_run_is_replaced_and_the_result_is_unchanged() {
         "SIGKILL ends the worker without an exit code"
     );
     let second = frozenlake_worker(dir.path(), port, "second", &[]);
+    // Its heartbeats stop: after the 2 s worker timeout its job goes to the second worker.
+    coordinator.wait_for(&["worker lost", "first"], 1, MINUTE);
     coordinator.wait_success(MINUTE);
     let (code, log) = exit_code(second, Duration::from_secs(15));
     assert_eq!(code, Some(0));
@@ -247,8 +253,11 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(
         dir.path().join("cracking.py"),
-        "from frozenlake_domain import FrozenLake\n\n\
+        "import time\n\nfrom frozenlake_domain import FrozenLake\n\n\
          class Cracking(FrozenLake):\n    \
+             def initial_policy(self):\n        \
+                 time.sleep(2)\n        \
+                 return super().initial_policy()\n\n    \
              def train(self, policy, task, seed):\n        \
                  raise RuntimeError(f\"the ice cracked under {task}\")\n",
     )
@@ -261,12 +270,18 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
     let (status, _, log) = coordinator.wait_exit(MINUTE);
     assert!(!status.success(), "the run fails");
     let log = log.join("\n");
-    // The root trains nothing and succeeds; the first node that trains raises in `train`.
+    // The root trains nothing and succeeds (its `initial_policy` takes 2 s, so that both workers
+    // have joined when it is done); then LazyDFS sends the root's 3 children at once, one to
+    // each worker, and each raises in `train`.
     assert!(log.contains("Traceback (most recent call last)"), "{log}");
     assert!(log.contains("RuntimeError: the ice cracked under"), "{log}");
     assert!(
         log.contains("in train"),
         "the traceback names the hook: {log}"
+    );
+    assert!(
+        log.contains("evaluation failed on every attempt: the run fails"),
+        "{log}"
     );
     let failed = |worker: Process| {
         worker.signal(libc::SIGTERM);
