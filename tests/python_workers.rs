@@ -249,6 +249,49 @@ fn sigterm_drains_a_python_worker_with_exit_5_and_the_run_goes_on() {
 }
 
 #[test]
+fn a_python_worker_past_its_drain_grace_hands_its_job_back_and_exits_5() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("sleepy.py"),
+        "import sys, time\n\nfrom frozenlake_domain import FrozenLake\n\n\
+         class Sleepy(FrozenLake):\n    \
+             def train(self, policy, task, seed):\n        \
+                 print(f\"training on {task}: sleeping\", file=sys.stderr, flush=True)\n        \
+                 time.sleep(60)\n",
+    )
+    .unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let frozenlake = example("frozenlake");
+    let sleepy = python_worker(
+        dir.path(),
+        port,
+        "sleepy",
+        &[dir.path(), &frozenlake],
+        "sleepy:Sleepy",
+        &["--drain-grace", "1"],
+        &[],
+    );
+    sleepy.wait_for(&["training on", "sleeping"], 1, MINUTE);
+    let signalled = std::time::Instant::now();
+    sleepy.signal(libc::SIGTERM);
+    let (code, log) = exit_code(sleepy, Duration::from_secs(20));
+    assert_eq!(code, Some(5), "{}", log.join("\n"));
+    // 1 s of grace, then the job is handed back with Leave (60 s of sleep are not waited for).
+    assert!(signalled.elapsed() < Duration::from_secs(10));
+    assert!(
+        log.iter()
+            .any(|line| line.contains("drain grace over: job handed back")),
+        "{}",
+        log.join("\n")
+    );
+    coordinator.wait_for(&["worker left", "sleepy"], 1, MINUTE);
+    let _healthy = frozenlake_worker(dir.path(), port, "healthy", &[]);
+    coordinator.wait_success(MINUTE);
+    let results = support::results(&dir.path().join("distributed.json"));
+    assert_eq!(results["evaluations"].as_array().unwrap().len(), 16);
+}
+
+#[test]
 fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_traceback() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(

@@ -1,5 +1,9 @@
 """The channel to the coordinator: plain (http://) or TLS (https:// with --tls-ca), message limits,
-HTTP/2 keep-alive and fast reconnects, and the token that every call carries as metadata."""
+HTTP/2 keep-alive and fast reconnects, and the token that every call carries as metadata.
+
+The worker makes results over an asyncio channel (`grpc.aio`) and every other call over a
+blocking one: a blocking client-streaming call (SubmitResult) starts a thread per call to read
+its request iterator, about 1.5 ms a call on a loaded 2-core machine, the asyncio one ~0.5 ms."""
 from __future__ import annotations
 
 import pathlib
@@ -33,8 +37,9 @@ def read_ca_file(path: str) -> bytes:
     return pem
 
 
-def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_message_bytes: int) -> grpc.Channel:
-    """A lazily connecting channel to the coordinator at `url`."""
+def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_message_bytes: int, kind=grpc):
+    """A lazily connecting channel to the coordinator at `url`: blocking (`kind` grpc) or asyncio
+    (`kind` grpc.aio, created inside the event loop that will use it)."""
     secure, target = target_of(url)
     options = [
         ("grpc.max_send_message_length", max_message_bytes),
@@ -51,11 +56,11 @@ def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_messa
     if tls_ca is not None and not secure:
         raise WorkerExit(CONFIGURATION, f"--tls-ca is given but `{url}` is http://: use https://")
     if not secure:
-        return grpc.insecure_channel(target, options=options)
+        return kind.insecure_channel(target, options=options)
     root = read_ca_file(tls_ca) if tls_ca is not None else None
     if tls_domain:
         options.append(("grpc.ssl_target_name_override", tls_domain))
-    return grpc.secure_channel(target, grpc.ssl_channel_credentials(root_certificates=root), options=options)
+    return kind.secure_channel(target, grpc.ssl_channel_credentials(root_certificates=root), options=options)
 
 
 def token_metadata(token: str) -> tuple[tuple[str, str], ...]:

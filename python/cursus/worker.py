@@ -12,10 +12,13 @@ It keeps the Rust worker's contract (worker/src/lib.rs, README's exit-code table
   version: FAILED_PRECONDITION; a TLS handshake that cannot succeed);
 - SIGTERM/SIGINT: the running evaluation has `drain_grace` seconds to finish (its result is sent),
   else its job is handed back; the worker leaves and exits 5.
+Evaluations run on the calling (main) thread, so that one costs no thread hand-off; a drain
+watchdog thread, started by the signal, enforces the grace period.
 An exception in the user's code is sent to the coordinator as the result's `error`: the traceback.
 """
 from __future__ import annotations
 
+import asyncio
 import collections
 import dataclasses
 import logging
@@ -115,13 +118,11 @@ class Finished:
 
 @dataclasses.dataclass
 class AssignmentEnd:
-    """How one assignment ended: the coordinator's reply may carry the next job; or it was handed
-    back because the drain grace ran out."""
+    """How one assignment ended: the coordinator's reply may carry the next job."""
 
     next: Any = None
     run_finished: bool = False
     stopping: bool = False
-    handed_back: str | None = None
 
 
 class Worker:
@@ -134,9 +135,19 @@ class Worker:
         self.metadata = token_metadata(config.token)
         self.channel = open_channel(config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes)
         self.stub = pb_grpc.CoordinatorStub(self.channel)
+        # Results go over an asyncio channel (connection.py says why), driven by this loop.
+        self.loop = asyncio.new_event_loop()
+
+        async def results_stub():
+            channel = open_channel(
+                config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes, grpc.aio
+            )
+            return pb_grpc.CoordinatorStub(channel)
+
+        self.results_stub = self.loop.run_until_complete(results_stub())
         self.shutdown = threading.Event()  # SIGTERM/SIGINT: drain
         self.stopped = threading.Event()  # the worker is ending: heartbeats stop
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
         self.worker_id: str | None = None
         self.heartbeat_interval = 0.2
         self.running: set[str] = set()
@@ -252,8 +263,6 @@ class Worker:
             if pending is not None:
                 assignment, pending = pending, None
                 end = self.run_assignment(assignment)
-                if end.handed_back is not None:
-                    return self.leave([end.handed_back])
                 if end.run_finished:
                     return self.run_over()
                 if end.stopping:
@@ -347,9 +356,6 @@ class Worker:
         outcome = self.evaluate(job)
         with self.lock:
             self.running.discard(job_id)
-        if outcome is None:
-            log.info("drain grace over: job handed back job=%s", job_id)
-            return AssignmentEnd(handed_back=job_id)
         if isinstance(outcome, str):
             log.error("evaluation failed node=%s job=%s\n%s", label, job_id, outcome.rstrip())
             self.submit(pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=outcome), b"")
@@ -365,39 +371,46 @@ class Worker:
         self.policies.put(envelope.digest(outcome.child), outcome.child)
         return self.deliver(worker_id, job_id, key, outcome)
 
-    def evaluate(self, job: Job) -> Finished | str | None:
-        """Runs the user's evaluation on a thread: a Finished, the traceback of its failure, or
-        None if shutdown came and the drain grace ran out first."""
-        done = threading.Event()
-        holder: dict[str, Any] = {}
+    def evaluate(self, job: Job) -> Finished | str:
+        """Runs the user's evaluation (on this thread): a Finished, or the traceback of its failure."""
+        try:
+            self.domain.settings = job.settings
+            self.domain.protocol = job.protocol
+            evaluation = self.domain.evaluate(job)
+            if not isinstance(evaluation, Evaluation):
+                raise TypeError(f"evaluate must return a cursus.Evaluation, got {evaluation!r}")
+            evaluation.check()
+            payload = self.domain.serialize(evaluation.child_policy)
+            if not isinstance(payload, (bytes, bytearray)) or not payload:
+                raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
+            return Finished(evaluation, envelope.encode(payload))
+        except Exception:  # noqa: BLE001 - every failure of user code goes to the coordinator
+            return traceback.format_exc()
 
-        def body() -> None:
-            try:
-                self.domain.settings = job.settings
-                self.domain.protocol = job.protocol
-                evaluation = self.domain.evaluate(job)
-                if not isinstance(evaluation, Evaluation):
-                    raise TypeError(f"evaluate must return a cursus.Evaluation, got {evaluation!r}")
-                evaluation.check()
-                payload = self.domain.serialize(evaluation.child_policy)
-                if not isinstance(payload, (bytes, bytearray)) or not payload:
-                    raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
-                holder["result"] = Finished(evaluation, envelope.encode(payload))
-            except BaseException:  # noqa: BLE001 - every failure of user code goes to the coordinator
-                holder["error"] = traceback.format_exc()
-            finally:
-                done.set()
-
-        threading.Thread(target=body, name="cursus-evaluation", daemon=True).start()
-        deadline = None
-        while not done.wait(0.2):
-            if self.shutdown.is_set():
-                if deadline is None:
-                    deadline = time.monotonic() + self.config.drain_grace
-                    log.info("draining: the running evaluation may take %.1f s more", self.config.drain_grace)
-                elif time.monotonic() >= deadline:
-                    return None
-        return holder.get("result") or holder["error"]
+    def drain(self) -> None:
+        """SIGTERM/SIGINT: stop taking jobs; a running evaluation has the drain grace to finish,
+        else its job is handed back and the process exits 5 (Python cannot stop the evaluation).
+        Runs on its own thread; the main loop leaves by itself once no evaluation runs."""
+        if self.shutdown.is_set():
+            return
+        self.shutdown.set()
+        deadline = time.monotonic() + self.config.drain_grace
+        with self.lock:
+            if self.running:
+                log.info("draining: the running evaluation may take %.1f s more", self.config.drain_grace)
+        while time.monotonic() < deadline:
+            with self.lock:
+                if not self.running:
+                    return
+            self.stopped.wait(0.05)
+        with self.lock:
+            if not self.running:
+                return
+            handed_back = sorted(self.running)
+            log.info("drain grace over: job handed back job=%s", ",".join(handed_back))
+            self.leave(handed_back)
+            logging.shutdown()
+            os._exit(DRAINED)
 
     def prepare(self, worker_id: str, assignment) -> Job:
         """The job of `assignment`, with its task set and parent policy fetched and checked.
@@ -532,10 +545,13 @@ class Worker:
         None if it was not delivered."""
         chunks = [pb.ResultChunk(header=header)]
         chunks.extend(pb.ResultChunk(policy_data=child[i : i + CHUNK_BYTES]) for i in range(0, len(child), CHUNK_BYTES))
+        timeout = self.config.poll_wait_ms / 1000 + 60
+
+        async def call():
+            return await self.results_stub.SubmitResult(iter(chunks), metadata=self.metadata, timeout=timeout)
+
         try:
-            reply = self.stub.SubmitResult(
-                iter(chunks), metadata=self.metadata, timeout=self.config.poll_wait_ms / 1000 + 60
-            )
+            reply = self.loop.run_until_complete(call())
         except grpc.RpcError as error:
             log.warning("result not delivered job=%s error=%r", header.job_id, error.details())
             if error.code() == grpc.StatusCode.NOT_FOUND:
@@ -594,8 +610,11 @@ def serve(
         log.error("%s", exit_.message)
         return exit_.code
     if handle_signals and threading.current_thread() is threading.main_thread():
+        def on_signal(*_) -> None:
+            threading.Thread(target=worker.drain, name="cursus-drain", daemon=True).start()
+
         for number in (signal.SIGTERM, signal.SIGINT):
-            signal.signal(number, lambda *_: worker.shutdown.set())
+            signal.signal(number, on_signal)
     try:
         return worker.run()
     except WorkerExit as exit_:
