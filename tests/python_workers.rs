@@ -168,6 +168,49 @@ fn a_python_worker_killed_mid_run_is_replaced_and_the_result_is_unchanged() {
 }
 
 #[test]
+fn a_python_worker_over_tls_completes_a_run_and_an_untrusted_certificate_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let certified = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let cert = dir.path().join("cert.pem");
+    let key = dir.path().join("key.pem");
+    std::fs::write(&cert, certified.cert.pem()).unwrap();
+    std::fs::write(&key, certified.signing_key.serialize_pem()).unwrap();
+    let other = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let other_cert = dir.path().join("other.pem");
+    std::fs::write(&other_cert, other.cert.pem()).unwrap();
+    let tls = [
+        "--tls-cert",
+        cert.to_str().unwrap(),
+        "--tls-key",
+        key.to_str().unwrap(),
+    ];
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &tls);
+    let url = format!("https://localhost:{port}");
+    let tls_worker = |name: &str, ca: &Path| {
+        python_worker(
+            dir.path(),
+            port,
+            name,
+            &[&example("frozenlake")],
+            FROZENLAKE,
+            &["--coordinator", &url, "--tls-ca", ca.to_str().unwrap()],
+            &[],
+        )
+    };
+    // A CA that did not sign the coordinator's certificate: refused for good.
+    let (code, log) = exit_code(
+        tls_worker("untrusting", &other_cert),
+        Duration::from_secs(30),
+    );
+    assert_eq!(code, Some(4), "{}", log.join("\n"));
+    let trusting = tls_worker("trusting", &cert);
+    coordinator.wait_success(MINUTE);
+    let (code, log) = exit_code(trusting, Duration::from_secs(15));
+    assert_eq!(code, Some(0), "{}", log.join("\n"));
+    assert!(evaluations_of(&log) > 0);
+}
+
+#[test]
 fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
     let dir = tempfile::tempdir().unwrap();
     let (_coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
