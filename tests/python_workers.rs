@@ -89,13 +89,29 @@ fn evaluations_of(log: &[String]) -> usize {
         .count()
 }
 
-/// One FrozenLake run with `workers` Python workers on a fresh cache in `dir`; the results path.
-fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
+/// FrozenLake with policies of over 64 KiB (the coordinator sends those by FetchPolicy, not
+/// inline): `serialize` appends 70 000 bytes drawn from the pickled table (incompressible, and
+/// a pure function of the policy), `deserialize` drops them. Its results are FrozenLake's.
+const BULKY: &str = "import pickle, random\n\nfrom frozenlake_domain import FrozenLake\n\n\
+    class Bulky(FrozenLake):\n    \
+        def serialize(self, policy):\n        \
+            table = pickle.dumps(policy)\n        \
+            return pickle.dumps((table, random.Random(table).randbytes(70_000)))\n\n    \
+        def deserialize(self, data):\n        \
+            return pickle.loads(pickle.loads(data)[0])\n";
+
+/// One FrozenLake run with `workers` Python workers serving `class` (from `dir` or the example)
+/// on a fresh cache in `dir`; the results path and the coordinator's log.
+fn run_with(dir: &Path, workers: usize, class: &str) -> (PathBuf, Vec<String>) {
     let (coordinator, port) = frozenlake_coordinator(dir, &[]);
+    let frozenlake = example("frozenlake");
     let started: Vec<Process> = (0..workers)
-        .map(|index| frozenlake_worker(dir, port, &format!("py-{index}"), &[]))
+        .map(|index| {
+            let name = format!("py-{index}");
+            python_worker(dir, port, &name, &[dir, &frozenlake], class, &[], &[])
+        })
         .collect();
-    let (stdout, _) = coordinator.wait_success(MINUTE);
+    let (stdout, log) = coordinator.wait_success(MINUTE);
     assert!(stdout.contains("best curriculum:"), "{stdout}");
     for worker in started {
         let name = worker.name.clone();
@@ -112,7 +128,12 @@ fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
             log.join("\n")
         );
     }
-    dir.join("distributed.json")
+    (dir.join("distributed.json"), log)
+}
+
+/// One FrozenLake run with `workers` Python workers on a fresh cache in `dir`; the results path.
+fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
+    run_with(dir, workers, FROZENLAKE).0
 }
 
 #[test]
@@ -135,10 +156,71 @@ fn one_and_two_python_workers_give_the_same_results() {
         .iter()
         .all(|evaluation| evaluation["source_steps"].as_u64().unwrap() > 0));
     assert_eq!(alone["settings"]["domain"], "external");
+    assert!(
+        alone["evaluations"][1]["policy_change"].as_f64().unwrap() > 0.0,
+        "policy_change hook"
+    );
     assert_eq!(
         alone["settings"]["external_domain"],
         serde_json::json!({"name": "frozenlake", "version": 1})
     );
+}
+
+#[test]
+fn policies_over_64_kib_travel_by_fetch_policy_with_the_same_results() {
+    let reference = tempfile::tempdir().unwrap();
+    let expected = comparable(&frozenlake_run(reference.path(), 1));
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bulky.py"), BULKY).unwrap();
+    let (results, log) = run_with(dir.path(), 2, "bulky:Bulky");
+    assert_eq!(comparable(&results), expected);
+    // Two workers: some parents were made by the other worker and fetched by digest.
+    assert!(
+        log.iter().any(|line| line.contains("policy sent")),
+        "{}",
+        log.join("\n")
+    );
+}
+
+#[test]
+fn a_python_worker_rejoins_a_restarted_coordinator_and_the_result_is_unchanged() {
+    let reference = tempfile::tempdir().unwrap();
+    let expected = comparable(&frozenlake_run(reference.path(), 1));
+    let dir = tempfile::tempdir().unwrap();
+    let listen = format!("127.0.0.1:{}", free_port());
+    let mut args = vec!["coordinator".to_string(), "--listen".into(), listen];
+    let example_dir = example("frozenlake");
+    args.extend(external_args(
+        dir.path(),
+        &example_dir,
+        "tasks.toml",
+        "run.toml",
+        &[],
+    ));
+    let (first, port) = support::coordinator_at(dir.path(), &as_strs(&args));
+    let worker = frozenlake_worker(dir.path(), port, "loyal", &[]);
+    first.wait_for(&["node committed"], 5, MINUTE);
+    first.signal(libc::SIGTERM);
+    let (status, _, _) = first.wait_exit(Duration::from_secs(20));
+    assert!(
+        !status.success(),
+        "a coordinator stopped before the end of its run fails"
+    );
+    let (second, _) = support::coordinator_at(dir.path(), &as_strs(&args));
+    second.wait_success(MINUTE);
+    let (code, log) = exit_code(worker, Duration::from_secs(15));
+    assert_eq!(code, Some(0), "{}", log.join("\n"));
+    assert!(
+        log.iter()
+            .filter(|line| line.contains("registered with the coordinator"))
+            .count()
+            >= 2,
+        "the worker registered again with the restarted coordinator:\n{}",
+        log.join("\n")
+    );
+    let results = comparable(&dir.path().join("distributed.json"));
+    // The restarted coordinator took the first one's nodes from the cache: same evaluations.
+    assert_eq!(results["evaluations"], expected["evaluations"]);
 }
 
 #[test]
