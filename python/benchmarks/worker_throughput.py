@@ -13,6 +13,7 @@ is the Python SDK's overhead over the Rust worker. Prints one JSON line.
 
     python python/benchmarks/worker_throughput.py --cursus target/release/cursus
 """
+
 from __future__ import annotations
 
 import argparse
@@ -89,9 +90,11 @@ def evaluations(folder: pathlib.Path) -> int:
 def python_run(cursus_binary: str, folder: pathlib.Path, sources: list[str]) -> tuple[int, float]:
     (folder / "tasks.toml").write_text(
         'format = "cursus-external-tasks"\nversion = 1\ndomain = "instant"\ndomain-version = 1\n'
-        f"sources = {json.dumps(sources)}\ntarget-training = [\"t\"]\ntarget-test = [\"t\"]\n"
+        f'sources = {json.dumps(sources)}\ntarget-training = ["t"]\ntarget-test = ["t"]\n'
     )
-    coordinator, url = start_coordinator(cursus_binary, folder, ["--domain", "external", "--tasks", str(folder / "tasks.toml")])
+    coordinator, url = start_coordinator(
+        cursus_binary, folder, ["--domain", "external", "--tasks", str(folder / "tasks.toml")]
+    )
     started = time.perf_counter()
     code = cursus.serve(Instant(), url, token=TOKEN, name="python-bench", handle_signals=False)
     seconds = time.perf_counter() - started
@@ -102,16 +105,30 @@ def python_run(cursus_binary: str, folder: pathlib.Path, sources: list[str]) -> 
 
 def rust_run(cursus_binary: str, folder: pathlib.Path, sources: list[str]) -> tuple[int, float]:
     (folder / "synthetic.txt").write_text(f"sources {' '.join(sources)}\npolicy-bytes 64\n")
-    coordinator, url = start_coordinator(cursus_binary, folder, ["--domain", "synthetic", "--tasks", str(folder / "synthetic.txt")])
+    coordinator, url = start_coordinator(
+        cursus_binary, folder, ["--domain", "synthetic", "--tasks", str(folder / "synthetic.txt")]
+    )
     started = time.perf_counter()
     worker = subprocess.run(
-        [cursus_binary, "--quiet", "worker", "--coordinator", url, "--token-file", str(folder / "token"), "--name", "rust-bench"],
+        [
+            cursus_binary,
+            "--quiet",
+            "worker",
+            "--coordinator",
+            url,
+            "--token-file",
+            str(folder / "token"),
+            "--name",
+            "rust-bench",
+        ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     seconds = time.perf_counter() - started
     if worker.returncode != 0 or coordinator.wait(60) != 0:
-        raise SystemExit(f"the Rust run failed: worker exit {worker.returncode}, coordinator exit {coordinator.returncode}")
+        raise SystemExit(
+            f"the Rust run failed: worker exit {worker.returncode}, coordinator exit {coordinator.returncode}"
+        )
     return evaluations(folder), seconds
 
 

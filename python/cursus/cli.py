@@ -6,21 +6,18 @@
 on the path (like `python -m`). Exit codes: 0 the run finished, 2 bad usage or configuration,
 3 no coordinator answered for --give-up-after seconds, 4 refused for good, 5 drained (SIGTERM).
 """
+
 from __future__ import annotations
 
 import argparse
 import importlib
 import logging
 import os
-import pathlib
-import re
 import sys
 import time
 
 from .exits import CONFIGURATION, WorkerExit
-from .worker import WorkerConfig, default_worker_name, serve
-
-NAME = re.compile(r"^[A-Za-z0-9_.:@+-]{1,128}$")
+from .worker import serve
 
 EPILOG = """\
 exit codes:
@@ -33,60 +30,6 @@ exit codes:
   5  drained: stopped by SIGTERM/SIGINT before the run was finished (the running evaluation
      finished within --drain-grace or was handed back, then the worker left)
 """
-
-
-def check_config(
-    *,
-    coordinator: str | None,
-    token: str | None,
-    token_file: str | None,
-    tls_ca: str | None,
-    tls_domain: str | None,
-    name: str | None,
-    drain_grace: float,
-    give_up_after: float,
-    max_message_bytes: int,
-) -> WorkerConfig:
-    """The validated settings; WorkerExit(2) naming the flag otherwise (the Rust worker's ranges)."""
-
-    def invalid(field: str, reason: str) -> WorkerExit:
-        return WorkerExit(CONFIGURATION, f"{field}: {reason}")
-
-    if not coordinator:
-        raise invalid("coordinator", "the coordinator's URL is required, e.g. http://127.0.0.1:50051")
-    if not coordinator.startswith(("http://", "https://")):
-        raise invalid("coordinator", f"`{coordinator}` must start with http:// or https://")
-    if token is None and token_file is not None:
-        try:
-            token = pathlib.Path(token_file).read_text().strip()
-        except OSError as error:
-            raise WorkerExit(CONFIGURATION, f"cannot read token file {token_file}: {error.strerror}") from None
-    if token is None:
-        token = os.environ.get("CURSUS_TOKEN")
-    if token is None:
-        raise invalid("token", "no token: give --token-file FILE or set CURSUS_TOKEN")
-    if not token or not all(33 <= ord(c) <= 126 for c in token):
-        raise invalid("token", "must be printable ASCII without white space")
-    if name is not None and not NAME.match(name):
-        raise invalid("name", f"{name!r} must be 1 to 128 characters from A-Z a-z 0-9 - _ . : @ +")
-    for field, value, low, high in (
-        ("drain-grace", drain_grace, 0.0, 86_400.0),
-        ("give-up-after", give_up_after, 0.1, 604_800.0),
-    ):
-        if not isinstance(value, (int, float)) or not low <= value <= high:
-            raise invalid(field, f"{value} must be between {low:g} and {high:g} seconds")
-    if not 2 << 20 <= max_message_bytes <= 1 << 30:
-        raise invalid("max-message-bytes", f"{max_message_bytes} must be between 2 MiB (2097152) and 1 GiB (1073741824)")
-    return WorkerConfig(
-        coordinator=coordinator,
-        token=token,
-        tls_ca=tls_ca,
-        tls_domain=tls_domain,
-        name=name or default_worker_name(),
-        drain_grace=float(drain_grace),
-        give_up_after=float(give_up_after),
-        max_message_bytes=max_message_bytes,
-    )
 
 
 def load_domain(spec: str):
@@ -136,11 +79,25 @@ def parser() -> argparse.ArgumentParser:
     arguments.add_argument("--coordinator", required=True, help="the coordinator's URL, e.g. http://127.0.0.1:50051")
     arguments.add_argument("--token-file", help="file holding the shared token [default: $CURSUS_TOKEN]")
     arguments.add_argument("--tls-ca", help="PEM CA certificate to trust (https:// URL)")
-    arguments.add_argument("--tls-domain", help="name to expect in the coordinator's certificate [default: the URL's host]")
+    arguments.add_argument(
+        "--tls-domain", help="name to expect in the coordinator's certificate [default: the URL's host]"
+    )
     arguments.add_argument("--name", help="name shown in the coordinator's logs [default: <host name>-<pid>]")
-    arguments.add_argument("--drain-grace", type=float, default=30.0, help="seconds a draining worker may finish its evaluation, 0 to 86400 [default: 30]")
-    arguments.add_argument("--give-up-after", type=float, default=300.0, help="seconds without an answer before exit 3, 0.1 to 604800 [default: 300]")
-    arguments.add_argument("--max-message-bytes", type=int, default=4 << 20, help="largest gRPC message, 2 MiB to 1 GiB [default: 4194304]")
+    arguments.add_argument(
+        "--drain-grace",
+        type=float,
+        default=30.0,
+        help="seconds a draining worker may finish its evaluation, 0 to 86400 [default: 30]",
+    )
+    arguments.add_argument(
+        "--give-up-after",
+        type=float,
+        default=300.0,
+        help="seconds without an answer before exit 3, 0.1 to 604800 [default: 300]",
+    )
+    arguments.add_argument(
+        "--max-message-bytes", type=int, default=4 << 20, help="largest gRPC message, 2 MiB to 1 GiB [default: 4194304]"
+    )
     arguments.add_argument("--verbose", "-v", action="store_true", help="DEBUG lines")
     return arguments
 

@@ -4,6 +4,7 @@ HTTP/2 keep-alive and fast reconnects, and the token that every call carries as 
 The worker makes results over an asyncio channel (`grpc.aio`) and every other call over a
 blocking one: a blocking client-streaming call (SubmitResult) starts a thread per call to read
 its request iterator, about 1.5 ms a call on a loaded 2-core machine, the asyncio one ~0.5 ms."""
+
 from __future__ import annotations
 
 import pathlib

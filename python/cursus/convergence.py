@@ -12,6 +12,7 @@ less than `tolerance` (absolute, in return units) and at least one of its episod
         rule.record(episode_return, reached_goal)
     return Trained(policy, steps=..., episodes=rule.episodes, capped=rule.capped)
 """
+
 from __future__ import annotations
 
 CONTINUE = "continue"

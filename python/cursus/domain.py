@@ -11,6 +11,7 @@ Before each evaluation the SDK sets `self.settings` (the task file's `[settings]
 `self.protocol` (the coordinator's `Protocol`: target episodes, step cap, convergence rule).
 docs/python-sdk.md is the contract.
 """
+
 from __future__ import annotations
 
 import pickle

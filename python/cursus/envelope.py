@@ -5,6 +5,7 @@ u32 CRC-32 of the 16 header bytes followed by the payload, then the payload as o
 A policy's digest is the lowercase hex SHA-256 of the envelope bytes. An envelope with an empty
 payload is the root's parent: "no policy yet, start from `initial_policy()`".
 """
+
 from __future__ import annotations
 
 import hashlib

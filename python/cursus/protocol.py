@@ -9,6 +9,7 @@ Evaluating node n = parent p + appended task m, with node seed s:
 3. policy change: `policy_change(p, child)`, in [0, 1].
 The root (empty curriculum) skips steps 1 and 3: its child is `initial_policy()`, scored as above.
 """
+
 from __future__ import annotations
 
 import dataclasses

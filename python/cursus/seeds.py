@@ -5,6 +5,7 @@ training on configuration i of the appended task gets `mix_seed(seed, 1 + i)` (e
 one configuration: `mix_seed(seed, 1)`), scoring on target training task j gets
 `mix_seed(mix_seed(seed, 1000), j)`. All arithmetic is modulo 2^64.
 """
+
 from __future__ import annotations
 
 MASK = (1 << 64) - 1

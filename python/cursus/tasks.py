@@ -14,6 +14,7 @@ The coordinator names a task set by `content_digest`: the hex SHA-256 of the dom
 byte and the file content (docs/external-tasks.md). A source selection (`--sources a,b`) travels
 beside the digest, not in it; then the sources are exactly those, in that order.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -71,7 +72,10 @@ def parse(content: str, origin: str = "<task file>") -> TaskSet:
         raise fail(f"version must be {FORMAT_VERSION}, found {data.get('version')!r}")
     domain = data.get("domain")
     if not isinstance(domain, str) or not NAME.match(domain):
-        raise fail(f"domain must be 1 to 64 letters, digits, '-', '_' or '.', starting with a letter or digit, found {domain!r}")
+        raise fail(
+            "domain must be 1 to 64 letters, digits, '-', '_' or '.', starting with a letter or digit, "
+            f"found {domain!r}"
+        )
     domain_version = data.get("domain-version")
     if not isinstance(domain_version, int) or isinstance(domain_version, bool) or not 1 <= domain_version < 2**32:
         raise fail(f"domain-version must be an integer from 1 to 4294967295, found {domain_version!r}")

@@ -16,6 +16,7 @@ Evaluations run on the calling (main) thread, so that one costs no thread hand-o
 watchdog thread, started by the signal, enforces the grace period.
 An exception in the user's code is sent to the coordinator as the result's `error`: the traceback.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -24,7 +25,6 @@ import dataclasses
 import logging
 import os
 import signal
-import socket
 import threading
 import time
 import traceback
@@ -35,6 +35,7 @@ import grpc
 from . import envelope, tasks
 from ._proto import cursus_pb2 as pb
 from ._proto import cursus_pb2_grpc as pb_grpc
+from .config import WorkerConfig, check_config, default_worker_name
 from .connection import open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
 from .protocol import ConvergenceSettings, Evaluation, Job, Protocol
@@ -60,27 +61,6 @@ TLS_FAILURES = ("CERTIFICATE_VERIFY_FAILED", "certificate verify failed", "Hands
 STOPPING_RETRY = 0.5
 
 log = logging.getLogger("cursus.worker")
-
-
-@dataclasses.dataclass
-class WorkerConfig:
-    """A worker's settings (the CLI's flags; `serve`'s keyword arguments)."""
-
-    coordinator: str
-    token: str
-    tls_ca: str | None = None
-    tls_domain: str | None = None
-    name: str | None = None
-    drain_grace: float = 30.0
-    give_up_after: float = 300.0
-    max_message_bytes: int = 4 << 20
-    poll_wait_ms: int = 1000
-    policy_cache_bytes: int = 256 << 20
-
-
-def default_worker_name() -> str:
-    """`<host name>-<pid>`, as the Rust worker names itself."""
-    return f"{socket.gethostname() or 'worker'}-{os.getpid()}"
 
 
 class PolicyStore:
@@ -218,7 +198,12 @@ class Worker:
             with self.lock:
                 self.worker_id = reply.worker_id
                 self.heartbeat_interval = max(reply.heartbeat_interval_ms, 10) / 1000
-            log.info("registered with the coordinator worker=%s worker_id=%s domain=%s", self.name, reply.worker_id, self.domain.name)
+            log.info(
+                "registered with the coordinator worker=%s worker_id=%s domain=%s",
+                self.name,
+                reply.worker_id,
+                self.domain.name,
+            )
             return True
         return False
 
@@ -325,7 +310,11 @@ class Worker:
                     pb.LeaveRequest(worker_id=worker_id, returned_jobs=handed_back), metadata=self.metadata, timeout=2
                 )
             except grpc.RpcError as error:
-                log.warning("could not tell the coordinator that this worker leaves worker=%s error=%r", self.name, error.details())
+                log.warning(
+                    "could not tell the coordinator that this worker leaves worker=%s error=%r",
+                    self.name,
+                    error.details(),
+                )
         log.info("drained: left the coordinator worker=%s handed_back=%d", self.name, len(handed_back))
         return DRAINED
 
@@ -347,7 +336,9 @@ class Worker:
             return AssignmentEnd()
         except (ValueError, envelope.EnvelopeError) as error:
             log.warning("malformed assignment job=%s error=%s", job_id, error)
-            self.submit(pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=f"malformed assignment: {error}"), b"")
+            self.submit(
+                pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=f"malformed assignment: {error}"), b""
+            )
             return AssignmentEnd()
         label = "[" + ",".join(f'"{name}"' for name in job.curriculum) + "]"
         with self.lock:
@@ -468,7 +459,8 @@ class Worker:
         digest = tasks.content_digest(content.domain, content.content)
         if digest != reference.content_digest:
             raise ValueError(
-                f"task set {content.origin}: its content's digest {digest} differs from the job's {reference.content_digest}"
+                f"task set {content.origin}: its content's digest {digest} differs from the job's "
+                f"{reference.content_digest}"
             )
         task_set = tasks.parse(content.content, content.origin or reference.origin)
         if selection is not None:
@@ -590,8 +582,6 @@ def serve(
     run ends; returns the exit code (module header). The token is `token`, else the content of
     `token_file`, else $CURSUS_TOKEN. With `handle_signals` (main thread only), SIGTERM and SIGINT
     drain the worker."""
-    from .cli import check_config  # one place checks the settings, for the CLI and for serve()
-
     try:
         config = check_config(
             coordinator=coordinator,
@@ -610,6 +600,7 @@ def serve(
         log.error("%s", exit_.message)
         return exit_.code
     if handle_signals and threading.current_thread() is threading.main_thread():
+
         def on_signal(*_) -> None:
             threading.Thread(target=worker.drain, name="cursus-drain", daemon=True).start()
 

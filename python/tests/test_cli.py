@@ -1,11 +1,12 @@
 """cursus-worker's checks: module:Class loading and the settings, each error naming what is wrong (exit 2)."""
+
 import os
 import subprocess
 import sys
 import tempfile
 import unittest
 
-from cursus import cli
+from cursus import cli, config
 from cursus.exits import CONFIGURATION, WorkerExit
 
 BASE = dict(
@@ -48,17 +49,17 @@ class CliTest(unittest.TestCase):
         ):
             with self.subTest(field):
                 with self.assertRaises(WorkerExit) as raised:
-                    cli.check_config(**{**BASE, **change})
+                    config.check_config(**{**BASE, **change})
                 self.assertTrue(raised.exception.message.startswith(field), raised.exception.message)
 
     def test_the_token_file_is_read_and_trimmed(self):
         with tempfile.NamedTemporaryFile("w", delete=False) as file:
             file.write("  secret\n")
         try:
-            config = cli.check_config(**{**BASE, "token": None, "token_file": file.name})
+            checked = config.check_config(**{**BASE, "token": None, "token_file": file.name})
         finally:
             os.unlink(file.name)
-        self.assertEqual(config.token, "secret")
+        self.assertEqual(checked.token, "secret")
 
     def test_the_command_exits_2_on_a_bad_class(self):
         result = subprocess.run(

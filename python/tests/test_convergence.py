@@ -1,4 +1,5 @@
 """The convergence rule, on the cases of common/src/convergence.rs's own tests."""
+
 import unittest
 
 from cursus.convergence import CAPPED, CONTINUE, CONVERGED, Convergence

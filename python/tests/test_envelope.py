@@ -1,4 +1,5 @@
 """The opaque policy envelope: round trip, digest, and every decoding rule of docs/policy-format.md."""
+
 import hashlib
 import struct
 import unittest

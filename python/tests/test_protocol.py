@@ -1,4 +1,5 @@
 """The evaluation protocol over a small domain whose hooks record what they were given."""
+
 import pickle
 import unittest
 

@@ -1,5 +1,6 @@
 """Seed derivation against values computed by the Rust functions (common/src/rng.rs mix_seed and
 splitmix64, common/src/evaluation.rs's uses), run once with rustc on 2026-12-15."""
+
 import unittest
 
 from cursus import seeds

@@ -1,4 +1,5 @@
 """External task files: parsing, the errors that name what is wrong, the digest, the selection."""
+
 import hashlib
 import pathlib
 import unittest
@@ -46,7 +47,9 @@ class TaskFileTest(unittest.TestCase):
             "domain-version must be an integer": GOOD.replace("domain-version = 1", 'domain-version = "1"'),
             "is not a task name": GOOD.replace('"holes-4x4"', '"holes 4x4"'),
             "a task name repeats": GOOD.replace('"holes-4x4"', '"open-4x4"'),
-            "target-training must be a non-empty list": GOOD.replace('target-training = ["lake-8x8"]', "target-training = []"),
+            "target-training must be a non-empty list": GOOD.replace(
+                'target-training = ["lake-8x8"]', "target-training = []"
+            ),
         }
         for reason, content in cases.items():
             with self.subTest(reason):

@@ -9,6 +9,7 @@ The source is proto/cursus/v1/cursus.proto; the generator is grpcio-tools, at th
 made to grpcio-tools' output: the service module imports the messages from this package
 (`from cursus._proto import cursus_pb2`) instead of from a top-level `cursus.v1` package.
 """
+
 from __future__ import annotations
 
 import argparse

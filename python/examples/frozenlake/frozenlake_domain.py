@@ -8,6 +8,7 @@ the large one. Serve it with
 
     cursus-worker --coordinator http://127.0.0.1:50051 --token-file token frozenlake_domain:FrozenLake
 """
+
 from __future__ import annotations
 
 import random

@@ -10,6 +10,7 @@ the 5x5x3 egocentric view. Serve it with
 
     cursus-worker --coordinator http://127.0.0.1:50051 --token-file token keycorridor_domain:KeyCorridor
 """
+
 from __future__ import annotations
 
 import random
