@@ -151,6 +151,13 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
+    if !config.task_set.kind.domain().evaluated_in_process() {
+        let served = config.task_set.served_domain();
+        return fail(&format!(
+            "domain: `{}` (version {}) is evaluated by the workers that declare it, not in this process: start `cursus coordinator` with the same flags and your workers (docs/external-tasks.md)",
+            served.name, served.version
+        ));
+    }
     let interval = seconds(
         "status-interval",
         args.status_interval,

@@ -61,6 +61,12 @@ pub enum EvaluationError {
     /// A synthetic table lacks the node.
     #[error("{0}")]
     MissingRow(#[from] MissingRow),
+    /// An external domain's node: only its workers evaluate it.
+    #[error("the external domain `{domain}` is evaluated by the workers that declare it, not in this process")]
+    External {
+        /// The domain the task file names.
+        domain: String,
+    },
 }
 
 /// The freshly initialised agent of the task set's domain (the root's policy).

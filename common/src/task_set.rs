@@ -8,7 +8,7 @@ use std::sync::Arc;
 use sha2::{Digest, Sha256};
 
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::domain::{DomainKind, Tasks};
+use crate::domain::{DomainKind, ServedDomain, Tasks};
 use crate::tasks::error::TaskFileErrors;
 
 /// A parsed, validated task set.
@@ -20,7 +20,7 @@ pub struct TaskSet {
     pub origin: String,
     /// The file's text, verbatim (a worker that lacks the set is sent this).
     pub content: String,
-    /// Hex SHA-256 of the domain name and the content.
+    /// Hex SHA-256 of the served domain's name ([`TaskSet::served_domain`]) and the content.
     pub digest: String,
     /// Source task names in index order.
     pub source_names: Vec<String>,
@@ -105,7 +105,7 @@ impl TaskSet {
     /// Parses task-file text of domain `kind`; `origin` names it in errors.
     pub fn parse(kind: DomainKind, origin: &str, content: String) -> Result<Self, TaskSetError> {
         let parsed = kind.domain().parse_tasks(&content, Path::new(origin))?;
-        let digest = content_digest(kind, &content);
+        let digest = content_digest(&served_domain(kind, parsed.tasks.as_ref()).name, &content);
         Ok(TaskSet {
             kind,
             origin: origin.to_string(),
@@ -142,7 +142,7 @@ impl TaskSet {
             kind: self.kind,
             origin: self.origin.clone(),
             content: self.content.clone(),
-            digest: content_digest(self.kind, &digest_input),
+            digest: content_digest(&self.served_domain().name, &digest_input),
             source_names: names.to_vec(),
             target_name: self.target_name.clone(),
             tasks,
@@ -157,14 +157,27 @@ impl TaskSet {
         content: String,
         digest: &str,
     ) -> Result<Self, TaskSetError> {
-        let found = content_digest(kind, &content);
+        let task_set = Self::parse(kind, origin, content)?;
+        let found = task_set.wire_digest();
         if found != digest {
             return Err(TaskSetError::DigestMismatch {
                 expected: digest.to_string(),
                 found,
             });
         }
-        Self::parse(kind, origin, content)
+        Ok(task_set)
+    }
+
+    /// The domain workers must declare to be given this set's jobs: the registered domain at its
+    /// version, or the one an external task file names.
+    pub fn served_domain(&self) -> ServedDomain {
+        served_domain(self.kind, self.tasks.as_ref())
+    }
+
+    /// The digest of the file content alone, without the selection: what the wire's task-set
+    /// reference carries (design.md §10; the selection travels beside it).
+    pub fn wire_digest(&self) -> String {
+        content_digest(&self.served_domain().name, &self.content)
     }
 
     /// The domain's own tasks as their concrete type `T`, for a domain's own code (the lab's
@@ -203,10 +216,18 @@ impl TaskSet {
     }
 }
 
-/// Hex SHA-256 over the domain name, a NUL, and the content.
-pub fn content_digest(kind: DomainKind, content: &str) -> String {
+/// What `tasks` of domain `kind` are served as.
+fn served_domain(kind: DomainKind, tasks: &dyn Tasks) -> ServedDomain {
+    tasks.served_domain().unwrap_or_else(|| ServedDomain {
+        name: kind.name().to_string(),
+        version: kind.domain().version(),
+    })
+}
+
+/// Hex SHA-256 over the served domain's name, a NUL, and the content.
+pub fn content_digest(domain: &str, content: &str) -> String {
     let mut hasher = Sha256::new();
-    hasher.update(kind.name().as_bytes());
+    hasher.update(domain.as_bytes());
     hasher.update([0u8]);
     hasher.update(content.as_bytes());
     hex(&hasher.finalize())

@@ -23,11 +23,23 @@ use serde::Serialize;
 use crate::driver::{SearchOutcome, SearchSpec, Speculation, SpeculationReport};
 use crate::node_record::NodeResult;
 
+/// The domain an external task file names (`docs/external-tasks.md`).
+#[derive(Debug, Serialize)]
+pub struct ExternalDomainRecord {
+    /// Its name.
+    pub name: String,
+    /// Its version.
+    pub version: u32,
+}
+
 /// The settings block of a results file.
 #[derive(Debug, Serialize)]
 pub struct RunSettingsRecord<'a> {
     /// Domain name.
     pub domain: &'static str,
+    /// For an external domain: the domain its task file names, which its workers serve.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_domain: Option<ExternalDomainRecord>,
     /// Where the task set came from.
     pub task_set: &'a str,
     /// Its digest.
@@ -167,6 +179,13 @@ pub fn results_file<'a>(
         run_id,
         settings: RunSettingsRecord {
             domain: task_set.kind.name(),
+            external_domain: task_set
+                .tasks
+                .served_domain()
+                .map(|served| ExternalDomainRecord {
+                    name: served.name,
+                    version: served.version,
+                }),
             task_set: &task_set.origin,
             task_set_digest: &task_set.digest,
             sources: &task_set.source_names,

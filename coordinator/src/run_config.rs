@@ -185,6 +185,12 @@ impl RunConfig {
         })?;
         let mut task_set = match &options.tasks {
             Some(path) => TaskSet::load(domain, path)?,
+            None if !domain.domain().evaluated_in_process() => {
+                return Err(invalid(
+                    "tasks",
+                    format!("the {domain_name} domain needs --tasks FILE: the task file names your tasks and your domain (docs/external-tasks.md)"),
+                ))
+            }
             None => TaskSet::shipped(domain),
         };
         if let Some(names) = &options.sources {

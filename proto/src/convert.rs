@@ -9,10 +9,10 @@
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::SarsaLambdaConfig;
 use cursus_common::domain::keycorridor::QLearningConfig;
-use cursus_common::domain::DomainKind;
+use cursus_common::domain::{DomainKind, ServedDomain};
 use cursus_common::node_result::{InvalidResult, NodeResult};
 use cursus_common::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
-use cursus_common::task_set::{content_digest, hex, TaskSet};
+use cursus_common::task_set::{hex, TaskSet};
 use sha2::{Digest, Sha256};
 
 use crate::v1;
@@ -45,11 +45,12 @@ pub fn domain_from_wire(name: &str) -> Result<DomainKind, ConvertError> {
     DomainKind::from_name(name).ok_or_else(|| invalid("domain", format!("unknown domain `{name}`")))
 }
 
-/// The domains this build serves, for a worker's registration: every registered domain at its
-/// version.
+/// The domains this build serves, for a worker's registration: every registered domain it
+/// evaluates in process, at its version.
 pub fn served_domains_to_wire() -> Vec<v1::ServedDomain> {
     DomainKind::ALL
         .iter()
+        .filter(|kind| kind.domain().evaluated_in_process())
         .map(|kind| v1::ServedDomain {
             name: kind.name().to_string(),
             version: kind.domain().version(),
@@ -57,16 +58,18 @@ pub fn served_domains_to_wire() -> Vec<v1::ServedDomain> {
         .collect()
 }
 
-/// The version of `domain` a worker that registered with `served` serves, `None` if it does not
-/// serve it. An empty list is a worker from before the field: it serves every built-in domain at
-/// this build's version.
-pub fn served_version(served: &[v1::ServedDomain], domain: DomainKind) -> Option<u32> {
+/// The version of the run's domain `run` that a worker which registered with `served` serves,
+/// `None` if it does not serve it. An empty list is a worker from before the field: it serves
+/// every built-in domain evaluated in process, at this build's version (never an external one).
+pub fn served_version(served: &[v1::ServedDomain], run: &ServedDomain) -> Option<u32> {
     if served.is_empty() {
-        return Some(domain.domain().version());
+        return DomainKind::from_name(&run.name)
+            .filter(|kind| kind.domain().evaluated_in_process())
+            .map(|kind| kind.domain().version());
     }
     served
         .iter()
-        .find(|entry| entry.name == domain.name())
+        .find(|entry| entry.name == run.name)
         .map(|entry| entry.version)
 }
 
@@ -172,7 +175,7 @@ pub fn settings_from_wire(
 pub fn task_set_ref(task_set: &TaskSet) -> v1::TaskSetRef {
     v1::TaskSetRef {
         origin: task_set.origin.clone(),
-        content_digest: content_digest(task_set.kind, &task_set.content),
+        content_digest: task_set.wire_digest(),
         selected_sources: task_set.selection.clone().unwrap_or_default(),
         has_selection: task_set.selection.is_some(),
     }
@@ -181,10 +184,10 @@ pub fn task_set_ref(task_set: &TaskSet) -> v1::TaskSetRef {
 /// The content message answering a fetch for `task_set`.
 pub fn task_set_content(task_set: &TaskSet) -> v1::TaskSetContent {
     v1::TaskSetContent {
-        domain: task_set.kind.name().to_string(),
+        domain: task_set.served_domain().name,
         origin: task_set.origin.clone(),
         content: task_set.content.clone(),
-        content_digest: content_digest(task_set.kind, &task_set.content),
+        content_digest: task_set.wire_digest(),
     }
 }
 
@@ -372,6 +375,7 @@ pub fn failure_header(worker_id: &str, job_id: &str, message: String) -> v1::Res
 mod tests {
     use super::*;
     use cursus_common::node_result::{MAX_ABS_SCORE, MAX_COUNT};
+    use cursus_common::task_set::content_digest;
 
     #[test]
     fn a_worker_serves_the_domains_it_lists_and_an_old_one_the_built_ins() {
@@ -384,13 +388,25 @@ mod tests {
                 })
                 .collect()
         };
-        assert_eq!(served_version(&[], DomainKind::KeyCorridor), Some(1));
+        let run = |name: &str, version| ServedDomain {
+            name: name.into(),
+            version,
+        };
+        assert_eq!(served_version(&[], &run("keycorridor", 1)), Some(1));
+        assert_eq!(served_version(&[], &run("frozenlake", 3)), None);
+        assert_eq!(served_version(&[], &run("external", 1)), None);
         let served = listed(&[("frozenlake", 3), ("blockdude", 2)]);
-        assert_eq!(served_version(&served, DomainKind::BlockDude), Some(2));
-        assert_eq!(served_version(&served, DomainKind::KeyCorridor), None);
+        assert_eq!(served_version(&served, &run("blockdude", 1)), Some(2));
+        assert_eq!(served_version(&served, &run("frozenlake", 3)), Some(3));
+        assert_eq!(served_version(&served, &run("keycorridor", 1)), None);
         let ours = served_domains_to_wire();
         for &kind in DomainKind::ALL {
-            assert_eq!(served_version(&ours, kind), Some(kind.domain().version()));
+            let served = served_version(&ours, &TaskSet::shipped(kind).served_domain());
+            if kind.domain().evaluated_in_process() {
+                assert_eq!(served, Some(kind.domain().version()));
+            } else {
+                assert_eq!(served, None, "{}", kind.name());
+            }
         }
     }
 
@@ -714,8 +730,8 @@ mod tests {
                 let set = TaskSet::shipped(DomainKind::Synthetic);
                 let content = format!("{}{extra}", set.content);
                 let digest = match (DomainKind::from_name(domain), honest_digest) {
-                    (Some(kind), true) => content_digest(kind, &content),
-                    _ => content_digest(DomainKind::Synthetic, &set.content),
+                    (Some(kind), true) => content_digest(kind.name(), &content),
+                    _ => content_digest("synthetic", &set.content),
                 };
                 let reference = v1::TaskSetRef {
                     origin: set.origin.clone(),

@@ -2,7 +2,7 @@
 //! environment): its name round-trips through the registry, its defaults are valid, its shipped
 //! task file is recognised by it alone and parses, every environment passes the environment suite
 //! ([`crate::env::conformance`]) with the domain's action count, and node evaluation from the fresh
-//! policy is a pure function of its inputs. The test at the bottom runs it over
+//! policy is a pure function of its inputs (a domain only workers evaluate must refuse instead). The test at the bottom runs it over
 //! [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
 
 use super::DomainKind;
@@ -53,6 +53,28 @@ pub fn check(kind: DomainKind) {
         .restricted_to(&task_set.source_names[..1])
         .expect("the first source exists");
     assert_eq!(one_source.source_count(), 1, "{name}: restriction");
+    if !domain.evaluated_in_process() {
+        // Only its workers evaluate it: here it must say so, typed, and serve another name.
+        let refused = evaluate_node(
+            &task_set,
+            &defaults,
+            &Curriculum::root(),
+            &task_set.tasks.fresh_policy(),
+            11,
+        );
+        assert!(
+            matches!(
+                refused,
+                Err(crate::evaluation::EvaluationError::External { .. })
+            ),
+            "{name}: a domain not evaluated in process must refuse to evaluate: {refused:?}"
+        );
+        assert!(
+            task_set.tasks.served_domain().is_some(),
+            "{name}: a domain not evaluated in process must name the domain its workers serve"
+        );
+        return;
+    }
 
     // Small settings keep the evaluation quick; purity does not depend on their size.
     let mut settings = defaults;

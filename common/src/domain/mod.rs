@@ -8,6 +8,8 @@
 //! - [`synthetic`]: scores from a formula or a table, no RL (design.md §9.3).
 //! - [`chain`]: a walk along a line, the smallest learning domain and the worked example of
 //!   `docs/adding-a-domain.md`.
+//! - [`external`]: the user's own domain, named by its task file and evaluated only by workers
+//!   that declare it (`docs/external-tasks.md`, the Python SDK in `python/`).
 //!
 //! The node evaluation protocol of design.md §3 is written once, in [`crate::evaluation`], against
 //! the [`Learner`](crate::evaluation::Learner) trait each learning domain implements. Adding a
@@ -21,6 +23,7 @@
 pub mod blockdude;
 pub mod chain;
 pub mod conformance;
+pub mod external;
 pub mod keycorridor;
 pub mod synthetic;
 
@@ -75,6 +78,8 @@ registry! {
     Synthetic => synthetic::SyntheticDomain,
     /// A walk along a line, tabular Q-learning with two actions (docs/adding-a-domain.md).
     Chain => chain::ChainDomain,
+    /// The user's own domain, evaluated by the user's workers (docs/external-tasks.md).
+    External => external::ExternalDomain,
 }
 
 impl DomainKind {
@@ -122,6 +127,13 @@ pub trait Domain: Sync {
 
     /// The text of the task file shipped with Cursus.
     fn shipped_tasks(&self) -> &'static str;
+
+    /// False for a domain that only workers which declare it can evaluate (an external domain):
+    /// `cursus run` refuses it and a coordinator waits for such workers. Such a domain's task
+    /// file must be given (its shipped file is an example).
+    fn evaluated_in_process(&self) -> bool {
+        true
+    }
 
     /// True if `text` opens like this domain's task-file format (its first statement is the
     /// format's); the formats' openings differ, so at most one domain recognises a file.
@@ -180,9 +192,25 @@ pub trait Tasks: Debug + Send + Sync + AsAny {
         seed: u64,
     ) -> Result<TestOutcome, EvaluationError>;
 
+    /// The domain workers must declare to be given these tasks' jobs, when it is not the
+    /// registered domain itself at its [`Domain::version`] (an external task file names its own).
+    fn served_domain(&self) -> Option<ServedDomain> {
+        None
+    }
+
     /// Runs [`crate::env::conformance::check`] on an environment of every task (panicking with
     /// the property that failed) and returns the action count of each environment checked.
     fn check_environments(&self) -> Vec<usize>;
+}
+
+/// A domain as workers declare it when they register (design.md §10): a name and the version of
+/// its behaviour.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ServedDomain {
+    /// The name on the wire and in digests.
+    pub name: String,
+    /// The version of its behaviour.
+    pub version: u32,
 }
 
 /// The concrete type behind a `dyn Tasks`, for a domain's own code (the lab's domain-specific

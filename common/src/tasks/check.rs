@@ -196,6 +196,7 @@ mod tests {
         use super::*;
         use crate::domain::blockdude::task_file::parse_blockdude_file;
         use crate::domain::chain::task_file::parse_chain_file;
+        use crate::domain::external::task_file::EXTERNAL_FORMAT;
         use crate::domain::keycorridor::task_file::parse_keycorridor_file;
         use crate::domain::synthetic::task_file::parse_synthetic_file;
         use crate::tasks::fuzzing::fuzz_config;
@@ -218,6 +219,17 @@ mod tests {
                     "the first directive must be",
                 ),
                 DomainKind::Chain => (parse_chain_file(text, file).err(), "unknown statement"),
+                // A TOML file: its opening is its first statement, read as TOML on its own.
+                DomainKind::External => {
+                    return keycorridor_file::first_word(text).is_some_and(|(line, _, _)| {
+                        let first = text.lines().nth(line - 1).unwrap_or_default();
+                        toml::from_str::<toml::Table>(first).is_ok_and(|table| {
+                            table.len() == 1
+                                && table.get("format").and_then(toml::Value::as_str)
+                                    == Some(EXTERNAL_FORMAT)
+                        })
+                    })
+                }
             };
             let has_statement = match kind {
                 DomainKind::BlockDude => blockdude_file::first_statement(text).is_some(),
@@ -260,6 +272,10 @@ mod tests {
                 "noise 1",
                 "chain-source a 3",
                 "chain-target t 5",
+                "format = \"cursus-external-tasks\"",
+                "format = \"cursus-external-tasks\" # the format",
+                "format = \"other\"",
+                "version = 1",
             ])
             .prop_map(str::to_string)
         }

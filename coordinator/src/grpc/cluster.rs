@@ -15,6 +15,12 @@
 //! another worker first (the refused worker gets it again only when nothing else is queued), and a
 //! worker refused [`MAX_INVALID_RESULTS`] times is dropped like a dead one.
 //!
+//! Failures: a worker whose evaluation failed (an exception in the user's code, with its
+//! traceback) reports it ([`ClusterState::fail`]); the job is queued again at the front for a
+//! worker that has not failed it — the one that failed it gets it back only when no other serving
+//! worker is left that has not — until [`MAX_FAILED_ATTEMPTS`] attempts have failed; then the
+//! failure is the job's outcome, and it ends the run.
+//!
 //! Ids are not guessable: worker and job ids carry 128 bits of SipHash (std's `RandomState`,
 //! keyed from the OS's randomness once per cluster) of a counter, so a token holder cannot name
 //! another worker's job. Jobs keep their submission number separately, for requeue order.
@@ -42,6 +48,10 @@ pub type JobId = String;
 /// Invalid results after which a worker is dropped (its jobs requeued; its next call is refused
 /// as from an unknown worker).
 pub const MAX_INVALID_RESULTS: u32 = 3;
+
+/// Failed attempts at one job after which its failure is final (the first attempt and two
+/// retries, on other workers where there are any).
+pub const MAX_FAILED_ATTEMPTS: usize = 3;
 
 /// How many completed jobs are remembered (with their holders) to tell a late duplicate from a
 /// result for a job the sender never held.
@@ -167,6 +177,8 @@ struct JobEntry {
     holders: Vec<WorkerId>,
     /// Workers whose result for this job was refused as invalid.
     refused: Vec<WorkerId>,
+    /// The worker of each failed attempt, in order (a worker appears once per attempt).
+    failures: Vec<WorkerId>,
     reply: oneshot::Sender<JobOutcome>,
 }
 
@@ -285,6 +297,7 @@ impl ClusterState {
                 assigned: None,
                 holders: Vec::new(),
                 refused: Vec::new(),
+                failures: Vec::new(),
                 reply,
             },
         );
@@ -292,8 +305,9 @@ impl ClusterState {
         (id, receiver)
     }
 
-    /// The next job for `worker`, if any: the first queued job whose result from this worker was
-    /// not refused before, else the first queued job.
+    /// The next job for `worker`, if any: among the queued jobs it may take
+    /// ([`ClusterState::may_take`]), the first whose result from this worker was not refused
+    /// before, else the first.
     pub fn poll(&mut self, worker: &str, now: Instant) -> Poll {
         if self.finished {
             return Poll::Finished;
@@ -306,11 +320,22 @@ impl ClusterState {
         }
         let jobs = &self.jobs;
         self.queue.retain(|id| jobs.contains_key(id));
-        let position = self
-            .queue
+        let takeable: Vec<usize> = (0..self.queue.len())
+            .filter(|&index| self.may_take(worker, &self.jobs[&self.queue[index]]))
+            .collect();
+        let Some(&first) = takeable.first() else {
+            return Poll::Empty;
+        };
+        let position = takeable
             .iter()
-            .position(|id| !jobs[id].refused.iter().any(|refused| refused == worker))
-            .unwrap_or(0);
+            .copied()
+            .find(|&index| {
+                !self.jobs[&self.queue[index]]
+                    .refused
+                    .iter()
+                    .any(|refused| refused == worker)
+            })
+            .unwrap_or(first);
         let Some(job_id) = self.queue.remove(position) else {
             return Poll::Empty;
         };
@@ -326,6 +351,17 @@ impl ClusterState {
             .running
             .insert(job_id.clone());
         Poll::Job(job_id, spec)
+    }
+
+    /// Whether `worker` may take `job`: yes, unless it failed the job before and another serving
+    /// worker is registered that has not.
+    fn may_take(&self, worker: &str, job: &JobEntry) -> bool {
+        let failed = |id: &str| job.failures.iter().any(|failed| failed == id);
+        !failed(worker)
+            || !self
+                .workers
+                .iter()
+                .any(|(id, entry)| entry.serves_run && id != worker && !failed(id))
     }
 
     /// Whether `worker` must be sent the policy `digest` (it is not believed to hold it); from
@@ -457,6 +493,31 @@ impl ClusterState {
             requeued,
             strikes,
             dropped,
+        }
+    }
+
+    /// Records that `worker`'s attempt at `job_id` failed (call it only for a job the worker
+    /// holds or held, [`ClusterState::holding`]). Returns the job's label and the number of
+    /// failed attempts if the job was queued again for another attempt; `None` if this failure
+    /// is final ([`MAX_FAILED_ATTEMPTS`]): complete the job with it then.
+    pub fn fail(&mut self, worker: &str, job_id: &str) -> Option<(String, usize)> {
+        let job = self.jobs.get_mut(job_id)?;
+        job.failures.push(worker.to_string());
+        let attempts = job.failures.len();
+        if attempts >= MAX_FAILED_ATTEMPTS {
+            return None;
+        }
+        let held = self
+            .workers
+            .get_mut(worker)
+            .and_then(|entry| entry.running.take(job_id));
+        match held {
+            Some(held) => self
+                .requeue(FxHashSet::from_iter([held]))
+                .pop()
+                .map(|label| (label, attempts)),
+            // Reassigned meanwhile (the worker was thought dead): another attempt runs already.
+            None => Some((job.spec.label.clone(), attempts)),
         }
     }
 
@@ -900,5 +961,41 @@ mod tests {
             Poll::Job(..)
         ));
         assert_eq!(state.counts().workers_alive, 1);
+    }
+
+    #[test]
+    fn a_failed_job_is_retried_on_another_worker_and_its_last_failure_is_final() {
+        let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
+        let now = Instant::now();
+        let first = state.register("first", now);
+        let second = state.register("second", now);
+        let (job, _reply) = state.submit(spec("root"));
+        assert!(matches!(state.poll(&first, now), Poll::Job(..)));
+        assert_eq!(state.fail(&first, &job), Some(("root".to_string(), 1)));
+        // The worker that failed it does not get it back while another has not failed it.
+        assert!(matches!(state.poll(&first, now), Poll::Empty));
+        assert!(matches!(state.poll(&second, now), Poll::Job(id, _) if id == job));
+        assert_eq!(state.fail(&second, &job), Some(("root".to_string(), 2)));
+        // Both failed it: either may take the last attempt.
+        assert!(matches!(state.poll(&first, now), Poll::Job(id, _) if id == job));
+        assert_eq!(state.fail(&first, &job), None, "the third failure is final");
+        assert_eq!(MAX_FAILED_ATTEMPTS, 3);
+    }
+
+    #[test]
+    fn a_lone_worker_retries_the_job_it_failed() {
+        let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
+        let now = Instant::now();
+        let only = state.register("only", now);
+        let (job, _reply) = state.submit(spec("root"));
+        let (other_job, _other_reply) = state.submit(spec("other"));
+        assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == job));
+        assert!(state.fail(&only, &job).is_some());
+        // Another worker joins: it takes the failed job; the lone worker the other one.
+        let late = state.register("late", now);
+        assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == other_job));
+        assert!(matches!(state.poll(&late, now), Poll::Job(id, _) if id == job));
+        assert!(state.fail(&late, &job).is_some());
+        assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == job));
     }
 }

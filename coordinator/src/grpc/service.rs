@@ -8,6 +8,10 @@
 //! `INVALID_ARGUMENT`, logged with the worker's name, never stored, and its job queued again
 //! (see [`Cluster`] for the strikes after which the worker is dropped). Free text from workers
 //! (error messages, hand-back reasons, unknown ids) is logged escaped.
+//!
+//! A failed evaluation (the result's `error`: an exception's traceback from the worker) is logged
+//! and its job queued again for another worker, up to [`MAX_FAILED_ATTEMPTS`] attempts; the last
+//! failure ends the run with that error (see [`Cluster`]).
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -26,9 +30,9 @@ use tokio::time::Instant;
 use tokio_stream::{Stream, StreamExt};
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
-use tracing::{debug, info, warn};
+use tracing::{debug, error, info, warn};
 
-use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll};
+use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll, MAX_FAILED_ATTEMPTS};
 use super::status::ServiceError;
 use crate::evaluator::EvaluatorError;
 use crate::node_record::NodeRecord;
@@ -116,7 +120,7 @@ impl CoordinatorService {
             job_id,
             run_id: self.run.run_id.clone(),
             evaluation: Some(v1::Evaluation {
-                domain: self.run.task_set.kind.name().to_string(),
+                domain: self.run.task_set.served_domain().name,
                 task_set: Some(self.wire_task_set.clone()),
                 curriculum: curriculum_to_wire(&self.run.task_set, &spec.node),
                 settings: Some(self.wire_settings),
@@ -264,16 +268,23 @@ impl CoordinatorService {
     }
 }
 
+/// The most characters of a worker's error (a traceback) kept in log lines and the run's error.
+const MAX_LOGGED_ERROR_CHARS: usize = 16 * 1024;
+
 /// Text a client sent, fit for a log line: control characters (newlines, escape sequences) and
 /// quotes escaped, at most 256 characters kept.
 pub(crate) fn escaped(text: &str) -> String {
-    const KEPT: usize = 256;
+    escaped_up_to(text, 256)
+}
+
+/// [`escaped`] keeping at most `kept` characters.
+fn escaped_up_to(text: &str, kept: usize) -> String {
     let mut out: String = text
         .chars()
-        .take(KEPT)
+        .take(kept)
         .flat_map(char::escape_debug)
         .collect();
-    if text.chars().nth(KEPT).is_some() {
+    if text.chars().nth(kept).is_some() {
         out.push_str("...");
     }
     out
@@ -300,22 +311,21 @@ impl Coordinator for CoordinatorService {
             warn!(worker = %escaped(&request.worker_name), %error, "worker refused: invalid name");
             return Err(ServiceError::from(error).into());
         }
-        let domain = self.run.task_set.kind;
-        let ours = domain.domain().version();
-        let serves_run = match served_version(&request.domains, domain) {
-            Some(version) if version != ours => {
-                warn!(worker = %request.worker_name, domain = domain.name(), worker_version = version, version = ours, "worker refused: domain version mismatch");
+        let domain = self.run.task_set.served_domain();
+        let serves_run = match served_version(&request.domains, &domain) {
+            Some(version) if version != domain.version => {
+                warn!(worker = %request.worker_name, domain = %domain.name, worker_version = version, version = domain.version, "worker refused: domain version mismatch");
                 return Err(ServiceError::DomainVersion {
-                    domain: domain.name(),
+                    domain: domain.name,
                     worker: version,
-                    coordinator: ours,
+                    coordinator: domain.version,
                 }
                 .into());
             }
             Some(_) => true,
             None => {
                 let served: Vec<&str> = request.domains.iter().map(|d| d.name.as_str()).collect();
-                warn!(run = %self.run.run_id, worker = %request.worker_name, domain = domain.name(), served = ?served, "worker serves none of this run's domains: it gets no jobs");
+                warn!(run = %self.run.run_id, worker = %request.worker_name, domain = %domain.name, served = ?served, "worker serves none of this run's domains: it gets no jobs");
                 false
             }
         };
@@ -426,10 +436,16 @@ impl Coordinator for CoordinatorService {
                 }
             }
         } else {
+            let message = escaped_up_to(&header.error, MAX_LOGGED_ERROR_CHARS);
+            if let Some((_, attempts)) = self.cluster.with(|state| state.fail(worker_id, job_id)) {
+                warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts, max_attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on the worker: queued again for another attempt");
+                return self.result_reply(true, &header).await;
+            }
+            error!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on every attempt: the run fails");
             Err(EvaluatorError::Remote {
                 node: spec.node.clone(),
                 worker: worker.clone(),
-                message: escaped(&header.error),
+                message,
             })
         };
         let completion = self

@@ -22,7 +22,7 @@ pub enum ServiceError {
     #[error("domain version mismatch: the worker serves {domain} version {worker}, this coordinator runs {domain} version {coordinator}")]
     DomainVersion {
         /// The run's domain.
-        domain: &'static str,
+        domain: String,
         /// The worker's version of it.
         worker: u32,
         /// The coordinator's.

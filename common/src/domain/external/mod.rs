@@ -1,0 +1,171 @@
+//! External domains: the user's own environment and learner, evaluated by the user's workers (for
+//! instance the Python SDK in `python/`), never in process. The task file ([`task_file`],
+//! `docs/external-tasks.md`) names the tasks and the domain — its name and version — that the
+//! workers declare when they register; the coordinator gives the run's jobs only to workers that
+//! declare it, at that version. Cursus runs the same search, budget, commit order, cache and
+//! results file as for its built-in domains; the policies are opaque bytes (the envelope of
+//! `docs/policy-format.md`, kind 3), checked by digest and size and reused by prefix.
+//!
+//! The root's parent policy is the opaque envelope with an empty payload: it stands for "the
+//! worker's initial policy".
+
+pub mod task_file;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
+use super::{pick, Domain, ParsedTasks, ServedDomain, Tasks};
+use crate::agent::codec::Policy;
+use crate::curriculum::{Curriculum, TaskIndex};
+use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
+use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::task_set::TaskSetError;
+use crate::tasks::check::CheckedTask;
+use crate::tasks::error::TaskFileErrors;
+use crate::tasks::solver::SolverLimits;
+
+/// The example external task file shipped with Cursus (the FrozenLake example's tasks).
+pub const SHIPPED_EXTERNAL_TASKS: &str = include_str!("../../../tasks/external-example.toml");
+
+/// The external domain.
+#[derive(Debug, Clone, Copy)]
+pub struct ExternalDomain;
+
+impl Domain for ExternalDomain {
+    fn name(&self) -> &'static str {
+        "external"
+    }
+
+    fn action_count(&self) -> usize {
+        0
+    }
+
+    fn default_budget(&self) -> u64 {
+        100_000
+    }
+
+    fn agent_kind(&self) -> AgentKind {
+        AgentKind::None
+    }
+
+    /// Generic protocol numbers the workers receive (their hooks decide what to do with them):
+    /// 100 scoring episodes per target training task, 100 test episodes, 100 steps per episode,
+    /// and a convergence rule for returns in about 0..1 (window 20, tolerance 0.05, patience 3,
+    /// at most 2000 episodes per task).
+    fn default_settings(&self) -> EvaluationSettings {
+        EvaluationSettings {
+            target_episodes: 100,
+            test_episodes: 100,
+            episode_step_cap: 100,
+            convergence: ConvergenceSettings {
+                window: 20,
+                tolerance: 0.05,
+                patience: 3,
+                max_episodes: 2000,
+            },
+            agent: AgentSettings::None,
+        }
+    }
+
+    fn shipped_tasks(&self) -> &'static str {
+        SHIPPED_EXTERNAL_TASKS
+    }
+
+    fn evaluated_in_process(&self) -> bool {
+        false
+    }
+
+    fn recognises(&self, text: &str) -> bool {
+        opens_as_external_file(text)
+    }
+
+    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_external_file(text, file).map_err(TaskSetError::File)?;
+        Ok(ParsedTasks {
+            source_names: set.sources.clone(),
+            target_name: set.target_training.join(","),
+            tasks: Arc::new(set),
+        })
+    }
+
+    fn check_tasks(
+        &self,
+        text: &str,
+        file: &Path,
+        _limits: SolverLimits,
+    ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
+        let set = parse_external_file(text, file)?;
+        let task = |name: &String, role: String| CheckedTask {
+            name: name.clone(),
+            role,
+            size: "-".into(),
+            solution: None,
+        };
+        let sources = set
+            .sources
+            .iter()
+            .enumerate()
+            .map(|(index, name)| task(name, format!("source {index}")));
+        let training = set
+            .target_training
+            .iter()
+            .map(|name| task(name, "target training".into()));
+        let test = set
+            .target_test
+            .iter()
+            .map(|name| task(name, "target test".into()));
+        Ok(sources.chain(training).chain(test).collect())
+    }
+}
+
+impl Tasks for ExternalTaskSet {
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
+        Arc::new(ExternalTaskSet {
+            sources: pick(&self.sources, indices),
+            ..self.clone()
+        })
+    }
+
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
+
+    fn fresh_policy(&self) -> Policy {
+        Policy::Opaque(Vec::new())
+    }
+
+    fn served_domain(&self) -> Option<ServedDomain> {
+        Some(ServedDomain {
+            name: self.domain.clone(),
+            version: self.domain_version,
+        })
+    }
+
+    fn evaluate(
+        &self,
+        _settings: &EvaluationSettings,
+        _node: &Curriculum,
+        _parent: &Policy,
+        _seed: u64,
+    ) -> Result<NodeEvaluation, EvaluationError> {
+        Err(EvaluationError::External {
+            domain: self.domain.clone(),
+        })
+    }
+
+    fn test(
+        &self,
+        _settings: &EvaluationSettings,
+        _policy: &Policy,
+        _seed: u64,
+    ) -> Result<TestOutcome, EvaluationError> {
+        Err(EvaluationError::External {
+            domain: self.domain.clone(),
+        })
+    }
+
+    fn check_environments(&self) -> Vec<usize> {
+        Vec::new()
+    }
+}
