@@ -154,10 +154,13 @@ class Worker:
     def check_give_up(self, last_error: str) -> None:
         silence = time.monotonic() - self.last_answer
         if silence >= self.config.give_up_after:
+            hint = ""
+            if "Socket closed" in last_error and self.config.coordinator.startswith("http://"):
+                hint = " (a coordinator serving TLS closes plain connections: use https:// with --tls-ca)"
             raise WorkerExit(
                 UNREACHABLE,
                 f"no coordinator answered at {self.config.coordinator} for {silence:.1f} s (--give-up-after): "
-                f"giving up; last error: {last_error}",
+                f"giving up; last error: {last_error}{hint}",
             )
 
     def pause(self, seconds: float) -> None:
