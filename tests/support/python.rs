@@ -46,6 +46,11 @@ pub fn venv() -> &'static Path {
                 "python3 -m venv (is python3 >= 3.11 with venv installed?)",
             );
         }
+        // setuptools builds in the source folder: a file left there by an older build would be
+        // installed again.
+        for stale in ["build", "cursus.egg-info"] {
+            let _ = std::fs::remove_dir_all(sdk().join(stale));
+        }
         let pip = venv.join("bin/pip");
         let quiet = ["--quiet", "--disable-pip-version-check"];
         run_setup(
@@ -89,7 +94,8 @@ fn run_setup(command: &mut Command, what: &str) {
     );
 }
 
-/// A hash of every file under `python/` (paths and contents; caches and build output left out).
+/// A hash of every file under `python/` (paths and contents; caches, dot files and build output
+/// left out).
 fn sdk_hash() -> String {
     fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -99,7 +105,11 @@ fn sdk_hash() -> String {
         entries.sort();
         for path in entries {
             let name = path.file_name().unwrap().to_string_lossy().to_string();
-            if name == "__pycache__" || name == "build" || name.ends_with(".egg-info") {
+            if name.starts_with('.')
+                || name == "__pycache__"
+                || name == "build"
+                || name.ends_with(".egg-info")
+            {
                 continue;
             }
             if path.is_dir() {
