@@ -8,7 +8,7 @@ use clap::Args;
 /// Which tree is searched.
 #[derive(Debug, Args)]
 pub struct TaskArgs {
-    /// Domain: blockdude, keycorridor, synthetic or chain [default: blockdude].
+    /// Domain: blockdude, keycorridor, synthetic, chain, or external (your own, with --tasks FILE: docs/external-tasks.md) [default: blockdude].
     #[arg(long)]
     pub domain: Option<String>,
     /// Task file [default: the task set shipped for the domain].

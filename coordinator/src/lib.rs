@@ -2,7 +2,7 @@
 //!
 //! Layout (data flows CLI → driver → evaluator → worker → back to the driver, which commits):
 //! - [`search`]: the search tree, heuristics, traversals and anytime trace — pure, synchronous code
-//!   (design.md §2, §4, §5).
+//!   (design.md §2, §4, §5), in a crate of its own (`search/`, `cursus-search`), re-exported here.
 //! - [`node_record`]: a node's result numbers, its encoded child policy, and the budget unit.
 //! - [`cache`]: the sled policy cache (design.md §7).
 //! - [`evaluator`]: the interface the driver dispatches node evaluations through.
@@ -29,5 +29,6 @@ pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod run_status;
-pub mod search;
 pub mod trace_figure;
+
+pub use cursus_search as search;

@@ -305,9 +305,9 @@ impl ClusterState {
         (id, receiver)
     }
 
-    /// The next job for `worker`, if any: among the queued jobs it may take
-    /// ([`ClusterState::may_take`]), the first whose result from this worker was not refused
-    /// before, else the first.
+    /// The next job for `worker`, if any: among the queued jobs it may take (not one it failed
+    /// while another serving worker has not), the first whose result from this worker was not
+    /// refused before, else the first.
     pub fn poll(&mut self, worker: &str, now: Instant) -> Poll {
         if self.finished {
             return Poll::Finished;

@@ -152,7 +152,7 @@ fn ranking_order(value_a: f64, a: &Curriculum, value_b: f64, b: &Curriculum) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::search::history::NodeValue;
+    use crate::history::NodeValue;
     use cursus_common::curriculum::TaskIndex;
 
     fn node(tasks: &[TaskIndex]) -> Curriculum {

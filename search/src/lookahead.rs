@@ -97,7 +97,7 @@ fn guess(copy: &Search, node: &Curriculum) -> NodeValue {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::search::Generator;
+    use crate::Generator;
 
     fn value(score: f64) -> NodeValue {
         NodeValue {
