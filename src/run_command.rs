@@ -16,7 +16,7 @@ use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
-use crate::task_args::TaskArgs;
+use cursus_common::config_file::Overlay;
 
 /// Default seconds between status lines.
 const DEFAULT_STATUS_INTERVAL: f64 = 10.0;
@@ -78,56 +78,17 @@ pub struct RunArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     #[command(flatten)]
-    problem: TaskArgs,
-    /// Generator, e.g. SourceTaskUtilityLazyDFS, RegretBeamSearch, PolicyChangeDFS [default: SourceTaskUtilityLazyDFS].
-    #[arg(long)]
-    generator: Option<String>,
-    /// Budget δ: a whole number (suffix k, M, G allowed) or `unlimited` [default: per domain, 2M steps for Block Dude] [range: 0..=18446744073709551615].
-    #[arg(long, allow_hyphen_values = true)]
-    budget: Option<String>,
-    /// Budget unit: steps or episodes [default: steps].
-    #[arg(long)]
-    budget_unit: Option<String>,
-    /// Run seed [default: 1] [range: 0..=18446744073709551615].
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Local evaluation threads; results do not depend on them [default: all cores, at most 256] [range: 1..=256].
-    #[arg(long)]
-    workers: Option<usize>,
-    /// Policy cache directory [default: .cursus/cache].
-    #[arg(long)]
-    cache_dir: Option<PathBuf>,
-    /// Results file [default: .cursus/results/<run id>.json].
-    #[arg(long)]
-    output: Option<PathBuf>,
+    options: RunOptions,
 }
 
 impl RunArgs {
     /// The validated run configuration of these flags over `--config` (also used by `cursus coordinator`).
     pub(crate) fn run_config(&self) -> Result<RunConfig, ConfigError> {
         let options = match &self.config {
-            Some(path) => RunOptions::from_file(path)?.overridden_by(self.options()),
-            None => self.options(),
+            Some(path) => RunOptions::from_file(path)?.overridden_by(self.options.clone()),
+            None => self.options.clone(),
         };
         RunConfig::resolve(options)
-    }
-
-    fn options(&self) -> RunOptions {
-        RunOptions {
-            version: None,
-            domain: self.problem.domain.clone(),
-            tasks: self.problem.tasks.clone(),
-            sources: self.problem.sources.clone(),
-            generator: self.generator.clone(),
-            budget: self.budget.clone(),
-            budget_unit: self.budget_unit.clone(),
-            max_length: self.problem.max_length,
-            seed: self.seed,
-            workers: self.workers,
-            cache_dir: self.cache_dir.clone(),
-            output: self.output.clone(),
-            evaluation: None,
-        }
     }
 }
 

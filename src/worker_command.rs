@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
+use cursus_common::config_file::Overlay;
 use cursus_worker::config::{WorkerConfig, WorkerOptions};
 use cursus_worker::run_worker;
 
@@ -31,63 +32,18 @@ pub struct WorkerArgs {
     /// TOML file with the worker settings (fields as these flags, plus `version = 1`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// The coordinator's URL, e.g. http://127.0.0.1:50051 (https:// with TLS).
-    #[arg(long)]
-    coordinator: Option<String>,
     /// The shared token.
     #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true)]
     token: Option<String>,
-    /// File holding the shared token.
-    #[arg(long)]
-    token_file: Option<PathBuf>,
-    /// PEM CA certificate to trust (TLS).
-    #[arg(long)]
-    tls_ca: Option<PathBuf>,
-    /// Name to expect in the coordinator's certificate [default: the URL's host].
-    #[arg(long)]
-    tls_domain: Option<String>,
-    /// Evaluations run at once, 1 to 256 [default: 1].
-    #[arg(long)]
-    slots: Option<usize>,
-    /// Name shown in the coordinator's logs [default: <host name>-<pid>].
-    #[arg(long)]
-    name: Option<String>,
-    /// Bytes of recently used policies kept, 1 MiB to 1 TiB [default: 536870912].
-    #[arg(long)]
-    policy_cache_bytes: Option<u64>,
-    /// Seconds a draining worker may finish its jobs before handing them back, 0 to 86400 [default: 30].
-    #[arg(long)]
-    drain_grace: Option<f64>,
-    /// Seconds without an answer from any coordinator before giving up with exit code 3, 0.1 to 604800 [default: 300].
-    #[arg(long)]
-    give_up_after: Option<f64>,
-    /// Keep serving after a run ends (wait for the next coordinator, within --give-up-after).
-    #[arg(long)]
-    stay: bool,
-    /// Largest gRPC message in bytes, 2 MiB to 1 GiB [default: 4194304].
-    #[arg(long)]
-    max_message_bytes: Option<usize>,
+    #[command(flatten)]
+    options: WorkerOptions,
 }
 
 impl WorkerArgs {
     fn worker_config(&self) -> Result<WorkerConfig, cursus_worker::config::WorkerConfigError> {
-        let flags = WorkerOptions {
-            version: None,
-            coordinator: self.coordinator.clone(),
-            token_file: self.token_file.clone(),
-            tls_ca: self.tls_ca.clone(),
-            tls_domain: self.tls_domain.clone(),
-            slots: self.slots,
-            name: self.name.clone(),
-            policy_cache_bytes: self.policy_cache_bytes,
-            drain_grace: self.drain_grace,
-            give_up_after: self.give_up_after,
-            stay: self.stay.then_some(true),
-            max_message_bytes: self.max_message_bytes,
-        };
         let options = match &self.config {
-            Some(path) => WorkerOptions::from_file(path)?.overridden_by(flags),
-            None => flags,
+            Some(path) => WorkerOptions::from_file(path)?.overridden_by(self.options.clone()),
+            None => self.options.clone(),
         };
         WorkerConfig::resolve(options, self.token.clone())
     }

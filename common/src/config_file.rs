@@ -71,6 +71,45 @@ pub fn parse<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// Declares an options struct — the settings of one command as given, every field an `Option` —
+/// and its [`Overlay`]: flags over file, field by field. The struct carries the derives and
+/// attributes written before it (in Cursus: `serde::Deserialize` for the file and `clap::Args`
+/// for the flags, so that one struct is both), and each field its own.
+#[macro_export]
+macro_rules! options_struct {
+    (
+        $(#[$struct_meta:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(#[$field_meta:meta])*
+                $field_vis:vis $field:ident : Option<$type:ty>,
+            )*
+        }
+    ) => {
+        $(#[$struct_meta])*
+        $vis struct $name {
+            $(
+                $(#[$field_meta])*
+                $field_vis $field: Option<$type>,
+            )*
+        }
+
+        impl $crate::config_file::Overlay for $name {
+            fn overridden_by(self, over: Self) -> Self {
+                $name {
+                    $($field: over.$field.or(self.$field),)*
+                }
+            }
+        }
+    };
+}
+
+/// Options that can be laid over others: what every command does with its flags over its file.
+pub trait Overlay {
+    /// `self` with every field that `over` sets replaced by `over`'s.
+    fn overridden_by(self, over: Self) -> Self;
+}
+
 /// A number of seconds given by a flag or file field, checked to be finite and in `min..=max`;
 /// the error is the reason every command reports after the field's name:
 /// `{value} is out of range: expected seconds in {min}..={max}`.
@@ -93,6 +132,33 @@ mod tests {
     struct Shape {
         version: Option<u32>,
         slots: Option<u32>,
+    }
+
+    crate::options_struct! {
+        #[derive(Debug, Default, PartialEq)]
+        struct Layered {
+            slots: Option<u32>,
+            name: Option<String>,
+        }
+    }
+
+    #[test]
+    fn an_overlay_takes_every_field_it_sets() {
+        let file = Layered {
+            slots: Some(2),
+            name: Some("file".into()),
+        };
+        let flags = Layered {
+            slots: None,
+            name: Some("flag".into()),
+        };
+        assert_eq!(
+            file.overridden_by(flags),
+            Layered {
+                slots: Some(2),
+                name: Some("flag".into())
+            }
+        );
     }
 
     fn parsed(text: &str) -> Result<Shape, ConfigFileError> {

@@ -19,41 +19,56 @@ use crate::search::Generator;
 /// L when none is given (lowered to the number of sources if there are fewer).
 pub const DEFAULT_MAX_LENGTH: usize = 3;
 
-/// The run settings as given (flags or file); every field optional, defaults applied in [`RunConfig::resolve`].
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunOptions {
-    /// File format version; must be 1 (files only).
-    pub version: Option<u32>,
-    /// Domain: blockdude (default), keycorridor, synthetic or chain (the registry, `cursus_common::domain`).
-    pub domain: Option<String>,
-    /// Task file; default: the task set shipped for the domain.
-    pub tasks: Option<PathBuf>,
-    /// Use only these sources (by name, in this order); default: all of the task set.
-    pub sources: Option<Vec<String>>,
-    /// Generator name, e.g. SourceTaskUtilityLazyDFS (default).
-    pub generator: Option<String>,
-    /// Budget δ: a whole number in 0..=18446744073709551615, in a file either an integer or a
-    /// string with optional k/M/G suffix (`"200k"`), or `"unlimited"`; default per domain.
-    #[serde(default, deserialize_with = "budget_text")]
-    pub budget: Option<String>,
-    /// Budget unit: steps (default) or episodes.
-    pub budget_unit: Option<String>,
-    /// L, the longest curriculum, in 1..=number of sources; default 3, lowered (with a warning)
-    /// to the number of sources if there are fewer.
-    pub max_length: Option<usize>,
-    /// Run seed, any u64 (in a file 0..=9223372036854775807, TOML's integer range); default 1.
-    pub seed: Option<u64>,
-    /// Local evaluation threads, in 1..=256; default: all cores (at most 256). Not part of the
-    /// search: results are the same for any number.
-    pub workers: Option<usize>,
-    /// Policy cache directory; default `.cursus/cache`.
-    pub cache_dir: Option<PathBuf>,
-    /// Results file; default `.cursus/results/<run id>.json`.
-    pub output: Option<PathBuf>,
-    /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
-    /// `cursus_common::settings`).
-    pub evaluation: Option<EvaluationOverrides>,
+cursus_common::options_struct! {
+    /// The run settings as given, every field optional (defaults applied in
+    /// [`RunConfig::resolve`]): the flags of `cursus run` (and the run flags of `cursus
+    /// coordinator`) and the fields of their `--config` file are this one struct (flags override
+    /// the file).
+    #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
+    #[serde(deny_unknown_fields)]
+    pub struct RunOptions {
+        /// File format version; must be 1 (files only).
+        #[arg(skip)]
+        pub version: Option<u32>,
+        /// Domain: blockdude, keycorridor, synthetic, chain, or external (your own, with --tasks FILE: docs/external-tasks.md) [default: blockdude].
+        #[arg(long)]
+        pub domain: Option<String>,
+        /// Task file [default: the task set shipped for the domain].
+        #[arg(long)]
+        pub tasks: Option<PathBuf>,
+        /// Use only these source tasks, comma separated, in this order [default: all].
+        #[arg(long, value_delimiter = ',')]
+        pub sources: Option<Vec<String>>,
+        /// Generator, e.g. SourceTaskUtilityLazyDFS, RegretBeamSearch, PolicyChangeDFS [default: SourceTaskUtilityLazyDFS].
+        #[arg(long)]
+        pub generator: Option<String>,
+        /// Budget δ: a whole number (suffix k, M, G allowed; in a file also an integer) or `unlimited` [default: per domain, 2M steps for Block Dude] [range: 0..=18446744073709551615].
+        #[arg(long, allow_hyphen_values = true)]
+        #[serde(default, deserialize_with = "budget_text")]
+        pub budget: Option<String>,
+        /// Budget unit: steps or episodes [default: steps].
+        #[arg(long)]
+        pub budget_unit: Option<String>,
+        /// L, the longest curriculum [default: 3, or the number of sources if fewer] [range: 1..=number of sources].
+        #[arg(long)]
+        pub max_length: Option<usize>,
+        /// Run seed (in a file 0..=9223372036854775807, TOML's integer range) [default: 1] [range: 0..=18446744073709551615].
+        #[arg(long)]
+        pub seed: Option<u64>,
+        /// Local evaluation threads; results do not depend on them [default: all cores, at most 256] [range: 1..=256].
+        #[arg(long)]
+        pub workers: Option<usize>,
+        /// Policy cache directory [default: .cursus/cache].
+        #[arg(long)]
+        pub cache_dir: Option<PathBuf>,
+        /// Results file [default: .cursus/results/<run id>.json].
+        #[arg(long)]
+        pub output: Option<PathBuf>,
+        /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
+        /// `cursus_common::settings`).
+        #[arg(skip)]
+        pub evaluation: Option<EvaluationOverrides>,
+    }
 }
 
 impl RunOptions {
@@ -69,25 +84,6 @@ impl RunOptions {
         Ok(config_file::parse(path, text, |options: &RunOptions| {
             options.version
         })?)
-    }
-
-    /// `self` with every field that `over` sets replaced (flags over file).
-    pub fn overridden_by(self, over: RunOptions) -> RunOptions {
-        RunOptions {
-            version: over.version.or(self.version),
-            domain: over.domain.or(self.domain),
-            tasks: over.tasks.or(self.tasks),
-            sources: over.sources.or(self.sources),
-            generator: over.generator.or(self.generator),
-            budget: over.budget.or(self.budget),
-            budget_unit: over.budget_unit.or(self.budget_unit),
-            max_length: over.max_length.or(self.max_length),
-            seed: over.seed.or(self.seed),
-            workers: over.workers.or(self.workers),
-            cache_dir: over.cache_dir.or(self.cache_dir),
-            output: over.output.or(self.output),
-            evaluation: over.evaluation.or(self.evaluation),
-        }
     }
 }
 
@@ -302,6 +298,7 @@ pub fn parse_budget(text: &str) -> Result<Option<u64>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::config_file::Overlay;
 
     fn resolve(options: RunOptions) -> Result<RunConfig, String> {
         RunConfig::resolve(options).map_err(|error| error.to_string())

@@ -8,36 +8,49 @@ use std::time::Duration;
 use cursus_common::config_file::{self, ConfigFileError};
 use serde::Deserialize;
 
-/// Worker settings as given; every field optional.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WorkerOptions {
-    /// File format version; must be 1 (files only).
-    pub version: Option<u32>,
-    /// The coordinator's URL, e.g. `http://127.0.0.1:50051` (`https://` with TLS). Required.
-    pub coordinator: Option<String>,
-    /// File holding the shared token (the token itself: flag or `CURSUS_TOKEN`).
-    pub token_file: Option<PathBuf>,
-    /// PEM CA certificate to trust for TLS.
-    pub tls_ca: Option<PathBuf>,
-    /// Server name to check in the coordinator's certificate; default: the URL's host.
-    pub tls_domain: Option<String>,
-    /// Evaluations run at once; default 1, at most 256.
-    pub slots: Option<usize>,
-    /// Name shown in the coordinator's logs; default `<host name>-<pid>`.
-    pub name: Option<String>,
-    /// Bytes of recently used policies kept; default 512 MiB, from 1 MiB to 1 TiB.
-    pub policy_cache_bytes: Option<u64>,
-    /// Seconds a draining worker may finish its jobs before handing them back; default 30, at
-    /// most 86400.
-    pub drain_grace: Option<f64>,
-    /// Seconds without an answer from any coordinator after which the worker gives up (exit 3);
-    /// the clock restarts whenever a coordinator answers. Default 300, from 0.1 to 604800.
-    pub give_up_after: Option<f64>,
-    /// Keep serving after a run ends (wait for the next coordinator run); default false.
-    pub stay: Option<bool>,
-    /// Largest gRPC message in bytes; default 4 MiB, from 2 MiB to 1 GiB.
-    pub max_message_bytes: Option<usize>,
+cursus_common::options_struct! {
+    /// Worker settings as given, every field optional: the flags of `cursus worker` and the
+    /// fields of its `--config` file are this one struct (flags override the file).
+    #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
+    #[serde(deny_unknown_fields)]
+    pub struct WorkerOptions {
+        /// File format version; must be 1 (files only).
+        #[arg(skip)]
+        pub version: Option<u32>,
+        /// The coordinator's URL, e.g. http://127.0.0.1:50051 (https:// with TLS). Required.
+        #[arg(long)]
+        pub coordinator: Option<String>,
+        /// File holding the shared token (or the token itself: --token or CURSUS_TOKEN).
+        #[arg(long)]
+        pub token_file: Option<PathBuf>,
+        /// PEM CA certificate to trust (TLS).
+        #[arg(long)]
+        pub tls_ca: Option<PathBuf>,
+        /// Name to expect in the coordinator's certificate [default: the URL's host].
+        #[arg(long)]
+        pub tls_domain: Option<String>,
+        /// Evaluations run at once, 1 to 256 [default: 1].
+        #[arg(long)]
+        pub slots: Option<usize>,
+        /// Name shown in the coordinator's logs [default: <host name>-<pid>].
+        #[arg(long)]
+        pub name: Option<String>,
+        /// Bytes of recently used policies kept, 1 MiB to 1 TiB [default: 536870912].
+        #[arg(long)]
+        pub policy_cache_bytes: Option<u64>,
+        /// Seconds a draining worker may finish its jobs before handing them back, 0 to 86400 [default: 30].
+        #[arg(long)]
+        pub drain_grace: Option<f64>,
+        /// Seconds without an answer from any coordinator before giving up with exit code 3, 0.1 to 604800 [default: 300]; the clock restarts whenever a coordinator answers.
+        #[arg(long)]
+        pub give_up_after: Option<f64>,
+        /// Keep serving after a run ends (wait for the next coordinator, within --give-up-after).
+        #[arg(long, num_args = 0, default_missing_value = "true")]
+        pub stay: Option<bool>,
+        /// Largest gRPC message in bytes, 2 MiB to 1 GiB [default: 4194304].
+        #[arg(long)]
+        pub max_message_bytes: Option<usize>,
+    }
 }
 
 /// Why the worker configuration is unusable.
@@ -71,24 +84,6 @@ impl WorkerOptions {
         Ok(config_file::read(path, |options: &WorkerOptions| {
             options.version
         })?)
-    }
-
-    /// `self` with every field that `over` sets replaced (flags over file).
-    pub fn overridden_by(self, over: WorkerOptions) -> WorkerOptions {
-        WorkerOptions {
-            version: over.version.or(self.version),
-            coordinator: over.coordinator.or(self.coordinator),
-            token_file: over.token_file.or(self.token_file),
-            tls_ca: over.tls_ca.or(self.tls_ca),
-            tls_domain: over.tls_domain.or(self.tls_domain),
-            slots: over.slots.or(self.slots),
-            name: over.name.or(self.name),
-            policy_cache_bytes: over.policy_cache_bytes.or(self.policy_cache_bytes),
-            drain_grace: over.drain_grace.or(self.drain_grace),
-            give_up_after: over.give_up_after.or(self.give_up_after),
-            stay: over.stay.or(self.stay),
-            max_message_bytes: over.max_message_bytes.or(self.max_message_bytes),
-        }
     }
 }
 
@@ -243,6 +238,7 @@ fn default_worker_name() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::config_file::Overlay;
 
     #[test]
     fn defaults_and_errors() {

@@ -34,47 +34,58 @@ pub const MAX_INTERVAL_SECONDS: f64 = 86_400.0;
 /// Longest accepted no-worker grace, in seconds: one week.
 pub const MAX_GRACE_SECONDS: f64 = 604_800.0;
 
-/// Server settings as given; every field optional.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ServerOptions {
-    /// File format version; must be 1 (files only).
-    pub version: Option<u32>,
-    /// Address to listen on; default `127.0.0.1:50051` (`:0` picks a free port).
-    pub listen: Option<SocketAddr>,
-    /// File holding the shared token (the token itself comes from a flag or `CURSUS_TOKEN`).
-    pub token_file: Option<PathBuf>,
-    /// PEM certificate chain for TLS; TLS is on when this and `tls_key` are set.
-    pub tls_cert: Option<PathBuf>,
-    /// PEM private key for TLS.
-    pub tls_key: Option<PathBuf>,
-    /// Seconds without a call after which a worker is dead and its jobs reassigned, in
-    /// 0.001..=86400; default 10.
-    pub worker_timeout: Option<f64>,
-    /// Seconds the run waits with no live worker before failing, in 0.001..=604800; default 60.
-    pub no_worker_grace: Option<f64>,
-    /// Seconds between status lines, in 0.001..=86400; default 10.
-    pub status_interval: Option<f64>,
-    /// Largest gRPC message in bytes, either direction, in 2097152..=1073741824 (2 MiB to 1 GiB);
-    /// default 4 MiB.
-    pub max_message_bytes: Option<usize>,
-    /// Connections served at once; more wait in the listen queue. Default 1024, 1 to 65536.
-    pub max_connections: Option<usize>,
-    /// Seconds a connection may send nothing before it is closed; default 60, 1 to 86400, more
-    /// than `keepalive_interval` (live clients answer the keep-alive pings).
-    pub idle_timeout: Option<f64>,
-    /// Seconds from accepting a connection to its first bytes and its TLS handshake; default 10,
-    /// 0.1 to 300.
-    pub handshake_timeout: Option<f64>,
-    /// Seconds of silence after which the server pings a connection (HTTP/2 keep-alive); default
-    /// 20, 0.1 to 3600.
-    pub keepalive_interval: Option<f64>,
-    /// Seconds a keep-alive ping may go unanswered before the connection is closed; default 10,
-    /// 0.1 to 3600.
-    pub keepalive_timeout: Option<f64>,
-    /// Seconds of idleness before TCP keep-alive probes start (dead peers on silent networks);
-    /// default 60, 1 to 7200.
-    pub tcp_keepalive: Option<f64>,
+cursus_common::options_struct! {
+    /// Server settings as given, every field optional: the server flags of `cursus coordinator`
+    /// and the fields of its `--server-config` file are this one struct (flags override the file).
+    #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
+    #[serde(deny_unknown_fields)]
+    pub struct ServerOptions {
+        /// File format version; must be 1 (files only).
+        #[arg(skip)]
+        pub version: Option<u32>,
+        /// Address to listen on [default: 127.0.0.1:50051]; port 0 picks a free one (logged as `listening address=...`).
+        #[arg(long)]
+        pub listen: Option<SocketAddr>,
+        /// File holding the shared token (or the token itself: --token or CURSUS_TOKEN).
+        #[arg(long)]
+        pub token_file: Option<PathBuf>,
+        /// PEM certificate chain: serve TLS (with --tls-key); checked at start with the key.
+        #[arg(long)]
+        pub tls_cert: Option<PathBuf>,
+        /// PEM private key of --tls-cert.
+        #[arg(long)]
+        pub tls_key: Option<PathBuf>,
+        /// Seconds without a call after which a worker is dead and its jobs are reassigned [default: 10] [range: 0.001..=86400].
+        #[arg(long)]
+        pub worker_timeout: Option<f64>,
+        /// Seconds the run waits with no live worker before failing [default: 60] [range: 0.001..=604800].
+        #[arg(long)]
+        pub no_worker_grace: Option<f64>,
+        /// Seconds between status lines [default: 10] [range: 0.001..=86400].
+        #[arg(long)]
+        pub status_interval: Option<f64>,
+        /// Largest gRPC message in bytes, either direction [default: 4194304] [range: 2097152..=1073741824].
+        #[arg(long)]
+        pub max_message_bytes: Option<usize>,
+        /// Connections served at once, 1 to 65536; more wait in the listen queue [default: 1024].
+        #[arg(long)]
+        pub max_connections: Option<usize>,
+        /// Seconds a connection may send nothing before it is closed, 1 to 86400, more than --keepalive-interval [default: 60].
+        #[arg(long)]
+        pub idle_timeout: Option<f64>,
+        /// Seconds from accepting a connection to its first bytes and TLS handshake, 0.1 to 300 [default: 10].
+        #[arg(long)]
+        pub handshake_timeout: Option<f64>,
+        /// Seconds of silence before the server pings a connection (HTTP/2 keep-alive), 0.1 to 3600 [default: 20].
+        #[arg(long)]
+        pub keepalive_interval: Option<f64>,
+        /// Seconds a keep-alive ping may go unanswered before the connection is closed, 0.1 to 3600 [default: 10].
+        #[arg(long)]
+        pub keepalive_timeout: Option<f64>,
+        /// Seconds of idleness before TCP keep-alive probes, 1 to 7200 [default: 60].
+        #[arg(long)]
+        pub tcp_keepalive: Option<f64>,
+    }
 }
 
 impl ServerOptions {
@@ -92,27 +103,6 @@ impl ServerOptions {
             text,
             |options: &ServerOptions| options.version,
         )?)
-    }
-
-    /// `self` with every field that `over` sets replaced (flags over file).
-    pub fn overridden_by(self, over: ServerOptions) -> ServerOptions {
-        ServerOptions {
-            version: over.version.or(self.version),
-            listen: over.listen.or(self.listen),
-            token_file: over.token_file.or(self.token_file),
-            tls_cert: over.tls_cert.or(self.tls_cert),
-            tls_key: over.tls_key.or(self.tls_key),
-            worker_timeout: over.worker_timeout.or(self.worker_timeout),
-            no_worker_grace: over.no_worker_grace.or(self.no_worker_grace),
-            status_interval: over.status_interval.or(self.status_interval),
-            max_message_bytes: over.max_message_bytes.or(self.max_message_bytes),
-            max_connections: over.max_connections.or(self.max_connections),
-            idle_timeout: over.idle_timeout.or(self.idle_timeout),
-            handshake_timeout: over.handshake_timeout.or(self.handshake_timeout),
-            keepalive_interval: over.keepalive_interval.or(self.keepalive_interval),
-            keepalive_timeout: over.keepalive_timeout.or(self.keepalive_timeout),
-            tcp_keepalive: over.tcp_keepalive.or(self.tcp_keepalive),
-        }
     }
 }
 
@@ -324,6 +314,7 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::config_file::Overlay;
 
     #[test]
     fn a_token_is_required_and_flags_override_the_file() {
