@@ -64,7 +64,7 @@ pub fn check(args: &CheckArgs) -> ExitCode {
                 let width = tasks.iter().map(|task| task.name.len()).max().unwrap_or(0);
                 for task in &tasks {
                     let solution = match &task.solution {
-                        None => "no environment (synthetic)".to_string(),
+                        None => format!("no environment in Cursus ({})", kind.name()),
                         Some(SolveOutcome::Solved {
                             steps,
                             states_explored,
