@@ -4,7 +4,8 @@
 //! SIGTERM drains (exit 5); an exception in the user's code reaches the coordinator's log as a
 //! traceback, is retried on the other worker and fails the run with it; Rust and Python workers
 //! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
-//! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass.
+//! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass;
+//! README.md's "Your own environment" examples run as written and print what it shows.
 //!
 //! The workers run in a virtualenv the tests make themselves (`support::python`).
 
@@ -564,4 +565,80 @@ fn the_sdks_unit_tests_pass() {
         })
         .unwrap_or(0);
     assert!(ran >= 20, "{stderr}");
+}
+
+/// The fenced blocks of README.md's "Your own environment" section, by language.
+fn readme_blocks(language: &str) -> Vec<String> {
+    let readme = std::fs::read_to_string(support::python::repo().join("README.md")).unwrap();
+    let section = readme
+        .split("\n## Your own environment\n")
+        .nth(1)
+        .and_then(|rest| rest.split("\n## ").next())
+        .expect("README.md has a section \"Your own environment\"");
+    section
+        .split(&format!("```{language}\n"))
+        .skip(1)
+        .map(|block| block.split("```").next().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn the_readme_examples_run_as_written() {
+    // The FrozenLake example prints what the README shows.
+    let dir = tempfile::tempdir().unwrap();
+    let (frozenlake, port) = frozenlake_coordinator(dir.path(), &[]);
+    let workers: Vec<Process> = (0..2)
+        .map(|index| frozenlake_worker(dir.path(), port, &format!("py-{index}"), &[]))
+        .collect();
+    let (stdout, _) = frozenlake.wait_success(MINUTE);
+    drop(workers);
+    let shown = &readme_blocks("text")[0];
+    for line in shown.lines().filter(|line| !line.starts_with("results:")) {
+        assert!(
+            stdout.contains(line),
+            "README shows {line:?}; the run printed:\n{stdout}"
+        );
+    }
+
+    // The domain of your own: the README's Python class and task file, with its flags.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("corridor.py"), &readme_blocks("python")[0]).unwrap();
+    std::fs::write(dir.path().join("tasks.toml"), &readme_blocks("toml")[0]).unwrap();
+    let tasks = dir.path().join("tasks.toml");
+    let check = std::process::Command::new(env!("CARGO_BIN_EXE_cursus"))
+        .args(["tasks", "check", tasks.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{check:?}");
+    let run = [
+        "--domain",
+        "external",
+        "--tasks",
+        tasks.to_str().unwrap(),
+        "--budget",
+        "200k",
+    ];
+    let (corridor, port) = coordinator(
+        dir.path(),
+        &as_strs(&support::coordinator_args(dir.path(), &run, &[])),
+    );
+    let worker = python_worker(
+        dir.path(),
+        port,
+        "corridor",
+        &[dir.path()],
+        "corridor:Corridor",
+        &[],
+        &[],
+    );
+    let (stdout, _) = corridor.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    let (code, log) = exit_code(worker, Duration::from_secs(15));
+    assert_eq!(code, Some(0), "{}", log.join("\n"));
+    let results = support::results(&dir.path().join("distributed.json"));
+    assert_eq!(results["settings"]["external_domain"]["name"], "corridor");
+    assert!(
+        results["evaluations"].as_array().unwrap().len() > 1,
+        "{results}"
+    );
 }
