@@ -151,6 +151,16 @@ impl NodeResult {
     }
 }
 
+/// An evaluated node as the coordinator keeps it: its numbers and its child policy's bytes (the
+/// codec's encoding, shared without copying), in the policy cache and on their way to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeRecord {
+    /// The numbers.
+    pub result: NodeResult,
+    /// The child policy, encoded by [`crate::agent::codec`].
+    pub policy: std::sync::Arc<Vec<u8>>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,7 +4,8 @@
 //! - [`search`]: the search tree, heuristics, traversals and anytime trace — pure, synchronous code
 //!   (design.md §2, §4, §5), in a crate of its own (`search/`, `cursus-search`), re-exported here.
 //! - [`node_record`]: a node's result numbers, its encoded child policy, and the budget unit.
-//! - [`cache`]: the sled policy cache (design.md §7).
+//! - [`cache`]: the sled policy cache (design.md §7), a crate of its own (`cache/`,
+//!   `cursus-cache`), re-exported here.
 //! - [`evaluator`]: the interface the driver dispatches node evaluations through.
 //! - [`local_evaluator`]: evaluations on local threads.
 //! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
@@ -18,7 +19,6 @@
 //! Benchmarks, experiments and full-tree evaluation live in the `cursus-lab` crate, on top of this
 //! one; this crate does not depend on the worker crate.
 
-pub mod cache;
 pub mod driver;
 pub mod evaluations_csv;
 pub mod evaluator;
@@ -31,4 +31,5 @@ pub mod run_config;
 pub mod run_status;
 pub mod trace_figure;
 
+pub use cursus_cache as cache;
 pub use cursus_search as search;

@@ -37,7 +37,7 @@ use serde::Serialize;
 use sha2::{Digest, Sha256};
 use tracing::{debug, info, warn};
 
-use crate::node_record::{NodeRecord, NodeResult};
+use cursus_common::node_result::{NodeRecord, NodeResult};
 
 const MAGIC: &[u8; 4] = b"CRSN";
 /// Version of the entry layout; part of every namespace.
