@@ -49,6 +49,9 @@ pub type JobId = String;
 /// as from an unknown worker).
 pub const MAX_INVALID_RESULTS: u32 = 3;
 
+/// The most slots one worker's registration counts for (a worker may claim any number).
+const MAX_COUNTED_SLOTS: usize = 1024;
+
 /// Failed attempts at one job after which its failure is final (the first attempt and two
 /// retries, on other workers where there are any).
 pub const MAX_FAILED_ATTEMPTS: usize = 3;
@@ -147,6 +150,8 @@ pub struct LostWorker {
 pub struct ClusterCounts {
     /// Registered, live workers that serve the run's domain.
     pub workers_alive: usize,
+    /// The evaluation slots of those workers: how many evaluations they run at once.
+    pub slots_alive: usize,
     /// Jobs waiting for a worker.
     pub queued: usize,
     /// Jobs running on a worker.
@@ -161,6 +166,8 @@ struct WorkerEntry {
     /// False for a worker that does not serve the run's domain: it is kept (and may say so in
     /// its log) but gets no jobs and does not count as alive for the run.
     serves_run: bool,
+    /// Evaluations it runs at once (its registration's `slots`, at least 1).
+    slots: usize,
     last_seen: Instant,
     running: FxHashSet<JobId>,
     holds: HeldPolicies,
@@ -242,19 +249,27 @@ impl ClusterState {
         }
     }
 
-    /// Registers a worker that serves the run's domain; returns its id.
+    /// Registers a worker with one slot that serves the run's domain; returns its id.
     pub fn register(&mut self, name: &str, now: Instant) -> WorkerId {
-        self.register_as(name, true, now)
+        self.register_as(name, true, 1, now)
     }
 
-    /// Registers a worker, serving the run's domain or not (one that does not gets no jobs).
-    pub fn register_as(&mut self, name: &str, serves_run: bool, now: Instant) -> WorkerId {
+    /// Registers a worker running `slots` evaluations at once (at least 1 is counted), serving
+    /// the run's domain or not (one that does not gets no jobs).
+    pub fn register_as(
+        &mut self,
+        name: &str,
+        serves_run: bool,
+        slots: u32,
+        now: Instant,
+    ) -> WorkerId {
         let id = format!("{}-w{}", self.incarnation, self.ids.next(b'w'));
         self.workers.insert(
             id.clone(),
             WorkerEntry {
                 name: name.to_string(),
                 serves_run,
+                slots: (slots as usize).clamp(1, MAX_COUNTED_SLOTS),
                 last_seen: now,
                 running: FxHashSet::default(),
                 holds: HeldPolicies::default(),
@@ -617,6 +632,12 @@ impl ClusterState {
             .count();
         ClusterCounts {
             workers_alive: self.workers.values().filter(|w| w.serves_run).count(),
+            slots_alive: self
+                .workers
+                .values()
+                .filter(|w| w.serves_run)
+                .map(|w| w.slots)
+                .sum(),
             queued: self.jobs.len() - running,
             running,
             completed: self.completed,
@@ -951,16 +972,23 @@ mod tests {
     #[test]
     fn a_worker_that_does_not_serve_the_run_gets_no_jobs_and_does_not_count() {
         let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
-        let other = state.register_as("other-domain", false, Instant::now());
+        let other = state.register_as("other-domain", false, 4, Instant::now());
         let (_id, _reply) = state.submit(spec("root"));
         assert!(matches!(state.poll(&other, Instant::now()), Poll::Empty));
         assert_eq!(state.counts().workers_alive, 0);
-        let serving = state.register("serving", Instant::now());
+        assert_eq!(state.counts().slots_alive, 0);
+        let serving = state.register_as("serving", true, 3, Instant::now());
+        state.register_as("claims-none", true, 0, Instant::now());
         assert!(matches!(
             state.poll(&serving, Instant::now()),
             Poll::Job(..)
         ));
-        assert_eq!(state.counts().workers_alive, 1);
+        assert_eq!(state.counts().workers_alive, 2);
+        assert_eq!(
+            state.counts().slots_alive,
+            3 + 1,
+            "a worker counts at least one slot"
+        );
     }
 
     #[test]

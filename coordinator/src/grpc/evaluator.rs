@@ -125,10 +125,9 @@ impl Evaluator for GrpcEvaluator {
         Ok(records)
     }
 
+    /// The slots of the live serving workers: evaluations they run at once.
     fn parallelism(&self) -> usize {
-        self.cluster
-            .with(|state| state.counts().workers_alive)
-            .max(1)
+        self.cluster.with(|state| state.counts().slots_alive).max(1)
     }
 }
 
@@ -237,5 +236,16 @@ mod tests {
         tokio::spawn(serve_jobs(cluster.clone(), late, 1));
         let records = evaluation.await.unwrap().unwrap();
         assert_eq!(records[0].result.score, 4.0);
+    }
+
+    #[test]
+    fn parallelism_is_the_slots_of_the_serving_workers() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(5));
+        let evaluator = evaluator(&cluster, Duration::from_secs(1));
+        assert_eq!(evaluator.parallelism(), 1, "at least one");
+        cluster.with(|state| state.register_as("four", true, 4, Instant::now()));
+        cluster.with(|state| state.register_as("one", true, 1, Instant::now()));
+        cluster.with(|state| state.register_as("elsewhere", false, 8, Instant::now()));
+        assert_eq!(evaluator.parallelism(), 5);
     }
 }

@@ -329,9 +329,14 @@ impl Coordinator for CoordinatorService {
                 false
             }
         };
-        let worker_id = self
-            .cluster
-            .with(|state| state.register_as(&request.worker_name, serves_run, Instant::now()));
+        let worker_id = self.cluster.with(|state| {
+            state.register_as(
+                &request.worker_name,
+                serves_run,
+                request.slots,
+                Instant::now(),
+            )
+        });
         info!(run = %self.run.run_id, worker = %request.worker_name, worker_id = %worker_id, slots = request.slots, serves_run, "worker joined");
         Ok(Response::new(v1::RegisterReply {
             worker_id,
