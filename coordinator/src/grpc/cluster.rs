@@ -335,22 +335,22 @@ impl ClusterState {
         }
         let jobs = &self.jobs;
         self.queue.retain(|id| jobs.contains_key(id));
-        let takeable: Vec<usize> = (0..self.queue.len())
-            .filter(|&index| self.may_take(worker, &self.jobs[&self.queue[index]]))
-            .collect();
-        let Some(&first) = takeable.first() else {
+        let mut first_takeable = None;
+        let mut position = None;
+        for (index, id) in self.queue.iter().enumerate() {
+            let job = &self.jobs[id];
+            if !self.may_take(worker, job) {
+                continue;
+            }
+            first_takeable.get_or_insert(index);
+            if !job.refused.iter().any(|refused| refused == worker) {
+                position = Some(index);
+                break;
+            }
+        }
+        let Some(position) = position.or(first_takeable) else {
             return Poll::Empty;
         };
-        let position = takeable
-            .iter()
-            .copied()
-            .find(|&index| {
-                !self.jobs[&self.queue[index]]
-                    .refused
-                    .iter()
-                    .any(|refused| refused == worker)
-            })
-            .unwrap_or(first);
         let Some(job_id) = self.queue.remove(position) else {
             return Poll::Empty;
         };

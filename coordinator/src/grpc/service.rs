@@ -17,6 +17,7 @@ use std::pin::Pin;
 use std::sync::Arc;
 use std::time::Duration;
 
+use cursus_common::domain::ServedDomain;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
@@ -65,6 +66,8 @@ pub struct CoordinatorService {
     run: RunDescription,
     wire_task_set: v1::TaskSetRef,
     wire_settings: v1::EvaluationSettings,
+    /// The domain workers must declare to get this run's jobs (computed once).
+    served: ServedDomain,
     limits: ServiceLimits,
     stopping: CancellationToken,
 }
@@ -75,6 +78,7 @@ impl CoordinatorService {
         CoordinatorService {
             wire_task_set: task_set_ref(&run.task_set),
             wire_settings: settings_to_wire(&run.settings),
+            served: run.task_set.served_domain(),
             cluster,
             run,
             limits,
@@ -120,7 +124,7 @@ impl CoordinatorService {
             job_id,
             run_id: self.run.run_id.clone(),
             evaluation: Some(v1::Evaluation {
-                domain: self.run.task_set.served_domain().name,
+                domain: self.served.name.clone(),
                 task_set: Some(self.wire_task_set.clone()),
                 curriculum: curriculum_to_wire(&self.run.task_set, &spec.node),
                 settings: Some(self.wire_settings),
@@ -311,12 +315,12 @@ impl Coordinator for CoordinatorService {
             warn!(worker = %escaped(&request.worker_name), %error, "worker refused: invalid name");
             return Err(ServiceError::from(error).into());
         }
-        let domain = self.run.task_set.served_domain();
-        let serves_run = match served_version(&request.domains, &domain) {
+        let domain = &self.served;
+        let serves_run = match served_version(&request.domains, domain) {
             Some(version) if version != domain.version => {
                 warn!(worker = %request.worker_name, domain = %domain.name, worker_version = version, version = domain.version, "worker refused: domain version mismatch");
                 return Err(ServiceError::DomainVersion {
-                    domain: domain.name,
+                    domain: domain.name.clone(),
                     worker: version,
                     coordinator: domain.version,
                 }
