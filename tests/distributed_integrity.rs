@@ -18,8 +18,9 @@ use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, result_header};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
+use support::raw::{authed, client};
 use support::{
-    as_strs, assert_same_as_local, coordinator, coordinator_args, worker, Process, MINUTE, TOKEN,
+    as_strs, assert_same_as_local, coordinator, coordinator_args, worker, Process, MINUTE,
 };
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};
@@ -41,23 +42,6 @@ async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<Str
         .unwrap();
     assert_same_as_local(&dir.join("distributed.json"), dir, &RUN);
     log
-}
-
-fn authed<T>(message: T) -> Request<T> {
-    let mut request = Request::new(message);
-    request
-        .metadata_mut()
-        .insert("authorization", format!("Bearer {TOKEN}").parse().unwrap());
-    request
-}
-
-async fn client(port: u16) -> CoordinatorClient<Channel> {
-    let channel = Channel::from_shared(format!("http://127.0.0.1:{port}"))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    CoordinatorClient::new(channel)
 }
 
 async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result<String, Status> {

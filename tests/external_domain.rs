@@ -20,9 +20,10 @@ use cursus_proto::convert::{policy_digest, policy_ref, result_header};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
 use sha2::{Digest, Sha256};
-use support::{as_strs, coordinator, coordinator_args, results, worker, Process, MINUTE, TOKEN};
+use support::raw::{authed, client};
+use support::{as_strs, coordinator, coordinator_args, results, worker, Process, MINUTE};
 use tonic::transport::Channel;
-use tonic::{Code, Request, Status};
+use tonic::{Code, Status};
 
 const TASKS: &str = r#"# a test domain
 format = "cursus-external-tasks"
@@ -59,26 +60,13 @@ fn start_coordinator(dir: &Path) -> (Process, u16) {
     coordinator(dir, &as_strs(&coordinator_args(dir, &run, &extra)))
 }
 
-fn authed<T>(message: T) -> Request<T> {
-    let mut request = Request::new(message);
-    request
-        .metadata_mut()
-        .insert("authorization", format!("Bearer {TOKEN}").parse().unwrap());
-    request
-}
-
 /// A client registered as `name`, serving `domains`.
 async fn register(
     port: u16,
     name: &str,
     domains: &[(&str, u32)],
 ) -> Result<(CoordinatorClient<Channel>, String), Status> {
-    let channel = Channel::from_shared(format!("http://127.0.0.1:{port}"))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let mut client = CoordinatorClient::new(channel);
+    let mut client = client(port).await;
     let reply = client
         .register(authed(v1::RegisterRequest {
             protocol_version: cursus_proto::PROTOCOL_VERSION,

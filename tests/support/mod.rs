@@ -5,6 +5,7 @@
 
 pub mod golden;
 pub mod python;
+pub mod raw;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
