@@ -50,8 +50,9 @@ impl BudgetUnit {
     }
 }
 
-/// The numbers of one node evaluation (everything but the policy).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The numbers of one node evaluation (everything but the policy). The default is all zeros: a
+/// node that scored 0 and cost nothing (tests and simulated searches start from it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct NodeResult {
     /// The node score (design.md §3.2).
     pub score: f64,

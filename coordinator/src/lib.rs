@@ -10,8 +10,8 @@
 //! - [`local_evaluator`]: evaluations on local threads.
 //! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
 //! - [`run_config`]: flags + file → one validated run configuration.
-//! - [`results`]: the JSON results file, and beside it the evaluations as CSV ([`evaluations_csv`])
-//!   and the anytime trace as SVG ([`trace_figure`]).
+//! - [`results`]: the results file built from a search's outcome; its shape and writers (JSON, and
+//!   beside it CSV and SVG) are a crate of their own (`results/`, `cursus-results`), re-exported.
 //! - [`run_status`]: the periodic `status` line (spend, rate, ETA, best so far).
 //! - [`run`]: `cursus run`, the main job.
 //! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
@@ -20,7 +20,6 @@
 //! one; this crate does not depend on the worker crate.
 
 pub mod driver;
-pub mod evaluations_csv;
 pub mod evaluator;
 pub mod grpc;
 pub mod local_evaluator;
@@ -29,7 +28,6 @@ pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod run_status;
-pub mod trace_figure;
 
 pub use cursus_cache as cache;
 pub use cursus_search as search;

@@ -14,14 +14,10 @@ use crate::driver::{
     run_search_with, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec,
     SpeculationPolicy, SpeculationReport,
 };
-use crate::evaluations_csv::evaluations_csv;
 use crate::evaluator::Evaluator;
 use crate::local_evaluator::LocalEvaluator;
-use crate::results::{
-    check_writable, csv_path, figure_path, results_file, write_atomically, write_results,
-};
+use crate::results::{check_writable, results_file, write_run_files, WriteError};
 use crate::run_config::RunConfig;
-use crate::trace_figure::{trace_figure, FigureError};
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]
@@ -53,17 +49,9 @@ pub enum RunError {
     /// The search failed.
     #[error(transparent)]
     Driver(#[from] DriverError),
-    /// The results file (or its CSV or SVG companion) could not be written.
-    #[error("cannot write the results file {path}: {source}")]
-    Results {
-        /// The file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The anytime trace figure could not be drawn.
+    /// The results file, its CSV or SVG companion, could not be written (or the figure drawn).
     #[error(transparent)]
-    Figure(#[from] FigureError),
+    Results(#[from] WriteError),
 }
 
 /// The search spec of a configuration.
@@ -150,7 +138,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!(".cursus/results/{run_id}.json")));
-    check_writable(&results_path).map_err(|source| RunError::Results {
+    check_writable(&results_path).map_err(|source| WriteError::Io {
         path: results_path.clone(),
         source,
     })?;
@@ -189,22 +177,12 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         &outcome,
         &searched.speculation,
     );
-    let write_error = |path: &PathBuf| {
-        let path = path.clone();
-        move |source| RunError::Results { path, source }
-    };
-    write_results(&results_path, &file).map_err(write_error(&results_path))?;
-    let csv_path = csv_path(&results_path);
-    write_atomically(&csv_path, evaluations_csv(&file.evaluations).as_bytes())
-        .map_err(write_error(&csv_path))?;
-    let figure_path = figure_path(&results_path);
     let title = format!(
         "{}: {} (run {run_id})",
         task_set.kind.name(),
         config.generator
     );
-    let figure = trace_figure(&title, config.unit.name(), &file.evaluations)?;
-    write_atomically(&figure_path, figure.as_bytes()).map_err(write_error(&figure_path))?;
+    let files = write_run_files(&results_path, &file, &title, config.unit.name())?;
     let best = outcome.trace.best_within(u64::MAX);
     let best_curriculum = best.map(|point| task_set.label(&point.best_node));
     info!(
@@ -219,9 +197,9 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         best_curriculum = best_curriculum.as_deref(),
         best_score = best.map(|point| point.best_score),
         seconds = started.elapsed().as_secs_f64(),
-        results = %results_path.display(),
-        csv = %csv_path.display(),
-        figure = %figure_path.display(),
+        results = %files.results.display(),
+        csv = %files.csv.display(),
+        figure = %files.figure.display(),
         "run finished"
     );
     Ok(RunReport {
@@ -230,8 +208,8 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         outcome,
         speculation: searched.speculation,
         result_seconds: searched.result_seconds,
-        results_path,
-        csv_path,
-        figure_path,
+        results_path: files.results,
+        csv_path: files.csv,
+        figure_path: files.figure,
     })
 }

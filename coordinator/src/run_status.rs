@@ -163,12 +163,7 @@ mod tests {
             node: Curriculum::root(),
             result: NodeResult {
                 score: 1.0,
-                policy_change: 0.0,
-                source_steps: 0,
-                source_episodes: 0,
-                target_steps: 0,
-                target_episodes: 0,
-                capped_configurations: 0,
+                ..NodeResult::default()
             },
             cost: cumulative_cost,
             cumulative_cost,

@@ -8,6 +8,7 @@
 //!   estimates and utilities are read from.
 //! - [`heuristic`]: the five heuristics, the estimate for unevaluated nodes, the ranking.
 //! - [`generator`]: generator = heuristic × traversal, and the 25 names.
+//! - [`SearchSpec`] (`spec`): what one search is asked to do — generator, L, budget, seed.
 //! - `traversal`: the five traversals behind one interface, one file each — `dfs` (Algorithm 3),
 //!   `lazy_dfs`, `bfs`, `beam_search`, `a_star`.
 //! - [`trace`]: the anytime trace and the result rule (design.md §5 "Result").
@@ -33,6 +34,7 @@ pub mod heuristic;
 pub mod history;
 mod lazy_dfs;
 pub mod lookahead;
+mod spec;
 pub mod trace;
 mod traversal;
 pub mod tree;
@@ -47,6 +49,7 @@ use cursus_common::curriculum::Curriculum;
 pub use generator::{Generator, GeneratorNameError, TraversalKind};
 pub use heuristic::HeuristicKind;
 pub use history::NodeValue;
+pub use spec::SearchSpec;
 pub use trace::{AnytimeTrace, TracePoint};
 
 use traversal::Traversal;

@@ -100,12 +100,7 @@ mod tests {
         KeptResult {
             numbers: NodeResult {
                 score,
-                policy_change: 0.0,
-                source_steps: 1,
-                source_episodes: 1,
-                target_steps: 1,
-                target_episodes: 1,
-                capped_configurations: 0,
+                ..NodeResult::default()
             },
             child: Arc::new(vec![1, 2, 3]),
         }

@@ -31,27 +31,12 @@ use serde::Serialize;
 
 use crate::cache::{CacheError, PolicyCache};
 use crate::evaluator::{Evaluator, EvaluatorError};
-use crate::node_record::{BudgetUnit, CostOverflow, NodeResult};
-use crate::search::{AnytimeTrace, Generator};
+use crate::node_record::{CostOverflow, NodeResult};
+use crate::search::AnytimeTrace;
+pub use crate::search::SearchSpec;
 
 pub use batch::resolve_batch;
 pub use speculation::{Speculation, SpeculationPolicy};
-
-/// What one search is asked to do.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SearchSpec {
-    /// Heuristic × traversal.
-    #[serde(serialize_with = "crate::driver::serialize_display")]
-    pub generator: Generator,
-    /// L: the longest curriculum.
-    pub max_length: usize,
-    /// δ, in `unit`; `None` runs until every reachable node is evaluated.
-    pub budget: Option<u64>,
-    /// What the budget counts.
-    pub unit: BudgetUnit,
-    /// The run seed every node seed derives from.
-    pub run_seed: u64,
-}
 
 /// Everything the driver works with besides the spec.
 pub struct SearchContext<'a, E> {
@@ -202,15 +187,6 @@ pub async fn run_search_with<E: Evaluator>(
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<SearchReport, DriverError> {
     search_run::run(context, spec, policy, on_commit).await
-}
-
-/// Serialises a value by its `Display` form (for `#[serde(serialize_with)]`; generators are named
-/// this way in the results file and in the lab's reports).
-pub fn serialize_display<S: serde::Serializer, T: std::fmt::Display>(
-    value: &T,
-    serializer: S,
-) -> Result<S::Ok, S::Error> {
-    serializer.collect_str(value)
 }
 
 pub(crate) fn serialize_tasks<S: serde::Serializer>(

@@ -712,12 +712,7 @@ mod tests {
         NodeRecord {
             result: NodeResult {
                 score,
-                policy_change: 0.0,
-                source_steps: 1,
-                source_episodes: 1,
-                target_steps: 1,
-                target_episodes: 1,
-                capped_configurations: 0,
+                ..NodeResult::default()
             },
             policy: Arc::new(vec![9]),
         }

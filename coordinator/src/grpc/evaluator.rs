@@ -168,12 +168,7 @@ mod tests {
                     let record = NodeRecord {
                         result: NodeResult {
                             score: spec.seed as f64,
-                            policy_change: 0.0,
-                            source_steps: 0,
-                            source_episodes: 0,
-                            target_steps: 0,
-                            target_episodes: 0,
-                            capped_configurations: 0,
+                            ..NodeResult::default()
                         },
                         policy: Arc::new(vec![]),
                     };

@@ -46,7 +46,6 @@ pub const RUN_SEED: u64 = 1;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimulatedRun {
     /// The generator.
-    #[serde(serialize_with = "cursus_coordinator::driver::serialize_display")]
     pub generator: Generator,
     /// W.
     pub workers: usize,

@@ -8,6 +8,7 @@
 //! - the parallel efficiency of the full Block Dude tree, depth by depth, on 2 `cursus worker`
 //!   processes against 1, timed from the moment every worker has registered.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -185,21 +186,27 @@ pub async fn time_local(run: &RunConfig) -> Result<RunTiming, GrpcBenchError> {
     Ok(timing)
 }
 
-/// Times `run` over gRPC on loopback with `workers` in-process workers of one slot each.
-pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, GrpcBenchError> {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
-    let address = listener.local_addr()?;
-    let token = "bench".to_string();
-    let server = ServerConfig {
-        listen: address,
-        token: token.clone(),
+/// The coordinator's server settings in the gRPC benches: plain loopback, token `token`, a status
+/// line too rare to show.
+fn bench_server(listen: SocketAddr, token: &str) -> ServerConfig {
+    ServerConfig {
+        listen,
+        token: token.to_string(),
         tls: None,
         worker_timeout: Duration::from_secs(10),
         no_worker_grace: Duration::from_secs(30),
         status_interval: Duration::from_secs(3600),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         connections: ConnectionSettings::default(),
-    };
+    }
+}
+
+/// Times `run` over gRPC on loopback with `workers` in-process workers of one slot each.
+pub async fn time_grpc(run: &RunConfig, workers: usize) -> Result<RunTiming, GrpcBenchError> {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let address = listener.local_addr()?;
+    let token = "bench".to_string();
+    let server = bench_server(address, &token);
     let stop_workers = CancellationToken::new();
     let mut handles = Vec::with_capacity(workers);
     for index in 0..workers {
@@ -307,16 +314,7 @@ async fn tree_on_worker_processes(
 ) -> Result<RunTiming, GrpcBenchError> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let address = listener.local_addr()?;
-    let server = ServerConfig {
-        listen: address,
-        token: "bench".to_string(),
-        tls: None,
-        worker_timeout: Duration::from_secs(10),
-        no_worker_grace: Duration::from_secs(30),
-        status_interval: Duration::from_secs(3600),
-        max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
-        connections: ConnectionSettings::default(),
-    };
+    let server = bench_server(address, "bench");
     let runtime = cursus_coordinator::grpc::server::ClusterRuntime::start(
         run,
         "bench-tree",

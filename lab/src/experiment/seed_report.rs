@@ -107,7 +107,6 @@ pub struct BudgetResult {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GeneratorSeedResult {
     /// The generator.
-    #[serde(serialize_with = "cursus_coordinator::driver::serialize_display")]
     pub generator: Generator,
     /// Evaluations of the unlimited replay (the tree's size when every node is reachable).
     pub evaluations: usize,
@@ -416,12 +415,7 @@ mod tests {
             node: Curriculum::from_tasks(tasks.to_vec()).unwrap(),
             result: NodeResult {
                 score: train,
-                policy_change: 0.0,
-                source_steps: 1,
-                source_episodes: 1,
-                target_steps: 1,
-                target_episodes: 1,
-                capped_configurations: 0,
+                ..NodeResult::default()
             },
             cost: 10,
             test_score: Some(test),

@@ -4,7 +4,7 @@
 //! y = the seed mean with ± one sample standard deviation error bars; dashed lines = the seed means
 //! of the best, worst and empty curriculum of the phase.
 
-use cursus_coordinator::trace_figure::draw_legend;
+use cursus_results::trace_figure::{draw_legend, line_chart};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -83,22 +83,14 @@ fn panel(
             })
             .chain(references.iter().map(|reference| reference.1)),
     );
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_high * 1.02, y_low..y_high)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_labels(8)
-        .y_labels(8)
-        .x_label_formatter(&|value| short_number(*value))
-        .y_label_formatter(&|value| short_number(*value))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = line_chart(
+        area,
+        title,
+        x_high,
+        (y_low, y_high),
+        (x_desc, y_desc),
+        &|value| short_number(*value),
+    )?;
     for ((label, value), colour) in references.iter().zip(REFERENCE_COLOURS) {
         let style = colour.stroke_width(2);
         chart

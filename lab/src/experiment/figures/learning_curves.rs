@@ -6,7 +6,7 @@
 //! drawn in at most [`MAX_POINTS`] bins, each the mean of its episodes' seed means and deviations;
 //! the CSV keeps every episode.
 
-use cursus_coordinator::trace_figure::draw_legend;
+use cursus_results::trace_figure::draw_legend;
 use plotters::prelude::*;
 
 use super::{drawing_error, padded_range, short_number, HEIGHT, PALETTE, WIDTH};

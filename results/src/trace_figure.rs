@@ -3,10 +3,11 @@
 //! every evaluation's own score as a dot at its cumulative cost. Drawn with `plotters` (SVG backend,
 //! no font files needed).
 
-use plotters::coord::CoordTranslate;
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
-use crate::results::EvaluationRecord;
+use crate::results_file::EvaluationRecord;
 
 /// Figure size in pixels.
 const SIZE: (u32, u32) = (900, 540);
@@ -44,22 +45,15 @@ fn draw(
         .map_or(1.0, |last| last.cumulative_cost as f64)
         .max(1.0);
     let (y_low, y_high) = score_range(evaluations);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_high * 1.02, y_low..y_high)?;
-    chart
-        .configure_mesh()
-        .x_desc(format!("budget spent ({unit})"))
-        .y_desc("score")
-        .x_labels(8)
-        .y_labels(8)
-        .x_label_formatter(&|value| axis_number(*value))
-        .y_label_formatter(&|value| axis_number(*value))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let x_desc = format!("budget spent ({unit})");
+    let mut chart = line_chart(
+        &root,
+        title,
+        x_high,
+        (y_low, y_high),
+        (&x_desc, "score"),
+        &|value| axis_number(*value),
+    )?;
     chart
         .draw_series(evaluations.iter().map(|record| {
             Circle::new(
@@ -81,6 +75,39 @@ fn draw(
     root.present()?;
     Ok(())
 }
+
+/// The chart of every Cursus line figure (this one and the budget curves of `cursus experiment`):
+/// `title` above; x from 0 to 2 % past `x_high`, y over `y_range`; the axes described by
+/// `descriptions` (x, y) and labelled eight times each by `label`, over a light grey grid.
+pub fn line_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x_high: f64,
+    y_range: (f64, f64),
+    descriptions: (&str, &str),
+    label: &dyn Fn(&f64) -> String,
+) -> Result<LineChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_high * 1.02, y_range.0..y_range.1)?;
+    chart
+        .configure_mesh()
+        .x_desc(descriptions.0)
+        .y_desc(descriptions.1)
+        .x_labels(8)
+        .y_labels(8)
+        .x_label_formatter(label)
+        .y_label_formatter(label)
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    Ok(chart)
+}
+
+/// A chart of [`line_chart`]: both axes continuous.
+pub type LineChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws the legend of `chart` as every Cursus figure does (this one and the chapter-6 figures of
 /// `cursus experiment`): lower right, on a translucent white box with a grey border.
@@ -139,7 +166,7 @@ fn score_range(evaluations: &[EvaluationRecord]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node_record::NodeResult;
+    use cursus_common::node_result::NodeResult;
 
     fn record(cumulative_cost: u64, score: f64, best_score_so_far: f64) -> EvaluationRecord {
         EvaluationRecord {
@@ -147,12 +174,7 @@ mod tests {
             curriculum: Vec::new(),
             result: NodeResult {
                 score,
-                policy_change: 0.0,
-                source_steps: 0,
-                source_episodes: 0,
-                target_steps: 0,
-                target_episodes: 0,
-                capped_configurations: 0,
+                ..NodeResult::default()
             },
             cost: 0,
             cumulative_cost,

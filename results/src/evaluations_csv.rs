@@ -12,7 +12,7 @@
 
 use std::fmt::Write as _;
 
-use crate::results::EvaluationRecord;
+use crate::results_file::EvaluationRecord;
 
 /// The header line's column names, in order.
 pub const COLUMNS: [&str; 14] = [
@@ -73,7 +73,7 @@ fn quoted(field: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node_record::NodeResult;
+    use cursus_common::node_result::NodeResult;
 
     fn record(index: usize, curriculum: &[&str], score: f64) -> EvaluationRecord {
         EvaluationRecord {
