@@ -10,7 +10,7 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use support::coordinator;
+use support::idle_coordinator;
 use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
 
@@ -35,14 +35,6 @@ fn closed_after(stream: &mut TcpStream, limit: Duration) -> Duration {
             Err(_) => return started.elapsed(),
         }
     }
-}
-
-/// Starts a coordinator with no worker for a while (a 100k-step run that waits 120 s for one)
-/// and the connection limits `limits`.
-fn idle_coordinator(dir: &std::path::Path, limits: &[&str]) -> (support::Process, u16) {
-    let mut args = vec!["--budget", "100k", "--no-worker-grace", "120"];
-    args.extend_from_slice(limits);
-    coordinator(dir, &args)
 }
 
 /// The HTTP/2 client preface and an empty SETTINGS frame: what a client sends first.

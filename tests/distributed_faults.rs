@@ -11,8 +11,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use support::{
-    as_strs, assert_same_as_local, coordinator, coordinator_args, coordinator_at, node_of,
-    restartable_coordinator, results, worker, Process, MINUTE,
+    as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, coordinator_at,
+    node_of, restartable_coordinator, results, worker, Process, MINUTE,
 };
 
 const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
@@ -211,12 +211,7 @@ async fn a_job_handed_back_is_run_by_another_worker() {
     let (_, log) = tokio::task::spawn_blocking(move || coordinator.wait_success(MINUTE))
         .await
         .unwrap();
-    assert!(
-        log.iter()
-            .any(|line| line.contains("job handed back") && line.contains("node=[]")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["job handed back", "node=[]"]);
     tokio::task::spawn_blocking(move || {
         assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run)
     })

@@ -18,9 +18,10 @@ use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, result_header};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
-use support::raw::{authed, client};
+use support::raw::{authed, client, poll};
 use support::{
-    as_strs, assert_same_as_local, coordinator, coordinator_args, worker, Process, MINUTE,
+    as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, worker, Process,
+    MINUTE,
 };
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};
@@ -56,7 +57,6 @@ async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result
     Ok(reply.into_inner().worker_id)
 }
 
-/// Polls until a job comes (bounded).
 /// A client of the coordinator on `port` registered as a worker named `name`, and its worker id.
 async fn registered(port: u16, name: &str) -> (CoordinatorClient<Channel>, String) {
     let mut client = client(port).await;
@@ -64,19 +64,14 @@ async fn registered(port: u16, name: &str) -> (CoordinatorClient<Channel>, Strin
     (client, worker_id)
 }
 
+/// Polls until a job comes (bounded).
 async fn next_job(
     client: &mut CoordinatorClient<Channel>,
     worker_id: &str,
 ) -> Result<v1::Assignment, Status> {
     let deadline = Instant::now() + MINUTE;
     loop {
-        let reply = client
-            .poll_work(authed(v1::PollWorkRequest {
-                worker_id: worker_id.to_string(),
-                wait_ms: 2000,
-            }))
-            .await?
-            .into_inner();
+        let reply = poll(client, worker_id, 2000).await?;
         if let Some(assignment) = reply.assignment {
             return Ok(assignment);
         }
@@ -284,13 +279,9 @@ async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
     let (coordinator, port) = start_coordinator(dir.path());
     let _honest = worker(dir.path(), port, "honest", &[]);
     let log = ends_with_the_clean_result(coordinator, dir.path()).await;
-    assert!(
-        log.iter()
-            .any(|line| line.contains("invalid cache entry: recomputing")
-                && line.contains("node=[]")
-                && line.contains("score")),
-        "{}",
-        log.join("\n")
+    assert_logged(
+        &log,
+        &["invalid cache entry: recomputing", "node=[]", "score"],
     );
 }
 
@@ -379,12 +370,7 @@ async fn names_that_forge_log_lines_are_refused_and_bad_tokens_are_logged() {
     );
     let log = ends_with_the_clean_result(coordinator, dir.path()).await;
     let suffix = format!("-{}", default_worker.pid());
-    assert!(
-        log.iter()
-            .any(|line| line.contains("worker joined") && line.contains(&suffix)),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["worker joined", &suffix]);
     // Nothing the refused names carried reached the log raw.
     assert!(
         log.iter()

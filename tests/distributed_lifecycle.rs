@@ -12,9 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use support::tls::{tls_flags, tls_worker};
 use support::{
-    as_strs, assert_same_as_local, coordinator, coordinator_at, free_port, node_of,
-    restartable_coordinator, worker, Process, MINUTE,
+    as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_at, free_port,
+    idle_coordinator, node_of, restartable_coordinator, worker, Process, MINUTE,
 };
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
@@ -35,13 +36,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     first.signal(libc::SIGTERM);
     let (status, _, first_log) = first.wait_exit(Duration::from_secs(20));
     assert!(!status.success(), "an interrupted run is not a success");
-    assert!(
-        first_log
-            .iter()
-            .any(|line| line.contains("interrupted: every result so far is stored")),
-        "{}",
-        first_log.join("\n")
-    );
+    assert_logged(&first_log, &["interrupted: every result so far is stored"]);
     // The worker was told that the coordinator is stopping, not that the run is finished...
     steady.wait_for(&["the coordinator is stopping"], 1, Duration::from_secs(10));
     assert_eq!(
@@ -245,31 +240,10 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let (ca, cert, key) = signed_certificate(dir.path(), "served");
     let (stranger_ca, _, _) = signed_certificate(dir.path(), "stranger");
     let garbage = garbage_pem(dir.path());
-    let (tls_coordinator, tls_port) = coordinator(
-        dir.path(),
-        &[
-            "--budget",
-            "100k",
-            "--no-worker-grace",
-            "120",
-            "--tls-cert",
-            cert.to_str().unwrap(),
-            "--tls-key",
-            key.to_str().unwrap(),
-        ],
-    );
+    let (tls_coordinator, tls_port) = idle_coordinator(dir.path(), &tls_flags(&cert, &key));
     // Its own cache: the TLS coordinator holds the default one for as long as it runs.
-    let (plain_coordinator, plain_port) = coordinator(
-        dir.path(),
-        &[
-            "--budget",
-            "100k",
-            "--no-worker-grace",
-            "120",
-            "--cache-dir",
-            "plain-cache",
-        ],
-    );
+    let (plain_coordinator, plain_port) =
+        idle_coordinator(dir.path(), &["--cache-dir", "plain-cache"]);
     let https = format!("https://localhost:{tls_port}");
     let http_to_tls = format!("http://127.0.0.1:{tls_port}");
     let https_to_plain = format!("https://localhost:{plain_port}");
@@ -294,19 +268,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
         assert!(log.contains(needle), "{url}: {needle:?} in {log}");
     }
     // A worker with the right CA joins the TLS coordinator.
-    let good = Process::spawn(
-        "good",
-        dir.path(),
-        &[
-            "worker",
-            "--coordinator",
-            &https,
-            "--tls-ca",
-            ca.to_str().unwrap(),
-            "--name",
-            "good",
-        ],
-    );
+    let good = tls_worker(dir.path(), tls_port, "good", &ca);
     tls_coordinator.wait_success(MINUTE);
     drop(good);
     drop(plain_coordinator);

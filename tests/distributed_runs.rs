@@ -8,7 +8,10 @@ mod support;
 
 use std::time::Duration;
 
-use support::{as_strs, assert_same_as_local, coordinator, worker, Process, MINUTE, TOKEN};
+use support::tls::{self_signed, tls_flags, tls_worker};
+use support::{
+    as_strs, assert_logged, assert_same_as_local, coordinator, worker, Process, MINUTE, TOKEN,
+};
 
 /// A coordinator's options for `run`: a 2 s worker timeout and a status line every 0.2 s.
 fn coordinator_args(dir: &std::path::Path, run: &[&str]) -> Vec<String> {
@@ -37,14 +40,17 @@ fn two_workers_give_the_local_result() {
         "{stdout}"
     );
     // The periodic status line: cluster counts, rate and ETA, best so far (once a node is in).
-    assert!(log.iter().any(|line| line.contains("status")
-        && line.contains("workers_alive=")
-        && line.contains("rate=")
-        && line.contains("eta_seconds=")
-        && line.contains("best_curriculum=")));
-    assert!(log.iter().any(|line| line.contains("run finished")
-        && line.contains("best_curriculum=")
-        && line.contains("best_score=")));
+    assert_logged(
+        &log,
+        &[
+            "status",
+            "workers_alive=",
+            "rate=",
+            "eta_seconds=",
+            "best_curriculum=",
+        ],
+    );
+    assert_logged(&log, &["run finished", "best_curriculum=", "best_score="]);
     for worker in [a, b] {
         let name = worker.name.clone();
         let (status, _, log) = worker.wait_exit(Duration::from_secs(10));
@@ -69,12 +75,7 @@ fn a_speculating_coordinator_gives_the_local_result_and_reports_its_overhead() {
     let _b = worker(dir.path(), port, "b", &[]);
     let (stdout, log) = coordinator.wait_success(MINUTE);
     assert!(stdout.contains("speculation:"), "{stdout}");
-    assert!(
-        log.iter()
-            .any(|line| line.contains("status") && line.contains("speculative_overhead=")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["status", "speculative_overhead="]);
     // The local run does not speculate; the search's results are the same.
     assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
 }
@@ -158,53 +159,22 @@ fn without_workers_the_run_fails_clearly_after_the_grace_period() {
     let (coordinator, _) = coordinator(dir.path(), &as_strs(&args));
     let (status, _, log) = coordinator.wait_exit(Duration::from_secs(20));
     assert!(!status.success());
-    let log = log.join("\n");
-    assert!(log.contains("no live worker: waiting"), "{log}");
-    assert!(
-        log.contains("no live worker for 1 s (grace period)"),
-        "{log}"
-    );
+    assert_logged(&log, &["no live worker: waiting"]);
+    assert_logged(&log, &["no live worker for 1 s (grace period)"]);
 }
 
 #[test]
 fn a_tls_run_gives_the_local_result() {
     let dir = tempfile::tempdir().unwrap();
-    let certified = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
-    let cert = dir.path().join("cert.pem");
-    let key = dir.path().join("key.pem");
-    std::fs::write(&cert, certified.cert.pem()).unwrap();
-    std::fs::write(&key, certified.signing_key.serialize_pem()).unwrap();
+    let (cert, key) = self_signed(dir.path(), "coordinator");
     let run = ["--budget", "300k"];
     let mut args = coordinator_args(dir.path(), &run);
-    args.extend(
-        [
-            "--tls-cert",
-            cert.to_str().unwrap(),
-            "--tls-key",
-            key.to_str().unwrap(),
-        ]
-        .map(String::from),
-    );
+    args.extend(tls_flags(&cert, &key).map(String::from));
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
-    let url = format!("https://localhost:{port}");
-    let _worker = Process::spawn(
-        "tls-worker",
-        dir.path(),
-        &[
-            "worker",
-            "--coordinator",
-            &url,
-            "--tls-ca",
-            cert.to_str().unwrap(),
-            "--name",
-            "tls",
-        ],
-    );
+    let _worker = tls_worker(dir.path(), port, "tls", &cert);
     let plain = worker(dir.path(), port, "plain", &[]);
     let (_, log) = coordinator.wait_success(MINUTE);
-    assert!(log
-        .iter()
-        .any(|line| line.contains("worker joined") && line.contains("worker=tls")));
+    assert_logged(&log, &["worker joined", "worker=tls"]);
     assert!(
         !log.iter()
             .any(|line| line.contains("worker joined") && line.contains("worker=plain")),
@@ -230,11 +200,7 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
         Some(5),
         "a worker drained before the run is over exits 5"
     );
-    assert!(
-        leaving_log.iter().any(|line| line.contains("drained")),
-        "{}",
-        leaving_log.join("\n")
-    );
+    assert_logged(&leaving_log, &["drained"]);
     coordinator.wait_for(
         &["worker left", "worker=leaving"],
         1,
@@ -253,12 +219,7 @@ fn sigterm_stops_the_coordinator_with_its_results_stored() {
     coordinator.signal(libc::SIGTERM);
     let (status, _, log) = coordinator.wait_exit(Duration::from_secs(10));
     assert!(!status.success());
-    assert!(
-        log.iter()
-            .any(|line| line.contains("interrupted: every result so far is stored")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["interrupted: every result so far is stored"]);
     let committed = log
         .iter()
         .filter(|line| line.contains("node committed"))

@@ -11,7 +11,8 @@ use std::time::Duration;
 use bytes::{Buf, BufMut};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
-use support::{coordinator, worker, TOKEN};
+use support::raw::served;
+use support::{assert_logged, coordinator, worker, TOKEN};
 use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};
@@ -133,13 +134,7 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     // with both versions named; one serving only other domains joins but gets no job; a worker
     // that lists nothing (today's message shape, as above) gets one.
     let serving = |name: &str, domains: &[(&str, u32)]| v1::RegisterRequest {
-        domains: domains
-            .iter()
-            .map(|&(name, version)| v1::ServedDomain {
-                name: name.to_string(),
-                version,
-            })
-            .collect(),
+        domains: served(domains),
         ..register(1, name)
     };
     let status = client
@@ -286,12 +281,7 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
             .await
             .unwrap();
     assert!(!status.success());
-    assert!(
-        log.iter()
-            .any(|line| line.contains("refused") && line.contains("token")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["refused", "token"]);
     assert_eq!(coordinator.count(&["worker joined", "worker=intruder"]), 0);
     drop(coordinator);
 }

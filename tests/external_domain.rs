@@ -20,7 +20,7 @@ use cursus_proto::convert::{policy_digest, policy_ref, result_header};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
 use sha2::{Digest, Sha256};
-use support::raw::{authed, client};
+use support::raw::{authed, client, poll, served};
 use support::{as_strs, coordinator, coordinator_args, results, worker, Process, MINUTE};
 use tonic::transport::Channel;
 use tonic::{Code, Status};
@@ -72,13 +72,7 @@ async fn register(
             protocol_version: cursus_proto::PROTOCOL_VERSION,
             worker_name: name.to_string(),
             slots: 1,
-            domains: domains
-                .iter()
-                .map(|&(name, version)| v1::ServedDomain {
-                    name: name.to_string(),
-                    version,
-                })
-                .collect(),
+            domains: served(domains),
         }))
         .await?;
     Ok((client, reply.into_inner().worker_id))
@@ -88,14 +82,7 @@ async fn register(
 async fn next_job(client: &mut CoordinatorClient<Channel>, id: &str) -> Option<v1::Assignment> {
     let deadline = Instant::now() + MINUTE;
     loop {
-        let reply = client
-            .poll_work(authed(v1::PollWorkRequest {
-                worker_id: id.to_string(),
-                wait_ms: 500,
-            }))
-            .await
-            .unwrap()
-            .into_inner();
+        let reply = poll(client, id, 500).await.unwrap();
         if reply.assignment.is_some() || reply.run_finished {
             return reply.assignment;
         }
@@ -305,14 +292,7 @@ async fn a_failed_evaluation_is_retried_on_another_worker_and_the_third_failure_
         MINUTE,
     );
     // The worker that failed it does not get it back while the other has not tried it.
-    let reply = first
-        .poll_work(authed(v1::PollWorkRequest {
-            worker_id: first_id.clone(),
-            wait_ms: 300,
-        }))
-        .await
-        .unwrap()
-        .into_inner();
+    let reply = poll(&mut first, &first_id, 300).await.unwrap();
     assert!(reply.assignment.is_none(), "{reply:?}");
     let retry = next_job(&mut second, &second_id).await.unwrap();
     assert_eq!(retry.job_id, job.job_id);

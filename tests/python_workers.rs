@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use support::python::{example, python_worker, run_python, sdk};
-use support::{as_strs, coordinator, free_port, Process, MINUTE};
+use support::tls::{self_signed, tls_flags};
+use support::{as_strs, assert_logged, coordinator, free_port, Process, MINUTE};
 
 const FROZENLAKE: &str = "frozenlake_domain:FrozenLake";
 
@@ -137,6 +138,25 @@ fn frozenlake_run(dir: &Path, workers: usize) -> PathBuf {
     run_with(dir, workers, FROZENLAKE).0
 }
 
+/// One run of a coordinator with `args` (files in `dir`) and one Python worker named `name`
+/// serving `class` from `module_dirs`: checks that it printed a best curriculum and that the
+/// worker exited 0 when it was over; returns the results file.
+fn one_worker_run(
+    dir: &Path,
+    args: &[String],
+    name: &str,
+    module_dirs: &[&Path],
+    class: &str,
+) -> serde_json::Value {
+    let (coordinator, port) = coordinator(dir, &as_strs(args));
+    let worker = python_worker(dir, port, name, module_dirs, class, &[], &[]);
+    let (stdout, _) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    let (code, log) = exit_code(worker, Duration::from_secs(15));
+    assert_eq!(code, Some(0), "{}", log.join("\n"));
+    support::results(&dir.join("distributed.json"))
+}
+
 #[test]
 fn one_and_two_python_workers_give_the_same_results() {
     let one = tempfile::tempdir().unwrap();
@@ -176,11 +196,7 @@ fn policies_over_64_kib_travel_by_fetch_policy_with_the_same_results() {
     let (results, log) = run_with(dir.path(), 2, "bulky:Bulky");
     assert_eq!(comparable(&results), expected);
     // Two workers: some parents were made by the other worker and fetched by digest.
-    assert!(
-        log.iter().any(|line| line.contains("policy sent")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["policy sent"]);
 }
 
 #[test]
@@ -253,21 +269,9 @@ fn a_python_worker_killed_mid_run_is_replaced_and_the_result_is_unchanged() {
 #[test]
 fn a_python_worker_over_tls_completes_a_run_and_an_untrusted_certificate_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let certified = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
-    let cert = dir.path().join("cert.pem");
-    let key = dir.path().join("key.pem");
-    std::fs::write(&cert, certified.cert.pem()).unwrap();
-    std::fs::write(&key, certified.signing_key.serialize_pem()).unwrap();
-    let other = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
-    let other_cert = dir.path().join("other.pem");
-    std::fs::write(&other_cert, other.cert.pem()).unwrap();
-    let tls = [
-        "--tls-cert",
-        cert.to_str().unwrap(),
-        "--tls-key",
-        key.to_str().unwrap(),
-    ];
-    let (coordinator, port) = frozenlake_coordinator(dir.path(), &tls);
+    let (cert, key) = self_signed(dir.path(), "served");
+    let (other_cert, _) = self_signed(dir.path(), "other");
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &tls_flags(&cert, &key));
     let url = format!("https://localhost:{port}");
     let tls_worker = |name: &str, ca: &Path| {
         python_worker(
@@ -308,11 +312,7 @@ fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
     );
     let (code, log) = exit_code(intruder, Duration::from_secs(20));
     assert_eq!(code, Some(4), "{}", log.join("\n"));
-    assert!(
-        log.iter().any(|line| line.contains("refused")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["refused"]);
 
     // The same class at domain version 2: the coordinator runs frozenlake version 1.
     std::fs::write(
@@ -344,11 +344,7 @@ fn without_a_coordinator_a_python_worker_gives_up_with_exit_3() {
     let worker = frozenlake_worker(dir.path(), free_port(), "alone", &["--give-up-after", "1"]);
     let (code, log) = exit_code(worker, Duration::from_secs(20));
     assert_eq!(code, Some(3), "{}", log.join("\n"));
-    assert!(
-        log.iter().any(|line| line.contains("--give-up-after")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["--give-up-after"]);
 }
 
 #[test]
@@ -360,9 +356,7 @@ fn sigterm_drains_a_python_worker_with_exit_5_and_the_run_goes_on() {
     leaving.signal(libc::SIGTERM);
     let (code, log) = exit_code(leaving, Duration::from_secs(20));
     assert_eq!(code, Some(5), "{}", log.join("\n"));
-    assert!(log
-        .iter()
-        .any(|line| line.contains("drained: left the coordinator")));
+    assert_logged(&log, &["drained: left the coordinator"]);
     let _staying = frozenlake_worker(dir.path(), port, "staying", &[]);
     coordinator.wait_success(MINUTE);
     assert_eq!(
@@ -404,12 +398,7 @@ fn a_python_worker_past_its_drain_grace_hands_its_job_back_and_exits_5() {
     assert_eq!(code, Some(5), "{}", log.join("\n"));
     // 1 s of grace, then the job is handed back with Leave (60 s of sleep are not waited for).
     assert!(signalled.elapsed() < Duration::from_secs(10));
-    assert!(
-        log.iter()
-            .any(|line| line.contains("drain grace over: job handed back")),
-        "{}",
-        log.join("\n")
-    );
+    assert_logged(&log, &["drain grace over: job handed back"]);
     coordinator.wait_for(&["worker left", "sleepy"], 1, MINUTE);
     let _healthy = frozenlake_worker(dir.path(), port, "healthy", &[]);
     coordinator.wait_success(MINUTE);
@@ -509,21 +498,13 @@ fn the_minigrid_keycorridor_example_runs_a_tiny_sub_problem() {
         "run-ci.toml",
         &[],
     );
-    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
-    let worker = python_worker(
+    let results = one_worker_run(
         dir.path(),
-        port,
+        &args,
         "minigrid",
         &[&keycorridor],
         "keycorridor_domain:KeyCorridor",
-        &[],
-        &[],
     );
-    let (stdout, _) = coordinator.wait_success(MINUTE);
-    assert!(stdout.contains("best curriculum:"), "{stdout}");
-    let (code, _) = exit_code(worker, Duration::from_secs(15));
-    assert_eq!(code, Some(0));
-    let results = support::results(&dir.path().join("distributed.json"));
     let evaluations = results["evaluations"].as_array().unwrap();
     // 2 sources, curricula of length <= 2: the root, S3R1, S3R2, and each followed by the other.
     assert_eq!(evaluations.len(), 5);
@@ -618,24 +599,14 @@ fn the_readme_examples_run_as_written() {
         "--budget",
         "200k",
     ];
-    let (corridor, port) = coordinator(
+    let args = support::coordinator_args(dir.path(), &run, &[]);
+    let results = one_worker_run(
         dir.path(),
-        &as_strs(&support::coordinator_args(dir.path(), &run, &[])),
-    );
-    let worker = python_worker(
-        dir.path(),
-        port,
+        &args,
         "corridor",
         &[dir.path()],
         "corridor:Corridor",
-        &[],
-        &[],
     );
-    let (stdout, _) = corridor.wait_success(MINUTE);
-    assert!(stdout.contains("best curriculum:"), "{stdout}");
-    let (code, log) = exit_code(worker, Duration::from_secs(15));
-    assert_eq!(code, Some(0), "{}", log.join("\n"));
-    let results = support::results(&dir.path().join("distributed.json"));
     assert_eq!(results["settings"]["external_domain"]["name"], "corridor");
     assert!(
         results["evaluations"].as_array().unwrap().len() > 1,

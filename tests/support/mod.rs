@@ -1,11 +1,12 @@
 //! Helpers the integration tests share (each test file takes them with `mod support;`): real
-//! `cursus` processes with their logs captured, coordinators and workers on free ports, waits
-//! bounded in time, one-shot `cursus` commands, and results-file comparison.
+//! `cursus` processes with their logs captured and checked, coordinators and workers on free
+//! ports, waits bounded in time, one-shot `cursus` commands, and results-file comparison.
 #![allow(dead_code)]
 
 pub mod golden;
 pub mod python;
 pub mod raw;
+pub mod tls;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -27,7 +28,8 @@ pub struct Process {
 
 impl Process {
     pub fn spawn(name: &str, dir: &Path, args: &[&str]) -> Process {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_cursus"))
+        let mut command = Command::new(env!("CARGO_BIN_EXE_cursus"));
+        command
             .args(args)
             .current_dir(dir)
             .env("CURSUS_TOKEN", TOKEN)
@@ -35,12 +37,18 @@ impl Process {
             .env(
                 "RUST_LOG",
                 "info,cursus_coordinator::grpc::service=debug,cursus_worker=debug",
-            )
+            );
+        Process::spawn_command(name, command)
+    }
+
+    /// Spawns `command` (any program) with its stderr collected line by line.
+    pub fn spawn_command(name: &str, mut command: Command) -> Process {
+        let mut child = command
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
-            .expect("cursus starts");
+            .unwrap_or_else(|error| panic!("{name}: cannot start {command:?}: {error}"));
         let log = Arc::new((Mutex::new(Vec::new()), Condvar::new()));
         let stderr = child.stderr.take().expect("piped");
         let sink = log.clone();
@@ -142,6 +150,16 @@ impl Process {
     }
 }
 
+/// Checks that a line of `log` contains every one of `needles`; else panics with the log.
+pub fn assert_logged(log: &[String], needles: &[&str]) {
+    assert!(
+        log.iter()
+            .any(|line| needles.iter().all(|needle| line.contains(needle))),
+        "no log line with {needles:?}; log:\n{}",
+        log.join("\n")
+    );
+}
+
 impl Drop for Process {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -168,6 +186,14 @@ pub fn coordinator_at(dir: &Path, args: &[&str]) -> (Process, u16) {
         .and_then(|port| port.parse().ok())
         .unwrap_or_else(|| panic!("no port in {line}"));
     (process, port)
+}
+
+/// Starts a coordinator of a 100k-step run that waits 120 s for a worker (so that it stays up
+/// without one for a while), with the options `extra`.
+pub fn idle_coordinator(dir: &Path, extra: &[&str]) -> (Process, u16) {
+    let mut args = vec!["--budget", "100k", "--no-worker-grace", "120"];
+    args.extend_from_slice(extra);
+    coordinator(dir, &args)
 }
 
 /// Starts a worker named `name` for the coordinator on `port`.

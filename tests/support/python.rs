@@ -11,7 +11,7 @@
 use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::{Arc, Condvar, Mutex, OnceLock};
+use std::sync::OnceLock;
 
 use super::{Process, TOKEN};
 
@@ -157,36 +157,7 @@ pub fn python_worker(
     for (key, value) in extra_env {
         command.env(key, value);
     }
-    spawn_logged(name, command)
-}
-
-/// Spawns `command` with its stderr collected line by line, as [`Process::spawn`] does.
-pub fn spawn_logged(name: &str, mut command: Command) -> Process {
-    let mut child = command
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|error| panic!("{name}: cannot start {command:?}: {error}"));
-    let log = Arc::new((Mutex::new(Vec::new()), Condvar::new()));
-    let stderr = child.stderr.take().expect("piped");
-    let sink = log.clone();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            let (lines, changed) = &*sink;
-            lines.lock().unwrap().push(line);
-            changed.notify_all();
-        }
-    });
-    Process {
-        name: name.to_string(),
-        child,
-        log,
-    }
+    Process::spawn_command(name, command)
 }
 
 /// Runs the venv's Python on `args` in `dir`; returns (success, stdout, stderr).

@@ -2,9 +2,9 @@
 //! coordinator does with what a worker sends (hostile, broken, or of a domain Cursus does not
 //! evaluate itself).
 
-use cursus_proto::v1::coordinator_client::CoordinatorClient;
+use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
 use tonic::transport::Channel;
-use tonic::Request;
+use tonic::{Request, Status};
 
 use super::TOKEN;
 
@@ -25,4 +25,30 @@ pub async fn client(port: u16) -> CoordinatorClient<Channel> {
         .await
         .unwrap();
     CoordinatorClient::new(channel)
+}
+
+/// `domains`, as (name, version) pairs, in the form a registration lists them.
+pub fn served(domains: &[(&str, u32)]) -> Vec<v1::ServedDomain> {
+    domains
+        .iter()
+        .map(|&(name, version)| v1::ServedDomain {
+            name: name.to_string(),
+            version,
+        })
+        .collect()
+}
+
+/// One `PollWork` call as the worker `worker_id`, waiting for a job at most `wait_ms`.
+pub async fn poll(
+    client: &mut CoordinatorClient<Channel>,
+    worker_id: &str,
+    wait_ms: u32,
+) -> Result<v1::PollWorkReply, Status> {
+    let reply = client
+        .poll_work(authed(v1::PollWorkRequest {
+            worker_id: worker_id.to_string(),
+            wait_ms,
+        }))
+        .await?;
+    Ok(reply.into_inner())
 }
