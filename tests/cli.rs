@@ -24,6 +24,16 @@ fn assert_usage_error(output: &Output, arguments: &[&str], expected: &str) -> St
     stderr
 }
 
+/// Checks that `cursus ARGUMENTS` failed at start (exit 2) with one line holding `expected`.
+fn assert_one_line_usage_error(output: &Output, arguments: &[&str], expected: &str) {
+    let stderr = assert_usage_error(output, arguments, expected);
+    assert_eq!(
+        stderr.lines().count(),
+        1,
+        "{arguments:?}: one line: {stderr}"
+    );
+}
+
 #[test]
 fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,12 +99,7 @@ fn bad_options_fail_at_start_with_one_clear_message() {
         ),
     ] {
         let output = cursus(&arguments, dir.path());
-        let stderr = assert_usage_error(&output, &arguments, expected);
-        assert_eq!(
-            stderr.lines().count(),
-            1,
-            "{arguments:?}: one line: {stderr}"
-        );
+        assert_one_line_usage_error(&output, &arguments, expected);
     }
 }
 
@@ -175,8 +180,7 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
         ),
     ] {
         let output = cursus_with_token(&arguments, dir.path());
-        let stderr = assert_usage_error(&output, &arguments, expected);
-        assert_eq!(stderr.lines().count(), 1, "{arguments:?}: one line: {stderr}");
+        assert_one_line_usage_error(&output, &arguments, expected);
     }
     // Bench flags are checked by the flag parser (exit 2, its usual usage hint after the line).
     for (arguments, expected) in [

@@ -41,6 +41,16 @@ fn items<'a>(value: &'a Value, path: &[&str]) -> &'a [Value] {
         .map_or(&[], Vec::as_slice)
 }
 
+/// The exit codes of the pod failure policy `rules` whose action is `action`.
+fn exit_codes(rules: &[Value], action: &str) -> BTreeSet<u64> {
+    rules
+        .iter()
+        .filter(|rule| text(rule, &["action"]) == action)
+        .flat_map(|rule| items(rule, &["onExitCodes", "values"]))
+        .filter_map(Value::as_u64)
+        .collect()
+}
+
 fn name(resource: &Value) -> String {
     format!(
         "{}/{}",
@@ -183,28 +193,16 @@ fn the_worker_job_has_no_completions_cap_and_ends_when_the_run_is_over() {
     // Exit 2 (bad configuration) and 4 (refused for good) fail the Job at once; 3 (no coordinator
     // for --give-up-after) is only counted: a late worker must not fail a finished run.
     let rules = items(spec, &["podFailurePolicy", "rules"]);
-    let fail_job_codes: BTreeSet<u64> = rules
-        .iter()
-        .filter(|rule| text(rule, &["action"]) == "FailJob")
-        .flat_map(|rule| items(rule, &["onExitCodes", "values"]))
-        .filter_map(Value::as_u64)
-        .collect();
     assert_eq!(
-        fail_job_codes,
+        exit_codes(rules, "FailJob"),
         BTreeSet::from([2, 4]),
         "{}: podFailurePolicy must fail the Job on exit 2 and 4 only",
         name(workers)
     );
     // Exit 5 (drained by SIGTERM before the run was over: node drain, eviction, scale-down) is
     // ignored: the pod is replaced without counting against backoffLimit.
-    let ignored_codes: BTreeSet<u64> = rules
-        .iter()
-        .filter(|rule| text(rule, &["action"]) == "Ignore")
-        .flat_map(|rule| items(rule, &["onExitCodes", "values"]))
-        .filter_map(Value::as_u64)
-        .collect();
     assert_eq!(
-        ignored_codes,
+        exit_codes(rules, "Ignore"),
         BTreeSet::from([5]),
         "{}: podFailurePolicy must replace a drained worker (exit 5) without counting",
         name(workers)
