@@ -41,7 +41,13 @@ pub fn check(kind: DomainKind) {
     );
     let task_set = TaskSet::shipped(kind);
     assert!(task_set.source_count() > 0, "{name}: no source tasks");
-    for count in task_set.tasks.check_environments() {
+    let environments = task_set.tasks.check_environments();
+    assert_eq!(
+        environments.is_empty(),
+        domain.action_count() == 0,
+        "{name}: a domain declares actions if and only if its tasks have environments"
+    );
+    for count in environments {
         assert_eq!(
             count,
             domain.action_count(),

@@ -112,15 +112,20 @@ pub trait Domain: Sync {
         1
     }
 
-    /// How many discrete actions its environments have (0 for a domain without environments).
-    /// The conformance test checks every environment of the shipped tasks against it.
-    fn action_count(&self) -> usize;
+    /// How many discrete actions its environments have: 0, the default, for a domain without
+    /// environments. The conformance test checks every environment of the shipped tasks against it.
+    fn action_count(&self) -> usize {
+        0
+    }
 
     /// The default budget of a run, in steps: about a minute on two cores.
     fn default_budget(&self) -> u64;
 
-    /// The agent its learner is: the `agent.kind` its settings must name.
-    fn agent_kind(&self) -> AgentKind;
+    /// The agent its learner is: the `agent.kind` its settings must name (by default, the kind of
+    /// its default settings' agent).
+    fn agent_kind(&self) -> AgentKind {
+        self.default_settings().agent.kind()
+    }
 
     /// Its documented default evaluation settings (design.md §3, §9).
     fn default_settings(&self) -> EvaluationSettings;
@@ -168,8 +173,11 @@ pub trait Tasks: Debug + Send + Sync + AsAny {
     /// The tasks with only the sources at `indices`, in that order (they become 0..).
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks>;
 
-    /// How many configurations source `task` has (design.md §3 trains on each in turn).
-    fn configuration_count(&self, task: TaskIndex) -> u64;
+    /// How many configurations source `task` has (design.md §3 trains on each in turn): one, by
+    /// default.
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
 
     /// The freshly initialised agent (the root's parent policy).
     fn fresh_policy(&self) -> Policy;
@@ -199,8 +207,11 @@ pub trait Tasks: Debug + Send + Sync + AsAny {
     }
 
     /// Runs [`crate::env::conformance::check`] on an environment of every task (panicking with
-    /// the property that failed) and returns the action count of each environment checked.
-    fn check_environments(&self) -> Vec<usize>;
+    /// the property that failed) and returns the action count of each environment checked; none,
+    /// by default, for a domain without environments.
+    fn check_environments(&self) -> Vec<usize> {
+        Vec::new()
+    }
 }
 
 /// A domain as workers declare it when they register (design.md §10): a name and the version of

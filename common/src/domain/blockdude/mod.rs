@@ -29,12 +29,12 @@ use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRo
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
-use crate::curriculum::{Curriculum, TaskIndex};
+use crate::curriculum::Curriculum;
 use crate::env::Environment;
 use crate::evaluation::{
     evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
 };
-use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -64,10 +64,6 @@ impl Domain for BlockDudeDomain {
 
     fn default_budget(&self) -> u64 {
         2_000_000
-    }
-
-    fn agent_kind(&self) -> AgentKind {
-        AgentKind::SarsaLambda
     }
 
     fn default_settings(&self) -> EvaluationSettings {
@@ -155,10 +151,6 @@ impl Tasks for BlockDudeTasks {
             sources: pick(&self.sources, indices),
             target: self.target.clone(),
         })
-    }
-
-    fn configuration_count(&self, _task: TaskIndex) -> u64 {
-        1
     }
 
     fn fresh_policy(&self) -> Policy {

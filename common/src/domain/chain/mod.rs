@@ -19,13 +19,13 @@ use self::learner::{chain_table, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
-use crate::curriculum::{Curriculum, TaskIndex};
+use crate::curriculum::Curriculum;
 use crate::domain::keycorridor::QLearningConfig;
 use crate::env::Environment;
 use crate::evaluation::{
     evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
 };
-use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -46,10 +46,6 @@ impl Domain for ChainDomain {
 
     fn default_budget(&self) -> u64 {
         20_000
-    }
-
-    fn agent_kind(&self) -> AgentKind {
-        AgentKind::QLearning
     }
 
     fn default_settings(&self) -> EvaluationSettings {
@@ -127,10 +123,6 @@ impl Tasks for ChainTaskSet {
             sources: pick(&self.sources, indices),
             target: self.target.clone(),
         })
-    }
-
-    fn configuration_count(&self, _task: TaskIndex) -> u64 {
-        1
     }
 
     fn fresh_policy(&self) -> Policy {

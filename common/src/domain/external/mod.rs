@@ -17,9 +17,9 @@ use std::sync::Arc;
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
 use super::{pick, Domain, ParsedTasks, ServedDomain, Tasks};
 use crate::agent::codec::Policy;
-use crate::curriculum::{Curriculum, TaskIndex};
+use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
-use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -37,16 +37,8 @@ impl Domain for ExternalDomain {
         "external"
     }
 
-    fn action_count(&self) -> usize {
-        0
-    }
-
     fn default_budget(&self) -> u64 {
         100_000
-    }
-
-    fn agent_kind(&self) -> AgentKind {
-        AgentKind::None
     }
 
     /// Generic protocol numbers the workers receive (their hooks decide what to do with them):
@@ -127,10 +119,6 @@ impl Tasks for ExternalTaskSet {
         })
     }
 
-    fn configuration_count(&self, _task: TaskIndex) -> u64 {
-        1
-    }
-
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(Vec::new())
     }
@@ -163,9 +151,5 @@ impl Tasks for ExternalTaskSet {
         Err(EvaluationError::External {
             domain: self.domain.clone(),
         })
-    }
-
-    fn check_environments(&self) -> Vec<usize> {
-        Vec::new()
     }
 }

@@ -32,7 +32,7 @@ use crate::env::Environment;
 use crate::evaluation::{
     evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
 };
-use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -56,10 +56,6 @@ impl Domain for KeyCorridorDomain {
 
     fn default_budget(&self) -> u64 {
         80_000_000
-    }
-
-    fn agent_kind(&self) -> AgentKind {
-        AgentKind::QLearning
     }
 
     fn default_settings(&self) -> EvaluationSettings {

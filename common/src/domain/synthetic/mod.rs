@@ -10,10 +10,10 @@ use std::sync::Arc;
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
 use super::{Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
-use crate::curriculum::{Curriculum, TaskIndex};
+use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::node_result::NodeResult;
-use crate::settings::{AgentKind, AgentSettings, ConvergenceSettings, EvaluationSettings};
+use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -31,16 +31,8 @@ impl Domain for SyntheticDomain {
         "synthetic"
     }
 
-    fn action_count(&self) -> usize {
-        0
-    }
-
     fn default_budget(&self) -> u64 {
         100_000
-    }
-
-    fn agent_kind(&self) -> AgentKind {
-        AgentKind::None
     }
 
     fn default_settings(&self) -> EvaluationSettings {
@@ -100,10 +92,6 @@ impl Tasks for SyntheticTaskSet {
         Arc::new(SyntheticTaskSet::restricted_to(self, indices))
     }
 
-    fn configuration_count(&self, _task: TaskIndex) -> u64 {
-        1
-    }
-
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(Vec::new())
     }
@@ -141,9 +129,5 @@ impl Tasks for SyntheticTaskSet {
             expected: "learned",
             found: "opaque",
         })
-    }
-
-    fn check_environments(&self) -> Vec<usize> {
-        Vec::new()
     }
 }
