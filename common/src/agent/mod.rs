@@ -4,7 +4,8 @@
 //!
 //! - [`action_selection`]: ε-greedy and greedy action choice over the 5 action values.
 //! - [`episode`]: what one learning episode reports ([`EpisodeOutcome`]).
-//! - [`table_payload`]: the payload layout the built-in tables share (each writes its own entries).
+//! - [`keyed_rows`]: the key → row storage the built-in tables share, and their payload entries.
+//! - [`table_payload`]: the payload layout the built-in tables share.
 //! - [`codec`]: the policy byte format (magic, version, kind, checksum, compression) and its typed errors;
 //!   the format itself is specified in `docs/policy-format.md`.
 //!
@@ -14,6 +15,7 @@
 pub mod action_selection;
 pub mod codec;
 pub mod episode;
+pub mod keyed_rows;
 pub mod table_payload;
 #[cfg(test)]
 pub(crate) mod test_environments;

@@ -1,7 +1,7 @@
 //! The layout the built-in table policies share inside the policy codec's envelope
 //! (`docs/policy-format.md`): a `u32` entry count, a `u32` action count, then fixed-length
-//! entries of a key and one little-endian `f32` per action. Each table writes and reads its own
-//! entries (`TileWeights::to_payload`, `QTable::to_payload`); this file holds what they share.
+//! entries of a key and one little-endian `f32` per action. The tables write and read their
+//! entries through [`super::keyed_rows::KeyedRows`]; this file holds the prefix and the values.
 
 use super::codec::PolicyCodecError;
 use super::ACTION_COUNT;

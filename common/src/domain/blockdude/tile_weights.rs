@@ -9,15 +9,15 @@
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
-use crate::agent::table_payload::{extend_with_values, read_values, table_entries, table_prefix};
+use crate::agent::keyed_rows::KeyedRows;
 use crate::agent::ACTION_COUNT;
-use rustc_hash::FxHashMap;
 
-/// Tile key → the 5 action weights of that tile.
-#[derive(Clone, Debug, Default)]
+/// Tile key → the 5 action weights of that tile. Two policies are equal when they store the same
+/// tiles with bit-identical weights (so equal policies, and only those, encode to equal bytes);
+/// insertion order does not matter.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct TileWeights {
-    index_of_tile: FxHashMap<u64, u32>,
-    rows: Vec<[f32; ACTION_COUNT]>,
+    rows: KeyedRows<u64>,
 }
 
 impl TileWeights {
@@ -51,44 +51,30 @@ impl TileWeights {
 
     /// The weights of one tile, if it is stored.
     pub fn tile_values(&self, key: u64) -> Option<&[f32; ACTION_COUNT]> {
-        self.index_of_tile
-            .get(&key)
-            .map(|&index| &self.rows[index as usize])
+        self.rows.get(key)
     }
 
     /// The weights of one tile, inserting a zero row if it is not stored yet.
     pub fn tile_values_mut(&mut self, key: u64) -> &mut [f32; ACTION_COUNT] {
-        let index = self.index_or_insert(key);
-        &mut self.rows[index as usize]
+        self.rows.get_or_insert(key)
     }
 
     /// Every stored (tile key, weights) pair, sorted by key (the canonical order of the policy format).
     pub fn sorted_entries(&self) -> Vec<(u64, [f32; ACTION_COUNT])> {
-        let mut entries: Vec<(u64, [f32; ACTION_COUNT])> = self
-            .index_of_tile
-            .iter()
-            .map(|(&key, &index)| (key, self.rows[index as usize]))
-            .collect();
-        entries.sort_unstable_by_key(|&(key, _)| key);
-        entries
+        self.rows.sorted_entries()
     }
 
-    /// The dense index of a tile, inserting a zero row if needed. There are at most
-    /// 6 · 16⁸ < 2³² distinct keys (see the tile-key layout), so the index fits a `u32`.
+    /// The dense index of a tile, inserting a zero row if needed (there are at most
+    /// 6 · 16⁸ < 2³² distinct keys, see the tile-key layout).
     pub(crate) fn index_or_insert(&mut self, key: u64) -> u32 {
-        let next_index = self.rows.len() as u32;
-        let index = *self.index_of_tile.entry(key).or_insert(next_index);
-        if index == next_index {
-            self.rows.push([0.0; ACTION_COUNT]);
-        }
-        index
+        self.rows.index_or_insert(key)
     }
 
     /// The action values of the state whose active tiles have these dense indices.
     pub(crate) fn values_at(&self, indices: &[u32; TILING_COUNT]) -> [f32; ACTION_COUNT] {
         let mut values = [0.0f32; ACTION_COUNT];
         for &index in indices {
-            let row = &self.rows[index as usize];
+            let row = self.rows.row(index);
             for (value, weight) in values.iter_mut().zip(row) {
                 *value += weight;
             }
@@ -98,61 +84,36 @@ impl TileWeights {
 
     /// The weight of (tile with dense index `index`, `action`).
     pub(crate) fn weight_mut(&mut self, index: u32, action: usize) -> &mut f32 {
-        &mut self.rows[index as usize][action]
+        &mut self.rows.row_mut(index)[action]
     }
 }
-
-/// Two policies are equal when they store the same tiles with bit-identical weights (so equal
-/// policies, and only those, encode to equal bytes). Insertion order does not matter.
-impl PartialEq for TileWeights {
-    fn eq(&self, other: &Self) -> bool {
-        self.rows.len() == other.rows.len()
-            && self.index_of_tile.iter().all(|(&key, &index)| {
-                other.tile_values(key).is_some_and(|row| {
-                    row.map(f32::to_bits) == self.rows[index as usize].map(f32::to_bits)
-                })
-            })
-    }
-}
-
-impl Eq for TileWeights {}
 
 /// Bytes per payload entry: `u64` tile key and 5 `f32`.
-pub const TILE_ENTRY_LENGTH: usize = 8 + 4 * ACTION_COUNT;
+pub const TILE_ENTRY_LENGTH: usize = KeyedRows::<u64>::ENTRY_LENGTH;
 
 impl TileWeights {
     /// The policy-codec payload: entries sorted by tile key (`docs/policy-format.md`).
     pub fn to_payload(&self) -> Vec<u8> {
-        let entries = self.sorted_entries();
-        let mut payload = table_prefix(entries.len(), entries.len() * TILE_ENTRY_LENGTH);
-        for (key, values) in entries {
-            payload.extend_from_slice(&key.to_le_bytes());
-            extend_with_values(&mut payload, &values);
-        }
-        payload
+        self.rows.to_payload()
     }
 
     /// Reads [`TileWeights::to_payload`], checking every entry.
     pub fn from_payload(payload: &[u8]) -> Result<Self, PolicyCodecError> {
-        let entries = table_entries(payload, TILE_ENTRY_LENGTH)?;
-        let mut weights = TileWeights::new();
-        let mut previous_key = None;
-        for entry in entries.chunks_exact(TILE_ENTRY_LENGTH) {
-            let key = u64::from_le_bytes(entry[..8].try_into().expect("8 bytes"));
-            if (key >> (4 * FEATURE_COUNT)) >= TILING_COUNT as u64 {
-                return Err(PolicyCodecError::Malformed {
+        let tiling_in_range = |key: u64| {
+            if (key >> (4 * FEATURE_COUNT)) < TILING_COUNT as u64 {
+                Ok(())
+            } else {
+                Err(PolicyCodecError::Malformed {
                     what: "tile key names a tiling outside 0..6",
-                });
+                })
             }
-            if previous_key.is_some_and(|previous| previous >= key) {
-                return Err(PolicyCodecError::Malformed {
-                    what: "tile keys are not strictly increasing",
-                });
-            }
-            previous_key = Some(key);
-            *weights.tile_values_mut(key) = read_values(&entry[8..]);
-        }
-        Ok(weights)
+        };
+        let rows = KeyedRows::from_payload(
+            payload,
+            tiling_in_range,
+            "tile keys are not strictly increasing",
+        )?;
+        Ok(TileWeights { rows })
     }
 }
 

@@ -6,15 +6,15 @@
 
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
-use crate::agent::table_payload::{extend_with_values, read_values, table_entries, table_prefix};
+use crate::agent::keyed_rows::KeyedRows;
 use crate::agent::ACTION_COUNT;
-use rustc_hash::FxHashMap;
 
-/// Observation → the 5 action values.
-#[derive(Clone, Debug, Default)]
+/// Observation → the 5 action values. Two tables are equal when they store the same observations
+/// with bit-identical values (so equal tables, and only those, encode to equal bytes); insertion
+/// order does not matter.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct QTable {
-    index_of_observation: FxHashMap<u128, u32>,
-    rows: Vec<[f32; ACTION_COUNT]>,
+    rows: KeyedRows<u128>,
 }
 
 impl QTable {
@@ -25,9 +25,9 @@ impl QTable {
 
     /// The 5 action values of an observation (zeros if it is not stored).
     pub fn action_values(&self, observation: u128) -> [f32; ACTION_COUNT] {
-        self.index_of_observation
-            .get(&observation)
-            .map_or([0.0; ACTION_COUNT], |&index| self.rows[index as usize])
+        self.rows
+            .get(observation)
+            .map_or([0.0; ACTION_COUNT], |row| *row)
     }
 
     /// The greedy action of an observation (lowest index among ties).
@@ -42,99 +42,47 @@ impl QTable {
 
     /// The values of one observation, inserting a zero row if it is not stored yet.
     pub fn action_values_mut(&mut self, observation: u128) -> &mut [f32; ACTION_COUNT] {
-        let index = self.index_or_insert(observation);
-        &mut self.rows[index as usize]
+        self.rows.get_or_insert(observation)
     }
 
     /// Every stored (observation, values) pair, sorted by observation (the policy format's order).
     pub fn sorted_entries(&self) -> Vec<(u128, [f32; ACTION_COUNT])> {
-        let mut entries: Vec<(u128, [f32; ACTION_COUNT])> = self
-            .index_of_observation
-            .iter()
-            .map(|(&observation, &index)| (observation, self.rows[index as usize]))
-            .collect();
-        entries.sort_unstable_by_key(|&(observation, _)| observation);
-        entries
+        self.rows.sorted_entries()
     }
 
-    /// The dense index of an observation, inserting a zero row if needed. The row count is bounded
-    /// by the states a learner visits (or a decoded table's entries), far below 2³².
+    /// The dense index of an observation, inserting a zero row if needed.
     pub(crate) fn index_or_insert(&mut self, observation: u128) -> u32 {
-        let next_index = u32::try_from(self.rows.len()).expect("fewer than 2^32 stored states");
-        let index = *self
-            .index_of_observation
-            .entry(observation)
-            .or_insert(next_index);
-        if index == next_index {
-            self.rows.push([0.0; ACTION_COUNT]);
-        }
-        index
+        self.rows.index_or_insert(observation)
     }
 
     /// The row at a dense index.
     pub(crate) fn row(&self, index: u32) -> &[f32; ACTION_COUNT] {
-        &self.rows[index as usize]
+        self.rows.row(index)
     }
 
     /// The row at a dense index, mutably.
     pub(crate) fn row_mut(&mut self, index: u32) -> &mut [f32; ACTION_COUNT] {
-        &mut self.rows[index as usize]
+        self.rows.row_mut(index)
     }
 }
-
-/// Two tables are equal when they store the same observations with bit-identical values (so equal
-/// tables, and only those, encode to equal bytes). Insertion order does not matter.
-impl PartialEq for QTable {
-    fn eq(&self, other: &Self) -> bool {
-        self.rows.len() == other.rows.len()
-            && self
-                .index_of_observation
-                .iter()
-                .all(|(&observation, &index)| {
-                    other
-                        .index_of_observation
-                        .get(&observation)
-                        .is_some_and(|&other_index| {
-                            other.rows[other_index as usize].map(f32::to_bits)
-                                == self.rows[index as usize].map(f32::to_bits)
-                        })
-                })
-    }
-}
-
-impl Eq for QTable {}
 
 /// Bytes per payload entry: `u128` observation and 5 `f32`.
-pub const Q_ENTRY_LENGTH: usize = 16 + 4 * ACTION_COUNT;
+pub const Q_ENTRY_LENGTH: usize = KeyedRows::<u128>::ENTRY_LENGTH;
 
 impl QTable {
     /// The policy-codec payload: entries sorted by observation (`docs/policy-format.md`).
     pub fn to_payload(&self) -> Vec<u8> {
-        let entries = self.sorted_entries();
-        let mut payload = table_prefix(entries.len(), entries.len() * Q_ENTRY_LENGTH);
-        for (observation, values) in entries {
-            payload.extend_from_slice(&observation.to_le_bytes());
-            extend_with_values(&mut payload, &values);
-        }
-        payload
+        self.rows.to_payload()
     }
 
     /// Reads [`QTable::to_payload`], checking every entry.
     pub fn from_payload(payload: &[u8]) -> Result<Self, PolicyCodecError> {
-        let entries = table_entries(payload, Q_ENTRY_LENGTH)?;
-        let mut table = QTable::new();
-        let mut previous_observation = None;
-        for entry in entries.chunks_exact(Q_ENTRY_LENGTH) {
-            let observation = u128::from_le_bytes(entry[..16].try_into().expect("16 bytes"));
-            if previous_observation.is_some_and(|previous| previous >= observation) {
-                return Err(PolicyCodecError::Malformed {
-                    what: "observations are not strictly increasing",
-                });
-            }
-            previous_observation = Some(observation);
-            *table.action_values_mut(observation) = read_values(&entry[16..]);
-        }
-        Ok(table)
+        let rows = KeyedRows::from_payload(
+            payload,
+            |_| Ok(()),
+            "observations are not strictly increasing",
+        )?;
+        Ok(QTable { rows })
     }
 }
 
