@@ -5,8 +5,55 @@
 //!   after `step_cap` steps. Observed as Block Dude–like features or as a `u128` code.
 //! - [`Scripted`]: a fixed sequence of observations and rewards whatever the actions, ending
 //!   terminated or truncated — for hand-computed updates.
+//!
+//! And what the learners' corridor tests share: [`train`], [`assert_learned_the_corridor`] and
+//! [`assert_training_follows_the_seed`].
 
+use std::fmt::Debug;
+
+use crate::agent::EpisodeOutcome;
 use crate::env::{Environment, Step};
+use crate::rng::Rng;
+
+/// Trains a fresh table on `env` for `episodes` episodes (episode `i` resets with seed `i`), all
+/// drawing from one generator seeded by `seed`; `run_episode` is the learner's. Returns the table
+/// and the outcome of every episode.
+pub fn train<E, T: Default>(
+    env: &mut E,
+    seed: u64,
+    episodes: usize,
+    mut run_episode: impl FnMut(&mut E, u64, &mut T, &mut Rng) -> EpisodeOutcome,
+) -> (T, Vec<EpisodeOutcome>) {
+    let mut table = T::default();
+    let mut rng = Rng::new(seed);
+    let outcomes = (0..episodes)
+        .map(|episode| run_episode(env, episode as u64, &mut table, &mut rng))
+        .collect();
+    (table, outcomes)
+}
+
+/// Asserts that training on a [`Corridor`] of length 10 has learned it: the last 50 episodes of
+/// `outcomes` all reach the exit, in fewer than 12 steps on average (the optimum is 9).
+pub fn assert_learned_the_corridor(outcomes: &[EpisodeOutcome]) {
+    let recent = &outcomes[outcomes.len() - 50..];
+    let mean_steps = recent.iter().map(|o| o.steps as f64).sum::<f64>() / 50.0;
+    assert!(recent.iter().all(|o| o.terminated));
+    assert!(mean_steps < 12.0, "mean steps {mean_steps} (optimum 9)");
+}
+
+/// Asserts that `train` (a seed to a trained table and its episode outcomes) gives the same table
+/// and outcomes twice from `seed`, and another table from `seed + 1`.
+pub fn assert_training_follows_the_seed<T: PartialEq + Debug>(
+    train: impl Fn(u64) -> (T, Vec<EpisodeOutcome>),
+    seed: u64,
+) {
+    let (first, first_outcomes) = train(seed);
+    let (second, second_outcomes) = train(seed);
+    assert_eq!(first, second);
+    assert_eq!(first_outcomes, second_outcomes);
+    let (other, _) = train(seed + 1);
+    assert_ne!(first, other);
+}
 
 /// The corridor MDP (see the module header).
 #[derive(Debug, Clone)]
@@ -36,7 +83,9 @@ impl Corridor {
         [fraction, 1.0 - fraction, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     }
 
-    fn move_agent(&mut self, action: usize) -> (f64, bool, bool) {
+    /// One step of `action`, observed after the move by `observe` (both observations of the
+    /// corridor step alike).
+    fn move_agent<O>(&mut self, action: usize, observe: impl Fn(&Corridor) -> O) -> Step<O> {
         match action {
             0 => self.position = self.position.saturating_sub(1),
             1 => self.position = (self.position + 1).min(self.length - 1),
@@ -44,12 +93,12 @@ impl Corridor {
         }
         self.steps += 1;
         let terminated = self.position == self.length - 1;
-        let reward = if terminated { 49.0 } else { -1.0 };
-        (
-            reward,
+        Step {
+            observation: observe(self),
+            reward: if terminated { 49.0 } else { -1.0 },
             terminated,
-            !terminated && self.steps >= self.step_cap,
-        )
+            truncated: !terminated && self.steps >= self.step_cap,
+        }
     }
 }
 
@@ -64,13 +113,7 @@ impl Environment for Corridor {
     }
 
     fn step(&mut self, action: usize) -> Step<[f32; 8]> {
-        let (reward, terminated, truncated) = self.move_agent(action);
-        Step {
-            observation: self.observe(),
-            reward,
-            terminated,
-            truncated,
-        }
+        self.move_agent(action, Corridor::observe)
     }
 
     fn action_count(&self) -> usize {
@@ -116,17 +159,12 @@ impl Environment for CodedCorridor {
     }
 
     fn step(&mut self, action: usize) -> Step<u128> {
-        let (reward, terminated, truncated) = self.0.move_agent(action);
-        Step {
-            observation: self.observe(),
-            reward,
-            terminated,
-            truncated,
-        }
+        self.0
+            .move_agent(action, |corridor| Self::code(corridor.position))
     }
 
     fn action_count(&self) -> usize {
-        5
+        self.0.action_count()
     }
 
     fn state(&self) -> usize {

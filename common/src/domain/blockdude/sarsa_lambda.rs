@@ -227,7 +227,9 @@ fn stored_tiles(weights: &mut TileWeights, features: &[f32; FEATURE_COUNT]) -> [
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::test_environments::{Corridor, Scripted};
+    use crate::agent::test_environments::{
+        assert_learned_the_corridor, assert_training_follows_the_seed, train, Corridor, Scripted,
+    };
 
     const STATE_A: [f32; 8] = [0.0; 8];
     const STATE_B: [f32; 8] = [0.5; 8];
@@ -339,16 +341,15 @@ mod tests {
     }
 
     fn train_corridor(seed: u64, episodes: usize) -> (TileWeights, Vec<EpisodeOutcome>) {
-        let mut env = Corridor::new(10, 100);
-        let mut weights = TileWeights::new();
         let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
-        let mut rng = Rng::new(seed);
-        let outcomes = (0..episodes)
-            .map(|episode| {
-                learner.run_episode(&mut env, episode as u64, &mut weights, &mut rng, None)
-            })
-            .collect();
-        (weights, outcomes)
+        train(
+            &mut Corridor::new(10, 100),
+            seed,
+            episodes,
+            |env, reset_seed, weights, rng| {
+                learner.run_episode(env, reset_seed, weights, rng, None)
+            },
+        )
     }
 
     #[test]
@@ -363,20 +364,12 @@ mod tests {
                 weights.action_values(&features)
             );
         }
-        let recent = &outcomes[outcomes.len() - 50..];
-        let mean_steps = recent.iter().map(|o| o.steps as f64).sum::<f64>() / 50.0;
-        assert!(recent.iter().all(|o| o.terminated));
-        assert!(mean_steps < 12.0, "mean steps {mean_steps} (optimum 9)");
+        assert_learned_the_corridor(&outcomes);
     }
 
     #[test]
     fn same_seed_gives_identical_weights() {
-        let (first, first_outcomes) = train_corridor(3, 60);
-        let (second, second_outcomes) = train_corridor(3, 60);
-        assert_eq!(first, second);
-        assert_eq!(first_outcomes, second_outcomes);
-        let (other, _) = train_corridor(4, 60);
-        assert_ne!(first, other);
+        assert_training_follows_the_seed(|seed| train_corridor(seed, 60), 3);
     }
 
     #[test]

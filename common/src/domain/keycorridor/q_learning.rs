@@ -129,7 +129,10 @@ fn max_value(values: &[f32; ACTION_COUNT]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::test_environments::{CodedCorridor, Corridor, Scripted};
+    use crate::agent::test_environments::{
+        assert_learned_the_corridor, assert_training_follows_the_seed, train, CodedCorridor,
+        Corridor, Scripted,
+    };
 
     fn greedy_config() -> QLearningConfig {
         QLearningConfig {
@@ -199,16 +202,13 @@ mod tests {
     }
 
     fn train_corridor(seed: u64, episodes: usize) -> (QTable, Vec<EpisodeOutcome>) {
-        let mut env = CodedCorridor(Corridor::new(10, 100));
-        let mut table = QTable::new();
         let mut learner = QLearning::new(QLearningConfig::default());
-        let mut rng = Rng::new(seed);
-        let outcomes = (0..episodes)
-            .map(|episode| {
-                learner.run_episode(&mut env, episode as u64, &mut table, &mut rng, None)
-            })
-            .collect();
-        (table, outcomes)
+        train(
+            &mut CodedCorridor(Corridor::new(10, 100)),
+            seed,
+            episodes,
+            |env, reset_seed, table, rng| learner.run_episode(env, reset_seed, table, rng, None),
+        )
     }
 
     #[test]
@@ -223,20 +223,12 @@ mod tests {
                 table.action_values(observation)
             );
         }
-        let recent = &outcomes[outcomes.len() - 50..];
-        let mean_steps = recent.iter().map(|o| o.steps as f64).sum::<f64>() / 50.0;
-        assert!(recent.iter().all(|o| o.terminated));
-        assert!(mean_steps < 12.0, "mean steps {mean_steps} (optimum 9)");
+        assert_learned_the_corridor(&outcomes);
     }
 
     #[test]
     fn same_seed_gives_identical_tables() {
-        let (first, first_outcomes) = train_corridor(2, 50);
-        let (second, second_outcomes) = train_corridor(2, 50);
-        assert_eq!(first, second);
-        assert_eq!(first_outcomes, second_outcomes);
-        let (other, _) = train_corridor(3, 50);
-        assert_ne!(first, other);
+        assert_training_follows_the_seed(|seed| train_corridor(seed, 50), 2);
     }
 
     #[test]
