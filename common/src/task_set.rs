@@ -241,25 +241,13 @@ pub fn hex(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::blockdude::task_file::DESIGN_SOURCE_NAMES;
     use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
 
     #[test]
     fn shipped_sets_parse_with_the_designed_sizes() {
         let blockdude = TaskSet::shipped(DomainKind::BlockDude);
-        assert_eq!(
-            blockdude.source_names,
-            [
-                "1_L",
-                "2_L2",
-                "3_min",
-                "4",
-                "pit_min",
-                "reverse_min",
-                "step_min",
-                "step",
-                "useless_bc"
-            ]
-        );
+        assert_eq!(blockdude.source_names, DESIGN_SOURCE_NAMES);
         assert_eq!(blockdude.target_name, "pit");
         let keycorridor = TaskSet::shipped(DomainKind::KeyCorridor);
         assert_eq!(

@@ -6,7 +6,7 @@ use std::path::Path;
 use crate::domain::blockdude::task_file as blockdude_file;
 use crate::domain::keycorridor::task_file as keycorridor_file;
 use crate::domain::DomainKind;
-use crate::tasks::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
 use crate::tasks::solver::{SolveOutcome, SolverLimits};
 
 /// The domain whose task-file format `text` is: the one that recognises its opening statement
@@ -37,14 +37,7 @@ pub fn check_file(
     path: &Path,
     limits: SolverLimits,
 ) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
-    let text = std::fs::read_to_string(path).map_err(|error| {
-        TaskFileErrors(vec![TaskFileError {
-            file: path.to_path_buf(),
-            line: 1,
-            column: 1,
-            reason: format!("cannot read the file: {error}"),
-        }])
-    })?;
+    let text = read_task_file(path)?;
     let kind = detect(&text).ok_or_else(|| unknown_format(path, &text))?;
     let tasks = kind.domain().check_tasks(&text, path, limits)?;
     Ok((kind, tasks))
@@ -95,12 +88,7 @@ fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
             format!("unknown task-file format: {as_blockdude}; {as_others}")
         }
     };
-    TaskFileErrors(vec![TaskFileError {
-        file: path.to_path_buf(),
-        line,
-        column,
-        reason,
-    }])
+    TaskFileErrors(vec![TaskFileError::new(path, line, column, reason)])
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
-//! The located error of a task file.
+//! The located error of a task file, and reading one (an unreadable file is an error at 1:1).
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// One problem in a task file, at a 1-based line and column.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -14,6 +14,18 @@ pub struct TaskFileError {
     pub column: usize,
     /// What is wrong, in words a user can act on.
     pub reason: String,
+}
+
+impl TaskFileError {
+    /// The problem `reason` at `line` and `column` of `file`.
+    pub fn new(file: &Path, line: usize, column: usize, reason: impl Into<String>) -> Self {
+        TaskFileError {
+            file: file.to_path_buf(),
+            line,
+            column,
+            reason: reason.into(),
+        }
+    }
 }
 
 impl fmt::Display for TaskFileError {
@@ -49,3 +61,16 @@ impl fmt::Display for TaskFileErrors {
 }
 
 impl std::error::Error for TaskFileErrors {}
+
+/// The text of the task file at `path`; a file that cannot be read is one error at line 1,
+/// column 1.
+pub fn read_task_file(path: &Path) -> Result<String, TaskFileErrors> {
+    std::fs::read_to_string(path).map_err(|error| {
+        TaskFileErrors(vec![TaskFileError::new(
+            path,
+            1,
+            1,
+            format!("cannot read the file: {error}"),
+        )])
+    })
+}

@@ -5,6 +5,7 @@
 //! its time fixed) and asserts no panic plus a typed error or a valid value; a located error must
 //! point into the text it came from.
 
+use proptest::sample::Index;
 use proptest::test_runner::{Config, RngSeed};
 use std::path::Path;
 
@@ -21,6 +22,19 @@ pub fn fuzz_config(cases: u32) -> Config {
         failure_persistence: None,
         ..Config::default()
     }
+}
+
+/// The regular expression of a comment line (indented by up to three blanks), for the line
+/// strategies of the word-based formats.
+pub const COMMENT_LINE: &str = "[ \t]{0,3}#[ -~]{0,8}";
+
+/// `text` with the character at `position` replaced by `replacement` (which may be empty, or
+/// several characters): a mutation of a valid file.
+pub fn mutated(text: &str, position: Index, replacement: &str) -> String {
+    let mut characters: Vec<char> = text.chars().collect();
+    let at = position.index(characters.len());
+    characters.splice(at..=at, replacement.chars());
+    characters.into_iter().collect()
 }
 
 /// Asserts that `errors` are a parser's report on `text` read from `file`: at least one, sorted by

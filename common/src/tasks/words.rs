@@ -1,24 +1,29 @@
-//! The words of a line of a word-based task file (synthetic, chain): white-space separated, after
-//! dropping everything from the first `#`, each with its 1-based column counted in characters, so
-//! errors point where an editor shows the word.
+//! The words of a line of a word-based task file (synthetic, chain; Block Dude's headers):
+//! white-space separated, after dropping everything from the first `#`, each with its 1-based
+//! column counted in characters, so errors point where an editor shows the word.
 
 /// The words of `line` before any `#`, with their 1-based columns (in characters).
 pub fn line_words(line: &str) -> Vec<(usize, &str)> {
-    let content = line.split('#').next().unwrap_or("");
+    words_at(line.split('#').next().unwrap_or(""), 1)
+}
+
+/// The white-space separated words of `text` with their 1-based columns in characters, `text`
+/// itself starting at column `first_column`.
+pub fn words_at(text: &str, first_column: usize) -> Vec<(usize, &str)> {
     let mut words = Vec::new();
     let mut start = None;
-    for (column, (i, c)) in content.char_indices().enumerate() {
-        match (c.is_whitespace(), start) {
-            (false, None) => start = Some((i, column + 1)),
-            (true, Some((s, start_column))) => {
-                words.push((start_column, &content[s..i]));
+    for (char_index, (byte_index, character)) in text.char_indices().enumerate() {
+        match (character.is_whitespace(), start) {
+            (false, None) => start = Some((byte_index, first_column + char_index)),
+            (true, Some((start_byte, start_column))) => {
+                words.push((start_column, &text[start_byte..byte_index]));
                 start = None;
             }
             _ => {}
         }
     }
-    if let Some((s, start_column)) = start {
-        words.push((start_column, &content[s..]));
+    if let Some((start_byte, start_column)) = start {
+        words.push((start_column, &text[start_byte..]));
     }
     words
 }

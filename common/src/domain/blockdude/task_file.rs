@@ -25,12 +25,28 @@
 //! The parser reports every problem it finds, each with file, line, column and reason.
 
 use crate::domain::blockdude::env::{BlockDudeMap, BlockDudeState, MAX_MAP_SIDE};
-use crate::tasks::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
+use crate::tasks::words::words_at;
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
 /// The shipped task set: the 9 sources and the target `pit` of design.md §9.1, plus spare maps.
 pub const SHIPPED_BLOCKDUDE_MAPS: &str = include_str!("../../../tasks/blockdude-maps.txt");
+
+/// The names of design.md §9.1's nine source maps in index order, as the shipped file's tests
+/// expect them.
+#[cfg(test)]
+pub(crate) const DESIGN_SOURCE_NAMES: [&str; 9] = [
+    "1_L",
+    "2_L2",
+    "3_min",
+    "4",
+    "pit_min",
+    "reverse_min",
+    "step_min",
+    "step",
+    "useless_bc",
+];
 
 /// The part a map plays in the task set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,15 +74,7 @@ pub struct BlockDudeTask {
 
 /// Reads and parses the file at `path`. An unreadable file is one error at line 1, column 1.
 pub fn load_blockdude_file(path: &Path) -> Result<Vec<BlockDudeTask>, TaskFileErrors> {
-    match std::fs::read_to_string(path) {
-        Ok(text) => parse_blockdude_file(&text, path),
-        Err(error) => Err(TaskFileErrors(vec![TaskFileError {
-            file: path.to_path_buf(),
-            line: 1,
-            column: 1,
-            reason: format!("cannot read the file: {error}"),
-        }])),
-    }
+    parse_blockdude_file(&read_task_file(path)?, path)
 }
 
 /// Parses a map file; `file` names it in the errors. Returns every map in file order, or every
@@ -217,12 +225,8 @@ struct Parser {
 
 impl Parser {
     fn error(&mut self, line: usize, column: usize, reason: String) {
-        self.errors.push(TaskFileError {
-            file: self.file.clone(),
-            line,
-            column,
-            reason,
-        });
+        self.errors
+            .push(TaskFileError::new(&self.file, line, column, reason));
     }
 
     /// Reads a header line (it starts with '[').
@@ -264,7 +268,7 @@ impl Parser {
             });
         }
         let fields_column = line[..=close].chars().count() + 1;
-        let tokens = tokens(&line[close + 1..], fields_column);
+        let tokens = words_at(&line[close + 1..], fields_column);
         let mut tokens = tokens.into_iter().peekable();
         let mut mentioned: Vec<&str> = Vec::new();
         while let Some((column, token)) = tokens.next() {
@@ -611,27 +615,6 @@ impl Parser {
     }
 }
 
-/// The whitespace-separated tokens of `text` with their 1-based columns (`text` starts at
-/// `first_column`).
-fn tokens(text: &str, first_column: usize) -> Vec<(usize, &str)> {
-    let mut tokens = Vec::new();
-    let mut start: Option<(usize, usize)> = None;
-    for (char_index, (byte_index, character)) in text.char_indices().enumerate() {
-        match (character.is_whitespace(), start) {
-            (true, Some((start_byte, start_column))) => {
-                tokens.push((start_column, &text[start_byte..byte_index]));
-                start = None;
-            }
-            (false, None) => start = Some((byte_index, first_column + char_index)),
-            _ => {}
-        }
-    }
-    if let Some((start_byte, start_column)) = start {
-        tokens.push((start_column, &text[start_byte..]));
-    }
-    tokens
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -676,20 +659,7 @@ mod tests {
         let tasks = parse(SHIPPED_BLOCKDUDE_MAPS).unwrap();
         assert_eq!(tasks.len(), 36);
         let source_names: Vec<&str> = sources(&tasks).iter().map(|t| t.name.as_str()).collect();
-        assert_eq!(
-            source_names,
-            [
-                "1_L",
-                "2_L2",
-                "3_min",
-                "4",
-                "pit_min",
-                "reverse_min",
-                "step_min",
-                "step",
-                "useless_bc"
-            ]
-        );
+        assert_eq!(source_names, DESIGN_SOURCE_NAMES);
         let pit = target(&tasks).unwrap();
         assert_eq!(pit.name, "pit");
         assert_eq!(pit.map.name(), "pit");
@@ -958,7 +928,7 @@ mod tests {
         //! maps that keep the format's rules, or errors located inside the text.
 
         use super::*;
-        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated};
         use proptest::prelude::*;
 
         /// Checks one parse of `text`: a located error report, or maps that obey the format.
@@ -1117,10 +1087,7 @@ mod tests {
                 position in any::<prop::sample::Index>(),
                 replacement in prop::sample::select(vec!["", "X", "#", "\n", " ", "]", "B", "<", "9", "é"]),
             ) {
-                let mut characters: Vec<char> = text.chars().collect();
-                let at = position.index(characters.len());
-                characters.splice(at..=at, replacement.chars());
-                check(&characters.into_iter().collect::<String>());
+                check(&mutated(&text, position, replacement));
             }
         }
     }

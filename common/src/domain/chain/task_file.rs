@@ -48,12 +48,7 @@ pub fn opens_as_chain_file(text: &str) -> bool {
 pub fn parse_chain_file(text: &str, file: &Path) -> Result<ChainTaskSet, TaskFileErrors> {
     let mut errors = Vec::new();
     let mut error = |line: usize, column: usize, reason: String| {
-        errors.push(TaskFileError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            reason,
-        })
+        errors.push(TaskFileError::new(file, line, column, reason))
     };
     let (mut sources, mut target): (Vec<ChainTask>, Option<ChainTask>) = (Vec::new(), None);
     for (line, words) in statements(text) {

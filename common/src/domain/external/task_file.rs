@@ -86,12 +86,7 @@ pub fn opens_as_external_file(text: &str) -> bool {
 pub fn parse_external_file(text: &str, file: &Path) -> Result<ExternalTaskSet, TaskFileErrors> {
     let located = |span: Option<Range<usize>>, reason: String| {
         let (line, column) = line_and_column(text, span.map_or(0, |span| span.start));
-        TaskFileError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            reason,
-        }
+        TaskFileError::new(file, line, column, reason)
     };
     let raw: RawFile = toml::from_str(text).map_err(|error| {
         TaskFileErrors(vec![located(

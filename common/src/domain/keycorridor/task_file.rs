@@ -13,7 +13,7 @@
 //!
 //! The parser reports every error it finds, each at its line and column.
 
-use crate::tasks::error::{TaskFileError, TaskFileErrors};
+use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
 use rustc_hash::FxHashMap;
 use std::path::{Path, PathBuf};
 
@@ -50,15 +50,7 @@ pub struct KeyCorridorTaskSet {
 
 /// Reads and parses the task-set file at `path`.
 pub fn load_keycorridor_file(path: &Path) -> Result<KeyCorridorTaskSet, TaskFileErrors> {
-    let text = std::fs::read_to_string(path).map_err(|error| {
-        TaskFileErrors(vec![TaskFileError {
-            file: path.to_path_buf(),
-            line: 1,
-            column: 1,
-            reason: format!("cannot read the file: {error}"),
-        }])
-    })?;
-    parse_keycorridor_file(&text, path)
+    parse_keycorridor_file(&read_task_file(path)?, path)
 }
 
 /// Parses task-set `text`; `file` names it in errors.
@@ -170,12 +162,8 @@ struct Parser {
 
 impl Parser {
     fn error(&mut self, line: usize, column: usize, reason: impl Into<String>) {
-        self.errors.push(TaskFileError {
-            file: self.file.clone(),
-            line,
-            column,
-            reason: reason.into(),
-        });
+        self.errors
+            .push(TaskFileError::new(&self.file, line, column, reason));
     }
 
     fn statement(&mut self, line: usize, text: &str, keyword: &Token<'_>, tokens: &[Token<'_>]) {
@@ -639,7 +627,7 @@ target_training_seeds
         use super::*;
         use crate::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
         use crate::env::Environment;
-        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated, COMMENT_LINE};
         use proptest::prelude::*;
 
         fn distinct(seeds: &[u64]) -> bool {
@@ -708,7 +696,7 @@ target_training_seeds
                     .prop_map(|(size, rows, seed)| {
                         format!("source S{size}R{rows} room_size {size} num_rows {rows} seeds {seed}")
                     }),
-                1 => "[ \t]{0,3}#[ -~]{0,8}",
+                1 => COMMENT_LINE,
                 1 => any::<String>(),
             ]
         }
@@ -729,10 +717,7 @@ target_training_seeds
                 position in any::<prop::sample::Index>(),
                 replacement in prop::sample::select(vec!["", "#", "\n", " ", "9", "x", "é", "-"]),
             ) {
-                let mut characters: Vec<char> = VALID.chars().collect();
-                let at = position.index(characters.len());
-                characters.splice(at..=at, replacement.chars());
-                check(&characters.into_iter().collect::<String>());
+                check(&mutated(VALID, position, replacement));
             }
         }
 

@@ -178,12 +178,7 @@ impl SyntheticTaskSet {
 pub fn parse_synthetic_file(text: &str, file: &Path) -> Result<SyntheticTaskSet, TaskFileErrors> {
     let mut errors = Vec::new();
     let mut error = |line: usize, column: usize, reason: String| {
-        errors.push(TaskFileError {
-            file: file.to_path_buf(),
-            line,
-            column,
-            reason,
-        })
+        errors.push(TaskFileError::new(file, line, column, reason))
     };
     let mut sources: Option<Vec<String>> = None;
     let mut policy_bytes = 64usize;
@@ -545,7 +540,7 @@ mod tests {
         //! returns task sets whose every row is usable, or errors located inside the text.
 
         use super::*;
-        use crate::tasks::fuzzing::{assert_located_in, fuzz_config};
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated, COMMENT_LINE};
         use proptest::prelude::*;
 
         fn check(text: &str) {
@@ -615,7 +610,7 @@ mod tests {
         fn line() -> impl Strategy<Value = String> {
             prop_oneof![
                 6 => prop::collection::vec(token(), 0..8).prop_map(|tokens| tokens.join(" ")),
-                1 => "[ \t]{0,3}#[ -~]{0,8}",
+                1 => COMMENT_LINE,
                 1 => any::<String>(),
             ]
         }
@@ -644,10 +639,7 @@ mod tests {
                 } else {
                     "sources a b c\npolicy-bytes 16\nsource-steps 10\ntarget-steps 40\nnoise 0.5\nutility b 5\n"
                 };
-                let mut characters: Vec<char> = valid.chars().collect();
-                let at = position.index(characters.len());
-                characters.splice(at..=at, replacement.chars());
-                check(&characters.into_iter().collect::<String>());
+                check(&mutated(valid, position, replacement));
             }
         }
     }
