@@ -1,9 +1,10 @@
 //! The checks every registered domain passes (as Farama Minigrid tests every registered
 //! environment): its name round-trips through the registry, its defaults are valid, its shipped
-//! task file is recognised by it alone and parses, every environment passes the environment suite
-//! ([`crate::env::conformance`]) with the domain's action count, and node evaluation from the fresh
-//! policy is a pure function of its inputs (a domain only workers evaluate must refuse instead). The test at the bottom runs it over
-//! [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
+//! task file is recognised by it alone and parses, it declares actions exactly when its tasks have
+//! environments, every environment passes the environment suite ([`crate::env::conformance`])
+//! with the domain's action count, and node evaluation from the fresh policy is a pure function of
+//! its inputs (a domain only workers evaluate must refuse instead). The test at the bottom runs it
+//! over [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
 
 use super::DomainKind;
 use crate::agent::codec::{decode_policy, encode_policy};

@@ -1,11 +1,13 @@
 //! What every task-file format shares: located errors, `cursus tasks check`, and the breadth-first
 //! solver. Each format and its parser live with their domain (`domain::*::task_file`).
 //!
-//! - [`error`]: the located parse error shared by every task-file format.
-//! - [`words`]: the words of a line, with columns, for the word-based formats.
+//! - [`error`]: the located parse error shared by every task-file format, and reading a file.
+//! - [`words`]: the words of a line, with columns, for the word-based formats and Block Dude's
+//!   headers.
 //! - [`check`]: `cursus tasks check` (detect the format, collect errors, solve each task).
 //! - [`solver`]: minimum solution length by breadth-first search over the full state, bounded.
-//! - `fuzzing` (tests only): the seeded configuration and checks of the parsers' property tests.
+//! - `fuzzing` (tests only): the seeded configuration, checks and mutations of the parsers'
+//!   property tests.
 
 pub mod check;
 pub mod error;
