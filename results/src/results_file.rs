@@ -1,0 +1,123 @@
+//! The results file of a run: settings, the best curriculum, and every committed node in commit
+//! order with its score, step cost and cumulative cost (the anytime trace), as JSON
+//! (`docs/results.md` documents every field). It records only what the search depends on, so it
+//! is byte for byte the same for any number of workers, local or remote (the worker count is in
+//! the `run started` log line instead).
+//!
+//! With speculation on (`--speculation auto|N`), a `speculation` object says what it cost: the
+//! setting, the cost and count of the nodes trained but not committed (`overhead`,
+//! `overhead_nodes`), and how many evaluations were started speculatively and how many of those
+//! were committed later. With speculation off it is left out, so the file is what it was before
+//! speculation existed.
+
+use cursus_common::node_result::NodeResult;
+use cursus_common::settings::EvaluationSettings;
+use cursus_search::SearchSpec;
+use serde::Serialize;
+
+/// The domain an external task file names (`docs/external-tasks.md`).
+#[derive(Debug, Serialize)]
+pub struct ExternalDomainRecord {
+    /// Its name.
+    pub name: String,
+    /// Its version.
+    pub version: u32,
+}
+
+/// The settings block of a results file.
+#[derive(Debug, Serialize)]
+pub struct RunSettingsRecord<'a> {
+    /// Domain name.
+    pub domain: &'static str,
+    /// For an external domain: the domain its task file names, which its workers serve.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_domain: Option<ExternalDomainRecord>,
+    /// Where the task set came from.
+    pub task_set: &'a str,
+    /// Its digest.
+    pub task_set_digest: &'a str,
+    /// Source names in index order.
+    pub sources: &'a [String],
+    /// Target class name.
+    pub target: &'a str,
+    /// Search spec (generator, L, budget, unit, seed).
+    pub search: &'a SearchSpec,
+    /// Evaluation settings.
+    pub evaluation: &'a EvaluationSettings,
+}
+
+/// One evaluation line of the results file.
+#[derive(Debug, Serialize)]
+pub struct EvaluationRecord {
+    /// Commit index, from 0.
+    pub index: usize,
+    /// Task names in training order.
+    pub curriculum: Vec<String>,
+    /// Score, policy change, steps and episodes, capped configurations (written as fields of the
+    /// line itself, in that order).
+    #[serde(flatten)]
+    pub result: NodeResult,
+    /// Cost in the budget unit.
+    pub cost: u64,
+    /// Cumulative cost.
+    pub cumulative_cost: u64,
+    /// Best score among committed nodes so far.
+    pub best_score_so_far: f64,
+    /// Whether the node was read from the cache.
+    pub from_cache: bool,
+}
+
+/// The best curriculum found.
+#[derive(Debug, Serialize)]
+pub struct BestRecord {
+    /// Task names.
+    pub curriculum: Vec<String>,
+    /// Its score.
+    pub score: f64,
+    /// 1-based evaluation count at which it was found.
+    pub found_at_evaluation: usize,
+}
+
+/// The whole file.
+#[derive(Debug, Serialize)]
+pub struct ResultsFile<'a> {
+    /// Cursus version.
+    pub cursus_version: &'static str,
+    /// The run id.
+    pub run_id: &'a str,
+    /// Settings.
+    pub settings: RunSettingsRecord<'a>,
+    /// Best curriculum (absent if not even the root fit the budget).
+    pub best: Option<BestRecord>,
+    /// Cost spent.
+    pub spent: u64,
+    /// True if the budget stopped the search.
+    pub budget_exhausted: bool,
+    /// Nodes trained in this run.
+    pub trained: usize,
+    /// Nodes read from the cache.
+    pub cache_hits: usize,
+    /// What speculation cost (absent with speculation off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speculation: Option<SpeculationRecord>,
+    /// Every committed node, in commit order.
+    pub evaluations: Vec<EvaluationRecord>,
+}
+
+/// The speculation block of a results file: what the compute beyond the budget bought.
+#[derive(Debug, Serialize)]
+pub struct SpeculationRecord {
+    /// `auto` or the most speculative evaluations at once.
+    pub setting: String,
+    /// The cap on the overhead as a share of the budget, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cap: Option<f64>,
+    /// Cost (budget unit) of the nodes trained in this run and not committed.
+    pub overhead: u64,
+    /// How many nodes that is.
+    pub overhead_nodes: usize,
+    /// Evaluations started before the search asked for their node.
+    pub speculative_starts: usize,
+    /// How many of those the search committed.
+    pub speculative_committed: usize,
+}
