@@ -714,18 +714,11 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::testing::sample_result;
 
     fn record(score: f64) -> NodeRecord {
         NodeRecord {
-            result: NodeResult {
-                score,
-                policy_change: 0.25,
-                source_steps: 10,
-                source_episodes: 2,
-                target_steps: 30,
-                target_episodes: 4,
-                capped_configurations: 1,
-            },
+            result: sample_result(score),
             policy: Arc::new(vec![1, 2, 3, 4, 5]),
         }
     }
@@ -819,15 +812,10 @@ mod tests {
     mod fuzz {
         use super::*;
         use proptest::prelude::*;
-        use proptest::test_runner::{Config, RngSeed};
+        use proptest::test_runner::Config;
 
         fn config() -> Config {
-            Config {
-                cases: 256,
-                rng_seed: RngSeed::Fixed(0x0c5e_ed01),
-                failure_persistence: None,
-                ..Config::default()
-            }
+            cursus_common::testing::proptest_config(256, 0x0c5e_ed01)
         }
 
         fn number() -> impl Strategy<Value = f64> {

@@ -15,6 +15,7 @@
 //! - [`evaluation`]: node evaluation (design.md §3) and the test phase (design.md §8).
 //! - [`node_result`]: the numbers of one node evaluation (one struct for evaluation, cache, wire,
 //!   results), their bounds, and the budget unit.
+//! - `testing` (feature `testing`, for other crates' tests): shared test fixtures.
 //! - [`evaluation_threads`]: the dedicated threads evaluations run on (coordinator and worker).
 
 pub mod agent;
@@ -30,6 +31,8 @@ pub mod rng;
 pub mod settings;
 pub mod task_set;
 pub mod tasks;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
 /// `docs/adding-a-domain.md`, whose Rust example is compiled and run as a doc-test.
 #[cfg(doctest)]

@@ -167,15 +167,7 @@ mod tests {
     use super::*;
 
     fn result() -> NodeResult {
-        NodeResult {
-            score: -12.5,
-            policy_change: 0.25,
-            source_steps: 10,
-            source_episodes: 2,
-            target_steps: 30,
-            target_episodes: 4,
-            capped_configurations: 1,
-        }
+        crate::testing::sample_result(-12.5)
     }
 
     #[test]

@@ -520,7 +520,7 @@ mod tests {
         use cursus_common::settings::SettingsError;
         use proptest::prelude::*;
         use proptest::sample::select;
-        use proptest::test_runner::{Config, RngSeed};
+        use proptest::test_runner::Config;
 
         /// A quoted TOML string: a plausible value or an arbitrary short one.
         fn string() -> BoxedStrategy<String> {
@@ -644,12 +644,7 @@ mod tests {
         }
 
         fn config() -> Config {
-            Config {
-                cases: 256,
-                rng_seed: RngSeed::Fixed(0x6375_7273_7573),
-                failure_persistence: None,
-                ..Config::default()
-            }
+            cursus_common::testing::proptest_config(256, 0x6375_7273_7573)
         }
 
         proptest! {

@@ -571,15 +571,10 @@ mod tests {
     mod fuzz {
         use super::*;
         use proptest::prelude::*;
-        use proptest::test_runner::{Config, RngSeed};
+        use proptest::test_runner::Config;
 
         fn config() -> Config {
-            Config {
-                cases: 256,
-                rng_seed: RngSeed::Fixed(0xc0de_2026),
-                failure_persistence: None,
-                ..Config::default()
-            }
+            cursus_common::testing::proptest_config(256, 0xc0de_2026)
         }
 
         fn count() -> impl Strategy<Value = u64> {

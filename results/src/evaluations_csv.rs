@@ -73,21 +73,13 @@ fn quoted(field: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cursus_common::node_result::NodeResult;
+    use cursus_common::testing::sample_result;
 
     fn record(index: usize, curriculum: &[&str], score: f64) -> EvaluationRecord {
         EvaluationRecord {
             index,
             curriculum: curriculum.iter().map(|name| name.to_string()).collect(),
-            result: NodeResult {
-                score,
-                policy_change: 0.25,
-                source_steps: 10,
-                source_episodes: 2,
-                target_steps: 30,
-                target_episodes: 4,
-                capped_configurations: 1,
-            },
+            result: sample_result(score),
             cost: 40,
             cumulative_cost: 40 * (index as u64 + 1),
             best_score_so_far: score.max(1.5),

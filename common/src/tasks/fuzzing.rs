@@ -6,7 +6,7 @@
 //! point into the text it came from.
 
 use proptest::sample::Index;
-use proptest::test_runner::{Config, RngSeed};
+use proptest::test_runner::Config;
 use std::path::Path;
 
 use super::error::TaskFileErrors;
@@ -16,12 +16,7 @@ pub const FUZZ_SEED: u64 = 0x00C0_FFEE_5EED;
 
 /// A proptest configuration of `cases` cases from [`FUZZ_SEED`], without regression files.
 pub fn fuzz_config(cases: u32) -> Config {
-    Config {
-        cases,
-        rng_seed: RngSeed::Fixed(FUZZ_SEED),
-        failure_persistence: None,
-        ..Config::default()
-    }
+    crate::testing::proptest_config(cases, FUZZ_SEED)
 }
 
 /// The regular expression of a comment line (indented by up to three blanks), for the line

@@ -454,7 +454,7 @@ mod tests {
         use super::*;
         use proptest::prelude::*;
         use proptest::sample::select;
-        use proptest::test_runner::{Config, RngSeed};
+        use proptest::test_runner::Config;
 
         fn value() -> BoxedStrategy<String> {
             prop_oneof![
@@ -500,12 +500,7 @@ mod tests {
         }
 
         fn config() -> Config {
-            Config {
-                cases: 256,
-                rng_seed: RngSeed::Fixed(0x7365_7276_6572),
-                failure_persistence: None,
-                ..Config::default()
-            }
+            cursus_common::testing::proptest_config(256, 0x7365_7276_6572)
         }
 
         proptest! {
