@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_common::config_file::Overlay;
+use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_common::config_file::Overlay;
+use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_coordinator::run_config::RunOptions;
 use cursus_lab::experiment::{run_experiment, ExperimentConfig, ExperimentOptions};
 

@@ -16,7 +16,7 @@ use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
-use cursus_common::config_file::Overlay;
+use cursus_common::config_file::{ConfigFile, Overlay};
 
 /// Default seconds between status lines.
 const DEFAULT_STATUS_INTERVAL: f64 = 10.0;

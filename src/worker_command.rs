@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use cursus_common::config_file::Overlay;
+use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_worker::config::{WorkerConfig, WorkerOptions};
 use cursus_worker::run_worker;
 

@@ -1,5 +1,5 @@
 //! The configuration files of every command (`cursus run`, `coordinator`, `worker`, …): TOML with
-//! `deny_unknown_fields` shapes and a `version = 1` line, read by one function with one error type,
+//! `deny_unknown_fields` shapes and a `version = 1` line, read by one trait ([`ConfigFile`]) with one error type,
 //! so that every command reports a bad file the same way (the file, then what is wrong).
 
 use std::path::{Path, PathBuf};
@@ -37,38 +37,39 @@ pub enum ConfigFileError {
     },
 }
 
-/// Reads the TOML file `path` as a `T` whose `version` field (read by `version_of`) must be
-/// [`CONFIG_FILE_VERSION`].
-pub fn read<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    version_of: impl Fn(&T) -> Option<u32>,
-) -> Result<T, ConfigFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse(path, &text, version_of)
-}
+/// The contents of one command's configuration file: TOML of this shape (`deny_unknown_fields`)
+/// whose `version` field must be [`CONFIG_FILE_VERSION`]. Every command reads its file with the
+/// provided [`from_file`](ConfigFile::from_file); an options struct only says where its version is.
+pub trait ConfigFile: serde::de::DeserializeOwned {
+    /// The file's `version` field, if it has one.
+    fn version(&self) -> Option<u32>;
 
-/// Parses TOML `text` (of the file `path`) as [`read`] does.
-pub fn parse<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    text: &str,
-    version_of: impl Fn(&T) -> Option<u32>,
-) -> Result<T, ConfigFileError> {
-    let options: T = toml::from_str(text).map_err(|source| ConfigFileError::Parse {
-        path: path.to_path_buf(),
-        message: source.to_string(),
-    })?;
-    let reason = match version_of(&options) {
-        Some(CONFIG_FILE_VERSION) => return Ok(options),
-        Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
-        None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
-    };
-    Err(ConfigFileError::Version {
-        path: path.to_path_buf(),
-        reason,
-    })
+    /// Reads the TOML file `path`.
+    fn from_file(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Parses TOML `text`, the contents of the file `path` (named in errors), as
+    /// [`from_file`](ConfigFile::from_file) does.
+    fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigFileError> {
+        let options: Self = toml::from_str(text).map_err(|source| ConfigFileError::Parse {
+            path: path.to_path_buf(),
+            message: source.to_string(),
+        })?;
+        let reason = match options.version() {
+            Some(CONFIG_FILE_VERSION) => return Ok(options),
+            Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
+            None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
+        };
+        Err(ConfigFileError::Version {
+            path: path.to_path_buf(),
+            reason,
+        })
+    }
 }
 
 /// Declares an options struct — the settings of one command as given, every field an `Option` —
@@ -134,6 +135,12 @@ mod tests {
         slots: Option<u32>,
     }
 
+    impl ConfigFile for Shape {
+        fn version(&self) -> Option<u32> {
+            self.version
+        }
+    }
+
     crate::options_struct! {
         #[derive(Debug, Default, PartialEq)]
         struct Layered {
@@ -162,7 +169,7 @@ mod tests {
     }
 
     fn parsed(text: &str) -> Result<Shape, ConfigFileError> {
-        parse(Path::new("w.toml"), text, |shape: &Shape| shape.version)
+        Shape::from_toml(Path::new("w.toml"), text)
     }
 
     #[test]
@@ -181,9 +188,7 @@ mod tests {
             unknown.starts_with("configuration file w.toml: ") && unknown.contains("slot"),
             "{unknown}"
         );
-        let missing = read(Path::new("/nonexistent/w.toml"), |shape: &Shape| {
-            shape.version
-        });
+        let missing = Shape::from_file(Path::new("/nonexistent/w.toml"));
         assert!(matches!(missing, Err(ConfigFileError::Read { .. })));
         assert_eq!(seconds_in(1.5, 0.1, 2.0), Ok(Duration::from_millis(1500)));
         for bad in [0.05, 2.5, f64::NAN, 1e20] {

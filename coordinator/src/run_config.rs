@@ -3,9 +3,9 @@
 //! file field, the value and the accepted range; `[evaluation]` is a partial table over the
 //! domain's defaults ([`EvaluationOverrides`]). `docs/configuration.md` lists every field.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use cursus_common::config_file::{self, ConfigFileError};
+use cursus_common::config_file::{ConfigFile, ConfigFileError};
 use cursus_common::domain::DomainKind;
 use cursus_common::evaluation_threads::MAX_THREADS;
 use cursus_common::settings::{EvaluationOverrides, EvaluationSettings, SettingsError};
@@ -71,19 +71,9 @@ cursus_common::options_struct! {
     }
 }
 
-impl RunOptions {
-    /// Reads a TOML configuration file.
-    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        Ok(config_file::read(path, |options: &RunOptions| {
-            options.version
-        })?)
-    }
-
-    /// Parses the text of a TOML configuration file; `path` names it in errors.
-    pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
-        Ok(config_file::parse(path, text, |options: &RunOptions| {
-            options.version
-        })?)
+impl ConfigFile for RunOptions {
+    fn version(&self) -> Option<u32> {
+        self.version
     }
 }
 
@@ -297,6 +287,8 @@ pub fn parse_budget(text: &str) -> Result<Option<u64>, String> {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
     use cursus_common::config_file::Overlay;
 
@@ -653,7 +645,7 @@ mod tests {
             #[test]
             fn any_run_file_gives_a_valid_configuration_or_a_named_error(text in document()) {
                 let path = Path::new("fuzz.toml");
-                let resolved = RunOptions::from_toml(path, &text).and_then(RunConfig::resolve);
+                let resolved = RunOptions::from_toml(path, &text).map_err(ConfigError::from).and_then(RunConfig::resolve);
                 match resolved {
                     Ok(config) => {
                         let domain = config.task_set.kind;

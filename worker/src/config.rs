@@ -2,10 +2,10 @@
 //! `version = 1`) into one validated [`WorkerConfig`]. Every number is range-checked here, and an
 //! error names the flag (or file field) and the range.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
-use cursus_common::config_file::{self, ConfigFileError};
+use cursus_common::config_file::{self, ConfigFile, ConfigFileError};
 use serde::Deserialize;
 
 cursus_common::options_struct! {
@@ -78,12 +78,9 @@ pub enum WorkerConfigError {
     },
 }
 
-impl WorkerOptions {
-    /// Reads a TOML file.
-    pub fn from_file(path: &Path) -> Result<Self, WorkerConfigError> {
-        Ok(config_file::read(path, |options: &WorkerOptions| {
-            options.version
-        })?)
+impl ConfigFile for WorkerOptions {
+    fn version(&self) -> Option<u32> {
+        self.version
     }
 }
 

@@ -7,14 +7,14 @@
 //! `Duration` can overflow.
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use serde::Deserialize;
 
 use super::tls::{ServerTls, TlsFiles};
 use crate::run_config::ConfigError;
-use cursus_common::config_file;
+use cursus_common::config_file::{self, ConfigFile};
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -88,21 +88,9 @@ cursus_common::options_struct! {
     }
 }
 
-impl ServerOptions {
-    /// Reads a TOML file.
-    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        Ok(config_file::read(path, |options: &ServerOptions| {
-            options.version
-        })?)
-    }
-
-    /// Parses the text of a TOML file; `path` names it in errors.
-    pub fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigError> {
-        Ok(config_file::parse(
-            path,
-            text,
-            |options: &ServerOptions| options.version,
-        )?)
+impl ConfigFile for ServerOptions {
+    fn version(&self) -> Option<u32> {
+        self.version
     }
 }
 
@@ -315,6 +303,7 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
 mod tests {
     use super::*;
     use cursus_common::config_file::Overlay;
+    use std::path::Path;
 
     #[test]
     fn a_token_is_required_and_flags_override_the_file() {
@@ -510,6 +499,7 @@ mod tests {
             fn any_server_file_gives_a_valid_configuration_or_a_named_error(text in document()) {
                 let path = Path::new("fuzz.toml");
                 let resolved = ServerOptions::from_toml(path, &text)
+                    .map_err(ConfigError::from)
                     .and_then(|options| ServerConfig::resolve(options, Some("t".into())));
                 match resolved {
                     Ok(config) => {
