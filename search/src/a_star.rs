@@ -8,6 +8,7 @@
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
+use super::traversal::expansion;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -25,9 +26,7 @@ impl AStar {
     ) -> Option<Vec<Curriculum>> {
         loop {
             let best = heuristic.best(tree, tree.expandable())?.clone();
-            let children = tree.expand(&best);
-            let batch = heuristic.rank(tree, children);
-            if !batch.is_empty() {
+            if let Some(batch) = expansion(tree, heuristic, &best) {
                 return Some(batch);
             }
         }

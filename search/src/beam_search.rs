@@ -15,6 +15,7 @@ use std::collections::VecDeque;
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
+use super::traversal::expansion;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -43,9 +44,7 @@ impl BeamSearch {
     ) -> Option<Vec<Curriculum>> {
         loop {
             if let Some(node) = self.beam.pop_front() {
-                let children = tree.expand(&node);
-                let batch = heuristic.rank(tree, children);
-                if !batch.is_empty() {
+                if let Some(batch) = expansion(tree, heuristic, &node) {
                     return Some(batch);
                 }
                 continue;

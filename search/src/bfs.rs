@@ -10,6 +10,7 @@
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
+use super::traversal::expansion;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -33,9 +34,7 @@ impl BreadthFirstSearch {
                 continue;
             };
             let best = best.clone();
-            let children = tree.expand(&best);
-            let batch = heuristic.rank(tree, children);
-            if !batch.is_empty() {
+            if let Some(batch) = expansion(tree, heuristic, &best) {
                 return Some(batch);
             }
         }

@@ -10,6 +10,7 @@
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
+use super::traversal::expansion;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -32,9 +33,7 @@ impl LazyDepthFirstSearch {
         loop {
             let top = self.stack.last()?.clone();
             if tree.is_expandable(&top) {
-                let children = tree.expand(&top);
-                let batch = heuristic.rank(tree, children);
-                if !batch.is_empty() {
+                if let Some(batch) = expansion(tree, heuristic, &top) {
                     return Some(batch);
                 }
             }

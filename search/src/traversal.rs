@@ -50,3 +50,16 @@ impl Traversal {
         }
     }
 }
+
+/// Expands `node` (design.md §5): marks it expanded and returns its unevaluated children in the one
+/// ranking made at the start of the expansion — the next batch, or `None` if it has no unevaluated
+/// children.
+pub fn expansion(
+    tree: &mut SearchTree,
+    heuristic: HeuristicKind,
+    node: &Curriculum,
+) -> Option<Vec<Curriculum>> {
+    let children = tree.expand(node);
+    let batch = heuristic.rank(tree, children);
+    (!batch.is_empty()).then_some(batch)
+}
