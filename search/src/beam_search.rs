@@ -69,46 +69,29 @@ impl BeamSearch {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::test_table::{nodes, table_order, table_order_with_beam_width};
-
+super::test_table::order_tests! {
     /// Regret on the table (test_table.rs), w = 3 sources. d = 0: expand root → [0] 5, [1] 8, [2] 2.
     /// d = 1: the 3 best are all of depth 1: [1], [0], [2], expanded as in BFS. d = 2: the 3 best of
     /// depth 2 are [0,1] 9, [2,0] 6, [0,2] 4 (ties [1,2] at 4, smaller prefix); d = 3 = L → d = 2: the
     /// rest, [1,2], [1,0], [2,1]. Then d falls to −1. With 3 sources this equals BFS.
-    #[test]
-    fn regret_beam_search() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
-             [2,1] [2,0] [0,1,2] [2,0,1] [0,2,1] [1,2,0] [1,0,2] [2,1,0]",
-        );
-        assert_eq!(table_order("RegretBeamSearch"), expected);
-    }
+    regret_beam_search: "RegretBeamSearch" =>
+        "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+         [2,1] [2,0] [0,1,2] [2,0,1] [0,2,1] [1,2,0] [1,0,2] [2,1,0]";
 
     /// SourceTaskUtility, w = 3. Depth 1 is ranked once: U = (5, 8, 2) → [1], [0], [2], expanded as in
     /// BFS (each expansion ranks its children when it starts). Depth 2 ranked once: U0 = 5.4 for [1,0]
     /// and [2,0], U1 = 5 for [0,1] and [2,1], U2 = 3.4 for [0,2] and [1,2] → the beam [1,0], [2,0],
     /// [0,1]; back at d = 2 (U0 = 4.875, U1 = 4.625, U2 = 3.625): [2,1], [0,2], [1,2].
-    #[test]
-    fn source_task_utility_beam_search() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
-             [2,1] [2,0] [1,0,2] [2,0,1] [0,1,2] [2,1,0] [0,2,1] [1,2,0]",
-        );
-        assert_eq!(table_order("SourceTaskUtilityBeamSearch"), expected);
-    }
+    source_task_utility_beam_search: "SourceTaskUtilityBeamSearch" =>
+        "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+         [2,1] [2,0] [1,0,2] [2,0,1] [0,1,2] [2,1,0] [0,2,1] [1,2,0]";
 
     /// Regret with a beam of 2, to exercise the climb and descent. d = 0: root → [0], [1], [2].
     /// d = 1: beam [1] 8, [0] 5 → [1,0], [1,2]; [0,1], [0,2]. d = 2: beam [0,1] 9, [0,2] 4 (ties [1,2],
     /// smaller prefix) → [0,1,2], [0,2,1]; d = 3 → 2: beam [1,2], [1,0] → [1,2,0], [1,0,2]; d = 3 → 2:
     /// none → d = 1: beam [2] → [2,1] (~[1] = 8), [2,0] (~[0] = 5); d = 2: [2,0] 6, [2,1] 1 →
     /// [2,0,1], [2,1,0]; then d falls to −1.
-    #[test]
-    fn regret_beam_of_two() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
-             [0,1,2] [0,2,1] [1,2,0] [1,0,2] [2,1] [2,0] [2,0,1] [2,1,0]",
-        );
-        assert_eq!(table_order_with_beam_width("RegretBeamSearch", 2), expected);
-    }
+    regret_beam_of_two: "RegretBeamSearch", beam width 2 =>
+        "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+         [0,1,2] [0,2,1] [1,2,0] [1,0,2] [2,1] [2,0] [2,0,1] [2,1,0]";
 }

@@ -43,23 +43,16 @@ impl BreadthFirstSearch {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::test_table::{nodes, table_order};
-
+super::test_table::order_tests! {
     /// Regret on the table (test_table.rs).
     /// - root; expand root (all +∞, by index): [0] 5, [1] 8, [2] 2.
     /// - depth 1 by rank: [1] → [1,0] (~[0] = 5), [1,2] (~[2] = 2); [0] → [0,1] (~[1] = 8), [0,2];
     ///   [2] → [2,1] (~8), [2,0] (~5).
     /// - depth 2: [0,1] 9, [2,0] 6, then the tie at 4 of [0,2] and [1,2] (same last task) goes to
     ///   the smaller prefix [0,2], then [1,2], [1,0] 3, [2,1] 1; each has one child.
-    #[test]
-    fn regret_bfs() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
-             [2,1] [2,0] [0,1,2] [2,0,1] [0,2,1] [1,2,0] [1,0,2] [2,1,0]",
-        );
-        assert_eq!(table_order("RegretBFS"), expected);
-    }
+    regret_bfs: "RegretBFS" =>
+        "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+         [2,1] [2,0] [0,1,2] [2,0,1] [0,2,1] [1,2,0] [1,0,2] [2,1,0]";
 
     /// SourceTaskUtility on the table, re-ranked before every expansion.
     /// - root; [0] 5, [1] 8, [2] 2. Expand [1] (U1 = 8): [1,0] (U0 = 5), [1,2] (U2 = 2) → 3, 4.
@@ -68,12 +61,7 @@ mod tests {
     /// - depth 2: [1,0] and [2,0] tie at U0 → [1,0] (smaller prefix) → [1,0,2] 10; U0 = 37/6 is still
     ///   best → [2,0] → [2,0,1] −1; [0,1] and [2,1] tie at U1 = 34/7 → [0,1] → [0,1,2]; U1 = 4.625 >
     ///   U2 = 3.625 → [2,1] → [2,1,0]; [0,2] and [1,2] tie at U2 → [0,2] → [0,2,1], [1,2] → [1,2,0].
-    #[test]
-    fn source_task_utility_bfs() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
-             [2,1] [2,0] [1,0,2] [2,0,1] [0,1,2] [2,1,0] [0,2,1] [1,2,0]",
-        );
-        assert_eq!(table_order("SourceTaskUtilityBFS"), expected);
-    }
+    source_task_utility_bfs: "SourceTaskUtilityBFS" =>
+        "[] [0] [1] [2] [1,0] [1,2] [0,1] [0,2] \
+         [2,1] [2,0] [1,0,2] [2,0,1] [0,1,2] [2,1,0] [0,2,1] [1,2,0]";
 }

@@ -56,9 +56,7 @@ impl DepthFirstSearch {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::test_table::{nodes, table_order};
-
+super::test_table::order_tests! {
     /// Regret on the table (test_table.rs). Estimates: mean over the shallowest evaluated nodes with
     /// the same last task, +∞ if none.
     /// - root; its children are all +∞ → by index, [0] (5).
@@ -67,14 +65,9 @@ mod tests {
     /// - root: [1] ~ shallowest ending in 1 = [0,1] (depth 2) = 9; [2] ~ [0,2] = 4 → [1] (8).
     /// - [1]: [1,0] ~ [0] = 5; [1,2] ~ [0,2] = 4 → [1,0], [1,0,2], then [1,2], [1,2,0].
     /// - root: [2]; [2,0] ~ [0] = 5, [2,1] ~ [1] = 8 → [2,1], [2,1,0], [2,0], [2,0,1].
-    #[test]
-    fn regret_dfs_follows_algorithm_3() {
-        let expected = nodes(
-            "[] [0] [0,1] [0,1,2] [0,2] [0,2,1] [1] [1,0] \
-             [1,0,2] [1,2] [1,2,0] [2] [2,1] [2,1,0] [2,0] [2,0,1]",
-        );
-        assert_eq!(table_order("RegretDFS"), expected);
-    }
+    regret_dfs_follows_algorithm_3: "RegretDFS" =>
+        "[] [0] [0,1] [0,1,2] [0,2] [0,2,1] [1] [1,0] \
+         [1,0,2] [1,2] [1,2,0] [2] [2,1] [2,1,0] [2,0] [2,0,1]";
 
     /// SourceTaskUtility on the table: value U(last task), U(t) = mean score of evaluated nodes
     /// containing t, +∞ if none.
@@ -84,12 +77,7 @@ mod tests {
     /// - [1]: U0 = mean(5, 9, 3, 4, 20) = 8.2 < U2 = 9 → [1,2] first (Regret took [1,0] here), [1,2,0],
     ///   then [1,0], [1,0,2].
     /// - root: [2]; U0 = 67/8 = 8.375 < U1 = 70/8 = 8.75 → [2,1], [2,1,0], [2,0], [2,0,1].
-    #[test]
-    fn source_task_utility_dfs() {
-        let expected = nodes(
-            "[] [0] [0,1] [0,1,2] [0,2] [0,2,1] [1] [1,2] \
-             [1,2,0] [1,0] [1,0,2] [2] [2,1] [2,1,0] [2,0] [2,0,1]",
-        );
-        assert_eq!(table_order("SourceTaskUtilityDFS"), expected);
-    }
+    source_task_utility_dfs: "SourceTaskUtilityDFS" =>
+        "[] [0] [0,1] [0,1,2] [0,2] [0,2,1] [1] [1,2] \
+         [1,2,0] [1,0] [1,0,2] [2] [2,1] [2,1,0] [2,0] [2,0,1]";
 }

@@ -52,9 +52,7 @@ impl LazyDepthFirstSearch {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::test_table::{nodes, table_order};
-
+super::test_table::order_tests! {
     /// Regret on the table (test_table.rs).
     /// - root; expand root: all +∞ → [0] 5, [1] 8, [2] 2. Push [1] (8).
     /// - expand [1]: [1,0] ~ [0] = 5, [1,2] ~ [2] = 2 → [1,0] 3, [1,2] 4. Push [1,2] (4 > 3), expand:
@@ -62,14 +60,9 @@ mod tests {
     /// - root: push [0] (5 > 2); expand: [0,1] ~ [1] = 8, [0,2] ~ [2] = 2 → [0,1] 9, [0,2] 4; push
     ///   [0,1] → [0,1,2]; push [0,2] → [0,2,1].
     /// - push [2]; expand: [2,0] ~ 5, [2,1] ~ 8 → [2,1] 1, [2,0] 6; push [2,0] → [2,0,1]; [2,1] → [2,1,0].
-    #[test]
-    fn regret_lazy_dfs() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [1,2,0] [1,0,2] \
-             [0,1] [0,2] [0,1,2] [0,2,1] [2,1] [2,0] [2,0,1] [2,1,0]",
-        );
-        assert_eq!(table_order("RegretLazyDFS"), expected);
-    }
+    regret_lazy_dfs: "RegretLazyDFS" =>
+        "[] [0] [1] [2] [1,0] [1,2] [1,2,0] [1,0,2] \
+         [0,1] [0,2] [0,1,2] [0,2,1] [2,1] [2,0] [2,0,1] [2,1,0]";
 
     /// SourceTaskUtility on the table.
     /// - root; expand root (all +∞): [0] 5, [1] 8, [2] 2 → U = (5, 8, 2); push [1].
@@ -79,14 +72,9 @@ mod tests {
     ///   7.25 → [0,1] 9, [0,2] 4. Push [0,1] (U1 = 47/6 > U2 = 6.6) → [0,1,2]; then [0,2] → [0,2,1].
     /// - push [2]; expand: U0 = 8.375 < U1 = 8.75 → [2,1] 1, [2,0] 6; then U0 = 73/9 = 8.11 > U1 =
     ///   71/9 = 7.89 → push [2,0] → [2,0,1]; [2,1] → [2,1,0].
-    #[test]
-    fn source_task_utility_lazy_dfs() {
-        let expected = nodes(
-            "[] [0] [1] [2] [1,0] [1,2] [1,0,2] [1,2,0] \
-             [0,1] [0,2] [0,1,2] [0,2,1] [2,1] [2,0] [2,0,1] [2,1,0]",
-        );
-        assert_eq!(table_order("SourceTaskUtilityLazyDFS"), expected);
-    }
+    source_task_utility_lazy_dfs: "SourceTaskUtilityLazyDFS" =>
+        "[] [0] [1] [2] [1,0] [1,2] [1,0,2] [1,2,0] \
+         [0,1] [0,2] [0,1,2] [0,2,1] [2,1] [2,0] [2,0,1] [2,1,0]";
 
     /// PolicyChange on the table (the root's own value is never compared).
     /// - root; expand root (all +∞): [0] 0.2, [1] 0.6, [2] 0.9 → push [2].
@@ -96,12 +84,7 @@ mod tests {
     ///   [1,2] → [1,2,0]; [1,0] → [1,0,2].
     /// - push [0]; expand: [0,1] ~ 0.6, [0,2] ~ 0.9 → [0,2] 0.1, [0,1] 0.5; push [0,1] → [0,1,2];
     ///   [0,2] → [0,2,1].
-    #[test]
-    fn policy_change_lazy_dfs() {
-        let expected = nodes(
-            "[] [0] [1] [2] [2,1] [2,0] [2,1,0] [2,0,1] \
-             [1,2] [1,0] [1,2,0] [1,0,2] [0,2] [0,1] [0,1,2] [0,2,1]",
-        );
-        assert_eq!(table_order("PolicyChangeLazyDFS"), expected);
-    }
+    policy_change_lazy_dfs: "PolicyChangeLazyDFS" =>
+        "[] [0] [1] [2] [2,1] [2,0] [2,1,0] [2,0,1] \
+         [1,2] [1,0] [1,2,0] [1,0,2] [0,2] [0,1] [0,1,2] [0,2,1]";
 }

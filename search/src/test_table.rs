@@ -1,5 +1,6 @@
-//! Test support: a small hand-made synthetic domain (design.md §9.3) and a driver that runs a search
-//! with unlimited budget and returns its evaluation order.
+//! Test support: a small hand-made synthetic domain (design.md §9.3), a driver that runs a search
+//! with unlimited budget and returns its evaluation order, and `order_tests!`, which writes each
+//! traversal's tests of its orders on the table.
 //!
 //! The table: 3 sources, L = 3 (16 nodes). Scores were chosen so that the five traversals give
 //! different orders, with two exact ties that exercise the tie-break: Regret [0,2] = [1,2] = 4, and
@@ -105,3 +106,32 @@ pub fn nodes(written: &str) -> Vec<Curriculum> {
         })
         .collect()
 }
+
+/// Writes a traversal file's `mod tests`: one `#[test]` per entry, checking a generator's evaluation
+/// order on the table. An entry is its hand derivation as doc comments, then
+/// `test_name: "GeneratorName" => "expected order";` in the notation of [`nodes`]; `, beam width N`
+/// after the name runs BeamSearch N wide instead of one node per source. A failing test names the
+/// generator and shows the expected and the actual order.
+macro_rules! order_tests {
+    ($(
+        $(#[$derivation:meta])*
+        $test:ident: $generator:literal $(, beam width $width:literal)? => $expected:literal;
+    )+) => {
+        mod tests {$(
+            $(#[$derivation])*
+            #[test]
+            fn $test() {
+                let actual = $crate::test_table::order_tests!(@order $generator $(, $width)?);
+                let expected = $crate::test_table::nodes($expected);
+                assert_eq!(actual, expected, "the evaluation order of {}", $generator);
+            }
+        )+}
+    };
+    (@order $generator:literal) => {
+        $crate::test_table::table_order($generator)
+    };
+    (@order $generator:literal, $width:literal) => {
+        $crate::test_table::table_order_with_beam_width($generator, $width)
+    };
+}
+pub(crate) use order_tests;
