@@ -178,12 +178,29 @@ mod tests {
         tree
     }
 
+    /// The measured heuristics, and the two utilities.
+    const MEASURED: [HeuristicKind; 3] = [
+        HeuristicKind::Regret,
+        HeuristicKind::RegretChange,
+        HeuristicKind::PolicyChange,
+    ];
+    const UTILITIES: [HeuristicKind; 2] = [
+        HeuristicKind::SourceTaskUtility,
+        HeuristicKind::CurriculumUtility,
+    ];
+
+    /// The values of `heuristics` on `tree`, each as a function of a node's tasks.
+    fn values_on<const N: usize>(
+        tree: &SearchTree,
+        heuristics: [HeuristicKind; N],
+    ) -> [impl Fn(&[TaskIndex]) -> f64 + '_; N] {
+        heuristics.map(|heuristic| move |tasks: &[TaskIndex]| heuristic.value(tree, &node(tasks)))
+    }
+
     #[test]
     fn measured_values_follow_the_table() {
         let tree = small_tree();
-        let regret = |tasks: &[TaskIndex]| HeuristicKind::Regret.value(&tree, &node(tasks));
-        let change = |tasks: &[TaskIndex]| HeuristicKind::RegretChange.value(&tree, &node(tasks));
-        let policy = |tasks: &[TaskIndex]| HeuristicKind::PolicyChange.value(&tree, &node(tasks));
+        let [regret, change, policy] = values_on(&tree, MEASURED);
         assert_eq!(regret(&[0, 1]), 7.0);
         // (5 − 10) / max(|10|, 1) and (−2 − (−4)) / max(|−4|, 1).
         assert_eq!(change(&[0]), -0.5);
@@ -198,9 +215,7 @@ mod tests {
     #[test]
     fn estimates_use_the_shallowest_nodes_with_the_same_last_task() {
         let tree = small_tree();
-        let regret = |tasks: &[TaskIndex]| HeuristicKind::Regret.value(&tree, &node(tasks));
-        let change = |tasks: &[TaskIndex]| HeuristicKind::RegretChange.value(&tree, &node(tasks));
-        let policy = |tasks: &[TaskIndex]| HeuristicKind::PolicyChange.value(&tree, &node(tasks));
+        let [regret, change, policy] = values_on(&tree, MEASURED);
         // Last task 0: [0] (depth 1) is shallower than [1,0] (depth 2).
         assert_eq!(regret(&[2, 0]), 5.0);
         assert_eq!(change(&[2, 0]), -0.5);
@@ -237,11 +252,7 @@ mod tests {
         let tree = small_tree();
         let mut fresh = SearchTree::new(3, 3);
         fresh.record_evaluation(Curriculum::root(), value(0.0, 0.0));
-        for heuristic in [
-            HeuristicKind::Regret,
-            HeuristicKind::RegretChange,
-            HeuristicKind::PolicyChange,
-        ] {
+        for heuristic in MEASURED {
             assert_eq!(heuristic.value(&fresh, &node(&[2])), f64::INFINITY);
             assert!(heuristic.value(&tree, &node(&[2])).is_finite());
         }
@@ -250,10 +261,7 @@ mod tests {
     #[test]
     fn task_utilities_average_every_node_containing_the_task() {
         let tree = small_tree();
-        let utility =
-            |tasks: &[TaskIndex]| HeuristicKind::SourceTaskUtility.value(&tree, &node(tasks));
-        let curriculum =
-            |tasks: &[TaskIndex]| HeuristicKind::CurriculumUtility.value(&tree, &node(tasks));
+        let [utility, curriculum] = values_on(&tree, UTILITIES);
         // U(0) = mean(5, 7, −2, 100) = 27.5; U(1) = mean(−4, 7, −2, 100) = 25.25; U(2) = 100.
         assert_eq!(utility(&[0]), 27.5);
         assert_eq!(utility(&[2, 1]), 25.25);
@@ -263,10 +271,7 @@ mod tests {
         let mut fresh = SearchTree::new(3, 3);
         fresh.record_evaluation(Curriculum::root(), value(0.0, 0.0));
         fresh.record_evaluation(node(&[0]), value(1.0, 0.0));
-        let utility =
-            |tasks: &[TaskIndex]| HeuristicKind::SourceTaskUtility.value(&fresh, &node(tasks));
-        let curriculum =
-            |tasks: &[TaskIndex]| HeuristicKind::CurriculumUtility.value(&fresh, &node(tasks));
+        let [utility, curriculum] = values_on(&fresh, UTILITIES);
         assert_eq!(utility(&[0, 1]), f64::INFINITY);
         assert_eq!(utility(&[1, 0]), 1.0);
         assert_eq!(curriculum(&[1, 0]), f64::INFINITY);
