@@ -195,10 +195,16 @@ mod tests {
         policy_change: 0.5,
     };
 
+    /// A tree over 3 sources and depth ≤ `max_length` with its root evaluated.
+    fn tree_with_root(max_length: usize) -> SearchTree {
+        let mut tree = SearchTree::new(3, max_length);
+        tree.record_evaluation(Curriculum::root(), VALUE);
+        tree
+    }
+
     #[test]
     fn expansion_returns_unevaluated_children_and_updates_the_frontier() {
-        let mut tree = SearchTree::new(3, 2);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(2);
         assert!(tree.is_expandable(&Curriculum::root()));
         let children = tree.expand(&Curriculum::root());
         assert_eq!(children, vec![node(&[0]), node(&[1]), node(&[2])]);
@@ -222,24 +228,21 @@ mod tests {
     #[test]
     #[should_panic(expected = "evaluated twice")]
     fn a_node_is_evaluated_once() {
-        let mut tree = SearchTree::new(3, 2);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(2);
         tree.record_evaluation(Curriculum::root(), VALUE);
     }
 
     #[test]
     #[should_panic(expected = "before its parent")]
     fn a_node_needs_its_parent() {
-        let mut tree = SearchTree::new(3, 2);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(2);
         tree.record_evaluation(node(&[0, 1]), VALUE);
     }
 
     #[test]
     #[should_panic(expected = "deeper than L")]
     fn depth_is_at_most_l() {
-        let mut tree = SearchTree::new(3, 1);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(1);
         tree.record_evaluation(node(&[0]), VALUE);
         tree.record_evaluation(node(&[0, 1]), VALUE);
     }
@@ -247,16 +250,14 @@ mod tests {
     #[test]
     #[should_panic(expected = "outside the 3 sources")]
     fn tasks_are_sources() {
-        let mut tree = SearchTree::new(3, 1);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(1);
         tree.record_evaluation(node(&[3]), VALUE);
     }
 
     #[test]
     #[should_panic(expected = "expanded twice")]
     fn a_node_is_expanded_once() {
-        let mut tree = SearchTree::new(3, 2);
-        tree.record_evaluation(Curriculum::root(), VALUE);
+        let mut tree = tree_with_root(2);
         tree.expand(&Curriculum::root());
         tree.expand(&Curriculum::root());
     }
