@@ -144,44 +144,29 @@ mod tests {
 
     #[test]
     fn names_round_trip() {
+        use HeuristicKind::{
+            CurriculumUtility, PolicyChange, Regret, RegretChange, SourceTaskUtility,
+        };
+        use TraversalKind::{AStar, BeamSearch, Bfs, Dfs, LazyDfs};
+
         for generator in Generator::all() {
             let name = generator.to_string();
             assert_eq!(name.parse::<Generator>(), Ok(generator), "{name}");
         }
-        let named = |heuristic, traversal| Generator {
-            heuristic,
-            traversal,
-        };
-        assert_eq!(
-            "SourceTaskUtilityLazyDFS".parse(),
-            Ok(named(
-                HeuristicKind::SourceTaskUtility,
-                TraversalKind::LazyDfs
-            ))
-        );
-        assert_eq!(
-            "PolicyChangeDFS".parse(),
-            Ok(named(HeuristicKind::PolicyChange, TraversalKind::Dfs))
-        );
-        assert_eq!(
-            "RegretBeamSearch".parse(),
-            Ok(named(HeuristicKind::Regret, TraversalKind::BeamSearch))
-        );
-        assert_eq!(
-            "CurriculumUtilityAStar".parse(),
-            Ok(named(
-                HeuristicKind::CurriculumUtility,
-                TraversalKind::AStar
-            ))
-        );
-        assert_eq!(
-            "RegretBFS".parse(),
-            Ok(named(HeuristicKind::Regret, TraversalKind::Bfs))
-        );
-        assert_eq!(
-            "RegretChangeBFS".parse(),
-            Ok(named(HeuristicKind::RegretChange, TraversalKind::Bfs))
-        );
+        for (name, heuristic, traversal) in [
+            ("SourceTaskUtilityLazyDFS", SourceTaskUtility, LazyDfs),
+            ("PolicyChangeDFS", PolicyChange, Dfs),
+            ("RegretBeamSearch", Regret, BeamSearch),
+            ("CurriculumUtilityAStar", CurriculumUtility, AStar),
+            ("RegretBFS", Regret, Bfs),
+            ("RegretChangeBFS", RegretChange, Bfs),
+        ] {
+            let generator = Generator {
+                heuristic,
+                traversal,
+            };
+            assert_eq!(name.parse(), Ok(generator), "{name}");
+        }
     }
 
     #[test]
