@@ -6,7 +6,6 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
 use clap::Args;
 use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
@@ -16,7 +15,7 @@ use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::logging;
-use cursus_common::config_file::{ConfigFile, Overlay};
+use cursus_common::config_file::{self, ConfigFile, Overlay};
 
 /// Default seconds between status lines.
 const DEFAULT_STATUS_INTERVAL: f64 = 10.0;
@@ -92,18 +91,6 @@ impl RunArgs {
     }
 }
 
-/// Seconds from `value` (or `default`), checked to lie in `min..=max`; the error names `field`.
-fn seconds(
-    field: &'static str,
-    value: Option<f64>,
-    default: f64,
-    min: f64,
-    max: f64,
-) -> Result<Duration, ConfigError> {
-    cursus_common::config_file::seconds_in(value.unwrap_or(default), min, max)
-        .map_err(|reason| ConfigError::Invalid { field, reason })
-}
-
 /// Runs `cursus run`.
 pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
     let interactive = std::io::stderr().is_terminal() && log_format == "text";
@@ -119,14 +106,14 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             served.name, served.version
         ));
     }
-    let interval = seconds(
+    let interval = config_file::seconds(
         "status-interval",
         args.status_interval,
         DEFAULT_STATUS_INTERVAL,
         0.001,
         MAX_STATUS_INTERVAL,
     );
-    let cache_wait = seconds(
+    let cache_wait = config_file::seconds(
         "cache-wait",
         args.cache_wait,
         DEFAULT_CACHE_WAIT,

@@ -73,8 +73,9 @@ pub trait ConfigFile: serde::de::DeserializeOwned {
 }
 
 /// Declares an options struct — the settings of one command as given, every field an `Option` —
-/// and its [`Overlay`]: flags over file, field by field. The struct carries the derives and
-/// attributes written before it (in Cursus: `serde::Deserialize` for the file and `clap::Args`
+/// with its [`Overlay`] (flags over file, field by field) and its [`ConfigFile`] (the struct must
+/// have a `version: Option<u32>` field, which only the file sets). The struct carries the derives
+/// and attributes written before it (in Cursus: `serde::Deserialize` for the file and `clap::Args`
 /// for the flags, so that one struct is both), and each field its own.
 #[macro_export]
 macro_rules! options_struct {
@@ -102,6 +103,12 @@ macro_rules! options_struct {
                 }
             }
         }
+
+        impl $crate::config_file::ConfigFile for $name {
+            fn version(&self) -> Option<u32> {
+                self.version
+            }
+        }
     };
 }
 
@@ -111,16 +118,34 @@ pub trait Overlay {
     fn overridden_by(self, over: Self) -> Self;
 }
 
-/// A number of seconds given by a flag or file field, checked to be finite and in `min..=max`;
-/// the error is the reason every command reports after the field's name:
-/// `{value} is out of range: expected seconds in {min}..={max}`.
-pub fn seconds_in(value: f64, min: f64, max: f64) -> Result<Duration, String> {
+/// A flag or file field whose value cannot be used: every command reports it as
+/// `{field}: {reason}`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct InvalidField {
+    /// The flag or field (`worker-timeout`, `slots`, …).
+    pub field: &'static str,
+    /// Why.
+    pub reason: String,
+}
+
+/// The seconds of `field`: `value`, or `default` when it is not given, checked to be finite and in
+/// `min..=max` (else `{value} is out of range: expected seconds in {min}..={max}`).
+pub fn seconds(
+    field: &'static str,
+    value: Option<f64>,
+    default: f64,
+    min: f64,
+    max: f64,
+) -> Result<Duration, InvalidField> {
+    let value = value.unwrap_or(default);
     if value.is_finite() && (min..=max).contains(&value) {
         Ok(Duration::from_secs_f64(value))
     } else {
-        Err(format!(
-            "{value} is out of range: expected seconds in {min}..={max}"
-        ))
+        Err(InvalidField {
+            field,
+            reason: format!("{value} is out of range: expected seconds in {min}..={max}"),
+        })
     }
 }
 
@@ -128,22 +153,11 @@ pub fn seconds_in(value: f64, min: f64, max: f64) -> Result<Duration, String> {
 mod tests {
     use super::*;
 
-    #[derive(Debug, serde::Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Shape {
-        version: Option<u32>,
-        slots: Option<u32>,
-    }
-
-    impl ConfigFile for Shape {
-        fn version(&self) -> Option<u32> {
-            self.version
-        }
-    }
-
     crate::options_struct! {
-        #[derive(Debug, Default, PartialEq)]
-        struct Layered {
+        #[derive(Debug, Default, PartialEq, serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Shape {
+            version: Option<u32>,
             slots: Option<u32>,
             name: Option<String>,
         }
@@ -151,17 +165,19 @@ mod tests {
 
     #[test]
     fn an_overlay_takes_every_field_it_sets() {
-        let file = Layered {
+        let file = Shape {
+            version: Some(1),
             slots: Some(2),
             name: Some("file".into()),
         };
-        let flags = Layered {
-            slots: None,
+        let flags = Shape {
             name: Some("flag".into()),
+            ..Shape::default()
         };
         assert_eq!(
             file.overridden_by(flags),
-            Layered {
+            Shape {
+                version: Some(1),
                 slots: Some(2),
                 name: Some("flag".into())
             }
@@ -190,13 +206,20 @@ mod tests {
         );
         let missing = Shape::from_file(Path::new("/nonexistent/w.toml"));
         assert!(matches!(missing, Err(ConfigFileError::Read { .. })));
-        assert_eq!(seconds_in(1.5, 0.1, 2.0), Ok(Duration::from_millis(1500)));
+        let within = |value| seconds("f", Some(value), 1.0, 0.1, 2.0);
+        assert_eq!(within(1.5), Ok(Duration::from_millis(1500)));
+        assert_eq!(
+            seconds("f", None, 1.0, 0.1, 2.0),
+            Ok(Duration::from_secs(1))
+        );
         for bad in [0.05, 2.5, f64::NAN, 1e20] {
-            assert!(seconds_in(bad, 0.1, 2.0).is_err(), "{bad}");
+            assert!(within(bad).is_err(), "{bad}");
         }
         assert_eq!(
-            seconds_in(1e20, 0.001, 86400.0).unwrap_err(),
-            "100000000000000000000 is out of range: expected seconds in 0.001..=86400"
+            seconds("worker-timeout", Some(1e20), 10.0, 0.001, 86400.0)
+                .unwrap_err()
+                .to_string(),
+            "worker-timeout: 100000000000000000000 is out of range: expected seconds in 0.001..=86400"
         );
     }
 }

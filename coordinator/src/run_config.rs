@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use cursus_common::config_file::{ConfigFile, ConfigFileError};
+use cursus_common::config_file::{ConfigFileError, InvalidField};
 use cursus_common::domain::DomainKind;
 use cursus_common::evaluation_threads::MAX_THREADS;
 use cursus_common::settings::{EvaluationOverrides, EvaluationSettings, SettingsError};
@@ -68,12 +68,6 @@ cursus_common::options_struct! {
         /// `cursus_common::settings`).
         #[arg(skip)]
         pub evaluation: Option<EvaluationOverrides>,
-    }
-}
-
-impl ConfigFile for RunOptions {
-    fn version(&self) -> Option<u32> {
-        self.version
     }
 }
 
@@ -148,6 +142,12 @@ pub enum ConfigError {
     /// The task set cannot be loaded.
     #[error("{0}")]
     TaskSet(#[from] TaskSetError),
+}
+
+impl From<InvalidField> for ConfigError {
+    fn from(InvalidField { field, reason }: InvalidField) -> Self {
+        ConfigError::Invalid { field, reason }
+    }
 }
 
 /// The default budget of each domain, in steps ([`cursus_common::domain::Domain::default_budget`]).
@@ -290,7 +290,7 @@ mod tests {
     use std::path::Path;
 
     use super::*;
-    use cursus_common::config_file::Overlay;
+    use cursus_common::config_file::{ConfigFile, Overlay};
 
     fn resolve(options: RunOptions) -> Result<RunConfig, String> {
         RunConfig::resolve(options).map_err(|error| error.to_string())

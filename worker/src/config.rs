@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use cursus_common::config_file::{self, ConfigFile, ConfigFileError};
+use cursus_common::config_file::{self, ConfigFileError, InvalidField};
 use serde::Deserialize;
 
 cursus_common::options_struct! {
@@ -78,9 +78,9 @@ pub enum WorkerConfigError {
     },
 }
 
-impl ConfigFile for WorkerOptions {
-    fn version(&self) -> Option<u32> {
-        self.version
+impl From<InvalidField> for WorkerConfigError {
+    fn from(InvalidField { field, reason }: InvalidField) -> Self {
+        WorkerConfigError::Invalid { field, reason }
     }
 }
 
@@ -160,8 +160,9 @@ impl WorkerConfig {
                 format!("{slots} must be between 1 and {MAX_SLOTS}"),
             ));
         }
-        let drain_grace = seconds("drain-grace", options.drain_grace, 30.0, 0.0, 86_400.0)?;
-        let give_up_after = seconds(
+        let drain_grace =
+            config_file::seconds("drain-grace", options.drain_grace, 30.0, 0.0, 86_400.0)?;
+        let give_up_after = config_file::seconds(
             "give-up-after",
             options.give_up_after,
             300.0,
@@ -206,18 +207,6 @@ impl WorkerConfig {
 /// The most evaluation slots (threads) one worker runs.
 pub const MAX_SLOTS: usize = 256;
 
-/// A number of seconds from `value` (or `default`), checked to lie in `min..=max`.
-fn seconds(
-    field: &'static str,
-    value: Option<f64>,
-    default: f64,
-    min: f64,
-    max: f64,
-) -> Result<Duration, WorkerConfigError> {
-    config_file::seconds_in(value.unwrap_or(default), min, max)
-        .map_err(|reason| WorkerConfigError::Invalid { field, reason })
-}
-
 /// `<host name>-<pid>`: unique across containers and nodes (where every worker may be pid 1).
 fn default_worker_name() -> String {
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
@@ -235,7 +224,7 @@ fn default_worker_name() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cursus_common::config_file::Overlay;
+    use cursus_common::config_file::{ConfigFile, Overlay};
 
     #[test]
     fn defaults_and_errors() {

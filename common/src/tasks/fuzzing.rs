@@ -5,9 +5,12 @@
 //! its time fixed) and asserts no panic plus a typed error or a valid value; a located error must
 //! point into the text it came from.
 
+use std::ops::Range;
+use std::path::Path;
+
+use proptest::prelude::{any, prop, Strategy};
 use proptest::sample::Index;
 use proptest::test_runner::Config;
-use std::path::Path;
 
 use super::error::TaskFileErrors;
 
@@ -17,6 +20,15 @@ pub const FUZZ_SEED: u64 = 0x00C0_FFEE_5EED;
 /// A proptest configuration of `cases` cases from [`FUZZ_SEED`], without regression files.
 pub fn fuzz_config(cases: u32) -> Config {
     crate::testing::proptest_config(cases, FUZZ_SEED)
+}
+
+/// A random file: `lines` lines of `line`, joined by `\n` or, as often, by `\r\n`.
+pub fn random_file<S: Strategy<Value = String>>(
+    line: S,
+    lines: Range<usize>,
+) -> impl Strategy<Value = String> {
+    (prop::collection::vec(line, lines), any::<bool>())
+        .prop_map(|(lines, crlf)| lines.join(if crlf { "\r\n" } else { "\n" }))
 }
 
 /// The regular expression of a comment line (indented by up to three blanks), for the line

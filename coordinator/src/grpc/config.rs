@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use super::tls::{ServerTls, TlsFiles};
 use crate::run_config::ConfigError;
-use cursus_common::config_file::{self, ConfigFile};
+use cursus_common::config_file;
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -85,12 +85,6 @@ cursus_common::options_struct! {
         /// Seconds of idleness before TCP keep-alive probes, 1 to 7200 [default: 60].
         #[arg(long)]
         pub tcp_keepalive: Option<f64>,
-    }
-}
-
-impl ConfigFile for ServerOptions {
-    fn version(&self) -> Option<u32> {
-        self.version
     }
 }
 
@@ -176,9 +170,8 @@ impl ServerConfig {
             (None, None) => None,
             _ => return Err(invalid("tls", "give both --tls-cert and --tls-key".into())),
         };
-        let seconds = |field: &'static str, value: Option<f64>, default: f64, max: f64| {
-            config_file::seconds_in(value.unwrap_or(default), MIN_SECONDS, max)
-                .map_err(|reason| invalid(field, reason))
+        let seconds = |field, value, default, max| {
+            config_file::seconds(field, value, default, MIN_SECONDS, max)
         };
         let max_message_bytes = options
             .max_message_bytes
@@ -224,21 +217,6 @@ impl ServerConfig {
     }
 }
 
-/// Seconds from `value` (or `default`), checked to lie in `min..=max`.
-fn bounded_seconds(
-    field: &'static str,
-    value: Option<f64>,
-    default: Duration,
-    min: f64,
-    max: f64,
-) -> Result<Duration, ConfigError> {
-    let Some(value) = value else {
-        return Ok(default);
-    };
-    config_file::seconds_in(value, min, max)
-        .map_err(|reason| ConfigError::Invalid { field, reason })
-}
-
 fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, ConfigError> {
     let defaults = ConnectionSettings::default();
     let max_connections = options.max_connections.unwrap_or(defaults.max_connections);
@@ -250,38 +228,38 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
     }
     let settings = ConnectionSettings {
         max_connections,
-        idle_timeout: bounded_seconds(
+        idle_timeout: config_file::seconds(
             "idle-timeout",
             options.idle_timeout,
-            defaults.idle_timeout,
+            defaults.idle_timeout.as_secs_f64(),
             1.0,
             86_400.0,
         )?,
-        handshake_timeout: bounded_seconds(
+        handshake_timeout: config_file::seconds(
             "handshake-timeout",
             options.handshake_timeout,
-            defaults.handshake_timeout,
+            defaults.handshake_timeout.as_secs_f64(),
             0.1,
             300.0,
         )?,
-        keepalive_interval: bounded_seconds(
+        keepalive_interval: config_file::seconds(
             "keepalive-interval",
             options.keepalive_interval,
-            defaults.keepalive_interval,
+            defaults.keepalive_interval.as_secs_f64(),
             0.1,
             3600.0,
         )?,
-        keepalive_timeout: bounded_seconds(
+        keepalive_timeout: config_file::seconds(
             "keepalive-timeout",
             options.keepalive_timeout,
-            defaults.keepalive_timeout,
+            defaults.keepalive_timeout.as_secs_f64(),
             0.1,
             3600.0,
         )?,
-        tcp_keepalive: bounded_seconds(
+        tcp_keepalive: config_file::seconds(
             "tcp-keepalive",
             options.tcp_keepalive,
-            defaults.tcp_keepalive,
+            defaults.tcp_keepalive.as_secs_f64(),
             1.0,
             7200.0,
         )?,
@@ -302,7 +280,7 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cursus_common::config_file::Overlay;
+    use cursus_common::config_file::{ConfigFile, Overlay};
     use std::path::Path;
 
     #[test]

@@ -928,7 +928,7 @@ mod tests {
         //! maps that keep the format's rules, or errors located inside the text.
 
         use super::*;
-        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated};
+        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated, random_file};
         use proptest::prelude::*;
 
         /// Checks one parse of `text`: a located error report, or maps that obey the format.
@@ -1053,11 +1053,8 @@ mod tests {
             #![proptest_config(fuzz_config(256))]
 
             #[test]
-            fn random_lines_give_maps_or_located_errors(
-                lines in prop::collection::vec(line(), 0..24),
-                crlf in any::<bool>(),
-            ) {
-                check(&lines.join(if crlf { "\r\n" } else { "\n" }));
+            fn random_lines_give_maps_or_located_errors(text in random_file(line(), 0..24)) {
+                check(&text);
             }
 
             #[test]

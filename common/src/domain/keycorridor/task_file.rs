@@ -627,7 +627,9 @@ target_training_seeds
         use super::*;
         use crate::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
         use crate::env::Environment;
-        use crate::tasks::fuzzing::{assert_located_in, fuzz_config, mutated, COMMENT_LINE};
+        use crate::tasks::fuzzing::{
+            assert_located_in, fuzz_config, mutated, random_file, COMMENT_LINE,
+        };
         use proptest::prelude::*;
 
         fn distinct(seeds: &[u64]) -> bool {
@@ -705,11 +707,8 @@ target_training_seeds
             #![proptest_config(fuzz_config(256))]
 
             #[test]
-            fn random_lines_give_task_sets_or_located_errors(
-                lines in prop::collection::vec(line(), 0..12),
-                crlf in any::<bool>(),
-            ) {
-                check(&lines.join(if crlf { "\r\n" } else { "\n" }));
+            fn random_lines_give_task_sets_or_located_errors(text in random_file(line(), 0..12)) {
+                check(&text);
             }
 
             #[test]
