@@ -5,10 +5,10 @@
 
 mod support;
 
-use std::process::Command;
+use std::path::Path;
 use std::time::Duration;
 
-use support::{coordinator, evaluations, local_run, worker};
+use support::{coordinator, cursus, evaluations, local_run, text, worker};
 
 fn shipped_chain_file() -> String {
     format!("{}/common/tasks/chain.txt", env!("CARGO_MANIFEST_DIR"))
@@ -16,11 +16,8 @@ fn shipped_chain_file() -> String {
 
 #[test]
 fn tasks_check_detects_and_solves_the_chain_file() {
-    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["tasks", "check", &shipped_chain_file()])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let output = cursus(Path::new("."), &["tasks", "check", &shipped_chain_file()]);
+    let stdout = text(&output.stdout);
     assert!(output.status.success(), "{stdout}");
     assert!(stdout.contains("chain"), "the domain is named: {stdout}");
     let target = stdout

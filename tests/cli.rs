@@ -1,19 +1,11 @@
 //! The `cursus` binary as a user runs it: the main job's summary, `tasks check`, and one clear
 //! message for each kind of bad option.
 
-use std::process::{Command, Output};
+mod support;
 
-fn cursus(arguments: &[&str], directory: &std::path::Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(arguments)
-        .current_dir(directory)
-        .output()
-        .expect("cursus runs")
-}
+use std::process::Output;
 
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+use support::{assert_contains_each, cursus, cursus_command, text};
 
 /// Checks that `cursus ARGUMENTS` failed at start (exit 2) with a message holding `expected`;
 /// returns stderr.
@@ -37,18 +29,10 @@ fn assert_one_line_usage_error(output: &Output, arguments: &[&str], expected: &s
 #[test]
 fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     let dir = tempfile::tempdir().unwrap();
-    let output = cursus(&["run", "--budget", "300k", "--workers", "2"], dir.path());
-    assert!(output.status.success(), "{}", text(&output.stderr));
+    let output = cursus(dir.path(), &["run", "--budget", "300k", "--workers", "2"]);
+    let results = results(&output, dir.path());
     let stdout = text(&output.stdout);
-    assert!(stdout.contains("best curriculum: "), "{stdout}");
-    assert!(stdout.contains("of 300000 steps in"), "{stdout}");
-    let path = stdout
-        .lines()
-        .find_map(|line| line.strip_prefix("results:"))
-        .unwrap()
-        .trim();
-    let results: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join(path)).unwrap()).unwrap();
+    assert_contains_each(&stdout, &["best curriculum: ", "of 300000 steps in"]);
     assert_eq!(
         results["settings"]["search"]["generator"],
         "SourceTaskUtilityLazyDFS"
@@ -61,10 +45,7 @@ fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     assert!(last["cumulative_cost"].as_u64().unwrap() <= 300_000);
     // Log lines are structured (non-terminal stderr): one per committed node.
     let stderr = text(&output.stderr);
-    assert!(
-        stderr.contains("node committed") && stderr.contains("budget_left="),
-        "{stderr}"
-    );
+    assert_contains_each(&stderr, &["node committed", "budget_left="]);
     assert!(dir.path().join(".cursus/cache").is_dir());
 }
 
@@ -98,7 +79,7 @@ fn bad_options_fail_at_start_with_one_clear_message() {
             "cannot read configuration file none.toml",
         ),
     ] {
-        let output = cursus(&arguments, dir.path());
+        let output = cursus(dir.path(), &arguments);
         assert_one_line_usage_error(&output, &arguments, expected);
     }
 }
@@ -113,33 +94,14 @@ fn tasks_check_reports_located_errors_and_solutions() {
         "/common/tasks/blockdude-maps.txt"
     );
     let output = cursus(
-        &["tasks", "check", shipped, bad.to_str().unwrap()],
         dir.path(),
+        &["tasks", "check", shipped, bad.to_str().unwrap()],
     );
     assert_eq!(output.status.code(), Some(1));
     let stdout = text(&output.stdout);
-    assert!(
-        stdout.contains("pit") && stdout.contains("solvable in 10 steps"),
-        "{stdout}"
-    );
-    let stderr = text(&output.stderr);
-    assert!(
-        stderr.contains("bad.txt:2:3:"),
-        "unknown symbol located: {stderr}"
-    );
-    assert!(
-        stderr.contains("bad.txt:3:"),
-        "ragged row located: {stderr}"
-    );
-}
-
-fn cursus_with_token(arguments: &[&str], directory: &std::path::Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(arguments)
-        .current_dir(directory)
-        .env("CURSUS_TOKEN", "cli-test-token")
-        .output()
-        .expect("cursus runs")
+    assert_contains_each(&stdout, &["pit", "solvable in 10 steps"]);
+    // The unknown symbol and the ragged row, located.
+    assert_contains_each(&text(&output.stderr), &["bad.txt:2:3:", "bad.txt:3:"]);
 }
 
 #[test]
@@ -179,7 +141,10 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
             "max-message-bytes: 18446744073709551615 is out of range",
         ),
     ] {
-        let output = cursus_with_token(&arguments, dir.path());
+        let output = cursus_command(dir.path(), &arguments)
+            .env("CURSUS_TOKEN", "cli-test-token")
+            .output()
+            .expect("cursus runs");
         assert_one_line_usage_error(&output, &arguments, expected);
     }
     // Bench flags are checked by the flag parser (exit 2, its usual usage hint after the line).
@@ -193,7 +158,7 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
             "`0` is out of range: expected a whole number in 1..=256",
         ),
     ] {
-        assert_usage_error(&cursus(&arguments, dir.path()), &arguments, expected);
+        assert_usage_error(&cursus(dir.path(), &arguments), &arguments, expected);
     }
 }
 
@@ -211,14 +176,15 @@ fn messages_name_the_problem_plainly() {
             "version: v2.toml: version must be 1, found 2",
         ),
     ] {
-        assert_usage_error(&cursus(&arguments, dir.path()), &arguments, expected);
+        assert_usage_error(&cursus(dir.path(), &arguments), &arguments, expected);
     }
-    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["coordinator", "--token-file", "no-such-token"])
-        .current_dir(dir.path())
-        .env_remove("CURSUS_TOKEN")
-        .output()
-        .unwrap();
+    let output = cursus_command(
+        dir.path(),
+        &["coordinator", "--token-file", "no-such-token"],
+    )
+    .env_remove("CURSUS_TOKEN")
+    .output()
+    .expect("cursus runs");
     let stderr = text(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(
@@ -241,6 +207,11 @@ fn results_bytes(output: &Output, directory: &std::path::Path) -> Vec<u8> {
     std::fs::read(directory.join(path)).unwrap()
 }
 
+/// The results file a finished `cursus run` names on stdout.
+fn results(output: &Output, directory: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&results_bytes(output, directory)).unwrap()
+}
+
 #[test]
 fn a_config_file_may_set_one_evaluation_field_and_an_integer_budget() {
     let dir = tempfile::tempdir().unwrap();
@@ -249,9 +220,8 @@ fn a_config_file_may_set_one_evaluation_field_and_an_integer_budget() {
         "version = 1\ndomain = \"synthetic\"\nbudget = 50000\n[evaluation]\ntest_episodes = 3\n[evaluation.convergence]\npatience = 2\n",
     )
     .unwrap();
-    let output = cursus(&["run", "--config", "run.toml"], dir.path());
-    let results: serde_json::Value =
-        serde_json::from_slice(&results_bytes(&output, dir.path())).unwrap();
+    let output = cursus(dir.path(), &["run", "--config", "run.toml"]);
+    let results = results(&output, dir.path());
     assert!(text(&output.stdout).contains("of 50000 steps in"));
     let evaluation = &results["settings"]["evaluation"];
     // The two fields set, and the synthetic defaults for the rest (target_episodes 1, window 1).
@@ -265,8 +235,8 @@ fn a_config_file_may_set_one_evaluation_field_and_an_integer_budget() {
 fn results_files_are_byte_identical_for_any_number_of_workers() {
     let (one, two) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let arguments = |workers| vec!["run", "--budget", "150k", "--workers", workers];
-    let first = results_bytes(&cursus(&arguments("1"), one.path()), one.path());
-    let second = results_bytes(&cursus(&arguments("2"), two.path()), two.path());
+    let first = results_bytes(&cursus(one.path(), &arguments("1")), one.path());
+    let second = results_bytes(&cursus(two.path(), &arguments("2")), two.path());
     assert!(first == second, "the results files differ");
 }
 
@@ -277,8 +247,8 @@ fn an_unwritable_output_fails_before_the_search_and_leaves_no_temporary_file() {
     std::fs::create_dir(dir.path().join("a-directory")).unwrap();
     for output_path in ["blocker/results.json", "a-directory"] {
         let output = cursus(
-            &["run", "--domain", "synthetic", "--output", output_path],
             dir.path(),
+            &["run", "--domain", "synthetic", "--output", output_path],
         );
         let stderr = text(&output.stderr);
         assert_eq!(output.status.code(), Some(2), "{output_path}: {stderr}");
@@ -309,16 +279,18 @@ fn an_unwritable_output_fails_before_the_search_and_leaves_no_temporary_file() {
 fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
     let dir = tempfile::tempdir().unwrap();
     let output = cursus(
-        &["run", "--sources", "4,step", "--budget", "100k"],
         dir.path(),
+        &["run", "--sources", "4,step", "--budget", "100k"],
     );
     let stderr = text(&output.stderr);
     assert!(output.status.success(), "{stderr}");
-    assert!(
-        stderr.contains("default max length exceeds the number of sources")
-            && stderr.contains("default=3")
-            && stderr.contains("sources=2"),
-        "{stderr}"
+    assert_contains_each(
+        &stderr,
+        &[
+            "default max length exceeds the number of sources",
+            "default=3",
+            "sources=2",
+        ],
     );
     assert!(
         stderr.contains("max_length=2"),

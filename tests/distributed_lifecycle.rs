@@ -9,13 +9,13 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use support::tls::{tls_flags, tls_worker};
 use support::{
-    as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_at, free_port,
-    idle_coordinator, node_of, restartable_coordinator, worker, Process, MINUTE,
+    as_strs, assert_contains_each, assert_logged, assert_same_as_local, coordinator,
+    coordinator_at, free_port, idle_coordinator, node_of, restartable_coordinator, worker, Process,
+    MINUTE,
 };
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
@@ -228,9 +228,7 @@ fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
         assert_eq!(code, Some(2), "{log}");
         assert!(started.elapsed() < Duration::from_secs(10), "{log}");
         assert!(!log.contains("listening"), "fails before listening: {log}");
-        for needle in expected {
-            assert!(log.contains(needle), "{needle:?} in {log}");
-        }
+        assert_contains_each(&log, &expected);
     }
 }
 
@@ -299,21 +297,18 @@ fn out_of_range_worker_numbers_are_usage_errors() {
 
 #[test]
 fn the_worker_help_lists_the_exit_codes() {
-    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["worker", "--help"])
-        .stdout(Stdio::piped())
-        .output()
-        .unwrap();
+    let output = support::cursus(Path::new("."), &["worker", "--help"]);
     let help = String::from_utf8(output.stdout).unwrap();
-    for needle in [
-        "Exit codes:",
-        "--give-up-after",
-        "  0  ",
-        "  2  ",
-        "  3  ",
-        "  4  ",
-        "  5  ",
-    ] {
-        assert!(help.contains(needle), "{needle:?} in {help}");
-    }
+    assert_contains_each(
+        &help,
+        &[
+            "Exit codes:",
+            "--give-up-after",
+            "  0  ",
+            "  2  ",
+            "  3  ",
+            "  4  ",
+            "  5  ",
+        ],
+    );
 }

@@ -4,6 +4,8 @@
 //! curriculum fits its budget and is the best within it; aggregates equal hand-computed means; a
 //! second run trains nothing; the CSV files are written with their headers.
 
+mod support;
+
 use cursus_common::domain::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_coordinator::run_config::RunOptions;
@@ -11,7 +13,7 @@ use cursus_lab::experiment::statistics::MeanStd;
 use cursus_lab::experiment::{
     run_experiment, ExperimentConfig, ExperimentOptions, ExperimentReport,
 };
-use serde_json::Value;
+use support::assert_contains_each;
 
 fn config(run: RunOptions, options: ExperimentOptions) -> ExperimentConfig {
     ExperimentConfig::resolve(run, options).unwrap()
@@ -298,9 +300,7 @@ fn aggregates_are_the_hand_computed_means_and_a_second_run_trains_nothing() {
 
     // Files: the JSON and every CSV with its header.
     let out = dir.path().join("out");
-    let json: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("experiment.json")).unwrap())
-            .unwrap();
+    let json = support::results(&out.join("experiment.json"));
     assert_eq!(json["settings"]["seeds"], serde_json::json!([1, 2]));
     assert_eq!(json["seeds"].as_array().unwrap().len(), 2);
     let table = std::fs::read_to_string(out.join("table_6_1.csv")).unwrap();
@@ -423,33 +423,36 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
         );
     }
     let utility = std::fs::read_to_string(out.join("figure_6_5_compared.svg")).unwrap();
-    for label in [
-        "training budget (episodes)",
-        "SourceTaskUtilityLazyDFS",
-        "PolicyChangeLazyDFS",
-        "best curriculum",
-        "worst curriculum",
-        "empty curriculum",
-    ] {
-        assert!(utility.contains(label), "figure 6.5 shows {label}");
-    }
+    // Figure 6.5's labels.
+    assert_contains_each(
+        &utility,
+        &[
+            "training budget (episodes)",
+            "SourceTaskUtilityLazyDFS",
+            "PolicyChangeLazyDFS",
+            "best curriculum",
+            "worst curriculum",
+            "empty curriculum",
+        ],
+    );
     assert!(report_md.starts_with("# Chapter 6 reproduction: blockdude, 5 seeds"));
     let summary = first.to_string();
     assert!(
         report_md.contains(&summary),
         "the summary is the report's first section"
     );
-    for needle in [
-        "| SourceTaskUtilityLazyDFS |",
-        "387.64 (66.15 %)",
-        "“our algorithm requires the smallest training budget",
-        "## 5. Paired comparisons",
-        "## 6. All generators ranked, ties stated",
-        "## 8. Source trainings that hit the episode cap",
-        "jumpstart",
-    ] {
-        assert!(report_md.contains(needle), "report has {needle}");
-    }
+    assert_contains_each(
+        &report_md,
+        &[
+            "| SourceTaskUtilityLazyDFS |",
+            "387.64 (66.15 %)",
+            "“our algorithm requires the smallest training budget",
+            "## 5. Paired comparisons",
+            "## 6. All generators ranked, ties stated",
+            "## 8. Source trainings that hit the episode cap",
+            "jumpstart",
+        ],
+    );
     let verdicts = [
         "**reproduced**",
         "**not reproduced**",

@@ -11,7 +11,6 @@ mod support;
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
 
 use cursus_common::agent::codec::{decode_policy, encode_policy, Policy};
@@ -21,7 +20,10 @@ use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
 use sha2::{Digest, Sha256};
 use support::raw::{authed, client, poll, served};
-use support::{as_strs, coordinator, coordinator_args, results, worker, Process, MINUTE};
+use support::{
+    as_strs, assert_contains_each, coordinator, coordinator_args, results, text, worker, Process,
+    MINUTE,
+};
 use tonic::transport::Channel;
 use tonic::{Code, Status};
 
@@ -333,34 +335,27 @@ async fn a_failed_evaluation_is_retried_on_another_worker_and_the_third_failure_
 fn cursus_run_refuses_an_external_domain_and_tasks_check_reads_its_file() {
     let dir = tempfile::tempdir().unwrap();
     let tasks = write_tasks(dir.path());
-    let cursus = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_cursus"))
-            .args(args)
-            .current_dir(dir.path())
-            .output()
-            .unwrap()
-    };
-    let output = cursus(&["run", "--domain", "external", "--tasks", &tasks]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("`ext-demo` (version 3) is evaluated by the workers that declare it"),
-        "{stderr}"
-    );
-    let output = cursus(&["run", "--domain", "external"]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("the external domain needs --tasks FILE"),
-        "{stderr}"
-    );
+    let cursus = |args: &[&str]| support::cursus(dir.path(), args);
+    for (args, expected) in [
+        (
+            vec!["run", "--domain", "external", "--tasks", &tasks],
+            "`ext-demo` (version 3) is evaluated by the workers that declare it",
+        ),
+        (
+            vec!["run", "--domain", "external"],
+            "the external domain needs --tasks FILE",
+        ),
+    ] {
+        let output = cursus(&args);
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{stderr}");
+    }
 
     let output = cursus(&["tasks", "check", &tasks]);
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stdout = text(&output.stdout);
     assert!(output.status.success(), "{stdout}");
-    for expected in ["source 2", "target training", "target test"] {
-        assert!(stdout.contains(expected), "{stdout}");
-    }
+    assert_contains_each(&stdout, &["source 2", "target training", "target test"]);
     let broken = dir.path().join("broken.toml");
     std::fs::write(
         &broken,
@@ -368,7 +363,7 @@ fn cursus_run_refuses_an_external_domain_and_tasks_check_reads_its_file() {
     )
     .unwrap();
     let output = cursus(&["tasks", "check", broken.to_str().unwrap()]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = text(&output.stderr);
     assert!(!output.status.success());
     assert!(
         stderr.contains("broken.toml:6:12: sources: `a a` is not a name"),

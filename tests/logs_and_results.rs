@@ -3,15 +3,17 @@
 //! committed node, `--verbose` / `--quiet` and `RUST_LOG`; and the files beside the results JSON
 //! (the evaluations as CSV, the anytime trace as SVG).
 
+mod support;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
+use support::{cursus_command, text};
 
 /// Runs `cursus ARGS` in `directory` with `RUST_LOG` set to `rust_log` (or unset).
 fn cursus(arguments: &[&str], directory: &Path, rust_log: Option<&str>) -> Output {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_cursus"));
-    command.args(arguments).current_dir(directory);
+    let mut command = cursus_command(directory, arguments);
     match rust_log {
         Some(filter) => command.env("RUST_LOG", filter),
         None => command.env_remove("RUST_LOG"),
@@ -19,18 +21,18 @@ fn cursus(arguments: &[&str], directory: &Path, rust_log: Option<&str>) -> Outpu
     command.output().expect("cursus runs")
 }
 
-/// Runs `cursus --log-format json run ARGS` in `directory` (`RUST_LOG` unset) and checks it
-/// succeeded.
-fn json_run(arguments: &[&str], directory: &Path) -> Output {
+/// Runs `cursus --log-format json run ARGS` in `directory` (`RUST_LOG` unset).
+fn json_mode(arguments: &[&str], directory: &Path) -> Output {
     let mut all = vec!["--log-format", "json", "run"];
     all.extend_from_slice(arguments);
-    let output = cursus(&all, directory, None);
-    assert!(output.status.success(), "{}", text(&output.stderr));
-    output
+    cursus(&all, directory, None)
 }
 
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
+/// [`json_mode`], checked to have succeeded.
+fn json_run(arguments: &[&str], directory: &Path) -> Output {
+    let output = json_mode(arguments, directory);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    output
 }
 
 /// Every line of `bytes` as a JSON object (panics naming the first line that is not one).
@@ -184,11 +186,7 @@ fn an_unlimited_budget_is_absent_from_the_logs_and_null_in_the_summary() {
 #[test]
 fn in_json_mode_an_error_is_a_json_object_too() {
     let dir = tempfile::tempdir().unwrap();
-    let output = cursus(
-        &["--log-format", "json", "run", "--budget", "lots"],
-        dir.path(),
-        None,
-    );
+    let output = json_mode(&["--budget", "lots"], dir.path());
     assert_eq!(output.status.code(), Some(2));
     assert!(output.stdout.is_empty());
     let lines = json_lines(&output.stderr);
@@ -200,11 +198,7 @@ fn in_json_mode_an_error_is_a_json_object_too() {
         lines[0]
     );
     // A flag clap refuses is a JSON object too, exit 2; `--help` stays text.
-    let output = cursus(
-        &["--log-format", "json", "run", "--no-such-flag"],
-        dir.path(),
-        None,
-    );
+    let output = json_mode(&["--no-such-flag"], dir.path());
     assert_eq!(output.status.code(), Some(2));
     let lines = json_lines(&output.stderr);
     assert_eq!(lines.len(), 1, "{}", text(&output.stderr));
@@ -216,7 +210,7 @@ fn in_json_mode_an_error_is_a_json_object_too() {
         "{}",
         lines[0]
     );
-    let help = cursus(&["--log-format", "json", "run", "--help"], dir.path(), None);
+    let help = json_mode(&["--help"], dir.path());
     assert!(help.status.success());
     assert!(text(&help.stdout).contains("Usage:"));
 }
@@ -258,9 +252,7 @@ fn the_evaluations_csv_and_the_trace_figure_sit_beside_the_results() {
         Some("warn"),
     );
     assert!(output.status.success(), "{}", text(&output.stderr));
-    let results: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/run.json")).unwrap())
-            .unwrap();
+    let results = support::results(&dir.path().join("out/run.json"));
     let evaluations = results["evaluations"].as_array().unwrap();
     let csv = std::fs::read_to_string(dir.path().join("out/run.evaluations.csv")).unwrap();
     let mut lines = csv.lines();

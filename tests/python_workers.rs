@@ -584,12 +584,9 @@ fn the_readme_examples_run_as_written() {
     // The domain of your own: the README's Python class and task file, with its flags.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("corridor.py"), &readme_blocks("python")[0]).unwrap();
-    std::fs::write(dir.path().join("tasks.toml"), &readme_blocks("toml")[0]).unwrap();
     let tasks = dir.path().join("tasks.toml");
-    let check = std::process::Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["tasks", "check", tasks.to_str().unwrap()])
-        .output()
-        .unwrap();
+    std::fs::write(&tasks, &readme_blocks("toml")[0]).unwrap();
+    let check = support::cursus(Path::new("."), &["tasks", "check", tasks.to_str().unwrap()]);
     assert!(check.status.success(), "{check:?}");
     let run = [
         "--domain",

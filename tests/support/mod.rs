@@ -10,7 +10,7 @@ pub mod tls;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -28,10 +28,8 @@ pub struct Process {
 
 impl Process {
     pub fn spawn(name: &str, dir: &Path, args: &[&str]) -> Process {
-        let mut command = Command::new(env!("CARGO_BIN_EXE_cursus"));
+        let mut command = cursus_command(dir, args);
         command
-            .args(args)
-            .current_dir(dir)
             .env("CURSUS_TOKEN", TOKEN)
             // The per-node lines the tests wait for (job assigned, evaluation finished) are DEBUG.
             .env(
@@ -147,6 +145,13 @@ impl Process {
         let (status, stdout, log) = self.wait_exit(timeout);
         assert!(status.success(), "{}", log.join("\n"));
         (stdout, log)
+    }
+}
+
+/// Checks that `text` contains every one of `needles`; else panics naming the first missing one.
+pub fn assert_contains_each(text: &str, needles: &[&str]) {
+    for needle in needles {
+        assert!(text.contains(needle), "{needle:?} in {text}");
     }
 }
 
@@ -285,6 +290,23 @@ pub fn assert_same_as_local(
         "the distributed run equals a local one"
     );
     got
+}
+
+/// `cursus ARGS` run in `dir`, with the test's environment (set or remove variables on it).
+pub fn cursus_command(dir: &Path, args: &[&str]) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_cursus"));
+    command.args(args).current_dir(dir);
+    command
+}
+
+/// Runs `cursus ARGS` in `dir` to its end; returns its exit status, stdout and stderr.
+pub fn cursus(dir: &Path, args: &[&str]) -> Output {
+    cursus_command(dir, args).output().expect("cursus runs")
+}
+
+/// A process's stdout or stderr as text.
+pub fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
 }
 
 /// Runs `cursus run` with `args` (plus a fresh cache and output in `dir`); returns the results path.
