@@ -8,7 +8,9 @@ mod support;
 use std::path::Path;
 use std::time::Duration;
 
-use support::{coordinator, cursus, evaluations, local_run, text, worker};
+use support::{
+    as_strs, coordinator, coordinator_args, cursus, evaluations, local_run, text, worker, MINUTE,
+};
 
 fn shipped_chain_file() -> String {
     format!("{}/common/tasks/chain.txt", env!("CARGO_MANIFEST_DIR"))
@@ -51,25 +53,10 @@ fn a_run_is_the_same_for_one_and_two_workers_and_over_the_wire() {
     ));
     assert_eq!(one, two);
 
-    let output = dir.path().join("distributed.json");
-    let cache = dir.path().join("distributed-cache");
-    let (coordinator, port) = coordinator(
-        dir.path(),
-        &[
-            &run[..],
-            &[
-                "--cache-dir",
-                cache.to_str().unwrap(),
-                "--output",
-                output.to_str().unwrap(),
-            ],
-        ]
-        .concat(),
-    );
+    let args = coordinator_args(dir.path(), &run, &[]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
     let worker = worker(dir.path(), port, "chain-worker", &[]);
-    let (status, _, log) = coordinator.wait_exit(Duration::from_secs(60));
-    assert!(status.success(), "{}", log.join("\n"));
-    let (worker_status, _, _) = worker.wait_exit(Duration::from_secs(10));
-    assert!(worker_status.success());
-    assert_eq!(evaluations(&output), one);
+    coordinator.wait_success(MINUTE);
+    worker.wait_success(Duration::from_secs(10));
+    assert_eq!(evaluations(&dir.path().join("distributed.json")), one);
 }

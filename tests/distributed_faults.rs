@@ -24,11 +24,6 @@ fn start_fault_run(dir: &Path) -> (Process, u16) {
     coordinator(dir, &as_strs(&args))
 }
 
-/// Checks that the fault run in `dir` ended with the evaluations of an undisturbed local run.
-fn assert_same_as_local_fault_run(dir: &Path) {
-    assert_same_as_local(&dir.join("distributed.json"), dir, &KEY_CORRIDOR);
-}
-
 #[test]
 fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
     let dir = tempfile::tempdir().unwrap();
@@ -56,7 +51,7 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         2,
         "the restarted worker joined again"
     );
-    assert_same_as_local_fault_run(dir.path());
+    assert_same_as_local(dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
@@ -83,7 +78,7 @@ fn an_unresponsive_worker_is_treated_as_dead() {
     coordinator.wait_success(MINUTE);
     frozen.signal(libc::SIGCONT);
     drop(frozen);
-    assert_same_as_local_fault_run(dir.path());
+    assert_same_as_local(dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
@@ -132,7 +127,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
             .any(|line| line.contains("worker joined") && line.contains("worker=steady")),
         "the worker rejoined the new coordinator"
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 #[test]
@@ -156,7 +151,7 @@ fn a_speculating_coordinator_killed_and_restarted_gives_the_local_result() {
         file["cache_hits"].as_u64() > Some(0),
         "the second run resumed from the cache"
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -212,11 +207,9 @@ async fn a_job_handed_back_is_run_by_another_worker() {
         .await
         .unwrap();
     assert_logged(&log, &["job handed back", "node=[]"]);
-    tokio::task::spawn_blocking(move || {
-        assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run)
-    })
-    .await
-    .unwrap();
+    tokio::task::spawn_blocking(move || assert_same_as_local(dir.path(), &run))
+        .await
+        .unwrap();
 }
 
 fn authorized<T>(message: T) -> tonic::Request<T> {

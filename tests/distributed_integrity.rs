@@ -41,7 +41,7 @@ async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<Str
     let (_, log) = tokio::task::spawn_blocking(move || coordinator.wait_success(MINUTE))
         .await
         .unwrap();
-    assert_same_as_local(&dir.join("distributed.json"), dir, &RUN);
+    assert_same_as_local(dir, &RUN);
     log
 }
 

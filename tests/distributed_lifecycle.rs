@@ -28,7 +28,6 @@ fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String)
 #[test]
 fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let output = dir.path().join("distributed.json");
     let (first, port, args) = restartable_coordinator(dir.path(), &[]);
     let args = as_strs(&args);
     let steady = worker(dir.path(), port, "steady", &["--slots", "2"]);
@@ -65,7 +64,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
         "the run is finished now: {}",
         worker_log.join("\n")
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 /// True while the process has not exited (signal 0 reaches a live process; the test's child is

@@ -60,7 +60,7 @@ fn two_workers_give_the_local_result() {
             "worker {name} did work"
         );
     }
-    let distributed = assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    let distributed = assert_same_as_local(dir.path(), &run);
     assert!(distributed.len() > 30);
 }
 
@@ -77,7 +77,7 @@ fn a_speculating_coordinator_gives_the_local_result_and_reports_its_overhead() {
     assert!(stdout.contains("speculation:"), "{stdout}");
     assert_logged(&log, &["status", "speculative_overhead="]);
     // The local run does not speculate; the search's results are the same.
-    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    assert_same_as_local(dir.path(), &run);
 }
 
 #[test]
@@ -96,7 +96,7 @@ fn a_worker_joining_mid_run_takes_work_and_the_result_is_unchanged() {
             .any(|line| line.contains("evaluation finished")),
         "the late worker did work"
     );
-    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    assert_same_as_local(dir.path(), &run);
 }
 
 #[test]
@@ -123,7 +123,7 @@ fn policies_over_16_mib_cross_the_wire() {
     let _a = worker(dir.path(), port, "a", &[]);
     let _b = worker(dir.path(), port, "b", &[]);
     coordinator.wait_success(MINUTE);
-    let distributed = assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    let distributed = assert_same_as_local(dir.path(), &run);
     assert!(distributed.len() >= 4);
 
     let cache_bytes: u64 = walk_size(&dir.path().join("cache"));
@@ -181,7 +181,7 @@ fn a_tls_run_gives_the_local_result() {
         "a plain-text worker cannot join a TLS coordinator"
     );
     drop(plain);
-    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    assert_same_as_local(dir.path(), &run);
     let _ = TOKEN;
 }
 
@@ -207,7 +207,7 @@ fn sigterm_drains_a_worker_and_the_run_still_completes() {
         Duration::from_secs(5),
     );
     coordinator.wait_success(MINUTE);
-    assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run);
+    assert_same_as_local(dir.path(), &run);
 }
 
 #[test]

@@ -275,15 +275,12 @@ pub fn as_strs(args: &[String]) -> Vec<&str> {
     args.iter().map(String::as_str).collect()
 }
 
-/// Checks that the results file `distributed` holds the evaluations a local `cursus run` with
-/// `run` makes (run in `dir`); returns them.
-pub fn assert_same_as_local(
-    distributed: &Path,
-    dir: &Path,
-    run: &[&str],
-) -> Vec<serde_json::Value> {
+/// Checks that the results file of a coordinator started with [`coordinator_args`] in `dir`
+/// (`distributed.json`) holds the evaluations a local `cursus run` with `run` makes (run in
+/// `dir`); returns them.
+pub fn assert_same_as_local(dir: &Path, run: &[&str]) -> Vec<serde_json::Value> {
     let local = local_run(dir, run);
-    let got = evaluations(distributed);
+    let got = evaluations(&dir.join("distributed.json"));
     assert_eq!(
         got,
         evaluations(&local),
