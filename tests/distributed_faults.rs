@@ -10,9 +10,10 @@ use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
 
+use cursus_proto::v1;
 use support::{
     as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, coordinator_at,
-    node_of, restartable_coordinator, results, worker, Process, MINUTE,
+    node_of, raw, restartable_coordinator, results, worker, Process, MINUTE,
 };
 
 const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
@@ -156,40 +157,14 @@ fn a_speculating_coordinator_killed_and_restarted_gives_the_local_result() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_handed_back_is_run_by_another_worker() {
-    use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
     let dir = tempfile::tempdir().unwrap();
     let run = ["--budget", "300k"];
     let args = coordinator_args(dir.path(), &run, &[]);
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
-    let channel = tonic::transport::Channel::from_shared(format!("http://127.0.0.1:{port}"))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let mut client = CoordinatorClient::new(channel);
-    let register = |name: &str| {
-        let request = v1::RegisterRequest {
-            protocol_version: cursus_proto::PROTOCOL_VERSION,
-            worker_name: name.to_string(),
-            slots: 1,
-            domains: Vec::new(),
-        };
-        let mut client = client.clone();
-        async move {
-            let reply = client.register(authorized(request)).await.unwrap();
-            reply.into_inner().worker_id
-        }
-    };
-    let (taker, bystander) = (register("taker").await, register("bystander").await);
-    let poll = v1::PollWorkRequest {
-        worker_id: taker.clone(),
-        wait_ms: 5000,
-    };
-    let reply = client
-        .poll_work(authorized(poll))
-        .await
-        .unwrap()
-        .into_inner();
+    let mut client = raw::client(port).await;
+    let taker = raw::register(&mut client, "taker", &[]).await.unwrap();
+    let bystander = raw::register(&mut client, "bystander", &[]).await.unwrap();
+    let reply = raw::poll(&mut client, &taker, 5000).await.unwrap();
     let job_id = reply.assignment.expect("the root job").job_id;
     let hand_back = |worker_id: &str| v1::HandBackRequest {
         worker_id: worker_id.to_string(),
@@ -197,9 +172,9 @@ async fn a_job_handed_back_is_run_by_another_worker() {
         reason: "test: cannot fetch".to_string(),
     };
     // Only the worker holding the job can hand it back.
-    let ignored = client.hand_back(authorized(hand_back(&bystander))).await;
+    let ignored = client.hand_back(raw::authed(hand_back(&bystander))).await;
     assert!(!ignored.unwrap().into_inner().requeued);
-    let requeued = client.hand_back(authorized(hand_back(&taker))).await;
+    let requeued = client.hand_back(raw::authed(hand_back(&taker))).await;
     assert!(requeued.unwrap().into_inner().requeued);
 
     let _worker = worker(dir.path(), port, "steady", &[]);
@@ -210,13 +185,4 @@ async fn a_job_handed_back_is_run_by_another_worker() {
     tokio::task::spawn_blocking(move || assert_same_as_local(dir.path(), &run))
         .await
         .unwrap();
-}
-
-fn authorized<T>(message: T) -> tonic::Request<T> {
-    let mut request = tonic::Request::new(message);
-    let value = format!("Bearer {}", support::TOKEN);
-    request
-        .metadata_mut()
-        .insert("authorization", value.parse().unwrap());
-    request
 }

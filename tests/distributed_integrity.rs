@@ -16,9 +16,9 @@ use cursus_coordinator::cache::{Namespace, PolicyCache};
 use cursus_coordinator::node_record::{NodeRecord, NodeResult};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, result_header};
+use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
-use cursus_proto::v1::{self, result_chunk::Part};
-use support::raw::{authed, client, poll};
+use support::raw::{self, authed, client, poll};
 use support::{
     as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, worker, Process,
     MINUTE,
@@ -45,23 +45,10 @@ async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<Str
     log
 }
 
-async fn register(client: &mut CoordinatorClient<Channel>, name: &str) -> Result<String, Status> {
-    let reply = client
-        .register(authed(v1::RegisterRequest {
-            protocol_version: cursus_proto::PROTOCOL_VERSION,
-            worker_name: name.to_string(),
-            slots: 1,
-            domains: Vec::new(),
-        }))
-        .await?;
-    Ok(reply.into_inner().worker_id)
-}
-
-/// A client of the coordinator on `port` registered as a worker named `name`, and its worker id.
+/// A client of the coordinator on `port` registered as a worker named `name` (of no external
+/// domain), and its worker id.
 async fn registered(port: u16, name: &str) -> (CoordinatorClient<Channel>, String) {
-    let mut client = client(port).await;
-    let worker_id = register(&mut client, name).await.unwrap();
-    (client, worker_id)
+    raw::registered(port, name, &[]).await.unwrap()
 }
 
 /// Polls until a job comes (bounded).
@@ -100,18 +87,7 @@ async fn submit(
 ) -> Result<v1::SubmitResultReply, Status> {
     let policy = vec![7u8; 3];
     let header = result_header(&numbers, worker_id, job_id, policy_ref(&policy));
-    let chunks = vec![
-        v1::ResultChunk {
-            part: Some(Part::Header(header)),
-        },
-        v1::ResultChunk {
-            part: Some(Part::PolicyData(policy)),
-        },
-    ];
-    Ok(client
-        .submit_result(authed(tokio_stream::iter(chunks)))
-        .await?
-        .into_inner())
+    raw::submit(client, header, policy).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -182,10 +158,7 @@ async fn only_the_worker_holding_a_job_can_complete_it() {
         error: "forged failure".into(),
         ..Default::default()
     };
-    let status = intruder
-        .submit_result(authed(tokio_stream::iter(vec![v1::ResultChunk {
-            part: Some(Part::Header(error_header)),
-        }])))
+    let status = raw::submit(&mut intruder, error_header, Vec::new())
         .await
         .unwrap_err();
     assert_eq!(status.code(), Code::FailedPrecondition, "{status:?}");
@@ -295,7 +268,7 @@ async fn names_that_forge_log_lines_are_refused_and_bad_tokens_are_logged() {
         "\u{1b}[2K\u{1b}[1Gred",
         "two words",
     ] {
-        let status = register(&mut client, name).await.unwrap_err();
+        let status = raw::register(&mut client, name, &[]).await.unwrap_err();
         assert_eq!(status.code(), Code::InvalidArgument, "{name:?}: {status:?}");
         assert!(
             status.message().contains("worker_name"),

@@ -16,16 +16,16 @@ use std::time::Instant;
 use cursus_common::agent::codec::{decode_policy, encode_policy, Policy};
 use cursus_coordinator::node_record::NodeResult;
 use cursus_proto::convert::{policy_digest, policy_ref, result_header};
+use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
-use cursus_proto::v1::{self, result_chunk::Part};
 use sha2::{Digest, Sha256};
-use support::raw::{authed, client, poll, served};
+use support::raw::{authed, poll, registered, submit};
 use support::{
     as_strs, assert_contains_each, coordinator, coordinator_args, results, text, worker, Process,
     MINUTE,
 };
 use tonic::transport::Channel;
-use tonic::{Code, Status};
+use tonic::Code;
 
 const TASKS: &str = r#"# a test domain
 format = "cursus-external-tasks"
@@ -62,24 +62,6 @@ fn start_coordinator(dir: &Path) -> (Process, u16) {
     coordinator(dir, &as_strs(&coordinator_args(dir, &run, &extra)))
 }
 
-/// A client registered as `name`, serving `domains`.
-async fn register(
-    port: u16,
-    name: &str,
-    domains: &[(&str, u32)],
-) -> Result<(CoordinatorClient<Channel>, String), Status> {
-    let mut client = client(port).await;
-    let reply = client
-        .register(authed(v1::RegisterRequest {
-            protocol_version: cursus_proto::PROTOCOL_VERSION,
-            worker_name: name.to_string(),
-            slots: 1,
-            domains: served(domains),
-        }))
-        .await?;
-    Ok((client, reply.into_inner().worker_id))
-}
-
 /// The next job, or `None` once the run is finished (polls bounded by a minute).
 async fn next_job(client: &mut CoordinatorClient<Channel>, id: &str) -> Option<v1::Assignment> {
     let deadline = Instant::now() + MINUTE;
@@ -109,25 +91,6 @@ fn numbers_of(curriculum: &[String], seed: u64) -> NodeResult {
         target_episodes: 2,
         capped_configurations: 0,
     }
-}
-
-async fn submit(
-    client: &mut CoordinatorClient<Channel>,
-    header: v1::ResultHeader,
-    policy: Vec<u8>,
-) -> Result<v1::SubmitResultReply, Status> {
-    let mut chunks = vec![v1::ResultChunk {
-        part: Some(Part::Header(header)),
-    }];
-    if !policy.is_empty() {
-        chunks.push(v1::ResultChunk {
-            part: Some(Part::PolicyData(policy)),
-        });
-    }
-    Ok(client
-        .submit_result(authed(tokio_stream::iter(chunks)))
-        .await?
-        .into_inner())
 }
 
 /// The parent policy of `evaluation`: its inline bytes, or fetched by digest.
@@ -165,7 +128,9 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
     let (coordinator, port) = start_coordinator(dir.path());
 
     // Another version of the domain is refused, naming both.
-    let status = register(port, "old", &[("ext-demo", 2)]).await.unwrap_err();
+    let status = registered(port, "old", &[("ext-demo", 2)])
+        .await
+        .unwrap_err();
     assert_eq!(status.code(), Code::FailedPrecondition, "{status:?}");
     assert!(
         status.message().contains("ext-demo version 2") && status.message().contains("version 3"),
@@ -179,7 +144,7 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
         MINUTE,
     );
 
-    let (mut client, id) = register(port, "ext-worker", &[("ext-demo", 3)])
+    let (mut client, id) = registered(port, "ext-worker", &[("ext-demo", 3)])
         .await
         .unwrap();
     let mut task_file_fetched = false;
@@ -266,8 +231,10 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
 async fn a_failed_evaluation_is_retried_on_another_worker_and_the_third_failure_ends_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let (coordinator, port) = start_coordinator(dir.path());
-    let (mut first, first_id) = register(port, "first", &[("ext-demo", 3)]).await.unwrap();
-    let (mut second, second_id) = register(port, "second", &[("ext-demo", 3)]).await.unwrap();
+    let (mut first, first_id) = registered(port, "first", &[("ext-demo", 3)]).await.unwrap();
+    let (mut second, second_id) = registered(port, "second", &[("ext-demo", 3)])
+        .await
+        .unwrap();
     let traceback = "Traceback (most recent call last):\n  File \"domain.py\", line 9, in train\nValueError: the map `a` is unknown";
     let fail = |id: &str, job: &v1::Assignment| v1::ResultHeader {
         worker_id: id.to_string(),

@@ -1,8 +1,8 @@
 //! A worker played by the test itself over the generated gRPC client: for tests of what the
 //! coordinator does with what a worker sends (hostile, broken, or of a domain Cursus does not
-//! evaluate itself).
+//! evaluate itself). Each call is sent with the shared token.
 
-use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
+use cursus_proto::v1::{self, coordinator_client::CoordinatorClient, result_chunk::Part};
 use tonic::transport::Channel;
 use tonic::{Request, Status};
 
@@ -36,6 +36,56 @@ pub fn served(domains: &[(&str, u32)]) -> Vec<v1::ServedDomain> {
             version,
         })
         .collect()
+}
+
+/// A client of the coordinator on `port` registered as a worker named `name` (one slot) serving
+/// `domains`, and its worker id.
+pub async fn registered(
+    port: u16,
+    name: &str,
+    domains: &[(&str, u32)],
+) -> Result<(CoordinatorClient<Channel>, String), Status> {
+    let mut client = client(port).await;
+    let worker_id = register(&mut client, name, domains).await?;
+    Ok((client, worker_id))
+}
+
+/// One `Register` call as a worker named `name` (one slot) serving `domains`; returns its worker
+/// id.
+pub async fn register(
+    client: &mut CoordinatorClient<Channel>,
+    name: &str,
+    domains: &[(&str, u32)],
+) -> Result<String, Status> {
+    let reply = client
+        .register(authed(v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: name.to_string(),
+            slots: 1,
+            domains: served(domains),
+        }))
+        .await?;
+    Ok(reply.into_inner().worker_id)
+}
+
+/// One `SubmitResult` call: `header`, then `policy` (if not empty) as one chunk.
+pub async fn submit(
+    client: &mut CoordinatorClient<Channel>,
+    header: v1::ResultHeader,
+    policy: Vec<u8>,
+) -> Result<v1::SubmitResultReply, Status> {
+    let mut chunks = vec![v1::ResultChunk {
+        part: Some(Part::Header(header)),
+    }];
+    if !policy.is_empty() {
+        chunks.push(v1::ResultChunk {
+            part: Some(Part::PolicyData(policy)),
+        });
+    }
+    Ok(client
+        .submit_result(authed(tokio_stream::iter(chunks)))
+        .await?
+        .into_inner())
 }
 
 /// One `PollWork` call as the worker `worker_id`, waiting for a job at most `wait_ms`.
