@@ -171,40 +171,60 @@ fn signed_certificate(dir: &Path, prefix: &str) -> (PathBuf, PathBuf, PathBuf) {
     paths
 }
 
-/// A `.pem` file in `dir` that holds no certificate.
-fn garbage_pem(dir: &Path) -> PathBuf {
-    let garbage = dir.join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
-    garbage
+/// The files of the bad-TLS tests: a certificate for `localhost` signed by a CA (`good-…`), one
+/// signed by another CA (`other-…`), and a `.pem` file that holds no certificate.
+struct TlsFiles {
+    ca: PathBuf,
+    cert: PathBuf,
+    key: PathBuf,
+    other_ca: PathBuf,
+    other_cert: PathBuf,
+    garbage: PathBuf,
+}
+
+impl TlsFiles {
+    /// Writes them to `dir`.
+    fn new(dir: &Path) -> TlsFiles {
+        let (ca, cert, key) = signed_certificate(dir, "good");
+        let (other_ca, other_cert, _) = signed_certificate(dir, "other");
+        let garbage = dir.join("garbage.pem");
+        std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+        TlsFiles {
+            ca,
+            cert,
+            key,
+            other_ca,
+            other_cert,
+            garbage,
+        }
+    }
 }
 
 #[test]
 fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let (_, cert, key) = signed_certificate(dir.path(), "good");
-    let (_, other_cert, _) = signed_certificate(dir.path(), "other");
-    let garbage = garbage_pem(dir.path());
+    let tls = TlsFiles::new(dir.path());
     let missing = dir.path().join("missing.pem");
     let path = |path: &PathBuf| path.to_str().unwrap().to_string();
     for (cert, key, expected) in [
         (
             path(&missing),
-            path(&key),
+            path(&tls.key),
             vec!["missing.pem", "No such file"],
         ),
         (
-            path(&garbage),
-            path(&key),
+            path(&tls.garbage),
+            path(&tls.key),
             vec!["garbage.pem", "no PEM certificate"],
         ),
         (
-            path(&cert),
-            path(&garbage),
+            path(&tls.cert),
+            path(&tls.garbage),
             vec!["garbage.pem", "private key"],
         ),
         (
-            path(&other_cert),
-            path(&key),
+            path(&tls.other_cert),
+            path(&tls.key),
             vec!["other-cert.pem", "good-key.pem", "does not belong"],
         ),
     ] {
@@ -234,10 +254,8 @@ fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
 #[test]
 fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let dir = tempfile::tempdir().unwrap();
-    let (ca, cert, key) = signed_certificate(dir.path(), "served");
-    let (stranger_ca, _, _) = signed_certificate(dir.path(), "stranger");
-    let garbage = garbage_pem(dir.path());
-    let (tls_coordinator, tls_port) = idle_coordinator(dir.path(), &tls_flags(&cert, &key));
+    let tls = TlsFiles::new(dir.path());
+    let (tls_coordinator, tls_port) = idle_coordinator(dir.path(), &tls_flags(&tls.cert, &tls.key));
     // Its own cache: the TLS coordinator holds the default one for as long as it runs.
     let (plain_coordinator, plain_port) =
         idle_coordinator(dir.path(), &["--cache-dir", "plain-cache"]);
@@ -245,10 +263,10 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let http_to_tls = format!("http://127.0.0.1:{tls_port}");
     let https_to_plain = format!("https://localhost:{plain_port}");
     for (url, ca, code, needle) in [
-        (&https, &stranger_ca, 4, "not signed by the CA"),
-        (&http_to_tls, &ca, 4, "https://"),
-        (&https_to_plain, &ca, 4, "does not speak TLS"),
-        (&https, &garbage, 2, "garbage.pem"),
+        (&https, &tls.other_ca, 4, "not signed by the CA"),
+        (&http_to_tls, &tls.ca, 4, "https://"),
+        (&https_to_plain, &tls.ca, 4, "does not speak TLS"),
+        (&https, &tls.garbage, 2, "garbage.pem"),
     ] {
         let mut args = vec!["worker", "--coordinator", url.as_str()];
         if url.starts_with("https") || code == 2 {
@@ -265,7 +283,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
         assert!(log.contains(needle), "{url}: {needle:?} in {log}");
     }
     // A worker with the right CA joins the TLS coordinator.
-    let good = tls_worker(dir.path(), tls_port, "good", &ca);
+    let good = tls_worker(dir.path(), tls_port, "good", &tls.ca);
     tls_coordinator.wait_success(MINUTE);
     drop(good);
     drop(plain_coordinator);
