@@ -10,9 +10,10 @@ use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
 
+use cursus_proto::v1;
 use support::{
     as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, coordinator_at,
-    node_of, restartable_coordinator, results, worker, Process, MINUTE,
+    node_of, raw, restartable_coordinator, results, worker, Process, MINUTE,
 };
 
 const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
@@ -22,11 +23,6 @@ const KEY_CORRIDOR: [&str; 4] = ["--domain", "keycorridor", "--budget", "4M"];
 fn start_fault_run(dir: &Path) -> (Process, u16) {
     let args = coordinator_args(dir, &KEY_CORRIDOR, &["--worker-timeout", "1"]);
     coordinator(dir, &as_strs(&args))
-}
-
-/// Checks that the fault run in `dir` ended with the evaluations of an undisturbed local run.
-fn assert_same_as_local_fault_run(dir: &Path) {
-    assert_same_as_local(&dir.join("distributed.json"), dir, &KEY_CORRIDOR);
 }
 
 #[test]
@@ -56,7 +52,7 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         2,
         "the restarted worker joined again"
     );
-    assert_same_as_local_fault_run(dir.path());
+    assert_same_as_local(dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
@@ -83,7 +79,7 @@ fn an_unresponsive_worker_is_treated_as_dead() {
     coordinator.wait_success(MINUTE);
     frozen.signal(libc::SIGCONT);
     drop(frozen);
-    assert_same_as_local_fault_run(dir.path());
+    assert_same_as_local(dir.path(), &KEY_CORRIDOR);
 }
 
 #[test]
@@ -132,7 +128,7 @@ fn a_restarted_coordinator_resumes_from_its_cache() {
             .any(|line| line.contains("worker joined") && line.contains("worker=steady")),
         "the worker rejoined the new coordinator"
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 #[test]
@@ -156,45 +152,19 @@ fn a_speculating_coordinator_killed_and_restarted_gives_the_local_result() {
         file["cache_hits"].as_u64() > Some(0),
         "the second run resumed from the cache"
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_handed_back_is_run_by_another_worker() {
-    use cursus_proto::v1::{self, coordinator_client::CoordinatorClient};
     let dir = tempfile::tempdir().unwrap();
     let run = ["--budget", "300k"];
     let args = coordinator_args(dir.path(), &run, &[]);
     let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
-    let channel = tonic::transport::Channel::from_shared(format!("http://127.0.0.1:{port}"))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let mut client = CoordinatorClient::new(channel);
-    let register = |name: &str| {
-        let request = v1::RegisterRequest {
-            protocol_version: cursus_proto::PROTOCOL_VERSION,
-            worker_name: name.to_string(),
-            slots: 1,
-            domains: Vec::new(),
-        };
-        let mut client = client.clone();
-        async move {
-            let reply = client.register(authorized(request)).await.unwrap();
-            reply.into_inner().worker_id
-        }
-    };
-    let (taker, bystander) = (register("taker").await, register("bystander").await);
-    let poll = v1::PollWorkRequest {
-        worker_id: taker.clone(),
-        wait_ms: 5000,
-    };
-    let reply = client
-        .poll_work(authorized(poll))
-        .await
-        .unwrap()
-        .into_inner();
+    let mut client = raw::client(port).await;
+    let taker = raw::register(&mut client, "taker", &[]).await.unwrap();
+    let bystander = raw::register(&mut client, "bystander", &[]).await.unwrap();
+    let reply = raw::poll(&mut client, &taker, 5000).await.unwrap();
     let job_id = reply.assignment.expect("the root job").job_id;
     let hand_back = |worker_id: &str| v1::HandBackRequest {
         worker_id: worker_id.to_string(),
@@ -202,9 +172,9 @@ async fn a_job_handed_back_is_run_by_another_worker() {
         reason: "test: cannot fetch".to_string(),
     };
     // Only the worker holding the job can hand it back.
-    let ignored = client.hand_back(authorized(hand_back(&bystander))).await;
+    let ignored = client.hand_back(raw::authed(hand_back(&bystander))).await;
     assert!(!ignored.unwrap().into_inner().requeued);
-    let requeued = client.hand_back(authorized(hand_back(&taker))).await;
+    let requeued = client.hand_back(raw::authed(hand_back(&taker))).await;
     assert!(requeued.unwrap().into_inner().requeued);
 
     let _worker = worker(dir.path(), port, "steady", &[]);
@@ -212,18 +182,7 @@ async fn a_job_handed_back_is_run_by_another_worker() {
         .await
         .unwrap();
     assert_logged(&log, &["job handed back", "node=[]"]);
-    tokio::task::spawn_blocking(move || {
-        assert_same_as_local(&dir.path().join("distributed.json"), dir.path(), &run)
-    })
-    .await
-    .unwrap();
-}
-
-fn authorized<T>(message: T) -> tonic::Request<T> {
-    let mut request = tonic::Request::new(message);
-    let value = format!("Bearer {}", support::TOKEN);
-    request
-        .metadata_mut()
-        .insert("authorization", value.parse().unwrap());
-    request
+    tokio::task::spawn_blocking(move || assert_same_as_local(dir.path(), &run))
+        .await
+        .unwrap();
 }

@@ -9,13 +9,13 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use support::tls::{tls_flags, tls_worker};
 use support::{
-    as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_at, free_port,
-    idle_coordinator, node_of, restartable_coordinator, worker, Process, MINUTE,
+    as_strs, assert_contains_each, assert_logged, assert_same_as_local, coordinator,
+    coordinator_at, free_port, idle_coordinator, node_of, restartable_coordinator, worker, Process,
+    MINUTE,
 };
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
@@ -28,7 +28,6 @@ fn cursus(dir: &Path, args: &[&str], timeout: Duration) -> (Option<i32>, String)
 #[test]
 fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let output = dir.path().join("distributed.json");
     let (first, port, args) = restartable_coordinator(dir.path(), &[]);
     let args = as_strs(&args);
     let steady = worker(dir.path(), port, "steady", &["--slots", "2"]);
@@ -65,7 +64,7 @@ fn a_coordinator_stopped_by_sigterm_keeps_its_worker_for_the_restarted_one() {
         "the run is finished now: {}",
         worker_log.join("\n")
     );
-    assert_same_as_local(&output, dir.path(), &["--budget", "unlimited"]);
+    assert_same_as_local(dir.path(), &["--budget", "unlimited"]);
 }
 
 /// True while the process has not exited (signal 0 reaches a live process; the test's child is
@@ -172,40 +171,60 @@ fn signed_certificate(dir: &Path, prefix: &str) -> (PathBuf, PathBuf, PathBuf) {
     paths
 }
 
-/// A `.pem` file in `dir` that holds no certificate.
-fn garbage_pem(dir: &Path) -> PathBuf {
-    let garbage = dir.join("garbage.pem");
-    std::fs::write(&garbage, "this is not a certificate\n").unwrap();
-    garbage
+/// The files of the bad-TLS tests: a certificate for `localhost` signed by a CA (`good-…`), one
+/// signed by another CA (`other-…`), and a `.pem` file that holds no certificate.
+struct TlsFiles {
+    ca: PathBuf,
+    cert: PathBuf,
+    key: PathBuf,
+    other_ca: PathBuf,
+    other_cert: PathBuf,
+    garbage: PathBuf,
+}
+
+impl TlsFiles {
+    /// Writes them to `dir`.
+    fn new(dir: &Path) -> TlsFiles {
+        let (ca, cert, key) = signed_certificate(dir, "good");
+        let (other_ca, other_cert, _) = signed_certificate(dir, "other");
+        let garbage = dir.join("garbage.pem");
+        std::fs::write(&garbage, "this is not a certificate\n").unwrap();
+        TlsFiles {
+            ca,
+            cert,
+            key,
+            other_ca,
+            other_cert,
+            garbage,
+        }
+    }
 }
 
 #[test]
 fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let (_, cert, key) = signed_certificate(dir.path(), "good");
-    let (_, other_cert, _) = signed_certificate(dir.path(), "other");
-    let garbage = garbage_pem(dir.path());
+    let tls = TlsFiles::new(dir.path());
     let missing = dir.path().join("missing.pem");
     let path = |path: &PathBuf| path.to_str().unwrap().to_string();
     for (cert, key, expected) in [
         (
             path(&missing),
-            path(&key),
+            path(&tls.key),
             vec!["missing.pem", "No such file"],
         ),
         (
-            path(&garbage),
-            path(&key),
+            path(&tls.garbage),
+            path(&tls.key),
             vec!["garbage.pem", "no PEM certificate"],
         ),
         (
-            path(&cert),
-            path(&garbage),
+            path(&tls.cert),
+            path(&tls.garbage),
             vec!["garbage.pem", "private key"],
         ),
         (
-            path(&other_cert),
-            path(&key),
+            path(&tls.other_cert),
+            path(&tls.key),
             vec!["other-cert.pem", "good-key.pem", "does not belong"],
         ),
     ] {
@@ -228,19 +247,15 @@ fn bad_tls_files_fail_the_coordinator_at_once_naming_the_file() {
         assert_eq!(code, Some(2), "{log}");
         assert!(started.elapsed() < Duration::from_secs(10), "{log}");
         assert!(!log.contains("listening"), "fails before listening: {log}");
-        for needle in expected {
-            assert!(log.contains(needle), "{needle:?} in {log}");
-        }
+        assert_contains_each(&log, &expected);
     }
 }
 
 #[test]
 fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let dir = tempfile::tempdir().unwrap();
-    let (ca, cert, key) = signed_certificate(dir.path(), "served");
-    let (stranger_ca, _, _) = signed_certificate(dir.path(), "stranger");
-    let garbage = garbage_pem(dir.path());
-    let (tls_coordinator, tls_port) = idle_coordinator(dir.path(), &tls_flags(&cert, &key));
+    let tls = TlsFiles::new(dir.path());
+    let (tls_coordinator, tls_port) = idle_coordinator(dir.path(), &tls_flags(&tls.cert, &tls.key));
     // Its own cache: the TLS coordinator holds the default one for as long as it runs.
     let (plain_coordinator, plain_port) =
         idle_coordinator(dir.path(), &["--cache-dir", "plain-cache"]);
@@ -248,10 +263,10 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
     let http_to_tls = format!("http://127.0.0.1:{tls_port}");
     let https_to_plain = format!("https://localhost:{plain_port}");
     for (url, ca, code, needle) in [
-        (&https, &stranger_ca, 4, "not signed by the CA"),
-        (&http_to_tls, &ca, 4, "https://"),
-        (&https_to_plain, &ca, 4, "does not speak TLS"),
-        (&https, &garbage, 2, "garbage.pem"),
+        (&https, &tls.other_ca, 4, "not signed by the CA"),
+        (&http_to_tls, &tls.ca, 4, "https://"),
+        (&https_to_plain, &tls.ca, 4, "does not speak TLS"),
+        (&https, &tls.garbage, 2, "garbage.pem"),
     ] {
         let mut args = vec!["worker", "--coordinator", url.as_str()];
         if url.starts_with("https") || code == 2 {
@@ -268,7 +283,7 @@ fn permanent_tls_errors_end_the_worker_with_exit_code_4() {
         assert!(log.contains(needle), "{url}: {needle:?} in {log}");
     }
     // A worker with the right CA joins the TLS coordinator.
-    let good = tls_worker(dir.path(), tls_port, "good", &ca);
+    let good = tls_worker(dir.path(), tls_port, "good", &tls.ca);
     tls_coordinator.wait_success(MINUTE);
     drop(good);
     drop(plain_coordinator);
@@ -299,21 +314,18 @@ fn out_of_range_worker_numbers_are_usage_errors() {
 
 #[test]
 fn the_worker_help_lists_the_exit_codes() {
-    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["worker", "--help"])
-        .stdout(Stdio::piped())
-        .output()
-        .unwrap();
+    let output = support::cursus(Path::new("."), &["worker", "--help"]);
     let help = String::from_utf8(output.stdout).unwrap();
-    for needle in [
-        "Exit codes:",
-        "--give-up-after",
-        "  0  ",
-        "  2  ",
-        "  3  ",
-        "  4  ",
-        "  5  ",
-    ] {
-        assert!(help.contains(needle), "{needle:?} in {help}");
-    }
+    assert_contains_each(
+        &help,
+        &[
+            "Exit codes:",
+            "--give-up-after",
+            "  0  ",
+            "  2  ",
+            "  3  ",
+            "  4  ",
+            "  5  ",
+        ],
+    );
 }

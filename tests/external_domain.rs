@@ -11,19 +11,21 @@ mod support;
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::time::Instant;
 
 use cursus_common::agent::codec::{decode_policy, encode_policy, Policy};
 use cursus_coordinator::node_record::NodeResult;
 use cursus_proto::convert::{policy_digest, policy_ref, result_header};
+use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
-use cursus_proto::v1::{self, result_chunk::Part};
 use sha2::{Digest, Sha256};
-use support::raw::{authed, client, poll, served};
-use support::{as_strs, coordinator, coordinator_args, results, worker, Process, MINUTE};
+use support::raw::{authed, poll, registered, submit};
+use support::{
+    as_strs, assert_contains_each, coordinator, coordinator_args, results, text, worker, Process,
+    MINUTE,
+};
 use tonic::transport::Channel;
-use tonic::{Code, Status};
+use tonic::Code;
 
 const TASKS: &str = r#"# a test domain
 format = "cursus-external-tasks"
@@ -60,24 +62,6 @@ fn start_coordinator(dir: &Path) -> (Process, u16) {
     coordinator(dir, &as_strs(&coordinator_args(dir, &run, &extra)))
 }
 
-/// A client registered as `name`, serving `domains`.
-async fn register(
-    port: u16,
-    name: &str,
-    domains: &[(&str, u32)],
-) -> Result<(CoordinatorClient<Channel>, String), Status> {
-    let mut client = client(port).await;
-    let reply = client
-        .register(authed(v1::RegisterRequest {
-            protocol_version: cursus_proto::PROTOCOL_VERSION,
-            worker_name: name.to_string(),
-            slots: 1,
-            domains: served(domains),
-        }))
-        .await?;
-    Ok((client, reply.into_inner().worker_id))
-}
-
 /// The next job, or `None` once the run is finished (polls bounded by a minute).
 async fn next_job(client: &mut CoordinatorClient<Channel>, id: &str) -> Option<v1::Assignment> {
     let deadline = Instant::now() + MINUTE;
@@ -107,25 +91,6 @@ fn numbers_of(curriculum: &[String], seed: u64) -> NodeResult {
         target_episodes: 2,
         capped_configurations: 0,
     }
-}
-
-async fn submit(
-    client: &mut CoordinatorClient<Channel>,
-    header: v1::ResultHeader,
-    policy: Vec<u8>,
-) -> Result<v1::SubmitResultReply, Status> {
-    let mut chunks = vec![v1::ResultChunk {
-        part: Some(Part::Header(header)),
-    }];
-    if !policy.is_empty() {
-        chunks.push(v1::ResultChunk {
-            part: Some(Part::PolicyData(policy)),
-        });
-    }
-    Ok(client
-        .submit_result(authed(tokio_stream::iter(chunks)))
-        .await?
-        .into_inner())
 }
 
 /// The parent policy of `evaluation`: its inline bytes, or fetched by digest.
@@ -163,7 +128,9 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
     let (coordinator, port) = start_coordinator(dir.path());
 
     // Another version of the domain is refused, naming both.
-    let status = register(port, "old", &[("ext-demo", 2)]).await.unwrap_err();
+    let status = registered(port, "old", &[("ext-demo", 2)])
+        .await
+        .unwrap_err();
     assert_eq!(status.code(), Code::FailedPrecondition, "{status:?}");
     assert!(
         status.message().contains("ext-demo version 2") && status.message().contains("version 3"),
@@ -177,7 +144,7 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
         MINUTE,
     );
 
-    let (mut client, id) = register(port, "ext-worker", &[("ext-demo", 3)])
+    let (mut client, id) = registered(port, "ext-worker", &[("ext-demo", 3)])
         .await
         .unwrap();
     let mut task_file_fetched = false;
@@ -264,8 +231,10 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
 async fn a_failed_evaluation_is_retried_on_another_worker_and_the_third_failure_ends_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let (coordinator, port) = start_coordinator(dir.path());
-    let (mut first, first_id) = register(port, "first", &[("ext-demo", 3)]).await.unwrap();
-    let (mut second, second_id) = register(port, "second", &[("ext-demo", 3)]).await.unwrap();
+    let (mut first, first_id) = registered(port, "first", &[("ext-demo", 3)]).await.unwrap();
+    let (mut second, second_id) = registered(port, "second", &[("ext-demo", 3)])
+        .await
+        .unwrap();
     let traceback = "Traceback (most recent call last):\n  File \"domain.py\", line 9, in train\nValueError: the map `a` is unknown";
     let fail = |id: &str, job: &v1::Assignment| v1::ResultHeader {
         worker_id: id.to_string(),
@@ -333,34 +302,27 @@ async fn a_failed_evaluation_is_retried_on_another_worker_and_the_third_failure_
 fn cursus_run_refuses_an_external_domain_and_tasks_check_reads_its_file() {
     let dir = tempfile::tempdir().unwrap();
     let tasks = write_tasks(dir.path());
-    let cursus = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_cursus"))
-            .args(args)
-            .current_dir(dir.path())
-            .output()
-            .unwrap()
-    };
-    let output = cursus(&["run", "--domain", "external", "--tasks", &tasks]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("`ext-demo` (version 3) is evaluated by the workers that declare it"),
-        "{stderr}"
-    );
-    let output = cursus(&["run", "--domain", "external"]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("the external domain needs --tasks FILE"),
-        "{stderr}"
-    );
+    let cursus = |args: &[&str]| support::cursus(dir.path(), args);
+    for (args, expected) in [
+        (
+            vec!["run", "--domain", "external", "--tasks", &tasks],
+            "`ext-demo` (version 3) is evaluated by the workers that declare it",
+        ),
+        (
+            vec!["run", "--domain", "external"],
+            "the external domain needs --tasks FILE",
+        ),
+    ] {
+        let output = cursus(&args);
+        let stderr = text(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(expected), "{stderr}");
+    }
 
     let output = cursus(&["tasks", "check", &tasks]);
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stdout = text(&output.stdout);
     assert!(output.status.success(), "{stdout}");
-    for expected in ["source 2", "target training", "target test"] {
-        assert!(stdout.contains(expected), "{stdout}");
-    }
+    assert_contains_each(&stdout, &["source 2", "target training", "target test"]);
     let broken = dir.path().join("broken.toml");
     std::fs::write(
         &broken,
@@ -368,7 +330,7 @@ fn cursus_run_refuses_an_external_domain_and_tasks_check_reads_its_file() {
     )
     .unwrap();
     let output = cursus(&["tasks", "check", broken.to_str().unwrap()]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = text(&output.stderr);
     assert!(!output.status.success());
     assert!(
         stderr.contains("broken.toml:6:12: sources: `a a` is not a name"),
