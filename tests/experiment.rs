@@ -132,9 +132,9 @@ fn synthetic_traces_cover_the_tree_and_results_respect_budgets() {
 fn evaluations_until_best_and_budgets_match_a_direct_replay() {
     use cursus_common::task_set::TaskSet;
     use cursus_coordinator::cache::PolicyCache;
-    use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
-    use cursus_coordinator::local_evaluator::LocalEvaluator;
+    use cursus_coordinator::driver::{run_search, SearchSpec};
     use cursus_coordinator::node_record::BudgetUnit;
+    use cursus_lab::local_search::LocalSearch;
 
     let dir = tempfile::tempdir().unwrap();
     let config = synthetic(dir.path(), "4");
@@ -145,14 +145,8 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
     let task_set = TaskSet::shipped(DomainKind::Synthetic);
     let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
     let cache = PolicyCache::open(&dir.path().join("cache")).unwrap();
-    let evaluator = LocalEvaluator::new(std::sync::Arc::new(task_set.clone()), settings, 1);
-    let context = SearchContext {
-        task_set: &task_set,
-        settings: &settings,
-        cache: &cache,
-        evaluator: &evaluator,
-        run_id: "test",
-    };
+    let local = LocalSearch::new(&task_set, &settings, 1);
+    let context = local.context(&cache, "test");
     for name in [
         "SourceTaskUtilityLazyDFS",
         "RegretBeamSearch",

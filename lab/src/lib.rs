@@ -3,10 +3,12 @@
 //!
 //! - [`tree_evaluation`]: the whole tree evaluated depth by depth (one batch per depth), for
 //!   experiments and benchmarks.
+//! - [`local_search`]: the evaluator and search contexts of searches on local threads.
 //! - [`experiment`]: `cursus experiment`, the chapter-6 experiments over many seeds (design.md §8).
 //! - [`bench`](mod@bench): `cursus bench`, measured figures for the speed targets (`docs/benchmarks.md`),
 //!   the distributed layer's included ([`bench::grpc`]).
 
 pub mod bench;
 pub mod experiment;
+pub mod local_search;
 pub mod tree_evaluation;

@@ -81,8 +81,6 @@ pub async fn evaluate_tree_by_depth<E: Evaluator>(
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use cursus_common::curriculum::tree_size;
     use cursus_common::domain::DomainKind;
     use cursus_common::settings::EvaluationSettings;
@@ -90,9 +88,9 @@ mod tests {
     use rustc_hash::FxHashMap;
 
     use super::*;
+    use crate::local_search::LocalSearch;
     use cursus_coordinator::cache::PolicyCache;
     use cursus_coordinator::driver::{run_search, SearchSpec};
-    use cursus_coordinator::local_evaluator::LocalEvaluator;
     use cursus_coordinator::node_record::BudgetUnit;
 
     #[test]
@@ -120,19 +118,13 @@ mod tests {
     async fn matches_a_full_search_and_a_second_pass_is_all_cache_hits() {
         let task_set = TaskSet::shipped(DomainKind::Synthetic);
         let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
-        let evaluator = LocalEvaluator::new(Arc::new(task_set.clone()), settings, 2);
+        let local = LocalSearch::new(&task_set, &settings, 2);
         let max_length = 3;
         let run_seed = 7;
 
         let by_depth_dir = tempfile::tempdir().unwrap();
         let cache = PolicyCache::open(by_depth_dir.path()).unwrap();
-        let context = SearchContext {
-            task_set: &task_set,
-            settings: &settings,
-            cache: &cache,
-            evaluator: &evaluator,
-            run_id: "test",
-        };
+        let context = local.context(&cache, "test");
         let first = evaluate_tree_by_depth(&context, max_length, run_seed)
             .await
             .unwrap();
@@ -149,10 +141,7 @@ mod tests {
         // The same results as the driver's unlimited search, which visits every node too.
         let search_dir = tempfile::tempdir().unwrap();
         let search_cache = PolicyCache::open(search_dir.path()).unwrap();
-        let search_context = SearchContext {
-            cache: &search_cache,
-            ..context
-        };
+        let search_context = local.context(&search_cache, "test");
         let spec = SearchSpec {
             generator: "RegretBFS".parse().unwrap(),
             max_length,

@@ -24,7 +24,6 @@ use cursus_coordinator::cache::PolicyCache;
 use cursus_coordinator::driver::{
     run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
 };
-use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::node_record::BudgetUnit;
 use cursus_coordinator::run_config::default_budget;
 use cursus_coordinator::search::Generator;
@@ -33,6 +32,7 @@ use serde::Serialize;
 
 use super::simulated_cluster::{RecordedNode, SimulatedCluster};
 use super::BenchError;
+use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
 
 /// The simulated worker counts; the first is the speed-up base.
@@ -122,14 +122,8 @@ pub async fn record_tree(
 ) -> Result<FxHashMap<Curriculum, RecordedNode>, BenchError> {
     let cache = PolicyCache::open(directory)?;
     let workers = std::thread::available_parallelism().map_or(1, |cores| cores.get());
-    let evaluator = LocalEvaluator::new(Arc::new(task_set.clone()), *settings, workers);
-    let context = SearchContext {
-        task_set,
-        settings,
-        cache: &cache,
-        evaluator: &evaluator,
-        run_id: "recorded-tree",
-    };
+    let local = LocalSearch::new(task_set, settings, workers);
+    let context = local.context(&cache, "recorded-tree");
     let tree = evaluate_tree_by_depth(&context, MAX_LENGTH, RUN_SEED).await?;
     Ok(tree
         .nodes

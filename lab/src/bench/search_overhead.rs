@@ -12,7 +12,6 @@
 //!
 //! Each figure is total wall time / nodes.
 
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cursus_common::curriculum::Curriculum;
@@ -24,12 +23,12 @@ use rustc_hash::FxHashMap;
 use serde::Serialize;
 
 use super::BenchError;
+use crate::local_search::LocalSearch;
 use crate::tree_evaluation::nodes_at_depth;
 use cursus_coordinator::cache::PolicyCache;
 use cursus_coordinator::driver::{
-    run_search, run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
+    run_search, run_search_with, SearchSpec, Speculation, SpeculationPolicy,
 };
-use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::node_record::BudgetUnit;
 use cursus_coordinator::search::{Generator, NodeValue, Search};
 
@@ -92,20 +91,14 @@ pub async fn measure_search_overhead(
 ) -> Result<SearchOverheadReport, BenchError> {
     let task_set = TaskSet::shipped(DomainKind::Synthetic);
     let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
-    let evaluator = LocalEvaluator::new(Arc::new(task_set.clone()), settings, WORKERS);
+    let local = LocalSearch::new(&task_set, &settings, WORKERS);
     let (mut fresh_nodes, mut fresh_time) = (0u64, Duration::ZERO);
     let (mut warm_nodes, mut warm_time) = (0u64, Duration::ZERO);
     let (mut speculating_nodes, mut speculating_time) = (0u64, Duration::ZERO);
     for &generator in generators {
         let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
         let cache = PolicyCache::open(directory.path())?;
-        let context = SearchContext {
-            task_set: &task_set,
-            settings: &settings,
-            cache: &cache,
-            evaluator: &evaluator,
-            run_id: "bench",
-        };
+        let context = local.context(&cache, "bench");
         let spec = SearchSpec {
             generator,
             max_length: MAX_LENGTH,
@@ -127,10 +120,7 @@ pub async fn measure_search_overhead(
         }
         let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
         let cache = PolicyCache::open(directory.path())?;
-        let context = SearchContext {
-            cache: &cache,
-            ..context
-        };
+        let context = local.context(&cache, "bench");
         let auto = SpeculationPolicy {
             speculation: Speculation::Auto,
             cap: None,

@@ -14,7 +14,6 @@
 //! efficiency is the speed-up over n.
 
 use std::path::Path;
-use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::Curriculum;
@@ -24,12 +23,10 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::BenchError;
+use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{
-    run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
-};
-use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::driver::{run_search_with, SearchSpec, Speculation, SpeculationPolicy};
 use cursus_coordinator::node_record::BudgetUnit;
 
 /// L of the tree.
@@ -151,14 +148,8 @@ pub async fn walk_tree(
     cache_dir: &Path,
 ) -> Result<(Vec<Curriculum>, f64), BenchError> {
     let cache = PolicyCache::open(cache_dir)?;
-    let evaluator = LocalEvaluator::new(Arc::new(task_set.clone()), *settings, workers);
-    let context = SearchContext {
-        task_set,
-        settings,
-        cache: &cache,
-        evaluator: &evaluator,
-        run_id: "bench-tree",
-    };
+    let local = LocalSearch::new(task_set, settings, workers);
+    let context = local.context(&cache, "bench-tree");
     let started = Instant::now();
     let nodes = match method {
         TreeMethod::LazyDfs | TreeMethod::LazyDfsSpeculating => {

@@ -36,7 +36,6 @@ pub mod test_phase;
 pub mod test_store;
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::tree_size;
@@ -47,10 +46,9 @@ pub use config::{ExperimentConfig, ExperimentOptions};
 pub use error::ExperimentError;
 pub use seed_report::SeedReport;
 
+use crate::local_search::LocalSearch;
 use aggregate::{aggregate, AggregationInput};
 use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::SearchContext;
-use cursus_coordinator::local_evaluator::LocalEvaluator;
 use seed_report::seed_report;
 use seed_run::{run_seed, SeedPlan};
 use test_phase::has_test_phase;
@@ -84,17 +82,11 @@ pub async fn run_experiment(
 ) -> Result<ExperimentReport, ExperimentError> {
     let started = Instant::now();
     let run = &config.run;
-    let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
+    let local = LocalSearch::new(&run.task_set, &run.settings, run.workers);
     let cache = PolicyCache::open(&run.cache_dir)?;
     let test_store = TestStore::open(&run.cache_dir).map_err(ExperimentError::TestStoreOpen)?;
     let run_id = format!("experiment-{}", config.id);
-    let context = SearchContext {
-        task_set: &run.task_set,
-        settings: &run.settings,
-        cache: &cache,
-        evaluator: &evaluator,
-        run_id: &run_id,
-    };
+    let context = local.context(&cache, &run_id);
     info!(
         experiment = %config.id,
         domain = run.task_set.kind.name(),
