@@ -23,29 +23,23 @@ impl Display for BenchReport {
             machine.load_average.as_deref().unwrap_or("unknown"),
             self.seconds_per_measurement
         )?;
-        if let Some(learning) = &self.learning {
-            write_learning(f, learning)?;
-        }
-        if let Some(peer) = &self.python_peer {
-            write_python_peer(f, peer)?;
-        }
-        if let Some(search) = &self.search_overhead {
-            write_search_overhead(f, search)?;
-        }
-        if let Some(tree) = &self.tree {
-            write_tree(f, tree)?;
-        }
-        if let Some(cache) = &self.cache_size {
-            write_cache_size(f, cache)?;
-        }
-        if let Some(grpc) = &self.grpc {
-            write_grpc(f, grpc)?;
-        }
-        if let Some(cluster) = &self.cluster {
-            write_cluster(f, cluster)?;
-        }
-        Ok(())
+        section(f, &self.learning, write_learning)?;
+        section(f, &self.python_peer, write_python_peer)?;
+        section(f, &self.search_overhead, write_search_overhead)?;
+        section(f, &self.tree, write_tree)?;
+        section(f, &self.cache_size, write_cache_size)?;
+        section(f, &self.grpc, write_grpc)?;
+        section(f, &self.cluster, write_cluster)
     }
+}
+
+/// Writes a section with `write` if it was run; nothing if it was not.
+fn section<T>(
+    f: &mut Formatter<'_>,
+    figures: &Option<T>,
+    write: fn(&mut Formatter<'_>, &T) -> fmt::Result,
+) -> fmt::Result {
+    figures.as_ref().map_or(Ok(()), |figures| write(f, figures))
 }
 
 fn verdict(meets: bool) -> &'static str {
