@@ -268,10 +268,7 @@ pub fn seed_value(
     grid_budgets: &[u64],
     fixed_budget: u64,
 ) -> Option<f64> {
-    let result = report
-        .generators
-        .iter()
-        .find(|result| result.generator.to_string() == generator)?;
+    let result = report.generator(generator)?;
     match quantity {
         SeedQuantity::EvaluationsUntilBest => Some(result.evaluations_until_best as f64),
         SeedQuantity::CostUntilBest => Some(result.cost_until_best as f64),
@@ -283,13 +280,7 @@ pub fn seed_value(
             (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
         }
         SeedQuantity::AtFixedBudget(phase) => score_at(report, generator, fixed_budget, phase),
-        SeedQuantity::JumpstartAtFixedBudget => {
-            result
-                .at_budgets
-                .iter()
-                .find(|at| at.budget == fixed_budget)?
-                .test_jumpstart
-        }
+        SeedQuantity::JumpstartAtFixedBudget => result.at(fixed_budget)?.test_jumpstart,
     }
 }
 
@@ -308,11 +299,7 @@ pub fn seed_values(
 }
 
 fn score_at(report: &SeedReport, generator: &str, budget: u64, phase: Phase) -> Option<f64> {
-    let result = report
-        .generators
-        .iter()
-        .find(|result| result.generator.to_string() == generator)?;
-    let at = result.at_budgets.iter().find(|at| at.budget == budget)?;
+    let at = report.generator(generator)?.at(budget)?;
     match phase {
         Phase::Train => at.train_score,
         Phase::Test => at.test_score,
@@ -346,12 +333,7 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
                         reports.iter().map(|r| score_at(r, &name, budget, phase)),
                     ),
                     evaluations: MeanStd::of_present(reports.iter().map(|report| {
-                        let result = report
-                            .generators
-                            .iter()
-                            .find(|result| result.generator == *generator)?;
-                        let at = result.at_budgets.iter().find(|at| at.budget == budget)?;
-                        Some(at.evaluations as f64)
+                        Some(report.generator(&name)?.at(budget)?.evaluations as f64)
                     })),
                 })
                 .collect();
@@ -466,9 +448,7 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
             let name = generator.to_string();
             let evaluations = MeanStd::of_present(reports.iter().map(|report| {
                 report
-                    .generators
-                    .iter()
-                    .find(|result| result.generator == *generator)
+                    .generator(&name)
                     .map(|result| result.evaluations_until_best as f64)
             }));
             let dissertation = dissertation_row(input.domain, &name);

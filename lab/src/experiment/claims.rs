@@ -96,17 +96,7 @@ impl Context<'_> {
     fn at_budget(&self, generator: &str, budget: u64) -> Vec<Option<f64>> {
         self.seeds
             .iter()
-            .map(|seed| {
-                let result = seed
-                    .generators
-                    .iter()
-                    .find(|result| result.generator.to_string() == generator)?;
-                result
-                    .at_budgets
-                    .iter()
-                    .find(|at| at.budget == budget)?
-                    .train_score
-            })
+            .map(|seed| seed.generator(generator)?.at(budget)?.train_score)
             .collect()
     }
 

@@ -131,15 +131,14 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         ],
     );
     for row in &aggregates.table_6_1 {
-        let values: Vec<f64> = report
-            .seeds
-            .iter()
-            .filter_map(|seed| {
-                seed.generators
-                    .iter()
-                    .find(|result| result.generator.to_string() == row.generator)
-                    .map(|result| result.evaluations_until_best as f64)
-            })
+        let results = || {
+            report
+                .seeds
+                .iter()
+                .filter_map(|seed| seed.generator(&row.generator))
+        };
+        let values: Vec<f64> = results()
+            .map(|result| result.evaluations_until_best as f64)
             .collect();
         let interval = if values.is_empty() {
             "—".to_string()
@@ -147,12 +146,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             let (low, high) = bootstrap_interval(&values);
             format!("[{low:.1}, {high:.1}]")
         };
-        let cost = MeanStd::of(report.seeds.iter().filter_map(|seed| {
-            seed.generators
-                .iter()
-                .find(|result| result.generator.to_string() == row.generator)
-                .map(|result| result.cost_until_best as f64)
-        }));
+        let cost = MeanStd::of(results().map(|result| result.cost_until_best as f64));
         let dissertation = match (row.dissertation_count, row.dissertation_percent) {
             (Some(count), Some(percent)) => format!("{count:.2} ({percent:.2} %)"),
             _ => "—".into(),

@@ -120,6 +120,13 @@ pub struct GeneratorSeedResult {
     pub at_budgets: Vec<BudgetResult>,
 }
 
+impl GeneratorSeedResult {
+    /// The result at `budget`, if it is one of [`Self::at_budgets`].
+    pub fn at(&self, budget: u64) -> Option<&BudgetResult> {
+        self.at_budgets.iter().find(|at| at.budget == budget)
+    }
+}
+
 /// Figure 6.3's value for one (phase, category, source).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SourceUtility {
@@ -186,6 +193,15 @@ pub struct SeedReport {
     pub learning_curves: Vec<LearningCurve>,
     /// Every node.
     pub nodes: Vec<NodeRow>,
+}
+
+impl SeedReport {
+    /// The result of the generator named `name`, if this seed replayed it.
+    pub fn generator(&self, name: &str) -> Option<&GeneratorSeedResult> {
+        self.generators
+            .iter()
+            .find(|result| result.generator.to_string() == name)
+    }
 }
 
 /// How many configurations training on `node`'s appended task means (0 for the root).
