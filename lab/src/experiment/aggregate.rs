@@ -18,6 +18,7 @@ use cursus_common::curriculum::TaskIndex;
 use cursus_common::domain::DomainKind;
 use serde::Serialize;
 
+use super::config::generator_names;
 use super::dissertation::dissertation_row;
 use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference};
 use super::seed_report::{Phase, SeedReport};
@@ -498,7 +499,7 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
         }
     }
 
-    let mut series: Vec<String> = input.compared.iter().map(|g| g.to_string()).collect();
+    let mut series = generator_names(input.compared);
     series.extend(["untrained".to_string(), "worst".to_string()]);
     let learning_curves = series
         .into_iter()

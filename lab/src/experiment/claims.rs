@@ -12,6 +12,7 @@ use cursus_common::domain::DomainKind;
 use serde::Serialize;
 
 use super::aggregate::{seed_values, SeedQuantity};
+use super::config::generator_names;
 use super::dissertation::table_6_1;
 use super::paired_statistics::{bootstrap_interval, compare_paired, PairedDifference, Verdict};
 use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
@@ -180,12 +181,7 @@ pub fn claims(report: &ExperimentReport) -> Vec<Claim> {
             .references
             .iter()
             .any(|line| line.phase == Phase::Test),
-        compared: report
-            .config
-            .compared
-            .iter()
-            .map(|g| g.to_string())
-            .collect(),
+        compared: generator_names(&report.config.compared),
     };
     let ours_present = context.compared.iter().any(|name| name == OURS);
     let mut claims = Vec::new();

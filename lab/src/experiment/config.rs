@@ -258,6 +258,11 @@ pub fn parse_generators(text: &str) -> Result<Vec<Generator>, String> {
     Ok(generators)
 }
 
+/// The generators' names, in order (what [`parse_generators`] reads).
+pub fn generator_names(generators: &[Generator]) -> Vec<String> {
+    generators.iter().map(|g| g.to_string()).collect()
+}
+
 /// `50k,100k,200000`: a list of whole budgets.
 pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
     text.split(',')
@@ -292,7 +297,6 @@ fn experiment_id(
         fixed_budget: u64,
         jumpstart_episodes: u32,
     }
-    let names = |list: &[Generator]| list.iter().map(|g| g.to_string()).collect();
     let identity = Identity {
         domain: run.task_set.kind.name(),
         task_set_digest: &run.task_set.digest,
@@ -301,8 +305,8 @@ fn experiment_id(
         unit: run.unit,
         max_length: run.max_length,
         seeds,
-        generators: names(generators),
-        compared: names(compared),
+        generators: generator_names(generators),
+        compared: generator_names(compared),
         grid,
         fixed_budget,
         jumpstart_episodes,
@@ -361,9 +365,8 @@ mod tests {
         )
         .unwrap();
         assert_eq!(config.unit(), BudgetUnit::Steps);
-        let names: Vec<String> = config.generators.iter().map(|g| g.to_string()).collect();
         assert_eq!(
-            names,
+            generator_names(&config.generators),
             [
                 "RegretBFS",
                 "RegretBeamSearch",

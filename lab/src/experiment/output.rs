@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::aggregate::TOP_GENERATORS;
-use super::config::{BudgetGrid, ExperimentConfig};
+use super::config::{generator_names, BudgetGrid, ExperimentConfig};
 use super::error::ExperimentError;
 use super::figures::write_figures;
 use super::paired_statistics::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS};
@@ -19,7 +19,6 @@ use super::seed_report::{SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
 use super::{Aggregates, ExperimentReport};
-use cursus_coordinator::search::Generator;
 
 /// Version of the `experiment.json` layout.
 pub const EXPERIMENT_FILE_VERSION: u32 = 1;
@@ -60,10 +59,6 @@ struct ExperimentFile<'a> {
     seeds: &'a [SeedReport],
 }
 
-fn names(generators: &[Generator]) -> Vec<String> {
-    generators.iter().map(|g| g.to_string()).collect()
-}
-
 fn settings_record(config: &ExperimentConfig) -> SettingsRecord<'_> {
     let run = &config.run;
     SettingsRecord {
@@ -76,8 +71,8 @@ fn settings_record(config: &ExperimentConfig) -> SettingsRecord<'_> {
         budget_unit: run.unit.name(),
         max_length: run.max_length,
         seeds: &config.seeds,
-        generators: names(&config.generators),
-        compared: names(&config.compared),
+        generators: generator_names(&config.generators),
+        compared: generator_names(&config.compared),
         grid: &config.grid,
         fixed_budget: config.fixed_budget,
         workers: run.workers,
@@ -154,7 +149,7 @@ fn curriculum_names(report: &ExperimentReport, tasks: &[u16]) -> String {
 /// Every CSV file: (file name, text).
 pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
     let aggregates = &report.aggregates;
-    let compared = names(&report.config.compared);
+    let compared = generator_names(&report.config.compared);
     let top: Vec<&str> = aggregates
         .ranking
         .iter()

@@ -7,6 +7,7 @@
 use std::fmt::Write as _;
 
 use super::claims::{claims, interval_text};
+use super::config::generator_names;
 use super::figures::Figure;
 use super::paired_statistics::{
     bootstrap_interval, Verdict, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS,
@@ -296,15 +297,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         ("tree size", aggregates.tree_size.to_string()),
         ("seeds", format!("{} ({})", seed_list(&config.seeds), config.seeds.len())),
         ("generators", config.generators.len().to_string()),
-        (
-            "compared",
-            config
-                .compared
-                .iter()
-                .map(|g| g.to_string())
-                .collect::<Vec<_>>()
-                .join(", "),
-        ),
+        ("compared", generator_names(&config.compared).join(", ")),
         ("budget unit", run.unit.name().to_string()),
         (
             "budget grid",
