@@ -25,10 +25,15 @@ fn pm(stats: &MeanStd) -> String {
     }
 }
 
-/// A markdown table's header row and separator row.
-fn table_header(md: &mut String, columns: &[&str]) {
+/// A markdown table: its header row, its separator row, one row per item of `rows` (a cell per
+/// column), and the blank line that ends it.
+fn table(md: &mut String, columns: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
     let _ = writeln!(md, "| {} |", columns.join(" | "));
     let _ = writeln!(md, "|{}", "---|".repeat(columns.len()));
+    for row in rows {
+        let _ = writeln!(md, "| {} |", row.join(" | "));
+    }
+    let _ = writeln!(md);
 }
 
 /// `1-50` for consecutive seeds, else the list.
@@ -88,18 +93,19 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "A claim that one generator beats another counts as reproduced only when the 95 % bootstrap interval of the per-seed difference (paired by seed: every generator of a seed replays the same tree) excludes 0; with fewer than {MIN_PAIRED_SEEDS} seeds no difference is called.\n"
     );
-    table_header(&mut md, &["where", "claim", "measured here", "verdict"]);
     let all_claims = claims(report);
-    for claim in &all_claims {
-        let _ = writeln!(
-            md,
-            "| {} | “{}” | {} | **{}** |",
-            claim.source,
-            claim.quote,
-            claim.measured.replace('|', "\\|"),
-            claim.verdict.phrase()
-        );
-    }
+    table(
+        &mut md,
+        &["where", "claim", "measured here", "verdict"],
+        all_claims.iter().map(|claim| {
+            vec![
+                claim.source.to_string(),
+                format!("“{}”", claim.quote),
+                claim.measured.replace('|', "\\|"),
+                format!("**{}**", claim.verdict.phrase()),
+            ]
+        }),
+    );
     let count = |phrase: &str| {
         all_claims
             .iter()
@@ -108,7 +114,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
     };
     let _ = writeln!(
         md,
-        "\n{} reproduced, {} not reproduced, {} not testable here.\n",
+        "{} reproduced, {} not reproduced, {} not testable here.\n",
         count("reproduced"),
         count("not reproduced"),
         count("not testable here")
@@ -118,20 +124,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "## 3. Table 6.1: evaluations until the estimated best was found\n"
     );
-    let share = format!("% of {}", aggregates.tree_size);
-    let budget = format!("budget until best ({})", run.unit.name());
-    table_header(
-        &mut md,
-        &[
-            "generator",
-            "ours: mean ± std",
-            "95 % interval of the mean",
-            &share,
-            "dissertation",
-            &budget,
-        ],
-    );
-    for row in &aggregates.table_6_1 {
+    let table_6_1 = aggregates.table_6_1.iter().map(|row| {
         let results = || {
             report
                 .seeds
@@ -152,16 +145,29 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             (Some(count), Some(percent)) => format!("{count:.2} ({percent:.2} %)"),
             _ => "—".into(),
         };
-        let _ = writeln!(
-            md,
-            "| {} | {} | {interval} | {:.1} % | {dissertation} | {} |",
-            row.generator,
+        vec![
+            row.generator.clone(),
             pm(&row.evaluations),
-            row.percent_of_tree,
-            pm(&cost)
-        );
-    }
-    let _ = writeln!(md);
+            interval,
+            format!("{:.1} %", row.percent_of_tree),
+            dissertation,
+            pm(&cost),
+        ]
+    });
+    let share = format!("% of {}", aggregates.tree_size);
+    let budget = format!("budget until best ({})", run.unit.name());
+    table(
+        &mut md,
+        &[
+            "generator",
+            "ours: mean ± std",
+            "95 % interval of the mean",
+            &share,
+            "dissertation",
+            &budget,
+        ],
+        table_6_1,
+    );
 
     let _ = writeln!(md, "## 4. Figures\n");
     for figure in figures {
@@ -177,7 +183,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         md,
         "Difference = first − second per seed; mean and 95 % percentile bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED:#018x}). Areas are the mean over the grid budgets of the returned curriculum's score.\n"
     );
-    table_header(
+    table(
         &mut md,
         &[
             "quantity",
@@ -186,41 +192,34 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             "mean difference [95 % interval]",
             "verdict",
         ],
+        aggregates.paired.iter().map(|row| {
+            vec![
+                format!("{} ({} is better)", row.quantity, row.better),
+                row.first.clone(),
+                row.second.clone(),
+                interval_text(&row.difference),
+                verdict_words(&row.first, &row.second, row.better, row.difference.verdict),
+            ]
+        }),
     );
-    for row in &aggregates.paired {
-        let _ = writeln!(
-            md,
-            "| {} ({} is better) | {} | {} | {} | {} |",
-            row.quantity,
-            row.better,
-            row.first,
-            row.second,
-            interval_text(&row.difference),
-            verdict_words(&row.first, &row.second, row.better, row.difference.verdict)
-        );
-    }
-    let _ = writeln!(md);
 
     let _ = writeln!(md, "## 6. All generators ranked, ties stated\n");
     let _ = writeln!(
         md,
         "By the per-seed train-phase utility area (mean over the grid budgets), highest first. Generators whose per-seed areas are identical on every seed share a rank: they are tied, and the order within a tie means nothing (figure 6.4's top 3 and `generator_ranking.csv` break such ties by `Generator::all()` order).\n"
     );
-    table_header(
+    table(
         &mut md,
         &["rank", "generator", "train area", "identical to"],
+        aggregates.ranking_ties.iter().map(|tied| {
+            vec![
+                tied.rank.to_string(),
+                tied.generator.clone(),
+                format!("{:.3}", tied.train_area),
+                tied.identical_to.join(", "),
+            ]
+        }),
     );
-    for tied in &aggregates.ranking_ties {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:.3} | {} |",
-            tied.rank,
-            tied.generator,
-            tied.train_area,
-            tied.identical_to.join(", ")
-        );
-    }
-    let _ = writeln!(md);
 
     if !aggregates.jumpstart_references.is_empty() {
         let _ = writeln!(
@@ -230,17 +229,14 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             config.fixed_budget,
             run.unit.name()
         );
-        table_header(&mut md, &["curriculum", "jumpstart", "test score"]);
-        for result in &aggregates.fixed_budget_results {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} |",
-                result.generator,
+        let generators = aggregates.fixed_budget_results.iter().map(|result| {
+            vec![
+                result.generator.clone(),
                 pm(&result.jumpstart),
-                pm(&result.test)
-            );
-        }
-        for (name, value) in &aggregates.jumpstart_references {
+                pm(&result.test),
+            ]
+        });
+        let references = aggregates.jumpstart_references.iter().map(|(name, value)| {
             let test = aggregates
                 .references
                 .iter()
@@ -248,13 +244,13 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
                     line.phase == super::seed_report::Phase::Test && line.reference == name.as_str()
                 })
                 .map_or("—".to_string(), |line| pm(&line.score));
-            let _ = writeln!(
-                md,
-                "| ({name} test-phase curriculum) | {} | {test} |",
-                pm(value)
-            );
-        }
-        let _ = writeln!(md);
+            vec![format!("({name} test-phase curriculum)"), pm(value), test]
+        });
+        table(
+            &mut md,
+            &["curriculum", "jumpstart", "test score"],
+            generators.chain(references),
+        );
     }
 
     let _ = writeln!(
@@ -262,7 +258,7 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         "## 8. Source trainings that hit the episode cap\n\nOne source training = one configuration of a node's appended task trained to convergence (design.md §9.4); capped = it reached the episode cap ({} episodes) before converging.\n",
         run.settings.convergence.max_episodes
     );
-    table_header(
+    table(
         &mut md,
         &[
             "seed",
@@ -270,23 +266,22 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             "capped",
             "nodes with a capped training",
         ],
+        report.seeds.iter().map(|seed| {
+            vec![
+                seed.seed.to_string(),
+                seed.source_trainings.to_string(),
+                seed.capped_trainings.to_string(),
+                format!(
+                    "{} of {}",
+                    seed.nodes_with_capped_training,
+                    seed.nodes.len()
+                ),
+            ]
+        }),
     );
-    for seed in &report.seeds {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} of {} |",
-            seed.seed,
-            seed.source_trainings,
-            seed.capped_trainings,
-            seed.nodes_with_capped_training,
-            seed.nodes.len()
-        );
-    }
-    let _ = writeln!(md);
 
     let _ = writeln!(md, "## 9. Settings and run time\n");
-    table_header(&mut md, &["setting", "value"]);
-    let rows: Vec<(&str, String)> = vec![
+    let settings: Vec<(&str, String)> = vec![
         ("domain", domain.to_string()),
         (
             "task set",
@@ -361,12 +356,16 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             ),
         ),
     ];
-    for (name, value) in rows {
-        let _ = writeln!(md, "| {name} | {value} |");
-    }
+    table(
+        &mut md,
+        &["setting", "value"],
+        settings
+            .into_iter()
+            .map(|(name, value)| vec![name.to_string(), value]),
+    );
     let _ = writeln!(
         md,
-        "\nThe data behind every number: `experiment.json` and the CSV files beside this report (`docs/experiments.md` lists their columns)."
+        "The data behind every number: `experiment.json` and the CSV files beside this report (`docs/experiments.md` lists their columns)."
     );
     md
 }
