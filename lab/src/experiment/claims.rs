@@ -12,6 +12,7 @@ use cursus_common::domain::DomainKind;
 use serde::Serialize;
 
 use super::aggregate::{seed_values, SeedQuantity};
+use super::config::generator_names;
 use super::dissertation::table_6_1;
 use super::paired_statistics::{bootstrap_interval, compare_paired, PairedDifference, Verdict};
 use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
@@ -96,17 +97,7 @@ impl Context<'_> {
     fn at_budget(&self, generator: &str, budget: u64) -> Vec<Option<f64>> {
         self.seeds
             .iter()
-            .map(|seed| {
-                let result = seed
-                    .generators
-                    .iter()
-                    .find(|result| result.generator.to_string() == generator)?;
-                result
-                    .at_budgets
-                    .iter()
-                    .find(|at| at.budget == budget)?
-                    .train_score
-            })
+            .map(|seed| seed.generator(generator)?.at(budget)?.train_score)
             .collect()
     }
 
@@ -190,12 +181,7 @@ pub fn claims(report: &ExperimentReport) -> Vec<Claim> {
             .references
             .iter()
             .any(|line| line.phase == Phase::Test),
-        compared: report
-            .config
-            .compared
-            .iter()
-            .map(|g| g.to_string())
-            .collect(),
+        compared: generator_names(&report.config.compared),
     };
     let ours_present = context.compared.iter().any(|name| name == OURS);
     let mut claims = Vec::new();
