@@ -7,7 +7,7 @@ mod support;
 
 use std::io::BufRead;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -23,11 +23,9 @@ fn timestamp<'a>(log: &'a str, message: &str) -> &'a str {
 }
 
 fn start(directory: &Path, arguments: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .arg("run")
+    support::cursus_command(directory, &["run"])
         .args(arguments)
         .args(["--cache-dir", "shared-cache", "--cache-wait", "300"])
-        .current_dir(directory)
         .env("RUST_LOG", "info")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -7,18 +7,14 @@
 
 mod support;
 
-use std::process::Command;
-
 use serde_json::Value;
 use support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
 
 /// Runs `cursus run ARGS --output results.json` in a fresh directory and reads the results file.
 fn run(args: &[&str]) -> Value {
     let dir = tempfile::tempdir().unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_cursus"))
-        .args(["run", "--output", "results.json"])
+    let output = support::cursus_command(dir.path(), &["run", "--output", "results.json"])
         .args(args)
-        .current_dir(dir.path())
         .env("RUST_LOG", "warn")
         .output()
         .expect("cursus starts");
