@@ -135,9 +135,9 @@ enum Damage {
     MissingBlob,
     /// Flip one bit of one blob file.
     DamagedBlob,
-    /// Flip one bit in the first bytes of the second log segment (sled's default segment is
-    /// 512 KiB): on 72510fb sled panicked while opening ("tried to serialize Uninitialized").
-    SegmentHeader,
+    /// Flip one bit in the first bytes of log segment `n` (sled's default segment is 512 KiB):
+    /// on 72510fb sled panicked while opening ("tried to serialize Uninitialized").
+    SegmentHeader(usize),
 }
 
 /// sled's default log segment size, in bytes.
@@ -214,20 +214,20 @@ fn damage(cache: &Path, damage: Damage, rng: &mut Rng) -> String {
             std::fs::remove_file(&blob).unwrap();
             format!("{} deleted", blob.display())
         }
-        Damage::SegmentHeader => {
+        Damage::SegmentHeader(segment) => {
             let mut bytes = std::fs::read(&db).unwrap();
             assert!(
-                bytes.len() > 2 * SEGMENT_SIZE,
-                "the filled cache spans several segments: {} bytes",
+                bytes.len() > segment * SEGMENT_SIZE + 16,
+                "the filled cache has a segment {segment}: {} bytes",
                 bytes.len()
             );
             // Bytes 0, 4, 8 or 12 of the header (its checksum, kind and sequence number), bit 3:
             // each made sled 0.34 panic while opening a cache written by 72510fb.
-            let at = SEGMENT_SIZE + 4 * rng.below(4);
+            let at = segment * SEGMENT_SIZE + 4 * rng.below(4);
             let bit = 3;
             bytes[at] ^= 1 << bit;
             std::fs::write(&db, bytes).unwrap();
-            format!("bit {bit} of byte {at} (the second segment's header) of db flipped")
+            format!("bit {bit} of byte {at} (segment {segment}'s header) of db flipped")
         }
         Damage::DamagedBlob => {
             let (blob, size) = pick_blob(rng);
@@ -325,15 +325,20 @@ fn a_damaged_block_dude_cache_is_set_aside_and_the_result_is_unchanged() {
 
 #[test]
 fn a_damaged_segment_header_is_set_aside_and_the_result_is_unchanged() {
-    // The default Block Dude run fills about 1.8 MB: four segments.
+    // The default Block Dude run fills 1.8 to 2.1 MB: four or five segments. Which segment sled
+    // panics on depends on how the run's flushes laid out the log, which depends on the
+    // machine's load. Seen here: on a four-segment log a damaged header of segment 1 made sled
+    // panic, while those of segments 2 and 3 made it drop all or some of the entries without an
+    // error (they are recomputed, with no report); on a five-segment log segment 1 was not read
+    // at all, segment 2 made sled panic and segment 3 dropped every entry. So each segment
+    // after the first is damaged in turn, each time on a fresh copy of the filled cache.
     let dir = tempfile::tempdir().unwrap();
     let problem = Problem::new(dir.path(), &["--workers", "2"]);
-    let damages = [Damage::SegmentHeader; 3];
+    let damages = [1, 2, 3].map(Damage::SegmentHeader);
     let reported = check_damages(&problem, &damages, DAMAGE_SEED + 2);
-    assert_eq!(
-        reported,
-        damages.len(),
-        "sled notices a damaged segment header"
+    assert!(
+        reported >= 1,
+        "sled panics on at least one damaged segment header, and the cache is set aside"
     );
 }
 
