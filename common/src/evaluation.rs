@@ -10,8 +10,11 @@
 //! The root (no appended task) skips step 1. Every random draw comes from generators seeded by
 //! `mix_seed(s, ·)`, so the result is a pure function of (task set, settings, parent policy, s).
 //!
-//! The protocol is written once, [`evaluate_with`], over any [`Learner`]; each domain in
-//! [`crate::domain`] supplies its learner and its configurations and calls it.
+//! The protocol is written once, [`evaluate_with`], over any [`Learner`]; each learning domain in
+//! [`crate::domain`] supplies its learner and its configurations
+//! ([`LearningTasks`](crate::domain::learning::LearningTasks)), which call it.
+
+use std::borrow::Cow;
 
 use crate::agent::codec::Policy;
 use crate::agent::EpisodeOutcome;
@@ -129,7 +132,7 @@ pub trait Configuration {
 }
 
 /// A domain's learner, seen by the generic protocol below.
-pub trait Learner {
+pub trait Learner: Sized {
     /// The policy it learns (a table of action values).
     type Table: Clone;
     /// One configuration of a task.
@@ -149,6 +152,11 @@ pub trait Learner {
     fn policy_change(parent: &Self::Table, child: &Self::Table, visited: &Self::Visited) -> f64;
     /// The table as a policy.
     fn into_policy(table: Self::Table) -> Policy;
+    /// The table a policy carries (the inverse of [`Learner::into_policy`]), or the error naming
+    /// the policy kind that came instead.
+    fn table(policy: &Policy) -> Result<Cow<'_, Self::Table>, EvaluationError>;
+    /// The learner of validated settings (their agent is this domain's).
+    fn new(settings: &EvaluationSettings) -> Self;
 }
 
 /// design.md §3 for any learner: train on the source configurations, score on the targets.

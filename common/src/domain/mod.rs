@@ -12,7 +12,9 @@
 //!   that declare it (`docs/external-tasks.md`, the Python SDK in `python/`).
 //!
 //! The node evaluation protocol of design.md §3 is written once, in [`crate::evaluation`], against
-//! the [`Learner`](crate::evaluation::Learner) trait each learning domain implements. Adding a
+//! the [`Learner`](crate::evaluation::Learner) trait each learning domain implements; a learning
+//! domain's tasks say which configurations to train and score on ([`learning::LearningTasks`])
+//! and get their [`TaskEvaluation`] from that. Adding a
 //! domain is one new folder and one registry entry below; `docs/adding-a-domain.md` walks through
 //! it, and [`conformance`]'s test runs every registered domain through the same checks.
 //!
@@ -25,6 +27,7 @@ pub mod chain;
 pub mod conformance;
 pub mod external;
 pub mod keycorridor;
+pub mod learning;
 pub mod synthetic;
 
 use std::any::Any;
@@ -168,20 +171,9 @@ pub struct ParsedTasks {
     pub tasks: Arc<dyn Tasks>,
 }
 
-/// A domain's parsed tasks: what node evaluation and the test phase run on.
-pub trait Tasks: Debug + Send + Sync + AsAny {
-    /// The tasks with only the sources at `indices`, in that order (they become 0..).
-    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks>;
-
-    /// How many configurations source `task` has (design.md §3 trains on each in turn): one, by
-    /// default.
-    fn configuration_count(&self, _task: TaskIndex) -> u64 {
-        1
-    }
-
-    /// The freshly initialised agent (the root's parent policy).
-    fn fresh_policy(&self) -> Policy;
-
+/// How a domain's parsed tasks evaluate a node and test a policy. A learning domain gets it from
+/// [`LearningTasks`](learning::LearningTasks); a domain without a learner writes its own.
+pub trait TaskEvaluation {
     /// Evaluates `node` (design.md §3) from `parent` with node seed `seed`. The caller has
     /// checked the settings against the domain and the node's tasks against the source count.
     fn evaluate(
@@ -199,6 +191,21 @@ pub trait Tasks: Debug + Send + Sync + AsAny {
         policy: &Policy,
         seed: u64,
     ) -> Result<TestOutcome, EvaluationError>;
+}
+
+/// A domain's parsed tasks: what node evaluation and the test phase run on.
+pub trait Tasks: TaskEvaluation + Debug + Send + Sync + AsAny {
+    /// The tasks with only the sources at `indices`, in that order (they become 0..).
+    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks>;
+
+    /// How many configurations source `task` has (design.md §3 trains on each in turn): one, by
+    /// default.
+    fn configuration_count(&self, _task: TaskIndex) -> u64 {
+        1
+    }
+
+    /// The freshly initialised agent (the root's parent policy).
+    fn fresh_policy(&self) -> Policy;
 
     /// The domain workers must declare to be given these tasks' jobs, when it is not the
     /// registered domain itself at its [`Domain::version`] (an external task file names its own).

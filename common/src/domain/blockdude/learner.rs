@@ -2,6 +2,7 @@
 //! the policy is [`TileWeights`], and the policy change counts the visited feature vectors whose
 //! greedy action differs.
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use rustc_hash::FxHashSet;
@@ -34,15 +35,6 @@ pub struct BlockDudeLearner {
     sarsa: SarsaLambda,
 }
 
-impl BlockDudeLearner {
-    /// The SARSA(λ) learner of validated Block Dude settings.
-    pub fn new(settings: &EvaluationSettings) -> Self {
-        Self {
-            sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
-        }
-    }
-}
-
 impl Learner for BlockDudeLearner {
     type Table = TileWeights;
     type Config = BlockDudeTask;
@@ -66,12 +58,15 @@ impl Learner for BlockDudeLearner {
     fn into_policy(table: TileWeights) -> Policy {
         Policy::TileWeights(table)
     }
-}
-
-/// The parent's tile weights, or the error naming the policy kind that came instead.
-pub fn tile_weights(policy: &Policy) -> Result<&TileWeights, EvaluationError> {
-    match policy {
-        Policy::TileWeights(weights) => Ok(weights),
-        other => Err(wrong_policy("blockdude", "tile-weights", other)),
+    fn table(policy: &Policy) -> Result<Cow<'_, TileWeights>, EvaluationError> {
+        match policy {
+            Policy::TileWeights(weights) => Ok(Cow::Borrowed(weights)),
+            other => Err(wrong_policy("blockdude", "tile-weights", other)),
+        }
+    }
+    fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            sarsa: SarsaLambda::new(settings.agent.sarsa_lambda().expect("validated")),
+        }
     }
 }

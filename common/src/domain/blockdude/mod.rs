@@ -24,16 +24,14 @@ pub use tile_coding::TileCoding;
 pub use tile_weights::TileWeights;
 
 use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
-use self::learner::{tile_weights, BlockDudeLearner, BlockDudeTask};
+use self::learner::{BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
+use super::learning::LearningTasks;
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
-use crate::curriculum::Curriculum;
+use crate::curriculum::TaskIndex;
 use crate::env::Environment;
-use crate::evaluation::{
-    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
-};
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -135,13 +133,24 @@ impl Domain for BlockDudeDomain {
     }
 }
 
-impl BlockDudeTasks {
-    /// Each map as a learner configuration with the settings' step cap.
-    fn configuration(map: &Arc<BlockDudeMap>, settings: &EvaluationSettings) -> BlockDudeTask {
-        BlockDudeTask {
-            map: map.clone(),
-            step_cap: settings.episode_step_cap,
-        }
+/// A map as a learner configuration with the settings' step cap.
+fn configuration(map: &Arc<BlockDudeMap>, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
+    vec![BlockDudeTask {
+        map: map.clone(),
+        step_cap: settings.episode_step_cap,
+    }]
+}
+
+/// Each map is one configuration; the target map is the target training and the test set.
+impl LearningTasks for BlockDudeTasks {
+    type Learner = BlockDudeLearner;
+
+    fn source(&self, task: TaskIndex, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
+        configuration(&self.sources[task as usize], settings)
+    }
+
+    fn target_training(&self, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
+        configuration(&self.target, settings)
     }
 }
 
@@ -155,44 +164,6 @@ impl Tasks for BlockDudeTasks {
 
     fn fresh_policy(&self) -> Policy {
         Policy::TileWeights(TileWeights::new())
-    }
-
-    fn evaluate(
-        &self,
-        settings: &EvaluationSettings,
-        node: &Curriculum,
-        parent: &Policy,
-        seed: u64,
-    ) -> Result<NodeEvaluation, EvaluationError> {
-        let parent = tile_weights(parent)?;
-        let source = node
-            .last()
-            .map(|index| vec![Self::configuration(&self.sources[index as usize], settings)]);
-        let targets = vec![Self::configuration(&self.target, settings)];
-        Ok(evaluate_with(
-            BlockDudeLearner::new(settings),
-            settings,
-            parent,
-            source.as_deref(),
-            &targets,
-            seed,
-        ))
-    }
-
-    fn test(
-        &self,
-        settings: &EvaluationSettings,
-        policy: &Policy,
-        seed: u64,
-    ) -> Result<TestOutcome, EvaluationError> {
-        let targets = vec![Self::configuration(&self.target, settings)];
-        Ok(learning_curves(
-            &mut BlockDudeLearner::new(settings),
-            tile_weights(policy)?,
-            &targets,
-            settings.test_episodes,
-            seed,
-        ))
     }
 
     fn check_environments(&self) -> Vec<usize> {

@@ -3,6 +3,8 @@
 //! opaque envelope (its own payload: two little-endian `f32` per position), so the domain needs
 //! no change to the codec.
 
+use std::borrow::Cow;
+
 use rustc_hash::FxHashSet;
 
 use super::env::{Chain, ACTION_NAMES};
@@ -85,15 +87,6 @@ pub struct ChainLearner {
     config: QLearningConfig,
 }
 
-impl ChainLearner {
-    /// The learner of validated chain settings (a Q-learning agent).
-    pub fn new(settings: &EvaluationSettings) -> Self {
-        Self {
-            config: settings.agent.q_learning().expect("validated"),
-        }
-    }
-}
-
 impl Learner for ChainLearner {
     type Table = ChainTable;
     type Config = ChainConfiguration;
@@ -154,23 +147,30 @@ impl Learner for ChainLearner {
     fn into_policy(table: ChainTable) -> Policy {
         Policy::Opaque(table.to_bytes())
     }
-}
 
-/// The parent's chain table, or the error naming what came instead.
-pub fn chain_table(policy: &Policy) -> Result<ChainTable, EvaluationError> {
-    let found = match policy {
-        Policy::Opaque(bytes) => match ChainTable::from_bytes(bytes) {
-            Some(table) => return Ok(table),
-            None => "opaque policy whose length is not a whole number of rows",
-        },
-        Policy::TileWeights(_) => "tile-weights",
-        Policy::QTable(_) => "q-table",
-    };
-    Err(EvaluationError::PolicyKind {
-        domain: "chain",
-        expected: "chain-table (opaque)",
-        found,
-    })
+    /// The chain table decoded from the opaque payload, or the error naming what came instead.
+    fn table(policy: &Policy) -> Result<Cow<'_, ChainTable>, EvaluationError> {
+        let found = match policy {
+            Policy::Opaque(bytes) => match ChainTable::from_bytes(bytes) {
+                Some(table) => return Ok(Cow::Owned(table)),
+                None => "opaque policy whose length is not a whole number of rows",
+            },
+            Policy::TileWeights(_) => "tile-weights",
+            Policy::QTable(_) => "q-table",
+        };
+        Err(EvaluationError::PolicyKind {
+            domain: "chain",
+            expected: "chain-table (opaque)",
+            found,
+        })
+    }
+
+    /// The learner of validated chain settings (a Q-learning agent).
+    fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            config: settings.agent.q_learning().expect("validated"),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -15,16 +15,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::env::{Chain, ACTION_NAMES};
-use self::learner::{chain_table, ChainConfiguration, ChainLearner, ChainTable};
+use self::learner::{ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
+use super::learning::LearningTasks;
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
-use crate::curriculum::Curriculum;
+use crate::curriculum::TaskIndex;
 use crate::domain::keycorridor::QLearningConfig;
 use crate::env::Environment;
-use crate::evaluation::{
-    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
-};
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -109,11 +107,24 @@ impl Domain for ChainDomain {
     }
 }
 
-/// A task as a learner configuration with the settings' step cap.
-fn configuration(task: &ChainTask, settings: &EvaluationSettings) -> ChainConfiguration {
-    ChainConfiguration {
+/// A chain as a learner configuration with the settings' step cap (each task is one).
+fn configuration(task: &ChainTask, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
+    vec![ChainConfiguration {
         length: task.length,
         step_cap: settings.episode_step_cap,
+    }]
+}
+
+/// The target chain is the target training and the test set.
+impl LearningTasks for ChainTaskSet {
+    type Learner = ChainLearner;
+
+    fn source(&self, task: TaskIndex, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
+        configuration(&self.sources[task as usize], settings)
+    }
+
+    fn target_training(&self, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
+        configuration(&self.target, settings)
     }
 }
 
@@ -127,43 +138,6 @@ impl Tasks for ChainTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(ChainTable::default().to_bytes())
-    }
-
-    fn evaluate(
-        &self,
-        settings: &EvaluationSettings,
-        node: &Curriculum,
-        parent: &Policy,
-        seed: u64,
-    ) -> Result<NodeEvaluation, EvaluationError> {
-        let parent = chain_table(parent)?;
-        let source = node
-            .last()
-            .map(|task| vec![configuration(&self.sources[task as usize], settings)]);
-        let targets = [configuration(&self.target, settings)];
-        Ok(evaluate_with(
-            ChainLearner::new(settings),
-            settings,
-            &parent,
-            source.as_deref(),
-            &targets,
-            seed,
-        ))
-    }
-
-    fn test(
-        &self,
-        settings: &EvaluationSettings,
-        policy: &Policy,
-        seed: u64,
-    ) -> Result<TestOutcome, EvaluationError> {
-        Ok(learning_curves(
-            &mut ChainLearner::new(settings),
-            &chain_table(policy)?,
-            &[configuration(&self.target, settings)],
-            settings.test_episodes,
-            seed,
-        ))
     }
 
     fn check_environments(&self) -> Vec<usize> {

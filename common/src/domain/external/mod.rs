@@ -15,7 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
-use super::{pick, Domain, ParsedTasks, ServedDomain, Tasks};
+use super::{pick, Domain, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -129,7 +129,9 @@ impl Tasks for ExternalTaskSet {
             version: self.domain_version,
         })
     }
+}
 
+impl TaskEvaluation for ExternalTaskSet {
     fn evaluate(
         &self,
         _settings: &EvaluationSettings,

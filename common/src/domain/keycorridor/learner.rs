@@ -2,6 +2,8 @@
 //! and seed) is one configuration, the policy is a [`QTable`], and the policy change counts the
 //! visited observations whose greedy action differs.
 
+use std::borrow::Cow;
+
 use rustc_hash::FxHashSet;
 
 use super::env::{KeyCorridor, KeyCorridorConfig};
@@ -50,15 +52,6 @@ pub struct KeyCorridorLearner {
     q_learning: QLearning,
 }
 
-impl KeyCorridorLearner {
-    /// The Q-learner of validated KeyCorridor settings.
-    pub fn new(settings: &EvaluationSettings) -> Self {
-        Self {
-            q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
-        }
-    }
-}
-
 impl Learner for KeyCorridorLearner {
     type Table = QTable;
     type Config = KeyCorridorLayout;
@@ -82,12 +75,15 @@ impl Learner for KeyCorridorLearner {
     fn into_policy(table: QTable) -> Policy {
         Policy::QTable(table)
     }
-}
-
-/// The parent's Q-table, or the error naming the policy kind that came instead.
-pub fn q_table(policy: &Policy) -> Result<&QTable, EvaluationError> {
-    match policy {
-        Policy::QTable(table) => Ok(table),
-        other => Err(wrong_policy("keycorridor", "q-table", other)),
+    fn table(policy: &Policy) -> Result<Cow<'_, QTable>, EvaluationError> {
+        match policy {
+            Policy::QTable(table) => Ok(Cow::Borrowed(table)),
+            other => Err(wrong_policy("keycorridor", "q-table", other)),
+        }
+    }
+    fn new(settings: &EvaluationSettings) -> Self {
+        Self {
+            q_learning: QLearning::new(settings.agent.q_learning().expect("validated")),
+        }
     }
 }

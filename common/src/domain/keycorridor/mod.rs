@@ -22,16 +22,14 @@ pub use q_learning::{QLearning, QLearningConfig};
 pub use q_table::QTable;
 
 use self::env::{KeyCorridor, KeyCorridorConfig};
-use self::learner::{layouts, q_table, KeyCorridorLearner};
+use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
+use super::learning::LearningTasks;
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
-use crate::curriculum::{Curriculum, TaskIndex};
+use crate::curriculum::TaskIndex;
 use crate::env::Environment;
-use crate::evaluation::{
-    evaluate_with, learning_curves, EvaluationError, NodeEvaluation, TestOutcome,
-};
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -142,6 +140,46 @@ impl Domain for KeyCorridorDomain {
     }
 }
 
+/// A source is one layout per seed of its room size and row count; the target class has its own
+/// training and test seeds.
+impl LearningTasks for KeyCorridorTaskSet {
+    type Learner = KeyCorridorLearner;
+
+    fn source(&self, task: TaskIndex, settings: &EvaluationSettings) -> Vec<KeyCorridorLayout> {
+        let source = &self.sources[task as usize];
+        layouts(
+            source.room_size,
+            source.num_rows,
+            &source.layout_seeds,
+            settings.episode_step_cap,
+        )
+    }
+
+    fn target_training(&self, settings: &EvaluationSettings) -> Vec<KeyCorridorLayout> {
+        self.target_layouts(&self.target_training_seeds, settings)
+    }
+
+    fn target_test(&self, settings: &EvaluationSettings) -> Vec<KeyCorridorLayout> {
+        self.target_layouts(&self.target_test_seeds, settings)
+    }
+}
+
+impl KeyCorridorTaskSet {
+    /// The target class's layouts of `seeds`.
+    fn target_layouts(
+        &self,
+        seeds: &[u64],
+        settings: &EvaluationSettings,
+    ) -> Vec<KeyCorridorLayout> {
+        layouts(
+            self.target_room_size,
+            self.target_num_rows,
+            seeds,
+            settings.episode_step_cap,
+        )
+    }
+}
+
 impl Tasks for KeyCorridorTaskSet {
     fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
         let mut set = self.clone();
@@ -155,61 +193,6 @@ impl Tasks for KeyCorridorTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::QTable(QTable::new())
-    }
-
-    fn evaluate(
-        &self,
-        settings: &EvaluationSettings,
-        node: &Curriculum,
-        parent: &Policy,
-        seed: u64,
-    ) -> Result<NodeEvaluation, EvaluationError> {
-        let parent = q_table(parent)?;
-        let step_cap = settings.episode_step_cap;
-        let source = node.last().map(|task| {
-            let source = &self.sources[task as usize];
-            layouts(
-                source.room_size,
-                source.num_rows,
-                &source.layout_seeds,
-                step_cap,
-            )
-        });
-        let targets = layouts(
-            self.target_room_size,
-            self.target_num_rows,
-            &self.target_training_seeds,
-            step_cap,
-        );
-        Ok(evaluate_with(
-            KeyCorridorLearner::new(settings),
-            settings,
-            parent,
-            source.as_deref(),
-            &targets,
-            seed,
-        ))
-    }
-
-    fn test(
-        &self,
-        settings: &EvaluationSettings,
-        policy: &Policy,
-        seed: u64,
-    ) -> Result<TestOutcome, EvaluationError> {
-        let targets = layouts(
-            self.target_room_size,
-            self.target_num_rows,
-            &self.target_test_seeds,
-            settings.episode_step_cap,
-        );
-        Ok(learning_curves(
-            &mut KeyCorridorLearner::new(settings),
-            q_table(policy)?,
-            &targets,
-            settings.test_episodes,
-            seed,
-        ))
     }
 
     fn check_environments(&self) -> Vec<usize> {

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
-use super::{Domain, ParsedTasks, Tasks};
+use super::{Domain, ParsedTasks, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -95,7 +95,9 @@ impl Tasks for SyntheticTaskSet {
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(Vec::new())
     }
+}
 
+impl TaskEvaluation for SyntheticTaskSet {
     fn evaluate(
         &self,
         _settings: &EvaluationSettings,
