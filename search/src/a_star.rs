@@ -5,10 +5,8 @@
 //! The candidates are ranked from the current history before every expansion; nodes of every depth
 //! compete, which is where SourceTaskUtility and CurriculumUtility differ.
 
-use cursus_common::curriculum::Curriculum;
-
 use super::heuristic::HeuristicKind;
-use super::traversal::expansion;
+use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -19,11 +17,7 @@ impl AStar {
         AStar
     }
 
-    pub fn next_batch(
-        &mut self,
-        tree: &mut SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &mut SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         loop {
             let best = heuristic.best(tree, tree.expandable())?.clone();
             if let Some(batch) = expansion(tree, heuristic, &best) {

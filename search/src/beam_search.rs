@@ -15,7 +15,7 @@ use std::collections::VecDeque;
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
-use super::traversal::expansion;
+use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -37,11 +37,7 @@ impl BeamSearch {
         }
     }
 
-    pub fn next_batch(
-        &mut self,
-        tree: &mut SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &mut SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         loop {
             if let Some(node) = self.beam.pop_front() {
                 if let Some(batch) = expansion(tree, heuristic, &node) {

@@ -7,10 +7,8 @@
 //! is made). For Regret, RegretChange and PolicyChange the values of evaluated nodes never change, so
 //! this equals one ranking per depth; SourceTaskUtility and CurriculumUtility can reorder.
 
-use cursus_common::curriculum::Curriculum;
-
 use super::heuristic::HeuristicKind;
-use super::traversal::expansion;
+use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -23,11 +21,7 @@ impl BreadthFirstSearch {
         BreadthFirstSearch { depth: 0 }
     }
 
-    pub fn next_batch(
-        &mut self,
-        tree: &mut SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &mut SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         while self.depth < tree.max_length() {
             let Some(best) = heuristic.best(tree, tree.expandable_at_depth(self.depth)) else {
                 self.depth += 1;

@@ -10,6 +10,7 @@
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
+use super::traversal::Batch;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -27,11 +28,7 @@ impl DepthFirstSearch {
         }
     }
 
-    pub fn next_batch(
-        &mut self,
-        tree: &SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         if let Some(child) = self.requested.take() {
             assert!(
                 tree.is_evaluated(&child),

@@ -10,7 +10,7 @@
 use cursus_common::curriculum::Curriculum;
 
 use super::heuristic::HeuristicKind;
-use super::traversal::expansion;
+use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]
@@ -25,11 +25,7 @@ impl LazyDepthFirstSearch {
         }
     }
 
-    pub fn next_batch(
-        &mut self,
-        tree: &mut SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &mut SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         loop {
             let top = self.stack.last()?.clone();
             if tree.is_expandable(&top) {

@@ -14,6 +14,9 @@ use super::heuristic::HeuristicKind;
 use super::lazy_dfs::LazyDepthFirstSearch;
 use super::tree::SearchTree;
 
+/// Nodes to evaluate, in commit order: one node (DFS) or one expansion's children.
+pub type Batch = Vec<Curriculum>;
+
 #[derive(Debug, Clone)]
 pub enum Traversal {
     Dfs(DepthFirstSearch),
@@ -36,11 +39,7 @@ impl Traversal {
     }
 
     /// The next non-empty batch, in commit order, or `None` when the traversal has finished.
-    pub fn next_batch(
-        &mut self,
-        tree: &mut SearchTree,
-        heuristic: HeuristicKind,
-    ) -> Option<Vec<Curriculum>> {
+    pub fn next_batch(&mut self, tree: &mut SearchTree, heuristic: HeuristicKind) -> Option<Batch> {
         match self {
             Traversal::Dfs(dfs) => dfs.next_batch(tree, heuristic),
             Traversal::LazyDfs(lazy_dfs) => lazy_dfs.next_batch(tree, heuristic),
@@ -58,7 +57,7 @@ pub fn expansion(
     tree: &mut SearchTree,
     heuristic: HeuristicKind,
     node: &Curriculum,
-) -> Option<Vec<Curriculum>> {
+) -> Option<Batch> {
     let children = tree.expand(node);
     let batch = heuristic.rank(tree, children);
     (!batch.is_empty()).then_some(batch)
