@@ -818,32 +818,13 @@ mod tests {
             cursus_common::testing::proptest_config(256, 0x0c5e_ed01)
         }
 
-        fn number() -> impl Strategy<Value = f64> {
-            prop_oneof![any::<f64>(), -1e6..1e6f64, 0.0..=1.0f64]
-        }
-
-        fn count() -> impl Strategy<Value = u64> {
-            prop_oneof![any::<u64>(), 0..100_000u64]
-        }
-
         prop_compose! {
             fn any_record()(
-                score in number(),
-                policy_change in number(),
-                counts in [count(), count(), count(), count()],
-                capped_configurations in prop_oneof![any::<u32>(), 0..3u32],
+                result in cursus_common::testing::any_result(),
                 policy in proptest::collection::vec(any::<u8>(), 0..64),
             ) -> NodeRecord {
                 NodeRecord {
-                    result: NodeResult {
-                        score,
-                        policy_change,
-                        source_steps: counts[0],
-                        source_episodes: counts[1],
-                        target_steps: counts[2],
-                        target_episodes: counts[3],
-                        capped_configurations,
-                    },
+                    result,
                     policy: Arc::new(policy),
                 }
             }

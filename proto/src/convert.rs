@@ -570,24 +570,12 @@ mod tests {
     /// asserts that no input panics and that what converts is a valid value.
     mod fuzz {
         use super::*;
+        use cursus_common::testing::{any_count as count, any_number as number};
         use proptest::prelude::*;
         use proptest::test_runner::Config;
 
         fn config() -> Config {
             cursus_common::testing::proptest_config(256, 0xc0de_2026)
-        }
-
-        fn count() -> impl Strategy<Value = u64> {
-            prop_oneof![
-                any::<u64>(),
-                0..2000u64,
-                Just(MAX_COUNT),
-                Just(MAX_COUNT + 1)
-            ]
-        }
-
-        fn number() -> impl Strategy<Value = f64> {
-            prop_oneof![any::<f64>(), 0.0..=1.0f64, -1e17..1e17f64]
         }
 
         prop_compose! {
@@ -650,25 +638,19 @@ mod tests {
 
             #[test]
             fn result_numbers_convert_to_valid_numbers_or_name_the_field(
-                score in number(),
-                policy_change in number(),
-                counts in [count(), count(), count(), count()],
-                capped_configurations in prop_oneof![any::<u32>(), 0..4u32],
+                sent in cursus_common::testing::any_result(),
             ) {
-                let header = v1::ResultHeader {
-                    score,
-                    policy_change,
-                    source_steps: counts[0],
-                    source_episodes: counts[1],
-                    target_steps: counts[2],
-                    target_episodes: counts[3],
-                    capped_configurations,
-                    ..Default::default()
-                };
+                let header = result_header(&sent, "w", "j", policy_ref(b""));
                 match result_from_header(&header) {
                     Ok(numbers) => {
                         prop_assert!(numbers.score.is_finite() && numbers.score.abs() <= MAX_ABS_SCORE);
                         prop_assert!((0.0..=1.0).contains(&numbers.policy_change));
+                        let counts = [
+                            numbers.source_steps,
+                            numbers.source_episodes,
+                            numbers.target_steps,
+                            numbers.target_episodes,
+                        ];
                         prop_assert!(counts.iter().all(|&count| count <= MAX_COUNT));
                         // Each count is exact as an f64 (JSON), and a sum of two fits in u64.
                         for count in counts {
