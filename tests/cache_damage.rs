@@ -324,22 +324,20 @@ fn a_damaged_block_dude_cache_is_set_aside_and_the_result_is_unchanged() {
 }
 
 #[test]
-fn a_damaged_segment_header_is_set_aside_and_the_result_is_unchanged() {
-    // The default Block Dude run fills 1.8 to 2.1 MB: four or five segments. Which segment sled
-    // panics on depends on how the run's flushes laid out the log, which depends on the
-    // machine's load. Seen here: on a four-segment log a damaged header of segment 1 made sled
-    // panic, while those of segments 2 and 3 made it drop all or some of the entries without an
-    // error (they are recomputed, with no report); on a five-segment log segment 1 was not read
-    // at all, segment 2 made sled panic and segment 3 dropped every entry. So each segment
-    // after the first is damaged in turn, each time on a fresh copy of the filled cache.
+fn a_damaged_segment_header_never_stops_a_run_and_the_result_is_unchanged() {
+    // The default Block Dude run fills 1.8 to 2.1 MB: four or five segments. A damaged segment
+    // header makes sled 0.34 panic while opening (caught, reported, set aside), drop some or all
+    // entries without an error (recomputed, no report), or not read that segment at all —
+    // depending on how the run's flushes laid the log out, which depends on the machine's load
+    // (seen here: every one of the three outcomes for the same segment on different runs, and
+    // runs where no segment made sled panic). So this test asserts what holds in every case, on
+    // each segment after the first in turn; `cursus-cache`'s test
+    // `a_store_whose_segment_header_is_damaged_is_set_aside_or_read` pins the panic and its
+    // set-aside on a store with more segments.
     let dir = tempfile::tempdir().unwrap();
     let problem = Problem::new(dir.path(), &["--workers", "2"]);
     let damages = [1, 2, 3].map(Damage::SegmentHeader);
-    let reported = check_damages(&problem, &damages, DAMAGE_SEED + 2);
-    assert!(
-        reported >= 1,
-        "sled panics on at least one damaged segment header, and the cache is set aside"
-    );
+    check_damages(&problem, &damages, DAMAGE_SEED + 2);
 }
 
 #[test]

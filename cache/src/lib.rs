@@ -886,4 +886,76 @@ mod tests {
             Lookup::Hit(record(1.0))
         );
     }
+
+    /// sled's default log segment size, in bytes.
+    const SEGMENT_BYTES: usize = 512 * 1024;
+
+    /// A sled store of 220 values of 8000 bytes (1.8 MB of values, which sled lays out over nine
+    /// or ten segments), written through sled itself and closed; returns the segment count.
+    fn filled_store(dir: &Path) -> usize {
+        let db = sled::Config::new().path(dir).open().unwrap();
+        let nodes = db.open_tree("nodes").unwrap();
+        let mut rng = cursus_common::rng::Rng::new(5);
+        for index in 0..220u64 {
+            let value: Vec<u8> = (0..8000).map(|_| rng.next_u64() as u8).collect();
+            nodes.insert(index.to_be_bytes(), value).unwrap();
+        }
+        db.flush().unwrap();
+        drop((nodes, db));
+        wait_for_release(dir);
+        let size = std::fs::metadata(dir.join("db")).unwrap().len() as usize;
+        size.div_ceil(SEGMENT_BYTES)
+    }
+
+    /// sled 0.34 panics while opening some logs with a damaged segment header ("tried to
+    /// serialize Uninitialized"). Which segments do depends on how sled's IO threads laid the
+    /// log out, which differs from run to run (4 to 7 of the 9 or 10 segments after the first,
+    /// in each of nine runs here, idle and loaded), so each segment header after the first is
+    /// damaged in turn, each on a fresh copy of one filled store. Every open gives a usable
+    /// cache; at least one finds the damage and sets the store aside, with its files kept, and
+    /// continues on a fresh, empty cache.
+    #[test]
+    fn a_store_whose_segment_header_is_damaged_is_set_aside_or_read() {
+        let root = tempfile::tempdir().unwrap();
+        let filled = root.path().join("filled");
+        let segments = filled_store(&filled);
+        assert!(segments >= 4, "{segments} segments");
+        let mut set_aside = 0;
+        for segment in 1..segments {
+            let name = format!("segment-{segment}");
+            let copy = root.path().join(&name);
+            std::fs::create_dir_all(&copy).unwrap();
+            for file in ["conf", "db"] {
+                std::fs::copy(filled.join(file), copy.join(file)).unwrap();
+            }
+            let mut bytes = std::fs::read(copy.join("db")).unwrap();
+            bytes[segment * SEGMENT_BYTES] ^= 1 << 3;
+            std::fs::write(copy.join("db"), bytes).unwrap();
+
+            let cache = PolicyCache::open(&copy).expect("a usable cache");
+            let asides: Vec<PathBuf> = std::fs::read_dir(root.path())
+                .unwrap()
+                .map(|entry| entry.unwrap().path())
+                .filter(|path| {
+                    path.file_name().is_some_and(|file| {
+                        file.to_string_lossy()
+                            .starts_with(&format!("{name}.damaged-"))
+                    })
+                })
+                .collect();
+            match asides.as_slice() {
+                [] => {}
+                [aside] => {
+                    set_aside += 1;
+                    assert!(aside.join("db").is_file(), "the damaged files are kept");
+                    assert_eq!(cache.nodes.len(), 0, "the fresh cache is empty");
+                }
+                _ => panic!("segment {segment}: set aside more than once: {asides:?}"),
+            }
+        }
+        assert!(
+            set_aside >= 1,
+            "no damaged segment header of {segments} was noticed"
+        );
+    }
 }
