@@ -21,39 +21,21 @@ pub struct ExperimentArgs {
     config: Option<PathBuf>,
     #[command(flatten)]
     problem: TaskArgs,
-    /// Run seeds: `1-10`, `1,2,3` or a mix [default: 1-5].
-    #[arg(long)]
-    seeds: Option<String>,
-    /// `all` or comma-separated generator names [default: all].
-    #[arg(long)]
-    generators: Option<String>,
-    /// Generators of figures 6.5–6.8 and Table 6.1 [default: SourceTaskUtilityLazyDFS,RegretBeamSearch,PolicyChangeDFS].
-    #[arg(long)]
-    compare: Option<String>,
     /// Budget unit: steps or episodes [default: episodes for Block Dude, steps otherwise].
     #[arg(long)]
     budget_unit: Option<String>,
-    /// Budget grid, comma separated (suffix k, M, G allowed) [default: 20 points up to the tree's cost].
-    #[arg(long)]
-    budgets: Option<String>,
-    /// Fixed budget of the learning curves [default: Block Dude 200k, KeyCorridor 80M].
-    #[arg(long)]
-    fixed_budget: Option<String>,
     /// Local evaluation threads (tree and test phase) [default: all cores, at most 256] [range: 1..=256].
     #[arg(long)]
     workers: Option<usize>,
     /// Policy cache directory [default: .cursus/cache].
     #[arg(long)]
     cache_dir: Option<PathBuf>,
-    /// Output directory [default: .cursus/experiments/<domain>-<id>].
-    #[arg(long)]
-    output: Option<PathBuf>,
-    /// N of the jumpstart metric (mean return of the first N test episodes) [default: 10].
-    #[arg(long)]
-    jumpstart_episodes: Option<u32>,
+    #[command(flatten)]
+    experiment: ExperimentOptions,
 }
 
 impl ExperimentArgs {
+    /// The run settings the experiment shares with `cursus run`, as the flags give them.
     fn run_options(&self) -> RunOptions {
         RunOptions {
             domain: self.problem.domain.clone(),
@@ -64,18 +46,6 @@ impl ExperimentArgs {
             workers: self.workers,
             cache_dir: self.cache_dir.clone(),
             ..Default::default()
-        }
-    }
-
-    fn experiment_options(&self) -> ExperimentOptions {
-        ExperimentOptions {
-            seeds: self.seeds.clone(),
-            generators: self.generators.clone(),
-            budgets: self.budgets.clone(),
-            fixed_budget: self.fixed_budget.clone(),
-            compare: self.compare.clone(),
-            output: self.output.clone(),
-            jumpstart_episodes: self.jumpstart_episodes,
         }
     }
 }
@@ -90,7 +60,7 @@ pub fn experiment(args: ExperimentArgs, log_format: &str) -> ExitCode {
         },
         None => args.run_options(),
     };
-    let config = match ExperimentConfig::resolve(run_options, args.experiment_options()) {
+    let config = match ExperimentConfig::resolve(run_options, args.experiment) {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };

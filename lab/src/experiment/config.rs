@@ -37,22 +37,34 @@ pub const DEFAULT_COMPARED_GENERATORS: [&str; 4] = [
 /// `--jumpstart-episodes` says otherwise; the dissertation does not state its N.
 pub const DEFAULT_JUMPSTART_EPISODES: u32 = 10;
 
-/// The experiment's own options, as given; `None` = default.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// The experiment's own options, as given (`None` = default): the flags of `cursus experiment`
+/// beyond the run settings it shares with `cursus run` (each doc line is the flag's `--help`).
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
 pub struct ExperimentOptions {
-    /// Run seeds: `1-10`, `1,2,3` or a mix (`1-3,7`); default `1-5`.
+    /// Run seeds: `1-10`, `1,2,3` or a mix [default: 1-5].
+    #[arg(long)]
     pub seeds: Option<String>,
-    /// `all` or comma-separated generator names; default all 25.
+    /// `all` or comma-separated generator names [default: all].
+    #[arg(long)]
     pub generators: Option<String>,
-    /// Comma-separated budget grid (suffix k/M/G allowed); default: 20 points up to the tree's cost.
-    pub budgets: Option<String>,
-    /// The fixed budget of figures 6.6/6.8; default Block Dude 200 000, KeyCorridor 80 M.
-    pub fixed_budget: Option<String>,
-    /// The generators of figures 6.5–6.8 and Table 6.1; default the three of Table 6.1.
+    /// Generators of figures 6.5–6.8 and Table 6.1 [default: SourceTaskUtilityLazyDFS,RegretBeamSearch,PolicyChangeDFS,PolicyChangeLazyDFS].
+    #[arg(long)]
     pub compare: Option<String>,
-    /// Output directory; default `.cursus/experiments/<domain>-<id>`.
+    /// Budget grid, comma separated (suffix k, M, G allowed) [default: 20 points up to the tree's cost].
+    #[arg(long)]
+    pub budgets: Option<String>,
+    /// Fixed budget of the learning curves [default: Block Dude 200k, KeyCorridor 80M].
+    #[arg(long)]
+    pub fixed_budget: Option<String>,
+    /// Output directory; default `.cursus/experiments/<domain>-<id>` (the help says the same;
+    /// rustdoc would read its brackets as HTML).
+    #[arg(
+        long,
+        help = "Output directory [default: .cursus/experiments/<domain>-<id>]"
+    )]
     pub output: Option<PathBuf>,
-    /// N of the jumpstart metric; default [`DEFAULT_JUMPSTART_EPISODES`].
+    /// N of the jumpstart metric (mean return of the first N test episodes) [default: 10].
+    #[arg(long)]
     pub jumpstart_episodes: Option<u32>,
 }
 
@@ -318,6 +330,34 @@ fn experiment_id(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `cursus experiment --help` names the defaults [`ExperimentConfig::resolve`] applies (it
+    /// once named three compared generators where four are compared).
+    #[test]
+    fn the_flags_help_names_the_defaults_the_code_applies() {
+        let command = <ExperimentOptions as clap::Args>::augment_args(clap::Command::new("x"));
+        let help = |flag: &str| {
+            let argument = command
+                .get_arguments()
+                .find(|argument| argument.get_long() == Some(flag))
+                .unwrap_or_else(|| panic!("--{flag}"));
+            argument
+                .get_help()
+                .map(ToString::to_string)
+                .unwrap_or_default()
+        };
+        for (flag, default) in [
+            ("compare", DEFAULT_COMPARED_GENERATORS.join(",")),
+            ("budgets", format!("{DEFAULT_GRID_POINTS} points")),
+            ("jumpstart-episodes", DEFAULT_JUMPSTART_EPISODES.to_string()),
+        ] {
+            assert!(
+                help(flag).contains(&format!("[default: {default}")),
+                "--{flag}: {}",
+                help(flag)
+            );
+        }
+    }
 
     #[test]
     fn seeds_parse_as_ranges_and_lists() {
