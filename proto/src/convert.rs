@@ -570,7 +570,7 @@ mod tests {
     /// asserts that no input panics and that what converts is a valid value.
     mod fuzz {
         use super::*;
-        use cursus_common::testing::{any_count as count, any_number as number};
+        use cursus_common::testing::{any_count, any_number};
         use proptest::prelude::*;
         use proptest::test_runner::Config;
 
@@ -580,11 +580,13 @@ mod tests {
 
         prop_compose! {
             fn wire_settings()(
-                target_episodes in count(),
-                test_episodes in count(),
-                episode_step_cap in count(),
-                convergence in proptest::option::of((count(), number(), count(), count())),
-                rates in [number(), number(), number(), number(), number()],
+                target_episodes in any_count(),
+                test_episodes in any_count(),
+                episode_step_cap in any_count(),
+                convergence in proptest::option::of(
+                    (any_count(), any_number(), any_count(), any_count())
+                ),
+                rates in [any_number(), any_number(), any_number(), any_number(), any_number()],
                 agent in proptest::option::of(0..3u8),
             ) -> v1::EvaluationSettings {
                 v1::EvaluationSettings {

@@ -12,7 +12,7 @@ use crate::agent::codec::Policy;
 use crate::agent::EpisodeOutcome;
 use crate::domain::keycorridor::QLearningConfig;
 use crate::env::Environment;
-use crate::evaluation::{changed_fraction, Configuration, EvaluationError, Learner};
+use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -150,19 +150,19 @@ impl Learner for ChainLearner {
 
     /// The chain table decoded from the opaque payload, or the error naming what came instead.
     fn table(policy: &Policy) -> Result<Cow<'_, ChainTable>, EvaluationError> {
-        let found = match policy {
-            Policy::Opaque(bytes) => match ChainTable::from_bytes(bytes) {
-                Some(table) => return Ok(Cow::Owned(table)),
-                None => "opaque policy whose length is not a whole number of rows",
-            },
-            Policy::TileWeights(_) => "tile-weights",
-            Policy::QTable(_) => "q-table",
-        };
-        Err(EvaluationError::PolicyKind {
-            domain: "chain",
-            expected: "chain-table (opaque)",
-            found,
-        })
+        const EXPECTED: &str = "chain-table (opaque)";
+        match policy {
+            Policy::Opaque(bytes) => {
+                ChainTable::from_bytes(bytes)
+                    .map(Cow::Owned)
+                    .ok_or(EvaluationError::PolicyKind {
+                        domain: "chain",
+                        expected: EXPECTED,
+                        found: "opaque policy whose length is not a whole number of rows",
+                    })
+            }
+            other => Err(wrong_policy("chain", EXPECTED, other)),
+        }
     }
 
     /// The learner of validated chain settings (a Q-learning agent).
