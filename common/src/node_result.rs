@@ -95,6 +95,18 @@ impl BudgetUnit {
 }
 
 impl NodeResult {
+    /// The field names in declaration order: the names in results files (JSON and CSV), on the
+    /// wire and in [`InvalidResult`].
+    pub const FIELDS: [&'static str; 7] = [
+        "score",
+        "policy_change",
+        "source_steps",
+        "source_episodes",
+        "target_steps",
+        "target_episodes",
+        "capped_configurations",
+    ];
+
     /// The node's cost κ in `unit` (checked: a result with counts beyond the validated bounds
     /// could overflow).
     pub fn cost(&self, unit: BudgetUnit) -> Result<u64, CostOverflow> {
@@ -168,6 +180,26 @@ mod tests {
 
     fn result() -> NodeResult {
         crate::testing::sample_result(-12.5)
+    }
+
+    #[test]
+    fn the_field_names_are_the_serialised_keys_in_order() {
+        let value = serde_json::to_value(result()).unwrap();
+        let keys: Vec<&str> = value
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
+        let mut sorted = NodeResult::FIELDS.to_vec();
+        sorted.sort_unstable();
+        assert_eq!(keys, sorted, "serde_json's map is sorted by key");
+        let text = serde_json::to_string(&result()).unwrap();
+        let positions: Vec<usize> = NodeResult::FIELDS
+            .iter()
+            .map(|field| text.find(&format!("\"{field}\":")).unwrap())
+            .collect();
+        assert!(positions.windows(2).all(|pair| pair[0] < pair[1]), "{text}");
     }
 
     #[test]

@@ -662,16 +662,9 @@ mod tests {
                         let back = result_header(&numbers, "w", "j", policy_ref(b""));
                         prop_assert_eq!(result_from_header(&back), Ok(numbers));
                     }
-                    Err(ConvertError::Invalid { field, .. }) => prop_assert!([
-                        "score",
-                        "policy_change",
-                        "source_steps",
-                        "source_episodes",
-                        "target_steps",
-                        "target_episodes",
-                        "capped_configurations",
-                    ]
-                    .contains(&field)),
+                    Err(ConvertError::Invalid { field, .. }) => {
+                        prop_assert!(NodeResult::FIELDS.contains(&field))
+                    }
                     Err(other) => prop_assert!(false, "unexpected {other}"),
                 }
             }

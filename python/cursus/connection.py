@@ -3,7 +3,10 @@ HTTP/2 keep-alive and fast reconnects, and the token that every call carries as 
 
 The worker makes results over an asyncio channel (`grpc.aio`) and every other call over a
 blocking one: a blocking client-streaming call (SubmitResult) starts a thread per call to read
-its request iterator, about 1.5 ms a call on a loaded 2-core machine, the asyncio one ~0.5 ms."""
+its request iterator, about 1.5 ms a call on a loaded 2-core machine, the asyncio one ~0.5 ms.
+
+The client stub is made from the service's descriptor in the generated `cursus_pb2` (its methods,
+message types and streaming kinds), so the proto file is the only list of calls."""
 
 from __future__ import annotations
 
@@ -11,8 +14,12 @@ import pathlib
 import urllib.parse
 
 import grpc
+from google.protobuf import message_factory
 
+from ._proto import cursus_pb2 as pb
 from .exits import CONFIGURATION, WorkerExit
+
+SERVICE = pb.DESCRIPTOR.services_by_name["Coordinator"]
 
 
 def target_of(url: str) -> tuple[bool, str]:
@@ -67,3 +74,30 @@ def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_messa
 def token_metadata(token: str) -> tuple[tuple[str, str], ...]:
     """The `authorization: Bearer <token>` metadata of every call."""
     return (("authorization", f"Bearer {token}"),)
+
+
+class CoordinatorStub:
+    """The coordinator's calls on `channel` (blocking or asyncio), one attribute per method of
+    `cursus.v1.Coordinator`: `stub.Register(request, metadata=..., timeout=...)` and so on."""
+
+    def __init__(self, channel):
+        for method in SERVICE.methods:
+            call = _call_kind(channel, method.client_streaming, method.server_streaming)
+            request = message_factory.GetMessageClass(method.input_type)
+            reply = message_factory.GetMessageClass(method.output_type)
+            setattr(
+                self,
+                method.name,
+                call(
+                    f"/{SERVICE.full_name}/{method.name}",
+                    request_serializer=request.SerializeToString,
+                    response_deserializer=reply.FromString,
+                ),
+            )
+
+
+def _call_kind(channel, client_streaming: bool, server_streaming: bool):
+    """The channel's constructor for a call that streams requests and/or replies as given."""
+    if client_streaming:
+        return channel.stream_stream if server_streaming else channel.stream_unary
+    return channel.unary_stream if server_streaming else channel.unary_unary

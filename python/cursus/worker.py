@@ -34,9 +34,8 @@ import grpc
 
 from . import envelope, tasks
 from ._proto import cursus_pb2 as pb
-from ._proto import cursus_pb2_grpc as pb_grpc
 from .config import WorkerConfig, check_config, default_worker_name
-from .connection import open_channel, token_metadata
+from .connection import CoordinatorStub, open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
 from .protocol import ConvergenceSettings, Evaluation, Job, Protocol
 
@@ -114,7 +113,7 @@ class Worker:
         self.name = config.name or default_worker_name()
         self.metadata = token_metadata(config.token)
         self.channel = open_channel(config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes)
-        self.stub = pb_grpc.CoordinatorStub(self.channel)
+        self.stub = CoordinatorStub(self.channel)
         # Results go over an asyncio channel (connection.py says why), driven by this loop.
         self.loop = asyncio.new_event_loop()
 
@@ -122,7 +121,7 @@ class Worker:
             channel = open_channel(
                 config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes, grpc.aio
             )
-            return pb_grpc.CoordinatorStub(channel)
+            return CoordinatorStub(channel)
 
         self.results_stub = self.loop.run_until_complete(results_stub())
         self.shutdown = threading.Event()  # SIGTERM/SIGINT: drain

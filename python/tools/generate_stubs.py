@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
-"""Generates the gRPC stubs of the Cursus wire contract into python/cursus/_proto/.
+"""Generates the message module of the Cursus wire contract into python/cursus/_proto/.
 
-    python python/tools/generate_stubs.py           # (re)write the committed stubs
-    python python/tools/generate_stubs.py --check   # exit 1 if they differ from a fresh generation
+    python python/tools/generate_stubs.py           # (re)write the committed module
+    python python/tools/generate_stubs.py --check   # exit 1 if it differs from a fresh generation
 
 The source is proto/cursus/v1/cursus.proto; the generator is grpcio-tools, at the version the
-`dev` extra of python/pyproject.toml pins (another version writes other bytes). The one change
-made to grpcio-tools' output: the service module imports the messages from this package
-(`from cursus._proto import cursus_pb2`) instead of from a top-level `cursus.v1` package.
+`dev` extra of python/pyproject.toml pins (another version writes other bytes). Only the
+message module is generated: the client stub is made at run time from the service descriptor
+that module holds (`cursus/connection.py`), so no generated service code is kept.
 """
 
 from __future__ import annotations
@@ -22,13 +22,11 @@ REPO = PYTHON_DIR.parent
 PROTO_ROOT = REPO / "proto"
 PROTO_FILE = "cursus/v1/cursus.proto"
 OUTPUT = PYTHON_DIR / "cursus" / "_proto"
-GENERATED = ("cursus_pb2.py", "cursus_pb2.pyi", "cursus_pb2_grpc.py")
-IMPORT_AS_GENERATED = "from cursus.v1 import cursus_pb2"
-IMPORT_IN_PACKAGE = "from cursus._proto import cursus_pb2"
+GENERATED = ("cursus_pb2.py",)
 
 
 def generate() -> dict[str, bytes]:
-    """The stub files grpcio-tools makes now, by name, with the import rewritten."""
+    """The files grpcio-tools makes now, by name."""
     from grpc_tools import protoc  # the `dev` extra
 
     with tempfile.TemporaryDirectory() as out:
@@ -36,19 +34,12 @@ def generate() -> dict[str, bytes]:
             "grpc_tools.protoc",
             f"-I{PROTO_ROOT}",
             f"--python_out={out}",
-            f"--pyi_out={out}",
-            f"--grpc_python_out={out}",
             PROTO_FILE,
         ]
         if protoc.main(arguments) != 0:
             sys.exit(f"grpcio-tools failed on {PROTO_ROOT / PROTO_FILE}")
         folder = pathlib.Path(out) / "cursus" / "v1"
-        files = {name: (folder / name).read_bytes() for name in GENERATED}
-    grpc_module = files["cursus_pb2_grpc.py"].decode()
-    if IMPORT_AS_GENERATED not in grpc_module:
-        sys.exit(f"cursus_pb2_grpc.py lacks `{IMPORT_AS_GENERATED}`: the generator changed")
-    files["cursus_pb2_grpc.py"] = grpc_module.replace(IMPORT_AS_GENERATED, IMPORT_IN_PACKAGE).encode()
-    return files
+        return {name: (folder / name).read_bytes() for name in GENERATED}
 
 
 def main() -> None:

@@ -12,29 +12,22 @@
 
 use std::fmt::Write as _;
 
+use cursus_common::node_result::NodeResult;
+
 use crate::results_file::EvaluationRecord;
 
-/// The header line's column names, in order.
-pub const COLUMNS: [&str; 14] = [
-    "index",
-    "curriculum",
-    "length",
-    "score",
-    "policy_change",
-    "source_steps",
-    "source_episodes",
-    "target_steps",
-    "target_episodes",
-    "capped_configurations",
-    "cost",
-    "cumulative_cost",
-    "best_score_so_far",
-    "from_cache",
-];
+/// The header line's column names, in order: the record's place, the node's numbers (named as
+/// [`NodeResult::FIELDS`]), then the record's budget columns.
+pub fn columns() -> Vec<&'static str> {
+    let mut columns = vec!["index", "curriculum", "length"];
+    columns.extend(NodeResult::FIELDS);
+    columns.extend(["cost", "cumulative_cost", "best_score_so_far", "from_cache"]);
+    columns
+}
 
 /// The CSV text of `evaluations`, header included.
 pub fn evaluations_csv(evaluations: &[EvaluationRecord]) -> String {
-    let mut text = COLUMNS.join(",");
+    let mut text = columns().join(",");
     text.push('\n');
     for record in evaluations {
         writeln!(
@@ -95,7 +88,12 @@ mod tests {
             record(2, &["odd,name"], 2.0),
         ]);
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], COLUMNS.join(","));
+        assert_eq!(
+            lines[0],
+            "index,curriculum,length,score,policy_change,source_steps,source_episodes,\
+             target_steps,target_episodes,capped_configurations,cost,cumulative_cost,\
+             best_score_so_far,from_cache"
+        );
         assert_eq!(lines[1], "0,,0,1.5,0.25,10,2,30,4,1,40,40,1.5,false");
         assert_eq!(
             lines[2],
