@@ -3,6 +3,7 @@
 locked dependency graph: every package that declares a newer `rust-version` makes the declaration
 false, and this script fails naming it. (Our own code is checked by clippy's `incompatible_msrv`
 lint, which reads the same field.)"""
+
 import json
 import subprocess
 import sys
@@ -22,11 +23,7 @@ metadata = json.loads(
     ).stdout
 )
 workspace = set(metadata["workspace_members"])
-declared = {
-    package["rust_version"]
-    for package in metadata["packages"]
-    if package["id"] in workspace
-}
+declared = {package["rust_version"] for package in metadata["packages"] if package["id"] in workspace}
 if len(declared) != 1 or None in declared:
     sys.exit(f"check-msrv: every workspace crate must inherit one rust-version, found {declared}")
 (ours,) = declared

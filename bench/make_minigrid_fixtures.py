@@ -15,6 +15,7 @@ for the grid order: numpy C order of the (width, height, 3) array).
 
     python bench/make_minigrid_fixtures.py [--out DIR]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,7 +24,7 @@ import json
 import pathlib
 import random
 
-from minigrid.core.world_object import Door, Goal, Key
+from minigrid.core.world_object import Goal, Key
 from minigrid.envs.keycorridor import KeyCorridorEnv
 
 # Our action names -> MiniGrid's Actions ids (left 0, right 1, forward 2, pickup 3, toggle 5).
@@ -114,9 +115,10 @@ def find(env, kind: str, locked: bool | None = None):
     for x in range(env.width):
         for y in range(env.height):
             cell = env.grid.get(x, y)
-            if cell is not None and cell.type == kind:
-                if locked is None or getattr(cell, "is_locked", False) == locked:
-                    return (x, y)
+            if cell is None or cell.type != kind:
+                continue
+            if locked is None or getattr(cell, "is_locked", False) == locked:
+                return (x, y)
     return None
 
 

@@ -13,6 +13,7 @@ Prints one JSON line: {"steps": N, "seconds": S, "steps_per_second": R, ...}.
     python bench/minigrid_peer.py --steps 200000
     python bench/minigrid_peer.py --seconds 30
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +34,7 @@ EXIT_REWARD = 50.0
 
 def reset_with_exit(env, seed: int):
     """Resets to the layout of `seed` and puts a Goal where MiniGrid put the ball."""
-    observation, _ = env.reset(seed=seed)
+    env.reset(seed=seed)
     core = env.unwrapped
     ball = tuple(int(v) for v in core.obj.cur_pos)
     core.grid.set(*ball, Goal())
@@ -46,9 +47,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=None, help="stop after this many seconds")
     parser.add_argument("--seed", type=int, default=0, help="seed of the learner's exploration")
     parser.add_argument("--env-id", default="MiniGrid-KeyCorridorS4R3-v0")
-    parser.add_argument(
-        "--layout-seeds", type=int, nargs="+", default=[2001, 2002, 2003, 2004, 2005]
-    )
+    parser.add_argument("--layout-seeds", type=int, nargs="+", default=[2001, 2002, 2003, 2004, 2005])
     args = parser.parse_args()
     steps_limit = args.steps if args.seconds is None else None
 

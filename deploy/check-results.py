@@ -57,11 +57,15 @@ def main():
             log = file.read()
         workers = set(re.findall(r'"message":"node evaluated".*?"worker":"([^"]+)"', log))
         if len(workers) < args.min_workers:
-            sys.exit(f"check-results: {args.name}: expected evaluations on {args.min_workers} workers, saw {sorted(workers)}")
+            sys.exit(
+                f"check-results: {args.name}: expected evaluations on {args.min_workers} workers, saw {sorted(workers)}"
+            )
         notes.append(f"on workers {sorted(workers)}")
     best = " -> ".join(distributed["best"]["curriculum"]) or "(none)"
-    print(f"{args.name}: ok: {len(distributed['evaluations'])} evaluations, best {best}, "
-          f"identical to cursus run{', ' if notes else ''}{', '.join(notes)}")
+    print(
+        f"{args.name}: ok: {len(distributed['evaluations'])} evaluations, best {best}, "
+        f"identical to cursus run{', ' if notes else ''}{', '.join(notes)}"
+    )
 
 
 if __name__ == "__main__":

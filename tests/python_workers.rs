@@ -5,6 +5,7 @@
 //! traceback, is retried on the other worker and fails the run with it; Rust and Python workers
 //! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
 //! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass;
+//! every Python file of the repository passes the pinned ruff's lint and format checks;
 //! README.md's "Your own environment" examples run as written and print what it shows.
 //!
 //! The workers run in a virtualenv the tests make themselves (`support::python`).
@@ -14,7 +15,7 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use support::python::{example, python_worker, run_python, sdk};
+use support::python::{example, python_worker, repo, run_python, sdk};
 use support::tls::{self_signed, tls_flags};
 use support::{as_strs, assert_logged, coordinator, free_port, Process, MINUTE};
 
@@ -546,6 +547,39 @@ fn the_sdks_unit_tests_pass() {
         })
         .unwrap_or(0);
     assert!(ran >= 20, "{stderr}");
+}
+
+/// STYLE.md's Python rules: every Python file of the repository passes `ruff check` and
+/// `ruff format --check` under `ruff.toml`, with the ruff version pinned in the SDK's `dev` extra.
+#[test]
+fn every_python_file_passes_ruff_check_and_format() {
+    let pyproject = std::fs::read_to_string(sdk().join("pyproject.toml")).unwrap();
+    let pinned = pyproject
+        .split("\"ruff==")
+        .nth(1)
+        .and_then(|rest| rest.split('"').next())
+        .expect("python/pyproject.toml pins ruff (\"ruff==X.Y.Z\")");
+    let (ok, stdout, stderr) = run_python(repo(), &["-m", "ruff", "--version"]);
+    assert!(ok, "{stdout}{stderr}");
+    assert_eq!(
+        stdout.trim(),
+        format!("ruff {pinned}"),
+        "the pinned version"
+    );
+    let (ok, stdout, stderr) = run_python(repo(), &["-m", "ruff", "check", "--no-cache", "."]);
+    assert!(ok, "ruff check:\n{stdout}{stderr}");
+    let (ok, stdout, stderr) = run_python(
+        repo(),
+        &["-m", "ruff", "format", "--check", "--no-cache", "."],
+    );
+    assert!(ok, "ruff format --check:\n{stdout}{stderr}");
+    let formatted: usize = stdout
+        .split_whitespace()
+        .next()
+        .and_then(|count| count.parse().ok())
+        .unwrap_or(0);
+    // The SDK, its tests, tools, benchmarks and examples, and the scripts of bench/, deploy/, .ci/.
+    assert!(formatted >= 25, "ruff read too few files: {stdout}");
 }
 
 /// The fenced blocks of README.md's "Your own environment" section, by language.

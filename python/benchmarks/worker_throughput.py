@@ -121,6 +121,7 @@ def rust_run(cursus_binary: str, folder: pathlib.Path, sources: list[str]) -> tu
             "--name",
             "rust-bench",
         ],
+        check=False,  # the exit code is checked below, with the coordinator's
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

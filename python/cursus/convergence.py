@@ -37,7 +37,7 @@ class Convergence:
         self._window_reached_goal = False
 
     @classmethod
-    def of(cls, protocol) -> "Convergence":
+    def of(cls, protocol) -> Convergence:
         """The rule the coordinator set (`protocol.convergence`, a `ConvergenceSettings`)."""
         rule = protocol.convergence
         return cls(rule.window, rule.tolerance, rule.patience, rule.max_episodes)

@@ -15,6 +15,8 @@ docs/python-sdk.md is the contract.
 from __future__ import annotations
 
 import pickle
+from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 from . import protocol
@@ -29,8 +31,9 @@ class Domain:
     #: The version of its behaviour (environment, learner); a coordinator expecting another
     #: version refuses the worker.
     version: int = 1
-    #: The task file's `[settings]` table, set before each evaluation.
-    settings: dict = {}
+    #: The task file's `[settings]` table, set before each evaluation (until then an empty,
+    #: read-only mapping shared by every instance).
+    settings: Mapping[str, Any] = MappingProxyType({})
     #: The coordinator's evaluation settings, set before each evaluation.
     protocol: Protocol | None = None
 

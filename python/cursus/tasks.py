@@ -21,7 +21,8 @@ import dataclasses
 import hashlib
 import re
 import tomllib
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 FORMAT = "cursus-external-tasks"
 FORMAT_VERSION = 1

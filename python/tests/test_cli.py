@@ -9,17 +9,17 @@ import unittest
 from cursus import cli, config
 from cursus.exits import CONFIGURATION, WorkerExit
 
-BASE = dict(
-    coordinator="http://127.0.0.1:1",
-    token="t",
-    token_file=None,
-    tls_ca=None,
-    tls_domain=None,
-    name=None,
-    drain_grace=30.0,
-    give_up_after=300.0,
-    max_message_bytes=4 << 20,
-)
+BASE = {
+    "coordinator": "http://127.0.0.1:1",
+    "token": "t",
+    "token_file": None,
+    "tls_ca": None,
+    "tls_domain": None,
+    "name": None,
+    "drain_grace": 30.0,
+    "give_up_after": 300.0,
+    "max_message_bytes": 4 << 20,
+}
 
 
 class CliTest(unittest.TestCase):
@@ -64,6 +64,7 @@ class CliTest(unittest.TestCase):
     def test_the_command_exits_2_on_a_bad_class(self):
         result = subprocess.run(
             [sys.executable, "-m", "cursus.cli", "--coordinator", "http://127.0.0.1:1", "nope_xyz:Domain"],
+            check=False,
             capture_output=True,
             text=True,
             env={**os.environ, "CURSUS_TOKEN": "t"},
