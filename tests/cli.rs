@@ -49,6 +49,9 @@ fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     assert!(dir.path().join(".cursus/cache").is_dir());
 }
 
+/// The chain domain's shipped task file.
+const CHAIN_TASKS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/common/tasks/chain.txt");
+
 #[test]
 fn bad_options_fail_at_start_with_one_clear_message() {
     let dir = tempfile::tempdir().unwrap();
@@ -74,6 +77,10 @@ fn bad_options_fail_at_start_with_one_clear_message() {
             "cannot read task file missing.txt",
         ),
         (vec!["run", "--domain", "chess"], "unknown domain `chess`"),
+        (
+            vec!["run", "--tasks", CHAIN_TASKS],
+            "is a task file of the chain domain, not of blockdude: name its domain (--domain chain",
+        ),
         (
             vec!["run", "--config", "none.toml"],
             "cannot read configuration file none.toml",

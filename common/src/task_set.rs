@@ -1,5 +1,5 @@
 //! The task set of a run: its source tasks (each with one or more configurations), its target
-//! training set and its target test set (design.md §1), for any of the three domains, with a digest of
+//! training set and its target test set (design.md §1), for any registered domain, with a digest of
 //! its content so that coordinator and workers can check they agree on it (design.md §10).
 
 use std::path::{Path, PathBuf};
@@ -9,6 +9,7 @@ use sha2::{Digest, Sha256};
 
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::domain::{DomainKind, ServedDomain, Tasks};
+use crate::tasks::check::detect;
 use crate::tasks::error::TaskFileErrors;
 
 /// A parsed, validated task set.
@@ -46,6 +47,19 @@ pub enum TaskSetError {
     /// The file has errors (each located).
     #[error("{0}")]
     File(TaskFileErrors),
+    /// The domain's parser rejected a file that opens as another domain's task file.
+    #[error(
+        "{origin} is a task file of the {found} domain, not of {expected}: name its domain \
+         (--domain {found}, or `domain = \"{found}\"` in the configuration file)"
+    )]
+    OtherDomain {
+        /// The file.
+        origin: String,
+        /// The domain the file was parsed for.
+        expected: &'static str,
+        /// The domain whose format the file opens with.
+        found: &'static str,
+    },
     /// A Block Dude file with no `role=source` map.
     #[error("{origin}: no map has role=source: a task set needs at least one source task")]
     NoSources {
@@ -102,9 +116,23 @@ impl TaskSet {
         Self::parse(kind, &path.display().to_string(), content)
     }
 
-    /// Parses task-file text of domain `kind`; `origin` names it in errors.
+    /// Parses task-file text of domain `kind`; `origin` names it in errors. If the domain's parser
+    /// rejects it and the file opens as another domain's format, the error says so
+    /// ([`TaskSetError::OtherDomain`]) instead of listing what that parser made of it.
     pub fn parse(kind: DomainKind, origin: &str, content: String) -> Result<Self, TaskSetError> {
-        let parsed = kind.domain().parse_tasks(&content, Path::new(origin))?;
+        let parsed = match kind.domain().parse_tasks(&content, Path::new(origin)) {
+            Ok(parsed) => parsed,
+            Err(error) => {
+                return Err(match detect(&content) {
+                    Some(found) if found != kind => TaskSetError::OtherDomain {
+                        origin: origin.to_string(),
+                        expected: kind.name(),
+                        found: found.name(),
+                    },
+                    _ => error,
+                })
+            }
+        };
         let digest = content_digest(&served_domain(kind, parsed.tasks.as_ref()).name, &content);
         Ok(TaskSet {
             kind,
@@ -265,6 +293,38 @@ mod tests {
         );
         let synthetic = TaskSet::shipped(DomainKind::Synthetic);
         assert!(synthetic.source_count() >= 3);
+    }
+
+    #[test]
+    fn another_domains_task_file_is_named_as_such_for_every_pair_of_domains() {
+        for &kind in DomainKind::ALL {
+            for &other in DomainKind::ALL.iter().filter(|&&other| other != kind) {
+                let text = other.domain().shipped_tasks().to_string();
+                let error = TaskSet::parse(kind, "x.txt", text).unwrap_err();
+                assert!(
+                    matches!(
+                        &error,
+                        TaskSetError::OtherDomain { origin, expected, found }
+                            if origin == "x.txt" && *expected == kind.name() && *found == other.name()
+                    ),
+                    "{} file parsed as {}: {error}",
+                    other.name(),
+                    kind.name()
+                );
+            }
+        }
+        let error = TaskSet::parse(DomainKind::BlockDude, "x.txt", "chain-target t 5\n".into());
+        assert_eq!(
+            error.unwrap_err().to_string(),
+            "x.txt is a task file of the chain domain, not of blockdude: name its domain \
+             (--domain chain, or `domain = \"chain\"` in the configuration file)"
+        );
+    }
+
+    #[test]
+    fn a_broken_file_of_no_known_format_keeps_the_domains_own_errors() {
+        let error = TaskSet::parse(DomainKind::Chain, "x.txt", "chain-sorce c 3\n".into());
+        assert!(matches!(error, Err(TaskSetError::File(_))), "{error:?}");
     }
 
     #[test]

@@ -147,6 +147,10 @@ pub trait Domain: Sync {
     /// format's); the formats' openings differ, so at most one domain recognises a file.
     fn recognises(&self, text: &str) -> bool;
 
+    /// What that opening statement is, in words, for the error of a file that no domain
+    /// recognises (e.g. "a `sources` line").
+    fn task_file_opening(&self) -> &'static str;
+
     /// Parses a task file (errors located by `file`, line and column).
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError>;
 

@@ -43,8 +43,9 @@ pub fn check_file(
     Ok((kind, tasks))
 }
 
-/// The error of a file no format recognises: what each parser finds first, located at the
-/// earlier of the two.
+/// The error of a file no format recognises: what the Block Dude parser and the others (whose
+/// comments all start with `#`) find first, located at the earlier of the two, and how every
+/// registered format opens.
 fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
     let shorten = |line: &str| -> String {
         let mut short: String = line.chars().take(40).collect();
@@ -53,8 +54,8 @@ fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
         }
         short
     };
-    // Block Dude comments are `# `, `#<TAB>` and `#`; the other two formats skip anything after
-    // a `#`, so they share one first word.
+    // Block Dude comments are `# `, `#<TAB>` and `#`; the other formats skip anything after a
+    // `#`, so they share one first word.
     let blockdude = blockdude_file::first_statement(text);
     let keyword = keycorridor_file::first_word(text);
     let (line, column) = match (blockdude, keyword) {
@@ -64,10 +65,9 @@ fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
         (None, None) => (1, 1),
     };
     let reason = match (blockdude, keyword) {
-        (None, None) => "unknown task-file format: the file has only blank lines and comments; \
-                         expected a Block Dude map header `[name] width=W height=H`, a KeyCorridor \
-                         `source`/`target` statement, or a synthetic `sources` line"
-            .to_string(),
+        (None, None) => {
+            "unknown task-file format: the file has only blank lines and comments".into()
+        }
         _ => {
             let as_blockdude = match blockdude {
                 Some((line, text)) => format!(
@@ -78,17 +78,29 @@ fn unknown_format(path: &Path, text: &str) -> TaskFileErrors {
             };
             let as_others = match keyword {
                 Some((line, _, word)) => format!(
-                    "as a KeyCorridor or synthetic task set, its first word `{}` (line {line}) is \
-                     neither a KeyCorridor statement ({}) nor `sources`",
-                    shorten(word),
-                    keycorridor_file::STATEMENT_KEYWORDS.join(", ")
+                    "as another format, its first word `{}` (line {line}) opens none",
+                    shorten(word)
                 ),
-                None => "as a KeyCorridor or synthetic task set, it has no statement".to_string(),
+                None => "as another format, it has no statement".to_string(),
             };
             format!("unknown task-file format: {as_blockdude}; {as_others}")
         }
     };
+    let reason = format!("{reason}; a task file opens with {}", openings());
     TaskFileErrors(vec![TaskFileError::new(path, line, column, reason)])
+}
+
+/// How each registered format opens, with its domain's name: "a … (blockdude), …, or a … (external)".
+fn openings() -> String {
+    let openings: Vec<String> = DomainKind::ALL
+        .iter()
+        .map(|kind| format!("{} ({})", kind.domain().task_file_opening(), kind.name()))
+        .collect();
+    match openings.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{}, or {last}", rest.join(", ")),
+        None => String::new(),
+    }
 }
 
 #[cfg(test)]
@@ -152,6 +164,22 @@ mod tests {
         std::fs::write(&path, "# only a comment\n\n").unwrap();
         let errors = check_file_with_defaults(&path).unwrap_err().0;
         assert!(errors[0].reason.contains("only blank lines and comments"));
+    }
+
+    #[test]
+    fn an_unknown_format_names_how_every_registered_format_opens() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.txt");
+        for text in ["chain-sorce c3 3\n", "# only a comment\n"] {
+            std::fs::write(&path, text).unwrap();
+            let reason = check_file_with_defaults(&path).unwrap_err().0[0]
+                .reason
+                .clone();
+            for kind in DomainKind::ALL {
+                let opening = format!("{} ({})", kind.domain().task_file_opening(), kind.name());
+                assert!(reason.contains(&opening), "{opening} missing: {reason}");
+            }
+        }
     }
 
     #[test]

@@ -82,6 +82,10 @@ impl Domain for BlockDudeDomain {
         opens_as_blockdude_file(text)
     }
 
+    fn task_file_opening(&self) -> &'static str {
+        "a map header `[name] width=W height=H` at column 1"
+    }
+
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let origin = || file.display().to_string();
         let maps = parse_blockdude_file(text, file).map_err(TaskSetError::File)?;

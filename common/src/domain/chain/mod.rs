@@ -73,6 +73,10 @@ impl Domain for ChainDomain {
         opens_as_chain_file(text)
     }
 
+    fn task_file_opening(&self) -> &'static str {
+        "a `chain-source` or `chain-target` statement"
+    }
+
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let set = parse_chain_file(text, file).map_err(TaskSetError::File)?;
         Ok(ParsedTasks {

@@ -72,6 +72,10 @@ impl Domain for ExternalDomain {
         opens_as_external_file(text)
     }
 
+    fn task_file_opening(&self) -> &'static str {
+        "the line `format = \"cursus-external-tasks\"`"
+    }
+
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let set = parse_external_file(text, file).map_err(TaskSetError::File)?;
         Ok(ParsedTasks {

@@ -74,6 +74,10 @@ impl Domain for KeyCorridorDomain {
         opens_as_keycorridor_file(text)
     }
 
+    fn task_file_opening(&self) -> &'static str {
+        "a `source`, `target`, `target_training_seeds` or `target_test_seeds` statement"
+    }
+
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let set = parse_keycorridor_file(text, file).map_err(TaskSetError::File)?;
         Ok(ParsedTasks {

@@ -58,6 +58,10 @@ impl Domain for SyntheticDomain {
         opens_as_synthetic_file(text)
     }
 
+    fn task_file_opening(&self) -> &'static str {
+        "a `sources` line"
+    }
+
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let set = parse_synthetic_file(text, file).map_err(TaskSetError::File)?;
         Ok(ParsedTasks {
