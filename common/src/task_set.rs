@@ -120,19 +120,17 @@ impl TaskSet {
     /// rejects it and the file opens as another domain's format, the error says so
     /// ([`TaskSetError::OtherDomain`]) instead of listing what that parser made of it.
     pub fn parse(kind: DomainKind, origin: &str, content: String) -> Result<Self, TaskSetError> {
-        let parsed = match kind.domain().parse_tasks(&content, Path::new(origin)) {
-            Ok(parsed) => parsed,
-            Err(error) => {
-                return Err(match detect(&content) {
-                    Some(found) if found != kind => TaskSetError::OtherDomain {
-                        origin: origin.to_string(),
-                        expected: kind.name(),
-                        found: found.name(),
-                    },
-                    _ => error,
-                })
-            }
-        };
+        let parsed = kind
+            .domain()
+            .parse_tasks(&content, Path::new(origin))
+            .map_err(|error| match detect(&content) {
+                Some(found) if found != kind => TaskSetError::OtherDomain {
+                    origin: origin.to_string(),
+                    expected: kind.name(),
+                    found: found.name(),
+                },
+                _ => error,
+            })?;
         let digest = content_digest(&served_domain(kind, parsed.tasks.as_ref()).name, &content);
         Ok(TaskSet {
             kind,

@@ -224,3 +224,20 @@ impl Tasks for KeyCorridorTaskSet {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::task_file::STATEMENT_KEYWORDS;
+    use super::*;
+
+    #[test]
+    fn the_task_file_opening_names_every_statement_keyword() {
+        let opening = KeyCorridorDomain.task_file_opening();
+        for keyword in STATEMENT_KEYWORDS {
+            assert!(
+                opening.contains(&format!("`{keyword}`")),
+                "{keyword}: {opening}"
+            );
+        }
+    }
+}
