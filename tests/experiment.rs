@@ -450,6 +450,7 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
     let verdicts = [
         "**reproduced**",
         "**not reproduced**",
+        "**inconclusive**",
         "**not testable here**",
     ];
     assert!(verdicts.iter().any(|verdict| report_md.contains(verdict)));

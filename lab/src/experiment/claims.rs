@@ -1,8 +1,15 @@
 //! The dissertation's chapter-6 claims, each quoted in one line, set against what this experiment
-//! measured, with a verdict: reproduced, not reproduced, or not testable here. A claim that one
-//! generator beats another is judged by the paired comparison of `paired_statistics` (95 %
-//! bootstrap interval of the per-seed difference excluding 0), never by the means alone.
-//! Claims about one domain are listed only in that domain's report.
+//! measured, with a verdict: reproduced, not reproduced, inconclusive, or not testable here. A
+//! claim that one generator beats another is judged by the paired comparison of
+//! `paired_statistics` (95 % bootstrap interval of the per-seed difference excluding 0), never by
+//! the means alone. Claims about one domain are listed only in that domain's report.
+//!
+//! The verdict rules ([`all_pairs`], [`no_pair`], [`enough_seeds`]): below the seeds a
+//! comparison needs ([`MIN_PAIRED_SEEDS`]), a claim that rests on it is **inconclusive**, never
+//! reproduced nor not reproduced — with two seeds an interval says nothing, whichever side of 0
+//! it lies on. With enough seeds, "A beats B" is reproduced only when every interval lies on the
+//! claimed side of 0, and "A is at least as good as B" is not reproduced as soon as one interval
+//! lies on the other side.
 //!
 //! "Our algorithm" is `SourceTaskUtilityLazyDFS`; the baselines are the other compared generators
 //! (by default RegretBeamSearch, PolicyChangeDFS and PolicyChangeLazyDFS).
@@ -14,7 +21,9 @@ use serde::Serialize;
 use super::aggregate::{seed_values, SeedQuantity};
 use super::config::generator_names;
 use super::dissertation::table_6_1;
-use super::paired_statistics::{bootstrap_interval, compare_paired, PairedDifference, Verdict};
+use super::paired_statistics::{
+    bootstrap_interval, compare_paired, PairedDifference, Verdict, MIN_PAIRED_SEEDS,
+};
 use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::ExperimentReport;
 
@@ -29,16 +38,28 @@ pub enum ClaimVerdict {
     Reproduced,
     /// It does not.
     NotReproduced,
+    /// The experiment could decide it, but has too few seeds to (fewer than
+    /// [`MIN_PAIRED_SEEDS`]).
+    Inconclusive,
     /// This experiment cannot decide it (and why is in `measured`).
     NotTestable,
 }
 
 impl ClaimVerdict {
-    /// `reproduced`, `not reproduced`, `not testable here`.
+    /// Every verdict, in the order the report's tally lists them.
+    pub const ALL: [ClaimVerdict; 4] = [
+        ClaimVerdict::Reproduced,
+        ClaimVerdict::NotReproduced,
+        ClaimVerdict::Inconclusive,
+        ClaimVerdict::NotTestable,
+    ];
+
+    /// `reproduced`, `not reproduced`, `inconclusive`, `not testable here`.
     pub fn phrase(self) -> &'static str {
         match self {
             ClaimVerdict::Reproduced => "reproduced",
             ClaimVerdict::NotReproduced => "not reproduced",
+            ClaimVerdict::Inconclusive => "inconclusive",
             ClaimVerdict::NotTestable => "not testable here",
         }
     }
@@ -62,6 +83,36 @@ fn verdict_of(supported: bool) -> ClaimVerdict {
         ClaimVerdict::Reproduced
     } else {
         ClaimVerdict::NotReproduced
+    }
+}
+
+/// A claim that holds when every paired comparison in `verdicts` concludes `claimed` ("ours is
+/// higher than every baseline"): inconclusive if any of them has too few seeds.
+fn all_pairs(verdicts: &[Verdict], claimed: Verdict) -> ClaimVerdict {
+    if verdicts.contains(&Verdict::TooFewSeeds) {
+        return ClaimVerdict::Inconclusive;
+    }
+    verdict_of(verdicts.iter().all(|&verdict| verdict == claimed))
+}
+
+/// A claim that fails when any paired comparison in `verdicts` concludes `refuting` ("ours is at
+/// least as good as every baseline" fails on one `SecondHigher`): inconclusive if any of them has
+/// too few seeds.
+fn no_pair(verdicts: &[Verdict], refuting: Verdict) -> ClaimVerdict {
+    if verdicts.contains(&Verdict::TooFewSeeds) {
+        return ClaimVerdict::Inconclusive;
+    }
+    verdict_of(!verdicts.contains(&refuting))
+}
+
+/// A claim judged from a statistic over `seeds` seeds (a ranking of means, a standard deviation,
+/// an interval of a mean): `supported` decides it with at least [`MIN_PAIRED_SEEDS`] seeds, and
+/// below that it is inconclusive.
+fn enough_seeds(seeds: usize, supported: bool) -> ClaimVerdict {
+    if seeds < MIN_PAIRED_SEEDS {
+        ClaimVerdict::Inconclusive
+    } else {
+        verdict_of(supported)
     }
 }
 
@@ -113,24 +164,21 @@ impl Context<'_> {
         self.report.config.run.unit.name()
     }
 
-    /// "vs A: +1 [..] (first higher); vs B: …" and whether every comparison satisfied `ok`.
-    fn against_baselines(
-        &self,
-        quantity: SeedQuantity,
-        ok: impl Fn(Verdict) -> bool,
-    ) -> (String, bool) {
+    /// "vs A: +1 [..] (first higher); vs B: …" and the verdict of each comparison, ours − each
+    /// baseline.
+    fn against_baselines(&self, quantity: SeedQuantity) -> (String, Vec<Verdict>) {
         let mut parts = Vec::new();
-        let mut all = true;
+        let mut verdicts = Vec::new();
         for baseline in self.baselines() {
             let difference = self.compare(OURS, &baseline, quantity);
-            all &= ok(difference.verdict);
+            verdicts.push(difference.verdict);
             parts.push(format!(
                 "vs {baseline}: {} ({})",
                 interval_text(&difference),
                 difference.verdict.phrase()
             ));
         }
-        (parts.join("; "), all)
+        (parts.join("; "), verdicts)
     }
 }
 
@@ -245,7 +293,7 @@ fn source_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         verdict: if bars.is_empty() {
             ClaimVerdict::NotTestable
         } else {
-            verdict_of(supported)
+            enough_seeds(context.seeds.len(), supported)
         },
     });
     if !context.has_test {
@@ -280,7 +328,7 @@ fn source_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                 claimed[0],
                 claimed[1]
             ),
-            verdict: verdict_of(supported),
+            verdict: enough_seeds(context.seeds.len(), supported),
         });
     }
 }
@@ -348,7 +396,7 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
             interval_text(&difference),
             difference.verdict.phrase()
         ),
-        verdict: verdict_of(difference.verdict == Verdict::FirstHigher),
+        verdict: all_pairs(&[difference.verdict], Verdict::FirstHigher),
     });
 }
 
@@ -375,17 +423,19 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
                 aggregates.ranking_ties.len(),
                 top.join(", ")
             ),
-            verdict: verdict_of(tied.rank == 1),
+            verdict: enough_seeds(context.seeds.len(), tied.rank == 1),
         });
     }
     if context.has_test {
         let (mut higher, mut lower, mut same) = (Vec::new(), Vec::new(), 0usize);
+        let mut verdicts = Vec::new();
         for generator in &context.report.config.generators {
             let name = generator.to_string();
             if name == OURS {
                 continue;
             }
             let difference = context.compare(OURS, &name, SeedQuantity::Area(Phase::Test));
+            verdicts.push(difference.verdict);
             match difference.verdict {
                 Verdict::FirstHigher => higher.push(name),
                 Verdict::SecondHigher => lower.push(name),
@@ -402,12 +452,10 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
                 lower.len(),
                 if lower.is_empty() { String::new() } else { format!(" ({})", lower.join(", ")) }
             ),
-            verdict: verdict_of(higher.len() == others),
+            verdict: all_pairs(&verdicts, Verdict::FirstHigher),
         });
     }
-    let (measured, all) = context.against_baselines(SeedQuantity::CostUntilBest, |verdict| {
-        verdict == Verdict::SecondHigher
-    });
+    let (measured, verdicts) = context.against_baselines(SeedQuantity::CostUntilBest);
     claims.push(Claim {
         source: if domain == DomainKind::KeyCorridor {
             "§6.5.3, fig. 6.7a"
@@ -419,7 +467,7 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
             "budget spent until the best train-phase curriculum ({}), ours − baseline: {measured}",
             context.unit()
         ),
-        verdict: verdict_of(all),
+        verdict: all_pairs(&verdicts, Verdict::SecondHigher),
     });
     if domain == DomainKind::BlockDude {
         block_dude_claims(context, claims);
@@ -429,14 +477,12 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
     }
     consistency_claim(context, claims);
     if context.has_test {
-        let (measured, all) = context.against_baselines(SeedQuantity::Area(Phase::Test), |v| {
-            v != Verdict::SecondHigher
-        });
+        let (measured, verdicts) = context.against_baselines(SeedQuantity::Area(Phase::Test));
         claims.push(Claim {
             source: "§6.5.4",
             quote: "our algorithm generates superior or at least equivalent curricula during the testing phase in both domains",
             measured: format!("test-phase utility area, ours − baseline: {measured}"),
-            verdict: verdict_of(all),
+            verdict: no_pair(&verdicts, Verdict::SecondHigher),
         });
     }
     let policy_change = "PolicyChangeLazyDFS";
@@ -468,15 +514,14 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
                 interval_text(&difference),
                 difference.verdict.phrase()
             ),
-            verdict: verdict_of(difference.verdict == Verdict::SecondHigher),
+            verdict: all_pairs(&[difference.verdict], Verdict::SecondHigher),
         });
     }
     claims.push(Claim {
         source: "§3.2",
         quote: "We utilize the regret (Equation 3.1) and jumpstart (Equation 3.2) metrics to evaluate methods in Chapter 6",
         measured: {
-            let (measured, _) = context
-                .against_baselines(SeedQuantity::JumpstartAtFixedBudget, |_| true);
+            let (measured, _) = context.against_baselines(SeedQuantity::JumpstartAtFixedBudget);
             if context.has_test {
                 format!(
                     "the dissertation reports no jumpstart value to compare with; ours (first {} test episodes, fixed budget), ours − baseline: {measured}",
@@ -492,12 +537,14 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
 
 fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
     let mut worse_anywhere = Vec::new();
+    let mut verdicts = Vec::new();
     for baseline in context.baselines() {
         for &budget in context.grid {
             let difference = compare_paired(
                 &context.at_budget(OURS, budget),
                 &context.at_budget(&baseline, budget),
             );
+            verdicts.push(difference.verdict);
             if difference.verdict == Verdict::SecondHigher {
                 worse_anywhere.push(format!("{baseline} at {budget}"));
             }
@@ -514,7 +561,7 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         } else {
             format!("a baseline is higher at: {}", worse_anywhere.join(", "))
         },
-        verdict: verdict_of(worse_anywhere.is_empty()),
+        verdict: no_pair(&verdicts, Verdict::SecondHigher),
     });
     let in_range: Vec<u64> = context
         .grid
@@ -532,16 +579,19 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         "and outperforms it within a training budget range of around 100 000 and 200 000 steps";
     match next_best {
         Some(next_best) if !in_range.is_empty() => {
-            let higher = in_range
+            let verdicts: Vec<Verdict> = in_range
                 .iter()
-                .filter(|&&budget| {
+                .map(|&budget| {
                     compare_paired(
                         &context.at_budget(OURS, budget),
                         &context.at_budget(&next_best, budget),
                     )
                     .verdict
-                        == Verdict::FirstHigher
                 })
+                .collect();
+            let higher = verdicts
+                .iter()
+                .filter(|&&verdict| verdict == Verdict::FirstHigher)
                 .count();
             claims.push(Claim {
                 source: "§6.5.2, fig. 6.5a",
@@ -551,7 +601,11 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                     in_range.len(),
                     context.unit()
                 ),
-                verdict: verdict_of(2 * higher > in_range.len()),
+                verdict: if verdicts.contains(&Verdict::TooFewSeeds) {
+                    ClaimVerdict::Inconclusive
+                } else {
+                    verdict_of(2 * higher > in_range.len())
+                },
             });
         }
         _ => claims.push(Claim {
@@ -564,9 +618,11 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
     if context.has_test {
         let mut parts = Vec::new();
         let mut supported = true;
+        let mut verdicts = Vec::new();
         for baseline in context.baselines() {
             let difference =
                 context.compare(OURS, &baseline, SeedQuantity::AtFixedBudget(Phase::Test));
+            verdicts.push(difference.verdict);
             supported &= if baseline == "RegretBeamSearch" {
                 difference.verdict != Verdict::SecondHigher
             } else {
@@ -587,17 +643,19 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                 context.unit(),
                 parts.join("; ")
             ),
-            verdict: verdict_of(supported),
+            verdict: if verdicts.contains(&Verdict::TooFewSeeds) {
+                ClaimVerdict::Inconclusive
+            } else {
+                verdict_of(supported)
+            },
         });
     }
 }
 
 fn keycorridor_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
     if context.has_test {
-        let (measured, all) = context
-            .against_baselines(SeedQuantity::AtFixedBudget(Phase::Test), |v| {
-                v == Verdict::FirstHigher
-            });
+        let (measured, verdicts) =
+            context.against_baselines(SeedQuantity::AtFixedBudget(Phase::Test));
         claims.push(Claim {
             source: "§6.5.3, fig. 6.8",
             quote: "a marginal improvement of the agent training curve when trained with our algorithm's curriculum as compared to the other baseline methods",
@@ -606,7 +664,7 @@ fn keycorridor_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                 context.fixed,
                 context.unit()
             ),
-            verdict: verdict_of(all),
+            verdict: all_pairs(&verdicts, Verdict::FirstHigher),
         });
     }
 }
@@ -652,11 +710,7 @@ fn consistency_claim(context: &Context<'_>, claims: &mut Vec<Claim>) {
             "mean over the grid of the std over seeds — {} (descriptive: no test of variances)",
             parts.join("; ")
         ),
-        verdict: if context.seeds.len() < 2 {
-            ClaimVerdict::NotTestable
-        } else {
-            verdict_of(smallest_everywhere)
-        },
+        verdict: enough_seeds(context.seeds.len(), smallest_everywhere),
     });
 }
 
@@ -687,11 +741,109 @@ fn table_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<Clai
                 row.percent,
                 row.tree_size
             ),
-            verdict: if values.len() < super::paired_statistics::MIN_PAIRED_SEEDS {
-                ClaimVerdict::NotTestable
-            } else {
-                verdict_of(inside)
-            },
+            verdict: enough_seeds(values.len(), inside),
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use Verdict::{FirstHigher, Identical, NoDetectableDifference, SecondHigher, TooFewSeeds};
+
+    #[test]
+    fn a_win_is_reproduced_only_when_every_pair_is_called_for_it() {
+        assert_eq!(
+            all_pairs(&[FirstHigher, FirstHigher], FirstHigher),
+            ClaimVerdict::Reproduced
+        );
+        for losing in [NoDetectableDifference, Identical, SecondHigher] {
+            assert_eq!(
+                all_pairs(&[FirstHigher, losing], FirstHigher),
+                ClaimVerdict::NotReproduced,
+                "{losing:?}"
+            );
+        }
+        // "Lower cost" claims ask for SecondHigher of ours − baseline.
+        assert_eq!(
+            all_pairs(&[SecondHigher], SecondHigher),
+            ClaimVerdict::Reproduced
+        );
+    }
+
+    #[test]
+    fn a_win_with_too_few_seeds_is_inconclusive_not_refuted() {
+        // With 2 seeds every "A beats B" claim used to read "not reproduced".
+        assert_eq!(
+            all_pairs(&[TooFewSeeds, TooFewSeeds], FirstHigher),
+            ClaimVerdict::Inconclusive
+        );
+        assert_eq!(
+            all_pairs(&[FirstHigher, TooFewSeeds], FirstHigher),
+            ClaimVerdict::Inconclusive
+        );
+    }
+
+    #[test]
+    fn at_least_as_good_fails_on_one_pair_against_it_and_holds_on_ties() {
+        assert_eq!(
+            no_pair(
+                &[FirstHigher, NoDetectableDifference, Identical],
+                SecondHigher
+            ),
+            ClaimVerdict::Reproduced
+        );
+        assert_eq!(
+            no_pair(&[FirstHigher, SecondHigher], SecondHigher),
+            ClaimVerdict::NotReproduced
+        );
+    }
+
+    #[test]
+    fn at_least_as_good_with_too_few_seeds_is_inconclusive_whatever_the_intervals() {
+        // The wrong §6.5.4 row: with 2 seeds all three intervals of ours − baseline lay below 0,
+        // each comparison was "too few seeds", and the claim read "reproduced".
+        let below_zero = compare_paired(&[Some(1.0), Some(2.0)], &[Some(5.0), Some(7.0)]);
+        assert!(below_zero.high < 0.0, "{below_zero:?}");
+        assert_eq!(below_zero.verdict, TooFewSeeds);
+        assert_eq!(
+            no_pair(&[below_zero.verdict; 3], SecondHigher),
+            ClaimVerdict::Inconclusive
+        );
+    }
+
+    #[test]
+    fn statistics_over_seeds_decide_only_with_enough_seeds() {
+        assert_eq!(
+            enough_seeds(MIN_PAIRED_SEEDS - 1, true),
+            ClaimVerdict::Inconclusive
+        );
+        assert_eq!(
+            enough_seeds(MIN_PAIRED_SEEDS - 1, false),
+            ClaimVerdict::Inconclusive
+        );
+        assert_eq!(
+            enough_seeds(MIN_PAIRED_SEEDS, true),
+            ClaimVerdict::Reproduced
+        );
+        assert_eq!(
+            enough_seeds(MIN_PAIRED_SEEDS, false),
+            ClaimVerdict::NotReproduced
+        );
+    }
+
+    #[test]
+    fn every_verdict_has_its_own_phrase() {
+        let phrases: Vec<&str> = ClaimVerdict::ALL.iter().map(|v| v.phrase()).collect();
+        assert_eq!(
+            phrases,
+            [
+                "reproduced",
+                "not reproduced",
+                "inconclusive",
+                "not testable here"
+            ]
+        );
     }
 }

@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use super::claims::{claims, interval_text};
+use super::claims::{claims, interval_text, ClaimVerdict};
 use super::config::generator_names;
 use super::figures::Figure;
 use super::paired_statistics::{
@@ -106,19 +106,17 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             ]
         }),
     );
-    let count = |phrase: &str| {
-        all_claims
-            .iter()
-            .filter(|claim| claim.verdict.phrase() == phrase)
-            .count()
-    };
-    let _ = writeln!(
-        md,
-        "{} reproduced, {} not reproduced, {} not testable here.\n",
-        count("reproduced"),
-        count("not reproduced"),
-        count("not testable here")
-    );
+    let tally: Vec<String> = ClaimVerdict::ALL
+        .iter()
+        .map(|&verdict| {
+            let count = all_claims
+                .iter()
+                .filter(|claim| claim.verdict == verdict)
+                .count();
+            format!("{count} {}", verdict.phrase())
+        })
+        .collect();
+    let _ = writeln!(md, "{}.\n", tally.join(", "));
 
     let _ = writeln!(
         md,
