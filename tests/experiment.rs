@@ -411,6 +411,7 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
             "{file}"
         );
         assert!(svg.contains("<text"), "{file} has axis labels");
+        support::svg::assert_readable(file, &svg);
         assert!(
             report_md.contains(&format!("]({file})")),
             "report embeds {file}"
@@ -476,5 +477,30 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
     assert_eq!(
         serde_json::to_string(&first.aggregates).unwrap(),
         serde_json::to_string(&second.aggregates).unwrap()
+    );
+}
+
+/// The layout check of the figures finds what a reader found in figure 6.3 as drawn before
+/// (c06392a, the 50-seed Block Dude report): source names rotated about their tick and cut, the
+/// x-axis title past the bottom edge, and panel (b)'s y ticks reading `46k 46k 46k 46k 47k`.
+#[test]
+fn the_layout_check_finds_the_faults_of_the_old_figure_6_3() {
+    let old = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/figures/figure_6_3_before_c06392a.svg"),
+    )
+    .unwrap();
+    let problems = support::svg::layout_problems(&old);
+    assert!(
+        problems
+            .iter()
+            .any(|problem| problem.contains("`46k` repeat")),
+        "{problems:#?}"
+    );
+    assert!(
+        problems
+            .iter()
+            .any(|problem| problem.contains("`source task`") && problem.contains("outside")),
+        "{problems:#?}"
     );
 }

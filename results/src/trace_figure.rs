@@ -52,7 +52,7 @@ fn draw(
         x_high,
         (y_low, y_high),
         (&x_desc, "score"),
-        &|value| axis_number(*value),
+        (&|value| axis_number(*value), &|value| axis_number(*value)),
     )?;
     chart
         .draw_series(evaluations.iter().map(|record| {
@@ -78,14 +78,14 @@ fn draw(
 
 /// The chart of every Cursus line figure (this one and the budget curves of `cursus experiment`):
 /// `title` above; x from 0 to 2 % past `x_high`, y over `y_range`; the axes described by
-/// `descriptions` (x, y) and labelled eight times each by `label`, over a light grey grid.
+/// `descriptions` (x, y) and labelled eight times each by `labels` (x, y), over a light grey grid.
 pub fn line_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     x_high: f64,
     y_range: (f64, f64),
     descriptions: (&str, &str),
-    label: &dyn Fn(&f64) -> String,
+    labels: (&TickLabel<'_>, &TickLabel<'_>),
 ) -> Result<LineChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
@@ -99,12 +99,15 @@ pub fn line_chart<'a, DB: DrawingBackend>(
         .y_desc(descriptions.1)
         .x_labels(8)
         .y_labels(8)
-        .x_label_formatter(label)
-        .y_label_formatter(label)
+        .x_label_formatter(labels.0)
+        .y_label_formatter(labels.1)
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     Ok(chart)
 }
+
+/// How an axis writes the number at a tick.
+pub type TickLabel<'a> = dyn Fn(&f64) -> String + 'a;
 
 /// A chart of [`line_chart`]: both axes continuous.
 pub type LineChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;

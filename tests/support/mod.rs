@@ -6,6 +6,7 @@
 pub mod golden;
 pub mod python;
 pub mod raw;
+pub mod svg;
 pub mod tls;
 
 use std::io::{BufRead, BufReader};

@@ -8,12 +8,15 @@ use cursus_results::trace_figure::{draw_legend, line_chart};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{budget_axis, drawing_error, padded_range, short_number, HEIGHT, PALETTE};
+use super::{budget_axis, drawing_error, padded_range, tick_labels, HEIGHT, PALETTE};
 use super::{REFERENCE_COLOURS, WIDTH};
 use crate::experiment::aggregate::TOP_GENERATORS;
 use crate::experiment::error::ExperimentError;
 use crate::experiment::seed_report::Phase;
 use crate::experiment::ExperimentReport;
+
+/// The tick labels [`line_chart`] draws on each axis.
+const AXIS_TICKS: usize = 8;
 
 /// One curve: a label and (budget, mean, std) points.
 struct Curve {
@@ -89,7 +92,10 @@ fn panel(
         x_high,
         (y_low, y_high),
         (x_desc, y_desc),
-        &|value| short_number(*value),
+        (
+            &tick_labels(0.0, x_high, AXIS_TICKS),
+            &tick_labels(y_low, y_high, AXIS_TICKS),
+        ),
     )?;
     for ((label, value), colour) in references.iter().zip(REFERENCE_COLOURS) {
         let style = colour.stroke_width(2);

@@ -78,6 +78,40 @@ pub fn short_number(value: f64) -> String {
     }
 }
 
+/// The labels of an axis from `low` to `high` that shows at most `ticks` tick labels: each in
+/// the unit of the axis's largest magnitude (k above 10 000, M above a million, as
+/// [`short_number`]), with as many decimals as the step between ticks needs, so that neighbouring
+/// labels always differ (`45.9k 46.0k 46.1k`, where [`short_number`] would write `46k` three
+/// times). Plotters places at most `ticks` labels, so the step is at least `(high − low) / ticks`.
+pub fn tick_labels(low: f64, high: f64, ticks: usize) -> impl Fn(&f64) -> String {
+    let magnitude = low.abs().max(high.abs());
+    let (scale, suffix) = if magnitude >= 1e6 {
+        (1e6, "M")
+    } else if magnitude >= 1e4 {
+        (1e3, "k")
+    } else {
+        (1.0, "")
+    };
+    let step = (high - low) / ticks.max(1) as f64 / scale;
+    let decimals = if step.is_finite() && step > 0.0 && step < 1.0 {
+        (-step.log10()).ceil().clamp(0.0, 6.0) as usize
+    } else {
+        0
+    };
+    move |value| {
+        let text = format!("{:.decimals$}", value / scale);
+        if text
+            .trim_start_matches('-')
+            .bytes()
+            .all(|b| b == b'0' || b == b'.')
+        {
+            "0".to_string()
+        } else {
+            format!("{text}{suffix}")
+        }
+    }
+}
+
 /// A y range covering `values` with 5 % padding (a unit range around a single value).
 pub fn padded_range(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
     let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -174,5 +208,34 @@ mod tests {
         assert_eq!(padded_range([f64::NAN]), (0.0, 1.0));
         let (low, high) = padded_range([10.0]);
         assert!(low < 10.0 && high > 10.0);
+    }
+
+    #[test]
+    fn tick_labels_have_the_decimals_their_step_needs() {
+        // Figure 6.3 (b) of the 50-seed Block Dude report: 45.8k to 47.6k, 8 ticks (step ≥ 225):
+        // short_number gave `46k` for 45.9k, 46.0k and 46.2k alike.
+        let label = tick_labels(45_800.0, 47_600.0, 8);
+        let texts: Vec<String> = [45_800.0, 46_000.0, 46_200.0, 46_400.0]
+            .iter()
+            .map(&label)
+            .collect();
+        assert_eq!(texts, ["45.8k", "46.0k", "46.2k", "46.4k"]);
+        // A budget axis 0–300k in 8 ticks needs no decimals; zero is written plainly.
+        let budget = tick_labels(0.0, 300_000.0, 8);
+        assert_eq!(
+            (budget(&50_000.0), budget(&0.0)),
+            ("50k".into(), "0".into())
+        );
+        // Returns between −120 and 60 stay in their own unit.
+        let returns = tick_labels(-120.0, 60.0, 8);
+        assert_eq!(
+            (returns(&-100.0), returns(&-0.0)),
+            ("-100".into(), "0".into())
+        );
+        // Millions, and a narrow range of them.
+        assert_eq!(tick_labels(0.0, 6e6, 8)(&1.5e6), "1.5M");
+        assert_eq!(tick_labels(1.0e6, 1.08e6, 8)(&1.01e6), "1.01M");
+        // A policy-change axis in [0, 1].
+        assert_eq!(tick_labels(0.0, 1.0, 10)(&0.3), "0.3");
     }
 }
