@@ -43,6 +43,23 @@ pub enum EvaluatorError {
         /// Its message.
         message: String,
     },
+    /// Every attempt at a node failed (design.md §6.1): the node and each cause.
+    #[error(transparent)]
+    Attempts(#[from] crate::grpc::attempts::NodeFailure),
+    /// No job completed for the stall timeout while jobs were waiting (design.md §6.1).
+    #[error("no progress for {seconds} s (--stall-timeout): no node completed while {queued} jobs were queued{} and {running} running, with {workers_alive} live workers", queued_list(.waiting, *.queued))]
+    Stalled {
+        /// How long nothing completed.
+        seconds: u64,
+        /// Jobs waiting for a worker.
+        queued: usize,
+        /// The first of them, by label.
+        waiting: Vec<String>,
+        /// Jobs held by a worker.
+        running: usize,
+        /// Live workers serving the run.
+        workers_alive: usize,
+    },
     /// No worker became available within the grace period.
     #[error("no live worker for {waited_seconds} s (grace period): start workers with `cursus worker --coordinator ADDRESS`")]
     NoWorkers {
@@ -52,6 +69,16 @@ pub enum EvaluatorError {
     /// The evaluator was shut down.
     #[error("the evaluator was shut down")]
     Shutdown,
+}
+
+/// ` ([a], [b], ...)`: the first queued jobs a stall error names (`...` when there are more),
+/// or nothing.
+fn queued_list(labels: &[String], queued: usize) -> String {
+    if labels.is_empty() {
+        return String::new();
+    }
+    let more = if queued > labels.len() { ", ..." } else { "" };
+    format!(" ({}{more})", labels.join(", "))
 }
 
 /// Runs node evaluations. Results come back in the order of `jobs`.

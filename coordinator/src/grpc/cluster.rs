@@ -7,6 +7,16 @@
 //! timeout is dead and its jobs go back to the front of the queue; a leaving worker's unfinished
 //! jobs are requeued at once.
 //!
+//! Attempts (design.md §6.1): holding a job is an attempt at it. An attempt fails when its worker
+//! reports that the evaluation failed ([`ClusterState::fail`]), when it runs past the evaluation
+//! deadline ([`ClusterState::overdue`]; the holder is then told to abandon the job in its
+//! heartbeat replies, [`ClusterState::heartbeat`]), or when the worker holding it is lost
+//! ([`ClusterState::expire`]) or dropped for invalid results. A failed attempt queues the job
+//! again at the front, for a worker that has not failed it — the one that failed it gets it back
+//! only when no other serving worker is left that has not — until [`MAX_FAILED_ATTEMPTS`]
+//! attempts have failed; then the job's outcome is a [`NodeFailure`] naming each cause, and it
+//! ends the run. A hand-back, a leave and a refused result are not attempts.
+//!
 //! Results: only a worker the job was assigned to (its holder, or a former holder whose job was
 //! reassigned) can complete it; any other worker is refused ([`CompleteError::NotHolder`]), and a
 //! job id never issued is [`CompleteError::UnknownJob`]. The first result wins; a later one from a
@@ -14,12 +24,6 @@
 //! invalid is refused ([`ClusterState::refuse`]): its job goes back to the front of the queue, for
 //! another worker first (the refused worker gets it again only when nothing else is queued), and a
 //! worker refused [`MAX_INVALID_RESULTS`] times is dropped like a dead one.
-//!
-//! Failures: a worker whose evaluation failed (an exception in the user's code, with its
-//! traceback) reports it ([`ClusterState::fail`]); the job is queued again at the front for a
-//! worker that has not failed it — the one that failed it gets it back only when no other serving
-//! worker is left that has not — until [`MAX_FAILED_ATTEMPTS`] attempts have failed; then the
-//! failure is the job's outcome, and it ends the run.
 //!
 //! Ids are not guessable: worker and job ids carry 128 bits of SipHash (std's `RandomState`,
 //! keyed from the OS's randomness once per cluster) of a counter, so a token holder cannot name
@@ -35,6 +39,7 @@ use rustc_hash::{FxHashMap, FxHashSet};
 use tokio::sync::{oneshot, Notify};
 use tokio::time::Instant;
 
+use super::attempts::{AttemptFailure, FailedAttempt, NodeFailure};
 use super::held_policies::HeldPolicies;
 use crate::evaluator::EvaluatorError;
 use crate::node_record::NodeRecord;
@@ -55,6 +60,9 @@ const MAX_COUNTED_SLOTS: usize = 1024;
 /// Failed attempts at one job after which its failure is final (the first attempt and two
 /// retries, on other workers where there are any).
 pub const MAX_FAILED_ATTEMPTS: usize = 3;
+
+/// The default evaluation deadline: 30 minutes (design.md §6.1 says why).
+pub const DEFAULT_EVALUATION_TIMEOUT: Duration = Duration::from_secs(1800);
 
 /// How many completed jobs are remembered (with their holders) to tell a late duplicate from a
 /// result for a job the sender never held.
@@ -141,8 +149,45 @@ pub struct LostWorker {
     pub id: WorkerId,
     /// Its name.
     pub name: String,
-    /// Labels of the jobs it held, now requeued.
+    /// Labels of the jobs it held, now requeued (each counted as a failed attempt).
     pub requeued: Vec<String>,
+    /// Labels of the jobs it held whose last attempt this was: each ended with a [`NodeFailure`].
+    pub failed: Vec<String>,
+}
+
+/// What a failed attempt did to its job.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Attempted {
+    /// Queued again for another attempt: the job's label and its failed attempts so far.
+    Retried {
+        /// The job's label.
+        label: String,
+        /// Failed attempts so far.
+        attempts: usize,
+    },
+    /// The last attempt ([`MAX_FAILED_ATTEMPTS`]): the job ended with a [`NodeFailure`].
+    Final {
+        /// The job's label.
+        label: String,
+    },
+    /// Not counted: the worker is a former holder, and another attempt runs now (its own
+    /// attempt was counted when it was taken from it).
+    Superseded {
+        /// The job's label.
+        label: String,
+    },
+}
+
+/// A job taken from its holder because it ran past the evaluation deadline
+/// ([`ClusterState::overdue`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Overdue {
+    /// The job's id.
+    pub job: JobId,
+    /// The holder's name.
+    pub worker: String,
+    /// What the failed attempt did.
+    pub attempted: Attempted,
 }
 
 /// Counts for the status line.
@@ -172,6 +217,8 @@ struct WorkerEntry {
     running: FxHashSet<JobId>,
     holds: HeldPolicies,
     invalid_results: u32,
+    /// Jobs taken from it past their deadline, to abandon; true once a heartbeat reply said so.
+    abandon: FxHashMap<JobId, bool>,
 }
 
 #[derive(Debug)]
@@ -184,8 +231,8 @@ struct JobEntry {
     holders: Vec<WorkerId>,
     /// Workers whose result for this job was refused as invalid.
     refused: Vec<WorkerId>,
-    /// The worker of each failed attempt, in order (a worker appears once per attempt).
-    failures: Vec<WorkerId>,
+    /// Each failed attempt in order, with its worker's id (a worker appears once per attempt).
+    failures: Vec<(WorkerId, FailedAttempt)>,
     reply: oneshot::Sender<JobOutcome>,
 }
 
@@ -217,6 +264,7 @@ impl IdSource {
 pub struct ClusterState {
     incarnation: String,
     timeout: Duration,
+    evaluation_timeout: Duration,
     ids: IdSource,
     next_job: u64,
     workers: FxHashMap<WorkerId, WorkerEntry>,
@@ -231,11 +279,13 @@ pub struct ClusterState {
 }
 
 impl ClusterState {
-    /// An empty cluster; workers silent for `timeout` are dead. `incarnation` prefixes ids.
+    /// An empty cluster; workers silent for `timeout` are dead, attempts past
+    /// [`DEFAULT_EVALUATION_TIMEOUT`] are overdue. `incarnation` prefixes ids.
     pub fn new(incarnation: String, timeout: Duration) -> Self {
         ClusterState {
             incarnation,
             timeout,
+            evaluation_timeout: DEFAULT_EVALUATION_TIMEOUT,
             ids: IdSource::new(),
             next_job: 0,
             workers: FxHashMap::default(),
@@ -247,6 +297,12 @@ impl ClusterState {
             finished: false,
             completed: 0,
         }
+    }
+
+    /// This cluster with attempts overdue after `evaluation_timeout` (the evaluation deadline).
+    pub fn with_evaluation_timeout(mut self, evaluation_timeout: Duration) -> Self {
+        self.evaluation_timeout = evaluation_timeout;
+        self
     }
 
     /// Registers a worker with one slot that serves the run's domain; returns its id.
@@ -274,6 +330,7 @@ impl ClusterState {
                 running: FxHashSet::default(),
                 holds: HeldPolicies::default(),
                 invalid_results: 0,
+                abandon: FxHashMap::default(),
             },
         );
         id
@@ -288,6 +345,32 @@ impl ClusterState {
             }
             None => false,
         }
+    }
+
+    /// A heartbeat from `worker`, which runs `running` now: the jobs it must abandon (taken from
+    /// it past their deadline), or `None` if the worker is unknown. A job is listed until a reply
+    /// has listed it and the worker no longer reports it as running (a lost reply is repeated).
+    pub fn heartbeat(
+        &mut self,
+        worker: &str,
+        running: &[String],
+        now: Instant,
+    ) -> Option<Vec<JobId>> {
+        let entry = self.workers.get_mut(worker)?;
+        entry.last_seen = now;
+        entry
+            .abandon
+            .retain(|job, told| !*told || running.iter().any(|id| id == job));
+        let mut abandon: Vec<JobId> = entry
+            .abandon
+            .iter_mut()
+            .map(|(job, told)| {
+                *told = true;
+                job.clone()
+            })
+            .collect();
+        abandon.sort();
+        Some(abandon)
     }
 
     /// A worker's name (for logs), if known.
@@ -371,7 +454,7 @@ impl ClusterState {
     /// Whether `worker` may take `job`: yes, unless it failed the job before and another serving
     /// worker is registered that has not.
     fn may_take(&self, worker: &str, job: &JobEntry) -> bool {
-        let failed = |id: &str| job.failures.iter().any(|failed| failed == id);
+        let failed = |id: &str| job.failures.iter().any(|(failed, _)| failed == id);
         !failed(worker)
             || !self
                 .workers
@@ -448,10 +531,14 @@ impl ClusterState {
         if self.pending_for(worker, job_id)?.is_none() {
             return Ok(Completion::Dropped);
         }
-        let (job_id, job) = self
-            .jobs
-            .remove_entry(job_id)
-            .expect("pending, checked above");
+        self.end_job(job_id, outcome);
+        Ok(Completion::Accepted)
+    }
+
+    /// Ends the pending job `job_id` with `outcome`: it leaves its holders and the queue, and is
+    /// remembered as done.
+    fn end_job(&mut self, job_id: &str, outcome: JobOutcome) {
+        let (job_id, job) = self.jobs.remove_entry(job_id).expect("a pending job");
         for holder in &job.holders {
             if let Some(entry) = self.workers.get_mut(holder) {
                 entry.running.remove(&job_id);
@@ -463,7 +550,6 @@ impl ClusterState {
         self.remember_done(job_id, job.holders);
         // The evaluator may have given up on the job (run failed): nothing to deliver then.
         let _ = job.reply.send(outcome);
-        Ok(Completion::Accepted)
     }
 
     fn remember_done(&mut self, job_id: JobId, holders: Vec<WorkerId>) {
@@ -503,7 +589,10 @@ impl ClusterState {
         };
         entry.invalid_results += 1;
         let strikes = entry.invalid_results;
-        let dropped = (strikes >= MAX_INVALID_RESULTS).then(|| self.leave(worker));
+        let dropped = (strikes >= MAX_INVALID_RESULTS).then(|| {
+            let (requeued, failed) = self.drop_worker(worker, AttemptFailure::WorkerDropped);
+            requeued.into_iter().chain(failed).collect()
+        });
         Refused {
             requeued,
             strikes,
@@ -511,29 +600,65 @@ impl ClusterState {
         }
     }
 
-    /// Records that `worker`'s attempt at `job_id` failed (call it only for a job the worker
-    /// holds or held, [`ClusterState::holding`]). Returns the job's label and the number of
-    /// failed attempts if the job was queued again for another attempt; `None` if this failure
-    /// is final ([`MAX_FAILED_ATTEMPTS`]): complete the job with it then.
-    pub fn fail(&mut self, worker: &str, job_id: &str) -> Option<(String, usize)> {
-        let job = self.jobs.get_mut(job_id)?;
-        job.failures.push(worker.to_string());
+    /// Records that `worker`'s attempt at `job_id` failed with `message` (call it only for a job
+    /// the worker holds or held, [`ClusterState::holding`]). `None` if the job is not pending
+    /// (done already); else what the failure did ([`Attempted`]): a former holder's report is
+    /// not counted while another attempt runs.
+    pub fn fail(&mut self, worker: &str, job_id: &str, message: &str) -> Option<Attempted> {
+        let job = self.jobs.get(job_id)?;
+        let holds = job
+            .assigned
+            .as_ref()
+            .is_some_and(|(holder, _)| holder == worker);
+        if !holds {
+            // Taken from it (its attempt was counted then, as timed out or lost) or handed back
+            // by it: queued again or running elsewhere, so this is not another attempt.
+            let label = job.spec.label.clone();
+            return Some(Attempted::Superseded { label });
+        }
+        let name = self.worker_name(worker).unwrap_or(worker).to_string();
+        let cause = AttemptFailure::Failed(message.to_string());
+        Some(self.attempt_failed(job_id, worker, name, cause))
+    }
+
+    /// Counts a failed attempt at `job_id` by `worker` (named `name`), whose hold on the job
+    /// ends: the job is queued again at the front, or, at the last attempt, ended with a
+    /// [`NodeFailure`]. The job must be pending.
+    fn attempt_failed(
+        &mut self,
+        job_id: &str,
+        worker: &str,
+        name: String,
+        cause: AttemptFailure,
+    ) -> Attempted {
+        if let Some(entry) = self.workers.get_mut(worker) {
+            entry.running.remove(job_id);
+        }
+        let job = self.jobs.get_mut(job_id).expect("a pending job");
+        job.failures.push((
+            worker.to_string(),
+            FailedAttempt {
+                worker: name,
+                cause,
+            },
+        ));
         let attempts = job.failures.len();
-        if attempts >= MAX_FAILED_ATTEMPTS {
-            return None;
+        let label = job.spec.label.clone();
+        if attempts < MAX_FAILED_ATTEMPTS {
+            self.requeue(FxHashSet::from_iter([job_id.to_string()]));
+            return Attempted::Retried { label, attempts };
         }
-        let held = self
-            .workers
-            .get_mut(worker)
-            .and_then(|entry| entry.running.take(job_id));
-        match held {
-            Some(held) => self
-                .requeue(FxHashSet::from_iter([held]))
-                .pop()
-                .map(|label| (label, attempts)),
-            // Reassigned meanwhile (the worker was thought dead): another attempt runs already.
-            None => Some((job.spec.label.clone(), attempts)),
-        }
+        let attempts = job
+            .failures
+            .iter()
+            .map(|(_, attempt)| attempt.clone())
+            .collect();
+        let failure = NodeFailure {
+            node: label.clone(),
+            attempts,
+        };
+        self.end_job(job_id, Err(EvaluatorError::Attempts(failure)));
+        Attempted::Final { label }
     }
 
     /// A worker hands back one job it cannot run: requeued at the front, for any worker. Returns
@@ -563,15 +688,87 @@ impl ClusterState {
             .collect();
         let mut lost = Vec::with_capacity(dead.len());
         for id in dead {
-            let entry = self.workers.remove(&id).expect("listed above");
-            let requeued = self.requeue(entry.running);
+            let name = self.workers[&id].name.clone();
+            let (requeued, failed) = self.drop_worker(&id, AttemptFailure::WorkerLost);
             lost.push(LostWorker {
                 id,
-                name: entry.name,
+                name,
                 requeued,
+                failed,
             });
         }
         lost
+    }
+
+    /// Removes `worker` (lost or dropped, not leaving): each job it held counts a failed attempt
+    /// with `cause`. Returns the labels of the jobs queued again and of those that ended, each in
+    /// submission order.
+    fn drop_worker(&mut self, worker: &str, cause: AttemptFailure) -> (Vec<String>, Vec<String>) {
+        let Some(entry) = self.workers.get(worker) else {
+            return (Vec::new(), Vec::new());
+        };
+        let name = entry.name.clone();
+        let mut held: Vec<JobId> = entry
+            .running
+            .iter()
+            .filter(|id| self.jobs.contains_key(*id))
+            .cloned()
+            .collect();
+        // The latest submitted first: each retried job goes to the front, so the earliest ends
+        // up first again.
+        held.sort_by_key(|id| std::cmp::Reverse(self.jobs[id].number));
+        let (mut requeued, mut failed) = (Vec::new(), Vec::new());
+        for id in held {
+            match self.attempt_failed(&id, worker, name.clone(), cause.clone()) {
+                Attempted::Retried { label, .. } => requeued.push(label),
+                Attempted::Final { label } | Attempted::Superseded { label } => failed.push(label),
+            }
+        }
+        self.workers.remove(worker);
+        requeued.reverse();
+        failed.reverse();
+        (requeued, failed)
+    }
+
+    /// Takes every job whose current attempt has run past the evaluation deadline from its
+    /// holder: the holder is told to abandon it (its next heartbeat replies), and the attempt
+    /// counts as failed. In submission order.
+    pub fn overdue(&mut self, now: Instant) -> Vec<Overdue> {
+        let deadline = self.evaluation_timeout;
+        let mut late: Vec<(u64, JobId, WorkerId)> = self
+            .jobs
+            .iter()
+            .filter_map(|(id, job)| {
+                let (holder, since) = job.assigned.as_ref()?;
+                (now.saturating_duration_since(*since) > deadline)
+                    .then(|| (job.number, id.clone(), holder.clone()))
+            })
+            .collect();
+        // The latest first, as in `drop_worker`, so that requeued jobs keep submission order.
+        late.sort_by_key(|(number, _, _)| std::cmp::Reverse(*number));
+        let mut overdue = Vec::with_capacity(late.len());
+        for (_, job, holder) in late {
+            let name = match self.workers.get_mut(&holder) {
+                Some(entry) => {
+                    entry.abandon.insert(job.clone(), false);
+                    entry.name.clone()
+                }
+                None => holder.clone(),
+            };
+            let attempted = self.attempt_failed(
+                &job,
+                &holder,
+                name.clone(),
+                AttemptFailure::TimedOut(deadline),
+            );
+            overdue.push(Overdue {
+                job,
+                worker: name,
+                attempted,
+            });
+        }
+        overdue.reverse();
+        overdue
     }
 
     fn requeue(&mut self, running: FxHashSet<JobId>) -> Vec<String> {
@@ -623,6 +820,17 @@ impl ClusterState {
         self.finished
     }
 
+    /// Labels of the jobs waiting in the queue, in queue order, at most `limit`.
+    pub fn queued_labels(&self, limit: usize) -> Vec<String> {
+        self.queue
+            .iter()
+            .filter_map(|id| self.jobs.get(id))
+            .filter(|job| job.assigned.is_none())
+            .take(limit)
+            .map(|job| job.spec.label.clone())
+            .collect()
+    }
+
     /// Counts for the status line.
     pub fn counts(&self) -> ClusterCounts {
         let running = self
@@ -653,10 +861,15 @@ pub struct Cluster {
 }
 
 impl Cluster {
-    /// A new, empty cluster.
+    /// A new, empty cluster (with the default evaluation deadline).
     pub fn new(incarnation: String, timeout: Duration) -> Arc<Self> {
+        Self::of(ClusterState::new(incarnation, timeout))
+    }
+
+    /// A cluster over `state`.
+    pub fn of(state: ClusterState) -> Arc<Self> {
         Arc::new(Cluster {
-            state: Mutex::new(ClusterState::new(incarnation, timeout)),
+            state: Mutex::new(state),
             work_available: Notify::new(),
         })
     }
@@ -994,15 +1207,277 @@ mod tests {
         let second = state.register("second", now);
         let (job, _reply) = state.submit(spec("root"));
         assert!(matches!(state.poll(&first, now), Poll::Job(..)));
-        assert_eq!(state.fail(&first, &job), Some(("root".to_string(), 1)));
+        assert_eq!(
+            state.fail(&first, &job, "boom"),
+            Some(Attempted::Retried {
+                label: "root".into(),
+                attempts: 1
+            })
+        );
         // The worker that failed it does not get it back while another has not failed it.
         assert!(matches!(state.poll(&first, now), Poll::Empty));
         assert!(matches!(state.poll(&second, now), Poll::Job(id, _) if id == job));
-        assert_eq!(state.fail(&second, &job), Some(("root".to_string(), 2)));
+        assert_eq!(
+            state.fail(&second, &job, "boom"),
+            Some(Attempted::Retried {
+                label: "root".into(),
+                attempts: 2
+            })
+        );
         // Both failed it: either may take the last attempt.
         assert!(matches!(state.poll(&first, now), Poll::Job(id, _) if id == job));
-        assert_eq!(state.fail(&first, &job), None, "the third failure is final");
+        assert_eq!(
+            state.fail(&first, &job, "boom"),
+            Some(Attempted::Final {
+                label: "root".into()
+            }),
+            "the third failure is final"
+        );
         assert_eq!(MAX_FAILED_ATTEMPTS, 3);
+    }
+
+    /// A cluster whose workers are lost after 30 s of silence and whose attempts are overdue
+    /// after 10 s.
+    fn with_deadline() -> Arc<Cluster> {
+        Cluster::of(
+            ClusterState::new("c".into(), Duration::from_secs(30))
+                .with_evaluation_timeout(Duration::from_secs(10)),
+        )
+    }
+
+    /// The causes of the failed attempts at `job` so far.
+    fn causes(cluster: &Cluster, job: &str) -> Vec<AttemptFailure> {
+        cluster.with(|state| {
+            state.jobs[job]
+                .failures
+                .iter()
+                .map(|(_, attempt)| attempt.cause.clone())
+                .collect()
+        })
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn an_attempt_past_its_deadline_goes_to_another_worker_and_its_holder_is_told_to_abandon_it(
+    ) {
+        let cluster = with_deadline();
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let (job, receiver) = cluster.with(|state| state.submit(spec("x")));
+        assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        tokio::time::advance(Duration::from_secs(9)).await;
+        assert!(cluster
+            .with(|state| state.overdue(Instant::now()))
+            .is_empty());
+        let running = [job.clone()];
+        assert_eq!(
+            cluster.with(|state| state.heartbeat(&a, &running, Instant::now())),
+            Some(vec![]),
+            "nothing to abandon within the deadline"
+        );
+        tokio::time::advance(Duration::from_secs(2)).await;
+        let overdue = cluster.with(|state| state.overdue(Instant::now()));
+        assert_eq!(
+            overdue,
+            [Overdue {
+                job: job.clone(),
+                worker: "a".into(),
+                attempted: Attempted::Retried {
+                    label: "x".into(),
+                    attempts: 1
+                },
+            }]
+        );
+        assert_eq!(
+            causes(&cluster, &job),
+            [AttemptFailure::TimedOut(Duration::from_secs(10))]
+        );
+        // The holder is told in every heartbeat reply while it still reports the job running,
+        // and no more once a reply told it and it stopped.
+        for _ in 0..2 {
+            let reply = cluster.with(|state| state.heartbeat(&a, &running, Instant::now()));
+            assert_eq!(reply, Some(vec![job.clone()]));
+        }
+        assert_eq!(
+            cluster.with(|state| state.heartbeat(&a, &[], Instant::now())),
+            Some(vec![])
+        );
+        assert_eq!(
+            cluster.with(|state| state.heartbeat("ghost", &[], Instant::now())),
+            None
+        );
+        // It failed the attempt, so the other worker takes the job; then `a`'s late result is a
+        // duplicate.
+        assert!(matches!(
+            cluster.poll(&a, Duration::ZERO).await,
+            Poll::Empty
+        ));
+        assert!(matches!(cluster.poll(&b, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        let done = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0))));
+        let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
+        assert_eq!(
+            (done, late),
+            (Ok(Completion::Accepted), Ok(Completion::Dropped))
+        );
+        assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_job_told_to_be_abandoned_before_it_ran_is_repeated_until_the_worker_reports_it() {
+        let cluster = with_deadline();
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let (job, _receiver) = cluster.with(|state| state.submit(spec("x")));
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        tokio::time::advance(Duration::from_secs(11)).await;
+        assert_eq!(cluster.with(|state| state.overdue(Instant::now())).len(), 1);
+        // A reply is lost: the job stays listed until a reply has listed it.
+        let first = cluster.with(|state| state.heartbeat(&a, &[], Instant::now()));
+        assert_eq!(first, Some(vec![job.clone()]));
+        let second = cluster.with(|state| state.heartbeat(&a, &[], Instant::now()));
+        assert_eq!(second, Some(vec![]));
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_worker_lost_or_dropped_while_holding_a_job_counts_a_failed_attempt_and_a_leave_does_not(
+    ) {
+        let cluster = with_deadline();
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let (job, _receiver) = cluster.with(|state| state.submit(spec("x")));
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        // `a` leaves: not an attempt.
+        assert_eq!(cluster.with(|state| state.leave(&a)), ["x"]);
+        assert!(causes(&cluster, &job).is_empty());
+        // `b` hands it back: not an attempt either.
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let _ = cluster.poll(&b, Duration::ZERO).await;
+        assert!(cluster.with(|state| state.hand_back(&b, &job)).is_some());
+        assert!(causes(&cluster, &job).is_empty());
+        // `b` takes it again and goes silent: lost, one failed attempt.
+        let _ = cluster.poll(&b, Duration::ZERO).await;
+        tokio::time::advance(Duration::from_secs(31)).await;
+        let lost = cluster.with(|state| state.expire(Instant::now()));
+        assert_eq!(
+            lost,
+            [LostWorker {
+                id: b.clone(),
+                name: "b".into(),
+                requeued: vec!["x".into()],
+                failed: vec![],
+            }]
+        );
+        assert_eq!(causes(&cluster, &job), [AttemptFailure::WorkerLost]);
+        // `bad` holds it and is dropped for three invalid results on another job: a second one.
+        let bad = cluster.with(|state| state.register("bad", Instant::now()));
+        assert!(matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        let (other, _other_receiver) = cluster.with(|state| state.submit(spec("y")));
+        for strike in 1..=MAX_INVALID_RESULTS {
+            assert!(
+                matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == other)
+            );
+            let refused = cluster.with(|state| state.refuse(&bad, &other));
+            assert_eq!(refused.strikes, strike);
+        }
+        assert!(
+            causes(&cluster, &other).is_empty(),
+            "a refused result is not an attempt"
+        );
+        assert_eq!(
+            causes(&cluster, &job),
+            [AttemptFailure::WorkerLost, AttemptFailure::WorkerDropped]
+        );
+        assert_eq!(cluster.with(|state| state.counts().queued), 2);
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_third_failed_attempt_ends_the_node_with_every_cause() {
+        let cluster = with_deadline();
+        let (job, receiver) = cluster.with(|state| state.submit(spec("[a,b]")));
+        // w1 dies holding it.
+        let w1 = cluster.with(|state| state.register("w1", Instant::now()));
+        let _ = cluster.poll(&w1, Duration::ZERO).await;
+        let w2 = cluster.with(|state| state.register("w2", Instant::now()));
+        let w3 = cluster.with(|state| state.register("w3", Instant::now()));
+        tokio::time::advance(Duration::from_secs(20)).await;
+        cluster.with(|state| {
+            state.touch(&w2, Instant::now());
+            state.touch(&w3, Instant::now());
+        });
+        tokio::time::advance(Duration::from_secs(11)).await;
+        let lost = cluster.with(|state| state.expire(Instant::now()));
+        assert_eq!((lost.len(), lost[0].requeued.len()), (1, 1));
+        // w2 hangs with it past the deadline.
+        assert!(matches!(cluster.poll(&w2, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        tokio::time::advance(Duration::from_secs(11)).await;
+        let overdue = cluster.with(|state| state.overdue(Instant::now()));
+        assert_eq!(
+            overdue[0].attempted,
+            Attempted::Retried {
+                label: "[a,b]".into(),
+                attempts: 2
+            }
+        );
+        // w3 reports an exception: the third failure is final.
+        assert!(matches!(cluster.poll(&w3, Duration::ZERO).await, Poll::Job(id, _) if id == job));
+        let traceback = "Traceback (most recent call last):\n  File \"d.py\", line 3, in train\nValueError: boom\n";
+        let attempted = cluster.with(|state| state.fail(&w3, &job, traceback));
+        assert_eq!(
+            attempted,
+            Some(Attempted::Final {
+                label: "[a,b]".into()
+            })
+        );
+        let error = receiver.await.unwrap().unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            "node [a,b] failed 3 times: worker w1 was lost holding it (silent for the worker \
+             timeout); timed out after 10 s on w2 (--evaluation-timeout); evaluation failed on w3 \
+             (ValueError: boom)\nthe last error, from w3:\nTraceback (most recent call last):\n  \
+             File \"d.py\", line 3, in train\nValueError: boom"
+        );
+        assert_eq!(cluster.with(|state| state.fail(&w3, &job, "again")), None);
+        let counts = cluster.with(|state| state.counts());
+        assert_eq!((counts.queued, counts.running), (0, 0));
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_node_that_kills_every_worker_that_takes_it_ends_after_three_deaths() {
+        // A poison pill under a restart loop: the same pod registers again after each death.
+        let cluster = with_deadline();
+        let (job, receiver) = cluster.with(|state| state.submit(spec("[poison]")));
+        let mut ended = Vec::new();
+        for death in 1..=MAX_FAILED_ATTEMPTS {
+            let pod = cluster.with(|state| state.register("pod", Instant::now()));
+            assert!(
+                matches!(cluster.poll(&pod, Duration::ZERO).await, Poll::Job(id, _) if id == job),
+                "death {death}"
+            );
+            tokio::time::advance(Duration::from_secs(31)).await;
+            let lost = cluster.with(|state| state.expire(Instant::now()));
+            ended = lost[0].failed.clone();
+        }
+        assert_eq!(ended, ["[poison]"]);
+        let lost = "worker pod was lost holding it (silent for the worker timeout)";
+        assert_eq!(
+            receiver.await.unwrap().unwrap_err().to_string(),
+            format!("node [poison] failed 3 times: {lost}; {lost}; {lost}")
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_failure_reported_by_a_former_holder_is_not_another_attempt() {
+        let cluster = with_deadline();
+        let a = cluster.with(|state| state.register("a", Instant::now()));
+        let b = cluster.with(|state| state.register("b", Instant::now()));
+        let (job, _receiver) = cluster.with(|state| state.submit(spec("x")));
+        let _ = cluster.poll(&a, Duration::ZERO).await;
+        tokio::time::advance(Duration::from_secs(11)).await;
+        cluster.with(|state| state.overdue(Instant::now()));
+        let _ = cluster.poll(&b, Duration::ZERO).await;
+        assert_eq!(
+            cluster.with(|state| state.fail(&a, &job, "late")),
+            Some(Attempted::Superseded { label: "x".into() })
+        );
+        assert_eq!(causes(&cluster, &job).len(), 1, "only the timeout counted");
+        assert_eq!(cluster.with(|state| state.counts().running), 1);
     }
 
     #[test]
@@ -1013,12 +1488,12 @@ mod tests {
         let (job, _reply) = state.submit(spec("root"));
         let (other_job, _other_reply) = state.submit(spec("other"));
         assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == job));
-        assert!(state.fail(&only, &job).is_some());
+        assert!(state.fail(&only, &job, "boom").is_some());
         // Another worker joins: it takes the failed job; the lone worker the other one.
         let late = state.register("late", now);
         assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == other_job));
         assert!(matches!(state.poll(&late, now), Poll::Job(id, _) if id == job));
-        assert!(state.fail(&late, &job).is_some());
+        assert!(state.fail(&late, &job, "boom").is_some());
         assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == job));
     }
 }

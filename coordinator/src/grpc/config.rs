@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use serde::Deserialize;
 
+use super::cluster::DEFAULT_EVALUATION_TIMEOUT;
 use super::tls::{ServerTls, TlsFiles};
 use crate::run_config::ConfigError;
 use cursus_common::config_file;
@@ -31,8 +32,15 @@ pub const MIN_SECONDS: f64 = 0.001;
 /// Longest accepted worker timeout and status interval, in seconds: one day.
 pub const MAX_INTERVAL_SECONDS: f64 = 86_400.0;
 
-/// Longest accepted no-worker grace, in seconds: one week.
+/// Longest accepted no-worker grace and evaluation timeout, in seconds: one week.
 pub const MAX_GRACE_SECONDS: f64 = 604_800.0;
+
+/// Longest accepted stall timeout, in seconds: four weeks (4 × the longest evaluation timeout).
+pub const MAX_STALL_SECONDS: f64 = 2_419_200.0;
+
+/// The default stall timeout is this many evaluation timeouts: a node timing out on all its
+/// attempts ends the run first, with the more precise message (design.md §6.1).
+pub const STALL_TIMEOUT_PER_EVALUATION_TIMEOUT: u32 = 4;
 
 cursus_common::options_struct! {
     /// Server settings as given, every field optional: the server flags of `cursus coordinator`
@@ -64,6 +72,12 @@ cursus_common::options_struct! {
         /// Seconds between status lines [default: 10] [range: 0.001..=86400].
         #[arg(long)]
         pub status_interval: Option<f64>,
+        /// Seconds one attempt at a node may run before its job goes to another worker, counted as a failed attempt (the third ends the run) [default: 1800] [range: 0.001..=604800].
+        #[arg(long)]
+        pub evaluation_timeout: Option<f64>,
+        /// Seconds without any node completing, while jobs wait, after which the run fails [default: 4 x --evaluation-timeout] [range: 0.001..=2419200].
+        #[arg(long)]
+        pub stall_timeout: Option<f64>,
         /// Largest gRPC message in bytes, either direction [default: 4194304] [range: 2097152..=1073741824].
         #[arg(long)]
         pub max_message_bytes: Option<usize>,
@@ -133,6 +147,10 @@ pub struct ServerConfig {
     pub no_worker_grace: Duration,
     /// Status line period.
     pub status_interval: Duration,
+    /// The evaluation deadline of one attempt (design.md §6.1).
+    pub evaluation_timeout: Duration,
+    /// No job completing for this long, while jobs wait, fails the run (design.md §6.1).
+    pub stall_timeout: Duration,
     /// Largest gRPC message.
     pub max_message_bytes: usize,
     /// Connection limits and timeouts.
@@ -182,6 +200,18 @@ impl ServerConfig {
                 format!("{max_message_bytes} is out of range: expected bytes in {MIN_MAX_MESSAGE_BYTES}..={MAX_MAX_MESSAGE_BYTES} (2 MiB, as policies travel in 1 MiB chunks, to 1 GiB)"),
             ));
         }
+        let evaluation_timeout = seconds(
+            "evaluation-timeout",
+            options.evaluation_timeout,
+            DEFAULT_EVALUATION_TIMEOUT.as_secs_f64(),
+            MAX_GRACE_SECONDS,
+        )?;
+        let stall_timeout = seconds(
+            "stall-timeout",
+            options.stall_timeout,
+            (evaluation_timeout * STALL_TIMEOUT_PER_EVALUATION_TIMEOUT).as_secs_f64(),
+            MAX_STALL_SECONDS,
+        )?;
         Ok(ServerConfig {
             listen: options
                 .listen
@@ -206,6 +236,8 @@ impl ServerConfig {
                 10.0,
                 MAX_INTERVAL_SECONDS,
             )?,
+            evaluation_timeout,
+            stall_timeout,
             max_message_bytes,
             connections,
         })
@@ -399,6 +431,54 @@ mod tests {
     }
 
     #[test]
+    fn the_stall_timeout_defaults_to_four_evaluation_timeouts() {
+        let resolve = |options: ServerOptions| ServerConfig::resolve(options, Some("t".into()));
+        let defaults = resolve(ServerOptions::default()).unwrap();
+        assert_eq!(
+            (defaults.evaluation_timeout, defaults.stall_timeout),
+            (Duration::from_secs(1800), Duration::from_secs(7200))
+        );
+        let short = resolve(ServerOptions {
+            evaluation_timeout: Some(2.5),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(short.stall_timeout, Duration::from_secs(10));
+        let both = resolve(ServerOptions {
+            evaluation_timeout: Some(60.0),
+            stall_timeout: Some(30.0),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(
+            (both.evaluation_timeout, both.stall_timeout),
+            (Duration::from_secs(60), Duration::from_secs(30))
+        );
+        let error = |options| resolve(options).unwrap_err().to_string();
+        assert_eq!(
+            error(ServerOptions {
+                evaluation_timeout: Some(0.0),
+                ..Default::default()
+            }),
+            "evaluation-timeout: 0 is out of range: expected seconds in 0.001..=604800"
+        );
+        assert_eq!(
+            error(ServerOptions {
+                stall_timeout: Some(1e9),
+                ..Default::default()
+            }),
+            "stall-timeout: 1000000000 is out of range: expected seconds in 0.001..=2419200"
+        );
+        // The longest evaluation timeout still gives a default stall timeout in range.
+        let longest = resolve(ServerOptions {
+            evaluation_timeout: Some(MAX_GRACE_SECONDS),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(longest.stall_timeout.as_secs_f64(), MAX_STALL_SECONDS);
+    }
+
+    #[test]
     fn an_unreadable_token_file_is_called_a_token_file() {
         let error = ServerConfig::resolve(
             ServerOptions {
@@ -449,6 +529,8 @@ mod tests {
                 "no_worker_grace",
                 "status_interval",
                 "max_message_bytes",
+                "evaluation_timeout",
+                "stall_timeout",
                 "worker_timout",
             ];
             prop::collection::vec((select(KEYS.to_vec()), value()), 0..6)
@@ -485,6 +567,8 @@ mod tests {
                         prop_assert!((min..=day).contains(&config.worker_timeout), "{text}");
                         prop_assert!((min..=day).contains(&config.status_interval), "{text}");
                         prop_assert!((min..=day * 7).contains(&config.no_worker_grace), "{text}");
+                        prop_assert!((min..=day * 7).contains(&config.evaluation_timeout), "{text}");
+                        prop_assert!((min..=day * 28).contains(&config.stall_timeout), "{text}");
                         prop_assert!((MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&config.max_message_bytes));
                         prop_assert!(config.heartbeat_interval() <= config.worker_timeout.max(Duration::from_millis(10)));
                     }
@@ -493,7 +577,7 @@ mod tests {
                         prop_assert!(!message.is_empty());
                     }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes"];
+                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes", "evaluation-timeout", "stall-timeout"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                     }
                     Err(other) => prop_assert!(false, "unexpected error kind: {other}"),

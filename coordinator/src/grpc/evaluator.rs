@@ -1,9 +1,13 @@
 //! [`GrpcEvaluator`]: the [`Evaluator`] whose jobs run on remote workers. It queues each job in
-//! the [`Cluster`], waits for the outcomes in job order, and meanwhile declares silent workers dead
-//! (their jobs are requeued) and gives up with [`EvaluatorError::NoWorkers`] when no worker has been
-//! alive for the grace period. The driver keeps one evaluation per node in flight; they share one
-//! record of when the last worker was lost, so the grace period and its log lines are the run's,
-//! not each evaluation's.
+//! the [`Cluster`], waits for the outcomes in job order, and meanwhile, at every check interval,
+//! declares silent workers dead and takes from their holders the jobs past the evaluation
+//! deadline (each a failed attempt: the job is queued again, or at the third the run fails naming
+//! the node and each cause, design.md §6.1). It gives up with [`EvaluatorError::NoWorkers`] when
+//! no worker has been alive for the grace period, and with [`EvaluatorError::Stalled`] when no
+//! job has completed for the stall timeout while jobs were waiting. The driver keeps one
+//! evaluation per node in flight; they share one record of when the last worker was lost and of
+//! when a job last completed, so the grace period, the stall bound and their log lines are the
+//! run's, not each evaluation's.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -12,9 +16,9 @@ use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::policy_digest;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
-use tracing::{info, warn};
+use tracing::{error, info, warn};
 
-use super::cluster::{Cluster, JobSpec};
+use super::cluster::{Attempted, Cluster, JobSpec, MAX_FAILED_ATTEMPTS};
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
 use crate::node_record::NodeRecord;
 
@@ -23,8 +27,17 @@ use crate::node_record::NodeRecord;
 pub struct WaitPolicy {
     /// How long the run waits with no live worker before failing.
     pub no_worker_grace: Duration,
-    /// How often it checks for dead workers.
+    /// How long the run waits with jobs waiting and none completing before failing.
+    pub stall_timeout: Duration,
+    /// How often it checks for dead workers, jobs past their deadline and a stall.
     pub check_interval: Duration,
+}
+
+/// The last progress the stall bound saw: the count of completed jobs and since when it stands.
+#[derive(Debug, Clone, Copy)]
+struct LastProgress {
+    completed: u64,
+    since: Instant,
 }
 
 /// Evaluates nodes on the workers of a [`Cluster`].
@@ -36,6 +49,8 @@ pub struct GrpcEvaluator {
     shutdown: CancellationToken,
     /// Since when no worker has been alive, if none is.
     alone_since: std::sync::Mutex<Option<Instant>>,
+    /// When a job last completed (or jobs started waiting after none were).
+    progress: std::sync::Mutex<LastProgress>,
 }
 
 impl GrpcEvaluator {
@@ -54,6 +69,10 @@ impl GrpcEvaluator {
             wait,
             shutdown,
             alone_since: std::sync::Mutex::new(None),
+            progress: std::sync::Mutex::new(LastProgress {
+                completed: 0,
+                since: Instant::now(),
+            }),
         }
     }
 
@@ -61,18 +80,74 @@ impl GrpcEvaluator {
         self.task_set.label(&job.node)
     }
 
-    /// Declares silent workers dead (logging each) and returns how many are alive.
+    /// Declares silent workers dead and takes the jobs past their deadline from their holders
+    /// (logging each); returns how many workers are alive.
     fn check_workers(&self) -> usize {
-        let lost = self.cluster.with(|state| state.expire(Instant::now()));
+        let now = Instant::now();
+        let (lost, overdue) = self
+            .cluster
+            .with(|state| (state.expire(now), state.overdue(now)));
         for worker in lost {
-            warn!(run = %self.run_id, worker = %worker.name, worker_id = %worker.id, requeued = ?worker.requeued, "worker lost: its jobs are reassigned");
+            warn!(run = %self.run_id, worker = %worker.name, worker_id = %worker.id, requeued = ?worker.requeued, failed = ?worker.failed, "worker lost: its jobs are reassigned, each a failed attempt");
+            for node in &worker.failed {
+                error!(run = %self.run_id, node = %node, worker = %worker.name, attempts = MAX_FAILED_ATTEMPTS, "node failed on every attempt: the run fails");
+            }
+        }
+        for late in overdue {
+            match late.attempted {
+                Attempted::Retried { label, attempts } => {
+                    warn!(run = %self.run_id, node = %label, worker = %late.worker, job = %late.job, attempts, max_attempts = MAX_FAILED_ATTEMPTS, "evaluation past its deadline: the worker is told to abandon it, queued again for another attempt");
+                }
+                Attempted::Final { label } | Attempted::Superseded { label } => {
+                    error!(run = %self.run_id, node = %label, worker = %late.worker, job = %late.job, attempts = MAX_FAILED_ATTEMPTS, "evaluation past its deadline on every attempt: the run fails");
+                }
+            }
         }
         self.cluster.with(|state| state.counts().workers_alive)
+    }
+
+    /// Restarts the stall clock if no job was waiting (call it before queueing jobs).
+    fn note_waiting(&self) {
+        let counts = self.cluster.with(|state| state.counts());
+        if counts.queued + counts.running == 0 {
+            *self.progress.lock().expect("progress lock") = LastProgress {
+                completed: counts.completed,
+                since: Instant::now(),
+            };
+        }
+    }
+
+    /// The stall error if no job has completed for the stall timeout.
+    fn stalled(&self) -> Option<EvaluatorError> {
+        let (counts, waiting) = self
+            .cluster
+            .with(|state| (state.counts(), state.queued_labels(5)));
+        let mut progress = self.progress.lock().expect("progress lock");
+        let now = Instant::now();
+        if counts.completed != progress.completed {
+            *progress = LastProgress {
+                completed: counts.completed,
+                since: now,
+            };
+            return None;
+        }
+        let stalled = now.saturating_duration_since(progress.since);
+        (stalled >= self.wait.stall_timeout).then(|| {
+            error!(run = %self.run_id, seconds = stalled.as_secs_f64(), queued = counts.queued, running = counts.running, workers_alive = counts.workers_alive, waiting = ?waiting, "no progress for the stall timeout: the run fails");
+            EvaluatorError::Stalled {
+                seconds: stalled.as_secs(),
+                queued: counts.queued,
+                waiting,
+                running: counts.running,
+                workers_alive: counts.workers_alive,
+            }
+        })
     }
 }
 
 impl Evaluator for GrpcEvaluator {
     async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+        self.note_waiting();
         let mut receivers = Vec::with_capacity(jobs.len());
         for job in &jobs {
             let spec = JobSpec {
@@ -100,7 +175,12 @@ impl Evaluator for GrpcEvaluator {
                         break;
                     }
                     () = tokio::time::sleep(self.wait.check_interval) => {
-                        if self.check_workers() > 0 {
+                        let alive = self.check_workers();
+                        if let Some(stalled) = self.stalled() {
+                            self.cluster.with(|state| state.abandon_all());
+                            return Err(stalled);
+                        }
+                        if alive > 0 {
                             if self.alone_since.lock().expect("alone lock").take().is_some() {
                                 info!(run = %self.run_id, "workers available again");
                             }
@@ -134,7 +214,7 @@ impl Evaluator for GrpcEvaluator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grpc::cluster::{Completion, Poll};
+    use crate::grpc::cluster::{ClusterState, Completion, Poll};
     use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
     use cursus_common::domain::DomainKind;
@@ -146,6 +226,7 @@ mod tests {
             "run".into(),
             WaitPolicy {
                 no_worker_grace: grace,
+                stall_timeout: Duration::from_secs(3600),
                 check_interval: Duration::from_millis(100),
             },
             CancellationToken::new(),
@@ -231,6 +312,147 @@ mod tests {
         tokio::spawn(serve_jobs(cluster.clone(), late, 1));
         let records = evaluation.await.unwrap().unwrap();
         assert_eq!(records[0].result.score, 4.0);
+    }
+
+    /// An evaluator over `cluster` whose run fails after `stall` without a completed job.
+    fn stalling_evaluator(cluster: &Arc<Cluster>, stall: Duration) -> GrpcEvaluator {
+        let mut evaluator = evaluator(cluster, Duration::from_secs(3600));
+        evaluator.wait.stall_timeout = stall;
+        evaluator
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn a_job_handed_back_for_ever_fails_the_run_at_the_stall_timeout() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(5));
+        let worker = cluster.with(|state| state.register("fumbler", Instant::now()));
+        // A worker that takes every job and hands it back at once, for ever (a livelock that
+        // no attempt counts: a hand-back says nothing about the node).
+        let fumbler = {
+            let cluster = cluster.clone();
+            tokio::spawn(async move {
+                loop {
+                    if let Poll::Job(id, _) = cluster.poll(&worker, Duration::from_secs(1)).await {
+                        cluster.with(|state| state.hand_back(&worker, &id));
+                    }
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+            })
+        };
+        let started = Instant::now();
+        let error = stalling_evaluator(&cluster, Duration::from_secs(20))
+            .evaluate(vec![job(3)])
+            .await
+            .unwrap_err();
+        fumbler.abort();
+        let waited = started.elapsed();
+        assert!(
+            (Duration::from_secs(20)..Duration::from_secs(21)).contains(&waited),
+            "{waited:?}"
+        );
+        match &error {
+            EvaluatorError::Stalled {
+                seconds: 20,
+                queued,
+                running,
+                workers_alive: 1,
+                ..
+            } if queued + running == 1 => {}
+            other => panic!("{other}"),
+        }
+        assert!(
+            error
+                .to_string()
+                .starts_with("no progress for 20 s (--stall-timeout): no node completed while "),
+            "{error}"
+        );
+        assert_eq!(cluster.with(|state| state.counts().queued), 0, "given up");
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn completions_restart_the_stall_clock() {
+        let cluster = Cluster::new("c".into(), Duration::from_secs(60));
+        let worker = cluster.with(|state| state.register("slow", Instant::now()));
+        // Each job takes 15 s: slower than nothing, quicker than the 20 s stall timeout.
+        let slow = {
+            let cluster = cluster.clone();
+            tokio::spawn(async move {
+                loop {
+                    if let Poll::Job(id, spec) = cluster.poll(&worker, Duration::from_secs(1)).await
+                    {
+                        tokio::time::sleep(Duration::from_secs(15)).await;
+                        let record = NodeRecord {
+                            result: NodeResult {
+                                score: spec.seed as f64,
+                                ..NodeResult::default()
+                            },
+                            policy: Arc::new(vec![]),
+                        };
+                        let _ = cluster.with(|state| state.complete(&worker, &id, Ok(record)));
+                    }
+                }
+            })
+        };
+        let records = stalling_evaluator(&cluster, Duration::from_secs(20))
+            .evaluate(vec![job(1), job(2), job(3)])
+            .await
+            .unwrap();
+        slow.abort();
+        assert_eq!(
+            records.len(),
+            3,
+            "45 s of work, never 20 s without a result"
+        );
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn three_attempts_past_the_deadline_fail_the_run_naming_each() {
+        let cluster = Cluster::of(
+            ClusterState::new("c".into(), Duration::from_secs(3600))
+                .with_evaluation_timeout(Duration::from_secs(5)),
+        );
+        let evaluation = {
+            let cluster = cluster.clone();
+            tokio::spawn(async move {
+                evaluator(&cluster, Duration::from_secs(3600))
+                    .evaluate(vec![job(2)])
+                    .await
+            })
+        };
+        // Three workers, each hangs with the job it takes (and keeps heartbeating).
+        let stuck: Vec<String> = ["h1", "h2", "h3"]
+            .iter()
+            .map(|name| cluster.with(|state| state.register(name, Instant::now())))
+            .collect();
+        let started = Instant::now();
+        for worker in &stuck {
+            loop {
+                if let Poll::Job(..) = cluster.poll(worker, Duration::from_millis(100)).await {
+                    break;
+                }
+            }
+        }
+        let error = evaluation.await.unwrap().unwrap_err();
+        // Three attempts of 5 s each, noticed within a check interval (100 ms) of each deadline.
+        assert!(
+            started.elapsed() < Duration::from_secs(16),
+            "{:?}",
+            started.elapsed()
+        );
+        let EvaluatorError::Attempts(failure) = &error else {
+            panic!("{error}")
+        };
+        let causes: Vec<String> = failure.attempts.iter().map(ToString::to_string).collect();
+        assert_eq!(
+            causes,
+            ["h1", "h2", "h3"]
+                .map(|name| format!("timed out after 5 s on {name} (--evaluation-timeout)"))
+        );
+        let abandon = cluster.with(|state| state.heartbeat(&stuck[0], &[], Instant::now()));
+        assert_eq!(
+            abandon.map(|jobs| jobs.len()),
+            Some(1),
+            "h1 is told to abandon it"
+        );
     }
 
     #[test]

@@ -16,7 +16,7 @@ use tonic::service::interceptor::InterceptedService;
 use tracing::{info, warn};
 
 use super::auth::TokenCheck;
-use super::cluster::Cluster;
+use super::cluster::{Cluster, ClusterState};
 use super::config::ServerConfig;
 use super::evaluator::{GrpcEvaluator, WaitPolicy};
 use super::incoming::accept_loop;
@@ -107,7 +107,10 @@ impl ClusterRuntime {
         shutdown: CancellationToken,
     ) -> Self {
         let incarnation = incarnation();
-        let cluster = Cluster::new(incarnation.clone(), config.worker_timeout);
+        let cluster = Cluster::of(
+            ClusterState::new(incarnation.clone(), config.worker_timeout)
+                .with_evaluation_timeout(config.evaluation_timeout),
+        );
         let task_set = Arc::new(run.task_set.clone());
         let stopping = CancellationToken::new();
         let service = CoordinatorService::new(
@@ -130,13 +133,14 @@ impl ClusterRuntime {
             let server_stop = server_stop.clone();
             tokio::spawn(async move { serve(listener, service, &config, server_stop).await })
         };
-        info!(run = %run_id, coordinator = %incarnation, worker_timeout = config.worker_timeout.as_secs_f64(), "coordinator started");
+        info!(run = %run_id, coordinator = %incarnation, worker_timeout = config.worker_timeout.as_secs_f64(), evaluation_timeout = config.evaluation_timeout.as_secs_f64(), stall_timeout = config.stall_timeout.as_secs_f64(), "coordinator started");
         let evaluator = GrpcEvaluator::new(
             cluster.clone(),
             task_set,
             run_id.to_string(),
             WaitPolicy {
                 no_worker_grace: config.no_worker_grace,
+                stall_timeout: config.stall_timeout,
                 check_interval: (config.worker_timeout / 4)
                     .clamp(Duration::from_millis(20), Duration::from_secs(1)),
             },

@@ -11,7 +11,8 @@
 //!
 //! A failed evaluation (the result's `error`: an exception's traceback from the worker) is logged
 //! and its job queued again for another worker, up to [`MAX_FAILED_ATTEMPTS`] attempts; the last
-//! failure ends the run with that error (see [`Cluster`]).
+//! failure ends the run naming each attempt's cause (see [`Cluster`]). A heartbeat's reply lists
+//! the jobs its worker must abandon: taken from it past the evaluation deadline (design.md §6.1).
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -33,9 +34,10 @@ use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::{debug, error, info, warn};
 
-use super::cluster::{Cluster, CompleteError, Completion, Holding, Poll, MAX_FAILED_ATTEMPTS};
+use super::cluster::{
+    Attempted, Cluster, CompleteError, Completion, Holding, Poll, MAX_FAILED_ATTEMPTS,
+};
 use super::status::ServiceError;
-use crate::evaluator::EvaluatorError;
 use crate::node_record::NodeRecord;
 
 /// What the service tells workers about the run, fixed for its lifetime.
@@ -354,12 +356,16 @@ impl Coordinator for CoordinatorService {
         request: Request<v1::HeartbeatRequest>,
     ) -> Result<Response<v1::HeartbeatReply>, Status> {
         let request = request.into_inner();
-        let known = self
-            .cluster
-            .with(|state| state.touch(&request.worker_id, Instant::now()));
+        let abandon = self.cluster.with(|state| {
+            state.heartbeat(&request.worker_id, &request.running_jobs, Instant::now())
+        });
+        if let Some(jobs) = abandon.as_ref().filter(|jobs| !jobs.is_empty()) {
+            debug!(run = %self.run.run_id, worker = %self.worker_name(&request.worker_id), jobs = ?jobs, "worker told to abandon jobs past their deadline");
+        }
         Ok(Response::new(v1::HeartbeatReply {
-            known,
+            known: abandon.is_some(),
             coordinator_stopping: self.stopping.is_cancelled(),
+            abandon_jobs: abandon.unwrap_or_default(),
         }))
     }
 
@@ -446,16 +452,27 @@ impl Coordinator for CoordinatorService {
             }
         } else {
             let message = escaped_up_to(&header.error, MAX_LOGGED_ERROR_CHARS);
-            if let Some((_, attempts)) = self.cluster.with(|state| state.fail(worker_id, job_id)) {
-                warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts, max_attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on the worker: queued again for another attempt");
-                return self.result_reply(true, &header).await;
+            let kept: String = header.error.chars().take(MAX_LOGGED_ERROR_CHARS).collect();
+            let attempted = self
+                .cluster
+                .with(|state| state.fail(worker_id, job_id, &kept));
+            match attempted {
+                Some(Attempted::Retried { attempts, .. }) => {
+                    warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts, max_attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on the worker: queued again for another attempt");
+                }
+                Some(Attempted::Final { .. }) => {
+                    error!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on every attempt: the run fails");
+                }
+                Some(Attempted::Superseded { .. }) => {
+                    warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, error = %message, "evaluation failed on a former holder: not counted, another attempt is under way");
+                    return self.result_reply(false, &header).await;
+                }
+                None => {
+                    info!(run = %self.run.run_id, worker = %worker, job = %job_id, "duplicate result dropped: the job was done already");
+                    return self.result_reply(false, &header).await;
+                }
             }
-            error!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on every attempt: the run fails");
-            Err(EvaluatorError::Remote {
-                node: spec.node.clone(),
-                worker: worker.clone(),
-                message,
-            })
+            return self.result_reply(true, &header).await;
         };
         let completion = self
             .cluster

@@ -196,6 +196,8 @@ fn bench_server(listen: SocketAddr, token: &str) -> ServerConfig {
         worker_timeout: Duration::from_secs(10),
         no_worker_grace: Duration::from_secs(30),
         status_interval: Duration::from_secs(3600),
+        evaluation_timeout: Duration::from_secs(1800),
+        stall_timeout: Duration::from_secs(7200),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         connections: ConnectionSettings::default(),
     }
