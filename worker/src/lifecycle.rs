@@ -10,7 +10,7 @@ use std::time::Duration;
 use cursus_proto::v1;
 use tokio::task::JoinSet;
 use tokio_util::sync::CancellationToken;
-use tracing::{info, warn};
+use tracing::{error, info, warn};
 
 use crate::config::WorkerConfig;
 use crate::connection::connect;
@@ -111,7 +111,7 @@ async fn leave<T: Transport>(shared: &Shared<T>, handed_back: &[String]) {
 
 /// Every heartbeat interval (the registration's, 200 ms before the first one), tells the
 /// coordinator which jobs run now; registers again when the coordinator does not know this
-/// worker any more.
+/// worker any more; marks the jobs the coordinator says to abandon (design.md §6.1).
 async fn heartbeat_loop<T: Transport>(shared: Arc<Shared<T>>) {
     loop {
         let interval = shared
@@ -136,6 +136,9 @@ async fn heartbeat_loop<T: Transport>(shared: Arc<Shared<T>>) {
         if let Ok(reply) = shared.coordinator.heartbeat(request).await {
             if !reply.coordinator_stopping {
                 shared.contact.answered();
+            }
+            for job in shared.abandon(&reply.abandon_jobs) {
+                error!(worker = %shared.config.name, job = %job, "job abandoned: it ran past the coordinator's evaluation deadline and went to another worker; its computation runs to its end and its result is dropped");
             }
             if !reply.known {
                 info!(worker = %shared.config.name, "the coordinator does not know this worker: registering again");

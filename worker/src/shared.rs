@@ -1,11 +1,13 @@
 //! What the parts of a running worker share: its configuration, the coordinator (through a
 //! [`Transport`]), the registration, the give-up clock, the stores (policies, task sets, kept
-//! results), the jobs running now, the evaluation threads and the two stop signals.
+//! results), the jobs running now and those to abandon, the evaluation threads and the two stop
+//! signals.
 
 use std::sync::{Arc, Mutex};
 
 use cursus_common::evaluation_threads::EvaluationThreads;
 use rustc_hash::FxHashSet;
+use tokio::sync::Notify;
 use tokio_util::sync::CancellationToken;
 
 use crate::config::WorkerConfig;
@@ -25,8 +27,12 @@ pub(crate) struct Shared<T: Transport> {
     pub(crate) kept: Mutex<KeptResults>,
     pub(crate) policies: Mutex<PolicyStore>,
     pub(crate) task_sets: Mutex<TaskSetStore>,
-    /// The jobs being evaluated now, by id (the heartbeat reports them).
+    /// The jobs held now, by id, from taking them to their end (the heartbeat reports them).
     pub(crate) running: Mutex<FxHashSet<String>>,
+    /// Running jobs the coordinator said to abandon (past its evaluation deadline): their results
+    /// are dropped. `abandon_told` wakes the slots when one is added.
+    pub(crate) abandoned: Mutex<FxHashSet<String>>,
+    pub(crate) abandon_told: Notify,
     pub(crate) evaluations: EvaluationThreads,
     /// SIGTERM: stop polling, finish or hand back the running jobs, leave.
     pub(crate) shutdown: CancellationToken,
@@ -35,6 +41,53 @@ pub(crate) struct Shared<T: Transport> {
 }
 
 impl<T: Transport> Shared<T> {
+    /// Marks the running jobs among `jobs` as abandoned and wakes the slots; returns them (jobs
+    /// this worker does not run are ignored).
+    pub fn abandon(&self, jobs: &[String]) -> Vec<String> {
+        let running = self.running.lock().expect("running lock");
+        let mut abandoned = self.abandoned.lock().expect("abandoned lock");
+        let told: Vec<String> = jobs
+            .iter()
+            .filter(|job| running.contains(*job) && abandoned.insert((*job).clone()))
+            .cloned()
+            .collect();
+        drop((running, abandoned));
+        if !told.is_empty() {
+            self.abandon_told.notify_waiters();
+        }
+        told
+    }
+
+    /// Whether the coordinator said to abandon `job`.
+    pub fn is_abandoned(&self, job: &str) -> bool {
+        self.abandoned.lock().expect("abandoned lock").contains(job)
+    }
+
+    /// Returns once the coordinator says to abandon `job`.
+    pub async fn abandon_of(&self, job: &str) {
+        loop {
+            let told = self.abandon_told.notified();
+            tokio::pin!(told);
+            told.as_mut().enable();
+            if self.is_abandoned(job) {
+                return;
+            }
+            told.await;
+        }
+    }
+
+    /// Records that this worker holds `job` until the returned guard is dropped.
+    pub fn hold(&self, job: &str) -> Held<'_, T> {
+        self.running
+            .lock()
+            .expect("running lock")
+            .insert(job.to_string());
+        Held {
+            shared: self,
+            job: job.to_string(),
+        }
+    }
+
     /// A worker not yet registered with `coordinator`; the give-up clock starts now.
     pub fn new(coordinator: T, config: WorkerConfig, shutdown: CancellationToken) -> Self {
         let coordinator = Arc::new(coordinator);
@@ -54,11 +107,42 @@ impl<T: Transport> Shared<T> {
             policies: Mutex::new(PolicyStore::new(config.policy_cache_bytes)),
             task_sets: Mutex::new(TaskSetStore::default()),
             running: Mutex::new(FxHashSet::default()),
+            abandoned: Mutex::new(FxHashSet::default()),
+            abandon_told: Notify::new(),
             evaluations: EvaluationThreads::new(config.slots, "cursus-worker-evaluation"),
             coordinator,
             config,
             shutdown,
             finished: CancellationToken::new(),
         }
+    }
+}
+
+/// A job this worker holds ([`Shared::hold`]): listed in heartbeats until dropped (or until it is
+/// abandoned, [`Held::release`]).
+pub(crate) struct Held<'a, T: Transport> {
+    shared: &'a Shared<T>,
+    job: String,
+}
+
+impl<T: Transport> Held<'_, T> {
+    /// Stops listing the job in heartbeats (the coordinator took it back).
+    pub fn release(&self) {
+        self.shared
+            .running
+            .lock()
+            .expect("running lock")
+            .remove(&self.job);
+    }
+}
+
+impl<T: Transport> Drop for Held<'_, T> {
+    fn drop(&mut self) {
+        self.release();
+        self.shared
+            .abandoned
+            .lock()
+            .expect("abandoned lock")
+            .remove(&self.job);
     }
 }

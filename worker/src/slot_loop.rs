@@ -14,6 +14,9 @@
 //!   evaluation from the kept result.
 //! - **A failed poll**: retry with backoff (50 ms doubling to 1 s) until the give-up time passes
 //!   without an answer ([`crate::contact`]), or at once stop on a permanent failure.
+//! - **Abandon** (the coordinator took the job back past its evaluation deadline, design.md
+//!   §6.1): a thread cannot be stopped, so the computation runs to its end, but its result is
+//!   dropped, and the slot takes its next job only when the computation returns.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -182,6 +185,7 @@ async fn run_assignment<T: Transport>(
         info!(run = %run_id, worker = %shared.config.name, job = %job_id, score = kept.numbers.score, "result kept from an earlier coordinator: sent without evaluating again");
         return deliver(shared, worker_id, &job_id, key, kept).await;
     }
+    let held = shared.hold(&job_id);
     let prepared = match prepare(shared, worker_id, assignment).await {
         Ok(prepared) => prepared,
         Err(PrepareError::Convert(error)) => {
@@ -200,11 +204,10 @@ async fn run_assignment<T: Transport>(
             return NOTHING_NEXT;
         }
     };
-    shared
-        .running
-        .lock()
-        .expect("running lock")
-        .insert(job_id.clone());
+    if shared.is_abandoned(&job_id) {
+        info!(run = %run_id, worker = %shared.config.name, job = %job_id, "job abandoned before its evaluation started: not evaluated");
+        return NOTHING_NEXT;
+    }
     let started = Instant::now();
     let evaluation = {
         let prepared = Arc::new(prepared);
@@ -222,13 +225,25 @@ async fn run_assignment<T: Transport>(
             shared.shutdown.cancelled().await;
             tokio::time::sleep(shared.config.drain_grace).await;
         };
+        let mut task = std::pin::pin!(task);
         tokio::select! {
-            joined = task => Some((joined, prepared)),
+            joined = &mut task => Some((joined, prepared)),
             () = drain_over => None,
             () = shared.finished.cancelled() => None,
+            () = shared.abandon_of(&job_id) => {
+                // No longer ours: stop listing it, let the computation end, drop its result.
+                held.release();
+                tokio::select! {
+                    _ = &mut task => {}
+                    () = shared.shutdown.cancelled() => {}
+                    () = shared.finished.cancelled() => {}
+                }
+                info!(run = %run_id, worker = %shared.config.name, job = %job_id, seconds = started.elapsed().as_secs_f64(), "abandoned evaluation ended: its result is dropped");
+                return NOTHING_NEXT;
+            }
         }
     };
-    shared.running.lock().expect("running lock").remove(&job_id);
+    drop(held);
     let Some((joined, prepared)) = evaluation else {
         if !shared.finished.is_cancelled() {
             info!(run = %run_id, worker = %shared.config.name, job = %job_id, "drain grace over: job handed back");
@@ -448,6 +463,39 @@ mod tests {
         // Answered from the kept result: nothing fetched again, nothing handed back.
         assert_eq!(state.fetches, 2);
         assert!(state.handed_back.is_empty());
+    }
+
+    #[tokio::test]
+    async fn an_abandoned_job_runs_to_its_end_but_its_result_is_dropped() {
+        let coordinator = TestCoordinator::default();
+        coordinator.queue(&TestJob::slow("slow-job"));
+        coordinator.queue(&TestJob::synthetic("next-job", 0, 1));
+        {
+            let mut state = coordinator.state();
+            state.abandon.insert("slow-job".into());
+            state.finish_when_done = true;
+        }
+        let exit = run(&coordinator, config(1, GRACE, GIVE_UP)).await.unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        let state = coordinator.state();
+        let answered: Vec<&str> = state
+            .results
+            .iter()
+            .map(|result| result.header.job_id.as_str())
+            .collect();
+        assert_eq!(answered, ["next-job"], "no result for the abandoned job");
+        // Listed while held (from before its fetch), then never again once abandoned.
+        let listed: Vec<bool> = state
+            .heartbeats
+            .iter()
+            .map(|running| running.iter().any(|job| job == "slow-job"))
+            .collect();
+        let first = listed
+            .iter()
+            .position(|&held| held)
+            .expect("reported running");
+        assert!(listed[first + 1..].iter().all(|&held| !held), "{listed:?}");
+        assert!(state.handed_back.is_empty() && state.leaves.is_empty());
     }
 
     #[tokio::test]

@@ -1,7 +1,8 @@
 //! A coordinator held in the test process, for the worker's unit tests: it implements
 //! [`Transport`] by answering each call from a state the test sets up and reads back — the jobs
 //! to give out, the task set and policies it serves, how it answers (stopping, restarted, failing
-//! polls, refusing) — and it records every registration, result, hand-back and leave. The worker
+//! polls, refusing, jobs to abandon) — and it records every registration, heartbeat, result,
+//! hand-back and leave. The worker
 //! under test is the real one: registration, slots, fetches, evaluations (of the synthetic
 //! domain, which take microseconds) and results.
 
@@ -58,6 +59,11 @@ pub struct State {
     pub(crate) refuse_registration: Option<Status>,
     /// Cancel this token when the task set is fetched (a SIGTERM while a job is being prepared).
     pub(crate) shutdown_on_fetch: Option<CancellationToken>,
+    /// Jobs to take back (as past their deadline): a heartbeat listing one as running is told to
+    /// abandon it, and the job is no longer out.
+    pub(crate) abandon: HashSet<String>,
+    /// The running jobs of every heartbeat, in order.
+    pub(crate) heartbeats: Vec<Vec<String>>,
     /// Task sets served, by content digest.
     pub(crate) task_sets: HashMap<String, v1::TaskSetContent>,
     /// Policies served, by digest.
@@ -179,11 +185,22 @@ impl Transport for TestCoordinator {
     }
 
     async fn heartbeat(&self, request: v1::HeartbeatRequest) -> Result<v1::HeartbeatReply, Status> {
-        let state = self.state();
+        let mut state = self.state();
         state.reachable()?;
+        let abandon: Vec<String> = request
+            .running_jobs
+            .iter()
+            .filter(|job| state.abandon.contains(*job))
+            .cloned()
+            .collect();
+        for job in &abandon {
+            state.out.remove(job);
+        }
+        state.heartbeats.push(request.running_jobs);
         Ok(v1::HeartbeatReply {
             known: state.known_workers.contains(&request.worker_id),
             coordinator_stopping: state.stopping,
+            abandon_jobs: abandon,
         })
     }
 
