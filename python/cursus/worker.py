@@ -15,6 +15,10 @@ It keeps the Rust worker's contract (worker/src/lib.rs, README's exit-code table
 Evaluations run on the calling (main) thread, so that one costs no thread hand-off; a drain
 watchdog thread, started by the signal, enforces the grace period.
 An exception in the user's code is sent to the coordinator as the result's `error`: the traceback.
+A job the coordinator says to abandon (it ran past `--evaluation-timeout` and went to another
+worker; design.md §6.1) cannot be interrupted in the user's code: the heartbeat thread logs an
+ERROR naming the job, leaves, and starts this process again (`os.execv` of the same interpreter
+and `sys.orig_argv`), which registers as a new worker.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import dataclasses
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -134,6 +139,8 @@ class Worker:
         self.policies = PolicyStore(config.policy_cache_bytes)
         self.task_sets: dict[tuple, tasks.TaskSet] = {}
         self.kept: collections.OrderedDict[tuple, Finished] = collections.OrderedDict()
+        # How the process starts again after an abandoned job (replaced by the unit tests).
+        self.restart = restart_process
 
     # --- the give-up clock and failed calls -------------------------------------------------
 
@@ -217,7 +224,8 @@ class Worker:
 
     def heartbeat_loop(self) -> None:
         """Every heartbeat interval, tells the coordinator which jobs run; on `known = false`,
-        forgets the registration so that the main loop registers again."""
+        forgets the registration so that the main loop registers again; restarts the process
+        when the coordinator says to abandon the running job."""
         while not self.stopped.wait(self.heartbeat_interval):
             with self.lock:
                 worker_id, running = self.worker_id, sorted(self.running)
@@ -234,6 +242,37 @@ class Worker:
             if not reply.known:
                 log.info("the coordinator does not know this worker: registering again worker=%s", self.name)
                 self.invalidate(worker_id)
+            abandoned = sorted(set(reply.abandon_jobs) & set(running))
+            if abandoned:
+                self.abandon(abandoned)
+
+    def abandon(self, jobs: list[str]) -> None:
+        """The coordinator took `jobs` (the running one) back past its evaluation deadline: the
+        evaluation cannot be interrupted, so leave and start this process again. While draining,
+        the drain's grace period ends the process instead."""
+        if self.shutdown.is_set():
+            log.error("job abandoned while draining: the drain grace ends this worker job=%s", ",".join(jobs))
+            return
+        with self.lock:
+            if not set(jobs) & self.running:
+                return  # it ended meanwhile
+            self.stopped.set()
+            log.error(
+                "job abandoned: it ran past the coordinator's evaluation deadline and went to another worker; "
+                "the evaluation cannot be interrupted, so this worker process starts again job=%s worker=%s",
+                ",".join(jobs),
+                self.name,
+            )
+            if self.worker_id is not None:
+                try:
+                    self.stub.Leave(pb.LeaveRequest(worker_id=self.worker_id), metadata=self.metadata, timeout=2)
+                except grpc.RpcError as error:
+                    log.warning("could not tell the coordinator that this worker leaves error=%r", error.details())
+            for handler in logging.getLogger().handlers:
+                handler.flush()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            self.restart()
 
     # --- the main loop ----------------------------------------------------------------------
 
@@ -330,25 +369,27 @@ class Worker:
         if kept is not None:
             log.info("result kept from an earlier coordinator: sent without evaluating again job=%s", job_id)
             return self.deliver(worker_id, job_id, key, kept)
+        with self.lock:
+            self.running.add(job_id)  # held from now on: heartbeats list it while it is fetched
         try:
-            job = self.prepare(worker_id, assignment)
-        except grpc.RpcError as error:
-            log.warning("cannot fetch what the job needs: handing it back job=%s error=%r", job_id, error.details())
-            self.hand_back(worker_id, job_id, error.details() or str(error.code()))
-            return AssignmentEnd()
-        except (ValueError, envelope.EnvelopeError) as error:
-            log.warning("malformed assignment job=%s error=%s", job_id, error)
-            self.submit(
-                pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=f"malformed assignment: {error}"), b""
-            )
-            return AssignmentEnd()
-        label = "[" + ",".join(f'"{name}"' for name in job.curriculum) + "]"
-        with self.lock:
-            self.running.add(job_id)
-        started = time.monotonic()
-        outcome = self.evaluate(job)
-        with self.lock:
-            self.running.discard(job_id)
+            try:
+                job = self.prepare(worker_id, assignment)
+            except grpc.RpcError as error:
+                log.warning("cannot fetch what the job needs: handing it back job=%s error=%r", job_id, error.details())
+                self.hand_back(worker_id, job_id, error.details() or str(error.code()))
+                return AssignmentEnd()
+            except (ValueError, envelope.EnvelopeError) as error:
+                log.warning("malformed assignment job=%s error=%s", job_id, error)
+                self.submit(
+                    pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=f"malformed assignment: {error}"), b""
+                )
+                return AssignmentEnd()
+            label = "[" + ",".join(f'"{name}"' for name in job.curriculum) + "]"
+            started = time.monotonic()
+            outcome = self.evaluate(job)
+        finally:
+            with self.lock:
+                self.running.discard(job_id)
         if isinstance(outcome, str):
             log.error("evaluation failed node=%s job=%s\n%s", label, job_id, outcome.rstrip())
             self.submit(pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=outcome), b"")
@@ -564,6 +605,11 @@ class Worker:
             )
         except grpc.RpcError as error:
             log.warning("could not hand the job back job=%s error=%r", job_id, error.details())
+
+
+def restart_process() -> None:
+    """Starts this process again: the same interpreter, arguments and environment (the pid stays)."""
+    os.execv(sys.executable, sys.orig_argv)
 
 
 def serve(
