@@ -2,7 +2,8 @@
 //! after the timeout; the restarted worker rejoins), a worker that stops responding (SIGSTOP), and
 //! a coordinator killed with SIGKILL and restarted on the same cache (no stored node is trained
 //! again; also while speculating), and a job handed back by a worker that cannot run it (another
-//! worker runs it). Each run's result equals an uninterrupted local run's.
+//! worker runs it). Each run's result equals an uninterrupted local run's. A job handed back for
+//! ever (a livelock no attempt counts) ends the run at `--stall-timeout`.
 
 mod support;
 
@@ -185,4 +186,51 @@ async fn a_job_handed_back_is_run_by_another_worker() {
     tokio::task::spawn_blocking(move || assert_same_as_local(dir.path(), &run))
         .await
         .unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_handed_back_for_ever_ends_the_run_at_the_stall_timeout() {
+    // A livelock no attempt counts: the only worker hands back every job it is given (as one
+    // that can never fetch what the job needs would), for ever. --stall-timeout ends it.
+    let dir = tempfile::tempdir().unwrap();
+    let args = coordinator_args(dir.path(), &["--budget", "300k"], &["--stall-timeout", "3"]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let mut client = raw::client(port).await;
+    let fumbler = raw::register(&mut client, "fumbler", &[]).await.unwrap();
+    let started = std::time::Instant::now();
+    let ended = tokio::task::spawn_blocking(move || coordinator.wait_exit(Duration::from_secs(30)));
+    let mut handed_back = 0;
+    while !ended.is_finished() {
+        let Ok(reply) = raw::poll(&mut client, &fumbler, 200).await else {
+            break;
+        };
+        if let Some(assignment) = reply.assignment {
+            let request = v1::HandBackRequest {
+                worker_id: fumbler.clone(),
+                job_id: assignment.job_id,
+                reason: "test: cannot fetch".to_string(),
+            };
+            if client.hand_back(raw::authed(request)).await.is_ok() {
+                handed_back += 1;
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let (status, _, log) = ended.await.unwrap();
+    assert!(!status.success(), "the run fails");
+    assert!(handed_back > 10, "the job went round {handed_back} times");
+    // 3 s without a completion, noticed within a check interval.
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "{:?}",
+        started.elapsed()
+    );
+    // The one job (the root, `[]`) is queued or held at that moment.
+    assert_logged(
+        &log,
+        &[
+            "no progress for 3 s (--stall-timeout): no node completed; jobs queued: ",
+            "; live workers: 1",
+        ],
+    );
 }

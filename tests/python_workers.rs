@@ -2,7 +2,10 @@
 //! one or two workers give the same results; a worker killed mid-run is replaced without changing
 //! them; a wrong token or another domain version is refused (exit 4), no coordinator is exit 3,
 //! SIGTERM drains (exit 5); an exception in the user's code reaches the coordinator's log as a
-//! traceback, is retried on the other worker and fails the run with it; Rust and Python workers
+//! traceback, is retried on the other worker and fails the run with it; a node that kills its
+//! worker ends the run at its third death although the worker is restarted each time (a poison
+//! pill); a hook that hangs is abandoned at the evaluation deadline, its worker restarts and the
+//! run finishes on the other worker; Rust and Python workers
 //! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
 //! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass;
 //! every Python file of the repository passes the pinned ruff's lint and format checks;
@@ -15,7 +18,7 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use support::python::{example, python_worker, repo, run_python, sdk};
+use support::python::{example, python_worker, repo, run_python, sdk, venv};
 use support::tls::{self_signed, tls_flags};
 use support::{as_strs, assert_logged, coordinator, free_port, Process, MINUTE};
 
@@ -455,6 +458,121 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
         failed_a >= 1 && failed_b >= 1,
         "a failed {failed_a}, b failed {failed_b}"
     );
+}
+
+#[test]
+fn a_node_that_kills_its_worker_ends_the_run_at_its_third_death_under_a_restart_loop() {
+    // The virtualenv first, so that the coordinator's no-worker grace does not run while pip
+    // installs the SDK on a first run.
+    venv();
+    // A poison pill: training on holes-6x6 kills the process. The test restarts the worker each
+    // time it dies, as Kubernetes restarts a pod's container (same name).
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("poison.py"),
+        "import os\n\nfrom frozenlake_domain import FrozenLake\n\n\
+         class Poison(FrozenLake):\n    \
+             def train(self, policy, task, seed):\n        \
+                 if task == \"holes-6x6\":\n            \
+                     os._exit(1)\n        \
+                 return super().train(policy, task, seed)\n",
+    )
+    .unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let frozenlake = example("frozenlake");
+    let path = [dir.path(), frozenlake.as_path()];
+    let started = std::time::Instant::now();
+    for death in 1..=3 {
+        let pod = python_worker(dir.path(), port, "pod", &path, "poison:Poison", &[], &[]);
+        let (code, log) = exit_code(pod, MINUTE);
+        assert_eq!(code, Some(1), "death {death}: {}", log.join("\n"));
+    }
+    // The third death is noticed after the worker timeout (2 s); without counting deaths the
+    // node would wait for a fourth pod, or fail 60 s later with "no live worker".
+    let (status, _, log) = coordinator.wait_exit(Duration::from_secs(20));
+    assert!(!status.success(), "the run fails");
+    assert!(started.elapsed() < MINUTE, "{:?}", started.elapsed());
+    let error = log
+        .iter()
+        .find(|line| line.contains("failed 3 times"))
+        .unwrap_or_else(|| panic!("no final error; log:\n{}", log.join("\n")));
+    let lost = "worker pod was lost holding it (silent for the worker timeout)";
+    assert!(
+        error.contains(&format!(
+            "node [\"holes-6x6\"] failed 3 times: {lost}; {lost}; {lost}"
+        )),
+        "{error}"
+    );
+    assert_logged(
+        &log,
+        &["node failed on every attempt: the run fails", "holes-6x6"],
+    );
+}
+
+#[test]
+fn a_hook_that_hangs_is_abandoned_at_the_deadline_and_its_worker_restarts() {
+    // The virtualenv first, so that the coordinator's no-worker grace does not run while pip
+    // installs the SDK on a first run.
+    venv();
+    // The first worker to train holes-6x6 hangs there for ever (a marker file makes the hang
+    // happen once); the coordinator gives the job to the other worker after the 10 s deadline
+    // and tells the hung one to abandon it, which restarts its process.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("hang.py"),
+        "import os, sys, time\n\nfrom frozenlake_domain import FrozenLake\n\n\
+         class Hang(FrozenLake):\n    \
+             def train(self, policy, task, seed):\n        \
+                 if task == \"holes-6x6\" and not os.path.exists(\"hung\"):\n            \
+                     open(\"hung\", \"w\").close()\n            \
+                     print(\"hanging on holes-6x6\", file=sys.stderr, flush=True)\n            \
+                     while True:\n                \
+                         time.sleep(1)\n        \
+                 return super().train(policy, task, seed)\n",
+    )
+    .unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &["--evaluation-timeout", "10"]);
+    let frozenlake = example("frozenlake");
+    let path = [dir.path(), frozenlake.as_path()];
+    let workers: Vec<Process> = ["a", "b"]
+        .iter()
+        .map(|name| python_worker(dir.path(), port, name, &path, "hang:Hang", &[], &[]))
+        .collect();
+    let started = std::time::Instant::now();
+    let hung = loop {
+        if let Some(hung) = workers
+            .iter()
+            .find(|worker| worker.count(&["hanging on holes-6x6"]) == 1)
+        {
+            break hung;
+        }
+        assert!(started.elapsed() < MINUTE, "no worker reached holes-6x6");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    // Told at its first heartbeat after the 10 s deadline; the restarted process (same pid, same
+    // log) registers again.
+    hung.wait_for(
+        &["ERROR", "job abandoned", "job="],
+        1,
+        Duration::from_secs(30),
+    );
+    hung.wait_for(
+        &["registered with the coordinator"],
+        2,
+        Duration::from_secs(30),
+    );
+    let (_, log) = coordinator.wait_success(MINUTE);
+    assert!(started.elapsed() < 2 * MINUTE, "{:?}", started.elapsed());
+    let results = support::results(&dir.path().join("distributed.json"));
+    assert_eq!(results["evaluations"].as_array().unwrap().len(), 16);
+    assert_logged(
+        &log,
+        &["evaluation past its deadline", "holes-6x6", "attempts=1"],
+    );
+    let others = workers
+        .iter()
+        .filter(|worker| worker.count(&["hanging on"]) == 0);
+    assert_eq!(others.count(), 1, "the other worker never hung");
 }
 
 #[test]
