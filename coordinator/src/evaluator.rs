@@ -47,7 +47,7 @@ pub enum EvaluatorError {
     #[error(transparent)]
     Attempts(#[from] crate::grpc::attempts::NodeFailure),
     /// No job completed for the stall timeout while jobs were waiting (design.md §6.1).
-    #[error("no progress for {seconds} s (--stall-timeout): no node completed while {queued} jobs were queued{} and {running} running, with {workers_alive} live workers", queued_list(.waiting, *.queued))]
+    #[error("no progress for {seconds} s (--stall-timeout): no node completed; jobs queued: {queued}{}, running: {running}; live workers: {workers_alive}", queued_list(.waiting, *.queued))]
     Stalled {
         /// How long nothing completed.
         seconds: u64,

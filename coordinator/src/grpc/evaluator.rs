@@ -360,9 +360,9 @@ mod tests {
             other => panic!("{other}"),
         }
         assert!(
-            error
-                .to_string()
-                .starts_with("no progress for 20 s (--stall-timeout): no node completed while "),
+            error.to_string().starts_with(
+                "no progress for 20 s (--stall-timeout): no node completed; jobs queued: "
+            ),
             "{error}"
         );
         assert_eq!(cluster.with(|state| state.counts().queued), 0, "given up");
