@@ -15,8 +15,10 @@
 //! slippery = false
 //! ```
 //!
-//! Every problem is reported at its line and column, all of them at once.
+//! Every problem is reported at its line and column, all of them at once. Each list holds at most
+//! [`MAX_TASKS`] names, and its checks take time linear in its length (a set finds the repeats).
 
+use std::collections::HashSet;
 use std::ops::Range;
 use std::path::Path;
 
@@ -32,6 +34,9 @@ pub const EXTERNAL_FORMAT: &str = "cursus-external-tasks";
 pub const EXTERNAL_FORMAT_VERSION: i64 = 1;
 /// The longest task or domain name.
 const MAX_NAME_LENGTH: usize = 64;
+/// The most task names one list (`sources`, `target-training`, `target-test`) may hold: far more
+/// than a search can use (every source is a child of the root, evaluated before any deeper node).
+pub const MAX_TASKS: usize = 10_000;
 
 /// A parsed external task file.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -147,19 +152,33 @@ pub fn parse_external_file(text: &str, file: &Path) -> Result<ExternalTaskSet, T
                 format!("{key} is empty: name at least one task"),
             ));
         }
-        let mut names: Vec<String> = Vec::new();
+        if list.get_ref().len() > MAX_TASKS {
+            errors.push(located(
+                Some(list.span()),
+                format!(
+                    "{key} names {} tasks: a list holds at most {MAX_TASKS}",
+                    list.get_ref().len()
+                ),
+            ));
+            continue;
+        }
+        let mut seen: HashSet<&str> = HashSet::with_capacity(list.get_ref().len());
         for name in list.get_ref() {
             if let Err(reason) = check_name(name.get_ref()) {
                 errors.push(located(Some(name.span()), format!("{key}: {reason}")));
-            } else if names.contains(name.get_ref()) {
+            } else if !seen.insert(name.get_ref()) {
                 errors.push(located(
                     Some(name.span()),
                     format!("{key}: task `{}` is listed twice", name.get_ref()),
                 ));
             }
-            names.push(name.get_ref().clone());
         }
-        lists.push(names);
+        lists.push(
+            list.get_ref()
+                .iter()
+                .map(|name| name.get_ref().clone())
+                .collect(),
+        );
     }
     if !errors.is_empty() {
         return Err(TaskFileErrors(errors));
@@ -289,6 +308,44 @@ maps = { open-4x4 = ["SFFF", "FFFF", "FFFF", "FFFG"] }
         );
         let errors = errors_of(&FILE.replace("domain = \"frozenlake\"\n", ""));
         assert!(errors[0].contains("missing field `domain`"), "{errors:?}");
+    }
+
+    /// `FILE` with `sources` set to `names`.
+    fn with_sources(names: &[String]) -> String {
+        let list: Vec<String> = names.iter().map(|name| format!("\"{name}\"")).collect();
+        FILE.replace(
+            "sources = [\"open-4x4\", \"holes-4x4\"]",
+            &format!("sources = [{}]", list.join(", ")),
+        )
+    }
+
+    #[test]
+    fn every_repeat_of_a_name_is_reported_and_only_repeats() {
+        let names: Vec<String> = ["a", "b", "a", "c", "b", "a"].map(String::from).to_vec();
+        // `sources = [` is 11 characters: the names open at columns 12, 17, 22, 27, 32, 37; the
+        // repeats are the third, fifth and sixth.
+        assert_eq!(
+            errors_of(&with_sources(&names)),
+            [
+                "tasks.toml:6:22: sources: task `a` is listed twice",
+                "tasks.toml:6:32: sources: task `b` is listed twice",
+                "tasks.toml:6:37: sources: task `a` is listed twice",
+            ]
+        );
+    }
+
+    #[test]
+    fn a_list_of_up_to_the_maximum_parses_and_a_longer_one_is_refused_once() {
+        let names: Vec<String> = (0..MAX_TASKS).map(|i| format!("t{i}")).collect();
+        let set = parse_external_file(&with_sources(&names), Path::new("tasks.toml")).unwrap();
+        assert_eq!(set.sources, names);
+        // One more name, and all of them repeats of one: a single error for the list, at its
+        // opening bracket (column 11), naming the maximum, instead of one per name.
+        let names = vec!["same".to_string(); MAX_TASKS + 1];
+        assert_eq!(
+            errors_of(&with_sources(&names)),
+            ["tasks.toml:6:11: sources names 10001 tasks: a list holds at most 10000"]
+        );
     }
 
     #[test]
