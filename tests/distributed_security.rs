@@ -285,3 +285,55 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     assert_eq!(coordinator.count(&["worker joined", "worker=intruder"]), 0);
     drop(coordinator);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn declared_domains_are_bounded_named_by_the_rule_and_listed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = support::idle_coordinator(dir.path(), &[]);
+    let huge = "d".repeat(1 << 20);
+    let many: Vec<String> = (0..65).map(|i| format!("domain{i}")).collect();
+    let many: Vec<(&str, u32)> = many.iter().map(|name| (name.as_str(), 1)).collect();
+    for (name, domains, expected) in [
+        (
+            "huge-name",
+            vec![("blockdude", 1), (huge.as_str(), 1)],
+            "entry 2: a name of 1048576 characters is too long",
+        ),
+        (
+            "twice",
+            vec![("blockdude", 1), ("blockdude", 2)],
+            "entry 2: `blockdude` is listed twice",
+        ),
+        (
+            "forged",
+            vec![("frozen\nlake", 1)],
+            "entry 1: `frozen\\nlake` is not a name",
+        ),
+        ("too-many", many, "65 domains listed, at most 64"),
+    ] {
+        let status = support::raw::registered(port, name, &domains)
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{name}: {status:?}");
+        assert!(
+            status.message().contains("domains") && status.message().contains(expected),
+            "{name}: {}",
+            status.message()
+        );
+    }
+    // Refused, logged once each in a line of bounded length, and the coordinator still serves.
+    let log = coordinator.lines();
+    let refusals: Vec<&String> = log
+        .iter()
+        .filter(|line| line.contains("worker refused: invalid domains"))
+        .collect();
+    assert_eq!(refusals.len(), 4, "{refusals:?}");
+    assert!(
+        refusals.iter().all(|line| line.len() < 1024),
+        "{refusals:?}"
+    );
+    assert_eq!(coordinator.count(&["worker joined"]), 0);
+    support::raw::registered(port, "good", &[("blockdude", 1)])
+        .await
+        .unwrap();
+}

@@ -8,6 +8,7 @@
 
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::SarsaLambdaConfig;
+use cursus_common::domain::external::task_file::check_name;
 use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::domain::{DomainKind, ServedDomain};
 use cursus_common::node_result::{InvalidResult, NodeResult};
@@ -58,10 +59,61 @@ pub fn served_domains_to_wire() -> Vec<v1::ServedDomain> {
         .collect()
 }
 
-/// The version of the run's domain `run` that a worker which registered with `served` serves,
-/// `None` if it does not serve it. An empty list is a worker from before the field: it serves
-/// every built-in domain evaluated in process, at this build's version (never an external one).
-pub fn served_version(served: &[v1::ServedDomain], run: &ServedDomain) -> Option<u32> {
+/// The most domains a worker may declare at registration.
+pub const MAX_SERVED_DOMAINS: usize = 64;
+
+/// The domains a worker declares at registration, checked: at most [`MAX_SERVED_DOMAINS`], each
+/// name following the rule of an external task file's `domain` (1 to 64 letters, digits, `-`,
+/// `_` or `.`, since names go into log lines), none twice (which version would it serve?).
+pub fn served_domains_from_wire(
+    served: &[v1::ServedDomain],
+) -> Result<Vec<ServedDomain>, ConvertError> {
+    if served.len() > MAX_SERVED_DOMAINS {
+        return Err(invalid(
+            "domains",
+            format!(
+                "{} domains listed, at most {MAX_SERVED_DOMAINS} are accepted",
+                served.len()
+            ),
+        ));
+    }
+    let mut domains: Vec<ServedDomain> = Vec::with_capacity(served.len());
+    for (index, entry) in served.iter().enumerate() {
+        if let Err(reason) = check_name(&entry.name) {
+            // The rule's message quotes the name: keep a long one short.
+            let reason = if entry.name.chars().count() > 64 {
+                format!(
+                    "a name of {} characters is too long",
+                    entry.name.chars().count()
+                )
+            } else {
+                reason
+            };
+            return Err(invalid("domains", format!("entry {}: {reason}", index + 1)));
+        }
+        if domains.iter().any(|known| known.name == entry.name) {
+            return Err(invalid(
+                "domains",
+                format!(
+                    "entry {}: `{}` is listed twice (list each domain once, at the version served)",
+                    index + 1,
+                    entry.name
+                ),
+            ));
+        }
+        domains.push(ServedDomain {
+            name: entry.name.clone(),
+            version: entry.version,
+        });
+    }
+    Ok(domains)
+}
+
+/// The version of the run's domain `run` that a worker which registered with `served` (checked by
+/// [`served_domains_from_wire`]) serves, `None` if it does not serve it. An empty list is a worker
+/// from before the field: it serves every built-in domain evaluated in process, at this build's
+/// version (never an external one).
+pub fn served_version(served: &[ServedDomain], run: &ServedDomain) -> Option<u32> {
     if served.is_empty() {
         return DomainKind::from_name(&run.name)
             .filter(|kind| kind.domain().evaluated_in_process())
@@ -379,10 +431,10 @@ mod tests {
 
     #[test]
     fn a_worker_serves_the_domains_it_lists_and_an_old_one_the_built_ins() {
-        let listed = |entries: &[(&str, u32)]| -> Vec<v1::ServedDomain> {
+        let listed = |entries: &[(&str, u32)]| -> Vec<ServedDomain> {
             entries
                 .iter()
-                .map(|&(name, version)| v1::ServedDomain {
+                .map(|&(name, version)| ServedDomain {
                     name: name.into(),
                     version,
                 })
@@ -399,7 +451,7 @@ mod tests {
         assert_eq!(served_version(&served, &run("blockdude", 1)), Some(2));
         assert_eq!(served_version(&served, &run("frozenlake", 3)), Some(3));
         assert_eq!(served_version(&served, &run("keycorridor", 1)), None);
-        let ours = served_domains_to_wire();
+        let ours = served_domains_from_wire(&served_domains_to_wire()).unwrap();
         for &kind in DomainKind::ALL {
             let served = served_version(&ours, &TaskSet::shipped(kind).served_domain());
             if kind.domain().evaluated_in_process() {
@@ -408,6 +460,46 @@ mod tests {
                 assert_eq!(served, None, "{}", kind.name());
             }
         }
+    }
+
+    #[test]
+    fn declared_domains_are_bounded_named_by_the_rule_and_listed_once() {
+        let wire = |names: &[&str]| -> Vec<v1::ServedDomain> {
+            names
+                .iter()
+                .map(|&name| v1::ServedDomain {
+                    name: name.into(),
+                    version: 1,
+                })
+                .collect()
+        };
+        let reason_of = |names: &[&str]| match served_domains_from_wire(&wire(names)) {
+            Err(ConvertError::Invalid {
+                field: "domains",
+                reason,
+            }) => reason,
+            other => panic!("{names:?}: {other:?}"),
+        };
+        let good = served_domains_from_wire(&wire(&["frozenlake", "block-dude.v2"])).unwrap();
+        assert_eq!(good[1].name, "block-dude.v2");
+        assert!(served_domains_from_wire(&[]).unwrap().is_empty());
+        let huge = "x".repeat(1 << 20);
+        let reason = reason_of(&["frozenlake", &huge]);
+        assert_eq!(reason, "entry 2: a name of 1048576 characters is too long");
+        assert!(reason_of(&["evil\nINFO forged"])
+            .starts_with("entry 1: `evil\\nINFO forged` is not a name"));
+        assert!(reason_of(&[""]).starts_with("entry 1: `` is not a name"));
+        assert_eq!(
+            reason_of(&["frozenlake", "chain", "frozenlake"]),
+            "entry 3: `frozenlake` is listed twice (list each domain once, at the version served)"
+        );
+        let many: Vec<String> = (0..=MAX_SERVED_DOMAINS).map(|i| format!("d{i}")).collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert_eq!(
+            reason_of(&many),
+            "65 domains listed, at most 64 are accepted"
+        );
+        assert!(served_domains_from_wire(&wire(&many[..MAX_SERVED_DOMAINS])).is_ok());
     }
 
     #[test]

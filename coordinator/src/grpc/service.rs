@@ -1,8 +1,8 @@
 //! The `cursus.v1.Coordinator` service: a thin adapter from gRPC calls to the [`Cluster`]. Wire
 //! conversions are in `cursus_proto::convert`, status codes in [`super::status`].
 //!
-//! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` (it goes into
-//! log lines); a result is taken only from a worker the job was assigned to (others get
+//! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` and the domains
+//! it declares `served_domains_from_wire` (both go into log lines); a result is taken only from a worker the job was assigned to (others get
 //! `NOT_FOUND` for an unknown job or worker, `FAILED_PRECONDITION` for a job held by another), and
 //! only if its numbers pass `NodeResult::validate` — an invalid one is refused with
 //! `INVALID_ARGUMENT`, logged with the worker's name, never stored, and its job queued again
@@ -21,8 +21,9 @@ use cursus_common::domain::ServedDomain;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
-    curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header, served_version,
-    settings_to_wire, task_set_content, task_set_ref, worker_name_from_wire,
+    curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header,
+    served_domains_from_wire, served_version, settings_to_wire, task_set_content, task_set_ref,
+    worker_name_from_wire,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
@@ -315,8 +316,15 @@ impl Coordinator for CoordinatorService {
             warn!(worker = %escaped(&request.worker_name), %error, "worker refused: invalid name");
             return Err(ServiceError::from(error).into());
         }
+        let declared = match served_domains_from_wire(&request.domains) {
+            Ok(declared) => declared,
+            Err(error) => {
+                warn!(worker = %request.worker_name, %error, "worker refused: invalid domains");
+                return Err(ServiceError::from(error).into());
+            }
+        };
         let domain = &self.served;
-        let serves_run = match served_version(&request.domains, domain) {
+        let serves_run = match served_version(&declared, domain) {
             Some(version) if version != domain.version => {
                 warn!(worker = %request.worker_name, domain = %domain.name, worker_version = version, version = domain.version, "worker refused: domain version mismatch");
                 return Err(ServiceError::DomainVersion {
@@ -328,7 +336,7 @@ impl Coordinator for CoordinatorService {
             }
             Some(_) => true,
             None => {
-                let served: Vec<&str> = request.domains.iter().map(|d| d.name.as_str()).collect();
+                let served: Vec<&str> = declared.iter().map(|d| d.name.as_str()).collect();
                 warn!(run = %self.run.run_id, worker = %request.worker_name, domain = %domain.name, served = ?served, "worker serves none of this run's domains: it gets no jobs");
                 false
             }

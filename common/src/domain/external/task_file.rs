@@ -196,8 +196,9 @@ pub fn parse_external_file(text: &str, file: &Path) -> Result<ExternalTaskSet, T
 }
 
 /// Checks a task or domain name: 1 to 64 characters, letters, digits, `-`, `_` and `.`, starting
-/// with a letter or digit (names appear in logs, file names and curriculum labels).
-fn check_name(name: &str) -> Result<(), String> {
+/// with a letter or digit (names appear in logs, file names and curriculum labels). The rule of
+/// the domain names a worker declares too (`cursus_proto::convert::served_domains_from_wire`).
+pub fn check_name(name: &str) -> Result<(), String> {
     let valid_start = name
         .chars()
         .next()
