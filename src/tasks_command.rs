@@ -1,12 +1,14 @@
 //! `cursus tasks check FILE...`: prints every error (file:line:column: reason) or, per valid task,
 //! its name, role, size and minimum solution length, each solver search within
-//! `--max-states` / `--max-memory`.
+//! `--max-states` / `--max-memory` and each file's searches together within `--max-file-states`
+//! (the tasks after that are listed as not searched, and a line says how many).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
 use cursus_common::tasks::check::check_file;
+use cursus_common::tasks::file_budget::FileBudget;
 use cursus_common::tasks::solver::{SolveOutcome, SolverLimit, SolverLimits};
 
 /// Options of `cursus tasks check`.
@@ -22,6 +24,10 @@ pub struct CheckArgs {
     /// suffix K, M, G (KiB, MiB, GiB), e.g. 512M.
     #[arg(long, default_value = "512M", value_parser = parse_memory_size)]
     max_memory: usize,
+    /// The most distinct states all of one file's searches discover together; the tasks after
+    /// that are not searched (and listed so).
+    #[arg(long, default_value_t = FileBudget::DEFAULT_MAX_FILE_STATES)]
+    max_file_states: usize,
 }
 
 /// `512M` → 512 MiB; a plain number is bytes.
@@ -51,7 +57,8 @@ pub fn check(args: &CheckArgs) -> ExitCode {
     };
     let mut failed = false;
     for path in &args.files {
-        match check_file(path, limits) {
+        let budget = FileBudget::new(limits, args.max_file_states);
+        match check_file(path, &budget) {
             Err(errors) => {
                 failed = true;
                 for error in &errors.0 {
@@ -87,13 +94,33 @@ pub fn check(args: &CheckArgs) -> ExitCode {
                                     "--max-memory {} bytes; the states took about {memory_bytes}",
                                     limits.max_memory
                                 ),
+                                SolverLimit::FileStates => format!(
+                                    "the rest of the file's --max-file-states {}",
+                                    args.max_file_states
+                                ),
                             };
                             format!("unknown: search limit reached after {states_explored} states ({bound})")
                         }
+                        Some(SolveOutcome::NotSearched) => format!(
+                            "not searched: the file's --max-file-states {} were spent",
+                            args.max_file_states
+                        ),
                     };
                     println!(
                         "  {:width$}  {:16}  {:>7}  {solution}",
                         task.name, task.role, task.size
+                    );
+                }
+                let not_searched = tasks
+                    .iter()
+                    .filter(|task| task.solution == Some(SolveOutcome::NotSearched))
+                    .count();
+                if not_searched > 0 {
+                    println!(
+                        "{}: {not_searched} of {} task(s) not searched: the file's searches reached --max-file-states {} (raise it to check them)",
+                        path.display(),
+                        tasks.len(),
+                        args.max_file_states
                     );
                 }
             }

@@ -304,3 +304,32 @@ fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
         "the run uses L = 2: {stderr}"
     );
 }
+
+#[test]
+fn tasks_check_stops_a_files_searches_at_its_bound_and_counts_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("many-seeds.txt");
+    let seeds: Vec<String> = (1..=500).map(|seed| seed.to_string()).collect();
+    std::fs::write(
+        &file,
+        format!(
+            "source S6R3 room_size 6 num_rows 3 seeds {}\ntarget S4R3 room_size 4 num_rows 3\ntarget_training_seeds 1\ntarget_test_seeds 2\n",
+            seeds.join(" ")
+        ),
+    )
+    .unwrap();
+    let path = file.to_str().unwrap();
+    let output = cursus(
+        dir.path(),
+        &["tasks", "check", "--max-file-states", "50000", path],
+    );
+    let stdout = text(&output.stdout);
+    assert_eq!(output.status.code(), Some(0), "{stdout}");
+    assert_contains_each(
+        &stdout,
+        &[
+            "not searched: the file's --max-file-states 50000 were spent",
+            "task(s) not searched: the file's searches reached --max-file-states 50000 (raise it to check them)",
+        ],
+    );
+}

@@ -44,7 +44,7 @@ use crate::settings::{AgentKind, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::SolverLimits;
+use crate::tasks::file_budget::FileBudget;
 
 /// Declares [`DomainKind`] from the registry list below: the enum, [`DomainKind::ALL`] and
 /// [`DomainKind::domain`] all come from the one line of each domain.
@@ -155,12 +155,12 @@ pub trait Domain: Sync {
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError>;
 
     /// `cursus tasks check`: every task of the file, each solved by breadth-first search within
-    /// `limits` where the domain has an environment.
+    /// `budget` ([`FileBudget::solve`]) where the domain has an environment.
     fn check_tasks(
         &self,
         text: &str,
         file: &Path,
-        limits: SolverLimits,
+        budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors>;
 }
 

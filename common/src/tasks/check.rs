@@ -1,5 +1,6 @@
 //! `cursus tasks check`: parse task files of any format, collect every located error, and solve
-//! each valid task by breadth-first search over its full state.
+//! each valid task by breadth-first search over its full state, each file within its
+//! [`FileBudget`] (the tasks after it is spent are reported not searched).
 
 use std::path::Path;
 
@@ -7,7 +8,8 @@ use crate::domain::blockdude::task_file as blockdude_file;
 use crate::domain::keycorridor::task_file as keycorridor_file;
 use crate::domain::DomainKind;
 use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
-use crate::tasks::solver::{SolveOutcome, SolverLimits};
+use crate::tasks::file_budget::FileBudget;
+use crate::tasks::solver::SolveOutcome;
 
 /// The domain whose task-file format `text` is: the one that recognises its opening statement
 /// ([`crate::domain::Domain::recognises`]; the formats' openings differ, so at most one does).
@@ -31,15 +33,15 @@ pub struct CheckedTask {
     pub solution: Option<SolveOutcome>,
 }
 
-/// Parses and solves every task of one file, each search within `limits`; every parse error is
-/// returned, located.
+/// Parses and solves every task of one file, all searches within `budget` (a fresh one per
+/// file); every parse error is returned, located.
 pub fn check_file(
     path: &Path,
-    limits: SolverLimits,
+    budget: &FileBudget,
 ) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
     let text = read_task_file(path)?;
     let kind = detect(&text).ok_or_else(|| unknown_format(path, &text))?;
-    let tasks = kind.domain().check_tasks(&text, path, limits)?;
+    let tasks = kind.domain().check_tasks(&text, path, budget)?;
     Ok((kind, tasks))
 }
 
@@ -106,12 +108,12 @@ fn openings() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tasks::solver::SolverLimit;
+    use crate::tasks::solver::{SolverLimit, SolverLimits};
 
     fn check_file_with_defaults(
         path: &Path,
     ) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
-        check_file(path, SolverLimits::default())
+        check_file(path, &FileBudget::default())
     }
 
     #[test]
@@ -189,7 +191,8 @@ mod tests {
             max_states: 3,
             max_memory: usize::MAX,
         };
-        let (_, tasks) = check_file(&root.join("blockdude-maps.txt"), limits).unwrap();
+        let budget = FileBudget::new(limits, FileBudget::DEFAULT_MAX_FILE_STATES);
+        let (_, tasks) = check_file(&root.join("blockdude-maps.txt"), &budget).unwrap();
         let pit = tasks.iter().find(|task| task.name == "pit").unwrap();
         assert!(
             matches!(
@@ -333,6 +336,37 @@ mod tests {
             .as_ref()
             .and_then(SolveOutcome::steps)
             .is_some()));
+    }
+
+    #[test]
+    fn a_file_of_many_keycorridor_seeds_stops_at_the_files_bound_and_names_the_rest() {
+        // 2,000 S6R3 layouts: each search discovers thousands of states, so a file bound of
+        // 100,000 states is spent within the first hundred layouts and the rest are not searched.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("many-seeds.txt");
+        let seeds: Vec<String> = (1..=2_000).map(|seed| seed.to_string()).collect();
+        std::fs::write(
+            &path,
+            format!(
+                "source S6R3 room_size 6 num_rows 3 seeds {}\ntarget S4R3 room_size 4 num_rows 3\n\
+                 target_training_seeds 1\ntarget_test_seeds 2\n",
+                seeds.join(" ")
+            ),
+        )
+        .unwrap();
+        let budget = FileBudget::new(SolverLimits::default(), 100_000);
+        let (_, tasks) = check_file(&path, &budget).unwrap();
+        assert_eq!(tasks.len(), 2_000 + 2, "every layout is listed");
+        assert!(budget.spent() <= 100_000, "{}", budget.spent());
+        let searched = tasks
+            .iter()
+            .take_while(|task| !matches!(task.solution, Some(SolveOutcome::NotSearched)))
+            .count();
+        assert!((1..100).contains(&searched), "{searched} searched");
+        // Every task after the bound is reported not searched, the targets included.
+        assert!(tasks[searched..]
+            .iter()
+            .all(|task| task.solution == Some(SolveOutcome::NotSearched)));
     }
 
     #[test]

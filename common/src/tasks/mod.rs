@@ -6,11 +6,13 @@
 //!   headers.
 //! - [`check`]: `cursus tasks check` (detect the format, collect errors, solve each task).
 //! - [`solver`]: minimum solution length by breadth-first search over the full state, bounded.
+//! - [`file_budget`]: the bound of one file's check, all its searches together.
 //! - `fuzzing` (tests only): the seeded configuration, checks and mutations of the parsers'
 //!   property tests.
 
 pub mod check;
 pub mod error;
+pub mod file_budget;
 #[cfg(test)]
 pub(crate) mod fuzzing;
 pub mod solver;

@@ -33,6 +33,9 @@ pub enum SolveOutcome {
         memory_bytes: usize,
         limit: SolverLimit,
     },
+    /// Not searched: the file's searches had spent its
+    /// [`crate::tasks::file_budget::FileBudget`] before this task.
+    NotSearched,
 }
 
 /// Which bound stopped a search.
@@ -42,6 +45,8 @@ pub enum SolverLimit {
     States,
     /// [`SolverLimits::max_memory`].
     Memory,
+    /// What was left of the file's states ([`crate::tasks::file_budget::FileBudget`]).
+    FileStates,
 }
 
 /// The bounds of one search.
@@ -89,6 +94,7 @@ impl SolveOutcome {
             | SolveOutcome::LimitReached {
                 states_explored, ..
             } => states_explored,
+            SolveOutcome::NotSearched => 0,
         }
     }
 }

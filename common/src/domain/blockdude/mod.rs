@@ -36,7 +36,7 @@ use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::{minimum_steps, SolverLimits};
+use crate::tasks::file_budget::FileBudget;
 
 /// The Block Dude domain.
 #[derive(Debug, Clone, Copy)]
@@ -115,7 +115,7 @@ impl Domain for BlockDudeDomain {
         &self,
         text: &str,
         file: &Path,
-        limits: SolverLimits,
+        budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
         Ok(parse_blockdude_file(text, file)?
             .into_iter()
@@ -130,7 +130,7 @@ impl Domain for BlockDudeDomain {
                         BlockDudeRole::Unassigned => "spare".into(),
                     },
                     size: format!("{}x{}", map.width(), map.height()),
-                    solution: Some(minimum_steps(&mut env, 0, limits)),
+                    solution: Some(budget.solve(&mut env, 0)),
                 }
             })
             .collect())

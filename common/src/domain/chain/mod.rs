@@ -27,7 +27,7 @@ use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::{minimum_steps, SolverLimits};
+use crate::tasks::file_budget::FileBudget;
 
 /// The chain domain.
 #[derive(Debug, Clone, Copy)]
@@ -90,7 +90,7 @@ impl Domain for ChainDomain {
         &self,
         text: &str,
         file: &Path,
-        limits: SolverLimits,
+        budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
         let set = parse_chain_file(text, file)?;
         let sources = set.sources.iter().enumerate();
@@ -101,11 +101,7 @@ impl Domain for ChainDomain {
                 name: task.name.clone(),
                 role,
                 size: format!("{}x1", task.length),
-                solution: Some(minimum_steps(
-                    &mut Chain::new(task.length, task.length * 4),
-                    0,
-                    limits,
-                )),
+                solution: Some(budget.solve(&mut Chain::new(task.length, task.length * 4), 0)),
             })
             .collect())
     }

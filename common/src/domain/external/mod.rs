@@ -23,7 +23,7 @@ use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::SolverLimits;
+use crate::tasks::file_budget::FileBudget;
 
 /// The example external task file shipped with Cursus (the FrozenLake example's tasks).
 pub const SHIPPED_EXTERNAL_TASKS: &str = include_str!("../../../tasks/external-example.toml");
@@ -89,7 +89,7 @@ impl Domain for ExternalDomain {
         &self,
         text: &str,
         file: &Path,
-        _limits: SolverLimits,
+        _budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
         let set = parse_external_file(text, file)?;
         let task = |name: &String, role: String| CheckedTask {

@@ -34,7 +34,7 @@ use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::{minimum_steps, SolverLimits};
+use crate::tasks::file_budget::FileBudget;
 
 /// The episode step cap of the dissertation's KeyCorridor (MiniGrid's `max_steps`).
 pub const DEFAULT_MAX_STEPS: usize = 400;
@@ -95,7 +95,7 @@ impl Domain for KeyCorridorDomain {
         &self,
         text: &str,
         file: &Path,
-        limits: SolverLimits,
+        budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
         let set = parse_keycorridor_file(text, file)?;
         let mut tasks = Vec::new();
@@ -112,7 +112,7 @@ impl Domain for KeyCorridorDomain {
                 name: format!("{name} seed {seed}"),
                 role: role.to_string(),
                 size: format!("{width}x{height}"),
-                solution: Some(minimum_steps(&mut env, seed, limits)),
+                solution: Some(budget.solve(&mut env, seed)),
             });
         };
         for (index, source) in set.sources.iter().enumerate() {

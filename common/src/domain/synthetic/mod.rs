@@ -17,7 +17,7 @@ use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
-use crate::tasks::solver::SolverLimits;
+use crate::tasks::file_budget::FileBudget;
 
 /// The synthetic task set shipped as the example of its format.
 pub const SHIPPED_SYNTHETIC_TASKS: &str = include_str!("../../../tasks/synthetic-example.txt");
@@ -75,7 +75,7 @@ impl Domain for SyntheticDomain {
         &self,
         text: &str,
         file: &Path,
-        _limits: SolverLimits,
+        _budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
         Ok(parse_synthetic_file(text, file)?
             .sources
