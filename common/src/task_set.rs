@@ -10,7 +10,7 @@ use sha2::{Digest, Sha256};
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::domain::{DomainKind, ServedDomain, Tasks};
 use crate::tasks::check::detect;
-use crate::tasks::error::TaskFileErrors;
+use crate::tasks::error::{without_bom, TaskFileErrors};
 
 /// A parsed, validated task set.
 #[derive(Debug, Clone)]
@@ -107,12 +107,14 @@ impl TaskSet {
             .expect("the shipped task sets are valid (tested)")
     }
 
-    /// Reads and parses a task file of domain `kind`.
+    /// Reads and parses a task file of domain `kind` (a leading byte-order mark dropped).
     pub fn load(kind: DomainKind, path: &Path) -> Result<Self, TaskSetError> {
-        let content = std::fs::read_to_string(path).map_err(|source| TaskSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let content = std::fs::read_to_string(path)
+            .map(without_bom)
+            .map_err(|source| TaskSetError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         Self::parse(kind, &path.display().to_string(), content)
     }
 
@@ -269,6 +271,36 @@ mod tests {
     use super::*;
     use crate::domain::blockdude::task_file::DESIGN_SOURCE_NAMES;
     use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
+
+    #[test]
+    fn a_file_saved_with_a_byte_order_mark_reads_as_without_it_in_run_and_check() {
+        use crate::tasks::check::check_file;
+        use crate::tasks::file_budget::FileBudget;
+        use crate::tasks::solver::SolverLimits;
+        let dir = tempfile::tempdir().unwrap();
+        // One state per solver search: the check is about reading the file, not solving it.
+        let limits = SolverLimits {
+            max_states: 1,
+            max_memory: usize::MAX,
+        };
+        for &kind in DomainKind::ALL {
+            let budget = FileBudget::new(limits, FileBudget::DEFAULT_MAX_FILE_STATES);
+            let plain = TaskSet::shipped(kind);
+            let path = dir.path().join(format!("{}.txt", kind.name()));
+            std::fs::write(&path, format!("\u{feff}{}", plain.content)).unwrap();
+            // `cursus run` and the coordinator: the same set, digest included.
+            let loaded = TaskSet::load(kind, &path).unwrap();
+            assert_eq!(
+                (&loaded.content, &loaded.digest, &loaded.source_names),
+                (&plain.content, &plain.digest, &plain.source_names),
+                "{}",
+                kind.name()
+            );
+            // `cursus tasks check`: the same format detected, no error.
+            let (checked, _) = check_file(&path, &budget).unwrap();
+            assert_eq!(checked, kind, "{}", kind.name());
+        }
+    }
 
     #[test]
     fn shipped_sets_parse_with_the_designed_sizes() {

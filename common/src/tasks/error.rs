@@ -1,4 +1,5 @@
-//! The located error of a task file, and reading one (an unreadable file is an error at 1:1).
+//! The located error of a task file, and reading one (an unreadable file is an error at 1:1; a
+//! leading UTF-8 byte-order mark, which Windows editors write, is dropped by every reader).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -65,12 +66,41 @@ impl std::error::Error for TaskFileErrors {}
 /// The text of the task file at `path`; a file that cannot be read is one error at line 1,
 /// column 1.
 pub fn read_task_file(path: &Path) -> Result<String, TaskFileErrors> {
-    std::fs::read_to_string(path).map_err(|error| {
-        TaskFileErrors(vec![TaskFileError::new(
-            path,
-            1,
-            1,
-            format!("cannot read the file: {error}"),
-        )])
-    })
+    std::fs::read_to_string(path)
+        .map(without_bom)
+        .map_err(|error| {
+            TaskFileErrors(vec![TaskFileError::new(
+                path,
+                1,
+                1,
+                format!("cannot read the file: {error}"),
+            )])
+        })
+}
+
+/// The UTF-8 byte-order mark, U+FEFF.
+const BOM: char = '\u{feff}';
+
+/// `text` without a leading byte-order mark: what every reader of a task file parses (and what a
+/// run hashes and sends its workers), so `cursus tasks check`, `cursus run` and the coordinator
+/// agree on a file saved with one.
+pub fn without_bom(text: String) -> String {
+    match text.strip_prefix(BOM) {
+        Some(rest) => rest.to_string(),
+        None => text,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_leading_byte_order_mark_is_dropped_and_only_that() {
+        assert_eq!(without_bom("\u{feff}sources a\n".into()), "sources a\n");
+        assert_eq!(without_bom("sources a\n".into()), "sources a\n");
+        // Only the first character: a mark elsewhere is the file's content.
+        assert_eq!(without_bom("a\u{feff}".into()), "a\u{feff}");
+        assert_eq!(without_bom("\u{feff}\u{feff}a".into()), "\u{feff}a");
+    }
 }
