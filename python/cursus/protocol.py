@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
+import operator
 from typing import Any
 
 from . import seeds
@@ -90,22 +92,67 @@ class Evaluation:
     capped_configurations: int
     child_policy: Any
 
-    def check(self) -> None:
+    def check(self, appended_task: str | None = None) -> None:
         """Raises ValueError naming the field if a number is outside what the coordinator takes
-        (common/src/node_result.rs)."""
-        if not isinstance(self.score, (int, float)) or not math.isfinite(self.score) or abs(self.score) > MAX_COUNT:
+        (common/src/node_result.rs), or if a node that appends `appended_task` reports no source
+        step or episode (training a task runs at least one episode of at least one step, design.md
+        §3.1; only the root trains nothing). Numbers of any numeric type (numpy's included) are
+        stored as Python `float` and `int`."""
+        score = _real(self.score)
+        if score is None or not math.isfinite(score) or abs(score) > MAX_COUNT:
             raise ValueError(f"score must be a finite number with |score| <= 2^53, got {self.score!r}")
-        change = self.policy_change
-        if not isinstance(change, (int, float)) or not 0.0 <= change <= 1.0:
-            raise ValueError(f"policy_change must be a number in [0, 1], got {change!r}")
+        change = _real(self.policy_change)
+        if change is None or not 0.0 <= change <= 1.0:
+            raise ValueError(f"policy_change must be a number in [0, 1], got {self.policy_change!r}")
+        self.score, self.policy_change = score, change
         for field in ("source_steps", "source_episodes", "target_steps", "target_episodes", "capped_configurations"):
-            value = getattr(self, field)
-            if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_COUNT:
-                raise ValueError(f"{field} must be an integer from 0 to 2^53, got {value!r}")
+            setattr(self, field, count(field, getattr(self, field)))
         if self.capped_configurations > self.source_episodes:
             raise ValueError(
                 f"capped_configurations ({self.capped_configurations}) exceeds source_episodes ({self.source_episodes})"
             )
+        if appended_task is not None and (self.source_steps == 0 or self.source_episodes == 0):
+            raise ValueError(
+                f"source_steps is {self.source_steps} and source_episodes {self.source_episodes} for a node that appends "
+                f"{appended_task!r}: training a task takes at least one episode of at least one step (only the root "
+                f"trains nothing); report what the training cost"
+            )
+
+
+def count(field: str, value: Any) -> int:
+    """`value` as a Python int if it is a whole number from 0 to 2^53 of any integer type (int, numpy's
+    integers: anything `operator.index` takes, but bool); ValueError naming `field` otherwise."""
+    try:
+        number = operator.index(value)
+    except TypeError:
+        number = None
+    if number is None or isinstance(value, bool) or not 0 <= number <= MAX_COUNT:
+        raise ValueError(f"{field} must be an integer from 0 to 2^53, got {value!r}")
+    return number
+
+
+def _real(value: Any) -> float | None:
+    """`value` as a float if it is a real number (int, float, numpy's floats and integers) but bool;
+    None otherwise."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        return None
+    return float(value)
+
+
+def trained_count(field: str, value: Any, task: str) -> int:
+    """What `train` returned as its `field` (steps or episodes) for `task`: a whole number from 1 to
+    2^53 of any integer type; ValueError naming the hook otherwise (0 would under-charge the budget,
+    and be cached)."""
+    try:
+        number = count(field, value)
+    except ValueError:
+        number = None
+    if number is None or number == 0:
+        raise ValueError(
+            f"train returned {field}={value!r} for task {task!r}: training a task takes at least one episode of at "
+            f"least one step; return the {field} it took, a whole number from 1 to 2^53"
+        )
+    return number
 
 
 def parent_policy(domain, job: Job) -> Any:
@@ -126,7 +173,9 @@ def evaluate(domain, job: Job) -> Evaluation:
         if not isinstance(trained, Trained):
             raise TypeError(f"train must return cursus.Trained(policy, steps, episodes, capped), got {trained!r}")
         policy = trained.policy
-        source_steps, source_episodes, capped = trained.steps, trained.episodes, int(bool(trained.capped))
+        source_steps = trained_count("steps", trained.steps, job.appended_task)
+        source_episodes = trained_count("episodes", trained.episodes, job.appended_task)
+        capped = int(bool(trained.capped))
         change = float(domain.policy_change(parent, policy))
     child_payload = domain.serialize(policy)
     total, target_steps, target_episodes = 0.0, 0, 0

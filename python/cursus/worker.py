@@ -372,7 +372,7 @@ class Worker:
             evaluation = self.domain.evaluate(job)
             if not isinstance(evaluation, Evaluation):
                 raise TypeError(f"evaluate must return a cursus.Evaluation, got {evaluation!r}")
-            evaluation.check()
+            evaluation.check(job.appended_task)
             payload = self.domain.serialize(evaluation.child_policy)
             if not isinstance(payload, (bytes, bytearray)) or not payload:
                 raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")

@@ -111,6 +111,66 @@ class ProtocolTest(unittest.TestCase):
                     evaluation.check()
                 self.assertIn(field, str(raised.exception))
 
+    def test_step_counts_of_any_integer_type_are_taken_as_ints(self):
+        class Index:
+            """An integer type of another library: it has `__index__`, as numpy's integers do."""
+
+            def __init__(self, value):
+                self.value = value
+
+            def __index__(self):
+                return self.value
+
+        class Counting(Recording):
+            def train(self, policy, task, seed):
+                return cursus.Trained(policy + [task], steps=Index(100), episodes=Index(7))
+
+        result = Counting().evaluate(job(["a"], pickle.dumps([])))
+        self.assertEqual((result.source_steps, result.source_episodes), (100, 7))
+        self.assertIs(type(result.source_steps), int)
+        evaluation = protocol.Evaluation(1.0, 0.5, Index(10), Index(2), Index(10), Index(2), Index(1), None)
+        evaluation.check("a")
+        self.assertEqual((evaluation.source_steps, evaluation.capped_configurations), (10, 1))
+        self.assertIs(type(evaluation.target_steps), int)
+
+    def test_numpy_numbers_are_taken(self):
+        try:
+            import numpy
+        except ImportError:
+            self.skipTest("numpy is not installed")
+        evaluation = protocol.Evaluation(
+            numpy.float32(1.5), numpy.float64(0.5), numpy.int64(10), numpy.uint32(2), numpy.int32(3), 2, 0, None
+        )
+        evaluation.check("a")
+        self.assertEqual((evaluation.score, evaluation.source_steps, evaluation.source_episodes), (1.5, 10, 2))
+        self.assertIs(type(evaluation.source_steps), int)
+        self.assertIs(type(evaluation.score), float)
+
+    def test_a_training_of_no_step_is_refused_naming_the_hook(self):
+        for steps, episodes in ((0, 5), (5, 0), (True, 5), (-3, 5), (2.0, 5)):
+            with self.subTest(steps=steps, episodes=episodes):
+
+                class Free(Recording):
+                    def train(self, policy, task, seed, steps=steps, episodes=episodes):
+                        return cursus.Trained(policy + [task], steps=steps, episodes=episodes)
+
+                with self.assertRaises(ValueError) as raised:
+                    Free().evaluate(job(["a"], pickle.dumps([])))
+                message = str(raised.exception)
+                self.assertTrue(message.startswith("train returned "), message)
+                self.assertIn("for task 'a'", message)
+
+    def test_only_the_root_may_report_no_source_step(self):
+        root = protocol.Evaluation(1.0, 0.0, 0, 0, 10, 2, 0, None)
+        root.check()
+        root.check(None)
+        for steps, episodes in ((0, 0), (0, 3), (3, 0)):
+            with self.subTest(steps=steps, episodes=episodes):
+                evaluation = protocol.Evaluation(1.0, 0.0, steps, episodes, 10, 2, 0, None)
+                with self.assertRaises(ValueError) as raised:
+                    evaluation.check("a")
+                self.assertIn("for a node that appends 'a'", str(raised.exception))
+
 
 if __name__ == "__main__":
     unittest.main()

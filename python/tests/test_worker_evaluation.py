@@ -40,6 +40,20 @@ class OutOfBounds(Counting):
         return 2.0
 
 
+class Free(Counting):
+    """Trains at no cost: would under-charge the budget."""
+
+    def train(self, policy, task, seed):
+        return cursus.Trained(policy + 1, steps=0, episodes=1)
+
+
+class FreeWhole(Counting):
+    """Overrides the whole evaluation, reporting a non-root node that trained nothing."""
+
+    def evaluate(self, job):
+        return cursus.Evaluation(7.0, 0.5, 0, 0, 1, 1, 0, child_policy="mine")
+
+
 class Whole(Counting):
     """Overrides the whole evaluation."""
 
@@ -69,6 +83,13 @@ class WorkerEvaluationTest(unittest.TestCase):
     def test_a_result_out_of_bounds_is_a_failure_naming_the_field(self):
         error = evaluate(OutOfBounds())
         self.assertIn("policy_change must be a number in [0, 1], got 2.0", error)
+
+    def test_a_training_of_no_step_is_a_failure_naming_the_hook(self):
+        error = evaluate(Free())
+        self.assertIsInstance(error, str)
+        self.assertIn("ValueError: train returned steps=0 for task 'a'", error)
+        error = evaluate(FreeWhole())
+        self.assertIn("source_steps is 0 and source_episodes 0 for a node that appends 'a'", error)
 
     def test_a_whole_evaluation_override_is_used(self):
         finished = evaluate(Whole())
