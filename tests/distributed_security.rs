@@ -337,3 +337,55 @@ async fn declared_domains_are_bounded_named_by_the_rule_and_listed_once() {
         .await
         .unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_worker_of_another_domain_learns_the_runs_and_the_failure_names_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = coordinator(
+        dir.path(),
+        &[
+            "--budget",
+            "100k",
+            "--no-worker-grace",
+            "2",
+            "--worker-timeout",
+            "60",
+        ],
+    );
+    let mut client = support::raw::client(port).await;
+    let reply = client
+        .register(support::raw::authed(v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: "misspelt".into(),
+            slots: 1,
+            domains: served(&[("block-dude", 1), ("frozenlake", 2)]),
+        }))
+        .await
+        .unwrap()
+        .into_inner();
+    // The reply names the run's domain, so the worker can tell it gets no jobs.
+    assert_eq!(
+        reply.run_domain,
+        Some(v1::ServedDomain {
+            name: "blockdude".into(),
+            version: 1
+        })
+    );
+    let (status, _, log) =
+        tokio::task::spawn_blocking(move || coordinator.wait_exit(Duration::from_secs(60)))
+            .await
+            .unwrap();
+    assert!(!status.success());
+    let error = log
+        .iter()
+        .find(|line| line.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line: {}", log.join("\n")));
+    assert!(
+        error.contains("serves this run's domain blockdude version 1")
+            && error.contains("start workers with `cursus worker --coordinator ADDRESS`")
+            && error.contains(
+                "the registered workers serve other domains: misspelt (block-dude, frozenlake)"
+            ),
+        "{error}"
+    );
+}

@@ -43,11 +43,15 @@ pub enum EvaluatorError {
         /// Its message.
         message: String,
     },
-    /// No worker became available within the grace period.
-    #[error("no live worker for {waited_seconds} s (grace period): start workers with `cursus worker --coordinator ADDRESS`")]
+    /// No worker that serves the run's domain became available within the grace period.
+    #[error("no live worker for {waited_seconds} s (grace period) serves this run's domain {domain}: {advice}")]
     NoWorkers {
         /// How long the run waited.
         waited_seconds: u64,
+        /// The run's domain and version, e.g. `frozenlake version 1`.
+        domain: String,
+        /// What to start, and which domains the registered workers serve instead, if any.
+        advice: String,
     },
     /// The evaluator was shut down.
     #[error("the evaluator was shut down")]

@@ -206,8 +206,22 @@ class Worker:
                 reply.worker_id,
                 self.domain.name,
             )
+            self.warn_if_not_serving(reply)
             return True
         return False
+
+    def warn_if_not_serving(self, reply) -> None:
+        """One WARN when the run's domain (named in the reply by a coordinator that knows the field)
+        is not this worker's: it is registered but gets no jobs (a misspelt `Domain.name`)."""
+        if reply.HasField("run_domain") and reply.run_domain.name != self.domain.name:
+            log.warning(
+                "this worker does not serve the run's domain: it gets no jobs "
+                "worker=%s domain=%s run_domain=%r run_version=%d",
+                self.name,
+                self.domain.name,
+                reply.run_domain.name,
+                reply.run_domain.version,
+            )
 
     def invalidate(self, worker_id: str) -> None:
         """Forgets registration `worker_id` (the next call registers again)."""

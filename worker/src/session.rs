@@ -100,6 +100,13 @@ impl<T: Transport> Session<T> {
                             reply.protocol_version
                         )));
                     }
+                    if let Some(run) = reply
+                        .run_domain
+                        .as_ref()
+                        .filter(|run| !served_domains_to_wire().iter().any(|d| d.name == run.name))
+                    {
+                        warn!(worker = %self.name, run_domain = %run.name.escape_debug(), run_version = run.version, "this worker does not serve the run's domain: it gets no jobs (a Rust `cursus worker` serves the built-in domains; an external domain needs workers that declare it)");
+                    }
                     *generation += 1;
                     let registration = Registration {
                         worker_id: reply.worker_id,

@@ -175,6 +175,7 @@ impl Transport for TestCoordinator {
             worker_id,
             protocol_version: PROTOCOL_VERSION,
             heartbeat_interval_ms: 50,
+            run_domain: None,
         })
     }
 

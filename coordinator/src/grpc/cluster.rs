@@ -172,6 +172,8 @@ struct WorkerEntry {
     running: FxHashSet<JobId>,
     holds: HeldPolicies,
     invalid_results: u32,
+    /// The domains a worker that does not serve the run declared (for the no-worker message).
+    other_domains: Vec<String>,
 }
 
 #[derive(Debug)]
@@ -274,9 +276,30 @@ impl ClusterState {
                 running: FxHashSet::default(),
                 holds: HeldPolicies::default(),
                 invalid_results: 0,
+                other_domains: Vec::new(),
             },
         );
         id
+    }
+
+    /// Records the domains a worker that does not serve the run declared.
+    pub fn note_other_domains(&mut self, worker: &str, domains: Vec<String>) {
+        if let Some(entry) = self.workers.get_mut(worker) {
+            entry.other_domains = domains;
+        }
+    }
+
+    /// The registered workers that do not serve the run, each as its name and the domains it
+    /// declared, by name.
+    pub fn bystanders(&self) -> Vec<(String, Vec<String>)> {
+        let mut bystanders: Vec<(String, Vec<String>)> = self
+            .workers
+            .values()
+            .filter(|worker| !worker.serves_run)
+            .map(|worker| (worker.name.clone(), worker.other_domains.clone()))
+            .collect();
+        bystanders.sort();
+        bystanders
     }
 
     /// Records that a worker was heard from; false if it is unknown.

@@ -61,6 +61,51 @@ impl GrpcEvaluator {
         self.task_set.label(&job.node)
     }
 
+    /// The error of a run that waited `waited_seconds` for a serving worker: the run's domain,
+    /// what to start, and the domains of the registered workers that serve others (a misspelt
+    /// domain name shows there).
+    fn no_workers(&self, waited_seconds: u64) -> EvaluatorError {
+        let served = self.task_set.served_domain();
+        let start = if self.task_set.kind.domain().evaluated_in_process() {
+            "start workers with `cursus worker --coordinator ADDRESS`".to_string()
+        } else {
+            format!(
+                "start workers that declare `{}` version {} (the Python SDK's `cursus-worker --coordinator ADDRESS MODULE:CLASS`; a Rust `cursus worker` serves only the built-in domains)",
+                served.name, served.version
+            )
+        };
+        let bystanders = self.cluster.with(|state| state.bystanders());
+        let advice = if bystanders.is_empty() {
+            start
+        } else {
+            /// The most workers named in the message.
+            const NAMED: usize = 8;
+            let mut named: Vec<String> = bystanders
+                .iter()
+                .take(NAMED)
+                .map(|(name, domains)| {
+                    if domains.is_empty() {
+                        format!("{name} (the built-in domains)")
+                    } else {
+                        format!("{name} ({})", domains.join(", "))
+                    }
+                })
+                .collect();
+            if bystanders.len() > NAMED {
+                named.push(format!("and {} more", bystanders.len() - NAMED));
+            }
+            format!(
+                "{start}; the registered workers serve other domains: {}",
+                named.join("; ")
+            )
+        };
+        EvaluatorError::NoWorkers {
+            waited_seconds,
+            domain: format!("{} version {}", served.name, served.version),
+            advice,
+        }
+    }
+
     /// Declares silent workers dead (logging each) and returns how many are alive.
     fn check_workers(&self) -> usize {
         let lost = self.cluster.with(|state| state.expire(Instant::now()));
@@ -112,7 +157,7 @@ impl Evaluator for GrpcEvaluator {
                         });
                         if since.elapsed() >= self.wait.no_worker_grace {
                             self.cluster.with(|state| state.abandon_all());
-                            return Err(EvaluatorError::NoWorkers { waited_seconds: since.elapsed().as_secs() });
+                            return Err(self.no_workers(since.elapsed().as_secs()));
                         }
                     }
                     () = self.shutdown.cancelled() => {
@@ -202,7 +247,13 @@ mod tests {
             .await
             .unwrap_err();
         assert!(
-            matches!(error, EvaluatorError::NoWorkers { waited_seconds: 10 }),
+            matches!(
+                error,
+                EvaluatorError::NoWorkers {
+                    waited_seconds: 10,
+                    ..
+                }
+            ),
             "{error}"
         );
         assert!(started.elapsed() >= Duration::from_secs(10));

@@ -350,10 +350,19 @@ impl Coordinator for CoordinatorService {
             )
         });
         info!(run = %self.run.run_id, worker = %request.worker_name, worker_id = %worker_id, slots = request.slots, serves_run, "worker joined");
+        if !serves_run {
+            self.cluster.with(|state| {
+                state.note_other_domains(&worker_id, declared.into_iter().map(|d| d.name).collect())
+            });
+        }
         Ok(Response::new(v1::RegisterReply {
             worker_id,
             protocol_version: PROTOCOL_VERSION,
             heartbeat_interval_ms: self.limits.heartbeat_interval.as_millis() as u32,
+            run_domain: Some(v1::ServedDomain {
+                name: domain.name.clone(),
+                version: domain.version,
+            }),
         }))
     }
 
