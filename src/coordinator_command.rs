@@ -15,7 +15,7 @@ use cursus_coordinator::run::RunError;
 use tracing::info;
 
 use crate::run_command::{fail, print_summary, RunArgs, SpeculationArgs};
-use crate::{logging, shutdown_signal};
+use crate::{error_text, logging, shutdown_signal};
 
 /// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
 #[derive(Debug, Args)]
@@ -75,7 +75,7 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
                     "interrupted: every result so far is stored in {}; run the same command again to resume",
                     run_config.cache_dir.display()
                 ),
-                other => other.to_string(),
+                other => error_text::readable(&other),
             })
     });
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));

@@ -389,3 +389,54 @@ async fn a_worker_of_another_domain_learns_the_runs_and_the_failure_names_both()
         "{error}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_workers_traceback_ends_the_run_on_lines_of_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = support::idle_coordinator(dir.path(), &[]);
+    let (mut client, worker_id) = support::raw::registered(port, "failing", &[("blockdude", 1)])
+        .await
+        .unwrap();
+    let traceback = "Traceback (most recent call last):\n  File \"lake.py\", line 9, in score\n    raise KeyError(\"no such lake\")\nKeyError: 'no such lake'";
+    // Every attempt comes back to the only worker; the third failure ends the run.
+    for _ in 0..3 {
+        let job = support::raw::poll(&mut client, &worker_id, 10_000)
+            .await
+            .unwrap()
+            .assignment
+            .expect("a job");
+        let header = v1::ResultHeader {
+            worker_id: worker_id.clone(),
+            job_id: job.job_id,
+            error: traceback.into(),
+            ..Default::default()
+        };
+        support::raw::submit(&mut client, header, Vec::new())
+            .await
+            .unwrap();
+    }
+    let (status, _, log) =
+        tokio::task::spawn_blocking(move || coordinator.wait_exit(Duration::from_secs(60)))
+            .await
+            .unwrap();
+    assert!(!status.success());
+    // The log line keeps the traceback on one line, escaped.
+    assert_logged(
+        &log,
+        &[
+            "evaluation failed on every attempt",
+            "Traceback (most recent call last):\\n  File \\\"lake.py\\\"",
+        ],
+    );
+    // The final message gives it back its lines, after the line naming the node and worker.
+    let start = log
+        .iter()
+        .position(|line| line.starts_with("error: ") && line.contains("worker failing reports:"))
+        .unwrap_or_else(|| panic!("no error line: {}", log.join("\n")));
+    assert_eq!(
+        log[start + 1..start + 5],
+        traceback.lines().collect::<Vec<_>>(),
+        "{}",
+        log.join("\n")
+    );
+}
