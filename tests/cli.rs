@@ -333,3 +333,21 @@ fn tasks_check_stops_a_files_searches_at_its_bound_and_counts_the_rest() {
         ],
     );
 }
+
+#[test]
+fn a_worker_for_https_without_a_ca_fails_at_once_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let arguments = [
+        "worker",
+        "--coordinator",
+        "https://127.0.0.1:1",
+        "--token",
+        "t",
+    ];
+    let output = cursus(dir.path(), &arguments);
+    assert_one_line_usage_error(
+        &output,
+        &arguments,
+        "tls-ca: `https://127.0.0.1:1` is https:// but no --tls-ca is given",
+    );
+}

@@ -144,7 +144,15 @@ class Worker:
         """After a failed call: returns to try again later, or raises WorkerExit(3 or 4)."""
         details = error.details() or ""
         if error.code() in TRANSPORT_FAILURES and any(sign in details for sign in TLS_FAILURES):
-            raise WorkerExit(REFUSED, f"cannot connect to {self.config.coordinator}: TLS handshake failed: {details}")
+            hint = ""
+            if self.config.tls_ca is None and self.config.coordinator.startswith("https://"):
+                hint = (
+                    " (no --tls-ca given: the system's certificate roots do not trust the coordinator's certificate; "
+                    "pass --tls-ca FILE, the PEM certificate of the CA that signed it)"
+                )
+            raise WorkerExit(
+                REFUSED, f"cannot connect to {self.config.coordinator}: TLS handshake failed: {details}{hint}"
+            )
         if error.code() not in TRANSPORT_FAILURES:
             self.answered()
             return

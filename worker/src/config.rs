@@ -140,6 +140,12 @@ impl WorkerConfig {
                 format!("`{coordinator}` must start with http:// or https://"),
             ));
         }
+        if coordinator.starts_with("https://") && options.tls_ca.is_none() {
+            return Err(invalid(
+                "tls-ca",
+                format!("`{coordinator}` is https:// but no --tls-ca is given: pass --tls-ca FILE, the PEM certificate of the CA that signed the coordinator's (this worker does not use the system's certificate roots)"),
+            ));
+        }
         let token = match cursus_proto::token::resolve_token(token, options.token_file.as_deref()) {
             Ok(token) => token,
             Err(cursus_proto::token::TokenError::Read { path, source }) => {
@@ -258,6 +264,28 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(error.contains("http://"), "{error}");
+    }
+
+    #[test]
+    fn https_without_a_ca_fails_at_once_naming_the_flag() {
+        let options = WorkerOptions {
+            coordinator: Some("https://coordinator.example:50051".into()),
+            ..Default::default()
+        };
+        let error = WorkerConfig::resolve(options.clone(), Some("t".into()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.starts_with(
+                "tls-ca: `https://coordinator.example:50051` is https:// but no --tls-ca is given"
+            ),
+            "{error}"
+        );
+        let with_ca = WorkerOptions {
+            tls_ca: Some("ca.pem".into()),
+            ..options
+        };
+        assert!(WorkerConfig::resolve(with_ca, Some("t".into())).is_ok());
     }
 
     #[test]
