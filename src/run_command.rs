@@ -1,20 +1,27 @@
 //! `cursus run`: flags, progress display (a bar on a terminal, a periodic `status` log line
 //! otherwise) and the final summary around `cursus_coordinator::run`. The summary goes to stdout:
 //! four text lines (five with speculation: its overhead), or one JSON object with `--log-format json` (logs always go to stderr).
+//! SIGINT or SIGTERM ends the search as a shutdown (the committed nodes flushed to the cache):
+//! one line says so and how many nodes a rerun resumes from, exit code 130.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use clap::Args;
 use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
-use cursus_coordinator::run::{run_id, run_local_speculating, RunReport};
+use cursus_coordinator::driver::DriverError;
+use cursus_coordinator::evaluator::EvaluatorError;
+use cursus_coordinator::interruptible::Interruptible;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::logging;
+use crate::{logging, shutdown_signal};
 use cursus_common::config_file::{self, ConfigFile, Overlay};
 
 /// Default seconds between status lines.
@@ -137,25 +144,34 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             }))
         });
         let speculation = args.speculation.policy();
-        let result = run_local_speculating(&config, cache_wait, speculation, |progress| {
-            status
-                .lock()
-                .expect("status lock")
-                .record(&progress, &config.task_set);
-            if let Some(bar) = &bar {
-                bar.set_position(
-                    progress
-                        .node
-                        .cumulative_cost
-                        .min(progress.budget.unwrap_or(u64::MAX)),
-                );
-                bar.set_message(format!(
-                    "{} evaluations, best {:.2}",
-                    progress.evaluations, progress.best_score
-                ));
-            }
-        })
-        .await;
+        let evaluator = Interruptible::new(
+            LocalEvaluator::new(
+                Arc::new(config.task_set.clone()),
+                config.settings,
+                config.workers,
+            ),
+            shutdown_signal::on_termination(),
+        );
+        let result =
+            run_with_evaluator_waiting(&config, &evaluator, cache_wait, speculation, |progress| {
+                status
+                    .lock()
+                    .expect("status lock")
+                    .record(&progress, &config.task_set);
+                if let Some(bar) = &bar {
+                    bar.set_position(
+                        progress
+                            .node
+                            .cumulative_cost
+                            .min(progress.budget.unwrap_or(u64::MAX)),
+                    );
+                    bar.set_message(format!(
+                        "{} evaluations, best {:.2}",
+                        progress.evaluations, progress.best_score
+                    ));
+                }
+            })
+            .await;
         if let Some(ticker) = ticker {
             ticker.abort();
         }
@@ -169,9 +185,24 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             print_summary(&config, &report);
             ExitCode::SUCCESS
         }
+        Err(RunError::Driver(DriverError::Evaluator(EvaluatorError::Shutdown))) => {
+            let committed = status
+                .lock()
+                .expect("status lock")
+                .reading(Instant::now())
+                .evaluations;
+            logging::print_error(&format!(
+                "interrupted: the cache at {} keeps the {committed} node(s) committed so far; run the same command again to resume from them",
+                config.cache_dir.display()
+            ));
+            ExitCode::from(INTERRUPTED)
+        }
         Err(error) => fail(&error),
     }
 }
+
+/// The exit code of a run ended by SIGINT or SIGTERM (128 + SIGINT, as a shell reports it).
+const INTERRUPTED: u8 = 130;
 
 /// Prints the end-of-run summary (best curriculum, score, spend, results files) on stdout: four
 /// text lines, or one JSON object in JSON mode.

@@ -306,6 +306,43 @@ fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
 }
 
 #[test]
+fn an_interrupted_run_says_so_and_how_many_nodes_the_cache_keeps() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = support::Process::spawn(
+        "run",
+        dir.path(),
+        &["run", "--budget", "unlimited", "--workers", "1"],
+    );
+    run.wait_for(&["node committed"], 2, support::MINUTE);
+    run.signal(libc::SIGINT);
+    let (status, _, log) = run.wait_exit(support::MINUTE);
+    assert_eq!(status.code(), Some(130), "{}", log.join("\n"));
+    let last = log.last().expect("a last line");
+    assert!(
+        last.starts_with("error: interrupted: the cache at .cursus/cache keeps the ")
+            && last.ends_with(
+                "node(s) committed so far; run the same command again to resume from them"
+            ),
+        "{last}"
+    );
+    // At least the two nodes seen committed; the number is what the log's commits say.
+    let kept: usize = last
+        .split("keeps the ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|count| count.parse().ok())
+        .unwrap_or_else(|| panic!("no count in {last}"));
+    let committed = log
+        .iter()
+        .filter(|line| line.contains("node committed"))
+        .count();
+    assert!(
+        kept >= 2 && kept == committed,
+        "{kept} kept, {committed} committed"
+    );
+}
+
+#[test]
 fn tasks_check_stops_a_files_searches_at_its_bound_and_counts_the_rest() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("many-seeds.txt");

@@ -8,6 +8,7 @@
 //!   `cursus-cache`), re-exported here.
 //! - [`evaluator`]: the interface the driver dispatches node evaluations through.
 //! - [`local_evaluator`]: evaluations on local threads.
+//! - [`interruptible`]: an evaluator that ends as a shutdown on a signal (`cursus run`'s Ctrl-C).
 //! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
 //! - [`run_config`]: flags + file → one validated run configuration.
 //! - [`results`]: the results file built from a search's outcome; its shape and writers (JSON, and
@@ -22,6 +23,7 @@
 pub mod driver;
 pub mod evaluator;
 pub mod grpc;
+pub mod interruptible;
 pub mod local_evaluator;
 pub mod node_record;
 pub mod results;
