@@ -372,6 +372,22 @@ fn tasks_check_stops_a_files_searches_at_its_bound_and_counts_the_rest() {
 }
 
 #[test]
+fn a_cache_directory_that_cannot_be_created_is_named_not_called_damaged() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("file"), b"").unwrap();
+    let arguments = ["run", "--budget", "1k", "--cache-dir", "file/cache"];
+    let output = cursus(dir.path(), &arguments);
+    let stderr = assert_usage_error(
+        &output,
+        &arguments,
+        "cannot create the policy cache directory file/cache: ",
+    );
+    // The run-started line, then the error; nothing is called damaged or moved aside.
+    assert!(!stderr.contains("damaged"), "{stderr}");
+    assert_eq!(std::fs::read(dir.path().join("file")).unwrap(), b"");
+}
+
+#[test]
 fn a_worker_for_https_without_a_ca_fails_at_once_naming_the_flag() {
     let dir = tempfile::tempdir().unwrap();
     let arguments = [

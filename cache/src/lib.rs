@@ -151,6 +151,15 @@ pub enum CacheError {
         /// How long it was retried.
         waited_seconds: f64,
     },
+    /// The directory (or a parent of it) could not be created: a file stands in its way, or a
+    /// parent is not writable. Not a damaged cache: nothing is moved aside.
+    #[error("cannot create the policy cache directory {path}: {source}; give a --cache-dir that can be created")]
+    Create {
+        /// The directory.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
     /// sled could not open the directory.
     #[error("cannot open the policy cache at {path}: {source}")]
     Open {
@@ -272,6 +281,12 @@ impl PolicyCache {
     /// for a second, one INFO line (`policy cache in use by another process: waiting`) says so.
     pub fn open_waiting(path: &Path, lock_wait: std::time::Duration) -> Result<Self, CacheError> {
         let lock_wait = lock_wait.max(LOCK_WAIT);
+        // Created here, so that a directory that cannot be is reported as what it is (sled's
+        // error for it can read as damage).
+        std::fs::create_dir_all(path).map_err(|source| CacheError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
         let damage = match Self::open_and_scan(path, lock_wait)? {
             Ok(cache) => return Ok(cache),
             Err(damage) => damage,
@@ -866,6 +881,35 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_directory_that_cannot_be_created_is_reported_as_such_and_nothing_moved() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("plain-file");
+        std::fs::write(&file, b"not a directory").unwrap();
+        for path in [file.join("cache"), file.clone()] {
+            let error = match PolicyCache::open(&path) {
+                Err(error) => error,
+                Ok(_) => panic!("{} opened", path.display()),
+            };
+            assert!(
+                matches!(&error, CacheError::Create { path: named, .. } if *named == path),
+                "{error:?}"
+            );
+            let message = error.to_string();
+            assert!(
+                message.starts_with(&format!(
+                    "cannot create the policy cache directory {}: ",
+                    path.display()
+                )) && !message.contains("damaged"),
+                "{message}"
+            );
+        }
+        // Nothing was moved aside: the directory holds the file alone, unchanged.
+        let entries: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(entries.len(), 1);
+        assert_eq!(std::fs::read(&file).unwrap(), b"not a directory");
     }
 
     #[test]
