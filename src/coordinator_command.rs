@@ -10,6 +10,7 @@ use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
+use cursus_coordinator::grpc::config_warnings::log_warnings;
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::run::RunError;
 use tracing::info;
@@ -64,6 +65,7 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
             .local_addr()
             .map_err(|error| format!("cannot read the bound address: {error}"))?;
         info!(address = %address, tls = server_config.tls.is_some(), "listening");
+        log_warnings(&server_config);
         let shutdown = shutdown_signal::on_termination();
         let speculation = args.speculation.policy();
         run_coordinator(&run_config, &server_config, speculation, listener, shutdown, |_| {})

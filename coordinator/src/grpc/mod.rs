@@ -8,12 +8,15 @@
 //! - [`auth`]: the shared-token interceptor.
 //! - [`tls`]: server TLS from PEM files.
 //! - [`config`]: server flags + file → validated [`ServerConfig`](config::ServerConfig).
+//! - [`config_warnings`]: the WARN lines of a valid but exposed configuration (short token,
+//!   plain text off loopback).
 //! - [`incoming`]: the accept loop: connection bound, handshake and idle timeouts, EMFILE back-off.
 //! - [`server`]: `serve(listener, config, shutdown)` and `run_coordinator`, the whole process.
 
 pub mod auth;
 pub mod cluster;
 pub mod config;
+pub mod config_warnings;
 pub mod evaluator;
 pub mod held_policies;
 pub mod incoming;
