@@ -10,12 +10,13 @@ use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
+use cursus_coordinator::grpc::config_warnings::log_warnings;
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
 use crate::run_command::{fail, print_summary, RunArgs, SpeculationArgs};
-use crate::{logging, shutdown_signal};
+use crate::{error_text, logging, shutdown_signal};
 
 /// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
 #[derive(Debug, Args)]
@@ -64,6 +65,7 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
             .local_addr()
             .map_err(|error| format!("cannot read the bound address: {error}"))?;
         info!(address = %address, tls = server_config.tls.is_some(), "listening");
+        log_warnings(&server_config);
         let shutdown = shutdown_signal::on_termination();
         let speculation = args.speculation.policy();
         run_coordinator(&run_config, &server_config, speculation, listener, shutdown, |_| {})
@@ -75,7 +77,7 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
                     "interrupted: every result so far is stored in {}; run the same command again to resume",
                     run_config.cache_dir.display()
                 ),
-                other => other.to_string(),
+                other => error_text::readable(&other),
             })
     });
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));

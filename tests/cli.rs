@@ -304,3 +304,103 @@ fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
         "the run uses L = 2: {stderr}"
     );
 }
+
+#[test]
+fn an_interrupted_run_says_so_and_how_many_nodes_the_cache_keeps() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = support::Process::spawn(
+        "run",
+        dir.path(),
+        &["run", "--budget", "unlimited", "--workers", "1"],
+    );
+    run.wait_for(&["node committed"], 2, support::MINUTE);
+    run.signal(libc::SIGINT);
+    let (status, _, log) = run.wait_exit(support::MINUTE);
+    assert_eq!(status.code(), Some(130), "{}", log.join("\n"));
+    let last = log.last().expect("a last line");
+    assert!(
+        last.starts_with("error: interrupted: the cache at .cursus/cache keeps the ")
+            && last.ends_with(
+                "node(s) committed so far; run the same command again to resume from them"
+            ),
+        "{last}"
+    );
+    // At least the two nodes seen committed; the number is what the log's commits say.
+    let kept: usize = last
+        .split("keeps the ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|count| count.parse().ok())
+        .unwrap_or_else(|| panic!("no count in {last}"));
+    let committed = log
+        .iter()
+        .filter(|line| line.contains("node committed"))
+        .count();
+    assert!(
+        kept >= 2 && kept == committed,
+        "{kept} kept, {committed} committed"
+    );
+}
+
+#[test]
+fn tasks_check_stops_a_files_searches_at_its_bound_and_counts_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("many-seeds.txt");
+    let seeds: Vec<String> = (1..=500).map(|seed| seed.to_string()).collect();
+    std::fs::write(
+        &file,
+        format!(
+            "source S6R3 room_size 6 num_rows 3 seeds {}\ntarget S4R3 room_size 4 num_rows 3\ntarget_training_seeds 1\ntarget_test_seeds 2\n",
+            seeds.join(" ")
+        ),
+    )
+    .unwrap();
+    let path = file.to_str().unwrap();
+    let output = cursus(
+        dir.path(),
+        &["tasks", "check", "--max-file-states", "50000", path],
+    );
+    let stdout = text(&output.stdout);
+    assert_eq!(output.status.code(), Some(0), "{stdout}");
+    assert_contains_each(
+        &stdout,
+        &[
+            "not searched: the file's --max-file-states 50000 were spent",
+            "task(s) not searched: the file's searches reached --max-file-states 50000 (raise it to check them)",
+        ],
+    );
+}
+
+#[test]
+fn a_cache_directory_that_cannot_be_created_is_named_not_called_damaged() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("file"), b"").unwrap();
+    let arguments = ["run", "--budget", "1k", "--cache-dir", "file/cache"];
+    let output = cursus(dir.path(), &arguments);
+    let stderr = assert_usage_error(
+        &output,
+        &arguments,
+        "cannot create the policy cache directory file/cache: ",
+    );
+    // The run-started line, then the error; nothing is called damaged or moved aside.
+    assert!(!stderr.contains("damaged"), "{stderr}");
+    assert_eq!(std::fs::read(dir.path().join("file")).unwrap(), b"");
+}
+
+#[test]
+fn a_worker_for_https_without_a_ca_fails_at_once_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let arguments = [
+        "worker",
+        "--coordinator",
+        "https://127.0.0.1:1",
+        "--token",
+        "t",
+    ];
+    let output = cursus(dir.path(), &arguments);
+    assert_one_line_usage_error(
+        &output,
+        &arguments,
+        "tls-ca: `https://127.0.0.1:1` is https:// but no --tls-ca is given",
+    );
+}

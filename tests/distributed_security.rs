@@ -285,3 +285,158 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     assert_eq!(coordinator.count(&["worker joined", "worker=intruder"]), 0);
     drop(coordinator);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn declared_domains_are_bounded_named_by_the_rule_and_listed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = support::idle_coordinator(dir.path(), &[]);
+    let huge = "d".repeat(1 << 20);
+    let many: Vec<String> = (0..65).map(|i| format!("domain{i}")).collect();
+    let many: Vec<(&str, u32)> = many.iter().map(|name| (name.as_str(), 1)).collect();
+    for (name, domains, expected) in [
+        (
+            "huge-name",
+            vec![("blockdude", 1), (huge.as_str(), 1)],
+            "entry 2: a name of 1048576 characters is too long",
+        ),
+        (
+            "twice",
+            vec![("blockdude", 1), ("blockdude", 2)],
+            "entry 2: `blockdude` is listed twice",
+        ),
+        (
+            "forged",
+            vec![("frozen\nlake", 1)],
+            "entry 1: `frozen\\nlake` is not a name",
+        ),
+        ("too-many", many, "65 domains listed, at most 64"),
+    ] {
+        let status = support::raw::registered(port, name, &domains)
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{name}: {status:?}");
+        assert!(
+            status.message().contains("domains") && status.message().contains(expected),
+            "{name}: {}",
+            status.message()
+        );
+    }
+    // Refused, logged once each in a line of bounded length, and the coordinator still serves.
+    let log = coordinator.lines();
+    let refusals: Vec<&String> = log
+        .iter()
+        .filter(|line| line.contains("worker refused: invalid domains"))
+        .collect();
+    assert_eq!(refusals.len(), 4, "{refusals:?}");
+    assert!(
+        refusals.iter().all(|line| line.len() < 1024),
+        "{refusals:?}"
+    );
+    assert_eq!(coordinator.count(&["worker joined"]), 0);
+    support::raw::registered(port, "good", &[("blockdude", 1)])
+        .await
+        .unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_worker_of_another_domain_learns_the_runs_and_the_failure_names_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = coordinator(
+        dir.path(),
+        &[
+            "--budget",
+            "100k",
+            "--no-worker-grace",
+            "2",
+            "--worker-timeout",
+            "60",
+        ],
+    );
+    let mut client = support::raw::client(port).await;
+    let reply = client
+        .register(support::raw::authed(v1::RegisterRequest {
+            protocol_version: cursus_proto::PROTOCOL_VERSION,
+            worker_name: "misspelt".into(),
+            slots: 1,
+            domains: served(&[("block-dude", 1), ("frozenlake", 2)]),
+        }))
+        .await
+        .unwrap()
+        .into_inner();
+    // The reply names the run's domain, so the worker can tell it gets no jobs.
+    assert_eq!(
+        reply.run_domain,
+        Some(v1::ServedDomain {
+            name: "blockdude".into(),
+            version: 1
+        })
+    );
+    let (status, _, log) =
+        tokio::task::spawn_blocking(move || coordinator.wait_exit(Duration::from_secs(60)))
+            .await
+            .unwrap();
+    assert!(!status.success());
+    let error = log
+        .iter()
+        .find(|line| line.starts_with("error: "))
+        .unwrap_or_else(|| panic!("no error line: {}", log.join("\n")));
+    assert!(
+        error.contains("serves this run's domain blockdude version 1")
+            && error.contains("start workers with `cursus worker --coordinator ADDRESS`")
+            && error.contains(
+                "the registered workers serve other domains: misspelt (block-dude, frozenlake)"
+            ),
+        "{error}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_workers_traceback_ends_the_run_on_lines_of_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = support::idle_coordinator(dir.path(), &[]);
+    let (mut client, worker_id) = support::raw::registered(port, "failing", &[("blockdude", 1)])
+        .await
+        .unwrap();
+    let traceback = "Traceback (most recent call last):\n  File \"lake.py\", line 9, in score\n    raise KeyError(\"no such lake\")\nKeyError: 'no such lake'";
+    // Every attempt comes back to the only worker; the third failure ends the run.
+    for _ in 0..3 {
+        let job = support::raw::poll(&mut client, &worker_id, 10_000)
+            .await
+            .unwrap()
+            .assignment
+            .expect("a job");
+        let header = v1::ResultHeader {
+            worker_id: worker_id.clone(),
+            job_id: job.job_id,
+            error: traceback.into(),
+            ..Default::default()
+        };
+        support::raw::submit(&mut client, header, Vec::new())
+            .await
+            .unwrap();
+    }
+    let (status, _, log) =
+        tokio::task::spawn_blocking(move || coordinator.wait_exit(Duration::from_secs(60)))
+            .await
+            .unwrap();
+    assert!(!status.success());
+    // The log line keeps the traceback on one line, escaped.
+    assert_logged(
+        &log,
+        &[
+            "evaluation failed on every attempt",
+            "Traceback (most recent call last):\\n  File \\\"lake.py\\\"",
+        ],
+    );
+    // The final message gives it back its lines, after the line naming the node and worker.
+    let start = log
+        .iter()
+        .position(|line| line.starts_with("error: ") && line.contains("worker failing reports:"))
+        .unwrap_or_else(|| panic!("no error line: {}", log.join("\n")));
+    assert_eq!(
+        log[start + 1..start + 5],
+        traceback.lines().collect::<Vec<_>>(),
+        "{}",
+        log.join("\n")
+    );
+}

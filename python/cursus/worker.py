@@ -151,7 +151,15 @@ class Worker:
         """After a failed call: returns to try again later, or raises WorkerExit(3 or 4)."""
         details = error.details() or ""
         if error.code() in TRANSPORT_FAILURES and any(sign in details for sign in TLS_FAILURES):
-            raise WorkerExit(REFUSED, f"cannot connect to {self.config.coordinator}: TLS handshake failed: {details}")
+            hint = ""
+            if self.config.tls_ca is None and self.config.coordinator.startswith("https://"):
+                hint = (
+                    " (no --tls-ca given: the system's certificate roots do not trust the coordinator's certificate; "
+                    "pass --tls-ca FILE, the PEM certificate of the CA that signed it)"
+                )
+            raise WorkerExit(
+                REFUSED, f"cannot connect to {self.config.coordinator}: TLS handshake failed: {details}{hint}"
+            )
         if error.code() not in TRANSPORT_FAILURES:
             self.answered()
             return
@@ -213,8 +221,22 @@ class Worker:
                 reply.worker_id,
                 self.domain.name,
             )
+            self.warn_if_not_serving(reply)
             return True
         return False
+
+    def warn_if_not_serving(self, reply) -> None:
+        """One WARN when the run's domain (named in the reply by a coordinator that knows the field)
+        is not this worker's: it is registered but gets no jobs (a misspelt `Domain.name`)."""
+        if reply.HasField("run_domain") and reply.run_domain.name != self.domain.name:
+            log.warning(
+                "this worker does not serve the run's domain: it gets no jobs "
+                "worker=%s domain=%s run_domain=%r run_version=%d",
+                self.name,
+                self.domain.name,
+                reply.run_domain.name,
+                reply.run_domain.version,
+            )
 
     def invalidate(self, worker_id: str) -> None:
         """Forgets registration `worker_id` (the next call registers again)."""
@@ -413,7 +435,7 @@ class Worker:
             evaluation = self.domain.evaluate(job)
             if not isinstance(evaluation, Evaluation):
                 raise TypeError(f"evaluate must return a cursus.Evaluation, got {evaluation!r}")
-            evaluation.check()
+            evaluation.check(job.appended_task)
             payload = self.domain.serialize(evaluation.child_policy)
             if not isinstance(payload, (bytes, bytearray)) or not payload:
                 raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
