@@ -2,12 +2,22 @@
 //! damaged on disk in the ways files get damaged (bit flips at seeded random offsets, truncation,
 //! a zeroed 4 KiB block, a missing or damaged blob file). Every run exits 0 with the clean run's
 //! result; when sled notices the damage, one WARN line says what it found and where the damaged
-//! copy went, the copy is kept, and nothing panics on the user's screen.
+//! copy went, the copy is kept, and nothing panics on the user's screen. A valid record whose
+//! child policy does not belong to the run (as a version that did not check policies stored a
+//! worker's bytes) is recomputed, with one WARN line naming the node.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::Arc;
 
+use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::blockdude::TileWeights;
+use cursus_common::domain::keycorridor::QTable;
 use cursus_common::rng::Rng;
+use cursus_coordinator::cache::{Lookup, Namespace, PolicyCache};
+use cursus_coordinator::node_record::NodeRecord;
+use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use serde_json::Value;
 
 /// The seed of the damage offsets.
@@ -368,4 +378,100 @@ fn a_missing_or_damaged_blob_is_set_aside_and_the_result_is_unchanged() {
     // sled may drop a log record whose blob is gone or damaged (its entries are then recomputed
     // without a report), or refuse the cache (then it is set aside): either way, the same result.
     check_damages(&problem, &damages, DAMAGE_SEED + 1);
+}
+
+#[test]
+fn a_cached_policy_that_does_not_belong_to_the_run_is_recomputed() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = Problem::new(
+        dir.path(),
+        &[
+            "--sources",
+            "4,step_min",
+            "--max-length",
+            "2",
+            "--budget",
+            "unlimited",
+            "--workers",
+            "2",
+        ],
+    );
+    let clean = problem.run("clean");
+    let config = RunConfig::resolve(RunOptions {
+        sources: Some(vec!["4".into(), "step_min".into()]),
+        ..Default::default()
+    })
+    .unwrap();
+    let namespace = Namespace::of(&config.task_set, &config.settings, config.seed);
+    let root = Curriculum::root();
+    let root_record = {
+        let cache = PolicyCache::open(&problem.cache()).unwrap();
+        let Lookup::Hit(record) = cache.get(namespace, &root, &config.task_set).unwrap() else {
+            panic!("the clean run cached the root");
+        };
+        record
+    };
+    let real = encode_policy(&Policy::TileWeights(TileWeights::new()));
+    let mut flipped = real.clone();
+    let last_payload_byte = flipped.len() - 5; // before the Adler-32 trailer
+    flipped[last_payload_byte] ^= 1;
+    let mut out_of_range = TileWeights::new();
+    out_of_range.tile_values_mut(12 << 28)[0] = 1.0;
+    let poisons = [
+        ("garbage", b"not a policy".to_vec(), "does not decode"),
+        ("empty", Vec::new(), "does not decode"),
+        ("flipped", flipped, "does not decode"),
+        (
+            "opaque",
+            encode_policy(&Policy::Opaque(vec![7; 64])),
+            "of kind opaque",
+        ),
+        (
+            "q-table",
+            encode_policy(&Policy::QTable(QTable::new())),
+            "of kind q-table",
+        ),
+        (
+            "out-of-range",
+            encode_policy(&Policy::TileWeights(out_of_range)),
+            "has a coordinate above 11",
+        ),
+    ];
+    for (name, policy, reason) in poisons {
+        std::fs::remove_dir_all(problem.cache()).unwrap();
+        {
+            // A cache holding only the root: its real numbers around the poisoned policy, in a
+            // valid record. The root is committed from it, and its child policy is the parent of
+            // every depth-1 node, which is evaluated.
+            let cache = PolicyCache::open(&problem.cache()).unwrap();
+            let poisoned = NodeRecord {
+                policy: Arc::new(policy),
+                ..root_record.clone()
+            };
+            cache.overwrite_record(namespace, &root, &poisoned).unwrap();
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .build()
+                .unwrap();
+            runtime.block_on(cache.flush()).unwrap();
+        }
+        let run = problem.run(&format!("poisoned-{name}"));
+        assert_eq!(run.result, clean.result, "{name}\n{}", run.stderr);
+        let warnings: Vec<&str> = run
+            .stderr
+            .lines()
+            .filter(|line| line.contains("invalid cache entry: recomputing"))
+            .collect();
+        assert_eq!(warnings.len(), 1, "{name}\n{}", run.stderr);
+        for needle in [" WARN ", "node=[]", "child policy", reason] {
+            assert!(warnings[0].contains(needle), "{name}: {needle:?} in {}", warnings[0]);
+        }
+        // The entry was replaced: the next run is all cache hits, with no warning.
+        let again = problem.run(&format!("again-{name}"));
+        assert_eq!(again.result, clean.result, "{name}");
+        assert!(
+            !again.stderr.contains("invalid cache entry"),
+            "{name}\n{}",
+            again.stderr
+        );
+    }
 }

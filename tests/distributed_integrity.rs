@@ -1,10 +1,12 @@
 //! Integrity of a distributed run against a real `cursus coordinator` process, with raw gRPC
-//! clients playing broken or hostile workers: invalid numbers (NaN, infinite, huge step counts) are
-//! refused with INVALID_ARGUMENT, never stored, and the job is done by a real worker; a token holder
-//! cannot complete another worker's job, and job ids are not sequential; a cache record poisoned
-//! with a NaN score is recomputed; worker names that could forge log lines are refused; and calls
-//! with a wrong token are logged with the peer's address. Every run ends with the result of a clean
-//! `cursus run`.
+//! clients playing broken or hostile workers: invalid numbers (NaN, infinite, huge step counts) and
+//! child policies that do not belong to the run (garbage, empty, one flipped byte, another kind or
+//! shape than the domain's learner produces), each sent with its correct digest, are refused with
+//! INVALID_ARGUMENT, never stored, and the job is done by a real worker; a token holder cannot
+//! complete another worker's job, and job ids are not sequential; a cache record poisoned with a
+//! NaN score or with policy bytes that do not decode is recomputed; worker names that could forge
+//! log lines are refused; and calls with a wrong token are logged with the peer's address. Every
+//! run ends with the result of a clean `cursus run`.
 
 mod support;
 
@@ -12,6 +14,12 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::domain::blockdude::TileWeights;
+use cursus_common::domain::keycorridor::QTable;
+use cursus_common::domain::synthetic::task_file::SyntheticTaskSet;
+use cursus_common::domain::DomainKind;
+use cursus_common::task_set::TaskSet;
 use cursus_coordinator::cache::{Namespace, PolicyCache};
 use cursus_coordinator::node_record::{NodeRecord, NodeResult};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
@@ -29,20 +37,50 @@ use tonic::{Code, Request, Status};
 /// The run every test makes: the synthetic domain, curricula of length ≤ 2 (31 nodes).
 const RUN: [&str; 4] = ["--domain", "synthetic", "--max-length", "2"];
 
+/// A small Block Dude run: two sources, curricula of length ≤ 1 (3 nodes).
+const BLOCK_DUDE_RUN: [&str; 6] = [
+    "--sources",
+    "4,step_min",
+    "--max-length",
+    "1",
+    "--budget",
+    "unlimited",
+];
+
 fn start_coordinator(dir: &Path) -> (Process, u16) {
+    start_coordinator_of(dir, &RUN)
+}
+
+fn start_coordinator_of(dir: &Path, run: &[&str]) -> (Process, u16) {
     let extra = ["--worker-timeout", "60", "--no-worker-grace", "120"];
-    let args = coordinator_args(dir, &RUN, &extra);
+    let args = coordinator_args(dir, run, &extra);
     coordinator(dir, &as_strs(&args))
 }
 
 /// Waits (off the async threads) for the coordinator to end the run, checks it succeeded and
 /// that its results equal a clean local run's; returns its log.
 async fn ends_with_the_clean_result(coordinator: Process, dir: &Path) -> Vec<String> {
+    ends_with_the_clean_result_of(coordinator, dir, &RUN).await
+}
+
+/// [`ends_with_the_clean_result`] for the run `run`.
+async fn ends_with_the_clean_result_of(
+    coordinator: Process,
+    dir: &Path,
+    run: &[&str],
+) -> Vec<String> {
     let (_, log) = tokio::task::spawn_blocking(move || coordinator.wait_success(MINUTE))
         .await
         .unwrap();
-    assert_same_as_local(dir, &RUN);
+    assert_same_as_local(dir, run);
     log
+}
+
+/// How many lines of `log` contain every one of `needles`.
+fn count_logged(log: &[String], needles: &[&str]) -> usize {
+    log.iter()
+        .filter(|line| needles.iter().all(|needle| line.contains(needle)))
+        .count()
 }
 
 /// A client of the coordinator on `port` registered as a worker named `name` (of no external
@@ -78,14 +116,33 @@ fn numbers(score: f64) -> NodeResult {
     }
 }
 
-/// Submits `numbers` (with a small, well-formed child policy) as `worker_id`'s result for `job_id`.
+/// A child policy of the shape every synthetic node returns: an opaque policy of the shipped
+/// file's `policy-bytes`.
+fn synthetic_policy() -> Vec<u8> {
+    let shipped = TaskSet::shipped(DomainKind::Synthetic);
+    let policy_bytes = shipped.tasks_as::<SyntheticTaskSet>().unwrap().policy_bytes;
+    encode_policy(&Policy::Opaque(vec![7; policy_bytes]))
+}
+
+/// Submits `numbers` (with a well-formed synthetic child policy) as `worker_id`'s result for
+/// `job_id`.
 async fn submit(
     client: &mut CoordinatorClient<Channel>,
     worker_id: &str,
     job_id: &str,
     numbers: NodeResult,
 ) -> Result<v1::SubmitResultReply, Status> {
-    let policy = vec![7u8; 3];
+    submit_policy(client, worker_id, job_id, numbers, synthetic_policy()).await
+}
+
+/// Submits `numbers` and the child policy `policy`, with its correct digest and size.
+async fn submit_policy(
+    client: &mut CoordinatorClient<Channel>,
+    worker_id: &str,
+    job_id: &str,
+    numbers: NodeResult,
+    policy: Vec<u8>,
+) -> Result<v1::SubmitResultReply, Status> {
     let header = result_header(&numbers, worker_id, job_id, policy_ref(&policy));
     raw::submit(client, header, policy).await
 }
@@ -126,16 +183,111 @@ async fn invalid_numbers_are_refused_and_a_real_worker_finishes_the_run() {
 
     let _honest = worker(dir.path(), port, "honest", &[]);
     let log = ends_with_the_clean_result(coordinator, dir.path()).await;
-    let count = |needles: &[&str]| {
-        log.iter()
-            .filter(|line| needles.iter().all(|needle| line.contains(needle)))
-            .count()
-    };
     assert_eq!(
-        count(&["WARN", "invalid result refused", "worker=forger"]),
+        count_logged(&log, &["WARN", "invalid result refused", "worker=forger"]),
         3
     );
-    assert_eq!(count(&["worker dropped", "worker=forger"]), 1);
+    assert_eq!(count_logged(&log, &["worker dropped", "worker=forger"]), 1);
+}
+
+/// `policy` with bit 0 of the byte before its Adler-32 trailer flipped: the payload's last byte
+/// for a stored (small) policy.
+fn flipped(mut policy: Vec<u8>) -> Vec<u8> {
+    let at = policy.len() - 5;
+    policy[at] ^= 1;
+    policy
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn child_policies_that_do_not_belong_to_the_run_are_refused_and_a_real_worker_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_coordinator(dir.path());
+    // Each poison with its correct digest, from its own forger (three strikes drop a worker).
+    let poisons = [
+        ("garbage", b"not a policy at all".to_vec(), "does not decode"),
+        ("empty", Vec::new(), "does not decode"),
+        ("flipped", flipped(synthetic_policy()), "does not decode"),
+        (
+            "short",
+            encode_policy(&Policy::Opaque(vec![7; 3])),
+            "3 bytes, but every child policy of this task set has",
+        ),
+        (
+            "tile-weights",
+            encode_policy(&Policy::TileWeights(TileWeights::new())),
+            "of kind tile-weights",
+        ),
+    ];
+    let names: Vec<&str> = poisons.iter().map(|(name, ..)| *name).collect();
+    let mut root_job = None;
+    for (name, policy, reason) in poisons {
+        let forger = format!("forger-{name}");
+        let (mut client, id) = registered(port, &forger).await;
+        let job = next_job(&mut client, &id).await.unwrap();
+        // Only the root is queued, so the refused job comes back to the next forger each time.
+        assert_eq!(
+            root_job.get_or_insert_with(|| job.job_id.clone()),
+            &job.job_id
+        );
+        let status = submit_policy(&mut client, &id, &job.job_id, numbers(1.0), policy)
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{name}: {status:?}");
+        assert!(
+            status.message().contains("child policy") && status.message().contains(reason),
+            "{name}: {}",
+            status.message()
+        );
+    }
+    let _honest = worker(dir.path(), port, "honest", &[]);
+    let log = ends_with_the_clean_result(coordinator, dir.path()).await;
+    for name in names {
+        let forger = format!("worker=forger-{name}");
+        assert_eq!(
+            count_logged(&log, &["WARN", "invalid result refused", &forger, "child policy"]),
+            1,
+            "{forger}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_policy_of_another_domain_or_shape_in_a_block_dude_run_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_coordinator_of(dir.path(), &BLOCK_DUDE_RUN);
+    let mut out_of_range = TileWeights::new();
+    // Tiling 0, feature 7's coordinate 12: features in [0, 1] give at most 11.
+    out_of_range.tile_values_mut(12 << 28)[0] = 1.0;
+    let poisons = [
+        (
+            encode_policy(&Policy::Opaque(vec![7; 64])),
+            "of kind opaque",
+        ),
+        (encode_policy(&Policy::QTable(QTable::new())), "of kind q-table"),
+        (
+            encode_policy(&Policy::TileWeights(out_of_range)),
+            "tile key 0xc0000000 has a coordinate above 11",
+        ),
+    ];
+    let (mut forger, id) = registered(port, "forger").await;
+    for (policy, reason) in poisons {
+        let job = next_job(&mut forger, &id).await.unwrap();
+        let status = submit_policy(&mut forger, &id, &job.job_id, numbers(1.0), policy)
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+        assert!(status.message().contains(reason), "{}", status.message());
+    }
+    // Three invalid results: the forger is dropped.
+    let status = next_job(&mut forger, &id).await.unwrap_err();
+    assert_eq!(status.code(), Code::NotFound, "{status:?}");
+
+    let _honest = worker(dir.path(), port, "honest", &[]);
+    let log = ends_with_the_clean_result_of(coordinator, dir.path(), &BLOCK_DUDE_RUN).await;
+    assert_eq!(
+        count_logged(&log, &["WARN", "invalid result refused", "worker=forger", "blockdude"]),
+        3
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -214,8 +366,10 @@ async fn only_the_worker_holding_a_job_can_complete_it() {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
+/// Stores `poisoned` as the root's record in a fresh cache (with the cache's own API, as a
+/// coordinator without validation stored a worker's result), then runs the coordinator and a
+/// real worker on it: the clean result, and one WARN line naming the root and `reason`.
+async fn a_poisoned_root_record_is_recomputed(poisoned: NodeRecord, reason: &str) {
     let dir = tempfile::tempdir().unwrap();
     let config = RunConfig::resolve(RunOptions {
         domain: Some("synthetic".into()),
@@ -226,25 +380,13 @@ async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
     .unwrap();
     let namespace = Namespace::of(&config.task_set, &config.settings, config.seed);
     {
-        // What a coordinator without validation stored from a worker sending NaN.
         let cache = PolicyCache::open(&config.cache_dir).unwrap();
-        let poisoned = NodeRecord {
-            result: NodeResult {
-                score: f64::NAN,
-                policy_change: 0.0,
-                source_steps: 0,
-                source_episodes: 0,
-                target_steps: 4000,
-                target_episodes: 0,
-                capped_configurations: 0,
-            },
-            policy: Arc::new(vec![0; 64]),
-        };
         cache
             .put(
                 namespace,
                 &cursus_common::curriculum::Curriculum::root(),
                 &poisoned,
+                &config.task_set,
             )
             .unwrap();
         cache.flush().await.unwrap();
@@ -252,10 +394,29 @@ async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
     let (coordinator, port) = start_coordinator(dir.path());
     let _honest = worker(dir.path(), port, "honest", &[]);
     let log = ends_with_the_clean_result(coordinator, dir.path()).await;
-    assert_logged(
-        &log,
-        &["invalid cache entry: recomputing", "node=[]", "score"],
-    );
+    let recomputed = ["WARN", "invalid cache entry: recomputing", "node=[]", reason];
+    assert_eq!(count_logged(&log, &recomputed), 1, "{}", log.join("\n"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cache_record_poisoned_with_a_nan_score_is_recomputed() {
+    let poisoned = NodeRecord {
+        result: numbers(f64::NAN),
+        policy: Arc::new(synthetic_policy()),
+    };
+    a_poisoned_root_record_is_recomputed(poisoned, "score").await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cache_record_whose_policy_does_not_decode_is_recomputed() {
+    // Valid numbers and a valid record around garbage: before, the run committed the root from
+    // the cache and then failed on every attempt of its children ("the parent policy does not
+    // decode"), and so did every later run on that cache.
+    let poisoned = NodeRecord {
+        result: numbers(1.0),
+        policy: Arc::new(vec![0; 64]),
+    };
+    a_poisoned_root_record_is_recomputed(poisoned, "child policy does not decode").await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -3,10 +3,12 @@
 //!
 //! - The namespace is a hash of everything that changes a node's result (see [`Namespace::of`]).
 //! - Entries are written once: the first writer wins (`compare_and_swap` against "absent").
-//! - Entries are validated on read (magic, format version, CRC-32, policy length, and the numbers
-//!   against the bounds every result must meet, [`NodeResult::validate`]); an invalid entry is
-//!   reported as such ([`InvalidEntry`]) and replaced by the recomputed one, never trusted. A read
-//!   that sled fails (an error or a panic) is an invalid entry too.
+//! - Entries are validated on read (magic, format version, CRC-32, policy length, the numbers
+//!   against the bounds every result must meet, [`NodeResult::validate`], and the child policy
+//!   against the run's task set, [`check_child_policy`]: it decodes and is one the domain's learner
+//!   can produce); an invalid entry is reported as such ([`InvalidEntry`]) and replaced by the
+//!   recomputed one, never trusted. A read that sled fails (an error or a panic) is an invalid
+//!   entry too.
 //! - A damaged store is set aside, not fatal: [`PolicyCache::open`] opens sled and reads every
 //!   entry once; if sled reports corruption or panics (sled 0.34 panics on some damaged files),
 //!   the directory is renamed to `<dir>.damaged-<unix seconds>` (kept for inspection), one WARN
@@ -31,6 +33,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::policy_check::{check_child_policy, ChildPolicyError};
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::{hex, TaskSet};
 use serde::Serialize;
@@ -113,6 +116,11 @@ pub enum InvalidEntry {
     /// The numbers are out of bounds (e.g. a NaN score stored by an older version).
     #[error("entry holds an invalid result: {0}")]
     Numbers(cursus_common::node_result::InvalidResult),
+    /// The child policy does not belong to the run's task set (it does not decode, or is of
+    /// another kind or shape than the domain's learner produces; e.g. a worker's garbage stored
+    /// by an older version).
+    #[error("entry holds an invalid child policy: {0}")]
+    Policy(ChildPolicyError),
     /// sled returned an error reading the entry (a damaged store).
     #[error("the store failed to read the entry")]
     StoreRead,
@@ -393,11 +401,17 @@ impl PolicyCache {
         &self.path
     }
 
-    /// Reads and validates the entry of `node`.
+    /// Reads and validates the entry of `node` in `namespace`, the namespace of `task_set`'s run
+    /// (its child policy must belong to `task_set`).
     ///
     /// An entry that sled fails to read (an error, or a panic) is [`Lookup::Invalid`]: it is
     /// recomputed like any other invalid entry.
-    pub fn get(&self, namespace: Namespace, node: &Curriculum) -> Result<Lookup, CacheError> {
+    pub fn get(
+        &self,
+        namespace: Namespace,
+        node: &Curriculum,
+        task_set: &TaskSet,
+    ) -> Result<Lookup, CacheError> {
         let value = match guarded(|| self.nodes.get(key(namespace, node))) {
             Ok(Ok(value)) => value,
             Ok(Err(error)) => {
@@ -411,7 +425,7 @@ impl PolicyCache {
         };
         Ok(match value {
             None => Lookup::Miss,
-            Some(bytes) => match decode_entry(&bytes) {
+            Some(bytes) => match checked_entry(&bytes, task_set) {
                 Ok(record) => Lookup::Hit(record),
                 Err(reason) => Lookup::Invalid(reason),
             },
@@ -419,12 +433,14 @@ impl PolicyCache {
     }
 
     /// Stores `record` for `node` unless a valid entry exists (first writer wins); an invalid
-    /// entry is replaced.
+    /// entry (as [`PolicyCache::get`] checks it against `task_set`) is replaced. The caller has
+    /// checked `record` itself.
     pub fn put(
         &self,
         namespace: Namespace,
         node: &Curriculum,
         record: &NodeRecord,
+        task_set: &TaskSet,
     ) -> Result<WriteOutcome, CacheError> {
         let key = key(namespace, node);
         let value = encode_entry(record);
@@ -449,7 +465,7 @@ impl PolicyCache {
                     return Ok(WriteOutcome::Written);
                 }
                 Err(conflict) => match conflict.current {
-                    Some(current) if decode_entry(&current).is_ok() => {
+                    Some(current) if checked_entry(&current, task_set).is_ok() => {
                         return Ok(WriteOutcome::AlreadyPresent)
                     }
                     current => expected = current,
@@ -510,6 +526,18 @@ impl PolicyCache {
             policy_bytes,
             disk_bytes,
         })
+    }
+
+    /// Overwrites the entry of `node` with `record`, valid or not, whatever was there (tests use
+    /// it to store what an older version stored).
+    #[doc(hidden)]
+    pub fn overwrite_record(
+        &self,
+        namespace: Namespace,
+        node: &Curriculum,
+        record: &NodeRecord,
+    ) -> Result<(), CacheError> {
+        self.overwrite_raw(namespace, node, &encode_entry(record))
     }
 
     /// Overwrites the raw bytes of an entry (tests use it to simulate corruption on disk).
@@ -671,6 +699,13 @@ fn encode_entry(record: &NodeRecord) -> Vec<u8> {
     entry
 }
 
+/// The record of a stored entry whose layout, numbers and child policy are all valid for `task_set`.
+fn checked_entry(bytes: &[u8], task_set: &TaskSet) -> Result<NodeRecord, InvalidEntry> {
+    let record = decode_entry(bytes)?;
+    check_child_policy(&*task_set.tasks, &record.policy).map_err(InvalidEntry::Policy)?;
+    Ok(record)
+}
+
 fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
     if bytes.len() < HEADER_BYTES + RESULT_BYTES {
         return Err(InvalidEntry::Truncated);
@@ -714,12 +749,24 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cursus_common::agent::codec::{encode_policy, Policy};
+    use cursus_common::domain::DomainKind;
     use cursus_common::testing::sample_result;
+
+    /// A task set whose child policies are any opaque policy (an external domain's).
+    fn tasks() -> TaskSet {
+        TaskSet::shipped(DomainKind::External)
+    }
+
+    /// The encoded opaque policy of `payload`.
+    fn opaque(payload: &[u8]) -> Arc<Vec<u8>> {
+        Arc::new(encode_policy(&Policy::Opaque(payload.to_vec())))
+    }
 
     fn record(score: f64) -> NodeRecord {
         NodeRecord {
             result: sample_result(score),
-            policy: Arc::new(vec![1, 2, 3, 4, 5]),
+            policy: opaque(&[1, 2, 3, 4, 5]),
         }
     }
 
@@ -729,19 +776,22 @@ mod tests {
         let cache = PolicyCache::open(dir.path()).unwrap();
         let ns = Namespace([1; 16]);
         let node = Curriculum::from_tasks(vec![2, 0]).unwrap();
-        assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Miss);
+        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Miss);
         assert_eq!(
-            cache.put(ns, &node, &record(1.5)).unwrap(),
+            cache.put(ns, &node, &record(1.5), &tasks()).unwrap(),
             WriteOutcome::Written
         );
         assert_eq!(
-            cache.put(ns, &node, &record(9.0)).unwrap(),
+            cache.put(ns, &node, &record(9.0), &tasks()).unwrap(),
             WriteOutcome::AlreadyPresent
         );
-        assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(1.5)));
-        assert_eq!(cache.get(Namespace([2; 16]), &node).unwrap(), Lookup::Miss);
+        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(1.5)));
+        assert_eq!(cache.get(Namespace([2; 16]), &node, &tasks()).unwrap(), Lookup::Miss);
         let stats = cache.stats().unwrap();
-        assert_eq!((stats.entries, stats.policy_bytes), (1, 5));
+        assert_eq!(
+            (stats.entries, stats.policy_bytes),
+            (1, record(1.5).policy.len() as u64)
+        );
     }
 
     #[test]
@@ -750,25 +800,25 @@ mod tests {
         let cache = PolicyCache::open(dir.path()).unwrap();
         let ns = Namespace([3; 16]);
         let node = Curriculum::root();
-        cache.put(ns, &node, &record(2.0)).unwrap();
+        cache.put(ns, &node, &record(2.0), &tasks()).unwrap();
         let mut bytes = encode_entry(&record(2.0));
         let last = bytes.len() - 1;
         bytes[last] ^= 0xff;
         cache.overwrite_raw(ns, &node, &bytes).unwrap();
         assert_eq!(
-            cache.get(ns, &node).unwrap(),
+            cache.get(ns, &node, &tasks()).unwrap(),
             Lookup::Invalid(InvalidEntry::Checksum)
         );
         cache.overwrite_raw(ns, &node, b"CRSN").unwrap();
         assert_eq!(
-            cache.get(ns, &node).unwrap(),
+            cache.get(ns, &node, &tasks()).unwrap(),
             Lookup::Invalid(InvalidEntry::Truncated)
         );
         assert_eq!(
-            cache.put(ns, &node, &record(3.0)).unwrap(),
+            cache.put(ns, &node, &record(3.0), &tasks()).unwrap(),
             WriteOutcome::Written
         );
-        assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(3.0)));
+        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(3.0)));
     }
 
     #[test]
@@ -792,14 +842,62 @@ mod tests {
             cache
                 .overwrite_raw(ns, &node, &encode_entry(&poison))
                 .unwrap();
-            let lookup = cache.get(ns, &node).unwrap();
+            let lookup = cache.get(ns, &node, &tasks()).unwrap();
             assert!(matches!(lookup, Lookup::Invalid(_)), "{lookup:?}");
             // The recomputed record replaces it (an invalid entry is no first writer).
             assert_eq!(
-                cache.put(ns, &node, &record(4.0)).unwrap(),
+                cache.put(ns, &node, &record(4.0), &tasks()).unwrap(),
                 WriteOutcome::Written
             );
-            assert_eq!(cache.get(ns, &node).unwrap(), Lookup::Hit(record(4.0)));
+            assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(4.0)));
+        }
+    }
+
+    #[test]
+    fn a_stored_record_whose_policy_does_not_belong_to_the_task_set_is_recomputed() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = PolicyCache::open(dir.path()).unwrap();
+        let ns = Namespace([6; 16]);
+        let node = Curriculum::from_tasks(vec![0]).unwrap();
+        let block_dude = TaskSet::shipped(DomainKind::BlockDude);
+        let real = encode_policy(&Policy::TileWeights(Default::default()));
+        let mut flipped = real.clone();
+        let last_payload_byte = flipped.len() - 5; // before the Adler-32 trailer
+        flipped[last_payload_byte] ^= 0x01;
+        // Written with the cache API, as a version that did not check policies stored a worker's
+        // bytes: valid numbers, a valid record, a policy that does not decode or is not Block Dude's.
+        for (policy, expected) in [
+            (b"garbage".to_vec(), "does not decode"),
+            (Vec::new(), "does not decode"),
+            (flipped, "does not decode"),
+            (opaque(&[1, 2, 3]).to_vec(), "of kind opaque"),
+        ] {
+            let poisoned = NodeRecord {
+                policy: Arc::new(policy),
+                ..record(1.0)
+            };
+            cache
+                .overwrite_raw(ns, &node, &encode_entry(&poisoned))
+                .unwrap();
+            match cache.get(ns, &node, &block_dude).unwrap() {
+                Lookup::Invalid(InvalidEntry::Policy(error)) => {
+                    assert!(error.to_string().contains(expected), "{error}")
+                }
+                other => panic!("{other:?}"),
+            }
+            // The recomputed record replaces it (an invalid entry is no first writer).
+            let recomputed = NodeRecord {
+                policy: Arc::new(real.clone()),
+                ..record(4.0)
+            };
+            assert_eq!(
+                cache.put(ns, &node, &recomputed, &block_dude).unwrap(),
+                WriteOutcome::Written
+            );
+            assert_eq!(
+                cache.get(ns, &node, &block_dude).unwrap(),
+                Lookup::Hit(recomputed)
+            );
         }
     }
 
@@ -873,7 +971,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let first = PolicyCache::open(dir.path()).unwrap();
         first
-            .put(Namespace([4; 16]), &Curriculum::root(), &record(1.0))
+            .put(Namespace([4; 16]), &Curriculum::root(), &record(1.0), &tasks())
             .unwrap();
         let releaser = std::thread::spawn(move || {
             std::thread::sleep(std::time::Duration::from_millis(300));
@@ -882,7 +980,7 @@ mod tests {
         let second = PolicyCache::open(dir.path()).expect("opened once the first handle let go");
         releaser.join().unwrap();
         assert_eq!(
-            second.get(Namespace([4; 16]), &Curriculum::root()).unwrap(),
+            second.get(Namespace([4; 16]), &Curriculum::root(), &tasks()).unwrap(),
             Lookup::Hit(record(1.0))
         );
     }

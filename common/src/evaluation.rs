@@ -273,15 +273,7 @@ pub fn wrong_policy(
     EvaluationError::PolicyKind {
         domain,
         expected,
-        found: policy_kind_name(found),
-    }
-}
-
-fn policy_kind_name(policy: &Policy) -> &'static str {
-    match policy {
-        Policy::TileWeights(_) => "tile-weights",
-        Policy::QTable(_) => "q-table",
-        Policy::Opaque(_) => "opaque",
+        found: crate::domain::policy_check::policy_kind_name(found),
     }
 }
 

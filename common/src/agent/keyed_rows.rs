@@ -80,6 +80,11 @@ impl<K: RowKey> KeyedRows<K> {
         &mut self.rows[index as usize]
     }
 
+    /// Every stored key, in no particular order.
+    pub fn keys(&self) -> impl Iterator<Item = K> + '_ {
+        self.index_of_key.keys().copied()
+    }
+
     /// Every stored (key, row) pair, sorted by key (the policy format's order).
     pub fn sorted_entries(&self) -> Vec<(K, [f32; ACTION_COUNT])> {
         let mut entries: Vec<(K, [f32; ACTION_COUNT])> = self

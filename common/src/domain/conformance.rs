@@ -2,12 +2,17 @@
 //! environment): its name round-trips through the registry, its defaults are valid, its shipped
 //! task file is recognised by it alone and parses, it declares actions exactly when its tasks have
 //! environments, every environment passes the environment suite ([`crate::env::conformance`])
-//! with the domain's action count, and node evaluation from the fresh policy is a pure function of
-//! its inputs (a domain only workers evaluate must refuse instead). The test at the bottom runs it
+//! with the domain's action count, node evaluation from the fresh policy is a pure function of
+//! its inputs (a domain only workers evaluate must refuse instead), and the child policies it
+//! gives belong to the task set while policies of the other kinds do not
+//! ([`check_child_policy`]). The test at the bottom runs it
 //! over [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
 
 use super::DomainKind;
-use crate::agent::codec::{decode_policy, encode_policy};
+use super::policy_check::check_child_policy;
+use crate::agent::codec::{decode_policy, encode_policy, Policy};
+use crate::domain::blockdude::TileWeights;
+use crate::domain::keycorridor::QTable;
 use crate::curriculum::Curriculum;
 use crate::evaluation::evaluate_node;
 use crate::task_set::TaskSet;
@@ -60,6 +65,19 @@ pub fn check(kind: DomainKind) {
         .restricted_to(&task_set.source_names[..1])
         .expect("the first source exists");
     assert_eq!(one_source.source_count(), 1, "{name}: restriction");
+    let fresh_kind = std::mem::discriminant(&task_set.tasks.fresh_policy());
+    for other in [
+        Policy::TileWeights(TileWeights::new()),
+        Policy::QTable(QTable::new()),
+        Policy::Opaque(Vec::new()),
+    ] {
+        if std::mem::discriminant(&other) != fresh_kind {
+            assert!(
+                check_child_policy(&*task_set.tasks, &encode_policy(&other)).is_err(),
+                "{name}: a child policy of another kind than its fresh policy is accepted: {other:?}"
+            );
+        }
+    }
     if !domain.evaluated_in_process() {
         // Only its workers evaluate it: here it must say so, typed, and serve another name.
         let refused = evaluate_node(
@@ -113,8 +131,15 @@ pub fn check(kind: DomainKind) {
         root_result.result.score.is_finite(),
         "{name}: the root's score is not finite"
     );
+    let belongs = |node: &Curriculum, policy: &Policy| {
+        if let Err(error) = check_child_policy(&*task_set.tasks, &encode_policy(policy)) {
+            panic!("{name}: the child policy of {node} does not belong to its task set: {error}");
+        }
+    };
+    belongs(&root, &root_result.child_policy);
     let child = root.child(0).expect("the root has a child");
     let child_result = evaluate(&child, &root_result.child_policy);
+    belongs(&child, &child_result.child_policy);
     assert_eq!(
         child_result,
         evaluate(&child, &root_result.child_policy),

@@ -28,6 +28,7 @@ pub mod conformance;
 pub mod external;
 pub mod keycorridor;
 pub mod learning;
+pub mod policy_check;
 pub mod synthetic;
 
 use std::any::Any;
@@ -45,6 +46,7 @@ use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::solver::SolverLimits;
+use policy_check::ChildPolicyError;
 
 /// Declares [`DomainKind`] from the registry list below: the enum, [`DomainKind::ALL`] and
 /// [`DomainKind::domain`] all come from the one line of each domain.
@@ -210,6 +212,12 @@ pub trait Tasks: TaskEvaluation + Debug + Send + Sync + AsAny {
 
     /// The freshly initialised agent (the root's parent policy).
     fn fresh_policy(&self) -> Policy;
+
+    /// Whether `policy` is one these tasks' learner could have produced as a child policy: its
+    /// kind, and its table's shape and size. Every policy from outside the evaluation (a worker's
+    /// result, a cache entry) passes it, after decoding, through
+    /// [`policy_check::check_child_policy`]; a refused one is never stored or trained on.
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError>;
 
     /// The domain workers must declare to be given these tasks' jobs, when it is not the
     /// registered domain itself at its [`Domain::version`] (an external task file names its own).

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
+use cursus_common::domain::policy_check::check_child_policy;
 use cursus_common::evaluation::fresh_policy;
 use tracing::warn;
 
@@ -46,10 +47,12 @@ pub async fn resolve_batch<E: Evaluator>(
         let nodes: Vec<Curriculum> = jobs.iter().map(|job| job.node.clone()).collect();
         let records = context.evaluator.evaluate(jobs).await?;
         for (node, record) in nodes.iter().zip(&records) {
-            check(node, record)?;
+            check(context, node, record)?;
         }
         for (node, record) in nodes.iter().zip(&records) {
-            context.cache.put(namespace, node, record)?;
+            context
+                .cache
+                .put(namespace, node, record, context.task_set)?;
         }
         flush_if_due(context, outcome.committed.len()).await?;
         records.into_iter()
@@ -71,13 +74,15 @@ pub async fn resolve_batch<E: Evaluator>(
         .collect())
 }
 
-/// The node's valid cache entry, if any (an invalid one is logged and treated as a miss).
+/// The node's valid cache entry, if any: its numbers valid and its child policy one of the task
+/// set's (an invalid one is logged, in one WARN line, and treated as a miss: the node is evaluated
+/// again and its entry replaced).
 pub(super) fn cached<E>(
     context: &SearchContext<'_, E>,
     namespace: Namespace,
     node: &Curriculum,
 ) -> Result<Option<NodeRecord>, DriverError> {
-    match context.cache.get(namespace, node)? {
+    match context.cache.get(namespace, node, context.task_set)? {
         Lookup::Hit(record) => Ok(Some(record)),
         Lookup::Miss => Ok(None),
         Lookup::Invalid(reason) => {
@@ -101,16 +106,28 @@ pub(super) fn job<E>(
     })
 }
 
-/// Checks an evaluator's record before anything is stored (the gRPC evaluator's records passed
-/// this already; a synthetic table row may not).
-pub(super) fn check(node: &Curriculum, record: &NodeRecord) -> Result<(), DriverError> {
+/// Checks an evaluator's record before anything is stored: its numbers, and that its child policy
+/// belongs to the task set (the gRPC evaluator's records passed both already; a synthetic table
+/// row may not pass the first).
+pub(super) fn check<E>(
+    context: &SearchContext<'_, E>,
+    node: &Curriculum,
+    record: &NodeRecord,
+) -> Result<(), DriverError> {
     record
         .result
         .validate()
         .map_err(|source| DriverError::InvalidResult {
             node: node.clone(),
             source,
-        })
+        })?;
+    check_child_policy(&*context.task_set.tasks, &record.policy).map_err(|source| {
+        DriverError::InvalidPolicy {
+            node: node.clone(),
+            source,
+        }
+    })?;
+    Ok(())
 }
 
 /// The encoded policy a node starts from: its parent's child policy, or the fresh agent for the root.
@@ -122,7 +139,7 @@ fn parent_policy<E>(
     let Some(parent) = node.parent() else {
         return Ok(Arc::new(encode_policy(&fresh_policy(context.task_set))));
     };
-    match context.cache.get(namespace, &parent)? {
+    match context.cache.get(namespace, &parent, context.task_set)? {
         Lookup::Hit(record) => Ok(record.policy),
         _ => Err(DriverError::ParentMissing(node.clone())),
     }

@@ -159,6 +159,15 @@ pub enum DriverError {
         /// The field and why.
         source: cursus_common::node_result::InvalidResult,
     },
+    /// An evaluator returned a child policy that does not belong to the task set (it does not
+    /// decode, or is not one the domain's learner produces); nothing was stored.
+    #[error("node {node}: the evaluation returned an invalid child policy: {source}")]
+    InvalidPolicy {
+        /// The node.
+        node: Curriculum,
+        /// What is wrong with it.
+        source: cursus_common::domain::policy_check::ChildPolicyError,
+    },
     /// A node's cost, or the cumulative cost, does not fit in 64 bits.
     #[error(transparent)]
     CostOverflow(#[from] CostOverflow),

@@ -4,9 +4,11 @@
 //! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` (it goes into
 //! log lines); a result is taken only from a worker the job was assigned to (others get
 //! `NOT_FOUND` for an unknown job or worker, `FAILED_PRECONDITION` for a job held by another), and
-//! only if its numbers pass `NodeResult::validate` — an invalid one is refused with
-//! `INVALID_ARGUMENT`, logged with the worker's name, never stored, and its job queued again
-//! (see [`Cluster`] for the strikes after which the worker is dropped). Free text from workers
+//! only if its numbers pass `NodeResult::validate` and its child policy belongs to the run's task
+//! set (`check_child_policy`: it decodes, and is of the kind and shape the domain's learner
+//! produces) — an invalid one is refused with `INVALID_ARGUMENT`, logged with the worker's name,
+//! never stored, and its job queued again (see [`Cluster`] for the strikes after which the worker
+//! is dropped). Free text from workers
 //! (error messages, hand-back reasons, unknown ids) is logged escaped.
 //!
 //! A failed evaluation (the result's `error`: an exception's traceback from the worker) is logged
@@ -17,6 +19,7 @@ use std::pin::Pin;
 use std::sync::Arc;
 use std::time::Duration;
 
+use cursus_common::domain::policy_check::check_child_policy;
 use cursus_common::domain::ServedDomain;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
@@ -139,6 +142,23 @@ impl CoordinatorService {
                 },
             }),
         }
+    }
+
+    /// The record of a result whose numbers pass `NodeResult::validate` and whose child policy
+    /// belongs to the run's task set (`check_child_policy`: it decodes, and is of the kind and
+    /// shape the domain's learner produces); the error says which check failed.
+    fn checked_record(
+        &self,
+        header: &v1::ResultHeader,
+        policy: Vec<u8>,
+    ) -> Result<NodeRecord, ServiceError> {
+        let result = result_from_header(header).map_err(ServiceError::InvalidResult)?;
+        check_child_policy(&*self.run.task_set.tasks, &policy)
+            .map_err(ServiceError::InvalidPolicy)?;
+        Ok(NodeRecord {
+            result,
+            policy: Arc::new(policy),
+        })
     }
 
     /// Reads a result stream: the header, then exactly the declared policy bytes.
@@ -430,18 +450,15 @@ impl Coordinator for CoordinatorService {
             Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
         };
         let outcome = if header.error.is_empty() {
-            match result_from_header(&header) {
-                Ok(result) => Ok(NodeRecord {
-                    result,
-                    policy: Arc::new(policy),
-                }),
+            match self.checked_record(&header, policy) {
+                Ok(record) => Ok(record),
                 Err(error) => {
                     let refused = self.cluster.with(|state| state.refuse(worker_id, job_id));
                     warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, %error, strikes = refused.strikes, requeued = refused.requeued.is_some(), "invalid result refused: the job is queued again");
                     if let Some(requeued) = refused.dropped {
                         warn!(run = %self.run.run_id, worker = %worker, strikes = refused.strikes, requeued = ?requeued, "worker dropped: too many invalid results");
                     }
-                    return Err(ServiceError::InvalidResult(error).into());
+                    return Err(error.into());
                 }
             }
         } else {

@@ -63,6 +63,10 @@ pub enum ServiceError {
     /// A result's numbers are out of bounds (NaN or infinite scores, counts beyond 2^53, ...).
     #[error("invalid result: {0}")]
     InvalidResult(ConvertError),
+    /// A result's child policy does not belong to the run's task set (it does not decode, or is
+    /// of another kind or shape than the domain's learner produces).
+    #[error("invalid result: {0}")]
+    InvalidPolicy(cursus_common::domain::policy_check::ChildPolicyError),
     /// A client stream failed.
     #[error("stream error: {0}")]
     Stream(#[from] Status),
@@ -80,9 +84,10 @@ pub fn to_status(error: ServiceError) -> Status {
         | ServiceError::UnknownPolicy(_)
         | ServiceError::UnknownJob(_) => Code::NotFound,
         ServiceError::NotHolder(_) => Code::FailedPrecondition,
-        ServiceError::Malformed(_) | ServiceError::Convert(_) | ServiceError::InvalidResult(_) => {
-            Code::InvalidArgument
-        }
+        ServiceError::Malformed(_)
+        | ServiceError::Convert(_)
+        | ServiceError::InvalidResult(_)
+        | ServiceError::InvalidPolicy(_) => Code::InvalidArgument,
         ServiceError::PolicyTooLarge { .. } => Code::ResourceExhausted,
         ServiceError::PolicyMismatch(_) => Code::DataLoss,
         ServiceError::Stream(status) => return status.clone(),

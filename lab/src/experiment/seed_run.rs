@@ -327,7 +327,7 @@ async fn test_indices<E: Evaluator>(
     let mut policies = Vec::with_capacity(indices.len());
     for &index in indices {
         let node = &nodes[index].node;
-        match context.cache.get(namespace, node)? {
+        match context.cache.get(namespace, node, context.task_set)? {
             Lookup::Hit(record) => policies.push((node.clone(), record.policy)),
             _ => {
                 return Err(ExperimentError::NodeMissing {

@@ -27,6 +27,8 @@ use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
 use self::learner::{BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
 use super::learning::LearningTasks;
+use self::tile_coding::{is_feature_tile, MAX_FEATURE_COORDINATE};
+use super::policy_check::{wrong_kind, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
@@ -168,6 +170,22 @@ impl Tasks for BlockDudeTasks {
 
     fn fresh_policy(&self) -> Policy {
         Policy::TileWeights(TileWeights::new())
+    }
+
+    /// Tile weights whose every key is a tile of features in `[0, 1]` (coordinates ≤ 11).
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+        let Policy::TileWeights(weights) = policy else {
+            return Err(wrong_kind("blockdude", "tile-weights", policy));
+        };
+        match weights.tile_keys().find(|&key| !is_feature_tile(key)) {
+            None => Ok(()),
+            Some(key) => Err(ChildPolicyError::Shape {
+                domain: "blockdude",
+                detail: format!(
+                    "tile key {key:#x} has a coordinate above {MAX_FEATURE_COORDINATE}, which no feature in [0, 1] gives"
+                ),
+            }),
+        }
     }
 
     fn check_environments(&self) -> Vec<usize> {

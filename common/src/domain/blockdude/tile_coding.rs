@@ -33,6 +33,9 @@ pub const TILING_COUNT: usize = 6;
 pub const TILES_PER_UNIT: f64 = 10.0;
 /// Largest coordinate a tile key can hold (4 bits).
 pub const MAX_COORDINATE: u64 = 15;
+/// Largest coordinate a feature in `[0, 1]` gives (see **Range**): Block Dude's features all are,
+/// so a tile key with a larger coordinate is one its learner cannot produce.
+pub const MAX_FEATURE_COORDINATE: u64 = 11;
 
 /// The tile coder: stateless, a value so that callers can hold one next to their weights.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -95,6 +98,16 @@ pub fn tiling_of_key(key: u64) -> usize {
     (key >> (4 * FEATURE_COUNT)) as usize
 }
 
+/// True if `key` is one [`TileCoding::active_tiles`] gives for features in `[0, 1]`: a tiling
+/// below [`TILING_COUNT`], no bit above the tiling, and every coordinate at most
+/// [`MAX_FEATURE_COORDINATE`].
+pub fn is_feature_tile(key: u64) -> bool {
+    tiling_of_key(key) < TILING_COUNT
+        && coordinates_of_key(key)
+            .iter()
+            .all(|&coordinate| coordinate <= MAX_FEATURE_COORDINATE)
+}
+
 /// The 8 coordinates of a tile key.
 pub fn coordinates_of_key(key: u64) -> [u64; FEATURE_COUNT] {
     std::array::from_fn(|dimension| (key >> (4 * dimension)) & MAX_COORDINATE)
@@ -151,11 +164,22 @@ mod tests {
                 for coordinate in coordinates_of_key(key) {
                     assert!((0..=11).contains(&coordinate), "{features:?}");
                 }
+                assert!(is_feature_tile(key), "{features:?}");
             }
         }
         let ones = coding.active_tiles(&[1.0; 8]);
         assert_eq!(coordinates_of_key(ones[0]), [11; 8]);
         assert_eq!(coordinates_of_key(ones[5]), [10; 8]);
+    }
+
+    #[test]
+    fn keys_with_a_coordinate_above_eleven_or_a_seventh_tiling_are_not_feature_tiles() {
+        assert!(is_feature_tile(pack_key(5, &[11; 8])));
+        let mut coordinates = [0; 8];
+        coordinates[7] = 12;
+        assert!(!is_feature_tile(pack_key(0, &coordinates)));
+        assert!(!is_feature_tile(pack_key(TILING_COUNT, &[0; 8])));
+        assert!(!is_feature_tile(1 << 40));
     }
 
     #[test]

@@ -49,6 +49,11 @@ impl TileWeights {
         self.rows.len()
     }
 
+    /// Every stored tile key, in no particular order.
+    pub fn tile_keys(&self) -> impl Iterator<Item = u64> + '_ {
+        self.rows.keys()
+    }
+
     /// The weights of one tile, if it is stored.
     pub fn tile_values(&self, key: u64) -> Option<&[f32; ACTION_COUNT]> {
         self.rows.get(key)

@@ -39,6 +39,11 @@ impl ChainTable {
         &mut self.rows[position]
     }
 
+    /// Rows stored: one past the farthest position ever updated.
+    pub fn row_count(&self) -> usize {
+        self.rows.len()
+    }
+
     /// The greedy action at `position` (ties to the lower index).
     pub fn greedy_action(&self, position: usize) -> usize {
         let values = self.values(position);

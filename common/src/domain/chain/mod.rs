@@ -18,6 +18,7 @@ use self::env::{Chain, ACTION_NAMES};
 use self::learner::{ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
 use super::learning::LearningTasks;
+use super::policy_check::{opaque_payload, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::TaskIndex;
@@ -142,6 +143,37 @@ impl Tasks for ChainTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(ChainTable::default().to_bytes())
+    }
+
+    /// An opaque chain table with at most one row per position of the longest chain.
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+        let payload = opaque_payload("chain", policy)?;
+        let Some(table) = ChainTable::from_bytes(payload) else {
+            return Err(ChildPolicyError::Shape {
+                domain: "chain",
+                detail: format!(
+                    "an opaque payload of {} bytes is not a whole number of rows",
+                    payload.len()
+                ),
+            });
+        };
+        let longest = self
+            .sources
+            .iter()
+            .chain([&self.target])
+            .map(|task| task.length)
+            .max()
+            .unwrap_or(0);
+        if table.row_count() > longest {
+            return Err(ChildPolicyError::Shape {
+                domain: "chain",
+                detail: format!(
+                    "{} rows, but the longest chain has {longest} positions",
+                    table.row_count()
+                ),
+            });
+        }
+        Ok(())
     }
 
     fn check_environments(&self) -> Vec<usize> {

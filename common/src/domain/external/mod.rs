@@ -15,6 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
+use super::policy_check::{opaque_payload, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
@@ -125,6 +126,12 @@ impl Tasks for ExternalTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(Vec::new())
+    }
+
+    /// Any opaque policy: its payload is the user's workers' own format, so only the envelope is
+    /// Cursus's to check.
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+        opaque_payload("external", policy).map(|_| ())
     }
 
     fn served_domain(&self) -> Option<ServedDomain> {

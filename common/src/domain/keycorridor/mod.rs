@@ -25,6 +25,8 @@ use self::env::{KeyCorridor, KeyCorridorConfig};
 use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
+use self::env::observation::is_packed_view;
+use super::policy_check::{wrong_kind, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
@@ -197,6 +199,20 @@ impl Tasks for KeyCorridorTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::QTable(QTable::new())
+    }
+
+    /// A Q-table whose every observation is a packed 5×5 view.
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+        let Policy::QTable(table) = policy else {
+            return Err(wrong_kind("keycorridor", "q-table", policy));
+        };
+        match table.observations().find(|&observation| !is_packed_view(observation)) {
+            None => Ok(()),
+            Some(observation) => Err(ChildPolicyError::Shape {
+                domain: "keycorridor",
+                detail: format!("observation {observation:#x} is not a packed 5x5 view"),
+            }),
+        }
     }
 
     fn check_environments(&self) -> Vec<usize> {

@@ -40,6 +40,11 @@ impl QTable {
         self.rows.len()
     }
 
+    /// Every stored observation, in no particular order.
+    pub fn observations(&self) -> impl Iterator<Item = u128> + '_ {
+        self.rows.keys()
+    }
+
     /// The values of one observation, inserting a zero row if it is not stored yet.
     pub fn action_values_mut(&mut self, observation: u128) -> &mut [f32; ACTION_COUNT] {
         self.rows.get_or_insert(observation)

@@ -8,6 +8,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
+use super::policy_check::{opaque_payload, ChildPolicyError};
 use super::{Domain, ParsedTasks, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
@@ -98,6 +99,22 @@ impl Tasks for SyntheticTaskSet {
 
     fn fresh_policy(&self) -> Policy {
         Policy::Opaque(Vec::new())
+    }
+
+    /// An opaque policy of the file's `policy-bytes`, the size of every node's child policy.
+    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+        let payload = opaque_payload("synthetic", policy)?;
+        if payload.len() != self.policy_bytes {
+            return Err(ChildPolicyError::Shape {
+                domain: "synthetic",
+                detail: format!(
+                    "{} bytes, but every child policy of this task set has {} (policy-bytes)",
+                    payload.len(),
+                    self.policy_bytes
+                ),
+            });
+        }
+        Ok(())
     }
 }
 

@@ -22,7 +22,7 @@
 //! cell is always seen, and is empty or a key, never code 0), which the observation cache uses
 //! as its "not computed" mark.
 
-use super::grid::{code_triple, triple_code, Triple, EMPTY, UNSEEN};
+use super::grid::{code_triple, triple_code, Triple, CODE_COUNT, EMPTY, OBJECT_KEY, UNSEEN};
 
 /// MiniGrid's `agent_view_size` for the dissertation's agent.
 pub const VIEW_SIZE: usize = 5;
@@ -129,6 +129,21 @@ pub fn unpack(packed: u128) -> View {
         }
     }
     view
+}
+
+/// True if `packed` is a value [`pack`] can give: nothing above bit 125, every cell's code
+/// below [`CODE_COUNT`], and the agent's own cell empty or a key (so never 0).
+pub fn is_packed_view(packed: u128) -> bool {
+    let cells = VIEW_SIZE * VIEW_SIZE;
+    if packed >> (5 * cells) != 0 {
+        return false;
+    }
+    let code_at = |cell: usize| ((packed >> (5 * cell)) & 0x1F) as u8;
+    if !(0..cells).all(|cell| code_at(cell) < CODE_COUNT) {
+        return false;
+    }
+    let agent = code_triple(code_at(VIEW_SIZE * AGENT_IN_VIEW.0 + AGENT_IN_VIEW.1));
+    agent == EMPTY || agent[0] == OBJECT_KEY
 }
 
 #[cfg(test)]
@@ -264,9 +279,23 @@ mod tests {
                         assert_ne!(packed, 0);
                         assert!(packed < 1u128 << 125);
                         assert_eq!(unpack(packed), view);
+                        assert!(is_packed_view(packed));
                     }
                 }
             }
         }
+    }
+
+    #[test]
+    fn values_pack_cannot_give_are_not_packed_views() {
+        let agent_cell = 5 * (VIEW_SIZE * AGENT_IN_VIEW.0 + AGENT_IN_VIEW.1);
+        let empty_agent = 1u128 << agent_cell;
+        assert!(is_packed_view(empty_agent));
+        // Nothing at all (the agent's cell unseen), a bit above the 25 cells, a code ≥ 28, and
+        // a wall where the agent stands.
+        assert!(!is_packed_view(0));
+        assert!(!is_packed_view(empty_agent | 1 << 125));
+        assert!(!is_packed_view(empty_agent | 30));
+        assert!(!is_packed_view(2u128 << agent_cell));
     }
 }

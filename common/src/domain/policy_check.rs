@@ -1,0 +1,123 @@
+//! Does a child policy belong to a task set? The one check every policy from outside the
+//! evaluation passes before it is kept or trained on: a worker's result at the coordinator's
+//! boundary, and a cache entry when it is read back (design.md §7, §10).
+//!
+//! [`check_child_policy`] decodes the bytes with the policy codec (envelope, version, checksum,
+//! the kind's payload rules: `docs/policy-format.md`), then asks the task set's domain
+//! ([`Tasks::check_policy`]) whether its learner could have produced that policy: the kind
+//! (tile weights for Block Dude, a Q-table for KeyCorridor, an opaque envelope for the others)
+//! and the table's shape and size (tile keys the tile coding can produce, observations that are
+//! packed views, no more chain rows than the longest chain has positions, a synthetic policy of
+//! the file's `policy-bytes`). A domain whose policies are opaque to Cursus (an external domain)
+//! checks the envelope only.
+
+use crate::agent::codec::{decode_policy, Policy, PolicyCodecError};
+
+use super::Tasks;
+
+/// Why a child policy does not belong to a task set.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ChildPolicyError {
+    /// The bytes are not an encoded policy (garbage, empty, damaged: see `docs/policy-format.md`).
+    #[error("the child policy does not decode: {0}")]
+    Decode(#[from] PolicyCodecError),
+    /// A policy of another kind than the domain's learner produces.
+    #[error("the child policy is of kind {found}, but the {domain} domain's learner produces {expected} policies")]
+    Kind {
+        /// The task set's domain.
+        domain: &'static str,
+        /// What its learner produces.
+        expected: &'static str,
+        /// What came.
+        found: &'static str,
+    },
+    /// A policy of the right kind whose table the domain cannot produce.
+    #[error("the child policy cannot come from the {domain} domain: {detail}")]
+    Shape {
+        /// The task set's domain.
+        domain: &'static str,
+        /// What is wrong, with the offending key or size.
+        detail: String,
+    },
+}
+
+/// Checks that `encoded` is a policy the learner of `tasks` could have produced: it decodes,
+/// and its domain accepts it ([`Tasks::check_policy`]). Returns the decoded policy.
+pub fn check_child_policy(tasks: &dyn Tasks, encoded: &[u8]) -> Result<Policy, ChildPolicyError> {
+    let policy = decode_policy(encoded)?;
+    tasks.check_policy(&policy)?;
+    Ok(policy)
+}
+
+/// The name of a policy's kind in messages (`tile-weights`, `q-table`, `opaque`).
+pub fn policy_kind_name(policy: &Policy) -> &'static str {
+    match policy {
+        Policy::TileWeights(_) => "tile-weights",
+        Policy::QTable(_) => "q-table",
+        Policy::Opaque(_) => "opaque",
+    }
+}
+
+/// The error of a policy of another kind than `expected`, for `domain`.
+pub fn wrong_kind(domain: &'static str, expected: &'static str, found: &Policy) -> ChildPolicyError {
+    ChildPolicyError::Kind {
+        domain,
+        expected,
+        found: policy_kind_name(found),
+    }
+}
+
+/// The opaque payload of `policy`, or the kind error for `domain`.
+pub fn opaque_payload<'p>(
+    domain: &'static str,
+    policy: &'p Policy,
+) -> Result<&'p [u8], ChildPolicyError> {
+    match policy {
+        Policy::Opaque(bytes) => Ok(bytes),
+        other => Err(wrong_kind(domain, "opaque", other)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::codec::encode_policy;
+    use crate::domain::keycorridor::QTable;
+    use crate::domain::DomainKind;
+    use crate::task_set::TaskSet;
+
+    /// The error `check_child_policy` gives for `policy` in the shipped task set of `kind`.
+    fn refusal(kind: DomainKind, policy: &Policy) -> ChildPolicyError {
+        let task_set = TaskSet::shipped(kind);
+        check_child_policy(&*task_set.tasks, &encode_policy(policy)).unwrap_err()
+    }
+
+    #[test]
+    fn bytes_that_do_not_decode_are_refused_by_every_domain() {
+        for &kind in DomainKind::ALL {
+            let task_set = TaskSet::shipped(kind);
+            for bytes in [&b""[..], b"CRSP", b"not a policy at all, but long enough"] {
+                let error = check_child_policy(&*task_set.tasks, bytes).unwrap_err();
+                assert!(matches!(error, ChildPolicyError::Decode(_)), "{kind:?}: {error}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_table_its_learner_cannot_produce_is_refused_naming_what_is_wrong() {
+        // A chain table of 1000 rows (two f32 each): the shipped chains are far shorter.
+        let rows = Policy::Opaque(vec![0; 1000 * 8]);
+        let error = refusal(DomainKind::Chain, &rows).to_string();
+        assert!(error.contains("1000 rows, but the longest chain has"), "{error}");
+        let error = refusal(DomainKind::Chain, &Policy::Opaque(vec![0; 5])).to_string();
+        assert!(error.contains("5 bytes is not a whole number of rows"), "{error}");
+        // A synthetic policy of another size than the file's policy-bytes (256).
+        let error = refusal(DomainKind::Synthetic, &Policy::Opaque(vec![0; 3])).to_string();
+        assert!(error.contains("3 bytes, but every child policy"), "{error}");
+        // An observation that is no packed view (0: the agent's own cell unseen).
+        let mut table = QTable::new();
+        table.action_values_mut(0)[0] = 1.0;
+        let error = refusal(DomainKind::KeyCorridor, &Policy::QTable(table)).to_string();
+        assert!(error.contains("observation 0x0 is not a packed 5x5 view"), "{error}");
+    }
+}
