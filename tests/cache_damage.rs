@@ -463,7 +463,11 @@ fn a_cached_policy_that_does_not_belong_to_the_run_is_recomputed() {
             .collect();
         assert_eq!(warnings.len(), 1, "{name}\n{}", run.stderr);
         for needle in [" WARN ", "node=[]", "child policy", reason] {
-            assert!(warnings[0].contains(needle), "{name}: {needle:?} in {}", warnings[0]);
+            assert!(
+                warnings[0].contains(needle),
+                "{name}: {needle:?} in {}",
+                warnings[0]
+            );
         }
         // The entry was replaced: the next run is all cache hits, with no warning.
         let again = problem.run(&format!("again-{name}"));

@@ -204,7 +204,11 @@ async fn child_policies_that_do_not_belong_to_the_run_are_refused_and_a_real_wor
     let (coordinator, port) = start_coordinator(dir.path());
     // Each poison with its correct digest, from its own forger (three strikes drop a worker).
     let poisons = [
-        ("garbage", b"not a policy at all".to_vec(), "does not decode"),
+        (
+            "garbage",
+            b"not a policy at all".to_vec(),
+            "does not decode",
+        ),
         ("empty", Vec::new(), "does not decode"),
         ("flipped", flipped(synthetic_policy()), "does not decode"),
         (
@@ -244,7 +248,10 @@ async fn child_policies_that_do_not_belong_to_the_run_are_refused_and_a_real_wor
     for name in names {
         let forger = format!("worker=forger-{name}");
         assert_eq!(
-            count_logged(&log, &["WARN", "invalid result refused", &forger, "child policy"]),
+            count_logged(
+                &log,
+                &["WARN", "invalid result refused", &forger, "child policy"]
+            ),
             1,
             "{forger}"
         );
@@ -263,7 +270,10 @@ async fn a_policy_of_another_domain_or_shape_in_a_block_dude_run_is_refused() {
             encode_policy(&Policy::Opaque(vec![7; 64])),
             "of kind opaque",
         ),
-        (encode_policy(&Policy::QTable(QTable::new())), "of kind q-table"),
+        (
+            encode_policy(&Policy::QTable(QTable::new())),
+            "of kind q-table",
+        ),
         (
             encode_policy(&Policy::TileWeights(out_of_range)),
             "tile key 0xc0000000 has a coordinate above 11",
@@ -285,7 +295,15 @@ async fn a_policy_of_another_domain_or_shape_in_a_block_dude_run_is_refused() {
     let _honest = worker(dir.path(), port, "honest", &[]);
     let log = ends_with_the_clean_result_of(coordinator, dir.path(), &BLOCK_DUDE_RUN).await;
     assert_eq!(
-        count_logged(&log, &["WARN", "invalid result refused", "worker=forger", "blockdude"]),
+        count_logged(
+            &log,
+            &[
+                "WARN",
+                "invalid result refused",
+                "worker=forger",
+                "blockdude"
+            ]
+        ),
         3
     );
 }
@@ -394,7 +412,12 @@ async fn a_poisoned_root_record_is_recomputed(poisoned: NodeRecord, reason: &str
     let (coordinator, port) = start_coordinator(dir.path());
     let _honest = worker(dir.path(), port, "honest", &[]);
     let log = ends_with_the_clean_result(coordinator, dir.path()).await;
-    let recomputed = ["WARN", "invalid cache entry: recomputing", "node=[]", reason];
+    let recomputed = [
+        "WARN",
+        "invalid cache entry: recomputing",
+        "node=[]",
+        reason,
+    ];
     assert_eq!(count_logged(&log, &recomputed), 1, "{}", log.join("\n"));
 }
 

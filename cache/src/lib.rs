@@ -785,8 +785,14 @@ mod tests {
             cache.put(ns, &node, &record(9.0), &tasks()).unwrap(),
             WriteOutcome::AlreadyPresent
         );
-        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(1.5)));
-        assert_eq!(cache.get(Namespace([2; 16]), &node, &tasks()).unwrap(), Lookup::Miss);
+        assert_eq!(
+            cache.get(ns, &node, &tasks()).unwrap(),
+            Lookup::Hit(record(1.5))
+        );
+        assert_eq!(
+            cache.get(Namespace([2; 16]), &node, &tasks()).unwrap(),
+            Lookup::Miss
+        );
         let stats = cache.stats().unwrap();
         assert_eq!(
             (stats.entries, stats.policy_bytes),
@@ -818,7 +824,10 @@ mod tests {
             cache.put(ns, &node, &record(3.0), &tasks()).unwrap(),
             WriteOutcome::Written
         );
-        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(3.0)));
+        assert_eq!(
+            cache.get(ns, &node, &tasks()).unwrap(),
+            Lookup::Hit(record(3.0))
+        );
     }
 
     #[test]
@@ -849,7 +858,10 @@ mod tests {
                 cache.put(ns, &node, &record(4.0), &tasks()).unwrap(),
                 WriteOutcome::Written
             );
-            assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(record(4.0)));
+            assert_eq!(
+                cache.get(ns, &node, &tasks()).unwrap(),
+                Lookup::Hit(record(4.0))
+            );
         }
     }
 
@@ -971,7 +983,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let first = PolicyCache::open(dir.path()).unwrap();
         first
-            .put(Namespace([4; 16]), &Curriculum::root(), &record(1.0), &tasks())
+            .put(
+                Namespace([4; 16]),
+                &Curriculum::root(),
+                &record(1.0),
+                &tasks(),
+            )
             .unwrap();
         let releaser = std::thread::spawn(move || {
             std::thread::sleep(std::time::Duration::from_millis(300));
@@ -980,7 +997,9 @@ mod tests {
         let second = PolicyCache::open(dir.path()).expect("opened once the first handle let go");
         releaser.join().unwrap();
         assert_eq!(
-            second.get(Namespace([4; 16]), &Curriculum::root(), &tasks()).unwrap(),
+            second
+                .get(Namespace([4; 16]), &Curriculum::root(), &tasks())
+                .unwrap(),
             Lookup::Hit(record(1.0))
         );
     }

@@ -8,12 +8,12 @@
 //! ([`check_child_policy`]). The test at the bottom runs it
 //! over [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
 
-use super::DomainKind;
 use super::policy_check::check_child_policy;
+use super::DomainKind;
 use crate::agent::codec::{decode_policy, encode_policy, Policy};
+use crate::curriculum::Curriculum;
 use crate::domain::blockdude::TileWeights;
 use crate::domain::keycorridor::QTable;
-use crate::curriculum::Curriculum;
 use crate::evaluation::evaluate_node;
 use crate::task_set::TaskSet;
 

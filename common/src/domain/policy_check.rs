@@ -59,7 +59,11 @@ pub fn policy_kind_name(policy: &Policy) -> &'static str {
 }
 
 /// The error of a policy of another kind than `expected`, for `domain`.
-pub fn wrong_kind(domain: &'static str, expected: &'static str, found: &Policy) -> ChildPolicyError {
+pub fn wrong_kind(
+    domain: &'static str,
+    expected: &'static str,
+    found: &Policy,
+) -> ChildPolicyError {
     ChildPolicyError::Kind {
         domain,
         expected,
@@ -98,7 +102,10 @@ mod tests {
             let task_set = TaskSet::shipped(kind);
             for bytes in [&b""[..], b"CRSP", b"not a policy at all, but long enough"] {
                 let error = check_child_policy(&*task_set.tasks, bytes).unwrap_err();
-                assert!(matches!(error, ChildPolicyError::Decode(_)), "{kind:?}: {error}");
+                assert!(
+                    matches!(error, ChildPolicyError::Decode(_)),
+                    "{kind:?}: {error}"
+                );
             }
         }
     }
@@ -108,9 +115,15 @@ mod tests {
         // A chain table of 1000 rows (two f32 each): the shipped chains are far shorter.
         let rows = Policy::Opaque(vec![0; 1000 * 8]);
         let error = refusal(DomainKind::Chain, &rows).to_string();
-        assert!(error.contains("1000 rows, but the longest chain has"), "{error}");
+        assert!(
+            error.contains("1000 rows, but the longest chain has"),
+            "{error}"
+        );
         let error = refusal(DomainKind::Chain, &Policy::Opaque(vec![0; 5])).to_string();
-        assert!(error.contains("5 bytes is not a whole number of rows"), "{error}");
+        assert!(
+            error.contains("5 bytes is not a whole number of rows"),
+            "{error}"
+        );
         // A synthetic policy of another size than the file's policy-bytes (256).
         let error = refusal(DomainKind::Synthetic, &Policy::Opaque(vec![0; 3])).to_string();
         assert!(error.contains("3 bytes, but every child policy"), "{error}");
@@ -118,6 +131,31 @@ mod tests {
         let mut table = QTable::new();
         table.action_values_mut(0)[0] = 1.0;
         let error = refusal(DomainKind::KeyCorridor, &Policy::QTable(table)).to_string();
-        assert!(error.contains("observation 0x0 is not a packed 5x5 view"), "{error}");
+        assert!(
+            error.contains("observation 0x0 is not a packed 5x5 view"),
+            "{error}"
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(crate::tasks::fuzzing::fuzz_config(256))]
+
+        /// Any bytes, bare or behind a valid-looking header, for every domain: no panic, and a
+        /// policy accepted is of the kind of the domain's fresh policy.
+        #[test]
+        fn random_bytes_are_refused_or_of_the_domains_kind(
+            bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..300),
+            kind in proptest::sample::select(DomainKind::ALL.to_vec()),
+        ) {
+            let task_set = TaskSet::shipped(kind);
+            let fresh = std::mem::discriminant(&task_set.tasks.fresh_policy());
+            let mut framed = b"CRSP\x01\x00\x01\x00".to_vec();
+            framed.extend_from_slice(&bytes);
+            for candidate in [&bytes, &framed] {
+                if let Ok(policy) = check_child_policy(&*task_set.tasks, candidate) {
+                    proptest::prop_assert_eq!(std::mem::discriminant(&policy), fresh);
+                }
+            }
+        }
     }
 }

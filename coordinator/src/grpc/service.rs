@@ -8,8 +8,8 @@
 //! set (`check_child_policy`: it decodes, and is of the kind and shape the domain's learner
 //! produces) — an invalid one is refused with `INVALID_ARGUMENT`, logged with the worker's name,
 //! never stored, and its job queued again (see [`Cluster`] for the strikes after which the worker
-//! is dropped). Free text from workers
-//! (error messages, hand-back reasons, unknown ids) is logged escaped.
+//! is dropped). Free text from workers (error messages, hand-back reasons, unknown ids) is logged
+//! escaped.
 //!
 //! A failed evaluation (the result's `error`: an exception's traceback from the worker) is logged
 //! and its job queued again for another worker, up to [`MAX_FAILED_ATTEMPTS`] attempts; the last

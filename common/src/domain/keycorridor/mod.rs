@@ -21,11 +21,11 @@ use std::sync::Arc;
 pub use q_learning::{QLearning, QLearningConfig};
 pub use q_table::QTable;
 
+use self::env::observation::is_packed_view;
 use self::env::{KeyCorridor, KeyCorridorConfig};
 use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
-use self::env::observation::is_packed_view;
 use super::policy_check::{wrong_kind, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
@@ -206,7 +206,10 @@ impl Tasks for KeyCorridorTaskSet {
         let Policy::QTable(table) = policy else {
             return Err(wrong_kind("keycorridor", "q-table", policy));
         };
-        match table.observations().find(|&observation| !is_packed_view(observation)) {
+        match table
+            .observations()
+            .find(|&observation| !is_packed_view(observation))
+        {
             None => Ok(()),
             Some(observation) => Err(ChildPolicyError::Shape {
                 domain: "keycorridor",
