@@ -1,6 +1,7 @@
 //! `cursus coordinator`: serves workers over gRPC and runs the same search as `cursus run`, with
 //! the evaluations on the workers. Prints the same summary and writes the same results file. The
-//! server settings (TLS files included) are checked before it listens: a bad one exits 2 at once.
+//! server settings (TLS files included) are checked before it listens: a bad one exits 2 at once,
+//! and so does a task set too large for `--max-message-bytes`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -55,6 +56,10 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
+    // Workers fetch the task file in one message: one over the limit would never reach them.
+    if let Err(error) = server_config.check_task_set(&run_config.task_set) {
+        return fail(&error);
+    }
     let runtime = crate::runtime::new();
     let result = runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind(server_config.listen)

@@ -2,7 +2,8 @@
 //! `cursus run`'s with the same settings — with two workers, with a worker joining mid-run, with
 //! policies over 16 MiB, over TLS, with a worker drained by SIGTERM, and with a speculating
 //! coordinator; and a run without workers
-//! fails with a clear error after the grace period.
+//! fails with a clear error after the grace period. A task file too large for
+//! `--max-message-bytes` is refused at start, naming the flag, and runs with the flag raised.
 
 mod support;
 
@@ -149,6 +150,66 @@ fn walk_size(path: &std::path::Path) -> u64 {
                 .sum()
         })
         .unwrap_or(0)
+}
+
+/// A valid Block Dude task file of over 4 MiB in `dir`: the shipped task set followed by 240
+/// spare maps of 200 × 100 cells (spare maps are parsed and checked, and are not part of the
+/// task set); returns its path.
+fn oversized_blockdude_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("common/tasks/blockdude-maps.txt");
+    let mut text = std::fs::read_to_string(shipped).unwrap();
+    let (width, height) = (200, 100);
+    for index in 0..240 {
+        text.push_str(&format!("\n[spare-{index}]  width={width} height={height}\n"));
+        for _ in 0..height - 2 {
+            text.push_str(&".".repeat(width));
+            text.push('\n');
+        }
+        text.push_str(&format!("<{}E\n", ".".repeat(width - 2)));
+        text.push_str(&"#".repeat(width));
+        text.push('\n');
+    }
+    assert!(text.len() > 4_800_000, "{} bytes", text.len());
+    let path = dir.join("many-maps.txt");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_task_file_over_the_message_limit_is_refused_at_start_and_runs_with_the_flag_raised() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = oversized_blockdude_file(dir.path());
+    let run = ["--tasks", tasks.to_str().unwrap(), "--budget", "20k"];
+    // With the default limit (4 MiB) no worker could fetch the task set: refused before listening
+    // (before the fix the coordinator listened, and its worker handed the job back for ever).
+    let mut args = vec!["coordinator".to_string(), "--listen".into(), "127.0.0.1:0".into()];
+    args.extend(coordinator_args(dir.path(), &run));
+    let refused = Process::spawn("refused", dir.path(), &as_strs(&args));
+    let (status, _, log) = refused.wait_exit(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(2), "{}", log.join("\n"));
+    let error = log.join("\n");
+    support::assert_contains_each(
+        &error,
+        &["max-message-bytes:", "FetchTaskSet reply", "4194304 bytes", "give --max-message-bytes"],
+    );
+    assert!(!error.contains("listening"), "{error}");
+    // Raised on the coordinator alone, the run finishes with a `cursus worker` at its defaults.
+    let mut args = coordinator_args(dir.path(), &run);
+    args.extend(["--max-message-bytes", "8388608"].map(String::from));
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let worker = worker(dir.path(), port, "w", &[]);
+    let (stdout, log) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    assert!(
+        !log.iter().any(|line| line.contains("job handed back")),
+        "{}",
+        log.join("\n")
+    );
+    let (status, _, worker_log) = worker.wait_exit(Duration::from_secs(15));
+    assert!(status.success(), "{}", worker_log.join("\n"));
+    assert_logged(&worker_log, &["evaluation finished"]);
+    let file = support::results(&dir.path().join("distributed.json"));
+    assert!(!file["evaluations"].as_array().unwrap().is_empty());
 }
 
 #[test]

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 
+from .config import DEFAULT_MAX_MESSAGE_BYTES
 from .exits import CONFIGURATION, WorkerExit
 from .worker import serve
 
@@ -96,7 +97,10 @@ def parser() -> argparse.ArgumentParser:
         help="seconds without an answer before exit 3, 0.1 to 604800 [default: 300]",
     )
     arguments.add_argument(
-        "--max-message-bytes", type=int, default=4 << 20, help="largest gRPC message, 2 MiB to 1 GiB [default: 4194304]"
+        "--max-message-bytes",
+        type=int,
+        default=DEFAULT_MAX_MESSAGE_BYTES,
+        help="largest gRPC message, either direction, 2 MiB to 1 GiB [default: 1073741824, the most a coordinator allows]",
     )
     arguments.add_argument("--verbose", "-v", action="store_true", help="DEBUG lines")
     return arguments

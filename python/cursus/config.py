@@ -12,6 +12,10 @@ import socket
 from .exits import CONFIGURATION, WorkerExit
 
 NAME = re.compile(r"^[A-Za-z0-9_.:@+-]{1,128}$")
+# The largest gRPC message, either direction, by default: 1 GiB, the most a coordinator's
+# --max-message-bytes allows, so that raising the coordinator's flag is enough (the task file
+# travels in one message). gRPC checks each message as it arrives; nothing this large is reserved.
+DEFAULT_MAX_MESSAGE_BYTES = 1 << 30
 
 
 @dataclasses.dataclass
@@ -25,7 +29,7 @@ class WorkerConfig:
     name: str | None = None
     drain_grace: float = 30.0
     give_up_after: float = 300.0
-    max_message_bytes: int = 4 << 20
+    max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES
     poll_wait_ms: int = 1000
     policy_cache_bytes: int = 256 << 20
 

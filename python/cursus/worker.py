@@ -34,7 +34,7 @@ import grpc
 
 from . import envelope, tasks
 from ._proto import cursus_pb2 as pb
-from .config import WorkerConfig, check_config, default_worker_name
+from .config import DEFAULT_MAX_MESSAGE_BYTES, WorkerConfig, check_config, default_worker_name
 from .connection import CoordinatorStub, open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
 from .protocol import ConvergenceSettings, Evaluation, Job, Protocol
@@ -577,7 +577,7 @@ def serve(
     name: str | None = None,
     drain_grace: float = 30.0,
     give_up_after: float = 300.0,
-    max_message_bytes: int = 4 << 20,
+    max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES,
     handle_signals: bool = True,
 ) -> int:
     """Serves `domain` (a `cursus.Domain` instance) to the coordinator at `coordinator` until the

@@ -47,11 +47,17 @@ cursus_common::options_struct! {
         /// Keep serving after a run ends (wait for the next coordinator, within --give-up-after).
         #[arg(long, num_args = 0, default_missing_value = "true")]
         pub stay: Option<bool>,
-        /// Largest gRPC message in bytes, 2 MiB to 1 GiB [default: 4194304].
+        /// Largest gRPC message in bytes, either direction, 2 MiB to 1 GiB [default: 1073741824, the most a coordinator's --max-message-bytes allows, so that the coordinator's flag alone decides].
         #[arg(long)]
         pub max_message_bytes: Option<usize>,
     }
 }
+
+/// The default largest gRPC message, either direction: 1 GiB, the largest a coordinator's
+/// `--max-message-bytes` may be, so that a worker accepts every message its coordinator is allowed
+/// to send (the task file travels in one) and raising the coordinator's flag is enough. Limits are
+/// checked on each message as it arrives; nothing of this size is reserved.
+pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 1 << 30;
 
 /// Why the worker configuration is unusable.
 #[derive(Debug, thiserror::Error)]
@@ -176,7 +182,9 @@ impl WorkerConfig {
                 format!("{policy_cache_bytes} must be between 1 MiB (1048576) and 1 TiB (1099511627776)"),
             ));
         }
-        let max_message_bytes = options.max_message_bytes.unwrap_or(4 << 20);
+        let max_message_bytes = options
+            .max_message_bytes
+            .unwrap_or(DEFAULT_MAX_MESSAGE_BYTES);
         if !(2 << 20..=1 << 30).contains(&max_message_bytes) {
             return Err(invalid(
                 "max-message-bytes",

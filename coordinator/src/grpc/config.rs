@@ -4,12 +4,16 @@
 //! read and checked here ([`TlsFiles::load`]), so that a bad file fails at start. Every number
 //! has a range (the field docs, `docs/configuration.md`; [`ConnectionSettings`] for the connection
 //! limits); one out of it fails with the field, the value and the range, so no conversion to a
-//! `Duration` can overflow.
+//! `Duration` can overflow. [`ServerConfig::check_task_set`] refuses, before the coordinator
+//! listens, a task set whose FetchTaskSet reply would not fit in `--max-message-bytes` (no worker
+//! could fetch it, so every job would be handed back for ever).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use cursus_common::task_set::TaskSet;
+use prost::Message;
 use serde::Deserialize;
 
 use super::tls::{ServerTls, TlsFiles};
@@ -64,7 +68,7 @@ cursus_common::options_struct! {
         /// Seconds between status lines [default: 10] [range: 0.001..=86400].
         #[arg(long)]
         pub status_interval: Option<f64>,
-        /// Largest gRPC message in bytes, either direction [default: 4194304] [range: 2097152..=1073741824].
+        /// Largest gRPC message in bytes, either direction; the task file travels in one, so a larger one is refused at start [default: 4194304] [range: 2097152..=1073741824].
         #[arg(long)]
         pub max_message_bytes: Option<usize>,
         /// Connections served at once, 1 to 65536; more wait in the listen queue [default: 1024].
@@ -208,6 +212,23 @@ impl ServerConfig {
             )?,
             max_message_bytes,
             connections,
+        })
+    }
+
+    /// Checks that `task_set` can be fetched by workers: its encoded FetchTaskSet reply (the whole
+    /// task file, which has no chunked form) must fit in [`ServerConfig::max_message_bytes`];
+    /// otherwise the error names the size, the limit and the flag to raise.
+    pub fn check_task_set(&self, task_set: &TaskSet) -> Result<(), ConfigError> {
+        let reply_bytes = cursus_proto::convert::task_set_content(task_set).encoded_len();
+        if reply_bytes <= self.max_message_bytes {
+            return Ok(());
+        }
+        Err(ConfigError::Invalid {
+            field: "max-message-bytes",
+            reason: format!(
+                "the task set {} takes {reply_bytes} bytes as a FetchTaskSet reply, more than the limit of {} bytes, so no worker could fetch it: give --max-message-bytes {reply_bytes} or more (at most {MAX_MAX_MESSAGE_BYTES})",
+                task_set.origin, self.max_message_bytes
+            ),
         })
     }
 
@@ -384,6 +405,7 @@ mod tests {
             ..Default::default()
         })
         .starts_with("max-message-bytes: 18446744073709551615 is out of range"));
+
         let largest = ServerConfig::resolve(
             ServerOptions {
                 worker_timeout: Some(MAX_INTERVAL_SECONDS),
@@ -396,6 +418,42 @@ mod tests {
         )
         .unwrap();
         assert_eq!(largest.no_worker_grace, Duration::from_secs(604_800));
+    }
+
+    #[test]
+    fn a_task_set_whose_fetch_reply_exceeds_the_message_limit_is_refused_naming_the_flag() {
+        use cursus_common::domain::DomainKind;
+        let config = ServerConfig::resolve(ServerOptions::default(), Some("t".into())).unwrap();
+        let shipped = TaskSet::shipped(DomainKind::Synthetic);
+        // A comment makes the file as large as wanted without changing the task set.
+        let padded = |bytes: usize| {
+            let content = format!("# {}\n{}", "x".repeat(bytes), shipped.content);
+            TaskSet::parse(DomainKind::Synthetic, "big.txt", content).unwrap()
+        };
+        assert!(config.check_task_set(&shipped).is_ok());
+        let big = padded(DEFAULT_MAX_MESSAGE_BYTES);
+        let reply = cursus_proto::convert::task_set_content(&big).encoded_len();
+        assert!(reply > DEFAULT_MAX_MESSAGE_BYTES);
+        let error = config.check_task_set(&big).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            format!("max-message-bytes: the task set big.txt takes {reply} bytes as a FetchTaskSet reply, more than the limit of 4194304 bytes, so no worker could fetch it: give --max-message-bytes {reply} or more (at most 1073741824)")
+        );
+        // The size the message names is enough.
+        let raised = ServerConfig::resolve(
+            ServerOptions {
+                max_message_bytes: Some(reply),
+                ..Default::default()
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert!(raised.check_task_set(&big).is_ok());
+        let just_over = ServerConfig {
+            max_message_bytes: reply - 1,
+            ..raised
+        };
+        assert!(just_over.check_task_set(&big).is_err());
     }
 
     #[test]
