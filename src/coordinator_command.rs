@@ -11,7 +11,7 @@ use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
-use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
+use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorError};
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
@@ -71,24 +71,45 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         info!(address = %address, tls = server_config.tls.is_some(), "listening");
         let shutdown = shutdown_signal::on_termination();
         let speculation = args.speculation.policy();
-        run_coordinator(&run_config, &server_config, speculation, listener, shutdown, |_| {})
-            .await
-            .map_err(|error| match error {
-                CoordinatorError::Run(RunError::Driver(DriverError::Evaluator(
-                    EvaluatorError::Shutdown,
-                ))) => format!(
-                    "interrupted: every result so far is stored in {}; run the same command again to resume",
-                    run_config.cache_dir.display()
-                ),
-                other => other.to_string(),
-            })
+        // The result is printed as soon as it is known; the workers are told afterwards (the
+        // finish linger), so neither the summary nor an error waits for them.
+        run_coordinator_reporting(
+            &run_config,
+            &server_config,
+            speculation,
+            listener,
+            shutdown,
+            |_| {},
+            |result| match result {
+                Ok(report) => print_summary(&run_config, report),
+                Err(error) => report_failure(&run_config, error),
+            },
+        )
+        .await
+        .map(|_| ())
+        .map_err(|error| match error {
+            // Reported by `on_end` already.
+            CoordinatorError::Run(_) => String::new(),
+            other => other.to_string(),
+        })
     });
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     match result {
-        Ok(report) => {
-            print_summary(&run_config, &report);
-            ExitCode::SUCCESS
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) if message.is_empty() => ExitCode::from(2),
+        Err(message) => fail(&message),
+    }
+}
+
+/// Prints why the run failed (after SIGTERM: that its results are stored and how to resume).
+fn report_failure(run_config: &cursus_coordinator::run_config::RunConfig, error: &RunError) {
+    match error {
+        RunError::Driver(DriverError::Evaluator(EvaluatorError::Shutdown)) => {
+            logging::print_error(&format!(
+                "interrupted: every result so far is stored in {}; run the same command again to resume",
+                run_config.cache_dir.display()
+            ))
         }
-        Err(error) => fail(&error),
+        other => logging::print_error(other),
     }
 }

@@ -18,7 +18,7 @@ use crate::{logging, shutdown_signal};
 #[derive(Debug, Args)]
 #[command(after_help = "\
 Exit codes:
-  0  the coordinator said the run is finished
+  0  the coordinator said the run is over (finished, from its cache too, or failed)
   2  bad usage or configuration (a flag or file field out of range, no token, a bad --tls-ca file)
   3  no coordinator answered for --give-up-after seconds (the clock restarts at every answer)
   4  refused for good: wrong token, other protocol version, or a TLS handshake that cannot succeed

@@ -4,7 +4,9 @@
 //! result (exit 0); a worker that reaches no coordinator gives up after `--give-up-after` (exit 3);
 //! a worker refused for good exits 4 (wrong token, untrusted certificate, wrong scheme either
 //! way); bad TLS files and bad numbers are configuration errors found at start (exit 2), on the
-//! coordinator before it listens.
+//! coordinator before it listens. A coordinator whose run is over — finished from the cache before
+//! its workers came — tells the workers that come in its finish linger, after it printed its
+//! result, so they exit 0 at once.
 
 mod support;
 
@@ -122,6 +124,36 @@ fn a_worker_arriving_after_a_finished_run_exits_0_and_one_after_its_coordinator_
     let late = worker(dir.path(), port, "late", &["--give-up-after", "2"]);
     let (status, _, log) = late.wait_exit(Duration::from_secs(30));
     assert_eq!(status.code(), Some(3), "{}", log.join("\n"));
+}
+
+#[test]
+fn a_worker_started_after_a_rerun_from_the_cache_printed_its_result_exits_0_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let cache = cache.to_str().unwrap();
+    let run = ["--budget", "100k", "--cache-dir", cache];
+    let (first, port) = coordinator(dir.path(), &run);
+    let _filler = worker(dir.path(), port, "filler", &[]);
+    first.wait_success(MINUTE);
+    // The rerun finishes from the cache before any worker comes (README's rerun case).
+    let (second, port) = coordinator(dir.path(), &run);
+    second.wait_for_stdout("results:", MINUTE);
+    let printed = Instant::now();
+    // Before the fix the coordinator was gone by the time it printed: this worker retried until
+    // its --give-up-after and exited 3.
+    let late = worker(dir.path(), port, "late", &["--give-up-after", "30"]);
+    let (status, _, log) = late.wait_exit(Duration::from_secs(20));
+    assert_eq!(status.code(), Some(0), "{}", log.join("\n"));
+    assert_logged(&log, &["the coordinator says the run is finished"]);
+    assert!(
+        printed.elapsed() < Duration::from_secs(5),
+        "the late worker ended {:?} after the result",
+        printed.elapsed()
+    );
+    // The coordinator told it during its finish linger (5 s by default), then exited 0.
+    let (_, second_log) = second.wait_success(Duration::from_secs(20));
+    assert_logged(&second_log, &["telling workers that the run is over", "linger_seconds=5"]);
+    assert_logged(&second_log, &["worker joined", "worker=late"]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -2,7 +2,8 @@
 //! one or two workers give the same results; a worker killed mid-run is replaced without changing
 //! them; a wrong token or another domain version is refused (exit 4), no coordinator is exit 3,
 //! SIGTERM drains (exit 5); an exception in the user's code reaches the coordinator's log as a
-//! traceback, is retried on the other worker and fails the run with it; Rust and Python workers
+//! traceback, is retried on the other worker and fails the run with it; a worker that comes after a rerun from the cache
+//! printed its result exits 0 at once; Rust and Python workers
 //! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
 //! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass;
 //! every Python file of the repository passes the pinned ruff's lint and format checks;
@@ -455,6 +456,24 @@ fn a_user_exception_is_retried_on_the_other_worker_and_fails_the_run_with_its_tr
         failed_a >= 1 && failed_b >= 1,
         "a failed {failed_a}, b failed {failed_b}"
     );
+}
+
+#[test]
+fn a_python_worker_started_after_a_rerun_from_the_cache_printed_its_result_exits_0_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    frozenlake_run(dir.path(), 1);
+    // README's rerun in the same folder: every node is in the cache, so the run is over before
+    // the worker comes; before the fix the worker retried for --give-up-after and exited 3.
+    let (rerun, port) = frozenlake_coordinator(dir.path(), &[]);
+    let stdout = rerun.wait_for_stdout("results:", MINUTE);
+    assert!(stdout.contains("16 from cache"), "{stdout}");
+    let started = std::time::Instant::now();
+    let late = frozenlake_worker(dir.path(), port, "late", &["--give-up-after", "30"]);
+    let (code, log) = exit_code(late, Duration::from_secs(20));
+    assert_eq!(code, Some(0), "{}", log.join("\n"));
+    assert_logged(&log, &["the coordinator says the run is finished"]);
+    assert!(started.elapsed() < Duration::from_secs(5), "{:?}", started.elapsed());
+    rerun.wait_success(Duration::from_secs(20));
 }
 
 #[test]

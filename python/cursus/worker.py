@@ -2,7 +2,9 @@
 with the user's domain, stream the results back; heartbeats on their own thread.
 
 It keeps the Rust worker's contract (worker/src/lib.rs, README's exit-code table):
-- exit 0 when the coordinator says the run is finished;
+- exit 0 when the coordinator says the run is over (also at the first poll, from a coordinator
+  whose run ended before this worker came), after a Leave so that the coordinator need not
+  wait for it;
 - NOT_FOUND on a call (the coordinator restarted, or declared this worker dead): register again;
 - `coordinator_stopping` (the coordinator goes away before the run is over): keep reconnecting, keep
   a result it could not take and answer the same evaluation from it when a restarted coordinator
@@ -290,7 +292,10 @@ class Worker:
                 pending = reply.assignment
 
     def run_over(self) -> int:
+        """The run is over (also when the first poll says so): leave, so that the coordinator's
+        finish linger need not wait for this worker, and exit 0."""
         log.info("the coordinator says the run is finished: exiting worker=%s", self.name)
+        self.send_leave([])
         return FINISHED
 
     def coordinator_stopping(self) -> None:
@@ -304,21 +309,24 @@ class Worker:
 
     def leave(self, handed_back: list[str]) -> int:
         """Tells the coordinator this worker leaves, handing back `handed_back`; exit code 5."""
-        with self.lock:
-            worker_id = self.worker_id
-        if worker_id is not None:
-            try:
-                self.stub.Leave(
-                    pb.LeaveRequest(worker_id=worker_id, returned_jobs=handed_back), metadata=self.metadata, timeout=2
-                )
-            except grpc.RpcError as error:
-                log.warning(
-                    "could not tell the coordinator that this worker leaves worker=%s error=%r",
-                    self.name,
-                    error.details(),
-                )
+        self.send_leave(handed_back)
         log.info("drained: left the coordinator worker=%s handed_back=%d", self.name, len(handed_back))
         return DRAINED
+
+    def send_leave(self, handed_back: list[str]) -> None:
+        """The Leave call, handing back `handed_back`; waits at most 2 s for the answer."""
+        with self.lock:
+            worker_id = self.worker_id
+        if worker_id is None:
+            return
+        try:
+            self.stub.Leave(
+                pb.LeaveRequest(worker_id=worker_id, returned_jobs=handed_back), metadata=self.metadata, timeout=2
+            )
+        except grpc.RpcError as error:
+            log.warning(
+                "could not tell the coordinator that this worker leaves worker=%s error=%r", self.name, error.details()
+            )
 
     # --- one assignment ---------------------------------------------------------------------
 

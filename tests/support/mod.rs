@@ -24,6 +24,9 @@ pub struct Process {
     pub name: String,
     child: Child,
     log: Arc<(Mutex<Vec<String>>, Condvar)>,
+    /// Stdout as it comes (read on its own thread, so that a test can wait for a line of it).
+    stdout: Arc<(Mutex<Vec<u8>>, Condvar)>,
+    stdout_reader: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Process {
@@ -57,10 +60,48 @@ impl Process {
                 changed.notify_all();
             }
         });
+        let stdout = Arc::new((Mutex::new(Vec::new()), Condvar::new()));
+        let mut out = child.stdout.take().expect("piped");
+        let sink = stdout.clone();
+        let stdout_reader = std::thread::spawn(move || {
+            let mut buffer = [0u8; 8192];
+            loop {
+                let read = match std::io::Read::read(&mut out, &mut buffer) {
+                    Ok(0) | Err(_) => break,
+                    Ok(read) => read,
+                };
+                let (bytes, changed) = &*sink;
+                bytes.lock().unwrap().extend_from_slice(&buffer[..read]);
+                changed.notify_all();
+            }
+        });
         Process {
             name: name.to_string(),
             child,
             log,
+            stdout,
+            stdout_reader: Some(stdout_reader),
+        }
+    }
+
+    /// Waits until the process's stdout so far contains `needle`; returns the stdout so far.
+    pub fn wait_for_stdout(&self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        let (bytes, changed) = &*self.stdout;
+        let mut guard = bytes.lock().unwrap();
+        loop {
+            let text = String::from_utf8_lossy(&guard).into_owned();
+            if text.contains(needle) {
+                return text;
+            }
+            let now = Instant::now();
+            assert!(
+                now < deadline,
+                "{}: no {needle:?} on stdout within {timeout:?}; stdout:\n{text}\nlog:\n{}",
+                self.name,
+                self.lines().join("\n")
+            );
+            guard = changed.wait_timeout(guard, deadline - now).unwrap().0;
         }
     }
 
@@ -117,10 +158,10 @@ impl Process {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(status) = self.child.try_wait().unwrap() {
-                let mut stdout = String::new();
-                if let Some(mut out) = self.child.stdout.take() {
-                    std::io::Read::read_to_string(&mut out, &mut stdout).unwrap();
+                if let Some(reader) = self.stdout_reader.take() {
+                    reader.join().expect("the stdout reader");
                 }
+                let stdout = String::from_utf8_lossy(&self.stdout.0.lock().unwrap()).into_owned();
                 std::thread::sleep(Duration::from_millis(50));
                 let lines = self.lines();
                 return (status, stdout, lines);

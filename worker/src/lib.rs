@@ -5,8 +5,9 @@
 //! # Lifecycle and exit codes
 //!
 //! The worker contract that deployment files rely on (`cursus worker --help` says the same):
-//! - **0**: the coordinator said the run is finished (`run_finished`). A worker that arrives
-//!   while a finished coordinator still lingers learns it too.
+//! - **0**: the coordinator said the run is over (`run_finished`: it finished, or failed on its
+//!   own). A worker that arrives while such a coordinator still lingers (`--finish-linger`, 5 s
+//!   after it printed its result) learns it at its first poll too.
 //! - **2**: bad usage or configuration, found at start: a flag or file field out of range, no
 //!   token, an unreadable or unusable `--tls-ca` file.
 //! - **3**: no coordinator could be reached, or none answered, for `--give-up-after` seconds
@@ -21,7 +22,7 @@
 //!   so that a scheduler can tell a stopped worker from one whose run is over (a Kubernetes Job
 //!   replaces it; one exiting 0 would count as complete).
 //!
-//! A coordinator going away before the run is over (SIGTERM, or its run failed) says
+//! A coordinator going away before the run is over (SIGTERM) says
 //! `coordinator_stopping` instead of `run_finished`; a coordinator that simply stops answering
 //! means the same. The worker then keeps running its evaluations, keeps the results it cannot
 //! deliver, keeps reconnecting (within `--give-up-after`), registers with the restarted

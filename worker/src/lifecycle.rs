@@ -1,6 +1,8 @@
 //! The worker process from start to end: connect, register, run `slots` slot loops and one
 //! heartbeat loop, and end in one of the ways of the worker contract (crate docs): the run is
-//! over ([`WorkerExit::RunFinished`], exit 0), drained after `shutdown` (SIGTERM) fired
+//! over ([`WorkerExit::RunFinished`], exit 0, after `Leave` so that the coordinator's finish
+//! linger need not wait for this worker; also at the first poll after registering with a
+//! coordinator whose run is already over), drained after `shutdown` (SIGTERM) fired
 //! ([`WorkerExit::Drained`], exit 5: the jobs not finished within the drain grace are handed back
 //! with `Leave`), or a [`WorkerError`] that a slot or the registration met (exits 2 to 4).
 
@@ -84,6 +86,9 @@ pub async fn run_worker_on<T: Transport>(
         return Err(error);
     }
     if shared.finished.is_cancelled() && !shutdown.is_cancelled() {
+        // So that the coordinator, which tells late workers that the run is over for a while,
+        // need not wait for this one.
+        leave(&shared, &handed_back).await;
         info!(worker = %shared.config.name, "run finished: exiting");
         return Ok(WorkerExit::RunFinished);
     }

@@ -29,6 +29,12 @@ pub const MIN_MAX_MESSAGE_BYTES: usize = 2 << 20;
 /// The largest accepted largest gRPC message: 1 GiB.
 pub const MAX_MAX_MESSAGE_BYTES: usize = 1 << 30;
 
+/// How long, by default, a coordinator whose run is over still tells workers so: 5 s.
+pub const DEFAULT_FINISH_LINGER_SECONDS: f64 = 5.0;
+
+/// The longest accepted finish linger, in seconds: 10 minutes.
+pub const MAX_FINISH_LINGER_SECONDS: f64 = 600.0;
+
 /// Shortest accepted period, in seconds (worker timeout, grace, status interval): 1 ms.
 pub const MIN_SECONDS: f64 = 0.001;
 
@@ -71,6 +77,9 @@ cursus_common::options_struct! {
         /// Largest gRPC message in bytes, either direction; the task file travels in one, so a larger one is refused at start [default: 4194304] [range: 2097152..=1073741824].
         #[arg(long)]
         pub max_message_bytes: Option<usize>,
+        /// Seconds a coordinator whose run is over (finished, from the cache too, or failed) still answers workers that it is, after printing its result, so that late ones exit 0 at once; it ends sooner once every worker that did jobs has left [default: 5] [range: 0..=600].
+        #[arg(long)]
+        pub finish_linger: Option<f64>,
         /// Connections served at once, 1 to 65536; more wait in the listen queue [default: 1024].
         #[arg(long)]
         pub max_connections: Option<usize>,
@@ -139,6 +148,8 @@ pub struct ServerConfig {
     pub status_interval: Duration,
     /// Largest gRPC message.
     pub max_message_bytes: usize,
+    /// How long workers are still told that the run is over, after it (`--finish-linger`).
+    pub finish_linger: Duration,
     /// Connection limits and timeouts.
     pub connections: ConnectionSettings,
 }
@@ -211,6 +222,13 @@ impl ServerConfig {
                 MAX_INTERVAL_SECONDS,
             )?,
             max_message_bytes,
+            finish_linger: config_file::seconds(
+                "finish-linger",
+                options.finish_linger,
+                DEFAULT_FINISH_LINGER_SECONDS,
+                0.0,
+                MAX_FINISH_LINGER_SECONDS,
+            )?,
             connections,
         })
     }
@@ -405,7 +423,13 @@ mod tests {
             ..Default::default()
         })
         .starts_with("max-message-bytes: 18446744073709551615 is out of range"));
-
+        assert_eq!(
+            with(ServerOptions {
+                finish_linger: Some(601.0),
+                ..Default::default()
+            }),
+            "finish-linger: 601 is out of range: expected seconds in 0..=600"
+        );
         let largest = ServerConfig::resolve(
             ServerOptions {
                 worker_timeout: Some(MAX_INTERVAL_SECONDS),
@@ -418,6 +442,17 @@ mod tests {
         )
         .unwrap();
         assert_eq!(largest.no_worker_grace, Duration::from_secs(604_800));
+        let defaults = ServerConfig::resolve(ServerOptions::default(), Some("t".into())).unwrap();
+        assert_eq!(defaults.finish_linger, Duration::from_secs(5));
+        let none = ServerConfig::resolve(
+            ServerOptions {
+                finish_linger: Some(0.0),
+                ..Default::default()
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert_eq!(none.finish_linger, Duration::ZERO);
     }
 
     #[test]
@@ -507,6 +542,7 @@ mod tests {
                 "no_worker_grace",
                 "status_interval",
                 "max_message_bytes",
+                "finish_linger",
                 "worker_timout",
             ];
             prop::collection::vec((select(KEYS.to_vec()), value()), 0..6)
@@ -544,6 +580,7 @@ mod tests {
                         prop_assert!((min..=day).contains(&config.status_interval), "{text}");
                         prop_assert!((min..=day * 7).contains(&config.no_worker_grace), "{text}");
                         prop_assert!((MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&config.max_message_bytes));
+                        prop_assert!(config.finish_linger <= Duration::from_secs(600), "{text}");
                         prop_assert!(config.heartbeat_interval() <= config.worker_timeout.max(Duration::from_millis(10)));
                     }
                     Err(ConfigError::File(cursus_common::config_file::ConfigFileError::Parse { path: file, message })) => {
@@ -551,7 +588,7 @@ mod tests {
                         prop_assert!(!message.is_empty());
                     }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes"];
+                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes", "finish-linger"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                     }
                     Err(other) => prop_assert!(false, "unexpected error kind: {other}"),

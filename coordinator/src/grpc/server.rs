@@ -3,8 +3,16 @@
 //! until `shutdown`, with HTTP/2 keep-alive and the connection limits of
 //! [`incoming`](super::incoming); [`run_coordinator`] runs one whole search with a
 //! [`GrpcEvaluator`], the server and a periodic status line, then tells workers either that the
-//! run is finished (it completed) or that this coordinator is stopping (SIGTERM, or the run
-//! failed: a restarted coordinator resumes it, so workers stay).
+//! run is over (it completed, or failed on its own: a node failed on every attempt, the cache or
+//! the results file failed) or that this coordinator is stopping (SIGTERM: the same command
+//! started again resumes the run from the cache, so its workers stay).
+//!
+//! The end of a run, in order: the results file is written, the caller reports the result
+//! ([`run_coordinator_reporting`]'s `on_end`: the command prints its summary), and only then the
+//! server lingers, answering `run_finished` for `--finish-linger` seconds so that workers that
+//! come late (a rerun that finished from the cache before its workers connected) exit 0 at once.
+//! The linger ends sooner once every worker of a run that gave its workers jobs has left (workers
+//! leave when told the run is over). The result never waits for the linger.
 
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -30,9 +38,11 @@ use crate::run_status::{log_status, report_every, RunStatus};
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
-/// How long finished (or stopping) polls are still answered after the run, so that workers learn
-/// it is over (or that this coordinator goes away).
-const FINISH_LINGER: Duration = Duration::from_millis(500);
+/// How long stopping polls are still answered after SIGTERM, so that workers learn that this
+/// coordinator goes away (and keep their results for the restarted one).
+const STOP_LINGER: Duration = Duration::from_millis(500);
+/// How often the finish linger looks whether every worker has left.
+const LINGER_CHECK: Duration = Duration::from_millis(20);
 /// How long the server may take to close its connections after the run.
 const SERVER_STOP_GRACE: Duration = Duration::from_secs(2);
 
@@ -92,6 +102,7 @@ pub struct ClusterRuntime {
     /// The evaluator the driver (or the tree evaluation) dispatches through.
     pub evaluator: GrpcEvaluator,
     run_id: String,
+    finish_linger: Duration,
     stopping: CancellationToken,
     server_stop: CancellationToken,
     server: tokio::task::JoinHandle<Result<(), CoordinatorError>>,
@@ -146,6 +157,7 @@ impl ClusterRuntime {
             cluster,
             evaluator,
             run_id: run_id.to_string(),
+            finish_linger: config.finish_linger,
             stopping,
             server_stop,
             server,
@@ -157,13 +169,36 @@ impl ClusterRuntime {
     pub async fn stop(self) {
         info!(run = %self.run_id, "telling workers that this coordinator is stopping");
         self.stopping.cancel();
-        self.finish().await;
+        self.cluster.with(|state| state.finish());
+        tokio::time::sleep(STOP_LINGER).await;
+        self.close().await;
     }
 
-    /// Tells polling workers the run is over, then stops the server (bounded wait).
+    /// Tells workers the run is over — those polling now, and those that come within the finish
+    /// linger (`--finish-linger`) — then stops the server (bounded wait). The linger ends sooner
+    /// once every worker has left, if workers did this run's jobs: with none (the run finished
+    /// from the cache before they came), it lasts its whole time for the workers on their way.
     pub async fn finish(self) {
-        self.cluster.with(|state| state.finish());
-        tokio::time::sleep(FINISH_LINGER).await;
+        let worked = self.cluster.with(|state| {
+            state.finish();
+            state.counts().completed > 0
+        });
+        info!(run = %self.run_id, linger_seconds = self.finish_linger.as_secs_f64(), "telling workers that the run is over");
+        let deadline = tokio::time::Instant::now() + self.finish_linger;
+        loop {
+            let now = tokio::time::Instant::now();
+            if now >= deadline
+                || (worked && self.cluster.with(|state| state.counts().workers_alive == 0))
+            {
+                break;
+            }
+            tokio::time::sleep(LINGER_CHECK.min(deadline - now)).await;
+        }
+        self.close().await;
+    }
+
+    /// Stops the server, waiting a bounded time for its connections to close.
+    async fn close(self) {
         self.server_stop.cancel();
         let run_id = self.run_id;
         // A connection whose peer stopped responding never closes gracefully: wait a bounded time.
@@ -184,9 +219,34 @@ pub async fn run_coordinator(
     speculation: SpeculationPolicy,
     listener: TcpListener,
     shutdown: CancellationToken,
+    on_commit: impl FnMut(Progress<'_>),
+) -> Result<RunReport, CoordinatorError> {
+    run_coordinator_reporting(
+        run,
+        config,
+        speculation,
+        listener,
+        shutdown,
+        on_commit,
+        |_| {},
+    )
+    .await
+}
+
+/// [`run_coordinator`], calling `on_end` with the run's result as soon as it is known (the
+/// results file written, or the run failed) and before the workers are told and the server
+/// lingers: what `on_end` reports does not wait for the linger.
+pub async fn run_coordinator_reporting(
+    run: &RunConfig,
+    config: &ServerConfig,
+    speculation: SpeculationPolicy,
+    listener: TcpListener,
+    shutdown: CancellationToken,
     mut on_commit: impl FnMut(Progress<'_>),
+    on_end: impl FnOnce(&Result<RunReport, RunError>),
 ) -> Result<RunReport, CoordinatorError> {
     let run_id = run_id(run);
+    let interrupted = shutdown.clone();
     let runtime = ClusterRuntime::start(run, &run_id, config, listener, shutdown);
     let standing = Arc::new(Mutex::new(RunStatus::new(run.budget)));
     let status = {
@@ -213,11 +273,13 @@ pub async fn run_coordinator(
         run_with_evaluator_waiting(run, &runtime.evaluator, LOCK_WAIT, speculation, on_commit)
             .await;
     status.abort();
-    // Only a completed run is over for the workers; after SIGTERM or a failure the same command
-    // resumes it from the cache, and the workers should still be there.
-    match &result {
-        Ok(_) => runtime.finish().await,
-        Err(_) => runtime.stop().await,
+    on_end(&result);
+    // After SIGTERM the same command resumes the run from the cache, and the workers should still
+    // be there; a run that completed or failed on its own is over for them.
+    if result.is_err() && interrupted.is_cancelled() {
+        runtime.stop().await;
+    } else {
+        runtime.finish().await;
     }
     Ok(result?)
 }

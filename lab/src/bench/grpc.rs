@@ -197,6 +197,7 @@ fn bench_server(listen: SocketAddr, token: &str) -> ServerConfig {
         no_worker_grace: Duration::from_secs(30),
         status_interval: Duration::from_secs(3600),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+        finish_linger: Duration::from_millis(500),
         connections: ConnectionSettings::default(),
     }
 }
