@@ -15,7 +15,7 @@ use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorErr
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
-use crate::run_command::{fail, print_summary, RunArgs, SpeculationArgs};
+use crate::run_command::{fail, print_failure, print_summary, RunArgs, SpeculationArgs};
 use crate::{logging, shutdown_signal};
 
 /// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
@@ -101,7 +101,8 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
     }
 }
 
-/// Prints why the run failed (after SIGTERM: that its results are stored and how to resume).
+/// Prints why the run failed (after SIGTERM: that its results are stored and how to resume) and,
+/// for a run that failed on its own, where its results file marked failed is.
 fn report_failure(run_config: &cursus_coordinator::run_config::RunConfig, error: &RunError) {
     match error {
         RunError::Driver(DriverError::Evaluator(EvaluatorError::Shutdown)) => {
@@ -110,6 +111,6 @@ fn report_failure(run_config: &cursus_coordinator::run_config::RunConfig, error:
                 run_config.cache_dir.display()
             ))
         }
-        other => logging::print_error(other),
+        other => print_failure(other),
     }
 }

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 
 use clap::Args;
 use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
-use cursus_coordinator::run::{run_id, run_local_speculating, RunReport};
+use cursus_coordinator::run::{run_id, run_local_speculating, RunError, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -169,7 +169,39 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             print_summary(&config, &report);
             ExitCode::SUCCESS
         }
-        Err(error) => fail(&error),
+        Err(error) => {
+            print_failure(&error);
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Prints why a run failed ([`logging::print_error`]) and, for one that failed on its own (its
+/// files written, the results file marked failed), where its results are: a `results:` line on
+/// stdout, or in JSON mode one object (`"message": "summary"`, `"status": "failed"`).
+pub(crate) fn print_failure(error: &RunError) {
+    logging::print_error(error);
+    let RunError::Failed(failed) = error else {
+        return;
+    };
+    let files = &failed.files;
+    if logging::is_json() {
+        let summary = serde_json::json!({
+            "message": "summary",
+            "status": "failed",
+            "error": failed.error.to_string(),
+            "evaluations": failed.evaluations,
+            "results": files.results.display().to_string(),
+            "csv": files.csv.display().to_string(),
+            "figure": files.figure.display().to_string(),
+        });
+        println!("{summary}");
+    } else {
+        println!(
+            "results:         {} (marked failed, with the {} evaluations committed before the failure)",
+            files.results.display(),
+            failed.evaluations
+        );
     }
 }
 

@@ -304,3 +304,52 @@ fn the_default_max_length_is_lowered_to_the_number_of_sources_with_a_warning() {
         "the run uses L = 2: {stderr}"
     );
 }
+
+#[test]
+fn a_run_that_fails_mid_search_writes_its_results_file_marked_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = support::table_without_row_b(dir.path(), 0);
+    let output_path = dir.path().join("out.json");
+    let cache = dir.path().join("cache");
+    let args = [
+        "run",
+        "--domain",
+        "synthetic",
+        "--tasks",
+        tasks.to_str().unwrap(),
+        "--max-length",
+        "2",
+        "--budget",
+        "unlimited",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--output",
+        output_path.to_str().unwrap(),
+    ];
+    let output = cursus(dir.path(), &args);
+    assert_eq!(output.status.code(), Some(2), "{}", text(&output.stderr));
+    assert!(
+        text(&output.stderr).contains("no row for curriculum [1]"),
+        "{}",
+        text(&output.stderr)
+    );
+    // Where the failed run's results are, on stdout (before the fix: nothing, and no file).
+    let stdout = text(&output.stdout);
+    assert!(
+        stdout.contains(&format!("results:         {}", output_path.display()))
+            && stdout.contains("marked failed"),
+        "{stdout}"
+    );
+    let file = support::assert_marked_failed(&output_path, "no row for curriculum [1]");
+    // The root and, if it came first in the ranking, `a`: every node committed before `b`.
+    let evaluations = file["evaluations"].as_array().unwrap();
+    assert!(evaluations.len() <= 2, "{file}");
+    assert!(dir.path().join("out.evaluations.csv").exists());
+    // The same run in JSON mode says so in its summary object.
+    let mut json = vec!["--log-format", "json"];
+    json.extend_from_slice(&args);
+    let output = cursus(dir.path(), &json);
+    let summary: serde_json::Value = serde_json::from_str(text(&output.stdout).trim()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert_eq!(summary["results"], output_path.display().to_string());
+}

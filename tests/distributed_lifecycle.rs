@@ -5,8 +5,8 @@
 //! a worker refused for good exits 4 (wrong token, untrusted certificate, wrong scheme either
 //! way); bad TLS files and bad numbers are configuration errors found at start (exit 2), on the
 //! coordinator before it listens. A coordinator whose run is over — finished from the cache before
-//! its workers came — tells the workers that come in its finish linger, after it printed its
-//! result, so they exit 0 at once.
+//! its workers came, or failed on its own — tells the workers that come in its finish linger, after
+//! it printed its result, so they exit 0 at once; a failed run leaves its results marked failed.
 
 mod support;
 
@@ -152,8 +152,49 @@ fn a_worker_started_after_a_rerun_from_the_cache_printed_its_result_exits_0_at_o
     );
     // The coordinator told it during its finish linger (5 s by default), then exited 0.
     let (_, second_log) = second.wait_success(Duration::from_secs(20));
-    assert_logged(&second_log, &["telling workers that the run is over", "linger_seconds=5"]);
+    assert_logged(
+        &second_log,
+        &["telling workers that the run is over", "linger_seconds=5"],
+    );
     assert_logged(&second_log, &["worker joined", "worker=late"]);
+}
+
+#[test]
+fn a_run_that_fails_tells_its_workers_so_and_leaves_its_results_marked_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    // Evaluations of 1 s, so that both workers have joined before the run fails.
+    let tasks = support::table_without_row_b(dir.path(), 1000);
+    let run = [
+        "--domain",
+        "synthetic",
+        "--tasks",
+        tasks.to_str().unwrap(),
+        "--max-length",
+        "2",
+        "--budget",
+        "unlimited",
+    ];
+    let args = support::coordinator_args(dir.path(), &run, &["--worker-timeout", "2"]);
+    let (coordinator, port) = coordinator(dir.path(), &as_strs(&args));
+    let workers = ["a", "b"].map(|name| worker(dir.path(), port, name, &["--give-up-after", "60"]));
+    let (status, stdout, log) = coordinator.wait_exit(MINUTE);
+    let ended = Instant::now();
+    assert_eq!(status.code(), Some(2), "{}", log.join("\n"));
+    assert_logged(&log, &["evaluation failed on every attempt: the run fails"]);
+    assert!(stdout.contains("marked failed"), "{stdout}");
+    // The run will not go on by itself: its workers are told that it is over and exit 0 (before
+    // the fix they were told the coordinator is stopping, and reconnected for --give-up-after).
+    for worker in workers {
+        let name = worker.name.clone();
+        let (status, _, log) = worker.wait_exit(Duration::from_secs(10));
+        assert_eq!(status.code(), Some(0), "worker {name}: {}", log.join("\n"));
+        assert_logged(&log, &["the coordinator says the run is finished"]);
+    }
+    assert!(ended.elapsed() < Duration::from_secs(10));
+    support::assert_marked_failed(
+        &dir.path().join("distributed.json"),
+        "no row for curriculum [1]",
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

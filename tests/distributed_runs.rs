@@ -156,11 +156,14 @@ fn walk_size(path: &std::path::Path) -> u64 {
 /// spare maps of 200 × 100 cells (spare maps are parsed and checked, and are not part of the
 /// task set); returns its path.
 fn oversized_blockdude_file(dir: &std::path::Path) -> std::path::PathBuf {
-    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("common/tasks/blockdude-maps.txt");
+    let shipped =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("common/tasks/blockdude-maps.txt");
     let mut text = std::fs::read_to_string(shipped).unwrap();
     let (width, height) = (200, 100);
     for index in 0..240 {
-        text.push_str(&format!("\n[spare-{index}]  width={width} height={height}\n"));
+        text.push_str(&format!(
+            "\n[spare-{index}]  width={width} height={height}\n"
+        ));
         for _ in 0..height - 2 {
             text.push_str(&".".repeat(width));
             text.push('\n');
@@ -182,7 +185,11 @@ fn a_task_file_over_the_message_limit_is_refused_at_start_and_runs_with_the_flag
     let run = ["--tasks", tasks.to_str().unwrap(), "--budget", "20k"];
     // With the default limit (4 MiB) no worker could fetch the task set: refused before listening
     // (before the fix the coordinator listened, and its worker handed the job back for ever).
-    let mut args = vec!["coordinator".to_string(), "--listen".into(), "127.0.0.1:0".into()];
+    let mut args = vec![
+        "coordinator".to_string(),
+        "--listen".into(),
+        "127.0.0.1:0".into(),
+    ];
     args.extend(coordinator_args(dir.path(), &run));
     let refused = Process::spawn("refused", dir.path(), &as_strs(&args));
     let (status, _, log) = refused.wait_exit(Duration::from_secs(30));
@@ -190,7 +197,12 @@ fn a_task_file_over_the_message_limit_is_refused_at_start_and_runs_with_the_flag
     let error = log.join("\n");
     support::assert_contains_each(
         &error,
-        &["max-message-bytes:", "FetchTaskSet reply", "4194304 bytes", "give --max-message-bytes"],
+        &[
+            "max-message-bytes:",
+            "FetchTaskSet reply",
+            "4194304 bytes",
+            "give --max-message-bytes",
+        ],
     );
     assert!(!error.contains("listening"), "{error}");
     // Raised on the coordinator alone, the run finishes with a `cursus worker` at its defaults.

@@ -2,7 +2,8 @@
 //! one or two workers give the same results; a worker killed mid-run is replaced without changing
 //! them; a wrong token or another domain version is refused (exit 4), no coordinator is exit 3,
 //! SIGTERM drains (exit 5); an exception in the user's code reaches the coordinator's log as a
-//! traceback, is retried on the other worker and fails the run with it; a worker that comes after a rerun from the cache
+//! traceback, is retried on the other worker and fails the run with it, leaving its results
+//! marked failed and its workers exiting 0; a worker that comes after a rerun from the cache
 //! printed its result exits 0 at once; Rust and Python workers
 //! on one coordinator each get only their own domain's jobs; the MiniGrid KeyCorridor example
 //! runs a tiny sub-problem; the committed stubs match grpcio-tools and the SDK's unit tests pass;
@@ -472,8 +473,52 @@ fn a_python_worker_started_after_a_rerun_from_the_cache_printed_its_result_exits
     let (code, log) = exit_code(late, Duration::from_secs(20));
     assert_eq!(code, Some(0), "{}", log.join("\n"));
     assert_logged(&log, &["the coordinator says the run is finished"]);
-    assert!(started.elapsed() < Duration::from_secs(5), "{:?}", started.elapsed());
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
     rerun.wait_success(Duration::from_secs(20));
+}
+
+#[test]
+fn a_run_failing_on_one_task_leaves_its_results_marked_failed_and_its_workers_exit_0() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("thin_ice.py"),
+        "from frozenlake_domain import FrozenLake\n\n\
+         class ThinIce(FrozenLake):\n    \
+             def train(self, policy, task, seed):\n        \
+                 if task == \"holes-6x6\":\n            \
+                     raise RuntimeError(\"the ice of holes-6x6 broke\")\n        \
+                 return super().train(policy, task, seed)\n",
+    )
+    .unwrap();
+    let (coordinator, port) = frozenlake_coordinator(dir.path(), &[]);
+    let frozenlake = example("frozenlake");
+    let path = [dir.path(), frozenlake.as_path()];
+    let workers = ["a", "b"]
+        .map(|name| python_worker(dir.path(), port, name, &path, "thin_ice:ThinIce", &[], &[]));
+    let (status, stdout, log) = coordinator.wait_exit(MINUTE);
+    assert_eq!(status.code(), Some(2), "{}", log.join("\n"));
+    assert_logged(&log, &["evaluation failed on every attempt: the run fails"]);
+    assert!(stdout.contains("marked failed"), "{stdout}");
+    // The root, and the nodes committed before the first one that trains on holes-6x6.
+    let file = support::assert_marked_failed(
+        &dir.path().join("distributed.json"),
+        "RuntimeError: the ice of holes-6x6 broke",
+    );
+    for evaluation in file["evaluations"].as_array().unwrap() {
+        let curriculum = evaluation["curriculum"].as_array().unwrap();
+        assert!(!curriculum.iter().any(|task| task == "holes-6x6"), "{file}");
+    }
+    // The run is over for its workers: they exit 0 (before the fix they reconnected for
+    // --give-up-after, 300 s).
+    for worker in workers {
+        let name = worker.name.clone();
+        let (code, log) = exit_code(worker, Duration::from_secs(15));
+        assert_eq!(code, Some(0), "worker {name}:\n{}", log.join("\n"));
+    }
 }
 
 #[test]

@@ -7,10 +7,11 @@ use cursus_common::task_set::TaskSet;
 pub use cursus_results::{
     check_writable, csv_path, evaluations_csv, figure_path, trace_figure, write_atomically,
     write_results, write_run_files, BestRecord, EvaluationRecord, ExternalDomainRecord,
-    ResultsFile, RunFiles, RunSettingsRecord, SpeculationRecord, WriteError,
+    ResultsFile, RunFiles, RunSettingsRecord, RunStatus, SpeculationRecord, WriteError,
 };
 
-use crate::driver::{SearchOutcome, SearchSpec, Speculation, SpeculationReport};
+use crate::driver::{CommittedNode, SearchOutcome, SearchSpec, Speculation, SpeculationReport};
+use crate::search::AnytimeTrace;
 
 /// The speculation block for `report`, `None` with speculation off.
 pub fn speculation_record(report: &SpeculationReport) -> Option<SpeculationRecord> {
@@ -57,6 +58,8 @@ pub fn results_file<'a>(
     ResultsFile {
         cursus_version: env!("CARGO_PKG_VERSION"),
         run_id,
+        status: None,
+        error: None,
         settings: RunSettingsRecord {
             domain: task_set.kind.name(),
             external_domain: task_set
@@ -80,5 +83,32 @@ pub fn results_file<'a>(
         cache_hits: outcome.cache_hits,
         speculation: speculation_record(speculation),
         evaluations,
+    }
+}
+
+/// The outcome of a search that failed after committing `committed` (in commit order): the
+/// anytime trace rebuilt from them, the budget not exhausted, and `trained` and `cache_hits`
+/// counting the committed nodes only (the evaluations in flight at the failure are not known).
+pub fn outcome_before_failure(committed: Vec<CommittedNode>) -> SearchOutcome {
+    let mut trace = AnytimeTrace::new();
+    for node in &committed {
+        trace.record(node.node.clone(), node.result.score, node.cost);
+    }
+    let cache_hits = committed.iter().filter(|node| node.from_cache).count();
+    SearchOutcome {
+        trained: committed.len() - cache_hits,
+        cache_hits,
+        committed,
+        trace,
+        budget_exhausted: false,
+    }
+}
+
+/// `file` marked failed with `error`.
+pub fn marked_failed<'a>(file: ResultsFile<'a>, error: &dyn std::fmt::Display) -> ResultsFile<'a> {
+    ResultsFile {
+        status: Some(RunStatus::Failed),
+        error: Some(error.to_string()),
+        ..file
     }
 }

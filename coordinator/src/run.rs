@@ -1,5 +1,7 @@
 //! `cursus run`: one search on local worker threads, with the sled cache, ending in a results file
-//! with the evaluations as CSV and the anytime trace as SVG beside it.
+//! with the evaluations as CSV and the anytime trace as SVG beside it. A search that fails (not
+//! one interrupted by SIGTERM, which the same command resumes) still writes them, the results
+//! file marked failed with the error and every node committed before it ([`RunError::Failed`]).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -7,16 +9,20 @@ use std::time::{Duration, Instant};
 
 use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
-use tracing::info;
+use tracing::{info, warn};
 
 use crate::cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
 use crate::driver::{
-    run_search_with, DriverError, Progress, SearchContext, SearchOutcome, SearchSpec,
-    SpeculationPolicy, SpeculationReport,
+    run_search_with, CommittedNode, DriverError, Progress, SearchContext, SearchOutcome,
+    SearchSpec, SpeculationPolicy, SpeculationReport,
 };
 use crate::evaluator::Evaluator;
+use crate::evaluator::EvaluatorError;
 use crate::local_evaluator::LocalEvaluator;
-use crate::results::{check_writable, results_file, write_run_files, WriteError};
+use crate::results::{
+    check_writable, marked_failed, outcome_before_failure, results_file, write_run_files, RunFiles,
+    WriteError,
+};
 use crate::run_config::RunConfig;
 
 /// What a finished run reports.
@@ -52,6 +58,22 @@ pub enum RunError {
     /// The results file, its CSV or SVG companion, could not be written (or the figure drawn).
     #[error(transparent)]
     Results(#[from] WriteError),
+    /// The search failed on its own (not interrupted); its files were written, the results file
+    /// marked failed with the error and the nodes committed before it.
+    #[error(transparent)]
+    Failed(Box<FailedRun>),
+}
+
+/// A search that failed, and the files it left.
+#[derive(Debug, thiserror::Error)]
+#[error("{error}")]
+pub struct FailedRun {
+    /// Why the search failed.
+    pub error: DriverError,
+    /// How many nodes were committed before (they are in the results file).
+    pub evaluations: usize,
+    /// Where the files were written.
+    pub files: RunFiles,
 }
 
 /// The search spec of a configuration.
@@ -129,7 +151,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
     evaluator: &E,
     cache_wait: Duration,
     speculation: SpeculationPolicy,
-    on_commit: impl FnMut(Progress<'_>),
+    mut on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
     let started = Instant::now();
     let run_id = run_id(config);
@@ -167,7 +189,54 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         evaluator,
         run_id: &run_id,
     };
-    let searched = run_search_with(&context, &spec, speculation, on_commit).await?;
+    // What a failed search's results file holds (a copy of each committed node).
+    let mut committed: Vec<CommittedNode> = Vec::new();
+    let searched = run_search_with(&context, &spec, speculation, |progress| {
+        committed.push(progress.node.clone());
+        on_commit(progress);
+    })
+    .await;
+    let title = format!(
+        "{}: {} (run {run_id})",
+        task_set.kind.name(),
+        config.generator
+    );
+    let searched = match searched {
+        Ok(searched) => searched,
+        // Interrupted: the same command resumes the run, which is not over.
+        Err(error @ DriverError::Evaluator(EvaluatorError::Shutdown)) => return Err(error.into()),
+        Err(error) => {
+            let outcome = outcome_before_failure(committed);
+            let file = marked_failed(
+                results_file(
+                    &run_id,
+                    task_set,
+                    &spec,
+                    &config.settings,
+                    &outcome,
+                    // What speculation cost is not known for a failed run: no block.
+                    &SpeculationReport::default(),
+                ),
+                &error,
+            );
+            return Err(
+                match write_run_files(&results_path, &file, &title, config.unit.name()) {
+                    Ok(files) => {
+                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), %error, "run failed: its results file is marked failed");
+                        RunError::Failed(Box::new(FailedRun {
+                            error,
+                            evaluations: outcome.committed.len(),
+                            files,
+                        }))
+                    }
+                    Err(write) => {
+                        warn!(run = %run_id, error = %write, "the results file of the failed run could not be written");
+                        RunError::Driver(error)
+                    }
+                },
+            );
+        }
+    };
     let outcome = searched.outcome;
     let file = results_file(
         &run_id,
@@ -176,11 +245,6 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         &config.settings,
         &outcome,
         &searched.speculation,
-    );
-    let title = format!(
-        "{}: {} (run {run_id})",
-        task_set.kind.name(),
-        config.generator
     );
     let files = write_run_files(&results_path, &file, &title, config.unit.name())?;
     let best = outcome.trace.best_within(u64::MAX);

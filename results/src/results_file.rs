@@ -9,6 +9,11 @@
 //! `overhead_nodes`), and how many evaluations were started speculatively and how many of those
 //! were committed later. With speculation off it is left out, so the file is what it was before
 //! speculation existed.
+//!
+//! A run that fails after its search started (a node failed on every attempt, the cache failed)
+//! still writes its file, with two more fields after `run_id`: `"status": "failed"` and `error`
+//! (the run's error), and every node committed before the failure. A finished run's file has
+//! neither field, so it is byte for byte what it was before failed runs wrote one.
 
 use cursus_common::node_result::NodeResult;
 use cursus_common::settings::EvaluationSettings;
@@ -85,6 +90,12 @@ pub struct ResultsFile<'a> {
     pub cursus_version: &'static str,
     /// The run id.
     pub run_id: &'a str,
+    /// `failed` for a run that failed after its search started; absent for a finished run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub status: Option<RunStatus>,
+    /// Why the run failed (absent for a finished run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     /// Settings.
     pub settings: RunSettingsRecord<'a>,
     /// Best curriculum (absent if not even the root fit the budget).
@@ -102,6 +113,14 @@ pub struct ResultsFile<'a> {
     pub speculation: Option<SpeculationRecord>,
     /// Every committed node, in commit order.
     pub evaluations: Vec<EvaluationRecord>,
+}
+
+/// How a run whose file says so ended (the `status` field, written only for a failed run).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    /// The run failed after its search started: the file holds the nodes committed before.
+    Failed,
 }
 
 /// The speculation block of a results file: what the compute beyond the budget bought.

@@ -378,3 +378,38 @@ pub fn node_of(line: &str) -> String {
         .trim_matches('"')
         .to_string()
 }
+
+/// A synthetic table in `dir` (`no-row-b.txt`) with sources `a` and `b`, each evaluation taking
+/// `duration_ms`, and rows for the root and `a` only: a search with `--max-length 2` commits the
+/// root, then fails at its first expansion, since curriculum `b` has no row (an evaluation
+/// failure on every attempt, local or remote). Returns its path.
+pub fn table_without_row_b(dir: &Path, duration_ms: u64) -> PathBuf {
+    let path = dir.join("no-row-b.txt");
+    std::fs::write(
+        &path,
+        format!(
+            "sources a b\nduration-ms {duration_ms}\n\
+             node - score=-10 source-steps=0 target-steps=400 policy-change=0\n\
+             node a score=3 source-steps=100 target-steps=400 policy-change=0.5\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// Checks that the results file at `path` is marked failed, with an error holding `error` and
+/// the root committed first; returns the file.
+pub fn assert_marked_failed(path: &Path, error: &str) -> serde_json::Value {
+    let file = results(path);
+    assert_eq!(file["status"], "failed", "{file}");
+    let message = file["error"].as_str().unwrap_or_default();
+    assert!(message.contains(error), "{error:?} in {message}");
+    let evaluations = file["evaluations"].as_array().expect("evaluations");
+    assert!(!evaluations.is_empty(), "{file}");
+    assert_eq!(
+        evaluations[0]["curriculum"],
+        serde_json::json!([]),
+        "{file}"
+    );
+    file
+}
