@@ -43,6 +43,8 @@ fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     assert_eq!(evaluations[0]["curriculum"], serde_json::json!([]));
     let last = evaluations.last().unwrap();
     assert!(last["cumulative_cost"].as_u64().unwrap() <= 300_000);
+    // Only a failed run's file says how it ended.
+    assert!(results.get("status").is_none() && results.get("error").is_none());
     // Log lines are structured (non-terminal stderr): one per committed node.
     let stderr = text(&output.stderr);
     assert_contains_each(&stderr, &["node committed", "budget_left="]);

@@ -7,9 +7,9 @@
 //! the results file failed) or that this coordinator is stopping (SIGTERM: the same command
 //! started again resumes the run from the cache, so its workers stay).
 //!
-//! The end of a run, in order: the results file is written, the caller reports the result
-//! ([`run_coordinator_reporting`]'s `on_end`: the command prints its summary), and only then the
-//! server lingers, answering `run_finished` for `--finish-linger` seconds so that workers that
+//! The end of a run, in order: the results file is written, polls start answering that the run
+//! is over, the caller reports the result ([`run_coordinator_reporting`]'s `on_end`: the command
+//! prints its summary or error), and only then the server lingers, answering `run_finished` for `--finish-linger` seconds so that workers that
 //! come late (a rerun that finished from the cache before its workers connected) exit 0 at once.
 //! The linger ends sooner once every worker of a run that gave its workers jobs has left (workers
 //! leave when told the run is over). The result never waits for the linger.
@@ -167,23 +167,43 @@ impl ClusterRuntime {
     /// Tells polling workers that this coordinator goes away before the run is over (they keep
     /// their results and reconnect), then stops the server (bounded wait).
     pub async fn stop(self) {
+        self.announce_stopping();
+        self.stop_announced().await;
+    }
+
+    /// From now on, polls answer that this coordinator is stopping.
+    pub fn announce_stopping(&self) {
         info!(run = %self.run_id, "telling workers that this coordinator is stopping");
         self.stopping.cancel();
         self.cluster.with(|state| state.finish());
+    }
+
+    /// After [`ClusterRuntime::announce_stopping`]: answers a moment longer, then stops the
+    /// server (bounded wait).
+    pub async fn stop_announced(self) {
         tokio::time::sleep(STOP_LINGER).await;
         self.close().await;
     }
 
     /// Tells workers the run is over — those polling now, and those that come within the finish
-    /// linger (`--finish-linger`) — then stops the server (bounded wait). The linger ends sooner
-    /// once every worker has left, if workers did this run's jobs: with none (the run finished
-    /// from the cache before they came), it lasts its whole time for the workers on their way.
+    /// linger (`--finish-linger`) — then stops the server (bounded wait).
     pub async fn finish(self) {
-        let worked = self.cluster.with(|state| {
-            state.finish();
-            state.counts().completed > 0
-        });
+        self.announce_finished();
+        self.finish_announced().await;
+    }
+
+    /// From now on, polls answer that the run is over.
+    pub fn announce_finished(&self) {
+        self.cluster.with(|state| state.finish());
         info!(run = %self.run_id, linger_seconds = self.finish_linger.as_secs_f64(), "telling workers that the run is over");
+    }
+
+    /// After [`ClusterRuntime::announce_finished`]: the finish linger, then the server stops
+    /// (bounded wait). The linger ends sooner once every worker has left, if workers did this
+    /// run's jobs: with none (the run finished from the cache before they came), it lasts its
+    /// whole time, for the workers on their way.
+    pub async fn finish_announced(self) {
+        let worked = self.cluster.with(|state| state.counts().completed > 0);
         let deadline = tokio::time::Instant::now() + self.finish_linger;
         loop {
             let now = tokio::time::Instant::now();
@@ -234,8 +254,9 @@ pub async fn run_coordinator(
 }
 
 /// [`run_coordinator`], calling `on_end` with the run's result as soon as it is known (the
-/// results file written, or the run failed) and before the workers are told and the server
-/// lingers: what `on_end` reports does not wait for the linger.
+/// results file written, or the run failed) and the workers are told (polls answer from then
+/// on), before the server lingers: what `on_end` reports does not wait for the linger, and is
+/// the run's last word in the log.
 pub async fn run_coordinator_reporting(
     run: &RunConfig,
     config: &ServerConfig,
@@ -273,13 +294,20 @@ pub async fn run_coordinator_reporting(
         run_with_evaluator_waiting(run, &runtime.evaluator, LOCK_WAIT, speculation, on_commit)
             .await;
     status.abort();
-    on_end(&result);
     // After SIGTERM the same command resumes the run from the cache, and the workers should still
-    // be there; a run that completed or failed on its own is over for them.
-    if result.is_err() && interrupted.is_cancelled() {
-        runtime.stop().await;
+    // be there; a run that completed or failed on its own is over for them. They are told before
+    // the result is reported (so that its report is the last word), and the linger comes after.
+    let stopping = result.is_err() && interrupted.is_cancelled();
+    if stopping {
+        runtime.announce_stopping();
     } else {
-        runtime.finish().await;
+        runtime.announce_finished();
+    }
+    on_end(&result);
+    if stopping {
+        runtime.stop_announced().await;
+    } else {
+        runtime.finish_announced().await;
     }
     Ok(result?)
 }
