@@ -359,7 +359,10 @@ mod tests {
         }
         // One task set and one parent policy for all six jobs: fetched once each, then held.
         assert_eq!(state.fetches, 2);
-        assert!(state.leaves.is_empty(), "a finished run needs no Leave");
+        // Told the run is over, the worker leaves once, handing nothing back, so that the
+        // coordinator's finish linger need not wait for it.
+        assert_eq!(state.leaves.len(), 1);
+        assert!(state.leaves[0].returned_jobs.is_empty());
     }
 
     #[tokio::test]
