@@ -1,6 +1,7 @@
 //! `cursus coordinator`: serves workers over gRPC and runs the same search as `cursus run`, with
 //! the evaluations on the workers. Prints the same summary and writes the same results file. The
-//! server settings (TLS files included) are checked before it listens: a bad one exits 2 at once.
+//! server settings (TLS files included) are checked before it listens: a bad one exits 2 at once,
+//! and so does a task set too large for `--max-message-bytes`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,12 +12,12 @@ use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
 use cursus_coordinator::grpc::config_warnings::log_warnings;
-use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
+use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorError};
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
-use crate::run_command::{fail, print_summary, RunArgs, SpeculationArgs};
-use crate::{error_text, logging, shutdown_signal};
+use crate::run_command::{fail, print_failure, print_summary, RunArgs, SpeculationArgs};
+use crate::{logging, shutdown_signal};
 
 /// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
 #[derive(Debug, Args)]
@@ -56,6 +57,10 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         Ok(config) => config,
         Err(error) => return fail(&error),
     };
+    // Workers fetch the task file in one message: one over the limit would never reach them.
+    if let Err(error) = server_config.check_task_set(&run_config.task_set) {
+        return fail(&error);
+    }
     let runtime = crate::runtime::new();
     let result = runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind(server_config.listen)
@@ -68,24 +73,46 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
         log_warnings(&server_config);
         let shutdown = shutdown_signal::on_termination();
         let speculation = args.speculation.policy();
-        run_coordinator(&run_config, &server_config, speculation, listener, shutdown, |_| {})
-            .await
-            .map_err(|error| match error {
-                CoordinatorError::Run(RunError::Driver(DriverError::Evaluator(
-                    EvaluatorError::Shutdown,
-                ))) => format!(
-                    "interrupted: every result so far is stored in {}; run the same command again to resume",
-                    run_config.cache_dir.display()
-                ),
-                other => error_text::readable(&other),
-            })
+        // The result is printed as soon as it is known; the workers are told afterwards (the
+        // finish linger), so neither the summary nor an error waits for them.
+        run_coordinator_reporting(
+            &run_config,
+            &server_config,
+            speculation,
+            listener,
+            shutdown,
+            |_| {},
+            |result| match result {
+                Ok(report) => print_summary(&run_config, report),
+                Err(error) => report_failure(&run_config, error),
+            },
+        )
+        .await
+        .map(|_| ())
+        .map_err(|error| match error {
+            // Reported by `on_end` already.
+            CoordinatorError::Run(_) => String::new(),
+            other => other.to_string(),
+        })
     });
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     match result {
-        Ok(report) => {
-            print_summary(&run_config, &report);
-            ExitCode::SUCCESS
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) if message.is_empty() => ExitCode::from(2),
+        Err(message) => fail(&message),
+    }
+}
+
+/// Prints why the run failed (after SIGTERM: that its results are stored and how to resume) and,
+/// for a run that failed on its own, where its results file marked failed is.
+fn report_failure(run_config: &cursus_coordinator::run_config::RunConfig, error: &RunError) {
+    match error {
+        RunError::Driver(DriverError::Evaluator(EvaluatorError::Shutdown)) => {
+            logging::print_error(&format!(
+                "interrupted: every result so far is stored in {}; run the same command again to resume",
+                run_config.cache_dir.display()
+            ))
         }
-        Err(error) => fail(&error),
+        other => print_failure(other),
     }
 }

@@ -6,20 +6,24 @@
 
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
-use cursus_coordinator::grpc::server::CoordinatorError;
 use cursus_coordinator::run::RunError;
 
 /// The text of `error` for the final message: a worker's message on lines of its own.
-pub fn readable(error: &CoordinatorError) -> String {
+pub fn readable(error: &RunError) -> String {
     let text = error.to_string();
-    match error {
-        CoordinatorError::Run(RunError::Driver(DriverError::Evaluator(
-            EvaluatorError::Remote { message, .. },
-        ))) if !message.is_empty() => text.replacen(
-            message.as_str(),
-            &format!("\n{}", with_line_breaks(message)),
-            1,
-        ),
+    let driver = match error {
+        RunError::Driver(driver) => driver,
+        RunError::Failed(failed) => &failed.error,
+        _ => return text,
+    };
+    match driver {
+        DriverError::Evaluator(EvaluatorError::Remote { message, .. }) if !message.is_empty() => {
+            text.replacen(
+                message.as_str(),
+                &format!("\n{}", with_line_breaks(message)),
+                1,
+            )
+        }
         _ => text,
     }
 }

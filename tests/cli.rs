@@ -43,6 +43,8 @@ fn run_prints_the_best_curriculum_and_writes_the_results_file() {
     assert_eq!(evaluations[0]["curriculum"], serde_json::json!([]));
     let last = evaluations.last().unwrap();
     assert!(last["cumulative_cost"].as_u64().unwrap() <= 300_000);
+    // Only a failed run's file says how it ended.
+    assert!(results.get("status").is_none() && results.get("error").is_none());
     // Log lines are structured (non-terminal stderr): one per committed node.
     let stderr = text(&output.stderr);
     assert_contains_each(&stderr, &["node committed", "budget_left="]);
@@ -403,4 +405,53 @@ fn a_worker_for_https_without_a_ca_fails_at_once_naming_the_flag() {
         &arguments,
         "tls-ca: `https://127.0.0.1:1` is https:// but no --tls-ca is given",
     );
+}
+
+#[test]
+fn a_run_that_fails_mid_search_writes_its_results_file_marked_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let tasks = support::table_without_row_b(dir.path(), 0);
+    let output_path = dir.path().join("out.json");
+    let cache = dir.path().join("cache");
+    let args = [
+        "run",
+        "--domain",
+        "synthetic",
+        "--tasks",
+        tasks.to_str().unwrap(),
+        "--max-length",
+        "2",
+        "--budget",
+        "unlimited",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--output",
+        output_path.to_str().unwrap(),
+    ];
+    let output = cursus(dir.path(), &args);
+    assert_eq!(output.status.code(), Some(2), "{}", text(&output.stderr));
+    assert!(
+        text(&output.stderr).contains("no row for curriculum [1]"),
+        "{}",
+        text(&output.stderr)
+    );
+    // Where the failed run's results are, on stdout (before the fix: nothing, and no file).
+    let stdout = text(&output.stdout);
+    assert!(
+        stdout.contains(&format!("results:         {}", output_path.display()))
+            && stdout.contains("marked failed"),
+        "{stdout}"
+    );
+    let file = support::assert_marked_failed(&output_path, "no row for curriculum [1]");
+    // The root and, if it came first in the ranking, `a`: every node committed before `b`.
+    let evaluations = file["evaluations"].as_array().unwrap();
+    assert!(evaluations.len() <= 2, "{file}");
+    assert!(dir.path().join("out.evaluations.csv").exists());
+    // The same run in JSON mode says so in its summary object.
+    let mut json = vec!["--log-format", "json"];
+    json.extend_from_slice(&args);
+    let output = cursus(dir.path(), &json);
+    let summary: serde_json::Value = serde_json::from_str(text(&output.stdout).trim()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert_eq!(summary["results"], output_path.display().to_string());
 }

@@ -25,6 +25,9 @@ pub struct Process {
     pub name: String,
     child: Child,
     log: Arc<(Mutex<Vec<String>>, Condvar)>,
+    /// Stdout as it comes (read on its own thread, so that a test can wait for a line of it).
+    stdout: Arc<(Mutex<Vec<u8>>, Condvar)>,
+    stdout_reader: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Process {
@@ -58,10 +61,48 @@ impl Process {
                 changed.notify_all();
             }
         });
+        let stdout = Arc::new((Mutex::new(Vec::new()), Condvar::new()));
+        let mut out = child.stdout.take().expect("piped");
+        let sink = stdout.clone();
+        let stdout_reader = std::thread::spawn(move || {
+            let mut buffer = [0u8; 8192];
+            loop {
+                let read = match std::io::Read::read(&mut out, &mut buffer) {
+                    Ok(0) | Err(_) => break,
+                    Ok(read) => read,
+                };
+                let (bytes, changed) = &*sink;
+                bytes.lock().unwrap().extend_from_slice(&buffer[..read]);
+                changed.notify_all();
+            }
+        });
         Process {
             name: name.to_string(),
             child,
             log,
+            stdout,
+            stdout_reader: Some(stdout_reader),
+        }
+    }
+
+    /// Waits until the process's stdout so far contains `needle`; returns the stdout so far.
+    pub fn wait_for_stdout(&self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        let (bytes, changed) = &*self.stdout;
+        let mut guard = bytes.lock().unwrap();
+        loop {
+            let text = String::from_utf8_lossy(&guard).into_owned();
+            if text.contains(needle) {
+                return text;
+            }
+            let now = Instant::now();
+            assert!(
+                now < deadline,
+                "{}: no {needle:?} on stdout within {timeout:?}; stdout:\n{text}\nlog:\n{}",
+                self.name,
+                self.lines().join("\n")
+            );
+            guard = changed.wait_timeout(guard, deadline - now).unwrap().0;
         }
     }
 
@@ -118,10 +159,10 @@ impl Process {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(status) = self.child.try_wait().unwrap() {
-                let mut stdout = String::new();
-                if let Some(mut out) = self.child.stdout.take() {
-                    std::io::Read::read_to_string(&mut out, &mut stdout).unwrap();
+                if let Some(reader) = self.stdout_reader.take() {
+                    reader.join().expect("the stdout reader");
                 }
+                let stdout = String::from_utf8_lossy(&self.stdout.0.lock().unwrap()).into_owned();
                 std::thread::sleep(Duration::from_millis(50));
                 let lines = self.lines();
                 return (status, stdout, lines);
@@ -337,4 +378,39 @@ pub fn node_of(line: &str) -> String {
         .unwrap_or_default()
         .trim_matches('"')
         .to_string()
+}
+
+/// A synthetic table in `dir` (`no-row-b.txt`) with sources `a` and `b`, each evaluation taking
+/// `duration_ms`, and rows for the root and `a` only: a search with `--max-length 2` commits the
+/// root, then fails at its first expansion, since curriculum `b` has no row (an evaluation
+/// failure on every attempt, local or remote). Returns its path.
+pub fn table_without_row_b(dir: &Path, duration_ms: u64) -> PathBuf {
+    let path = dir.join("no-row-b.txt");
+    std::fs::write(
+        &path,
+        format!(
+            "sources a b\nduration-ms {duration_ms}\n\
+             node - score=-10 source-steps=0 target-steps=400 policy-change=0\n\
+             node a score=3 source-steps=100 target-steps=400 policy-change=0.5\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// Checks that the results file at `path` is marked failed, with an error holding `error` and
+/// the root committed first; returns the file.
+pub fn assert_marked_failed(path: &Path, error: &str) -> serde_json::Value {
+    let file = results(path);
+    assert_eq!(file["status"], "failed", "{file}");
+    let message = file["error"].as_str().unwrap_or_default();
+    assert!(message.contains(error), "{error:?} in {message}");
+    let evaluations = file["evaluations"].as_array().expect("evaluations");
+    assert!(!evaluations.is_empty(), "{file}");
+    assert_eq!(
+        evaluations[0]["curriculum"],
+        serde_json::json!([]),
+        "{file}"
+    );
+    file
 }

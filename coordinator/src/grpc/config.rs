@@ -4,12 +4,16 @@
 //! read and checked here ([`TlsFiles::load`]), so that a bad file fails at start. Every number
 //! has a range (the field docs, `docs/configuration.md`; [`ConnectionSettings`] for the connection
 //! limits); one out of it fails with the field, the value and the range, so no conversion to a
-//! `Duration` can overflow.
+//! `Duration` can overflow. [`ServerConfig::check_task_set`] refuses, before the coordinator
+//! listens, a task set whose FetchTaskSet reply would not fit in `--max-message-bytes` (no worker
+//! could fetch it, so every job would be handed back for ever).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use cursus_common::task_set::TaskSet;
+use prost::Message;
 use serde::Deserialize;
 
 use super::cluster::DEFAULT_EVALUATION_TIMEOUT;
@@ -25,6 +29,12 @@ pub const MIN_MAX_MESSAGE_BYTES: usize = 2 << 20;
 
 /// The largest accepted largest gRPC message: 1 GiB.
 pub const MAX_MAX_MESSAGE_BYTES: usize = 1 << 30;
+
+/// How long, by default, a coordinator whose run is over still tells workers so: 5 s.
+pub const DEFAULT_FINISH_LINGER_SECONDS: f64 = 5.0;
+
+/// The longest accepted finish linger, in seconds: 10 minutes.
+pub const MAX_FINISH_LINGER_SECONDS: f64 = 600.0;
 
 /// Shortest accepted period, in seconds (worker timeout, grace, status interval): 1 ms.
 pub const MIN_SECONDS: f64 = 0.001;
@@ -78,9 +88,12 @@ cursus_common::options_struct! {
         /// Seconds without any node completing, while jobs wait, after which the run fails [default: 4 x --evaluation-timeout] [range: 0.001..=2419200].
         #[arg(long)]
         pub stall_timeout: Option<f64>,
-        /// Largest gRPC message in bytes, either direction [default: 4194304] [range: 2097152..=1073741824].
+        /// Largest gRPC message in bytes, either direction; the task file travels in one, so a larger one is refused at start [default: 4194304] [range: 2097152..=1073741824].
         #[arg(long)]
         pub max_message_bytes: Option<usize>,
+        /// Seconds a coordinator whose run is over (finished, from the cache too, or failed) still answers workers that it is, after printing its result, so that late ones exit 0 at once; it ends sooner once every worker that did jobs has left [default: 5] [range: 0..=600].
+        #[arg(long)]
+        pub finish_linger: Option<f64>,
         /// Connections served at once, 1 to 65536; more wait in the listen queue [default: 1024].
         #[arg(long)]
         pub max_connections: Option<usize>,
@@ -153,6 +166,8 @@ pub struct ServerConfig {
     pub stall_timeout: Duration,
     /// Largest gRPC message.
     pub max_message_bytes: usize,
+    /// How long workers are still told that the run is over, after it (`--finish-linger`).
+    pub finish_linger: Duration,
     /// Connection limits and timeouts.
     pub connections: ConnectionSettings,
 }
@@ -239,7 +254,31 @@ impl ServerConfig {
             evaluation_timeout,
             stall_timeout,
             max_message_bytes,
+            finish_linger: config_file::seconds(
+                "finish-linger",
+                options.finish_linger,
+                DEFAULT_FINISH_LINGER_SECONDS,
+                0.0,
+                MAX_FINISH_LINGER_SECONDS,
+            )?,
             connections,
+        })
+    }
+
+    /// Checks that `task_set` can be fetched by workers: its encoded FetchTaskSet reply (the whole
+    /// task file, which has no chunked form) must fit in [`ServerConfig::max_message_bytes`];
+    /// otherwise the error names the size, the limit and the flag to raise.
+    pub fn check_task_set(&self, task_set: &TaskSet) -> Result<(), ConfigError> {
+        let reply_bytes = cursus_proto::convert::task_set_content(task_set).encoded_len();
+        if reply_bytes <= self.max_message_bytes {
+            return Ok(());
+        }
+        Err(ConfigError::Invalid {
+            field: "max-message-bytes",
+            reason: format!(
+                "the task set {} takes {reply_bytes} bytes as a FetchTaskSet reply, more than the limit of {} bytes, so no worker could fetch it: give --max-message-bytes {reply_bytes} or more (at most {MAX_MAX_MESSAGE_BYTES})",
+                task_set.origin, self.max_message_bytes
+            ),
         })
     }
 
@@ -416,6 +455,13 @@ mod tests {
             ..Default::default()
         })
         .starts_with("max-message-bytes: 18446744073709551615 is out of range"));
+        assert_eq!(
+            with(ServerOptions {
+                finish_linger: Some(601.0),
+                ..Default::default()
+            }),
+            "finish-linger: 601 is out of range: expected seconds in 0..=600"
+        );
         let largest = ServerConfig::resolve(
             ServerOptions {
                 worker_timeout: Some(MAX_INTERVAL_SECONDS),
@@ -428,6 +474,53 @@ mod tests {
         )
         .unwrap();
         assert_eq!(largest.no_worker_grace, Duration::from_secs(604_800));
+        let defaults = ServerConfig::resolve(ServerOptions::default(), Some("t".into())).unwrap();
+        assert_eq!(defaults.finish_linger, Duration::from_secs(5));
+        let none = ServerConfig::resolve(
+            ServerOptions {
+                finish_linger: Some(0.0),
+                ..Default::default()
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert_eq!(none.finish_linger, Duration::ZERO);
+    }
+
+    #[test]
+    fn a_task_set_whose_fetch_reply_exceeds_the_message_limit_is_refused_naming_the_flag() {
+        use cursus_common::domain::DomainKind;
+        let config = ServerConfig::resolve(ServerOptions::default(), Some("t".into())).unwrap();
+        let shipped = TaskSet::shipped(DomainKind::Synthetic);
+        // A comment makes the file as large as wanted without changing the task set.
+        let padded = |bytes: usize| {
+            let content = format!("# {}\n{}", "x".repeat(bytes), shipped.content);
+            TaskSet::parse(DomainKind::Synthetic, "big.txt", content).unwrap()
+        };
+        assert!(config.check_task_set(&shipped).is_ok());
+        let big = padded(DEFAULT_MAX_MESSAGE_BYTES);
+        let reply = cursus_proto::convert::task_set_content(&big).encoded_len();
+        assert!(reply > DEFAULT_MAX_MESSAGE_BYTES);
+        let error = config.check_task_set(&big).unwrap_err().to_string();
+        assert_eq!(
+            error,
+            format!("max-message-bytes: the task set big.txt takes {reply} bytes as a FetchTaskSet reply, more than the limit of 4194304 bytes, so no worker could fetch it: give --max-message-bytes {reply} or more (at most 1073741824)")
+        );
+        // The size the message names is enough.
+        let raised = ServerConfig::resolve(
+            ServerOptions {
+                max_message_bytes: Some(reply),
+                ..Default::default()
+            },
+            Some("t".into()),
+        )
+        .unwrap();
+        assert!(raised.check_task_set(&big).is_ok());
+        let just_over = ServerConfig {
+            max_message_bytes: reply - 1,
+            ..raised
+        };
+        assert!(just_over.check_task_set(&big).is_err());
     }
 
     #[test]
@@ -531,6 +624,7 @@ mod tests {
                 "max_message_bytes",
                 "evaluation_timeout",
                 "stall_timeout",
+                "finish_linger",
                 "worker_timout",
             ];
             prop::collection::vec((select(KEYS.to_vec()), value()), 0..6)
@@ -570,6 +664,7 @@ mod tests {
                         prop_assert!((min..=day * 7).contains(&config.evaluation_timeout), "{text}");
                         prop_assert!((min..=day * 28).contains(&config.stall_timeout), "{text}");
                         prop_assert!((MIN_MAX_MESSAGE_BYTES..=MAX_MAX_MESSAGE_BYTES).contains(&config.max_message_bytes));
+                        prop_assert!(config.finish_linger <= Duration::from_secs(600), "{text}");
                         prop_assert!(config.heartbeat_interval() <= config.worker_timeout.max(Duration::from_millis(10)));
                     }
                     Err(ConfigError::File(cursus_common::config_file::ConfigFileError::Parse { path: file, message })) => {
@@ -577,7 +672,7 @@ mod tests {
                         prop_assert!(!message.is_empty());
                     }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes", "evaluation-timeout", "stall-timeout"];
+                        let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes", "evaluation-timeout", "stall-timeout", "finish-linger"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                     }
                     Err(other) => prop_assert!(false, "unexpected error kind: {other}"),

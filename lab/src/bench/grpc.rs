@@ -199,6 +199,7 @@ fn bench_server(listen: SocketAddr, token: &str) -> ServerConfig {
         evaluation_timeout: Duration::from_secs(1800),
         stall_timeout: Duration::from_secs(7200),
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
+        finish_linger: Duration::from_millis(500),
         connections: ConnectionSettings::default(),
     }
 }
