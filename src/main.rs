@@ -8,7 +8,6 @@
 
 mod bench_command;
 mod coordinator_command;
-mod error_text;
 mod experiment_command;
 mod json_log;
 mod logging;

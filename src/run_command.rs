@@ -21,7 +21,7 @@ use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::{error_text, logging, shutdown_signal};
+use crate::{logging, shutdown_signal};
 use cursus_common::config_file::{self, ConfigFile, Overlay};
 
 /// Default seconds between status lines.
@@ -208,7 +208,7 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
 /// files written, the results file marked failed), where its results are: a `results:` line on
 /// stdout, or in JSON mode one object (`"message": "summary"`, `"status": "failed"`).
 pub(crate) fn print_failure(error: &RunError) {
-    logging::print_error(&error_text::readable(error));
+    logging::print_error(error);
     let RunError::Failed(failed) = error else {
         return;
     };

@@ -428,15 +428,25 @@ async fn a_workers_traceback_ends_the_run_on_lines_of_its_own() {
             "Traceback (most recent call last):\\n  File \\\"lake.py\\\"",
         ],
     );
-    // The final message gives it back its lines, after the line naming the node and worker.
+    // The final message gives it back its lines, after the line naming the node and the cause of
+    // each attempt (design.md §6.1), and no other line does (a log line keeps it escaped).
     let start = log
         .iter()
-        .position(|line| line.starts_with("error: ") && line.contains("worker failing reports:"))
+        .position(|line| {
+            line.starts_with("error: node [] failed 3 times: ")
+                && line.contains("evaluation failed on failing (KeyError: 'no such lake')")
+        })
         .unwrap_or_else(|| panic!("no error line: {}", log.join("\n")));
+    assert_eq!(log[start + 1], "the last error, from failing:");
     assert_eq!(
-        log[start + 1..start + 5],
+        log[start + 2..start + 6],
         traceback.lines().collect::<Vec<_>>(),
         "{}",
         log.join("\n")
     );
+    let unescaped = log
+        .iter()
+        .filter(|line| line.as_str() == "Traceback (most recent call last):")
+        .count();
+    assert_eq!(unescaped, 1, "{}", log.join("\n"));
 }

@@ -222,7 +222,8 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
             return Err(
                 match write_run_files(&results_path, &file, &title, config.unit.name()) {
                     Ok(files) => {
-                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), %error, "run failed: its results file is marked failed");
+                        // A worker's traceback keeps its lines in the error; a log line escapes them.
+                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), error = %error.to_string().escape_debug(), "run failed: its results file is marked failed");
                         RunError::Failed(Box::new(FailedRun {
                             error,
                             evaluations: outcome.committed.len(),

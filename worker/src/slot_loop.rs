@@ -498,7 +498,10 @@ mod tests {
             .position(|&held| held)
             .expect("reported running");
         assert!(listed[first + 1..].iter().all(|&held| !held), "{listed:?}");
-        assert!(state.handed_back.is_empty() && state.leaves.is_empty());
+        // Nothing handed back; told the run is over, the worker leaves once, returning nothing.
+        assert!(state.handed_back.is_empty());
+        assert_eq!(state.leaves.len(), 1);
+        assert!(state.leaves[0].returned_jobs.is_empty());
     }
 
     #[tokio::test]

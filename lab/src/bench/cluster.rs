@@ -16,6 +16,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
 use cursus_common::settings::EvaluationSettings;
@@ -181,7 +182,15 @@ pub async fn simulate(
     spec: &SearchSpec,
     workers: usize,
 ) -> Result<SimulatedRun, BenchError> {
-    let cluster = SimulatedCluster::new(workers, Arc::clone(tree));
+    // A child policy the driver's check accepts: the root's, evaluated once.
+    let root = task_set.tasks.evaluate(
+        settings,
+        &Curriculum::root(),
+        &task_set.tasks.fresh_policy(),
+        0,
+    )?;
+    let policy = Arc::new(encode_policy(&root.child_policy));
+    let cluster = SimulatedCluster::new(workers, Arc::clone(tree), policy);
     let context = SearchContext {
         task_set,
         settings,

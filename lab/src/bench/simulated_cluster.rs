@@ -1,5 +1,8 @@
 //! A simulated cluster: an [`Evaluator`] of W workers on a virtual clock, answering every node
-//! from a recorded tree after a recorded duration, with no sleeping. The real driver and search run
+//! from a recorded tree after a recorded duration, with no sleeping. A recorded tree keeps the
+//! results, not the policies: every node's child policy is the task set's fresh one, which is of
+//! the domain's kind and shape and so passes the driver's check of child policies (the search
+//! reads only the numbers). The real driver and search run
 //! against it unchanged, so a whole search on 256 workers takes milliseconds of real time and its
 //! virtual time to result is exact and repeatable.
 //!
@@ -58,6 +61,8 @@ struct ClusterState {
 pub struct SimulatedCluster {
     workers: usize,
     tree: Arc<FxHashMap<Curriculum, RecordedNode>>,
+    /// The encoded policy every node returns.
+    policy: Arc<Vec<u8>>,
     state: Mutex<ClusterState>,
 }
 
@@ -73,11 +78,17 @@ pub struct ClusterClock {
 }
 
 impl SimulatedCluster {
-    /// `workers` (≥ 1) simulated workers over `tree`.
-    pub fn new(workers: usize, tree: Arc<FxHashMap<Curriculum, RecordedNode>>) -> Self {
+    /// `workers` (≥ 1) simulated workers over `tree`, each node answered with `policy` (an
+    /// encoded child policy of the tree's task set).
+    pub fn new(
+        workers: usize,
+        tree: Arc<FxHashMap<Curriculum, RecordedNode>>,
+        policy: Arc<Vec<u8>>,
+    ) -> Self {
         SimulatedCluster {
             workers: workers.max(1),
             tree,
+            policy,
             state: Mutex::new(ClusterState::default()),
         }
     }
@@ -157,7 +168,7 @@ impl SimulatedCluster {
         })?;
         Ok(NodeRecord {
             result: recorded.result,
-            policy: Arc::new(Vec::new()),
+            policy: Arc::clone(&self.policy),
         })
     }
 }
