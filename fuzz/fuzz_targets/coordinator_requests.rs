@@ -1,34 +1,21 @@
 //! Every message a worker sends the coordinator, decoded from arbitrary bytes and, when it
 //! decodes, put through the checks the service runs on it before it trusts anything
 //! (`coordinator/src/grpc/service.rs`): the worker's name, the served domains, a result header's
-//! numbers and the child policy's bytes (decoded, and checked against each domain's learner). Nothing may panic; every refusal is a typed error.
+//! numbers and the child policy's bytes (decoded, and checked against each domain's learner).
+//! Nothing may panic; every refusal is a typed error.
 //!
 //! The first byte picks the message (one per request of the `Coordinator` service, including the
 //! client stream's `ResultChunk`); the rest is its protobuf encoding.
 #![no_main]
 
-use std::sync::OnceLock;
-
 use cursus_common::domain::policy_check::check_child_policy;
-use cursus_common::domain::DomainKind;
-use cursus_common::task_set::TaskSet;
+use cursus_fuzz::shipped;
 use cursus_proto::convert::{
     result_from_header, served_domains_from_wire, served_version, worker_name_from_wire,
 };
 use cursus_proto::v1;
 use libfuzzer_sys::fuzz_target;
 use prost::Message;
-
-/// Every domain's shipped task set, parsed once.
-fn shipped() -> &'static [TaskSet] {
-    static SHIPPED: OnceLock<Vec<TaskSet>> = OnceLock::new();
-    SHIPPED.get_or_init(|| {
-        DomainKind::ALL
-            .iter()
-            .map(|kind| TaskSet::shipped(*kind))
-            .collect()
-    })
-}
 
 fuzz_target!(|data: &[u8]| {
     let Some((&kind, bytes)) = data.split_first() else {

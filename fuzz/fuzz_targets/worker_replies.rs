@@ -7,26 +7,13 @@
 //! The first byte picks the message; the rest is its protobuf encoding.
 #![no_main]
 
-use std::sync::OnceLock;
-
 use cursus_common::agent::codec::decode_policy;
-use cursus_common::domain::DomainKind;
 use cursus_common::task_set::TaskSet;
+use cursus_fuzz::shipped_of;
 use cursus_proto::convert::{curriculum_from_wire, domain_from_wire, settings_from_wire};
 use cursus_proto::v1;
 use libfuzzer_sys::fuzz_target;
 use prost::Message;
-
-/// Every domain's shipped task set, parsed once, in the order of [`DomainKind::ALL`].
-fn shipped() -> &'static [TaskSet] {
-    static SHIPPED: OnceLock<Vec<TaskSet>> = OnceLock::new();
-    SHIPPED.get_or_init(|| {
-        DomainKind::ALL
-            .iter()
-            .map(|kind| TaskSet::shipped(*kind))
-            .collect()
-    })
-}
 
 /// What the worker checks in an assignment's evaluation before it fetches anything.
 fn check_evaluation(evaluation: &v1::Evaluation) {
@@ -37,11 +24,7 @@ fn check_evaluation(evaluation: &v1::Evaluation) {
         let _ = settings_from_wire(settings, domain);
     }
     if domain.domain().evaluated_in_process() {
-        let task_set = &shipped()[DomainKind::ALL
-            .iter()
-            .position(|kind| *kind == domain)
-            .unwrap_or(0)];
-        let _ = curriculum_from_wire(task_set, &evaluation.curriculum);
+        let _ = curriculum_from_wire(shipped_of(domain), &evaluation.curriculum);
     }
     let _ = decode_policy(&evaluation.parent_policy_bytes);
 }
