@@ -4,7 +4,7 @@
 //! `paired_statistics` (95 % bootstrap interval of the per-seed difference excluding 0), never by
 //! the means alone. Claims about one domain are listed only in that domain's report.
 //!
-//! The verdict rules ([`all_pairs`], [`no_pair`], [`enough_seeds`]): below the seeds a
+//! The verdict rules (`all_pairs`, `no_pair`, `enough_seeds`): below the seeds a
 //! comparison needs ([`MIN_PAIRED_SEEDS`]), a claim that rests on it is **inconclusive**, never
 //! reproduced nor not reproduced — with two seeds an interval says nothing, whichever side of 0
 //! it lies on. With enough seeds, "A beats B" is reproduced only when every interval lies on the
