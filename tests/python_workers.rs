@@ -496,7 +496,7 @@ fn a_node_that_kills_its_worker_ends_the_run_at_its_third_death_under_a_restart_
     assert!(started.elapsed() < MINUTE, "{:?}", started.elapsed());
     let error = log
         .iter()
-        .find(|line| line.contains("failed 3 times"))
+        .find(|line| line.starts_with("error: ") && line.contains("failed 3 times"))
         .unwrap_or_else(|| panic!("no final error; log:\n{}", log.join("\n")));
     let lost = "worker pod was lost holding it (silent for the worker timeout)";
     assert!(

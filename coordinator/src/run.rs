@@ -222,8 +222,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
             return Err(
                 match write_run_files(&results_path, &file, &title, config.unit.name()) {
                     Ok(files) => {
-                        // A worker's traceback keeps its lines in the error; a log line escapes them.
-                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), error = %error.to_string().escape_debug(), "run failed: its results file is marked failed");
+                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), error = %one_line(&error.to_string()), "run failed: its results file is marked failed");
                         RunError::Failed(Box::new(FailedRun {
                             error,
                             evaluations: outcome.committed.len(),
@@ -277,4 +276,14 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         csv_path: files.csv,
         figure_path: files.figure,
     })
+}
+
+/// `text` on one log line: its line breaks, carriage returns and tabs escaped (`\n`, `\r`, `\t`).
+/// A run's error keeps a worker's traceback on lines of its own for the final message
+/// (`NodeFailure`, which has escaped every other control character), but
+/// a log line must not break.
+fn one_line(text: &str) -> String {
+    text.replace('\n', "\\n")
+        .replace('\r', "\\r")
+        .replace('\t', "\\t")
 }
