@@ -107,6 +107,7 @@ async fn next_job(
 fn numbers(score: f64) -> NodeResult {
     NodeResult {
         score,
+        score_stderr: None,
         policy_change: 0.5,
         source_steps: 1000,
         source_episodes: 0,

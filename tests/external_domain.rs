@@ -84,6 +84,7 @@ fn numbers_of(curriculum: &[String], seed: u64) -> NodeResult {
         + (seed % 7) as f64 / 100.0;
     NodeResult {
         score,
+        score_stderr: None,
         policy_change: 0.25,
         source_steps: 10 * curriculum.len() as u64,
         source_episodes: curriculum.len() as u64,

@@ -111,7 +111,17 @@ const BULKY: &str = "import pickle, random\n\nfrom frozenlake_domain import Froz
 /// One FrozenLake run with `workers` Python workers serving `class` (from `dir` or the example)
 /// on a fresh cache in `dir`; the results path and the coordinator's log.
 fn run_with(dir: &Path, workers: usize, class: &str) -> (PathBuf, Vec<String>) {
-    let (coordinator, port) = frozenlake_coordinator(dir, &[]);
+    run_with_args(dir, workers, class, &[])
+}
+
+/// [`run_with`] with more coordinator options.
+fn run_with_args(
+    dir: &Path,
+    workers: usize,
+    class: &str,
+    extra: &[&str],
+) -> (PathBuf, Vec<String>) {
+    let (coordinator, port) = frozenlake_coordinator(dir, extra);
     let frozenlake = example("frozenlake");
     let started: Vec<Process> = (0..workers)
         .map(|index| {
@@ -191,6 +201,57 @@ fn one_and_two_python_workers_give_the_same_results() {
         alone["settings"]["external_domain"],
         serde_json::json!({"name": "frozenlake", "version": 1})
     );
+}
+
+#[test]
+fn two_scorings_in_python_workers_give_the_same_results_on_one_and_two_workers() {
+    // design.md §5.1 over the SDK: the job carries score_seeds = 2, the SDK scores twice in it.
+    let reference = tempfile::tempdir().unwrap();
+    let once = comparable(&frozenlake_run(reference.path(), 1));
+    let twice = ["--score-seeds", "2"];
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    let alone = comparable(&run_with_args(one.path(), 1, FROZENLAKE, &twice).0);
+    let pair = comparable(&run_with_args(two.path(), 2, FROZENLAKE, &twice).0);
+    assert_eq!(
+        alone, pair,
+        "the results do not depend on the number of workers"
+    );
+    assert_eq!(alone["settings"]["evaluation"]["score_seeds"], 2);
+    let csv = std::fs::read_to_string(one.path().join("distributed.evaluations.csv")).unwrap();
+    assert!(
+        csv.starts_with("index,curriculum,length,score,score_stderr,"),
+        "{csv}"
+    );
+    // The whole tree both times (16 nodes); each node trained as with one scoring (its parent's
+    // policy is the same), scored twice: twice the target episodes, scoring 0 being K = 1's, so
+    // the standard error of the two is |mean - K = 1's score|.
+    let single: std::collections::HashMap<String, &serde_json::Value> = once["evaluations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|evaluation| (evaluation["curriculum"].to_string(), evaluation))
+        .collect();
+    let evaluations = alone["evaluations"].as_array().unwrap();
+    assert_eq!(evaluations.len(), 16);
+    for evaluation in evaluations {
+        let one_scoring = single[&evaluation["curriculum"].to_string()];
+        assert_eq!(evaluation["source_steps"], one_scoring["source_steps"]);
+        assert_eq!(
+            evaluation["target_episodes"].as_u64().unwrap(),
+            2 * one_scoring["target_episodes"].as_u64().unwrap()
+        );
+        let (mean, first) = (
+            evaluation["score"].as_f64().unwrap(),
+            one_scoring["score"].as_f64().unwrap(),
+        );
+        let stderr = evaluation["score_stderr"].as_f64().unwrap();
+        assert!(
+            (stderr - (mean - first).abs()).abs() <= 1e-9 * stderr.max(1.0),
+            "{evaluation}: {first}"
+        );
+    }
+    assert!(once["evaluations"][0].get("score_stderr").is_none());
 }
 
 #[test]

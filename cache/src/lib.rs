@@ -25,7 +25,12 @@
 //!
 //! Entry layout (little endian): `b"CRSN"`, u16 format version, u32 CRC-32 of everything after it,
 //! f64 score, f64 policy change, u64 source steps, u64 source episodes, u64 target steps,
-//! u64 target episodes, u32 capped configurations, u64 policy length, policy bytes.
+//! u64 target episodes, u32 capped configurations, u64 policy length, policy bytes, then, only for
+//! a result with a score standard error (K ≥ 2 scorings, design.md §5.1), that f64. The declared
+//! policy length tells the two apart: 0 bytes after the policy mean no standard error, 8 bytes are
+//! it, any other count is [`InvalidEntry::PolicyLength`]. So a K = 1 entry is byte for byte what it
+//! was before repeated scoring existed, and older entries read as they did (the format version
+//! stays 1); K is part of the hashed settings, so K = 1 and K ≥ 2 entries never share a namespace.
 
 use std::cell::Cell;
 use std::panic::AssertUnwindSafe;
@@ -47,6 +52,8 @@ const MAGIC: &[u8; 4] = b"CRSN";
 pub const CACHE_FORMAT_VERSION: u16 = 1;
 const HEADER_BYTES: usize = 4 + 2 + 4;
 const RESULT_BYTES: usize = 8 * 6 + 4 + 8;
+/// The optional score standard error after the policy bytes.
+const STDERR_BYTES: usize = 8;
 
 /// The part of the key shared by every node of one run configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -110,7 +117,8 @@ pub enum InvalidEntry {
     /// The CRC-32 differs.
     #[error("entry checksum does not match")]
     Checksum,
-    /// The declared policy length differs from the bytes stored.
+    /// The declared policy length differs from the bytes stored (beyond the optional 8 bytes of
+    /// the score's standard error).
     #[error("entry policy length does not match")]
     PolicyLength,
     /// The numbers are out of bounds (e.g. a NaN score stored by an older version).
@@ -530,7 +538,7 @@ impl PolicyCache {
                 source,
             })?;
             entries += 1;
-            policy_bytes += value.len().saturating_sub(HEADER_BYTES + RESULT_BYTES) as u64;
+            policy_bytes += stored_policy_length(&value);
         }
         let disk_bytes = self.db.size_on_disk().map_err(|source| CacheError::Store {
             operation: "size",
@@ -694,9 +702,19 @@ fn key(namespace: Namespace, node: &Curriculum) -> Vec<u8> {
     key
 }
 
+/// The policy length an entry declares (what is stored after its fixed part if it does not
+/// declare one).
+fn stored_policy_length(entry: &[u8]) -> u64 {
+    let at = HEADER_BYTES + RESULT_BYTES - 8;
+    match entry.get(at..at + 8) {
+        Some(length) => u64::from_le_bytes(length.try_into().expect("8 bytes")),
+        None => entry.len().saturating_sub(HEADER_BYTES + RESULT_BYTES) as u64,
+    }
+}
+
 fn encode_entry(record: &NodeRecord) -> Vec<u8> {
     let result = &record.result;
-    let mut body = Vec::with_capacity(RESULT_BYTES + record.policy.len());
+    let mut body = Vec::with_capacity(RESULT_BYTES + record.policy.len() + STDERR_BYTES);
     body.extend_from_slice(&result.score.to_le_bytes());
     body.extend_from_slice(&result.policy_change.to_le_bytes());
     body.extend_from_slice(&result.source_steps.to_le_bytes());
@@ -706,6 +724,9 @@ fn encode_entry(record: &NodeRecord) -> Vec<u8> {
     body.extend_from_slice(&result.capped_configurations.to_le_bytes());
     body.extend_from_slice(&(record.policy.len() as u64).to_le_bytes());
     body.extend_from_slice(&record.policy);
+    if let Some(stderr) = result.score_stderr {
+        body.extend_from_slice(&stderr.to_le_bytes());
+    }
     let mut entry = Vec::with_capacity(HEADER_BYTES + body.len());
     entry.extend_from_slice(MAGIC);
     entry.extend_from_slice(&CACHE_FORMAT_VERSION.to_le_bytes());
@@ -740,8 +761,20 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
         |offset: usize| f64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
     let u64_at =
         |offset: usize| u64::from_le_bytes(body[offset..offset + 8].try_into().expect("8 bytes"));
+    let policy_length = u64_at(52);
+    let rest = &body[RESULT_BYTES..];
+    let (policy, score_stderr) = match (rest.len() as u64).checked_sub(policy_length) {
+        Some(0) => (rest, None),
+        Some(extra) if extra == STDERR_BYTES as u64 => {
+            let (policy, stderr) = rest.split_at(rest.len() - STDERR_BYTES);
+            let stderr = f64::from_le_bytes(stderr.try_into().expect("8 bytes"));
+            (policy, Some(stderr))
+        }
+        _ => return Err(InvalidEntry::PolicyLength),
+    };
     let result = NodeResult {
         score: f64_at(0),
+        score_stderr,
         policy_change: f64_at(8),
         source_steps: u64_at(16),
         source_episodes: u64_at(24),
@@ -749,11 +782,6 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
         target_episodes: u64_at(40),
         capped_configurations: u32::from_le_bytes(body[48..52].try_into().expect("4 bytes")),
     };
-    let policy_length = u64_at(52);
-    let policy = &body[RESULT_BYTES..];
-    if policy.len() as u64 != policy_length {
-        return Err(InvalidEntry::PolicyLength);
-    }
     result.validate().map_err(InvalidEntry::Numbers)?;
     Ok(NodeRecord {
         result,
@@ -926,6 +954,96 @@ mod tests {
                 Lookup::Hit(recomputed)
             );
         }
+    }
+
+    /// The layout of the module header, written out by hand: the entry of a result without a
+    /// standard error is exactly this (what every entry was before design.md §5.1).
+    fn layout(record: &NodeRecord, stderr: Option<f64>) -> Vec<u8> {
+        let result = &record.result;
+        let mut body = Vec::new();
+        for value in [result.score, result.policy_change] {
+            body.extend(value.to_le_bytes());
+        }
+        for value in [
+            result.source_steps,
+            result.source_episodes,
+            result.target_steps,
+            result.target_episodes,
+        ] {
+            body.extend(value.to_le_bytes());
+        }
+        body.extend(result.capped_configurations.to_le_bytes());
+        body.extend((record.policy.len() as u64).to_le_bytes());
+        body.extend(record.policy.iter());
+        if let Some(stderr) = stderr {
+            body.extend(stderr.to_le_bytes());
+        }
+        let mut entry = b"CRSN".to_vec();
+        entry.extend(1u16.to_le_bytes());
+        entry.extend(crc32fast::hash(&body).to_le_bytes());
+        entry.extend(body);
+        entry
+    }
+
+    #[test]
+    fn a_standard_error_is_kept_in_eight_bytes_after_the_policy_and_only_then() {
+        let once = record(1.5);
+        assert_eq!(
+            encode_entry(&once),
+            layout(&once, None),
+            "K = 1 is unchanged"
+        );
+        let repeated = NodeRecord {
+            result: NodeResult {
+                score_stderr: Some(0.625),
+                ..once.result
+            },
+            ..once.clone()
+        };
+        let bytes = encode_entry(&repeated);
+        assert_eq!(bytes, layout(&repeated, Some(0.625)));
+        assert_eq!(bytes.len(), encode_entry(&once).len() + 8);
+        assert_eq!(decode_entry(&bytes), Ok(repeated.clone()));
+
+        let dir = tempfile::tempdir().unwrap();
+        let cache = PolicyCache::open(dir.path()).unwrap();
+        let (ns, node) = (Namespace([7; 16]), Curriculum::from_tasks(vec![1]).unwrap());
+        cache.put(ns, &node, &repeated, &tasks()).unwrap();
+        assert_eq!(
+            cache.get(ns, &node, &tasks()).unwrap(),
+            Lookup::Hit(repeated.clone())
+        );
+        assert_eq!(
+            cache.stats().unwrap().policy_bytes,
+            repeated.policy.len() as u64
+        );
+        // An entry of the old layout (written by hand) reads as before.
+        cache
+            .overwrite_raw(ns, &node, &layout(&once, None))
+            .unwrap();
+        assert_eq!(cache.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(once));
+    }
+
+    #[test]
+    fn trailing_bytes_other_than_a_standard_error_and_a_bad_one_are_refused() {
+        let once = record(1.5);
+        for extra in [1usize, 7, 9, 16] {
+            let mut entry = layout(&once, None);
+            let body_start = HEADER_BYTES;
+            entry.extend(std::iter::repeat_n(0u8, extra));
+            let checksum = crc32fast::hash(&entry[body_start..]);
+            entry[6..10].copy_from_slice(&checksum.to_le_bytes());
+            assert_eq!(
+                decode_entry(&entry),
+                Err(InvalidEntry::PolicyLength),
+                "{extra}"
+            );
+        }
+        let negative = layout(&once, Some(-1.0));
+        assert!(matches!(
+            decode_entry(&negative),
+            Err(InvalidEntry::Numbers(error)) if error.field == "score_stderr"
+        ));
     }
 
     #[test]

@@ -10,6 +10,12 @@
 //! The root (no appended task) skips step 1. Every random draw comes from generators seeded by
 //! `mix_seed(s, ·)`, so the result is a pure function of (task set, settings, parent policy, s).
 //!
+//! Repeated scoring (design.md §5.1, `score_seeds` = K): step 2 runs K times, scoring k on target
+//! training task j seeded `mix_seed(mix_seed(s, 1000 + k·2^32), j)` ([`scoring_seed`]); the score is
+//! the mean of the K scorings' scores and `score_stderr` their sample standard deviation over √K
+//! ([`mean_and_stderr`]; absent for K = 1); target steps and episodes are summed over the K
+//! scorings. K = 1 is steps 1–3 above, bit for bit.
+//!
 //! The protocol is written once, [`evaluate_with`], over any [`Learner`]; each learning domain in
 //! [`crate::domain`] supplies its learner and its configurations
 //! ([`LearningTasks`](crate::domain::learning::LearningTasks)), which call it.
@@ -201,24 +207,61 @@ pub fn evaluate_with<L: Learner>(
     } else {
         0.0
     };
-    let scoring = learning_curves(
-        &mut learner,
-        &child,
-        targets,
-        settings.target_episodes,
-        mix_seed(seed, 1000),
-    );
+    let mut scores = Vec::with_capacity(settings.score_seeds as usize);
+    let mut target_steps = 0u64;
+    for scoring in 0..settings.score_seeds {
+        let outcome = learning_curves(
+            &mut learner,
+            &child,
+            targets,
+            settings.target_episodes,
+            scoring_seed(seed, scoring),
+        );
+        scores.push(outcome.score);
+        target_steps = target_steps.saturating_add(outcome.steps);
+    }
+    let (score, score_stderr) = mean_and_stderr(&scores);
     NodeEvaluation {
         result: NodeResult {
-            score: scoring.score,
+            score,
+            score_stderr,
             policy_change,
             source_steps,
             source_episodes,
-            target_steps: scoring.steps,
-            target_episodes: settings.target_episodes * targets.len() as u64,
+            target_steps,
+            target_episodes: settings.target_episodes * targets.len() as u64 * settings.score_seeds,
             capped_configurations: capped,
         },
         child_policy: L::into_policy(child),
+    }
+}
+
+/// The seed of scoring `k` (from 0) of a node with seed `node_seed` (design.md §5.1.1):
+/// `mix_seed(node_seed, 1000 + k·2^32)`, from which target training task j's generator is seeded
+/// `mix_seed(·, j)`. Scoring 0's is design.md §3's `mix_seed(node_seed, 1000)`, and no scoring's
+/// equals a source configuration's `mix_seed(node_seed, 1 + i)`.
+pub fn scoring_seed(node_seed: u64, k: u64) -> u64 {
+    mix_seed(node_seed, 1000u64.wrapping_add(k << 32))
+}
+
+/// The mean of the K scorings' scores and, for K ≥ 2, its standard error: the sample standard
+/// deviation (divisor K − 1) over √K (design.md §5.1.2). Summed in order, so a worker in another
+/// language that sums in the same order gets the same bits. One score is returned as it is, with
+/// no standard error.
+pub fn mean_and_stderr(scores: &[f64]) -> (f64, Option<f64>) {
+    match scores {
+        [] => (0.0, None),
+        [score] => (*score, None),
+        _ => {
+            let count = scores.len() as f64;
+            let mean = scores.iter().sum::<f64>() / count;
+            let squares: f64 = scores
+                .iter()
+                .map(|score| (score - mean) * (score - mean))
+                .sum();
+            let deviation = (squares / (count - 1.0)).sqrt();
+            (mean, Some(deviation / count.sqrt()))
+        }
     }
 }
 
@@ -301,4 +344,36 @@ pub enum EncodedEvaluationError {
     /// The evaluation itself failed.
     #[error(transparent)]
     Evaluation(#[from] EvaluationError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scoring_zero_is_the_single_scoring_and_no_scoring_meets_a_source_seed() {
+        for seed in [0, 1, 0x1234_5678_9abc_def0, u64::MAX] {
+            assert_eq!(scoring_seed(seed, 0), mix_seed(seed, 1000));
+            let sources: Vec<u64> = (0..64).map(|i| mix_seed(seed, 1 + i)).collect();
+            for k in 0..1000 {
+                assert!(!sources.contains(&scoring_seed(seed, k)), "k = {k}");
+            }
+            assert_ne!(scoring_seed(seed, 1), scoring_seed(seed, 2));
+        }
+        // The values python/tests/test_seeds.py expects of the SDK's seeds.scoring_seed.
+        assert_eq!(scoring_seed(42, 1), 5857529110036730941);
+        assert_eq!(scoring_seed(42, 999), 17327241635992840443);
+        assert_eq!(mix_seed(scoring_seed(42, 1), 1), 18108168094315869943);
+    }
+
+    #[test]
+    fn the_mean_and_its_standard_error() {
+        assert_eq!(mean_and_stderr(&[-3.25]), (-3.25, None));
+        // Scores 1, 2, 6: mean 3, squares 4 + 1 + 9 = 14, sample variance 7, sd √7, over √3.
+        let (mean, stderr) = mean_and_stderr(&[1.0, 2.0, 6.0]);
+        assert_eq!(mean, 3.0);
+        assert!((stderr.unwrap() - (7.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // Equal scores: no spread.
+        assert_eq!(mean_and_stderr(&[5.0, 5.0]), (5.0, Some(0.0)));
+    }
 }

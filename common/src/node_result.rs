@@ -7,7 +7,13 @@
 //! (2^53); policy change in [0, 1]; every step and episode count ≤ [`MAX_COUNT`] (2^53: each is
 //! exact as an f64, as JSON readers parse it, and a sum of two cannot overflow u64; longer sums
 //! are checked, [`CostOverflow`]); capped configurations ≤ source episodes (each capped
-//! configuration ran at least one episode).
+//! configuration ran at least one episode); the score's standard error, when given, finite and
+//! ≥ 0. [`NodeResult::check_score_seeds`] adds the rule of the run's K (design.md §5.1): a standard
+//! error exactly when K ≥ 2.
+//!
+//! `score_stderr` (design.md §5.1.2: the sample standard deviation of the K scorings' scores over
+//! √K) is present only when K ≥ 2; absent, it is left out of every serialised form, so a K = 1
+//! result is what it was before the field existed.
 
 use serde::{Deserialize, Serialize};
 
@@ -54,8 +60,12 @@ impl BudgetUnit {
 /// node that scored 0 and cost nothing (tests and simulated searches start from it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct NodeResult {
-    /// The node score (design.md §3.2).
+    /// The node score (design.md §3.2): with K ≥ 2 scorings the mean of their scores (§5.1.2).
     pub score: f64,
+    /// The standard error of `score` with K ≥ 2 scorings (their scores' sample standard deviation
+    /// over √K, design.md §5.1.2); `None` for K = 1, and then left out of files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score_stderr: Option<f64>,
     /// PolicyChange heuristic value.
     pub policy_change: f64,
     /// Steps training on the appended task.
@@ -95,8 +105,9 @@ impl BudgetUnit {
 }
 
 impl NodeResult {
-    /// The field names in declaration order: the names in results files (JSON and CSV), on the
-    /// wire and in [`InvalidResult`].
+    /// The field names in declaration order, but the optional [`NodeResult::score_stderr`]
+    /// ([`NodeResult::SCORE_STDERR`], which follows `score` where it is written): the names in
+    /// results files (JSON and CSV), on the wire and in [`InvalidResult`].
     pub const FIELDS: [&'static str; 7] = [
         "score",
         "policy_change",
@@ -106,6 +117,9 @@ impl NodeResult {
         "target_episodes",
         "capped_configurations",
     ];
+
+    /// The name of [`NodeResult::score_stderr`] in files, on the wire and in [`InvalidResult`].
+    pub const SCORE_STDERR: &'static str = "score_stderr";
 
     /// The node's cost κ in `unit` (checked: a result with counts beyond the validated bounds
     /// could overflow).
@@ -135,6 +149,14 @@ impl NodeResult {
         if self.score.abs() > MAX_ABS_SCORE {
             return invalid("score", format!("|{}| exceeds the bound 2^53", self.score));
         }
+        if let Some(stderr) = self.score_stderr {
+            if !stderr.is_finite() || stderr < 0.0 {
+                return invalid(
+                    Self::SCORE_STDERR,
+                    format!("{stderr} is not a finite number >= 0"),
+                );
+            }
+        }
         if !(0.0..=1.0).contains(&self.policy_change) {
             return invalid(
                 "policy_change",
@@ -161,6 +183,25 @@ impl NodeResult {
             );
         }
         Ok(())
+    }
+
+    /// Checks that the result is one of a run scoring each node `score_seeds` times (design.md
+    /// §5.1): a standard error is given exactly when K ≥ 2. (Its numbers are checked by
+    /// [`NodeResult::validate`].)
+    pub fn check_score_seeds(&self, score_seeds: u64) -> Result<(), InvalidResult> {
+        match (self.score_stderr.is_some(), score_seeds >= 2) {
+            (true, true) | (false, false) => Ok(()),
+            (false, true) => Err(InvalidResult {
+                field: Self::SCORE_STDERR,
+                reason: format!(
+                    "absent, but the run scores every node {score_seeds} times (score_seeds), so a result must give the standard error of its mean score"
+                ),
+            }),
+            (true, false) => Err(InvalidResult {
+                field: Self::SCORE_STDERR,
+                reason: "given, but the run scores every node once (score_seeds = 1): a result must leave it out".into(),
+            }),
+        }
     }
 }
 
@@ -275,10 +316,74 @@ mod tests {
                 },
                 "capped_configurations",
             ),
+            (
+                NodeResult {
+                    score_stderr: Some(f64::NAN),
+                    ..result()
+                },
+                "score_stderr",
+            ),
+            (
+                NodeResult {
+                    score_stderr: Some(-0.5),
+                    ..result()
+                },
+                "score_stderr",
+            ),
+            (
+                NodeResult {
+                    score_stderr: Some(f64::INFINITY),
+                    ..result()
+                },
+                "score_stderr",
+            ),
         ];
         for (result, field) in cases {
             let error = result.validate().unwrap_err();
             assert_eq!(error.field, field, "{result:?}: {error}");
         }
+    }
+
+    #[test]
+    fn the_standard_error_is_written_only_when_given_and_follows_the_score() {
+        let once = serde_json::to_string(&result()).unwrap();
+        assert!(!once.contains("score_stderr"), "{once}");
+        let read: NodeResult = serde_json::from_str(&once).unwrap();
+        assert_eq!(read, result());
+        let repeated = NodeResult {
+            score_stderr: Some(0.75),
+            ..result()
+        };
+        let text = serde_json::to_string(&repeated).unwrap();
+        assert!(
+            text.starts_with(r#"{"score":-12.5,"score_stderr":0.75,"policy_change":"#),
+            "{text}"
+        );
+        assert_eq!(serde_json::from_str::<NodeResult>(&text).unwrap(), repeated);
+        assert_eq!(repeated.validate(), Ok(()));
+        assert_eq!(
+            NodeResult {
+                score_stderr: Some(0.0),
+                ..result()
+            }
+            .validate(),
+            Ok(())
+        );
+    }
+
+    #[test]
+    fn the_standard_error_must_match_the_runs_score_seeds() {
+        let repeated = NodeResult {
+            score_stderr: Some(0.75),
+            ..result()
+        };
+        assert_eq!(result().check_score_seeds(1), Ok(()));
+        assert_eq!(repeated.check_score_seeds(2), Ok(()));
+        let missing = result().check_score_seeds(3).unwrap_err();
+        assert_eq!(missing.field, "score_stderr");
+        assert!(missing.reason.contains("3 times"), "{missing}");
+        let extra = repeated.check_score_seeds(1).unwrap_err();
+        assert_eq!(extra.field, "score_stderr");
+        assert!(extra.reason.contains("score_seeds = 1"), "{extra}");
     }
 }

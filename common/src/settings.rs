@@ -17,6 +17,12 @@
 //! | `agent.kind` | the domain's: `sarsa-lambda`, `q-learning`, `none` (synthetic) | `sarsa-lambda` | `q-learning` |
 //! | `agent.lambda`, `agent.trace_threshold` (SARSA(λ) only) | 0..=1 | 0.5, 0.01 | — |
 //! | `agent.alpha`, `agent.gamma`, `agent.epsilon` | 0..=1 | 0.02, 1.0, 0.1 | 0.1, 0.99, 0.1 |
+//! | `score_seeds` (K, design.md §5.1; the run option `--score-seeds`) | 1..=1000 | 1 | 1 |
+//!
+//! `score_seeds` is left out of the serialised settings when it is 1 (and read as 1 when absent),
+//! so that every file, cache namespace and run id of a K = 1 run is what it was before the field
+//! existed. A domain with no scoring to repeat (the synthetic one) refuses K ≥ 2
+//! ([`Domain::repeats_scoring`](crate::domain::Domain::repeats_scoring)).
 
 use serde::{Deserialize, Serialize};
 
@@ -107,6 +113,20 @@ pub struct EvaluationSettings {
     pub convergence: ConvergenceSettings,
     /// The learner.
     pub agent: AgentSettings,
+    /// K: independent scorings of every node, whose mean is its score (design.md §5.1); 1, the
+    /// default, is design.md §3 unchanged. Not serialised when 1.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub score_seeds: u64,
+}
+
+/// The default of [`EvaluationSettings::score_seeds`].
+fn one() -> u64 {
+    1
+}
+
+/// True for the default [`EvaluationSettings::score_seeds`] (left out of files).
+fn is_one(value: &u64) -> bool {
+    *value == 1
 }
 
 impl EvaluationSettings {
@@ -170,9 +190,23 @@ impl EvaluationSettings {
                 });
             }
         }
+        check_count("score_seeds", self.score_seeds, MAX_SCORE_SEEDS)?;
+        if self.score_seeds > 1 && !domain.domain().repeats_scoring() {
+            return Err(SettingsError::Invalid {
+                field: "score_seeds",
+                reason: format!(
+                    "{} scorings asked for (--score-seeds), but the {} domain has no scoring to repeat (its score is a row or formula of its task file): use 1",
+                    self.score_seeds,
+                    domain.name()
+                ),
+            });
+        }
         Ok(())
     }
 }
+
+/// Largest `score_seeds` (K of design.md §5.1).
+pub const MAX_SCORE_SEEDS: u64 = 1000;
 
 /// Largest `target_episodes` and `test_episodes`.
 pub const MAX_EPISODES: u64 = 1_000_000;
@@ -269,6 +303,8 @@ impl AgentSettings {
 
 /// A configuration file's `[evaluation]` table: every field optional; each one given replaces
 /// the domain's default ([`EvaluationOverrides::over`]), nested tables field by field too.
+/// K (`score_seeds`) is not among them: it is the run option `--score-seeds` (a top-level key of
+/// the file), set on the settings after the overrides.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvaluationOverrides {
@@ -318,7 +354,8 @@ pub struct AgentOverrides {
 }
 
 impl From<EvaluationSettings> for EvaluationOverrides {
-    /// Overrides that set every field to `settings`'.
+    /// Overrides that set every field to `settings`' (`score_seeds` is a run option, not a field
+    /// of `[evaluation]`: [`EvaluationOverrides::over`] keeps the base's).
     fn from(settings: EvaluationSettings) -> Self {
         let mut agent = AgentOverrides {
             kind: Some(settings.agent.kind()),
@@ -561,5 +598,53 @@ mod tests {
             }
         })
         .starts_with("evaluation.agent.alpha: NaN is out of range"));
+    }
+
+    #[test]
+    fn score_seeds_are_left_out_of_files_when_one_and_read_as_one_when_absent() {
+        let once = EvaluationSettings::default_for(DomainKind::BlockDude);
+        assert_eq!(once.score_seeds, 1);
+        let text = serde_json::to_string(&once).unwrap();
+        assert!(!text.contains("score_seeds"), "{text}");
+        assert_eq!(
+            serde_json::from_str::<EvaluationSettings>(&text).unwrap(),
+            once
+        );
+        let thrice = EvaluationSettings {
+            score_seeds: 3,
+            ..once
+        };
+        let text = serde_json::to_string(&thrice).unwrap();
+        assert!(text.ends_with(r#","score_seeds":3}"#), "{text}");
+        assert_eq!(
+            serde_json::from_str::<EvaluationSettings>(&text).unwrap(),
+            thrice
+        );
+    }
+
+    #[test]
+    fn score_seeds_have_a_range_and_the_synthetic_domain_refuses_more_than_one() {
+        for &domain in DomainKind::ALL {
+            let settings = |score_seeds| EvaluationSettings {
+                score_seeds,
+                ..EvaluationSettings::default_for(domain)
+            };
+            assert_eq!(settings(1).validate(domain), Ok(()));
+            assert_eq!(
+                settings(0).validate(domain).unwrap_err().to_string(),
+                "evaluation.score_seeds: 0 is out of range: expected a whole number in 1..=1000"
+            );
+            assert!(settings(1001).validate(domain).is_err());
+            let repeated = settings(MAX_SCORE_SEEDS).validate(domain);
+            if domain == DomainKind::Synthetic {
+                let error = repeated.unwrap_err().to_string();
+                assert!(
+                    error.starts_with("evaluation.score_seeds: 1000 scorings asked for (--score-seeds), but the synthetic domain has no scoring to repeat"),
+                    "{error}"
+                );
+            } else {
+                assert_eq!(repeated, Ok(()), "{}", domain.name());
+            }
+        }
     }
 }

@@ -23,6 +23,7 @@ pub fn proptest_config(cases: u32, seed: u64) -> Config {
 pub fn sample_result(score: f64) -> NodeResult {
     NodeResult {
         score,
+        score_stderr: None,
         policy_change: 0.25,
         source_steps: 10,
         source_episodes: 2,
@@ -54,12 +55,14 @@ prop_compose! {
     /// ([`NodeResult::validate`] tells which).
     pub fn any_result()(
         score in any_number(),
+        score_stderr in proptest::option::of(any_number()),
         policy_change in any_number(),
         counts in [any_count(), any_count(), any_count(), any_count()],
         capped_configurations in prop_oneof![any::<u32>(), 0..4u32],
     ) -> NodeResult {
         NodeResult {
             score,
+            score_stderr,
             policy_change,
             source_steps: counts[0],
             source_episodes: counts[1],
@@ -76,8 +79,8 @@ mod tests {
     use proptest::strategy::ValueTree;
     use proptest::test_runner::TestRunner;
 
-    /// The property tests built on [`any_result`] see both kinds: valid results (110 of these
-    /// 2000 draws: about 14 of a 256-case test) and invalid ones.
+    /// The property tests built on [`any_result`] see both kinds: valid results and invalid ones
+    /// (between 1 in 50 and half of the draws).
     #[test]
     fn any_result_gives_valid_and_invalid_results() {
         let mut runner = TestRunner::new(proptest_config(1, 7));

@@ -64,6 +64,9 @@ cursus_common::options_struct! {
         /// Results file [default: .cursus/results/<run id>.json].
         #[arg(long)]
         pub output: Option<PathBuf>,
+        /// K: score every node K times with fresh seeds, its score the mean and `score_stderr` its standard error; every scoring is charged (design.md §5.1) [default: 1] [range: 1..=1000; 1 for the synthetic domain].
+        #[arg(long)]
+        pub score_seeds: Option<u64>,
         /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
         /// `cursus_common::settings`).
         #[arg(skip)]
@@ -237,11 +240,19 @@ impl RunConfig {
             ));
         }
         let defaults = EvaluationSettings::default_for(domain);
-        let settings = match &options.evaluation {
+        let mut settings = match &options.evaluation {
             Some(overrides) => overrides.over(defaults)?,
             None => defaults,
         };
-        settings.validate(domain)?;
+        settings.score_seeds = options.score_seeds.unwrap_or(1);
+        settings.validate(domain).map_err(|error| match error {
+            // The run option, named as the flag (a file's top-level key is the same name).
+            SettingsError::Invalid {
+                field: "score_seeds",
+                reason,
+            } => invalid("score-seeds", reason),
+            error => ConfigError::Settings(error),
+        })?;
         Ok(RunConfig {
             task_set,
             settings,
@@ -446,6 +457,46 @@ mod tests {
     }
 
     #[test]
+    fn score_seeds_are_a_flag_and_a_file_key_with_a_range_and_refused_by_the_synthetic_domain() {
+        let config = RunConfig::resolve(RunOptions::default()).unwrap();
+        assert_eq!(config.settings.score_seeds, 1);
+        let config = RunConfig::resolve(RunOptions {
+            score_seeds: Some(4),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(config.settings.score_seeds, 4);
+        let file = from_toml("version = 1\nscore_seeds = 3\n").unwrap();
+        assert_eq!(RunConfig::resolve(file).unwrap().settings.score_seeds, 3);
+        for refused in [0, 1001] {
+            let error = resolve(RunOptions {
+                score_seeds: Some(refused),
+                ..Default::default()
+            })
+            .unwrap_err();
+            assert_eq!(
+                error,
+                format!(
+                    "score-seeds: {refused} is out of range: expected a whole number in 1..=1000"
+                )
+            );
+        }
+        let synthetic = |score_seeds| {
+            resolve(RunOptions {
+                domain: Some("synthetic".into()),
+                score_seeds: Some(score_seeds),
+                ..Default::default()
+            })
+        };
+        assert!(synthetic(1).is_ok());
+        let error = synthetic(2).unwrap_err();
+        assert!(
+            error.starts_with("score-seeds: 2 scorings asked for (--score-seeds), but the synthetic domain has no scoring to repeat"),
+            "{error}"
+        );
+    }
+
+    #[test]
     fn the_default_max_length_is_lowered_to_the_number_of_sources() {
         let two = RunOptions {
             sources: Some(vec!["4".into(), "step".into()]),
@@ -594,6 +645,7 @@ mod tests {
             "workers",
             "cache_dir",
             "output",
+            "score_seeds",
             "generater",
         ];
         const EVALUATION: &[&str] = &[
@@ -662,7 +714,7 @@ mod tests {
                         prop_assert!(!reason.is_empty());
                     }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers"];
+                        let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers", "score-seeds"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                         prop_assert!(!reason.is_empty());
                     }

@@ -164,6 +164,7 @@ pub fn settings_to_wire(settings: &EvaluationSettings) -> v1::EvaluationSettings
             max_episodes: convergence.max_episodes as u64,
         }),
         agent: Some(agent),
+        score_seeds: (settings.score_seeds != 1).then_some(settings.score_seeds),
     }
 }
 
@@ -215,6 +216,7 @@ pub fn settings_from_wire(
             )?,
         },
         agent,
+        score_seeds: wire.score_seeds.unwrap_or(1),
     };
     settings
         .validate(domain)
@@ -395,6 +397,7 @@ pub fn result_header(
         error: String::new(),
         want_next: false,
         next_wait_ms: 0,
+        score_stderr: result.score_stderr,
     }
 }
 
@@ -402,6 +405,7 @@ pub fn result_header(
 pub fn result_from_header(header: &v1::ResultHeader) -> Result<NodeResult, ConvertError> {
     let result = NodeResult {
         score: header.score,
+        score_stderr: header.score_stderr,
         policy_change: header.policy_change,
         source_steps: header.source_steps,
         source_episodes: header.source_episodes,
@@ -512,6 +516,77 @@ mod tests {
     }
 
     #[test]
+    fn score_seeds_travel_only_when_not_one_and_absent_means_one() {
+        let mut settings = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+        assert_eq!(settings_to_wire(&settings).score_seeds, None);
+        settings.score_seeds = 3;
+        let wire = settings_to_wire(&settings);
+        assert_eq!(wire.score_seeds, Some(3));
+        assert_eq!(
+            settings_from_wire(&wire, DomainKind::KeyCorridor),
+            Ok(settings)
+        );
+        for (sent, expected) in [(None, 1), (Some(1), 1)] {
+            let wire = v1::EvaluationSettings {
+                score_seeds: sent,
+                ..wire
+            };
+            let read = settings_from_wire(&wire, DomainKind::KeyCorridor).unwrap();
+            assert_eq!(read.score_seeds, expected);
+        }
+        for refused in [0, 1001] {
+            let wire = v1::EvaluationSettings {
+                score_seeds: Some(refused),
+                ..wire
+            };
+            let error = settings_from_wire(&wire, DomainKind::KeyCorridor).unwrap_err();
+            assert!(error.to_string().contains("score_seeds"), "{error}");
+        }
+        let synthetic = settings_to_wire(&EvaluationSettings {
+            score_seeds: 2,
+            ..EvaluationSettings::default_for(DomainKind::Synthetic)
+        });
+        let error = settings_from_wire(&synthetic, DomainKind::Synthetic).unwrap_err();
+        assert!(
+            error.to_string().contains("score_seeds") && error.to_string().contains("synthetic"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_standard_error_round_trips_on_the_wire_and_is_validated() {
+        let numbers = NodeResult {
+            score_stderr: Some(12.25),
+            ..cursus_common::testing::sample_result(-3.5)
+        };
+        let header = result_header(&numbers, "w", "j", policy_ref(b"x"));
+        assert_eq!(header.score_stderr, Some(12.25));
+        assert_eq!(result_from_header(&header), Ok(numbers));
+        let once = cursus_common::testing::sample_result(-3.5);
+        assert_eq!(
+            result_header(&once, "w", "j", policy_ref(b"x")).score_stderr,
+            None
+        );
+        for bad in [f64::NAN, -1.0, f64::INFINITY] {
+            let header = v1::ResultHeader {
+                score_stderr: Some(bad),
+                ..header.clone()
+            };
+            let error = result_from_header(&header).unwrap_err();
+            assert!(
+                matches!(
+                    &error,
+                    ConvertError::Invalid {
+                        field: "score_stderr",
+                        ..
+                    }
+                ),
+                "{bad}: {error}"
+            );
+        }
+    }
+
+    #[test]
     fn settings_from_the_wire_are_validated() {
         let mut wire = settings_to_wire(&EvaluationSettings::default_for(DomainKind::BlockDude));
         wire.target_episodes = 0;
@@ -579,6 +654,7 @@ mod tests {
     fn result_numbers_from_the_wire_are_validated() {
         let numbers = NodeResult {
             score: -3.5,
+            score_stderr: None,
             policy_change: 1.0,
             source_steps: MAX_COUNT,
             source_episodes: 2,
@@ -680,6 +756,7 @@ mod tests {
                 ),
                 rates in [any_number(), any_number(), any_number(), any_number(), any_number()],
                 agent in proptest::option::of(0..3u8),
+                score_seeds in proptest::option::of(prop_oneof![0..4u64, any::<u64>()]),
             ) -> v1::EvaluationSettings {
                 v1::EvaluationSettings {
                     target_episodes,
@@ -703,6 +780,7 @@ mod tests {
                         }),
                         _ => v1::evaluation_settings::Agent::NoAgent(v1::NoAgent {}),
                     }),
+                    score_seeds,
                 }
             }
         }
@@ -718,7 +796,12 @@ mod tests {
                     match settings_from_wire(&wire, domain) {
                         Ok(settings) => {
                             prop_assert!(settings.validate(domain).is_ok());
-                            prop_assert_eq!(settings_to_wire(&settings), wire);
+                            // An explicit 1 is the default, which goes out absent.
+                            let sent = v1::EvaluationSettings {
+                                score_seeds: wire.score_seeds.filter(|&k| k != 1),
+                                ..wire
+                            };
+                            prop_assert_eq!(settings_to_wire(&settings), sent);
                         }
                         Err(ConvertError::Missing(field)) => {
                             prop_assert!(field.starts_with("settings."));
@@ -755,7 +838,9 @@ mod tests {
                         prop_assert_eq!(result_from_header(&back), Ok(numbers));
                     }
                     Err(ConvertError::Invalid { field, .. }) => {
-                        prop_assert!(NodeResult::FIELDS.contains(&field))
+                        prop_assert!(
+                            NodeResult::FIELDS.contains(&field) || field == NodeResult::SCORE_STDERR
+                        )
                     }
                     Err(other) => prop_assert!(false, "unexpected {other}"),
                 }

@@ -8,6 +8,12 @@ Evaluating node n = parent p + appended task m, with node seed s:
    episodes; n's score is the mean over the target training tasks (higher is better);
 3. policy change: `policy_change(p, child)`, in [0, 1].
 The root (empty curriculum) skips steps 1 and 3: its child is `initial_policy()`, scored as above.
+
+Repeated scoring (design.md §5.1, `protocol.score_seeds` = K, 1 by default): step 2 runs K times in the
+same job, scoring k on target j from a fresh copy with seed `mix_seed(mix_seed(s, 1000 + k * 2^32), j)`
+(`seeds.scoring_seed`; scoring 0 is the seed above); n's score is the mean of the K scorings' scores,
+`score_stderr` their sample standard deviation over sqrt(K) (None for K = 1), and the target steps and
+episodes are summed over the K scorings.
 """
 
 from __future__ import annotations
@@ -41,6 +47,9 @@ class Protocol:
     test_episodes: int
     episode_step_cap: int
     convergence: ConvergenceSettings
+    #: K: the scorings of every node, whose mean is its score (design.md §5.1); 1 unless the run
+    #: sets `--score-seeds`.
+    score_seeds: int = 1
 
 
 @dataclasses.dataclass
@@ -91,16 +100,35 @@ class Evaluation:
     target_episodes: int
     capped_configurations: int
     child_policy: Any
+    #: The standard error of `score` when the job asks for K >= 2 scorings (`protocol.score_seeds`):
+    #: set exactly then (design.md §5.1).
+    score_stderr: float | None = None
 
-    def check(self, appended_task: str | None = None) -> None:
+    def check(self, appended_task: str | None = None, score_seeds: int = 1) -> None:
         """Raises ValueError naming the field if a number is outside what the coordinator takes
-        (common/src/node_result.rs), or if a node that appends `appended_task` reports no source
+        (common/src/node_result.rs), if a node that appends `appended_task` reports no source
         step or episode (training a task runs at least one episode of at least one step, design.md
-        §3.1; only the root trains nothing). Numbers of any numeric type (numpy's included) are
-        stored as Python `float` and `int`."""
+        §3.1; only the root trains nothing), or if `score_stderr` is not given exactly when the job
+        scores `score_seeds` >= 2 times (design.md §5.1). Numbers of any numeric type (numpy's
+        included) are stored as Python `float` and `int`."""
         score = _real(self.score)
         if score is None or not math.isfinite(score) or abs(score) > MAX_COUNT:
             raise ValueError(f"score must be a finite number with |score| <= 2^53, got {self.score!r}")
+        if self.score_stderr is not None:
+            stderr = _real(self.score_stderr)
+            if stderr is None or not math.isfinite(stderr) or stderr < 0.0:
+                raise ValueError(f"score_stderr must be a finite number >= 0, got {self.score_stderr!r}")
+            self.score_stderr = stderr
+        if score_seeds >= 2 and self.score_stderr is None:
+            raise ValueError(
+                f"score_stderr is None, but the job scores every node {score_seeds} times (protocol.score_seeds): "
+                f"report the standard error of the mean score (cursus.protocol.mean_and_stderr)"
+            )
+        if score_seeds < 2 and self.score_stderr is not None:
+            raise ValueError(
+                f"score_stderr is {self.score_stderr!r}, but the job scores every node once (protocol.score_seeds = 1): "
+                f"leave it None"
+            )
         change = _real(self.policy_change)
         if change is None or not 0.0 <= change <= 1.0:
             raise ValueError(f"policy_change must be a number in [0, 1], got {self.policy_change!r}")
@@ -178,17 +206,22 @@ def evaluate(domain, job: Job) -> Evaluation:
         capped = int(bool(trained.capped))
         change = float(domain.policy_change(parent, policy))
     child_payload = domain.serialize(policy)
-    total, target_steps, target_episodes = 0.0, 0, 0
-    for index, task in enumerate(job.targets):
-        copy = domain.deserialize(child_payload)
-        scored = domain.score(copy, task, seeds.target_seed(job.seed, index))
-        if not isinstance(scored, Scored):
-            raise TypeError(f"score must return cursus.Scored(total_return, steps, episodes), got {scored!r}")
-        total += scored.total_return
-        target_steps += scored.steps
-        target_episodes += scored.episodes
+    scores, target_steps, target_episodes = [], 0, 0
+    for k in range(job.protocol.score_seeds):
+        total = 0.0
+        for index, task in enumerate(job.targets):
+            copy = domain.deserialize(child_payload)
+            scored = domain.score(copy, task, seeds.scoring_seed(job.seed, k, index))
+            if not isinstance(scored, Scored):
+                raise TypeError(f"score must return cursus.Scored(total_return, steps, episodes), got {scored!r}")
+            total += scored.total_return
+            target_steps += scored.steps
+            target_episodes += scored.episodes
+        scores.append(total / len(job.targets))
+    score, stderr = mean_and_stderr(scores)
     return Evaluation(
-        score=total / len(job.targets),
+        score=score,
+        score_stderr=stderr,
         policy_change=change,
         source_steps=source_steps,
         source_episodes=source_episodes,
@@ -197,3 +230,20 @@ def evaluate(domain, job: Job) -> Evaluation:
         capped_configurations=capped,
         child_policy=policy,
     )
+
+
+def mean_and_stderr(scores: list[float]) -> tuple[float, float | None]:
+    """The mean of the K scorings' scores and, for K >= 2, its standard error: the sample standard
+    deviation (divisor K - 1) over sqrt(K), summed in order as common/src/evaluation.rs
+    `mean_and_stderr` does (design.md §5.1). One score is returned as it is, with None."""
+    if len(scores) == 1:
+        return scores[0], None
+    count = float(len(scores))
+    total = 0.0
+    for score in scores:
+        total += score
+    mean = total / count
+    squares = 0.0
+    for score in scores:
+        squares += (score - mean) * (score - mean)
+    return mean, math.sqrt(squares / (count - 1.0)) / math.sqrt(count)

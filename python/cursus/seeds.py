@@ -3,7 +3,9 @@
 The coordinator gives each node a 64-bit seed; the evaluation protocol derives one seed per use:
 training on configuration i of the appended task gets `mix_seed(seed, 1 + i)` (external tasks have
 one configuration: `mix_seed(seed, 1)`), scoring on target training task j gets
-`mix_seed(mix_seed(seed, 1000), j)`. All arithmetic is modulo 2^64.
+`mix_seed(mix_seed(seed, 1000), j)`. With K scorings (the job's `score_seeds`, design.md §5.1),
+scoring k on target training task j gets `mix_seed(mix_seed(seed, 1000 + k * 2^32), j)`: scoring 0 is
+the single scoring's seed. All arithmetic is modulo 2^64.
 """
 
 from __future__ import annotations
@@ -32,5 +34,12 @@ def configuration_seed(node_seed: int, index: int = 0) -> int:
 
 
 def target_seed(node_seed: int, index: int) -> int:
-    """The seed of scoring on target training task `index` (from a fresh copy of the child)."""
-    return mix_seed(mix_seed(node_seed, 1000), index)
+    """The seed of scoring on target training task `index` (from a fresh copy of the child): the
+    seed of scoring 0, `scoring_seed(node_seed, 0, index)`."""
+    return scoring_seed(node_seed, 0, index)
+
+
+def scoring_seed(node_seed: int, k: int, index: int) -> int:
+    """The seed of scoring `k` (from 0, of the job's `score_seeds`) on target training task `index`:
+    `mix_seed(mix_seed(node_seed, 1000 + k * 2^32), index)` (common/src/evaluation.rs `scoring_seed`)."""
+    return mix_seed(mix_seed(node_seed, (1000 + (k << 32)) & MASK), index)

@@ -443,7 +443,7 @@ class Worker:
             evaluation = self.domain.evaluate(job)
             if not isinstance(evaluation, Evaluation):
                 raise TypeError(f"evaluate must return a cursus.Evaluation, got {evaluation!r}")
-            evaluation.check(job.appended_task)
+            evaluation.check(job.appended_task, job.protocol.score_seeds)
             payload = self.domain.serialize(evaluation.child_policy)
             if not isinstance(payload, (bytes, bytearray)) or not payload:
                 raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
@@ -508,6 +508,7 @@ class Worker:
                 patience=convergence.patience,
                 max_episodes=convergence.max_episodes,
             ),
+            score_seeds=settings.score_seeds if settings.HasField("score_seeds") else 1,
         )
         return Job(
             curriculum=tuple(evaluation.curriculum),
@@ -581,6 +582,7 @@ class Worker:
             target_steps=numbers.target_steps,
             target_episodes=numbers.target_episodes,
             capped_configurations=numbers.capped_configurations,
+            score_stderr=numbers.score_stderr,
             child_policy=pb.PolicyRef(
                 digest=envelope.digest(finished.child), format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
             ),

@@ -2,6 +2,7 @@
 
 import pickle
 import unittest
+from dataclasses import replace as dataclasses_replace
 
 import cursus
 from cursus import protocol, seeds
@@ -79,6 +80,59 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual((result.source_steps, result.source_episodes, result.capped_configurations), (100, 7, 1))
         self.assertEqual(result.policy_change, 0.25)
         result.check()
+
+    def test_k_scorings_run_in_one_job_with_their_seeds_and_give_the_mean_and_its_stderr(self):
+        class Seeded(Recording):
+            """Scores the seed's last digit, so that the two scorings differ."""
+
+            def score(self, policy, task, seed):
+                self.calls.append(("score", list(policy), task, seed))
+                return cursus.Scored(total_return=float(seed % 10), steps=30, episodes=3)
+
+        domain = Seeded()
+        twice = cursus.Job(("a",), 42, dataclasses_replace(SETTINGS, score_seeds=2), ("t0", "t1"), {}, pickle.dumps([]))
+        result = domain.evaluate(twice)
+        scorings = [(k, j) for k in range(2) for j in range(2)]
+        self.assertEqual(
+            [call[3] for call in domain.calls if call[0] == "score"],
+            [seeds.scoring_seed(42, k, j) for k, j in scorings],
+        )
+        self.assertEqual(seeds.scoring_seed(42, 0, 1), seeds.target_seed(42, 1))
+        # Each scoring's score is the mean over the two targets; the node's, the mean of the two.
+        per_scoring = [(seeds.scoring_seed(42, k, 0) % 10 + seeds.scoring_seed(42, k, 1) % 10) / 2 for k in range(2)]
+        self.assertNotEqual(per_scoring[0], per_scoring[1])
+        self.assertEqual(result.score, (per_scoring[0] + per_scoring[1]) / 2)
+        # Two scores a, b: sd |a - b| / sqrt(2), over sqrt(2): |a - b| / 2.
+        self.assertAlmostEqual(result.score_stderr, abs(per_scoring[0] - per_scoring[1]) / 2, places=12)
+        self.assertEqual((result.target_steps, result.target_episodes), (120, 12))
+        self.assertEqual((result.source_steps, result.source_episodes), (100, 7))
+        result.check("a", 2)
+        once = Seeded().evaluate(job(["a"], pickle.dumps([])))
+        self.assertIsNone(once.score_stderr)
+        self.assertEqual(once.score, per_scoring[0])
+
+    def test_a_standard_error_is_given_exactly_for_k_of_two_or_more(self):
+        good = protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None)
+        good.check(None, 1)
+        with self.assertRaises(ValueError) as raised:
+            protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None).check(None, 3)
+        self.assertIn("score_stderr is None, but the job scores every node 3 times", str(raised.exception))
+        with self.assertRaises(ValueError) as raised:
+            protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None, score_stderr=0.5).check(None, 1)
+        self.assertIn("score_stderr is 0.5, but the job scores every node once", str(raised.exception))
+        for bad in (float("nan"), -1.0, float("inf"), "0.5"):
+            with self.assertRaises(ValueError) as raised:
+                protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None, score_stderr=bad).check(None, 2)
+            self.assertIn("score_stderr must be a finite number >= 0", str(raised.exception))
+        protocol.Evaluation(1.0, 0.5, 10, 2, 10, 2, 1, None, score_stderr=0).check(None, 2)
+
+    def test_mean_and_stderr_match_the_rust_definition(self):
+        self.assertEqual(protocol.mean_and_stderr([-3.25]), (-3.25, None))
+        # 1, 2, 6: mean 3, squares 14, sample variance 7, sd sqrt(7), over sqrt(3).
+        mean, stderr = protocol.mean_and_stderr([1.0, 2.0, 6.0])
+        self.assertEqual(mean, 3.0)
+        self.assertAlmostEqual(stderr, (7 / 3) ** 0.5, places=12)
+        self.assertEqual(protocol.mean_and_stderr([5.0, 5.0]), (5.0, 0.0))
 
     def test_same_seed_same_result(self):
         first = Recording().evaluate(job(["a"], pickle.dumps([]), seed=7))

@@ -27,6 +27,14 @@ class SeedsTest(unittest.TestCase):
         self.assertEqual(seeds.target_seed(42, 0), 8905820122846314238)  # mix_seed(mix_seed(42, 1000), 0)
         self.assertEqual(seeds.target_seed(42, 1), 9538119400317060220)
 
+    def test_repeated_scoring_seeds_match_rust(self):
+        # common/src/evaluation.rs's scoring_seed(42, k), asserted there too.
+        self.assertEqual(seeds.mix_seed(42, 1000 + (1 << 32)), 5857529110036730941)
+        self.assertEqual(seeds.mix_seed(42, 1000 + (999 << 32)), 17327241635992840443)
+        self.assertEqual(seeds.scoring_seed(42, 0, 0), seeds.target_seed(42, 0))
+        self.assertEqual(seeds.scoring_seed(42, 1, 0), seeds.mix_seed(5857529110036730941, 0))
+        self.assertEqual(seeds.scoring_seed(42, 1, 1), 18108168094315869943)
+
 
 if __name__ == "__main__":
     unittest.main()

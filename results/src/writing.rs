@@ -50,8 +50,11 @@ pub fn write_run_files(
     };
     let results = write_results(path, file).map_err(io_error(path))?;
     let csv = csv_path(path);
-    write_atomically(&csv, evaluations_csv(&file.evaluations).as_bytes())
-        .map_err(io_error(&csv))?;
+    write_atomically(
+        &csv,
+        evaluations_csv(&file.evaluations, file.settings.evaluation.score_seeds >= 2).as_bytes(),
+    )
+    .map_err(io_error(&csv))?;
     let figure = figure_path(path);
     let svg = trace_figure(figure_title, unit, &file.evaluations)?;
     write_atomically(&figure, svg.as_bytes()).map_err(io_error(&figure))?;

@@ -70,3 +70,93 @@ impl<T: LearningTasks> TaskEvaluation for T {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::blockdude::BlockDudeTasks;
+    use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
+    use crate::domain::DomainKind;
+    use crate::evaluation::{evaluate_node, fresh_policy, scoring_seed};
+    use crate::task_set::TaskSet;
+
+    /// design.md §5.1 on `domain`'s shipped tasks (few scoring episodes, to stay quick): with K = 2
+    /// the child policy, source costs and policy change are K = 1's; the score is the mean of two
+    /// scorings made by hand from the child policy with seeds `scoring_seed(s, 0)` and
+    /// `scoring_seed(s, 1)` (scoring 0 being K = 1's score itself); the standard error of two
+    /// scores a, b is sd/√2 = (|a − b|/√2)/√2 = |a − b|/2; target steps are the two scorings' sum
+    /// and target episodes twice K = 1's.
+    fn two_scorings_are_the_mean_of_two_single_scorings<T: LearningTasks + 'static>(
+        domain: DomainKind,
+        target_episodes: u64,
+    ) {
+        let task_set = TaskSet::shipped(domain);
+        let mut settings = EvaluationSettings::default_for(domain);
+        settings.target_episodes = target_episodes;
+        let node = Curriculum::from_tasks(vec![0]).unwrap();
+        let seed = node.node_seed(7);
+        let root = fresh_policy(&task_set);
+        let once = evaluate_node(&task_set, &settings, &node, &root, seed).unwrap();
+        assert_eq!(once.result.score_stderr, None);
+        settings.score_seeds = 2;
+        let twice = evaluate_node(&task_set, &settings, &node, &root, seed).unwrap();
+        assert_eq!(twice.child_policy, once.child_policy);
+        let (a, b) = (once.result, twice.result);
+        assert_eq!(
+            (a.source_steps, a.source_episodes, a.capped_configurations),
+            (b.source_steps, b.source_episodes, b.capped_configurations)
+        );
+        assert_eq!(a.policy_change, b.policy_change);
+
+        let tasks = task_set.tasks.as_any().downcast_ref::<T>().unwrap();
+        let table = T::Learner::table(&twice.child_policy).unwrap();
+        let targets = tasks.target_training(&settings);
+        let scorings: Vec<TestOutcome> = (0..2)
+            .map(|k| {
+                learning_curves(
+                    &mut T::Learner::new(&settings),
+                    &*table,
+                    &targets,
+                    settings.target_episodes,
+                    scoring_seed(seed, k),
+                )
+            })
+            .collect();
+        let (first, second) = (scorings[0].score, scorings[1].score);
+        assert_eq!(first, a.score, "scoring 0 is design.md §3's scoring");
+        assert_ne!(
+            (first, scorings[0].steps),
+            (second, scorings[1].steps),
+            "the two scorings draw other seeds"
+        );
+        assert_eq!(b.score, (first + second) / 2.0);
+        let stderr = b.score_stderr.expect("a standard error for K = 2");
+        let expected = (first - second).abs() / 2.0;
+        assert!(
+            (stderr - expected).abs() <= 1e-9 * expected.max(1.0),
+            "{stderr} != {expected}"
+        );
+        assert_eq!(b.target_steps, scorings[0].steps + scorings[1].steps);
+        assert_eq!(b.target_episodes, 2 * a.target_episodes);
+        assert_eq!(b.validate(), Ok(()));
+        assert_eq!(b.check_score_seeds(2), Ok(()));
+    }
+
+    #[test]
+    fn block_dude_two_scorings_are_the_mean_of_two_single_scorings() {
+        two_scorings_are_the_mean_of_two_single_scorings::<BlockDudeTasks>(
+            DomainKind::BlockDude,
+            30,
+        );
+    }
+
+    #[test]
+    fn keycorridor_two_scorings_are_the_mean_of_two_single_scorings() {
+        // Enough episodes that some reach the goal (the first ones of an untrained agent all
+        // time out alike).
+        two_scorings_are_the_mean_of_two_single_scorings::<KeyCorridorTaskSet>(
+            DomainKind::KeyCorridor,
+            300,
+        );
+    }
+}

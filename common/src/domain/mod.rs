@@ -138,6 +138,12 @@ pub trait Domain: Sync {
     /// The text of the task file shipped with Cursus.
     fn shipped_tasks(&self) -> &'static str;
 
+    /// False for a domain whose score is not a measurement to repeat (the synthetic domain: a
+    /// row or formula of its task file): it refuses `score_seeds` ≥ 2 (design.md §5.1.5).
+    fn repeats_scoring(&self) -> bool {
+        true
+    }
+
     /// False for a domain that only workers which declare it can evaluate (an external domain):
     /// `cursus run` refuses it and a coordinator waits for such workers. Such a domain's task
     /// file must be given (its shipped file is an example).

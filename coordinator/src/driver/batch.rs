@@ -74,8 +74,9 @@ pub async fn resolve_batch<E: Evaluator>(
         .collect())
 }
 
-/// The node's valid cache entry, if any: its numbers valid and its child policy one of the task
-/// set's (an invalid one is logged, in one WARN line, and treated as a miss: the node is evaluated
+/// The node's valid cache entry, if any: its numbers valid (with a score standard error exactly
+/// when the run scores K ≥ 2 times, design.md §5.1) and its child policy one of the task set's
+/// (an invalid one is logged, in one WARN line, and treated as a miss: the node is evaluated
 /// again and its entry replaced).
 pub(super) fn cached<E>(
     context: &SearchContext<'_, E>,
@@ -83,7 +84,16 @@ pub(super) fn cached<E>(
     node: &Curriculum,
 ) -> Result<Option<NodeRecord>, DriverError> {
     match context.cache.get(namespace, node, context.task_set)? {
-        Lookup::Hit(record) => Ok(Some(record)),
+        Lookup::Hit(record) => match record
+            .result
+            .check_score_seeds(context.settings.score_seeds)
+        {
+            Ok(()) => Ok(Some(record)),
+            Err(reason) => {
+                warn!(run = context.run_id, node = %context.task_set.label(node), %reason, "invalid cache entry: recomputing");
+                Ok(None)
+            }
+        },
         Lookup::Miss => Ok(None),
         Lookup::Invalid(reason) => {
             warn!(run = context.run_id, node = %context.task_set.label(node), %reason, "invalid cache entry: recomputing");
@@ -106,7 +116,8 @@ pub(super) fn job<E>(
     })
 }
 
-/// Checks an evaluator's record before anything is stored: its numbers, and that its child policy
+/// Checks an evaluator's record before anything is stored: its numbers (a score standard error
+/// exactly for K ≥ 2 scorings, design.md §5.1), and that its child policy
 /// belongs to the task set (the gRPC evaluator's records passed both already; a synthetic table
 /// row may not pass the first).
 pub(super) fn check<E>(
@@ -117,6 +128,11 @@ pub(super) fn check<E>(
     record
         .result
         .validate()
+        .and_then(|()| {
+            record
+                .result
+                .check_score_seeds(context.settings.score_seeds)
+        })
         .map_err(|source| DriverError::InvalidResult {
             node: node.clone(),
             source,

@@ -225,6 +225,7 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
             run = self.context.run_id,
             node = %self.context.task_set.label(&node),
             score = record.result.score,
+            score_stderr = record.result.score_stderr,
             cost,
             spent = cumulative_cost,
             budget_left = self.spec.budget.map(|budget| budget.saturating_sub(cumulative_cost)),

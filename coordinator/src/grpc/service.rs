@@ -4,7 +4,8 @@
 //! Nothing a worker sends is trusted: its name must follow `worker_name_from_wire` and the domains
 //! it declares `served_domains_from_wire` (both go into log lines); a result is taken only from a worker the job was assigned to (others get
 //! `NOT_FOUND` for an unknown job or worker, `FAILED_PRECONDITION` for a job held by another), and
-//! only if its numbers pass `NodeResult::validate` and its child policy belongs to the run's task
+//! only if its numbers pass `NodeResult::validate` (and `NodeResult::check_score_seeds`: a score
+//! standard error exactly when the run scores each node K ≥ 2 times, design.md §5.1) and its child policy belongs to the run's task
 //! set (`check_child_policy`: it decodes, and is of the kind and shape the domain's learner
 //! produces) — an invalid one is refused with `INVALID_ARGUMENT`, logged with the worker's name,
 //! never stored, and its job queued again (see [`Cluster`] for the strikes after which the worker
@@ -156,6 +157,9 @@ impl CoordinatorService {
         policy: Vec<u8>,
     ) -> Result<NodeRecord, ServiceError> {
         let result = result_from_header(header).map_err(ServiceError::InvalidResult)?;
+        result
+            .check_score_seeds(self.run.settings.score_seeds)
+            .map_err(|invalid| ServiceError::InvalidResult(invalid.into()))?;
         check_child_policy(&*self.run.task_set.tasks, &policy)
             .map_err(ServiceError::InvalidPolicy)?;
         Ok(NodeRecord {

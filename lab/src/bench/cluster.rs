@@ -261,6 +261,7 @@ mod tests {
                 };
                 let result = NodeResult {
                     score: node.last().map_or(0.0, f64::from),
+                    score_stderr: None,
                     policy_change: 0.5,
                     source_steps: 0,
                     source_episodes: 0,

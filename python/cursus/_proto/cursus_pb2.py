@@ -24,15 +24,15 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x16\x63ursus/v1/cursus.proto\x12\tcursus.v1\"y\n\x0fRegisterRequest\x12\x18\n\x10protocol_version\x18\x01 \x01(\r\x12\x13\n\x0bworker_name\x18\x02 \x01(\t\x12\r\n\x05slots\x18\x03 \x01(\r\x12(\n\x07\x64omains\x18\x04 \x03(\x0b\x32\x17.cursus.v1.ServedDomain\"-\n\x0cServedDomain\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"\x88\x01\n\rRegisterReply\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x18\n\x10protocol_version\x18\x02 \x01(\r\x12\x1d\n\x15heartbeat_interval_ms\x18\x03 \x01(\r\x12+\n\nrun_domain\x18\x04 \x01(\x0b\x32\x17.cursus.v1.ServedDomain\";\n\x10HeartbeatRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0crunning_jobs\x18\x02 \x03(\t\"S\n\x0eHeartbeatReply\x12\r\n\x05known\x18\x01 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x02 \x01(\x08\x12\x14\n\x0c\x61\x62\x61ndon_jobs\x18\x03 \x03(\t\"5\n\x0fPollWorkRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0f\n\x07wait_ms\x18\x02 \x01(\r\"n\n\rPollWorkReply\x12)\n\nassignment\x18\x01 \x01(\x0b\x32\x15.cursus.v1.Assignment\x12\x14\n\x0crun_finished\x18\x02 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x03 \x01(\x08\"W\n\nAssignment\x12\x0e\n\x06job_id\x18\x01 \x01(\t\x12\x0e\n\x06run_id\x18\x02 \x01(\t\x12)\n\nevaluation\x18\x03 \x01(\x0b\x32\x15.cursus.v1.Evaluation\"\xe2\x01\n\nEvaluation\x12\x0e\n\x06\x64omain\x18\x01 \x01(\t\x12\'\n\x08task_set\x18\x02 \x01(\x0b\x32\x15.cursus.v1.TaskSetRef\x12\x12\n\ncurriculum\x18\x03 \x03(\t\x12/\n\x08settings\x18\x04 \x01(\x0b\x32\x1d.cursus.v1.EvaluationSettings\x12\x0c\n\x04seed\x18\x05 \x01(\x04\x12+\n\rparent_policy\x18\x06 \x01(\x0b\x32\x14.cursus.v1.PolicyRef\x12\x1b\n\x13parent_policy_bytes\x18\x07 \x01(\x0c\"e\n\nTaskSetRef\x12\x0e\n\x06origin\x18\x01 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x02 \x01(\t\x12\x18\n\x10selected_sources\x18\x03 \x03(\t\x12\x15\n\rhas_selection\x18\x04 \x01(\x08\"?\n\tPolicyRef\x12\x0e\n\x06\x64igest\x18\x01 \x01(\t\x12\x0e\n\x06\x66ormat\x18\x02 \x01(\t\x12\x12\n\nsize_bytes\x18\x03 \x01(\x04\"\xb0\x02\n\x12\x45valuationSettings\x12\x17\n\x0ftarget_episodes\x18\x01 \x01(\x04\x12\x15\n\rtest_episodes\x18\x02 \x01(\x04\x12\x18\n\x10\x65pisode_step_cap\x18\x03 \x01(\x04\x12\x33\n\x0b\x63onvergence\x18\x04 \x01(\x0b\x32\x1e.cursus.v1.ConvergenceSettings\x12\x36\n\x0csarsa_lambda\x18\x05 \x01(\x0b\x32\x1e.cursus.v1.SarsaLambdaSettingsH\x00\x12\x32\n\nq_learning\x18\x06 \x01(\x0b\x32\x1c.cursus.v1.QLearningSettingsH\x00\x12&\n\x08no_agent\x18\x07 \x01(\x0b\x32\x12.cursus.v1.NoAgentH\x00\x42\x07\n\x05\x61gent\"`\n\x13\x43onvergenceSettings\x12\x0e\n\x06window\x18\x01 \x01(\x04\x12\x11\n\ttolerance\x18\x02 \x01(\x01\x12\x10\n\x08patience\x18\x03 \x01(\x04\x12\x14\n\x0cmax_episodes\x18\x04 \x01(\x04\"m\n\x13SarsaLambdaSettings\x12\x0e\n\x06lambda\x18\x01 \x01(\x01\x12\r\n\x05\x61lpha\x18\x02 \x01(\x01\x12\r\n\x05gamma\x18\x03 \x01(\x01\x12\x0f\n\x07\x65psilon\x18\x04 \x01(\x01\x12\x17\n\x0ftrace_threshold\x18\x05 \x01(\x01\"B\n\x11QLearningSettings\x12\r\n\x05\x61lpha\x18\x01 \x01(\x01\x12\r\n\x05gamma\x18\x02 \x01(\x01\x12\x0f\n\x07\x65psilon\x18\x03 \x01(\x01\"\t\n\x07NoAgent\"@\n\x13\x46\x65tchTaskSetRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x02 \x01(\t\"Y\n\x0eTaskSetContent\x12\x0e\n\x06\x64omain\x18\x01 \x01(\t\x12\x0e\n\x06origin\x18\x02 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x03 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x04 \x01(\t\"7\n\x12\x46\x65tchPolicyRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06\x64igest\x18\x02 \x01(\t\"\x1b\n\x0bPolicyChunk\x12\x0c\n\x04\x64\x61ta\x18\x01 \x01(\x0c\"W\n\x0bResultChunk\x12)\n\x06header\x18\x01 \x01(\x0b\x32\x17.cursus.v1.ResultHeaderH\x00\x12\x15\n\x0bpolicy_data\x18\x02 \x01(\x0cH\x00\x42\x06\n\x04part\"\xb8\x02\n\x0cResultHeader\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06job_id\x18\x02 \x01(\t\x12\r\n\x05score\x18\x03 \x01(\x01\x12\x15\n\rpolicy_change\x18\x04 \x01(\x01\x12\x14\n\x0csource_steps\x18\x05 \x01(\x04\x12\x17\n\x0fsource_episodes\x18\x06 \x01(\x04\x12\x14\n\x0ctarget_steps\x18\x07 \x01(\x04\x12\x17\n\x0ftarget_episodes\x18\x08 \x01(\x04\x12\x1d\n\x15\x63\x61pped_configurations\x18\t \x01(\r\x12*\n\x0c\x63hild_policy\x18\n \x01(\x0b\x32\x14.cursus.v1.PolicyRef\x12\r\n\x05\x65rror\x18\x0b \x01(\t\x12\x11\n\twant_next\x18\x0c \x01(\x08\x12\x14\n\x0cnext_wait_ms\x18\r \x01(\r\"\x89\x01\n\x11SubmitResultReply\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x08\x12.\n\x0fnext_assignment\x18\x02 \x01(\x0b\x32\x15.cursus.v1.Assignment\x12\x14\n\x0crun_finished\x18\x03 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x04 \x01(\x08\"8\n\x0cLeaveRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x15\n\rreturned_jobs\x18\x02 \x03(\t\"\x0c\n\nLeaveReply\"D\n\x0fHandBackRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06job_id\x18\x02 \x01(\t\x12\x0e\n\x06reason\x18\x03 \x01(\t\"!\n\rHandBackReply\x12\x10\n\x08requeued\x18\x01 \x01(\x08*Q\n\x0fProtocolVersion\x12 \n\x1cPROTOCOL_VERSION_UNSPECIFIED\x10\x00\x12\x1c\n\x18PROTOCOL_VERSION_CURRENT\x10\x01\x32\xac\x04\n\x0b\x43oordinator\x12@\n\x08Register\x12\x1a.cursus.v1.RegisterRequest\x1a\x18.cursus.v1.RegisterReply\x12\x43\n\tHeartbeat\x12\x1b.cursus.v1.HeartbeatRequest\x1a\x19.cursus.v1.HeartbeatReply\x12@\n\x08PollWork\x12\x1a.cursus.v1.PollWorkRequest\x1a\x18.cursus.v1.PollWorkReply\x12I\n\x0c\x46\x65tchTaskSet\x12\x1e.cursus.v1.FetchTaskSetRequest\x1a\x19.cursus.v1.TaskSetContent\x12\x46\n\x0b\x46\x65tchPolicy\x12\x1d.cursus.v1.FetchPolicyRequest\x1a\x16.cursus.v1.PolicyChunk0\x01\x12\x46\n\x0cSubmitResult\x12\x16.cursus.v1.ResultChunk\x1a\x1c.cursus.v1.SubmitResultReply(\x01\x12\x37\n\x05Leave\x12\x17.cursus.v1.LeaveRequest\x1a\x15.cursus.v1.LeaveReply\x12@\n\x08HandBack\x12\x1a.cursus.v1.HandBackRequest\x1a\x18.cursus.v1.HandBackReplyb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x16\x63ursus/v1/cursus.proto\x12\tcursus.v1\"y\n\x0fRegisterRequest\x12\x18\n\x10protocol_version\x18\x01 \x01(\r\x12\x13\n\x0bworker_name\x18\x02 \x01(\t\x12\r\n\x05slots\x18\x03 \x01(\r\x12(\n\x07\x64omains\x18\x04 \x03(\x0b\x32\x17.cursus.v1.ServedDomain\"-\n\x0cServedDomain\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"\x88\x01\n\rRegisterReply\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x18\n\x10protocol_version\x18\x02 \x01(\r\x12\x1d\n\x15heartbeat_interval_ms\x18\x03 \x01(\r\x12+\n\nrun_domain\x18\x04 \x01(\x0b\x32\x17.cursus.v1.ServedDomain\";\n\x10HeartbeatRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0crunning_jobs\x18\x02 \x03(\t\"S\n\x0eHeartbeatReply\x12\r\n\x05known\x18\x01 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x02 \x01(\x08\x12\x14\n\x0c\x61\x62\x61ndon_jobs\x18\x03 \x03(\t\"5\n\x0fPollWorkRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0f\n\x07wait_ms\x18\x02 \x01(\r\"n\n\rPollWorkReply\x12)\n\nassignment\x18\x01 \x01(\x0b\x32\x15.cursus.v1.Assignment\x12\x14\n\x0crun_finished\x18\x02 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x03 \x01(\x08\"W\n\nAssignment\x12\x0e\n\x06job_id\x18\x01 \x01(\t\x12\x0e\n\x06run_id\x18\x02 \x01(\t\x12)\n\nevaluation\x18\x03 \x01(\x0b\x32\x15.cursus.v1.Evaluation\"\xe2\x01\n\nEvaluation\x12\x0e\n\x06\x64omain\x18\x01 \x01(\t\x12\'\n\x08task_set\x18\x02 \x01(\x0b\x32\x15.cursus.v1.TaskSetRef\x12\x12\n\ncurriculum\x18\x03 \x03(\t\x12/\n\x08settings\x18\x04 \x01(\x0b\x32\x1d.cursus.v1.EvaluationSettings\x12\x0c\n\x04seed\x18\x05 \x01(\x04\x12+\n\rparent_policy\x18\x06 \x01(\x0b\x32\x14.cursus.v1.PolicyRef\x12\x1b\n\x13parent_policy_bytes\x18\x07 \x01(\x0c\"e\n\nTaskSetRef\x12\x0e\n\x06origin\x18\x01 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x02 \x01(\t\x12\x18\n\x10selected_sources\x18\x03 \x03(\t\x12\x15\n\rhas_selection\x18\x04 \x01(\x08\"?\n\tPolicyRef\x12\x0e\n\x06\x64igest\x18\x01 \x01(\t\x12\x0e\n\x06\x66ormat\x18\x02 \x01(\t\x12\x12\n\nsize_bytes\x18\x03 \x01(\x04\"\xda\x02\n\x12\x45valuationSettings\x12\x17\n\x0ftarget_episodes\x18\x01 \x01(\x04\x12\x15\n\rtest_episodes\x18\x02 \x01(\x04\x12\x18\n\x10\x65pisode_step_cap\x18\x03 \x01(\x04\x12\x33\n\x0b\x63onvergence\x18\x04 \x01(\x0b\x32\x1e.cursus.v1.ConvergenceSettings\x12\x36\n\x0csarsa_lambda\x18\x05 \x01(\x0b\x32\x1e.cursus.v1.SarsaLambdaSettingsH\x00\x12\x32\n\nq_learning\x18\x06 \x01(\x0b\x32\x1c.cursus.v1.QLearningSettingsH\x00\x12&\n\x08no_agent\x18\x07 \x01(\x0b\x32\x12.cursus.v1.NoAgentH\x00\x12\x18\n\x0bscore_seeds\x18\x08 \x01(\x04H\x01\x88\x01\x01\x42\x07\n\x05\x61gentB\x0e\n\x0c_score_seeds\"`\n\x13\x43onvergenceSettings\x12\x0e\n\x06window\x18\x01 \x01(\x04\x12\x11\n\ttolerance\x18\x02 \x01(\x01\x12\x10\n\x08patience\x18\x03 \x01(\x04\x12\x14\n\x0cmax_episodes\x18\x04 \x01(\x04\"m\n\x13SarsaLambdaSettings\x12\x0e\n\x06lambda\x18\x01 \x01(\x01\x12\r\n\x05\x61lpha\x18\x02 \x01(\x01\x12\r\n\x05gamma\x18\x03 \x01(\x01\x12\x0f\n\x07\x65psilon\x18\x04 \x01(\x01\x12\x17\n\x0ftrace_threshold\x18\x05 \x01(\x01\"B\n\x11QLearningSettings\x12\r\n\x05\x61lpha\x18\x01 \x01(\x01\x12\r\n\x05gamma\x18\x02 \x01(\x01\x12\x0f\n\x07\x65psilon\x18\x03 \x01(\x01\"\t\n\x07NoAgent\"@\n\x13\x46\x65tchTaskSetRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x02 \x01(\t\"Y\n\x0eTaskSetContent\x12\x0e\n\x06\x64omain\x18\x01 \x01(\t\x12\x0e\n\x06origin\x18\x02 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x03 \x01(\t\x12\x16\n\x0e\x63ontent_digest\x18\x04 \x01(\t\"7\n\x12\x46\x65tchPolicyRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06\x64igest\x18\x02 \x01(\t\"\x1b\n\x0bPolicyChunk\x12\x0c\n\x04\x64\x61ta\x18\x01 \x01(\x0c\"W\n\x0bResultChunk\x12)\n\x06header\x18\x01 \x01(\x0b\x32\x17.cursus.v1.ResultHeaderH\x00\x12\x15\n\x0bpolicy_data\x18\x02 \x01(\x0cH\x00\x42\x06\n\x04part\"\xe4\x02\n\x0cResultHeader\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06job_id\x18\x02 \x01(\t\x12\r\n\x05score\x18\x03 \x01(\x01\x12\x15\n\rpolicy_change\x18\x04 \x01(\x01\x12\x14\n\x0csource_steps\x18\x05 \x01(\x04\x12\x17\n\x0fsource_episodes\x18\x06 \x01(\x04\x12\x14\n\x0ctarget_steps\x18\x07 \x01(\x04\x12\x17\n\x0ftarget_episodes\x18\x08 \x01(\x04\x12\x1d\n\x15\x63\x61pped_configurations\x18\t \x01(\r\x12*\n\x0c\x63hild_policy\x18\n \x01(\x0b\x32\x14.cursus.v1.PolicyRef\x12\r\n\x05\x65rror\x18\x0b \x01(\t\x12\x11\n\twant_next\x18\x0c \x01(\x08\x12\x14\n\x0cnext_wait_ms\x18\r \x01(\r\x12\x19\n\x0cscore_stderr\x18\x0e \x01(\x01H\x00\x88\x01\x01\x42\x0f\n\r_score_stderr\"\x89\x01\n\x11SubmitResultReply\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x08\x12.\n\x0fnext_assignment\x18\x02 \x01(\x0b\x32\x15.cursus.v1.Assignment\x12\x14\n\x0crun_finished\x18\x03 \x01(\x08\x12\x1c\n\x14\x63oordinator_stopping\x18\x04 \x01(\x08\"8\n\x0cLeaveRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x15\n\rreturned_jobs\x18\x02 \x03(\t\"\x0c\n\nLeaveReply\"D\n\x0fHandBackRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x0e\n\x06job_id\x18\x02 \x01(\t\x12\x0e\n\x06reason\x18\x03 \x01(\t\"!\n\rHandBackReply\x12\x10\n\x08requeued\x18\x01 \x01(\x08*Q\n\x0fProtocolVersion\x12 \n\x1cPROTOCOL_VERSION_UNSPECIFIED\x10\x00\x12\x1c\n\x18PROTOCOL_VERSION_CURRENT\x10\x01\x32\xac\x04\n\x0b\x43oordinator\x12@\n\x08Register\x12\x1a.cursus.v1.RegisterRequest\x1a\x18.cursus.v1.RegisterReply\x12\x43\n\tHeartbeat\x12\x1b.cursus.v1.HeartbeatRequest\x1a\x19.cursus.v1.HeartbeatReply\x12@\n\x08PollWork\x12\x1a.cursus.v1.PollWorkRequest\x1a\x18.cursus.v1.PollWorkReply\x12I\n\x0c\x46\x65tchTaskSet\x12\x1e.cursus.v1.FetchTaskSetRequest\x1a\x19.cursus.v1.TaskSetContent\x12\x46\n\x0b\x46\x65tchPolicy\x12\x1d.cursus.v1.FetchPolicyRequest\x1a\x16.cursus.v1.PolicyChunk0\x01\x12\x46\n\x0cSubmitResult\x12\x16.cursus.v1.ResultChunk\x1a\x1c.cursus.v1.SubmitResultReply(\x01\x12\x37\n\x05Leave\x12\x17.cursus.v1.LeaveRequest\x1a\x15.cursus.v1.LeaveReply\x12@\n\x08HandBack\x12\x1a.cursus.v1.HandBackRequest\x1a\x18.cursus.v1.HandBackReplyb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'cursus.v1.cursus_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_PROTOCOLVERSION']._serialized_start=2704
-  _globals['_PROTOCOLVERSION']._serialized_end=2785
+  _globals['_PROTOCOLVERSION']._serialized_start=2790
+  _globals['_PROTOCOLVERSION']._serialized_end=2871
   _globals['_REGISTERREQUEST']._serialized_start=37
   _globals['_REGISTERREQUEST']._serialized_end=158
   _globals['_SERVEDDOMAIN']._serialized_start=160
@@ -56,37 +56,37 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_POLICYREF']._serialized_start=1080
   _globals['_POLICYREF']._serialized_end=1143
   _globals['_EVALUATIONSETTINGS']._serialized_start=1146
-  _globals['_EVALUATIONSETTINGS']._serialized_end=1450
-  _globals['_CONVERGENCESETTINGS']._serialized_start=1452
-  _globals['_CONVERGENCESETTINGS']._serialized_end=1548
-  _globals['_SARSALAMBDASETTINGS']._serialized_start=1550
-  _globals['_SARSALAMBDASETTINGS']._serialized_end=1659
-  _globals['_QLEARNINGSETTINGS']._serialized_start=1661
-  _globals['_QLEARNINGSETTINGS']._serialized_end=1727
-  _globals['_NOAGENT']._serialized_start=1729
-  _globals['_NOAGENT']._serialized_end=1738
-  _globals['_FETCHTASKSETREQUEST']._serialized_start=1740
-  _globals['_FETCHTASKSETREQUEST']._serialized_end=1804
-  _globals['_TASKSETCONTENT']._serialized_start=1806
-  _globals['_TASKSETCONTENT']._serialized_end=1895
-  _globals['_FETCHPOLICYREQUEST']._serialized_start=1897
-  _globals['_FETCHPOLICYREQUEST']._serialized_end=1952
-  _globals['_POLICYCHUNK']._serialized_start=1954
-  _globals['_POLICYCHUNK']._serialized_end=1981
-  _globals['_RESULTCHUNK']._serialized_start=1983
-  _globals['_RESULTCHUNK']._serialized_end=2070
-  _globals['_RESULTHEADER']._serialized_start=2073
-  _globals['_RESULTHEADER']._serialized_end=2385
-  _globals['_SUBMITRESULTREPLY']._serialized_start=2388
-  _globals['_SUBMITRESULTREPLY']._serialized_end=2525
-  _globals['_LEAVEREQUEST']._serialized_start=2527
-  _globals['_LEAVEREQUEST']._serialized_end=2583
-  _globals['_LEAVEREPLY']._serialized_start=2585
-  _globals['_LEAVEREPLY']._serialized_end=2597
-  _globals['_HANDBACKREQUEST']._serialized_start=2599
-  _globals['_HANDBACKREQUEST']._serialized_end=2667
-  _globals['_HANDBACKREPLY']._serialized_start=2669
-  _globals['_HANDBACKREPLY']._serialized_end=2702
-  _globals['_COORDINATOR']._serialized_start=2788
-  _globals['_COORDINATOR']._serialized_end=3344
+  _globals['_EVALUATIONSETTINGS']._serialized_end=1492
+  _globals['_CONVERGENCESETTINGS']._serialized_start=1494
+  _globals['_CONVERGENCESETTINGS']._serialized_end=1590
+  _globals['_SARSALAMBDASETTINGS']._serialized_start=1592
+  _globals['_SARSALAMBDASETTINGS']._serialized_end=1701
+  _globals['_QLEARNINGSETTINGS']._serialized_start=1703
+  _globals['_QLEARNINGSETTINGS']._serialized_end=1769
+  _globals['_NOAGENT']._serialized_start=1771
+  _globals['_NOAGENT']._serialized_end=1780
+  _globals['_FETCHTASKSETREQUEST']._serialized_start=1782
+  _globals['_FETCHTASKSETREQUEST']._serialized_end=1846
+  _globals['_TASKSETCONTENT']._serialized_start=1848
+  _globals['_TASKSETCONTENT']._serialized_end=1937
+  _globals['_FETCHPOLICYREQUEST']._serialized_start=1939
+  _globals['_FETCHPOLICYREQUEST']._serialized_end=1994
+  _globals['_POLICYCHUNK']._serialized_start=1996
+  _globals['_POLICYCHUNK']._serialized_end=2023
+  _globals['_RESULTCHUNK']._serialized_start=2025
+  _globals['_RESULTCHUNK']._serialized_end=2112
+  _globals['_RESULTHEADER']._serialized_start=2115
+  _globals['_RESULTHEADER']._serialized_end=2471
+  _globals['_SUBMITRESULTREPLY']._serialized_start=2474
+  _globals['_SUBMITRESULTREPLY']._serialized_end=2611
+  _globals['_LEAVEREQUEST']._serialized_start=2613
+  _globals['_LEAVEREQUEST']._serialized_end=2669
+  _globals['_LEAVEREPLY']._serialized_start=2671
+  _globals['_LEAVEREPLY']._serialized_end=2683
+  _globals['_HANDBACKREQUEST']._serialized_start=2685
+  _globals['_HANDBACKREQUEST']._serialized_end=2753
+  _globals['_HANDBACKREPLY']._serialized_start=2755
+  _globals['_HANDBACKREPLY']._serialized_end=2788
+  _globals['_COORDINATOR']._serialized_start=2874
+  _globals['_COORDINATOR']._serialized_end=3430
 # @@protoc_insertion_point(module_scope)

@@ -73,6 +73,7 @@ impl Domain for BlockDudeDomain {
             episode_step_cap: DEFAULT_MAX_STEPS,
             convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
             agent: AgentSettings::SarsaLambda(SarsaLambdaConfig::default()),
+            score_seeds: 1,
         }
     }
 

@@ -63,6 +63,7 @@ impl Domain for ChainDomain {
                 gamma: 0.95,
                 epsilon: 0.1,
             }),
+            score_seeds: 1,
         }
     }
 

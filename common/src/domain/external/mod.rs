@@ -58,6 +58,7 @@ impl Domain for ExternalDomain {
                 max_episodes: 2000,
             },
             agent: AgentSettings::None,
+            score_seeds: 1,
         }
     }
 

@@ -65,6 +65,7 @@ impl Domain for KeyCorridorDomain {
             episode_step_cap: DEFAULT_MAX_STEPS,
             convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
             agent: AgentSettings::QLearning(QLearningConfig::default()),
+            score_seeds: 1,
         }
     }
 

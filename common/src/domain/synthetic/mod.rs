@@ -48,7 +48,13 @@ impl Domain for SyntheticDomain {
                 max_episodes: 1,
             },
             agent: AgentSettings::None,
+            score_seeds: 1,
         }
+    }
+
+    /// A row or formula of the task file: nothing to measure again (design.md §5.1.5).
+    fn repeats_scoring(&self) -> bool {
+        false
     }
 
     fn shipped_tasks(&self) -> &'static str {
@@ -130,6 +136,7 @@ impl TaskEvaluation for SyntheticTaskSet {
         Ok(NodeEvaluation {
             result: NodeResult {
                 score: row.score,
+                score_stderr: None,
                 policy_change: row.policy_change,
                 source_steps: row.source_steps,
                 source_episodes: u64::from(!node.is_empty()),
