@@ -1,6 +1,8 @@
 //! `cursus run`: flags, progress display (a bar on a terminal, a periodic `status` log line
 //! otherwise) and the final summary around `cursus_coordinator::run`. The summary goes to stdout:
-//! four text lines (five with speculation: its overhead), or one JSON object with `--log-format json` (logs always go to stderr).
+//! four text lines (five with speculation: its overhead; three more with verification: the
+//! verified answer and whether it is distinguishable from the runner-up and from the empty
+//! curriculum), or one JSON object with `--log-format json` (logs always go to stderr).
 //! SIGINT or SIGTERM ends the search as a shutdown (the committed nodes flushed to the cache):
 //! one line says so and how many nodes a rerun resumes from, exit code 130.
 
@@ -19,6 +21,7 @@ use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
+use cursus_coordinator::verification::{Comparison, Verification};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::{logging, shutdown_signal};
@@ -251,7 +254,7 @@ pub(crate) fn print_summary(config: &RunConfig, report: &RunReport) {
 fn summary_json(config: &RunConfig, report: &RunReport) -> serde_json::Value {
     let outcome = &report.outcome;
     let best = outcome.trace.best_within(u64::MAX);
-    serde_json::json!({
+    let mut summary = serde_json::json!({
         "message": "summary",
         "run": report.run_id,
         "best_curriculum": best.map(|point| config.task_set.names_of(&point.best_node)),
@@ -266,32 +269,87 @@ fn summary_json(config: &RunConfig, report: &RunReport) -> serde_json::Value {
         "results": report.results_path.display().to_string(),
         "csv": report.csv_path.display().to_string(),
         "figure": report.figure_path.display().to_string(),
+    });
+    if let Some(verification) = &report.verification {
+        summary["spent"] = (outcome.spent() + verification.spent).into();
+        summary["verification"] = verification_json(config, verification);
+    }
+    summary
+}
+
+/// The summary's `verification` object: the answer (task names, null if nothing was committed),
+/// its verified mean and interval (null without kept rounds, or fewer than two), the rounds kept,
+/// their cost, and the two comparisons (null when absent).
+fn verification_json(config: &RunConfig, verification: &Verification) -> serde_json::Value {
+    let answer = verification.answer();
+    let estimate = answer.and_then(|answer| answer.estimate);
+    let comparison = |comparison: &Option<Comparison>| {
+        comparison.map(|comparison| {
+            serde_json::json!({
+                "curriculum": config.task_set.names_of(&verification.candidates[comparison.other].candidate.node),
+                "mean_difference": comparison.difference.mean,
+                "interval": comparison.difference.interval.map(|(low, high)| [low, high]),
+                "distinguishable": comparison.distinguishable,
+            })
+        })
+    };
+    serde_json::json!({
+        "answer": answer.map(|answer| config.task_set.names_of(&answer.candidate.node)),
+        "verified_mean": estimate.map(|estimate| estimate.mean),
+        "interval": estimate.and_then(|estimate| estimate.interval).map(|(low, high)| [low, high]),
+        "rounds_kept": verification.rounds_kept,
+        "spent": verification.spent,
+        "versus_runner_up": comparison(&verification.versus_runner_up),
+        "versus_empty": comparison(&verification.versus_empty),
     })
 }
 
-/// The four-line text summary.
+/// A curriculum as the summary writes it.
+fn curriculum_text(names: &[String]) -> String {
+    if names.is_empty() {
+        "(none: train on the target directly)".to_string()
+    } else {
+        names.join(" -> ")
+    }
+}
+
+/// The four-line text summary (with verification: the search's best is labelled as such, and
+/// three lines say the verified answer and how it compares).
 fn print_summary_text(config: &RunConfig, report: &RunReport) {
     let outcome = &report.outcome;
     let unit = config.unit.name();
+    let verification = report.verification.as_ref();
     match outcome.trace.best_within(u64::MAX) {
         Some(point) => {
-            let names = config.task_set.names_of(&point.best_node);
-            let curriculum = if names.is_empty() {
-                "(none: train on the target directly)".to_string()
-            } else {
-                names.join(" -> ")
-            };
+            let curriculum = curriculum_text(&config.task_set.names_of(&point.best_node));
             println!("best curriculum: {curriculum}");
-            println!("score:           {:.3}", point.best_score);
+            if verification.is_some() {
+                println!(
+                    "score:           {:.3} (the search's own score, before verification)",
+                    point.best_score
+                );
+            } else {
+                println!("score:           {:.3}", point.best_score);
+            }
         }
         None => println!("best curriculum: none (the budget does not cover evaluating the root)"),
+    }
+    if let Some(verification) = verification {
+        print_verification_text(config, verification);
     }
     let budget = config
         .budget
         .map_or("unlimited".to_string(), |b| b.to_string());
+    let verification_spent = verification.map_or(String::new(), |verification| {
+        format!(
+            " (the search {}, the verification {})",
+            outcome.spent(),
+            verification.spent
+        )
+    });
     println!(
-        "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache)",
-        outcome.spent(),
+        "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache){verification_spent}",
+        outcome.spent() + verification.map_or(0, |verification| verification.spent),
         outcome.committed.len(),
         outcome.trained,
         outcome.cache_hits
@@ -307,6 +365,72 @@ fn print_summary_text(config: &RunConfig, report: &RunReport) {
         );
     }
     println!("results:         {}", report.results_path.display());
+}
+
+/// The verification's three summary lines: the verified answer with its mean and interval, and
+/// whether it is distinguishable from the runner-up and from the empty curriculum.
+fn print_verification_text(config: &RunConfig, verification: &Verification) {
+    let Some(answer) = verification.answer() else {
+        println!("verified answer: none (nothing was committed)");
+        return;
+    };
+    let curriculum = curriculum_text(&config.task_set.names_of(&answer.candidate.node));
+    let rounds = verification.rounds_kept;
+    match answer.estimate {
+        None => println!(
+            "verified answer: {curriculum} (no verification round fitted the budget: the search's best, unverified)"
+        ),
+        Some(estimate) => println!(
+            "verified answer: {curriculum}: verified mean {:.3}{} over {rounds} round(s)",
+            estimate.mean,
+            interval_text(estimate.interval)
+        ),
+    }
+    let versus = |label: &str, comparison: Option<Comparison>, absent: &str| match comparison {
+        None => println!("{label}{absent}"),
+        Some(comparison) => {
+            let other = &verification.candidates[comparison.other].candidate.node;
+            let other = if other.is_empty() {
+                "the empty curriculum".to_string()
+            } else {
+                curriculum_text(&config.task_set.names_of(other))
+            };
+            let verdict = if comparison.distinguishable {
+                "distinguishable"
+            } else {
+                "not distinguishable"
+            };
+            println!(
+                "{label}{verdict} from {other} (difference {:+.3}{})",
+                comparison.difference.mean,
+                interval_text(comparison.difference.interval)
+            );
+        }
+    };
+    let (runner_up_absent, empty_absent) = if rounds == 0 {
+        (
+            "not compared (no round kept)",
+            "not compared (no round kept)",
+        )
+    } else {
+        (
+            "none (a single candidate)",
+            "the answer is the empty curriculum",
+        )
+    };
+    versus(
+        "vs runner-up:    ",
+        verification.versus_runner_up,
+        runner_up_absent,
+    );
+    versus("vs empty:        ", verification.versus_empty, empty_absent);
+}
+
+/// `, 95 % interval [low, high]`, or `` without an interval (fewer than two rounds).
+fn interval_text(interval: Option<(f64, f64)>) -> String {
+    interval.map_or(String::new(), |(low, high)| {
+        format!(", 95 % interval [{low:.3}, {high:.3}]")
+    })
 }
 
 fn progress_bar(budget: Option<u64>) -> ProgressBar {

@@ -15,6 +15,8 @@
 //!   beside it CSV and SVG) are a crate of their own (`results/`, `cursus-results`), re-exported.
 //! - [`run_status`]: the periodic `status` line (spend, rate, ETA, best so far).
 //! - [`run`]: `cursus run`, the main job.
+//! - [`verification`]: `--verify-top N`, re-scoring the search's leaders with fresh seeds at the
+//!   end of a run (design.md §5.2).
 //! - [`grpc`]: distributed evaluation — gRPC service, cluster state, `GrpcEvaluator`, server.
 //!
 //! Benchmarks, experiments and full-tree evaluation live in the `cursus-lab` crate, on top of this
@@ -30,6 +32,7 @@ pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod run_status;
+pub mod verification;
 
 pub use cursus_cache as cache;
 pub use cursus_search as search;

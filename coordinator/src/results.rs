@@ -6,12 +6,14 @@ use cursus_common::task_set::TaskSet;
 
 pub use cursus_results::{
     check_writable, csv_path, evaluations_csv, figure_path, trace_figure, write_atomically,
-    write_results, write_run_files, BestRecord, EvaluationRecord, ExternalDomainRecord,
-    ResultsFile, RunFiles, RunSettingsRecord, RunStatus, SpeculationRecord, WriteError,
+    write_results, write_run_files, BestRecord, ComparisonRecord, EvaluationRecord,
+    ExternalDomainRecord, ResultsFile, RunFiles, RunSettingsRecord, RunStatus, SpeculationRecord,
+    VerificationRecord, VerifiedCandidateRecord, WriteError,
 };
 
 use crate::driver::{CommittedNode, SearchOutcome, SearchSpec, Speculation, SpeculationReport};
 use crate::search::AnytimeTrace;
+use crate::verification::{Comparison, Verification};
 
 /// The speculation block for `report`, `None` with speculation off.
 pub fn speculation_record(report: &SpeculationReport) -> Option<SpeculationRecord> {
@@ -82,7 +84,56 @@ pub fn results_file<'a>(
         trained: outcome.trained,
         cache_hits: outcome.cache_hits,
         speculation: speculation_record(speculation),
+        verification: None,
         evaluations,
+    }
+}
+
+/// `file` with the verification's block, and its cost added to `spent` (design.md §5.2.6; `best`
+/// stays the search's).
+pub fn with_verification<'a>(
+    file: ResultsFile<'a>,
+    task_set: &TaskSet,
+    verification: &Verification,
+) -> ResultsFile<'a> {
+    let names = |index: usize| task_set.names_of(&verification.candidates[index].candidate.node);
+    let interval = |interval: Option<(f64, f64)>| interval.map(|(low, high)| [low, high]);
+    let comparison = |comparison: &Comparison| ComparisonRecord {
+        curriculum: names(comparison.other),
+        mean_difference: comparison.difference.mean,
+        interval: interval(comparison.difference.interval),
+        distinguishable: comparison.distinguishable,
+    };
+    let record = VerificationRecord {
+        top: verification.settings.top,
+        share: verification.settings.share,
+        rounds: verification.settings.rounds,
+        reserved: verification.reserved,
+        candidates: verification
+            .candidates
+            .iter()
+            .map(|verified| VerifiedCandidateRecord {
+                curriculum: task_set.names_of(&verified.candidate.node),
+                search_score: verified.candidate.search_score,
+                search_rank: verified.candidate.search_rank,
+                round_scores: verified.round_scores.clone(),
+                verified_mean: verified.estimate.map(|estimate| estimate.mean),
+                interval: interval(verified.estimate.and_then(|estimate| estimate.interval)),
+                steps: verified.steps,
+                episodes: verified.episodes,
+                cost: verified.cost,
+            })
+            .collect(),
+        rounds_kept: verification.rounds_kept,
+        spent: verification.spent,
+        answer: verification.answer.map(names),
+        versus_runner_up: verification.versus_runner_up.as_ref().map(comparison),
+        versus_empty: verification.versus_empty.as_ref().map(comparison),
+    };
+    ResultsFile {
+        spent: file.spent.saturating_add(verification.spent),
+        verification: Some(record),
+        ..file
     }
 }
 

@@ -1,5 +1,7 @@
 //! `cursus run`: one search on local worker threads, with the sled cache, ending in a results file
-//! with the evaluations as CSV and the anytime trace as SVG beside it. A search that fails (not
+//! with the evaluations as CSV and the anytime trace as SVG beside it. With `--verify-top N` the
+//! search runs with the budget less the verification's reserve, and the verification follows it
+//! before the files are written ([`crate::verification`], design.md §5.2). A search that fails (not
 //! one interrupted by SIGTERM, which the same command resumes) still writes them, the results
 //! file marked failed with the error and every node committed before it ([`RunError::Failed`]).
 
@@ -20,10 +22,11 @@ use crate::evaluator::Evaluator;
 use crate::evaluator::EvaluatorError;
 use crate::local_evaluator::LocalEvaluator;
 use crate::results::{
-    check_writable, marked_failed, outcome_before_failure, results_file, write_run_files, RunFiles,
-    WriteError,
+    check_writable, marked_failed, outcome_before_failure, results_file, with_verification,
+    write_run_files, RunFiles, WriteError,
 };
 use crate::run_config::RunConfig;
+use crate::verification::{verify, Verification, VerificationError};
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]
@@ -34,6 +37,8 @@ pub struct RunReport {
     pub spec: SearchSpec,
     /// The search's end.
     pub outcome: SearchOutcome,
+    /// The verification, if `--verify-top` asked for one.
+    pub verification: Option<Verification>,
     /// What speculation did and cost.
     pub speculation: SpeculationReport,
     /// Seconds from the start of the search until its result was known.
@@ -62,6 +67,10 @@ pub enum RunError {
     /// marked failed with the error and the nodes committed before it.
     #[error(transparent)]
     Failed(Box<FailedRun>),
+    /// The verification after the search failed (not interrupted); the search's results are in
+    /// the cache, so the same command redoes only the verification. No results file is written.
+    #[error(transparent)]
+    Verification(#[from] VerificationError),
 }
 
 /// A search that failed, and the files it left.
@@ -76,7 +85,8 @@ pub struct FailedRun {
     pub files: RunFiles,
 }
 
-/// The search spec of a configuration.
+/// The search spec of a configuration (its budget the whole δ; the search itself runs with
+/// [`VerificationSettings::search_budget`](crate::verification::VerificationSettings::search_budget)).
 pub fn search_spec(config: &RunConfig) -> SearchSpec {
     SearchSpec {
         generator: config.generator,
@@ -87,11 +97,18 @@ pub fn search_spec(config: &RunConfig) -> SearchSpec {
     }
 }
 
-/// A run id that is the same for the same settings: hash of the namespace and the search spec.
+/// A run id that is the same for the same settings: hash of the namespace and the search spec,
+/// and of the verification settings when verification is on (so that the id of a run without it
+/// is what it was before verification existed).
 pub fn run_id(config: &RunConfig) -> String {
     let namespace = Namespace::of(&config.task_set, &config.settings, config.seed);
     let spec = serde_json::to_string(&search_spec(config)).expect("plain data");
-    let digest = Sha256::digest(format!("{namespace}/{spec}").as_bytes());
+    let mut hashed = format!("{namespace}/{spec}");
+    if config.verification.is_on() {
+        let verification = serde_json::to_string(&config.verification).expect("plain data");
+        hashed.push_str(&format!("/verification/{verification}"));
+    }
+    let digest = Sha256::digest(hashed.as_bytes());
     hex(&digest[..6])
 }
 
@@ -191,7 +208,12 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
     };
     // What a failed search's results file holds (a copy of each committed node).
     let mut committed: Vec<CommittedNode> = Vec::new();
-    let searched = run_search_with(&context, &spec, speculation, |progress| {
+    // design.md §5.2.1: the search leaves the verification's reserve.
+    let search_only = SearchSpec {
+        budget: config.verification.search_budget(config.budget),
+        ..spec
+    };
+    let searched = run_search_with(&context, &search_only, speculation, |progress| {
         committed.push(progress.node.clone());
         on_commit(progress);
     })
@@ -238,7 +260,22 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         }
     };
     let outcome = searched.outcome;
-    let file = results_file(
+    let verification = if config.verification.is_on() {
+        match verify(&context, config.verification, &spec, &outcome).await {
+            Ok(verification) => Some(verification),
+            // Interrupted: as in the search, the same command resumes the run.
+            Err(VerificationError::Evaluator(EvaluatorError::Shutdown)) => {
+                return Err(DriverError::Evaluator(EvaluatorError::Shutdown).into())
+            }
+            Err(error) => {
+                warn!(run = %run_id, error = %one_line(&error.to_string()), "run failed in the verification");
+                return Err(error.into());
+            }
+        }
+    } else {
+        None
+    };
+    let mut file = results_file(
         &run_id,
         task_set,
         &spec,
@@ -246,13 +283,18 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         &outcome,
         &searched.speculation,
     );
+    if let Some(verification) = &verification {
+        file = with_verification(file, task_set, verification);
+    }
     let files = write_run_files(&results_path, &file, &title, config.unit.name())?;
+    let verified = verification.as_ref().and_then(Verification::answer);
+    let verified_interval = verified.and_then(|answer| answer.estimate?.interval);
     let best = outcome.trace.best_within(u64::MAX);
     let best_curriculum = best.map(|point| task_set.label(&point.best_node));
     info!(
         run = %run_id,
         evaluations = outcome.committed.len(),
-        spent = outcome.spent(),
+        spent = file.spent,
         budget = config.budget,
         unit = config.unit.name(),
         trained = outcome.trained,
@@ -260,6 +302,13 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         speculative_overhead = searched.speculation.overhead,
         best_curriculum = best_curriculum.as_deref(),
         best_score = best.map(|point| point.best_score),
+        verification_spent = verification.as_ref().map(|verification| verification.spent),
+        verified_curriculum = verified.map(|answer| task_set.label(&answer.candidate.node)),
+        verified_mean = verified.and_then(|answer| answer.estimate.map(|estimate| estimate.mean)),
+        verified_low = verified_interval.map(|(low, _)| low),
+        verified_high = verified_interval.map(|(_, high)| high),
+        distinguishable_from_runner_up = verification.as_ref().and_then(|verification| verification.versus_runner_up.map(|comparison| comparison.distinguishable)),
+        distinguishable_from_empty = verification.as_ref().and_then(|verification| verification.versus_empty.map(|comparison| comparison.distinguishable)),
         seconds = started.elapsed().as_secs_f64(),
         results = %files.results.display(),
         csv = %files.csv.display(),
@@ -270,6 +319,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         run_id,
         spec,
         outcome,
+        verification,
         speculation: searched.speculation,
         result_seconds: searched.result_seconds,
         results_path: files.results,

@@ -15,6 +15,7 @@ use tracing::warn;
 
 use crate::node_record::BudgetUnit;
 use crate::search::Generator;
+use crate::verification::{self, VerificationSettings};
 
 /// L when none is given (lowered to the number of sources if there are fewer).
 pub const DEFAULT_MAX_LENGTH: usize = 3;
@@ -64,6 +65,15 @@ cursus_common::options_struct! {
         /// Results file [default: .cursus/results/<run id>.json].
         #[arg(long)]
         pub output: Option<PathBuf>,
+        /// Verify the N best curricula of the search at its end with fresh seeds, and answer with the best verified mean (design.md §5.2); 0 = off [default: 0] [range: 0..=100000].
+        #[arg(long)]
+        pub verify_top: Option<usize>,
+        /// Share F of a finite budget reserved for the verification (the search runs with the rest) [default: 0.2] [range: strictly between 0 and 1].
+        #[arg(long)]
+        pub verify_share: Option<f64>,
+        /// Verification rounds R: each re-scores every candidate once [default: 4] [range: 1..=10000].
+        #[arg(long)]
+        pub verify_rounds: Option<usize>,
         /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
         /// `cursus_common::settings`).
         #[arg(skip)]
@@ -116,6 +126,8 @@ pub struct RunConfig {
     pub cache_dir: PathBuf,
     /// Results file, if given (else derived from the run id).
     pub output: Option<PathBuf>,
+    /// Verification at the end of the run (design.md §5.2; off by default).
+    pub verification: VerificationSettings,
 }
 
 /// A configuration that cannot be used.
@@ -242,6 +254,7 @@ impl RunConfig {
             None => defaults,
         };
         settings.validate(domain)?;
+        let verification = verification_settings(&options, domain)?;
         Ok(RunConfig {
             task_set,
             settings,
@@ -255,8 +268,54 @@ impl RunConfig {
                 .cache_dir
                 .unwrap_or_else(|| PathBuf::from(".cursus/cache")),
             output: options.output,
+            verification,
         })
     }
+}
+
+/// `--verify-top`, `--verify-share` and `--verify-rounds`, checked (design.md §5.2). The
+/// synthetic domain has no scoring to repeat (its score is a table row, the same for every seed),
+/// so it refuses N ≥ 1 (design.md §5.1.5).
+fn verification_settings(
+    options: &RunOptions,
+    domain: DomainKind,
+) -> Result<VerificationSettings, ConfigError> {
+    let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+    let defaults = VerificationSettings::OFF;
+    let top = options.verify_top.unwrap_or(defaults.top);
+    if top > verification::MAX_TOP {
+        return Err(invalid(
+            "verify-top",
+            format!(
+                "{top} is out of range: expected a whole number in 0..={}",
+                verification::MAX_TOP
+            ),
+        ));
+    }
+    let share = options.verify_share.unwrap_or(defaults.share);
+    if !(share > 0.0 && share < 1.0) {
+        return Err(invalid(
+            "verify-share",
+            format!("{share} is out of range: expected a share strictly between 0 and 1"),
+        ));
+    }
+    let rounds = options.verify_rounds.unwrap_or(defaults.rounds);
+    if !(1..=verification::MAX_ROUNDS).contains(&rounds) {
+        return Err(invalid(
+            "verify-rounds",
+            format!(
+                "{rounds} is out of range: expected a whole number in 1..={}",
+                verification::MAX_ROUNDS
+            ),
+        ));
+    }
+    if top > 0 && domain == DomainKind::Synthetic {
+        return Err(invalid(
+            "verify-top",
+            "the synthetic domain has no scoring to repeat (a node's score is a table row, the same for every seed): use --verify-top 0".to_string(),
+        ));
+    }
+    Ok(VerificationSettings { top, share, rounds })
 }
 
 /// `200000`, `200k`, `80M`, `1G`, `unlimited`.
@@ -465,6 +524,82 @@ mod tests {
     }
 
     #[test]
+    fn verification_flags_have_ranges_and_the_synthetic_domain_refuses_them() {
+        let config = RunConfig::resolve(RunOptions::default()).unwrap();
+        assert_eq!(config.verification, VerificationSettings::OFF);
+        let config = RunConfig::resolve(RunOptions {
+            verify_top: Some(3),
+            verify_share: Some(0.25),
+            verify_rounds: Some(6),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(
+            config.verification,
+            VerificationSettings {
+                top: 3,
+                share: 0.25,
+                rounds: 6
+            }
+        );
+        for share in [0.0, 1.0, -0.5, 1.5, f64::NAN] {
+            let error = resolve(RunOptions {
+                verify_top: Some(3),
+                verify_share: Some(share),
+                ..Default::default()
+            })
+            .unwrap_err();
+            assert_eq!(
+                error,
+                format!("verify-share: {share} is out of range: expected a share strictly between 0 and 1")
+            );
+        }
+        let error = resolve(RunOptions {
+            verify_rounds: Some(0),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert_eq!(
+            error,
+            "verify-rounds: 0 is out of range: expected a whole number in 1..=10000"
+        );
+        let error = resolve(RunOptions {
+            verify_top: Some(100_001),
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert!(
+            error.starts_with("verify-top: 100001 is out of range"),
+            "{error}"
+        );
+        let synthetic = |top| {
+            resolve(RunOptions {
+                domain: Some("synthetic".into()),
+                verify_top: Some(top),
+                ..Default::default()
+            })
+        };
+        let error = synthetic(1).unwrap_err();
+        assert!(
+            error.starts_with("verify-top: the synthetic domain has no scoring to repeat"),
+            "{error}"
+        );
+        assert!(synthetic(0).is_ok());
+        // The file keys are the flags' in snake_case.
+        let options =
+            from_toml("version = 1\nverify_top = 2\nverify_share = 0.5\nverify_rounds = 3\n")
+                .unwrap();
+        assert_eq!(
+            RunConfig::resolve(options).unwrap().verification,
+            VerificationSettings {
+                top: 2,
+                share: 0.5,
+                rounds: 3
+            }
+        );
+    }
+
+    #[test]
     fn a_source_listed_twice_says_so() {
         let error = resolve(RunOptions {
             sources: Some(vec!["4".into(), "4".into()]),
@@ -594,6 +729,9 @@ mod tests {
             "workers",
             "cache_dir",
             "output",
+            "verify_top",
+            "verify_share",
+            "verify_rounds",
             "generater",
         ];
         const EVALUATION: &[&str] = &[
@@ -662,7 +800,7 @@ mod tests {
                         prop_assert!(!reason.is_empty());
                     }
                     Err(ConfigError::Invalid { field, reason }) => {
-                        let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers"];
+                        let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers", "verify-top", "verify-share", "verify-rounds"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                         prop_assert!(!reason.is_empty());
                     }

@@ -11,8 +11,8 @@ pub mod trace_figure;
 pub mod writing;
 
 pub use results_file::{
-    BestRecord, EvaluationRecord, ExternalDomainRecord, ResultsFile, RunSettingsRecord, RunStatus,
-    SpeculationRecord,
+    BestRecord, ComparisonRecord, EvaluationRecord, ExternalDomainRecord, ResultsFile,
+    RunSettingsRecord, RunStatus, SpeculationRecord, VerificationRecord, VerifiedCandidateRecord,
 };
 pub use writing::{
     check_writable, csv_path, figure_path, write_atomically, write_results, write_run_files,

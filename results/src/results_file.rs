@@ -10,6 +10,12 @@
 //! were committed later. With speculation off it is left out, so the file is what it was before
 //! speculation existed.
 //!
+//! With verification on (`--verify-top N`, design.md §5.2), a `verification` object gives its
+//! settings, every candidate's search score and verified scores, the rounds kept, their cost, the
+//! verified answer and its paired comparisons with the runner-up and the empty curriculum. `spent`
+//! then includes the verification's cost, while `best` stays the search's best (the anytime
+//! trace's end). With verification off it is left out, so the file is what it was before.
+//!
 //! A run that fails after its search started (a node failed on every attempt, the cache failed)
 //! still writes its file, with two more fields after `run_id`: `"status": "failed"` and `error`
 //! (the run's error), and every node committed before the failure. A finished run's file has
@@ -100,7 +106,7 @@ pub struct ResultsFile<'a> {
     pub settings: RunSettingsRecord<'a>,
     /// Best curriculum (absent if not even the root fit the budget).
     pub best: Option<BestRecord>,
-    /// Cost spent.
+    /// Cost spent: the search's, plus the verification's when there is one.
     pub spent: u64,
     /// True if the budget stopped the search.
     pub budget_exhausted: bool,
@@ -111,6 +117,9 @@ pub struct ResultsFile<'a> {
     /// What speculation cost (absent with speculation off).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speculation: Option<SpeculationRecord>,
+    /// The verification at the end of the run (absent with `--verify-top 0`, the default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verification: Option<VerificationRecord>,
     /// Every committed node, in commit order.
     pub evaluations: Vec<EvaluationRecord>,
 }
@@ -139,4 +148,73 @@ pub struct SpeculationRecord {
     pub speculative_starts: usize,
     /// How many of those the search committed.
     pub speculative_committed: usize,
+}
+
+/// The verification block of a results file (design.md §5.2).
+#[derive(Debug, Serialize)]
+pub struct VerificationRecord {
+    /// N, `--verify-top`.
+    pub top: usize,
+    /// F, `--verify-share`.
+    pub share: f64,
+    /// R, `--verify-rounds`: the most rounds.
+    pub rounds: usize,
+    /// ⌈F·δ⌉, the budget the search left at least for the verification (absent for an unlimited
+    /// budget).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reserved: Option<u64>,
+    /// Every candidate, in candidate order: the top N by search score, then the root.
+    pub candidates: Vec<VerifiedCandidateRecord>,
+    /// How many rounds were kept.
+    pub rounds_kept: usize,
+    /// Their cost, in the budget unit (included in the file's `spent`).
+    pub spent: u64,
+    /// The answer's curriculum: the highest verified mean, or the search's best without a kept
+    /// round (null if nothing was committed).
+    pub answer: Option<Vec<String>>,
+    /// The answer against the runner-up (absent with fewer than two candidates or no kept round).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub versus_runner_up: Option<ComparisonRecord>,
+    /// The answer against the empty curriculum (absent when the answer is the empty curriculum,
+    /// or without a kept round).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub versus_empty: Option<ComparisonRecord>,
+}
+
+/// One candidate of a verification.
+#[derive(Debug, Serialize)]
+pub struct VerifiedCandidateRecord {
+    /// Task names.
+    pub curriculum: Vec<String>,
+    /// Its score in the search (not part of its verified mean).
+    pub search_score: f64,
+    /// Its rank by search score among all committed nodes, from 1.
+    pub search_rank: usize,
+    /// Its score in each kept round, in round order.
+    pub round_scores: Vec<f64>,
+    /// The mean of the round scores (null without a kept round).
+    pub verified_mean: Option<f64>,
+    /// Its 95 % Student-t interval, `[low, high]` (absent with fewer than two kept rounds).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interval: Option<[f64; 2]>,
+    /// Target steps of its kept rounds.
+    pub steps: u64,
+    /// Target episodes of its kept rounds.
+    pub episodes: u64,
+    /// Their cost in the budget unit.
+    pub cost: u64,
+}
+
+/// A paired comparison of the answer with another candidate over the kept rounds.
+#[derive(Debug, Serialize)]
+pub struct ComparisonRecord {
+    /// The other candidate's task names.
+    pub curriculum: Vec<String>,
+    /// The mean over the kept rounds of the answer's score minus the other's.
+    pub mean_difference: f64,
+    /// Its 95 % Student-t interval, `[low, high]` (absent with fewer than two kept rounds).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interval: Option<[f64; 2]>,
+    /// True if the interval excludes 0.
+    pub distinguishable: bool,
 }

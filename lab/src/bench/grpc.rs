@@ -147,6 +147,7 @@ fn unlimited_run(task_set: TaskSet, max_length: usize, scratch: &std::path::Path
         workers: 1,
         cache_dir: scratch.join("cache"),
         output: Some(scratch.join("results.json")),
+        verification: cursus_coordinator::verification::VerificationSettings::OFF,
     }
 }
 
