@@ -297,3 +297,44 @@ fn a_keycorridor_run_verifies_its_whole_small_tree() {
     assert_eq!(verification["candidates"].as_array().unwrap().len(), 3);
     assert!(stdout.contains("verified answer: "), "{stdout}");
 }
+
+#[test]
+fn the_rounds_that_do_not_fit_the_budget_are_not_run() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 60k reserve holds about two rounds of four candidates (about 30k each) out of ten.
+    let args = [
+        "--budget",
+        "300k",
+        "--verify-top",
+        "3",
+        "--verify-rounds",
+        "10",
+    ];
+    let (_, stderr, results) = run(dir.path(), &args);
+    let results = json(&results);
+    let verification = check_verification(&results, Some(300_000), 3, 10);
+    assert!(verification["rounds_kept"].as_u64().unwrap() < 10);
+    // Here round 2 was expected to fit (its candidates' search-time target costs do) but cost
+    // more than was left: it is dropped, not charged, and ends the verification.
+    let log: Vec<String> = stderr.lines().map(String::from).collect();
+    assert_logged(&log, &["verification round", "round=2", "kept=false"]);
+    assert_eq!(verification["rounds_kept"], 1);
+    // A 15k reserve holds none: the answer is the search's best, unverified and not compared.
+    let (stdout, _, results) = run(
+        dir.path(),
+        &[&args[..], &["--verify-share", "0.05"]].concat(),
+    );
+    let results = json(&results);
+    let verification = &results["verification"];
+    assert_eq!(verification["rounds_kept"], 0);
+    assert_eq!(verification["spent"], 0);
+    assert_eq!(verification["answer"], results["best"]["curriculum"]);
+    assert!(verification.get("versus_runner_up").is_none());
+    assert!(verification.get("versus_empty").is_none());
+    assert!(verification["candidates"][0]["verified_mean"].is_null());
+    assert!(results["spent"].as_u64().unwrap() <= 300_000);
+    assert!(
+        stdout.contains("no verification round fitted the budget"),
+        "{stdout}"
+    );
+}
