@@ -340,20 +340,24 @@ fn print_summary_text(config: &RunConfig, report: &RunReport) {
     let budget = config
         .budget
         .map_or("unlimited".to_string(), |b| b.to_string());
-    let verification_spent = verification.map_or(String::new(), |verification| {
-        format!(
-            " (the search {}, the verification {})",
+    match verification {
+        None => println!(
+            "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache)",
             outcome.spent(),
+            outcome.committed.len(),
+            outcome.trained,
+            outcome.cache_hits
+        ),
+        Some(verification) => println!(
+            "spent:           {} of {budget} {unit}: the search {} in {} evaluations ({} trained, {} from cache), the verification {}",
+            outcome.spent() + verification.spent,
+            outcome.spent(),
+            outcome.committed.len(),
+            outcome.trained,
+            outcome.cache_hits,
             verification.spent
-        )
-    });
-    println!(
-        "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache){verification_spent}",
-        outcome.spent() + verification.map_or(0, |verification| verification.spent),
-        outcome.committed.len(),
-        outcome.trained,
-        outcome.cache_hits
-    );
+        ),
+    }
     let speculation = &report.speculation;
     if speculation.policy.speculation != Speculation::Off {
         println!(
@@ -381,7 +385,7 @@ fn print_verification_text(config: &RunConfig, verification: &Verification) {
             "verified answer: {curriculum} (no verification round fitted the budget: the search's best, unverified)"
         ),
         Some(estimate) => println!(
-            "verified answer: {curriculum}: verified mean {:.3}{} over {rounds} round(s)",
+            "verified answer: {curriculum} (verified mean {:.3}{}, {rounds} round(s))",
             estimate.mean,
             interval_text(estimate.interval)
         ),

@@ -164,7 +164,8 @@ fn verify_top_3_is_the_same_on_every_run_and_with_1_or_2_threads() {
         "vs runner-up:    ",
         "vs empty:        ",
         "distinguishable from",
-        "(the search ",
+        ": the search ",
+        ", the verification ",
     ] {
         assert!(stdout.contains(needle), "{needle:?} in\n{stdout}");
     }
