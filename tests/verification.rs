@@ -1,8 +1,10 @@
 //! Verification at the end of a run (`--verify-top N`, design.md §5.2), as a user runs it: off by
 //! default (the summary and results file of `cursus run` unchanged); on, a results file with a
 //! `verification` object that is the same on every run, with 1 or 2 local threads, resumed from
-//! the cache, and through real gRPC workers (1 or 2); the spend stays within the budget and the
-//! empty curriculum is always a candidate. The synthetic domain refuses it, naming the flag.
+//! the cache, and through real gRPC workers (1 or 2); the spend stays within the budget, the
+//! empty curriculum is always a candidate, and a round that does not fit is dropped. The summary
+//! (text and JSON) says the verified answer; the run id changes only when verification is on; the
+//! synthetic domain refuses it, naming the flag.
 
 mod support;
 
@@ -338,4 +340,36 @@ fn the_rounds_that_do_not_fit_the_budget_are_not_run() {
         stdout.contains("no verification round fitted the budget"),
         "{stdout}"
     );
+}
+
+#[test]
+fn the_json_summary_has_the_verification() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = cursus(
+        dir.path(),
+        &[
+            "--log-format",
+            "json",
+            "run",
+            "--budget",
+            "300k",
+            "--verify-top",
+            "2",
+            "--output",
+            "results.json",
+        ],
+    );
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let summary = json(text(&output.stdout).lines().last().unwrap());
+    let results = json(&std::fs::read_to_string(dir.path().join("results.json")).unwrap());
+    assert_eq!(summary["message"], "summary");
+    assert_eq!(summary["spent"], results["spent"]);
+    let verification = &summary["verification"];
+    assert_eq!(verification["answer"], results["verification"]["answer"]);
+    assert_eq!(
+        verification["rounds_kept"],
+        results["verification"]["rounds_kept"]
+    );
+    assert!(verification["verified_mean"].is_number());
+    assert!(verification["versus_runner_up"]["distinguishable"].is_boolean());
 }
