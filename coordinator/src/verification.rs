@@ -444,9 +444,9 @@ impl Verification {
                     candidate,
                     estimate: Estimate::of(&round_scores),
                     round_scores,
-                    steps: results.iter().map(|result| result.target_steps).sum(),
-                    episodes: results.iter().map(|result| result.target_episodes).sum(),
-                    cost: results.iter().map(|result| cost_in(result, unit)).sum(),
+                    steps: saturating_sum(results.iter().map(|result| result.target_steps)),
+                    episodes: saturating_sum(results.iter().map(|result| result.target_episodes)),
+                    cost: saturating_sum(results.iter().map(|result| cost_in(result, unit))),
                 }
             })
             .collect();
@@ -465,7 +465,7 @@ impl Verification {
         Verification {
             settings,
             reserved,
-            spent: candidates.iter().map(|candidate| candidate.cost).sum(),
+            spent: saturating_sum(candidates.iter().map(|candidate| candidate.cost)),
             candidates,
             rounds_kept: rounds.len(),
             answer,
@@ -473,6 +473,13 @@ impl Verification {
             versus_empty,
         }
     }
+}
+
+/// The sum of `values`, saturating: the kept rounds' cost in the budget unit was summed with
+/// checked arithmetic in [`verify`] already (so it never saturates); the other unit's counts of
+/// validated results (each at most 2^53) are only reported.
+fn saturating_sum(values: impl Iterator<Item = u64>) -> u64 {
+    values.fold(0, u64::saturating_add)
 }
 
 /// A result's cost in `unit`, unchecked: for results whose sum [`verify`] checked already.
