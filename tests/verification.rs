@@ -4,12 +4,20 @@
 //! the cache, and through real gRPC workers (1 or 2); the spend stays within the budget, the
 //! empty curriculum is always a candidate, and a round that does not fit is dropped. The summary
 //! (text and JSON) says the verified answer; the run id changes only when verification is on; the
-//! synthetic domain refuses it, naming the flag.
+//! synthetic domain refuses it, naming the flag; a failed verification leaves the search's file
+//! marked failed.
 
 mod support;
 
 use std::path::Path;
+use std::sync::Arc;
 
+use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::node_record::NodeRecord;
+use cursus_coordinator::run::{run_with_evaluator, RunError, RunFailure};
+use cursus_coordinator::run_config::{RunConfig, RunOptions};
+use cursus_coordinator::verification::round_seed;
 use serde_json::Value;
 use support::golden::KEYCORRIDOR_SUB_PROBLEM;
 use support::{as_strs, assert_logged, coordinator, cursus, text, worker, MINUTE};
@@ -372,4 +380,62 @@ fn the_json_summary_has_the_verification() {
     );
     assert!(verification["verified_mean"].is_number());
     assert!(verification["versus_runner_up"]["distinguishable"].is_boolean());
+}
+
+/// Local threads that fail every job of the first verification round of run seed 1.
+struct FailingFirstRound(LocalEvaluator);
+
+impl Evaluator for FailingFirstRound {
+    async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+        if jobs.iter().any(|job| job.seed == round_seed(1, 1)) {
+            return Err(EvaluatorError::Panicked("the first round fails".into()));
+        }
+        self.0.evaluate(jobs).await
+    }
+
+    fn parallelism(&self) -> usize {
+        self.0.parallelism()
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("results.json");
+    let config = RunConfig::resolve(RunOptions {
+        budget: Some("300k".into()),
+        verify_top: Some(2),
+        workers: Some(2),
+        cache_dir: Some(dir.path().join("cache")),
+        output: Some(output.clone()),
+        ..Default::default()
+    })
+    .unwrap();
+    let threads = || LocalEvaluator::new(Arc::new(config.task_set.clone()), config.settings, 2);
+    let error = run_with_evaluator(&config, &FailingFirstRound(threads()), |_| {})
+        .await
+        .unwrap_err();
+    let RunError::Failed(failed) = &error else {
+        panic!("a failed run with its files: {error}")
+    };
+    assert!(matches!(failed.error, RunFailure::Verification(_)));
+    assert_eq!(
+        error.to_string(),
+        "verification: an evaluation panicked: the first round fails"
+    );
+    let marked = support::results(&output);
+    assert_eq!(marked["status"], "failed");
+    assert!(marked.get("verification").is_none());
+    let searched = support::evaluations(&output);
+    // The same command again: the search from the cache, the verification anew.
+    let report = run_with_evaluator(&config, &threads(), |_| {})
+        .await
+        .unwrap();
+    assert!(report.verification.is_some());
+    assert_eq!(
+        support::evaluations(&output),
+        searched,
+        "the whole search was in it"
+    );
+    assert_eq!(marked["spent"], report.outcome.spent());
 }

@@ -3,9 +3,11 @@
 //! search runs with the budget less the verification's reserve, and the verification follows it
 //! before the files are written ([`crate::verification`], design.md §5.2). A search that fails (not
 //! one interrupted by SIGTERM, which the same command resumes) still writes them, the results
-//! file marked failed with the error and every node committed before it ([`RunError::Failed`]).
+//! file marked failed with the error and every node committed before it ([`RunError::Failed`]);
+//! so does a run whose verification fails after a finished search (the whole search, no
+//! verification block).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -23,7 +25,7 @@ use crate::evaluator::EvaluatorError;
 use crate::local_evaluator::LocalEvaluator;
 use crate::results::{
     check_writable, marked_failed, outcome_before_failure, results_file, with_verification,
-    write_run_files, RunFiles, WriteError,
+    write_run_files, ResultsFile, RunFiles, WriteError,
 };
 use crate::run_config::RunConfig;
 use crate::verification::{verify, Verification, VerificationError};
@@ -67,18 +69,40 @@ pub enum RunError {
     /// marked failed with the error and the nodes committed before it.
     #[error(transparent)]
     Failed(Box<FailedRun>),
-    /// The verification after the search failed (not interrupted); the search's results are in
-    /// the cache, so the same command redoes only the verification. No results file is written.
+    /// The verification after the search failed (not interrupted), and its results file could not
+    /// be written either (when it could, the error is [`RunError::Failed`]).
     #[error(transparent)]
     Verification(#[from] VerificationError),
+}
+
+/// Why a run failed on its own.
+#[derive(Debug, thiserror::Error)]
+pub enum RunFailure {
+    /// The search failed.
+    #[error(transparent)]
+    Search(#[from] DriverError),
+    /// The verification after a finished search failed (design.md §5.2); the search's results
+    /// are in the cache, so the same command redoes only the verification.
+    #[error(transparent)]
+    Verification(#[from] VerificationError),
+}
+
+impl RunFailure {
+    /// The run's error when its results file could not be written.
+    fn unwritten(self) -> RunError {
+        match self {
+            RunFailure::Search(error) => RunError::Driver(error),
+            RunFailure::Verification(error) => RunError::Verification(error),
+        }
+    }
 }
 
 /// A search that failed, and the files it left.
 #[derive(Debug, thiserror::Error)]
 #[error("{error}")]
 pub struct FailedRun {
-    /// Why the search failed.
-    pub error: DriverError,
+    /// Why the run failed: in the search, or in the verification after it.
+    pub error: RunFailure,
     /// How many nodes were committed before (they are in the results file).
     pub evaluations: usize,
     /// Where the files were written.
@@ -241,22 +265,8 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
                 ),
                 &error,
             );
-            return Err(
-                match write_run_files(&results_path, &file, &title, config.unit.name()) {
-                    Ok(files) => {
-                        info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), error = %one_line(&error.to_string()), "run failed: its results file is marked failed");
-                        RunError::Failed(Box::new(FailedRun {
-                            error,
-                            evaluations: outcome.committed.len(),
-                            files,
-                        }))
-                    }
-                    Err(write) => {
-                        warn!(run = %run_id, error = %write, "the results file of the failed run could not be written");
-                        RunError::Driver(error)
-                    }
-                },
-            );
+            let files = (results_path.as_path(), title.as_str(), config.unit.name());
+            return Err(failed(files, &file, &run_id, &outcome, error.into()));
         }
     };
     let outcome = searched.outcome;
@@ -267,9 +277,21 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
             Err(VerificationError::Evaluator(EvaluatorError::Shutdown)) => {
                 return Err(DriverError::Evaluator(EvaluatorError::Shutdown).into())
             }
+            // The search is complete: its file holds all of it, marked failed, no verification.
             Err(error) => {
-                warn!(run = %run_id, error = %one_line(&error.to_string()), "run failed in the verification");
-                return Err(error.into());
+                let file = marked_failed(
+                    results_file(
+                        &run_id,
+                        task_set,
+                        &spec,
+                        &config.settings,
+                        &outcome,
+                        &searched.speculation,
+                    ),
+                    &error,
+                );
+                let files = (results_path.as_path(), title.as_str(), config.unit.name());
+                return Err(failed(files, &file, &run_id, &outcome, error.into()));
             }
         }
     } else {
@@ -326,6 +348,32 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         csv_path: files.csv,
         figure_path: files.figure,
     })
+}
+
+/// Writes the files of a run that failed with `error` after committing `outcome`'s nodes (`file`
+/// is marked failed) and returns the run's error: [`RunError::Failed`], or, if the files cannot
+/// be written, the error itself (the write failure logged).
+fn failed(
+    (path, title, unit): (&Path, &str, &str),
+    file: &ResultsFile<'_>,
+    run_id: &str,
+    outcome: &SearchOutcome,
+    error: RunFailure,
+) -> RunError {
+    match write_run_files(path, file, title, unit) {
+        Ok(files) => {
+            info!(run = %run_id, evaluations = outcome.committed.len(), results = %files.results.display(), error = %one_line(&error.to_string()), "run failed: its results file is marked failed");
+            RunError::Failed(Box::new(FailedRun {
+                error,
+                evaluations: outcome.committed.len(),
+                files,
+            }))
+        }
+        Err(write) => {
+            warn!(run = %run_id, error = %write, "the results file of the failed run could not be written");
+            error.unwritten()
+        }
+    }
 }
 
 /// `text` on one log line: its line breaks, carriage returns and tabs escaped (`\n`, `\r`, `\t`).
