@@ -504,3 +504,172 @@ fn the_layout_check_finds_the_faults_of_the_old_figure_6_3() {
         "{problems:#?}"
     );
 }
+
+/// One CSV file as rows of fields keyed by the header's column names.
+fn csv_rows(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|line| {
+            header
+                .iter()
+                .cloned()
+                .zip(line.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+/// `--verify-seeds 2` (design.md §8, "Verified test scores") on Block Dude with three sources,
+/// seeds 1-3: the report has "share of the achievable gain" rows whose numbers follow from the
+/// written per-seed verified scores, and each of those from the candidates' re-tests; the
+/// verified scores are deterministic (a fresh cache gives the same numbers) and a rerun reads them
+/// from the store; with K = 0 nothing of it is written and every other output is unchanged.
+#[test]
+fn verified_test_scores_give_shares_that_follow_from_the_per_seed_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let verified_options = |seeds: Option<u32>| ExperimentOptions {
+        seeds: Some("1-3".into()),
+        budgets: Some("500,1000,2000".into()),
+        verify_seeds: seeds,
+        verify_candidates: Some(3),
+        ..Default::default()
+    };
+    let config = block_dude_three_sources(dir.path(), 30, 40, verified_options(Some(2)));
+    let first = run(&config);
+    let out = dir.path().join("out");
+    let report_md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert_contains_each(
+        &report_md,
+        &[
+            "## 10. Verified test scores: share of the achievable gain",
+            "| share of the achievable gain: SourceTaskUtilityLazyDFS |",
+            "| share of the achievable gain: PolicyChangeLazyDFS |",
+            "train/test mismatch V(B) − V(T)",
+        ],
+    );
+    assert!(first.to_string().contains("share of the achievable gain"));
+
+    // Every candidate's verified score is the mean of its K = 2 re-tests; V(B) is the highest.
+    let candidates = csv_rows(&out.join("verified_candidates.csv"));
+    let number = |text: &str| text.parse::<f64>().unwrap();
+    for candidate in &candidates {
+        let tests: Vec<f64> = candidate["test_scores"].split(' ').map(number).collect();
+        assert_eq!(tests.len(), 2);
+        assert!(close(
+            number(&candidate["verified_test"]),
+            (tests[0] + tests[1]) / 2.0
+        ));
+    }
+    let per_seed = csv_rows(&out.join("verified_per_seed.csv"));
+    let ours: Vec<_> = per_seed
+        .iter()
+        .filter(|row| row["series"] == "SourceTaskUtilityLazyDFS")
+        .collect();
+    assert_eq!(ours.len(), 3, "one row per seed");
+    for row in &ours {
+        let best = candidates
+            .iter()
+            .filter(|candidate| candidate["seed"] == row["seed"])
+            .map(|candidate| number(&candidate["verified_test"]))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(number(&row["verified_best"]), best);
+    }
+    // The share, recomputed from the per-seed data: Σ (V(answer) − V(empty)) / Σ (V(B) − V(empty)).
+    let sum = |column: &str| {
+        ours.iter()
+            .map(|row| number(&row[column]) - number(&row["verified_empty"]))
+            .sum::<f64>()
+    };
+    let share = sum("verified_answer") / sum("verified_best");
+    let gain = csv_rows(&out.join("achievable_gain.csv"));
+    let row = gain
+        .iter()
+        .find(|row| row["series"] == "SourceTaskUtilityLazyDFS")
+        .unwrap();
+    assert!(close(number(&row["share"]), share), "{row:?} vs {share}");
+    assert!(number(&row["share_low"]) <= share && share <= number(&row["share_high"]));
+    assert!(
+        report_md.contains(&format!(
+            "| share of the achievable gain: SourceTaskUtilityLazyDFS | {share:.3} ["
+        )),
+        "the report prints the recomputed share"
+    );
+    // gap = mismatch + noise.
+    assert!(close(
+        number(&row["gap_mean"]),
+        number(&row["mismatch_mean"]) + number(&row["noise_mean"])
+    ));
+
+    // Deterministic: a fresh cache (the trees trained again) gives the same verified scores.
+    let other = tempfile::tempdir().unwrap();
+    let again = run(&block_dude_three_sources(
+        other.path(),
+        30,
+        40,
+        verified_options(Some(2)),
+    ));
+    let scores = |report: &ExperimentReport| -> Vec<_> {
+        report
+            .seeds
+            .iter()
+            .map(|seed| seed.verification.as_ref().unwrap().candidates.clone())
+            .collect()
+    };
+    assert_eq!(scores(&first), scores(&again));
+    assert_eq!(
+        serde_json::to_string(&first.aggregates.verification).unwrap(),
+        serde_json::to_string(&again.aggregates.verification).unwrap()
+    );
+    // A rerun on the warm cache reads every re-test and re-scoring from the store.
+    let rerun = run(&config);
+    for seed in &rerun.seeds {
+        let verification = seed.verification.as_ref().unwrap();
+        assert_eq!(verification.computed, 0);
+        assert_eq!(
+            verification.from_store,
+            2 * 2 * verification.candidates.len()
+        );
+    }
+    assert_eq!(scores(&first), scores(&rerun));
+
+    // K = 0: the id ignores M, nothing of the verification is written, the rest is unchanged.
+    let off_dir = dir.path().join("off");
+    let off_config = ExperimentConfig {
+        output_dir: off_dir.clone(),
+        ..block_dude_three_sources(dir.path(), 30, 40, verified_options(None))
+    };
+    let unset = block_dude_three_sources(
+        dir.path(),
+        30,
+        40,
+        ExperimentOptions {
+            verify_candidates: None,
+            ..verified_options(None)
+        },
+    );
+    assert_eq!(off_config.id, unset.id, "M does not change the id when off");
+    assert_ne!(off_config.id, config.id);
+    let off = run(&off_config);
+    assert!(off.aggregates.verification.is_none());
+    assert!(!off_dir.join("achievable_gain.csv").exists());
+    let off_md = std::fs::read_to_string(off_dir.join("report.md")).unwrap();
+    assert!(!off_md.contains("share of the achievable gain"));
+    let json = std::fs::read_to_string(off_dir.join("experiment.json")).unwrap();
+    assert!(
+        !json.contains("\"verification\""),
+        "no verification keys in the JSON"
+    );
+    for file in [
+        "nodes.csv",
+        "per_seed_results.csv",
+        "paired_comparisons.csv",
+    ] {
+        assert_eq!(
+            std::fs::read_to_string(off_dir.join(file)).unwrap(),
+            std::fs::read_to_string(out.join(file)).unwrap(),
+            "{file}"
+        );
+    }
+}

@@ -12,17 +12,20 @@
 //! - figures 6.6/6.8: per-episode learning curves, per series;
 //! - the ranking with its ties stated ([`TiedRank`]: generators whose per-seed train areas are
 //!   identical share a rank) and paired comparisons of every two compared generators
-//!   ([`PairedRow`], `paired_statistics`), so a difference is called only when it is not noise.
+//!   ([`PairedRow`], `paired_statistics`), so a difference is called only when it is not noise;
+//! - with `--verify-seeds K`, the share of the achievable gain and its gap split
+//!   ([`VerificationAggregate`], `verification`, design.md §8).
 
 use cursus_common::curriculum::TaskIndex;
 use cursus_common::domain::DomainKind;
 use serde::Serialize;
 
-use super::config::generator_names;
+use super::config::{generator_names, VerifySettings};
 use super::dissertation::dissertation_row;
 use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference};
 use super::seed_report::{Phase, SeedReport};
 use super::statistics::MeanStd;
+use super::verification::{aggregate_verification, VerificationAggregate};
 use cursus_coordinator::search::Generator;
 
 /// How many generators figure 6.4 shows.
@@ -191,6 +194,9 @@ pub struct Aggregates {
     pub ranking_ties: Vec<TiedRank>,
     /// Paired comparisons of every two compared generators.
     pub paired: Vec<PairedRow>,
+    /// The verified test scores (`--verify-seeds K ≥ 1`; absent from the JSON otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verification: Option<VerificationAggregate>,
 }
 
 /// What the aggregation needs besides the seed reports.
@@ -210,6 +216,8 @@ pub struct AggregationInput<'a> {
     pub compared: &'a [Generator],
     /// Nodes in the tree.
     pub tree_size: usize,
+    /// K and M of the verified test scores; `None`: off.
+    pub verify: Option<VerifySettings>,
 }
 
 /// A per-seed quantity of the paired comparisons.
@@ -660,5 +668,6 @@ pub fn aggregate(reports: &[SeedReport], input: &AggregationInput<'_>) -> Aggreg
         jumpstart_references,
         ranking_ties,
         paired,
+        verification: aggregate_verification(reports, input.compared, input.verify),
     }
 }

@@ -11,6 +11,11 @@
 //! claimed side of 0, and "A is at least as good as B" is not reproduced as soon as one interval
 //! lies on the other side.
 //!
+//! Claims that compare against the tree's best test-phase curriculum (figure 6.4's "converges to a
+//! sub-optimal curriculum") are judged against the *verified* best when the experiment verified
+//! (`--verify-seeds K ≥ 1`, design.md §8, [`super::verification`]): the first test phase's best is
+//! biased upwards.
+//!
 //! "Our algorithm" is `SourceTaskUtilityLazyDFS`; the baselines are the other compared generators
 //! (by default RegretBeamSearch, PolicyChangeDFS and PolicyChangeLazyDFS).
 
@@ -25,6 +30,7 @@ use super::paired_statistics::{
     bootstrap_interval, compare_paired, PairedDifference, Verdict, MIN_PAIRED_SEEDS,
 };
 use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::verification::SeedVerification;
 use super::ExperimentReport;
 
 /// The dissertation's generator.
@@ -372,6 +378,33 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         });
         return;
     }
+    let quote = "during the testing phase … each permutation converges to a sub-optimal curriculum";
+    if let Some(k) = verified_seeds(context.seeds) {
+        // With verified test scores (design.md §8), against the verified best: the in-seed best
+        // of the first test phase is biased upwards.
+        let of = |pick: fn(&SeedVerification) -> usize| -> Vec<Option<f64>> {
+            context
+                .seeds
+                .iter()
+                .map(|seed| {
+                    let verification = seed.verification.as_ref()?;
+                    Some(verification.test(pick(verification)))
+                })
+                .collect()
+        };
+        let difference = compare_paired(&of(|v| v.best), &of(|v| v.estimated_best));
+        claims.push(Claim {
+            source: "§6.4.3, figs. 6.4b/d",
+            quote,
+            measured: format!(
+                "verified best − the train phase's best (where every generator ends), verified test score (mean of {k} fresh test seeds): {} ({})",
+                interval_text(&difference),
+                difference.verdict.phrase()
+            ),
+            verdict: all_pairs(&[difference.verdict], Verdict::FirstHigher),
+        });
+        return;
+    }
     let best: Vec<Option<f64>> = context
         .seeds
         .iter()
@@ -390,7 +423,7 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
     let difference = compare_paired(&best, &estimated);
     claims.push(Claim {
         source: "§6.4.3, figs. 6.4b/d",
-        quote: "during the testing phase … each permutation converges to a sub-optimal curriculum",
+        quote,
         measured: format!(
             "best test-phase curriculum − the train phase's best (where every generator ends), test score: {} ({})",
             interval_text(&difference),
@@ -398,6 +431,15 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         ),
         verdict: all_pairs(&[difference.verdict], Verdict::FirstHigher),
     });
+}
+
+/// K when every seed has verified test scores (`--verify-seeds K ≥ 1`).
+fn verified_seeds(seeds: &[SeedReport]) -> Option<u32> {
+    let first = seeds.first()?.verification.as_ref()?.seeds;
+    seeds
+        .iter()
+        .all(|seed| seed.verification.is_some())
+        .then_some(first)
 }
 
 fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<Claim>) {

@@ -37,6 +37,11 @@ pub const DEFAULT_COMPARED_GENERATORS: [&str; 4] = [
 /// `--jumpstart-episodes` says otherwise; the dissertation does not state its N.
 pub const DEFAULT_JUMPSTART_EPISODES: u32 = 10;
 
+/// M of the verified test scores (design.md §8) unless `--verify-candidates` says otherwise: the
+/// top M curricula by the first test phase and the top M by search score are verified
+/// (`docs/experiments.md` says why 10).
+pub const DEFAULT_VERIFY_CANDIDATES: usize = 10;
+
 /// The experiment's own options, as given (`None` = default): the flags of `cursus experiment`
 /// beyond the run settings it shares with `cursus run` (each doc line is the flag's `--help`).
 #[derive(Debug, Clone, Default, PartialEq, clap::Args)]
@@ -66,6 +71,21 @@ pub struct ExperimentOptions {
     /// N of the jumpstart metric (mean return of the first N test episodes) [default: 10].
     #[arg(long)]
     pub jumpstart_episodes: Option<u32>,
+    /// K of the verified test scores: fresh test seeds (and training re-scorings) per verified curriculum; 0 = off [default: 0].
+    #[arg(long)]
+    pub verify_seeds: Option<u32>,
+    /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 10].
+    #[arg(long)]
+    pub verify_candidates: Option<usize>,
+}
+
+/// The verified test scores (design.md §8, "Verified test scores"): K fresh seeds, M candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct VerifySettings {
+    /// K: fresh test seeds (and fresh training re-scorings) per candidate.
+    pub seeds: u32,
+    /// M: the top M by the first test phase and the top M by search score are candidates.
+    pub candidates: usize,
 }
 
 /// The budget grid: given, or derived from the evaluated trees.
@@ -117,6 +137,8 @@ pub struct ExperimentConfig {
     pub output_dir: PathBuf,
     /// N of the jumpstart metric (first N test episodes).
     pub jumpstart_episodes: u32,
+    /// The verified test scores; `None` when `--verify-seeds` is 0 (the default: off).
+    pub verify: Option<VerifySettings>,
     /// A reproducible id of the experiment's settings.
     pub id: String,
 }
@@ -175,6 +197,26 @@ impl ExperimentConfig {
                     .into(),
             ));
         }
+        let verify_seeds = options.verify_seeds.unwrap_or(0);
+        let verify_candidates = options
+            .verify_candidates
+            .unwrap_or(DEFAULT_VERIFY_CANDIDATES);
+        if verify_candidates == 0 {
+            return Err(invalid(
+                "verify-candidates",
+                "must be at least 1 (the top M curricula of each phase are verified)".into(),
+            ));
+        }
+        let verify = (verify_seeds > 0).then_some(VerifySettings {
+            seeds: verify_seeds,
+            candidates: verify_candidates,
+        });
+        if verify.is_some() && run.task_set.kind == DomainKind::Synthetic {
+            return Err(invalid(
+                "verify-seeds",
+                "the synthetic domain has no target test tasks to verify on".into(),
+            ));
+        }
         let id = experiment_id(
             &run,
             &seeds,
@@ -183,6 +225,7 @@ impl ExperimentConfig {
             &grid,
             fixed_budget,
             jumpstart_episodes,
+            verify,
         );
         let output_dir = options.output.unwrap_or_else(|| {
             PathBuf::from(format!(
@@ -199,6 +242,7 @@ impl ExperimentConfig {
             fixed_budget,
             output_dir,
             jumpstart_episodes,
+            verify,
             id,
         })
     }
@@ -284,7 +328,10 @@ pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
         .collect()
 }
 
-/// Hash of everything that changes the experiment's results.
+/// Hash of everything that changes the experiment's results. Without verification (K = 0) the
+/// identity is what it was before `--verify-seeds` existed, so the id and the default output
+/// directory are unchanged.
+#[allow(clippy::too_many_arguments)]
 fn experiment_id(
     run: &RunConfig,
     seeds: &[u64],
@@ -293,6 +340,7 @@ fn experiment_id(
     grid: &BudgetGrid,
     fixed_budget: u64,
     jumpstart_episodes: u32,
+    verify: Option<VerifySettings>,
 ) -> String {
     #[derive(Serialize)]
     struct Identity<'a> {
@@ -308,6 +356,8 @@ fn experiment_id(
         grid: &'a BudgetGrid,
         fixed_budget: u64,
         jumpstart_episodes: u32,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        verify: Option<VerifySettings>,
     }
     let identity = Identity {
         domain: run.task_set.kind.name(),
@@ -322,6 +372,7 @@ fn experiment_id(
         grid,
         fixed_budget,
         jumpstart_episodes,
+        verify,
     };
     let json = serde_json::to_vec(&identity).expect("plain data");
     hex(&Sha256::digest(&json)[..6])
@@ -350,6 +401,8 @@ mod tests {
             ("compare", DEFAULT_COMPARED_GENERATORS.join(",")),
             ("budgets", format!("{DEFAULT_GRID_POINTS} points")),
             ("jumpstart-episodes", DEFAULT_JUMPSTART_EPISODES.to_string()),
+            ("verify-seeds", "0".to_string()),
+            ("verify-candidates", DEFAULT_VERIFY_CANDIDATES.to_string()),
         ] {
             assert!(
                 help(flag).contains(&format!("[default: {default}")),

@@ -47,6 +47,16 @@ pub enum ExperimentError {
         /// Why.
         source: EvaluationError,
     },
+    /// A re-test or re-scoring of the verified test scores failed.
+    #[error("seed {seed}: verifying node {node} failed: {source}")]
+    Verification {
+        /// The run seed.
+        seed: u64,
+        /// The node.
+        node: Curriculum,
+        /// Why.
+        source: EvaluationError,
+    },
     /// The test-phase store failed.
     #[error("seed {seed}: {source}")]
     TestStore {

@@ -12,6 +12,8 @@
 //! - [`config`]: options, defaults and validation.
 //! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
+//! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
+//!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split.
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
 //! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
 //!   bootstrap comparisons and rankings with ties.
@@ -34,6 +36,7 @@ pub mod statistics;
 pub mod summary;
 pub mod test_phase;
 pub mod test_store;
+pub mod verification;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -111,6 +114,7 @@ pub async fn run_experiment(
             test_threads: run.workers,
             test_store: &test_store,
             jumpstart_episodes: config.jumpstart_episodes,
+            verify: config.verify,
         };
         let seed_run = run_seed(&context, &plan).await?;
         info!(
@@ -156,6 +160,7 @@ pub async fn run_experiment(
             generators: &config.generators,
             compared: &config.compared,
             tree_size: tree_size(source_count, run.max_length),
+            verify: config.verify,
         },
     );
     let mut report = ExperimentReport {

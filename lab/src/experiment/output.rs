@@ -18,6 +18,8 @@ use super::report::render_report;
 use super::seed_report::{SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
+use super::verification::{Interval, VerificationAggregate};
+use super::verification::{CANDIDATE_RULE, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
 use super::{Aggregates, ExperimentReport};
 
 /// Version of the `experiment.json` layout.
@@ -47,6 +49,18 @@ struct SettingsRecord<'a> {
     ranking_rule: &'static str,
     jumpstart_episodes: u32,
     bootstrap: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    verification: Option<VerificationRecord>,
+}
+
+/// The verified test scores' settings in `experiment.json` (absent when off).
+#[derive(Debug, Serialize)]
+struct VerificationRecord {
+    verify_seeds: u32,
+    verify_candidates: usize,
+    test_seed_rule: String,
+    train_seed_rule: String,
+    candidates: &'static str,
 }
 
 /// `experiment.json`.
@@ -87,6 +101,13 @@ fn settings_record(config: &ExperimentConfig) -> SettingsRecord<'_> {
         bootstrap: format!(
             "paired by seed, 95% percentile bootstrap of the mean difference, {BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED:#018x}, no claim below {MIN_PAIRED_SEEDS} seeds"
         ),
+        verification: config.verify.map(|verify| VerificationRecord {
+            verify_seeds: verify.seeds,
+            verify_candidates: verify.candidates,
+            test_seed_rule: format!("mix_seed(run_seed, {VERIFY_TEST_SALT:#x} + j), j = 1..K"),
+            train_seed_rule: format!("mix_seed(run_seed, {VERIFY_TRAIN_SALT:#x} + j), j = 1..K"),
+            candidates: CANDIDATE_RULE,
+        }),
     }
 }
 
@@ -336,7 +357,7 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         ]);
     }
 
-    vec![
+    let mut files = vec![
         ("table_6_1.csv", table.text),
         ("figure_6_3_source_utility.csv", utility.text),
         ("figure_6_4_top3.csv", top_csv.text),
@@ -351,6 +372,88 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         ("ranking_with_ties.csv", ties.text),
         ("capped_trainings.csv", capped.text),
         ("jumpstart.csv", jumpstart.text),
+    ];
+    if let Some(verification) = &aggregates.verification {
+        files.extend(verification_files(report, verification));
+    }
+    files
+}
+
+/// The CSV files of the verified test scores (design.md §8), written only with `--verify-seeds`.
+fn verification_files(
+    report: &ExperimentReport,
+    verification: &VerificationAggregate,
+) -> Vec<(&'static str, String)> {
+    let mut gain = Csv::new("series,share,share_low,share_high,seeds,verified_test_mean,verified_test_std,gap_mean,gap_low,gap_high,mismatch_mean,mismatch_low,mismatch_high,noise_mean,noise_low,noise_high");
+    let interval = |value: &Interval| {
+        format!(
+            "{},{},{}",
+            number(value.value),
+            number(value.low),
+            number(value.high)
+        )
+    };
+    for row in &verification.rows {
+        gain.row(&[
+            row.series.clone(),
+            interval(&row.share),
+            row.seeds.to_string(),
+            number(row.verified_test.mean),
+            number(row.verified_test.std),
+            interval(&row.gap),
+            interval(&row.mismatch),
+            interval(&row.noise),
+        ]);
+    }
+    let mut per_seed =
+        Csv::new("seed,series,curriculum,verified_answer,verified_empty,verified_best,verified_best_train,best,best_train");
+    let mut candidates = Csv::new("seed,curriculum,roles,search_score,first_test_score,verified_test,verified_train,test_scores,train_scores");
+    let join = |values: &[f64]| {
+        values
+            .iter()
+            .map(|value| number(*value))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for seed in &report.seeds {
+        let Some(verified) = &seed.verification else {
+            continue;
+        };
+        let name = |index: usize| curriculum_names(report, &verified.candidates[index].curriculum);
+        for row in &verification.rows {
+            let Some(gain) = row.per_seed.iter().find(|gain| gain.seed == seed.seed) else {
+                continue;
+            };
+            per_seed.row(&[
+                seed.seed.to_string(),
+                row.series.clone(),
+                name(gain.candidate),
+                number(gain.answer),
+                number(gain.empty),
+                number(gain.best),
+                number(gain.best_train),
+                name(verified.best),
+                name(verified.best_train),
+            ]);
+        }
+        for candidate in &verified.candidates {
+            candidates.row(&[
+                seed.seed.to_string(),
+                curriculum_names(report, &candidate.curriculum),
+                candidate.roles.join(" "),
+                number(candidate.search_score),
+                number(candidate.first_test_score),
+                number(candidate.verified_test),
+                number(candidate.verified_train),
+                join(&candidate.test_scores),
+                join(&candidate.train_scores),
+            ]);
+        }
+    }
+    vec![
+        ("achievable_gain.csv", gain.text),
+        ("verified_per_seed.csv", per_seed.text),
+        ("verified_candidates.csv", candidates.text),
     ]
 }
 

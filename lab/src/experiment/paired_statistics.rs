@@ -121,6 +121,36 @@ pub fn bootstrap_interval(values: &[f64]) -> (f64, f64) {
     (at(tail), at(1.0 - tail))
 }
 
+/// The 95 % percentile bootstrap interval of the ratio of sums Σ numerators / Σ denominators,
+/// resampling the seeds (index s carries both numerators[s] and denominators[s]: paired) with the
+/// same generator, seed and resample count as [`bootstrap_interval`]. Resamples whose denominator
+/// sums to 0 have no ratio and are left out; NaN when none has one. At least one pair.
+pub fn bootstrap_ratio_interval(numerators: &[f64], denominators: &[f64]) -> (f64, f64) {
+    assert_eq!(numerators.len(), denominators.len(), "paired values");
+    let n = numerators.len();
+    let mut rng = Rng::new(BOOTSTRAP_SEED);
+    let mut ratios: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            let (mut top, mut bottom) = (0.0, 0.0);
+            for _ in 0..n {
+                let index = rng.below(n);
+                top += numerators[index];
+                bottom += denominators[index];
+            }
+            top / bottom
+        })
+        .filter(|ratio| ratio.is_finite())
+        .collect();
+    if ratios.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    ratios.sort_by(f64::total_cmp);
+    let tail = (1.0 - CONFIDENCE) / 2.0;
+    let last = ratios.len() - 1;
+    let at = |quantile: f64| ratios[((quantile * last as f64).round() as usize).min(last)];
+    (at(tail), at(1.0 - tail))
+}
+
 /// Ranks named per-seed series by their mean, highest first, stating ties: series equal on every
 /// seed share a rank (competition ranking: 1, 1, 3). Returns (rank, index into `series`) in rank
 /// order; within a tie the input order is kept and carries no meaning.
@@ -198,6 +228,19 @@ mod tests {
         let gaps = compare_paired(&[Some(1.0), None], &[None, Some(2.0)]);
         assert_eq!((gaps.seeds, gaps.verdict), (0, Verdict::TooFewSeeds));
         assert_eq!(bootstrap_interval(&NOISY), bootstrap_interval(&NOISY));
+    }
+
+    #[test]
+    fn the_ratio_interval_resamples_pairs_and_contains_the_ratio() {
+        // Every seed gains half of what it could: every resample's ratio is 0.5.
+        let (low, high) = bootstrap_ratio_interval(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]);
+        assert_eq!((low, high), (0.5, 0.5));
+        let numerators = [5.0, 1.0, 4.0, 2.0, 6.0, 0.0, 3.0];
+        let denominators = [6.0, 4.0, 5.0, 4.0, 7.0, 3.0, 5.0];
+        let ratio = numerators.iter().sum::<f64>() / denominators.iter().sum::<f64>();
+        let (low, high) = bootstrap_ratio_interval(&numerators, &denominators);
+        assert!(low < ratio && ratio < high, "{low} {ratio} {high}");
+        assert!(bootstrap_ratio_interval(&[1.0], &[0.0]).0.is_nan());
     }
 
     #[test]

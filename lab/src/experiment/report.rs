@@ -2,7 +2,9 @@
 //! then the verdict on each of the dissertation's chapter-6 claims ([`super::claims`]), Table 6.1
 //! beside the dissertation's numbers, every figure embedded (relative links to the SVG files beside
 //! it, so it reads in a browser and in a markdown viewer), the paired comparisons, the ranking with
-//! its ties, the jumpstart, the capped source trainings per seed, the settings and the run time.
+//! its ties, the jumpstart, the capped source trainings per seed, the settings and the run time;
+//! with `--verify-seeds K ≥ 1`, section 10: the verified test scores (design.md §8), the share of
+//! the achievable gain of each compared generator and the split of its gap.
 
 use std::fmt::Write as _;
 
@@ -15,6 +17,7 @@ use super::paired_statistics::{
 use super::seed_report::{BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
+use super::verification::{Interval, VerificationAggregate, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
 use super::ExperimentReport;
 
 fn pm(stats: &MeanStd) -> String {
@@ -354,6 +357,23 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             ),
         ),
     ];
+    let mut settings = settings;
+    if let Some(verify) = config.verify {
+        settings.push((
+            "verified test scores",
+            format!(
+                "K = {} fresh seeds, M = {}; test seed mix_seed(run_seed, {VERIFY_TEST_SALT:#x} + j), training seed mix_seed(run_seed, {VERIFY_TRAIN_SALT:#x} + j), j = 1..K; {:.1} s summed over seeds",
+                verify.seeds,
+                verify.candidates,
+                report
+                    .seeds
+                    .iter()
+                    .filter_map(|seed| seed.verification.as_ref())
+                    .map(|verification| verification.seconds)
+                    .sum::<f64>()
+            ),
+        ));
+    }
     table(
         &mut md,
         &["setting", "value"],
@@ -361,11 +381,124 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
             .into_iter()
             .map(|(name, value)| vec![name.to_string(), value]),
     );
+    if let Some(verification) = &aggregates.verification {
+        verification_section(&mut md, report, verification);
+    }
     let _ = writeln!(
         md,
         "The data behind every number: `experiment.json` and the CSV files beside this report (`docs/experiments.md` lists their columns)."
     );
     md
+}
+
+/// `0.623 [0.512, 0.731]`.
+pub fn share_text(share: &Interval) -> String {
+    if share.value.is_nan() {
+        "—".into()
+    } else {
+        format!("{:.3} [{:.3}, {:.3}]", share.value, share.low, share.high)
+    }
+}
+
+/// `+1234.5 [1000.2, 1500.9]`.
+fn mean_text(value: &Interval) -> String {
+    if value.value.is_nan() {
+        "—".into()
+    } else {
+        format!("{:+.1} [{:.1}, {:.1}]", value.value, value.low, value.high)
+    }
+}
+
+/// Section 10: the verified test scores (design.md §8), only with `--verify-seeds K ≥ 1`.
+fn verification_section(
+    md: &mut String,
+    report: &ExperimentReport,
+    verification: &VerificationAggregate,
+) {
+    let config = &report.config;
+    let m = verification.verify_candidates;
+    let _ = writeln!(
+        md,
+        "## 10. Verified test scores: share of the achievable gain\n\nPer seed, each compared generator's answer at the fixed budget ({} {}), the empty curriculum, the top M = {m} curricula by the first test phase and the top {m} by search score ({:.1} candidates per seed on average) were tested again with K = {} fresh test seeds, `mix_seed(run_seed, {VERIFY_TEST_SALT:#x} + j)`, common to the seed's candidates and used by no search or first test phase, and re-scored on the target training tasks with K fresh seeds, `mix_seed(run_seed, {VERIFY_TRAIN_SALT:#x} + j)`. V = the mean of the K re-tests; B = the verified best (highest V), T = the candidate of highest verified training score. Share of the achievable gain = Σ_s (V(answer) − V(empty)) / Σ_s (V(B) − V(empty)), 95 % bootstrap interval resampling seeds (paired, {BOOTSTRAP_RESAMPLES} resamples). B is the maximum of noisy means, still biased upwards a little, so shares err low.\n",
+        config.fixed_budget,
+        config.run.unit.name(),
+        verification.candidates.mean,
+        verification.verify_seeds,
+    );
+    table(
+        md,
+        &["", "value [95 % interval]", "seeds"],
+        verification.rows.iter().map(|row| {
+            vec![
+                format!("share of the achievable gain: {}", row.series),
+                share_text(&row.share),
+                row.seeds.to_string(),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        md,
+        "The gap to the verified best, V(B) − V(answer), splits into the train/test mismatch V(B) − V(T) (even a noise-free search on the target training tasks would pick T) and the noise V(T) − V(answer) (the search's noisy scores picked another curriculum than T); means over seeds with 95 % bootstrap intervals.\n"
+    );
+    table(
+        md,
+        &[
+            "series",
+            "verified test score",
+            "gap to the verified best",
+            "train/test mismatch V(B) − V(T)",
+            "noise V(T) − V(answer)",
+        ],
+        verification.rows.iter().map(|row| {
+            vec![
+                row.series.clone(),
+                pm(&row.verified_test),
+                mean_text(&row.gap),
+                mean_text(&row.mismatch),
+                mean_text(&row.noise),
+            ]
+        }),
+    );
+    let (computed, from_store) = report
+        .seeds
+        .iter()
+        .filter_map(|seed| seed.verification.as_ref())
+        .fold((0, 0), |(c, s), v| (c + v.computed, s + v.from_store));
+    table(
+        md,
+        &["reference", "value"],
+        [
+            vec!["verified best V(B)".to_string(), pm(&verification.best)],
+            vec![
+                "verified empty V(empty)".to_string(),
+                pm(&verification.empty),
+            ],
+            vec!["V(T)".to_string(), pm(&verification.best_train)],
+            vec![
+                "the first test phase's best, its in-seed score (the unverified reference)"
+                    .to_string(),
+                pm(&verification.first_test_best_in_seed),
+            ],
+            vec![
+                "rank of B by the first test phase".to_string(),
+                format!(
+                    "mean {:.1}, largest {}; outside the top M = {m} in {} of {} seeds",
+                    verification.best_first_test_rank.mean,
+                    verification.best_first_test_rank_max,
+                    verification.best_outside_top_test,
+                    verification.best_first_test_rank.count
+                ),
+            ],
+            vec![
+                "re-tests and re-scorings computed / from the store".to_string(),
+                format!("{computed} / {from_store}"),
+            ],
+        ],
+    );
+    let _ = writeln!(
+        md,
+        "Per seed: `verified_per_seed.csv` (V(answer), V(empty), V(B), V(T) of every series) and `verified_candidates.csv` (every candidate's K re-tests and re-scorings); over seeds: `achievable_gain.csv`.\n"
+    );
 }
 
 #[cfg(test)]

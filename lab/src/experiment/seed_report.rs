@@ -16,6 +16,7 @@ use cursus_common::curriculum::{Curriculum, TaskIndex};
 use serde::Serialize;
 
 use super::seed_run::{PhaseSeconds, SeedRun, TreeNode};
+use super::verification::SeedVerification;
 use cursus_coordinator::search::Generator;
 
 /// Size of figure 6.3's "top" category.
@@ -193,6 +194,9 @@ pub struct SeedReport {
     pub learning_curves: Vec<LearningCurve>,
     /// Every node.
     pub nodes: Vec<NodeRow>,
+    /// The verified test scores (`--verify-seeds K ≥ 1`; absent from the JSON otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verification: Option<SeedVerification>,
 }
 
 impl SeedReport {
@@ -415,6 +419,7 @@ pub fn seed_report(
                 capped_configurations: node.result.capped_configurations,
             })
             .collect(),
+        verification: run.verification.clone(),
     }
 }
 
@@ -468,6 +473,7 @@ mod tests {
                 replay: 0.0,
                 test: 0.0,
             },
+            verification: None,
         }
     }
 

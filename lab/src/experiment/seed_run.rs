@@ -5,6 +5,8 @@
 //! the figures 6.6/6.8 need (the empty curriculum, the worst test-phase curriculum, and each
 //! compared generator's result at the fixed budget). The test phase is kept in the test-phase store
 //! ([`super::test_store`]): a node tested before (same tree namespace) is read, not recomputed.
+//! With `--verify-seeds K` (design.md §8), (4) the candidates are verified
+//! ([`super::verification`]).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -13,9 +15,11 @@ use cursus_common::curriculum::Curriculum;
 use rustc_hash::FxHashMap;
 use tracing::{info, warn};
 
+use super::config::VerifySettings;
 use super::error::ExperimentError;
 use super::test_phase::{has_test_phase, jumpstart, test_nodes};
 use super::test_store::{StoredTest, TestLookup, TestStore};
+use super::verification::{verify_seed, SeedVerification, VerifyPlan};
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_coordinator::cache::{Lookup, Namespace};
 use cursus_coordinator::driver::{run_search, DriverError, SearchContext, SearchSpec};
@@ -75,6 +79,8 @@ pub struct SeedRun {
     pub curves: FxHashMap<Curriculum, Vec<f64>>,
     /// Wall times.
     pub seconds: PhaseSeconds,
+    /// The verified test scores, with `--verify-seeds K ≥ 1`.
+    pub verification: Option<SeedVerification>,
 }
 
 impl SeedRun {
@@ -122,6 +128,8 @@ pub struct SeedPlan<'a> {
     pub test_store: &'a TestStore,
     /// N of the jumpstart metric (first N test episodes).
     pub jumpstart_episodes: u32,
+    /// K and M of the verified test scores; `None`: off.
+    pub verify: Option<VerifySettings>,
 }
 
 /// Runs one seed: tree, replays, test phase.
@@ -208,6 +216,7 @@ pub async fn run_seed<E: Evaluator>(
             replay: replay_seconds,
             test: 0.0,
         },
+        verification: None,
     };
     if !has_test_phase(context.task_set.kind) {
         info!(
@@ -309,6 +318,16 @@ pub async fn run_seed<E: Evaluator>(
         seconds = run.seconds.test,
         "test phase done"
     );
+    if let Some(settings) = plan.verify {
+        let verify = VerifyPlan {
+            settings,
+            compared: plan.compared,
+            fixed_budget: plan.fixed_budget,
+            threads: plan.test_threads,
+            store,
+        };
+        run.verification = Some(verify_seed(context, &run, &verify).await?);
+    }
     Ok(run)
 }
 

@@ -1,11 +1,13 @@
 //! The short text summary `cursus experiment` prints: Table 6.1 beside the dissertation's values,
 //! the top-3 generators (with their ties), the compared generators and the references at the fixed
-//! budget (test score and jumpstart), and the count of capped source trainings. It is also the first
+//! budget (test score and jumpstart), the count of capped source trainings and, with
+//! `--verify-seeds`, each compared generator's share of the achievable gain. It is also the first
 //! section of `report.md`.
 
 use std::fmt;
 
 use super::aggregate::TOP_GENERATORS;
+use super::report::share_text;
 use super::seed_report::Phase;
 use super::statistics::MeanStd;
 use super::ExperimentReport;
@@ -166,6 +168,38 @@ impl fmt::Display for ExperimentReport {
             )?;
         }
         writeln!(f)?;
+        if let Some(verification) = &aggregates.verification {
+            writeln!(
+                f,
+                "verified test scores (K = {} fresh seeds, M = {}; B = verified best, T = best verified training score):",
+                verification.verify_seeds, verification.verify_candidates
+            )?;
+            writeln!(
+                f,
+                "  {:<34} {:>26}   gap to B = mismatch + noise",
+                "", "share of the achievable gain"
+            )?;
+            for row in &verification.rows {
+                writeln!(
+                    f,
+                    "  {:<34} {:>26}   {:.1} = {:.1} + {:.1}",
+                    row.series,
+                    share_text(&row.share),
+                    row.gap.value,
+                    row.mismatch.value,
+                    row.noise.value
+                )?;
+            }
+            writeln!(
+                f,
+                "  V(B) {}, V(empty) {}, V(T) {}; the first test phase's best scored {} in-seed",
+                pm(&verification.best),
+                pm(&verification.empty),
+                pm(&verification.best_train),
+                pm(&verification.first_test_best_in_seed)
+            )?;
+            writeln!(f)?;
+        }
         writeln!(f, "output: {}", config.output_dir.display())
     }
 }

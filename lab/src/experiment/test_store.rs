@@ -15,6 +15,13 @@
 //! it, f64 test score, u64 test steps, f64 jumpstart, u32 curve length (0 = not stored), the
 //! curve as f64s. An entry that fails these checks is reported as invalid and recomputed, never
 //! trusted.
+//!
+//! The verified test scores (design.md §8, `super::verification`) are kept in a second tree of the
+//! same database (`verified`), one entry per (tree namespace, kind, fresh seed j, prefix): key =
+//! the namespace's 16 bytes, the kind (`t` a re-test on the target test tasks, `s` a re-scoring on
+//! the target training tasks), j as u32 big endian, each task index as u16 big endian; value =
+//! `b"CVER"`, u16 format version, u32 CRC-32 of the rest, f64 score, u64 steps. One entry per j, so
+//! raising K reuses the re-tests of the smaller K.
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +34,10 @@ const MAGIC: &[u8; 4] = b"CTST";
 pub const TEST_STORE_FORMAT_VERSION: u16 = 1;
 const HEADER_BYTES: usize = 4 + 2 + 4;
 const FIXED_BYTES: usize = 8 + 8 + 8 + 4;
+const VERIFIED_MAGIC: &[u8; 4] = b"CVER";
+/// Version of the verified-score entry layout.
+pub const VERIFIED_FORMAT_VERSION: u16 = 1;
+const VERIFIED_BYTES: usize = HEADER_BYTES + 8 + 8;
 
 /// Why the test-phase store failed.
 #[derive(Debug, thiserror::Error)]
@@ -73,9 +84,37 @@ pub enum TestLookup {
     Invalid(&'static str),
 }
 
+/// What a verified score measures (design.md §8, "Verified test scores").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VerifiedKind {
+    /// A re-test on the target test tasks (E_test learning episodes per task).
+    Test,
+    /// A re-scoring on the target training tasks (§3 step 2 on the child policy).
+    Train,
+}
+
+impl VerifiedKind {
+    fn key_byte(self) -> u8 {
+        match self {
+            VerifiedKind::Test => b't',
+            VerifiedKind::Train => b's',
+        }
+    }
+}
+
+/// One stored re-test or re-scoring.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerifiedScore {
+    /// The score.
+    pub score: f64,
+    /// Steps spent.
+    pub steps: u64,
+}
+
 /// The test-phase store.
 pub struct TestStore {
     db: sled::Db,
+    verified: sled::Tree,
     path: PathBuf,
 }
 
@@ -100,6 +139,48 @@ fn key(namespace: Namespace, jumpstart_episodes: u32, node: &Curriculum) -> Vec<
         key.extend_from_slice(&task.to_be_bytes());
     }
     key
+}
+
+fn verified_key(namespace: Namespace, kind: VerifiedKind, j: u32, node: &Curriculum) -> Vec<u8> {
+    let mut key = Vec::with_capacity(16 + 1 + 4 + 2 * node.len());
+    key.extend_from_slice(&namespace.0);
+    key.push(kind.key_byte());
+    key.extend_from_slice(&j.to_be_bytes());
+    for task in node.tasks() {
+        key.extend_from_slice(&task.to_be_bytes());
+    }
+    key
+}
+
+/// Encodes a verified-score entry.
+pub fn encode_verified(score: &VerifiedScore) -> Vec<u8> {
+    let mut body = Vec::with_capacity(16);
+    body.extend_from_slice(&score.score.to_le_bytes());
+    body.extend_from_slice(&score.steps.to_le_bytes());
+    let mut bytes = Vec::with_capacity(VERIFIED_BYTES);
+    bytes.extend_from_slice(VERIFIED_MAGIC);
+    bytes.extend_from_slice(&VERIFIED_FORMAT_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+    bytes.extend_from_slice(&body);
+    bytes
+}
+
+/// Decodes a verified-score entry, or says why it is invalid.
+pub fn decode_verified(bytes: &[u8]) -> Result<VerifiedScore, &'static str> {
+    if bytes.len() != VERIFIED_BYTES || &bytes[..4] != VERIFIED_MAGIC {
+        return Err("not a verified-score entry");
+    }
+    if u16::from_le_bytes([bytes[4], bytes[5]]) != VERIFIED_FORMAT_VERSION {
+        return Err("another format version");
+    }
+    let body = &bytes[HEADER_BYTES..];
+    if crc32fast::hash(body).to_le_bytes() != bytes[6..10] {
+        return Err("checksum mismatch");
+    }
+    Ok(VerifiedScore {
+        score: f64::from_le_bytes(body[..8].try_into().expect("8 bytes")),
+        steps: u64::from_le_bytes(body[8..16].try_into().expect("8 bytes")),
+    })
 }
 
 /// Encodes an entry.
@@ -165,7 +246,13 @@ impl TestStore {
                 path: path.clone(),
                 source,
             })?;
-        Ok(TestStore { db, path })
+        let verified = db
+            .open_tree("verified")
+            .map_err(|source| TestStoreError::Open {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(TestStore { db, verified, path })
     }
 
     /// The store's directory.
@@ -231,12 +318,54 @@ impl TestStore {
         Ok(())
     }
 
-    /// Makes every write durable.
+    /// Looks a verified score up: `Ok(None)` when absent or invalid (the reason is returned
+    /// beside, so the caller can log it before recomputing).
+    pub fn get_verified(
+        &self,
+        namespace: Namespace,
+        kind: VerifiedKind,
+        j: u32,
+        node: &Curriculum,
+    ) -> Result<Result<Option<VerifiedScore>, &'static str>, TestStoreError> {
+        let value = self
+            .verified
+            .get(verified_key(namespace, kind, j, node))
+            .map_err(|source| TestStoreError::Store {
+                operation: "read",
+                source,
+            })?;
+        Ok(value.map(|bytes| decode_verified(&bytes)).transpose())
+    }
+
+    /// Stores (or replaces) a verified score.
+    pub fn put_verified(
+        &self,
+        namespace: Namespace,
+        kind: VerifiedKind,
+        j: u32,
+        node: &Curriculum,
+        score: &VerifiedScore,
+    ) -> Result<(), TestStoreError> {
+        self.verified
+            .insert(
+                verified_key(namespace, kind, j, node),
+                encode_verified(score),
+            )
+            .map_err(|source| TestStoreError::Store {
+                operation: "write",
+                source,
+            })?;
+        Ok(())
+    }
+
+    /// Makes every write durable (both trees).
     pub fn flush(&self) -> Result<(), TestStoreError> {
-        self.db.flush().map_err(|source| TestStoreError::Store {
-            operation: "flush",
-            source,
-        })?;
+        for tree in [&*self.db, &self.verified] {
+            tree.flush().map_err(|source| TestStoreError::Store {
+                operation: "flush",
+                source,
+            })?;
+        }
         Ok(())
     }
 }
@@ -265,6 +394,36 @@ mod tests {
         flipped[last] ^= 1;
         assert_eq!(decode(&flipped), Err("checksum mismatch"));
         assert_eq!(decode(&bytes[..8]), Err("not a test-phase entry"));
+    }
+
+    #[test]
+    fn verified_scores_round_trip_per_kind_and_seed_and_corruption_is_detected() {
+        let score = VerifiedScore {
+            score: -3.5,
+            steps: 12,
+        };
+        let bytes = encode_verified(&score);
+        assert_eq!(decode_verified(&bytes), Ok(score));
+        let mut flipped = bytes.clone();
+        flipped[12] ^= 1;
+        assert_eq!(decode_verified(&flipped), Err("checksum mismatch"));
+        let directory = tempfile::tempdir().unwrap();
+        let node = Curriculum::from_tasks(vec![1]).unwrap();
+        let namespace = Namespace([3; 16]);
+        {
+            let store = TestStore::open(directory.path()).unwrap();
+            store
+                .put_verified(namespace, VerifiedKind::Test, 1, &node, &score)
+                .unwrap();
+            store.flush().unwrap();
+        }
+        let store = TestStore::open(directory.path()).unwrap();
+        let get = |kind, j| store.get_verified(namespace, kind, j, &node).unwrap();
+        assert_eq!(get(VerifiedKind::Test, 1), Ok(Some(score)));
+        assert_eq!(get(VerifiedKind::Test, 2), Ok(None));
+        assert_eq!(get(VerifiedKind::Train, 1), Ok(None));
+        // The test-phase tree does not see the verified tree's entries.
+        assert_eq!(store.get(namespace, 1, &node).unwrap(), TestLookup::Miss);
     }
 
     #[test]
