@@ -122,7 +122,7 @@ pub fn bootstrap_interval(values: &[f64]) -> (f64, f64) {
 }
 
 /// The 95 % percentile bootstrap interval of the ratio of sums Σ numerators / Σ denominators,
-/// resampling the seeds (index s carries both numerators[s] and denominators[s]: paired) with the
+/// resampling the seeds (a seed's numerator and denominator are drawn together: paired) with the
 /// same generator, seed and resample count as [`bootstrap_interval`]. Resamples whose denominator
 /// sums to 0 have no ratio and are left out; NaN when none has one. At least one pair.
 pub fn bootstrap_ratio_interval(numerators: &[f64], denominators: &[f64]) -> (f64, f64) {
