@@ -148,6 +148,21 @@ impl ExperimentConfig {
     /// episodes for Block Dude and steps otherwise.
     pub fn resolve(run: RunOptions, options: ExperimentOptions) -> Result<Self, ConfigError> {
         let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+        // A run file's verification keys (design.md §5.2) would be silently ignored here: every
+        // generator is replayed against the seed's tree, and the experiment's own re-scoring is
+        // `--verify-seeds` (design.md §8).
+        for (field, given) in [
+            ("verify-top", run.verify_top.is_some()),
+            ("verify-share", run.verify_share.is_some()),
+            ("verify-rounds", run.verify_rounds.is_some()),
+        ] {
+            if given {
+                return Err(invalid(
+                    field,
+                    "cursus experiment does not verify single runs (design.md §5.2); its verified test scores are --verify-seeds (design.md §8): remove the key from the run file".into(),
+                ));
+            }
+        }
         let domain_name = run.domain.clone().unwrap_or_else(|| "blockdude".into());
         let budget_unit = run.budget_unit.clone().or_else(|| {
             (DomainKind::from_name(&domain_name) == Some(DomainKind::BlockDude))
@@ -381,6 +396,22 @@ fn experiment_id(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_run_files_verification_keys_are_refused_by_name() {
+        let error = ExperimentConfig::resolve(
+            RunOptions {
+                verify_top: Some(3),
+                ..RunOptions::default()
+            },
+            ExperimentOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(error, ConfigError::Invalid { field: "verify-top", ref reason } if reason.contains("--verify-seeds")),
+            "{error}"
+        );
+    }
 
     /// `cursus experiment --help` names the defaults [`ExperimentConfig::resolve`] applies (it
     /// once named three compared generators where four are compared).
