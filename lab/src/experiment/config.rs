@@ -39,8 +39,8 @@ pub const DEFAULT_JUMPSTART_EPISODES: u32 = 10;
 
 /// M of the verified test scores (design.md §8) unless `--verify-candidates` says otherwise: the
 /// top M curricula by the first test phase and the top M by search score are verified
-/// (`docs/experiments.md` says why 10).
-pub const DEFAULT_VERIFY_CANDIDATES: usize = 10;
+/// (`docs/experiments.md` says why 20).
+pub const DEFAULT_VERIFY_CANDIDATES: usize = 20;
 
 /// The experiment's own options, as given (`None` = default): the flags of `cursus experiment`
 /// beyond the run settings it shares with `cursus run` (each doc line is the flag's `--help`).
@@ -74,7 +74,7 @@ pub struct ExperimentOptions {
     /// K of the verified test scores: fresh test seeds (and training re-scorings) per verified curriculum; 0 = off [default: 0].
     #[arg(long)]
     pub verify_seeds: Option<u32>,
-    /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 10].
+    /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 20].
     #[arg(long)]
     pub verify_candidates: Option<usize>,
 }

@@ -160,7 +160,7 @@ impl Series<'_> {
     pub fn name(&self) -> String {
         match self {
             Series::Generator(name) => name.to_string(),
-            Series::EstimatedBest => "(train phase's best, whole tree)".into(),
+            Series::EstimatedBest => "(train phase's best over the whole tree)".into(),
             Series::BestTrain => "(T: best verified training score)".into(),
             Series::FirstTestBest => "(first test phase's best)".into(),
         }
