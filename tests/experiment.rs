@@ -673,3 +673,166 @@ fn verified_test_scores_give_shares_that_follow_from_the_per_seed_data() {
         );
     }
 }
+
+/// `--rules` (issue 22 item 4, design.md §5.2 and §8): each rule's answer is exactly what `cursus
+/// run --verify-top 3` returns for the seed, budget and domain; it joins the verified candidates;
+/// the report and `selection_rules.csv` give its rows, consistent with the per-seed data; without
+/// `--rules` nothing changes.
+#[test]
+fn selection_rules_answer_as_verify_top_3_and_get_rows_from_the_per_seed_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let options = |rules: Option<&str>| ExperimentOptions {
+        seeds: Some("1-2".into()),
+        budgets: Some("4000".into()),
+        fixed_budget: Some("6000".into()),
+        verify_seeds: Some(2),
+        verify_candidates: Some(2),
+        rules: rules.map(Into::into),
+        output: Some(dir.path().join(if rules.is_some() { "out" } else { "off" })),
+        ..Default::default()
+    };
+    let run_options = || RunOptions {
+        sources: Some(vec!["4".into(), "pit_min".into(), "step".into()]),
+        workers: Some(2),
+        cache_dir: Some(dir.path().join("cache")),
+        ..Default::default()
+    };
+    let with_rules = config(
+        run_options(),
+        options(Some("verified,verified-test-horizon")),
+    );
+    let report = run(&with_rules);
+    let out = dir.path().join("out");
+
+    // `verified` = `cursus run --verify-top 3` with the same seed, budget and domain.
+    for seed in &report.seeds {
+        let verification = seed.verification.as_ref().unwrap();
+        let ours = verification
+            .rules
+            .iter()
+            .find(|answer| answer.rule == "verified")
+            .expect("an answer of the rule");
+        let run_dir = dir.path().join(format!("run-{}", seed.seed));
+        std::fs::create_dir_all(&run_dir).unwrap();
+        let results = run_dir.join("results.json");
+        let seed_text = seed.seed.to_string();
+        let output = support::cursus(
+            &run_dir,
+            &[
+                "run",
+                "--sources",
+                "4,pit_min,step",
+                "--budget",
+                "6000",
+                "--budget-unit",
+                "episodes",
+                "--verify-top",
+                "3",
+                "--seed",
+                &seed_text,
+                "--cache-dir",
+                run_dir.join("cache").to_str().unwrap(),
+                "--output",
+                results.to_str().unwrap(),
+            ],
+        );
+        assert!(output.status.success(), "{}", support::text(&output.stderr));
+        let file: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+        let verification_json = &file["verification"];
+        assert_eq!(
+            verification_json["answer"],
+            serde_json::json!(ours.curriculum),
+            "seed {}",
+            seed.seed
+        );
+        assert_eq!(
+            verification_json["rounds_kept"].as_u64().unwrap() as usize,
+            ours.rounds_kept
+        );
+        assert_eq!(
+            verification_json["spent"].as_u64().unwrap(),
+            ours.verification_spent
+        );
+        // Both rules' answers are verified candidates with their role.
+        for rule in ["rule:verified", "rule:verified-test-horizon"] {
+            let index = verification.answer(rule).expect("a verified answer");
+            let answer = verification
+                .rules
+                .iter()
+                .find(|answer| format!("rule:{}", answer.rule) == rule)
+                .unwrap();
+            assert_eq!(
+                verification.candidates[index].curriculum, answer.curriculum,
+                "{rule}"
+            );
+        }
+    }
+
+    // The rows follow from the per-seed data.
+    let report_md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert_contains_each(
+        &report_md,
+        &[
+            "## 11. Selection rules",
+            "| rule | share of the achievable gain | SourceTaskUtilityLazyDFS's share | vs SourceTaskUtilityLazyDFS | 95 % interval | verdict |",
+            "| rule:verified | ",
+            "| rule:verified-test-horizon | ",
+            "| share of the achievable gain: rule:verified |",
+        ],
+    );
+    let rows = csv_rows(&out.join("selection_rules.csv"));
+    assert_eq!(rows.len(), 4, "two rules, two seeds");
+    let per_seed = csv_rows(&out.join("verified_per_seed.csv"));
+    let number = |text: &str| text.parse::<f64>().unwrap();
+    for row in &rows {
+        let of = |series: &str| {
+            per_seed
+                .iter()
+                .find(|r| r["series"] == series && r["seed"] == row["seed"])
+                .map(|r| number(&r["verified_answer"]))
+                .unwrap()
+        };
+        let difference = of(&row["rule"]) - of("SourceTaskUtilityLazyDFS");
+        assert!(close(number(&row["difference"]), difference), "{row:?}");
+    }
+    for rule in ["rule:verified", "rule:verified-test-horizon"] {
+        let mean = rows
+            .iter()
+            .filter(|row| row["rule"] == rule)
+            .map(|row| number(&row["difference"]))
+            .sum::<f64>()
+            / 2.0;
+        assert!(
+            report_md.contains(&format!("| {mean:+.1} | [")),
+            "{rule}: the mean difference {mean:+.1} in the report"
+        );
+    }
+
+    // Without `--rules`: the id, the JSON and the report are as before.
+    let off_config = config(run_options(), options(None));
+    let empty_rules = config(run_options(), options(Some("none")));
+    assert_eq!(off_config.id, empty_rules.id);
+    assert_ne!(off_config.id, with_rules.id);
+    let off = run(&off_config);
+    let off_dir = dir.path().join("off");
+    assert!(!off_dir.join("selection_rules.csv").exists());
+    let off_md = std::fs::read_to_string(off_dir.join("report.md")).unwrap();
+    assert!(!off_md.contains("Selection rules"));
+    assert!(!std::fs::read_to_string(off_dir.join("experiment.json"))
+        .unwrap()
+        .contains("\"rules\""));
+    for seed in &off.seeds {
+        assert!(seed.verification.as_ref().unwrap().rules.is_empty());
+    }
+    // `--rules` needs `--verify-seeds`.
+    let error = ExperimentConfig::resolve(
+        run_options(),
+        ExperimentOptions {
+            verify_seeds: None,
+            ..options(Some("verified"))
+        },
+    )
+    .unwrap_err();
+    assert!(error.to_string().contains("rules"), "{error}");
+}

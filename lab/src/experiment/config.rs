@@ -20,6 +20,8 @@ use cursus_coordinator::run_config::{
 };
 use cursus_coordinator::search::Generator;
 
+use super::selection_rule::{parse_rules, SelectionRule};
+
 /// Points of the default budget grid (evenly spaced up to the full tree's cost).
 pub const DEFAULT_GRID_POINTS: usize = 20;
 
@@ -77,6 +79,9 @@ pub struct ExperimentOptions {
     /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 10].
     #[arg(long)]
     pub verify_candidates: Option<usize>,
+    /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon [default: none].
+    #[arg(long)]
+    pub rules: Option<String>,
 }
 
 /// The verified test scores (design.md §8, "Verified test scores"): K fresh seeds, M candidates.
@@ -139,6 +144,8 @@ pub struct ExperimentConfig {
     pub jumpstart_episodes: u32,
     /// The verified test scores; `None` when `--verify-seeds` is 0 (the default: off).
     pub verify: Option<VerifySettings>,
+    /// The selection rules of `--rules` (design.md §5.2, §8); empty by default.
+    pub rules: Vec<SelectionRule>,
     /// A reproducible id of the experiment's settings.
     pub id: String,
 }
@@ -217,6 +224,15 @@ impl ExperimentConfig {
                 "the synthetic domain has no target test tasks to verify on".into(),
             ));
         }
+        let rules = parse_rules(options.rules.as_deref().unwrap_or("none"))
+            .map_err(|reason| invalid("rules", reason))?;
+        if !rules.is_empty() && verify.is_none() {
+            return Err(invalid(
+                "rules",
+                "needs --verify-seeds K >= 1 (a rule is compared by the verified test score of its answer)"
+                    .into(),
+            ));
+        }
         let id = experiment_id(
             &run,
             &seeds,
@@ -226,6 +242,7 @@ impl ExperimentConfig {
             fixed_budget,
             jumpstart_episodes,
             verify,
+            &rules,
         );
         let output_dir = options.output.unwrap_or_else(|| {
             PathBuf::from(format!(
@@ -243,6 +260,7 @@ impl ExperimentConfig {
             output_dir,
             jumpstart_episodes,
             verify,
+            rules,
             id,
         })
     }
@@ -341,6 +359,7 @@ fn experiment_id(
     fixed_budget: u64,
     jumpstart_episodes: u32,
     verify: Option<VerifySettings>,
+    rules: &[SelectionRule],
 ) -> String {
     #[derive(Serialize)]
     struct Identity<'a> {
@@ -358,6 +377,8 @@ fn experiment_id(
         jumpstart_episodes: u32,
         #[serde(skip_serializing_if = "Option::is_none")]
         verify: Option<VerifySettings>,
+        #[serde(skip_serializing_if = "<[_]>::is_empty")]
+        rules: &'a [SelectionRule],
     }
     let identity = Identity {
         domain: run.task_set.kind.name(),
@@ -373,6 +394,7 @@ fn experiment_id(
         fixed_budget,
         jumpstart_episodes,
         verify,
+        rules,
     };
     let json = serde_json::to_vec(&identity).expect("plain data");
     hex(&Sha256::digest(&json)[..6])

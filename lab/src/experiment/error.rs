@@ -47,6 +47,16 @@ pub enum ExperimentError {
         /// Why.
         source: EvaluationError,
     },
+    /// A selection rule's verification failed (`--rules`).
+    #[error("seed {seed}: the verification of rule {rule} failed: {source}")]
+    Rule {
+        /// The run seed.
+        seed: u64,
+        /// The rule.
+        rule: &'static str,
+        /// Why.
+        source: cursus_coordinator::verification::VerificationError,
+    },
     /// A re-test or re-scoring of the verified test scores failed.
     #[error("seed {seed}: verifying node {node} failed: {source}")]
     Verification {

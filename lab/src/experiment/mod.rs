@@ -13,7 +13,8 @@
 //! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
 //! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
-//!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split.
+//!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split;
+//!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8).
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
 //! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
 //!   bootstrap comparisons and rankings with ties.
@@ -32,6 +33,7 @@ pub mod paired_statistics;
 pub mod report;
 pub mod seed_report;
 pub mod seed_run;
+pub mod selection_rule;
 pub mod statistics;
 pub mod summary;
 pub mod test_phase;
@@ -115,6 +117,7 @@ pub async fn run_experiment(
             test_store: &test_store,
             jumpstart_episodes: config.jumpstart_episodes,
             verify: config.verify,
+            rules: &config.rules,
         };
         let seed_run = run_seed(&context, &plan).await?;
         info!(

@@ -375,6 +375,14 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
     ];
     if let Some(verification) = &aggregates.verification {
         files.extend(verification_files(report, verification));
+        let rules = &report.config.rules;
+        if !rules.is_empty() {
+            let rows = super::selection_rule::rule_rows(verification, rules);
+            files.push((
+                "selection_rules.csv",
+                super::selection_rule::per_seed_csv(&rows, verification),
+            ));
+        }
     }
     files
 }

@@ -383,6 +383,12 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
     );
     if let Some(verification) = &aggregates.verification {
         verification_section(&mut md, report, verification);
+        let rules = &report.config.rules;
+        if !rules.is_empty() {
+            let rows = super::selection_rule::rule_rows(verification, rules);
+            md.push_str(&super::selection_rule::report_section(&rows, rules));
+            md.push('\n');
+        }
     }
     let _ = writeln!(
         md,

@@ -6,7 +6,8 @@
 //! compared generator's result at the fixed budget). The test phase is kept in the test-phase store
 //! ([`super::test_store`]): a node tested before (same tree namespace) is read, not recomputed.
 //! With `--verify-seeds K` (design.md §8), (4) the candidates are verified
-//! ([`super::verification`]).
+//! ([`super::verification`]), with the answers of the selection rules of `--rules`
+//! ([`super::selection_rule`]) among them.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -17,6 +18,7 @@ use tracing::{info, warn};
 
 use super::config::VerifySettings;
 use super::error::ExperimentError;
+use super::selection_rule::{rule_answer, RuleSpec, SelectionRule};
 use super::test_phase::{has_test_phase, jumpstart, test_nodes};
 use super::test_store::{StoredTest, TestLookup, TestStore};
 use super::verification::{verify_seed, SeedVerification, VerifyPlan};
@@ -130,6 +132,8 @@ pub struct SeedPlan<'a> {
     pub jumpstart_episodes: u32,
     /// K and M of the verified test scores; `None`: off.
     pub verify: Option<VerifySettings>,
+    /// The selection rules of `--rules` (their answers join the verified candidates).
+    pub rules: &'a [SelectionRule],
 }
 
 /// Runs one seed: tree, replays, test phase.
@@ -319,7 +323,19 @@ pub async fn run_seed<E: Evaluator>(
         "test phase done"
     );
     if let Some(settings) = plan.verify {
+        let mut rules = Vec::with_capacity(plan.rules.len());
+        for &rule in plan.rules {
+            let spec = RuleSpec {
+                seed,
+                max_length: plan.max_length,
+                unit: plan.unit,
+                budget: plan.fixed_budget,
+                workers: plan.test_threads,
+            };
+            rules.extend(rule_answer(context, rule, spec).await?);
+        }
         let verify = VerifyPlan {
+            rules: &rules,
             settings,
             compared: plan.compared,
             fixed_budget: plan.fixed_budget,

@@ -38,6 +38,7 @@ use super::error::ExperimentError;
 use super::paired_statistics::{bootstrap_interval, bootstrap_ratio_interval};
 use super::seed_report::SeedReport;
 use super::seed_run::{SeedRun, TreeNode};
+use super::selection_rule::{RuleAnswer, SelectionRule};
 use super::statistics::MeanStd;
 use super::test_store::{TestStore, VerifiedKind, VerifiedScore};
 use cursus_coordinator::cache::{Lookup, Namespace};
@@ -119,6 +120,9 @@ pub struct SeedVerification {
     pub first_test_best: usize,
     /// The verified best's rank (1-based) among all nodes by the first test phase.
     pub best_first_test_rank: usize,
+    /// The selection rules' answers (`--rules`; absent from the JSON without a rule).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rules: Vec<RuleAnswer>,
     /// Re-tests and re-scorings computed by this run.
     pub computed: usize,
     /// Re-tests and re-scorings read from the store.
@@ -363,7 +367,15 @@ pub fn aggregate_verification(
     if verifications.is_empty() {
         return None;
     }
-    let names: Vec<String> = compared.iter().map(ToString::to_string).collect();
+    let mut names: Vec<String> = compared.iter().map(ToString::to_string).collect();
+    // The selection rules' answers (`--rules`), in the order their seeds list them.
+    for verification in &verifications {
+        for answer in &verification.answers {
+            if !names.contains(&answer.generator) {
+                names.push(answer.generator.clone());
+            }
+        }
+    }
     let mut series: Vec<Series<'_>> = names.iter().map(|name| Series::Generator(name)).collect();
     series.extend([
         Series::EstimatedBest,
@@ -398,6 +410,12 @@ pub fn aggregate_verification(
     })
 }
 
+/// The series name of a rule's answer, from the rule's name.
+fn rule_series(rule: &str) -> String {
+    rule.parse::<SelectionRule>()
+        .map_or_else(|_| format!("rule:{rule}"), |rule| rule.series())
+}
+
 /// Node indices ranked by `score` (highest first, ties in tree order).
 fn ranked(nodes: &[TreeNode], score: impl Fn(&TreeNode) -> f64) -> Vec<usize> {
     let mut order: Vec<usize> = (0..nodes.len()).collect();
@@ -418,6 +436,17 @@ pub fn select_candidates(
     compared: &[Generator],
     fixed_budget: u64,
     m: usize,
+) -> Vec<(usize, Vec<String>)> {
+    select_candidates_with_rules(run, compared, fixed_budget, m, &[])
+}
+
+/// [`select_candidates`], then each selection rule's answer (role `rule:<name>`).
+pub fn select_candidates_with_rules(
+    run: &SeedRun,
+    compared: &[Generator],
+    fixed_budget: u64,
+    m: usize,
+    rules: &[RuleAnswer],
 ) -> Vec<(usize, Vec<String>)> {
     let mut candidates: Vec<(usize, Vec<String>)> = Vec::new();
     let mut add = |index: usize, role: String| match candidates.iter_mut().find(|c| c.0 == index) {
@@ -450,6 +479,11 @@ pub fn select_candidates(
     for (rank, index) in by_search.into_iter().take(m).enumerate() {
         add(index, format!("train#{}", rank + 1));
     }
+    for answer in rules {
+        if let Some(index) = index_of(&answer.node()) {
+            add(index, rule_series(&answer.rule));
+        }
+    }
     candidates
 }
 
@@ -466,6 +500,9 @@ pub struct VerifyPlan<'a> {
     pub threads: usize,
     /// The store.
     pub store: &'a TestStore,
+    /// The selection rules' answers (`--rules`; empty by default): candidates too, with the
+    /// rule's series name as role.
+    pub rules: &'a [RuleAnswer],
 }
 
 /// One re-test or re-scoring to compute: (candidate, kind, j).
@@ -481,11 +518,12 @@ pub async fn verify_seed<E: Evaluator>(
     let seed = run.seed;
     let namespace = Namespace::of(context.task_set, context.settings, seed);
     let k = plan.settings.seeds;
-    let selected = select_candidates(
+    let selected = select_candidates_with_rules(
         run,
         plan.compared,
         plan.fixed_budget,
         plan.settings.candidates,
+        plan.rules,
     );
     let store = plan.store;
     let store_error = |source| ExperimentError::TestStore { seed, source };
@@ -607,8 +645,9 @@ pub async fn verify_seed<E: Evaluator>(
     let answers = plan
         .compared
         .iter()
-        .filter_map(|generator| {
-            let name = generator.to_string();
+        .map(ToString::to_string)
+        .chain(plan.rules.iter().map(|answer| rule_series(&answer.rule)))
+        .filter_map(|name| {
             let candidate = candidates
                 .iter()
                 .position(|candidate| candidate.roles.contains(&name))?;
@@ -635,6 +674,7 @@ pub async fn verify_seed<E: Evaluator>(
         best_first_test_rank,
         answers,
         candidates,
+        rules: plan.rules.to_vec(),
         computed,
         from_store,
         seconds: started.elapsed().as_secs_f64(),

@@ -1,0 +1,461 @@
+//! Budget-aware selection rules compared in the chapter-6 study (`cursus experiment --rules`,
+//! issue 22 item 4; design.md §5.2 and §8).
+//!
+//! A rule is a variant of the dissertation's generator, SourceTaskUtilityLazyDFS, that chooses its
+//! answer at the fixed budget δ by verification at the end of the run (design.md §5.2) instead of
+//! by the single noisy search score of each node:
+//! - [`SelectionRule::Verified`] (`verified`): §5.2 as `cursus run --verify-top 3` applies it: the
+//!   search replayed from the seed's tree with δ − ⌈F·δ⌉ (F = 0.2), candidates = the top N = 3 by
+//!   search score and the root, up to R = 4 rounds on the shared round seeds, each round §3 step 2
+//!   on the candidate's child policy, charged as §5.2.4; the answer is the highest verified mean.
+//!   It is [`cursus_coordinator::verification::verify`] itself, so the answer is exactly what
+//!   `cursus run --verify-top 3` returns for that seed, budget and domain.
+//! - [`SelectionRule::VerifiedTestHorizon`] (`verified-test-horizon`): the same, but each round
+//!   scores with the test horizon (`target_episodes = test_episodes`) on the target *training*
+//!   tasks (never the test tasks), charged at its real cost (§5.2.4 keeps a round only if its
+//!   actual cost fits). In Block Dude the training and the test target are the same map scored
+//!   with 400 and 1 400 episodes; in KeyCorridor 5 000 and 15 000.
+//!
+//! Each rule's answer joins the §8 verified candidates (role = the rule's name), so it gets a
+//! verified test score from the same K fresh test seeds as every compared generator's answer.
+//! [`rule_rows`] then gives each rule's share of the achievable gain beside
+//! SourceTaskUtilityLazyDFS's and the paired difference V(rule) − V(SourceTaskUtilityLazyDFS) with
+//! its 95 % bootstrap interval over seeds. With no rule (the default) nothing here runs.
+
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+use cursus_common::curriculum::{Curriculum, TaskIndex};
+use cursus_common::settings::EvaluationSettings;
+use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::node_record::BudgetUnit;
+use cursus_coordinator::search::Generator;
+use cursus_coordinator::verification::{verify, Verification, VerificationSettings};
+use serde::Serialize;
+
+use super::error::ExperimentError;
+use super::paired_statistics::bootstrap_interval;
+use super::verification::{GainRow, Interval, VerificationAggregate};
+
+/// The generator every rule is a variant of, and the one it is compared with.
+pub const BASE_GENERATOR: &str = "SourceTaskUtilityLazyDFS";
+/// N: the leaders verified (`--verify-top 3`).
+pub const RULE_TOP: usize = 3;
+
+/// A selection rule (see the module header).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SelectionRule {
+    /// §5.2 with N = 3, F = 0.2, R = 4 on the search's own scoring.
+    Verified,
+    /// The same, each round scored with the test horizon on the target training tasks.
+    VerifiedTestHorizon,
+}
+
+impl SelectionRule {
+    /// Every rule, in report order.
+    pub const ALL: [SelectionRule; 2] =
+        [SelectionRule::Verified, SelectionRule::VerifiedTestHorizon];
+
+    /// The `--rules` name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SelectionRule::Verified => "verified",
+            SelectionRule::VerifiedTestHorizon => "verified-test-horizon",
+        }
+    }
+
+    /// Its series name in the verified tables: `rule:<name>`, never a generator's name.
+    pub fn series(&self) -> String {
+        format!("rule:{}", self.name())
+    }
+
+    /// §5.2's settings: N = 3, the default share F and rounds R.
+    pub fn verification_settings(&self) -> VerificationSettings {
+        VerificationSettings {
+            top: RULE_TOP,
+            ..VerificationSettings::OFF
+        }
+    }
+
+    /// The settings the verification rounds score with.
+    pub fn round_settings(&self, settings: &EvaluationSettings) -> EvaluationSettings {
+        match self {
+            SelectionRule::Verified => *settings,
+            SelectionRule::VerifiedTestHorizon => EvaluationSettings {
+                target_episodes: settings.test_episodes,
+                ..*settings
+            },
+        }
+    }
+}
+
+impl fmt::Display for SelectionRule {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for SelectionRule {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        SelectionRule::ALL
+            .into_iter()
+            .find(|rule| rule.name() == text)
+            .ok_or_else(|| {
+                format!("unknown rule `{text}` (known: verified, verified-test-horizon)")
+            })
+    }
+}
+
+/// Parses `--rules`: comma-separated names, without duplicates, in the order given; `none` or
+/// an empty text = no rule.
+pub fn parse_rules(text: &str) -> Result<Vec<SelectionRule>, String> {
+    let mut rules = Vec::new();
+    for part in text
+        .split(',')
+        .map(str::trim)
+        .filter(|part| !part.is_empty())
+    {
+        if part == "none" {
+            continue;
+        }
+        let rule: SelectionRule = part.parse()?;
+        if !rules.contains(&rule) {
+            rules.push(rule);
+        }
+    }
+    Ok(rules)
+}
+
+/// One rule's answer on one seed at the fixed budget.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RuleAnswer {
+    /// The rule's name.
+    pub rule: String,
+    /// The answer.
+    pub curriculum: Vec<TaskIndex>,
+    /// What the search spent (≤ δ − ⌈F·δ⌉).
+    pub search_spent: u64,
+    /// What the kept verification rounds spent.
+    pub verification_spent: u64,
+    /// Rounds kept.
+    pub rounds_kept: usize,
+    /// Candidates verified.
+    pub candidates: usize,
+    /// The answer's verified mean (its rounds' scores; `None` without a kept round).
+    pub verified_mean: Option<f64>,
+}
+
+/// Runs `rule` on one seed: SourceTaskUtilityLazyDFS replayed against the seed's warm tree with
+/// the search budget of §5.2.1, then [`verify`] (with the rule's round settings). `None` when
+/// nothing fits the budget. `workers` threads score the test-horizon rounds.
+pub async fn rule_answer<E: Evaluator>(
+    context: &SearchContext<'_, E>,
+    rule: SelectionRule,
+    spec: RuleSpec,
+) -> Result<Option<RuleAnswer>, ExperimentError> {
+    let generator: Generator = BASE_GENERATOR.parse().expect("a known generator");
+    let settings = rule.verification_settings();
+    let whole = SearchSpec {
+        generator,
+        max_length: spec.max_length,
+        budget: Some(spec.budget),
+        unit: spec.unit,
+        run_seed: spec.seed,
+    };
+    let search_only = SearchSpec {
+        budget: settings.search_budget(whole.budget),
+        ..whole
+    };
+    let outcome = run_search(context, &search_only, |_| {}).await?;
+    if outcome.trained > 0 {
+        return Err(ExperimentError::ReplayTrained {
+            seed: spec.seed,
+            generator: rule.series(),
+            trained: outcome.trained,
+        });
+    }
+    let failed = |source| ExperimentError::Rule {
+        seed: spec.seed,
+        rule: rule.name(),
+        source,
+    };
+    let verification: Verification = match rule {
+        SelectionRule::Verified => verify(context, settings, &whole, &outcome)
+            .await
+            .map_err(failed)?,
+        SelectionRule::VerifiedTestHorizon => {
+            let evaluator = LocalEvaluator::new(
+                Arc::new(context.task_set.clone()),
+                rule.round_settings(context.settings),
+                spec.workers,
+            );
+            // The policies are looked up under the run's own settings (its namespace); only
+            // the evaluator scores with the test horizon.
+            let horizon = SearchContext {
+                task_set: context.task_set,
+                settings: context.settings,
+                cache: context.cache,
+                evaluator: &evaluator,
+                run_id: context.run_id,
+            };
+            verify(&horizon, settings, &whole, &outcome)
+                .await
+                .map_err(failed)?
+        }
+    };
+    Ok(verification.answer().map(|answer| RuleAnswer {
+        rule: rule.name().to_string(),
+        curriculum: answer.candidate.node.tasks().to_vec(),
+        search_spent: outcome.spent(),
+        verification_spent: verification.spent,
+        rounds_kept: verification.rounds_kept,
+        candidates: verification.candidates.len(),
+        verified_mean: answer.estimate.map(|estimate| estimate.mean),
+    }))
+}
+
+/// What [`rule_answer`] needs besides the context.
+#[derive(Debug, Clone, Copy)]
+pub struct RuleSpec {
+    /// The run seed.
+    pub seed: u64,
+    /// L.
+    pub max_length: usize,
+    /// The budget unit.
+    pub unit: BudgetUnit,
+    /// δ, the fixed budget.
+    pub budget: u64,
+    /// Threads of the test-horizon rounds.
+    pub workers: usize,
+}
+
+impl RuleAnswer {
+    /// The answer as a curriculum.
+    pub fn node(&self) -> Curriculum {
+        Curriculum::from_tasks(self.curriculum.clone()).expect("an answer of the tree")
+    }
+}
+
+/// How a rule's answer compares with SourceTaskUtilityLazyDFS's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// The paired 95 % interval is above 0.
+    Beats,
+    /// The interval contains 0.
+    NotDistinguishable,
+    /// The interval is below 0.
+    Worse,
+}
+
+impl Verdict {
+    /// From a paired interval of V(rule) − V(base).
+    pub fn of(interval: &Interval) -> Verdict {
+        if interval.low > 0.0 {
+            Verdict::Beats
+        } else if interval.high < 0.0 {
+            Verdict::Worse
+        } else {
+            Verdict::NotDistinguishable
+        }
+    }
+
+    /// As the report writes it.
+    pub fn text(&self) -> &'static str {
+        match self {
+            Verdict::Beats => "beats",
+            Verdict::NotDistinguishable => "not distinguishable",
+            Verdict::Worse => "worse",
+        }
+    }
+}
+
+/// One rule's row of the comparison.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RuleRow {
+    /// The rule's series name (`rule:<name>`).
+    pub rule: String,
+    /// Its share of the achievable gain (from the verified table's row).
+    pub share: Interval,
+    /// SourceTaskUtilityLazyDFS's share, beside it.
+    pub base_share: Interval,
+    /// Seeds where both have an answer.
+    pub seeds: usize,
+    /// Mean V(rule answer) − V(SourceTaskUtilityLazyDFS answer), paired 95 % bootstrap interval.
+    pub versus_base: Interval,
+    /// From `versus_base`.
+    pub verdict: Verdict,
+    /// Seeds where the two answers are the same curriculum.
+    pub same_answer: usize,
+    /// Per seed: (seed, V(rule) − V(base)).
+    pub per_seed: Vec<(u64, f64)>,
+}
+
+/// The rows of every rule present in the verified table, with SourceTaskUtilityLazyDFS's row
+/// as the base; empty when the base was not compared.
+pub fn rule_rows(verification: &VerificationAggregate, rules: &[SelectionRule]) -> Vec<RuleRow> {
+    let row = |name: &str| verification.rows.iter().find(|row| row.series == name);
+    let Some(base) = row(BASE_GENERATOR) else {
+        return Vec::new();
+    };
+    rules
+        .iter()
+        .filter_map(|rule| row(&rule.series()).map(|ours| rule_row(ours, base)))
+        .collect()
+}
+
+fn rule_row(ours: &GainRow, base: &GainRow) -> RuleRow {
+    let pairs: Vec<(u64, f64, bool)> = ours
+        .per_seed
+        .iter()
+        .filter_map(|mine| {
+            let theirs = base
+                .per_seed
+                .iter()
+                .find(|theirs| theirs.seed == mine.seed)?;
+            Some((
+                mine.seed,
+                mine.answer - theirs.answer,
+                mine.candidate == theirs.candidate,
+            ))
+        })
+        .collect();
+    let differences: Vec<f64> = pairs.iter().map(|pair| pair.1).collect();
+    let versus_base = if differences.is_empty() {
+        Interval {
+            value: f64::NAN,
+            low: f64::NAN,
+            high: f64::NAN,
+        }
+    } else {
+        let (low, high) = bootstrap_interval(&differences);
+        Interval {
+            value: differences.iter().sum::<f64>() / differences.len() as f64,
+            low,
+            high,
+        }
+    };
+    RuleRow {
+        rule: ours.series.clone(),
+        share: ours.share,
+        base_share: base.share,
+        seeds: pairs.len(),
+        verdict: Verdict::of(&versus_base),
+        versus_base,
+        same_answer: pairs.iter().filter(|pair| pair.2).count(),
+        per_seed: pairs.iter().map(|pair| (pair.0, pair.1)).collect(),
+    }
+}
+
+/// The report's section on the rules (markdown), after the verified test scores.
+pub fn report_section(rows: &[RuleRow], rules: &[SelectionRule]) -> String {
+    let mut md = String::from(
+        "## 11. Selection rules: verified test score of the answer at the fixed budget\n\n",
+    );
+    md.push_str(&format!(
+        "Each rule is SourceTaskUtilityLazyDFS with design.md §5.2's verification at the end of the run (N = {RULE_TOP}, F = 0.2, R = 4, exactly `cursus run --verify-top {RULE_TOP}`): `verified` scores its rounds as the search does; `verified-test-horizon` scores them with the test horizon (`target_episodes = test_episodes`) on the target training tasks, charged at its real cost. Its answer joined the verified candidates above, so its V is from the same K fresh test seeds. \"vs {BASE_GENERATOR}\" is the mean over seeds of V(rule answer) − V({BASE_GENERATOR} answer) with its paired 95 % bootstrap interval; verdict: beats (interval above 0), worse (below 0), not distinguishable.\n\n"
+    ));
+    md.push_str(&format!(
+        "| rule | share of the achievable gain | {BASE_GENERATOR}'s share | vs {BASE_GENERATOR} | 95 % interval | verdict | same answer | seeds |\n|---|---|---|---|---|---|---|---|\n"
+    ));
+    for row in rows {
+        md.push_str(&format!(
+            "| {} | {:.3} [{:.3}, {:.3}] | {:.3} [{:.3}, {:.3}] | {:+.1} | [{:+.1}, {:+.1}] | {} | {} | {} |\n",
+            row.rule,
+            row.share.value,
+            row.share.low,
+            row.share.high,
+            row.base_share.value,
+            row.base_share.low,
+            row.base_share.high,
+            row.versus_base.value,
+            row.versus_base.low,
+            row.versus_base.high,
+            row.verdict.text(),
+            row.same_answer,
+            row.seeds,
+        ));
+    }
+    if rows.len() < rules.len() {
+        md.push_str(&format!(
+            "\n{} rule(s) without a row: {BASE_GENERATOR} was not compared or no seed had an answer.\n",
+            rules.len() - rows.len()
+        ));
+    }
+    md.push_str("\nPer seed: `selection_rules.csv`.\n");
+    md
+}
+
+/// `selection_rules.csv`: one row per (rule, seed).
+pub fn per_seed_csv(rows: &[RuleRow], verification: &VerificationAggregate) -> String {
+    let mut csv = String::from("rule,seed,verified_answer,verified_base_answer,difference\n");
+    for row in rows {
+        let ours = verification.rows.iter().find(|r| r.series == row.rule);
+        let base = verification
+            .rows
+            .iter()
+            .find(|r| r.series == BASE_GENERATOR);
+        for &(seed, difference) in &row.per_seed {
+            let of = |gain: Option<&GainRow>| {
+                gain.and_then(|gain| gain.per_seed.iter().find(|s| s.seed == seed))
+                    .map_or(f64::NAN, |s| s.answer)
+            };
+            csv.push_str(&format!(
+                "{},{seed},{},{},{difference}\n",
+                row.rule,
+                of(ours),
+                of(base)
+            ));
+        }
+    }
+    csv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rules_parse_without_duplicates_and_unknown_names_fail() {
+        assert_eq!(
+            parse_rules("verified,verified-test-horizon,verified").unwrap(),
+            vec![SelectionRule::Verified, SelectionRule::VerifiedTestHorizon]
+        );
+        assert!(parse_rules("none").unwrap().is_empty());
+        assert!(parse_rules("racing").unwrap_err().contains("unknown rule"));
+    }
+
+    #[test]
+    fn the_test_horizon_changes_only_the_target_episodes() {
+        let settings =
+            EvaluationSettings::default_for(cursus_common::domain::DomainKind::BlockDude);
+        let horizon = SelectionRule::VerifiedTestHorizon.round_settings(&settings);
+        assert_eq!(horizon.target_episodes, settings.test_episodes);
+        assert_eq!(
+            EvaluationSettings {
+                target_episodes: settings.target_episodes,
+                ..horizon
+            },
+            settings
+        );
+        assert_eq!(SelectionRule::Verified.round_settings(&settings), settings);
+    }
+
+    #[test]
+    fn the_verdict_reads_the_interval() {
+        let at = |low, high| Interval {
+            value: 0.0,
+            low,
+            high,
+        };
+        assert_eq!(Verdict::of(&at(1.0, 2.0)), Verdict::Beats);
+        assert_eq!(Verdict::of(&at(-1.0, 2.0)), Verdict::NotDistinguishable);
+        assert_eq!(Verdict::of(&at(-2.0, -1.0)), Verdict::Worse);
+    }
+}
