@@ -255,6 +255,54 @@ fn two_scorings_in_python_workers_give_the_same_results_on_one_and_two_workers()
 }
 
 #[test]
+fn verification_in_python_workers_gives_the_same_answer_on_one_and_two_workers() {
+    // design.md §5.2 over the SDK: each round job is the root's evaluation from a candidate's
+    // child policy, which the SDK scores as it scores the root (its parent policy, not a fresh one).
+    let verify = ["--verify-top", "2", "--verify-rounds", "3"];
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    let alone = comparable(&run_with_args(one.path(), 1, FROZENLAKE, &verify).0);
+    let pair = comparable(&run_with_args(two.path(), 2, FROZENLAKE, &verify).0);
+    assert_eq!(
+        alone, pair,
+        "the verification does not depend on the number of workers"
+    );
+    // An unlimited budget: the whole tree (16 nodes), then every round.
+    assert_eq!(alone["evaluations"].as_array().unwrap().len(), 16);
+    let verification = &alone["verification"];
+    assert_eq!(verification["rounds_kept"], 3, "{verification}");
+    let candidates = verification["candidates"].as_array().unwrap();
+    assert_eq!(candidates.len(), 3, "the top 2 and the root: {verification}");
+    assert!(candidates
+        .iter()
+        .any(|candidate| candidate["curriculum"] == serde_json::json!([])));
+    let mut distinct_policies = std::collections::HashSet::new();
+    for candidate in candidates {
+        let rounds: Vec<f64> = candidate["round_scores"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|score| score.as_f64().unwrap())
+            .collect();
+        assert_eq!(rounds.len(), 3, "{candidate}");
+        let mean = rounds.iter().sum::<f64>() / 3.0;
+        let verified = candidate["verified_mean"].as_f64().unwrap();
+        assert!((verified - mean).abs() <= 1e-9 * mean.abs().max(1.0), "{candidate}");
+        distinct_policies.insert(format!("{rounds:?}"));
+    }
+    // The SDK scored each candidate's own policy: on common round seeds a fresh policy for every
+    // job would give every candidate the root's round scores. (Two trained candidates may still
+    // tie, when a last task changes nothing the target reaches.)
+    assert!(distinct_policies.len() >= 2, "{verification}");
+    assert!(verification["answer"].is_array(), "{verification}");
+    assert!(
+        alone["spent"].as_u64().unwrap()
+            > alone["evaluations"][15]["cumulative_cost"].as_u64().unwrap(),
+        "spent includes the verification"
+    );
+}
+
+#[test]
 fn policies_over_64_kib_travel_by_fetch_policy_with_the_same_results() {
     let reference = tempfile::tempdir().unwrap();
     let expected = comparable(&frozenlake_run(reference.path(), 1));
