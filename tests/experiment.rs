@@ -740,9 +740,16 @@ fn selection_rules_answer_as_verify_top_3_and_get_rows_from_the_per_seed_data() 
         let file: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
         let verification_json = &file["verification"];
+        // The results file names the tasks; the rule's answer holds their source indices.
+        let names = ["4", "pit_min", "step"];
+        let named: Vec<&str> = ours
+            .curriculum
+            .iter()
+            .map(|&task| names[usize::from(task)])
+            .collect();
         assert_eq!(
             verification_json["answer"],
-            serde_json::json!(ours.curriculum),
+            serde_json::json!(named),
             "seed {}",
             seed.seed
         );
