@@ -271,11 +271,27 @@ fn verification_in_python_workers_gives_the_same_answer_on_one_and_two_workers()
     assert_eq!(alone["evaluations"].as_array().unwrap().len(), 16);
     let verification = &alone["verification"];
     assert_eq!(verification["rounds_kept"], 3, "{verification}");
-    let candidates = verification["candidates"].as_array().unwrap();
-    assert_eq!(candidates.len(), 3, "the top 2 and the root: {verification}");
-    assert!(candidates
+    // The candidates: the 2 best by search score (ties to the earlier evaluation), then the root
+    // if it is not among them.
+    let mut ranked: Vec<&serde_json::Value> =
+        alone["evaluations"].as_array().unwrap().iter().collect();
+    ranked.sort_by(|a, b| {
+        let score = |evaluation: &serde_json::Value| evaluation["score"].as_f64().unwrap();
+        score(b).total_cmp(&score(a))
+    });
+    let mut expected: Vec<serde_json::Value> = ranked[..2]
         .iter()
-        .any(|candidate| candidate["curriculum"] == serde_json::json!([])));
+        .map(|evaluation| evaluation["curriculum"].clone())
+        .collect();
+    if !expected.contains(&serde_json::json!([])) {
+        expected.push(serde_json::json!([]));
+    }
+    let candidates = verification["candidates"].as_array().unwrap();
+    let names: Vec<serde_json::Value> = candidates
+        .iter()
+        .map(|candidate| candidate["curriculum"].clone())
+        .collect();
+    assert_eq!(names, expected, "the top 2 and the root: {verification}");
     let mut distinct_policies = std::collections::HashSet::new();
     for candidate in candidates {
         let rounds: Vec<f64> = candidate["round_scores"]
@@ -287,7 +303,10 @@ fn verification_in_python_workers_gives_the_same_answer_on_one_and_two_workers()
         assert_eq!(rounds.len(), 3, "{candidate}");
         let mean = rounds.iter().sum::<f64>() / 3.0;
         let verified = candidate["verified_mean"].as_f64().unwrap();
-        assert!((verified - mean).abs() <= 1e-9 * mean.abs().max(1.0), "{candidate}");
+        assert!(
+            (verified - mean).abs() <= 1e-9 * mean.abs().max(1.0),
+            "{candidate}"
+        );
         distinct_policies.insert(format!("{rounds:?}"));
     }
     // The SDK scored each candidate's own policy: on common round seeds a fresh policy for every
@@ -297,7 +316,9 @@ fn verification_in_python_workers_gives_the_same_answer_on_one_and_two_workers()
     assert!(verification["answer"].is_array(), "{verification}");
     assert!(
         alone["spent"].as_u64().unwrap()
-            > alone["evaluations"][15]["cumulative_cost"].as_u64().unwrap(),
+            > alone["evaluations"][15]["cumulative_cost"]
+                .as_u64()
+                .unwrap(),
         "spent includes the verification"
     );
 }
