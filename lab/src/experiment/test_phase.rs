@@ -59,9 +59,6 @@ pub fn test_nodes(
     nodes: &[(Curriculum, std::sync::Arc<Vec<u8>>)],
     threads: usize,
 ) -> Result<Vec<NodeTest>, ExperimentError> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<NodeTest>>> = Mutex::new(vec![None; nodes.len()]);
-    let failure: Mutex<Option<ExperimentError>> = Mutex::new(None);
     let test_one = |node: &Curriculum, bytes: &[u8]| -> Result<NodeTest, ExperimentError> {
         let policy = decode_policy(bytes).map_err(|source| ExperimentError::PolicyDecode {
             seed: run_seed,
@@ -81,23 +78,41 @@ pub fn test_nodes(
             steps: outcome.steps,
         })
     };
+    map_on_threads(nodes, threads, run_seed, |(node, bytes)| {
+        test_one(node, bytes)
+    })
+}
+
+/// `one` applied to every item on up to `threads` scoped threads (items taken in order by whichever
+/// thread is free), the results in the items' order. The first error stops the threads from taking
+/// more items and is returned; a panicking thread gives [`ExperimentError::TestThreadPanicked`]
+/// for `run_seed`. Every thread is joined before the results are looked at.
+pub(crate) fn map_on_threads<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    run_seed: u64,
+    one: impl Fn(&T) -> Result<R, ExperimentError> + Sync,
+) -> Result<Vec<R>, ExperimentError> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    let failure: Mutex<Option<ExperimentError>> = Mutex::new(None);
     let worker = || loop {
         if failure.lock().expect("not poisoned").is_some() {
             return;
         }
         let index = next.fetch_add(1, Ordering::Relaxed);
-        let Some((node, bytes)) = nodes.get(index) else {
+        let Some(item) = items.get(index) else {
             return;
         };
-        match test_one(node, bytes) {
-            Ok(test) => results.lock().expect("not poisoned")[index] = Some(test),
+        match one(item) {
+            Ok(result) => results.lock().expect("not poisoned")[index] = Some(result),
             Err(error) => {
                 failure.lock().expect("not poisoned").get_or_insert(error);
             }
         }
     };
     let panicked = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads.clamp(1, nodes.len().max(1)))
+        let handles: Vec<_> = (0..threads.clamp(1, items.len().max(1)))
             .map(|_| scope.spawn(worker))
             .collect();
         handles
@@ -117,7 +132,7 @@ pub fn test_nodes(
         .into_inner()
         .expect("not poisoned")
         .into_iter()
-        .map(|test| test.expect("every node tested"))
+        .map(|result| result.expect("every item ran"))
         .collect())
 }
 

@@ -20,8 +20,7 @@
 //! Every re-test and re-scoring is kept in the test-phase store ([`super::test_store`], tree
 //! `verified`), so a rerun reads them instead of recomputing.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::agent::codec::{decode_policy, Policy};
@@ -40,6 +39,7 @@ use super::seed_report::SeedReport;
 use super::seed_run::{SeedRun, TreeNode};
 use super::selection_rule::{RuleAnswer, SelectionRule};
 use super::statistics::MeanStd;
+use super::test_phase::map_on_threads;
 use super::test_store::{TestStore, VerifiedKind, VerifiedScore};
 use cursus_coordinator::cache::{Lookup, Namespace};
 use cursus_coordinator::driver::SearchContext;
@@ -701,9 +701,6 @@ fn run_jobs(
     jobs: &[Job],
     threads: usize,
 ) -> Result<Vec<VerifiedScore>, ExperimentError> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<VerifiedScore>>> = Mutex::new(vec![None; jobs.len()]);
-    let failure: Mutex<Option<ExperimentError>> = Mutex::new(None);
     let one = |&(candidate, kind, j): &Job| -> Result<VerifiedScore, ExperimentError> {
         let policy = policies[candidate].as_ref().expect("decoded");
         let failed = |source| ExperimentError::Verification {
@@ -737,43 +734,7 @@ fn run_jobs(
             }
         }
     };
-    let worker = || loop {
-        if failure.lock().expect("not poisoned").is_some() {
-            return;
-        }
-        let index = next.fetch_add(1, Ordering::Relaxed);
-        let Some(job) = jobs.get(index) else {
-            return;
-        };
-        match one(job) {
-            Ok(score) => results.lock().expect("not poisoned")[index] = Some(score),
-            Err(error) => {
-                failure.lock().expect("not poisoned").get_or_insert(error);
-            }
-        }
-    };
-    let panicked = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads.clamp(1, jobs.len().max(1)))
-            .map(|_| scope.spawn(worker))
-            .collect();
-        handles
-            .into_iter()
-            .map(|handle| handle.join().is_err())
-            .collect::<Vec<bool>>()
-            .contains(&true)
-    });
-    if panicked {
-        return Err(ExperimentError::TestThreadPanicked { seed: run_seed });
-    }
-    if let Some(error) = failure.into_inner().expect("not poisoned") {
-        return Err(error);
-    }
-    Ok(results
-        .into_inner()
-        .expect("not poisoned")
-        .into_iter()
-        .map(|score| score.expect("every job ran"))
-        .collect())
+    map_on_threads(jobs, threads, run_seed, one)
 }
 
 #[cfg(test)]
