@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use cursus_common::config_file::{ConfigFile, Overlay};
+use cursus_common::help_heading as heading;
 use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
@@ -30,7 +31,7 @@ pub struct CoordinatorArgs {
     #[arg(long)]
     server_config: Option<PathBuf>,
     /// The shared token workers must present.
-    #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true, help_heading = heading::TLS_AND_AUTH)]
     token: Option<String>,
     #[command(flatten)]
     server: ServerOptions,

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use cursus_common::config_file::{ConfigFile, Overlay};
+use cursus_common::help_heading as heading;
 use cursus_coordinator::run_config::RunOptions;
 use cursus_lab::experiment::{run_experiment, ExperimentConfig, ExperimentOptions};
 
@@ -22,13 +23,13 @@ pub struct ExperimentArgs {
     #[command(flatten)]
     problem: TaskArgs,
     /// Budget unit: steps or episodes [default: episodes for Block Dude, steps otherwise].
-    #[arg(long)]
+    #[arg(long, help_heading = heading::SEARCH)]
     budget_unit: Option<String>,
     /// Local evaluation threads (tree and test phase) [default: all cores, at most 256] [range: 1..=256].
-    #[arg(long)]
+    #[arg(long, help_heading = heading::EVALUATION)]
     workers: Option<usize>,
     /// Policy cache directory [default: .cursus/cache].
-    #[arg(long)]
+    #[arg(long, help_heading = heading::CACHE_AND_OUTPUT)]
     cache_dir: Option<PathBuf>,
     #[command(flatten)]
     experiment: ExperimentOptions,

@@ -21,6 +21,7 @@ mod worker_command;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use cursus_common::help_heading as heading;
 
 /// Budgeted curriculum generation for reinforcement learning.
 #[derive(Debug, Parser)]
@@ -28,13 +29,13 @@ use clap::{Parser, Subcommand};
 struct Cli {
     /// Log format: text (human) or json (one object per line; `run` and `coordinator` then print
     /// their summary on stdout as one JSON object too).
-    #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"])]
+    #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"], help_heading = heading::LOGGING)]
     log_format: String,
     /// Log DEBUG lines of cursus (per node, per batch); RUST_LOG, when set, wins.
-    #[arg(long, short, global = true, conflicts_with = "quiet")]
+    #[arg(long, short, global = true, conflicts_with = "quiet", help_heading = heading::LOGGING)]
     verbose: bool,
     /// Log warnings and errors only; RUST_LOG, when set, wins.
-    #[arg(long, short, global = true)]
+    #[arg(long, short, global = true, help_heading = heading::LOGGING)]
     quiet: bool,
     #[command(subcommand)]
     command: Command,

@@ -26,6 +26,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::{logging, shutdown_signal};
 use cursus_common::config_file::{self, ConfigFile, Overlay};
+use cursus_common::help_heading as heading;
 
 /// Default seconds between status lines.
 const DEFAULT_STATUS_INTERVAL: f64 = 10.0;
@@ -42,10 +43,10 @@ pub struct RunCommandArgs {
     #[command(flatten)]
     run: RunArgs,
     /// Seconds between status lines when stderr is not a terminal [default: 10] [range: 0.001..=86400].
-    #[arg(long)]
+    #[arg(long, help_heading = heading::LOGGING)]
     status_interval: Option<f64>,
     /// Seconds to wait for a policy cache another run holds, taking turns (the wait is logged) [default: 5] [range: 5..=604800].
-    #[arg(long)]
+    #[arg(long, help_heading = heading::CACHE_AND_OUTPUT)]
     cache_wait: Option<f64>,
     #[command(flatten)]
     speculation: SpeculationArgs,
@@ -55,10 +56,10 @@ pub struct RunCommandArgs {
 #[derive(Debug, Args)]
 pub struct SpeculationArgs {
     /// Evaluate nodes the search will likely ask for next on otherwise idle workers: off, auto (every idle worker) or N (at most N at once); results do not depend on it, the compute spent beyond the budget does [default: off].
-    #[arg(long, value_parser = parse_speculation)]
+    #[arg(long, value_parser = parse_speculation, help_heading = heading::EVALUATION)]
     speculation: Option<Speculation>,
     /// Stop starting speculative evaluations once the cost trained but not committed reaches this share of the budget (e.g. 0.5) [default: no cap] [range: 0..=100].
-    #[arg(long, value_parser = parse_share)]
+    #[arg(long, value_parser = parse_share, help_heading = heading::EVALUATION)]
     speculation_cap: Option<f64>,
 }
 

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use cursus_common::config_file::{ConfigFile, Overlay};
+use cursus_common::help_heading as heading;
 use cursus_worker::config::{WorkerConfig, WorkerOptions};
 use cursus_worker::run_worker;
 
@@ -33,7 +34,7 @@ pub struct WorkerArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// The shared token.
-    #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true)]
+    #[arg(long, env = "CURSUS_TOKEN", hide_env_values = true, help_heading = heading::TLS_AND_AUTH)]
     token: Option<String>,
     #[command(flatten)]
     options: WorkerOptions,

@@ -455,3 +455,171 @@ fn a_run_that_fails_mid_search_writes_its_results_file_marked_failed() {
     assert_eq!(summary["status"], "failed");
     assert_eq!(summary["results"], output_path.display().to_string());
 }
+
+/// The sections of a `--help` text in order: each heading (`Problem:`) with the long names of the
+/// options listed under it (`--domain`, `-h, --help` as `--help`).
+fn help_sections(help: &str) -> Vec<(String, Vec<String>)> {
+    let mut sections: Vec<(String, Vec<String>)> = Vec::new();
+    for line in help.lines() {
+        if let Some(heading) = line.strip_suffix(':').filter(|_| !line.starts_with(' ')) {
+            sections.push((heading.to_string(), Vec::new()));
+            continue;
+        }
+        let flag = line.trim_start();
+        let flag = flag.split_once(", ").map_or(flag, |(short, long)| {
+            if short.len() == 2 && short.starts_with('-') {
+                long
+            } else {
+                flag
+            }
+        });
+        if let (Some(name), Some((_, options))) = (
+            flag.strip_prefix("--")
+                .and_then(|rest| rest.split([' ', '=']).next()),
+            sections.last_mut(),
+        ) {
+            // Only the lines that start an option (indented by two to six spaces), not the
+            // indented descriptions of long help.
+            if line.len() - line.trim_start().len() <= 6 {
+                options.push(format!("--{name}"));
+            }
+        }
+    }
+    sections
+}
+
+/// Checks that `cursus COMMAND --help` lists its headings in `headings`' order, every option once,
+/// the generic `Options` heading only `ungrouped`, and each option of `placed` under its heading.
+fn assert_grouped_help(
+    command: &str,
+    headings: &[&str],
+    ungrouped: &[&str],
+    placed: &[(&str, &[&str])],
+) {
+    let output = cursus(std::path::Path::new("."), &[command, "--help"]);
+    assert!(output.status.success(), "{command} --help");
+    let help = text(&output.stdout);
+    let sections = help_sections(&help);
+    let names: Vec<&str> = sections
+        .iter()
+        .map(|(heading, _)| heading.as_str())
+        .collect();
+    assert_eq!(names, headings, "{command} --help headings:\n{help}");
+    let mut all: Vec<&str> = sections
+        .iter()
+        .flat_map(|(_, options)| options.iter().map(String::as_str))
+        .collect();
+    let listed = all.len();
+    all.sort_unstable();
+    all.dedup();
+    assert_eq!(
+        all.len(),
+        listed,
+        "{command} --help lists an option twice:\n{help}"
+    );
+    let under = |heading: &str| -> Vec<&str> {
+        sections
+            .iter()
+            .find(|(name, _)| name == heading)
+            .map(|(_, options)| options.iter().map(String::as_str).collect())
+            .unwrap_or_default()
+    };
+    // A new option must choose its heading: only the configuration files and --help are left
+    // under clap's generic one.
+    assert_eq!(under("Options"), ungrouped, "{command} --help:\n{help}");
+    for (heading, options) in placed {
+        let listed = under(heading);
+        for option in *options {
+            assert!(
+                listed.contains(option),
+                "{command} --help: {option} under {heading}:\n{help}"
+            );
+        }
+    }
+}
+
+#[test]
+fn run_and_coordinator_help_group_their_options_under_headings() {
+    let run_headings: &[(&str, &[&str])] = &[
+        (
+            "Problem",
+            &["--domain", "--tasks", "--sources", "--max-length"],
+        ),
+        (
+            "Search",
+            &["--generator", "--budget", "--budget-unit", "--seed"],
+        ),
+        (
+            "Evaluation",
+            &[
+                "--workers",
+                "--score-seeds",
+                "--speculation",
+                "--speculation-cap",
+            ],
+        ),
+        ("Cache and output", &["--cache-dir", "--output"]),
+        (
+            "Verification",
+            &["--verify-top", "--verify-share", "--verify-rounds"],
+        ),
+        (
+            "Logging",
+            &["--log-format", "--verbose", "--quiet", "--status-interval"],
+        ),
+    ];
+    assert_grouped_help(
+        "run",
+        &[
+            "Options",
+            "Problem",
+            "Search",
+            "Evaluation",
+            "Cache and output",
+            "Verification",
+            "Logging",
+        ],
+        &["--config", "--help"],
+        &[run_headings, &[("Cache and output", &["--cache-wait"])]].concat(),
+    );
+    // The coordinator: the same run options, then the server's.
+    assert_grouped_help(
+        "coordinator",
+        &[
+            "Options",
+            "Problem",
+            "Search",
+            "Evaluation",
+            "Cache and output",
+            "Verification",
+            "TLS and auth",
+            "Cluster",
+            "Connections",
+            "Logging",
+        ],
+        &["--config", "--server-config", "--help"],
+        &[
+            run_headings,
+            &[
+                (
+                    "TLS and auth",
+                    &["--token", "--token-file", "--tls-cert", "--tls-key"],
+                ),
+                (
+                    "Cluster",
+                    &[
+                        "--listen",
+                        "--worker-timeout",
+                        "--evaluation-timeout",
+                        "--finish-linger",
+                    ],
+                ),
+                (
+                    "Connections",
+                    &["--max-connections", "--idle-timeout", "--tcp-keepalive"],
+                ),
+            ],
+        ]
+        .concat(),
+    );
+}

@@ -9,6 +9,7 @@
 //! - [`tasks`]: what every task-file format shares (located errors, `tasks check`, the solver).
 //! - [`agent`]: what every learner shares (action selection, episodes) and the policy codec.
 //! - [`config_file`]: the versioned TOML configuration files of every command, one reader.
+//! - [`help_heading`]: the headings every command's `--help` groups its flags under.
 //! - [`convergence`]: the "trained to convergence" rule (design.md §9.4).
 //! - [`settings`]: evaluation settings (protocol and agent) with per-domain defaults.
 //! - [`task_set`]: a run's task set (sources, target training and test sets) for any domain.
@@ -26,6 +27,7 @@ pub mod domain;
 pub mod env;
 pub mod evaluation;
 pub mod evaluation_threads;
+pub mod help_heading;
 pub mod node_result;
 pub mod rng;
 pub mod settings;

@@ -32,50 +32,50 @@ cursus_common::options_struct! {
         #[arg(skip)]
         pub version: Option<u32>,
         /// Domain: blockdude, keycorridor, synthetic, chain, or external (your own, with --tasks FILE: docs/external-tasks.md) [default: blockdude].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::PROBLEM)]
         pub domain: Option<String>,
         /// Task file [default: the task set shipped for the domain].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::PROBLEM)]
         pub tasks: Option<PathBuf>,
         /// Use only these source tasks, comma separated, in this order [default: all].
-        #[arg(long, value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',', help_heading = cursus_common::help_heading::PROBLEM)]
         pub sources: Option<Vec<String>>,
         /// Generator, e.g. SourceTaskUtilityLazyDFS, RegretBeamSearch, PolicyChangeDFS [default: SourceTaskUtilityLazyDFS].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::SEARCH)]
         pub generator: Option<String>,
         /// Budget δ: a whole number (suffix k, M, G allowed; in a file also an integer) or `unlimited` [default: per domain, 2M steps for Block Dude] [range: 0..=18446744073709551615].
-        #[arg(long, allow_hyphen_values = true)]
+        #[arg(long, allow_hyphen_values = true, help_heading = cursus_common::help_heading::SEARCH)]
         #[serde(default, deserialize_with = "budget_text")]
         pub budget: Option<String>,
         /// Budget unit: steps or episodes [default: steps].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::SEARCH)]
         pub budget_unit: Option<String>,
         /// L, the longest curriculum [default: 3, or the number of sources if fewer] [range: 1..=number of sources].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::PROBLEM)]
         pub max_length: Option<usize>,
         /// Run seed (in a file 0..=9223372036854775807, TOML's integer range) [default: 1] [range: 0..=18446744073709551615].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::SEARCH)]
         pub seed: Option<u64>,
         /// Local evaluation threads; results do not depend on them [default: all cores, at most 256] [range: 1..=256].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::EVALUATION)]
         pub workers: Option<usize>,
         /// Policy cache directory [default: .cursus/cache].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CACHE_AND_OUTPUT)]
         pub cache_dir: Option<PathBuf>,
         /// Results file [default: .cursus/results/<run id>.json].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CACHE_AND_OUTPUT)]
         pub output: Option<PathBuf>,
         /// K: score every node K times with fresh seeds, its score the mean and `score_stderr` its standard error; every scoring is charged (design.md §5.1) [default: 1] [range: 1..=1000; 1 for the synthetic domain].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::EVALUATION)]
         pub score_seeds: Option<u64>,
         /// Verify the N best curricula of the search at its end with fresh seeds, and answer with the best verified mean (design.md §5.2); 0 = off [default: 0] [range: 0..=100000].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::VERIFICATION)]
         pub verify_top: Option<usize>,
         /// Share F of a finite budget reserved for the verification (the search runs with the rest) [default: 0.2] [range: strictly between 0 and 1].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::VERIFICATION)]
         pub verify_share: Option<f64>,
         /// Verification rounds R: each re-scores every candidate once [default: 4] [range: 1..=10000].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::VERIFICATION)]
         pub verify_rounds: Option<usize>,
         /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
         /// `cursus_common::settings`).

@@ -18,37 +18,37 @@ cursus_common::options_struct! {
         #[arg(skip)]
         pub version: Option<u32>,
         /// The coordinator's URL, e.g. http://127.0.0.1:50051 (https:// with TLS). Required.
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub coordinator: Option<String>,
         /// File holding the shared token (or the token itself: --token or CURSUS_TOKEN).
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub token_file: Option<PathBuf>,
         /// PEM CA certificate to trust (TLS).
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub tls_ca: Option<PathBuf>,
         /// Name to expect in the coordinator's certificate [default: the URL's host].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub tls_domain: Option<String>,
         /// Evaluations run at once, 1 to 256 [default: 1].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::EVALUATION)]
         pub slots: Option<usize>,
         /// Name shown in the coordinator's logs [default: <host name>-<pid>].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub name: Option<String>,
         /// Bytes of recently used policies kept, 1 MiB to 1 TiB [default: 536870912].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::EVALUATION)]
         pub policy_cache_bytes: Option<u64>,
         /// Seconds a draining worker may finish its jobs before handing them back, 0 to 86400 [default: 30].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub drain_grace: Option<f64>,
         /// Seconds without an answer from any coordinator before giving up with exit code 3, 0.1 to 604800 [default: 300]; the clock restarts whenever a coordinator answers.
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub give_up_after: Option<f64>,
         /// Keep serving after a run ends (wait for the next coordinator, within --give-up-after).
-        #[arg(long, num_args = 0, default_missing_value = "true")]
+        #[arg(long, num_args = 0, default_missing_value = "true", help_heading = cursus_common::help_heading::CLUSTER)]
         pub stay: Option<bool>,
         /// Largest gRPC message in bytes, either direction, 2 MiB to 1 GiB [default: 1073741824, the most a coordinator's --max-message-bytes allows, so that the coordinator's flag alone decides].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub max_message_bytes: Option<usize>,
     }
 }

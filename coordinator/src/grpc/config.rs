@@ -62,56 +62,56 @@ cursus_common::options_struct! {
         #[arg(skip)]
         pub version: Option<u32>,
         /// Address to listen on [default: 127.0.0.1:50051]; port 0 picks a free one (logged as `listening address=...`).
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub listen: Option<SocketAddr>,
         /// File holding the shared token (or the token itself: --token or CURSUS_TOKEN).
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub token_file: Option<PathBuf>,
         /// PEM certificate chain: serve TLS (with --tls-key); checked at start with the key.
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub tls_cert: Option<PathBuf>,
         /// PEM private key of --tls-cert.
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::TLS_AND_AUTH)]
         pub tls_key: Option<PathBuf>,
         /// Seconds without a call after which a worker is dead and its jobs are reassigned [default: 10] [range: 0.001..=86400].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub worker_timeout: Option<f64>,
         /// Seconds the run waits with no live worker before failing [default: 60] [range: 0.001..=604800].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub no_worker_grace: Option<f64>,
-        /// Seconds between status lines [default: 10] [range: 0.001..=86400].
-        #[arg(long)]
-        pub status_interval: Option<f64>,
         /// Seconds one attempt at a node may run before its job goes to another worker, counted as a failed attempt (the third ends the run) [default: 1800] [range: 0.001..=604800].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub evaluation_timeout: Option<f64>,
         /// Seconds without any node completing, while jobs wait, after which the run fails [default: 4 x --evaluation-timeout] [range: 0.001..=2419200].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub stall_timeout: Option<f64>,
         /// Largest gRPC message in bytes, either direction; the task file travels in one, so a larger one is refused at start [default: 4194304] [range: 2097152..=1073741824].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub max_message_bytes: Option<usize>,
         /// Seconds a coordinator whose run is over (finished, from the cache too, or failed) still answers workers that it is, after printing its result, so that late ones exit 0 at once; it ends sooner once every worker that did jobs has left [default: 5] [range: 0..=600].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub finish_linger: Option<f64>,
         /// Connections served at once, 1 to 65536; more wait in the listen queue [default: 1024].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub max_connections: Option<usize>,
         /// Seconds a connection may send nothing before it is closed, 1 to 86400, more than --keepalive-interval [default: 60].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub idle_timeout: Option<f64>,
         /// Seconds from accepting a connection to its first bytes and TLS handshake, 0.1 to 300 [default: 10].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub handshake_timeout: Option<f64>,
         /// Seconds of silence before the server pings a connection (HTTP/2 keep-alive), 0.1 to 3600 [default: 20].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub keepalive_interval: Option<f64>,
         /// Seconds a keep-alive ping may go unanswered before the connection is closed, 0.1 to 3600 [default: 10].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub keepalive_timeout: Option<f64>,
         /// Seconds of idleness before TCP keep-alive probes, 1 to 7200 [default: 60].
-        #[arg(long)]
+        #[arg(long, help_heading = cursus_common::help_heading::CONNECTIONS)]
         pub tcp_keepalive: Option<f64>,
+        /// Seconds between status lines [default: 10] [range: 0.001..=86400].
+        #[arg(long, help_heading = cursus_common::help_heading::LOGGING)]
+        pub status_interval: Option<f64>,
     }
 }
 

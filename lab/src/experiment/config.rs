@@ -47,6 +47,7 @@ pub const DEFAULT_VERIFY_CANDIDATES: usize = 20;
 /// The experiment's own options, as given (`None` = default): the flags of `cursus experiment`
 /// beyond the run settings it shares with `cursus run` (each doc line is the flag's `--help`).
 #[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+#[command(next_help_heading = cursus_common::help_heading::EXPERIMENT)]
 pub struct ExperimentOptions {
     /// Run seeds: `1-10`, `1,2,3` or a mix [default: 1-5].
     #[arg(long)]
