@@ -7,10 +7,12 @@
 #![allow(rustdoc::invalid_html_tags)]
 
 mod bench_command;
+mod completions_command;
 mod coordinator_command;
 mod experiment_command;
 mod json_log;
 mod logging;
+mod man_command;
 mod run_command;
 mod runtime;
 mod shutdown_signal;
@@ -20,7 +22,7 @@ mod worker_command;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use cursus_common::help_heading as heading;
 
 /// Budgeted curriculum generation for reinforcement learning.
@@ -62,6 +64,10 @@ enum Command {
         #[command(subcommand)]
         command: TasksCommand,
     },
+    /// Print the completion script of a shell (bash, zsh, fish, elvish, powershell) on stdout.
+    Completions(completions_command::CompletionsArgs),
+    /// Print the man page (roff) of cursus, or of one of its commands, on stdout.
+    Man(man_command::ManArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -91,6 +97,23 @@ fn main() -> ExitCode {
         Command::Tasks {
             command: TasksCommand::Check(args),
         } => tasks_command::check(&args),
+        Command::Completions(args) => completions_command::completions(&args, Cli::command()),
+        Command::Man(args) => man_command::man(&args, Cli::command()),
+    }
+}
+
+/// Writes `bytes` (a whole script or page) on stdout. A reader that stops early (`| head`) is
+/// not an error; any other write error is reported, exit code 1.
+pub(crate) fn write_stdout(bytes: &[u8]) -> ExitCode {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout.write_all(bytes).and_then(|()| stdout.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) if error.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(error) => {
+            logging::print_error(&format!("cannot write to stdout: {error}"));
+            ExitCode::FAILURE
+        }
     }
 }
 

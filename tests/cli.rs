@@ -623,3 +623,59 @@ fn run_and_coordinator_help_group_their_options_under_headings() {
         .concat(),
     );
 }
+
+#[test]
+fn completions_and_the_man_page_come_from_the_command_line_itself() {
+    let dir = std::path::Path::new(".");
+    let bash = cursus(dir, &["completions", "bash"]);
+    assert!(bash.status.success());
+    assert_contains_each(
+        &text(&bash.stdout),
+        &["experiment", "--budget", "--verify-top"],
+    );
+    for shell in ["zsh", "fish"] {
+        let script = cursus(dir, &["completions", shell]);
+        assert!(script.status.success(), "{shell}");
+        assert_contains_each(&text(&script.stdout), &["experiment", "budget"]);
+    }
+    let unknown = cursus(dir, &["completions", "tcsh"]);
+    assert_usage_error(&unknown, &["completions", "tcsh"], "tcsh");
+
+    // The page opens with the string roff needs for apostrophes (`.ie`/`.el`), then the title.
+    let first_macro = |page: &str| {
+        page.lines()
+            .find(|line| !line.starts_with(".ie ") && !line.starts_with(".el "))
+            .unwrap_or_default()
+            .to_string()
+    };
+    let man = cursus(dir, &["man"]);
+    assert!(man.status.success());
+    let page = text(&man.stdout);
+    assert!(first_macro(&page).starts_with(".TH cursus 1 "), "{page}");
+    for command in [
+        "run",
+        "bench",
+        "coordinator",
+        "worker",
+        "experiment",
+        "tasks",
+        "completions",
+        "man",
+    ] {
+        assert!(
+            page.contains(&format!("cursus\\-{command}(1)")),
+            "{command} in {page}"
+        );
+    }
+    // Each command's page, by its words; its options under the same headings as --help.
+    let run = text(&cursus(dir, &["man", "run"]).stdout);
+    assert!(first_macro(&run).starts_with(".TH cursus-run 1 "), "{run}");
+    assert_contains_each(&run, &[".SH SEARCH", "\\-\\-budget", ".SH VERIFICATION"]);
+    let check = text(&cursus(dir, &["man", "tasks", "check"]).stdout);
+    assert!(
+        first_macro(&check).starts_with(".TH cursus-tasks-check 1 "),
+        "{check}"
+    );
+    let missing = cursus(dir, &["man", "walk"]);
+    assert_one_line_usage_error(&missing, &["man", "walk"], "man: no command `walk`");
+}
