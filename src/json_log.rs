@@ -16,7 +16,8 @@ use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields};
 use tracing_subscriber::registry::LookupSpan;
 
 /// Fields whose text is JSON (a list of task names, or the settings object), written as values.
-pub const STRUCTURED_FIELDS: [&str; 3] = ["node", "best_curriculum", "settings"];
+pub const STRUCTURED_FIELDS: [&str; 4] =
+    ["node", "best_curriculum", "verified_curriculum", "settings"];
 
 /// The event formatter of `--log-format json`.
 #[derive(Debug, Default, Clone, Copy)]
@@ -179,6 +180,25 @@ mod tests {
         });
         assert_eq!(line["settings"]["target_episodes"], 400);
         assert!(line["score"].is_null());
+    }
+
+    #[test]
+    fn every_curriculum_field_is_a_list_of_names() {
+        for field in crate::text_log::CURRICULUM_FIELDS {
+            assert!(STRUCTURED_FIELDS.contains(&field), "{field}");
+        }
+        let line = logged(|| {
+            tracing::info!(
+                verified_curriculum = Some(r#"["S4R2","S4R1"]"#),
+                seconds = 1.234567891,
+                "run finished"
+            );
+        });
+        assert_eq!(
+            line["verified_curriculum"],
+            serde_json::json!(["S4R2", "S4R1"])
+        );
+        assert_eq!(line["seconds"], 1.234567891, "every digit");
     }
 
     #[test]

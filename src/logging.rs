@@ -1,5 +1,5 @@
 //! Logging set-up: tracing-subscriber with text or JSON lines on stderr, colours only on a
-//! terminal (JSON lines: [`crate::json_log`]). The level: `RUST_LOG` when set (it wins over everything), else `--verbose` (DEBUG for
+//! terminal (text fields: [`crate::text_log`]; JSON lines: [`crate::json_log`]). The level: `RUST_LOG` when set (it wins over everything), else `--verbose` (DEBUG for
 //! cursus's own crates, INFO for the libraries), `--quiet` (WARN), or the command's default. Read
 //! here, in the binary, and nowhere deeper. In JSON mode the binary's own error messages are JSON
 //! objects on stderr too ([`print_error`]).
@@ -81,7 +81,7 @@ pub fn init(format: &str, default_level: &str) {
     if format == "json" {
         builder.event_format(crate::json_log::JsonLines).init();
     } else {
-        builder.init();
+        builder.fmt_fields(crate::text_log::TextFields).init();
     }
 }
 

@@ -18,6 +18,7 @@ mod runtime;
 mod shutdown_signal;
 mod task_args;
 mod tasks_command;
+mod text_log;
 mod worker_command;
 
 use std::process::ExitCode;

@@ -679,3 +679,72 @@ fn completions_and_the_man_page_come_from_the_command_line_itself() {
     let missing = cursus(dir, &["man", "walk"]);
     assert_one_line_usage_error(&missing, &["man", "walk"], "man: no command `walk`");
 }
+
+/// The value of `field=` in a text log line: up to the next ` name=` (curricula hold spaces).
+fn field_value<'a>(line: &'a str, field: &str) -> Option<&'a str> {
+    let start = line.find(&format!(" {field}="))? + field.len() + 2;
+    let rest = &line[start..];
+    let end = rest
+        .match_indices(' ')
+        .map(|(at, _)| at)
+        .find(|&at| {
+            let next = &rest[at + 1..];
+            next.split_once('=').is_some_and(|(name, _)| {
+                !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_')
+            })
+        })
+        .unwrap_or(rest.len());
+    Some(&rest[..end])
+}
+
+#[test]
+fn text_logs_write_curricula_as_the_summary_does_and_round_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = cursus(
+        dir.path(),
+        &["run", "--budget", "300k", "--status-interval", "0.005"],
+    );
+    assert!(output.status.success());
+    let stdout = text(&output.stdout);
+    let best = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix("best curriculum: "))
+        .expect("a best curriculum");
+    let stderr = text(&output.stderr);
+    let line = |message: &str| {
+        stderr
+            .lines()
+            .find(|line| line.contains(&format!(" {message} ")))
+            .unwrap_or_else(|| panic!("no {message} line in {stderr}"))
+    };
+    // The same curriculum as the summary's, `a -> b`, not JSON text with escaped quotes.
+    let finished = line("run finished");
+    assert_eq!(
+        field_value(finished, "best_curriculum"),
+        Some(best),
+        "{finished}"
+    );
+    assert!(!stderr.contains("\\\""), "no escaped JSON: {stderr}");
+    assert_eq!(
+        field_value(line("node committed"), "node"),
+        Some("[]"),
+        "the root first"
+    );
+    // Rates, seconds and scores with 3 decimals; counts as they are.
+    // The last status line with a best so far (the first may come before the root is in).
+    let status = stderr
+        .lines()
+        .rfind(|line| line.contains(" status ") && line.contains(" best_score="))
+        .unwrap_or_else(|| panic!("no status line with a best score in {stderr}"));
+    for (line, field) in [
+        (status, "rate"),
+        (status, "best_score"),
+        (finished, "seconds"),
+        (finished, "best_score"),
+    ] {
+        let value = field_value(line, field).unwrap_or_else(|| panic!("{field} in {line}"));
+        let decimals = value.split_once('.').map(|(_, decimals)| decimals.len());
+        assert_eq!(decimals, Some(3), "{field}={value} in {line}");
+    }
+    assert!(field_value(finished, "spent").is_some_and(|spent| spent.parse::<u64>().is_ok()));
+}
