@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use clap::Args;
 use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
-use cursus_coordinator::driver::DriverError;
+use cursus_coordinator::driver::{DriverError, SearchOutcome};
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
@@ -266,7 +266,7 @@ fn summary_json(config: &RunConfig, report: &RunReport) -> serde_json::Value {
         "evaluations": outcome.committed.len(),
         "trained": outcome.trained,
         "cache_hits": outcome.cache_hits,
-        "speculative_overhead": report.speculation.overhead,
+        "trained_past_budget": report.speculation.overhead,
         "results": report.results_path.display().to_string(),
         "csv": report.csv_path.display().to_string(),
         "figure": report.figure_path.display().to_string(),
@@ -341,26 +341,28 @@ fn print_summary_text(config: &RunConfig, report: &RunReport) {
     let budget = config
         .budget
         .map_or("unlimited".to_string(), |b| b.to_string());
+    let speculation = &report.speculation;
+    let speculating = speculation.policy.speculation != Speculation::Off;
+    let evaluations = format!(
+        "{} evaluations ({} trained, {} from cache{})",
+        outcome.committed.len(),
+        outcome.trained,
+        outcome.cache_hits,
+        not_counted_text(outcome, speculating)
+    );
     match verification {
         None => println!(
-            "spent:           {} of {budget} {unit} in {} evaluations ({} trained, {} from cache)",
+            "spent:           {} of {budget} {unit} in {evaluations}",
             outcome.spent(),
-            outcome.committed.len(),
-            outcome.trained,
-            outcome.cache_hits
         ),
         Some(verification) => println!(
-            "spent:           {} of {budget} {unit}: the search {} in {} evaluations ({} trained, {} from cache), the verification {}",
+            "spent:           {} of {budget} {unit}: the search {} in {evaluations}, the verification {}",
             outcome.spent() + verification.spent,
             outcome.spent(),
-            outcome.committed.len(),
-            outcome.trained,
-            outcome.cache_hits,
             verification.spent
         ),
     }
-    let speculation = &report.speculation;
-    if speculation.policy.speculation != Speculation::Off {
+    if speculating {
         println!(
             "speculation:     {} {unit} trained but not committed ({} nodes; {} of {} speculative evaluations committed)",
             speculation.overhead,
@@ -370,6 +372,28 @@ fn print_summary_text(config: &RunConfig, report: &RunReport) {
         );
     }
     println!("results:         {}", report.results_path.display());
+}
+
+/// Why the nodes trained or read from the cache outnumber the evaluations, in words (`""` when
+/// they do not): they were trained past the budget — the node that did not fit, and the rest of
+/// its batch, evaluated while it was — or, with speculation, also speculated on and never asked
+/// for. None of them is charged to the budget.
+fn not_counted_text(outcome: &SearchOutcome, speculating: bool) -> String {
+    let not_counted =
+        (outcome.trained + outcome.cache_hits).saturating_sub(outcome.committed.len());
+    match not_counted {
+        0 => String::new(),
+        _ if speculating => format!(
+            "; {not_counted} of them not counted: speculated ahead or past the budget"
+        ),
+        1 if outcome.budget_exhausted => {
+            "; 1 of them past the budget, not counted: the node that did not fit".to_string()
+        }
+        _ if outcome.budget_exhausted => format!(
+            "; {not_counted} of them past the budget, not counted: the node that did not fit and the rest of its batch"
+        ),
+        _ => format!("; {not_counted} of them not counted"),
+    }
 }
 
 /// The verification's three summary lines: the verified answer with its mean and interval, and

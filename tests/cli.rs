@@ -747,4 +747,49 @@ fn text_logs_write_curricula_as_the_summary_does_and_round_numbers() {
         assert_eq!(decimals, Some(3), "{field}={value} in {line}");
     }
     assert!(field_value(finished, "spent").is_some_and(|spent| spent.parse::<u64>().is_ok()));
+    // What the status line counts while the run goes on: trained, not committed yet.
+    assert!(
+        field_value(status, "trained_uncommitted").is_some(),
+        "{status}"
+    );
+}
+
+#[test]
+fn the_default_run_says_in_words_why_it_trained_more_nodes_than_it_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = cursus(dir.path(), &["run"]);
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    let stdout = text(&output.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines[0], "best curriculum: 4 -> step_min -> 1_L");
+    assert_eq!(lines[1], "score:           13057.000");
+    // LazyDFS hands out all children of a node at once: the child that did not fit the budget
+    // and the one after it were both trained, and neither is charged (design.md §6).
+    assert_eq!(
+        lines[2],
+        "spent:           1988628 of 2000000 steps in 172 evaluations (174 trained, 0 from cache; \
+         2 of them past the budget, not counted: the node that did not fit and the rest of its batch)"
+    );
+    assert!(lines[3].starts_with("results:         "));
+    assert_eq!(lines.len(), 4, "{stdout}");
+    // Speculation is off: nothing calls that cost speculative.
+    let stderr = text(&output.stderr);
+    assert!(!stderr.contains("speculative_overhead"), "{stderr}");
+    assert_contains_each(&stderr, &["run finished", "trained_past_budget=42287"]);
+
+    // The same from the cache, in JSON: every node read back, the same 2 past the budget.
+    let output = support::cursus_command(dir.path(), &["--log-format", "json", "run"])
+        .output()
+        .unwrap();
+    let summary: serde_json::Value = text(&output.stdout)
+        .lines()
+        .find_map(|line| serde_json::from_str(line).ok())
+        .expect("a JSON summary");
+    assert_eq!(summary["evaluations"], 172);
+    assert_eq!(
+        (summary["trained"].as_u64(), summary["cache_hits"].as_u64()),
+        (Some(0), Some(174))
+    );
+    assert_eq!(summary["trained_past_budget"], 0, "nothing trained");
+    assert!(summary.get("speculative_overhead").is_none(), "{summary}");
 }

@@ -76,7 +76,8 @@ fn a_speculating_coordinator_gives_the_local_result_and_reports_its_overhead() {
     let _b = worker(dir.path(), port, "b", &[]);
     let (stdout, log) = coordinator.wait_success(MINUTE);
     assert!(stdout.contains("speculation:"), "{stdout}");
-    assert_logged(&log, &["status", "speculative_overhead="]);
+    assert_logged(&log, &["status", "trained_uncommitted="]);
+    assert_logged(&log, &["run finished", "trained_past_budget="]);
     // The local run does not speculate; the search's results are the same.
     assert_same_as_local(dir.path(), &run);
 }

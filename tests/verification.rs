@@ -143,7 +143,7 @@ fn without_verification_the_default_run_is_unchanged() {
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines[0], "best curriculum: 4 -> step_min -> 1_L");
     assert_eq!(lines[1], "score:           13057.000");
-    assert!(lines[2].starts_with("spent:           ") && lines[2].ends_with("from cache)"));
+    assert!(lines[2].starts_with("spent:           ") && lines[2].contains(" from cache"));
     assert!(lines[3].starts_with("results:         "));
     assert_eq!(lines.len(), 4, "{stdout}");
     assert!(!results.contains("verification"), "no verification object");

@@ -321,7 +321,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         unit = config.unit.name(),
         trained = outcome.trained,
         cache_hits = outcome.cache_hits,
-        speculative_overhead = searched.speculation.overhead,
+        trained_past_budget = searched.speculation.overhead,
         best_curriculum = best_curriculum.as_deref(),
         best_score = best.map(|point| point.best_score),
         verification_spent = verification.as_ref().map(|verification| verification.spent),

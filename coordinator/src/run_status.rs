@@ -1,5 +1,7 @@
 //! The standing of a running search, as the periodic `status` log line shows it (on `cursus run`
-//! off a terminal, and on the coordinator): evaluations, budget spent and left, the speculative overhead (cost trained but not committed), the rate of spend,
+//! off a terminal, and on the coordinator): evaluations, budget spent and left, the cost trained
+//! but not committed yet (`trained_uncommitted`: results waiting for an earlier node of their
+//! batch and, with speculation, nodes trained before the search asked for them), the rate of spend,
 //! the estimated time to the budget's end, and the best curriculum and score so far.
 //!
 //! The rate is the budget spent per second of wall time since the run started (cached nodes count
@@ -22,7 +24,7 @@ pub struct RunStatus {
     budget: Option<u64>,
     evaluations: usize,
     spent: u64,
-    speculative_overhead: u64,
+    trained_uncommitted: u64,
     best: Option<(String, f64)>,
 }
 
@@ -35,8 +37,8 @@ pub struct StatusReading {
     pub spent: u64,
     /// Budget left; `None` when unlimited.
     pub budget_left: Option<u64>,
-    /// Cost (budget unit) of the nodes trained but not committed so far (speculative overhead).
-    pub speculative_overhead: u64,
+    /// Cost (budget unit) of the nodes trained but not committed yet.
+    pub trained_uncommitted: u64,
     /// Seconds since the run started.
     pub elapsed_seconds: f64,
     /// Budget units spent per second.
@@ -62,7 +64,7 @@ impl RunStatus {
             budget,
             evaluations: 0,
             spent: 0,
-            speculative_overhead: 0,
+            trained_uncommitted: 0,
             best: None,
         }
     }
@@ -71,7 +73,7 @@ impl RunStatus {
     pub fn record(&mut self, progress: &Progress<'_>, task_set: &TaskSet) {
         self.evaluations = progress.evaluations;
         self.spent = progress.node.cumulative_cost;
-        self.speculative_overhead = progress.speculative_overhead;
+        self.trained_uncommitted = progress.trained_uncommitted;
         let best_changed = self
             .best
             .as_ref()
@@ -97,7 +99,7 @@ impl RunStatus {
             evaluations: self.evaluations,
             spent: self.spent,
             budget_left,
-            speculative_overhead: self.speculative_overhead,
+            trained_uncommitted: self.trained_uncommitted,
             elapsed_seconds,
             rate,
             eta_seconds,
@@ -124,7 +126,7 @@ pub fn log_status(
         workers_alive = cluster.map(|counts| counts.workers_alive),
         spent = reading.spent,
         budget_left = reading.budget_left,
-        speculative_overhead = reading.speculative_overhead,
+        trained_uncommitted = reading.trained_uncommitted,
         unit,
         rate = reading.rate,
         eta_seconds = reading.eta_seconds,
@@ -187,7 +189,7 @@ mod tests {
                 budget: Some(1_000),
                 best_score: 2.5,
                 best_node: &best,
-                speculative_overhead: 40,
+                trained_uncommitted: 40,
             },
             &task_set,
         );
@@ -195,7 +197,7 @@ mod tests {
         let reading = status.reading(started + Duration::from_secs(5));
         assert_eq!(reading.evaluations, 3);
         assert_eq!(reading.budget_left, Some(750));
-        assert_eq!(reading.speculative_overhead, 40);
+        assert_eq!(reading.trained_uncommitted, 40);
         assert!((reading.rate - 50.0).abs() < 1e-9, "{reading:?}");
         assert!((reading.eta_seconds.unwrap() - 15.0).abs() < 1e-9);
         assert_eq!(reading.best_curriculum.as_deref(), Some("[\"b\"]"));
@@ -208,7 +210,7 @@ mod tests {
                 budget: None,
                 best_score: 2.5,
                 best_node: &best,
-                speculative_overhead: 40,
+                trained_uncommitted: 40,
             },
             &task_set,
         );

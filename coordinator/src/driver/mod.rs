@@ -103,9 +103,10 @@ pub struct Progress<'a> {
     pub best_score: f64,
     /// The node that scored it.
     pub best_node: &'a Curriculum,
-    /// Cost (budget unit) of the nodes trained in this run that are not committed (yet): the
-    /// speculative overhead so far.
-    pub speculative_overhead: u64,
+    /// Cost (budget unit) of the nodes trained in this run that are not committed yet: results
+    /// waiting for an earlier node of their batch, and, with speculation, nodes started before
+    /// the search asked for them.
+    pub trained_uncommitted: u64,
 }
 
 /// What speculation did in one search.

@@ -15,7 +15,8 @@
 //! Results, cost and trace depend only on what is committed, in an order fixed by the search, so
 //! they are the same for any number of workers and any speculation. When the search ends, the
 //! evaluations still running are waited for and stored, so nodes evaluated past the budget stay in
-//! the cache; the steps trained in this run but not committed are the speculative overhead.
+//! the cache; the steps trained in this run but not committed are the cost trained past the
+//! budget (`trained_past_budget`; with speculation, the speculative overhead).
 
 use std::time::Instant;
 
@@ -246,7 +247,7 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
             budget: self.spec.budget,
             best_score,
             best_node: &best_node,
-            speculative_overhead: self.trained_uncommitted,
+            trained_uncommitted: self.trained_uncommitted,
         });
     }
 
