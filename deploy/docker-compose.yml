@@ -17,14 +17,26 @@
 #
 # Settings by environment (defaults in brackets): CURSUS_TOKEN (required by the binaries: an
 # empty token is refused with a message naming it; `ps`, `logs`, `config` and `down` work without
-# it), CURSUS_DOMAIN [blockdude], CURSUS_TASKS, the task file inside the container
-# [/tasks/blockdude-maps.txt; /tasks/keycorridor.txt for CURSUS_DOMAIN=keycorridor], CURSUS_TASKS_DIR,
-# the host directory mounted read-only at /tasks [this checkout's common/tasks: point it at your
-# own task files], CURSUS_SEED [1], CURSUS_BUDGET [2000000], CURSUS_GENERATOR
-# [SourceTaskUtilityLazyDFS], CURSUS_WORKER_SLOTS, evaluations per worker container [1],
+# it); the run's CURSUS_DOMAIN [blockdude; also keycorridor, chain, synthetic, external],
+# CURSUS_TASKS, the task file inside the container [the task set shipped for the domain, built
+# into the binary], CURSUS_SEED [1], CURSUS_BUDGET [the domain's: Block Dude 2M steps, KeyCorridor
+# 80M, chain 20k, synthetic 100k] and CURSUS_GENERATOR [SourceTaskUtilityLazyDFS], which the
+# coordinator reads itself as the defaults of --domain, --tasks, --seed, --budget and --generator
+# (`cursus coordinator --help`): one left unset here is unset in the container too, so the
+# coordinator's own default applies, per domain; CURSUS_TASKS_DIR, the host directory mounted
+# read-only at /tasks [this checkout's common/tasks: point it at your own task files and set
+# CURSUS_TASKS=/tasks/<file>]; CURSUS_WORKER_SLOTS, evaluations per worker container [1];
 # CURSUS_LOG, the coordinator's RUST_LOG filter [info; per-node lines such as `node evaluated`
-# are DEBUG: `info,cursus_coordinator::grpc::service=debug` shows which worker ran each node],
-# CURSUS_IMAGE [cursus:local].
+# are DEBUG: `info,cursus_coordinator::grpc::service=debug` shows which worker ran each node];
+# CURSUS_IMAGE [cursus:local]. For example:
+#
+#   CURSUS_DOMAIN=keycorridor docker compose -f deploy/docker-compose.yml up --scale worker=2 --exit-code-from coordinator
+#
+# CURSUS_DOMAIN=external (your own domain in Python, docs/external-tasks.md) needs CURSUS_TASKS,
+# your task file under CURSUS_TASKS_DIR, and workers that serve your domain: the `worker` service
+# runs `cursus worker`, which serves the built-in domains only, so scale it to 0 and add a service
+# running your Python workers (`cursus-worker --coordinator http://coordinator:50051 module:Class`,
+# docs/python-sdk.md) from an image of your own, in a second compose file given with a second -f.
 #
 # The coordinator runs in /data on the `cursus-data` volume with the layout of `cursus run`:
 # policies cached in /data/.cursus/cache (a re-run reuses them), results in
@@ -41,15 +53,17 @@ services:
       - --log-format=json
       - coordinator
       - --listen=0.0.0.0:50051
-      - --domain=${CURSUS_DOMAIN:-blockdude}
-      - --tasks=${CURSUS_TASKS:-/tasks/blockdude-maps.txt}
-      - --seed=${CURSUS_SEED:-1}
-      - --budget=${CURSUS_BUDGET:-2000000}
-      - --generator=${CURSUS_GENERATOR:-SourceTaskUtilityLazyDFS}
       - --worker-timeout=10
     environment:
       CURSUS_TOKEN: ${CURSUS_TOKEN:-}
       RUST_LOG: ${CURSUS_LOG:-info}
+      # No value: passed on from the shell when set there, else unset in the container, so that
+      # the coordinator applies its own (per-domain) default.
+      CURSUS_DOMAIN:
+      CURSUS_TASKS:
+      CURSUS_SEED:
+      CURSUS_BUDGET:
+      CURSUS_GENERATOR:
     working_dir: /data
     volumes:
       - cursus-data:/data

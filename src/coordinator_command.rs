@@ -20,8 +20,18 @@ use tracing::info;
 use crate::run_command::{fail, print_failure, print_summary, RunArgs, SpeculationArgs};
 use crate::{logging, shutdown_signal};
 
-/// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's.
+/// Options of `cursus coordinator`: the run's (as `cursus run`) and the server's. Five run flags
+/// also read an environment variable when they are not given (a container sets them; unset, the
+/// coordinator's own defaults apply, the domain's task file and budget included), as `--token`
+/// reads `CURSUS_TOKEN`.
 #[derive(Debug, Args)]
+#[command(
+    mut_arg("domain", |arg| arg.env("CURSUS_DOMAIN")),
+    mut_arg("tasks", |arg| arg.env("CURSUS_TASKS")),
+    mut_arg("seed", |arg| arg.env("CURSUS_SEED")),
+    mut_arg("budget", |arg| arg.env("CURSUS_BUDGET")),
+    mut_arg("generator", |arg| arg.env("CURSUS_GENERATOR"))
+)]
 pub struct CoordinatorArgs {
     #[command(flatten)]
     run: RunArgs,

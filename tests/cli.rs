@@ -793,3 +793,51 @@ fn the_default_run_says_in_words_why_it_trained_more_nodes_than_it_counts() {
     assert_eq!(summary["trained_past_budget"], 0, "nothing trained");
     assert!(summary.get("speculative_overhead").is_none(), "{summary}");
 }
+
+#[test]
+fn the_coordinator_reads_five_run_settings_from_the_environment_and_a_flag_wins() {
+    // Each fails at start, before listening: what it names shows where the value came from.
+    let dir = tempfile::tempdir().unwrap();
+    let coordinator = |variables: &[(&str, &str)], arguments: &[&str]| {
+        let mut command = support::cursus_command(dir.path(), &["coordinator"]);
+        command.args(arguments).envs(variables.iter().copied());
+        command.output().unwrap()
+    };
+    for (variables, arguments, expected) in [
+        (
+            &[("CURSUS_DOMAIN", "nope")][..],
+            &[][..],
+            "domain: unknown domain `nope`",
+        ),
+        (
+            &[("CURSUS_DOMAIN", "external")],
+            &[],
+            "tasks: the external domain needs --tasks FILE",
+        ),
+        (
+            &[
+                ("CURSUS_DOMAIN", "keycorridor"),
+                ("CURSUS_TASKS", "missing.txt"),
+            ],
+            &[],
+            "cannot read task file missing.txt",
+        ),
+        (
+            &[("CURSUS_DOMAIN", "nope"), ("CURSUS_BUDGET", "-5")],
+            &["--domain", "chain"],
+            "budget: `-5` is not a budget",
+        ),
+        (
+            &[("CURSUS_GENERATOR", "FooDFS"), ("CURSUS_SEED", "1")],
+            &[],
+            "generator: unknown curriculum generator `FooDFS`",
+        ),
+        (&[("CURSUS_SEED", "x")], &[], "--seed <SEED>"),
+    ] {
+        let output = coordinator(variables, arguments);
+        assert_usage_error(&output, arguments, expected);
+    }
+    // `cursus run` reads none of them.
+    let help = text(&cursus(dir.path(), &["run", "--help"]).stdout);
+    assert!(!help.contains("CURSUS_"), "{help}");
+}

@@ -368,3 +368,37 @@ fn the_compose_file_needs_no_secret_to_be_read() {
         "the coordinator's results must be named per run (no fixed --output)"
     );
 }
+
+#[test]
+fn the_compose_file_leaves_the_run_settings_and_their_defaults_to_the_coordinator() {
+    // A default written here (the Block Dude task file, its budget) is wrong for every other
+    // domain: the five run settings go to the coordinator as variables it reads itself
+    // (`cursus coordinator --help`), with no value, so one unset in the shell is unset in the
+    // container and the coordinator's own per-domain default applies.
+    let compose = &documents(&deploy_dir().join("docker-compose.yml"))[0];
+    let coordinator = at(compose, &["services", "coordinator"]).expect("a coordinator service");
+    for arg in items(coordinator, &["command"])
+        .iter()
+        .filter_map(Value::as_str)
+    {
+        for flag in ["--domain", "--tasks", "--seed", "--budget", "--generator"] {
+            assert!(
+                !arg.starts_with(flag),
+                "the coordinator's command sets {flag} ({arg}): leave it to CURSUS_*"
+            );
+        }
+    }
+    for variable in [
+        "CURSUS_DOMAIN",
+        "CURSUS_TASKS",
+        "CURSUS_SEED",
+        "CURSUS_BUDGET",
+        "CURSUS_GENERATOR",
+    ] {
+        let value = at(coordinator, &["environment", variable]);
+        assert!(
+            value.is_some_and(Value::is_null),
+            "{variable} must be passed on without a value (a default here overrides the coordinator's), found {value:?}"
+        );
+    }
+}

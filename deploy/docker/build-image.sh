@@ -5,7 +5,7 @@
 # stripped on the way in (the release profile keeps line tables for backtraces: ~48 MB unstripped,
 # ~9 MB stripped). Prints the build time and the image size.
 #
-#   deploy/docker/build-image.sh            # builds target/release/cursus first
+#   deploy/docker/build-image.sh            # builds target/release/cursus first ($CARGO_TARGET_DIR/release/cursus when set)
 #   IMAGE=registry.example/cursus:1 deploy/docker/build-image.sh
 #
 # Where a registry is reachable, deploy/docker/Dockerfile is the conventional alternative.
@@ -16,7 +16,9 @@ image="${IMAGE:-cursus:local}"
 start=$SECONDS
 cargo build --release --manifest-path "$root/Cargo.toml" --bin cursus
 built=$SECONDS
-binary="$root/target/release/cursus"
+target="${CARGO_TARGET_DIR:-$root/target}" # where cargo builds, a relative one from here as cargo takes it
+case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
+binary="$target/release/cursus"
 
 rootfs="$(mktemp -d)"
 trap 'rm -rf "$rootfs"' EXIT

@@ -12,7 +12,10 @@
 #   3. the same `up` again on the warm volume — a run that finishes from the cache, which used to
 #      leave `up` waiting for ever on workers retrying a coordinator that was gone — returns by
 #      itself with status 0, every node from the cache, same results;
-#   4. `up` with an empty CURSUS_TOKEN returns by itself with the coordinator's status 2 and a
+#   4. `up` with CURSUS_DOMAIN=keycorridor (and a small CURSUS_BUDGET, nothing else: no task file)
+#      returns by itself with status 0, and its results file equals `cursus run --domain
+#      keycorridor`'s: the coordinator takes the domain's shipped task file itself;
+#   5. `up` with an empty CURSUS_TOKEN returns by itself with the coordinator's status 2 and a
 #      message naming the token.
 #
 # Every compose command's output goes to a log in the work directory, shown when a step fails.
@@ -37,6 +40,11 @@ docker info >/dev/null || fail "no Docker engine answers ('docker info' failed)"
 project="cursus-smoke-$$"
 compose+=(-f "$root/deploy/docker-compose.yml" -p "$project")
 export CURSUS_IMAGE="cursus-smoke:$$" CURSUS_BUDGET=2M # the default search: long enough for both workers to join
+keycorridor_budget=10M # a few KeyCorridor nodes: seconds
+unset CURSUS_DOMAIN CURSUS_TASKS CURSUS_SEED CURSUS_GENERATOR # the defaults, whatever the caller's shell holds
+target="${CARGO_TARGET_DIR:-$root/target}" # where build-image.sh's cargo build puts the binary
+case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
+cursus="$target/release/cursus"
 token="smoke-$$-$RANDOM"
 work="$(mktemp -d)"
 cleanup() {
@@ -99,7 +107,8 @@ IMAGE="$CURSUS_IMAGE" "$root/deploy/docker/build-image.sh" 2>"$work/build.log" |
   tail -40 "$work/build.log" >&2
   fail "the image build failed (log above)"
 }
-(cd "$work" && "$root/target/release/cursus" run --budget "$CURSUS_BUDGET" --output local.json) \
+(cd "$work" && "$cursus" run --budget "$CURSUS_BUDGET" --output local.json &&
+  "$cursus" run --domain keycorridor --budget "$keycorridor_budget" --output keycorridor-local.json) \
   >"$work/local.log" 2>&1 || { tail -20 "$work/local.log" >&2; fail "cursus run (the reference) failed"; }
 
 echo "== compose smoke 1: config and ps without CURSUS_TOKEN"
@@ -124,7 +133,15 @@ fetch_results second
 python3 "$root/deploy/check-results.py" --name "compose smoke 3 (warm volume, up returned 0)" \
   --all-from-cache "$work/second.json" "$work/local.json"
 
-echo "== compose smoke 4: up with an empty CURSUS_TOKEN"
+echo "== compose smoke 4: up with CURSUS_DOMAIN=keycorridor, no task file given"
+status="$(CURSUS_DOMAIN=keycorridor CURSUS_BUDGET="$keycorridor_budget" up keycorridor)"
+[ "$status" = 0 ] || { tail -40 "$work/keycorridor.log" >&2; fail "keycorridor up: returned $status, expected the coordinator's 0"; }
+fetch_results keycorridor
+# One worker may do it all in a search this small: the distribution is step 2's to check.
+python3 "$root/deploy/check-results.py" --name "compose smoke 4 (KeyCorridor, its shipped task file)" \
+  --min-workers 1 "$work/keycorridor.json" "$work/keycorridor-local.json" --log "$work/keycorridor.log"
+
+echo "== compose smoke 5: up with an empty CURSUS_TOKEN"
 export CURSUS_TOKEN=""
 status="$(up empty-token)"
 [ "$status" = 2 ] || { tail -40 "$work/empty-token.log" >&2; fail "up with an empty token: returned $status, expected 2"; }
