@@ -5,7 +5,7 @@ mod support;
 
 use std::process::Output;
 
-use support::{assert_contains_each, cursus, cursus_command, text};
+use support::{assert_contains_each, cursus, cursus_command, field_value, text};
 
 /// Checks that `cursus ARGUMENTS` failed at start (exit 2) with a message holding `expected`;
 /// returns stderr.
@@ -678,23 +678,6 @@ fn completions_and_the_man_page_come_from_the_command_line_itself() {
     );
     let missing = cursus(dir, &["man", "walk"]);
     assert_one_line_usage_error(&missing, &["man", "walk"], "man: no command `walk`");
-}
-
-/// The value of `field=` in a text log line: up to the next ` name=` (curricula hold spaces).
-fn field_value<'a>(line: &'a str, field: &str) -> Option<&'a str> {
-    let start = line.find(&format!(" {field}="))? + field.len() + 2;
-    let rest = &line[start..];
-    let end = rest
-        .match_indices(' ')
-        .map(|(at, _)| at)
-        .find(|&at| {
-            let next = &rest[at + 1..];
-            next.split_once('=').is_some_and(|(name, _)| {
-                !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_')
-            })
-        })
-        .unwrap_or(rest.len());
-    Some(&rest[..end])
 }
 
 #[test]

@@ -370,14 +370,32 @@ pub fn local_run(dir: &Path, args: &[&str]) -> PathBuf {
     output
 }
 
-/// The `node=[...]` field of a log line.
+/// The `node=` field of a text log line: a curriculum (`4 -> step_min`, the root `[]`).
 pub fn node_of(line: &str) -> String {
-    line.split("node=")
-        .nth(1)
-        .and_then(|rest| rest.split_whitespace().next())
+    field_value(line, "node")
         .unwrap_or_default()
         .trim_matches('"')
         .to_string()
+}
+
+/// The value of `field=` in a text log line: up to the next ` name=` (curricula hold spaces).
+pub fn field_value<'a>(line: &'a str, field: &str) -> Option<&'a str> {
+    let start = line.find(&format!(" {field}="))? + field.len() + 2;
+    let rest = &line[start..];
+    let end = rest
+        .match_indices(' ')
+        .map(|(at, _)| at)
+        .find(|&at| {
+            let next = &rest[at + 1..];
+            next.split_once('=').is_some_and(|(name, _)| {
+                !name.is_empty()
+                    && name
+                        .chars()
+                        .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+            })
+        })
+        .unwrap_or(rest.len());
+    Some(&rest[..end])
 }
 
 /// A synthetic table in `dir` (`no-row-b.txt`) with sources `a` and `b`, each evaluation taking
