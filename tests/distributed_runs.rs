@@ -76,8 +76,12 @@ fn a_speculating_coordinator_gives_the_local_result_and_reports_its_overhead() {
     let _b = worker(dir.path(), port, "b", &[]);
     let (stdout, log) = coordinator.wait_success(MINUTE);
     assert!(stdout.contains("speculation:"), "{stdout}");
-    assert_logged(&log, &["status", "trained_uncommitted="]);
+    // What speculation cost, at the end; the status lines (every 0.2 s: this run may end before
+    // the first) count it as it goes.
     assert_logged(&log, &["run finished", "trained_past_budget="]);
+    for status in log.iter().filter(|line| line.contains(" status ")) {
+        assert!(status.contains(" trained_uncommitted="), "{status}");
+    }
     // The local run does not speculate; the search's results are the same.
     assert_same_as_local(dir.path(), &run);
 }
