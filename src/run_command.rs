@@ -385,9 +385,14 @@ fn print_verification_text(config: &RunConfig, verification: &Verification) {
             "verified answer: {curriculum} (no verification round fitted the budget: the search's best, unverified)"
         ),
         Some(estimate) => println!(
-            "verified answer: {curriculum} (verified mean {:.3}{}, {rounds} round(s))",
+            "verified answer: {curriculum} (verified mean {:.3}{}, {rounds} round(s){})",
             estimate.mean,
-            interval_text(estimate.interval)
+            interval_text(estimate.interval),
+            if verification.settings.horizon.is_search() {
+                ""
+            } else {
+                " at the test horizon"
+            }
         ),
     }
     let versus = |label: &str, comparison: Option<Comparison>, absent: &str| match comparison {

@@ -704,63 +704,69 @@ fn selection_rules_answer_as_verify_top_3_and_get_rows_from_the_per_seed_data() 
     let report = run(&with_rules);
     let out = dir.path().join("out");
 
-    // `verified` = `cursus run --verify-top 3` with the same seed, budget and domain.
+    // `verified` = `cursus run --verify-top 3` with the same seed, budget and domain, and
+    // `verified-test-horizon` = the same with `--verify-horizon test` (design.md §5.2.7).
+    let horizons = [("verified", "search"), ("verified-test-horizon", "test")];
     for seed in &report.seeds {
         let verification = seed.verification.as_ref().unwrap();
-        let ours = verification
-            .rules
-            .iter()
-            .find(|answer| answer.rule == "verified")
-            .expect("an answer of the rule");
-        let run_dir = dir.path().join(format!("run-{}", seed.seed));
-        std::fs::create_dir_all(&run_dir).unwrap();
-        let results = run_dir.join("results.json");
-        let seed_text = seed.seed.to_string();
-        let output = support::cursus(
-            &run_dir,
-            &[
-                "run",
-                "--sources",
-                "4,pit_min,step",
-                "--budget",
-                "6000",
-                "--budget-unit",
-                "episodes",
-                "--verify-top",
-                "3",
-                "--seed",
-                &seed_text,
-                "--cache-dir",
-                run_dir.join("cache").to_str().unwrap(),
-                "--output",
-                results.to_str().unwrap(),
-            ],
-        );
-        assert!(output.status.success(), "{}", support::text(&output.stderr));
-        let file: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
-        let verification_json = &file["verification"];
-        // The results file names the tasks; the rule's answer holds their source indices.
-        let names = ["4", "pit_min", "step"];
-        let named: Vec<&str> = ours
-            .curriculum
-            .iter()
-            .map(|&task| names[usize::from(task)])
-            .collect();
-        assert_eq!(
-            verification_json["answer"],
-            serde_json::json!(named),
-            "seed {}",
-            seed.seed
-        );
-        assert_eq!(
-            verification_json["rounds_kept"].as_u64().unwrap() as usize,
-            ours.rounds_kept
-        );
-        assert_eq!(
-            verification_json["spent"].as_u64().unwrap(),
-            ours.verification_spent
-        );
+        for (rule, horizon) in horizons {
+            let ours = verification
+                .rules
+                .iter()
+                .find(|answer| answer.rule == rule)
+                .expect("an answer of the rule");
+            let run_dir = dir.path().join(format!("run-{}-{rule}", seed.seed));
+            std::fs::create_dir_all(&run_dir).unwrap();
+            let results = run_dir.join("results.json");
+            let seed_text = seed.seed.to_string();
+            let output = support::cursus(
+                &run_dir,
+                &[
+                    "run",
+                    "--sources",
+                    "4,pit_min,step",
+                    "--budget",
+                    "6000",
+                    "--budget-unit",
+                    "episodes",
+                    "--verify-top",
+                    "3",
+                    "--verify-horizon",
+                    horizon,
+                    "--seed",
+                    &seed_text,
+                    "--cache-dir",
+                    run_dir.join("cache").to_str().unwrap(),
+                    "--output",
+                    results.to_str().unwrap(),
+                ],
+            );
+            assert!(output.status.success(), "{}", support::text(&output.stderr));
+            let file: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+            let verification_json = &file["verification"];
+            // The results file names the tasks; the rule's answer holds their source indices.
+            let names = ["4", "pit_min", "step"];
+            let named: Vec<&str> = ours
+                .curriculum
+                .iter()
+                .map(|&task| names[usize::from(task)])
+                .collect();
+            assert_eq!(
+                verification_json["answer"],
+                serde_json::json!(named),
+                "seed {}",
+                seed.seed
+            );
+            assert_eq!(
+                verification_json["rounds_kept"].as_u64().unwrap() as usize,
+                ours.rounds_kept
+            );
+            assert_eq!(
+                verification_json["spent"].as_u64().unwrap(),
+                ours.verification_spent
+            );
+        }
         // Both rules' answers are verified candidates with their role.
         for rule in ["rule:verified", "rule:verified-test-horizon"] {
             let index = verification.answer(rule).expect("a verified answer");

@@ -287,6 +287,78 @@ fn grpc_workers_give_the_local_verification_with_1_or_2_workers() {
     );
 }
 
+/// Each candidate's `episodes` over the kept rounds, per round.
+fn episodes_per_round(verification: &Value) -> Vec<u64> {
+    let kept = verification["rounds_kept"].as_u64().unwrap();
+    verification["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|candidate| candidate["episodes"].as_u64().unwrap() / kept)
+        .collect()
+}
+
+#[test]
+fn the_test_horizon_scores_every_round_with_e_test_episodes_locally_and_over_grpc() {
+    // design.md §5.2.7: at the test horizon a round scores each candidate with E_test learning
+    // episodes on the target training task (Block Dude: 1 400 instead of 400), the same locally
+    // and through a gRPC worker, which scores with the job's settings, not the run's.
+    let settings = cursus_common::settings::EvaluationSettings::default_for(
+        cursus_common::domain::DomainKind::BlockDude,
+    );
+    // Half of the budget reserved, so that both rounds fit at the test horizon's cost.
+    let run_args = [
+        "--budget",
+        "300k",
+        "--verify-share",
+        "0.5",
+        "--verify-top",
+        "2",
+        "--verify-rounds",
+        "2",
+    ];
+    let horizon_args = [&run_args[..], &["--verify-horizon", "test"]].concat();
+    let search = tempfile::tempdir().unwrap();
+    let (_, _, at_search) = run(
+        search.path(),
+        &[&run_args[..], &["--workers", "2"]].concat(),
+    );
+    let at_search = json(&at_search);
+    let local = tempfile::tempdir().unwrap();
+    let (stdout, stderr, at_test) = run(
+        local.path(),
+        &[&horizon_args[..], &["--workers", "2"]].concat(),
+    );
+    let at_test = json(&at_test);
+    let verification = check_verification(&at_test, Some(300_000), 2, 2);
+    assert_eq!(verification["horizon"], "test");
+    assert!(at_search["verification"].get("horizon").is_none());
+    assert!(
+        episodes_per_round(&verification)
+            .iter()
+            .all(|&episodes| episodes == settings.test_episodes),
+        "{verification}"
+    );
+    assert!(
+        episodes_per_round(&at_search["verification"])
+            .iter()
+            .all(|&episodes| episodes == settings.target_episodes),
+        "{}",
+        at_search["verification"]
+    );
+    // The search itself is the same; its budget, the run's settings and so its nodes too.
+    assert_eq!(at_test["evaluations"], at_search["evaluations"]);
+    assert_ne!(at_test["run_id"], at_search["run_id"]);
+    assert!(stdout.contains("at the test horizon"), "{stdout}");
+    assert_logged(
+        &stderr.lines().map(String::from).collect::<Vec<_>>(),
+        &["verification started", "horizon=\"test\""],
+    );
+    let remote = tempfile::tempdir().unwrap();
+    let over_grpc = distributed(remote.path(), &horizon_args, 1);
+    assert_eq!(without_provenance(over_grpc), without_provenance(at_test));
+}
+
 #[test]
 fn a_keycorridor_run_verifies_its_whole_small_tree() {
     let dir = tempfile::tempdir().unwrap();

@@ -5,10 +5,12 @@ use std::future::Future;
 use std::sync::Arc;
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::settings::EvaluationSettings;
 
 use crate::node_record::NodeRecord;
 
-/// One node evaluation to run: the node, its seed and its parent's encoded child policy.
+/// One node evaluation to run: the node, its seed and its parent's encoded child policy, and the
+/// settings it is evaluated with when they are not the run's.
 #[derive(Debug, Clone)]
 pub struct EvaluationJob {
     /// The node (its last task is the appended one; the root appends none).
@@ -17,6 +19,9 @@ pub struct EvaluationJob {
     pub seed: u64,
     /// The parent's child policy, encoded (for the root: the fresh policy).
     pub parent_policy: Arc<Vec<u8>>,
+    /// The settings to evaluate with instead of the run's; `None` (every search job) = the run's.
+    /// Only verification rounds at the test horizon set them (design.md §5.2.7).
+    pub settings: Option<EvaluationSettings>,
 }
 
 /// Why an evaluation failed.

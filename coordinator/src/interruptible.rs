@@ -56,6 +56,7 @@ mod tests {
             node: Curriculum::root(),
             parent_policy: Arc::new(encode_policy(&fresh_policy(task_set))),
             seed: 1,
+            settings: None,
         }
     }
 

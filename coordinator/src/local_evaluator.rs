@@ -29,12 +29,14 @@ impl LocalEvaluator {
     }
 }
 
-/// Runs one job synchronously (decode parent, evaluate, encode child).
+/// Runs one job synchronously (decode parent, evaluate, encode child), with the job's own
+/// settings when it has them and `settings` (the run's) otherwise.
 pub fn run_job(
     task_set: &TaskSet,
     settings: &EvaluationSettings,
     job: &EvaluationJob,
 ) -> Result<NodeRecord, EvaluatorError> {
+    let settings = job.settings.as_ref().unwrap_or(settings);
     let (evaluation, child) =
         evaluate_encoded(task_set, settings, &job.node, &job.parent_policy, job.seed).map_err(
             |source| EvaluatorError::Evaluation {
@@ -92,6 +94,7 @@ mod tests {
                 node: Curriculum::from_tasks(vec![task]).unwrap(),
                 seed: u64::from(task),
                 parent_policy: Arc::clone(&root),
+                settings: None,
             })
             .collect();
         let one = LocalEvaluator::new(Arc::clone(&task_set), settings, 1)
@@ -105,6 +108,34 @@ mod tests {
     }
 
     #[tokio::test]
+    async fn a_job_with_its_own_settings_is_evaluated_with_them() {
+        let task_set = Arc::new(TaskSet::shipped(DomainKind::Chain));
+        let run = EvaluationSettings::default_for(DomainKind::Chain);
+        let longer = EvaluationSettings {
+            target_episodes: run.target_episodes * 3,
+            ..run
+        };
+        let job = |settings| EvaluationJob {
+            node: Curriculum::root(),
+            seed: 9,
+            parent_policy: Arc::new(encode_policy(&fresh_policy(&task_set))),
+            settings,
+        };
+        let evaluator = LocalEvaluator::new(Arc::clone(&task_set), run, 1);
+        let own = evaluator.evaluate(vec![job(Some(longer))]).await.unwrap();
+        let reference = LocalEvaluator::new(Arc::clone(&task_set), longer, 1)
+            .evaluate(vec![job(None)])
+            .await
+            .unwrap();
+        assert_eq!(own, reference);
+        let usual = evaluator.evaluate(vec![job(None)]).await.unwrap();
+        assert_eq!(
+            own[0].result.target_episodes,
+            3 * usual[0].result.target_episodes
+        );
+    }
+
+    #[tokio::test]
     async fn a_failed_evaluation_is_an_error_naming_the_node() {
         let task_set = Arc::new(TaskSet::shipped(DomainKind::Synthetic));
         let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
@@ -112,6 +143,7 @@ mod tests {
             node: Curriculum::root(),
             seed: 1,
             parent_policy: Arc::new(b"not a policy".to_vec()),
+            settings: None,
         };
         let error = LocalEvaluator::new(task_set, settings, 2)
             .evaluate(vec![job])

@@ -108,6 +108,8 @@ pub fn with_verification<'a>(
         top: verification.settings.top,
         share: verification.settings.share,
         rounds: verification.settings.rounds,
+        horizon: (!verification.settings.horizon.is_search())
+            .then(|| verification.settings.horizon.name()),
         reserved: verification.reserved,
         candidates: verification
             .candidates

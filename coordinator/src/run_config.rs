@@ -77,6 +77,9 @@ cursus_common::options_struct! {
         /// Verification rounds R: each re-scores every candidate once [default: 4] [range: 1..=10000].
         #[arg(long)]
         pub verify_rounds: Option<usize>,
+        /// How verification rounds score: `search` (as the search does) or `test` (with the test horizon, E_test episodes on the target training tasks, charged at its cost; design.md §5.2.7) [default: search].
+        #[arg(long)]
+        pub verify_horizon: Option<String>,
         /// Evaluation settings overriding the domain's defaults field by field (files only; ranges in
         /// `cursus_common::settings`).
         #[arg(skip)]
@@ -284,7 +287,8 @@ impl RunConfig {
     }
 }
 
-/// `--verify-top`, `--verify-share` and `--verify-rounds`, checked (design.md §5.2). The
+/// `--verify-top`, `--verify-share`, `--verify-rounds` and `--verify-horizon`, checked
+/// (design.md §5.2). The
 /// synthetic domain has no scoring to repeat (its score is a table row, the same for every seed),
 /// so it refuses N ≥ 1 (design.md §5.1.5).
 fn verification_settings(
@@ -320,13 +324,24 @@ fn verification_settings(
             ),
         ));
     }
+    let horizon = match &options.verify_horizon {
+        None => defaults.horizon,
+        Some(text) => text
+            .parse()
+            .map_err(|reason| invalid("verify-horizon", reason))?,
+    };
     if top > 0 && domain == DomainKind::Synthetic {
         return Err(invalid(
             "verify-top",
             "the synthetic domain has no scoring to repeat (a node's score is a table row, the same for every seed): use --verify-top 0".to_string(),
         ));
     }
-    Ok(VerificationSettings { top, share, rounds })
+    Ok(VerificationSettings {
+        top,
+        share,
+        rounds,
+        horizon,
+    })
 }
 
 /// `200000`, `200k`, `80M`, `1G`, `unlimited`.
@@ -360,6 +375,7 @@ mod tests {
     use std::path::Path;
 
     use super::*;
+    use crate::verification::Horizon;
     use cursus_common::config_file::{ConfigFile, Overlay};
 
     fn resolve(options: RunOptions) -> Result<RunConfig, String> {
@@ -590,7 +606,8 @@ mod tests {
             VerificationSettings {
                 top: 3,
                 share: 0.25,
-                rounds: 6
+                rounds: 6,
+                horizon: Horizon::Search,
             }
         );
         for share in [0.0, 1.0, -0.5, 1.5, f64::NAN] {
@@ -645,9 +662,29 @@ mod tests {
             VerificationSettings {
                 top: 2,
                 share: 0.5,
-                rounds: 3
+                rounds: 3,
+                horizon: Horizon::Search,
             }
         );
+        let at = |horizon: &str| {
+            resolve(RunOptions {
+                verify_top: Some(3),
+                verify_horizon: Some(horizon.into()),
+                ..Default::default()
+            })
+        };
+        let error = at("train").unwrap_err();
+        assert_eq!(
+            error,
+            "verify-horizon: unknown horizon `train` (known: search, test)"
+        );
+        let options =
+            from_toml("version = 1\nverify_top = 1\nverify_horizon = \"test\"\n").unwrap();
+        assert_eq!(
+            RunConfig::resolve(options).unwrap().verification.horizon,
+            Horizon::Test
+        );
+        assert!(at("search").is_ok());
     }
 
     #[test]
@@ -784,6 +821,7 @@ mod tests {
             "verify_top",
             "verify_share",
             "verify_rounds",
+            "verify_horizon",
             "generater",
         ];
         const EVALUATION: &[&str] = &[

@@ -20,6 +20,8 @@
 //! 6. **The answer** ([`Ranking`]): the highest verified mean (ties to the better search rank),
 //!    compared with the runner-up and with the root by the paired round differences
 //!    ([`Comparison`]).
+//! 7. **Horizon** ([`Horizon`]): rounds score with the run's settings, or with the test horizon
+//!    (E_test episodes on the target training tasks), carried by each round job.
 //!
 //! Everything above is pure and unit-tested; [`verify`] is the only part that talks to the
 //! policy cache and the evaluator. A round's results are pure functions of (policy, seed) and
@@ -27,10 +29,13 @@
 //! Verification scorings are not cached: a resumed run recomputes them, identically.
 
 use std::cmp::Ordering;
+use std::fmt;
+use std::str::FromStr;
 use std::sync::Arc;
 
 use cursus_common::curriculum::Curriculum;
 use cursus_common::rng::mix_seed;
+use cursus_common::settings::EvaluationSettings;
 use serde::Serialize;
 use tracing::info;
 
@@ -52,7 +57,66 @@ pub const MAX_ROUNDS: usize = 10_000;
 /// ASCII, far from every other value mixed into a run seed.
 pub const ROUND_SEED_BASE: u64 = 0x7665_7269_6679;
 
-/// The verification settings of a run: `--verify-top`, `--verify-share`, `--verify-rounds`.
+/// How a verification round scores (§5.2.7, `--verify-horizon`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Horizon {
+    /// With the run's settings, as the search scores (the default).
+    #[default]
+    Search,
+    /// With the test horizon: E_test learning episodes per target training task instead of E.
+    Test,
+}
+
+impl Horizon {
+    /// Every horizon, in `--help` order.
+    pub const ALL: [Horizon; 2] = [Horizon::Search, Horizon::Test];
+
+    /// The `--verify-horizon` name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Horizon::Search => "search",
+            Horizon::Test => "test",
+        }
+    }
+
+    /// True for the default (left out of the run id and the results file).
+    pub fn is_search(&self) -> bool {
+        *self == Horizon::Search
+    }
+
+    /// The settings a round job carries: none for the search horizon (the run's), the run's with
+    /// `target_episodes = test_episodes` for the test horizon.
+    pub fn round_settings(&self, run: &EvaluationSettings) -> Option<EvaluationSettings> {
+        match self {
+            Horizon::Search => None,
+            Horizon::Test => Some(EvaluationSettings {
+                target_episodes: run.test_episodes,
+                ..*run
+            }),
+        }
+    }
+}
+
+impl fmt::Display for Horizon {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Horizon {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        Horizon::ALL
+            .into_iter()
+            .find(|horizon| horizon.name() == text)
+            .ok_or_else(|| format!("unknown horizon `{text}` (known: search, test)"))
+    }
+}
+
+/// The verification settings of a run: `--verify-top`, `--verify-share`, `--verify-rounds`,
+/// `--verify-horizon`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct VerificationSettings {
     /// N: how many of the search's leaders are verified; 0 = off.
@@ -61,6 +125,9 @@ pub struct VerificationSettings {
     pub share: f64,
     /// R: the most rounds.
     pub rounds: usize,
+    /// How rounds score; not serialised when `search` (so a run id without it is unchanged).
+    #[serde(skip_serializing_if = "Horizon::is_search")]
+    pub horizon: Horizon,
 }
 
 impl Default for VerificationSettings {
@@ -75,6 +142,7 @@ impl VerificationSettings {
         top: 0,
         share: DEFAULT_SHARE,
         rounds: DEFAULT_ROUNDS,
+        horizon: Horizon::Search,
     };
 
     /// True when N ≥ 1.
@@ -172,12 +240,18 @@ pub fn round_seed(run_seed: u64, round: usize) -> u64 {
 }
 
 /// §5.2.3: one candidate's job in a round: the root (§3 step 2 alone) evaluated from the
-/// candidate's child policy, with the round's seed.
-pub fn round_job(policy: Arc<Vec<u8>>, seed: u64) -> EvaluationJob {
+/// candidate's child policy, with the round's seed and the horizon's settings (§5.2.7; `None` =
+/// the run's).
+pub fn round_job(
+    policy: Arc<Vec<u8>>,
+    seed: u64,
+    settings: Option<EvaluationSettings>,
+) -> EvaluationJob {
     EvaluationJob {
         node: Curriculum::root(),
         seed,
         parent_policy: policy,
+        settings,
     }
 }
 
@@ -543,10 +617,12 @@ pub async fn verify<E: Evaluator>(
     }
     let reserved = settings.reserved(spec.budget);
     let mut charging = Charging::new(spec.budget, outcome.spent());
+    let round_settings = settings.horizon.round_settings(context.settings);
     info!(
         run = context.run_id,
         candidates = chosen.len(),
         rounds = settings.rounds,
+        horizon = settings.horizon.name(),
         reserved,
         available = charging.left(),
         "verification started"
@@ -573,7 +649,7 @@ pub async fn verify<E: Evaluator>(
         let seed = round_seed(spec.run_seed, round);
         let jobs = policies
             .iter()
-            .map(|policy| round_job(policy.clone(), seed))
+            .map(|policy| round_job(policy.clone(), seed, round_settings))
             .collect();
         let records = context.evaluator.evaluate(jobs).await?;
         let mut cost = 0u64;
@@ -655,6 +731,43 @@ mod tests {
     }
 
     #[test]
+    fn the_test_horizon_changes_only_the_target_episodes_and_search_is_left_out_of_files() {
+        use cursus_common::domain::DomainKind;
+        let run = EvaluationSettings::default_for(DomainKind::KeyCorridor);
+        assert_eq!(Horizon::Search.round_settings(&run), None);
+        let test = Horizon::Test.round_settings(&run).unwrap();
+        assert_eq!(test.target_episodes, run.test_episodes);
+        assert_eq!(
+            EvaluationSettings {
+                target_episodes: run.target_episodes,
+                ..test
+            },
+            run
+        );
+        assert_eq!("test".parse::<Horizon>(), Ok(Horizon::Test));
+        assert_eq!(
+            "tests".parse::<Horizon>(),
+            Err("unknown horizon `tests` (known: search, test)".to_string())
+        );
+        let on = VerificationSettings {
+            top: 3,
+            ..VerificationSettings::OFF
+        };
+        assert_eq!(
+            serde_json::to_string(&on).unwrap(),
+            r#"{"top":3,"share":0.2,"rounds":4}"#
+        );
+        let at_test = VerificationSettings {
+            horizon: Horizon::Test,
+            ..on
+        };
+        assert_eq!(
+            serde_json::to_string(&at_test).unwrap(),
+            r#"{"top":3,"share":0.2,"rounds":4,"horizon":"test"}"#
+        );
+    }
+
+    #[test]
     fn the_reserve_is_the_ceiling_of_the_share_and_off_reserves_nothing() {
         let on = VerificationSettings {
             top: 3,
@@ -728,7 +841,7 @@ mod tests {
         assert_eq!(round_seed(1, 1), mix_seed(1, 0x7665_7269_6679 + 1));
         assert_ne!(round_seed(1, 1), round_seed(1, 2));
         assert_ne!(round_seed(1, 1), round_seed(2, 1));
-        let job = round_job(Arc::new(vec![1, 2, 3]), round_seed(1, 1));
+        let job = round_job(Arc::new(vec![1, 2, 3]), round_seed(1, 1), None);
         assert!(job.node.is_empty());
         assert_eq!(*job.parent_policy, vec![1, 2, 3]);
     }

@@ -159,6 +159,9 @@ pub struct VerificationRecord {
     pub share: f64,
     /// R, `--verify-rounds`: the most rounds.
     pub rounds: usize,
+    /// `--verify-horizon` when it is not `search` (design.md §5.2.7): `"test"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<&'static str>,
     /// ⌈F·δ⌉, the budget the search left at least for the verification (absent for an unlimited
     /// budget).
     #[serde(skip_serializing_if = "Option::is_none")]

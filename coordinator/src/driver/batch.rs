@@ -113,6 +113,7 @@ pub(super) fn job<E>(
         node: node.clone(),
         seed: node.node_seed(run_seed),
         parent_policy: parent_policy(context, namespace, node)?,
+        settings: None,
     })
 }
 

@@ -81,6 +81,8 @@ pub struct JobSpec {
     pub parent_policy: Arc<Vec<u8>>,
     /// Their digest (hex SHA-256).
     pub parent_digest: String,
+    /// The settings to evaluate with instead of the run's (design.md §5.2.7); `None` = the run's.
+    pub settings: Option<cursus_common::settings::EvaluationSettings>,
 }
 
 /// The end of a job: the node's record, or why it failed.
@@ -941,6 +943,7 @@ mod tests {
             seed: 7,
             parent_policy: Arc::new(vec![1, 2, 3]),
             parent_digest: "p".to_string(),
+            settings: None,
         }
     }
 

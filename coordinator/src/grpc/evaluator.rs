@@ -201,6 +201,7 @@ impl Evaluator for GrpcEvaluator {
                 seed: job.seed,
                 parent_digest: policy_digest(&job.parent_policy),
                 parent_policy: job.parent_policy.clone(),
+                settings: job.settings,
             };
             receivers.push(self.cluster.with(|state| state.submit(spec)).1);
         }
@@ -283,6 +284,7 @@ mod tests {
             node: Curriculum::from_tasks(vec![task]).unwrap(),
             seed: u64::from(task),
             parent_policy: Arc::new(vec![0]),
+            settings: None,
         }
     }
 

@@ -118,8 +118,9 @@ impl CoordinatorService {
             .unwrap_or_else(|| escaped(worker))
     }
 
-    /// The assignment of job `job_id`; the parent policy's bytes go with it when they are small
-    /// and `send_policy` (the worker is not believed to hold them).
+    /// The assignment of job `job_id`, with the job's settings (the run's unless the job has its
+    /// own); the parent policy's bytes go with it when they are small and `send_policy` (the
+    /// worker is not believed to hold them).
     fn assignment(
         &self,
         job_id: String,
@@ -134,7 +135,13 @@ impl CoordinatorService {
                 domain: self.served.name.clone(),
                 task_set: Some(self.wire_task_set.clone()),
                 curriculum: curriculum_to_wire(&self.run.task_set, &spec.node),
-                settings: Some(self.wire_settings),
+                // A job's own settings (a verification round at the test horizon, design.md
+                // §5.2.7), or the run's.
+                settings: Some(
+                    spec.settings
+                        .as_ref()
+                        .map_or(self.wire_settings, settings_to_wire),
+                ),
                 seed: spec.seed,
                 parent_policy: Some(parent),
                 parent_policy_bytes: if send_policy

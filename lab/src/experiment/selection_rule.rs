@@ -13,8 +13,9 @@
 //! - [`SelectionRule::VerifiedTestHorizon`] (`verified-test-horizon`): the same, but each round
 //!   scores with the test horizon (`target_episodes = test_episodes`) on the target *training*
 //!   tasks (never the test tasks), charged at its real cost (§5.2.4 keeps a round only if its
-//!   actual cost fits). In Block Dude the training and the test target are the same map scored
-//!   with 400 and 1 400 episodes; in KeyCorridor 5 000 and 15 000.
+//!   actual cost fits): exactly `cursus run --verify-top 3 --verify-horizon test` (§5.2.7). In
+//!   Block Dude the training and the test target are the same map scored with 400 and 1 400
+//!   episodes; in KeyCorridor 5 000 and 15 000.
 //!
 //! Each rule's answer joins the §8 verified candidates (role = the rule's name), so it gets a
 //! verified test score from the same K fresh test seeds as every compared generator's answer.
@@ -24,16 +25,13 @@
 
 use std::fmt;
 use std::str::FromStr;
-use std::sync::Arc;
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
-use cursus_common::settings::EvaluationSettings;
 use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
 use cursus_coordinator::evaluator::Evaluator;
-use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::node_record::BudgetUnit;
 use cursus_coordinator::search::Generator;
-use cursus_coordinator::verification::{verify, Verification, VerificationSettings};
+use cursus_coordinator::verification::{verify, Horizon, Verification, VerificationSettings};
 use serde::Serialize;
 
 use super::error::ExperimentError;
@@ -73,22 +71,16 @@ impl SelectionRule {
         format!("rule:{}", self.name())
     }
 
-    /// §5.2's settings: N = 3, the default share F and rounds R.
+    /// §5.2's settings: N = 3, the default share F and rounds R, and the rule's horizon
+    /// (§5.2.7): the search's, or the test horizon.
     pub fn verification_settings(&self) -> VerificationSettings {
         VerificationSettings {
             top: RULE_TOP,
-            ..VerificationSettings::OFF
-        }
-    }
-
-    /// The settings the verification rounds score with.
-    pub fn round_settings(&self, settings: &EvaluationSettings) -> EvaluationSettings {
-        match self {
-            SelectionRule::Verified => *settings,
-            SelectionRule::VerifiedTestHorizon => EvaluationSettings {
-                target_episodes: settings.test_episodes,
-                ..*settings
+            horizon: match self {
+                SelectionRule::Verified => Horizon::Search,
+                SelectionRule::VerifiedTestHorizon => Horizon::Test,
             },
+            ..VerificationSettings::OFF
         }
     }
 }
@@ -152,8 +144,8 @@ pub struct RuleAnswer {
 }
 
 /// Runs `rule` on one seed: SourceTaskUtilityLazyDFS replayed against the seed's warm tree with
-/// the search budget of §5.2.1, then [`verify`] (with the rule's round settings). `None` when
-/// nothing fits the budget. `workers` threads score the test-horizon rounds.
+/// the search budget of §5.2.1, then [`verify`] with the rule's settings, on the context's
+/// evaluator. `None` when nothing fits the budget.
 pub async fn rule_answer<E: Evaluator>(
     context: &SearchContext<'_, E>,
     rule: SelectionRule,
@@ -185,30 +177,9 @@ pub async fn rule_answer<E: Evaluator>(
         rule: rule.name(),
         source,
     };
-    let verification: Verification = match rule {
-        SelectionRule::Verified => verify(context, settings, &whole, &outcome)
-            .await
-            .map_err(failed)?,
-        SelectionRule::VerifiedTestHorizon => {
-            let evaluator = LocalEvaluator::new(
-                Arc::new(context.task_set.clone()),
-                rule.round_settings(context.settings),
-                spec.workers,
-            );
-            // The policies are looked up under the run's own settings (its namespace); only
-            // the evaluator scores with the test horizon.
-            let horizon = SearchContext {
-                task_set: context.task_set,
-                settings: context.settings,
-                cache: context.cache,
-                evaluator: &evaluator,
-                run_id: context.run_id,
-            };
-            verify(&horizon, settings, &whole, &outcome)
-                .await
-                .map_err(failed)?
-        }
-    };
+    let verification: Verification = verify(context, settings, &whole, &outcome)
+        .await
+        .map_err(failed)?;
     Ok(verification.answer().map(|answer| RuleAnswer {
         rule: rule.name().to_string(),
         curriculum: answer.candidate.node.tasks().to_vec(),
@@ -231,8 +202,6 @@ pub struct RuleSpec {
     pub unit: BudgetUnit,
     /// δ, the fixed budget.
     pub budget: u64,
-    /// Threads of the test-horizon rounds.
-    pub workers: usize,
 }
 
 impl RuleAnswer {
@@ -432,19 +401,23 @@ mod tests {
     }
 
     #[test]
-    fn the_test_horizon_changes_only_the_target_episodes() {
-        let settings =
-            EvaluationSettings::default_for(cursus_common::domain::DomainKind::BlockDude);
-        let horizon = SelectionRule::VerifiedTestHorizon.round_settings(&settings);
-        assert_eq!(horizon.target_episodes, settings.test_episodes);
+    fn each_rule_is_verify_top_3_at_its_horizon() {
+        let verified = SelectionRule::Verified.verification_settings();
+        let horizon = SelectionRule::VerifiedTestHorizon.verification_settings();
         assert_eq!(
-            EvaluationSettings {
-                target_episodes: settings.target_episodes,
-                ..horizon
-            },
-            settings
+            verified,
+            VerificationSettings {
+                top: 3,
+                ..VerificationSettings::OFF
+            }
         );
-        assert_eq!(SelectionRule::Verified.round_settings(&settings), settings);
+        assert_eq!(
+            horizon,
+            VerificationSettings {
+                horizon: Horizon::Test,
+                ..verified
+            }
+        );
     }
 
     #[test]
