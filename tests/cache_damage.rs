@@ -10,13 +10,13 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 
+use cursus_cache::{Lookup, Namespace, PolicyCache};
 use cursus_common::agent::codec::{encode_policy, Policy};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::QTable;
+use cursus_common::node_result::NodeRecord;
 use cursus_common::rng::Rng;
-use cursus_coordinator::cache::{Lookup, Namespace, PolicyCache};
-use cursus_coordinator::node_record::NodeRecord;
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use serde_json::Value;
 

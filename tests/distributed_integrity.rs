@@ -14,14 +14,14 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use cursus_cache::{Namespace, PolicyCache};
 use cursus_common::agent::codec::{encode_policy, Policy};
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::QTable;
 use cursus_common::domain::synthetic::task_file::SyntheticTaskSet;
 use cursus_common::domain::DomainKind;
+use cursus_common::node_result::{NodeRecord, NodeResult};
 use cursus_common::task_set::TaskSet;
-use cursus_coordinator::cache::{Namespace, PolicyCache};
-use cursus_coordinator::node_record::{NodeRecord, NodeResult};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, result_header};
 use cursus_proto::v1;

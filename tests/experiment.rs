@@ -132,11 +132,12 @@ fn synthetic_traces_cover_the_tree_and_results_respect_budgets() {
 
 #[test]
 fn evaluations_until_best_and_budgets_match_a_direct_replay() {
+    use cursus_cache::PolicyCache;
+    use cursus_common::node_result::BudgetUnit;
     use cursus_common::task_set::TaskSet;
-    use cursus_coordinator::cache::PolicyCache;
-    use cursus_coordinator::driver::{run_search, SearchSpec};
-    use cursus_coordinator::node_record::BudgetUnit;
+    use cursus_coordinator::driver::run_search;
     use cursus_lab::local_search::LocalSearch;
+    use cursus_search::SearchSpec;
 
     let dir = tempfile::tempdir().unwrap();
     let config = synthetic(dir.path(), "4");

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use cursus_common::agent::codec::{decode_policy, encode_policy, Policy};
-use cursus_coordinator::node_record::NodeResult;
+use cursus_common::node_result::NodeResult;
 use cursus_proto::convert::{policy_digest, policy_ref, result_header};
 use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use cursus_common::agent::codec::{encode_policy, Policy};
 use cursus_common::domain::blockdude::TileWeights;
-use cursus_coordinator::node_record::NodeResult;
+use cursus_common::node_result::NodeResult;
 use cursus_proto::convert::{policy_ref, result_header};
 use serde_json::Value;
 use support::golden::{golden, KEYCORRIDOR_SUB_PROBLEM};

@@ -1,8 +1,8 @@
 //! The search as a user runs it (issue 3): determinism over worker counts, the sled cache reused
 //! and validated, the synthetic domain's exact evaluation order through the whole driver.
 
+use cursus_cache::{Namespace, PolicyCache};
 use cursus_common::curriculum::Curriculum;
-use cursus_coordinator::cache::{Namespace, PolicyCache};
 use cursus_coordinator::run::{run_local, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use serde_json::Value;

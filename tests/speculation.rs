@@ -8,7 +8,7 @@ use std::time::Duration;
 use cursus_coordinator::driver::{Speculation, SpeculationPolicy};
 use cursus_coordinator::run::{run_local_speculating, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 use serde_json::Value;
 
 const AUTO: SpeculationPolicy = SpeculationPolicy {

@@ -12,9 +12,9 @@ mod support;
 use std::path::Path;
 use std::sync::Arc;
 
+use cursus_common::node_result::NodeRecord;
 use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::node_record::NodeRecord;
 use cursus_coordinator::run::{run_with_evaluator, RunError, RunFailure};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_coordinator::verification::round_seed;

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::settings::EvaluationSettings;
 
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// One node evaluation to run: the node, its seed and its parent's encoded child policy, and the
 /// settings it is evaluated with when they are not the run's.

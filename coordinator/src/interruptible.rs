@@ -6,7 +6,7 @@
 use tokio_util::sync::CancellationToken;
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// `inner`, ending each pending evaluation with [`EvaluatorError::Shutdown`] once `shutdown`
 /// fires.

@@ -1,18 +1,18 @@
 //! Cursus coordinator: runs the curriculum search under a budget.
 //!
 //! Layout (data flows CLI → driver → evaluator → worker → back to the driver, which commits):
-//! - [`search`]: the search tree, heuristics, traversals and anytime trace — pure, synchronous code
-//!   (design.md §2, §4, §5), in a crate of its own (`search/`, `cursus-search`), re-exported here.
-//! - [`node_record`]: a node's result numbers, its encoded child policy, and the budget unit.
-//! - [`cache`]: the sled policy cache (design.md §7), a crate of its own (`cache/`,
-//!   `cursus-cache`), re-exported here.
+//! The crates it builds on are named by their own names, never re-exported: the search tree,
+//! heuristics, traversals and anytime trace (`cursus-search`: pure, synchronous code, design.md
+//! §2, §4, §5), the sled policy cache (`cursus-cache`, design.md §7), the results files
+//! (`cursus-results`) and a node's numbers and record (`cursus_common::node_result`).
+//!
 //! - [`evaluator`]: the interface the driver dispatches node evaluations through.
 //! - [`local_evaluator`]: evaluations on local threads.
 //! - [`interruptible`]: an evaluator that ends as a shutdown on a signal (`cursus run`'s Ctrl-C).
 //! - [`driver`]: commit order, budget and the anytime trace (design.md §5 "Result", §6).
 //! - [`run_config`]: flags + file → one validated run configuration.
-//! - [`results`]: the results file built from a search's outcome; its shape and writers (JSON, and
-//!   beside it CSV and SVG) are a crate of their own (`results/`, `cursus-results`), re-exported.
+//! - [`results`]: the results file built from a search's outcome (its shape and writers, JSON and
+//!   beside it CSV and SVG, are `cursus-results`).
 //! - [`run_status`]: the periodic `status` line (spend, rate, ETA, best so far).
 //! - [`run`]: `cursus run`, the main job.
 //! - [`verification`]: `--verify-top N`, re-scoring the search's leaders with fresh seeds at the
@@ -27,12 +27,8 @@ pub mod evaluator;
 pub mod grpc;
 pub mod interruptible;
 pub mod local_evaluator;
-pub mod node_record;
 pub mod results;
 pub mod run;
 pub mod run_config;
 pub mod run_status;
 pub mod verification;
-
-pub use cursus_cache as cache;
-pub use cursus_search as search;

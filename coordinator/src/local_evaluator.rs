@@ -9,7 +9,7 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// Evaluates nodes on `workers` dedicated threads.
 pub struct LocalEvaluator {

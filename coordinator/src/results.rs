@@ -1,19 +1,18 @@
 //! Builds a run's results file ([`cursus_results::ResultsFile`]) from the search's outcome; the
-//! file's shape and its writers (JSON, CSV, SVG) are the `cursus-results` crate, re-exported here.
+//! file's shape and its writers (JSON, CSV, SVG) are the `cursus-results` crate.
 
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 
-pub use cursus_results::{
-    check_writable, csv_path, evaluations_csv, figure_path, trace_figure, write_atomically,
-    write_results, write_run_files, BestRecord, ComparisonRecord, EvaluationRecord,
-    ExternalDomainRecord, ResultsFile, RunFiles, RunSettingsRecord, RunStatus, SpeculationRecord,
-    VerificationRecord, VerifiedCandidateRecord, WriteError,
+use cursus_results::{
+    BestRecord, ComparisonRecord, EvaluationRecord, ExternalDomainRecord, ResultsFile,
+    RunSettingsRecord, RunStatus, SpeculationRecord, VerificationRecord, VerifiedCandidateRecord,
 };
 
-use crate::driver::{CommittedNode, SearchOutcome, SearchSpec, Speculation, SpeculationReport};
-use crate::search::AnytimeTrace;
+use crate::driver::{CommittedNode, SearchOutcome, Speculation, SpeculationReport};
 use crate::verification::{Comparison, Verification};
+use cursus_search::AnytimeTrace;
+use cursus_search::SearchSpec;
 
 /// The speculation block for `report`, `None` with speculation off.
 pub fn speculation_record(report: &SpeculationReport) -> Option<SpeculationRecord> {

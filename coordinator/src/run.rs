@@ -15,20 +15,19 @@ use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
 use tracing::{info, warn};
 
-use crate::cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
 use crate::driver::{
     run_search_with, CommittedNode, DriverError, Progress, SearchContext, SearchOutcome,
-    SearchSpec, SpeculationPolicy, SpeculationReport,
+    SpeculationPolicy, SpeculationReport,
 };
 use crate::evaluator::Evaluator;
 use crate::evaluator::EvaluatorError;
 use crate::local_evaluator::LocalEvaluator;
-use crate::results::{
-    check_writable, marked_failed, outcome_before_failure, results_file, with_verification,
-    write_run_files, ResultsFile, RunFiles, WriteError,
-};
+use crate::results::{marked_failed, outcome_before_failure, results_file, with_verification};
 use crate::run_config::RunConfig;
 use crate::verification::{verify, Verification, VerificationError};
+use cursus_cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
+use cursus_results::{check_writable, write_run_files, ResultsFile, RunFiles, WriteError};
+use cursus_search::SearchSpec;
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]

@@ -13,9 +13,9 @@ use cursus_common::task_set::{TaskSet, TaskSetError};
 use serde::{Deserialize, Deserializer};
 use tracing::warn;
 
-use crate::node_record::BudgetUnit;
-use crate::search::Generator;
 use crate::verification::{self, VerificationSettings};
+use cursus_common::node_result::BudgetUnit;
+use cursus_search::Generator;
 
 /// L when none is given (lowered to the number of sources if there are fewer).
 pub const DEFAULT_MAX_LENGTH: usize = 3;

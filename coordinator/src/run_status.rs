@@ -154,9 +154,9 @@ pub async fn report_every(
 mod tests {
     use super::*;
     use crate::driver::CommittedNode;
-    use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
     use cursus_common::domain::DomainKind;
+    use cursus_common::node_result::NodeResult;
 
     fn commit(cumulative_cost: u64) -> CommittedNode {
         CommittedNode {

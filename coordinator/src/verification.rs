@@ -39,10 +39,11 @@ use cursus_common::settings::EvaluationSettings;
 use serde::Serialize;
 use tracing::info;
 
-use crate::cache::{CacheError, Lookup, Namespace};
-use crate::driver::{CommittedNode, SearchContext, SearchOutcome, SearchSpec};
+use crate::driver::{CommittedNode, SearchContext, SearchOutcome};
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::{BudgetUnit, CostOverflow, NodeResult};
+use cursus_cache::{CacheError, Lookup, Namespace};
+use cursus_common::node_result::{BudgetUnit, CostOverflow, NodeResult};
+use cursus_search::SearchSpec;
 
 /// `--verify-share` when none is given.
 pub const DEFAULT_SHARE: f64 = 0.2;

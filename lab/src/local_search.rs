@@ -4,9 +4,9 @@
 
 use std::sync::Arc;
 
+use cursus_cache::PolicyCache;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
-use cursus_coordinator::cache::PolicyCache;
 use cursus_coordinator::driver::SearchContext;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 

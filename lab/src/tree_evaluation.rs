@@ -10,11 +10,11 @@
 
 use cursus_common::curriculum::Curriculum;
 
-use cursus_coordinator::cache::Namespace;
+use cursus_cache::Namespace;
+use cursus_common::node_result::NodeResult;
 use cursus_coordinator::driver::{resolve_batch, DriverError, SearchContext, SearchOutcome};
 use cursus_coordinator::evaluator::Evaluator;
-use cursus_coordinator::node_record::NodeResult;
-use cursus_coordinator::search::AnytimeTrace;
+use cursus_search::AnytimeTrace;
 
 /// What a full-tree evaluation did.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,9 +89,10 @@ mod tests {
 
     use super::*;
     use crate::local_search::LocalSearch;
-    use cursus_coordinator::cache::PolicyCache;
-    use cursus_coordinator::driver::{run_search, SearchSpec};
-    use cursus_coordinator::node_record::BudgetUnit;
+    use cursus_cache::PolicyCache;
+    use cursus_common::node_result::BudgetUnit;
+    use cursus_coordinator::driver::run_search;
+    use cursus_search::SearchSpec;
 
     #[test]
     fn depth_levels_are_the_permutations_of_distinct_tasks() {

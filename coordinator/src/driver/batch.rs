@@ -13,9 +13,9 @@ use cursus_common::evaluation::fresh_policy;
 use tracing::warn;
 
 use super::{DriverError, SearchContext, SearchOutcome};
-use crate::cache::{Lookup, Namespace};
 use crate::evaluator::{EvaluationJob, Evaluator};
-use crate::node_record::NodeRecord;
+use cursus_cache::{Lookup, Namespace};
+use cursus_common::node_result::NodeRecord;
 
 /// Gets every node of the batch from the cache or, for the misses, from the evaluator (all at
 /// once); stores new results (flushing them when a flush is due) before returning them in batch

@@ -15,7 +15,7 @@ use std::task::Poll;
 use cursus_common::curriculum::Curriculum;
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 type Running<'a> = Pin<Box<dyn Future<Output = Result<NodeRecord, EvaluatorError>> + Send + 'a>>;
 

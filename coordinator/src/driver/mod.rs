@@ -1,6 +1,6 @@
 //! The driver: runs one generator's search against an evaluator (design.md §5 "Result", §6).
 //!
-//! It asks the pure [`Search`](crate::search::Search) for nodes, gets each from the policy cache
+//! It asks the pure [`Search`](cursus_search::Search) for nodes, gets each from the policy cache
 //! or the evaluator, and commits the results to the search in the order it asked for them — the
 //! order a one-worker search uses — charging the budget in that order. Evaluations stay in flight
 //! continuously: a result is committed as soon as every node before it is, and idle workers may
@@ -12,8 +12,8 @@
 //! Files: `search_run` the loop, `in_flight` the running evaluations, [`speculation`] the
 //! setting, `batch` the cache access (and whole batches for the lab's full-tree evaluation).
 //!
-//! Durability is by group commit (see [`crate::cache`]): stored results are flushed at most
-//! [`FLUSH_INTERVAL`](crate::cache::FLUSH_INTERVAL) after they are stored, and at the end of the
+//! Durability is by group commit (see [`cursus_cache`]): stored results are flushed at most
+//! [`FLUSH_INTERVAL`](cursus_cache::FLUSH_INTERVAL) after they are stored, and at the end of the
 //! search. Each flush is logged ("cache flushed"); every node committed before that line is on
 //! disk, so a coordinator killed after it does not train those nodes again. This deviates from
 //! design.md §7's "flush before acknowledging" for results no one outside the process has been told
@@ -29,11 +29,11 @@ use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
-use crate::cache::{CacheError, PolicyCache};
 use crate::evaluator::{Evaluator, EvaluatorError};
-use crate::node_record::{CostOverflow, NodeResult};
-use crate::search::AnytimeTrace;
-pub use crate::search::SearchSpec;
+use cursus_cache::{CacheError, PolicyCache};
+use cursus_common::node_result::{CostOverflow, NodeResult};
+use cursus_search::AnytimeTrace;
+use cursus_search::SearchSpec;
 
 pub use batch::resolve_batch;
 pub use speculation::{Speculation, SpeculationPolicy};

@@ -7,7 +7,7 @@
 //! 2. **Start** every node of the current batch that is neither known nor running (a cache hit is
 //!    known at once).
 //! 3. **Speculate**: give the idle workers the next nodes the lookahead predicts
-//!    ([`crate::search::lookahead`]) whose parent is evaluated, as the [`SpeculationPolicy`]
+//!    ([`cursus_search::lookahead`]) whose parent is evaluated, as the [`SpeculationPolicy`]
 //!    allows.
 //! 4. **Wait** for one evaluation to finish; store its result in the cache, and in the known
 //!    results until the search commits it.
@@ -30,11 +30,11 @@ use super::{
     CommittedNode, DriverError, Progress, SearchContext, SearchOutcome, SearchReport, SearchSpec,
     SpeculationReport,
 };
-use crate::cache::Namespace;
 use crate::evaluator::Evaluator;
-use crate::node_record::NodeRecord;
-use crate::search::lookahead::{predicted_nodes, KnownNode, LookaheadLimits};
-use crate::search::{AnytimeTrace, NodeValue, Search};
+use cursus_cache::Namespace;
+use cursus_common::node_result::NodeRecord;
+use cursus_search::lookahead::{predicted_nodes, KnownNode, LookaheadLimits};
+use cursus_search::{AnytimeTrace, NodeValue, Search};
 
 /// How far the lookahead plays the search forward: this many nodes per worker, plus
 /// [`LOOKAHEAD_BASE`]. Few workers need only the next few nodes, and share their cores with the

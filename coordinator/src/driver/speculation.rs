@@ -6,7 +6,7 @@
 //! - `off`: only the nodes the search has asked for are evaluated (every node of the current
 //!   batch at once), as before speculation existed.
 //! - `auto`: in addition, every worker that would otherwise be idle evaluates the next node the
-//!   lookahead predicts ([`crate::search::lookahead`]).
+//!   lookahead predicts ([`cursus_search::lookahead`]).
 //! - `N`: as `auto`, with at most N speculative evaluations running at once.
 //!
 //! The optional cap bounds the overhead: no speculative evaluation starts while the steps trained

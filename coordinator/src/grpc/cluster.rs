@@ -42,7 +42,7 @@ use tokio::time::Instant;
 use super::attempts::{AttemptFailure, FailedAttempt, NodeFailure};
 use super::held_policies::HeldPolicies;
 use crate::evaluator::EvaluatorError;
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// A worker's id, unique across coordinator restarts (it starts with the incarnation), with 128
 /// random bits.
@@ -934,7 +934,7 @@ impl Cluster {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::node_record::NodeResult;
+    use cursus_common::node_result::NodeResult;
 
     fn spec(label: &str) -> JobSpec {
         JobSpec {

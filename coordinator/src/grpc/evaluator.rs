@@ -20,7 +20,7 @@ use tracing::{error, info, warn};
 
 use super::cluster::{Attempted, Cluster, JobSpec, MAX_FAILED_ATTEMPTS};
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// How the evaluator waits.
 #[derive(Debug, Clone, Copy)]
@@ -261,9 +261,9 @@ impl Evaluator for GrpcEvaluator {
 mod tests {
     use super::*;
     use crate::grpc::cluster::{ClusterState, Completion, Poll};
-    use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
     use cursus_common::domain::DomainKind;
+    use cursus_common::node_result::NodeResult;
 
     fn evaluator(cluster: &Arc<Cluster>, grace: Duration) -> GrpcEvaluator {
         GrpcEvaluator::new(

@@ -29,12 +29,12 @@ use super::config::ServerConfig;
 use super::evaluator::{GrpcEvaluator, WaitPolicy};
 use super::incoming::accept_loop;
 use super::service::{CoordinatorService, RunDescription, ServiceLimits};
-use crate::cache::LOCK_WAIT;
 use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
 use crate::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{log_status, report_every, RunStatus};
+use cursus_cache::LOCK_WAIT;
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;

@@ -43,7 +43,7 @@ use super::cluster::{
     Attempted, Cluster, CompleteError, Completion, Holding, Poll, MAX_FAILED_ATTEMPTS,
 };
 use super::status::ServiceError;
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// What the service tells workers about the run, fixed for its lifetime.
 #[derive(Debug, Clone)]

@@ -16,18 +16,17 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use cursus_cache::PolicyCache;
 use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
+use cursus_common::node_result::BudgetUnit;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
-use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{
-    run_search_with, SearchContext, SearchSpec, Speculation, SpeculationPolicy,
-};
-use cursus_coordinator::node_record::BudgetUnit;
+use cursus_coordinator::driver::{run_search_with, SearchContext, Speculation, SpeculationPolicy};
 use cursus_coordinator::run_config::default_budget;
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
+use cursus_search::SearchSpec;
 use rustc_hash::FxHashMap;
 use serde::Serialize;
 
@@ -241,7 +240,7 @@ pub async fn simulate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cursus_coordinator::node_record::NodeResult;
+    use cursus_common::node_result::NodeResult;
 
     /// Three synthetic sources, L = 2 (10 nodes). Durations: the root 1 s, [t] t + 1 s, [a, b]
     /// 10·(a + 1) + b s; each node costs as many steps as its seconds (rate 1 step/s) and scores

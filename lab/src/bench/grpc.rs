@@ -19,12 +19,12 @@ use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};
 use tokio_util::sync::CancellationToken;
 
+use cursus_common::node_result::BudgetUnit;
 use cursus_coordinator::driver::speculation::SpeculationPolicy;
 use cursus_coordinator::grpc::config::{
     ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES,
 };
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
-use cursus_coordinator::node_record::BudgetUnit;
 use cursus_coordinator::run::run_local;
 use cursus_coordinator::run_config::RunConfig;
 
@@ -100,7 +100,7 @@ pub enum GrpcBenchError {
     Driver(#[from] cursus_coordinator::driver::DriverError),
     /// The policy cache could not be opened.
     #[error(transparent)]
-    Cache(#[from] cursus_coordinator::cache::CacheError),
+    Cache(#[from] cursus_cache::CacheError),
     /// The worker processes did not all register in time.
     #[error("only {alive} of {expected} worker processes registered within 20 s")]
     WorkersMissing {
@@ -358,7 +358,7 @@ async fn tree_on_worker_processes(
             expected: workers,
         })
     } else {
-        let cache = cursus_coordinator::cache::PolicyCache::open(&run.cache_dir)?;
+        let cache = cursus_cache::PolicyCache::open(&run.cache_dir)?;
         let context = cursus_coordinator::driver::SearchContext {
             task_set: &run.task_set,
             settings: &run.settings,

@@ -33,9 +33,9 @@ use serde::Serialize;
 
 use cache_size::CacheSizeReport;
 use cluster::ClusterReport;
-use cursus_coordinator::cache::CacheError;
+use cursus_cache::CacheError;
 use cursus_coordinator::driver::DriverError;
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 use learning::LearningReport;
 use python_peer::{PythonPeerOptions, PythonPeerReport};
 use search_overhead::SearchOverheadReport;

@@ -25,12 +25,11 @@ use serde::Serialize;
 use super::BenchError;
 use crate::local_search::LocalSearch;
 use crate::tree_evaluation::nodes_at_depth;
-use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{
-    run_search, run_search_with, SearchSpec, Speculation, SpeculationPolicy,
-};
-use cursus_coordinator::node_record::BudgetUnit;
-use cursus_coordinator::search::{Generator, NodeValue, Search};
+use cursus_cache::PolicyCache;
+use cursus_common::node_result::BudgetUnit;
+use cursus_coordinator::driver::{run_search, run_search_with, Speculation, SpeculationPolicy};
+use cursus_search::SearchSpec;
+use cursus_search::{Generator, NodeValue, Search};
 
 /// Target: driver overhead per node, microseconds.
 pub const TARGET_MICROSECONDS_PER_NODE: f64 = 50.0;

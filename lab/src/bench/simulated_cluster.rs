@@ -20,8 +20,8 @@ use std::sync::{Arc, Mutex};
 use std::task::Poll;
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::node_result::{NodeRecord, NodeResult};
 use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use cursus_coordinator::node_record::{NodeRecord, NodeResult};
 use rustc_hash::FxHashMap;
 
 /// One node of a recorded tree: its result and how long evaluating it takes.

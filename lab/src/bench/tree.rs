@@ -25,9 +25,10 @@ use serde::Serialize;
 use super::BenchError;
 use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
-use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{run_search_with, SearchSpec, Speculation, SpeculationPolicy};
-use cursus_coordinator::node_record::BudgetUnit;
+use cursus_cache::PolicyCache;
+use cursus_common::node_result::BudgetUnit;
+use cursus_coordinator::driver::{run_search_with, Speculation, SpeculationPolicy};
+use cursus_search::SearchSpec;
 
 /// L of the tree.
 pub const MAX_LENGTH: usize = 3;

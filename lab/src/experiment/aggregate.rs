@@ -26,7 +26,7 @@ use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference}
 use super::seed_report::{Phase, SeedReport};
 use super::statistics::MeanStd;
 use super::verification::{aggregate_verification, VerificationAggregate};
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 
 /// How many generators figure 6.4 shows.
 pub const TOP_GENERATORS: usize = 3;

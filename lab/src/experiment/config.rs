@@ -14,11 +14,11 @@ use cursus_common::task_set::hex;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use cursus_coordinator::node_record::BudgetUnit;
+use cursus_common::node_result::BudgetUnit;
 use cursus_coordinator::run_config::{
     default_budget, parse_budget, ConfigError, RunConfig, RunOptions,
 };
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 
 use super::selection_rule::{parse_rules, SelectionRule};
 

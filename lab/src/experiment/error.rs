@@ -7,7 +7,7 @@ use cursus_common::curriculum::Curriculum;
 use cursus_common::evaluation::EvaluationError;
 
 use super::test_store::TestStoreError;
-use cursus_coordinator::cache::CacheError;
+use cursus_cache::CacheError;
 use cursus_coordinator::driver::DriverError;
 
 /// An experiment failure.

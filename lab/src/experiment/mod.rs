@@ -53,7 +53,7 @@ pub use seed_report::SeedReport;
 
 use crate::local_search::LocalSearch;
 use aggregate::{aggregate, AggregationInput};
-use cursus_coordinator::cache::PolicyCache;
+use cursus_cache::PolicyCache;
 use seed_report::seed_report;
 use seed_run::{run_seed, SeedPlan};
 use test_phase::has_test_phase;

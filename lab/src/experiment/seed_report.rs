@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use super::seed_run::{PhaseSeconds, SeedRun, TreeNode};
 use super::verification::SeedVerification;
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 
 /// Size of figure 6.3's "top" category.
 pub const TOP_CURRICULA: usize = 30;
@@ -428,8 +428,8 @@ mod tests {
     use rustc_hash::FxHashMap;
 
     use super::*;
-    use cursus_coordinator::node_record::NodeResult;
-    use cursus_coordinator::search::AnytimeTrace;
+    use cursus_common::node_result::NodeResult;
+    use cursus_search::AnytimeTrace;
 
     fn tree_node(tasks: &[TaskIndex], train: f64, test: f64) -> TreeNode {
         TreeNode {

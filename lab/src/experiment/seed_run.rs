@@ -23,11 +23,12 @@ use super::test_phase::{has_test_phase, jumpstart, test_nodes};
 use super::test_store::{StoredTest, TestLookup, TestStore};
 use super::verification::{verify_seed, SeedVerification, VerifyPlan};
 use crate::tree_evaluation::evaluate_tree_by_depth;
-use cursus_coordinator::cache::{Lookup, Namespace};
-use cursus_coordinator::driver::{run_search, DriverError, SearchContext, SearchSpec};
+use cursus_cache::{Lookup, Namespace};
+use cursus_common::node_result::{BudgetUnit, NodeResult};
+use cursus_coordinator::driver::{run_search, DriverError, SearchContext};
 use cursus_coordinator::evaluator::Evaluator;
-use cursus_coordinator::node_record::{BudgetUnit, NodeResult};
-use cursus_coordinator::search::{AnytimeTrace, Generator};
+use cursus_search::SearchSpec;
+use cursus_search::{AnytimeTrace, Generator};
 
 /// One node of the tree with its train and test results.
 #[derive(Debug, Clone, PartialEq)]

@@ -27,11 +27,12 @@ use std::fmt;
 use std::str::FromStr;
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
-use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_common::node_result::BudgetUnit;
+use cursus_coordinator::driver::{run_search, SearchContext};
 use cursus_coordinator::evaluator::Evaluator;
-use cursus_coordinator::node_record::BudgetUnit;
-use cursus_coordinator::search::Generator;
 use cursus_coordinator::verification::{verify, Horizon, Verification, VerificationSettings};
+use cursus_search::Generator;
+use cursus_search::SearchSpec;
 use serde::Serialize;
 
 use super::error::ExperimentError;

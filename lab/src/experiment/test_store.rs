@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use cursus_common::curriculum::Curriculum;
 
-use cursus_coordinator::cache::Namespace;
+use cursus_cache::Namespace;
 
 const MAGIC: &[u8; 4] = b"CTST";
 /// Version of the entry layout.

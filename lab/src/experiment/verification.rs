@@ -41,10 +41,10 @@ use super::selection_rule::{RuleAnswer, SelectionRule};
 use super::statistics::MeanStd;
 use super::test_phase::map_on_threads;
 use super::test_store::{TestStore, VerifiedKind, VerifiedScore};
-use cursus_coordinator::cache::{Lookup, Namespace};
+use cursus_cache::{Lookup, Namespace};
 use cursus_coordinator::driver::SearchContext;
 use cursus_coordinator::evaluator::Evaluator;
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 
 /// Added to j before mixing into the run seed: the j-th fresh test seed ("testve").
 pub const VERIFY_TEST_SALT: u64 = 0x7465_7374_7665;
