@@ -18,7 +18,7 @@ use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
+use cursus_coordinator::run::{run_id, RunControls, RunError, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use cursus_coordinator::verification::{Comparison, Verification};
@@ -148,33 +148,32 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
         });
         let speculation = args.speculation.policy();
         let evaluator = Interruptible::new(
-            LocalEvaluator::new(
-                Arc::new(config.task_set.clone()),
-                config.settings,
-                config.workers,
-            ),
+            LocalEvaluator::for_run(&config),
             shutdown_signal::on_termination(),
         );
-        let result =
-            run_with_evaluator_waiting(&config, &evaluator, cache_wait, speculation, |progress| {
-                status
-                    .lock()
-                    .expect("status lock")
-                    .record(&progress, &config.task_set);
-                if let Some(bar) = &bar {
-                    bar.set_position(
-                        progress
-                            .node
-                            .cumulative_cost
-                            .min(progress.budget.unwrap_or(u64::MAX)),
-                    );
-                    bar.set_message(format!(
-                        "{} evaluations, best {:.2}",
-                        progress.evaluations, progress.best_score
-                    ));
-                }
-            })
-            .await;
+        let controls = RunControls {
+            cache_wait,
+            speculation,
+        };
+        let result = cursus_coordinator::run::run(&config, &evaluator, controls, |progress| {
+            status
+                .lock()
+                .expect("status lock")
+                .record(&progress, &config.task_set);
+            if let Some(bar) = &bar {
+                bar.set_position(
+                    progress
+                        .node
+                        .cumulative_cost
+                        .min(progress.budget.unwrap_or(u64::MAX)),
+                );
+                bar.set_message(format!(
+                    "{} evaluations, best {:.2}",
+                    progress.evaluations, progress.best_score
+                ));
+            }
+        })
+        .await;
         if let Some(ticker) = ticker {
             ticker.abort();
         }

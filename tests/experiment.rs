@@ -135,7 +135,7 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
     use cursus_cache::PolicyCache;
     use cursus_common::node_result::BudgetUnit;
     use cursus_common::task_set::TaskSet;
-    use cursus_coordinator::driver::run_search;
+    use cursus_coordinator::driver::{run_search, SpeculationPolicy};
     use cursus_lab::local_search::LocalSearch;
     use cursus_search::SearchSpec;
 
@@ -163,8 +163,9 @@ fn evaluations_until_best_and_budgets_match_a_direct_replay() {
             run_seed: 4,
         };
         let outcome = runtime
-            .block_on(run_search(&context, &spec, |_| {}))
-            .unwrap();
+            .block_on(run_search(&context, &spec, SpeculationPolicy::OFF, |_| {}))
+            .unwrap()
+            .outcome;
         assert_eq!(outcome.trained, 0, "the replay trains nothing");
         let best_tasks = &seed.estimated_best;
         let position = outcome

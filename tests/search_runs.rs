@@ -3,7 +3,8 @@
 
 use cursus_cache::{Namespace, PolicyCache};
 use cursus_common::curriculum::Curriculum;
-use cursus_coordinator::run::{run_local, RunReport};
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::run::{run as run_with, RunControls, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use serde_json::Value;
 
@@ -17,7 +18,10 @@ fn options(cache: &std::path::Path, output: &std::path::Path) -> RunOptions {
 
 async fn run(options: RunOptions) -> (RunReport, Value) {
     let config = RunConfig::resolve(options).expect("valid options");
-    let report = run_local(&config, |_| {}).await.expect("the run succeeds");
+    let evaluator = LocalEvaluator::for_run(&config);
+    let report = run_with(&config, &evaluator, RunControls::default(), |_| {})
+        .await
+        .expect("the run succeeds");
     let text = std::fs::read_to_string(&report.results_path).expect("results file written");
     (
         report,

@@ -6,7 +6,8 @@
 use std::time::Duration;
 
 use cursus_coordinator::driver::{Speculation, SpeculationPolicy};
-use cursus_coordinator::run::{run_local_speculating, RunReport};
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::run::{run as run_with, RunControls, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_search::Generator;
 use serde_json::Value;
@@ -18,7 +19,11 @@ const AUTO: SpeculationPolicy = SpeculationPolicy {
 
 async fn run(options: RunOptions, speculation: SpeculationPolicy) -> (RunReport, Value) {
     let config = RunConfig::resolve(options).expect("valid options");
-    let report = run_local_speculating(&config, Duration::from_secs(5), speculation, |_| {})
+    let controls = RunControls {
+        cache_wait: Duration::from_secs(5),
+        speculation,
+    };
+    let report = run_with(&config, &LocalEvaluator::for_run(&config), controls, |_| {})
         .await
         .expect("the run succeeds");
     let text = std::fs::read_to_string(&report.results_path).expect("results file written");

@@ -15,7 +15,7 @@ use std::sync::Arc;
 use cursus_common::node_result::NodeRecord;
 use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run_with_evaluator, RunError, RunFailure};
+use cursus_coordinator::run::{run as run_with, RunControls, RunError, RunFailure};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_coordinator::verification::round_seed;
 use serde_json::Value;
@@ -484,9 +484,14 @@ async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed()
     })
     .unwrap();
     let threads = || LocalEvaluator::new(Arc::new(config.task_set.clone()), config.settings, 2);
-    let error = run_with_evaluator(&config, &FailingFirstRound(threads()), |_| {})
-        .await
-        .unwrap_err();
+    let error = run_with(
+        &config,
+        &FailingFirstRound(threads()),
+        RunControls::default(),
+        |_| {},
+    )
+    .await
+    .unwrap_err();
     let RunError::Failed(failed) = &error else {
         panic!("a failed run with its files: {error}")
     };
@@ -500,7 +505,7 @@ async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed()
     assert!(marked.get("verification").is_none());
     let searched = support::evaluations(&output);
     // The same command again: the search from the cache, the verification anew.
-    let report = run_with_evaluator(&config, &threads(), |_| {})
+    let report = run_with(&config, &threads(), RunControls::default(), |_| {})
         .await
         .unwrap();
     assert!(report.verification.is_some());

@@ -27,6 +27,15 @@ impl LocalEvaluator {
             threads: EvaluationThreads::new(workers, "cursus-evaluator"),
         }
     }
+
+    /// The evaluator of `config`: its task set and settings on `config.workers` threads.
+    pub fn for_run(config: &crate::run_config::RunConfig) -> Self {
+        Self::new(
+            Arc::new(config.task_set.clone()),
+            config.settings,
+            config.workers,
+        )
+    }
 }
 
 /// Runs one job synchronously (decode parent, evaluate, encode child), with the job's own

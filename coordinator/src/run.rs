@@ -8,7 +8,6 @@
 //! verification block).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cursus_common::task_set::hex;
@@ -16,12 +15,11 @@ use sha2::{Digest, Sha256};
 use tracing::{info, warn};
 
 use crate::driver::{
-    run_search_with, CommittedNode, DriverError, Progress, SearchContext, SearchOutcome,
+    run_search, CommittedNode, DriverError, Progress, SearchContext, SearchOutcome,
     SpeculationPolicy, SpeculationReport,
 };
 use crate::evaluator::Evaluator;
 use crate::evaluator::EvaluatorError;
-use crate::local_evaluator::LocalEvaluator;
 use crate::results::{marked_failed, outcome_before_failure, results_file, with_verification};
 use crate::run_config::RunConfig;
 use crate::verification::{verify, Verification, VerificationError};
@@ -135,64 +133,43 @@ pub fn run_id(config: &RunConfig) -> String {
     hex(&digest[..6])
 }
 
-/// Runs the configured search on local threads; `on_commit` sees each committed node.
-pub async fn run_local(
-    config: &RunConfig,
-    on_commit: impl FnMut(Progress<'_>),
-) -> Result<RunReport, RunError> {
-    run_local_waiting(config, LOCK_WAIT, on_commit).await
+/// How a run waits and speculates: the two things that differ between `cursus run`, the
+/// coordinator and the tests, and never change a result.
+#[derive(Debug, Clone, Copy)]
+pub struct RunControls {
+    /// How long to wait for a policy cache another process holds ([`PolicyCache::open_waiting`]):
+    /// runs that share a cache take turns.
+    pub cache_wait: Duration,
+    /// Speculation on idle evaluation slots (the results are the same; only time and the
+    /// overhead differ).
+    pub speculation: SpeculationPolicy,
 }
 
-/// As [`run_local`], waiting up to `cache_wait` for a policy cache another process holds
-/// ([`PolicyCache::open_waiting`]): runs that share a cache take turns.
-pub async fn run_local_waiting(
-    config: &RunConfig,
-    cache_wait: Duration,
-    on_commit: impl FnMut(Progress<'_>),
-) -> Result<RunReport, RunError> {
-    run_local_speculating(config, cache_wait, SpeculationPolicy::OFF, on_commit).await
+impl Default for RunControls {
+    /// [`LOCK_WAIT`], no speculation.
+    fn default() -> Self {
+        RunControls {
+            cache_wait: LOCK_WAIT,
+            speculation: SpeculationPolicy::OFF,
+        }
+    }
 }
 
-/// As [`run_local_waiting`], speculating on idle threads as `speculation` allows (the results are
-/// the same; only time and the overhead differ).
-pub async fn run_local_speculating(
-    config: &RunConfig,
-    cache_wait: Duration,
-    speculation: SpeculationPolicy,
-    on_commit: impl FnMut(Progress<'_>),
-) -> Result<RunReport, RunError> {
-    let task_set = Arc::new(config.task_set.clone());
-    let evaluator = LocalEvaluator::new(task_set, config.settings, config.workers);
-    run_with_evaluator_waiting(config, &evaluator, cache_wait, speculation, on_commit).await
-}
-
-/// Runs the configured search with any evaluator (local threads, gRPC workers): checks that the
-/// results file can be written, opens the cache, searches, flushes, writes the results file and,
-/// beside it, the evaluations as CSV and the anytime trace as SVG.
-pub async fn run_with_evaluator<E: Evaluator>(
+/// Runs the configured search with any evaluator (local threads, [`LocalEvaluator::for_run`](crate::local_evaluator::LocalEvaluator::for_run);
+/// gRPC workers): checks that the results file can be written, opens the cache (waiting as
+/// `controls` say), searches (speculating as they allow), verifies when asked (design.md §5.2),
+/// flushes, writes the results file and, beside it, the evaluations as CSV and the anytime trace
+/// as SVG. `on_commit` sees each committed node.
+pub async fn run<E: Evaluator>(
     config: &RunConfig,
     evaluator: &E,
-    on_commit: impl FnMut(Progress<'_>),
-) -> Result<RunReport, RunError> {
-    run_with_evaluator_waiting(
-        config,
-        evaluator,
-        LOCK_WAIT,
-        SpeculationPolicy::OFF,
-        on_commit,
-    )
-    .await
-}
-
-/// [`run_with_evaluator`] waiting up to `cache_wait` for a locked cache, speculating as
-/// `speculation` allows.
-pub async fn run_with_evaluator_waiting<E: Evaluator>(
-    config: &RunConfig,
-    evaluator: &E,
-    cache_wait: Duration,
-    speculation: SpeculationPolicy,
+    controls: RunControls,
     mut on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, RunError> {
+    let RunControls {
+        cache_wait,
+        speculation,
+    } = controls;
     let started = Instant::now();
     let run_id = run_id(config);
     let spec = search_spec(config);
@@ -236,7 +213,7 @@ pub async fn run_with_evaluator_waiting<E: Evaluator>(
         budget: config.verification.search_budget(config.budget),
         ..spec
     };
-    let searched = run_search_with(&context, &search_only, speculation, |progress| {
+    let searched = run_search(&context, &search_only, speculation, |progress| {
         committed.push(progress.node.clone());
         on_commit(progress);
     })

@@ -91,7 +91,7 @@ mod tests {
     use crate::local_search::LocalSearch;
     use cursus_cache::PolicyCache;
     use cursus_common::node_result::BudgetUnit;
-    use cursus_coordinator::driver::run_search;
+    use cursus_coordinator::driver::{run_search, SpeculationPolicy};
     use cursus_search::SearchSpec;
 
     #[test]
@@ -150,7 +150,10 @@ mod tests {
             unit: BudgetUnit::Steps,
             run_seed,
         };
-        let outcome = run_search(&search_context, &spec, |_| {}).await.unwrap();
+        let outcome = run_search(&search_context, &spec, SpeculationPolicy::OFF, |_| {})
+            .await
+            .unwrap()
+            .outcome;
         let searched: FxHashMap<Curriculum, NodeResult> = outcome
             .committed
             .into_iter()

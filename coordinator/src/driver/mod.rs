@@ -173,23 +173,9 @@ pub enum DriverError {
     CostOverflow(#[from] CostOverflow),
 }
 
-/// Runs the search of `spec` to its end without speculation; `on_commit` sees every commit (for
-/// progress display).
-pub async fn run_search<E: Evaluator>(
-    context: &SearchContext<'_, E>,
-    spec: &SearchSpec,
-    on_commit: impl FnMut(Progress<'_>),
-) -> Result<SearchOutcome, DriverError> {
-    Ok(
-        run_search_with(context, spec, SpeculationPolicy::OFF, on_commit)
-            .await?
-            .outcome,
-    )
-}
-
 /// Runs the search of `spec` to its end, speculating as `policy` allows; `on_commit` sees every
 /// commit. The outcome is the same for every policy; the report says what speculation cost.
-pub async fn run_search_with<E: Evaluator>(
+pub async fn run_search<E: Evaluator>(
     context: &SearchContext<'_, E>,
     spec: &SearchSpec,
     policy: SpeculationPolicy,

@@ -23,7 +23,7 @@ use cursus_common::domain::DomainKind;
 use cursus_common::node_result::BudgetUnit;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
-use cursus_coordinator::driver::{run_search_with, SearchContext, Speculation, SpeculationPolicy};
+use cursus_coordinator::driver::{run_search, SearchContext, Speculation, SpeculationPolicy};
 use cursus_coordinator::run_config::default_budget;
 use cursus_search::Generator;
 use cursus_search::SearchSpec;
@@ -201,7 +201,7 @@ pub async fn simulate(
         speculation: Speculation::Auto,
         cap: None,
     };
-    let report = run_search_with(&context, spec, policy, |_| {}).await?;
+    let report = run_search(&context, spec, policy, |_| {}).await?;
     let clock = cluster.clock();
     let committed = &report.outcome.committed;
     let needed = committed

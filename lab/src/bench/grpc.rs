@@ -25,7 +25,8 @@ use cursus_coordinator::grpc::config::{
     ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES,
 };
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
-use cursus_coordinator::run::run_local;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::run::RunControls;
 use cursus_coordinator::run_config::RunConfig;
 
 /// One timed run.
@@ -182,7 +183,11 @@ impl CommitClock {
 /// Times `run` on one local thread.
 pub async fn time_local(run: &RunConfig) -> Result<RunTiming, GrpcBenchError> {
     let clock = Mutex::new(CommitClock::default());
-    run_local(run, |_| clock.lock().expect("clock").tick()).await?;
+    let evaluator = LocalEvaluator::for_run(run);
+    cursus_coordinator::run::run(run, &evaluator, RunControls::default(), |_| {
+        clock.lock().expect("clock").tick()
+    })
+    .await?;
     let timing = clock.lock().expect("clock").timing();
     Ok(timing)
 }

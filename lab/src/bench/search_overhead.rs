@@ -27,7 +27,7 @@ use crate::local_search::LocalSearch;
 use crate::tree_evaluation::nodes_at_depth;
 use cursus_cache::PolicyCache;
 use cursus_common::node_result::BudgetUnit;
-use cursus_coordinator::driver::{run_search, run_search_with, Speculation, SpeculationPolicy};
+use cursus_coordinator::driver::{run_search, Speculation, SpeculationPolicy};
 use cursus_search::SearchSpec;
 use cursus_search::{Generator, NodeValue, Search};
 
@@ -107,7 +107,9 @@ pub async fn measure_search_overhead(
         };
         for warm in [false, true] {
             let started = Instant::now();
-            let outcome = run_search(&context, &spec, |_| {}).await?;
+            let outcome = run_search(&context, &spec, SpeculationPolicy::OFF, |_| {})
+                .await?
+                .outcome;
             let elapsed = started.elapsed();
             let nodes = outcome.committed.len() as u64;
             if warm {
@@ -125,7 +127,7 @@ pub async fn measure_search_overhead(
             cap: None,
         };
         let started = Instant::now();
-        let report = run_search_with(&context, &spec, auto, |_| {}).await?;
+        let report = run_search(&context, &spec, auto, |_| {}).await?;
         speculating_time += started.elapsed();
         speculating_nodes += report.outcome.committed.len() as u64;
     }

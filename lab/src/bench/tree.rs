@@ -27,7 +27,7 @@ use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_cache::PolicyCache;
 use cursus_common::node_result::BudgetUnit;
-use cursus_coordinator::driver::{run_search_with, Speculation, SpeculationPolicy};
+use cursus_coordinator::driver::{run_search, Speculation, SpeculationPolicy};
 use cursus_search::SearchSpec;
 
 /// L of the tree.
@@ -169,7 +169,7 @@ pub async fn walk_tree(
                 speculation,
                 cap: None,
             };
-            let report = run_search_with(&context, &spec, policy, |_| {}).await?;
+            let report = run_search(&context, &spec, policy, |_| {}).await?;
             report
                 .outcome
                 .committed

@@ -25,7 +25,7 @@ use super::verification::{verify_seed, SeedVerification, VerifyPlan};
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_cache::{Lookup, Namespace};
 use cursus_common::node_result::{BudgetUnit, NodeResult};
-use cursus_coordinator::driver::{run_search, DriverError, SearchContext};
+use cursus_coordinator::driver::{run_search, DriverError, SearchContext, SpeculationPolicy};
 use cursus_coordinator::evaluator::Evaluator;
 use cursus_search::SearchSpec;
 use cursus_search::{AnytimeTrace, Generator};
@@ -168,7 +168,9 @@ pub async fn run_seed<E: Evaluator>(
             unit: plan.unit,
             run_seed: seed,
         };
-        let outcome = run_search(context, &spec, |_| {}).await?;
+        let outcome = run_search(context, &spec, SpeculationPolicy::OFF, |_| {})
+            .await?
+            .outcome;
         if outcome.trained > 0 {
             return Err(ExperimentError::ReplayTrained {
                 seed,

@@ -28,7 +28,7 @@ use std::str::FromStr;
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
 use cursus_common::node_result::BudgetUnit;
-use cursus_coordinator::driver::{run_search, SearchContext};
+use cursus_coordinator::driver::{run_search, SearchContext, SpeculationPolicy};
 use cursus_coordinator::evaluator::Evaluator;
 use cursus_coordinator::verification::{verify, Horizon, Verification, VerificationSettings};
 use cursus_search::Generator;
@@ -165,7 +165,9 @@ pub async fn rule_answer<E: Evaluator>(
         budget: settings.search_budget(whole.budget),
         ..whole
     };
-    let outcome = run_search(context, &search_only, |_| {}).await?;
+    let outcome = run_search(context, &search_only, SpeculationPolicy::OFF, |_| {})
+        .await?
+        .outcome;
     if outcome.trained > 0 {
         return Err(ExperimentError::ReplayTrained {
             seed: spec.seed,
