@@ -162,6 +162,7 @@ impl ExperimentConfig {
             ("verify-top", run.verify_top.is_some()),
             ("verify-share", run.verify_share.is_some()),
             ("verify-rounds", run.verify_rounds.is_some()),
+            ("verify-horizon", run.verify_horizon.is_some()),
         ] {
             if given {
                 return Err(invalid(
@@ -180,6 +181,18 @@ impl ExperimentConfig {
             budget: Some("unlimited".into()),
             ..run
         })?;
+        // Before anything starts: an external domain's nodes are evaluated by its workers, which
+        // an experiment on this process's threads cannot reach (it failed at the first node).
+        if !run.task_set.kind.domain().evaluated_in_process() {
+            let served = run.task_set.served_domain();
+            return Err(invalid(
+                "domain",
+                format!(
+                    "`{}` (version {}) is evaluated by the workers that declare it, and cursus experiment evaluates on this process's threads only: run `cursus coordinator` with your workers, once per seed (`--seed N`), instead (docs/external-tasks.md)",
+                    served.name, served.version
+                ),
+            ));
+        }
         let seeds = parse_seeds(options.seeds.as_deref().unwrap_or("1-5"))
             .map_err(|reason| invalid("seeds", reason))?;
         let requested = parse_generators(options.generators.as_deref().unwrap_or("all"))
@@ -431,6 +444,44 @@ mod tests {
         .unwrap_err();
         assert!(
             matches!(error, ConfigError::Invalid { field: "verify-top", ref reason } if reason.contains("--verify-seeds")),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn an_external_domain_is_refused_before_anything_starts() {
+        // It used to start, then fail at the first node of the first seed.
+        let tasks = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../python/examples/frozenlake/tasks.toml");
+        let error = ExperimentConfig::resolve(
+            RunOptions {
+                domain: Some("external".into()),
+                tasks: Some(tasks),
+                ..RunOptions::default()
+            },
+            ExperimentOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(error, ConfigError::Invalid { field: "domain", ref reason } if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("cursus coordinator")),
+            "{error}"
+        );
+        let error = ExperimentConfig::resolve(
+            RunOptions {
+                verify_horizon: Some("test".into()),
+                ..RunOptions::default()
+            },
+            ExperimentOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                error,
+                ConfigError::Invalid {
+                    field: "verify-horizon",
+                    ..
+                }
+            ),
             "{error}"
         );
     }
