@@ -219,6 +219,16 @@ pub trait Tasks: TaskEvaluation + Debug + Send + Sync + AsAny {
     /// The freshly initialised agent (the root's parent policy).
     fn fresh_policy(&self) -> Policy;
 
+    /// These tasks with the target *training* configurations replaced by fresh ones drawn from
+    /// `seed`: as many as the file's target training tasks (so a score costs about what the
+    /// search's does), none of them a configuration of the file (no source, training or test
+    /// one), for a score on other configurations of the target class than the ones the search
+    /// selected on, without touching the test ones (design.md §8, `verified-fresh-targets`). `None`, by default, for a domain whose target is one fixed
+    /// configuration (Block Dude's map) or that has no environments.
+    fn with_fresh_target_training(&self, _seed: u64) -> Option<Arc<dyn Tasks>> {
+        None
+    }
+
     /// Whether `policy` is one these tasks' learner could have produced as a child policy: its
     /// kind, and its table's shape and size. Every policy from outside the evaluation (a worker's
     /// result, a cache entry) passes it, after decoding, through

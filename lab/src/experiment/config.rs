@@ -79,7 +79,7 @@ pub struct ExperimentOptions {
     /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 20].
     #[arg(long)]
     pub verify_candidates: Option<usize>,
-    /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon [default: none].
+    /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon, verified-fresh-targets (KeyCorridor) [default: none].
     #[arg(long)]
     pub rules: Option<String>,
 }
@@ -259,6 +259,17 @@ impl ExperimentConfig {
                 "rules",
                 "needs --verify-seeds K >= 1 (a rule is compared by the verified test score of its answer)"
                     .into(),
+            ));
+        }
+        if rules.contains(&SelectionRule::VerifiedFreshTargets)
+            && run.task_set.tasks.with_fresh_target_training(0).is_none()
+        {
+            return Err(invalid(
+                "rules",
+                format!(
+                    "verified-fresh-targets needs a target class to draw fresh configurations from, and the {} domain's target is one fixed configuration",
+                    run.task_set.kind.name()
+                ),
             ));
         }
         let id = experiment_id(

@@ -333,6 +333,7 @@ pub async fn run_seed<E: Evaluator>(
                 max_length: plan.max_length,
                 unit: plan.unit,
                 budget: plan.fixed_budget,
+                workers: plan.test_threads,
             };
             rules.extend(rule_answer(context, rule, spec).await?);
         }

@@ -17,6 +17,15 @@
 //!   Block Dude the training and the test target are the same map scored with 400 and 1 400
 //!   episodes; in KeyCorridor 5 000 and 15 000.
 //!
+//! - [`SelectionRule::VerifiedFreshTargets`] (`verified-fresh-targets`): the same as `verified`,
+//!   but each round scores on fresh configurations of the target class instead of the file's
+//!   target training ones (KeyCorridor: as many fresh layouts as the file's training ones, none of
+//!   them a layout of the file, drawn from `mix_seed(seed, FRESH_TARGETS_SALT)`;
+//!   [`Tasks::with_fresh_target_training`](cursus_common::domain::Tasks::with_fresh_target_training)),
+//!   with the search's horizon E. It aims at the train/test mismatch — the search scores on 5
+//!   layouts, the test on 15 others — without touching a test layout. Experiment-only: domains
+//!   whose target is one configuration (Block Dude) refuse it.
+//!
 //! Each rule's answer joins the §8 verified candidates (role = the rule's name), so it gets a
 //! verified test score from the same K fresh test seeds as every compared generator's answer.
 //! [`rule_rows`] then gives each rule's share of the achievable gain beside
@@ -25,11 +34,15 @@
 
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
 use cursus_common::node_result::BudgetUnit;
+use cursus_common::rng::mix_seed;
+use cursus_common::task_set::TaskSet;
 use cursus_coordinator::driver::{run_search, SearchContext, SpeculationPolicy};
 use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::verification::{verify, Horizon, Verification, VerificationSettings};
 use cursus_search::Generator;
 use cursus_search::SearchSpec;
@@ -43,6 +56,9 @@ use super::verification::{GainRow, Interval, VerificationAggregate};
 pub const BASE_GENERATOR: &str = "SourceTaskUtilityLazyDFS";
 /// N: the leaders verified (`--verify-top 3`).
 pub const RULE_TOP: usize = 3;
+/// Mixed into the run seed to draw `verified-fresh-targets`' fresh target configurations
+/// ("freshtgt").
+pub const FRESH_TARGETS_SALT: u64 = 0x6672_6573_6874_6774;
 
 /// A selection rule (see the module header).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -52,18 +68,24 @@ pub enum SelectionRule {
     Verified,
     /// The same, each round scored with the test horizon on the target training tasks.
     VerifiedTestHorizon,
+    /// The same as `Verified`, each round scored on fresh configurations of the target class.
+    VerifiedFreshTargets,
 }
 
 impl SelectionRule {
     /// Every rule, in report order.
-    pub const ALL: [SelectionRule; 2] =
-        [SelectionRule::Verified, SelectionRule::VerifiedTestHorizon];
+    pub const ALL: [SelectionRule; 3] = [
+        SelectionRule::Verified,
+        SelectionRule::VerifiedTestHorizon,
+        SelectionRule::VerifiedFreshTargets,
+    ];
 
     /// The `--rules` name.
     pub fn name(&self) -> &'static str {
         match self {
             SelectionRule::Verified => "verified",
             SelectionRule::VerifiedTestHorizon => "verified-test-horizon",
+            SelectionRule::VerifiedFreshTargets => "verified-fresh-targets",
         }
     }
 
@@ -78,7 +100,7 @@ impl SelectionRule {
         VerificationSettings {
             top: RULE_TOP,
             horizon: match self {
-                SelectionRule::Verified => Horizon::Search,
+                SelectionRule::Verified | SelectionRule::VerifiedFreshTargets => Horizon::Search,
                 SelectionRule::VerifiedTestHorizon => Horizon::Test,
             },
             ..VerificationSettings::OFF
@@ -100,7 +122,7 @@ impl FromStr for SelectionRule {
             .into_iter()
             .find(|rule| rule.name() == text)
             .ok_or_else(|| {
-                format!("unknown rule `{text}` (known: verified, verified-test-horizon)")
+                format!("unknown rule `{text}` (known: verified, verified-test-horizon, verified-fresh-targets)")
             })
     }
 }
@@ -180,9 +202,36 @@ pub async fn rule_answer<E: Evaluator>(
         rule: rule.name(),
         source,
     };
-    let verification: Verification = verify(context, settings, &whole, &outcome)
-        .await
-        .map_err(failed)?;
+    let verification: Verification = match rule {
+        SelectionRule::VerifiedFreshTargets => {
+            // The candidates' policies are looked up under the run's own task set (its
+            // namespace); only the evaluator scores on the fresh target configurations.
+            let fresh = context
+                .task_set
+                .tasks
+                .with_fresh_target_training(mix_seed(spec.seed, FRESH_TARGETS_SALT))
+                .expect("the configuration refused domains without fresh target configurations");
+            let fresh_set = TaskSet {
+                tasks: fresh,
+                ..context.task_set.clone()
+            };
+            let evaluator =
+                LocalEvaluator::new(Arc::new(fresh_set), *context.settings, spec.workers);
+            let fresh_context = SearchContext {
+                evaluator: &evaluator,
+                task_set: context.task_set,
+                settings: context.settings,
+                cache: context.cache,
+                run_id: context.run_id,
+            };
+            verify(&fresh_context, settings, &whole, &outcome)
+                .await
+                .map_err(failed)?
+        }
+        _ => verify(context, settings, &whole, &outcome)
+            .await
+            .map_err(failed)?,
+    };
     Ok(verification.answer().map(|answer| RuleAnswer {
         rule: rule.name().to_string(),
         curriculum: answer.candidate.node.tasks().to_vec(),
@@ -205,6 +254,8 @@ pub struct RuleSpec {
     pub unit: BudgetUnit,
     /// δ, the fixed budget.
     pub budget: u64,
+    /// Threads that score `verified-fresh-targets`' rounds.
+    pub workers: usize,
 }
 
 impl RuleAnswer {
@@ -331,7 +382,7 @@ pub fn report_section(rows: &[RuleRow], rules: &[SelectionRule]) -> String {
         "## 11. Selection rules: verified test score of the answer at the fixed budget\n\n",
     );
     md.push_str(&format!(
-        "Each rule is SourceTaskUtilityLazyDFS with design.md §5.2's verification at the end of the run (N = {RULE_TOP}, F = 0.2, R = 4, exactly `cursus run --verify-top {RULE_TOP}`): `verified` scores its rounds as the search does; `verified-test-horizon` scores them with the test horizon (`target_episodes = test_episodes`) on the target training tasks, charged at its real cost. Its answer joined the verified candidates above, so its V is from the same K fresh test seeds. \"vs {BASE_GENERATOR}\" is the mean over seeds of V(rule answer) − V({BASE_GENERATOR} answer) with its paired 95 % bootstrap interval; verdict: beats (interval above 0), worse (below 0), not distinguishable.\n\n"
+        "Each rule is SourceTaskUtilityLazyDFS with design.md §5.2's verification at the end of the run (N = {RULE_TOP}, F = 0.2, R = 4, exactly `cursus run --verify-top {RULE_TOP}`): `verified` scores its rounds as the search does; `verified-test-horizon` scores them with the test horizon (`target_episodes = test_episodes`) on the target training tasks, charged at its real cost (`--verify-horizon test`); `verified-fresh-targets` scores them on fresh configurations of the target class (as many as the search scores on, none of the task file's), with the search's horizon. Its answer joined the verified candidates above, so its V is from the same K fresh test seeds. \"vs {BASE_GENERATOR}\" is the mean over seeds of V(rule answer) − V({BASE_GENERATOR} answer) with its paired 95 % bootstrap interval; verdict: beats (interval above 0), worse (below 0), not distinguishable.\n\n"
     ));
     md.push_str(&format!(
         "| rule | share of the achievable gain | {BASE_GENERATOR}'s share | vs {BASE_GENERATOR} | 95 % interval | verdict | same answer | seeds |\n|---|---|---|---|---|---|---|---|\n"

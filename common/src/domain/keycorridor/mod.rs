@@ -202,6 +202,26 @@ impl Tasks for KeyCorridorTaskSet {
         Policy::QTable(QTable::new())
     }
 
+    /// Fresh layouts of the target class: seed k of `mix_seed(seed, k)` for k = 0, 1, …, skipping
+    /// every layout seed of the file, until there are as many as target training layouts.
+    fn with_fresh_target_training(&self, seed: u64) -> Option<Arc<dyn Tasks>> {
+        let taken: std::collections::HashSet<u64> = self
+            .sources
+            .iter()
+            .flat_map(|source| source.layout_seeds.iter().copied())
+            .chain(self.target_training_seeds.iter().copied())
+            .chain(self.target_test_seeds.iter().copied())
+            .collect();
+        let fresh: Vec<u64> = (0u64..)
+            .map(|k| crate::rng::mix_seed(seed, k))
+            .filter(|layout| !taken.contains(layout))
+            .take(self.target_training_seeds.len())
+            .collect();
+        let mut set = self.clone();
+        set.target_training_seeds = fresh;
+        Some(Arc::new(set))
+    }
+
     /// A Q-table whose every observation is a packed 5×5 view.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
         let Policy::QTable(table) = policy else {
@@ -259,5 +279,40 @@ mod tests {
                 "{keyword}: {opening}"
             );
         }
+    }
+
+    #[test]
+    fn fresh_target_layouts_are_as_many_as_the_training_ones_and_none_of_the_files() {
+        let task_set = crate::task_set::TaskSet::shipped(crate::domain::DomainKind::KeyCorridor);
+        let file = task_set.tasks_as::<KeyCorridorTaskSet>().unwrap();
+        let fresh = |seed| {
+            let tasks = task_set.tasks.with_fresh_target_training(seed).unwrap();
+            tasks
+                .as_ref()
+                .as_any()
+                .downcast_ref::<KeyCorridorTaskSet>()
+                .unwrap()
+                .clone()
+        };
+        let one = fresh(7);
+        assert_eq!(
+            one.target_training_seeds.len(),
+            file.target_training_seeds.len()
+        );
+        assert_eq!(one.target_test_seeds, file.target_test_seeds);
+        assert_eq!(one.sources.len(), file.sources.len());
+        for seed in &one.target_training_seeds {
+            assert!(!file.target_training_seeds.contains(seed));
+            assert!(!file.target_test_seeds.contains(seed));
+            assert!(file
+                .sources
+                .iter()
+                .all(|source| !source.layout_seeds.contains(seed)));
+        }
+        assert_eq!(fresh(7).target_training_seeds, one.target_training_seeds);
+        assert_ne!(fresh(8).target_training_seeds, one.target_training_seeds);
+        // Block Dude's target is one map: nothing fresh to draw.
+        let block_dude = crate::task_set::TaskSet::shipped(crate::domain::DomainKind::BlockDude);
+        assert!(block_dude.tasks.with_fresh_target_training(7).is_none());
     }
 }

@@ -132,7 +132,11 @@ impl ClusterState {
     /// Removes `worker` (lost or dropped, not leaving): each job it held counts a failed attempt
     /// with `cause`. Returns the labels of the jobs queued again and of those that ended, each in
     /// submission order.
-    pub(super) fn drop_worker(&mut self, worker: &str, cause: AttemptFailure) -> (Vec<String>, Vec<String>) {
+    pub(super) fn drop_worker(
+        &mut self,
+        worker: &str,
+        cause: AttemptFailure,
+    ) -> (Vec<String>, Vec<String>) {
         let Some(entry) = self.workers.get(worker) else {
             return (Vec::new(), Vec::new());
         };
