@@ -11,7 +11,15 @@
 #      (trained < evaluations), results equal `cursus run`'s for that budget;
 #   4. late workers: both worker tasks start 5 s after the job (the run, all from the cache, is over
 #      by then, so no coordinator ever answers them); the job must still end by itself, within
-#      the script's bound (CURSUS_WORKER_GRACE=10 s here), not at its time limit.
+#      the script's bound (CURSUS_WORKER_GRACE=10 s here), not at its time limit. (This job asks
+#      for a fixed CURSUS_PORT; the others listen on a port the system picks.)
+#   5. a seed sweep: `--array=1-2` on a fresh CURSUS_DIR: both tasks complete, each has its own
+#      cache and results file under seed-<task id>/, each equal to `cursus run --seed <task id>`'s,
+#      and the two differ;
+#   6. drain before the time limit: SIGTERM to the batch script (`scancel --signal=TERM --batch`,
+#      what `#SBATCH --signal=B:TERM@120` sends) mid-run: the workers drain, the coordinator stops,
+#      the job requeues itself, runs again and finishes from the cache (stored nodes reused), with
+#      `cursus run`'s results.
 #
 #   deploy/slurm/slurm-test.sh                 # uses target/release/cursus ($CURSUS_BIN to change)
 #
@@ -54,19 +62,28 @@ exec "$cursus" "\$@"
 EOF
 chmod +x "$work/late-cursus"
 
-# Submits cursus.sbatch (coordinator + 2 workers) with binary $1 and coordinator options $2...
+# Submits cursus.sbatch (coordinator + 2 workers) with binary $1 and coordinator options $2...;
+# $sbatch_options (an array) are added to sbatch's, $job_env to the job's environment (--export).
 # RUST_LOG (passed on by --export=ALL) turns on the coordinator's per-node `node evaluated` lines
-# (DEBUG), which check-results.py counts.
+# (DEBUG), which check-results.py counts. No CURSUS_PORT unless $job_env sets one: the coordinator
+# listens on a port the system picks.
+sbatch_options=()
+job_env=""
+state="$work/state" # the jobs' CURSUS_DIR
 submit() {
   local binary="$1"
   shift
   RUST_LOG="info,cursus_coordinator::grpc::service=debug" sbatch --parsable --ntasks=3 --overcommit --time=5 --chdir="$work" --job-name=cursus-test \
-    --export="ALL,CURSUS_BIN=$binary,CURSUS_DIR=$work/state,CURSUS_PORT=$port,CURSUS_WORKER_GRACE=10" \
-    "$sbatch_file" "$@" | tee -a "$work/submitted"
+    --export="ALL,CURSUS_BIN=$binary,CURSUS_DIR=$state,CURSUS_WORKER_GRACE=10$job_env" \
+    "${sbatch_options[@]}" "$sbatch_file" "$@" | cut -d';' -f1 | tee -a "$work/submitted"
 }
 
-field() { # field JOB NAME: one field of `scontrol show job`
+field() { # field JOB NAME: one field of `scontrol show job` (JOB may be ARRAY_TASK)
   scontrol show job "$1" | grep -oE "(^| )$2=[^ ]*" | head -n 1 | cut -d= -f2-
+}
+
+log_of() { # the output file of job $1 (an array task's is named by its own job id)
+  echo "$work/cursus-$(field "$1" JobId).log"
 }
 
 # Waits (at most $bound s) until job $1 has ended with restart count $2; fails unless it completed
@@ -83,7 +100,7 @@ wait_completed() {
     sleep 1
   done
   if [ "$state" != COMPLETED ] || [ "$(field "$job" ExitCode)" != 0:0 ]; then
-    tail -30 "$work/cursus-$job.log" >&2 || true
+    tail -30 "$(log_of "$job")" >&2 || true
     fail "job $job (restart $restarts) did not complete by itself within $bound s: state ${state:-unknown}, exit $(field "$job" ExitCode)"
   fi
   echo $((SECONDS - start))
@@ -101,10 +118,14 @@ if not match:
 print(int(match[1]) * {"": 1, "k": 10**3, "M": 10**6, "G": 10**9}[match[2]] * 2)
 PY
 )"
+# A search slow enough to be signalled mid-run (test 6): about 30 synthetic nodes of 0.3 s each.
+printf 'sources a b c d e\nduration-ms 300\n' >"$work/slow.txt"
 # The references: `cursus run` with each budget (local threads, its own cache).
 mkdir -p "$work/local"
 if ! (cd "$work/local" && "$cursus" run --budget "$budget" --output small.json &&
-  "$cursus" run --budget "$double" --output large.json) >"$work/local/run.log" 2>&1; then
+  "$cursus" run --budget "$double" --output large.json &&
+  "$cursus" run --budget "$budget" --seed 2 --output seed-2.json &&
+  "$cursus" run --domain synthetic --tasks "$work/slow.txt" --budget 150k --output slow.json) >"$work/local/run.log" 2>&1; then
   tail -20 "$work/local/run.log" >&2
   fail "cursus run (the reference) failed"
 fi
@@ -140,10 +161,69 @@ print(f"slurm test: second submission reused {second['cache_hits']} stored nodes
 PY
 
 echo "== slurm test 4: workers that start after the run is over"
+job_env=",CURSUS_PORT=$port" # the fixed-port path
 late="$(submit "$work/late-cursus" --budget "$budget")"
+job_env=""
 took="$(wait_completed "$late" 0)"
 grep -q "late worker: starting" "$work/cursus-$late.log" || fail "job $late: the late workers never started"
 python3 "$check" --name "job $late (late workers, ended by itself in $took s)" --all-from-cache \
   "$work/state/results/slurm-$late.json" "$work/local/small.json"
 [ "$took" -le 60 ] || fail "job $late took $took s to end with late workers (bound: 60 s)"
+
+echo "== slurm test 5: a seed sweep: a 2-task job array (--array=1-2), seeds 1 and 2"
+state="$work/sweep"
+sbatch_options=(--array=1-2)
+array="$(submit "$cursus" --budget "$budget")"
+sbatch_options=()
+for task in 1 2; do
+  took="$(wait_completed "${array}_$task" 0)"
+  reference="$work/local/small.json" # seed 1, the default
+  [ "$task" = 1 ] || reference="$work/local/seed-$task.json"
+  python3 "$check" --name "array task ${array}_$task (seed $task, its own cache and results, ended by itself in $took s)" \
+    "$state/seed-$task/results/slurm-${array}_$task.json" "$reference" --log "$(log_of "${array}_$task")"
+  [ -d "$state/seed-$task/cache" ] || fail "array task ${array}_$task: no cache in $state/seed-$task/cache"
+  grep -q "seed $task" "$(log_of "${array}_$task")" || fail "array task ${array}_$task: its log does not name seed $task"
+done
+python3 - "$state/seed-1/results/slurm-${array}_1.json" "$state/seed-2/results/slurm-${array}_2.json" <<'PY'
+import json, sys
+one, two = (json.load(open(path, encoding="utf-8")) for path in sys.argv[1:])
+if [row["score"] for row in one["evaluations"]] == [row["score"] for row in two["evaluations"]]:
+    sys.exit("slurm test: the sweep's seeds 1 and 2 scored every node the same: the seed did not reach the run")
+print(f"slurm test: seeds 1 and 2 differ: best {one['best']} vs {two['best']}")
+PY
+# Both tasks at once, on ports the system picked, or one after the other (the node's CPUs decide).
+ports="$(for task in 1 2; do grep -o 'coordinator listening on [^ ]*' "$(log_of "${array}_$task")" | tail -n 1; done | tr '\n' ' ')"
+if [[ "$(field "${array}_2" StartTime)" < "$(field "${array}_1" EndTime)" ]]; then overlap="at the same time"; else overlap="one after the other"; fi
+echo "slurm test: the array's tasks ran $overlap ($ports)"
+
+echo "== slurm test 6: SIGTERM before the time limit (what --signal=B:TERM@120 sends): drain, requeue, resume"
+state="$work/drain"
+drained="$(submit "$cursus" --domain synthetic --tasks "$work/slow.txt" --budget 150k)"
+# The signal once the run is under way: a few nodes committed, more to come.
+for _ in $(seq "$bound"); do
+  committed="$(grep -c '"message":"node committed"' "$work/cursus-$drained.log" 2>/dev/null || true)"
+  [ "${committed:-0}" -ge 3 ] && break
+  sleep 1
+done
+grep -q '"message":"run finished"' "$work/cursus-$drained.log" && fail "job $drained finished before the signal"
+scancel --signal=TERM --batch "$drained"
+for _ in $(seq "$bound"); do
+  [ "$(field "$drained" Restarts)" = 1 ] && [ "$(field "$drained" JobState)" = PENDING ] &&
+    scontrol update jobid="$drained" StartTime=now 2>/dev/null && break
+  sleep 1
+done
+took="$(wait_completed "$drained" 1)"
+log="$work/cursus-$drained.log"
+for expected in "draining the workers" '"message":"shutting down"' "requeueing job $drained"; do
+  grep -q "$expected" "$log" || { tail -40 "$log" >&2; fail "job $drained: no '$expected' in its log"; }
+done
+python3 "$check" --name "job $drained (drained by SIGTERM, requeued, resumed, ended by itself in $took s)" \
+  "$state/results/slurm-$drained.json" "$work/local/slow.json"
+python3 - "$(run_finished_line "$drained")" <<'PY'
+import json, sys
+resumed = json.loads(sys.argv[1])
+if resumed["cache_hits"] == 0:
+    sys.exit(f"slurm test: the requeued job retrained everything: {resumed}")
+print(f"slurm test: the requeued job resumed from the cache: {resumed['cache_hits']} stored nodes, {resumed['trained']} trained")
+PY
 echo "slurm test: ok"

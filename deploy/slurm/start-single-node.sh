@@ -90,6 +90,10 @@ TaskPlugin=task/none
 JobAcctGatherType=jobacct_gather/none
 AccountingStorageType=accounting_storage/none
 MpiDefault=none
+# Jobs share the node by CPU (select/linear would give each job the whole node), so that the
+# tasks of a job array run at the same time, as on a real cluster.
+SelectType=select/cons_tres
+SelectTypeParameters=CR_CPU
 SwitchType=switch/none
 ReturnToService=2
 SlurmdTimeout=60
