@@ -3,7 +3,10 @@
 # base image: the release `cursus` binary and the shared libraries it links (glibc, libgcc_s, libm,
 # the loader) are laid out as a root filesystem and imported with `docker import`. The binary is
 # stripped on the way in (the release profile keeps line tables for backtraces: ~48 MB unstripped,
-# ~9 MB stripped). Prints the build time and the image size.
+# ~9 MB stripped). Like deploy/docker/Dockerfile's image, it runs as the user cursus (uid and gid
+# 1000, which the Kubernetes pods' runAsUser names), owner of the working directory /data (so that
+# a fresh volume mounted there is writable by it), and carries the OCI labels
+# (org.opencontainers.image.*). Prints the build time and the image size.
 #
 #   deploy/docker/build-image.sh            # builds target/release/cursus first
 #   IMAGE=registry.example/cursus:1 deploy/docker/build-image.sh
@@ -16,7 +19,9 @@ image="${IMAGE:-cursus:local}"
 start=$SECONDS
 cargo build --release --manifest-path "$root/Cargo.toml" --bin cursus
 built=$SECONDS
-binary="$root/target/release/cursus"
+binary="${CARGO_TARGET_DIR:-$root/target}/release/cursus"
+version="$(sed -n 's/^version = "\(.*\)"$/\1/p' "$root/Cargo.toml" | head -n 1)"
+revision="$(git -C "$root" rev-parse HEAD 2>/dev/null || echo unknown)"
 
 rootfs="$(mktemp -d)"
 trap 'rm -rf "$rootfs"' EXIT
@@ -31,11 +36,28 @@ done
 echo "cursus:x:1000:1000:cursus:/data:/bin/cursus" > "$rootfs/etc/passwd"
 echo "cursus:x:1000:" > "$rootfs/etc/group"
 
-tar -C "$rootfs" --numeric-owner -c . | docker import \
+# The archive: every file root's, but /data the user's (whoever runs this script, root or not).
+python3 - "$rootfs" <<'PY' | docker import \
   --change 'ENTRYPOINT ["/bin/cursus"]' \
   --change 'WORKDIR /data' \
+  --change 'USER 1000:1000' \
   --change 'ENV RUST_LOG=info' \
+  --change 'LABEL org.opencontainers.image.title="cursus"' \
+  --change 'LABEL org.opencontainers.image.description="Curriculum search for reinforcement learning: cursus run, coordinator and worker"' \
+  --change "LABEL org.opencontainers.image.version=\"$version\"" \
+  --change "LABEL org.opencontainers.image.revision=\"$revision\"" \
+  --change 'LABEL org.opencontainers.image.licenses="Apache-2.0"' \
   - "$image" >/dev/null
+import sys, tarfile
+
+def owner(member):
+    member.uid = member.gid = 1000 if member.name in ("./data", "data") else 0
+    member.uname = member.gname = ""
+    return member
+
+with tarfile.open(fileobj=sys.stdout.buffer, mode="w|") as archive:
+    archive.add(sys.argv[1], arcname=".", filter=owner)
+PY
 mib() { awk -v bytes="$1" 'BEGIN { printf "%.1f MiB", bytes / 1048576 }'; }
 size="$(docker image inspect --format '{{.Size}}' "$image")"
 echo "built image $image: $(mib "$size") ($size bytes; binary $(mib "$(stat -c %s "$rootfs/bin/cursus")") stripped," \
