@@ -8,7 +8,9 @@
 #   kubectl delete -f deploy/k8s/tools/results-reader.yaml
 #
 # It uses a small public image with a shell and tar (busybox); it mounts the volume read-only and
-# deletes itself after an hour at the latest.
+# deletes itself after an hour at the latest. Like the Jobs, it meets Pod Security "restricted"
+# (non-root, seccomp RuntimeDefault, no privilege escalation, no capabilities, a read-only root
+# file system: `kubectl cp` only reads).
 apiVersion: v1
 kind: Pod
 metadata:
@@ -21,6 +23,7 @@ spec:
     runAsUser: 1000
     runAsGroup: 1000
     fsGroup: 1000
+    seccompProfile: { type: RuntimeDefault }
   containers:
     - name: reader
       image: busybox:1.36
@@ -28,6 +31,10 @@ spec:
       resources:
         requests: { cpu: 10m, memory: 16Mi }
         limits: { memory: 64Mi }
+      securityContext:
+        allowPrivilegeEscalation: false
+        readOnlyRootFilesystem: true
+        capabilities: { drop: ["ALL"] }
       volumeMounts:
         - { name: data, mountPath: /data, readOnly: true }
   volumes:
