@@ -143,19 +143,17 @@ fn tool_resources() -> Vec<Value> {
     files.iter().flat_map(|file| documents(file)).collect()
 }
 
-/// The YAML files of `dir` other than its kustomization.yaml, and its subdirectories that are
-/// kustomizations.
+/// The YAML files of `dir` other than its kustomization.yaml.
 fn manifests_in(dir: &Path) -> BTreeSet<String> {
     std::fs::read_dir(dir)
         .unwrap_or_else(|error| panic!("{}: {error}", dir.display()))
         .map(|entry| entry.expect("entry").path())
         .filter(|path| {
-            (path.is_file()
+            path.is_file()
                 && path
                     .extension()
                     .is_some_and(|extension| extension == "yaml")
-                && !path.ends_with("kustomization.yaml"))
-                || (path.is_dir() && path.join("kustomization.yaml").is_file())
+                && !path.ends_with("kustomization.yaml")
         })
         .map(|path| {
             path.file_name()
@@ -297,28 +295,41 @@ fn all_containers(spec: &Value) -> impl Iterator<Item = &Value> {
 #[test]
 fn kustomization_lists_every_manifest_and_each_exists() {
     // deploy/k8s (what every search shares, and the first search) and deploy/k8s/run (the search):
-    // each lists exactly the manifests beside it (on-demand ones go in tools/; next-run/ is applied
-    // on its own).
-    for (dir, unlisted) in [
-        (k8s_dir(), &["next-run", "tools"][..]),
-        (k8s_dir().join("run"), &[]),
-    ] {
-        let listed: BTreeSet<String> = items(&kustomization(&dir), &["resources"])
+    // each lists exactly the manifests beside it (on-demand ones go in tools/), and every directory
+    // it lists is a kustomization (run/ in deploy/k8s; next-run/ and a user's copies of it, say
+    // run-2/, are applied on their own).
+    for dir in [k8s_dir(), k8s_dir().join("run")] {
+        let kustomization = kustomization(&dir);
+        let listed: Vec<&str> = items(&kustomization, &["resources"])
             .iter()
-            .map(|file| file.as_str().expect("resource path").to_string())
-            .collect();
-        let present: BTreeSet<String> = manifests_in(&dir)
-            .into_iter()
-            .filter(|entry| !unlisted.contains(&entry.as_str()))
+            .map(|file| file.as_str().expect("resource path"))
             .collect();
         assert!(!listed.is_empty(), "{}: lists no resources", dir.display());
+        let (directories, files): (Vec<&str>, Vec<&str>) =
+            listed.iter().partition(|entry| dir.join(entry).is_dir());
         assert_eq!(
-            listed,
-            present,
+            files
+                .into_iter()
+                .map(str::to_string)
+                .collect::<BTreeSet<_>>(),
+            manifests_in(&dir),
             "{}/kustomization.yaml must list exactly the manifests beside it",
             dir.display()
         );
+        for directory in directories {
+            assert!(
+                dir.join(directory).join("kustomization.yaml").is_file(),
+                "{}: {directory} is not a kustomization",
+                dir.display()
+            );
+        }
     }
+    assert!(
+        items(&kustomization(&k8s_dir()), &["resources"])
+            .iter()
+            .any(|entry| entry.as_str() == Some("run")),
+        "deploy/k8s/kustomization.yaml includes the first search, run/"
+    );
     // The image every cursus container uses is the one run/kustomization.yaml's `images:` rewrites
     // (the first search and next-run/ both build on run/).
     let images: BTreeSet<String> = items(&kustomization(&k8s_dir().join("run")), &["images"])
