@@ -17,7 +17,8 @@
 #      cache and results file under seed-<task id>/, each equal to `cursus run --seed <task id>`'s,
 #      and the two differ;
 #   6. drain before the time limit: SIGTERM to the batch script (`scancel --signal=TERM --batch`,
-#      what `#SBATCH --signal=B:TERM@120` sends) mid-run: the workers drain, the coordinator stops,
+#      what `#SBATCH --signal=B:TERM@120` sends) in the middle of a synthetic search slow enough to
+#      be caught running (about 30 nodes of 0.3 s each): the workers drain, the coordinator stops,
 #      the job requeues itself, runs again and finishes from the cache (stored nodes reused), with
 #      `cursus run`'s results.
 #
