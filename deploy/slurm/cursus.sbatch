@@ -35,7 +35,8 @@
 # exits 5), then to the coordinator (it flushes the cache and exits: the same command resumes),
 # and requeues the job (`scontrol requeue`, at most $CURSUS_MAX_REQUEUES times, default 10; 0:
 # never) so that it resumes from the cache when it runs again. Give the job a --time that fits in
-# the partition; each run of it trains on where the last one stopped. A requeued job (this way,
+# the partition and is well above 3 minutes (Slurm may send the signal up to 60 s early, so a job
+# of 3 minutes or less is signalled at once); each run of it trains on where the last one stopped. A requeued job (this way,
 # `scontrol requeue`, or a node failure with --requeue) keeps its job id, so the same directory
 # and results file.
 #
@@ -126,11 +127,13 @@ echo "cursus.sbatch: job $SLURM_JOB_ID (restart ${SLURM_RESTART_COUNT:-0}${seed:
 draining=0 trapped=0
 coordinator="" workers=""
 # shellcheck disable=SC2317 # called from the trap
-signal_step() { # signal_step NAME: SIGTERM to the tasks of this job's step NAME
-  local step
+signal_step() { # signal_step NAME PID: SIGTERM to the tasks of this job's step NAME (srun PID)
+  local step found=""
   for step in $(squeue --steps --jobs="$SLURM_JOB_ID" --noheader --format="%i %j" 2>/dev/null | awk -v name="$1" '$2 == name { print $1 }'); do
-    scancel --signal=TERM "$step" 2>/dev/null || true
+    scancel --signal=TERM "$step" 2>/dev/null && found=1
   done
+  # No such step known (squeue failed, say): SIGTERM to its srun, which cancels the step.
+  [ -n "$found" ] || kill -TERM "$2" 2>/dev/null || true
 }
 alive() { [ -n "$1" ] && kill -0 "$1" 2>/dev/null; }
 ends_within() { # ends_within PID SECONDS: true if PID ended within SECONDS
@@ -147,10 +150,10 @@ drain() {
   draining=1
   echo "cursus.sbatch: SIGTERM (time limit near): draining the workers, then stopping the coordinator"
   if alive "$workers"; then
-    signal_step cursus-workers
+    signal_step cursus-workers "$workers"
     ends_within "$workers" $((grace + 15)) || echo "cursus.sbatch: workers still running $((grace + 15)) s after SIGTERM"
   fi
-  alive "$coordinator" && signal_step cursus-coordinator
+  alive "$coordinator" && signal_step cursus-coordinator "$coordinator"
   return 0
 }
 trap drain TERM
@@ -168,7 +171,7 @@ start_coordinator() {
   coordinator=$!
   port=""
   while [ -z "$port" ]; do
-    port="$(grep -m 1 '"message":"listening"' "$log" | sed -n 's/.*"address":"[^"]*:\([0-9][0-9]*\)".*/\1/p')"
+    port="$(grep -m 1 '"message":"listening"' "$log" | sed -n 's/.*"address":"[^"]*:\([0-9][0-9]*\)".*/\1/p' || true)"
     [ -n "$port" ] && return 0
     alive "$coordinator" || return 1
     sleep 0.2
@@ -195,7 +198,7 @@ if [ -z "$coordinator" ]; then
 fi
 echo "cursus.sbatch: coordinator listening on $coordinator_host:$port"
 # A SIGTERM that came while the coordinator step was starting found no step to signal.
-[ "$draining" = 0 ] || signal_step cursus-coordinator
+[ "$draining" = 0 ] || signal_step cursus-coordinator "$coordinator"
 
 worker_options=(--coordinator "http://$coordinator_host:$port" --slots "$slots")
 if "$cursus" worker --help 2>/dev/null | grep -q -- --give-up-after; then

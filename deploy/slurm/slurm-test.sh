@@ -20,11 +20,16 @@
 #      what `#SBATCH --signal=B:TERM@120` sends) in the middle of a synthetic search slow enough to
 #      be caught running (about 30 nodes of 0.3 s each): the workers drain, the coordinator stops,
 #      the job requeues itself, runs again and finishes from the cache (stored nodes reused), with
-#      `cursus run`'s results.
+#      `cursus run`'s results;
+#   7. the same for real: `--time=1 --signal=B:TERM@50` and nodes of 1.5 s, so that Slurm's own
+#      timer signals each run of the job before the search is over; the job drains, requeues
+#      itself and resumes, as often as it takes, and completes with `cursus run`'s results, never
+#      reaching its time limit.
 #
 #   deploy/slurm/slurm-test.sh                 # uses target/release/cursus ($CURSUS_BIN to change)
 #
-# Every job has a 5-minute time limit as a safety net; a job that reaches it fails the test. Jobs
+# Every job but test 7's has a 5-minute time limit as a safety net; a job that reaches it fails
+# the test. Jobs
 # still known to Slurm when the test ends are cancelled.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -105,6 +110,21 @@ wait_completed() {
     fail "job $job (restart $restarts) did not complete by itself within $bound s: state ${state:-unknown}, exit $(field "$job" ExitCode)"
   fi
   echo $((SECONDS - start))
+}
+
+# Starts requeued job $1 now rather than after Slurm's hold (BeginTime) once it has been pending
+# for 5 s; true if it did. Released at once, a job that requeued itself may be started while its
+# last run is still being torn down, and Slurm kills it ("Job credential revoked").
+pending_since=""
+release_requeued() {
+  if [ "$(field "$1" JobState)" != PENDING ]; then
+    pending_since=""
+    return 1
+  fi
+  [ -n "$pending_since" ] || pending_since=$SECONDS
+  [ $((SECONDS - pending_since)) -ge 5 ] || return 1
+  scontrol update jobid="$1" StartTime=now 2>/dev/null || return 1
+  pending_since=""
 }
 
 run_finished_line() { # the coordinator's last `run finished` log line in job $1's output
@@ -209,8 +229,7 @@ done
 grep -q '"message":"run finished"' "$work/cursus-$drained.log" && fail "job $drained finished before the signal"
 scancel --signal=TERM --batch "$drained"
 for _ in $(seq "$bound"); do
-  [ "$(field "$drained" Restarts)" = 1 ] && [ "$(field "$drained" JobState)" = PENDING ] &&
-    scontrol update jobid="$drained" StartTime=now 2>/dev/null && break
+  [ "$(field "$drained" Restarts)" = 1 ] && release_requeued "$drained" && break
   sleep 1
 done
 took="$(wait_completed "$drained" 1)"
@@ -227,4 +246,36 @@ if resumed["cache_hits"] == 0:
     sys.exit(f"slurm test: the requeued job retrained everything: {resumed}")
 print(f"slurm test: the requeued job resumed from the cache: {resumed['cache_hits']} stored nodes, {resumed['trained']} trained")
 PY
+echo "== slurm test 7: a real time limit: --time=1 --signal=B:TERM@50 (Slurm's own timer), requeued until done"
+# The same search with 1.5 s nodes (the duration changes no result: slow.json is the reference),
+# longer than what each run of the job gets before Slurm signals it (at most 10 s into the minute,
+# Slurm sending the signal up to a minute early).
+printf 'sources a b c d e\nduration-ms 1500\n' >"$work/slower.txt"
+state="$work/time-limit"
+sbatch_options=(--time=1 --signal=B:TERM@50) # after submit's --time=5: the last one counts
+job_env=",CURSUS_MAX_REQUEUES=30"
+limited="$(submit "$cursus" --domain synthetic --tasks "$work/slower.txt" --budget 150k)"
+sbatch_options=()
+job_env=""
+log="$work/cursus-$limited.log"
+start=$SECONDS
+state_now=""
+while [ $((SECONDS - start)) -lt 300 ]; do
+  release_requeued "$limited" || true
+  state_now="$(field "$limited" JobState)"
+  case "$state_now" in
+    COMPLETED) grep -q '"message":"run finished"' "$log" && break ;;
+    FAILED | CANCELLED | TIMEOUT | NODE_FAIL | OUT_OF_MEMORY | PREEMPTED | BOOT_FAIL | DEADLINE) break ;;
+  esac
+  sleep 1
+done
+restarts="$(field "$limited" Restarts)"
+if [ "$state_now" != COMPLETED ] || [ "$(field "$limited" ExitCode)" != 0:0 ]; then
+  tail -40 "$log" >&2
+  fail "job $limited did not complete within 300 s: state ${state_now:-unknown} after $restarts restarts"
+fi
+[ "$restarts" -ge 1 ] || fail "job $limited was never signalled before its time limit (no restart)"
+grep -q "draining the workers" "$log" || fail "job $limited: no drain in its log"
+python3 "$check" --name "job $limited (--time=1: signalled, drained and requeued $restarts times, completed in $((SECONDS - start)) s)" \
+  "$state/results/slurm-$limited.json" "$work/local/slow.json"
 echo "slurm test: ok"
