@@ -497,6 +497,32 @@ mod tests {
         );
     }
 
+    #[test]
+    fn fresh_targets_need_a_target_class_and_are_refused_in_block_dude() {
+        let with = |domain: &str| {
+            ExperimentConfig::resolve(
+                RunOptions {
+                    domain: Some(domain.into()),
+                    ..RunOptions::default()
+                },
+                ExperimentOptions {
+                    verify_seeds: Some(2),
+                    rules: Some("verified-fresh-targets".into()),
+                    ..ExperimentOptions::default()
+                },
+            )
+        };
+        let error = with("blockdude").unwrap_err();
+        assert!(
+            matches!(error, ConfigError::Invalid { field: "rules", ref reason } if reason.contains("blockdude domain's target is one fixed configuration")),
+            "{error}"
+        );
+        assert_eq!(
+            with("keycorridor").unwrap().rules,
+            vec![SelectionRule::VerifiedFreshTargets]
+        );
+    }
+
     /// `cursus experiment --help` names the defaults [`ExperimentConfig::resolve`] applies (it
     /// once named three compared generators where four are compared).
     #[test]
