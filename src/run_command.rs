@@ -18,7 +18,7 @@ use cursus_coordinator::driver::{DriverError, SearchOutcome};
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run_id, run_with_evaluator_waiting, RunError, RunReport};
+use cursus_coordinator::run::{run_id, RunControls, RunError, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use cursus_coordinator::verification::{Comparison, Verification};
@@ -149,33 +149,32 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
         });
         let speculation = args.speculation.policy();
         let evaluator = Interruptible::new(
-            LocalEvaluator::new(
-                Arc::new(config.task_set.clone()),
-                config.settings,
-                config.workers,
-            ),
+            LocalEvaluator::for_run(&config),
             shutdown_signal::on_termination(),
         );
-        let result =
-            run_with_evaluator_waiting(&config, &evaluator, cache_wait, speculation, |progress| {
-                status
-                    .lock()
-                    .expect("status lock")
-                    .record(&progress, &config.task_set);
-                if let Some(bar) = &bar {
-                    bar.set_position(
-                        progress
-                            .node
-                            .cumulative_cost
-                            .min(progress.budget.unwrap_or(u64::MAX)),
-                    );
-                    bar.set_message(format!(
-                        "{} evaluations, best {:.2}",
-                        progress.evaluations, progress.best_score
-                    ));
-                }
-            })
-            .await;
+        let controls = RunControls {
+            cache_wait,
+            speculation,
+        };
+        let result = cursus_coordinator::run::run(&config, &evaluator, controls, |progress| {
+            status
+                .lock()
+                .expect("status lock")
+                .record(&progress, &config.task_set);
+            if let Some(bar) = &bar {
+                bar.set_position(
+                    progress
+                        .node
+                        .cumulative_cost
+                        .min(progress.budget.unwrap_or(u64::MAX)),
+                );
+                bar.set_message(format!(
+                    "{} evaluations, best {:.2}",
+                    progress.evaluations, progress.best_score
+                ));
+            }
+        })
+        .await;
         if let Some(ticker) = ticker {
             ticker.abort();
         }
@@ -410,9 +409,14 @@ fn print_verification_text(config: &RunConfig, verification: &Verification) {
             "verified answer: {curriculum} (no verification round fitted the budget: the search's best, unverified)"
         ),
         Some(estimate) => println!(
-            "verified answer: {curriculum} (verified mean {:.3}{}, {rounds} round(s))",
+            "verified answer: {curriculum} (verified mean {:.3}{}, {rounds} round(s){})",
             estimate.mean,
-            interval_text(estimate.interval)
+            interval_text(estimate.interval),
+            if verification.settings.horizon.is_search() {
+                ""
+            } else {
+                " at the test horizon"
+            }
         ),
     }
     let versus = |label: &str, comparison: Option<Comparison>, absent: &str| match comparison {

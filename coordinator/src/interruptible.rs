@@ -6,7 +6,7 @@
 use tokio_util::sync::CancellationToken;
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// `inner`, ending each pending evaluation with [`EvaluatorError::Shutdown`] once `shutdown`
 /// fires.
@@ -56,6 +56,7 @@ mod tests {
             node: Curriculum::root(),
             parent_policy: Arc::new(encode_policy(&fresh_policy(task_set))),
             seed: 1,
+            settings: None,
         }
     }
 

@@ -20,7 +20,7 @@ use tracing::{error, info, warn};
 
 use super::cluster::{Attempted, Cluster, JobSpec, MAX_FAILED_ATTEMPTS};
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
-use crate::node_record::NodeRecord;
+use cursus_common::node_result::NodeRecord;
 
 /// How the evaluator waits.
 #[derive(Debug, Clone, Copy)]
@@ -201,6 +201,7 @@ impl Evaluator for GrpcEvaluator {
                 seed: job.seed,
                 parent_digest: policy_digest(&job.parent_policy),
                 parent_policy: job.parent_policy.clone(),
+                settings: job.settings,
             };
             receivers.push(self.cluster.with(|state| state.submit(spec)).1);
         }
@@ -260,9 +261,9 @@ impl Evaluator for GrpcEvaluator {
 mod tests {
     use super::*;
     use crate::grpc::cluster::{ClusterState, Completion, Poll};
-    use crate::node_record::NodeResult;
     use cursus_common::curriculum::Curriculum;
     use cursus_common::domain::DomainKind;
+    use cursus_common::node_result::NodeResult;
 
     fn evaluator(cluster: &Arc<Cluster>, grace: Duration) -> GrpcEvaluator {
         GrpcEvaluator::new(
@@ -283,6 +284,7 @@ mod tests {
             node: Curriculum::from_tasks(vec![task]).unwrap(),
             seed: u64::from(task),
             parent_policy: Arc::new(vec![0]),
+            settings: None,
         }
     }
 

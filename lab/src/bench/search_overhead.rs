@@ -25,12 +25,11 @@ use serde::Serialize;
 use super::BenchError;
 use crate::local_search::LocalSearch;
 use crate::tree_evaluation::nodes_at_depth;
-use cursus_coordinator::cache::PolicyCache;
-use cursus_coordinator::driver::{
-    run_search, run_search_with, SearchSpec, Speculation, SpeculationPolicy,
-};
-use cursus_coordinator::node_record::BudgetUnit;
-use cursus_coordinator::search::{Generator, NodeValue, Search};
+use cursus_cache::PolicyCache;
+use cursus_common::node_result::BudgetUnit;
+use cursus_coordinator::driver::{run_search, Speculation, SpeculationPolicy};
+use cursus_search::SearchSpec;
+use cursus_search::{Generator, NodeValue, Search};
 
 /// Target: driver overhead per node, microseconds.
 pub const TARGET_MICROSECONDS_PER_NODE: f64 = 50.0;
@@ -108,7 +107,9 @@ pub async fn measure_search_overhead(
         };
         for warm in [false, true] {
             let started = Instant::now();
-            let outcome = run_search(&context, &spec, |_| {}).await?;
+            let outcome = run_search(&context, &spec, SpeculationPolicy::OFF, |_| {})
+                .await?
+                .outcome;
             let elapsed = started.elapsed();
             let nodes = outcome.committed.len() as u64;
             if warm {
@@ -126,7 +127,7 @@ pub async fn measure_search_overhead(
             cap: None,
         };
         let started = Instant::now();
-        let report = run_search_with(&context, &spec, auto, |_| {}).await?;
+        let report = run_search(&context, &spec, auto, |_| {}).await?;
         speculating_time += started.elapsed();
         speculating_nodes += report.outcome.committed.len() as u64;
     }

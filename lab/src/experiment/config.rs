@@ -14,11 +14,11 @@ use cursus_common::task_set::hex;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use cursus_coordinator::node_record::BudgetUnit;
+use cursus_common::node_result::BudgetUnit;
 use cursus_coordinator::run_config::{
     default_budget, parse_budget, ConfigError, RunConfig, RunOptions,
 };
-use cursus_coordinator::search::Generator;
+use cursus_search::Generator;
 
 use super::selection_rule::{parse_rules, SelectionRule};
 
@@ -80,7 +80,7 @@ pub struct ExperimentOptions {
     /// M of the verified test scores: the top M by the first test phase and the top M by search score are verified [default: 20].
     #[arg(long)]
     pub verify_candidates: Option<usize>,
-    /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon [default: none].
+    /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon, verified-fresh-targets (KeyCorridor) [default: none].
     #[arg(long)]
     pub rules: Option<String>,
 }
@@ -163,6 +163,7 @@ impl ExperimentConfig {
             ("verify-top", run.verify_top.is_some()),
             ("verify-share", run.verify_share.is_some()),
             ("verify-rounds", run.verify_rounds.is_some()),
+            ("verify-horizon", run.verify_horizon.is_some()),
         ] {
             if given {
                 return Err(invalid(
@@ -181,6 +182,18 @@ impl ExperimentConfig {
             budget: Some("unlimited".into()),
             ..run
         })?;
+        // Before anything starts: an external domain's nodes are evaluated by its workers, which
+        // an experiment on this process's threads cannot reach (it failed at the first node).
+        if !run.task_set.kind.domain().evaluated_in_process() {
+            let served = run.task_set.served_domain();
+            return Err(invalid(
+                "domain",
+                format!(
+                    "`{}` (version {}) is evaluated by the workers that declare it, and cursus experiment evaluates on this process's threads only: run `cursus coordinator` with your workers, once per seed (`--seed N`), instead (docs/external-tasks.md)",
+                    served.name, served.version
+                ),
+            ));
+        }
         let seeds = parse_seeds(options.seeds.as_deref().unwrap_or("1-5"))
             .map_err(|reason| invalid("seeds", reason))?;
         let requested = parse_generators(options.generators.as_deref().unwrap_or("all"))
@@ -247,6 +260,17 @@ impl ExperimentConfig {
                 "rules",
                 "needs --verify-seeds K >= 1 (a rule is compared by the verified test score of its answer)"
                     .into(),
+            ));
+        }
+        if rules.contains(&SelectionRule::VerifiedFreshTargets)
+            && run.task_set.tasks.with_fresh_target_training(0).is_none()
+        {
+            return Err(invalid(
+                "rules",
+                format!(
+                    "verified-fresh-targets needs a target class to draw fresh configurations from, and the {} domain's target is one fixed configuration",
+                    run.task_set.kind.name()
+                ),
             ));
         }
         let id = experiment_id(
@@ -433,6 +457,70 @@ mod tests {
         assert!(
             matches!(error, ConfigError::Invalid { field: "verify-top", ref reason } if reason.contains("--verify-seeds")),
             "{error}"
+        );
+    }
+
+    #[test]
+    fn an_external_domain_is_refused_before_anything_starts() {
+        // It used to start, then fail at the first node of the first seed.
+        let tasks = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../python/examples/frozenlake/tasks.toml");
+        let error = ExperimentConfig::resolve(
+            RunOptions {
+                domain: Some("external".into()),
+                tasks: Some(tasks),
+                ..RunOptions::default()
+            },
+            ExperimentOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(error, ConfigError::Invalid { field: "domain", ref reason } if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("cursus coordinator")),
+            "{error}"
+        );
+        let error = ExperimentConfig::resolve(
+            RunOptions {
+                verify_horizon: Some("test".into()),
+                ..RunOptions::default()
+            },
+            ExperimentOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                error,
+                ConfigError::Invalid {
+                    field: "verify-horizon",
+                    ..
+                }
+            ),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn fresh_targets_need_a_target_class_and_are_refused_in_block_dude() {
+        let with = |domain: &str| {
+            ExperimentConfig::resolve(
+                RunOptions {
+                    domain: Some(domain.into()),
+                    ..RunOptions::default()
+                },
+                ExperimentOptions {
+                    verify_seeds: Some(2),
+                    rules: Some("verified-fresh-targets".into()),
+                    ..ExperimentOptions::default()
+                },
+            )
+        };
+        let error = with("blockdude").unwrap_err();
+        assert!(
+            matches!(error, ConfigError::Invalid { field: "rules", ref reason } if reason.contains("blockdude domain's target is one fixed configuration")),
+            "{error}"
+        );
+        assert_eq!(
+            with("keycorridor").unwrap().rules,
+            vec![SelectionRule::VerifiedFreshTargets]
         );
     }
 

@@ -13,8 +13,18 @@
 //! - [`SelectionRule::VerifiedTestHorizon`] (`verified-test-horizon`): the same, but each round
 //!   scores with the test horizon (`target_episodes = test_episodes`) on the target *training*
 //!   tasks (never the test tasks), charged at its real cost (§5.2.4 keeps a round only if its
-//!   actual cost fits). In Block Dude the training and the test target are the same map scored
-//!   with 400 and 1 400 episodes; in KeyCorridor 5 000 and 15 000.
+//!   actual cost fits): exactly `cursus run --verify-top 3 --verify-horizon test` (§5.2.7). In
+//!   Block Dude the training and the test target are the same map scored with 400 and 1 400
+//!   episodes; in KeyCorridor 5 000 and 15 000.
+//!
+//! - [`SelectionRule::VerifiedFreshTargets`] (`verified-fresh-targets`): the same as `verified`,
+//!   but each round scores on fresh configurations of the target class instead of the file's
+//!   target training ones (KeyCorridor: as many fresh layouts as the file's training ones, none of
+//!   them a layout of the file, drawn from `mix_seed(seed, FRESH_TARGETS_SALT)`;
+//!   [`Tasks::with_fresh_target_training`](cursus_common::domain::Tasks::with_fresh_target_training)),
+//!   with the search's horizon E. It aims at the train/test mismatch — the search scores on 5
+//!   layouts, the test on 15 others — without touching a test layout. Experiment-only: domains
+//!   whose target is one configuration (Block Dude) refuse it.
 //!
 //! Each rule's answer joins the §8 verified candidates (role = the rule's name), so it gets a
 //! verified test score from the same K fresh test seeds as every compared generator's answer.
@@ -27,13 +37,15 @@ use std::str::FromStr;
 use std::sync::Arc;
 
 use cursus_common::curriculum::{Curriculum, TaskIndex};
-use cursus_common::settings::EvaluationSettings;
-use cursus_coordinator::driver::{run_search, SearchContext, SearchSpec};
+use cursus_common::node_result::BudgetUnit;
+use cursus_common::rng::mix_seed;
+use cursus_common::task_set::TaskSet;
+use cursus_coordinator::driver::{run_search, SearchContext, SpeculationPolicy};
 use cursus_coordinator::evaluator::Evaluator;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::node_record::BudgetUnit;
-use cursus_coordinator::search::Generator;
-use cursus_coordinator::verification::{verify, Verification, VerificationSettings};
+use cursus_coordinator::verification::{verify, Horizon, Verification, VerificationSettings};
+use cursus_search::Generator;
+use cursus_search::SearchSpec;
 use serde::Serialize;
 
 use super::error::ExperimentError;
@@ -44,6 +56,9 @@ use super::verification::{GainRow, Interval, VerificationAggregate};
 pub const BASE_GENERATOR: &str = "SourceTaskUtilityLazyDFS";
 /// N: the leaders verified (`--verify-top 3`).
 pub const RULE_TOP: usize = 3;
+/// Mixed into the run seed to draw `verified-fresh-targets`' fresh target configurations
+/// ("freshtgt").
+pub const FRESH_TARGETS_SALT: u64 = 0x6672_6573_6874_6774;
 
 /// A selection rule (see the module header).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -53,18 +68,24 @@ pub enum SelectionRule {
     Verified,
     /// The same, each round scored with the test horizon on the target training tasks.
     VerifiedTestHorizon,
+    /// The same as `Verified`, each round scored on fresh configurations of the target class.
+    VerifiedFreshTargets,
 }
 
 impl SelectionRule {
     /// Every rule, in report order.
-    pub const ALL: [SelectionRule; 2] =
-        [SelectionRule::Verified, SelectionRule::VerifiedTestHorizon];
+    pub const ALL: [SelectionRule; 3] = [
+        SelectionRule::Verified,
+        SelectionRule::VerifiedTestHorizon,
+        SelectionRule::VerifiedFreshTargets,
+    ];
 
     /// The `--rules` name.
     pub fn name(&self) -> &'static str {
         match self {
             SelectionRule::Verified => "verified",
             SelectionRule::VerifiedTestHorizon => "verified-test-horizon",
+            SelectionRule::VerifiedFreshTargets => "verified-fresh-targets",
         }
     }
 
@@ -73,22 +94,16 @@ impl SelectionRule {
         format!("rule:{}", self.name())
     }
 
-    /// §5.2's settings: N = 3, the default share F and rounds R.
+    /// §5.2's settings: N = 3, the default share F and rounds R, and the rule's horizon
+    /// (§5.2.7): the search's, or the test horizon.
     pub fn verification_settings(&self) -> VerificationSettings {
         VerificationSettings {
             top: RULE_TOP,
-            ..VerificationSettings::OFF
-        }
-    }
-
-    /// The settings the verification rounds score with.
-    pub fn round_settings(&self, settings: &EvaluationSettings) -> EvaluationSettings {
-        match self {
-            SelectionRule::Verified => *settings,
-            SelectionRule::VerifiedTestHorizon => EvaluationSettings {
-                target_episodes: settings.test_episodes,
-                ..*settings
+            horizon: match self {
+                SelectionRule::Verified | SelectionRule::VerifiedFreshTargets => Horizon::Search,
+                SelectionRule::VerifiedTestHorizon => Horizon::Test,
             },
+            ..VerificationSettings::OFF
         }
     }
 }
@@ -107,7 +122,7 @@ impl FromStr for SelectionRule {
             .into_iter()
             .find(|rule| rule.name() == text)
             .ok_or_else(|| {
-                format!("unknown rule `{text}` (known: verified, verified-test-horizon)")
+                format!("unknown rule `{text}` (known: verified, verified-test-horizon, verified-fresh-targets)")
             })
     }
 }
@@ -152,8 +167,8 @@ pub struct RuleAnswer {
 }
 
 /// Runs `rule` on one seed: SourceTaskUtilityLazyDFS replayed against the seed's warm tree with
-/// the search budget of §5.2.1, then [`verify`] (with the rule's round settings). `None` when
-/// nothing fits the budget. `workers` threads score the test-horizon rounds.
+/// the search budget of §5.2.1, then [`verify`] with the rule's settings, on the context's
+/// evaluator. `None` when nothing fits the budget.
 pub async fn rule_answer<E: Evaluator>(
     context: &SearchContext<'_, E>,
     rule: SelectionRule,
@@ -172,7 +187,9 @@ pub async fn rule_answer<E: Evaluator>(
         budget: settings.search_budget(whole.budget),
         ..whole
     };
-    let outcome = run_search(context, &search_only, |_| {}).await?;
+    let outcome = run_search(context, &search_only, SpeculationPolicy::OFF, |_| {})
+        .await?
+        .outcome;
     if outcome.trained > 0 {
         return Err(ExperimentError::ReplayTrained {
             seed: spec.seed,
@@ -186,28 +203,34 @@ pub async fn rule_answer<E: Evaluator>(
         source,
     };
     let verification: Verification = match rule {
-        SelectionRule::Verified => verify(context, settings, &whole, &outcome)
-            .await
-            .map_err(failed)?,
-        SelectionRule::VerifiedTestHorizon => {
-            let evaluator = LocalEvaluator::new(
-                Arc::new(context.task_set.clone()),
-                rule.round_settings(context.settings),
-                spec.workers,
-            );
-            // The policies are looked up under the run's own settings (its namespace); only
-            // the evaluator scores with the test horizon.
-            let horizon = SearchContext {
+        SelectionRule::VerifiedFreshTargets => {
+            // The candidates' policies are looked up under the run's own task set (its
+            // namespace); only the evaluator scores on the fresh target configurations.
+            let fresh = context
+                .task_set
+                .tasks
+                .with_fresh_target_training(mix_seed(spec.seed, FRESH_TARGETS_SALT))
+                .expect("the configuration refused domains without fresh target configurations");
+            let fresh_set = TaskSet {
+                tasks: fresh,
+                ..context.task_set.clone()
+            };
+            let evaluator =
+                LocalEvaluator::new(Arc::new(fresh_set), *context.settings, spec.workers);
+            let fresh_context = SearchContext {
+                evaluator: &evaluator,
                 task_set: context.task_set,
                 settings: context.settings,
                 cache: context.cache,
-                evaluator: &evaluator,
                 run_id: context.run_id,
             };
-            verify(&horizon, settings, &whole, &outcome)
+            verify(&fresh_context, settings, &whole, &outcome)
                 .await
                 .map_err(failed)?
         }
+        _ => verify(context, settings, &whole, &outcome)
+            .await
+            .map_err(failed)?,
     };
     Ok(verification.answer().map(|answer| RuleAnswer {
         rule: rule.name().to_string(),
@@ -231,7 +254,7 @@ pub struct RuleSpec {
     pub unit: BudgetUnit,
     /// δ, the fixed budget.
     pub budget: u64,
-    /// Threads of the test-horizon rounds.
+    /// Threads that score `verified-fresh-targets`' rounds.
     pub workers: usize,
 }
 
@@ -359,7 +382,7 @@ pub fn report_section(rows: &[RuleRow], rules: &[SelectionRule]) -> String {
         "## 11. Selection rules: verified test score of the answer at the fixed budget\n\n",
     );
     md.push_str(&format!(
-        "Each rule is SourceTaskUtilityLazyDFS with design.md §5.2's verification at the end of the run (N = {RULE_TOP}, F = 0.2, R = 4, exactly `cursus run --verify-top {RULE_TOP}`): `verified` scores its rounds as the search does; `verified-test-horizon` scores them with the test horizon (`target_episodes = test_episodes`) on the target training tasks, charged at its real cost. Its answer joined the verified candidates above, so its V is from the same K fresh test seeds. \"vs {BASE_GENERATOR}\" is the mean over seeds of V(rule answer) − V({BASE_GENERATOR} answer) with its paired 95 % bootstrap interval; verdict: beats (interval above 0), worse (below 0), not distinguishable.\n\n"
+        "Each rule is SourceTaskUtilityLazyDFS with design.md §5.2's verification at the end of the run (N = {RULE_TOP}, F = 0.2, R = 4, exactly `cursus run --verify-top {RULE_TOP}`): `verified` scores its rounds as the search does; `verified-test-horizon` scores them with the test horizon (`target_episodes = test_episodes`) on the target training tasks, charged at its real cost (`--verify-horizon test`); `verified-fresh-targets` scores them on fresh configurations of the target class (as many as the search scores on, none of the task file's), with the search's horizon. Its answer joined the verified candidates above, so its V is from the same K fresh test seeds. \"vs {BASE_GENERATOR}\" is the mean over seeds of V(rule answer) − V({BASE_GENERATOR} answer) with its paired 95 % bootstrap interval; verdict: beats (interval above 0), worse (below 0), not distinguishable.\n\n"
     ));
     md.push_str(&format!(
         "| rule | share of the achievable gain | {BASE_GENERATOR}'s share | vs {BASE_GENERATOR} | 95 % interval | verdict | same answer | seeds |\n|---|---|---|---|---|---|---|---|\n"
@@ -432,19 +455,23 @@ mod tests {
     }
 
     #[test]
-    fn the_test_horizon_changes_only_the_target_episodes() {
-        let settings =
-            EvaluationSettings::default_for(cursus_common::domain::DomainKind::BlockDude);
-        let horizon = SelectionRule::VerifiedTestHorizon.round_settings(&settings);
-        assert_eq!(horizon.target_episodes, settings.test_episodes);
+    fn each_rule_is_verify_top_3_at_its_horizon() {
+        let verified = SelectionRule::Verified.verification_settings();
+        let horizon = SelectionRule::VerifiedTestHorizon.verification_settings();
         assert_eq!(
-            EvaluationSettings {
-                target_episodes: settings.target_episodes,
-                ..horizon
-            },
-            settings
+            verified,
+            VerificationSettings {
+                top: 3,
+                ..VerificationSettings::OFF
+            }
         );
-        assert_eq!(SelectionRule::Verified.round_settings(&settings), settings);
+        assert_eq!(
+            horizon,
+            VerificationSettings {
+                horizon: Horizon::Test,
+                ..verified
+            }
+        );
     }
 
     #[test]
