@@ -323,7 +323,11 @@ async fn declared_domains_are_bounded_named_by_the_rule_and_listed_once() {
     }
     // Refused, logged once each in a line of bounded length, and the coordinator still serves.
     // The log is read on its own thread: wait for the last refusal's line before counting.
-    coordinator.wait_for(&["worker refused: invalid domains"], 4, Duration::from_secs(10));
+    coordinator.wait_for(
+        &["worker refused: invalid domains"],
+        4,
+        Duration::from_secs(10),
+    );
     let log = coordinator.lines();
     let refusals: Vec<&String> = log
         .iter()
