@@ -19,8 +19,12 @@ watchdog thread, started by the signal, enforces the grace period.
 An exception in the user's code is sent to the coordinator as the result's `error`: the traceback.
 A job the coordinator says to abandon (it ran past `--evaluation-timeout` and went to another
 worker; design.md §6.1) cannot be interrupted in the user's code: the heartbeat thread logs an
-ERROR naming the job, leaves, and starts this process again (`os.execv` of the same interpreter
-and `sys.orig_argv`), which registers as a new worker.
+ERROR naming the job and starts this process again (`os.execv` of the same interpreter and
+`sys.orig_argv`), which registers as a new worker. It does not leave first: its registration
+stays until the coordinator's worker timeout, so a coordinator whose run ends meanwhile keeps
+lingering for the restarted process and tells it the run is over (a leave would have ended the
+linger at once once the other workers had left, and the restarted process would find no
+coordinator).
 """
 
 from __future__ import annotations
@@ -272,8 +276,8 @@ class Worker:
 
     def abandon(self, jobs: list[str]) -> None:
         """The coordinator took `jobs` (the running one) back past its evaluation deadline: the
-        evaluation cannot be interrupted, so leave and start this process again. While draining,
-        the drain's grace period ends the process instead."""
+        evaluation cannot be interrupted, so start this process again, without leaving (see the
+        module header). While draining, the drain's grace period ends the process instead."""
         if self.shutdown.is_set():
             log.error("job abandoned while draining: the drain grace ends this worker job=%s", ",".join(jobs))
             return
@@ -287,11 +291,6 @@ class Worker:
                 ",".join(jobs),
                 self.name,
             )
-            if self.worker_id is not None:
-                try:
-                    self.stub.Leave(pb.LeaveRequest(worker_id=self.worker_id), metadata=self.metadata, timeout=2)
-                except grpc.RpcError as error:
-                    log.warning("could not tell the coordinator that this worker leaves error=%r", error.details())
             for handler in logging.getLogger().handlers:
                 handler.flush()
             sys.stdout.flush()

@@ -1,5 +1,5 @@
 """A job the coordinator says to abandon (past its evaluation deadline, design.md §6.1): the
-heartbeat thread logs an ERROR naming it, leaves, and starts the process again; a job it does not
+heartbeat thread logs an ERROR naming it and starts the process again without leaving; a job it does not
 run, or one told while draining, does not restart it."""
 
 import unittest
@@ -46,12 +46,14 @@ def worker(abandon_jobs, running):
 
 
 class WorkerAbandonTest(unittest.TestCase):
-    def test_an_abandoned_running_job_restarts_the_process_after_leaving(self):
+    def test_an_abandoned_running_job_restarts_the_process_without_leaving(self):
         unit = worker(["job-7"], ["job-7"])
         with self.assertLogs("cursus.worker", "ERROR") as logs:
             unit.heartbeat_loop()
         self.assertEqual(unit.restarts, [["job-7"]])
-        self.assertEqual(unit.stub.leaves, ["w-1"])
+        # No leave: the registration outlives the restart, so a coordinator whose run ends
+        # meanwhile lingers for the restarted process.
+        self.assertEqual(unit.stub.leaves, [])
         self.assertEqual(unit.stub.heartbeats, [["job-7"]], "no heartbeat after the restart began")
         self.assertIn("job abandoned", logs.output[0])
         self.assertIn("job=job-7", logs.output[0])
