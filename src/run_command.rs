@@ -18,7 +18,7 @@ use cursus_coordinator::driver::{DriverError, SearchOutcome};
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run_id, RunControls, RunError, RunReport};
+use cursus_coordinator::run::{run_id, RunControls, RunError, RunEvent, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use cursus_coordinator::verification::{Comparison, Verification};
@@ -156,22 +156,13 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             cache_wait,
             speculation,
         };
-        let result = cursus_coordinator::run::run(&config, &evaluator, controls, |progress| {
+        let result = cursus_coordinator::run::run(&config, &evaluator, controls, |event| {
             status
                 .lock()
                 .expect("status lock")
-                .record(&progress, &config.task_set);
+                .record_event(&event, &config.task_set);
             if let Some(bar) = &bar {
-                bar.set_position(
-                    progress
-                        .node
-                        .cumulative_cost
-                        .min(progress.budget.unwrap_or(u64::MAX)),
-                );
-                bar.set_message(format!(
-                    "{} evaluations, best {:.2}",
-                    progress.evaluations, progress.best_score
-                ));
+                show_on_bar(bar, &event, config.budget);
             }
         })
         .await;
@@ -241,6 +232,31 @@ const INTERRUPTED: u8 = 130;
 
 /// Prints the end-of-run summary (best curriculum, score, spend, results files) on stdout: four
 /// text lines, or one JSON object in JSON mode.
+/// The progress bar after `event`: the spend as its position, and as its message the search's
+/// evaluations and best score, or the verification round that ended.
+fn show_on_bar(bar: &ProgressBar, event: &RunEvent<'_>, budget: Option<u64>) {
+    let (spent, message) = match event {
+        RunEvent::Committed(progress) => (
+            progress.node.cumulative_cost,
+            format!(
+                "{} evaluations, best {:.2}",
+                progress.evaluations, progress.best_score
+            ),
+        ),
+        RunEvent::VerificationRound(round) => (
+            round.spent,
+            format!(
+                "verifying: round {} of at most {} {}",
+                round.round,
+                round.rounds,
+                if round.kept { "kept" } else { "did not fit" }
+            ),
+        ),
+    };
+    bar.set_position(spent.min(budget.unwrap_or(u64::MAX)));
+    bar.set_message(message);
+}
+
 pub(crate) fn print_summary(config: &RunConfig, report: &RunReport) {
     if logging::is_json() {
         println!("{}", summary_json(config, report));

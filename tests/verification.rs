@@ -200,6 +200,40 @@ fn verify_top_3_is_the_same_on_every_run_and_with_1_or_2_threads() {
 }
 
 #[test]
+fn the_status_line_names_the_verification_round_once_the_search_is_over() {
+    // Off a terminal `cursus run` logs the status line every --status-interval; once the search
+    // is over it names the last verification round that ended (R = 4 rounds here, each longer
+    // than the 1 ms interval).
+    let dir = tempfile::tempdir().unwrap();
+    let (_, stderr, _) = run(
+        dir.path(),
+        &[
+            "--budget",
+            "1M",
+            "--verify-top",
+            "3",
+            "--status-interval",
+            "0.001",
+            "--workers",
+            "1",
+        ],
+    );
+    let log: Vec<String> = stderr.lines().map(String::from).collect();
+    assert_logged(
+        &log,
+        &["status", "verification_round=1", "verification_rounds=4"],
+    );
+    let searching = log
+        .iter()
+        .find(|line| line.contains(" status ") || line.contains("status run="))
+        .expect("a status line");
+    assert!(
+        !searching.contains("verification_round"),
+        "the search's status lines name no round: {searching}"
+    );
+}
+
+#[test]
 fn verification_settings_are_part_of_the_run_id_only_when_on() {
     let dir = tempfile::tempdir().unwrap();
     let id = |args: &[&str]| {

@@ -22,10 +22,20 @@ use crate::evaluator::Evaluator;
 use crate::evaluator::EvaluatorError;
 use crate::results::{marked_failed, outcome_before_failure, results_file, with_verification};
 use crate::run_config::RunConfig;
-use crate::verification::{verify, Verification, VerificationError};
+use crate::verification::{verify, RoundReport, Verification, VerificationError};
 use cursus_cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
 use cursus_results::{check_writable, write_run_files, ResultsFile, RunFiles, WriteError};
 use cursus_search::SearchSpec;
+
+/// What a run reports as it goes, for progress displays: each committed node of the search,
+/// then each verification round (design.md §5.2).
+#[derive(Debug)]
+pub enum RunEvent<'a> {
+    /// A node committed by the search.
+    Committed(Progress<'a>),
+    /// A verification round ended.
+    VerificationRound(RoundReport),
+}
 
 /// What a finished run reports.
 #[derive(Debug, Clone)]
@@ -159,12 +169,12 @@ impl Default for RunControls {
 /// gRPC workers): checks that the results file can be written, opens the cache (waiting as
 /// `controls` say), searches (speculating as they allow), verifies when asked (design.md §5.2),
 /// flushes, writes the results file and, beside it, the evaluations as CSV and the anytime trace
-/// as SVG. `on_commit` sees each committed node.
+/// as SVG. `on_event` sees each committed node and each verification round.
 pub async fn run<E: Evaluator>(
     config: &RunConfig,
     evaluator: &E,
     controls: RunControls,
-    mut on_commit: impl FnMut(Progress<'_>),
+    mut on_event: impl FnMut(RunEvent<'_>),
 ) -> Result<RunReport, RunError> {
     let RunControls {
         cache_wait,
@@ -215,7 +225,7 @@ pub async fn run<E: Evaluator>(
     };
     let searched = run_search(&context, &search_only, speculation, |progress| {
         committed.push(progress.node.clone());
-        on_commit(progress);
+        on_event(RunEvent::Committed(progress));
     })
     .await;
     let title = format!(
@@ -247,7 +257,8 @@ pub async fn run<E: Evaluator>(
     };
     let outcome = searched.outcome;
     let verification = if config.verification.is_on() {
-        match verify(&context, config.verification, &spec, &outcome).await {
+        let on_round = |round| on_event(RunEvent::VerificationRound(round));
+        match verify(&context, config.verification, &spec, &outcome, on_round).await {
             Ok(verification) => Some(verification),
             // Interrupted: as in the search, the same command resumes the run.
             Err(VerificationError::Evaluator(EvaluatorError::Shutdown)) => {

@@ -16,6 +16,8 @@ use tracing::info;
 
 use crate::driver::Progress;
 use crate::grpc::cluster::ClusterCounts;
+use crate::run::RunEvent;
+use crate::verification::RoundReport;
 
 /// What the search has done so far.
 #[derive(Debug, Clone)]
@@ -26,6 +28,8 @@ pub struct RunStatus {
     spent: u64,
     trained_uncommitted: u64,
     best: Option<(String, f64)>,
+    /// The last verification round that ended, and R (design.md §5.2); `None` while searching.
+    verification_round: Option<(usize, usize)>,
 }
 
 /// One reading of a [`RunStatus`], with the derived rate and ETA.
@@ -49,6 +53,8 @@ pub struct StatusReading {
     pub best_curriculum: Option<String>,
     /// Its score.
     pub best_score: Option<f64>,
+    /// Once the search is over and the verification runs: the last round that ended, and R.
+    pub verification_round: Option<(usize, usize)>,
 }
 
 impl RunStatus {
@@ -66,7 +72,23 @@ impl RunStatus {
             spent: 0,
             trained_uncommitted: 0,
             best: None,
+            verification_round: None,
         }
+    }
+
+    /// Takes in what a run reports: a commit, or a verification round.
+    pub fn record_event(&mut self, event: &RunEvent<'_>, task_set: &TaskSet) {
+        match event {
+            RunEvent::Committed(progress) => self.record(progress, task_set),
+            RunEvent::VerificationRound(round) => self.record_round(round),
+        }
+    }
+
+    /// Takes in one verification round: the spend includes the kept rounds.
+    pub fn record_round(&mut self, round: &RoundReport) {
+        self.spent = round.spent;
+        self.trained_uncommitted = 0;
+        self.verification_round = Some((round.round, round.rounds));
     }
 
     /// Takes in one commit.
@@ -105,6 +127,7 @@ impl RunStatus {
             eta_seconds,
             best_curriculum: self.best.as_ref().map(|(names, _)| names.clone()),
             best_score: self.best.as_ref().map(|(_, score)| *score),
+            verification_round: self.verification_round,
         }
     }
 }
@@ -132,6 +155,8 @@ pub fn log_status(
         eta_seconds = reading.eta_seconds,
         best_curriculum = reading.best_curriculum.as_deref(),
         best_score = reading.best_score,
+        verification_round = reading.verification_round.map(|(round, _)| round),
+        verification_rounds = reading.verification_round.map(|(_, rounds)| rounds),
         "status"
     );
 }
@@ -216,5 +241,39 @@ mod tests {
         );
         let reading = unlimited.reading(started + Duration::from_secs(5));
         assert_eq!((reading.budget_left, reading.eta_seconds), (None, None));
+    }
+
+    #[test]
+    fn a_verification_round_moves_the_spend_and_names_the_round() {
+        let task_set = TaskSet::shipped(DomainKind::Synthetic);
+        let started = Instant::now();
+        let mut status = RunStatus::started_at(Some(1_000), started);
+        let best = Curriculum::root();
+        status.record(
+            &Progress {
+                node: &commit(600),
+                evaluations: 4,
+                budget: Some(1_000),
+                best_score: 2.5,
+                best_node: &best,
+                trained_uncommitted: 10,
+            },
+            &task_set,
+        );
+        assert_eq!(status.reading(started).verification_round, None);
+        status.record_event(
+            &RunEvent::VerificationRound(RoundReport {
+                round: 1,
+                rounds: 4,
+                kept: true,
+                spent: 750,
+            }),
+            &task_set,
+        );
+        let reading = status.reading(started + Duration::from_secs(5));
+        assert_eq!(reading.verification_round, Some((1, 4)));
+        assert_eq!((reading.spent, reading.budget_left), (750, Some(250)));
+        assert_eq!(reading.evaluations, 4, "the search's count stays");
+        assert_eq!(reading.trained_uncommitted, 0);
     }
 }

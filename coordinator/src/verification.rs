@@ -592,14 +592,29 @@ pub enum VerificationError {
     CostOverflow(#[from] CostOverflow),
 }
 
+/// One verification round as it ends, for progress displays (the status line, the bar).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RoundReport {
+    /// The round, 1 … R.
+    pub round: usize,
+    /// R, the most rounds.
+    pub rounds: usize,
+    /// Whether it was kept (§5.2.4).
+    pub kept: bool,
+    /// What the search and the kept rounds have spent so far, in the budget unit.
+    pub spent: u64,
+}
+
 /// Runs the verification (§5.2) after the search of `spec` (its `budget` the whole δ) ended in
 /// `outcome`: candidates, rounds on `context`'s evaluator, charging, estimates and the answer.
-/// Logs a `verification round` line per round and a `verification finished` line.
+/// Logs a `verification round` line per round and a `verification finished` line; `on_round`
+/// sees each round that ran.
 pub async fn verify<E: Evaluator>(
     context: &SearchContext<'_, E>,
     settings: VerificationSettings,
     spec: &SearchSpec,
     outcome: &SearchOutcome,
+    mut on_round: impl FnMut(RoundReport),
 ) -> Result<Verification, VerificationError> {
     let task_set = context.task_set;
     let unit = spec.unit;
@@ -675,6 +690,12 @@ pub async fn verify<E: Evaluator>(
             left = charging.left(),
             "verification round"
         );
+        on_round(RoundReport {
+            round,
+            rounds: settings.rounds,
+            kept: keep,
+            spent: outcome.spent().saturating_add(charging.spent()),
+        });
         if !keep {
             break;
         }

@@ -31,7 +31,7 @@ use super::incoming::accept_loop;
 use super::service::{CoordinatorService, RunDescription, ServiceLimits};
 use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
-use crate::run::{run_id, RunControls, RunError, RunReport};
+use crate::run::{run_id, RunControls, RunError, RunEvent, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{log_status, report_every, RunStatus};
 use cursus_cache::LOCK_WAIT;
@@ -287,18 +287,20 @@ pub async fn run_coordinator_reporting(
             },
         ))
     };
-    let on_commit = |progress: Progress<'_>| {
+    let on_event = |event: RunEvent<'_>| {
         standing
             .lock()
             .expect("status lock")
-            .record(&progress, &run.task_set);
-        on_commit(progress);
+            .record_event(&event, &run.task_set);
+        if let RunEvent::Committed(progress) = event {
+            on_commit(progress);
+        }
     };
     let controls = RunControls {
         cache_wait: LOCK_WAIT,
         speculation,
     };
-    let result = crate::run::run(run, &runtime.evaluator, controls, on_commit).await;
+    let result = crate::run::run(run, &runtime.evaluator, controls, on_event).await;
     status.abort();
     // After SIGTERM the same command resumes the run from the cache, and the workers should still
     // be there; a run that completed or failed on its own is over for them. They are told before

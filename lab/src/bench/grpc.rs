@@ -26,7 +26,7 @@ use cursus_coordinator::grpc::config::{
 };
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::RunControls;
+use cursus_coordinator::run::{RunControls, RunEvent};
 use cursus_coordinator::run_config::RunConfig;
 
 /// One timed run.
@@ -184,8 +184,10 @@ impl CommitClock {
 pub async fn time_local(run: &RunConfig) -> Result<RunTiming, GrpcBenchError> {
     let clock = Mutex::new(CommitClock::default());
     let evaluator = LocalEvaluator::for_run(run);
-    cursus_coordinator::run::run(run, &evaluator, RunControls::default(), |_| {
-        clock.lock().expect("clock").tick()
+    cursus_coordinator::run::run(run, &evaluator, RunControls::default(), |event| {
+        if let RunEvent::Committed(_) = event {
+            clock.lock().expect("clock").tick()
+        }
     })
     .await?;
     let timing = clock.lock().expect("clock").timing();

@@ -224,11 +224,11 @@ pub async fn rule_answer<E: Evaluator>(
                 cache: context.cache,
                 run_id: context.run_id,
             };
-            verify(&fresh_context, settings, &whole, &outcome)
+            verify(&fresh_context, settings, &whole, &outcome, |_| {})
                 .await
                 .map_err(failed)?
         }
-        _ => verify(context, settings, &whole, &outcome)
+        _ => verify(context, settings, &whole, &outcome, |_| {})
             .await
             .map_err(failed)?,
     };
