@@ -21,7 +21,7 @@
 #      be caught running (about 30 nodes of 0.3 s each): the workers drain, the coordinator stops,
 #      the job requeues itself, runs again and finishes from the cache (stored nodes reused), with
 #      `cursus run`'s results;
-#   7. the same for real: `--time=1 --signal=B:TERM@50` and nodes of 1.5 s, so that Slurm's own
+#   7. the same for real: `--time=1 --signal=B:TERM@50` and nodes of 4 s, so that Slurm's own
 #      timer signals each run of the job before the search is over; the job drains, requeues
 #      itself and resumes, as often as it takes, and completes with `cursus run`'s results, never
 #      reaching its time limit.
@@ -247,10 +247,12 @@ if resumed["cache_hits"] == 0:
 print(f"slurm test: the requeued job resumed from the cache: {resumed['cache_hits']} stored nodes, {resumed['trained']} trained")
 PY
 echo "== slurm test 7: a real time limit: --time=1 --signal=B:TERM@50 (Slurm's own timer), requeued until done"
-# The same search with 1.5 s nodes (the duration changes no result: slow.json is the reference),
-# longer than what each run of the job gets before Slurm signals it (at most 10 s into the minute,
-# Slurm sending the signal up to a minute early).
-printf 'sources a b c d e\nduration-ms 1500\n' >"$work/slower.txt"
+# The same search with 4 s nodes (the duration changes no result: slow.json is the reference): about
+# 60 s of work on 2 workers, as long as the whole time limit, so the job cannot end before Slurm
+# signals it. The signal is due 10 s into the minute, but Slurm looks at time limits only every
+# 30 s or so and may send it up to a minute early or some 30 s late: with 1.5 s nodes (about 23 s of
+# work) a late signal once came after the job had finished, and the test saw no restart.
+printf 'sources a b c d e\nduration-ms 4000\n' >"$work/slower.txt"
 state="$work/time-limit"
 sbatch_options=(--time=1 --signal=B:TERM@50) # after submit's --time=5: the last one counts
 job_env=",CURSUS_MAX_REQUEUES=30"
