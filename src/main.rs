@@ -11,6 +11,8 @@ mod completions_command;
 mod coordinator_command;
 mod experiment_command;
 mod json_log;
+#[cfg(test)]
+mod log_capture;
 mod logging;
 mod man_command;
 mod run_command;
