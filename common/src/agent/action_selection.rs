@@ -10,26 +10,46 @@ use super::ACTION_COUNT;
 use crate::rng::Rng;
 
 /// The ε-greedy action: uniform with probability `epsilon`, else greedy with ties broken uniformly at random.
+///
+/// The greedy part works on a bit mask of the actions whose value equals the greedy one (bit `a`
+/// for action `a`), so it has no data-dependent branch but "is there a tie": the count of ties is
+/// the mask's population count, and the `k`-th tie in index order is its `k`-th set bit.
+#[inline]
 pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng) -> usize {
     if rng.next_f64() < epsilon {
         return rng.below(ACTION_COUNT);
     }
     let best_action = greedy(values);
     let best = values[best_action];
-    let tie_count = values.iter().filter(|&&value| value == best).count();
+    let ties = tie_mask(values, best);
+    let tie_count = ties.count_ones() as usize;
     if tie_count <= 1 {
         return best_action;
     }
-    let chosen_tie = rng.below(tie_count);
-    values
-        .iter()
-        .enumerate()
-        .filter(|&(_, &value)| value == best)
-        .nth(chosen_tie)
-        .map_or(best_action, |(action, _)| action)
+    nth_set_bit(ties, rng.below(tie_count))
+}
+
+/// Bit `a` set for every action `a` whose value equals `best`.
+#[inline]
+fn tie_mask(values: &[f32; ACTION_COUNT], best: f32) -> u32 {
+    let mut mask = 0u32;
+    for (action, &value) in values.iter().enumerate() {
+        mask |= u32::from(value == best) << action;
+    }
+    mask
+}
+
+/// The position of the `n`-th (from 0) set bit of `mask`, which has more than `n` set bits.
+#[inline]
+fn nth_set_bit(mut mask: u32, n: usize) -> usize {
+    for _ in 0..n {
+        mask &= mask - 1;
+    }
+    mask.trailing_zeros() as usize
 }
 
 /// The greedy action, deterministically: the lowest index among the maximal values.
+#[inline]
 pub fn greedy(values: &[f32; ACTION_COUNT]) -> usize {
     let mut best_action = 0;
     for action in 1..ACTION_COUNT {
@@ -99,6 +119,51 @@ mod tests {
         let mut rng = Rng::new(3);
         for _ in 0..1000 {
             assert_eq!(epsilon_greedy(&[0.0, 0.0, 0.0, 0.5, 0.0], 0.0, &mut rng), 3);
+        }
+    }
+
+    /// The ε-greedy choice as it was first written (filter, count, nth), draw for draw.
+    fn epsilon_greedy_by_filtering(
+        values: &[f32; ACTION_COUNT],
+        epsilon: f64,
+        rng: &mut Rng,
+    ) -> usize {
+        if rng.next_f64() < epsilon {
+            return rng.below(ACTION_COUNT);
+        }
+        let best_action = greedy(values);
+        let best = values[best_action];
+        let tie_count = values.iter().filter(|&&value| value == best).count();
+        if tie_count <= 1 {
+            return best_action;
+        }
+        let chosen_tie = rng.below(tie_count);
+        values
+            .iter()
+            .enumerate()
+            .filter(|&(_, &value)| value == best)
+            .nth(chosen_tie)
+            .map_or(best_action, |(action, _)| action)
+    }
+
+    #[test]
+    fn the_tie_mask_chooses_as_filtering_does_and_draws_the_same() {
+        // Values from a few levels (many ties), signed zeros and a NaN: every choice and the
+        // generator's state after it agree with the filtering version.
+        let levels = [0.0f32, -0.0, 1.5, -2.0, f32::NAN];
+        let mut pick = Rng::new(21);
+        let (mut mask_rng, mut filter_rng) = (Rng::new(4), Rng::new(4));
+        for _ in 0..20_000 {
+            let values: [f32; ACTION_COUNT] =
+                std::array::from_fn(|_| levels[pick.below(levels.len())]);
+            for epsilon in [0.0, 0.1, 1.0] {
+                assert_eq!(
+                    epsilon_greedy(&values, epsilon, &mut mask_rng),
+                    epsilon_greedy_by_filtering(&values, epsilon, &mut filter_rng),
+                    "{values:?}, ε = {epsilon}"
+                );
+                assert_eq!(mask_rng, filter_rng, "{values:?}, ε = {epsilon}");
+            }
         }
     }
 

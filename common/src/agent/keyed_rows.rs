@@ -117,6 +117,11 @@ impl<K: RowKey> KeyedRows<K> {
         &mut self.rows[index as usize]
     }
 
+    /// Every row, by dense index, mutably.
+    pub fn rows_mut(&mut self) -> &mut [[f32; ACTION_COUNT]] {
+        &mut self.rows
+    }
+
     /// Bytes per payload entry: the key and one `f32` per action.
     pub const ENTRY_LENGTH: usize = key_length::<K>() + 4 * ACTION_COUNT;
 

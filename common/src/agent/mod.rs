@@ -5,6 +5,7 @@
 //! - [`action_selection`]: ε-greedy and greedy action choice over the 5 action values.
 //! - [`episode`]: what one learning episode reports ([`EpisodeOutcome`]).
 //! - [`keyed_rows`]: the key → row storage the built-in tables share, and their payload entries.
+//! - [`row_memo`]: a table's row remembered beside an environment's cached observation.
 //! - [`table_payload`]: the payload layout the built-in tables share.
 //! - [`codec`]: the policy byte format (magic, version, kind, checksum, compression) and its typed errors;
 //!   the format itself is specified in `docs/policy-format.md`.
@@ -16,6 +17,7 @@ pub mod action_selection;
 pub mod codec;
 pub mod episode;
 pub mod keyed_rows;
+pub mod row_memo;
 pub mod table_payload;
 #[cfg(test)]
 pub(crate) mod test_environments;

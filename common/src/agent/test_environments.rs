@@ -11,6 +11,7 @@
 
 use std::fmt::Debug;
 
+use crate::agent::row_memo::RowMemo;
 use crate::agent::EpisodeOutcome;
 use crate::env::{Environment, Step};
 use crate::rng::Rng;
@@ -149,6 +150,9 @@ impl CodedCorridor {
     }
 }
 
+/// No memo: the learner looks every observation up.
+impl RowMemo for CodedCorridor {}
+
 impl Environment for CodedCorridor {
     type Observation = u128;
     type State = usize;
@@ -205,6 +209,9 @@ impl<O: Clone> Scripted<O> {
         }
     }
 }
+
+/// No memo: the learner looks every observation up.
+impl<O> RowMemo for Scripted<O> {}
 
 impl<O: Clone> Environment for Scripted<O> {
     type Observation = O;

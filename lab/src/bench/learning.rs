@@ -13,7 +13,10 @@
 //!
 //! Beside each learner, its environment alone: the same environments stepped with uniformly random
 //! actions and no learner, for 2/5 of the measurement time, so that a learning step's cost splits
-//! into the environment's share and the learner's.
+//! into the environment's share and the learner's; their ratio (CPU ns per learning step ÷ CPU ns
+//! per environment step) beside its goal (issue 25: KeyCorridor ≤ 1.4×, Block Dude ≤ 4×). Below
+//! both, the floor ([`super::floor_learner`]): a dense-array Q-learner on a grid of KeyCorridor's
+//! size, for 2/5 of the measurement time.
 
 use std::time::Duration;
 
@@ -32,11 +35,16 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::clock::Stopwatch;
+use super::floor_learner::measure_floor;
 
 /// KeyCorridor target: Q-learning steps per second per core.
 pub const KEY_CORRIDOR_TARGET_STEPS_PER_SECOND: f64 = 10e6;
 /// Block Dude target: SARSA(λ) steps per second per core.
 pub const BLOCK_DUDE_TARGET_STEPS_PER_SECOND: f64 = 3.5e6;
+/// KeyCorridor goal: a learning step costs at most this many environment steps.
+pub const KEY_CORRIDOR_TARGET_RATIO: f64 = 1.4;
+/// Block Dude goal: a learning step costs at most this many environment steps.
+pub const BLOCK_DUDE_TARGET_RATIO: f64 = 4.0;
 
 /// One fixed-duration throughput measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -96,6 +104,8 @@ pub struct LearningFigure {
     pub table_entries: usize,
     /// The same environments stepped with random actions and no learner.
     pub environment_alone: Throughput,
+    /// The goal for [`LearningFigure::ratio`]: at most this many environment steps per learning step.
+    pub target_ratio: f64,
 }
 
 impl LearningFigure {
@@ -112,6 +122,16 @@ impl LearningFigure {
     /// CPU nanoseconds per step of the environment alone.
     pub fn environment_nanoseconds_per_step(&self) -> f64 {
         1e9 / self.environment_alone.steps_per_cpu_second.max(1e-9)
+    }
+
+    /// CPU nanoseconds per learning step ÷ CPU nanoseconds per environment step.
+    pub fn ratio(&self) -> f64 {
+        self.learning_nanoseconds_per_step() / self.environment_nanoseconds_per_step()
+    }
+
+    /// True if [`LearningFigure::ratio`] is within its goal.
+    pub fn meets_target_ratio(&self) -> bool {
+        self.ratio() <= self.target_ratio
     }
 }
 
@@ -141,13 +161,23 @@ pub struct LearningReport {
     pub key_corridor: LearningFigure,
     /// Block Dude `pit` SARSA(λ).
     pub block_dude: LearningFigure,
+    /// The dense-array floor learner ([`super::floor_learner`]).
+    pub floor: Throughput,
 }
 
-/// Measures both learners for `duration` each.
+impl LearningReport {
+    /// CPU nanoseconds per step of the floor learner.
+    pub fn floor_nanoseconds_per_step(&self) -> f64 {
+        1e9 / self.floor.steps_per_cpu_second.max(1e-9)
+    }
+}
+
+/// Measures both learners for `duration` each, and the floor for 2/5 of it.
 pub fn measure_learning(duration: Duration) -> LearningReport {
     LearningReport {
         key_corridor: measure_key_corridor(duration),
         block_dude: measure_block_dude(duration),
+        floor: measure_floor(duration.mul_f64(ENVIRONMENT_ALONE_SHARE)),
     }
 }
 
@@ -191,6 +221,7 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
         target_steps_per_second: KEY_CORRIDOR_TARGET_STEPS_PER_SECOND,
         table_entries: table.state_count(),
         environment_alone,
+        target_ratio: KEY_CORRIDOR_TARGET_RATIO,
     }
 }
 
@@ -219,6 +250,7 @@ pub fn measure_block_dude(duration: Duration) -> LearningFigure {
         target_steps_per_second: BLOCK_DUDE_TARGET_STEPS_PER_SECOND,
         table_entries: weights.tile_count(),
         environment_alone,
+        target_ratio: BLOCK_DUDE_TARGET_RATIO,
     }
 }
 
@@ -254,7 +286,10 @@ mod tests {
             let share = Duration::from_millis(50).mul_f64(ENVIRONMENT_ALONE_SHARE);
             assert!(alone.wall_seconds >= share.as_secs_f64(), "{figure:?}");
             assert!(alone.cpu_seconds > 0.0, "{figure:?}");
+            assert!(figure.ratio() > 0.0, "{figure:?}");
         }
+        assert!(report.floor.steps >= report.floor.episodes, "{report:?}");
+        assert!(report.floor_nanoseconds_per_step() > 0.0, "{report:?}");
     }
 
     #[test]

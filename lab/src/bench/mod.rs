@@ -2,7 +2,8 @@
 //! target (how to run it and what each figure means: `docs/benchmarks.md`).
 //!
 //! Sections, one file each, in the order they run:
-//! 1. [`learning`]: learning steps/s on one thread, KeyCorridor Q-learning and Block Dude SARSA(λ);
+//! 1. [`learning`]: learning steps/s on one thread, KeyCorridor Q-learning and Block Dude SARSA(λ),
+//!    each against its environment alone, and the [`floor_learner`];
 //! 2. [`python_peer`]: the Python MiniGrid peer in its own virtualenv, and the Rust/Python ratio;
 //! 3. [`search_overhead`]: the driver's cost per node on the instant synthetic domain;
 //! 4. [`tree`]: the full Block Dude tree with 1 and 2 workers, by LazyDFS and depth by depth;
@@ -16,6 +17,7 @@
 pub mod cache_size;
 pub mod clock;
 pub mod cluster;
+pub mod floor_learner;
 pub mod grpc;
 pub mod learning;
 pub mod python_peer;

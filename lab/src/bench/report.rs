@@ -67,14 +67,26 @@ fn write_learning(f: &mut Formatter<'_>, learning: &LearningReport) -> fmt::Resu
     for figure in [&learning.key_corridor, &learning.block_dude] {
         write_learning_figure(f, figure)?;
     }
+    let floor = &learning.floor;
+    writeln!(
+        f,
+        "   {:<42} {:>10} {:>10}   {:.1} ns per step; KeyCorridor's learning step {:.2}× it",
+        "dense-array floor Q-learner (10×10 grid)",
+        millions(floor.steps_per_wall_second),
+        millions(floor.steps_per_cpu_second),
+        learning.floor_nanoseconds_per_step(),
+        learning.key_corridor.learning_nanoseconds_per_step()
+            / learning.floor_nanoseconds_per_step()
+    )?;
     writeln!(
         f,
         "   (verdict on the CPU-time rate; table = Q-table states or stored tiles at the end;"
     )?;
     writeln!(
         f,
-        "   environment alone = the same environments, random actions, no learner)"
-    )
+        "   environment alone = the same environments, random actions, no learner; ratio = CPU ns"
+    )?;
+    writeln!(f, "   per learning step / per environment step)")
 }
 
 fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt::Result {
@@ -93,12 +105,15 @@ fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt:
     let alone = &figure.environment_alone;
     writeln!(
         f,
-        "     {:<40} {:>10} {:>10}   {:.1} of the {:.1} ns of a learning step (CPU time)",
+        "     {:<40} {:>10} {:>10}   {:.1} of the {:.1} ns of a learning step (CPU time): ratio {:.2}×, goal ≤ {:.1}×  {}",
         "environment alone",
         millions(alone.steps_per_wall_second),
         millions(alone.steps_per_cpu_second),
         figure.environment_nanoseconds_per_step(),
-        figure.learning_nanoseconds_per_step()
+        figure.learning_nanoseconds_per_step(),
+        figure.ratio(),
+        figure.target_ratio,
+        verdict(figure.meets_target_ratio())
     )
 }
 
@@ -358,7 +373,7 @@ mod tests {
             steps_per_wall_second: 10e6,
             steps_per_cpu_second: 12.5e6,
         };
-        let figure = |name: &str, target: f64| LearningFigure {
+        let figure = |name: &str, target: f64, target_ratio: f64| LearningFigure {
             name: name.to_string(),
             throughput,
             target_steps_per_second: target,
@@ -371,6 +386,7 @@ mod tests {
                 steps_per_wall_second: 50e6,
                 steps_per_cpu_second: 50e6,
             },
+            target_ratio,
         };
         BenchReport {
             machine: MachineInfo {
@@ -381,8 +397,16 @@ mod tests {
             },
             seconds_per_measurement: 5.0,
             learning: Some(LearningReport {
-                key_corridor: figure("KeyCorridor", 10e6),
-                block_dude: figure("Block Dude", 20e6),
+                key_corridor: figure("KeyCorridor", 10e6, 1.4),
+                block_dude: figure("Block Dude", 20e6, 4.0),
+                floor: Throughput {
+                    steps: 200_000_000,
+                    episodes: 500_000,
+                    wall_seconds: 2.0,
+                    cpu_seconds: 2.0,
+                    steps_per_wall_second: 100e6,
+                    steps_per_cpu_second: 100e6,
+                },
             }),
             python_peer: Some(PythonPeerReport::Skipped {
                 reason: "cannot start `python3`".to_string(),
@@ -431,6 +455,17 @@ mod tests {
         assert!(
             alone.contains("20.0 of the 80.0 ns of a learning step"),
             "{alone}"
+        );
+        // 80 / 20 = 4.00×: over KeyCorridor's 1.4×, within Block Dude's 4×.
+        let ratios: Vec<&&str> = lines.iter().filter(|l| l.contains("ratio 4.00×")).collect();
+        assert_eq!(ratios.len(), 2, "{text}");
+        assert!(ratios[0].contains("goal ≤ 1.4×  BELOW"), "{}", ratios[0]);
+        assert!(ratios[1].contains("goal ≤ 4.0×  meets"), "{}", ratios[1]);
+        // 100 M steps/s = 10 ns per step; KeyCorridor's 80 ns is 8× it.
+        let floor = lines.iter().find(|l| l.contains("floor")).unwrap();
+        assert!(
+            floor.contains("10.0 ns per step; KeyCorridor's learning step 8.00× it"),
+            "{floor}"
         );
         assert!(text.contains("skipped, no ratio: cannot start `python3`"));
         assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));

@@ -14,9 +14,15 @@
 //!    threshold (0.01).
 //!
 //! Weights are stored as `f32`; δ, eligibilities and each weight update are computed in `f64` and
-//! rounded once when stored. Traces live in a vector reused across episodes, with a dense
-//! weight → trace-slot index, so a step costs O(live traces) and allocates nothing once the buffers
-//! have grown. Tiles are stored when the agent acts from a state containing them.
+//! rounded once when stored. The traced weights are a list reused across episodes, in creation
+//! order, and their eligibilities a dense array by weight: a weight has a live trace exactly when
+//! its entry is ≥ the threshold, since the sweep keeps a trace only then and stores the decayed
+//! eligibility of a dropped one (below the threshold), and weights never traced, or cleared at the
+//! end of an episode, hold NaN, which no comparison finds ≥. So a step costs O(live traces),
+//! touches each traced weight's eligibility in place, and allocates nothing once the buffers have
+//! grown. Tiles are stored when the agent acts from a state
+//! containing them (the policy's memo gives a state's tiles without coding it again,
+//! [`TileWeights`]).
 
 pub use super::tile_weights::TileWeights;
 
@@ -57,32 +63,20 @@ impl Default for SarsaLambdaConfig {
     }
 }
 
-/// Marks a weight without a live trace in [`SarsaLambda::trace_slot_of_weight`].
-const NO_TRACE: u32 = u32::MAX;
-
-/// The eligibility of one weight (tile `tile_index`, `action`).
-#[derive(Debug, Clone, Copy)]
-struct Trace {
-    tile_index: u32,
-    action: u32,
-    eligibility: f64,
-}
-
-impl Trace {
-    fn weight_id(&self) -> usize {
-        self.tile_index as usize * ACTION_COUNT + self.action as usize
-    }
-}
+/// The eligibility of a weight never traced, or not since the last episode, in
+/// [`SarsaLambda::eligibility_of_weight`].
+const NO_TRACE: f64 = f64::NAN;
 
 /// The SARSA(λ) learner: its configuration and its reusable trace buffers (no policy; the
 /// [`TileWeights`] are passed in, so one learner can train many policies).
 #[derive(Debug, Clone)]
 pub struct SarsaLambda {
     config: SarsaLambdaConfig,
-    traces: Vec<Trace>,
-    /// Weight id (`tile_index · 5 + action`) → position in `traces`, or [`NO_TRACE`]. All
-    /// [`NO_TRACE`] between episodes.
-    trace_slot_of_weight: Vec<u32>,
+    /// The weight ids (`tile_index · 5 + action`) with a live trace, oldest trace first.
+    traced: Vec<u32>,
+    /// Weight id → its trace's eligibility (≥ the threshold exactly when the trace is live), or
+    /// [`NO_TRACE`] (NaN). None is live between episodes.
+    eligibility_of_weight: Vec<f64>,
 }
 
 impl SarsaLambda {
@@ -90,8 +84,8 @@ impl SarsaLambda {
     pub fn new(config: SarsaLambdaConfig) -> Self {
         Self {
             config,
-            traces: Vec::new(),
-            trace_slot_of_weight: Vec::new(),
+            traced: Vec::new(),
+            eligibility_of_weight: Vec::new(),
         }
     }
 
@@ -123,10 +117,10 @@ impl SarsaLambda {
             terminated: false,
         };
         let mut features = env.reset(reset_seed);
-        let mut tiles = stored_tiles(weights, &features);
+        let mut tiles = weights.stored_tiles(&features);
         let mut action = epsilon_greedy(&weights.values_at(&tiles), epsilon, rng);
         loop {
-            let current_value = f64::from(weights.values_at(&tiles)[action]);
+            let current_value = f64::from(weights.value_at(&tiles, action));
             if let Some(visited) = visited.as_deref_mut() {
                 visited.insert(features.map(f32::to_bits));
             }
@@ -141,7 +135,7 @@ impl SarsaLambda {
                 let values = weights.action_values(&step.observation);
                 values[epsilon_greedy(&values, epsilon, rng)]
             } else {
-                let next_tiles = stored_tiles(weights, &step.observation);
+                let next_tiles = weights.stored_tiles(&step.observation);
                 let values = weights.values_at(&next_tiles);
                 let next_action = epsilon_greedy(&values, epsilon, rng);
                 next = Some((next_tiles, next_action));
@@ -172,56 +166,52 @@ impl SarsaLambda {
         delta: f64,
     ) {
         let weight_count = weights.tile_count() * ACTION_COUNT;
-        if self.trace_slot_of_weight.len() < weight_count {
-            self.trace_slot_of_weight.resize(weight_count, NO_TRACE);
+        if self.eligibility_of_weight.len() < weight_count {
+            self.eligibility_of_weight.resize(weight_count, NO_TRACE);
         }
+        let threshold = self.config.trace_threshold;
         for &tile_index in tiles {
-            let trace = Trace {
-                tile_index,
-                action: action as u32,
-                eligibility: 0.0,
-            };
-            let slot = &mut self.trace_slot_of_weight[trace.weight_id()];
-            if *slot == NO_TRACE {
-                *slot = self.traces.len() as u32;
-                self.traces.push(trace);
+            let weight_id = tile_index as usize * ACTION_COUNT + action;
+            let eligibility = &mut self.eligibility_of_weight[weight_id];
+            if !is_live(*eligibility, threshold) {
+                self.traced.push(weight_id as u32);
+                *eligibility = 0.0;
             }
-            self.traces[*slot as usize].eligibility += 1.0;
+            *eligibility += 1.0;
         }
 
-        // Update every weight, decay its trace and compact the kept traces in place (creation order
-        // is preserved, so the oldest, smallest traces stay at the front).
+        // Update every traced weight, decay its trace and compact the kept ones in place (creation
+        // order is preserved, so the oldest, smallest traces stay at the front).
         let step_size = self.config.alpha * delta;
         let decay = self.config.lambda * self.config.gamma;
-        let threshold = self.config.trace_threshold;
+        let flat_weights = weights.flat_weights_mut();
         let mut kept = 0;
-        for position in 0..self.traces.len() {
-            let mut trace = self.traces[position];
-            let weight = weights.weight_mut(trace.tile_index, trace.action as usize);
-            *weight = (f64::from(*weight) + step_size * trace.eligibility) as f32;
-            trace.eligibility *= decay;
-            let keep = trace.eligibility >= threshold;
-            self.traces[kept] = trace;
-            self.trace_slot_of_weight[trace.weight_id()] =
-                if keep { kept as u32 } else { NO_TRACE };
-            kept += usize::from(keep);
+        for position in 0..self.traced.len() {
+            let weight_id = self.traced[position];
+            let eligibility = self.eligibility_of_weight[weight_id as usize];
+            let weight = &mut flat_weights[weight_id as usize];
+            *weight = (f64::from(*weight) + step_size * eligibility) as f32;
+            let decayed = eligibility * decay;
+            self.eligibility_of_weight[weight_id as usize] = decayed;
+            self.traced[kept] = weight_id;
+            kept += usize::from(is_live(decayed, threshold));
         }
-        self.traces.truncate(kept);
+        self.traced.truncate(kept);
     }
 
-    /// Drops every trace (end of episode), restoring the all-[`NO_TRACE`] invariant.
+    /// Drops every trace (end of episode): no weight has a live trace any more.
     fn clear_traces(&mut self) {
-        for trace in self.traces.drain(..) {
-            self.trace_slot_of_weight[trace.weight_id()] = NO_TRACE;
+        for weight_id in self.traced.drain(..) {
+            self.eligibility_of_weight[weight_id as usize] = NO_TRACE;
         }
     }
 }
 
-/// The dense indices of the active tiles of `features`, storing tiles not seen before.
-fn stored_tiles(weights: &mut TileWeights, features: &[f32; FEATURE_COUNT]) -> [u32; TILING_COUNT] {
-    super::tile_coding::TileCoding::new()
-        .active_tiles(features)
-        .map(|key| weights.index_or_insert(key))
+/// True if a weight whose entry in [`SarsaLambda::eligibility_of_weight`] is `eligibility` has a
+/// live trace (BURLAP keeps a trace while its eligibility is ≥ the threshold; NaN never is).
+#[inline]
+fn is_live(eligibility: f64, threshold: f64) -> bool {
+    eligibility >= threshold
 }
 
 #[cfg(test)]
@@ -389,10 +379,11 @@ mod tests {
             .map(|features| features.map(f32::to_bits))
             .collect();
         assert_eq!(visited, expected);
-        assert!(learner.traces.is_empty());
+        assert!(learner.traced.is_empty());
+        let threshold = learner.config.trace_threshold;
         assert!(learner
-            .trace_slot_of_weight
+            .eligibility_of_weight
             .iter()
-            .all(|&slot| slot == NO_TRACE));
+            .all(|&eligibility| !is_live(eligibility, threshold)));
     }
 }

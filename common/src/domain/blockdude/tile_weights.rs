@@ -5,20 +5,42 @@
 //! weight for `a`; a tile never updated contributes 0 and is not stored. The layout is a map from
 //! tile key to a dense index into a vector of weight rows, so the learner can hold indices across a
 //! step and touch each weight without hashing twice.
+//!
+//! Beside the weights, a memo from a feature vector (its `f32` bits) to the dense indices of its 6
+//! tiles, once they are all stored: the learner asks it first, so a state seen before costs one
+//! hash instead of the tile coding and 6 lookups. Rows are never removed, so a remembered index
+//! stays right, and a feature vector not remembered is coded and its tiles stored exactly as without
+//! the memo: the tiles, their order and every weight are the same either way. The memo is no part
+//! of the policy: equality and the payload ignore it.
 
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
 use crate::agent::ACTION_COUNT;
+use rustc_hash::FxHashMap;
+
+/// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 4 MiB); past it,
+/// new feature vectors are coded every time they are seen.
+const MAX_REMEMBERED_FEATURES: usize = 1 << 16;
 
 /// Tile key → the 5 action weights of that tile. Two policies are equal when they store the same
 /// tiles with bit-identical weights (so equal policies, and only those, encode to equal bytes);
-/// insertion order does not matter.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// insertion order and the memo do not matter.
+#[derive(Clone, Debug, Default)]
 pub struct TileWeights {
     rows: KeyedRows<u64>,
+    /// Feature vectors' `f32` bits → the dense indices of their 6 stored tiles.
+    tiles_of_features: FxHashMap<[u32; FEATURE_COUNT], [u32; TILING_COUNT]>,
 }
+
+impl PartialEq for TileWeights {
+    fn eq(&self, other: &Self) -> bool {
+        self.rows == other.rows
+    }
+}
+
+impl Eq for TileWeights {}
 
 impl TileWeights {
     /// The freshly initialised policy: no tiles, every action value 0.
@@ -69,13 +91,25 @@ impl TileWeights {
         self.rows.sorted_entries()
     }
 
-    /// The dense index of a tile, inserting a zero row if needed (there are at most
-    /// 6 · 16⁸ < 2³² distinct keys, see the tile-key layout).
-    pub(crate) fn index_or_insert(&mut self, key: u64) -> u32 {
-        self.rows.index_or_insert(key)
+    /// The dense indices of the active tiles of `features`, tiling 0 first, storing the tiles not
+    /// stored yet (there are at most 6 · 16⁸ < 2³² distinct keys, see the tile-key layout).
+    #[inline]
+    pub(crate) fn stored_tiles(&mut self, features: &[f32; FEATURE_COUNT]) -> [u32; TILING_COUNT] {
+        let bits = features.map(f32::to_bits);
+        if let Some(&indices) = self.tiles_of_features.get(&bits) {
+            return indices;
+        }
+        let indices = TileCoding::new()
+            .active_tiles(features)
+            .map(|key| self.rows.index_or_insert(key));
+        if self.tiles_of_features.len() < MAX_REMEMBERED_FEATURES {
+            self.tiles_of_features.insert(bits, indices);
+        }
+        indices
     }
 
     /// The action values of the state whose active tiles have these dense indices.
+    #[inline]
     pub(crate) fn values_at(&self, indices: &[u32; TILING_COUNT]) -> [f32; ACTION_COUNT] {
         let mut values = [0.0f32; ACTION_COUNT];
         for &index in indices {
@@ -87,9 +121,21 @@ impl TileWeights {
         values
     }
 
-    /// The weight of (tile with dense index `index`, `action`).
-    pub(crate) fn weight_mut(&mut self, index: u32, action: usize) -> &mut f32 {
-        &mut self.rows.row_mut(index)[action]
+    /// The value of `action` in the state whose active tiles have these dense indices: the same sum,
+    /// in the same order, as that action's entry of [`TileWeights::values_at`].
+    #[inline]
+    pub(crate) fn value_at(&self, indices: &[u32; TILING_COUNT], action: usize) -> f32 {
+        let mut value = 0.0f32;
+        for &index in indices {
+            value += self.rows.row(index)[action];
+        }
+        value
+    }
+
+    /// Every weight, the weight of (tile with dense index `index`, `action`) at
+    /// `index · 5 + action`.
+    pub(crate) fn flat_weights_mut(&mut self) -> &mut [f32] {
+        self.rows.rows_mut().as_flattened_mut()
     }
 }
 
@@ -118,7 +164,10 @@ impl TileWeights {
             tiling_in_range,
             "tile keys are not strictly increasing",
         )?;
-        Ok(TileWeights { rows })
+        Ok(TileWeights {
+            rows,
+            tiles_of_features: FxHashMap::default(),
+        })
     }
 }
 
@@ -173,5 +222,26 @@ mod tests {
         second.tile_values_mut(7)[0] = 1.0;
         second.tile_values_mut(9);
         assert_ne!(first, second, "an extra stored tile makes policies differ");
+    }
+
+    #[test]
+    fn remembered_tiles_are_the_tiles_coded_and_equality_ignores_the_memo() {
+        let features = [0.5f32, 0.0, 1.0, 0.0, 0.0, 0.0, 0.2, 0.9];
+        let mut weights = TileWeights::new();
+        let first = weights.stored_tiles(&features);
+        assert_eq!(weights.tile_count(), 6);
+        assert_eq!(weights.stored_tiles(&features), first, "remembered");
+        let keys = TileCoding::new().active_tiles(&features);
+        for (key, &index) in keys.iter().zip(&first) {
+            *weights.tile_values_mut(*key) = [index as f32; ACTION_COUNT];
+        }
+        assert_eq!(weights.values_at(&first)[2], weights.value_at(&first, 2));
+        assert_eq!(weights.value_at(&first, 2), (0..6).sum::<u32>() as f32);
+        let mut without_memo = TileWeights::new();
+        for (key, &index) in keys.iter().zip(&first) {
+            *without_memo.tile_values_mut(*key) = [index as f32; ACTION_COUNT];
+        }
+        assert_eq!(weights, without_memo);
+        assert_eq!(weights.to_payload(), without_memo.to_payload());
     }
 }

@@ -6,11 +6,16 @@
 //! is not a terminal state of the MDP). The target and the update are computed in `f64` and rounded
 //! once when stored as `f32`. An observation is stored when the agent first acts from it; a
 //! bootstrap from an unseen observation reads 0 without storing it.
+//!
+//! Speed: the row of each observation is asked of the environment first ([`RowMemo`]: KeyCorridor
+//! remembers it beside its cached observation), and only looked up by key (and remembered) when
+//! the environment does not know it, which changes no row and no value.
 
 pub use super::q_table::QTable;
 
 use crate::agent::action_selection::epsilon_greedy;
 use crate::agent::episode::EpisodeOutcome;
+use crate::agent::row_memo::RowMemo;
 use crate::agent::ACTION_COUNT;
 use crate::env::Environment;
 use crate::rng::Rng;
@@ -59,7 +64,7 @@ impl QLearning {
     /// Runs one learning episode from `env.reset(reset_seed)` until the environment terminates or
     /// truncates, updating `table` online. If `visited` is given, every observation the agent acted
     /// from is added to it (for the PolicyChange heuristic).
-    pub fn run_episode<E: Environment<Observation = u128>>(
+    pub fn run_episode<E: Environment<Observation = u128> + RowMemo>(
         &mut self,
         env: &mut E,
         reset_seed: u64,
@@ -83,7 +88,7 @@ impl QLearning {
             terminated: false,
         };
         let mut observation = env.reset(reset_seed);
-        let mut index = table.index_or_insert(observation);
+        let mut index = row_of(env, table, observation);
         loop {
             let action = epsilon_greedy(table.row(index), epsilon, rng);
             if let Some(visited) = visited.as_deref_mut() {
@@ -99,7 +104,7 @@ impl QLearning {
             } else if step.truncated {
                 max_value(&table.action_values(step.observation))
             } else {
-                let stored = table.index_or_insert(step.observation);
+                let stored = row_of(env, table, step.observation);
                 next_index = Some(stored);
                 max_value(table.row(stored))
             };
@@ -121,7 +126,21 @@ impl QLearning {
     }
 }
 
+/// The row of `observation`, the environment's current one: remembered by the environment, or
+/// looked up (inserted if new) and remembered.
+#[inline]
+fn row_of<E: RowMemo>(env: &mut E, table: &mut QTable, observation: u128) -> u32 {
+    let tag = table.tag();
+    if let Some(row) = env.remembered_row(tag) {
+        return row;
+    }
+    let row = table.index_or_insert(observation);
+    env.remember_row(tag, row);
+    row
+}
+
 /// The largest of the 5 values.
+#[inline]
 fn max_value(values: &[f32; ACTION_COUNT]) -> f32 {
     values.iter().copied().fold(f32::NEG_INFINITY, f32::max)
 }
@@ -229,6 +248,88 @@ mod tests {
     #[test]
     fn same_seed_gives_identical_tables() {
         assert_training_follows_the_seed(|seed| train_corridor(seed, 50), 2);
+    }
+
+    /// KeyCorridor without its row memo: every observation is looked up by key.
+    struct WithoutMemo(crate::domain::keycorridor::env::KeyCorridor);
+
+    impl RowMemo for WithoutMemo {}
+
+    impl Environment for WithoutMemo {
+        type Observation = u128;
+        type State = crate::domain::keycorridor::env::KeyCorridorState;
+        fn reset(&mut self, seed: u64) -> u128 {
+            self.0.reset(seed)
+        }
+        fn step(&mut self, action: usize) -> crate::env::Step<u128> {
+            self.0.step(action)
+        }
+        fn action_count(&self) -> usize {
+            self.0.action_count()
+        }
+        fn state(&self) -> Self::State {
+            self.0.state()
+        }
+        fn set_state(&mut self, state: &Self::State) {
+            self.0.set_state(state)
+        }
+        fn observe(&self) -> u128 {
+            self.0.observe()
+        }
+        fn is_terminal(&self) -> bool {
+            self.0.is_terminal()
+        }
+    }
+
+    /// Two S3R1 layouts (seeds 1 and 2) trained in turn, 40 episodes each way, one table for both,
+    /// then a clone trained on the first layout again; returns the tables and every outcome.
+    fn train_two_layouts<E: Environment<Observation = u128> + RowMemo>(
+        mut make: impl FnMut() -> E,
+    ) -> (QTable, QTable, Vec<EpisodeOutcome>) {
+        let mut learner = QLearning::new(QLearningConfig::default());
+        let mut rng = Rng::new(17);
+        let (mut first, mut second) = (make(), make());
+        let mut table = QTable::new();
+        let mut outcomes = Vec::new();
+        for _ in 0..40 {
+            outcomes.push(learner.run_episode(&mut first, 1, &mut table, &mut rng, None));
+            outcomes.push(learner.run_episode(&mut second, 2, &mut table, &mut rng, None));
+        }
+        let mut clone = table.clone();
+        for _ in 0..20 {
+            outcomes.push(learner.run_episode(&mut first, 1, &mut clone, &mut rng, None));
+            outcomes.push(learner.run_episode(&mut first, 1, &mut table, &mut rng, None));
+        }
+        (table, clone, outcomes)
+    }
+
+    #[test]
+    fn the_row_memo_changes_no_value_no_row_and_no_outcome() {
+        use crate::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
+        let config = KeyCorridorConfig {
+            room_size: 3,
+            num_rows: 1,
+            max_steps: 200,
+        };
+        let with_memo = train_two_layouts(|| KeyCorridor::new(config));
+        let without_memo = train_two_layouts(|| WithoutMemo(KeyCorridor::new(config)));
+        assert_eq!(with_memo.2, without_memo.2);
+        for (memo, plain) in [
+            (&with_memo.0, &without_memo.0),
+            (&with_memo.1, &without_memo.1),
+        ] {
+            assert!(memo.state_count() > 10, "{}", memo.state_count());
+            assert_eq!(memo.to_payload(), plain.to_payload());
+            // The same observations at the same dense indices.
+            for observation in plain.observations() {
+                let index = |table: &QTable| {
+                    let mut copy = table.clone();
+                    copy.index_or_insert(observation)
+                };
+                assert_eq!(index(memo), index(plain));
+            }
+        }
+        assert_ne!(with_memo.0, with_memo.1, "the clone learned on its own");
     }
 
     #[test]

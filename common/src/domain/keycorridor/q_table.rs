@@ -2,25 +2,63 @@
 //! values, every value 0 until the observation is first acted from.
 //!
 //! Layout: a map from observation to a dense index into a vector of rows, so the learner looks
-//! each observation up once per step and keeps its index.
+//! each observation up once per step and keeps its index; and a [`TableTag`] naming this table
+//! value, under which an environment may remember the rows of its observations
+//! ([`crate::agent::row_memo`]), so that the learner need not look them up at all.
 
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
+use crate::agent::row_memo::TableTag;
 use crate::agent::ACTION_COUNT;
 
 /// Observation → the 5 action values. Two tables are equal when they store the same observations
 /// with bit-identical values (so equal tables, and only those, encode to equal bytes); insertion
-/// order does not matter.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// order and tags do not matter.
+#[derive(Debug)]
 pub struct QTable {
     rows: KeyedRows<u128>,
+    tag: TableTag,
 }
+
+impl Default for QTable {
+    fn default() -> Self {
+        Self::with_rows(KeyedRows::default())
+    }
+}
+
+/// A clone is another table value: same rows, a fresh tag (the two may store different
+/// observations under the same new index from then on).
+impl Clone for QTable {
+    fn clone(&self) -> Self {
+        Self::with_rows(self.rows.clone())
+    }
+}
+
+impl PartialEq for QTable {
+    fn eq(&self, other: &Self) -> bool {
+        self.rows == other.rows
+    }
+}
+
+impl Eq for QTable {}
 
 impl QTable {
     /// The freshly initialised table: every value 0.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    fn with_rows(rows: KeyedRows<u128>) -> Self {
+        Self {
+            rows,
+            tag: TableTag::fresh(),
+        }
+    }
+
+    /// The tag of this table value, under which environments remember its rows.
+    pub(crate) fn tag(&self) -> TableTag {
+        self.tag
     }
 
     /// The 5 action values of an observation (zeros if it is not stored).
@@ -87,7 +125,7 @@ impl QTable {
             |_| Ok(()),
             "observations are not strictly increasing",
         )?;
-        Ok(QTable { rows })
+        Ok(QTable::with_rows(rows))
     }
 }
 
@@ -133,5 +171,15 @@ mod tests {
         second.action_values_mut(1)[0] = -0.0;
         first.action_values_mut(1)[0] = 0.0;
         assert_ne!(first, second, "0.0 and -0.0 encode differently");
+    }
+
+    #[test]
+    fn a_clone_is_equal_but_has_its_own_tag() {
+        let mut table = QTable::new();
+        table.action_values_mut(3)[1] = 2.0;
+        let clone = table.clone();
+        assert_eq!(clone, table);
+        assert_ne!(clone.tag(), table.tag());
+        assert_ne!(QTable::new().tag(), QTable::new().tag());
     }
 }

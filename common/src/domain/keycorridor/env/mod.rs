@@ -20,13 +20,16 @@
 //!
 //! Speed: observations are cached per (grid variant, cell, direction). The grid changes only
 //! on pickup and door toggles; a variant is the set of open doors, locked doors and whether the
-//! key is carried. A step is a few array reads unless the view was never computed.
+//! key is carried. A step is a few array reads unless the view was never computed. Beside each
+//! cached observation the cache keeps the row one Q-table gave it ([`RowMemo`]), so the learner
+//! does not hash the observation either.
 
 pub mod grid;
 pub mod layout;
 pub mod minigrid;
 pub mod observation;
 
+use crate::agent::row_memo::{RowMemo, TableTag};
 use crate::env::{Environment, Step};
 use grid::{door_triple, key_triple, Colour, DoorState, Triple, EMPTY, EXIT, WALL};
 use layout::{Cell, Layout, Position, DIRECTION_VECTORS};
@@ -159,6 +162,8 @@ pub struct KeyCorridor {
     observation: u128,
     /// Index of the current grid variant in `loaded.cache`.
     variant: usize,
+    /// The current observation's slot in its variant (`cell * 4 + direction`).
+    slot: usize,
 }
 
 impl KeyCorridor {
@@ -183,6 +188,7 @@ impl KeyCorridor {
             steps: 0,
             observation: 0,
             variant: 0,
+            slot: 0,
         };
         env.restart();
         env
@@ -260,6 +266,7 @@ impl KeyCorridor {
 
     fn cached_observation(&mut self) -> u128 {
         let slot = self.agent_index() * 4 + self.state.direction as usize;
+        self.slot = slot;
         let cached = self.loaded.cache.variants[self.variant][slot];
         if cached != 0 {
             return cached;
@@ -368,12 +375,18 @@ impl WorldCells for CurrentWorld<'_> {
     }
 }
 
+/// Marks a slot whose row is not remembered in [`ObservationCache::rows`].
+const NO_ROW: u32 = u32::MAX;
+
 /// Packed observations per grid variant, indexed `cell * 4 + direction`; 0 = not computed.
+/// Beside them, the rows one table (`rows_of`) gave them, [`NO_ROW`] where not remembered.
 #[derive(Debug, Clone, Default)]
 struct ObservationCache {
     slots_per_variant: usize,
     index_of: FxHashMap<(u32, u32, bool), usize>,
     variants: Vec<Box<[u128]>>,
+    rows: Vec<Box<[u32]>>,
+    rows_of: Option<TableTag>,
 }
 
 impl ObservationCache {
@@ -393,12 +406,49 @@ impl ObservationCache {
         if self.variants.len() >= MAX_CACHED_VARIANTS {
             self.index_of.clear();
             self.variants.clear();
+            self.rows.clear();
         }
         let index = self.variants.len();
         self.variants
             .push(vec![0u128; self.slots_per_variant].into_boxed_slice());
+        self.rows
+            .push(vec![NO_ROW; self.slots_per_variant].into_boxed_slice());
         self.index_of.insert(key, index);
         index
+    }
+
+    /// The row remembered at `slot` of `variant` for `table`.
+    fn row(&self, table: TableTag, variant: usize, slot: usize) -> Option<u32> {
+        if self.rows_of != Some(table) {
+            return None;
+        }
+        let row = self.rows[variant][slot];
+        (row != NO_ROW).then_some(row)
+    }
+
+    /// Remembers `row` at `slot` of `variant` for `table`, forgetting another table's rows.
+    fn remember_row(&mut self, table: TableTag, variant: usize, slot: usize, row: u32) {
+        if self.rows_of != Some(table) {
+            for rows in &mut self.rows {
+                rows.fill(NO_ROW);
+            }
+            self.rows_of = Some(table);
+        }
+        self.rows[variant][slot] = row;
+    }
+}
+
+/// The rows of one Q-table at a time, beside the cached observations of the current layout.
+impl RowMemo for KeyCorridor {
+    #[inline]
+    fn remembered_row(&self, table: TableTag) -> Option<u32> {
+        self.loaded.cache.row(table, self.variant, self.slot)
+    }
+
+    fn remember_row(&mut self, table: TableTag, row: u32) {
+        self.loaded
+            .cache
+            .remember_row(table, self.variant, self.slot, row);
     }
 }
 
