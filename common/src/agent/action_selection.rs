@@ -19,8 +19,7 @@ pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng)
     if rng.next_f64() < epsilon {
         return rng.below(ACTION_COUNT);
     }
-    let best_action = greedy(values);
-    let best = values[best_action];
+    let (best_action, best) = greedy_with_value(values);
     let ties = tie_mask(values, best);
     let tie_count = ties.count_ones() as usize;
     if tie_count <= 1 {
@@ -51,13 +50,20 @@ fn nth_set_bit(mut mask: u32, n: usize) -> usize {
 /// The greedy action, deterministically: the lowest index among the maximal values.
 #[inline]
 pub fn greedy(values: &[f32; ACTION_COUNT]) -> usize {
-    let mut best_action = 0;
-    for action in 1..ACTION_COUNT {
-        if values[action] > values[best_action] {
-            best_action = action;
+    greedy_with_value(values).0
+}
+
+/// The greedy action and its value. The value is carried along rather than read back at the
+/// index found so far, so the comparisons do not wait on a load each.
+#[inline]
+fn greedy_with_value(values: &[f32; ACTION_COUNT]) -> (usize, f32) {
+    let (mut best_action, mut best) = (0, values[0]);
+    for (action, &value) in values.iter().enumerate().skip(1) {
+        if value > best {
+            (best_action, best) = (action, value);
         }
     }
-    best_action
+    (best_action, best)
 }
 
 #[cfg(test)]
