@@ -1,7 +1,8 @@
 //! `cursus coordinator`: serves workers over gRPC and runs the same search as `cursus run`, with
 //! the evaluations on the workers. Prints the same summary and writes the same results file. The
 //! server settings (TLS files included) are checked before it listens: a bad one exits 2 at once,
-//! and so does a task set too large for `--max-message-bytes`.
+//! and so does a task set too large for `--max-message-bytes`, or a `--metrics-listen` address
+//! that cannot be bound.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,8 @@ use cursus_coordinator::driver::DriverError;
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
 use cursus_coordinator::grpc::config_warnings::log_warnings;
-use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorError};
+use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorError, Listeners};
+use cursus_coordinator::metrics::endpoint::MetricsListener;
 use cursus_coordinator::run::RunError;
 use tracing::info;
 
@@ -81,6 +83,15 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
             .local_addr()
             .map_err(|error| format!("cannot read the bound address: {error}"))?;
         info!(address = %address, tls = server_config.tls.is_some(), "listening");
+        // Bound before the run starts, so that a bad address fails before any work.
+        let metrics = match server_config.metrics_listen {
+            Some(address) => Some(
+                MetricsListener::bind(address)
+                    .await
+                    .map_err(|error| error.to_string())?,
+            ),
+            None => None,
+        };
         log_warnings(&server_config);
         let shutdown = shutdown_signal::on_termination();
         let speculation = args.speculation.policy();
@@ -90,7 +101,10 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
             &run_config,
             &server_config,
             speculation,
-            listener,
+            Listeners {
+                grpc: listener,
+                metrics,
+            },
             shutdown,
             |_| {},
             |result| match result {

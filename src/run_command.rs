@@ -3,10 +3,12 @@
 //! four text lines (five with speculation: its overhead; three more with verification: the
 //! verified answer and whether it is distinguishable from the runner-up and from the empty
 //! curriculum), or one JSON object with `--log-format json` (logs always go to stderr).
-//! SIGINT or SIGTERM ends the search as a shutdown (the committed nodes flushed to the cache):
+//! With `--metrics-listen ADDR` the run's standing is also served for Prometheus while it runs
+//! (`cursus_coordinator::metrics`). SIGINT or SIGTERM ends the search as a shutdown (the committed nodes flushed to the cache):
 //! one line says so and how many nodes a rerun resumes from, exit code 130.
 
 use std::io::IsTerminal;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
@@ -18,6 +20,8 @@ use cursus_coordinator::driver::{DriverError, SearchOutcome};
 use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
+use cursus_coordinator::metrics::endpoint::MetricsListener;
+use cursus_coordinator::metrics::exposition::{RunLabels, RunMetrics};
 use cursus_coordinator::run::{run_id, RunControls, RunError, RunEvent, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
@@ -50,6 +54,9 @@ pub struct RunCommandArgs {
     cache_wait: Option<f64>,
     #[command(flatten)]
     speculation: SpeculationArgs,
+    /// Serve the run's figures for Prometheus at http://ADDR/metrics while it runs (evaluations, budget spent and left, rate), no TLS or token; port 0 picks a free one (logged as `serving metrics address=...`) [default: off].
+    #[arg(long, value_name = "ADDR", help_heading = heading::MONITORING)]
+    metrics_listen: Option<SocketAddr>,
 }
 
 /// The speculation flags (`cursus run` and `cursus coordinator`; results never depend on them).
@@ -138,7 +145,23 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
     let bar = interactive.then(|| progress_bar(config.budget));
     let status = Arc::new(Mutex::new(RunStatus::new(config.budget)));
     let runtime = crate::runtime::new();
+    // Bound before the run starts, so that a bad address fails before any work.
+    let metrics = match args.metrics_listen {
+        Some(address) => match runtime.block_on(MetricsListener::bind(address)) {
+            Ok(listener) => Some(listener),
+            Err(error) => return fail(&error),
+        },
+        None => None,
+    };
+    if let (Some(listener), true) = (&metrics, interactive) {
+        // The log, where the address is otherwise, shows only warnings on a terminal.
+        eprintln!("serving metrics at http://{}/metrics", listener.address());
+    }
     let result = runtime.block_on(async {
+        let metrics = metrics.map(|listener| {
+            let labels = RunLabels::of(&config, &run_id(&config));
+            tokio::spawn(listener.serve(RunMetrics::new(labels, status.clone())))
+        });
         // Off a terminal the bar is replaced by a periodic status line.
         let ticker = (!interactive).then(|| {
             let run_id = run_id(&config);
@@ -168,6 +191,17 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
         .await;
         if let Some(ticker) = ticker {
             ticker.abort();
+        }
+        let trained_past_budget = result
+            .as_ref()
+            .ok()
+            .map(|report| report.speculation.overhead);
+        status
+            .lock()
+            .expect("status lock")
+            .record_end(trained_past_budget);
+        if let Some(metrics) = metrics {
+            metrics.abort();
         }
         result
     });

@@ -578,9 +578,17 @@ fn run_and_coordinator_help_group_their_options_under_headings() {
             "Cache and output",
             "Verification",
             "Logging",
+            "Monitoring",
         ],
         &["--config", "--help"],
-        &[run_headings, &[("Cache and output", &["--cache-wait"])]].concat(),
+        &[
+            run_headings,
+            &[
+                ("Cache and output", &["--cache-wait"]),
+                ("Monitoring", &["--metrics-listen"]),
+            ],
+        ]
+        .concat(),
     );
     // The coordinator: the same run options, then the server's.
     assert_grouped_help(
@@ -596,6 +604,7 @@ fn run_and_coordinator_help_group_their_options_under_headings() {
             "Cluster",
             "Connections",
             "Logging",
+            "Monitoring",
         ],
         &["--config", "--server-config", "--help"],
         &[
@@ -618,6 +627,7 @@ fn run_and_coordinator_help_group_their_options_under_headings() {
                     "Connections",
                     &["--max-connections", "--idle-timeout", "--tcp-keepalive"],
                 ),
+                ("Monitoring", &["--metrics-listen"]),
             ],
         ]
         .concat(),

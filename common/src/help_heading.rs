@@ -20,5 +20,7 @@ pub const CONNECTIONS: &str = "Connections";
 pub const TLS_AND_AUTH: &str = "TLS and auth";
 /// Log format and level, and the periodic status line.
 pub const LOGGING: &str = "Logging";
+/// The metrics endpoint Prometheus scrapes (`--metrics-listen`).
+pub const MONITORING: &str = "Monitoring";
 /// The chapter-6 experiment's own flags (`cursus experiment`).
 pub const EXPERIMENT: &str = "Experiment";

@@ -14,6 +14,7 @@
 //! - [`results`]: the results file built from a search's outcome (its shape and writers, JSON and
 //!   beside it CSV and SVG, are `cursus-results`).
 //! - [`run_status`]: the periodic `status` line (spend, rate, ETA, best so far).
+//! - [`metrics`]: the same standing, and the cluster's counts, for Prometheus (`--metrics-listen`).
 //! - [`run`]: `cursus run`, the main job.
 //! - [`verification`]: `--verify-top N`, re-scoring the search's leaders with fresh seeds at the
 //!   end of a run (design.md §5.2).
@@ -27,6 +28,7 @@ pub mod evaluator;
 pub mod grpc;
 pub mod interruptible;
 pub mod local_evaluator;
+pub mod metrics;
 pub mod results;
 pub mod run;
 pub mod run_config;

@@ -4,6 +4,9 @@
 //! batch and, with speculation, nodes trained before the search asked for them), the rate of spend,
 //! the estimated time to the budget's end, and the best curriculum and score so far.
 //!
+//! The same standing is what the metrics endpoint serves (`--metrics-listen`,
+//! [`crate::metrics`]): it reads a [`StatusReading`] at each scrape, so the two never disagree.
+//!
 //! The rate is the budget spent per second of wall time since the run started (cached nodes count
 //! as spent at once, so a warm start runs ahead of the rate of training). The ETA is the budget
 //! left at that rate; an unlimited budget, or nothing spent yet, has none.
@@ -30,6 +33,8 @@ pub struct RunStatus {
     best: Option<(String, f64)>,
     /// The last verification round that ended, and R (design.md §5.2); `None` while searching.
     verification_round: Option<(usize, usize)>,
+    /// Whether the run's result is known (it finished or failed).
+    ended: bool,
 }
 
 /// One reading of a [`RunStatus`], with the derived rate and ETA.
@@ -39,6 +44,8 @@ pub struct StatusReading {
     pub evaluations: usize,
     /// Budget spent (cumulative cost of the committed nodes).
     pub spent: u64,
+    /// The budget δ; `None` when unlimited.
+    pub budget: Option<u64>,
     /// Budget left; `None` when unlimited.
     pub budget_left: Option<u64>,
     /// Cost (budget unit) of the nodes trained but not committed yet.
@@ -55,6 +62,8 @@ pub struct StatusReading {
     pub best_score: Option<f64>,
     /// Once the search is over and the verification runs: the last round that ended, and R.
     pub verification_round: Option<(usize, usize)>,
+    /// Whether the run's result is known (it finished or failed).
+    pub ended: bool,
 }
 
 impl RunStatus {
@@ -73,6 +82,18 @@ impl RunStatus {
             trained_uncommitted: 0,
             best: None,
             verification_round: None,
+            ended: false,
+        }
+    }
+
+    /// Takes in the run's end: its result is known. `trained_past_budget`, for a run that
+    /// finished, is what it trained and never committed ([`SpeculationReport::overhead`](crate::driver::SpeculationReport::overhead):
+    /// speculated, or evaluated with the last batch past the budget), which replaces
+    /// [`StatusReading::trained_uncommitted`] from now on.
+    pub fn record_end(&mut self, trained_past_budget: Option<u64>) {
+        self.ended = true;
+        if let Some(trained) = trained_past_budget {
+            self.trained_uncommitted = trained;
         }
     }
 
@@ -120,6 +141,7 @@ impl RunStatus {
         StatusReading {
             evaluations: self.evaluations,
             spent: self.spent,
+            budget: self.budget,
             budget_left,
             trained_uncommitted: self.trained_uncommitted,
             elapsed_seconds,
@@ -128,6 +150,7 @@ impl RunStatus {
             best_curriculum: self.best.as_ref().map(|(names, _)| names.clone()),
             best_score: self.best.as_ref().map(|(_, score)| *score),
             verification_round: self.verification_round,
+            ended: self.ended,
         }
     }
 }
@@ -221,7 +244,10 @@ mod tests {
         // 250 spent in 5 s: 50 per second; the 750 left take 15 s.
         let reading = status.reading(started + Duration::from_secs(5));
         assert_eq!(reading.evaluations, 3);
-        assert_eq!(reading.budget_left, Some(750));
+        assert_eq!(
+            (reading.budget, reading.budget_left),
+            (Some(1_000), Some(750))
+        );
         assert_eq!(reading.trained_uncommitted, 40);
         assert!((reading.rate - 50.0).abs() < 1e-9, "{reading:?}");
         assert!((reading.eta_seconds.unwrap() - 15.0).abs() < 1e-9);
@@ -275,5 +301,17 @@ mod tests {
         assert_eq!((reading.spent, reading.budget_left), (750, Some(250)));
         assert_eq!(reading.evaluations, 4, "the search's count stays");
         assert_eq!(reading.trained_uncommitted, 0);
+        assert!(!reading.ended);
+        // The run's end: what it trained past the budget replaces the uncommitted cost.
+        status.record_end(Some(55));
+        let ended = status.reading(started + Duration::from_secs(6));
+        assert!(ended.ended);
+        assert_eq!(ended.trained_uncommitted, 55);
+        assert_eq!((ended.spent, ended.budget), (750, Some(1_000)));
+        // A failed run has no such figure: the last one stays.
+        let mut failed = RunStatus::started_at(Some(1_000), started);
+        failed.record_end(None);
+        assert!(failed.reading(started).ended);
+        assert_eq!(failed.reading(started).trained_uncommitted, 0);
     }
 }

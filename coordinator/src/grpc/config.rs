@@ -112,6 +112,9 @@ cursus_common::options_struct! {
         /// Seconds between status lines [default: 10] [range: 0.001..=86400].
         #[arg(long, help_heading = cursus_common::help_heading::LOGGING)]
         pub status_interval: Option<f64>,
+        /// Serve the run's figures for Prometheus at http://ADDR/metrics (evaluations, budget spent and left, rate, workers, jobs, failures), no TLS or token; port 0 picks a free one (logged as `serving metrics address=...`) [default: off].
+        #[arg(long, value_name = "ADDR", help_heading = cursus_common::help_heading::MONITORING)]
+        pub metrics_listen: Option<SocketAddr>,
     }
 }
 
@@ -170,6 +173,8 @@ pub struct ServerConfig {
     pub finish_linger: Duration,
     /// Connection limits and timeouts.
     pub connections: ConnectionSettings,
+    /// Where the metrics endpoint listens (`--metrics-listen`), if anywhere.
+    pub metrics_listen: Option<SocketAddr>,
 }
 
 impl ServerConfig {
@@ -262,6 +267,7 @@ impl ServerConfig {
                 MAX_FINISH_LINGER_SECONDS,
             )?,
             connections,
+            metrics_listen: options.metrics_listen,
         })
     }
 
@@ -362,7 +368,7 @@ mod tests {
         let path = dir.path().join("coordinator.toml");
         std::fs::write(
             &path,
-            "version = 1\nworker_timeout = 3\nlisten = \"127.0.0.1:0\"\n",
+            "version = 1\nworker_timeout = 3\nlisten = \"127.0.0.1:0\"\nmetrics_listen = \"127.0.0.1:9464\"\n",
         )
         .unwrap();
         let options = ServerOptions::from_file(&path)
@@ -375,6 +381,30 @@ mod tests {
         assert_eq!(config.worker_timeout, Duration::from_secs(2));
         assert_eq!(config.listen.port(), 0);
         assert_eq!(config.heartbeat_interval(), Duration::from_secs(2) / 3);
+        assert_eq!(
+            config.metrics_listen,
+            Some("127.0.0.1:9464".parse().unwrap())
+        );
+        assert_eq!(
+            ServerConfig::resolve(ServerOptions::default(), Some("t".into()))
+                .unwrap()
+                .metrics_listen,
+            None,
+            "no metrics endpoint unless asked for"
+        );
+        // A bad address in the file names its field and line.
+        let bad = ServerOptions::from_toml(
+            Path::new("server.toml"),
+            "version = 1\nmetrics_listen = \"nowhere\"\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            bad.starts_with("configuration file server.toml: ")
+                && bad.contains("metrics_listen")
+                && bad.contains("line 2"),
+            "{bad}"
+        );
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //! (coordinator service behind the token check, plus the gRPC health service) on a bound listener
 //! until `shutdown`, with HTTP/2 keep-alive and the connection limits of
 //! [`incoming`](super::incoming); [`run_coordinator`] runs one whole search with a
-//! [`GrpcEvaluator`], the server and a periodic status line, then tells workers either that the
+//! [`GrpcEvaluator`], the server, a periodic status line and, if asked for, the metrics endpoint
+//! ([`crate::metrics`]), then tells workers either that the
 //! run is over (it completed, or failed on its own: a node failed on every attempt, the cache or
 //! the results file failed) or that this coordinator is stopping (SIGTERM: the same command
 //! started again resumes the run from the cache, so its workers stay).
@@ -31,6 +32,8 @@ use super::incoming::accept_loop;
 use super::service::{CoordinatorService, RunDescription, ServiceLimits};
 use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
+use crate::metrics::endpoint::MetricsListener;
+use crate::metrics::exposition::{RunLabels, RunMetrics};
 use crate::run::{run_id, RunControls, RunError, RunEvent, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{log_status, report_every, RunStatus};
@@ -235,6 +238,16 @@ impl ClusterRuntime {
     }
 }
 
+/// What a coordinator listens on, bound before the run starts: the gRPC server's listener and,
+/// with `--metrics-listen`, the metrics endpoint's.
+#[derive(Debug)]
+pub struct Listeners {
+    /// The workers' gRPC server.
+    pub grpc: TcpListener,
+    /// The metrics endpoint, if asked for ([`crate::metrics`]).
+    pub metrics: Option<MetricsListener>,
+}
+
 /// Runs the configured search with its evaluations on the workers that join `listener`, logging a
 /// status line every `config.status_interval`; tells workers when the run is over.
 pub async fn run_coordinator(
@@ -245,11 +258,15 @@ pub async fn run_coordinator(
     shutdown: CancellationToken,
     on_commit: impl FnMut(Progress<'_>),
 ) -> Result<RunReport, CoordinatorError> {
+    let listeners = Listeners {
+        grpc: listener,
+        metrics: None,
+    };
     run_coordinator_reporting(
         run,
         config,
         speculation,
-        listener,
+        listeners,
         shutdown,
         on_commit,
         |_| {},
@@ -257,23 +274,29 @@ pub async fn run_coordinator(
     .await
 }
 
-/// [`run_coordinator`], calling `on_end` with the run's result as soon as it is known (the
-/// results file written, or the run failed) and the workers are told (polls answer from then
-/// on), before the server lingers: what `on_end` reports does not wait for the linger, and is
-/// the run's last word in the log.
+/// [`run_coordinator`] on `listeners`, calling `on_end` with the run's result as soon as it is
+/// known (the results file written, or the run failed) and the workers are told (polls answer
+/// from then on), before the server lingers: what `on_end` reports does not wait for the linger,
+/// and is the run's last word in the log. The metrics endpoint, if any, serves the run's status
+/// (the `status` line's) and the cluster's counts until the linger is over.
 pub async fn run_coordinator_reporting(
     run: &RunConfig,
     config: &ServerConfig,
     speculation: SpeculationPolicy,
-    listener: TcpListener,
+    listeners: Listeners,
     shutdown: CancellationToken,
     mut on_commit: impl FnMut(Progress<'_>),
     on_end: impl FnOnce(&Result<RunReport, RunError>),
 ) -> Result<RunReport, CoordinatorError> {
     let run_id = run_id(run);
     let interrupted = shutdown.clone();
-    let runtime = ClusterRuntime::start(run, &run_id, config, listener, shutdown);
+    let runtime = ClusterRuntime::start(run, &run_id, config, listeners.grpc, shutdown);
     let standing = Arc::new(Mutex::new(RunStatus::new(run.budget)));
+    let metrics = listeners.metrics.map(|listener| {
+        let figures = RunMetrics::new(RunLabels::of(run, &run_id), standing.clone())
+            .with_cluster(runtime.cluster.clone());
+        tokio::spawn(listener.serve(figures))
+    });
     let status = {
         let cluster = runtime.cluster.clone();
         let run_id = run_id.clone();
@@ -302,6 +325,14 @@ pub async fn run_coordinator_reporting(
     };
     let result = crate::run::run(run, &runtime.evaluator, controls, on_event).await;
     status.abort();
+    let trained_past_budget = result
+        .as_ref()
+        .ok()
+        .map(|report| report.speculation.overhead);
+    standing
+        .lock()
+        .expect("status lock")
+        .record_end(trained_past_budget);
     // After SIGTERM the same command resumes the run from the cache, and the workers should still
     // be there; a run that completed or failed on its own is over for them. They are told before
     // the result is reported (so that its report is the last word), and the linger comes after.
@@ -316,6 +347,9 @@ pub async fn run_coordinator_reporting(
         runtime.stop_announced().await;
     } else {
         runtime.finish_announced().await;
+    }
+    if let Some(metrics) = metrics {
+        metrics.abort();
     }
     Ok(result?)
 }

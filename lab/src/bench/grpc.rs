@@ -209,6 +209,7 @@ fn bench_server(listen: SocketAddr, token: &str) -> ServerConfig {
         max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         finish_linger: Duration::from_millis(500),
         connections: ConnectionSettings::default(),
+        metrics_listen: None,
     }
 }
 

@@ -89,6 +89,7 @@ impl ClusterState {
         ));
         let attempts = job.failures.len();
         let label = job.spec.label.clone();
+        self.failed_attempts += 1;
         if attempts < MAX_FAILED_ATTEMPTS {
             self.requeue(FxHashSet::from_iter([job_id.to_string()]));
             return Attempted::Retried { label, attempts };
@@ -158,6 +159,7 @@ impl ClusterState {
             }
         }
         self.workers.remove(worker);
+        self.workers_lost += 1;
         requeued.reverse();
         failed.reverse();
         (requeued, failed)

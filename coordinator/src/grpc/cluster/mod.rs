@@ -195,7 +195,7 @@ pub struct Overdue {
     pub attempted: Attempted,
 }
 
-/// Counts for the status line.
+/// Counts for the status line and the metrics endpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ClusterCounts {
     /// Registered, live workers that serve the run's domain.
@@ -208,6 +208,11 @@ pub struct ClusterCounts {
     pub running: usize,
     /// Jobs completed since start.
     pub completed: u64,
+    /// Failed attempts since start (design.md §6.1: a failed evaluation, an attempt past the
+    /// evaluation deadline, a job whose worker was lost or dropped).
+    pub failed_attempts: u64,
+    /// Workers lost (silent for the worker timeout) or dropped (for invalid results) since start.
+    pub workers_lost: u64,
 }
 
 #[derive(Debug)]
@@ -260,6 +265,8 @@ pub struct ClusterState {
     policies: FxHashMap<String, (Arc<Vec<u8>>, usize)>,
     finished: bool,
     completed: u64,
+    failed_attempts: u64,
+    workers_lost: u64,
 }
 
 impl ClusterState {
@@ -280,6 +287,8 @@ impl ClusterState {
             policies: FxHashMap::default(),
             finished: false,
             completed: 0,
+            failed_attempts: 0,
+            workers_lost: 0,
         }
     }
 
@@ -525,7 +534,7 @@ impl ClusterState {
             .collect()
     }
 
-    /// Counts for the status line.
+    /// Counts for the status line and the metrics endpoint.
     pub fn counts(&self) -> ClusterCounts {
         let running = self
             .jobs
@@ -543,6 +552,8 @@ impl ClusterState {
             queued: self.jobs.len() - running,
             running,
             completed: self.completed,
+            failed_attempts: self.failed_attempts,
+            workers_lost: self.workers_lost,
         }
     }
 }

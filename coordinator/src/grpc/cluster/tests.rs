@@ -431,6 +431,14 @@ async fn a_worker_lost_or_dropped_while_holding_a_job_counts_a_failed_attempt_an
     // `a` leaves: not an attempt.
     assert_eq!(cluster.with(|state| state.leave(&a)), ["x"]);
     assert!(causes(&cluster, &job).is_empty());
+    // What the metrics endpoint counts: (failed attempts, workers lost or dropped).
+    let failures = || {
+        cluster.with(|state| {
+            let counts = state.counts();
+            (counts.failed_attempts, counts.workers_lost)
+        })
+    };
+    assert_eq!(failures(), (0, 0), "a leave is neither");
     // `b` hands it back: not an attempt either.
     let b = cluster.with(|state| state.register("b", Instant::now()));
     let _ = cluster.poll(&b, Duration::ZERO).await;
@@ -450,6 +458,7 @@ async fn a_worker_lost_or_dropped_while_holding_a_job_counts_a_failed_attempt_an
         }]
     );
     assert_eq!(causes(&cluster, &job), [AttemptFailure::WorkerLost]);
+    assert_eq!(failures(), (1, 1));
     // `bad` holds it and is dropped for three invalid results on another job: a second one.
     let bad = cluster.with(|state| state.register("bad", Instant::now()));
     assert!(matches!(cluster.poll(&bad, Duration::ZERO).await, Poll::Job(id, _) if id == job));
@@ -470,6 +479,8 @@ async fn a_worker_lost_or_dropped_while_holding_a_job_counts_a_failed_attempt_an
         [AttemptFailure::WorkerLost, AttemptFailure::WorkerDropped]
     );
     assert_eq!(cluster.with(|state| state.counts().queued), 2);
+    // The three refused results counted no attempt; dropping `bad` counted one (its job `x`).
+    assert_eq!(failures(), (2, 2));
 }
 
 #[tokio::test(start_paused = true)]
