@@ -1,9 +1,11 @@
 //! Helpers the integration tests share (each test file takes them with `mod support;`): real
 //! `cursus` processes with their logs captured and checked, coordinators and workers on free
-//! ports, waits bounded in time, one-shot `cursus` commands, and results-file comparison.
+//! ports, waits bounded in time, one-shot `cursus` commands, results-file comparison, and scrapes
+//! of the metrics endpoint.
 #![allow(dead_code)]
 
 pub mod golden;
+pub mod metrics;
 pub mod python;
 pub mod raw;
 pub mod svg;
