@@ -42,7 +42,10 @@
 # policies cached in /data/.cursus/cache (a re-run reuses them), results in
 # /data/.cursus/results/<run id>.json, named per run by its settings (the run id is logged and
 # printed: `results: .cursus/results/…`), so runs with other settings never replace each other's
-# results. Logs are JSON lines (`docker compose logs -f coordinator`).
+# results. Logs are JSON lines (`docker compose logs -f coordinator`). Its metrics for Prometheus
+# (README, "Monitoring with Prometheus") are published on a free port of the host's loopback:
+#
+#   curl -s "http://$(docker compose -f deploy/docker-compose.yml port coordinator 9464)/metrics"
 # deploy/docker/compose-smoke.sh runs exactly this as a test (CI does).
 version: "3.8"
 
@@ -54,6 +57,7 @@ services:
       - coordinator
       - --listen=0.0.0.0:50051
       - --worker-timeout=10
+      - --metrics-listen=0.0.0.0:9464
     environment:
       CURSUS_TOKEN: ${CURSUS_TOKEN:-}
       RUST_LOG: ${CURSUS_LOG:-info}
@@ -69,6 +73,10 @@ services:
       - cursus-data:/data
       - ${CURSUS_TASKS_DIR:-../common/tasks}:/tasks:ro
     user: "0"
+    # The metrics endpoint, on a free port of the host's loopback (so that two projects never
+    # collide): `docker compose -f deploy/docker-compose.yml port coordinator 9464` names it.
+    ports:
+      - "127.0.0.1::9464"
 
   worker:
     image: ${CURSUS_IMAGE:-cursus:local}

@@ -953,3 +953,77 @@ fn the_compose_file_leaves_the_run_settings_and_their_defaults_to_the_coordinato
         );
     }
 }
+
+#[test]
+fn prometheus_finds_the_coordinators_metrics_where_server_toml_serves_them() {
+    let (_, server, _) = first_run_settings();
+    let metrics = server
+        .metrics_listen
+        .expect("server.toml sets metrics_listen");
+    assert!(
+        metrics.ip().is_unspecified(),
+        "the metrics endpoint must listen on every address, not {metrics}"
+    );
+    assert_ne!(metrics.port(), server.listen.port());
+    let port = metrics.port().to_string();
+    // The annotations of the usual kubernetes_sd relabelling, on the pod and on the Service.
+    let assert_annotated = |what: &str, metadata: &Value| {
+        for (key, value) in [
+            ("prometheus.io/scrape", "true"),
+            ("prometheus.io/port", port.as_str()),
+            ("prometheus.io/path", "/metrics"),
+        ] {
+            assert_eq!(
+                text(metadata, &["annotations", key]),
+                value,
+                "{what}: annotation {key}"
+            );
+        }
+    };
+    let resources = kubernetes_resources();
+    let job = job_running(&resources, "coordinator");
+    assert_annotated(
+        &name(job),
+        at(job, &["spec", "template", "metadata"]).expect("the pod's metadata"),
+    );
+    let container = container_running(&resources, "coordinator");
+    let named_port = |ports: &[Value], key: &str| {
+        ports
+            .iter()
+            .find(|entry| text(entry, &["name"]) == "metrics")
+            .and_then(|entry| at(entry, &[key]))
+            .and_then(Value::as_u64)
+    };
+    assert_eq!(
+        named_port(items(container, &["ports"]), "containerPort"),
+        Some(u64::from(metrics.port())),
+        "the coordinator container's port `metrics`"
+    );
+    let service = resources
+        .iter()
+        .find(|resource| text(resource, &["kind"]) == "Service")
+        .expect("the coordinator's Service");
+    assert_annotated(
+        &name(service),
+        at(service, &["metadata"]).expect("metadata"),
+    );
+    assert_eq!(
+        named_port(items(service, &["spec", "ports"]), "targetPort"),
+        Some(u64::from(metrics.port())),
+        "the Service's port `metrics`"
+    );
+    // Compose serves it too, published on the host's loopback only (the endpoint has no token).
+    let compose = &documents(&deploy_dir().join("docker-compose.yml"))[0];
+    let coordinator = at(compose, &["services", "coordinator"]).expect("a coordinator service");
+    let listen = items(coordinator, &["command"])
+        .iter()
+        .filter_map(Value::as_str)
+        .find_map(|arg| arg.strip_prefix("--metrics-listen="))
+        .expect("the compose coordinator serves metrics");
+    let listen: std::net::SocketAddr = listen.parse().expect("an address");
+    let published: Vec<&str> = items(coordinator, &["ports"])
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert_eq!(published, [format!("127.0.0.1::{}", listen.port())]);
+}
