@@ -603,6 +603,49 @@ fn verified_test_scores_give_shares_that_follow_from_the_per_seed_data() {
         number(&row["gap_mean"]),
         number(&row["mismatch_mean"]) + number(&row["noise_mean"])
     ));
+    // The held-out share (design.md §8), recomputed from the candidates' re-tests: per seed and
+    // re-test j, B₋ⱼ = the highest other re-test (K = 2: the other one), scored by re-test j.
+    let mut held_out_gain = 0.0;
+    for row in &ours {
+        let seed: Vec<_> = candidates
+            .iter()
+            .filter(|candidate| candidate["seed"] == row["seed"])
+            .collect();
+        let tests = |candidate: &std::collections::HashMap<String, String>| -> Vec<f64> {
+            candidate["test_scores"].split(' ').map(number).collect()
+        };
+        let empty = tests(
+            seed.iter()
+                .find(|candidate| candidate["roles"].split(' ').any(|role| role == "empty"))
+                .unwrap(),
+        );
+        for j in 0..2 {
+            let mut best = tests(seed[0]);
+            for candidate in &seed[1..] {
+                if tests(candidate)[1 - j] > best[1 - j] {
+                    best = tests(candidate);
+                }
+            }
+            held_out_gain += (best[j] - empty[j]) / 2.0;
+        }
+    }
+    let held_out_share = sum("verified_answer") / held_out_gain;
+    assert!(
+        close(number(&row["held_out_share"]), held_out_share),
+        "{row:?} vs {held_out_share}"
+    );
+    assert!(
+        held_out_gain <= sum("verified_best") + 1e-9,
+        "the held-out best's gain is at most the in-sample one's (K = 2: B₋₁ maximises re-test 2)"
+    );
+    assert_contains_each(
+        &report_md,
+        &[
+            "**How much of V(B) is B's luck.**",
+            "against the held-out best (errs high)",
+            &format!("{held_out_share:.3} ["),
+        ],
+    );
 
     // Deterministic: a fresh cache (the trees trained again) gives the same verified scores.
     let other = tempfile::tempdir().unwrap();

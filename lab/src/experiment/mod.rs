@@ -14,6 +14,7 @@
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
 //! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
 //!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split;
+//!   [`reference_noise`]: the held-out reference and the noise floor of those scores (K ≥ 2);
 //!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8).
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
 //! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
@@ -30,6 +31,7 @@ pub mod error;
 pub mod figures;
 pub mod output;
 pub mod paired_statistics;
+pub mod reference_noise;
 pub mod report;
 pub mod seed_report;
 pub mod seed_run;

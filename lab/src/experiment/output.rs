@@ -392,7 +392,7 @@ fn verification_files(
     report: &ExperimentReport,
     verification: &VerificationAggregate,
 ) -> Vec<(&'static str, String)> {
-    let mut gain = Csv::new("series,share,share_low,share_high,seeds,verified_test_mean,verified_test_std,gap_mean,gap_low,gap_high,mismatch_mean,mismatch_low,mismatch_high,noise_mean,noise_low,noise_high");
+    let mut gain = Csv::new("series,share,share_low,share_high,seeds,verified_test_mean,verified_test_std,gap_mean,gap_low,gap_high,mismatch_mean,mismatch_low,mismatch_high,noise_mean,noise_low,noise_high,held_out_share,held_out_share_low,held_out_share_high");
     let interval = |value: &Interval| {
         format!(
             "{},{},{}",
@@ -411,6 +411,9 @@ fn verification_files(
             interval(&row.gap),
             interval(&row.mismatch),
             interval(&row.noise),
+            row.held_out_share
+                .as_ref()
+                .map_or_else(|| ",,".to_string(), interval),
         ]);
     }
     let mut per_seed =

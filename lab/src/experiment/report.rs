@@ -4,7 +4,8 @@
 //! it, so it reads in a browser and in a markdown viewer), the paired comparisons, the ranking with
 //! its ties, the jumpstart, the capped source trainings per seed, the settings and the run time;
 //! with `--verify-seeds K ≥ 1`, section 10: the verified test scores (design.md §8), the share of
-//! the achievable gain of each compared generator and the split of its gap.
+//! the achievable gain of each compared generator and the split of its gap, and with K ≥ 2 the
+//! held-out reference and the noise floor.
 
 use std::fmt::Write as _;
 
@@ -14,6 +15,7 @@ use super::figures::Figure;
 use super::paired_statistics::{
     bootstrap_interval, Verdict, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS,
 };
+use super::reference_noise::NoiseComponents;
 use super::seed_report::{BOTTOM_CURRICULA, TOP_CURRICULA};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
@@ -386,7 +388,11 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         let rules = &report.config.rules;
         if !rules.is_empty() {
             let rows = super::selection_rule::rule_rows(verification, rules);
-            md.push_str(&super::selection_rule::report_section(&rows, rules));
+            md.push_str(&super::selection_rule::report_section(
+                &rows,
+                rules,
+                verification.noise.as_ref(),
+            ));
             md.push('\n');
         }
     }
@@ -415,6 +421,32 @@ fn mean_text(value: &Interval) -> String {
     }
 }
 
+/// Section 10's paragraph on the held-out reference and the noise floor (K ≥ 2, design.md §8).
+fn held_out_paragraph(
+    md: &mut String,
+    verification: &VerificationAggregate,
+    held_out: &MeanStd,
+    noise: &NoiseComponents,
+) {
+    let in_sample = verification.best.mean - verification.empty.mean;
+    let _ = writeln!(
+        md,
+        "**How much of V(B) is B's luck.** The held-out best B₋ⱼ is chosen on the other K − 1 re-tests and scored by re-test j alone (design.md §8): its gain over the empty curriculum is H = {:.1} per seed on average, against V(B) − V(empty) = {:.1}; the true achievable gain lies between, so a share against V(B) errs low and one against H errs high (second column). Within a seed, one re-test has noise σ_e = {:.1} (after the round effect that the common random numbers share), while the non-empty candidates' true test scores spread by σ_c = {:.1}. With K = {} re-tests over {} seeds, a paired comparison of two answers detects a true difference of about {:.1} (80 % power, 5 % level: 2.8·√(2/K)·σ_e/√n); to detect σ_c it would need K ≈ {}.\n",
+        held_out.mean,
+        in_sample,
+        noise.retest_sd,
+        noise.candidate_sd,
+        noise.verify_seeds,
+        noise.seeds,
+        noise.detectable_difference,
+        if noise.seeds_for_candidate_sd.is_finite() {
+            format!("{:.0}", noise.seeds_for_candidate_sd.ceil())
+        } else {
+            "∞ (no spread measured)".to_string()
+        },
+    );
+}
+
 /// Section 10: the verified test scores (design.md §8), only with `--verify-seeds K ≥ 1`.
 fn verification_section(
     md: &mut String,
@@ -431,17 +463,41 @@ fn verification_section(
         verification.candidates.mean,
         verification.verify_seeds,
     );
-    table(
-        md,
-        &["", "value [95 % interval]", "seeds"],
-        verification.rows.iter().map(|row| {
-            vec![
-                format!("share of the achievable gain: {}", row.series),
-                share_text(&row.share),
-                row.seeds.to_string(),
-            ]
-        }),
-    );
+    match (&verification.held_out_gain, &verification.noise) {
+        (Some(held_out), Some(noise)) => {
+            held_out_paragraph(md, verification, held_out, noise);
+            table(
+                md,
+                &[
+                    "",
+                    "value [95 % interval]",
+                    "against the held-out best (errs high)",
+                    "seeds",
+                ],
+                verification.rows.iter().map(|row| {
+                    vec![
+                        format!("share of the achievable gain: {}", row.series),
+                        share_text(&row.share),
+                        row.held_out_share
+                            .as_ref()
+                            .map_or_else(|| "—".into(), share_text),
+                        row.seeds.to_string(),
+                    ]
+                }),
+            );
+        }
+        _ => table(
+            md,
+            &["", "value [95 % interval]", "seeds"],
+            verification.rows.iter().map(|row| {
+                vec![
+                    format!("share of the achievable gain: {}", row.series),
+                    share_text(&row.share),
+                    row.seeds.to_string(),
+                ]
+            }),
+        ),
+    }
     let _ = writeln!(
         md,
         "The gap to the verified best, V(B) − V(answer), splits into the train/test mismatch V(B) − V(T) (even a noise-free search on the target training tasks would pick T) and the noise V(T) − V(answer) (the search's noisy scores picked another curriculum than T); means over seeds with 95 % bootstrap intervals.\n"

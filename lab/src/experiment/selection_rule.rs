@@ -50,6 +50,7 @@ use serde::Serialize;
 
 use super::error::ExperimentError;
 use super::paired_statistics::bootstrap_interval;
+use super::reference_noise::NoiseComponents;
 use super::verification::{GainRow, Interval, VerificationAggregate};
 
 /// The generator every rule is a variant of, and the one it is compared with.
@@ -376,8 +377,13 @@ fn rule_row(ours: &GainRow, base: &GainRow) -> RuleRow {
     }
 }
 
-/// The report's section on the rules (markdown), after the verified test scores.
-pub fn report_section(rows: &[RuleRow], rules: &[SelectionRule]) -> String {
+/// The report's section on the rules (markdown), after the verified test scores; with the noise
+/// components (K ≥ 2), the difference the comparison could detect.
+pub fn report_section(
+    rows: &[RuleRow],
+    rules: &[SelectionRule],
+    noise: Option<&NoiseComponents>,
+) -> String {
     let mut md = String::from(
         "## 11. Selection rules: verified test score of the answer at the fixed budget\n\n",
     );
@@ -409,6 +415,17 @@ pub fn report_section(rows: &[RuleRow], rules: &[SelectionRule]) -> String {
         md.push_str(&format!(
             "\n{} rule(s) without a row: {BASE_GENERATOR} was not compared or no seed had an answer.\n",
             rules.len() - rows.len()
+        ));
+    }
+    if let Some(noise) = noise {
+        md.push_str(&format!(
+            "\nWhat these verdicts can tell: on the seeds where the two answers differ, V(rule) − V({BASE_GENERATOR}) carries re-test noise of standard deviation √(2/K)·σ_e = {:.1} per seed (K = {}, σ_e = {:.1}), so over {} seeds a true mean difference of about {:.1} is detected with 80 % power; the candidates' true test scores spread by σ_c = {:.1} within a seed. A rule whose true advantage is smaller than that is reported not distinguishable.\n",
+            (2.0 / f64::from(noise.verify_seeds)).sqrt() * noise.retest_sd,
+            noise.verify_seeds,
+            noise.retest_sd,
+            noise.seeds,
+            noise.detectable_difference,
+            noise.candidate_sd,
         ));
     }
     md.push_str("\nPer seed: `selection_rules.csv`.\n");

@@ -35,6 +35,7 @@ use tracing::{info, warn};
 use super::config::VerifySettings;
 use super::error::ExperimentError;
 use super::paired_statistics::{bootstrap_interval, bootstrap_ratio_interval};
+use super::reference_noise::{held_out_gain, noise_components, NoiseComponents};
 use super::seed_report::SeedReport;
 use super::seed_run::{SeedRun, TreeNode};
 use super::selection_rule::{RuleAnswer, SelectionRule};
@@ -196,6 +197,9 @@ pub struct SeedGain {
     pub best: f64,
     /// V(T), T the candidate of highest verified training score.
     pub best_train: f64,
+    /// H, the held-out achievable gain ([`held_out_gain`]; absent for K < 2).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_out_gain: Option<f64>,
 }
 
 /// The gap to the verified best and its two parts (design.md §8).
@@ -276,6 +280,10 @@ pub struct GainRow {
     pub mismatch: Interval,
     /// Mean noise V(T) − V(answer).
     pub noise: Interval,
+    /// The held-out share Σ_s (V(answer) − V(empty)) / Σ_s H, paired bootstrap interval (design.md
+    /// §8; absent for K < 2). It errs high where [`GainRow::share`] errs low.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_out_share: Option<Interval>,
     /// Per seed.
     pub per_seed: Vec<SeedGain>,
 }
@@ -304,6 +312,12 @@ pub struct VerificationAggregate {
     /// Seeds where the verified best is not in the top M of the first test phase (it came from
     /// the top M by search score or was an answer).
     pub best_outside_top_test: usize,
+    /// H, the held-out achievable gain, over seeds (absent for K < 2).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_out_gain: Option<MeanStd>,
+    /// The re-tests' noise components and the detectable difference (absent for K < 2).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseComponents>,
     /// Per compared generator, then the reference series.
     pub rows: Vec<GainRow>,
 }
@@ -321,6 +335,7 @@ fn gain_row(reports: &[SeedReport], series: Series<'_>) -> GainRow {
                 empty: verification.test(verification.empty),
                 best: verification.test(verification.best),
                 best_train: verification.test(verification.best_train),
+                held_out_gain: held_out_gain(verification),
             })
         })
         .collect();
@@ -337,6 +352,23 @@ fn gain_row(reports: &[SeedReport], series: Series<'_>) -> GainRow {
         bootstrap_ratio_interval(&gained, &achievable)
     };
     let splits: Vec<GapSplit> = per_seed.iter().map(SeedGain::split).collect();
+    let held_out: Option<Vec<f64>> = per_seed.iter().map(|s| s.held_out_gain).collect();
+    let held_out_share = match held_out {
+        Some(held_out) if !held_out.is_empty() => {
+            let total: f64 = held_out.iter().sum();
+            let (low, high) = bootstrap_ratio_interval(&gained, &held_out);
+            Some(Interval {
+                value: if total == 0.0 {
+                    f64::NAN
+                } else {
+                    gained.iter().sum::<f64>() / total
+                },
+                low,
+                high,
+            })
+        }
+        _ => None,
+    };
     GainRow {
         series: series.name(),
         share: Interval {
@@ -349,6 +381,7 @@ fn gain_row(reports: &[SeedReport], series: Series<'_>) -> GainRow {
         gap: mean_interval(&splits.iter().map(|s| s.gap).collect::<Vec<_>>()),
         mismatch: mean_interval(&splits.iter().map(|s| s.mismatch).collect::<Vec<_>>()),
         noise: mean_interval(&splits.iter().map(|s| s.noise).collect::<Vec<_>>()),
+        held_out_share,
         per_seed,
     }
 }
@@ -403,6 +436,12 @@ pub fn aggregate_verification(
             .iter()
             .filter(|v| v.best_first_test_rank > verify.candidates)
             .count(),
+        held_out_gain: verifications
+            .iter()
+            .map(|v| held_out_gain(v))
+            .collect::<Option<Vec<f64>>>()
+            .map(MeanStd::of),
+        noise: noise_components(&verifications),
         rows: series
             .into_iter()
             .map(|series| gain_row(reports, series))
@@ -749,6 +788,7 @@ mod tests {
             empty,
             best,
             best_train,
+            held_out_gain: None,
         }
     }
 
