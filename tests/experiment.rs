@@ -646,6 +646,17 @@ fn verified_test_scores_give_shares_that_follow_from_the_per_seed_data() {
             &format!("{held_out_share:.3} ["),
         ],
     );
+    // Figure 6.4's test panel draws both verified references beside the in-seed best, readably.
+    let top3 = std::fs::read_to_string(out.join("figure_6_4_top3.svg")).unwrap();
+    assert_contains_each(
+        &top3,
+        &[
+            "best curriculum, in-seed (",
+            "verified best V(B) (",
+            "held-out best (",
+        ],
+    );
+    support::svg::assert_readable("figure_6_4_top3.svg", &top3);
 
     // Deterministic: a fresh cache (the trees trained again) gives the same verified scores.
     let other = tempfile::tempdir().unwrap();

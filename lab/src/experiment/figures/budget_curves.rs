@@ -2,7 +2,8 @@
 //! 6.5 / 6.7 (the compared generators). Panel (a) the training phase (train score of the returned
 //! curriculum), panel (b) the test phase (its test score); x = the budget in the experiment's unit,
 //! y = the seed mean with ± one sample standard deviation error bars; dashed lines = the seed means
-//! of the best, worst and empty curriculum of the phase.
+//! of the best, worst and empty curriculum of the phase (with `--verify-seeds`, the test panel adds
+//! the verified best V(B) and the held-out best).
 
 use cursus_results::trace_figure::{draw_legend, line_chart};
 use plotters::coord::Shift;
@@ -46,8 +47,17 @@ fn curves(report: &ExperimentReport, generators: &[(String, String)], phase: Pha
         .collect()
 }
 
+/// The phase's reference lines: the seed means of its best, worst and empty curriculum; in the
+/// test phase with `--verify-seeds` also the verified best V(B) and, for K ≥ 2, the held-out best
+/// V(empty) + H (design.md §8), between which the best a generator can be told to reach lies —
+/// the in-seed best is then labelled as such, since it is the most biased of the three.
 fn references(report: &ExperimentReport, phase: Phase) -> Vec<(String, f64)> {
-    ["best", "worst", "empty"]
+    let verification = report
+        .aggregates
+        .verification
+        .as_ref()
+        .filter(|_| phase == Phase::Test);
+    let mut lines: Vec<(String, f64)> = ["best", "worst", "empty"]
         .iter()
         .filter_map(|name| {
             let line = report
@@ -55,12 +65,24 @@ fn references(report: &ExperimentReport, phase: Phase) -> Vec<(String, f64)> {
                 .references
                 .iter()
                 .find(|line| line.phase == phase && line.reference == *name)?;
-            Some((
-                format!("{name} curriculum ({:.0})", line.score.mean),
-                line.score.mean,
-            ))
+            let label = match (*name, verification) {
+                ("best", Some(_)) => format!("best curriculum, in-seed ({:.0})", line.score.mean),
+                _ => format!("{name} curriculum ({:.0})", line.score.mean),
+            };
+            Some((label, line.score.mean))
         })
-        .collect()
+        .collect();
+    if let Some(verification) = verification {
+        lines.push((
+            format!("verified best V(B) ({:.0})", verification.best.mean),
+            verification.best.mean,
+        ));
+        if let Some(held_out) = &verification.held_out_gain {
+            let value = verification.empty.mean + held_out.mean;
+            lines.push((format!("held-out best ({value:.0})"), value));
+        }
+    }
+    lines
 }
 
 fn panel(
@@ -191,6 +213,22 @@ fn seeds_phrase(report: &ExperimentReport) -> String {
     )
 }
 
+/// The most generators a legend entry names as tied; beyond it the entry counts the rest
+/// (`ranking_with_ties.csv` lists them all), so that it fits the panel.
+const TIED_NAMES_SHOWN: usize = 2;
+
+/// `A, B` or, with more than [`TIED_NAMES_SHOWN`], `A, B and 17 others`.
+fn tied_names(names: &[String]) -> String {
+    if names.len() <= TIED_NAMES_SHOWN {
+        return names.join(", ");
+    }
+    format!(
+        "{} and {} others",
+        names[..TIED_NAMES_SHOWN].join(", "),
+        names.len() - TIED_NAMES_SHOWN
+    )
+}
+
 /// Figure 6.4: the top 3 generators by train-phase utility area (ties named in the legend).
 pub fn draw_top3(report: &ExperimentReport) -> Result<(String, String), ExperimentError> {
     let tied = &report.aggregates.ranking_ties;
@@ -205,7 +243,7 @@ pub fn draw_top3(report: &ExperimentReport) -> Result<(String, String), Experime
                     "{}. {} (tied: identical to {})",
                     tie.rank,
                     ranked.generator,
-                    tie.identical_to.join(", ")
+                    tied_names(&tie.identical_to)
                 ),
                 Some(tie) => format!("{}. {}", tie.rank, ranked.generator),
                 None => ranked.generator.clone(),
@@ -239,4 +277,17 @@ pub fn draw_compared(
     );
     let svg = draw(report, number, &title, &generators)?;
     Ok((svg, title))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_tie_is_counted_not_listed() {
+        let names = |n: usize| (1..=n).map(|i| format!("G{i}")).collect::<Vec<_>>();
+        assert_eq!(tied_names(&names(1)), "G1");
+        assert_eq!(tied_names(&names(2)), "G1, G2");
+        assert_eq!(tied_names(&names(19)), "G1, G2 and 17 others");
+    }
 }

@@ -40,10 +40,13 @@ pub const PALETTE: [RGBColor; 7] = [
 ];
 
 /// Reference-line colours: best, worst, empty.
-pub const REFERENCE_COLOURS: [RGBColor; 3] = [
+pub const REFERENCE_COLOURS: [RGBColor; 5] = [
     RGBColor(0, 130, 0),
     RGBColor(200, 0, 0),
     RGBColor(60, 60, 60),
+    // The verified references of the test phase (`--verify-seeds`): V(B) and the held-out best.
+    RGBColor(140, 60, 170),
+    RGBColor(230, 140, 0),
 ];
 
 /// A figure written to the output directory.
