@@ -552,6 +552,12 @@ fn verified_test_scores_give_shares_that_follow_from_the_per_seed_data() {
         ],
     );
     assert!(first.to_string().contains("share of the achievable gain"));
+    assert!(
+        first
+            .to_string()
+            .contains("  noise floor: one re-test σ_e "),
+        "the printed summary gives the noise floor with K = 2"
+    );
 
     // Every candidate's verified score is the mean of its K = 2 re-tests; V(B) is the highest.
     let candidates = csv_rows(&out.join("verified_candidates.csv"));

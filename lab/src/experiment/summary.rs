@@ -198,6 +198,20 @@ impl fmt::Display for ExperimentReport {
                 pm(&verification.best_train),
                 pm(&verification.first_test_best_in_seed)
             )?;
+            if let (Some(held_out), Some(noise)) =
+                (&verification.held_out_gain, &verification.noise)
+            {
+                writeln!(
+                    f,
+                    "  noise floor: one re-test σ_e {:.1}, the candidates' true spread σ_c {:.1}; two answers are told apart from a difference of ≈ {:.1} (80 % power, {} seeds); the held-out best gains {:.1} per seed against V(B)'s {:.1} (report.md §10 gives the shares against it, which err high)",
+                    noise.retest_sd,
+                    noise.candidate_sd,
+                    noise.detectable_difference,
+                    noise.seeds,
+                    held_out.mean,
+                    verification.best.mean - verification.empty.mean
+                )?;
+            }
             writeln!(f)?;
         }
         writeln!(f, "output: {}", config.output_dir.display())
