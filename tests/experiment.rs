@@ -465,6 +465,19 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
     // 15 non-root nodes, one configuration each.
     assert!(capped.lines().nth(1).unwrap().starts_with("1,15,"));
 
+    // The CPU-seconds it used (issue 25: the study's projection is checked against them).
+    let cpu = first
+        .cpu_seconds
+        .expect("Linux has CLOCK_PROCESS_CPUTIME_ID");
+    assert!(cpu > 0.0, "{cpu}");
+    assert!(first
+        .to_string()
+        .contains(&format!(", {cpu:.1} CPU-s in this process")));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("experiment.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["cpu_seconds"].as_f64(), Some(cpu));
+
     let second = run(&config);
     assert_eq!(second.trained(), 0);
     assert!(second

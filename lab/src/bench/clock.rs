@@ -4,17 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-/// CPU time the calling thread has used so far; `None` if the OS refuses the clock.
-#[allow(unsafe_code)] // one libc call, SAFETY note inside
-pub fn thread_cpu_time() -> Option<Duration> {
-    let mut now = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `now` is a valid, writable timespec; the call only writes to it.
-    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
-    (status == 0).then(|| Duration::new(now.tv_sec as u64, now.tv_nsec as u32))
-}
+pub use crate::cpu_time::thread_cpu_time;
 
 /// Wall and thread CPU time elapsed since [`Stopwatch::start`].
 #[derive(Debug, Clone, Copy)]

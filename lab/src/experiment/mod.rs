@@ -53,6 +53,7 @@ pub use config::{ExperimentConfig, ExperimentOptions};
 pub use error::ExperimentError;
 pub use seed_report::SeedReport;
 
+use crate::cpu_time::process_cpu_time;
 use crate::local_search::LocalSearch;
 use aggregate::{aggregate, AggregationInput};
 use cursus_cache::PolicyCache;
@@ -72,6 +73,9 @@ pub struct ExperimentReport {
     pub aggregates: Aggregates,
     /// Wall time of the whole experiment, seconds.
     pub seconds: f64,
+    /// CPU time this process used during the experiment, every thread summed (its local
+    /// evaluation threads included), seconds; `None` if the OS refuses the clock.
+    pub cpu_seconds: Option<f64>,
     /// The files written.
     pub files: Vec<PathBuf>,
 }
@@ -88,6 +92,7 @@ pub async fn run_experiment(
     config: &ExperimentConfig,
 ) -> Result<ExperimentReport, ExperimentError> {
     let started = Instant::now();
+    let cpu_started = process_cpu_time();
     let run = &config.run;
     let local = LocalSearch::new(&run.task_set, &run.settings, run.workers);
     let cache = PolicyCache::open(&run.cache_dir)?;
@@ -173,9 +178,12 @@ pub async fn run_experiment(
         seeds,
         aggregates,
         seconds: started.elapsed().as_secs_f64(),
+        cpu_seconds: cpu_started
+            .zip(process_cpu_time())
+            .map(|(start, end)| end.saturating_sub(start).as_secs_f64()),
         files: Vec::new(),
     };
     report.files = output::write_output(&report)?;
-    info!(experiment = %config.id, seconds = report.seconds, output = %config.output_dir.display(), "experiment finished");
+    info!(experiment = %config.id, seconds = report.seconds, cpu_seconds = report.cpu_seconds, output = %config.output_dir.display(), "experiment finished");
     Ok(report)
 }

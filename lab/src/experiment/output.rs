@@ -69,6 +69,9 @@ struct ExperimentFile<'a> {
     format_version: u32,
     settings: SettingsRecord<'a>,
     seconds: f64,
+    /// CPU-seconds of this process (absent if the OS refused the clock).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cpu_seconds: Option<f64>,
     aggregates: &'a Aggregates,
     seeds: &'a [SeedReport],
 }
@@ -486,6 +489,7 @@ pub fn write_output(report: &ExperimentReport) -> Result<Vec<PathBuf>, Experimen
         format_version: EXPERIMENT_FILE_VERSION,
         settings: settings_record(&report.config),
         seconds: report.seconds,
+        cpu_seconds: report.cpu_seconds,
         aggregates: &report.aggregates,
         seeds: &report.seeds,
     };

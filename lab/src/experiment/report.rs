@@ -351,8 +351,11 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         (
             "wall time",
             format!(
-                "{:.1} s (tree {:.1} s, replays {:.1} s, test phase {:.1} s, summed over seeds)",
+                "{:.1} s{} (tree {:.1} s, replays {:.1} s, test phase {:.1} s, summed over seeds)",
                 report.seconds,
+                report
+                    .cpu_seconds
+                    .map_or_else(String::new, |cpu| format!(", {cpu:.1} CPU-s in this process")),
                 report.seeds.iter().map(|s| s.seconds.tree).sum::<f64>(),
                 report.seeds.iter().map(|s| s.seconds.replay).sum::<f64>(),
                 report.seeds.iter().map(|s| s.seconds.test).sum::<f64>()

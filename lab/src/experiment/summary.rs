@@ -38,11 +38,14 @@ impl fmt::Display for ExperimentReport {
         )?;
         writeln!(
             f,
-            "tree: {} nodes; {} trained in this run, {} from the cache; wall time {:.1} s",
+            "tree: {} nodes; {} trained in this run, {} from the cache; wall time {:.1} s{}",
             aggregates.tree_size,
             self.trained(),
             self.seeds.iter().map(|s| s.cache_hits).sum::<usize>(),
-            self.seconds
+            self.seconds,
+            self.cpu_seconds.map_or_else(String::new, |cpu| format!(
+                ", {cpu:.1} CPU-s in this process"
+            ))
         )?;
         writeln!(
             f,
