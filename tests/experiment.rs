@@ -465,6 +465,18 @@ fn the_quick_profile_writes_every_figure_and_the_report_and_a_rerun_reads_the_te
     // 15 non-root nodes, one configuration each.
     assert!(capped.lines().nth(1).unwrap().starts_with("1,15,"));
 
+    // Its learning steps: the tree's are nodes.csv's steps summed; the test phase had some.
+    let node_steps: u64 = csv_rows(&out.join("nodes.csv"))
+        .iter()
+        .map(|row| row["steps"].parse::<u64>().unwrap())
+        .sum();
+    let tree_steps: u64 = first.seeds.iter().map(|seed| seed.tree_steps).sum();
+    let test_steps: u64 = first.seeds.iter().map(|seed| seed.test_steps).sum();
+    assert_eq!(tree_steps, node_steps);
+    assert!(test_steps > 0);
+    assert!(first.to_string().contains(&format!(
+        "learning steps over the whole tree: {tree_steps} in the evaluations, {test_steps} in the test phase"
+    )));
     // The CPU-seconds it used (issue 25: the study's projection is checked against them).
     let cpu = first
         .cpu_seconds

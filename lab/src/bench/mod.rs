@@ -3,7 +3,8 @@
 //!
 //! Sections, one file each, in the order they run:
 //! 1. [`learning`]: learning steps/s on one thread, KeyCorridor Q-learning and Block Dude SARSA(λ),
-//!    each against its environment alone, and the [`floor_learner`];
+//!    each against its environment alone, and the [`floor_learner`]; from them
+//!    [`study_projection`], the projected CPU-seconds of the 50-seed chapter-6 study;
 //! 2. [`python_peer`]: the Python MiniGrid peer in its own virtualenv, and the Rust/Python ratio;
 //! 3. [`search_overhead`]: the driver's cost per node on the instant synthetic domain;
 //! 4. [`tree`]: the full Block Dude tree with 1 and 2 workers, by LazyDFS and depth by depth;
@@ -24,6 +25,7 @@ pub mod python_peer;
 pub mod report;
 pub mod search_overhead;
 pub mod simulated_cluster;
+pub mod study_projection;
 pub mod tree;
 
 use std::path::PathBuf;

@@ -8,6 +8,7 @@ use super::cluster::ClusterReport;
 use super::learning::{LearningFigure, LearningReport};
 use super::python_peer::PythonPeerReport;
 use super::search_overhead::{PerNode, SearchOverheadReport};
+use super::study_projection::{project_study, STUDY_GOAL_CPU_SECONDS};
 use super::tree::TreeReport;
 use super::{BenchReport, GrpcBenchReport};
 
@@ -86,7 +87,32 @@ fn write_learning(f: &mut Formatter<'_>, learning: &LearningReport) -> fmt::Resu
         f,
         "   environment alone = the same environments, random actions, no learner; ratio = CPU ns"
     )?;
-    writeln!(f, "   per learning step / per environment step)")
+    writeln!(f, "   per learning step / per environment step)")?;
+    let projection = project_study(learning);
+    writeln!(
+        f,
+        "   50-seed chapter-6 study, projected (recorded learning steps × CPU ns per learning step):"
+    )?;
+    for domain in [&projection.key_corridor, &projection.block_dude] {
+        writeln!(
+            f,
+            "     {:<12} {:>6.2} G steps × {:>5.1} ns = {:>7.0} CPU-s",
+            domain.steps.domain,
+            (domain.steps.tree + domain.steps.test) as f64 * 1e-9,
+            domain.nanoseconds_per_step,
+            domain.cpu_seconds
+        )?;
+    }
+    writeln!(
+        f,
+        "     both: {:.0} CPU-s, goal ≤ {STUDY_GOAL_CPU_SECONDS:.0}  {}",
+        projection.total_cpu_seconds(),
+        if projection.meets_goal() {
+            "meets"
+        } else {
+            "BELOW"
+        }
+    )
 }
 
 fn write_learning_figure(f: &mut Formatter<'_>, figure: &LearningFigure) -> fmt::Result {
@@ -466,6 +492,20 @@ mod tests {
         assert!(
             floor.contains("10.0 ns per step; KeyCorridor's learning step 8.00× it"),
             "{floor}"
+        );
+        // Both learners at 80 ns: KeyCorridor's 53.10 G recorded steps → 4 248 CPU-s, Block
+        // Dude's 1.07 G → 86 CPU-s, over the goal.
+        let keycorridor = lines
+            .iter()
+            .find(|l| l.contains("keycorridor") && l.contains("G steps"))
+            .unwrap();
+        assert!(
+            keycorridor.contains("53.10 G steps ×  80.0 ns =    4248 CPU-s"),
+            "{keycorridor}"
+        );
+        assert!(
+            text.contains("both: 4334 CPU-s, goal ≤ 1500  BELOW"),
+            "{text}"
         );
         assert!(text.contains("skipped, no ratio: cannot start `python3`"));
         assert!(text.contains("2 workers     3.50 s  586 nodes  speed-up 1.90×  efficiency 95%"));

@@ -178,6 +178,11 @@ pub struct SeedReport {
     pub nodes_with_capped_training: usize,
     /// The tree's total cost.
     pub tree_cost: u64,
+    /// Learning steps of the tree's evaluations, source and target (the whole tree, whether
+    /// trained in this run or read from the cache).
+    pub tree_steps: u64,
+    /// Learning steps of the test phase over the whole tree (0 without one).
+    pub test_steps: u64,
     /// Wall times.
     pub seconds: PhaseSeconds,
     /// The first node (tree order) of highest train score: the "estimated best" of Table 6.1.
@@ -398,6 +403,12 @@ pub fn seed_report(
             .filter(|node| node.result.capped_configurations > 0)
             .count(),
         tree_cost: run.total_cost(),
+        tree_steps: run
+            .nodes
+            .iter()
+            .map(|node| node.result.source_steps + node.result.target_steps)
+            .sum(),
+        test_steps: run.nodes.iter().map(|node| node.test_steps).sum(),
         seconds: run.seconds,
         estimated_best: estimated_best.node.tasks().to_vec(),
         estimated_best_test_score: estimated_best.test_score,

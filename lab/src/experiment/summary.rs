@@ -49,6 +49,12 @@ impl fmt::Display for ExperimentReport {
         )?;
         writeln!(
             f,
+            "learning steps over the whole tree: {} in the evaluations, {} in the test phase",
+            self.seeds.iter().map(|s| s.tree_steps).sum::<u64>(),
+            self.seeds.iter().map(|s| s.test_steps).sum::<u64>()
+        )?;
+        writeln!(
+            f,
             "test phase: {} nodes tested in this run, {} from the test-phase store; source trainings that hit the episode cap: {} of {}",
             self.seeds.iter().map(|s| s.tested).sum::<usize>(),
             self.seeds.iter().map(|s| s.test_hits).sum::<usize>(),
