@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-pub use crate::cpu_time::thread_cpu_time;
+use crate::cpu_time::thread_cpu_time;
 
 /// Wall and thread CPU time elapsed since [`Stopwatch::start`].
 #[derive(Debug, Clone, Copy)]

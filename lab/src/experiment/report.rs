@@ -466,41 +466,37 @@ fn verification_section(
         verification.candidates.mean,
         verification.verify_seeds,
     );
-    match (&verification.held_out_gain, &verification.noise) {
-        (Some(held_out), Some(noise)) => {
-            held_out_paragraph(md, verification, held_out, noise);
-            table(
-                md,
-                &[
-                    "",
-                    "value [95 % interval]",
-                    "against the held-out best (errs high)",
-                    "seeds",
-                ],
-                verification.rows.iter().map(|row| {
-                    vec![
-                        format!("share of the achievable gain: {}", row.series),
-                        share_text(&row.share),
-                        row.held_out_share
-                            .as_ref()
-                            .map_or_else(|| "—".into(), share_text),
-                        row.seeds.to_string(),
-                    ]
-                }),
-            );
-        }
-        _ => table(
-            md,
-            &["", "value [95 % interval]", "seeds"],
-            verification.rows.iter().map(|row| {
-                vec![
-                    format!("share of the achievable gain: {}", row.series),
-                    share_text(&row.share),
-                    row.seeds.to_string(),
-                ]
-            }),
-        ),
+    let held_out = verification
+        .held_out_gain
+        .as_ref()
+        .zip(verification.noise.as_ref());
+    if let Some((held_out, noise)) = held_out {
+        held_out_paragraph(md, verification, held_out, noise);
     }
+    let mut columns = vec!["", "value [95 % interval]"];
+    if held_out.is_some() {
+        columns.push("against the held-out best (errs high)");
+    }
+    columns.push("seeds");
+    table(
+        md,
+        &columns,
+        verification.rows.iter().map(|row| {
+            let mut cells = vec![
+                format!("share of the achievable gain: {}", row.series),
+                share_text(&row.share),
+            ];
+            if held_out.is_some() {
+                cells.push(
+                    row.held_out_share
+                        .as_ref()
+                        .map_or_else(|| "—".into(), share_text),
+                );
+            }
+            cells.push(row.seeds.to_string());
+            cells
+        }),
+    );
     let _ = writeln!(
         md,
         "The gap to the verified best, V(B) − V(answer), splits into the train/test mismatch V(B) − V(T) (even a noise-free search on the target training tasks would pick T) and the noise V(T) − V(answer) (the search's noisy scores picked another curriculum than T); means over seeds with 95 % bootstrap intervals.\n"

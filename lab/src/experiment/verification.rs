@@ -227,12 +227,32 @@ impl SeedGain {
 /// Σ_s (V(answer) − V(empty)) / Σ_s (V(B) − V(empty)); NaN when the denominator is 0 or there
 /// are no seeds.
 pub fn share_of_gain(seeds: &[SeedGain]) -> f64 {
-    let gained: f64 = seeds.iter().map(|s| s.answer - s.empty).sum();
-    let achievable: f64 = seeds.iter().map(|s| s.best - s.empty).sum();
+    let gained: Vec<f64> = seeds.iter().map(|s| s.answer - s.empty).collect();
+    let achievable: Vec<f64> = seeds.iter().map(|s| s.best - s.empty).collect();
+    ratio_of_sums(&gained, &achievable)
+}
+
+/// Σ gained / Σ achievable; NaN when the denominator is 0 (or there are no values).
+fn ratio_of_sums(gained: &[f64], achievable: &[f64]) -> f64 {
+    let achievable: f64 = achievable.iter().sum();
     if achievable == 0.0 {
         f64::NAN
     } else {
-        gained / achievable
+        gained.iter().sum::<f64>() / achievable
+    }
+}
+
+/// A share (ratio of sums over seeds) with its paired bootstrap interval; all NaN without seeds.
+fn share_interval(gained: &[f64], achievable: &[f64]) -> Interval {
+    let (low, high) = if gained.is_empty() {
+        (f64::NAN, f64::NAN)
+    } else {
+        bootstrap_ratio_interval(gained, achievable)
+    };
+    Interval {
+        value: ratio_of_sums(gained, achievable),
+        low,
+        high,
     }
 }
 
@@ -341,41 +361,14 @@ fn gain_row(reports: &[SeedReport], series: Series<'_>) -> GainRow {
         .collect();
     let gained: Vec<f64> = per_seed.iter().map(|s| s.answer - s.empty).collect();
     let achievable: Vec<f64> = per_seed.iter().map(|s| s.best - s.empty).collect();
-    let share = if per_seed.is_empty() {
-        f64::NAN
-    } else {
-        share_of_gain(&per_seed)
-    };
-    let (low, high) = if per_seed.is_empty() {
-        (f64::NAN, f64::NAN)
-    } else {
-        bootstrap_ratio_interval(&gained, &achievable)
-    };
     let splits: Vec<GapSplit> = per_seed.iter().map(SeedGain::split).collect();
     let held_out: Option<Vec<f64>> = per_seed.iter().map(|s| s.held_out_gain).collect();
-    let held_out_share = match held_out {
-        Some(held_out) if !held_out.is_empty() => {
-            let total: f64 = held_out.iter().sum();
-            let (low, high) = bootstrap_ratio_interval(&gained, &held_out);
-            Some(Interval {
-                value: if total == 0.0 {
-                    f64::NAN
-                } else {
-                    gained.iter().sum::<f64>() / total
-                },
-                low,
-                high,
-            })
-        }
-        _ => None,
-    };
+    let held_out_share = held_out
+        .filter(|held_out| !held_out.is_empty())
+        .map(|held_out| share_interval(&gained, &held_out));
     GainRow {
         series: series.name(),
-        share: Interval {
-            value: share,
-            low,
-            high,
-        },
+        share: share_interval(&gained, &achievable),
         seeds: per_seed.len(),
         verified_test: MeanStd::of(per_seed.iter().map(|s| s.answer)),
         gap: mean_interval(&splits.iter().map(|s| s.gap).collect::<Vec<_>>()),
