@@ -11,6 +11,7 @@ use std::time::Duration;
 use bytes::{Buf, BufMut};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
+use cursus_proto::PROTOCOL_VERSION;
 use support::raw::served;
 use support::{assert_logged, coordinator, worker, TOKEN};
 use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
@@ -102,7 +103,7 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
     // Tokens.
     for token in [None, Some("wrong"), Some("test-token-7f3")] {
         let status = client
-            .register(with_token(register(1, "intruder"), token))
+            .register(with_token(register(PROTOCOL_VERSION, "intruder"), token))
             .await
             .unwrap_err();
         assert_eq!(
@@ -112,30 +113,35 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
         );
     }
     let reply = client
-        .register(with_token(register(1, "good"), Some(TOKEN)))
+        .register(with_token(register(PROTOCOL_VERSION, "good"), Some(TOKEN)))
         .await
         .unwrap();
     assert!(!reply.get_ref().worker_id.is_empty());
     let good_id = reply.get_ref().worker_id.clone();
 
-    // Protocol version.
-    let status = client
-        .register(with_token(register(2, "future"), Some(TOKEN)))
-        .await
-        .unwrap_err();
-    assert_eq!(status.code(), Code::FailedPrecondition);
-    assert!(
-        status.message().contains("cursus.v2") && status.message().contains("cursus.v1"),
-        "{}",
-        status.message()
-    );
+    // Protocol version: a newer one, and version 1, which had no test jobs (design.md §10).
+    for (version, name) in [(PROTOCOL_VERSION + 1, "future"), (1, "old")] {
+        let status = client
+            .register(with_token(register(version, name), Some(TOKEN)))
+            .await
+            .unwrap_err();
+        assert_eq!(status.code(), Code::FailedPrecondition);
+        assert!(
+            status.message().contains(&format!("cursus.v{version}"))
+                && status
+                    .message()
+                    .contains(&format!("cursus.v{PROTOCOL_VERSION}")),
+            "{}",
+            status.message()
+        );
+    }
 
     // Served domains. The run is Block Dude: a worker serving it at another version is refused
     // with both versions named; one serving only other domains joins but gets no job; a worker
     // that lists nothing (today's message shape, as above) gets one.
     let serving = |name: &str, domains: &[(&str, u32)]| v1::RegisterRequest {
         domains: served(domains),
-        ..register(1, name)
+        ..register(PROTOCOL_VERSION, name)
     };
     let status = client
         .register(with_token(
@@ -201,7 +207,10 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
 
     // Oversized: a 3 MiB message against a 2 MiB limit.
     let status = client
-        .register(with_token(register(1, &"n".repeat(3 << 20)), Some(TOKEN)))
+        .register(with_token(
+            register(PROTOCOL_VERSION, &"n".repeat(3 << 20)),
+            Some(TOKEN),
+        ))
         .await
         .unwrap_err();
     assert!(
@@ -253,7 +262,7 @@ async fn the_coordinator_refuses_bad_calls_and_keeps_serving() {
 
     // Still serving: a valid call works and health says SERVING, overall and for the service.
     let reply = client
-        .register(with_token(register(1, "after"), Some(TOKEN)))
+        .register(with_token(register(PROTOCOL_VERSION, "after"), Some(TOKEN)))
         .await
         .unwrap();
     assert!(!reply.get_ref().worker_id.is_empty());

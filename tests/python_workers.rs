@@ -956,3 +956,97 @@ fn a_run_failing_on_one_task_leaves_its_results_marked_failed_and_its_workers_ex
         assert_eq!(code, Some(0), "worker {name}:\n{}", log.join("\n"));
     }
 }
+
+/// `cursus experiment --domain external --listen` with `workers` FrozenLake workers on seeds 1-2:
+/// its output directory (`study` in `dir`) once it is done.
+fn frozenlake_study(dir: &Path, workers: usize) -> PathBuf {
+    let frozenlake = example("frozenlake");
+    let out = dir.join("study");
+    let args: Vec<String> = [
+        "experiment",
+        "--domain",
+        "external",
+        "--tasks",
+        frozenlake.join("tasks.toml").to_str().unwrap(),
+        "--config",
+        frozenlake.join("run.toml").to_str().unwrap(),
+        "--seeds",
+        "1-2",
+        "--listen",
+        "127.0.0.1:0",
+        "--worker-timeout",
+        "2",
+        "--cache-dir",
+        dir.join("cache").to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec();
+    let (experiment, port) = support::coordinator_at(dir, &as_strs(&args));
+    let workers: Vec<Process> = (0..workers)
+        .map(|index| frozenlake_worker(dir, port, &format!("py-{index}"), &[]))
+        .collect();
+    let (stdout, _) = experiment.wait_success(3 * MINUTE);
+    assert!(stdout.contains("Table 6.1"), "{stdout}");
+    for worker in workers {
+        let (code, log) = exit_code(worker, Duration::from_secs(15));
+        assert_eq!(code, Some(0), "{}", log.join("\n"));
+    }
+    out
+}
+
+/// Every CSV and figure of an experiment's output directory, by name.
+fn study_files(out: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "csv" || e == "svg"))
+        .map(|path| {
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn the_frozenlake_study_on_python_workers_writes_the_report_and_its_two_seed_verdicts_are_inconclusive(
+) {
+    let two = tempfile::tempdir().unwrap();
+    let out = frozenlake_study(two.path(), 2);
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for figure in ["figure_6_3", "figure_6_4", "figure_6_6"] {
+        assert!(
+            std::fs::read_dir(&out).unwrap().any(|entry| {
+                let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+                name.starts_with(figure) && name.ends_with(".svg")
+            }),
+            "{figure} drawn"
+        );
+    }
+    // Two seeds decide no comparison: every claim that rests on one is inconclusive; only the
+    // claim that holds by construction (the best-so-far curve ends at the tree's best) is not.
+    assert!(report.contains("**inconclusive**"), "{report}");
+    for row in report.lines().filter(|line| line.starts_with("| §")) {
+        assert!(
+            row.ends_with("| **inconclusive** |")
+                || row.ends_with("| **not testable here** |")
+                || (row.ends_with("| **reproduced** |") && row.contains("by construction")),
+            "two seeds decide nothing: {row}"
+        );
+    }
+    // The test phase ran on the workers: every node has a test score.
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("experiment.json")).unwrap()).unwrap();
+    for seed in json["seeds"].as_array().unwrap() {
+        assert_eq!(seed["tested"], 16, "{seed}");
+    }
+    // One worker writes the same tables and figures.
+    let one = tempfile::tempdir().unwrap();
+    assert_eq!(
+        study_files(&frozenlake_study(one.path(), 1)),
+        study_files(&out)
+    );
+}

@@ -12,8 +12,9 @@ mod support;
 use std::path::Path;
 use std::sync::Arc;
 
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
-use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::run::{run as run_with, RunControls, RunError, RunFailure};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
@@ -497,6 +498,10 @@ impl Evaluator for FailingFirstRound {
             return Err(EvaluatorError::Panicked("the first round fails".into()));
         }
         self.0.evaluate(jobs).await
+    }
+
+    async fn test(&self, jobs: Vec<TestJob>) -> Result<Vec<TestOutcome>, EvaluatorError> {
+        self.0.test(jobs).await
     }
 
     fn parallelism(&self) -> usize {

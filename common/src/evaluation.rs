@@ -127,6 +127,8 @@ pub struct TestOutcome {
     pub curve: Vec<f64>,
     /// Steps spent.
     pub steps: u64,
+    /// Episodes run: the curve's length × the test tasks.
+    pub episodes: u64,
 }
 
 /// One configuration of a task: something the learner can build an environment for.
@@ -290,6 +292,7 @@ pub fn learning_curves<L: Learner>(
         score: total / targets.len().max(1) as f64,
         curve,
         steps,
+        episodes: episodes * targets.len() as u64,
     }
 }
 
@@ -333,6 +336,18 @@ pub fn evaluate_encoded(
     let evaluation = evaluate_node(task_set, settings, node, &parent, seed)?;
     let child = crate::agent::codec::encode_policy(&evaluation.child_policy);
     Ok((evaluation, child))
+}
+
+/// The test phase (design.md §8) of an encoded policy, as coordinators and workers exchange it:
+/// decodes the policy, then [`test_policy`].
+pub fn test_encoded(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    policy: &[u8],
+    seed: u64,
+) -> Result<TestOutcome, EncodedEvaluationError> {
+    let policy = crate::agent::codec::decode_policy(policy)?;
+    Ok(test_policy(task_set, settings, &policy, seed)?)
 }
 
 /// Why an evaluation on encoded policies failed.

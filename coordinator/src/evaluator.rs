@@ -1,5 +1,6 @@
-//! The evaluator interface: how the driver gets nodes evaluated, wherever that happens (local
-//! threads here, gRPC workers in `grpc`). The search never sees which one it talks to.
+//! The evaluator interface: how the driver gets nodes evaluated, and the experiments get policies
+//! tested (design.md §8), wherever that happens (local threads here, gRPC workers in `grpc`). The
+//! search never sees which one it talks to.
 
 use std::future::Future;
 use std::sync::Arc;
@@ -7,6 +8,7 @@ use std::sync::Arc;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::settings::EvaluationSettings;
 
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
 
 /// One node evaluation to run: the node, its seed and its parent's encoded child policy, and the
@@ -22,6 +24,18 @@ pub struct EvaluationJob {
     /// The settings to evaluate with instead of the run's; `None` (every search job) = the run's.
     /// Only verification rounds at the test horizon set them (design.md §5.2.7).
     pub settings: Option<EvaluationSettings>,
+}
+
+/// One test phase to run (design.md §8): a node's trained policy, tested on the target test
+/// tasks with `seed` (the first test phase's seed, or a verification re-test's).
+#[derive(Debug, Clone)]
+pub struct TestJob {
+    /// The node whose child policy is tested (for logs and errors; nothing is trained).
+    pub node: Curriculum,
+    /// The test seed.
+    pub seed: u64,
+    /// The policy to test, encoded.
+    pub policy: Arc<Vec<u8>>,
 }
 
 /// Why an evaluation failed.
@@ -90,13 +104,18 @@ fn queued_list(labels: &[String], queued: usize) -> String {
     format!(" ({}{more})", labels.join(", "))
 }
 
-/// Runs node evaluations. Results come back in the order of `jobs`.
+/// Runs node evaluations and test phases. Results come back in the order of `jobs`.
 pub trait Evaluator: Send + Sync {
     /// Evaluates every job (possibly in parallel).
     fn evaluate(
         &self,
         jobs: Vec<EvaluationJob>,
     ) -> impl Future<Output = Result<Vec<NodeRecord>, EvaluatorError>> + Send;
+    /// Runs the test phase of every job (possibly in parallel).
+    fn test(
+        &self,
+        jobs: Vec<TestJob>,
+    ) -> impl Future<Output = Result<Vec<TestOutcome>, EvaluatorError>> + Send;
     /// How many evaluations can run at once (for logs and speculation).
     fn parallelism(&self) -> usize;
 }

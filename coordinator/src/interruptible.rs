@@ -5,7 +5,8 @@
 
 use tokio_util::sync::CancellationToken;
 
-use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
 
 /// `inner`, ending each pending evaluation with [`EvaluatorError::Shutdown`] once `shutdown`
@@ -29,6 +30,16 @@ impl<E: Evaluator> Evaluator for Interruptible<E> {
         }
         tokio::select! {
             records = self.inner.evaluate(jobs) => records,
+            () = self.shutdown.cancelled() => Err(EvaluatorError::Shutdown),
+        }
+    }
+
+    async fn test(&self, jobs: Vec<TestJob>) -> Result<Vec<TestOutcome>, EvaluatorError> {
+        if self.shutdown.is_cancelled() {
+            return Err(EvaluatorError::Shutdown);
+        }
+        tokio::select! {
+            outcomes = self.inner.test(jobs) => outcomes,
             () = self.shutdown.cancelled() => Err(EvaluatorError::Shutdown),
         }
     }

@@ -1,14 +1,15 @@
-//! The in-process evaluator: the jobs of a batch run on `workers` dedicated threads
-//! ([`EvaluationThreads`]: one shared queue, so long and short evaluations balance themselves).
+//! The in-process evaluator: the jobs of a batch — node evaluations or test phases — run on
+//! `workers` dedicated threads ([`EvaluationThreads`]: one shared queue, so long and short
+//! evaluations balance themselves).
 
 use std::sync::Arc;
 
-use cursus_common::evaluation::evaluate_encoded;
+use cursus_common::evaluation::{evaluate_encoded, test_encoded, TestOutcome};
 use cursus_common::evaluation_threads::{EvaluationThreads, JobError};
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 
-use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use cursus_common::node_result::NodeRecord;
 
 /// Evaluates nodes on `workers` dedicated threads.
@@ -59,25 +60,54 @@ pub fn run_job(
     })
 }
 
-impl Evaluator for LocalEvaluator {
-    /// Queues every job at once; results in job order.
-    async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+/// Runs one test job synchronously (decode the policy, test it) with `settings` (the run's).
+pub fn run_test(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+    job: &TestJob,
+) -> Result<TestOutcome, EvaluatorError> {
+    test_encoded(task_set, settings, &job.policy, job.seed).map_err(|source| {
+        EvaluatorError::Evaluation {
+            node: job.node.clone(),
+            source,
+        }
+    })
+}
+
+impl LocalEvaluator {
+    /// Runs `one` on every job on the threads (all queued at once); results in job order.
+    async fn run_all<J: Send + 'static, R: Send + 'static>(
+        &self,
+        jobs: Vec<J>,
+        one: fn(&TaskSet, &EvaluationSettings, &J) -> Result<R, EvaluatorError>,
+    ) -> Result<Vec<R>, EvaluatorError> {
         let pending: Vec<_> = jobs
             .into_iter()
             .map(|job| {
                 let (task_set, settings) = (Arc::clone(&self.task_set), self.settings);
-                self.threads
-                    .submit(move || run_job(&task_set, &settings, &job))
+                self.threads.submit(move || one(&task_set, &settings, &job))
             })
             .collect();
-        let mut records = Vec::with_capacity(pending.len());
+        let mut results = Vec::with_capacity(pending.len());
         for result in pending {
-            records.push(result.await.map_err(|error| match error {
+            results.push(result.await.map_err(|error| match error {
                 JobError::Panicked(message) => EvaluatorError::Panicked(message),
                 JobError::Shutdown => EvaluatorError::Shutdown,
             })??);
         }
-        Ok(records)
+        Ok(results)
+    }
+}
+
+impl Evaluator for LocalEvaluator {
+    /// Queues every job at once; results in job order.
+    async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+        self.run_all(jobs, run_job).await
+    }
+
+    /// Queues every test at once; results in job order.
+    async fn test(&self, jobs: Vec<TestJob>) -> Result<Vec<TestOutcome>, EvaluatorError> {
+        self.run_all(jobs, run_test).await
     }
 
     fn parallelism(&self) -> usize {
@@ -141,6 +171,46 @@ mod tests {
         assert_eq!(
             own[0].result.target_episodes,
             3 * usual[0].result.target_episodes
+        );
+    }
+
+    #[tokio::test]
+    async fn tests_come_back_in_job_order_for_any_worker_count_and_a_failure_names_the_node() {
+        let task_set = Arc::new(TaskSet::shipped(DomainKind::BlockDude));
+        let mut settings = EvaluationSettings::default_for(DomainKind::BlockDude);
+        settings.test_episodes = 20;
+        let fresh = Arc::new(encode_policy(&fresh_policy(&task_set)));
+        let jobs: Vec<TestJob> = (0..3u16)
+            .map(|task| TestJob {
+                node: Curriculum::from_tasks(vec![task]).unwrap(),
+                seed: u64::from(task) + 5,
+                policy: Arc::clone(&fresh),
+            })
+            .collect();
+        let one = LocalEvaluator::new(Arc::clone(&task_set), settings, 1)
+            .test(jobs.clone())
+            .await
+            .unwrap();
+        let three = LocalEvaluator::new(Arc::clone(&task_set), settings, 3)
+            .test(jobs.clone())
+            .await
+            .unwrap();
+        assert_eq!(one, three);
+        assert!(one.iter().all(|test| test.curve.len() == 20));
+        assert_ne!(one[0], one[1], "each job with its own seed");
+        let broken = TestJob {
+            policy: Arc::new(b"not a policy".to_vec()),
+            ..jobs[2].clone()
+        };
+        let error = LocalEvaluator::new(task_set, settings, 2)
+            .test(vec![jobs[0].clone(), broken])
+            .await
+            .unwrap_err();
+        assert!(
+            error
+                .to_string()
+                .starts_with("node [2]: the parent policy does not decode"),
+            "{error}"
         );
     }
 

@@ -11,6 +11,7 @@ use cursus_common::domain::blockdude::SarsaLambdaConfig;
 use cursus_common::domain::external::task_file::check_name;
 use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::domain::{DomainKind, ServedDomain};
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::{InvalidResult, NodeResult};
 use cursus_common::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use cursus_common::task_set::{hex, TaskSet};
@@ -398,6 +399,7 @@ pub fn result_header(
         want_next: false,
         next_wait_ms: 0,
         score_stderr: result.score_stderr,
+        test_curve: Vec::new(),
     }
 }
 
@@ -417,6 +419,71 @@ pub fn result_from_header(header: &v1::ResultHeader) -> Result<NodeResult, Conve
     Ok(result)
 }
 
+/// The header of a finished test job (design.md §10): the score, the steps as `target_steps`,
+/// the episodes (E_test × test tasks) as `target_episodes`, the curve, and no child policy.
+pub fn test_header(outcome: &TestOutcome, worker_id: &str, job_id: &str) -> v1::ResultHeader {
+    v1::ResultHeader {
+        worker_id: worker_id.to_string(),
+        job_id: job_id.to_string(),
+        score: outcome.score,
+        target_steps: outcome.steps,
+        target_episodes: outcome.episodes,
+        test_curve: outcome.curve.clone(),
+        ..Default::default()
+    }
+}
+
+/// The test outcome of a successful test job's header, validated: the score and steps within
+/// [`NodeResult::validate`]'s bounds, a curve of exactly `test_episodes` finite numbers, nothing
+/// of a node evaluation (source costs, policy change, score error) and no child policy.
+pub fn test_from_header(
+    header: &v1::ResultHeader,
+    test_episodes: u64,
+) -> Result<TestOutcome, ConvertError> {
+    if header.child_policy.is_some() {
+        return Err(invalid("child_policy", "a test job returns no policy"));
+    }
+    if header.source_steps != 0
+        || header.source_episodes != 0
+        || header.capped_configurations != 0
+        || header.policy_change != 0.0
+        || header.score_stderr.is_some()
+    {
+        return Err(invalid(
+            "source_steps",
+            "a test job trains nothing: source costs, policy change and score error must be unset",
+        ));
+    }
+    NodeResult {
+        score: header.score,
+        target_steps: header.target_steps,
+        target_episodes: header.target_episodes,
+        ..NodeResult::default()
+    }
+    .validate()?;
+    if header.test_curve.len() as u64 != test_episodes {
+        return Err(invalid(
+            "test_curve",
+            format!(
+                "{} points, the job's test_episodes is {test_episodes}",
+                header.test_curve.len()
+            ),
+        ));
+    }
+    if let Some(point) = header.test_curve.iter().find(|point| !point.is_finite()) {
+        return Err(invalid(
+            "test_curve",
+            format!("{point} is not a finite number"),
+        ));
+    }
+    Ok(TestOutcome {
+        score: header.score,
+        curve: header.test_curve.clone(),
+        steps: header.target_steps,
+        episodes: header.target_episodes,
+    })
+}
+
 /// A header reporting a failed evaluation.
 pub fn failure_header(worker_id: &str, job_id: &str, message: String) -> v1::ResultHeader {
     v1::ResultHeader {
@@ -432,6 +499,42 @@ mod tests {
     use super::*;
     use cursus_common::node_result::{MAX_ABS_SCORE, MAX_COUNT};
     use cursus_common::task_set::content_digest;
+
+    #[test]
+    fn a_test_result_round_trips_and_a_wrong_one_names_its_field() {
+        let outcome = TestOutcome {
+            score: 12.5,
+            curve: vec![1.0, 2.0, 3.0],
+            steps: 40,
+            episodes: 6,
+        };
+        let header = test_header(&outcome, "w", "j");
+        assert_eq!(test_from_header(&header, 3), Ok(outcome.clone()));
+        let field =
+            |header: &v1::ResultHeader, episodes: u64| match test_from_header(header, episodes) {
+                Err(ConvertError::Invalid { field, .. }) => field,
+                other => panic!("{other:?}"),
+            };
+        assert_eq!(field(&header, 4), "test_curve");
+        let mut infinite = header.clone();
+        infinite.test_curve[1] = f64::INFINITY;
+        assert_eq!(field(&infinite, 3), "test_curve");
+        let with_policy = v1::ResultHeader {
+            child_policy: Some(policy_ref(b"x")),
+            ..header.clone()
+        };
+        assert_eq!(field(&with_policy, 3), "child_policy");
+        let trained = v1::ResultHeader {
+            source_steps: 1,
+            ..header.clone()
+        };
+        assert_eq!(field(&trained, 3), "source_steps");
+        let huge = v1::ResultHeader {
+            score: f64::NAN,
+            ..header
+        };
+        assert_eq!(field(&huge, 3), "score");
+    }
 
     #[test]
     fn a_worker_serves_the_domains_it_lists_and_an_old_one_the_built_ins() {

@@ -1,10 +1,10 @@
 """Cursus Python SDK: write a `Domain` (hooks `initial_policy`, `train`, `score`, optionally
-`policy_change`), then `serve(MyDomain(), "http://HOST:50051")` or run
+`policy_change`, and `test` for experiments), then `serve(MyDomain(), "http://HOST:50051")` or run
 `cursus-worker --coordinator URL --token-file F module:Class`. docs/python-sdk.md is the contract."""
 
 from .convergence import Convergence
 from .domain import Domain
-from .protocol import ConvergenceSettings, Evaluation, Job, Protocol, Scored, Trained
+from .protocol import ConvergenceSettings, Evaluation, Job, Protocol, Scored, Tested, Trained
 from .worker import serve
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "Job",
     "Protocol",
     "Scored",
+    "Tested",
     "Trained",
     "serve",
 ]

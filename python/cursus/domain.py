@@ -6,6 +6,7 @@
         def initial_policy(self): ...
         def train(self, policy, task, seed): ... return cursus.Trained(policy, steps, episodes, capped)
         def score(self, policy, task, seed): ... return cursus.Scored(total_return, steps, episodes)
+        def test(self, policy, task, seed): ... return cursus.Tested(returns, steps)  # experiments only
 
 Before each evaluation the SDK sets `self.settings` (the task file's `[settings]` table) and
 `self.protocol` (the coordinator's `Protocol`: target episodes, step cap, convergence rule).
@@ -20,7 +21,7 @@ from types import MappingProxyType
 from typing import Any
 
 from . import protocol
-from .protocol import Evaluation, Job, Protocol, Scored, Trained
+from .protocol import Evaluation, Job, Protocol, Scored, Tested, Trained
 
 
 class Domain:
@@ -49,6 +50,15 @@ class Domain:
         """Runs `protocol.target_episodes` learning episodes of `policy` (a fresh copy) on target
         task `task`; returns the sum of their returns (higher is better) and their cost."""
         raise NotImplementedError(f"{type(self).__name__}.score")
+
+    def test(self, policy: Any, task: str, seed: int) -> Tested:
+        """The test phase (`cursus experiment`, design.md §8): runs `protocol.test_episodes`
+        learning episodes of `policy` (a fresh copy) on target test task `task`; returns each
+        episode's return, in order, and the steps. Needed only by experiments."""
+        raise NotImplementedError(
+            f"{type(self).__name__}.test: the test phase of `cursus experiment` needs the `test` hook "
+            f"(run protocol.test_episodes learning episodes, return cursus.Tested(returns, steps)); docs/python-sdk.md"
+        )
 
     def policy_change(self, old: Any, new: Any) -> float:
         """How much training changed the policy, in [0, 1] (the PolicyChange heuristic); 0 by default."""

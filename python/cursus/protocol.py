@@ -72,8 +72,25 @@ class Scored:
 
 
 @dataclasses.dataclass
+class Tested:
+    """What `test` returns: the return of each of the `protocol.test_episodes` learning episodes,
+    in order, and the steps they took."""
+
+    returns: list[float]
+    steps: int
+
+
+#: A node evaluation (design.md §3).
+EVALUATE = "evaluate"
+#: The test phase of a node's policy (design.md §8, `cursus experiment --listen`).
+TEST = "test"
+
+
+@dataclasses.dataclass
 class Job:
-    """One node evaluation as the hooks see it."""
+    """One job as the hooks see it: a node evaluation (`kind` EVALUATE: `targets` are the target
+    training tasks, `parent_payload` the parent's policy), or a test phase (`kind` TEST: `targets`
+    are the target test tasks, `parent_payload` the policy to test, `seed` the test seed)."""
 
     curriculum: tuple[str, ...]
     seed: int
@@ -81,6 +98,7 @@ class Job:
     targets: tuple[str, ...]
     settings: dict
     parent_payload: bytes
+    kind: str = EVALUATE
 
     @property
     def appended_task(self) -> str | None:
@@ -230,6 +248,51 @@ def evaluate(domain, job: Job) -> Evaluation:
         capped_configurations=capped,
         child_policy=policy,
     )
+
+
+@dataclasses.dataclass
+class PolicyTest:
+    """A test job's result (design.md §8): the mean over the test tasks of the summed returns, the
+    learning curve (the mean return of each episode over the test tasks), steps and episodes."""
+
+    score: float
+    curve: list[float]
+    steps: int
+    episodes: int
+
+
+def test_phase(domain, job: Job) -> PolicyTest:
+    """The test phase (design.md §8) with `domain`'s `test` hook: for each target test task i,
+    from a fresh copy of the job's policy, `test(copy, task_i, mix_seed(seed, i))`, which runs
+    `protocol.test_episodes` learning episodes and returns each one's return. Summed in the order
+    common/src/evaluation.rs `learning_curves` sums them."""
+    episodes = job.protocol.test_episodes
+    curve = [0.0] * episodes
+    total, steps = 0.0, 0
+    for index, task in enumerate(job.targets):
+        copy = parent_policy(domain, job)
+        tested = domain.test(copy, task, seeds.mix_seed(job.seed, index))
+        if not isinstance(tested, Tested):
+            raise TypeError(f"test must return cursus.Tested(returns, steps), got {tested!r}")
+        returns = list(tested.returns)
+        if len(returns) != episodes:
+            raise ValueError(
+                f"test returned {len(returns)} returns for task {task!r}: the test phase runs "
+                f"protocol.test_episodes = {episodes} learning episodes, one return each"
+            )
+        for point, value in enumerate(returns):
+            number = _real(value)
+            if number is None or not math.isfinite(number):
+                raise ValueError(
+                    f"test returned {value!r} as the return of episode {point} of task {task!r}: not a finite number"
+                )
+            total += number
+            curve[point] += number / len(job.targets)
+        steps += count("steps", tested.steps)
+    score = total / max(len(job.targets), 1)
+    if abs(score) > MAX_COUNT:
+        raise ValueError(f"the test score {score!r} exceeds the bound 2^53")
+    return PolicyTest(score=score, curve=curve, steps=steps, episodes=episodes * len(job.targets))
 
 
 def mean_and_stderr(scores: list[float]) -> tuple[float, float | None]:

@@ -16,6 +16,9 @@ It keeps the Rust worker's contract (worker/src/lib.rs, README's exit-code table
   else its job is handed back; the worker leaves and exits 5.
 Evaluations run on the calling (main) thread, so that one costs no thread hand-off; a drain
 watchdog thread, started by the signal, enforces the grace period.
+A job is a node evaluation (`Domain.evaluate`) or, from `cursus experiment --listen`, a test job
+(protocol version 2): the `test` hook over the task file's target test tasks (`protocol.test_phase`),
+answered with the score and curve and no policy, and not kept for a restarted coordinator.
 An exception in the user's code is sent to the coordinator as the result's `error`: the traceback.
 A job the coordinator says to abandon (it ran past `--evaluation-timeout` and went to another
 worker; design.md §6.1) cannot be interrupted in the user's code: the heartbeat thread logs an
@@ -44,13 +47,14 @@ from typing import Any
 import grpc
 
 from . import envelope, tasks
+from . import protocol as node_protocol
 from ._proto import cursus_pb2 as pb
 from .config import DEFAULT_MAX_MESSAGE_BYTES, WorkerConfig, check_config, default_worker_name
 from .connection import CoordinatorStub, open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
-from .protocol import ConvergenceSettings, Evaluation, Job, Protocol
+from .protocol import EVALUATE, TEST, ConvergenceSettings, Evaluation, Job, PolicyTest, Protocol
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 CHUNK_BYTES = 1 << 20
 # Codes a coordinator sends when it refuses a registration for good.
 REFUSALS = (
@@ -394,7 +398,8 @@ class Worker:
         worker_id, job_id = self.worker_id or "", assignment.job_id
         evaluation = assignment.evaluation
         key = (assignment.run_id, tuple(evaluation.curriculum), evaluation.seed, evaluation.parent_policy.digest)
-        kept = self.kept.pop(key, None)
+        # A test job's result is not kept for a restarted coordinator (design.md §8): only evaluations.
+        kept = self.kept.pop(key, None) if evaluation.kind == pb.JOB_KIND_EVALUATE else None
         if kept is not None:
             log.info("result kept from an earlier coordinator: sent without evaluating again job=%s", job_id)
             return self.deliver(worker_id, job_id, key, kept)
@@ -415,10 +420,19 @@ class Worker:
                 return AssignmentEnd()
             label = "[" + ",".join(f'"{name}"' for name in job.curriculum) + "]"
             started = time.monotonic()
-            outcome = self.evaluate(job)
+            outcome = self.evaluate(job) if job.kind == EVALUATE else self.run_test(job)
         finally:
             with self.lock:
                 self.running.discard(job_id)
+        if isinstance(outcome, PolicyTest):
+            log.info(
+                "test finished node=%s score=%s steps=%d seconds=%.3f",
+                label,
+                outcome.score,
+                outcome.steps,
+                time.monotonic() - started,
+            )
+            return self.deliver_test(worker_id, job_id, outcome)
         if isinstance(outcome, str):
             log.error("evaluation failed node=%s job=%s\n%s", label, job_id, outcome.rstrip())
             self.submit(pb.ResultHeader(worker_id=worker_id, job_id=job_id, error=outcome), b"")
@@ -449,6 +463,40 @@ class Worker:
             return Finished(evaluation, envelope.encode(payload))
         except Exception:  # noqa: BLE001 - every failure of user code goes to the coordinator
             return traceback.format_exc()
+
+    def run_test(self, job: Job) -> PolicyTest | str:
+        """Runs the test phase of the job's policy with the user's `test` hook (on this thread): its
+        result, or the traceback of its failure."""
+        try:
+            self.domain.settings = job.settings
+            self.domain.protocol = job.protocol
+            return node_protocol.test_phase(self.domain, job)
+        except Exception:  # noqa: BLE001 - every failure of user code goes to the coordinator
+            return traceback.format_exc()
+
+    def deliver_test(self, worker_id: str, job_id: str, tested: PolicyTest) -> AssignmentEnd:
+        """Sends a test job's result (no child policy), asking for the next job unless draining.
+        Not kept if undelivered: the resumed experiment asks for the test again."""
+        header = pb.ResultHeader(
+            worker_id=worker_id,
+            job_id=job_id,
+            score=float(tested.score),
+            target_steps=tested.steps,
+            target_episodes=tested.episodes,
+            test_curve=tested.curve,
+        )
+        if not self.shutdown.is_set():
+            header.want_next = True
+            header.next_wait_ms = self.config.poll_wait_ms
+        reply = self.submit(header, b"")
+        if reply is None:
+            return AssignmentEnd()
+        self.answered()
+        return AssignmentEnd(
+            next=reply.next_assignment if reply.HasField("next_assignment") else None,
+            run_finished=reply.run_finished,
+            stopping=reply.coordinator_stopping,
+        )
 
     def drain(self) -> None:
         """SIGTERM/SIGINT: stop taking jobs; a running evaluation has the drain grace to finish,
@@ -494,6 +542,14 @@ class Worker:
                 raise ValueError(f"curriculum: `{name}` is not a source task of {task_set.origin}")
         if len(set(evaluation.curriculum)) != len(evaluation.curriculum):
             raise ValueError("curriculum: a source task repeats")
+        if evaluation.kind == pb.JOB_KIND_EVALUATE:
+            kind, targets = EVALUATE, task_set.target_training
+        elif evaluation.kind == pb.JOB_KIND_TEST:
+            kind, targets = TEST, task_set.target_test
+            if not targets:
+                raise ValueError(f"{task_set.origin}: a test job, but the task file lists no `target-test` tasks")
+        else:
+            raise ValueError(f"unknown job kind {evaluation.kind} (this worker knows evaluate and test)")
         parent = self.parent_policy(worker_id, evaluation.parent_policy, evaluation.parent_policy_bytes)
         settings = evaluation.settings
         convergence = settings.convergence
@@ -513,9 +569,10 @@ class Worker:
             curriculum=tuple(evaluation.curriculum),
             seed=evaluation.seed,
             protocol=protocol,
-            targets=task_set.target_training,
+            targets=targets,
             settings=task_set.settings,
             parent_payload=envelope.decode(parent),
+            kind=kind,
         )
 
     def task_set(self, worker_id: str, reference) -> tasks.TaskSet:

@@ -228,3 +228,40 @@ class ProtocolTest(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class Testing(Recording):
+    """A test phase: episode e of target task i returns 10·(policy length) + i + e."""
+
+    def test(self, policy, task, seed):
+        self.calls.append(("test", list(policy), task, seed))
+        policy.append("tested")  # must not leak into the next task's copy
+        index = int(task[1:])
+        return cursus.Tested(returns=[10.0 * len(policy) + index + e for e in range(5)], steps=50)
+
+
+class TestPhaseTest(unittest.TestCase):
+    def test_each_test_task_gets_a_fresh_copy_and_the_curve_is_the_mean_over_tasks(self):
+        domain = Testing()
+        trained = pickle.dumps(["a"], protocol=5)
+        tested = protocol.test_phase(domain, dataclasses_replace(job(["a"], trained, seed=9), kind=protocol.TEST))
+        self.assertEqual(
+            domain.calls,
+            [("test", ["a"], "t0", seeds.mix_seed(9, 0)), ("test", ["a"], "t1", seeds.mix_seed(9, 1))],
+        )
+        # Policy length 2 (the copy's "a" plus "tested"): returns 20 + i + e.
+        self.assertEqual(tested.curve, [20.5 + e for e in range(5)])
+        self.assertEqual(tested.score, (110.0 + 115.0) / 2)  # the mean of the tasks' summed returns
+        self.assertEqual((tested.steps, tested.episodes), (100, 10))
+
+    def test_a_test_hook_with_the_wrong_number_of_returns_is_an_error_naming_the_count(self):
+        class Short(Testing):
+            def test(self, policy, task, seed):
+                return cursus.Tested(returns=[1.0, 2.0], steps=2)
+
+        with self.assertRaisesRegex(ValueError, "2 returns for task 't0'.*test_episodes = 5"):
+            protocol.test_phase(Short(), job([], b""))
+
+    def test_a_domain_without_the_test_hook_says_what_to_add(self):
+        with self.assertRaisesRegex(NotImplementedError, "needs the `test` hook"):
+            protocol.test_phase(Recording(), job([], b""))

@@ -22,6 +22,8 @@ const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
 
 /// What a job needs locally, prepared from an assignment.
 pub(crate) struct PreparedJob {
+    /// A node evaluation, or a test phase of `parent` (design.md §10).
+    pub kind: v1::JobKind,
     pub task_set: Arc<TaskSet>,
     pub settings: cursus_common::settings::EvaluationSettings,
     pub node: cursus_common::curriculum::Curriculum,
@@ -62,6 +64,13 @@ pub(crate) async fn prepare<T: Transport>(
     let reference = evaluation
         .task_set
         .ok_or(ConvertError::Missing("evaluation.task_set"))?;
+    let kind = v1::JobKind::try_from(evaluation.kind).map_err(|_| ConvertError::Invalid {
+        field: "kind",
+        reason: format!(
+            "unknown job kind {} (this worker knows evaluate and test)",
+            evaluation.kind
+        ),
+    })?;
     let task_set = task_set(shared, worker_id, &reference).await?;
     if task_set.kind.name() != evaluation.domain {
         return Err(ConvertError::Invalid {
@@ -90,6 +99,7 @@ pub(crate) async fn prepare<T: Transport>(
     .await?;
     let label = cursus_common::curriculum::label(&evaluation.curriculum);
     Ok(PreparedJob {
+        kind,
         task_set,
         settings,
         node,

@@ -20,9 +20,13 @@ pub struct EvaluationKey {
 }
 
 impl EvaluationKey {
-    /// The key of an assignment, if it is complete enough to have one.
+    /// The key of an assignment, if it is a node evaluation complete enough to have one (a test
+    /// job's result is not kept: design.md §8).
     pub fn of(assignment: &v1::Assignment) -> Option<Self> {
         let evaluation = assignment.evaluation.as_ref()?;
+        if evaluation.kind != v1::JobKind::Evaluate as i32 {
+            return None;
+        }
         Some(EvaluationKey {
             run_id: assignment.run_id.clone(),
             curriculum: evaluation.curriculum.clone(),

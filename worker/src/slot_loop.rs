@@ -1,15 +1,18 @@
 //! One slot of the worker: poll for a job → fetch what it needs ([`crate::fetch`]) → evaluate it
 //! on one of the worker's evaluation threads → send the result ([`crate::submit`]), whose reply
 //! may carry the next job; a worker with `slots` slots runs `slots` of these loops, so at most
-//! `slots` jobs at once.
+//! `slots` jobs at once. A job is a node evaluation or a test job (`cursus experiment --listen`,
+//! design.md §10): the test phase of the policy sent in the parent's place, answered with the
+//! score and curve and no policy.
 //!
 //! The decisions a slot makes:
 //! - **Shutdown** (SIGTERM): stop polling; a running evaluation has the drain grace to finish
 //!   (its result is sent), after that its job is handed back (with `Leave`, by the lifecycle).
 //! - **Run finished**: every slot stops (a running evaluation is not needed any more); with
 //!   `stay`, keep polling for the next run instead.
-//! - **Coordinator stopping** (it goes away before the run is over): keep evaluating, keep a
-//!   result it could not take ([`crate::kept_results`]), poll again after a pause; a restarted
+//! - **Coordinator stopping** (it goes away before the run is over): keep evaluating, keep an
+//!   evaluation's result it could not take ([`crate::kept_results`]; a test job's is dropped: the
+//!   resumed experiment asks again), poll again after a pause; a restarted
 //!   coordinator answers NOT_FOUND, the slot registers again and later answers the same
 //!   evaluation from the kept result.
 //! - **A failed poll**: retry with backoff (50 ms doubling to 1 s) until the give-up time passes
@@ -21,8 +24,10 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use cursus_common::evaluation::evaluate_encoded;
-use cursus_proto::convert::{failure_header, policy_ref, result_header};
+use cursus_common::evaluation::{
+    evaluate_encoded, test_encoded, EncodedEvaluationError, NodeEvaluation, TestOutcome,
+};
+use cursus_proto::convert::{failure_header, policy_ref, result_header, test_header};
 use cursus_proto::v1;
 use tonic::Code;
 use tracing::{debug, info, warn};
@@ -212,14 +217,20 @@ async fn run_assignment<T: Transport>(
     let evaluation = {
         let prepared = Arc::new(prepared);
         let inputs = prepared.clone();
-        let task = shared.evaluations.submit(move || {
-            evaluate_encoded(
+        let task = shared.evaluations.submit(move || match inputs.kind {
+            v1::JobKind::Evaluate => Computed::Evaluated(evaluate_encoded(
                 &inputs.task_set,
                 &inputs.settings,
                 &inputs.node,
                 &inputs.parent,
                 inputs.seed,
-            )
+            )),
+            v1::JobKind::Test => Computed::Tested(test_encoded(
+                &inputs.task_set,
+                &inputs.settings,
+                &inputs.parent,
+                inputs.seed,
+            )),
         });
         let drain_over = async {
             shared.shutdown.cancelled().await;
@@ -252,7 +263,27 @@ async fn run_assignment<T: Transport>(
     };
     let seconds = started.elapsed().as_secs_f64();
     let failure = match joined {
-        Ok(Ok((evaluation, child))) => {
+        Ok(Computed::Tested(Ok(outcome))) => {
+            debug!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = outcome.score, steps = outcome.steps, seconds, "test finished");
+            let mut header = test_header(&outcome, worker_id, &job_id);
+            if !shared.shutdown.is_cancelled() {
+                header.want_next = true;
+                header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+            }
+            // Not kept if undelivered (design.md §8): the resumed experiment asks again.
+            return match submit(shared, header, None).await {
+                Some(reply) => {
+                    shared.contact.answered();
+                    AssignmentEnd::Done {
+                        next: reply.next_assignment.map(Box::new),
+                        run_finished: reply.run_finished,
+                        stopping: reply.coordinator_stopping,
+                    }
+                }
+                None => NOTHING_NEXT,
+            };
+        }
+        Ok(Computed::Evaluated(Ok((evaluation, child)))) => {
             let numbers = evaluation.result;
             let child = Arc::new(child);
             let reference = policy_ref(&child);
@@ -270,7 +301,7 @@ async fn run_assignment<T: Transport>(
             submit(shared, header, Some(kept.child)).await;
             return NOTHING_NEXT;
         }
-        Ok(Err(error)) => {
+        Ok(Computed::Evaluated(Err(error)) | Computed::Tested(Err(error))) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
             error.to_string()
         }
@@ -281,6 +312,14 @@ async fn run_assignment<T: Transport>(
     };
     submit(shared, failure_header(worker_id, &job_id, failure), None).await;
     NOTHING_NEXT
+}
+
+/// What an evaluation thread computed for a job, by its kind.
+enum Computed {
+    /// A node evaluation and its encoded child policy.
+    Evaluated(Result<(NodeEvaluation, Vec<u8>), EncodedEvaluationError>),
+    /// A test phase.
+    Tested(Result<TestOutcome, EncodedEvaluationError>),
 }
 
 /// Sends a finished result (asking for the next job unless draining). If it cannot be delivered,

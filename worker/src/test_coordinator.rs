@@ -384,6 +384,7 @@ impl TestJob {
                 seed: self.seed,
                 parent_policy: Some(policy_ref(&self.parent)),
                 parent_policy_bytes: Vec::new(),
+                kind: v1::JobKind::Evaluate as i32,
             }),
         }
     }

@@ -18,8 +18,10 @@ use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 use tracing::{error, info, warn};
 
-use super::cluster::{Attempted, Cluster, JobSpec, MAX_FAILED_ATTEMPTS};
-use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use super::cluster::{Attempted, Cluster, JobKind, JobOutput, JobSpec, MAX_FAILED_ATTEMPTS};
+use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
+use cursus_common::curriculum::Curriculum;
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
 
 /// How the evaluator waits.
@@ -76,8 +78,8 @@ impl GrpcEvaluator {
         }
     }
 
-    fn label(&self, job: &EvaluationJob) -> String {
-        self.task_set.label(&job.node)
+    fn label(&self, node: &Curriculum) -> String {
+        self.task_set.label(node)
     }
 
     /// The error of a run that waited `waited_seconds` for a serving worker: the run's domain,
@@ -190,28 +192,22 @@ impl GrpcEvaluator {
     }
 }
 
-impl Evaluator for GrpcEvaluator {
-    async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+impl GrpcEvaluator {
+    /// Queues every job in the cluster and waits for their outputs, in job order (see the
+    /// module header for what ends the wait early).
+    async fn run_jobs(&self, specs: Vec<JobSpec>) -> Result<Vec<JobOutput>, EvaluatorError> {
         self.note_waiting();
-        let mut receivers = Vec::with_capacity(jobs.len());
-        for job in &jobs {
-            let spec = JobSpec {
-                node: job.node.clone(),
-                label: self.label(job),
-                seed: job.seed,
-                parent_digest: policy_digest(&job.parent_policy),
-                parent_policy: job.parent_policy.clone(),
-                settings: job.settings,
-            };
-            receivers.push(self.cluster.with(|state| state.submit(spec)).1);
-        }
-        let mut records = Vec::with_capacity(receivers.len());
+        let receivers: Vec<_> = specs
+            .into_iter()
+            .map(|spec| self.cluster.with(|state| state.submit(spec)).1)
+            .collect();
+        let mut outputs = Vec::with_capacity(receivers.len());
         for mut receiver in receivers {
             loop {
                 tokio::select! {
                     outcome = &mut receiver => {
                         match outcome {
-                            Ok(Ok(record)) => records.push(record),
+                            Ok(Ok(output)) => outputs.push(output),
                             Ok(Err(error)) => {
                                 self.cluster.with(|state| state.abandon_all());
                                 return Err(error);
@@ -248,7 +244,57 @@ impl Evaluator for GrpcEvaluator {
                 }
             }
         }
-        Ok(records)
+        Ok(outputs)
+    }
+}
+
+impl Evaluator for GrpcEvaluator {
+    async fn evaluate(&self, jobs: Vec<EvaluationJob>) -> Result<Vec<NodeRecord>, EvaluatorError> {
+        let specs = jobs
+            .iter()
+            .map(|job| JobSpec {
+                kind: JobKind::Evaluate,
+                node: job.node.clone(),
+                label: self.label(&job.node),
+                seed: job.seed,
+                parent_digest: policy_digest(&job.parent_policy),
+                parent_policy: job.parent_policy.clone(),
+                settings: job.settings,
+            })
+            .collect();
+        let outputs = self.run_jobs(specs).await?;
+        Ok(outputs
+            .into_iter()
+            .map(|output| match output {
+                JobOutput::Evaluated(record) => record,
+                // The service checks every result against its job's kind.
+                JobOutput::Tested(_) => unreachable!("a test outcome for an evaluation job"),
+            })
+            .collect())
+    }
+
+    async fn test(&self, jobs: Vec<TestJob>) -> Result<Vec<TestOutcome>, EvaluatorError> {
+        let specs = jobs
+            .iter()
+            .map(|job| JobSpec {
+                kind: JobKind::Test,
+                node: job.node.clone(),
+                label: format!("test {}", self.label(&job.node)),
+                seed: job.seed,
+                parent_digest: policy_digest(&job.policy),
+                parent_policy: job.policy.clone(),
+                settings: None,
+            })
+            .collect();
+        let outputs = self.run_jobs(specs).await?;
+        Ok(outputs
+            .into_iter()
+            .map(|output| match output {
+                JobOutput::Tested(outcome) => outcome,
+                // The service checks every result against its job's kind.
+                JobOutput::Evaluated(_) => unreachable!("a node record for a test job"),
+            })
+            .collect())
     }
 
     /// The slots of the live serving workers: evaluations they run at once.
@@ -261,7 +307,6 @@ impl Evaluator for GrpcEvaluator {
 mod tests {
     use super::*;
     use crate::grpc::cluster::{ClusterState, Completion, Poll};
-    use cursus_common::curriculum::Curriculum;
     use cursus_common::domain::DomainKind;
     use cursus_common::node_result::NodeResult;
 
@@ -300,7 +345,8 @@ mod tests {
                         },
                         policy: Arc::new(vec![]),
                     };
-                    let completion = cluster.with(|state| state.complete(&worker, &id, Ok(record)));
+                    let completion =
+                        cluster.with(|state| state.complete(&worker, &id, Ok(record.into())));
                     assert_eq!(completion, Ok(Completion::Accepted));
                 }
                 other => panic!("{other:?}"),
@@ -440,7 +486,8 @@ mod tests {
                             },
                             policy: Arc::new(vec![]),
                         };
-                        let _ = cluster.with(|state| state.complete(&worker, &id, Ok(record)));
+                        let _ =
+                            cluster.with(|state| state.complete(&worker, &id, Ok(record.into())));
                     }
                 }
             })

@@ -28,7 +28,7 @@ use cursus_common::task_set::TaskSet;
 use cursus_proto::convert::{
     curriculum_to_wire, policy_digest, policy_ref_with_digest, result_from_header,
     served_domains_from_wire, served_version, settings_to_wire, task_set_content, task_set_ref,
-    worker_name_from_wire,
+    test_from_header, worker_name_from_wire,
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
@@ -40,7 +40,8 @@ use tonic::{Request, Response, Status, Streaming};
 use tracing::{debug, error, info, warn};
 
 use super::cluster::{
-    Attempted, Cluster, CompleteError, Completion, Holding, Poll, MAX_FAILED_ATTEMPTS,
+    Attempted, Cluster, CompleteError, Completion, Holding, JobKind, JobOutput, JobSpec, Poll,
+    MAX_FAILED_ATTEMPTS,
 };
 use super::status::ServiceError;
 use cursus_common::node_result::NodeRecord;
@@ -121,12 +122,7 @@ impl CoordinatorService {
     /// The assignment of job `job_id`, with the job's settings (the run's unless the job has its
     /// own); the parent policy's bytes go with it when they are small and `send_policy` (the
     /// worker is not believed to hold them).
-    fn assignment(
-        &self,
-        job_id: String,
-        spec: &super::cluster::JobSpec,
-        send_policy: bool,
-    ) -> v1::Assignment {
+    fn assignment(&self, job_id: String, spec: &JobSpec, send_policy: bool) -> v1::Assignment {
         let parent = policy_ref_with_digest(&spec.parent_policy, spec.parent_digest.clone());
         v1::Assignment {
             job_id,
@@ -151,6 +147,10 @@ impl CoordinatorService {
                 } else {
                     Vec::new()
                 },
+                kind: match spec.kind {
+                    JobKind::Evaluate => v1::JobKind::Evaluate,
+                    JobKind::Test => v1::JobKind::Test,
+                } as i32,
             }),
         }
     }
@@ -163,6 +163,19 @@ impl CoordinatorService {
         header: &v1::ResultHeader,
         policy: Vec<u8>,
     ) -> Result<NodeRecord, ServiceError> {
+        if header.child_policy.is_none() {
+            return Err(ServiceError::InvalidResult(
+                cursus_proto::convert::ConvertError::Missing("child_policy"),
+            ));
+        }
+        if !header.test_curve.is_empty() {
+            return Err(ServiceError::InvalidResult(
+                cursus_proto::convert::ConvertError::Invalid {
+                    field: "test_curve",
+                    reason: "a node evaluation has no test curve".into(),
+                },
+            ));
+        }
         let result = result_from_header(header).map_err(ServiceError::InvalidResult)?;
         result
             .check_score_seeds(self.run.settings.score_seeds)
@@ -173,6 +186,24 @@ impl CoordinatorService {
             result,
             policy: Arc::new(policy),
         })
+    }
+
+    /// The output of a successful result for `spec`: a node evaluation's checked record, or a
+    /// test job's checked outcome (its curve as long as the run's `test_episodes`).
+    fn checked_output(
+        &self,
+        spec: &JobSpec,
+        header: &v1::ResultHeader,
+        policy: Vec<u8>,
+    ) -> Result<JobOutput, ServiceError> {
+        match spec.kind {
+            JobKind::Evaluate => self
+                .checked_record(header, policy)
+                .map(JobOutput::Evaluated),
+            JobKind::Test => test_from_header(header, self.run.settings.test_episodes)
+                .map(JobOutput::Tested)
+                .map_err(ServiceError::InvalidResult),
+        }
     }
 
     /// Reads a result stream: the header, then exactly the declared policy bytes.
@@ -194,10 +225,16 @@ impl CoordinatorService {
         if !header.error.is_empty() {
             return Ok((header, Vec::new()));
         }
-        let child = header
-            .child_policy
-            .clone()
-            .ok_or(cursus_proto::convert::ConvertError::Missing("child_policy"))?;
+        // No child policy: a test job's result (design.md §10), or an evaluation's that
+        // `checked_record` refuses for the missing field.
+        let Some(child) = header.child_policy.clone() else {
+            if stream.next().await.is_some() {
+                return Err(ServiceError::Malformed(
+                    "policy data after a header that declares no child policy".into(),
+                ));
+            }
+            return Ok((header, Vec::new()));
+        };
         if child.size_bytes > self.limits.max_policy_bytes {
             return Err(ServiceError::PolicyTooLarge {
                 declared: child.size_bytes,
@@ -484,8 +521,8 @@ impl Coordinator for CoordinatorService {
             Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
         };
         let outcome = if header.error.is_empty() {
-            match self.checked_record(&header, policy) {
-                Ok(record) => Ok(record),
+            match self.checked_output(&spec, &header, policy) {
+                Ok(output) => Ok(output),
                 Err(error) => {
                     let refused = self.cluster.with(|state| state.refuse(worker_id, job_id));
                     warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, %error, strikes = refused.strikes, requeued = refused.requeued.is_some(), "invalid result refused: the job is queued again");

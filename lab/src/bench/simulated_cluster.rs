@@ -20,8 +20,9 @@ use std::sync::{Arc, Mutex};
 use std::task::Poll;
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::{NodeRecord, NodeResult};
-use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError};
+use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use rustc_hash::FxHashMap;
 
 /// One node of a recorded tree: its result and how long evaluating it takes.
@@ -202,6 +203,21 @@ impl Evaluator for SimulatedCluster {
                     .collect(),
             )
         })
+    }
+
+    /// The recorded trees hold the search's node evaluations only: a test phase has no record
+    /// to replay, so it is refused, naming the first node.
+    async fn test(&self, jobs: Vec<TestJob>) -> Result<Vec<TestOutcome>, EvaluatorError> {
+        match jobs.into_iter().next() {
+            None => Ok(Vec::new()),
+            Some(job) => Err(EvaluatorError::Remote {
+                node: job.node,
+                worker: "simulated".to_string(),
+                message:
+                    "the simulated cluster replays recorded node evaluations and runs no test phase"
+                        .to_string(),
+            }),
+        }
     }
 
     fn parallelism(&self) -> usize {

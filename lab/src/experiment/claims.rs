@@ -177,7 +177,7 @@ impl Context<'_> {
         let mut verdicts = Vec::new();
         for baseline in self.baselines() {
             let difference = self.compare(OURS, &baseline, quantity);
-            verdicts.push(difference.verdict);
+            verdicts.push(difference.claim_verdict());
             parts.push(format!(
                 "vs {baseline}: {} ({})",
                 interval_text(&difference),
@@ -401,7 +401,7 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                 interval_text(&difference),
                 difference.verdict.phrase()
             ),
-            verdict: all_pairs(&[difference.verdict], Verdict::FirstHigher),
+            verdict: all_pairs(&[difference.claim_verdict()], Verdict::FirstHigher),
         });
         return;
     }
@@ -429,7 +429,7 @@ fn phase_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
             interval_text(&difference),
             difference.verdict.phrase()
         ),
-        verdict: all_pairs(&[difference.verdict], Verdict::FirstHigher),
+        verdict: all_pairs(&[difference.claim_verdict()], Verdict::FirstHigher),
     });
 }
 
@@ -477,7 +477,7 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
                 continue;
             }
             let difference = context.compare(OURS, &name, SeedQuantity::Area(Phase::Test));
-            verdicts.push(difference.verdict);
+            verdicts.push(difference.claim_verdict());
             match difference.verdict {
                 Verdict::FirstHigher => higher.push(name),
                 Verdict::SecondHigher => lower.push(name),
@@ -556,7 +556,7 @@ fn generator_claims(context: &Context<'_>, domain: DomainKind, claims: &mut Vec<
                 interval_text(&difference),
                 difference.verdict.phrase()
             ),
-            verdict: all_pairs(&[difference.verdict], Verdict::SecondHigher),
+            verdict: all_pairs(&[difference.claim_verdict()], Verdict::SecondHigher),
         });
     }
     claims.push(Claim {
@@ -586,7 +586,7 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                 &context.at_budget(OURS, budget),
                 &context.at_budget(&baseline, budget),
             );
-            verdicts.push(difference.verdict);
+            verdicts.push(difference.claim_verdict());
             if difference.verdict == Verdict::SecondHigher {
                 worse_anywhere.push(format!("{baseline} at {budget}"));
             }
@@ -628,7 +628,7 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
                         &context.at_budget(OURS, budget),
                         &context.at_budget(&next_best, budget),
                     )
-                    .verdict
+                    .claim_verdict()
                 })
                 .collect();
             let higher = verdicts
@@ -664,7 +664,7 @@ fn block_dude_claims(context: &Context<'_>, claims: &mut Vec<Claim>) {
         for baseline in context.baselines() {
             let difference =
                 context.compare(OURS, &baseline, SeedQuantity::AtFixedBudget(Phase::Test));
-            verdicts.push(difference.verdict);
+            verdicts.push(difference.claim_verdict());
             supported &= if baseline == "RegretBeamSearch" {
                 difference.verdict != Verdict::SecondHigher
             } else {
@@ -852,6 +852,27 @@ mod tests {
         assert_eq!(
             no_pair(&[below_zero.verdict; 3], SecondHigher),
             ClaimVerdict::Inconclusive
+        );
+    }
+
+    #[test]
+    fn series_identical_on_too_few_seeds_decide_no_claim() {
+        // The FrozenLake study's §6.5.4 row: with 2 seeds PolicyChangeLazyDFS and ours were equal
+        // on both, the comparison "identical on every seed", and the claim read "not reproduced".
+        let identical = compare_paired(&[Some(3.0), Some(4.0)], &[Some(3.0), Some(4.0)]);
+        assert_eq!(identical.verdict, Identical);
+        assert_eq!(identical.claim_verdict(), TooFewSeeds);
+        assert_eq!(
+            all_pairs(&[identical.claim_verdict()], SecondHigher),
+            ClaimVerdict::Inconclusive
+        );
+        let seeds = MIN_PAIRED_SEEDS;
+        let same: Vec<Option<f64>> = (0..seeds).map(|seed| Some(seed as f64)).collect();
+        let enough = compare_paired(&same, &same);
+        assert_eq!(enough.claim_verdict(), Identical);
+        assert_eq!(
+            all_pairs(&[enough.claim_verdict()], SecondHigher),
+            ClaimVerdict::NotReproduced
         );
     }
 

@@ -83,6 +83,9 @@ pub struct ExperimentOptions {
     /// Selection rules compared with SourceTaskUtilityLazyDFS by verified test score (needs --verify-seeds): verified, verified-test-horizon, verified-fresh-targets (KeyCorridor) [default: none].
     #[arg(long)]
     pub rules: Option<String>,
+    /// Seeds run at once, their jobs sharing the evaluator (more keep more workers of --listen busy); the outputs do not depend on it [default: 1] [range: 1..=64].
+    #[arg(long)]
+    pub seeds_in_flight: Option<usize>,
 }
 
 /// The verified test scores (design.md §8, "Verified test scores"): K fresh seeds, M candidates.
@@ -123,6 +126,9 @@ impl BudgetGrid {
     }
 }
 
+/// The most seeds `--seeds-in-flight` runs at once (each holds one batch of policies in memory).
+pub const MAX_SEEDS_IN_FLIGHT: usize = 64;
+
 /// A validated experiment configuration.
 #[derive(Debug, Clone)]
 pub struct ExperimentConfig {
@@ -149,12 +155,31 @@ pub struct ExperimentConfig {
     pub rules: Vec<SelectionRule>,
     /// A reproducible id of the experiment's settings.
     pub id: String,
+    /// Seeds run at once (not part of the id: the outputs do not depend on it).
+    pub seeds_in_flight: usize,
 }
 
 impl ExperimentConfig {
     /// Applies the defaults and validates. `run` may leave the budget unit unset: the default is
     /// episodes for Block Dude and steps otherwise.
     pub fn resolve(run: RunOptions, options: ExperimentOptions) -> Result<Self, ConfigError> {
+        Self::resolve_with(run, options, false)
+    }
+
+    /// [`ExperimentConfig::resolve`] for an experiment served to workers (`--listen`), which may
+    /// be of an external domain: its workers evaluate it.
+    pub fn resolve_served(
+        run: RunOptions,
+        options: ExperimentOptions,
+    ) -> Result<Self, ConfigError> {
+        Self::resolve_with(run, options, true)
+    }
+
+    fn resolve_with(
+        run: RunOptions,
+        options: ExperimentOptions,
+        served: bool,
+    ) -> Result<Self, ConfigError> {
         let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
         // A run file's verification keys (design.md §5.2) would be silently ignored here: every
         // generator is replayed against the seed's tree, and the experiment's own re-scoring is
@@ -184,13 +209,13 @@ impl ExperimentConfig {
         })?;
         // Before anything starts: an external domain's nodes are evaluated by its workers, which
         // an experiment on this process's threads cannot reach (it failed at the first node).
-        if !run.task_set.kind.domain().evaluated_in_process() {
-            let served = run.task_set.served_domain();
+        if !served && !run.task_set.kind.domain().evaluated_in_process() {
+            let domain = run.task_set.served_domain();
             return Err(invalid(
                 "domain",
                 format!(
-                    "`{}` (version {}) is evaluated by the workers that declare it, and cursus experiment evaluates on this process's threads only: run `cursus coordinator` with your workers, once per seed (`--seed N`), instead (docs/external-tasks.md)",
-                    served.name, served.version
+                    "`{}` (version {}) is evaluated by the workers that declare it, and without --listen cursus experiment evaluates on this process's threads: add `--listen HOST:PORT` (and the coordinator's token) and start your workers against it (docs/external-tasks.md)",
+                    domain.name, domain.version
                 ),
             ));
         }
@@ -273,6 +298,13 @@ impl ExperimentConfig {
                 ),
             ));
         }
+        let seeds_in_flight = options.seeds_in_flight.unwrap_or(1);
+        if !(1..=MAX_SEEDS_IN_FLIGHT).contains(&seeds_in_flight) {
+            return Err(invalid(
+                "seeds-in-flight",
+                format!("{seeds_in_flight} is outside 1..={MAX_SEEDS_IN_FLIGHT}"),
+            ));
+        }
         let id = experiment_id(
             &run,
             &seeds,
@@ -302,6 +334,7 @@ impl ExperimentConfig {
             verify,
             rules,
             id,
+            seeds_in_flight,
         })
     }
 
@@ -475,7 +508,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            matches!(error, ConfigError::Invalid { field: "domain", ref reason } if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("cursus coordinator")),
+            matches!(error, ConfigError::Invalid { field: "domain", ref reason } if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("--listen HOST:PORT")),
             "{error}"
         );
         let error = ExperimentConfig::resolve(

@@ -2,13 +2,12 @@
 
 use std::path::PathBuf;
 
-use cursus_common::agent::codec::PolicyCodecError;
 use cursus_common::curriculum::Curriculum;
-use cursus_common::evaluation::EvaluationError;
 
 use super::test_store::TestStoreError;
 use cursus_cache::CacheError;
 use cursus_coordinator::driver::DriverError;
+use cursus_coordinator::evaluator::EvaluatorError;
 
 /// An experiment failure.
 #[derive(Debug, thiserror::Error)]
@@ -27,25 +26,13 @@ pub enum ExperimentError {
         /// The node.
         node: Curriculum,
     },
-    /// A cached child policy cannot be decoded.
-    #[error("seed {seed}: the cached policy of node {node} cannot be decoded: {source}")]
-    PolicyDecode {
-        /// The run seed.
-        seed: u64,
-        /// The node.
-        node: Curriculum,
-        /// The codec's reason.
-        source: PolicyCodecError,
-    },
-    /// The test phase of a node failed.
-    #[error("seed {seed}: the test phase of node {node} failed: {source}")]
+    /// The test phase of a node failed (the evaluator's error names the node).
+    #[error("seed {seed}: the test phase failed: {source}")]
     TestPhase {
         /// The run seed.
         seed: u64,
-        /// The node.
-        node: Curriculum,
         /// Why.
-        source: EvaluationError,
+        source: EvaluatorError,
     },
     /// A selection rule's verification failed (`--rules`).
     #[error("seed {seed}: the verification of rule {rule} failed: {source}")]
@@ -57,15 +44,14 @@ pub enum ExperimentError {
         /// Why.
         source: cursus_coordinator::verification::VerificationError,
     },
-    /// A re-test or re-scoring of the verified test scores failed.
-    #[error("seed {seed}: verifying node {node} failed: {source}")]
+    /// A re-test or re-scoring of the verified test scores failed (the evaluator's error names
+    /// the node).
+    #[error("seed {seed}: verifying the candidates failed: {source}")]
     Verification {
         /// The run seed.
         seed: u64,
-        /// The node.
-        node: Curriculum,
         /// Why.
-        source: EvaluationError,
+        source: EvaluatorError,
     },
     /// The test-phase store failed.
     #[error("seed {seed}: {source}")]
@@ -78,12 +64,6 @@ pub enum ExperimentError {
     /// The test-phase store could not be opened.
     #[error(transparent)]
     TestStoreOpen(TestStoreError),
-    /// A test-phase thread panicked.
-    #[error("seed {seed}: a test-phase thread panicked")]
-    TestThreadPanicked {
-        /// The run seed.
-        seed: u64,
-    },
     /// A replayed generator trained a node although the whole tree was in the cache.
     #[error(
         "seed {seed}: {generator} trained {trained} nodes while replaying against a full cache"

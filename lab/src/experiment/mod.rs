@@ -22,6 +22,7 @@
 //! - [`dissertation`]: the dissertation's Table 6.1; [`claims`]: its chapter-6 claims and verdicts.
 //! - [`output`]: the JSON and CSV files; [`figures`]: the SVG figures; [`report`]: `report.md`;
 //!   [`summary`]: the printed summary (the report's first section).
+//! - [`served`]: the experiment served to workers over gRPC (`cursus experiment --listen`).
 
 pub mod aggregate;
 pub mod claims;
@@ -36,6 +37,7 @@ pub mod report;
 pub mod seed_report;
 pub mod seed_run;
 pub mod selection_rule;
+pub mod served;
 pub mod statistics;
 pub mod summary;
 pub mod test_phase;
@@ -53,12 +55,18 @@ pub use config::{ExperimentConfig, ExperimentOptions};
 pub use error::ExperimentError;
 pub use seed_report::SeedReport;
 
+use std::sync::Arc;
+
+use cursus_coordinator::driver::SearchContext;
+use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::local_evaluator::LocalEvaluator;
+
 use crate::cpu_time::process_cpu_time;
-use crate::local_search::LocalSearch;
 use aggregate::{aggregate, AggregationInput};
 use cursus_cache::PolicyCache;
+use futures_util::{StreamExt, TryStreamExt};
 use seed_report::seed_report;
-use seed_run::{run_seed, SeedPlan};
+use seed_run::{run_seed, SeedPlan, SeedRun};
 use test_phase::has_test_phase;
 use test_store::TestStore;
 
@@ -87,18 +95,42 @@ impl ExperimentReport {
     }
 }
 
-/// Runs the experiment on local threads and writes the output directory.
+/// Runs the experiment on local threads (`config.run.workers` of them) and writes the output
+/// directory.
 pub async fn run_experiment(
     config: &ExperimentConfig,
+) -> Result<ExperimentReport, ExperimentError> {
+    let run = &config.run;
+    let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
+    run_experiment_on(config, &evaluator).await
+}
+
+/// The run id workers see for the experiment (`experiment-<id>`).
+pub fn experiment_run_id(config: &ExperimentConfig) -> String {
+    format!("experiment-{}", config.id)
+}
+
+/// Runs the experiment with every evaluation and test on `evaluator` and writes the output
+/// directory. Its outputs do not depend on the evaluator (design.md §8, "Experiments served to
+/// workers"): [`run_experiment`] uses local threads, [`served::serve_experiment`] the workers of
+/// a cluster.
+pub async fn run_experiment_on<E: Evaluator>(
+    config: &ExperimentConfig,
+    evaluator: &E,
 ) -> Result<ExperimentReport, ExperimentError> {
     let started = Instant::now();
     let cpu_started = process_cpu_time();
     let run = &config.run;
-    let local = LocalSearch::new(&run.task_set, &run.settings, run.workers);
     let cache = PolicyCache::open(&run.cache_dir)?;
     let test_store = TestStore::open(&run.cache_dir).map_err(ExperimentError::TestStoreOpen)?;
-    let run_id = format!("experiment-{}", config.id);
-    let context = local.context(&cache, &run_id);
+    let run_id = experiment_run_id(config);
+    let context = SearchContext {
+        task_set: &run.task_set,
+        settings: &run.settings,
+        cache: &cache,
+        evaluator,
+        run_id: &run_id,
+    };
     info!(
         experiment = %config.id,
         domain = run.task_set.kind.name(),
@@ -106,36 +138,47 @@ pub async fn run_experiment(
         seeds = config.seeds.len(),
         generators = config.generators.len(),
         unit = run.unit.name(),
-        workers = run.workers,
+        parallelism = evaluator.parallelism(),
+        seeds_in_flight = config.seeds_in_flight,
         test_phase = has_test_phase(run.task_set.kind),
         cache = %run.cache_dir.display(),
         "experiment started"
     );
-    let mut runs = Vec::with_capacity(config.seeds.len());
-    for &seed in &config.seeds {
-        let plan = SeedPlan {
+    // Seeds are independent (design.md §8): up to `seeds_in_flight` run at once, their jobs
+    // sharing the evaluator, and their runs are taken in the order of `config.seeds`.
+    let plans: Vec<SeedPlan<'_>> = config
+        .seeds
+        .iter()
+        .map(|&seed| SeedPlan {
             seed,
             max_length: run.max_length,
             unit: run.unit,
             generators: &config.generators,
             compared: &config.compared,
             fixed_budget: config.fixed_budget,
-            test_threads: run.workers,
+            local_threads: run.workers,
             test_store: &test_store,
             jumpstart_episodes: config.jumpstart_episodes,
             verify: config.verify,
             rules: &config.rules,
-        };
-        let seed_run = run_seed(&context, &plan).await?;
-        info!(
-            seed,
-            tree_cost = seed_run.total_cost(),
-            trained = seed_run.trained,
-            tested = seed_run.tested,
-            "seed done"
-        );
-        runs.push(seed_run);
-    }
+        })
+        .collect();
+    let context = &context;
+    let runs: Vec<SeedRun> = futures_util::stream::iter(&plans)
+        .map(|plan| async move {
+            let seed_run = run_seed(context, plan).await?;
+            info!(
+                seed = plan.seed,
+                tree_cost = seed_run.total_cost(),
+                trained = seed_run.trained,
+                tested = seed_run.tested,
+                "seed done"
+            );
+            Ok::<_, ExperimentError>(seed_run)
+        })
+        .buffered(config.seeds_in_flight)
+        .try_collect()
+        .await?;
     let largest_tree_cost = runs.iter().map(|run| run.total_cost()).max().unwrap_or(0);
     let grid_budgets = config.grid.budgets(largest_tree_cost);
     let mut budgets = grid_budgets.clone();

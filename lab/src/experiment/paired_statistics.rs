@@ -66,6 +66,19 @@ pub struct PairedDifference {
     pub verdict: Verdict,
 }
 
+impl PairedDifference {
+    /// The verdict a claim may rest on: [`Verdict::TooFewSeeds`] below [`MIN_PAIRED_SEEDS`]
+    /// seeds, also for series identical on every seed (two equal seeds say nothing of the next);
+    /// the comparison's own verdict otherwise.
+    pub fn claim_verdict(&self) -> Verdict {
+        if self.seeds < MIN_PAIRED_SEEDS {
+            Verdict::TooFewSeeds
+        } else {
+            self.verdict
+        }
+    }
+}
+
 /// Compares paired per-seed values (`None` = missing in that seed; such seeds are left out).
 pub fn compare_paired(first: &[Option<f64>], second: &[Option<f64>]) -> PairedDifference {
     let differences: Vec<f64> = first

@@ -9,7 +9,6 @@
 //! ([`super::verification`]), with the answers of the selection rules of `--rules`
 //! ([`super::selection_rule`]) among them.
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use cursus_common::curriculum::Curriculum;
@@ -19,14 +18,14 @@ use tracing::{info, warn};
 use super::config::VerifySettings;
 use super::error::ExperimentError;
 use super::selection_rule::{rule_answer, RuleSpec, SelectionRule};
-use super::test_phase::{has_test_phase, jumpstart, test_nodes};
+use super::test_phase::{has_test_phase, jumpstart, test_seed};
 use super::test_store::{StoredTest, TestLookup, TestStore};
 use super::verification::{verify_seed, SeedVerification, VerifyPlan};
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_cache::{Lookup, Namespace};
 use cursus_common::node_result::{BudgetUnit, NodeResult};
 use cursus_coordinator::driver::{run_search, DriverError, SearchContext, SpeculationPolicy};
-use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::evaluator::{Evaluator, TestJob};
 use cursus_search::SearchSpec;
 use cursus_search::{AnytimeTrace, Generator};
 
@@ -125,8 +124,9 @@ pub struct SeedPlan<'a> {
     pub compared: &'a [Generator],
     /// The fixed budget.
     pub fixed_budget: u64,
-    /// Threads of the test phase.
-    pub test_threads: usize,
+    /// Local threads for what runs on this machine whatever the evaluator: the rounds of
+    /// `verified-fresh-targets`, whose task set the workers do not serve.
+    pub local_threads: usize,
     /// The test-phase store.
     pub test_store: &'a TestStore,
     /// N of the jumpstart metric (first N test episodes).
@@ -321,7 +321,7 @@ pub async fn run_seed<E: Evaluator>(
         nodes = run.nodes.len(),
         tested = run.tested,
         from_store = run.test_hits,
-        threads = plan.test_threads,
+        parallelism = context.evaluator.parallelism(),
         seconds = run.seconds.test,
         "test phase done"
     );
@@ -333,7 +333,7 @@ pub async fn run_seed<E: Evaluator>(
                 max_length: plan.max_length,
                 unit: plan.unit,
                 budget: plan.fixed_budget,
-                workers: plan.test_threads,
+                workers: plan.local_threads,
             };
             rules.extend(rule_answer(context, rule, spec).await?);
         }
@@ -342,7 +342,6 @@ pub async fn run_seed<E: Evaluator>(
             settings,
             compared: plan.compared,
             fixed_budget: plan.fixed_budget,
-            threads: plan.test_threads,
             store,
         };
         run.verification = Some(verify_seed(context, &run, &verify).await?);
@@ -350,7 +349,9 @@ pub async fn run_seed<E: Evaluator>(
     Ok(run)
 }
 
-/// Runs the test phase of the nodes at `indices` (their policies from the cache), in that order.
+/// Runs the test phase of the nodes at `indices` (their policies from the cache, tested by the
+/// context's evaluator: on local threads, or on the workers of `cursus experiment --listen`), in
+/// that order.
 async fn test_indices<E: Evaluator>(
     context: &SearchContext<'_, E>,
     plan: &SeedPlan<'_>,
@@ -362,11 +363,15 @@ async fn test_indices<E: Evaluator>(
         return Ok(Vec::new());
     }
     let seed = plan.seed;
-    let mut policies = Vec::with_capacity(indices.len());
+    let mut jobs = Vec::with_capacity(indices.len());
     for &index in indices {
         let node = &nodes[index].node;
         match context.cache.get(namespace, node, context.task_set)? {
-            Lookup::Hit(record) => policies.push((node.clone(), record.policy)),
+            Lookup::Hit(record) => jobs.push(TestJob {
+                node: node.clone(),
+                seed: test_seed(node, seed),
+                policy: record.policy,
+            }),
             _ => {
                 return Err(ExperimentError::NodeMissing {
                     seed,
@@ -375,15 +380,12 @@ async fn test_indices<E: Evaluator>(
             }
         }
     }
-    let task_set = Arc::new(context.task_set.clone());
-    let settings = *context.settings;
-    let threads = plan.test_threads;
     let window = plan.jumpstart_episodes as usize;
-    let tests = tokio::task::spawn_blocking(move || {
-        test_nodes(&task_set, &settings, seed, &policies, threads)
-    })
-    .await
-    .map_err(|_| ExperimentError::TestThreadPanicked { seed })??;
+    let tests = context
+        .evaluator
+        .test(jobs)
+        .await
+        .map_err(|source| ExperimentError::TestPhase { seed, source })?;
     Ok(tests
         .into_iter()
         .map(|test| StoredTest {

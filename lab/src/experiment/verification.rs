@@ -23,12 +23,8 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use cursus_common::agent::codec::{decode_policy, Policy};
 use cursus_common::curriculum::{Curriculum, TaskIndex};
-use cursus_common::evaluation::{evaluate_node, test_policy};
 use cursus_common::rng::mix_seed;
-use cursus_common::settings::EvaluationSettings;
-use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 use tracing::{info, warn};
 
@@ -40,11 +36,10 @@ use super::seed_report::SeedReport;
 use super::seed_run::{SeedRun, TreeNode};
 use super::selection_rule::{RuleAnswer, SelectionRule};
 use super::statistics::MeanStd;
-use super::test_phase::map_on_threads;
 use super::test_store::{TestStore, VerifiedKind, VerifiedScore};
 use cursus_cache::{Lookup, Namespace};
 use cursus_coordinator::driver::SearchContext;
-use cursus_coordinator::evaluator::Evaluator;
+use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, TestJob};
 use cursus_search::Generator;
 
 /// Added to j before mixing into the run seed: the j-th fresh test seed ("testve").
@@ -528,8 +523,6 @@ pub struct VerifyPlan<'a> {
     pub compared: &'a [Generator],
     /// The fixed budget.
     pub fixed_budget: u64,
-    /// Threads.
-    pub threads: usize,
     /// The store.
     pub store: &'a TestStore,
     /// The selection rules' answers (`--rules`; empty by default): candidates too, with the
@@ -585,14 +578,14 @@ pub async fn verify_seed<E: Evaluator>(
     let from_store = 2 * k as usize * selected.len() - jobs.len();
     let computed = jobs.len();
     if !jobs.is_empty() {
-        let mut policies: Vec<Option<Policy>> = vec![None; selected.len()];
+        let mut policies: Vec<Option<Arc<Vec<u8>>>> = vec![None; selected.len()];
         for &(candidate, _, _) in &jobs {
             if policies[candidate].is_some() {
                 continue;
             }
             let node = &run.nodes[selected[candidate].0].node;
-            let bytes = match context.cache.get(namespace, node, context.task_set)? {
-                Lookup::Hit(record) => record.policy,
+            policies[candidate] = match context.cache.get(namespace, node, context.task_set)? {
+                Lookup::Hit(record) => Some(record.policy),
                 _ => {
                     return Err(ExperimentError::NodeMissing {
                         seed,
@@ -600,36 +593,12 @@ pub async fn verify_seed<E: Evaluator>(
                     })
                 }
             };
-            policies[candidate] =
-                Some(
-                    decode_policy(&bytes).map_err(|source| ExperimentError::PolicyDecode {
-                        seed,
-                        node: node.clone(),
-                        source,
-                    })?,
-                );
         }
         let nodes: Vec<Curriculum> = selected
             .iter()
             .map(|(index, _)| run.nodes[*index].node.clone())
             .collect();
-        let task_set = Arc::new(context.task_set.clone());
-        let settings = *context.settings;
-        let threads = plan.threads;
-        let jobs_for_threads = jobs.clone();
-        let results = tokio::task::spawn_blocking(move || {
-            run_jobs(
-                &task_set,
-                &settings,
-                seed,
-                &nodes,
-                &policies,
-                &jobs_for_threads,
-                threads,
-            )
-        })
-        .await
-        .map_err(|_| ExperimentError::TestThreadPanicked { seed })??;
+        let results = run_jobs(context.evaluator, seed, &nodes, &policies, &jobs).await?;
         for (&(candidate, kind, j), result) in jobs.iter().zip(results) {
             let node = &run.nodes[selected[candidate].0].node;
             store
@@ -723,50 +692,65 @@ pub async fn verify_seed<E: Evaluator>(
     Ok(verification)
 }
 
-/// Runs the jobs on up to `threads` threads; results in job order.
-fn run_jobs(
-    task_set: &TaskSet,
-    settings: &EvaluationSettings,
+/// Runs the jobs through `evaluator` (the re-tests as test jobs, the re-scorings as evaluations
+/// of the root from the candidate's child policy, design.md §8), each kind in one batch; results
+/// in job order.
+async fn run_jobs<E: Evaluator>(
+    evaluator: &E,
     run_seed: u64,
     nodes: &[Curriculum],
-    policies: &[Option<Policy>],
+    policies: &[Option<Arc<Vec<u8>>>],
     jobs: &[Job],
-    threads: usize,
 ) -> Result<Vec<VerifiedScore>, ExperimentError> {
-    let one = |&(candidate, kind, j): &Job| -> Result<VerifiedScore, ExperimentError> {
-        let policy = policies[candidate].as_ref().expect("decoded");
-        let failed = |source| ExperimentError::Verification {
-            seed: run_seed,
+    let policy = |candidate: usize| Arc::clone(policies[candidate].as_ref().expect("looked up"));
+    let failed = |source| ExperimentError::Verification {
+        seed: run_seed,
+        source,
+    };
+    let tests: Vec<TestJob> = jobs
+        .iter()
+        .filter(|(_, kind, _)| *kind == VerifiedKind::Test)
+        .map(|&(candidate, _, j)| TestJob {
             node: nodes[candidate].clone(),
-            source,
-        };
-        match kind {
+            seed: verify_test_seed(run_seed, j),
+            policy: policy(candidate),
+        })
+        .collect();
+    let scorings: Vec<EvaluationJob> = jobs
+        .iter()
+        .filter(|(_, kind, _)| *kind == VerifiedKind::Train)
+        .map(|&(candidate, _, j)| EvaluationJob {
+            node: Curriculum::root(),
+            seed: verify_train_seed(run_seed, j),
+            parent_policy: policy(candidate),
+            settings: None,
+        })
+        .collect();
+    let mut tested = evaluator.test(tests).await.map_err(failed)?.into_iter();
+    let mut scored = evaluator
+        .evaluate(scorings)
+        .await
+        .map_err(failed)?
+        .into_iter();
+    Ok(jobs
+        .iter()
+        .map(|(_, kind, _)| match kind {
             VerifiedKind::Test => {
-                let outcome =
-                    test_policy(task_set, settings, policy, verify_test_seed(run_seed, j))
-                        .map_err(failed)?;
-                Ok(VerifiedScore {
+                let outcome = tested.next().expect("one outcome a test");
+                VerifiedScore {
                     score: outcome.score,
                     steps: outcome.steps,
-                })
+                }
             }
             VerifiedKind::Train => {
-                let evaluation = evaluate_node(
-                    task_set,
-                    settings,
-                    &Curriculum::root(),
-                    policy,
-                    verify_train_seed(run_seed, j),
-                )
-                .map_err(failed)?;
-                Ok(VerifiedScore {
-                    score: evaluation.result.score,
-                    steps: evaluation.result.source_steps + evaluation.result.target_steps,
-                })
+                let result = scored.next().expect("one record a scoring").result;
+                VerifiedScore {
+                    score: result.score,
+                    steps: result.source_steps + result.target_steps,
+                }
             }
-        }
-    };
-    map_on_threads(jobs, threads, run_seed, one)
+        })
+        .collect())
 }
 
 #[cfg(test)]

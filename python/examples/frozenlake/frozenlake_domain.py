@@ -47,6 +47,17 @@ class FrozenLake(cursus.Domain):
             steps += episode_steps
         return cursus.Scored(total_return=total, steps=steps, episodes=self.protocol.target_episodes)
 
+    def test(self, policy: dict, task: str, seed: int) -> cursus.Tested:
+        """The test phase of `cursus experiment`: `protocol.test_episodes` learning episodes, each
+        one's return."""
+        env, learner = self.environment(task), QLearner(policy, self.settings, seed, self.views(task))
+        returns, steps = [], 0
+        for _ in range(self.protocol.test_episodes):
+            episode_return, episode_steps, _ = learner.episode(env, seed)
+            returns.append(episode_return)
+            steps += episode_steps
+        return cursus.Tested(returns=returns, steps=steps)
+
     def policy_change(self, old: dict, new: dict) -> float:
         """The fraction of the states in the trained table whose greedy action changed."""
         if not new:

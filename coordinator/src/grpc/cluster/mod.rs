@@ -44,6 +44,7 @@ use tokio::time::Instant;
 use super::attempts::{AttemptFailure, FailedAttempt, NodeFailure};
 use super::held_policies::HeldPolicies;
 use crate::evaluator::EvaluatorError;
+use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
 
 pub mod failures;
@@ -71,16 +72,28 @@ pub const DEFAULT_EVALUATION_TIMEOUT: Duration = Duration::from_secs(1800);
 /// result for a job the sender never held.
 const REMEMBERED_COMPLETIONS: usize = 1 << 16;
 
-/// What a worker needs to run one node evaluation.
+/// What a job asks of its worker (design.md §10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JobKind {
+    /// A node evaluation (design.md §3): the answer is a [`NodeRecord`].
+    Evaluate,
+    /// The test phase of the policy sent as the parent (design.md §8): the answer is a
+    /// [`TestOutcome`].
+    Test,
+}
+
+/// What a worker needs to run one job: a node evaluation, or a test phase.
 #[derive(Debug)]
 pub struct JobSpec {
-    /// The node.
+    /// What the job asks for.
+    pub kind: JobKind,
+    /// The node (of a test job: the node whose policy is tested).
     pub node: Curriculum,
     /// The node as log lines name it, `[a,b]`.
     pub label: String,
     /// The node seed.
     pub seed: u64,
-    /// The parent policy's bytes.
+    /// The parent policy's bytes (of a test job: the policy to test).
     pub parent_policy: Arc<Vec<u8>>,
     /// Their digest (hex SHA-256).
     pub parent_digest: String,
@@ -88,8 +101,23 @@ pub struct JobSpec {
     pub settings: Option<cursus_common::settings::EvaluationSettings>,
 }
 
-/// The end of a job: the node's record, or why it failed.
-pub type JobOutcome = Result<NodeRecord, EvaluatorError>;
+/// What a finished job gives back, by its [`JobKind`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum JobOutput {
+    /// A node evaluation's record.
+    Evaluated(NodeRecord),
+    /// A test phase's outcome.
+    Tested(TestOutcome),
+}
+
+impl From<NodeRecord> for JobOutput {
+    fn from(record: NodeRecord) -> Self {
+        JobOutput::Evaluated(record)
+    }
+}
+
+/// The end of a job: its output, or why it failed.
+pub type JobOutcome = Result<JobOutput, EvaluatorError>;
 
 /// What a poll returns.
 #[derive(Debug)]

@@ -5,6 +5,7 @@ use cursus_common::node_result::NodeResult;
 
 fn spec(label: &str) -> JobSpec {
     JobSpec {
+        kind: JobKind::Evaluate,
         node: Curriculum::root(),
         label: label.to_string(),
         seed: 7,
@@ -59,13 +60,13 @@ async fn the_first_result_wins_and_duplicates_are_dropped() {
     let (job, receiver) = cluster.with(|state| state.submit(spec("x")));
     assert!(cluster.with(|state| state.policy("p")).is_some());
     let _ = cluster.poll(&a, Duration::ZERO).await;
-    let first = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
-    let second = cluster.with(|state| state.complete(&a, &job, Ok(record(2.0))));
+    let first = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0).into())));
+    let second = cluster.with(|state| state.complete(&a, &job, Ok(record(2.0).into())));
     assert_eq!(
         (first, second),
         (Ok(Completion::Accepted), Ok(Completion::Dropped))
     );
-    assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+    assert_eq!(receiver.await.unwrap().unwrap(), record(1.0).into());
     assert!(
         cluster.with(|state| state.policy("p")).is_none(),
         "released with its last job"
@@ -81,25 +82,25 @@ async fn only_a_holder_completes_a_job_and_a_late_duplicate_is_dropped() {
     let intruder = cluster.with(|state| state.register("intruder", Instant::now()));
     let (job, receiver) = cluster.with(|state| state.submit(spec("x")));
     let _ = cluster.poll(&a, Duration::ZERO).await;
-    let refused = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9))));
+    let refused = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9).into())));
     assert_eq!(refused, Err(CompleteError::NotHolder));
-    let unknown = cluster.with(|state| state.complete(&intruder, "nope", Ok(record(1e9))));
+    let unknown = cluster.with(|state| state.complete(&intruder, "nope", Ok(record(1e9).into())));
     assert_eq!(unknown, Err(CompleteError::UnknownJob));
-    let stranger = cluster.with(|state| state.complete("ghost", &job, Ok(record(1e9))));
+    let stranger = cluster.with(|state| state.complete("ghost", &job, Ok(record(1e9).into())));
     assert_eq!(stranger, Err(CompleteError::UnknownWorker));
     // `a` hands the job back, `b` completes it; `a`'s late result is a clean duplicate, and the
     // intruder is still refused for the completed job.
     assert!(cluster.with(|state| state.hand_back(&a, &job)).is_some());
     let _ = cluster.poll(&b, Duration::ZERO).await;
-    let first = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0))));
-    let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
+    let first = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0).into())));
+    let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0).into())));
     assert_eq!(
         (first, late),
         (Ok(Completion::Accepted), Ok(Completion::Dropped))
     );
-    let after = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9))));
+    let after = cluster.with(|state| state.complete(&intruder, &job, Ok(record(1e9).into())));
     assert_eq!(after, Err(CompleteError::NotHolder));
-    assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+    assert_eq!(receiver.await.unwrap().unwrap(), record(1.0).into());
 }
 
 #[tokio::test(start_paused = true)]
@@ -137,7 +138,7 @@ async fn a_refused_job_goes_to_another_worker_and_three_strikes_drop_a_worker() 
         Poll::UnknownWorker
     ));
     assert_eq!(
-        cluster.with(|state| state.complete(&bad, &second, Ok(record(1.0)))),
+        cluster.with(|state| state.complete(&bad, &second, Ok(record(1.0).into()))),
         Err(CompleteError::UnknownWorker)
     );
     let counts = cluster.with(|state| state.counts());
@@ -397,13 +398,13 @@ async fn an_attempt_past_its_deadline_goes_to_another_worker_and_its_holder_is_t
         Poll::Empty
     ));
     assert!(matches!(cluster.poll(&b, Duration::ZERO).await, Poll::Job(id, _) if id == job));
-    let done = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0))));
-    let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0))));
+    let done = cluster.with(|state| state.complete(&b, &job, Ok(record(1.0).into())));
+    let late = cluster.with(|state| state.complete(&a, &job, Ok(record(1.0).into())));
     assert_eq!(
         (done, late),
         (Ok(Completion::Accepted), Ok(Completion::Dropped))
     );
-    assert_eq!(receiver.await.unwrap().unwrap().result.score, 1.0);
+    assert_eq!(receiver.await.unwrap().unwrap(), record(1.0).into());
 }
 
 #[tokio::test(start_paused = true)]
