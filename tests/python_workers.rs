@@ -1037,6 +1037,25 @@ fn the_frozenlake_study_on_python_workers_writes_the_report_and_its_two_seed_ver
             "two seeds decide nothing: {row}"
         );
     }
+    // The summary names each group of identical top generators once (it listed this study's
+    // group of four once per member).
+    let ties = report
+        .lines()
+        .find_map(|line| {
+            line.strip_prefix("  ties (identical on every seed; list order breaks them above): ")
+        })
+        .expect("the study's top generators tie");
+    let mut groups: Vec<Vec<&str>> = ties
+        .split("; ")
+        .map(|group| {
+            let mut members: Vec<&str> = group.split(" = ").collect();
+            members.sort_unstable();
+            members
+        })
+        .collect();
+    let listed = groups.len();
+    groups.dedup();
+    assert_eq!(groups.len(), listed, "{ties}");
     // The test phase ran on the workers: every node has a test score.
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("experiment.json")).unwrap()).unwrap();

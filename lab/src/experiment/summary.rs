@@ -105,11 +105,27 @@ impl fmt::Display for ExperimentReport {
                 }
             )?;
         }
+        // Each group of identical generators once (every member of a group lists the others).
+        let mut groups: Vec<Vec<&str>> = Vec::new();
         let top_ties: Vec<String> = aggregates
             .ranking_ties
             .iter()
             .filter(|tied| tied.rank <= TOP_GENERATORS && !tied.identical_to.is_empty())
-            .map(|tied| format!("{} = {}", tied.generator, tied.identical_to.join(" = ")))
+            .filter_map(|tied| {
+                let mut group: Vec<&str> = std::iter::once(tied.generator.as_str())
+                    .chain(tied.identical_to.iter().map(String::as_str))
+                    .collect();
+                group.sort_unstable();
+                if groups.contains(&group) {
+                    return None;
+                }
+                groups.push(group);
+                Some(format!(
+                    "{} = {}",
+                    tied.generator,
+                    tied.identical_to.join(" = ")
+                ))
+            })
             .collect();
         if !top_ties.is_empty() {
             writeln!(
