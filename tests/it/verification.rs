@@ -7,8 +7,6 @@
 //! synthetic domain refuses it, naming the flag; a failed verification leaves the search's file
 //! marked failed.
 
-mod support;
-
 use std::path::Path;
 use std::sync::Arc;
 
@@ -20,8 +18,9 @@ use cursus_coordinator::run::{run as run_with, RunControls, RunError, RunFailure
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_coordinator::verification::round_seed;
 use serde_json::Value;
-use support::golden::KEYCORRIDOR_SUB_PROBLEM;
-use support::{as_strs, assert_logged, coordinator, cursus, text, worker, MINUTE};
+
+use crate::support::golden::KEYCORRIDOR_SUB_PROBLEM;
+use crate::support::{self, as_strs, assert_logged, coordinator, cursus, text, worker, MINUTE};
 
 /// Runs `cursus run ARGS` with its cache and results file in `dir`; returns stdout, stderr and the
 /// results file's text.

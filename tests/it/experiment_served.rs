@@ -4,12 +4,10 @@
 //! byte — with both seeds in flight at once, and when a worker is killed in the middle and
 //! another one finishes the work.
 
-mod support;
-
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use support::{cursus, text, worker, Process, MINUTE, TOKEN};
+use crate::support::{self, cursus, text, worker, Process, MINUTE, TOKEN};
 
 /// Block Dude with three sources (a 16-node tree) and short learning and test phases: the run
 /// file of every experiment here.

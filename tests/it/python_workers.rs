@@ -15,14 +15,14 @@
 //!
 //! The workers run in a virtualenv the tests make themselves (`support::python`).
 
-mod support;
-
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use support::python::{example, python_worker, repo, run_python, sdk, venv};
-use support::tls::{self_signed, tls_flags};
-use support::{as_strs, assert_logged, coordinator, free_port, Process, MINUTE};
+use crate::support::python::{example, python_worker, repo, run_python, sdk, venv};
+use crate::support::tls::{self_signed, tls_flags};
+use crate::support::{
+    self, as_strs, assert_logged, coordinator, free_port, Process, CLOSED_PORT, MINUTE,
+};
 
 const FROZENLAKE: &str = "frozenlake_domain:FrozenLake";
 
@@ -477,7 +477,7 @@ fn wrong_tokens_and_other_domain_versions_are_refused_for_good() {
 #[test]
 fn without_a_coordinator_a_python_worker_gives_up_with_exit_3() {
     let dir = tempfile::tempdir().unwrap();
-    let worker = frozenlake_worker(dir.path(), free_port(), "alone", &["--give-up-after", "1"]);
+    let worker = frozenlake_worker(dir.path(), CLOSED_PORT, "alone", &["--give-up-after", "1"]);
     let (code, log) = exit_code(worker, Duration::from_secs(20));
     assert_eq!(code, Some(3), "{}", log.join("\n"));
     assert_logged(&log, &["--give-up-after"]);

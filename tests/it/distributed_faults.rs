@@ -5,14 +5,13 @@
 //! worker runs it). Each run's result equals an uninterrupted local run's. A job handed back for
 //! ever (a livelock no attempt counts) ends the run at `--stall-timeout`.
 
-mod support;
-
 use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
 
 use cursus_proto::v1;
-use support::{
+
+use crate::support::{
     as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, coordinator_at,
     node_of, raw, restartable_coordinator, results, worker, Process, MINUTE,
 };

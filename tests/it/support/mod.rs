@@ -1,8 +1,7 @@
-//! Helpers the integration tests share (each test file takes them with `mod support;`): real
-//! `cursus` processes with their logs captured and checked, coordinators and workers on free
+//! Helpers the integration tests share (a module of the one test binary, `tests/it/main.rs`):
+//! real `cursus` processes with their logs captured and checked, coordinators and workers on free
 //! ports, waits bounded in time, one-shot `cursus` commands, results-file comparison, and scrapes
 //! of the metrics endpoint.
-#![allow(dead_code)]
 
 pub mod golden;
 pub mod metrics;
@@ -253,7 +252,8 @@ pub fn worker(dir: &Path, port: u16, name: &str, extra: &[&str]) -> Process {
     Process::spawn(name, dir, &args)
 }
 
-/// A port that was free a moment ago.
+/// A port that was free a moment ago (for a coordinator that must come back at the same place;
+/// until it binds the port, another test's coordinator could be given it).
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -261,6 +261,11 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// A port no coordinator of any test listens on, for a worker that must find none: the kernel
+/// assigns the tests' ports from its ephemeral range (32768 and up), far above port 1, and no test
+/// asks for this one. A [`free_port`] would do only until another test's coordinator is given it.
+pub const CLOSED_PORT: u16 = 1;
 
 /// The evaluations of a results file without the fields that may differ between runs with the
 /// same settings (`from_cache`).

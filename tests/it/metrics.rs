@@ -5,13 +5,11 @@
 //! address that cannot be bound (a port in use, or no address at all) is refused at start, with
 //! an error naming `--metrics-listen`, before any work.
 
-mod support;
-
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use support::metrics::{metrics_address, scrape, Scrape};
-use support::{coordinator, field_value, text, worker, Process, MINUTE};
+use crate::support::metrics::{metrics_address, scrape, Scrape};
+use crate::support::{self, coordinator, field_value, text, worker, Process, MINUTE};
 
 /// Each synthetic evaluation takes this long, so that a run lasts a few seconds and is scraped
 /// many times.

@@ -1,5 +1,5 @@
 //! The Python SDK's side of the integration tests: a virtualenv with `python/` installed (made
-//! once per test binary, reused across runs while `python/` is unchanged), `cursus-worker`
+//! on first use, reused across runs while `python/` is unchanged), `cursus-worker`
 //! processes with their logs captured, and the venv's interpreter for the SDK's own checks.
 //!
 //! The venv lives in `<target>/tmp/python-venv` and holds `pip install ./python[examples,dev]`

@@ -3,15 +3,14 @@
 //! waits its turn, and both end with exactly the results each gets alone (the golden results
 //! files of `tests/data/golden/`).
 
-mod support;
-
 use std::io::BufRead;
 use std::path::Path;
 use std::process::Stdio;
 use std::sync::mpsc;
 use std::time::Duration;
 
-use support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
+use crate::support;
+use crate::support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
 
 /// The timestamp (RFC 3339, so ordered as text) of the first text log line holding `message`.
 fn timestamp<'a>(log: &'a str, message: &str) -> &'a str {

@@ -6,8 +6,6 @@
 //! synthetic domain are refused at start naming the flag, and a coordinator refuses a worker's
 //! result whose standard error does not fit the run's K (INVALID_ARGUMENT).
 
-mod support;
-
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -16,10 +14,13 @@ use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::node_result::NodeResult;
 use cursus_proto::convert::{policy_ref, result_header};
 use serde_json::Value;
-use support::golden::{golden, KEYCORRIDOR_SUB_PROBLEM};
-use support::raw::{self, poll};
-use support::{as_strs, assert_same_as_local, coordinator, coordinator_args, worker, MINUTE};
 use tonic::Code;
+
+use crate::support::golden::{golden, KEYCORRIDOR_SUB_PROBLEM};
+use crate::support::raw::{self, poll};
+use crate::support::{
+    self, as_strs, assert_same_as_local, coordinator, coordinator_args, worker, MINUTE,
+};
 
 /// Runs `cursus run ARGS` in `dir` with its cache and results there (`<name>.json`); returns the
 /// results file's and the evaluations CSV's text.

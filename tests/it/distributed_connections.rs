@@ -4,15 +4,14 @@
 //! are served; and with file descriptors exhausted the accept loop neither spins a core nor stays
 //! silent (one rate-limited log line).
 
-mod support;
-
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use support::idle_coordinator;
 use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
+
+use crate::support::idle_coordinator;
 
 /// Waits (bounded by `limit`) for the server to close `stream`; returns how long that took.
 fn closed_after(stream: &mut TcpStream, limit: Duration) -> Duration {

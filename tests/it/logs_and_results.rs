@@ -3,13 +3,12 @@
 //! committed node, `--verbose` / `--quiet` and `RUST_LOG`; and the files beside the results JSON
 //! (the evaluations as CSV, the anytime trace as SVG).
 
-mod support;
-
 use std::path::Path;
 use std::process::Output;
 
 use serde_json::Value;
-use support::{cursus_command, text};
+
+use crate::support::{self, cursus_command, text};
 
 /// Runs `cursus ARGS` in `directory` with `RUST_LOG` set to `rust_log` (or unset).
 fn cursus(arguments: &[&str], directory: &Path, rust_log: Option<&str>) -> Output {

@@ -3,12 +3,10 @@
 //! searches it with the same result for any number of workers, and a real `cursus coordinator` with
 //! a `cursus worker` process gives that result too.
 
-mod support;
-
 use std::path::Path;
 use std::time::Duration;
 
-use support::{
+use crate::support::{
     as_strs, coordinator, coordinator_args, cursus, evaluations, local_run, text, worker, MINUTE,
 };
 

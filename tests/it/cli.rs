@@ -1,11 +1,9 @@
 //! The `cursus` binary as a user runs it: the main job's summary, `tasks check`, and one clear
 //! message for each kind of bad option.
 
-mod support;
-
 use std::process::Output;
 
-use support::{assert_contains_each, cursus, cursus_command, field_value, text};
+use crate::support::{self, assert_contains_each, cursus, cursus_command, field_value, text};
 
 /// Checks that `cursus ARGUMENTS` failed at start (exit 2) with a message holding `expected`;
 /// returns stderr.

@@ -2,12 +2,10 @@
 //! delay per node (`duration-ms`): the search finishes several times sooner than on one worker,
 //! with the same results (issue 11, "real processes too").
 
-mod support;
-
 use std::path::Path;
 use std::time::Duration;
 
-use support::{coordinator, evaluations, worker, Process};
+use crate::support::{coordinator, evaluations, worker, Process};
 
 const MINUTE: Duration = Duration::from_secs(60);
 /// Each evaluation sleeps this long: long enough to dominate the per-node overhead of a loaded

@@ -1,13 +1,11 @@
 //! External domains (docs/external-tasks.md) against a real `cursus coordinator` process, with a
-//! protocol-level worker written here (the Python SDK's own tests, `tests/python_workers.rs`, run
+//! protocol-level worker written here (the Python SDK's own tests, `tests/it/python_workers.rs`, run
 //! the real Python worker): the coordinator gives the jobs only to a worker that declares the
 //! file's domain — a `cursus worker` gets none, a worker at another version is refused naming both
 //! versions — sends the declared name, the task file under a digest of that name and the parent
 //! policies as the opaque bytes it was given, reuses them by prefix, and writes the results file;
 //! a failed evaluation is logged with its traceback and retried on another worker, and the third
 //! failure ends the run with it. `cursus run` and `tasks check` handle external files too.
-
-mod support;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -19,13 +17,14 @@ use cursus_proto::convert::{policy_digest, policy_ref, result_header};
 use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use sha2::{Digest, Sha256};
-use support::raw::{authed, poll, registered, submit};
-use support::{
-    as_strs, assert_contains_each, coordinator, coordinator_args, results, text, worker, Process,
-    MINUTE,
-};
 use tonic::transport::Channel;
 use tonic::Code;
+
+use crate::support::raw::{authed, poll, registered, submit};
+use crate::support::{
+    self, as_strs, assert_contains_each, coordinator, coordinator_args, results, text, worker,
+    Process, MINUTE,
+};
 
 const TASKS: &str = r#"# a test domain
 format = "cursus-external-tasks"

@@ -5,10 +5,10 @@
 //! the worker count (`settings.workers`, which a later change may drop), and how each node was
 //! obtained (`trained`, `cache_hits`, `from_cache`).
 
-mod support;
-
 use serde_json::Value;
-use support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
+
+use crate::support;
+use crate::support::golden::{golden, search_part, KEYCORRIDOR_SUB_PROBLEM};
 
 /// Runs `cursus run ARGS --output results.json` in a fresh directory and reads the results file.
 fn run(args: &[&str]) -> Value {

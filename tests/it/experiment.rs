@@ -4,8 +4,6 @@
 //! curriculum fits its budget and is the best within it; aggregates equal hand-computed means; a
 //! second run trains nothing; the CSV files are written with their headers.
 
-mod support;
-
 use cursus_common::domain::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_coordinator::run_config::RunOptions;
@@ -13,7 +11,9 @@ use cursus_lab::experiment::statistics::MeanStd;
 use cursus_lab::experiment::{
     run_experiment, ExperimentConfig, ExperimentOptions, ExperimentReport,
 };
-use support::assert_contains_each;
+
+use crate::support;
+use crate::support::assert_contains_each;
 
 fn config(run: RunOptions, options: ExperimentOptions) -> ExperimentConfig {
     ExperimentConfig::resolve(run, options).unwrap()

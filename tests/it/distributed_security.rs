@@ -4,19 +4,18 @@
 //! both versions named, one serving other domains only gets no job, malformed and oversized
 //! messages are rejected while the server keeps serving, and the gRPC health service answers.
 
-mod support;
-
 use std::time::Duration;
 
 use bytes::{Buf, BufMut};
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
 use cursus_proto::v1::{self, result_chunk::Part};
 use cursus_proto::PROTOCOL_VERSION;
-use support::raw::served;
-use support::{assert_logged, coordinator, worker, TOKEN};
 use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 use tonic::transport::Channel;
 use tonic::{Code, Request, Status};
+
+use crate::support::raw::served;
+use crate::support::{self, assert_logged, coordinator, worker, TOKEN};
 
 /// Sends and receives raw bytes: lets a test put any bytes on the wire.
 #[derive(Default)]

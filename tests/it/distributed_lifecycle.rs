@@ -8,16 +8,14 @@
 //! its workers came, or failed on its own — tells the workers that come in its finish linger, after
 //! it printed its result, so they exit 0 at once; a failed run leaves its results marked failed.
 
-mod support;
-
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use support::tls::{tls_flags, tls_worker};
-use support::{
-    as_strs, assert_contains_each, assert_logged, assert_same_as_local, coordinator,
-    coordinator_at, free_port, idle_coordinator, node_of, restartable_coordinator, worker, Process,
-    MINUTE,
+use crate::support::tls::{tls_flags, tls_worker};
+use crate::support::{
+    self, as_strs, assert_contains_each, assert_logged, assert_same_as_local, coordinator,
+    coordinator_at, idle_coordinator, node_of, restartable_coordinator, worker, Process,
+    CLOSED_PORT, MINUTE,
 };
 
 /// `cursus ARGS` to its end (bounded): exit code, and stderr.
@@ -86,7 +84,7 @@ fn steady_alive(process: &Process) -> bool {
 #[test]
 fn a_worker_that_reaches_no_coordinator_gives_up_with_exit_code_3() {
     let dir = tempfile::tempdir().unwrap();
-    let url = format!("http://127.0.0.1:{}", free_port());
+    let url = format!("http://127.0.0.1:{CLOSED_PORT}");
     let started = Instant::now();
     let (code, log) = cursus(
         dir.path(),

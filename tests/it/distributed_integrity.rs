@@ -8,8 +8,6 @@
 //! log lines are refused; and calls with a wrong token are logged with the peer's address. Every
 //! run ends with the result of a clean `cursus run`.
 
-mod support;
-
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -26,13 +24,14 @@ use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_proto::convert::{policy_ref, result_header};
 use cursus_proto::v1;
 use cursus_proto::v1::coordinator_client::CoordinatorClient;
-use support::raw::{self, authed, client, poll};
-use support::{
+use tonic::transport::Channel;
+use tonic::{Code, Request, Status};
+
+use crate::support::raw::{self, authed, client, poll};
+use crate::support::{
     as_strs, assert_logged, assert_same_as_local, coordinator, coordinator_args, worker, Process,
     MINUTE,
 };
-use tonic::transport::Channel;
-use tonic::{Code, Request, Status};
 
 /// The run every test makes: the synthetic domain, curricula of length ≤ 2 (31 nodes).
 const RUN: [&str; 4] = ["--domain", "synthetic", "--max-length", "2"];

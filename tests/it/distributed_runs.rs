@@ -5,13 +5,11 @@
 //! fails with a clear error after the grace period. A task file too large for
 //! `--max-message-bytes` is refused at start, naming the flag, and runs with the flag raised.
 
-mod support;
-
 use std::time::Duration;
 
-use support::tls::{self_signed, tls_flags, tls_worker};
-use support::{
-    as_strs, assert_logged, assert_same_as_local, coordinator, worker, Process, MINUTE, TOKEN,
+use crate::support::tls::{self_signed, tls_flags, tls_worker};
+use crate::support::{
+    self, as_strs, assert_logged, assert_same_as_local, coordinator, worker, Process, MINUTE, TOKEN,
 };
 
 /// A coordinator's options for `run`: a 2 s worker timeout and a status line every 0.2 s.
@@ -303,7 +301,7 @@ fn sigterm_stops_the_coordinator_with_its_results_stored() {
         .filter(|line| line.contains("node committed"))
         .count();
     // The worker is told that this coordinator is stopping, not that the run is over: it stays
-    // and reconnects (tests/distributed_lifecycle.rs follows it to the resumed coordinator).
+    // and reconnects (tests/it/distributed_lifecycle.rs follows it to the resumed coordinator).
     worker.wait_for(&["the coordinator is stopping"], 1, Duration::from_secs(10));
     drop(worker);
     let (resumed, port) = start_coordinator(dir.path(), &["--budget", "unlimited"]);
