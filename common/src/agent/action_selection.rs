@@ -1,12 +1,12 @@
-//! Choosing an action from the 5 action values: greedy (deterministic) and ε-greedy (seeded).
+//! Choosing an action from a row of `A` action values (`A` is the domain's action count, 1 to
+//! 32): greedy (deterministic) and ε-greedy (seeded).
 //!
 //! ε-greedy draws from the [`Rng`] in a fixed order, which is part of the reproducibility contract:
-//! 1. one `next_f64()`; if it is below ε the action is `below(ACTION_COUNT)` (uniform over all actions,
+//! 1. one `next_f64()`; if it is below ε the action is `below(A)` (uniform over all actions,
 //!    the greedy ones included, as BURLAP's `EpsilonGreedy`);
 //! 2. otherwise the greedy actions are the indices whose value equals the maximum; if there are
 //!    several, one more draw `below(count)` picks among them in index order.
 
-use super::ACTION_COUNT;
 use crate::rng::Rng;
 
 /// The ε-greedy action: uniform with probability `epsilon`, else greedy with ties broken uniformly at random.
@@ -15,9 +15,10 @@ use crate::rng::Rng;
 /// for action `a`), so it has no data-dependent branch but "is there a tie": the count of ties is
 /// the mask's population count, and the `k`-th tie in index order is its `k`-th set bit.
 #[inline]
-pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng) -> usize {
+pub fn epsilon_greedy<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize {
+    const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };
     if rng.next_f64() < epsilon {
-        return rng.below(ACTION_COUNT);
+        return rng.below(A);
     }
     let (best_action, best) = greedy_with_value(values);
     let ties = tie_mask(values, best);
@@ -30,7 +31,7 @@ pub fn epsilon_greedy(values: &[f32; ACTION_COUNT], epsilon: f64, rng: &mut Rng)
 
 /// Bit `a` set for every action `a` whose value equals `best`.
 #[inline]
-fn tie_mask(values: &[f32; ACTION_COUNT], best: f32) -> u32 {
+fn tie_mask<const A: usize>(values: &[f32; A], best: f32) -> u32 {
     let mut mask = 0u32;
     for (action, &value) in values.iter().enumerate() {
         mask |= u32::from(value == best) << action;
@@ -49,14 +50,15 @@ fn nth_set_bit(mut mask: u32, n: usize) -> usize {
 
 /// The greedy action, deterministically: the lowest index among the maximal values.
 #[inline]
-pub fn greedy(values: &[f32; ACTION_COUNT]) -> usize {
+pub fn greedy<const A: usize>(values: &[f32; A]) -> usize {
     greedy_with_value(values).0
 }
 
 /// The greedy action and its value. The value is carried along rather than read back at the
 /// index found so far, so the comparisons do not wait on a load each.
 #[inline]
-fn greedy_with_value(values: &[f32; ACTION_COUNT]) -> (usize, f32) {
+fn greedy_with_value<const A: usize>(values: &[f32; A]) -> (usize, f32) {
+    const { assert!(A >= 1, "a row holds at least one action") };
     let (mut best_action, mut best) = (0, values[0]);
     for (action, &value) in values.iter().enumerate().skip(1) {
         if value > best {
@@ -69,6 +71,9 @@ fn greedy_with_value(values: &[f32; ACTION_COUNT]) -> (usize, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The tests' action count (KeyCorridor's and Block Dude's).
+    const ACTION_COUNT: usize = 5;
 
     #[test]
     fn greedy_takes_the_lowest_index_among_ties() {
@@ -126,6 +131,27 @@ mod tests {
         for _ in 0..1000 {
             assert_eq!(epsilon_greedy(&[0.0, 0.0, 0.0, 0.5, 0.0], 0.0, &mut rng), 3);
         }
+    }
+
+    #[test]
+    fn other_action_counts_choose_among_their_own_actions() {
+        // Three actions, all equal: exploration (ε = 1) and tie-breaking (ε = 0) are each uniform
+        // over the three, never beyond them.
+        for epsilon in [0.0, 1.0] {
+            let mut rng = Rng::new(8);
+            let mut counts = [0usize; 3];
+            for _ in 0..30_000 {
+                counts[epsilon_greedy(&[0.0f32; 3], epsilon, &mut rng)] += 1;
+            }
+            assert!(
+                counts.iter().all(|&count| (9_500..10_500).contains(&count)),
+                "ε = {epsilon}: {counts:?}"
+            );
+        }
+        assert_eq!(greedy(&[1.0, 2.0]), 1);
+        assert_eq!(greedy(&[2.0, 2.0]), 0);
+        assert_eq!(greedy(&[-1.0]), 0);
+        assert_eq!(epsilon_greedy(&[-1.0], 1.0, &mut Rng::new(2)), 0);
     }
 
     /// The ε-greedy choice as it was first written (filter, count, nth), draw for draw.

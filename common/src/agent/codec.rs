@@ -323,8 +323,8 @@ fn checksum(header_fields: &[u8], payload: &[u8]) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::ACTION_COUNT;
     use crate::domain::blockdude::tile_weights::TILE_ENTRY_LENGTH;
+    use crate::domain::keycorridor::env::ACTION_COUNT;
     use crate::domain::keycorridor::q_table::Q_ENTRY_LENGTH;
     use flate2::write::ZlibEncoder;
     use proptest::prelude::*;

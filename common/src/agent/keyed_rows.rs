@@ -1,7 +1,8 @@
 //! The storage both built-in table policies share ([`TileWeights`](crate::domain::blockdude::TileWeights)
 //! keyed by tile, [`QTable`](crate::domain::keycorridor::QTable) keyed by observation): a map from
-//! a key to a dense index into a vector of rows of [`ACTION_COUNT`] `f32` values, every value 0
-//! until its key is first stored. A learner looks a key up once per step and keeps its index.
+//! a key to a dense index into a vector of rows of `A` `f32` values (`A` the domain's action
+//! count), every value 0 until its key is first stored. A learner looks a key up once per step
+//! and keeps its index.
 //!
 //! It also writes and reads the rows as the entries of a table payload (`docs/policy-format.md`,
 //! [`super::table_payload`]): sorted by key, each the key's little-endian bytes and the row.
@@ -12,7 +13,6 @@ use rustc_hash::FxHashMap;
 
 use super::codec::PolicyCodecError;
 use super::table_payload::{extend_with_values, read_values, table_entries, table_prefix};
-use super::ACTION_COUNT;
 
 /// A table key: an unsigned integer of at most 128 bits (`u64` tile keys, `u128` observations),
 /// which a payload stores as its [`key_length`] little-endian bytes.
@@ -40,14 +40,14 @@ fn read_key<K: RowKey>(bytes: &[u8]) -> K {
         .expect("a number of key_length::<K>() bytes fits K")
 }
 
-/// Key → a row of [`ACTION_COUNT`] values, stored densely.
+/// Key → a row of `A` values (one per action), stored densely.
 #[derive(Clone, Debug)]
-pub struct KeyedRows<K> {
+pub struct KeyedRows<K, const A: usize> {
     index_of_key: FxHashMap<K, u32>,
-    rows: Vec<[f32; ACTION_COUNT]>,
+    rows: Vec<[f32; A]>,
 }
 
-impl<K> Default for KeyedRows<K> {
+impl<K, const A: usize> Default for KeyedRows<K, A> {
     fn default() -> Self {
         Self {
             index_of_key: FxHashMap::default(),
@@ -56,7 +56,7 @@ impl<K> Default for KeyedRows<K> {
     }
 }
 
-impl<K: RowKey> KeyedRows<K> {
+impl<K: RowKey, const A: usize> KeyedRows<K, A> {
     /// Number of stored keys.
     pub fn len(&self) -> usize {
         self.rows.len()
@@ -68,14 +68,14 @@ impl<K: RowKey> KeyedRows<K> {
     }
 
     /// The row of `key`, if it is stored.
-    pub fn get(&self, key: K) -> Option<&[f32; ACTION_COUNT]> {
+    pub fn get(&self, key: K) -> Option<&[f32; A]> {
         self.index_of_key
             .get(&key)
             .map(|&index| &self.rows[index as usize])
     }
 
     /// The row of `key`, inserting a zero row if it is not stored yet.
-    pub fn get_or_insert(&mut self, key: K) -> &mut [f32; ACTION_COUNT] {
+    pub fn get_or_insert(&mut self, key: K) -> &mut [f32; A] {
         let index = self.index_or_insert(key);
         &mut self.rows[index as usize]
     }
@@ -86,8 +86,8 @@ impl<K: RowKey> KeyedRows<K> {
     }
 
     /// Every stored (key, row) pair, sorted by key (the policy format's order).
-    pub fn sorted_entries(&self) -> Vec<(K, [f32; ACTION_COUNT])> {
-        let mut entries: Vec<(K, [f32; ACTION_COUNT])> = self
+    pub fn sorted_entries(&self) -> Vec<(K, [f32; A])> {
+        let mut entries: Vec<(K, [f32; A])> = self
             .index_of_key
             .iter()
             .map(|(&key, &index)| (key, self.rows[index as usize]))
@@ -102,33 +102,33 @@ impl<K: RowKey> KeyedRows<K> {
         let next_index = u32::try_from(self.rows.len()).expect("fewer than 2^32 stored rows");
         let index = *self.index_of_key.entry(key).or_insert(next_index);
         if index == next_index {
-            self.rows.push([0.0; ACTION_COUNT]);
+            self.rows.push([0.0; A]);
         }
         index
     }
 
     /// The row at a dense index.
-    pub fn row(&self, index: u32) -> &[f32; ACTION_COUNT] {
+    pub fn row(&self, index: u32) -> &[f32; A] {
         &self.rows[index as usize]
     }
 
     /// The row at a dense index, mutably.
-    pub fn row_mut(&mut self, index: u32) -> &mut [f32; ACTION_COUNT] {
+    pub fn row_mut(&mut self, index: u32) -> &mut [f32; A] {
         &mut self.rows[index as usize]
     }
 
     /// Every row, by dense index, mutably.
-    pub fn rows_mut(&mut self) -> &mut [[f32; ACTION_COUNT]] {
+    pub fn rows_mut(&mut self) -> &mut [[f32; A]] {
         &mut self.rows
     }
 
     /// Bytes per payload entry: the key and one `f32` per action.
-    pub const ENTRY_LENGTH: usize = key_length::<K>() + 4 * ACTION_COUNT;
+    pub const ENTRY_LENGTH: usize = key_length::<K>() + 4 * A;
 
     /// The table payload: the entries sorted by key.
     pub fn to_payload(&self) -> Vec<u8> {
         let entries = self.sorted_entries();
-        let mut payload = table_prefix(entries.len(), entries.len() * Self::ENTRY_LENGTH);
+        let mut payload = table_prefix(entries.len(), entries.len() * Self::ENTRY_LENGTH, A);
         for (key, values) in entries {
             extend_with_key(&mut payload, key);
             extend_with_values(&mut payload, &values);
@@ -136,14 +136,15 @@ impl<K: RowKey> KeyedRows<K> {
         payload
     }
 
-    /// Reads [`KeyedRows::to_payload`], checking every entry in order: first its key with
-    /// `check_key`, then that the keys strictly increase (`unordered` names the error).
+    /// Reads [`KeyedRows::to_payload`], checking that it has `A` actions, then every entry in
+    /// order: first its key with `check_key`, then that the keys strictly increase (`unordered`
+    /// names the error).
     pub fn from_payload(
         payload: &[u8],
         check_key: impl Fn(K) -> Result<(), PolicyCodecError>,
         unordered: &'static str,
     ) -> Result<Self, PolicyCodecError> {
-        let entries = table_entries(payload, Self::ENTRY_LENGTH)?;
+        let entries = table_entries(payload, Self::ENTRY_LENGTH, A)?;
         let mut rows = Self::default();
         let mut previous_key = None;
         for entry in entries.chunks_exact(Self::ENTRY_LENGTH) {
@@ -161,7 +162,7 @@ impl<K: RowKey> KeyedRows<K> {
 
 /// Two tables are equal when they store the same keys with bit-identical rows (so equal tables,
 /// and only those, encode to equal bytes). Insertion order does not matter.
-impl<K: RowKey> PartialEq for KeyedRows<K> {
+impl<K: RowKey, const A: usize> PartialEq for KeyedRows<K, A> {
     fn eq(&self, other: &Self) -> bool {
         self.rows.len() == other.rows.len()
             && self.index_of_key.iter().all(|(&key, &index)| {
@@ -172,4 +173,37 @@ impl<K: RowKey> PartialEq for KeyedRows<K> {
     }
 }
 
-impl<K: RowKey> Eq for KeyedRows<K> {}
+impl<K: RowKey, const A: usize> Eq for KeyedRows<K, A> {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_payload_carries_its_action_count_and_only_a_table_of_that_count_reads_it() {
+        // Two actions and u64 keys: entries of 8 + 2 · 4 = 16 bytes after the 8-byte prefix.
+        let mut two = KeyedRows::<u64, 2>::default();
+        *two.get_or_insert(9) = [1.0, -2.0];
+        *two.get_or_insert(3) = [0.5, 0.0];
+        let payload = two.to_payload();
+        assert_eq!(payload.len(), 8 + 2 * 16);
+        assert_eq!(
+            payload[..8],
+            [2, 0, 0, 0, 2, 0, 0, 0],
+            "2 entries, 2 actions"
+        );
+        assert_eq!(payload[8..16], 3u64.to_le_bytes(), "sorted by key");
+        let read = |payload: &[u8]| KeyedRows::<u64, 2>::from_payload(payload, |_| Ok(()), "keys");
+        assert_eq!(read(&payload), Ok(two));
+        let mismatch = PolicyCodecError::Malformed {
+            what: "action count is not the table's",
+        };
+        assert_eq!(
+            KeyedRows::<u64, 5>::from_payload(&payload, |_| Ok(()), "keys"),
+            Err(mismatch.clone())
+        );
+        let mut three_actions = payload;
+        three_actions[4] = 3;
+        assert_eq!(read(&three_actions), Err(mismatch));
+    }
+}

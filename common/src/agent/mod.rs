@@ -2,7 +2,7 @@
 //! domains: SARSA(λ) over tile coding in `domain::blockdude`, tabular Q-learning in
 //! `domain::keycorridor`.
 //!
-//! - [`action_selection`]: ε-greedy and greedy action choice over the 5 action values.
+//! - [`action_selection`]: ε-greedy and greedy action choice over a row of action values.
 //! - [`episode`]: what one learning episode reports ([`EpisodeOutcome`]).
 //! - [`keyed_rows`]: the key → row storage the built-in tables share, and their payload entries.
 //! - [`row_memo`]: a table's row remembered beside an environment's cached observation.
@@ -10,7 +10,9 @@
 //! - [`codec`]: the policy byte format (magic, version, kind, checksum, compression) and its typed errors;
 //!   the format itself is specified in `docs/policy-format.md`.
 //!
-//! Both domains have [`ACTION_COUNT`] actions; action values are `f32`. The learners never allocate
+//! Everything here is generic over the action count `A` (a const parameter: a row of action values
+//! is an `[f32; A]`); each domain names its own (`env::ACTION_COUNT` in its folder: 5 for Block
+//! Dude and KeyCorridor, 2 for the chain). Action values are `f32`. The learners never allocate
 //! per step once their tables and trace buffers have grown to the task's size.
 
 pub mod action_selection;
@@ -21,9 +23,6 @@ pub mod row_memo;
 pub mod table_payload;
 #[cfg(test)]
 pub(crate) mod test_environments;
-
-/// Number of discrete actions in both domains (Block Dude and KeyCorridor).
-pub const ACTION_COUNT: usize = 5;
 
 pub use action_selection::{epsilon_greedy, greedy};
 

@@ -12,7 +12,8 @@
 
 use std::time::Duration;
 
-use cursus_common::agent::{epsilon_greedy, ACTION_COUNT};
+use cursus_common::agent::epsilon_greedy;
+use cursus_common::domain::keycorridor::env::ACTION_COUNT;
 use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::rng::Rng;
 

@@ -31,6 +31,8 @@ use std::sync::Arc;
 
 /// The action names; an action's index is its position.
 pub const ACTION_NAMES: [&str; 5] = ["west", "east", "up", "pickup", "putdown"];
+/// Number of actions: the length of every row of the learner's table.
+pub const ACTION_COUNT: usize = ACTION_NAMES.len();
 /// Action index of `west`.
 pub const WEST: usize = 0;
 /// Action index of `east`.
@@ -572,7 +574,7 @@ impl Environment for BlockDude {
     }
 
     fn action_count(&self) -> usize {
-        ACTION_NAMES.len()
+        ACTION_COUNT
     }
 
     fn state(&self) -> BlockDudeState {

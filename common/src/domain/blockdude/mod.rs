@@ -59,7 +59,7 @@ impl Domain for BlockDudeDomain {
     }
 
     fn action_count(&self) -> usize {
-        env::ACTION_NAMES.len()
+        env::ACTION_COUNT
     }
 
     fn default_budget(&self) -> u64 {

@@ -26,10 +26,10 @@
 
 pub use super::tile_weights::TileWeights;
 
+use super::env::ACTION_COUNT;
 use super::tile_coding::{FEATURE_COUNT, TILING_COUNT};
 use crate::agent::action_selection::epsilon_greedy;
 use crate::agent::episode::EpisodeOutcome;
-use crate::agent::ACTION_COUNT;
 use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;

@@ -13,11 +13,11 @@
 //! the memo: the tiles, their order and every weight are the same either way. The memo is no part
 //! of the policy: equality and the payload ignore it.
 
+use super::env::ACTION_COUNT;
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
-use crate::agent::ACTION_COUNT;
 use rustc_hash::FxHashMap;
 
 /// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 4 MiB); past it,
@@ -29,7 +29,7 @@ const MAX_REMEMBERED_FEATURES: usize = 1 << 16;
 /// insertion order and the memo do not matter.
 #[derive(Clone, Debug, Default)]
 pub struct TileWeights {
-    rows: KeyedRows<u64>,
+    rows: KeyedRows<u64, ACTION_COUNT>,
     /// Feature vectors' `f32` bits → the dense indices of their 6 stored tiles.
     tiles_of_features: FxHashMap<[u32; FEATURE_COUNT], [u32; TILING_COUNT]>,
 }
@@ -140,7 +140,7 @@ impl TileWeights {
 }
 
 /// Bytes per payload entry: `u64` tile key and 5 `f32`.
-pub const TILE_ENTRY_LENGTH: usize = KeyedRows::<u64>::ENTRY_LENGTH;
+pub const TILE_ENTRY_LENGTH: usize = KeyedRows::<u64, ACTION_COUNT>::ENTRY_LENGTH;
 
 impl TileWeights {
     /// The policy-codec payload: entries sorted by tile key (`docs/policy-format.md`).

@@ -7,6 +7,8 @@ use crate::env::{Environment, Step};
 
 /// Names of the actions, by index.
 pub const ACTION_NAMES: [&str; 2] = ["left", "right"];
+/// Number of actions: the length of every row of the learner's table.
+pub const ACTION_COUNT: usize = ACTION_NAMES.len();
 /// Reward of every step but the last.
 pub const STEP_REWARD: f64 = -1.0;
 /// Reward of the step onto the exit.
@@ -62,7 +64,7 @@ impl Environment for Chain {
     }
 
     fn action_count(&self) -> usize {
-        ACTION_NAMES.len()
+        ACTION_COUNT
     }
 
     fn state(&self) -> usize {

@@ -7,7 +7,7 @@ use std::borrow::Cow;
 
 use rustc_hash::FxHashSet;
 
-use super::env::{Chain, ACTION_NAMES};
+use super::env::{Chain, ACTION_COUNT};
 use crate::agent::codec::Policy;
 use crate::agent::EpisodeOutcome;
 use crate::domain::keycorridor::QLearningConfig;
@@ -16,25 +16,22 @@ use crate::evaluation::{changed_fraction, wrong_policy, Configuration, Evaluatio
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
-/// Number of actions (left, right).
-const ACTIONS: usize = ACTION_NAMES.len();
-
 /// Action values, one row per position (rows are added, as zeros, when a longer chain reaches them).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ChainTable {
-    rows: Vec<[f32; ACTIONS]>,
+    rows: Vec<[f32; ACTION_COUNT]>,
 }
 
 impl ChainTable {
     /// The row of `position`, zeros if never updated.
-    fn values(&self, position: usize) -> [f32; ACTIONS] {
+    fn values(&self, position: usize) -> [f32; ACTION_COUNT] {
         self.rows.get(position).copied().unwrap_or_default()
     }
 
     /// The row of `position`, grown into the table.
-    fn values_mut(&mut self, position: usize) -> &mut [f32; ACTIONS] {
+    fn values_mut(&mut self, position: usize) -> &mut [f32; ACTION_COUNT] {
         if position >= self.rows.len() {
-            self.rows.resize(position + 1, [0.0; ACTIONS]);
+            self.rows.resize(position + 1, [0.0; ACTION_COUNT]);
         }
         &mut self.rows[position]
     }
@@ -60,12 +57,12 @@ impl ChainTable {
 
     /// Reads [`ChainTable::to_bytes`]; `None` if the length is not a whole number of rows.
     pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
-        if !bytes.len().is_multiple_of(4 * ACTIONS) {
+        if !bytes.len().is_multiple_of(4 * ACTION_COUNT) {
             return None;
         }
         let value = |chunk: &[u8]| f32::from_le_bytes(chunk.try_into().expect("4 bytes"));
         let rows = bytes
-            .chunks_exact(4 * ACTIONS)
+            .chunks_exact(4 * ACTION_COUNT)
             .map(|row| [value(&row[..4]), value(&row[4..])])
             .collect();
         Some(Self { rows })
@@ -117,7 +114,7 @@ impl Learner for ChainLearner {
                 visited.insert(position);
             }
             let action = if rng.next_f64() < epsilon {
-                rng.below(ACTIONS)
+                rng.below(ACTION_COUNT)
             } else {
                 table.greedy_action(position)
             };

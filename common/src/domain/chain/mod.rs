@@ -14,7 +14,7 @@ pub mod task_file;
 use std::path::Path;
 use std::sync::Arc;
 
-use self::env::{Chain, ACTION_NAMES};
+use self::env::{Chain, ACTION_COUNT};
 use self::learner::{ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
 use super::learning::LearningTasks;
@@ -40,7 +40,7 @@ impl Domain for ChainDomain {
     }
 
     fn action_count(&self) -> usize {
-        ACTION_NAMES.len()
+        ACTION_COUNT
     }
 
     fn default_budget(&self) -> u64 {

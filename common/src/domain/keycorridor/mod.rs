@@ -51,7 +51,7 @@ impl Domain for KeyCorridorDomain {
     }
 
     fn action_count(&self) -> usize {
-        env::ACTION_NAMES.len()
+        env::ACTION_COUNT
     }
 
     fn default_budget(&self) -> u64 {

@@ -13,10 +13,11 @@
 
 pub use super::q_table::QTable;
 
+use super::env::ACTION_COUNT;
+
 use crate::agent::action_selection::epsilon_greedy;
 use crate::agent::episode::EpisodeOutcome;
 use crate::agent::row_memo::RowMemo;
-use crate::agent::ACTION_COUNT;
 use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;

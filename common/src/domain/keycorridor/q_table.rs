@@ -6,18 +6,18 @@
 //! value, under which an environment may remember the rows of its observations
 //! ([`crate::agent::row_memo`]), so that the learner need not look them up at all.
 
+use super::env::ACTION_COUNT;
 use crate::agent::action_selection::greedy;
 use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
 use crate::agent::row_memo::TableTag;
-use crate::agent::ACTION_COUNT;
 
 /// Observation → the 5 action values. Two tables are equal when they store the same observations
 /// with bit-identical values (so equal tables, and only those, encode to equal bytes); insertion
 /// order and tags do not matter.
 #[derive(Debug)]
 pub struct QTable {
-    rows: KeyedRows<u128>,
+    rows: KeyedRows<u128, ACTION_COUNT>,
     tag: TableTag,
 }
 
@@ -49,7 +49,7 @@ impl QTable {
         Self::default()
     }
 
-    fn with_rows(rows: KeyedRows<u128>) -> Self {
+    fn with_rows(rows: KeyedRows<u128, ACTION_COUNT>) -> Self {
         Self {
             rows,
             tag: TableTag::fresh(),
@@ -110,7 +110,7 @@ impl QTable {
 }
 
 /// Bytes per payload entry: `u128` observation and 5 `f32`.
-pub const Q_ENTRY_LENGTH: usize = KeyedRows::<u128>::ENTRY_LENGTH;
+pub const Q_ENTRY_LENGTH: usize = KeyedRows::<u128, ACTION_COUNT>::ENTRY_LENGTH;
 
 impl QTable {
     /// The policy-codec payload: entries sorted by observation (`docs/policy-format.md`).

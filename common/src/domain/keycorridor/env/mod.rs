@@ -40,6 +40,8 @@ pub use minigrid::{from_minigrid_encoding, to_minigrid_encoding, KeyCorridorExch
 
 /// The actions, by index.
 pub const ACTION_NAMES: [&str; 5] = ["forward", "left", "right", "pickup", "toggle"];
+/// Number of actions: the length of every row of the learner's table.
+pub const ACTION_COUNT: usize = ACTION_NAMES.len();
 /// Index of "forward".
 pub const FORWARD: usize = 0;
 /// Index of "left".
@@ -517,7 +519,7 @@ impl Environment for KeyCorridor {
     }
 
     fn action_count(&self) -> usize {
-        ACTION_NAMES.len()
+        ACTION_COUNT
     }
 
     fn state(&self) -> KeyCorridorState {
