@@ -325,10 +325,12 @@ mod tests {
     use super::*;
     use crate::domain::blockdude::tile_weights::TILE_ENTRY_LENGTH;
     use crate::domain::keycorridor::env::ACTION_COUNT;
-    use crate::domain::keycorridor::q_table::Q_ENTRY_LENGTH;
     use flate2::write::ZlibEncoder;
     use proptest::prelude::*;
     use std::io::Write;
+
+    /// Bytes of one entry of KeyCorridor's Q-table payload.
+    const Q_ENTRY_LENGTH: usize = QTable::ENTRY_LENGTH;
 
     /// Bytes assembled by hand from the documented layout (independent of [`encode_policy`]),
     /// with a correct checksum over whatever header and payload are given.

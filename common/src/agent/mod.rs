@@ -1,7 +1,8 @@
-//! What every learner shares, and the policy codec. The learners themselves live with their
-//! domains: SARSA(λ) over tile coding in `domain::blockdude`, tabular Q-learning in
-//! `domain::keycorridor`.
+//! What every learner shares, the built-in tabular Q-learning, and the policy codec.
 //!
+//! - [`q_learning`], [`q_table`](mod@q_table): tabular Q-learning and its table, generic over the
+//!   observation key and the action count: KeyCorridor's learner and the chain's, and any
+//!   domain's whose observations are integer keys (`docs/adding-a-domain.md`).
 //! - [`action_selection`]: ε-greedy and greedy action choice over a row of action values.
 //! - [`episode`]: what one learning episode reports ([`EpisodeOutcome`]).
 //! - [`keyed_rows`]: the key → row storage the built-in tables share, and their payload entries.
@@ -14,11 +15,16 @@
 //! is an `[f32; A]`); each domain names its own (`env::ACTION_COUNT` in its folder: 5 for Block
 //! Dude and KeyCorridor, 2 for the chain). Action values are `f32`. The learners never allocate
 //! per step once their tables and trace buffers have grown to the task's size.
+//!
+//! Block Dude's SARSA(λ) stays in `domain::blockdude`: it is linear in Block Dude's own tile
+//! coding of its own 8 features, which no other domain shares.
 
 pub mod action_selection;
 pub mod codec;
 pub mod episode;
 pub mod keyed_rows;
+pub mod q_learning;
+pub mod q_table;
 pub mod row_memo;
 pub mod table_payload;
 #[cfg(test)]

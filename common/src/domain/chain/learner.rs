@@ -9,8 +9,8 @@ use rustc_hash::FxHashSet;
 
 use super::env::{Chain, ACTION_COUNT};
 use crate::agent::codec::Policy;
+use crate::agent::q_learning::QLearningConfig;
 use crate::agent::EpisodeOutcome;
-use crate::domain::keycorridor::QLearningConfig;
 use crate::env::Environment;
 use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;

@@ -1,25 +1,33 @@
 //! KeyCorridor (design.md §9.2): the dissertation's variant of MiniGrid's `KeyCorridor`, its
-//! task-set files, and its learner, tabular Q-learning over the egocentric view.
+//! task-set files, and its learner, the built-in tabular Q-learning
+//! ([`crate::agent::q_learning`]) over the egocentric view.
 //!
 //! - [`env`](mod@env): the environment, exact to MiniGrid's rules.
 //! - [`task_file`]: the task-set format (`tasks/keycorridor.txt`) and its parser.
-//! - [`q_table`](mod@q_table), [`q_learning`]: the learner and its policy.
-//! - [`learner`]: the learner as design.md §3's protocol sees it.
+//! - [`learner`]: the learner as design.md §3's protocol sees it; its policy is [`QTable`], the
+//!   built-in Q-table over packed views with KeyCorridor's 5 actions.
 //!
 //! A source task is a room size and row count with fixed layout seeds, one configuration per
 //! seed; the target class has its own training and test seeds.
 
 pub mod env;
 pub mod learner;
-pub mod q_learning;
-pub mod q_table;
 pub mod task_file;
 
 use std::path::Path;
 use std::sync::Arc;
 
-pub use q_learning::{QLearning, QLearningConfig};
-pub use q_table::QTable;
+pub use crate::agent::q_learning::{QLearning, QLearningConfig};
+
+/// KeyCorridor's policy: the built-in Q-table from the packed 5×5×3 view (`u128`) to the values
+/// of KeyCorridor's 5 actions. It is the policy codec's Q-table kind.
+pub type QTable = crate::agent::q_table::QTable<u128, { env::ACTION_COUNT }>;
+
+/// The names KeyCorridor's learner had when it lived in this folder, for code written against
+/// them; the learner is [`crate::agent::q_learning`].
+pub mod q_learning {
+    pub use super::{QLearning, QLearningConfig, QTable};
+}
 
 use self::env::observation::is_packed_view;
 use self::env::{KeyCorridor, KeyCorridorConfig};

@@ -1,23 +1,31 @@
-//! Tabular Q-learning: the KeyCorridor learner (design.md §9.2).
+//! Tabular Q-learning, the built-in learner of the domains whose observations are integer keys:
+//! KeyCorridor's (design.md §9.2) and the chain's. It is generic over the observation key `K` and
+//! the action count `A` of the [`QTable`] it updates, so a domain reuses it by naming its own
+//! table type (`QTable<u128, 5>` for KeyCorridor, `QTable<u64, 2>` for the chain).
 //!
 //! One step from observation `s`: choose `a` ε-greedily from `Q(s, ·)`, step to `s'` with reward `r`,
 //! then `Q(s, a) += α·(r + γ·max Q(s', ·) − Q(s, a))` where the bootstrap term is dropped when the
 //! step is **terminated** (the goal was reached) and kept when it is only **truncated** (a timeout
-//! is not a terminal state of the MDP). The target and the update are computed in `f64` and rounded
-//! once when stored as `f32`. An observation is stored when the agent first acts from it; a
-//! bootstrap from an unseen observation reads 0 without storing it.
+//! is not a terminal state of the MDP). An observation is stored when the agent first acts from
+//! it; a bootstrap from an unseen observation reads 0 without storing it.
+//!
+//! Two details the definition leaves open are the learner's [`QRule`], fixed at compile time (so
+//! it costs nothing per step): how the greedy action is chosen among equal values, and how the
+//! update is rounded to `f32`. The [`DefaultRule`] breaks ties uniformly at random
+//! ([`epsilon_greedy`]) and computes the target and the update in `f64`, rounded once when stored.
 //!
 //! Speed: the row of each observation is asked of the environment first ([`RowMemo`]: KeyCorridor
 //! remembers it beside its cached observation), and only looked up by key (and remembered) when
 //! the environment does not know it, which changes no row and no value.
 
+use std::marker::PhantomData;
+
 pub use super::q_table::QTable;
 
-use super::env::ACTION_COUNT;
-
-use crate::agent::action_selection::epsilon_greedy;
-use crate::agent::episode::EpisodeOutcome;
-use crate::agent::row_memo::RowMemo;
+use super::action_selection::epsilon_greedy;
+use super::episode::EpisodeOutcome;
+use super::keyed_rows::RowKey;
+use super::row_memo::RowMemo;
 use crate::env::Environment;
 use crate::rng::Rng;
 use rustc_hash::FxHashSet;
@@ -45,16 +53,58 @@ impl Default for QLearningConfig {
     }
 }
 
-/// The Q-learning learner (stateless apart from its configuration; the [`QTable`] is passed in).
+/// What one step of Q-learning leaves open: the action chosen from a row of values, and how the
+/// chosen action's value moves towards its target. A rule is a type, so each domain's learner is
+/// compiled for its own.
+pub trait QRule {
+    /// The action taken from `values`: with probability `epsilon` any action, uniformly; else a
+    /// greedy one. Every draw comes from `rng`, in an order that is part of the results.
+    fn choose<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize;
+    /// `value` moved by the step `alpha` towards `target` (the reward plus the discounted
+    /// bootstrap, in `f64`).
+    fn update(value: &mut f32, alpha: f64, target: f64);
+}
+
+/// The rule of the built-in Q-learning (KeyCorridor's, and any new domain's): ε-greedy with ties
+/// broken uniformly at random ([`epsilon_greedy`]); the update computed in `f64` and rounded once
+/// when stored.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DefaultRule;
+
+impl QRule for DefaultRule {
+    #[inline]
+    fn choose<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize {
+        epsilon_greedy(values, epsilon, rng)
+    }
+
+    #[inline]
+    fn update(value: &mut f32, alpha: f64, target: f64) {
+        *value = (f64::from(*value) + alpha * (target - f64::from(*value))) as f32;
+    }
+}
+
+/// The Q-learning learner (stateless apart from its configuration; the [`QTable`] is passed in, of
+/// any key and action count).
 #[derive(Debug, Clone)]
-pub struct QLearning {
+pub struct QLearning<R = DefaultRule> {
     config: QLearningConfig,
+    rule: PhantomData<R>,
 }
 
 impl QLearning {
-    /// A learner with these hyperparameters.
+    /// A learner with these hyperparameters and the [`DefaultRule`].
     pub fn new(config: QLearningConfig) -> Self {
-        Self { config }
+        Self::with_rule(config)
+    }
+}
+
+impl<R: QRule> QLearning<R> {
+    /// A learner with these hyperparameters and the rule `R`.
+    pub fn with_rule(config: QLearningConfig) -> Self {
+        Self {
+            config,
+            rule: PhantomData,
+        }
     }
 
     /// The learner's hyperparameters.
@@ -64,19 +114,19 @@ impl QLearning {
 
     /// Runs one learning episode from `env.reset(reset_seed)` until the environment terminates or
     /// truncates, updating `table` online. If `visited` is given, every observation the agent acted
-    /// from is added to it (for the PolicyChange heuristic).
-    pub fn run_episode<E: Environment<Observation = u128> + RowMemo>(
+    /// from is added to it (for the PolicyChange heuristic). The environment must have `A` actions.
+    pub fn run_episode<K: RowKey, const A: usize, E: Environment<Observation = K> + RowMemo>(
         &mut self,
         env: &mut E,
         reset_seed: u64,
-        table: &mut QTable,
+        table: &mut QTable<K, A>,
         rng: &mut Rng,
-        mut visited: Option<&mut FxHashSet<u128>>,
+        mut visited: Option<&mut FxHashSet<K>>,
     ) -> EpisodeOutcome {
         assert_eq!(
             env.action_count(),
-            ACTION_COUNT,
-            "Q-learning expects 5 actions"
+            A,
+            "the Q-table has one value per action of the environment"
         );
         let QLearningConfig {
             alpha,
@@ -91,7 +141,7 @@ impl QLearning {
         let mut observation = env.reset(reset_seed);
         let mut index = row_of(env, table, observation);
         loop {
-            let action = epsilon_greedy(table.row(index), epsilon, rng);
+            let action = R::choose(table.row(index), epsilon, rng);
             if let Some(visited) = visited.as_deref_mut() {
                 visited.insert(observation);
             }
@@ -109,9 +159,8 @@ impl QLearning {
                 next_index = Some(stored);
                 max_value(table.row(stored))
             };
-            let value = &mut table.row_mut(index)[action];
             let target = step.reward + gamma * f64::from(bootstrap);
-            *value = (f64::from(*value) + alpha * (target - f64::from(*value))) as f32;
+            R::update(&mut table.row_mut(index)[action], alpha, target);
 
             match next_index {
                 Some(stored) => {
@@ -130,7 +179,11 @@ impl QLearning {
 /// The row of `observation`, the environment's current one: remembered by the environment, or
 /// looked up (inserted if new) and remembered.
 #[inline]
-fn row_of<E: RowMemo>(env: &mut E, table: &mut QTable, observation: u128) -> u32 {
+fn row_of<K: RowKey, const A: usize, E: RowMemo>(
+    env: &mut E,
+    table: &mut QTable<K, A>,
+    observation: K,
+) -> u32 {
     let tag = table.tag();
     if let Some(row) = env.remembered_row(tag) {
         return row;
@@ -140,9 +193,9 @@ fn row_of<E: RowMemo>(env: &mut E, table: &mut QTable, observation: u128) -> u32
     row
 }
 
-/// The largest of the 5 values.
+/// The largest of the values.
 #[inline]
-fn max_value(values: &[f32; ACTION_COUNT]) -> f32 {
+fn max_value<const A: usize>(values: &[f32; A]) -> f32 {
     values.iter().copied().fold(f32::NEG_INFINITY, f32::max)
 }
 
@@ -153,6 +206,9 @@ mod tests {
         assert_learned_the_corridor, assert_training_follows_the_seed, train, CodedCorridor,
         Corridor, Scripted,
     };
+
+    /// KeyCorridor's table: `u128` observations, 5 actions.
+    type QTable = super::QTable<u128, 5>;
 
     fn greedy_config() -> QLearningConfig {
         QLearningConfig {
