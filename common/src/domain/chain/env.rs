@@ -37,16 +37,16 @@ impl Chain {
 }
 
 impl Environment for Chain {
-    type Observation = usize;
+    type Observation = u64;
     type State = usize;
 
-    fn reset(&mut self, _seed: u64) -> usize {
+    fn reset(&mut self, _seed: u64) -> u64 {
         self.position = 0;
         self.steps = 0;
-        self.position
+        self.observe()
     }
 
-    fn step(&mut self, action: usize) -> Step<usize> {
+    fn step(&mut self, action: usize) -> Step<u64> {
         assert!(!self.is_terminal(), "step after the episode terminated");
         self.position = match action {
             0 => self.position.saturating_sub(1),
@@ -56,7 +56,7 @@ impl Environment for Chain {
         self.steps += 1;
         let terminated = self.is_terminal();
         Step {
-            observation: self.position,
+            observation: self.observe(),
             reward: if terminated { EXIT_REWARD } else { STEP_REWARD },
             terminated,
             truncated: !terminated && self.steps >= self.max_steps,
@@ -76,8 +76,8 @@ impl Environment for Chain {
         self.steps = 0;
     }
 
-    fn observe(&self) -> usize {
-        self.position
+    fn observe(&self) -> u64 {
+        self.position as u64
     }
 
     fn is_terminal(&self) -> bool {

@@ -1,11 +1,13 @@
 //! The chain: the smallest learning domain, and the worked example of `docs/adding-a-domain.md`.
-//! Walk right along a line to its exit; sources are shorter lines, the target a longer one;
-//! tabular Q-learning over positions, with the domain's own two actions. It runs a whole search
-//! in milliseconds, which makes it the fast real-learning domain of the tests.
+//! Walk right along a line to its exit; sources are shorter lines, the target a longer one; the
+//! built-in tabular Q-learning ([`crate::agent::q_learning`]) over positions, with the domain's
+//! own two actions. It runs a whole search in milliseconds, which makes it the fast
+//! real-learning domain of the tests.
 //!
 //! - [`env`](mod@env): the environment.
 //! - [`task_file`]: the task-file format (`tasks/chain.txt`) and its parser.
-//! - [`learner`]: the learner, its table and its policy payload.
+//! - [`learner`]: the learner (the built-in one with the chain's rule), its table and its policy
+//!   payload.
 
 pub mod env;
 pub mod learner;
@@ -15,7 +17,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::env::{Chain, ACTION_COUNT};
-use self::learner::{ChainConfiguration, ChainLearner, ChainTable};
+use self::learner::{payload_rows, table_bytes, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
 use super::learning::LearningTasks;
 use super::policy_check::{opaque_payload, ChildPolicyError};
@@ -139,13 +141,13 @@ impl Tasks for ChainTaskSet {
     }
 
     fn fresh_policy(&self) -> Policy {
-        Policy::Opaque(ChainTable::default().to_bytes())
+        Policy::Opaque(table_bytes(&ChainTable::new()))
     }
 
     /// An opaque chain table with at most one row per position of the longest chain.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
         let payload = opaque_payload("chain", policy)?;
-        let Some(table) = ChainTable::from_bytes(payload) else {
+        let Some(rows) = payload_rows(payload) else {
             return Err(ChildPolicyError::Shape {
                 domain: "chain",
                 detail: format!(
@@ -161,13 +163,10 @@ impl Tasks for ChainTaskSet {
             .map(|task| task.length)
             .max()
             .unwrap_or(0);
-        if table.row_count() > longest {
+        if rows > longest {
             return Err(ChildPolicyError::Shape {
                 domain: "chain",
-                detail: format!(
-                    "{} rows, but the longest chain has {longest} positions",
-                    table.row_count()
-                ),
+                detail: format!("{rows} rows, but the longest chain has {longest} positions"),
             });
         }
         Ok(())
