@@ -7,6 +7,8 @@ use crate::env::{Environment, Step};
 
 /// Names of the actions, by index.
 pub const ACTION_NAMES: [&str; 2] = ["left", "right"];
+/// Number of actions: the length of every row of the learner's table.
+pub const ACTION_COUNT: usize = ACTION_NAMES.len();
 /// Reward of every step but the last.
 pub const STEP_REWARD: f64 = -1.0;
 /// Reward of the step onto the exit.
@@ -35,16 +37,16 @@ impl Chain {
 }
 
 impl Environment for Chain {
-    type Observation = usize;
+    type Observation = u64;
     type State = usize;
 
-    fn reset(&mut self, _seed: u64) -> usize {
+    fn reset(&mut self, _seed: u64) -> u64 {
         self.position = 0;
         self.steps = 0;
-        self.position
+        self.observe()
     }
 
-    fn step(&mut self, action: usize) -> Step<usize> {
+    fn step(&mut self, action: usize) -> Step<u64> {
         assert!(!self.is_terminal(), "step after the episode terminated");
         self.position = match action {
             0 => self.position.saturating_sub(1),
@@ -54,7 +56,7 @@ impl Environment for Chain {
         self.steps += 1;
         let terminated = self.is_terminal();
         Step {
-            observation: self.position,
+            observation: self.observe(),
             reward: if terminated { EXIT_REWARD } else { STEP_REWARD },
             terminated,
             truncated: !terminated && self.steps >= self.max_steps,
@@ -62,7 +64,7 @@ impl Environment for Chain {
     }
 
     fn action_count(&self) -> usize {
-        ACTION_NAMES.len()
+        ACTION_COUNT
     }
 
     fn state(&self) -> usize {
@@ -74,8 +76,8 @@ impl Environment for Chain {
         self.steps = 0;
     }
 
-    fn observe(&self) -> usize {
-        self.position
+    fn observe(&self) -> u64 {
+        self.position as u64
     }
 
     fn is_terminal(&self) -> bool {
