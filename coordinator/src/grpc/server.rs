@@ -224,6 +224,24 @@ impl ClusterRuntime {
         self.close().await;
     }
 
+    /// Ends the run for the workers: tells them that this coordinator is stopping (`stopping`:
+    /// SIGTERM before the run was over, and the same command resumes it) or that the run is
+    /// over; then calls `report` (the workers are told, so what it says is the run's last
+    /// word); then lingers or stops as [`ClusterRuntime::stop`] and [`ClusterRuntime::finish`].
+    pub async fn end(self, stopping: bool, report: impl FnOnce()) {
+        if stopping {
+            self.announce_stopping();
+        } else {
+            self.announce_finished();
+        }
+        report();
+        if stopping {
+            self.stop_announced().await;
+        } else {
+            self.finish_announced().await;
+        }
+    }
+
     /// Stops the server, waiting a bounded time for its connections to close.
     async fn close(self) {
         self.server_stop.cancel();
@@ -337,17 +355,7 @@ pub async fn run_coordinator_reporting(
     // be there; a run that completed or failed on its own is over for them. They are told before
     // the result is reported (so that its report is the last word), and the linger comes after.
     let stopping = result.is_err() && interrupted.is_cancelled();
-    if stopping {
-        runtime.announce_stopping();
-    } else {
-        runtime.announce_finished();
-    }
-    on_end(&result);
-    if stopping {
-        runtime.stop_announced().await;
-    } else {
-        runtime.finish_announced().await;
-    }
+    runtime.end(stopping, || on_end(&result)).await;
     if let Some(metrics) = metrics {
         metrics.abort();
     }

@@ -38,16 +38,6 @@ pub async fn serve_experiment(
     info!(experiment = %config.id, run = %run_id, "experiment served to workers");
     let result = run_experiment_on(config, &runtime.evaluator).await;
     let stopping = result.is_err() && interrupted.is_cancelled();
-    if stopping {
-        runtime.announce_stopping();
-    } else {
-        runtime.announce_finished();
-    }
-    on_end(&result);
-    if stopping {
-        runtime.stop_announced().await;
-    } else {
-        runtime.finish_announced().await;
-    }
+    runtime.end(stopping, || on_end(&result)).await;
     result
 }
