@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use crate::support::{self, cursus, text, worker, Process, MINUTE, TOKEN};
+use crate::support::{self, cursus, experiment_outputs, text, worker, Process, MINUTE, TOKEN};
 
 /// Block Dude with three sources (a 16-node tree) and short learning and test phases: the run
 /// file of every experiment here.
@@ -29,26 +29,6 @@ const EXPERIMENT: &[&str] = &[
     "2k",
 ];
 
-/// The files whose bytes do not depend on timings: every CSV and every figure.
-fn timing_free_outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
-        .unwrap()
-        .map(|entry| entry.unwrap().path())
-        .filter(|path| {
-            path.extension()
-                .is_some_and(|extension| extension == "csv" || extension == "svg")
-        })
-        .map(|path| {
-            (
-                path.file_name().unwrap().to_string_lossy().into_owned(),
-                std::fs::read(&path).unwrap(),
-            )
-        })
-        .collect();
-    files.sort();
-    files
-}
-
 /// Asserts that two output directories hold the same timing-free files, naming those that differ.
 fn assert_same_outputs(got: &Path, expected: &Path, except: &[&str]) {
     let keep = |files: Vec<(String, Vec<u8>)>| -> Vec<(String, Vec<u8>)> {
@@ -58,8 +38,8 @@ fn assert_same_outputs(got: &Path, expected: &Path, except: &[&str]) {
             .collect()
     };
     let (got, expected) = (
-        keep(timing_free_outputs(got)),
-        keep(timing_free_outputs(expected)),
+        keep(experiment_outputs(got)),
+        keep(experiment_outputs(expected)),
     );
     let names = |files: &[(String, Vec<u8>)]| -> Vec<String> {
         files.iter().map(|(name, _)| name.clone()).collect()
@@ -134,7 +114,7 @@ fn an_experiment_served_to_two_workers_writes_the_local_experiments_tables_and_f
         worker.wait_success(MINUTE);
     }
     assert!(summary.contains("Table 6.1"), "{summary}");
-    let served = timing_free_outputs(&dir.path().join("served-out"));
+    let served = experiment_outputs(&dir.path().join("served-out"));
     assert!(
         served.iter().any(|(name, _)| name == "table_6_1.csv")
             && served

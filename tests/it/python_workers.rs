@@ -996,21 +996,6 @@ fn frozenlake_study(dir: &Path, workers: usize) -> PathBuf {
     out
 }
 
-/// Every CSV and figure of an experiment's output directory, by name.
-fn study_files(out: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
-        .unwrap()
-        .map(|entry| entry.unwrap().path())
-        .filter(|path| path.extension().is_some_and(|e| e == "csv" || e == "svg"))
-        .map(|path| {
-            let name = path.file_name().unwrap().to_string_lossy().into_owned();
-            (name, std::fs::read(&path).unwrap())
-        })
-        .collect();
-    files.sort();
-    files
-}
-
 #[test]
 fn the_frozenlake_study_on_python_workers_writes_the_report_and_its_two_seed_verdicts_are_inconclusive(
 ) {
@@ -1065,7 +1050,7 @@ fn the_frozenlake_study_on_python_workers_writes_the_report_and_its_two_seed_ver
     // One worker writes the same tables and figures.
     let one = tempfile::tempdir().unwrap();
     assert_eq!(
-        study_files(&frozenlake_study(one.path(), 1)),
-        study_files(&out)
+        support::experiment_outputs(&frozenlake_study(one.path(), 1)),
+        support::experiment_outputs(&out)
     );
 }

@@ -439,3 +439,19 @@ pub fn assert_marked_failed(path: &Path, error: &str) -> serde_json::Value {
     );
     file
 }
+
+/// The files of an experiment's output directory whose bytes do not depend on timings: every CSV
+/// and every figure, by name.
+pub fn experiment_outputs(out: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "csv" || e == "svg"))
+        .map(|path| {
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
