@@ -15,7 +15,7 @@ pub struct BenchArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
-    /// Run one section only: learning, python, search, tree, cache, grpc or cluster.
+    /// Run one section only: learning, python, search, tree, cache, grpc, cluster or study.
     #[arg(long)]
     only: Option<BenchSection>,
     /// Seconds of each timed measurement (each learner, the Python peer); the tree sections are fixed work [range: 0.001..=3600].
@@ -34,6 +34,9 @@ pub struct BenchArgs {
     /// Where the cluster section keeps the recorded Block Dude and KeyCorridor trees (evaluated once, then reused).
     #[arg(long, default_value = ".cursus/bench")]
     recorded_dir: PathBuf,
+    /// The recorded study the study section replays: a nodes.csv of `cursus experiment` [default: keycorridor-50-nodes.csv in the bench directory].
+    #[arg(long)]
+    recorded_study: Option<PathBuf>,
 }
 
 /// Longest accepted `--seconds`: one hour.
@@ -75,6 +78,7 @@ pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
         tree_workers: args.tree_workers,
         cursus_binary: std::env::current_exe().ok(),
         recorded_dir: args.recorded_dir,
+        recorded_study: args.recorded_study,
     };
     let runtime = crate::runtime::new();
     match runtime.block_on(run_bench(&options, |section| {

@@ -167,6 +167,18 @@ fn out_of_range_numbers_fail_at_start_with_the_range() {
     ] {
         assert_usage_error(&cursus(dir.path(), &arguments), &arguments, expected);
     }
+    // A recorded study that cannot be replayed is refused before anything is measured.
+    std::fs::write(dir.path().join("nodes.csv"), "seed,curriculum\n1,\n").unwrap();
+    let output = cursus(
+        dir.path(),
+        &["bench", "--only", "study", "--recorded-study", "nodes.csv"],
+    );
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("error: nodes.csv line 1: no column `train_score`"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -24,6 +24,7 @@ use cursus_coordinator::driver::speculation::SpeculationPolicy;
 use cursus_coordinator::grpc::config::{
     ConnectionSettings, ServerConfig, DEFAULT_MAX_MESSAGE_BYTES,
 };
+use cursus_coordinator::grpc::evaluator::GrpcEvaluator;
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::run::{RunControls, RunEvent};
@@ -324,33 +325,79 @@ async fn tree_on_worker_processes(
     run: &RunConfig,
     workers: usize,
 ) -> Result<RunTiming, GrpcBenchError> {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
-    let address = listener.local_addr()?;
+    on_worker_processes(
+        cursus_binary,
+        run,
+        "bench-tree",
+        workers,
+        async |evaluator| {
+            let cache = cursus_cache::PolicyCache::open(&run.cache_dir)?;
+            let context = cursus_coordinator::driver::SearchContext {
+                task_set: &run.task_set,
+                settings: &run.settings,
+                cache: &cache,
+                evaluator,
+                run_id: "bench-tree",
+            };
+            let started = Instant::now();
+            let tree =
+                crate::tree_evaluation::evaluate_tree_by_depth(&context, run.max_length, run.seed)
+                    .await?;
+            Ok(RunTiming {
+                evaluations: tree.nodes.len(),
+                seconds: started.elapsed().as_secs_f64(),
+            })
+        },
+    )
+    .await
+}
+
+/// Serves `run` (as run `run_id`) on loopback from this process to `workers` `cursus worker`
+/// processes started from `cursus_binary` (one slot each), runs `body` on the cluster's evaluator
+/// once every worker has registered, then ends the run and waits for the processes (killing any
+/// that has not left 5 s later).
+pub async fn on_worker_processes<T, E: From<GrpcBenchError>>(
+    cursus_binary: &std::path::Path,
+    run: &RunConfig,
+    run_id: &str,
+    workers: usize,
+    body: impl AsyncFnOnce(&GrpcEvaluator) -> Result<T, E>,
+) -> Result<T, E> {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .map_err(GrpcBenchError::from)?;
+    let address = listener.local_addr().map_err(GrpcBenchError::from)?;
     let server = bench_server(address, "bench");
     let runtime = cursus_coordinator::grpc::server::ClusterRuntime::start(
         run,
-        "bench-tree",
+        run_id,
         &server,
         listener,
         CancellationToken::new(),
     );
     let mut children = Vec::with_capacity(workers);
     for index in 0..workers {
-        children.push(
-            std::process::Command::new(cursus_binary)
-                .args([
-                    "worker",
-                    "--coordinator",
-                    &format!("http://{address}"),
-                    "--slots",
-                    "1",
-                ])
-                .args(["--name", &format!("bench-process-{index}")])
-                .env("CURSUS_TOKEN", "bench")
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()?,
-        );
+        let child = std::process::Command::new(cursus_binary)
+            .args([
+                "worker",
+                "--coordinator",
+                &format!("http://{address}"),
+                "--slots",
+                "1",
+            ])
+            .args(["--name", &format!("bench-process-{index}")])
+            .env("CURSUS_TOKEN", "bench")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn();
+        match child {
+            Ok(child) => children.push(child),
+            Err(error) => {
+                runtime.finish().await;
+                stop_processes(children).await;
+                return Err(GrpcBenchError::from(error).into());
+            }
+        }
     }
     let deadline = Instant::now() + Duration::from_secs(20);
     let alive = loop {
@@ -364,28 +411,18 @@ async fn tree_on_worker_processes(
         Err(GrpcBenchError::WorkersMissing {
             alive,
             expected: workers,
-        })
+        }
+        .into())
     } else {
-        let cache = cursus_cache::PolicyCache::open(&run.cache_dir)?;
-        let context = cursus_coordinator::driver::SearchContext {
-            task_set: &run.task_set,
-            settings: &run.settings,
-            cache: &cache,
-            evaluator: &runtime.evaluator,
-            run_id: "bench-tree",
-        };
-        let started = Instant::now();
-        let tree =
-            crate::tree_evaluation::evaluate_tree_by_depth(&context, run.max_length, run.seed)
-                .await;
-        let seconds = started.elapsed().as_secs_f64();
-        tree.map(|tree| RunTiming {
-            evaluations: tree.nodes.len(),
-            seconds,
-        })
-        .map_err(GrpcBenchError::from)
+        body(&runtime.evaluator).await
     };
     runtime.finish().await;
+    stop_processes(children).await;
+    result
+}
+
+/// Waits up to 5 s for each worker process to leave, then kills it.
+async fn stop_processes(children: Vec<std::process::Child>) {
     for mut child in children {
         if tokio::time::timeout(Duration::from_secs(5), async {
             while child.try_wait().ok().flatten().is_none() {
@@ -399,7 +436,6 @@ async fn tree_on_worker_processes(
             let _ = child.wait();
         }
     }
-    result
 }
 
 #[cfg(test)]

@@ -11,7 +11,9 @@
 //! 5. [`cache_size`]: that tree's cache on disk against its raw and encoded policy bytes;
 //! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency;
 //! 7. [`cluster`]: every generator on 1 to 256 simulated workers ([`simulated_cluster`], virtual
-//!    time) over the recorded Block Dude and KeyCorridor trees, with speculation.
+//!    time) over the recorded Block Dude and KeyCorridor trees, with speculation;
+//! 8. [`study`]: the chapter-6 study on 1 and 2 `cursus worker` processes, and the recorded
+//!    50-seed KeyCorridor study ([`recorded_study`]) on 1 to 32 simulated workers.
 //!
 //! [`clock`] holds the wall and thread-CPU clocks; [`report`] the text rendering.
 
@@ -22,9 +24,11 @@ pub mod floor_learner;
 pub mod grpc;
 pub mod learning;
 pub mod python_peer;
+pub mod recorded_study;
 pub mod report;
 pub mod search_overhead;
 pub mod simulated_cluster;
+pub mod study;
 pub mod study_projection;
 pub mod tree;
 
@@ -43,6 +47,7 @@ use cursus_search::Generator;
 use learning::LearningReport;
 use python_peer::{PythonPeerOptions, PythonPeerReport};
 use search_overhead::SearchOverheadReport;
+use study::StudyReport;
 use tree::{TreeMethod, TreeReport};
 
 /// One section of the benchmark.
@@ -63,11 +68,13 @@ pub enum BenchSection {
     Grpc,
     /// The cluster simulator.
     Cluster,
+    /// The study on workers, measured and simulated.
+    Study,
 }
 
 impl BenchSection {
     /// Every section, in run order.
-    pub const ALL: [BenchSection; 7] = [
+    pub const ALL: [BenchSection; 8] = [
         BenchSection::Learning,
         BenchSection::Python,
         BenchSection::Search,
@@ -75,6 +82,7 @@ impl BenchSection {
         BenchSection::Cache,
         BenchSection::Grpc,
         BenchSection::Cluster,
+        BenchSection::Study,
     ];
 
     /// The name used by `--only`.
@@ -87,6 +95,7 @@ impl BenchSection {
             BenchSection::Cache => "cache",
             BenchSection::Grpc => "grpc",
             BenchSection::Cluster => "cluster",
+            BenchSection::Study => "study",
         }
     }
 }
@@ -94,7 +103,7 @@ impl BenchSection {
 /// `--only` names no section.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "unknown bench section {0:?}: expected learning, python, search, tree, cache, grpc or cluster"
+    "unknown bench section {0:?}: expected learning, python, search, tree, cache, grpc, cluster or study"
 )]
 pub struct UnknownSection(pub String);
 
@@ -127,6 +136,8 @@ pub struct BenchOptions {
     pub cursus_binary: Option<PathBuf>,
     /// Where the cluster section keeps the recorded trees' caches (evaluated once, then reused).
     pub recorded_dir: PathBuf,
+    /// The recorded study of section 8 (`None`: `keycorridor-50-nodes.csv` in the bench directory).
+    pub recorded_study: Option<PathBuf>,
 }
 
 impl Default for BenchOptions {
@@ -139,6 +150,7 @@ impl Default for BenchOptions {
             tree_workers: vec![1, 2],
             cursus_binary: None,
             recorded_dir: PathBuf::from(".cursus/bench"),
+            recorded_study: None,
         }
     }
 }
@@ -215,6 +227,8 @@ pub struct BenchReport {
     pub grpc: Option<GrpcBenchReport>,
     /// Section 7.
     pub cluster: Option<ClusterReport>,
+    /// Section 8.
+    pub study: Option<StudyReport>,
 }
 
 /// Section 6: the distributed layer.
@@ -255,6 +269,12 @@ pub enum BenchError {
     /// The distributed benchmark failed.
     #[error(transparent)]
     Grpc(#[from] grpc::GrpcBenchError),
+    /// The study section failed.
+    #[error(transparent)]
+    Study(#[from] study::StudyBenchError),
+    /// The bench directory (of the recorded study) was not found.
+    #[error(transparent)]
+    BenchDir(#[from] python_peer::PythonPeerError),
     /// The tree section was given no worker counts.
     #[error("the tree section needs at least one worker count")]
     NoWorkerCounts,
@@ -277,6 +297,7 @@ pub async fn run_bench(
         cache_size: None,
         grpc: None,
         cluster: None,
+        study: None,
     };
     if options.runs(BenchSection::Learning) {
         on_section(BenchSection::Learning);
@@ -371,10 +392,28 @@ pub async fn run_bench(
         };
         report.cluster = Some(cluster::simulate_clusters(rates, &options.recorded_dir).await?);
     }
+    if options.runs(BenchSection::Study) {
+        on_section(BenchSection::Study);
+        let rate = match &report.learning {
+            Some(learning) => learning.key_corridor.throughput.steps_per_cpu_second,
+            None => {
+                learning::measure_key_corridor(RATE_MEASUREMENT)
+                    .throughput
+                    .steps_per_cpu_second
+            }
+        };
+        let recorded = match &options.recorded_study {
+            Some(path) => path.clone(),
+            None => python_peer::locate_bench_dir(options.bench_dir.as_deref())?
+                .join(study::RECORDED_STUDY_FILE),
+        };
+        report.study =
+            Some(study::study_section(options.cursus_binary.as_deref(), &recorded, rate).await?);
+    }
     Ok(report)
 }
 
-/// How long the cluster section measures each learner's rate when section 1 did not run.
+/// How long sections 7 and 8 measure a learner's rate when section 1 did not run.
 const RATE_MEASUREMENT: Duration = Duration::from_secs(1);
 
 #[cfg(test)]
@@ -410,7 +449,7 @@ mod tests {
         assert!(report.python_peer.is_none());
         assert!(report.search_overhead.is_none());
         assert!(report.tree.is_none() && report.cache_size.is_none());
-        assert!(report.cluster.is_none());
+        assert!(report.cluster.is_none() && report.study.is_none());
         assert!(report.machine.cores >= 1);
         let json = serde_json::to_value(&report).unwrap();
         assert!(json["learning"]["block_dude"]["throughput"]["steps_per_cpu_second"].is_number());

@@ -8,6 +8,7 @@ use super::cluster::ClusterReport;
 use super::learning::{LearningFigure, LearningReport};
 use super::python_peer::PythonPeerReport;
 use super::search_overhead::{PerNode, SearchOverheadReport};
+use super::study::StudyReport;
 use super::study_projection::{project_study, STUDY_GOAL_CPU_SECONDS};
 use super::tree::TreeReport;
 use super::{BenchReport, GrpcBenchReport};
@@ -30,7 +31,8 @@ impl Display for BenchReport {
         section(f, &self.tree, write_tree)?;
         section(f, &self.cache_size, write_cache_size)?;
         section(f, &self.grpc, write_grpc)?;
-        section(f, &self.cluster, write_cluster)
+        section(f, &self.cluster, write_cluster)?;
+        section(f, &self.study, write_study)
     }
 }
 
@@ -383,6 +385,92 @@ fn write_grpc(f: &mut Formatter<'_>, grpc: &GrpcBenchReport) -> fmt::Result {
     Ok(())
 }
 
+fn write_study(f: &mut Formatter<'_>, study: &StudyReport) -> fmt::Result {
+    writeln!(f, "\n8. The chapter-6 study on workers")?;
+    match &study.measured {
+        Some(measured) => {
+            writeln!(
+                f,
+                "   measured: KeyCorridor --seeds {} --seeds-in-flight 2, empty cache",
+                super::study::MEASURED_SEEDS
+            )?;
+            writeln!(
+                f,
+                "   1 cursus worker {:.1} s, 2 workers {:.1} s: speed-up {:.2}×   target ≥ 1.80×  {}",
+                measured.one_worker,
+                measured.two_workers,
+                measured.worker_speedup(),
+                verdict(measured.worker_speedup() >= 1.8)
+            )?;
+            writeln!(
+                f,
+                "   local: 1 thread {:.1} s, 2 threads {:.1} s; 1 worker ÷ 1 thread {:.2}",
+                measured.one_thread,
+                measured.two_threads,
+                measured.served_over_local()
+            )?;
+        }
+        None => writeln!(
+            f,
+            "   measured: skipped (no cursus executable to start workers)"
+        )?,
+    }
+    let (tree, test) = study.steps;
+    writeln!(
+        f,
+        "   simulated (virtual time, the real experiment): {} ({} seeds, {} nodes; {} evaluation + {} test steps), durations at {} steps/s",
+        study.recorded_file,
+        study.seeds,
+        study.nodes,
+        tree,
+        test,
+        millions(study.steps_per_second)
+    )?;
+    let counts: Vec<usize> = {
+        let mut counts: Vec<usize> = study.runs.iter().map(|run| run.seeds_in_flight).collect();
+        counts.sort_unstable();
+        counts.dedup();
+        counts
+    };
+    let header: Vec<String> = counts.iter().map(|n| format!("N={n:<13}")).collect();
+    writeln!(
+        f,
+        "   {:<4} {:>10}  speed-up (utilisation) with N seeds in flight: {}",
+        "W",
+        "T(N=1) s",
+        header.join(" ")
+    )?;
+    let mut workers: Vec<usize> = study.runs.iter().map(|run| run.workers).collect();
+    workers.dedup();
+    for w in workers {
+        let runs: Vec<_> = study.runs.iter().filter(|run| run.workers == w).collect();
+        let cells: Vec<String> = counts
+            .iter()
+            .map(|&n| {
+                runs.iter()
+                    .find(|run| run.seeds_in_flight == n)
+                    .map_or_else(
+                        || format!("{:<15}", "-"),
+                        |run| {
+                            format!(
+                                "{:<15}",
+                                format!("{:.2} ({:.2})", run.speedup, run.utilisation)
+                            )
+                        },
+                    )
+            })
+            .collect();
+        writeln!(
+            f,
+            "   {:<4} {:>10.0}  {}",
+            w,
+            runs[0].seconds,
+            cells.join(" ")
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::learning::Throughput;
@@ -456,6 +544,7 @@ mod tests {
             }),
             grpc: None,
             cluster: None,
+            study: None,
         }
     }
 

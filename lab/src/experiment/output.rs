@@ -285,7 +285,8 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         }
     }
 
-    let mut nodes = Csv::new("seed,curriculum,depth,train_score,test_score,cost,steps,episodes");
+    let mut nodes =
+        Csv::new("seed,curriculum,depth,train_score,test_score,cost,steps,episodes,test_steps");
     for seed in &report.seeds {
         for node in &seed.nodes {
             nodes.row(&[
@@ -297,6 +298,7 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
                 node.cost.to_string(),
                 node.steps.to_string(),
                 node.episodes.to_string(),
+                node.test_steps.to_string(),
             ]);
         }
     }

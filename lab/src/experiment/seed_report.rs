@@ -59,6 +59,8 @@ pub struct NodeRow {
     pub steps: u64,
     /// Source + target episodes of the evaluation.
     pub episodes: u64,
+    /// Steps of the test phase (0 without one).
+    pub test_steps: u64,
     /// Test-phase jumpstart (mean return of the first N test episodes).
     pub test_jumpstart: Option<f64>,
     /// Configurations of the appended task whose training hit the episode cap.
@@ -426,6 +428,7 @@ pub fn seed_report(
                 cost: node.cost,
                 steps: node.result.source_steps + node.result.target_steps,
                 episodes: node.result.source_episodes + node.result.target_episodes,
+                test_steps: node.test_steps,
                 test_jumpstart: node.test_jumpstart,
                 capped_configurations: node.result.capped_configurations,
             })
