@@ -2,8 +2,7 @@
 # Builds the container image `cursus:local` (or $IMAGE) from this checkout alone, without pulling a
 # base image: the release `cursus` binary and the shared libraries it links (glibc, libgcc_s, libm,
 # the loader) are laid out as a root filesystem and imported with `docker import`. The binary is
-# stripped on the way in (the release profile keeps line tables for backtraces: ~48 MB unstripped,
-# ~9 MB stripped). Like deploy/docker/Dockerfile's image, it runs as the user cursus (uid and gid
+# stripped on the way in (~17 MiB unstripped, ~13 MiB stripped). Like deploy/docker/Dockerfile's image, it runs as the user cursus (uid and gid
 # 1000, which the Kubernetes pods' runAsUser names), owner of the working directory /data (so that
 # a fresh volume mounted there is writable by it), and carries the OCI labels
 # (org.opencontainers.image.*). Prints the build time and the image size.

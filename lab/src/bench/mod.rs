@@ -9,7 +9,8 @@
 //! 3. [`search_overhead`]: the driver's cost per node on the instant synthetic domain;
 //! 4. [`tree`]: the full Block Dude tree with 1 and 2 workers, by LazyDFS and depth by depth;
 //! 5. [`cache_size`]: that tree's cache on disk against its raw and encoded policy bytes;
-//! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency;
+//! 6. [`grpc`]: the distributed layer's overhead per node and parallel efficiency, and
+//!    [`default_search`]: `cursus run` against a coordinator with one worker process;
 //! 7. [`cluster`]: every generator on 1 to 256 simulated workers ([`simulated_cluster`], virtual
 //!    time) over the recorded Block Dude and KeyCorridor trees, with speculation;
 //! 8. [`study`]: the chapter-6 study on 1 and 2 `cursus worker` processes, and the recorded
@@ -20,6 +21,7 @@
 pub mod cache_size;
 pub mod clock;
 pub mod cluster;
+pub mod default_search;
 pub mod floor_learner;
 pub mod grpc;
 pub mod learning;
@@ -243,6 +245,8 @@ pub struct GrpcBenchReport {
     pub overhead: grpc::OverheadFigures,
     /// The full Block Dude tree, depth by depth, on 1 and 2 `cursus worker` processes.
     pub block_dude_processes: Option<grpc::EfficiencyFigures>,
+    /// The default search as processes: `cursus run` against a coordinator and one worker.
+    pub default_search: Option<default_search::DefaultSearchFigures>,
 }
 
 /// Why the benchmark could not finish.
@@ -269,6 +273,9 @@ pub enum BenchError {
     /// The distributed benchmark failed.
     #[error(transparent)]
     Grpc(#[from] grpc::GrpcBenchError),
+    /// The default search could not be timed as processes.
+    #[error(transparent)]
+    DefaultSearch(#[from] default_search::DefaultSearchError),
     /// The study section failed.
     #[error(transparent)]
     Study(#[from] study::StudyBenchError),
@@ -363,15 +370,19 @@ pub async fn run_bench(
         // 1100 nodes: long enough to time, short enough to repeat.
         let (synthetic_sources, synthetic_max_length) = (7, 4);
         let overhead = grpc::synthetic_overhead(synthetic_sources, synthetic_max_length).await?;
-        let block_dude_processes = match &options.cursus_binary {
-            Some(binary) => Some(grpc::block_dude_tree_on_worker_processes(binary).await?),
-            None => None,
+        let (block_dude_processes, default_search) = match &options.cursus_binary {
+            Some(binary) => (
+                Some(grpc::block_dude_tree_on_worker_processes(binary).await?),
+                Some(default_search::time_default_search(binary)?),
+            ),
+            None => (None, None),
         };
         report.grpc = Some(GrpcBenchReport {
             synthetic_sources,
             synthetic_max_length,
             overhead,
             block_dude_processes,
+            default_search,
         });
     }
     if options.runs(BenchSection::Cluster) {

@@ -5,6 +5,7 @@ use std::fmt::{self, Display, Formatter};
 
 use super::cache_size::CacheSizeReport;
 use super::cluster::ClusterReport;
+use super::default_search::SERVED_OVER_LOCAL_TARGET;
 use super::learning::{LearningFigure, LearningReport};
 use super::python_peer::PythonPeerReport;
 use super::search_overhead::{PerNode, SearchOverheadReport};
@@ -382,6 +383,21 @@ fn write_grpc(f: &mut Formatter<'_>, grpc: &GrpcBenchReport) -> fmt::Result {
             "   worker processes: skipped (no cursus executable given)"
         )?,
     }
+    if let Some(search) = &grpc.default_search {
+        let ratio = search.served_over_local();
+        writeln!(
+            f,
+            "   default search to its result, median of {}: cursus run --workers 1 {:.3} s, coordinator + 1 cursus worker {:.3} s",
+            search.local.len(),
+            search.local_median(),
+            search.served_median()
+        )?;
+        writeln!(
+            f,
+            "     served ÷ local  {ratio:.2}   target ≤ {SERVED_OVER_LOCAL_TARGET}  {}",
+            verdict(ratio <= SERVED_OVER_LOCAL_TARGET)
+        )?;
+    }
     Ok(())
 }
 
@@ -611,6 +627,7 @@ mod tests {
 
     #[test]
     fn the_grpc_section_prints_each_target_and_verdict() {
+        use super::super::default_search::DefaultSearchFigures;
         use super::super::grpc::{EfficiencyFigures, OverheadFigures, RunTiming};
         let timing = |seconds| RunTiming {
             evaluations: 87,
@@ -629,6 +646,10 @@ mod tests {
                 one_worker: timing(2.0),
                 two_workers: timing(1.25),
             }),
+            default_search: Some(DefaultSearchFigures {
+                local: vec![0.30, 0.28, 0.29],
+                served: vec![0.36, 0.33, 0.34],
+            }),
         });
         let text = full.to_string();
         assert!(
@@ -638,6 +659,12 @@ mod tests {
         // (0.0258 − 0.0172) s over 86 intervals = 100 µs: meets ≤ 200 µs; 86 / 0.0129 s = 6667/s: meets.
         assert!(text.contains("100.0 µs   target ≤ 200 µs  meets"), "{text}");
         assert!(text.contains("6667      target ≥ 5000     meets"), "{text}");
+        // Medians 0.34 and 0.29 s: 1.17, within 1.2.
+        assert!(
+            text.contains("coordinator + 1 cursus worker 0.340 s")
+                && text.contains("served ÷ local  1.17   target ≤ 1.2  meets"),
+            "{text}"
+        );
         // 2.0 / (2 × 1.25) = 0.80: below 0.9.
         assert!(
             text.contains("parallel efficiency  0.80   target ≥ 0.9  BELOW"),
