@@ -26,6 +26,23 @@ class EnvelopeError(ValueError):
     """Bytes that are not a valid opaque policy envelope; the message says which rule failed."""
 
 
+# Payloads of more than 4 samples are probed before compressing: a payload whose samples zlib
+# cannot shrink by a tenth (random floats, an already compressed model) is stored as it is, in
+# stored deflate blocks, which any zlib reader inflates, instead of spending seconds on it.
+SAMPLE_BYTES = 1 << 14
+SAMPLES = 4
+STORE_ABOVE_RATIO = 0.9
+
+
+def compression_level(payload: bytes) -> int:
+    """6 (zlib's default) unless evenly spaced samples of `payload` do not compress: then 0."""
+    if len(payload) <= SAMPLES * SAMPLE_BYTES:
+        return 6
+    stride = (len(payload) - SAMPLE_BYTES) // (SAMPLES - 1)
+    samples = b"".join(payload[i * stride : i * stride + SAMPLE_BYTES] for i in range(SAMPLES))
+    return 0 if len(zlib.compress(samples, 1)) > STORE_ABOVE_RATIO * len(samples) else 6
+
+
 def encode(payload: bytes) -> bytes:
     """The envelope of `payload` (at most 256 MiB)."""
     payload = bytes(payload)
@@ -33,7 +50,7 @@ def encode(payload: bytes) -> bytes:
         raise EnvelopeError(f"payload of {len(payload)} bytes exceeds the format's {MAX_PAYLOAD}")
     header = HEADER.pack(MAGIC, VERSION, KIND_OPAQUE, 0, len(payload))
     checksum = zlib.crc32(payload, zlib.crc32(header))
-    return header + struct.pack("<I", checksum) + zlib.compress(payload, 6)
+    return header + struct.pack("<I", checksum) + zlib.compress(payload, compression_level(payload))
 
 
 def decode(data: bytes) -> bytes:

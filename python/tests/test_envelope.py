@@ -1,6 +1,7 @@
 """The opaque policy envelope: round trip, digest, and every decoding rule of docs/policy-format.md."""
 
 import hashlib
+import random
 import struct
 import unittest
 import zlib
@@ -16,6 +17,19 @@ class EnvelopeTest(unittest.TestCase):
             self.assertEqual(data[:8], b"CRSP\x01\x00\x03\x00")
             self.assertEqual(struct.unpack_from("<Q", data, 8)[0], len(payload))
             self.assertEqual(struct.unpack_from("<I", data, 16)[0], zlib.crc32(payload, zlib.crc32(data[:16])))
+
+    def test_an_incompressible_payload_is_stored_and_a_compressible_one_compressed(self):
+        incompressible = random.Random(7).randbytes(1 << 20)
+        data = envelope.encode(incompressible)
+        self.assertEqual(envelope.compression_level(incompressible), 0)
+        self.assertEqual(data[20:22], b"\x78\x01", "a zlib stream at level 0 (stored blocks)")
+        self.assertLess(len(data), len(incompressible) + 200)
+        self.assertEqual(envelope.decode(data), incompressible)
+        compressible = bytes(range(256)) * 4096
+        self.assertEqual(envelope.compression_level(compressible), 6)
+        self.assertLess(len(envelope.encode(compressible)), len(compressible) // 10)
+        # Small payloads are compressed whatever they hold (no probe).
+        self.assertEqual(envelope.compression_level(incompressible[:1000]), 6)
 
     def test_digest_is_hex_sha256_of_the_envelope(self):
         data = envelope.encode(b"policy")
