@@ -26,9 +26,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
 use crate::domain::blockdude::SarsaLambdaConfig;
-use crate::domain::keycorridor::QLearningConfig;
 use crate::domain::DomainKind;
 
 /// The convergence rule of design.md §9.4, applied to every configuration of every source task.

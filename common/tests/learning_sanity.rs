@@ -5,12 +5,13 @@
 use std::sync::Arc;
 
 use cursus_common::agent::codec::Policy;
+use cursus_common::agent::q_learning::{QLearning, QLearningConfig};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::env::BlockDude;
 use cursus_common::domain::blockdude::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
 use cursus_common::domain::blockdude::BlockDudeTasks;
 use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
-use cursus_common::domain::keycorridor::q_learning::{QLearning, QLearningConfig, QTable};
+use cursus_common::domain::keycorridor::QTable;
 use cursus_common::domain::DomainKind;
 use cursus_common::env::Environment;
 use cursus_common::evaluation::{evaluate_node, fresh_policy};

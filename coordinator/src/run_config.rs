@@ -470,7 +470,7 @@ mod tests {
         expected.target_episodes = 7;
         expected.convergence.patience = 5;
         expected.agent = cursus_common::settings::AgentSettings::QLearning(
-            cursus_common::domain::keycorridor::QLearningConfig {
+            cursus_common::agent::q_learning::QLearningConfig {
                 alpha: 0.1,
                 gamma: 0.99,
                 epsilon: 0.25,

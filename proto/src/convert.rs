@@ -6,10 +6,10 @@
 //! bounds are in `cursus_common::node_result`), the rule the coordinator also applies to records
 //! read back from its cache.
 
+use cursus_common::agent::q_learning::QLearningConfig;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::SarsaLambdaConfig;
 use cursus_common::domain::external::task_file::check_name;
-use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::domain::{DomainKind, ServedDomain};
 use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::{InvalidResult, NodeResult};

@@ -102,8 +102,54 @@ def parser() -> argparse.ArgumentParser:
         default=DEFAULT_MAX_MESSAGE_BYTES,
         help="largest gRPC message, either direction, 2 MiB to 1 GiB [default: 1073741824, the most a coordinator allows]",
     )
+    arguments.add_argument(
+        "--slots",
+        type=int,
+        default=1,
+        help="evaluations run at once, each in its own worker process (named NAME-1 … NAME-N), 1 to 64 [default: 1]",
+    )
     arguments.add_argument("--verbose", "-v", action="store_true", help="DEBUG lines")
     return arguments
+
+
+MAX_SLOTS = 64
+
+
+def slot_command(args: argparse.Namespace, name: str) -> list[str]:
+    """The command line of one slot's worker: these flags, one slot, its own name."""
+    command = [sys.executable, "-m", "cursus.cli", args.domain, "--coordinator", args.coordinator, "--name", name]
+    for flag, value in (
+        ("--token-file", args.token_file),
+        ("--tls-ca", args.tls_ca),
+        ("--tls-domain", args.tls_domain),
+    ):
+        if value is not None:
+            command += [flag, value]
+    command += ["--drain-grace", repr(args.drain_grace), "--give-up-after", repr(args.give_up_after)]
+    command += ["--max-message-bytes", str(args.max_message_bytes)]
+    return command + (["--verbose"] if args.verbose else [])
+
+
+def run_slots(args: argparse.Namespace) -> int:
+    """`--slots N`: N one-slot workers in child processes, each a worker of its own to the
+    coordinator; SIGTERM and SIGINT are passed on to them (each drains as one worker does). The
+    exit code is 0 if every one exited 0, else the first other code in slot order."""
+    import signal
+    import socket
+    import subprocess
+
+    base = args.name or f"{socket.gethostname()}-{os.getpid()}"
+    children = [subprocess.Popen(slot_command(args, f"{base}-{slot}")) for slot in range(1, args.slots + 1)]
+
+    def forward(signum, _frame):
+        for child in children:
+            if child.poll() is None:
+                child.send_signal(signum)
+
+    signal.signal(signal.SIGTERM, forward)
+    signal.signal(signal.SIGINT, forward)
+    codes = [child.wait() for child in children]
+    return next((code for code in codes if code != 0), 0)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -111,11 +157,17 @@ def main(argv: list[str] | None = None) -> None:
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(UtcFormatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler])
+    if not 1 <= args.slots <= MAX_SLOTS:
+        print(f"error: --slots {args.slots} is out of range: expected 1 to {MAX_SLOTS}", file=sys.stderr)
+        sys.exit(CONFIGURATION)
     try:
         domain = load_domain(args.domain)
     except WorkerExit as exit_:
         print(f"error: {exit_.message}", file=sys.stderr)
         sys.exit(exit_.code)
+    if args.slots > 1:
+        # The domain imported once here, so that a module:Class that does not load fails at once.
+        sys.exit(run_slots(args))
     code = serve(
         domain,
         args.coordinator,

@@ -204,6 +204,49 @@ fn one_and_two_python_workers_give_the_same_results() {
 }
 
 #[test]
+fn one_python_worker_with_two_slots_serves_as_two_workers_with_the_same_results() {
+    let one = tempfile::tempdir().unwrap();
+    let slotted = tempfile::tempdir().unwrap();
+    let alone = comparable(&frozenlake_run(one.path(), 1));
+    let (coordinator, port) = frozenlake_coordinator(slotted.path(), &[]);
+    let worker = frozenlake_worker(slotted.path(), port, "slotted", &["--slots", "2"]);
+    let (stdout, log) = coordinator.wait_success(MINUTE);
+    assert!(stdout.contains("best curriculum:"), "{stdout}");
+    let (code, worker_log) = exit_code(worker, Duration::from_secs(15));
+    assert_eq!(code, Some(0), "{}", worker_log.join("\n"));
+    // Each slot is a worker process of its own, named after the worker, and each evaluated.
+    for name in ["slotted-1", "slotted-2"] {
+        assert!(
+            log.iter()
+                .any(|line| line.contains("worker joined")
+                    && line.contains(&format!("worker={name} "))),
+            "{name} joined:\n{}",
+            log.join("\n")
+        );
+    }
+    assert!(
+        evaluations_of(&worker_log) >= 16,
+        "{}",
+        worker_log.join("\n")
+    );
+    assert_eq!(
+        comparable(&slotted.path().join("distributed.json")),
+        alone,
+        "two slots give the results of one"
+    );
+    // Out of range: refused at once, naming the flag.
+    let refused = frozenlake_worker(slotted.path(), port, "too-many", &["--slots", "65"]);
+    let (code, log) = exit_code(refused, Duration::from_secs(15));
+    assert_eq!(code, Some(2), "{}", log.join("\n"));
+    assert!(
+        log.iter()
+            .any(|line| line.contains("--slots 65 is out of range: expected 1 to 64")),
+        "{}",
+        log.join("\n")
+    );
+}
+
+#[test]
 fn two_scorings_in_python_workers_give_the_same_results_on_one_and_two_workers() {
     // design.md §5.1 over the SDK: the job carries score_seeds = 2, the SDK scores twice in it.
     let reference = tempfile::tempdir().unwrap();

@@ -13,8 +13,8 @@
 use std::time::Duration;
 
 use cursus_common::agent::epsilon_greedy;
+use cursus_common::agent::q_learning::QLearningConfig;
 use cursus_common::domain::keycorridor::env::ACTION_COUNT;
-use cursus_common::domain::keycorridor::QLearningConfig;
 use cursus_common::rng::Rng;
 
 use super::learning::Throughput;

@@ -7,8 +7,9 @@ use std::borrow::Cow;
 use rustc_hash::FxHashSet;
 
 use super::env::{KeyCorridor, KeyCorridorConfig};
-use super::{QLearning, QTable};
+use super::QTable;
 use crate::agent::codec::Policy;
+use crate::agent::q_learning::QLearning;
 use crate::agent::EpisodeOutcome;
 use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;

@@ -17,17 +17,9 @@ pub mod task_file;
 use std::path::Path;
 use std::sync::Arc;
 
-pub use crate::agent::q_learning::{QLearning, QLearningConfig};
-
 /// KeyCorridor's policy: the built-in Q-table from the packed 5×5×3 view (`u128`) to the values
 /// of KeyCorridor's 5 actions. It is the policy codec's Q-table kind.
 pub type QTable = crate::agent::q_table::QTable<u128, { env::ACTION_COUNT }>;
-
-/// The names KeyCorridor's learner had when it lived in this folder, for code written against
-/// them; the learner is [`crate::agent::q_learning`].
-pub mod q_learning {
-    pub use super::{QLearning, QLearningConfig, QTable};
-}
 
 use self::env::observation::is_packed_view;
 use self::env::{KeyCorridor, KeyCorridorConfig};
@@ -37,6 +29,7 @@ use super::learning::LearningTasks;
 use super::policy_check::{wrong_kind, ChildPolicyError};
 use super::{pick, Domain, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
+use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
 use crate::curriculum::TaskIndex;
 use crate::env::Environment;
