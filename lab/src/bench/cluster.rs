@@ -17,7 +17,6 @@ use std::path::Path;
 use std::sync::Arc;
 
 use cursus_cache::PolicyCache;
-use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
 use cursus_common::node_result::BudgetUnit;
@@ -30,7 +29,7 @@ use cursus_search::SearchSpec;
 use rustc_hash::FxHashMap;
 use serde::Serialize;
 
-use super::simulated_cluster::{RecordedNode, SimulatedCluster};
+use super::simulated_cluster::{root_child_policy, RecordedNode, SimulatedCluster};
 use super::BenchError;
 use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
@@ -181,14 +180,7 @@ pub async fn simulate(
     spec: &SearchSpec,
     workers: usize,
 ) -> Result<SimulatedRun, BenchError> {
-    // A child policy the driver's check accepts: the root's, evaluated once.
-    let root = task_set.tasks.evaluate(
-        settings,
-        &Curriculum::root(),
-        &task_set.tasks.fresh_policy(),
-        0,
-    )?;
-    let policy = Arc::new(encode_policy(&root.child_policy));
+    let policy = root_child_policy(task_set, settings)?;
     let cluster = SimulatedCluster::new(workers, Arc::clone(tree), policy);
     let context = SearchContext {
         task_set,

@@ -312,14 +312,7 @@ pub async fn run_bench(
     }
     if options.runs(BenchSection::Python) {
         on_section(BenchSection::Python);
-        let rust_rate = match &report.learning {
-            Some(learning) => learning.key_corridor.throughput.steps_per_cpu_second,
-            None => {
-                learning::measure_key_corridor(duration)
-                    .throughput
-                    .steps_per_cpu_second
-            }
-        };
+        let rust_rate = key_corridor_rate(&report, duration);
         let peer = PythonPeerOptions {
             bench_dir: options.bench_dir.clone(),
             venv_dir: options.venv_dir.clone(),
@@ -405,14 +398,7 @@ pub async fn run_bench(
     }
     if options.runs(BenchSection::Study) {
         on_section(BenchSection::Study);
-        let rate = match &report.learning {
-            Some(learning) => learning.key_corridor.throughput.steps_per_cpu_second,
-            None => {
-                learning::measure_key_corridor(RATE_MEASUREMENT)
-                    .throughput
-                    .steps_per_cpu_second
-            }
-        };
+        let rate = key_corridor_rate(&report, RATE_MEASUREMENT);
         let recorded = match &options.recorded_study {
             Some(path) => path.clone(),
             None => python_peer::locate_bench_dir(options.bench_dir.as_deref())?
@@ -422,6 +408,19 @@ pub async fn run_bench(
             Some(study::study_section(options.cursus_binary.as_deref(), &recorded, rate).await?);
     }
     Ok(report)
+}
+
+/// KeyCorridor's learning steps per CPU second: section 1's figure, or a measurement of
+/// `duration` when section 1 did not run.
+fn key_corridor_rate(report: &BenchReport, duration: Duration) -> f64 {
+    match &report.learning {
+        Some(learning) => learning.key_corridor.throughput.steps_per_cpu_second,
+        None => {
+            learning::measure_key_corridor(duration)
+                .throughput
+                .steps_per_cpu_second
+        }
+    }
 }
 
 /// How long sections 7 and 8 measure a learner's rate when section 1 did not run.

@@ -28,9 +28,12 @@ use std::future::Future;
 use std::sync::{Arc, Mutex};
 use std::task::{Poll, Waker};
 
+use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::{NodeRecord, NodeResult};
+use cursus_common::settings::EvaluationSettings;
+use cursus_common::task_set::TaskSet;
 use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use rustc_hash::FxHashMap;
 
@@ -241,6 +244,17 @@ impl<R: Recording> SimulatedCluster<R> {
             }
         })
     }
+}
+
+/// The encoded child policy a simulated cluster answers every node with: the root's, evaluated
+/// once for real, so that it is of the task set's kind and shape and passes the driver's check.
+pub fn root_child_policy(
+    task_set: &TaskSet,
+    settings: &EvaluationSettings,
+) -> Result<Arc<Vec<u8>>, cursus_common::evaluation::EvaluationError> {
+    let tasks = &task_set.tasks;
+    let root = tasks.evaluate(settings, &Curriculum::root(), &tasks.fresh_policy(), 0)?;
+    Ok(Arc::new(encode_policy(&root.child_policy)))
 }
 
 /// An error naming the job the recording cannot answer.

@@ -14,8 +14,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use cursus_common::agent::codec::encode_policy;
-use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::run_config::RunOptions;
@@ -23,7 +21,7 @@ use serde::Serialize;
 
 use super::grpc::{on_worker_processes, GrpcBenchError};
 use super::recorded_study::{RecordedStudy, RecordedStudyError};
-use super::simulated_cluster::SimulatedCluster;
+use super::simulated_cluster::{root_child_policy, SimulatedCluster};
 use crate::experiment::{
     experiment_run_id, run_experiment_on, ExperimentConfig, ExperimentError, ExperimentOptions,
 };
@@ -202,6 +200,8 @@ pub async fn simulate_study(
         .collect::<Vec<_>>()
         .join(",");
     let recording = Arc::new(study.clone());
+    let probe = keycorridor_config("1", 1, Path::new("."))?;
+    let policy = root_child_policy(&probe.run.task_set, &probe.run.settings)?;
     let mut runs = Vec::new();
     let mut base = None;
     for &w in workers {
@@ -211,16 +211,7 @@ pub async fn simulate_study(
             }
             let scratch = tempfile::tempdir()?;
             let config = keycorridor_config(&seeds, n, scratch.path())?;
-            // A child policy the driver's check accepts: the root's.
-            let tasks = &config.run.task_set.tasks;
-            let root = tasks.evaluate(
-                &config.run.settings,
-                &Curriculum::root(),
-                &tasks.fresh_policy(),
-                0,
-            )?;
-            let policy = Arc::new(encode_policy(&root.child_policy));
-            let cluster = SimulatedCluster::new(w, Arc::clone(&recording), policy);
+            let cluster = SimulatedCluster::new(w, Arc::clone(&recording), Arc::clone(&policy));
             let report = run_experiment_on(&config, &cluster).await?;
             let tested: usize = report.seeds.iter().map(|seed| seed.tested).sum();
             if report.trained() != study.node_count() || tested != study.node_count() {
