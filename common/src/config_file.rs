@@ -73,10 +73,11 @@ pub trait ConfigFile: serde::de::DeserializeOwned {
 }
 
 /// Declares an options struct — the settings of one command as given, every field an `Option` —
-/// with its [`Overlay`] (flags over file, field by field) and its [`ConfigFile`] (the struct must
-/// have a `version: Option<u32>` field, which only the file sets). The struct carries the derives
-/// and attributes written before it (in Cursus: `serde::Deserialize` for the file and `clap::Args`
-/// for the flags, so that one struct is both), and each field its own.
+/// with its [`Overlay`] (flags over file, field by field) and its [`ConfigFile`]. The macro adds
+/// the file's `version: Option<u32>` field itself, first, as a field no flag sets (`#[arg(skip)]`),
+/// so the struct must derive `clap::Args`. The struct carries the derives and attributes written
+/// before it (in Cursus: `serde::Deserialize` for the file and `clap::Args` for the flags, so that
+/// one struct is both), and each field its own.
 #[macro_export]
 macro_rules! options_struct {
     (
@@ -90,6 +91,9 @@ macro_rules! options_struct {
     ) => {
         $(#[$struct_meta])*
         $vis struct $name {
+            /// File format version; must be 1 (files only).
+            #[arg(skip)]
+            pub version: Option<u32>,
             $(
                 $(#[$field_meta])*
                 $field_vis $field: Option<$type>,
@@ -99,6 +103,7 @@ macro_rules! options_struct {
         impl $crate::config_file::Overlay for $name {
             fn overridden_by(self, over: Self) -> Self {
                 $name {
+                    version: over.version.or(self.version),
                     $($field: over.$field.or(self.$field),)*
                 }
             }
@@ -154,11 +159,12 @@ mod tests {
     use super::*;
 
     crate::options_struct! {
-        #[derive(Debug, Default, PartialEq, serde::Deserialize)]
+        #[derive(Debug, Default, PartialEq, serde::Deserialize, clap::Args)]
         #[serde(deny_unknown_fields)]
         struct Shape {
-            version: Option<u32>,
+            #[arg(long)]
             slots: Option<u32>,
+            #[arg(long)]
             name: Option<String>,
         }
     }

@@ -28,9 +28,6 @@ cursus_common::options_struct! {
     #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
     #[serde(deny_unknown_fields)]
     pub struct RunOptions {
-        /// File format version; must be 1 (files only).
-        #[arg(skip)]
-        pub version: Option<u32>,
         /// Domain: blockdude, keycorridor, synthetic, chain, or external (your own, with --tasks FILE: docs/external-tasks.md) [default: blockdude].
         #[arg(long, help_heading = cursus_common::help_heading::PROBLEM)]
         pub domain: Option<String>,
@@ -143,14 +140,9 @@ pub enum ConfigError {
     /// version 1.
     #[error(transparent)]
     File(#[from] ConfigFileError),
-    /// A value is out of range.
-    #[error("{field}: {reason}")]
-    Invalid {
-        /// The flag or field.
-        field: &'static str,
-        /// Why.
-        reason: String,
-    },
+    /// A value is out of range (names the flag or field).
+    #[error(transparent)]
+    Invalid(#[from] InvalidField),
     /// An `[evaluation]` setting is out of range (names `evaluation.<field>`).
     #[error(transparent)]
     Settings(#[from] SettingsError),
@@ -162,12 +154,6 @@ pub enum ConfigError {
     TaskSet(#[from] TaskSetError),
 }
 
-impl From<InvalidField> for ConfigError {
-    fn from(InvalidField { field, reason }: InvalidField) -> Self {
-        ConfigError::Invalid { field, reason }
-    }
-}
-
 /// The default budget of each domain, in steps ([`cursus_common::domain::Domain::default_budget`]).
 pub fn default_budget(domain: DomainKind) -> u64 {
     domain.domain().default_budget()
@@ -176,7 +162,9 @@ pub fn default_budget(domain: DomainKind) -> u64 {
 impl RunConfig {
     /// Applies defaults and validates.
     pub fn resolve(options: RunOptions) -> Result<Self, ConfigError> {
-        let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+        let invalid = |field: &'static str, reason: String| {
+            ConfigError::Invalid(InvalidField { field, reason })
+        };
         let domain_name = options.domain.as_deref().unwrap_or("blockdude");
         let domain = DomainKind::from_name(domain_name).ok_or_else(|| {
             invalid(
@@ -295,7 +283,8 @@ fn verification_settings(
     options: &RunOptions,
     domain: DomainKind,
 ) -> Result<VerificationSettings, ConfigError> {
-    let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+    let invalid =
+        |field: &'static str, reason: String| ConfigError::Invalid(InvalidField { field, reason });
     let defaults = VerificationSettings::OFF;
     let top = options.verify_top.unwrap_or(defaults.top);
     if top > verification::MAX_TOP {
@@ -889,7 +878,7 @@ mod tests {
                         prop_assert_eq!(file.as_path(), path);
                         prop_assert!(!reason.is_empty());
                     }
-                    Err(ConfigError::Invalid { field, reason }) => {
+                    Err(ConfigError::Invalid(InvalidField { field, reason })) => {
                         let fields = ["domain", "sources", "generator", "budget-unit", "budget", "max-length", "workers", "score-seeds", "verify-top", "verify-share", "verify-rounds"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                         prop_assert!(!reason.is_empty());

@@ -14,9 +14,6 @@ cursus_common::options_struct! {
     #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
     #[serde(deny_unknown_fields)]
     pub struct WorkerOptions {
-        /// File format version; must be 1 (files only).
-        #[arg(skip)]
-        pub version: Option<u32>,
         /// The coordinator's URL, e.g. http://127.0.0.1:50051 (https:// with TLS). Required.
         #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub coordinator: Option<String>,
@@ -74,20 +71,9 @@ pub enum WorkerConfigError {
     /// version 1.
     #[error(transparent)]
     File(#[from] ConfigFileError),
-    /// A value is out of range.
-    #[error("{field}: {reason}")]
-    Invalid {
-        /// The flag or field.
-        field: &'static str,
-        /// Why.
-        reason: String,
-    },
-}
-
-impl From<InvalidField> for WorkerConfigError {
-    fn from(InvalidField { field, reason }: InvalidField) -> Self {
-        WorkerConfigError::Invalid { field, reason }
-    }
+    /// A value is out of range (names the flag or field).
+    #[error(transparent)]
+    Invalid(#[from] InvalidField),
 }
 
 /// TLS settings of the connection.
@@ -132,8 +118,9 @@ impl WorkerConfig {
         options: WorkerOptions,
         token: Option<String>,
     ) -> Result<Self, WorkerConfigError> {
-        let invalid =
-            |field: &'static str, reason: String| WorkerConfigError::Invalid { field, reason };
+        let invalid = |field: &'static str, reason: String| {
+            WorkerConfigError::Invalid(InvalidField { field, reason })
+        };
         let coordinator = options.coordinator.ok_or_else(|| {
             invalid(
                 "coordinator",

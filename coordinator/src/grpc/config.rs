@@ -19,7 +19,7 @@ use serde::Deserialize;
 use super::cluster::DEFAULT_EVALUATION_TIMEOUT;
 use super::tls::{ServerTls, TlsFiles};
 use crate::run_config::ConfigError;
-use cursus_common::config_file;
+use cursus_common::config_file::{self, InvalidField};
 
 /// The default largest gRPC message (4 MiB; policies travel in 1 MiB chunks).
 pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 4 << 20;
@@ -58,9 +58,6 @@ cursus_common::options_struct! {
     #[derive(Debug, Clone, Default, PartialEq, Deserialize, clap::Args)]
     #[serde(deny_unknown_fields)]
     pub struct ServerOptions {
-        /// File format version; must be 1 (files only).
-        #[arg(skip)]
-        pub version: Option<u32>,
         /// Address to listen on [default: 127.0.0.1:50051]; port 0 picks a free one (logged as `listening address=...`).
         #[arg(long, help_heading = cursus_common::help_heading::CLUSTER)]
         pub listen: Option<SocketAddr>,
@@ -181,7 +178,9 @@ impl ServerConfig {
     /// Applies defaults and validates (reading and checking the TLS files); `token` is the flag or
     /// environment value, if any.
     pub fn resolve(options: ServerOptions, token: Option<String>) -> Result<Self, ConfigError> {
-        let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+        let invalid = |field: &'static str, reason: String| {
+            ConfigError::Invalid(InvalidField { field, reason })
+        };
         let token = match cursus_proto::token::resolve_token(token, options.token_file.as_deref()) {
             Ok(token) => token,
             Err(missing @ cursus_proto::token::TokenError::Missing) => {
@@ -279,13 +278,13 @@ impl ServerConfig {
         if reply_bytes <= self.max_message_bytes {
             return Ok(());
         }
-        Err(ConfigError::Invalid {
+        Err(ConfigError::Invalid(InvalidField {
             field: "max-message-bytes",
             reason: format!(
                 "the task set {} takes {reply_bytes} bytes as a FetchTaskSet reply, more than the limit of {} bytes, so no worker could fetch it: give --max-message-bytes {reply_bytes} or more (at most {MAX_MAX_MESSAGE_BYTES})",
                 task_set.origin, self.max_message_bytes
             ),
-        })
+        }))
     }
 
     /// How often workers heartbeat: a third of the timeout.
@@ -298,10 +297,10 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
     let defaults = ConnectionSettings::default();
     let max_connections = options.max_connections.unwrap_or(defaults.max_connections);
     if !(1..=65_536).contains(&max_connections) {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigError::Invalid(InvalidField {
             field: "max-connections",
             reason: format!("{max_connections} must be between 1 and 65536"),
-        });
+        }));
     }
     let settings = ConnectionSettings {
         max_connections,
@@ -342,14 +341,14 @@ fn connection_settings(options: &ServerOptions) -> Result<ConnectionSettings, Co
         )?,
     };
     if settings.idle_timeout <= settings.keepalive_interval {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigError::Invalid(InvalidField {
             field: "idle-timeout",
             reason: format!(
                 "{} s must be more than --keepalive-interval ({} s): an idle client shows it is alive by answering the keep-alive pings",
                 settings.idle_timeout.as_secs_f64(),
                 settings.keepalive_interval.as_secs_f64()
             ),
-        });
+        }));
     }
     Ok(settings)
 }
@@ -701,7 +700,7 @@ mod tests {
                         prop_assert_eq!(file.as_path(), path);
                         prop_assert!(!message.is_empty());
                     }
-                    Err(ConfigError::Invalid { field, reason }) => {
+                    Err(ConfigError::Invalid(InvalidField { field, reason })) => {
                         let fields = ["tls", "worker-timeout", "no-worker-grace", "status-interval", "max-message-bytes", "evaluation-timeout", "stall-timeout", "finish-linger"];
                         prop_assert!(fields.contains(&field), "{field}: {reason}");
                     }

@@ -9,6 +9,7 @@
 
 use std::path::PathBuf;
 
+use cursus_common::config_file::InvalidField;
 use cursus_common::domain::DomainKind;
 use cursus_common::task_set::hex;
 use serde::Serialize;
@@ -180,7 +181,9 @@ impl ExperimentConfig {
         options: ExperimentOptions,
         served: bool,
     ) -> Result<Self, ConfigError> {
-        let invalid = |field: &'static str, reason: String| ConfigError::Invalid { field, reason };
+        let invalid = |field: &'static str, reason: String| {
+            ConfigError::Invalid(InvalidField { field, reason })
+        };
         // A run file's verification keys (design.md §5.2) would be silently ignored here: every
         // generator is replayed against the seed's tree, and the experiment's own re-scoring is
         // `--verify-seeds` (design.md §8).
@@ -488,7 +491,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            matches!(error, ConfigError::Invalid { field: "verify-top", ref reason } if reason.contains("--verify-seeds")),
+            matches!(error, ConfigError::Invalid(InvalidField { field: "verify-top", ref reason }) if reason.contains("--verify-seeds")),
             "{error}"
         );
     }
@@ -508,7 +511,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            matches!(error, ConfigError::Invalid { field: "domain", ref reason } if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("--listen HOST:PORT")),
+            matches!(error, ConfigError::Invalid(InvalidField { field: "domain", ref reason }) if reason.starts_with("`frozenlake` (version 1) is evaluated by the workers") && reason.contains("--listen HOST:PORT")),
             "{error}"
         );
         let error = ExperimentConfig::resolve(
@@ -522,10 +525,10 @@ mod tests {
         assert!(
             matches!(
                 error,
-                ConfigError::Invalid {
+                ConfigError::Invalid(InvalidField {
                     field: "verify-horizon",
                     ..
-                }
+                })
             ),
             "{error}"
         );
@@ -548,7 +551,7 @@ mod tests {
         };
         let error = with("blockdude").unwrap_err();
         assert!(
-            matches!(error, ConfigError::Invalid { field: "rules", ref reason } if reason.contains("blockdude domain's target is one fixed configuration")),
+            matches!(error, ConfigError::Invalid(InvalidField { field: "rules", ref reason }) if reason.contains("blockdude domain's target is one fixed configuration")),
             "{error}"
         );
         assert_eq!(
