@@ -182,10 +182,10 @@ impl EvaluationSettings {
                 ),
             });
         }
-        for (field, value) in self.agent.rates() {
+        for (rate, value) in self.agent.rates() {
             if !(0.0..=1.0).contains(&value) {
                 return Err(SettingsError::Invalid {
-                    field,
+                    field: rate.field(),
                     reason: format!("{value} is out of range: expected a number in 0..=1"),
                 });
             }
@@ -271,32 +271,78 @@ impl AgentSettings {
         }
     }
 
-    /// Its rates (each in 0..=1), named as the file fields.
-    fn rates(&self) -> Vec<(&'static str, f64)> {
-        match *self {
-            AgentSettings::SarsaLambda(SarsaLambdaConfig {
-                lambda,
-                alpha,
-                gamma,
-                epsilon,
-                trace_threshold,
-            }) => vec![
-                ("agent.lambda", lambda),
-                ("agent.alpha", alpha),
-                ("agent.gamma", gamma),
-                ("agent.epsilon", epsilon),
-                ("agent.trace_threshold", trace_threshold),
-            ],
-            AgentSettings::QLearning(QLearningConfig {
-                alpha,
-                gamma,
-                epsilon,
-            }) => vec![
-                ("agent.alpha", alpha),
-                ("agent.gamma", gamma),
-                ("agent.epsilon", epsilon),
-            ],
-            AgentSettings::None => Vec::new(),
+    /// The agent with each of its rates replaced by `f(rate, value)`, called in the order of its
+    /// configuration's fields: the one place that says which rates each agent has.
+    fn map_rates(self, mut f: impl FnMut(Rate, f64) -> f64) -> AgentSettings {
+        match self {
+            AgentSettings::SarsaLambda(config) => AgentSettings::SarsaLambda(SarsaLambdaConfig {
+                lambda: f(Rate::Lambda, config.lambda),
+                alpha: f(Rate::Alpha, config.alpha),
+                gamma: f(Rate::Gamma, config.gamma),
+                epsilon: f(Rate::Epsilon, config.epsilon),
+                trace_threshold: f(Rate::TraceThreshold, config.trace_threshold),
+            }),
+            AgentSettings::QLearning(config) => AgentSettings::QLearning(QLearningConfig {
+                alpha: f(Rate::Alpha, config.alpha),
+                gamma: f(Rate::Gamma, config.gamma),
+                epsilon: f(Rate::Epsilon, config.epsilon),
+            }),
+            AgentSettings::None => AgentSettings::None,
+        }
+    }
+
+    /// Its rates (each in 0..=1), in the order of its configuration's fields.
+    fn rates(&self) -> Vec<(Rate, f64)> {
+        let mut rates = Vec::new();
+        self.map_rates(|rate, value| {
+            rates.push((rate, value));
+            value
+        });
+        rates
+    }
+
+    /// Its value of `rate`, if it has that rate.
+    fn rate(&self, rate: Rate) -> Option<f64> {
+        self.rates()
+            .into_iter()
+            .find(|&(its, _)| its == rate)
+            .map(|(_, value)| value)
+    }
+}
+
+/// A rate of an agent (a number in 0..=1), as `[evaluation.agent]` has them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rate {
+    /// Trace decay λ (SARSA(λ)).
+    Lambda,
+    /// Learning rate α.
+    Alpha,
+    /// Discount γ.
+    Gamma,
+    /// Exploration rate ε.
+    Epsilon,
+    /// Trace threshold (SARSA(λ)).
+    TraceThreshold,
+}
+
+impl Rate {
+    /// Every rate, in the order of [`AgentOverrides`]' fields (the first foreign one is named).
+    const ALL: [Rate; 5] = [
+        Rate::Lambda,
+        Rate::Alpha,
+        Rate::Gamma,
+        Rate::Epsilon,
+        Rate::TraceThreshold,
+    ];
+
+    /// The field, as errors name it.
+    fn field(self) -> &'static str {
+        match self {
+            Rate::Lambda => "agent.lambda",
+            Rate::Alpha => "agent.alpha",
+            Rate::Gamma => "agent.gamma",
+            Rate::Epsilon => "agent.epsilon",
+            Rate::TraceThreshold => "agent.trace_threshold",
         }
     }
 }
@@ -357,35 +403,15 @@ impl From<EvaluationSettings> for EvaluationOverrides {
     /// Overrides that set every field to `settings`' (`score_seeds` is a run option, not a field
     /// of `[evaluation]`: [`EvaluationOverrides::over`] keeps the base's).
     fn from(settings: EvaluationSettings) -> Self {
-        let mut agent = AgentOverrides {
+        let rate = |rate| settings.agent.rate(rate);
+        let agent = AgentOverrides {
             kind: Some(settings.agent.kind()),
-            ..Default::default()
+            lambda: rate(Rate::Lambda),
+            alpha: rate(Rate::Alpha),
+            gamma: rate(Rate::Gamma),
+            epsilon: rate(Rate::Epsilon),
+            trace_threshold: rate(Rate::TraceThreshold),
         };
-        match settings.agent {
-            AgentSettings::SarsaLambda(SarsaLambdaConfig {
-                lambda,
-                alpha,
-                gamma,
-                epsilon,
-                trace_threshold,
-            }) => {
-                agent.lambda = Some(lambda);
-                agent.alpha = Some(alpha);
-                agent.gamma = Some(gamma);
-                agent.epsilon = Some(epsilon);
-                agent.trace_threshold = Some(trace_threshold);
-            }
-            AgentSettings::QLearning(QLearningConfig {
-                alpha,
-                gamma,
-                epsilon,
-            }) => {
-                agent.alpha = Some(alpha);
-                agent.gamma = Some(gamma);
-                agent.epsilon = Some(epsilon);
-            }
-            AgentSettings::None => {}
-        }
         let convergence = settings.convergence;
         EvaluationOverrides {
             target_episodes: Some(settings.target_episodes),
@@ -437,45 +463,27 @@ impl AgentOverrides {
                 ),
             });
         }
-        let foreign = |field: &'static str| SettingsError::Invalid {
-            field,
-            reason: format!("the `{}` agent has no such setting", base.kind().name()),
-        };
-        Ok(match base {
-            AgentSettings::SarsaLambda(config) => AgentSettings::SarsaLambda(SarsaLambdaConfig {
-                lambda: self.lambda.unwrap_or(config.lambda),
-                alpha: self.alpha.unwrap_or(config.alpha),
-                gamma: self.gamma.unwrap_or(config.gamma),
-                epsilon: self.epsilon.unwrap_or(config.epsilon),
-                trace_threshold: self.trace_threshold.unwrap_or(config.trace_threshold),
-            }),
-            AgentSettings::QLearning(config) => {
-                if self.lambda.is_some() {
-                    return Err(foreign("agent.lambda"));
-                }
-                if self.trace_threshold.is_some() {
-                    return Err(foreign("agent.trace_threshold"));
-                }
-                AgentSettings::QLearning(QLearningConfig {
-                    alpha: self.alpha.unwrap_or(config.alpha),
-                    gamma: self.gamma.unwrap_or(config.gamma),
-                    epsilon: self.epsilon.unwrap_or(config.epsilon),
-                })
-            }
-            AgentSettings::None => {
-                let set = [
-                    ("agent.lambda", self.lambda),
-                    ("agent.alpha", self.alpha),
-                    ("agent.gamma", self.gamma),
-                    ("agent.epsilon", self.epsilon),
-                    ("agent.trace_threshold", self.trace_threshold),
-                ];
-                if let Some((field, _)) = set.iter().find(|(_, value)| value.is_some()) {
-                    return Err(foreign(field));
-                }
-                AgentSettings::None
-            }
-        })
+        let foreign = Rate::ALL
+            .into_iter()
+            .find(|&rate| self.rate(rate).is_some() && base.rate(rate).is_none());
+        if let Some(rate) = foreign {
+            return Err(SettingsError::Invalid {
+                field: rate.field(),
+                reason: format!("the `{}` agent has no such setting", base.kind().name()),
+            });
+        }
+        Ok(base.map_rates(|rate, value| self.rate(rate).unwrap_or(value)))
+    }
+
+    /// The value given for `rate`, if any.
+    fn rate(&self, rate: Rate) -> Option<f64> {
+        match rate {
+            Rate::Lambda => self.lambda,
+            Rate::Alpha => self.alpha,
+            Rate::Gamma => self.gamma,
+            Rate::Epsilon => self.epsilon,
+            Rate::TraceThreshold => self.trace_threshold,
+        }
     }
 }
 

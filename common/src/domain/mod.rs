@@ -14,7 +14,9 @@
 //! The node evaluation protocol of design.md §3 is written once, in [`crate::evaluation`], against
 //! the [`Learner`](crate::evaluation::Learner) trait each learning domain implements; a learning
 //! domain's tasks say which configurations to train and score on ([`learning::LearningTasks`])
-//! and get their [`TaskEvaluation`] from that. Adding a
+//! and get their [`TaskEvaluation`] from that; a task set of sources and one target, each task
+//! one configuration, gets both from [`sources_and_target`]. A domain states its fixed facts
+//! once, as one [`DomainFacts`] value. Adding a
 //! domain is one new folder and one registry entry below; `docs/adding-a-domain.md` walks through
 //! it, and [`conformance`]'s test runs every registered domain through the same checks.
 //!
@@ -29,6 +31,7 @@ pub mod external;
 pub mod keycorridor;
 pub mod learning;
 pub mod policy_check;
+pub mod sources_and_target;
 pub mod synthetic;
 
 use std::any::Any;
@@ -104,11 +107,38 @@ impl DomainKind {
     }
 }
 
-/// What a domain provides: its name, its actions, its agent and defaults, and its task files.
-pub trait Domain: Sync {
+/// A domain's fixed facts: what every domain states once, as one value, and the [`Domain`]
+/// trait's provided methods read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DomainFacts {
     /// The name used on the command line, in files, in digests and on the wire (never changes:
     /// it is part of every cache namespace).
-    fn name(&self) -> &'static str;
+    pub name: &'static str,
+    /// How many discrete actions its environments have: 0 for a domain without environments. The
+    /// conformance test checks every environment of the shipped tasks against it.
+    pub action_count: usize,
+    /// The default budget of a run, in steps: about a minute on two cores.
+    pub default_budget: u64,
+    /// Its documented default evaluation settings (design.md §3, §9).
+    pub default_settings: EvaluationSettings,
+    /// The text of the task file shipped with Cursus.
+    pub shipped_tasks: &'static str,
+    /// What its task files' opening statement is, in words, for the error of a file that no
+    /// domain recognises (e.g. "a `sources` line").
+    pub task_file_opening: &'static str,
+}
+
+/// What a domain provides: its facts (name, actions, defaults, shipped task file), how it is
+/// evaluated, and its task files.
+pub trait Domain: Sync {
+    /// Its fixed facts, which the provided methods below read.
+    fn facts(&self) -> DomainFacts;
+
+    /// The name used on the command line, in files, in digests and on the wire
+    /// ([`DomainFacts::name`]).
+    fn name(&self) -> &'static str {
+        self.facts().name
+    }
 
     /// The version of the domain's behaviour (environment, task format, learner): a worker
     /// serving another version would give other results for the same node, so the coordinator
@@ -117,26 +147,37 @@ pub trait Domain: Sync {
         1
     }
 
-    /// How many discrete actions its environments have: 0, the default, for a domain without
-    /// environments. The conformance test checks every environment of the shipped tasks against it.
+    /// How many discrete actions its environments have ([`DomainFacts::action_count`]).
     fn action_count(&self) -> usize {
-        0
+        self.facts().action_count
     }
 
-    /// The default budget of a run, in steps: about a minute on two cores.
-    fn default_budget(&self) -> u64;
+    /// The default budget of a run, in steps ([`DomainFacts::default_budget`]).
+    fn default_budget(&self) -> u64 {
+        self.facts().default_budget
+    }
 
-    /// The agent its learner is: the `agent.kind` its settings must name (by default, the kind of
-    /// its default settings' agent).
+    /// The agent its learner is: the `agent.kind` its settings must name (the kind of its default
+    /// settings' agent).
     fn agent_kind(&self) -> AgentKind {
         self.default_settings().agent.kind()
     }
 
-    /// Its documented default evaluation settings (design.md §3, §9).
-    fn default_settings(&self) -> EvaluationSettings;
+    /// Its documented default evaluation settings ([`DomainFacts::default_settings`]).
+    fn default_settings(&self) -> EvaluationSettings {
+        self.facts().default_settings
+    }
 
-    /// The text of the task file shipped with Cursus.
-    fn shipped_tasks(&self) -> &'static str;
+    /// The text of the task file shipped with Cursus ([`DomainFacts::shipped_tasks`]).
+    fn shipped_tasks(&self) -> &'static str {
+        self.facts().shipped_tasks
+    }
+
+    /// What its task files' opening statement is, in words
+    /// ([`DomainFacts::task_file_opening`]).
+    fn task_file_opening(&self) -> &'static str {
+        self.facts().task_file_opening
+    }
 
     /// False for a domain whose score is not a measurement to repeat (the synthetic domain: a
     /// row or formula of its task file): it refuses `score_seeds` ≥ 2 (design.md §5.1.5).
@@ -154,10 +195,6 @@ pub trait Domain: Sync {
     /// True if `text` opens like this domain's task-file format (its first statement is the
     /// format's); the formats' openings differ, so at most one domain recognises a file.
     fn recognises(&self, text: &str) -> bool;
-
-    /// What that opening statement is, in words, for the error of a file that no domain
-    /// recognises (e.g. "a `sources` line").
-    fn task_file_opening(&self) -> &'static str;
 
     /// Parses a task file (errors located by `file`, line and column).
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError>;

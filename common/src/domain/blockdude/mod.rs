@@ -7,7 +7,7 @@
 //! - [`learner`]: the learner as design.md §3's protocol sees it.
 //!
 //! A task set is nine source maps and one target map, which is both the target training and the
-//! target test set; each map is one configuration.
+//! target test set ([`SourcesAndTarget`]); each map is one configuration.
 
 pub mod env;
 pub mod learner;
@@ -27,12 +27,11 @@ use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
 use self::learner::{BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
 use self::tile_coding::{is_feature_tile, MAX_FEATURE_COORDINATE};
-use super::learning::LearningTasks;
 use super::policy_check::{wrong_kind, ChildPolicyError};
-use super::{pick, Domain, ParsedTasks, Tasks};
+use super::sources_and_target::{OneConfiguration, SourcesAndTarget};
+use super::{Domain, DomainFacts, ParsedTasks};
 use crate::agent::codec::Policy;
 use crate::convergence::ConvergenceRule;
-use crate::curriculum::TaskIndex;
 use crate::env::Environment;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
@@ -45,48 +44,29 @@ use crate::tasks::file_budget::FileBudget;
 pub struct BlockDudeDomain;
 
 /// A Block Dude task set: source maps in index order and the target map.
-#[derive(Debug, Clone)]
-pub struct BlockDudeTasks {
-    /// Source maps in index order.
-    pub sources: Vec<Arc<BlockDudeMap>>,
-    /// The target map.
-    pub target: Arc<BlockDudeMap>,
-}
+pub type BlockDudeTasks = SourcesAndTarget<Arc<BlockDudeMap>>;
 
 impl Domain for BlockDudeDomain {
-    fn name(&self) -> &'static str {
-        "blockdude"
-    }
-
-    fn action_count(&self) -> usize {
-        env::ACTION_COUNT
-    }
-
-    fn default_budget(&self) -> u64 {
-        2_000_000
-    }
-
-    fn default_settings(&self) -> EvaluationSettings {
-        EvaluationSettings {
-            target_episodes: 400,
-            test_episodes: 1400,
-            episode_step_cap: DEFAULT_MAX_STEPS,
-            convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
-            agent: AgentSettings::SarsaLambda(SarsaLambdaConfig::default()),
-            score_seeds: 1,
+    fn facts(&self) -> DomainFacts {
+        DomainFacts {
+            name: "blockdude",
+            action_count: env::ACTION_COUNT,
+            default_budget: 2_000_000,
+            default_settings: EvaluationSettings {
+                target_episodes: 400,
+                test_episodes: 1400,
+                episode_step_cap: DEFAULT_MAX_STEPS,
+                convergence: ConvergenceSettings::from(ConvergenceRule::block_dude()),
+                agent: AgentSettings::SarsaLambda(SarsaLambdaConfig::default()),
+                score_seeds: 1,
+            },
+            shipped_tasks: task_file::SHIPPED_BLOCKDUDE_MAPS,
+            task_file_opening: "a map header `[name] width=W height=H` at column 1",
         }
-    }
-
-    fn shipped_tasks(&self) -> &'static str {
-        task_file::SHIPPED_BLOCKDUDE_MAPS
     }
 
     fn recognises(&self, text: &str) -> bool {
         opens_as_blockdude_file(text)
-    }
-
-    fn task_file_opening(&self) -> &'static str {
-        "a map header `[name] width=W height=H` at column 1"
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
@@ -106,12 +86,8 @@ impl Domain for BlockDudeDomain {
             return Err(TaskSetError::NoSources { origin: origin() });
         }
         let target = target.ok_or_else(|| TaskSetError::NoTarget { origin: origin() })?;
-        let sources: Vec<Arc<BlockDudeMap>> = sources.into_iter().map(|(_, map)| map).collect();
-        Ok(ParsedTasks {
-            source_names: sources.iter().map(|map| map.name().to_string()).collect(),
-            target_name: target.name().to_string(),
-            tasks: Arc::new(BlockDudeTasks { sources, target }),
-        })
+        let sources = sources.into_iter().map(|(_, map)| map).collect();
+        Ok(BlockDudeTasks { sources, target }.into_parsed())
     }
 
     fn check_tasks(
@@ -140,41 +116,27 @@ impl Domain for BlockDudeDomain {
     }
 }
 
-/// A map as a learner configuration with the settings' step cap.
-fn configuration(map: &Arc<BlockDudeMap>, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
-    vec![BlockDudeTask {
-        map: map.clone(),
-        step_cap: settings.episode_step_cap,
-    }]
-}
-
-/// Each map is one configuration; the target map is the target training and the test set.
-impl LearningTasks for BlockDudeTasks {
+/// A map is one configuration.
+impl OneConfiguration for Arc<BlockDudeMap> {
     type Learner = BlockDudeLearner;
 
-    fn source(&self, task: TaskIndex, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
-        configuration(&self.sources[task as usize], settings)
+    fn name(&self) -> &str {
+        BlockDudeMap::name(self)
     }
 
-    fn target_training(&self, settings: &EvaluationSettings) -> Vec<BlockDudeTask> {
-        configuration(&self.target, settings)
-    }
-}
-
-impl Tasks for BlockDudeTasks {
-    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
-        Arc::new(BlockDudeTasks {
-            sources: pick(&self.sources, indices),
-            target: self.target.clone(),
-        })
+    fn configuration(&self, settings: &EvaluationSettings) -> BlockDudeTask {
+        BlockDudeTask {
+            map: self.clone(),
+            step_cap: settings.episode_step_cap,
+        }
     }
 
-    fn fresh_policy(&self) -> Policy {
+    fn fresh_policy() -> Policy {
         Policy::TileWeights(TileWeights::new())
     }
 
     /// Tile weights whose every key is a tile of features in `[0, 1]` (coordinates ≤ 11).
-    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+    fn check_policy(_: &BlockDudeTasks, policy: &Policy) -> Result<(), ChildPolicyError> {
         let Policy::TileWeights(weights) = policy else {
             return Err(wrong_kind("blockdude", "tile-weights", policy));
         };
@@ -189,15 +151,9 @@ impl Tasks for BlockDudeTasks {
         }
     }
 
-    fn check_environments(&self) -> Vec<usize> {
-        self.sources
-            .iter()
-            .chain([&self.target])
-            .map(|map| {
-                let mut env = BlockDude::new(map.clone(), DEFAULT_MAX_STEPS);
-                crate::env::conformance::check(&mut env, 7, 3, DEFAULT_MAX_STEPS);
-                env.action_count()
-            })
-            .collect()
+    fn check_environment(&self) -> usize {
+        let mut env = BlockDude::new(self.clone(), DEFAULT_MAX_STEPS);
+        crate::env::conformance::check(&mut env, 7, 3, DEFAULT_MAX_STEPS);
+        env.action_count()
     }
 }

@@ -8,23 +8,25 @@
 //! - [`task_file`]: the task-file format (`tasks/chain.txt`) and its parser.
 //! - [`learner`]: the learner (the built-in one with the chain's rule), its table and its policy
 //!   payload.
+//!
+//! A task set is source chains and one target chain
+//! ([`SourcesAndTarget`](super::sources_and_target::SourcesAndTarget)); each chain is one
+//! configuration.
 
 pub mod env;
 pub mod learner;
 pub mod task_file;
 
 use std::path::Path;
-use std::sync::Arc;
 
 use self::env::{Chain, ACTION_COUNT};
 use self::learner::{payload_rows, table_bytes, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
-use super::learning::LearningTasks;
 use super::policy_check::{opaque_payload, ChildPolicyError};
-use super::{pick, Domain, ParsedTasks, Tasks};
+use super::sources_and_target::OneConfiguration;
+use super::{Domain, DomainFacts, ParsedTasks};
 use crate::agent::codec::Policy;
 use crate::agent::q_learning::QLearningConfig;
-use crate::curriculum::TaskIndex;
 use crate::env::Environment;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
@@ -37,57 +39,40 @@ use crate::tasks::file_budget::FileBudget;
 pub struct ChainDomain;
 
 impl Domain for ChainDomain {
-    fn name(&self) -> &'static str {
-        "chain"
-    }
-
-    fn action_count(&self) -> usize {
-        ACTION_COUNT
-    }
-
-    fn default_budget(&self) -> u64 {
-        20_000
-    }
-
-    fn default_settings(&self) -> EvaluationSettings {
-        EvaluationSettings {
-            target_episodes: 20,
-            test_episodes: 50,
-            episode_step_cap: 60,
-            convergence: ConvergenceSettings {
-                window: 5,
-                tolerance: 1.0,
-                patience: 2,
-                max_episodes: 200,
+    fn facts(&self) -> DomainFacts {
+        DomainFacts {
+            name: "chain",
+            action_count: ACTION_COUNT,
+            default_budget: 20_000,
+            default_settings: EvaluationSettings {
+                target_episodes: 20,
+                test_episodes: 50,
+                episode_step_cap: 60,
+                convergence: ConvergenceSettings {
+                    window: 5,
+                    tolerance: 1.0,
+                    patience: 2,
+                    max_episodes: 200,
+                },
+                agent: AgentSettings::QLearning(QLearningConfig {
+                    alpha: 0.5,
+                    gamma: 0.95,
+                    epsilon: 0.1,
+                }),
+                score_seeds: 1,
             },
-            agent: AgentSettings::QLearning(QLearningConfig {
-                alpha: 0.5,
-                gamma: 0.95,
-                epsilon: 0.1,
-            }),
-            score_seeds: 1,
+            shipped_tasks: task_file::SHIPPED_CHAIN_TASKS,
+            task_file_opening: "a `chain-source` or `chain-target` statement",
         }
-    }
-
-    fn shipped_tasks(&self) -> &'static str {
-        task_file::SHIPPED_CHAIN_TASKS
     }
 
     fn recognises(&self, text: &str) -> bool {
         opens_as_chain_file(text)
     }
 
-    fn task_file_opening(&self) -> &'static str {
-        "a `chain-source` or `chain-target` statement"
-    }
-
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let set = parse_chain_file(text, file).map_err(TaskSetError::File)?;
-        Ok(ParsedTasks {
-            source_names: set.sources.iter().map(|task| task.name.clone()).collect(),
-            target_name: set.target.name.clone(),
-            tasks: Arc::new(set),
-        })
+        Ok(set.into_parsed())
     }
 
     fn check_tasks(
@@ -111,41 +96,27 @@ impl Domain for ChainDomain {
     }
 }
 
-/// A chain as a learner configuration with the settings' step cap (each task is one).
-fn configuration(task: &ChainTask, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
-    vec![ChainConfiguration {
-        length: task.length,
-        step_cap: settings.episode_step_cap,
-    }]
-}
-
-/// The target chain is the target training and the test set.
-impl LearningTasks for ChainTaskSet {
+/// A chain is one configuration.
+impl OneConfiguration for ChainTask {
     type Learner = ChainLearner;
 
-    fn source(&self, task: TaskIndex, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
-        configuration(&self.sources[task as usize], settings)
+    fn name(&self) -> &str {
+        &self.name
     }
 
-    fn target_training(&self, settings: &EvaluationSettings) -> Vec<ChainConfiguration> {
-        configuration(&self.target, settings)
-    }
-}
-
-impl Tasks for ChainTaskSet {
-    fn restricted_to(&self, indices: &[usize]) -> Arc<dyn Tasks> {
-        Arc::new(ChainTaskSet {
-            sources: pick(&self.sources, indices),
-            target: self.target.clone(),
-        })
+    fn configuration(&self, settings: &EvaluationSettings) -> ChainConfiguration {
+        ChainConfiguration {
+            length: self.length,
+            step_cap: settings.episode_step_cap,
+        }
     }
 
-    fn fresh_policy(&self) -> Policy {
+    fn fresh_policy() -> Policy {
         Policy::Opaque(table_bytes(&ChainTable::new()))
     }
 
     /// An opaque chain table with at most one row per position of the longest chain.
-    fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
+    fn check_policy(set: &ChainTaskSet, policy: &Policy) -> Result<(), ChildPolicyError> {
         let payload = opaque_payload("chain", policy)?;
         let Some(rows) = payload_rows(payload) else {
             return Err(ChildPolicyError::Shape {
@@ -156,13 +127,7 @@ impl Tasks for ChainTaskSet {
                 ),
             });
         };
-        let longest = self
-            .sources
-            .iter()
-            .chain([&self.target])
-            .map(|task| task.length)
-            .max()
-            .unwrap_or(0);
+        let longest = set.tasks().map(|task| task.length).max().unwrap_or(0);
         if rows > longest {
             return Err(ChildPolicyError::Shape {
                 domain: "chain",
@@ -172,15 +137,9 @@ impl Tasks for ChainTaskSet {
         Ok(())
     }
 
-    fn check_environments(&self) -> Vec<usize> {
-        self.sources
-            .iter()
-            .chain([&self.target])
-            .map(|task| {
-                let mut env = Chain::new(task.length, task.length * 4);
-                crate::env::conformance::check(&mut env, 0, 3, task.length * 4);
-                env.action_count()
-            })
-            .collect()
+    fn check_environment(&self) -> usize {
+        let mut env = Chain::new(self.length, self.length * 4);
+        crate::env::conformance::check(&mut env, 0, 3, self.length * 4);
+        env.action_count()
     }
 }

@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use crate::domain::sources_and_target::SourcesAndTarget;
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
 use crate::tasks::words::line_words;
 
@@ -28,14 +29,8 @@ pub struct ChainTask {
     pub length: usize,
 }
 
-/// A parsed chain task file.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ChainTaskSet {
-    /// Source tasks in file order.
-    pub sources: Vec<ChainTask>,
-    /// The target task.
-    pub target: ChainTask,
-}
+/// A parsed chain task file: source tasks in file order and the target task.
+pub type ChainTaskSet = SourcesAndTarget<ChainTask>;
 
 /// True if the first word outside comments starts a chain statement.
 pub fn opens_as_chain_file(text: &str) -> bool {

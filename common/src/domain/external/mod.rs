@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
 use super::policy_check::{opaque_payload, ChildPolicyError};
-use super::{pick, Domain, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
+use super::{pick, Domain, DomainFacts, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -34,36 +34,32 @@ pub const SHIPPED_EXTERNAL_TASKS: &str = include_str!("../../../tasks/external-e
 pub struct ExternalDomain;
 
 impl Domain for ExternalDomain {
-    fn name(&self) -> &'static str {
-        "external"
-    }
-
-    fn default_budget(&self) -> u64 {
-        100_000
-    }
-
-    /// Generic protocol numbers the workers receive (their hooks decide what to do with them):
-    /// 100 scoring episodes per target training task, 100 test episodes, 100 steps per episode,
-    /// and a convergence rule for returns in about 0..1 (window 20, tolerance 0.05, patience 3,
-    /// at most 2000 episodes per task).
-    fn default_settings(&self) -> EvaluationSettings {
-        EvaluationSettings {
-            target_episodes: 100,
-            test_episodes: 100,
-            episode_step_cap: 100,
-            convergence: ConvergenceSettings {
-                window: 20,
-                tolerance: 0.05,
-                patience: 3,
-                max_episodes: 2000,
+    /// No environments of Cursus's; the default settings are generic protocol numbers the
+    /// workers receive (their hooks decide what to do with them): 100 scoring episodes per target
+    /// training task, 100 test episodes, 100 steps per episode, and a convergence rule for
+    /// returns in about 0..1 (window 20, tolerance 0.05, patience 3, at most 2000 episodes per
+    /// task).
+    fn facts(&self) -> DomainFacts {
+        DomainFacts {
+            name: "external",
+            action_count: 0,
+            default_budget: 100_000,
+            default_settings: EvaluationSettings {
+                target_episodes: 100,
+                test_episodes: 100,
+                episode_step_cap: 100,
+                convergence: ConvergenceSettings {
+                    window: 20,
+                    tolerance: 0.05,
+                    patience: 3,
+                    max_episodes: 2000,
+                },
+                agent: AgentSettings::None,
+                score_seeds: 1,
             },
-            agent: AgentSettings::None,
-            score_seeds: 1,
+            shipped_tasks: SHIPPED_EXTERNAL_TASKS,
+            task_file_opening: "the line `format = \"cursus-external-tasks\"`",
         }
-    }
-
-    fn shipped_tasks(&self) -> &'static str {
-        SHIPPED_EXTERNAL_TASKS
     }
 
     fn evaluated_in_process(&self) -> bool {
@@ -72,10 +68,6 @@ impl Domain for ExternalDomain {
 
     fn recognises(&self, text: &str) -> bool {
         opens_as_external_file(text)
-    }
-
-    fn task_file_opening(&self) -> &'static str {
-        "the line `format = \"cursus-external-tasks\"`"
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {

@@ -27,7 +27,7 @@ use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
 use super::policy_check::{wrong_kind, ChildPolicyError};
-use super::{pick, Domain, ParsedTasks, Tasks};
+use super::{pick, Domain, DomainFacts, ParsedTasks, Tasks};
 use crate::agent::codec::Policy;
 use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
@@ -47,39 +47,27 @@ pub const DEFAULT_MAX_STEPS: usize = 400;
 pub struct KeyCorridorDomain;
 
 impl Domain for KeyCorridorDomain {
-    fn name(&self) -> &'static str {
-        "keycorridor"
-    }
-
-    fn action_count(&self) -> usize {
-        env::ACTION_COUNT
-    }
-
-    fn default_budget(&self) -> u64 {
-        80_000_000
-    }
-
-    fn default_settings(&self) -> EvaluationSettings {
-        EvaluationSettings {
-            target_episodes: 5_000,
-            test_episodes: 15_000,
-            episode_step_cap: DEFAULT_MAX_STEPS,
-            convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
-            agent: AgentSettings::QLearning(QLearningConfig::default()),
-            score_seeds: 1,
+    fn facts(&self) -> DomainFacts {
+        DomainFacts {
+            name: "keycorridor",
+            action_count: env::ACTION_COUNT,
+            default_budget: 80_000_000,
+            default_settings: EvaluationSettings {
+                target_episodes: 5_000,
+                test_episodes: 15_000,
+                episode_step_cap: DEFAULT_MAX_STEPS,
+                convergence: ConvergenceSettings::from(ConvergenceRule::key_corridor()),
+                agent: AgentSettings::QLearning(QLearningConfig::default()),
+                score_seeds: 1,
+            },
+            shipped_tasks: task_file::SHIPPED_KEYCORRIDOR_TASKS,
+            task_file_opening:
+                "a `source`, `target`, `target_training_seeds` or `target_test_seeds` statement",
         }
-    }
-
-    fn shipped_tasks(&self) -> &'static str {
-        task_file::SHIPPED_KEYCORRIDOR_TASKS
     }
 
     fn recognises(&self, text: &str) -> bool {
         opens_as_keycorridor_file(text)
-    }
-
-    fn task_file_opening(&self) -> &'static str {
-        "a `source`, `target`, `target_training_seeds` or `target_test_seeds` statement"
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {

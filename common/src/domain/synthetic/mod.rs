@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
 use super::policy_check::{opaque_payload, ChildPolicyError};
-use super::{Domain, ParsedTasks, TaskEvaluation, Tasks};
+use super::{Domain, DomainFacts, ParsedTasks, TaskEvaluation, Tasks};
 use crate::agent::codec::Policy;
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -28,27 +28,27 @@ pub const SHIPPED_SYNTHETIC_TASKS: &str = include_str!("../../../tasks/synthetic
 pub struct SyntheticDomain;
 
 impl Domain for SyntheticDomain {
-    fn name(&self) -> &'static str {
-        "synthetic"
-    }
-
-    fn default_budget(&self) -> u64 {
-        100_000
-    }
-
-    fn default_settings(&self) -> EvaluationSettings {
-        EvaluationSettings {
-            target_episodes: 1,
-            test_episodes: 1,
-            episode_step_cap: 1,
-            convergence: ConvergenceSettings {
-                window: 1,
-                tolerance: 0.0,
-                patience: 1,
-                max_episodes: 1,
+    /// No environments, no learner: the smallest valid protocol numbers (none of them is used).
+    fn facts(&self) -> DomainFacts {
+        DomainFacts {
+            name: "synthetic",
+            action_count: 0,
+            default_budget: 100_000,
+            default_settings: EvaluationSettings {
+                target_episodes: 1,
+                test_episodes: 1,
+                episode_step_cap: 1,
+                convergence: ConvergenceSettings {
+                    window: 1,
+                    tolerance: 0.0,
+                    patience: 1,
+                    max_episodes: 1,
+                },
+                agent: AgentSettings::None,
+                score_seeds: 1,
             },
-            agent: AgentSettings::None,
-            score_seeds: 1,
+            shipped_tasks: SHIPPED_SYNTHETIC_TASKS,
+            task_file_opening: "a `sources` line",
         }
     }
 
@@ -57,16 +57,8 @@ impl Domain for SyntheticDomain {
         false
     }
 
-    fn shipped_tasks(&self) -> &'static str {
-        SHIPPED_SYNTHETIC_TASKS
-    }
-
     fn recognises(&self, text: &str) -> bool {
         opens_as_synthetic_file(text)
-    }
-
-    fn task_file_opening(&self) -> &'static str {
-        "a `sources` line"
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
