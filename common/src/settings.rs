@@ -22,14 +22,14 @@
 //! `score_seeds` is left out of the serialised settings when it is 1 (and read as 1 when absent),
 //! so that every file, cache namespace and run id of a K = 1 run is what it was before the field
 //! existed. A domain with no scoring to repeat (the synthetic one) refuses K ≥ 2
-//! ([`Domain::repeats_scoring`](crate::domain::Domain::repeats_scoring)).
+//! ([`Domain::repeats_scoring`]).
 
 use serde::{Deserialize, Serialize};
 
 use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
 use crate::domain::blockdude::SarsaLambdaConfig;
-use crate::domain::DomainKind;
+use crate::domain::Domain;
 
 /// The convergence rule of design.md §9.4, applied to every configuration of every source task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -130,14 +130,16 @@ fn is_one(value: &u64) -> bool {
 }
 
 impl EvaluationSettings {
-    /// The documented defaults of each domain (design.md §3, §9), kept with the domain.
-    pub fn default_for(domain: DomainKind) -> Self {
-        domain.domain().default_settings()
+    /// The documented defaults of `domain` (design.md §3, §9), kept with the domain
+    /// ([`Domain::default_settings`]).
+    pub fn default_for(domain: impl AsRef<dyn Domain>) -> Self {
+        domain.as_ref().default_settings()
     }
 
-    /// Checks the settings against the domain and the ranges of the module header; the error
+    /// Checks the settings against `domain` and the ranges of the module header; the error
     /// names the field, the value and the range.
-    pub fn validate(&self, domain: DomainKind) -> Result<(), SettingsError> {
+    pub fn validate(&self, domain: impl AsRef<dyn Domain>) -> Result<(), SettingsError> {
+        let domain = domain.as_ref();
         check_count("target_episodes", self.target_episodes, MAX_EPISODES)?;
         check_count("test_episodes", self.test_episodes, MAX_EPISODES)?;
         check_count(
@@ -170,7 +172,7 @@ impl EvaluationSettings {
                 ),
             });
         }
-        let expected = AgentKind::of_domain(domain);
+        let expected = domain.agent_kind();
         if self.agent.kind() != expected {
             return Err(SettingsError::Invalid {
                 field: "agent.kind",
@@ -191,7 +193,7 @@ impl EvaluationSettings {
             }
         }
         check_count("score_seeds", self.score_seeds, MAX_SCORE_SEEDS)?;
-        if self.score_seeds > 1 && !domain.domain().repeats_scoring() {
+        if self.score_seeds > 1 && !domain.repeats_scoring() {
             return Err(SettingsError::Invalid {
                 field: "score_seeds",
                 reason: format!(
@@ -253,11 +255,6 @@ impl AgentKind {
             AgentKind::QLearning => "q-learning",
             AgentKind::None => "none",
         }
-    }
-
-    /// The agent kind of `domain`.
-    pub fn of_domain(domain: DomainKind) -> Self {
-        domain.domain().agent_kind()
     }
 }
 
@@ -503,6 +500,7 @@ pub enum SettingsError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::DomainKind;
 
     #[test]
     fn every_domain_default_is_valid() {

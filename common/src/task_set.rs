@@ -46,7 +46,7 @@ pub enum TaskSetError {
     },
     /// The file has errors (each located).
     #[error("{0}")]
-    File(TaskFileErrors),
+    File(#[from] TaskFileErrors),
     /// The domain's parser rejected a file that opens as another domain's task file.
     #[error(
         "{origin} is a task file of the {found} domain, not of {expected}: name its domain \

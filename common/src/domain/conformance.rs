@@ -27,7 +27,7 @@ pub fn check(kind: DomainKind) {
         "{name}: the name does not find the domain in the registry"
     );
     let defaults = domain.default_settings();
-    if let Err(error) = defaults.validate(kind) {
+    if let Err(error) = defaults.validate(domain) {
         panic!("{name}: the default settings are invalid: {error}");
     }
     assert_eq!(

@@ -128,6 +128,22 @@ pub struct DomainFacts {
     pub task_file_opening: &'static str,
 }
 
+/// A registered domain stands for the domain itself wherever one is asked for
+/// ([`EvaluationSettings::validate`], [`EvaluationSettings::default_for`]): the registry is looked
+/// up here, by the caller's kind, not by the settings.
+impl AsRef<dyn Domain> for DomainKind {
+    fn as_ref(&self) -> &(dyn Domain + 'static) {
+        self.domain()
+    }
+}
+
+/// A domain stands for itself (so a `&dyn Domain` passes where `impl AsRef<dyn Domain>` is asked).
+impl AsRef<dyn Domain> for dyn Domain {
+    fn as_ref(&self) -> &(dyn Domain + 'static) {
+        self
+    }
+}
+
 /// What a domain provides: its facts (name, actions, defaults, shipped task file), how it is
 /// evaluated, and its task files.
 pub trait Domain: Sync {
@@ -218,6 +234,21 @@ pub struct ParsedTasks {
     pub target_name: String,
     /// The domain's tasks.
     pub tasks: Arc<dyn Tasks>,
+}
+
+impl ParsedTasks {
+    /// The source names in index order, the target's name and the domain's tasks.
+    pub fn new(
+        source_names: Vec<String>,
+        target_name: impl Into<String>,
+        tasks: impl Tasks + 'static,
+    ) -> Self {
+        ParsedTasks {
+            source_names,
+            target_name: target_name.into(),
+            tasks: Arc::new(tasks),
+        }
+    }
 }
 
 /// How a domain's parsed tasks evaluate a node and test a policy. A learning domain gets it from

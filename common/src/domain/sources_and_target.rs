@@ -54,11 +54,8 @@ impl<T: OneConfiguration> SourcesAndTarget<T> {
 
     /// The set as [`Domain::parse_tasks`](super::Domain::parse_tasks) returns it.
     pub fn into_parsed(self) -> ParsedTasks {
-        ParsedTasks {
-            source_names: self.sources.iter().map(|task| task.name().into()).collect(),
-            target_name: self.target.name().into(),
-            tasks: Arc::new(self),
-        }
+        let source_names = self.sources.iter().map(|task| task.name().into()).collect();
+        ParsedTasks::new(source_names, self.target.name().to_string(), self)
     }
 }
 

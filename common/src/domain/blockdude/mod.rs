@@ -71,7 +71,7 @@ impl Domain for BlockDudeDomain {
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
         let origin = || file.display().to_string();
-        let maps = parse_blockdude_file(text, file).map_err(TaskSetError::File)?;
+        let maps = parse_blockdude_file(text, file)?;
         let mut sources: Vec<(usize, Arc<BlockDudeMap>)> = Vec::new();
         let mut target = None;
         for task in maps {

@@ -71,7 +71,7 @@ impl Domain for ChainDomain {
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_chain_file(text, file).map_err(TaskSetError::File)?;
+        let set = parse_chain_file(text, file)?;
         Ok(set.into_parsed())
     }
 

@@ -71,12 +71,12 @@ impl Domain for ExternalDomain {
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_external_file(text, file).map_err(TaskSetError::File)?;
-        Ok(ParsedTasks {
-            source_names: set.sources.clone(),
-            target_name: set.target_training.join(","),
-            tasks: Arc::new(set),
-        })
+        let set = parse_external_file(text, file)?;
+        Ok(ParsedTasks::new(
+            set.sources.clone(),
+            set.target_training.join(","),
+            set,
+        ))
     }
 
     fn check_tasks(

@@ -71,16 +71,13 @@ impl Domain for KeyCorridorDomain {
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_keycorridor_file(text, file).map_err(TaskSetError::File)?;
-        Ok(ParsedTasks {
-            source_names: set
-                .sources
-                .iter()
-                .map(|source| source.name.clone())
-                .collect(),
-            target_name: set.target_name.clone(),
-            tasks: Arc::new(set),
-        })
+        let set = parse_keycorridor_file(text, file)?;
+        let source_names = set.sources.iter().map(|source| source.name.clone());
+        Ok(ParsedTasks::new(
+            source_names.collect(),
+            set.target_name.clone(),
+            set,
+        ))
     }
 
     fn check_tasks(

@@ -62,12 +62,12 @@ impl Domain for SyntheticDomain {
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_synthetic_file(text, file).map_err(TaskSetError::File)?;
-        Ok(ParsedTasks {
-            source_names: set.sources.clone(),
-            target_name: "synthetic-target".to_string(),
-            tasks: Arc::new(set),
-        })
+        let set = parse_synthetic_file(text, file)?;
+        Ok(ParsedTasks::new(
+            set.sources.clone(),
+            "synthetic-target",
+            set,
+        ))
     }
 
     fn check_tasks(
