@@ -122,6 +122,12 @@ class Evaluation:
     #: set exactly then (design.md §5.1).
     score_stderr: float | None = None
 
+    def numbers(self) -> dict[str, Any]:
+        """Every field but the child policy, by name: the numbers of the wire's `ResultHeader`."""
+        return {
+            field.name: getattr(self, field.name) for field in dataclasses.fields(self) if field.name != "child_policy"
+        }
+
     def check(self, appended_task: str | None = None, score_seeds: int = 1) -> None:
         """Raises ValueError naming the field if a number is outside what the coordinator takes
         (common/src/node_result.rs), if a node that appends `appended_task` reports no source

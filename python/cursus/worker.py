@@ -627,18 +627,11 @@ class Worker:
     def deliver(self, worker_id: str, job_id: str, key: tuple, finished: Finished) -> AssignmentEnd:
         """Sends a finished result, asking for the next job unless draining; keeps it for a
         restarted coordinator if this one could not take it."""
-        numbers = finished.evaluation
+        # `Evaluation.check` has made every number a Python float or int.
         header = pb.ResultHeader(
             worker_id=worker_id,
             job_id=job_id,
-            score=float(numbers.score),
-            policy_change=float(numbers.policy_change),
-            source_steps=numbers.source_steps,
-            source_episodes=numbers.source_episodes,
-            target_steps=numbers.target_steps,
-            target_episodes=numbers.target_episodes,
-            capped_configurations=numbers.capped_configurations,
-            score_stderr=numbers.score_stderr,
+            **finished.evaluation.numbers(),
             child_policy=pb.PolicyRef(
                 digest=envelope.digest(finished.child), format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
             ),
