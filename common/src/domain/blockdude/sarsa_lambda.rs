@@ -20,9 +20,9 @@
 //! eligibility of a dropped one (below the threshold), and weights never traced, or cleared at the
 //! end of an episode, hold NaN, which no comparison finds ≥. So a step costs O(live traces),
 //! touches each traced weight's eligibility in place, and allocates nothing once the buffers have
-//! grown. Tiles are stored when the agent acts from a state
-//! containing them (the policy's memo gives a state's tiles without coding it again,
-//! [`TileWeights`]).
+//! grown. Tiles are stored when the agent acts from a state containing them (the policy's memo
+//! gives a state's tiles without coding it again, and the next state's, when it is the one that
+//! followed the same state and action before, without hashing it: [`TileWeights`]).
 
 pub use super::tile_weights::TileWeights;
 
@@ -118,9 +118,9 @@ impl SarsaLambda {
         };
         let mut features = env.reset(reset_seed);
         let mut tiles = weights.stored_tiles(&features);
-        let mut action = epsilon_greedy(&weights.values_at(&tiles), epsilon, rng);
+        let mut action = epsilon_greedy(&weights.values_at(&tiles.indices), epsilon, rng);
         loop {
-            let current_value = f64::from(weights.value_at(&tiles, action));
+            let current_value = f64::from(weights.value_at(&tiles.indices, action));
             if let Some(visited) = visited.as_deref_mut() {
                 visited.insert(features.map(f32::to_bits));
             }
@@ -135,14 +135,14 @@ impl SarsaLambda {
                 let values = weights.action_values(&step.observation);
                 values[epsilon_greedy(&values, epsilon, rng)]
             } else {
-                let next_tiles = weights.stored_tiles(&step.observation);
-                let values = weights.values_at(&next_tiles);
+                let next_tiles = weights.stored_successor(&tiles, action, &step.observation);
+                let values = weights.values_at(&next_tiles.indices);
                 let next_action = epsilon_greedy(&values, epsilon, rng);
                 next = Some((next_tiles, next_action));
                 values[next_action]
             };
             let delta = step.reward + gamma * f64::from(next_value) - current_value;
-            self.update_traces_and_weights(weights, &tiles, action, delta);
+            self.update_traces_and_weights(weights, &tiles.indices, action, delta);
 
             // `next` is set exactly when the episode goes on.
             let Some((next_tiles, next_action)) = next else {

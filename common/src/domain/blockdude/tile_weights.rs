@@ -6,12 +6,15 @@
 //! tile key to a dense index into a vector of weight rows, so the learner can hold indices across a
 //! step and touch each weight without hashing twice.
 //!
-//! Beside the weights, a memo from a feature vector (its `f32` bits) to the dense indices of its 6
-//! tiles, once they are all stored: the learner asks it first, so a state seen before costs one
-//! hash instead of the tile coding and 6 lookups. Rows are never removed, so a remembered index
-//! stays right, and a feature vector not remembered is coded and its tiles stored exactly as without
-//! the memo: the tiles, their order and every weight are the same either way. The memo is no part
-//! of the policy: equality and the payload ignore it.
+//! Beside the weights, a memo of feature vectors (their `f32` bits), each with the dense indices of
+//! its 6 tiles, once they are all stored, and the feature vector that followed each action from it
+//! the last time the learner took that action there. The learner asks it first: a successor that is
+//! the feature vector remembered costs a comparison of 8 bit patterns (Block Dude's dynamics are
+//! deterministic, so on a small map nearly every step is one), another a hash of them, and one not
+//! remembered at all the tile coding and 6 lookups. Rows are never removed, so a remembered index
+//! stays right, and a feature vector not remembered is coded and its tiles stored exactly as
+//! without the memo: the tiles, their order and every weight are the same either way. The memo is
+//! no part of the policy: equality and the payload ignore it.
 
 use super::env::ACTION_COUNT;
 use super::tile_coding::{TileCoding, FEATURE_COUNT, TILING_COUNT};
@@ -20,9 +23,31 @@ use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
 use rustc_hash::FxHashMap;
 
-/// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 4 MiB); past it,
-/// new feature vectors are coded every time they are seen.
+/// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 10 MiB with its
+/// hash map); past it, new feature vectors are coded every time they are seen.
 const MAX_REMEMBERED_FEATURES: usize = 1 << 16;
+
+/// A feature vector the memo remembers.
+#[derive(Clone, Debug)]
+struct RememberedFeatures {
+    /// The feature vector's `f32` bits.
+    bits: [u32; FEATURE_COUNT],
+    /// The dense indices of its 6 tiles, tiling 0 first.
+    tiles: [u32; TILING_COUNT],
+    /// For each action, the position in the memo of the feature vector that followed it from
+    /// this one the last time (if it is remembered).
+    successors: [Option<u32>; ACTION_COUNT],
+}
+
+/// The dense indices of a feature vector's 6 stored tiles, and its position in the memo if it is
+/// remembered there (from [`TileWeights::stored_tiles`] and [`TileWeights::stored_successor`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct StoredTiles {
+    /// The dense indices, tiling 0 first.
+    pub(crate) indices: [u32; TILING_COUNT],
+    /// The feature vector's position in the memo.
+    remembered: Option<u32>,
+}
 
 /// Tile key → the 5 action weights of that tile. Two policies are equal when they store the same
 /// tiles with bit-identical weights (so equal policies, and only those, encode to equal bytes);
@@ -30,8 +55,10 @@ const MAX_REMEMBERED_FEATURES: usize = 1 << 16;
 #[derive(Clone, Debug, Default)]
 pub struct TileWeights {
     rows: KeyedRows<u64, ACTION_COUNT>,
-    /// Feature vectors' `f32` bits → the dense indices of their 6 stored tiles.
-    tiles_of_features: FxHashMap<[u32; FEATURE_COUNT], [u32; TILING_COUNT]>,
+    /// The remembered feature vectors, in the order first seen.
+    remembered: Vec<RememberedFeatures>,
+    /// A remembered feature vector's `f32` bits → its position in `remembered`.
+    position_of_features: FxHashMap<[u32; FEATURE_COUNT], u32>,
 }
 
 impl PartialEq for TileWeights {
@@ -93,19 +120,62 @@ impl TileWeights {
 
     /// The dense indices of the active tiles of `features`, tiling 0 first, storing the tiles not
     /// stored yet (there are at most 6 · 16⁸ < 2³² distinct keys, see the tile-key layout).
-    #[inline]
-    pub(crate) fn stored_tiles(&mut self, features: &[f32; FEATURE_COUNT]) -> [u32; TILING_COUNT] {
+    pub(crate) fn stored_tiles(&mut self, features: &[f32; FEATURE_COUNT]) -> StoredTiles {
         let bits = features.map(f32::to_bits);
-        if let Some(&indices) = self.tiles_of_features.get(&bits) {
-            return indices;
+        if let Some(&position) = self.position_of_features.get(&bits) {
+            return StoredTiles {
+                indices: self.remembered[position as usize].tiles,
+                remembered: Some(position),
+            };
         }
         let indices = TileCoding::new()
             .active_tiles(features)
             .map(|key| self.rows.index_or_insert(key));
-        if self.tiles_of_features.len() < MAX_REMEMBERED_FEATURES {
-            self.tiles_of_features.insert(bits, indices);
+        let mut remembered = None;
+        if self.remembered.len() < MAX_REMEMBERED_FEATURES {
+            let position = self.remembered.len() as u32;
+            self.remembered.push(RememberedFeatures {
+                bits,
+                tiles: indices,
+                successors: [None; ACTION_COUNT],
+            });
+            self.position_of_features.insert(bits, position);
+            remembered = Some(position);
         }
-        indices
+        StoredTiles {
+            indices,
+            remembered,
+        }
+    }
+
+    /// [`TileWeights::stored_tiles`] of `features`, which followed `action` from the feature
+    /// vector of `previous`: the successor remembered for that action if it has the same bits,
+    /// else a lookup that remembers `features` as that successor.
+    #[inline]
+    pub(crate) fn stored_successor(
+        &mut self,
+        previous: &StoredTiles,
+        action: usize,
+        features: &[f32; FEATURE_COUNT],
+    ) -> StoredTiles {
+        let bits = features.map(f32::to_bits);
+        let Some(previous) = previous.remembered else {
+            return self.stored_tiles(features);
+        };
+        if let Some(position) = self.remembered[previous as usize].successors[action] {
+            let successor = &self.remembered[position as usize];
+            if successor.bits == bits {
+                return StoredTiles {
+                    indices: successor.tiles,
+                    remembered: Some(position),
+                };
+            }
+        }
+        let stored = self.stored_tiles(features);
+        if stored.remembered.is_some() {
+            self.remembered[previous as usize].successors[action] = stored.remembered;
+        }
+        stored
     }
 
     /// The action values of the state whose active tiles have these dense indices.
@@ -166,7 +236,7 @@ impl TileWeights {
         )?;
         Ok(TileWeights {
             rows,
-            tiles_of_features: FxHashMap::default(),
+            ..TileWeights::default()
         })
     }
 }
@@ -228,9 +298,9 @@ mod tests {
     fn remembered_tiles_are_the_tiles_coded_and_equality_ignores_the_memo() {
         let features = [0.5f32, 0.0, 1.0, 0.0, 0.0, 0.0, 0.2, 0.9];
         let mut weights = TileWeights::new();
-        let first = weights.stored_tiles(&features);
+        let first = weights.stored_tiles(&features).indices;
         assert_eq!(weights.tile_count(), 6);
-        assert_eq!(weights.stored_tiles(&features), first, "remembered");
+        assert_eq!(weights.stored_tiles(&features).indices, first, "remembered");
         let keys = TileCoding::new().active_tiles(&features);
         for (key, &index) in keys.iter().zip(&first) {
             *weights.tile_values_mut(*key) = [index as f32; ACTION_COUNT];
@@ -243,5 +313,51 @@ mod tests {
         }
         assert_eq!(weights, without_memo);
         assert_eq!(weights.to_payload(), without_memo.to_payload());
+    }
+
+    #[test]
+    fn a_successor_has_the_stored_tiles_of_its_features_whatever_followed_before() {
+        let [a, b, c] = [
+            [0.5f32, 0.0, 1.0, 0.0, 0.0, 0.0, 0.2, 0.9],
+            [0.0; 8],
+            [1.0; 8],
+        ];
+        // The same feature vectors stored in the same order without successors: the same tiles
+        // and memo positions.
+        let mut plain = TileWeights::new();
+        let [plain_a, plain_b, plain_c] = [a, b, c].map(|features| plain.stored_tiles(&features));
+
+        let mut weights = TileWeights::new();
+        let from_a = weights.stored_tiles(&a);
+        assert_eq!(from_a, plain_a);
+        assert_eq!(
+            weights.stored_successor(&from_a, 3, &b),
+            plain_b,
+            "looked up"
+        );
+        assert_eq!(weights.tile_count(), 12);
+        assert_eq!(
+            weights.stored_successor(&from_a, 3, &b),
+            plain_b,
+            "remembered"
+        );
+        assert_eq!(
+            weights.stored_successor(&from_a, 3, &c),
+            plain_c,
+            "another successor"
+        );
+        assert_eq!(weights.stored_successor(&from_a, 3, &c), plain_c);
+        assert_eq!(
+            weights.stored_successor(&from_a, 3, &b),
+            plain_b,
+            "the first again"
+        );
+        assert_eq!(
+            weights.stored_successor(&from_a, 1, &c),
+            plain_c,
+            "another action"
+        );
+        assert_eq!(weights.tile_count(), 18);
+        assert_eq!(weights, plain);
     }
 }
