@@ -170,9 +170,12 @@ impl SarsaLambda {
             self.eligibility_of_weight.resize(weight_count, NO_TRACE);
         }
         let threshold = self.config.trace_threshold;
+        let flat_weights = weights.flat_weights_mut();
+        // As long as the weights, so that one bounds check covers a weight and its eligibility.
+        let eligibilities = &mut self.eligibility_of_weight[..flat_weights.len()];
         for &tile_index in tiles {
             let weight_id = tile_index as usize * ACTION_COUNT + action;
-            let eligibility = &mut self.eligibility_of_weight[weight_id];
+            let eligibility = &mut eligibilities[weight_id];
             if !is_live(*eligibility, threshold) {
                 self.traced.push(weight_id as u32);
                 *eligibility = 0.0;
@@ -184,15 +187,14 @@ impl SarsaLambda {
         // order is preserved, so the oldest, smallest traces stay at the front).
         let step_size = self.config.alpha * delta;
         let decay = self.config.lambda * self.config.gamma;
-        let flat_weights = weights.flat_weights_mut();
         let mut kept = 0;
         for position in 0..self.traced.len() {
             let weight_id = self.traced[position];
-            let eligibility = self.eligibility_of_weight[weight_id as usize];
+            let eligibility = eligibilities[weight_id as usize];
             let weight = &mut flat_weights[weight_id as usize];
             *weight = (f64::from(*weight) + step_size * eligibility) as f32;
             let decayed = eligibility * decay;
-            self.eligibility_of_weight[weight_id as usize] = decayed;
+            eligibilities[weight_id as usize] = decayed;
             self.traced[kept] = weight_id;
             kept += usize::from(is_live(decayed, threshold));
         }
