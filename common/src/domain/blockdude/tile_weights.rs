@@ -23,7 +23,7 @@ use crate::agent::codec::PolicyCodecError;
 use crate::agent::keyed_rows::KeyedRows;
 use rustc_hash::FxHashMap;
 
-/// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 10 MiB with its
+/// Most feature vectors the memo of [`TileWeights::stored_tiles`] holds (about 11 MiB with its
 /// hash map); past it, new feature vectors are coded every time they are seen.
 const MAX_REMEMBERED_FEATURES: usize = 1 << 16;
 
