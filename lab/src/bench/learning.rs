@@ -14,7 +14,10 @@
 //! Beside each learner, its environment alone: the same environments stepped with uniformly random
 //! actions and no learner, for 2/5 of the measurement time, so that a learning step's cost splits
 //! into the environment's share and the learner's; their ratio (CPU ns per learning step ÷ CPU ns
-//! per environment step) beside its goal (issue 25: KeyCorridor ≤ 1.4×, Block Dude ≤ 4×). Below
+//! per environment step) beside its goal (issue 25: KeyCorridor ≤ 1.4×, Block Dude ≤ 4×). The two
+//! take turns, [`TURNS`] slices each, so that both see the same machine: on a shared host whose
+//! speed changes within seconds, a learner timed first and its environment timed after gave
+//! ratios from 2.8× to 5.8× for one binary. Below
 //! both, the floor ([`super::floor_learner`]): a dense-array Q-learner on a grid of KeyCorridor's
 //! size, for 2/5 of the measurement time.
 
@@ -81,6 +84,11 @@ impl Throughput {
         let cpu_seconds = stopwatch
             .cpu()
             .map_or(wall_seconds, |cpu| cpu.as_secs_f64());
+        Self::of(steps, episodes, wall_seconds, cpu_seconds)
+    }
+
+    /// The measurement of these counts and times.
+    fn of(steps: u64, episodes: u64, wall_seconds: f64, cpu_seconds: f64) -> Self {
         Self {
             steps,
             episodes,
@@ -90,6 +98,52 @@ impl Throughput {
             steps_per_cpu_second: steps as f64 / cpu_seconds.max(1e-9),
         }
     }
+
+    /// This measurement and `more` as one: counts and times summed.
+    fn and(self, more: Self) -> Self {
+        Self::of(
+            self.steps + more.steps,
+            self.episodes + more.episodes,
+            self.wall_seconds + more.wall_seconds,
+            self.cpu_seconds + more.cpu_seconds,
+        )
+    }
+}
+
+/// What an episode of [`measure_in_turns`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Turn {
+    /// A learning episode.
+    Learning,
+    /// An episode of the environment alone, random actions and no learner.
+    EnvironmentAlone,
+}
+
+/// Slices of each kind in a paired measurement.
+pub const TURNS: u32 = 10;
+
+/// The learner for `duration` and its environment alone for 2/5 of it, in [`TURNS`] turns each,
+/// the learner first: `episode(turn, n)` runs episode `n` of that kind (numbered on across the
+/// turns) and returns its steps. Returns the learning and the environment-alone measurements.
+fn measure_in_turns(
+    duration: Duration,
+    mut episode: impl FnMut(Turn, u64) -> u64,
+) -> (Throughput, Throughput) {
+    let learning_slice = duration / TURNS;
+    let alone_slice = duration.mul_f64(ENVIRONMENT_ALONE_SHARE) / TURNS;
+    let mut learning = Throughput::of(0, 0, 0.0, 0.0);
+    let mut alone = Throughput::of(0, 0, 0.0, 0.0);
+    for _ in 0..TURNS {
+        let done = learning.episodes;
+        learning = learning.and(Throughput::measure(learning_slice, |n| {
+            episode(Turn::Learning, done + n)
+        }));
+        let done = alone.episodes;
+        alone = alone.and(Throughput::measure(alone_slice, |n| {
+            episode(Turn::EnvironmentAlone, done + n)
+        }));
+    }
+    (learning, alone)
 }
 
 /// One learner on one domain, beside its target.
@@ -202,17 +256,17 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
     let mut table = QTable::new();
     let mut rng = Rng::new(1);
     let layout_count = layouts.len() as u64;
-    let throughput = Throughput::measure(duration, |episode| {
+    let (throughput, environment_alone) = measure_in_turns(duration, |turn, episode| {
         let (env, seed) = &mut layouts[(episode % layout_count) as usize];
-        learner
-            .run_episode(env, *seed, &mut table, &mut rng, None)
-            .steps
+        match turn {
+            Turn::Learning => {
+                learner
+                    .run_episode(env, *seed, &mut table, &mut rng, None)
+                    .steps
+            }
+            Turn::EnvironmentAlone => random_episode(env, *seed, &mut rng),
+        }
     });
-    let environment_alone =
-        Throughput::measure(duration.mul_f64(ENVIRONMENT_ALONE_SHARE), |episode| {
-            let (env, seed) = &mut layouts[(episode % layout_count) as usize];
-            random_episode(env, *seed, &mut rng)
-        });
     LearningFigure {
         name: format!(
             "KeyCorridor S4R3 Q-learning ({} layouts)",
@@ -237,13 +291,13 @@ pub fn measure_block_dude(duration: Duration) -> LearningFigure {
     let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
     let mut weights = TileWeights::new();
     let mut rng = Rng::new(1);
-    let throughput = Throughput::measure(duration, |_| {
-        learner
-            .run_episode(&mut env, 0, &mut weights, &mut rng, None)
-            .steps
-    });
-    let environment_alone = Throughput::measure(duration.mul_f64(ENVIRONMENT_ALONE_SHARE), |_| {
-        random_episode(&mut env, 0, &mut rng)
+    let (throughput, environment_alone) = measure_in_turns(duration, |turn, _| match turn {
+        Turn::Learning => {
+            learner
+                .run_episode(&mut env, 0, &mut weights, &mut rng, None)
+                .steps
+        }
+        Turn::EnvironmentAlone => random_episode(&mut env, 0, &mut rng),
     });
     LearningFigure {
         name: format!("Block Dude {} SARSA(λ)", target.name()),
@@ -258,6 +312,40 @@ pub fn measure_block_dude(duration: Duration) -> LearningFigure {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_learner_and_its_environment_take_turns_and_number_their_episodes_on() {
+        let mut seen: Vec<(Turn, u64)> = Vec::new();
+        let (learning, alone) = measure_in_turns(Duration::from_millis(20), |turn, n| {
+            seen.push((turn, n));
+            std::thread::sleep(Duration::from_micros(200));
+            3
+        });
+        // Each kind's episodes are numbered 0, 1, 2, … across its turns, and count 3 steps each.
+        for (turn, figure) in [(Turn::Learning, learning), (Turn::EnvironmentAlone, alone)] {
+            let numbers: Vec<u64> = seen
+                .iter()
+                .filter(|(t, _)| *t == turn)
+                .map(|&(_, n)| n)
+                .collect();
+            assert_eq!(
+                numbers,
+                (0..figure.episodes).collect::<Vec<_>>(),
+                "{turn:?}"
+            );
+            assert_eq!(figure.steps, 3 * figure.episodes);
+        }
+        // The kinds alternate in TURNS runs each, the learner first.
+        let mut runs = seen.clone();
+        runs.dedup_by_key(|(turn, _)| *turn);
+        let kinds: Vec<Turn> = runs.iter().map(|&(turn, _)| turn).collect();
+        let expected: Vec<Turn> = (0..TURNS)
+            .flat_map(|_| [Turn::Learning, Turn::EnvironmentAlone])
+            .collect();
+        assert_eq!(kinds, expected);
+        // 2 ms learning slices and 0.8 ms environment slices, ten of each.
+        assert!(learning.wall_seconds >= 0.02 && alone.wall_seconds >= 0.008);
+    }
 
     #[test]
     fn short_measurements_learn_and_count_steps() {
