@@ -10,8 +10,6 @@ use std::process::ExitCode;
 use clap::Args;
 use cursus_common::config_file::{ConfigFile, Overlay};
 use cursus_common::help_heading as heading;
-use cursus_coordinator::driver::DriverError;
-use cursus_coordinator::evaluator::EvaluatorError;
 use cursus_coordinator::grpc::config::{ServerConfig, ServerOptions};
 use cursus_coordinator::grpc::config_warnings::log_warnings;
 use cursus_coordinator::grpc::server::{run_coordinator_reporting, CoordinatorError, Listeners};
@@ -131,13 +129,12 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
 /// Prints why the run failed (after SIGTERM: that its results are stored and how to resume) and,
 /// for a run that failed on its own, where its results file marked failed is.
 fn report_failure(run_config: &cursus_coordinator::run_config::RunConfig, error: &RunError) {
-    match error {
-        RunError::Driver(DriverError::Evaluator(EvaluatorError::Shutdown)) => {
-            logging::print_error(&format!(
-                "interrupted: every result so far is stored in {}; run the same command again to resume",
-                run_config.cache_dir.display()
-            ))
-        }
-        other => print_failure(other),
+    if error.is_interrupted() {
+        logging::print_error(&format!(
+            "interrupted: every result so far is stored in {}; run the same command again to resume",
+            run_config.cache_dir.display()
+        ))
+    } else {
+        print_failure(error)
     }
 }

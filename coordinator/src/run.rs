@@ -1,14 +1,14 @@
-//! `cursus run`: one search on local worker threads, with the sled cache, ending in a results file
-//! with the evaluations as CSV and the anytime trace as SVG beside it. With `--verify-top N` the
-//! search runs with the budget less the verification's reserve, and the verification follows it
-//! before the files are written ([`crate::verification`], design.md §5.2). A search that fails (not
-//! one interrupted by SIGTERM, which the same command resumes) still writes them, the results
-//! file marked failed with the error and every node committed before it ([`RunError::Failed`]);
-//! so does a run whose verification fails after a finished search (the whole search, no
-//! verification block).
+//! `cursus run`: one search on local worker threads, against a policy store (the sled cache; the
+//! in-memory twin in tests), ending in a results file with the evaluations as CSV and the anytime
+//! trace as SVG beside it. With `--verify-top N` the search runs with the budget less the
+//! verification's reserve, and the verification follows it before the files are written
+//! ([`crate::verification`], design.md §5.2). A search that fails (not one interrupted by SIGTERM,
+//! which the same command resumes) still writes them, the results file marked failed with the
+//! error and every node committed before it ([`RunError::Failed`]); so does a run whose
+//! verification fails after a finished search (the whole search, no verification block).
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
@@ -23,7 +23,7 @@ use crate::evaluator::EvaluatorError;
 use crate::results::{marked_failed, outcome_before_failure, results_file, with_verification};
 use crate::run_config::RunConfig;
 use crate::verification::{verify, RoundReport, Verification, VerificationError};
-use cursus_cache::{CacheError, Namespace, PolicyCache, LOCK_WAIT};
+use cursus_cache::{CacheError, Namespace, PolicyStore};
 use cursus_results::{check_writable, write_run_files, ResultsFile, RunFiles, WriteError};
 use cursus_search::SearchSpec;
 
@@ -63,23 +63,39 @@ pub struct RunReport {
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The cache failed.
+    /// The policy cache could not be opened.
     #[error(transparent)]
     Cache(#[from] CacheError),
-    /// The search failed.
-    #[error(transparent)]
-    Driver(#[from] DriverError),
     /// The results file, its CSV or SVG companion, could not be written (or the figure drawn).
     #[error(transparent)]
     Results(#[from] WriteError),
-    /// The search failed on its own (not interrupted); its files were written, the results file
-    /// marked failed with the error and the nodes committed before it.
+    /// The search or the verification after it failed on its own (not interrupted); its files
+    /// were written, the results file marked failed with the error and the nodes committed before
+    /// it.
     #[error(transparent)]
     Failed(Box<FailedRun>),
-    /// The verification after the search failed (not interrupted), and its results file could not
-    /// be written either (when it could, the error is [`RunError::Failed`]).
+    /// The search or the verification after it ended without a results file: it was interrupted
+    /// ([`RunError::is_interrupted`]; the same command resumes the run), or it failed and its
+    /// results file could not be written either (when it could, the error is
+    /// [`RunError::Failed`]).
     #[error(transparent)]
-    Verification(#[from] VerificationError),
+    Unwritten(#[from] RunFailure),
+}
+
+impl RunError {
+    /// True if the run was interrupted (SIGTERM or Ctrl-C: the evaluator shut down) rather than
+    /// failed: its committed results are in the cache, and the same command resumes it.
+    pub fn is_interrupted(&self) -> bool {
+        matches!(
+            self,
+            RunError::Unwritten(
+                RunFailure::Search(DriverError::Evaluator(EvaluatorError::Shutdown))
+                    | RunFailure::Verification(VerificationError::Evaluator(
+                        EvaluatorError::Shutdown
+                    ))
+            )
+        )
+    }
 }
 
 /// Why a run failed on its own.
@@ -92,16 +108,6 @@ pub enum RunFailure {
     /// are in the cache, so the same command redoes only the verification.
     #[error(transparent)]
     Verification(#[from] VerificationError),
-}
-
-impl RunFailure {
-    /// The run's error when its results file could not be written.
-    fn unwritten(self) -> RunError {
-        match self {
-            RunFailure::Search(error) => RunError::Driver(error),
-            RunFailure::Verification(error) => RunError::Verification(error),
-        }
-    }
 }
 
 /// A search that failed, and the files it left.
@@ -143,43 +149,23 @@ pub fn run_id(config: &RunConfig) -> String {
     hex(&digest[..6])
 }
 
-/// How a run waits and speculates: the two things that differ between `cursus run`, the
-/// coordinator and the tests, and never change a result.
-#[derive(Debug, Clone, Copy)]
-pub struct RunControls {
-    /// How long to wait for a policy cache another process holds ([`PolicyCache::open_waiting`]):
-    /// runs that share a cache take turns.
-    pub cache_wait: Duration,
-    /// Speculation on idle evaluation slots (the results are the same; only time and the
-    /// overhead differ).
-    pub speculation: SpeculationPolicy,
-}
-
-impl Default for RunControls {
-    /// [`LOCK_WAIT`], no speculation.
-    fn default() -> Self {
-        RunControls {
-            cache_wait: LOCK_WAIT,
-            speculation: SpeculationPolicy::OFF,
-        }
-    }
-}
-
-/// Runs the configured search with any evaluator (local threads, [`LocalEvaluator::for_run`](crate::local_evaluator::LocalEvaluator::for_run);
-/// gRPC workers): checks that the results file can be written, opens the cache (waiting as
-/// `controls` say), searches (speculating as they allow), verifies when asked (design.md §5.2),
-/// flushes, writes the results file and, beside it, the evaluations as CSV and the anytime trace
-/// as SVG. `on_event` sees each committed node and each verification round.
-pub async fn run<E: Evaluator>(
+/// Runs the configured search with any policy store and any evaluator (local threads,
+/// [`LocalEvaluator::for_run`](crate::local_evaluator::LocalEvaluator::for_run); gRPC workers):
+/// checks that the results file can be written, opens the store with `open_cache` once the run
+/// has started (`cursus run` and the coordinator open the sled cache at `config.cache_dir`,
+/// which may wait there for another process that holds it:
+/// [`PolicyCache::open_waiting`](cursus_cache::PolicyCache::open_waiting)), searches (speculating
+/// as `speculation` allows: the results are the same, only time and the overhead differ),
+/// verifies when asked (design.md §5.2), flushes, writes the results file and, beside it, the
+/// evaluations as CSV and the anytime trace as SVG. `on_event` sees each committed node and each
+/// verification round.
+pub async fn run<S: PolicyStore, E: Evaluator>(
     config: &RunConfig,
+    open_cache: impl FnOnce() -> Result<S, CacheError>,
     evaluator: &E,
-    controls: RunControls,
+    speculation: SpeculationPolicy,
     mut on_event: impl FnMut(RunEvent<'_>),
 ) -> Result<RunReport, RunError> {
-    let RunControls {
-        cache_wait,
-        speculation,
-    } = controls;
     let started = Instant::now();
     let run_id = run_id(config);
     let spec = search_spec(config);
@@ -207,7 +193,7 @@ pub async fn run<E: Evaluator>(
         settings = %serde_json::to_string(&config.settings).expect("plain data"),
         "run started"
     );
-    let cache = PolicyCache::open_waiting(&config.cache_dir, cache_wait)?;
+    let cache = open_cache()?;
     let task_set = &config.task_set;
     let context = SearchContext {
         task_set,
@@ -236,7 +222,9 @@ pub async fn run<E: Evaluator>(
     let searched = match searched {
         Ok(searched) => searched,
         // Interrupted: the same command resumes the run, which is not over.
-        Err(error @ DriverError::Evaluator(EvaluatorError::Shutdown)) => return Err(error.into()),
+        Err(error @ DriverError::Evaluator(EvaluatorError::Shutdown)) => {
+            return Err(RunFailure::Search(error).into())
+        }
         Err(error) => {
             let outcome = outcome_before_failure(committed);
             let file = marked_failed(
@@ -261,8 +249,8 @@ pub async fn run<E: Evaluator>(
         match verify(&context, config.verification, &spec, &outcome, on_round).await {
             Ok(verification) => Some(verification),
             // Interrupted: as in the search, the same command resumes the run.
-            Err(VerificationError::Evaluator(EvaluatorError::Shutdown)) => {
-                return Err(DriverError::Evaluator(EvaluatorError::Shutdown).into())
+            Err(error @ VerificationError::Evaluator(EvaluatorError::Shutdown)) => {
+                return Err(RunFailure::Verification(error).into())
             }
             // The search is complete: its file holds all of it, marked failed, no verification.
             Err(error) => {
@@ -358,7 +346,7 @@ fn failed(
         }
         Err(write) => {
             warn!(run = %run_id, error = %write, "the results file of the failed run could not be written");
-            error.unwritten()
+            RunError::Unwritten(error)
         }
     }
 }

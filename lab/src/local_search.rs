@@ -1,10 +1,11 @@
 //! Searches on this machine's threads: a task set, its settings and a [`LocalEvaluator`] of both,
-//! and the [`SearchContext`] of each search run with them against a policy cache. The experiment,
-//! the benchmarks and the tests that replay a search all set up their local searches this way.
+//! and the [`SearchContext`] of each search run with them against a policy cache (any
+//! [`PolicyStore`]). The experiment, the benchmarks and the tests that replay a search all set up
+//! their local searches this way.
 
 use std::sync::Arc;
 
-use cursus_cache::PolicyCache;
+use cursus_cache::PolicyStore;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_coordinator::driver::SearchContext;
@@ -30,7 +31,7 @@ impl<'a> LocalSearch<'a> {
     /// The context of a search against `cache`, its log lines tagged `run_id`.
     pub fn context<'b>(
         &'b self,
-        cache: &'b PolicyCache,
+        cache: &'b dyn PolicyStore,
         run_id: &'b str,
     ) -> SearchContext<'b, LocalEvaluator> {
         SearchContext {

@@ -89,7 +89,7 @@ mod tests {
 
     use super::*;
     use crate::local_search::LocalSearch;
-    use cursus_cache::PolicyCache;
+    use cursus_cache::MemoryPolicyStore;
     use cursus_common::node_result::BudgetUnit;
     use cursus_coordinator::driver::{run_search, SpeculationPolicy};
     use cursus_search::SearchSpec;
@@ -123,8 +123,7 @@ mod tests {
         let max_length = 3;
         let run_seed = 7;
 
-        let by_depth_dir = tempfile::tempdir().unwrap();
-        let cache = PolicyCache::open(by_depth_dir.path()).unwrap();
+        let cache = MemoryPolicyStore::new();
         let context = local.context(&cache, "test");
         let first = evaluate_tree_by_depth(&context, max_length, run_seed)
             .await
@@ -140,8 +139,7 @@ mod tests {
         assert_eq!(second.nodes, first.nodes);
 
         // The same results as the driver's unlimited search, which visits every node too.
-        let search_dir = tempfile::tempdir().unwrap();
-        let search_cache = PolicyCache::open(search_dir.path()).unwrap();
+        let search_cache = MemoryPolicyStore::new();
         let search_context = local.context(&search_cache, "test");
         let spec = SearchSpec {
             generator: "RegretBFS".parse().unwrap(),

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 
-use cursus_cache::{Lookup, Namespace, PolicyCache};
+use cursus_cache::{Lookup, Namespace, PolicyCache, PolicyStore};
 use cursus_common::agent::codec::{encode_policy, Policy};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::TileWeights;

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use cursus_cache::{Namespace, PolicyCache};
+use cursus_cache::{Namespace, PolicyCache, PolicyStore};
 use cursus_common::agent::codec::{encode_policy, Policy};
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::QTable;

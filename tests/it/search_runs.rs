@@ -1,10 +1,11 @@
 //! The search as a user runs it (issue 3): determinism over worker counts, the sled cache reused
 //! and validated, the synthetic domain's exact evaluation order through the whole driver.
 
-use cursus_cache::{Namespace, PolicyCache};
+use cursus_cache::{Namespace, PolicyCache, PolicyStore};
 use cursus_common::curriculum::Curriculum;
+use cursus_coordinator::driver::SpeculationPolicy;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run as run_with, RunControls, RunReport};
+use cursus_coordinator::run::{run as run_with, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use serde_json::Value;
 
@@ -19,9 +20,16 @@ fn options(cache: &std::path::Path, output: &std::path::Path) -> RunOptions {
 async fn run(options: RunOptions) -> (RunReport, Value) {
     let config = RunConfig::resolve(options).expect("valid options");
     let evaluator = LocalEvaluator::for_run(&config);
-    let report = run_with(&config, &evaluator, RunControls::default(), |_| {})
-        .await
-        .expect("the run succeeds");
+    let open_cache = || PolicyCache::open(&config.cache_dir);
+    let report = run_with(
+        &config,
+        open_cache,
+        &evaluator,
+        SpeculationPolicy::OFF,
+        |_| {},
+    )
+    .await
+    .expect("the run succeeds");
     let text = std::fs::read_to_string(&report.results_path).expect("results file written");
     (
         report,

@@ -3,11 +3,10 @@
 //! without speculation, and when a run resumes from a cache that holds speculated nodes. The
 //! overhead (cost trained but not committed) is reported, and the cap bounds it.
 
-use std::time::Duration;
-
+use cursus_cache::MemoryPolicyStore;
 use cursus_coordinator::driver::{Speculation, SpeculationPolicy};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run as run_with, RunControls, RunReport};
+use cursus_coordinator::run::{run as run_with, RunReport};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_search::Generator;
 use serde_json::Value;
@@ -17,15 +16,23 @@ const AUTO: SpeculationPolicy = SpeculationPolicy {
     cap: None,
 };
 
-async fn run(options: RunOptions, speculation: SpeculationPolicy) -> (RunReport, Value) {
+/// Runs `options` against `cache` (the tests here do not test sled: the in-memory store).
+async fn run(
+    options: RunOptions,
+    speculation: SpeculationPolicy,
+    cache: &MemoryPolicyStore,
+) -> (RunReport, Value) {
     let config = RunConfig::resolve(options).expect("valid options");
-    let controls = RunControls {
-        cache_wait: Duration::from_secs(5),
+    let evaluator = LocalEvaluator::for_run(&config);
+    let report = run_with(
+        &config,
+        || Ok(cache.clone()),
+        &evaluator,
         speculation,
-    };
-    let report = run_with(&config, &LocalEvaluator::for_run(&config), controls, |_| {})
-        .await
-        .expect("the run succeeds");
+        |_| {},
+    )
+    .await
+    .expect("the run succeeds");
     let text = std::fs::read_to_string(&report.results_path).expect("results file written");
     (
         report,
@@ -82,8 +89,12 @@ async fn every_generator_gives_the_same_results_for_any_workers_and_speculation(
             for workers in [1, 2, 8, 64] {
                 for policy in policies {
                     let dir = tempfile::tempdir().unwrap();
-                    let (report, results) =
-                        run(synthetic(dir.path(), generator, budget, workers), policy).await;
+                    let (report, results) = run(
+                        synthetic(dir.path(), generator, budget, workers),
+                        policy,
+                        &MemoryPolicyStore::new(),
+                    )
+                    .await;
                     assert_eq!(report.outcome.budget_exhausted, budget == "150k");
                     let speculated = results.get("speculation");
                     assert_eq!(
@@ -130,6 +141,7 @@ async fn with_speculation_off_only_the_last_batch_is_trained_past_the_budget() {
     let (report, _) = run(
         synthetic(dir.path(), generator, "150k", 1),
         SpeculationPolicy::OFF,
+        &MemoryPolicyStore::new(),
     )
     .await;
     assert_eq!(report.speculation.speculative_starts, 0);
@@ -144,14 +156,16 @@ async fn a_run_resumed_on_a_cache_with_speculated_nodes_gets_the_same_results() 
     // and a restart, must equal a fresh run with the full budget, and train fewer nodes.
     let generator: Generator = "SourceTaskUtilityLazyDFS".parse().unwrap();
     let shared = tempfile::tempdir().unwrap();
-    let (first, _) = run(synthetic(shared.path(), generator, "60k", 8), AUTO).await;
+    let cache = MemoryPolicyStore::new();
+    let (first, _) = run(synthetic(shared.path(), generator, "60k", 8), AUTO, &cache).await;
     assert!(first.outcome.budget_exhausted);
     let (resumed, resumed_results) =
-        run(synthetic(shared.path(), generator, "150k", 8), AUTO).await;
+        run(synthetic(shared.path(), generator, "150k", 8), AUTO, &cache).await;
     let fresh_dir = tempfile::tempdir().unwrap();
     let (fresh, fresh_results) = run(
         synthetic(fresh_dir.path(), generator, "150k", 1),
         SpeculationPolicy::OFF,
+        &MemoryPolicyStore::new(),
     )
     .await;
     assert_eq!(search_part(&resumed_results), search_part(&fresh_results));
@@ -174,13 +188,18 @@ async fn the_cap_bounds_the_speculative_overhead() {
             speculation: Speculation::Auto,
             cap: Some(0.0),
         },
+        &MemoryPolicyStore::new(),
     )
     .await;
     assert_eq!(report.speculation.speculative_starts, 0);
     assert_eq!(results["speculation"]["cap"], 0.0);
     let open = tempfile::tempdir().unwrap();
-    let (uncapped, uncapped_results) =
-        run(synthetic(open.path(), generator, "150k", 8), AUTO).await;
+    let (uncapped, uncapped_results) = run(
+        synthetic(open.path(), generator, "150k", 8),
+        AUTO,
+        &MemoryPolicyStore::new(),
+    )
+    .await;
     assert_eq!(search_part(&results), search_part(&uncapped_results));
     // DFS asks for one node at a time, so 8 workers speculate on 7 while it waits.
     assert!(uncapped.speculation.speculative_starts > 0);

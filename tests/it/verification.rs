@@ -10,11 +10,13 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use cursus_cache::MemoryPolicyStore;
 use cursus_common::evaluation::TestOutcome;
 use cursus_common::node_result::NodeRecord;
+use cursus_coordinator::driver::SpeculationPolicy;
 use cursus_coordinator::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{run as run_with, RunControls, RunError, RunFailure};
+use cursus_coordinator::run::{run as run_with, RunError, RunFailure};
 use cursus_coordinator::run_config::{RunConfig, RunOptions};
 use cursus_coordinator::verification::round_seed;
 use serde_json::Value;
@@ -522,10 +524,12 @@ async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed()
     })
     .unwrap();
     let threads = || LocalEvaluator::new(Arc::new(config.task_set.clone()), config.settings, 2);
+    let cache = MemoryPolicyStore::new();
     let error = run_with(
         &config,
+        || Ok(cache.clone()),
         &FailingFirstRound(threads()),
-        RunControls::default(),
+        SpeculationPolicy::OFF,
         |_| {},
     )
     .await
@@ -543,9 +547,16 @@ async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed()
     assert!(marked.get("verification").is_none());
     let searched = support::evaluations(&output);
     // The same command again: the search from the cache, the verification anew.
-    let report = run_with(&config, &threads(), RunControls::default(), |_| {})
-        .await
-        .unwrap();
+    let open_cache = || Ok(cache.clone());
+    let report = run_with(
+        &config,
+        open_cache,
+        &threads(),
+        SpeculationPolicy::OFF,
+        |_| {},
+    )
+    .await
+    .unwrap();
     assert!(report.verification.is_some());
     assert_eq!(
         support::evaluations(&output),

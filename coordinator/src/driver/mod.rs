@@ -30,7 +30,7 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use crate::evaluator::{Evaluator, EvaluatorError};
-use cursus_cache::{CacheError, PolicyCache};
+use cursus_cache::{CacheError, PolicyStore};
 use cursus_common::node_result::{CostOverflow, NodeResult};
 use cursus_search::AnytimeTrace;
 use cursus_search::SearchSpec;
@@ -44,8 +44,8 @@ pub struct SearchContext<'a, E> {
     pub task_set: &'a TaskSet,
     /// Protocol and agent settings.
     pub settings: &'a EvaluationSettings,
-    /// The policy cache.
-    pub cache: &'a PolicyCache,
+    /// The policy cache (the sled store, or its in-memory twin in tests).
+    pub cache: &'a dyn PolicyStore,
     /// Runs the evaluations.
     pub evaluator: &'a E,
     /// A short id for log lines.

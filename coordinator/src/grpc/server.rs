@@ -34,10 +34,10 @@ use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
 use crate::metrics::endpoint::MetricsListener;
 use crate::metrics::exposition::{RunLabels, RunMetrics};
-use crate::run::{run_id, RunControls, RunError, RunEvent, RunReport};
+use crate::run::{run_id, RunError, RunEvent, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{log_status, report_every, RunStatus};
-use cursus_cache::LOCK_WAIT;
+use cursus_cache::PolicyCache;
 
 /// The largest child policy a worker may return (the policy codec's payload limit).
 pub const MAX_POLICY_BYTES: u64 = cursus_common::agent::codec::MAX_PAYLOAD_LENGTH;
@@ -337,11 +337,8 @@ pub async fn run_coordinator_reporting(
             on_commit(progress);
         }
     };
-    let controls = RunControls {
-        cache_wait: LOCK_WAIT,
-        speculation,
-    };
-    let result = crate::run::run(run, &runtime.evaluator, controls, on_event).await;
+    let open_cache = || PolicyCache::open(&run.cache_dir);
+    let result = crate::run::run(run, open_cache, &runtime.evaluator, speculation, on_event).await;
     status.abort();
     let trained_past_budget = result
         .as_ref()

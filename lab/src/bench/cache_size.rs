@@ -16,7 +16,7 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::BenchError;
-use cursus_cache::{Lookup, Namespace, PolicyCache};
+use cursus_cache::{Lookup, Namespace, PolicyCache, PolicyStore};
 
 /// Section 5's figures.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -16,7 +16,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use cursus_cache::PolicyCache;
+use cursus_cache::{MemoryPolicyStore, PolicyCache, PolicyStore};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
 use cursus_common::node_result::BudgetUnit;
@@ -144,9 +144,9 @@ pub async fn simulate_domain(
     budget: u64,
     generators: &[Generator],
 ) -> Result<Vec<SimulatedRun>, BenchError> {
-    // One cache for every simulation, each in its own namespace (run seed): nothing is shared.
-    let directory = tempfile::tempdir().map_err(BenchError::TempDir)?;
-    let cache = PolicyCache::open(directory.path())?;
+    // One cache for every simulation, each in its own namespace (run seed): nothing is shared,
+    // and nothing is kept.
+    let cache = MemoryPolicyStore::new();
     let mut runs = Vec::new();
     let mut namespace = 1_000;
     for &generator in generators {
@@ -175,7 +175,7 @@ pub async fn simulate_domain(
 pub async fn simulate(
     task_set: &TaskSet,
     settings: &EvaluationSettings,
-    cache: &PolicyCache,
+    cache: &dyn PolicyStore,
     tree: &Arc<FxHashMap<Curriculum, RecordedNode>>,
     spec: &SearchSpec,
     workers: usize,
@@ -270,8 +270,7 @@ mod tests {
     async fn virtual_times_match_the_tree_exactly() {
         let (task_set, tree) = tree();
         let settings = EvaluationSettings::default_for(DomainKind::Synthetic);
-        let directory = tempfile::tempdir().unwrap();
-        let cache = PolicyCache::open(directory.path()).unwrap();
+        let cache = MemoryPolicyStore::new();
         let generator: Generator = "SourceTaskUtilityLazyDFS".parse().unwrap();
         let spec = |run_seed, budget| SearchSpec {
             generator,

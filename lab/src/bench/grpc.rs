@@ -27,7 +27,7 @@ use cursus_coordinator::grpc::config::{
 use cursus_coordinator::grpc::evaluator::GrpcEvaluator;
 use cursus_coordinator::grpc::server::{run_coordinator, CoordinatorError};
 use cursus_coordinator::local_evaluator::LocalEvaluator;
-use cursus_coordinator::run::{RunControls, RunEvent};
+use cursus_coordinator::run::RunEvent;
 use cursus_coordinator::run_config::RunConfig;
 
 /// One timed run.
@@ -185,11 +185,18 @@ impl CommitClock {
 pub async fn time_local(run: &RunConfig) -> Result<RunTiming, GrpcBenchError> {
     let clock = Mutex::new(CommitClock::default());
     let evaluator = LocalEvaluator::for_run(run);
-    cursus_coordinator::run::run(run, &evaluator, RunControls::default(), |event| {
-        if let RunEvent::Committed(_) = event {
-            clock.lock().expect("clock").tick()
-        }
-    })
+    let open_cache = || cursus_cache::PolicyCache::open(&run.cache_dir);
+    cursus_coordinator::run::run(
+        run,
+        open_cache,
+        &evaluator,
+        SpeculationPolicy::OFF,
+        |event| {
+            if let RunEvent::Committed(_) = event {
+                clock.lock().expect("clock").tick()
+            }
+        },
+    )
     .await?;
     let timing = clock.lock().expect("clock").timing();
     Ok(timing)

@@ -25,7 +25,7 @@ use serde::Serialize;
 use super::BenchError;
 use crate::local_search::LocalSearch;
 use crate::tree_evaluation::evaluate_tree_by_depth;
-use cursus_cache::PolicyCache;
+use cursus_cache::{PolicyCache, PolicyStore};
 use cursus_common::node_result::BudgetUnit;
 use cursus_coordinator::driver::{run_search, Speculation, SpeculationPolicy};
 use cursus_search::SearchSpec;
