@@ -34,8 +34,8 @@
 //!   token on every call.
 //! - [`contact`]: when a coordinator last answered (the give-up clock), and which failures are
 //!   permanent.
-//! - [`policy_store`]: recently used policies by digest, bounded in bytes (LRU), so a parent the
-//!   worker holds (often its own last child) is not sent again.
+//! - [`recent_policies`]: recently used policies by digest, bounded in bytes (LRU), so a parent
+//!   the worker holds (often its own last child) is not sent again.
 //! - [`task_set_store`]: task sets by digest and selection, fetched once.
 //! - [`kept_results`]: finished results a stopping coordinator could not take, for the next one.
 //! - [`transport`]: the coordinator's calls as the worker makes them; gRPC implements them.
@@ -57,7 +57,7 @@ pub mod error;
 mod fetch;
 pub mod kept_results;
 pub mod lifecycle;
-pub mod policy_store;
+pub mod recent_policies;
 pub mod session;
 mod shared;
 mod slot_loop;

@@ -1,23 +1,24 @@
-//! Recently used policies by digest, bounded in bytes: the least recently used go first. A policy
-//! larger than the whole bound is not kept.
+//! Recently used policies by digest, bounded in bytes: the parents the worker received and the
+//! children it produced (often the next job's parent), the least recently used going first. A
+//! policy larger than the whole bound is not kept.
 
 use std::sync::Arc;
 
 use rustc_hash::FxHashMap;
 
-/// An LRU store of encoded policies.
+/// Encoded policies by digest, least recently used evicted first.
 #[derive(Debug)]
-pub struct PolicyStore {
+pub struct RecentPolicies {
     capacity_bytes: u64,
     held_bytes: u64,
     clock: u64,
     entries: FxHashMap<String, (Arc<Vec<u8>>, u64)>,
 }
 
-impl PolicyStore {
-    /// A store holding at most `capacity_bytes` of policies.
+impl RecentPolicies {
+    /// Room for at most `capacity_bytes` of policies.
     pub fn new(capacity_bytes: u64) -> Self {
-        PolicyStore {
+        RecentPolicies {
             capacity_bytes,
             held_bytes: 0,
             clock: 0,
@@ -62,16 +63,6 @@ impl PolicyStore {
     pub fn held_bytes(&self) -> u64 {
         self.held_bytes
     }
-
-    /// Policies held now.
-    pub fn len(&self) -> usize {
-        self.entries.len()
-    }
-
-    /// True when empty.
-    pub fn is_empty(&self) -> bool {
-        self.entries.is_empty()
-    }
 }
 
 #[cfg(test)]
@@ -84,7 +75,7 @@ mod tests {
 
     #[test]
     fn the_least_recently_used_policy_is_evicted_first() {
-        let mut store = PolicyStore::new(100);
+        let mut store = RecentPolicies::new(100);
         store.insert("a".into(), bytes(40));
         store.insert("b".into(), bytes(40));
         assert!(store.get("a").is_some());
@@ -96,11 +87,13 @@ mod tests {
 
     #[test]
     fn a_policy_larger_than_the_bound_is_not_kept_and_reinsertion_counts_once() {
-        let mut store = PolicyStore::new(100);
+        let mut store = RecentPolicies::new(100);
         store.insert("huge".into(), bytes(101));
-        assert!(store.is_empty());
+        assert!(store.get("huge").is_none());
+        assert_eq!(store.held_bytes(), 0);
         store.insert("a".into(), bytes(30));
         store.insert("a".into(), bytes(30));
-        assert_eq!((store.len(), store.held_bytes()), (1, 30));
+        assert!(store.get("a").is_some());
+        assert_eq!(store.held_bytes(), 30, "held once");
     }
 }

@@ -13,7 +13,7 @@ use tokio_util::sync::CancellationToken;
 use crate::config::WorkerConfig;
 use crate::contact::Contact;
 use crate::kept_results::KeptResults;
-use crate::policy_store::PolicyStore;
+use crate::recent_policies::RecentPolicies;
 use crate::session::Session;
 use crate::task_set_store::TaskSetStore;
 use crate::transport::Transport;
@@ -25,7 +25,7 @@ pub(crate) struct Shared<T: Transport> {
     pub(crate) session: Session<T>,
     pub(crate) contact: Arc<Contact>,
     pub(crate) kept: Mutex<KeptResults>,
-    pub(crate) policies: Mutex<PolicyStore>,
+    pub(crate) policies: Mutex<RecentPolicies>,
     pub(crate) task_sets: Mutex<TaskSetStore>,
     /// The jobs held now, by id, from taking them to their end (the heartbeat reports them).
     pub(crate) running: Mutex<FxHashSet<String>>,
@@ -104,7 +104,7 @@ impl<T: Transport> Shared<T> {
             ),
             contact,
             kept: Mutex::new(KeptResults::new(2 * config.slots)),
-            policies: Mutex::new(PolicyStore::new(config.policy_cache_bytes)),
+            policies: Mutex::new(RecentPolicies::new(config.policy_cache_bytes)),
             task_sets: Mutex::new(TaskSetStore::default()),
             running: Mutex::new(FxHashSet::default()),
             abandoned: Mutex::new(FxHashSet::default()),
