@@ -98,7 +98,9 @@ impl RunError {
     }
 }
 
-/// Why a run failed on its own.
+/// What ended a search or the verification after it: a failure of its own ([`RunError::Failed`],
+/// or [`RunError::Unwritten`] when its results file could not be written either), or an
+/// interruption ([`RunError::Unwritten`]).
 #[derive(Debug, thiserror::Error)]
 pub enum RunFailure {
     /// The search failed.
