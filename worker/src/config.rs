@@ -98,7 +98,7 @@ pub struct WorkerConfig {
     pub slots: usize,
     /// The worker's name.
     pub name: String,
-    /// Policy store bound in bytes.
+    /// Bytes of recent policies kept.
     pub policy_cache_bytes: u64,
     /// Drain grace period.
     pub drain_grace: Duration,
