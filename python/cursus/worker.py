@@ -77,7 +77,7 @@ STOPPING_RETRY = 0.5
 log = logging.getLogger("cursus.worker")
 
 
-class PolicyStore:
+class RecentPolicies:
     """Recently used policy envelopes by digest, bounded in bytes (least recently used out)."""
 
     def __init__(self, capacity_bytes: int):
@@ -146,7 +146,7 @@ class Worker:
         self.heartbeat_interval = 0.2
         self.running: set[str] = set()
         self.last_answer = time.monotonic()
-        self.policies = PolicyStore(config.policy_cache_bytes)
+        self.policies = RecentPolicies(config.policy_cache_bytes)
         self.task_sets: dict[tuple, tasks.TaskSet] = {}
         self.kept: collections.OrderedDict[tuple, Finished] = collections.OrderedDict()
         # How the process starts again after an abandoned job (replaced by the unit tests).
