@@ -165,6 +165,15 @@ pub trait Learner: Sized {
     fn table(policy: &Policy) -> Result<Cow<'_, Self::Table>, EvaluationError>;
     /// The learner of validated settings (their agent is this domain's).
     fn new(settings: &EvaluationSettings) -> Self;
+    /// Called before the learner's episodes on `configuration`: each source configuration before
+    /// it is trained, each target before its learning curve (once per scoring and per test). A
+    /// learner that keeps state of its own across episodes (an exploration schedule, an
+    /// optimiser's moments, a replay buffer) resets it here, so no task sees what the learner
+    /// did on the one before; the table is not the learner's state and is handed to `episode`.
+    /// The built-in learners keep no such state, and the default does nothing.
+    fn start_task(&mut self, configuration: &Self::Config) {
+        let _ = configuration;
+    }
 }
 
 /// design.md §3 for any learner: train on the source configurations, score on the targets.
@@ -184,6 +193,7 @@ pub fn evaluate_with<L: Learner>(
         let mut rng = Rng::new(mix_seed(seed, 1 + index as u64));
         let (mut env, reset_seed) = configuration.environment();
         let mut tracker = ConvergenceTracker::new(rule);
+        learner.start_task(configuration);
         loop {
             let outcome = learner.episode(
                 &mut env,
@@ -281,6 +291,7 @@ pub fn learning_curves<L: Learner>(
         let mut table = policy.clone();
         let mut rng = Rng::new(mix_seed(seed, index as u64));
         let (mut env, reset_seed) = configuration.environment();
+        learner.start_task(configuration);
         for point in curve.iter_mut() {
             let outcome = learner.episode(&mut env, reset_seed, &mut table, &mut rng, None);
             total += outcome.total_return;
@@ -379,6 +390,92 @@ mod tests {
         assert_eq!(scoring_seed(42, 1), 5857529110036730941);
         assert_eq!(scoring_seed(42, 999), 17327241635992840443);
         assert_eq!(mix_seed(scoring_seed(42, 1), 1), 18108168094315869943);
+    }
+
+    /// A learner that writes down what it is asked to do, in a log its caller keeps: `start t`
+    /// for [`Learner::start_task`] on task `t`, `t` for an episode on it. Every episode takes 1
+    /// step, returns 1 and terminates.
+    struct Recorder(std::rc::Rc<std::cell::RefCell<Vec<String>>>);
+
+    /// Task `t`'s one configuration: its environment is its number.
+    struct Numbered(u32);
+
+    impl Configuration for Numbered {
+        type Env = u32;
+        fn environment(&self) -> (u32, u64) {
+            (self.0, 0)
+        }
+    }
+
+    impl Learner for Recorder {
+        type Table = ();
+        type Config = Numbered;
+        type Visited = ();
+        fn episode(
+            &mut self,
+            env: &mut u32,
+            _reset_seed: u64,
+            _table: &mut (),
+            _rng: &mut Rng,
+            _visited: Option<&mut ()>,
+        ) -> EpisodeOutcome {
+            self.0.borrow_mut().push(env.to_string());
+            EpisodeOutcome {
+                total_return: 1.0,
+                steps: 1,
+                terminated: true,
+            }
+        }
+        fn policy_change(_parent: &(), _child: &(), _visited: &()) -> f64 {
+            0.0
+        }
+        fn into_policy(_table: ()) -> Policy {
+            Policy::Opaque(Vec::new())
+        }
+        fn table(_policy: &Policy) -> Result<Cow<'_, ()>, EvaluationError> {
+            Ok(Cow::Owned(()))
+        }
+        fn new(_settings: &EvaluationSettings) -> Self {
+            Recorder(Default::default())
+        }
+        fn start_task(&mut self, configuration: &Numbered) {
+            self.0
+                .borrow_mut()
+                .push(format!("start {}", configuration.0));
+        }
+    }
+
+    #[test]
+    fn every_task_is_started_before_its_episodes() {
+        let mut settings = EvaluationSettings::default_for(crate::domain::DomainKind::Chain);
+        settings.convergence.window = 1;
+        settings.convergence.patience = 1;
+        settings.target_episodes = 2;
+        settings.score_seeds = 2;
+        let log = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
+        let targets = [Numbered(1), Numbered(2)];
+        let outcome = evaluate_with(
+            Recorder(log.clone()),
+            &settings,
+            &(),
+            Some(&[Numbered(7)]),
+            &targets,
+            3,
+        );
+        // The source converges after its second episode (window 1, patience 1: the second
+        // window's mean equals the first's); then each of the K = 2 scorings runs 2 episodes on
+        // each target, every target started anew.
+        assert_eq!(outcome.result.source_episodes, 2);
+        let expected = [
+            "start 7", "7", "7", // the source
+            "start 1", "1", "1", "start 2", "2", "2", // scoring 1
+            "start 1", "1", "1", "start 2", "2", "2", // scoring 2
+        ];
+        assert_eq!(*log.borrow(), expected);
+        // The test phase's learning curves start each test task too.
+        log.borrow_mut().clear();
+        learning_curves(&mut Recorder(log.clone()), &(), &targets, 1, 5);
+        assert_eq!(*log.borrow(), ["start 1", "1", "start 2", "2"]);
     }
 
     #[test]
