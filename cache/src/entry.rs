@@ -22,8 +22,6 @@ use cursus_common::domain::policy_check::{check_child_policy, ChildPolicyError};
 use cursus_common::node_result::{NodeRecord, NodeResult};
 use cursus_common::task_set::TaskSet;
 
-use crate::store::Lookup;
-
 const MAGIC: &[u8; 4] = b"CRSN";
 /// Version of the entry layout; part of every namespace.
 pub const CACHE_FORMAT_VERSION: u16 = 1;
@@ -67,18 +65,6 @@ pub enum InvalidEntry {
     StorePanicked,
 }
 
-/// What a read finds in `stored`, the bytes under a key if there are any, for a run of
-/// `task_set` (its child policy must belong to `task_set`).
-pub(crate) fn lookup(stored: Option<&[u8]>, task_set: &TaskSet) -> Lookup {
-    match stored {
-        None => Lookup::Miss,
-        Some(bytes) => match checked_entry(bytes, task_set) {
-            Ok(record) => Lookup::Hit(record),
-            Err(reason) => Lookup::Invalid(reason),
-        },
-    }
-}
-
 /// True if a write must leave `stored` alone: it is a valid entry for `task_set` (the first writer
 /// wins). An invalid entry is no first writer: it is replaced.
 pub(crate) fn is_kept(stored: &[u8], task_set: &TaskSet) -> bool {
@@ -120,7 +106,7 @@ pub(crate) fn encode_entry(record: &NodeRecord) -> Vec<u8> {
 }
 
 /// The record of a stored entry whose layout, numbers and child policy are all valid for `task_set`.
-fn checked_entry(bytes: &[u8], task_set: &TaskSet) -> Result<NodeRecord, InvalidEntry> {
+pub(crate) fn checked_entry(bytes: &[u8], task_set: &TaskSet) -> Result<NodeRecord, InvalidEntry> {
     let record = decode_entry(bytes)?;
     check_child_policy(&*task_set.tasks, &record.policy).map_err(InvalidEntry::Policy)?;
     Ok(record)

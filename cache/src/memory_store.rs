@@ -11,7 +11,7 @@ use cursus_common::curriculum::Curriculum;
 use cursus_common::node_result::NodeRecord;
 use cursus_common::task_set::TaskSet;
 
-use crate::entry::{encode_entry, is_kept, lookup, stored_policy_length};
+use crate::entry::{encode_entry, is_kept, stored_policy_length};
 use crate::error::CacheError;
 use crate::namespace::Namespace;
 use crate::store::{CacheStats, Lookup, PolicyStore, StoreFuture, WriteOutcome};
@@ -48,7 +48,7 @@ impl PolicyStore for MemoryPolicyStore {
         task_set: &TaskSet,
     ) -> Result<Lookup, CacheError> {
         let entries = self.entries.lock().expect("store lock");
-        Ok(lookup(
+        Ok(Lookup::of(
             entries.get(&namespace.key(node)).map(Vec::as_slice),
             task_set,
         ))

@@ -10,10 +10,9 @@
 use std::cell::Cell;
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use tracing::debug;
-
-use crate::sled_store::LOCK_WAIT;
 
 /// What made a cache directory unusable: sled's corruption error, or its panic.
 #[derive(Debug)]
@@ -95,8 +94,8 @@ pub(crate) fn is_damage(error: &sled::Error) -> bool {
 
 /// Drops the handle of a damaged cache, on a thread of its own: sled's drop flushes and joins its
 /// flusher thread, which may panic (caught) or, on damaged state, never end (then the handle is
-/// abandoned after [`LOCK_WAIT`]; it writes only into the directory about to be moved aside).
-pub(crate) fn release(db: sled::Db) {
+/// abandoned after `wait`; it writes only into the directory about to be moved aside).
+pub(crate) fn release(db: sled::Db, wait: Duration) {
     let (done, finished) = std::sync::mpsc::channel();
     let dropper = std::thread::Builder::new()
         .name("damaged cache release".into())
@@ -105,19 +104,19 @@ pub(crate) fn release(db: sled::Db) {
             let _ = done.send(());
         });
     if dropper.is_ok() {
-        let _ = finished.recv_timeout(LOCK_WAIT);
+        let _ = finished.recv_timeout(wait);
     }
 }
 
-/// Waits (at most [`LOCK_WAIT`]) until no handle holds sled's lock on `path`, so that a damaged
-/// cache is moved only once nothing writes into it any more.
+/// Waits (at most `wait`) until no handle holds sled's lock on `path`, so that a damaged cache is
+/// moved only once nothing writes into it any more.
 #[allow(unsafe_code)] // one libc call (flock), SAFETY note inside
-pub(crate) fn wait_for_release(path: &Path) {
+pub(crate) fn wait_for_release(path: &Path, wait: Duration) {
     use std::os::fd::AsRawFd;
     let Ok(file) = std::fs::File::open(path.join("db")) else {
         return;
     };
-    let deadline = std::time::Instant::now() + LOCK_WAIT;
+    let deadline = std::time::Instant::now() + wait;
     loop {
         // SAFETY: flock on a file descriptor this function owns; no memory is shared.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {

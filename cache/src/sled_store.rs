@@ -19,7 +19,7 @@ use cursus_common::node_result::NodeRecord;
 use cursus_common::task_set::TaskSet;
 use tracing::{debug, info, warn};
 
-use crate::entry::{encode_entry, is_kept, lookup, stored_policy_length, InvalidEntry};
+use crate::entry::{encode_entry, is_kept, stored_policy_length, InvalidEntry};
 use crate::error::CacheError;
 use crate::namespace::Namespace;
 use crate::sled_damage::{guarded, is_damage, release, set_aside, wait_for_release, Damage};
@@ -152,7 +152,7 @@ impl PolicyCache {
         let db = match opened {
             Ok(db) => db,
             Err(damage) => {
-                wait_for_release(path);
+                wait_for_release(path, LOCK_WAIT);
                 return Ok(Err(damage));
             }
         };
@@ -184,8 +184,8 @@ impl PolicyCache {
                 message,
             },
         };
-        release(db);
-        wait_for_release(path);
+        release(db, LOCK_WAIT);
+        wait_for_release(path, LOCK_WAIT);
         Ok(Err(damage))
     }
 
@@ -246,7 +246,7 @@ impl PolicyStore for PolicyCache {
                 return Ok(Lookup::Invalid(InvalidEntry::StorePanicked));
             }
         };
-        Ok(lookup(value.as_deref(), task_set))
+        Ok(Lookup::of(value.as_deref(), task_set))
     }
 
     fn put(
@@ -417,7 +417,7 @@ mod tests {
         }
         db.flush().unwrap();
         drop((nodes, db));
-        wait_for_release(dir);
+        wait_for_release(dir, LOCK_WAIT);
         let size = std::fs::metadata(dir.join("db")).unwrap().len() as usize;
         size.div_ceil(SEGMENT_BYTES)
     }

@@ -12,7 +12,7 @@ use cursus_common::node_result::NodeRecord;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
-use crate::entry::InvalidEntry;
+use crate::entry::{checked_entry, InvalidEntry};
 use crate::error::CacheError;
 use crate::namespace::Namespace;
 
@@ -25,6 +25,20 @@ pub enum Lookup {
     Miss,
     /// An entry that failed validation; it will be recomputed.
     Invalid(InvalidEntry),
+}
+
+impl Lookup {
+    /// What a read finds in `stored`, the bytes under a key if there are any, for a run of
+    /// `task_set` (its child policy must belong to `task_set`).
+    pub(crate) fn of(stored: Option<&[u8]>, task_set: &TaskSet) -> Lookup {
+        match stored {
+            None => Lookup::Miss,
+            Some(bytes) => match checked_entry(bytes, task_set) {
+                Ok(record) => Lookup::Hit(record),
+                Err(reason) => Lookup::Invalid(reason),
+            },
+        }
+    }
 }
 
 /// What a write did.

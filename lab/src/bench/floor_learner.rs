@@ -10,14 +10,10 @@
 //! terminates; truncated at 400 steps. The learner is KeyCorridor's: the same ε-greedy choice
 //! ([`epsilon_greedy`]) and the same update in `f64`, with the default hyperparameters.
 
-use std::time::Duration;
-
 use cursus_common::agent::epsilon_greedy;
 use cursus_common::agent::q_learning::QLearningConfig;
 use cursus_common::domain::keycorridor::env::ACTION_COUNT;
 use cursus_common::rng::Rng;
-
-use super::learning::Throughput;
 
 /// Side of the grid in cells (KeyCorridor S4R3: 3 rooms of side 4 sharing walls).
 pub const SIDE: usize = 10;
@@ -103,13 +99,6 @@ impl FloorLearner {
             }
         }
     }
-}
-
-/// The floor learner's throughput over `duration`.
-pub fn measure_floor(duration: Duration) -> Throughput {
-    let mut learner = FloorLearner::default();
-    let mut rng = Rng::new(1);
-    Throughput::measure(duration, |_| learner.run_episode(&mut rng).0)
 }
 
 #[cfg(test)]

@@ -39,7 +39,7 @@ use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use super::clock::Stopwatch;
-use super::floor_learner::measure_floor;
+use super::floor_learner::FloorLearner;
 
 /// KeyCorridor target: Q-learning steps per second per core.
 pub const KEY_CORRIDOR_TARGET_STEPS_PER_SECOND: f64 = 10e6;
@@ -234,6 +234,13 @@ pub fn measure_learning(duration: Duration) -> LearningReport {
         block_dude: measure_block_dude(duration),
         floor: measure_floor(duration.mul_f64(ENVIRONMENT_ALONE_SHARE)),
     }
+}
+
+/// The floor learner's ([`FloorLearner`]) throughput over `duration`.
+pub fn measure_floor(duration: Duration) -> Throughput {
+    let mut learner = FloorLearner::default();
+    let mut rng = Rng::new(1);
+    Throughput::measure(duration, |_| learner.run_episode(&mut rng).0)
 }
 
 /// Q-learning on the shipped KeyCorridor S4R3 target training layouts.
