@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::DomainKind;
 use cursus_common::node_result::{NodeRecord, NodeResult};
@@ -169,7 +169,7 @@ fn a_stored_record_whose_policy_does_not_belong_to_the_task_set_is_recomputed(
     let ns = Namespace([6; 16]);
     let node = Curriculum::from_tasks(vec![0]).unwrap();
     let block_dude = TaskSet::shipped(DomainKind::BlockDude);
-    let real = encode_policy(&Policy::TileWeights(Default::default()));
+    let real = encode_policy(&block_dude.tasks.fresh_policy());
     let mut flipped = real.clone();
     let last_payload_byte = flipped.len() - 5; // before the Adler-32 trailer
     flipped[last_payload_byte] ^= 0x01;

@@ -174,7 +174,7 @@ pub(crate) mod tests {
 
     /// The encoded opaque policy of `payload`.
     pub(crate) fn opaque(payload: &[u8]) -> Arc<Vec<u8>> {
-        Arc::new(encode_policy(&Policy::Opaque(payload.to_vec())))
+        Arc::new(encode_policy(&Policy::opaque(payload.to_vec())))
     }
 
     /// A valid record of `tasks()` with this score.

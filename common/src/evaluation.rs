@@ -20,9 +20,7 @@
 //! [`crate::domain`] supplies its learner and its configurations
 //! ([`LearningTasks`](crate::domain::learning::LearningTasks)), which call it.
 
-use std::borrow::Cow;
-
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::EpisodeOutcome;
 use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
 use crate::curriculum::{Curriculum, TaskIndex};
@@ -56,6 +54,9 @@ pub enum EvaluationError {
         /// What was given.
         found: &'static str,
     },
+    /// The parent policy is of the domain's kind, but its payload breaks the kind's rules.
+    #[error("the parent policy's payload does not decode: {0}")]
+    Payload(#[from] crate::agent::codec::PolicyCodecError),
     /// The appended task is not in the task set.
     #[error("task index {task} is out of range: the task set has {count} sources")]
     UnknownTask {
@@ -158,11 +159,11 @@ pub trait Learner: Sized {
     ) -> EpisodeOutcome;
     /// Fraction of the `visited` states whose greedy action differs between the two tables.
     fn policy_change(parent: &Self::Table, child: &Self::Table, visited: &Self::Visited) -> f64;
-    /// The table as a policy.
+    /// The table as a policy: its kind and the payload the learner writes.
     fn into_policy(table: Self::Table) -> Policy;
-    /// The table a policy carries (the inverse of [`Learner::into_policy`]), or the error naming
-    /// the policy kind that came instead.
-    fn table(policy: &Policy) -> Result<Cow<'_, Self::Table>, EvaluationError>;
+    /// The table a policy carries (the inverse of [`Learner::into_policy`]: the learner reads its
+    /// own kind's payload), or the error naming the policy kind that came instead.
+    fn table(policy: &Policy) -> Result<Self::Table, EvaluationError>;
     /// The learner of validated settings (their agent is this domain's).
     fn new(settings: &EvaluationSettings) -> Self;
     /// Called before the learner's episodes on `configuration`: each source configuration before
@@ -321,17 +322,18 @@ pub fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S)
     }
 }
 
-/// The error of a parent policy of another kind than the domain's learner uses.
-pub fn wrong_policy(
+/// The payload of a parent policy of `kind`, or the error of a policy of another kind than the
+/// domain's learner uses.
+pub fn parent_payload<'p>(
     domain: &'static str,
-    expected: &'static str,
-    found: &Policy,
-) -> EvaluationError {
-    EvaluationError::PolicyKind {
+    kind: PolicyKind,
+    policy: &'p Policy,
+) -> Result<&'p [u8], EvaluationError> {
+    policy.payload_or(kind, |expected, found| EvaluationError::PolicyKind {
         domain,
         expected,
-        found: crate::domain::policy_check::policy_kind_name(found),
-    }
+        found,
+    })
 }
 
 /// A node evaluation on encoded policies, as coordinators and workers exchange them: decodes the
@@ -430,10 +432,10 @@ mod tests {
             0.0
         }
         fn into_policy(_table: ()) -> Policy {
-            Policy::Opaque(Vec::new())
+            Policy::opaque(Vec::new())
         }
-        fn table(_policy: &Policy) -> Result<Cow<'_, ()>, EvaluationError> {
-            Ok(Cow::Owned(()))
+        fn table(_policy: &Policy) -> Result<(), EvaluationError> {
+            Ok(())
         }
         fn new(_settings: &EvaluationSettings) -> Self {
             Recorder(Default::default())

@@ -4,17 +4,18 @@
 
 use std::sync::Arc;
 
-use cursus_common::agent::codec::Policy;
+use cursus_common::agent::codec::PolicyKind;
 use cursus_common::agent::q_learning::{QLearning, QLearningConfig};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::env::BlockDude;
 use cursus_common::domain::blockdude::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
 use cursus_common::domain::blockdude::BlockDudeTasks;
 use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::keycorridor::learner::KeyCorridorLearner;
 use cursus_common::domain::keycorridor::QTable;
 use cursus_common::domain::DomainKind;
 use cursus_common::env::Environment;
-use cursus_common::evaluation::{evaluate_node, fresh_policy};
+use cursus_common::evaluation::{evaluate_node, fresh_policy, Learner};
 use cursus_common::rng::Rng;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
@@ -102,7 +103,7 @@ fn node_evaluation_is_deterministic_for_a_seed_and_changes_with_it() {
     // Its child extends to a grandchild from the stored policy.
     let child = Curriculum::from_tasks(vec![3, 4]).unwrap();
     let grandchild = evaluate_node(&task_set, &settings, &child, &first.child_policy, 7).unwrap();
-    assert!(matches!(grandchild.child_policy, Policy::TileWeights(_)));
+    assert_eq!(grandchild.child_policy.kind(), PolicyKind::TILE_WEIGHTS);
 }
 
 #[test]
@@ -128,7 +129,7 @@ fn root_evaluation_trains_nothing_and_keeps_the_fresh_policy() {
 fn wrong_policy_kind_is_a_typed_error() {
     let task_set = TaskSet::shipped(DomainKind::BlockDude);
     let settings = EvaluationSettings::default_for(DomainKind::BlockDude);
-    let wrong = Policy::QTable(QTable::new());
+    let wrong = KeyCorridorLearner::into_policy(QTable::new());
     let error = evaluate_node(&task_set, &settings, &Curriculum::root(), &wrong, 1).unwrap_err();
     assert!(
         error.to_string().contains("needs a tile-weights policy"),

@@ -284,18 +284,13 @@ pub fn policy_digest(bytes: &[u8]) -> String {
 /// The format tag of encoded policy bytes, read from their header (kind byte at offset 6, see
 /// `docs/policy-format.md`); `None` if the bytes do not start like an encoded policy.
 pub fn policy_format_of(bytes: &[u8]) -> Option<&'static str> {
-    use cursus_common::agent::codec::{
-        OPAQUE_FORMAT_TAG, POLICY_MAGIC, Q_TABLE_FORMAT_TAG, TILE_WEIGHTS_FORMAT_TAG,
-    };
+    use cursus_common::agent::codec::{PolicyKind, POLICY_MAGIC};
     if bytes.len() < 8 || bytes[..4] != POLICY_MAGIC {
         return None;
     }
-    match bytes[6] {
-        1 => Some(TILE_WEIGHTS_FORMAT_TAG),
-        2 => Some(Q_TABLE_FORMAT_TAG),
-        3 => Some(OPAQUE_FORMAT_TAG),
-        _ => None,
-    }
+    PolicyKind::from_byte(bytes[6])
+        .ok()
+        .map(PolicyKind::format_tag)
 }
 
 /// The reference to encoded policy bytes (digest, format tag, size).
@@ -829,7 +824,7 @@ mod tests {
     #[test]
     fn policy_refs_name_the_format() {
         use cursus_common::agent::codec::{encode_policy, Policy, OPAQUE_FORMAT_TAG};
-        let bytes = encode_policy(&Policy::Opaque(vec![1, 2, 3]));
+        let bytes = encode_policy(&Policy::opaque(vec![1, 2, 3]));
         let reference = policy_ref(&bytes);
         assert_eq!(reference.format, OPAQUE_FORMAT_TAG);
         assert_eq!(reference.size_bytes, bytes.len() as u64);

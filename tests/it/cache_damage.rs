@@ -11,7 +11,7 @@ use std::process::Command;
 use std::sync::Arc;
 
 use cursus_cache::{Lookup, Namespace, PolicyCache, PolicyStore};
-use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::agent::codec::{encode_policy, Policy, PolicyKind};
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::QTable;
@@ -411,7 +411,10 @@ fn a_cached_policy_that_does_not_belong_to_the_run_is_recomputed() {
         };
         record
     };
-    let real = encode_policy(&Policy::TileWeights(TileWeights::new()));
+    let real = encode_policy(&Policy::new(
+        PolicyKind::TILE_WEIGHTS,
+        TileWeights::new().to_payload(),
+    ));
     let mut flipped = real.clone();
     let last_payload_byte = flipped.len() - 5; // before the Adler-32 trailer
     flipped[last_payload_byte] ^= 1;
@@ -423,17 +426,23 @@ fn a_cached_policy_that_does_not_belong_to_the_run_is_recomputed() {
         ("flipped", flipped, "does not decode"),
         (
             "opaque",
-            encode_policy(&Policy::Opaque(vec![7; 64])),
+            encode_policy(&Policy::opaque(vec![7; 64])),
             "of kind opaque",
         ),
         (
             "q-table",
-            encode_policy(&Policy::QTable(QTable::new())),
+            encode_policy(&Policy::new(
+                PolicyKind::Q_TABLE,
+                QTable::new().to_payload(),
+            )),
             "of kind q-table",
         ),
         (
             "out-of-range",
-            encode_policy(&Policy::TileWeights(out_of_range)),
+            encode_policy(&Policy::new(
+                PolicyKind::TILE_WEIGHTS,
+                out_of_range.to_payload(),
+            )),
             "has a coordinate above 11",
         ),
     ];

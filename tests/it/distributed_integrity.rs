@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cursus_cache::{Namespace, PolicyCache, PolicyStore};
-use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::agent::codec::{encode_policy, Policy, PolicyKind};
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::QTable;
 use cursus_common::domain::synthetic::task_file::SyntheticTaskSet;
@@ -121,7 +121,7 @@ fn numbers(score: f64) -> NodeResult {
 fn synthetic_policy() -> Vec<u8> {
     let shipped = TaskSet::shipped(DomainKind::Synthetic);
     let policy_bytes = shipped.tasks_as::<SyntheticTaskSet>().unwrap().policy_bytes;
-    encode_policy(&Policy::Opaque(vec![7; policy_bytes]))
+    encode_policy(&Policy::opaque(vec![7; policy_bytes]))
 }
 
 /// Submits `numbers` (with a well-formed synthetic child policy) as `worker_id`'s result for
@@ -213,12 +213,15 @@ async fn child_policies_that_do_not_belong_to_the_run_are_refused_and_a_real_wor
         ("flipped", flipped(synthetic_policy()), "does not decode"),
         (
             "short",
-            encode_policy(&Policy::Opaque(vec![7; 3])),
+            encode_policy(&Policy::opaque(vec![7; 3])),
             "3 bytes, but every child policy of this task set has",
         ),
         (
             "tile-weights",
-            encode_policy(&Policy::TileWeights(TileWeights::new())),
+            encode_policy(&Policy::new(
+                PolicyKind::TILE_WEIGHTS,
+                TileWeights::new().to_payload(),
+            )),
             "of kind tile-weights",
         ),
     ];
@@ -267,15 +270,21 @@ async fn a_policy_of_another_domain_or_shape_in_a_block_dude_run_is_refused() {
     out_of_range.tile_values_mut(12 << 28)[0] = 1.0;
     let poisons = [
         (
-            encode_policy(&Policy::Opaque(vec![7; 64])),
+            encode_policy(&Policy::opaque(vec![7; 64])),
             "of kind opaque",
         ),
         (
-            encode_policy(&Policy::QTable(QTable::new())),
+            encode_policy(&Policy::new(
+                PolicyKind::Q_TABLE,
+                QTable::new().to_payload(),
+            )),
             "of kind q-table",
         ),
         (
-            encode_policy(&Policy::TileWeights(out_of_range)),
+            encode_policy(&Policy::new(
+                PolicyKind::TILE_WEIGHTS,
+                out_of_range.to_payload(),
+            )),
             "tile key 0xc0000000 has a coordinate above 11",
         ),
     ];

@@ -184,10 +184,10 @@ async fn only_workers_declaring_the_domain_get_its_jobs_and_policies_are_reused_
         // The root starts from the empty opaque policy; a child from the policy its parent
         // produced, byte for byte.
         match curriculum.split_last() {
-            None => assert_eq!(decode_policy(&parent).unwrap(), Policy::Opaque(Vec::new())),
+            None => assert_eq!(decode_policy(&parent).unwrap(), Policy::opaque(Vec::new())),
             Some((_, prefix)) => assert_eq!(&parent, &produced[prefix]),
         }
-        let child = encode_policy(&Policy::Opaque(curriculum.join("/").into_bytes()));
+        let child = encode_policy(&Policy::opaque(curriculum.join("/").into_bytes()));
         let header = result_header(
             &numbers_of(&curriculum, evaluation.seed),
             &id,

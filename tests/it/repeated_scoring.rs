@@ -9,7 +9,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use cursus_common::agent::codec::{encode_policy, Policy};
+use cursus_common::agent::codec::{encode_policy, Policy, PolicyKind};
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::node_result::NodeResult;
 use cursus_proto::convert::{policy_ref, result_header};
@@ -245,7 +245,10 @@ async fn submit_root(
         target_episodes: 800,
         ..NodeResult::default()
     };
-    let policy = encode_policy(&Policy::TileWeights(TileWeights::new()));
+    let policy = encode_policy(&Policy::new(
+        PolicyKind::TILE_WEIGHTS,
+        TileWeights::new().to_payload(),
+    ));
     let header = result_header(&numbers, &id, &job.job_id, policy_ref(&policy));
     raw::submit(&mut client, header, policy).await
 }

@@ -13,10 +13,12 @@
 //!     20    … the payload as one zlib stream (RFC 1950), nothing after it
 //! ```
 //!
-//! This file is the envelope; each policy kind writes and reads its own payload next to its table
-//! (`TileWeights::to_payload`, `QTable::to_payload`, their shared layout in
-//! [`table_payload`](super::table_payload)). Payloads are little-endian and sorted by key, so equal
-//! policies encode to equal bytes:
+//! This file is the envelope: a [`Policy`] is a [`PolicyKind`] and the payload's bytes, and the
+//! codec never looks inside a payload. Each learner writes and reads its own kind's payload next
+//! to its table (`TileWeights::to_payload`, `QTable::to_payload`, their shared layout in
+//! [`table_payload`](super::table_payload)), and decodes it only when it trains on it or checks
+//! it (`domain::policy_check`). Payloads are little-endian and sorted by key, so equal policies
+//! encode to equal bytes:
 //! - tile weights: `u32` entry count, `u32` action count (5), then per entry a `u64` tile key and
 //!   5 `f32` weights;
 //! - Q-table: `u32` entry count, `u32` action count (5), then per entry a `u128` observation and
@@ -27,8 +29,6 @@
 //! produce: the declared length is capped ([`MAX_PAYLOAD_LENGTH`], and what deflate can expand the
 //! body to), decompression stops one byte past the declared length, and every error is typed.
 
-use crate::domain::blockdude::TileWeights;
-use crate::domain::keycorridor::QTable;
 use flate2::bufread::ZlibDecoder;
 use flate2::Compression;
 use std::io::Read;
@@ -46,11 +46,6 @@ pub const MAX_PAYLOAD_LENGTH: u64 = 1 << 28;
 /// Deflate expands at most ~1032:1; a declared length beyond this times the body is impossible.
 const MAX_DEFLATE_EXPANSION: u64 = 1032;
 
-/// The kind byte of each policy variant.
-const KIND_TILE_WEIGHTS: u8 = 1;
-const KIND_Q_TABLE: u8 = 2;
-const KIND_OPAQUE: u8 = 3;
-
 /// Format tags naming the formats on the wire (`policy_format` next to the bytes).
 pub const TILE_WEIGHTS_FORMAT_TAG: &str = "cursus.tile-weights.v1";
 /// See [`TILE_WEIGHTS_FORMAT_TAG`].
@@ -58,15 +53,96 @@ pub const Q_TABLE_FORMAT_TAG: &str = "cursus.q-table.v1";
 /// See [`TILE_WEIGHTS_FORMAT_TAG`].
 pub const OPAQUE_FORMAT_TAG: &str = "cursus.opaque.v1";
 
-/// A policy of any domain.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Policy {
-    /// Block Dude: SARSA(λ) tile weights.
-    TileWeights(TileWeights),
-    /// KeyCorridor: the Q-learning table.
-    QTable(QTable),
-    /// The synthetic domain: bytes passed through untouched.
-    Opaque(Vec<u8>),
+/// What a policy's payload holds: the kind byte of the header (`docs/policy-format.md`, "Format
+/// tags"). The codec knows the kinds by number and name only; the learner of each kind reads its
+/// payload.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PolicyKind(u8);
+
+impl PolicyKind {
+    /// Kind 1: tile weights (Block Dude's SARSA(λ)).
+    pub const TILE_WEIGHTS: PolicyKind = PolicyKind(1);
+    /// Kind 2: a Q-table keyed by packed observations (KeyCorridor's Q-learning).
+    pub const Q_TABLE: PolicyKind = PolicyKind(2);
+    /// Kind 3: bytes the codec passes through untouched (the synthetic domain, the chain, a
+    /// Python worker's policies).
+    pub const OPAQUE: PolicyKind = PolicyKind(3);
+
+    /// The kind of a header's kind byte.
+    pub fn from_byte(byte: u8) -> Result<Self, PolicyCodecError> {
+        match byte {
+            1..=3 => Ok(PolicyKind(byte)),
+            other => Err(PolicyCodecError::UnknownKind(other)),
+        }
+    }
+
+    /// The header's kind byte.
+    pub fn byte(self) -> u8 {
+        self.0
+    }
+
+    /// The kind's name in messages: `tile-weights`, `q-table`, `opaque`.
+    pub fn name(self) -> &'static str {
+        match self.0 {
+            1 => "tile-weights",
+            2 => "q-table",
+            _ => "opaque",
+        }
+    }
+
+    /// The kind's format tag on the wire, e.g. `"cursus.tile-weights.v1"`.
+    pub fn format_tag(self) -> &'static str {
+        match self.0 {
+            1 => TILE_WEIGHTS_FORMAT_TAG,
+            2 => Q_TABLE_FORMAT_TAG,
+            _ => OPAQUE_FORMAT_TAG,
+        }
+    }
+}
+
+/// A policy of any domain: its kind and its (uncompressed) payload.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Policy {
+    kind: PolicyKind,
+    payload: Vec<u8>,
+}
+
+impl Policy {
+    /// A policy of `kind` whose payload is `payload` (the learner of the kind wrote it).
+    pub fn new(kind: PolicyKind, payload: Vec<u8>) -> Self {
+        Self { kind, payload }
+    }
+
+    /// An opaque policy: bytes passed through untouched.
+    pub fn opaque(payload: Vec<u8>) -> Self {
+        Self::new(PolicyKind::OPAQUE, payload)
+    }
+
+    /// What the payload holds.
+    pub fn kind(&self) -> PolicyKind {
+        self.kind
+    }
+
+    /// The payload, `None` if the policy is of another kind than `kind`.
+    pub fn payload_of(&self, kind: PolicyKind) -> Option<&[u8]> {
+        (self.kind == kind).then_some(&self.payload)
+    }
+
+    /// The payload if the policy is of `kind`, else the error `wrong` makes of the names of the
+    /// kind expected and the kind found.
+    pub fn payload_or<E>(
+        &self,
+        kind: PolicyKind,
+        wrong: impl FnOnce(&'static str, &'static str) -> E,
+    ) -> Result<&[u8], E> {
+        self.payload_of(kind)
+            .ok_or_else(|| wrong(kind.name(), self.kind.name()))
+    }
+
+    /// The payload, whatever its kind.
+    pub fn payload(&self) -> &[u8] {
+        &self.payload
+    }
 }
 
 /// Why bytes are not a valid encoded policy.
@@ -117,32 +193,19 @@ pub enum PolicyCodecError {
     },
 }
 
-/// The wire name of a policy's format, e.g. `"cursus.tile-weights.v1"`.
-pub fn policy_format_tag(policy: &Policy) -> &'static str {
-    match policy {
-        Policy::TileWeights(_) => TILE_WEIGHTS_FORMAT_TAG,
-        Policy::QTable(_) => Q_TABLE_FORMAT_TAG,
-        Policy::Opaque(_) => OPAQUE_FORMAT_TAG,
-    }
-}
-
 /// Encodes a policy (deterministic: equal policies give equal bytes). Decoders refuse payloads
 /// above [`MAX_PAYLOAD_LENGTH`] (256 MiB, about 7 M Q-table or 9 M tile entries).
 pub fn encode_policy(policy: &Policy) -> Vec<u8> {
-    let (kind, payload) = match policy {
-        Policy::TileWeights(weights) => (KIND_TILE_WEIGHTS, weights.to_payload()),
-        Policy::QTable(table) => (KIND_Q_TABLE, table.to_payload()),
-        Policy::Opaque(bytes) => (KIND_OPAQUE, bytes.clone()),
-    };
+    let payload = &policy.payload;
     let mut header = Vec::with_capacity(HEADER_LENGTH + payload.len() / 2);
     header.extend_from_slice(&POLICY_MAGIC);
     header.extend_from_slice(&POLICY_FORMAT_VERSION.to_le_bytes());
-    header.push(kind);
+    header.push(policy.kind.byte());
     header.push(0);
     header.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    let checksum = checksum(&header, &payload);
+    let checksum = checksum(&header, payload);
     header.extend_from_slice(&checksum.to_le_bytes());
-    compress_into(header, &payload)
+    compress_into(header, payload)
 }
 
 thread_local! {
@@ -207,7 +270,8 @@ fn adler32(bytes: &[u8]) -> u32 {
     (b << 16) | a
 }
 
-/// Decodes bytes written by [`encode_policy`] (or by any implementation of the format).
+/// Decodes bytes written by [`encode_policy`] (or by any implementation of the format): checks the
+/// envelope and returns the kind and payload; the payload's own rules are its learner's to check.
 pub fn decode_policy(bytes: &[u8]) -> Result<Policy, PolicyCodecError> {
     let header = parse_header(bytes)?;
     let body = &bytes[HEADER_LENGTH..];
@@ -219,17 +283,13 @@ pub fn decode_policy(bytes: &[u8]) -> Result<Policy, PolicyCodecError> {
             found,
         });
     }
-    match header.kind {
-        KIND_TILE_WEIGHTS => TileWeights::from_payload(&payload).map(Policy::TileWeights),
-        KIND_Q_TABLE => QTable::from_payload(&payload).map(Policy::QTable),
-        _ => Ok(Policy::Opaque(payload)),
-    }
+    Ok(Policy::new(header.kind, payload))
 }
 
 /// Decodes bytes that came labelled with a format tag, and checks the label.
 pub fn decode_tagged_policy(format_tag: &str, bytes: &[u8]) -> Result<Policy, PolicyCodecError> {
     let policy = decode_policy(bytes)?;
-    let found = policy_format_tag(&policy);
+    let found = policy.kind.format_tag();
     if found != format_tag {
         return Err(PolicyCodecError::FormatTagMismatch {
             declared: format_tag.to_owned(),
@@ -241,7 +301,7 @@ pub fn decode_tagged_policy(format_tag: &str, bytes: &[u8]) -> Result<Policy, Po
 
 /// The fixed header fields, validated.
 struct Header {
-    kind: u8,
+    kind: PolicyKind,
     payload_length: u64,
     checksum: u32,
 }
@@ -263,10 +323,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, PolicyCodecError> {
             supported: POLICY_FORMAT_VERSION,
         });
     }
-    let kind = header[6];
-    if !(KIND_TILE_WEIGHTS..=KIND_OPAQUE).contains(&kind) {
-        return Err(PolicyCodecError::UnknownKind(kind));
-    }
+    let kind = PolicyKind::from_byte(header[6])?;
     if header[7] != 0 {
         return Err(PolicyCodecError::Malformed {
             what: "the reserved header byte is not 0",
@@ -321,20 +378,15 @@ fn checksum(header_fields: &[u8], payload: &[u8]) -> u32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use crate::domain::blockdude::tile_weights::TILE_ENTRY_LENGTH;
-    use crate::domain::keycorridor::env::ACTION_COUNT;
     use flate2::write::ZlibEncoder;
     use proptest::prelude::*;
     use std::io::Write;
 
-    /// Bytes of one entry of KeyCorridor's Q-table payload.
-    const Q_ENTRY_LENGTH: usize = QTable::ENTRY_LENGTH;
-
     /// Bytes assembled by hand from the documented layout (independent of [`encode_policy`]),
     /// with a correct checksum over whatever header and payload are given.
-    fn assemble(kind: u8, declared_length: u64, payload: &[u8]) -> Vec<u8> {
+    pub(crate) fn assemble(kind: u8, declared_length: u64, payload: &[u8]) -> Vec<u8> {
         let mut bytes = b"CRSP".to_vec();
         bytes.extend_from_slice(&1u16.to_le_bytes());
         bytes.extend_from_slice(&[kind, 0]);
@@ -348,33 +400,35 @@ mod tests {
         encoder.finish().unwrap()
     }
 
-    fn sample_tile_weights() -> TileWeights {
-        let mut weights = TileWeights::new();
-        let coding = crate::domain::blockdude::TileCoding::new();
-        for (i, key) in coding.active_tiles(&[0.3; 8]).into_iter().enumerate() {
-            *weights.tile_values_mut(key) = [i as f32, -0.5, 1e-7, f32::MAX, -0.0];
-        }
-        weights.tile_values_mut(coding.active_tiles(&[0.9; 8])[2])[1] = 3.25;
-        weights
+    /// The payload inside valid encoded bytes.
+    pub(crate) fn payload_in(bytes: &[u8]) -> Vec<u8> {
+        let mut payload = Vec::new();
+        ZlibDecoder::new(&bytes[HEADER_LENGTH..])
+            .read_to_end(&mut payload)
+            .unwrap();
+        payload
     }
 
-    fn sample_q_table() -> QTable {
-        let mut table = QTable::new();
-        table.action_values_mut(u128::MAX)[4] = -12.5;
-        table.action_values_mut(0)[0] = 1.0;
-        table.action_values_mut(0x0123_4567_89ab_cdef_0011_2233_4455_6677)[2] = 0.1;
-        table
+    const KINDS: [PolicyKind; 3] = [
+        PolicyKind::TILE_WEIGHTS,
+        PolicyKind::Q_TABLE,
+        PolicyKind::OPAQUE,
+    ];
+
+    /// A payload with some structure, so that zlib shrinks it.
+    fn patterned(length: usize) -> Vec<u8> {
+        (0..length).map(|i| ((i * 7) % 13) as u8).collect()
     }
 
     fn sample_policies() -> Vec<Policy> {
-        vec![
-            Policy::TileWeights(TileWeights::new()),
-            Policy::TileWeights(sample_tile_weights()),
-            Policy::QTable(QTable::new()),
-            Policy::QTable(sample_q_table()),
-            Policy::Opaque(Vec::new()),
-            Policy::Opaque(b"synthetic policy bytes".to_vec()),
-        ]
+        let mut policies = Vec::new();
+        for kind in KINDS {
+            for length in [0, 8, 300, 2000] {
+                policies.push(Policy::new(kind, patterned(length)));
+            }
+        }
+        policies.push(Policy::opaque(b"synthetic policy bytes".to_vec()));
+        policies
     }
 
     #[test]
@@ -382,17 +436,40 @@ mod tests {
         for policy in sample_policies() {
             let bytes = encode_policy(&policy);
             assert_eq!(decode_policy(&bytes), Ok(policy.clone()));
-            let tag = policy_format_tag(&policy);
+            let tag = policy.kind().format_tag();
             assert_eq!(decode_tagged_policy(tag, &bytes), Ok(policy));
         }
     }
 
     #[test]
+    fn kinds_are_the_documented_bytes_names_and_tags() {
+        let documented = [
+            (1, "tile-weights", TILE_WEIGHTS_FORMAT_TAG),
+            (2, "q-table", Q_TABLE_FORMAT_TAG),
+            (3, "opaque", OPAQUE_FORMAT_TAG),
+        ];
+        for (kind, (byte, name, tag)) in KINDS.into_iter().zip(documented) {
+            assert_eq!(kind.byte(), byte);
+            assert_eq!(kind.name(), name);
+            assert_eq!(kind.format_tag(), tag);
+            assert_eq!(PolicyKind::from_byte(byte), Ok(kind));
+        }
+        for byte in [0, 4, 255] {
+            assert_eq!(
+                PolicyKind::from_byte(byte),
+                Err(PolicyCodecError::UnknownKind(byte))
+            );
+        }
+        let policy = Policy::new(PolicyKind::Q_TABLE, vec![1, 2]);
+        assert_eq!(policy.payload_of(PolicyKind::Q_TABLE), Some(&[1u8, 2][..]));
+        assert_eq!(policy.payload_of(PolicyKind::TILE_WEIGHTS), None);
+    }
+
+    #[test]
     fn small_payloads_are_stored_and_large_ones_compressed_as_standard_zlib() {
-        use std::io::Read;
         for length in [0, 1, 64, STORED_BELOW - 1, STORED_BELOW, 4096] {
             let payload: Vec<u8> = (0..length).map(|i| (i % 7) as u8).collect();
-            let bytes = encode_policy(&Policy::Opaque(payload.clone()));
+            let bytes = encode_policy(&Policy::opaque(payload.clone()));
             let body = &bytes[HEADER_LENGTH..];
             let mut inflated = Vec::new();
             flate2::read::ZlibDecoder::new(body)
@@ -403,7 +480,7 @@ mod tests {
             assert_eq!(stored, length < STORED_BELOW, "length {length}");
             assert_eq!(
                 decode_policy(&bytes),
-                Ok(Policy::Opaque(payload)),
+                Ok(Policy::opaque(payload)),
                 "length {length}"
             );
         }
@@ -411,24 +488,15 @@ mod tests {
 
     #[test]
     fn the_header_follows_the_documented_layout() {
-        let weights = sample_tile_weights();
-        let bytes = encode_policy(&Policy::TileWeights(weights.clone()));
+        let payload = patterned(1000);
+        let bytes = encode_policy(&Policy::new(PolicyKind::TILE_WEIGHTS, payload.clone()));
         assert_eq!(&bytes[0..4], b"CRSP");
         assert_eq!(u16::from_le_bytes([bytes[4], bytes[5]]), 1);
         assert_eq!(bytes[6], 1);
         assert_eq!(bytes[7], 0);
         let declared = u64::from_le_bytes(bytes[8..16].try_into().unwrap());
-        assert_eq!(declared, 8 + 28 * weights.tile_count() as u64);
-
-        let mut payload = Vec::new();
-        ZlibDecoder::new(&bytes[20..])
-            .read_to_end(&mut payload)
-            .unwrap();
-        assert_eq!(payload.len() as u64, declared);
-        assert_eq!(u32::from_le_bytes(payload[0..4].try_into().unwrap()), 7);
-        assert_eq!(u32::from_le_bytes(payload[4..8].try_into().unwrap()), 5);
-        let first_key = u64::from_le_bytes(payload[8..16].try_into().unwrap());
-        assert_eq!(first_key, weights.sorted_entries()[0].0);
+        assert_eq!(declared, 1000);
+        assert_eq!(payload_in(&bytes), payload);
         let mut crc_input = bytes[0..16].to_vec();
         crc_input.extend_from_slice(&payload);
         let stored_crc = u32::from_le_bytes(bytes[16..20].try_into().unwrap());
@@ -436,42 +504,19 @@ mod tests {
     }
 
     #[test]
-    fn hand_assembled_bytes_decode() {
-        // One Q-table entry, observation 2^100 + 3, values 1..=5, written straight from the spec.
-        let observation: u128 = (1 << 100) + 3;
-        let mut payload = 1u32.to_le_bytes().to_vec();
-        payload.extend_from_slice(&5u32.to_le_bytes());
-        payload.extend_from_slice(&observation.to_le_bytes());
-        for value in [1.0f32, 2.0, 3.0, 4.0, 5.0] {
-            payload.extend_from_slice(&value.to_le_bytes());
+    fn hand_assembled_bytes_decode_to_their_kind_and_payload() {
+        for kind in KINDS {
+            let bytes = assemble(kind.byte(), 5, b"hello");
+            assert_eq!(
+                decode_policy(&bytes),
+                Ok(Policy::new(kind, b"hello".to_vec()))
+            );
         }
-        let bytes = assemble(2, payload.len() as u64, &payload);
-        let Ok(Policy::QTable(table)) = decode_policy(&bytes) else {
-            panic!("hand-assembled Q-table does not decode");
-        };
-        assert_eq!(table.state_count(), 1);
-        assert_eq!(table.action_values(observation), [1.0, 2.0, 3.0, 4.0, 5.0]);
-    }
-
-    #[test]
-    fn equal_policies_give_equal_bytes_whatever_the_insertion_order() {
-        let mut forward = QTable::new();
-        let mut backward = QTable::new();
-        for observation in 0..100u128 {
-            forward.action_values_mut(observation * 7)[1] = observation as f32;
-        }
-        for observation in (0..100u128).rev() {
-            backward.action_values_mut(observation * 7)[1] = observation as f32;
-        }
-        assert_eq!(
-            encode_policy(&Policy::QTable(forward)),
-            encode_policy(&Policy::QTable(backward))
-        );
     }
 
     #[test]
     fn header_errors_are_typed() {
-        let valid = encode_policy(&Policy::QTable(sample_q_table()));
+        let valid = encode_policy(&Policy::new(PolicyKind::Q_TABLE, patterned(40)));
         assert_eq!(
             decode_policy(&valid[..19]),
             Err(PolicyCodecError::Truncated { length: 19 })
@@ -557,7 +602,7 @@ mod tests {
 
     #[test]
     fn trailing_bytes_and_corrupt_streams_are_refused() {
-        let mut trailing = encode_policy(&Policy::Opaque(b"abc".to_vec()));
+        let mut trailing = encode_policy(&Policy::opaque(b"abc".to_vec()));
         trailing.extend_from_slice(b"zz");
         assert_eq!(
             decode_policy(&trailing),
@@ -573,48 +618,11 @@ mod tests {
     }
 
     #[test]
-    fn payload_rules_are_enforced() {
-        let entry = |key: u64| {
-            let mut bytes = key.to_le_bytes().to_vec();
-            bytes.extend_from_slice(&[0; 20]);
-            bytes
-        };
-        let table = |count: u32, actions: u32, entries: &[Vec<u8>]| {
-            let mut payload = count.to_le_bytes().to_vec();
-            payload.extend_from_slice(&actions.to_le_bytes());
-            for entry in entries {
-                payload.extend_from_slice(entry);
-            }
-            assemble(1, payload.len() as u64, &payload)
-        };
-        let malformed = |bytes: &[u8]| {
-            matches!(
-                decode_policy(bytes),
-                Err(PolicyCodecError::Malformed { .. })
-            )
-        };
-        assert!(decode_policy(&table(2, 5, &[entry(1), entry(2)])).is_ok());
-        assert!(malformed(&table(2, 5, &[entry(2), entry(1)])), "unsorted");
-        assert!(malformed(&table(2, 5, &[entry(2), entry(2)])), "duplicate");
-        assert!(
-            malformed(&table(2, 4, &[entry(1), entry(2)])),
-            "action count"
-        );
-        assert!(malformed(&table(3, 5, &[entry(1), entry(2)])), "count");
-        assert!(malformed(&table(1, 5, &[entry(6 << 32)])), "tiling 6");
-        assert!(malformed(&assemble(2, 4, &[1, 0, 0, 0])), "no prefix");
-    }
-
-    #[test]
     fn corruptions_never_yield_another_policy() {
-        let mut large = sample_q_table();
-        for key in 0..40u128 {
-            large.action_values_mut(key * 7919)[(key % 5) as usize] = key as f32 * 0.25;
-        }
         // A compressed body (level 6, header 78 9C) and a stored one (header 78 01).
         for (policy, level_byte) in [
-            (Policy::QTable(large), 0x9C),
-            (Policy::QTable(sample_q_table()), 0x01),
+            (Policy::new(PolicyKind::Q_TABLE, patterned(1800)), 0x9C),
+            (Policy::new(PolicyKind::Q_TABLE, patterned(60)), 0x01),
         ] {
             let bytes = encode_policy(&policy);
             // Bits that carry no content may flip harmlessly: the zlib header's FLEVEL hint
@@ -666,7 +674,7 @@ mod tests {
 
     #[test]
     fn a_wrong_format_tag_is_refused() {
-        let bytes = encode_policy(&Policy::QTable(sample_q_table()));
+        let bytes = encode_policy(&Policy::new(PolicyKind::Q_TABLE, patterned(40)));
         assert_eq!(
             decode_tagged_policy(TILE_WEIGHTS_FORMAT_TAG, &bytes),
             Err(PolicyCodecError::FormatTagMismatch {
@@ -677,90 +685,25 @@ mod tests {
     }
 
     fn arbitrary_policy() -> impl Strategy<Value = Policy> {
-        let values = proptest::array::uniform5(any::<f32>());
-        let tile_key =
-            (0u64..6, any::<u32>()).prop_map(|(tiling, low)| tiling << 32 | u64::from(low));
-        let tiles = proptest::collection::vec((tile_key, values), 0..40).prop_map(|entries| {
-            let mut weights = TileWeights::new();
-            for (key, row) in entries {
-                *weights.tile_values_mut(key) = row;
-            }
-            Policy::TileWeights(weights)
-        });
-        let rows = proptest::collection::vec((any::<u128>(), values), 0..40).prop_map(|entries| {
-            let mut table = QTable::new();
-            for (observation, row) in entries {
-                *table.action_values_mut(observation) = row;
-            }
-            Policy::QTable(table)
-        });
-        let opaque = proptest::collection::vec(any::<u8>(), 0..300).prop_map(Policy::Opaque);
-        prop_oneof![tiles, rows, opaque]
-    }
-
-    /// The payload inside valid encoded bytes.
-    fn payload_of(bytes: &[u8]) -> Vec<u8> {
-        let mut payload = Vec::new();
-        ZlibDecoder::new(&bytes[HEADER_LENGTH..])
-            .read_to_end(&mut payload)
-            .unwrap();
-        payload
+        (1u8..=3, proptest::collection::vec(any::<u8>(), 0..1200)).prop_map(|(kind, payload)| {
+            Policy::new(PolicyKind::from_byte(kind).expect("1..=3"), payload)
+        })
     }
 
     /// What a decoder may return for any bytes: a typed error that says something, or a policy
     /// that is the exact content of the bytes (re-encoding it gives the same payload).
-    fn assert_error_or_faithful(bytes: &[u8], decoded: Result<Policy, PolicyCodecError>) {
+    pub(crate) fn assert_error_or_faithful(
+        bytes: &[u8],
+        decoded: Result<Policy, PolicyCodecError>,
+    ) {
         match decoded {
             Err(error) => assert!(!error.to_string().is_empty()),
             Ok(policy) => {
                 let again = encode_policy(&policy);
-                assert_eq!(payload_of(&again), payload_of(bytes));
+                assert_eq!(payload_in(&again), payload_in(bytes));
                 assert_eq!(&again[..HEADER_LENGTH], &bytes[..HEADER_LENGTH]);
             }
         }
-    }
-
-    /// A payload of `kind` made of random entries: mostly well formed (sorted keys in range),
-    /// sometimes not, so that both the accepting and the refusing paths run.
-    fn arbitrary_payload() -> impl Strategy<Value = (u8, Vec<u8>)> {
-        let entry_length = prop_oneof![Just(TILE_ENTRY_LENGTH), Just(Q_ENTRY_LENGTH)];
-        (
-            1u8..=3,
-            entry_length,
-            0usize..12,
-            any::<bool>(),
-            any::<u32>(),
-            any::<u64>(),
-        )
-            .prop_flat_map(
-                |(kind, entry_length, count, sorted, count_noise, key_offset)| {
-                    proptest::collection::vec(any::<u8>(), count * entry_length).prop_map(
-                        move |mut body| {
-                            if sorted {
-                                // Strictly increasing keys (tile keys within tiling 0).
-                                for (index, entry) in
-                                    body.chunks_exact_mut(entry_length).enumerate()
-                                {
-                                    let key = index as u64 * 977 + (key_offset & 0xff);
-                                    entry[..8].copy_from_slice(&key.to_le_bytes());
-                                    if entry_length == Q_ENTRY_LENGTH {
-                                        entry[8..16].fill(0);
-                                    }
-                                }
-                            }
-                            let declared = if count_noise % 4 == 0 {
-                                count_noise
-                            } else {
-                                count as u32
-                            };
-                            let mut payload = declared.to_le_bytes().to_vec();
-                            payload.extend_from_slice(&(ACTION_COUNT as u32).to_le_bytes());
-                            payload.extend_from_slice(&body);
-                            (kind, payload)
-                        },
-                    )
-                },
-            )
     }
 
     proptest! {
@@ -785,23 +728,25 @@ mod tests {
             framed.extend_from_slice(&bytes);
             assert_error_or_faithful(&framed, decode_policy(&framed));
             if let Ok(policy) = decode_tagged_policy(tag, &framed) {
-                prop_assert_eq!(policy_format_tag(&policy), tag);
+                prop_assert_eq!(policy.kind().format_tag(), tag);
             }
         }
 
         #[test]
-        fn checksummed_random_payloads_give_a_typed_error_or_their_exact_policy(
-            (kind, payload) in arbitrary_payload(),
+        fn checksummed_random_payloads_decode_to_exactly_themselves(
+            kind in 1u8..=3,
+            payload in proptest::collection::vec(any::<u8>(), 0..600),
             understate in any::<bool>(),
         ) {
-            // A correct header and checksum around random content reach the payload rules.
+            // A correct header and checksum around any content: the envelope passes it on.
             let declared = payload.len() as u64 - u64::from(understate && !payload.is_empty());
             let bytes = assemble(kind, declared, &payload);
             let decoded = decode_policy(&bytes);
             if understate && !payload.is_empty() {
                 prop_assert!(decoded.is_err());
             } else {
-                assert_error_or_faithful(&bytes, decoded);
+                let kind = PolicyKind::from_byte(kind).expect("1..=3");
+                prop_assert_eq!(decoded, Ok(Policy::new(kind, payload)));
             }
         }
 

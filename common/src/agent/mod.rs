@@ -33,6 +33,6 @@ pub(crate) mod test_environments;
 pub use action_selection::{epsilon_greedy, greedy};
 
 pub use codec::{
-    decode_policy, decode_tagged_policy, encode_policy, policy_format_tag, Policy, PolicyCodecError,
+    decode_policy, decode_tagged_policy, encode_policy, Policy, PolicyCodecError, PolicyKind,
 };
 pub use episode::EpisodeOutcome;

@@ -12,9 +12,11 @@ use super::policy_check::check_child_policy;
 use super::DomainKind;
 use crate::agent::codec::{decode_policy, encode_policy, Policy};
 use crate::curriculum::Curriculum;
+use crate::domain::blockdude::learner::BlockDudeLearner;
 use crate::domain::blockdude::TileWeights;
+use crate::domain::keycorridor::learner::KeyCorridorLearner;
 use crate::domain::keycorridor::QTable;
-use crate::evaluation::evaluate_node;
+use crate::evaluation::{evaluate_node, Learner};
 use crate::task_set::TaskSet;
 
 /// Runs every check on `kind`; panics with a message naming the domain and the failed check.
@@ -65,13 +67,13 @@ pub fn check(kind: DomainKind) {
         .restricted_to(&task_set.source_names[..1])
         .expect("the first source exists");
     assert_eq!(one_source.source_count(), 1, "{name}: restriction");
-    let fresh_kind = std::mem::discriminant(&task_set.tasks.fresh_policy());
+    let fresh_kind = task_set.tasks.fresh_policy().kind();
     for other in [
-        Policy::TileWeights(TileWeights::new()),
-        Policy::QTable(QTable::new()),
-        Policy::Opaque(Vec::new()),
+        BlockDudeLearner::into_policy(TileWeights::new()),
+        KeyCorridorLearner::into_policy(QTable::new()),
+        Policy::opaque(Vec::new()),
     ] {
-        if std::mem::discriminant(&other) != fresh_kind {
+        if other.kind() != fresh_kind {
             assert!(
                 check_child_policy(&*task_set.tasks, &encode_policy(&other)).is_err(),
                 "{name}: a child policy of another kind than its fresh policy is accepted: {other:?}"

@@ -48,7 +48,7 @@ impl<T: LearningTasks> TaskEvaluation for T {
         Ok(evaluate_with(
             T::Learner::new(settings),
             settings,
-            &*parent,
+            &parent,
             source.as_deref(),
             &self.target_training(settings),
             seed,
@@ -63,7 +63,7 @@ impl<T: LearningTasks> TaskEvaluation for T {
     ) -> Result<TestOutcome, EvaluationError> {
         Ok(learning_curves(
             &mut T::Learner::new(settings),
-            &*T::Learner::table(policy)?,
+            &T::Learner::table(policy)?,
             &self.target_test(settings),
             settings.test_episodes,
             seed,
@@ -115,7 +115,7 @@ mod tests {
             .map(|k| {
                 learning_curves(
                     &mut T::Learner::new(&settings),
-                    &*table,
+                    &table,
                     &targets,
                     settings.target_episodes,
                     scoring_seed(seed, k),

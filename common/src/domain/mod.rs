@@ -31,6 +31,8 @@ pub mod external;
 pub mod keycorridor;
 pub mod learning;
 pub mod policy_check;
+#[cfg(test)]
+mod policy_payloads;
 pub mod sources_and_target;
 pub mod synthetic;
 

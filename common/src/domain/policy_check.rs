@@ -2,16 +2,17 @@
 //! evaluation passes before it is kept or trained on: a worker's result at the coordinator's
 //! boundary, and a cache entry when it is read back (design.md §7, §10).
 //!
-//! [`check_child_policy`] decodes the bytes with the policy codec (envelope, version, checksum,
-//! the kind's payload rules: `docs/policy-format.md`), then asks the task set's domain
-//! ([`Tasks::check_policy`]) whether its learner could have produced that policy: the kind
-//! (tile weights for Block Dude, a Q-table for KeyCorridor, an opaque envelope for the others)
-//! and the table's shape and size (tile keys the tile coding can produce, observations that are
+//! [`check_child_policy`] decodes the bytes with the policy codec (envelope, version, checksum:
+//! `docs/policy-format.md`), then asks the task set's domain ([`Tasks::check_policy`]) whether
+//! its learner could have produced that policy: the kind (tile weights for Block Dude, a Q-table
+//! for KeyCorridor, an opaque envelope for the others), the kind's payload rules (which the
+//! domain's learner reads: sorted keys, the action count, the length), and the table's shape
+//! and size (tile keys the tile coding can produce, observations that are
 //! packed views, no more chain rows than the longest chain has positions, a synthetic policy of
 //! the file's `policy-bytes`). A domain whose policies are opaque to Cursus (an external domain)
 //! checks the envelope only.
 
-use crate::agent::codec::{decode_policy, Policy, PolicyCodecError};
+use crate::agent::codec::{decode_policy, Policy, PolicyCodecError, PolicyKind};
 
 use super::Tasks;
 
@@ -49,45 +50,27 @@ pub fn check_child_policy(tasks: &dyn Tasks, encoded: &[u8]) -> Result<Policy, C
     Ok(policy)
 }
 
-/// The name of a policy's kind in messages (`tile-weights`, `q-table`, `opaque`).
-pub fn policy_kind_name(policy: &Policy) -> &'static str {
-    match policy {
-        Policy::TileWeights(_) => "tile-weights",
-        Policy::QTable(_) => "q-table",
-        Policy::Opaque(_) => "opaque",
-    }
-}
-
-/// The error of a policy of another kind than `expected`, for `domain`.
-pub fn wrong_kind(
+/// The payload of `policy` if it is of `kind`, or the kind error for `domain`.
+pub fn payload_of<'p>(
     domain: &'static str,
-    expected: &'static str,
-    found: &Policy,
-) -> ChildPolicyError {
-    ChildPolicyError::Kind {
-        domain,
-        expected,
-        found: policy_kind_name(found),
-    }
-}
-
-/// The opaque payload of `policy`, or the kind error for `domain`.
-pub fn opaque_payload<'p>(
-    domain: &'static str,
+    kind: PolicyKind,
     policy: &'p Policy,
 ) -> Result<&'p [u8], ChildPolicyError> {
-    match policy {
-        Policy::Opaque(bytes) => Ok(bytes),
-        other => Err(wrong_kind(domain, "opaque", other)),
-    }
+    policy.payload_or(kind, |expected, found| ChildPolicyError::Kind {
+        domain,
+        expected,
+        found,
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::agent::codec::encode_policy;
+    use crate::domain::keycorridor::learner::KeyCorridorLearner;
     use crate::domain::keycorridor::QTable;
     use crate::domain::DomainKind;
+    use crate::evaluation::Learner;
     use crate::task_set::TaskSet;
 
     /// The error `check_child_policy` gives for `policy` in the shipped task set of `kind`.
@@ -113,24 +96,28 @@ mod tests {
     #[test]
     fn a_table_its_learner_cannot_produce_is_refused_naming_what_is_wrong() {
         // A chain table of 1000 rows (two f32 each): the shipped chains are far shorter.
-        let rows = Policy::Opaque(vec![0; 1000 * 8]);
+        let rows = Policy::opaque(vec![0; 1000 * 8]);
         let error = refusal(DomainKind::Chain, &rows).to_string();
         assert!(
             error.contains("1000 rows, but the longest chain has"),
             "{error}"
         );
-        let error = refusal(DomainKind::Chain, &Policy::Opaque(vec![0; 5])).to_string();
+        let error = refusal(DomainKind::Chain, &Policy::opaque(vec![0; 5])).to_string();
         assert!(
             error.contains("5 bytes is not a whole number of rows"),
             "{error}"
         );
         // A synthetic policy of another size than the file's policy-bytes (256).
-        let error = refusal(DomainKind::Synthetic, &Policy::Opaque(vec![0; 3])).to_string();
+        let error = refusal(DomainKind::Synthetic, &Policy::opaque(vec![0; 3])).to_string();
         assert!(error.contains("3 bytes, but every child policy"), "{error}");
         // An observation that is no packed view (0: the agent's own cell unseen).
         let mut table = QTable::new();
         table.action_values_mut(0)[0] = 1.0;
-        let error = refusal(DomainKind::KeyCorridor, &Policy::QTable(table)).to_string();
+        let error = refusal(
+            DomainKind::KeyCorridor,
+            &KeyCorridorLearner::into_policy(table),
+        )
+        .to_string();
         assert!(
             error.contains("observation 0x0 is not a packed 5x5 view"),
             "{error}"
@@ -148,12 +135,12 @@ mod tests {
             kind in proptest::sample::select(DomainKind::ALL.to_vec()),
         ) {
             let task_set = TaskSet::shipped(kind);
-            let fresh = std::mem::discriminant(&task_set.tasks.fresh_policy());
+            let fresh = task_set.tasks.fresh_policy().kind();
             let mut framed = b"CRSP\x01\x00\x01\x00".to_vec();
             framed.extend_from_slice(&bytes);
             for candidate in [&bytes, &framed] {
                 if let Ok(policy) = check_child_policy(&*task_set.tasks, candidate) {
-                    proptest::prop_assert_eq!(std::mem::discriminant(&policy), fresh);
+                    proptest::prop_assert_eq!(policy.kind(), fresh);
                 }
             }
         }

@@ -86,7 +86,7 @@ fn payload_length(encoded: &[u8]) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cursus_common::agent::codec::{encode_policy, Policy};
+    use cursus_common::agent::codec::{encode_policy, Policy, PolicyKind};
     use cursus_common::domain::blockdude::TileWeights;
 
     #[test]
@@ -95,7 +95,7 @@ mod tests {
         for key in 0..40u64 {
             weights.tile_values_mut(key * 7919)[key as usize % 5] = key as f32;
         }
-        let encoded = encode_policy(&Policy::TileWeights(weights));
+        let encoded = encode_policy(&Policy::new(PolicyKind::TILE_WEIGHTS, weights.to_payload()));
         assert_eq!(payload_length(&encoded), 8 + 40 * (8 + 5 * 4));
     }
 }

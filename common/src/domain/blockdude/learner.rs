@@ -2,16 +2,17 @@
 //! the policy is [`TileWeights`], and the policy change counts the visited feature vectors whose
 //! greedy action differs.
 
-use std::borrow::Cow;
 use std::sync::Arc;
 
 use rustc_hash::FxHashSet;
 
 use super::env::{BlockDude, BlockDudeMap};
 use super::{SarsaLambda, TileWeights};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
+use crate::evaluation::{
+    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
+};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -56,13 +57,11 @@ impl Learner for BlockDudeLearner {
         )
     }
     fn into_policy(table: TileWeights) -> Policy {
-        Policy::TileWeights(table)
+        Policy::new(PolicyKind::TILE_WEIGHTS, table.to_payload())
     }
-    fn table(policy: &Policy) -> Result<Cow<'_, TileWeights>, EvaluationError> {
-        match policy {
-            Policy::TileWeights(weights) => Ok(Cow::Borrowed(weights)),
-            other => Err(wrong_policy("blockdude", "tile-weights", other)),
-        }
+    fn table(policy: &Policy) -> Result<TileWeights, EvaluationError> {
+        let payload = parent_payload("blockdude", PolicyKind::TILE_WEIGHTS, policy)?;
+        Ok(TileWeights::from_payload(payload)?)
     }
     fn new(settings: &EvaluationSettings) -> Self {
         Self {

@@ -27,12 +27,13 @@ use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
 use self::learner::{BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
 use self::tile_coding::{is_feature_tile, MAX_FEATURE_COORDINATE};
-use super::policy_check::{wrong_kind, ChildPolicyError};
+use super::policy_check::{payload_of, ChildPolicyError};
 use super::sources_and_target::{OneConfiguration, SourcesAndTarget};
 use super::{Domain, DomainFacts, ParsedTasks};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::convergence::ConvergenceRule;
 use crate::env::Environment;
+use crate::evaluation::Learner;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -132,15 +133,15 @@ impl OneConfiguration for Arc<BlockDudeMap> {
     }
 
     fn fresh_policy() -> Policy {
-        Policy::TileWeights(TileWeights::new())
+        BlockDudeLearner::into_policy(TileWeights::new())
     }
 
     /// Tile weights whose every key is a tile of features in `[0, 1]` (coordinates ≤ 11).
     fn check_policy(_: &BlockDudeTasks, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let Policy::TileWeights(weights) = policy else {
-            return Err(wrong_kind("blockdude", "tile-weights", policy));
-        };
-        match weights.tile_keys().find(|&key| !is_feature_tile(key)) {
+        let payload = payload_of("blockdude", PolicyKind::TILE_WEIGHTS, policy)?;
+        let weights = TileWeights::from_payload(payload)?;
+        let outside = weights.tile_keys().find(|&key| !is_feature_tile(key));
+        match outside {
             None => Ok(()),
             Some(key) => Err(ChildPolicyError::Shape {
                 domain: "blockdude",

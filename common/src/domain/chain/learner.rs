@@ -3,18 +3,18 @@
 //! built-in Q-table keyed by position, carried in the policy codec's opaque envelope (its own
 //! payload: two little-endian `f32` per position), so the domain needs no change to the codec.
 
-use std::borrow::Cow;
-
 use rustc_hash::FxHashSet;
 
 use super::env::{Chain, ACTION_COUNT};
 use crate::agent::action_selection::greedy;
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::{QLearning, QRule, QTable};
 use crate::agent::row_memo::RowMemo;
 use crate::agent::table_payload::{extend_with_values, read_values};
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
+use crate::evaluation::{
+    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
+};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -130,24 +130,17 @@ impl Learner for ChainLearner {
     }
 
     fn into_policy(table: ChainTable) -> Policy {
-        Policy::Opaque(table_bytes(&table))
+        Policy::opaque(table_bytes(&table))
     }
 
     /// The chain table decoded from the opaque payload, or the error naming what came instead.
-    fn table(policy: &Policy) -> Result<Cow<'_, ChainTable>, EvaluationError> {
-        const EXPECTED: &str = "chain-table (opaque)";
-        match policy {
-            Policy::Opaque(bytes) => {
-                table_from_bytes(bytes)
-                    .map(Cow::Owned)
-                    .ok_or(EvaluationError::PolicyKind {
-                        domain: "chain",
-                        expected: EXPECTED,
-                        found: "opaque policy whose length is not a whole number of rows",
-                    })
-            }
-            other => Err(wrong_policy("chain", EXPECTED, other)),
-        }
+    fn table(policy: &Policy) -> Result<ChainTable, EvaluationError> {
+        let payload = parent_payload("chain", PolicyKind::OPAQUE, policy)?;
+        table_from_bytes(payload).ok_or(EvaluationError::PolicyKind {
+            domain: "chain",
+            expected: "chain-table (opaque)",
+            found: "opaque policy whose length is not a whole number of rows",
+        })
     }
 
     /// The learner of validated chain settings (a Q-learning agent).

@@ -22,10 +22,10 @@ use std::path::Path;
 use self::env::{Chain, ACTION_COUNT};
 use self::learner::{payload_rows, table_bytes, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
-use super::policy_check::{opaque_payload, ChildPolicyError};
+use super::policy_check::{payload_of, ChildPolicyError};
 use super::sources_and_target::OneConfiguration;
 use super::{Domain, DomainFacts, ParsedTasks};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearningConfig;
 use crate::env::Environment;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
@@ -112,12 +112,12 @@ impl OneConfiguration for ChainTask {
     }
 
     fn fresh_policy() -> Policy {
-        Policy::Opaque(table_bytes(&ChainTable::new()))
+        Policy::opaque(table_bytes(&ChainTable::new()))
     }
 
     /// An opaque chain table with at most one row per position of the longest chain.
     fn check_policy(set: &ChainTaskSet, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = opaque_payload("chain", policy)?;
+        let payload = payload_of("chain", PolicyKind::OPAQUE, policy)?;
         let Some(rows) = payload_rows(payload) else {
             return Err(ChildPolicyError::Shape {
                 domain: "chain",

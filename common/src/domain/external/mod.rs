@@ -15,9 +15,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
-use super::policy_check::{opaque_payload, ChildPolicyError};
+use super::policy_check::{payload_of, ChildPolicyError};
 use super::{pick, Domain, DomainFacts, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
@@ -118,13 +118,13 @@ impl Tasks for ExternalTaskSet {
     }
 
     fn fresh_policy(&self) -> Policy {
-        Policy::Opaque(Vec::new())
+        Policy::opaque(Vec::new())
     }
 
     /// Any opaque policy: its payload is the user's workers' own format, so only the envelope is
     /// Cursus's to check.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        opaque_payload("external", policy).map(|_| ())
+        payload_of("external", PolicyKind::OPAQUE, policy).map(|_| ())
     }
 
     fn served_domain(&self) -> Option<ServedDomain> {

@@ -2,16 +2,16 @@
 //! and seed) is one configuration, the policy is a [`QTable`], and the policy change counts the
 //! visited observations whose greedy action differs.
 
-use std::borrow::Cow;
-
 use rustc_hash::FxHashSet;
 
 use super::env::{KeyCorridor, KeyCorridorConfig};
 use super::QTable;
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearning;
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{changed_fraction, wrong_policy, Configuration, EvaluationError, Learner};
+use crate::evaluation::{
+    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
+};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -74,13 +74,11 @@ impl Learner for KeyCorridorLearner {
         })
     }
     fn into_policy(table: QTable) -> Policy {
-        Policy::QTable(table)
+        Policy::new(PolicyKind::Q_TABLE, table.to_payload())
     }
-    fn table(policy: &Policy) -> Result<Cow<'_, QTable>, EvaluationError> {
-        match policy {
-            Policy::QTable(table) => Ok(Cow::Borrowed(table)),
-            other => Err(wrong_policy("keycorridor", "q-table", other)),
-        }
+    fn table(policy: &Policy) -> Result<QTable, EvaluationError> {
+        let payload = parent_payload("keycorridor", PolicyKind::Q_TABLE, policy)?;
+        Ok(QTable::from_payload(payload)?)
     }
     fn new(settings: &EvaluationSettings) -> Self {
         Self {

@@ -26,13 +26,14 @@ use self::env::{KeyCorridor, KeyCorridorConfig};
 use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
-use super::policy_check::{wrong_kind, ChildPolicyError};
+use super::policy_check::{payload_of, ChildPolicyError};
 use super::{pick, Domain, DomainFacts, ParsedTasks, Tasks};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
 use crate::curriculum::TaskIndex;
 use crate::env::Environment;
+use crate::evaluation::Learner;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
 use crate::tasks::check::CheckedTask;
@@ -185,7 +186,7 @@ impl Tasks for KeyCorridorTaskSet {
     }
 
     fn fresh_policy(&self) -> Policy {
-        Policy::QTable(QTable::new())
+        KeyCorridorLearner::into_policy(QTable::new())
     }
 
     /// Fresh layouts of the target class: seed k of `mix_seed(seed, k)` for k = 0, 1, …, skipping
@@ -210,13 +211,12 @@ impl Tasks for KeyCorridorTaskSet {
 
     /// A Q-table whose every observation is a packed 5×5 view.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let Policy::QTable(table) = policy else {
-            return Err(wrong_kind("keycorridor", "q-table", policy));
-        };
-        match table
+        let payload = payload_of("keycorridor", PolicyKind::Q_TABLE, policy)?;
+        let table = QTable::from_payload(payload)?;
+        let unpacked = table
             .observations()
-            .find(|&observation| !is_packed_view(observation))
-        {
+            .find(|&observation| !is_packed_view(observation));
+        match unpacked {
             None => Ok(()),
             Some(observation) => Err(ChildPolicyError::Shape {
                 domain: "keycorridor",

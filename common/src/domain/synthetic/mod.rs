@@ -8,9 +8,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
-use super::policy_check::{opaque_payload, ChildPolicyError};
+use super::policy_check::{payload_of, ChildPolicyError};
 use super::{Domain, DomainFacts, ParsedTasks, TaskEvaluation, Tasks};
-use crate::agent::codec::Policy;
+use crate::agent::codec::{Policy, PolicyKind};
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::node_result::NodeResult;
@@ -96,12 +96,12 @@ impl Tasks for SyntheticTaskSet {
     }
 
     fn fresh_policy(&self) -> Policy {
-        Policy::Opaque(Vec::new())
+        Policy::opaque(Vec::new())
     }
 
     /// An opaque policy of the file's `policy-bytes`, the size of every node's child policy.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = opaque_payload("synthetic", policy)?;
+        let payload = payload_of("synthetic", PolicyKind::OPAQUE, policy)?;
         if payload.len() != self.policy_bytes {
             return Err(ChildPolicyError::Shape {
                 domain: "synthetic",
@@ -136,7 +136,7 @@ impl TaskEvaluation for SyntheticTaskSet {
                 target_episodes: 1,
                 capped_configurations: 0,
             },
-            child_policy: Policy::Opaque(self.policy(seed)),
+            child_policy: Policy::opaque(self.policy(seed)),
         })
     }
 
