@@ -1,17 +1,27 @@
 """The channel to the coordinator: plain (http://) or TLS (https:// with --tls-ca), message limits,
 HTTP/2 keep-alive and fast reconnects, and the token that every call carries as metadata.
 
-The worker makes results over an asyncio channel (`grpc.aio`) and every other call over a
-blocking one: a blocking client-streaming call (SubmitResult) starts a thread per call to read
-its request iterator, about 1.5 ms a call on a loaded 2-core machine, the asyncio one ~0.5 ms.
-
 The client stub is made from the service's descriptor in the generated `cursus_pb2` (its methods,
-message types and streaming kinds), so the proto file is the only list of calls."""
+message types and streaming kinds), so the proto file is the only list of calls.
+
+Results (SubmitResult, client-streaming) go out by `ClientStream`, on the calling thread: grpcio's
+blocking stub starts a thread per client-streaming call to read its request iterator and hands
+every message between the two threads (about 1.5 ms a call on a loaded 2-core machine), and an
+asyncio channel wakes its event loop through a poller thread once per operation (send the
+metadata, each message, the close; receive the metadata, the reply): about 1 ms of a result's
+round trip. `ClientStream` starts the call's operations in three batches on a completion queue of
+its own and waits for them on the calling thread, as grpcio's blocking unary calls do; it uses
+grpcio's Cython layer (`grpc._cython.cygrpc`, stable for years but not a public API), so where
+that layer is not as expected it falls back to the blocking stub."""
 
 from __future__ import annotations
 
+import itertools
+import logging
 import pathlib
+import time
 import urllib.parse
+from collections.abc import Iterator
 
 import grpc
 from google.protobuf import message_factory
@@ -45,9 +55,8 @@ def read_ca_file(path: str) -> bytes:
     return pem
 
 
-def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_message_bytes: int, kind=grpc):
-    """A lazily connecting channel to the coordinator at `url`: blocking (`kind` grpc) or asyncio
-    (`kind` grpc.aio, created inside the event loop that will use it)."""
+def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_message_bytes: int):
+    """A lazily connecting (blocking) channel to the coordinator at `url`."""
     secure, target = target_of(url)
     options = [
         ("grpc.max_send_message_length", max_message_bytes),
@@ -64,11 +73,11 @@ def open_channel(url: str, tls_ca: str | None, tls_domain: str | None, max_messa
     if tls_ca is not None and not secure:
         raise WorkerExit(CONFIGURATION, f"--tls-ca is given but `{url}` is http://: use https://")
     if not secure:
-        return kind.insecure_channel(target, options=options)
+        return grpc.insecure_channel(target, options=options)
     root = read_ca_file(tls_ca) if tls_ca is not None else None
     if tls_domain:
         options.append(("grpc.ssl_target_name_override", tls_domain))
-    return kind.secure_channel(target, grpc.ssl_channel_credentials(root_certificates=root), options=options)
+    return grpc.secure_channel(target, grpc.ssl_channel_credentials(root_certificates=root), options=options)
 
 
 def token_metadata(token: str) -> tuple[tuple[str, str], ...]:
@@ -101,3 +110,140 @@ def _call_kind(channel, client_streaming: bool, server_streaming: bool):
     if client_streaming:
         return channel.stream_stream if server_streaming else channel.stream_unary
     return channel.unary_stream if server_streaming else channel.unary_unary
+
+
+log = logging.getLogger("cursus.connection")
+
+#: grpcio's status codes by number (the numbers the Cython layer reports).
+STATUS_CODES = {code.value[0]: code for code in grpc.StatusCode}
+
+
+class CallFailed(grpc.RpcError):
+    """A `ClientStream` call that did not end OK: `code()` and `details()` as grpcio's errors."""
+
+    def __init__(self, code: grpc.StatusCode, details: str):
+        super().__init__(f"{code.name}: {details}")
+        self._code, self._details = code, details
+
+    def code(self) -> grpc.StatusCode:
+        return self._code
+
+    def details(self) -> str:
+        return self._details
+
+
+def _cython_layer(channel):
+    """grpcio's Cython module and `channel`'s Cython channel, or None if they are not as expected."""
+    try:
+        from grpc._cython import cygrpc
+    except ImportError:
+        return None
+    inner = getattr(channel, "_channel", None)
+    needed = (
+        "SendInitialMetadataOperation",
+        "SendMessageOperation",
+        "SendCloseFromClientOperation",
+        "ReceiveInitialMetadataOperation",
+        "ReceiveMessageOperation",
+        "ReceiveStatusOnClientOperation",
+        "PropagationConstants",
+        "OperationType",
+    )
+    if inner is None or not hasattr(inner, "segregated_call") or not all(hasattr(cygrpc, name) for name in needed):
+        return None
+    return cygrpc, inner
+
+
+class ClientStream:
+    """A client-streaming call of the service on a blocking `channel`, made on the calling thread
+    (module header): `stream(messages, metadata=..., timeout=...)` sends the serialized request
+    messages of the iterator `messages` (bytes, taken one at a time, so a large policy's chunks
+    are made as they are sent) and returns the reply, parsed; raises grpc.RpcError (code and
+    details) when the call fails."""
+
+    def __init__(self, channel, method: str):
+        descriptor = SERVICE.methods_by_name[method]
+        assert descriptor.client_streaming and not descriptor.server_streaming, method
+        self.path = f"/{SERVICE.full_name}/{method}"
+        self.reply = message_factory.GetMessageClass(descriptor.output_type)
+        self.layer = _cython_layer(channel)
+        # The fallback: grpcio's blocking stub, sending the bytes as they are.
+        self.fallback = channel.stream_unary(
+            self.path, request_serializer=None, response_deserializer=self.reply.FromString
+        )
+        if self.layer is None:
+            log.debug("grpcio's Cython layer is not as expected: results use the blocking stub")
+
+    def __call__(self, messages: Iterator[bytes], *, metadata, timeout: float):
+        if self.layer is None:
+            return self.fallback(messages, metadata=metadata, timeout=timeout)
+        cygrpc, inner = self.layer
+        first, following = next(messages), next(messages, None)
+        try:
+            call = inner.segregated_call(
+                cygrpc.PropagationConstants.GRPC_PROPAGATE_DEFAULTS,
+                self.path.encode(),
+                None,
+                time.time() + timeout,
+                metadata,
+                None,
+                (
+                    ((cygrpc.SendInitialMetadataOperation(metadata, 0), *_send(cygrpc, first, following)), None),
+                    (
+                        (
+                            cygrpc.ReceiveInitialMetadataOperation(0),
+                            cygrpc.ReceiveMessageOperation(0),
+                            cygrpc.ReceiveStatusOnClientOperation(0),
+                        ),
+                        None,
+                    ),
+                ),
+                None,
+                None,
+            )
+        except (TypeError, AttributeError) as error:
+            # Another grpcio's Cython layer: the blocking stub from now on.
+            log.debug("grpcio's Cython layer is not as expected (%s): results use the blocking stub", error)
+            self.layer = None
+            rest = (first,) if following is None else (first, following)
+            return self.fallback(itertools.chain(rest, messages), metadata=metadata, timeout=timeout)
+        return self._finish(cygrpc, call, following, messages)
+
+    def _finish(self, cygrpc, call, following: bytes | None, messages: Iterator[bytes]):
+        """Sends `following` and the rest of `messages`, each once the one before is sent (the last
+        with the close), and waits for every batch: the call's completion queue is freed with its
+        last batch, so no wait may follow it."""
+        send_message = cygrpc.OperationType.send_message
+        receive_message = cygrpc.OperationType.receive_message
+        receive_status = cygrpc.OperationType.receive_status_on_client
+        pending, reply, status = 2, None, None
+        while pending:
+            event = call.next_event()
+            pending -= 1
+            for operation in event.batch_operations:
+                kind = operation.type()
+                if kind == send_message:
+                    if following is None or not event.success:
+                        continue  # all sent, or the call ended (its status says why)
+                    current, following = following, next(messages, None)
+                    if call.operate(_send(cygrpc, current, following), None):
+                        pending += 1
+                elif kind == receive_message:
+                    reply = operation.message()
+                elif kind == receive_status:
+                    status = (operation.code(), operation.details())
+        if status is None:
+            raise CallFailed(grpc.StatusCode.UNKNOWN, "the call ended without a status")
+        code = STATUS_CODES.get(int(status[0]), grpc.StatusCode.UNKNOWN)
+        if code != grpc.StatusCode.OK:
+            raise CallFailed(code, status[1] or "")
+        if reply is None:
+            raise CallFailed(grpc.StatusCode.INTERNAL, "the call ended OK without a reply")
+        return self.reply.FromString(reply)
+
+
+def _send(cygrpc, message: bytes, following: bytes | None) -> tuple:
+    """The operations that send `message`, and the close if no message follows it."""
+    if following is None:
+        return (cygrpc.SendMessageOperation(message, 0), cygrpc.SendCloseFromClientOperation(0))
+    return (cygrpc.SendMessageOperation(message, 0),)

@@ -32,7 +32,6 @@ coordinator).
 
 from __future__ import annotations
 
-import asyncio
 import collections
 import dataclasses
 import logging
@@ -42,6 +41,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Iterator
 from typing import Any
 
 import grpc
@@ -50,7 +50,7 @@ from . import envelope, tasks
 from . import protocol as node_protocol
 from ._proto import cursus_pb2 as pb
 from .config import DEFAULT_MAX_MESSAGE_BYTES, WorkerConfig, check_config, default_worker_name
-from .connection import CoordinatorStub, open_channel, token_metadata
+from .connection import ClientStream, CoordinatorStub, open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
 from .protocol import EVALUATE, TEST, ConvergenceSettings, Evaluation, Job, PolicyTest, Protocol
 
@@ -129,16 +129,8 @@ class Worker:
         self.metadata = token_metadata(config.token)
         self.channel = open_channel(config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes)
         self.stub = CoordinatorStub(self.channel)
-        # Results go over an asyncio channel (connection.py says why), driven by this loop.
-        self.loop = asyncio.new_event_loop()
-
-        async def results_stub():
-            channel = open_channel(
-                config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes, grpc.aio
-            )
-            return CoordinatorStub(channel)
-
-        self.results_stub = self.loop.run_until_complete(results_stub())
+        # Results go out on this thread (connection.py says why).
+        self.submit_result = ClientStream(self.channel, "SubmitResult")
         self.shutdown = threading.Event()  # SIGTERM/SIGINT: drain
         self.stopped = threading.Event()  # the worker is ending: heartbeats stop
         self.lock = threading.RLock()
@@ -659,15 +651,9 @@ class Worker:
     def submit(self, header, child: bytes):
         """Streams a result (header, then the policy in chunks of at most 1 MiB); the reply, or
         None if it was not delivered."""
-        chunks = [pb.ResultChunk(header=header)]
-        chunks.extend(pb.ResultChunk(policy_data=child[i : i + CHUNK_BYTES]) for i in range(0, len(child), CHUNK_BYTES))
         timeout = self.config.poll_wait_ms / 1000 + 60
-
-        async def call():
-            return await self.results_stub.SubmitResult(iter(chunks), metadata=self.metadata, timeout=timeout)
-
         try:
-            reply = self.loop.run_until_complete(call())
+            reply = self.submit_result(result_messages(header, child), metadata=self.metadata, timeout=timeout)
         except grpc.RpcError as error:
             log.warning("result not delivered job=%s error=%r", header.job_id, error.details())
             if error.code() == grpc.StatusCode.NOT_FOUND:
@@ -686,6 +672,31 @@ class Worker:
             )
         except grpc.RpcError as error:
             log.warning("could not hand the job back job=%s error=%r", job_id, error.details())
+
+
+# A `ResultChunk` of policy bytes on the wire: the key of its `policy_data` field (length-delimited).
+POLICY_DATA_KEY = bytes([pb.ResultChunk.DESCRIPTOR.fields_by_name["policy_data"].number << 3 | 2])
+
+
+def result_messages(header, child: bytes) -> Iterator[bytes]:
+    """The serialized `ResultChunk`s of a result: its header, then the policy `child` in chunks of
+    at most CHUNK_BYTES, each made when it is asked for from a view of `child` (one copy per chunk,
+    into the message, and no copy of the whole policy)."""
+    yield pb.ResultChunk(header=header).SerializeToString()
+    view = memoryview(child)
+    for start in range(0, len(view), CHUNK_BYTES):
+        part = view[start : start + CHUNK_BYTES]
+        yield b"".join((POLICY_DATA_KEY, varint(len(part)), part))
+
+
+def varint(value: int) -> bytes:
+    """`value` (>= 0) as a protobuf base-128 varint."""
+    out = bytearray()
+    while value > 0x7F:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
 
 
 def restart_process() -> None:

@@ -1,5 +1,6 @@
 """The client stub made from the service descriptor: every call of the proto, each with its
-streaming kind, over a real gRPC server in this process (blocking and asyncio channels)."""
+streaming kind, over a real gRPC server in this process (blocking and asyncio channels); and
+`ClientStream`, the results' call on the calling thread, with its fallback."""
 
 import asyncio
 import unittest
@@ -8,11 +9,14 @@ from concurrent import futures
 import grpc
 
 from cursus._proto import cursus_pb2 as pb
-from cursus.connection import SERVICE, CoordinatorStub
+from cursus.connection import SERVICE, ClientStream, CoordinatorStub
+
+RECEIVED = []  # the ResultChunk streams SubmitResult received, in order
 
 
 def serve():
-    """A server answering Register, FetchPolicy (two chunks) and SubmitResult (the chunk count)."""
+    """A server answering Register, FetchPolicy (two chunks) and SubmitResult (accepted if it had
+    three chunks; NOT_FOUND for the job `gone`); SubmitResult records what it received."""
 
     def register(request, context):
         return pb.RegisterReply(worker_id=f"id-{request.worker_name}", protocol_version=7)
@@ -22,7 +26,11 @@ def serve():
         yield pb.PolicyChunk(data=b"end")
 
     def submit_result(chunks, context):
-        return pb.SubmitResultReply(accepted=sum(1 for _ in chunks) == 3)
+        chunks = list(chunks)
+        RECEIVED.append(chunks)
+        if chunks and chunks[0].header.job_id == "gone":
+            context.abort(grpc.StatusCode.NOT_FOUND, "no such job")
+        return pb.SubmitResultReply(accepted=len(chunks) == 3)
 
     handlers = {
         "Register": grpc.unary_unary_rpc_method_handler(
@@ -84,6 +92,83 @@ class CoordinatorStubTest(unittest.TestCase):
             with self.assertRaises(grpc.RpcError) as raised:
                 CoordinatorStub(channel).Leave(pb.LeaveRequest(), timeout=10)
             self.assertEqual(raised.exception.code(), grpc.StatusCode.UNIMPLEMENTED)
+
+
+def serialized(messages):
+    return iter([message.SerializeToString() for message in messages])
+
+
+class ClientStreamTest(unittest.TestCase):
+    def setUp(self):
+        self.server, self.target = serve()
+        self.channel = grpc.insecure_channel(self.target)
+        RECEIVED.clear()
+
+    def tearDown(self):
+        self.channel.close()
+        self.server.stop(None)
+
+    def streams(self):
+        """The call on the calling thread, and the blocking stub's fallback."""
+        direct = ClientStream(self.channel, "SubmitResult")
+        self.assertIsNotNone(direct.layer, "grpcio's Cython layer was not found")
+        fallback = ClientStream(self.channel, "SubmitResult")
+        fallback.layer = None
+        return {"direct": direct, "fallback": fallback}
+
+    def test_every_message_arrives_in_order_and_the_reply_comes_back(self):
+        for label, stream in self.streams().items():
+            with self.subTest(label):
+                RECEIVED.clear()
+                reply = stream(serialized(chunks()), metadata=(("authorization", "Bearer t"),), timeout=10)
+                self.assertTrue(reply.accepted)
+                self.assertEqual(RECEIVED, [chunks()])
+
+    def test_one_message_alone_is_sent_with_the_close(self):
+        for label, stream in self.streams().items():
+            with self.subTest(label):
+                RECEIVED.clear()
+                only = [pb.ResultChunk(header=pb.ResultHeader(job_id="j", error="failed"))]
+                self.assertFalse(stream(serialized(only), metadata=(), timeout=10).accepted)
+                self.assertEqual(RECEIVED, [only])
+
+    def test_many_messages_go_one_after_the_other(self):
+        # 40 chunks of 100 kB: each is sent once the one before is.
+        many = [pb.ResultChunk(header=pb.ResultHeader(job_id="j"))]
+        many += [pb.ResultChunk(policy_data=bytes([index]) * 100_000) for index in range(40)]
+        for label, stream in self.streams().items():
+            with self.subTest(label):
+                RECEIVED.clear()
+                self.assertFalse(stream(serialized(many), metadata=(), timeout=10).accepted)
+                self.assertEqual(RECEIVED, [many])
+
+    def test_a_refusal_is_an_rpc_error_with_its_code_and_details(self):
+        gone = [pb.ResultChunk(header=pb.ResultHeader(job_id="gone")), pb.ResultChunk(policy_data=b"x")]
+        for label, stream in self.streams().items():
+            with self.subTest(label):
+                with self.assertRaises(grpc.RpcError) as raised:
+                    stream(serialized(gone), metadata=(), timeout=10)
+                self.assertEqual(raised.exception.code(), grpc.StatusCode.NOT_FOUND)
+                self.assertEqual(raised.exception.details(), "no such job")
+
+    def test_a_cython_layer_of_another_shape_falls_back_to_the_blocking_stub(self):
+        class Other:
+            def segregated_call(self, *arguments):
+                raise TypeError("segregated_call() takes 11 arguments")
+
+        stream = ClientStream(self.channel, "SubmitResult")
+        stream.layer = (stream.layer[0], Other())
+        self.assertTrue(stream(serialized(chunks()), metadata=(), timeout=10).accepted)
+        self.assertIsNone(stream.layer)
+        self.assertEqual(RECEIVED, [chunks()])
+
+    def test_no_server_is_unavailable(self):
+        self.server.stop(None)
+        for label, stream in self.streams().items():
+            with self.subTest(label):
+                with self.assertRaises(grpc.RpcError) as raised:
+                    stream(serialized(chunks()), metadata=(), timeout=10)
+                self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
 
 
 if __name__ == "__main__":
