@@ -32,9 +32,15 @@ class EnvelopeError(ValueError):
 SAMPLE_BYTES = 1 << 14
 SAMPLES = 4
 STORE_ABOVE_RATIO = 0.9
+# A stored zlib stream (RFC 1950/1951): the zlib header of level 0, then blocks of at most 65535
+# bytes, each a header byte (1 on the last block, else 0), LEN and its complement NLEN (u16
+# little-endian) and the bytes; then the Adler-32 of the payload (u32 big-endian).
+ZLIB_STORED_HEADER = b"\x78\x01"
+STORED_BLOCK = 65535
+BLOCK_HEADER = struct.Struct("<BHH")
 
 
-def compression_level(payload: bytes) -> int:
+def compression_level(payload) -> int:
     """6 (zlib's default) unless evenly spaced samples of `payload` do not compress: then 0."""
     if len(payload) <= SAMPLES * SAMPLE_BYTES:
         return 6
@@ -43,25 +49,70 @@ def compression_level(payload: bytes) -> int:
     return 0 if len(zlib.compress(samples, 1)) > STORE_ABOVE_RATIO * len(samples) else 6
 
 
-def encode(payload: bytes) -> bytes:
-    """The envelope of `payload` (at most 256 MiB)."""
-    payload = bytes(payload)
-    if len(payload) > MAX_PAYLOAD:
-        raise EnvelopeError(f"payload of {len(payload)} bytes exceeds the format's {MAX_PAYLOAD}")
-    header = HEADER.pack(MAGIC, VERSION, KIND_OPAQUE, 0, len(payload))
-    checksum = zlib.crc32(payload, zlib.crc32(header))
-    return header + struct.pack("<I", checksum) + zlib.compress(payload, compression_level(payload))
+def encode(payload) -> bytes:
+    """The envelope of `payload` (bytes-like, at most 256 MiB), made with one copy of it: the
+    envelope's own bytes (compressed, or stored blocks joined once with the header)."""
+    view = memoryview(payload).cast("B")
+    if len(view) > MAX_PAYLOAD:
+        raise EnvelopeError(f"payload of {len(view)} bytes exceeds the format's {MAX_PAYLOAD}")
+    header = HEADER.pack(MAGIC, VERSION, KIND_OPAQUE, 0, len(view))
+    checksum = struct.pack("<I", zlib.crc32(view, zlib.crc32(header)))
+    if compression_level(view) != 0:
+        return b"".join((header, checksum, zlib.compress(view, 6)))
+    return b"".join((header, checksum, *stored_stream(view)))
 
 
-def decode(data: bytes) -> bytes:
-    """The payload of an opaque envelope, after every check of docs/policy-format.md."""
-    data = bytes(data)
+def stored_stream(view: memoryview) -> list:
+    """The parts of `view`'s zlib stream of stored blocks: headers, and views of the payload."""
+    parts = [ZLIB_STORED_HEADER]
+    starts = range(0, max(len(view), 1), STORED_BLOCK)
+    for start in starts:
+        block = view[start : start + STORED_BLOCK]
+        parts.append(BLOCK_HEADER.pack(int(start == starts[-1]), len(block), len(block) ^ 0xFFFF))
+        parts.append(block)
+    parts.append(struct.pack(">I", zlib.adler32(view)))
+    return parts
+
+
+def read_stored(body: memoryview, length: int) -> bytes | None:
+    """The payload of `body` if it is a zlib stream of stored blocks only, holding exactly `length`
+    bytes, its Adler-32 right and nothing after it (joined once); None otherwise, for zlib to
+    inflate it (or say why it cannot)."""
+    if body[:2] != ZLIB_STORED_HEADER:
+        return None
+    parts, position, size = [], 2, 0
+    while True:
+        if position + BLOCK_HEADER.size > len(body):
+            return None
+        last, block, complement = BLOCK_HEADER.unpack_from(body, position)
+        if last & 0x06 or block ^ complement != 0xFFFF:
+            return None  # not a stored block (or a damaged one)
+        position += BLOCK_HEADER.size
+        size += block
+        if size > length or position + block > len(body):
+            return None
+        parts.append(body[position : position + block])
+        position += block
+        if last & 1:
+            break
+    if size != length or len(body) != position + 4:
+        return None
+    payload = b"".join(parts)
+    if struct.unpack_from(">I", body, position)[0] != zlib.adler32(payload):
+        return None
+    return payload
+
+
+def decode(data) -> bytes:
+    """The payload of an opaque envelope (bytes-like), after every check of docs/policy-format.md;
+    a stream of stored blocks is read without inflating it, and the payload is copied once."""
+    data = memoryview(data).cast("B")
     if len(data) < HEADER_BYTES:
         raise EnvelopeError(f"truncated: {len(data)} bytes, an envelope has at least {HEADER_BYTES}")
     magic, version, kind, reserved, length = HEADER.unpack_from(data, 0)
     (checksum,) = struct.unpack_from("<I", data, 16)
     if magic != MAGIC:
-        raise EnvelopeError(f"bad magic {magic!r}, expected {MAGIC!r}")
+        raise EnvelopeError(f"bad magic {bytes(magic)!r}, expected {MAGIC!r}")
     if version != VERSION:
         raise EnvelopeError(f"unsupported version {version}, this reader knows {VERSION}")
     if kind not in KIND_NAMES:
@@ -73,6 +124,11 @@ def decode(data: bytes) -> bytes:
     body = data[HEADER_BYTES:]
     if length > min(MAX_PAYLOAD, 1032 * len(body)):
         raise EnvelopeError(f"declared payload length {length} is too large for {len(body)} body bytes")
+    payload = read_stored(body, length)
+    if payload is not None:
+        if zlib.crc32(payload, zlib.crc32(data[0:16])) != checksum:
+            raise EnvelopeError("checksum mismatch")
+        return payload
     inflater = zlib.decompressobj()
     try:
         payload = inflater.decompress(body, length + 1)

@@ -78,7 +78,8 @@ log = logging.getLogger("cursus.worker")
 
 
 class RecentPolicies:
-    """Recently used policy envelopes by digest, bounded in bytes (least recently used out)."""
+    """Recently used policies by their envelope's digest, held as payloads (decoded and checked
+    once), bounded in payload bytes (least recently used out)."""
 
     def __init__(self, capacity_bytes: int):
         self.capacity = capacity_bytes
@@ -104,10 +105,17 @@ class RecentPolicies:
 
 @dataclasses.dataclass
 class Finished:
-    """A finished evaluation: its numbers and the child policy's envelope."""
+    """A finished evaluation: its numbers, the child policy's envelope and that envelope's digest
+    (computed once), and the child's payload while the result is being delivered (not kept with a
+    result kept for a restarted coordinator)."""
 
     evaluation: Evaluation
     child: bytes
+    digest: str = ""
+    payload: bytes | None = None
+
+    def __post_init__(self):
+        self.digest = self.digest or envelope.digest(self.child)
 
 
 @dataclasses.dataclass
@@ -437,7 +445,7 @@ class Worker:
             numbers.source_steps + numbers.target_steps,
             time.monotonic() - started,
         )
-        self.policies.put(envelope.digest(outcome.child), outcome.child)
+        self.policies.put(outcome.digest, outcome.payload)
         return self.deliver(worker_id, job_id, key, outcome)
 
     def evaluate(self, job: Job) -> Finished | str:
@@ -452,7 +460,8 @@ class Worker:
             payload = self.domain.serialize(evaluation.child_policy)
             if not isinstance(payload, (bytes, bytearray)) or not payload:
                 raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
-            return Finished(evaluation, envelope.encode(payload))
+            payload = bytes(payload)  # a copy only of a bytearray, which its maker could change
+            return Finished(evaluation, envelope.encode(payload), payload=payload)
         except Exception:  # noqa: BLE001 - every failure of user code goes to the coordinator
             return traceback.format_exc()
 
@@ -542,7 +551,7 @@ class Worker:
                 raise ValueError(f"{task_set.origin}: a test job, but the task file lists no `target-test` tasks")
         else:
             raise ValueError(f"unknown job kind {evaluation.kind} (this worker knows evaluate and test)")
-        parent = self.parent_policy(worker_id, evaluation.parent_policy, evaluation.parent_policy_bytes)
+        parent = self.parent_payload(worker_id, evaluation.parent_policy, evaluation.parent_policy_bytes)
         settings = evaluation.settings
         convergence = settings.convergence
         protocol = Protocol(
@@ -563,7 +572,7 @@ class Worker:
             protocol=protocol,
             targets=targets,
             settings=task_set.settings,
-            parent_payload=envelope.decode(parent),
+            parent_payload=parent,
             kind=kind,
         )
 
@@ -590,29 +599,38 @@ class Worker:
         self.task_sets[key] = task_set
         return task_set
 
-    def parent_policy(self, worker_id: str, reference, sent: bytes) -> bytes:
-        """The parent's envelope: held, sent inline, or fetched; checked against `reference`."""
+    def parent_payload(self, worker_id: str, reference, sent: bytes) -> bytes:
+        """The parent's payload: held, or its envelope sent inline or fetched, checked against
+        `reference` and decoded."""
         held = self.policies.get(reference.digest)
         if held is not None:
             return held
         if reference.size_bytes > envelope.MAX_PAYLOAD + (1 << 20):
             raise ValueError(f"parent_policy.size_bytes: {reference.size_bytes} is larger than any policy")
-        data = bytes(sent) if sent else self.fetch_policy(worker_id, reference)
+        data = sent if sent else self.fetch_policy(worker_id, reference)
         if len(data) != reference.size_bytes or envelope.digest(data) != reference.digest:
             raise ValueError("parent_policy: bytes do not match the digest and size")
-        self.policies.put(reference.digest, data)
-        return data
+        payload = envelope.decode(data)
+        self.policies.put(reference.digest, payload)
+        return payload
 
-    def fetch_policy(self, worker_id: str, reference) -> bytes:
-        chunks, size = [], 0
-        for chunk in self.stub.FetchPolicy(
-            pb.FetchPolicyRequest(worker_id=worker_id, digest=reference.digest), metadata=self.metadata, timeout=300
-        ):
-            size += len(chunk.data)
-            if size > reference.size_bytes:
-                raise ValueError("parent_policy: more bytes than declared")
-            chunks.append(chunk.data)
-        return b"".join(chunks)
+    def fetch_policy(self, worker_id: str, reference) -> bytearray:
+        """The envelope `reference` names, its chunks copied as they come into one buffer of the
+        declared size (no list of chunks joined at the end: at most one chunk more in memory)."""
+        data = bytearray(reference.size_bytes)
+        size = 0
+        with memoryview(data) as view:
+            for chunk in self.stub.FetchPolicy(
+                pb.FetchPolicyRequest(worker_id=worker_id, digest=reference.digest), metadata=self.metadata, timeout=300
+            ):
+                part = chunk.data
+                if size + len(part) > reference.size_bytes:
+                    raise ValueError("parent_policy: more bytes than declared")
+                view[size : size + len(part)] = part
+                size += len(part)
+        if size != reference.size_bytes:
+            raise ValueError("parent_policy: bytes do not match the digest and size")
+        return data
 
     # --- results ----------------------------------------------------------------------------
 
@@ -625,7 +643,7 @@ class Worker:
             job_id=job_id,
             **finished.evaluation.numbers(),
             child_policy=pb.PolicyRef(
-                digest=envelope.digest(finished.child), format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
+                digest=finished.digest, format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
             ),
         )
         if not self.shutdown.is_set():
@@ -635,7 +653,7 @@ class Worker:
         stopping = reply is None or reply.coordinator_stopping
         if stopping:
             log.info("result kept for the coordinator that resumes the run job=%s", job_id)
-            self.kept[key] = finished
+            self.kept[key] = dataclasses.replace(finished, payload=None)
             while len(self.kept) > 64:
                 self.kept.popitem(last=False)
         else:

@@ -163,12 +163,14 @@ class ClientStreamTest(unittest.TestCase):
         self.assertEqual(RECEIVED, [chunks()])
 
     def test_no_server_is_unavailable(self):
-        self.server.stop(None)
-        for label, stream in self.streams().items():
-            with self.subTest(label):
-                with self.assertRaises(grpc.RpcError) as raised:
-                    stream(serialized(chunks()), metadata=(), timeout=10)
-                self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
+        with grpc.insecure_channel("127.0.0.1:1") as nowhere:
+            direct, fallback = ClientStream(nowhere, "SubmitResult"), ClientStream(nowhere, "SubmitResult")
+            fallback.layer = None
+            for label, stream in (("direct", direct), ("fallback", fallback)):
+                with self.subTest(label):
+                    with self.assertRaises(grpc.RpcError) as raised:
+                        stream(serialized(chunks()), metadata=(), timeout=10)
+                    self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
 
 
 if __name__ == "__main__":

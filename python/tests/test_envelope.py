@@ -31,6 +31,47 @@ class EnvelopeTest(unittest.TestCase):
         # Small payloads are compressed whatever they hold (no probe).
         self.assertEqual(envelope.compression_level(incompressible[:1000]), 6)
 
+    def test_a_stored_stream_is_zlibs_and_is_read_without_inflating(self):
+        # Around the 65535-byte block size: one block, one byte more, two whole blocks and more.
+        for size in (65 * 1024 + 1, 65535 * 2, 65535 * 2 + 1, 300_001):
+            with self.subTest(size=size):
+                payload = random.Random(size).randbytes(size)
+                data = envelope.encode(payload)
+                self.assertEqual(envelope.compression_level(payload), 0)
+                self.assertEqual(zlib.decompress(data[20:]), payload, "any zlib reader inflates it")
+                self.assertEqual(len(data), 20 + 2 + 5 * -(-size // 65535) + size + 4)
+                self.assertEqual(envelope.read_stored(memoryview(data)[20:], size), payload)
+                self.assertEqual(envelope.decode(data), payload)
+                self.assertEqual(envelope.decode(bytearray(data)), payload)
+        payload = random.Random(1).randbytes(1 << 20)
+        self.assertEqual(envelope.encode(bytearray(payload)), envelope.encode(memoryview(payload)))
+
+    def test_zlibs_own_stored_streams_and_mixed_ones_decode(self):
+        payload = random.Random(3).randbytes(100_000) + bytes(range(256)) * 400
+        header = b"CRSP" + struct.pack("<HBBQ", 1, 3, 0, len(payload))
+        checksum = struct.pack("<I", zlib.crc32(payload, zlib.crc32(header)))
+        # zlib's level 0 (its own block sizes), and a stored block followed by compressed ones.
+        raw = zlib.compressobj(6, zlib.DEFLATED, -15)
+        body = b"\x78\x01\x00" + struct.pack("<HH", 60_000, 60_000 ^ 0xFFFF) + payload[:60_000]
+        body += raw.compress(payload[60_000:]) + raw.flush() + struct.pack(">I", zlib.adler32(payload))
+        self.assertIsNone(envelope.read_stored(memoryview(body), len(payload)), "a compressed block follows")
+        for stream in (zlib.compress(payload, 0), body, zlib.compress(payload, 6)):
+            self.assertEqual(envelope.decode(header + checksum + stream), payload)
+
+    def test_a_damaged_stored_stream_is_refused_by_the_same_rules(self):
+        good = envelope.encode(random.Random(5).randbytes(100_000))
+        cases = {
+            "does not inflate": good[:-1] + bytes([good[-1] ^ 1]),  # the Adler-32
+            "bytes follow": good + b"\x00",
+            "checksum mismatch": good[:16] + bytes([good[16] ^ 1]) + good[17:],
+            "shorter than declared": good[:8] + struct.pack("<Q", 100_001) + good[16:],
+        }
+        for reason, data in cases.items():
+            with self.subTest(reason):
+                with self.assertRaises(envelope.EnvelopeError) as raised:
+                    envelope.decode(data)
+                self.assertIn(reason, str(raised.exception))
+
     def test_digest_is_hex_sha256_of_the_envelope(self):
         data = envelope.encode(b"policy")
         self.assertEqual(envelope.digest(data), hashlib.sha256(data).hexdigest())
