@@ -9,7 +9,8 @@ sources, curricula of length <= 3: 821 nodes):
 2. the synthetic domain (common/src/domain/synthetic/task_file.rs: formula, no RL), served by one
    Rust `cursus worker`.
 Each is timed from the worker's start to its end (the run finished), so the figures hold the
-coordinator's search, cache and gRPC costs as well as the worker's. Then
+coordinator's search, cache and gRPC costs as well as the worker's (the Python worker's CPU time,
+this process's, is given too: its own share). Then
 3. the plain loop: the evaluations of run 1, in its order, made by calling the same hooks as the
    SDK's protocol does (`initial_policy` or `deserialize` of the parent's payload, `train`,
    `policy_change`, `serialize`, then `deserialize` and `score` for each target task), the
@@ -161,7 +162,8 @@ def plain_loop(domain, made: list[dict], targets: list[str]) -> float:
     return seconds
 
 
-def python_run(cursus_binary: str, folder: pathlib.Path, sources: list[str], domain) -> tuple[list[dict], float]:
+def python_run(cursus_binary: str, folder: pathlib.Path, sources: list[str], domain) -> tuple[list[dict], float, float]:
+    """The Python worker's run: its evaluations, wall-clock seconds and CPU seconds."""
     (folder / "tasks.toml").write_text(
         'format = "cursus-external-tasks"\nversion = 1\ndomain = "instant"\ndomain-version = 1\n'
         f'sources = {json.dumps(sources)}\ntarget-training = ["t"]\ntarget-test = ["t"]\n'
@@ -169,12 +171,13 @@ def python_run(cursus_binary: str, folder: pathlib.Path, sources: list[str], dom
     coordinator, url = start_coordinator(
         cursus_binary, folder, ["--domain", "external", "--tasks", str(folder / "tasks.toml")]
     )
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     code = cursus.serve(domain, url, token=TOKEN, name="python-bench", handle_signals=False)
     seconds = time.perf_counter() - started
+    cpu = time.process_time() - cpu  # this process's threads: the SDK's and gRPC's
     if code != 0 or coordinator.wait(60) != 0:
         raise SystemExit(f"the Python run failed: worker exit {code}, coordinator exit {coordinator.returncode}")
-    return evaluations(folder), seconds
+    return evaluations(folder), seconds, cpu
 
 
 def rust_run(
@@ -232,8 +235,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         folder = pathlib.Path(folder)
         (folder / "token").write_text(TOKEN)
-        made, seconds = python_run(args.cursus, folder, sources, domain)
+        made, seconds, cpu = python_run(args.cursus, folder, sources, domain)
     figures["python"] = figures_of(made, seconds)
+    figures["python"]["cpu_ms_per_evaluation"] = round(1000 * cpu / len(made), 3)
     with tempfile.TemporaryDirectory() as folder:
         folder = pathlib.Path(folder)
         (folder / "token").write_text(TOKEN)

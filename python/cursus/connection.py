@@ -167,6 +167,10 @@ class ClientStream:
         self.path = f"/{SERVICE.full_name}/{method}"
         self.reply = message_factory.GetMessageClass(descriptor.output_type)
         self.layer = _cython_layer(channel)
+        # A method registered with the channel once: its calls skip looking the path up.
+        self.handle = None
+        if self.layer is not None and hasattr(self.layer[1], "get_registered_call_handle"):
+            self.handle = self.layer[1].get_registered_call_handle(self.path.encode())
         # The fallback: grpcio's blocking stub, sending the bytes as they are.
         self.fallback = channel.stream_unary(
             self.path, request_serializer=None, response_deserializer=self.reply.FromString
@@ -199,7 +203,7 @@ class ClientStream:
                     ),
                 ),
                 None,
-                None,
+                self.handle,
             )
         except (TypeError, AttributeError) as error:
             # Another grpcio's Cython layer: the blocking stub from now on.
