@@ -229,9 +229,16 @@ class ClientStream:
                 if kind == send_message:
                     if following is None or not event.success:
                         continue  # all sent, or the call ended (its status says why)
-                    current, following = following, next(messages, None)
-                    if call.operate(_send(cygrpc, current, following), None):
-                        pending += 1
+                    try:
+                        current, following = following, next(messages, None)
+                        started = call.operate(_send(cygrpc, current, following), None)
+                    except Exception:
+                        # No message to send: cancel the call, wait for its batches, say why.
+                        call.cancel(cygrpc.StatusCode.cancelled, "the request messages failed")
+                        for _ in range(pending):
+                            call.next_event()
+                        raise
+                    pending += int(bool(started))
                 elif kind == receive_message:
                     reply = operation.message()
                 elif kind == receive_status:

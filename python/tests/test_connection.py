@@ -151,6 +151,19 @@ class ClientStreamTest(unittest.TestCase):
                 self.assertEqual(raised.exception.code(), grpc.StatusCode.NOT_FOUND)
                 self.assertEqual(raised.exception.details(), "no such job")
 
+    def test_messages_that_fail_midway_cancel_the_call_and_raise_their_error(self):
+        def failing():
+            yield pb.ResultChunk(header=pb.ResultHeader(job_id="j")).SerializeToString()
+            yield pb.ResultChunk(policy_data=b"a").SerializeToString()
+            yield pb.ResultChunk(policy_data=b"b").SerializeToString()
+            raise MemoryError("no room for the next chunk")
+
+        stream = self.streams()["direct"]
+        with self.assertRaises(MemoryError):
+            stream(failing(), metadata=(), timeout=10)
+        # The channel still serves the next call.
+        self.assertTrue(stream(serialized(chunks()), metadata=(), timeout=10).accepted)
+
     def test_a_cython_layer_of_another_shape_falls_back_to_the_blocking_stub(self):
         class Other:
             def segregated_call(self, *arguments):
