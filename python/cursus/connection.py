@@ -8,9 +8,11 @@ Results (SubmitResult, client-streaming) go out by `ClientStream`, on the callin
 blocking stub starts a thread per client-streaming call to read its request iterator and hands
 every message between the two threads (about 1.5 ms a call on a loaded 2-core machine), and an
 asyncio channel wakes its event loop through a poller thread once per operation (send the
-metadata, each message, the close; receive the metadata, the reply): about 1 ms of a result's
-round trip. `ClientStream` starts the call's operations in three batches on a completion queue of
-its own and waits for them on the calling thread, as grpcio's blocking unary calls do; it uses
+metadata, each message, the close; receive the metadata, the reply): 0.5-0.9 ms more per result.
+`ClientStream` starts the call's operations in batches on a completion queue of its own (the
+metadata with the first message; the reply's metadata, message and status; then each further
+message, the last with the close: three batches for a result with a small policy) and waits for
+them on the calling thread, as grpcio's blocking unary calls do; it uses
 grpcio's Cython layer (`grpc._cython.cygrpc`, stable for years but not a public API), so where
 that layer is not as expected it falls back to the blocking stub."""
 
