@@ -33,6 +33,8 @@ from .exits import CONFIGURATION, WorkerExit
 
 SERVICE = pb.DESCRIPTOR.services_by_name["Coordinator"]
 
+log = logging.getLogger("cursus.connection")
+
 
 def target_of(url: str) -> tuple[bool, str]:
     """(uses TLS, host:port) of a coordinator URL; a WorkerExit(2) if it is not one."""
@@ -114,8 +116,6 @@ def _call_kind(channel, client_streaming: bool, server_streaming: bool):
     return channel.unary_stream if server_streaming else channel.unary_unary
 
 
-log = logging.getLogger("cursus.connection")
-
 #: grpcio's status codes by number (the numbers the Cython layer reports).
 STATUS_CODES = {code.value[0]: code for code in grpc.StatusCode}
 
@@ -167,12 +167,13 @@ class ClientStream:
         descriptor = SERVICE.methods_by_name[method]
         assert descriptor.client_streaming and not descriptor.server_streaming, method
         self.path = f"/{SERVICE.full_name}/{method}"
+        self.method = self.path.encode()
         self.reply = message_factory.GetMessageClass(descriptor.output_type)
         self.layer = _cython_layer(channel)
         # A method registered with the channel once: its calls skip looking the path up.
         self.handle = None
         if self.layer is not None and hasattr(self.layer[1], "get_registered_call_handle"):
-            self.handle = self.layer[1].get_registered_call_handle(self.path.encode())
+            self.handle = self.layer[1].get_registered_call_handle(self.method)
         # The fallback: grpcio's blocking stub, sending the bytes as they are.
         self.fallback = channel.stream_unary(
             self.path, request_serializer=None, response_deserializer=self.reply.FromString
@@ -188,7 +189,7 @@ class ClientStream:
         try:
             call = inner.segregated_call(
                 cygrpc.PropagationConstants.GRPC_PROPAGATE_DEFAULTS,
-                self.path.encode(),
+                self.method,
                 None,
                 time.time() + timeout,
                 metadata,
