@@ -32,7 +32,6 @@ coordinator).
 
 from __future__ import annotations
 
-import asyncio
 import collections
 import dataclasses
 import logging
@@ -42,6 +41,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Iterator
 from typing import Any
 
 import grpc
@@ -50,7 +50,7 @@ from . import envelope, tasks
 from . import protocol as node_protocol
 from ._proto import cursus_pb2 as pb
 from .config import DEFAULT_MAX_MESSAGE_BYTES, WorkerConfig, check_config, default_worker_name
-from .connection import CoordinatorStub, open_channel, token_metadata
+from .connection import ClientStream, CoordinatorStub, open_channel, token_metadata
 from .exits import DRAINED, FINISHED, REFUSED, UNREACHABLE, WorkerExit
 from .protocol import EVALUATE, TEST, ConvergenceSettings, Evaluation, Job, PolicyTest, Protocol
 
@@ -78,7 +78,8 @@ log = logging.getLogger("cursus.worker")
 
 
 class RecentPolicies:
-    """Recently used policy envelopes by digest, bounded in bytes (least recently used out)."""
+    """Recently used policies by their envelope's digest, held as payloads (decoded and checked
+    once), bounded in payload bytes (least recently used out)."""
 
     def __init__(self, capacity_bytes: int):
         self.capacity = capacity_bytes
@@ -104,10 +105,17 @@ class RecentPolicies:
 
 @dataclasses.dataclass
 class Finished:
-    """A finished evaluation: its numbers and the child policy's envelope."""
+    """A finished evaluation: its numbers, the child policy's envelope and that envelope's digest
+    (computed once), and the child's payload while the result is being delivered (not kept with a
+    result kept for a restarted coordinator)."""
 
     evaluation: Evaluation
     child: bytes
+    digest: str = ""
+    payload: bytes | None = None
+
+    def __post_init__(self):
+        self.digest = self.digest or envelope.digest(self.child)
 
 
 @dataclasses.dataclass
@@ -129,16 +137,8 @@ class Worker:
         self.metadata = token_metadata(config.token)
         self.channel = open_channel(config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes)
         self.stub = CoordinatorStub(self.channel)
-        # Results go over an asyncio channel (connection.py says why), driven by this loop.
-        self.loop = asyncio.new_event_loop()
-
-        async def results_stub():
-            channel = open_channel(
-                config.coordinator, config.tls_ca, config.tls_domain, config.max_message_bytes, grpc.aio
-            )
-            return CoordinatorStub(channel)
-
-        self.results_stub = self.loop.run_until_complete(results_stub())
+        # Results go out on this thread (connection.py says why).
+        self.submit_result = ClientStream(self.channel, "SubmitResult")
         self.shutdown = threading.Event()  # SIGTERM/SIGINT: drain
         self.stopped = threading.Event()  # the worker is ending: heartbeats stop
         self.lock = threading.RLock()
@@ -445,7 +445,7 @@ class Worker:
             numbers.source_steps + numbers.target_steps,
             time.monotonic() - started,
         )
-        self.policies.put(envelope.digest(outcome.child), outcome.child)
+        self.policies.put(outcome.digest, outcome.payload)
         return self.deliver(worker_id, job_id, key, outcome)
 
     def evaluate(self, job: Job) -> Finished | str:
@@ -460,7 +460,8 @@ class Worker:
             payload = self.domain.serialize(evaluation.child_policy)
             if not isinstance(payload, (bytes, bytearray)) or not payload:
                 raise TypeError("serialize must return non-empty bytes (empty bytes mean 'no policy yet')")
-            return Finished(evaluation, envelope.encode(payload))
+            payload = bytes(payload)  # a copy only of a bytearray, which its maker could change
+            return Finished(evaluation, envelope.encode(payload), payload=payload)
         except Exception:  # noqa: BLE001 - every failure of user code goes to the coordinator
             return traceback.format_exc()
 
@@ -550,7 +551,7 @@ class Worker:
                 raise ValueError(f"{task_set.origin}: a test job, but the task file lists no `target-test` tasks")
         else:
             raise ValueError(f"unknown job kind {evaluation.kind} (this worker knows evaluate and test)")
-        parent = self.parent_policy(worker_id, evaluation.parent_policy, evaluation.parent_policy_bytes)
+        parent = self.parent_payload(worker_id, evaluation.parent_policy, evaluation.parent_policy_bytes)
         settings = evaluation.settings
         convergence = settings.convergence
         protocol = Protocol(
@@ -571,7 +572,7 @@ class Worker:
             protocol=protocol,
             targets=targets,
             settings=task_set.settings,
-            parent_payload=envelope.decode(parent),
+            parent_payload=parent,
             kind=kind,
         )
 
@@ -598,29 +599,38 @@ class Worker:
         self.task_sets[key] = task_set
         return task_set
 
-    def parent_policy(self, worker_id: str, reference, sent: bytes) -> bytes:
-        """The parent's envelope: held, sent inline, or fetched; checked against `reference`."""
+    def parent_payload(self, worker_id: str, reference, sent: bytes) -> bytes:
+        """The parent's payload: held, or its envelope sent inline or fetched, checked against
+        `reference` and decoded."""
         held = self.policies.get(reference.digest)
         if held is not None:
             return held
         if reference.size_bytes > envelope.MAX_PAYLOAD + (1 << 20):
             raise ValueError(f"parent_policy.size_bytes: {reference.size_bytes} is larger than any policy")
-        data = bytes(sent) if sent else self.fetch_policy(worker_id, reference)
+        data = sent if sent else self.fetch_policy(worker_id, reference)
         if len(data) != reference.size_bytes or envelope.digest(data) != reference.digest:
             raise ValueError("parent_policy: bytes do not match the digest and size")
-        self.policies.put(reference.digest, data)
-        return data
+        payload = envelope.decode(data)
+        self.policies.put(reference.digest, payload)
+        return payload
 
-    def fetch_policy(self, worker_id: str, reference) -> bytes:
-        chunks, size = [], 0
-        for chunk in self.stub.FetchPolicy(
-            pb.FetchPolicyRequest(worker_id=worker_id, digest=reference.digest), metadata=self.metadata, timeout=300
-        ):
-            size += len(chunk.data)
-            if size > reference.size_bytes:
-                raise ValueError("parent_policy: more bytes than declared")
-            chunks.append(chunk.data)
-        return b"".join(chunks)
+    def fetch_policy(self, worker_id: str, reference) -> bytearray:
+        """The envelope `reference` names, its chunks copied as they come into one buffer of the
+        declared size (no list of chunks joined at the end: at most one chunk more in memory)."""
+        data = bytearray(reference.size_bytes)
+        size = 0
+        with memoryview(data) as view:
+            for chunk in self.stub.FetchPolicy(
+                pb.FetchPolicyRequest(worker_id=worker_id, digest=reference.digest), metadata=self.metadata, timeout=300
+            ):
+                part = chunk.data
+                if size + len(part) > reference.size_bytes:
+                    raise ValueError("parent_policy: more bytes than declared")
+                view[size : size + len(part)] = part
+                size += len(part)
+        if size != reference.size_bytes:
+            raise ValueError("parent_policy: bytes do not match the digest and size")
+        return data
 
     # --- results ----------------------------------------------------------------------------
 
@@ -633,7 +643,7 @@ class Worker:
             job_id=job_id,
             **finished.evaluation.numbers(),
             child_policy=pb.PolicyRef(
-                digest=envelope.digest(finished.child), format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
+                digest=finished.digest, format=envelope.FORMAT_TAG, size_bytes=len(finished.child)
             ),
         )
         if not self.shutdown.is_set():
@@ -643,7 +653,7 @@ class Worker:
         stopping = reply is None or reply.coordinator_stopping
         if stopping:
             log.info("result kept for the coordinator that resumes the run job=%s", job_id)
-            self.kept[key] = finished
+            self.kept[key] = dataclasses.replace(finished, payload=None)
             while len(self.kept) > 64:
                 self.kept.popitem(last=False)
         else:
@@ -659,15 +669,9 @@ class Worker:
     def submit(self, header, child: bytes):
         """Streams a result (header, then the policy in chunks of at most 1 MiB); the reply, or
         None if it was not delivered."""
-        chunks = [pb.ResultChunk(header=header)]
-        chunks.extend(pb.ResultChunk(policy_data=child[i : i + CHUNK_BYTES]) for i in range(0, len(child), CHUNK_BYTES))
         timeout = self.config.poll_wait_ms / 1000 + 60
-
-        async def call():
-            return await self.results_stub.SubmitResult(iter(chunks), metadata=self.metadata, timeout=timeout)
-
         try:
-            reply = self.loop.run_until_complete(call())
+            reply = self.submit_result(result_messages(header, child), metadata=self.metadata, timeout=timeout)
         except grpc.RpcError as error:
             log.warning("result not delivered job=%s error=%r", header.job_id, error.details())
             if error.code() == grpc.StatusCode.NOT_FOUND:
@@ -686,6 +690,31 @@ class Worker:
             )
         except grpc.RpcError as error:
             log.warning("could not hand the job back job=%s error=%r", job_id, error.details())
+
+
+# A `ResultChunk` of policy bytes on the wire: the key of its `policy_data` field (length-delimited).
+POLICY_DATA_KEY = bytes([pb.ResultChunk.DESCRIPTOR.fields_by_name["policy_data"].number << 3 | 2])
+
+
+def result_messages(header, child: bytes) -> Iterator[bytes]:
+    """The serialized `ResultChunk`s of a result: its header, then the policy `child` in chunks of
+    at most CHUNK_BYTES, each made when it is asked for from a view of `child` (one copy per chunk,
+    into the message, and no copy of the whole policy)."""
+    yield pb.ResultChunk(header=header).SerializeToString()
+    view = memoryview(child)
+    for start in range(0, len(view), CHUNK_BYTES):
+        part = view[start : start + CHUNK_BYTES]
+        yield b"".join((POLICY_DATA_KEY, varint(len(part)), part))
+
+
+def varint(value: int) -> bytes:
+    """`value` (>= 0) as a protobuf base-128 varint."""
+    out = bytearray()
+    while value > 0x7F:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
 
 
 def restart_process() -> None:
