@@ -24,7 +24,6 @@ use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::EpisodeOutcome;
 use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::domain::synthetic::task_file::MissingRow;
 use crate::node_result::NodeResult;
 use crate::rng::{mix_seed, Rng};
 use crate::settings::EvaluationSettings;
@@ -69,8 +68,8 @@ pub enum EvaluationError {
     #[error("{0}")]
     Settings(#[from] crate::settings::SettingsError),
     /// A synthetic table lacks the node.
-    #[error("{0}")]
-    MissingRow(#[from] MissingRow),
+    #[error("the synthetic table has no row for curriculum {0}")]
+    MissingRow(Curriculum),
     /// An external domain's node: only its workers evaluate it.
     #[error("the external domain `{domain}` is evaluated by the workers that declare it, not in this process")]
     External {

@@ -27,8 +27,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::agent::q_learning::QLearningConfig;
+use crate::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use crate::convergence::ConvergenceRule;
-use crate::domain::blockdude::SarsaLambdaConfig;
 use crate::domain::Domain;
 
 /// The convergence rule of design.md §9.4, applied to every configuration of every source task.

@@ -6,9 +6,10 @@ use std::sync::Arc;
 
 use cursus_common::agent::codec::PolicyKind;
 use cursus_common::agent::q_learning::{QLearning, QLearningConfig};
+use cursus_common::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::blockdude::env::BlockDude;
-use cursus_common::domain::blockdude::sarsa_lambda::{SarsaLambda, SarsaLambdaConfig, TileWeights};
+use cursus_common::domain::blockdude::sarsa_lambda::{SarsaLambda, TileWeights};
 use cursus_common::domain::blockdude::BlockDudeTasks;
 use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
 use cursus_common::domain::keycorridor::learner::KeyCorridorLearner;

@@ -7,8 +7,8 @@
 //! read back from its cache.
 
 use cursus_common::agent::q_learning::QLearningConfig;
+use cursus_common::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::blockdude::SarsaLambdaConfig;
 use cursus_common::domain::external::task_file::check_name;
 use cursus_common::domain::{DomainKind, ServedDomain};
 use cursus_common::evaluation::TestOutcome;

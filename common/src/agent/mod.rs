@@ -7,6 +7,7 @@
 //! - [`episode`]: what one learning episode reports ([`EpisodeOutcome`]).
 //! - [`keyed_rows`]: the key → row storage the built-in tables share, and their payload entries.
 //! - [`row_memo`]: a table's row remembered beside an environment's cached observation.
+//! - [`sarsa_lambda_config`]: SARSA(λ)'s hyperparameters, as the settings carry them.
 //! - [`table_payload`]: the payload layout the built-in tables share.
 //! - [`codec`]: the policy byte format (magic, version, kind, checksum, compression) and its typed errors;
 //!   the format itself is specified in `docs/policy-format.md`.
@@ -17,7 +18,8 @@
 //! per step once their tables and trace buffers have grown to the task's size.
 //!
 //! Block Dude's SARSA(λ) stays in `domain::blockdude`: it is linear in Block Dude's own tile
-//! coding of its own 8 features, which no other domain shares.
+//! coding of its own 8 features, which no other domain shares; its hyperparameters are here, with
+//! Q-learning's, because the settings carry both.
 
 pub mod action_selection;
 pub mod codec;
@@ -26,6 +28,7 @@ pub mod keyed_rows;
 pub mod q_learning;
 pub mod q_table;
 pub mod row_memo;
+pub mod sarsa_lambda_config;
 pub mod table_payload;
 #[cfg(test)]
 pub(crate) mod test_environments;

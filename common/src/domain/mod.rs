@@ -48,7 +48,7 @@ use crate::curriculum::{Curriculum, TaskIndex};
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::settings::{AgentKind, EvaluationSettings};
 use crate::task_set::TaskSetError;
-use crate::tasks::check::CheckedTask;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 use policy_check::ChildPolicyError;

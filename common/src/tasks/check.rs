@@ -7,9 +7,9 @@ use std::path::Path;
 use crate::domain::blockdude::task_file as blockdude_file;
 use crate::domain::keycorridor::task_file as keycorridor_file;
 use crate::domain::DomainKind;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
 use crate::tasks::file_budget::FileBudget;
-use crate::tasks::solver::SolveOutcome;
 
 /// The domain whose task-file format `text` is: the one that recognises its opening statement
 /// ([`crate::domain::Domain::recognises`]; the formats' openings differ, so at most one does).
@@ -18,19 +18,6 @@ pub fn detect(text: &str) -> Option<DomainKind> {
         .iter()
         .copied()
         .find(|kind| kind.domain().recognises(text))
-}
-
-/// One checked task (a map, or one KeyCorridor layout).
-#[derive(Debug, Clone, PartialEq)]
-pub struct CheckedTask {
-    /// Name (KeyCorridor: class and seed).
-    pub name: String,
-    /// Its role in the task set.
-    pub role: String,
-    /// `W×H`.
-    pub size: String,
-    /// The solver's answer (`None` for the synthetic domain, which has no environment).
-    pub solution: Option<SolveOutcome>,
 }
 
 /// Parses and solves every task of one file, all searches within `budget` (a fresh one per
@@ -108,6 +95,7 @@ fn openings() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tasks::solver::SolveOutcome;
     use crate::tasks::solver::{SolverLimit, SolverLimits};
 
     fn check_file_with_defaults(

@@ -5,12 +5,14 @@
 //! - [`words`]: the words of a line, with columns, for the word-based formats and Block Dude's
 //!   headers.
 //! - [`check`]: `cursus tasks check` (detect the format, collect errors, solve each task).
+//! - [`checked_task`]: what the check reports of one task (each domain makes them).
 //! - [`solver`]: minimum solution length by breadth-first search over the full state, bounded.
 //! - [`file_budget`]: the bound of one file's check, all its searches together.
 //! - `fuzzing` (tests only): the seeded configuration, checks and mutations of the parsers'
 //!   property tests.
 
 pub mod check;
+pub mod checked_task;
 pub mod error;
 pub mod file_budget;
 #[cfg(test)]

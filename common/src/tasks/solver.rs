@@ -11,8 +11,6 @@
 //! bytes (see [`state_footprint`]), whichever comes first. A 255 × 255 Block Dude map with thousands of
 //! blocks has states of tens of KiB, so the memory bound is the one that stops it.
 
-use crate::domain::blockdude::env::BlockDudeState;
-use crate::domain::keycorridor::env::KeyCorridorState;
 use crate::env::Environment;
 use rustc_hash::FxHashSet;
 
@@ -103,19 +101,6 @@ impl SolveOutcome {
 pub trait HeapSize {
     /// Bytes owned on the heap.
     fn heap_bytes(&self) -> usize;
-}
-
-impl HeapSize for BlockDudeState {
-    /// The block list: two bytes per block.
-    fn heap_bytes(&self) -> usize {
-        2 * self.blocks().len()
-    }
-}
-
-impl HeapSize for KeyCorridorState {
-    fn heap_bytes(&self) -> usize {
-        0
-    }
 }
 
 impl HeapSize for usize {

@@ -24,10 +24,11 @@
 use std::time::Duration;
 
 use cursus_common::agent::q_learning::{QLearning, QLearningConfig};
+use cursus_common::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use cursus_common::domain::blockdude::env::BlockDude;
 use cursus_common::domain::blockdude::BlockDudeTasks;
+use cursus_common::domain::blockdude::SarsaLambda;
 use cursus_common::domain::blockdude::TileWeights;
-use cursus_common::domain::blockdude::{SarsaLambda, SarsaLambdaConfig};
 use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
 use cursus_common::domain::keycorridor::task_file::KeyCorridorTaskSet;
 use cursus_common::domain::keycorridor::QTable;

@@ -84,6 +84,13 @@ pub struct BlockDudeState {
     blocks: Vec<(u8, u8)>,
 }
 
+impl crate::tasks::solver::HeapSize for BlockDudeState {
+    /// The block list: two bytes per block.
+    fn heap_bytes(&self) -> usize {
+        2 * self.blocks().len()
+    }
+}
+
 impl BlockDudeState {
     /// A state; `blocks` may be in any order (it is sorted). A held block is the one at
     /// (agent x, agent y + 1). Panics if a coordinate exceeds [`MAX_MAP_SIDE`].

@@ -19,7 +19,7 @@ pub mod tile_weights;
 use std::path::Path;
 use std::sync::Arc;
 
-pub use sarsa_lambda::{SarsaLambda, SarsaLambdaConfig};
+pub use sarsa_lambda::SarsaLambda;
 pub use tile_coding::TileCoding;
 pub use tile_weights::TileWeights;
 
@@ -31,12 +31,13 @@ use super::policy_check::{payload_of, ChildPolicyError};
 use super::sources_and_target::{OneConfiguration, SourcesAndTarget};
 use super::{Domain, DomainFacts, ParsedTasks};
 use crate::agent::codec::{Policy, PolicyKind};
+use crate::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use crate::convergence::ConvergenceRule;
 use crate::env::Environment;
 use crate::evaluation::Learner;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
-use crate::tasks::check::CheckedTask;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 

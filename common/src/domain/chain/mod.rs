@@ -30,7 +30,7 @@ use crate::agent::q_learning::QLearningConfig;
 use crate::env::Environment;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
-use crate::tasks::check::CheckedTask;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 

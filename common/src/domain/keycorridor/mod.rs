@@ -36,12 +36,19 @@ use crate::env::Environment;
 use crate::evaluation::Learner;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
-use crate::tasks::check::CheckedTask;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 
 /// The episode step cap of the dissertation's KeyCorridor (MiniGrid's `max_steps`).
 pub const DEFAULT_MAX_STEPS: usize = 400;
+
+/// A KeyCorridor state owns nothing on the heap (what the solver's memory bound counts).
+impl crate::tasks::solver::HeapSize for env::KeyCorridorState {
+    fn heap_bytes(&self) -> usize {
+        0
+    }
+}
 
 /// The KeyCorridor domain.
 #[derive(Debug, Clone, Copy)]

@@ -16,7 +16,7 @@ use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::node_result::NodeResult;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
 use crate::task_set::TaskSetError;
-use crate::tasks::check::CheckedTask;
+use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 

@@ -88,6 +88,12 @@ pub const MAX_DURATION_MS: u64 = 600_000;
 #[error("the synthetic table has no row for curriculum {0}")]
 pub struct MissingRow(pub Curriculum);
 
+impl From<MissingRow> for crate::evaluation::EvaluationError {
+    fn from(MissingRow(node): MissingRow) -> Self {
+        Self::MissingRow(node)
+    }
+}
+
 impl SyntheticTaskSet {
     /// The result of node `node` with node seed `seed`, after [`SyntheticTaskSet::duration`].
     pub fn row(&self, node: &Curriculum, seed: u64) -> Result<SyntheticRow, MissingRow> {
