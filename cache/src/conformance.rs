@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::DomainKind;
 use cursus_common::node_result::{NodeRecord, NodeResult};
+use cursus_common::registry::DomainKind;
 use cursus_common::task_set::TaskSet;
 
 use crate::entry::encode_entry;

@@ -164,7 +164,7 @@ fn decode_entry(bytes: &[u8]) -> Result<NodeRecord, InvalidEntry> {
 pub(crate) mod tests {
     use super::*;
     use cursus_common::agent::codec::{encode_policy, Policy};
-    use cursus_common::domain::DomainKind;
+    use cursus_common::registry::DomainKind;
     use cursus_common::testing::sample_result;
 
     /// A task set whose child policies are any opaque policy (an external domain's).

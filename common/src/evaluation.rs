@@ -448,7 +448,7 @@ mod tests {
 
     #[test]
     fn every_task_is_started_before_its_episodes() {
-        let mut settings = EvaluationSettings::default_for(crate::domain::DomainKind::Chain);
+        let mut settings = EvaluationSettings::default_for(crate::registry::DomainKind::Chain);
         settings.convergence.window = 1;
         settings.convergence.patience = 1;
         settings.target_episodes = 2;

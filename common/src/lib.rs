@@ -29,6 +29,7 @@ pub mod evaluation;
 pub mod evaluation_threads;
 pub mod help_heading;
 pub mod node_result;
+pub mod registry;
 pub mod rng;
 pub mod settings;
 pub mod task_set;

@@ -500,7 +500,7 @@ pub enum SettingsError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::domain::DomainKind;
+    use crate::registry::DomainKind;
 
     #[test]
     fn every_domain_default_is_valid() {

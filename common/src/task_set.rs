@@ -8,7 +8,8 @@ use std::sync::Arc;
 use sha2::{Digest, Sha256};
 
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::domain::{DomainKind, ServedDomain, Tasks};
+use crate::domain::{ServedDomain, Tasks};
+use crate::registry::DomainKind;
 use crate::tasks::check::detect;
 use crate::tasks::error::{without_bom, TaskFileErrors};
 

@@ -120,8 +120,8 @@ mod tests {
     use super::*;
     use cursus_common::agent::codec::encode_policy;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::domain::DomainKind;
     use cursus_common::evaluation::fresh_policy;
+    use cursus_common::registry::DomainKind;
 
     #[tokio::test]
     async fn results_come_back_in_job_order_for_any_worker_count() {

@@ -6,8 +6,8 @@
 use std::path::PathBuf;
 
 use cursus_common::config_file::{ConfigFileError, InvalidField};
-use cursus_common::domain::DomainKind;
 use cursus_common::evaluation_threads::MAX_THREADS;
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::{EvaluationOverrides, EvaluationSettings, SettingsError};
 use cursus_common::task_set::{TaskSet, TaskSetError};
 use serde::{Deserialize, Deserializer};

@@ -205,8 +205,8 @@ mod tests {
     use super::*;
     use crate::driver::CommittedNode;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::domain::DomainKind;
     use cursus_common::node_result::NodeResult;
+    use cursus_common::registry::DomainKind;
 
     fn commit(cumulative_cost: u64) -> CommittedNode {
         CommittedNode {

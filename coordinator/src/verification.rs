@@ -754,7 +754,7 @@ mod tests {
 
     #[test]
     fn the_test_horizon_changes_only_the_target_episodes_and_search_is_left_out_of_files() {
-        use cursus_common::domain::DomainKind;
+        use cursus_common::registry::DomainKind;
         let run = EvaluationSettings::default_for(DomainKind::KeyCorridor);
         assert_eq!(Horizon::Search.round_settings(&run), None);
         let test = Horizon::Test.round_settings(&run).unwrap();

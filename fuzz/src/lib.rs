@@ -2,7 +2,7 @@
 
 use std::sync::OnceLock;
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::task_set::TaskSet;
 
 /// Every domain's shipped task set, parsed once, in the order of [`DomainKind::ALL`].

@@ -82,7 +82,7 @@ pub async fn evaluate_tree_by_depth<E: Evaluator>(
 #[cfg(test)]
 mod tests {
     use cursus_common::curriculum::tree_size;
-    use cursus_common::domain::DomainKind;
+    use cursus_common::registry::DomainKind;
     use cursus_common::settings::EvaluationSettings;
     use cursus_common::task_set::TaskSet;
     use rustc_hash::FxHashMap;

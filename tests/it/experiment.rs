@@ -4,7 +4,7 @@
 //! curriculum fits its budget and is the best within it; aggregates equal hand-computed means; a
 //! second run trains nothing; the CSV files are written with their headers.
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_coordinator::run_config::RunOptions;
 use cursus_lab::experiment::statistics::MeanStd;

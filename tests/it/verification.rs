@@ -340,7 +340,7 @@ fn the_test_horizon_scores_every_round_with_e_test_episodes_locally_and_over_grp
     // episodes on the target training task (Block Dude: 1 400 instead of 400), the same locally
     // and through a gRPC worker, which scores with the job's settings, not the run's.
     let settings = cursus_common::settings::EvaluationSettings::default_for(
-        cursus_common::domain::DomainKind::BlockDude,
+        cursus_common::registry::DomainKind::BlockDude,
     );
     // Half of the budget reserved, so that both rounds fit at the test horizon's cost.
     let run_args = [

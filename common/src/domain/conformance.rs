@@ -9,7 +9,6 @@
 //! over [`DomainKind::ALL`], so a new domain is checked as soon as it is registered.
 
 use super::policy_check::check_child_policy;
-use super::DomainKind;
 use crate::agent::codec::{decode_policy, encode_policy, Policy};
 use crate::curriculum::Curriculum;
 use crate::domain::blockdude::learner::BlockDudeLearner;
@@ -17,6 +16,7 @@ use crate::domain::blockdude::TileWeights;
 use crate::domain::keycorridor::learner::KeyCorridorLearner;
 use crate::domain::keycorridor::QTable;
 use crate::evaluation::{evaluate_node, Learner};
+use crate::registry::DomainKind;
 use crate::task_set::TaskSet;
 
 /// Runs every check on `kind`; panics with a message naming the domain and the failed check.

@@ -76,8 +76,8 @@ mod tests {
     use super::*;
     use crate::domain::blockdude::BlockDudeTasks;
     use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
-    use crate::domain::DomainKind;
     use crate::evaluation::{evaluate_node, fresh_policy, scoring_seed};
+    use crate::registry::DomainKind;
     use crate::task_set::TaskSet;
 
     /// design.md §5.1 on `domain`'s shipped tasks (few scoring episodes, to stay quick): with K = 2

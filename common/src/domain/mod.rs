@@ -1,6 +1,6 @@
 //! Domains: each one a folder holding its environment, its task-file format, its learner and its
 //! defaults, seen by the rest of Cursus only through the [`Domain`] and [`Tasks`] traits and found
-//! through one registry, [`DomainKind`].
+//! through one registry above them, [`DomainKind`](crate::registry::DomainKind).
 //!
 //! - [`blockdude`]: Block Dude with BURLAP 3 dynamics and SARSA(λ) over tile coding (design.md §9.1).
 //! - [`keycorridor`]: the dissertation's KeyCorridor variant of MiniGrid with tabular Q-learning
@@ -17,12 +17,9 @@
 //! and get their [`TaskEvaluation`] from that; a task set of sources and one target, each task
 //! one configuration, gets both from [`sources_and_target`]. A domain states its fixed facts
 //! once, as one [`DomainFacts`] value. Adding a
-//! domain is one new folder and one registry entry below; `docs/adding-a-domain.md` walks through
-//! it, and [`conformance`]'s test runs every registered domain through the same checks.
-//!
-//! The [`DomainKind`] of a domain names it in files, on the wire and in cache namespaces; its
-//! serialised form (`block-dude`, …) and [`Domain::name`] (`blockdude`, …) are both fixed
-//! for compatibility with existing caches and results.
+//! domain is one new folder and one line in the registry ([`crate::registry`]);
+//! `docs/adding-a-domain.md` walks through it, and [`conformance`]'s test runs every registered
+//! domain through the same checks.
 
 pub mod blockdude;
 pub mod chain;
@@ -41,8 +38,6 @@ use std::fmt::Debug;
 use std::path::Path;
 use std::sync::Arc;
 
-use serde::{Deserialize, Serialize};
-
 use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -52,62 +47,6 @@ use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
 use policy_check::ChildPolicyError;
-
-/// Declares [`DomainKind`] from the registry list below: the enum, [`DomainKind::ALL`] and
-/// [`DomainKind::domain`] all come from the one line of each domain.
-macro_rules! registry {
-    ($($(#[$doc:meta])* $variant:ident => $domain:expr,)*) => {
-        /// A registered domain (the registry below lists them).
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-        #[serde(rename_all = "kebab-case")]
-        pub enum DomainKind {
-            $($(#[$doc])* $variant,)*
-        }
-
-        impl DomainKind {
-            /// Every domain, in registry order.
-            pub const ALL: &'static [DomainKind] = &[$(DomainKind::$variant,)*];
-
-            /// The domain itself.
-            pub fn domain(self) -> &'static dyn Domain {
-                match self {
-                    $(DomainKind::$variant => &$domain,)*
-                }
-            }
-        }
-    };
-}
-
-// The registry: every domain Cursus knows, one line each.
-registry! {
-    /// Block Dude (design.md §9.1), SARSA(λ) over tile-coded features.
-    BlockDude => blockdude::BlockDudeDomain,
-    /// KeyCorridor (design.md §9.2), tabular Q-learning.
-    KeyCorridor => keycorridor::KeyCorridorDomain,
-    /// Scores from a formula or a table, no RL (design.md §9.3).
-    Synthetic => synthetic::SyntheticDomain,
-    /// A walk along a line, tabular Q-learning with two actions (docs/adding-a-domain.md).
-    Chain => chain::ChainDomain,
-    /// The user's own domain, evaluated by the user's workers (docs/external-tasks.md).
-    External => external::ExternalDomain,
-}
-
-impl DomainKind {
-    /// The name used on the command line, in files, in digests and on the wire.
-    pub fn name(self) -> &'static str {
-        self.domain().name()
-    }
-
-    /// Every domain's name, in registry order.
-    pub fn names() -> Vec<&'static str> {
-        Self::ALL.iter().map(|kind| kind.name()).collect()
-    }
-
-    /// Parses a name written by [`DomainKind::name`].
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.iter().copied().find(|kind| kind.name() == name)
-    }
-}
 
 /// A domain's fixed facts: what every domain states once, as one value, and the [`Domain`]
 /// trait's provided methods read.
@@ -128,15 +67,6 @@ pub struct DomainFacts {
     /// What its task files' opening statement is, in words, for the error of a file that no
     /// domain recognises (e.g. "a `sources` line").
     pub task_file_opening: &'static str,
-}
-
-/// A registered domain stands for the domain itself wherever one is asked for
-/// ([`EvaluationSettings::validate`], [`EvaluationSettings::default_for`]): the registry is looked
-/// up here, by the caller's kind, not by the settings.
-impl AsRef<dyn Domain> for DomainKind {
-    fn as_ref(&self) -> &(dyn Domain + 'static) {
-        self.domain()
-    }
 }
 
 /// A domain stands for itself (so a `&dyn Domain` passes where `impl AsRef<dyn Domain>` is asked).

@@ -69,8 +69,8 @@ mod tests {
     use crate::agent::codec::encode_policy;
     use crate::domain::keycorridor::learner::KeyCorridorLearner;
     use crate::domain::keycorridor::QTable;
-    use crate::domain::DomainKind;
     use crate::evaluation::Learner;
+    use crate::registry::DomainKind;
     use crate::task_set::TaskSet;
 
     /// The error `check_child_policy` gives for `policy` in the shipped task set of `kind`.

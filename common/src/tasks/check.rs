@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::domain::blockdude::task_file as blockdude_file;
 use crate::domain::keycorridor::task_file as keycorridor_file;
-use crate::domain::DomainKind;
+use crate::registry::DomainKind;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
 use crate::tasks::file_budget::FileBudget;

@@ -307,8 +307,8 @@ impl Evaluator for GrpcEvaluator {
 mod tests {
     use super::*;
     use crate::grpc::cluster::{ClusterState, Completion, Poll};
-    use cursus_common::domain::DomainKind;
     use cursus_common::node_result::NodeResult;
+    use cursus_common::registry::DomainKind;
 
     fn evaluator(cluster: &Arc<Cluster>, grace: Duration) -> GrpcEvaluator {
         GrpcEvaluator::new(

@@ -18,8 +18,8 @@ use std::sync::Arc;
 
 use cursus_cache::{MemoryPolicyStore, PolicyCache, PolicyStore};
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::DomainKind;
 use cursus_common::node_result::BudgetUnit;
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_coordinator::driver::{run_search, SearchContext, Speculation, SpeculationPolicy};

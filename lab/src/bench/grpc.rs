@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use cursus_worker::{run_worker, WorkerConfig};

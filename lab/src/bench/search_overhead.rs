@@ -15,8 +15,8 @@
 use std::time::{Duration, Instant};
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::DomainKind;
 use cursus_common::evaluation::{evaluate_node, fresh_policy};
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use rustc_hash::FxHashMap;

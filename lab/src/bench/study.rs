@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::run_config::RunOptions;
 use serde::Serialize;

@@ -17,7 +17,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;

@@ -17,7 +17,7 @@
 //!   ([`VerificationAggregate`], `verification`, design.md §8).
 
 use cursus_common::curriculum::TaskIndex;
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use serde::Serialize;
 
 use super::config::{generator_names, VerifySettings};

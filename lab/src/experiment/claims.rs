@@ -20,7 +20,7 @@
 //! (by default RegretBeamSearch, PolicyChangeDFS and PolicyChangeLazyDFS).
 
 use cursus_common::curriculum::TaskIndex;
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use serde::Serialize;
 
 use super::aggregate::{seed_values, SeedQuantity};

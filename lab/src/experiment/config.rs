@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 
 use cursus_common::config_file::InvalidField;
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::task_set::hex;
 use serde::Serialize;
 use sha2::{Digest, Sha256};

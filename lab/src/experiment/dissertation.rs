@@ -1,7 +1,7 @@
 //! The dissertation's numbers set beside ours (design.md §8): Table 6.1, evaluations until the
 //! estimated best was found, mean over 50 runs.
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 
 /// One row of the dissertation's Table 6.1.
 #[derive(Debug, Clone, Copy, PartialEq)]

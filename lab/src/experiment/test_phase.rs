@@ -9,7 +9,7 @@
 //! that scored the node.
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use cursus_common::rng::mix_seed;
 
 /// Mixed into a node's seed to give its test-phase seed ("test-pha").

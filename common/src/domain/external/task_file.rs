@@ -25,7 +25,7 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::domain::DomainKind;
+use crate::registry::DomainKind;
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
 
 /// The value of the `format` key that opens an external task file.

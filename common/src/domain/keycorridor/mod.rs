@@ -276,7 +276,7 @@ mod tests {
 
     #[test]
     fn fresh_target_layouts_are_as_many_as_the_training_ones_and_none_of_the_files() {
-        let task_set = crate::task_set::TaskSet::shipped(crate::domain::DomainKind::KeyCorridor);
+        let task_set = crate::task_set::TaskSet::shipped(crate::registry::DomainKind::KeyCorridor);
         let file = task_set.tasks_as::<KeyCorridorTaskSet>().unwrap();
         let fresh = |seed| {
             let tasks = task_set.tasks.with_fresh_target_training(seed).unwrap();
@@ -305,7 +305,7 @@ mod tests {
         assert_eq!(fresh(7).target_training_seeds, one.target_training_seeds);
         assert_ne!(fresh(8).target_training_seeds, one.target_training_seeds);
         // Block Dude's target is one map: nothing fresh to draw.
-        let block_dude = crate::task_set::TaskSet::shipped(crate::domain::DomainKind::BlockDude);
+        let block_dude = crate::task_set::TaskSet::shipped(crate::registry::DomainKind::BlockDude);
         assert!(block_dude.tasks.with_fresh_target_training(7).is_none());
     }
 }

@@ -163,7 +163,7 @@ fn seconds_and_sizes_have_ranges() {
 
 #[test]
 fn a_task_set_whose_fetch_reply_exceeds_the_message_limit_is_refused_naming_the_flag() {
-    use cursus_common::domain::DomainKind;
+    use cursus_common::registry::DomainKind;
     let config = ServerConfig::resolve(ServerOptions::default(), Some("t".into())).unwrap();
     let shipped = TaskSet::shipped(DomainKind::Synthetic);
     // A comment makes the file as large as wanted without changing the task set.

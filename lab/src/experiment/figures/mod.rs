@@ -17,7 +17,7 @@ pub mod source_utility;
 
 use std::path::Path;
 
-use cursus_common::domain::DomainKind;
+use cursus_common::registry::DomainKind;
 use plotters::style::RGBColor;
 
 use super::error::ExperimentError;
