@@ -33,6 +33,7 @@ pub mod registry;
 pub mod rng;
 pub mod settings;
 pub mod task_set;
+pub mod task_set_error;
 pub mod tasks;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;

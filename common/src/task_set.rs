@@ -2,7 +2,7 @@
 //! training set and its target test set (design.md §1), for any registered domain, with a digest of
 //! its content so that coordinator and workers can check they agree on it (design.md §10).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 use sha2::{Digest, Sha256};
@@ -10,8 +10,9 @@ use sha2::{Digest, Sha256};
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::domain::{ServedDomain, Tasks};
 use crate::registry::DomainKind;
+use crate::task_set_error::TaskSetError;
 use crate::tasks::check::detect;
-use crate::tasks::error::{without_bom, TaskFileErrors};
+use crate::tasks::error::without_bom;
 
 /// A parsed, validated task set.
 #[derive(Debug, Clone)]
@@ -32,55 +33,6 @@ pub struct TaskSet {
     pub tasks: Arc<dyn Tasks>,
     /// The sources chosen from the file (`None`: all, in file order).
     pub selection: Option<Vec<String>>,
-}
-
-/// Why a task set cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum TaskSetError {
-    /// The file could not be read.
-    #[error("cannot read task file {path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
-    },
-    /// The file has errors (each located).
-    #[error("{0}")]
-    File(#[from] TaskFileErrors),
-    /// The domain's parser rejected a file that opens as another domain's task file.
-    #[error(
-        "{origin} is a task file of the {found} domain, not of {expected}: name its domain \
-         (--domain {found}, or `domain = \"{found}\"` in the configuration file)"
-    )]
-    OtherDomain {
-        /// The file.
-        origin: String,
-        /// The domain the file was parsed for.
-        expected: &'static str,
-        /// The domain whose format the file opens with.
-        found: &'static str,
-    },
-    /// A Block Dude file with no `role=source` map.
-    #[error("{origin}: no map has role=source: a task set needs at least one source task")]
-    NoSources {
-        /// The file.
-        origin: String,
-    },
-    /// A Block Dude file with no `role=target` map.
-    #[error("{origin}: no map has role=target: a task set needs a target task")]
-    NoTarget {
-        /// The file.
-        origin: String,
-    },
-    /// The worker's copy differs from the coordinator's.
-    #[error("task set digest mismatch: expected {expected}, content hashes to {found}")]
-    DigestMismatch {
-        /// The digest the coordinator announced.
-        expected: String,
-        /// The digest of the content received.
-        found: String,
-    },
 }
 
 /// Why a selection of sources ([`TaskSet::restricted_to`]) cannot be made.

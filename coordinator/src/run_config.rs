@@ -9,7 +9,8 @@ use cursus_common::config_file::{ConfigFileError, InvalidField};
 use cursus_common::evaluation_threads::MAX_THREADS;
 use cursus_common::registry::DomainKind;
 use cursus_common::settings::{EvaluationOverrides, EvaluationSettings, SettingsError};
-use cursus_common::task_set::{TaskSet, TaskSetError};
+use cursus_common::task_set::TaskSet;
+use cursus_common::task_set_error::TaskSetError;
 use serde::{Deserialize, Deserializer};
 use tracing::warn;
 

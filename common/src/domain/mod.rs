@@ -42,7 +42,7 @@ use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::settings::{AgentKind, EvaluationSettings};
-use crate::task_set::TaskSetError;
+use crate::task_set_error::TaskSetError;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;

@@ -35,7 +35,7 @@ use crate::curriculum::TaskIndex;
 use crate::env::Environment;
 use crate::evaluation::Learner;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
-use crate::task_set::TaskSetError;
+use crate::task_set_error::TaskSetError;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;

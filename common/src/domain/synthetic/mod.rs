@@ -15,7 +15,7 @@ use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::node_result::NodeResult;
 use crate::settings::{AgentSettings, ConvergenceSettings, EvaluationSettings};
-use crate::task_set::TaskSetError;
+use crate::task_set_error::TaskSetError;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
 use crate::tasks::file_budget::FileBudget;
