@@ -34,6 +34,7 @@ pub mod rng;
 pub mod settings;
 pub mod task_set;
 pub mod task_set_error;
+pub mod task_set_evaluation;
 pub mod tasks;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;

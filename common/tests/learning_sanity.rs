@@ -15,11 +15,12 @@ use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
 use cursus_common::domain::keycorridor::learner::KeyCorridorLearner;
 use cursus_common::domain::keycorridor::QTable;
 use cursus_common::env::Environment;
-use cursus_common::evaluation::{evaluate_node, fresh_policy, Learner};
+use cursus_common::evaluation::Learner;
 use cursus_common::registry::DomainKind;
 use cursus_common::rng::Rng;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
+use cursus_common::task_set_evaluation::{evaluate_node, fresh_policy};
 
 /// Follows `choose` from reset until the episode ends; returns the steps if it reached the goal.
 fn greedy_rollout<E: Environment>(

@@ -47,7 +47,7 @@ pub enum EvaluatorError {
         /// The node.
         node: Curriculum,
         /// What went wrong.
-        source: cursus_common::evaluation::EncodedEvaluationError,
+        source: cursus_common::task_set_evaluation::EncodedEvaluationError,
     },
     /// An evaluation thread panicked (a bug: the message says where).
     #[error("an evaluation panicked: {0}")]

@@ -56,9 +56,9 @@ mod tests {
 
     use cursus_common::agent::codec::encode_policy;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::evaluation::fresh_policy;
     use cursus_common::registry::DomainKind;
     use cursus_common::task_set::TaskSet;
+    use cursus_common::task_set_evaluation::fresh_policy;
 
     use crate::local_evaluator::LocalEvaluator;
 

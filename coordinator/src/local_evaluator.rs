@@ -4,10 +4,12 @@
 
 use std::sync::Arc;
 
-use cursus_common::evaluation::{evaluate_encoded, test_encoded, TestOutcome};
+use cursus_common::evaluation::TestOutcome;
+
 use cursus_common::evaluation_threads::{EvaluationThreads, JobError};
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
+use cursus_common::task_set_evaluation::{evaluate_encoded, test_encoded};
 
 use crate::evaluator::{EvaluationJob, Evaluator, EvaluatorError, TestJob};
 use cursus_common::node_result::NodeRecord;
@@ -120,8 +122,8 @@ mod tests {
     use super::*;
     use cursus_common::agent::codec::encode_policy;
     use cursus_common::curriculum::Curriculum;
-    use cursus_common::evaluation::fresh_policy;
     use cursus_common::registry::DomainKind;
+    use cursus_common::task_set_evaluation::fresh_policy;
 
     #[tokio::test]
     async fn results_come_back_in_job_order_for_any_worker_count() {

@@ -1,5 +1,5 @@
 //! The Cursus worker: joins a coordinator by its address, pulls node evaluations over gRPC, runs
-//! them with `cursus_common::evaluation::evaluate_encoded` on dedicated evaluation threads, and streams the
+//! them with `cursus_common::task_set_evaluation::evaluate_encoded` on dedicated evaluation threads, and streams the
 //! results back (design.md §6, §10).
 //!
 //! # Lifecycle and exit codes

@@ -24,9 +24,9 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use cursus_common::evaluation::{
-    evaluate_encoded, test_encoded, EncodedEvaluationError, NodeEvaluation, TestOutcome,
-};
+use cursus_common::evaluation::{NodeEvaluation, TestOutcome};
+
+use cursus_common::task_set_evaluation::{evaluate_encoded, test_encoded, EncodedEvaluationError};
 use cursus_proto::convert::{failure_header, policy_ref, result_header, test_header};
 use cursus_proto::v1;
 use tonic::Code;

@@ -11,11 +11,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use cursus_common::agent::codec::encode_policy;
-use cursus_common::evaluation::{evaluate_encoded, fresh_policy};
 use cursus_common::node_result::NodeResult;
 use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
+use cursus_common::task_set_evaluation::{evaluate_encoded, fresh_policy};
 use cursus_proto::convert::{
     curriculum_from_wire, policy_ref, settings_to_wire, task_set_content, task_set_ref,
 };

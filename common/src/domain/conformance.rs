@@ -15,9 +15,10 @@ use crate::domain::blockdude::learner::BlockDudeLearner;
 use crate::domain::blockdude::TileWeights;
 use crate::domain::keycorridor::learner::KeyCorridorLearner;
 use crate::domain::keycorridor::QTable;
-use crate::evaluation::{evaluate_node, Learner};
+use crate::evaluation::Learner;
 use crate::registry::DomainKind;
 use crate::task_set::TaskSet;
+use crate::task_set_evaluation::evaluate_node;
 
 /// Runs every check on `kind`; panics with a message naming the domain and the failed check.
 pub fn check(kind: DomainKind) {

@@ -76,9 +76,10 @@ mod tests {
     use super::*;
     use crate::domain::blockdude::BlockDudeTasks;
     use crate::domain::keycorridor::task_file::KeyCorridorTaskSet;
-    use crate::evaluation::{evaluate_node, fresh_policy, scoring_seed};
+    use crate::evaluation::scoring_seed;
     use crate::registry::DomainKind;
     use crate::task_set::TaskSet;
+    use crate::task_set_evaluation::{evaluate_node, fresh_policy};
 
     /// design.md §5.1 on `domain`'s shipped tasks (few scoring episodes, to stay quick): with K = 2
     /// the child policy, source costs and policy change are K = 1's; the score is the mean of two

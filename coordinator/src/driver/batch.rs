@@ -9,7 +9,7 @@ use std::time::Instant;
 use cursus_common::agent::codec::encode_policy;
 use cursus_common::curriculum::Curriculum;
 use cursus_common::domain::policy_check::check_child_policy;
-use cursus_common::evaluation::fresh_policy;
+use cursus_common::task_set_evaluation::fresh_policy;
 use tracing::warn;
 
 use super::{DriverError, SearchContext, SearchOutcome};

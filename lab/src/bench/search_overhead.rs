@@ -15,10 +15,10 @@
 use std::time::{Duration, Instant};
 
 use cursus_common::curriculum::Curriculum;
-use cursus_common::evaluation::{evaluate_node, fresh_policy};
 use cursus_common::registry::DomainKind;
 use cursus_common::settings::EvaluationSettings;
 use cursus_common::task_set::TaskSet;
+use cursus_common::task_set_evaluation::{evaluate_node, fresh_policy};
 use rustc_hash::FxHashMap;
 use serde::Serialize;
 

@@ -1,5 +1,5 @@
 //! The test phase of every node of one seed's tree (design.md §8): the node's cached child policy
-//! tested by the evaluator's `test` (`cursus_common::evaluation::test_policy` — for each target
+//! tested by the evaluator's `test` (`cursus_common::task_set_evaluation::test_policy` — for each target
 //! *test* task, from a fresh copy, E_test learning episodes — on local threads or on the workers
 //! of `cursus experiment --listen`). Computed once per (run seed, node) and shared by every
 //! generator. This module holds its seed and its jumpstart metric.
