@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::domain::Domain;
+use crate::settings::DomainFit;
 
 /// Declares [`DomainKind`] from the registry list below: the enum, [`DomainKind::ALL`] and
 /// [`DomainKind::domain`] all come from the one line of each domain.
@@ -44,7 +45,7 @@ registry! {
     /// A walk along a line, tabular Q-learning with two actions (docs/adding-a-domain.md).
     Chain => crate::domain::chain::ChainDomain,
     /// The user's own domain, evaluated by the user's workers (docs/external-tasks.md).
-    External => crate::domain::external::ExternalDomain,
+    External => crate::domain::external::ExternalDomain { is_built_in: is_registered },
 }
 
 impl DomainKind {
@@ -64,11 +65,17 @@ impl DomainKind {
     }
 }
 
-/// A registered domain stands for the domain itself wherever one is asked for
-/// ([`crate::settings::EvaluationSettings::validate`], [`crate::settings::EvaluationSettings::default_for`]): the registry is looked
-/// up here, by the caller's kind, not by the settings.
-impl AsRef<dyn Domain> for DomainKind {
-    fn as_ref(&self) -> &(dyn Domain + 'static) {
-        self.domain()
+/// What a registered domain's settings must fit
+/// ([`crate::settings::EvaluationSettings::validate`],
+/// [`crate::settings::EvaluationSettings::default_for`]): the registry is looked up here, by the
+/// caller's kind, not by the settings.
+impl From<DomainKind> for DomainFit {
+    fn from(kind: DomainKind) -> Self {
+        kind.domain().into()
     }
+}
+
+/// Whether `name` is a registered domain's: a user's external domain may not take it.
+fn is_registered(name: &str) -> bool {
+    DomainKind::from_name(name).is_some()
 }

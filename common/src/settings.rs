@@ -22,14 +22,13 @@
 //! `score_seeds` is left out of the serialised settings when it is 1 (and read as 1 when absent),
 //! so that every file, cache namespace and run id of a K = 1 run is what it was before the field
 //! existed. A domain with no scoring to repeat (the synthetic one) refuses K ≥ 2
-//! ([`Domain::repeats_scoring`]).
+//! ([`DomainFit::repeats_scoring`]).
 
 use serde::{Deserialize, Serialize};
 
 use crate::agent::q_learning::QLearningConfig;
 use crate::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use crate::convergence::ConvergenceRule;
-use crate::domain::Domain;
 
 /// The convergence rule of design.md §9.4, applied to every configuration of every source task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -129,17 +128,32 @@ fn is_one(value: &u64) -> bool {
     *value == 1
 }
 
+/// What settings must fit: a domain, as far as its settings see it. Every domain gives one
+/// (`From<&dyn Domain>`, in `crate::domain`), and so does every registered kind
+/// (`From<DomainKind>`, in `crate::registry`), so the settings name neither.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DomainFit {
+    /// The domain's name, for messages.
+    pub name: &'static str,
+    /// The agent its learner takes.
+    pub agent: AgentKind,
+    /// Whether its score is measured by learning, so that repeating it (`score_seeds` > 1)
+    /// means something.
+    pub repeats_scoring: bool,
+    /// Its documented default settings (design.md §3, §9), kept with the domain.
+    pub defaults: EvaluationSettings,
+}
+
 impl EvaluationSettings {
-    /// The documented defaults of `domain` (design.md §3, §9), kept with the domain
-    /// ([`Domain::default_settings`]).
-    pub fn default_for(domain: impl AsRef<dyn Domain>) -> Self {
-        domain.as_ref().default_settings()
+    /// The documented defaults of `domain` (design.md §3, §9), kept with the domain.
+    pub fn default_for(domain: impl Into<DomainFit>) -> Self {
+        domain.into().defaults
     }
 
     /// Checks the settings against `domain` and the ranges of the module header; the error
     /// names the field, the value and the range.
-    pub fn validate(&self, domain: impl AsRef<dyn Domain>) -> Result<(), SettingsError> {
-        let domain = domain.as_ref();
+    pub fn validate(&self, domain: impl Into<DomainFit>) -> Result<(), SettingsError> {
+        let domain = domain.into();
         check_count("target_episodes", self.target_episodes, MAX_EPISODES)?;
         check_count("test_episodes", self.test_episodes, MAX_EPISODES)?;
         check_count(
@@ -172,14 +186,14 @@ impl EvaluationSettings {
                 ),
             });
         }
-        let expected = domain.agent_kind();
+        let expected = domain.agent;
         if self.agent.kind() != expected {
             return Err(SettingsError::Invalid {
                 field: "agent.kind",
                 reason: format!(
                     "`{}` does not fit the {} domain, whose agent is `{}`",
                     self.agent.kind().name(),
-                    domain.name(),
+                    domain.name,
                     expected.name()
                 ),
             });
@@ -193,13 +207,13 @@ impl EvaluationSettings {
             }
         }
         check_count("score_seeds", self.score_seeds, MAX_SCORE_SEEDS)?;
-        if self.score_seeds > 1 && !domain.repeats_scoring() {
+        if self.score_seeds > 1 && !domain.repeats_scoring {
             return Err(SettingsError::Invalid {
                 field: "score_seeds",
                 reason: format!(
                     "{} scorings asked for (--score-seeds), but the {} domain has no scoring to repeat (its score is a row or formula of its task file): use 1",
                     self.score_seeds,
-                    domain.name()
+                    domain.name
                 ),
             });
         }

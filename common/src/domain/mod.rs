@@ -41,7 +41,7 @@ use std::sync::Arc;
 use crate::agent::codec::Policy;
 use crate::curriculum::{Curriculum, TaskIndex};
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
-use crate::settings::{AgentKind, EvaluationSettings};
+use crate::settings::{AgentKind, DomainFit, EvaluationSettings};
 use crate::task_set_error::TaskSetError;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::TaskFileErrors;
@@ -69,10 +69,15 @@ pub struct DomainFacts {
     pub task_file_opening: &'static str,
 }
 
-/// A domain stands for itself (so a `&dyn Domain` passes where `impl AsRef<dyn Domain>` is asked).
-impl AsRef<dyn Domain> for dyn Domain {
-    fn as_ref(&self) -> &(dyn Domain + 'static) {
-        self
+/// What a domain's settings must fit ([`EvaluationSettings::validate`]).
+impl From<&dyn Domain> for DomainFit {
+    fn from(domain: &dyn Domain) -> Self {
+        DomainFit {
+            name: domain.name(),
+            agent: domain.agent_kind(),
+            repeats_scoring: domain.repeats_scoring(),
+            defaults: domain.default_settings(),
+        }
     }
 }
 

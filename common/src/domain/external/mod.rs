@@ -29,9 +29,14 @@ use crate::tasks::file_budget::FileBudget;
 /// The example external task file shipped with Cursus (the FrozenLake example's tasks).
 pub const SHIPPED_EXTERNAL_TASKS: &str = include_str!("../../../tasks/external-example.toml");
 
-/// The external domain.
+/// The external domain. Its task file names the user's own domain, which may not be a built-in
+/// one: `is_built_in` answers that for a name (the registry above gives it, so that no domain
+/// looks the registry up from below).
 #[derive(Debug, Clone, Copy)]
-pub struct ExternalDomain;
+pub struct ExternalDomain {
+    /// Whether `name` is a built-in domain's.
+    pub is_built_in: fn(&str) -> bool,
+}
 
 impl Domain for ExternalDomain {
     /// No environments of Cursus's; the default settings are generic protocol numbers the
@@ -71,7 +76,7 @@ impl Domain for ExternalDomain {
     }
 
     fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_external_file(text, file)?;
+        let set = parse_external_file(text, file, self.is_built_in)?;
         Ok(ParsedTasks::new(
             set.sources.clone(),
             set.target_training.join(","),
@@ -85,7 +90,7 @@ impl Domain for ExternalDomain {
         file: &Path,
         _budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        let set = parse_external_file(text, file)?;
+        let set = parse_external_file(text, file, self.is_built_in)?;
         let task = |name: &String, role: String| CheckedTask {
             name: name.clone(),
             role,

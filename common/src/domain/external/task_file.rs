@@ -25,7 +25,6 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::registry::DomainKind;
 use crate::tasks::error::{TaskFileError, TaskFileErrors};
 
 /// The value of the `format` key that opens an external task file.
@@ -88,7 +87,11 @@ pub fn opens_as_external_file(text: &str) -> bool {
 }
 
 /// Parses an external task file; `file` names it in errors.
-pub fn parse_external_file(text: &str, file: &Path) -> Result<ExternalTaskSet, TaskFileErrors> {
+pub fn parse_external_file(
+    text: &str,
+    file: &Path,
+    is_built_in: fn(&str) -> bool,
+) -> Result<ExternalTaskSet, TaskFileErrors> {
     let located = |span: Option<Range<usize>>, reason: String| {
         let (line, column) = line_and_column(text, span.map_or(0, |span| span.start));
         TaskFileError::new(file, line, column, reason)
@@ -121,7 +124,7 @@ pub fn parse_external_file(text: &str, file: &Path) -> Result<ExternalTaskSet, T
             Some(raw.domain.span()),
             format!("domain: {reason}"),
         ));
-    } else if DomainKind::from_name(domain).is_some() {
+    } else if is_built_in(domain) {
         errors.push(located(
             Some(raw.domain.span()),
             format!("domain: `{domain}` is a built-in domain; name yours otherwise (workers that serve `{domain}` are Cursus's own)"),
@@ -227,6 +230,11 @@ fn line_and_column(text: &str, offset: usize) -> (usize, usize) {
 mod tests {
     use super::*;
 
+    /// The registry's answer, as the external domain gets it.
+    fn built_in(name: &str) -> bool {
+        crate::registry::DomainKind::from_name(name).is_some()
+    }
+
     const FILE: &str = r#"# FrozenLake curricula
 format = "cursus-external-tasks"
 version = 1
@@ -242,7 +250,7 @@ maps = { open-4x4 = ["SFFF", "FFFF", "FFFF", "FFFG"] }
 "#;
 
     fn errors_of(text: &str) -> Vec<String> {
-        parse_external_file(text, Path::new("tasks.toml"))
+        parse_external_file(text, Path::new("tasks.toml"), built_in)
             .unwrap_err()
             .0
             .iter()
@@ -253,7 +261,7 @@ maps = { open-4x4 = ["SFFF", "FFFF", "FFFF", "FFFG"] }
     #[test]
     fn a_valid_file_gives_its_names_and_domain() {
         assert!(opens_as_external_file(FILE));
-        let set = parse_external_file(FILE, Path::new("tasks.toml")).unwrap();
+        let set = parse_external_file(FILE, Path::new("tasks.toml"), built_in).unwrap();
         assert_eq!(
             set,
             ExternalTaskSet {
@@ -338,7 +346,8 @@ maps = { open-4x4 = ["SFFF", "FFFF", "FFFF", "FFFG"] }
     #[test]
     fn a_list_of_up_to_the_maximum_parses_and_a_longer_one_is_refused_once() {
         let names: Vec<String> = (0..MAX_TASKS).map(|i| format!("t{i}")).collect();
-        let set = parse_external_file(&with_sources(&names), Path::new("tasks.toml")).unwrap();
+        let set =
+            parse_external_file(&with_sources(&names), Path::new("tasks.toml"), built_in).unwrap();
         assert_eq!(set.sources, names);
         // One more name, and all of them repeats of one: a single error for the list, at its
         // opening bracket (column 11), naming the maximum, instead of one per name.
