@@ -5,8 +5,8 @@
 //! The candidates are ranked from the current history before every expansion; nodes of every depth
 //! compete, which is where SourceTaskUtility and CurriculumUtility differ.
 
+use super::expansion::{expansion, Batch};
 use super::heuristic::HeuristicKind;
-use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]

@@ -14,8 +14,8 @@ use std::collections::VecDeque;
 
 use cursus_common::curriculum::Curriculum;
 
+use super::expansion::{expansion, Batch};
 use super::heuristic::HeuristicKind;
-use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]

@@ -7,8 +7,8 @@
 //! is made). For Regret, RegretChange and PolicyChange the values of evaluated nodes never change, so
 //! this equals one ranking per depth; SourceTaskUtility and CurriculumUtility can reorder.
 
+use super::expansion::{expansion, Batch};
 use super::heuristic::HeuristicKind;
-use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]

@@ -9,8 +9,8 @@
 
 use cursus_common::curriculum::Curriculum;
 
+use super::expansion::Batch;
 use super::heuristic::HeuristicKind;
-use super::traversal::Batch;
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]

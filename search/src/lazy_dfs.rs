@@ -9,8 +9,8 @@
 
 use cursus_common::curriculum::Curriculum;
 
+use super::expansion::{expansion, Batch};
 use super::heuristic::HeuristicKind;
-use super::traversal::{expansion, Batch};
 use super::tree::SearchTree;
 
 #[derive(Debug, Clone)]

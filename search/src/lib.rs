@@ -10,7 +10,7 @@
 //! - [`generator`]: generator = heuristic × traversal, and the 25 names.
 //! - [`SearchSpec`] (`spec`): what one search is asked to do — generator, L, budget, seed.
 //! - `traversal`: the five traversals behind one interface, one file each — `dfs` (Algorithm 3),
-//!   `lazy_dfs`, `bfs`, `beam_search`, `a_star`.
+//!   `lazy_dfs`, `bfs`, `beam_search`, `a_star` — sharing `expansion` (a batch, one expansion).
 //! - [`trace`]: the anytime trace and the result rule (design.md §5 "Result").
 //! - [`lookahead`]: the order a copy of the search, played forward on known and guessed values,
 //!   predicts it will ask for nodes (for the driver's speculation, design.md §6).
@@ -29,6 +29,7 @@ mod a_star;
 mod beam_search;
 mod bfs;
 mod dfs;
+mod expansion;
 pub mod generator;
 pub mod heuristic;
 pub mod history;

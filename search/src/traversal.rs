@@ -3,19 +3,15 @@
 //! Every traversal first evaluates the root; [`super::Search`] hands out that first batch, so a
 //! traversal starts with the root evaluated.
 
-use cursus_common::curriculum::Curriculum;
-
 use super::a_star::AStar;
 use super::beam_search::BeamSearch;
 use super::bfs::BreadthFirstSearch;
 use super::dfs::DepthFirstSearch;
+use super::expansion::Batch;
 use super::generator::TraversalKind;
 use super::heuristic::HeuristicKind;
 use super::lazy_dfs::LazyDepthFirstSearch;
 use super::tree::SearchTree;
-
-/// Nodes to evaluate, in commit order: one node (DFS) or one expansion's children.
-pub type Batch = Vec<Curriculum>;
 
 #[derive(Debug, Clone)]
 pub enum Traversal {
@@ -48,17 +44,4 @@ impl Traversal {
             Traversal::AStar(a_star) => a_star.next_batch(tree, heuristic),
         }
     }
-}
-
-/// Expands `node` (design.md §5): marks it expanded and returns its unevaluated children in the one
-/// ranking made at the start of the expansion — the next batch, or `None` if it has no unevaluated
-/// children.
-pub fn expansion(
-    tree: &mut SearchTree,
-    heuristic: HeuristicKind,
-    node: &Curriculum,
-) -> Option<Batch> {
-    let children = tree.expand(node);
-    let batch = heuristic.rank(tree, children);
-    (!batch.is_empty()).then_some(batch)
 }

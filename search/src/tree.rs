@@ -5,7 +5,7 @@
 //!   the node. Nodes at depth L have no children here (they are never expanded).
 //! - "Expand n" = evaluate all of n's unevaluated children, in the ranking made once at the start of
 //!   the expansion: [`SearchTree::expand`] marks n expanded and returns those children; the
-//!   traversal ranks them (`HeuristicKind::rank`, in `traversal::expansion`) before they are
+//!   traversal ranks them (`HeuristicKind::rank`, in `expansion::expansion`) before they are
 //!   evaluated.
 //!
 //! Invariants (checked with `assert!`): a node is evaluated at most once, only after its parent, at
