@@ -22,7 +22,7 @@
 //! of a task set, on decoded or encoded policies, is [`crate::task_set_evaluation`]'s, above the
 //! domains.
 
-use crate::agent::codec::{Policy, PolicyKind};
+use crate::agent::codec::{Policy, WrongKind};
 use crate::agent::EpisodeOutcome;
 use crate::convergence::{ConvergenceStatus, ConvergenceTracker};
 use crate::curriculum::{Curriculum, TaskIndex};
@@ -44,16 +44,12 @@ pub struct NodeEvaluation {
 pub enum EvaluationError {
     /// The parent policy is of another kind than the domain's learner.
     #[error(
-        "the parent policy is a {found} policy, but the {domain} domain needs a {expected} policy"
+        "the parent policy is a {} policy, but the {} domain needs a {} policy",
+        .0.found,
+        .0.domain,
+        .0.expected
     )]
-    PolicyKind {
-        /// The domain.
-        domain: &'static str,
-        /// What the domain's learner uses.
-        expected: &'static str,
-        /// What was given.
-        found: &'static str,
-    },
+    PolicyKind(WrongKind),
     /// The parent policy is of the domain's kind, but its payload breaks the kind's rules.
     #[error("the parent policy's payload does not decode: {0}")]
     Payload(#[from] crate::agent::codec::PolicyCodecError),
@@ -77,6 +73,12 @@ pub enum EvaluationError {
         /// The domain the task file names.
         domain: String,
     },
+}
+
+impl From<WrongKind> for EvaluationError {
+    fn from(wrong: WrongKind) -> Self {
+        EvaluationError::PolicyKind(wrong)
+    }
 }
 
 /// The test-phase result of one policy.
@@ -280,20 +282,6 @@ pub fn changed_fraction<S>(states: impl Iterator<Item = S>, changed: impl Fn(&S)
     } else {
         differing as f64 / total as f64
     }
-}
-
-/// The payload of a parent policy of `kind`, or the error of a policy of another kind than the
-/// domain's learner uses.
-pub fn parent_payload<'p>(
-    domain: &'static str,
-    kind: PolicyKind,
-    policy: &'p Policy,
-) -> Result<&'p [u8], EvaluationError> {
-    policy.payload_or(kind, |expected, found| EvaluationError::PolicyKind {
-        domain,
-        expected,
-        found,
-    })
 }
 
 #[cfg(test)]

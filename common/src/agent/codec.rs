@@ -128,21 +128,31 @@ impl Policy {
         (self.kind == kind).then_some(&self.payload)
     }
 
-    /// The payload if the policy is of `kind`, else the error `wrong` makes of the names of the
-    /// kind expected and the kind found.
-    pub fn payload_or<E>(
-        &self,
-        kind: PolicyKind,
-        wrong: impl FnOnce(&'static str, &'static str) -> E,
-    ) -> Result<&[u8], E> {
-        self.payload_of(kind)
-            .ok_or_else(|| wrong(kind.name(), self.kind.name()))
+    /// The payload if the policy is of `kind`, the kind `domain`'s learner reads; else what came
+    /// instead.
+    pub fn payload_for(&self, domain: &'static str, kind: PolicyKind) -> Result<&[u8], WrongKind> {
+        self.payload_of(kind).ok_or(WrongKind {
+            domain,
+            expected: kind.name(),
+            found: self.kind.name(),
+        })
     }
 
     /// The payload, whatever its kind.
     pub fn payload(&self) -> &[u8] {
         &self.payload
     }
+}
+
+/// A policy of another kind than a domain's learner reads ([`Policy::payload_for`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WrongKind {
+    /// The domain.
+    pub domain: &'static str,
+    /// The kind its learner reads.
+    pub expected: &'static str,
+    /// The kind that came.
+    pub found: &'static str,
 }
 
 /// Why bytes are not a valid encoded policy.

@@ -12,7 +12,7 @@
 //! the file's `policy-bytes`). A domain whose policies are opaque to Cursus (an external domain)
 //! checks the envelope only.
 
-use crate::agent::codec::{decode_policy, Policy, PolicyCodecError, PolicyKind};
+use crate::agent::codec::{decode_policy, Policy, PolicyCodecError, WrongKind};
 
 use super::Tasks;
 
@@ -23,15 +23,13 @@ pub enum ChildPolicyError {
     #[error("the child policy does not decode: {0}")]
     Decode(#[from] PolicyCodecError),
     /// A policy of another kind than the domain's learner produces.
-    #[error("the child policy is of kind {found}, but the {domain} domain's learner produces {expected} policies")]
-    Kind {
-        /// The task set's domain.
-        domain: &'static str,
-        /// What its learner produces.
-        expected: &'static str,
-        /// What came.
-        found: &'static str,
-    },
+    #[error(
+        "the child policy is of kind {}, but the {} domain's learner produces {} policies",
+        .0.found,
+        .0.domain,
+        .0.expected
+    )]
+    Kind(WrongKind),
     /// A policy of the right kind whose table the domain cannot produce.
     #[error("the child policy cannot come from the {domain} domain: {detail}")]
     Shape {
@@ -42,25 +40,18 @@ pub enum ChildPolicyError {
     },
 }
 
+impl From<WrongKind> for ChildPolicyError {
+    fn from(wrong: WrongKind) -> Self {
+        ChildPolicyError::Kind(wrong)
+    }
+}
+
 /// Checks that `encoded` is a policy the learner of `tasks` could have produced: it decodes,
 /// and its domain accepts it ([`Tasks::check_policy`]). Returns the decoded policy.
 pub fn check_child_policy(tasks: &dyn Tasks, encoded: &[u8]) -> Result<Policy, ChildPolicyError> {
     let policy = decode_policy(encoded)?;
     tasks.check_policy(&policy)?;
     Ok(policy)
-}
-
-/// The payload of `policy` if it is of `kind`, or the kind error for `domain`.
-pub fn payload_of<'p>(
-    domain: &'static str,
-    kind: PolicyKind,
-    policy: &'p Policy,
-) -> Result<&'p [u8], ChildPolicyError> {
-    policy.payload_or(kind, |expected, found| ChildPolicyError::Kind {
-        domain,
-        expected,
-        found,
-    })
 }
 
 #[cfg(test)]

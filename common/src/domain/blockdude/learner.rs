@@ -10,9 +10,7 @@ use super::env::{BlockDude, BlockDudeMap};
 use super::{SarsaLambda, TileWeights};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{
-    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
-};
+use crate::evaluation::{changed_fraction, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -60,7 +58,7 @@ impl Learner for BlockDudeLearner {
         Policy::new(PolicyKind::TILE_WEIGHTS, table.to_payload())
     }
     fn table(policy: &Policy) -> Result<TileWeights, EvaluationError> {
-        let payload = parent_payload("blockdude", PolicyKind::TILE_WEIGHTS, policy)?;
+        let payload = policy.payload_for("blockdude", PolicyKind::TILE_WEIGHTS)?;
         Ok(TileWeights::from_payload(payload)?)
     }
     fn new(settings: &EvaluationSettings) -> Self {

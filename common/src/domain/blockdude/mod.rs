@@ -27,7 +27,7 @@ use self::env::{BlockDude, BlockDudeMap, DEFAULT_MAX_STEPS};
 use self::learner::{BlockDudeLearner, BlockDudeTask};
 use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRole};
 use self::tile_coding::{is_feature_tile, MAX_FEATURE_COORDINATE};
-use super::policy_check::{payload_of, ChildPolicyError};
+use super::policy_check::ChildPolicyError;
 use super::sources_and_target::{OneConfiguration, SourcesAndTarget};
 use super::{Domain, DomainFacts, ParsedTasks};
 use crate::agent::codec::{Policy, PolicyKind};
@@ -139,7 +139,7 @@ impl OneConfiguration for Arc<BlockDudeMap> {
 
     /// Tile weights whose every key is a tile of features in `[0, 1]` (coordinates ≤ 11).
     fn check_policy(_: &BlockDudeTasks, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = payload_of("blockdude", PolicyKind::TILE_WEIGHTS, policy)?;
+        let payload = policy.payload_for("blockdude", PolicyKind::TILE_WEIGHTS)?;
         let weights = TileWeights::from_payload(payload)?;
         let outside = weights.tile_keys().find(|&key| !is_feature_tile(key));
         match outside {

@@ -7,14 +7,12 @@ use rustc_hash::FxHashSet;
 
 use super::env::{Chain, ACTION_COUNT};
 use crate::agent::action_selection::greedy;
-use crate::agent::codec::{Policy, PolicyKind};
+use crate::agent::codec::{Policy, PolicyKind, WrongKind};
 use crate::agent::q_learning::{QLearning, QRule, QTable};
 use crate::agent::row_memo::RowMemo;
 use crate::agent::table_payload::{extend_with_values, read_values};
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{
-    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
-};
+use crate::evaluation::{changed_fraction, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -135,12 +133,12 @@ impl Learner for ChainLearner {
 
     /// The chain table decoded from the opaque payload, or the error naming what came instead.
     fn table(policy: &Policy) -> Result<ChainTable, EvaluationError> {
-        let payload = parent_payload("chain", PolicyKind::OPAQUE, policy)?;
-        table_from_bytes(payload).ok_or(EvaluationError::PolicyKind {
+        let payload = policy.payload_for("chain", PolicyKind::OPAQUE)?;
+        table_from_bytes(payload).ok_or(EvaluationError::PolicyKind(WrongKind {
             domain: "chain",
             expected: "chain-table (opaque)",
             found: "opaque policy whose length is not a whole number of rows",
-        })
+        }))
     }
 
     /// The learner of validated chain settings (a Q-learning agent).

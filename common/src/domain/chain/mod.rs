@@ -22,7 +22,7 @@ use std::path::Path;
 use self::env::{Chain, ACTION_COUNT};
 use self::learner::{payload_rows, table_bytes, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
-use super::policy_check::{payload_of, ChildPolicyError};
+use super::policy_check::ChildPolicyError;
 use super::sources_and_target::OneConfiguration;
 use super::{Domain, DomainFacts, ParsedTasks};
 use crate::agent::codec::{Policy, PolicyKind};
@@ -117,7 +117,7 @@ impl OneConfiguration for ChainTask {
 
     /// An opaque chain table with at most one row per position of the longest chain.
     fn check_policy(set: &ChainTaskSet, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = payload_of("chain", PolicyKind::OPAQUE, policy)?;
+        let payload = policy.payload_for("chain", PolicyKind::OPAQUE)?;
         let Some(rows) = payload_rows(payload) else {
             return Err(ChildPolicyError::Shape {
                 domain: "chain",

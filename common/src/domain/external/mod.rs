@@ -15,7 +15,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
-use super::policy_check::{payload_of, ChildPolicyError};
+use super::policy_check::ChildPolicyError;
 use super::{pick, Domain, DomainFacts, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::curriculum::Curriculum;
@@ -129,7 +129,8 @@ impl Tasks for ExternalTaskSet {
     /// Any opaque policy: its payload is the user's workers' own format, so only the envelope is
     /// Cursus's to check.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        payload_of("external", PolicyKind::OPAQUE, policy).map(|_| ())
+        policy.payload_for("external", PolicyKind::OPAQUE)?;
+        Ok(())
     }
 
     fn served_domain(&self) -> Option<ServedDomain> {

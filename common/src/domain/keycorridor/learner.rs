@@ -9,9 +9,7 @@ use super::QTable;
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearning;
 use crate::agent::EpisodeOutcome;
-use crate::evaluation::{
-    changed_fraction, parent_payload, Configuration, EvaluationError, Learner,
-};
+use crate::evaluation::{changed_fraction, Configuration, EvaluationError, Learner};
 use crate::rng::Rng;
 use crate::settings::EvaluationSettings;
 
@@ -77,7 +75,7 @@ impl Learner for KeyCorridorLearner {
         Policy::new(PolicyKind::Q_TABLE, table.to_payload())
     }
     fn table(policy: &Policy) -> Result<QTable, EvaluationError> {
-        let payload = parent_payload("keycorridor", PolicyKind::Q_TABLE, policy)?;
+        let payload = policy.payload_for("keycorridor", PolicyKind::Q_TABLE)?;
         Ok(QTable::from_payload(payload)?)
     }
     fn new(settings: &EvaluationSettings) -> Self {

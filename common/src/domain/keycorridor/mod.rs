@@ -26,7 +26,7 @@ use self::env::{KeyCorridor, KeyCorridorConfig};
 use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
-use super::policy_check::{payload_of, ChildPolicyError};
+use super::policy_check::ChildPolicyError;
 use super::{pick, Domain, DomainFacts, ParsedTasks, Tasks};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearningConfig;
@@ -218,7 +218,7 @@ impl Tasks for KeyCorridorTaskSet {
 
     /// A Q-table whose every observation is a packed 5×5 view.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = payload_of("keycorridor", PolicyKind::Q_TABLE, policy)?;
+        let payload = policy.payload_for("keycorridor", PolicyKind::Q_TABLE)?;
         let table = QTable::from_payload(payload)?;
         let unpacked = table
             .observations()

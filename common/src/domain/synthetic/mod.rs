@@ -8,9 +8,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
-use super::policy_check::{payload_of, ChildPolicyError};
+use super::policy_check::ChildPolicyError;
 use super::{Domain, DomainFacts, ParsedTasks, TaskEvaluation, Tasks};
-use crate::agent::codec::{Policy, PolicyKind};
+use crate::agent::codec::{Policy, PolicyKind, WrongKind};
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
 use crate::node_result::NodeResult;
@@ -101,7 +101,7 @@ impl Tasks for SyntheticTaskSet {
 
     /// An opaque policy of the file's `policy-bytes`, the size of every node's child policy.
     fn check_policy(&self, policy: &Policy) -> Result<(), ChildPolicyError> {
-        let payload = payload_of("synthetic", PolicyKind::OPAQUE, policy)?;
+        let payload = policy.payload_for("synthetic", PolicyKind::OPAQUE)?;
         if payload.len() != self.policy_bytes {
             return Err(ChildPolicyError::Shape {
                 domain: "synthetic",
@@ -146,10 +146,10 @@ impl TaskEvaluation for SyntheticTaskSet {
         _policy: &Policy,
         _seed: u64,
     ) -> Result<TestOutcome, EvaluationError> {
-        Err(EvaluationError::PolicyKind {
+        Err(EvaluationError::PolicyKind(WrongKind {
             domain: "synthetic",
             expected: "learned",
             found: "opaque",
-        })
+        }))
     }
 }
