@@ -68,8 +68,10 @@ impl From<ConvergenceRule> for ConvergenceSettings {
 }
 
 /// The agent and its hyperparameters: each learner's own configuration struct, tagged by `kind`
-/// (`kind = "sarsa-lambda"` and the [`SarsaLambdaConfig`] fields, and so on).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// (`kind = "sarsa-lambda"` and the [`SarsaLambdaConfig`] fields, and so on). The settings are
+/// `Clone`, not `Copy`, so a learner's configuration may own structured data (a list of layer
+/// sizes, a schedule): a new learner adds its variant here with its own struct.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum AgentSettings {
     /// Gradient-descent SARSA(λ) over tile-coded features (Block Dude).
@@ -99,7 +101,7 @@ impl AgentSettings {
 }
 
 /// Everything that changes the result of a node evaluation, besides the task set and the seed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvaluationSettings {
     /// E: learning episodes per target training task when scoring a node (design.md §3.2).
@@ -131,7 +133,7 @@ fn is_one(value: &u64) -> bool {
 /// What settings must fit: a domain, as far as its settings see it. Every domain gives one
 /// (`From<&dyn Domain>`, in `crate::domain`), and so does every registered kind
 /// (`From<DomainKind>`, in `crate::registry`), so the settings name neither.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DomainFit {
     /// The domain's name, for messages.
     pub name: &'static str,
@@ -284,7 +286,7 @@ impl AgentSettings {
 
     /// The agent with each of its rates replaced by `f(rate, value)`, called in the order of its
     /// configuration's fields: the one place that says which rates each agent has.
-    fn map_rates(self, mut f: impl FnMut(Rate, f64) -> f64) -> AgentSettings {
+    fn map_rates(&self, mut f: impl FnMut(Rate, f64) -> f64) -> AgentSettings {
         match self {
             AgentSettings::SarsaLambda(config) => AgentSettings::SarsaLambda(SarsaLambdaConfig {
                 lambda: f(Rate::Lambda, config.lambda),
@@ -445,9 +447,9 @@ impl EvaluationOverrides {
     /// [`EvaluationSettings::validate`]).
     pub fn over(&self, base: EvaluationSettings) -> Result<EvaluationSettings, SettingsError> {
         let mut settings = base;
-        settings.target_episodes = self.target_episodes.unwrap_or(base.target_episodes);
-        settings.test_episodes = self.test_episodes.unwrap_or(base.test_episodes);
-        settings.episode_step_cap = self.episode_step_cap.unwrap_or(base.episode_step_cap);
+        settings.target_episodes = self.target_episodes.unwrap_or(settings.target_episodes);
+        settings.test_episodes = self.test_episodes.unwrap_or(settings.test_episodes);
+        settings.episode_step_cap = self.episode_step_cap.unwrap_or(settings.episode_step_cap);
         if let Some(over) = self.convergence {
             let c = &mut settings.convergence;
             c.window = over.window.unwrap_or(c.window);
@@ -456,7 +458,7 @@ impl EvaluationOverrides {
             c.max_episodes = over.max_episodes.unwrap_or(c.max_episodes);
         }
         if let Some(over) = self.agent {
-            settings.agent = over.over(base.agent)?;
+            settings.agent = over.over(settings.agent.clone())?;
         }
         Ok(settings)
     }
@@ -541,7 +543,7 @@ mod tests {
             }),
             ..Default::default()
         };
-        let mut expected = base;
+        let mut expected = base.clone();
         expected.target_episodes = 7;
         expected.convergence.patience = 5;
         expected.agent = AgentSettings::QLearning(QLearningConfig {
@@ -549,9 +551,9 @@ mod tests {
             gamma: 0.99,
             epsilon: 0.3,
         });
-        assert_eq!(overrides.over(base), Ok(expected));
+        assert_eq!(overrides.over(base), Ok(expected.clone()));
         // All fields set: the overrides are the settings themselves.
-        let full = EvaluationOverrides::from(expected);
+        let full = EvaluationOverrides::from(expected.clone());
         assert_eq!(
             full.over(EvaluationSettings::default_for(DomainKind::KeyCorridor)),
             Ok(expected)
@@ -569,7 +571,7 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            lambda.over(base).unwrap_err().to_string(),
+            lambda.over(base.clone()).unwrap_err().to_string(),
             "evaluation.agent.lambda: the `q-learning` agent has no such setting"
         );
         let kind = EvaluationOverrides {

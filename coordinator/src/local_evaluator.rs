@@ -35,7 +35,7 @@ impl LocalEvaluator {
     pub fn for_run(config: &crate::run_config::RunConfig) -> Self {
         Self::new(
             Arc::new(config.task_set.clone()),
-            config.settings,
+            config.settings.clone(),
             config.workers,
         )
     }
@@ -86,7 +86,7 @@ impl LocalEvaluator {
         let pending: Vec<_> = jobs
             .into_iter()
             .map(|job| {
-                let (task_set, settings) = (Arc::clone(&self.task_set), self.settings);
+                let (task_set, settings) = (Arc::clone(&self.task_set), self.settings.clone());
                 self.threads.submit(move || one(&task_set, &settings, &job))
             })
             .collect();
@@ -138,7 +138,7 @@ mod tests {
                 settings: None,
             })
             .collect();
-        let one = LocalEvaluator::new(Arc::clone(&task_set), settings, 1)
+        let one = LocalEvaluator::new(Arc::clone(&task_set), settings.clone(), 1)
             .evaluate(jobs.clone())
             .await
             .unwrap();
@@ -154,7 +154,7 @@ mod tests {
         let run = EvaluationSettings::default_for(DomainKind::Chain);
         let longer = EvaluationSettings {
             target_episodes: run.target_episodes * 3,
-            ..run
+            ..run.clone()
         };
         let job = |settings| EvaluationJob {
             node: Curriculum::root(),
@@ -163,7 +163,10 @@ mod tests {
             settings,
         };
         let evaluator = LocalEvaluator::new(Arc::clone(&task_set), run, 1);
-        let own = evaluator.evaluate(vec![job(Some(longer))]).await.unwrap();
+        let own = evaluator
+            .evaluate(vec![job(Some(longer.clone()))])
+            .await
+            .unwrap();
         let reference = LocalEvaluator::new(Arc::clone(&task_set), longer, 1)
             .evaluate(vec![job(None)])
             .await
@@ -189,11 +192,11 @@ mod tests {
                 policy: Arc::clone(&fresh),
             })
             .collect();
-        let one = LocalEvaluator::new(Arc::clone(&task_set), settings, 1)
+        let one = LocalEvaluator::new(Arc::clone(&task_set), settings.clone(), 1)
             .test(jobs.clone())
             .await
             .unwrap();
-        let three = LocalEvaluator::new(Arc::clone(&task_set), settings, 3)
+        let three = LocalEvaluator::new(Arc::clone(&task_set), settings.clone(), 3)
             .test(jobs.clone())
             .await
             .unwrap();

@@ -93,7 +93,7 @@ impl Horizon {
             Horizon::Search => None,
             Horizon::Test => Some(EvaluationSettings {
                 target_episodes: run.test_episodes,
-                ..*run
+                ..run.clone()
             }),
         }
     }
@@ -665,7 +665,7 @@ pub async fn verify<E: Evaluator>(
         let seed = round_seed(spec.run_seed, round);
         let jobs = policies
             .iter()
-            .map(|policy| round_job(policy.clone(), seed, round_settings))
+            .map(|policy| round_job(policy.clone(), seed, round_settings.clone()))
             .collect();
         let records = context.evaluator.evaluate(jobs).await?;
         let mut cost = 0u64;

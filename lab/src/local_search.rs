@@ -24,7 +24,7 @@ impl<'a> LocalSearch<'a> {
         LocalSearch {
             task_set,
             settings,
-            evaluator: LocalEvaluator::new(Arc::new(task_set.clone()), *settings, workers),
+            evaluator: LocalEvaluator::new(Arc::new(task_set.clone()), settings.clone(), workers),
         }
     }
 

@@ -523,7 +523,13 @@ async fn a_failed_verification_leaves_the_whole_search_in_a_file_marked_failed()
         ..Default::default()
     })
     .unwrap();
-    let threads = || LocalEvaluator::new(Arc::new(config.task_set.clone()), config.settings, 2);
+    let threads = || {
+        LocalEvaluator::new(
+            Arc::new(config.task_set.clone()),
+            config.settings.clone(),
+            2,
+        )
+    };
     let cache = MemoryPolicyStore::new();
     let error = run_with(
         &config,

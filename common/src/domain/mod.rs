@@ -50,7 +50,7 @@ use policy_check::ChildPolicyError;
 
 /// A domain's fixed facts: what every domain states once, as one value, and the [`Domain`]
 /// trait's provided methods read.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DomainFacts {
     /// The name used on the command line, in files, in digests and on the wire (never changes:
     /// it is part of every cache namespace).

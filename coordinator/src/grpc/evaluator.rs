@@ -259,7 +259,7 @@ impl Evaluator for GrpcEvaluator {
                 seed: job.seed,
                 parent_digest: policy_digest(&job.parent_policy),
                 parent_policy: job.parent_policy.clone(),
-                settings: job.settings,
+                settings: job.settings.clone(),
             })
             .collect();
         let outputs = self.run_jobs(specs).await?;

@@ -132,7 +132,7 @@ impl ClusterRuntime {
             RunDescription {
                 run_id: run_id.to_string(),
                 task_set: task_set.clone(),
-                settings: run.settings,
+                settings: run.settings.clone(),
             },
             ServiceLimits {
                 heartbeat_interval: config.heartbeat_interval(),

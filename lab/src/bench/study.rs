@@ -253,7 +253,11 @@ async fn local_seconds(threads: usize) -> Result<f64, StudyBenchError> {
     let scratch = tempfile::tempdir()?;
     let config = keycorridor_config(MEASURED_SEEDS, 2, scratch.path())?;
     let run = &config.run;
-    let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, threads);
+    let evaluator = LocalEvaluator::new(
+        Arc::new(run.task_set.clone()),
+        run.settings.clone(),
+        threads,
+    );
     let started = Instant::now();
     run_experiment_on(&config, &evaluator).await?;
     Ok(started.elapsed().as_secs_f64())

@@ -101,7 +101,11 @@ pub async fn run_experiment(
     config: &ExperimentConfig,
 ) -> Result<ExperimentReport, ExperimentError> {
     let run = &config.run;
-    let evaluator = LocalEvaluator::new(Arc::new(run.task_set.clone()), run.settings, run.workers);
+    let evaluator = LocalEvaluator::new(
+        Arc::new(run.task_set.clone()),
+        run.settings.clone(),
+        run.workers,
+    );
     run_experiment_on(config, &evaluator).await
 }
 

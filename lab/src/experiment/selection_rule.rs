@@ -217,7 +217,7 @@ pub async fn rule_answer<E: Evaluator>(
                 ..context.task_set.clone()
             };
             let evaluator =
-                LocalEvaluator::new(Arc::new(fresh_set), *context.settings, spec.workers);
+                LocalEvaluator::new(Arc::new(fresh_set), context.settings.clone(), spec.workers);
             let fresh_context = SearchContext {
                 evaluator: &evaluator,
                 task_set: context.task_set,
