@@ -14,7 +14,10 @@ use crate::rng::Rng;
 /// The greedy part works on a bit mask of the actions whose value equals the greedy one (bit `a`
 /// for action `a`), so it has no data-dependent branch but "is there a tie": the count of ties is
 /// the mask's population count, and the `k`-th tie in index order is its `k`-th set bit.
-#[inline]
+///
+/// Always inlined: it runs at every learning step, on a row the learner has just read, and was
+/// left as a call (`#[inline]` is only a hint) in the bench's instance of the KeyCorridor learner.
+#[inline(always)]
 pub fn epsilon_greedy<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize {
     const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };
     if rng.next_f64() < epsilon {

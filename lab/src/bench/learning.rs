@@ -69,14 +69,15 @@ pub struct Throughput {
 
 impl Throughput {
     /// Runs `episode` (given the episode number, it returns the episode's step count) until
-    /// `duration` of wall time has passed (at least one episode).
+    /// `duration` of wall time has passed, reading the clock after every [`CLOCK_EPISODES`]
+    /// episodes (so at least that many run).
     pub fn measure(duration: Duration, mut episode: impl FnMut(u64) -> u64) -> Self {
         let stopwatch = Stopwatch::start();
         let (mut steps, mut episodes) = (0u64, 0u64);
         loop {
             steps += episode(episodes);
             episodes += 1;
-            if stopwatch.wall() >= duration {
+            if episodes % CLOCK_EPISODES == 0 && stopwatch.wall() >= duration {
                 break;
             }
         }
@@ -109,6 +110,13 @@ impl Throughput {
         )
     }
 }
+
+/// Episodes between two readings of the wall clock in [`Throughput::measure`]. A reading costs
+/// about 28 ns of the measured thread's CPU time: read after every episode, it added 1 ns to each
+/// step of KeyCorridor's learned episodes (28 steps) and 0.07 ns to each of its random ones (400
+/// steps, the cap), which is the bench's cost, not the learner's. Read every 16 episodes, the
+/// slices overrun by at most 16 episodes (well under a millisecond here).
+pub const CLOCK_EPISODES: u64 = 16;
 
 /// What an episode of [`measure_in_turns`] runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -22,7 +22,10 @@
 //! on pickup and door toggles; a variant is the set of open doors, locked doors and whether the
 //! key is carried. A step is a few array reads unless the view was never computed. Beside each
 //! cached observation the cache keeps the row one Q-table gave it ([`RowMemo`]), so the learner
-//! does not hash the observation either.
+//! does not hash the observation either; and each variant keeps the variant each pickup or
+//! toggle led to from it, and the cache the start's variant, so neither a reset nor a change of
+//! the grid hashes the variant's key once it has been seen (a learned episode of S4R3 takes
+//! about 28 steps, a reset and a few such changes among them).
 
 pub mod grid;
 pub mod layout;
@@ -145,7 +148,7 @@ impl LoadedLayout {
             seed,
             start: start_state(&layout),
             front_offsets: [1, width, -1, -width],
-            cache: ObservationCache::new(layout.width * layout.height * 4),
+            cache: ObservationCache::new(layout.width * layout.height * 4, layout.doors.len()),
             kinds,
             layout,
         }
@@ -217,7 +220,7 @@ impl KeyCorridor {
     fn restart(&mut self) {
         self.steps = 0;
         self.state = self.loaded.start;
-        self.variant = self.loaded.cache.variant_index(&self.state);
+        self.variant = self.loaded.cache.start_variant(&self.state);
         self.observation = self.cached_observation();
     }
 
@@ -292,9 +295,12 @@ impl KeyCorridor {
         ))
     }
 
-    /// Called after a pickup or toggle changed the grid.
-    fn grid_changed(&mut self) {
-        self.variant = self.loaded.cache.variant_index(&self.state);
+    /// Called after `event` (a pickup, or a toggle of a door: [`GridEvent`]) changed the grid.
+    fn grid_changed(&mut self, event: GridEvent) {
+        self.variant = self
+            .loaded
+            .cache
+            .variant_after(self.variant, event, &self.state);
     }
 
     fn toggle(&mut self, door: usize) {
@@ -304,12 +310,12 @@ impl KeyCorridor {
             if self.carried_key() == Some(colour) {
                 self.state.locked_doors &= !bit;
                 self.state.open_doors |= bit;
-                self.grid_changed();
+                self.grid_changed(GridEvent::Toggle(door));
             }
             return;
         }
         self.state.open_doors ^= bit;
-        self.grid_changed();
+        self.grid_changed(GridEvent::Toggle(door));
     }
 }
 
@@ -380,21 +386,58 @@ impl WorldCells for CurrentWorld<'_> {
 /// Marks a slot whose row is not remembered in [`ObservationCache::rows`].
 const NO_ROW: u32 = u32::MAX;
 
+/// Marks an event whose successor variant is not remembered in [`ObservationCache::successors`].
+const NO_VARIANT: u32 = u32::MAX;
+
+/// What changes the grid: picking up the key, or toggling door `d` (opening, closing, or
+/// unlocking and opening it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GridEvent {
+    Pickup,
+    Toggle(usize),
+}
+
+impl GridEvent {
+    /// The event's index into a variant's successors: 0 the pickup, `1 + d` door `d`'s toggle.
+    fn index(self) -> usize {
+        match self {
+            GridEvent::Pickup => 0,
+            GridEvent::Toggle(door) => 1 + door,
+        }
+    }
+}
+
 /// Packed observations per grid variant, indexed `cell * 4 + direction`; 0 = not computed.
 /// Beside them, the rows one table (`rows_of`) gave them, [`NO_ROW`] where not remembered.
+///
+/// A variant's key is the state's open doors, locked doors and whether the key is carried, so
+/// the variant after a [`GridEvent`] is a function of the variant before and the event (within
+/// one layout, which a cache belongs to): each variant remembers its successor per event
+/// (`successors`, [`NO_VARIANT`] until the event first happened there), and the cache remembers
+/// the start state's variant (`start`), so neither a reset nor a pickup or toggle hashes the key
+/// again. Both memos are emptied with the cache.
 #[derive(Debug, Clone, Default)]
 struct ObservationCache {
     slots_per_variant: usize,
+    /// Events per variant: the pickup and one toggle per door.
+    events_per_variant: usize,
     index_of: FxHashMap<(u32, u32, bool), usize>,
     variants: Vec<Box<[u128]>>,
-    rows: Vec<Box<[u32]>>,
+    /// `rows[variant * slots_per_variant + slot]`: one array for every variant, so that reading
+    /// a remembered row is one load.
+    rows: Vec<u32>,
     rows_of: Option<TableTag>,
+    successors: Vec<Box<[u32]>>,
+    start: Option<usize>,
+    /// How many times the cache was emptied.
+    emptied: u64,
 }
 
 impl ObservationCache {
-    fn new(slots_per_variant: usize) -> Self {
+    fn new(slots_per_variant: usize, doors: usize) -> Self {
         Self {
             slots_per_variant,
+            events_per_variant: 1 + doors,
             ..Self::default()
         }
     }
@@ -409,13 +452,48 @@ impl ObservationCache {
             self.index_of.clear();
             self.variants.clear();
             self.rows.clear();
+            self.successors.clear();
+            self.start = None;
+            self.emptied += 1;
         }
         let index = self.variants.len();
         self.variants
             .push(vec![0u128; self.slots_per_variant].into_boxed_slice());
         self.rows
-            .push(vec![NO_ROW; self.slots_per_variant].into_boxed_slice());
+            .resize(self.rows.len() + self.slots_per_variant, NO_ROW);
+        self.successors
+            .push(vec![NO_VARIANT; self.events_per_variant].into_boxed_slice());
         self.index_of.insert(key, index);
+        index
+    }
+
+    /// The index of the variant of `start`, the layout's start state (the same at every call).
+    #[inline]
+    fn start_variant(&mut self, start: &KeyCorridorState) -> usize {
+        if let Some(index) = self.start {
+            return index;
+        }
+        let emptied = self.emptied;
+        let index = self.variant_index(start);
+        if self.emptied == emptied {
+            self.start = Some(index);
+        }
+        index
+    }
+
+    /// The index of the variant of `state`'s grid, which `event` just changed from variant `from`.
+    #[inline]
+    fn variant_after(&mut self, from: usize, event: GridEvent, state: &KeyCorridorState) -> usize {
+        let known = self.successors[from][event.index()];
+        if known != NO_VARIANT {
+            return known as usize;
+        }
+        let emptied = self.emptied;
+        let index = self.variant_index(state);
+        if self.emptied == emptied {
+            self.successors[from][event.index()] =
+                u32::try_from(index).expect("fewer than 2^32 variants");
+        }
         index
     }
 
@@ -424,19 +502,17 @@ impl ObservationCache {
         if self.rows_of != Some(table) {
             return None;
         }
-        let row = self.rows[variant][slot];
+        let row = self.rows[variant * self.slots_per_variant + slot];
         (row != NO_ROW).then_some(row)
     }
 
     /// Remembers `row` at `slot` of `variant` for `table`, forgetting another table's rows.
     fn remember_row(&mut self, table: TableTag, variant: usize, slot: usize, row: u32) {
         if self.rows_of != Some(table) {
-            for rows in &mut self.rows {
-                rows.fill(NO_ROW);
-            }
+            self.rows.fill(NO_ROW);
             self.rows_of = Some(table);
         }
-        self.rows[variant][slot] = row;
+        self.rows[variant * self.slots_per_variant + slot] = row;
     }
 }
 
@@ -499,7 +575,7 @@ impl Environment for KeyCorridor {
             PICKUP => {
                 if front_kind == KIND_KEY && !self.state.carrying_key {
                     self.state.carrying_key = true;
-                    self.grid_changed();
+                    self.grid_changed(GridEvent::Pickup);
                 }
             }
             TOGGLE => {

@@ -239,7 +239,7 @@ fn cached_observations_equal_freshly_computed_ones() {
 
 #[test]
 fn the_cache_is_bounded_and_stays_consistent_when_emptied() {
-    let mut cache = ObservationCache::new(8);
+    let mut cache = ObservationCache::new(8, 2);
     let state = |open: u32| KeyCorridorState {
         agent: (1, 1),
         direction: 0,
@@ -253,6 +253,38 @@ fn the_cache_is_bounded_and_stays_consistent_when_emptied() {
         assert_eq!(cache.variant_index(&state(open)), index);
         assert_eq!(cache.variants.len(), cache.index_of.len());
     }
+}
+
+#[test]
+fn the_remembered_start_and_successors_are_forgotten_when_the_cache_is_emptied() {
+    let mut cache = ObservationCache::new(8, 2);
+    let state = |open: u32| KeyCorridorState {
+        agent: (1, 1),
+        direction: 0,
+        carrying_key: false,
+        open_doors: open,
+        locked_doors: 0,
+    };
+    // The start has no door open; toggling door 1 opens it (bit 1).
+    let start = cache.start_variant(&state(0));
+    let opened = cache.variant_after(start, GridEvent::Toggle(1), &state(2));
+    assert_eq!(cache.start_variant(&state(0)), start);
+    assert_eq!(
+        cache.variant_after(start, GridEvent::Toggle(1), &state(2)),
+        opened
+    );
+    assert_eq!(cache.variant_index(&state(2)), opened);
+    // Other variants until the cache is emptied: both memos then name variants of the new cache.
+    for open in 4..(MAX_CACHED_VARIANTS as u32 + 10) {
+        cache.variant_index(&state(open));
+    }
+    assert_eq!(cache.emptied, 1);
+    let start = cache.start_variant(&state(0));
+    assert_eq!(cache.variant_index(&state(0)), start);
+    let opened = cache.variant_after(start, GridEvent::Toggle(1), &state(2));
+    assert_eq!(cache.variant_index(&state(2)), opened);
+    assert_eq!(cache.successors.len(), cache.variants.len());
+    assert_eq!(cache.rows.len(), cache.variants.len() * 8);
 }
 
 fn shipped_tasks() -> Vec<(KeyCorridorConfig, u64)> {
