@@ -202,7 +202,12 @@ impl LearningFigure {
 const ENVIRONMENT_ALONE_SHARE: f64 = 0.4;
 
 /// One episode of uniformly random actions from `reset(seed)` until it terminates or is truncated;
-/// returns its step count.
+/// returns its step count. Never inlined, so that the loop measured as the environment's cost does
+/// not change with the code of its caller: when [`Throughput::measure`] began reading the clock
+/// every [`CLOCK_EPISODES`] episodes, the compiler inlined the KeyCorridor episodes into the
+/// measuring loop, and this loop's steps read 4 % slower (15.9 → 16.4 ns, 4 runs each); out of
+/// line they read as before.
+#[inline(never)]
 fn random_episode<E: Environment>(env: &mut E, seed: u64, rng: &mut Rng) -> u64 {
     std::hint::black_box(env.reset(seed));
     let mut steps = 0;
