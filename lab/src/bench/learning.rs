@@ -69,15 +69,14 @@ pub struct Throughput {
 
 impl Throughput {
     /// Runs `episode` (given the episode number, it returns the episode's step count) until
-    /// `duration` of wall time has passed, reading the clock after every [`CLOCK_EPISODES`]
-    /// episodes (so at least that many run).
+    /// `duration` of wall time has passed (at least one episode).
     pub fn measure(duration: Duration, mut episode: impl FnMut(u64) -> u64) -> Self {
         let stopwatch = Stopwatch::start();
         let (mut steps, mut episodes) = (0u64, 0u64);
         loop {
             steps += episode(episodes);
             episodes += 1;
-            if episodes % CLOCK_EPISODES == 0 && stopwatch.wall() >= duration {
+            if stopwatch.wall() >= duration {
                 break;
             }
         }
@@ -110,13 +109,6 @@ impl Throughput {
         )
     }
 }
-
-/// Episodes between two readings of the wall clock in [`Throughput::measure`]. A reading costs
-/// about 28 ns of the measured thread's CPU time: read after every episode, it added 1 ns to each
-/// step of KeyCorridor's learned episodes (28 steps) and 0.07 ns to each of its random ones (400
-/// steps, the cap), which is the bench's cost, not the learner's. Read every 16 episodes, the
-/// slices overrun by at most 16 episodes (well under a millisecond here).
-pub const CLOCK_EPISODES: u64 = 16;
 
 /// What an episode of [`measure_in_turns`] runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -202,12 +194,7 @@ impl LearningFigure {
 const ENVIRONMENT_ALONE_SHARE: f64 = 0.4;
 
 /// One episode of uniformly random actions from `reset(seed)` until it terminates or is truncated;
-/// returns its step count. Never inlined, so that the loop measured as the environment's cost does
-/// not change with the code of its caller: when [`Throughput::measure`] began reading the clock
-/// every [`CLOCK_EPISODES`] episodes, the compiler inlined the KeyCorridor episodes into the
-/// measuring loop, and this loop's steps read 4 % slower (15.9 → 16.4 ns, 4 runs each); out of
-/// line they read as before.
-#[inline(never)]
+/// returns its step count.
 fn random_episode<E: Environment>(env: &mut E, seed: u64, rng: &mut Rng) -> u64 {
     std::hint::black_box(env.reset(seed));
     let mut steps = 0;
