@@ -137,11 +137,6 @@ impl Policy {
             found: self.kind.name(),
         })
     }
-
-    /// The payload, whatever its kind.
-    pub fn payload(&self) -> &[u8] {
-        &self.payload
-    }
 }
 
 /// A policy of another kind than a domain's learner reads ([`Policy::payload_for`]).

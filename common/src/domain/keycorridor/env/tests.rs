@@ -237,16 +237,20 @@ fn cached_observations_equal_freshly_computed_ones() {
     }
 }
 
-#[test]
-fn the_cache_is_bounded_and_stays_consistent_when_emptied() {
-    let mut cache = ObservationCache::new(8, 2);
-    let state = |open: u32| KeyCorridorState {
+/// A state at (1, 1) facing east, without the key, with the doors of the bit set `open` open.
+fn state(open: u32) -> KeyCorridorState {
+    KeyCorridorState {
         agent: (1, 1),
         direction: 0,
         carrying_key: false,
         open_doors: open,
         locked_doors: 0,
-    };
+    }
+}
+
+#[test]
+fn the_cache_is_bounded_and_stays_consistent_when_emptied() {
+    let mut cache = ObservationCache::new(8, 2);
     for open in 0..(MAX_CACHED_VARIANTS as u32 + 10) {
         let index = cache.variant_index(&state(open));
         assert!(index < MAX_CACHED_VARIANTS);
@@ -258,13 +262,6 @@ fn the_cache_is_bounded_and_stays_consistent_when_emptied() {
 #[test]
 fn the_remembered_start_and_successors_are_forgotten_when_the_cache_is_emptied() {
     let mut cache = ObservationCache::new(8, 2);
-    let state = |open: u32| KeyCorridorState {
-        agent: (1, 1),
-        direction: 0,
-        carrying_key: false,
-        open_doors: open,
-        locked_doors: 0,
-    };
     // The start has no door open; toggling door 1 opens it (bit 1).
     let start = cache.start_variant(&state(0));
     let opened = cache.variant_after(start, GridEvent::Toggle(1), &state(2));
