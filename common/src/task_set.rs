@@ -8,7 +8,7 @@ use std::sync::Arc;
 use sha2::{Digest, Sha256};
 
 use crate::curriculum::{Curriculum, TaskIndex};
-use crate::domain::{ServedDomain, Tasks};
+use crate::domain::{ServedDomain, TaskFile, Tasks};
 use crate::registry::DomainKind;
 use crate::task_set_error::TaskSetError;
 use crate::tasks::check::detect;
@@ -77,7 +77,10 @@ impl TaskSet {
     pub fn parse(kind: DomainKind, origin: &str, content: String) -> Result<Self, TaskSetError> {
         let parsed = kind
             .domain()
-            .parse_tasks(&content, Path::new(origin))
+            .parse_tasks(TaskFile {
+                text: &content,
+                path: Path::new(origin),
+            })
             .map_err(|error| match detect(&content) {
                 Some(found) if found != kind => TaskSetError::OtherDomain {
                     origin: origin.to_string(),

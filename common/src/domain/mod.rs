@@ -50,7 +50,7 @@ use policy_check::ChildPolicyError;
 
 /// A domain's fixed facts: what every domain states once, as one value, and the [`Domain`]
 /// trait's provided methods read.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct DomainFacts {
     /// The name used on the command line, in files, in digests and on the wire (never changes:
     /// it is part of every cache namespace).
@@ -67,6 +67,19 @@ pub struct DomainFacts {
     /// What its task files' opening statement is, in words, for the error of a file that no
     /// domain recognises (e.g. "a `sources` line").
     pub task_file_opening: &'static str,
+    /// True if a text opens like its task-file format (its first statement is the format's); the
+    /// formats' openings differ, so at most one domain recognises a file.
+    pub recognises: fn(&str) -> bool,
+}
+
+/// A task file: its text, and the path it was read from, by which errors are located (with line
+/// and column).
+#[derive(Debug, Clone, Copy)]
+pub struct TaskFile<'a> {
+    /// The file's content.
+    pub text: &'a str,
+    /// Where it was read from.
+    pub path: &'a Path,
 }
 
 /// What a domain's settings must fit ([`EvaluationSettings::validate`]).
@@ -145,19 +158,19 @@ pub trait Domain: Sync {
         true
     }
 
-    /// True if `text` opens like this domain's task-file format (its first statement is the
-    /// format's); the formats' openings differ, so at most one domain recognises a file.
-    fn recognises(&self, text: &str) -> bool;
+    /// True if `text` opens like this domain's task-file format ([`DomainFacts::recognises`]).
+    fn recognises(&self, text: &str) -> bool {
+        (self.facts().recognises)(text)
+    }
 
-    /// Parses a task file (errors located by `file`, line and column).
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError>;
+    /// Parses a task file.
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError>;
 
     /// `cursus tasks check`: every task of the file, each solved by breadth-first search within
     /// `budget` ([`FileBudget::solve`]) where the domain has an environment.
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors>;
 }

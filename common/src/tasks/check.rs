@@ -6,6 +6,7 @@ use std::path::Path;
 
 use crate::domain::blockdude::task_file as blockdude_file;
 use crate::domain::keycorridor::task_file as keycorridor_file;
+use crate::domain::TaskFile;
 use crate::registry::DomainKind;
 use crate::tasks::checked_task::CheckedTask;
 use crate::tasks::error::{read_task_file, TaskFileError, TaskFileErrors};
@@ -28,7 +29,9 @@ pub fn check_file(
 ) -> Result<(DomainKind, Vec<CheckedTask>), TaskFileErrors> {
     let text = read_task_file(path)?;
     let kind = detect(&text).ok_or_else(|| unknown_format(path, &text))?;
-    let tasks = kind.domain().check_tasks(&text, path, budget)?;
+    let tasks = kind
+        .domain()
+        .check_tasks(TaskFile { text: &text, path }, budget)?;
     Ok((kind, tasks))
 }
 

@@ -16,7 +16,6 @@ pub mod task_file;
 pub mod tile_coding;
 pub mod tile_weights;
 
-use std::path::Path;
 use std::sync::Arc;
 
 pub use sarsa_lambda::SarsaLambda;
@@ -29,7 +28,7 @@ use self::task_file::{opens_as_blockdude_file, parse_blockdude_file, BlockDudeRo
 use self::tile_coding::{is_feature_tile, MAX_FEATURE_COORDINATE};
 use super::policy_check::ChildPolicyError;
 use super::sources_and_target::{OneConfiguration, SourcesAndTarget};
-use super::{Domain, DomainFacts, ParsedTasks};
+use super::{Domain, DomainFacts, ParsedTasks, TaskFile};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use crate::convergence::ConvergenceRule;
@@ -64,16 +63,13 @@ impl Domain for BlockDudeDomain {
             },
             shipped_tasks: task_file::SHIPPED_BLOCKDUDE_MAPS,
             task_file_opening: "a map header `[name] width=W height=H` at column 1",
+            recognises: opens_as_blockdude_file,
         }
     }
 
-    fn recognises(&self, text: &str) -> bool {
-        opens_as_blockdude_file(text)
-    }
-
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let origin = || file.display().to_string();
-        let maps = parse_blockdude_file(text, file)?;
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError> {
+        let origin = || file.path.display().to_string();
+        let maps = parse_blockdude_file(file.text, file.path)?;
         let mut sources: Vec<(usize, Arc<BlockDudeMap>)> = Vec::new();
         let mut target = None;
         for task in maps {
@@ -94,11 +90,10 @@ impl Domain for BlockDudeDomain {
 
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        Ok(parse_blockdude_file(text, file)?
+        Ok(parse_blockdude_file(file.text, file.path)?
             .into_iter()
             .map(|task| {
                 let map = Arc::new(task.map);

@@ -17,14 +17,12 @@ pub mod env;
 pub mod learner;
 pub mod task_file;
 
-use std::path::Path;
-
 use self::env::{Chain, ACTION_COUNT};
 use self::learner::{payload_rows, table_bytes, ChainConfiguration, ChainLearner, ChainTable};
 use self::task_file::{opens_as_chain_file, parse_chain_file, ChainTask, ChainTaskSet};
 use super::policy_check::ChildPolicyError;
 use super::sources_and_target::OneConfiguration;
-use super::{Domain, DomainFacts, ParsedTasks};
+use super::{Domain, DomainFacts, ParsedTasks, TaskFile};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearningConfig;
 use crate::env::Environment;
@@ -63,25 +61,21 @@ impl Domain for ChainDomain {
             },
             shipped_tasks: task_file::SHIPPED_CHAIN_TASKS,
             task_file_opening: "a `chain-source` or `chain-target` statement",
+            recognises: opens_as_chain_file,
         }
     }
 
-    fn recognises(&self, text: &str) -> bool {
-        opens_as_chain_file(text)
-    }
-
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_chain_file(text, file)?;
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_chain_file(file.text, file.path)?;
         Ok(set.into_parsed())
     }
 
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        let set = parse_chain_file(text, file)?;
+        let set = parse_chain_file(file.text, file.path)?;
         let sources = set.sources.iter().enumerate();
         let roles = sources.map(|(index, task)| (format!("source {index}"), task));
         Ok(roles

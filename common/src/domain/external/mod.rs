@@ -11,12 +11,13 @@
 
 pub mod task_file;
 
-use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_external_file, parse_external_file, ExternalTaskSet};
 use super::policy_check::ChildPolicyError;
-use super::{pick, Domain, DomainFacts, ParsedTasks, ServedDomain, TaskEvaluation, Tasks};
+use super::{
+    pick, Domain, DomainFacts, ParsedTasks, ServedDomain, TaskEvaluation, TaskFile, Tasks,
+};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -64,6 +65,7 @@ impl Domain for ExternalDomain {
             },
             shipped_tasks: SHIPPED_EXTERNAL_TASKS,
             task_file_opening: "the line `format = \"cursus-external-tasks\"`",
+            recognises: opens_as_external_file,
         }
     }
 
@@ -71,12 +73,8 @@ impl Domain for ExternalDomain {
         false
     }
 
-    fn recognises(&self, text: &str) -> bool {
-        opens_as_external_file(text)
-    }
-
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_external_file(text, file, self.is_built_in)?;
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_external_file(file.text, file.path, self.is_built_in)?;
         Ok(ParsedTasks::new(
             set.sources.clone(),
             set.target_training.join(","),
@@ -86,11 +84,10 @@ impl Domain for ExternalDomain {
 
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         _budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        let set = parse_external_file(text, file, self.is_built_in)?;
+        let set = parse_external_file(file.text, file.path, self.is_built_in)?;
         let task = |name: &String, role: String| CheckedTask {
             name: name.clone(),
             role,

@@ -14,7 +14,6 @@ pub mod env;
 pub mod learner;
 pub mod task_file;
 
-use std::path::Path;
 use std::sync::Arc;
 
 /// KeyCorridor's policy: the built-in Q-table from the packed 5×5×3 view (`u128`) to the values
@@ -27,7 +26,7 @@ use self::learner::{layouts, KeyCorridorLayout, KeyCorridorLearner};
 use self::task_file::{opens_as_keycorridor_file, parse_keycorridor_file, KeyCorridorTaskSet};
 use super::learning::LearningTasks;
 use super::policy_check::ChildPolicyError;
-use super::{pick, Domain, DomainFacts, ParsedTasks, Tasks};
+use super::{pick, Domain, DomainFacts, ParsedTasks, TaskFile, Tasks};
 use crate::agent::codec::{Policy, PolicyKind};
 use crate::agent::q_learning::QLearningConfig;
 use crate::convergence::ConvergenceRule;
@@ -71,15 +70,12 @@ impl Domain for KeyCorridorDomain {
             shipped_tasks: task_file::SHIPPED_KEYCORRIDOR_TASKS,
             task_file_opening:
                 "a `source`, `target`, `target_training_seeds` or `target_test_seeds` statement",
+            recognises: opens_as_keycorridor_file,
         }
     }
 
-    fn recognises(&self, text: &str) -> bool {
-        opens_as_keycorridor_file(text)
-    }
-
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_keycorridor_file(text, file)?;
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_keycorridor_file(file.text, file.path)?;
         let source_names = set.sources.iter().map(|source| source.name.clone());
         Ok(ParsedTasks::new(
             source_names.collect(),
@@ -90,11 +86,10 @@ impl Domain for KeyCorridorDomain {
 
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        let set = parse_keycorridor_file(text, file)?;
+        let set = parse_keycorridor_file(file.text, file.path)?;
         let mut tasks = Vec::new();
         let mut layout = |name: &str, role: &str, room_size: usize, num_rows: usize, seed: u64| {
             let config = KeyCorridorConfig {

@@ -4,12 +4,11 @@
 
 pub mod task_file;
 
-use std::path::Path;
 use std::sync::Arc;
 
 use self::task_file::{opens_as_synthetic_file, parse_synthetic_file, SyntheticTaskSet};
 use super::policy_check::ChildPolicyError;
-use super::{Domain, DomainFacts, ParsedTasks, TaskEvaluation, Tasks};
+use super::{Domain, DomainFacts, ParsedTasks, TaskEvaluation, TaskFile, Tasks};
 use crate::agent::codec::{Policy, PolicyKind, WrongKind};
 use crate::curriculum::Curriculum;
 use crate::evaluation::{EvaluationError, NodeEvaluation, TestOutcome};
@@ -49,6 +48,7 @@ impl Domain for SyntheticDomain {
             },
             shipped_tasks: SHIPPED_SYNTHETIC_TASKS,
             task_file_opening: "a `sources` line",
+            recognises: opens_as_synthetic_file,
         }
     }
 
@@ -57,12 +57,8 @@ impl Domain for SyntheticDomain {
         false
     }
 
-    fn recognises(&self, text: &str) -> bool {
-        opens_as_synthetic_file(text)
-    }
-
-    fn parse_tasks(&self, text: &str, file: &Path) -> Result<ParsedTasks, TaskSetError> {
-        let set = parse_synthetic_file(text, file)?;
+    fn parse_tasks(&self, file: TaskFile<'_>) -> Result<ParsedTasks, TaskSetError> {
+        let set = parse_synthetic_file(file.text, file.path)?;
         Ok(ParsedTasks::new(
             set.sources.clone(),
             "synthetic-target",
@@ -72,11 +68,10 @@ impl Domain for SyntheticDomain {
 
     fn check_tasks(
         &self,
-        text: &str,
-        file: &Path,
+        file: TaskFile<'_>,
         _budget: &FileBudget,
     ) -> Result<Vec<CheckedTask>, TaskFileErrors> {
-        Ok(parse_synthetic_file(text, file)?
+        Ok(parse_synthetic_file(file.text, file.path)?
             .sources
             .into_iter()
             .enumerate()
