@@ -308,17 +308,8 @@ impl ExperimentConfig {
                 format!("{seeds_in_flight} is outside 1..={MAX_SEEDS_IN_FLIGHT}"),
             ));
         }
-        let id = experiment_id(
-            &run,
-            &seeds,
-            &generators,
-            &compared,
-            &grid,
-            fixed_budget,
-            jumpstart_episodes,
-            verify,
-            &rules,
-        );
+        let design = Design::new(&seeds, &generators, &compared, &grid, fixed_budget);
+        let id = experiment_id(&run, design, jumpstart_episodes, verify, &rules);
         let output_dir = options.output.unwrap_or_else(|| {
             PathBuf::from(format!(
                 ".cursus/experiments/{}-{id}",
@@ -413,6 +404,37 @@ pub fn generator_names(generators: &[Generator]) -> Vec<String> {
     generators.iter().map(|g| g.to_string()).collect()
 }
 
+/// What the experiment runs: the seeds, the generators (and those compared with the best), the
+/// budget grid and the fixed budget. It is one block, in this order, of both the experiment's
+/// identity and `experiment.json`'s settings.
+#[derive(Debug, Serialize)]
+pub struct Design<'a> {
+    seeds: &'a [u64],
+    generators: Vec<String>,
+    compared: Vec<String>,
+    grid: &'a BudgetGrid,
+    fixed_budget: u64,
+}
+
+impl<'a> Design<'a> {
+    /// The block of these seeds, generators, compared generators, grid and fixed budget.
+    pub fn new(
+        seeds: &'a [u64],
+        generators: &[Generator],
+        compared: &[Generator],
+        grid: &'a BudgetGrid,
+        fixed_budget: u64,
+    ) -> Self {
+        Design {
+            seeds,
+            generators: generator_names(generators),
+            compared: generator_names(compared),
+            grid,
+            fixed_budget,
+        }
+    }
+}
+
 /// `50k,100k,200000`: a list of whole budgets.
 pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
     text.split(',')
@@ -425,14 +447,9 @@ pub fn parse_budget_list(text: &str) -> Result<Vec<u64>, String> {
 /// Hash of everything that changes the experiment's results. Without verification (K = 0) the
 /// identity is what it was before `--verify-seeds` existed, so the id and the default output
 /// directory are unchanged.
-#[allow(clippy::too_many_arguments)]
 fn experiment_id(
     run: &RunConfig,
-    seeds: &[u64],
-    generators: &[Generator],
-    compared: &[Generator],
-    grid: &BudgetGrid,
-    fixed_budget: u64,
+    design: Design<'_>,
     jumpstart_episodes: u32,
     verify: Option<VerifySettings>,
     rules: &[SelectionRule],
@@ -445,11 +462,8 @@ fn experiment_id(
         settings: &'a cursus_common::settings::EvaluationSettings,
         unit: BudgetUnit,
         max_length: usize,
-        seeds: &'a [u64],
-        generators: Vec<String>,
-        compared: Vec<String>,
-        grid: &'a BudgetGrid,
-        fixed_budget: u64,
+        #[serde(flatten)]
+        design: Design<'a>,
         jumpstart_episodes: u32,
         #[serde(skip_serializing_if = "Option::is_none")]
         verify: Option<VerifySettings>,
@@ -463,11 +477,7 @@ fn experiment_id(
         settings: &run.settings,
         unit: run.unit,
         max_length: run.max_length,
-        seeds,
-        generators: generator_names(generators),
-        compared: generator_names(compared),
-        grid,
-        fixed_budget,
+        design,
         jumpstart_episodes,
         verify,
         rules,

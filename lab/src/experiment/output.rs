@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::aggregate::TOP_GENERATORS;
-use super::config::{generator_names, BudgetGrid, ExperimentConfig};
+use super::config::{generator_names, Design, ExperimentConfig};
 use super::error::ExperimentError;
 use super::figures::write_figures;
 use super::paired_statistics::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS};
@@ -36,11 +36,8 @@ struct SettingsRecord<'a> {
     evaluation: &'a cursus_common::settings::EvaluationSettings,
     budget_unit: &'static str,
     max_length: usize,
-    seeds: &'a [u64],
-    generators: Vec<String>,
-    compared: Vec<String>,
-    grid: &'a BudgetGrid,
-    fixed_budget: u64,
+    #[serde(flatten)]
+    design: Design<'a>,
     workers: usize,
     cache_dir: String,
     test_seed_rule: String,
@@ -87,11 +84,13 @@ fn settings_record(config: &ExperimentConfig) -> SettingsRecord<'_> {
         evaluation: &run.settings,
         budget_unit: run.unit.name(),
         max_length: run.max_length,
-        seeds: &config.seeds,
-        generators: generator_names(&config.generators),
-        compared: generator_names(&config.compared),
-        grid: &config.grid,
-        fixed_budget: config.fixed_budget,
+        design: Design::new(
+            &config.seeds,
+            &config.generators,
+            &config.compared,
+            &config.grid,
+            config.fixed_budget,
+        ),
         workers: run.workers,
         cache_dir: run.cache_dir.display().to_string(),
         test_seed_rule: format!(

@@ -28,26 +28,28 @@ pub const WIDTH: u32 = 1400;
 /// Height of a figure, pixels.
 pub const HEIGHT: u32 = 560;
 
-/// Series colours, in order (colour-blind safe, Okabe–Ito).
-pub const PALETTE: [RGBColor; 7] = [
-    RGBColor(0, 114, 178),
-    RGBColor(213, 94, 0),
-    RGBColor(0, 158, 115),
-    RGBColor(204, 121, 167),
-    RGBColor(230, 159, 0),
-    RGBColor(86, 180, 233),
-    RGBColor(120, 120, 120),
-];
+/// Series colours, in order: the Okabe–Ito palette (colour-blind safe) as its published hex
+/// codes, then grey.
+pub const PALETTE: [RGBColor; 7] = hex_colours([
+    0x0072B2, 0xD55E00, 0x009E73, 0xCC79A7, 0xE69F00, 0x56B4E9, 0x787878,
+]);
 
-/// Reference-line colours: best, worst, empty.
-pub const REFERENCE_COLOURS: [RGBColor; 5] = [
-    RGBColor(0, 130, 0),
-    RGBColor(200, 0, 0),
-    RGBColor(60, 60, 60),
-    // The verified references of the test phase (`--verify-seeds`): V(B) and the held-out best.
-    RGBColor(140, 60, 170),
-    RGBColor(230, 140, 0),
-];
+/// Reference-line colours: best, worst, empty, then the verified references of the test phase
+/// (`--verify-seeds`): V(B) and the held-out best.
+pub const REFERENCE_COLOURS: [RGBColor; 5] =
+    hex_colours([0x008200, 0xC80000, 0x3C3C3C, 0x8C3CAA, 0xE68C00]);
+
+/// The colours of `0xRRGGBB` codes.
+const fn hex_colours<const N: usize>(codes: [u32; N]) -> [RGBColor; N] {
+    let mut colours = [RGBColor(0, 0, 0); N];
+    let mut index = 0;
+    while index < N {
+        let [_, red, green, blue] = codes[index].to_be_bytes();
+        colours[index] = RGBColor(red, green, blue);
+        index += 1;
+    }
+    colours
+}
 
 /// A figure written to the output directory.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -201,6 +203,13 @@ pub fn drawing_error<E: std::error::Error + Send + Sync + 'static>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hex_codes_are_red_green_blue() {
+        assert_eq!(PALETTE[0], RGBColor(0, 114, 178));
+        assert_eq!(PALETTE[6], RGBColor(120, 120, 120));
+        assert_eq!(REFERENCE_COLOURS[3], RGBColor(140, 60, 170));
+    }
 
     #[test]
     fn tick_labels_are_short_and_ranges_padded() {
