@@ -37,12 +37,12 @@ use cursus_common::node_result::NodeRecord;
 use cursus_search::lookahead::{predicted_nodes, KnownNode, LookaheadLimits};
 use cursus_search::{AnytimeTrace, NodeValue, Search};
 
-/// How far the lookahead plays the search forward: this many nodes per worker, plus
-/// [`LOOKAHEAD_BASE`]. Few workers need only the next few nodes, and share their cores with the
-/// driver; many workers need nodes further ahead, and the driver's cost per node matters less.
-const LOOKAHEAD_PER_WORKER: usize = 8;
-/// See [`LOOKAHEAD_PER_WORKER`].
-const LOOKAHEAD_BASE: usize = 16;
+/// How far the lookahead plays the search forward for `workers` evaluation slots: 16 nodes, plus
+/// 8 per slot. Few workers need only the next few nodes, and share their cores with the driver;
+/// many workers need nodes further ahead, and the driver's cost per node matters less.
+fn lookahead_horizon(workers: usize) -> usize {
+    16 + 8 * workers
+}
 
 /// A result known but not yet committed.
 struct Known {
@@ -294,7 +294,7 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
             wanted,
             budget_left: budget.saturating_sub(self.outcome.spent()),
             guessed_cost: self.mean_cost(),
-            horizon: LOOKAHEAD_PER_WORKER * self.context.evaluator.parallelism() + LOOKAHEAD_BASE,
+            horizon: lookahead_horizon(self.context.evaluator.parallelism()),
         };
         let (search, known, in_flight) = (&self.search, &self.known, &self.in_flight);
         let predicted = predicted_nodes(
