@@ -75,28 +75,28 @@ fn block_on<T>(future: impl std::future::Future<Output = T>) -> T {
 fn round_trip_first_writer_wins_and_namespaces_separate(store: &impl RawWrites) {
     let ns = Namespace([1; 16]);
     let node = Curriculum::from_tasks(vec![2, 0]).unwrap();
-    assert_eq!(store.get(ns, &node, &tasks()).unwrap(), Lookup::Miss);
+    assert_eq!(store.get(&ns.key(&node), &tasks()).unwrap(), Lookup::Miss);
     assert_eq!(
-        store.put(ns, &node, &record(1.5), &tasks()).unwrap(),
+        store.put(&ns.key(&node), &record(1.5), &tasks()).unwrap(),
         WriteOutcome::Written
     );
     assert_eq!(
-        store.put(ns, &node, &record(9.0), &tasks()).unwrap(),
+        store.put(&ns.key(&node), &record(9.0), &tasks()).unwrap(),
         WriteOutcome::AlreadyPresent
     );
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Hit(record(1.5))
     );
     assert_eq!(
-        store.get(Namespace([2; 16]), &node, &tasks()).unwrap(),
+        store.get(&Namespace([2; 16]).key(&node), &tasks()).unwrap(),
         Lookup::Miss
     );
     // Flushing changes nothing that is read.
     block_on(store.flush()).unwrap();
     block_on(store.flush_if_due()).unwrap();
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Hit(record(1.5))
     );
     let stats = store.stats().unwrap();
@@ -109,26 +109,26 @@ fn round_trip_first_writer_wins_and_namespaces_separate(store: &impl RawWrites) 
 fn corrupt_entries_are_detected_and_replaced(store: &impl RawWrites) {
     let ns = Namespace([3; 16]);
     let node = Curriculum::root();
-    store.put(ns, &node, &record(2.0), &tasks()).unwrap();
+    store.put(&ns.key(&node), &record(2.0), &tasks()).unwrap();
     let mut bytes = encode_entry(&record(2.0));
     let last = bytes.len() - 1;
     bytes[last] ^= 0xff;
     store.write_raw(ns, &node, &bytes);
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Invalid(InvalidEntry::Checksum)
     );
     store.write_raw(ns, &node, b"CRSN");
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Invalid(InvalidEntry::Truncated)
     );
     assert_eq!(
-        store.put(ns, &node, &record(3.0), &tasks()).unwrap(),
+        store.put(&ns.key(&node), &record(3.0), &tasks()).unwrap(),
         WriteOutcome::Written
     );
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Hit(record(3.0))
     );
 }
@@ -149,15 +149,15 @@ fn a_stored_record_with_invalid_numbers_is_recomputed_not_trusted(store: &impl R
         },
     ] {
         store.write_raw(ns, &node, &encode_entry(&poison));
-        let lookup = store.get(ns, &node, &tasks()).unwrap();
+        let lookup = store.get(&ns.key(&node), &tasks()).unwrap();
         assert!(matches!(lookup, Lookup::Invalid(_)), "{lookup:?}");
         // The recomputed record replaces it (an invalid entry is no first writer).
         assert_eq!(
-            store.put(ns, &node, &record(4.0), &tasks()).unwrap(),
+            store.put(&ns.key(&node), &record(4.0), &tasks()).unwrap(),
             WriteOutcome::Written
         );
         assert_eq!(
-            store.get(ns, &node, &tasks()).unwrap(),
+            store.get(&ns.key(&node), &tasks()).unwrap(),
             Lookup::Hit(record(4.0))
         );
     }
@@ -186,7 +186,7 @@ fn a_stored_record_whose_policy_does_not_belong_to_the_task_set_is_recomputed(
             ..record(1.0)
         };
         store.write_raw(ns, &node, &encode_entry(&poisoned));
-        match store.get(ns, &node, &block_dude).unwrap() {
+        match store.get(&ns.key(&node), &block_dude).unwrap() {
             Lookup::Invalid(InvalidEntry::Policy(error)) => {
                 assert!(error.to_string().contains(expected), "{error}")
             }
@@ -198,11 +198,11 @@ fn a_stored_record_whose_policy_does_not_belong_to_the_task_set_is_recomputed(
             ..record(4.0)
         };
         assert_eq!(
-            store.put(ns, &node, &recomputed, &block_dude).unwrap(),
+            store.put(&ns.key(&node), &recomputed, &block_dude).unwrap(),
             WriteOutcome::Written
         );
         assert_eq!(
-            store.get(ns, &node, &block_dude).unwrap(),
+            store.get(&ns.key(&node), &block_dude).unwrap(),
             Lookup::Hit(recomputed)
         );
     }
@@ -220,9 +220,9 @@ fn a_standard_error_is_stored_and_an_entry_of_the_old_layout_reads_as_before(
         ..once.clone()
     };
     let (ns, node) = (Namespace([7; 16]), Curriculum::from_tasks(vec![1]).unwrap());
-    store.put(ns, &node, &repeated, &tasks()).unwrap();
+    store.put(&ns.key(&node), &repeated, &tasks()).unwrap();
     assert_eq!(
-        store.get(ns, &node, &tasks()).unwrap(),
+        store.get(&ns.key(&node), &tasks()).unwrap(),
         Lookup::Hit(repeated.clone())
     );
     assert_eq!(
@@ -231,5 +231,8 @@ fn a_standard_error_is_stored_and_an_entry_of_the_old_layout_reads_as_before(
     );
     // An entry of the old layout (written by hand) reads as before.
     store.write_raw(ns, &node, &layout(&once, None));
-    assert_eq!(store.get(ns, &node, &tasks()).unwrap(), Lookup::Hit(once));
+    assert_eq!(
+        store.get(&ns.key(&node), &tasks()).unwrap(),
+        Lookup::Hit(once)
+    );
 }

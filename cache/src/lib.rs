@@ -32,6 +32,6 @@ mod store;
 pub use entry::{InvalidEntry, CACHE_FORMAT_VERSION};
 pub use error::CacheError;
 pub use memory_store::MemoryPolicyStore;
-pub use namespace::Namespace;
+pub use namespace::{EntryKey, Namespace};
 pub use sled_store::{PolicyCache, FLUSH_INTERVAL, LOCK_WAIT};
 pub use store::{CacheStats, Lookup, PolicyStore, StoreFuture, WriteOutcome};

@@ -13,14 +13,14 @@ use cursus_common::task_set::TaskSet;
 
 use crate::entry::{encode_entry, is_kept, stored_policy_length};
 use crate::error::CacheError;
-use crate::namespace::Namespace;
+use crate::namespace::{EntryKey, Namespace};
 use crate::store::{CacheStats, Lookup, PolicyStore, StoreFuture, WriteOutcome};
 
 /// A policy store in memory; its clones share one store, as the sled store's do.
 #[derive(Debug, Clone, Default)]
 pub struct MemoryPolicyStore {
     /// Encoded entries by key.
-    entries: Arc<Mutex<HashMap<Vec<u8>, Vec<u8>>>>,
+    entries: Arc<Mutex<HashMap<EntryKey, Vec<u8>>>>,
 }
 
 impl MemoryPolicyStore {
@@ -41,35 +41,25 @@ impl MemoryPolicyStore {
 }
 
 impl PolicyStore for MemoryPolicyStore {
-    fn get(
-        &self,
-        namespace: Namespace,
-        node: &Curriculum,
-        task_set: &TaskSet,
-    ) -> Result<Lookup, CacheError> {
+    fn get(&self, key: &EntryKey, task_set: &TaskSet) -> Result<Lookup, CacheError> {
         let entries = self.entries.lock().expect("store lock");
-        Ok(Lookup::of(
-            entries.get(&namespace.key(node)).map(Vec::as_slice),
-            task_set,
-        ))
+        Ok(Lookup::of(entries.get(key).map(Vec::as_slice), task_set))
     }
 
     fn put(
         &self,
-        namespace: Namespace,
-        node: &Curriculum,
+        key: &EntryKey,
         record: &NodeRecord,
         task_set: &TaskSet,
     ) -> Result<WriteOutcome, CacheError> {
         let mut entries = self.entries.lock().expect("store lock");
-        let key = namespace.key(node);
         if entries
-            .get(&key)
+            .get(key)
             .is_some_and(|current| is_kept(current, task_set))
         {
             return Ok(WriteOutcome::AlreadyPresent);
         }
-        entries.insert(key, encode_entry(record));
+        entries.insert(key.clone(), encode_entry(record));
         Ok(WriteOutcome::Written)
     }
 

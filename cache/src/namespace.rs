@@ -38,11 +38,23 @@ impl Namespace {
         Namespace(bytes)
     }
 
-    /// The key of `node`'s entry in this namespace: the namespace's 16 bytes, then the node's.
-    pub(crate) fn key(self, node: &Curriculum) -> Vec<u8> {
+    /// The key of `node`'s entry in this namespace.
+    pub fn key(self, node: &Curriculum) -> EntryKey {
         let mut key = self.0.to_vec();
         key.extend_from_slice(&node.key_bytes());
-        key
+        EntryKey(key)
+    }
+}
+
+/// The key of one node's entry in a [`PolicyStore`](crate::PolicyStore): its run's namespace's
+/// 16 bytes, then the node's curriculum prefix ([`Curriculum::key_bytes`]).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct EntryKey(Vec<u8>);
+
+impl EntryKey {
+    /// The bytes the store files the entry under.
+    pub(crate) fn as_bytes(&self) -> &[u8] {
+        &self.0
     }
 }
 

@@ -21,7 +21,7 @@ use tracing::{debug, info, warn};
 
 use crate::entry::{encode_entry, is_kept, stored_policy_length, InvalidEntry};
 use crate::error::CacheError;
-use crate::namespace::Namespace;
+use crate::namespace::{EntryKey, Namespace};
 use crate::sled_damage::{guarded, is_damage, release, set_aside, wait_for_release, Damage};
 use crate::store::{CacheStats, Lookup, PolicyStore, StoreFuture, WriteOutcome};
 
@@ -217,7 +217,7 @@ impl PolicyCache {
         self.unflushed
             .store(true, std::sync::atomic::Ordering::Release);
         self.nodes
-            .insert(namespace.key(node), bytes)
+            .insert(namespace.key(node).as_bytes(), bytes)
             .map(|_| ())
             .map_err(|source| CacheError::Store {
                 operation: "write",
@@ -229,13 +229,8 @@ impl PolicyCache {
 impl PolicyStore for PolicyCache {
     /// An entry that sled fails to read (an error, or a panic) is [`Lookup::Invalid`]: it is
     /// recomputed like any other invalid entry.
-    fn get(
-        &self,
-        namespace: Namespace,
-        node: &Curriculum,
-        task_set: &TaskSet,
-    ) -> Result<Lookup, CacheError> {
-        let value = match guarded(|| self.nodes.get(namespace.key(node))) {
+    fn get(&self, key: &EntryKey, task_set: &TaskSet) -> Result<Lookup, CacheError> {
+        let value = match guarded(|| self.nodes.get(key.as_bytes())) {
             Ok(Ok(value)) => value,
             Ok(Err(error)) => {
                 debug!(cache = %self.path.display(), %error, "cache entry read failed");
@@ -251,12 +246,10 @@ impl PolicyStore for PolicyCache {
 
     fn put(
         &self,
-        namespace: Namespace,
-        node: &Curriculum,
+        key: &EntryKey,
         record: &NodeRecord,
         task_set: &TaskSet,
     ) -> Result<WriteOutcome, CacheError> {
-        let key = namespace.key(node);
         let value = encode_entry(record);
         let store_error = |source| CacheError::Store {
             operation: "write",
@@ -265,8 +258,11 @@ impl PolicyStore for PolicyCache {
         let mut expected: Option<sled::IVec> = None;
         loop {
             let swapped = guarded(|| {
-                self.nodes
-                    .compare_and_swap(&key, expected.clone(), Some(value.as_slice()))
+                self.nodes.compare_and_swap(
+                    key.as_bytes(),
+                    expected.clone(),
+                    Some(value.as_slice()),
+                )
             })
             .map_err(|message| CacheError::Panicked {
                 operation: "write",
@@ -382,8 +378,7 @@ mod tests {
         let first = PolicyCache::open(dir.path()).unwrap();
         first
             .put(
-                Namespace([4; 16]),
-                &Curriculum::root(),
+                &Namespace([4; 16]).key(&Curriculum::root()),
                 &record(1.0),
                 &tasks(),
             )
@@ -396,7 +391,7 @@ mod tests {
         releaser.join().unwrap();
         assert_eq!(
             second
-                .get(Namespace([4; 16]), &Curriculum::root(), &tasks())
+                .get(&Namespace([4; 16]).key(&Curriculum::root()), &tasks())
                 .unwrap(),
             Lookup::Hit(record(1.0))
         );

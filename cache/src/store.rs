@@ -7,13 +7,14 @@
 use std::future::Future;
 use std::pin::Pin;
 
-use cursus_common::curriculum::Curriculum;
 use cursus_common::node_result::NodeRecord;
 use cursus_common::task_set::TaskSet;
 use serde::Serialize;
 
 use crate::entry::{checked_entry, InvalidEntry};
 use crate::error::CacheError;
+use crate::namespace::EntryKey;
+#[cfg(doc)]
 use crate::namespace::Namespace;
 
 /// What a read found.
@@ -67,23 +68,17 @@ pub type StoreFuture<'a, T> = Pin<Box<dyn Future<Output = Result<T, CacheError>>
 /// A policy cache: one entry per (run namespace, curriculum prefix), holding the node's result and
 /// its encoded child policy, validated on every read (`entry.rs`).
 pub trait PolicyStore: Send + Sync {
-    /// Reads and validates the entry of `node` in `namespace`, the namespace of `task_set`'s run
-    /// (its child policy must belong to `task_set`). An invalid entry is [`Lookup::Invalid`], and
-    /// so is one the store fails to read: it is recomputed.
-    fn get(
-        &self,
-        namespace: Namespace,
-        node: &Curriculum,
-        task_set: &TaskSet,
-    ) -> Result<Lookup, CacheError>;
+    /// Reads and validates the entry under `key` ([`Namespace::key`]: a node in the namespace of
+    /// `task_set`'s run, whose child policy must belong to `task_set`). An invalid entry is
+    /// [`Lookup::Invalid`], and so is one the store fails to read: it is recomputed.
+    fn get(&self, key: &EntryKey, task_set: &TaskSet) -> Result<Lookup, CacheError>;
 
-    /// Stores `record` for `node` unless a valid entry exists (first writer wins); an invalid
+    /// Stores `record` under `key` unless a valid entry is there (first writer wins); an invalid
     /// entry (as [`PolicyStore::get`] checks it against `task_set`) is replaced. The caller has
     /// checked `record` itself.
     fn put(
         &self,
-        namespace: Namespace,
-        node: &Curriculum,
+        key: &EntryKey,
         record: &NodeRecord,
         task_set: &TaskSet,
     ) -> Result<WriteOutcome, CacheError>;

@@ -622,7 +622,10 @@ pub async fn verify<E: Evaluator>(
     let namespace = Namespace::of(task_set, context.settings, spec.run_seed);
     let mut policies = Vec::with_capacity(chosen.len());
     for candidate in &chosen {
-        match context.cache.get(namespace, &candidate.node, task_set)? {
+        match context
+            .cache
+            .get(&namespace.key(&candidate.node), task_set)?
+        {
             Lookup::Hit(record) => policies.push(record.policy),
             _ => {
                 return Err(VerificationError::PolicyMissing(

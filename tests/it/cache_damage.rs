@@ -406,7 +406,8 @@ fn a_cached_policy_that_does_not_belong_to_the_run_is_recomputed() {
     let root = Curriculum::root();
     let root_record = {
         let cache = PolicyCache::open(&problem.cache()).unwrap();
-        let Lookup::Hit(record) = cache.get(namespace, &root, &config.task_set).unwrap() else {
+        let Lookup::Hit(record) = cache.get(&namespace.key(&root), &config.task_set).unwrap()
+        else {
             panic!("the clean run cached the root");
         };
         record

@@ -410,8 +410,7 @@ async fn a_poisoned_root_record_is_recomputed(poisoned: NodeRecord, reason: &str
         let cache = PolicyCache::open(&config.cache_dir).unwrap();
         cache
             .put(
-                namespace,
-                &cursus_common::curriculum::Curriculum::root(),
+                &namespace.key(&cursus_common::curriculum::Curriculum::root()),
                 &poisoned,
                 &config.task_set,
             )

@@ -52,7 +52,7 @@ pub async fn resolve_batch<E: Evaluator>(
         for (node, record) in nodes.iter().zip(&records) {
             context
                 .cache
-                .put(namespace, node, record, context.task_set)?;
+                .put(&namespace.key(node), record, context.task_set)?;
         }
         flush_if_due(context, outcome.committed.len()).await?;
         records.into_iter()
@@ -83,7 +83,7 @@ pub(super) fn cached<E>(
     namespace: Namespace,
     node: &Curriculum,
 ) -> Result<Option<NodeRecord>, DriverError> {
-    match context.cache.get(namespace, node, context.task_set)? {
+    match context.cache.get(&namespace.key(node), context.task_set)? {
         Lookup::Hit(record) => match record
             .result
             .check_score_seeds(context.settings.score_seeds)
@@ -156,7 +156,10 @@ fn parent_policy<E>(
     let Some(parent) = node.parent() else {
         return Ok(Arc::new(encode_policy(&fresh_policy(context.task_set))));
     };
-    match context.cache.get(namespace, &parent, context.task_set)? {
+    match context
+        .cache
+        .get(&namespace.key(&parent), context.task_set)?
+    {
         Lookup::Hit(record) => Ok(record.policy),
         _ => Err(DriverError::ParentMissing(node.clone())),
     }

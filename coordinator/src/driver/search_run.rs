@@ -366,7 +366,7 @@ impl<'c, 'e, E: Evaluator> SearchRun<'c, 'e, E> {
         check(self.context, &node, &record)?;
         self.context
             .cache
-            .put(self.namespace, &node, &record, self.context.task_set)?;
+            .put(&self.namespace.key(&node), &record, self.context.task_set)?;
         flush_if_due(self.context, self.outcome.committed.len()).await?;
         let cost = record.result.cost(self.spec.unit)?;
         debug!(run = self.context.run_id, node = %self.context.task_set.label(&node), cost, speculative = self.speculative.contains(&node), "node evaluated");

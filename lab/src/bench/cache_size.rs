@@ -57,7 +57,7 @@ pub fn measure_cache_size(
     let mut raw_policy_bytes = 0;
     let mut encoded_policy_bytes = 0;
     for node in nodes {
-        let Lookup::Hit(record) = cache.get(namespace, node, task_set)? else {
+        let Lookup::Hit(record) = cache.get(&namespace.key(node), task_set)? else {
             return Err(BenchError::NodeNotCached(node.clone()));
         };
         decode_policy(&record.policy)?;

@@ -366,7 +366,7 @@ async fn test_indices<E: Evaluator>(
     let mut jobs = Vec::with_capacity(indices.len());
     for &index in indices {
         let node = &nodes[index].node;
-        match context.cache.get(namespace, node, context.task_set)? {
+        match context.cache.get(&namespace.key(node), context.task_set)? {
             Lookup::Hit(record) => jobs.push(TestJob {
                 node: node.clone(),
                 seed: test_seed(node, seed),

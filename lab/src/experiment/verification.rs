@@ -584,7 +584,7 @@ pub async fn verify_seed<E: Evaluator>(
                 continue;
             }
             let node = &run.nodes[selected[candidate].0].node;
-            policies[candidate] = match context.cache.get(namespace, node, context.task_set)? {
+            policies[candidate] = match context.cache.get(&namespace.key(node), context.task_set)? {
                 Lookup::Hit(record) => Some(record.policy),
                 _ => {
                     return Err(ExperimentError::NodeMissing {
