@@ -23,13 +23,62 @@ pub fn epsilon_greedy<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut
     if rng.next_f64() < epsilon {
         return rng.below(A);
     }
-    let (best_action, best) = greedy_with_value(values);
-    let ties = tie_mask(values, best);
+    greedy_with_ties(values, Greedy::of(values), rng)
+}
+
+/// [`epsilon_greedy`] on a row whose greedy action is known already ([`Greedy::of`] of `values`):
+/// the same choice from the same draws, without reading the row's maximum again. A learner that
+/// has just read the row's maximum for its update passes it on (`QLearning::run_episode`).
+#[inline(always)]
+pub fn epsilon_greedy_given<const A: usize>(
+    values: &[f32; A],
+    greedy: Greedy,
+    epsilon: f64,
+    rng: &mut Rng,
+) -> usize {
+    const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };
+    if rng.next_f64() < epsilon {
+        return rng.below(A);
+    }
+    greedy_with_ties(values, greedy, rng)
+}
+
+/// The greedy part of [`epsilon_greedy`]: `greedy`'s action if no other action ties with it,
+/// else one draw among the ties.
+#[inline(always)]
+fn greedy_with_ties<const A: usize>(values: &[f32; A], greedy: Greedy, rng: &mut Rng) -> usize {
+    let ties = tie_mask(values, greedy.value);
     let tie_count = ties.count_ones() as usize;
     if tie_count <= 1 {
-        return best_action;
+        return greedy.action;
     }
     nth_set_bit(ties, rng.below(tie_count))
+}
+
+/// A row's greedy action, the lowest index among its maximal values, and that value (the row's
+/// maximum).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Greedy {
+    /// The lowest index among the maximal values.
+    pub action: usize,
+    /// The row's maximum.
+    pub value: f32,
+}
+
+impl Greedy {
+    /// The greedy action of `values` and its value. The value is carried along rather than read
+    /// back at the index found so far, so the comparisons do not wait on a load each.
+    #[inline]
+    pub fn of<const A: usize>(values: &[f32; A]) -> Self {
+        const { assert!(A >= 1, "a row holds at least one action") };
+        let (mut action, mut value) = (0, values[0]);
+        for (index, &candidate) in values.iter().enumerate().skip(1) {
+            if candidate > value {
+                (action, value) = (index, candidate);
+            }
+        }
+        Greedy { action, value }
+    }
 }
 
 /// Bit `a` set for every action `a` whose value equals `best`.
@@ -54,21 +103,7 @@ fn nth_set_bit(mut mask: u32, n: usize) -> usize {
 /// The greedy action, deterministically: the lowest index among the maximal values.
 #[inline]
 pub fn greedy<const A: usize>(values: &[f32; A]) -> usize {
-    greedy_with_value(values).0
-}
-
-/// The greedy action and its value. The value is carried along rather than read back at the
-/// index found so far, so the comparisons do not wait on a load each.
-#[inline]
-fn greedy_with_value<const A: usize>(values: &[f32; A]) -> (usize, f32) {
-    const { assert!(A >= 1, "a row holds at least one action") };
-    let (mut best_action, mut best) = (0, values[0]);
-    for (action, &value) in values.iter().enumerate().skip(1) {
-        if value > best {
-            (best_action, best) = (action, value);
-        }
-    }
-    (best_action, best)
+    Greedy::of(values).action
 }
 
 #[cfg(test)]

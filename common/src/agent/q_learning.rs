@@ -16,13 +16,17 @@
 //!
 //! Speed: the row of each observation is asked of the environment first ([`RowMemo`]: KeyCorridor
 //! remembers it beside its cached observation), and only looked up by key (and remembered) when
-//! the environment does not know it, which changes no row and no value.
+//! the environment does not know it, which changes no row and no value. The maximum of the next
+//! row, read for the bootstrap, is also the greedy value the next step chooses from ([`Greedy`]),
+//! so it is passed on rather than read again (unless the update just changed that row).
 
 use std::marker::PhantomData;
 
 pub use super::q_table::QTable;
 
+#[cfg(doc)]
 use super::action_selection::epsilon_greedy;
+use super::action_selection::{epsilon_greedy_given, Greedy};
 use super::episode::EpisodeOutcome;
 use super::keyed_rows::RowKey;
 use super::row_memo::RowMemo;
@@ -57,9 +61,15 @@ impl Default for QLearningConfig {
 /// chosen action's value moves towards its target. A rule is a type, so each domain's learner is
 /// compiled for its own.
 pub trait QRule {
-    /// The action taken from `values`: with probability `epsilon` any action, uniformly; else a
-    /// greedy one. Every draw comes from `rng`, in an order that is part of the results.
-    fn choose<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize;
+    /// The action taken from `values`, whose greedy action is `greedy` ([`Greedy::of`] of
+    /// `values`): with probability `epsilon` any action, uniformly; else a greedy one. Every draw
+    /// comes from `rng`, in an order that is part of the results.
+    fn choose<const A: usize>(
+        values: &[f32; A],
+        greedy: Greedy,
+        epsilon: f64,
+        rng: &mut Rng,
+    ) -> usize;
     /// `value` moved by the step `alpha` towards `target` (the reward plus the discounted
     /// bootstrap, in `f64`).
     fn update(value: &mut f32, alpha: f64, target: f64);
@@ -73,8 +83,13 @@ pub struct DefaultRule;
 
 impl QRule for DefaultRule {
     #[inline]
-    fn choose<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize {
-        epsilon_greedy(values, epsilon, rng)
+    fn choose<const A: usize>(
+        values: &[f32; A],
+        greedy: Greedy,
+        epsilon: f64,
+        rng: &mut Rng,
+    ) -> usize {
+        epsilon_greedy_given(values, greedy, epsilon, rng)
     }
 
     #[inline]
@@ -140,8 +155,9 @@ impl<R: QRule> QLearning<R> {
         };
         let mut observation = env.reset(reset_seed);
         let mut index = row_of(env, table, observation);
+        let mut greedy = Greedy::of(table.row(index));
         loop {
-            let action = R::choose(table.row(index), epsilon, rng);
+            let action = R::choose(table.row(index), greedy, epsilon, rng);
             if let Some(visited) = visited.as_deref_mut() {
                 visited.insert(observation);
             }
@@ -149,21 +165,29 @@ impl<R: QRule> QLearning<R> {
             outcome.steps += 1;
             outcome.total_return += step.reward;
 
-            let mut next_index = None;
+            let mut next = None;
             let bootstrap = if step.terminated {
                 0.0
             } else if step.truncated {
                 max_value(&table.action_values(step.observation))
             } else {
                 let stored = row_of(env, table, step.observation);
-                next_index = Some(stored);
-                max_value(table.row(stored))
+                let stored_greedy = Greedy::of(table.row(stored));
+                next = Some((stored, stored_greedy));
+                stored_greedy.value
             };
             let target = step.reward + gamma * f64::from(bootstrap);
             R::update(&mut table.row_mut(index)[action], alpha, target);
 
-            match next_index {
-                Some(stored) => {
+            match next {
+                Some((stored, stored_greedy)) => {
+                    // The update moved a value of row `index`: the next row's greedy action is
+                    // read again if it is that row.
+                    greedy = if stored == index {
+                        Greedy::of(table.row(stored))
+                    } else {
+                        stored_greedy
+                    };
                     index = stored;
                     observation = step.observation;
                 }

@@ -6,7 +6,7 @@
 use rustc_hash::FxHashSet;
 
 use super::env::{Chain, ACTION_COUNT};
-use crate::agent::action_selection::greedy;
+use crate::agent::action_selection::Greedy;
 use crate::agent::codec::{Policy, PolicyKind, WrongKind};
 use crate::agent::q_learning::{QLearning, QRule, QTable};
 use crate::agent::row_memo::RowMemo;
@@ -68,11 +68,16 @@ pub fn table_from_bytes(bytes: &[u8]) -> Option<ChainTable> {
 pub struct ChainRule;
 
 impl QRule for ChainRule {
-    fn choose<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut Rng) -> usize {
+    fn choose<const A: usize>(
+        _values: &[f32; A],
+        greedy: Greedy,
+        epsilon: f64,
+        rng: &mut Rng,
+    ) -> usize {
         if rng.next_f64() < epsilon {
             rng.below(A)
         } else {
-            greedy(values)
+            greedy.action
         }
     }
 
