@@ -23,61 +23,91 @@ pub fn epsilon_greedy<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut
     if rng.next_f64() < epsilon {
         return rng.below(A);
     }
-    greedy_with_ties(values, Greedy::of(values), rng)
+    Greedy::of(values).choose(rng)
 }
 
-/// [`epsilon_greedy`] on a row whose greedy action is known already ([`Greedy::of`] of `values`):
-/// the same choice from the same draws, without reading the row's maximum again. A learner that
-/// has just read the row's maximum for its update passes it on (`QLearning::run_episode`).
+/// [`epsilon_greedy`] on a row whose [`Greedy`] summary is known already: the same choice from
+/// the same draws, without reading the row. Q-learning keeps each row's summary in its table
+/// ([`QTable::greedy`](super::q_table::QTable::greedy)).
 #[inline(always)]
-pub fn epsilon_greedy_given<const A: usize>(
-    values: &[f32; A],
-    greedy: Greedy,
-    epsilon: f64,
-    rng: &mut Rng,
-) -> usize {
+pub fn epsilon_greedy_given<const A: usize>(greedy: Greedy, epsilon: f64, rng: &mut Rng) -> usize {
     const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };
     if rng.next_f64() < epsilon {
         return rng.below(A);
     }
-    greedy_with_ties(values, greedy, rng)
+    greedy.choose(rng)
 }
 
-/// The greedy part of [`epsilon_greedy`]: `greedy`'s action if no other action ties with it,
-/// else one draw among the ties.
-#[inline(always)]
-fn greedy_with_ties<const A: usize>(values: &[f32; A], greedy: Greedy, rng: &mut Rng) -> usize {
-    let ties = tie_mask(values, greedy.value);
-    let tie_count = ties.count_ones() as usize;
-    if tie_count <= 1 {
-        return greedy.action;
-    }
-    nth_set_bit(ties, rng.below(tie_count))
-}
-
-/// A row's greedy action, the lowest index among its maximal values, and that value (the row's
-/// maximum).
+/// What choosing from a row of action values needs of it: its maximum and the mask of the actions
+/// whose value equals it (bit `a` for action `a`; never empty).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Greedy {
-    /// The lowest index among the maximal values.
-    pub action: usize,
     /// The row's maximum.
     pub value: f32,
+    /// Bit `a` set for every action `a` whose value equals the maximum.
+    pub ties: u32,
 }
 
 impl Greedy {
-    /// The greedy action of `values` and its value. The value is carried along rather than read
-    /// back at the index found so far, so the comparisons do not wait on a load each.
+    /// The summary of `values`. The maximum is carried along rather than read back at the index
+    /// found so far, so the comparisons do not wait on a load each.
     #[inline]
     pub fn of<const A: usize>(values: &[f32; A]) -> Self {
-        const { assert!(A >= 1, "a row holds at least one action") };
-        let (mut action, mut value) = (0, values[0]);
-        for (index, &candidate) in values.iter().enumerate().skip(1) {
+        const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };
+        let mut value = values[0];
+        for &candidate in &values[1..] {
             if candidate > value {
-                (action, value) = (index, candidate);
+                value = candidate;
             }
         }
-        Greedy { action, value }
+        // A NaN first value stays the maximum (nothing compares above it) and equals nothing,
+        // not even itself: the greedy action is then 0, with no tie.
+        let ties = match tie_mask(values, value) {
+            0 => 1,
+            mask => mask,
+        };
+        Greedy { value, ties }
+    }
+
+    /// The greedy action, deterministically: the lowest index among the maximal values.
+    #[inline]
+    pub fn action(self) -> usize {
+        self.ties.trailing_zeros() as usize
+    }
+
+    /// The summary of a row after its action `action` was set to `value`, from the summary
+    /// before (`self`), in the row as it is now: the ties of [`Greedy::of`] of it and a maximum
+    /// equal to its maximum (`==`: of 0.0 and −0.0 it may keep the other), recomputed only when
+    /// the last of the maximal actions fell below the maximum.
+    #[inline]
+    pub fn after_set<const A: usize>(self, values: &[f32; A], action: usize, value: f32) -> Self {
+        let bit = 1u32 << action;
+        if value > self.value {
+            Greedy { value, ties: bit }
+        } else if value == self.value {
+            Greedy {
+                ties: self.ties | bit,
+                ..self
+            }
+        } else if self.ties & !bit != 0 {
+            Greedy {
+                ties: self.ties & !bit,
+                ..self
+            }
+        } else {
+            Greedy::of(values)
+        }
+    }
+
+    /// The greedy part of [`epsilon_greedy`]: the greedy action if no other action ties with it,
+    /// else one draw among the ties.
+    #[inline(always)]
+    fn choose(self, rng: &mut Rng) -> usize {
+        let tie_count = self.ties.count_ones() as usize;
+        if tie_count <= 1 {
+            return self.action();
+        }
+        nth_set_bit(self.ties, rng.below(tie_count))
     }
 }
 
@@ -103,12 +133,41 @@ fn nth_set_bit(mut mask: u32, n: usize) -> usize {
 /// The greedy action, deterministically: the lowest index among the maximal values.
 #[inline]
 pub fn greedy<const A: usize>(values: &[f32; A]) -> usize {
-    Greedy::of(values).action
+    Greedy::of(values).action()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::{prop_assert, prop_assert_eq, proptest};
+
+    proptest! {
+        /// A summary kept up to date set by set is the summary of the row: the same ties, an
+        /// equal maximum, so the same choices from the same draws.
+        #[test]
+        fn a_summary_kept_by_after_set_is_the_rows_summary(
+            sets in proptest::collection::vec((0usize..5, -3i8..=3), 1..60),
+            seed in 0u64..1000,
+        ) {
+            let mut row = [0.0f32; 5];
+            let mut kept = Greedy::of(&row);
+            for (action, value) in sets {
+                // Few distinct values, so that ties and a falling maximum are common.
+                let value = f32::from(value) * 0.5;
+                row[action] = value;
+                kept = kept.after_set(&row, action, value);
+                let fresh = Greedy::of(&row);
+                prop_assert_eq!(kept.ties, fresh.ties);
+                prop_assert!(kept.value == fresh.value);
+                let (mut first, mut second) = (Rng::new(seed), Rng::new(seed));
+                prop_assert_eq!(
+                    epsilon_greedy_given::<5>(kept, 0.3, &mut first),
+                    epsilon_greedy(&row, 0.3, &mut second)
+                );
+                prop_assert_eq!(first.next_u64(), second.next_u64());
+            }
+        }
+    }
 
     /// The tests' action count (KeyCorridor's and Block Dude's).
     const ACTION_COUNT: usize = 5;

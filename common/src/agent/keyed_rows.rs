@@ -117,6 +117,11 @@ impl<K: RowKey, const A: usize> KeyedRows<K, A> {
         &mut self.rows[index as usize]
     }
 
+    /// Every row, by dense index.
+    pub fn rows(&self) -> &[[f32; A]] {
+        &self.rows
+    }
+
     /// Every row, by dense index, mutably.
     pub fn rows_mut(&mut self) -> &mut [[f32; A]] {
         &mut self.rows

@@ -16,9 +16,10 @@
 //!
 //! Speed: the row of each observation is asked of the environment first ([`RowMemo`]: KeyCorridor
 //! remembers it beside its cached observation), and only looked up by key (and remembered) when
-//! the environment does not know it, which changes no row and no value. The maximum of the next
-//! row, read for the bootstrap, is also the greedy value the next step chooses from ([`Greedy`]),
-//! so it is passed on rather than read again (unless the update just changed that row).
+//! the environment does not know it, which changes no row and no value. The table keeps each
+//! row's maximum and the mask of its maximal actions ([`Greedy`]) up to date with every change, so
+//! a step reads the next row's summary for both the bootstrap and the next choice instead of
+//! comparing the row's values twice.
 
 use std::marker::PhantomData;
 
@@ -61,15 +62,10 @@ impl Default for QLearningConfig {
 /// chosen action's value moves towards its target. A rule is a type, so each domain's learner is
 /// compiled for its own.
 pub trait QRule {
-    /// The action taken from `values`, whose greedy action is `greedy` ([`Greedy::of`] of
-    /// `values`): with probability `epsilon` any action, uniformly; else a greedy one. Every draw
-    /// comes from `rng`, in an order that is part of the results.
-    fn choose<const A: usize>(
-        values: &[f32; A],
-        greedy: Greedy,
-        epsilon: f64,
-        rng: &mut Rng,
-    ) -> usize;
+    /// The action taken from a row of `A` values whose summary is `greedy` ([`Greedy::of`] of
+    /// it): with probability `epsilon` any action, uniformly; else a greedy one. Every draw comes
+    /// from `rng`, in an order that is part of the results.
+    fn choose<const A: usize>(greedy: Greedy, epsilon: f64, rng: &mut Rng) -> usize;
     /// `value` moved by the step `alpha` towards `target` (the reward plus the discounted
     /// bootstrap, in `f64`).
     fn update(value: &mut f32, alpha: f64, target: f64);
@@ -83,13 +79,8 @@ pub struct DefaultRule;
 
 impl QRule for DefaultRule {
     #[inline]
-    fn choose<const A: usize>(
-        values: &[f32; A],
-        greedy: Greedy,
-        epsilon: f64,
-        rng: &mut Rng,
-    ) -> usize {
-        epsilon_greedy_given(values, greedy, epsilon, rng)
+    fn choose<const A: usize>(greedy: Greedy, epsilon: f64, rng: &mut Rng) -> usize {
+        epsilon_greedy_given::<A>(greedy, epsilon, rng)
     }
 
     #[inline]
@@ -155,9 +146,8 @@ impl<R: QRule> QLearning<R> {
         };
         let mut observation = env.reset(reset_seed);
         let mut index = row_of(env, table, observation);
-        let mut greedy = Greedy::of(table.row(index));
         loop {
-            let action = R::choose(table.row(index), greedy, epsilon, rng);
+            let action = R::choose::<A>(table.greedy(index), epsilon, rng);
             if let Some(visited) = visited.as_deref_mut() {
                 visited.insert(observation);
             }
@@ -165,29 +155,23 @@ impl<R: QRule> QLearning<R> {
             outcome.steps += 1;
             outcome.total_return += step.reward;
 
-            let mut next = None;
+            let mut next_index = None;
             let bootstrap = if step.terminated {
                 0.0
             } else if step.truncated {
                 max_value(&table.action_values(step.observation))
             } else {
                 let stored = row_of(env, table, step.observation);
-                let stored_greedy = Greedy::of(table.row(stored));
-                next = Some((stored, stored_greedy));
-                stored_greedy.value
+                next_index = Some(stored);
+                table.greedy(stored).value
             };
             let target = step.reward + gamma * f64::from(bootstrap);
-            R::update(&mut table.row_mut(index)[action], alpha, target);
+            let mut value = table.row(index)[action];
+            R::update(&mut value, alpha, target);
+            table.set(index, action, value);
 
-            match next {
-                Some((stored, stored_greedy)) => {
-                    // The update moved a value of row `index`: the next row's greedy action is
-                    // read again if it is that row.
-                    greedy = if stored == index {
-                        Greedy::of(table.row(stored))
-                    } else {
-                        stored_greedy
-                    };
+            match next_index {
+                Some(stored) => {
                     index = stored;
                     observation = step.observation;
                 }
@@ -246,8 +230,8 @@ mod tests {
     fn one_step_table(terminal: bool) -> QTable {
         let mut env = Scripted::new(vec![0u128, 1u128], vec![2.0], terminal);
         let mut table = QTable::new();
-        table.action_values_mut(0)[3] = 5.0;
-        table.action_values_mut(1)[..2].copy_from_slice(&[1.0, 10.0]);
+        table.set_action_value(0, 3, 5.0);
+        table.set_action_values(1, [1.0, 10.0, 0.0, 0.0, 0.0]);
         let outcome = QLearning::new(greedy_config()).run_episode(
             &mut env,
             0,

@@ -7,7 +7,7 @@
 //! environment may remember the rows of its observations ([`super::row_memo`]), so that the
 //! learner need not look them up at all.
 
-use super::action_selection::greedy;
+use super::action_selection::{greedy, Greedy};
 use super::codec::PolicyCodecError;
 use super::keyed_rows::{KeyedRows, RowKey};
 use super::row_memo::TableTag;
@@ -18,12 +18,18 @@ use super::row_memo::TableTag;
 #[derive(Debug)]
 pub struct QTable<K, const A: usize> {
     rows: KeyedRows<K, A>,
+    /// Each row's [`Greedy`] summary, by dense index, kept equal to the row's by every change.
+    greedy: Vec<Greedy>,
     tag: TableTag,
 }
 
 impl<K, const A: usize> Default for QTable<K, A> {
     fn default() -> Self {
-        Self::with_rows(KeyedRows::default())
+        Self {
+            rows: KeyedRows::default(),
+            greedy: Vec::new(),
+            tag: TableTag::fresh(),
+        }
     }
 }
 
@@ -31,7 +37,11 @@ impl<K, const A: usize> Default for QTable<K, A> {
 /// observations under the same new index from then on).
 impl<K: Clone, const A: usize> Clone for QTable<K, A> {
     fn clone(&self) -> Self {
-        Self::with_rows(self.rows.clone())
+        Self {
+            rows: self.rows.clone(),
+            greedy: self.greedy.clone(),
+            tag: TableTag::fresh(),
+        }
     }
 }
 
@@ -43,9 +53,10 @@ impl<K: RowKey, const A: usize> PartialEq for QTable<K, A> {
 
 impl<K: RowKey, const A: usize> Eq for QTable<K, A> {}
 
-impl<K, const A: usize> QTable<K, A> {
+impl<K: RowKey, const A: usize> QTable<K, A> {
     fn with_rows(rows: KeyedRows<K, A>) -> Self {
         Self {
+            greedy: rows.rows().iter().map(Greedy::of).collect(),
             rows,
             tag: TableTag::fresh(),
         }
@@ -83,9 +94,18 @@ impl<K: RowKey, const A: usize> QTable<K, A> {
         self.rows.keys()
     }
 
-    /// The values of one observation, inserting a zero row if it is not stored yet.
-    pub fn action_values_mut(&mut self, observation: K) -> &mut [f32; A] {
-        self.rows.get_or_insert(observation)
+    /// Sets the values of one observation, inserting its row if it is not stored yet.
+    pub fn set_action_values(&mut self, observation: K, values: [f32; A]) {
+        let index = self.index_or_insert(observation);
+        *self.rows.row_mut(index) = values;
+        self.greedy[index as usize] = Greedy::of(&values);
+    }
+
+    /// Sets one action's value of one observation, inserting its row (zeros) if it is not stored
+    /// yet.
+    pub fn set_action_value(&mut self, observation: K, action: usize, value: f32) {
+        let index = self.index_or_insert(observation);
+        self.set(index, action, value);
     }
 
     /// Every stored (observation, values) pair, sorted by observation (the policy format's order).
@@ -95,7 +115,11 @@ impl<K: RowKey, const A: usize> QTable<K, A> {
 
     /// The dense index of an observation, inserting a zero row if needed.
     pub(crate) fn index_or_insert(&mut self, observation: K) -> u32 {
-        self.rows.index_or_insert(observation)
+        let index = self.rows.index_or_insert(observation);
+        if index as usize == self.greedy.len() {
+            self.greedy.push(Greedy::of(&[0.0; A]));
+        }
+        index
     }
 
     /// The row at a dense index.
@@ -103,9 +127,20 @@ impl<K: RowKey, const A: usize> QTable<K, A> {
         self.rows.row(index)
     }
 
-    /// The row at a dense index, mutably.
-    pub(crate) fn row_mut(&mut self, index: u32) -> &mut [f32; A] {
-        self.rows.row_mut(index)
+    /// The [`Greedy`] summary of the row at a dense index: what choosing from it needs, without
+    /// reading it.
+    #[inline]
+    pub(crate) fn greedy(&self, index: u32) -> Greedy {
+        self.greedy[index as usize]
+    }
+
+    /// Sets one value of the row at a dense index, and the row's summary with it.
+    #[inline]
+    pub(crate) fn set(&mut self, index: u32, action: usize, value: f32) {
+        let row = self.rows.row_mut(index);
+        row[action] = value;
+        let greedy = &mut self.greedy[index as usize];
+        *greedy = greedy.after_set(row, action, value);
     }
 
     /// Bytes per payload entry: the observation's bytes and `A` `f32` (KeyCorridor: 16 + 20).
@@ -146,8 +181,8 @@ mod tests {
     #[test]
     fn stored_values_are_read_back_and_sorted_by_observation() {
         let mut table = Table::new();
-        table.action_values_mut(u128::MAX)[2] = 3.0;
-        table.action_values_mut(5)[4] = -1.0;
+        table.set_action_value(u128::MAX, 2, 3.0);
+        table.set_action_value(5, 4, -1.0);
         assert_eq!(table.action_values(u128::MAX), [0.0, 0.0, 3.0, 0.0, 0.0]);
         assert_eq!(table.greedy_action(u128::MAX), 2);
         assert_eq!(table.greedy_action(5), 0);
@@ -162,23 +197,46 @@ mod tests {
     }
 
     #[test]
+    fn every_row_keeps_its_greedy_summary() {
+        let mut table = Table::new();
+        let index = table.index_or_insert(9);
+        assert_eq!(table.greedy(index), Greedy::of(&[0.0; 5]));
+        table.set(index, 2, 1.0);
+        table.set(index, 4, 1.0);
+        assert_eq!(table.greedy(index).ties, 0b10100);
+        table.set(index, 2, -1.0);
+        table.set(index, 4, -2.0);
+        assert_eq!(
+            table.greedy(index),
+            Greedy::of(&[0.0, 0.0, -1.0, 0.0, -2.0])
+        );
+        table.set_action_values(9, [3.0, 1.0, 3.0, 0.0, 0.0]);
+        assert_eq!(table.greedy(index).ties, 0b101);
+        let read_back = Table::from_payload(&table.to_payload()).unwrap();
+        let clone = table.clone();
+        for copy in [read_back, clone] {
+            assert_eq!(copy.greedy(0), Greedy::of(&[3.0, 1.0, 3.0, 0.0, 0.0]));
+        }
+    }
+
+    #[test]
     fn equality_ignores_insertion_order_but_not_bits() {
         let mut first = Table::new();
-        first.action_values_mut(1)[0] = 1.0;
-        first.action_values_mut(2)[1] = 2.0;
+        first.set_action_value(1, 0, 1.0);
+        first.set_action_value(2, 1, 2.0);
         let mut second = Table::new();
-        second.action_values_mut(2)[1] = 2.0;
-        second.action_values_mut(1)[0] = 1.0;
+        second.set_action_value(2, 1, 2.0);
+        second.set_action_value(1, 0, 1.0);
         assert_eq!(first, second);
-        second.action_values_mut(1)[0] = -0.0;
-        first.action_values_mut(1)[0] = 0.0;
+        second.set_action_value(1, 0, -0.0);
+        first.set_action_value(1, 0, 0.0);
         assert_ne!(first, second, "0.0 and -0.0 encode differently");
     }
 
     #[test]
     fn a_clone_is_equal_but_has_its_own_tag() {
         let mut table = Table::new();
-        table.action_values_mut(3)[1] = 2.0;
+        table.set_action_value(3, 1, 2.0);
         let clone = table.clone();
         assert_eq!(clone, table);
         assert_ne!(clone.tag(), table.tag());
@@ -189,8 +247,8 @@ mod tests {
     fn a_table_of_another_key_and_action_count_round_trips_through_its_payload() {
         // u64 keys and 3 actions: entries of 8 + 12 bytes; a 5-action table refuses the payload.
         let mut table = QTable::<u64, 3>::new();
-        table.action_values_mut(7)[2] = 1.5;
-        table.action_values_mut(2)[0] = -4.0;
+        table.set_action_value(7, 2, 1.5);
+        table.set_action_value(2, 0, -4.0);
         assert_eq!(QTable::<u64, 3>::ENTRY_LENGTH, 20);
         assert_eq!(table.greedy_action(7), 2);
         let payload = table.to_payload();

@@ -103,7 +103,7 @@ mod tests {
         assert!(error.contains("3 bytes, but every child policy"), "{error}");
         // An observation that is no packed view (0: the agent's own cell unseen).
         let mut table = QTable::new();
-        table.action_values_mut(0)[0] = 1.0;
+        table.set_action_value(0, 0, 1.0);
         let error = refusal(
             DomainKind::KeyCorridor,
             &KeyCorridorLearner::into_policy(table),

@@ -33,9 +33,9 @@ fn sample_tile_weights() -> TileWeights {
 
 fn sample_q_table() -> QTable {
     let mut table = QTable::new();
-    table.action_values_mut(u128::MAX)[4] = -12.5;
-    table.action_values_mut(0)[0] = 1.0;
-    table.action_values_mut(0x0123_4567_89ab_cdef_0011_2233_4455_6677)[2] = 0.1;
+    table.set_action_value(u128::MAX, 4, -12.5);
+    table.set_action_value(0, 0, 1.0);
+    table.set_action_value(0x0123_4567_89ab_cdef_0011_2233_4455_6677, 2, 0.1);
     table
 }
 
@@ -97,10 +97,10 @@ fn equal_tables_give_equal_bytes_whatever_the_insertion_order() {
     let mut forward = QTable::new();
     let mut backward = QTable::new();
     for observation in 0..100u128 {
-        forward.action_values_mut(observation * 7)[1] = observation as f32;
+        forward.set_action_value(observation * 7, 1, observation as f32);
     }
     for observation in (0..100u128).rev() {
-        backward.action_values_mut(observation * 7)[1] = observation as f32;
+        backward.set_action_value(observation * 7, 1, observation as f32);
     }
     assert_eq!(
         encode_policy(&KeyCorridorLearner::into_policy(forward)),
@@ -157,7 +157,7 @@ fn arbitrary_table_policy() -> impl Strategy<Value = Policy> {
     let rows = proptest::collection::vec((any::<u128>(), values), 0..40).prop_map(|entries| {
         let mut table = QTable::new();
         for (observation, row) in entries {
-            *table.action_values_mut(observation) = row;
+            table.set_action_values(observation, row);
         }
         KeyCorridorLearner::into_policy(table)
     });

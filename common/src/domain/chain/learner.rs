@@ -54,7 +54,7 @@ pub fn table_from_bytes(bytes: &[u8]) -> Option<ChainTable> {
     payload_rows(bytes)?;
     let mut table = ChainTable::new();
     for (position, row) in bytes.chunks_exact(ROW_LENGTH).enumerate() {
-        *table.action_values_mut(position as u64) = read_values(row);
+        table.set_action_values(position as u64, read_values(row));
     }
     Some(table)
 }
@@ -68,16 +68,11 @@ pub fn table_from_bytes(bytes: &[u8]) -> Option<ChainTable> {
 pub struct ChainRule;
 
 impl QRule for ChainRule {
-    fn choose<const A: usize>(
-        _values: &[f32; A],
-        greedy: Greedy,
-        epsilon: f64,
-        rng: &mut Rng,
-    ) -> usize {
+    fn choose<const A: usize>(greedy: Greedy, epsilon: f64, rng: &mut Rng) -> usize {
         if rng.next_f64() < epsilon {
             rng.below(A)
         } else {
-            greedy.action
+            greedy.action()
         }
     }
 
@@ -163,8 +158,8 @@ mod tests {
     fn the_table_round_trips_through_its_bytes() {
         // Positions 0 and 3 stored: four rows, 1 and 2 written as zeros.
         let mut table = ChainTable::new();
-        table.action_values_mut(3)[1] = 2.5;
-        table.action_values_mut(0)[0] = -1.0;
+        table.set_action_value(3, 1, 2.5);
+        table.set_action_value(0, 0, -1.0);
         let bytes = table_bytes(&table);
         assert_eq!(bytes.len(), 4 * ROW_LENGTH);
         assert_eq!(
