@@ -15,7 +15,8 @@
 //! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
 //!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split;
 //!   [`reference_noise`]: the held-out reference and the noise floor of those scores (K ≥ 2);
-//!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8).
+//!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8);
+//!   [`rule_comparison`]: each rule's answer compared with SourceTaskUtilityLazyDFS's.
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
 //! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
 //!   bootstrap comparisons and rankings with ties.
@@ -34,6 +35,7 @@ pub mod output;
 pub mod paired_statistics;
 pub mod reference_noise;
 pub mod report;
+pub mod rule_comparison;
 pub mod seed_report;
 pub mod seed_run;
 pub mod selection_rule;

@@ -381,10 +381,10 @@ pub fn csv_files(report: &ExperimentReport) -> Vec<(&'static str, String)> {
         files.extend(verification_files(report, verification));
         let rules = &report.config.rules;
         if !rules.is_empty() {
-            let rows = super::selection_rule::rule_rows(verification, rules);
+            let rows = super::rule_comparison::rule_rows(verification, rules);
             files.push((
                 "selection_rules.csv",
-                super::selection_rule::per_seed_csv(&rows, verification),
+                super::rule_comparison::per_seed_csv(&rows, verification),
             ));
         }
     }

@@ -390,8 +390,8 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         verification_section(&mut md, report, verification);
         let rules = &report.config.rules;
         if !rules.is_empty() {
-            let rows = super::selection_rule::rule_rows(verification, rules);
-            md.push_str(&super::selection_rule::report_section(
+            let rows = super::rule_comparison::rule_rows(verification, rules);
+            md.push_str(&super::rule_comparison::report_section(
                 &rows,
                 rules,
                 verification.noise.as_ref(),
