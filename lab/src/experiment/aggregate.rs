@@ -25,7 +25,7 @@ use super::dissertation::dissertation_row;
 use super::paired_statistics::{compare_paired, rank_with_ties, PairedDifference};
 use super::seed_report::{Phase, SeedReport};
 use super::statistics::MeanStd;
-use super::verification::{aggregate_verification, VerificationAggregate};
+use super::verification_aggregate::{aggregate_verification, VerificationAggregate};
 use cursus_search::Generator;
 
 /// How many generators figure 6.4 shows.

@@ -30,7 +30,7 @@ use super::paired_statistics::{
     bootstrap_interval, compare_paired, PairedDifference, Verdict, MIN_PAIRED_SEEDS,
 };
 use super::seed_report::{Phase, SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
-use super::verification::SeedVerification;
+use super::seed_verification::SeedVerification;
 use super::ExperimentReport;
 
 /// The dissertation's generator.

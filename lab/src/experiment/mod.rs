@@ -12,9 +12,11 @@
 //! - [`config`]: options, defaults and validation.
 //! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
-//! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
-//!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split;
-//!   [`reference_noise`]: the held-out reference and the noise floor of those scores (K ≥ 2);
+//! - The verified test scores (`--verify-seeds K`, design.md §8): [`seed_verification`]: one
+//!   seed's candidates re-tested and re-scored with fresh seeds, its B and T; [`verification`]:
+//!   selecting and verifying them; [`verification_aggregate`]: over seeds, the share of the
+//!   achievable gain and its gap split; [`reference_noise`]: the held-out reference and the noise
+//!   floor of those scores (K ≥ 2);
 //!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8);
 //!   [`rule_comparison`]: each rule's answer compared with SourceTaskUtilityLazyDFS's.
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
@@ -38,6 +40,7 @@ pub mod report;
 pub mod rule_comparison;
 pub mod seed_report;
 pub mod seed_run;
+pub mod seed_verification;
 pub mod selection_rule;
 pub mod served;
 pub mod statistics;
@@ -45,6 +48,7 @@ pub mod summary;
 pub mod test_phase;
 pub mod test_store;
 pub mod verification;
+pub mod verification_aggregate;
 
 use std::path::PathBuf;
 use std::time::Instant;

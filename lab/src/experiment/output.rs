@@ -16,10 +16,10 @@ use super::figures::write_figures;
 use super::paired_statistics::{BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_PAIRED_SEEDS};
 use super::report::render_report;
 use super::seed_report::{SeedReport, BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::seed_verification::{CANDIDATE_RULE, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
-use super::verification::{Interval, VerificationAggregate};
-use super::verification::{CANDIDATE_RULE, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
+use super::verification_aggregate::{Interval, VerificationAggregate};
 use super::{Aggregates, ExperimentReport};
 
 /// Version of the `experiment.json` layout.

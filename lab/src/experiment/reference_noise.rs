@@ -14,7 +14,7 @@
 
 use serde::Serialize;
 
-use super::verification::SeedVerification;
+use super::seed_verification::SeedVerification;
 
 /// z(0.975) + z(0.80): a two-sided 5 % test with 80 % power.
 pub const POWER_Z: f64 = 1.96 + 0.84;
@@ -137,7 +137,7 @@ pub fn noise_components(verifications: &[&SeedVerification]) -> Option<NoiseComp
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::verification::VerifiedCandidate;
+    use crate::experiment::seed_verification::VerifiedCandidate;
 
     fn candidate(test_scores: &[f64]) -> VerifiedCandidate {
         VerifiedCandidate {

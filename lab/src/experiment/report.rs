@@ -17,9 +17,10 @@ use super::paired_statistics::{
 };
 use super::reference_noise::NoiseComponents;
 use super::seed_report::{BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::seed_verification::{VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
-use super::verification::{Interval, VerificationAggregate, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
+use super::verification_aggregate::{Interval, VerificationAggregate};
 use super::ExperimentReport;
 
 fn pm(stats: &MeanStd) -> String {

@@ -9,7 +9,7 @@ use serde::Serialize;
 use super::paired_statistics::bootstrap_interval;
 use super::reference_noise::NoiseComponents;
 use super::selection_rule::{SelectionRule, BASE_GENERATOR, RULE_TOP};
-use super::verification::{GainRow, Interval, VerificationAggregate};
+use super::verification_aggregate::{GainRow, Interval, VerificationAggregate};
 
 /// How a rule's answer compares with SourceTaskUtilityLazyDFS's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

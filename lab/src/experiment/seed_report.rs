@@ -16,7 +16,7 @@ use cursus_common::curriculum::{Curriculum, TaskIndex};
 use serde::Serialize;
 
 use super::seed_run::{PhaseSeconds, SeedRun, TreeNode};
-use super::verification::SeedVerification;
+use super::seed_verification::SeedVerification;
 use cursus_search::Generator;
 
 /// Size of figure 6.3's "top" category.

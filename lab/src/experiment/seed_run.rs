@@ -17,10 +17,11 @@ use tracing::{info, warn};
 
 use super::config::VerifySettings;
 use super::error::ExperimentError;
+use super::seed_verification::SeedVerification;
 use super::selection_rule::{rule_answer, RuleSpec, SelectionRule};
 use super::test_phase::{has_test_phase, jumpstart, test_seed};
 use super::test_store::{StoredTest, TestLookup, TestStore};
-use super::verification::{verify_seed, SeedVerification, VerifyPlan};
+use super::verification::{verify_seed, VerifyPlan};
 use crate::tree_evaluation::evaluate_tree_by_depth;
 use cursus_cache::{Lookup, Namespace};
 use cursus_common::node_result::{BudgetUnit, NodeResult};
