@@ -10,7 +10,8 @@
 //!
 //! Layout:
 //! - [`config`]: options, defaults and validation.
-//! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
+//! - [`seed_runner`]: one seed's tree, replays, test phase and verification, giving its
+//!   [`seed_run`]; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
 //! - The verified test scores (`--verify-seeds K`, design.md §8): [`seed_verification`]: one
 //!   seed's candidates re-tested and re-scored with fresh seeds, its B and T; [`verification`]:
@@ -40,6 +41,7 @@ pub mod report;
 pub mod rule_comparison;
 pub mod seed_report;
 pub mod seed_run;
+pub mod seed_runner;
 pub mod seed_verification;
 pub mod selection_rule;
 pub mod served;
@@ -72,7 +74,8 @@ use aggregate::{aggregate, AggregationInput};
 use cursus_cache::PolicyCache;
 use futures_util::{StreamExt, TryStreamExt};
 use seed_report::seed_report;
-use seed_run::{run_seed, SeedPlan, SeedRun};
+use seed_run::SeedRun;
+use seed_runner::{run_seed, SeedPlan};
 use test_phase::has_test_phase;
 use test_store::TestStore;
 
