@@ -10,12 +10,16 @@
 //!
 //! Layout:
 //! - [`config`]: options, defaults and validation.
-//! - [`seed_run`]: one seed's tree, replays and test phase; [`test_phase`]: the test phase;
+//! - [`seed_runner`]: one seed's tree, replays, test phase and verification, giving its
+//!   [`seed_run`]; [`test_phase`]: the test phase;
 //!   [`test_store`]: the test phase kept per (tree namespace, prefix) like the tree.
-//! - [`verification`]: the verified test scores (`--verify-seeds K`, design.md §8): candidates
-//!   re-tested and re-scored with fresh seeds, the share of the achievable gain and its gap split;
-//!   [`reference_noise`]: the held-out reference and the noise floor of those scores (K ≥ 2);
-//!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8).
+//! - The verified test scores (`--verify-seeds K`, design.md §8): [`seed_verification`]: one
+//!   seed's candidates re-tested and re-scored with fresh seeds, its B and T; [`verification`]:
+//!   selecting and verifying them; [`verification_aggregate`]: over seeds, the share of the
+//!   achievable gain and its gap split; [`reference_noise`]: the held-out reference and the noise
+//!   floor of those scores (K ≥ 2);
+//!   [`selection_rule`]: the budget-aware selection rules of `--rules` (design.md §5.2, §8);
+//!   [`rule_comparison`]: each rule's answer compared with SourceTaskUtilityLazyDFS's.
 //! - [`seed_report`](mod@seed_report): one seed's numbers per budget, references, source utility, curves.
 //! - [`aggregate`](mod@aggregate): over seeds; [`statistics`]: mean ± std; [`paired_statistics`]: paired
 //!   bootstrap comparisons and rankings with ties.
@@ -34,8 +38,11 @@ pub mod output;
 pub mod paired_statistics;
 pub mod reference_noise;
 pub mod report;
+pub mod rule_comparison;
 pub mod seed_report;
 pub mod seed_run;
+pub mod seed_runner;
+pub mod seed_verification;
 pub mod selection_rule;
 pub mod served;
 pub mod statistics;
@@ -43,6 +50,7 @@ pub mod summary;
 pub mod test_phase;
 pub mod test_store;
 pub mod verification;
+pub mod verification_aggregate;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -66,7 +74,8 @@ use aggregate::{aggregate, AggregationInput};
 use cursus_cache::PolicyCache;
 use futures_util::{StreamExt, TryStreamExt};
 use seed_report::seed_report;
-use seed_run::{run_seed, SeedPlan, SeedRun};
+use seed_run::SeedRun;
+use seed_runner::{run_seed, SeedPlan};
 use test_phase::has_test_phase;
 use test_store::TestStore;
 

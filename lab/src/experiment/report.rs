@@ -17,9 +17,10 @@ use super::paired_statistics::{
 };
 use super::reference_noise::NoiseComponents;
 use super::seed_report::{BOTTOM_CURRICULA, TOP_CURRICULA};
+use super::seed_verification::{VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
 use super::statistics::MeanStd;
 use super::test_phase::TEST_SEED_SALT;
-use super::verification::{Interval, VerificationAggregate, VERIFY_TEST_SALT, VERIFY_TRAIN_SALT};
+use super::verification_aggregate::{Interval, VerificationAggregate};
 use super::ExperimentReport;
 
 fn pm(stats: &MeanStd) -> String {
@@ -390,8 +391,8 @@ pub fn render_report(report: &ExperimentReport, figures: &[Figure]) -> String {
         verification_section(&mut md, report, verification);
         let rules = &report.config.rules;
         if !rules.is_empty() {
-            let rows = super::selection_rule::rule_rows(verification, rules);
-            md.push_str(&super::selection_rule::report_section(
+            let rows = super::rule_comparison::rule_rows(verification, rules);
+            md.push_str(&super::rule_comparison::report_section(
                 &rows,
                 rules,
                 verification.noise.as_ref(),
