@@ -19,3 +19,13 @@ pub const POLICY_CHUNK_BYTES: usize = 1 << 20;
 
 /// Parent policies up to this size travel inside the assignment (`parent_policy_bytes`).
 pub const INLINE_POLICY_BYTES: usize = 64 << 10;
+
+/// The request metadata key by which a worker whose slots are all busy asks, on `PollWork` or on
+/// `SubmitResult` with `want_next`, for one job to hold *ahead* of them (design.md §10, "A job
+/// held ahead"); its value is [`AHEAD_VALUE`]. Metadata rather than a message field, so the
+/// messages (and the Python SDK's generated module) stay as they are: a worker that never sends
+/// it sees no change.
+pub const AHEAD_METADATA: &str = "cursus-ahead";
+
+/// The value of [`AHEAD_METADATA`].
+pub const AHEAD_VALUE: &str = "1";

@@ -3,7 +3,8 @@
 //! a coordinator killed with SIGKILL and restarted on the same cache (no stored node is trained
 //! again; also while speculating), and a job handed back by a worker that cannot run it (another
 //! worker runs it). Each run's result equals an uninterrupted local run's. A job handed back for
-//! ever (a livelock no attempt counts) ends the run at `--stall-timeout`.
+//! ever (a livelock no attempt counts) ends the run at `--stall-timeout`. A worker killed while it
+//! holds a job ahead of its slot loses nothing: both its jobs are reassigned.
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -52,6 +53,29 @@ fn a_killed_workers_job_is_reassigned_and_the_restarted_worker_rejoins() {
         2,
         "the restarted worker joined again"
     );
+    assert_same_as_local(dir.path(), &KEY_CORRIDOR);
+}
+
+#[test]
+fn a_worker_killed_holding_a_job_ahead_loses_nothing() {
+    // A worker holds one job ahead of its slot while it evaluates (design.md §10). Killed then,
+    // both its jobs are reassigned (the one held ahead uncounted), and the run's result is the
+    // local one.
+    let dir = tempfile::tempdir().unwrap();
+    let (coordinator, port) = start_fault_run(dir.path());
+    let doomed = worker(dir.path(), port, "a", &[]);
+    doomed.wait_for(&["job held ahead"], 1, MINUTE);
+    doomed.signal(libc::SIGKILL);
+    let _ = doomed.wait_exit(Duration::from_secs(5));
+    let _steady = worker(dir.path(), port, "b", &[]);
+    let lost = coordinator.wait_for(&["worker lost", "worker=a"], 1, Duration::from_secs(10));
+    // KeyCorridor evaluations take far longer than the kill: the job running and the one held
+    // ahead of it, both queued again, neither at its last attempt.
+    assert!(
+        lost.contains("requeued=[\"") && lost.contains("\", \"") && lost.contains("failed=[]"),
+        "both jobs were requeued: {lost}"
+    );
+    coordinator.wait_success(MINUTE);
     assert_same_as_local(dir.path(), &KEY_CORRIDOR);
 }
 

@@ -33,6 +33,10 @@ pub(crate) struct Shared<T: Transport> {
     /// are dropped. `abandon_told` wakes the slots when one is added.
     pub(crate) abandoned: Mutex<FxHashSet<String>>,
     pub(crate) abandon_told: Notify,
+    /// The job held ahead of the slots (design.md §10), with the worker id it was assigned
+    /// under: the first slot to free runs it. Whoever asks for it holds the lock until the
+    /// answer, so a slot that frees meanwhile waits for that answer instead of asking again.
+    pub(crate) ahead: Arc<tokio::sync::Mutex<Option<AheadJob>>>,
     pub(crate) evaluations: EvaluationThreads,
     /// SIGTERM: stop polling, finish or hand back the running jobs, leave.
     pub(crate) shutdown: CancellationToken,
@@ -109,12 +113,44 @@ impl<T: Transport> Shared<T> {
             running: Mutex::new(FxHashSet::default()),
             abandoned: Mutex::new(FxHashSet::default()),
             abandon_told: Notify::new(),
+            ahead: Arc::new(tokio::sync::Mutex::new(None)),
             evaluations: EvaluationThreads::new(config.slots, "cursus-worker-evaluation"),
             coordinator,
             config,
             shutdown,
             finished: CancellationToken::new(),
         }
+    }
+}
+
+/// A job held ahead of the slots: the worker id it was assigned under, and the assignment.
+pub(crate) type AheadJob = (String, cursus_proto::v1::Assignment);
+
+impl<T: Transport> Shared<T> {
+    /// Keeps `assignment` (for `worker_id`) as the job held ahead, listed in heartbeats from now
+    /// on (so that the coordinator can tell the worker to abandon it).
+    pub fn keep_ahead(
+        &self,
+        slot: &mut Option<AheadJob>,
+        worker_id: String,
+        assignment: cursus_proto::v1::Assignment,
+    ) {
+        self.running
+            .lock()
+            .expect("running lock")
+            .insert(assignment.job_id.clone());
+        *slot = Some((worker_id, assignment));
+    }
+
+    /// Takes the job held ahead out of `slot`: no longer listed in heartbeats until a slot holds
+    /// it ([`Shared::hold`]).
+    pub fn take_ahead(&self, slot: &mut Option<AheadJob>) -> Option<AheadJob> {
+        let taken = slot.take()?;
+        self.running
+            .lock()
+            .expect("running lock")
+            .remove(&taken.1.job_id);
+        Some(taken)
     }
 }
 

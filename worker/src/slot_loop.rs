@@ -19,7 +19,21 @@
 //!   without an answer ([`crate::contact`]), or at once stop on a permanent failure.
 //! - **Abandon** (the coordinator took the job back past its evaluation deadline, design.md
 //!   §6.1): a thread cannot be stopped, so the computation runs to its end, but its result is
-//!   dropped, and the slot takes its next job only when the computation returns.
+//!   dropped, and the slot takes its next job only when the computation returns; the job held
+//!   ahead, which would wait behind it, is handed back.
+//!
+//! **A job held ahead** (design.md §10): while a slot evaluates, the worker asks for one job more
+//! (`PollWork` with the ahead metadata, answered at once). When an evaluation ends with a job held
+//! ahead, the slot starts that job first and sends the result behind it, in the background,
+//! asking with it for the next job ahead (again answered at once); so neither the result's round
+//! trip nor the next job's wait is on the slot's path. Without a job held ahead (the coordinator
+//! had none to spare) the result goes as before, its reply waiting up to one poll for the next
+//! job. The worker holds at most one job ahead; whoever asks for it holds [`Shared::ahead`]'s
+//! lock until the answer, so a slot that frees meanwhile waits for that answer (one round trip at
+//! most) rather than asking again, and the coordinator's view (design.md §10: the job held ahead
+//! runs when the worker reports on one of its running jobs) matches what the worker does. A
+//! draining worker asks for nothing ahead, and a job held ahead when it stops goes back with
+//! `Leave`.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -29,6 +43,7 @@ use cursus_common::evaluation::{NodeEvaluation, TestOutcome};
 use cursus_common::task_set_evaluation::{evaluate_encoded, test_encoded, EncodedEvaluationError};
 use cursus_proto::convert::{failure_header, policy_ref, result_header, test_header};
 use cursus_proto::v1;
+use tokio::sync::OwnedMutexGuard;
 use tonic::Code;
 use tracing::{debug, info, warn};
 
@@ -36,28 +51,66 @@ use crate::contact::error_chain;
 use crate::error::WorkerError;
 use crate::fetch::{prepare, PrepareError};
 use crate::kept_results::{EvaluationKey, KeptResult};
-use crate::shared::Shared;
+use crate::shared::{AheadJob, Shared};
 use crate::submit::{hand_back, submit};
 use crate::transport::Transport;
 
 /// How long a slot waits before polling again a coordinator that said it is stopping.
 const STOPPING_RETRY: Duration = Duration::from_millis(500);
 
-/// One slot: returns the jobs it handed back.
+/// A job for a slot: the worker id it was assigned under, the assignment, and whether it was
+/// held ahead (then the result sent behind it asks for the job after it).
+struct Pending {
+    worker_id: String,
+    assignment: v1::Assignment,
+    was_ahead: bool,
+}
+
+/// One slot: returns the jobs it handed back. Before it returns, every answer the worker still
+/// waits for about a job held ahead (a request, a result sent behind one) has come, so that a
+/// `Leave` after it returns every job this worker holds.
 pub(crate) async fn slot_loop<T: Transport>(
     shared: Arc<Shared<T>>,
     slot: usize,
 ) -> Result<Vec<String>, WorkerError> {
+    let result = serve(&shared, slot).await;
+    drop(shared.ahead.lock().await);
+    result
+}
+
+async fn serve<T: Transport>(
+    shared: &Arc<Shared<T>>,
+    slot: usize,
+) -> Result<Vec<String>, WorkerError> {
+    let shared = shared.clone();
     let mut handed_back = Vec::new();
     let mut backoff = Duration::from_millis(50);
-    let mut pending: Option<(String, v1::Assignment)> = None;
+    let mut pending: Option<Pending> = None;
     loop {
         if shared.shutdown.is_cancelled() || shared.finished.is_cancelled() {
-            // A job received with the last result is handed back by Leave.
+            // A job received with the last result, or held ahead, is handed back by Leave.
             return Ok(handed_back);
         }
-        if let Some((worker_id, assignment)) = pending.take() {
-            match run_assignment(&shared, &worker_id, assignment).await {
+        if pending.is_none() {
+            // A job held ahead that no running job waited for (it came after the slot's last
+            // result, or the slot's last job could not run).
+            let mut ahead = shared.ahead.lock().await;
+            pending = shared
+                .take_ahead(&mut ahead)
+                .map(|(worker_id, assignment)| Pending {
+                    worker_id,
+                    assignment,
+                    was_ahead: true,
+                });
+            drop(ahead);
+        }
+        if let Some(Pending {
+            worker_id,
+            assignment,
+            was_ahead,
+        }) = pending.take()
+        {
+            match run_assignment(&shared, &worker_id, assignment, was_ahead).await {
                 AssignmentEnd::Done {
                     next,
                     run_finished,
@@ -70,7 +123,18 @@ pub(crate) async fn slot_loop<T: Transport>(
                     if stopping {
                         coordinator_stopping(&shared, slot).await?;
                     }
-                    pending = next.map(|assignment| (worker_id, *assignment));
+                    pending = next.map(|next| match next {
+                        Next::Assigned(assignment) => Pending {
+                            worker_id,
+                            assignment: *assignment,
+                            was_ahead: false,
+                        },
+                        Next::HeldAhead(worker_id, assignment) => Pending {
+                            worker_id,
+                            assignment: *assignment,
+                            was_ahead: true,
+                        },
+                    });
                 }
                 AssignmentEnd::HandedBack(job) => handed_back.push(job),
             }
@@ -84,7 +148,7 @@ pub(crate) async fn slot_loop<T: Transport>(
             wait_ms: shared.config.poll_wait.as_millis() as u32,
         };
         let reply = tokio::select! {
-            reply = shared.coordinator.poll_work(request) => reply,
+            reply = shared.coordinator.poll_work(request, false) => reply,
             () = shared.shutdown.cancelled() => return Ok(handed_back),
             () = shared.finished.cancelled() => return Ok(handed_back),
         };
@@ -104,9 +168,11 @@ pub(crate) async fn slot_loop<T: Transport>(
                     tokio::time::sleep(Duration::from_millis(500)).await;
                     continue;
                 }
-                pending = reply
-                    .assignment
-                    .map(|assignment| (registration.worker_id.clone(), assignment));
+                pending = reply.assignment.map(|assignment| Pending {
+                    worker_id: registration.worker_id.clone(),
+                    assignment,
+                    was_ahead: false,
+                });
             }
             Err(status) if status.code() == Code::NotFound => {
                 shared.contact.answered();
@@ -153,12 +219,20 @@ async fn coordinator_stopping<T: Transport>(
     Ok(())
 }
 
+/// The job a slot runs after the one that ended.
+enum Next {
+    /// Sent with the reply to the result, under the same worker id.
+    Assigned(Box<v1::Assignment>),
+    /// The job held ahead (with the worker id it was assigned under); the result goes behind it.
+    HeldAhead(String, Box<v1::Assignment>),
+}
+
 /// How one assignment ended.
 enum AssignmentEnd {
     /// Finished (or dropped); the coordinator's reply may carry the next job.
     Done {
-        /// The next job, sent with the reply to the result.
-        next: Option<Box<v1::Assignment>>,
+        /// The next job: sent with the reply to the result, or the one held ahead.
+        next: Option<Next>,
         /// The run is over.
         run_finished: bool,
         /// The coordinator is going away before the run is over.
@@ -174,11 +248,84 @@ const NOTHING_NEXT: AssignmentEnd = AssignmentEnd::Done {
     stopping: false,
 };
 
-/// Runs one assignment to its end.
+/// What a finished job sends back.
+enum Finished {
+    /// A node evaluation's numbers and child policy, kept for the coordinator that resumes the run
+    /// if they cannot be delivered (with the evaluation's key).
+    Evaluated(Option<EvaluationKey>, KeptResult),
+    /// A test job's result header (not kept if undelivered: design.md §8).
+    Tested(v1::ResultHeader),
+}
+
+/// What a result asks for with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ask {
+    /// Nothing (draining).
+    Nothing,
+    /// The next job, the reply waiting up to one poll for it.
+    Next,
+    /// The next job to hold ahead, answered at once (design.md §10).
+    Ahead,
+}
+
+/// Asks, in the background, for a job to hold ahead of the slots, unless the worker is draining,
+/// holds one already, or is asking already (design.md §10).
+fn ask_ahead<T: Transport>(shared: &Arc<Shared<T>>, worker_id: &str) {
+    if shared.shutdown.is_cancelled() {
+        return;
+    }
+    let Ok(mut ahead) = shared.ahead.clone().try_lock_owned() else {
+        return;
+    };
+    if ahead.is_some() {
+        return;
+    }
+    let shared = shared.clone();
+    let worker_id = worker_id.to_string();
+    tokio::spawn(async move {
+        let request = v1::PollWorkRequest {
+            worker_id: worker_id.clone(),
+            wait_ms: 0,
+        };
+        match shared.coordinator.poll_work(request, true).await {
+            Ok(reply) => {
+                if let Some(assignment) = reply.assignment {
+                    debug!(worker = %shared.config.name, job = %assignment.job_id, "job held ahead");
+                    shared.keep_ahead(&mut ahead, worker_id, assignment);
+                }
+            }
+            // The slot's own calls notice a lost coordinator or registration.
+            Err(status) => {
+                debug!(worker = %shared.config.name, error = %status.message(), "no job held ahead: the request failed");
+            }
+        }
+    });
+}
+
+/// Hands back the job held ahead, if any: the slot it waited for stays busy with a computation
+/// that cannot be stopped (its job was abandoned).
+async fn hand_back_ahead<T: Transport>(shared: &Shared<T>) {
+    let taken = shared.take_ahead(&mut *shared.ahead.lock().await);
+    let Some((worker_id, assignment)) = taken else {
+        return;
+    };
+    info!(worker = %shared.config.name, job = %assignment.job_id, "job held ahead handed back: the job before it was abandoned and still occupies its slot");
+    hand_back(
+        shared,
+        &worker_id,
+        &assignment.job_id,
+        "the job before it on this worker was abandoned and still occupies the slot",
+    )
+    .await;
+}
+
+/// Runs one assignment to its end; `was_ahead`: it was held ahead, and the result before it asked
+/// for the job after it (else the worker asks for one ahead while it runs).
 async fn run_assignment<T: Transport>(
     shared: &Arc<Shared<T>>,
     worker_id: &str,
     assignment: v1::Assignment,
+    was_ahead: bool,
 ) -> AssignmentEnd {
     let job_id = assignment.job_id.clone();
     let run_id = assignment.run_id.clone();
@@ -188,7 +335,13 @@ async fn run_assignment<T: Transport>(
         .and_then(|key| shared.kept.lock().expect("kept lock").take(key));
     if let (Some(key), Some(kept)) = (key.clone(), kept) {
         info!(run = %run_id, worker = %shared.config.name, job = %job_id, score = kept.numbers.score, "result kept from an earlier coordinator: sent without evaluating again");
-        return deliver(shared, worker_id, &job_id, key, kept).await;
+        return finish(
+            shared,
+            worker_id,
+            &job_id,
+            Finished::Evaluated(Some(key), kept),
+        )
+        .await;
     }
     let held = shared.hold(&job_id);
     let prepared = match prepare(shared, worker_id, assignment).await {
@@ -199,6 +352,7 @@ async fn run_assignment<T: Transport>(
                 shared,
                 failure_header(worker_id, &job_id, error.to_string()),
                 None,
+                false,
             )
             .await;
             return NOTHING_NEXT;
@@ -232,6 +386,9 @@ async fn run_assignment<T: Transport>(
                 inputs.seed,
             )),
         });
+        if !was_ahead {
+            ask_ahead(shared, worker_id);
+        }
         let drain_over = async {
             shared.shutdown.cancelled().await;
             tokio::time::sleep(shared.config.drain_grace).await;
@@ -244,6 +401,7 @@ async fn run_assignment<T: Transport>(
             () = shared.abandon_of(&job_id) => {
                 // No longer ours: stop listing it, let the computation end, drop its result.
                 held.release();
+                hand_back_ahead(shared).await;
                 tokio::select! {
                     _ = &mut task => {}
                     () = shared.shutdown.cancelled() => {}
@@ -265,23 +423,8 @@ async fn run_assignment<T: Transport>(
     let failure = match joined {
         Ok(Computed::Tested(Ok(outcome))) => {
             debug!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = outcome.score, steps = outcome.steps, seconds, "test finished");
-            let mut header = test_header(&outcome, worker_id, &job_id);
-            if !shared.shutdown.is_cancelled() {
-                header.want_next = true;
-                header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
-            }
-            // Not kept if undelivered (design.md §8): the resumed experiment asks again.
-            return match submit(shared, header, None).await {
-                Some(reply) => {
-                    shared.contact.answered();
-                    AssignmentEnd::Done {
-                        next: reply.next_assignment.map(Box::new),
-                        run_finished: reply.run_finished,
-                        stopping: reply.coordinator_stopping,
-                    }
-                }
-                None => NOTHING_NEXT,
-            };
+            let header = test_header(&outcome, worker_id, &job_id);
+            return finish(shared, worker_id, &job_id, Finished::Tested(header)).await;
         }
         Ok(Computed::Evaluated(Ok((evaluation, child)))) => {
             let numbers = evaluation.result;
@@ -294,12 +437,7 @@ async fn run_assignment<T: Transport>(
                 .insert(reference.digest.clone(), child.clone());
             debug!(run = %run_id, node = %prepared.label, worker = %shared.config.name, score = numbers.score, steps = numbers.source_steps + numbers.target_steps, seconds, "evaluation finished");
             let kept = KeptResult { numbers, child };
-            if let Some(key) = key {
-                return deliver(shared, worker_id, &job_id, key, kept).await;
-            }
-            let header = result_header(&numbers, worker_id, &job_id, reference);
-            submit(shared, header, Some(kept.child)).await;
-            return NOTHING_NEXT;
+            return finish(shared, worker_id, &job_id, Finished::Evaluated(key, kept)).await;
         }
         Ok(Computed::Evaluated(Err(error)) | Computed::Tested(Err(error))) => {
             warn!(run = %run_id, node = %prepared.label, worker = %shared.config.name, %error, "evaluation failed");
@@ -310,7 +448,13 @@ async fn run_assignment<T: Transport>(
             error.to_string()
         }
     };
-    submit(shared, failure_header(worker_id, &job_id, failure), None).await;
+    submit(
+        shared,
+        failure_header(worker_id, &job_id, failure),
+        None,
+        false,
+    )
+    .await;
     NOTHING_NEXT
 }
 
@@ -322,36 +466,107 @@ enum Computed {
     Tested(Result<TestOutcome, EncodedEvaluationError>),
 }
 
-/// Sends a finished result (asking for the next job unless draining). If it cannot be delivered,
-/// or the coordinator took it while stopping (its run ended without it), the result is kept for
-/// the coordinator that resumes the run.
-async fn deliver<T: Transport>(
+/// Sends what a finished job gives back. With a job held ahead (and not draining), the slot runs
+/// that job next and the result goes behind it, in the background, asking for the next job ahead
+/// ([`send_behind`]); otherwise it is sent now, asking for the next job unless draining.
+async fn finish<T: Transport>(
     shared: &Arc<Shared<T>>,
     worker_id: &str,
     job_id: &str,
-    key: EvaluationKey,
-    kept: KeptResult,
+    finished: Finished,
 ) -> AssignmentEnd {
-    let mut header = result_header(&kept.numbers, worker_id, job_id, policy_ref(&kept.child));
-    if !shared.shutdown.is_cancelled() {
-        header.want_next = true;
-        header.next_wait_ms = shared.config.poll_wait.as_millis() as u32;
+    if shared.shutdown.is_cancelled() {
+        return send(shared, worker_id, job_id, finished, Ask::Nothing).await;
     }
-    let reply = submit(shared, header, Some(kept.child.clone())).await;
+    let mut ahead = shared.ahead.clone().lock_owned().await;
+    let Some((ahead_worker, assignment)) = shared.take_ahead(&mut ahead) else {
+        drop(ahead);
+        return send(shared, worker_id, job_id, finished, Ask::Next).await;
+    };
+    tokio::spawn(send_behind(
+        shared.clone(),
+        worker_id.to_string(),
+        job_id.to_string(),
+        finished,
+        ahead,
+    ));
+    AssignmentEnd::Done {
+        next: Some(Next::HeldAhead(ahead_worker, Box::new(assignment))),
+        run_finished: false,
+        stopping: false,
+    }
+}
+
+/// Sends a result while the slot runs the job that was held ahead, asking for the next job
+/// ahead, which is kept in `ahead` (whose lock is held until the answer).
+async fn send_behind<T: Transport>(
+    shared: Arc<Shared<T>>,
+    worker_id: String,
+    job_id: String,
+    finished: Finished,
+    mut ahead: OwnedMutexGuard<Option<AheadJob>>,
+) {
+    let end = send(&shared, &worker_id, &job_id, finished, Ask::Ahead).await;
+    if let AssignmentEnd::Done {
+        next, run_finished, ..
+    } = end
+    {
+        if run_finished && !shared.config.stay {
+            run_over(&shared);
+        }
+        if let Some(Next::Assigned(assignment)) = next {
+            debug!(worker = %shared.config.name, job = %assignment.job_id, "job held ahead");
+            shared.keep_ahead(&mut ahead, worker_id, *assignment);
+        }
+    }
+}
+
+/// Sends a finished job's result, asking for `ask`. An evaluation's result that cannot be
+/// delivered, or that the coordinator took while stopping (its run ended without it), is kept
+/// for the coordinator that resumes the run; a test job's is not (design.md §8).
+async fn send<T: Transport>(
+    shared: &Arc<Shared<T>>,
+    worker_id: &str,
+    job_id: &str,
+    finished: Finished,
+    ask: Ask,
+) -> AssignmentEnd {
+    let (mut header, child, key) = match finished {
+        Finished::Evaluated(key, kept) => {
+            let header = result_header(&kept.numbers, worker_id, job_id, policy_ref(&kept.child));
+            (header, Some(kept), key)
+        }
+        Finished::Tested(header) => (header, None, None),
+    };
+    let evaluation_without_key = child.is_some() && key.is_none();
+    if ask != Ask::Nothing && !evaluation_without_key {
+        header.want_next = true;
+        header.next_wait_ms = match ask {
+            Ask::Ahead => 0,
+            _ => shared.config.poll_wait.as_millis() as u32,
+        };
+    }
+    let policy = child.as_ref().map(|kept| kept.child.clone());
+    let reply = submit(shared, header, policy, ask == Ask::Ahead).await;
     let stopping = reply
         .as_ref()
         .is_none_or(|reply| reply.coordinator_stopping);
-    if stopping {
-        info!(worker = %shared.config.name, job = %job_id, "result kept for the coordinator that resumes the run");
-        shared.kept.lock().expect("kept lock").keep(key, kept);
-    } else {
-        shared.contact.answered();
+    match (key, child) {
+        (Some(key), Some(kept)) if stopping => {
+            info!(worker = %shared.config.name, job = %job_id, "result kept for the coordinator that resumes the run");
+            shared.kept.lock().expect("kept lock").keep(key, kept);
+        }
+        (Some(_), Some(_)) => shared.contact.answered(),
+        _ if reply.is_some() => shared.contact.answered(),
+        _ => {}
     }
     match reply {
         Some(reply) => AssignmentEnd::Done {
-            next: reply.next_assignment.map(Box::new),
+            next: reply
+                .next_assignment
+                .map(|assignment| Next::Assigned(Box::new(assignment))),
             run_finished: reply.run_finished,
-            stopping,
+            stopping: reply.coordinator_stopping,
         },
         None => NOTHING_NEXT,
     }
@@ -417,6 +632,71 @@ mod tests {
         // coordinator's finish linger need not wait for it.
         assert_eq!(state.leaves.len(), 1);
         assert!(state.leaves[0].returned_jobs.is_empty());
+    }
+
+    #[tokio::test]
+    async fn with_a_job_held_ahead_every_job_is_evaluated_once_and_at_most_one_waits() {
+        let coordinator = TestCoordinator::default();
+        let jobs: Vec<TestJob> = (0..6)
+            .map(|i| TestJob::synthetic(&format!("job-{i}"), i % 3, 100 + i as u64))
+            .collect();
+        for job in &jobs {
+            coordinator.queue(job);
+        }
+        {
+            let mut state = coordinator.state();
+            state.finish_when_done = true;
+            state.grant_ahead = true;
+        }
+        let exit = run(&coordinator, config(1, GRACE, GIVE_UP)).await.unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        let state = coordinator.state();
+        // One slot: the job it runs and one held ahead of it are out at once, never three.
+        assert_eq!(state.most_out, 2);
+        assert!(state.ahead_requests > 0);
+        // Every job answered once, in the order given out (a slot runs the job held ahead
+        // next), with the numbers and child policy it computes anywhere.
+        let answered: Vec<&str> = state
+            .results
+            .iter()
+            .map(|result| result.header.job_id.as_str())
+            .collect();
+        let expected: Vec<&str> = jobs.iter().map(|job| job.job_id.as_str()).collect();
+        assert_eq!(answered, expected);
+        for (received, job) in state.results.iter().zip(&jobs) {
+            let (numbers, child) = job.expected();
+            assert_eq!(received.header.score, numbers.score);
+            assert_eq!(received.policy, child);
+            assert!(received.header.want_next);
+        }
+        assert!(state.handed_back.is_empty());
+        assert_eq!(state.leaves.len(), 1);
+    }
+
+    #[tokio::test]
+    async fn an_abandoned_job_hands_back_the_job_held_ahead_of_it() {
+        let coordinator = TestCoordinator::default();
+        coordinator.queue(&TestJob::slow("slow-job"));
+        coordinator.queue(&TestJob::synthetic("next-job", 0, 1));
+        {
+            let mut state = coordinator.state();
+            state.abandon.insert("slow-job".into());
+            state.finish_when_done = true;
+            state.grant_ahead = true;
+        }
+        let exit = run(&coordinator, config(1, GRACE, GIVE_UP)).await.unwrap();
+        assert_eq!(exit, WorkerExit::RunFinished);
+        let state = coordinator.state();
+        // next-job was held ahead of slow-job; slow-job's computation cannot be stopped, so
+        // next-job goes back rather than wait behind it, and nothing is answered.
+        assert_eq!(state.ahead_requests, 1);
+        let handed_back: Vec<&str> = state
+            .handed_back
+            .iter()
+            .map(|request| request.job_id.as_str())
+            .collect();
+        assert_eq!(handed_back, ["next-job"]);
+        assert!(state.results.is_empty());
     }
 
     #[tokio::test]

@@ -11,12 +11,14 @@ use tracing::{info, warn};
 use crate::shared::Shared;
 use crate::transport::Transport;
 
-/// Streams a result: the header, then the child policy in chunks of at most 1 MiB. Returns the
+/// Streams a result: the header, then the child policy in chunks of at most 1 MiB; with `ahead`,
+/// the next job it asks for is to be held ahead of the busy slots (design.md §10). Returns the
 /// coordinator's reply if it was delivered.
 pub(crate) async fn submit<T: Transport>(
     shared: &Shared<T>,
     header: v1::ResultHeader,
     child: Option<Arc<Vec<u8>>>,
+    ahead: bool,
 ) -> Option<v1::SubmitResultReply> {
     let job_id = header.job_id.clone();
     let mut chunks = vec![v1::ResultChunk {
@@ -33,7 +35,7 @@ pub(crate) async fn submit<T: Transport>(
     }
     // With `want_next` the reply waits up to one poll for the next job; a job that arrives while
     // draining goes back to the coordinator with Leave.
-    match shared.coordinator.submit_result(chunks).await {
+    match shared.coordinator.submit_result(chunks, ahead).await {
         Ok(reply) => {
             if !reply.accepted {
                 info!(worker = %shared.config.name, job = %job_id, "result not needed: the job was done elsewhere");

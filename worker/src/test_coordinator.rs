@@ -72,6 +72,10 @@ pub struct State {
     pub(crate) known_workers: HashSet<String>,
     /// Every worker id given out, in order.
     pub(crate) registrations: Vec<String>,
+    /// Give jobs to requests for a job held ahead (design.md §10); without it they get none.
+    pub(crate) grant_ahead: bool,
+    /// Requests for a job held ahead (polls and results), granted or not.
+    pub(crate) ahead_requests: usize,
     /// Jobs given out and not yet answered (result or hand-back).
     pub(crate) out: HashSet<String>,
     /// The most jobs out at once.
@@ -205,7 +209,11 @@ impl Transport for TestCoordinator {
         })
     }
 
-    async fn poll_work(&self, request: v1::PollWorkRequest) -> Result<v1::PollWorkReply, Status> {
+    async fn poll_work(
+        &self,
+        request: v1::PollWorkRequest,
+        ahead: bool,
+    ) -> Result<v1::PollWorkReply, Status> {
         {
             let mut state = self.state();
             if state.unavailable_polls > 0 {
@@ -218,6 +226,12 @@ impl Transport for TestCoordinator {
                     coordinator_stopping: true,
                     ..Default::default()
                 });
+            }
+            if ahead {
+                state.ahead_requests += 1;
+                if !state.grant_ahead {
+                    return Ok(v1::PollWorkReply::default());
+                }
             }
             if let Some(job) = state.give_out() {
                 return Ok(v1::PollWorkReply {
@@ -275,6 +289,7 @@ impl Transport for TestCoordinator {
     async fn submit_result(
         &self,
         chunks: Vec<v1::ResultChunk>,
+        ahead: bool,
     ) -> Result<v1::SubmitResultReply, Status> {
         let mut header = None;
         let mut policy = Vec::new();
@@ -295,7 +310,13 @@ impl Transport for TestCoordinator {
         let want_next = header.want_next;
         state.results.push(Received { header, policy });
         let stopping = state.stopping;
-        let next = (want_next && !stopping).then(|| state.give_out()).flatten();
+        if want_next && ahead {
+            state.ahead_requests += 1;
+        }
+        let granted = !ahead || state.grant_ahead;
+        let next = (want_next && !stopping && granted)
+            .then(|| state.give_out())
+            .flatten();
         Ok(v1::SubmitResultReply {
             accepted,
             run_finished: want_next && next.is_none() && state.run_finished(),

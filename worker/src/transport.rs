@@ -30,10 +30,14 @@ pub trait Transport: Send + Sync + 'static {
         request: v1::HeartbeatRequest,
     ) -> impl Future<Output = Result<v1::HeartbeatReply, Status>> + Send;
 
-    /// `PollWork`: ask for a job, waiting up to `wait_ms` for one.
+    /// `PollWork`: ask for a job, waiting up to `wait_ms` for one; with `ahead`, for a job to
+    /// hold ahead of the worker's busy slots (design.md §10: the [`AHEAD_METADATA`] metadata).
+    ///
+    /// [`AHEAD_METADATA`]: cursus_proto::AHEAD_METADATA
     fn poll_work(
         &self,
         request: v1::PollWorkRequest,
+        ahead: bool,
     ) -> impl Future<Output = Result<v1::PollWorkReply, Status>> + Send;
 
     /// `FetchTaskSet`: a task set's file content by digest.
@@ -48,10 +52,12 @@ pub trait Transport: Send + Sync + 'static {
         request: v1::FetchPolicyRequest,
     ) -> impl Future<Output = Result<Self::PolicyChunks, Status>> + Send;
 
-    /// `SubmitResult`: a result header, then the child policy's chunks.
+    /// `SubmitResult`: a result header, then the child policy's chunks; with `ahead`, the next
+    /// job the header asks for (`want_next`) is to be held ahead of the worker's busy slots.
     fn submit_result(
         &self,
         chunks: Vec<v1::ResultChunk>,
+        ahead: bool,
     ) -> impl Future<Output = Result<v1::SubmitResultReply, Status>> + Send;
 
     /// `HandBack`: give back a job this worker cannot run.
@@ -83,8 +89,12 @@ impl Transport for CoordinatorClient {
         Ok(reply.into_inner())
     }
 
-    async fn poll_work(&self, request: v1::PollWorkRequest) -> Result<v1::PollWorkReply, Status> {
-        let reply = CoordinatorClient::poll_work(&mut self.clone(), request).await?;
+    async fn poll_work(
+        &self,
+        request: v1::PollWorkRequest,
+        ahead: bool,
+    ) -> Result<v1::PollWorkReply, Status> {
+        let reply = CoordinatorClient::poll_work(&mut self.clone(), asking(request, ahead)).await?;
         Ok(reply.into_inner())
     }
 
@@ -107,8 +117,9 @@ impl Transport for CoordinatorClient {
     async fn submit_result(
         &self,
         chunks: Vec<v1::ResultChunk>,
+        ahead: bool,
     ) -> Result<v1::SubmitResultReply, Status> {
-        let chunks = tokio_stream::iter(chunks);
+        let chunks = asking(tokio_stream::iter(chunks), ahead);
         let reply = CoordinatorClient::submit_result(&mut self.clone(), chunks).await?;
         Ok(reply.into_inner())
     }
@@ -122,4 +133,16 @@ impl Transport for CoordinatorClient {
         let reply = CoordinatorClient::leave(&mut self.clone(), request).await?;
         Ok(reply.into_inner())
     }
+}
+
+/// A request carrying, with `ahead`, the metadata that asks for a job held ahead.
+fn asking<T>(message: T, ahead: bool) -> tonic::Request<T> {
+    let mut request = tonic::Request::new(message);
+    if ahead {
+        request.metadata_mut().insert(
+            cursus_proto::AHEAD_METADATA,
+            tonic::metadata::MetadataValue::from_static(cursus_proto::AHEAD_VALUE),
+        );
+    }
+    request
 }

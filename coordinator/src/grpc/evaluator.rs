@@ -145,6 +145,9 @@ impl GrpcEvaluator {
                 Attempted::Retried { label, attempts } => {
                     warn!(run = %self.run_id, node = %label, worker = %late.worker, job = %late.job, attempts, max_attempts = MAX_FAILED_ATTEMPTS, "evaluation past its deadline: the worker is told to abandon it, queued again for another attempt");
                 }
+                Attempted::NotStarted { label } => {
+                    warn!(run = %self.run_id, node = %label, worker = %late.worker, job = %late.job, "job held ahead past the evaluation deadline, never started: the worker is told to abandon it, queued again (not an attempt)");
+                }
                 Attempted::Final { label } | Attempted::Superseded { label } => {
                     error!(run = %self.run_id, node = %label, worker = %late.worker, job = %late.job, attempts = MAX_FAILED_ATTEMPTS, "evaluation past its deadline on every attempt: the run fails");
                 }

@@ -32,7 +32,9 @@ use cursus_proto::convert::{
 };
 use cursus_proto::v1::coordinator_server::Coordinator;
 use cursus_proto::v1::{self, result_chunk::Part};
-use cursus_proto::{INLINE_POLICY_BYTES, POLICY_CHUNK_BYTES, PROTOCOL_VERSION};
+use cursus_proto::{
+    AHEAD_METADATA, AHEAD_VALUE, INLINE_POLICY_BYTES, POLICY_CHUNK_BYTES, PROTOCOL_VERSION,
+};
 use tokio::time::Instant;
 use tokio_stream::{Stream, StreamExt};
 use tokio_util::sync::CancellationToken;
@@ -271,14 +273,16 @@ impl CoordinatorService {
 
 impl CoordinatorService {
     /// A long poll for `worker`'s next job (PollWork, or SubmitResult with `want_next`).
+    /// With `ahead`, a job to hold ahead of the worker's busy slots (design.md §10).
     async fn next_job(
         &self,
         worker: &str,
         wait: Duration,
+        ahead: bool,
     ) -> Result<v1::PollWorkReply, ServiceError> {
-        Ok(match self.cluster.poll(worker, wait).await {
+        Ok(match self.cluster.poll_for(worker, wait, ahead).await {
             Poll::Job(job_id, spec) => {
-                debug!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, "job assigned");
+                debug!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, ahead, "job assigned");
                 let send_policy = self
                     .cluster
                     .with(|state| state.needs_policy(worker, &spec.parent_digest));
@@ -309,6 +313,7 @@ impl CoordinatorService {
         &self,
         accepted: bool,
         header: &v1::ResultHeader,
+        ahead: bool,
     ) -> Result<Response<v1::SubmitResultReply>, Status> {
         if !header.want_next {
             return Ok(Response::new(v1::SubmitResultReply {
@@ -321,7 +326,7 @@ impl CoordinatorService {
             Duration::from_millis(u64::from(header.next_wait_ms)).min(self.limits.max_poll_wait);
         // An unknown worker learns it at its next poll; the result itself was taken.
         let next = self
-            .next_job(&header.worker_id, wait)
+            .next_job(&header.worker_id, wait, ahead)
             .await
             .unwrap_or_default();
         Ok(Response::new(v1::SubmitResultReply {
@@ -341,6 +346,15 @@ impl CoordinatorService {
             CompleteError::NotHolder => ServiceError::NotHolder(job_id.to_string()),
         }
     }
+}
+
+/// Whether the call asks for a job held ahead of the worker's busy slots (design.md §10): its
+/// metadata carries [`AHEAD_METADATA`] with [`AHEAD_VALUE`].
+fn asks_ahead<T>(request: &Request<T>) -> bool {
+    request
+        .metadata()
+        .get(AHEAD_METADATA)
+        .is_some_and(|value| value.as_bytes() == AHEAD_VALUE.as_bytes())
 }
 
 /// The most characters of a worker's error (a traceback) kept in log lines and the run's error.
@@ -458,9 +472,10 @@ impl Coordinator for CoordinatorService {
         &self,
         request: Request<v1::PollWorkRequest>,
     ) -> Result<Response<v1::PollWorkReply>, Status> {
+        let ahead = asks_ahead(&request);
         let request = request.into_inner();
         let wait = Duration::from_millis(u64::from(request.wait_ms)).min(self.limits.max_poll_wait);
-        let reply = self.next_job(&request.worker_id, wait).await?;
+        let reply = self.next_job(&request.worker_id, wait, ahead).await?;
         Ok(Response::new(reply))
     }
 
@@ -504,19 +519,26 @@ impl Coordinator for CoordinatorService {
         &self,
         request: Request<Streaming<v1::ResultChunk>>,
     ) -> Result<Response<v1::SubmitResultReply>, Status> {
+        let ahead = asks_ahead(&request);
         let (header, policy) = self.read_result(request.into_inner()).await?;
         let worker_id = header.worker_id.as_str();
         let job_id = header.job_id.as_str();
         let worker = self.worker_name(worker_id);
         let holding = self.cluster.with(|state| {
-            state.touch(worker_id, Instant::now());
-            state.holding(worker_id, job_id, Instant::now())
+            let now = Instant::now();
+            state.touch(worker_id, now);
+            let holding = state.holding(worker_id, job_id, now);
+            if holding.is_ok() {
+                // The slot that ran this job is free: the job held ahead, if any, runs now.
+                state.slot_freed(worker_id, job_id, now);
+            }
+            holding
         });
         let (spec, elapsed) = match holding {
             Ok(Holding::Pending(spec, elapsed)) => (spec, elapsed),
             Ok(Holding::Done) => {
                 info!(run = %self.run.run_id, worker = %worker, job = %job_id, "duplicate result dropped: the job was done already");
-                return self.result_reply(false, &header).await;
+                return self.result_reply(false, &header, ahead).await;
             }
             Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
         };
@@ -545,16 +567,16 @@ impl Coordinator for CoordinatorService {
                 Some(Attempted::Final { .. }) => {
                     error!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, attempts = MAX_FAILED_ATTEMPTS, error = %message, "evaluation failed on every attempt: the run fails");
                 }
-                Some(Attempted::Superseded { .. }) => {
+                Some(Attempted::Superseded { .. } | Attempted::NotStarted { .. }) => {
                     warn!(run = %self.run.run_id, node = %spec.label, worker = %worker, job = %job_id, error = %message, "evaluation failed on a former holder: not counted, another attempt is under way");
-                    return self.result_reply(false, &header).await;
+                    return self.result_reply(false, &header, ahead).await;
                 }
                 None => {
                     info!(run = %self.run.run_id, worker = %worker, job = %job_id, "duplicate result dropped: the job was done already");
-                    return self.result_reply(false, &header).await;
+                    return self.result_reply(false, &header, ahead).await;
                 }
             }
-            return self.result_reply(true, &header).await;
+            return self.result_reply(true, &header, ahead).await;
         };
         let completion = self
             .cluster
@@ -576,7 +598,7 @@ impl Coordinator for CoordinatorService {
             // The worker was dropped or declared dead meanwhile.
             Err(error) => return Err(self.refuse_caller(&worker, job_id, error).into()),
         };
-        self.result_reply(accepted, &header).await
+        self.result_reply(accepted, &header, ahead).await
     }
 
     async fn hand_back(
@@ -586,9 +608,14 @@ impl Coordinator for CoordinatorService {
         let request = request.into_inner();
         self.known(&request.worker_id)?;
         let worker = self.worker_name(&request.worker_id);
-        let requeued = self
-            .cluster
-            .with(|state| state.hand_back(&request.worker_id, &request.job_id));
+        let requeued = self.cluster.with(|state| {
+            let held = state.hand_back(&request.worker_id, &request.job_id);
+            if held.is_some() {
+                // A slot that could not run its job is free: the job held ahead runs now.
+                state.slot_freed(&request.worker_id, &request.job_id, Instant::now());
+            }
+            held
+        });
         match &requeued {
             Some(label) => {
                 warn!(run = %self.run.run_id, node = %label, worker = %worker, job = %request.job_id, reason = %escaped(&request.reason), "job handed back: queued again")

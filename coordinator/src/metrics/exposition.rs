@@ -24,7 +24,7 @@
 //! coordinator only:
 //! cursus_workers_alive                    gauge    live workers serving the run's domain
 //! cursus_worker_slots_alive               gauge    their evaluation slots
-//! cursus_jobs_queued                      gauge    jobs waiting for a worker
+//! cursus_jobs_queued                      gauge    jobs waiting for a worker (or held ahead of its slots)
 //! cursus_jobs_in_flight                   gauge    jobs running on a worker
 //! cursus_jobs_completed_total             counter  jobs completed
 //! cursus_attempts_failed_total            counter  failed attempts (design.md §6.1)
@@ -254,7 +254,7 @@ fn encode_cluster(
     gauge(
         out,
         "cursus_jobs_queued",
-        "Jobs waiting for a worker",
+        "Jobs waiting for a worker, or held ahead of a worker's busy slots",
         counts.queued as u64,
     )?;
     gauge(

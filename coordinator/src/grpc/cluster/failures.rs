@@ -17,10 +17,12 @@ impl ClusterState {
             if !job.refused.iter().any(|refused| refused == worker) {
                 job.refused.push(worker.to_string());
             }
-            let held = self
-                .workers
-                .get_mut(worker)
-                .and_then(|entry| entry.running.take(job_id));
+            let held = self.workers.get_mut(worker).and_then(|entry| {
+                if entry.ahead.as_deref() == Some(job_id) {
+                    entry.ahead = None;
+                }
+                entry.running.take(job_id)
+            });
             if let Some(held) = held {
                 requeued = self.requeue(FxHashSet::from_iter([held])).pop();
             }
@@ -78,6 +80,9 @@ impl ClusterState {
     ) -> Attempted {
         if let Some(entry) = self.workers.get_mut(worker) {
             entry.running.remove(job_id);
+            if entry.ahead.as_deref() == Some(job_id) {
+                entry.ahead = None;
+            }
         }
         let job = self.jobs.get_mut(job_id).expect("a pending job");
         job.failures.push((
@@ -142,6 +147,7 @@ impl ClusterState {
             return (Vec::new(), Vec::new());
         };
         let name = entry.name.clone();
+        let ahead = entry.ahead.clone();
         let mut held: Vec<JobId> = entry
             .running
             .iter()
@@ -153,8 +159,18 @@ impl ClusterState {
         held.sort_by_key(|id| std::cmp::Reverse(self.jobs[id].number));
         let (mut requeued, mut failed) = (Vec::new(), Vec::new());
         for id in held {
+            if ahead.as_ref() == Some(&id) {
+                // Held ahead, never started: queued again, not an attempt (design.md §10).
+                if let Some(entry) = self.workers.get_mut(worker) {
+                    entry.running.remove(&id);
+                }
+                requeued.extend(self.requeue(FxHashSet::from_iter([id])));
+                continue;
+            }
             match self.attempt_failed(&id, worker, name.clone(), cause.clone()) {
-                Attempted::Retried { label, .. } => requeued.push(label),
+                Attempted::Retried { label, .. } | Attempted::NotStarted { label } => {
+                    requeued.push(label)
+                }
                 Attempted::Final { label } | Attempted::Superseded { label } => failed.push(label),
             }
         }
@@ -183,13 +199,28 @@ impl ClusterState {
         late.sort_by_key(|(number, _, _)| std::cmp::Reverse(*number));
         let mut overdue = Vec::with_capacity(late.len());
         for (_, job, holder) in late {
-            let name = match self.workers.get_mut(&holder) {
+            let (name, ahead) = match self.workers.get_mut(&holder) {
                 Some(entry) => {
                     entry.abandon.insert(job.clone(), false);
-                    entry.name.clone()
+                    (entry.name.clone(), entry.ahead.as_ref() == Some(&job))
                 }
-                None => holder.clone(),
+                None => (holder.clone(), false),
             };
+            if ahead {
+                // Held ahead past the deadline, never started: taken back uncounted (§10).
+                if let Some(entry) = self.workers.get_mut(&holder) {
+                    entry.running.remove(&job);
+                }
+                let label = self.requeue(FxHashSet::from_iter([job.clone()])).pop();
+                overdue.push(Overdue {
+                    job,
+                    worker: name,
+                    attempted: Attempted::NotStarted {
+                        label: label.unwrap_or_default(),
+                    },
+                });
+                continue;
+            }
             let attempted = self.attempt_failed(
                 &job,
                 &holder,

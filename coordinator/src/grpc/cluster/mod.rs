@@ -25,6 +25,14 @@
 //! another worker first (the refused worker gets it again only when nothing else is queued), and a
 //! worker refused [`MAX_INVALID_RESULTS`] times is dropped like a dead one.
 //!
+//! A job held ahead (design.md §10): a worker whose slots are all busy may take one job more,
+//! to start the moment a slot frees ([`ClusterState::poll_for`] with `ahead`). It is granted only
+//! while the queue holds more jobs than the other workers have free slots, one per worker. Held
+//! ahead, a job is not yet an attempt: when the worker reports on one of its running jobs (a
+//! result, a failure, a hand-back: [`ClusterState::slot_freed`]) the job held ahead runs, and its
+//! attempt starts then; a worker lost or dropped holding it queues it again uncounted, and one
+//! held ahead past the evaluation deadline is taken back, uncounted, and abandoned.
+//!
 //! Ids are not guessable ([`ids`]).
 //!
 //! Layout: this file holds the state, the workers, the policies and the results; [`queue`]
@@ -198,6 +206,12 @@ pub enum Attempted {
         /// Failed attempts so far.
         attempts: usize,
     },
+    /// Not an attempt: the job was held ahead of its worker's slots and never started (design.md
+    /// §10); queued again, its failed attempts unchanged.
+    NotStarted {
+        /// The job's label.
+        label: String,
+    },
     /// The last attempt ([`MAX_FAILED_ATTEMPTS`]): the job ended with a [`NodeFailure`].
     Final {
         /// The job's label.
@@ -230,7 +244,8 @@ pub struct ClusterCounts {
     pub workers_alive: usize,
     /// The evaluation slots of those workers: how many evaluations they run at once.
     pub slots_alive: usize,
-    /// Jobs waiting for a worker.
+    /// Jobs waiting for a worker, or for a slot of the worker that holds them ahead (design.md
+    /// §10: not started yet).
     pub queued: usize,
     /// Jobs running on a worker.
     pub running: usize,
@@ -253,6 +268,8 @@ struct WorkerEntry {
     slots: usize,
     last_seen: Instant,
     running: FxHashSet<JobId>,
+    /// The job among `running` held ahead of its slots, not started yet (design.md §10).
+    ahead: Option<JobId>,
     holds: HeldPolicies,
     invalid_results: u32,
     /// Jobs taken from it past their deadline, to abandon; true once a heartbeat reply said so.
@@ -349,6 +366,7 @@ impl ClusterState {
                 slots: (slots as usize).clamp(1, MAX_COUNTED_SLOTS),
                 last_seen: now,
                 running: FxHashSet::default(),
+                ahead: None,
                 holds: HeldPolicies::default(),
                 invalid_results: 0,
                 abandon: FxHashMap::default(),
@@ -500,6 +518,9 @@ impl ClusterState {
         for holder in &job.holders {
             if let Some(entry) = self.workers.get_mut(holder) {
                 entry.running.remove(&job_id);
+                if entry.ahead.as_ref() == Some(&job_id) {
+                    entry.ahead = None;
+                }
             }
         }
         self.queue.retain(|queued| *queued != job_id);
@@ -529,7 +550,38 @@ impl ClusterState {
         self.policies.clear();
         for entry in self.workers.values_mut() {
             entry.running.clear();
+            entry.ahead = None;
         }
+    }
+
+    /// `worker` reports on its job `job` (a result, a failure or a hand-back): the slot that ran
+    /// it is free, so the job it holds ahead, if another, runs now and its attempt starts (the
+    /// worker starts it before it reports). Call it before the report itself is applied.
+    pub fn slot_freed(&mut self, worker: &str, job: &str, now: Instant) {
+        let Some(entry) = self.workers.get_mut(worker) else {
+            return;
+        };
+        let Some(ahead) = entry.ahead.take() else {
+            return;
+        };
+        if ahead == job {
+            // A report on the job held ahead itself: it ran (its start went unreported).
+            return;
+        }
+        if let Some((holder, since)) = self
+            .jobs
+            .get_mut(&ahead)
+            .and_then(|entry| entry.assigned.as_mut())
+        {
+            if holder == worker {
+                *since = now;
+            }
+        }
+    }
+
+    /// The job `worker` holds ahead of its slots, if any.
+    pub fn held_ahead(&self, worker: &str) -> Option<&str> {
+        self.workers.get(worker)?.ahead.as_deref()
     }
 
     fn release_policy(&mut self, digest: &str) {
@@ -564,11 +616,17 @@ impl ClusterState {
 
     /// Counts for the status line and the metrics endpoint.
     pub fn counts(&self) -> ClusterCounts {
+        let held_ahead = self
+            .workers
+            .values()
+            .filter(|worker| worker.ahead.is_some())
+            .count();
         let running = self
             .jobs
             .values()
             .filter(|job| job.assigned.is_some())
-            .count();
+            .count()
+            - held_ahead;
         ClusterCounts {
             workers_alive: self.workers.values().filter(|w| w.serves_run).count(),
             slots_alive: self
@@ -623,12 +681,18 @@ impl Cluster {
 
     /// Waits up to `wait` for a job for `worker`.
     pub async fn poll(&self, worker: &str, wait: Duration) -> Poll {
+        self.poll_for(worker, wait, false).await
+    }
+
+    /// [`Cluster::poll`], or with `ahead` for a job to hold ahead of the worker's slots
+    /// ([`ClusterState::poll_for`]).
+    pub async fn poll_for(&self, worker: &str, wait: Duration, ahead: bool) -> Poll {
         let deadline = Instant::now() + wait;
         loop {
             let notified = self.work_available.notified();
             tokio::pin!(notified);
             notified.as_mut().enable();
-            match self.with(|state| state.poll(worker, Instant::now())) {
+            match self.with(|state| state.poll_for(worker, Instant::now(), ahead)) {
                 Poll::Empty => {}
                 other => return other,
             }

@@ -38,6 +38,15 @@ impl ClusterState {
     /// while another serving worker has not), the first whose result from this worker was not
     /// refused before, else the first.
     pub fn poll(&mut self, worker: &str, now: Instant) -> Poll {
+        self.poll_for(worker, now, false)
+    }
+
+    /// [`ClusterState::poll`], or with `ahead` a request for a job to hold ahead of the worker's
+    /// slots (design.md §10): while its slots are all busy, it gets one only if it holds none
+    /// ahead yet and the jobs it may take outnumber the free slots of the other serving workers
+    /// (so that the job held ahead would not have started sooner elsewhere); the job is then
+    /// held ahead, not running. With a slot free, an `ahead` request is an ordinary poll.
+    pub fn poll_for(&mut self, worker: &str, now: Instant, ahead: bool) -> Poll {
         if self.finished {
             return Poll::Finished;
         }
@@ -49,6 +58,13 @@ impl ClusterState {
         }
         let jobs = &self.jobs;
         self.queue.retain(|id| jobs.contains_key(id));
+        let held_ahead = ahead && {
+            let entry = &self.workers[worker];
+            entry.running.len() >= entry.slots
+        };
+        if held_ahead && !self.may_hold_ahead(worker) {
+            return Poll::Empty;
+        }
         let mut first_takeable = None;
         let mut position = None;
         for (index, id) in self.queue.iter().enumerate() {
@@ -74,12 +90,34 @@ impl ClusterState {
             job.holders.push(worker.to_string());
         }
         let spec = job.spec.clone();
-        self.workers
-            .get_mut(worker)
-            .expect("touched above")
-            .running
-            .insert(job_id.clone());
+        let entry = self.workers.get_mut(worker).expect("touched above");
+        entry.running.insert(job_id.clone());
+        if held_ahead {
+            entry.ahead = Some(job_id.clone());
+        }
         Poll::Job(job_id, spec)
+    }
+
+    /// Whether `worker`, whose slots are all busy, may take a job ahead of them now: it holds
+    /// none ahead, and the queued jobs it may take outnumber the free slots of the other serving
+    /// workers.
+    fn may_hold_ahead(&self, worker: &str) -> bool {
+        if self.workers[worker].ahead.is_some() {
+            return false;
+        }
+        let free_elsewhere: usize = self
+            .workers
+            .iter()
+            .filter(|(id, entry)| entry.serves_run && *id != worker)
+            .map(|(_, entry)| entry.slots.saturating_sub(entry.running.len()))
+            .sum();
+        let takeable = self
+            .queue
+            .iter()
+            .filter(|id| self.may_take(worker, &self.jobs[*id]))
+            .take(free_elsewhere + 1)
+            .count();
+        takeable > free_elsewhere
     }
 
     /// Whether `worker` may take `job`: yes, unless it failed the job before and another serving
@@ -98,6 +136,9 @@ impl ClusterState {
     pub fn hand_back(&mut self, worker: &str, job: &str) -> Option<String> {
         let entry = self.workers.get_mut(worker)?;
         let job = entry.running.take(job)?;
+        if entry.ahead.as_ref() == Some(&job) {
+            entry.ahead = None;
+        }
         self.requeue(FxHashSet::from_iter([job])).pop()
     }
 
@@ -121,7 +162,13 @@ impl ClusterState {
         let mut labels = Vec::with_capacity(ids.len());
         for id in ids.into_iter().rev() {
             let job = self.jobs.get_mut(&id).expect("filtered above");
-            job.assigned = None;
+            if let Some((holder, _)) = job.assigned.take() {
+                if let Some(entry) = self.workers.get_mut(&holder) {
+                    if entry.ahead.as_ref() == Some(&id) {
+                        entry.ahead = None;
+                    }
+                }
+            }
             labels.push(job.spec.label.clone());
             self.queue.push_front(id);
         }

@@ -594,3 +594,124 @@ fn a_lone_worker_retries_the_job_it_failed() {
     assert!(state.fail(&late, &job, "boom").is_some());
     assert!(matches!(state.poll(&only, now), Poll::Job(id, _) if id == job));
 }
+
+/// `worker`'s poll for a job to hold ahead of its slots, as a `SubmitResult` or `PollWork` with
+/// the ahead metadata makes it (design.md §10).
+fn poll_ahead(cluster: &Cluster, worker: &str) -> Poll {
+    cluster.with(|state| state.poll_for(worker, Instant::now(), true))
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_job_held_ahead_is_no_attempt_until_a_slot_frees_and_a_lost_holder_loses_nothing() {
+    let cluster = with_deadline();
+    let a = cluster.with(|state| state.register("a", Instant::now()));
+    let (x, _x) = cluster.with(|state| state.submit(spec("x")));
+    let (y, _y) = cluster.with(|state| state.submit(spec("y")));
+    let (z, _z) = cluster.with(|state| state.submit(spec("z")));
+    // With its one slot free, an ahead request is an ordinary poll: x runs.
+    assert!(matches!(poll_ahead(&cluster, &a), Poll::Job(id, _) if id == x));
+    assert_eq!(
+        cluster.with(|state| state.held_ahead(&a).map(str::to_string)),
+        None
+    );
+    // Its slot busy, `a` takes y ahead of it, and no second job ahead.
+    assert!(matches!(poll_ahead(&cluster, &a), Poll::Job(id, _) if id == y));
+    assert_eq!(
+        cluster.with(|state| state.held_ahead(&a).map(str::to_string)),
+        Some(y.clone())
+    );
+    assert!(matches!(poll_ahead(&cluster, &a), Poll::Empty));
+    // Held ahead, y's deadline clock is not an attempt's: x is overdue after 10 s and y, taken
+    // 0 s later, would be too; but x's result comes at 8 s, y runs from then.
+    tokio::time::advance(Duration::from_secs(8)).await;
+    cluster
+        .with(|state| {
+            state.slot_freed(&a, &x, Instant::now());
+            state.complete(&a, &x, Ok(record(1.0).into()))
+        })
+        .unwrap();
+    assert_eq!(
+        cluster.with(|state| state.held_ahead(&a).map(str::to_string)),
+        None
+    );
+    tokio::time::advance(Duration::from_secs(9)).await;
+    assert!(
+        cluster
+            .with(|state| state.overdue(Instant::now()))
+            .is_empty(),
+        "y has run 9 s"
+    );
+    // y runs now and z is held ahead of it; then `a` goes silent and is lost: y is a failed
+    // attempt, z only goes back to the queue (design.md §10), in submission order.
+    assert!(matches!(poll_ahead(&cluster, &a), Poll::Job(id, _) if id == z));
+    tokio::time::advance(Duration::from_secs(31)).await;
+    let lost = cluster.with(|state| state.expire(Instant::now()));
+    assert_eq!(lost.len(), 1);
+    assert_eq!(lost[0].requeued, ["y", "z"]);
+    assert_eq!(causes(&cluster, &y), [AttemptFailure::WorkerLost]);
+    assert!(causes(&cluster, &z).is_empty(), "z never started");
+    assert_eq!(cluster.with(|state| state.counts().failed_attempts), 1);
+    // Nothing is lost: another worker takes both, in order.
+    let b = cluster.with(|state| state.register("b", Instant::now()));
+    assert!(matches!(cluster.poll(&b, Duration::ZERO).await, Poll::Job(id, _) if id == y));
+    assert!(matches!(poll_ahead(&cluster, &b), Poll::Job(id, _) if id == z));
+}
+
+#[test]
+fn no_job_is_held_ahead_while_another_worker_has_a_free_slot_for_it() {
+    let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
+    let now = Instant::now();
+    let a = state.register("a", now);
+    let b = state.register_as("b", true, 2, now);
+    let (x, _x) = state.submit(spec("x"));
+    let (y, _y) = state.submit(spec("y"));
+    assert!(matches!(state.poll(&a, now), Poll::Job(id, _) if id == x));
+    // One job queued, and `b` has two free slots: it would start there sooner.
+    assert!(matches!(state.poll_for(&a, now, true), Poll::Empty));
+    assert!(matches!(state.poll(&b, now), Poll::Job(id, _) if id == y));
+    // `b` has one free slot left; three queued jobs outnumber it: `a` takes the first ahead.
+    let (z, _z) = state.submit(spec("z"));
+    let _more: Vec<_> = (0..2).map(|_| state.submit(spec("more"))).collect();
+    assert!(matches!(state.poll_for(&a, now, true), Poll::Job(id, _) if id == z));
+    assert_eq!(state.held_ahead(&a), Some(z.as_str()));
+    // A hand-back of the job held ahead puts it back at the front; a worker that leaves returns
+    // the job it held ahead with the others.
+    assert_eq!(state.hand_back(&a, &z), Some("z".to_string()));
+    assert_eq!(state.held_ahead(&a), None);
+    assert!(matches!(state.poll_for(&a, now, true), Poll::Job(id, _) if id == z));
+    assert_eq!(state.leave(&a), ["x", "z"]);
+}
+
+#[tokio::test(start_paused = true)]
+async fn a_job_held_ahead_past_the_deadline_is_taken_back_uncounted_and_abandoned() {
+    let cluster = with_deadline();
+    let a = cluster.with(|state| state.register("a", Instant::now()));
+    let (x, _x) = cluster.with(|state| state.submit(spec("x")));
+    let (y, _y) = cluster.with(|state| state.submit(spec("y")));
+    assert!(matches!(cluster.poll(&a, Duration::ZERO).await, Poll::Job(id, _) if id == x));
+    assert!(matches!(poll_ahead(&cluster, &a), Poll::Job(id, _) if id == y));
+    tokio::time::advance(Duration::from_secs(11)).await;
+    // Both past 10 s: x's attempt failed, y never started (its slot stayed busy).
+    let overdue = cluster.with(|state| state.overdue(Instant::now()));
+    assert_eq!(
+        overdue
+            .iter()
+            .map(|late| late.attempted.clone())
+            .collect::<Vec<_>>(),
+        [
+            Attempted::Retried {
+                label: "x".into(),
+                attempts: 1
+            },
+            Attempted::NotStarted { label: "y".into() },
+        ]
+    );
+    assert!(causes(&cluster, &y).is_empty());
+    // The holder is told to abandon both (ids in order, as every reply lists them).
+    let mut both = vec![x.clone(), y.clone()];
+    both.sort();
+    assert_eq!(
+        cluster.with(|state| state.heartbeat(&a, &both, Instant::now())),
+        Some(both.clone())
+    );
+}
