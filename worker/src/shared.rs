@@ -37,6 +37,11 @@ pub(crate) struct Shared<T: Transport> {
     /// under: the first slot to free runs it. Whoever asks for it holds the lock until the
     /// answer, so a slot that frees meanwhile waits for that answer instead of asking again.
     pub(crate) ahead: Arc<tokio::sync::Mutex<Option<AheadJob>>>,
+    /// How many jobs to start without asking for one ahead, and how many after the next refusal:
+    /// a refused request costs a round trip, and refusals come in runs (other workers are free,
+    /// or the queue is empty), so each refusal doubles the jobs skipped, up to
+    /// [`MAX_AHEAD_SKIP`]; a grant asks again at every job.
+    pub(crate) ahead_skip: Mutex<(u32, u32)>,
     pub(crate) evaluations: EvaluationThreads,
     /// SIGTERM: stop polling, finish or hand back the running jobs, leave.
     pub(crate) shutdown: CancellationToken,
@@ -114,6 +119,7 @@ impl<T: Transport> Shared<T> {
             abandoned: Mutex::new(FxHashSet::default()),
             abandon_told: Notify::new(),
             ahead: Arc::new(tokio::sync::Mutex::new(None)),
+            ahead_skip: Mutex::new((0, 1)),
             evaluations: EvaluationThreads::new(config.slots, "cursus-worker-evaluation"),
             coordinator,
             config,
@@ -122,6 +128,9 @@ impl<T: Transport> Shared<T> {
         }
     }
 }
+
+/// The most jobs started without asking for one ahead after refusals ([`Shared::ahead_skip`]).
+pub(crate) const MAX_AHEAD_SKIP: u32 = 16;
 
 /// A job held ahead of the slots: the worker id it was assigned under, and the assignment.
 pub(crate) type AheadJob = (String, cursus_proto::v1::Assignment);
@@ -140,6 +149,26 @@ impl<T: Transport> Shared<T> {
             .expect("running lock")
             .insert(assignment.job_id.clone());
         *slot = Some((worker_id, assignment));
+    }
+
+    /// Whether to ask for a job ahead now ([`Shared::ahead_skip`]), counting a skipped job.
+    pub fn may_ask_ahead(&self) -> bool {
+        let mut skip = self.ahead_skip.lock().expect("ahead skip lock");
+        if skip.0 == 0 {
+            return true;
+        }
+        skip.0 -= 1;
+        false
+    }
+
+    /// Records whether a request for a job ahead (on its own, not with a result) was granted.
+    pub fn ahead_answered(&self, granted: bool) {
+        let mut skip = self.ahead_skip.lock().expect("ahead skip lock");
+        *skip = if granted {
+            (0, 1)
+        } else {
+            (skip.1, (skip.1 * 2).min(MAX_AHEAD_SKIP))
+        };
     }
 
     /// Takes the job held ahead out of `slot`: no longer listed in heartbeats until a slot holds
@@ -180,5 +209,40 @@ impl<T: Transport> Drop for Held<'_, T> {
             .lock()
             .expect("abandoned lock")
             .remove(&self.job);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use tokio_util::sync::CancellationToken;
+
+    use super::{Shared, MAX_AHEAD_SKIP};
+    use crate::test_coordinator::{config, TestCoordinator};
+
+    #[test]
+    fn refused_requests_for_a_job_ahead_double_the_jobs_skipped_and_a_grant_resets_them() {
+        let config = config(1, Duration::ZERO, Duration::from_secs(1));
+        let shared = Shared::new(TestCoordinator::default(), config, CancellationToken::new());
+        // How many jobs in a row ask before one does: after refusals 1, 2, 4, …, at most 16.
+        let asked_after = |shared: &Shared<TestCoordinator>| {
+            let mut skipped = 0;
+            while !shared.may_ask_ahead() {
+                skipped += 1;
+            }
+            skipped
+        };
+        assert_eq!(asked_after(&shared), 0);
+        let mut skips = Vec::new();
+        for _ in 0..6 {
+            shared.ahead_answered(false);
+            skips.push(asked_after(&shared));
+        }
+        assert_eq!(skips, [1, 2, 4, 8, MAX_AHEAD_SKIP, MAX_AHEAD_SKIP]);
+        shared.ahead_answered(true);
+        assert_eq!(asked_after(&shared), 0);
+        shared.ahead_answered(false);
+        assert_eq!(asked_after(&shared), 1);
     }
 }

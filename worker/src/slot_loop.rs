@@ -269,7 +269,8 @@ enum Ask {
 }
 
 /// Asks, in the background, for a job to hold ahead of the slots, unless the worker is draining,
-/// holds one already, or is asking already (design.md §10).
+/// holds one already, is asking already (design.md §10), or skips asking after refusals (a
+/// request on its own costs a round trip; one with a result costs nothing more).
 fn ask_ahead<T: Transport>(shared: &Arc<Shared<T>>, worker_id: &str) {
     if shared.shutdown.is_cancelled() {
         return;
@@ -277,7 +278,7 @@ fn ask_ahead<T: Transport>(shared: &Arc<Shared<T>>, worker_id: &str) {
     let Ok(mut ahead) = shared.ahead.clone().try_lock_owned() else {
         return;
     };
-    if ahead.is_some() {
+    if ahead.is_some() || !shared.may_ask_ahead() {
         return;
     }
     let shared = shared.clone();
@@ -289,6 +290,7 @@ fn ask_ahead<T: Transport>(shared: &Arc<Shared<T>>, worker_id: &str) {
         };
         match shared.coordinator.poll_work(request, true).await {
             Ok(reply) => {
+                shared.ahead_answered(reply.assignment.is_some());
                 if let Some(assignment) = reply.assignment {
                     debug!(worker = %shared.config.name, job = %assignment.job_id, "job held ahead");
                     shared.keep_ahead(&mut ahead, worker_id, assignment);

@@ -626,7 +626,7 @@ impl ClusterState {
             .values()
             .filter(|job| job.assigned.is_some())
             .count()
-            - held_ahead;
+            .saturating_sub(held_ahead);
         ClusterCounts {
             workers_alive: self.workers.values().filter(|w| w.serves_run).count(),
             slots_alive: self
@@ -695,6 +695,11 @@ impl Cluster {
             match self.with(|state| state.poll_for(worker, Instant::now(), ahead)) {
                 Poll::Empty => {}
                 other => return other,
+            }
+            if Instant::now() >= deadline {
+                // No wait left (a request for a job held ahead waits none): answer now, not at
+                // the timer's next tick, up to a millisecond later.
+                return Poll::Empty;
             }
             if tokio::time::timeout_at(deadline, notified).await.is_err() {
                 return Poll::Empty;
