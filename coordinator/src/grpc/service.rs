@@ -282,10 +282,13 @@ impl CoordinatorService {
     ) -> Result<v1::PollWorkReply, ServiceError> {
         Ok(match self.cluster.poll_for(worker, wait, ahead).await {
             Poll::Job(job_id, spec) => {
-                debug!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, ahead, "job assigned");
-                let send_policy = self
-                    .cluster
-                    .with(|state| state.needs_policy(worker, &spec.parent_digest));
+                let (send_policy, held_ahead) = self.cluster.with(|state| {
+                    (
+                        state.needs_policy(worker, &spec.parent_digest),
+                        ahead && state.held_ahead(worker) == Some(job_id.as_str()),
+                    )
+                });
+                debug!(run = %self.run.run_id, node = %spec.label, worker = %self.worker_name(worker), job = %job_id, held_ahead, "job assigned");
                 v1::PollWorkReply {
                     assignment: Some(self.assignment(job_id, &spec, send_policy)),
                     run_finished: false,
