@@ -28,7 +28,7 @@ pub fn epsilon_greedy<const A: usize>(values: &[f32; A], epsilon: f64, rng: &mut
 
 /// [`epsilon_greedy`] on a row whose [`Greedy`] summary is known already: the same choice from
 /// the same draws, without reading the row. Q-learning keeps each row's summary in its table
-/// ([`QTable::greedy`](super::q_table::QTable::greedy)).
+/// (`QTable::greedy`).
 #[inline(always)]
 pub fn epsilon_greedy_given<const A: usize>(greedy: Greedy, epsilon: f64, rng: &mut Rng) -> usize {
     const { assert!(A >= 1 && A <= 32, "an action mask holds 1 to 32 actions") };

@@ -27,7 +27,7 @@
 //!
 //! A job held ahead (design.md §10): a worker whose slots are all busy may take one job more,
 //! to start the moment a slot frees ([`ClusterState::poll_for`] with `ahead`). It is granted only
-//! while the queue holds more jobs than the other workers have free slots, one per worker. Held
+//! while the queue holds more jobs than the other workers have slots, one per worker. Held
 //! ahead, a job is not yet an attempt: when the worker reports on one of its running jobs (a
 //! result, a failure, a hand-back: [`ClusterState::slot_freed`]) the job held ahead runs, and its
 //! attempt starts then; a worker lost or dropped holding it queues it again uncounted, and one

@@ -43,9 +43,10 @@ impl ClusterState {
 
     /// [`ClusterState::poll`], or with `ahead` a request for a job to hold ahead of the worker's
     /// slots (design.md §10): while its slots are all busy, it gets one only if it holds none
-    /// ahead yet and the jobs it may take outnumber the free slots of the other serving workers
-    /// (so that the job held ahead would not have started sooner elsewhere); the job is then
-    /// held ahead, not running. With a slot free, an `ahead` request is an ordinary poll.
+    /// ahead yet and the jobs it may take outnumber the slots of the other serving workers, busy
+    /// or free (so that no other slot, free now or freeing first, could have started it sooner);
+    /// the job is then held ahead, not running. With a slot free, an `ahead` request is an
+    /// ordinary poll.
     pub fn poll_for(&mut self, worker: &str, now: Instant, ahead: bool) -> Poll {
         if self.finished {
             return Poll::Finished;
@@ -99,25 +100,25 @@ impl ClusterState {
     }
 
     /// Whether `worker`, whose slots are all busy, may take a job ahead of them now: it holds
-    /// none ahead, and the queued jobs it may take outnumber the free slots of the other serving
-    /// workers.
+    /// none ahead, and the queued jobs it may take outnumber the slots of the other serving workers
+    /// (busy or free: a busy one may free before this worker's).
     fn may_hold_ahead(&self, worker: &str) -> bool {
         if self.workers[worker].ahead.is_some() {
             return false;
         }
-        let free_elsewhere: usize = self
+        let slots_elsewhere: usize = self
             .workers
             .iter()
             .filter(|(id, entry)| entry.serves_run && *id != worker)
-            .map(|(_, entry)| entry.slots.saturating_sub(entry.running.len()))
+            .map(|(_, entry)| entry.slots)
             .sum();
         let takeable = self
             .queue
             .iter()
             .filter(|id| self.may_take(worker, &self.jobs[*id]))
-            .take(free_elsewhere + 1)
+            .take(slots_elsewhere + 1)
             .count();
-        takeable > free_elsewhere
+        takeable > slots_elsewhere
     }
 
     /// Whether `worker` may take `job`: yes, unless it failed the job before and another serving

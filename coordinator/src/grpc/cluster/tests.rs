@@ -682,6 +682,27 @@ fn no_job_is_held_ahead_while_another_worker_has_a_free_slot_for_it() {
     assert_eq!(state.leave(&a), ["x", "z"]);
 }
 
+#[test]
+fn no_job_is_held_ahead_that_a_busy_worker_may_free_a_slot_for_first() {
+    let mut state = ClusterState::new("t".into(), Duration::from_secs(10));
+    let now = Instant::now();
+    let a = state.register("a", now);
+    let b = state.register("b", now);
+    let jobs = ["w", "x", "y"].map(|name| state.submit(spec(name)));
+    assert!(matches!(state.poll(&a, now), Poll::Job(id, _) if id == jobs[0].0));
+    assert!(matches!(state.poll(&b, now), Poll::Job(id, _) if id == jobs[1].0));
+    // Both busy, one job queued: `b`'s slot may free before `a`'s, so `a` does not hold it ahead
+    // (at the end of a batch it would wait behind `a`'s running job while `b` idled).
+    assert!(matches!(state.poll_for(&a, now, true), Poll::Empty));
+    // Two queued jobs outnumber `b`'s one slot: `a` holds the first ahead.
+    let (z, _z) = state.submit(spec("z"));
+    assert!(matches!(state.poll_for(&a, now, true), Poll::Job(id, _) if id == jobs[2].0));
+    // Now `b` asks ahead: one job queued against `a`'s one slot, refused.
+    assert!(matches!(state.poll_for(&b, now, true), Poll::Empty));
+    assert_eq!(state.held_ahead(&b), None);
+    assert!(matches!(state.poll(&b, now), Poll::Job(id, _) if id == z));
+}
+
 #[tokio::test(start_paused = true)]
 async fn a_job_held_ahead_past_the_deadline_is_taken_back_uncounted_and_abandoned() {
     let cluster = with_deadline();
