@@ -1,13 +1,16 @@
 //! Logging set-up: tracing-subscriber with text or JSON lines on stderr, colours only on a
 //! terminal (text fields: [`crate::text_log`]; JSON lines: [`crate::json_log`]). The level: `RUST_LOG` when set (it wins over everything), else `--verbose` (DEBUG for
-//! cursus's own crates, INFO for the libraries), `--quiet` (WARN), or the command's default. Read
-//! here, in the binary, and nowhere deeper. In JSON mode the binary's own error messages are JSON
+//! cursus's own crates, INFO for the libraries), `--quiet` (WARN), or the command's default (the
+//! filter takes `target=level` directives: [`filter`]). Read here, in the binary, and nowhere
+//! deeper. In JSON mode the binary's own error messages are JSON
 //! objects on stderr too ([`print_error`]).
 
 use std::io::IsTerminal;
 use std::sync::OnceLock;
 
-use tracing_subscriber::EnvFilter;
+use tracing_subscriber::filter::Targets;
+use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::util::SubscriberInitExt;
 
 /// The global `--verbose` / `--quiet` choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,20 +71,53 @@ pub fn directives(default_level: &str, verbosity: Verbosity) -> String {
     }
 }
 
+/// The filter: `RUST_LOG` when it is set and not empty, else [`directives`]. A `RUST_LOG` that is
+/// not a list of `target=level` directives is reported on stderr and the default is used.
+///
+/// The filter is tracing-subscriber's [`Targets`] (targets and levels), not its `EnvFilter`:
+/// `EnvFilter`'s span and field directives (`target[span{field=value}]=level`) need a regular
+/// expression engine, whose two crates were about a tenth of a fresh release build's CPU time,
+/// and no command of cursus logs spans to filter on.
+fn filter(rust_log: Option<String>, default_level: &str, verbosity: Verbosity) -> Targets {
+    let default = || {
+        directives(default_level, verbosity)
+            .parse()
+            .expect("the built-in directives parse")
+    };
+    match rust_log.filter(|value| !value.trim().is_empty()) {
+        None => default(),
+        Some(value) => value.parse().unwrap_or_else(|error| {
+            print_error(&format!(
+                "RUST_LOG={value:?} is not a list of target=level directives ({error}); \
+                 logging with the default level instead"
+            ));
+            default()
+        }),
+    }
+}
+
 /// Installs the global subscriber. `default_level` applies when `RUST_LOG` is unset and neither
 /// `--verbose` nor `--quiet` was given.
 pub fn init(format: &str, default_level: &str) {
     let verbosity = VERBOSITY.get().copied().unwrap_or(Verbosity::Normal);
-    let filter = EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| EnvFilter::new(directives(default_level, verbosity)));
+    let filter = filter(std::env::var("RUST_LOG").ok(), default_level, verbosity);
+    // The builder's own level filter passes everything; `filter` decides.
     let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+        .with_max_level(tracing::Level::TRACE)
         .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr);
     if format == "json" {
-        builder.event_format(crate::json_log::JsonLines).init();
+        builder
+            .event_format(crate::json_log::JsonLines)
+            .finish()
+            .with(filter)
+            .init();
     } else {
-        builder.fmt_fields(crate::text_log::TextFields).init();
+        builder
+            .fmt_fields(crate::text_log::TextFields)
+            .finish()
+            .with(filter)
+            .init();
     }
 }
 
@@ -123,6 +159,32 @@ mod tests {
         assert!(
             verbose.contains("cursus_coordinator=debug") && verbose.contains("cursus_worker=debug")
         );
-        assert!(EnvFilter::try_new(&verbose).is_ok(), "{verbose}");
+        assert!(verbose.parse::<Targets>().is_ok(), "{verbose}");
+    }
+
+    #[test]
+    fn rust_log_wins_when_set_and_a_malformed_one_falls_back_to_the_default() {
+        use tracing::Level;
+        let enabled =
+            |targets: &Targets, target: &str, level: Level| targets.would_enable(target, &level);
+        let set = filter(
+            Some("warn,cursus_coordinator::grpc::service=debug".to_string()),
+            "info",
+            Verbosity::Quiet,
+        );
+        assert!(enabled(
+            &set,
+            "cursus_coordinator::grpc::service",
+            Level::DEBUG
+        ));
+        assert!(!enabled(&set, "cursus_coordinator::run", Level::INFO));
+        let unset = filter(None, "info", Verbosity::Normal);
+        assert!(enabled(&unset, "cursus_coordinator::run", Level::INFO));
+        assert!(!enabled(&unset, "cursus_coordinator::run", Level::DEBUG));
+        let empty = filter(Some(" ".to_string()), "warn", Verbosity::Normal);
+        assert!(!enabled(&empty, "cursus", Level::INFO));
+        let malformed = filter(Some("cursus=loud".to_string()), "info", Verbosity::Normal);
+        assert!(enabled(&malformed, "cursus", Level::INFO));
+        assert!(!enabled(&malformed, "cursus", Level::DEBUG));
     }
 }

@@ -1,14 +1,17 @@
 //! Section 1: learning throughput on one thread ("per core"), learning included (agent updates
 //! and environment), over a fixed wall time per measurement.
 //!
-//! - KeyCorridor: tabular Q-learning (`QLearning::run_episode`, no visited set) on the shipped
-//!   S4R3 target training layouts, KeyCorridorConfig { room_size 4, num_rows 3, max_steps 400 };
+//! - KeyCorridor: tabular Q-learning (`KeyCorridorLearner::episode`, no visited set) on the
+//!   shipped S4R3 target training layouts, KeyCorridorConfig { room_size 4, num_rows 3, max_steps 400 };
 //!   one environment per layout and one Q-table shared by all, episodes cycling over the layouts
 //!   (as the Python peer does).
-//! - Block Dude: SARSA(λ) (`SarsaLambda::run_episode`) on the shipped target `pit`, 100-step cap,
-//!   one set of tile weights learning throughout.
+//! - Block Dude: SARSA(λ) (`BlockDudeLearner::episode`) on the shipped target `pit`, 100-step
+//!   cap, one set of tile weights learning throughout.
 //!
-//! Both use the domains' default hyperparameters. Rates are given per wall second and per second
+//! Both use the domains' default settings, through the learners that evaluations run: their
+//! episodes are the machine code compiled in cursus-common, not copies instantiated here (the
+//! learners are generic, and a crate that names a generic function with its types compiles a copy
+//! of its own, with its own profile settings). Rates are given per wall second and per second
 //! of the thread's CPU time.
 //!
 //! Beside each learner, its environment alone: the same environments stepped with uniformly random
@@ -23,16 +26,16 @@
 
 use std::time::Duration;
 
-use cursus_common::agent::q_learning::{QLearning, QLearningConfig};
-use cursus_common::agent::sarsa_lambda_config::SarsaLambdaConfig;
 use cursus_common::domain::blockdude::env::BlockDude;
+use cursus_common::domain::blockdude::learner::BlockDudeLearner;
 use cursus_common::domain::blockdude::BlockDudeTasks;
-use cursus_common::domain::blockdude::SarsaLambda;
 use cursus_common::domain::blockdude::TileWeights;
 use cursus_common::domain::keycorridor::env::{KeyCorridor, KeyCorridorConfig};
+use cursus_common::domain::keycorridor::learner::KeyCorridorLearner;
 use cursus_common::domain::keycorridor::task_file::KeyCorridorTaskSet;
 use cursus_common::domain::keycorridor::QTable;
 use cursus_common::env::Environment;
+use cursus_common::evaluation::Learner;
 use cursus_common::registry::DomainKind;
 use cursus_common::rng::Rng;
 use cursus_common::settings::EvaluationSettings;
@@ -260,7 +263,8 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
         .iter()
         .map(|&seed| (KeyCorridor::new(config), seed))
         .collect();
-    let mut learner = QLearning::new(QLearningConfig::default());
+    let mut learner =
+        KeyCorridorLearner::new(&EvaluationSettings::default_for(DomainKind::KeyCorridor));
     let mut table = QTable::new();
     let mut rng = Rng::new(1);
     let layout_count = layouts.len() as u64;
@@ -269,7 +273,7 @@ pub fn measure_key_corridor(duration: Duration) -> LearningFigure {
         match turn {
             Turn::Learning => {
                 learner
-                    .run_episode(env, *seed, &mut table, &mut rng, None)
+                    .episode(env, *seed, &mut table, &mut rng, None)
                     .steps
             }
             Turn::EnvironmentAlone => random_episode(env, *seed, &mut rng),
@@ -294,15 +298,15 @@ pub fn measure_block_dude(duration: Duration) -> LearningFigure {
     let BlockDudeTasks { target, .. } = task_set
         .tasks_as()
         .expect("the shipped Block Dude set is a Block Dude set");
-    let step_cap = EvaluationSettings::default_for(DomainKind::BlockDude).episode_step_cap;
-    let mut env = BlockDude::new(target.clone(), step_cap);
-    let mut learner = SarsaLambda::new(SarsaLambdaConfig::default());
+    let settings = EvaluationSettings::default_for(DomainKind::BlockDude);
+    let mut env = BlockDude::new(target.clone(), settings.episode_step_cap);
+    let mut learner = BlockDudeLearner::new(&settings);
     let mut weights = TileWeights::new();
     let mut rng = Rng::new(1);
     let (throughput, environment_alone) = measure_in_turns(duration, |turn, _| match turn {
         Turn::Learning => {
             learner
-                .run_episode(&mut env, 0, &mut weights, &mut rng, None)
+                .episode(&mut env, 0, &mut weights, &mut rng, None)
                 .steps
         }
         Turn::EnvironmentAlone => random_episode(&mut env, 0, &mut rng),
