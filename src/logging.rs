@@ -87,7 +87,7 @@ fn filter(rust_log: Option<String>, default_level: &str, verbosity: Verbosity) -
     match rust_log.filter(|value| !value.trim().is_empty()) {
         None => default(),
         Some(value) => value.parse().unwrap_or_else(|error| {
-            print_error(&format!(
+            print_warning(&format!(
                 "RUST_LOG={value:?} is not a list of target=level directives ({error}); \
                  logging with the default level instead"
             ));
@@ -133,6 +133,17 @@ pub fn print_error(error: &dyn std::fmt::Display) {
         eprintln!("{line}");
     } else {
         eprintln!("error: {error}");
+    }
+}
+
+/// Prints a warning from before the subscriber is installed: `warning: ...` as text, or one JSON
+/// object (`{"level":"WARN","message":"..."}`) in JSON mode.
+fn print_warning(message: &str) {
+    if is_json() {
+        let line = serde_json::json!({ "level": "WARN", "message": message });
+        eprintln!("{line}");
+    } else {
+        eprintln!("warning: {message}");
     }
 }
 

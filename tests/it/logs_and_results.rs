@@ -237,6 +237,22 @@ fn verbose_and_quiet_set_the_level_and_rust_log_wins() {
     );
     let overridden = stderr(&["--verbose"], Some("warn"));
     assert!(!overridden.contains("batch evaluated") && !overridden.contains("node committed"));
+    // Directives per target: the driver's per-node lines, not the run's own.
+    let targeted = stderr(
+        &[],
+        Some("warn,cursus_coordinator::driver::search_run=info"),
+    );
+    assert!(
+        targeted.contains("node committed") && !targeted.contains("run finished"),
+        "{targeted}"
+    );
+    // A malformed RUST_LOG is named, and the default level logs.
+    let malformed = stderr(&[], Some("cursus=loud"));
+    assert!(
+        malformed.contains("warning: RUST_LOG=\"cursus=loud\" is not a list of target=level")
+            && malformed.contains("node committed"),
+        "{malformed}"
+    );
     let dir = tempfile::tempdir().unwrap();
     let output = cursus(&["--verbose", "--quiet", "run"], dir.path(), None);
     assert_eq!(output.status.code(), Some(2), "the two flags conflict");
