@@ -1,5 +1,6 @@
 //! Logging set-up: tracing-subscriber with text or JSON lines on stderr, colours only on a
-//! terminal (text fields: [`crate::text_log`]; JSON lines: [`crate::json_log`]). The level: `RUST_LOG` when set (it wins over everything), else `--verbose` (DEBUG for
+//! terminal (text fields: [`crate::text_log`]; JSON lines: [`crate::json_log`]). The level:
+//! `--log-filter` or `RUST_LOG` when given (it wins over everything), else `--verbose` (DEBUG for
 //! cursus's own crates, INFO for the libraries), `--quiet` (WARN), or the command's default (the
 //! filter takes `target=level` directives: [`filter`]). Read here, in the binary, and nowhere
 //! deeper. In JSON mode the binary's own error messages are JSON
@@ -34,11 +35,14 @@ const OWN_CRATES: [&str; 5] = [
 
 static VERBOSITY: OnceLock<Verbosity> = OnceLock::new();
 static JSON: OnceLock<bool> = OnceLock::new();
+static LOG_FILTER: OnceLock<Option<String>> = OnceLock::new();
 
-/// Records the global flags once, before a command starts.
-pub fn configure(format: &str, verbosity: Verbosity) {
+/// Records the global flags once, before a command starts (`log_filter`: `--log-filter` or
+/// `RUST_LOG`).
+pub fn configure(format: &str, verbosity: Verbosity, log_filter: Option<String>) {
     let _ = VERBOSITY.set(verbosity);
     let _ = JSON.set(format == "json");
+    let _ = LOG_FILTER.set(log_filter);
 }
 
 /// True if `--log-format json` was given: every line the process writes is a JSON object.
@@ -71,25 +75,26 @@ pub fn directives(default_level: &str, verbosity: Verbosity) -> String {
     }
 }
 
-/// The filter: `RUST_LOG` when it is set and not empty, else [`directives`]. A `RUST_LOG` that is
-/// not a list of `target=level` directives is reported on stderr and the default is used.
+/// The filter: `--log-filter` (or `RUST_LOG`) when it is given and not empty, else
+/// [`directives`]. One that is not a list of `target=level` directives is reported on stderr and
+/// the default is used.
 ///
 /// The filter is tracing-subscriber's [`Targets`] (targets and levels), not its `EnvFilter`:
 /// `EnvFilter`'s span and field directives (`target[span{field=value}]=level`) need a regular
 /// expression engine, whose two crates were about a tenth of a fresh release build's CPU time,
 /// and no command of cursus logs spans to filter on.
-fn filter(rust_log: Option<String>, default_level: &str, verbosity: Verbosity) -> Targets {
+fn filter(log_filter: Option<String>, default_level: &str, verbosity: Verbosity) -> Targets {
     let default = || {
         directives(default_level, verbosity)
             .parse()
             .expect("the built-in directives parse")
     };
-    match rust_log.filter(|value| !value.trim().is_empty()) {
+    match log_filter.filter(|value| !value.trim().is_empty()) {
         None => default(),
         Some(value) => value.parse().unwrap_or_else(|error| {
             print_warning(&format!(
-                "RUST_LOG={value:?} is not a list of target=level directives ({error}); \
-                 logging with the default level instead"
+                "the log filter {value:?} (--log-filter or RUST_LOG) is not a list of \
+                 target=level directives ({error}); logging with the default level instead"
             ));
             default()
         }),
@@ -100,7 +105,8 @@ fn filter(rust_log: Option<String>, default_level: &str, verbosity: Verbosity) -
 /// `--verbose` nor `--quiet` was given.
 pub fn init(format: &str, default_level: &str) {
     let verbosity = VERBOSITY.get().copied().unwrap_or(Verbosity::Normal);
-    let filter = filter(std::env::var("RUST_LOG").ok(), default_level, verbosity);
+    let log_filter = LOG_FILTER.get().cloned().flatten();
+    let filter = filter(log_filter, default_level, verbosity);
     // The builder's own level filter passes everything; `filter` decides.
     let builder = tracing_subscriber::fmt()
         .with_max_level(tracing::Level::TRACE)

@@ -36,12 +36,16 @@ struct Cli {
     /// their summary on stdout as one JSON object too).
     #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"], help_heading = heading::LOGGING)]
     log_format: String,
-    /// Log DEBUG lines of cursus (per node, per batch); RUST_LOG, when set, wins.
+    /// Log DEBUG lines of cursus (per node, per batch); --log-filter (RUST_LOG), when given, wins.
     #[arg(long, short, global = true, conflicts_with = "quiet", help_heading = heading::LOGGING)]
     verbose: bool,
-    /// Log warnings and errors only; RUST_LOG, when set, wins.
+    /// Log warnings and errors only; --log-filter (RUST_LOG), when given, wins.
     #[arg(long, short, global = true, help_heading = heading::LOGGING)]
     quiet: bool,
+    /// Which lines to log: comma-separated target=level directives and a default level, e.g.
+    /// `info,cursus_coordinator::grpc::service=debug`; wins over --verbose and --quiet.
+    #[arg(long, global = true, env = "RUST_LOG", value_name = "DIRECTIVES", help_heading = heading::LOGGING)]
+    log_filter: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -90,7 +94,7 @@ fn main() -> ExitCode {
         (false, true) => logging::Verbosity::Quiet,
         (false, false) => logging::Verbosity::Normal,
     };
-    logging::configure(&cli.log_format, verbosity);
+    logging::configure(&cli.log_format, verbosity, cli.log_filter.clone());
     match cli.command {
         Command::Run(args) => run_command::run(*args, &cli.log_format),
         Command::Experiment(args) => experiment_command::experiment(*args, &cli.log_format),
@@ -134,7 +138,7 @@ fn usage_error(error: clap::Error) -> ExitCode {
     if informational || !logging::json_requested(std::env::args()) {
         error.exit();
     }
-    logging::configure("json", logging::Verbosity::Normal);
+    logging::configure("json", logging::Verbosity::Normal, None);
     logging::print_error(&error.render().to_string().trim_end());
     ExitCode::from(2)
 }

@@ -249,7 +249,7 @@ fn verbose_and_quiet_set_the_level_and_rust_log_wins() {
     // A malformed RUST_LOG is named, and the default level logs.
     let malformed = stderr(&[], Some("cursus=loud"));
     assert!(
-        malformed.contains("warning: RUST_LOG=\"cursus=loud\" is not a list of target=level")
+        malformed.contains("warning: the log filter \"cursus=loud\" (--log-filter or RUST_LOG)")
             && malformed.contains("node committed"),
         "{malformed}"
     );
