@@ -81,8 +81,8 @@ pub fn directives(default_level: &str, verbosity: Verbosity) -> String {
 ///
 /// The filter is tracing-subscriber's [`Targets`] (targets and levels), not its `EnvFilter`:
 /// `EnvFilter`'s span and field directives (`target[span{field=value}]=level`) need a regular
-/// expression engine, whose two crates were about a tenth of a fresh release build's CPU time,
-/// and no command of cursus logs spans to filter on.
+/// expression engine, whose two crates took 10–15 CPU-seconds of a fresh release build (about
+/// 4 %; docs/benchmarks.md, "Build times"), and no command of cursus logs spans to filter on.
 fn filter(log_filter: Option<String>, default_level: &str, verbosity: Verbosity) -> Targets {
     let default = || {
         directives(default_level, verbosity)
@@ -101,8 +101,8 @@ fn filter(log_filter: Option<String>, default_level: &str, verbosity: Verbosity)
     }
 }
 
-/// Installs the global subscriber. `default_level` applies when `RUST_LOG` is unset and neither
-/// `--verbose` nor `--quiet` was given.
+/// Installs the global subscriber. `default_level` applies when no log filter (`--log-filter`,
+/// `RUST_LOG`) and neither `--verbose` nor `--quiet` was given.
 pub fn init(format: &str, default_level: &str) {
     let verbosity = VERBOSITY.get().copied().unwrap_or(Verbosity::Normal);
     let log_filter = LOG_FILTER.get().cloned().flatten();
