@@ -130,26 +130,31 @@ pub fn init(format: &str, default_level: &str) {
 /// Prints a command's failure on stderr: `error: ...` as text, or one JSON object
 /// (`{"level":"ERROR","message":"command failed","error":"..."}`) in JSON mode.
 pub fn print_error(error: &dyn std::fmt::Display) {
-    if is_json() {
-        let line = serde_json::json!({
+    print_unlogged(
+        serde_json::json!({
             "level": "ERROR",
             "message": "command failed",
             "error": error.to_string(),
-        });
-        eprintln!("{line}");
-    } else {
-        eprintln!("error: {error}");
-    }
+        }),
+        &format!("error: {error}"),
+    );
 }
 
 /// Prints a warning from before the subscriber is installed: `warning: ...` as text, or one JSON
 /// object (`{"level":"WARN","message":"..."}`) in JSON mode.
 fn print_warning(message: &str) {
+    print_unlogged(
+        serde_json::json!({ "level": "WARN", "message": message }),
+        &format!("warning: {message}"),
+    );
+}
+
+/// Writes one line on stderr outside the subscriber: `json` in JSON mode, else `text`.
+fn print_unlogged(json: serde_json::Value, text: &str) {
     if is_json() {
-        let line = serde_json::json!({ "level": "WARN", "message": message });
-        eprintln!("{line}");
+        eprintln!("{json}");
     } else {
-        eprintln!("warning: {message}");
+        eprintln!("{text}");
     }
 }
 
