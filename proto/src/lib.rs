@@ -2,10 +2,12 @@
 //! the one place where wire messages and domain types convert into each other ([`convert`]), and
 //! where the shared token comes from ([`token`]).
 
-/// Generated messages, client and server of `cursus.v1`.
+/// Generated messages, client and server of `cursus.v1`: the committed output of `codegen.rs`
+/// (`cargo run -p cursus-proto --example generate` rewrites it; the test below fails until the
+/// file is what the `.proto` generates).
 #[allow(missing_docs, clippy::all, clippy::pedantic)]
 pub mod v1 {
-    tonic::include_proto!("cursus.v1");
+    include!("generated/cursus.v1.rs");
 }
 
 /// The protocol version this build speaks (`ProtocolVersion::Current`).
@@ -29,3 +31,26 @@ pub const AHEAD_METADATA: &str = "cursus-ahead";
 
 /// The value of [`AHEAD_METADATA`].
 pub const AHEAD_VALUE: &str = "1";
+
+#[cfg(test)]
+#[path = "../codegen.rs"]
+mod codegen;
+
+#[cfg(test)]
+mod generated_code {
+    use std::path::Path;
+
+    #[test]
+    fn the_committed_code_is_what_the_proto_generates_now() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let fresh = super::codegen::generate(root).expect("generating the code of the .proto");
+        let committed = std::fs::read_to_string(root.join(super::codegen::GENERATED))
+            .expect("the committed generated code");
+        assert!(
+            fresh == committed,
+            "{} is not what {} generates now: run `cargo run -p cursus-proto --example generate`",
+            super::codegen::GENERATED,
+            super::codegen::PROTO
+        );
+    }
+}
