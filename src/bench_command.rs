@@ -81,9 +81,8 @@ pub fn bench(args: BenchArgs, log_format: &str) -> ExitCode {
         recorded_study: args.recorded_study,
     };
     let runtime = crate::runtime::new();
-    match runtime.block_on(run_bench(&options, |section| {
-        eprintln!("cursus bench: {} …", section.name())
-    })) {
+    let mut on_section = |section: BenchSection| eprintln!("cursus bench: {} …", section.name());
+    match runtime.block_on(run_bench(&options, &mut on_section)) {
         Ok(report) if args.json => {
             println!("{}", serde_json::to_string(&report).expect("plain data"));
             ExitCode::SUCCESS

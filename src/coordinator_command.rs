@@ -104,11 +104,11 @@ pub fn run(args: CoordinatorArgs, log_format: &str) -> ExitCode {
                 metrics,
             },
             shutdown,
-            |_| {},
-            |result| match result {
+            Box::new(|_| {}),
+            Box::new(|result| match result {
                 Ok(report) => print_summary(&run_config, report),
                 Err(error) => report_failure(&run_config, error),
-            },
+            }),
         )
         .await
         .map(|_| ())

@@ -133,11 +133,12 @@ fn serve(config: &ExperimentConfig, server: &ServerConfig) -> ExitCode {
             warn!("--metrics-listen is served by `cursus coordinator` only: cursus experiment reports its progress in its log");
         }
         let shutdown = shutdown_signal::on_termination();
-        serve_experiment(config, server, listener, shutdown, |result| {
+        let on_end = Box::new(|result: &Result<_, _>| {
             if let Ok(report) = result {
                 print!("{report}");
             }
-        })
+        });
+        serve_experiment(config, server, listener, shutdown, on_end)
         .await
         .map_err(|error| error.to_string())
     });

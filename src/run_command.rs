@@ -15,14 +15,13 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use clap::Args;
-use cursus_cache::PolicyCache;
 use cursus_coordinator::driver::speculation::{parse_cap, Speculation, SpeculationPolicy};
 use cursus_coordinator::driver::SearchOutcome;
 use cursus_coordinator::interruptible::Interruptible;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
 use cursus_coordinator::metrics::endpoint::MetricsListener;
 use cursus_coordinator::metrics::exposition::{RunLabels, RunMetrics};
-use cursus_coordinator::run::{run_id, RunError, RunEvent, RunReport};
+use cursus_coordinator::run::{run_id, run_local, RunError, RunEvent, RunReport};
 use cursus_coordinator::run_config::{ConfigError, RunConfig, RunOptions};
 use cursus_coordinator::run_status::{log_status, report_every, RunStatus};
 use cursus_coordinator::verification::{Comparison, Verification};
@@ -175,18 +174,16 @@ pub fn run(args: RunCommandArgs, log_format: &str) -> ExitCode {
             LocalEvaluator::for_run(&config),
             shutdown_signal::on_termination(),
         );
-        let open_cache = || PolicyCache::open_waiting(&config.cache_dir, cache_wait);
-        let result =
-            cursus_coordinator::run::run(&config, open_cache, &evaluator, speculation, |event| {
-                status
-                    .lock()
-                    .expect("status lock")
-                    .record_event(&event, &config.task_set);
-                if let Some(bar) = &bar {
-                    show_on_bar(bar, &event, config.budget);
-                }
-            })
-            .await;
+        let on_event = Box::new(|event: RunEvent<'_>| {
+            status
+                .lock()
+                .expect("status lock")
+                .record_event(&event, &config.task_set);
+            if let Some(bar) = &bar {
+                show_on_bar(bar, &event, config.budget);
+            }
+        });
+        let result = run_local(&config, cache_wait, &evaluator, speculation, on_event).await;
         if let Some(ticker) = ticker {
             ticker.abort();
         }

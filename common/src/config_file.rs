@@ -54,22 +54,28 @@ pub trait ConfigFile: serde::de::DeserializeOwned {
     }
 
     /// Parses TOML `text`, the contents of the file `path` (named in errors), as
-    /// [`from_file`](ConfigFile::from_file) does.
-    fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigFileError> {
-        let options: Self = toml::from_str(text).map_err(|source| ConfigFileError::Parse {
-            path: path.to_path_buf(),
-            message: source.to_string(),
-        })?;
-        let reason = match options.version() {
-            Some(CONFIG_FILE_VERSION) => return Ok(options),
-            Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
-            None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
-        };
-        Err(ConfigFileError::Version {
-            path: path.to_path_buf(),
-            reason,
-        })
-    }
+    /// [`from_file`](ConfigFile::from_file) does: [`options_struct!`] implements it as
+    /// [`from_toml`], in the crate that declares the options, so that their TOML parser is
+    /// compiled there once and not again in every crate that reads the file.
+    fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigFileError>;
+}
+
+/// [`ConfigFile::from_toml`]: the TOML of `text` (the file `path`, named in errors) as a `T`,
+/// whose `version` must be [`CONFIG_FILE_VERSION`].
+pub fn from_toml<T: ConfigFile>(path: &Path, text: &str) -> Result<T, ConfigFileError> {
+    let options: T = toml::from_str(text).map_err(|source| ConfigFileError::Parse {
+        path: path.to_path_buf(),
+        message: source.to_string(),
+    })?;
+    let reason = match options.version() {
+        Some(CONFIG_FILE_VERSION) => return Ok(options),
+        Some(found) => format!("version must be {CONFIG_FILE_VERSION}, found {found}"),
+        None => format!("`version = {CONFIG_FILE_VERSION}` is missing"),
+    };
+    Err(ConfigFileError::Version {
+        path: path.to_path_buf(),
+        reason,
+    })
 }
 
 /// Declares an options struct — the settings of one command as given, every field an `Option` —
@@ -112,6 +118,13 @@ macro_rules! options_struct {
         impl $crate::config_file::ConfigFile for $name {
             fn version(&self) -> Option<u32> {
                 self.version
+            }
+
+            fn from_toml(
+                path: &std::path::Path,
+                text: &str,
+            ) -> Result<Self, $crate::config_file::ConfigFileError> {
+                $crate::config_file::from_toml(path, text)
             }
         }
     };

@@ -24,6 +24,7 @@ pub mod config_file;
 pub mod convergence;
 pub mod curriculum;
 pub mod domain;
+pub mod entry_future;
 pub mod env;
 pub mod evaluation;
 pub mod evaluation_threads;

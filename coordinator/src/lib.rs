@@ -23,6 +23,7 @@
 //! Benchmarks, experiments and full-tree evaluation live in the `cursus-lab` crate, on top of this
 //! one; this crate does not depend on the worker crate.
 
+pub mod any_evaluator;
 pub mod driver;
 pub mod evaluator;
 pub mod grpc;

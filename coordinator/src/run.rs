@@ -10,6 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use cursus_common::entry_future::EntryFuture;
 use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
 use tracing::{info, warn};
@@ -20,10 +21,12 @@ use crate::driver::{
 };
 use crate::evaluator::Evaluator;
 use crate::evaluator::EvaluatorError;
+use crate::interruptible::Interruptible;
+use crate::local_evaluator::LocalEvaluator;
 use crate::results::{marked_failed, outcome_before_failure, results_file, with_verification};
 use crate::run_config::RunConfig;
 use crate::verification::{verify, RoundReport, Verification, VerificationError};
-use cursus_cache::{CacheError, Namespace, PolicyStore};
+use cursus_cache::{CacheError, Namespace, PolicyCache, PolicyStore};
 use cursus_results::{check_writable, write_run_files, ResultsFile, RunFiles, WriteError};
 use cursus_search::SearchSpec;
 
@@ -150,6 +153,23 @@ pub fn run_id(config: &RunConfig) -> String {
     let digest = Sha256::digest(hashed.as_bytes());
     hex(&digest[..6])
 }
+
+/// [`run`] as `cursus run` calls it: the sled cache at `config.cache_dir` (waiting up to
+/// `cache_wait` for another process that holds it) and local threads. Boxed, so that the search
+/// is compiled here ([`EntryFuture`]).
+pub fn run_local<'a>(
+    config: &'a RunConfig,
+    cache_wait: std::time::Duration,
+    evaluator: &'a Interruptible<LocalEvaluator>,
+    speculation: SpeculationPolicy,
+    on_event: Box<OnEvent<'a>>,
+) -> EntryFuture<'a, Result<RunReport, RunError>> {
+    let open_cache = move || PolicyCache::open_waiting(&config.cache_dir, cache_wait);
+    Box::pin(run(config, open_cache, evaluator, speculation, on_event))
+}
+
+/// What [`run_local`] calls on each committed node and each verification round.
+pub type OnEvent<'a> = dyn FnMut(RunEvent<'_>) + Send + 'a;
 
 /// Runs the configured search with any policy store and any evaluator (local threads,
 /// [`LocalEvaluator::for_run`](crate::local_evaluator::LocalEvaluator::for_run); gRPC workers):

@@ -9,6 +9,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use cursus_common::entry_future::EntryFuture;
 use cursus_proto::v1;
 use tokio::task::JoinSet;
 use tokio_util::sync::CancellationToken;
@@ -45,13 +46,15 @@ impl WorkerExit {
 }
 
 /// Runs the worker against the configured coordinator (over gRPC) until the run finishes or
-/// `shutdown` fires (then drains).
-pub async fn run_worker(
+/// `shutdown` fires (then drains). Boxed, so that the worker is compiled here ([`EntryFuture`]).
+pub fn run_worker(
     config: WorkerConfig,
     shutdown: CancellationToken,
-) -> Result<WorkerExit, WorkerError> {
-    let client = connect(&config)?;
-    run_worker_on(client, config, shutdown).await
+) -> EntryFuture<'static, Result<WorkerExit, WorkerError>> {
+    Box::pin(async move {
+        let client = connect(&config)?;
+        run_worker_on(client, config, shutdown).await
+    })
 }
 
 /// Runs the worker against `coordinator` until the run finishes or `shutdown` fires (then

@@ -18,6 +18,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
+use cursus_common::entry_future::EntryFuture;
 use cursus_proto::v1::coordinator_server::CoordinatorServer;
 use tokio::net::TcpListener;
 use tokio_util::sync::CancellationToken;
@@ -274,7 +275,7 @@ pub async fn run_coordinator(
     speculation: SpeculationPolicy,
     listener: TcpListener,
     shutdown: CancellationToken,
-    on_commit: impl FnMut(Progress<'_>),
+    on_commit: impl FnMut(Progress<'_>) + Send,
 ) -> Result<RunReport, CoordinatorError> {
     let listeners = Listeners {
         grpc: listener,
@@ -286,8 +287,8 @@ pub async fn run_coordinator(
         speculation,
         listeners,
         shutdown,
-        on_commit,
-        |_| {},
+        Box::new(on_commit),
+        Box::new(|_| {}),
     )
     .await
 }
@@ -296,15 +297,42 @@ pub async fn run_coordinator(
 /// known (the results file written, or the run failed) and the workers are told (polls answer
 /// from then on), before the server lingers: what `on_end` reports does not wait for the linger,
 /// and is the run's last word in the log. The metrics endpoint, if any, serves the run's status
-/// (the `status` line's) and the cluster's counts until the linger is over.
-pub async fn run_coordinator_reporting(
+/// (the `status` line's) and the cluster's counts until the linger is over. Boxed, so that the
+/// served run is compiled here ([`EntryFuture`]).
+pub fn run_coordinator_reporting<'a>(
+    run: &'a RunConfig,
+    config: &'a ServerConfig,
+    speculation: SpeculationPolicy,
+    listeners: Listeners,
+    shutdown: CancellationToken,
+    on_commit: Box<OnCommit<'a>>,
+    on_end: Box<OnEnd<'a>>,
+) -> EntryFuture<'a, Result<RunReport, CoordinatorError>> {
+    Box::pin(serve_run(
+        run,
+        config,
+        speculation,
+        listeners,
+        shutdown,
+        on_commit,
+        on_end,
+    ))
+}
+
+/// What [`run_coordinator_reporting`] calls on every committed node.
+pub type OnCommit<'a> = dyn FnMut(Progress<'_>) + Send + 'a;
+
+/// What [`run_coordinator_reporting`] calls with the run's result as soon as it is known.
+pub type OnEnd<'a> = dyn FnOnce(&Result<RunReport, RunError>) + Send + 'a;
+
+async fn serve_run(
     run: &RunConfig,
     config: &ServerConfig,
     speculation: SpeculationPolicy,
     listeners: Listeners,
     shutdown: CancellationToken,
-    mut on_commit: impl FnMut(Progress<'_>),
-    on_end: impl FnOnce(&Result<RunReport, RunError>),
+    mut on_commit: Box<OnCommit<'_>>,
+    on_end: Box<OnEnd<'_>>,
 ) -> Result<RunReport, CoordinatorError> {
     let run_id = run_id(run);
     let interrupted = shutdown.clone();

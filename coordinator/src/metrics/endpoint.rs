@@ -15,6 +15,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
+use cursus_common::entry_future::EntryFuture;
 use http_body_util::Full;
 use hyper::body::{Bytes, Incoming};
 use hyper::header::{HeaderValue, ALLOW, CONTENT_TYPE};
@@ -75,8 +76,13 @@ impl MetricsListener {
         self.address
     }
 
-    /// Answers requests with `metrics` until the task is aborted.
-    pub async fn serve(self, metrics: RunMetrics) {
+    /// Answers requests with `metrics` until the task is aborted. Boxed, so that the HTTP server
+    /// is compiled here ([`EntryFuture`]).
+    pub fn serve(self, metrics: RunMetrics) -> EntryFuture<'static, ()> {
+        Box::pin(self.answer(metrics))
+    }
+
+    async fn answer(self, metrics: RunMetrics) {
         let metrics = Arc::new(metrics);
         let slots = Arc::new(Semaphore::new(MAX_CONNECTIONS));
         loop {

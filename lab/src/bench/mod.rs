@@ -39,6 +39,7 @@ use std::str::FromStr;
 use std::time::Duration;
 
 use cursus_common::curriculum::Curriculum;
+use cursus_common::entry_future::LocalEntryFuture;
 use serde::Serialize;
 
 use cache_size::CacheSizeReport;
@@ -288,10 +289,18 @@ pub enum BenchError {
 }
 
 /// Runs the selected sections in order and returns their figures; `on_section` is told as each
-/// section starts (for a progress line).
-pub async fn run_bench(
+/// section starts (for a progress line). Boxed, so that the bench is compiled here
+/// ([`LocalEntryFuture`]).
+pub fn run_bench<'a>(
+    options: &'a BenchOptions,
+    on_section: &'a mut (dyn FnMut(BenchSection) + Send),
+) -> LocalEntryFuture<'a, Result<BenchReport, BenchError>> {
+    Box::pin(bench(options, on_section))
+}
+
+async fn bench(
     options: &BenchOptions,
-    mut on_section: impl FnMut(BenchSection),
+    on_section: &mut (dyn FnMut(BenchSection) + Send),
 ) -> Result<BenchReport, BenchError> {
     let duration = options.duration();
     let mut report = BenchReport {
@@ -449,7 +458,7 @@ mod tests {
             ..BenchOptions::default()
         };
         let mut started = Vec::new();
-        let report = run_bench(&options, |section| started.push(section))
+        let report = run_bench(&options, &mut |section| started.push(section))
             .await
             .unwrap();
         assert_eq!(started, vec![BenchSection::Learning]);

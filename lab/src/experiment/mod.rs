@@ -56,6 +56,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cursus_common::curriculum::tree_size;
+use cursus_common::entry_future::LocalEntryFuture;
 use tracing::info;
 
 pub use aggregate::Aggregates;
@@ -65,6 +66,7 @@ pub use seed_report::SeedReport;
 
 use std::sync::Arc;
 
+use cursus_coordinator::any_evaluator::AnyEvaluator;
 use cursus_coordinator::driver::SearchContext;
 use cursus_coordinator::evaluator::Evaluator;
 use cursus_coordinator::local_evaluator::LocalEvaluator;
@@ -105,17 +107,19 @@ impl ExperimentReport {
 }
 
 /// Runs the experiment on local threads (`config.run.workers` of them) and writes the output
-/// directory.
-pub async fn run_experiment(
+/// directory. Boxed, so that the experiment is compiled here ([`LocalEntryFuture`]).
+pub fn run_experiment(
     config: &ExperimentConfig,
-) -> Result<ExperimentReport, ExperimentError> {
-    let run = &config.run;
-    let evaluator = LocalEvaluator::new(
-        Arc::new(run.task_set.clone()),
-        run.settings.clone(),
-        run.workers,
-    );
-    run_experiment_on(config, &evaluator).await
+) -> LocalEntryFuture<'_, Result<ExperimentReport, ExperimentError>> {
+    Box::pin(async move {
+        let run = &config.run;
+        let evaluator = LocalEvaluator::new(
+            Arc::new(run.task_set.clone()),
+            run.settings.clone(),
+            run.workers,
+        );
+        run_experiment_on(config, &evaluator).await
+    })
 }
 
 /// The run id workers see for the experiment (`experiment-<id>`).
@@ -130,6 +134,14 @@ pub fn experiment_run_id(config: &ExperimentConfig) -> String {
 pub async fn run_experiment_on<E: Evaluator>(
     config: &ExperimentConfig,
     evaluator: &E,
+) -> Result<ExperimentReport, ExperimentError> {
+    experiment_on(config, &AnyEvaluator::new(evaluator)).await
+}
+
+/// [`run_experiment_on`] for every evaluator: compiled once ([`AnyEvaluator`]).
+async fn experiment_on(
+    config: &ExperimentConfig,
+    evaluator: &AnyEvaluator<'_>,
 ) -> Result<ExperimentReport, ExperimentError> {
     let started = Instant::now();
     let cpu_started = process_cpu_time();

@@ -12,6 +12,7 @@
 //! configurations the workers' task set does not hold, so they run on this machine's threads
 //! (`--workers`), with the same results.
 
+use cursus_common::entry_future::LocalEntryFuture;
 use cursus_coordinator::grpc::config::ServerConfig;
 use cursus_coordinator::grpc::server::ClusterRuntime;
 use tokio::net::TcpListener;
@@ -24,13 +25,27 @@ use super::{experiment_run_id, run_experiment_on, ExperimentConfig, ExperimentEr
 /// Runs the experiment with its evaluations on the workers that join `listener`, then tells them
 /// that the run is over (or, once `shutdown` fired, that this coordinator is stopping) and stops
 /// serving. `on_end` is called with the result as soon as it is known, before the finish linger,
-/// so that what it reports does not wait for the workers.
-pub async fn serve_experiment(
+/// so that what it reports does not wait for the workers. Boxed, so that the experiment is
+/// compiled here ([`LocalEntryFuture`]).
+pub fn serve_experiment<'a>(
+    config: &'a ExperimentConfig,
+    server: &'a ServerConfig,
+    listener: TcpListener,
+    shutdown: CancellationToken,
+    on_end: Box<OnEnd<'a>>,
+) -> LocalEntryFuture<'a, Result<ExperimentReport, ExperimentError>> {
+    Box::pin(serve(config, server, listener, shutdown, on_end))
+}
+
+/// What [`serve_experiment`] calls with the result as soon as it is known.
+pub type OnEnd<'a> = dyn FnOnce(&Result<ExperimentReport, ExperimentError>) + Send + 'a;
+
+async fn serve(
     config: &ExperimentConfig,
     server: &ServerConfig,
     listener: TcpListener,
     shutdown: CancellationToken,
-    on_end: impl FnOnce(&Result<ExperimentReport, ExperimentError>),
+    on_end: Box<OnEnd<'_>>,
 ) -> Result<ExperimentReport, ExperimentError> {
     let run_id = experiment_run_id(config);
     let interrupted = shutdown.clone();
