@@ -15,6 +15,7 @@ use cursus_common::task_set::hex;
 use sha2::{Digest, Sha256};
 use tracing::{info, warn};
 
+use crate::any_evaluator::AnyEvaluator;
 use crate::driver::{
     run_search, CommittedNode, DriverError, Progress, SearchContext, SearchOutcome,
     SpeculationPolicy, SpeculationReport,
@@ -164,12 +165,34 @@ pub fn run_local<'a>(
     speculation: SpeculationPolicy,
     on_event: Box<OnEvent<'a>>,
 ) -> EntryFuture<'a, Result<RunReport, RunError>> {
-    let open_cache = move || PolicyCache::open_waiting(&config.cache_dir, cache_wait);
-    Box::pin(run(config, open_cache, evaluator, speculation, on_event))
+    let open_cache = Box::new(move || PolicyCache::open_waiting(&config.cache_dir, cache_wait));
+    Box::pin(run_sled(
+        config,
+        open_cache,
+        evaluator,
+        speculation,
+        on_event,
+    ))
 }
 
 /// What [`run_local`] calls on each committed node and each verification round.
 pub type OnEvent<'a> = dyn FnMut(RunEvent<'_>) + Send + 'a;
+
+/// How [`run_sled`] opens the sled cache.
+pub(crate) type OpenSled<'a> = dyn FnOnce() -> Result<PolicyCache, CacheError> + Send + 'a;
+
+/// [`run`] on the sled cache, for `cursus run` and the coordinator: one instance of the search
+/// for both ([`AnyEvaluator`]), compiled here.
+pub(crate) async fn run_sled<E: Evaluator>(
+    config: &RunConfig,
+    open_cache: Box<OpenSled<'_>>,
+    evaluator: &E,
+    speculation: SpeculationPolicy,
+    on_event: Box<OnEvent<'_>>,
+) -> Result<RunReport, RunError> {
+    let evaluator = AnyEvaluator::new(evaluator);
+    run(config, open_cache, &evaluator, speculation, on_event).await
+}
 
 /// Runs the configured search with any policy store and any evaluator (local threads,
 /// [`LocalEvaluator::for_run`](crate::local_evaluator::LocalEvaluator::for_run); gRPC workers):

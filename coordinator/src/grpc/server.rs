@@ -35,7 +35,7 @@ use crate::driver::speculation::SpeculationPolicy;
 use crate::driver::Progress;
 use crate::metrics::endpoint::MetricsListener;
 use crate::metrics::exposition::{RunLabels, RunMetrics};
-use crate::run::{run_id, RunError, RunEvent, RunReport};
+use crate::run::{run_id, run_sled, RunError, RunEvent, RunReport};
 use crate::run_config::RunConfig;
 use crate::run_status::{log_status, report_every, RunStatus};
 use cursus_cache::PolicyCache;
@@ -356,7 +356,7 @@ async fn serve_run(
             },
         ))
     };
-    let on_event = |event: RunEvent<'_>| {
+    let on_event = Box::new(|event: RunEvent<'_>| {
         standing
             .lock()
             .expect("status lock")
@@ -364,9 +364,9 @@ async fn serve_run(
         if let RunEvent::Committed(progress) = event {
             on_commit(progress);
         }
-    };
-    let open_cache = || PolicyCache::open(&run.cache_dir);
-    let result = crate::run::run(run, open_cache, &runtime.evaluator, speculation, on_event).await;
+    });
+    let open_cache = Box::new(|| PolicyCache::open(&run.cache_dir));
+    let result = run_sled(run, open_cache, &runtime.evaluator, speculation, on_event).await;
     status.abort();
     let trained_past_budget = result
         .as_ref()
