@@ -54,9 +54,9 @@ pub trait ConfigFile: serde::de::DeserializeOwned {
     }
 
     /// Parses TOML `text`, the contents of the file `path` (named in errors), as
-    /// [`from_file`](ConfigFile::from_file) does: [`options_struct!`] implements it as
-    /// [`from_toml`], in the crate that declares the options, so that their TOML parser is
-    /// compiled there once and not again in every crate that reads the file.
+    /// [`from_file`](ConfigFile::from_file) does: [`options_struct!`](crate::options_struct)
+    /// implements it as [`from_toml`], in the crate that declares the options, so that their TOML
+    /// parser is compiled there once and not again in every crate that reads the file.
     fn from_toml(path: &Path, text: &str) -> Result<Self, ConfigFileError>;
 }
 
